@@ -1,0 +1,208 @@
+/* topoplan C API (C99).
+ *
+ * Objects
+ *   tp_model   immutable weights of one network (planner GNN, link classifier or policy);
+ *              shareable by any number of threads once loaded.
+ *   tp_state   per-thread mutable memory for one model: scratch sized up front (owned or caller
+ *              memory), recurrent state of the policy, the planner's cached plan.
+ *   tp_map     a topological map of fixed capacity (nodes, features, edge probabilities).
+ *
+ * Thread safety
+ *   - tp_model: after tp_model_load_* returns, every function taking `const tp_model*` may be
+ *     called from any thread concurrently. Free it only after every state made from it is freed.
+ *   - tp_state and tp_map: not thread-safe; one thread at a time per object. Different objects
+ *     may be used concurrently.
+ *   - Nothing in this library keeps global mutable state.
+ *
+ * Errors
+ *   Every function that can fail returns a tp_status (TP_OK = 0). tp_status_string(code) is a
+ *   static message; tp_model_errmsg / tp_state_errmsg / tp_map_errmsg give the detail of the
+ *   last failure on that handle (valid until the next call on the handle). A failing call
+ *   changes no state. Functions on a NULL handle return TP_ERR_NULL_ARGUMENT.
+ *
+ * Memory
+ *   Allocation happens only in *_load_*, *_create* and tp_map_create. plan_next_waypoint(),
+ *   tp_planner_plan(), tp_policy_step() and the map queries never allocate.
+ *
+ * Ownership and nullability are documented per function: "borrowed" pointers are read during
+ * the call only unless said otherwise.
+ */
+#ifndef TOPOPLAN_H
+#define TOPOPLAN_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "topoplan/core/status.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---- version ------------------------------------------------------------------------------ */
+#define TOPOPLAN_VERSION_MAJOR 0
+#define TOPOPLAN_VERSION_MINOR 1
+#define TOPOPLAN_VERSION_PATCH 0
+#define TOPOPLAN_VERSION_STRING "0.1.0"
+/* X * 1000000 + Y * 1000 + Z, as SQLITE_VERSION_NUMBER */
+#define TOPOPLAN_VERSION_NUMBER \
+  (TOPOPLAN_VERSION_MAJOR * 1000000 + TOPOPLAN_VERSION_MINOR * 1000 + TOPOPLAN_VERSION_PATCH)
+
+/* The version of the library actually linked (compare with TOPOPLAN_VERSION_NUMBER). */
+int tp_version_number(void);
+const char* tp_version_string(void);
+
+/* ---- handles ------------------------------------------------------------------------------ */
+typedef struct tp_model tp_model;
+typedef struct tp_state tp_state;
+typedef struct tp_map tp_map;
+
+typedef enum tp_model_kind {
+  TP_MODEL_PLANNER = 1, /* the planner GNN */
+  TP_MODEL_LINK = 2,    /* observation encoder + f_link */
+  TP_MODEL_POLICY = 3   /* recurrent AtariNet policy (local or explorative) */
+} tp_model_kind;
+
+typedef enum tp_backend {
+  TP_BACKEND_DEFAULT = -1, /* the fastest available */
+  TP_BACKEND_EIGEN = 0,    /* portable, always present */
+  TP_BACKEND_DNNL = 1      /* oneDNN, when compiled in (else TP_ERR_UNSUPPORTED) */
+} tp_backend;
+
+/* ---- models ------------------------------------------------------------------------------- */
+/* Loads a .tpw file by mapping it read-only (zero-copy). *out receives a new model on TP_OK,
+ * is set to NULL otherwise; `detail` (nullable, capacity `detail_size`) receives the reason. */
+tp_status tp_model_load_file(const char* path, tp_model** out, char* detail, size_t detail_size);
+/* Loads from memory without copying: `data` (64-byte aligned, e.g. in flash) is borrowed for the
+ * model's whole life. */
+tp_status tp_model_load_buffer(const void* data, size_t size, tp_model** out, char* detail,
+                               size_t detail_size);
+/* NULL is accepted and ignored. */
+void tp_model_free(tp_model* model);
+tp_model_kind tp_model_get_kind(const tp_model* model);
+/* Reads an integer hyper-parameter from the weight file header (e.g. "N", "K", "steps"). */
+tp_status tp_model_hparam(const tp_model* model, const char* key, int64_t* value);
+/* Bytes of scratch a state of this model needs (for tp_state_create_in). */
+size_t tp_model_state_bytes(const tp_model* model);
+
+/* ---- per-thread state --------------------------------------------------------------------- */
+/* Allocates a state for `model` (which must outlive it). threads >= 1. */
+tp_status tp_state_create(const tp_model* model, tp_backend backend, int threads, tp_state** out);
+/* Uses caller memory `memory` (64-byte aligned, >= tp_model_state_bytes(model) bytes) for the
+ * scratch; the small handle itself is still allocated here. */
+tp_status tp_state_create_in(const tp_model* model, tp_backend backend, void* memory, size_t bytes,
+                             tp_state** out);
+void tp_state_free(tp_state* state);
+const char* tp_state_errmsg(const tp_state* state);
+
+/* ---- topological map ---------------------------------------------------------------------- */
+/* capacity: max nodes (a planner's N); feature_dim: K (0 = no features); sigma: eq. 7 kernel
+ * width in metres (> 0). */
+tp_status tp_map_create(int capacity, int feature_dim, float sigma, tp_map** out);
+void tp_map_free(tp_map* map);
+const char* tp_map_errmsg(const tp_map* map);
+int tp_map_size(const tp_map* map);
+int tp_map_capacity(const tp_map* map);
+int tp_map_feature_dim(const tp_map* map);
+
+/* Adds a node at (x, y, heading). `feature` (feature_dim floats) may be NULL iff feature_dim is
+ * 0. `probs_to[j]` = E[new][j], `probs_from[j]` = E[j][new] for the tp_map_size() existing nodes
+ * (nullable: zeros). When full, the most redundant node (eq. 7) is replaced; *slot (nullable)
+ * receives the slot used, or -1 if the new node was the most redundant and was dropped.
+ * Note that when a node is replaced, probs_to/probs_from are indexed by the slots before the
+ * call, and the replaced slot's entry is ignored. */
+tp_status tp_map_insert(tp_map* map, float x, float y, float heading, const float* feature,
+                        const float* probs_to, const float* probs_from, int* slot);
+/* Adds a node whose E entries come from a link-classifier model run on the stored features
+ * (`link_state` is a state of a TP_MODEL_LINK model with K = feature_dim). */
+tp_status tp_map_insert_linked(tp_map* map, float x, float y, float heading, const float* feature,
+                               tp_state* link_state, int* slot);
+/* E[i][j] = p (and E[j][i] when symmetric != 0); p in [0, 1]. */
+tp_status tp_map_set_edge(tp_map* map, int i, int j, float p, int symmetric);
+tp_status tp_map_get_edge(const tp_map* map, int i, int j, float* p);
+tp_status tp_map_node_position(const tp_map* map, int node, float* x, float* y);
+/* Nearest node to (x, y). */
+tp_status tp_map_nearest_node(const tp_map* map, float x, float y, int* node);
+/* Target node by mean cosine similarity to `count` feature vectors (count x feature_dim). */
+tp_status tp_map_find_target(const tp_map* map, const float* target_features, int count,
+                             int* node, float* similarity);
+
+/* ---- planning ----------------------------------------------------------------------------- */
+typedef enum tp_planner_kind {
+  TP_PLANNER_NEURAL = 0,       /* the planner GNN (needs a planner state) */
+  TP_PLANNER_THRESHOLD = 1,    /* Dijkstra on E >= threshold, cost D */
+  TP_PLANNER_CUSTOM_COST = 2,  /* Dijkstra on D - lambda log E (eq. 8) */
+  TP_PLANNER_BELLMAN_FORD = 3  /* Bellman-Ford on D - lambda log E */
+} tp_planner_kind;
+
+typedef struct tp_plan_request {
+  tp_planner_kind planner;
+  /* where the robot is: a node (current_node >= 0) or a position (current_node = -1: the
+   * nearest node to (x, y) is used) */
+  int current_node;
+  float x, y;
+  /* the goal: a node (target_node >= 0), or target features (target_node = -1:
+   * target_features holds target_count x feature_dim floats, borrowed) */
+  int target_node;
+  const float* target_features;
+  int target_count;
+  float threshold; /* TP_PLANNER_THRESHOLD */
+  float lambda;    /* TP_PLANNER_CUSTOM_COST, TP_PLANNER_BELLMAN_FORD */
+  int sample;      /* neural only: 0 = argmax of A (deterministic); 1 = sample A with seed */
+  uint64_t seed;
+} tp_plan_request;
+
+/* A request with defaults: neural, current node 0, target node 0, threshold 0.5, lambda 1. */
+tp_plan_request tp_plan_request_default(void);
+
+typedef struct tp_waypoint {
+  int current_node; /* the node planned from (after nearest-node lookup) */
+  int target_node;  /* the node planned to (after target lookup) */
+  int next_node;    /* next node to drive to (== target_node when already there) */
+  float x, y;       /* its position */
+  float cost;       /* symbolic planners: cost to target; neural: -log A[current][next] */
+} tp_waypoint;
+
+/* The next waypoint toward the target. `state` is a planner state (TP_PLANNER_NEURAL) or NULL
+ * (symbolic planners use the map's own scratch). One network pass answers every node: the
+ * result is cached in the state per (map version, target), so a second call with the same map
+ * and target does not rerun the network. Never allocates. */
+tp_status plan_next_waypoint(tp_map* map, tp_state* state, const tp_plan_request* request,
+                             tp_waypoint* out);
+
+/* Every node's next hop (-1 = none) and cost toward `request`'s target, and optionally the path
+ * from the current node (path_capacity entries; *path_length receives the count). Arrays hold
+ * tp_map_size() entries; nullable individually. */
+tp_status tp_planner_plan(tp_map* map, tp_state* state, const tp_plan_request* request,
+                          int* next_hop, float* cost, int* path, int path_capacity,
+                          int* path_length);
+
+/* ---- link classifier ---------------------------------------------------------------------- */
+/* Encodes one observation (channels x image x image floats, CHW, RGB in [0,1], depth in metres)
+ * into feature_dim floats. */
+tp_status tp_link_encode(tp_state* link_state, const float* observation, float* feature);
+/* P(line of sight) between two places from their features and poses (x, y, heading). */
+tp_status tp_link_probability(tp_state* link_state, const float* feature_i, const float* pose_i,
+                              const float* feature_j, const float* pose_j, float* probability);
+
+/* ---- policy ------------------------------------------------------------------------------- */
+typedef enum tp_action {
+  TP_ACTION_FORWARD = 0,
+  TP_ACTION_TURN_LEFT = 1,
+  TP_ACTION_TURN_RIGHT = 2,
+  TP_ACTION_STOP = 3
+} tp_action;
+
+/* Clears the policy's recurrent state (start of an episode). */
+tp_status tp_policy_reset(tp_state* policy_state);
+/* One step: observation (CHW floats) and goal (goal_dim floats: [distance, cos, sin] of the
+ * point-goal in the robot frame; NULL iff goal_dim = 0). Writes the greedy action and, if not
+ * NULL, the 4 action logits and the value. Never allocates. */
+tp_status tp_policy_step(tp_state* policy_state, const float* observation, const float* goal,
+                         tp_action* action, float* logits, float* value);
+
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
+
+#endif /* TOPOPLAN_H */

@@ -1,0 +1,77 @@
+// LinkClassifier: the observation encoder and the f_link head (paper section 3.3).
+//
+//   encoder: RGB-D obs [C x S x S] (C = 4, S = 64) -> conv 32 8x8/4 -> ReLU -> conv 64 4x4/2 ->
+//            ReLU -> conv 64 3x3/1 -> ReLU -> flatten -> Linear(K) -> ReLU   = node feature v (K)
+//   f_link:  [v_i, v_j, pose_ij] -> Linear(L) -> ReLU -> Linear(1) -> sigmoid = P(line of sight)
+//   pose_ij: position of node j in node i's frame and the heading difference:
+//            [dx, dy, cos(dθ), sin(dθ)] (metres, radians)
+// The same features find the target node (cosine similarity to a target image's features).
+#pragma once
+
+#include <memory>
+
+#include "topoplan/core/arena.h"
+#include "topoplan/core/tpw.h"
+#include "topoplan/models/model_spec.h"
+#include "topoplan/nn/kernels.h"
+
+namespace tp {
+
+constexpr int kRelativePoseDim = 4;
+
+struct LinkConfig {
+  int channels = 4;     // RGB-D
+  int image = 64;       // square input size
+  int K = 512;          // feature size
+  int link_hidden = 256;
+
+  static LinkConfig paper();
+  static LinkConfig embedded();
+  static bool named(const char* name, LinkConfig* out);
+  Status validate(ErrorDetail* detail) const;
+  ModelSpec spec() const;
+  static Status from_file(const WeightFile& file, LinkConfig* out, ErrorDetail* detail);
+  double encoder_flops() const;
+  double link_flops() const;
+};
+
+struct LinkWeights {
+  const float* conv_w[3] = {nullptr, nullptr, nullptr};
+  const float* conv_b[3] = {nullptr, nullptr, nullptr};
+  MatView fc;  // [K x 1024 (flattened conv output)]
+  const float* fc_b = nullptr;
+  MatView link0;  // [L x 2K + 4]
+  const float* link0_b = nullptr;
+  MatView link1;  // [1 x L]
+  const float* link1_b = nullptr;
+  static Status bind(const LinkConfig& config, const WeightFile& file, LinkWeights* out,
+                     ErrorDetail* detail);
+};
+
+// Relative pose of node j seen from node i (positions in metres, headings in radians).
+void relative_pose(const float pose_i[3], const float pose_j[3], float out[kRelativePoseDim]);
+
+class LinkClassifier {
+ public:
+  static Status load(const WeightFile& file, std::unique_ptr<LinkClassifier>* out, ErrorDetail* detail);
+  LinkClassifier(const LinkConfig& config, const LinkWeights& weights) : config_(config), weights_(weights) {}
+
+  const LinkConfig& config() const { return config_; }
+  const LinkWeights& weights() const { return weights_; }
+  std::size_t workspace_bytes() const;
+
+  // obs: channels x image x image floats (CHW; RGB in [0, 1], depth in metres).
+  // Writes K features. Never allocates.
+  Status encode(const float* obs, Arena& arena, GemmBackend backend, float* features,
+                ErrorDetail* detail) const;
+  // Probability that two places see each other.
+  Status link_probability(const float* feature_i, const float* feature_j,
+                          const float pose_ij[kRelativePoseDim], Arena& arena, GemmBackend backend,
+                          float* probability, ErrorDetail* detail) const;
+
+ private:
+  LinkConfig config_;
+  LinkWeights weights_;
+};
+
+}  // namespace tp

@@ -1,0 +1,134 @@
+// PlannerGnn: the neural planner of the paper (section 3.1).
+//
+//   x_i  = [v_i (K, optional), e_i (N, optional), a_i (N, optional), t_i (1), d_i (N), s_i (N)]
+//   n_i  = [x_i, r_i]                                  r_i^(0) = 0
+//   m_ij = W1 [n_i, n_j] ⊙ σ(W2 [n_i, n_j])            eq. (1), all ordered pairs, j = i included,
+//                                                      computed as Wa n_i + Wb n_j (pair split)
+//   h_i^[j] = GRU(m_ij, h_i^[j-1]), j in index order   eq. (2)-(3), stacked GRU (L layers),
+//                                                      hidden carried across the k steps
+//   r_i' = MLP(h_i^N) = ReLU(W_b ReLU(W_a h + b_a) + b_b)
+//   A_i  = softmax(W r_i + b)                          eq. (5), after k steps, over valid nodes
+//
+// v = visual features, e = edge probabilities, a = ground-truth adjacency (mod-drop training
+// input; zero at deployment), t = target flag, d = distances normalised by the matrix max,
+// s = one-hot node id. A graph with n < N nodes uses nodes 0..n-1: padding nodes are neither
+// predicted nor passed through (their messages are never fed to the GRU).
+#pragma once
+
+#include <cstddef>
+#include <memory>
+
+#include "topoplan/core/arena.h"
+#include "topoplan/core/tpw.h"
+#include "topoplan/models/model_spec.h"
+#include "topoplan/nn/kernels.h"
+
+namespace tp {
+
+enum class Aggregation : int { Gru = 0, Sum = 1, Mean = 2 };  // Sum/Mean: the GRU ablation
+
+struct PlannerConfig {
+  int N = 32;           // capacity (max nodes)
+  int K = 512;          // visual feature size
+  int M = 256;          // message size
+  int H = 256;          // GRU hidden size
+  int gru_layers = 2;   // stacked GRU depth
+  int R = 256;          // node state size
+  int steps = 6;        // k, message-passing steps
+  bool use_visual = true;
+  bool input_probabilities = true;
+  bool input_adjacency = false;  // mod-drop / ground-truth training input
+  bool carry_hidden = true;      // false: reset the GRU state at every step
+  Aggregation aggregation = Aggregation::Gru;
+
+  static PlannerConfig paper();
+  static PlannerConfig embedded();
+  // "paper" or "embedded"; false otherwise.
+  static bool named(const char* name, PlannerConfig* out);
+
+  int input_dim() const;  // size of x_i
+  int node_dim() const { return input_dim() + R; }  // size of n_i (F)
+  Status validate(ErrorDetail* detail) const;
+  ModelSpec spec() const;
+  static Status from_file(const WeightFile& file, PlannerConfig* out, ErrorDetail* detail);
+  // Multiply-add FLOPs (x2) of one forward pass over n nodes.
+  double flops(int n) const;
+};
+
+// One graph, row-major, n x n (or n x K) with n <= N. Pointers borrowed for the call.
+struct PlannerInput {
+  int num_nodes = 0;
+  const float* features = nullptr;       // n x K, required iff use_visual
+  const float* probabilities = nullptr;  // n x n, required iff input_probabilities
+  const float* adjacency = nullptr;      // n x n, optional when input_adjacency (null = zeros)
+  const float* distances = nullptr;      // n x n, raw metres (normalised by their max inside)
+  int target = 0;
+};
+
+// The planner's parameters as views (into a .tpw file or into the trainer's buffers).
+struct PlannerWeights {
+  MatView msg_w1, msg_w2;          // [M x 2F]
+  const float* msg_b1 = nullptr;   // [M]
+  const float* msg_b2 = nullptr;   // [M]
+  GruLayerWeights gru[4];          // gru_layers used (Aggregation::Gru only)
+  MatView mlp0, mlp2;              // [R x H], [R x R]
+  const float* mlp0_b = nullptr;
+  const float* mlp2_b = nullptr;
+  MatView head;                    // [N x R]
+  const float* head_b = nullptr;
+  // Binds views to the tensors of a validated file (float tensors).
+  static Status bind(const PlannerConfig& config, const WeightFile& file, PlannerWeights* out,
+                     ErrorDetail* detail);
+};
+
+class PlannerState;
+
+class PlannerGnn {
+ public:
+  // Loads from a validated file; the file must outlive the model (weights are not copied).
+  static Status load(const WeightFile& file, std::unique_ptr<PlannerGnn>* out, ErrorDetail* detail);
+  // For the trainer and tests: weights from any views.
+  PlannerGnn(const PlannerConfig& config, const PlannerWeights& weights)
+      : config_(config), weights_(weights) {}
+
+  const PlannerConfig& config() const { return config_; }
+  const PlannerWeights& weights() const { return weights_; }
+
+  // Bytes of scratch one forward pass needs (at n = N).
+  std::size_t workspace_bytes() const;
+
+  // Runs the k message-passing steps and writes A: out_probs is n x n, row i = distribution of
+  // node i's next hop over nodes 0..n-1. out_logits (n x n, optional) gets the pre-softmax values.
+  // Never allocates: scratch comes from `state`.
+  Status forward(const PlannerInput& input, PlannerState& state, float* out_probs,
+                 float* out_logits, ErrorDetail* detail) const;
+
+ private:
+  PlannerConfig config_;
+  PlannerWeights weights_;
+};
+
+// Per-thread mutable memory of a planner: scratch arena sized up front (owned or caller memory).
+class PlannerState {
+ public:
+  // Owns its memory.
+  static Status create(const PlannerGnn& model, const ExecOptions& options,
+                       std::unique_ptr<PlannerState>* out, ErrorDetail* detail);
+  // Uses caller memory of at least model.workspace_bytes() bytes.
+  static Status create_in(const PlannerGnn& model, const ExecOptions& options, void* memory,
+                          std::size_t bytes, std::unique_ptr<PlannerState>* out, ErrorDetail* detail);
+
+  Arena& arena() { return arena_; }
+  const ExecOptions& options() const { return options_; }
+  GemmBackend backend() const { return options_.backend; }
+  const PlannerGnn* model() const { return model_; }
+
+ private:
+  PlannerState() = default;
+  const PlannerGnn* model_ = nullptr;
+  ExecOptions options_;
+  AlignedBuffer owned_;
+  Arena arena_;
+};
+
+}  // namespace tp

@@ -1,0 +1,76 @@
+// Policy: recurrent AtariNet (local point-goal policy and explorative policy, paper section 4).
+//
+//   obs [C x S x S] -> conv 32 8x8/4 -> ReLU -> conv 64 4x4/2 -> ReLU -> conv 64 3x3/1 -> ReLU
+//   -> flatten -> Linear(F) -> ReLU -> z
+//   h' = GRU([z, goal], h)    goal: point-goal in the robot frame [distance, cos(angle),
+//                             sin(angle)] (goal_dim = 3), or none (goal_dim = 0, exploration)
+//   logits = actor(h') over {forward, left, right, stop};  value = critic(h')
+#pragma once
+
+#include <memory>
+
+#include "topoplan/core/arena.h"
+#include "topoplan/core/tpw.h"
+#include "topoplan/models/model_spec.h"
+#include "topoplan/nn/kernels.h"
+
+namespace tp {
+
+enum class Action : int { Forward = 0, TurnLeft = 1, TurnRight = 2, Stop = 3 };
+constexpr int kNumActions = 4;
+
+struct PolicyConfig {
+  int channels = 4;
+  int image = 64;
+  int fc = 512;      // F
+  int hidden = 512;  // GRU size
+  int goal_dim = 3;  // 0 for the explorative policy
+
+  static PolicyConfig paper();
+  static PolicyConfig embedded();
+  static bool named(const char* name, PolicyConfig* out);
+  Status validate(ErrorDetail* detail) const;
+  ModelSpec spec() const;
+  static Status from_file(const WeightFile& file, PolicyConfig* out, ErrorDetail* detail);
+  double flops() const;
+};
+
+struct PolicyWeights {
+  const float* conv_w[3] = {nullptr, nullptr, nullptr};
+  const float* conv_b[3] = {nullptr, nullptr, nullptr};
+  MatView fc;
+  const float* fc_b = nullptr;
+  GruLayerWeights gru;
+  MatView actor;  // [4 x hidden]
+  const float* actor_b = nullptr;
+  MatView critic;  // [1 x hidden]
+  const float* critic_b = nullptr;
+  static Status bind(const PolicyConfig& config, const WeightFile& file, PolicyWeights* out,
+                     ErrorDetail* detail);
+};
+
+struct PolicyOutput {
+  float logits[kNumActions];
+  float value;
+};
+
+class Policy {
+ public:
+  static Status load(const WeightFile& file, std::unique_ptr<Policy>* out, ErrorDetail* detail);
+  Policy(const PolicyConfig& config, const PolicyWeights& weights) : config_(config), weights_(weights) {}
+
+  const PolicyConfig& config() const { return config_; }
+  const PolicyWeights& weights() const { return weights_; }
+  std::size_t workspace_bytes() const;
+
+  // One step: reads obs (CHW) and goal (goal_dim floats, may be null iff goal_dim == 0),
+  // updates hidden (hidden floats) in place, writes the output. Never allocates.
+  Status step(const float* obs, const float* goal, float* hidden, Arena& arena,
+              GemmBackend backend, PolicyOutput* out, ErrorDetail* detail) const;
+
+ private:
+  PolicyConfig config_;
+  PolicyWeights weights_;
+};
+
+}  // namespace tp

@@ -1,0 +1,58 @@
+// Float kernels of the runtime (reference semantics = PyTorch's). Fixed-point kernels will sit
+// next to these under the same names in src/nn/ (int8 weights, int32 accumulators).
+#pragma once
+
+#include "topoplan/core/arena.h"
+#include "topoplan/core/mat_view.h"
+#include "topoplan/nn/gemm.h"
+
+namespace tp {
+
+// Element-wise activations, in place, vectorised.
+void relu_inplace(float* x, int64_t n);
+void sigmoid_inplace(float* x, int64_t n);
+void tanh_inplace(float* x, int64_t n);
+// Row-wise softmax over the first `valid_cols` columns; columns >= valid_cols get 0.
+void softmax_rows(MutMatView x, int valid_cols);
+
+// Gated linear message of eq. (1) with the pair split W[n_i, n_j] = Wa n_i + Wb n_j:
+//   m[i, j] = (src1[i] + dst1[j]) * sigmoid(src2[i] + dst2[j])
+// src1/src2 carry the biases. Output row (j * rows_i + i) holds m[i, j] (j-major, so that the
+// GRU over neighbours j reads one contiguous block of all sources per step).
+void gated_pair_messages(MatView src1, MatView dst1, MatView src2, MatView dst2, MutMatView out);
+
+// One GRU layer (PyTorch semantics, gates r, z, n; reset applied to W_hn h + b_hn):
+//   r = sigmoid(W_ir x + b_ir + W_hr h + b_hr)
+//   z = sigmoid(W_iz x + b_iz + W_hz h + b_hz)
+//   n = tanh(W_in x + b_in + r * (W_hn h + b_hn))
+//   h' = (1 - z) * n + z * h
+struct GruLayerWeights {
+  MatView weight_ih;  // [3H x in]
+  MatView weight_hh;  // [3H x H]
+  const float* bias_ih = nullptr;  // [3H]
+  const float* bias_hh = nullptr;  // [3H]
+  int hidden() const { return weight_hh.cols; }
+  int input() const { return weight_ih.cols; }
+};
+
+// Runs one GRU layer over a sequence of `steps` inputs for `batch` independent sequences.
+// x: [steps * batch x in], step-major. h: [batch x H], initial state in, final state out.
+// y (optional, may alias nothing): [steps * batch x H] outputs per step.
+// Scratch comes from `arena` and is released before return.
+void gru_layer_sequence(GemmBackend backend, const GruLayerWeights& w, MatView x, int steps,
+                        int batch, MutMatView h, MutMatView y, Arena& arena);
+// One GRU cell step for `batch` rows: h <- GRU(x, h).
+void gru_cell(GemmBackend backend, const GruLayerWeights& w, MatView x, MutMatView h, Arena& arena);
+
+// 2-D convolution, NCHW with batch 1, no padding ("valid"), square stride; weight
+// [out_c x in_c x kh x kw] (PyTorch), optional bias. Output [out_c x oh*ow].
+struct Conv2dShape {
+  int in_c = 0, in_h = 0, in_w = 0;
+  int out_c = 0, kernel = 0, stride = 1;
+  int out_h() const { return (in_h - kernel) / stride + 1; }
+  int out_w() const { return (in_w - kernel) / stride + 1; }
+};
+void conv2d(GemmBackend backend, const Conv2dShape& shape, const float* input, const float* weight,
+            const float* bias, float* output, Arena& arena);
+
+}  // namespace tp

@@ -1,0 +1,29 @@
+#include "topoplan/core/arena.h"
+
+#include <cstdlib>
+
+namespace tp {
+
+void* Arena::allocate(std::size_t bytes) {
+  const std::size_t start = (used_ + kAlignment - 1) & ~(kAlignment - 1);
+  const std::size_t rounded = (bytes + kAlignment - 1) & ~(kAlignment - 1);
+  const std::size_t end = start + rounded;
+  if (end > high_water_) high_water_ = end;
+  if (base_ == nullptr || end > capacity_) {
+    if (base_ != nullptr) exhausted_ = true;
+    used_ = end;  // counting arenas keep counting
+    return nullptr;
+  }
+  used_ = end;
+  return base_ + start;
+}
+
+void AlignedFree::operator()(void* p) const { std::free(p); }
+
+AlignedBuffer allocate_aligned(std::size_t bytes) {
+  const std::size_t rounded = (bytes + Arena::kAlignment - 1) & ~(Arena::kAlignment - 1);
+  void* p = std::aligned_alloc(Arena::kAlignment, rounded == 0 ? Arena::kAlignment : rounded);
+  return AlignedBuffer(static_cast<uint8_t*>(p));
+}
+
+}  // namespace tp

@@ -1,0 +1,43 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# one GoogleTest executable per module: tests/<module>/*_test.cpp -> build/bin/test_<module>
+function(topoplan_test_suite module)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cpp
+                                      ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.c)
+  if(NOT sources)
+    return()
+  endif()
+  file(GLOB helpers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_helpers.cpp
+                                      ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_helpers.c)
+  add_executable(test_${module} ${sources} ${helpers})
+  target_include_directories(test_${module} PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tools
+                                                    ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(test_${module} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_${module} PRIVATE
+    TOPOPLAN_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    TOPOPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    TOPOPLAN_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module})
+endfunction()
+
+topoplan_test_suite(core topoplan_runtime)
+topoplan_test_suite(nn topoplan_runtime)
+topoplan_test_suite(models topoplan_runtime)
+topoplan_test_suite(map topoplan_runtime)
+topoplan_test_suite(nav topoplan_runtime)
+topoplan_test_suite(capi topoplan_runtime)
+if(TARGET topoplan_sim)
+  topoplan_test_suite(sim topoplan_sim)
+endif()
+if(TARGET topoplan_viz)
+  topoplan_test_suite(viz topoplan_viz)
+endif()
+if(TARGET topoplan_train)
+  topoplan_test_suite(train topoplan_train)
+endif()
+# end-to-end tests of the command line need the topoplan binary
+topoplan_test_suite(cli topoplan_runtime nlohmann_json::nlohmann_json)
+if(TARGET test_cli)
+  add_dependencies(test_cli topoplan plan_c plan_cpp)
+endif()

@@ -1,0 +1,179 @@
+#include "topoplan/cli.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+
+namespace tp::cli {
+namespace {
+
+struct Entry {
+  const char* summary;
+  CommandFn fn;
+};
+
+std::map<std::string, Entry>& registry() {
+  static std::map<std::string, Entry> commands;
+  return commands;
+}
+
+}  // namespace
+
+Registration::Registration(const char* name, const char* summary, CommandFn fn) {
+  registry()[name] = Entry{summary, fn};
+}
+
+Args::Args(const std::vector<std::string>& args, const std::vector<std::string>& flags) {
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a.size() > 2 && a.compare(0, 2, "--") == 0) {
+      std::string key = a.substr(2);
+      std::string value;
+      const auto eq = key.find('=');
+      bool is_flag = false;
+      for (const auto& f : flags) is_flag |= (f == key);
+      if (eq != std::string::npos) {
+        value = key.substr(eq + 1);
+        key = key.substr(0, eq);
+      } else if (!is_flag) {
+        if (i + 1 >= args.size()) {
+          error_ = "option --" + key + " needs a value";
+          continue;
+        }
+        value = args[++i];
+      } else {
+        value = "1";
+      }
+      options_.emplace_back(key, value);
+    } else if (a == "-o" && i + 1 < args.size()) {
+      options_.emplace_back("output", args[++i]);
+    } else {
+      positionals_.push_back(a);
+    }
+  }
+}
+
+bool Args::has(const std::string& key) const {
+  for (const auto& kv : options_)
+    if (kv.first == key) return true;
+  return false;
+}
+
+std::string Args::get(const std::string& key, const std::string& fallback) const {
+  for (auto it = options_.rbegin(); it != options_.rend(); ++it)
+    if (it->first == key) return it->second;
+  return fallback;
+}
+
+int64_t Args::get_int(const std::string& key, int64_t fallback) {
+  if (!has(key)) return fallback;
+  const std::string v = get(key);
+  char* end = nullptr;
+  const long long x = std::strtoll(v.c_str(), &end, 10);
+  if (v.empty() || end == nullptr || *end != '\0') {
+    error_ = "option --" + key + " expects an integer, got '" + v + "'";
+    return fallback;
+  }
+  return x;
+}
+
+double Args::get_double(const std::string& key, double fallback) {
+  if (!has(key)) return fallback;
+  const std::string v = get(key);
+  char* end = nullptr;
+  const double x = std::strtod(v.c_str(), &end);
+  if (v.empty() || end == nullptr || *end != '\0') {
+    error_ = "option --" + key + " expects a number, got '" + v + "'";
+    return fallback;
+  }
+  return x;
+}
+
+std::vector<std::string> Args::unknown(const std::vector<std::string>& known) const {
+  std::vector<std::string> out;
+  for (const auto& kv : options_) {
+    bool found = false;
+    for (const auto& k : known) found |= (k == kv.first);
+    for (const auto& o : out) found |= (o == kv.first);
+    if (!found) out.push_back(kv.first);
+  }
+  return out;
+}
+
+int usage_error(const char* command, const std::string& message) {
+  std::fprintf(stderr, "topoplan %s: %s\n(see 'topoplan %s --help')\n", command, message.c_str(), command);
+  return 2;
+}
+
+int failure(const char* command, const std::string& message) {
+  std::fprintf(stderr, "topoplan %s: %s\n", command, message.c_str());
+  return 1;
+}
+
+double now_seconds() {
+  using clock = std::chrono::steady_clock;
+  return std::chrono::duration<double>(clock::now().time_since_epoch()).count();
+}
+
+Progress::Progress(const std::string& label, int64_t total, const std::string& unit)
+    : label_(label), unit_(unit), total_(total), start_(now_seconds()), tty_(isatty(2) != 0) {}
+
+void Progress::update(int64_t done, const std::string& suffix) {
+  const double t = now_seconds();
+  // a TTY gets a redrawn bar 10 times a second; a log gets a line every 10 seconds
+  const double period = tty_ ? 0.1 : 10.0;
+  if (last_print_ >= 0 && t - last_print_ < period && done < total_) return;
+  last_print_ = t;
+  const double elapsed = t - start_;
+  const double rate = elapsed > 0 ? double(done) / elapsed : 0.0;
+  const double eta = (rate > 0 && total_ > 0) ? double(total_ - done) / rate : 0.0;
+  const int width = 30;
+  const double frac = total_ > 0 ? double(done) / double(total_) : 0.0;
+  const int filled = int(frac * width + 0.5);
+  std::string bar(std::size_t(filled > width ? width : filled), '#');
+  bar.resize(width, '.');
+  std::fprintf(stderr, "%s%s [%s] %lld/%lld %.1f %s/s ETA %.0fs %s%s", tty_ ? "\r" : "",
+               label_.c_str(), bar.c_str(), (long long)done, (long long)total_, rate, unit_.c_str(),
+               eta, suffix.c_str(), tty_ ? "\x1b[K" : "\n");
+  std::fflush(stderr);
+}
+
+void Progress::finish(const std::string& suffix) {
+  last_print_ = -1;
+  update(total_, suffix);
+  if (tty_) std::fprintf(stderr, "\n");
+}
+
+}  // namespace tp::cli
+
+using tp::cli::registry;
+
+int main(int argc, char** argv) {
+  auto& commands = registry();
+  auto print_help = [&]() {
+    std::printf("topoplan %s: planning with uncertain topological maps\n\nusage: topoplan <command> [options]\n\ncommands:\n",
+                TOPOPLAN_VERSION_STRING_FROM_CMAKE);
+    for (const auto& kv : commands) std::printf("  %-16s %s\n", kv.first.c_str(), kv.second.summary);
+    std::printf("\n'topoplan <command> --help' describes a command.\n");
+  };
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h" ||
+      std::string(argv[1]) == "help") {
+    print_help();
+    return argc < 2 ? 2 : 0;
+  }
+  if (std::string(argv[1]) == "--version") {
+    std::printf("topoplan %s\n", TOPOPLAN_VERSION_STRING_FROM_CMAKE);
+    return 0;
+  }
+  const auto it = commands.find(argv[1]);
+  if (it == commands.end()) {
+    std::fprintf(stderr, "topoplan: unknown command '%s'\n\n", argv[1]);
+    print_help();
+    return 2;
+  }
+  std::vector<std::string> args(argv + 2, argv + argc);
+  return it->second.fn(args);
+}

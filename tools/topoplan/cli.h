@@ -1,0 +1,67 @@
+// The topoplan command line: each tools/topoplan/cmd_<name>.cpp registers its subcommands with
+// a static Registration, so adding a command touches no shared file.
+//
+//   static tp::cli::Registration reg{"plan", "plan on a graph file", run_plan};
+//
+// A command receives its arguments (after the subcommand name) and returns the process exit
+// code: 0 success, 1 failure of the work, 2 bad usage.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tp::cli {
+
+using CommandFn = int (*)(const std::vector<std::string>& args);
+
+struct Registration {
+  Registration(const char* name, const char* summary, CommandFn fn);
+};
+
+// Minimal flag parser shared by all commands: --key value, --key=value, --flag, positionals.
+class Args {
+ public:
+  // `flags` lists the options that take no value (e.g. {"json", "help"}).
+  Args(const std::vector<std::string>& args, const std::vector<std::string>& flags);
+
+  bool has(const std::string& key) const;
+  std::string get(const std::string& key, const std::string& fallback = "") const;
+  // Numeric getters; a malformed number sets error().
+  int64_t get_int(const std::string& key, int64_t fallback);
+  double get_double(const std::string& key, double fallback);
+  const std::vector<std::string>& positionals() const { return positionals_; }
+  // Options given but not in `known` (each reported once); usage errors accumulate here.
+  std::vector<std::string> unknown(const std::vector<std::string>& known) const;
+  const std::string& error() const { return error_; }
+  bool ok() const { return error_.empty(); }
+
+ private:
+  std::vector<std::pair<std::string, std::string>> options_;
+  std::vector<std::string> positionals_;
+  std::string error_;
+};
+
+// Prints "topoplan <cmd>: <message>" to stderr and returns 2 (usage) or 1 (failure).
+int usage_error(const char* command, const std::string& message);
+int failure(const char* command, const std::string& message);
+
+// A terminal progress bar with rate and ETA on stderr (silent when stderr is not a TTY unless
+// forced); for long commands (training, data generation).
+class Progress {
+ public:
+  Progress(const std::string& label, int64_t total, const std::string& unit = "it");
+  void update(int64_t done, const std::string& suffix = "");
+  void finish(const std::string& suffix = "");
+
+ private:
+  std::string label_, unit_;
+  int64_t total_;
+  double start_;
+  double last_print_ = -1.0;
+  bool tty_;
+};
+
+double now_seconds();
+
+}  // namespace tp::cli
