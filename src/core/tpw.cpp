@@ -208,12 +208,6 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
       t.quant.channels = int(channels);
       t.quant.scale = reinterpret_cast<const float*>(base + qoff);
       t.quant.zero_point = reinterpret_cast<const int32_t*>(base + qoff + channels * 4);
-      for (uint64_t ch = 0; ch < channels; ++ch) {
-        const float s = t.quant.scale[ch];
-        if (!(s > 0.0f) || s != s || s > 3.0e38f)
-          return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor '%s': scale %llu is not a positive finite number",
-                      t.name.c_str(), (unsigned long long)ch);
-      }
       ranges.push_back(Range{qoff, qend, int(i)});
     } else {
       return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor '%s': unknown quantization kind %u", t.name.c_str(), qkind);
@@ -226,6 +220,15 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
     if (ranges[i].begin < ranges[i - 1].end)
       return fail(detail, TP_ERR_OVERLAP, "tensors '%s' and '%s' overlap", ts[ranges[i - 1].owner].name.c_str(),
                   ts[ranges[i].owner].name.c_str());
+
+  // scales are read only once the blocks are known to be in bounds and not shared
+  for (const TensorInfo& t : ts)
+    for (int ch = 0; ch < t.quant.channels; ++ch) {
+      const float s = t.quant.scale[ch];
+      if (!(s > 0.0f) || s > 3.0e38f)
+        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor '%s': scale %d is not a positive finite number",
+                    t.name.c_str(), ch);
+    }
 
   *kind = ModelKind(kind_raw);
   *hparams = std::move(hp);
