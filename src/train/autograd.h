@@ -1,0 +1,158 @@
+// Reverse-mode automatic differentiation over row-major float matrices (the trainer's core).
+//
+// A Tape records operations as they run (define-by-run); backward() walks them in reverse and
+// accumulates gradients. Every tensor is a strided row-major view {value, grad, rows, cols, ld},
+// so column / row slices are free views whose gradients land directly in their parent.
+//
+// Memory: tape tensors, saved activations and backward scratch come from a chunked float arena
+// owned by the tape. reset() keeps the memory: when a step needed more than one chunk the chunks
+// are merged into one block sized by the high-water mark, so after the first (largest) step a
+// training step allocates nothing (arena_blocks() == 1 and no growth, checked by a test).
+//
+// Parameters live outside the tape (param() binds a value buffer and a grad buffer), which lets
+// the runtime's PlannerWeights be views over the same storage the optimizer updates.
+// Pointers handed to loss ops (targets, weights, old log-probs...) must stay valid until backward.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace tp::train {
+
+struct Var {
+  int id = -1;
+  bool valid() const { return id >= 0; }
+};
+
+struct TensorRef {
+  float* v = nullptr;  // value
+  float* g = nullptr;  // gradient (nullptr: no gradient flows here)
+  int rows = 0, cols = 0, ld = 0;
+  float* row(int r) const { return v + std::ptrdiff_t(r) * ld; }
+  float* grow(int r) const { return g + std::ptrdiff_t(r) * ld; }
+};
+
+// Chunked float arena: grows by chunks during warm-up, merged into one block at reset().
+class FloatArena {
+ public:
+  float* alloc(std::size_t count);  // 64-byte aligned, uninitialised
+  float* alloc_zero(std::size_t count);
+  void reset();
+  std::size_t blocks() const { return blocks_.size(); }
+  std::size_t capacity_floats() const;
+  std::size_t high_water() const { return high_water_; }
+  uint64_t growth_events() const { return growth_events_; }
+  ~FloatArena();
+
+ private:
+  struct Block { float* base; std::size_t size; std::size_t used; };
+  std::vector<Block> blocks_;
+  std::size_t total_used_ = 0, high_water_ = 0;
+  uint64_t growth_events_ = 0;
+};
+
+struct Conv2dGeom {
+  int in_c = 0, in_h = 0, in_w = 0, out_c = 0, kernel = 0, stride = 1;
+  int out_h() const { return (in_h - kernel) / stride + 1; }
+  int out_w() const { return (in_w - kernel) / stride + 1; }
+};
+
+class Tape {
+ public:
+  Tape();
+  // Forgets the recorded ops; keeps (and consolidates) memory for the next step.
+  void reset();
+
+  // ---- leaves
+  // A constant input (borrowed, never written). ld < 0 means ld = cols.
+  Var constant(const float* data, int rows, int cols, int ld = -1);
+  // A parameter with external value and gradient buffers (grad may be null = frozen).
+  Var param(float* value, float* grad, int rows, int cols, int ld = -1);
+  // A tape-owned zero constant.
+  Var zeros(int rows, int cols);
+
+  // ---- views (no copy; gradients flow into the parent)
+  Var slice_rows(Var x, int r0, int r1);
+  Var slice_cols(Var x, int c0, int c1);
+
+  // ---- linear algebra
+  Var linear(Var x, Var w, Var b = Var{});  // x[m x k] w[n x k]^T + b[1 x n]
+  Var matmul(Var a, Var b);                 // a[m x k] b[k x n]
+  Var add(Var a, Var b);                    // same shape
+  Var mul(Var a, Var b);                    // element-wise, same shape
+  Var add_bias(Var x, Var b);               // x[m x n] + b[1 x n] broadcast over rows
+  Var scale(Var x, float s);
+  Var concat_cols(Var a, Var b);            // [a | b], same rows
+
+  // ---- activations
+  Var relu(Var x);
+  Var sigmoid(Var x);
+  Var tanh(Var x);
+
+  // ---- the planner's blocks
+  // Gated pair message of eq. (1) with the pair split: out row (j*n + i) =
+  //   (s1[i] + d1[j]) * sigmoid(s2[i] + d2[j]), all inputs [n x M].
+  Var gated_pair(Var s1, Var d1, Var s2, Var d2);
+  // One GRU layer (PyTorch semantics, gates r, z, n) over `steps` inputs of `batch` sequences:
+  // x [steps*batch x in] step-major, h0 [batch x H]; returns y [steps*batch x H] (all hidden
+  // states; the last `batch` rows are the final state).
+  Var gru(Var x, Var h0, int steps, Var w_ih, Var w_hh, Var b_ih, Var b_hh);
+  // Sums step blocks: out[i] = s * sum_t x[t*batch + i], x [steps*batch x D] -> [batch x D].
+  Var sum_steps(Var x, int steps, float s);
+
+  // ---- convolution: input [in_c x in_h*in_w] (one image), w [out_c x in_c*k*k], b [1 x out_c]
+  // -> [out_c x oh*ow]; valid padding, square stride (the runtime's conv2d).
+  Var conv2d(Var input, const Conv2dGeom& geom, Var w, Var b);
+
+  // ---- losses and policy-gradient terms (scalars are 1 x 1)
+  // Weighted softmax cross-entropy over the first `valid_cols` columns of each row:
+  //   loss = (1/norm) sum_r weight[r] * -log softmax(logits[r])[target[r]]; weight 0 = masked row.
+  Var softmax_xent(Var logits, int valid_cols, const int* targets, const float* weights, float norm);
+  Var log_softmax(Var logits);      // row-wise over all columns
+  Var entropy(Var logits);          // [rows x 1]: -sum p log p of softmax(logits[r])
+  Var gather_cols(Var x, const int* cols);  // [rows x 1]: x[r, cols[r]]
+  // PPO clipped surrogate (to minimise): -mean_r min(ratio*A, clip(ratio, 1-e, 1+e)*A),
+  // ratio = exp(logp - old_logp); logp [rows x 1].
+  Var ppo_clip(Var logp, const float* old_logp, const float* advantages, float clip_eps);
+  // Value loss 0.5 * mean_r (v - returns)^2, v [rows x 1].
+  Var value_loss(Var v, const float* returns);
+  Var sum_all(Var x);   // 1 x 1
+  Var mean_all(Var x);  // 1 x 1
+
+  // Seeds d loss / d loss = 1 and runs the tape backwards. `loss` must be 1 x 1.
+  void backward(Var loss);
+
+  const TensorRef& ref(Var x) const { return tensors_[std::size_t(x.id)]; }
+  float scalar(Var x) const { return ref(x).v[0]; }
+  std::size_t num_ops() const { return nodes_.size(); }
+  const FloatArena& arena() const { return arena_; }
+
+ private:
+  enum class Op : uint8_t {
+    Leaf, View, Linear, Matmul, Add, Mul, AddBias, Scale, Concat, Relu, Sigmoid, Tanh, GatedPair, Gru,
+    SumSteps, Conv2d, SoftmaxXent, LogSoftmax, Entropy, Gather, PpoClip, ValueLoss, SumAll
+  };
+  struct Node {
+    Op op = Op::Leaf;
+    int out = -1;
+    int in[6] = {-1, -1, -1, -1, -1, -1};
+    int i0 = 0, i1 = 0;
+    float f0 = 0.f, f1 = 0.f;
+    const int* ip = nullptr;
+    const float* fp0 = nullptr;
+    const float* fp1 = nullptr;
+    float* saved = nullptr;
+    Conv2dGeom geom;
+  };
+  Var make(int rows, int cols, bool grad);
+  bool needs_grad(Var x) const { return ref(x).g != nullptr; }
+  Node& record(Op op, Var out);
+  void backward_node(const Node& n);
+
+  std::vector<TensorRef> tensors_;
+  std::vector<Node> nodes_;
+  FloatArena arena_;
+};
+
+}  // namespace tp::train
