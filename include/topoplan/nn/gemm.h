@@ -40,10 +40,45 @@ struct GemmArgs {
   int ldc = 0;
   float beta = 0.0f;
   const float* bias = nullptr;
+  // B is a weight that stays unchanged (same pointer, same values) while the context lives: a
+  // oneDNN context may keep a copy packed in its preferred layout (the trainer, which updates
+  // weights in place, leaves this false).
+  bool b_constant = false;
 };
 void gemm(GemmBackend backend, const GemmArgs& args);
 
+// A per-state GEMM executor: the backend plus, for oneDNN, a small cache of matmul primitives
+// keyed by shape (and strides, beta, bias). Creating a oneDNN primitive costs far more than
+// running a small product, so each shape is created once, on its first use; states warm their
+// context up at create time so that forward passes hit the cache and never allocate. The Eigen
+// backend keeps nothing. Not thread-safe: one context per thread (worker threads own theirs).
+// Calls made through a oneDNN context run single-threaded on the calling thread (the context
+// sets the OpenMP thread count to 1 around each product and restores it).
+class DnnlGemmCache;
+class GemmContext {
+ public:
+  explicit GemmContext(GemmBackend backend = default_gemm_backend());
+  ~GemmContext();
+  GemmContext(GemmContext&& other) noexcept;
+  GemmContext& operator=(GemmContext&& other) noexcept;
+  GemmContext(const GemmContext&) = delete;
+  GemmContext& operator=(const GemmContext&) = delete;
+
+  GemmBackend backend() const { return backend_; }
+  // Number of shapes with a cached primitive (0 for Eigen).
+  int cached_shapes() const;
+  // Number of primitive creations so far (cache misses); tests use it to prove reuse.
+  int64_t misses() const;
+  void run(const GemmArgs& args);
+
+ private:
+  GemmBackend backend_;
+  DnnlGemmCache* dnnl_ = nullptr;  // owned; defined in gemm_dnnl.cpp
+};
+inline void gemm(GemmContext& context, const GemmArgs& args) { context.run(args); }
+
 // y[m x n] = x[m x k] * W^T + b, with W [n x k] in PyTorch layout; b may be null.
 void linear(GemmBackend backend, MatView x, MatView weight, const float* bias, MutMatView y);
+void linear(GemmContext& context, MatView x, MatView weight, const float* bias, MutMatView y);
 
 }  // namespace tp

@@ -2,6 +2,8 @@
 // next to these under the same names in src/nn/ (int8 weights, int32 accumulators).
 #pragma once
 
+#include <cstddef>
+
 #include "topoplan/core/arena.h"
 #include "topoplan/core/mat_view.h"
 #include "topoplan/nn/gemm.h"
@@ -39,10 +41,23 @@ struct GruLayerWeights {
 // x: [steps * batch x in], step-major. h: [batch x H], initial state in, final state out.
 // y (optional, may alias nothing): [steps * batch x H] outputs per step.
 // Scratch comes from `arena` and is released before return.
+// y may alias x when in == H (the input projection of all steps is done before the recurrence).
+// proj_chunk > 0 projects the input `proj_chunk` steps at a time instead of all at once (so the
+// product shapes do not depend on `steps`; a oneDNN context then needs no new primitive).
+// If the arena cannot supply the scratch (3H * (steps + 1) * batch floats), h and y are left
+// untouched; callers size their arena with gru_sequence_scratch_floats().
 void gru_layer_sequence(GemmBackend backend, const GruLayerWeights& w, MatView x, int steps,
                         int batch, MutMatView h, MutMatView y, Arena& arena);
-// One GRU cell step for `batch` rows: h <- GRU(x, h).
+void gru_layer_sequence(GemmContext& context, const GruLayerWeights& w, MatView x, int steps,
+                        int batch, MutMatView h, MutMatView y, Arena& arena, int proj_chunk = 0);
+std::size_t gru_sequence_scratch_floats(int hidden, int steps, int batch, int proj_chunk = 0);
+// One GRU cell step for `batch` rows: h <- GRU(x, h). Scratch: 6H * batch floats.
 void gru_cell(GemmBackend backend, const GruLayerWeights& w, MatView x, MutMatView h, Arena& arena);
+void gru_cell(GemmContext& context, const GruLayerWeights& w, MatView x, MutMatView h, Arena& arena);
+// The element-wise part of a GRU step for `batch` rows: gi = W_i x + b_i and gh = W_h h + b_h
+// ([batch x 3H] each, gates r, z, n), h_prev [batch x H] -> h_out (may alias h_prev).
+void gru_gates(const float* gi, const float* gh, const float* h_prev, float* h_out, int batch,
+               int hidden);
 
 // 2-D convolution, NCHW with batch 1, no padding ("valid"), square stride; weight
 // [out_c x in_c x kh x kw] (PyTorch), optional bias. Output [out_c x oh*ow].
@@ -52,7 +67,12 @@ struct Conv2dShape {
   int out_h() const { return (in_h - kernel) / stride + 1; }
   int out_w() const { return (in_w - kernel) / stride + 1; }
 };
+// Scratch: conv2d_scratch_floats(shape) floats (the im2col matrix); output untouched if the
+// arena cannot supply it.
 void conv2d(GemmBackend backend, const Conv2dShape& shape, const float* input, const float* weight,
             const float* bias, float* output, Arena& arena);
+void conv2d(GemmContext& context, const Conv2dShape& shape, const float* input, const float* weight,
+            const float* bias, float* output, Arena& arena);
+std::size_t conv2d_scratch_floats(const Conv2dShape& shape);
 
 }  // namespace tp

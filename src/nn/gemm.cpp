@@ -1,0 +1,138 @@
+// gemm() dispatch and the Eigen backend.
+#include "topoplan/nn/gemm.h"
+
+#include <utility>
+
+#include "nn/gemm_dnnl.h"
+
+namespace tp {
+
+const char* gemm_backend_name(GemmBackend backend) {
+  switch (backend) {
+    case GemmBackend::Eigen: return "eigen";
+    case GemmBackend::Dnnl: return "dnnl";
+  }
+  return "unknown";
+}
+
+bool gemm_backend_available(GemmBackend backend) {
+  if (backend == GemmBackend::Eigen) return true;
+#if defined(TOPOPLAN_HAVE_DNNL)
+  if (backend == GemmBackend::Dnnl) return true;
+#endif
+  return false;
+}
+
+GemmBackend default_gemm_backend() {
+#if defined(TOPOPLAN_HAVE_DNNL)
+  return GemmBackend::Dnnl;
+#else
+  return GemmBackend::Eigen;
+#endif
+}
+
+namespace {
+
+using Stride = Eigen::OuterStride<>;
+using ConstStrided = Eigen::Map<const RowMatrix, 0, Stride>;
+using Strided = Eigen::Map<RowMatrix, 0, Stride>;
+
+void gemm_eigen(const GemmArgs& g) {
+  if (g.m <= 0 || g.n <= 0) return;
+  Strided c(g.c, g.m, g.n, Stride(g.ldc));
+  if (g.k <= 0) {
+    if (g.beta == 0.0f) c.setZero();
+  } else {
+    ConstStrided a(g.a, g.m, g.k, Stride(g.lda));
+    if (g.trans_b) {
+      ConstStrided b(g.b, g.n, g.k, Stride(g.ldb));
+      if (g.beta == 0.0f) c.noalias() = a * b.transpose();
+      else c.noalias() += a * b.transpose();
+    } else {
+      ConstStrided b(g.b, g.k, g.n, Stride(g.ldb));
+      if (g.beta == 0.0f) c.noalias() = a * b;
+      else c.noalias() += a * b;
+    }
+  }
+  if (g.bias != nullptr) c.rowwise() += Eigen::Map<const Eigen::RowVectorXf>(g.bias, g.n);
+}
+
+}  // namespace
+
+#if !defined(TOPOPLAN_HAVE_DNNL)
+namespace detail {
+DnnlGemmCache* dnnl_cache_create() { return nullptr; }
+void dnnl_cache_destroy(DnnlGemmCache*) {}
+bool dnnl_cache_run(DnnlGemmCache*, const GemmArgs&) { return false; }
+int dnnl_cache_size(const DnnlGemmCache*) { return 0; }
+int64_t dnnl_cache_misses(const DnnlGemmCache*) { return 0; }
+}  // namespace detail
+#endif
+
+GemmContext::GemmContext(GemmBackend backend) : backend_(backend) {
+  // a build without oneDNN (or a host where it fails) runs the Eigen path
+  if (backend_ == GemmBackend::Dnnl) {
+    dnnl_ = gemm_backend_available(GemmBackend::Dnnl) ? detail::dnnl_cache_create() : nullptr;
+    if (dnnl_ == nullptr) backend_ = GemmBackend::Eigen;
+  }
+}
+
+GemmContext::~GemmContext() { detail::dnnl_cache_destroy(dnnl_); }
+
+GemmContext::GemmContext(GemmContext&& other) noexcept
+    : backend_(other.backend_), dnnl_(std::exchange(other.dnnl_, nullptr)) {
+  other.backend_ = GemmBackend::Eigen;
+}
+
+GemmContext& GemmContext::operator=(GemmContext&& other) noexcept {
+  if (this != &other) {
+    detail::dnnl_cache_destroy(dnnl_);
+    backend_ = other.backend_;
+    dnnl_ = std::exchange(other.dnnl_, nullptr);
+    other.backend_ = GemmBackend::Eigen;
+  }
+  return *this;
+}
+
+int GemmContext::cached_shapes() const { return detail::dnnl_cache_size(dnnl_); }
+int64_t GemmContext::misses() const { return detail::dnnl_cache_misses(dnnl_); }
+
+void GemmContext::run(const GemmArgs& args) {
+  if (dnnl_ != nullptr && args.m > 0 && args.n > 0 && args.k > 0) {
+    if (detail::dnnl_cache_run(dnnl_, args)) return;
+  }
+  gemm_eigen(args);
+}
+
+void gemm(GemmBackend backend, const GemmArgs& args) {
+  if (backend == GemmBackend::Eigen) {
+    gemm_eigen(args);
+    return;
+  }
+  // one-off call: a throwaway context (primitive created every time; states keep a context)
+  GemmContext context(backend);
+  context.run(args);
+}
+
+void linear(GemmContext& context, MatView x, MatView weight, const float* bias, MutMatView y) {
+  GemmArgs g;
+  g.m = x.rows;
+  g.n = weight.rows;
+  g.k = x.cols;
+  g.a = x.data;
+  g.lda = x.cols;
+  g.b = weight.data;
+  g.ldb = weight.cols;
+  g.trans_b = true;
+  g.c = y.data;
+  g.ldc = y.cols;
+  g.bias = bias;
+  context.run(g);
+}
+
+void linear(GemmBackend backend, MatView x, MatView weight, const float* bias, MutMatView y) {
+  GemmContext context(backend);
+  linear(context, x, weight, bias, y);
+}
+
+}  // namespace tp

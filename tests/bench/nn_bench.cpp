@@ -1,0 +1,91 @@
+// Kernel benchmarks: the planner's GEMM shapes on each backend, the GRU layer and the element-wise
+// kernels. Run: build/bin/bench_nn --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <vector>
+
+#include "topoplan/core/rng.h"
+#include "topoplan/nn/gemm.h"
+#include "topoplan/nn/kernels.h"
+
+namespace {
+
+std::vector<float> random_vector(std::size_t n, uint64_t seed) {
+  tp::Rng rng(seed);
+  std::vector<float> v(n);
+  for (auto& x : v) x = rng.uniform(-0.5f, 0.5f);
+  return v;
+}
+
+// C[m x n] = A[m x k] B[n x k]^T + bias, the Linear / GRU projection shape
+void BM_Gemm(benchmark::State& state) {
+  const auto backend = static_cast<tp::GemmBackend>(state.range(0));
+  const int m = int(state.range(1)), n = int(state.range(2)), k = int(state.range(3));
+  if (!tp::gemm_backend_available(backend)) {
+    state.SkipWithError("backend not built");
+    return;
+  }
+  auto a = random_vector(std::size_t(m) * k, 1), b = random_vector(std::size_t(n) * k, 2);
+  auto bias = random_vector(n, 3);
+  std::vector<float> c(std::size_t(m) * n);
+  tp::GemmContext context(backend);
+  tp::GemmArgs g;
+  g.m = m; g.n = n; g.k = k; g.a = a.data(); g.lda = k; g.b = b.data(); g.ldb = k;
+  g.c = c.data(); g.ldc = n; g.bias = bias.data(); g.b_constant = state.range(4) != 0;
+  context.run(g);
+  for (auto _ : state) {
+    context.run(g);
+    benchmark::DoNotOptimize(c.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * m * n * k, benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+  state.SetLabel(tp::gemm_backend_name(backend));
+}
+// paper planner: GRU input projection over all pairs, recurrence per neighbour, pair split;
+// 64-wide planner; policy fc and GRU cell (m = 1)
+// (last argument: B constant, so oneDNN may pack it once)
+#define GEMM_SHAPES(B, P)                                                                    \
+  ->Args({B, 1024, 768, 256, P})->Args({B, 32, 768, 256, P})->Args({B, 32, 256, 865, P})    \
+  ->Args({B, 1024, 192, 64, P})->Args({B, 32, 192, 64, P})->Args({B, 1, 512, 1024, P})       \
+  ->Args({B, 1, 1536, 515, P})
+BENCHMARK(BM_Gemm) GEMM_SHAPES(0, 0) GEMM_SHAPES(1, 0) GEMM_SHAPES(1, 1);
+
+void BM_GruLayer(benchmark::State& state) {
+  const auto backend = static_cast<tp::GemmBackend>(state.range(0));
+  const int H = int(state.range(1)), steps = 32, batch = 32;
+  auto wih = random_vector(3 * H * H, 4), whh = random_vector(3 * H * H, 5);
+  auto bih = random_vector(3 * H, 6), bhh = random_vector(3 * H, 7);
+  auto x = random_vector(std::size_t(steps) * batch * H, 8);
+  std::vector<float> h(std::size_t(batch) * H, 0.0f), y(std::size_t(steps) * batch * H);
+  tp::GruLayerWeights w{{wih.data(), 3 * H, H}, {whh.data(), 3 * H, H}, bih.data(), bhh.data()};
+  tp::AlignedBuffer mem = tp::allocate_aligned(tp::gru_sequence_scratch_floats(H, steps, batch) * 4 + 256);
+  tp::Arena arena(mem.get(), tp::gru_sequence_scratch_floats(H, steps, batch) * 4 + 256);
+  tp::GemmContext context(backend);
+  for (auto _ : state) {
+    tp::gru_layer_sequence(context, w, {x.data(), steps * batch, H}, steps, batch, {h.data(), batch, H},
+                           {y.data(), steps * batch, H}, arena);
+    benchmark::DoNotOptimize(h.data());
+  }
+  const double flops = 2.0 * 2 * steps * batch * H * 3.0 * H;
+  state.counters["GFLOP/s"] = benchmark::Counter(flops, benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+  state.SetLabel(tp::gemm_backend_name(backend));
+}
+BENCHMARK(BM_GruLayer)->Args({0, 256})->Args({1, 256})->Args({0, 64})->Args({1, 64});
+
+void BM_PairMessages(benchmark::State& state) {
+  const int n = 32, m = int(state.range(0));
+  auto a = random_vector(n * m, 9), b = random_vector(n * m, 10), c = random_vector(n * m, 11),
+       d = random_vector(n * m, 12);
+  std::vector<float> out(std::size_t(n) * n * m);
+  for (auto _ : state) {
+    tp::gated_pair_messages({a.data(), n, m}, {b.data(), n, m}, {c.data(), n, m}, {d.data(), n, m},
+                            {out.data(), n * n, m});
+    benchmark::DoNotOptimize(out.data());
+  }
+}
+BENCHMARK(BM_PairMessages)->Arg(64)->Arg(256);
+
+}  // namespace
+
+BENCHMARK_MAIN();
