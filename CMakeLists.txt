@@ -156,9 +156,9 @@ foreach(dep topoplan_data topoplan_sim topoplan_viz topoplan_train)
 endforeach()
 
 # ---- examples --------------------------------------------------------------------------------
-add_executable(plan_c examples/plan_c.c)
+add_executable(plan_c examples/plan_c.c examples/graph_json_c.c)
 target_link_libraries(plan_c PRIVATE topoplan_runtime m stdc++)
-add_executable(plan_cpp examples/plan_cpp.cpp)
+add_executable(plan_cpp examples/plan_cpp.cpp examples/graph_json_c.c)
 target_link_libraries(plan_cpp PRIVATE topoplan_runtime)
 
 # ---- tests and benchmarks ----------------------------------------------------------------------

@@ -16,9 +16,10 @@
  *
  * Errors
  *   Every function that can fail returns a tp_status (TP_OK = 0). tp_status_string(code) is a
- *   static message; tp_model_errmsg / tp_state_errmsg / tp_map_errmsg give the detail of the
- *   last failure on that handle (valid until the next call on the handle). A failing call
- *   changes no state. Functions on a NULL handle return TP_ERR_NULL_ARGUMENT.
+ *   static message; tp_state_errmsg / tp_map_errmsg give the detail of the last failure on that
+ *   handle (valid until the next failing call on the handle). Models are immutable and shared,
+ *   so model loading writes its detail into a caller buffer instead. A failing call changes no
+ *   state. Functions on a NULL handle return TP_ERR_NULL_ARGUMENT.
  *
  * Memory
  *   Allocation happens only in *_load_*, *_create* and tp_map_create. plan_next_waypoint(),
@@ -94,6 +95,9 @@ tp_status tp_state_create_in(const tp_model* model, tp_backend backend, void* me
                              tp_state** out);
 void tp_state_free(tp_state* state);
 const char* tp_state_errmsg(const tp_state* state);
+/* Number of network passes this state has run (a planner state counts forward passes; the
+ * plan cache makes repeated queries on an unchanged map and target cost none). */
+int64_t tp_state_network_passes(const tp_state* state);
 
 /* ---- topological map ---------------------------------------------------------------------- */
 /* capacity: max nodes (a planner's N); feature_dim: K (0 = no features); sigma: eq. 7 kernel

@@ -1,0 +1,297 @@
+// Runs the C-compiled checks of capi_c_helpers.c and the checks that need C++ around them:
+// no allocation inside plan_next_waypoint() and tp_policy_step(), and same inputs -> same bits.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "topoplan.h"
+#include "topoplan/core/rng.h"
+#include "topoplan/core/tpw.h"
+#include "topoplan/models/planner_gnn.h"
+#include "topoplan/models/policy.h"
+
+extern "C" {
+const char* capi_c_versions(void);
+const char* capi_c_map_bad_arguments(void);
+const char* capi_c_symbolic_planning(void);
+const char* capi_c_neural_planning(const char* planner_path, const char* policy_path, int K);
+const char* capi_c_policy(const char* policy_path, int channels, int image, int goal_dim);
+}
+
+// ---- allocation counting: malloc and friends interposed for this test binary (glibc) ----------
+#if defined(__SANITIZE_ADDRESS__)
+#define TOPOPLAN_COUNT_ALLOCATIONS 0
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define TOPOPLAN_COUNT_ALLOCATIONS 0
+#endif
+#endif
+#ifndef TOPOPLAN_COUNT_ALLOCATIONS
+#define TOPOPLAN_COUNT_ALLOCATIONS 1
+#endif
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+#if TOPOPLAN_COUNT_ALLOCATIONS
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void* __libc_memalign(size_t, size_t);
+void __libc_free(void*);
+
+void* malloc(size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
+  return __libc_malloc(n);
+}
+void* calloc(size_t a, size_t b) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
+  return __libc_calloc(a, b);
+}
+void* realloc(void* p, size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
+  return __libc_realloc(p, n);
+}
+void* aligned_alloc(size_t align, size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
+  return __libc_memalign(align, n);
+}
+void* memalign(size_t align, size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
+  return __libc_memalign(align, n);
+}
+int posix_memalign(void** out, size_t align, size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
+  *out = __libc_memalign(align, n);
+  return *out ? 0 : 12;
+}
+void free(void* p) { __libc_free(p); }
+}
+#endif
+
+namespace {
+
+struct CountAllocations {
+  CountAllocations() {
+    g_allocations = 0;
+    g_counting = true;
+  }
+  ~CountAllocations() { g_counting = false; }
+  long count() const { return g_allocations.load(); }
+};
+
+// Random weights for a model spec (independent of the project's initialiser).
+std::string write_random_model(const tp::ModelSpec& spec, uint64_t seed, const std::string& name) {
+  tp::WeightWriter w(spec.kind);
+  for (const auto& h : spec.hparams) EXPECT_EQ(w.set_hparam(h.key, h.value), TP_OK);
+  tp::Rng rng(seed);
+  for (const auto& t : spec.tensors) {
+    int64_t n = 1;
+    for (int64_t d : t.shape) n *= d;
+    const int64_t fan_in = t.shape.size() > 1 ? n / t.shape[0] : 1;
+    const float scale = 1.5f / std::sqrt(float(fan_in));
+    std::vector<float> v(std::size_t(n));
+    for (auto& x : v) x = rng.uniform(-scale, scale);
+    EXPECT_EQ(w.add_f32(t.name, t.shape, v.data()), TP_OK);
+  }
+  const std::string path = ::testing::TempDir() + name;
+  EXPECT_EQ(w.write(path), TP_OK);
+  return path;
+}
+
+std::string embedded_planner_path() {
+  static const std::string p = write_random_model(tp::PlannerConfig::embedded().spec(), 1, "capi_planner.tpw");
+  return p;
+}
+std::string embedded_policy_path() {
+  static const std::string p = write_random_model(tp::PolicyConfig::embedded().spec(), 2, "capi_policy.tpw");
+  return p;
+}
+
+#define EXPECT_C_OK(call)                  \
+  do {                                     \
+    const char* err_ = (call);             \
+    EXPECT_EQ(err_, nullptr) << (err_ ? err_ : ""); \
+  } while (0)
+
+TEST(CApi, VersionsFromC) { EXPECT_C_OK(capi_c_versions()); }
+TEST(CApi, MapBadArgumentsFromC) { EXPECT_C_OK(capi_c_map_bad_arguments()); }
+TEST(CApi, SymbolicPlanningFromC) { EXPECT_C_OK(capi_c_symbolic_planning()); }
+
+TEST(CApi, NeuralPlanningFromC) {
+  EXPECT_C_OK(capi_c_neural_planning(embedded_planner_path().c_str(), embedded_policy_path().c_str(),
+                                     tp::PlannerConfig::embedded().K));
+}
+
+TEST(CApi, PolicyFromC) {
+  const tp::PolicyConfig c = tp::PolicyConfig::embedded();
+  EXPECT_C_OK(capi_c_policy(embedded_policy_path().c_str(), c.channels, c.image, c.goal_dim));
+}
+
+TEST(CApi, StatusStringsAreDistinct) {
+  for (int a = 0; a < TP_STATUS_COUNT_; ++a) {
+    const char* sa = tp_status_string(tp_status(a));
+    ASSERT_NE(sa, nullptr);
+    if (std::strcmp(sa, "unknown status code") == 0) continue;  // unused numbers between groups
+    for (int b = a + 1; b < TP_STATUS_COUNT_; ++b) EXPECT_STRNE(sa, tp_status_string(tp_status(b))) << a << " " << b;
+  }
+}
+
+TEST(CApi, CorruptBuffersGetSpecificStatus) {
+  std::vector<uint8_t> bytes;
+  ASSERT_EQ(tp::read_file(embedded_policy_path(), &bytes, nullptr), TP_OK);
+  void* mem = std::aligned_alloc(64, (bytes.size() + 63) / 64 * 64);
+  std::memcpy(mem, bytes.data(), bytes.size());
+  tp_model* m = nullptr;
+  char detail[256] = {0};
+  ASSERT_EQ(tp_model_load_buffer(mem, bytes.size(), &m, detail, sizeof detail), TP_OK);
+  tp_model_free(m);
+  static_cast<uint8_t*>(mem)[bytes.size() / 2] ^= 0x40;  // one flipped bit in the data
+  EXPECT_EQ(tp_model_load_buffer(mem, bytes.size(), &m, detail, sizeof detail), TP_ERR_BAD_CHECKSUM);
+  EXPECT_EQ(m, nullptr);
+  EXPECT_GT(std::strlen(detail), 0u);
+  EXPECT_EQ(tp_model_load_buffer(mem, bytes.size() - 1, &m, detail, sizeof detail), TP_ERR_FILE_TRUNCATED);
+  EXPECT_EQ(tp_model_load_buffer(static_cast<uint8_t*>(mem) + 1, 100, &m, detail, sizeof detail), TP_ERR_MISALIGNED);
+  std::free(mem);
+}
+
+// A map with n nodes on a grid, random symmetric probabilities and features.
+tp_map* random_map(int capacity, int n, int K, uint64_t seed) {
+  tp_map* m = nullptr;
+  EXPECT_EQ(tp_map_create(capacity, K, 1.0f, &m), TP_OK);
+  tp::Rng rng(seed);
+  std::vector<float> f(std::size_t(K)), probs(std::size_t(capacity));
+  for (int i = 0; i < n; ++i) {
+    for (auto& x : f) x = rng.uniform(-1, 1);
+    for (int j = 0; j < i; ++j) probs[std::size_t(j)] = rng.uniform();
+    EXPECT_EQ(tp_map_insert(m, float(i % 6) * 1.5f, float(i / 6) * 1.5f, 0, K ? f.data() : nullptr, probs.data(),
+                            probs.data(), nullptr),
+              TP_OK);
+  }
+  return m;
+}
+
+void no_allocation_planning(tp_backend backend) {
+  tp_model* model = nullptr;
+  ASSERT_EQ(tp_model_load_file(embedded_planner_path().c_str(), &model, nullptr, 0), TP_OK);
+  tp_state* state = nullptr;
+  ASSERT_EQ(tp_state_create(model, backend, 1, &state), TP_OK);
+  const int K = tp::PlannerConfig::embedded().K;
+  tp_map* m = random_map(32, 20, K, 5);
+  tp_plan_request r = tp_plan_request_default();
+  r.current_node = 3;
+  r.target_node = 17;
+  tp_waypoint w;
+  // warm-up pass (first-use initialisation such as backend primitive caches may allocate here)
+  ASSERT_EQ(plan_next_waypoint(m, state, &r, &w), TP_OK);
+  ASSERT_EQ(tp_map_set_edge(m, 1, 2, 0.5f, 1), TP_OK);
+  {
+    CountAllocations count;
+    for (int target = 0; target < 20; ++target) {
+      r.target_node = target;
+      ASSERT_EQ(plan_next_waypoint(m, state, &r, &w), TP_OK);  // a network pass each
+    }
+    r.planner = TP_PLANNER_CUSTOM_COST;
+    ASSERT_EQ(plan_next_waypoint(m, nullptr, &r, &w), TP_OK);
+    r.planner = TP_PLANNER_THRESHOLD;
+    r.threshold = 0.2f;
+    ASSERT_EQ(plan_next_waypoint(m, nullptr, &r, &w), TP_OK);
+    r.planner = TP_PLANNER_BELLMAN_FORD;
+    ASSERT_EQ(plan_next_waypoint(m, nullptr, &r, &w), TP_OK);
+    EXPECT_EQ(count.count(), 0) << "allocations inside plan_next_waypoint()";
+  }
+  EXPECT_GE(tp_state_network_passes(state), 20);
+  tp_map_free(m);
+  tp_state_free(state);
+  tp_model_free(model);
+}
+
+TEST(CApi, NoAllocationInPlanNextWaypointEigen) {
+  if (!TOPOPLAN_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  no_allocation_planning(TP_BACKEND_EIGEN);
+}
+
+TEST(CApi, NoAllocationInPlanNextWaypointDnnl) {
+  if (!TOPOPLAN_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  if (!tp::gemm_backend_available(tp::GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not compiled in";
+  no_allocation_planning(TP_BACKEND_DNNL);
+}
+
+TEST(CApi, NoAllocationInPolicyStep) {
+  if (!TOPOPLAN_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  tp_model* model = nullptr;
+  ASSERT_EQ(tp_model_load_file(embedded_policy_path().c_str(), &model, nullptr, 0), TP_OK);
+  const tp::PolicyConfig c = tp::PolicyConfig::embedded();
+  for (tp_backend be : {TP_BACKEND_EIGEN, TP_BACKEND_DEFAULT}) {
+    tp_state* s = nullptr;
+    ASSERT_EQ(tp_state_create(model, be, 1, &s), TP_OK);
+    std::vector<float> obs(std::size_t(c.channels) * c.image * c.image, 0.25f);
+    const float goal[3] = {1.0f, 0.0f, 1.0f};
+    tp_action a;
+    ASSERT_EQ(tp_policy_step(s, obs.data(), goal, &a, nullptr, nullptr), TP_OK);
+    {
+      CountAllocations count;
+      for (int i = 0; i < 10; ++i) ASSERT_EQ(tp_policy_step(s, obs.data(), goal, &a, nullptr, nullptr), TP_OK);
+      EXPECT_EQ(count.count(), 0) << "allocations inside tp_policy_step()";
+    }
+    tp_state_free(s);
+  }
+  tp_model_free(model);
+}
+
+TEST(CApi, SameInputsSameBits) {
+  tp_model* model = nullptr;
+  ASSERT_EQ(tp_model_load_file(embedded_planner_path().c_str(), &model, nullptr, 0), TP_OK);
+  const int K = tp::PlannerConfig::embedded().K;
+  std::vector<float> first;
+  for (int run = 0; run < 3; ++run) {
+    tp_state* state = nullptr;
+    ASSERT_EQ(tp_state_create(model, TP_BACKEND_DEFAULT, 1, &state), TP_OK);
+    tp_map* m = random_map(32, 25, K, 9);
+    tp_plan_request r = tp_plan_request_default();
+    r.target_node = 11;
+    std::vector<int> hops(25);
+    std::vector<float> cost(25);
+    ASSERT_EQ(tp_planner_plan(m, state, &r, hops.data(), cost.data(), nullptr, 0, nullptr), TP_OK);
+    if (run == 0) {
+      first = cost;
+    } else {
+      EXPECT_EQ(std::memcmp(first.data(), cost.data(), sizeof(float) * 25), 0) << "run " << run;
+    }
+    tp_map_free(m);
+    tp_state_free(state);
+  }
+  tp_model_free(model);
+}
+
+TEST(CApi, CallerMemoryState) {
+  tp_model* model = nullptr;
+  ASSERT_EQ(tp_model_load_file(embedded_planner_path().c_str(), &model, nullptr, 0), TP_OK);
+  const size_t need = tp_model_state_bytes(model);
+  ASSERT_GT(need, 0u);
+  void* mem = std::aligned_alloc(64, (need + 63) / 64 * 64);
+  tp_state* s = nullptr;
+  EXPECT_EQ(tp_state_create_in(model, TP_BACKEND_EIGEN, mem, need - 64, &s), TP_ERR_BUFFER_TOO_SMALL);
+  EXPECT_EQ(s, nullptr);
+  EXPECT_EQ(tp_state_create_in(model, TP_BACKEND_EIGEN, static_cast<char*>(mem) + 8, need, &s), TP_ERR_MISALIGNED);
+  ASSERT_EQ(tp_state_create_in(model, TP_BACKEND_EIGEN, mem, need, &s), TP_OK);
+  tp_map* m = random_map(32, 12, tp::PlannerConfig::embedded().K, 3);
+  tp_plan_request r = tp_plan_request_default();
+  r.target_node = 5;
+  tp_waypoint w;
+  EXPECT_EQ(plan_next_waypoint(m, s, &r, &w), TP_OK);
+  tp_map_free(m);
+  tp_state_free(s);
+  std::free(mem);
+  tp_model_free(model);
+}
+
+}  // namespace
