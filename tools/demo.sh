@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The main job: builds topoplan and plans on the bundled apartment graph with the shipped
+# weights, through the command line and through the C example.
+#   bash tools/demo.sh                 from the repository root
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash tools/install-deps.sh
+cmake --preset release >/dev/null
+cmake --build --preset release -j "$(nproc)" --target topoplan plan_c plan_cpp
+graph=examples/graphs/apartment.json
+echo "== topoplan plan: symbolic custom cost on $graph"
+build/bin/topoplan plan --graph "$graph" --source 0 --target 9 --planner custom-cost --lambda 1
+weights=weights/planner_probs_embedded.tpw
+if [ -f "$weights" ]; then
+  echo "== topoplan plan: neural planner ($weights)"
+  build/bin/topoplan plan --graph "$graph" --source 0 --target 9 --planner neural --weights "$weights"
+  echo "== C example (plan_next_waypoint)"
+  build/bin/plan_c "$graph" 0 9 "$weights"
+else
+  echo "== C example (plan_next_waypoint, custom cost)"
+  build/bin/plan_c "$graph" 0 9
+fi
