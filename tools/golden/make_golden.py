@@ -227,13 +227,17 @@ class PlannerRef(nn.Module):
         self.F = F
         self.msg_w1 = nn.Linear(2 * F, c["M"])
         self.msg_w2 = nn.Linear(2 * F, c["M"])
-        self.gru = nn.GRU(c["M"], c["H"], c["gru_layers"])  # seq = neighbours j, batch = nodes i
+        self.agg = c.get("aggregation", 0)  # 0 GRU (the paper), 1 sum, 2 mean (the ablation)
+        if self.agg == 0:
+            self.gru = nn.GRU(c["M"], c["H"], c["gru_layers"])  # seq = neighbours j, batch = nodes i
+        else:
+            assert c["H"] == c["M"]
         self.mlp = nn.Sequential(nn.Linear(c["H"], c["R"]), nn.ReLU(), nn.Linear(c["R"], c["R"]))
         self.head = nn.Linear(c["R"], N)
 
     def tensor_order(self):
         names = ["msg_w1.weight", "msg_w1.bias", "msg_w2.weight", "msg_w2.bias"]
-        for l in range(self.c["gru_layers"]):
+        for l in range(self.c["gru_layers"] if self.agg == 0 else 0):
             names += [f"gru.weight_ih_l{l}", f"gru.weight_hh_l{l}", f"gru.bias_ih_l{l}",
                       f"gru.bias_hh_l{l}"]
         names += ["mlp.0.weight", "mlp.0.bias", "mlp.2.weight", "mlp.2.bias", "head.weight",
@@ -284,6 +288,13 @@ class PlannerRef(nn.Module):
             F = nv.shape[1]
             pair = torch.cat([nv[:, None, :].expand(N, N, F), nv[None, :, :].expand(N, N, F)], 2)
             m = self.msg_w1(pair) * torch.sigmoid(self.msg_w2(pair))  # eq. (1), m[i, j]
+            if self.agg != 0:  # sum / mean over the valid neighbours instead of the GRU
+                hs = (m * valid[None, :, None]).sum(1)
+                if self.agg == 2:
+                    hs = hs / n
+                r = torch.relu(self.mlp(hs)) * valid[:, None]
+                rs.append(r[:n])
+                continue
             for j in range(N):  # eq. (2)-(3): neighbours in index order
                 _, h_new = self.gru(m[:, j, :].unsqueeze(0), h)
                 # padding neighbours never reach the GRU (the state stays as it is)
@@ -302,7 +313,7 @@ def planner_hparams(c):
             ("gru_layers", c["gru_layers"]), ("R", c["R"]), ("steps", c["steps"]),
             ("use_visual", int(c["use_visual"])), ("input_probs", int(c["input_probs"])),
             ("input_adj", int(c["input_adj"])), ("carry_hidden", int(c["carry_hidden"])),
-            ("aggregation", 0)]
+            ("aggregation", c.get("aggregation", 0))]
 
 
 def random_graph(rng, c, n):
@@ -614,6 +625,12 @@ def main():
         planner_case(args.out, "planner_adjacency",
                      dict(PLANNER_SMALL, input_probs=False, input_adj=True, gru_layers=3), 9,
                      106, compact=False, gains=G)
+    if want("planner_sum"):
+        planner_case(args.out, "planner_sum", dict(PLANNER_SMALL, M=20, aggregation=1), 10, 107,
+                     compact=False, gains={"head.weight": 4.0})  # sums grow: smaller gains
+    if want("planner_mean"):
+        planner_case(args.out, "planner_mean", dict(PLANNER_SMALL, M=20, aggregation=2), 10, 108,
+                     compact=False, gains=G)
     if want("link_paper"):
         link_case(args.out, "link_paper", LINK_PAPER, 201, compact=True, gains=LINK_GAINS)
     if want("link_embedded"):
@@ -625,7 +642,7 @@ def main():
         policy_case(args.out, "policy_embedded", POLICY_EMBEDDED, 302, compact=True,
                     full_grad_limit=16384, gains=POLICY_GAINS)
     if want("policy_explore"):
-        policy_case(args.out, "policy_explore", POLICY_EXPLORE, 303, compact=False,
+        policy_case(args.out, "policy_explore", POLICY_EXPLORE, 303, compact=True,
                     gains=POLICY_GAINS)
     return 0
 
