@@ -214,5 +214,66 @@ inline double max_scaled_error(const float* got, const float* want, int64_t n, i
   return err;
 }
 
+// A gradient against the golden one of parameter `param` ("grad/<param>" in full, or the
+// "gradsum/<param>/..." summary of the large tensors). For the trainer's tests (issue 4).
+struct GradientCheck {
+  bool found = false;      // the file has a gradient for this parameter of this size
+  bool summary = false;    // compared through the summary (norm, sum, 512 sampled entries)
+  double max_abs = 0.0;    // max |g - ref| over the compared entries
+  double ref_norm = 0.0;   // L2 norm of the reference gradient
+  double norm_rel = 0.0;   // | |g| - |ref| | / |ref|
+  double sum_abs = 0.0;    // |sum g - sum ref|
+  int64_t entries = 0;     // entries compared
+  // max_abs relative to the tensor's RMS entry: a scale-free measure
+  double rms_relative() const {
+    const double rms = entries > 0 && ref_norm > 0 ? ref_norm / std::sqrt(double(numel)) : 0.0;
+    return rms > 0 ? max_abs / rms : max_abs;
+  }
+  int64_t numel = 0;
+};
+
+inline GradientCheck check_gradient(const GoldenFile& gold, const std::string& param, const float* grad,
+                                    int64_t numel) {
+  GradientCheck out;
+  out.numel = numel;
+  double norm = 0.0, sum = 0.0;
+  for (int64_t i = 0; i < numel; ++i) {
+    norm += double(grad[i]) * grad[i];
+    sum += grad[i];
+  }
+  norm = std::sqrt(norm);
+  const std::vector<float> full = gold.f32("grad/" + param);
+  if (!full.empty()) {
+    if (int64_t(full.size()) != numel) return out;
+    double rn = 0.0, rs = 0.0;
+    for (int64_t i = 0; i < numel; ++i) {
+      out.max_abs = std::max(out.max_abs, std::fabs(double(grad[i]) - full[std::size_t(i)]));
+      rn += double(full[std::size_t(i)]) * full[std::size_t(i)];
+      rs += full[std::size_t(i)];
+    }
+    out.found = true;
+    out.entries = numel;
+    out.ref_norm = std::sqrt(rn);
+    out.sum_abs = std::fabs(sum - rs);
+  } else {
+    const std::vector<double> rn = gold.f64("gradsum/" + param + "/norm");
+    const std::vector<double> rs = gold.f64("gradsum/" + param + "/sum");
+    const std::vector<int32_t> index = gold.i32("gradsum/" + param + "/index");
+    const std::vector<float> value = gold.f32("gradsum/" + param + "/value");
+    if (rn.size() != 1 || rs.size() != 1 || index.empty() || index.size() != value.size()) return out;
+    for (std::size_t k = 0; k < index.size(); ++k) {
+      if (index[k] < 0 || index[k] >= numel) return out;
+      out.max_abs = std::max(out.max_abs, std::fabs(double(grad[index[k]]) - value[k]));
+    }
+    out.found = true;
+    out.summary = true;
+    out.entries = int64_t(index.size());
+    out.ref_norm = rn[0];
+    out.sum_abs = std::fabs(sum - rs[0]);
+  }
+  out.norm_rel = out.ref_norm > 0 ? std::fabs(norm - out.ref_norm) / out.ref_norm : norm;
+  return out;
+}
+
 }  // namespace golden
 }  // namespace tp
