@@ -98,7 +98,8 @@ int GemmContext::cached_shapes() const { return detail::dnnl_cache_size(dnnl_); 
 int64_t GemmContext::misses() const { return detail::dnnl_cache_misses(dnnl_); }
 
 void GemmContext::run(const GemmArgs& args) {
-  if (dnnl_ != nullptr && args.m > 0 && args.n > 0 && args.k > 0) {
+  // a single row (a GEMV) runs faster through Eigen than through oneDNN's matmul here
+  if (dnnl_ != nullptr && args.m > 1 && args.n > 0 && args.k > 0) {
     if (detail::dnnl_cache_run(dnnl_, args)) return;
   }
   gemm_eigen(args);

@@ -33,6 +33,8 @@ struct LinkConfig {
   static Status from_file(const WeightFile& file, LinkConfig* out, ErrorDetail* detail);
   double encoder_flops() const;
   double link_flops() const;
+  // Side of the last conv output (4 for 64 x 64 inputs); the fc layer takes 64 * side^2 inputs.
+  int conv_side() const;
 };
 
 struct LinkWeights {
@@ -61,13 +63,20 @@ class LinkClassifier {
   std::size_t workspace_bytes() const;
 
   // obs: channels x image x image floats (CHW; RGB in [0, 1], depth in metres).
-  // Writes K features. Never allocates.
+  // Writes K features. Never allocates (with the oneDNN backend, pass a GemmContext kept per
+  // thread: the GemmBackend overload makes a throwaway context, hence new primitives, per call).
+  // Scratch comes from `arena` (workspace_bytes()) and is released before return.
   Status encode(const float* obs, Arena& arena, GemmBackend backend, float* features,
                 ErrorDetail* detail) const;
-  // Probability that two places see each other.
+  Status encode(const float* obs, Arena& arena, GemmContext& gemm, float* features,
+                ErrorDetail* detail) const;
+  // Probability that two places see each other; `logit` (nullable) gets the pre-sigmoid value.
   Status link_probability(const float* feature_i, const float* feature_j,
                           const float pose_ij[kRelativePoseDim], Arena& arena, GemmBackend backend,
                           float* probability, ErrorDetail* detail) const;
+  Status link_probability(const float* feature_i, const float* feature_j,
+                          const float pose_ij[kRelativePoseDim], Arena& arena, GemmContext& gemm,
+                          float* probability, ErrorDetail* detail, float* logit = nullptr) const;
 
  private:
   LinkConfig config_;

@@ -13,6 +13,24 @@
 // input; zero at deployment), t = target flag, d = distances normalised by the matrix max,
 // s = one-hot node id. A graph with n < N nodes uses nodes 0..n-1: padding nodes are neither
 // predicted nor passed through (their messages are never fed to the GRU).
+//
+// Exact conventions of this implementation (the golden vectors check them):
+//   - x_i has the fixed width input_dim(); for a graph of n < N nodes the columns j >= n of e, a
+//     and d are zero, s_i is one-hot in column i of N; padding nodes' rows never reach a valid
+//     node (valid nodes' messages use n_j, j < n, only) and the head's softmax runs over the
+//     columns 0..n-1 only (logits of columns >= n are dropped).
+//   - d = D / max(D over the valid n x n block); a block that is all zero is left as is.
+//   - every layer's GRU state starts at 0 before step 1 and is carried across the k steps
+//     (h^[0] of step s+1 = h^[n] of step s, per layer) unless carry_hidden = false, which resets
+//     it to 0 at every step. The last layer's final state feeds the MLP.
+//   - Aggregation::Sum / Mean (the ablation of the GRU): h_i = sum (or mean) over j < n of m_ij,
+//     then the same MLP; it needs H = M and has no GRU tensors (gru_layers is ignored).
+//   - the input adjacency a, when input_adjacency is on and PlannerInput::adjacency is null, is 0.
+// Performance: the x-part of the pair split (x is constant across steps) is projected once per
+// pass and only the r-part per step; the GRU input projection of a layer is one product over
+// all (i, j) pairs, followed by the recurrence over j. With threads > 1 the nodes i are split
+// into blocks, one per worker: a block's messages, GRU and MLP need the other blocks only
+// through their pair projections, so a pass has one barrier per step.
 #pragma once
 
 #include <cstddef>
@@ -94,8 +112,9 @@ class PlannerGnn {
   const PlannerConfig& config() const { return config_; }
   const PlannerWeights& weights() const { return weights_; }
 
-  // Bytes of scratch one forward pass needs (at n = N).
-  std::size_t workspace_bytes() const;
+  // Bytes of scratch one forward pass needs (at n = N), for a state with `threads` workers.
+  std::size_t workspace_bytes() const { return workspace_bytes(1); }
+  std::size_t workspace_bytes(int threads) const;
 
   // Runs the k message-passing steps and writes A: out_probs is n x n, row i = distribution of
   // node i's next hop over nodes 0..n-1. out_logits (n x n, optional) gets the pre-softmax values.
@@ -108,9 +127,16 @@ class PlannerGnn {
   PlannerWeights weights_;
 };
 
+struct PlannerScratch;  // planner_gnn.cpp: layout, GEMM contexts, worker threads
+
 // Per-thread mutable memory of a planner: scratch arena sized up front (owned or caller memory).
+// With options.threads > 1 the state owns threads - 1 worker threads (started at create, joined
+// at destruction) and one GemmContext per worker; create() runs one warm-up pass at n = N and
+// one at n < N so that the oneDNN primitives of every shape exist before the first real call.
+// A state is used by one thread at a time.
 class PlannerState {
  public:
+  ~PlannerState();
   // Owns its memory.
   static Status create(const PlannerGnn& model, const ExecOptions& options,
                        std::unique_ptr<PlannerState>* out, ErrorDetail* detail);
@@ -122,13 +148,19 @@ class PlannerState {
   const ExecOptions& options() const { return options_; }
   GemmBackend backend() const { return options_.backend; }
   const PlannerGnn* model() const { return model_; }
+  int threads() const;
 
  private:
-  PlannerState() = default;
+  friend class PlannerGnn;
+  PlannerState();
+  static Status make(const PlannerGnn& model, const ExecOptions& options, void* memory,
+                     std::size_t bytes, AlignedBuffer owned, std::unique_ptr<PlannerState>* out,
+                     ErrorDetail* detail);
   const PlannerGnn* model_ = nullptr;
   ExecOptions options_;
   AlignedBuffer owned_;
   Arena arena_;
+  std::unique_ptr<PlannerScratch> scratch_;
 };
 
 }  // namespace tp

@@ -33,6 +33,7 @@ struct PolicyConfig {
   ModelSpec spec() const;
   static Status from_file(const WeightFile& file, PolicyConfig* out, ErrorDetail* detail);
   double flops() const;
+  int conv_side() const;  // side of the last conv output (4 for 64 x 64)
 };
 
 struct PolicyWeights {
@@ -64,9 +65,13 @@ class Policy {
   std::size_t workspace_bytes() const;
 
   // One step: reads obs (CHW) and goal (goal_dim floats, may be null iff goal_dim == 0),
-  // updates hidden (hidden floats) in place, writes the output. Never allocates.
+  // updates hidden (hidden floats) in place, writes the output. Never allocates (with the oneDNN
+  // backend, pass a GemmContext kept per thread: the GemmBackend overload makes a throwaway
+  // context, hence new primitives, per call). Bad input leaves hidden unchanged.
   Status step(const float* obs, const float* goal, float* hidden, Arena& arena,
               GemmBackend backend, PolicyOutput* out, ErrorDetail* detail) const;
+  Status step(const float* obs, const float* goal, float* hidden, Arena& arena,
+              GemmContext& gemm, PolicyOutput* out, ErrorDetail* detail) const;
 
  private:
   PolicyConfig config_;

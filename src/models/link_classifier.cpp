@@ -1,0 +1,220 @@
+// LinkClassifier (paper section 3.3): observation encoder + f_link head.
+#include "topoplan/models/link_classifier.h"
+
+#include <cmath>
+#include <cstring>
+
+#include "models/conv_stack.h"
+
+namespace tp {
+
+LinkConfig LinkConfig::paper() { return LinkConfig{}; }
+
+LinkConfig LinkConfig::embedded() {
+  LinkConfig c;
+  c.K = 64;
+  c.link_hidden = 64;
+  return c;
+}
+
+bool LinkConfig::named(const char* name, LinkConfig* out) {
+  if (name == nullptr || out == nullptr) return false;
+  if (std::strcmp(name, "paper") == 0) {
+    *out = paper();
+    return true;
+  }
+  if (std::strcmp(name, "embedded") == 0) {
+    *out = embedded();
+    return true;
+  }
+  return false;
+}
+
+int LinkConfig::conv_side() const { return detail::conv_stack_side(image); }
+
+Status LinkConfig::validate(ErrorDetail* detail) const {
+  auto bad = [&](const char* what, int v) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "link classifier %s = %d is out of range", what, v);
+  };
+  if (channels < 1 || channels > 16) return bad("channels", channels);
+  if (image < 36 || image > 512) return bad("image", image);  // 36: the smallest the convs take
+  if (K < 1 || K > 65536) return bad("K", K);
+  if (link_hidden < 1 || link_hidden > 65536) return bad("link_hidden", link_hidden);
+  return TP_OK;
+}
+
+ModelSpec LinkConfig::spec() const {
+  ModelSpec s;
+  s.kind = ModelKind::LinkClassifier;
+  s.hparams = {{"channels", channels}, {"image", image}, {"K", K}, {"link_hidden", link_hidden}};
+  const int64_t side = conv_side();
+  s.tensors = {{"encoder.conv1.weight", {32, channels, 8, 8}, InitKind::Linear},
+               {"encoder.conv1.bias", {32}, InitKind::Bias},
+               {"encoder.conv2.weight", {64, 32, 4, 4}, InitKind::Linear},
+               {"encoder.conv2.bias", {64}, InitKind::Bias},
+               {"encoder.conv3.weight", {64, 64, 3, 3}, InitKind::Linear},
+               {"encoder.conv3.bias", {64}, InitKind::Bias},
+               {"encoder.fc.weight", {K, 64 * side * side}, InitKind::Linear},
+               {"encoder.fc.bias", {K}, InitKind::Bias},
+               {"link.0.weight", {link_hidden, 2 * K + kRelativePoseDim}, InitKind::Linear},
+               {"link.0.bias", {link_hidden}, InitKind::Bias},
+               {"link.2.weight", {1, link_hidden}, InitKind::Linear},
+               {"link.2.bias", {1}, InitKind::Bias}};
+  return s;
+}
+
+Status LinkConfig::from_file(const WeightFile& file, LinkConfig* out, ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output config");
+  if (file.kind() != ModelKind::LinkClassifier) {
+    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "the file holds a %s model, not a link classifier",
+                model_kind_name(file.kind()));
+  }
+  LinkConfig c;
+  TP_RETURN_IF_ERROR(read_hparam(file, "channels", 1, 16, &c.channels, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "image", 36, 512, &c.image, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "K", 1, 65536, &c.K, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "link_hidden", 1, 65536, &c.link_hidden, detail));
+  TP_RETURN_IF_ERROR(c.validate(detail));
+  *out = c;
+  return TP_OK;
+}
+
+double LinkConfig::encoder_flops() const {
+  return detail::conv_stack_flops(detail::conv_stack_shape(channels, image, K));
+}
+
+double LinkConfig::link_flops() const {
+  return 2.0 * link_hidden * (2.0 * K + kRelativePoseDim) + 2.0 * link_hidden;
+}
+
+Status LinkWeights::bind(const LinkConfig& config, const WeightFile& file, LinkWeights* out,
+                         ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output weights");
+  TP_RETURN_IF_ERROR(config.validate(detail));
+  TP_RETURN_IF_ERROR(validate_tensors(config.spec(), file, detail));
+  auto t = [&](const char* name) { return file.find(name); };
+  LinkWeights w;
+  const char* convs[3][2] = {{"encoder.conv1.weight", "encoder.conv1.bias"},
+                             {"encoder.conv2.weight", "encoder.conv2.bias"},
+                             {"encoder.conv3.weight", "encoder.conv3.bias"}};
+  for (int l = 0; l < 3; ++l) {
+    w.conv_w[l] = t(convs[l][0])->f32();
+    w.conv_b[l] = t(convs[l][1])->f32();
+  }
+  w.fc = t("encoder.fc.weight")->matrix();
+  w.fc_b = t("encoder.fc.bias")->f32();
+  w.link0 = t("link.0.weight")->matrix();
+  w.link0_b = t("link.0.bias")->f32();
+  w.link1 = t("link.2.weight")->matrix();
+  w.link1_b = t("link.2.bias")->f32();
+  *out = w;
+  return TP_OK;
+}
+
+void relative_pose(const float pose_i[3], const float pose_j[3], float out[kRelativePoseDim]) {
+  // node j's position in node i's frame (x along i's heading) and the heading difference
+  const double dx = double(pose_j[0]) - pose_i[0], dy = double(pose_j[1]) - pose_i[1];
+  const double c = std::cos(double(pose_i[2])), s = std::sin(double(pose_i[2]));
+  const double dth = double(pose_j[2]) - pose_i[2];
+  out[0] = float(c * dx + s * dy);
+  out[1] = float(-s * dx + c * dy);
+  out[2] = float(std::cos(dth));
+  out[3] = float(std::sin(dth));
+}
+
+Status LinkClassifier::load(const WeightFile& file, std::unique_ptr<LinkClassifier>* out,
+                            ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
+  LinkConfig config;
+  TP_RETURN_IF_ERROR(LinkConfig::from_file(file, &config, detail));
+  LinkWeights weights;
+  TP_RETURN_IF_ERROR(LinkWeights::bind(config, file, &weights, detail));
+  out->reset(new LinkClassifier(config, weights));
+  return TP_OK;
+}
+
+std::size_t LinkClassifier::workspace_bytes() const {
+  const auto shape = detail::conv_stack_shape(config_.channels, config_.image, config_.K);
+  const std::size_t head = (std::size_t(2 * config_.K + kRelativePoseDim) + config_.link_hidden + 1) *
+                               sizeof(float) + 3 * Arena::kAlignment;
+  return std::max(detail::conv_stack_scratch_bytes(shape), head);
+}
+
+namespace {
+
+bool finite(const float* p, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(p[i])) return false;
+  }
+  return true;
+}
+
+bool has_room(const Arena& arena, std::size_t bytes) {
+  return !arena.counting() && arena.capacity() >= arena.used() && arena.capacity() - arena.used() >= bytes;
+}
+
+}  // namespace
+
+Status LinkClassifier::encode(const float* obs, Arena& arena, GemmContext& gemm, float* features,
+                              ErrorDetail* detail) const {
+  if (obs == nullptr || features == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null observation or output");
+  const std::size_t count = std::size_t(config_.channels) * config_.image * config_.image;
+  if (!finite(obs, count)) return fail(detail, TP_ERR_NOT_FINITE, "the observation has a non-finite value");
+  if (!has_room(arena, workspace_bytes())) {
+    return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes the encoder needs",
+                workspace_bytes());
+  }
+  const auto shape = detail::conv_stack_shape(config_.channels, config_.image, config_.K);
+  const detail::ConvStackWeights w{weights_.conv_w, weights_.conv_b, weights_.fc, weights_.fc_b};
+  if (!detail::conv_stack_forward(gemm, shape, w, obs, arena, features)) {
+    return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena is too small for the encoder");
+  }
+  return TP_OK;
+}
+
+Status LinkClassifier::encode(const float* obs, Arena& arena, GemmBackend backend, float* features,
+                              ErrorDetail* detail) const {
+  GemmContext gemm(backend);
+  return encode(obs, arena, gemm, features, detail);
+}
+
+Status LinkClassifier::link_probability(const float* feature_i, const float* feature_j,
+                                        const float pose_ij[kRelativePoseDim], Arena& arena,
+                                        GemmContext& gemm, float* probability, ErrorDetail* detail,
+                                        float* logit) const {
+  if (feature_i == nullptr || feature_j == nullptr || pose_ij == nullptr || probability == nullptr) {
+    return fail(detail, TP_ERR_NULL_ARGUMENT, "null feature, pose or output");
+  }
+  const int K = config_.K, L = config_.link_hidden, in = 2 * K + kRelativePoseDim;
+  if (!finite(feature_i, K) || !finite(feature_j, K) || !finite(pose_ij, kRelativePoseDim)) {
+    return fail(detail, TP_ERR_NOT_FINITE, "a feature or the pose is not finite");
+  }
+  if (!has_room(arena, workspace_bytes())) {
+    return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes f_link needs",
+                workspace_bytes());
+  }
+  const std::size_t mark = arena.used();
+  float* z = arena.floats(in);
+  float* hidden = arena.floats(L);
+  float* out = arena.floats(1);
+  // f_link([v_i, v_j, pose_ij]) = sigmoid(W2 ReLU(W1 z + b1) + b2)
+  std::memcpy(z, feature_i, sizeof(float) * K);
+  std::memcpy(z + K, feature_j, sizeof(float) * K);
+  std::memcpy(z + 2 * K, pose_ij, sizeof(float) * kRelativePoseDim);
+  linear(gemm, {z, 1, in}, weights_.link0, weights_.link0_b, {hidden, 1, L});
+  relu_inplace(hidden, L);
+  linear(gemm, {hidden, 1, L}, weights_.link1, weights_.link1_b, {out, 1, 1});
+  if (logit != nullptr) *logit = out[0];
+  *probability = 1.0f / (1.0f + std::exp(-out[0]));
+  arena.release_to(mark);
+  return TP_OK;
+}
+
+Status LinkClassifier::link_probability(const float* feature_i, const float* feature_j,
+                                        const float pose_ij[kRelativePoseDim], Arena& arena,
+                                        GemmBackend backend, float* probability, ErrorDetail* detail) const {
+  GemmContext gemm(backend);
+  return link_probability(feature_i, feature_j, pose_ij, arena, gemm, probability, detail, nullptr);
+}
+
+}  // namespace tp

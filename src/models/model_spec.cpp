@@ -1,0 +1,89 @@
+// ModelSpec: the tensor list of a model kind, checked against a weight file.
+#include "topoplan/models/model_spec.h"
+
+#include <cinttypes>
+#include <cstdio>
+
+namespace tp {
+
+int64_t ModelSpec::parameter_count() const {
+  int64_t total = 0;
+  for (const TensorSpec& t : tensors) {
+    int64_t n = 1;
+    for (int64_t d : t.shape) n *= d;
+    total += n;
+  }
+  return total;
+}
+
+const TensorSpec* ModelSpec::find(const std::string& name) const {
+  for (const TensorSpec& t : tensors) {
+    if (t.name == name) return &t;
+  }
+  return nullptr;
+}
+
+namespace {
+
+void shape_text(const int64_t* shape, int ndim, char* out, std::size_t size) {
+  std::size_t pos = 0;
+  pos += std::snprintf(out + pos, size - pos, "[");
+  for (int d = 0; d < ndim && pos < size; ++d) {
+    pos += std::snprintf(out + pos, size - pos, d == 0 ? "%" PRId64 : ", %" PRId64, shape[d]);
+  }
+  if (pos < size) std::snprintf(out + pos, size - pos, "]");
+}
+
+}  // namespace
+
+Status validate_tensors(const ModelSpec& spec, const WeightFile& file, ErrorDetail* detail) {
+  if (file.kind() != spec.kind) {
+    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "the file holds a %s model, expected %s",
+                model_kind_name(file.kind()), model_kind_name(spec.kind));
+  }
+  // every tensor of the spec, with its exact shape; the float runtime binds f32 tensors only
+  for (const TensorSpec& want : spec.tensors) {
+    const TensorInfo* have = file.find(want.name.c_str());
+    if (have == nullptr) {
+      return fail(detail, TP_ERR_MISSING_TENSOR, "missing tensor %s", want.name.c_str());
+    }
+    bool same = have->ndim == int(want.shape.size());
+    for (int d = 0; same && d < have->ndim; ++d) same = have->shape[d] == want.shape[d];
+    if (!same) {
+      char a[96], b[96];
+      shape_text(have->shape, have->ndim, a, sizeof a);
+      shape_text(want.shape.data(), int(want.shape.size()), b, sizeof b);
+      return fail(detail, TP_ERR_BAD_SHAPE, "tensor %s has shape %s, the hyper-parameters give %s",
+                  want.name.c_str(), a, b);
+    }
+    if (have->dtype != DType::F32) {
+      return fail(detail, TP_ERR_BAD_DTYPE, "tensor %s is %s; the float runtime needs f32",
+                  want.name.c_str(), dtype_name(have->dtype));
+    }
+  }
+  // nothing else
+  for (const TensorInfo& t : file.tensors()) {
+    if (spec.find(t.name) == nullptr) {
+      return fail(detail, TP_ERR_UNEXPECTED_TENSOR, "tensor %s is not part of a %s model",
+                  t.name.c_str(), model_kind_name(spec.kind));
+    }
+  }
+  return TP_OK;
+}
+
+Status read_hparam(const WeightFile& file, const char* key, int64_t lo, int64_t hi, int* out,
+                   ErrorDetail* detail) {
+  int64_t value = 0;
+  if (!file.hparam(key, &value)) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "hyper-parameter %s is missing", key);
+  }
+  if (value < lo || value > hi) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
+                "hyper-parameter %s = %" PRId64 " is outside [%" PRId64 ", %" PRId64 "]", key, value,
+                lo, hi);
+  }
+  *out = int(value);
+  return TP_OK;
+}
+
+}  // namespace tp

@@ -1,0 +1,679 @@
+// PlannerGnn (paper section 3.1): configuration, weights, the per-thread state and the forward
+// pass. See planner_gnn.h for the exact semantics; the comments below tell how it is computed.
+#include "topoplan/models/planner_gnn.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <cstring>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#if defined(__x86_64__) || defined(_M_X64)
+#include <immintrin.h>
+#endif
+
+namespace tp {
+
+// ---- configuration --------------------------------------------------------------------------
+
+PlannerConfig PlannerConfig::paper() { return PlannerConfig{}; }
+
+PlannerConfig PlannerConfig::embedded() {
+  // the 64-wide peer model: same depth and steps as the paper, 64-wide features and states
+  PlannerConfig c;
+  c.K = 64;
+  c.M = 64;
+  c.H = 64;
+  c.R = 64;
+  return c;
+}
+
+bool PlannerConfig::named(const char* name, PlannerConfig* out) {
+  if (name == nullptr || out == nullptr) return false;
+  if (std::strcmp(name, "paper") == 0) {
+    *out = paper();
+    return true;
+  }
+  if (std::strcmp(name, "embedded") == 0) {
+    *out = embedded();
+    return true;
+  }
+  return false;
+}
+
+int PlannerConfig::input_dim() const {
+  return (use_visual ? K : 0) + (input_probabilities ? N : 0) + (input_adjacency ? N : 0) + 1 + N + N;
+}
+
+Status PlannerConfig::validate(ErrorDetail* detail) const {
+  auto bad = [&](const char* what, int v) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "planner %s = %d is out of range", what, v);
+  };
+  if (N < 1 || N > 1024) return bad("N", N);
+  if (use_visual ? (K < 1 || K > 65536) : (K < 0 || K > 65536)) return bad("K", K);
+  if (M < 1 || M > 8192) return bad("M", M);
+  if (H < 1 || H > 8192) return bad("H", H);
+  if (R < 1 || R > 8192) return bad("R", R);
+  if (gru_layers < 1 || gru_layers > 4) return bad("gru_layers", gru_layers);
+  if (steps < 1 || steps > 64) return bad("steps", steps);
+  const int agg = int(aggregation);
+  if (agg < 0 || agg > 2) return bad("aggregation", agg);
+  if (aggregation != Aggregation::Gru && H != M) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
+                "planner aggregation by sum/mean needs H = M (H = %d, M = %d)", H, M);
+  }
+  return TP_OK;
+}
+
+ModelSpec PlannerConfig::spec() const {
+  ModelSpec s;
+  s.kind = ModelKind::Planner;
+  s.hparams = {{"N", N},
+               {"K", K},
+               {"M", M},
+               {"H", H},
+               {"gru_layers", gru_layers},
+               {"R", R},
+               {"steps", steps},
+               {"use_visual", use_visual ? 1 : 0},
+               {"input_probs", input_probabilities ? 1 : 0},
+               {"input_adj", input_adjacency ? 1 : 0},
+               {"carry_hidden", carry_hidden ? 1 : 0},
+               {"aggregation", int(aggregation)}};
+  const int64_t F2 = 2 * int64_t(node_dim());
+  s.tensors.push_back({"msg_w1.weight", {M, F2}, InitKind::Linear});
+  s.tensors.push_back({"msg_w1.bias", {M}, InitKind::Bias});
+  s.tensors.push_back({"msg_w2.weight", {M, F2}, InitKind::Linear});
+  s.tensors.push_back({"msg_w2.bias", {M}, InitKind::Bias});
+  if (aggregation == Aggregation::Gru) {
+    for (int l = 0; l < gru_layers; ++l) {
+      const std::string suffix = "_l" + std::to_string(l);
+      s.tensors.push_back({"gru.weight_ih" + suffix, {3 * H, l == 0 ? M : H}, InitKind::GruInput});
+      s.tensors.push_back({"gru.weight_hh" + suffix, {3 * H, H}, InitKind::GruHidden});
+      s.tensors.push_back({"gru.bias_ih" + suffix, {3 * H}, InitKind::GruBias});
+      s.tensors.push_back({"gru.bias_hh" + suffix, {3 * H}, InitKind::GruBias});
+    }
+  }
+  s.tensors.push_back({"mlp.0.weight", {R, H}, InitKind::Linear});
+  s.tensors.push_back({"mlp.0.bias", {R}, InitKind::Bias});
+  s.tensors.push_back({"mlp.2.weight", {R, R}, InitKind::Linear});
+  s.tensors.push_back({"mlp.2.bias", {R}, InitKind::Bias});
+  s.tensors.push_back({"head.weight", {N, R}, InitKind::Linear});
+  s.tensors.push_back({"head.bias", {N}, InitKind::Bias});
+  return s;
+}
+
+Status PlannerConfig::from_file(const WeightFile& file, PlannerConfig* out, ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output config");
+  if (file.kind() != ModelKind::Planner) {
+    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "the file holds a %s model, not a planner",
+                model_kind_name(file.kind()));
+  }
+  PlannerConfig c;
+  int use_visual = 0, probs = 0, adj = 0, carry = 0, agg = 0;
+  TP_RETURN_IF_ERROR(read_hparam(file, "N", 1, 1024, &c.N, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "K", 0, 65536, &c.K, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "M", 1, 8192, &c.M, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "H", 1, 8192, &c.H, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "gru_layers", 1, 4, &c.gru_layers, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "R", 1, 8192, &c.R, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "steps", 1, 64, &c.steps, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "use_visual", 0, 1, &use_visual, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "input_probs", 0, 1, &probs, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "input_adj", 0, 1, &adj, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "carry_hidden", 0, 1, &carry, detail));
+  TP_RETURN_IF_ERROR(read_hparam(file, "aggregation", 0, 2, &agg, detail));
+  c.use_visual = use_visual != 0;
+  c.input_probabilities = probs != 0;
+  c.input_adjacency = adj != 0;
+  c.carry_hidden = carry != 0;
+  c.aggregation = static_cast<Aggregation>(agg);
+  TP_RETURN_IF_ERROR(c.validate(detail));
+  *out = c;
+  return TP_OK;
+}
+
+double PlannerConfig::flops(int n) const {
+  // multiply-adds x 2 of the products, counted as ONNX peers count them: the pair linear as one
+  // [n x F] x [F x 4M] product per step (this implementation projects the x-part once per pass,
+  // so it does slightly less), the GRU input projection over all n^2 pairs and the recurrence
+  const double nn = double(n) * n, F = node_dim();
+  const double pair = 2.0 * n * F * 4.0 * M;
+  double agg = 0.0;
+  if (aggregation == Aggregation::Gru) {
+    for (int l = 0; l < gru_layers; ++l) {
+      const double in = l == 0 ? M : H;
+      agg += 2.0 * nn * in * 3.0 * H + 2.0 * nn * H * 3.0 * H;
+    }
+  }
+  const double mlp = 2.0 * n * (double(H) * R + double(R) * R);
+  const double head = 2.0 * n * R * N;
+  return steps * (pair + agg + mlp) + head;
+}
+
+// ---- weights --------------------------------------------------------------------------------
+
+Status PlannerWeights::bind(const PlannerConfig& config, const WeightFile& file, PlannerWeights* out,
+                            ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output weights");
+  TP_RETURN_IF_ERROR(config.validate(detail));
+  TP_RETURN_IF_ERROR(validate_tensors(config.spec(), file, detail));
+  auto m = [&](const std::string& name) { return file.find(name.c_str())->matrix(); };
+  auto v = [&](const std::string& name) { return file.find(name.c_str())->f32(); };
+  PlannerWeights w;
+  w.msg_w1 = m("msg_w1.weight");
+  w.msg_b1 = v("msg_w1.bias");
+  w.msg_w2 = m("msg_w2.weight");
+  w.msg_b2 = v("msg_w2.bias");
+  if (config.aggregation == Aggregation::Gru) {
+    for (int l = 0; l < config.gru_layers; ++l) {
+      const std::string s = "_l" + std::to_string(l);
+      w.gru[l].weight_ih = m("gru.weight_ih" + s);
+      w.gru[l].weight_hh = m("gru.weight_hh" + s);
+      w.gru[l].bias_ih = v("gru.bias_ih" + s);
+      w.gru[l].bias_hh = v("gru.bias_hh" + s);
+    }
+  }
+  w.mlp0 = m("mlp.0.weight");
+  w.mlp0_b = v("mlp.0.bias");
+  w.mlp2 = m("mlp.2.weight");
+  w.mlp2_b = v("mlp.2.bias");
+  w.head = m("head.weight");
+  w.head_b = v("head.bias");
+  *out = w;
+  return TP_OK;
+}
+
+Status PlannerGnn::load(const WeightFile& file, std::unique_ptr<PlannerGnn>* out, ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
+  PlannerConfig config;
+  TP_RETURN_IF_ERROR(PlannerConfig::from_file(file, &config, detail));
+  PlannerWeights weights;
+  TP_RETURN_IF_ERROR(PlannerWeights::bind(config, file, &weights, detail));
+  out->reset(new PlannerGnn(config, weights));
+  return TP_OK;
+}
+
+// ---- worker threads -------------------------------------------------------------------------
+
+namespace {
+
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(_M_X64)
+  _mm_pause();
+#endif
+}
+
+// Spins briefly, then yields: the waits inside a pass are short, but the machine may be shared.
+template <typename Done>
+void spin_wait(Done done) {
+  for (int i = 0; !done(); ++i) {
+    if (i < 4096) cpu_relax();
+    else std::this_thread::yield();
+  }
+}
+
+// Sense-reversing barrier for the threads of one pass.
+class SpinBarrier {
+ public:
+  void reset(int total) {
+    total_ = total;
+    count_.store(0);
+  }
+  void wait() {
+    if (total_ <= 1) return;
+    const int phase = phase_.load(std::memory_order_acquire);
+    if (count_.fetch_add(1, std::memory_order_acq_rel) + 1 == total_) {
+      count_.store(0, std::memory_order_relaxed);
+      phase_.store(phase + 1, std::memory_order_release);
+    } else {
+      spin_wait([&] { return phase_.load(std::memory_order_acquire) != phase; });
+    }
+  }
+
+ private:
+  int total_ = 1;
+  std::atomic<int> count_{0};
+  std::atomic<int> phase_{0};
+};
+
+// threads - 1 workers that sleep between passes; the calling thread is worker 0.
+class WorkerPool {
+ public:
+  using Job = void (*)(void* context, int worker);
+
+  ~WorkerPool() { stop(); }
+
+  bool start(int threads, Job job, void* context) {
+    job_ = job;
+    context_ = context;
+    try {
+      for (int t = 1; t < threads; ++t) threads_.emplace_back([this, t] { loop(t); });
+    } catch (...) {
+      stop();
+      return false;
+    }
+    return true;
+  }
+
+  // Runs job(context, t) for every worker t and returns when all are done.
+  void run() {
+    if (threads_.empty()) {
+      job_(context_, 0);
+      return;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      pending_.store(int(threads_.size()), std::memory_order_relaxed);
+      ++generation_;
+    }
+    wake_.notify_all();
+    job_(context_, 0);
+    spin_wait([&] { return pending_.load(std::memory_order_acquire) == 0; });
+  }
+
+ private:
+  void loop(int t) {
+    uint64_t seen = 0;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [&] { return stopping_ || generation_ != seen; });
+        if (stopping_) return;
+        seen = generation_;
+      }
+      job_(context_, t);
+      pending_.fetch_sub(1, std::memory_order_acq_rel);
+    }
+  }
+
+  void stop() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stopping_ = true;
+    }
+    wake_.notify_all();
+    for (std::thread& t : threads_) t.join();
+    threads_.clear();
+  }
+
+  Job job_ = nullptr;
+  void* context_ = nullptr;
+  std::vector<std::thread> threads_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  uint64_t generation_ = 0;
+  bool stopping_ = false;
+  std::atomic<int> pending_{0};
+};
+
+}  // namespace
+
+// ---- state ----------------------------------------------------------------------------------
+
+struct PlannerWorker {
+  int i0 = 0, rows = 0;  // the block of nodes i this worker computes
+  GemmContext gemm;
+  Arena arena;            // GRU scratch
+  float* msgs = nullptr;  // [N * rows x M], row j * rows + (i - i0) = m_ij
+  float* y = nullptr;     // [N * rows x H], a layer's outputs (the next layer's inputs)
+  float* mlp = nullptr;   // [rows x R]
+  float* logits = nullptr;  // [rows x N]
+};
+
+struct PlannerScratch {
+  int threads = 1;
+  float* x = nullptr;                  // [N x X]
+  float* xp[4] = {};                   // x-part of src1, src2, dst1, dst2 [N x M] (biases in src)
+  float* src[2] = {};                  // W1a n_i + b1, W2a n_i + b2 [N x M]
+  float* dst[2][2] = {};               // [parity][W1b n_j, W2b n_j], double-buffered over steps
+  float* r = nullptr;                  // [N x R]
+  float* h[4] = {};                    // per GRU layer [N x H]
+  std::vector<PlannerWorker> workers;
+  SpinBarrier barrier;
+  WorkerPool pool;
+  // the current pass
+  const PlannerGnn* model = nullptr;
+  int n = 0;
+  float* out_probs = nullptr;
+  float* out_logits = nullptr;
+
+  void run_block(int t);
+};
+
+namespace {
+
+// Carves the state's memory from `arena` (a counting arena gives the size).
+bool carve(const PlannerConfig& c, int threads, Arena& arena, PlannerScratch* s) {
+  const int N = c.N, X = c.input_dim(), M = c.M, H = c.H, R = c.R;
+  auto take = [&](std::size_t n) { return arena.floats(n); };
+  s->x = take(std::size_t(N) * X);
+  for (auto& p : s->xp) p = take(std::size_t(N) * M);
+  for (auto& p : s->src) p = take(std::size_t(N) * M);
+  for (auto& par : s->dst)
+    for (auto& p : par) p = take(std::size_t(N) * M);
+  s->r = take(std::size_t(N) * R);
+  for (int l = 0; l < c.gru_layers; ++l) s->h[l] = take(std::size_t(N) * H);
+  for (int t = 0; t < threads; ++t) {
+    PlannerWorker& w = s->workers[t];
+    const int B = w.rows;
+    w.msgs = take(std::size_t(N) * B * M);
+    w.y = take(std::size_t(N) * B * std::max(H, M));
+    w.mlp = take(std::size_t(B) * R);
+    w.logits = take(std::size_t(B) * N);
+    const std::size_t gru = gru_sequence_scratch_floats(H, N, B, 0) * sizeof(float) + Arena::kAlignment;
+    void* base = arena.allocate(gru);
+    w.arena = Arena(base, base == nullptr ? 0 : gru);
+  }
+  return !arena.exhausted();
+}
+
+void split_rows(int N, int threads, std::vector<PlannerWorker>* workers) {
+  workers->clear();
+  workers->resize(std::size_t(threads));
+  int i0 = 0;
+  for (int t = 0; t < threads; ++t) {
+    const int rows = N / threads + (t < N % threads ? 1 : 0);
+    (*workers)[t].i0 = i0;
+    (*workers)[t].rows = rows;
+    i0 += rows;
+  }
+}
+
+int clamp_threads(const PlannerConfig& c, int threads) { return std::max(1, std::min(threads, c.N)); }
+
+void planner_job(void* context, int worker) { static_cast<PlannerScratch*>(context)->run_block(worker); }
+
+}  // namespace
+
+std::size_t PlannerGnn::workspace_bytes(int threads) const {
+  const int t = clamp_threads(config_, threads);
+  PlannerScratch s;
+  split_rows(config_.N, t, &s.workers);
+  Arena counting;
+  carve(config_, t, counting, &s);
+  return counting.high_water();
+}
+
+PlannerState::PlannerState() = default;
+PlannerState::~PlannerState() = default;
+
+int PlannerState::threads() const { return scratch_ ? scratch_->threads : 1; }
+
+Status PlannerState::make(const PlannerGnn& model, const ExecOptions& options, void* memory,
+                          std::size_t bytes, AlignedBuffer owned, std::unique_ptr<PlannerState>* out,
+                          ErrorDetail* detail) {
+  const PlannerConfig& c = model.config();
+  const int threads = clamp_threads(c, options.threads);
+  std::unique_ptr<PlannerState> state(new PlannerState());
+  state->model_ = &model;
+  state->options_ = options;
+  state->options_.threads = threads;
+  state->owned_ = std::move(owned);
+  state->arena_ = Arena(memory, bytes);
+  state->scratch_.reset(new PlannerScratch());
+  PlannerScratch& s = *state->scratch_;
+  s.threads = threads;
+  split_rows(c.N, threads, &s.workers);
+  for (PlannerWorker& w : s.workers) w.gemm = GemmContext(options.backend);
+  state->options_.backend = s.workers[0].gemm.backend();
+  if (!carve(c, threads, state->arena_, &s)) {
+    return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "planner state needs %zu bytes, got %zu",
+                model.workspace_bytes(threads), bytes);
+  }
+  std::memset(memory, 0, state->arena_.used());
+  s.barrier.reset(threads);
+  if (!s.pool.start(threads, planner_job, &s)) {
+    return fail(detail, TP_ERR_OUT_OF_MEMORY, "could not start %d planner worker threads", threads - 1);
+  }
+  // warm-up: one pass with all N nodes and one with fewer, so that every product shape has its
+  // primitive before the first real call
+  const int N = c.N;
+  std::vector<float> features(std::size_t(N) * std::max(c.K, 1), 0.0f);
+  std::vector<float> probs(std::size_t(N) * N, 0.5f), dist(std::size_t(N) * N, 1.0f);
+  std::vector<float> result(std::size_t(N) * N);
+  for (int n : {N, N > 1 ? N - 1 : N}) {
+    PlannerInput in;
+    in.num_nodes = n;
+    in.features = features.data();
+    in.probabilities = probs.data();
+    in.distances = dist.data();
+    in.target = 0;
+    TP_RETURN_IF_ERROR(model.forward(in, *state, result.data(), nullptr, detail));
+  }
+  *out = std::move(state);
+  return TP_OK;
+}
+
+Status PlannerState::create(const PlannerGnn& model, const ExecOptions& options,
+                            std::unique_ptr<PlannerState>* out, ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output state");
+  const std::size_t bytes = model.workspace_bytes(options.threads);
+  AlignedBuffer owned = allocate_aligned(bytes);
+  if (!owned) return fail(detail, TP_ERR_OUT_OF_MEMORY, "could not allocate %zu bytes", bytes);
+  void* base = owned.get();
+  return make(model, options, base, bytes, std::move(owned), out, detail);
+}
+
+Status PlannerState::create_in(const PlannerGnn& model, const ExecOptions& options, void* memory,
+                               std::size_t bytes, std::unique_ptr<PlannerState>* out,
+                               ErrorDetail* detail) {
+  if (out == nullptr || memory == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null memory or output");
+  if (reinterpret_cast<uintptr_t>(memory) % Arena::kAlignment != 0) {
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "state memory must be %zu-byte aligned", Arena::kAlignment);
+  }
+  const std::size_t need = model.workspace_bytes(options.threads);
+  if (bytes < need) {
+    return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "planner state needs %zu bytes, got %zu", need, bytes);
+  }
+  return make(model, options, memory, bytes, AlignedBuffer(), out, detail);
+}
+
+// ---- forward --------------------------------------------------------------------------------
+
+namespace {
+
+// C[rows x n] (+)= A[rows x k] * W[:, col0 : col0 + k]^T (+ bias): a column slice of a PyTorch
+// weight, so the pair split needs no copy of W1 / W2
+void slice_product(GemmContext& gemm, const float* a, int rows, int lda, MatView w, int col0, int k,
+                   const float* bias, float* c, int ldc, bool accumulate) {
+  GemmArgs g;
+  g.m = rows;
+  g.n = w.rows;
+  g.k = k;
+  g.a = a;
+  g.lda = lda;
+  g.b = w.data + col0;
+  g.ldb = w.cols;
+  g.trans_b = true;
+  g.c = c;
+  g.ldc = ldc;
+  g.beta = accumulate ? 1.0f : 0.0f;
+  g.bias = bias;
+  g.b_constant = true;
+  gemm.run(g);
+}
+
+void dense(GemmContext& gemm, const float* a, int rows, MatView w, const float* bias, float* c) {
+  slice_product(gemm, a, rows, w.cols, w, 0, w.cols, bias, c, w.rows, false);
+}
+
+}  // namespace
+
+void PlannerScratch::run_block(int t) {
+  const PlannerConfig& c = model->config();
+  const PlannerWeights& w = model->weights();
+  PlannerWorker& wk = workers[std::size_t(t)];
+  const int N = c.N, X = c.input_dim(), F = c.node_dim(), M = c.M, H = c.H, R = c.R;
+  const int B = wk.rows, i0 = wk.i0;
+  const bool active = i0 < n;  // a block of padding nodes only computes nothing
+  GemmContext& gemm = wk.gemm;
+  const MatView w1 = w.msg_w1, w2 = w.msg_w2;
+  // (weight, column offset of the x-part, bias) of src1, src2, dst1, dst2
+  const MatView pw[4] = {w1, w2, w1, w2};
+  const int pcol[4] = {0, 0, F, F};
+  const float* pbias[4] = {w.msg_b1, w.msg_b2, nullptr, nullptr};
+
+  // the x-part of the pair split, once per pass (x does not change across steps)
+  if (active) {
+    for (int q = 0; q < 4; ++q) {
+      slice_product(gemm, x + std::size_t(i0) * X, B, X, pw[q], pcol[q], X, pbias[q],
+                    xp[q] + std::size_t(i0) * M, M, false);
+    }
+  }
+  for (int step = 0; step < c.steps; ++step) {
+    const int par = step & 1;
+    float* outs[4] = {src[0], src[1], dst[par][0], dst[par][1]};
+    // eq. (1), pair split: Wa n_i + b and Wb n_j for this block, n_i = [x_i, r_i]
+    if (active) {
+      for (int q = 0; q < 4; ++q) {
+        float* o = outs[q] + std::size_t(i0) * M;
+        std::memcpy(o, xp[q] + std::size_t(i0) * M, sizeof(float) * std::size_t(B) * M);
+        if (step > 0) {  // r^(0) = 0
+          slice_product(gemm, r + std::size_t(i0) * R, B, R, pw[q], pcol[q] + X, R, nullptr, o, M, true);
+        }
+      }
+    }
+    barrier.wait();  // every block's dst of this step is written
+    if (!active) continue;
+
+    // m_ij for the block's i and every valid j, j-major
+    gated_pair_messages({src[0] + std::size_t(i0) * M, B, M}, {dst[par][0], n, M},
+                        {src[1] + std::size_t(i0) * M, B, M}, {dst[par][1], n, M},
+                        {wk.msgs, n * B, M});
+    const float* last = nullptr;
+    if (c.aggregation == Aggregation::Gru) {
+      // eq. (2)-(3): the stacked GRU of node i over j = 0..n-1; a partial graph projects the
+      // input one step at a time so that the product shapes stay those of the warm-up
+      const int chunk = n == N ? 0 : 1;
+      MatView in{wk.msgs, n * B, M};
+      for (int l = 0; l < c.gru_layers; ++l) {
+        MutMatView hl{h[l] + std::size_t(i0) * H, B, H};
+        if (!c.carry_hidden || step == 0) std::memset(hl.data, 0, sizeof(float) * std::size_t(B) * H);
+        const bool top = l == c.gru_layers - 1;
+        MutMatView yl = top ? MutMatView{} : MutMatView{wk.y, n * B, H};
+        gru_layer_sequence(gemm, w.gru[l], in, n, B, hl, yl, wk.arena, chunk);
+        in = MatView{wk.y, n * B, H};
+      }
+      last = h[c.gru_layers - 1] + std::size_t(i0) * H;
+    } else {
+      // the ablation: sum or mean of the messages over j
+      RowMap agg(wk.y, B, M);
+      agg = ConstRowMap(wk.msgs, B, M);
+      for (int j = 1; j < n; ++j) agg += ConstRowMap(wk.msgs + std::size_t(j) * B * M, B, M);
+      if (c.aggregation == Aggregation::Mean) agg *= 1.0f / float(n);
+      last = wk.y;
+    }
+    // r_i = ReLU(W_b ReLU(W_a h + b_a) + b_b)
+    dense(gemm, last, B, w.mlp0, w.mlp0_b, wk.mlp);
+    relu_inplace(wk.mlp, int64_t(B) * R);
+    dense(gemm, wk.mlp, B, w.mlp2, w.mlp2_b, r + std::size_t(i0) * R);
+    relu_inplace(r + std::size_t(i0) * R, int64_t(B) * R);
+  }
+  if (!active) return;
+  // eq. (5): A_i = softmax over the valid nodes of W r_i + b
+  dense(gemm, r + std::size_t(i0) * R, B, w.head, w.head_b, wk.logits);
+  const int valid_rows = std::min(B, n - i0);
+  if (out_logits != nullptr) {
+    for (int i = 0; i < valid_rows; ++i) {
+      std::memcpy(out_logits + std::size_t(i0 + i) * n, wk.logits + std::size_t(i) * N, sizeof(float) * n);
+    }
+  }
+  softmax_rows({wk.logits, valid_rows, N}, n);
+  for (int i = 0; i < valid_rows; ++i) {
+    std::memcpy(out_probs + std::size_t(i0 + i) * n, wk.logits + std::size_t(i) * N, sizeof(float) * n);
+  }
+}
+
+namespace {
+
+bool all_finite(const float* p, std::size_t count) {
+  for (std::size_t i = 0; i < count; ++i) {
+    if (!std::isfinite(p[i])) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float* out_probs,
+                           float* out_logits, ErrorDetail* detail) const {
+  const PlannerConfig& c = config_;
+  const int n = input.num_nodes, N = c.N;
+  // check everything before touching the state
+  if (state.model_ != this || !state.scratch_) {
+    return fail(detail, TP_ERR_STATE_MISMATCH, "the planner state was made for another model");
+  }
+  if (out_probs == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "out_probs is null");
+  if (n < 1) return fail(detail, TP_ERR_EMPTY_MAP, "the graph has %d nodes", n);
+  if (n > N) return fail(detail, TP_ERR_CAPACITY, "the graph has %d nodes, the planner takes %d", n, N);
+  if (input.target < 0 || input.target >= n) {
+    return fail(detail, TP_ERR_OUT_OF_RANGE, "target %d is not a node of the graph (%d nodes)", input.target, n);
+  }
+  const std::size_t nn = std::size_t(n) * n;
+  if (input.distances == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "distances are null");
+  if (c.use_visual && input.features == nullptr) {
+    return fail(detail, TP_ERR_NULL_ARGUMENT, "features are null but the planner uses visual features");
+  }
+  if (c.input_probabilities && input.probabilities == nullptr) {
+    return fail(detail, TP_ERR_NULL_ARGUMENT, "edge probabilities are null");
+  }
+  if (c.use_visual && !all_finite(input.features, std::size_t(n) * c.K)) {
+    return fail(detail, TP_ERR_NOT_FINITE, "a feature is not finite");
+  }
+  float dmax = 0.0f;
+  for (std::size_t k = 0; k < nn; ++k) {
+    const float d = input.distances[k];
+    if (!std::isfinite(d)) return fail(detail, TP_ERR_NOT_FINITE, "distance %zu is not finite", k);
+    if (d < 0.0f) return fail(detail, TP_ERR_INVALID_ARGUMENT, "distance %zu is negative", k);
+    dmax = std::max(dmax, d);
+  }
+  auto check_unit = [&](const float* p, const char* what) -> Status {
+    for (std::size_t k = 0; k < nn; ++k) {
+      if (!(p[k] >= 0.0f && p[k] <= 1.0f)) {
+        return fail(detail, TP_ERR_PROBABILITY_RANGE, "%s %zu is outside [0, 1]", what, k);
+      }
+    }
+    return TP_OK;
+  };
+  if (c.input_probabilities) TP_RETURN_IF_ERROR(check_unit(input.probabilities, "edge probability"));
+  const bool adjacency = c.input_adjacency && input.adjacency != nullptr;
+  if (adjacency) TP_RETURN_IF_ERROR(check_unit(input.adjacency, "adjacency entry"));
+
+  // x_i = [v, e, a, t, d, s]; rows >= n and columns >= n stay zero
+  PlannerScratch& s = *state.scratch_;
+  const int X = c.input_dim();
+  std::memset(s.x, 0, sizeof(float) * std::size_t(N) * X);
+  const float dscale = dmax > 0.0f ? dmax : 1.0f;
+  for (int i = 0; i < n; ++i) {
+    float* row = s.x + std::size_t(i) * X;
+    if (c.use_visual) {
+      std::memcpy(row, input.features + std::size_t(i) * c.K, sizeof(float) * c.K);
+      row += c.K;
+    }
+    if (c.input_probabilities) {
+      std::memcpy(row, input.probabilities + std::size_t(i) * n, sizeof(float) * n);
+      row += N;
+    }
+    if (c.input_adjacency) {
+      if (adjacency) std::memcpy(row, input.adjacency + std::size_t(i) * n, sizeof(float) * n);
+      row += N;
+    }
+    *row++ = i == input.target ? 1.0f : 0.0f;
+    for (int j = 0; j < n; ++j) row[j] = input.distances[std::size_t(i) * n + j] / dscale;
+    row += N;
+    row[i] = 1.0f;
+  }
+  s.model = this;
+  s.n = n;
+  s.out_probs = out_probs;
+  s.out_logits = out_logits;
+  s.pool.run();
+  return TP_OK;
+}
+
+}  // namespace tp
