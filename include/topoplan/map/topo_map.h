@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <vector>
 
@@ -21,7 +22,12 @@ struct NodePose {
 
 class TopoMap {
  public:
+  // capacity in [1, kMaxCapacity], feature_dim in [0, kMaxFeatureDim], kernel_sigma finite > 0.
+  // The constructor clamps out-of-range values (it cannot fail); check_config() / create() tell.
+  static constexpr int kMaxCapacity = 4096;
+  static constexpr int kMaxFeatureDim = 65536;
   TopoMap(int capacity, int feature_dim, float kernel_sigma = 1.0f);
+  static Status check_config(int capacity, int feature_dim, float kernel_sigma, ErrorDetail* detail);
 
   int capacity() const { return capacity_; }
   int feature_dim() const { return feature_dim_; }
@@ -41,23 +47,41 @@ class TopoMap {
   // the sums) unless the new node itself is the most redundant, in which case nothing changes and
   // *slot = -1. E entries of the new node come from `link` (or are set to 0 if link is empty).
   // feature may be null when feature_dim() == 0.
+  // The link function's outputs are validated (finite, in [0, 1]) before anything changes.
+  // The new node's self-probability E[s][s] is set to 1. slot may be null.
+  // Errors: TP_ERR_NOT_FINITE (pose, feature or link output), TP_ERR_NULL_ARGUMENT (feature null
+  // with feature_dim() > 0), TP_ERR_PROBABILITY_RANGE (link output), or the link's own status.
   Status insert(const NodePose& pose, const float* feature, const LinkFunction& link, int* slot,
                 ErrorDetail* detail);
-  // Sets E[i][j] (and E[j][i] when symmetric).
+  // The same with the rows given directly (no std::function, so nothing can allocate): probs_to[j] = E[new][j], probs_from[j] = E[j][new]
+  // for the size() existing slots (nullable: zeros); the replaced slot's entries are ignored.
+  Status insert(const NodePose& pose, const float* feature, const float* probs_to,
+                const float* probs_from, int* slot, ErrorDetail* detail);
+  // The slot insert() would use for a node at `pose` without changing anything: size() below
+  // capacity, else the eq. 7 argmin (-1 = the new node itself). Pose must be finite.
+  int replacement_slot(const NodePose& pose) const;
+  // Sets E[i][j] (and E[j][i] when symmetric). TP_ERR_OUT_OF_RANGE for i, j outside
+  // [0, size()), TP_ERR_NOT_FINITE / TP_ERR_PROBABILITY_RANGE for p.
   Status set_edge(int i, int j, float probability, bool symmetric, ErrorDetail* detail);
-  // Replaces the whole map at once (n nodes; features may be null iff feature_dim() == 0).
+  // Replaces the whole map at once (n nodes; features may be null iff feature_dim() == 0;
+  // probabilities n x n row-major; poses n). n in [0, capacity()] else TP_ERR_CAPACITY.
   Status assign(int n, const NodePose* poses, const float* features, const float* probabilities,
                 ErrorDetail* detail);
   void clear();
 
-  // Index of the eq. 7 redundancy scores (for tests): sum_j K(L_i, L_j) over the current nodes
-  // plus `extra` (if not null).
+  // The eq. 7 redundancy scores: scores[i] = sum_j K(L_i, L_j) over the current nodes plus
+  // `extra` (if not null; its own score goes to scores[size()]); j = i included (K = 1).
+  // scores has size() (+1 with extra) entries. Positions only (x, y); heading is not a location.
   void redundancy_scores(const NodePose* extra, float* scores) const;
 
-  // Nearest node to a position (Euclidean); TP_ERR_EMPTY_MAP if empty.
+  // Nearest node to a position (Euclidean; ties: lowest index); TP_ERR_EMPTY_MAP if empty,
+  // TP_ERR_NOT_FINITE for a NaN/inf position.
   Status nearest_node(float x, float y, int* node, ErrorDetail* detail) const;
   // Target node: argmax over nodes of the mean cosine similarity to `count` target feature
-  // vectors (targets: count x feature_dim). Ties go to the lower index.
+  // vectors (targets: count x feature_dim). Ties go to the lower index. A zero vector has
+  // similarity 0 to everything. similarity (nullable) receives the winning mean.
+  // Errors: TP_ERR_NULL_ARGUMENT, TP_ERR_INVALID_ARGUMENT (count < 1), TP_ERR_UNSUPPORTED
+  // (feature_dim() == 0), TP_ERR_EMPTY_MAP, TP_ERR_NOT_FINITE.
   Status find_target(const float* targets, int count, int* node, float* similarity,
                      ErrorDetail* detail) const;
 
@@ -71,9 +95,17 @@ class TopoMap {
   const float* features() const { return features_.data(); }
   // Incremented by every successful change; lets callers cache plans per map version.
   uint64_t version() const { return version_; }
+  // Whole-state equality (sizes, poses, features, E, D, sigma; bitwise on floats), for tests.
+  bool same_state(const TopoMap& other) const;
 
  private:
   void update_distances(int slot);
+  Status check_pose(const NodePose& pose, ErrorDetail* detail) const;
+  Status check_feature(const float* feature, const char* what, ErrorDetail* detail) const;
+  Status prepare_insert(const NodePose& pose, const float* feature, int* target,
+                        ErrorDetail* detail) const;
+  Status check_link_rows(int skip, ErrorDetail* detail) const;
+  void commit_insert(const NodePose& pose, const float* feature, int slot);
   int capacity_;
   int feature_dim_;
   float sigma_;
@@ -83,7 +115,7 @@ class TopoMap {
   std::vector<float> features_;
   std::vector<float> probs_;
   std::vector<float> dist_;
-  std::vector<float> scratch_;  // 2 * capacity + capacity (link rows + scores), sized once
+  std::vector<float> scratch_;  // 2 * capacity: the link function's rows, sized once
 };
 
 }  // namespace tp
