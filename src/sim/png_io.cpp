@@ -1,0 +1,98 @@
+#include "sim/png_io.h"
+
+#include <png.h>
+
+#include <csetjmp>
+#include <cstdio>
+#include <memory>
+
+namespace tp::sim {
+
+namespace {
+
+struct FileCloser {
+  void operator()(FILE* f) const { if (f) std::fclose(f); }
+};
+
+void on_png_error(png_structp png, png_const_charp msg) {
+  auto* detail = static_cast<ErrorDetail*>(png_get_error_ptr(png));
+  if (detail) fail(detail, TP_ERR_PARSE, "png: %s", msg);
+  png_longjmp(png, 1);
+}
+void on_png_warning(png_structp, png_const_charp) {}
+
+}  // namespace
+
+Status read_png(const std::string& path, Image8* out, ErrorDetail* detail) {
+  std::unique_ptr<FILE, FileCloser> f(std::fopen(path.c_str(), "rb"));
+  if (!f) return fail(detail, TP_ERR_IO, "png: cannot open '%s'", path.c_str());
+  uint8_t sig[8];
+  if (std::fread(sig, 1, 8, f.get()) != 8 || png_sig_cmp(sig, 0, 8) != 0)
+    return fail(detail, TP_ERR_PARSE, "png: '%s' is not a PNG file", path.c_str());
+  ErrorDetail local;
+  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &local, on_png_error, on_png_warning);
+  if (!png) return fail(detail, TP_ERR_OUT_OF_MEMORY, "png: cannot create reader");
+  png_infop info = png_create_info_struct(png);
+  Image8 img;
+  std::vector<png_bytep> rows;
+  if (!info || setjmp(png_jmpbuf(png))) {
+    png_destroy_read_struct(&png, info ? &info : nullptr, nullptr);
+    return fail(detail, TP_ERR_PARSE, "png: '%s': %s", path.c_str(), local.text[0] ? local.text : "corrupt data");
+  }
+  png_init_io(png, f.get());
+  png_set_sig_bytes(png, 8);
+  png_set_user_limits(png, 16384, 16384);
+  png_read_info(png, info);
+  const int color = png_get_color_type(png, info);
+  const int depth = png_get_bit_depth(png, info);
+  if (color == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
+  if (color == PNG_COLOR_TYPE_GRAY && depth < 8) png_set_expand_gray_1_2_4_to_8(png);
+  if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
+  if (depth == 16) png_set_strip_16(png);
+  png_read_update_info(png, info);
+  img.width = int(png_get_image_width(png, info));
+  img.height = int(png_get_image_height(png, info));
+  img.channels = int(png_get_channels(png, info));
+  const size_t row_bytes = png_get_rowbytes(png, info);
+  if (row_bytes != size_t(img.width) * size_t(img.channels)) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    return fail(detail, TP_ERR_PARSE, "png: '%s': unsupported pixel layout", path.c_str());
+  }
+  img.pixels.resize(row_bytes * size_t(img.height));
+  rows.resize(size_t(img.height));
+  for (int y = 0; y < img.height; ++y) rows[size_t(y)] = img.pixels.data() + size_t(y) * row_bytes;
+  png_read_image(png, rows.data());
+  png_read_end(png, nullptr);
+  png_destroy_read_struct(&png, &info, nullptr);
+  *out = std::move(img);
+  return TP_OK;
+}
+
+Status write_png(const std::string& path, const uint8_t* pixels, int width, int height, int channels,
+                 ErrorDetail* detail) {
+  if (!pixels) return fail(detail, TP_ERR_NULL_ARGUMENT, "png: pixels is null");
+  if (width < 1 || height < 1 || (channels != 1 && channels != 3 && channels != 4))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "png: bad image %dx%dx%d", width, height, channels);
+  std::unique_ptr<FILE, FileCloser> f(std::fopen(path.c_str(), "wb"));
+  if (!f) return fail(detail, TP_ERR_IO, "png: cannot create '%s'", path.c_str());
+  ErrorDetail local;
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &local, on_png_error, on_png_warning);
+  if (!png) return fail(detail, TP_ERR_OUT_OF_MEMORY, "png: cannot create writer");
+  png_infop info = png_create_info_struct(png);
+  if (!info || setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, info ? &info : nullptr);
+    return fail(detail, TP_ERR_IO, "png: writing '%s' failed", path.c_str());
+  }
+  png_init_io(png, f.get());
+  const int type = channels == 1 ? PNG_COLOR_TYPE_GRAY : channels == 3 ? PNG_COLOR_TYPE_RGB : PNG_COLOR_TYPE_RGBA;
+  png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8, type, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  for (int y = 0; y < height; ++y)
+    png_write_row(png, const_cast<png_bytep>(pixels + size_t(y) * size_t(width) * size_t(channels)));
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+  return TP_OK;
+}
+
+}  // namespace tp::sim
