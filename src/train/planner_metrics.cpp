@@ -1,0 +1,108 @@
+#include "train/planner_metrics.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "topoplan/core/rng.h"
+
+namespace tp::train {
+
+GraphScores score_graph(const GraphTruth& t, const int* pred, int capacity) {
+  GraphScores s;
+  const int n = t.n;
+  double acc = 0.0, hspl = 0.0, succ = 0.0;
+  double pacc[kPaccMax + 1] = {}, pcount[kPaccMax + 1] = {};
+  int pairs = 0;
+  for (int tg = 0; tg < n; ++tg) {
+    const int* gt_next = t.next.data() + std::size_t(tg) * n;
+    const int* gt_hops = t.hops.data() + std::size_t(tg) * n;
+    const int* p = pred + std::size_t(tg) * n;
+    for (int src = 0; src < n; ++src) {
+      if (gt_hops[src] < 2) continue;
+      ++pairs;
+      const bool hit = p[src] == gt_next[src];
+      acc += hit;
+      const int k = std::min(gt_hops[src], kPaccMax);
+      pacc[k] += hit;
+      pcount[k] += 1.0;
+      // roll the prediction out on the graph
+      int u = src, steps = 0;
+      double len = 0.0;
+      bool ok = true;
+      while (u != tg && steps < 2 * capacity) {
+        const int v = p[u];
+        if (v < 0 || v >= n || t.adj[std::size_t(u) * n + v] <= 0.f) {
+          ok = false;
+          break;
+        }
+        len += t.dist[std::size_t(u) * n + v];
+        u = v;
+        ++steps;
+      }
+      if (ok && u == tg) {
+        const double l = t.cost[std::size_t(tg) * n + src];
+        hspl += l / std::max(len, l);
+        succ += 1.0;
+      }
+    }
+  }
+  s.pairs = pairs;
+  if (pairs == 0) return s;
+  s.has_pairs = true;
+  s.acc = acc / pairs;
+  s.hspl = hspl / pairs;
+  s.success = succ / pairs;
+  for (int k = kPaccMin; k <= kPaccMax; ++k) {
+    s.pacc_has[k] = pcount[k] > 0;
+    s.pacc[k] = pcount[k] > 0 ? pacc[k] / pcount[k] : 0.0;
+  }
+  return s;
+}
+
+namespace {
+
+Interval bootstrap(const std::vector<double>& x, int resamples, uint64_t seed) {
+  Interval r;
+  if (x.empty()) return r;
+  double m = 0.0;
+  for (double v : x) m += v;
+  r.mean = m / double(x.size());
+  if (resamples <= 0 || x.size() < 2) {
+    r.lo = r.hi = r.mean;
+    return r;
+  }
+  Rng rng(seed);
+  std::vector<double> means(static_cast<std::size_t>(resamples));
+  for (int b = 0; b < resamples; ++b) {
+    double s = 0.0;
+    for (std::size_t k = 0; k < x.size(); ++k) s += x[rng.below(uint32_t(x.size()))];
+    means[std::size_t(b)] = s / double(x.size());
+  }
+  std::sort(means.begin(), means.end());
+  r.lo = means[std::size_t(0.025 * (resamples - 1))];
+  r.hi = means[std::size_t(std::ceil(0.975 * (resamples - 1)))];
+  return r;
+}
+
+}  // namespace
+
+SetScores aggregate_scores(const std::vector<GraphScores>& per_graph, int resamples, uint64_t seed) {
+  SetScores out;
+  std::vector<double> acc, hspl, succ, pk[kPaccMax + 1];
+  for (const GraphScores& g : per_graph) {
+    if (!g.has_pairs) continue;
+    acc.push_back(g.acc);
+    hspl.push_back(g.hspl);
+    succ.push_back(g.success);
+    for (int k = kPaccMin; k <= kPaccMax; ++k)
+      if (g.pacc_has[k]) pk[k].push_back(g.pacc[k]);
+  }
+  out.graphs = int(acc.size());
+  out.acc = bootstrap(acc, resamples, seed);
+  out.hspl = bootstrap(hspl, resamples, seed + 1);
+  out.success = bootstrap(succ, resamples, seed + 2);
+  for (int k = kPaccMin; k <= kPaccMax; ++k) out.pacc[k] = bootstrap(pk[k], resamples, seed + 10 + k);
+  return out;
+}
+
+}  // namespace tp::train

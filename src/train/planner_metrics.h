@@ -1,0 +1,47 @@
+// The planner metrics, defined once (DESIGN.md "Metrics"); every tool reports these.
+//
+// Per graph, given the ground truth (Dijkstra on E*, D) and a predicted next hop pred[t*n + i]
+// for every (node i, target t) pair (-1 = no prediction):
+//   Acc     over pairs whose ground-truth path has >= 2 hops: fraction with pred == GT next hop.
+//   PAcc_k  the same accuracy restricted to pairs whose GT path has exactly k hops, k = 2..5,
+//           and >= 6 hops for k = 6 (so the buckets partition the pairs of Acc).
+//   H-SPL   over the same pairs: follow pred from S until T or 2N hops (N = planner capacity);
+//           success iff T is reached and every traversed edge is in E*; per pair
+//           S * l / max(p, l), l = GT shortest path length (sum of D), p = length travelled.
+// A graph's value is the mean over its pairs; a set's value is the mean over graphs that have
+// at least one such pair (graph level). Bootstrap confidence intervals resample graphs.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "train/synthetic_graphs.h"
+
+namespace tp::train {
+
+constexpr int kPaccMin = 2, kPaccMax = 6;
+
+struct GraphScores {
+  bool has_pairs = false;
+  double acc = 0.0;
+  double hspl = 0.0;
+  double success = 0.0;            // fraction of pairs whose rollout reached T on E*
+  double pacc[kPaccMax + 1] = {};  // k = 2..6 used
+  bool pacc_has[kPaccMax + 1] = {};
+  int pairs = 0;
+};
+
+GraphScores score_graph(const GraphTruth& truth, const int* pred, int capacity);
+
+struct Interval {
+  double mean = 0.0, lo = 0.0, hi = 0.0;
+};
+struct SetScores {
+  int graphs = 0;
+  Interval acc, hspl, success;
+  Interval pacc[kPaccMax + 1];
+};
+// Mean over graphs and percentile bootstrap CIs (95 %, `resamples` draws, seeded).
+SetScores aggregate_scores(const std::vector<GraphScores>& per_graph, int resamples = 1000, uint64_t seed = 1);
+
+}  // namespace tp::train

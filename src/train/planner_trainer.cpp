@@ -1,0 +1,397 @@
+#include "train/planner_trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+
+#include "data/safetensors.h"
+
+namespace tp::train {
+namespace {
+
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+uint64_t bits(double x) {
+  uint64_t u;
+  std::memcpy(&u, &x, 8);
+  return u;
+}
+double from_bits(uint64_t u) {
+  double x;
+  std::memcpy(&x, &u, 8);
+  return x;
+}
+
+// the random stream of one (epoch, position) slot: a pure function of the seed
+Rng slot_rng(uint64_t seed, int epoch, int position) {
+  return Rng(seed).split((uint64_t(uint32_t(epoch)) << 32) | uint32_t(position));
+}
+
+int argmax_row(const float* row, int n) {
+  int best = 0;
+  for (int j = 1; j < n; ++j)
+    if (row[j] > row[best]) best = j;
+  return best;
+}
+
+struct EvalCtx {
+  const PlannerParams* params;
+  PlannerInputMode mode;
+  const std::vector<PlanGraph>* graphs;
+  std::vector<GraphScores>* out;
+  int threads;
+};
+
+void eval_worker(void* p, int worker) {
+  EvalCtx& c = *static_cast<EvalCtx*>(p);
+  Tape tape;
+  const PlannerConfig& cfg = c.params->config();
+  std::vector<int> pred;
+  for (std::size_t g = std::size_t(worker); g < c.graphs->size(); g += std::size_t(c.threads)) {
+    const PlanGraph& pg = (*c.graphs)[g];
+    const int n = pg.graph.n;
+    pred.assign(std::size_t(n) * n, -1);
+    for (int t = 0; t < n; ++t) {
+      tape.reset();
+      PlannerInput in;
+      in.num_nodes = n;
+      in.distances = pg.dist.data();
+      in.target = t;
+      if (c.mode == PlannerInputMode::Adjacency)
+        in.adjacency = pg.truth.adj.data();
+      else
+        in.probabilities = pg.graph.edge_probabilities.data();
+      Var logits = planner_forward(tape, cfg, c.params->tensors(), c.params->values().data(), nullptr, in);
+      const TensorRef L = tape.ref(logits);
+      for (int i = 0; i < n; ++i) pred[std::size_t(t) * n + i] = argmax_row(L.row(i), n);
+    }
+    (*c.out)[g] = score_graph(pg.truth, pred.data(), cfg.N);
+  }
+}
+
+}  // namespace
+
+const char* input_mode_name(PlannerInputMode m) {
+  switch (m) {
+    case PlannerInputMode::Adjacency: return "gt";
+    case PlannerInputMode::Probabilities: return "probs";
+    case PlannerInputMode::ModDrop: return "moddrop";
+  }
+  return "?";
+}
+
+bool parse_input_mode(const std::string& s, PlannerInputMode* out) {
+  if (s == "gt" || s == "adjacency") *out = PlannerInputMode::Adjacency;
+  else if (s == "probs" || s == "probabilities") *out = PlannerInputMode::Probabilities;
+  else if (s == "moddrop" || s == "mod-drop") *out = PlannerInputMode::ModDrop;
+  else return false;
+  return true;
+}
+
+void apply_input_mode(PlannerInputMode m, PlannerConfig* c) {
+  c->input_adjacency = m != PlannerInputMode::Probabilities;
+  c->input_probabilities = m != PlannerInputMode::Adjacency;
+}
+
+std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
+                                          const std::vector<PlanGraph>& graphs, ThreadPool* pool) {
+  std::vector<GraphScores> out(graphs.size());
+  EvalCtx ctx{&params, mode, &graphs, &out, pool ? pool->size() : 1};
+  if (pool)
+    pool->run(eval_worker, &ctx);
+  else
+    eval_worker(&ctx, 0);
+  return out;
+}
+
+PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::vector<PlanGraph>* train,
+                               const std::vector<PlanGraph>* val)
+    : options_(options),
+      train_(train),
+      val_(val),
+      params_((apply_input_mode(options.mode, &options_.config), options_.config)),
+      best_(options_.config),
+      adam_(params_.size(), options.adam),
+      pool_(new ThreadPool(options.threads)) {
+  params_.init(options_.seed);
+  best_.values() = params_.values();
+  hopw_ = hop_weights(*train_);
+  const int T = pool_->size();
+  for (int w = 0; w < T; ++w) {
+    tapes_.emplace_back(new Tape());
+    grads_.emplace_back(params_.size(), 0.f);
+  }
+  worker_loss_.assign(std::size_t(T), 0.0);
+  batch_weights_.assign(std::size_t(options_.batch) * options_.config.N, 0.f);
+  jobs_.resize(std::size_t(options_.batch));
+}
+
+PlannerTrainer::~PlannerTrainer() = default;
+
+int64_t PlannerTrainer::steps_per_epoch() const {
+  const int64_t g = int64_t(train_->size());
+  return (g + options_.batch - 1) / options_.batch;
+}
+
+void PlannerTrainer::epoch_order(int epoch, std::vector<int>* order) const {
+  order->resize(train_->size());
+  for (std::size_t k = 0; k < order->size(); ++k) (*order)[k] = int(k);
+  Rng rng = Rng(options_.seed).split(0xFFFFFFFF00000000ull | uint32_t(epoch));
+  for (std::size_t k = order->size(); k > 1; --k) std::swap((*order)[k - 1], (*order)[rng.below(uint32_t(k))]);
+}
+
+void PlannerTrainer::worker_entry(void* ctx, int worker) { static_cast<PlannerTrainer*>(ctx)->run_worker(worker); }
+
+void PlannerTrainer::run_worker(int worker) {
+  const int T = pool_->size();
+  Tape& tape = *tapes_[std::size_t(worker)];
+  float* grad = grads_[std::size_t(worker)].data();
+  std::fill(grads_[std::size_t(worker)].begin(), grads_[std::size_t(worker)].end(), 0.f);
+  double loss = 0.0;
+  const PlannerConfig& cfg = params_.config();
+  for (std::size_t q = std::size_t(worker); q < jobs_.size(); q += std::size_t(T)) {
+    const Job& job = jobs_[q];
+    const PlanGraph& pg = (*train_)[std::size_t(job.graph)];
+    const int n = pg.graph.n;
+    tape.reset();
+    PlannerInput in;
+    in.num_nodes = n;
+    in.distances = pg.dist.data();
+    in.target = job.target;
+    if (cfg.input_adjacency && !job.mask_adjacency) in.adjacency = pg.truth.adj.data();
+    if (cfg.input_probabilities && !job.mask_probabilities) in.probabilities = pg.graph.edge_probabilities.data();
+    Var logits = planner_forward(tape, cfg, params_.tensors(), params_.values().data(), grad, in);
+    PlannerExample ex;
+    ex.input = in;
+    ex.labels = pg.truth.next.data() + std::size_t(job.target) * n;
+    ex.weights = batch_weights_.data() + q * std::size_t(cfg.N);
+    Var l = planner_loss(tape, logits, ex, norm_);
+    tape.backward(l);
+    loss += tape.scalar(l);
+  }
+  worker_loss_[std::size_t(worker)] = loss;
+}
+
+double PlannerTrainer::train_step(int epoch, int q0, int q1) {
+  if (order_epoch_ != epoch) {
+    epoch_order(epoch, &order_);
+    order_epoch_ = epoch;
+  }
+  const PlannerConfig& cfg = params_.config();
+  // the jobs of this batch: graph, target, mod-drop mask, per-node weights
+  jobs_.resize(std::size_t(q1 - q0));
+  double wsum = 0.0;
+  const float p_mask_adj =
+      0.5f + 0.5f * std::min(1.f, float(epoch) / std::max(1.f, options_.moddrop_taper_fraction * options_.epochs));
+  for (int q = q0; q < q1; ++q) {
+    Job& job = jobs_[std::size_t(q - q0)];
+    Rng rng = slot_rng(options_.seed, epoch, q);
+    job.graph = order_[std::size_t(q)];
+    const PlanGraph& pg = (*train_)[std::size_t(job.graph)];
+    const int n = pg.graph.n;
+    job.target = int(rng.below(uint32_t(n)));
+    job.mask_adjacency = job.mask_probabilities = false;
+    if (options_.mode == PlannerInputMode::ModDrop) {
+      if (rng.uniform() < p_mask_adj)
+        job.mask_adjacency = true;
+      else
+        job.mask_probabilities = true;
+    }
+    float* w = batch_weights_.data() + std::size_t(q - q0) * cfg.N;
+    std::fill(w, w + cfg.N, 0.f);
+    for (int i = 0; i < n; ++i) {
+      const int h = pg.truth.hops[std::size_t(job.target) * n + i];
+      w[i] = (h >= 1 && std::size_t(h) < hopw_.size()) ? hopw_[std::size_t(h)] : 0.f;
+      wsum += w[i];
+    }
+  }
+  norm_ = float(std::max(wsum, 1e-6));
+  pool_->run(worker_entry, this);
+  // deterministic reduction: fixed worker order
+  FloatVec& g = grads_[0];
+  for (std::size_t w = 1; w < grads_.size(); ++w) {
+    const float* o = grads_[w].data();
+    for (std::size_t i = 0; i < g.size(); ++i) g[i] += o[i];
+  }
+  double loss = 0.0;
+  for (double l : worker_loss_) loss += l;
+  clip_grad_norm(g.data(), g.size(), options_.clip);
+  adam_.step(params_.values().data(), g.data(), options_.lr.at(epoch));
+  ++step_;
+  return loss;
+}
+
+Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_epoch,
+                             const std::function<void(int64_t, int64_t)>& on_step, ErrorDetail* detail) {
+  const int G = int(train_->size());
+  if (G == 0) return fail(detail, TP_ERR_INVALID_ARGUMENT, "no training graphs");
+  const int64_t total = steps_per_epoch() * options_.epochs;
+  int64_t run_steps = 0;
+  double epoch_start = now_s();
+  int64_t graphs_done = 0;
+  while (epoch_ < options_.epochs) {
+    while (position_ < G) {
+      if (options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) {
+        if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+        return TP_OK;
+      }
+      const int q1 = std::min(G, position_ + options_.batch);
+      epoch_loss_ += train_step(epoch_, position_, q1);
+      ++epoch_steps_;
+      graphs_done += q1 - position_;
+      position_ = q1;
+      ++run_steps;
+      if (on_step) on_step(step_, total);
+      if (options_.checkpoint_every_steps > 0 && step_ % options_.checkpoint_every_steps == 0 &&
+          !options_.checkpoint_path.empty())
+        TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+    }
+    // epoch end: validation, model selection on PAcc_2
+    EpochRecord rec;
+    rec.epoch = epoch_ + 1;
+    rec.step = step_;
+    rec.train_loss = epoch_steps_ > 0 ? epoch_loss_ / double(epoch_steps_) : 0.0;
+    rec.lr = options_.lr.at(epoch_);
+    const double t_train = now_s() - epoch_start;
+    rec.graphs_per_s = t_train > 0 ? double(graphs_done) / t_train : 0.0;
+    if (options_.validate && val_ && !val_->empty()) {
+      rec.val = aggregate_scores(evaluate_planner(params_, options_.mode, *val_, pool_.get()), 0);
+      const double score = rec.val.pacc[2].mean;
+      if (score > best_score_) {
+        best_score_ = score;
+        best_epoch_ = rec.epoch;
+        best_.values() = params_.values();
+        rec.best = true;
+      }
+    } else {
+      best_.values() = params_.values();
+      best_epoch_ = rec.epoch;
+    }
+    ++epoch_;
+    position_ = 0;
+    epoch_loss_ = 0.0;
+    epoch_steps_ = 0;
+    rec.wall_s = now_s() - epoch_start;
+    if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+    if (on_epoch) on_epoch(rec);
+    epoch_start = now_s();
+    graphs_done = 0;
+  }
+  return TP_OK;
+}
+
+// ---- checkpoints ----------------------------------------------------------------------------
+
+namespace {
+
+data::SafeTensor f32_tensor(const std::string& name, const std::vector<int64_t>& shape, const float* p, std::size_t n) {
+  data::SafeTensor t;
+  t.name = name;
+  t.dtype = DType::F32;
+  t.shape = shape;
+  t.bytes.resize(n * sizeof(float));
+  std::memcpy(t.bytes.data(), p, n * sizeof(float));
+  return t;
+}
+
+}  // namespace
+
+Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail) const {
+  data::SafeTensorsFile f;
+  for (const ParamTensor& t : params_.tensors())
+    f.tensors.push_back(f32_tensor(t.name, t.shape, params_.values().data() + t.offset, t.numel()));
+  for (const ParamTensor& t : best_.tensors())
+    f.tensors.push_back(f32_tensor("best." + t.name, t.shape, best_.values().data() + t.offset, t.numel()));
+  auto flat = [&](const std::string& name, const FloatVec& v) {
+    f.tensors.push_back(f32_tensor(name, {int64_t(v.size())}, v.data(), v.size()));
+  };
+  Adam& adam = const_cast<Adam&>(adam_);
+  flat("optim.adam_m", adam.m());
+  flat("optim.adam_v", adam.v());
+  if (options_.adam.amsgrad) flat("optim.adam_vmax", adam.vmax());
+  auto& md = f.metadata;
+  md["topoplan.kind"] = "planner";
+  md["train.step"] = std::to_string(step_);
+  md["train.epoch"] = std::to_string(epoch_);
+  md["train.position"] = std::to_string(position_);
+  md["train.adam_t"] = std::to_string(adam_.steps());
+  md["train.epoch_loss_bits"] = std::to_string(bits(epoch_loss_));
+  md["train.epoch_steps"] = std::to_string(epoch_steps_);
+  md["train.best_score_bits"] = std::to_string(bits(best_score_));
+  md["train.best_epoch"] = std::to_string(best_epoch_);
+  md["train.seed"] = std::to_string(options_.seed);
+  md["train.threads"] = std::to_string(pool_->size());
+  md["train.mode"] = input_mode_name(options_.mode);
+  md["train.graphs"] = std::to_string(train_->size());
+  // the stream of the next slot: everything random is derived from (seed, epoch, position)
+  uint64_t st[4];
+  slot_rng(options_.seed, epoch_, position_).get_state(st);
+  md["train.rng_state"] = std::to_string(st[0]) + "," + std::to_string(st[1]) + "," + std::to_string(st[2]) +
+                          "," + std::to_string(st[3]);
+  return data::write_safetensors(path, f, detail);
+}
+
+Status PlannerTrainer::resume(const std::string& path, ErrorDetail* detail) {
+  data::SafeTensorsFile f;
+  TP_RETURN_IF_ERROR(data::read_safetensors(path, &f, detail));
+  auto meta = [&](const char* key, uint64_t* out) -> Status {
+    auto it = f.metadata.find(key);
+    if (it == f.metadata.end()) return fail(detail, TP_ERR_PARSE, "checkpoint %s: metadata %s missing", path.c_str(), key);
+    *out = std::strtoull(it->second.c_str(), nullptr, 10);
+    return TP_OK;
+  };
+  uint64_t step = 0, epoch = 0, position = 0, adam_t = 0, eloss = 0, esteps = 0, bscore = 0, bepoch = 0, seed = 0,
+           graphs = 0;
+  TP_RETURN_IF_ERROR(meta("train.step", &step));
+  TP_RETURN_IF_ERROR(meta("train.epoch", &epoch));
+  TP_RETURN_IF_ERROR(meta("train.position", &position));
+  TP_RETURN_IF_ERROR(meta("train.adam_t", &adam_t));
+  TP_RETURN_IF_ERROR(meta("train.epoch_loss_bits", &eloss));
+  TP_RETURN_IF_ERROR(meta("train.epoch_steps", &esteps));
+  TP_RETURN_IF_ERROR(meta("train.best_score_bits", &bscore));
+  TP_RETURN_IF_ERROR(meta("train.best_epoch", &bepoch));
+  TP_RETURN_IF_ERROR(meta("train.seed", &seed));
+  TP_RETURN_IF_ERROR(meta("train.graphs", &graphs));
+  if (seed != options_.seed || graphs != train_->size())
+    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a run with another seed or data set",
+                path.c_str());
+  auto check = [&](const std::string& name, std::size_t n) -> Status {
+    const data::SafeTensor* t = f.find(name);
+    if (!t) return fail(detail, TP_ERR_MISSING_TENSOR, "checkpoint %s: tensor %s missing", path.c_str(), name.c_str());
+    if (t->dtype != DType::F32 || std::size_t(t->numel()) != n)
+      return fail(detail, TP_ERR_BAD_SHAPE, "checkpoint %s: tensor %s has the wrong size", path.c_str(), name.c_str());
+    return TP_OK;
+  };
+  // check everything first, then copy: a bad file changes no state
+  for (const ParamTensor& t : params_.tensors()) {
+    TP_RETURN_IF_ERROR(check(t.name, t.numel()));
+    TP_RETURN_IF_ERROR(check("best." + t.name, t.numel()));
+  }
+  TP_RETURN_IF_ERROR(check("optim.adam_m", adam_.m().size()));
+  TP_RETURN_IF_ERROR(check("optim.adam_v", adam_.v().size()));
+  if (options_.adam.amsgrad) TP_RETURN_IF_ERROR(check("optim.adam_vmax", adam_.vmax().size()));
+  for (const ParamTensor& t : params_.tensors()) {
+    std::memcpy(params_.values().data() + t.offset, f.find(t.name)->f32(), t.numel() * sizeof(float));
+    std::memcpy(best_.values().data() + t.offset, f.find("best." + t.name)->f32(), t.numel() * sizeof(float));
+  }
+  auto copy = [&](const char* name, FloatVec& v) {
+    std::memcpy(v.data(), f.find(name)->f32(), v.size() * sizeof(float));
+  };
+  copy("optim.adam_m", adam_.m());
+  copy("optim.adam_v", adam_.v());
+  if (options_.adam.amsgrad) copy("optim.adam_vmax", adam_.vmax());
+  adam_.set_steps(int64_t(adam_t));
+  step_ = int64_t(step);
+  epoch_ = int(epoch);
+  position_ = int(position);
+  epoch_loss_ = from_bits(eloss);
+  epoch_steps_ = int64_t(esteps);
+  best_score_ = from_bits(bscore);
+  best_epoch_ = int(bepoch);
+  return TP_OK;
+}
+
+}  // namespace tp::train

@@ -1,0 +1,130 @@
+// Supervised planner training (the paper's recipe, section 4 / DESIGN.md "Facts"):
+// one random target per graph per pass, cross-entropy over all nodes weighted per node,
+// batch 32, Adam lr 1e-3, weight decay 1e-4, grad-norm clip 2, step LR, mod-drop with its
+// tapering schedule, model selection on validation PAcc_2.
+//
+// Determinism: every random choice (epoch permutation, targets, mod-drop masks) is a pure
+// function of (seed, epoch, position in the epoch), so a run resumed from a checkpoint taken at
+// any step repeats the uninterrupted run exactly. Data parallel over a fixed thread pool: the
+// graphs of a batch are dealt to workers by position (q % threads), each worker accumulates into
+// its own gradient buffer, and the buffers are summed in worker order: same seed and thread
+// count -> same weights, bit for bit.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "train/optim.h"
+#include "train/planner_metrics.h"
+#include "train/planner_train.h"
+#include "train/synthetic_graphs.h"
+#include "train/thread_pool.h"
+
+namespace tp::train {
+
+enum class PlannerInputMode : int { Adjacency = 0, Probabilities = 1, ModDrop = 2 };
+const char* input_mode_name(PlannerInputMode mode);
+bool parse_input_mode(const std::string& name, PlannerInputMode* out);
+// Sets the config's input flags for a mode (GT adjacency: a only; probabilities: e only;
+// mod-drop: both, with a zeroed at evaluation / deployment).
+void apply_input_mode(PlannerInputMode mode, PlannerConfig* config);
+
+struct PlannerTrainOptions {
+  PlannerConfig config;
+  PlannerInputMode mode = PlannerInputMode::Adjacency;
+  int epochs = 500;
+  int batch = 32;
+  int threads = 2;
+  uint64_t seed = 1;
+  AdamConfig adam{1e-3f, 0.9f, 0.999f, 1e-8f, 1e-4f, false};
+  float clip = 2.f;
+  StepLr lr{1e-3f, 120, 0.1f};
+  float moddrop_taper_fraction = 0.5f;  // GT-adjacency masking 50 % -> 100 % over this fraction
+  int checkpoint_every_steps = 0;       // 0: only at epoch ends
+  std::string checkpoint_path;          // empty: no checkpoints
+  int64_t stop_after_steps = -1;        // >= 0: stop this run after that many steps (tests)
+  bool validate = true;                 // evaluate val at each epoch end
+};
+
+struct EpochRecord {
+  int epoch = 0;  // 1-based count of completed epochs
+  int64_t step = 0;
+  double train_loss = 0.0;
+  float lr = 0.f;
+  SetScores val;
+  bool best = false;
+  double wall_s = 0.0;     // of this epoch in this process
+  double graphs_per_s = 0.0;
+};
+
+// Evaluates `params` on graphs (every target of every graph), predictions from the tape forward.
+std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
+                                          const std::vector<PlanGraph>& graphs, ThreadPool* pool);
+
+class PlannerTrainer {
+ public:
+  PlannerTrainer(const PlannerTrainOptions& options, const std::vector<PlanGraph>* train,
+                 const std::vector<PlanGraph>* val);
+  ~PlannerTrainer();
+
+  // Loads a checkpoint written by save_checkpoint (weights, Adam moments, step, epoch position,
+  // best model); options must match the run that wrote it.
+  Status resume(const std::string& path, ErrorDetail* detail);
+  Status save_checkpoint(const std::string& path, ErrorDetail* detail) const;
+
+  // Trains until all epochs are done or stop_after_steps is hit.
+  Status train(const std::function<void(const EpochRecord&)>& on_epoch,
+               const std::function<void(int64_t step, int64_t total)>& on_step, ErrorDetail* detail);
+
+  bool finished() const { return epoch_ >= options_.epochs; }
+  int64_t step() const { return step_; }
+  int epoch() const { return epoch_; }
+  int64_t steps_per_epoch() const;
+  const PlannerParams& params() const { return params_; }
+  PlannerParams& params() { return params_; }
+  const PlannerParams& best() const { return best_; }
+  double best_score() const { return best_score_; }
+  int best_epoch() const { return best_epoch_; }
+  const PlannerTrainOptions& options() const { return options_; }
+  ThreadPool& pool() { return *pool_; }
+  // One optimisation step over batch positions [q0, q1) of epoch `epoch`; returns the loss.
+  double train_step(int epoch, int q0, int q1);
+
+ private:
+  struct Job {
+    int graph = 0, target = 0;
+    bool mask_adjacency = false, mask_probabilities = false;
+  };
+  static void worker_entry(void* ctx, int worker);
+  void run_worker(int worker);
+  void epoch_order(int epoch, std::vector<int>* order) const;
+
+  PlannerTrainOptions options_;
+  const std::vector<PlanGraph>* train_;
+  const std::vector<PlanGraph>* val_;
+  PlannerParams params_, best_;
+  Adam adam_;
+  std::unique_ptr<ThreadPool> pool_;
+  std::vector<float> hopw_;
+  // per-worker state
+  std::vector<std::unique_ptr<Tape>> tapes_;
+  std::vector<FloatVec> grads_;
+  std::vector<double> worker_loss_;
+  FloatVec batch_weights_;  // [batch x N]
+  std::vector<Job> jobs_;
+  std::vector<int> order_;
+  int order_epoch_ = -1;
+  float norm_ = 1.f;
+  // progress
+  int64_t step_ = 0;
+  int epoch_ = 0;      // completed epochs
+  int position_ = 0;   // next batch position in the current epoch (graphs)
+  double epoch_loss_ = 0.0;
+  int64_t epoch_steps_ = 0;
+  double best_score_ = -1.0;
+  int best_epoch_ = 0;
+};
+
+}  // namespace tp::train

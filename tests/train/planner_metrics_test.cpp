@@ -1,0 +1,67 @@
+#include "train/planner_metrics.h"
+
+#include <gtest/gtest.h>
+
+namespace tp::train {
+namespace {
+
+// a path graph 0 - 1 - 2 - 3 (unit spacing) plus a shortcut-free chord
+data::Graph line_graph() {
+  data::Graph g = data::Graph::zeros(4);
+  for (int i = 0; i < 4; ++i) g.positions[2 * i] = float(i);
+  g.ground_truth_adjacency.assign(16, 0.f);
+  for (int i = 0; i + 1 < 4; ++i) g.ground_truth_adjacency[i * 4 + i + 1] = g.ground_truth_adjacency[(i + 1) * 4 + i] = 1.f;
+  return g;
+}
+
+TEST(PlannerMetrics, PerfectPredictionsScoreOne) {
+  const GraphTruth t = compute_truth(line_graph());
+  const GraphScores s = score_graph(t, t.next.data(), 32);
+  ASSERT_TRUE(s.has_pairs);
+  EXPECT_EQ(s.pairs, 6);  // ordered pairs with >= 2 hops: (0,2) (0,3) (1,3) and reverses
+  EXPECT_DOUBLE_EQ(s.acc, 1.0);
+  EXPECT_DOUBLE_EQ(s.hspl, 1.0);
+  EXPECT_TRUE(s.pacc_has[2]);
+  EXPECT_TRUE(s.pacc_has[3]);
+  EXPECT_FALSE(s.pacc_has[4]);
+}
+
+TEST(PlannerMetrics, NonEdgeStepFailsHsplButWrongFirstStepCanStillSucceed) {
+  const GraphTruth t = compute_truth(line_graph());
+  std::vector<int> pred = t.next;
+  // target 3: from 0 jump straight to 3 (not an edge of E*): Acc miss and H-SPL failure
+  pred[3 * 4 + 0] = 3;
+  const GraphScores s = score_graph(t, pred.data(), 32);
+  EXPECT_NEAR(s.acc, 5.0 / 6.0, 1e-12);
+  // pair (0,3) fails; pair (1,3) still follows 1 -> 2 -> 3
+  EXPECT_NEAR(s.hspl, 5.0 / 6.0, 1e-12);
+  // a detour: target 0, from 2 go to 3 first, then 3 -> 2 -> 1 -> 0: success with p = 4, l = 2
+  std::vector<int> pred2 = t.next;
+  pred2[0 * 4 + 2] = 3;
+  pred2[0 * 4 + 3] = 2;  // loop 2 <-> 3: never reaches 0 within 2N hops
+  const GraphScores s2 = score_graph(t, pred2.data(), 4);
+  EXPECT_LT(s2.hspl, 1.0);
+  EXPECT_EQ(s2.success, 4.0 / 6.0);
+}
+
+TEST(PlannerMetrics, BootstrapIntervalBracketsTheMean) {
+  std::vector<GraphScores> g(50);
+  for (int k = 0; k < 50; ++k) {
+    g[k].has_pairs = true;
+    g[k].acc = (k % 2) ? 1.0 : 0.5;
+    g[k].hspl = 0.8;
+  }
+  const SetScores s = aggregate_scores(g, 500, 3);
+  EXPECT_EQ(s.graphs, 50);
+  EXPECT_NEAR(s.acc.mean, 0.75, 1e-12);
+  EXPECT_LT(s.acc.lo, 0.75);
+  EXPECT_GT(s.acc.hi, 0.75);
+  EXPECT_GT(s.acc.lo, 0.6);
+  EXPECT_DOUBLE_EQ(s.hspl.lo, 0.8);
+  // graphs without pairs are skipped
+  g.push_back(GraphScores{});
+  EXPECT_EQ(aggregate_scores(g, 0).graphs, 50);
+}
+
+}  // namespace
+}  // namespace tp::train

@@ -1,0 +1,134 @@
+// The planner on the tape: full gradient against finite differences (padded graph, n < N),
+// parameter layout, and the views the runtime reads.
+#include "train/planner_train.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "train_test_helpers.h"
+
+namespace tp::train {
+namespace {
+
+using testing::tiny_config;
+
+double loss_of(const PlannerConfig& c, PlannerParams& p, float* grad, const PlanGraph& g, int target,
+               const std::vector<float>& weights) {
+  Tape tape;
+  PlannerInput in;
+  in.num_nodes = g.graph.n;
+  in.probabilities = g.graph.edge_probabilities.data();
+  in.adjacency = g.truth.adj.data();
+  in.distances = g.dist.data();
+  in.target = target;
+  Var logits = planner_forward(tape, c, p.tensors(), p.values().data(), grad, in);
+  PlannerExample ex;
+  ex.input = in;
+  ex.labels = g.truth.next.data() + std::size_t(target) * g.graph.n;
+  ex.weights = weights.data();
+  Var l = planner_loss(tape, logits, ex, 3.f);
+  if (grad) tape.backward(l);
+  return tape.scalar(l);
+}
+
+void check_planner_gradient(PlannerConfig c) {
+  PlannerParams p(c);
+  p.init(3);
+  // perturb so that no parameter sits at a symmetric point
+  Rng r(5);
+  for (auto& v : p.values()) v += 0.05f * r.uniform(-1.f, 1.f);
+  const auto graphs = testing::tiny_graphs(1, 11, 5, 5);  // n = 5 < N = 8: padded
+  const PlanGraph& g = graphs[0];
+  ASSERT_LT(g.graph.n, c.N);
+  std::vector<float> w(std::size_t(c.N), 0.f);
+  for (int i = 0; i < g.graph.n; ++i) w[std::size_t(i)] = i == 2 ? 0.f : 1.f + 0.5f * i;
+  std::vector<float> grad(p.size(), 0.f);
+  loss_of(c, p, grad.data(), g, 2, w);
+  // every tensor, a few entries each; eps 2e-3, tolerance 5e-3 + 3e-2 |fd|
+  const float eps = 2e-3f;
+  int checked = 0;
+  for (const ParamTensor& t : p.tensors()) {
+    for (std::size_t e = 0; e < t.numel(); e += 1 + t.numel() / 7) {
+      float& v = p.values()[t.offset + e];
+      const float keep = v;
+      v = keep + eps;
+      const double up = loss_of(c, p, nullptr, g, 2, w);
+      v = keep - eps;
+      const double dn = loss_of(c, p, nullptr, g, 2, w);
+      v = keep;
+      const double fd = (up - dn) / (2.0 * eps);
+      ASSERT_LE(std::fabs(grad[t.offset + e] - fd), 5e-3 + 3e-2 * std::fabs(fd))
+          << t.name << "[" << e << "] analytic " << grad[t.offset + e] << " fd " << fd;
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 50);
+}
+
+TEST(PlannerTrain, GradientMatchesFiniteDifferencesGru) { check_planner_gradient(tiny_config()); }
+
+TEST(PlannerTrain, GradientMatchesFiniteDifferencesModDropInputs) {
+  PlannerConfig c = tiny_config();
+  c.input_adjacency = true;
+  c.carry_hidden = false;
+  check_planner_gradient(c);
+}
+
+TEST(PlannerTrain, GradientMatchesFiniteDifferencesSumAggregation) {
+  PlannerConfig c = tiny_config();
+  c.aggregation = Aggregation::Mean;
+  check_planner_gradient(c);
+}
+
+TEST(PlannerTrain, TensorNamesAndShapesFollowTheRuntime) {
+  PlannerConfig c = tiny_config();
+  PlannerParams p(c);
+  const int F = planner_input_dim(c) + c.R;
+  EXPECT_EQ(planner_input_dim(c), 8 + 1 + 8 + 8);
+  ASSERT_NE(p.find("msg_w1.weight"), nullptr);
+  EXPECT_EQ(p.find("msg_w1.weight")->shape, (std::vector<int64_t>{8, 2 * F}));
+  EXPECT_EQ(p.find("gru.weight_ih_l1")->shape, (std::vector<int64_t>{24, 8}));
+  EXPECT_EQ(p.find("head.weight")->shape, (std::vector<int64_t>{8, 8}));
+  EXPECT_EQ(p.find("gru.weight_hh_l2"), nullptr);
+  for (const ParamTensor& t : p.tensors()) EXPECT_EQ(t.offset % 16, 0u) << t.name;
+  // views point into the trainer's own buffer
+  const PlannerWeights w = p.views();
+  EXPECT_EQ(w.msg_w1.data, p.values().data() + p.find("msg_w1.weight")->offset);
+  EXPECT_EQ(w.gru[1].weight_hh.rows, 24);
+  EXPECT_EQ(w.head_b, p.values().data() + p.find("head.bias")->offset);
+}
+
+TEST(PlannerTrain, InitIsTheAuthorsScheme) {
+  PlannerConfig c = tiny_config();
+  PlannerParams p(c);
+  p.init(9);
+  const float* b = p.values().data() + p.find("mlp.0.bias")->offset;
+  for (int i = 0; i < c.R; ++i) EXPECT_FLOAT_EQ(b[i], 0.1f);
+  const float* gb = p.values().data() + p.find("gru.bias_ih_l0")->offset;
+  for (int i = 0; i < 3 * c.H; ++i) EXPECT_EQ(gb[i], 0.f);
+  // each hidden gate block is orthogonal: W W^T = I
+  const float* whh = p.values().data() + p.find("gru.weight_hh_l0")->offset;
+  for (int g = 0; g < 3; ++g)
+    for (int i = 0; i < c.H; ++i)
+      for (int j = 0; j < c.H; ++j) {
+        double s = 0;
+        for (int k = 0; k < c.H; ++k) s += double(whh[(g * c.H + i) * c.H + k]) * whh[(g * c.H + j) * c.H + k];
+        EXPECT_NEAR(s, i == j ? 1.0 : 0.0, 1e-5);
+      }
+  // Linear weights with more columns than rows have orthonormal rows
+  const ParamTensor* t = p.find("msg_w1.weight");
+  const float* w = p.values().data() + t->offset;
+  double s = 0;
+  for (int k = 0; k < t->cols(); ++k) s += double(w[k]) * w[k];
+  EXPECT_NEAR(s, 1.0, 1e-5);
+  // different seeds differ, same seed repeats
+  PlannerParams q(c), r2(c);
+  q.init(9);
+  r2.init(10);
+  EXPECT_EQ(q.values(), p.values());
+  EXPECT_NE(r2.values(), p.values());
+}
+
+}  // namespace
+}  // namespace tp::train

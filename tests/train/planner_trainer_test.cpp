@@ -1,0 +1,120 @@
+// The training loop: it learns, it is deterministic for a thread count, and a run stopped
+// mid-epoch and resumed from its checkpoint file ends with exactly the weights of an
+// uninterrupted run.
+#include "train/planner_trainer.h"
+
+#include <cstdio>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "train_test_helpers.h"
+
+namespace tp::train {
+namespace {
+
+PlannerTrainOptions tiny_options(int threads) {
+  PlannerTrainOptions o;
+  o.config = testing::tiny_config();
+  o.mode = PlannerInputMode::ModDrop;
+  o.epochs = 3;
+  o.batch = 4;
+  o.threads = threads;
+  o.seed = 42;
+  o.lr.step_size = 2;
+  o.adam.amsgrad = true;
+  return o;
+}
+
+std::string temp_path(const char* name) { return std::string(::testing::TempDir()) + name; }
+
+TEST(PlannerTrainer, SameSeedAndThreadsGiveTheSameBits) {
+  const auto train = testing::tiny_graphs(10, 1);
+  const auto val = testing::tiny_graphs(3, 2);
+  PlannerTrainer a(tiny_options(2), &train, &val), b(tiny_options(2), &train, &val);
+  ASSERT_EQ(a.train(nullptr, nullptr, nullptr), TP_OK);
+  ASSERT_EQ(b.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_EQ(a.params().values(), b.params().values());
+  EXPECT_EQ(a.step(), 3 * 3);  // 10 graphs, batch 4 -> 3 steps per epoch
+  // another seed gives other weights
+  PlannerTrainOptions o = tiny_options(2);
+  o.seed = 43;
+  PlannerTrainer c(o, &train, &val);
+  ASSERT_EQ(c.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_NE(a.params().values(), c.params().values());
+}
+
+TEST(PlannerTrainer, ResumeMidEpochEqualsUninterruptedRun) {
+  const auto train = testing::tiny_graphs(10, 3);
+  const auto val = testing::tiny_graphs(3, 4);
+  PlannerTrainer full(tiny_options(2), &train, &val);
+  ASSERT_EQ(full.train(nullptr, nullptr, nullptr), TP_OK);
+
+  // stop after 4 steps (inside epoch 2), from the checkpoint file only, in a new trainer
+  const std::string ckpt = temp_path("resume_test.safetensors");
+  PlannerTrainOptions o = tiny_options(2);
+  o.checkpoint_path = ckpt;
+  o.stop_after_steps = 4;
+  {
+    PlannerTrainer first(o, &train, &val);
+    ASSERT_EQ(first.train(nullptr, nullptr, nullptr), TP_OK);
+    EXPECT_EQ(first.step(), 4);
+    EXPECT_FALSE(first.finished());
+  }
+  o.stop_after_steps = -1;
+  PlannerTrainer second(o, &train, &val);
+  ErrorDetail d;
+  ASSERT_EQ(second.resume(ckpt, &d), TP_OK) << d.text;
+  EXPECT_EQ(second.step(), 4);
+  EXPECT_EQ(second.epoch(), 1);
+  ASSERT_EQ(second.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_TRUE(second.finished());
+  EXPECT_EQ(second.params().values(), full.params().values());
+  EXPECT_EQ(second.best().values(), full.best().values());
+  EXPECT_EQ(second.best_epoch(), full.best_epoch());
+  std::remove(ckpt.c_str());
+}
+
+TEST(PlannerTrainer, ResumeRejectsBadCheckpoints) {
+  const auto train = testing::tiny_graphs(6, 5);
+  PlannerTrainOptions o = tiny_options(1);
+  PlannerTrainer t(o, &train, nullptr);
+  ErrorDetail d;
+  EXPECT_EQ(t.resume(temp_path("does_not_exist.safetensors"), &d), TP_ERR_IO);
+  // a checkpoint of another seed is refused and changes nothing
+  const std::string ckpt = temp_path("other_seed.safetensors");
+  PlannerTrainOptions other = o;
+  other.seed = 7;
+  other.checkpoint_path = ckpt;
+  other.stop_after_steps = 1;
+  PlannerTrainer w(other, &train, nullptr);
+  ASSERT_EQ(w.train(nullptr, nullptr, nullptr), TP_OK);
+  const auto before = t.params().values();
+  EXPECT_EQ(t.resume(ckpt, &d), TP_ERR_STATE_MISMATCH);
+  EXPECT_EQ(t.params().values(), before);
+  EXPECT_EQ(t.step(), 0);
+  std::remove(ckpt.c_str());
+}
+
+TEST(PlannerTrainer, LearnsShortestPathsOnTinyGraphs) {
+  // GT adjacency, a few hundred steps: the training loss falls well below its start
+  const auto train = testing::tiny_graphs(64, 6, 5, 8);
+  PlannerTrainOptions o;
+  o.config = testing::tiny_config();
+  o.config.M = o.config.H = o.config.R = 16;
+  o.config.steps = 3;
+  o.mode = PlannerInputMode::Adjacency;
+  o.epochs = 25;
+  o.batch = 8;
+  o.threads = 2;
+  o.validate = false;
+  o.lr.base = 5e-3f;
+  std::vector<double> losses;
+  PlannerTrainer t(o, &train, nullptr);
+  ASSERT_EQ(t.train([&](const EpochRecord& r) { losses.push_back(r.train_loss); }, nullptr, nullptr), TP_OK);
+  ASSERT_EQ(losses.size(), 25u);
+  EXPECT_LT(losses.back(), 0.6 * losses.front()) << losses.front() << " -> " << losses.back();
+}
+
+}  // namespace
+}  // namespace tp::train
