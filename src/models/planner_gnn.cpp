@@ -404,6 +404,14 @@ PlannerState::~PlannerState() = default;
 
 int PlannerState::threads() const { return scratch_ ? scratch_->threads : 1; }
 
+int64_t PlannerState::gemm_misses() const {
+  int64_t total = 0;
+  if (scratch_) {
+    for (const PlannerWorker& w : scratch_->workers) total += w.gemm.misses();
+  }
+  return total;
+}
+
 Status PlannerState::make(const PlannerGnn& model, const ExecOptions& options, void* memory,
                           std::size_t bytes, AlignedBuffer owned, std::unique_ptr<PlannerState>* out,
                           ErrorDetail* detail) {

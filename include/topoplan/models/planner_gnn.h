@@ -149,6 +149,8 @@ class PlannerState {
   GemmBackend backend() const { return options_.backend; }
   const PlannerGnn* model() const { return model_; }
   int threads() const;
+  // oneDNN primitives created so far by the state's GEMM contexts (all made at create time).
+  int64_t gemm_misses() const;
 
  private:
   friend class PlannerGnn;

@@ -1,0 +1,435 @@
+#include "topoplan/models/planner_gnn.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <new>
+
+#include "models/model_test_util.h"
+
+// counts operator new calls, to prove that a forward pass does not allocate
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#pragma GCC diagnostic ignored "-Wnonnull"  // GCC 12 false positive on vector<double> copies
+#endif
+static std::atomic<long> g_allocations{0};
+void* operator new(std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace tp {
+namespace {
+
+PlannerConfig tiny_config() {
+  PlannerConfig c;
+  c.N = 6;
+  c.K = 5;
+  c.M = 6;
+  c.H = 6;
+  c.R = 4;
+  c.gru_layers = 2;
+  c.steps = 3;
+  return c;
+}
+
+struct Graph {
+  int n = 0;
+  std::vector<float> features, probs, adj, dist;
+  int target = 0;
+  PlannerInput input(const PlannerConfig& c, bool with_adj = true) const {
+    PlannerInput in;
+    in.num_nodes = n;
+    in.features = c.use_visual ? features.data() : nullptr;
+    in.probabilities = probs.data();
+    in.adjacency = with_adj ? adj.data() : nullptr;
+    in.distances = dist.data();
+    in.target = target;
+    return in;
+  }
+};
+
+Graph random_graph(const PlannerConfig& c, int n, uint64_t seed) {
+  Rng rng(seed);
+  Graph g;
+  g.n = n;
+  g.target = int(rng.below(uint32_t(n)));
+  g.features.resize(std::size_t(n) * std::max(c.K, 1));
+  for (float& v : g.features) v = rng.uniform(0.0f, 1.0f);
+  g.probs.resize(std::size_t(n) * n);
+  g.adj.resize(std::size_t(n) * n);
+  g.dist.resize(std::size_t(n) * n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      g.probs[i * n + j] = i == j ? 1.0f : rng.uniform();
+      g.adj[i * n + j] = rng.bernoulli(0.4f) ? 1.0f : 0.0f;
+      g.dist[i * n + j] = i == j ? 0.0f : rng.uniform(0.5f, 9.0f);
+    }
+  return g;
+}
+
+// ---- a direct reference from the paper's equations, in double ------------------------------
+
+struct Ref {
+  const PlannerConfig& c;
+  const WeightFile& f;
+  const float* t(const std::string& name) const { return f.find(name.c_str())->f32(); }
+  // y = W x + b, W [out x in] row-major
+  std::vector<double> lin(const std::string& w, const std::string& b, const std::vector<double>& x, int out) const {
+    const float* W = t(w);
+    const float* B = t(b);
+    const int in = int(x.size());
+    std::vector<double> y(out);
+    for (int o = 0; o < out; ++o) {
+      double a = B[o];
+      for (int p = 0; p < in; ++p) a += double(W[std::size_t(o) * in + p]) * x[p];
+      y[o] = a;
+    }
+    return y;
+  }
+  static double sig(double v) { return 1.0 / (1.0 + std::exp(-v)); }
+  std::vector<double> gru(int l, const std::vector<double>& x, const std::vector<double>& h) const {
+    const std::string s = "_l" + std::to_string(l);
+    const int H = c.H;
+    auto gi = lin("gru.weight_ih" + s, "gru.bias_ih" + s, x, 3 * H);
+    auto gh = lin("gru.weight_hh" + s, "gru.bias_hh" + s, h, 3 * H);
+    std::vector<double> out(H);
+    for (int u = 0; u < H; ++u) {
+      const double r = sig(gi[u] + gh[u]), z = sig(gi[H + u] + gh[H + u]);
+      const double n = std::tanh(gi[2 * H + u] + r * gh[2 * H + u]);
+      out[u] = (1 - z) * n + z * h[u];
+    }
+    return out;
+  }
+  void run(const Graph& g, bool with_adj, std::vector<double>* logits, std::vector<double>* probs) const {
+    const int n = g.n, N = c.N;
+    double dmax = 0;
+    for (float d : g.dist) dmax = std::max(dmax, double(d));
+    if (dmax <= 0) dmax = 1;
+    std::vector<std::vector<double>> x(n);
+    for (int i = 0; i < n; ++i) {
+      auto& row = x[i];
+      if (c.use_visual)
+        for (int k = 0; k < c.K; ++k) row.push_back(g.features[i * c.K + k]);
+      auto padded = [&](const std::vector<float>& m, bool present) {
+        for (int j = 0; j < N; ++j) row.push_back(present && j < n ? m[i * n + j] : 0.0);
+      };
+      if (c.input_probabilities) padded(g.probs, true);
+      if (c.input_adjacency) padded(g.adj, with_adj);
+      row.push_back(i == g.target ? 1.0 : 0.0);
+      for (int j = 0; j < N; ++j) row.push_back(j < n ? g.dist[i * n + j] / dmax : 0.0);
+      for (int j = 0; j < N; ++j) row.push_back(j == i ? 1.0 : 0.0);
+    }
+    std::vector<std::vector<double>> r(n, std::vector<double>(c.R, 0.0));
+    std::vector<std::vector<std::vector<double>>> h(c.gru_layers, std::vector<std::vector<double>>(n, std::vector<double>(c.H, 0.0)));
+    for (int step = 0; step < c.steps; ++step) {
+      if (!c.carry_hidden)
+        for (auto& layer : h)
+          for (auto& v : layer) std::fill(v.begin(), v.end(), 0.0);
+      std::vector<std::vector<double>> nv(n);
+      for (int i = 0; i < n; ++i) {
+        nv[i] = x[i];
+        nv[i].insert(nv[i].end(), r[i].begin(), r[i].end());
+      }
+      std::vector<std::vector<double>> newr(n);
+      for (int i = 0; i < n; ++i) {
+        std::vector<double> agg(c.M, 0.0);
+        for (int j = 0; j < n; ++j) {
+          std::vector<double> z = nv[i];
+          z.insert(z.end(), nv[j].begin(), nv[j].end());  // [n_i, n_j]
+          auto a = lin("msg_w1.weight", "msg_w1.bias", z, c.M);
+          auto b = lin("msg_w2.weight", "msg_w2.bias", z, c.M);
+          std::vector<double> m(c.M);
+          for (int u = 0; u < c.M; ++u) m[u] = a[u] * sig(b[u]);  // eq. (1)
+          if (c.aggregation == Aggregation::Gru) {
+            std::vector<double> in = m;
+            for (int l = 0; l < c.gru_layers; ++l) {
+              h[l][i] = gru(l, in, h[l][i]);
+              in = h[l][i];
+            }
+          } else {
+            for (int u = 0; u < c.M; ++u) agg[u] += m[u];
+          }
+        }
+        std::vector<double> last;
+        if (c.aggregation == Aggregation::Gru) {
+          last = h[c.gru_layers - 1][i];
+        } else {
+          last = agg;
+          if (c.aggregation == Aggregation::Mean)
+            for (double& v : last) v /= n;
+        }
+        auto a = lin("mlp.0.weight", "mlp.0.bias", last, c.R);
+        for (double& v : a) v = std::max(v, 0.0);
+        auto b = lin("mlp.2.weight", "mlp.2.bias", a, c.R);
+        for (double& v : b) v = std::max(v, 0.0);
+        newr[i] = b;
+      }
+      r = newr;
+    }
+    logits->assign(std::size_t(n) * n, 0.0);
+    probs->assign(std::size_t(n) * n, 0.0);
+    for (int i = 0; i < n; ++i) {
+      auto z = lin("head.weight", "head.bias", r[i], N);
+      double peak = -1e300, sum = 0;
+      for (int j = 0; j < n; ++j) peak = std::max(peak, z[j]);
+      for (int j = 0; j < n; ++j) sum += std::exp(z[j] - peak);
+      for (int j = 0; j < n; ++j) {
+        (*logits)[i * n + j] = z[j];
+        (*probs)[i * n + j] = std::exp(z[j] - peak) / sum;
+      }
+    }
+  }
+};
+
+struct Variant {
+  const char* name;
+  PlannerConfig config;
+  int n;
+  bool with_adj;
+};
+
+std::vector<Variant> variants() {
+  std::vector<Variant> v;
+  PlannerConfig c = tiny_config();
+  v.push_back({"full", c, c.N, true});
+  v.push_back({"masked", c, 4, true});
+  v.push_back({"one_node", c, 1, true});
+  PlannerConfig nc = c;
+  nc.carry_hidden = false;
+  v.push_back({"no_carry", nc, 5, true});
+  PlannerConfig nv = c;
+  nv.use_visual = false;
+  nv.gru_layers = 1;
+  v.push_back({"no_visual_one_layer", nv, c.N, true});
+  PlannerConfig adj = c;
+  adj.input_adjacency = true;
+  adj.gru_layers = 3;
+  v.push_back({"adjacency_three_layers", adj, 5, true});
+  v.push_back({"adjacency_null", adj, c.N, false});
+  PlannerConfig sum = c;
+  sum.aggregation = Aggregation::Sum;
+  v.push_back({"sum", sum, 5, true});
+  PlannerConfig mean = c;
+  mean.aggregation = Aggregation::Mean;
+  mean.input_probabilities = false;
+  v.push_back({"mean_no_probs", mean, c.N, true});
+  return v;
+}
+
+TEST(PlannerGnn, MatchesDirectEvaluationOfTheEquations) {
+  uint64_t seed = 100;
+  for (const Variant& var : variants()) {
+    test::WeightImage w;
+    ASSERT_TRUE(test::make_weights(var.config.spec(), seed++, 0.5f, &w)) << var.name;
+    std::unique_ptr<PlannerGnn> model;
+    ErrorDetail detail;
+    ASSERT_EQ(PlannerGnn::load(w.file, &model, &detail), TP_OK) << var.name << ": " << detail.text;
+    const Graph g = random_graph(var.config, var.n, seed++);
+    std::vector<double> want_logits, want_probs;
+    Ref{var.config, w.file}.run(g, var.with_adj, &want_logits, &want_probs);
+    for (GemmBackend backend : {GemmBackend::Eigen, GemmBackend::Dnnl}) {
+      if (!gemm_backend_available(backend)) continue;
+      for (int threads : {1, 2, 4}) {
+        std::unique_ptr<PlannerState> state;
+        ASSERT_EQ(PlannerState::create(*model, {backend, threads}, &state, &detail), TP_OK) << detail.text;
+        std::vector<float> probs(std::size_t(g.n) * g.n, -1.0f), logits(probs.size(), -1.0f);
+        ASSERT_EQ(model->forward(g.input(var.config, var.with_adj), *state, probs.data(), logits.data(), &detail),
+                  TP_OK)
+            << detail.text;
+        for (std::size_t k = 0; k < probs.size(); ++k) {
+          ASSERT_NEAR(logits[k], want_logits[k], 1e-4) << var.name << " " << gemm_backend_name(backend)
+                                                       << " threads " << threads << " at " << k;
+          ASSERT_NEAR(probs[k], want_probs[k], 1e-5) << var.name;
+        }
+      }
+    }
+  }
+}
+
+class PlannerFixture : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    config_ = tiny_config();
+    ASSERT_TRUE(test::make_weights(config_.spec(), 7, 0.5f, &weights_));
+    ASSERT_EQ(PlannerGnn::load(weights_.file, &model_, nullptr), TP_OK);
+    graph_ = random_graph(config_, 5, 8);
+  }
+  PlannerConfig config_;
+  test::WeightImage weights_;
+  std::unique_ptr<PlannerGnn> model_;
+  Graph graph_;
+};
+
+TEST_F(PlannerFixture, RejectsBadInputWithoutWritingOutput) {
+  std::unique_ptr<PlannerState> state;
+  ASSERT_EQ(PlannerState::create(*model_, {GemmBackend::Eigen, 1}, &state, nullptr), TP_OK);
+  std::vector<float> out(36, -3.0f);
+  ErrorDetail detail;
+  auto expect = [&](PlannerInput in, Status status) {
+    detail.clear();
+    EXPECT_EQ(model_->forward(in, *state, out.data(), nullptr, &detail), status);
+    EXPECT_NE(detail.text[0], '\0');
+    for (float v : out) ASSERT_EQ(v, -3.0f);
+  };
+  PlannerInput in = graph_.input(config_);
+  in.num_nodes = 0;
+  expect(in, TP_ERR_EMPTY_MAP);
+  in.num_nodes = config_.N + 1;
+  expect(in, TP_ERR_CAPACITY);
+  in = graph_.input(config_);
+  in.target = 5;
+  expect(in, TP_ERR_OUT_OF_RANGE);
+  in.target = -1;
+  expect(in, TP_ERR_OUT_OF_RANGE);
+  in = graph_.input(config_);
+  in.distances = nullptr;
+  expect(in, TP_ERR_NULL_ARGUMENT);
+  in = graph_.input(config_);
+  in.features = nullptr;
+  expect(in, TP_ERR_NULL_ARGUMENT);
+  in = graph_.input(config_);
+  in.probabilities = nullptr;
+  expect(in, TP_ERR_NULL_ARGUMENT);
+  Graph bad = graph_;
+  bad.features[3] = std::numeric_limits<float>::quiet_NaN();
+  expect(bad.input(config_), TP_ERR_NOT_FINITE);
+  bad = graph_;
+  bad.probs[2] = 1.5f;
+  expect(bad.input(config_), TP_ERR_PROBABILITY_RANGE);
+  bad.probs[2] = std::numeric_limits<float>::quiet_NaN();
+  expect(bad.input(config_), TP_ERR_PROBABILITY_RANGE);
+  bad = graph_;
+  bad.dist[1] = -1.0f;
+  expect(bad.input(config_), TP_ERR_INVALID_ARGUMENT);
+  bad.dist[1] = std::numeric_limits<float>::infinity();
+  expect(bad.input(config_), TP_ERR_NOT_FINITE);
+  EXPECT_EQ(model_->forward(graph_.input(config_), *state, nullptr, nullptr, &detail), TP_ERR_NULL_ARGUMENT);
+  // a state made for another model
+  std::unique_ptr<PlannerGnn> other;
+  ASSERT_EQ(PlannerGnn::load(weights_.file, &other, nullptr), TP_OK);
+  EXPECT_EQ(other->forward(graph_.input(config_), *state, out.data(), nullptr, &detail), TP_ERR_STATE_MISMATCH);
+}
+
+TEST_F(PlannerFixture, CallerMemoryAndItsSize) {
+  const std::size_t need = model_->workspace_bytes(2);
+  EXPECT_GT(need, model_->workspace_bytes(1));
+  EXPECT_EQ(model_->workspace_bytes(), model_->workspace_bytes(1));
+  AlignedBuffer mem = allocate_aligned(need);
+  std::unique_ptr<PlannerState> state;
+  ErrorDetail detail;
+  EXPECT_EQ(PlannerState::create_in(*model_, {GemmBackend::Eigen, 2}, mem.get(), need - 1, &state, &detail),
+            TP_ERR_BUFFER_TOO_SMALL);
+  EXPECT_EQ(state, nullptr);
+  EXPECT_EQ(PlannerState::create_in(*model_, {GemmBackend::Eigen, 2}, mem.get() + 4, need, &state, &detail),
+            TP_ERR_INVALID_ARGUMENT);
+  ASSERT_EQ(PlannerState::create_in(*model_, {GemmBackend::Eigen, 2}, mem.get(), need, &state, &detail), TP_OK);
+  EXPECT_EQ(state->threads(), 2);
+  EXPECT_EQ(state->model(), model_.get());
+  std::vector<float> a(25), b(25);
+  ASSERT_EQ(model_->forward(graph_.input(config_), *state, a.data(), nullptr, nullptr), TP_OK);
+  std::unique_ptr<PlannerState> owned;
+  ASSERT_EQ(PlannerState::create(*model_, {GemmBackend::Eigen, 1}, &owned, nullptr), TP_OK);
+  ASSERT_EQ(model_->forward(graph_.input(config_), *owned, b.data(), nullptr, nullptr), TP_OK);
+  for (int k = 0; k < 25; ++k) EXPECT_NEAR(a[k], b[k], 1e-6);
+}
+
+TEST_F(PlannerFixture, RepeatedPassesGiveTheSameBitsAndDoNotAllocate) {
+  for (GemmBackend backend : {GemmBackend::Eigen, GemmBackend::Dnnl}) {
+    if (!gemm_backend_available(backend)) continue;
+    for (int threads : {1, 2}) {
+      std::unique_ptr<PlannerState> state;
+      ASSERT_EQ(PlannerState::create(*model_, {backend, threads}, &state, nullptr), TP_OK);
+      std::vector<float> first(25), again(25);
+      const Graph small = random_graph(config_, 3, 9);
+      const long before = g_allocations.load();
+      const int64_t misses = state->gemm_misses();
+      ASSERT_EQ(model_->forward(graph_.input(config_), *state, first.data(), nullptr, nullptr), TP_OK);
+      ASSERT_EQ(model_->forward(small.input(config_), *state, again.data(), nullptr, nullptr), TP_OK);
+      ASSERT_EQ(model_->forward(graph_.input(config_), *state, again.data(), nullptr, nullptr), TP_OK);
+      // the warm-up made every primitive: no new one for full or partial graphs
+      EXPECT_EQ(state->gemm_misses(), misses);
+      // oneDNN's execute allocates its own bookkeeping (an argument map) per call; the Eigen
+      // path allocates nothing
+      if (backend == GemmBackend::Eigen) {
+        EXPECT_EQ(g_allocations.load(), before) << "threads " << threads;
+      }
+      EXPECT_EQ(std::memcmp(first.data(), again.data(), sizeof(float) * 25), 0);
+    }
+  }
+}
+
+TEST(PlannerConfig, NamedConfigsSpecAndFlops) {
+  PlannerConfig c;
+  ASSERT_TRUE(PlannerConfig::named("paper", &c));
+  EXPECT_EQ(c.K, 512);
+  EXPECT_EQ(c.H, 256);
+  EXPECT_EQ(c.input_dim(), 512 + 32 + 1 + 32 + 32);
+  EXPECT_EQ(c.node_dim(), 609 + 256);
+  // the peers' count for the paper planner: 10.06 GFLOP per pass
+  EXPECT_NEAR(c.flops(32) / 1e9, 10.06, 0.01);
+  ModelSpec s = c.spec();
+  EXPECT_EQ(s.tensors.size(), 4u + 4u * 2 + 6u);
+  ASSERT_NE(s.find("msg_w1.weight"), nullptr);
+  EXPECT_EQ(s.find("msg_w1.weight")->shape, (std::vector<int64_t>{256, 2 * 865}));
+  EXPECT_EQ(s.find("gru.weight_ih_l1")->shape, (std::vector<int64_t>{768, 256}));
+  EXPECT_EQ(s.find("head.weight")->shape, (std::vector<int64_t>{32, 256}));
+  EXPECT_EQ(s.hparams.size(), 12u);
+  ASSERT_TRUE(PlannerConfig::named("embedded", &c));
+  EXPECT_EQ(c.M, 64);
+  EXPECT_NEAR(c.flops(32) / 1e9, 0.63, 0.01);
+  EXPECT_FALSE(PlannerConfig::named("large", &c));
+  EXPECT_FALSE(PlannerConfig::named(nullptr, &c));
+  PlannerConfig bad = PlannerConfig::paper();
+  bad.aggregation = Aggregation::Sum;
+  bad.H = 128;
+  EXPECT_EQ(bad.validate(nullptr), TP_ERR_BAD_HYPERPARAMETER);
+  bad = PlannerConfig::paper();
+  bad.gru_layers = 5;
+  EXPECT_EQ(bad.validate(nullptr), TP_ERR_BAD_HYPERPARAMETER);
+  PlannerConfig sum = PlannerConfig::embedded();
+  sum.aggregation = Aggregation::Mean;
+  EXPECT_EQ(sum.validate(nullptr), TP_OK);
+  EXPECT_EQ(sum.spec().find("gru.weight_ih_l0"), nullptr);
+}
+
+TEST(PlannerConfig, FromFileChecksKindHyperParametersAndTensors) {
+  test::WeightImage w;
+  ASSERT_TRUE(test::make_weights(tiny_config().spec(), 3, 0.5f, &w));
+  PlannerConfig c;
+  ASSERT_EQ(PlannerConfig::from_file(w.file, &c, nullptr), TP_OK);
+  EXPECT_EQ(c.N, 6);
+  EXPECT_EQ(c.steps, 3);
+  EXPECT_TRUE(c.carry_hidden);
+  // a missing tensor
+  test::WeightImage missing;
+  ASSERT_TRUE(test::make_weights(tiny_config().spec(), 3, 0.5f, &missing, {"gru.bias_hh_l1"}));
+  std::unique_ptr<PlannerGnn> model;
+  ErrorDetail detail;
+  EXPECT_EQ(PlannerGnn::load(missing.file, &model, &detail), TP_ERR_MISSING_TENSOR);
+  EXPECT_NE(std::string(detail.text).find("gru.bias_hh_l1"), std::string::npos);
+  // hyper-parameters that disagree with the tensors
+  ModelSpec spec = tiny_config().spec();
+  for (HParam& p : spec.hparams)
+    if (p.key == "R") p.value = 5;
+  test::WeightImage shape;
+  ASSERT_TRUE(test::make_weights(spec, 3, 0.5f, &shape));
+  EXPECT_EQ(PlannerGnn::load(shape.file, &model, &detail), TP_ERR_BAD_SHAPE);
+  // out-of-range hyper-parameter
+  spec = tiny_config().spec();
+  for (HParam& p : spec.hparams)
+    if (p.key == "aggregation") p.value = 3;
+  test::WeightImage range;
+  ASSERT_TRUE(test::make_weights(spec, 3, 0.5f, &range));
+  EXPECT_EQ(PlannerGnn::load(range.file, &model, &detail), TP_ERR_BAD_HYPERPARAMETER);
+  EXPECT_EQ(model, nullptr);
+}
+
+}  // namespace
+}  // namespace tp

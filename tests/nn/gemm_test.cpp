@@ -1,0 +1,152 @@
+#include "topoplan/nn/gemm.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "nn/test_util.h"
+
+namespace tp {
+namespace {
+
+// plain-loop reference in double
+void reference_gemm(const GemmArgs& g, std::vector<double>* c) {
+  for (int i = 0; i < g.m; ++i) {
+    for (int j = 0; j < g.n; ++j) {
+      double acc = g.beta != 0.0f ? double(g.c[std::size_t(i) * g.ldc + j]) : 0.0;
+      for (int p = 0; p < g.k; ++p) {
+        const double b = g.trans_b ? g.b[std::size_t(j) * g.ldb + p] : g.b[std::size_t(p) * g.ldb + j];
+        acc += double(g.a[std::size_t(i) * g.lda + p]) * b;
+      }
+      if (g.bias) acc += g.bias[j];
+      (*c)[std::size_t(i) * g.ldc + j] = acc;
+    }
+  }
+}
+
+struct Case {
+  int m, n, k;
+  bool trans_b;
+  float beta;
+  bool bias;
+  int pad;  // extra elements per row of every operand (strided views)
+  bool constant;
+};
+
+class GemmTest : public ::testing::TestWithParam<GemmBackend> {};
+
+TEST_P(GemmTest, MatchesLoopReference) {
+  const Case cases[] = {{1, 1, 1, true, 0.0f, false, 0, false},  {5, 7, 3, true, 0.0f, true, 0, false},
+                        {17, 33, 65, true, 1.0f, true, 3, true}, {32, 96, 48, false, 0.0f, true, 5, false},
+                        {64, 24, 200, false, 1.0f, false, 0, true}, {1, 200, 130, true, 0.0f, true, 0, true},
+                        {3, 1, 40, true, 1.0f, true, 2, false}};
+  uint64_t seed = 1;
+  for (const Case& cs : cases) {
+    GemmArgs g;
+    g.m = cs.m;
+    g.n = cs.n;
+    g.k = cs.k;
+    g.trans_b = cs.trans_b;
+    g.beta = cs.beta;
+    g.lda = cs.k + cs.pad;
+    g.ldb = (cs.trans_b ? cs.k : cs.n) + cs.pad;
+    g.ldc = cs.n + cs.pad;
+    g.b_constant = cs.constant;
+    auto a = test::random_floats(std::size_t(g.m) * g.lda, seed++);
+    auto b = test::random_floats(std::size_t(cs.trans_b ? g.n : g.k) * g.ldb, seed++);
+    auto bias = test::random_floats(g.n, seed++);
+    auto c = test::random_floats(std::size_t(g.m) * g.ldc, seed++);
+    g.a = a.data();
+    g.b = b.data();
+    g.c = c.data();
+    g.bias = cs.bias ? bias.data() : nullptr;
+    std::vector<double> want(c.begin(), c.end());
+    reference_gemm(g, &want);
+    GemmContext context(GetParam());
+    context.run(g);
+    for (int i = 0; i < g.m; ++i) {
+      for (int j = 0; j < g.ldc; ++j) {
+        const std::size_t at = std::size_t(i) * g.ldc + j;
+        // padding columns of C are never written
+        EXPECT_NEAR(c[at], want[at], 1e-4 * (1 + std::abs(want[at])))
+            << "m=" << g.m << " n=" << g.n << " k=" << g.k << " at " << i << "," << j;
+      }
+    }
+  }
+}
+
+TEST_P(GemmTest, OneOffCallMatchesContext) {
+  auto a = test::random_floats(6 * 10, 7), b = test::random_floats(4 * 10, 8);
+  std::vector<float> c1(24), c2(24);
+  GemmArgs g;
+  g.m = 6, g.n = 4, g.k = 10, g.a = a.data(), g.lda = 10, g.b = b.data(), g.ldb = 10, g.c = c1.data(), g.ldc = 4;
+  gemm(GetParam(), g);
+  g.c = c2.data();
+  GemmContext context(GetParam());
+  gemm(context, g);
+  for (int i = 0; i < 24; ++i) EXPECT_NEAR(c1[i], c2[i], 1e-5);
+}
+
+TEST_P(GemmTest, LinearIsXTimesWeightTransposedPlusBias) {
+  auto x = test::random_floats(3 * 5, 9), w = test::random_floats(2 * 5, 10), bias = test::random_floats(2, 11);
+  std::vector<float> y(6);
+  linear(GetParam(), {x.data(), 3, 5}, {w.data(), 2, 5}, bias.data(), {y.data(), 3, 2});
+  for (int i = 0; i < 3; ++i) {
+    for (int o = 0; o < 2; ++o) {
+      double acc = bias[o];
+      for (int p = 0; p < 5; ++p) acc += double(x[i * 5 + p]) * w[o * 5 + p];
+      EXPECT_NEAR(y[i * 2 + o], acc, 1e-5);
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, GemmTest, ::testing::ValuesIn(test::built_backends()),
+                         [](const auto& info) { return std::string(gemm_backend_name(info.param)); });
+
+TEST(GemmContext, DnnlCachesOnePrimitivePerShape) {
+  if (!gemm_backend_available(GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not built";
+  GemmContext context(GemmBackend::Dnnl);
+  ASSERT_EQ(context.backend(), GemmBackend::Dnnl);
+  auto a = test::random_floats(8 * 16, 1), b = test::random_floats(12 * 16, 2);
+  std::vector<float> c(8 * 12);
+  GemmArgs g;
+  g.m = 8, g.n = 12, g.k = 16, g.a = a.data(), g.lda = 16, g.b = b.data(), g.ldb = 16, g.c = c.data(), g.ldc = 12;
+  for (int i = 0; i < 5; ++i) context.run(g);
+  EXPECT_EQ(context.misses(), 1);
+  EXPECT_EQ(context.cached_shapes(), 1);
+  g.m = 4;  // a new shape
+  context.run(g);
+  context.run(g);
+  EXPECT_EQ(context.misses(), 2);
+  // a constant weight is packed once per weight pointer
+  g.b_constant = true;
+  context.run(g);
+  context.run(g);
+  EXPECT_EQ(context.misses(), 3);
+  GemmContext moved = std::move(context);
+  EXPECT_EQ(moved.cached_shapes(), 3);
+  EXPECT_EQ(context.cached_shapes(), 0);
+}
+
+TEST(GemmContext, EigenKeepsNothing) {
+  GemmContext context(GemmBackend::Eigen);
+  EXPECT_EQ(context.backend(), GemmBackend::Eigen);
+  EXPECT_EQ(context.cached_shapes(), 0);
+  EXPECT_EQ(context.misses(), 0);
+}
+
+TEST(GemmBackend, NamesAndAvailability) {
+  EXPECT_STREQ(gemm_backend_name(GemmBackend::Eigen), "eigen");
+  EXPECT_STREQ(gemm_backend_name(GemmBackend::Dnnl), "dnnl");
+  EXPECT_TRUE(gemm_backend_available(GemmBackend::Eigen));
+  EXPECT_FALSE(gemm_backend_available(static_cast<GemmBackend>(7)));
+  EXPECT_TRUE(gemm_backend_available(default_gemm_backend()));
+#if defined(TOPOPLAN_HAVE_DNNL)
+  EXPECT_EQ(default_gemm_backend(), GemmBackend::Dnnl);
+#else
+  EXPECT_EQ(default_gemm_backend(), GemmBackend::Eigen);
+#endif
+}
+
+}  // namespace
+}  // namespace tp
