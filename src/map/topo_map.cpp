@@ -71,15 +71,18 @@ Status TopoMap::check_feature(const float* feature, const char* what, ErrorDetai
 namespace {
 
 // eq. 7 score of node i among `total` nodes: sum_j exp(-|L_i - L_j|^2 / (2 sigma^2)), j = i
-// included; one function so that the scores and the argmin agree bit for bit
+// included. In double: far-apart nodes differ by terms far below float's epsilon next to the
+// self term 1, and the choice must still see them. One function so that the reported scores and
+// the choice agree.
 template <typename At>
-float kernel_score(const At& at, int i, int total, float inv_two_sigma2) {
+double kernel_score(const At& at, int i, int total, double sigma) {
   const NodePose& a = at(i);
-  float score = 0.f;
+  const double two_sigma2 = 2.0 * sigma * sigma;
+  double score = 0.0;
   for (int j = 0; j < total; ++j) {
     const NodePose& b = at(j);
-    const float dx = a.x - b.x, dy = a.y - b.y;
-    score += std::exp(-(dx * dx + dy * dy) * inv_two_sigma2);
+    const double dx = double(a.x) - double(b.x), dy = double(a.y) - double(b.y);
+    score += std::exp(-(dx * dx + dy * dy) / two_sigma2);
   }
   return score;
 }
@@ -89,23 +92,23 @@ float kernel_score(const At& at, int i, int total, float inv_two_sigma2) {
 void TopoMap::redundancy_scores(const NodePose* extra, float* scores) const {
   const int n = size_;
   const int total = n + (extra != nullptr ? 1 : 0);
-  const float inv = 1.0f / (2.0f * sigma_ * sigma_);
   auto at = [&](int i) -> const NodePose& { return i < n ? poses_[i] : *extra; };
-  for (int i = 0; i < total; ++i) scores[i] = kernel_score(at, i, total, inv);
+  for (int i = 0; i < total; ++i) scores[i] = float(kernel_score(at, i, total, double(sigma_)));
 }
 
 int TopoMap::replacement_slot(const NodePose& pose) const {
   if (size_ < capacity_) return size_;
-  // eq. 7 argmin over the stored nodes and the new one (index capacity); ties: lowest index, so
-  // an exact duplicate of a stored node replaces it rather than being dropped
+  // eq. 7 over the stored nodes and the new one (index capacity): the largest kernel sum (most
+  // redundant) or, for the paper's literal rule, the smallest; ties: lowest index, so an exact
+  // duplicate of a stored node replaces it rather than being dropped
   const int n = size_;
-  const float inv = 1.0f / (2.0f * sigma_ * sigma_);
   auto at = [&](int i) -> const NodePose& { return i < n ? poses_[i] : pose; };
   int best = 0;
-  float best_score = 0.f;
+  double best_score = 0.0;
   for (int i = 0; i <= n; ++i) {
-    const float score = kernel_score(at, i, n + 1, inv);
-    if (i == 0 || score < best_score) {
+    const double score = kernel_score(at, i, n + 1, double(sigma_));
+    const bool better = rule_ == KernelRule::PaperArgmin ? score < best_score : score > best_score;
+    if (i == 0 || better) {
       best = i;
       best_score = score;
     }
@@ -360,7 +363,8 @@ Status TopoMap::find_target(const float* targets, int count, int* node, float* s
 
 bool TopoMap::same_state(const TopoMap& o) const {
   if (capacity_ != o.capacity_ || feature_dim_ != o.feature_dim_ || size_ != o.size_ ||
-      version_ != o.version_ || std::memcmp(&sigma_, &o.sigma_, sizeof(float)) != 0)
+      version_ != o.version_ || rule_ != o.rule_ ||
+      std::memcmp(&sigma_, &o.sigma_, sizeof(float)) != 0)
     return false;
   for (int i = 0; i < capacity_; ++i)
     if (std::memcmp(&poses_[i], &o.poses_[i], sizeof(NodePose)) != 0) return false;

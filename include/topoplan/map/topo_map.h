@@ -34,6 +34,10 @@ class TopoMap {
   int size() const { return size_; }
   float kernel_sigma() const { return sigma_; }
   Status set_kernel_sigma(float sigma, ErrorDetail* detail);
+  // Which node eq. 7 replaces when full (see insert()).
+  enum class KernelRule : int { MostRedundant = 0, PaperArgmin = 1 };
+  KernelRule replacement_rule() const { return rule_; }
+  void set_replacement_rule(KernelRule rule) { rule_ = rule; }
 
   // Computes E entries for a new node against every existing one: fills probs_to[j] = E[new][j]
   // and probs_from[j] = E[j][new] for j < size() (the new node's own slot is ignored).
@@ -43,10 +47,14 @@ class TopoMap {
                                             float* probs_from)>;
 
   // Adds a node. Below capacity it takes slot size(); when full it replaces the most redundant
-  // node r = argmin_i sum_j exp(-|L_i - L_j|^2 / (2 sigma^2)) (eq. 7, the new node included in
-  // the sums) unless the new node itself is the most redundant, in which case nothing changes and
-  // *slot = -1. E entries of the new node come from `link` (or are set to 0 if link is empty).
-  // feature may be null when feature_dim() == 0.
+  // node: the one whose summed Gaussian kernel to all nodes, S_i = sum_j exp(-|L_i - L_j|^2 /
+  // (2 sigma^2)) (eq. 7, the new node included in the sums), is LARGEST, i.e. the node with the
+  // most close neighbours. The paper prints r = argmin_i S_i, which with a similarity kernel picks
+  // the most isolated node and so contradicts its stated aim (keep coverage, drop the redundant
+  // node); set_replacement_rule(KernelRule::PaperArgmin) gives the literal reading. If the new
+  // node itself is chosen, nothing changes and *slot = -1. Ties: lowest index (the new node
+  // counts as the last one). E entries of the new node come from `link` (or are set to 0 if
+  // link is empty). feature may be null when feature_dim() == 0.
   // The link function's outputs are validated (finite, in [0, 1]) before anything changes.
   // The new node's self-probability E[s][s] is set to 1. slot may be null.
   // Errors: TP_ERR_NOT_FINITE (pose, feature or link output), TP_ERR_NULL_ARGUMENT (feature null
@@ -58,7 +66,7 @@ class TopoMap {
   Status insert(const NodePose& pose, const float* feature, const float* probs_to,
                 const float* probs_from, int* slot, ErrorDetail* detail);
   // The slot insert() would use for a node at `pose` without changing anything: size() below
-  // capacity, else the eq. 7 argmin (-1 = the new node itself). Pose must be finite.
+  // capacity, else the eq. 7 choice (-1 = the new node itself). Pose must be finite.
   int replacement_slot(const NodePose& pose) const;
   // Sets E[i][j] (and E[j][i] when symmetric). TP_ERR_OUT_OF_RANGE for i, j outside
   // [0, size()), TP_ERR_NOT_FINITE / TP_ERR_PROBABILITY_RANGE for p.
@@ -109,6 +117,7 @@ class TopoMap {
   int capacity_;
   int feature_dim_;
   float sigma_;
+  KernelRule rule_ = KernelRule::MostRedundant;
   int size_ = 0;
   uint64_t version_ = 0;
   std::vector<NodePose> poses_;
