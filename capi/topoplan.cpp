@@ -268,18 +268,8 @@ int tp_map_feature_dim(const tp_map* map) { return map ? map->map.feature_dim() 
 tp_status tp_map_insert(tp_map* map, float x, float y, float heading, const float* feature, const float* probs_to,
                         const float* probs_from, int* slot) {
   if (map == nullptr) return TP_ERR_NULL_ARGUMENT;
-  const int n = map->map.size();
-  // the link function hands over the caller's rows, validated by TopoMap before any change
-  tp::TopoMap::LinkFunction link = [&](const tp::NodePose&, const float*, const tp::TopoMap&, int skip, float* to,
-                                       float* from) -> Status {
-    for (int j = 0; j < n; ++j) {
-      to[j] = (probs_to && j != skip) ? probs_to[j] : 0.f;
-      from[j] = (probs_from && j != skip) ? probs_from[j] : 0.f;
-    }
-    return TP_OK;
-  };
   int s = -1;
-  const Status st = map->map.insert(tp::NodePose{x, y, heading}, feature, link, &s, &map->detail);
+  const Status st = map->map.insert(tp::NodePose{x, y, heading}, feature, probs_to, probs_from, &s, &map->detail);
   if (st == TP_OK && slot != nullptr) *slot = s;
   return st;
 }

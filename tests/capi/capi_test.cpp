@@ -49,7 +49,12 @@ void* __libc_memalign(size_t, size_t);
 void __libc_free(void*);
 
 void* malloc(size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
+  if (g_counting.load(std::memory_order_relaxed)) {
+    g_allocations++;
+    // debugging aid: TOPOPLAN_TRAP_ALLOCATION=1 stops at the first counted allocation
+    static const bool trap = std::getenv("TOPOPLAN_TRAP_ALLOCATION") != nullptr;
+    if (trap) __builtin_trap();
+  }
   return __libc_malloc(n);
 }
 void* calloc(size_t a, size_t b) {
@@ -98,7 +103,7 @@ std::string write_random_model(const tp::ModelSpec& spec, uint64_t seed, const s
     for (int64_t d : t.shape) n *= d;
     const int64_t fan_in = t.shape.size() > 1 ? n / t.shape[0] : 1;
     const float scale = 1.5f / std::sqrt(float(fan_in));
-    std::vector<float> v(std::size_t(n));
+    std::vector<float> v(static_cast<std::size_t>(n));
     for (auto& x : v) x = rng.uniform(-scale, scale);
     EXPECT_EQ(w.add_f32(t.name, t.shape, v.data()), TP_OK);
   }
@@ -168,7 +173,7 @@ tp_map* random_map(int capacity, int n, int K, uint64_t seed) {
   tp_map* m = nullptr;
   EXPECT_EQ(tp_map_create(capacity, K, 1.0f, &m), TP_OK);
   tp::Rng rng(seed);
-  std::vector<float> f(std::size_t(K)), probs(std::size_t(capacity));
+  std::vector<float> f(static_cast<std::size_t>(K)), probs(static_cast<std::size_t>(capacity));
   for (int i = 0; i < n; ++i) {
     for (auto& x : f) x = rng.uniform(-1, 1);
     for (int j = 0; j < i; ++j) probs[std::size_t(j)] = rng.uniform();
@@ -186,11 +191,14 @@ void no_allocation_planning(tp_backend backend) {
   ASSERT_EQ(tp_state_create(model, backend, 1, &state), TP_OK);
   const int K = tp::PlannerConfig::embedded().K;
   tp_map* m = random_map(32, 20, K, 5);
+  tp_map* small = random_map(32, 7, K, 6);
+  tp_map* full = random_map(32, 32, K, 7);
   tp_plan_request r = tp_plan_request_default();
   r.current_node = 3;
   r.target_node = 17;
   tp_waypoint w;
-  // warm-up pass (first-use initialisation such as backend primitive caches may allocate here)
+  const std::vector<float> feature(std::size_t(K), 0.5f);
+  // one pass after init, on one graph size; then no allocation on any size
   ASSERT_EQ(plan_next_waypoint(m, state, &r, &w), TP_OK);
   ASSERT_EQ(tp_map_set_edge(m, 1, 2, 0.5f, 1), TP_OK);
   {
@@ -199,6 +207,11 @@ void no_allocation_planning(tp_backend backend) {
       r.target_node = target;
       ASSERT_EQ(plan_next_waypoint(m, state, &r, &w), TP_OK);  // a network pass each
     }
+    r.target_node = 4;
+    ASSERT_EQ(plan_next_waypoint(small, state, &r, &w), TP_OK);
+    ASSERT_EQ(plan_next_waypoint(full, state, &r, &w), TP_OK);
+    ASSERT_EQ(tp_map_insert(small, 9.f, 9.f, 0.f, feature.data(), nullptr, nullptr, nullptr), TP_OK);
+    ASSERT_EQ(plan_next_waypoint(small, state, &r, &w), TP_OK);
     r.planner = TP_PLANNER_CUSTOM_COST;
     ASSERT_EQ(plan_next_waypoint(m, nullptr, &r, &w), TP_OK);
     r.planner = TP_PLANNER_THRESHOLD;
@@ -208,7 +221,9 @@ void no_allocation_planning(tp_backend backend) {
     ASSERT_EQ(plan_next_waypoint(m, nullptr, &r, &w), TP_OK);
     EXPECT_EQ(count.count(), 0) << "allocations inside plan_next_waypoint()";
   }
-  EXPECT_GE(tp_state_network_passes(state), 20);
+  EXPECT_GE(tp_state_network_passes(state), 23);
+  tp_map_free(full);
+  tp_map_free(small);
   tp_map_free(m);
   tp_state_free(state);
   tp_model_free(model);

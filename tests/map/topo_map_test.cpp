@@ -262,7 +262,7 @@ TEST(TopoMap, LinkSeesTheMapBeforeTheChangeAndTheSkippedSlot) {
   // a node far away: 0 and 1 are the redundant pair, 1 is also nearer to the node at 5
   int seen_skip = -2, seen_size = -1;
   float seen_x0 = -1;
-  const TopoMap::LinkFunction spy = [&](const NodePose&, const float*, const TopoMap& map, int skip,
+  const auto spy = [&](const NodePose&, const float*, const TopoMap& map, int skip,
                                         float* to, float* from) {
     seen_skip = skip;
     seen_size = map.size();
@@ -299,19 +299,19 @@ TEST(TopoMap, FailingOrBadLinkLeavesTheMapUnchanged) {
   const TopoMap copy = m;
   const auto f = random_feature(rng, 3);
   ErrorDetail e;
-  const TopoMap::LinkFunction failing = [](const NodePose&, const float*, const TopoMap&, int, float*, float*) {
+  const auto failing = [](const NodePose&, const float*, const TopoMap&, int, float*, float*) {
     return TP_ERR_UNSUPPORTED;
   };
   EXPECT_EQ(m.insert(NodePose{50, 50, 0}, f.data(), failing, nullptr, &e), TP_ERR_UNSUPPORTED);
   EXPECT_NE(e.text[0], '\0');
-  const TopoMap::LinkFunction nan_link = [](const NodePose&, const float*, const TopoMap& map, int skip, float* to,
+  const auto nan_link = [](const NodePose&, const float*, const TopoMap& map, int skip, float* to,
                                             float* from) {
     for (int j = 0; j < map.size(); ++j) to[j] = from[j] = 0.5f;
     from[skip == 1 ? 2 : 1] = std::numeric_limits<float>::quiet_NaN();
     return TP_OK;
   };
   EXPECT_EQ(m.insert(NodePose{50, 50, 0}, f.data(), nan_link, nullptr, &e), TP_ERR_NOT_FINITE);
-  const TopoMap::LinkFunction big_link = [](const NodePose&, const float*, const TopoMap& map, int skip, float* to,
+  const auto big_link = [](const NodePose&, const float*, const TopoMap& map, int skip, float* to,
                                             float* from) {
     for (int j = 0; j < map.size(); ++j) to[j] = from[j] = 0.5f;
     to[skip == 3 ? 4 : 3] = 1.01f;

@@ -9,10 +9,10 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <functional>
 #include <vector>
 
 #include "topoplan/core/error.h"
+#include "topoplan/core/function_ref.h"
 
 namespace tp {
 
@@ -42,7 +42,7 @@ class TopoMap {
   // Computes E entries for a new node against every existing one: fills probs_to[j] = E[new][j]
   // and probs_from[j] = E[j][new] for j < size() (the new node's own slot is ignored).
   // An f_link wrapper typically; must return TP_OK or the insertion is abandoned.
-  using LinkFunction = std::function<Status(const NodePose& pose, const float* feature,
+  using LinkFunction = FunctionRef<Status(const NodePose& pose, const float* feature,
                                             const TopoMap& map, int skip_slot, float* probs_to,
                                             float* probs_from)>;
 
