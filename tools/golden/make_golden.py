@@ -337,7 +337,7 @@ def random_graph(rng, c, n):
 
 
 def planner_case(out_dir, name, c, n, seed, compact, weights_from=None, grad=True,
-                 full_grad_limit=1 << 30, gains=None):
+                 full_grad_limit=1 << 30, gains=None, debug=True):
     rng = np.random.default_rng(seed)
     model = PlannerRef(c)
     if weights_from is None:
@@ -372,8 +372,10 @@ def planner_case(out_dir, name, c, n, seed, compact, weights_from=None, grad=Tru
         recs.append(("probabilities", g["probs"]))
     if c["input_adj"]:
         recs.append(("adjacency", g["adj"]))
-    recs += [("logits", f32(logits)), ("probs", f32(probs)), ("debug/x", f32(x)),
-             ("debug/r", f32(rs)), ("labels", g["labels"]), ("node_weights", g["node_weights"]),
+    recs += [("logits", f32(logits)), ("probs", f32(probs))]
+    if debug:  # intermediate values, to locate a mismatch (left out of the paper case for size)
+        recs += [("debug/x", f32(x)), ("debug/r", f32(rs))]
+    recs += [("labels", g["labels"]), ("node_weights", g["node_weights"]),
              ("loss", np.array([loss.item()], np.float64))]
     if grad:
         model.zero_grad()
@@ -582,7 +584,7 @@ PLANNER_SMALL = dict(N=12, K=16, M=24, H=20, gru_layers=2, R=18, steps=3, use_vi
 LINK_PAPER = dict(channels=4, image=64, K=512, link_hidden=256)
 LINK_EMBEDDED = dict(channels=4, image=64, K=64, link_hidden=64)
 POLICY_PAPER = dict(channels=4, image=64, fc=512, hidden=512, goal_dim=3)
-POLICY_EMBEDDED = dict(channels=4, image=64, fc=128, hidden=128, goal_dim=3)
+POLICY_EMBEDDED = dict(channels=4, image=64, fc=256, hidden=256, goal_dim=3)  # PolicyConfig::embedded()
 POLICY_EXPLORE = dict(channels=4, image=48, fc=40, hidden=24, goal_dim=0)
 
 # gains: scaled so that logits are far from a uniform softmax
@@ -609,7 +611,7 @@ def main():
     G = PLANNER_GAINS
     if want("planner_paper"):
         planner_case(args.out, "planner_paper", PLANNER_PAPER, 32, 101, compact=True,
-                     full_grad_limit=16384, gains=dict(G, **{"head.weight": 30.0}))
+                     full_grad_limit=16384, gains=dict(G, **{"head.weight": 30.0}), debug=False)
     if want("planner_embedded") or want("planner_embedded_padded"):
         w = planner_case(args.out, "planner_embedded", PLANNER_EMBEDDED, 32, 102, compact=False,
                          gains=G)
