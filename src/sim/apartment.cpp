@@ -277,7 +277,8 @@ Status generate_apartment(const ApartmentParams& p, uint64_t seed, World* out, E
     };
     const int cw = int(std::lround(rng.uniform(1.0f, 1.4f) / res));
     const float area_m2 = float(r.area()) * res * res;
-    if (area_m2 > 30.0f && len >= 2 * min_side + cw + 2 && rng.bernoulli(p.corridor_prob)) {
+    if (area_m2 > 30.0f && int(leaves.size()) + 3 <= target && len >= 2 * min_side + cw + 2 &&
+        rng.bernoulli(p.corridor_prob)) {
       const int s = base + min_side + int(rng.below(uint32_t(len - 2 * min_side - cw - 2 + 1)));
       wall_line(s);
       wall_line(s + cw + 1);
@@ -455,10 +456,29 @@ void dress_world(World* w, uint64_t seed, int posters_per_room) {
   w->faces.clear();
   const Pools pools = make_pools(w, rng);
   assign_room_materials(w, pools, rng);
-  // obstacles get furniture materials by a hash of their cell, so they stay put across loads
-  for (size_t k = 0; k < w->grid.kind.size(); ++k)
-    if (w->grid.kind[k] == kLow || w->grid.kind[k] == kTall)
-      w->grid.material[k] = pools.furniture[(k * 2654435761u >> 7) % pools.furniture.size()];
+  // one furniture material per connected obstacle (4-neighbour, same kind), in scan order
+  Grid& g = w->grid;
+  std::vector<uint8_t> done(g.kind.size(), 0);
+  std::vector<int> stack;
+  for (size_t k = 0; k < g.kind.size(); ++k) {
+    const uint8_t kd = g.kind[k];
+    if (done[k] || (kd != kLow && kd != kTall)) continue;
+    const uint16_t mat = pools.furniture[rng.below(uint32_t(pools.furniture.size()))];
+    stack.assign(1, int(k));
+    done[k] = 1;
+    while (!stack.empty()) {
+      const int c = stack.back();
+      stack.pop_back();
+      g.material[size_t(c)] = mat;
+      const int i = c % g.width, j = c / g.width;
+      const int nb[4][2] = {{i + 1, j}, {i - 1, j}, {i, j + 1}, {i, j - 1}};
+      for (const auto& n : nb) {
+        if (!g.in_bounds(n[0], n[1])) continue;
+        const size_t q = size_t(g.index(n[0], n[1]));
+        if (!done[q] && g.kind[q] == kd) { done[q] = 1; stack.push_back(int(q)); }
+      }
+    }
+  }
   w->build_faces_from_grid();
   add_decor(w, rng, posters_per_room);
   w->finalize();

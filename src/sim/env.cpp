@@ -1,0 +1,270 @@
+#include "sim/env.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "sim/floorplan.h"
+
+namespace tp::sim {
+
+namespace {
+constexpr float kPi = 3.14159265358979f;
+uint64_t mix(uint64_t a, uint64_t b) {
+  uint64_t z = a ^ (b + 0x9E3779B97F4A7C15ull + (a << 6) + (a >> 2));
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+}  // namespace
+
+Status validate(const EnvConfig& c, ErrorDetail* detail) {
+  if (c.floorplan.empty()) TP_RETURN_IF_ERROR(validate(c.apartment, detail));
+  if (c.max_steps < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: max_steps %d < 1", c.max_steps);
+  if (!(c.success_radius > 0.0f)) return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: success_radius must be > 0");
+  if (!(c.goal_min_geodesic >= 0.0f && c.goal_max_geodesic > c.goal_min_geodesic))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: need 0 <= goal_min_geodesic < goal_max_geodesic");
+  if (c.image_goal_views < 1 || c.image_goal_views > 16)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: image_goal_views %d outside 1..16", c.image_goal_views);
+  if (!(c.coverage_range > 0.0f)) return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: coverage_range must be > 0");
+  if (c.episodes_per_world < 0) return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: episodes_per_world < 0");
+  if (!(c.robot.radius > 0.0f && c.robot.forward_step > 0.0f && c.robot.turn_deg > 0.0f))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: robot radius, forward step and turn must be > 0");
+  return TP_OK;
+}
+
+Status Env::load_world(uint64_t world_seed, ErrorDetail* detail) {
+  World w;
+  if (cfg_.floorplan.empty()) {
+    TP_RETURN_IF_ERROR(generate_apartment(cfg_.apartment, world_seed, &w, detail));
+  } else {
+    TP_RETURN_IF_ERROR(load_floorplan(cfg_.floorplan, cfg_.floorplan_m_per_px, world_seed, &w, detail));
+  }
+  std::vector<uint8_t> blocked;
+  inflate(w.grid, cfg_.robot.radius, &blocked);
+  std::vector<int> free_cells;
+  for (size_t k = 0; k < blocked.size(); ++k)
+    if (!blocked[k]) free_cells.push_back(int(k));
+  if (free_cells.empty())
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: no cell of the world fits a robot of radius %g m", double(cfg_.robot.radius));
+  world_ = std::move(w);
+  blocked_ = std::move(blocked);
+  free_cells_ = std::move(free_cells);
+  return TP_OK;
+}
+
+Status Env::init(const EnvConfig& config, uint64_t seed, ErrorDetail* detail) {
+  TP_RETURN_IF_ERROR(validate(config, detail));
+  CameraSpec cam;
+  cam.width = config.robot.image_width;
+  cam.height = config.robot.image_height;
+  cam.hfov_deg = config.robot.hfov_deg;
+  cam.height_m = config.robot.camera_height;
+  cam.pitch_down = config.robot.camera_pitch_down;
+  TP_RETURN_IF_ERROR(renderer_.configure(cam, detail));
+  cfg_ = config;
+  seed_ = seed;
+  episode_ = -1;
+  world_index_ = -1;
+  goal_rgb_.assign(size_t(cfg_.image_goal_views) * frame_rgb_bytes(), 0);
+  goal_depth_.assign(size_t(cfg_.image_goal_views) * frame_pixels(), 0.0f);
+  return reset(detail);
+}
+
+Status Env::reset(ErrorDetail* detail) {
+  const int64_t ep = episode_ + 1;
+  const int64_t widx = cfg_.episodes_per_world > 0 ? ep / cfg_.episodes_per_world : 0;
+  if (widx != world_index_) {
+    TP_RETURN_IF_ERROR(load_world(mix(seed_, uint64_t(widx)), detail));
+    world_index_ = widx;
+  }
+  episode_ = ep;
+  rng_.reseed(mix(seed_ ^ 0x5EED5EED5EEDull, uint64_t(ep)));
+  const Grid& g = world_.grid;
+  auto cell_pose = [&](int k) {
+    Pose2 p;
+    p.x = g.center_x(k % g.width);
+    p.y = g.center_y(k / g.width);
+    p.yaw = rng_.uniform(-kPi, kPi);
+    return p;
+  };
+  stats_ = EpisodeStats{};
+  if (cfg_.task == Task::kExploration) {
+    pose_ = cell_pose(free_cells_[rng_.below(uint32_t(free_cells_.size()))]);
+    goal_ = pose_;
+    field_.dist.clear();
+    coverage_.reset(g);
+    coverage_.observe(g, pose_.x, pose_.y, pose_.yaw, cfg_.robot.hfov_deg * kPi / 180.0f, cfg_.coverage_range);
+  } else {
+    // goal anywhere free, start among the cells at the right geodesic distance from it
+    bool found = false;
+    std::vector<int> cand;
+    for (int attempt = 0; attempt < 50 && !found; ++attempt) {
+      goal_ = cell_pose(free_cells_[rng_.below(uint32_t(free_cells_.size()))]);
+      geodesic_field(g, blocked_, goal_.x, goal_.y, &field_);
+      cand.clear();
+      for (int k : free_cells_) {
+        const float d = field_.dist[size_t(k)];
+        if (d >= cfg_.goal_min_geodesic && d <= cfg_.goal_max_geodesic) cand.push_back(k);
+      }
+      found = !cand.empty();
+    }
+    if (!found)
+      return fail(detail, TP_ERR_NO_PATH, "env: no start within [%g, %g] m geodesic of a goal in this world",
+                  double(cfg_.goal_min_geodesic), double(cfg_.goal_max_geodesic));
+    pose_ = cell_pose(cand[rng_.below(uint32_t(cand.size()))]);
+    stats_.start_geodesic = field_.at(pose_.x, pose_.y);
+    stats_.final_geodesic = stats_.start_geodesic;
+    if (cfg_.task == Task::kImageGoal && cfg_.render) {
+      for (int v = 0; v < cfg_.image_goal_views; ++v) {
+        const float yaw = goal_.yaw + 2.0f * kPi * float(v) / float(cfg_.image_goal_views);
+        renderer_.render(world_, goal_.x, goal_.y, yaw);
+        std::copy(renderer_.rgb(), renderer_.rgb() + frame_rgb_bytes(), goal_rgb_.begin() + long(size_t(v) * frame_rgb_bytes()));
+        std::copy(renderer_.depth(), renderer_.depth() + frame_pixels(), goal_depth_.begin() + long(size_t(v) * frame_pixels()));
+      }
+    }
+  }
+  done_ = false;
+  observe();
+  return TP_OK;
+}
+
+void Env::observe() {
+  if (cfg_.render) renderer_.render(world_, pose_.x, pose_.y, pose_.yaw);
+}
+
+bool Env::set_pose(const Pose2& p) {
+  if (!pose_free(world_.grid, blocked_, p.x, p.y) || !std::isfinite(p.yaw)) return false;
+  pose_ = p;
+  observe();
+  return true;
+}
+
+void Env::goal_polar(float* rho, float* phi) const {
+  const float dx = goal_.x - pose_.x, dy = goal_.y - pose_.y;
+  *rho = std::sqrt(dx * dx + dy * dy);
+  float a = std::atan2(dy, dx) - pose_.yaw;
+  while (a > kPi) a -= 2.0f * kPi;
+  while (a <= -kPi) a += 2.0f * kPi;
+  *phi = a;
+}
+
+StepResult Env::step(Action a) {
+  StepResult r;
+  if (done_) {
+    r.done = true;
+    return r;
+  }
+  const Grid& g = world_.grid;
+  const bool goal_task = cfg_.task != Task::kExploration;
+  const float before = goal_task ? field_.at(pose_.x, pose_.y) : 0.0f;
+  const MoveResult m = apply_action(g, blocked_, cfg_.robot, cfg_.noise, &rng_, a, &pose_);
+  r.collided = m.collided;
+  stats_.collisions += m.collided ? 1 : 0;
+  stats_.path_length += m.distance;
+  ++stats_.steps;
+  if (goal_task) {
+    const float after = field_.at(pose_.x, pose_.y);
+    stats_.final_geodesic = after;
+    if (std::isfinite(before) && std::isfinite(after)) r.reward += before - after;
+    r.reward += cfg_.slack_reward;
+    if (a == Action::kStop) {
+      r.done = true;
+      r.success = after <= cfg_.success_radius;
+      if (r.success) r.reward += cfg_.success_reward;
+    }
+  } else {
+    const int added = coverage_.observe(g, pose_.x, pose_.y, pose_.yaw, cfg_.robot.hfov_deg * kPi / 180.0f, cfg_.coverage_range);
+    r.reward += cfg_.coverage_reward * float(added);
+  }
+  if (stats_.steps >= cfg_.max_steps) r.done = true;
+  stats_.total_reward += r.reward;
+  stats_.cells_seen = goal_task ? 0 : coverage_.seen_count();
+  if (r.done) {
+    stats_.success = r.success;
+    // SPL with geodesic shortest path length (DESIGN.md)
+    const float l = stats_.start_geodesic;
+    stats_.spl = r.success ? l / std::max(l, stats_.path_length) : 0.0f;
+    done_ = true;
+  }
+  observe();
+  return r;
+}
+
+// ---- batched environments -------------------------------------------------------------------
+
+BatchEnv::~BatchEnv() {
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    quit_ = true;
+  }
+  cv_start_.notify_all();
+  for (auto& t : threads_) t.join();
+}
+
+Status BatchEnv::init(const EnvConfig& config, int num_envs, int num_threads, uint64_t seed, ErrorDetail* detail) {
+  if (num_envs < 1 || num_envs > 4096) return fail(detail, TP_ERR_INVALID_ARGUMENT, "batch: num_envs %d outside 1..4096", num_envs);
+  if (num_threads < 1 || num_threads > 256) return fail(detail, TP_ERR_INVALID_ARGUMENT, "batch: num_threads %d outside 1..256", num_threads);
+  if (!threads_.empty()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "batch: already initialised");
+  std::vector<Env> envs(static_cast<size_t>(num_envs));
+  for (int k = 0; k < num_envs; ++k) TP_RETURN_IF_ERROR(envs[size_t(k)].init(config, seed + uint64_t(k), detail));
+  envs_ = std::move(envs);
+  finished_.assign(size_t(num_envs), {});
+  nthreads_ = std::min(num_threads, num_envs);
+  for (int t = 1; t < nthreads_; ++t) threads_.emplace_back([this, t] { work(t); });
+  return TP_OK;
+}
+
+void BatchEnv::run_slice(int worker) {
+  const int n = int(envs_.size());
+  const int lo = n * worker / nthreads_, hi = n * (worker + 1) / nthreads_;
+  for (int k = lo; k < hi; ++k) {
+    Env& e = envs_[size_t(k)];
+    results_[k] = e.step(actions_[k]);
+    if (results_[k].done) {
+      finished_[size_t(k)].push_back(e.stats());
+      e.reset();
+    }
+  }
+}
+
+void BatchEnv::work(int worker) {
+  int64_t seen = 0;
+  for (;;) {
+    {
+      std::unique_lock<std::mutex> lk(mu_);
+      cv_start_.wait(lk, [&] { return quit_ || generation_ != seen; });
+      if (quit_) return;
+      seen = generation_;
+    }
+    run_slice(worker);
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      if (--pending_ == 0) cv_done_.notify_one();
+    }
+  }
+}
+
+void BatchEnv::step(const Action* actions, StepResult* results) {
+  actions_ = actions;
+  results_ = results;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    pending_ = nthreads_ - 1;
+    ++generation_;
+  }
+  cv_start_.notify_all();
+  run_slice(0);
+  std::unique_lock<std::mutex> lk(mu_);
+  cv_done_.wait(lk, [&] { return pending_ == 0; });
+}
+
+std::vector<EpisodeStats> BatchEnv::take_finished() {
+  std::vector<EpisodeStats> out;
+  for (auto& f : finished_) {
+    out.insert(out.end(), f.begin(), f.end());
+    f.clear();
+  }
+  return out;
+}
+
+}  // namespace tp::sim
