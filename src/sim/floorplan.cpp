@@ -72,7 +72,7 @@ Status world_from_cells(const std::vector<uint8_t>& kinds, int width, int height
   std::vector<int> label(g.kind.size(), -1);
   std::vector<int> stack, queue;
   int nrooms = 0;
-  const int min_cells = int(1.0f / (res * res));
+  const int min_cells = std::max(1, int(0.1f / (res * res)));  // 0.1 m^2 after erosion
   for (size_t k = 0; k < g.kind.size(); ++k) {
     if (eroded[k] || label[k] >= 0) continue;
     std::vector<int> comp{int(k)};

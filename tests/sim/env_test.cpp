@@ -1,0 +1,165 @@
+#include "sim/env.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+
+namespace tp::sim {
+namespace {
+
+TEST(Env, PointGoalEpisodeRewardsAndSuccess) {
+  EnvConfig c;
+  Env env;
+  ErrorDetail e;
+  ASSERT_EQ(env.init(c, 7, &e), TP_OK) << e.text;
+  const float d0 = env.geodesic_to_goal();
+  EXPECT_GE(d0, c.goal_min_geodesic - 0.15f);
+  EXPECT_LE(d0, c.goal_max_geodesic + 0.15f);
+  Rng rng(1);
+  for (int k = 0; k < 20; ++k) {
+    const float before = env.geodesic_to_goal();
+    const Action a = Action(1 + rng.below(3));
+    const StepResult r = env.step(a);
+    EXPECT_NEAR(r.reward, before - env.geodesic_to_goal() - 0.01f, 1e-5f);
+    EXPECT_FALSE(r.done);
+  }
+  // stand on the goal and STOP
+  Pose2 g = env.goal();
+  ASSERT_TRUE(env.set_pose(g));
+  const StepResult r = env.step(Action::kStop);
+  EXPECT_TRUE(r.done);
+  EXPECT_TRUE(r.success);
+  EXPECT_NEAR(r.reward, 10.0f - 0.01f, 1e-4f);
+  EXPECT_TRUE(env.stats().success);
+  EXPECT_GT(env.stats().spl, 0.0f);
+  EXPECT_LE(env.stats().spl, 1.0f);
+  EXPECT_TRUE(env.step(Action::kForward).done);  // finished until reset
+  ASSERT_EQ(env.reset(&e), TP_OK);
+  EXPECT_FALSE(env.done());
+}
+
+TEST(Env, StopAwayFromGoalFailsAndStepLimitEnds) {
+  EnvConfig c;
+  c.max_steps = 5;
+  Env env;
+  ASSERT_EQ(env.init(c, 8, nullptr), TP_OK);
+  for (int k = 0; k < 4; ++k) EXPECT_FALSE(env.step(Action::kTurnLeft).done);
+  const StepResult r = env.step(Action::kTurnLeft);
+  EXPECT_TRUE(r.done);
+  EXPECT_FALSE(r.success);
+  ASSERT_EQ(env.reset(), TP_OK);
+  const StepResult s = env.step(Action::kStop);  // start is >= 1 m away
+  EXPECT_TRUE(s.done);
+  EXPECT_FALSE(s.success);
+  EXPECT_EQ(env.stats().spl, 0.0f);
+}
+
+TEST(Env, SameSeedSameEpisodesDifferentSeedsDiffer) {
+  EnvConfig c;
+  c.noise.forward_sigma = 0.1f;
+  c.noise.turn_sigma_deg = 2.0f;
+  Env a, b, d;
+  ASSERT_EQ(a.init(c, 21, nullptr), TP_OK);
+  ASSERT_EQ(b.init(c, 21, nullptr), TP_OK);
+  ASSERT_EQ(d.init(c, 22, nullptr), TP_OK);
+  EXPECT_NE(a.world().hash(), d.world().hash());
+  Rng rng(4);
+  for (int k = 0; k < 60; ++k) {
+    const Action act = Action(rng.below(4) == 0 ? 2 : 1);
+    const StepResult ra = a.step(act), rb = b.step(act);
+    ASSERT_EQ(ra.reward, rb.reward);
+    ASSERT_EQ(std::memcmp(a.rgb(), b.rgb(), 64 * 64 * 3), 0);
+    ASSERT_EQ(std::memcmp(a.depth(), b.depth(), 64 * 64 * 4), 0);
+    if (ra.done) { ASSERT_EQ(a.reset(), TP_OK); ASSERT_EQ(b.reset(), TP_OK); }
+  }
+}
+
+TEST(Env, ExplorationRewardsNewCells) {
+  EnvConfig c;
+  c.task = Task::kExploration;
+  c.max_steps = 40;
+  Env env;
+  ASSERT_EQ(env.init(c, 3, nullptr), TP_OK);
+  const int seen0 = env.coverage().seen_count();
+  EXPECT_GT(seen0, 0);
+  float total = 0;
+  int prev = seen0;
+  for (int k = 0; k < 40; ++k) {
+    const StepResult r = env.step(k % 4 == 0 ? Action::kForward : Action::kTurnLeft);
+    EXPECT_NEAR(r.reward, 0.1f * float(env.coverage().seen_count() - prev), 1e-4f);
+    prev = env.coverage().seen_count();
+    total += r.reward;
+    EXPECT_EQ(r.done, k == 39);
+  }
+  EXPECT_GT(total, 1.0f);
+}
+
+TEST(Env, ImageGoalViewsShowTheGoal) {
+  EnvConfig c;
+  c.task = Task::kImageGoal;
+  c.image_goal_views = 4;
+  Env env;
+  ASSERT_EQ(env.init(c, 5, nullptr), TP_OK);
+  Renderer r;
+  ASSERT_EQ(r.configure(CameraSpec{}, nullptr), TP_OK);
+  for (int v = 0; v < 4; ++v) {
+    r.render(env.world(), env.goal().x, env.goal().y, env.goal().yaw + 2.0f * 3.14159265f * float(v) / 4.0f);
+    EXPECT_EQ(std::memcmp(r.rgb(), env.goal_rgb(v), 64 * 64 * 3), 0) << v;
+    EXPECT_EQ(std::memcmp(r.depth(), env.goal_depth(v), 64 * 64 * 4), 0) << v;
+  }
+  EXPECT_NE(std::memcmp(env.goal_rgb(0), env.goal_rgb(2), 64 * 64 * 3), 0);
+}
+
+TEST(Env, FloorplanWorldAndBadConfig) {
+  EnvConfig c;
+  c.floorplan = std::string(TOPOPLAN_SOURCE_DIR) + "/examples/floorplans/two_rooms.txt";
+  c.goal_max_geodesic = 3.0f;
+  Env env;
+  ErrorDetail e;
+  ASSERT_EQ(env.init(c, 1, &e), TP_OK) << e.text;
+  EXPECT_EQ(env.world().grid.width, 36);
+  EnvConfig bad;
+  bad.max_steps = 0;
+  EXPECT_EQ(env.init(bad, 1, &e), TP_ERR_INVALID_ARGUMENT);
+  bad = EnvConfig{};
+  bad.goal_min_geodesic = 6.0f;
+  EXPECT_EQ(env.init(bad, 1, &e), TP_ERR_INVALID_ARGUMENT);
+  bad = EnvConfig{};
+  bad.floorplan = "/nonexistent.txt";
+  EXPECT_EQ(env.init(bad, 1, &e), TP_ERR_IO);
+}
+
+TEST(BatchEnv, MatchesSequentialEnvsWithAutoReset) {
+  EnvConfig c;
+  c.max_steps = 15;
+  c.episodes_per_world = 2;
+  BatchEnv batch;
+  ErrorDetail e;
+  ASSERT_EQ(batch.init(c, 4, 2, 100, &e), TP_OK) << e.text;
+  std::vector<Env> ref(4);
+  for (int k = 0; k < 4; ++k) ASSERT_EQ(ref[size_t(k)].init(c, 100 + uint64_t(k), nullptr), TP_OK);
+  Rng rng(9);
+  std::vector<Action> acts(4);
+  std::vector<StepResult> res(4);
+  int dones = 0;
+  for (int t = 0; t < 40; ++t) {
+    for (auto& a : acts) a = Action(1 + rng.below(3));
+    batch.step(acts.data(), res.data());
+    for (int k = 0; k < 4; ++k) {
+      const StepResult r = ref[size_t(k)].step(acts[size_t(k)]);
+      if (r.done) { ASSERT_EQ(ref[size_t(k)].reset(), TP_OK); ++dones; }
+      ASSERT_EQ(r.reward, res[size_t(k)].reward);
+      ASSERT_EQ(r.done, res[size_t(k)].done);
+      ASSERT_EQ(std::memcmp(ref[size_t(k)].rgb(), batch.env(k).rgb(), 64 * 64 * 3), 0);
+    }
+  }
+  EXPECT_EQ(dones, 8);  // 40 steps, 15-step episodes: 2 per env
+  EXPECT_EQ(int(batch.take_finished().size()), dones);
+  EXPECT_TRUE(batch.take_finished().empty());
+  BatchEnv bad;
+  EXPECT_EQ(bad.init(c, 0, 1, 1, &e), TP_ERR_INVALID_ARGUMENT);
+}
+
+}  // namespace
+}  // namespace tp::sim
