@@ -4,27 +4,12 @@
 #include <cmath>
 #include <cstring>
 
-#include <Eigen/QR>
+#include "topoplan/models/model_init.h"
 
 namespace tp::train {
 namespace {
 
 std::size_t round16(std::size_t x) { return (x + 15) & ~std::size_t(15); }
-
-// Orthogonal rows/columns (Saxe et al.): QR of a Gaussian matrix, signs fixed by diag(R).
-void orthogonal(float* out, int rows, int cols, int ld, Rng& rng) {
-  const int big = std::max(rows, cols), small = std::min(rows, cols);
-  Eigen::MatrixXd a(big, small);
-  for (int i = 0; i < big; ++i)
-    for (int j = 0; j < small; ++j) a(i, j) = rng.normal();
-  Eigen::HouseholderQR<Eigen::MatrixXd> qr(a);
-  Eigen::MatrixXd q = qr.householderQ() * Eigen::MatrixXd::Identity(big, small);
-  const Eigen::MatrixXd r = qr.matrixQR();
-  for (int j = 0; j < small; ++j)
-    if (r(j, j) < 0) q.col(j) *= -1.0;
-  for (int i = 0; i < rows; ++i)
-    for (int j = 0; j < cols; ++j) out[std::size_t(i) * ld + j] = float(rows >= cols ? q(i, j) : q(j, i));
-}
 
 }  // namespace
 
@@ -84,32 +69,17 @@ const ParamTensor* PlannerParams::find(const std::string& name) const {
 }
 
 void PlannerParams::init(uint64_t seed) {
-  Rng base(seed);
+  // the models' initialiser, in spec order from one stream: equal to `topoplan init --seed`
+  Rng rng(seed);
   std::fill(values_.begin(), values_.end(), 0.f);
-  for (std::size_t k = 0; k < tensors_.size(); ++k) {
-    const ParamTensor& t = tensors_[k];
-    Rng rng = base.split(k + 1);  // one stream per tensor: adding a tensor moves no other
-    float* p = values_.data() + t.offset;
-    switch (t.init) {
-      case InitKind::Linear:
-        orthogonal(p, t.rows(), t.cols(), t.cols(), rng);
-        break;
-      case InitKind::Bias:
-        std::fill(p, p + t.numel(), 0.1f);
-        break;
-      case InitKind::GruInput: {
-        const float bound = std::sqrt(6.f / float(t.rows() + t.cols()));
-        for (std::size_t i = 0; i < t.numel(); ++i) p[i] = rng.uniform(-bound, bound);
-        break;
-      }
-      case InitKind::GruHidden: {
-        const int h = t.cols();
-        for (int g = 0; g < 3; ++g) orthogonal(p + std::size_t(g) * h * h, h, h, h, rng);
-        break;
-      }
-      case InitKind::GruBias:
-        break;
-    }
+  std::vector<float> buf;
+  for (const ParamTensor& t : tensors_) {
+    TensorSpec spec;
+    spec.name = t.name;
+    spec.shape = t.shape;
+    spec.init = t.init;
+    init_tensor(spec, rng, &buf);
+    std::copy(buf.begin(), buf.end(), values_.begin() + std::ptrdiff_t(t.offset));
   }
 }
 

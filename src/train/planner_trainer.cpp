@@ -234,7 +234,8 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
   int64_t graphs_done = 0;
   while (epoch_ < options_.epochs) {
     while (position_ < G) {
-      if (options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) {
+      if ((options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) ||
+          (options_.should_stop && options_.should_stop())) {
         if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
         return TP_OK;
       }
@@ -275,8 +276,9 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
     epoch_loss_ = 0.0;
     epoch_steps_ = 0;
     rec.wall_s = now_s() - epoch_start;
-    if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+    // the record is written before the checkpoint: a resume truncates records past its epoch
     if (on_epoch) on_epoch(rec);
+    if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
     epoch_start = now_s();
     graphs_done = 0;
   }

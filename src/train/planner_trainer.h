@@ -46,6 +46,7 @@ struct PlannerTrainOptions {
   std::string checkpoint_path;          // empty: no checkpoints
   int64_t stop_after_steps = -1;        // >= 0: stop this run after that many steps (tests)
   bool validate = true;                 // evaluate val at each epoch end
+  std::function<bool()> should_stop;    // polled before each step: true = checkpoint and return
 };
 
 struct EpochRecord {

@@ -57,7 +57,17 @@ void check_planner_gradient(PlannerConfig c) {
       v = keep - eps;
       const double dn = loss_of(c, p, nullptr, g, 2, w);
       v = keep;
-      const double fd = (up - dn) / (2.0 * eps);
+      double fd = (up - dn) / (2.0 * eps);
+      if (std::fabs(grad[t.offset + e] - fd) > 5e-3 + 3e-2 * std::fabs(fd)) {
+        // a ReLU kink inside [v - eps, v + eps] spoils the difference: retry with eps / 8
+        const float e2 = eps / 8;
+        v = keep + e2;
+        const double up2 = loss_of(c, p, nullptr, g, 2, w);
+        v = keep - e2;
+        const double dn2 = loss_of(c, p, nullptr, g, 2, w);
+        v = keep;
+        fd = (up2 - dn2) / (2.0 * e2);
+      }
       ASSERT_LE(std::fabs(grad[t.offset + e] - fd), 5e-3 + 3e-2 * std::fabs(fd))
           << t.name << "[" << e << "] analytic " << grad[t.offset + e] << " fd " << fd;
       ++checked;

@@ -1,0 +1,75 @@
+#include "train/plot.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace tp::train {
+
+Status plot_lines(const std::string& path, const std::string& title, const std::string& xlabel,
+                  const std::vector<PlotSeries>& series, ErrorDetail* detail, int width, int height) {
+  static const cv::Scalar colors[] = {{200, 80, 30}, {40, 40, 220}, {40, 160, 40}, {160, 40, 160},
+                                      {0, 140, 220}, {120, 120, 120}};
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (const PlotSeries& s : series)
+    for (std::size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
+      if (!std::isfinite(s.y[i])) continue;
+      x0 = std::min(x0, s.x[i]);
+      x1 = std::max(x1, s.x[i]);
+      y0 = std::min(y0, s.lo.size() == s.y.size() ? s.lo[i] : s.y[i]);
+      y1 = std::max(y1, s.hi.size() == s.y.size() ? s.hi[i] : s.y[i]);
+    }
+  if (x0 > x1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "plot %s: no data", path.c_str());
+  if (y0 >= 0) y0 = 0;
+  if (x1 == x0) x1 = x0 + 1;
+  if (y1 == y0) y1 = y0 + 1;
+  y1 += 0.05 * (y1 - y0);
+  const int L = 70, R = 20, T = 40, B = 50;
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  auto px = [&](double x) { return int(L + (x - x0) / (x1 - x0) * (width - L - R)); };
+  auto py = [&](double y) { return int(height - B - (y - y0) / (y1 - y0) * (height - T - B)); };
+  // grid and ticks
+  for (int k = 0; k <= 5; ++k) {
+    const double yv = y0 + (y1 - y0) * k / 5.0, xv = x0 + (x1 - x0) * k / 5.0;
+    cv::line(img, {L, py(yv)}, {width - R, py(yv)}, {225, 225, 225}, 1);
+    cv::line(img, {px(xv), T}, {px(xv), height - B}, {225, 225, 225}, 1);
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), "%.3g", yv);
+    cv::putText(img, buf, {5, py(yv) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
+    std::snprintf(buf, sizeof(buf), "%.3g", xv);
+    cv::putText(img, buf, {px(xv) - 12, height - B + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
+  }
+  cv::rectangle(img, {L, T}, {width - R, height - B}, {0, 0, 0}, 1);
+  cv::putText(img, title, {L, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
+  cv::putText(img, xlabel, {width / 2 - 30, height - 12}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 1, cv::LINE_AA);
+  for (std::size_t s = 0; s < series.size(); ++s) {
+    const PlotSeries& ps = series[s];
+    const cv::Scalar c = colors[s % 6];
+    const bool band = ps.lo.size() == ps.y.size() && ps.hi.size() == ps.y.size();
+    for (std::size_t i = 0; i < ps.x.size() && i < ps.y.size(); ++i) {
+      if (band) cv::line(img, {px(ps.x[i]), py(ps.lo[i])}, {px(ps.x[i]), py(ps.hi[i])}, c * 0.5 + cv::Scalar(120, 120, 120), 1);
+      if (i > 0) cv::line(img, {px(ps.x[i - 1]), py(ps.y[i - 1])}, {px(ps.x[i]), py(ps.y[i])}, c, 2, cv::LINE_AA);
+      if (ps.x.size() < 40) cv::circle(img, {px(ps.x[i]), py(ps.y[i])}, 3, c, -1, cv::LINE_AA);
+    }
+    const int ly = T + 18 + 18 * int(s);
+    cv::line(img, {width - R - 190, ly - 4}, {width - R - 170, ly - 4}, c, 2);
+    cv::putText(img, ps.label, {width - R - 165, ly}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
+  }
+  const std::string tmp = path + ".tmp.png";
+  bool ok = false;
+  try {
+    ok = cv::imwrite(tmp, img);
+  } catch (...) {
+    ok = false;
+  }
+  if (!ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    return fail(detail, TP_ERR_IO, "cannot write %s", path.c_str());
+  }
+  return TP_OK;
+}
+
+}  // namespace tp::train

@@ -1,0 +1,240 @@
+// topoplan train-planner: supervised training of the planner GNN on graph sets (the paper's
+// recipe, src/train/planner_trainer.h), resumable, with a progress bar, a JSONL metrics log,
+// PNG curves and .tpw exports of the best (val PAcc_2) and the last weights.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "cli.h"
+#include "data/graph.h"
+#include "train/plot.h"
+#include "train/planner_trainer.h"
+
+namespace {
+
+using namespace tp::train;
+
+bool load_split(const std::string& path, int limit, std::vector<PlanGraph>* out, std::string* err) {
+  std::vector<tp::data::Graph> g;
+  tp::ErrorDetail d;
+  if (tp::data::read_graphs(path, &g, &d) != TP_OK) {
+    *err = d.text;
+    return false;
+  }
+  if (limit >= 0 && int(g.size()) > limit) g.resize(std::size_t(limit));
+  *out = prepare_graphs(std::move(g));
+  return true;
+}
+
+void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& rows) {
+  PlotSeries loss{"train loss", {}, {}, {}, {}}, acc{"val Acc", {}, {}, {}, {}}, p2{"val PAcc_2", {}, {}, {}, {}},
+      hspl{"val H-SPL", {}, {}, {}, {}};
+  for (const auto& r : rows) {
+    const double e = r["epoch"].get<double>();
+    loss.x.push_back(e);
+    loss.y.push_back(r["train_loss"].get<double>());
+    if (r.contains("val_acc")) {
+      acc.x.push_back(e);
+      acc.y.push_back(r["val_acc"].get<double>());
+      p2.x.push_back(e);
+      p2.y.push_back(r["val_pacc2"].get<double>());
+      hspl.x.push_back(e);
+      hspl.y.push_back(r["val_hspl"].get<double>());
+    }
+  }
+  tp::ErrorDetail d;
+  plot_lines(dir + "/loss.png", "training loss (weighted CE)", "epoch", {loss}, &d);
+  if (!acc.x.empty()) plot_lines(dir + "/val.png", "validation", "epoch", {acc, p2, hspl}, &d);
+}
+
+int run_train_planner(const std::vector<std::string>& argv) {
+  const char* cmd = "train-planner";
+  tp::cli::Args args(argv, {"json", "help", "resume", "carry-off"});
+  const std::vector<std::string> known = {
+      "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
+      "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
+      "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
+      "steps",  "width",   "carry-off"};
+  if (args.has("help")) {
+    std::printf(
+        "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
+        "         [--input gt|probs|moddrop] [--aggregation gru|sum|mean] [--epochs 500] [--batch 32]\n"
+        "         [--lr 1e-3] [--wd 1e-4] [--clip 2] [--lr-step 120] [--lr-gamma 0.1] [--amsgrad 0|1]\n"
+        "         [--taper 0.5] [--threads 2] [--seed 1] [--max-train G] [--max-val V] [--steps k]\n"
+        "         [--width W] [--carry-off] [--checkpoint-every S] [--time-limit-min M] [--resume] [--json]\n"
+        "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
+        "loss.png, val.png, best.tpw (model selection on val PAcc_2), last.tpw and run.json.\n"
+        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n");
+    return 0;
+  }
+  const auto unknown = args.unknown(known);
+  if (!unknown.empty()) return tp::cli::usage_error(cmd, "unknown option --" + unknown[0]);
+  const std::string gdir = args.get("graphs"), out = args.get("out");
+  if (gdir.empty() || out.empty()) return tp::cli::usage_error(cmd, "--graphs DIR and --out RUNDIR are required");
+
+  PlannerTrainOptions o;
+  const std::string cfg_name = args.get("config", "embedded");
+  if (!tp::PlannerConfig::named(cfg_name.c_str(), &o.config)) return tp::cli::usage_error(cmd, "--config embedded|paper");
+  if (!parse_input_mode(args.get("input", "gt"), &o.mode)) return tp::cli::usage_error(cmd, "--input gt|probs|moddrop");
+  const std::string agg = args.get("aggregation", "gru");
+  if (agg == "gru") o.config.aggregation = tp::Aggregation::Gru;
+  else if (agg == "sum") o.config.aggregation = tp::Aggregation::Sum;
+  else if (agg == "mean") o.config.aggregation = tp::Aggregation::Mean;
+  else return tp::cli::usage_error(cmd, "--aggregation gru|sum|mean");
+  o.epochs = int(args.get_int("epochs", 500));
+  o.batch = int(args.get_int("batch", 32));
+  o.adam.lr = float(args.get_double("lr", 1e-3));
+  o.lr.base = o.adam.lr;
+  o.adam.weight_decay = float(args.get_double("wd", 1e-4));
+  o.adam.amsgrad = args.get_int("amsgrad", 0) != 0;
+  o.clip = float(args.get_double("clip", 2.0));
+  o.lr.step_size = int(args.get_int("lr-step", 120));
+  o.lr.gamma = float(args.get_double("lr-gamma", 0.1));
+  o.moddrop_taper_fraction = float(args.get_double("taper", 0.5));
+  o.threads = int(args.get_int("threads", 2));
+  o.seed = uint64_t(args.get_int("seed", 1));
+  o.checkpoint_every_steps = int(args.get_int("checkpoint-every", 200));
+  const int max_train = int(args.get_int("max-train", -1)), max_val = int(args.get_int("max-val", -1));
+  const double limit_min = args.get_double("time-limit-min", 0.0);
+  const int steps = int(args.get_int("steps", o.config.steps));
+  const int width = int(args.get_int("width", 0));
+  if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
+  if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || steps < 1 || width < 0)
+    return tp::cli::usage_error(cmd, "--epochs, --batch, --threads (<= 64), --lr and --steps must be positive");
+  o.config.steps = steps;
+  if (width > 0) o.config.M = o.config.H = o.config.R = width;
+  if (args.has("carry-off")) o.config.carry_hidden = false;
+  if (o.config.aggregation != tp::Aggregation::Gru && o.config.M != o.config.H)
+    return tp::cli::usage_error(cmd, "sum/mean aggregation needs M == H");
+
+  std::vector<PlanGraph> train, val;
+  std::string err;
+  if (!load_split(gdir + "/train.tpg", max_train, &train, &err)) return tp::cli::failure(cmd, err);
+  if (!load_split(gdir + "/val.tpg", max_val, &val, &err)) return tp::cli::failure(cmd, err);
+  if (train.empty()) return tp::cli::failure(cmd, "no training graphs in " + gdir);
+  for (const PlanGraph& g : train)
+    if (g.graph.n > o.config.N) return tp::cli::failure(cmd, "a graph has more nodes than the planner's N");
+  // synthetic graphs carry no visual features: train the "w/o visual" variant then
+  o.config.use_visual = train[0].graph.has_features();
+  if (o.config.use_visual) o.config.K = train[0].graph.feature_dim;
+
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec) return tp::cli::failure(cmd, "cannot create " + out + ": " + ec.message());
+  o.checkpoint_path = out + "/checkpoint.safetensors";
+  const double t0 = tp::cli::now_seconds();
+  if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
+
+  PlannerTrainer trainer(o, &train, &val);
+  const std::string metrics_path = out + "/metrics.jsonl";
+  std::vector<nlohmann::json> rows;
+  double prior_wall = 0.0;
+  if (args.has("resume") && std::filesystem::exists(o.checkpoint_path)) {
+    tp::ErrorDetail d;
+    if (trainer.resume(o.checkpoint_path, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+    // keep the log lines of completed epochs only
+    std::ifstream in(metrics_path);
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      const auto j = nlohmann::json::parse(line, nullptr, false);
+      if (!j.is_discarded() && j.value("epoch", 0) <= trainer.epoch()) rows.push_back(j);
+    }
+    std::ifstream rj(out + "/run.json");
+    if (rj) {
+      const auto j = nlohmann::json::parse(rj, nullptr, false);
+      if (!j.is_discarded()) prior_wall = j.value("wall_s_total", 0.0);
+    }
+    std::fprintf(stderr, "topoplan train-planner: resumed at step %lld (epoch %d)\n", (long long)trainer.step(),
+                 trainer.epoch());
+  }
+  {
+    std::ofstream f(metrics_path, std::ios::trunc);
+    for (const auto& r : rows) f << r.dump() << "\n";
+  }
+
+  nlohmann::json run = {{"command", "topoplan train-planner"},
+                        {"args", argv},
+                        {"config", cfg_name},
+                        {"N", o.config.N},
+                        {"M", o.config.M},
+                        {"H", o.config.H},
+                        {"R", o.config.R},
+                        {"gru_layers", o.config.gru_layers},
+                        {"steps", o.config.steps},
+                        {"use_visual", o.config.use_visual},
+                        {"input", input_mode_name(o.mode)},
+                        {"aggregation", agg},
+                        {"seed", o.seed},
+                        {"threads", o.threads},
+                        {"train_graphs", train.size()},
+                        {"val_graphs", val.size()},
+                        {"parameters", trainer.params().size()}};
+  auto write_run = [&](bool finished) {
+    run["finished"] = finished;
+    run["step"] = trainer.step();
+    run["epoch"] = trainer.epoch();
+    run["best_epoch"] = trainer.best_epoch();
+    run["best_val_pacc2"] = trainer.best_score();
+    run["wall_s_total"] = prior_wall + (tp::cli::now_seconds() - t0);
+    const std::string text = run.dump(1) + "\n";
+    tp::ErrorDetail d;
+    tp::write_file_atomically(out + "/run.json", text.data(), text.size(), &d);
+  };
+
+  const int64_t total = trainer.steps_per_epoch() * o.epochs;
+  tp::cli::Progress progress("train-planner", total, "steps");
+  std::string last_suffix;
+  bool io_failed = false;
+  std::string io_error;
+  auto on_epoch = [&](const EpochRecord& r) {
+    nlohmann::json j = {{"epoch", r.epoch},       {"step", r.step},         {"train_loss", r.train_loss},
+                        {"lr", r.lr},             {"best", r.best},         {"wall_s", r.wall_s},
+                        {"graphs_per_s", r.graphs_per_s}};
+    if (r.val.graphs > 0) {
+      j["val_acc"] = r.val.acc.mean;
+      j["val_pacc2"] = r.val.pacc[2].mean;
+      j["val_hspl"] = r.val.hspl.mean;
+      j["val_success"] = r.val.success.mean;
+    }
+    rows.push_back(j);
+    std::ofstream f(metrics_path, std::ios::app);
+    f << j.dump() << "\n";
+    rewrite_curves(out, rows);
+    tp::ErrorDetail d;
+    if (trainer.best().export_tpw(out + "/best.tpw", &d) != TP_OK ||
+        trainer.params().export_tpw(out + "/last.tpw", &d) != TP_OK) {
+      io_failed = true;
+      io_error = d.text;
+    }
+    write_run(false);
+    char buf[160];
+    std::snprintf(buf, sizeof(buf), "ep %d loss %.4f val acc %.3f pacc2 %.3f hspl %.3f %.0f g/s", r.epoch,
+                  r.train_loss, r.val.acc.mean, r.val.pacc[2].mean, r.val.hspl.mean, r.graphs_per_s);
+    last_suffix = buf;
+  };
+  auto on_step = [&](int64_t step, int64_t) { progress.update(step, last_suffix); };
+  tp::ErrorDetail d;
+  if (trainer.train(on_epoch, on_step, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  if (io_failed) return tp::cli::failure(cmd, io_error);
+  progress.finish(last_suffix);
+  write_run(trainer.finished());
+  if (args.has("json")) {
+    std::printf("%s\n", run.dump().c_str());
+  } else {
+    std::printf("%s at step %lld, epoch %d/%d; best val PAcc_2 %.4f at epoch %d; weights %s/best.tpw\n",
+                trainer.finished() ? "finished" : "stopped (resume with --resume)", (long long)trainer.step(),
+                trainer.epoch(), o.epochs, trainer.best_score(), trainer.best_epoch(), out.c_str());
+  }
+  return 0;
+}
+
+tp::cli::Registration reg{"train-planner", "train the planner GNN on graph sets (resumable)", run_train_planner};
+
+}  // namespace
