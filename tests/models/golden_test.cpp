@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -43,6 +44,12 @@ struct Param {
   GemmBackend backend;
   int threads;
 };
+
+// readable test names in ctest and gtest output
+void PrintTo(const Param& p, std::ostream* os) {
+  *os << p.c.name << " (" << gemm_backend_name(p.backend) << ", " << p.threads << " thread" << (p.threads > 1 ? "s" : "")
+      << ")";
+}
 
 std::string param_name(const testing::TestParamInfo<Param>& info) {
   std::string name = std::string(info.param.c.name) + "_" + gemm_backend_name(info.param.backend);
