@@ -47,7 +47,6 @@ struct tp_map {
 struct tp_state {
   const tp_model* model = nullptr;
   ErrorDetail detail;
-  tp::GemmBackend backend = tp::GemmBackend::Eigen;
   // planner
   std::unique_ptr<tp::PlannerState> planner_state;
   std::vector<float> features, probabilities, distances;  // packed n x K, n x n inputs
@@ -56,7 +55,9 @@ struct tp_state {
   uint64_t plan_map_identity = 0, plan_map_version = 0;
   int plan_target = -1, plan_nodes = 0;
   int64_t network_passes = 0;
-  // link classifier and policy
+  // link classifier and policy: scratch arena and the GEMM context (oneDNN primitives) of this
+  // thread, warmed up at creation so that steps never allocate
+  tp::GemmContext gemm;
   tp::AlignedBuffer owned;
   tp::Arena arena;
   std::vector<float> hidden;
@@ -172,10 +173,7 @@ size_t tp_model_state_bytes(const tp_model* model) {
   if (model == nullptr) return 0;
   if (model->planner) return model->planner->workspace_bytes();
   if (model->link) return model->link->workspace_bytes();
-  // a policy state also keeps a working copy of the recurrent state in its arena
-  if (model->policy)
-    return model->policy->workspace_bytes() +
-           ((std::size_t(model->policy->config().hidden) * sizeof(float) + 63) & ~std::size_t(63));
+  if (model->policy) return model->policy->workspace_bytes();
   return 0;
 }
 
@@ -194,7 +192,6 @@ static tp_status create_state(const tp_model* model, tp_backend backend, int thr
   try {
     std::unique_ptr<tp_state> s(new tp_state);
     s->model = model;
-    s->backend = be;
     ErrorDetail d;
     if (model->planner) {
       const tp::PlannerConfig& c = model->planner->config();
@@ -217,7 +214,27 @@ static tp_status create_state(const tp_model* model, tp_backend backend, int thr
         bytes = need;
       }
       s->arena = tp::Arena(memory, bytes);
-      if (model->policy) s->hidden.assign(std::size_t(model->policy->config().hidden), 0.f);
+      s->gemm = tp::GemmContext(be);
+      // one pass on zeros creates every backend primitive now rather than on the first step
+      if (model->policy) {
+        const tp::PolicyConfig& c = model->policy->config();
+        s->hidden.assign(std::size_t(c.hidden), 0.f);
+        std::vector<float> obs(std::size_t(c.channels) * c.image * c.image, 0.f), goal(std::size_t(c.goal_dim) + 1, 0.f);
+        tp::PolicyOutput o;
+        const Status st = model->policy->step(obs.data(), c.goal_dim ? goal.data() : nullptr, s->hidden.data(), s->arena,
+                                              s->gemm, &o, &d);
+        std::fill(s->hidden.begin(), s->hidden.end(), 0.f);
+        if (st != TP_OK) return st;
+      } else {
+        const tp::LinkConfig& c = model->link->config();
+        std::vector<float> obs(std::size_t(c.channels) * c.image * c.image, 0.f), f(std::size_t(c.K), 0.f);
+        const float rel[tp::kRelativePoseDim] = {1.f, 0.f, 1.f, 0.f};
+        float p = 0.f;
+        Status st = model->link->encode(obs.data(), s->arena, s->gemm, f.data(), &d);
+        if (st == TP_OK) st = model->link->link_probability(f.data(), f.data(), rel, s->arena, s->gemm, &p, &d);
+        s->arena.reset();
+        if (st != TP_OK) return st;
+      }
     }
     *out = s.release();
     return TP_OK;
@@ -296,10 +313,10 @@ tp_status tp_map_insert_linked(tp_map* map, float x, float y, float heading, con
       const float pj[3] = {q.x, q.y, q.heading};
       float rel[tp::kRelativePoseDim];
       tp::relative_pose(pn, pj, rel);
-      TP_RETURN_IF_ERROR(lc->link_probability(f, m.feature(j), rel, link_state->arena, link_state->backend, &to[j],
+      TP_RETURN_IF_ERROR(lc->link_probability(f, m.feature(j), rel, link_state->arena, link_state->gemm, &to[j],
                                               &map->detail));
       tp::relative_pose(pj, pn, rel);
-      TP_RETURN_IF_ERROR(lc->link_probability(m.feature(j), f, rel, link_state->arena, link_state->backend, &from[j],
+      TP_RETURN_IF_ERROR(lc->link_probability(m.feature(j), f, rel, link_state->arena, link_state->gemm, &from[j],
                                               &map->detail));
     }
     return TP_OK;
@@ -554,7 +571,7 @@ tp_status tp_link_encode(tp_state* s, const float* observation, float* feature) 
   if (observation == nullptr || feature == nullptr) return state_fail(s, TP_ERR_NULL_ARGUMENT, "observation and feature are required");
   if (!s->model->link) return state_fail(s, TP_ERR_WRONG_MODEL_KIND, "not a link-classifier state");
   s->arena.reset();
-  const Status st = s->model->link->encode(observation, s->arena, s->backend, feature, &s->detail);
+  const Status st = s->model->link->encode(observation, s->arena, s->gemm, feature, &s->detail);
   if (st == TP_OK) s->network_passes++;
   return st;
 }
@@ -570,7 +587,7 @@ tp_status tp_link_probability(tp_state* s, const float* feature_i, const float* 
   float rel[tp::kRelativePoseDim];
   tp::relative_pose(pose_i, pose_j, rel);
   s->arena.reset();
-  return s->model->link->link_probability(feature_i, feature_j, rel, s->arena, s->backend, probability, &s->detail);
+  return s->model->link->link_probability(feature_i, feature_j, rel, s->arena, s->gemm, probability, &s->detail);
 }
 
 // ---- policy ------------------------------------------------------------------------------------
@@ -594,14 +611,11 @@ tp_status tp_policy_step(tp_state* s, const float* observation, const float* goa
       if (!finite(goal[k])) return state_fail(s, TP_ERR_NOT_FINITE, "goal is not finite");
   tp::PolicyOutput o;
   s->arena.reset();
-  // the hidden state changes only on success: step into a copy held in the arena
-  float* h = s->arena.floats(s->hidden.size());
-  if (h == nullptr) return state_fail(s, TP_ERR_BUFFER_TOO_SMALL, "state memory too small");
-  std::memcpy(h, s->hidden.data(), sizeof(float) * s->hidden.size());
-  const Status st = p.step(observation, p.config().goal_dim > 0 ? goal : nullptr, h, s->arena, s->backend, &o, &s->detail);
+  // Policy::step leaves the hidden state unchanged when it fails
+  const Status st = p.step(observation, p.config().goal_dim > 0 ? goal : nullptr, s->hidden.data(), s->arena, s->gemm,
+                           &o, &s->detail);
   if (st != TP_OK) return st;
   s->network_passes++;
-  std::memcpy(s->hidden.data(), h, sizeof(float) * s->hidden.size());
   int best = 0;
   for (int a = 1; a < tp::kNumActions; ++a)
     if (o.logits[a] > o.logits[best]) best = a;

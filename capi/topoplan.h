@@ -22,8 +22,11 @@
  *   state. Functions on a NULL handle return TP_ERR_NULL_ARGUMENT.
  *
  * Memory
- *   Allocation happens only in *_load_*, *_create* and tp_map_create. plan_next_waypoint(),
- *   tp_planner_plan(), tp_policy_step() and the map queries never allocate.
+ *   Allocation happens only in *_load_*, *_create* and tp_map_create (a state runs one warm-up
+ *   pass there). With TP_BACKEND_EIGEN, plan_next_waypoint(), tp_planner_plan(),
+ *   tp_policy_step(), tp_link_* and the map calls never allocate. With TP_BACKEND_DNNL, oneDNN
+ *   itself allocates and frees small argument maps inside each primitive execution (nothing is
+ *   retained between calls); firmware and hard real-time users should choose the Eigen backend.
  *
  * Ownership and nullability are documented per function: "borrowed" pointers are read during
  * the call only unless said otherwise.

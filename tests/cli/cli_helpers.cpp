@@ -1,0 +1,37 @@
+#include "cli_helpers.h"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+namespace tp::testing {
+
+CommandResult run_program(const std::string& program, const std::string& args) {
+  const std::string err_file = temp_path("cli_stderr_" + std::to_string(::getpid()) + ".txt");
+  const std::string cmd = std::string(TOPOPLAN_BIN_DIR) + "/" + program + " " + args + " 2>" + err_file;
+  CommandResult r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (p == nullptr) return r;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+  const int status = ::pclose(p);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream e(err_file);
+  std::stringstream ss;
+  ss << e.rdbuf();
+  r.errors = ss.str();
+  std::remove(err_file.c_str());
+  return r;
+}
+
+std::string temp_path(const std::string& name) { return ::testing::TempDir() + name; }
+
+std::string source_path(const std::string& relative) { return std::string(TOPOPLAN_SOURCE_DIR) + "/" + relative; }
+
+}  // namespace tp::testing

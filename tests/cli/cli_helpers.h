@@ -1,0 +1,20 @@
+// Runs build/bin/topoplan (and the examples) for end-to-end tests of the command line.
+#pragma once
+
+#include <string>
+
+namespace tp::testing {
+
+struct CommandResult {
+  int exit_code = -1;
+  std::string output;  // stdout (stderr goes to `errors`)
+  std::string errors;
+};
+
+// Runs `<bin dir>/<program> <args>` through the shell; args are passed verbatim.
+CommandResult run_program(const std::string& program, const std::string& args);
+inline CommandResult run_topoplan(const std::string& args) { return run_program("topoplan", args); }
+std::string temp_path(const std::string& name);
+std::string source_path(const std::string& relative);
+
+}  // namespace tp::testing

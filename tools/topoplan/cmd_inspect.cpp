@@ -1,0 +1,79 @@
+// topoplan inspect F.tpw [--json]: header, hyper-parameters and tensor table of a weight file.
+#include <cstdio>
+
+#include <nlohmann/json.hpp>
+
+#include "topoplan/cli.h"
+#include "topoplan/core/tpw.h"
+#include "topoplan/model_check.h"
+
+namespace tp::cli {
+namespace {
+
+int run_inspect(const std::vector<std::string>& argv) {
+  Args args(argv, {"json", "help"});
+  for (const auto& u : args.unknown({"json", "help"})) return usage_error("inspect", "unknown option --" + u);
+  if (args.has("help") || args.positionals().size() != 1) {
+    std::printf("usage: topoplan inspect F.tpw [--json]\n  prints the header, hyper-parameters and tensor table,\n"
+                "  and whether the tensors match the model kind\n");
+    return args.has("help") ? 0 : 2;
+  }
+  const std::string& path = args.positionals()[0];
+  WeightFile f;
+  ErrorDetail d;
+  const Status s = WeightFile::open(path.c_str(), &f, &d);
+  if (s != TP_OK) return failure("inspect", path + ": " + tp_status_string(s) + ": " + d.text);
+  ErrorDetail md;
+  const Status model_status = check_model_file(f, &md);
+  int64_t params = 0;
+  for (const auto& t : f.tensors()) params += t.numel();
+  if (args.has("json")) {
+    nlohmann::json j;
+    j["path"] = path;
+    j["format_version"] = std::to_string(kTpwVersionMajor) + "." + std::to_string(f.version_minor());
+    j["model_kind"] = model_kind_name(f.kind());
+    j["file_bytes"] = f.file_bytes();
+    char crc[16];
+    std::snprintf(crc, sizeof crc, "%08x", f.crc32());
+    j["crc32"] = crc;
+    j["parameters"] = params;
+    j["hparams"] = nlohmann::json::object();
+    for (const auto& h : f.hparams()) j["hparams"][h.key] = h.value;
+    j["tensors"] = nlohmann::json::array();
+    for (const auto& t : f.tensors()) {
+      nlohmann::json tj;
+      tj["name"] = t.name;
+      tj["dtype"] = dtype_name(t.dtype);
+      tj["shape"] = std::vector<int64_t>(t.shape, t.shape + t.ndim);
+      tj["offset"] = static_cast<const uint8_t*>(t.data) - f.bytes();
+      tj["bytes"] = t.bytes;
+      if (t.quant.channels > 0) tj["quant_axis"] = t.quant.axis;
+      j["tensors"].push_back(tj);
+    }
+    j["model_check"] = model_status == TP_OK ? "ok" : std::string(tp_status_string(model_status)) + ": " + md.text;
+    std::printf("%s\n", j.dump(2).c_str());
+  } else {
+    std::printf("%s: topoplan weights v%u.%u, model %s, %zu bytes, crc32 %08x, %lld parameters\n", path.c_str(),
+                kTpwVersionMajor, f.version_minor(), model_kind_name(f.kind()), f.file_bytes(), f.crc32(),
+                (long long)params);
+    std::printf("hyper-parameters:\n");
+    for (const auto& h : f.hparams()) std::printf("  %-20s %lld\n", h.key.c_str(), (long long)h.value);
+    std::printf("tensors:\n  %-28s %-5s %-20s %10s %10s\n", "name", "dtype", "shape", "offset", "bytes");
+    for (const auto& t : f.tensors()) {
+      std::string shape = "[";
+      for (int k = 0; k < t.ndim; ++k) shape += (k ? ", " : "") + std::to_string(t.shape[k]);
+      shape += "]";
+      std::printf("  %-28s %-5s %-20s %10lld %10zu%s\n", t.name.c_str(), dtype_name(t.dtype), shape.c_str(),
+                  (long long)(static_cast<const uint8_t*>(t.data) - f.bytes()), t.bytes,
+                  t.quant.channels > 0 ? "  (per-channel quantized)" : "");
+    }
+    std::printf("model check: %s%s%s\n", model_status == TP_OK ? "ok" : tp_status_string(model_status),
+                model_status == TP_OK ? "" : ": ", model_status == TP_OK ? "" : md.text);
+  }
+  return model_status == TP_OK ? 0 : 1;
+}
+
+Registration reg{"inspect", "print the header and tensor table of a .tpw file", run_inspect};
+
+}  // namespace
+}  // namespace tp::cli
