@@ -359,8 +359,26 @@ Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail
                         const std::string& source) {
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "parse_graph_json: out is null");
   nlohmann::json doc;
+  // nlohmann keeps the last of duplicated keys silently; a graph file with two "positions" is
+  // wrong, so the parser callback records the first duplicate
+  std::vector<std::vector<std::string>> keys;
+  std::string duplicate;
+  const auto track = [&](int, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
+    using E = nlohmann::json::parse_event_t;
+    if (event == E::object_start) {
+      keys.emplace_back();
+    } else if (event == E::object_end) {
+      if (!keys.empty()) keys.pop_back();
+    } else if (event == E::key && !keys.empty() && parsed.is_string()) {
+      const std::string& k = parsed.get_ref<const std::string&>();
+      auto& seen = keys.back();
+      if (duplicate.empty() && std::find(seen.begin(), seen.end(), k) != seen.end()) duplicate = k;
+      seen.push_back(k);
+    }
+    return true;
+  };
   try {
-    doc = nlohmann::json::parse(text);
+    doc = nlohmann::json::parse(text, track);
   } catch (const nlohmann::json::parse_error& e) {
     std::size_t line, column;
     line_and_column(text, e.byte == 0 ? 0 : e.byte - 1, &line, &column);
@@ -369,6 +387,10 @@ Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail
   } catch (const std::exception& e) {
     return fail(detail, TP_ERR_PARSE, "%s: invalid JSON (%s)", source.c_str(), e.what());
   }
+
+  if (!duplicate.empty())
+    return fail(detail, TP_ERR_PARSE, "%s: key \"%s\" appears twice in one object", source.c_str(),
+                duplicate.c_str());
 
   try {
     const Reader rd{source, detail};

@@ -217,6 +217,8 @@ TEST(GraphJson, MalformedInputsAreRejectedWithSpecificErrors) {
       {{"metadata array", nullptr, TP_ERR_PARSE, "metadata"}, "{" + p2 + ", " + e2 + R"(, "metadata": [1]})"},
       {{"format", nullptr, TP_ERR_PARSE, "format"}, "{" + p2 + ", " + e2 + R"(, "format": "other"})"},
       {{"version 2", nullptr, TP_ERR_PARSE, "version"}, "{" + p2 + ", " + e2 + R"(, "version": 2})"},
+      {{"duplicate key", nullptr, TP_ERR_PARSE, "\"positions\" appears twice"}, "{" + p2 + ", " + e2 + ", " + p2 + "}"},
+      {{"duplicate in metadata", nullptr, TP_ERR_PARSE, "\"a\" appears twice"}, "{" + p2 + ", " + e2 + R"(, "metadata": {"a": 1, "b": {"a": 2}, "a": 3}})"},
   };
   for (const auto& c : cases) {
     Graph g = random_graph(7, 3, 2, true, true);
@@ -401,6 +403,36 @@ TEST(GraphBinary, HandcraftedBadFiles) {
   std::memcpy(&p01, good.data() + e_at + 4, 4);
   EXPECT_EQ(p01, g.probability(0, 1));
   EXPECT_EQ(good[gt_at + 4], g.adjacency(1, 1) != 0 ? 1 : 0);
+}
+
+TEST(GraphBinary, RandomCorruptionIsRejectedOrDecodesToValidGraphs) {
+  // random byte edits with the CRC fixed afterwards reach the structural and value checks; every
+  // outcome must be a clean status, and anything that still decodes must validate
+  std::vector<uint8_t> good;
+  ErrorDetail e;
+  ASSERT_EQ(encode_graphs_binary(some_graphs(), &good, &e), TP_OK);
+  Rng rng(99);
+  int rejected = 0;
+  for (int trial = 0; trial < 1500; ++trial) {
+    auto b = good;
+    const int edits = 1 + int(rng.below(4));
+    for (int k = 0; k < edits; ++k) {
+      const std::size_t at = kGraphBinaryHeaderBytes + rng.below(uint32_t(b.size() - kGraphBinaryHeaderBytes));
+      b[at] = uint8_t(rng.below(256));
+    }
+    if (trial % 3 == 0) b.resize(kGraphBinaryHeaderBytes + rng.below(uint32_t(b.size() - kGraphBinaryHeaderBytes)));
+    set_u32(b, 16, uint32_t(b.size()));
+    fix_crc(b);
+    std::vector<Graph> out;
+    const Status s = decode_graphs_binary(b.data(), b.size(), &out, &e);
+    if (s != TP_OK) {
+      ++rejected;
+      EXPECT_TRUE(out.empty());
+      continue;
+    }
+    for (const auto& g : out) EXPECT_EQ(g.validate(&e), TP_OK) << e.text;
+  }
+  EXPECT_GT(rejected, 500);
 }
 
 TEST(GraphBinary, EncoderRefusesInvalidGraphs) {
