@@ -6,8 +6,11 @@
 namespace tp {
 namespace {
 
+// The edge costs are stored transposed, ct[u * n + i] = c(i -> u): every loop below walks the
+// edges INTO one node (the reverse search), and this keeps those walks contiguous.
+
 // Dense Dijkstra from the target over reversed edges: dist[i] = cost of the best path i -> target.
-void dijkstra(const float* c, int n, int target, float* dist, unsigned char* settled) {
+void dijkstra(const float* ct, int n, int target, float* dist, unsigned char* settled) {
   for (int i = 0; i < n; ++i) {
     dist[i] = kInfiniteCost;
     settled[i] = 0;
@@ -20,33 +23,34 @@ void dijkstra(const float* c, int n, int target, float* dist, unsigned char* set
       if (!settled[i] && dist[i] < kInfiniteCost && (u < 0 || dist[i] < dist[u])) u = i;
     if (u < 0) break;  // the rest cannot reach the target
     settled[u] = 1;
-    // relax every edge i -> u
+    // relax every edge i -> u (a settled i cannot improve: costs are >= 0)
+    const float* into = ct + std::size_t(u) * n;
+    const float du = dist[u];
     for (int i = 0; i < n; ++i) {
-      if (settled[i]) continue;
-      const float v = c[std::size_t(i) * n + u] + dist[u];
-      if (v < dist[i]) dist[i] = v;
+      const float v = into[i] + du;
+      if (v < dist[i] && !settled[i]) dist[i] = v;
     }
   }
 }
 
-// Bellman-Ford on the same costs (in place, until a full round changes nothing; with costs >= 0
-// that takes at most n rounds).
-void bellman_ford(const float* c, int n, int target, float* dist) {
+// Bellman-Ford on the same costs: rounds relaxing every edge (grouped by head node u) until a
+// full round changes nothing; with costs >= 0 that takes at most n rounds. The fixpoint
+// dist[i] = min_j (c(i, j) + dist[j]) is the same as Dijkstra's whatever the relaxation order.
+void bellman_ford(const float* ct, int n, int target, float* dist) {
   for (int i = 0; i < n; ++i) dist[i] = kInfiniteCost;
   dist[target] = 0.f;
   for (int round = 0; round <= n; ++round) {
     bool changed = false;
-    for (int i = 0; i < n; ++i) {
-      if (i == target) continue;
-      const float* row = c + std::size_t(i) * n;
-      float best = dist[i];
-      for (int j = 0; j < n; ++j) {
-        const float v = row[j] + dist[j];  // inf + anything = inf: no edge or unreachable
-        if (v < best) best = v;
-      }
-      if (best < dist[i]) {
-        dist[i] = best;
-        changed = true;
+    for (int u = 0; u < n; ++u) {
+      const float du = dist[u];
+      if (!(du < kInfiniteCost)) continue;
+      const float* into = ct + std::size_t(u) * n;
+      for (int i = 0; i < n; ++i) {
+        const float v = into[i] + du;  // inf where there is no edge
+        if (v < dist[i]) {
+          dist[i] = v;
+          changed = true;
+        }
       }
     }
     if (!changed) break;
@@ -56,7 +60,7 @@ void bellman_ford(const float* c, int n, int target, float* dist) {
 // Next hops from final costs: node i goes to the lowest-index j with c(i, j) + dist[j] == dist[i]
 // among nodes already attached to the target's tree; nodes attach in order of (cost, index), so
 // every chain ends at the target even across zero-cost edges. O(n^2).
-void assign_next_hops(const float* c, int n, int target, const float* dist, unsigned char* attached,
+void assign_next_hops(const float* ct, int n, int target, const float* dist, unsigned char* attached,
                       int* candidate, int* next_hop) {
   for (int i = 0; i < n; ++i) {
     next_hop[i] = kNoNode;
@@ -68,9 +72,12 @@ void assign_next_hops(const float* c, int n, int target, const float* dist, unsi
   for (;;) {
     attached[u] = 1;
     // u may be the next hop of every unattached node whose best cost goes through it
+    const float* into = ct + std::size_t(u) * n;
+    const float du = dist[u];
     for (int k = 0; k < n; ++k) {
-      if (attached[k] || !(dist[k] < kInfiniteCost)) continue;
-      if (c[std::size_t(k) * n + u] + dist[u] == dist[k] && (candidate[k] == kNoNode || u < candidate[k]))
+      // (inf == inf must not count: unreachable nodes get no next hop)
+      if (into[k] + du == dist[k] && dist[k] < kInfiniteCost && !attached[k] &&
+          (candidate[k] == kNoNode || u < candidate[k]))
         candidate[k] = u;
     }
     u = -1;
@@ -149,7 +156,7 @@ Status plan_symbolic(const GraphView& graph, int target, const PlanParams& param
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "plan scratch holds %d nodes, the graph has %d",
                 scratch.capacity(), n);
 
-  // edge costs, checking E and D on the way (self loops are no edge)
+  // edge costs (transposed), checking E and D on the way (self loops are no edge)
   float* c = scratch.cost.data();
   for (int i = 0; i < n; ++i) {
     const float* e = graph.probabilities + std::size_t(i) * graph.stride;
@@ -162,7 +169,7 @@ Status plan_symbolic(const GraphView& graph, int target, const PlanParams& param
       if (!std::isfinite(d[j])) return fail(detail, TP_ERR_NOT_FINITE, "D[%d][%d] is not finite", i, j);
       if (d[j] < 0.f)
         return fail(detail, TP_ERR_INVALID_ARGUMENT, "D[%d][%d] = %g is negative", i, j, double(d[j]));
-      c[std::size_t(i) * n + j] = i == j ? kInfiniteCost : edge_cost(e[j], d[j], params);
+      c[std::size_t(j) * n + i] = i == j ? kInfiniteCost : edge_cost(e[j], d[j], params);
     }
   }
 
