@@ -1,0 +1,56 @@
+// Pictures of the simulator (OpenCV; offline only): top-down maps with the robot, its
+// trajectory, the goal and a topological graph (edge opacity = probability, as in the paper's
+// figures), observation strips (RGB over colour-mapped depth) and rollout videos.
+// Images are BGR cv::Mat; the map has north (+y) up.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "sim/robot.h"
+#include "sim/world.h"
+#include "topoplan/core/error.h"
+
+namespace tp::viz {
+
+struct MapView {
+  const sim::World* world = nullptr;
+  int px_per_m = 40;
+  cv::Point2f to_pixel(float x, float y) const;
+};
+
+// Grid as an image: free cells light and tinted per room, walls black, low obstacles blue-gray,
+// tall ones dark red.
+cv::Mat draw_topdown(const MapView& view);
+void draw_trajectory(cv::Mat& img, const MapView& view, const std::vector<sim::Pose2>& path,
+                     const cv::Scalar& colour = {255, 120, 0});
+void draw_robot(cv::Mat& img, const MapView& view, const sim::Pose2& pose, float radius,
+                const cv::Scalar& colour = {0, 160, 0});
+void draw_goal(cv::Mat& img, const MapView& view, float x, float y, const cv::Scalar& colour = {0, 0, 230});
+// Cells marked seen (coverage) tinted green.
+void draw_seen(cv::Mat& img, const MapView& view, const std::vector<uint8_t>& seen);
+
+// A topological graph: nodes (x, y) and an n x n row-major matrix of edge probabilities;
+// an edge is drawn with opacity = its probability (edges below `min_prob` are skipped).
+// `targets` (optional) marks nodes drawn as targets.
+void draw_graph(cv::Mat& img, const MapView& view, const std::vector<float>& node_xy,
+                const std::vector<float>& edge_prob, float min_prob = 0.05f,
+                const std::vector<int>& targets = {});
+
+// One column per observation: RGB on top, depth (0..max_depth m, turbo-like colours) below,
+// each upscaled by `scale` with nearest neighbour.
+cv::Mat observation_strip(const std::vector<const uint8_t*>& rgb, const std::vector<const float*>& depth,
+                          int width, int height, float max_depth = 5.0f, int scale = 2);
+cv::Mat rgb_to_bgr(const uint8_t* rgb, int width, int height);
+cv::Mat depth_to_bgr(const float* depth, int width, int height, float max_depth);
+
+// Frames to a video: .avi (Motion-JPEG, OpenCV's built-in writer) or .gif (an own minimal
+// encoder, 6x6x6 colour cube + gray ramp). All frames must share one size.
+Status write_video(const std::string& path, const std::vector<cv::Mat>& frames, double fps, ErrorDetail* detail);
+Status write_image(const std::string& path, const cv::Mat& img, ErrorDetail* detail);
+
+// Side by side (padded to the tallest).
+cv::Mat hconcat_padded(const std::vector<cv::Mat>& parts, int gap = 4);
+
+}  // namespace tp::viz
