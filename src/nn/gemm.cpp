@@ -4,6 +4,7 @@
 #include <utility>
 
 #include "nn/gemm_dnnl.h"
+#include "nn/gru_avx512.h"
 
 namespace tp {
 
@@ -80,7 +81,8 @@ GemmContext::GemmContext(GemmBackend backend) : backend_(backend) {
 GemmContext::~GemmContext() { detail::dnnl_cache_destroy(dnnl_); }
 
 GemmContext::GemmContext(GemmContext&& other) noexcept
-    : backend_(other.backend_), dnnl_(std::exchange(other.dnnl_, nullptr)) {
+    : backend_(other.backend_), fused_gru_(other.fused_gru_), packed_(std::move(other.packed_)),
+      dnnl_(std::exchange(other.dnnl_, nullptr)) {
   other.backend_ = GemmBackend::Eigen;
 }
 
@@ -88,10 +90,31 @@ GemmContext& GemmContext::operator=(GemmContext&& other) noexcept {
   if (this != &other) {
     detail::dnnl_cache_destroy(dnnl_);
     backend_ = other.backend_;
+    fused_gru_ = other.fused_gru_;
+    packed_ = std::move(other.packed_);
     dnnl_ = std::exchange(other.dnnl_, nullptr);
     other.backend_ = GemmBackend::Eigen;
   }
   return *this;
+}
+
+bool GemmContext::fused_gru() const {
+  return fused_gru_ && backend_ == GemmBackend::Dnnl && detail::gru_avx512_supported();
+}
+
+const float* GemmContext::packed_gru_hidden(const float* weight_hh, int hidden) {
+  if (!fused_gru() || !detail::gru_avx512_shape_ok(hidden) || weight_hh == nullptr) return nullptr;
+  for (const PackedWeight& p : packed_) {
+    if (p.source == weight_hh && p.hidden == hidden) return reinterpret_cast<const float*>(p.data.get());
+  }
+  PackedWeight p;
+  p.source = weight_hh;
+  p.hidden = hidden;
+  p.data = allocate_aligned(detail::gru_packed_floats(hidden) * sizeof(float));
+  if (!p.data) return nullptr;
+  detail::gru_pack_hidden(weight_hh, hidden, reinterpret_cast<float*>(p.data.get()));
+  packed_.push_back(std::move(p));
+  return reinterpret_cast<const float*>(packed_.back().data.get());
 }
 
 int GemmContext::cached_shapes() const { return detail::dnnl_cache_size(dnnl_); }

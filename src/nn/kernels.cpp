@@ -3,6 +3,8 @@
 // and tanh are rational approximations within a few ulps).
 #include "topoplan/nn/kernels.h"
 
+#include "nn/gru_avx512.h"
+
 #include <algorithm>
 #include <cstring>
 
@@ -142,6 +144,8 @@ void gru_layer_sequence(GemmContext& context, const GruLayerWeights& w, MatView 
   rec.ldc = 3 * H;
   rec.bias = w.bias_hh;
 
+  // the fused AVX-512 step of the host backend (product with W_hh and gates in one pass)
+  const float* packed = context.packed_gru_hidden(w.weight_hh.data, H);
   const float* h_prev = h.data;
   for (int s = 0; s < steps; ++s) {
     const int slot = s % chunk;
@@ -151,11 +155,19 @@ void gru_layer_sequence(GemmContext& context, const GruLayerWeights& w, MatView 
       proj.a = x.row(s * batch);
       context.run(proj);
     }
+    const float* gi_step = gi + std::size_t(slot) * batch * 3 * H;
+    if (packed != nullptr) {
+      // the fused kernel must not write its input: without y, alternate between h and gh
+      float* h_out = y.data != nullptr ? y.row(s * batch) : (h_prev == h.data ? gh : h.data);
+      detail::gru_step_avx512(packed, w.bias_hh, gi_step, h_prev, h_out, batch, H);
+      h_prev = h_out;
+      continue;
+    }
     rec.a = h_prev;
     rec.lda = H;
     context.run(rec);
     float* h_out = y.data != nullptr ? y.row(s * batch) : h.data;
-    gru_gates(gi + std::size_t(slot) * batch * 3 * H, gh, h_prev, h_out, batch, H);
+    gru_gates(gi_step, gh, h_prev, h_out, batch, H);
     h_prev = h_out;
   }
   if (h_prev != h.data) std::memcpy(h.data, h_prev, sizeof(float) * std::size_t(batch) * H);

@@ -112,6 +112,47 @@ TEST_P(KernelTest, SequenceMatchesPyTorchSemantics) {
   }
 }
 
+// hidden sizes that are multiples of 16 take the fused AVX-512 step on the host backend (where
+// the CPU has it); batches of 1..19 rows cover the 8-row blocks and every tail
+TEST_P(KernelTest, FusedRecurrenceMatchesPyTorchSemantics) {
+  for (bool fused : {true, false}) {
+    for (int batch : {1, 3, 8, 19}) {
+      for (bool with_y : {true, false}) {
+        const int H = 32, in = 20, steps = 4;
+        auto wih = test::random_floats(3 * H * in, 40), whh = test::random_floats(3 * H * H, 41, -0.3f, 0.3f);
+        auto bih = test::random_floats(3 * H, 42), bhh = test::random_floats(3 * H, 43);
+        auto x = test::random_floats(std::size_t(steps) * batch * in, 44, -3.0f, 3.0f);
+        auto h0 = test::random_floats(std::size_t(batch) * H, 45);
+        GruLayerWeights w{{wih.data(), 3 * H, in}, {whh.data(), 3 * H, H}, bih.data(), bhh.data()};
+        std::vector<float> h = h0, y(std::size_t(steps) * batch * H);
+        std::vector<uint8_t> mem(gru_sequence_scratch_floats(H, steps, batch) * 4 + 128);
+        Arena arena(mem.data(), mem.size());
+        GemmContext context(GetParam());
+        context.set_fused_gru(fused);
+        gru_layer_sequence(context, w, {x.data(), steps * batch, in}, steps, batch, {h.data(), batch, H},
+                           with_y ? MutMatView{y.data(), steps * batch, H} : MutMatView{}, arena);
+        for (int b = 0; b < batch; ++b) {
+          std::vector<double> ref(h0.begin() + b * H, h0.begin() + (b + 1) * H);
+          for (int s = 0; s < steps; ++s) {
+            reference_gru_step(wih, whh, bih, bhh, in, H, &x[(std::size_t(s) * batch + b) * in], &ref);
+            if (with_y) {
+              for (int u = 0; u < H; ++u) ASSERT_NEAR(y[(std::size_t(s) * batch + b) * H + u], ref[u], 2e-5);
+            }
+          }
+          for (int u = 0; u < H; ++u) ASSERT_NEAR(h[b * H + u], ref[u], 2e-5) << "batch " << batch << " fused " << fused;
+        }
+      }
+    }
+  }
+  GemmContext context(GetParam());
+  EXPECT_EQ(context.packed_gru_hidden(nullptr, 32), nullptr);
+  std::vector<float> whh(3 * 17 * 17, 0.0f);
+  EXPECT_EQ(context.packed_gru_hidden(whh.data(), 17), nullptr);  // not a multiple of 16
+  if (GetParam() == GemmBackend::Eigen) {
+    EXPECT_FALSE(context.fused_gru());
+  }
+}
+
 TEST_P(KernelTest, CellIsOneStepAndShortArenaLeavesStateAlone) {
   const int H = 9, in = 4, batch = 2;
   auto wih = test::random_floats(3 * H * in, 20), whh = test::random_floats(3 * H * H, 21);

@@ -6,6 +6,9 @@
 #pragma once
 
 #include <cstdint>
+#include <vector>
+
+#include "topoplan/core/arena.h"
 
 #include "topoplan/core/mat_view.h"
 
@@ -71,8 +74,24 @@ class GemmContext {
   int64_t misses() const;
   void run(const GemmArgs& args);
 
+  // The host backend on AVX-512 CPUs runs the GRU recurrence as one fused kernel (product with
+  // W_hh and gates, src/nn/gru_avx512.cpp) over a packed copy of W_hh, made on the first use of
+  // a weight and kept (W_hh must stay unchanged while the context lives). Returns null where that
+  // path does not apply (Eigen backend, another CPU, hidden size not a multiple of 16, or
+  // set_fused_gru(false)); gru_layer_sequence() then uses gemm() and gru_gates().
+  const float* packed_gru_hidden(const float* weight_hh, int hidden);
+  void set_fused_gru(bool enabled) { fused_gru_ = enabled; }
+  bool fused_gru() const;
+
  private:
+  struct PackedWeight {
+    const float* source = nullptr;
+    int hidden = 0;
+    AlignedBuffer data;
+  };
   GemmBackend backend_;
+  bool fused_gru_ = true;
+  std::vector<PackedWeight> packed_;
   DnnlGemmCache* dnnl_ = nullptr;  // owned; defined in gemm_dnnl.cpp
 };
 inline void gemm(GemmContext& context, const GemmArgs& args) { context.run(args); }

@@ -1,0 +1,26 @@
+// Internal: the GRU recurrence step fused with its gates, for AVX-512 hosts (chosen at run time;
+// the build itself may target plain AVX2 or less). Used by gru_layer_sequence() through a
+// oneDNN GemmContext (the host backend); the Eigen backend stays portable.
+//
+// Packed W_hh layout: for each block of 16 hidden units q and each input k, the 48 floats
+// [W_hr(q, k), W_hz(q, k), W_hn(q, k)] (16 each), so one pass over k yields the r, z and n
+// pre-activations of 16 units for up to 8 rows in registers, and the gates run right there.
+#pragma once
+
+#include <cstddef>
+
+namespace tp::detail {
+
+// True when this CPU runs the kernel (AVX-512 F/DQ).
+bool gru_avx512_supported();
+// The kernel handles hidden sizes that are multiples of 16.
+inline bool gru_avx512_shape_ok(int hidden) { return hidden > 0 && hidden % 16 == 0; }
+inline std::size_t gru_packed_floats(int hidden) { return std::size_t(3) * hidden * hidden; }
+// w_hh: PyTorch [3H x H], gates r, z, n.
+void gru_pack_hidden(const float* w_hh, int hidden, float* packed);
+// h_out[batch x H] = GRU gates from gi [batch x 3H] (W_i x + b_i) and h_prev W_hh^T + b_hh.
+// h_out must not alias h_prev.
+void gru_step_avx512(const float* packed, const float* bias_hh, const float* gi, const float* h_prev,
+                     float* h_out, int batch, int hidden);
+
+}  // namespace tp::detail
