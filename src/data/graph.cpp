@@ -635,17 +635,25 @@ Status encode_graphs_binary(const std::vector<Graph>& graphs, std::vector<uint8_
   return TP_OK;
 }
 
-Status decode_graphs_binary(const uint8_t* data, std::size_t size, std::vector<Graph>* out,
-                            ErrorDetail* detail) {
-  if (out == nullptr || (data == nullptr && size > 0))
-    return fail(detail, TP_ERR_NULL_ARGUMENT, "decode_graphs_binary: null argument");
+namespace {
+
+struct FileHeader {
+  uint32_t count = 0;
+  uint64_t file_bytes = 0;
+  uint32_t crc = 0;
+};
+
+// Checks the 32-byte header (`size` = bytes available, at least the real file size's lower
+// bound for the magic test) against the real file size.
+Status parse_file_header(const uint8_t* data, std::size_t available, uint64_t file_size,
+                         FileHeader* h, ErrorDetail* detail) {
   if (!host_is_little_endian())
     return fail(detail, TP_ERR_UNSUPPORTED, "graph binary files need a little-endian host");
-  if (size < 4 || std::memcmp(data, kGraphBinaryMagic, 4) != 0)
+  if (available < 4 || std::memcmp(data, kGraphBinaryMagic, 4) != 0)
     return fail(detail, TP_ERR_BAD_MAGIC, "not a topoplan graph file (magic is not \"TPGB\")");
-  if (size < kGraphBinaryHeaderBytes)
-    return fail(detail, TP_ERR_FILE_TRUNCATED, "file of %zu bytes is shorter than its %u-byte header",
-                size, kGraphBinaryHeaderBytes);
+  if (available < kGraphBinaryHeaderBytes)
+    return fail(detail, TP_ERR_FILE_TRUNCATED, "file of %llu bytes is shorter than its %u-byte header",
+                (unsigned long long)file_size, kGraphBinaryHeaderBytes);
   const uint16_t major = get_u16(data + 4), minor = get_u16(data + 6);
   if (major != kGraphBinaryVersionMajor)
     return fail(detail, TP_ERR_BAD_VERSION, "graph file version %u.%u (this reader knows %u.x)",
@@ -653,90 +661,190 @@ Status decode_graphs_binary(const uint8_t* data, std::size_t size, std::vector<G
   if (get_u32(data + 8) != kGraphBinaryHeaderBytes)
     return fail(detail, TP_ERR_BAD_HEADER, "header_bytes is %u, expected %u", get_u32(data + 8),
                 kGraphBinaryHeaderBytes);
-  const uint32_t count = get_u32(data + 12);
-  const uint64_t file_bytes = get_u64(data + 16);
-  const uint32_t crc = get_u32(data + 24);
+  h->count = get_u32(data + 12);
+  h->file_bytes = get_u64(data + 16);
+  h->crc = get_u32(data + 24);
   if (get_u32(data + 28) != 0)
     return fail(detail, TP_ERR_BAD_HEADER, "header flags are 0x%x, expected 0", get_u32(data + 28));
-  if (file_bytes > size)
-    return fail(detail, TP_ERR_FILE_TRUNCATED, "file is %zu bytes, header says %llu", size,
-                (unsigned long long)file_bytes);
-  if (file_bytes < size)
-    return fail(detail, TP_ERR_BAD_HEADER, "file is %zu bytes, header says %llu (trailing bytes)",
-                size, (unsigned long long)file_bytes);
-  const uint32_t actual_crc = crc32(data + kGraphBinaryHeaderBytes, size - kGraphBinaryHeaderBytes);
-  if (actual_crc != crc)
-    return fail(detail, TP_ERR_BAD_CHECKSUM, "CRC-32 is 0x%08x, header says 0x%08x", actual_crc, crc);
-
-  std::vector<Graph> graphs;
+  if (h->file_bytes > file_size)
+    return fail(detail, TP_ERR_FILE_TRUNCATED, "file is %llu bytes, header says %llu",
+                (unsigned long long)file_size, (unsigned long long)h->file_bytes);
+  if (h->file_bytes < file_size)
+    return fail(detail, TP_ERR_BAD_HEADER, "file is %llu bytes, header says %llu (trailing bytes)",
+                (unsigned long long)file_size, (unsigned long long)h->file_bytes);
   // each record holds at least its header, so count is bounded by the size before reserving
-  if (uint64_t(count) * kRecordHeaderBytes > size - kGraphBinaryHeaderBytes)
-    return fail(detail, TP_ERR_FILE_TRUNCATED, "%u graphs cannot fit in %zu bytes", count, size);
-  graphs.reserve(count);
+  if (uint64_t(h->count) * kRecordHeaderBytes > file_size - kGraphBinaryHeaderBytes)
+    return fail(detail, TP_ERR_FILE_TRUNCATED, "%u graphs cannot fit in %llu bytes", h->count,
+                (unsigned long long)file_size);
+  return TP_OK;
+}
+
+// Checks a record header (24 bytes at r, `left` bytes remain in the file) and returns the
+// record's total size.
+Status parse_record_header(const uint8_t* r, uint64_t left, uint32_t k, uint32_t* record_bytes,
+                           ErrorDetail* detail) {
+  if (left < kRecordHeaderBytes)
+    return fail(detail, TP_ERR_FILE_TRUNCATED, "graph %u: record header past the end", k);
+  const uint32_t rec_bytes = get_u32(r), n = get_u32(r + 4), dim = get_u32(r + 8),
+                 flags = get_u32(r + 12), name_bytes = get_u32(r + 16), meta_bytes = get_u32(r + 20);
+  if (flags & ~(kFlagHeadings | kFlagFeatures | kFlagGroundTruth))
+    return fail(detail, TP_ERR_BAD_HEADER, "graph %u: unknown flags 0x%x", k, flags);
+  if (n < 1 || n > uint32_t(kGraphMaxNodes))
+    return fail(detail, TP_ERR_BAD_HEADER, "graph %u: %u nodes (1..%d allowed)", k, n, kGraphMaxNodes);
+  if (dim > uint32_t(kGraphMaxFeatureDim) || ((flags & kFlagFeatures) != 0) != (dim > 0))
+    return fail(detail, TP_ERR_BAD_HEADER, "graph %u: feature_dim %u inconsistent with flags", k, dim);
+  const uint64_t expect = record_size(n, dim, flags, name_bytes, meta_bytes);
+  if (expect > 0xFFFFFFFFull)
+    return fail(detail, TP_ERR_SIZE_OVERFLOW, "graph %u: record size overflows", k);
+  if (rec_bytes != expect)
+    return fail(detail, TP_ERR_BAD_HEADER, "graph %u: record_bytes %u, its contents need %llu", k,
+                rec_bytes, (unsigned long long)expect);
+  if (rec_bytes > left)
+    return fail(detail, TP_ERR_FILE_TRUNCATED, "graph %u: record of %u bytes past the end", k, rec_bytes);
+  *record_bytes = rec_bytes;
+  return TP_OK;
+}
+
+// Decodes one whole record whose header parse_record_header accepted.
+Status decode_record(const uint8_t* r, uint32_t k, Graph* out, ErrorDetail* detail) {
+  const uint32_t n = get_u32(r + 4), dim = get_u32(r + 8), flags = get_u32(r + 12),
+                 name_bytes = get_u32(r + 16), meta_bytes = get_u32(r + 20);
+  Graph g;
+  g.n = int(n);
+  g.feature_dim = int(dim);
+  const uint8_t* p = r + kRecordHeaderBytes;
+  g.name.assign(reinterpret_cast<const char*>(p), name_bytes);
+  if (meta_bytes > 0) {
+    const std::string meta(reinterpret_cast<const char*>(p + name_bytes), meta_bytes);
+    g.metadata = nlohmann::json::parse(meta, nullptr, /*allow_exceptions=*/false);
+    if (g.metadata.is_discarded() || !g.metadata.is_object())
+      return fail(detail, TP_ERR_PARSE, "graph %u: metadata is not a JSON object", k);
+  }
+  p += round4(uint64_t(name_bytes) + meta_bytes);
+  auto take = [&p](std::vector<float>& v, std::size_t count_floats) {
+    v.resize(count_floats);
+    if (count_floats) std::memcpy(v.data(), p, count_floats * 4);
+    p += count_floats * 4;
+  };
+  take(g.positions, std::size_t(2) * n);
+  if (flags & kFlagHeadings) take(g.headings, n);
+  take(g.edge_probabilities, std::size_t(n) * n);
+  if (flags & kFlagFeatures) take(g.features, std::size_t(n) * dim);
+  if (flags & kFlagGroundTruth) {
+    g.ground_truth_adjacency.resize(std::size_t(n) * n);
+    for (std::size_t q = 0; q < std::size_t(n) * n; ++q) {
+      if (p[q] > 1)
+        return fail(detail, TP_ERR_INVALID_ARGUMENT,
+                    "graph %u: ground_truth_adjacency[%zu][%zu] = %u is not 0 or 1", k, q / n, q % n,
+                    unsigned(p[q]));
+      g.ground_truth_adjacency[q] = float(p[q]);
+    }
+  }
+  ErrorDetail inner;
+  if (const Status s = g.validate(&inner); s != TP_OK) return fail(detail, s, "graph %u: %s", k, inner.text);
+  *out = std::move(g);
+  return TP_OK;
+}
+
+}  // namespace
+
+Status decode_graphs_binary(const uint8_t* data, std::size_t size, std::vector<Graph>* out,
+                            ErrorDetail* detail) {
+  if (out == nullptr || (data == nullptr && size > 0))
+    return fail(detail, TP_ERR_NULL_ARGUMENT, "decode_graphs_binary: null argument");
+  FileHeader h;
+  TP_RETURN_IF_ERROR(parse_file_header(data, size, size, &h, detail));
+  const uint32_t actual_crc = crc32(data + kGraphBinaryHeaderBytes, size - kGraphBinaryHeaderBytes);
+  if (actual_crc != h.crc)
+    return fail(detail, TP_ERR_BAD_CHECKSUM, "CRC-32 is 0x%08x, header says 0x%08x", actual_crc, h.crc);
+  std::vector<Graph> graphs;
+  graphs.reserve(h.count);
   std::size_t at = kGraphBinaryHeaderBytes;
-  for (uint32_t k = 0; k < count; ++k) {
-    const std::size_t left = size - at;
-    if (left < kRecordHeaderBytes)
-      return fail(detail, TP_ERR_FILE_TRUNCATED, "graph %u: record header past the end", k);
-    const uint8_t* r = data + at;
-    const uint32_t rec_bytes = get_u32(r), n = get_u32(r + 4), dim = get_u32(r + 8),
-                   flags = get_u32(r + 12), name_bytes = get_u32(r + 16),
-                   meta_bytes = get_u32(r + 20);
-    if (flags & ~(kFlagHeadings | kFlagFeatures | kFlagGroundTruth))
-      return fail(detail, TP_ERR_BAD_HEADER, "graph %u: unknown flags 0x%x", k, flags);
-    if (n < 1 || n > uint32_t(kGraphMaxNodes))
-      return fail(detail, TP_ERR_BAD_HEADER, "graph %u: %u nodes (1..%d allowed)", k, n, kGraphMaxNodes);
-    if (dim > uint32_t(kGraphMaxFeatureDim) || ((flags & kFlagFeatures) != 0) != (dim > 0))
-      return fail(detail, TP_ERR_BAD_HEADER, "graph %u: feature_dim %u inconsistent with flags", k, dim);
-    const uint64_t expect = record_size(n, dim, flags, name_bytes, meta_bytes);
-    if (expect > 0xFFFFFFFFull)
-      return fail(detail, TP_ERR_SIZE_OVERFLOW, "graph %u: record size overflows", k);
-    if (rec_bytes != expect)
-      return fail(detail, TP_ERR_BAD_HEADER, "graph %u: record_bytes %u, its contents need %llu",
-                  k, rec_bytes, (unsigned long long)expect);
-    if (rec_bytes > left)
-      return fail(detail, TP_ERR_FILE_TRUNCATED, "graph %u: record of %u bytes past the end", k,
-                  rec_bytes);
+  for (uint32_t k = 0; k < h.count; ++k) {
+    uint32_t rec_bytes = 0;
+    TP_RETURN_IF_ERROR(parse_record_header(data + at, size - at, k, &rec_bytes, detail));
     Graph g;
-    g.n = int(n);
-    g.feature_dim = int(dim);
-    const uint8_t* p = r + kRecordHeaderBytes;
-    g.name.assign(reinterpret_cast<const char*>(p), name_bytes);
-    if (meta_bytes > 0) {
-      const std::string meta(reinterpret_cast<const char*>(p + name_bytes), meta_bytes);
-      g.metadata = nlohmann::json::parse(meta, nullptr, /*allow_exceptions=*/false);
-      if (g.metadata.is_discarded() || !g.metadata.is_object())
-        return fail(detail, TP_ERR_PARSE, "graph %u: metadata is not a JSON object", k);
-    }
-    p += round4(uint64_t(name_bytes) + meta_bytes);
-    auto take = [&p](std::vector<float>& v, std::size_t count_floats) {
-      v.resize(count_floats);
-      if (count_floats) std::memcpy(v.data(), p, count_floats * 4);
-      p += count_floats * 4;
-    };
-    take(g.positions, std::size_t(2) * n);
-    if (flags & kFlagHeadings) take(g.headings, n);
-    take(g.edge_probabilities, std::size_t(n) * n);
-    if (flags & kFlagFeatures) take(g.features, std::size_t(n) * dim);
-    if (flags & kFlagGroundTruth) {
-      g.ground_truth_adjacency.resize(std::size_t(n) * n);
-      for (std::size_t q = 0; q < std::size_t(n) * n; ++q) {
-        if (p[q] > 1)
-          return fail(detail, TP_ERR_INVALID_ARGUMENT,
-                      "graph %u: ground_truth_adjacency[%zu][%zu] = %u is not 0 or 1", k,
-                      q / n, q % n, unsigned(p[q]));
-        g.ground_truth_adjacency[q] = float(p[q]);
-      }
-    }
-    ErrorDetail inner;
-    if (const Status s = g.validate(&inner); s != TP_OK)
-      return fail(detail, s, "graph %u: %s", k, inner.text);
+    TP_RETURN_IF_ERROR(decode_record(data + at, k, &g, detail));
     graphs.push_back(std::move(g));
     at += rec_bytes;
   }
   if (at != size)
-    return fail(detail, TP_ERR_BAD_HEADER, "%zu bytes after the last of %u graphs", size - at, count);
+    return fail(detail, TP_ERR_BAD_HEADER, "%zu bytes after the last of %u graphs", size - at, h.count);
   *out = std::move(graphs);
+  return TP_OK;
+}
+
+// ---- streaming reader ----
+
+GraphFileReader::~GraphFileReader() {
+  if (file_ != nullptr) std::fclose(file_);
+}
+
+Status GraphFileReader::open(const std::string& path, ErrorDetail* detail) {
+  if (file_ != nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "reader already open");
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) return fail(detail, TP_ERR_IO, "cannot open %s: %s", path.c_str(), std::strerror(errno));
+  auto bail = [&](Status s, const char* text) {
+    std::fclose(f);
+    return fail(detail, s, "%s: %s", path.c_str(), text);
+  };
+  if (std::fseek(f, 0, SEEK_END) != 0) return bail(TP_ERR_IO, "cannot seek");
+  const long end = std::ftell(f);
+  if (end < 0 || std::fseek(f, 0, SEEK_SET) != 0) return bail(TP_ERR_IO, "cannot seek");
+  uint8_t head[kGraphBinaryHeaderBytes];
+  const std::size_t got = std::fread(head, 1, sizeof head, f);
+  FileHeader h;
+  ErrorDetail inner;
+  if (const Status s = parse_file_header(head, got, uint64_t(end), &h, &inner); s != TP_OK)
+    return bail(s, inner.text);
+  // the CRC covers every record: one streaming pass now, so that next() never returns data
+  // from a corrupt file
+  std::vector<uint8_t> chunk(1 << 20);
+  uint32_t crc = 0;
+  for (;;) {
+    const std::size_t r = std::fread(chunk.data(), 1, chunk.size(), f);
+    crc = crc32_update(crc, chunk.data(), r);
+    if (r < chunk.size()) break;
+  }
+  if (std::ferror(f)) return bail(TP_ERR_IO, "read error");
+  if (crc != h.crc) {
+    char text[96];
+    std::snprintf(text, sizeof text, "CRC-32 is 0x%08x, header says 0x%08x", crc, h.crc);
+    return bail(TP_ERR_BAD_CHECKSUM, text);
+  }
+  if (std::fseek(f, long(kGraphBinaryHeaderBytes), SEEK_SET) != 0) return bail(TP_ERR_IO, "cannot seek");
+  file_ = f;
+  path_ = path;
+  count_ = h.count;
+  index_ = 0;
+  offset_ = kGraphBinaryHeaderBytes;
+  file_bytes_ = h.file_bytes;
+  return TP_OK;
+}
+
+Status GraphFileReader::next(Graph* out, ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "GraphFileReader::next: out is null");
+  if (file_ == nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "reader not open");
+  if (index_ >= count_) return fail(detail, TP_ERR_OUT_OF_RANGE, "all %u graphs have been read", count_);
+  uint8_t head[kRecordHeaderBytes];
+  const uint64_t left = file_bytes_ - offset_;
+  ErrorDetail inner;
+  const std::size_t got = std::fread(head, 1, sizeof head, file_);
+  uint32_t rec_bytes = 0;
+  if (const Status s = parse_record_header(head, got < sizeof head ? got : left, index_, &rec_bytes, &inner);
+      s != TP_OK)
+    return fail(detail, s, "%s: %s", path_.c_str(), inner.text);
+  buffer_.resize(rec_bytes);
+  std::memcpy(buffer_.data(), head, sizeof head);
+  if (std::fread(buffer_.data() + sizeof head, 1, rec_bytes - sizeof head, file_) != rec_bytes - sizeof head)
+    return fail(detail, TP_ERR_IO, "%s: graph %u: short read", path_.c_str(), index_);
+  if (const Status s = decode_record(buffer_.data(), index_, out, &inner); s != TP_OK)
+    return fail(detail, s, "%s: %s", path_.c_str(), inner.text);
+  offset_ += rec_bytes;
+  ++index_;
+  if (index_ == count_ && offset_ != file_bytes_)
+    return fail(detail, TP_ERR_BAD_HEADER, "%s: %llu bytes after the last of %u graphs", path_.c_str(),
+                (unsigned long long)(file_bytes_ - offset_), count_);
   return TP_OK;
 }
 

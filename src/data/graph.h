@@ -111,6 +111,30 @@ class GraphFileWriter {
   uint64_t bytes_ = 0;
 };
 
+// Reads a binary file one graph at a time (data sets larger than memory): open() checks the
+// header and the CRC of the whole file in one streaming pass; next() decodes the next record
+// with the same checks as decode_graphs_binary. TP_ERR_OUT_OF_RANGE after the last graph.
+class GraphFileReader {
+ public:
+  GraphFileReader() = default;
+  ~GraphFileReader();
+  GraphFileReader(const GraphFileReader&) = delete;
+  GraphFileReader& operator=(const GraphFileReader&) = delete;
+
+  Status open(const std::string& path, ErrorDetail* detail);
+  Status next(Graph* out, ErrorDetail* detail);
+  uint32_t count() const { return count_; }
+  uint32_t index() const { return index_; }  // graphs read so far
+  bool done() const { return index_ >= count_; }
+
+ private:
+  std::string path_;
+  std::FILE* file_ = nullptr;
+  uint32_t count_ = 0, index_ = 0;
+  uint64_t offset_ = 0, file_bytes_ = 0;
+  std::vector<uint8_t> buffer_;
+};
+
 // ---- either form -------------------------------------------------------------------------
 // Reads graphs from a JSON file (one graph), a binary file (detected by its magic, any name),
 // or a directory (every *.json and *.tpg inside, in name order).

@@ -435,6 +435,60 @@ TEST(GraphBinary, RandomCorruptionIsRejectedOrDecodesToValidGraphs) {
   EXPECT_GT(rejected, 500);
 }
 
+TEST(GraphBinary, StreamingReaderMatchesWholeFileDecoding) {
+  const auto gs = some_graphs();
+  const std::string path = temp_path("read_stream.tpg");
+  ErrorDetail e;
+  ASSERT_EQ(write_graphs_binary(path, gs, &e), TP_OK) << e.text;
+  GraphFileReader r;
+  ASSERT_EQ(r.open(path, &e), TP_OK) << e.text;
+  EXPECT_EQ(r.count(), gs.size());
+  for (std::size_t k = 0; k < gs.size(); ++k) {
+    ASSERT_FALSE(r.done());
+    Graph g;
+    ASSERT_EQ(r.next(&g, &e), TP_OK) << e.text;
+    EXPECT_TRUE(g == gs[k]) << k;
+  }
+  EXPECT_TRUE(r.done());
+  Graph g;
+  EXPECT_EQ(r.next(&g, &e), TP_ERR_OUT_OF_RANGE);
+
+  // a corrupt byte anywhere is caught by open(), before any graph is returned
+  std::vector<uint8_t> bytes;
+  ASSERT_EQ(encode_graphs_binary(gs, &bytes, &e), TP_OK);
+  auto write_bytes = [&](const std::vector<uint8_t>& b) {
+    std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
+  };
+  auto flipped = bytes;
+  flipped[bytes.size() - 3] ^= 0x10;
+  write_bytes(flipped);
+  GraphFileReader bad;
+  EXPECT_EQ(bad.open(path, &e), TP_ERR_BAD_CHECKSUM);
+  EXPECT_NE(std::strstr(e.text, "read_stream.tpg"), nullptr) << e.text;
+  write_bytes(std::vector<uint8_t>(bytes.begin(), bytes.end() - 10));
+  GraphFileReader truncated;
+  EXPECT_EQ(truncated.open(path, &e), TP_ERR_FILE_TRUNCATED);
+  write_bytes(std::vector<uint8_t>(bytes.begin(), bytes.begin() + 10));
+  GraphFileReader tiny;
+  EXPECT_EQ(tiny.open(path, &e), TP_ERR_FILE_TRUNCATED);
+  write_text(path, "{\"positions\": []}");
+  GraphFileReader json_file;
+  EXPECT_EQ(json_file.open(path, &e), TP_ERR_BAD_MAGIC);
+  GraphFileReader missing;
+  EXPECT_EQ(missing.open(temp_path("missing.tpg"), &e), TP_ERR_IO);
+  // a record whose contents are wrong behind a valid CRC fails in next(), naming the graph
+  auto wrong = bytes;
+  const std::size_t second = kGraphBinaryHeaderBytes + [&] { uint32_t v; std::memcpy(&v, bytes.data() + kGraphBinaryHeaderBytes, 4); return v; }();
+  set_u32(wrong, second + 4, 0);  // n = 0 in the second record
+  fix_crc(wrong);
+  write_bytes(wrong);
+  GraphFileReader rec;
+  ASSERT_EQ(rec.open(path, &e), TP_OK) << e.text;
+  ASSERT_EQ(rec.next(&g, &e), TP_OK) << e.text;
+  EXPECT_EQ(rec.next(&g, &e), TP_ERR_BAD_HEADER);
+  EXPECT_NE(std::strstr(e.text, "graph 1"), nullptr) << e.text;
+}
+
 TEST(GraphBinary, EncoderRefusesInvalidGraphs) {
   auto gs = some_graphs();
   gs[3].edge_probabilities[0] = -1.f;
