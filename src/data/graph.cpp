@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -41,6 +42,13 @@ std::string float_text(float f) {
   // "-0" would read back as the integer 0 and lose its sign
   if (f == 0.f && std::signbit(f)) return "-0.0";
   char buf[32];
+  // shortest round-trip spelling (C++17 to_chars); the reader goes through double, so check
+  // that path too and fall back to a precision search in the (theoretical) case it differs
+  const auto res = std::to_chars(buf, buf + sizeof buf - 1, f);
+  if (res.ec == std::errc()) {
+    *res.ptr = '\0';
+    if (float(std::strtod(buf, nullptr)) == f) return buf;
+  }
   for (int precision = 1; precision <= 9; ++precision) {
     std::snprintf(buf, sizeof buf, "%.*g", precision, double(f));
     if (float(std::strtod(buf, nullptr)) == f) break;
