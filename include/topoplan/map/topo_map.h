@@ -5,6 +5,7 @@
 //   D  Euclidean distances between positions, kept up to date
 // All memory is allocated at construction; inserting, editing and querying never allocate.
 // Every mutating call validates all its inputs first and leaves the map unchanged on error.
+// Thread safety: const members may run concurrently; a mutating call needs exclusive access.
 #pragma once
 
 #include <cstddef>
@@ -23,7 +24,7 @@ struct NodePose {
 class TopoMap {
  public:
   // capacity in [1, kMaxCapacity], feature_dim in [0, kMaxFeatureDim], kernel_sigma finite > 0.
-  // The constructor clamps out-of-range values (it cannot fail); check_config() / create() tell.
+  // The constructor clamps out-of-range values (it cannot fail); check_config() tells.
   static constexpr int kMaxCapacity = 4096;
   static constexpr int kMaxFeatureDim = 65536;
   TopoMap(int capacity, int feature_dim, float kernel_sigma = 1.0f);
@@ -61,7 +62,7 @@ class TopoMap {
   // with feature_dim() > 0), TP_ERR_PROBABILITY_RANGE (link output), or the link's own status.
   Status insert(const NodePose& pose, const float* feature, const LinkFunction& link, int* slot,
                 ErrorDetail* detail);
-  // The same with the rows given directly (no std::function, so nothing can allocate): probs_to[j] = E[new][j], probs_from[j] = E[j][new]
+  // The same with the rows given directly: probs_to[j] = E[new][j], probs_from[j] = E[j][new]
   // for the size() existing slots (nullable: zeros); the replaced slot's entries are ignored.
   Status insert(const NodePose& pose, const float* feature, const float* probs_to,
                 const float* probs_from, int* slot, ErrorDetail* detail);
