@@ -113,17 +113,17 @@ TP_AVX512 void step_block(const float* packed, const float* bias_hh, const float
 
 TP_AVX512 void gru_step_avx512(const float* packed, const float* bias_hh, const float* gi, const float* h_prev,
                                float* h_out, int batch, int H) {
+  // blocks of 6 rows: 18 accumulators + 3 weight vectors + a broadcast stay in registers
+  // (GCC spills with 8 rows)
   int b = 0;
-  for (; b + 8 <= batch; b += 8) {
-    step_block<8>(packed, bias_hh, gi + std::size_t(b) * 3 * H, h_prev + std::size_t(b) * H,
+  for (; b + 6 <= batch; b += 6) {
+    step_block<6>(packed, bias_hh, gi + std::size_t(b) * 3 * H, h_prev + std::size_t(b) * H,
                   h_out + std::size_t(b) * H, H);
   }
   const float* g = gi + std::size_t(b) * 3 * H;
   const float* hp = h_prev + std::size_t(b) * H;
   float* ho = h_out + std::size_t(b) * H;
   switch (batch - b) {
-    case 7: step_block<7>(packed, bias_hh, g, hp, ho, H); break;
-    case 6: step_block<6>(packed, bias_hh, g, hp, ho, H); break;
     case 5: step_block<5>(packed, bias_hh, g, hp, ho, H); break;
     case 4: step_block<4>(packed, bias_hh, g, hp, ho, H); break;
     case 3: step_block<3>(packed, bias_hh, g, hp, ho, H); break;

@@ -4,7 +4,7 @@
 //
 // Packed W_hh layout: for each block of 16 hidden units q and each input k, the 48 floats
 // [W_hr(q, k), W_hz(q, k), W_hn(q, k)] (16 each), so one pass over k yields the r, z and n
-// pre-activations of 16 units for up to 8 rows in registers, and the gates run right there.
+// pre-activations of 16 units for up to 6 rows in registers, and the gates run right there.
 #pragma once
 
 #include <cstddef>
