@@ -35,8 +35,11 @@ Status Renderer::configure(const CameraSpec& cam, ErrorDetail* detail) {
   stride_ = (cam.width + 7) & ~7;
   invz_.assign(size_t(stride_) * size_t(cam.height), 0.0f);
   ids_.assign(size_t(stride_) * size_t(cam.height), -1);
-  rgb_.assign(size_t(cam.width) * size_t(cam.height) * 3 + 16, 0);  // padding: 16-byte stores
-  depth_.assign(size_t(cam.width) * size_t(cam.height), 0.0f);
+  rgb_.assign(size_t(cam.width) * size_t(cam.height) * 3 + 32, 0);  // padding: 8-pixel packed stores
+  depth_.assign(size_t(cam.width) * size_t(cam.height) + 8, 0.0f);  // padding: 8-wide stores
+  xl_.assign(size_t(cam.height), 0.0f);
+  xr_.assign(size_t(cam.height), 0.0f);
+  row_texels_.assign(size_t(stride_) + 16, 0);
   frame_faces_.reserve(4096);
   block_order_.reserve(1024);
   wedge_pitch_ = 1e9f;
@@ -176,30 +179,32 @@ void Renderer::draw_face(const World& w, const Face& f, int id) {
   const int j0 = std::max(0, int(std::ceil(ymin - 0.5f)));
   const int j1 = std::min(H, int(std::ceil(ymax - 0.5f)));
   if (j0 >= j1) return;
-  // edges in canonical order (lower y first), with slopes
-  struct Edge { float y0, y1, x0, slope; };
-  Edge e[8];
-  int ne = 0;
+  // walk each edge once: its rows get their x in the left or right bound (a convex polygon
+  // crosses each row twice); x comes from the endpoints in canonical order (lower y first) so
+  // an edge shared by two faces rasterizes identically for both
+  float* xl = xl_.data();
+  float* xr = xr_.data();
+  for (int j = j0; j < j1; ++j) { xl[j] = 1e30f; xr[j] = -1e30f; }
   for (int k = 0; k < n; ++k) {
     V2 a = s[k], b = s[(k + 1) % n];
     if (a.y == b.y) continue;
-    if (a.y > b.y || (a.y == b.y && a.x > b.x)) std::swap(a, b);
-    e[ne++] = {a.y, b.y, a.x, (b.x - a.x) / (b.y - a.y)};
+    if (a.y > b.y) std::swap(a, b);
+    const int ea = std::max(j0, int(std::ceil(a.y - 0.5f)));
+    const int eb = std::min(j1, int(std::ceil(b.y - 0.5f)));
+    if (ea >= eb) continue;
+    const float slope = (b.x - a.x) / (b.y - a.y);
+    for (int j = ea; j < eb; ++j) {
+      const float x = a.x + (float(j) + 0.5f - a.y) * slope;
+      xl[j] = std::min(xl[j], x);
+      xr[j] = std::max(xr[j], x);
+    }
   }
   ++stats_.faces_drawn;
   for (int j = j0; j < j1; ++j) {
     const float yc = float(j) + 0.5f;
-    float xl = 1e30f, xr = -1e30f;
-    for (int k = 0; k < ne; ++k) {
-      if (yc >= e[k].y0 && yc < e[k].y1) {
-        const float x = e[k].x0 + (yc - e[k].y0) * e[k].slope;
-        xl = std::min(xl, x);
-        xr = std::max(xr, x);
-      }
-    }
-    if (!(xl < xr)) continue;
-    const int i0 = std::max(0, int(std::ceil(xl - 0.5f)));
-    const int i1 = std::min(W, int(std::ceil(xr - 0.5f)));
+    if (!(xl[j] < xr[j])) continue;
+    const int i0 = std::max(0, int(std::ceil(xl[j] - 0.5f)));
+    const int i1 = std::min(W, int(std::ceil(xr[j] - 0.5f)));
     if (i0 >= i1) continue;
     float* zrow = invz_.data() + size_t(j) * size_t(stride_);
     int32_t* irow = ids_.data() + size_t(j) * size_t(stride_);
@@ -383,49 +388,64 @@ void Renderer::shade(const World& w) {
     int i = 0;
 #if TP_SIM_AVX2
     if (simd_) {
+      // runs of equal face id: each run is shaded 8 pixels at a time with its face's
+      // coefficients in registers; a run's last group spills garbage past its end, which the
+      // next run (or the padding) overwrites
       const __m256 lane = _mm256_setr_ps(0.5f, 1.5f, 2.5f, 3.5f, 4.5f, 5.5f, 6.5f, 7.5f);
       const __m256i mask = _mm256_set1_epi32(kTexMask);
-      const __m128i pack = _mm_setr_epi8(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1);
-      for (; i + 8 <= W; i += 8) {
-        const __m256i ids = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(irow + i));
-        const int id0 = irow[i];
-        const bool uniform = id0 >= 0 &&
-            _mm256_movemask_epi8(_mm256_cmpeq_epi32(ids, _mm256_set1_epi32(id0))) == -1;
-        if (!uniform) {
-          // mixed ids: per pixel below
-          for (int q = i; q < i + 8; ++q) {
-            const int id = irow[q];
-            uint8_t* px = crow + 3 * q;
-            if (id < 0) { drow[q] = 0.0f; px[0] = px[1] = px[2] = 0; continue; }
-            const FrameFace& ff = faces[id];
-            const float z = 1.0f / zrow[q];
-            const float sx = float(q) + 0.5f;
-            const float u = std::fma(z, std::fma(ff.au, sx, std::fma(ff.bu, sy, ff.du)), ff.cu);
-            const float v = std::fma(z, std::fma(ff.av, sx, std::fma(ff.bv, sy, ff.dv)), ff.cv);
-            const int tu = int(std::floor(u)) & kTexMask, tv = int(std::floor(v)) & kTexMask;
-            const uint32_t t = ff.tex[tv * kTexSize + tu];
-            drow[q] = z;
-            px[0] = uint8_t(t); px[1] = uint8_t(t >> 8); px[2] = uint8_t(t >> 16);
+      uint32_t* tx = row_texels_.data();
+      auto run = [&](int a, int b) {
+        const int id = irow[a];
+        if (id < 0) {
+          for (int q = a; q < b; q += 8) {
+            _mm256_storeu_ps(drow + q, _mm256_setzero_ps());
+            _mm256_storeu_si256(reinterpret_cast<__m256i*>(tx + q), _mm256_setzero_si256());
           }
-          continue;
+          return;
         }
-        const FrameFace& ff = faces[id0];
-        const __m256 z = _mm256_div_ps(_mm256_set1_ps(1.0f), _mm256_loadu_ps(zrow + i));
-        const __m256 sx = _mm256_add_ps(_mm256_set1_ps(float(i)), lane);
-        const __m256 ru = _mm256_fmadd_ps(_mm256_set1_ps(ff.au), sx, _mm256_set1_ps(std::fma(ff.bu, sy, ff.du)));
-        const __m256 rv = _mm256_fmadd_ps(_mm256_set1_ps(ff.av), sx, _mm256_set1_ps(std::fma(ff.bv, sy, ff.dv)));
-        const __m256 u = _mm256_fmadd_ps(z, ru, _mm256_set1_ps(ff.cu));
-        const __m256 v = _mm256_fmadd_ps(z, rv, _mm256_set1_ps(ff.cv));
-        const __m256i tu = _mm256_and_si256(_mm256_cvttps_epi32(_mm256_floor_ps(u)), mask);
-        const __m256i tv = _mm256_and_si256(_mm256_cvttps_epi32(_mm256_floor_ps(v)), mask);
-        const __m256i idx = _mm256_add_epi32(_mm256_slli_epi32(tv, 5), tu);
-        const __m256i texel = _mm256_i32gather_epi32(reinterpret_cast<const int*>(ff.tex), idx, 4);
-        _mm256_storeu_ps(drow + i, z);
-        const __m128i lo = _mm_shuffle_epi8(_mm256_castsi256_si128(texel), pack);
-        const __m128i hi = _mm_shuffle_epi8(_mm256_extracti128_si256(texel, 1), pack);
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(crow + 3 * i), lo);
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(crow + 3 * i + 12), hi);
+        const FrameFace& ff = faces[id];
+        const __m256 au = _mm256_set1_ps(ff.au), av = _mm256_set1_ps(ff.av);
+        const __m256 ru0 = _mm256_set1_ps(std::fma(ff.bu, sy, ff.du)), rv0 = _mm256_set1_ps(std::fma(ff.bv, sy, ff.dv));
+        const __m256 cu = _mm256_set1_ps(ff.cu), cv = _mm256_set1_ps(ff.cv);
+        const __m256 one = _mm256_set1_ps(1.0f);
+        for (int q = a; q < b; q += 8) {
+          const __m256 z = _mm256_div_ps(one, _mm256_loadu_ps(zrow + q));
+          const __m256 sx = _mm256_add_ps(_mm256_set1_ps(float(q)), lane);
+          const __m256 u = _mm256_fmadd_ps(z, _mm256_fmadd_ps(au, sx, ru0), cu);
+          const __m256 v = _mm256_fmadd_ps(z, _mm256_fmadd_ps(av, sx, rv0), cv);
+          const __m256i tu = _mm256_and_si256(_mm256_cvttps_epi32(_mm256_floor_ps(u)), mask);
+          const __m256i tv = _mm256_and_si256(_mm256_cvttps_epi32(_mm256_floor_ps(v)), mask);
+          const __m256i idx = _mm256_add_epi32(_mm256_slli_epi32(tv, 5), tu);
+          _mm256_storeu_ps(drow + q, z);
+          _mm256_storeu_si256(reinterpret_cast<__m256i*>(tx + q),
+                              _mm256_i32gather_epi32(reinterpret_cast<const int*>(ff.tex), idx, 4));
+        }
+      };
+      int start = 0;
+      for (int q = 0; q < W; q += 8) {
+        // lanes whose id differs from the pixel before start a run
+        const __m256i cur = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(irow + q));
+        const __m256i prev = q == 0 ? _mm256_permutevar8x32_epi32(cur, _mm256_setr_epi32(0, 0, 1, 2, 3, 4, 5, 6))
+                                    : _mm256_loadu_si256(reinterpret_cast<const __m256i*>(irow + q - 1));
+        unsigned starts = ~unsigned(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(cur, prev)))) & 0xFFu;
+        if (q == 0) starts &= ~1u;
+        if (q + 8 > W) starts &= (1u << (W - q)) - 1u;
+        while (starts) {
+          const int p = q + __builtin_ctz(starts);
+          starts &= starts - 1;
+          run(start, p);
+          start = p;
+        }
       }
+      run(start, W);
+      // RGBA -> RGB, 8 pixels per two overlapping 16-byte stores
+      const __m128i pack = _mm_setr_epi8(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1);
+      for (int q = 0; q < W; q += 8) {
+        const __m256i t = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(tx + q));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(crow + 3 * q), _mm_shuffle_epi8(_mm256_castsi256_si128(t), pack));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(crow + 3 * q + 12), _mm_shuffle_epi8(_mm256_extracti128_si256(t, 1), pack));
+      }
+      continue;
     }
 #endif
     for (; i < W; ++i) {

@@ -85,6 +85,8 @@ class Renderer {
   std::vector<uint8_t> rgb_;
   std::vector<float> depth_;
   std::vector<FrameFace> frame_faces_;
+  std::vector<float> xl_, xr_;       // per-row span bounds of the polygon being drawn
+  std::vector<uint32_t> row_texels_; // one row of shaded texels before packing to RGB
   std::vector<std::pair<float, uint32_t>> block_order_;
   // horizontal view wedge and occlusion bins over s = lateral / forward
   float wedge_pitch_ = 1e9f;

@@ -14,6 +14,7 @@
 // frames_per_second of 64x64 RGB-D render + step on a generated apartment.
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <string>
 #include <thread>
 #include <vector>
@@ -34,6 +35,14 @@ namespace tp::cli {
 namespace {
 
 constexpr float kPi = 3.14159265358979f;
+
+// CPU seconds of this process (all threads): on a shared machine the wall clock also counts
+// time the scheduler gave to others, so frames per CPU-second is reported next to frames/s.
+double cpu_seconds() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
 
 // Oracle: head for the neighbouring point with the lowest geodesic distance, STOP on arrival.
 sim::Action oracle_action(const sim::Env& env) {
@@ -92,6 +101,7 @@ int run_bench(Args& a) {
   int64_t frames = 0, faces = 0;
   t0 = now_seconds();
   double t1 = t0;
+  double c0 = cpu_seconds();
   while ((t1 = now_seconds()) - t0 < seconds / 3) {
     for (int k = 0; k < 256; ++k) {
       if (env.step(random_action()).done) env.reset();
@@ -100,6 +110,7 @@ int run_bench(Args& a) {
     }
   }
   const double fps1 = double(frames) / (t1 - t0);
+  const double cpu_fps1 = double(frames) / (cpu_seconds() - c0);
   const double faces_per_frame = double(faces) / double(frames);
   int64_t renders = 0;
   t0 = now_seconds();
@@ -136,6 +147,7 @@ int run_bench(Args& a) {
   std::vector<sim::StepResult> res(static_cast<size_t>(B));
   int64_t bframes = 0;
   t0 = now_seconds();
+  c0 = cpu_seconds();
   while ((t1 = now_seconds()) - t0 < seconds / 3) {
     for (int k = 0; k < 16; ++k) {
       for (auto& x : acts) x = random_action();
@@ -144,11 +156,14 @@ int run_bench(Args& a) {
     }
   }
   const double fpsT = double(bframes) / (t1 - t0);
+  const double cpu_fpsT = double(bframes) / (cpu_seconds() - c0);  // per CPU-second = per busy core
   nlohmann::json j = {{"frames_per_second", fpsT},
                       {"frames_per_second_per_core", fpsT / threads},
                       {"threads", threads},
                       {"envs", B},
+                      {"frames_per_cpu_second", cpu_fpsT},
                       {"single_env_frames_per_second", fps1},
+                      {"single_env_frames_per_cpu_second", cpu_fps1},
                       {"render_only_frames_per_second", render_fps},
                       {"step_only_steps_per_second", step_fps},
                       {"faces_drawn_per_frame", faces_per_frame},
@@ -165,7 +180,8 @@ int run_bench(Args& a) {
                 env.renderer().simd() ? "AVX2" : "scalar", a.has("no-cull") ? "off" : "on");
     std::printf("  frames_per_second           %10.0f  (%d threads, %d envs)\n", fpsT, threads, B);
     std::printf("  frames_per_second_per_core  %10.0f\n", fpsT / threads);
-    std::printf("  single env, this thread     %10.0f frames/s\n", fps1);
+    std::printf("  frames per CPU-second       %10.0f  (per busy core; the wall clock also counts other processes)\n", cpu_fpsT);
+    std::printf("  single env, this thread     %10.0f frames/s, %.0f per CPU-second\n", fps1, cpu_fps1);
     std::printf("  render only                 %10.0f frames/s  (%.1f faces drawn per frame)\n", render_fps, faces_per_frame);
     std::printf("  step only (no render)       %10.0f steps/s\n", step_fps);
     std::printf("  generate apartment          %10.2f ms\n", gen_ms);
