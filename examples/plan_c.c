@@ -5,7 +5,8 @@
  * Builds a topological map from a graph file, then drives a simulated robot from node SOURCE
  * to node TARGET by calling plan_next_waypoint() from wherever it is, printing each waypoint.
  * With WEIGHTS (a planner .tpw) it uses the neural planner, otherwise Dijkstra on the custom
- * cost D - log E (eq. 8 with lambda = 1). */
+ * cost D - lambda log E (eq. 8) with LAMBDA from the environment variable TOPOPLAN_LAMBDA
+ * (default 5). */
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -94,12 +95,12 @@ int main(int argc, char** argv) {
       return 1;
     }
   }
-  printf("map: %d nodes, planner: %s\n", tp_map_size(map), planner ? "neural" : "custom cost (lambda = 1)");
+  printf("map: %d nodes, planner: %s\n", tp_map_size(map), planner ? "neural" : "custom cost D - lambda log E");
 
   /* 3. drive: ask for the next waypoint from the current position until the target */
   request = tp_plan_request_default();
   request.planner = planner ? TP_PLANNER_NEURAL : TP_PLANNER_CUSTOM_COST;
-  request.lambda = 1.0f;
+  request.lambda = getenv("TOPOPLAN_LAMBDA") ? (float)atof(getenv("TOPOPLAN_LAMBDA")) : 5.0f;
   request.target_node = target;
   request.current_node = -1; /* plan from a position: the nearest node */
   x = graph.positions[2 * source];
@@ -114,6 +115,10 @@ int main(int argc, char** argv) {
       break;
     }
     if (w.current_node == w.target_node) break;
+    if (w.next_node == w.current_node) {
+      printf("  (stuck: node %d is its own next hop)", w.current_node);
+      break;
+    }
     printf(" -> %d", w.next_node);
     x = w.x; /* a local policy would drive there; here the robot arrives exactly */
     y = w.y;

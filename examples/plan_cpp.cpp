@@ -1,5 +1,6 @@
 // plan_cpp: the same as plan_c through the C++ runtime directly (TopoMap, the symbolic planners
-// and PlannerGnn), for applications that link the C++ library.
+// and PlannerGnn), for applications that link the C++ library. Without weights it plans with
+// the custom cost D - lambda log E, lambda from TOPOPLAN_LAMBDA (default 5).
 //
 //   plan_cpp GRAPH.json SOURCE TARGET [PLANNER.tpw]
 #include <cstdio>
@@ -94,13 +95,13 @@ int main(int argc, char** argv) {
     tp::GraphView view{g.n, map.capacity(), map.probabilities(), map.distances()};
     tp::PlanParams params;
     params.planner = tp::SymbolicPlanner::CustomCost;
-    params.lambda = 1.0f;
+    params.lambda = std::getenv("TOPOPLAN_LAMBDA") ? float(std::atof(std::getenv("TOPOPLAN_LAMBDA"))) : 5.0f;
     tp::PlanScratch scratch(g.n);
     if ((s = tp::plan_symbolic(view, target, params, scratch, next.data(), cost.data(), &detail)) != TP_OK) {
       std::fprintf(stderr, "planning failed: %s\n", detail.text);
       return 1;
     }
-    std::printf("planner: custom cost (lambda = 1)\n");
+    std::printf("planner: custom cost D - lambda log E (lambda = %g)\n", double(params.lambda));
   }
   std::vector<int> path(std::size_t(2 * g.n));
   int len = 0;

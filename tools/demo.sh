@@ -8,8 +8,11 @@ bash tools/install-deps.sh
 cmake --preset release >/dev/null
 cmake --build --preset release -j "$(nproc)" --target topoplan plan_c plan_cpp
 graph=examples/graphs/apartment.json
-echo "== topoplan plan: symbolic custom cost on $graph"
-build/bin/topoplan plan --graph "$graph" --source 0 --target 9 --planner custom-cost --lambda 1
+echo "== $graph: 12 places of a small apartment; ground-truth shortest path 0 -> 2 -> 4 -> 9"
+echo "== topoplan plan: Dijkstra on edges with probability >= 0.5"
+build/bin/topoplan plan --graph "$graph" --source 0 --target 9 --planner threshold --threshold 0.5
+echo "== topoplan plan: Dijkstra on the custom cost D - 5 log E"
+build/bin/topoplan plan --graph "$graph" --source 0 --target 9 --planner custom-cost --lambda 5
 weights=weights/planner_probs_embedded.tpw
 if [ -f "$weights" ]; then
   echo "== topoplan plan: neural planner ($weights)"
