@@ -347,6 +347,14 @@ struct PlannerScratch {
 
 namespace {
 
+// Neighbours per GRU input projection for a full graph: the largest divisor of N up to 8.
+int projection_chunk(int N) {
+  for (int d = 8; d > 1; --d) {
+    if (N % d == 0) return d;
+  }
+  return 1;
+}
+
 // Carves the state's memory from `arena` (a counting arena gives the size).
 bool carve(const PlannerConfig& c, int threads, Arena& arena, PlannerScratch* s) {
   const int N = c.N, X = c.input_dim(), M = c.M, H = c.H, R = c.R;
@@ -365,7 +373,7 @@ bool carve(const PlannerConfig& c, int threads, Arena& arena, PlannerScratch* s)
     w.y = take(std::size_t(N) * B * std::max(H, M));
     w.mlp = take(std::size_t(B) * R);
     w.logits = take(std::size_t(B) * N);
-    const std::size_t gru = gru_sequence_scratch_floats(H, N, B, 0) * sizeof(float) + Arena::kAlignment;
+    const std::size_t gru = gru_sequence_scratch_floats(H, N, B, projection_chunk(N)) * sizeof(float) + Arena::kAlignment;
     void* base = arena.allocate(gru);
     w.arena = Arena(base, base == nullptr ? 0 : gru);
   }
@@ -519,6 +527,7 @@ void PlannerScratch::run_block(int t) {
   const int N = c.N, X = c.input_dim(), F = c.node_dim(), M = c.M, H = c.H, R = c.R;
   const int B = wk.rows, i0 = wk.i0;
   const bool active = i0 < n;  // a block of padding nodes only computes nothing
+  const int full_chunk = projection_chunk(N);
   GemmContext& gemm = wk.gemm;
   const MatView w1 = w.msg_w1, w2 = w.msg_w2;
   // (weight, column offset of the x-part, bias) of src1, src2, dst1, dst2
@@ -555,9 +564,11 @@ void PlannerScratch::run_block(int t) {
                         {wk.msgs, n * B, M});
     const float* last = nullptr;
     if (c.aggregation == Aggregation::Gru) {
-      // eq. (2)-(3): the stacked GRU of node i over j = 0..n-1; a partial graph projects the
-      // input one step at a time so that the product shapes stay those of the warm-up
-      const int chunk = n == N ? 0 : 1;
+      // eq. (2)-(3): the stacked GRU of node i over j = 0..n-1. The input is projected a few
+      // neighbours at a time (so that the projections stay in L2 until the recurrence reads
+      // them), one at a time for a partial graph, so that the product shapes stay those of
+      // the warm-up
+      const int chunk = n == N ? full_chunk : 1;
       MatView in{wk.msgs, n * B, M};
       for (int l = 0; l < c.gru_layers; ++l) {
         MutMatView hl{h[l] + std::size_t(i0) * H, B, H};

@@ -2,6 +2,8 @@
 //                [--backend eigen|dnnl] [--runs R] [--weights F.tpw] [--json]
 // Times one forward pass (planner: all N nodes; link: encode one observation + one f_link;
 // policy: one step), batch 1, float, and prints the median and the achieved GFLOP/s.
+#include <time.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -23,8 +25,21 @@ namespace {
 
 struct Timing {
   std::vector<double> ms;
+  std::vector<double> cpu_ms;  // process CPU time: tells a busy machine from a slow pass
   double flops = 0;
 };
+
+double cpu_seconds() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
+double median_of(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t m = v.size();
+  return m % 2 ? v[m / 2] : 0.5 * (v[m / 2 - 1] + v[m / 2]);
+}
 
 // Runs `fn` `runs` times after three warm-up calls; false if a call fails.
 template <typename Fn>
@@ -33,9 +48,10 @@ bool time_runs(int runs, Fn fn, Timing* t) {
     if (!fn()) return false;
   Progress progress("bench", runs, "run");
   for (int i = 0; i < runs; ++i) {
-    const double start = now_seconds();
+    const double start = now_seconds(), cpu = cpu_seconds();
     if (!fn()) return false;
     t->ms.push_back((now_seconds() - start) * 1e3);
+    t->cpu_ms.push_back((cpu_seconds() - cpu) * 1e3);
     progress.update(i + 1);
   }
   progress.finish();
@@ -163,8 +179,7 @@ int run_bench(const std::vector<std::string>& argv) {
 
   std::vector<double> sorted = t.ms;
   std::sort(sorted.begin(), sorted.end());
-  const std::size_t m = sorted.size();
-  const double median = m % 2 ? sorted[m / 2] : 0.5 * (sorted[m / 2 - 1] + sorted[m / 2]);
+  const double median = median_of(t.ms), cpu_median = median_of(t.cpu_ms);
   const double gflops = t.flops / (median * 1e-3) / 1e9;
   if (args.has("json")) {
     nlohmann::json j;
@@ -176,12 +191,14 @@ int run_bench(const std::vector<std::string>& argv) {
     j["flops"] = t.flops;
     j["median_ms"] = median;
     j["min_ms"] = sorted.front();
+    j["median_cpu_ms"] = cpu_median;
     j["gflops"] = gflops;
     std::printf("%s\n", j.dump().c_str());
   } else {
-    std::printf("%s %s: median %.3f ms (min %.3f), %.1f GFLOP/s, %.4g GFLOP per pass, backend %s, %lld thread%s, %lld runs\n",
-                model.c_str(), config.c_str(), median, sorted.front(), gflops, t.flops / 1e9, backend_name.c_str(),
-                (long long)threads, threads == 1 ? "" : "s", (long long)runs);
+    std::printf("%s %s: median %.3f ms (min %.3f, cpu %.3f), %.1f GFLOP/s, %.4g GFLOP per pass, backend %s, "
+                "%lld thread%s, %lld runs\n",
+                model.c_str(), config.c_str(), median, sorted.front(), cpu_median, gflops, t.flops / 1e9,
+                backend_name.c_str(), (long long)threads, threads == 1 ? "" : "s", (long long)runs);
   }
   return 0;
 }
