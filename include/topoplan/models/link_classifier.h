@@ -25,8 +25,8 @@ struct LinkConfig {
   int K = 512;          // feature size
   int link_hidden = 256;
 
-  static LinkConfig paper();
-  static LinkConfig embedded();
+  static LinkConfig paper();     // K=512, link_hidden=256
+  static LinkConfig embedded();  // K=64, link_hidden=64
   static bool named(const char* name, LinkConfig* out);
   Status validate(ErrorDetail* detail) const;
   ModelSpec spec() const;

@@ -59,8 +59,8 @@ struct PlannerConfig {
   bool carry_hidden = true;      // false: reset the GRU state at every step
   Aggregation aggregation = Aggregation::Gru;
 
-  static PlannerConfig paper();
-  static PlannerConfig embedded();
+  static PlannerConfig paper();     // N=32, K=512, M=H=R=256, 2 GRU layers, k=6
+  static PlannerConfig embedded();  // N=32, K=64, M=H=R=64, 2 GRU layers, k=6 (the 64-wide peer)
   // "paper" or "embedded"; false otherwise.
   static bool named(const char* name, PlannerConfig* out);
 

@@ -26,8 +26,8 @@ struct PolicyConfig {
   int hidden = 512;  // GRU size
   int goal_dim = 3;  // 0 for the explorative policy
 
-  static PolicyConfig paper();
-  static PolicyConfig embedded();
+  static PolicyConfig paper();     // fc=512, GRU 512, 3-dim goal
+  static PolicyConfig embedded();  // fc=256, GRU 256, 3-dim goal
   static bool named(const char* name, PolicyConfig* out);
   Status validate(ErrorDetail* detail) const;
   ModelSpec spec() const;
