@@ -1,0 +1,218 @@
+// Hierarchical navigation (paper section 3): an outer loop over a TopoMap and an inner loop of a
+// local point-goal controller.
+//
+//   outer: the planner proposes the next node toward the target from the current node, the node
+//          nearest to the robot's estimated position; its position becomes a point-goal
+//   inner: a LocalController drives toward the point-goal for at most m steps (m = 10 in the
+//          paper) or until it answers STOP; then the outer loop re-plans
+//
+// The Navigator is stepped by its caller (one call per low-level action), so it fits a robot's
+// control loop as well as the simulator: it never touches the world, it only reads the estimated
+// pose (and, for learned controllers, the observation) and returns the next action.
+//
+// Planning is cached like the C API's plan_next_waypoint(): one plan (one network pass for the
+// neural planner, one Dijkstra for a symbolic one) answers every node, so it is reused until the
+// map's version or the target changes.
+//
+// All memory is sized at create(); begin() and step() never allocate. Bad input gets a specific
+// status and detail and changes no state.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "topoplan/core/error.h"
+#include "topoplan/core/rng.h"
+#include "topoplan/map/symbolic_planners.h"
+#include "topoplan/map/topo_map.h"
+#include "topoplan/models/planner_gnn.h"
+#include "topoplan/models/policy.h"
+
+namespace tp {
+
+// ---- local controllers -------------------------------------------------------------------------
+
+// Drives toward a point-goal given in the world frame. One call = one low-level action.
+class LocalController {
+ public:
+  virtual ~LocalController() = default;
+  // Start of an episode (clears recurrent state).
+  virtual void reset() = 0;
+  // A new point-goal was handed over (the navigator re-planned). Default: nothing.
+  virtual void new_goal() {}
+  // One action toward (goal_x, goal_y) from `pose`; `observation` is the controller's input
+  // image (nullable for controllers that need none). Must not allocate.
+  virtual Status act(const NodePose& pose, float goal_x, float goal_y, const float* observation,
+                     Action* action, ErrorDetail* detail) = 0;
+};
+
+// The point-goal in the robot frame as the local policy reads it: [distance, cos(bearing),
+// sin(bearing)], bearing counter-clockwise from the heading (Habitat's point-goal sensor).
+void point_goal_vector(const NodePose& pose, float goal_x, float goal_y, float out[3]);
+
+// Geometric baseline that stands in for the learned local policy until PPO training exists:
+// STOP within stop_radius, else turn toward the goal by turn_deg steps while the bearing is
+// larger than half a turn, else forward. No memory of obstacles: a blocked straight line stays
+// blocked until the navigator re-plans.
+struct PursuitOptions {
+  float stop_radius = 0.2f;  // m (the paper's point-goal success radius)
+  float turn_deg = 10.0f;    // the robot's turn step
+};
+
+class PursuitController final : public LocalController {
+ public:
+  explicit PursuitController(const PursuitOptions& options = PursuitOptions()) : options_(options) {}
+  void reset() override {}
+  Status act(const NodePose& pose, float goal_x, float goal_y, const float* observation, Action* action,
+             ErrorDetail* detail) override;
+  const PursuitOptions& options() const { return options_; }
+
+ private:
+  PursuitOptions options_;
+};
+
+// The learned local policy (tp::Policy with goal_dim = 3): observation (channels x image x image,
+// CHW) plus the point-goal vector, recurrent state kept across steps and cleared by reset();
+// action = argmax of the actor logits (ties: lowest action index).
+class PolicyController final : public LocalController {
+ public:
+  // `policy` is borrowed and must outlive the controller.
+  static Status create(const Policy& policy, GemmBackend backend, std::unique_ptr<PolicyController>* out,
+                       ErrorDetail* detail);
+  void reset() override;
+  Status act(const NodePose& pose, float goal_x, float goal_y, const float* observation, Action* action,
+             ErrorDetail* detail) override;
+  const float* hidden() const { return hidden_.data(); }
+  const PolicyOutput& last_output() const { return last_; }
+
+ private:
+  PolicyController(const Policy& policy, GemmBackend backend);
+  const Policy* policy_;
+  GemmContext gemm_;
+  AlignedBuffer memory_;
+  Arena arena_;
+  std::vector<float> hidden_;
+  PolicyOutput last_{};
+};
+
+// ---- navigator ---------------------------------------------------------------------------------
+
+enum class NavPlanner : int { Neural = 0, Threshold = 1, CustomCost = 2, BellmanFord = 3 };
+const char* nav_planner_name(NavPlanner planner);
+// "neural", "threshold", "custom-cost", "bellman-ford".
+bool parse_nav_planner(const char* name, NavPlanner* out);
+
+struct NavigatorOptions {
+  NavPlanner planner = NavPlanner::CustomCost;
+  float threshold = 0.5f;      // Threshold
+  float lambda = 1.0f;         // CustomCost, BellmanFord
+  int replan_steps = 10;       // m: inner steps before the outer loop re-plans
+  float success_radius = 0.2f; // STOP when the estimated pose is this close to the target node
+  int max_steps = 500;         // low-level steps per episode
+  bool sample = false;         // neural only: sample the next node from A instead of argmax
+  uint64_t seed = 0;           // sampling seed (re-applied by every begin())
+  int max_target_views = 4;    // target feature vectors begin_features() can hold
+};
+
+enum class NavOutcome : int {
+  Running = 0,
+  Arrived = 1,   // STOP issued at the target node (within success_radius, or the controller's STOP)
+  MaxSteps = 2,  // max_steps actions taken
+  NoPath = 3,    // the planner has no next node (symbolic: target unreachable on the map)
+  Stuck = 4,     // the plan loops in place (next node = current node, not the target)
+};
+const char* nav_outcome_name(NavOutcome outcome);
+
+struct NavStep {
+  Action action = Action::Stop;
+  bool done = false;
+  NavOutcome outcome = NavOutcome::Running;
+  bool replanned = false;  // the outer loop planned during this step
+  int current_node = kNoNode;  // node planned from (last plan)
+  int next_node = kNoNode;     // waypoint the controller drives to
+  int target_node = kNoNode;
+  float goal_x = 0, goal_y = 0;  // the point-goal handed to the controller
+};
+
+class Navigator {
+ public:
+  // `map` (and `planner`, `planner_state` for NavPlanner::Neural) are borrowed and must outlive
+  // the navigator; the map may change between steps (plans follow its version). planner may be
+  // null for symbolic planners. Errors: TP_ERR_INVALID_ARGUMENT (options), TP_ERR_NULL_ARGUMENT,
+  // TP_ERR_STATE_MISMATCH (state of another model), TP_ERR_CAPACITY (map capacity above the
+  // planner's N), TP_ERR_SIZE_MISMATCH (feature size vs the planner's K).
+  static Status create(const TopoMap& map, const NavigatorOptions& options, const PlannerGnn* planner,
+                       PlannerState* planner_state, std::unique_ptr<Navigator>* out, ErrorDetail* detail);
+
+  // Starts an episode toward node `target` (TP_ERR_OUT_OF_RANGE when not a node of the map).
+  Status begin(int target, LocalController& controller, ErrorDetail* detail);
+  // Starts an episode toward the node most similar to `count` target feature vectors (image-goal;
+  // the features are copied; the target is looked up again whenever the map changes).
+  Status begin_features(const float* targets, int count, LocalController& controller, ErrorDetail* detail);
+  // One low-level step: from the estimated pose (finite, else TP_ERR_NOT_FINITE and no change)
+  // and the controller's observation (nullable), the next action. After done, further calls
+  // return TP_ERR_INVALID_ARGUMENT until the next begin().
+  Status step(const NodePose& estimated_pose, const float* observation, NavStep* out, ErrorDetail* detail);
+
+  // The path the current plan follows from `source` (argmax chain for the neural planner, at most
+  // 2 * size() hops, stopping at a repeated node; the symbolic next-hop chain otherwise). Plans
+  // if needed. TP_ERR_NO_PATH when the chain breaks or loops before the target.
+  Status planned_path(int source, int* path, int max_len, int* length, ErrorDetail* detail);
+
+  const NavigatorOptions& options() const { return options_; }
+  void set_seed(uint64_t seed) { options_.seed = seed; }
+  int target() const { return target_; }
+  int steps() const { return steps_; }
+  bool done() const { return done_; }
+  // Plans computed (network passes for the neural planner) since create(): caching shows here.
+  int64_t plans_computed() const { return plans_; }
+  // Outer-loop decisions (re-plans) in the current episode.
+  int replans() const { return replans_; }
+  // The plan's distribution A (neural, n x n, row i = next hop of node i) or null.
+  const float* plan_probabilities() const;
+
+ private:
+  Navigator(const TopoMap& map, const NavigatorOptions& options, const PlannerGnn* planner, PlannerState* state);
+  Status check_options(ErrorDetail* detail) const;
+  Status resolve_target(ErrorDetail* detail);
+  Status ensure_plan(ErrorDetail* detail);
+  int next_of(int node, bool allow_sample);
+  Status start(LocalController& controller);
+  Status replan(int from, NavStep* out, ErrorDetail* detail);
+
+  const TopoMap* map_;
+  NavigatorOptions options_;
+  const PlannerGnn* planner_;
+  PlannerState* planner_state_;
+  LocalController* controller_ = nullptr;
+  Rng rng_;
+  int cap_ = 0;
+  // target
+  int target_ = kNoNode;
+  bool target_by_features_ = false;
+  int target_count_ = 0;
+  uint64_t target_version_ = 0;
+  std::vector<float> target_features_;
+  // plan cache: (map version, target, node count)
+  bool plan_valid_ = false;
+  uint64_t plan_version_ = 0;
+  int plan_target_ = kNoNode;
+  int plan_n_ = 0;
+  std::vector<float> packed_probs_, packed_dist_, probs_;  // neural: n x n
+  std::vector<int> next_hop_;
+  std::vector<float> cost_;
+  std::vector<unsigned char> seen_;
+  PlanScratch scratch_;
+  int64_t plans_ = 0;
+  // episode
+  bool active_ = false;
+  bool done_ = false;
+  int steps_ = 0;
+  int inner_steps_ = 0;
+  int replans_ = 0;
+  int current_ = kNoNode;
+  int waypoint_ = kNoNode;
+};
+
+}  // namespace tp

@@ -1,0 +1,416 @@
+// Hierarchical navigator (paper section 3) and its local controllers.
+#include "topoplan/nav/navigator.h"
+
+#include <cmath>
+#include <cstring>
+
+namespace tp {
+namespace {
+
+constexpr float kPi = 3.14159265358979f;
+// A controller that STOPs at once on every fresh waypoint this many times in one step means the
+// plan keeps the robot in place (a self-loop or a two-node cycle around the robot).
+constexpr int kMaxReplansPerStep = 4;
+
+float wrap_angle(float a) {
+  a = std::fmod(a + kPi, 2.0f * kPi);
+  if (a < 0) a += 2.0f * kPi;
+  return a - kPi;
+}
+
+bool pose_finite(const NodePose& p) {
+  return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.heading);
+}
+
+}  // namespace
+
+// ---- controllers -------------------------------------------------------------------------------
+
+void point_goal_vector(const NodePose& pose, float goal_x, float goal_y, float out[3]) {
+  const float dx = goal_x - pose.x, dy = goal_y - pose.y;
+  const float dist = std::sqrt(dx * dx + dy * dy);
+  // bearing of the goal seen from the robot, counter-clockwise from its heading
+  const float bearing = dist > 0 ? wrap_angle(std::atan2(dy, dx) - pose.heading) : 0.0f;
+  out[0] = dist;
+  out[1] = std::cos(bearing);
+  out[2] = std::sin(bearing);
+}
+
+Status PursuitController::act(const NodePose& pose, float goal_x, float goal_y, const float*, Action* action,
+                              ErrorDetail* detail) {
+  if (action == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null action");
+  if (!pose_finite(pose) || !std::isfinite(goal_x) || !std::isfinite(goal_y))
+    return fail(detail, TP_ERR_NOT_FINITE, "pursuit: pose or goal is not finite");
+  float g[3];
+  point_goal_vector(pose, goal_x, goal_y, g);
+  if (g[0] <= options_.stop_radius) {
+    *action = Action::Stop;
+    return TP_OK;
+  }
+  const float bearing = std::atan2(g[2], g[1]);
+  // half a turn step (plus rounding slack) is the best alignment turns can reach
+  const float tolerance = 0.5f * options_.turn_deg * kPi / 180.0f + 1e-3f;
+  if (bearing > tolerance)
+    *action = Action::TurnLeft;
+  else if (bearing < -tolerance)
+    *action = Action::TurnRight;
+  else
+    *action = Action::Forward;
+  return TP_OK;
+}
+
+PolicyController::PolicyController(const Policy& policy, GemmBackend backend)
+    : policy_(&policy), gemm_(backend), hidden_(std::size_t(policy.config().hidden), 0.0f) {}
+
+Status PolicyController::create(const Policy& policy, GemmBackend backend, std::unique_ptr<PolicyController>* out,
+                                ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null output");
+  if (policy.config().goal_dim != 3)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT,
+                "a point-goal controller needs a policy with goal_dim 3, this one has %d", policy.config().goal_dim);
+  std::unique_ptr<PolicyController> c(new PolicyController(policy, backend));
+  const std::size_t bytes = policy.workspace_bytes();
+  c->memory_ = allocate_aligned(bytes);
+  if (!c->memory_) return fail(detail, TP_ERR_OUT_OF_MEMORY, "policy workspace of %zu bytes", bytes);
+  c->arena_ = Arena(c->memory_.get(), bytes);
+  *out = std::move(c);
+  return TP_OK;
+}
+
+void PolicyController::reset() {
+  std::fill(hidden_.begin(), hidden_.end(), 0.0f);
+  last_ = PolicyOutput{};
+}
+
+Status PolicyController::act(const NodePose& pose, float goal_x, float goal_y, const float* observation,
+                             Action* action, ErrorDetail* detail) {
+  if (action == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null action");
+  if (observation == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "the policy controller needs an observation");
+  if (!pose_finite(pose) || !std::isfinite(goal_x) || !std::isfinite(goal_y))
+    return fail(detail, TP_ERR_NOT_FINITE, "policy controller: pose or goal is not finite");
+  float goal[3];
+  point_goal_vector(pose, goal_x, goal_y, goal);
+  PolicyOutput o;
+  arena_.reset();
+  TP_RETURN_IF_ERROR(policy_->step(observation, goal, hidden_.data(), arena_, gemm_, &o, detail));
+  int best = 0;
+  for (int a = 1; a < kNumActions; ++a)
+    if (o.logits[a] > o.logits[best]) best = a;
+  last_ = o;
+  *action = Action(best);
+  return TP_OK;
+}
+
+// ---- names -------------------------------------------------------------------------------------
+
+const char* nav_planner_name(NavPlanner planner) {
+  switch (planner) {
+    case NavPlanner::Neural: return "neural";
+    case NavPlanner::Threshold: return "threshold";
+    case NavPlanner::CustomCost: return "custom-cost";
+    case NavPlanner::BellmanFord: return "bellman-ford";
+  }
+  return "unknown";
+}
+
+bool parse_nav_planner(const char* name, NavPlanner* out) {
+  if (name == nullptr || out == nullptr) return false;
+  for (NavPlanner p : {NavPlanner::Neural, NavPlanner::Threshold, NavPlanner::CustomCost, NavPlanner::BellmanFord}) {
+    if (std::strcmp(name, nav_planner_name(p)) == 0) {
+      *out = p;
+      return true;
+    }
+  }
+  return false;
+}
+
+const char* nav_outcome_name(NavOutcome outcome) {
+  switch (outcome) {
+    case NavOutcome::Running: return "running";
+    case NavOutcome::Arrived: return "arrived";
+    case NavOutcome::MaxSteps: return "max-steps";
+    case NavOutcome::NoPath: return "no-path";
+    case NavOutcome::Stuck: return "stuck";
+  }
+  return "unknown";
+}
+
+// ---- navigator ---------------------------------------------------------------------------------
+
+Navigator::Navigator(const TopoMap& map, const NavigatorOptions& options, const PlannerGnn* planner,
+                     PlannerState* state)
+    : map_(&map), options_(options), planner_(planner), planner_state_(state), rng_(options.seed) {}
+
+Status Navigator::check_options(ErrorDetail* detail) const {
+  const NavigatorOptions& o = options_;
+  if (int(o.planner) < 0 || int(o.planner) > int(NavPlanner::BellmanFord))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "unknown planner %d", int(o.planner));
+  if (!(o.threshold >= 0.0f && o.threshold <= 1.0f))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "threshold must be in [0, 1]");
+  if (!(std::isfinite(o.lambda) && o.lambda >= 0.0f))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "lambda must be finite and >= 0");
+  if (o.replan_steps < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "replan_steps (m) must be >= 1");
+  if (!(std::isfinite(o.success_radius) && o.success_radius >= 0.0f))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "success_radius must be finite and >= 0");
+  if (o.max_steps < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "max_steps must be >= 1");
+  if (o.max_target_views < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "max_target_views must be >= 1");
+  if (o.sample && o.planner != NavPlanner::Neural)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "sampling needs the neural planner (symbolic plans are deterministic)");
+  return TP_OK;
+}
+
+Status Navigator::create(const TopoMap& map, const NavigatorOptions& options, const PlannerGnn* planner,
+                         PlannerState* planner_state, std::unique_ptr<Navigator>* out, ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null output");
+  std::unique_ptr<Navigator> nav(new Navigator(map, options, planner, planner_state));
+  TP_RETURN_IF_ERROR(nav->check_options(detail));
+  const int cap = map.capacity();
+  nav->cap_ = cap;
+  if (options.planner == NavPlanner::Neural) {
+    if (planner == nullptr || planner_state == nullptr)
+      return fail(detail, TP_ERR_NULL_ARGUMENT, "the neural planner needs a model and a planner state");
+    if (planner_state->model() != planner)
+      return fail(detail, TP_ERR_STATE_MISMATCH, "the planner state was made for another model");
+    const PlannerConfig& c = planner->config();
+    if (c.use_visual && map.feature_dim() != c.K)
+      return fail(detail, TP_ERR_SIZE_MISMATCH, "the planner needs %d-float features, the map stores %d", c.K,
+                  map.feature_dim());
+    if (cap > c.N)
+      return fail(detail, TP_ERR_CAPACITY, "the map holds up to %d nodes, the planner takes at most %d", cap, c.N);
+    const std::size_t nn = std::size_t(cap) * cap;
+    nav->packed_probs_.assign(nn, 0.0f);
+    nav->packed_dist_.assign(nn, 0.0f);
+    nav->probs_.assign(nn, 0.0f);
+  } else {
+    nav->scratch_.resize(cap);
+  }
+  nav->next_hop_.assign(std::size_t(cap), kNoNode);
+  nav->cost_.assign(std::size_t(cap), 0.0f);
+  nav->seen_.assign(std::size_t(cap), 0);
+  nav->target_features_.assign(std::size_t(options.max_target_views) * std::size_t(map.feature_dim()), 0.0f);
+  *out = std::move(nav);
+  return TP_OK;
+}
+
+Status Navigator::start(LocalController& controller) {
+  controller_ = &controller;
+  controller.reset();
+  rng_.reseed(options_.seed);
+  active_ = true;
+  done_ = false;
+  steps_ = 0;
+  inner_steps_ = 0;
+  replans_ = 0;
+  current_ = kNoNode;
+  waypoint_ = kNoNode;
+  return TP_OK;
+}
+
+Status Navigator::begin(int target, LocalController& controller, ErrorDetail* detail) {
+  if (map_->size() == 0) return fail(detail, TP_ERR_EMPTY_MAP, "the map has no node to navigate to");
+  if (target < 0 || target >= map_->size())
+    return fail(detail, TP_ERR_OUT_OF_RANGE, "target node %d is not a node of the map (size %d)", target, map_->size());
+  target_ = target;
+  target_by_features_ = false;
+  return start(controller);
+}
+
+Status Navigator::begin_features(const float* targets, int count, LocalController& controller, ErrorDetail* detail) {
+  if (targets == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null target features");
+  if (count < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "target count %d < 1", count);
+  if (count > options_.max_target_views)
+    return fail(detail, TP_ERR_CAPACITY, "%d target views, the navigator holds at most %d (max_target_views)", count,
+                options_.max_target_views);
+  int node = kNoNode;
+  TP_RETURN_IF_ERROR(map_->find_target(targets, count, &node, nullptr, detail));
+  std::memcpy(target_features_.data(), targets, sizeof(float) * std::size_t(count) * map_->feature_dim());
+  target_count_ = count;
+  target_by_features_ = true;
+  target_version_ = map_->version();
+  target_ = node;
+  return start(controller);
+}
+
+Status Navigator::resolve_target(ErrorDetail* detail) {
+  if (target_by_features_ && target_version_ != map_->version()) {
+    int node = kNoNode;
+    TP_RETURN_IF_ERROR(map_->find_target(target_features_.data(), target_count_, &node, nullptr, detail));
+    target_ = node;
+    target_version_ = map_->version();
+  }
+  if (target_ < 0 || target_ >= map_->size())
+    return fail(detail, TP_ERR_OUT_OF_RANGE, "target node %d is no longer a node of the map (size %d)", target_,
+                map_->size());
+  return TP_OK;
+}
+
+Status Navigator::ensure_plan(ErrorDetail* detail) {
+  const int n = map_->size();
+  if (plan_valid_ && plan_version_ == map_->version() && plan_target_ == target_ && plan_n_ == n) return TP_OK;
+  plan_valid_ = false;
+  if (options_.planner == NavPlanner::Neural) {
+    const PlannerConfig& c = planner_->config();
+    if (n > c.N) return fail(detail, TP_ERR_CAPACITY, "the map has %d nodes, the planner takes at most %d", n, c.N);
+    // pack the n x n blocks of the map's capacity-strided storage
+    for (int i = 0; i < n; ++i) {
+      std::memcpy(&packed_probs_[std::size_t(i) * n], map_->probabilities() + std::size_t(i) * cap_, sizeof(float) * n);
+      std::memcpy(&packed_dist_[std::size_t(i) * n], map_->distances() + std::size_t(i) * cap_, sizeof(float) * n);
+    }
+    PlannerInput in;
+    in.num_nodes = n;
+    in.features = c.use_visual ? map_->features() : nullptr;
+    in.probabilities = packed_probs_.data();
+    in.distances = packed_dist_.data();
+    in.target = target_;
+    TP_RETURN_IF_ERROR(planner_->forward(in, *planner_state_, probs_.data(), nullptr, detail));
+  } else {
+    GraphView g;
+    g.n = n;
+    g.stride = cap_;
+    g.probabilities = map_->probabilities();
+    g.distances = map_->distances();
+    PlanParams p;
+    p.planner = options_.planner == NavPlanner::Threshold    ? SymbolicPlanner::Threshold
+                : options_.planner == NavPlanner::CustomCost ? SymbolicPlanner::CustomCost
+                                                             : SymbolicPlanner::BellmanFord;
+    p.threshold = options_.threshold;
+    p.lambda = options_.lambda;
+    TP_RETURN_IF_ERROR(plan_symbolic(g, target_, p, scratch_, next_hop_.data(), cost_.data(), detail));
+  }
+  plan_valid_ = true;
+  plan_version_ = map_->version();
+  plan_target_ = target_;
+  plan_n_ = n;
+  ++plans_;
+  return TP_OK;
+}
+
+int Navigator::next_of(int node, bool allow_sample) {
+  if (options_.planner != NavPlanner::Neural) return next_hop_[std::size_t(node)];
+  if (node == target_) return target_;
+  const int n = plan_n_;
+  const float* row = &probs_[std::size_t(node) * n];
+  if (allow_sample && options_.sample) {
+    float u = rng_.uniform();
+    for (int j = 0; j < n; ++j) {
+      u -= row[j];
+      if (u < 0.f) return j;
+    }
+    // rounding left u >= 0: the last node with mass
+    for (int j = n - 1; j >= 0; --j)
+      if (row[j] > 0.f) return j;
+    return n - 1;
+  }
+  int best = 0;
+  for (int j = 1; j < n; ++j)
+    if (row[j] > row[best]) best = j;
+  return best;
+}
+
+const float* Navigator::plan_probabilities() const {
+  return (options_.planner == NavPlanner::Neural && plan_valid_) ? probs_.data() : nullptr;
+}
+
+Status Navigator::replan(int from, NavStep* out, ErrorDetail* detail) {
+  TP_RETURN_IF_ERROR(ensure_plan(detail));
+  current_ = from;
+  waypoint_ = next_of(from, true);
+  inner_steps_ = 0;
+  ++replans_;
+  out->replanned = true;
+  if (controller_ != nullptr) controller_->new_goal();
+  return TP_OK;
+}
+
+Status Navigator::step(const NodePose& pose, const float* observation, NavStep* out, ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null step output");
+  if (!active_) return fail(detail, TP_ERR_INVALID_ARGUMENT, "no episode: call begin() first");
+  if (done_) return fail(detail, TP_ERR_INVALID_ARGUMENT, "the episode has ended: call begin() again");
+  if (!pose_finite(pose)) return fail(detail, TP_ERR_NOT_FINITE, "the estimated pose is not finite");
+  if (map_->size() == 0) return fail(detail, TP_ERR_EMPTY_MAP, "the map is empty");
+  TP_RETURN_IF_ERROR(resolve_target(detail));
+
+  NavStep s;
+  s.target_node = target_;
+  auto finish = [&](NavOutcome outcome) {
+    s.action = Action::Stop;
+    s.done = true;
+    s.outcome = outcome;
+    s.current_node = current_;
+    s.next_node = waypoint_;
+    done_ = true;
+    if (outcome == NavOutcome::Arrived) ++steps_;  // the STOP is an action
+    *out = s;
+    return TP_OK;
+  };
+  if (steps_ >= options_.max_steps) return finish(NavOutcome::MaxSteps);
+
+  // arrival judged on the estimated pose
+  const NodePose& t = map_->pose(target_);
+  const float dtx = pose.x - t.x, dty = pose.y - t.y;
+  if (std::sqrt(dtx * dtx + dty * dty) <= options_.success_radius) return finish(NavOutcome::Arrived);
+
+  // outer loop: plan from the nearest node when there is no waypoint yet, after m inner steps,
+  // or when the map changed under the waypoint (its slot may hold another place now)
+  int nearest = kNoNode;
+  TP_RETURN_IF_ERROR(map_->nearest_node(pose.x, pose.y, &nearest, detail));
+  const bool stale = !plan_valid_ || plan_version_ != map_->version() || plan_target_ != target_ ||
+                     waypoint_ < 0 || waypoint_ >= map_->size();
+  if (stale || inner_steps_ >= options_.replan_steps) TP_RETURN_IF_ERROR(replan(nearest, &s, detail));
+
+  for (int attempt = 0;; ++attempt) {
+    if (waypoint_ == kNoNode) return finish(NavOutcome::NoPath);
+    const NodePose& w = map_->pose(waypoint_);
+    s.goal_x = w.x;
+    s.goal_y = w.y;
+    Action a = Action::Stop;
+    TP_RETURN_IF_ERROR(controller_->act(pose, w.x, w.y, observation, &a, detail));
+    if (a != Action::Stop) {
+      s.action = a;
+      break;
+    }
+    // the controller says it reached the waypoint: at the target that ends the episode
+    if (waypoint_ == target_) return finish(NavOutcome::Arrived);
+    if (attempt + 1 >= kMaxReplansPerStep) return finish(NavOutcome::Stuck);
+    // re-plan from the nearest node; if that hands back the waypoint just reached (the two
+    // nodes are closer than the controller's stop radius), plan from the reached waypoint
+    const int reached = waypoint_;
+    TP_RETURN_IF_ERROR(replan(nearest, &s, detail));
+    if (waypoint_ == reached && nearest != reached) TP_RETURN_IF_ERROR(replan(reached, &s, detail));
+  }
+  ++inner_steps_;
+  ++steps_;
+  s.current_node = current_;
+  s.next_node = waypoint_;
+  *out = s;
+  return TP_OK;
+}
+
+Status Navigator::planned_path(int source, int* path, int max_len, int* length, ErrorDetail* detail) {
+  if (path == nullptr || length == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null path or length");
+  if (!active_) return fail(detail, TP_ERR_INVALID_ARGUMENT, "no episode: call begin() first");
+  const int n = map_->size();
+  if (source < 0 || source >= n) return fail(detail, TP_ERR_OUT_OF_RANGE, "source node %d (size %d)", source, n);
+  TP_RETURN_IF_ERROR(resolve_target(detail));
+  TP_RETURN_IF_ERROR(ensure_plan(detail));
+  *length = 0;
+  if (options_.planner != NavPlanner::Neural)
+    return extract_path(next_hop_.data(), n, source, target_, path, max_len, length, detail);
+  // argmax chain, at most 2n hops, stopping at a repeated node
+  std::fill(seen_.begin(), seen_.begin() + n, 0);
+  int count = 0, node = source;
+  for (int hop = 0; hop <= 2 * n; ++hop) {
+    if (count >= max_len) return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the path has more than %d nodes", max_len);
+    path[count++] = node;
+    if (node == target_) {
+      *length = count;
+      return TP_OK;
+    }
+    seen_[std::size_t(node)] = 1;
+    node = next_of(node, false);
+    if (seen_[std::size_t(node)]) break;
+  }
+  return fail(detail, TP_ERR_NO_PATH, "the planner's argmax chain from %d loops before reaching %d", source, target_);
+}
+
+}  // namespace tp

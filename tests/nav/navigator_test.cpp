@@ -1,0 +1,578 @@
+// Navigator and local controllers: hand-made maps driven by a perfect "teleport" controller,
+// the symbolic and neural planners (plan caching, seeded sampling), failure outcomes, bad input,
+// no allocation per step, and the pursuit controller in a simulator world (when sim is built).
+#include "topoplan/nav/navigator.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "alloc_counter.h"
+#include "models/model_test_util.h"
+
+#if defined(TOPOPLAN_NAV_WITH_SIM)
+#include "sim/ground_truth.h"
+#include "sim/robot.h"
+#include "sim/world.h"
+#endif
+
+namespace tp {
+namespace {
+
+constexpr float kPi = 3.14159265358979f;
+
+// Teleports: answers Forward while away from the goal; the test loop then puts the robot on
+// the goal. STOP once there.
+class TeleportController : public LocalController {
+ public:
+  void reset() override { resets++; }
+  Status act(const NodePose& pose, float gx, float gy, const float*, Action* a, ErrorDetail*) override {
+    *a = (std::hypot(gx - pose.x, gy - pose.y) < 1e-4f) ? Action::Stop : Action::Forward;
+    return TP_OK;
+  }
+  int resets = 0;
+};
+
+// Always the same action.
+class FixedController : public LocalController {
+ public:
+  explicit FixedController(Action a) : a_(a) {}
+  void reset() override {}
+  Status act(const NodePose&, float, float, const float*, Action* a, ErrorDetail*) override {
+    *a = a_;
+    return TP_OK;
+  }
+
+ private:
+  Action a_;
+};
+
+// A map of n nodes on a line 1 m apart (x = i), E = p between neighbours.
+void line_map(TopoMap* map, int n, float p = 0.9f) {
+  std::vector<NodePose> poses(static_cast<std::size_t>(n));
+  std::vector<float> e(std::size_t(n) * n, 0.0f);
+  for (int i = 0; i < n; ++i) {
+    poses[std::size_t(i)].x = float(i);
+    e[std::size_t(i) * n + i] = 1.0f;
+    if (i + 1 < n) e[std::size_t(i) * n + i + 1] = e[std::size_t(i + 1) * n + i] = p;
+  }
+  ASSERT_EQ(map->assign(n, poses.data(), nullptr, e.data(), nullptr), TP_OK);
+}
+
+// Runs an episode with teleporting; returns the waypoints in order and the last step.
+NavStep run_teleport(Navigator& nav, NodePose pose, std::vector<int>* waypoints, int max_calls = 1000) {
+  NavStep s;
+  for (int k = 0; k < max_calls; ++k) {
+    EXPECT_EQ(nav.step(pose, nullptr, &s, nullptr), TP_OK);
+    if (s.done) break;
+    if (waypoints && (waypoints->empty() || waypoints->back() != s.next_node)) waypoints->push_back(s.next_node);
+    if (s.action == Action::Forward) {
+      pose.x = s.goal_x;
+      pose.y = s.goal_y;
+    }
+  }
+  return s;
+}
+
+// A small random planner (no visual features) as a test::WeightImage + model + state.
+struct SmallPlanner {
+  test::WeightImage image;
+  std::unique_ptr<PlannerGnn> model;
+  std::unique_ptr<PlannerState> state;
+  explicit SmallPlanner(int N = 8, uint64_t seed = 1, float scale = 0.3f) {
+    PlannerConfig c;
+    c.N = N;
+    c.use_visual = false;
+    c.K = 0;
+    c.M = c.H = c.R = 16;
+    c.steps = 2;
+    EXPECT_TRUE(test::make_weights(c.spec(), seed, scale, &image));
+    EXPECT_EQ(PlannerGnn::load(image.file, &model, nullptr), TP_OK);
+    EXPECT_EQ(PlannerState::create(*model, ExecOptions{GemmBackend::Eigen, 1}, &state, nullptr), TP_OK);
+  }
+};
+
+TEST(Navigator, TeleportFollowsTheChainToTheTarget) {
+  TopoMap map(8, 0);
+  line_map(&map, 5);
+  NavigatorOptions o;
+  o.planner = NavPlanner::CustomCost;
+  o.success_radius = 0.0f;  // the controller's STOP at the target ends the episode
+  std::unique_ptr<Navigator> nav;
+  ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+  TeleportController ctl;
+  ASSERT_EQ(nav->begin(4, ctl, nullptr), TP_OK);
+  EXPECT_EQ(ctl.resets, 1);
+  std::vector<int> wp;
+  const NavStep s = run_teleport(*nav, NodePose{0.1f, 0.0f, 0.0f}, &wp);
+  EXPECT_TRUE(s.done);
+  EXPECT_EQ(s.outcome, NavOutcome::Arrived);
+  // nearest node 0 -> first waypoint 1, then 2, 3, 4
+  EXPECT_EQ(wp, (std::vector<int>{1, 2, 3, 4}));
+  EXPECT_EQ(nav->steps(), 5);  // four moves and the STOP
+  EXPECT_EQ(nav->plans_computed(), 1);  // one Dijkstra answers every node
+  EXPECT_TRUE(nav->done());
+}
+
+TEST(Navigator, SuccessRadiusStopsNearTheTarget) {
+  TopoMap map(8, 0);
+  line_map(&map, 3);
+  NavigatorOptions o;
+  o.success_radius = 0.5f;
+  std::unique_ptr<Navigator> nav;
+  ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+  FixedController ctl(Action::Forward);
+  ASSERT_EQ(nav->begin(2, ctl, nullptr), TP_OK);
+  NavStep s;
+  ASSERT_EQ(nav->step(NodePose{1.6f, 0.0f, 0.0f}, nullptr, &s, nullptr), TP_OK);
+  EXPECT_TRUE(s.done);
+  EXPECT_EQ(s.outcome, NavOutcome::Arrived);
+  EXPECT_EQ(s.action, Action::Stop);
+  // a finished episode refuses further steps
+  EXPECT_EQ(nav->step(NodePose{1.6f, 0.0f, 0.0f}, nullptr, &s, nullptr), TP_ERR_INVALID_ARGUMENT);
+}
+
+TEST(Navigator, CustomCostAvoidsAnImprobableShortcut) {
+  // 0 -> 3 directly (2 m, E = 0.05) or 0 -> 1 -> 2 -> 3 (about 3.2 m, E = 0.95)
+  TopoMap map(8, 0);
+  const NodePose poses[4] = {{0, 0, 0}, {0.6f, 1.0f, 0}, {1.4f, 1.0f, 0}, {2, 0, 0}};
+  float e[16] = {0};
+  auto set = [&](int i, int j, float p) { e[i * 4 + j] = e[j * 4 + i] = p; };
+  set(0, 3, 0.05f);
+  set(0, 1, 0.95f);
+  set(1, 2, 0.95f);
+  set(2, 3, 0.95f);
+  ASSERT_EQ(map.assign(4, poses, nullptr, e, nullptr), TP_OK);
+  for (float lambda : {0.0f, 2.0f}) {
+    NavigatorOptions o;
+    o.lambda = lambda;
+    o.success_radius = 0.0f;
+    std::unique_ptr<Navigator> nav;
+    ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+    TeleportController ctl;
+    ASSERT_EQ(nav->begin(3, ctl, nullptr), TP_OK);
+    std::vector<int> wp;
+    EXPECT_EQ(run_teleport(*nav, poses[0], &wp).outcome, NavOutcome::Arrived);
+    if (lambda == 0.0f)
+      EXPECT_EQ(wp, (std::vector<int>{3}));  // pure distance takes the shortcut
+    else
+      EXPECT_EQ(wp, (std::vector<int>{1, 2, 3}));
+    int path[8], len = 0;
+    ASSERT_EQ(nav->planned_path(0, path, 8, &len, nullptr), TP_OK);
+    EXPECT_EQ(len, int(wp.size()) + 1);
+  }
+}
+
+TEST(Navigator, ThresholdPlannerReportsNoPath) {
+  TopoMap map(8, 0);
+  line_map(&map, 4, 0.3f);  // every edge below the threshold
+  NavigatorOptions o;
+  o.planner = NavPlanner::Threshold;
+  o.threshold = 0.5f;
+  std::unique_ptr<Navigator> nav;
+  ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+  TeleportController ctl;
+  ASSERT_EQ(nav->begin(3, ctl, nullptr), TP_OK);
+  NavStep s;
+  ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+  EXPECT_TRUE(s.done);
+  EXPECT_EQ(s.outcome, NavOutcome::NoPath);
+  int path[8], len = 7;
+  EXPECT_EQ(nav->planned_path(0, path, 8, &len, nullptr), TP_ERR_NO_PATH);
+}
+
+TEST(Navigator, ControllerThatNeverMovesIsStuck) {
+  TopoMap map(8, 0);
+  line_map(&map, 4);
+  std::unique_ptr<Navigator> nav;
+  ASSERT_EQ(Navigator::create(map, NavigatorOptions(), nullptr, nullptr, &nav, nullptr), TP_OK);
+  FixedController ctl(Action::Stop);
+  ASSERT_EQ(nav->begin(3, ctl, nullptr), TP_OK);
+  NavStep s;
+  ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+  EXPECT_TRUE(s.done);
+  EXPECT_EQ(s.outcome, NavOutcome::Stuck);
+}
+
+TEST(Navigator, ReplansEveryMStepsAndStopsAtMaxSteps) {
+  TopoMap map(8, 0);
+  line_map(&map, 4);
+  NavigatorOptions o;
+  o.replan_steps = 3;
+  o.max_steps = 10;
+  std::unique_ptr<Navigator> nav;
+  ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+  FixedController ctl(Action::TurnLeft);
+  ASSERT_EQ(nav->begin(3, ctl, nullptr), TP_OK);
+  NavStep s;
+  int replanned = 0, calls = 0;
+  while (true) {
+    ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+    ++calls;
+    if (s.done) break;
+    EXPECT_EQ(s.action, Action::TurnLeft);
+    replanned += s.replanned ? 1 : 0;
+  }
+  EXPECT_EQ(s.outcome, NavOutcome::MaxSteps);
+  EXPECT_EQ(nav->steps(), 10);
+  EXPECT_EQ(calls, 11);
+  EXPECT_EQ(replanned, 4);  // steps 1, 4, 7, 10
+  EXPECT_EQ(nav->replans(), 4);
+}
+
+TEST(Navigator, BadInputGetsSpecificStatusesAndChangesNothing) {
+  TopoMap map(8, 0);
+  line_map(&map, 4);
+  std::unique_ptr<Navigator> nav;
+  NavigatorOptions bad;
+  bad.replan_steps = 0;
+  EXPECT_EQ(Navigator::create(map, bad, nullptr, nullptr, &nav, nullptr), TP_ERR_INVALID_ARGUMENT);
+  bad = NavigatorOptions();
+  bad.sample = true;  // symbolic plans cannot be sampled
+  EXPECT_EQ(Navigator::create(map, bad, nullptr, nullptr, &nav, nullptr), TP_ERR_INVALID_ARGUMENT);
+  bad = NavigatorOptions();
+  bad.lambda = NAN;
+  EXPECT_EQ(Navigator::create(map, bad, nullptr, nullptr, &nav, nullptr), TP_ERR_INVALID_ARGUMENT);
+  bad = NavigatorOptions();
+  bad.planner = NavPlanner::Neural;
+  ErrorDetail d;
+  EXPECT_EQ(Navigator::create(map, bad, nullptr, nullptr, &nav, &d), TP_ERR_NULL_ARGUMENT);
+  EXPECT_NE(std::string(d.text).find("planner"), std::string::npos);
+  EXPECT_EQ(nav, nullptr);
+
+  ASSERT_EQ(Navigator::create(map, NavigatorOptions(), nullptr, nullptr, &nav, nullptr), TP_OK);
+  TeleportController ctl;
+  NavStep s;
+  EXPECT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_ERR_INVALID_ARGUMENT);  // before begin
+  EXPECT_EQ(nav->begin(4, ctl, &d), TP_ERR_OUT_OF_RANGE);
+  EXPECT_EQ(nav->begin(-1, ctl, &d), TP_ERR_OUT_OF_RANGE);
+  EXPECT_EQ(ctl.resets, 0);  // a refused begin touches nothing
+  ASSERT_EQ(nav->begin(3, ctl, nullptr), TP_OK);
+  ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+  const int steps = nav->steps(), replans = nav->replans();
+  EXPECT_EQ(nav->step(NodePose{NAN, 0, 0}, nullptr, &s, &d), TP_ERR_NOT_FINITE);
+  EXPECT_EQ(nav->step(NodePose{0, INFINITY, 0}, nullptr, &s, &d), TP_ERR_NOT_FINITE);
+  EXPECT_EQ(nav->step(NodePose{0, 0, NAN}, nullptr, &s, &d), TP_ERR_NOT_FINITE);
+  EXPECT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, nullptr, &d), TP_ERR_NULL_ARGUMENT);
+  EXPECT_EQ(nav->steps(), steps);
+  EXPECT_EQ(nav->replans(), replans);
+  // the episode continues as if the bad calls never happened
+  std::vector<int> wp;
+  EXPECT_EQ(run_teleport(*nav, NodePose{1, 0, 0}, &wp).outcome, NavOutcome::Arrived);
+  int path[2], len = 0;
+  EXPECT_EQ(nav->planned_path(9, path, 2, &len, nullptr), TP_ERR_OUT_OF_RANGE);
+  EXPECT_EQ(nav->planned_path(0, path, 2, &len, nullptr), TP_ERR_BUFFER_TOO_SMALL);
+
+  TopoMap empty(8, 0);
+  std::unique_ptr<Navigator> nav2;
+  ASSERT_EQ(Navigator::create(empty, NavigatorOptions(), nullptr, nullptr, &nav2, nullptr), TP_OK);
+  EXPECT_EQ(nav2->begin(0, ctl, nullptr), TP_ERR_EMPTY_MAP);
+}
+
+TEST(Navigator, TargetFromFeaturesFollowsMapChanges) {
+  TopoMap map(8, 2);
+  const NodePose poses[3] = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}};
+  const float feats[6] = {1, 0, 0.5f, 1, 1, 1};
+  const float e[9] = {1, 0.9f, 0, 0.9f, 1, 0.9f, 0, 0.9f, 1};
+  ASSERT_EQ(map.assign(3, poses, feats, e, nullptr), TP_OK);
+  std::unique_ptr<Navigator> nav;
+  NavigatorOptions o;
+  o.max_target_views = 1;
+  ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+  TeleportController ctl;
+  const float goal[4] = {0, 1, 0, 1};
+  EXPECT_EQ(nav->begin_features(goal, 2, ctl, nullptr), TP_ERR_CAPACITY);
+  EXPECT_EQ(nav->begin_features(nullptr, 1, ctl, nullptr), TP_ERR_NULL_ARGUMENT);
+  ASSERT_EQ(nav->begin_features(goal, 1, ctl, nullptr), TP_OK);
+  EXPECT_EQ(nav->target(), 1);
+  // a new node that matches better becomes the target at the next step
+  const float better[2] = {0, 1};
+  const float to[3] = {0, 0, 0.9f};
+  int slot = -1;
+  ASSERT_EQ(map.insert(NodePose{3, 0, 0}, better, to, to, &slot, nullptr), TP_OK);
+  NavStep s;
+  ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+  EXPECT_EQ(s.target_node, 3);
+  EXPECT_EQ(nav->target(), 3);
+}
+
+TEST(Navigator, NeuralPlannerRunsOneNetworkPassPerMapVersionAndTarget) {
+  SmallPlanner p;
+  TopoMap map(8, 0);
+  line_map(&map, 6);
+  NavigatorOptions o;
+  o.planner = NavPlanner::Neural;
+  o.replan_steps = 1;  // plan at every step: the cache must answer
+  o.max_steps = 30;
+  std::unique_ptr<Navigator> nav;
+  ASSERT_EQ(Navigator::create(map, o, p.model.get(), p.state.get(), &nav, nullptr), TP_OK);
+  FixedController ctl(Action::TurnRight);
+  ASSERT_EQ(nav->begin(5, ctl, nullptr), TP_OK);
+  NavStep s;
+  for (int k = 0; k < 20; ++k) ASSERT_EQ(nav->step(NodePose{float(k % 5), 0, 0}, nullptr, &s, nullptr), TP_OK);
+  EXPECT_GE(nav->replans(), 20);
+  EXPECT_EQ(nav->plans_computed(), 1);
+  ASSERT_NE(nav->plan_probabilities(), nullptr);
+  // rows of A are distributions
+  for (int i = 0; i < 6; ++i) {
+    float sum = 0;
+    for (int j = 0; j < 6; ++j) sum += nav->plan_probabilities()[i * 6 + j];
+    EXPECT_NEAR(sum, 1.0f, 1e-4f);
+  }
+  // a map edit: one more pass, then cached again
+  ASSERT_EQ(map.set_edge(0, 1, 0.5f, true, nullptr), TP_OK);
+  for (int k = 0; k < 3; ++k) ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+  EXPECT_EQ(nav->plans_computed(), 2);
+  // a new target: one more pass
+  ASSERT_EQ(nav->begin(2, ctl, nullptr), TP_OK);
+  for (int k = 0; k < 3; ++k) ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+  EXPECT_EQ(nav->plans_computed(), 3);
+}
+
+TEST(Navigator, NeuralStateOfAnotherModelIsRefused) {
+  SmallPlanner a(8, 1), b(8, 2), big(4, 3);
+  TopoMap map(8, 0);
+  line_map(&map, 4);
+  NavigatorOptions o;
+  o.planner = NavPlanner::Neural;
+  std::unique_ptr<Navigator> nav;
+  EXPECT_EQ(Navigator::create(map, o, a.model.get(), b.state.get(), &nav, nullptr), TP_ERR_STATE_MISMATCH);
+  // map capacity 8 above the planner's N = 4
+  EXPECT_EQ(Navigator::create(map, o, big.model.get(), big.state.get(), &nav, nullptr), TP_ERR_CAPACITY);
+}
+
+std::vector<int> sampled_waypoints(SmallPlanner& p, const TopoMap& map, uint64_t seed) {
+  NavigatorOptions o;
+  o.planner = NavPlanner::Neural;
+  o.sample = true;
+  o.seed = seed;
+  o.replan_steps = 1;
+  o.max_steps = 40;
+  std::unique_ptr<Navigator> nav;
+  EXPECT_EQ(Navigator::create(map, o, p.model.get(), p.state.get(), &nav, nullptr), TP_OK);
+  FixedController ctl(Action::TurnLeft);
+  EXPECT_EQ(nav->begin(7, ctl, nullptr), TP_OK);
+  std::vector<int> out;
+  NavStep s;
+  for (int k = 0; k < 40; ++k) {
+    EXPECT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+    out.push_back(s.next_node);
+  }
+  return out;
+}
+
+TEST(Navigator, SamplingIsDeterministicForASeed) {
+  SmallPlanner p(8, 5, 0.05f);  // small weights: a flat A, so samples vary
+  TopoMap map(8, 0);
+  line_map(&map, 8);
+  const std::vector<int> a = sampled_waypoints(p, map, 11);
+  const std::vector<int> b = sampled_waypoints(p, map, 11);
+  const std::vector<int> c = sampled_waypoints(p, map, 12);
+  EXPECT_EQ(a, b);
+  EXPECT_NE(a, c);
+  // more than one distinct waypoint from the same node: it really samples
+  std::vector<int> sorted = a;
+  std::sort(sorted.begin(), sorted.end());
+  EXPECT_GT(std::unique(sorted.begin(), sorted.end()) - sorted.begin(), 2);
+  // argmax (no sampling) always picks the same waypoint from node 0
+  NavigatorOptions o;
+  o.planner = NavPlanner::Neural;
+  o.replan_steps = 1;
+  std::unique_ptr<Navigator> nav;
+  ASSERT_EQ(Navigator::create(map, o, p.model.get(), p.state.get(), &nav, nullptr), TP_OK);
+  FixedController ctl(Action::TurnLeft);
+  ASSERT_EQ(nav->begin(7, ctl, nullptr), TP_OK);
+  NavStep s;
+  ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+  const int first = s.next_node;
+  for (int k = 0; k < 10; ++k) {
+    ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+    EXPECT_EQ(s.next_node, first);
+  }
+}
+
+TEST(Navigator, StepsDoNotAllocate) {
+  SmallPlanner p;
+  TopoMap map(8, 0);
+  line_map(&map, 6);
+  for (NavPlanner planner : {NavPlanner::CustomCost, NavPlanner::Threshold, NavPlanner::Neural}) {
+    NavigatorOptions o;
+    o.planner = planner;
+    o.replan_steps = 2;
+    o.success_radius = 0.0f;
+    std::unique_ptr<Navigator> nav;
+    ASSERT_EQ(Navigator::create(map, o, p.model.get(), p.state.get(), &nav, nullptr), TP_OK);
+    TeleportController ctl;
+    const long before = test::nav_allocations();
+    ASSERT_EQ(nav->begin(5, ctl, nullptr), TP_OK);
+    NodePose pose{0, 0, 0};
+    NavStep s;
+    for (int k = 0; k < 20 && !s.done; ++k) {
+      ASSERT_EQ(nav->step(pose, nullptr, &s, nullptr), TP_OK);
+      if (s.action == Action::Forward) pose = NodePose{s.goal_x, s.goal_y, 0};
+      ASSERT_EQ(map.set_edge(0, 1, 0.9f, true, nullptr), TP_OK);  // new version: re-plan
+    }
+    EXPECT_EQ(test::nav_allocations(), before) << nav_planner_name(planner);
+  }
+}
+
+TEST(Navigator, PlannerNamesRoundTrip) {
+  for (NavPlanner p : {NavPlanner::Neural, NavPlanner::Threshold, NavPlanner::CustomCost, NavPlanner::BellmanFord}) {
+    NavPlanner back;
+    ASSERT_TRUE(parse_nav_planner(nav_planner_name(p), &back));
+    EXPECT_EQ(back, p);
+  }
+  NavPlanner x;
+  EXPECT_FALSE(parse_nav_planner("dijkstra", &x));
+  EXPECT_STREQ(nav_outcome_name(NavOutcome::Stuck), "stuck");
+}
+
+// ---- controllers -------------------------------------------------------------------------------
+
+TEST(PointGoal, VectorInTheRobotFrame) {
+  float g[3];
+  point_goal_vector(NodePose{1, 1, kPi / 2}, 1, 3, g);  // straight ahead, 2 m
+  EXPECT_NEAR(g[0], 2.0f, 1e-6f);
+  EXPECT_NEAR(g[1], 1.0f, 1e-6f);
+  EXPECT_NEAR(g[2], 0.0f, 1e-6f);
+  point_goal_vector(NodePose{0, 0, 0}, 0, -1, g);  // to the right: bearing -90 degrees
+  EXPECT_NEAR(g[1], 0.0f, 1e-6f);
+  EXPECT_NEAR(g[2], -1.0f, 1e-6f);
+  point_goal_vector(NodePose{0, 0, 3.0f}, 0, 0, g);  // on the goal
+  EXPECT_EQ(g[0], 0.0f);
+}
+
+TEST(PursuitController, TurnsTowardTheGoalThenDrivesAndStops) {
+  PursuitController c;
+  Action a;
+  ASSERT_EQ(c.act(NodePose{0, 0, 0}, 2, 0, nullptr, &a, nullptr), TP_OK);
+  EXPECT_EQ(a, Action::Forward);
+  ASSERT_EQ(c.act(NodePose{0, 0, 0}, 0, 2, nullptr, &a, nullptr), TP_OK);
+  EXPECT_EQ(a, Action::TurnLeft);
+  ASSERT_EQ(c.act(NodePose{0, 0, 0}, 0, -2, nullptr, &a, nullptr), TP_OK);
+  EXPECT_EQ(a, Action::TurnRight);
+  ASSERT_EQ(c.act(NodePose{0, 0, 0}, 2 * std::cos(0.07f), 2 * std::sin(0.07f), nullptr, &a, nullptr), TP_OK);
+  EXPECT_EQ(a, Action::Forward);  // 4 degrees off: within half a turn step
+  ASSERT_EQ(c.act(NodePose{0, 0, 0}, 2 * std::cos(0.12f), 2 * std::sin(0.12f), nullptr, &a, nullptr), TP_OK);
+  EXPECT_EQ(a, Action::TurnLeft);  // 7 degrees off
+  ASSERT_EQ(c.act(NodePose{0, 0, 2.0f}, 0.1f, -0.1f, nullptr, &a, nullptr), TP_OK);
+  EXPECT_EQ(a, Action::Stop);
+  EXPECT_EQ(c.act(NodePose{0, 0, 0}, NAN, 0, nullptr, &a, nullptr), TP_ERR_NOT_FINITE);
+  EXPECT_EQ(c.act(NodePose{0, 0, 0}, 1, 0, nullptr, nullptr, nullptr), TP_ERR_NULL_ARGUMENT);
+}
+
+TEST(PolicyController, ArgmaxOfThePolicyWithTheRobotFrameGoal) {
+  PolicyConfig c = PolicyConfig::embedded();
+  test::WeightImage img;
+  ASSERT_TRUE(test::make_weights(c.spec(), 3, 0.05f, &img));
+  std::unique_ptr<Policy> policy;
+  ASSERT_EQ(Policy::load(img.file, &policy, nullptr), TP_OK);
+  std::unique_ptr<PolicyController> ctl;
+  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &ctl, nullptr), TP_OK);
+  std::vector<float> obs(std::size_t(c.channels) * c.image * c.image);
+  Rng rng(4);
+  for (float& v : obs) v = rng.uniform();
+  // the same two steps by hand
+  AlignedBuffer mem = allocate_aligned(policy->workspace_bytes());
+  Arena arena(mem.get(), policy->workspace_bytes());
+  std::vector<float> h(std::size_t(c.hidden), 0.0f);
+  const NodePose pose{0.5f, -1.0f, 0.3f};
+  float goal[3];
+  point_goal_vector(pose, 2.0f, 1.0f, goal);
+  for (int k = 0; k < 2; ++k) {
+    PolicyOutput ref;
+    ASSERT_EQ(policy->step(obs.data(), goal, h.data(), arena, GemmBackend::Eigen, &ref, nullptr), TP_OK);
+    Action a;
+    ASSERT_EQ(ctl->act(pose, 2.0f, 1.0f, obs.data(), &a, nullptr), TP_OK);
+    int best = 0;
+    for (int i = 1; i < kNumActions; ++i)
+      if (ref.logits[i] > ref.logits[best]) best = i;
+    EXPECT_EQ(int(a), best);
+    for (int i = 0; i < kNumActions; ++i) EXPECT_NEAR(ctl->last_output().logits[i], ref.logits[i], 1e-5f);
+    for (int i = 0; i < c.hidden; ++i) ASSERT_NEAR(ctl->hidden()[i], h[std::size_t(i)], 1e-5f);
+  }
+  ctl->reset();
+  for (int i = 0; i < c.hidden; ++i) ASSERT_EQ(ctl->hidden()[i], 0.0f);
+  Action a;
+  EXPECT_EQ(ctl->act(pose, 2.0f, 1.0f, nullptr, &a, nullptr), TP_ERR_NULL_ARGUMENT);
+  obs[7] = NAN;
+  EXPECT_EQ(ctl->act(pose, 2.0f, 1.0f, obs.data(), &a, nullptr), TP_ERR_NOT_FINITE);
+  for (int i = 0; i < c.hidden; ++i) ASSERT_EQ(ctl->hidden()[i], 0.0f);  // unchanged by the bad call
+
+  PolicyConfig explore = PolicyConfig::embedded();
+  explore.goal_dim = 0;
+  test::WeightImage img2;
+  ASSERT_TRUE(test::make_weights(explore.spec(), 3, 0.05f, &img2));
+  std::unique_ptr<Policy> p2;
+  ASSERT_EQ(Policy::load(img2.file, &p2, nullptr), TP_OK);
+  std::unique_ptr<PolicyController> ctl2;
+  EXPECT_EQ(PolicyController::create(*p2, GemmBackend::Eigen, &ctl2, nullptr), TP_ERR_INVALID_ARGUMENT);
+}
+
+#if defined(TOPOPLAN_NAV_WITH_SIM)
+sim::Action to_sim(Action a) {
+  switch (a) {
+    case Action::Forward: return sim::Action::kForward;
+    case Action::TurnLeft: return sim::Action::kTurnLeft;
+    case Action::TurnRight: return sim::Action::kTurnRight;
+    case Action::Stop: return sim::Action::kStop;
+  }
+  return sim::Action::kStop;
+}
+
+// Pursuit + navigator drive the simulator's robot around a wall: an 8 x 6 m room split by a
+// wall with a gap at its top; nodes on both sides and in the gap.
+TEST(NavigatorSim, PursuitReachesTheTargetAroundAWall) {
+  sim::Grid g;
+  g.resize(80, 60, 0.1f);
+  for (int j = 0; j < 60; ++j)
+    for (int i = 0; i < 80; ++i)
+      if (i == 0 || j == 0 || i == 79 || j == 59 || (i == 40 && j < 45)) g.kind[std::size_t(g.index(i, j))] = sim::kWall;
+  std::vector<uint8_t> blocked;
+  sim::inflate(g, 0.1f, &blocked);
+  const NodePose nodes[5] = {{2, 1, 0}, {2.5f, 5, 0}, {4.05f, 5.2f, 0}, {5.5f, 5, 0}, {6, 1, 0}};
+  float e[25] = {0};
+  auto set = [&](int i, int j, float p) { e[i * 5 + j] = e[j * 5 + i] = p; };
+  for (int i = 0; i < 4; ++i) set(i, i + 1, 0.9f);
+  set(0, 4, 0.01f);  // through the wall: an improbable shortcut
+  TopoMap map(8, 0);
+  ASSERT_EQ(map.assign(5, nodes, nullptr, e, nullptr), TP_OK);
+  NavigatorOptions o;
+  o.lambda = 3.0f;  // 0-1-2-3-4 costs about 12.4, the shortcut 4 + 3 * 4.6
+  std::unique_ptr<Navigator> nav;
+  ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+  PursuitController ctl;
+  ASSERT_EQ(nav->begin(4, ctl, nullptr), TP_OK);
+  sim::RobotSpec robot;
+  sim::Pose2 pose{1.5f, 1.0f, 0.0f};
+  NavStep s;
+  int collisions = 0;
+  while (true) {
+    ASSERT_EQ(nav->step(NodePose{pose.x, pose.y, pose.yaw}, nullptr, &s, nullptr), TP_OK);
+    if (s.done) break;
+    collisions += sim::apply_action(g, blocked, robot, sim::ActuationNoise(), nullptr, to_sim(s.action), &pose).collided;
+  }
+  EXPECT_EQ(s.outcome, NavOutcome::Arrived);
+  EXPECT_LT(std::hypot(pose.x - 6.0f, pose.y - 1.0f), 0.2f + 1e-4f);
+  EXPECT_EQ(collisions, 0);
+  EXPECT_LT(nav->steps(), 150);  // about 13 m of driving at 0.25 m per step plus turns
+  // with lambda = 0 the pure-distance plan takes the wrong shortcut and never gets through
+  o.lambda = 0.0f;
+  o.max_steps = 100;
+  ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+  ASSERT_EQ(nav->begin(4, ctl, nullptr), TP_OK);
+  pose = sim::Pose2{1.5f, 1.0f, 0.0f};
+  while (true) {
+    ASSERT_EQ(nav->step(NodePose{pose.x, pose.y, pose.yaw}, nullptr, &s, nullptr), TP_OK);
+    if (s.done) break;
+    sim::apply_action(g, blocked, robot, sim::ActuationNoise(), nullptr, to_sim(s.action), &pose);
+  }
+  EXPECT_EQ(s.outcome, NavOutcome::MaxSteps);
+  EXPECT_LT(pose.x, 4.0f);
+}
+#endif
+
+}  // namespace
+}  // namespace tp
