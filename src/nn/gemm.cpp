@@ -81,7 +81,8 @@ GemmContext::GemmContext(GemmBackend backend) : backend_(backend) {
 GemmContext::~GemmContext() { detail::dnnl_cache_destroy(dnnl_); }
 
 GemmContext::GemmContext(GemmContext&& other) noexcept
-    : backend_(other.backend_), fused_gru_(other.fused_gru_), packed_(std::move(other.packed_)),
+    : backend_(other.backend_), fused_gru_(other.fused_gru_), fused_gru_input_(other.fused_gru_input_),
+      packed_(std::move(other.packed_)),
       dnnl_(std::exchange(other.dnnl_, nullptr)) {
   other.backend_ = GemmBackend::Eigen;
 }
@@ -91,6 +92,7 @@ GemmContext& GemmContext::operator=(GemmContext&& other) noexcept {
     detail::dnnl_cache_destroy(dnnl_);
     backend_ = other.backend_;
     fused_gru_ = other.fused_gru_;
+    fused_gru_input_ = other.fused_gru_input_;
     packed_ = std::move(other.packed_);
     dnnl_ = std::exchange(other.dnnl_, nullptr);
     other.backend_ = GemmBackend::Eigen;
@@ -102,19 +104,33 @@ bool GemmContext::fused_gru() const {
   return fused_gru_ && backend_ == GemmBackend::Dnnl && detail::gru_avx512_supported();
 }
 
-const float* GemmContext::packed_gru_hidden(const float* weight_hh, int hidden) {
-  if (!fused_gru() || !detail::gru_avx512_shape_ok(hidden) || weight_hh == nullptr) return nullptr;
+const float* GemmContext::packed(const float* source, int hidden, int input) {
   for (const PackedWeight& p : packed_) {
-    if (p.source == weight_hh && p.hidden == hidden) return reinterpret_cast<const float*>(p.data.get());
+    if (p.source == source && p.hidden == hidden && p.input == input) return reinterpret_cast<const float*>(p.data.get());
   }
   PackedWeight p;
-  p.source = weight_hh;
+  p.source = source;
   p.hidden = hidden;
-  p.data = allocate_aligned(detail::gru_packed_floats(hidden) * sizeof(float));
+  p.input = input;
+  const std::size_t floats = input == 0 ? detail::gru_packed_floats(hidden) : detail::gru_packed_input_floats(hidden, input);
+  p.data = allocate_aligned(floats * sizeof(float));
   if (!p.data) return nullptr;
-  detail::gru_pack_hidden(weight_hh, hidden, reinterpret_cast<float*>(p.data.get()));
+  float* dst = reinterpret_cast<float*>(p.data.get());
+  if (input == 0) detail::gru_pack_hidden(source, hidden, dst);
+  else detail::gru_pack_input(source, hidden, input, dst);
   packed_.push_back(std::move(p));
   return reinterpret_cast<const float*>(packed_.back().data.get());
+}
+
+const float* GemmContext::packed_gru_hidden(const float* weight_hh, int hidden) {
+  if (!fused_gru() || !detail::gru_avx512_shape_ok(hidden) || weight_hh == nullptr) return nullptr;
+  return packed(weight_hh, hidden, 0);
+}
+
+const float* GemmContext::packed_gru_input(const float* weight_ih, int hidden, int input) {
+  if (!fused_gru() || !fused_gru_input_ || !detail::gru_avx512_shape_ok(hidden) || weight_ih == nullptr || input < 1)
+    return nullptr;
+  return packed(weight_ih, hidden, input);
 }
 
 int GemmContext::cached_shapes() const { return detail::dnnl_cache_size(dnnl_); }

@@ -29,6 +29,17 @@ void gru_pack_hidden(const float* w_hh, int H, float* packed) {
   }
 }
 
+void gru_pack_input(const float* w_ih, int H, int in, float* packed) {
+  for (int q = 0; q < H / 16; ++q) {
+    for (int k = 0; k < in; ++k) {
+      float* dst = packed + (std::size_t(q) * in + k) * 48;
+      for (int g = 0; g < 3; ++g) {
+        for (int u = 0; u < 16; ++u) dst[g * 16 + u] = w_ih[(std::size_t(g) * H + q * 16 + u) * in + k];
+      }
+    }
+  }
+}
+
 #if defined(TP_HAVE_AVX512_KERNEL)
 
 bool gru_avx512_supported() {
@@ -73,70 +84,165 @@ TP_AVX512 inline __m512 tanh16(__m512 x) {
   return _mm512_fnmadd_ps(_mm512_set1_ps(2.0f), reciprocal16(_mm512_add_ps(one, e)), one);
 }
 
-// ROWS rows x 16 units: the r, z, n pre-activations in 3 * ROWS registers, then the gates
+constexpr int kMaxRows = 6;  // 18 accumulators + 3 weight vectors + a broadcast in registers
+constexpr int kDepth = 128;  // inputs per pass: a 16-unit panel slice (24 KB) stays in L1
+
+// ROWS rows x 16 units over inputs [k0, k1): the r, z, n pre-activations in 3 * ROWS registers,
+// started from the bias (k0 == 0) or the partial sums; at the end of the inputs, the gates
 template <int ROWS>
-TP_AVX512 void step_block(const float* packed, const float* bias_hh, const float* gi, const float* h_prev,
-                          float* h_out, int H) {
+TP_AVX512 void step_block(const float* panel, const float* bias_hh, const float* gi, const float* h_prev,
+                          float* h_out, float* partial, int H, int u0, int k0, int k1) {
+  __m512 acc[ROWS][3];
+  for (int r = 0; r < ROWS; ++r) {
+    for (int g = 0; g < 3; ++g) {
+      acc[r][g] = k0 == 0 ? _mm512_loadu_ps(bias_hh + g * H + u0) : _mm512_loadu_ps(partial + r * 48 + g * 16);
+    }
+  }
+  const float* w = panel + std::size_t(k0) * 48;
+  for (int k = k0; k < k1; ++k, w += 48) {
+    const __m512 w0 = _mm512_loadu_ps(w), w1 = _mm512_loadu_ps(w + 16), w2 = _mm512_loadu_ps(w + 32);
+    for (int r = 0; r < ROWS; ++r) {
+      const __m512 a = _mm512_set1_ps(h_prev[std::size_t(r) * H + k]);
+      acc[r][0] = _mm512_fmadd_ps(a, w0, acc[r][0]);
+      acc[r][1] = _mm512_fmadd_ps(a, w1, acc[r][1]);
+      acc[r][2] = _mm512_fmadd_ps(a, w2, acc[r][2]);
+    }
+  }
+  if (k1 < H) {
+    for (int r = 0; r < ROWS; ++r)
+      for (int g = 0; g < 3; ++g) _mm512_storeu_ps(partial + r * 48 + g * 16, acc[r][g]);
+    return;
+  }
+  for (int r = 0; r < ROWS; ++r) {
+    const float* x = gi + std::size_t(r) * 3 * H;
+    // PyTorch: r, z gates; the reset gate scales W_hn h + b_hn; h' = n + z (h - n)
+    const __m512 rg = sigmoid16(_mm512_add_ps(_mm512_loadu_ps(x + u0), acc[r][0]));
+    const __m512 zg = sigmoid16(_mm512_add_ps(_mm512_loadu_ps(x + H + u0), acc[r][1]));
+    const __m512 ng = tanh16(_mm512_fmadd_ps(rg, acc[r][2], _mm512_loadu_ps(x + 2 * H + u0)));
+    const __m512 hp = _mm512_loadu_ps(h_prev + std::size_t(r) * H + u0);
+    _mm512_storeu_ps(h_out + std::size_t(r) * H + u0, _mm512_fmadd_ps(zg, _mm512_sub_ps(hp, ng), ng));
+  }
+}
+
+using BlockFn = void (*)(const float*, const float*, const float*, const float*, float*, float*, int, int, int, int);
+
+// The whole layer step: r and z accumulate the input and the hidden products together, the
+// candidate keeps W_in x and W_hn h apart (the reset gate scales the latter only). Inputs
+// [0, in) come from x, [in, in + H) from h_prev; passes of kDepth inputs keep a panel slice in L1.
+template <int ROWS>
+TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih, const float* bhh,
+                           const float* x, int ldx, const float* h_prev, float* h_out, float* partial,
+                           int H, int in, int u0, int k0, int k1) {
+  __m512 acc[ROWS][4];  // r, z, W_in x, W_hn h
+  if (k0 == 0) {
+    const __m512 r0 = _mm512_add_ps(_mm512_loadu_ps(bih + u0), _mm512_loadu_ps(bhh + u0));
+    const __m512 z0 = _mm512_add_ps(_mm512_loadu_ps(bih + H + u0), _mm512_loadu_ps(bhh + H + u0));
+    const __m512 i0 = _mm512_loadu_ps(bih + 2 * H + u0), h0 = _mm512_loadu_ps(bhh + 2 * H + u0);
+    for (int r = 0; r < ROWS; ++r) {
+      acc[r][0] = r0;
+      acc[r][1] = z0;
+      acc[r][2] = i0;
+      acc[r][3] = h0;
+    }
+  } else {
+    for (int r = 0; r < ROWS; ++r)
+      for (int g = 0; g < 4; ++g) acc[r][g] = _mm512_loadu_ps(partial + r * 64 + g * 16);
+  }
+  const int kx = k1 < in ? k1 : in;
+  const float* w = pih + std::size_t(k0) * 48;
+  for (int k = k0; k < kx; ++k, w += 48) {
+    const __m512 w0 = _mm512_loadu_ps(w), w1 = _mm512_loadu_ps(w + 16), w2 = _mm512_loadu_ps(w + 32);
+    for (int r = 0; r < ROWS; ++r) {
+      const __m512 a = _mm512_set1_ps(x[std::size_t(r) * ldx + k]);
+      acc[r][0] = _mm512_fmadd_ps(a, w0, acc[r][0]);
+      acc[r][1] = _mm512_fmadd_ps(a, w1, acc[r][1]);
+      acc[r][2] = _mm512_fmadd_ps(a, w2, acc[r][2]);
+    }
+  }
+  const int kh0 = k0 > in ? k0 : in;
+  w = phh + std::size_t(kh0 - in) * 48;
+  for (int k = kh0; k < k1; ++k, w += 48) {
+    const __m512 w0 = _mm512_loadu_ps(w), w1 = _mm512_loadu_ps(w + 16), w2 = _mm512_loadu_ps(w + 32);
+    for (int r = 0; r < ROWS; ++r) {
+      const __m512 a = _mm512_set1_ps(h_prev[std::size_t(r) * H + (k - in)]);
+      acc[r][0] = _mm512_fmadd_ps(a, w0, acc[r][0]);
+      acc[r][1] = _mm512_fmadd_ps(a, w1, acc[r][1]);
+      acc[r][3] = _mm512_fmadd_ps(a, w2, acc[r][3]);
+    }
+  }
+  if (k1 < in + H) {
+    for (int r = 0; r < ROWS; ++r)
+      for (int g = 0; g < 4; ++g) _mm512_storeu_ps(partial + r * 64 + g * 16, acc[r][g]);
+    return;
+  }
+  for (int r = 0; r < ROWS; ++r) {
+    const __m512 rg = sigmoid16(acc[r][0]);
+    const __m512 zg = sigmoid16(acc[r][1]);
+    const __m512 ng = tanh16(_mm512_fmadd_ps(rg, acc[r][3], acc[r][2]));
+    const __m512 hp = _mm512_loadu_ps(h_prev + std::size_t(r) * H + u0);
+    _mm512_storeu_ps(h_out + std::size_t(r) * H + u0, _mm512_fmadd_ps(zg, _mm512_sub_ps(hp, ng), ng));
+  }
+}
+
+using LayerFn = void (*)(const float*, const float*, const float*, const float*, const float*, int, const float*,
+                         float*, float*, int, int, int, int, int);
+constexpr int kMaxLayerRows = 5;  // 20 accumulators + 3 weight vectors + a broadcast
+
+}  // namespace
+
+TP_AVX512 void gru_layer_step_avx512(const float* packed_ih, const float* bias_ih, const float* packed_hh,
+                                     const float* bias_hh, const float* x, int ldx, const float* h_prev,
+                                     float* h_out, float* partial, int batch, int H, int in) {
+  static constexpr LayerFn kBlocks[kMaxLayerRows + 1] = {nullptr, layer_block<1>, layer_block<2>,
+                                                         layer_block<3>, layer_block<4>, layer_block<5>};
+  const int blocks = (batch + kMaxLayerRows - 1) / kMaxLayerRows;
+  if (blocks == 0) return;
+  const int base = batch / blocks, extra = batch % blocks;
   for (int q = 0; q < H / 16; ++q) {
-    const int u0 = q * 16;
-    const __m512 br = _mm512_loadu_ps(bias_hh + u0), bz = _mm512_loadu_ps(bias_hh + H + u0),
-                 bn = _mm512_loadu_ps(bias_hh + 2 * H + u0);
-    __m512 acc[ROWS][3];
-    for (int r = 0; r < ROWS; ++r) {
-      acc[r][0] = br;
-      acc[r][1] = bz;
-      acc[r][2] = bn;
-    }
-    const float* w = packed + std::size_t(q) * H * 48;
-    for (int k = 0; k < H; ++k, w += 48) {
-      const __m512 w0 = _mm512_loadu_ps(w), w1 = _mm512_loadu_ps(w + 16), w2 = _mm512_loadu_ps(w + 32);
-      for (int r = 0; r < ROWS; ++r) {
-        const __m512 a = _mm512_set1_ps(h_prev[std::size_t(r) * H + k]);
-        acc[r][0] = _mm512_fmadd_ps(a, w0, acc[r][0]);
-        acc[r][1] = _mm512_fmadd_ps(a, w1, acc[r][1]);
-        acc[r][2] = _mm512_fmadd_ps(a, w2, acc[r][2]);
+    const float* pih = packed_ih + std::size_t(q) * in * 48;
+    const float* phh = packed_hh + std::size_t(q) * H * 48;
+    for (int k0 = 0; k0 < in + H; k0 += kDepth) {
+      const int k1 = k0 + kDepth < in + H ? k0 + kDepth : in + H;
+      int row = 0;
+      for (int b = 0; b < blocks; ++b) {
+        const int rows = base + (b < extra ? 1 : 0);
+        kBlocks[rows](pih, phh, bias_ih, bias_hh, x + std::size_t(row) * ldx, ldx, h_prev + std::size_t(row) * H,
+                      h_out + std::size_t(row) * H, partial + std::size_t(row) * 64, H, in, q * 16, k0, k1);
+        row += rows;
       }
-    }
-    for (int r = 0; r < ROWS; ++r) {
-      const float* x = gi + std::size_t(r) * 3 * H;
-      // PyTorch: r, z gates; the reset gate scales W_hn h + b_hn; h' = n + z (h - n)
-      const __m512 rg = sigmoid16(_mm512_add_ps(_mm512_loadu_ps(x + u0), acc[r][0]));
-      const __m512 zg = sigmoid16(_mm512_add_ps(_mm512_loadu_ps(x + H + u0), acc[r][1]));
-      const __m512 ng = tanh16(_mm512_fmadd_ps(rg, acc[r][2], _mm512_loadu_ps(x + 2 * H + u0)));
-      const __m512 hp = _mm512_loadu_ps(h_prev + std::size_t(r) * H + u0);
-      _mm512_storeu_ps(h_out + std::size_t(r) * H + u0, _mm512_fmadd_ps(zg, _mm512_sub_ps(hp, ng), ng));
     }
   }
 }
 
-}  // namespace
-
 TP_AVX512 void gru_step_avx512(const float* packed, const float* bias_hh, const float* gi, const float* h_prev,
-                               float* h_out, int batch, int H) {
-  // blocks of 6 rows: 18 accumulators + 3 weight vectors + a broadcast stay in registers
-  // (GCC spills with 8 rows)
-  int b = 0;
-  for (; b + 6 <= batch; b += 6) {
-    step_block<6>(packed, bias_hh, gi + std::size_t(b) * 3 * H, h_prev + std::size_t(b) * H,
-                  h_out + std::size_t(b) * H, H);
-  }
-  const float* g = gi + std::size_t(b) * 3 * H;
-  const float* hp = h_prev + std::size_t(b) * H;
-  float* ho = h_out + std::size_t(b) * H;
-  switch (batch - b) {
-    case 5: step_block<5>(packed, bias_hh, g, hp, ho, H); break;
-    case 4: step_block<4>(packed, bias_hh, g, hp, ho, H); break;
-    case 3: step_block<3>(packed, bias_hh, g, hp, ho, H); break;
-    case 2: step_block<2>(packed, bias_hh, g, hp, ho, H); break;
-    case 1: step_block<1>(packed, bias_hh, g, hp, ho, H); break;
-    default: break;
+                               float* h_out, float* partial, int batch, int H) {
+  static constexpr BlockFn kBlocks[kMaxRows + 1] = {nullptr,         step_block<1>, step_block<2>, step_block<3>,
+                                                    step_block<4>, step_block<5>, step_block<6>};
+  // rows split into near-equal blocks of at most 6 (32 rows: 6, 6, 5, 5, 5, 5)
+  const int blocks = (batch + kMaxRows - 1) / kMaxRows;
+  if (blocks == 0) return;
+  const int base = batch / blocks, extra = batch % blocks;
+  for (int q = 0; q < H / 16; ++q) {
+    const float* panel = packed + std::size_t(q) * H * 48;
+    for (int k0 = 0; k0 < H; k0 += kDepth) {
+      const int k1 = k0 + kDepth < H ? k0 + kDepth : H;
+      int row = 0;
+      for (int b = 0; b < blocks; ++b) {
+        const int rows = base + (b < extra ? 1 : 0);
+        kBlocks[rows](panel, bias_hh, gi + std::size_t(row) * 3 * H, h_prev + std::size_t(row) * H,
+                      h_out + std::size_t(row) * H, partial + std::size_t(row) * 48, H, q * 16, k0, k1);
+        row += rows;
+      }
+    }
   }
 }
 
 #else
 
 bool gru_avx512_supported() { return false; }
-void gru_step_avx512(const float*, const float*, const float*, const float*, float*, int, int) {}
+void gru_step_avx512(const float*, const float*, const float*, const float*, float*, float*, int, int) {}
+void gru_layer_step_avx512(const float*, const float*, const float*, const float*, const float*, int, const float*,
+                           float*, float*, int, int, int) {}
 
 #endif
 

@@ -19,8 +19,18 @@ inline std::size_t gru_packed_floats(int hidden) { return std::size_t(3) * hidde
 // w_hh: PyTorch [3H x H], gates r, z, n.
 void gru_pack_hidden(const float* w_hh, int hidden, float* packed);
 // h_out[batch x H] = GRU gates from gi [batch x 3H] (W_i x + b_i) and h_prev W_hh^T + b_hh.
-// h_out must not alias h_prev.
+// h_out must not alias h_prev; partial: scratch of gru_step_partial_floats(batch) floats.
 void gru_step_avx512(const float* packed, const float* bias_hh, const float* gi, const float* h_prev,
-                     float* h_out, int batch, int hidden);
+                     float* h_out, float* partial, int batch, int hidden);
+inline std::size_t gru_step_partial_floats(int batch) { return std::size_t(64) * batch; }
+
+// The whole step of a layer without a separate input projection: W_ih packed the same way
+// (gru_pack_input, [3H x in] PyTorch -> 16-unit blocks of [in x 48]); x [batch x in] with row
+// stride ldx. Same aliasing rule and partial scratch as gru_step_avx512.
+inline std::size_t gru_packed_input_floats(int hidden, int input) { return std::size_t(3) * hidden * input; }
+void gru_pack_input(const float* w_ih, int hidden, int input, float* packed);
+void gru_layer_step_avx512(const float* packed_ih, const float* bias_ih, const float* packed_hh,
+                           const float* bias_hh, const float* x, int ldx, const float* h_prev, float* h_out,
+                           float* partial, int batch, int hidden, int input);
 
 }  // namespace tp::detail

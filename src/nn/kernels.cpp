@@ -111,7 +111,8 @@ std::size_t gru_sequence_scratch_floats(int hidden, int steps, int batch, int pr
   // gi for the projected steps + gh for one step, each rounded to the arena alignment
   const std::size_t align = Arena::kAlignment / sizeof(float);
   auto round = [&](std::size_t n) { return (n + align - 1) / align * align; };
-  return round(std::size_t(3) * hidden * projected * batch) + round(std::size_t(3) * hidden * batch);
+  return round(std::size_t(3) * hidden * projected * batch) + round(std::size_t(3) * hidden * batch) +
+         round(detail::gru_step_partial_floats(batch));
 }
 
 void gru_layer_sequence(GemmContext& context, const GruLayerWeights& w, MatView x, int steps,
@@ -122,7 +123,8 @@ void gru_layer_sequence(GemmContext& context, const GruLayerWeights& w, MatView 
   const int chunk = proj_chunk > 0 ? std::min(proj_chunk, steps) : steps;
   float* gi = arena.floats(std::size_t(3) * H * chunk * batch);
   float* gh = arena.floats(std::size_t(3) * H * batch);
-  if (gi == nullptr || gh == nullptr) return;
+  float* partial = arena.floats(detail::gru_step_partial_floats(batch));
+  if (gi == nullptr || gh == nullptr || partial == nullptr) return;
 
   GemmArgs proj;  // gi = x W_ih^T + b_ih for `chunk` steps at a time
   proj.n = 3 * H;
@@ -146,7 +148,26 @@ void gru_layer_sequence(GemmContext& context, const GruLayerWeights& w, MatView 
 
   // the fused AVX-512 step of the host backend (product with W_hh and gates in one pass)
   const float* packed = context.packed_gru_hidden(w.weight_hh.data, H);
+  const float* packed_in = packed != nullptr ? context.packed_gru_input(w.weight_ih.data, H, in) : nullptr;
   const float* h_prev = h.data;
+  if (packed_in != nullptr) {
+    // the whole step fused, input product included: no projection pass. An output that
+    // overwrites the input goes through gh first (the kernel reads x_s for every unit block).
+    const bool alias = y.data != nullptr && y.data == x.data;
+    for (int s = 0; s < steps; ++s) {
+      float* h_out = alias ? gh : y.data != nullptr ? y.row(s * batch) : (h_prev == h.data ? gh : h.data);
+      detail::gru_layer_step_avx512(packed_in, w.bias_ih, packed, w.bias_hh, x.row(s * batch), x.cols, h_prev, h_out,
+                                    partial, batch, H, in);
+      if (alias) {
+        std::memcpy(y.row(s * batch), h_out, sizeof(float) * std::size_t(batch) * H);
+        h_prev = y.row(s * batch);
+      } else {
+        h_prev = h_out;
+      }
+    }
+    if (h_prev != h.data) std::memcpy(h.data, h_prev, sizeof(float) * std::size_t(batch) * H);
+    return;
+  }
   for (int s = 0; s < steps; ++s) {
     const int slot = s % chunk;
     if (slot == 0) {
@@ -159,7 +180,7 @@ void gru_layer_sequence(GemmContext& context, const GruLayerWeights& w, MatView 
     if (packed != nullptr) {
       // the fused kernel must not write its input: without y, alternate between h and gh
       float* h_out = y.data != nullptr ? y.row(s * batch) : (h_prev == h.data ? gh : h.data);
-      detail::gru_step_avx512(packed, w.bias_hh, gi_step, h_prev, h_out, batch, H);
+      detail::gru_step_avx512(packed, w.bias_hh, gi_step, h_prev, h_out, partial, batch, H);
       h_prev = h_out;
       continue;
     }

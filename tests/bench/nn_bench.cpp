@@ -62,6 +62,7 @@ void BM_GruLayer(benchmark::State& state) {
   tp::Arena arena(mem.get(), tp::gru_sequence_scratch_floats(H, steps, batch) * 4 + 256);
   tp::GemmContext context(backend);
   context.set_fused_gru(state.range(2) != 0);
+  context.set_fused_gru_input(state.range(2) == 2);
   for (auto _ : state) {
     tp::gru_layer_sequence(context, w, {x.data(), steps * batch, H}, steps, batch, {h.data(), batch, H},
                            {y.data(), steps * batch, H}, arena);
@@ -70,11 +71,12 @@ void BM_GruLayer(benchmark::State& state) {
   const double flops = 2.0 * 2 * steps * batch * H * 3.0 * H;
   state.counters["GFLOP/s"] = benchmark::Counter(flops, benchmark::Counter::kIsIterationInvariantRate,
                                                  benchmark::Counter::kIs1000);
-  state.SetLabel(std::string(tp::gemm_backend_name(backend)) + (context.fused_gru() ? " fused" : ""));
+  state.SetLabel(std::string(tp::gemm_backend_name(backend)) +
+                 (context.fused_gru() ? state.range(2) == 2 ? " fused step" : " fused recurrence" : ""));
 }
-// args: backend, H, fused AVX-512 step allowed
-BENCHMARK(BM_GruLayer)->Args({0, 256, 0})->Args({1, 256, 0})->Args({1, 256, 1})->Args({0, 64, 0})
-    ->Args({1, 64, 0})->Args({1, 64, 1});
+// args: backend, H, fused AVX-512 kernel (0 off, 1 recurrence, 2 whole step)
+BENCHMARK(BM_GruLayer)->Args({0, 256, 0})->Args({1, 256, 0})->Args({1, 256, 1})->Args({1, 256, 2})
+    ->Args({0, 64, 0})->Args({1, 64, 0})->Args({1, 64, 1})->Args({1, 64, 2});
 
 void BM_PairMessages(benchmark::State& state) {
   const int n = 32, m = int(state.range(0));

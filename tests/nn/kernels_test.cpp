@@ -115,31 +115,35 @@ TEST_P(KernelTest, SequenceMatchesPyTorchSemantics) {
 // hidden sizes that are multiples of 16 take the fused AVX-512 step on the host backend (where
 // the CPU has it); batches of 1..19 rows cover the 8-row blocks and every tail
 TEST_P(KernelTest, FusedRecurrenceMatchesPyTorchSemantics) {
-  for (bool fused : {true, false}) {
+  for (int fused : {2, 1, 0}) {
     for (int batch : {1, 3, 8, 19}) {
-      for (bool with_y : {true, false}) {
-        const int H = 32, in = 20, steps = 4;
+      for (int mode : {0, 1, 2}) {  // 0: with y, 1: without y, 2: y overwrites x (in == H)
+        const int H = 32, in = mode == 2 ? H : 20, steps = 4;
         auto wih = test::random_floats(3 * H * in, 40), whh = test::random_floats(3 * H * H, 41, -0.3f, 0.3f);
         auto bih = test::random_floats(3 * H, 42), bhh = test::random_floats(3 * H, 43);
         auto x = test::random_floats(std::size_t(steps) * batch * in, 44, -3.0f, 3.0f);
         auto h0 = test::random_floats(std::size_t(batch) * H, 45);
         GruLayerWeights w{{wih.data(), 3 * H, in}, {whh.data(), 3 * H, H}, bih.data(), bhh.data()};
-        std::vector<float> h = h0, y(std::size_t(steps) * batch * H);
+        std::vector<float> h = h0, xin = x, ybuf(std::size_t(steps) * batch * H);
+        float* y = mode == 2 ? xin.data() : ybuf.data();
         std::vector<uint8_t> mem(gru_sequence_scratch_floats(H, steps, batch) * 4 + 128);
         Arena arena(mem.data(), mem.size());
         GemmContext context(GetParam());
-        context.set_fused_gru(fused);
-        gru_layer_sequence(context, w, {x.data(), steps * batch, in}, steps, batch, {h.data(), batch, H},
-                           with_y ? MutMatView{y.data(), steps * batch, H} : MutMatView{}, arena);
+        context.set_fused_gru(fused > 0);
+        context.set_fused_gru_input(fused == 2);
+        gru_layer_sequence(context, w, {xin.data(), steps * batch, in}, steps, batch, {h.data(), batch, H},
+                           mode != 1 ? MutMatView{y, steps * batch, H} : MutMatView{}, arena);
         for (int b = 0; b < batch; ++b) {
           std::vector<double> ref(h0.begin() + b * H, h0.begin() + (b + 1) * H);
           for (int s = 0; s < steps; ++s) {
             reference_gru_step(wih, whh, bih, bhh, in, H, &x[(std::size_t(s) * batch + b) * in], &ref);
-            if (with_y) {
+            if (mode != 1) {
               for (int u = 0; u < H; ++u) ASSERT_NEAR(y[(std::size_t(s) * batch + b) * H + u], ref[u], 2e-5);
             }
           }
-          for (int u = 0; u < H; ++u) ASSERT_NEAR(h[b * H + u], ref[u], 2e-5) << "batch " << batch << " fused " << fused;
+          for (int u = 0; u < H; ++u) {
+            ASSERT_NEAR(h[b * H + u], ref[u], 2e-5) << "batch " << batch << " fused " << fused << " mode " << mode;
+          }
         }
       }
     }

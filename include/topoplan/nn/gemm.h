@@ -80,17 +80,23 @@ class GemmContext {
   // path does not apply (Eigen backend, another CPU, hidden size not a multiple of 16, or
   // set_fused_gru(false)); gru_layer_sequence() then uses gemm() and gru_gates().
   const float* packed_gru_hidden(const float* weight_hh, int hidden);
+  // The same for W_ih [3H x input]: with it the input product joins the fused step too (no
+  // separate input projection). Null unless fused_gru() and fused_gru_input are on.
+  const float* packed_gru_input(const float* weight_ih, int hidden, int input);
   void set_fused_gru(bool enabled) { fused_gru_ = enabled; }
+  void set_fused_gru_input(bool enabled) { fused_gru_input_ = enabled; }
   bool fused_gru() const;
 
  private:
   struct PackedWeight {
     const float* source = nullptr;
-    int hidden = 0;
+    int hidden = 0, input = 0;  // input 0: a W_hh
     AlignedBuffer data;
   };
+  const float* packed(const float* source, int hidden, int input);
   GemmBackend backend_;
   bool fused_gru_ = true;
+  bool fused_gru_input_ = true;
   std::vector<PackedWeight> packed_;
   DnnlGemmCache* dnnl_ = nullptr;  // owned; defined in gemm_dnnl.cpp
 };

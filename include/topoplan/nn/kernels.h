@@ -44,7 +44,7 @@ struct GruLayerWeights {
 // y may alias x when in == H (the input projection of all steps is done before the recurrence).
 // proj_chunk > 0 projects the input `proj_chunk` steps at a time instead of all at once (so the
 // product shapes do not depend on `steps`; a oneDNN context then needs no new primitive).
-// If the arena cannot supply the scratch (3H * (steps + 1) * batch floats), h and y are left
+// If the arena cannot supply the scratch (about 3H * (steps + 1) * batch floats), h and y are left
 // untouched; callers size their arena with gru_sequence_scratch_floats().
 void gru_layer_sequence(GemmBackend backend, const GruLayerWeights& w, MatView x, int steps,
                         int batch, MutMatView h, MutMatView y, Arena& arena);
