@@ -49,6 +49,7 @@ Status Env::load_world(uint64_t world_seed, ErrorDetail* detail) {
   world_ = std::move(w);
   blocked_ = std::move(blocked);
   free_cells_ = std::move(free_cells);
+  solver_.init(world_.grid, blocked_);
   return TP_OK;
 }
 
@@ -100,7 +101,7 @@ Status Env::reset(ErrorDetail* detail) {
     std::vector<int> cand;
     for (int attempt = 0; attempt < 50 && !found; ++attempt) {
       goal_ = cell_pose(free_cells_[rng_.below(uint32_t(free_cells_.size()))]);
-      geodesic_field(g, blocked_, goal_.x, goal_.y, &field_);
+      solver_.solve(goal_.x, goal_.y, &field_);
       cand.clear();
       for (int k : free_cells_) {
         const float d = field_.dist[size_t(k)];

@@ -111,6 +111,7 @@ class Env {
   std::vector<uint8_t> blocked_;
   std::vector<int> free_cells_;
   DistanceField field_;
+  GeodesicSolver solver_;
   Coverage coverage_;
   Renderer renderer_;
   Rng rng_;

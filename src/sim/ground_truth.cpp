@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <queue>
 
 namespace tp::sim {
 
@@ -52,53 +51,79 @@ float DistanceField::at(float x, float y) const {
   return best;
 }
 
-void geodesic_field(const Grid& g, const std::vector<uint8_t>& blocked, float sx, float sy,
-                    DistanceField* out) {
-  out->width = g.width;
-  out->height = g.height;
-  out->resolution = g.resolution;
-  out->origin_x = g.origin_x;
-  out->origin_y = g.origin_y;
-  out->dist.assign(size_t(g.width) * size_t(g.height), DistanceField::kInf);
-  int si, sj;
-  g.cell_of(sx, sy, &si, &sj);
-  if (!g.in_bounds(si, sj)) return;
-  const float res = g.resolution;
-  struct Move { int di, dj; float cost; int ai, aj, bi, bj; };  // a, b: cells that must be free
-  std::vector<Move> moves;
+void GeodesicSolver::init(const Grid& g, const std::vector<uint8_t>& blocked) {
+  width_ = g.width;
+  height_ = g.height;
+  res_ = g.resolution;
+  ox_ = g.origin_x;
+  oy_ = g.origin_y;
+  // 16 moves: axis, diagonal, knight; a and b are the cells the move's segment crosses
+  struct Move { int di, dj, ai, aj, bi, bj; };
+  Move mv[16];
+  int n = 0;
   for (int dj = -2; dj <= 2; ++dj)
     for (int di = -2; di <= 2; ++di) {
       const int ai = std::abs(di), aj = std::abs(dj);
       const int sgi = (di > 0) - (di < 0), sgj = (dj > 0) - (dj < 0);
       if ((ai == 0 && aj == 0) || (ai == 2 && aj != 1) || (aj == 2 && ai != 1)) continue;
-      Move m{di, dj, res * std::sqrt(float(di * di + dj * dj)), 0, 0, 0, 0};
-      if (ai == 1 && aj == 1) { m.ai = di; m.aj = 0; m.bi = 0; m.bj = dj; }
-      else if (ai == 1 && aj == 2) { m.ai = 0; m.aj = sgj; m.bi = di; m.bj = sgj; }
-      else if (ai == 2 && aj == 1) { m.ai = sgi; m.aj = 0; m.bi = sgi; m.bj = dj; }
-      else { m.ai = di; m.aj = dj; m.bi = di; m.bj = dj; }
-      moves.push_back(m);
+      Move m{di, dj, di, dj, di, dj};
+      if (ai == 1 && aj == 1) m = {di, dj, di, 0, 0, dj};
+      else if (ai == 1 && aj == 2) m = {di, dj, 0, sgj, di, sgj};
+      else if (ai == 2 && aj == 1) m = {di, dj, sgi, 0, sgi, dj};
+      delta_[n] = dj * g.width + di;
+      cost_[n] = g.resolution * std::sqrt(float(di * di + dj * dj));
+      mv[n++] = m;
     }
-  using Item = std::pair<float, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap;
-  out->dist[size_t(g.index(si, sj))] = 0.0f;
-  heap.push({0.0f, g.index(si, sj)});
   auto free_at = [&](int i, int j) { return g.in_bounds(i, j) && !blocked[size_t(g.index(i, j))]; };
-  while (!heap.empty()) {
-    const auto [d, k] = heap.top();
-    heap.pop();
-    if (d > out->dist[size_t(k)]) continue;
-    const int i = k % g.width, j = k / g.width;
-    for (const Move& m : moves) {
-      const int ni = i + m.di, nj = j + m.dj;
-      if (!free_at(ni, nj) || !free_at(i + m.ai, j + m.aj) || !free_at(i + m.bi, j + m.bj)) continue;
-      const float nd = d + m.cost;
-      const size_t nk = size_t(g.index(ni, nj));
-      if (nd < out->dist[nk]) {
-        out->dist[nk] = nd;
-        heap.push({nd, int(nk)});
+  moves_.assign(size_t(g.width) * size_t(g.height), 0);
+  for (int j = 0; j < g.height; ++j)
+    for (int i = 0; i < g.width; ++i) {
+      uint16_t bits = 0;
+      for (int m = 0; m < 16; ++m)
+        if (free_at(i + mv[m].di, j + mv[m].dj) && free_at(i + mv[m].ai, j + mv[m].aj) && free_at(i + mv[m].bi, j + mv[m].bj))
+          bits = uint16_t(bits | (1u << m));
+      moves_[size_t(g.index(i, j))] = bits;
+    }
+  heap_.reserve(moves_.size());
+}
+
+void GeodesicSolver::solve(float sx, float sy, DistanceField* out) {
+  out->width = width_;
+  out->height = height_;
+  out->resolution = res_;
+  out->origin_x = ox_;
+  out->origin_y = oy_;
+  out->dist.assign(size_t(width_) * size_t(height_), DistanceField::kInf);
+  const int si = int(std::floor((sx - ox_) / res_)), sj = int(std::floor((sy - oy_) / res_));
+  if (si < 0 || sj < 0 || si >= width_ || sj >= height_) return;
+  float* dist = out->dist.data();
+  auto greater = [](const std::pair<float, int>& a, const std::pair<float, int>& b) { return a.first > b.first; };
+  heap_.clear();
+  const int s = sj * width_ + si;
+  dist[s] = 0.0f;
+  heap_.push_back({0.0f, s});
+  while (!heap_.empty()) {
+    std::pop_heap(heap_.begin(), heap_.end(), greater);
+    const auto [d, k] = heap_.back();
+    heap_.pop_back();
+    if (d > dist[k]) continue;
+    for (unsigned bits = moves_[size_t(k)]; bits; bits &= bits - 1) {
+      const int m = __builtin_ctz(bits);
+      const int nk = k + delta_[m];
+      const float nd = d + cost_[m];
+      if (nd < dist[nk]) {
+        dist[nk] = nd;
+        heap_.push_back({nd, nk});
+        std::push_heap(heap_.begin(), heap_.end(), greater);
       }
     }
   }
+}
+
+void geodesic_field(const Grid& g, const std::vector<uint8_t>& blocked, float sx, float sy, DistanceField* out) {
+  GeodesicSolver solver;
+  solver.init(g, blocked);
+  solver.solve(sx, sy, out);
 }
 
 namespace {

@@ -33,9 +33,25 @@ struct DistanceField {
   }
 };
 
-// Dijkstra from the cell containing (sx, sy). Scratch is reused between calls.
+// Dijkstra from the cell containing (sx, sy).
 void geodesic_field(const Grid& grid, const std::vector<uint8_t>& blocked, float sx, float sy,
                     DistanceField* out);
+
+// The same fields, faster when many are computed on one world (one per episode): the allowed
+// moves of every cell are found once, the heap is kept between calls.
+class GeodesicSolver {
+ public:
+  void init(const Grid& grid, const std::vector<uint8_t>& blocked);
+  void solve(float sx, float sy, DistanceField* out);
+
+ private:
+  int width_ = 0, height_ = 0;
+  float res_ = 0.1f, ox_ = 0, oy_ = 0;
+  std::vector<uint16_t> moves_;  // bit m: move m allowed from this cell
+  int delta_[16];
+  float cost_[16];
+  std::vector<std::pair<float, int>> heap_;
+};
 
 // True when the segment between the two points crosses no sight-blocking cell (walls, tall
 // obstacles; low obstacles do not block). Symmetric by construction.

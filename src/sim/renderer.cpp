@@ -215,15 +215,18 @@ void Renderer::draw_face(const World& w, const Face& f, int id) {
       const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
       const __m256i vid = _mm256_set1_epi32(id);
       const __m256i lanei = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+      // blend + plain stores (masked stores are slow): lanes outside the span or farther keep
+      // their old values; rows are padded to a multiple of 8, so full-width access is safe
       for (int i = i0; i < i1; i += 8) {
         const __m256i limit = _mm256_set1_epi32(i1 - i);
         const __m256i inside = _mm256_cmpgt_epi32(limit, lanei);
         const __m256 iz = _mm256_fmadd_ps(va, _mm256_add_ps(_mm256_set1_ps(float(i)), lane), _mm256_set1_ps(base));
-        const __m256 old = _mm256_loadu_ps(zrow + i);  // rows are padded to a multiple of 8
+        const __m256 old = _mm256_loadu_ps(zrow + i);
         const __m256 closer = _mm256_and_ps(_mm256_cmp_ps(iz, old, _CMP_GT_OQ), _mm256_castsi256_ps(inside));
-        const __m256i m = _mm256_castps_si256(closer);
-        _mm256_maskstore_ps(zrow + i, m, iz);
-        _mm256_maskstore_epi32(irow + i, m, vid);
+        _mm256_storeu_ps(zrow + i, _mm256_blendv_ps(old, iz, closer));
+        const __m256i oid = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(irow + i));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(irow + i),
+                            _mm256_castps_si256(_mm256_blendv_ps(_mm256_castsi256_ps(oid), _mm256_castsi256_ps(vid), closer)));
       }
       continue;
     }

@@ -169,7 +169,7 @@ constexpr float kTexelsPerMetre = 16.0f;  // textures repeat every 2 m
 void World::build_faces_from_grid() {
   const Grid& g = grid;
   const float res = g.resolution;
-  const int bs = std::max(1, int(std::lround(2.0f / res)));  // runs break at 2 m blocks
+  const int bs = std::max(1, int(std::lround(4.0f / res)));  // runs break at 4 m blocks
   auto height_of = [&](int i, int j) -> float {
     if (!g.in_bounds(i, j)) return ceiling;
     const size_t k = size_t(g.index(i, j));

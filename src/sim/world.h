@@ -69,7 +69,7 @@ struct Face {
   float u_coef[4], v_coef[4];
 };
 
-// Faces grouped by 2 m blocks, for frustum culling and near-to-far drawing order.
+// Faces grouped by 4 m blocks, for frustum culling and near-to-far drawing order.
 struct FaceBlock {
   float x0, y0, x1, y1;  // 2D bounds of the faces' footprints
   uint32_t first, count;
@@ -108,7 +108,7 @@ struct World {
   // set), then groups faces into blocks. Decals may be added before finalize().
   void build_faces_from_grid();
   // Sorts faces into blocks; call after the last add_polygon.
-  void finalize(float block_size = 2.0f);
+  void finalize(float block_size = 4.0f);
 
   // FNV-1a hash of the grid and the faces: equal worlds hash equal on every machine.
   uint64_t hash() const;
