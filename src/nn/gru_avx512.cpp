@@ -129,24 +129,32 @@ using BlockFn = void (*)(const float*, const float*, const float*, const float*,
 // The whole layer step: r and z accumulate the input and the hidden products together, the
 // candidate keeps W_in x and W_hn h apart (the reset gate scales the latter only). Inputs
 // [0, in) come from x, [in, in + H) from h_prev; passes of kDepth inputs keep a panel slice in L1.
+// Three accumulators per row: the third holds W_in x during the input part and W_hn h during
+// the hidden part (W_in x waits in `partial` meanwhile), so 8 rows fit in the registers.
 template <int ROWS>
 TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih, const float* bhh,
                            const float* x, int ldx, const float* h_prev, float* h_out, float* partial,
                            int H, int in, int u0, int k0, int k1) {
-  __m512 acc[ROWS][4];  // r, z, W_in x, W_hn h
+  // partial per row: r, z, W_in x, W_hn h (16 floats each)
+  __m512 acc[ROWS][3];
   if (k0 == 0) {
     const __m512 r0 = _mm512_add_ps(_mm512_loadu_ps(bih + u0), _mm512_loadu_ps(bhh + u0));
     const __m512 z0 = _mm512_add_ps(_mm512_loadu_ps(bih + H + u0), _mm512_loadu_ps(bhh + H + u0));
-    const __m512 i0 = _mm512_loadu_ps(bih + 2 * H + u0), h0 = _mm512_loadu_ps(bhh + 2 * H + u0);
+    const __m512 n0 = _mm512_loadu_ps(bih + 2 * H + u0);
     for (int r = 0; r < ROWS; ++r) {
       acc[r][0] = r0;
       acc[r][1] = z0;
-      acc[r][2] = i0;
-      acc[r][3] = h0;
+      acc[r][2] = n0;
     }
   } else {
-    for (int r = 0; r < ROWS; ++r)
-      for (int g = 0; g < 4; ++g) acc[r][g] = _mm512_loadu_ps(partial + r * 64 + g * 16);
+    // the third: W_in x so far, W_hn h so far, or W_hn h starting (k0 == in) from its bias
+    const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
+    for (int r = 0; r < ROWS; ++r) {
+      acc[r][0] = _mm512_loadu_ps(partial + r * 64);
+      acc[r][1] = _mm512_loadu_ps(partial + r * 64 + 16);
+      acc[r][2] = k0 < in ? _mm512_loadu_ps(partial + r * 64 + 32)
+                          : k0 == in ? hn0 : _mm512_loadu_ps(partial + r * 64 + 48);
+    }
   }
   const int kx = k1 < in ? k1 : in;
   const float* w = pih + std::size_t(k0) * 48;
@@ -159,6 +167,14 @@ TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih,
       acc[r][2] = _mm512_fmadd_ps(a, w2, acc[r][2]);
     }
   }
+  if (k0 < in && in < k1) {
+    // the input part is complete: park W_in x, start W_hn h from its bias
+    const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
+    for (int r = 0; r < ROWS; ++r) {
+      _mm512_storeu_ps(partial + r * 64 + 32, acc[r][2]);
+      acc[r][2] = hn0;
+    }
+  }
   const int kh0 = k0 > in ? k0 : in;
   w = phh + std::size_t(kh0 - in) * 48;
   for (int k = kh0; k < k1; ++k, w += 48) {
@@ -167,18 +183,22 @@ TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih,
       const __m512 a = _mm512_set1_ps(h_prev[std::size_t(r) * H + (k - in)]);
       acc[r][0] = _mm512_fmadd_ps(a, w0, acc[r][0]);
       acc[r][1] = _mm512_fmadd_ps(a, w1, acc[r][1]);
-      acc[r][3] = _mm512_fmadd_ps(a, w2, acc[r][3]);
+      acc[r][2] = _mm512_fmadd_ps(a, w2, acc[r][2]);
     }
   }
   if (k1 < in + H) {
-    for (int r = 0; r < ROWS; ++r)
-      for (int g = 0; g < 4; ++g) _mm512_storeu_ps(partial + r * 64 + g * 16, acc[r][g]);
+    const int third = k1 <= in ? 32 : 48;
+    for (int r = 0; r < ROWS; ++r) {
+      _mm512_storeu_ps(partial + r * 64, acc[r][0]);
+      _mm512_storeu_ps(partial + r * 64 + 16, acc[r][1]);
+      _mm512_storeu_ps(partial + r * 64 + third, acc[r][2]);
+    }
     return;
   }
   for (int r = 0; r < ROWS; ++r) {
     const __m512 rg = sigmoid16(acc[r][0]);
     const __m512 zg = sigmoid16(acc[r][1]);
-    const __m512 ng = tanh16(_mm512_fmadd_ps(rg, acc[r][3], acc[r][2]));
+    const __m512 ng = tanh16(_mm512_fmadd_ps(rg, acc[r][2], _mm512_loadu_ps(partial + r * 64 + 32)));
     const __m512 hp = _mm512_loadu_ps(h_prev + std::size_t(r) * H + u0);
     _mm512_storeu_ps(h_out + std::size_t(r) * H + u0, _mm512_fmadd_ps(zg, _mm512_sub_ps(hp, ng), ng));
   }
@@ -186,7 +206,7 @@ TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih,
 
 using LayerFn = void (*)(const float*, const float*, const float*, const float*, const float*, int, const float*,
                          float*, float*, int, int, int, int, int);
-constexpr int kMaxLayerRows = 5;  // 20 accumulators + 3 weight vectors + a broadcast
+constexpr int kMaxLayerRows = 8;  // 24 accumulators + 3 weight vectors + a broadcast
 
 }  // namespace
 
@@ -194,7 +214,8 @@ TP_AVX512 void gru_layer_step_avx512(const float* packed_ih, const float* bias_i
                                      const float* bias_hh, const float* x, int ldx, const float* h_prev,
                                      float* h_out, float* partial, int batch, int H, int in) {
   static constexpr LayerFn kBlocks[kMaxLayerRows + 1] = {nullptr, layer_block<1>, layer_block<2>,
-                                                         layer_block<3>, layer_block<4>, layer_block<5>};
+                                                         layer_block<3>, layer_block<4>, layer_block<5>,
+                                                         layer_block<6>, layer_block<7>, layer_block<8>};
   const int blocks = (batch + kMaxLayerRows - 1) / kMaxLayerRows;
   if (blocks == 0) return;
   const int base = batch / blocks, extra = batch % blocks;

@@ -117,8 +117,10 @@ TEST_P(KernelTest, SequenceMatchesPyTorchSemantics) {
 TEST_P(KernelTest, FusedRecurrenceMatchesPyTorchSemantics) {
   for (int fused : {2, 1, 0}) {
     for (int batch : {1, 3, 8, 19}) {
-      for (int mode : {0, 1, 2}) {  // 0: with y, 1: without y, 2: y overwrites x (in == H)
-        const int H = 32, in = mode == 2 ? H : 20, steps = 4;
+      // 0: with y, 1: without y, 2: y overwrites x (in == H); 3, 4: input sizes where the
+      // 128-input passes of the fused step start inside the input and right at its end
+      for (int mode : {0, 1, 2, 3, 4}) {
+        const int H = mode == 3 ? 144 : 32, in = mode == 2 ? H : mode == 3 ? 150 : mode == 4 ? 128 : 20, steps = 4;
         auto wih = test::random_floats(3 * H * in, 40), whh = test::random_floats(3 * H * H, 41, -0.3f, 0.3f);
         auto bih = test::random_floats(3 * H, 42), bhh = test::random_floats(3 * H, 43);
         auto x = test::random_floats(std::size_t(steps) * batch * in, 44, -3.0f, 3.0f);
