@@ -42,6 +42,8 @@ Status Renderer::configure(const CameraSpec& cam, ErrorDetail* detail) {
   row_texels_.assign(size_t(stride_) + 16, 0);
   frame_faces_.reserve(4096);
   block_order_.reserve(1024);
+  block_fp_.reserve(1024);
+  drawn_groups_.reserve(4096);
   wedge_pitch_ = 1e9f;
 #if TP_SIM_AVX2
   simd_ = true;
@@ -268,6 +270,7 @@ void Renderer::render_eye(const World& w, const float eye[3], float yaw, float p
     rp_start_[k] = 1e30f;
     rp_val_[k] = 0.0f;
   }
+  if (group_frame_.size() < w.num_shading_groups) group_frame_.assign(w.num_shading_groups, -1);
   std::fill(invz_.begin(), invz_.end(), 0.0f);
   std::fill(ids_.begin(), ids_.end(), -1);
   frame_faces_.clear();
@@ -304,26 +307,27 @@ void Renderer::render_eye(const World& w, const float eye[3], float yaw, float p
 
   // blocks in view, near to far
   block_order_.clear();
+  block_fp_.clear();
   for (uint32_t b = 0; b < w.blocks.size(); ++b) {
     const FaceBlock& bl = w.blocks[b];
+    float smin = 0, smax = 0, zmin = 0;
     if (cull) {
       const float pts[4][2] = {{bl.x0, bl.y0}, {bl.x1, bl.y0}, {bl.x1, bl.y1}, {bl.x0, bl.y1}};
-      float smin, smax, zmin;
       if (!footprint(pts, 4, &smin, &smax, &zmin)) continue;
       if (smax < -s_max_ || smin > s_max_) continue;
     }
+    block_fp_.push_back({smin, smax, zmin});
     const float dx = std::max(0.0f, std::max(bl.x0 - eye_[0], eye_[0] - bl.x1));
     const float dy = std::max(0.0f, std::max(bl.y0 - eye_[1], eye_[1] - bl.y1));
-    block_order_.push_back({dx * dx + dy * dy, b});
+    block_order_.push_back({dx * dx + dy * dy, b, uint32_t(block_fp_.size() - 1)});
   }
   std::sort(block_order_.begin(), block_order_.end());
 
   for (const auto& bo : block_order_) {
-    const FaceBlock& bl = w.blocks[bo.second];
+    const FaceBlock& bl = w.blocks[bo.block];
     if (cull) {
-      const float pts[4][2] = {{bl.x0, bl.y0}, {bl.x1, bl.y0}, {bl.x1, bl.y1}, {bl.x0, bl.y1}};
-      float smin, smax, zmin;
-      if (footprint(pts, 4, &smin, &smax, &zmin) && zmin > eps && occluded(smin, smax, 1.0f / zmin)) continue;
+      const BlockFootprint& fp = block_fp_[bo.fp];
+      if (fp.zmin > eps && occluded(fp.smin, fp.smax, 1.0f / fp.zmin)) continue;
     }
     ++stats_.blocks_visited;
     for (uint32_t fi = bl.first; fi < bl.first + bl.count; ++fi) {
@@ -331,31 +335,43 @@ void Renderer::render_eye(const World& w, const float eye[3], float yaw, float p
       ++stats_.faces_tested;
       // one-sided: the eye must be in front of the plane
       if (f.normal[0] * eye_[0] + f.normal[1] * eye_[1] + f.normal[2] * eye_[2] - f.d <= 1e-6f) continue;
+      // a vertical face's footprint is its bottom edge (v0, v1)
       float pts[4][2];
-      for (int k = 0; k < f.nverts; ++k) { pts[k][0] = f.v[k][0]; pts[k][1] = f.v[k][1]; }
+      const int np = f.normal[2] == 0.0f ? 2 : f.nverts;
+      for (int k = 0; k < np; ++k) { pts[k][0] = f.v[k][0]; pts[k][1] = f.v[k][1]; }
       float smin = 0, smax = 0, zmin = 0;
-      const bool front = footprint(pts, f.nverts, &smin, &smax, &zmin);
+      const bool front = !cull || footprint(pts, np, &smin, &smax, &zmin);
       if (cull) {
         if (!front) continue;
         if (smax < -s_max_ || smin > s_max_) continue;
         if (zmin > eps && occluded(smin, smax, 1.0f / zmin)) continue;
       }
-      const int id = int(frame_faces_.size());
-      // texture coefficients: u = cu + z * (au sx + bu sy + du)
-      FrameFace ff;
-      ff.tex = w.texels.data() + size_t(f.texture) * kTexSize * kTexSize;
-      auto coef = [&](const float* U, float* c0, float* a, float* b, float* d) {
-        const float ur = U[0] * r_[0] + U[1] * r_[1] + U[2] * r_[2];
-        const float ud = U[0] * d_[0] + U[1] * d_[1] + U[2] * d_[2];
-        const float uf = U[0] * f_[0] + U[1] * f_[1] + U[2] * f_[2];
-        *c0 = U[0] * eye_[0] + U[1] * eye_[1] + U[2] * eye_[2] + U[3];
-        *a = ur / K_.fx;
-        *b = ud / K_.fy;
-        *d = uf - *a * K_.cx - *b * K_.cy;
-      };
-      coef(f.u_coef, &ff.cu, &ff.au, &ff.bu, &ff.du);
-      coef(f.v_coef, &ff.cv, &ff.av, &ff.bv, &ff.dv);
-      frame_faces_.push_back(ff);
+      // faces of one shading group share a frame id (same texture and mapping, so the same
+      // shading coefficients); ungrouped worlds (not finalized) get one id per face
+      const bool grouped = f.shading_group < group_frame_.size() && w.num_shading_groups > 0;
+      int32_t id = grouped ? group_frame_[f.shading_group] : -1;
+      if (id < 0) {
+        id = int32_t(frame_faces_.size());
+        if (grouped) {
+          group_frame_[f.shading_group] = id;
+          drawn_groups_.push_back(&f);
+        }
+        // texture coefficients: u = cu + z * (au sx + bu sy + du)
+        FrameFace ff;
+        ff.tex = w.texels.data() + size_t(f.texture) * kTexSize * kTexSize;
+        auto coef = [&](const float* U, float* c0, float* a, float* b, float* d) {
+          const float ur = U[0] * r_[0] + U[1] * r_[1] + U[2] * r_[2];
+          const float ud = U[0] * d_[0] + U[1] * d_[1] + U[2] * d_[2];
+          const float uf = U[0] * f_[0] + U[1] * f_[1] + U[2] * f_[2];
+          *c0 = U[0] * eye_[0] + U[1] * eye_[1] + U[2] * eye_[2] + U[3];
+          *a = ur / K_.fx;
+          *b = ud / K_.fy;
+          *d = uf - *a * K_.cx - *b * K_.cy;
+        };
+        coef(f.u_coef, &ff.cu, &ff.au, &ff.bu, &ff.du);
+        coef(f.v_coef, &ff.cv, &ff.av, &ff.bv, &ff.dv);
+        frame_faces_.push_back(ff);
+      }
       draw_face(w, f, id);
       if (cull && f.occluder && front) {
         // the wall's bottom edge (v0, v1) in the horizontal frame
@@ -376,6 +392,9 @@ void Renderer::render_eye(const World& w, const float eye[3], float yaw, float p
     }
   }
   shade(w);
+  // only the groups drawn this frame were set
+  for (const Face* f : drawn_groups_) group_frame_[f->shading_group] = -1;
+  drawn_groups_.clear();
 }
 
 void Renderer::shade(const World& w) {

@@ -85,9 +85,14 @@ class Renderer {
   std::vector<uint8_t> rgb_;
   std::vector<float> depth_;
   std::vector<FrameFace> frame_faces_;
+  std::vector<int32_t> group_frame_;  // shading group -> frame face id, -1 when unused
+  std::vector<const Face*> drawn_groups_;
   std::vector<float> xl_, xr_;       // per-row span bounds of the polygon being drawn
   std::vector<uint32_t> row_texels_; // one row of shaded texels before packing to RGB
-  std::vector<std::pair<float, uint32_t>> block_order_;
+  struct BlockRef { float dist2; uint32_t block, fp; bool operator<(const BlockRef& o) const { return dist2 < o.dist2 || (dist2 == o.dist2 && block < o.block); } };
+  std::vector<BlockRef> block_order_;
+  struct BlockFootprint { float smin, smax, zmin; };
+  std::vector<BlockFootprint> block_fp_;
   // horizontal view wedge and occlusion bins over s = lateral / forward
   float wedge_pitch_ = 1e9f;
   bool wedge_ok_ = false;

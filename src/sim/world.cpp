@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <tuple>
 
 #include "topoplan/core/rng.h"
 
@@ -357,6 +359,17 @@ void World::finalize(float block_size) {
   std::vector<Face> sorted(faces.size());
   for (size_t n = 0; n < order.size(); ++n) sorted[n] = faces[order[n].second];
   faces.swap(sorted);
+  // shading groups: identical (texture, u mapping, v mapping)
+  std::map<std::vector<uint32_t>, uint32_t> groups;
+  for (Face& f : faces) {
+    std::vector<uint32_t> key(9);
+    key[0] = f.texture;
+    std::memcpy(key.data() + 1, f.u_coef, 16);
+    std::memcpy(key.data() + 5, f.v_coef, 16);
+    const auto it = groups.emplace(key, uint32_t(groups.size())).first;
+    f.shading_group = it->second;
+  }
+  num_shading_groups = uint32_t(groups.size());
   blocks.clear();
   for (size_t n = 0; n < order.size();) {
     size_t e = n;

@@ -64,6 +64,9 @@ struct Face {
   uint8_t occluder = 0;  // a floor-to-ceiling wall: hides everything behind it at every height
   uint16_t texture = 0;  // index into World::textures (shade variant included)
   int16_t room = -1;
+  // faces with the same texture and texture mapping share a group and shade identically (the
+  // renderer gives them one id, so its shading runs are longer); set by World::finalize
+  uint32_t shading_group = 0;
   float normal[3];
   float d;  // plane: dot(normal, p) = d
   float u_coef[4], v_coef[4];
@@ -90,6 +93,7 @@ struct World {
   std::vector<uint32_t> texels;  // RGBA8 (byte order R, G, B, A), kTexSize^2 per texture
   std::vector<Face> faces;       // sorted by block after finalize()
   std::vector<FaceBlock> blocks;
+  uint32_t num_shading_groups = 0;
   uint64_t seed = 0;
 
   int num_textures() const { return int(texels.size() / (kTexSize * kTexSize)); }
