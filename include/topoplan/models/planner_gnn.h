@@ -27,10 +27,13 @@
 //     then the same MLP; it needs H = M and has no GRU tensors (gru_layers is ignored).
 //   - the input adjacency a, when input_adjacency is on and PlannerInput::adjacency is null, is 0.
 // Performance: the x-part of the pair split (x is constant across steps) is projected once per
-// pass and only the r-part per step; the GRU input projection of a layer is one product over
-// all (i, j) pairs, followed by the recurrence over j. With threads > 1 the nodes i are split
-// into blocks, one per worker: a block's messages, GRU and MLP need the other blocks only
-// through their pair projections, so a pass has one barrier per step.
+// pass and only the r-part per step. Each GRU layer runs over the neighbours j for all nodes i
+// at once: on the Eigen backend as an input projection product (a few neighbours at a time)
+// followed by the recurrence products and gru_gates(); on the host backend of an AVX-512 CPU as
+// one fused kernel per neighbour (input and hidden products and gates in registers, weights
+// packed once per state, src/nn/gru_avx512.cpp). With threads > 1 the nodes i are split into
+// blocks, one per worker: a block's messages, GRU and MLP need the other blocks only through
+// their pair projections, so a pass has one barrier per step.
 #pragma once
 
 #include <cstddef>

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "topoplan/core/error.h"
+#include "topoplan/core/function_ref.h"
 #include "topoplan/core/rng.h"
 #include "topoplan/map/symbolic_planners.h"
 #include "topoplan/map/topo_map.h"
@@ -113,6 +114,13 @@ struct NavigatorOptions {
   bool sample = false;         // neural only: sample the next node from A instead of argmax
   uint64_t seed = 0;           // sampling seed (re-applied by every begin())
   int max_target_views = 4;    // target feature vectors begin_features() can hold
+  // An m-step re-plan from the nearest node can undo progress between two nodes: when the
+  // nearest node is the waypoint not reached yet, its next hop makes the robot cut the corner
+  // at that node; when it is a node passed on the way, its plan may lead back to the node just
+  // left (the robot then oscillates). With keep_waypoint, a re-plan whose nearest node is the
+  // unreached waypoint, or whose new waypoint is the node just left, keeps the waypoint.
+  // Off = the paper's rule (always the nearest node's next hop).
+  bool keep_waypoint = false;
 };
 
 enum class NavOutcome : int {
@@ -160,6 +168,16 @@ class Navigator {
   // if needed. TP_ERR_NO_PATH when the chain breaks or loops before the target.
   Status planned_path(int source, int* path, int max_len, int* length, ErrorDetail* detail);
 
+  // Which nodes count when the outer loop looks for "the node nearest to the estimated
+  // position": with a filter, the nearest node it accepts (e.g. one the robot can see or drive to
+  // straight from where it is, so a node behind a wall is not taken as the current node); the
+  // plain nearest node when it accepts none or no filter is set (the paper's rule). The callable
+  // is referenced, not copied: it must outlive the navigator's use of it. Empty = no filter.
+  using NodeFilter = FunctionRef<bool(const NodePose& pose, const NodePose& node)>;
+  void set_node_filter(NodeFilter filter) { filter_ = filter; }
+  // The node the outer loop plans from at `pose` (TP_ERR_EMPTY_MAP, TP_ERR_NOT_FINITE).
+  Status localize(const NodePose& pose, int* node, ErrorDetail* detail) const;
+
   const NavigatorOptions& options() const { return options_; }
   void set_seed(uint64_t seed) { options_.seed = seed; }
   int target() const { return target_; }
@@ -186,6 +204,7 @@ class Navigator {
   const PlannerGnn* planner_;
   PlannerState* planner_state_;
   LocalController* controller_ = nullptr;
+  NodeFilter filter_;
   Rng rng_;
   int cap_ = 0;
   // target

@@ -37,7 +37,9 @@ struct GruLayerWeights {
   int input() const { return weight_ih.cols; }
 };
 
-// Runs one GRU layer over a sequence of `steps` inputs for `batch` independent sequences.
+// Runs one GRU layer over a sequence of `steps` inputs for `batch` independent sequences. A oneDNN
+// context on an AVX-512 CPU runs each step as one fused kernel (GemmContext::packed_gru_*);
+// otherwise the input of all steps is projected first, then each step is a product + gru_gates().
 // x: [steps * batch x in], step-major. h: [batch x H], initial state in, final state out.
 // y (optional, may alias nothing): [steps * batch x H] outputs per step.
 // Scratch comes from `arena` and is released before return.
