@@ -353,10 +353,21 @@ Status Navigator::step(const NodePose& pose, const float* observation, NavStep* 
   // outer loop: plan from the nearest node when there is no waypoint yet, after m inner steps,
   // or when the map changed under the waypoint (its slot may hold another place now)
   int nearest = kNoNode;
-  TP_RETURN_IF_ERROR(map_->nearest_node(pose.x, pose.y, &nearest, detail));
+  TP_RETURN_IF_ERROR(localize(pose, &nearest, detail));
   const bool stale = !plan_valid_ || plan_version_ != map_->version() || plan_target_ != target_ ||
                      waypoint_ < 0 || waypoint_ >= map_->size();
-  if (stale || inner_steps_ >= options_.replan_steps) TP_RETURN_IF_ERROR(replan(nearest, &s, detail));
+  if (stale) {
+    TP_RETURN_IF_ERROR(replan(nearest, &s, detail));
+  } else if (inner_steps_ >= options_.replan_steps) {
+    const int was_current = current_, was_waypoint = waypoint_;
+    TP_RETURN_IF_ERROR(replan(nearest, &s, detail));
+    // keep going toward an unreached waypoint, or when the new plan sends the robot back
+    if (options_.keep_waypoint && was_waypoint != kNoNode && was_waypoint != was_current &&
+        (nearest == was_waypoint || (nearest != was_current && waypoint_ == was_current))) {
+      current_ = was_current;
+      waypoint_ = was_waypoint;
+    }
+  }
 
   for (int attempt = 0;; ++attempt) {
     if (waypoint_ == kNoNode) return finish(NavOutcome::NoPath);
@@ -383,6 +394,25 @@ Status Navigator::step(const NodePose& pose, const float* observation, NavStep* 
   s.current_node = current_;
   s.next_node = waypoint_;
   *out = s;
+  return TP_OK;
+}
+
+Status Navigator::localize(const NodePose& pose, int* node, ErrorDetail* detail) const {
+  if (node == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null node");
+  if (!filter_) return map_->nearest_node(pose.x, pose.y, node, detail);
+  if (!pose_finite(pose)) return fail(detail, TP_ERR_NOT_FINITE, "the pose is not finite");
+  int best = kNoNode;
+  float best_d = 0;
+  for (int i = 0; i < map_->size(); ++i) {
+    const NodePose& q = map_->pose(i);
+    const float d = (q.x - pose.x) * (q.x - pose.x) + (q.y - pose.y) * (q.y - pose.y);
+    if ((best == kNoNode || d < best_d) && filter_(pose, q)) {
+      best = i;
+      best_d = d;
+    }
+  }
+  if (best == kNoNode) return map_->nearest_node(pose.x, pose.y, node, detail);
+  *node = best;
   return TP_OK;
 }
 
