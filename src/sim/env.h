@@ -42,7 +42,7 @@ struct EnvConfig {
   float slack_reward = -0.01f, success_reward = 10.0f;
   float coverage_reward = 0.1f, coverage_range = 3.0f;
   int image_goal_views = 1;
-  int episodes_per_world = 1;
+  int episodes_per_world = 4;   // generating an apartment costs ~5 ms: amortise over episodes
   bool render = true;           // false: ground truth only (no observations)
 };
 

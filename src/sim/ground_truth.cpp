@@ -1,5 +1,14 @@
 #include "sim/ground_truth.h"
 
+// Same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
+// baseline x86-64 build and an FMA build compute identically (explicit fma() stays fused).
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+#include "sim/detmath.h"
 #include <algorithm>
 #include <cmath>
 
@@ -186,7 +195,7 @@ int Coverage::observe(const Grid& g, float x, float y, float yaw, float hfov, fl
   const float r2 = range * range;
   for (int n = 0; n < rays; ++n) {
     const float a = yaw + hfov * (0.5f - (float(n) + 0.5f) / float(rays));
-    const float ex = x + range * std::cos(a), ey = y + range * std::sin(a);
+    const float ex = x + range * det_cos(a), ey = y + range * det_sin(a);
     trace_cells(g, x, y, ex, ey, [&](int i, int j) {
       if (!g.in_bounds(i, j)) return false;
       const size_t k = size_t(g.index(i, j));

@@ -1,5 +1,14 @@
 #include "sim/renderer.h"
 
+// Same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
+// baseline x86-64 build and an FMA build compute identically (explicit fma() stays fused).
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+#include "sim/detmath.h"
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -14,7 +23,9 @@ namespace tp::sim {
 Intrinsics intrinsics_from_hfov(int width, int height, float hfov_deg) {
   Intrinsics k;
   const float half = hfov_deg * 0.5f * 3.14159265358979f / 180.0f;
-  k.fx = float(width) * 0.5f / std::tan(half);
+  double s, c;
+  det_sincos(half, &s, &c);
+  k.fx = float(double(width) * 0.5 * c / s);
   k.fy = k.fx;
   k.cx = float(width) * 0.5f;
   k.cy = float(height) * 0.5f;
@@ -66,7 +77,7 @@ void Renderer::set_simd(bool on) {
 void Renderer::setup_wedge(float pitch) {
   if (pitch == wedge_pitch_) return;
   wedge_pitch_ = pitch;
-  const float cp = std::cos(pitch), sp = std::sin(pitch);
+  const float cp = det_cos(pitch), sp = det_sin(pitch);
   float smax = 0.0f;
   bool ok = true;
   auto ray = [&](float px, float py) {
@@ -251,7 +262,7 @@ void Renderer::render(const World& w, float x, float y, float yaw) {
 
 void Renderer::render_eye(const World& w, const float eye[3], float yaw, float pitch) {
   stats_ = RenderStats{};
-  const float cy = std::cos(yaw), sy = std::sin(yaw), cp = std::cos(pitch), sp = std::sin(pitch);
+  const float cy = det_cos(yaw), sy = det_sin(yaw), cp = det_cos(pitch), sp = det_sin(pitch);
   // forward, right, down = forward x right
   f_[0] = cy * cp; f_[1] = sy * cp; f_[2] = -sp;
   r_[0] = sy; r_[1] = -cy; r_[2] = 0.0f;

@@ -1,5 +1,14 @@
 #include "sim/robot.h"
 
+// Same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
+// baseline x86-64 build and an FMA build compute identically (explicit fma() stays fused).
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+#include "sim/detmath.h"
 #include <tinyxml2.h>
 #include <urdf_parser/urdf_parser.h>
 
@@ -236,7 +245,7 @@ MoveResult apply_action(const Grid& g, const std::vector<uint8_t>& blocked, cons
       if (rng && noise.forward_yaw_sigma_deg > 0) dyaw = rng->normal() * noise.forward_yaw_sigma_deg * deg;
       const float dir = pose->yaw + dyaw;
       const int n = std::max(1, int(std::ceil(dist / (0.25f * g.resolution))));
-      const float sx = std::cos(dir) * dist / float(n), sy = std::sin(dir) * dist / float(n);
+      const float sx = det_cos(dir) * dist / float(n), sy = det_sin(dir) * dist / float(n);
       for (int k = 0; k < n; ++k) {
         const float nx = pose->x + sx, ny = pose->y + sy;
         if (!pose_free(g, blocked, nx, ny)) { res.collided = true; break; }

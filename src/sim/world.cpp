@@ -1,5 +1,14 @@
 #include "sim/world.h"
 
+// Same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
+// baseline x86-64 build and an FMA build compute identically (explicit fma() stays fused).
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+#include "sim/detmath.h"
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -75,7 +84,7 @@ void make_texture(const MaterialDesc& m, float brightness, uint32_t* out) {
         case Pattern::kPlanks: {
           shade *= plank_shade[y >> 2];
           t = ((y & 3) == 0) ? 1.0f : 0.0f;
-          shade *= 1.0f + 0.06f * std::sin(float(x) * 0.7f + float(y >> 2) * 2.0f);
+          shade *= 1.0f + 0.06f * det_sin(float(x) * 0.7f + float(y >> 2) * 2.0f);
           break;
         }
         case Pattern::kTiles: t = ((x & 15) == 0 || (y & 15) == 0) ? 1.0f : 0.0f; break;
@@ -85,7 +94,7 @@ void make_texture(const MaterialDesc& m, float brightness, uint32_t* out) {
           break;
         }
         case Pattern::kWave: {
-          const float w = std::sin(float(x) * 0.3927f) * 3.0f;
+          const float w = det_sin(float(x) * 0.3927f) * 3.0f;
           t = (int(std::floor((float(y) + w) / 4.0f)) & 1) ? 1.0f : 0.0f;
           break;
         }

@@ -34,6 +34,17 @@ TEST(Apartment, SameSeedSameWorldAndImages) {
   EXPECT_NE(std::memcmp(r1.rgb(), r2.rgb(), 64 * 64 * 3), 0);
 }
 
+// The same seed gives the same world on every machine: pinned hashes (computed identically by
+// -march=x86-64, x86-64-v3 and native builds). Update them only when the generator changes on
+// purpose.
+TEST(Apartment, GoldenHashes) {
+  World w;
+  ASSERT_EQ(generate_apartment(ApartmentParams{}, 0, &w, nullptr), TP_OK);
+  EXPECT_EQ(w.hash(), 0x69e4c5ef9fb39f68ull);
+  ASSERT_EQ(generate_apartment(ApartmentParams{}, 1, &w, nullptr), TP_OK);
+  EXPECT_EQ(w.hash(), 0x6da739ce5849eecbull);
+}
+
 TEST(Apartment, RoomsDoorsFurnitureAndConnectivity) {
   ApartmentParams p;
   p.clutter = 1.0f;
