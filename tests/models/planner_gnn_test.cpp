@@ -13,7 +13,6 @@
 // counts operator new calls, to prove that a forward pass does not allocate
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#pragma GCC diagnostic ignored "-Wnonnull"  // GCC 12 false positive on vector<double> copies
 #endif
 static std::atomic<long> g_allocations{0};
 void* operator new(std::size_t size) {
@@ -132,11 +131,8 @@ struct Ref {
       if (!c.carry_hidden)
         for (auto& layer : h)
           for (auto& v : layer) std::fill(v.begin(), v.end(), 0.0);
-      std::vector<std::vector<double>> nv(n);
-      for (int i = 0; i < n; ++i) {
-        nv[i] = x[i];
-        nv[i].insert(nv[i].end(), r[i].begin(), r[i].end());
-      }
+      std::vector<std::vector<double>> nv(x);
+      for (int i = 0; i < n; ++i) nv[i].insert(nv[i].end(), r[i].begin(), r[i].end());
       std::vector<std::vector<double>> newr(n);
       for (int i = 0; i < n; ++i) {
         std::vector<double> agg(c.M, 0.0);
@@ -148,30 +144,25 @@ struct Ref {
           std::vector<double> m(c.M);
           for (int u = 0; u < c.M; ++u) m[u] = a[u] * sig(b[u]);  // eq. (1)
           if (c.aggregation == Aggregation::Gru) {
-            std::vector<double> in = m;
+            const std::vector<double>* in = &m;
             for (int l = 0; l < c.gru_layers; ++l) {
-              h[l][i] = gru(l, in, h[l][i]);
-              in = h[l][i];
+              h[l][i] = gru(l, *in, h[l][i]);
+              in = &h[l][i];
             }
           } else {
             for (int u = 0; u < c.M; ++u) agg[u] += m[u];
           }
         }
-        std::vector<double> last;
-        if (c.aggregation == Aggregation::Gru) {
-          last = h[c.gru_layers - 1][i];
-        } else {
-          last = agg;
-          if (c.aggregation == Aggregation::Mean)
-            for (double& v : last) v /= n;
-        }
+        if (c.aggregation == Aggregation::Mean)
+          for (double& v : agg) v /= n;
+        const std::vector<double>& last = c.aggregation == Aggregation::Gru ? h[c.gru_layers - 1][i] : agg;
         auto a = lin("mlp.0.weight", "mlp.0.bias", last, c.R);
         for (double& v : a) v = std::max(v, 0.0);
         auto b = lin("mlp.2.weight", "mlp.2.bias", a, c.R);
         for (double& v : b) v = std::max(v, 0.0);
         newr[i] = b;
       }
-      r = newr;
+      r.swap(newr);
     }
     logits->assign(std::size_t(n) * n, 0.0);
     probs->assign(std::size_t(n) * n, 0.0);
