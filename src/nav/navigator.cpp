@@ -255,11 +255,20 @@ Status Navigator::ensure_plan(ErrorDetail* detail) {
     for (int i = 0; i < n; ++i) {
       std::memcpy(&packed_probs_[std::size_t(i) * n], map_->probabilities() + std::size_t(i) * cap_, sizeof(float) * n);
       std::memcpy(&packed_dist_[std::size_t(i) * n], map_->distances() + std::size_t(i) * cap_, sizeof(float) * n);
+      // the map keeps E_ii = 1; the planners are trained with no self-edges (E_ii = 0), and the
+      // symbolic planners ignore them too
+      packed_probs_[std::size_t(i) * n + i] = 0.0f;
     }
     PlannerInput in;
     in.num_nodes = n;
     in.features = c.use_visual ? map_->features() : nullptr;
-    in.probabilities = packed_probs_.data();
+    // a planner trained on ground-truth adjacency only (the sanity check of Table 2b) reads the
+    // map's E as that adjacency; one that takes probabilities gets E as probabilities and no
+    // adjacency (zeros, as deployed after mod-drop training)
+    if (c.input_probabilities)
+      in.probabilities = packed_probs_.data();
+    else if (c.input_adjacency)
+      in.adjacency = packed_probs_.data();
     in.distances = packed_dist_.data();
     in.target = target_;
     TP_RETURN_IF_ERROR(planner_->forward(in, *planner_state_, probs_.data(), nullptr, detail));
@@ -363,7 +372,7 @@ Status Navigator::step(const NodePose& pose, const float* observation, NavStep* 
     TP_RETURN_IF_ERROR(replan(nearest, &s, detail));
     // keep going toward an unreached waypoint, or when the new plan sends the robot back
     if (options_.keep_waypoint && was_waypoint != kNoNode && was_waypoint != was_current &&
-        (nearest == was_waypoint || (nearest != was_current && waypoint_ == was_current))) {
+        (nearest == was_waypoint || waypoint_ == kNoNode || (nearest != was_current && waypoint_ == was_current))) {
       current_ = was_current;
       waypoint_ = was_waypoint;
     }
@@ -384,10 +393,12 @@ Status Navigator::step(const NodePose& pose, const float* observation, NavStep* 
     if (waypoint_ == target_) return finish(NavOutcome::Arrived);
     if (attempt + 1 >= kMaxReplansPerStep) return finish(NavOutcome::Stuck);
     // re-plan from the nearest node; if that hands back the waypoint just reached (the two
-    // nodes are closer than the controller's stop radius), plan from the reached waypoint
+    // nodes are closer than the controller's stop radius) or has no path, plan from the
+    // reached waypoint
     const int reached = waypoint_;
     TP_RETURN_IF_ERROR(replan(nearest, &s, detail));
-    if (waypoint_ == reached && nearest != reached) TP_RETURN_IF_ERROR(replan(reached, &s, detail));
+    if ((waypoint_ == reached || waypoint_ == kNoNode) && nearest != reached)
+      TP_RETURN_IF_ERROR(replan(reached, &s, detail));
   }
   ++inner_steps_;
   ++steps_;

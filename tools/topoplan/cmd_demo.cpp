@@ -593,14 +593,16 @@ int run_demo(const std::vector<std::string>& args) {
                                " found); try --planner custom-cost");
   }
 
+  // a planner trained on ground-truth adjacency only plans on the ground-truth map
+  const bool gt_model = model && model->config().input_adjacency && !model->config().input_probabilities;
   std::vector<PlannerRun> runs;
   if (planner_arg == "all") {
     runs.push_back({"oracle", NavPlanner::Threshold, true, false});
     runs.push_back({"threshold", NavPlanner::Threshold, false, false});
     runs.push_back({"custom-cost", NavPlanner::CustomCost, false, false});
     if (model) {
-      runs.push_back({"neural-sampling", NavPlanner::Neural, false, true});
-      runs.push_back({"neural", NavPlanner::Neural, false, false});
+      runs.push_back({gt_model ? "neural-gt-sampling" : "neural-sampling", NavPlanner::Neural, gt_model, true});
+      runs.push_back({gt_model ? "neural-gt" : "neural", NavPlanner::Neural, gt_model, false});
     }
   } else if (planner_arg == "oracle") {
     runs.push_back({"oracle", NavPlanner::Threshold, true, false});
@@ -611,12 +613,15 @@ int run_demo(const std::vector<std::string>& args) {
     r.name = planner_arg;
     r.sample = a.has("sample");
     if (r.sample && r.planner != NavPlanner::Neural) return usage_error("demo", "--sample needs --planner neural");
-    if (r.sample) r.name = "neural-sampling";
+    r.oracle = r.planner == NavPlanner::Neural && gt_model;
+    if (r.oracle) r.name = "neural-gt";
+    if (r.sample) r.name += "-sampling";
     runs.push_back(r);
   }
   if (!cfg.json) {
     if (model)
-      std::printf("neural planner: %s (N = %d)\n", weights.c_str(), model->config().N);
+      std::printf("neural planner: %s (N = %d, input %s)\n", weights.c_str(), model->config().N,
+                  gt_model ? "ground-truth adjacency: plans on the ground-truth map" : "edge probabilities");
     else if (!a.has("planner"))
       std::printf("no planner weights (%s not found): using the custom-cost planner (eq. 8, lambda %g)\n",
                   kDefaultWeights, double(cfg.lambda));

@@ -118,7 +118,8 @@ struct NavigatorOptions {
   // nearest node is the waypoint not reached yet, its next hop makes the robot cut the corner
   // at that node; when it is a node passed on the way, its plan may lead back to the node just
   // left (the robot then oscillates). With keep_waypoint, a re-plan whose nearest node is the
-  // unreached waypoint, or whose new waypoint is the node just left, keeps the waypoint.
+  // unreached waypoint, whose new waypoint is the node just left, or whose nearest node has no
+  // path (a node the planner cannot leave), keeps the waypoint.
   // Off = the paper's rule (always the nearest node's next hop).
   bool keep_waypoint = false;
 };
@@ -153,6 +154,9 @@ class Navigator {
   static Status create(const TopoMap& map, const NavigatorOptions& options, const PlannerGnn* planner,
                        PlannerState* planner_state, std::unique_ptr<Navigator>* out, ErrorDetail* detail);
 
+  // Neural planners: E goes in as the probability input; a planner that takes ground-truth
+  // adjacency and no probabilities (Table 2b's sanity check) gets E as its adjacency, so it is
+  // meant for a map whose E is the ground truth.
   // Starts an episode toward node `target` (TP_ERR_OUT_OF_RANGE when not a node of the map).
   Status begin(int target, LocalController& controller, ErrorDetail* detail);
   // Starts an episode toward the node most similar to `count` target feature vectors (image-goal;
