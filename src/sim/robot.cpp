@@ -1,14 +1,14 @@
-#include "sim/robot.h"
-
 // Same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
 // baseline x86-64 build and an FMA build compute identically (explicit fma() stays fused).
+// Before every include: functions with different optimisation options are not inlined.
 #if defined(__clang__)
 #pragma clang fp contract(off)
 #elif defined(__GNUC__)
 #pragma GCC optimize("fp-contract=off")
 #endif
 
-#include "sim/detmath.h"
+#include "sim/robot.h"
+
 #include <tinyxml2.h>
 #include <urdf_parser/urdf_parser.h>
 
@@ -17,6 +17,8 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+
+#include "sim/detmath.h"
 
 namespace tp::sim {
 
