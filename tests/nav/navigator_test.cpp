@@ -155,10 +155,11 @@ TEST(Navigator, CustomCostAvoidsAnImprobableShortcut) {
     ASSERT_EQ(nav->begin(3, ctl, nullptr), TP_OK);
     std::vector<int> wp;
     EXPECT_EQ(run_teleport(*nav, poses[0], &wp).outcome, NavOutcome::Arrived);
-    if (lambda == 0.0f)
+    if (lambda == 0.0f) {
       EXPECT_EQ(wp, (std::vector<int>{3}));  // pure distance takes the shortcut
-    else
+    } else {
       EXPECT_EQ(wp, (std::vector<int>{1, 2, 3}));
+    }
     int path[8], len = 0;
     ASSERT_EQ(nav->planned_path(0, path, 8, &len, nullptr), TP_OK);
     EXPECT_EQ(len, int(wp.size()) + 1);
@@ -427,6 +428,159 @@ TEST(Navigator, PlannerNamesRoundTrip) {
   NavPlanner x;
   EXPECT_FALSE(parse_nav_planner("dijkstra", &x));
   EXPECT_STREQ(nav_outcome_name(NavOutcome::Stuck), "stuck");
+}
+
+// Drives 0.25 m straight toward the point-goal per Forward (the test loop moves it), STOP within
+// 0.2 m: a kinematic robot without obstacles.
+class StepController : public LocalController {
+ public:
+  void reset() override {}
+  Status act(const NodePose& pose, float gx, float gy, const float*, Action* a, ErrorDetail*) override {
+    *a = std::hypot(gx - pose.x, gy - pose.y) <= 0.2f ? Action::Stop : Action::Forward;
+    return TP_OK;
+  }
+};
+
+NavStep run_stepping(Navigator& nav, NodePose pose, std::vector<NodePose>* trail, int max_calls = 2000) {
+  NavStep s;
+  for (int k = 0; k < max_calls; ++k) {
+    EXPECT_EQ(nav.step(pose, nullptr, &s, nullptr), TP_OK);
+    if (s.done) break;
+    if (s.action == Action::Forward) {
+      const float dx = s.goal_x - pose.x, dy = s.goal_y - pose.y, d = std::hypot(dx, dy);
+      const float t = std::min(1.0f, 0.25f / d);
+      pose.x += t * dx;
+      pose.y += t * dy;
+    }
+    if (trail) trail->push_back(pose);
+  }
+  return s;
+}
+
+TEST(Navigator, KeepWaypointStopsTheOscillationBetweenTwoNodes) {
+  // A (0) -> B (1) is the plan; C (2) lies next to the middle of the edge and reaches B only
+  // through A, so an m-step re-plan from C sends the robot back to A, again and again
+  TopoMap map(8, 0);
+  const NodePose poses[3] = {{0, 0, 0}, {4, 0, 0}, {2.5f, 0.3f, 0}};
+  float e[9] = {0};
+  e[0 * 3 + 1] = e[1 * 3 + 0] = 0.9f;
+  e[0 * 3 + 2] = e[2 * 3 + 0] = 0.9f;
+  ASSERT_EQ(map.assign(3, poses, nullptr, e, nullptr), TP_OK);
+  for (bool keep : {false, true}) {
+    NavigatorOptions o;
+    o.keep_waypoint = keep;
+    o.max_steps = 200;
+    std::unique_ptr<Navigator> nav;
+    ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+    StepController ctl;
+    ASSERT_EQ(nav->begin(1, ctl, nullptr), TP_OK);
+    const NavStep s = run_stepping(*nav, poses[0], nullptr);
+    EXPECT_EQ(s.outcome, keep ? NavOutcome::Arrived : NavOutcome::MaxSteps) << "keep_waypoint " << keep;
+    if (keep) EXPECT_LE(nav->steps(), 18);  // 16 moves and the STOP
+  }
+}
+
+TEST(Navigator, KeepWaypointDoesNotCutTheCornerAtAnUnreachedWaypoint) {
+  // 0 -> 1 -> 2 around a corner at node 1; an m-step re-plan 0.5 m before node 1 finds node 1
+  // nearest, and its next hop would send the robot diagonally across the corner
+  TopoMap map(8, 0);
+  const NodePose poses[3] = {{0, 0, 0}, {3, 0, 0}, {3, 3, 0}};
+  float e[9] = {0};
+  e[0 * 3 + 1] = e[1 * 3 + 0] = 0.9f;
+  e[1 * 3 + 2] = e[2 * 3 + 1] = 0.9f;
+  ASSERT_EQ(map.assign(3, poses, nullptr, e, nullptr), TP_OK);
+  for (bool keep : {false, true}) {
+    NavigatorOptions o;
+    o.keep_waypoint = keep;
+    std::unique_ptr<Navigator> nav;
+    ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+    StepController ctl;
+    ASSERT_EQ(nav->begin(2, ctl, nullptr), TP_OK);
+    std::vector<NodePose> trail;
+    EXPECT_EQ(run_stepping(*nav, poses[0], &trail).outcome, NavOutcome::Arrived);
+    float closest = 1e9f;
+    for (const NodePose& p : trail) closest = std::min(closest, std::hypot(p.x - 3.0f, p.y));
+    if (keep) {
+      EXPECT_LE(closest, 0.2f);
+    } else {
+      EXPECT_GT(closest, 0.3f);  // the paper's rule turns toward node 2 from 0.5 m before node 1
+    }
+  }
+}
+
+TEST(Navigator, NodeFilterChoosesTheCurrentNode) {
+  TopoMap map(8, 0);
+  line_map(&map, 3);
+  std::unique_ptr<Navigator> nav;
+  ASSERT_EQ(Navigator::create(map, NavigatorOptions(), nullptr, nullptr, &nav, nullptr), TP_OK);
+  int node = -1;
+  ASSERT_EQ(nav->localize(NodePose{0.1f, 0, 0}, &node, nullptr), TP_OK);
+  EXPECT_EQ(node, 0);
+  auto not_zero = [](const NodePose&, const NodePose& q) { return q.x != 0.0f; };
+  nav->set_node_filter(not_zero);
+  ASSERT_EQ(nav->localize(NodePose{0.1f, 0, 0}, &node, nullptr), TP_OK);
+  EXPECT_EQ(node, 1);
+  auto none = [](const NodePose&, const NodePose&) { return false; };
+  nav->set_node_filter(none);
+  ASSERT_EQ(nav->localize(NodePose{0.1f, 0, 0}, &node, nullptr), TP_OK);
+  EXPECT_EQ(node, 0);  // nothing accepted: the plain nearest node
+  EXPECT_EQ(nav->localize(NodePose{NAN, 0, 0}, &node, nullptr), TP_ERR_NOT_FINITE);
+  nav->set_node_filter(Navigator::NodeFilter());
+  ASSERT_EQ(nav->localize(NodePose{1.9f, 0, 0}, &node, nullptr), TP_OK);
+  EXPECT_EQ(node, 2);
+}
+
+// The navigator's network input is the map's n x n block with E_ii = 0 (no self-edges, as in
+// training), as probabilities, or as adjacency for a ground-truth-input planner.
+TEST(Navigator, NeuralInputIsTheMapWithoutSelfEdges) {
+  for (bool gt_input : {false, true}) {
+    PlannerConfig c;
+    c.N = 8;
+    c.use_visual = false;
+    c.K = 0;
+    c.M = c.H = c.R = 16;
+    c.steps = 2;
+    c.input_probabilities = !gt_input;
+    c.input_adjacency = gt_input;
+    test::WeightImage image;
+    ASSERT_TRUE(test::make_weights(c.spec(), 9, 0.3f, &image));
+    std::unique_ptr<PlannerGnn> model;
+    ASSERT_EQ(PlannerGnn::load(image.file, &model, nullptr), TP_OK);
+    std::unique_ptr<PlannerState> state;
+    ASSERT_EQ(PlannerState::create(*model, ExecOptions{GemmBackend::Eigen, 1}, &state, nullptr), TP_OK);
+    TopoMap map(8, 0);
+    line_map(&map, 5, 0.7f);
+    NavigatorOptions o;
+    o.planner = NavPlanner::Neural;
+    std::unique_ptr<Navigator> nav;
+    ASSERT_EQ(Navigator::create(map, o, model.get(), state.get(), &nav, nullptr), TP_OK);
+    FixedController ctl(Action::TurnLeft);
+    ASSERT_EQ(nav->begin(4, ctl, nullptr), TP_OK);
+    NavStep s;
+    ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
+    // the same pass by hand
+    const int n = 5;
+    std::vector<float> e(std::size_t(n) * n), d(std::size_t(n) * n), ref(std::size_t(n) * n);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) {
+        e[std::size_t(i) * n + j] = i == j ? 0.0f : map.probability(i, j);
+        d[std::size_t(i) * n + j] = map.distance(i, j);
+      }
+    PlannerInput in;
+    in.num_nodes = n;
+    in.probabilities = gt_input ? nullptr : e.data();
+    in.adjacency = gt_input ? e.data() : nullptr;
+    in.distances = d.data();
+    in.target = 4;
+    ASSERT_EQ(model->forward(in, *state, ref.data(), nullptr, nullptr), TP_OK);
+    for (int k = 0; k < n * n; ++k) ASSERT_EQ(nav->plan_probabilities()[k], ref[std::size_t(k)]) << k;
+    // and not the same as with self-edges
+    for (int i = 0; i < n; ++i) e[std::size_t(i) * n + i] = 1.0f;
+    ASSERT_EQ(model->forward(in, *state, ref.data(), nullptr, nullptr), TP_OK);
+    float diff = 0;
+    for (int k = 0; k < n * n; ++k) diff = std::max(diff, std::abs(nav->plan_probabilities()[k] - ref[std::size_t(k)]));
+    EXPECT_GT(diff, 1e-6f);
+  }
 }
 
 // ---- controllers -------------------------------------------------------------------------------

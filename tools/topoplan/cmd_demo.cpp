@@ -78,7 +78,8 @@ struct DemoConfig {
   float node_spacing = 1.0f;  // drop a node after this much travel
   float max_range = 4.0f;     // edges longer than this are out of range
   float noise = 0.08f;
-  float lambda = 1.0f, threshold = 0.5f;
+  // chosen on validation worlds (seeds 101-104, 25 episodes each; docs/navigation.md)
+  float lambda = 16.0f, threshold = 0.6f;
   int replan_steps = 10, max_steps = 500;
   float success_radius = 0.2f;  // evaluation, geodesic
   float min_geodesic = 2.0f;    // episodes shorter than this are resampled
