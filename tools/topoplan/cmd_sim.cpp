@@ -9,7 +9,8 @@
 //
 // The first form builds a world (generated from the seed, or a floor plan), plays episodes with
 // the chosen agent and prints their statistics; with --out it writes map.png (top-down: rooms,
-// obstacles, trajectory, start, goal, cells seen), views.png (8 headings from the start, RGB over
+// obstacles, trajectory, start, goal, cells seen), graph.png (nodes along the first episode,
+// line-of-sight edges, opacity = probability), views.png (8 headings from the start, RGB over
 // depth), steps.png (the first observations) and the video. The second form measures
 // frames_per_second of 64x64 RGB-D render + step on a generated apartment.
 #include <cmath>
@@ -28,6 +29,7 @@
 
 #include "sim/apartment.h"
 #include "sim/env.h"
+#include "sim/ground_truth.h"
 #include "sim/robot.h"
 #include "viz/draw.h"
 
@@ -44,21 +46,23 @@ double cpu_seconds() {
   return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
 }
 
-// Oracle: head for the neighbouring point with the lowest geodesic distance, STOP on arrival.
+// Oracle: try a forward move along 36 headings (with the real collision rule), head for the
+// one that ends closest to the goal along the geodesic field, STOP on arrival.
 sim::Action oracle_action(const sim::Env& env) {
   const sim::Pose2& p = env.pose();
   const float here = env.geodesic_to_goal();
   if (here <= 0.15f) return sim::Action::kStop;
-  const float step = env.config().robot.forward_step;
   float best = here, best_yaw = p.yaw;
   for (int k = 0; k < 36; ++k) {
-    const float yaw = p.yaw + float(k) * 10.0f * kPi / 180.0f;
-    const float x = p.x + step * std::cos(yaw), y = p.y + step * std::sin(yaw);
-    if (!sim::pose_free(env.world().grid, env.blocked(), x, y)) continue;
-    const float d = env.geodesic().at(x, y);
+    sim::Pose2 q = p;
+    q.yaw = p.yaw + float(k) * 10.0f * kPi / 180.0f;
+    const float yaw = q.yaw;
+    sim::apply_action(env.world().grid, env.blocked(), env.config().robot, sim::ActuationNoise{}, nullptr,
+                      sim::Action::kForward, &q);
+    const float d = env.geodesic().at(q.x, q.y);
     if (d < best - 1e-4f) { best = d; best_yaw = yaw; }
   }
-  float diff = std::remainder(best_yaw - p.yaw, 2.0f * kPi);
+  const float diff = std::remainder(best_yaw - p.yaw, 2.0f * kPi);
   if (std::abs(diff) < 5.5f * kPi / 180.0f) return sim::Action::kForward;
   return diff > 0 ? sim::Action::kTurnLeft : sim::Action::kTurnRight;
 }
@@ -334,6 +338,24 @@ int run_sim(const std::vector<std::string>& args) {
       viz::draw_robot(map, view, env.pose(), cfg.robot.radius);
       if (cfg.task != sim::Task::kExploration) viz::draw_goal(map, view, env.goal().x, env.goal().y);
       if (viz::write_image(out + "/map.png", map, &e) != TP_OK) return failure("sim", e.text);
+      // a topological graph of the first episode: a node every 8 steps (at most 32), edges
+      // where the 2D ray tracer sees line of sight (E*), drawn with opacity falling with length
+      std::vector<float> nodes;
+      for (size_t k = 0; k < path.size() && nodes.size() < 64; k += 8) {
+        nodes.push_back(path[k].x);
+        nodes.push_back(path[k].y);
+      }
+      const size_t nn = nodes.size() / 2;
+      std::vector<float> prob(nn * nn, 0.0f);
+      for (size_t p = 0; p < nn; ++p)
+        for (size_t q = 0; q < nn; ++q) {
+          const float d = std::hypot(nodes[2 * p] - nodes[2 * q], nodes[2 * p + 1] - nodes[2 * q + 1]);
+          if (p != q && sim::line_of_sight(env.world().grid, nodes[2 * p], nodes[2 * p + 1], nodes[2 * q], nodes[2 * q + 1]))
+            prob[p * nn + q] = std::max(0.15f, 1.0f - d / 5.0f);
+        }
+      cv::Mat gmap = viz::draw_topdown(view);
+      viz::draw_graph(gmap, view, nodes, prob, 0.05f, {int(nn) - 1});
+      if (viz::write_image(out + "/graph.png", gmap, &e) != TP_OK) return failure("sim", e.text);
       if (!first_rgb.empty()) {
         std::vector<const uint8_t*> rp;
         std::vector<const float*> dp;
@@ -384,7 +406,8 @@ int run_sim(const std::vector<std::string>& args) {
                   x["final_geodesic"].get<double>(), x["total_reward"].get<double>(), x["cells_seen"].get<int>());
     std::printf("mean: success %.3f  spl %.3f  steps %.1f  reward %.2f\n", sum_success / episodes, sum_spl / episodes,
                 sum_steps / episodes, sum_reward / episodes);
-    if (!out.empty()) std::printf("wrote %s/map.png, %s/views.png, %s/steps.png\n", out.c_str(), out.c_str(), out.c_str());
+    if (!out.empty())
+      std::printf("wrote %s/{map,graph,views,steps}.png%s%s\n", out.c_str(), video.empty() ? "" : ", ", video.c_str());
   }
   return 0;
 }
