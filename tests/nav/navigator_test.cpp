@@ -476,7 +476,9 @@ TEST(Navigator, KeepWaypointStopsTheOscillationBetweenTwoNodes) {
     ASSERT_EQ(nav->begin(1, ctl, nullptr), TP_OK);
     const NavStep s = run_stepping(*nav, poses[0], nullptr);
     EXPECT_EQ(s.outcome, keep ? NavOutcome::Arrived : NavOutcome::MaxSteps) << "keep_waypoint " << keep;
-    if (keep) EXPECT_LE(nav->steps(), 18);  // 16 moves and the STOP
+    if (keep) {
+      EXPECT_LE(nav->steps(), 18);  // 16 moves and the STOP
+    }
   }
 }
 

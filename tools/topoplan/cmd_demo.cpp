@@ -452,10 +452,16 @@ cv::Mat base_picture(const WorldCtx& c, const BuiltMap& m, int target, const viz
   return img;
 }
 
-void caption(cv::Mat& img, const std::string& text) {
-  cv::rectangle(img, {0, 0}, {img.cols, 22}, {255, 255, 255}, -1);
-  cv::putText(img, text, {6, 16}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
+// Two lines of text in a white band above the map (the map keeps its size and scale).
+cv::Mat caption(const cv::Mat& img, const std::string& line1, const std::string& line2) {
+  cv::Mat out;
+  cv::copyMakeBorder(img, out, 40, 0, 0, 0, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
+  cv::putText(out, line1, {4, 15}, cv::FONT_HERSHEY_SIMPLEX, 0.36, {0, 0, 0}, 1, cv::LINE_AA);
+  cv::putText(out, line2, {4, 33}, cv::FONT_HERSHEY_SIMPLEX, 0.34, {60, 60, 60}, 1, cv::LINE_AA);
+  return out;
 }
+
+constexpr const char* kLegend = "green start, red target, magenta plan, blue trajectory, orange point-goal";
 
 Status write_pictures(const WorldCtx& c, const BuiltMap& m, const Episode& ep, const EpisodeResult& r,
                       const Recording& rec, const std::string& planner, const DemoConfig& cfg, bool gif,
@@ -466,16 +472,17 @@ Status write_pictures(const WorldCtx& c, const BuiltMap& m, const Episode& ep, c
   const cv::Mat base = base_picture(c, m, ep.target, v);
   const NodePose& t = m.noisy->pose(ep.target);
   char text[160];
-  std::snprintf(text, sizeof text, "%s: %s, SPL %.2f, %d steps, geodesic %.1f m, path %.1f m", planner.c_str(),
-                r.success ? "success" : nav_outcome_name(r.outcome), double(r.spl), r.steps, double(r.geodesic),
-                double(r.path_length));
+  std::snprintf(text, sizeof text, "%s: %s  SPL %.2f  %d steps  %.1f m (shortest %.1f m)", planner.c_str(),
+                r.success ? "success" : nav_outcome_name(r.outcome), double(r.spl), r.steps, double(r.path_length),
+                double(r.geodesic));
+  const std::string line1 = text;
   cv::Mat img = base.clone();
   draw_path(img, v, *m.noisy, rec.planned, {200, 0, 200});
   viz::draw_trajectory(img, v, rec.trajectory);
   viz::draw_robot(img, v, ep.start, c.robot.radius, {0, 160, 0});
   viz::draw_goal(img, v, t.x, t.y);
   viz::draw_robot(img, v, rec.trajectory.back(), c.robot.radius, {0, 0, 0});
-  caption(img, text);
+  img = caption(img, line1, kLegend);
   const std::string png = cfg.out + "/episode0_" + planner + ".png";
   TP_RETURN_IF_ERROR(viz::write_image(png, img, e));
   written->push_back(png);
@@ -483,7 +490,7 @@ Status write_pictures(const WorldCtx& c, const BuiltMap& m, const Episode& ep, c
   // GIF: every other step, the trajectory so far, the point-goal and the robot
   std::vector<cv::Mat> frames;
   const std::size_t steps = rec.trajectory.size();
-  const std::size_t every = std::max<std::size_t>(2, steps / 200 + 1);
+  const std::size_t every = std::max<std::size_t>(3, steps / 100 + 1);
   for (std::size_t k = 0; k < steps; k += every) {
     cv::Mat f = base.clone();
     draw_path(f, v, *m.noisy, rec.planned, {200, 0, 200});
@@ -492,15 +499,14 @@ Status write_pictures(const WorldCtx& c, const BuiltMap& m, const Episode& ep, c
     const sim::Pose2& p = rec.trajectory[k];
     if (k < rec.waypoints.size() && rec.waypoints[k] >= 0) {
       const NodePose& w = m.noisy->pose(rec.waypoints[k]);
-      cv::line(f, v.to_pixel(p.x, p.y), v.to_pixel(w.x, w.y), {255, 0, 0}, 1, cv::LINE_AA);
-      cv::circle(f, v.to_pixel(w.x, w.y), 8, {255, 0, 0}, 2, cv::LINE_AA);
+      cv::line(f, v.to_pixel(p.x, p.y), v.to_pixel(w.x, w.y), {0, 160, 255}, 2, cv::LINE_AA);
+      cv::circle(f, v.to_pixel(w.x, w.y), 8, {0, 160, 255}, 2, cv::LINE_AA);
     }
     viz::draw_goal(f, v, t.x, t.y);
     viz::draw_robot(f, v, p, c.robot.radius, {0, 0, 0});
     char step_text[200];
-    std::snprintf(step_text, sizeof step_text, "%s  step %zu", planner.c_str(), k);
-    caption(f, step_text);
-    frames.push_back(f);
+    std::snprintf(step_text, sizeof step_text, "%s: step %zu", planner.c_str(), k);
+    frames.push_back(caption(f, step_text, kLegend));
   }
   frames.push_back(img);
   const std::string path = cfg.out + "/episode0.gif";
