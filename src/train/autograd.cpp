@@ -18,8 +18,6 @@ SMap V(const TensorRef& t) { return SMap(t.v, t.rows, t.cols, Eigen::OuterStride
 SMap G(const TensorRef& t) { return SMap(t.g, t.rows, t.cols, Eigen::OuterStride<>(t.ld)); }
 SMap raw(float* p, int rows, int cols) { return SMap(p, rows, cols, Eigen::OuterStride<>(cols)); }
 
-inline float sigm(float x) { return 1.f / (1.f + std::exp(-x)); }
-
 constexpr std::size_t kMinChunk = std::size_t(1) << 20;  // floats
 
 }  // namespace
@@ -251,7 +249,7 @@ Var Tape::relu(Var x) {
 Var Tape::sigmoid(Var x) {
   const TensorRef X = ref(x);
   Var y = make(X.rows, X.cols, X.g != nullptr);
-  V(ref(y)) = V(X).unaryExpr([](float v) { return sigm(v); });
+  V(ref(y)) = V(X).array().logistic().matrix();
   record(Op::Sigmoid, y).in[0] = x.id;
   return y;
 }
@@ -272,19 +270,15 @@ Var Tape::gated_pair(Var s1, Var d1, Var s2, Var d2) {
   const TensorRef Y = ref(y);
   // saved gate sigmoid(s2[i] + d2[j]) for backward
   float* gate = g ? arena_.alloc(std::size_t(n) * n * m) : nullptr;
+  // one block of all sources i per neighbour j, vectorised logistic
   for (int j = 0; j < n; ++j) {
-    for (int i = 0; i < n; ++i) {
-      const float* a1 = S1.row(i);
-      const float* b1 = D1.row(j);
-      const float* a2 = S2.row(i);
-      const float* b2 = D2.row(j);
-      float* out = Y.row(j * n + i);
-      float* gs = gate ? gate + (std::size_t(j) * n + i) * m : nullptr;
-      for (int c = 0; c < m; ++c) {
-        const float s = sigm(a2[c] + b2[c]);
-        out[c] = (a1[c] + b1[c]) * s;
-        if (gs) gs[c] = s;
-      }
+    SMap out(Y.row(j * n), n, m, Eigen::OuterStride<>(Y.ld));
+    if (gate) {
+      SMap gs = raw(gate + std::size_t(j) * n * m, n, m);
+      gs = (V(S2).rowwise() + V(D2).row(j)).array().logistic().matrix();
+      out = ((V(S1).rowwise() + V(D1).row(j)).array() * gs.array()).matrix();
+    } else {
+      out = ((V(S1).rowwise() + V(D1).row(j)).array() * (V(S2).rowwise() + V(D2).row(j)).array().logistic()).matrix();
     }
   }
   Node& nd = record(Op::GatedPair, y);
@@ -312,34 +306,25 @@ Var Tape::gru(Var x, Var h0, int steps, Var w_ih, Var w_hh, Var b_ih, Var b_hh) 
   GI.rowwise() += V(Bih).row(0);
   float* gh = arena_.alloc(std::size_t(batch) * 3 * hs);
   SMap GH = raw(gh, batch, 3 * hs);
-  // saved per step: r, z, n, (W_hn h + b_hn)
-  float* saved = g ? arena_.alloc(std::size_t(steps) * batch * 4 * hs) : nullptr;
+  // saved per step: r, z, n, (W_hn h + b_hn); also the forward's scratch without gradients
+  float* saved = arena_.alloc(std::size_t(steps) * batch * 4 * hs);
   for (int t = 0; t < steps; ++t) {
     const float* hp_base = t == 0 ? H0.v : Y.row((t - 1) * batch);
     const int hp_ld = t == 0 ? H0.ld : Y.ld;
     SMap HP(const_cast<float*>(hp_base), batch, hs, Eigen::OuterStride<>(hp_ld));
     GH.noalias() = HP * V(Whh).transpose();
     GH.rowwise() += V(Bhh).row(0);
-    for (int b = 0; b < batch; ++b) {
-      const float* gir = gi + (std::size_t(t) * batch + b) * 3 * hs;
-      const float* ghr = gh + std::size_t(b) * 3 * hs;
-      const float* hp = hp_base + std::ptrdiff_t(b) * hp_ld;
-      float* out = Y.row(t * batch + b);
-      float* sv = saved ? saved + (std::size_t(t) * batch + b) * 4 * hs : nullptr;
-      for (int c = 0; c < hs; ++c) {
-        const float r = sigm(gir[c] + ghr[c]);
-        const float z = sigm(gir[hs + c] + ghr[hs + c]);
-        const float hn = ghr[2 * hs + c];
-        const float nn = std::tanh(gir[2 * hs + c] + r * hn);
-        out[c] = (1.f - z) * nn + z * hp[c];
-        if (sv) {
-          sv[c] = r;
-          sv[hs + c] = z;
-          sv[2 * hs + c] = nn;
-          sv[3 * hs + c] = hn;
-        }
-      }
-    }
+    // gates for the whole batch at once (vectorised logistic / tanh)
+    auto GIt = GI.middleRows(t * batch, batch);
+    SMap OUT(Y.row(t * batch), batch, hs, Eigen::OuterStride<>(Y.ld));
+    SMap SV = raw(saved + std::size_t(t) * batch * 4 * hs, batch, 4 * hs);
+    SV.leftCols(hs) = (GIt.leftCols(hs) + GH.leftCols(hs)).array().logistic().matrix();
+    SV.middleCols(hs, hs) = (GIt.middleCols(hs, hs) + GH.middleCols(hs, hs)).array().logistic().matrix();
+    SV.middleCols(3 * hs, hs) = GH.rightCols(hs);
+    SV.middleCols(2 * hs, hs) =
+        (GIt.rightCols(hs).array() + SV.leftCols(hs).array() * GH.rightCols(hs).array()).tanh().matrix();
+    OUT = ((1.f - SV.middleCols(hs, hs).array()) * SV.middleCols(2 * hs, hs).array() +
+           SV.middleCols(hs, hs).array() * HP.array()).matrix();
   }
   Node& nd = record(Op::Gru, y);
   nd.in[0] = x.id;

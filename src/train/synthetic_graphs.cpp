@@ -61,64 +61,68 @@ bool segment_hits_wall(float ax, float ay, float bx, float by, const Wall& w) {
 data::Graph generate_graph(const SynthConfig& cfg, uint64_t seed, std::vector<Wall>* walls_out) {
   Rng rng(seed);
   const float side = cfg.side;
-  std::vector<Wall> walls;
-  for (int k = 0; k < cfg.long_walls; ++k) add_spanning_wall(rng.below(2) == 0, side, rng, &walls);
-  for (int k = 0; k < cfg.stubs; ++k) {
-    const float len = rng.uniform(0.6f, 2.f), x = rng.uniform(1.f, side - 1.f), y = rng.uniform(1.f, side - 1.f);
-    if (rng.below(2) == 0)
-      walls.push_back(Wall{x, y, std::min(side, x + len), y});
-    else
-      walls.push_back(Wall{x, y, x, std::min(side, y + len)});
-  }
-  // wall ends inside the square: door edges and stub ends
-  std::vector<std::pair<float, float>> ends;
-  auto interior = [&](float x, float y) { return x > 1e-3f && x < side - 1e-3f && y > 1e-3f && y < side - 1e-3f; };
-  for (const Wall& w : walls) {
-    if (interior(w.x0, w.y0)) ends.push_back({w.x0, w.y0});
-    if (interior(w.x1, w.y1)) ends.push_back({w.x1, w.y1});
-  }
-
   const int n = cfg.n_min + int(rng.below(uint32_t(cfg.n_max - cfg.n_min + 1)));
   data::Graph g = data::Graph::zeros(n);
   g.ground_truth_adjacency.assign(std::size_t(n) * n, 0.f);
-  for (int attempt = 0; attempt < 200; ++attempt) {
-    // nodes away from walls
-    for (int i = 0; i < n; ++i) {
-      for (int tries = 0; tries < 100; ++tries) {
-        const float x = rng.uniform(0.f, side), y = rng.uniform(0.f, side);
-        bool ok = true;
-        for (const Wall& w : walls)
-          if (point_segment_distance(x, y, w.x0, w.y0, w.x1, w.y1) < 0.15f) ok = false;
-        g.positions[2 * i] = x;
-        g.positions[2 * i + 1] = y;
-        if (ok) break;
-      }
+  std::vector<Wall> walls;
+  std::vector<std::pair<float, float>> ends;
+  // walls can split the square into closed parts: then draw new walls, not only new nodes
+  bool connected = false;
+  for (int layout = 0; layout < 50 && !connected; ++layout) {
+    walls.clear();
+    ends.clear();
+    for (int k = 0; k < cfg.long_walls; ++k) add_spanning_wall(rng.below(2) == 0, side, rng, &walls);
+    for (int k = 0; k < cfg.stubs; ++k) {
+      const float len = rng.uniform(0.6f, 2.f), x = rng.uniform(1.f, side - 1.f), y = rng.uniform(1.f, side - 1.f);
+      if (rng.below(2) == 0)
+        walls.push_back(Wall{x, y, std::min(side, x + len), y});
+      else
+        walls.push_back(Wall{x, y, x, std::min(side, y + len)});
     }
-    for (int i = 0; i < n; ++i)
-      for (int j = 0; j < n; ++j) {
-        float a = 0.f;
-        if (i != j && g.distance(i, j) < cfg.max_range) {
-          a = 1.f;
+    // wall ends inside the square: door edges and stub ends
+    auto interior = [&](float x, float y) { return x > 1e-3f && x < side - 1e-3f && y > 1e-3f && y < side - 1e-3f; };
+    for (const Wall& w : walls) {
+      if (interior(w.x0, w.y0)) ends.push_back({w.x0, w.y0});
+      if (interior(w.x1, w.y1)) ends.push_back({w.x1, w.y1});
+    }
+    for (int attempt = 0; attempt < 20 && !connected; ++attempt) {
+      // nodes away from walls
+      for (int i = 0; i < n; ++i) {
+        for (int tries = 0; tries < 100; ++tries) {
+          const float x = rng.uniform(0.f, side), y = rng.uniform(0.f, side);
+          bool ok = true;
           for (const Wall& w : walls)
-            if (segment_hits_wall(g.x(i), g.y(i), g.x(j), g.y(j), w)) a = 0.f;
+            if (point_segment_distance(x, y, w.x0, w.y0, w.x1, w.y1) < 0.15f) ok = false;
+          g.positions[2 * i] = x;
+          g.positions[2 * i + 1] = y;
+          if (ok) break;
         }
-        g.ground_truth_adjacency[std::size_t(i) * n + j] = a;
       }
-    // connected?
-    std::vector<int> seen(n, 0), stack{0};
-    seen[0] = 1;
-    int count = 1;
-    while (!stack.empty()) {
-      const int u = stack.back();
-      stack.pop_back();
-      for (int v = 0; v < n; ++v)
-        if (!seen[v] && g.adjacency(u, v) > 0.f) {
-          seen[v] = 1;
-          ++count;
-          stack.push_back(v);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          float a = 0.f;
+          if (i != j && g.distance(i, j) < cfg.max_range) {
+            a = 1.f;
+            for (const Wall& w : walls)
+              if (segment_hits_wall(g.x(i), g.y(i), g.x(j), g.y(j), w)) a = 0.f;
+          }
+          g.ground_truth_adjacency[std::size_t(i) * n + j] = a;
         }
+      std::vector<int> seen(n, 0), stack{0};
+      seen[0] = 1;
+      int count = 1;
+      while (!stack.empty()) {
+        const int u = stack.back();
+        stack.pop_back();
+        for (int v = 0; v < n; ++v)
+          if (!seen[v] && g.adjacency(u, v) > 0.f) {
+            seen[v] = 1;
+            ++count;
+            stack.push_back(v);
+          }
+      }
+      connected = count == n;
     }
-    if (count == n) break;
   }
   // the structured noise model (header comment)
   for (int i = 0; i < n; ++i) {

@@ -5,7 +5,8 @@
 // the square (vertical or horizontal, position uniform in the middle 60 %), each with 1-2 door
 // gaps of 0.9-1.3 m, plus `stubs` short free-standing segments (0.6-2 m).
 // Nodes: n uniform in [n_min, n_max], positions uniform in the square, at least 0.15 m from any
-// wall; resampled until the ground-truth graph is connected.
+// wall; resampled (20 node draws per wall layout, up to 50 layouts) until the ground-truth
+// graph is connected.
 // E* (ground truth): i ~ j iff |p_i - p_j| < max_range and the segment crosses no wall.
 // D: Euclidean. Labels: Dijkstra next hop on (E*, D), ties to the lowest index.
 //

@@ -3,6 +3,7 @@
 // uninterrupted run.
 #include "train/planner_trainer.h"
 
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -116,6 +117,26 @@ TEST(PlannerTrainer, LearnsShortestPathsOnTinyGraphs) {
   double tail = 0;
   for (int k = 20; k < 25; ++k) tail += losses[std::size_t(k)] / 5;
   EXPECT_LT(tail, 0.8 * losses.front()) << losses.front() << " -> " << tail;
+}
+
+TEST(PlannerTrainer, PaperConfigSmokeRun) {
+  // the paper-size planner (M = H = R = 256, 2 layers, k = 6) takes optimisation steps too
+  const auto train = testing::tiny_graphs(2, 8, 6, 6);
+  PlannerTrainOptions o;
+  o.config = PlannerConfig::paper();
+  o.config.use_visual = false;
+  o.mode = PlannerInputMode::ModDrop;
+  o.epochs = 1;
+  o.batch = 2;
+  o.threads = 2;
+  o.validate = false;
+  PlannerTrainer t(o, &train, nullptr);
+  const auto before = t.params().values();
+  const double loss = t.train_step(0, 0, 2);
+  EXPECT_TRUE(std::isfinite(loss));
+  EXPECT_GT(loss, 0.0);
+  EXPECT_NE(t.params().values(), before);
+  EXPECT_EQ(t.step(), 1);
 }
 
 }  // namespace

@@ -1,0 +1,77 @@
+// End to end through the topoplan binary: gen-graphs -> train-planner (stopped, then resumed)
+// -> eval-planner --json, plus bad usage. Skipped when the binary has not been built.
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+namespace {
+
+std::string bin() { return std::string(TOPOPLAN_BIN_DIR) + "/topoplan"; }
+
+int sh(const std::string& cmd, std::string* out = nullptr) {
+  std::string full = cmd + " 2>/dev/null";
+  FILE* p = popen(full.c_str(), "r");
+  if (!p) return -1;
+  char buf[4096];
+  std::string s;
+  std::size_t got;
+  while ((got = fread(buf, 1, sizeof(buf), p)) > 0) s.append(buf, got);
+  const int rc = pclose(p);
+  if (out) *out = s;
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+TEST(TrainCli, GenTrainResumeEvaluate) {
+  if (!std::filesystem::exists(bin())) GTEST_SKIP() << "topoplan binary not built";
+  const std::string dir = std::string(::testing::TempDir()) + "/tp_train_cli";
+  std::filesystem::remove_all(dir);
+  ASSERT_EQ(sh(bin() + " gen-graphs --out " + dir + "/g --train 12 --val 4 --test 4 --n-min 5 --n-max 8 --seed 3"), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/g/train.tpg"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/g/manifest.json"));
+  const std::string train = bin() + " train-planner --graphs " + dir + "/g --out " + dir +
+                            "/run --config embedded --width 8 --steps 2 --epochs 2 --batch 4 --threads 2 --json";
+  // the first run stops at once (time limit 0.0001 min); the second resumes and finishes
+  std::string out;
+  ASSERT_EQ(sh(train + " --time-limit-min 0.000001", &out), 0);
+  auto j = nlohmann::json::parse(out, nullptr, false);
+  ASSERT_FALSE(j.is_discarded()) << out;
+  EXPECT_FALSE(j["finished"].get<bool>());
+  ASSERT_EQ(sh(train + " --resume", &out), 0);
+  j = nlohmann::json::parse(out, nullptr, false);
+  ASSERT_FALSE(j.is_discarded()) << out;
+  EXPECT_TRUE(j["finished"].get<bool>());
+  EXPECT_EQ(j["step"].get<int>(), 6);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/run/best.tpw"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/run/loss.png"));
+  std::ifstream m(dir + "/run/metrics.jsonl");
+  int lines = 0;
+  std::string line;
+  while (std::getline(m, line)) lines += !line.empty();
+  EXPECT_EQ(lines, 2);
+  ASSERT_EQ(sh(bin() + " eval-planner --graphs " + dir + "/g --weights " + dir + "/run/best.tpw --resamples 50 --json", &out), 0);
+  j = nlohmann::json::parse(out, nullptr, false);
+  ASSERT_FALSE(j.is_discarded()) << out;
+  ASSERT_GE(j["methods"].size(), 4u);
+  // the oracle scores 1
+  for (const auto& mth : j["methods"])
+    if (mth["method"].get<std::string>().find("oracle") != std::string::npos)
+      EXPECT_DOUBLE_EQ(mth["test"]["acc"]["mean"].get<double>(), 1.0);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TrainCli, BadUsage) {
+  if (!std::filesystem::exists(bin())) GTEST_SKIP() << "topoplan binary not built";
+  EXPECT_EQ(sh(bin() + " gen-graphs"), 2);
+  EXPECT_EQ(sh(bin() + " gen-graphs --out /tmp/x --n-max 40"), 2);
+  EXPECT_EQ(sh(bin() + " train-planner --graphs /nonexistent --out /tmp/x"), 1);
+  EXPECT_EQ(sh(bin() + " train-planner --graphs /tmp --out /tmp/x --input nope"), 2);
+  EXPECT_EQ(sh(bin() + " eval-planner --graphs /nonexistent"), 1);
+  EXPECT_EQ(sh(bin() + " eval-planner --graphs /tmp --thresholds 2"), 2);
+}
+
+}  // namespace
