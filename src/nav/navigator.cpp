@@ -154,6 +154,8 @@ Status Navigator::check_options(ErrorDetail* detail) const {
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "success_radius must be finite and >= 0");
   if (o.max_steps < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "max_steps must be >= 1");
   if (o.max_target_views < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "max_target_views must be >= 1");
+  if (!(std::isfinite(o.arrival_radius) && o.arrival_radius >= 0.0f))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "arrival_radius must be finite and >= 0");
   if (o.sample && o.planner != NavPlanner::Neural)
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "sampling needs the neural planner (symbolic plans are deterministic)");
   return TP_OK;
@@ -390,14 +392,16 @@ Status Navigator::step(const NodePose& pose, const float* observation, NavStep* 
       break;
     }
     // the controller says it reached the waypoint: at the target that ends the episode
-    if (waypoint_ == target_) return finish(NavOutcome::Arrived);
+    const float wdx = pose.x - w.x, wdy = pose.y - w.y;
+    const bool at_waypoint = std::sqrt(wdx * wdx + wdy * wdy) <= options_.arrival_radius;
+    if (waypoint_ == target_ && at_waypoint) return finish(NavOutcome::Arrived);
     if (attempt + 1 >= kMaxReplansPerStep) return finish(NavOutcome::Stuck);
     // re-plan from the nearest node; if that hands back the waypoint just reached (the two
     // nodes are closer than the controller's stop radius) or has no path, plan from the
     // reached waypoint
     const int reached = waypoint_;
     TP_RETURN_IF_ERROR(replan(nearest, &s, detail));
-    if ((waypoint_ == reached || waypoint_ == kNoNode) && nearest != reached)
+    if (at_waypoint && (waypoint_ == reached || waypoint_ == kNoNode) && nearest != reached)
       TP_RETURN_IF_ERROR(replan(reached, &s, detail));
   }
   ++inner_steps_;

@@ -197,6 +197,29 @@ TEST(Navigator, ControllerThatNeverMovesIsStuck) {
   EXPECT_EQ(s.outcome, NavOutcome::Stuck);
 }
 
+TEST(Navigator, AStopFarFromTheWaypointDoesNotAdvanceThePlan) {
+  // a controller that STOPs at once, 0.1 m or 1 m short of every waypoint
+  TopoMap map(8, 0);
+  line_map(&map, 4);
+  for (float shortfall : {0.1f, 1.0f}) {
+    NavigatorOptions o;
+    o.success_radius = 0.0f;
+    std::unique_ptr<Navigator> nav;
+    ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
+    FixedController ctl(Action::Stop);
+    ASSERT_EQ(nav->begin(1, ctl, nullptr), TP_OK);
+    NavStep s;
+    ASSERT_EQ(nav->step(NodePose{1.0f - shortfall, 0, 0}, nullptr, &s, nullptr), TP_OK);
+    EXPECT_TRUE(s.done);
+    // within arrival_radius (0.5 m) the STOP at the target counts, 1 m short it does not
+    EXPECT_EQ(s.outcome, shortfall < 0.5f ? NavOutcome::Arrived : NavOutcome::Stuck) << shortfall;
+  }
+  NavigatorOptions bad;
+  bad.arrival_radius = -1.0f;
+  std::unique_ptr<Navigator> nav;
+  EXPECT_EQ(Navigator::create(map, bad, nullptr, nullptr, &nav, nullptr), TP_ERR_INVALID_ARGUMENT);
+}
+
 TEST(Navigator, ReplansEveryMStepsAndStopsAtMaxSteps) {
   TopoMap map(8, 0);
   line_map(&map, 4);

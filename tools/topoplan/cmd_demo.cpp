@@ -22,12 +22,14 @@
 
 #include "sim/apartment.h"
 #include "sim/ground_truth.h"
+#include "sim/renderer.h"
 #include "sim/robot.h"
 #include "sim/world.h"
 #include "topoplan/core/tpw.h"
 #include "topoplan/map/symbolic_planners.h"
 #include "topoplan/map/topo_map.h"
 #include "topoplan/models/planner_gnn.h"
+#include "topoplan/models/policy.h"
 #include "topoplan/nav/navigator.h"
 #include "viz/draw.h"
 
@@ -43,7 +45,8 @@ constexpr const char* kDefaultWeights = "weights/planner_probs_embedded.tpw";
 constexpr const char* kUsage =
     "usage: topoplan demo [--seed S] [--worlds W] [--episodes E] [--planner P] [--weights F.tpw]\n"
     "                     [--sample] [--lambda L] [--threshold T] [--nodes N] [--explore-steps K]\n"
-    "                     [--noise SIGMA] [--replan-steps M] [--max-steps S] [--out DIR] [--no-gif] [--json]\n"
+    "                     [--noise SIGMA] [--replan-steps M] [--max-steps S] [--controller pursuit|policy]\n"
+    "                     [--policy F.tpw] [--paper-replan] [--nearest-any] [--out DIR] [--no-gif] [--json]\n"
     "  Generates W apartments (seeds S, S+1, ...), explores each with a frontier walk that drops a\n"
     "  node every metre into a TopoMap of N nodes (eq. 7 replacement), scores the edges with the\n"
     "  structured noise model of docs/navigation.md, and runs E navigation episodes per apartment:\n"
@@ -56,6 +59,10 @@ constexpr const char* kUsage =
     "             neural deterministic and sampling when weights exist). Default: neural when\n"
     "             weights exist (--weights or " "weights/planner_probs_embedded.tpw), else custom-cost.\n"
     "  --sample   neural: sample the next node from A (seeded) instead of its argmax\n"
+    "  --controller policy --policy F.tpw: the learned local point-goal policy on rendered RGB-D\n"
+    "             instead of the pursuit controller\n"
+    "  --paper-replan  re-plan from the nearest node's next hop always (no keep_waypoint)\n"
+    "  --nearest-any   the current node is the nearest node, even behind a wall\n"
     "  --out DIR  pictures (default build/demo): episode0_<planner>.png, episode0.gif\n"
     "  --json     one JSON object with every episode and the averages\n";
 
@@ -84,6 +91,7 @@ struct DemoConfig {
   float success_radius = 0.2f;  // evaluation, geodesic
   float min_geodesic = 2.0f;    // episodes shorter than this are resampled
   bool json = false, gif = true;
+  bool policy = false;         // --controller policy: the learned local policy (--policy F.tpw)
   bool filter = true;          // localize to the nearest drivable node (--nearest-any: any node)
   bool keep_waypoint = true;   // NavigatorOptions::keep_waypoint (--paper-replan: off)
   std::string out = "build/demo";
@@ -333,6 +341,26 @@ struct PlannerRun {
   bool sample = false;
 };
 
+// The learned local policy and what it reads: RGB-D rendered at the robot's pose, CHW floats
+// (RGB in [0, 1], depth in metres), the C API's observation layout.
+struct PolicyCtx {
+  const Policy* policy = nullptr;
+  PolicyController* controller = nullptr;
+  sim::Renderer* renderer = nullptr;
+  std::vector<float> obs;
+  const float* observe(const sim::World& w, const sim::Pose2& p) {
+    renderer->render(w, p.x, p.y, p.yaw);
+    const int hw = renderer->width() * renderer->height();
+    const uint8_t* rgb = renderer->rgb();
+    const float* depth = renderer->depth();
+    for (int k = 0; k < hw; ++k) {
+      for (int ch = 0; ch < 3; ++ch) obs[std::size_t(ch) * hw + k] = float(rgb[3 * k + ch]) * (1.0f / 255.0f);
+      obs[std::size_t(3) * hw + k] = depth[k];
+    }
+    return obs.data();
+  }
+};
+
 struct EpisodeResult {
   int world = 0, episode = 0, target = 0, hops = 0, steps = 0, replans = 0;
   float geodesic = 0, path_length = 0, final_geodesic = 0, spl = 0;
@@ -348,8 +376,8 @@ struct Recording {
 };
 
 Status run_episode(WorldCtx& c, const BuiltMap& m, const Episode& ep, const PlannerRun& run, const DemoConfig& cfg,
-                   const PlannerGnn* model, PlannerState* state, uint64_t seed, EpisodeResult* r, Recording* rec,
-                   ErrorDetail* e) {
+                   const PlannerGnn* model, PlannerState* state, PolicyCtx* pol, uint64_t seed, EpisodeResult* r,
+                   Recording* rec, ErrorDetail* e) {
   const TopoMap& map = run.oracle ? *m.truth : *m.noisy;
   NavigatorOptions o;
   o.planner = run.planner;
@@ -372,7 +400,8 @@ Status run_episode(WorldCtx& c, const BuiltMap& m, const Episode& ep, const Plan
     return straight_free(c, pose.x, pose.y, node.x, node.y);
   };
   if (cfg.filter) nav->set_node_filter(drivable);
-  TP_RETURN_IF_ERROR(nav->begin(ep.target, pursuit, e));
+  LocalController& local = pol ? static_cast<LocalController&>(*pol->controller) : pursuit;
+  TP_RETURN_IF_ERROR(nav->begin(ep.target, local, e));
   const int64_t plans0 = nav->plans_computed();
   sim::Pose2 p = ep.start;
   if (rec) {
@@ -389,7 +418,8 @@ Status run_episode(WorldCtx& c, const BuiltMap& m, const Episode& ep, const Plan
   float travelled = 0;
   NavStep s;
   while (true) {
-    TP_RETURN_IF_ERROR(nav->step(NodePose{p.x, p.y, p.yaw}, nullptr, &s, e));
+    const float* obs = pol ? pol->observe(c.world, p) : nullptr;
+    TP_RETURN_IF_ERROR(nav->step(NodePose{p.x, p.y, p.yaw}, obs, &s, e));
     if (s.done) break;
     if (std::getenv("TOPOPLAN_DEMO_TRACE"))
       std::fprintf(stderr, "step %d pose %.2f %.2f %.0f cur %d next %d goal %.2f %.2f act %d%s\n", nav->steps(), p.x, p.y,
@@ -541,7 +571,7 @@ int run_demo(const std::vector<std::string>& args) {
     return 0;
   }
   const auto unknown = a.unknown({"json", "help", "sample", "no-gif", "nearest-any", "paper-replan", "seed", "worlds", "episodes", "planner", "weights",
-                                  "lambda", "threshold", "nodes", "explore-steps", "noise", "replan-steps",
+                                  "lambda", "threshold", "nodes", "explore-steps", "noise", "replan-steps", "controller", "policy",
                                   "max-steps", "out"});
   if (!unknown.empty()) return usage_error("demo", "unknown option --" + unknown[0] + "\n" + kUsage);
   DemoConfig cfg;
@@ -569,6 +599,38 @@ int run_demo(const std::vector<std::string>& args) {
   if (!(cfg.lambda >= 0 && std::isfinite(cfg.lambda))) return usage_error("demo", "--lambda must be >= 0");
   if (!(cfg.threshold >= 0 && cfg.threshold <= 1)) return usage_error("demo", "--threshold must be in [0, 1]");
   if (cfg.replan_steps < 1 || cfg.max_steps < 1) return usage_error("demo", "--replan-steps and --max-steps must be >= 1");
+
+  // the local controller
+  const std::string controller = a.get("controller", "pursuit");
+  if (controller != "pursuit" && controller != "policy")
+    return usage_error("demo", "--controller must be pursuit or policy");
+  cfg.policy = controller == "policy";
+  if (cfg.policy && !a.has("policy")) return usage_error("demo", "--controller policy needs --policy F.tpw");
+  ErrorDetail pe;
+  WeightFile policy_file;
+  std::unique_ptr<Policy> policy;
+  std::unique_ptr<PolicyController> policy_controller;
+  sim::Renderer renderer;
+  PolicyCtx pol;
+  if (cfg.policy) {
+    const std::string path = a.get("policy");
+    if (WeightFile::open(path.c_str(), &policy_file, &pe) != TP_OK) return failure("demo", path + ": " + pe.text);
+    if (policy_file.kind() != ModelKind::Policy)
+      return failure("demo", path + " holds a " + model_kind_name(policy_file.kind()) + " model, not a policy");
+    if (Policy::load(policy_file, &policy, &pe) != TP_OK) return failure("demo", path + ": " + pe.text);
+    if (policy->config().channels != 4)
+      return failure("demo", path + ": the demo renders RGB-D (4 channels), this policy reads " +
+                                 std::to_string(policy->config().channels));
+    if (PolicyController::create(*policy, default_gemm_backend(), &policy_controller, &pe) != TP_OK)
+      return failure("demo", path + ": " + pe.text);
+    sim::CameraSpec cam;
+    cam.width = cam.height = policy->config().image;
+    if (renderer.configure(cam, &pe) != TP_OK) return failure("demo", pe.text);
+    pol.policy = policy.get();
+    pol.controller = policy_controller.get();
+    pol.renderer = &renderer;
+    pol.obs.assign(std::size_t(4) * cam.width * cam.height, 0.0f);
+  }
 
   // the neural planner, when weights exist
   std::string weights = a.get("weights");
@@ -632,7 +694,10 @@ int run_demo(const std::vector<std::string>& args) {
     else if (!a.has("planner"))
       std::printf("no planner weights (%s not found): using the custom-cost planner (eq. 8, lambda %g)\n",
                   kDefaultWeights, double(cfg.lambda));
-    std::printf("local controller: pursuit (geometric stand-in for the learned local policy)\n");
+    if (cfg.policy)
+      std::printf("local controller: learned policy %s (argmax of the actor)\n", a.get("policy").c_str());
+    else
+      std::printf("local controller: pursuit (geometric stand-in for the learned local policy)\n");
   }
   if (!make_dirs(cfg.out)) return failure("demo", "cannot create " + cfg.out);
 
@@ -673,7 +738,8 @@ int run_demo(const std::vector<std::string>& args) {
         res.episode = int(k);
         Recording rec;
         const bool picture = w == 0 && k == 0;
-        if (run_episode(ctx, m, eps[k], runs[r], cfg, model.get(), state.get(), wseed * 1000003ULL + k, &res,
+        if (run_episode(ctx, m, eps[k], runs[r], cfg, model.get(), state.get(), cfg.policy ? &pol : nullptr,
+                        wseed * 1000003ULL + k, &res,
                         picture ? &rec : nullptr, &e) != TP_OK)
           return failure("demo", runs[r].name + ": " + e.text);
         if (picture &&
@@ -734,7 +800,7 @@ int run_demo(const std::vector<std::string>& args) {
   }
   if (cfg.json) {
     nlohmann::json j = {{"seed", cfg.seed},
-                        {"controller", "pursuit"},
+                        {"controller", cfg.policy ? "policy" : "pursuit"},
                         {"weights", model ? weights : std::string()},
                         {"lambda", cfg.lambda},
                         {"threshold", cfg.threshold},

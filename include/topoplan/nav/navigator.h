@@ -114,6 +114,10 @@ struct NavigatorOptions {
   bool sample = false;         // neural only: sample the next node from A instead of argmax
   uint64_t seed = 0;           // sampling seed (re-applied by every begin())
   int max_target_views = 4;    // target feature vectors begin_features() can hold
+  // A controller STOP within this distance of its waypoint counts as reaching it: at the target
+  // that ends the episode, elsewhere the next plan may start from the reached waypoint. A STOP
+  // farther away only re-plans from the nearest node (the paper's rule).
+  float arrival_radius = 0.5f;
   // An m-step re-plan from the nearest node can undo progress between two nodes: when the
   // nearest node is the waypoint not reached yet, its next hop makes the robot cut the corner
   // at that node; when it is a node passed on the way, its plan may lead back to the node just
