@@ -189,22 +189,24 @@ TEST(Renderer, CullingAndSimdDoNotChangeThePicture) {
   inflate(w.grid, 0.1f, &blocked);
   Rng rng(5);
   int poses = 0, differing = 0;
-  for (int n = 0; n < 400 && poses < 60; ++n) {
+  for (int n = 0; n < 400 && poses < 40; ++n) {
     const int k = int(rng.below(uint32_t(blocked.size())));
     if (blocked[size_t(k)]) continue;
     const float x = w.grid.center_x(k % w.grid.width), y = w.grid.center_y(k / w.grid.width);
     const float yaw = rng.uniform(-3.14159f, 3.14159f);
-    for (float pitch : {0.0f, 0.3f}) {
-      Renderer ref = make_renderer(64, 64);
+    struct Cam { int w, h; float fov; };
+    for (const Cam cam : {Cam{64, 64, 90.0f}, Cam{96, 48, 120.0f}, Cam{50, 30, 75.0f}})
+    for (float pitch : {0.0f, 0.3f, -0.4f, 1.1f}) {
+      Renderer ref = make_renderer(cam.w, cam.h, cam.fov);
       ref.set_culling(false);
       ref.set_simd(false);
       const float eye[3] = {x, y, 1.25f};
       ref.render_eye(w, eye, yaw, pitch);
-      Renderer fast = make_renderer(64, 64);
+      Renderer fast = make_renderer(cam.w, cam.h, cam.fov);
       fast.render_eye(w, eye, yaw, pitch);
       EXPECT_LE(fast.stats().faces_drawn, ref.stats().faces_drawn);
-      if (std::memcmp(ref.rgb(), fast.rgb(), 64 * 64 * 3) != 0 ||
-          std::memcmp(ref.depth(), fast.depth(), 64 * 64 * 4) != 0)
+      const size_t n = size_t(cam.w) * size_t(cam.h);
+      if (std::memcmp(ref.rgb(), fast.rgb(), n * 3) != 0 || std::memcmp(ref.depth(), fast.depth(), n * 4) != 0)
         ++differing;
     }
     ++poses;
