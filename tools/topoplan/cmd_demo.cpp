@@ -498,7 +498,9 @@ Status write_pictures(const WorldCtx& c, const BuiltMap& m, const Episode& ep, c
                       std::vector<std::string>* written, ErrorDetail* e) {
   viz::MapView v;
   v.world = &c.world;
-  v.px_per_m = 40;
+  // at least 520 pixels wide, so the caption fits over narrow apartments
+  const float width_m = float(c.world.grid.width) * c.world.grid.resolution;
+  v.px_per_m = std::max(40, int(std::ceil(520.0f / std::max(width_m, 1.0f))));
   const cv::Mat base = base_picture(c, m, ep.target, v);
   const NodePose& t = m.noisy->pose(ep.target);
   char text[160];
