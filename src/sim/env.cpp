@@ -107,7 +107,7 @@ Status Env::reset(ErrorDetail* detail) {
   } else {
     // goal anywhere free, start among the cells at the right geodesic distance from it
     bool found = false;
-    std::vector<int> cand;
+    std::vector<int>& cand = candidates_;  // kept between episodes: no allocation per reset
     for (int attempt = 0; attempt < 50 && !found; ++attempt) {
       goal_ = cell_pose(free_cells_[rng_.below(uint32_t(free_cells_.size()))]);
       solver_.solve(goal_.x, goal_.y, &field_);
@@ -219,6 +219,7 @@ Status BatchEnv::init(const EnvConfig& config, int num_envs, int num_threads, ui
   for (int k = 0; k < num_envs; ++k) TP_RETURN_IF_ERROR(envs[size_t(k)].init(config, seed + uint64_t(k), detail));
   envs_ = std::move(envs);
   finished_.assign(size_t(num_envs), {});
+  for (auto& f : finished_) f.reserve(64);
   nthreads_ = std::min(num_threads, num_envs);
   for (int t = 1; t < nthreads_; ++t) threads_.emplace_back([this, t] { work(t); });
   return TP_OK;

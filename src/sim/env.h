@@ -110,6 +110,7 @@ class Env {
   World world_;
   std::vector<uint8_t> blocked_;
   std::vector<int> free_cells_;
+  std::vector<int> candidates_;
   DistanceField field_;
   GeodesicSolver solver_;
   Coverage coverage_;
