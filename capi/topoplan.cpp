@@ -422,6 +422,8 @@ tp_status neural_plan(tp_map* map, tp_state* state, int target) {
   for (int i = 0; i < n; ++i) {
     std::memcpy(&state->probabilities[std::size_t(i) * n], m.probabilities() + std::size_t(i) * cap, sizeof(float) * n);
     std::memcpy(&state->distances[std::size_t(i) * n], m.distances() + std::size_t(i) * cap, sizeof(float) * n);
+    // planners are trained on graphs without self-edges (E_ii = 0); the map keeps E_ii = 1
+    state->probabilities[std::size_t(i) * n + i] = 0.f;
   }
   tp::PlannerInput in;
   in.num_nodes = n;
