@@ -76,7 +76,18 @@ tp_status state_fail(tp_state* s, tp_status code, const char* what) {
   return code;
 }
 
-bool backend_from_c(tp_backend b, tp::GemmBackend* out) {
+// The raw value of a C enum field: a C caller may store any int there, and loading an
+// out-of-range value as the C++ enum type would be undefined behaviour.
+template <typename Enum>
+int enum_value(const Enum& e) {
+  static_assert(sizeof(Enum) == sizeof(int), "C enums are int-sized here");
+  int v;
+  std::memcpy(&v, &e, sizeof v);
+  return v;
+}
+
+bool backend_from_c(const tp_backend& backend, tp::GemmBackend* out) {
+  const int b = enum_value(backend);
   if (b == TP_BACKEND_DEFAULT) {
     *out = tp::default_gemm_backend();
     return true;
@@ -467,18 +478,19 @@ int neural_next(const tp_state* state, int i, int target, const tp_plan_request*
 }
 
 tp_status validate_request(tp_map* map, tp_state* state, const tp_plan_request* r) {
-  if (r->planner == TP_PLANNER_NEURAL) {
+  const int planner = enum_value(r->planner);
+  if (planner == TP_PLANNER_NEURAL) {
     if (state == nullptr) return tp::fail(&map->detail, TP_ERR_NULL_ARGUMENT, "the neural planner needs a planner state");
     if (state->model == nullptr || !state->model->planner)
       return tp::fail(&map->detail, TP_ERR_WRONG_MODEL_KIND, "the state is not a planner state");
-  } else if (r->planner == TP_PLANNER_THRESHOLD) {
+  } else if (planner == TP_PLANNER_THRESHOLD) {
     if (!(r->threshold >= 0.f && r->threshold <= 1.f))
       return tp::fail(&map->detail, TP_ERR_INVALID_ARGUMENT, "threshold must be in [0, 1]");
-  } else if (r->planner == TP_PLANNER_CUSTOM_COST || r->planner == TP_PLANNER_BELLMAN_FORD) {
+  } else if (planner == TP_PLANNER_CUSTOM_COST || planner == TP_PLANNER_BELLMAN_FORD) {
     if (!(r->lambda >= 0.f) || !finite(r->lambda))
       return tp::fail(&map->detail, TP_ERR_INVALID_ARGUMENT, "lambda must be finite and >= 0");
   } else {
-    return tp::fail(&map->detail, TP_ERR_INVALID_ARGUMENT, "unknown planner %d", int(r->planner));
+    return tp::fail(&map->detail, TP_ERR_INVALID_ARGUMENT, "unknown planner %d", planner);
   }
   if (r->current_node == -1 && (!finite(r->x) || !finite(r->y)))
     return tp::fail(&map->detail, TP_ERR_NOT_FINITE, "current position is not finite");

@@ -46,8 +46,10 @@ Status Renderer::configure(const CameraSpec& cam, ErrorDetail* detail) {
   cam_ = cam;
   K_ = intrinsics_from_hfov(cam.width, cam.height, cam.hfov_deg);
   stride_ = (cam.width + 7) & ~7;
-  invz_.assign(size_t(stride_) * size_t(cam.height), 0.0f);
-  ids_.assign(size_t(stride_) * size_t(cam.height), -1);
+  // +8: a span may start anywhere in a row, and its 8-wide blend touches up to 7 entries past
+  // the row (unchanged values, as lanes outside the span keep theirs): pad the last row too
+  invz_.assign(size_t(stride_) * size_t(cam.height) + 8, 0.0f);
+  ids_.assign(size_t(stride_) * size_t(cam.height) + 8, -1);
   rgb_.assign(size_t(cam.width) * size_t(cam.height) * 3 + 32, 0);  // padding: 8-pixel packed stores
   depth_.assign(size_t(cam.width) * size_t(cam.height) + 8, 0.0f);  // padding: 8-wide stores
   xl_.assign(size_t(cam.height), 0.0f);

@@ -73,8 +73,9 @@ const char* capi_c_map_bad_arguments(void) {
   tp_map* m = NULL;
   map_snapshot before, after;
   float nan_v = nanf("");
-  float probs_bad[3] = {0.5f, 1.5f, 0.2f};
-  float probs_nan[3] = {0.5f, 0.5f, 0.5f};
+  /* one entry per existing node (the map has 4 when these are used) */
+  float probs_bad[4] = {0.5f, 1.5f, 0.2f, 0.1f};
+  float probs_nan[4] = {0.5f, 0.5f, 0.5f, 0.5f};
   float p = 0;
   int node = -1;
   const char* err;
