@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
-# The main job: builds topoplan and plans on the bundled apartment graph with the shipped
-# weights, through the command line and through the C example.
+# The main job: builds topoplan, maps simulated apartments and navigates them with every
+# planner (the navigation demo), then plans on the bundled apartment graph through the command
+# line and the C example (with the shipped planner weights when weights/ has them).
 #   bash tools/demo.sh                 from the repository root
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tools/install-deps.sh
 cmake --preset release >/dev/null
 cmake --build --preset release -j "$(nproc)" --target topoplan plan_c plan_cpp
+echo "== topoplan demo: map 3 simulated apartments by exploration, then navigate 20 episodes in each"
+echo "   with every planner (pictures in build/demo/)"
+build/bin/topoplan demo --seed 1 --worlds 3 --episodes 20 --planner all --out build/demo
 graph=examples/graphs/apartment.json
 echo "== $graph: 12 places of a small apartment; ground-truth shortest path 0 -> 2 -> 4 -> 9"
 echo "== topoplan plan: Dijkstra on edges with probability >= 0.5"
