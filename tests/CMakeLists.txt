@@ -10,7 +10,8 @@ function(topoplan_test_suite module)
   endif()
   file(GLOB helpers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_helpers.cpp
                                       ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_helpers.c)
-  add_executable(test_${module} ${sources} ${helpers})
+  # every suite counts heap allocations (tests/common/alloc_counter.h)
+  add_executable(test_${module} ${sources} ${helpers} ${CMAKE_CURRENT_SOURCE_DIR}/common/alloc_counter.cpp)
   target_include_directories(test_${module} PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tools
                                                     ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(test_${module} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "common/alloc_counter.h"
 #include "topoplan.h"
 #include "topoplan/core/rng.h"
 #include "topoplan/core/tpw.h"
@@ -23,80 +24,15 @@ const char* capi_c_neural_planning(const char* planner_path, const char* policy_
 const char* capi_c_policy(const char* policy_path, int channels, int image, int goal_dim);
 }
 
-// ---- allocation counting: malloc and friends interposed for this test binary (glibc) ----------
-#if defined(__SANITIZE_ADDRESS__)
-#define TOPOPLAN_COUNT_ALLOCATIONS 0
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define TOPOPLAN_COUNT_ALLOCATIONS 0
-#endif
-#endif
-#ifndef TOPOPLAN_COUNT_ALLOCATIONS
-#define TOPOPLAN_COUNT_ALLOCATIONS 1
-#endif
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-std::atomic<long> g_frees{0};
-}  // namespace
-
-#if TOPOPLAN_COUNT_ALLOCATIONS
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void* __libc_memalign(size_t, size_t);
-void __libc_free(void*);
-
-void* malloc(size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) {
-    g_allocations++;
-    // debugging aid: TOPOPLAN_TRAP_ALLOCATION=1 stops at the first counted allocation
-    static const bool trap = std::getenv("TOPOPLAN_TRAP_ALLOCATION") != nullptr;
-    if (trap) __builtin_trap();
-  }
-  return __libc_malloc(n);
-}
-void* calloc(size_t a, size_t b) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
-  return __libc_realloc(p, n);
-}
-void* aligned_alloc(size_t align, size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
-  return __libc_memalign(align, n);
-}
-void* memalign(size_t align, size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
-  return __libc_memalign(align, n);
-}
-int posix_memalign(void** out, size_t align, size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations++;
-  *out = __libc_memalign(align, n);
-  return *out ? 0 : 12;
-}
-void free(void* p) {
-  if (p != nullptr && g_counting.load(std::memory_order_relaxed)) g_frees++;
-  __libc_free(p);
-}
-}
-#endif
-
 namespace {
 
+// Allocations and frees during a scope (tests/common/alloc_counter.h counts the malloc family).
 struct CountAllocations {
-  CountAllocations() {
-    g_allocations = 0;
-    g_frees = 0;
-    g_counting = true;
-  }
-  ~CountAllocations() { g_counting = false; }
-  long count() const { return g_allocations.load(); }
-  long frees() const { return g_frees.load(); }
+  CountAllocations() : allocations0(tp::test::allocations()), frees0(tp::test::frees()) {}
+  long count() const { return tp::test::allocations() - allocations0; }
+  long frees() const { return tp::test::frees() - frees0; }
+  long allocations0, frees0;
+  tp::test::TrapAllocations trap;
 };
 
 // Random weights for a model spec (independent of the project's initialiser).
@@ -231,9 +167,9 @@ void no_allocation_planning(tp_backend backend) {
     if (backend == TP_BACKEND_EIGEN) {
       EXPECT_EQ(count.count(), 0) << "allocations inside plan_next_waypoint()";
     } else {
-      g_counting = false;
-      EXPECT_EQ(count.count(), count.frees()) << "memory retained by plan_next_waypoint()";
-      ::testing::Test::RecordProperty("transient_allocations", int(count.count()));
+      const long allocated = count.count(), freed = count.frees();
+      EXPECT_EQ(allocated, freed) << "memory retained by plan_next_waypoint()";
+      ::testing::Test::RecordProperty("transient_allocations", int(allocated));
     }
   }
   EXPECT_GE(tp_state_network_passes(state), 23);
@@ -245,12 +181,12 @@ void no_allocation_planning(tp_backend backend) {
 }
 
 TEST(CApi, NoAllocationInPlanNextWaypointEigen) {
-  if (!TOPOPLAN_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
   no_allocation_planning(TP_BACKEND_EIGEN);
 }
 
 TEST(CApi, NoRetainedMemoryInPlanNextWaypointDnnl) {
-  if (!TOPOPLAN_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
   if (!tp::gemm_backend_available(tp::GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not compiled in";
   no_allocation_planning(TP_BACKEND_DNNL);
 }
@@ -272,8 +208,8 @@ void no_allocation_policy(tp_backend backend) {
     if (backend == TP_BACKEND_EIGEN) {
       EXPECT_EQ(count.count(), 0) << "allocations inside tp_policy_step()";
     } else {
-      g_counting = false;
-      EXPECT_EQ(count.count(), count.frees()) << "memory retained by tp_policy_step()";
+      const long allocated = count.count(), freed = count.frees();
+      EXPECT_EQ(allocated, freed) << "memory retained by tp_policy_step()";
     }
   }
   tp_state_free(s);
@@ -281,12 +217,12 @@ void no_allocation_policy(tp_backend backend) {
 }
 
 TEST(CApi, NoAllocationInPolicyStepEigen) {
-  if (!TOPOPLAN_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
   no_allocation_policy(TP_BACKEND_EIGEN);
 }
 
 TEST(CApi, NoRetainedMemoryInPolicyStepDnnl) {
-  if (!TOPOPLAN_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
   if (!tp::gemm_backend_available(tp::GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not compiled in";
   no_allocation_policy(TP_BACKEND_DNNL);
 }

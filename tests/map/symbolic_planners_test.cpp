@@ -10,7 +10,7 @@
 #include <limits>
 #include <vector>
 
-#include "alloc_counter.h"
+#include "common/alloc_counter.h"
 #include "topoplan/core/rng.h"
 
 namespace tp {
@@ -479,6 +479,7 @@ TEST(SymbolicPlanners, NamesRoundTrip) {
 }
 
 TEST(SymbolicPlanners, NoAllocationWhilePlanning) {
+  if (!test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is unavailable under AddressSanitizer";
   Rng rng(8);
   const Graph g = random_graph(rng, 64, false);
   PlanScratch scratch(64);

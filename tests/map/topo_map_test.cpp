@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "alloc_counter.h"
+#include "common/alloc_counter.h"
 #include "topoplan/core/rng.h"
 
 namespace tp {
@@ -520,6 +520,7 @@ TEST(TopoMap, FindTargetByMeanCosineSimilarity) {
 }
 
 TEST(TopoMap, NothingAllocatesAfterConstruction) {
+  if (!test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is unavailable under AddressSanitizer";
   Rng rng(10);
   TopoMap m(32, 64, 1.f);
   std::vector<float> f(64), to(32, 0.5f), from(32, 0.25f), targets(3 * 64);

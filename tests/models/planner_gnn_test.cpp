@@ -1,3 +1,4 @@
+#include "common/alloc_counter.h"
 #include "topoplan/models/planner_gnn.h"
 
 #include <gtest/gtest.h>
@@ -9,19 +10,6 @@
 #include <new>
 
 #include "models/model_test_util.h"
-
-// counts operator new calls, to prove that a forward pass does not allocate
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-static std::atomic<long> g_allocations{0};
-void* operator new(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace tp {
 namespace {
@@ -339,7 +327,7 @@ TEST_F(PlannerFixture, RepeatedPassesGiveTheSameBitsAndDoNotAllocate) {
       ASSERT_EQ(PlannerState::create(*model_, {backend, threads}, &state, nullptr), TP_OK);
       std::vector<float> first(25), again(25);
       const Graph small = random_graph(config_, 3, 9);
-      const long before = g_allocations.load();
+      const long before = tp::test::allocations();
       const int64_t misses = state->gemm_misses();
       ASSERT_EQ(model_->forward(graph_.input(config_), *state, first.data(), nullptr, nullptr), TP_OK);
       ASSERT_EQ(model_->forward(small.input(config_), *state, again.data(), nullptr, nullptr), TP_OK);
@@ -349,7 +337,7 @@ TEST_F(PlannerFixture, RepeatedPassesGiveTheSameBitsAndDoNotAllocate) {
       // oneDNN's execute allocates its own bookkeeping (an argument map) per call; the Eigen
       // path allocates nothing
       if (backend == GemmBackend::Eigen) {
-        EXPECT_EQ(g_allocations.load(), before) << "threads " << threads;
+        EXPECT_EQ(tp::test::allocations(), before) << "threads " << threads;
       }
       EXPECT_EQ(std::memcmp(first.data(), again.data(), sizeof(float) * 25), 0);
     }

@@ -9,7 +9,7 @@
 #include <cmath>
 #include <vector>
 
-#include "alloc_counter.h"
+#include "common/alloc_counter.h"
 #include "models/model_test_util.h"
 
 #if defined(TOPOPLAN_NAV_WITH_SIM)
@@ -418,6 +418,7 @@ TEST(Navigator, SamplingIsDeterministicForASeed) {
 }
 
 TEST(Navigator, StepsDoNotAllocate) {
+  if (!test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is unavailable under AddressSanitizer";
   SmallPlanner p;
   TopoMap map(8, 0);
   line_map(&map, 6);
@@ -429,7 +430,7 @@ TEST(Navigator, StepsDoNotAllocate) {
     std::unique_ptr<Navigator> nav;
     ASSERT_EQ(Navigator::create(map, o, p.model.get(), p.state.get(), &nav, nullptr), TP_OK);
     TeleportController ctl;
-    const long before = test::nav_allocations();
+    const long before = test::allocations();
     ASSERT_EQ(nav->begin(5, ctl, nullptr), TP_OK);
     NodePose pose{0, 0, 0};
     NavStep s;
@@ -438,7 +439,7 @@ TEST(Navigator, StepsDoNotAllocate) {
       if (s.action == Action::Forward) pose = NodePose{s.goal_x, s.goal_y, 0};
       ASSERT_EQ(map.set_edge(0, 1, 0.9f, true, nullptr), TP_OK);  // new version: re-plan
     }
-    EXPECT_EQ(test::nav_allocations(), before) << nav_planner_name(planner);
+    EXPECT_EQ(test::allocations(), before) << nav_planner_name(planner);
   }
 }
 
