@@ -17,18 +17,7 @@ LinkConfig LinkConfig::embedded() {
   return c;
 }
 
-bool LinkConfig::named(const char* name, LinkConfig* out) {
-  if (name == nullptr || out == nullptr) return false;
-  if (std::strcmp(name, "paper") == 0) {
-    *out = paper();
-    return true;
-  }
-  if (std::strcmp(name, "embedded") == 0) {
-    *out = embedded();
-    return true;
-  }
-  return false;
-}
+bool LinkConfig::named(const char* name, LinkConfig* out) { return named_config(name, out); }
 
 int LinkConfig::conv_side() const { return detail::conv_stack_side(image); }
 

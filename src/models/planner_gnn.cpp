@@ -32,18 +32,7 @@ PlannerConfig PlannerConfig::embedded() {
   return c;
 }
 
-bool PlannerConfig::named(const char* name, PlannerConfig* out) {
-  if (name == nullptr || out == nullptr) return false;
-  if (std::strcmp(name, "paper") == 0) {
-    *out = paper();
-    return true;
-  }
-  if (std::strcmp(name, "embedded") == 0) {
-    *out = embedded();
-    return true;
-  }
-  return false;
-}
+bool PlannerConfig::named(const char* name, PlannerConfig* out) { return named_config(name, out); }
 
 int PlannerConfig::input_dim() const {
   return (use_visual ? K : 0) + (input_probabilities ? N : 0) + (input_adjacency ? N : 0) + 1 + N + N;

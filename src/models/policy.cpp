@@ -17,18 +17,7 @@ PolicyConfig PolicyConfig::embedded() {
   return c;
 }
 
-bool PolicyConfig::named(const char* name, PolicyConfig* out) {
-  if (name == nullptr || out == nullptr) return false;
-  if (std::strcmp(name, "paper") == 0) {
-    *out = paper();
-    return true;
-  }
-  if (std::strcmp(name, "embedded") == 0) {
-    *out = embedded();
-    return true;
-  }
-  return false;
-}
+bool PolicyConfig::named(const char* name, PolicyConfig* out) { return named_config(name, out); }
 
 int PolicyConfig::conv_side() const { return detail::conv_stack_side(image); }
 

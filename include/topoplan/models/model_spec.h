@@ -38,6 +38,18 @@ struct ModelSpec {
 // where allowed, shapes): TP_ERR_MISSING_TENSOR, TP_ERR_UNEXPECTED_TENSOR, TP_ERR_BAD_SHAPE.
 Status validate_tensors(const ModelSpec& spec, const WeightFile& file, ErrorDetail* detail);
 
+// The named configurations every model has: "paper" and "embedded" (Config::paper(),
+// Config::embedded()); false for any other name.
+template <typename Config>
+bool named_config(const char* name, Config* out) {
+  if (name == nullptr || out == nullptr) return false;
+  const std::string s(name);
+  if (s == "paper") *out = Config::paper();
+  else if (s == "embedded") *out = Config::embedded();
+  else return false;
+  return true;
+}
+
 // Reads an integer hyper-parameter and checks its range [lo, hi].
 Status read_hparam(const WeightFile& file, const char* key, int64_t lo, int64_t hi, int* out,
                    ErrorDetail* detail);
