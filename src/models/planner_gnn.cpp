@@ -151,30 +151,33 @@ Status PlannerWeights::bind(const PlannerConfig& config, const WeightFile& file,
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output weights");
   TP_RETURN_IF_ERROR(config.validate(detail));
   TP_RETURN_IF_ERROR(validate_tensors(config.spec(), file, detail));
-  auto m = [&](const std::string& name) { return file.find(name.c_str())->matrix(); };
-  auto v = [&](const std::string& name) { return file.find(name.c_str())->f32(); };
+  *out = from_tensors(config, [&](const char* name) { return file.find(name)->matrix(); });
+  return TP_OK;
+}
+
+PlannerWeights PlannerWeights::from_tensors(const PlannerConfig& config, FunctionRef<MatView(const char*)> matrix) {
+  auto vec = [&](const char* name) { return matrix(name).data; };
   PlannerWeights w;
-  w.msg_w1 = m("msg_w1.weight");
-  w.msg_b1 = v("msg_w1.bias");
-  w.msg_w2 = m("msg_w2.weight");
-  w.msg_b2 = v("msg_w2.bias");
+  w.msg_w1 = matrix("msg_w1.weight");
+  w.msg_b1 = vec("msg_w1.bias");
+  w.msg_w2 = matrix("msg_w2.weight");
+  w.msg_b2 = vec("msg_w2.bias");
   if (config.aggregation == Aggregation::Gru) {
-    for (int l = 0; l < config.gru_layers; ++l) {
+    for (int l = 0; l < config.gru_layers && l < 4; ++l) {
       const std::string s = "_l" + std::to_string(l);
-      w.gru[l].weight_ih = m("gru.weight_ih" + s);
-      w.gru[l].weight_hh = m("gru.weight_hh" + s);
-      w.gru[l].bias_ih = v("gru.bias_ih" + s);
-      w.gru[l].bias_hh = v("gru.bias_hh" + s);
+      w.gru[l].weight_ih = matrix(("gru.weight_ih" + s).c_str());
+      w.gru[l].weight_hh = matrix(("gru.weight_hh" + s).c_str());
+      w.gru[l].bias_ih = vec(("gru.bias_ih" + s).c_str());
+      w.gru[l].bias_hh = vec(("gru.bias_hh" + s).c_str());
     }
   }
-  w.mlp0 = m("mlp.0.weight");
-  w.mlp0_b = v("mlp.0.bias");
-  w.mlp2 = m("mlp.2.weight");
-  w.mlp2_b = v("mlp.2.bias");
-  w.head = m("head.weight");
-  w.head_b = v("head.bias");
-  *out = w;
-  return TP_OK;
+  w.mlp0 = matrix("mlp.0.weight");
+  w.mlp0_b = vec("mlp.0.bias");
+  w.mlp2 = matrix("mlp.2.weight");
+  w.mlp2_b = vec("mlp.2.bias");
+  w.head = matrix("head.weight");
+  w.head_b = vec("head.bias");
+  return w;
 }
 
 Status PlannerGnn::load(const WeightFile& file, std::unique_ptr<PlannerGnn>* out, ErrorDetail* detail) {

@@ -85,35 +85,10 @@ void PlannerParams::init(uint64_t seed) {
 
 PlannerWeights PlannerParams::views(const float* base) const {
   if (!base) base = values_.data();
-  auto mat = [&](const char* name) {
+  return PlannerWeights::from_tensors(config_, [&](const char* name) {
     const ParamTensor* t = find(name);
     return t ? MatView{base + t->offset, t->rows(), t->cols()} : MatView{};
-  };
-  auto vec = [&](const char* name) -> const float* {
-    const ParamTensor* t = find(name);
-    return t ? base + t->offset : nullptr;
-  };
-  PlannerWeights w;
-  w.msg_w1 = mat("msg_w1.weight");
-  w.msg_b1 = vec("msg_w1.bias");
-  w.msg_w2 = mat("msg_w2.weight");
-  w.msg_b2 = vec("msg_w2.bias");
-  if (config_.aggregation == Aggregation::Gru) {
-    for (int l = 0; l < config_.gru_layers && l < 4; ++l) {
-      const std::string s = std::to_string(l);
-      w.gru[l].weight_ih = mat(("gru.weight_ih_l" + s).c_str());
-      w.gru[l].weight_hh = mat(("gru.weight_hh_l" + s).c_str());
-      w.gru[l].bias_ih = vec(("gru.bias_ih_l" + s).c_str());
-      w.gru[l].bias_hh = vec(("gru.bias_hh_l" + s).c_str());
-    }
-  }
-  w.mlp0 = mat("mlp.0.weight");
-  w.mlp0_b = vec("mlp.0.bias");
-  w.mlp2 = mat("mlp.2.weight");
-  w.mlp2_b = vec("mlp.2.bias");
-  w.head = mat("head.weight");
-  w.head_b = vec("head.bias");
-  return w;
+  });
 }
 
 Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamTensor>& tensors,

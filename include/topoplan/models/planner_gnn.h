@@ -40,6 +40,7 @@
 #include <memory>
 
 #include "topoplan/core/arena.h"
+#include "topoplan/core/function_ref.h"
 #include "topoplan/core/tpw.h"
 #include "topoplan/models/model_spec.h"
 #include "topoplan/nn/kernels.h"
@@ -100,6 +101,9 @@ struct PlannerWeights {
   // Binds views to the tensors of a validated file (float tensors).
   static Status bind(const PlannerConfig& config, const WeightFile& file, PlannerWeights* out,
                      ErrorDetail* detail);
+  // Binds every view by tensor name: `matrix(name)` gives the tensor as a matrix view (1-D
+  // tensors as one row). One list of names for .tpw files and the trainer's buffers alike.
+  static PlannerWeights from_tensors(const PlannerConfig& config, FunctionRef<MatView(const char* name)> matrix);
 };
 
 class PlannerState;
