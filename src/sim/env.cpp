@@ -203,13 +203,27 @@ StepResult Env::step(Action a) {
 // ---- batched environments -------------------------------------------------------------------
 
 BatchEnv::~BatchEnv() {
-  {
-    std::lock_guard<std::mutex> lk(mu_);
-    quit_ = true;
-  }
+  quit_.store(true);
+  { std::lock_guard<std::mutex> lk(mu_); }  // a worker between its check and its wait sees quit_
   cv_start_.notify_all();
   for (auto& t : threads_) t.join();
 }
+
+namespace {
+
+// Spins up to ~100 microseconds for `ready`; true if it became true.
+template <typename Ready>
+bool spin_until(Ready ready) {
+  for (int i = 0; i < 20000; ++i) {
+    if (ready()) return true;
+#if defined(__x86_64__)
+    __builtin_ia32_pause();
+#endif
+  }
+  return ready();
+}
+
+}  // namespace
 
 Status BatchEnv::init(const EnvConfig& config, int num_envs, int num_threads, uint64_t seed, ErrorDetail* detail) {
   if (num_envs < 1 || num_envs > 4096) return fail(detail, TP_ERR_INVALID_ARGUMENT, "batch: num_envs %d outside 1..4096", num_envs);
@@ -241,16 +255,17 @@ void BatchEnv::run_slice(int worker) {
 void BatchEnv::work(int worker) {
   int64_t seen = 0;
   for (;;) {
-    {
+    auto started = [&] { return quit_.load(std::memory_order_acquire) || generation_.load(std::memory_order_acquire) != seen; };
+    if (!spin_until(started)) {
       std::unique_lock<std::mutex> lk(mu_);
-      cv_start_.wait(lk, [&] { return quit_ || generation_ != seen; });
-      if (quit_) return;
-      seen = generation_;
+      cv_start_.wait(lk, started);
     }
+    if (quit_.load()) return;
+    seen = generation_.load(std::memory_order_acquire);
     run_slice(worker);
-    {
-      std::lock_guard<std::mutex> lk(mu_);
-      if (--pending_ == 0) cv_done_.notify_one();
+    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+      { std::lock_guard<std::mutex> lk(mu_); }
+      cv_done_.notify_one();
     }
   }
 }
@@ -258,15 +273,18 @@ void BatchEnv::work(int worker) {
 void BatchEnv::step(const Action* actions, StepResult* results) {
   actions_ = actions;
   results_ = results;
-  {
-    std::lock_guard<std::mutex> lk(mu_);
-    pending_ = nthreads_ - 1;
-    ++generation_;
+  pending_.store(nthreads_ - 1, std::memory_order_relaxed);
+  generation_.fetch_add(1, std::memory_order_acq_rel);
+  if (nthreads_ > 1) {
+    { std::lock_guard<std::mutex> lk(mu_); }
+    cv_start_.notify_all();
   }
-  cv_start_.notify_all();
   run_slice(0);
-  std::unique_lock<std::mutex> lk(mu_);
-  cv_done_.wait(lk, [&] { return pending_ == 0; });
+  auto done = [&] { return pending_.load(std::memory_order_acquire) == 0; };
+  if (!spin_until(done)) {
+    std::unique_lock<std::mutex> lk(mu_);
+    cv_done_.wait(lk, done);
+  }
 }
 
 std::vector<EpisodeStats> BatchEnv::take_finished() {

@@ -12,6 +12,7 @@
 // A new world is generated every `episodes_per_world` episodes (0: keep the first world).
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <mutex>
@@ -141,11 +142,13 @@ class BatchEnv {
   void run_slice(int worker);
   std::vector<Env> envs_;
   std::vector<std::thread> threads_;
+  // hand-off: workers and the caller spin briefly on the atomics (a step of a few envs takes
+  // tens of microseconds, less than a futex wake-up on a VM), then block on the condvars
   std::mutex mu_;
   std::condition_variable cv_start_, cv_done_;
-  int64_t generation_ = 0;
-  int pending_ = 0;
-  bool quit_ = false;
+  std::atomic<int64_t> generation_{0};
+  std::atomic<int> pending_{0};
+  std::atomic<bool> quit_{false};
   int nthreads_ = 1;
   const Action* actions_ = nullptr;
   StepResult* results_ = nullptr;
