@@ -3,6 +3,10 @@ file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cp
 foreach(src ${bench_sources})
   get_filename_component(name ${src} NAME_WE)
   string(REGEX REPLACE "_bench$" "" name ${name})
+  # the simulator's and the trainer's benchmarks exist only in offline builds
+  if((name STREQUAL "sim" AND NOT TARGET topoplan_sim) OR (name STREQUAL "train" AND NOT TARGET topoplan_train))
+    continue()
+  endif()
   add_executable(bench_${name} ${src})
   target_include_directories(bench_${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
   target_link_libraries(bench_${name} PRIVATE topoplan_runtime benchmark::benchmark)
