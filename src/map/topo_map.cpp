@@ -186,7 +186,7 @@ Status TopoMap::insert(const NodePose& pose, const float* feature, const LinkFun
     }
     ErrorDetail rows;
     if (const Status s = check_link_rows(skip, &rows); s != TP_OK)
-      return fail(detail, s, "link function gave %s", rows.text);
+      return fail(detail, s, "the new node's edge probabilities: %s", rows.text);
   }
   commit_insert(pose, feature, target);
   if (slot != nullptr) *slot = target;
@@ -195,26 +195,16 @@ Status TopoMap::insert(const NodePose& pose, const float* feature, const LinkFun
 
 Status TopoMap::insert(const NodePose& pose, const float* feature, const float* probs_to,
                        const float* probs_from, int* slot, ErrorDetail* detail) {
-  int target = -1;
-  TP_RETURN_IF_ERROR(prepare_insert(pose, feature, &target, detail));
-  if (target < 0) {
-    if (slot != nullptr) *slot = -1;
+  // given rows are a link function that copies them (a FunctionRef: nothing allocates)
+  auto rows = [&](const NodePose&, const float*, const TopoMap&, int skip, float* to, float* from) {
+    for (int j = 0; j < size_; ++j) {
+      const bool given = j != skip;
+      to[j] = (given && probs_to != nullptr) ? probs_to[j] : 0.f;
+      from[j] = (given && probs_from != nullptr) ? probs_from[j] : 0.f;
+    }
     return TP_OK;
-  }
-  const int skip = target < size_ ? target : -1;
-  float* to = scratch_.data();
-  float* from = to + capacity_;
-  for (int j = 0; j < capacity_; ++j) {
-    const bool given = j < size_ && j != skip;
-    to[j] = (given && probs_to != nullptr) ? probs_to[j] : 0.f;
-    from[j] = (given && probs_from != nullptr) ? probs_from[j] : 0.f;
-  }
-  ErrorDetail rows;
-  if (const Status s = check_link_rows(skip, &rows); s != TP_OK)
-    return fail(detail, s, "probs_to/probs_from: %s", rows.text);
-  commit_insert(pose, feature, target);
-  if (slot != nullptr) *slot = target;
-  return TP_OK;
+  };
+  return insert(pose, feature, rows, slot, detail);
 }
 
 Status TopoMap::set_edge(int i, int j, float probability, bool symmetric, ErrorDetail* detail) {
