@@ -1,6 +1,7 @@
 // gemm() dispatch and the Eigen backend.
 #include "topoplan/nn/gemm.h"
 
+#include <cstring>
 #include <utility>
 
 #include "nn/gemm_dnnl.h"
@@ -24,6 +25,27 @@ bool gemm_backend_available(GemmBackend backend) {
   return false;
 }
 
+const char* gemm_precision_name(GemmPrecision precision) {
+  switch (precision) {
+    case GemmPrecision::F32: return "fp32";
+    case GemmPrecision::Bf16: return "bf16";
+  }
+  return "unknown";
+}
+
+float round_to_bf16(float x) {
+  uint32_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  if ((bits & 0x7f800000u) == 0x7f800000u && (bits & 0x007fffffu) != 0) {
+    bits |= 0x00400000u;  // NaN: keep it a (quiet) NaN after truncation
+  } else {
+    bits += 0x7fffu + ((bits >> 16) & 1u);  // nearest, ties to even (overflow rounds to inf)
+  }
+  bits &= 0xffff0000u;
+  std::memcpy(&x, &bits, sizeof x);
+  return x;
+}
+
 GemmBackend default_gemm_backend() {
 #if defined(TOPOPLAN_HAVE_DNNL)
   return GemmBackend::Dnnl;
@@ -38,11 +60,27 @@ using Stride = Eigen::OuterStride<>;
 using ConstStrided = Eigen::Map<const RowMatrix, 0, Stride>;
 using Strided = Eigen::Map<RowMatrix, 0, Stride>;
 
+template <class A>
+void gemm_eigen_a(const GemmArgs& g, const A& a, Strided& c) {
+  if (g.trans_b) {
+    ConstStrided b(g.b, g.n, g.k, Stride(g.ldb));
+    if (g.beta == 0.0f) c.noalias() = a * b.transpose();
+    else c.noalias() += a * b.transpose();
+  } else {
+    ConstStrided b(g.b, g.k, g.n, Stride(g.ldb));
+    if (g.beta == 0.0f) c.noalias() = a * b;
+    else c.noalias() += a * b;
+  }
+}
+
 void gemm_eigen(const GemmArgs& g) {
   if (g.m <= 0 || g.n <= 0) return;
   Strided c(g.c, g.m, g.n, Stride(g.ldc));
   if (g.k <= 0) {
     if (g.beta == 0.0f) c.setZero();
+  } else if (g.trans_a) {
+    ConstStrided a(g.a, g.k, g.m, Stride(g.lda));
+    gemm_eigen_a(g, a.transpose(), c);
   } else {
     ConstStrided a(g.a, g.m, g.k, Stride(g.lda));
     if (g.trans_b) {
@@ -67,6 +105,7 @@ void dnnl_cache_destroy(DnnlGemmCache*) {}
 bool dnnl_cache_run(DnnlGemmCache*, const GemmArgs&) { return false; }
 int dnnl_cache_size(const DnnlGemmCache*) { return 0; }
 int64_t dnnl_cache_misses(const DnnlGemmCache*) { return 0; }
+bool dnnl_cache_bf16_native(DnnlGemmCache*) { return false; }
 }  // namespace detail
 #endif
 
@@ -83,6 +122,9 @@ GemmContext::~GemmContext() { detail::dnnl_cache_destroy(dnnl_); }
 GemmContext::GemmContext(GemmContext&& other) noexcept
     : backend_(other.backend_), fused_gru_(other.fused_gru_), fused_gru_input_(other.fused_gru_input_),
       packed_(std::move(other.packed_)),
+      rounded_a_(std::move(other.rounded_a_)),
+      rounded_b_(std::move(other.rounded_b_)),
+      bf16_native_(other.bf16_native_),
       dnnl_(std::exchange(other.dnnl_, nullptr)) {
   other.backend_ = GemmBackend::Eigen;
 }
@@ -94,6 +136,9 @@ GemmContext& GemmContext::operator=(GemmContext&& other) noexcept {
     fused_gru_ = other.fused_gru_;
     fused_gru_input_ = other.fused_gru_input_;
     packed_ = std::move(other.packed_);
+    rounded_a_ = std::move(other.rounded_a_);
+    rounded_b_ = std::move(other.rounded_b_);
+    bf16_native_ = other.bf16_native_;
     dnnl_ = std::exchange(other.dnnl_, nullptr);
     other.backend_ = GemmBackend::Eigen;
   }
@@ -136,12 +181,46 @@ const float* GemmContext::packed_gru_input(const float* weight_ih, int hidden, i
 int GemmContext::cached_shapes() const { return detail::dnnl_cache_size(dnnl_); }
 int64_t GemmContext::misses() const { return detail::dnnl_cache_misses(dnnl_); }
 
+namespace {
+
+// A stored rows x cols matrix (row stride ld) rounded to bf16 into dst (contiguous), as floats.
+void round_matrix(const float* src, int rows, int cols, int ld, std::vector<float>* dst) {
+  dst->resize(std::size_t(rows) * std::size_t(cols));
+  for (int r = 0; r < rows; ++r) {
+    const float* s = src + std::size_t(r) * std::size_t(ld);
+    float* d = dst->data() + std::size_t(r) * std::size_t(cols);
+    for (int c = 0; c < cols; ++c) d[c] = round_to_bf16(s[c]);
+  }
+}
+
+}  // namespace
+
+bool GemmContext::bf16_native() {
+  if (bf16_native_ < 0) bf16_native_ = detail::dnnl_cache_bf16_native(dnnl_) ? 1 : 0;
+  return bf16_native_ == 1;
+}
+
 void GemmContext::run(const GemmArgs& args) {
   // a single row (a GEMV) runs faster through Eigen than through oneDNN's matmul here
-  if (dnnl_ != nullptr && args.m > 1 && args.n > 0 && args.k > 0) {
+  const bool bf16 = args.precision == GemmPrecision::Bf16;
+  if (dnnl_ != nullptr && args.m > 1 && args.n > 0 && args.k > 0 && (!bf16 || bf16_native())) {
     if (detail::dnnl_cache_run(dnnl_, args)) return;
   }
-  gemm_eigen(args);
+  if (!bf16 || args.m <= 0 || args.n <= 0 || args.k <= 0) {
+    gemm_eigen(args);
+    return;
+  }
+  // emulated bf16: the same rounded inputs, multiplied in fp32
+  GemmArgs g = args;
+  const int a_rows = g.trans_a ? g.k : g.m, a_cols = g.trans_a ? g.m : g.k;
+  const int b_rows = g.trans_b ? g.n : g.k, b_cols = g.trans_b ? g.k : g.n;
+  round_matrix(g.a, a_rows, a_cols, g.lda, &rounded_a_);
+  round_matrix(g.b, b_rows, b_cols, g.ldb, &rounded_b_);
+  g.a = rounded_a_.data();
+  g.lda = a_cols;
+  g.b = rounded_b_.data();
+  g.ldb = b_cols;
+  gemm_eigen(g);
 }
 
 void gemm(GemmBackend backend, const GemmArgs& args) {

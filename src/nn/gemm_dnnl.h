@@ -14,5 +14,7 @@ void dnnl_cache_destroy(DnnlGemmCache* cache);
 bool dnnl_cache_run(DnnlGemmCache* cache, const GemmArgs& args);
 int dnnl_cache_size(const DnnlGemmCache* cache);
 int64_t dnnl_cache_misses(const DnnlGemmCache* cache);
+// True when oneDNN runs a bf16 matmul on a native kernel here (AMX or AVX512-BF16).
+bool dnnl_cache_bf16_native(DnnlGemmCache* cache);
 
 }  // namespace tp::detail

@@ -118,7 +118,9 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
       pool_(new ThreadPool(options.threads)) {
   params_.init(options_.seed);
   best_.values() = params_.values();
-  hopw_ = hop_weights(*train_);
+  hopw_ = hop_weights(*train_, options_.weight_clip);
+  if (!options_.hop_balanced_weights)
+    for (std::size_t h = 1; h < hopw_.size(); ++h) hopw_[h] = 1.f;
   const int T = pool_->size();
   for (int w = 0; w < T; ++w) {
     tapes_.emplace_back(new Tape());

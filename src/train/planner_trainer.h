@@ -41,6 +41,10 @@ struct PlannerTrainOptions {
   AdamConfig adam{1e-3f, 0.9f, 0.999f, 1e-8f, 1e-4f, false};
   float clip = 2.f;
   StepLr lr{1e-3f, 120, 0.1f};
+  // Per-node loss weights: hop-balanced (w = min(clip, 1 / (freq(h) * H)), see hop_weights) or
+  // uniform (1 for every node with a path, the target excluded).
+  bool hop_balanced_weights = true;
+  float weight_clip = 1000.f;
   float moddrop_taper_fraction = 0.5f;  // GT-adjacency masking 50 % -> 100 % over this fraction
   int checkpoint_every_steps = 0;       // 0: only at epoch ends
   std::string checkpoint_path;          // empty: no checkpoints

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "nn/test_util.h"
@@ -9,14 +10,16 @@
 namespace tp {
 namespace {
 
-// plain-loop reference in double
-void reference_gemm(const GemmArgs& g, std::vector<double>* c) {
+// plain-loop reference in double; `round` applies round_to_bf16 to every input first
+void reference_gemm(const GemmArgs& g, std::vector<double>* c, bool round = false) {
+  auto in = [&](float x) { return double(round ? round_to_bf16(x) : x); };
   for (int i = 0; i < g.m; ++i) {
     for (int j = 0; j < g.n; ++j) {
       double acc = g.beta != 0.0f ? double(g.c[std::size_t(i) * g.ldc + j]) : 0.0;
       for (int p = 0; p < g.k; ++p) {
-        const double b = g.trans_b ? g.b[std::size_t(j) * g.ldb + p] : g.b[std::size_t(p) * g.ldb + j];
-        acc += double(g.a[std::size_t(i) * g.lda + p]) * b;
+        const double b = in(g.trans_b ? g.b[std::size_t(j) * g.ldb + p] : g.b[std::size_t(p) * g.ldb + j]);
+        const double a = in(g.trans_a ? g.a[std::size_t(p) * g.lda + i] : g.a[std::size_t(i) * g.lda + p]);
+        acc += a * b;
       }
       if (g.bias) acc += g.bias[j];
       (*c)[std::size_t(i) * g.ldc + j] = acc;
@@ -31,7 +34,35 @@ struct Case {
   bool bias;
   int pad;  // extra elements per row of every operand (strided views)
   bool constant;
+  bool trans_a = false;
 };
+
+// Fills g (and the buffers) for a case: random operands, strided by cs.pad.
+struct Operands {
+  std::vector<float> a, b, bias, c;
+};
+Operands make_case(const Case& cs, uint64_t* seed, GemmArgs* g) {
+  g->m = cs.m;
+  g->n = cs.n;
+  g->k = cs.k;
+  g->trans_a = cs.trans_a;
+  g->trans_b = cs.trans_b;
+  g->beta = cs.beta;
+  g->lda = (cs.trans_a ? cs.m : cs.k) + cs.pad;
+  g->ldb = (cs.trans_b ? cs.k : cs.n) + cs.pad;
+  g->ldc = cs.n + cs.pad;
+  g->b_constant = cs.constant;
+  Operands o;
+  o.a = test::random_floats(std::size_t(cs.trans_a ? g->k : g->m) * g->lda, (*seed)++);
+  o.b = test::random_floats(std::size_t(cs.trans_b ? g->n : g->k) * g->ldb, (*seed)++);
+  o.bias = test::random_floats(g->n, (*seed)++);
+  o.c = test::random_floats(std::size_t(g->m) * g->ldc, (*seed)++);
+  g->a = o.a.data();
+  g->b = o.b.data();
+  g->c = o.c.data();
+  g->bias = cs.bias ? o.bias.data() : nullptr;
+  return o;
+}
 
 class GemmTest : public ::testing::TestWithParam<GemmBackend> {};
 
@@ -39,27 +70,13 @@ TEST_P(GemmTest, MatchesLoopReference) {
   const Case cases[] = {{1, 1, 1, true, 0.0f, false, 0, false},  {5, 7, 3, true, 0.0f, true, 0, false},
                         {17, 33, 65, true, 1.0f, true, 3, true}, {32, 96, 48, false, 0.0f, true, 5, false},
                         {64, 24, 200, false, 1.0f, false, 0, true}, {1, 200, 130, true, 0.0f, true, 0, true},
-                        {3, 1, 40, true, 1.0f, true, 2, false}};
+                        {3, 1, 40, true, 1.0f, true, 2, false},  {9, 13, 70, true, 0.0f, false, 1, false, true},
+                        {40, 24, 33, false, 1.0f, true, 0, false, true}};
   uint64_t seed = 1;
   for (const Case& cs : cases) {
     GemmArgs g;
-    g.m = cs.m;
-    g.n = cs.n;
-    g.k = cs.k;
-    g.trans_b = cs.trans_b;
-    g.beta = cs.beta;
-    g.lda = cs.k + cs.pad;
-    g.ldb = (cs.trans_b ? cs.k : cs.n) + cs.pad;
-    g.ldc = cs.n + cs.pad;
-    g.b_constant = cs.constant;
-    auto a = test::random_floats(std::size_t(g.m) * g.lda, seed++);
-    auto b = test::random_floats(std::size_t(cs.trans_b ? g.n : g.k) * g.ldb, seed++);
-    auto bias = test::random_floats(g.n, seed++);
-    auto c = test::random_floats(std::size_t(g.m) * g.ldc, seed++);
-    g.a = a.data();
-    g.b = b.data();
-    g.c = c.data();
-    g.bias = cs.bias ? bias.data() : nullptr;
+    Operands o = make_case(cs, &seed, &g);
+    std::vector<float>& c = o.c;
     std::vector<double> want(c.begin(), c.end());
     reference_gemm(g, &want);
     GemmContext context(GetParam());
@@ -73,6 +90,53 @@ TEST_P(GemmTest, MatchesLoopReference) {
       }
     }
   }
+}
+
+// bf16: the inputs are rounded to bfloat16 and the products summed in float, on every backend
+// (native on AMX / AVX512-BF16 hosts, emulated elsewhere); every transpose combination.
+TEST_P(GemmTest, Bf16RoundsTheInputsAndSumsInFloat) {
+  const Case cases[] = {{17, 33, 65, true, 0.0f, true, 3, false},    {32, 96, 48, false, 1.0f, false, 5, false},
+                        {64, 24, 200, true, 1.0f, false, 0, false, true}, {40, 48, 700, false, 0.0f, true, 2, false, true},
+                        {2, 5, 7, false, 0.0f, false, 0, false}};
+  uint64_t seed = 100;
+  for (const Case& cs : cases) {
+    GemmArgs g;
+    Operands o = make_case(cs, &seed, &g);
+    g.precision = GemmPrecision::Bf16;
+    std::vector<double> rounded(o.c.begin(), o.c.end()), exact(o.c.begin(), o.c.end());
+    reference_gemm(g, &rounded, true);
+    reference_gemm(g, &exact, false);
+    GemmContext context(GetParam());
+    context.run(g);
+    // a native bf16 kernel goes through oneDNN's primitive cache; emulation does not
+    if (context.backend() == GemmBackend::Dnnl && context.bf16_native() && g.m > 1) EXPECT_EQ(context.misses(), 1);
+    if (context.backend() == GemmBackend::Eigen) EXPECT_FALSE(context.bf16_native());
+    double worst_vs_rounded = 0, worst_vs_exact = 0;
+    for (int i = 0; i < g.m; ++i) {
+      for (int j = 0; j < g.n; ++j) {
+        const std::size_t at = std::size_t(i) * g.ldc + j;
+        worst_vs_rounded = std::max(worst_vs_rounded, std::abs(o.c[at] - rounded[at]) / (1 + std::abs(rounded[at])));
+        worst_vs_exact = std::max(worst_vs_exact, std::abs(o.c[at] - exact[at]) / (1 + std::abs(exact[at])));
+      }
+    }
+    EXPECT_LT(worst_vs_rounded, 2e-5) << "m=" << g.m << " n=" << g.n << " k=" << g.k;
+    // bf16 keeps 8 significant bits: against the unrounded inputs the error is visible but small
+    EXPECT_GT(worst_vs_exact, 1e-4) << "the inputs were not rounded";
+    EXPECT_LT(worst_vs_exact, 0.01 * std::sqrt(double(g.k)));
+  }
+}
+
+TEST(GemmPrecision, RoundToBf16IsNearestEven) {
+  EXPECT_EQ(round_to_bf16(1.0f), 1.0f);
+  EXPECT_EQ(round_to_bf16(-2.5f), -2.5f);
+  EXPECT_EQ(round_to_bf16(1.0f + 1.0f / 256), 1.0f);                    // tie: to even (down)
+  EXPECT_EQ(round_to_bf16(1.0f + 3.0f / 256), 1.0f + 4.0f / 256);        // tie: to even (up)
+  EXPECT_EQ(round_to_bf16(1.0f + 1.0f / 256 + 1.0f / 4096), 1.0f + 2.0f / 256);  // above the tie
+  EXPECT_EQ(round_to_bf16(0.0f), 0.0f);
+  EXPECT_TRUE(std::isnan(round_to_bf16(std::nanf(""))));
+  EXPECT_TRUE(std::isinf(round_to_bf16(INFINITY)));
+  EXPECT_STREQ(gemm_precision_name(GemmPrecision::F32), "fp32");
+  EXPECT_STREQ(gemm_precision_name(GemmPrecision::Bf16), "bf16");
 }
 
 TEST_P(GemmTest, OneOffCallMatchesContext) {

@@ -60,14 +60,15 @@ int run_train_planner(const std::vector<std::string>& argv) {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off"};
+      "steps",  "width",   "carry-off", "node-weights", "weight-clip"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
         "         [--input gt|probs|moddrop] [--aggregation gru|sum|mean] [--epochs 500] [--batch 32]\n"
         "         [--lr 1e-3] [--wd 1e-4] [--clip 2] [--lr-step 120] [--lr-gamma 0.1] [--amsgrad 0|1]\n"
         "         [--taper 0.5] [--threads 2] [--seed 1] [--max-train G] [--max-val V] [--steps k]\n"
-        "         [--width W] [--carry-off] [--checkpoint-every S] [--time-limit-min M] [--resume] [--json]\n"
+        "         [--width W] [--carry-off] [--node-weights hop|uniform] [--weight-clip 1000]\n"
+        "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--json]\n"
         "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
         "loss.png, val.png, best.tpw (model selection on val PAcc_2), last.tpw and run.json.\n"
         "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n");
@@ -97,6 +98,10 @@ int run_train_planner(const std::vector<std::string>& argv) {
   o.lr.step_size = int(args.get_int("lr-step", 120));
   o.lr.gamma = float(args.get_double("lr-gamma", 0.1));
   o.moddrop_taper_fraction = float(args.get_double("taper", 0.5));
+  const std::string node_weights = args.get("node-weights", "hop");
+  if (node_weights != "hop" && node_weights != "uniform") return tp::cli::usage_error(cmd, "--node-weights hop|uniform");
+  o.hop_balanced_weights = node_weights == "hop";
+  o.weight_clip = float(args.get_double("weight-clip", 1000.0));
   o.threads = int(args.get_int("threads", 2));
   o.seed = uint64_t(args.get_int("seed", 1));
   o.checkpoint_every_steps = int(args.get_int("checkpoint-every", 200));
@@ -105,8 +110,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const int steps = int(args.get_int("steps", o.config.steps));
   const int width = int(args.get_int("width", 0));
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
-  if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || steps < 1 || width < 0)
-    return tp::cli::usage_error(cmd, "--epochs, --batch, --threads (<= 64), --lr and --steps must be positive");
+  if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || steps < 1 || width < 0 ||
+      !(o.weight_clip > 0))
+    return tp::cli::usage_error(cmd, "--epochs, --batch, --threads (<= 64), --lr, --steps and --weight-clip must be positive");
   o.config.steps = steps;
   if (width > 0) o.config.M = o.config.H = o.config.R = width;
   if (args.has("carry-off")) o.config.carry_hidden = false;
@@ -171,6 +177,8 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"use_visual", o.config.use_visual},
                         {"input", input_mode_name(o.mode)},
                         {"aggregation", agg},
+                        {"node_weights", node_weights},
+                        {"weight_clip", o.weight_clip},
                         {"seed", o.seed},
                         {"threads", o.threads},
                         {"train_graphs", train.size()},

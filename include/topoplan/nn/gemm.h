@@ -28,14 +28,28 @@ struct ExecOptions {
   int threads = 1;
 };
 
-// Row-major C[m x n] = beta * C + A[m x k] * op(B) (+ bias[n] broadcast over rows, if not null).
+// What a product's inputs are rounded to before they are multiplied.
+//   F32 : plain float products.
+//   Bf16: A and B rounded to bfloat16 (nearest even), products summed in fp32, C stays fp32 — the
+//         trainer's mixed precision. The host backend runs it on AMX / AVX512-BF16 when oneDNN
+//         finds them; elsewhere (Eigen backend, other CPUs) the context rounds the inputs the same
+//         way into its own scratch and multiplies them in fp32 (same inputs, another summation
+//         order), so bf16 numerics can be tested on any machine and only the speed differs.
+enum class GemmPrecision : int { F32 = 0, Bf16 = 1 };
+const char* gemm_precision_name(GemmPrecision precision);
+// x rounded to the nearest bfloat16 (ties to even), returned as a float; NaN stays NaN.
+float round_to_bf16(float x);
+
+// Row-major C[m x n] = beta * C + op(A) * op(B) (+ bias[n] broadcast over rows, if not null).
+//   trans_a = false: A is [m x k];  trans_a = true: A is [k x m], op(A) = A^T
 //   trans_b = true : B is [n x k] (a PyTorch Linear weight), op(B) = B^T
 //   trans_b = false: B is [k x n]
-// lda, ldb, ldc are row strides in elements. beta is 0 or 1.
+// lda, ldb, ldc are row strides in elements (of A and B as stored). beta is 0 or 1.
 struct GemmArgs {
   int m = 0, n = 0, k = 0;
   const float* a = nullptr;
   int lda = 0;
+  bool trans_a = false;
   const float* b = nullptr;
   int ldb = 0;
   bool trans_b = true;
@@ -47,6 +61,7 @@ struct GemmArgs {
   // oneDNN context may keep a copy packed in its preferred layout (the trainer, which updates
   // weights in place, leaves this false).
   bool b_constant = false;
+  GemmPrecision precision = GemmPrecision::F32;
 };
 void gemm(GemmBackend backend, const GemmArgs& args);
 
@@ -72,6 +87,9 @@ class GemmContext {
   int cached_shapes() const;
   // Number of primitive creations so far (cache misses); tests use it to prove reuse.
   int64_t misses() const;
+  // True when bf16 products run on a native bf16 kernel (oneDNN with AMX or AVX512-BF16);
+  // false when they are emulated (rounded inputs, fp32 products).
+  bool bf16_native();
   void run(const GemmArgs& args);
 
   // The host backend on AVX-512 CPUs runs the GRU recurrence as one fused kernel (product with
@@ -98,6 +116,8 @@ class GemmContext {
   bool fused_gru_ = true;
   bool fused_gru_input_ = true;
   std::vector<PackedWeight> packed_;
+  std::vector<float> rounded_a_, rounded_b_;  // bf16 emulation scratch (grown, then reused)
+  int bf16_native_ = -1;                      // -1: not probed yet
   DnnlGemmCache* dnnl_ = nullptr;  // owned; defined in gemm_dnnl.cpp
 };
 inline void gemm(GemmContext& context, const GemmArgs& args) { context.run(args); }
