@@ -153,6 +153,30 @@ Var Tape::slice_cols(Var x, int c0, int c1) {
   return Var{int(tensors_.size()) - 1};
 }
 
+void Tape::set_matmul_precision(GemmContext* context, GemmPrecision precision) {
+  bf16_ = precision == GemmPrecision::Bf16 && context != nullptr;
+  gemm_ = bf16_ ? context : nullptr;
+}
+
+void Tape::product_bf16(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb,
+                        int m, int n, int k, bool accumulate) {
+  GemmArgs g;
+  g.m = m;
+  g.n = n;
+  g.k = k;
+  g.a = a;
+  g.lda = lda;
+  g.trans_a = ta;
+  g.b = b;
+  g.ldb = ldb;
+  g.trans_b = tb;
+  g.c = c;
+  g.ldc = ldc;
+  g.beta = accumulate ? 1.0f : 0.0f;
+  g.precision = GemmPrecision::Bf16;
+  gemm_->run(g);
+}
+
 // ---- forward ops ----------------------------------------------------------------------------
 
 Var Tape::linear(Var x, Var w, Var b) {
@@ -161,7 +185,8 @@ Var Tape::linear(Var x, Var w, Var b) {
   const bool g = X.g || W.g || (b.valid() && ref(b).g);
   Var y = make(X.rows, W.rows, g);
   const TensorRef Y = ref(y);
-  V(Y).noalias() = V(X) * V(W).transpose();
+  if (bf16_) product_bf16(Y.v, Y.ld, X.v, X.ld, false, W.v, W.ld, true, X.rows, W.rows, X.cols, false);
+  else V(Y).noalias() = V(X) * V(W).transpose();
   if (b.valid()) V(Y).rowwise() += V(ref(b)).row(0);
   Node& n = record(Op::Linear, y);
   n.in[0] = x.id;
@@ -174,7 +199,9 @@ Var Tape::matmul(Var a, Var b) {
   const TensorRef A = ref(a), B = ref(b);
   assert(A.cols == B.rows);
   Var y = make(A.rows, B.cols, A.g || B.g);
-  V(ref(y)).noalias() = V(A) * V(B);
+  const TensorRef Y = ref(y);
+  if (bf16_) product_bf16(Y.v, Y.ld, A.v, A.ld, false, B.v, B.ld, false, A.rows, B.cols, A.cols, false);
+  else V(Y).noalias() = V(A) * V(B);
   Node& n = record(Op::Matmul, y);
   n.in[0] = a.id;
   n.in[1] = b.id;
@@ -302,7 +329,8 @@ Var Tape::gru(Var x, Var h0, int steps, Var w_ih, Var w_hh, Var b_ih, Var b_hh) 
   // input projections of all steps in one product
   float* gi = arena_.alloc(std::size_t(steps) * batch * 3 * hs);
   SMap GI = raw(gi, steps * batch, 3 * hs);
-  GI.noalias() = V(X) * V(Wih).transpose();
+  if (bf16_) product_bf16(gi, 3 * hs, X.v, X.ld, false, Wih.v, Wih.ld, true, steps * batch, 3 * hs, X.cols, false);
+  else GI.noalias() = V(X) * V(Wih).transpose();
   GI.rowwise() += V(Bih).row(0);
   float* gh = arena_.alloc(std::size_t(batch) * 3 * hs);
   SMap GH = raw(gh, batch, 3 * hs);
@@ -312,7 +340,8 @@ Var Tape::gru(Var x, Var h0, int steps, Var w_ih, Var w_hh, Var b_ih, Var b_hh) 
     const float* hp_base = t == 0 ? H0.v : Y.row((t - 1) * batch);
     const int hp_ld = t == 0 ? H0.ld : Y.ld;
     SMap HP(const_cast<float*>(hp_base), batch, hs, Eigen::OuterStride<>(hp_ld));
-    GH.noalias() = HP * V(Whh).transpose();
+    if (bf16_) product_bf16(gh, 3 * hs, hp_base, hp_ld, false, Whh.v, Whh.ld, true, batch, 3 * hs, hs, false);
+    else GH.noalias() = HP * V(Whh).transpose();
     GH.rowwise() += V(Bhh).row(0);
     // gates for the whole batch at once (vectorised logistic / tanh)
     auto GIt = GI.middleRows(t * batch, batch);
@@ -549,15 +578,25 @@ void Tape::backward_node(const Node& n) {
       break;
     case Op::Linear: {
       const TensorRef X = in(0), W = in(1);
-      if (X.g) G(X).noalias() += G(Y) * V(W);
-      if (W.g) G(W).noalias() += G(Y).transpose() * V(X);
+      if (bf16_) {
+        if (X.g) product_bf16(X.g, X.ld, Y.g, Y.ld, false, W.v, W.ld, false, X.rows, X.cols, W.rows, true);
+        if (W.g) product_bf16(W.g, W.ld, Y.g, Y.ld, true, X.v, X.ld, false, W.rows, W.cols, X.rows, true);
+      } else {
+        if (X.g) G(X).noalias() += G(Y) * V(W);
+        if (W.g) G(W).noalias() += G(Y).transpose() * V(X);
+      }
       if (n.in[2] >= 0 && in(2).g) G(in(2)).row(0) += G(Y).colwise().sum();
       break;
     }
     case Op::Matmul: {
       const TensorRef A = in(0), B = in(1);
-      if (A.g) G(A).noalias() += G(Y) * V(B).transpose();
-      if (B.g) G(B).noalias() += V(A).transpose() * G(Y);
+      if (bf16_) {
+        if (A.g) product_bf16(A.g, A.ld, Y.g, Y.ld, false, B.v, B.ld, true, A.rows, A.cols, B.cols, true);
+        if (B.g) product_bf16(B.g, B.ld, A.v, A.ld, true, Y.g, Y.ld, false, B.rows, B.cols, A.rows, true);
+      } else {
+        if (A.g) G(A).noalias() += G(Y) * V(B).transpose();
+        if (B.g) G(B).noalias() += V(A).transpose() * G(Y);
+      }
       break;
     }
     case Op::Add:
@@ -652,16 +691,29 @@ void Tape::backward_node(const Node& n) {
           }
         }
         SMap DGH_t = raw(dgh + std::size_t(t) * batch * 3 * hs, batch, 3 * hs);
-        DHP.noalias() += DGH_t * V(Whh);
+        if (bf16_) product_bf16(dhp, hs, dgh + std::size_t(t) * batch * 3 * hs, 3 * hs, false, Whh.v, Whh.ld, false,
+                                batch, hs, 3 * hs, true);
+        else DHP.noalias() += DGH_t * V(Whh);
         DH = DHP;
       }
       if (H0.g) G(H0) += DH;
       SMap DGI = raw(dgi, steps * batch, 3 * hs), DGH = raw(dgh, steps * batch, 3 * hs);
-      if (X.g) G(X).noalias() += DGI * V(Wih);
-      if (Wih.g) G(Wih).noalias() += DGI.transpose() * V(X);
+      const int rows = steps * batch;
+      if (bf16_) {
+        if (X.g) product_bf16(X.g, X.ld, dgi, 3 * hs, false, Wih.v, Wih.ld, false, rows, X.cols, 3 * hs, true);
+        if (Wih.g) product_bf16(Wih.g, Wih.ld, dgi, 3 * hs, true, X.v, X.ld, false, 3 * hs, X.cols, rows, true);
+      } else {
+        if (X.g) G(X).noalias() += DGI * V(Wih);
+        if (Wih.g) G(Wih).noalias() += DGI.transpose() * V(X);
+      }
       if (Bih.g) G(Bih).row(0) += DGI.colwise().sum();
       if (Bhh.g) G(Bhh).row(0) += DGH.colwise().sum();
-      if (Whh.g) {
+      if (Whh.g && bf16_) {
+        product_bf16(Whh.g, Whh.ld, dgh, 3 * hs, true, H0.v, H0.ld, false, 3 * hs, hs, batch, true);
+        if (steps > 1)
+          product_bf16(Whh.g, Whh.ld, dgh + std::size_t(batch) * 3 * hs, 3 * hs, true, Y.v, Y.ld, false, 3 * hs, hs,
+                       (steps - 1) * batch, true);
+      } else if (Whh.g) {
         G(Whh).noalias() += DGH.topRows(batch).transpose() * V(H0);
         if (steps > 1) {
           SMap YP(Y.v, (steps - 1) * batch, hs, Eigen::OuterStride<>(Y.ld));

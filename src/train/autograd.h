@@ -20,6 +20,8 @@
 #include <new>
 #include <vector>
 
+#include "topoplan/nn/gemm.h"
+
 namespace tp::train {
 
 // 64-byte aligned storage for every buffer the kernels read: Eigen's reductions peel to the
@@ -86,6 +88,14 @@ class Tape {
   Tape();
   // Forgets the recorded ops; keeps (and consolidates) memory for the next step.
   void reset();
+
+  // Mixed precision: with Bf16, every matrix product of linear, matmul and gru (forward and
+  // backward, the GRU's per-step recurrence included) runs through `context` with its inputs
+  // rounded to bfloat16 and fp32 sums (AMX through oneDNN where present, see GemmPrecision);
+  // values, gradients and every other op stay fp32. F32 (the default) multiplies with Eigen.
+  // The context must outlive the tape's use of it and belong to the tape's thread.
+  void set_matmul_precision(GemmContext* context, GemmPrecision precision);
+  GemmPrecision matmul_precision() const { return bf16_ ? GemmPrecision::Bf16 : GemmPrecision::F32; }
 
   // ---- leaves
   // A constant input (borrowed, never written). ld < 0 means ld = cols.
@@ -169,6 +179,9 @@ class Tape {
     Conv2dGeom geom;
   };
   Var make(int rows, int cols, bool grad);
+  // C[m x n] (+)= op(A) op(B) in bf16 through gemm_ (A is [k x m] when ta, B is [n x k] when tb).
+  void product_bf16(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb,
+                    int m, int n, int k, bool accumulate);
   bool needs_grad(Var x) const { return ref(x).g != nullptr; }
   Node& record(Op op, Var out);
   void backward_node(const Node& n);
@@ -176,6 +189,8 @@ class Tape {
   std::vector<TensorRef> tensors_;
   std::vector<Node> nodes_;
   FloatArena arena_;
+  GemmContext* gemm_ = nullptr;
+  bool bf16_ = false;
 };
 
 }  // namespace tp::train

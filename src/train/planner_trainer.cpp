@@ -124,6 +124,10 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
   const int T = pool_->size();
   for (int w = 0; w < T; ++w) {
     tapes_.emplace_back(new Tape());
+    if (options_.matmul_precision == GemmPrecision::Bf16) {
+      gemms_.emplace_back(new GemmContext(GemmBackend::Dnnl));  // Eigen (emulated bf16) without oneDNN
+      tapes_.back()->set_matmul_precision(gemms_.back().get(), GemmPrecision::Bf16);
+    }
     grads_.emplace_back(params_.size(), 0.f);
   }
   worker_loss_.assign(std::size_t(T), 0.0);
@@ -329,6 +333,7 @@ Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* det
   md["train.seed"] = std::to_string(options_.seed);
   md["train.threads"] = std::to_string(pool_->size());
   md["train.mode"] = input_mode_name(options_.mode);
+  md["train.precision"] = gemm_precision_name(options_.matmul_precision);
   md["train.graphs"] = std::to_string(train_->size());
   // the stream of the next slot: everything random is derived from (seed, epoch, position)
   uint64_t st[4];
@@ -362,6 +367,11 @@ Status PlannerTrainer::resume(const std::string& path, ErrorDetail* detail) {
   if (seed != options_.seed || graphs != train_->size())
     return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a run with another seed or data set",
                 path.c_str());
+  const auto prec = f.metadata.find("train.precision");  // older checkpoints: fp32
+  const std::string precision = prec == f.metadata.end() ? "fp32" : prec->second;
+  if (precision != gemm_precision_name(options_.matmul_precision))
+    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a %s run, this one is %s", path.c_str(),
+                precision.c_str(), gemm_precision_name(options_.matmul_precision));
   auto check = [&](const std::string& name, std::size_t n) -> Status {
     const data::SafeTensor* t = f.find(name);
     if (!t) return fail(detail, TP_ERR_MISSING_TENSOR, "checkpoint %s: tensor %s missing", path.c_str(), name.c_str());

@@ -44,6 +44,9 @@ struct PlannerTrainOptions {
   // Per-node loss weights: hop-balanced (w = min(clip, 1 / (freq(h) * H)), see hop_weights) or
   // uniform (1 for every node with a path, the target excluded).
   bool hop_balanced_weights = true;
+  // Matrix products of the training step (forward and backward): fp32, or bf16 inputs with fp32
+  // sums and fp32 master weights (Tape::set_matmul_precision). Validation and export stay fp32.
+  GemmPrecision matmul_precision = GemmPrecision::F32;
   float weight_clip = 1000.f;
   float moddrop_taper_fraction = 0.5f;  // GT-adjacency masking 50 % -> 100 % over this fraction
   int checkpoint_every_steps = 0;       // 0: only at epoch ends
@@ -115,6 +118,7 @@ class PlannerTrainer {
   std::vector<float> hopw_;
   // per-worker state
   std::vector<std::unique_ptr<Tape>> tapes_;
+  std::vector<std::unique_ptr<GemmContext>> gemms_;  // per worker, bf16 only
   std::vector<FloatVec> grads_;
   std::vector<double> worker_loss_;
   FloatVec batch_weights_;  // [batch x N]

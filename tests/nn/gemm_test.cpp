@@ -109,8 +109,12 @@ TEST_P(GemmTest, Bf16RoundsTheInputsAndSumsInFloat) {
     GemmContext context(GetParam());
     context.run(g);
     // a native bf16 kernel goes through oneDNN's primitive cache; emulation does not
-    if (context.backend() == GemmBackend::Dnnl && context.bf16_native() && g.m > 1) EXPECT_EQ(context.misses(), 1);
-    if (context.backend() == GemmBackend::Eigen) EXPECT_FALSE(context.bf16_native());
+    if (context.backend() == GemmBackend::Dnnl && context.bf16_native() && g.m > 1) {
+      EXPECT_EQ(context.misses(), 1);
+    }
+    if (context.backend() == GemmBackend::Eigen) {
+      EXPECT_FALSE(context.bf16_native());
+    }
     double worst_vs_rounded = 0, worst_vs_exact = 0;
     for (int i = 0; i < g.m; ++i) {
       for (int j = 0; j < g.n; ++j) {

@@ -143,6 +143,54 @@ TEST(Autograd, GruStackedOverSteps) {
              });
 }
 
+// Mixed precision: with bf16 products (rounded inputs, fp32 sums) the loss and every gradient of
+// a linear -> matmul -> 2-layer GRU chain stay within bf16 accuracy of the fp32 tape, on each
+// backend (oneDNN: native AMX / AVX512-BF16 where present; Eigen: emulated), and the rounding is
+// really applied (the results differ). Measured here: gradients within 4.5e-3 (relative L2).
+TEST(Autograd, Bf16ProductsTrackFloat) {
+  const int in = 24, h = 32, steps = 5, batch = 6;
+  Build chain = [&](Tape& t, const std::vector<Var>& v) {
+    Var x = t.tanh(t.linear(v[0], v[1], v[2]));                   // [steps*batch x in]
+    Var m = t.matmul(x, v[3]);                                     // [steps*batch x in]
+    Var y0 = t.gru(m, v[4], steps, v[5], v[6], v[7], v[8]);
+    return t.gru(y0, t.slice_rows(y0, (steps - 1) * batch, steps * batch), steps, v[9], v[10], v[11], v[12]);
+  };
+  for (GemmBackend backend : {GemmBackend::Eigen, GemmBackend::Dnnl}) {
+    if (!gemm_backend_available(backend)) continue;
+    // weights at an initialiser's scale (+-1/sqrt(fan-in)): larger random recurrent weights make
+    // the GRU chaotic, and any rounding, fp32 included, then grows step after step
+    Rng r(11);
+    const float wi = 1.f / std::sqrt(float(in)), wh = 1.f / std::sqrt(float(h));
+    std::vector<Param> ps{Param(steps * batch, in, r),     Param(in, in, r, -wi, wi),    Param(1, in, r, -wi, wi),
+                          Param(in, in, r, -wi, wi),       Param(batch, h, r),           Param(3 * h, in, r, -wi, wi),
+                          Param(3 * h, h, r, -wh, wh),     Param(1, 3 * h, r, -wh, wh),  Param(1, 3 * h, r, -wh, wh),
+                          Param(3 * h, h, r, -wh, wh),     Param(3 * h, h, r, -wh, wh),  Param(1, 3 * h, r, -wh, wh),
+                          Param(1, 3 * h, r, -wh, wh)};
+    std::vector<float> proj(std::size_t(steps) * batch * h);
+    for (auto& x : proj) x = r.uniform(-1.f, 1.f);
+    Tape f32;
+    const float loss32 = run(f32, ps, chain, proj, true);
+    std::vector<std::vector<float>> g32;
+    for (auto& p : ps) g32.push_back(p.g);
+    GemmContext context(backend);
+    Tape bf;
+    bf.set_matmul_precision(&context, GemmPrecision::Bf16);
+    EXPECT_EQ(bf.matmul_precision(), GemmPrecision::Bf16);
+    const float loss16 = run(bf, ps, chain, proj, true);
+    EXPECT_NEAR(loss16, loss32, 2e-2 * (1 + std::fabs(loss32))) << gemm_backend_name(backend);
+    EXPECT_NE(loss16, loss32) << "bf16 rounding was not applied";
+    for (std::size_t k = 0; k < ps.size(); ++k) {
+      double err = 0, norm = 0;
+      for (std::size_t e = 0; e < ps[k].g.size(); ++e) {
+        err += double(ps[k].g[e] - g32[k][e]) * (ps[k].g[e] - g32[k][e]);
+        norm += double(g32[k][e]) * g32[k][e];
+      }
+      EXPECT_LT(std::sqrt(err), 1e-2 * std::sqrt(norm) + 1e-6)
+          << gemm_backend_name(backend) << " param " << k;
+    }
+  }
+}
+
 TEST(Autograd, SumSteps) {
   Rng r(8);
   check_grad({Param(6, 3, r)}, [](Tape& t, const std::vector<Var>& v) { return t.sum_steps(v[0], 3, 0.5f); });

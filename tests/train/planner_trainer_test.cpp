@@ -119,6 +119,63 @@ TEST(PlannerTrainer, LearnsShortestPathsOnTinyGraphs) {
   EXPECT_LT(tail, 0.8 * losses.front()) << losses.front() << " -> " << tail;
 }
 
+// Mixed precision (bf16 products, fp32 master weights): it learns like fp32, repeats bit for bit,
+// and its checkpoints are refused by an fp32 run (and the other way round) without changing it.
+TEST(PlannerTrainer, Bf16TrainingLearnsLikeFp32AndRepeats) {
+  const auto train = testing::tiny_graphs(64, 6, 5, 8);
+  PlannerTrainOptions o;
+  o.config = testing::tiny_config();
+  o.config.M = o.config.H = o.config.R = 16;
+  o.config.steps = 3;
+  o.mode = PlannerInputMode::Adjacency;
+  o.epochs = 25;
+  o.batch = 8;
+  o.threads = 2;
+  o.validate = false;
+  o.lr.base = 5e-3f;
+  auto run = [&](GemmPrecision p, std::vector<double>* losses, FloatVec* weights) {
+    PlannerTrainOptions q = o;
+    q.matmul_precision = p;
+    PlannerTrainer t(q, &train, nullptr);
+    ASSERT_EQ(t.train([&](const EpochRecord& r) { losses->push_back(r.train_loss); }, nullptr, nullptr), TP_OK);
+    *weights = t.params().values();
+  };
+  std::vector<double> l32, l16, l16b;
+  FloatVec w32, w16, w16b;
+  run(GemmPrecision::F32, &l32, &w32);
+  run(GemmPrecision::Bf16, &l16, &w16);
+  run(GemmPrecision::Bf16, &l16b, &w16b);
+  ASSERT_EQ(l16.size(), 25u);
+  auto tail = [](const std::vector<double>& l) {
+    double t = 0;
+    for (int k = 20; k < 25; ++k) t += l[std::size_t(k)] / 5;
+    return t;
+  };
+  EXPECT_LT(tail(l16), 0.8 * l16.front());
+  EXPECT_NEAR(tail(l16), tail(l32), 0.15 * tail(l32)) << "bf16 " << tail(l16) << " fp32 " << tail(l32);
+  EXPECT_NE(w16, w32);
+  EXPECT_EQ(w16, w16b);
+
+  const std::string ckpt = temp_path("bf16_ckpt.safetensors");
+  PlannerTrainOptions q = o;
+  q.matmul_precision = GemmPrecision::Bf16;
+  q.epochs = 1;
+  q.checkpoint_path = ckpt;
+  {
+    PlannerTrainer t(q, &train, nullptr);
+    ASSERT_EQ(t.train(nullptr, nullptr, nullptr), TP_OK);
+  }
+  PlannerTrainer f32(o, &train, nullptr);
+  const auto before = f32.params().values();
+  ErrorDetail d;
+  EXPECT_EQ(f32.resume(ckpt, &d), TP_ERR_STATE_MISMATCH) << d.text;
+  EXPECT_NE(std::string(d.text).find("bf16"), std::string::npos) << d.text;
+  EXPECT_EQ(f32.params().values(), before);
+  PlannerTrainer bf(q, &train, nullptr);
+  EXPECT_EQ(bf.resume(ckpt, &d), TP_OK) << d.text;
+  std::remove(ckpt.c_str());
+}
+
 TEST(PlannerTrainer, PaperConfigSmokeRun) {
   // the paper-size planner (M = H = R = 256, 2 layers, k = 6) takes optimisation steps too
   const auto train = testing::tiny_graphs(2, 8, 6, 6);

@@ -60,7 +60,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off", "node-weights", "weight-clip"};
+      "steps",  "width",   "carry-off", "node-weights", "weight-clip", "precision"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
@@ -68,6 +68,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "         [--lr 1e-3] [--wd 1e-4] [--clip 2] [--lr-step 120] [--lr-gamma 0.1] [--amsgrad 0|1]\n"
         "         [--taper 0.5] [--threads 2] [--seed 1] [--max-train G] [--max-val V] [--steps k]\n"
         "         [--width W] [--carry-off] [--node-weights hop|uniform] [--weight-clip 1000]\n"
+        "         [--precision fp32|bf16]\n"
         "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--json]\n"
         "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
         "loss.png, val.png, best.tpw (model selection on val PAcc_2), last.tpw and run.json.\n"
@@ -102,6 +103,18 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (node_weights != "hop" && node_weights != "uniform") return tp::cli::usage_error(cmd, "--node-weights hop|uniform");
   o.hop_balanced_weights = node_weights == "hop";
   o.weight_clip = float(args.get_double("weight-clip", 1000.0));
+  const std::string precision = args.get("precision", "fp32");
+  if (precision != "fp32" && precision != "bf16") return tp::cli::usage_error(cmd, "--precision fp32|bf16");
+  o.matmul_precision = precision == "bf16" ? tp::GemmPrecision::Bf16 : tp::GemmPrecision::F32;
+  bool bf16_native = false;
+  if (o.matmul_precision == tp::GemmPrecision::Bf16) {
+    tp::GemmContext probe(tp::GemmBackend::Dnnl);
+    bf16_native = probe.bf16_native();
+    if (!bf16_native)
+      std::fprintf(stderr,
+                   "topoplan train-planner: no native bf16 products here (needs oneDNN and AMX or AVX512-BF16): "
+                   "bf16 is emulated (same rounding, fp32 products, slower)\n");
+  }
   o.threads = int(args.get_int("threads", 2));
   o.seed = uint64_t(args.get_int("seed", 1));
   o.checkpoint_every_steps = int(args.get_int("checkpoint-every", 200));
@@ -178,6 +191,8 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"input", input_mode_name(o.mode)},
                         {"aggregation", agg},
                         {"node_weights", node_weights},
+                        {"precision", precision},
+                        {"bf16_native", bf16_native},
                         {"weight_clip", o.weight_clip},
                         {"seed", o.seed},
                         {"threads", o.threads},
