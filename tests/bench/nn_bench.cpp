@@ -1,6 +1,7 @@
 // Kernel benchmarks: the planner's GEMM shapes on each backend, the GRU layer and the element-wise
 // kernels. Run: build/bin/bench_nn --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
+#include <immintrin.h>
 
 #include <vector>
 
@@ -92,5 +93,38 @@ void BM_PairMessages(benchmark::State& state) {
 BENCHMARK(BM_PairMessages)->Arg(64)->Arg(256);
 
 }  // namespace
+
+// The memory roofline of a batch-1 step: one core reading a buffer of the given size (KiB) over
+// and over with AVX-512 loads (sum kept live). A policy step streams its dense weights once, so
+// its time cannot go below weight bytes / this bandwidth: 8.3 MB of fp32 policy weights do not
+// fit a 2 MB L2 and come from L3.
+__attribute__((target("avx512f"))) float read_all(const float* p, std::size_t n) {
+  __m512 a0 = _mm512_setzero_ps(), a1 = a0, a2 = a0, a3 = a0;
+  for (std::size_t i = 0; i + 64 <= n; i += 64) {
+    a0 = _mm512_add_ps(a0, _mm512_load_ps(p + i));
+    a1 = _mm512_add_ps(a1, _mm512_load_ps(p + i + 16));
+    a2 = _mm512_add_ps(a2, _mm512_load_ps(p + i + 32));
+    a3 = _mm512_add_ps(a3, _mm512_load_ps(p + i + 48));
+  }
+  alignas(64) float lanes[16];
+  _mm512_store_ps(lanes, _mm512_add_ps(_mm512_add_ps(a0, a1), _mm512_add_ps(a2, a3)));
+  float sum = 0.f;
+  for (float v : lanes) sum += v;
+  return sum;
+}
+
+void BM_StreamRead(benchmark::State& state) {
+  if (!__builtin_cpu_supports("avx512f")) {
+    state.SkipWithError("needs AVX-512");
+    return;
+  }
+  const std::size_t bytes = std::size_t(state.range(0)) * 1024, n = bytes / sizeof(float);
+  tp::AlignedBuffer buf = tp::allocate_aligned(bytes);
+  float* p = reinterpret_cast<float*>(buf.get());
+  for (std::size_t i = 0; i < n; ++i) p[i] = float(i % 7);
+  for (auto _ : state) benchmark::DoNotOptimize(read_all(p, n));
+  state.SetBytesProcessed(int64_t(state.iterations()) * int64_t(bytes));
+}
+BENCHMARK(BM_StreamRead)->Arg(256)->Arg(1024)->Arg(4096)->Arg(8448)->Arg(32768)->UseRealTime();
 
 BENCHMARK_MAIN();
