@@ -153,12 +153,12 @@ Var Tape::slice_cols(Var x, int c0, int c1) {
   return Var{int(tensors_.size()) - 1};
 }
 
-void Tape::set_matmul_precision(GemmContext* context, GemmPrecision precision) {
-  bf16_ = precision == GemmPrecision::Bf16 && context != nullptr;
-  gemm_ = bf16_ ? context : nullptr;
+void Tape::set_matmul(GemmContext* context, GemmPrecision precision) {
+  gemm_ = context;
+  precision_ = context != nullptr ? precision : GemmPrecision::F32;
 }
 
-void Tape::product_bf16(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb,
+void Tape::product(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb,
                         int m, int n, int k, bool accumulate) {
   GemmArgs g;
   g.m = m;
@@ -173,7 +173,7 @@ void Tape::product_bf16(float* c, int ldc, const float* a, int lda, bool ta, con
   g.c = c;
   g.ldc = ldc;
   g.beta = accumulate ? 1.0f : 0.0f;
-  g.precision = GemmPrecision::Bf16;
+  g.precision = precision_;
   gemm_->run(g);
 }
 
@@ -185,7 +185,7 @@ Var Tape::linear(Var x, Var w, Var b) {
   const bool g = X.g || W.g || (b.valid() && ref(b).g);
   Var y = make(X.rows, W.rows, g);
   const TensorRef Y = ref(y);
-  if (bf16_) product_bf16(Y.v, Y.ld, X.v, X.ld, false, W.v, W.ld, true, X.rows, W.rows, X.cols, false);
+  if (gemm_) product(Y.v, Y.ld, X.v, X.ld, false, W.v, W.ld, true, X.rows, W.rows, X.cols, false);
   else V(Y).noalias() = V(X) * V(W).transpose();
   if (b.valid()) V(Y).rowwise() += V(ref(b)).row(0);
   Node& n = record(Op::Linear, y);
@@ -200,7 +200,7 @@ Var Tape::matmul(Var a, Var b) {
   assert(A.cols == B.rows);
   Var y = make(A.rows, B.cols, A.g || B.g);
   const TensorRef Y = ref(y);
-  if (bf16_) product_bf16(Y.v, Y.ld, A.v, A.ld, false, B.v, B.ld, false, A.rows, B.cols, A.cols, false);
+  if (gemm_) product(Y.v, Y.ld, A.v, A.ld, false, B.v, B.ld, false, A.rows, B.cols, A.cols, false);
   else V(Y).noalias() = V(A) * V(B);
   Node& n = record(Op::Matmul, y);
   n.in[0] = a.id;
@@ -329,7 +329,7 @@ Var Tape::gru(Var x, Var h0, int steps, Var w_ih, Var w_hh, Var b_ih, Var b_hh) 
   // input projections of all steps in one product
   float* gi = arena_.alloc(std::size_t(steps) * batch * 3 * hs);
   SMap GI = raw(gi, steps * batch, 3 * hs);
-  if (bf16_) product_bf16(gi, 3 * hs, X.v, X.ld, false, Wih.v, Wih.ld, true, steps * batch, 3 * hs, X.cols, false);
+  if (gemm_) product(gi, 3 * hs, X.v, X.ld, false, Wih.v, Wih.ld, true, steps * batch, 3 * hs, X.cols, false);
   else GI.noalias() = V(X) * V(Wih).transpose();
   GI.rowwise() += V(Bih).row(0);
   float* gh = arena_.alloc(std::size_t(batch) * 3 * hs);
@@ -340,7 +340,7 @@ Var Tape::gru(Var x, Var h0, int steps, Var w_ih, Var w_hh, Var b_ih, Var b_hh) 
     const float* hp_base = t == 0 ? H0.v : Y.row((t - 1) * batch);
     const int hp_ld = t == 0 ? H0.ld : Y.ld;
     SMap HP(const_cast<float*>(hp_base), batch, hs, Eigen::OuterStride<>(hp_ld));
-    if (bf16_) product_bf16(gh, 3 * hs, hp_base, hp_ld, false, Whh.v, Whh.ld, true, batch, 3 * hs, hs, false);
+    if (gemm_) product(gh, 3 * hs, hp_base, hp_ld, false, Whh.v, Whh.ld, true, batch, 3 * hs, hs, false);
     else GH.noalias() = HP * V(Whh).transpose();
     GH.rowwise() += V(Bhh).row(0);
     // gates for the whole batch at once (vectorised logistic / tanh)
@@ -578,9 +578,9 @@ void Tape::backward_node(const Node& n) {
       break;
     case Op::Linear: {
       const TensorRef X = in(0), W = in(1);
-      if (bf16_) {
-        if (X.g) product_bf16(X.g, X.ld, Y.g, Y.ld, false, W.v, W.ld, false, X.rows, X.cols, W.rows, true);
-        if (W.g) product_bf16(W.g, W.ld, Y.g, Y.ld, true, X.v, X.ld, false, W.rows, W.cols, X.rows, true);
+      if (gemm_) {
+        if (X.g) product(X.g, X.ld, Y.g, Y.ld, false, W.v, W.ld, false, X.rows, X.cols, W.rows, true);
+        if (W.g) product(W.g, W.ld, Y.g, Y.ld, true, X.v, X.ld, false, W.rows, W.cols, X.rows, true);
       } else {
         if (X.g) G(X).noalias() += G(Y) * V(W);
         if (W.g) G(W).noalias() += G(Y).transpose() * V(X);
@@ -590,9 +590,9 @@ void Tape::backward_node(const Node& n) {
     }
     case Op::Matmul: {
       const TensorRef A = in(0), B = in(1);
-      if (bf16_) {
-        if (A.g) product_bf16(A.g, A.ld, Y.g, Y.ld, false, B.v, B.ld, true, A.rows, A.cols, B.cols, true);
-        if (B.g) product_bf16(B.g, B.ld, A.v, A.ld, true, Y.g, Y.ld, false, B.rows, B.cols, A.rows, true);
+      if (gemm_) {
+        if (A.g) product(A.g, A.ld, Y.g, Y.ld, false, B.v, B.ld, true, A.rows, A.cols, B.cols, true);
+        if (B.g) product(B.g, B.ld, A.v, A.ld, true, Y.g, Y.ld, false, B.rows, B.cols, A.rows, true);
       } else {
         if (A.g) G(A).noalias() += G(Y) * V(B).transpose();
         if (B.g) G(B).noalias() += V(A).transpose() * G(Y);
@@ -691,7 +691,7 @@ void Tape::backward_node(const Node& n) {
           }
         }
         SMap DGH_t = raw(dgh + std::size_t(t) * batch * 3 * hs, batch, 3 * hs);
-        if (bf16_) product_bf16(dhp, hs, dgh + std::size_t(t) * batch * 3 * hs, 3 * hs, false, Whh.v, Whh.ld, false,
+        if (gemm_) product(dhp, hs, dgh + std::size_t(t) * batch * 3 * hs, 3 * hs, false, Whh.v, Whh.ld, false,
                                 batch, hs, 3 * hs, true);
         else DHP.noalias() += DGH_t * V(Whh);
         DH = DHP;
@@ -699,19 +699,19 @@ void Tape::backward_node(const Node& n) {
       if (H0.g) G(H0) += DH;
       SMap DGI = raw(dgi, steps * batch, 3 * hs), DGH = raw(dgh, steps * batch, 3 * hs);
       const int rows = steps * batch;
-      if (bf16_) {
-        if (X.g) product_bf16(X.g, X.ld, dgi, 3 * hs, false, Wih.v, Wih.ld, false, rows, X.cols, 3 * hs, true);
-        if (Wih.g) product_bf16(Wih.g, Wih.ld, dgi, 3 * hs, true, X.v, X.ld, false, 3 * hs, X.cols, rows, true);
+      if (gemm_) {
+        if (X.g) product(X.g, X.ld, dgi, 3 * hs, false, Wih.v, Wih.ld, false, rows, X.cols, 3 * hs, true);
+        if (Wih.g) product(Wih.g, Wih.ld, dgi, 3 * hs, true, X.v, X.ld, false, 3 * hs, X.cols, rows, true);
       } else {
         if (X.g) G(X).noalias() += DGI * V(Wih);
         if (Wih.g) G(Wih).noalias() += DGI.transpose() * V(X);
       }
       if (Bih.g) G(Bih).row(0) += DGI.colwise().sum();
       if (Bhh.g) G(Bhh).row(0) += DGH.colwise().sum();
-      if (Whh.g && bf16_) {
-        product_bf16(Whh.g, Whh.ld, dgh, 3 * hs, true, H0.v, H0.ld, false, 3 * hs, hs, batch, true);
+      if (Whh.g && gemm_) {
+        product(Whh.g, Whh.ld, dgh, 3 * hs, true, H0.v, H0.ld, false, 3 * hs, hs, batch, true);
         if (steps > 1)
-          product_bf16(Whh.g, Whh.ld, dgh + std::size_t(batch) * 3 * hs, 3 * hs, true, Y.v, Y.ld, false, 3 * hs, hs,
+          product(Whh.g, Whh.ld, dgh + std::size_t(batch) * 3 * hs, 3 * hs, true, Y.v, Y.ld, false, 3 * hs, hs,
                        (steps - 1) * batch, true);
       } else if (Whh.g) {
         G(Whh).noalias() += DGH.topRows(batch).transpose() * V(H0);

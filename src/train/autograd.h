@@ -89,13 +89,16 @@ class Tape {
   // Forgets the recorded ops; keeps (and consolidates) memory for the next step.
   void reset();
 
-  // Mixed precision: with Bf16, every matrix product of linear, matmul and gru (forward and
-  // backward, the GRU's per-step recurrence included) runs through `context` with its inputs
-  // rounded to bfloat16 and fp32 sums (AMX through oneDNN where present, see GemmPrecision);
-  // values, gradients and every other op stay fp32. F32 (the default) multiplies with Eigen.
-  // The context must outlive the tape's use of it and belong to the tape's thread.
-  void set_matmul_precision(GemmContext* context, GemmPrecision precision);
-  GemmPrecision matmul_precision() const { return bf16_ ? GemmPrecision::Bf16 : GemmPrecision::F32; }
+  // Where the matrix products of linear, matmul and gru go (forward and backward, the GRU's
+  // per-step recurrence included). Without a context (the default) the tape multiplies with
+  // Eigen in fp32. With one, every product runs through it at `precision`: F32 (on a oneDNN
+  // context: AVX-512 / AMX-era kernels picked at run time), or Bf16 — inputs rounded to
+  // bfloat16, fp32 sums (AMX through oneDNN where present, see GemmPrecision). Values, gradients
+  // and every other op stay fp32 either way. The context must outlive the tape's use of it and
+  // belong to the tape's thread.
+  void set_matmul(GemmContext* context, GemmPrecision precision);
+  GemmPrecision matmul_precision() const { return precision_; }
+  GemmContext* matmul_context() const { return gemm_; }
 
   // ---- leaves
   // A constant input (borrowed, never written). ld < 0 means ld = cols.
@@ -179,8 +182,8 @@ class Tape {
     Conv2dGeom geom;
   };
   Var make(int rows, int cols, bool grad);
-  // C[m x n] (+)= op(A) op(B) in bf16 through gemm_ (A is [k x m] when ta, B is [n x k] when tb).
-  void product_bf16(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb,
+  // C[m x n] (+)= op(A) op(B) through gemm_ at precision_ (A is [k x m] when ta, B is [n x k] when tb).
+  void product(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb,
                     int m, int n, int k, bool accumulate);
   bool needs_grad(Var x) const { return ref(x).g != nullptr; }
   Node& record(Op op, Var out);
@@ -190,7 +193,7 @@ class Tape {
   std::vector<Node> nodes_;
   FloatArena arena_;
   GemmContext* gemm_ = nullptr;
-  bool bf16_ = false;
+  GemmPrecision precision_ = GemmPrecision::F32;
 };
 
 }  // namespace tp::train

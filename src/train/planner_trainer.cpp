@@ -124,9 +124,9 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
   const int T = pool_->size();
   for (int w = 0; w < T; ++w) {
     tapes_.emplace_back(new Tape());
-    if (options_.matmul_precision == GemmPrecision::Bf16) {
-      gemms_.emplace_back(new GemmContext(GemmBackend::Dnnl));  // Eigen (emulated bf16) without oneDNN
-      tapes_.back()->set_matmul_precision(gemms_.back().get(), GemmPrecision::Bf16);
+    if (options_.matmul_precision == GemmPrecision::Bf16 || options_.matmul_backend == GemmBackend::Dnnl) {
+      gemms_.emplace_back(new GemmContext(GemmBackend::Dnnl));  // falls back to Eigen without oneDNN
+      tapes_.back()->set_matmul(gemms_.back().get(), options_.matmul_precision);
     }
     grads_.emplace_back(params_.size(), 0.f);
   }

@@ -44,8 +44,11 @@ struct PlannerTrainOptions {
   // Per-node loss weights: hop-balanced (w = min(clip, 1 / (freq(h) * H)), see hop_weights) or
   // uniform (1 for every node with a path, the target excluded).
   bool hop_balanced_weights = true;
-  // Matrix products of the training step (forward and backward): fp32, or bf16 inputs with fp32
-  // sums and fp32 master weights (Tape::set_matmul_precision). Validation and export stay fp32.
+  // Matrix products of the training step (forward and backward), Tape::set_matmul: fp32 on Eigen
+  // in the tape (the default; what the shipped models used), fp32 on a oneDNN context
+  // (matmul_backend = Dnnl), or bf16 inputs with fp32 sums and fp32 master weights (always on a
+  // oneDNN context where built). Validation and export stay fp32 on Eigen.
+  GemmBackend matmul_backend = GemmBackend::Eigen;
   GemmPrecision matmul_precision = GemmPrecision::F32;
   float weight_clip = 1000.f;
   float moddrop_taper_fraction = 0.5f;  // GT-adjacency masking 50 % -> 100 % over this fraction

@@ -1,9 +1,9 @@
 // Planner training throughput: one optimisation step (forward + backward + Adam) over a batch of
 // synthetic graphs with n = 32 nodes, for the embedded and paper configs on 1 and 2 threads.
 // Counters: graphs/s and achieved GFLOP/s, counting 3x the forward's multiply-adds
-// (PlannerConfig::flops: forward; backward ~2x forward). Second argument: 0 = fp32 products,
-// 1 = bf16 products (fp32 master weights; AMX through oneDNN where present, else emulated — the
-// "bf16_native" counter says which).
+// (PlannerConfig::flops: forward; backward ~2x forward). Second argument, the products of the
+// step: 0 = fp32 on Eigen (the default), 1 = bf16 (fp32 master weights; AMX through oneDNN where
+// present, else emulated — the "bf16_native" counter says which), 2 = fp32 on oneDNN.
 //   build/bin/bench_train --benchmark_min_time=2 --benchmark_repetitions=3
 #include <benchmark/benchmark.h>
 
@@ -15,7 +15,7 @@ using namespace tp::train;
 
 void run(benchmark::State& state, const tp::PlannerConfig& base, int batch) {
   const int threads = int(state.range(0));
-  const bool bf16 = state.range(1) != 0;
+  const bool bf16 = state.range(1) == 1, dnnl = state.range(1) == 2;
   SynthConfig sc;
   sc.n_min = sc.n_max = 32;
   std::vector<tp::data::Graph> g;
@@ -29,6 +29,7 @@ void run(benchmark::State& state, const tp::PlannerConfig& base, int batch) {
   o.threads = threads;
   o.epochs = 1000000;
   o.matmul_precision = bf16 ? tp::GemmPrecision::Bf16 : tp::GemmPrecision::F32;
+  o.matmul_backend = dnnl ? tp::GemmBackend::Dnnl : tp::GemmBackend::Eigen;
   PlannerTrainer trainer(o, &train, nullptr);
   int epoch = 0;
   for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(epoch++, 0, batch));
@@ -38,20 +39,20 @@ void run(benchmark::State& state, const tp::PlannerConfig& base, int batch) {
       benchmark::Counter(3.0 * fwd * batch * state.iterations() / 1e9, benchmark::Counter::kIsRate);
   tp::GemmContext probe(tp::GemmBackend::Dnnl);
   state.counters["bf16_native"] = bf16 && probe.bf16_native() ? 1 : 0;
-  state.SetLabel(bf16 ? "bf16" : "fp32");
+  state.SetLabel(bf16 ? "bf16 (dnnl)" : dnnl ? "fp32 (dnnl)" : "fp32 (eigen)");
 }
 
 void BM_TrainStepEmbedded(benchmark::State& state) { run(state, tp::PlannerConfig::embedded(), 8); }
 void BM_TrainStepPaper(benchmark::State& state) { run(state, tp::PlannerConfig::paper(), 2); }
 
 BENCHMARK(BM_TrainStepEmbedded)
-    ->ArgsProduct({{1, 2}, {0, 1}})
-    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 2, 1}})
+    ->ArgNames({"threads", "products"})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_TrainStepPaper)
-    ->ArgsProduct({{1, 2}, {0, 1}})
-    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 2, 1}})
+    ->ArgNames({"threads", "products"})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -143,7 +143,8 @@ TEST(Autograd, GruStackedOverSteps) {
              });
 }
 
-// Mixed precision: with bf16 products (rounded inputs, fp32 sums) the loss and every gradient of
+// Products through a GemmContext: in fp32 they match the tape's own Eigen products; with bf16
+// products (rounded inputs, fp32 sums) the loss and every gradient of
 // a linear -> matmul -> 2-layer GRU chain stay within bf16 accuracy of the fp32 tape, on each
 // backend (oneDNN: native AMX / AVX512-BF16 where present; Eigen: emulated), and the rounding is
 // really applied (the results differ). Measured here: gradients within 4.5e-3 (relative L2).
@@ -172,9 +173,17 @@ TEST(Autograd, Bf16ProductsTrackFloat) {
     const float loss32 = run(f32, ps, chain, proj, true);
     std::vector<std::vector<float>> g32;
     for (auto& p : ps) g32.push_back(p.g);
+    // fp32 through the context: the same numbers up to summation order
     GemmContext context(backend);
+    Tape through;
+    through.set_matmul(&context, GemmPrecision::F32);
+    EXPECT_NEAR(run(through, ps, chain, proj, true), loss32, 1e-5 * (1 + std::fabs(loss32)));
+    for (std::size_t k = 0; k < ps.size(); ++k) {
+      for (std::size_t e = 0; e < ps[k].g.size(); ++e)
+        ASSERT_NEAR(ps[k].g[e], g32[k][e], 1e-4 * (1 + std::fabs(g32[k][e]))) << "param " << k;
+    }
     Tape bf;
-    bf.set_matmul_precision(&context, GemmPrecision::Bf16);
+    bf.set_matmul(&context, GemmPrecision::Bf16);
     EXPECT_EQ(bf.matmul_precision(), GemmPrecision::Bf16);
     const float loss16 = run(bf, ps, chain, proj, true);
     EXPECT_NEAR(loss16, loss32, 2e-2 * (1 + std::fabs(loss32))) << gemm_backend_name(backend);

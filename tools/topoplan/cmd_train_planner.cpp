@@ -60,7 +60,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off", "node-weights", "weight-clip", "precision"};
+      "steps",  "width",   "carry-off", "node-weights", "weight-clip", "precision", "gemm"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
@@ -68,11 +68,13 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "         [--lr 1e-3] [--wd 1e-4] [--clip 2] [--lr-step 120] [--lr-gamma 0.1] [--amsgrad 0|1]\n"
         "         [--taper 0.5] [--threads 2] [--seed 1] [--max-train G] [--max-val V] [--steps k]\n"
         "         [--width W] [--carry-off] [--node-weights hop|uniform] [--weight-clip 1000]\n"
-        "         [--precision fp32|bf16]\n"
+        "         [--precision fp32|bf16] [--gemm eigen|dnnl]\n"
         "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--json]\n"
         "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
         "loss.png, val.png, best.tpw (model selection on val PAcc_2), last.tpw and run.json.\n"
-        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n");
+        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
+        "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
+        "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -106,6 +108,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const std::string precision = args.get("precision", "fp32");
   if (precision != "fp32" && precision != "bf16") return tp::cli::usage_error(cmd, "--precision fp32|bf16");
   o.matmul_precision = precision == "bf16" ? tp::GemmPrecision::Bf16 : tp::GemmPrecision::F32;
+  const std::string gemm = args.get("gemm", "eigen");
+  if (gemm != "eigen" && gemm != "dnnl") return tp::cli::usage_error(cmd, "--gemm eigen|dnnl");
+  o.matmul_backend = gemm == "dnnl" ? tp::GemmBackend::Dnnl : tp::GemmBackend::Eigen;
   bool bf16_native = false;
   if (o.matmul_precision == tp::GemmPrecision::Bf16) {
     tp::GemmContext probe(tp::GemmBackend::Dnnl);
@@ -192,6 +197,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"aggregation", agg},
                         {"node_weights", node_weights},
                         {"precision", precision},
+                        {"gemm", precision == "bf16" ? std::string("dnnl") : gemm},
                         {"bf16_native", bf16_native},
                         {"weight_clip", o.weight_clip},
                         {"seed", o.seed},
