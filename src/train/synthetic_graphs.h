@@ -6,7 +6,8 @@
 // gaps of 0.9-1.3 m, plus `stubs` short free-standing segments (0.6-2 m).
 // Nodes: n uniform in [n_min, n_max], positions uniform in the square, at least 0.15 m from any
 // wall; resampled (20 node draws per wall layout, up to 50 layouts) until the ground-truth
-// graph is connected.
+// graph is connected; a graph still disconnected after that is returned as it is (about 1 in
+// 20,000 with the defaults; gen-graphs reports the connected fraction).
 // E* (ground truth): i ~ j iff |p_i - p_j| < max_range and the segment crosses no wall.
 // D: Euclidean. Labels: Dijkstra next hop on (E*, D), ties to the lowest index.
 //
