@@ -23,10 +23,12 @@
  *
  * Memory
  *   Allocation happens only in *_load_*, *_create* and tp_map_create (a state runs one warm-up
- *   pass there). With TP_BACKEND_EIGEN, plan_next_waypoint(), tp_planner_plan(),
- *   tp_policy_step(), tp_link_* and the map calls never allocate. With TP_BACKEND_DNNL, oneDNN
- *   itself allocates and frees small argument maps inside each primitive execution (nothing is
- *   retained between calls); firmware and hard real-time users should choose the Eigen backend.
+ *   pass there). plan_next_waypoint(), tp_planner_plan(), tp_policy_step(), tp_link_* and the
+ *   map calls never allocate with TP_BACKEND_EIGEN, nor with TP_BACKEND_DNNL on a CPU with
+ *   AVX-512, where the host backend runs every product of these calls with its own kernels
+ *   (fused GRU step, packed GEMM). On a host backend without AVX-512 the products go to oneDNN,
+ *   which allocates and frees small argument maps inside each primitive execution (nothing is
+ *   retained between calls); hard real-time users on such CPUs should choose the Eigen backend.
  *
  * Ownership and nullability are documented per function: "borrowed" pointers are read during
  * the call only unless said otherwise.

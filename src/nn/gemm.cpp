@@ -4,6 +4,7 @@
 #include <cstring>
 #include <utility>
 
+#include "nn/gemm_avx512.h"
 #include "nn/gemm_dnnl.h"
 #include "nn/gru_avx512.h"
 
@@ -121,6 +122,7 @@ GemmContext::~GemmContext() { detail::dnnl_cache_destroy(dnnl_); }
 
 GemmContext::GemmContext(GemmContext&& other) noexcept
     : backend_(other.backend_), fused_gru_(other.fused_gru_), fused_gru_input_(other.fused_gru_input_),
+      host_gemm_(other.host_gemm_),
       packed_(std::move(other.packed_)),
       rounded_a_(std::move(other.rounded_a_)),
       rounded_b_(std::move(other.rounded_b_)),
@@ -135,6 +137,7 @@ GemmContext& GemmContext::operator=(GemmContext&& other) noexcept {
     backend_ = other.backend_;
     fused_gru_ = other.fused_gru_;
     fused_gru_input_ = other.fused_gru_input_;
+    host_gemm_ = other.host_gemm_;
     packed_ = std::move(other.packed_);
     rounded_a_ = std::move(other.rounded_a_);
     rounded_b_ = std::move(other.rounded_b_);
@@ -149,9 +152,30 @@ bool GemmContext::fused_gru() const {
   return fused_gru_ && backend_ == GemmBackend::Dnnl && detail::gru_avx512_supported();
 }
 
+bool GemmContext::host_gemm() const {
+  return host_gemm_ && backend_ == GemmBackend::Dnnl && detail::gemm_avx512_supported();
+}
+
+const float* GemmContext::packed_gemm(const float* b, int n, int k, int ldb) {
+  for (const PackedWeight& p : packed_) {
+    if (p.source == b && p.ldb == ldb && p.hidden == n && p.input == k) return reinterpret_cast<const float*>(p.data.get());
+  }
+  PackedWeight p;
+  p.source = b;
+  p.hidden = n;
+  p.input = k;
+  p.ldb = ldb;
+  p.data = allocate_aligned(detail::gemm_packed_floats(n, k) * sizeof(float));
+  if (!p.data) return nullptr;
+  detail::gemm_pack_transposed(b, n, k, ldb, reinterpret_cast<float*>(p.data.get()));
+  packed_.push_back(std::move(p));
+  return reinterpret_cast<const float*>(packed_.back().data.get());
+}
+
 const float* GemmContext::packed(const float* source, int hidden, int input) {
   for (const PackedWeight& p : packed_) {
-    if (p.source == source && p.hidden == hidden && p.input == input) return reinterpret_cast<const float*>(p.data.get());
+    if (p.source == source && p.ldb == 0 && p.hidden == hidden && p.input == input)
+      return reinterpret_cast<const float*>(p.data.get());
   }
   PackedWeight p;
   p.source = source;
@@ -203,6 +227,19 @@ bool GemmContext::bf16_native() {
 void GemmContext::run(const GemmArgs& args) {
   // a single row (a GEMV) runs faster through Eigen than through oneDNN's matmul here
   const bool bf16 = args.precision == GemmPrecision::Bf16;
+  if (!bf16 && !args.trans_a && args.m > 1 && args.n > 0 && args.k >= 0 && host_gemm()) {
+    const float* bk = args.b;
+    int ldbk = args.ldb;
+    if (args.trans_b) {
+      bk = args.b_constant ? packed_gemm(args.b, args.n, args.k, args.ldb) : nullptr;
+      ldbk = detail::gemm_packed_ld(args.n);
+    }
+    if (bk != nullptr) {
+      detail::gemm_rows_avx512(args.a, args.lda, bk, ldbk, args.c, args.ldc, args.m, args.n, args.k, args.bias,
+                               args.beta != 0.0f);
+      return;
+    }
+  }
   if (dnnl_ != nullptr && args.m > 1 && args.n > 0 && args.k > 0 && (!bf16 || bf16_native())) {
     if (detail::dnnl_cache_run(dnnl_, args)) return;
   }

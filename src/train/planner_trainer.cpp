@@ -126,6 +126,7 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
     tapes_.emplace_back(new Tape());
     if (options_.matmul_precision == GemmPrecision::Bf16 || options_.matmul_backend == GemmBackend::Dnnl) {
       gemms_.emplace_back(new GemmContext(GemmBackend::Dnnl));  // falls back to Eigen without oneDNN
+      gemms_.back()->set_host_gemm(false);  // every training product on oneDNN (the --gemm dnnl runs' numbers)
       tapes_.back()->set_matmul(gemms_.back().get(), options_.matmul_precision);
     }
     grads_.emplace_back(params_.size(), 0.f);

@@ -51,6 +51,39 @@ void BM_Gemm(benchmark::State& state) {
   ->Args({B, 1, 1536, 515, P})
 BENCHMARK(BM_Gemm) GEMM_SHAPES(0, 0) GEMM_SHAPES(1, 0) GEMM_SHAPES(1, 1);
 
+// The host backend's products done by oneDNN (last argument 0) or by its own AVX-512 kernel (1),
+// which allocates nothing: C[m x n] = W[m x k] B[k x n], B untransposed (the im2col shape of the
+// policy's three convs) and, with a constant B^T weight (last argument +2), the planner's pair
+// projections and MLP.
+void BM_HostGemm(benchmark::State& state) {
+  const int m = int(state.range(0)), n = int(state.range(1)), k = int(state.range(2));
+  const bool host = (state.range(3) & 1) != 0, linear = (state.range(3) & 2) != 0;
+  if (!tp::gemm_backend_available(tp::GemmBackend::Dnnl)) {
+    state.SkipWithError("oneDNN not built");
+    return;
+  }
+  auto a = random_vector(std::size_t(m) * k, 1), b = random_vector(std::size_t(n) * k, 2);
+  std::vector<float> c(std::size_t(m) * n);
+  tp::GemmContext context(tp::GemmBackend::Dnnl);
+  context.set_host_gemm(host);
+  tp::GemmArgs g;
+  g.m = m; g.n = n; g.k = k; g.a = a.data(); g.lda = k; g.b = b.data();
+  g.trans_b = linear; g.ldb = linear ? k : n; g.b_constant = linear;
+  g.c = c.data(); g.ldc = n;
+  context.run(g);
+  for (auto _ : state) {
+    context.run(g);
+    benchmark::DoNotOptimize(c.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * m * n * k, benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+  state.SetLabel(context.host_gemm() ? "host kernel" : "oneDNN");
+}
+#define HOST_SHAPES(H)                                                                          \
+  ->Args({32, 225, 256, H})->Args({64, 36, 512, H})->Args({64, 16, 576, H})                     \
+  ->Args({32, 512, 865, H + 2})->Args({32, 256, 256, H + 2})->Args({32, 128, 161, H + 2})
+BENCHMARK(BM_HostGemm) HOST_SHAPES(0) HOST_SHAPES(1);
+
 void BM_GruLayer(benchmark::State& state) {
   const auto backend = static_cast<tp::GemmBackend>(state.range(0));
   const int H = int(state.range(1)), steps = 32, batch = 32;

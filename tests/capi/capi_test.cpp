@@ -129,7 +129,16 @@ tp_map* random_map(int capacity, int n, int K, uint64_t seed) {
 // Eigen (the embedded path) must not allocate at all. oneDNN's primitive execution makes small
 // transient allocations of its own (argument maps); for it we check that every one is freed
 // within the call, so nothing accumulates however long the robot runs.
+// On an AVX-512 host the oneDNN backend runs every product of a pass itself (fused GRU step,
+// host GEMM): nothing may allocate then either. Elsewhere oneDNN allocates and frees its own
+// argument maps per call, and only "nothing retained" can be asked.
+bool host_kernels_only() {
+  tp::GemmContext context(tp::GemmBackend::Dnnl);
+  return context.backend() == tp::GemmBackend::Dnnl && context.host_gemm() && context.fused_gru();
+}
+
 void no_allocation_planning(tp_backend backend) {
+  const bool host_only = host_kernels_only();
   tp_model* model = nullptr;
   ASSERT_EQ(tp_model_load_file(embedded_planner_path().c_str(), &model, nullptr, 0), TP_OK);
   tp_state* state = nullptr;
@@ -164,7 +173,7 @@ void no_allocation_planning(tp_backend backend) {
     ASSERT_EQ(plan_next_waypoint(m, nullptr, &r, &w), TP_OK);
     r.planner = TP_PLANNER_BELLMAN_FORD;
     ASSERT_EQ(plan_next_waypoint(m, nullptr, &r, &w), TP_OK);
-    if (backend == TP_BACKEND_EIGEN) {
+    if (backend == TP_BACKEND_EIGEN || host_only) {
       EXPECT_EQ(count.count(), 0) << "allocations inside plan_next_waypoint()";
     } else {
       const long allocated = count.count(), freed = count.frees();
@@ -185,13 +194,14 @@ TEST(CApi, NoAllocationInPlanNextWaypointEigen) {
   no_allocation_planning(TP_BACKEND_EIGEN);
 }
 
-TEST(CApi, NoRetainedMemoryInPlanNextWaypointDnnl) {
+TEST(CApi, NoAllocationInPlanNextWaypointDnnl) {
   if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
   if (!tp::gemm_backend_available(tp::GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not compiled in";
   no_allocation_planning(TP_BACKEND_DNNL);
 }
 
 void no_allocation_policy(tp_backend backend) {
+  const bool host_only = host_kernels_only();
   tp_model* model = nullptr;
   ASSERT_EQ(tp_model_load_file(embedded_policy_path().c_str(), &model, nullptr, 0), TP_OK);
   const tp::PolicyConfig c = tp::PolicyConfig::embedded();
@@ -205,7 +215,7 @@ void no_allocation_policy(tp_backend backend) {
     CountAllocations count;
     for (int i = 0; i < 10; ++i) ASSERT_EQ(tp_policy_step(s, obs.data(), goal, &a, logits, &value), TP_OK);
     ASSERT_EQ(tp_policy_reset(s), TP_OK);
-    if (backend == TP_BACKEND_EIGEN) {
+    if (backend == TP_BACKEND_EIGEN || host_only) {
       EXPECT_EQ(count.count(), 0) << "allocations inside tp_policy_step()";
     } else {
       const long allocated = count.count(), freed = count.frees();
@@ -221,7 +231,7 @@ TEST(CApi, NoAllocationInPolicyStepEigen) {
   no_allocation_policy(TP_BACKEND_EIGEN);
 }
 
-TEST(CApi, NoRetainedMemoryInPolicyStepDnnl) {
+TEST(CApi, NoAllocationInPolicyStepDnnl) {
   if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
   if (!tp::gemm_backend_available(tp::GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not compiled in";
   no_allocation_policy(TP_BACKEND_DNNL);

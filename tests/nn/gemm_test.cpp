@@ -174,6 +174,7 @@ INSTANTIATE_TEST_SUITE_P(Backends, GemmTest, ::testing::ValuesIn(test::built_bac
 TEST(GemmContext, DnnlCachesOnePrimitivePerShape) {
   if (!gemm_backend_available(GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not built";
   GemmContext context(GemmBackend::Dnnl);
+  context.set_host_gemm(false);  // every product through oneDNN
   ASSERT_EQ(context.backend(), GemmBackend::Dnnl);
   auto a = test::random_floats(8 * 16, 1), b = test::random_floats(12 * 16, 2);
   std::vector<float> c(8 * 12);
@@ -194,6 +195,31 @@ TEST(GemmContext, DnnlCachesOnePrimitivePerShape) {
   GemmContext moved = std::move(context);
   EXPECT_EQ(moved.cached_shapes(), 3);
   EXPECT_EQ(context.cached_shapes(), 0);
+}
+
+// The host backend's own kernel (AVX-512 hosts): products with a constant weight or an untransposed
+// B never reach oneDNN, so they allocate nothing after the weight's first (packing) use; the rest
+// goes to oneDNN. Results: MatchesLoopReference covers every shape on this path.
+TEST(GemmContext, HostKernelTakesConstantAndUntransposedProducts) {
+  if (!gemm_backend_available(GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not built";
+  GemmContext context(GemmBackend::Dnnl);
+  if (!context.host_gemm()) GTEST_SKIP() << "no AVX-512 here: every product goes to oneDNN";
+  auto a = test::random_floats(20 * 40, 1), b = test::random_floats(40 * 70, 2);
+  std::vector<float> c(20 * 70);
+  GemmArgs g;
+  g.m = 20, g.n = 70, g.k = 40, g.a = a.data(), g.lda = 40, g.b = b.data(), g.ldb = 40, g.c = c.data(), g.ldc = 70;
+  g.b_constant = true;
+  context.run(g);  // packs the weight
+  g.trans_b = false;  // B read in place as [k x n]
+  g.ldb = 70;
+  context.run(g);
+  EXPECT_EQ(context.misses(), 0);
+  g.trans_a = true;  // not this kernel's: oneDNN
+  g.lda = 20;
+  context.run(g);
+  EXPECT_EQ(context.misses(), 1);
+  context.set_host_gemm(false);
+  EXPECT_FALSE(context.host_gemm());
 }
 
 TEST(GemmContext, EigenKeepsNothing) {

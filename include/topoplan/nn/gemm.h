@@ -105,16 +105,29 @@ class GemmContext {
   void set_fused_gru_input(bool enabled) { fused_gru_input_ = enabled; }
   bool fused_gru() const;
 
+  // The host backend on AVX-512 CPUs also runs fp32 products itself (src/nn/gemm_avx512.cpp)
+  // instead of calling oneDNN, whose primitive execution allocates and frees its argument maps on
+  // every call: with it a planner pass or a policy step allocates nothing on the host backend
+  // either. It takes every product with A not transposed and more than one row, where B is
+  // either not transposed (read in place) or a constant weight (b_constant: its transpose packed
+  // once, on first use); the rest still goes to oneDNN. On by default; the trainer turns it off
+  // (its products stay on oneDNN). host_gemm() is true when it is on and applies here.
+  void set_host_gemm(bool enabled) { host_gemm_ = enabled; }
+  bool host_gemm() const;
+
  private:
   struct PackedWeight {
     const float* source = nullptr;
-    int hidden = 0, input = 0;  // input 0: a W_hh
+    int hidden = 0, input = 0;  // GRU: input 0 is a W_hh; GEMM: hidden = n, input = k
+    int ldb = 0;                // > 0: a transposed GEMM weight with this row stride
     AlignedBuffer data;
   };
   const float* packed(const float* source, int hidden, int input);
+  const float* packed_gemm(const float* b, int n, int k, int ldb);
   GemmBackend backend_;
   bool fused_gru_ = true;
   bool fused_gru_input_ = true;
+  bool host_gemm_ = true;
   std::vector<PackedWeight> packed_;
   std::vector<float> rounded_a_, rounded_b_;  // bf16 emulation scratch (grown, then reused)
   int bf16_native_ = -1;                      // -1: not probed yet
