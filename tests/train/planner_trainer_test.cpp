@@ -97,9 +97,8 @@ TEST(PlannerTrainer, ResumeRejectsBadCheckpoints) {
   std::remove(ckpt.c_str());
 }
 
-TEST(PlannerTrainer, LearnsShortestPathsOnTinyGraphs) {
-  // GT adjacency, 200 steps: the mean loss of the last 5 epochs falls below 80 % of the first's
-  const auto train = testing::tiny_graphs(64, 6, 5, 8);
+// GT adjacency on tiny graphs, 25 epochs of 8 steps: enough for the loss to fall clearly.
+PlannerTrainOptions learning_options() {
   PlannerTrainOptions o;
   o.config = testing::tiny_config();
   o.config.M = o.config.H = o.config.R = 16;
@@ -110,29 +109,32 @@ TEST(PlannerTrainer, LearnsShortestPathsOnTinyGraphs) {
   o.threads = 2;
   o.validate = false;
   o.lr.base = 5e-3f;
+  return o;
+}
+
+// mean training loss of epochs 21..25
+double tail_loss(const std::vector<double>& losses) {
+  double tail = 0;
+  for (int k = 20; k < 25; ++k) tail += losses[std::size_t(k)] / 5;
+  return tail;
+}
+
+TEST(PlannerTrainer, LearnsShortestPathsOnTinyGraphs) {
+  // GT adjacency, 200 steps: the mean loss of the last 5 epochs falls below 80 % of the first's
+  const auto train = testing::tiny_graphs(64, 6, 5, 8);
+  const PlannerTrainOptions o = learning_options();
   std::vector<double> losses;
   PlannerTrainer t(o, &train, nullptr);
   ASSERT_EQ(t.train([&](const EpochRecord& r) { losses.push_back(r.train_loss); }, nullptr, nullptr), TP_OK);
   ASSERT_EQ(losses.size(), 25u);
-  double tail = 0;
-  for (int k = 20; k < 25; ++k) tail += losses[std::size_t(k)] / 5;
-  EXPECT_LT(tail, 0.8 * losses.front()) << losses.front() << " -> " << tail;
+  EXPECT_LT(tail_loss(losses), 0.8 * losses.front()) << losses.front() << " -> " << tail_loss(losses);
 }
 
 // Mixed precision (bf16 products, fp32 master weights): it learns like fp32, repeats bit for bit,
 // and its checkpoints are refused by an fp32 run (and the other way round) without changing it.
 TEST(PlannerTrainer, Bf16TrainingLearnsLikeFp32AndRepeats) {
   const auto train = testing::tiny_graphs(64, 6, 5, 8);
-  PlannerTrainOptions o;
-  o.config = testing::tiny_config();
-  o.config.M = o.config.H = o.config.R = 16;
-  o.config.steps = 3;
-  o.mode = PlannerInputMode::Adjacency;
-  o.epochs = 25;
-  o.batch = 8;
-  o.threads = 2;
-  o.validate = false;
-  o.lr.base = 5e-3f;
+  const PlannerTrainOptions o = learning_options();
   auto run = [&](GemmPrecision p, std::vector<double>* losses, FloatVec* weights) {
     PlannerTrainOptions q = o;
     q.matmul_precision = p;
@@ -146,13 +148,9 @@ TEST(PlannerTrainer, Bf16TrainingLearnsLikeFp32AndRepeats) {
   run(GemmPrecision::Bf16, &l16, &w16);
   run(GemmPrecision::Bf16, &l16b, &w16b);
   ASSERT_EQ(l16.size(), 25u);
-  auto tail = [](const std::vector<double>& l) {
-    double t = 0;
-    for (int k = 20; k < 25; ++k) t += l[std::size_t(k)] / 5;
-    return t;
-  };
-  EXPECT_LT(tail(l16), 0.8 * l16.front());
-  EXPECT_NEAR(tail(l16), tail(l32), 0.15 * tail(l32)) << "bf16 " << tail(l16) << " fp32 " << tail(l32);
+  EXPECT_LT(tail_loss(l16), 0.8 * l16.front());
+  EXPECT_NEAR(tail_loss(l16), tail_loss(l32), 0.15 * tail_loss(l32))
+      << "bf16 " << tail_loss(l16) << " fp32 " << tail_loss(l32);
   EXPECT_NE(w16, w32);
   EXPECT_EQ(w16, w16b);
 
