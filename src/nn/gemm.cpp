@@ -61,6 +61,7 @@ using Stride = Eigen::OuterStride<>;
 using ConstStrided = Eigen::Map<const RowMatrix, 0, Stride>;
 using Strided = Eigen::Map<RowMatrix, 0, Stride>;
 
+// C (+)= a * op(B), a being A or its transpose
 template <class A>
 void gemm_eigen_a(const GemmArgs& g, const A& a, Strided& c) {
   if (g.trans_b) {
@@ -84,15 +85,7 @@ void gemm_eigen(const GemmArgs& g) {
     gemm_eigen_a(g, a.transpose(), c);
   } else {
     ConstStrided a(g.a, g.m, g.k, Stride(g.lda));
-    if (g.trans_b) {
-      ConstStrided b(g.b, g.n, g.k, Stride(g.ldb));
-      if (g.beta == 0.0f) c.noalias() = a * b.transpose();
-      else c.noalias() += a * b.transpose();
-    } else {
-      ConstStrided b(g.b, g.k, g.n, Stride(g.ldb));
-      if (g.beta == 0.0f) c.noalias() = a * b;
-      else c.noalias() += a * b;
-    }
+    gemm_eigen_a(g, a, c);
   }
   if (g.bias != nullptr) c.rowwise() += Eigen::Map<const Eigen::RowVectorXf>(g.bias, g.n);
 }

@@ -125,7 +125,7 @@ class DnnlGemmCache {
 
   bool run(const GemmArgs& g) {
     const bool bf16 = g.precision == GemmPrecision::Bf16;
-    const GemmKey key{g.m,       g.n,       g.k,          g.lda,  g.ldb, g.ldc, g.trans_a, g.trans_b, g.beta != 0.0f,
+    const GemmKey key{g.m,         g.n,       g.k,  g.lda, g.ldb, g.ldc, g.trans_a, g.trans_b, g.beta != 0.0f,
                       g.bias != nullptr, bf16, g.b_constant && !bf16 ? g.b : nullptr};
     OmpSingleThread guard(omp_get_, omp_set_);
     GemmEntry* e = find(key);
@@ -211,17 +211,17 @@ class DnnlGemmCache {
         // the handles point at the entry's own rounded copies for good
         e.a16.resize(std::size_t(m) * std::size_t(k));
         e.b16.resize(std::size_t(k) * std::size_t(n));
-        e.src = dnnl::memory(src_md, engine_, e.a16.data());
+      }
+      e.src = dnnl::memory(src_md, engine_, key.bf16 ? static_cast<void*>(e.a16.data()) : DNNL_MEMORY_NONE);
+      if (key.bf16) {
         e.weights = dnnl::memory(wei_md, engine_, e.b16.data());
       } else if (key.packed_from != nullptr) {
-        e.src = dnnl::memory(src_md, engine_, DNNL_MEMORY_NONE);
         dnnl::memory user(wei_md, engine_, const_cast<float*>(key.packed_from));
         e.weights = dnnl::memory(pd.weights_desc(), engine_);
         dnnl::reorder(user, e.weights).execute(stream_, user, e.weights);
         stream_.wait();
         e.packed = true;
       } else {
-        e.src = dnnl::memory(src_md, engine_, DNNL_MEMORY_NONE);
         e.weights = dnnl::memory(wei_md, engine_, DNNL_MEMORY_NONE);
       }
       e.dst = dnnl::memory(dst_md, engine_, DNNL_MEMORY_NONE);

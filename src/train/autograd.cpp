@@ -158,8 +158,8 @@ void Tape::set_matmul(GemmContext* context, GemmPrecision precision) {
   precision_ = context != nullptr ? precision : GemmPrecision::F32;
 }
 
-void Tape::product(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb,
-                        int m, int n, int k, bool accumulate) {
+void Tape::product(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb, int m,
+                   int n, int k, bool accumulate) {
   GemmArgs g;
   g.m = m;
   g.n = n;
@@ -692,7 +692,7 @@ void Tape::backward_node(const Node& n) {
         }
         SMap DGH_t = raw(dgh + std::size_t(t) * batch * 3 * hs, batch, 3 * hs);
         if (gemm_) product(dhp, hs, dgh + std::size_t(t) * batch * 3 * hs, 3 * hs, false, Whh.v, Whh.ld, false,
-                                batch, hs, 3 * hs, true);
+                           batch, hs, 3 * hs, true);
         else DHP.noalias() += DGH_t * V(Whh);
         DH = DHP;
       }
@@ -712,7 +712,7 @@ void Tape::backward_node(const Node& n) {
         product(Whh.g, Whh.ld, dgh, 3 * hs, true, H0.v, H0.ld, false, 3 * hs, hs, batch, true);
         if (steps > 1)
           product(Whh.g, Whh.ld, dgh + std::size_t(batch) * 3 * hs, 3 * hs, true, Y.v, Y.ld, false, 3 * hs, hs,
-                       (steps - 1) * batch, true);
+                  (steps - 1) * batch, true);
       } else if (Whh.g) {
         G(Whh).noalias() += DGH.topRows(batch).transpose() * V(H0);
         if (steps > 1) {

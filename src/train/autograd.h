@@ -183,8 +183,8 @@ class Tape {
   };
   Var make(int rows, int cols, bool grad);
   // C[m x n] (+)= op(A) op(B) through gemm_ at precision_ (A is [k x m] when ta, B is [n x k] when tb).
-  void product(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb,
-                    int m, int n, int k, bool accumulate);
+  void product(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb, int m, int n,
+               int k, bool accumulate);
   bool needs_grad(Var x) const { return ref(x).g != nullptr; }
   Node& record(Op op, Var out);
   void backward_node(const Node& n);
