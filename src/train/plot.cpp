@@ -54,9 +54,19 @@ Status plot_lines(const std::string& path, const std::string& title, const std::
       if (i > 0) cv::line(img, {px(ps.x[i - 1]), py(ps.y[i - 1])}, {px(ps.x[i]), py(ps.y[i])}, c, 2, cv::LINE_AA);
       if (ps.x.size() < 40) cv::circle(img, {px(ps.x[i]), py(ps.y[i])}, 3, c, -1, cv::LINE_AA);
     }
-    const int ly = T + 18 + 18 * int(s);
-    cv::line(img, {width - R - 190, ly - 4}, {width - R - 170, ly - 4}, c, 2);
-    cv::putText(img, ps.label, {width - R - 165, ly}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
+  }
+  // Legend in the top margin, one row ending at the right edge, so it never covers a curve.
+  auto entry_width = [](const std::string& label) {
+    return 24 + cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, nullptr).width + 14;
+  };
+  int legend_w = 0;
+  for (const PlotSeries& ps : series) legend_w += entry_width(ps.label);
+  int lx = std::max(L + 160, width - R - legend_w);
+  for (std::size_t s = 0; s < series.size(); ++s) {
+    const cv::Scalar c = colors[s % 6];
+    cv::line(img, {lx, 21}, {lx + 20, 21}, c, 2);
+    cv::putText(img, series[s].label, {lx + 24, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
+    lx += entry_width(series[s].label);
   }
   const std::string tmp = path + ".tmp.png";
   bool ok = false;
