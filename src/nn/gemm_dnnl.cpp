@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstring>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -30,6 +31,25 @@ struct GemmKey {
     return m == o.m && n == o.n && k == o.k && lda == o.lda && ldb == o.ldb && ldc == o.ldc &&
            trans_a == o.trans_a && trans_b == o.trans_b && accumulate == o.accumulate &&
            has_bias == o.has_bias && bf16 == o.bf16 && packed_from == o.packed_from;
+  }
+};
+
+struct GemmKeyHash {
+  std::size_t operator()(const GemmKey& k) const {
+    uint64_t h = 1469598103934665603ull;  // FNV-1a over the fields
+    auto mix = [&h](uint64_t v) {
+      h ^= v;
+      h *= 1099511628211ull;
+    };
+    mix(uint64_t(uint32_t(k.m)));
+    mix(uint64_t(uint32_t(k.n)));
+    mix(uint64_t(uint32_t(k.k)));
+    mix(uint64_t(uint32_t(k.lda)) << 32 | uint32_t(k.ldb));
+    mix(uint64_t(uint32_t(k.ldc)));
+    mix(uint64_t(k.trans_a) | uint64_t(k.trans_b) << 1 | uint64_t(k.accumulate) << 2 | uint64_t(k.has_bias) << 3 |
+        uint64_t(k.bf16) << 4);
+    mix(uint64_t(reinterpret_cast<uintptr_t>(k.packed_from)));
+    return std::size_t(h);
   }
 };
 
@@ -111,7 +131,9 @@ class OmpSingleThread {
   int previous_ = 1;
 };
 
-constexpr std::size_t kMaxEntries = 128;
+// A trainer on graphs of 12..32 nodes meets a few hundred shapes per worker; past this many the
+// cache starts over (a miss only costs a primitive creation).
+constexpr std::size_t kMaxEntries = 4096;
 
 }  // namespace
 
@@ -166,13 +188,10 @@ class DnnlGemmCache {
  private:
   GemmEntry* find(const GemmKey& key) {
     if (last_ < entries_.size() && entries_[last_].key == key) return &entries_[last_];
-    for (std::size_t i = 0; i < entries_.size(); ++i) {
-      if (entries_[i].key == key) {
-        last_ = i;
-        return &entries_[i];
-      }
-    }
-    return nullptr;
+    const auto it = index_.find(key);
+    if (it == index_.end()) return nullptr;
+    last_ = it->second;
+    return &entries_[last_];
   }
 
   GemmEntry* create(const GemmKey& key) {
@@ -229,7 +248,11 @@ class DnnlGemmCache {
     } catch (const dnnl::error&) {
       return nullptr;
     }
-    if (entries_.size() >= kMaxEntries) entries_.erase(entries_.begin());
+    if (entries_.size() >= kMaxEntries) {
+      entries_.clear();
+      index_.clear();
+    }
+    index_.emplace(key, entries_.size());
     entries_.push_back(std::move(e));
     GemmEntry& s = entries_.back();
     s.nargs = 0;
@@ -245,7 +268,8 @@ class DnnlGemmCache {
   dnnl::stream stream_;
   OmpGetFn omp_get_ = nullptr;
   OmpSetFn omp_set_ = nullptr;
-  std::vector<GemmEntry> entries_;
+  std::vector<GemmEntry> entries_;  // entries hold C handles and buffers that survive moves
+  std::unordered_map<GemmKey, std::size_t, GemmKeyHash> index_;
   std::size_t last_ = 0;
   int64_t misses_ = 0;
 };

@@ -138,6 +138,12 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
 
 PlannerTrainer::~PlannerTrainer() = default;
 
+int64_t PlannerTrainer::gemm_misses() const {
+  int64_t m = 0;
+  for (const auto& g : gemms_) m += g->misses();
+  return m;
+}
+
 int64_t PlannerTrainer::steps_per_epoch() const {
   const int64_t g = int64_t(train_->size());
   return (g + options_.batch - 1) / options_.batch;

@@ -100,6 +100,8 @@ class PlannerTrainer {
   int best_epoch() const { return best_epoch_; }
   const PlannerTrainOptions& options() const { return options_; }
   ThreadPool& pool() { return *pool_; }
+  // oneDNN primitive creations so far, over the workers' contexts (0 on Eigen products).
+  int64_t gemm_misses() const;
   // One optimisation step over batch positions [q0, q1) of epoch `epoch`; returns the loss.
   double train_step(int epoch, int q0, int q1);
 

@@ -13,11 +13,13 @@ namespace {
 
 using namespace tp::train;
 
-void run(benchmark::State& state, const tp::PlannerConfig& base, int batch) {
+// mixed = false: every graph has n = 32; true: the training distribution (n_min .. n_max of
+// SynthConfig), and the FLOPs counted per graph's own n.
+void run(benchmark::State& state, const tp::PlannerConfig& base, int batch, bool mixed = false) {
   const int threads = int(state.range(0));
   const bool bf16 = state.range(1) == 1, dnnl = state.range(1) == 2;
   SynthConfig sc;
-  sc.n_min = sc.n_max = 32;
+  if (!mixed) sc.n_min = sc.n_max = 32;
   std::vector<tp::data::Graph> g;
   for (int k = 0; k < batch; ++k) g.push_back(generate_graph(sc, 100 + uint64_t(k)));
   const auto train = prepare_graphs(std::move(g));
@@ -32,8 +34,12 @@ void run(benchmark::State& state, const tp::PlannerConfig& base, int batch) {
   o.matmul_backend = dnnl ? tp::GemmBackend::Dnnl : tp::GemmBackend::Eigen;
   PlannerTrainer trainer(o, &train, nullptr);
   int epoch = 0;
+  for (int k = 0; k < 3; ++k) trainer.train_step(epoch++, 0, batch);  // warm-up: tape memory, primitives
+  const int64_t misses0 = trainer.gemm_misses();
   for (auto _ : state) benchmark::DoNotOptimize(trainer.train_step(epoch++, 0, batch));
-  const double fwd = trainer.params().config().flops(32);
+  state.counters["gemm_misses/step"] = double(trainer.gemm_misses() - misses0) / double(state.iterations());
+  double fwd = 0.0;
+  for (const auto& pg : train) fwd += trainer.params().config().flops(pg.graph.n) / batch;
   state.counters["graphs/s"] = benchmark::Counter(double(batch) * state.iterations(), benchmark::Counter::kIsRate);
   state.counters["GFLOP/s"] =
       benchmark::Counter(3.0 * fwd * batch * state.iterations() / 1e9, benchmark::Counter::kIsRate);
@@ -44,6 +50,8 @@ void run(benchmark::State& state, const tp::PlannerConfig& base, int batch) {
 
 void BM_TrainStepEmbedded(benchmark::State& state) { run(state, tp::PlannerConfig::embedded(), 8); }
 void BM_TrainStepPaper(benchmark::State& state) { run(state, tp::PlannerConfig::paper(), 2); }
+// The shipped runs' step: batch 32 of training-sized graphs.
+void BM_TrainStepEmbeddedBatch32(benchmark::State& state) { run(state, tp::PlannerConfig::embedded(), 32, true); }
 
 BENCHMARK(BM_TrainStepEmbedded)
     ->ArgsProduct({{1, 2}, {0, 2, 1}})
@@ -51,6 +59,11 @@ BENCHMARK(BM_TrainStepEmbedded)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_TrainStepPaper)
+    ->ArgsProduct({{1, 2}, {0, 2, 1}})
+    ->ArgNames({"threads", "products"})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_TrainStepEmbeddedBatch32)
     ->ArgsProduct({{1, 2}, {0, 2, 1}})
     ->ArgNames({"threads", "products"})
     ->Unit(benchmark::kMillisecond)

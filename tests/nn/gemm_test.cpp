@@ -197,6 +197,26 @@ TEST(GemmContext, DnnlCachesOnePrimitivePerShape) {
   EXPECT_EQ(context.cached_shapes(), 0);
 }
 
+// A trainer meets a few hundred shapes (graphs of 12..32 nodes, about 15 products each): all of
+// them stay cached, so a second round over the same shapes creates nothing (the old 128-entry
+// FIFO re-created ~290 primitives per training step).
+TEST(GemmContext, DnnlKeepsHundredsOfShapes) {
+  if (!gemm_backend_available(GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not built";
+  GemmContext context(GemmBackend::Dnnl);
+  context.set_host_gemm(false);
+  auto a = test::random_floats(401 * 8, 1), b = test::random_floats(8 * 8, 2);
+  std::vector<float> c(401 * 8);
+  GemmArgs g;
+  g.n = 8, g.k = 8, g.a = a.data(), g.lda = 8, g.b = b.data(), g.ldb = 8, g.c = c.data(), g.ldc = 8;
+  for (int round = 0; round < 2; ++round)
+    for (int m = 2; m < 402; ++m) {
+      g.m = m;
+      context.run(g);
+    }
+  EXPECT_EQ(context.misses(), 400);
+  EXPECT_EQ(context.cached_shapes(), 400);
+}
+
 // The host backend's own kernel (AVX-512 hosts): products with a constant weight or an untransposed
 // B never reach oneDNN, so they allocate nothing after the weight's first (packing) use; the rest
 // goes to oneDNN. Results: MatchesLoopReference covers every shape on this path.
