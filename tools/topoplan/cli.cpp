@@ -118,8 +118,8 @@ double now_seconds() {
   return std::chrono::duration<double>(clock::now().time_since_epoch()).count();
 }
 
-Progress::Progress(const std::string& label, int64_t total, const std::string& unit)
-    : label_(label), unit_(unit), total_(total), start_(now_seconds()), tty_(isatty(2) != 0) {}
+Progress::Progress(const std::string& label, int64_t total, const std::string& unit, int64_t first)
+    : label_(label), unit_(unit), total_(total), first_(first), start_(now_seconds()), tty_(isatty(2) != 0) {}
 
 void Progress::update(int64_t done, const std::string& suffix) {
   const double t = now_seconds();
@@ -128,7 +128,7 @@ void Progress::update(int64_t done, const std::string& suffix) {
   if (last_print_ >= 0 && t - last_print_ < period && done < total_) return;
   last_print_ = t;
   const double elapsed = t - start_;
-  const double rate = elapsed > 0 ? double(done) / elapsed : 0.0;
+  const double rate = elapsed > 0 ? double(done - first_) / elapsed : 0.0;
   const double eta = (rate > 0 && total_ > 0) ? double(total_ - done) / rate : 0.0;
   const int width = 30;
   const double frac = total_ > 0 ? double(done) / double(total_) : 0.0;
@@ -141,9 +141,9 @@ void Progress::update(int64_t done, const std::string& suffix) {
   std::fflush(stderr);
 }
 
-void Progress::finish(const std::string& suffix) {
+void Progress::finish(const std::string& suffix, int64_t done) {
   last_print_ = -1;
-  update(total_, suffix);
+  update(done >= 0 ? done : total_, suffix);
   if (tty_) std::fprintf(stderr, "\n");
 }
 

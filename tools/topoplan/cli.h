@@ -50,13 +50,15 @@ int failure(const char* command, const std::string& message);
 // forced); for long commands (training, data generation).
 class Progress {
  public:
-  Progress(const std::string& label, int64_t total, const std::string& unit = "it");
+  // `first`: where this run starts counting (a resumed run), so rate and ETA are this run's.
+  Progress(const std::string& label, int64_t total, const std::string& unit = "it", int64_t first = 0);
   void update(int64_t done, const std::string& suffix = "");
-  void finish(const std::string& suffix = "");
+  // The last line: at `done` (the total unless given; a run stopped early passes where it stopped).
+  void finish(const std::string& suffix = "", int64_t done = -1);
 
  private:
   std::string label_, unit_;
-  int64_t total_;
+  int64_t total_, first_;
   double start_;
   double last_print_ = -1.0;
   bool tty_;

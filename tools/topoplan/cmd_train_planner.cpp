@@ -218,7 +218,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
   };
 
   const int64_t total = trainer.steps_per_epoch() * o.epochs;
-  tp::cli::Progress progress("train-planner", total, "steps");
+  tp::cli::Progress progress("train-planner", total, "steps", trainer.step());
   std::string last_suffix;
   bool io_failed = false;
   std::string io_error;
@@ -252,7 +252,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
   tp::ErrorDetail d;
   if (trainer.train(on_epoch, on_step, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
   if (io_failed) return tp::cli::failure(cmd, io_error);
-  progress.finish(last_suffix);
+  progress.finish(last_suffix, trainer.step());
   write_run(trainer.finished());
   if (args.has("json")) {
     std::printf("%s\n", run.dump().c_str());
