@@ -1,7 +1,9 @@
 // Planner training throughput: one optimisation step (forward + backward + Adam) over a batch of
-// synthetic graphs with n = 32 nodes, for the embedded and paper configs on 1 and 2 threads.
-// Counters: graphs/s and achieved GFLOP/s, counting 3x the forward's multiply-adds
-// (PlannerConfig::flops: forward; backward ~2x forward). Second argument, the products of the
+// synthetic graphs with n = 32 nodes, for the embedded and paper configs on 1 and 2 threads, and
+// the shipped runs' step (EmbeddedBatch32: 32 graphs of the training sizes, n = 12..32), after 3
+// warm-up steps. Counters: graphs/s and achieved GFLOP/s, counting 3x the forward's multiply-adds
+// (PlannerConfig::flops of each graph's n: forward; backward ~2x forward), and oneDNN primitive
+// creations per step (gemm_misses/step: 0 once every shape is cached). Second argument, the products of the
 // step: 0 = fp32 on Eigen (the default), 1 = bf16 (fp32 master weights; AMX through oneDNN where
 // present, else emulated — the "bf16_native" counter says which), 2 = fp32 on oneDNN.
 //   build/bin/bench_train --benchmark_min_time=2 --benchmark_repetitions=3
