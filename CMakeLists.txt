@@ -1,5 +1,11 @@
 cmake_minimum_required(VERSION 3.25)
-project(topoplan VERSION 0.1.0 LANGUAGES C CXX)
+# the one version: the macros of the C header (what a C user compiles against), read here
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/capi/topoplan.h version_lines REGEX "^#define TOPOPLAN_VERSION_(MAJOR|MINOR|PATCH) ")
+foreach(line ${version_lines})
+  string(REGEX MATCH "^#define TOPOPLAN_VERSION_([A-Z]+) ([0-9]+)" _ "${line}")
+  set(TOPOPLAN_VERSION_${CMAKE_MATCH_1} ${CMAKE_MATCH_2})
+endforeach()
+project(topoplan VERSION ${TOPOPLAN_VERSION_MAJOR}.${TOPOPLAN_VERSION_MINOR}.${TOPOPLAN_VERSION_PATCH} LANGUAGES C CXX)
 
 # ---- options ---------------------------------------------------------------------------------
 option(TOPOPLAN_NATIVE   "Optimise for the build machine (-march=native); off = portable x86-64-v3 (AVX2/FMA)" OFF)
@@ -47,119 +53,80 @@ endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
-
-set(TOPOPLAN_HAVE_DNNL OFF)
-if(TOPOPLAN_WITH_DNNL)
-  find_package(dnnl QUIET CONFIG)
-  if(NOT dnnl_FOUND)
-    find_library(DNNL_LIBRARY NAMES dnnl)
-    find_path(DNNL_INCLUDE_DIR NAMES oneapi/dnnl/dnnl.h)
-    if(DNNL_LIBRARY AND DNNL_INCLUDE_DIR)
-      add_library(DNNL::dnnl UNKNOWN IMPORTED)
-      set_target_properties(DNNL::dnnl PROPERTIES IMPORTED_LOCATION ${DNNL_LIBRARY}
-        INTERFACE_INCLUDE_DIRECTORIES ${DNNL_INCLUDE_DIR})
-      set(dnnl_FOUND ON)
-    endif()
-  endif()
-  if(dnnl_FOUND)
-    set(TOPOPLAN_HAVE_DNNL ON)
-  endif()
-endif()
-message(STATUS "topoplan: oneDNN backend ${TOPOPLAN_HAVE_DNNL}; arch flags '${TOPOPLAN_ARCH_FLAGS}'")
+include(tools/cmake/dnnl.cmake)
+message(STATUS "topoplan ${PROJECT_VERSION}: GEMM backends: Eigen on, oneDNN ${TOPOPLAN_DNNL_HOW}")
+message(STATUS "topoplan: arch flags '${TOPOPLAN_ARCH_FLAGS}'; offline side (simulator, trainer, CLI) ${TOPOPLAN_BUILD_OFFLINE}")
 
 # ---- runtime: core, nn, models, map, nav, capi (Eigen only; oneDNN optional) -------------------
-file(GLOB TOPOPLAN_RUNTIME_SOURCES CONFIGURE_DEPENDS
-  src/core/*.cpp src/nn/*.cpp src/models/*.cpp src/map/*.cpp src/nav/*.cpp capi/*.cpp)
-list(FILTER TOPOPLAN_RUNTIME_SOURCES EXCLUDE REGEX ".*_dnnl\\.cpp$")
+add_library(topoplan_runtime STATIC
+  src/core/arena.cpp src/core/crc32.cpp src/core/rng.cpp src/core/status.cpp src/core/tpw.cpp
+  src/nn/gemm.cpp src/nn/gemm_avx512.cpp src/nn/gru_avx512.cpp src/nn/kernels.cpp
+  src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
+  src/models/model_spec.cpp src/models/planner_gnn.cpp src/models/policy.cpp
+  src/map/symbolic_planners.cpp src/map/topo_map.cpp
+  src/nav/navigator.cpp
+  capi/topoplan.cpp)
 if(TOPOPLAN_HAVE_DNNL)
-  file(GLOB TOPOPLAN_DNNL_SOURCES CONFIGURE_DEPENDS src/nn/*_dnnl.cpp)
-  list(APPEND TOPOPLAN_RUNTIME_SOURCES ${TOPOPLAN_DNNL_SOURCES})
+  target_sources(topoplan_runtime PRIVATE src/nn/gemm_dnnl.cpp)
+  target_link_libraries(topoplan_runtime PRIVATE DNNL::dnnl)
+  # the GEMM interface reports the backend in its public header
+  target_compile_definitions(topoplan_runtime PUBLIC TOPOPLAN_HAVE_DNNL=1)
 endif()
-add_library(topoplan_runtime STATIC ${TOPOPLAN_RUNTIME_SOURCES})
 target_include_directories(topoplan_runtime PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/capi>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(topoplan_runtime PUBLIC Eigen3::Eigen Threads::Threads)
-target_compile_definitions(topoplan_runtime PUBLIC
-  TOPOPLAN_VERSION_STRING_FROM_CMAKE="${PROJECT_VERSION}" EIGEN_DONT_PARALLELIZE)
-if(TOPOPLAN_HAVE_DNNL)
-  target_link_libraries(topoplan_runtime PRIVATE DNNL::dnnl)
-  target_compile_definitions(topoplan_runtime PUBLIC TOPOPLAN_HAVE_DNNL=1)
-endif()
+target_compile_definitions(topoplan_runtime PUBLIC EIGEN_DONT_PARALLELIZE)
 
-# ---- offline side: sim (urdfdom), viz (OpenCV), train ------------------------------------------
+# ---- offline side: data (JSON, graph sets), sim (urdfdom, libpng), viz (OpenCV), train ---------
 if(TOPOPLAN_BUILD_OFFLINE)
   find_package(urdfdom REQUIRED)
   find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
   find_package(nlohmann_json 3 REQUIRED)
+  find_package(PNG REQUIRED)
   find_library(TINYXML2_LIBRARY NAMES tinyxml2 REQUIRED)
 
   # graph files (JSON and compact binary) shared by the CLI, the dataset tools and the trainer
-  file(GLOB TOPOPLAN_DATA_SOURCES CONFIGURE_DEPENDS src/data/*.cpp)
-  if(TOPOPLAN_DATA_SOURCES)
-    add_library(topoplan_data STATIC ${TOPOPLAN_DATA_SOURCES})
-    target_include_directories(topoplan_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-    target_link_libraries(topoplan_data PUBLIC topoplan_runtime nlohmann_json::nlohmann_json)
-  endif()
+  add_library(topoplan_data STATIC src/data/graph.cpp src/data/safetensors.cpp)
+  target_include_directories(topoplan_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_link_libraries(topoplan_data PUBLIC topoplan_runtime nlohmann_json::nlohmann_json)
 
-  file(GLOB TOPOPLAN_SIM_SOURCES CONFIGURE_DEPENDS src/sim/*.cpp)
-  if(TOPOPLAN_SIM_SOURCES)
-    add_library(topoplan_sim STATIC ${TOPOPLAN_SIM_SOURCES})
-    target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src ${urdfdom_INCLUDE_DIRS})
-    target_link_libraries(topoplan_sim PUBLIC topoplan_runtime ${urdfdom_LIBRARIES} ${TINYXML2_LIBRARY})
-    # floor-plan PNGs are decoded with libpng (no OpenCV in src/sim)
-    find_package(PNG REQUIRED)
-    target_link_libraries(topoplan_sim PUBLIC PNG::PNG)
-  endif()
+  add_library(topoplan_sim STATIC
+    src/sim/apartment.cpp src/sim/env.cpp src/sim/floorplan.cpp src/sim/ground_truth.cpp
+    src/sim/png_io.cpp src/sim/renderer.cpp src/sim/robot.cpp src/sim/world.cpp)
+  target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src PRIVATE ${urdfdom_INCLUDE_DIRS})
+  target_link_libraries(topoplan_sim PUBLIC topoplan_runtime PRIVATE ${urdfdom_LIBRARIES} ${TINYXML2_LIBRARY} PNG::PNG)
+  # same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
+  # baseline x86-64 build and an FMA build compute identically (an explicit fma() stays fused)
+  target_compile_options(topoplan_sim PRIVATE -ffp-contract=off)
 
-  file(GLOB TOPOPLAN_VIZ_SOURCES CONFIGURE_DEPENDS src/viz/*.cpp)
-  if(TOPOPLAN_VIZ_SOURCES)
-    add_library(topoplan_viz STATIC ${TOPOPLAN_VIZ_SOURCES})
-    target_include_directories(topoplan_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src ${OpenCV_INCLUDE_DIRS})
-    target_link_libraries(topoplan_viz PUBLIC topoplan_runtime ${OpenCV_LIBS})
-    if(TARGET topoplan_sim)
-      target_link_libraries(topoplan_viz PUBLIC topoplan_sim)
-    endif()
-  endif()
+  add_library(topoplan_viz STATIC src/viz/draw.cpp)
+  target_include_directories(topoplan_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src ${OpenCV_INCLUDE_DIRS})
+  target_link_libraries(topoplan_viz PUBLIC topoplan_sim ${OpenCV_LIBS})
 
-  file(GLOB TOPOPLAN_TRAIN_SOURCES CONFIGURE_DEPENDS src/train/*.cpp)
-  if(TOPOPLAN_TRAIN_SOURCES)
-    add_library(topoplan_train STATIC ${TOPOPLAN_TRAIN_SOURCES})
-    target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-    target_link_libraries(topoplan_train PUBLIC topoplan_runtime nlohmann_json::nlohmann_json)
-    # OpenCV only for the PNG training curves (src/train/plot.cpp)
-    target_include_directories(topoplan_train PRIVATE ${OpenCV_INCLUDE_DIRS})
-    target_link_libraries(topoplan_train PUBLIC ${OpenCV_LIBS})
-    if(TOPOPLAN_HAVE_DNNL)
-      target_link_libraries(topoplan_train PRIVATE DNNL::dnnl)
-    endif()
-    foreach(dep topoplan_data topoplan_sim topoplan_viz)
-      if(TARGET ${dep})
-        target_link_libraries(topoplan_train PUBLIC ${dep})
-      endif()
-    endforeach()
-  endif()
-endif()
-
-# ---- the topoplan command line (tools/topoplan/cmd_*.cpp register their subcommands) ---------
-# an offline tool: it links the simulator, the trainer and the file formats, so a runtime-only
-# build (TOPOPLAN_BUILD_OFFLINE=OFF, the `embedded` preset) builds the libraries and examples only
-if(TOPOPLAN_BUILD_OFFLINE)
-  file(GLOB TOPOPLAN_CLI_SOURCES CONFIGURE_DEPENDS tools/topoplan/*.cpp)
-  add_executable(topoplan ${TOPOPLAN_CLI_SOURCES})
-  target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-  target_link_libraries(topoplan PRIVATE topoplan_runtime nlohmann_json::nlohmann_json)
+  add_library(topoplan_train STATIC
+    src/train/autograd.cpp src/train/optim.cpp src/train/planner_export.cpp src/train/planner_metrics.cpp
+    src/train/planner_train.cpp src/train/planner_trainer.cpp src/train/plot.cpp
+    src/train/synthetic_graphs.cpp src/train/thread_pool.cpp)
+  target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_link_libraries(topoplan_train PUBLIC topoplan_data PRIVATE ${OpenCV_LIBS})
+  # OpenCV only for the PNG training curves (src/train/plot.cpp)
+  target_include_directories(topoplan_train PRIVATE ${OpenCV_INCLUDE_DIRS})
   if(TOPOPLAN_HAVE_DNNL)
-    target_link_libraries(topoplan PRIVATE DNNL::dnnl)
+    target_link_libraries(topoplan_train PRIVATE DNNL::dnnl)
   endif()
-  foreach(dep topoplan_data topoplan_sim topoplan_viz topoplan_train)
-    if(TARGET ${dep})
-      target_link_libraries(topoplan PRIVATE ${dep})
-      string(TOUPPER ${dep} DEP_UPPER)
-      target_compile_definitions(topoplan PRIVATE ${DEP_UPPER}_AVAILABLE=1)
-    endif()
-  endforeach()
+
+  # ---- the topoplan command line: one program, a file per subcommand ---------------------------
+  # an offline tool: a runtime-only build (the `embedded` preset) builds libraries and examples
+  add_executable(topoplan
+    tools/topoplan/cli.cpp tools/topoplan/model_check.cpp
+    tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
+    tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
+    tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
+    tools/topoplan/cmd_train_planner.cpp)
+  target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+  target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train)
 endif()
 
 # ---- examples --------------------------------------------------------------------------------

@@ -46,10 +46,15 @@ extern "C" {
 #endif
 
 /* ---- version ------------------------------------------------------------------------------ */
+/* the project's one version: CMakeLists.txt reads these three lines */
 #define TOPOPLAN_VERSION_MAJOR 0
-#define TOPOPLAN_VERSION_MINOR 1
+#define TOPOPLAN_VERSION_MINOR 2
 #define TOPOPLAN_VERSION_PATCH 0
-#define TOPOPLAN_VERSION_STRING "0.1.0"
+#define TOPOPLAN_STRINGIFY_(x) #x
+#define TOPOPLAN_STRINGIFY(x) TOPOPLAN_STRINGIFY_(x)
+#define TOPOPLAN_VERSION_STRING                                                  \
+  TOPOPLAN_STRINGIFY(TOPOPLAN_VERSION_MAJOR) "." TOPOPLAN_STRINGIFY(TOPOPLAN_VERSION_MINOR) "." \
+      TOPOPLAN_STRINGIFY(TOPOPLAN_VERSION_PATCH)
 /* X * 1000000 + Y * 1000 + Z, as SQLITE_VERSION_NUMBER */
 #define TOPOPLAN_VERSION_NUMBER \
   (TOPOPLAN_VERSION_MAJOR * 1000000 + TOPOPLAN_VERSION_MINOR * 1000 + TOPOPLAN_VERSION_PATCH)

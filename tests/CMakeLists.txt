@@ -1,20 +1,16 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# one GoogleTest executable per module: tests/<module>/*_test.cpp -> build/bin/test_<module>
+# one GoogleTest executable per module: topoplan_test_suite(<module> SOURCES <files in tests/<module>>
+# LIBS <libraries>) -> build/bin/test_<module>; every suite counts heap allocations
+# (tests/common/alloc_counter.h)
 function(topoplan_test_suite module)
-  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cpp
-                                      ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.c)
-  if(NOT sources)
-    return()
-  endif()
-  file(GLOB helpers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_helpers.cpp
-                                      ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_helpers.c)
-  # every suite counts heap allocations (tests/common/alloc_counter.h)
-  add_executable(test_${module} ${sources} ${helpers} ${CMAKE_CURRENT_SOURCE_DIR}/common/alloc_counter.cpp)
+  cmake_parse_arguments(PARSE_ARGV 1 suite "" "" "SOURCES;LIBS")
+  list(TRANSFORM suite_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/${module}/)
+  add_executable(test_${module} ${suite_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/common/alloc_counter.cpp)
   target_include_directories(test_${module} PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tools
                                                     ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(test_${module} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_link_libraries(test_${module} PRIVATE ${suite_LIBS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(test_${module} PRIVATE
     TOPOPLAN_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     TOPOPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -22,31 +18,38 @@ function(topoplan_test_suite module)
   gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module})
 endfunction()
 
-topoplan_test_suite(core topoplan_runtime)
-topoplan_test_suite(nn topoplan_runtime)
-topoplan_test_suite(models topoplan_runtime)
-topoplan_test_suite(map topoplan_runtime)
-topoplan_test_suite(nav topoplan_runtime)
+topoplan_test_suite(core LIBS topoplan_runtime
+  SOURCES arena_test.cpp rng_test.cpp tpw_test.cpp)
+topoplan_test_suite(nn LIBS topoplan_runtime
+  SOURCES gemm_test.cpp kernels_test.cpp)
+topoplan_test_suite(models LIBS topoplan_runtime
+  SOURCES golden_test.cpp link_classifier_test.cpp model_init_test.cpp model_spec_test.cpp planner_gnn_test.cpp policy_test.cpp)
+topoplan_test_suite(map LIBS topoplan_runtime
+  SOURCES symbolic_planners_test.cpp topo_map_test.cpp)
+topoplan_test_suite(nav LIBS topoplan_runtime
+  SOURCES demo_test.cpp navigator_test.cpp)
 # the navigator's tests also drive the simulator's robot when the simulator is built
-if(TARGET test_nav AND TARGET topoplan_sim)
+if(TOPOPLAN_BUILD_OFFLINE)
   target_link_libraries(test_nav PRIVATE topoplan_sim)
   target_compile_definitions(test_nav PRIVATE TOPOPLAN_NAV_WITH_SIM=1)
 endif()
-topoplan_test_suite(capi topoplan_runtime)
-if(TARGET topoplan_data)
-  topoplan_test_suite(dataio topoplan_data)
-endif()
-if(TARGET topoplan_sim)
-  topoplan_test_suite(sim topoplan_sim)
-endif()
-if(TARGET topoplan_viz)
-  topoplan_test_suite(viz topoplan_viz)
-endif()
-if(TARGET topoplan_train)
-  topoplan_test_suite(train topoplan_train)
-endif()
-# end-to-end tests of the command line need the topoplan binary (offline builds only)
-if(TARGET topoplan AND TARGET topoplan_data)
-  topoplan_test_suite(cli topoplan_data)
+topoplan_test_suite(capi LIBS topoplan_runtime
+  SOURCES capi_c_helpers.c capi_test.cpp)
+# the offline side: file formats, simulator, pictures, trainer and the command line end to end
+if(TOPOPLAN_BUILD_OFFLINE)
+  topoplan_test_suite(dataio LIBS topoplan_data
+    SOURCES graph_test.cpp safetensors_test.cpp)
+  topoplan_test_suite(sim LIBS topoplan_sim
+    SOURCES apartment_test.cpp detmath_test.cpp env_test.cpp floorplan_test.cpp ground_truth_test.cpp png_io_test.cpp renderer_test.cpp robot_test.cpp world_test.cpp)
+  topoplan_test_suite(viz LIBS topoplan_viz
+    SOURCES draw_test.cpp)
+  topoplan_test_suite(train LIBS topoplan_train
+    SOURCES autograd_test.cpp optim_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
+  topoplan_test_suite(cli LIBS topoplan_data
+    SOURCES cli_helpers.cpp examples_cli_test.cpp plan_cli_test.cpp weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)
 endif()
+# the set-up: the dependency check fails when the install list lacks a package the build uses
+add_test(NAME Setup.DependencyCheckFailsWithoutAListedPackage
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/setup/check_deps_test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(Setup.DependencyCheckFailsWithoutAListedPackage PROPERTIES LABELS setup)

@@ -1,16 +1,24 @@
 #!/usr/bin/env bash
-# Installs topoplan's build and test dependencies from Debian's packages (run as root).
-# Skips apt entirely when everything is already present.
+# Installs topoplan's build and test dependencies from Debian's packages (run as root, or with
+# sudo). Skips apt entirely when everything is already present. The list is the whole set-up: a
+# fresh machine installs it with --no-install-recommends, and tools/check-deps.sh (run by
+# tools/run-tests.sh) fails when the build uses a file of a package this list does not pull in.
+#   bash tools/install-deps.sh          install what is missing
+#   bash tools/install-deps.sh --list   print the list, one package a line
 set -euo pipefail
 packages=(
-  build-essential cmake pkg-config
+  build-essential cmake
   libeigen3-dev            # the runtime's only required dependency
-  libdnnl-dev              # optional oneDNN host GEMM backend (x86)
+  libdnnl-dev              # optional oneDNN host GEMM backend (x86); probed, see tools/cmake/dnnl.cmake
   liburdfdom-dev libtinyxml2-dev libpng-dev   # simulator: URDF robots, floor-plan PNGs
   libopencv-dev            # pictures, videos, training curves
   nlohmann-json3-dev       # graph files and .safetensors headers (offline side)
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks
 )
+if [ "${1:-}" = "--list" ]; then
+  printf '%s\n' "${packages[@]}"
+  exit 0
+fi
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,12 +1,3 @@
-// Same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
-// baseline x86-64 build and an FMA build compute identically (explicit fma() stays fused).
-// Before every include: functions with different optimisation options are not inlined.
-#if defined(__clang__)
-#pragma clang fp contract(off)
-#elif defined(__GNUC__)
-#pragma GCC optimize("fp-contract=off")
-#endif
-
 #include "sim/robot.h"
 
 #include <tinyxml2.h>

@@ -1,19 +1,14 @@
-# Google Benchmark programs: tests/bench/*_bench.cpp -> build/bin/bench_<name>
-file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
-foreach(src ${bench_sources})
-  get_filename_component(name ${src} NAME_WE)
-  string(REGEX REPLACE "_bench$" "" name ${name})
-  # the simulator's and the trainer's benchmarks exist only in offline builds
-  if((name STREQUAL "sim" AND NOT TARGET topoplan_sim) OR (name STREQUAL "train" AND NOT TARGET topoplan_train))
-    continue()
-  endif()
-  add_executable(bench_${name} ${src})
+# Google Benchmark programs: tests/bench/<name>_bench.cpp -> build/bin/bench_<name>
+function(topoplan_bench name)
+  add_executable(bench_${name} ${CMAKE_CURRENT_SOURCE_DIR}/${name}_bench.cpp)
   target_include_directories(bench_${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
-  target_link_libraries(bench_${name} PRIVATE topoplan_runtime benchmark::benchmark)
-  if(TARGET topoplan_sim)
-    target_link_libraries(bench_${name} PRIVATE topoplan_sim)
-  endif()
-  if(TARGET topoplan_train)
-    target_link_libraries(bench_${name} PRIVATE topoplan_train)
-  endif()
-endforeach()
+  target_link_libraries(bench_${name} PRIVATE ${ARGN} benchmark::benchmark)
+endfunction()
+
+topoplan_bench(nn topoplan_runtime)
+topoplan_bench(models topoplan_runtime)
+# the simulator's and the trainer's benchmarks exist only in offline builds
+if(TOPOPLAN_BUILD_OFFLINE)
+  topoplan_bench(sim topoplan_sim)
+  topoplan_bench(train topoplan_train)
+endif()

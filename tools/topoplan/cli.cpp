@@ -1,5 +1,7 @@
 #include "topoplan/cli.h"
 
+#include "topoplan.h"
+
 #include <unistd.h>
 
 #include <chrono>
@@ -155,7 +157,7 @@ int main(int argc, char** argv) {
   auto& commands = registry();
   auto print_help = [&]() {
     std::printf("topoplan %s: planning with uncertain topological maps\n\nusage: topoplan <command> [options]\n\ncommands:\n",
-                TOPOPLAN_VERSION_STRING_FROM_CMAKE);
+                tp_version_string());
     for (const auto& kv : commands) std::printf("  %-16s %s\n", kv.first.c_str(), kv.second.summary);
     std::printf("\n'topoplan <command> --help' describes a command.\n");
   };
@@ -165,7 +167,7 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   if (std::string(argv[1]) == "--version") {
-    std::printf("topoplan %s\n", TOPOPLAN_VERSION_STRING_FROM_CMAKE);
+    std::printf("topoplan %s\n", tp_version_string());
     return 0;
   }
   const auto it = commands.find(argv[1]);

@@ -15,7 +15,6 @@
 
 #include "topoplan/cli.h"
 
-#if defined(TOPOPLAN_SIM_AVAILABLE) && defined(TOPOPLAN_VIZ_AVAILABLE)
 #include <sys/stat.h>
 
 #include <opencv2/imgproc.hpp>
@@ -825,16 +824,3 @@ static Registration reg{"demo", "navigation demo: apartment, map from exploratio
                         run_demo};
 
 }  // namespace tp::cli
-
-#else
-
-namespace tp::cli {
-namespace {
-int run_demo(const std::vector<std::string>&) {
-  return failure("demo", "this build has no simulator/visualisation (configure with TOPOPLAN_BUILD_OFFLINE=ON)");
-}
-}  // namespace
-static Registration reg{"demo", "navigation demo (needs the simulator build)", run_demo};
-}  // namespace tp::cli
-
-#endif

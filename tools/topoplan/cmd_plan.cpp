@@ -15,14 +15,10 @@
 #include "topoplan/map/symbolic_planners.h"
 #include "topoplan/models/planner_gnn.h"
 
-#if defined(TOPOPLAN_DATA_AVAILABLE)
 #include "data/graph.h"
-#endif
 
 namespace tp::cli {
 namespace {
-
-#if defined(TOPOPLAN_DATA_AVAILABLE)
 
 constexpr const char* kUsage =
     "usage: topoplan plan --graph G.json --target T [--source S]\n"
@@ -247,13 +243,6 @@ int run_plan(const std::vector<std::string>& argv) {
   return 0;
 }
 
-#else
-
-int run_plan(const std::vector<std::string>&) {
-  return failure("plan", "this build has no graph-file support (topoplan_data, built with TOPOPLAN_BUILD_OFFLINE)");
-}
-
-#endif
 
 Registration reg{"plan", "next hop and cost of every node toward a target on a graph file", run_plan};
 

@@ -24,7 +24,6 @@
 
 #include "topoplan/cli.h"
 
-#if defined(TOPOPLAN_SIM_AVAILABLE) && defined(TOPOPLAN_VIZ_AVAILABLE)
 #include <sys/stat.h>
 
 #include "sim/apartment.h"
@@ -416,5 +415,3 @@ Registration reg{"sim", "simulator: generate/load a world, render views, play ep
 
 }  // namespace
 }  // namespace tp::cli
-
-#endif
