@@ -63,8 +63,8 @@ add_library(topoplan_runtime STATIC
   src/nn/gemm.cpp src/nn/gemm_avx512.cpp src/nn/gru_avx512.cpp src/nn/kernels.cpp
   src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
   src/models/model_spec.cpp src/models/planner_gnn.cpp src/models/policy.cpp
-  src/map/symbolic_planners.cpp src/map/topo_map.cpp
-  src/nav/navigator.cpp
+  src/map/planner_kind.cpp src/map/symbolic_planners.cpp src/map/topo_map.cpp
+  src/nav/navigator.cpp src/nav/plan.cpp
   capi/topoplan.cpp)
 if(TOPOPLAN_HAVE_DNNL)
   target_sources(topoplan_runtime PRIVATE src/nn/gemm_dnnl.cpp)
@@ -106,7 +106,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_link_libraries(topoplan_viz PUBLIC topoplan_sim ${OpenCV_LIBS})
 
   add_library(topoplan_train STATIC
-    src/train/autograd.cpp src/train/optim.cpp src/train/planner_export.cpp src/train/planner_metrics.cpp
+    src/train/autograd.cpp src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp src/train/planner_metrics.cpp
     src/train/planner_train.cpp src/train/planner_trainer.cpp src/train/plot.cpp
     src/train/synthetic_graphs.cpp src/train/thread_pool.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)

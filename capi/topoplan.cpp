@@ -15,11 +15,11 @@
 #include "topoplan/core/error.h"
 #include "topoplan/core/rng.h"
 #include "topoplan/core/tpw.h"
-#include "topoplan/map/symbolic_planners.h"
 #include "topoplan/map/topo_map.h"
 #include "topoplan/models/link_classifier.h"
 #include "topoplan/models/planner_gnn.h"
 #include "topoplan/models/policy.h"
+#include "topoplan/nav/plan.h"
 
 using tp::ErrorDetail;
 using tp::Status;
@@ -36,32 +36,35 @@ struct tp_map {
   tp::TopoMap map;
   uint64_t identity;  // distinguishes maps that reuse an address, for the planner cache
   ErrorDetail detail;
-  tp::PlanScratch scratch;
-  std::vector<int> hops;     // capacity: next hops of the last plan
-  std::vector<float> costs;  // capacity: costs of the last plan
-  tp_map(int capacity, int feature_dim, float sigma, uint64_t id)
-      : map(capacity, feature_dim, sigma), identity(id), scratch(capacity),
-        hops(std::size_t(capacity)), costs(std::size_t(capacity)) {}
+  std::unique_ptr<tp::Planner> planner;  // symbolic plans of requests without a planner state
+  tp_map(int capacity, int feature_dim, float sigma, uint64_t id) : map(capacity, feature_dim, sigma), identity(id) {}
 };
 
 struct tp_state {
   const tp_model* model = nullptr;
   ErrorDetail detail;
-  // planner
+  // planner: the network's state and the planning path over it (plan cache, packed inputs)
   std::unique_ptr<tp::PlannerState> planner_state;
-  std::vector<float> features, probabilities, distances;  // packed n x K, n x n inputs
-  std::vector<float> plan;                                // n x n output A
-  bool plan_valid = false;
-  uint64_t plan_map_identity = 0, plan_map_version = 0;
-  int plan_target = -1, plan_nodes = 0;
-  int64_t network_passes = 0;
+  std::unique_ptr<tp::Planner> planner;
+  int64_t network_passes = 0;  // link classifier and policy
   // link classifier and policy: scratch arena and the GEMM context (oneDNN primitives) of this
   // thread, warmed up at creation so that steps never allocate
   tp::GemmContext gemm;
   tp::AlignedBuffer owned;
   tp::Arena arena;
-  std::vector<float> hidden;
+  float* hidden = nullptr;  // the policy's recurrent state, in the state's memory
 };
+
+// The C enums and their C++ counterparts are one list of values.
+static_assert(int(tp::PlannerKind::Neural) == TP_PLANNER_NEURAL && int(tp::PlannerKind::Threshold) == TP_PLANNER_THRESHOLD &&
+                  int(tp::PlannerKind::CustomCost) == TP_PLANNER_CUSTOM_COST &&
+                  int(tp::PlannerKind::BellmanFord) == TP_PLANNER_BELLMAN_FORD,
+              "tp_planner_kind and tp::PlannerKind differ");
+static_assert(int(tp::LoopFallback::None) == TP_FALLBACK_NONE && int(tp::LoopFallback::Sample) == TP_FALLBACK_SAMPLE &&
+                  int(tp::LoopFallback::Threshold) == TP_FALLBACK_THRESHOLD &&
+                  int(tp::LoopFallback::CustomCost) == TP_FALLBACK_CUSTOM_COST &&
+                  int(tp::LoopFallback::BellmanFord) == TP_FALLBACK_BELLMAN_FORD,
+              "tp_fallback and tp::LoopFallback differ");
 
 namespace {
 
@@ -180,11 +183,22 @@ tp_status tp_model_hparam(const tp_model* model, const char* key, int64_t* value
   return model->file.hparam(key, value) ? TP_OK : TP_ERR_BAD_HYPERPARAMETER;
 }
 
+namespace {
+
+std::size_t round64(std::size_t b) { return (b + 63) & ~std::size_t(63); }
+
+// The layout of a state's memory: a planner's network scratch then its plan memory; a policy's
+// recurrent state then its scratch; a link classifier's scratch.
+std::size_t planner_plan_offset(const tp::PlannerGnn& p) { return round64(p.workspace_bytes()); }
+std::size_t policy_hidden_bytes(const tp::Policy& p) { return round64(std::size_t(p.config().hidden) * sizeof(float)); }
+
+}  // namespace
+
 size_t tp_model_state_bytes(const tp_model* model) {
   if (model == nullptr) return 0;
-  if (model->planner) return model->planner->workspace_bytes();
+  if (model->planner) return planner_plan_offset(*model->planner) + tp::Planner::bytes(model->planner->config().N);
   if (model->link) return model->link->workspace_bytes();
-  if (model->policy) return model->policy->workspace_bytes();
+  if (model->policy) return policy_hidden_bytes(*model->policy) + model->policy->workspace_bytes();
   return 0;
 }
 
@@ -205,17 +219,19 @@ static tp_status create_state(const tp_model* model, tp_backend backend, int thr
     s->model = model;
     ErrorDetail d;
     if (model->planner) {
-      const tp::PlannerConfig& c = model->planner->config();
+      const tp::PlannerGnn& net = *model->planner;
       tp::ExecOptions opt;
       opt.backend = be;
       opt.threads = threads;
-      const Status st = memory ? tp::PlannerState::create_in(*model->planner, opt, memory, bytes, &s->planner_state, &d)
-                               : tp::PlannerState::create(*model->planner, opt, &s->planner_state, &d);
+      uint8_t* m = static_cast<uint8_t*>(memory);
+      const std::size_t plan_at = planner_plan_offset(net);
+      Status st = memory ? tp::PlannerState::create_in(net, opt, m, plan_at, &s->planner_state, &d)
+                         : tp::PlannerState::create(net, opt, &s->planner_state, &d);
       if (st != TP_OK) return st;
-      s->features.assign(std::size_t(c.N) * std::size_t(c.K), 0.f);
-      s->probabilities.assign(std::size_t(c.N) * c.N, 0.f);
-      s->distances.assign(std::size_t(c.N) * c.N, 0.f);
-      s->plan.assign(std::size_t(c.N) * c.N, 0.f);
+      st = memory ? tp::Planner::create_in(net.config().N, &net, s->planner_state.get(), m + plan_at, bytes - plan_at,
+                                           &s->planner, &d)
+                  : tp::Planner::create(net.config().N, &net, s->planner_state.get(), &s->planner, &d);
+      if (st != TP_OK) return st;
     } else {
       const size_t need = tp_model_state_bytes(model);
       if (memory == nullptr) {
@@ -224,17 +240,20 @@ static tp_status create_state(const tp_model* model, tp_backend backend, int thr
         memory = s->owned.get();
         bytes = need;
       }
-      s->arena = tp::Arena(memory, bytes);
+      uint8_t* m = static_cast<uint8_t*>(memory);
+      const std::size_t hidden_bytes = model->policy ? policy_hidden_bytes(*model->policy) : 0;
+      s->arena = tp::Arena(m + hidden_bytes, bytes - hidden_bytes);
       s->gemm = tp::GemmContext(be);
       // one pass on zeros creates every backend primitive now rather than on the first step
       if (model->policy) {
         const tp::PolicyConfig& c = model->policy->config();
-        s->hidden.assign(std::size_t(c.hidden), 0.f);
+        s->hidden = reinterpret_cast<float*>(m);
+        std::fill(s->hidden, s->hidden + c.hidden, 0.f);
         std::vector<float> obs(std::size_t(c.channels) * c.image * c.image, 0.f), goal(std::size_t(c.goal_dim) + 1, 0.f);
         tp::PolicyOutput o;
-        const Status st = model->policy->step(obs.data(), c.goal_dim ? goal.data() : nullptr, s->hidden.data(), s->arena,
+        const Status st = model->policy->step(obs.data(), c.goal_dim ? goal.data() : nullptr, s->hidden, s->arena,
                                               s->gemm, &o, &d);
-        std::fill(s->hidden.begin(), s->hidden.end(), 0.f);
+        std::fill(s->hidden, s->hidden + c.hidden, 0.f);
         if (st != TP_OK) return st;
       } else {
         const tp::LinkConfig& c = model->link->config();
@@ -270,7 +289,10 @@ void tp_state_free(tp_state* state) { delete state; }
 
 const char* tp_state_errmsg(const tp_state* state) { return state ? state->detail.text : "state is NULL"; }
 
-int64_t tp_state_network_passes(const tp_state* state) { return state ? state->network_passes : 0; }
+int64_t tp_state_network_passes(const tp_state* state) {
+  if (state == nullptr) return 0;
+  return state->planner ? state->planner->plans_computed() : state->network_passes;
+}
 
 // ---- maps --------------------------------------------------------------------------------------
 
@@ -280,7 +302,11 @@ tp_status tp_map_create(int capacity, int feature_dim, float sigma, tp_map** out
   if (capacity < 1 || capacity > 4096 || feature_dim < 0 || feature_dim > 65536) return TP_ERR_INVALID_ARGUMENT;
   if (!(sigma > 0.0f) || !finite(sigma)) return TP_ERR_INVALID_ARGUMENT;
   try {
-    *out = new tp_map(capacity, feature_dim, sigma, next_map_identity.fetch_add(1));
+    std::unique_ptr<tp_map> m(new tp_map(capacity, feature_dim, sigma, next_map_identity.fetch_add(1)));
+    ErrorDetail d;
+    const Status st = tp::Planner::create(capacity, nullptr, nullptr, &m->planner, &d);
+    if (st != TP_OK) return st;
+    *out = m.release();
     return TP_OK;
   } catch (const std::bad_alloc&) {
     return TP_ERR_OUT_OF_MEMORY;
@@ -381,6 +407,7 @@ tp_plan_request tp_plan_request_default(void) {
   r.lambda = 1.0f;
   r.sample = 0;
   r.seed = 0;
+  r.fallback = TP_FALLBACK_NONE;
   return r;
 }
 
@@ -395,6 +422,7 @@ tp_status resolve_nodes(tp_map* map, const tp_plan_request* r, int* current, int
       return tp::fail(&map->detail, TP_ERR_OUT_OF_RANGE, "current node %d, the map has %d nodes", r->current_node, m.size());
     *current = r->current_node;
   } else if (r->current_node == -1) {
+    if (!finite(r->x) || !finite(r->y)) return tp::fail(&map->detail, TP_ERR_NOT_FINITE, "current position is not finite");
     TP_RETURN_IF_ERROR(m.nearest_node(r->x, r->y, current, &map->detail));
   } else {
     return tp::fail(&map->detail, TP_ERR_OUT_OF_RANGE, "current node %d (use -1 for a position)", r->current_node);
@@ -414,103 +442,37 @@ tp_status resolve_nodes(tp_map* map, const tp_plan_request* r, int* current, int
   return TP_OK;
 }
 
-// Runs the planner network for (map, target) unless the state already holds that plan.
-tp_status neural_plan(tp_map* map, tp_state* state, int target) {
-  const tp::TopoMap& m = map->map;
-  if (state->plan_valid && state->plan_map_identity == map->identity && state->plan_map_version == m.version() &&
-      state->plan_target == target)
-    return TP_OK;
-  const tp::PlannerGnn& net = *state->model->planner;
-  const tp::PlannerConfig& c = net.config();
-  const int n = m.size();
-  if (n > c.N)
-    return tp::fail(&map->detail, TP_ERR_CAPACITY, "the map has %d nodes, the planner takes at most %d", n, c.N);
-  if (c.use_visual && m.feature_dim() != c.K)
-    return tp::fail(&map->detail, TP_ERR_SIZE_MISMATCH, "the planner needs %d-float features, the map stores %d",
-                    c.K, m.feature_dim());
-  // pack the n x n blocks of the map's capacity-strided storage
-  const int cap = m.capacity();
-  for (int i = 0; i < n; ++i) {
-    std::memcpy(&state->probabilities[std::size_t(i) * n], m.probabilities() + std::size_t(i) * cap, sizeof(float) * n);
-    std::memcpy(&state->distances[std::size_t(i) * n], m.distances() + std::size_t(i) * cap, sizeof(float) * n);
-    // planners are trained on graphs without self-edges (E_ii = 0); the map keeps E_ii = 1
-    state->probabilities[std::size_t(i) * n + i] = 0.f;
-  }
-  tp::PlannerInput in;
-  in.num_nodes = n;
-  in.features = c.use_visual ? m.features() : nullptr;
-  in.probabilities = state->probabilities.data();
-  in.adjacency = nullptr;
-  in.distances = state->distances.data();
-  in.target = target;
-  state->plan_valid = false;
-  const Status s = net.forward(in, *state->planner_state, state->plan.data(), nullptr, &state->detail);
-  if (s != TP_OK) {
-    std::snprintf(map->detail.text, ErrorDetail::kCapacity, "%s", state->detail.text);
-    return s;
-  }
-  state->plan_valid = true;
-  state->plan_map_identity = map->identity;
-  state->plan_map_version = m.version();
-  state->plan_target = target;
-  state->plan_nodes = n;
-  state->network_passes++;
-  return TP_OK;
+// The request as the planning path's options (enum fields read as raw ints: a C caller may have
+// stored any value, which validate() refuses).
+tp::PlanOptions plan_options(const tp_plan_request* r) {
+  tp::PlanOptions o;
+  o.planner = tp::PlannerKind(enum_value(r->planner));
+  o.fallback = tp::LoopFallback(enum_value(r->fallback));
+  o.threshold = r->threshold;
+  o.lambda = r->lambda;
+  o.sample = r->sample != 0;
+  return o;
 }
 
-// Next hop of node i under the neural plan (argmax or a seeded sample of A_i).
-int neural_next(const tp_state* state, int i, int target, const tp_plan_request* r, tp::Rng* rng) {
-  if (i == target) return target;
-  const int n = state->plan_nodes;
-  const float* row = &state->plan[std::size_t(i) * n];
-  if (r->sample && rng != nullptr) {
-    float u = rng->uniform();
-    for (int j = 0; j < n; ++j) {
-      u -= row[j];
-      if (u < 0.f) return j;
-    }
-    return n - 1;
-  }
-  int best = 0;
-  for (int j = 1; j < n; ++j)
-    if (row[j] > row[best]) best = j;
-  return best;
-}
-
-tp_status validate_request(tp_map* map, tp_state* state, const tp_plan_request* r) {
-  const int planner = enum_value(r->planner);
-  if (planner == TP_PLANNER_NEURAL) {
+// Validates the request, resolves its nodes and plans: the planner that holds the plan in *out.
+tp_status plan_request(tp_map* map, tp_state* state, const tp_plan_request* r, int* current, int* target,
+                       tp::Planner** out) {
+  const tp::PlanOptions o = plan_options(r);
+  TP_RETURN_IF_ERROR(o.validate(&map->detail));
+  tp::Planner* planner = map->planner.get();
+  if (o.planner == tp::PlannerKind::Neural) {
     if (state == nullptr) return tp::fail(&map->detail, TP_ERR_NULL_ARGUMENT, "the neural planner needs a planner state");
-    if (state->model == nullptr || !state->model->planner)
-      return tp::fail(&map->detail, TP_ERR_WRONG_MODEL_KIND, "the state is not a planner state");
-  } else if (planner == TP_PLANNER_THRESHOLD) {
-    if (!(r->threshold >= 0.f && r->threshold <= 1.f))
-      return tp::fail(&map->detail, TP_ERR_INVALID_ARGUMENT, "threshold must be in [0, 1]");
-  } else if (planner == TP_PLANNER_CUSTOM_COST || planner == TP_PLANNER_BELLMAN_FORD) {
-    if (!(r->lambda >= 0.f) || !finite(r->lambda))
-      return tp::fail(&map->detail, TP_ERR_INVALID_ARGUMENT, "lambda must be finite and >= 0");
-  } else {
-    return tp::fail(&map->detail, TP_ERR_INVALID_ARGUMENT, "unknown planner %d", planner);
+    if (!state->planner) return tp::fail(&map->detail, TP_ERR_WRONG_MODEL_KIND, "the state is not a planner state");
+    planner = state->planner.get();
   }
-  if (r->current_node == -1 && (!finite(r->x) || !finite(r->y)))
-    return tp::fail(&map->detail, TP_ERR_NOT_FINITE, "current position is not finite");
+  TP_RETURN_IF_ERROR(resolve_nodes(map, r, current, target));
+  tp::PlanKey key;
+  key.identity = map->identity;
+  key.version = map->map.version();
+  key.cacheable = true;
+  TP_RETURN_IF_ERROR(planner->plan(tp::map_view(map->map), key, *target, o, &map->detail));
+  *out = planner;
   return TP_OK;
-}
-
-// Symbolic plan into the map's scratch arrays (next hop and cost per node).
-tp_status symbolic_plan(tp_map* map, const tp_plan_request* r, int target, int* next_hop, float* cost) {
-  tp::GraphView g;
-  g.n = map->map.size();
-  g.stride = map->map.capacity();
-  g.probabilities = map->map.probabilities();
-  g.distances = map->map.distances();
-  tp::PlanParams p;
-  p.planner = r->planner == TP_PLANNER_THRESHOLD     ? tp::SymbolicPlanner::Threshold
-              : r->planner == TP_PLANNER_CUSTOM_COST ? tp::SymbolicPlanner::CustomCost
-                                                     : tp::SymbolicPlanner::BellmanFord;
-  p.threshold = r->threshold;
-  p.lambda = r->lambda;
-  return tp::plan_symbolic(g, target, p, map->scratch, next_hop, cost, &map->detail);
 }
 
 }  // namespace
@@ -519,29 +481,21 @@ tp_status plan_next_waypoint(tp_map* map, tp_state* state, const tp_plan_request
   if (map == nullptr) return TP_ERR_NULL_ARGUMENT;
   if (request == nullptr || out == nullptr)
     return tp::fail(&map->detail, TP_ERR_NULL_ARGUMENT, "request and output are required");
-  TP_RETURN_IF_ERROR(validate_request(map, state, request));
   int current = 0, target = 0;
-  TP_RETURN_IF_ERROR(resolve_nodes(map, request, &current, &target));
+  tp::Planner* planner = nullptr;
+  TP_RETURN_IF_ERROR(plan_request(map, state, request, &current, &target, &planner));
+  tp::Rng rng(request->seed);
+  tp::PlanDecision d;
+  TP_RETURN_IF_ERROR(planner->decide(current, &rng, &d, &map->detail));
   tp_waypoint w;
   w.current_node = current;
   w.target_node = target;
-  if (request->planner == TP_PLANNER_NEURAL) {
-    TP_RETURN_IF_ERROR(neural_plan(map, state, target));
-    tp::Rng rng(request->seed);
-    w.next_node = neural_next(state, current, target, request, &rng);
-    const float p = current == target ? 1.f : state->plan[std::size_t(current) * state->plan_nodes + w.next_node];
-    w.cost = p > 0.f ? -std::log(p) : tp::kInfiniteCost;
-  } else {
-    int* hops = map->hops.data();
-    float* costs = map->costs.data();
-    TP_RETURN_IF_ERROR(symbolic_plan(map, request, target, hops, costs));
-    if (hops[current] == tp::kNoNode)
-      return tp::fail(&map->detail, TP_ERR_NO_PATH, "no path from node %d to node %d", current, target);
-    w.next_node = hops[current];
-    w.cost = costs[current];
-  }
-  w.x = map->map.pose(w.next_node).x;
-  w.y = map->map.pose(w.next_node).y;
+  w.next_node = d.next;
+  w.x = map->map.pose(d.next).x;
+  w.y = map->map.pose(d.next).y;
+  w.cost = d.cost;
+  w.loop = d.loop ? 1 : 0;
+  w.fallback_used = tp_fallback(int(d.fallback_used));
   *out = w;
   return TP_OK;
 }
@@ -552,29 +506,26 @@ tp_status tp_planner_plan(tp_map* map, tp_state* state, const tp_plan_request* r
   if (request == nullptr) return tp::fail(&map->detail, TP_ERR_NULL_ARGUMENT, "request is required");
   if (path != nullptr && (path_length == nullptr || path_capacity < 1))
     return tp::fail(&map->detail, TP_ERR_INVALID_ARGUMENT, "a path needs path_length and path_capacity >= 1");
-  TP_RETURN_IF_ERROR(validate_request(map, state, request));
   int current = 0, target = 0;
-  TP_RETURN_IF_ERROR(resolve_nodes(map, request, &current, &target));
-  const int n = map->map.size();
-  int* hops = map->hops.data();
-  float* costs = map->costs.data();
-  if (request->planner == TP_PLANNER_NEURAL) {
-    TP_RETURN_IF_ERROR(neural_plan(map, state, target));
-    tp::Rng rng(request->seed);
-    for (int i = 0; i < n; ++i) {
-      hops[i] = neural_next(state, i, target, request, &rng);
-      const float p = i == target ? 1.f : state->plan[std::size_t(i) * n + hops[i]];
-      costs[i] = p > 0.f ? -std::log(p) : tp::kInfiniteCost;
-    }
-  } else {
-    TP_RETURN_IF_ERROR(symbolic_plan(map, request, target, hops, costs));
+  tp::Planner* planner = nullptr;
+  TP_RETURN_IF_ERROR(plan_request(map, state, request, &current, &target, &planner));
+  const int n = planner->size();
+  tp::Rng rng(request->seed);
+  for (int i = 0; i < n; ++i) {
+    const tp::PlanDecision d = planner->decision(i, &rng);
+    if (next_hop != nullptr) next_hop[i] = d.next;
+    if (cost != nullptr) cost[i] = d.next == tp::kNoNode ? tp::kInfiniteCost : d.cost;
   }
-  if (next_hop != nullptr) std::memcpy(next_hop, hops, sizeof(int) * n);
-  if (cost != nullptr) std::memcpy(cost, costs, sizeof(float) * n);
-  if (path != nullptr) {
-    *path_length = 0;
-    return tp::extract_path(hops, n, current, target, path, path_capacity, path_length, &map->detail);
-  }
+  if (path == nullptr) return TP_OK;
+  *path_length = 0;
+  int len = 0;
+  tp::ChainEnd end = tp::ChainEnd::Loop;
+  TP_RETURN_IF_ERROR(planner->path(current, path, path_capacity, &len, &end, nullptr, nullptr, &map->detail));
+  if (end == tp::ChainEnd::Loop)
+    return tp::fail(&map->detail, TP_ERR_NO_PATH, "the next hops from %d loop without reaching %d", current, target);
+  if (end == tp::ChainEnd::NoPath)
+    return tp::fail(&map->detail, TP_ERR_NO_PATH, "no path from %d to %d", current, target);
+  *path_length = len;
   return TP_OK;
 }
 
@@ -609,7 +560,7 @@ tp_status tp_link_probability(tp_state* s, const float* feature_i, const float* 
 tp_status tp_policy_reset(tp_state* s) {
   if (s == nullptr) return TP_ERR_NULL_ARGUMENT;
   if (!s->model->policy) return state_fail(s, TP_ERR_WRONG_MODEL_KIND, "not a policy state");
-  std::fill(s->hidden.begin(), s->hidden.end(), 0.f);
+  std::fill(s->hidden, s->hidden + s->model->policy->config().hidden, 0.f);
   return TP_OK;
 }
 
@@ -626,7 +577,7 @@ tp_status tp_policy_step(tp_state* s, const float* observation, const float* goa
   tp::PolicyOutput o;
   s->arena.reset();
   // Policy::step leaves the hidden state unchanged when it fails
-  const Status st = p.step(observation, p.config().goal_dim > 0 ? goal : nullptr, s->hidden.data(), s->arena, s->gemm,
+  const Status st = p.step(observation, p.config().goal_dim > 0 ? goal : nullptr, s->hidden, s->arena, s->gemm,
                            &o, &s->detail);
   if (st != TP_OK) return st;
   s->network_passes++;

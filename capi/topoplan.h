@@ -39,11 +39,55 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "topoplan/core/status.h"
-
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* ---- status codes: one list for the C API and the C++ runtime ----------------------------- */
+/* Codes are stable: new codes are appended, existing values never change. */
+typedef enum tp_status {
+  TP_OK = 0,
+  /* generic argument errors */
+  TP_ERR_NULL_ARGUMENT = 1,      /* a required pointer is NULL */
+  TP_ERR_INVALID_ARGUMENT = 2,   /* an argument is outside its documented range */
+  TP_ERR_OUT_OF_RANGE = 3,       /* a node index is not a node of the map */
+  TP_ERR_NOT_FINITE = 4,         /* a NaN or infinity where a finite number is required */
+  TP_ERR_PROBABILITY_RANGE = 5,  /* an edge probability outside [0, 1] */
+  TP_ERR_SIZE_MISMATCH = 6,      /* a vector or buffer has the wrong length */
+  TP_ERR_CAPACITY = 7,           /* the map or a buffer is full */
+  TP_ERR_BUFFER_TOO_SMALL = 8,   /* caller memory smaller than required */
+  TP_ERR_OUT_OF_MEMORY = 9,      /* an allocation failed (only at init time) */
+  TP_ERR_WRONG_MODEL_KIND = 10,  /* e.g. a policy weight file given where a planner is needed */
+  TP_ERR_NO_PATH = 11,           /* the target cannot be reached from the source */
+  TP_ERR_EMPTY_MAP = 12,         /* the operation needs at least one node */
+  TP_ERR_IO = 13,                /* a file could not be opened, read, mapped or written */
+  TP_ERR_UNSUPPORTED = 14,       /* a valid request this build cannot serve */
+  /* weight file (.tpw / .safetensors) errors: one per way a file can be wrong */
+  TP_ERR_FILE_TRUNCATED = 20,    /* shorter than its header or table says */
+  TP_ERR_BAD_MAGIC = 21,         /* not a .tpw file */
+  TP_ERR_BAD_VERSION = 22,       /* format version this reader does not know */
+  TP_ERR_BAD_HEADER = 23,        /* header fields inconsistent (sizes, counts, reserved bytes) */
+  TP_ERR_BAD_CHECKSUM = 24,      /* CRC32 mismatch */
+  TP_ERR_SIZE_OVERFLOW = 25,     /* a size or shape product overflows */
+  TP_ERR_BAD_OFFSET = 26,        /* tensor data out of bounds */
+  TP_ERR_MISALIGNED = 27,        /* tensor data not 64-byte aligned */
+  TP_ERR_OVERLAP = 28,           /* two tensors share bytes */
+  TP_ERR_BAD_DTYPE = 29,         /* unknown dtype or dtype not allowed for the tensor */
+  TP_ERR_BAD_NAME = 30,          /* tensor name empty, not terminated or duplicated */
+  TP_ERR_MISSING_TENSOR = 31,    /* the model kind needs a tensor the file lacks */
+  TP_ERR_UNEXPECTED_TENSOR = 32, /* the file has a tensor the model kind does not use */
+  TP_ERR_BAD_SHAPE = 33,         /* a tensor's shape disagrees with the hyper-parameters */
+  TP_ERR_BAD_HYPERPARAMETER = 34,/* a hyper-parameter missing or outside its range */
+  TP_ERR_BAD_QUANTIZATION = 35,  /* per-channel quantization parameters inconsistent */
+  TP_ERR_PARSE = 36,             /* a text input (JSON, URDF, floor plan) could not be parsed */
+  TP_ERR_STATE_MISMATCH = 37,    /* a state object used with a model it was not made for */
+  TP_ERR_MODEL_INPUT = 38,       /* the model reads an input the caller cannot supply (e.g. a
+                                    planner that reads ground-truth adjacency only) */
+  TP_STATUS_COUNT_               /* not a code: one past the last */
+} tp_status;
+
+/* Static English text for a code; never NULL, never needs freeing. */
+const char* tp_status_string(tp_status status);
 
 /* ---- version ------------------------------------------------------------------------------ */
 /* the project's one version: CMakeLists.txt reads these three lines */
@@ -93,14 +137,18 @@ void tp_model_free(tp_model* model);
 tp_model_kind tp_model_get_kind(const tp_model* model);
 /* Reads an integer hyper-parameter from the weight file header (e.g. "N", "K", "steps"). */
 tp_status tp_model_hparam(const tp_model* model, const char* key, int64_t* value);
-/* Bytes of scratch a state of this model needs (for tp_state_create_in). */
+/* Bytes of caller memory a state of this model needs (for tp_state_create_in): every buffer
+ * whose size grows with the model (network scratch, the planner's packed inputs and cached
+ * plan, the policy's recurrent state). */
 size_t tp_model_state_bytes(const tp_model* model);
 
 /* ---- per-thread state --------------------------------------------------------------------- */
 /* Allocates a state for `model` (which must outlive it). threads >= 1. */
 tp_status tp_state_create(const tp_model* model, tp_backend backend, int threads, tp_state** out);
-/* Uses caller memory `memory` (64-byte aligned, >= tp_model_state_bytes(model) bytes) for the
- * scratch; the small handle itself is still allocated here. */
+/* Uses caller memory `memory` (64-byte aligned, >= tp_model_state_bytes(model) bytes) for every
+ * buffer that grows with the model. Still allocated here, once: the handle itself (a few hundred
+ * bytes), and on TP_BACKEND_DNNL the backend's objects (oneDNN primitives); the warm-up pass
+ * also allocates and frees temporaries. One thread (threads = 1). */
 tp_status tp_state_create_in(const tp_model* model, tp_backend backend, void* memory, size_t bytes,
                              tp_state** out);
 void tp_state_free(tp_state* state);
@@ -149,6 +197,19 @@ typedef enum tp_planner_kind {
   TP_PLANNER_BELLMAN_FORD = 3  /* Bellman-Ford on D - lambda log E */
 } tp_planner_kind;
 
+/* What a node whose next-hop chain does not reach the target gets instead. One network pass
+ * gives every node's next hop, so the chain of argmax hops from the robot's node is followed to
+ * the end on every plan (O(N)): when it cycles, the waypoint says so (tp_waypoint.loop) and the
+ * request's fallback chooses the next node. A symbolic fallback also serves a symbolic planner's
+ * nodes without a path. */
+typedef enum tp_fallback {
+  TP_FALLBACK_NONE = 0,        /* keep the planner's own next node; the loop is only reported */
+  TP_FALLBACK_SAMPLE = 1,      /* a node sampled from the planner's distribution A (seeded) */
+  TP_FALLBACK_THRESHOLD = 2,   /* the threshold planner's next node (request.threshold) */
+  TP_FALLBACK_CUSTOM_COST = 3, /* the custom-cost planner's next node (request.lambda) */
+  TP_FALLBACK_BELLMAN_FORD = 4 /* the Bellman-Ford planner's next node (request.lambda) */
+} tp_fallback;
+
 typedef struct tp_plan_request {
   tp_planner_kind planner;
   /* where the robot is: a node (current_node >= 0) or a position (current_node = -1: the
@@ -160,13 +221,15 @@ typedef struct tp_plan_request {
   int target_node;
   const float* target_features;
   int target_count;
-  float threshold; /* TP_PLANNER_THRESHOLD */
-  float lambda;    /* TP_PLANNER_CUSTOM_COST, TP_PLANNER_BELLMAN_FORD */
+  float threshold; /* TP_PLANNER_THRESHOLD and TP_FALLBACK_THRESHOLD, in [0, 1] */
+  float lambda;    /* TP_PLANNER_CUSTOM_COST, TP_PLANNER_BELLMAN_FORD and their fallbacks, >= 0 */
   int sample;      /* neural only: 0 = argmax of A (deterministic); 1 = sample A with seed */
   uint64_t seed;
+  tp_fallback fallback; /* since 0.2.0 */
 } tp_plan_request;
 
-/* A request with defaults: neural, current node 0, target node 0, threshold 0.5, lambda 1. */
+/* A request with defaults: neural, current node 0, target node 0, threshold 0.5, lambda 1,
+ * fallback none. Start from it, so that fields added in later versions get their defaults. */
 tp_plan_request tp_plan_request_default(void);
 
 typedef struct tp_waypoint {
@@ -174,19 +237,31 @@ typedef struct tp_waypoint {
   int target_node;  /* the node planned to (after target lookup) */
   int next_node;    /* next node to drive to (== target_node when already there) */
   float x, y;       /* its position */
-  float cost;       /* symbolic planners: cost to target; neural: -log A[current][next] */
+  float cost;       /* symbolic planners (and symbolic fallbacks): cost to target; neural:
+                       -log A[current][next] */
+  int loop;         /* since 0.2.0: 1 when the neural planner's argmax chain from current_node
+                       cycles without reaching target_node */
+  tp_fallback fallback_used; /* since 0.2.0: what chose next_node instead of the planner
+                       (TP_FALLBACK_NONE when the planner's own node was kept) */
 } tp_waypoint;
 
 /* The next waypoint toward the target. `state` is a planner state (TP_PLANNER_NEURAL) or NULL
- * (symbolic planners use the map's own scratch). One network pass answers every node: the
- * result is cached in the state per (map version, target), so a second call with the same map
- * and target does not rerun the network. Never allocates. */
+ * (symbolic planners use the map's own planner). One network pass answers every node: the
+ * result is cached in the state per (map, map version, target, request options), so a second
+ * call with the same map and target does not rerun the network. Never allocates.
+ * Inputs follow one rule for every caller (the command line, the navigator, the evaluator): the
+ * planner sees no self-edges (E_ii is read as 0), and a planner file that reads ground-truth
+ * adjacency only (a sanity-check model) is refused with TP_ERR_MODEL_INPUT: a map holds no
+ * ground truth. */
 tp_status plan_next_waypoint(tp_map* map, tp_state* state, const tp_plan_request* request,
                              tp_waypoint* out);
 
-/* Every node's next hop (-1 = none) and cost toward `request`'s target, and optionally the path
- * from the current node (path_capacity entries; *path_length receives the count). Arrays hold
- * tp_map_size() entries; nullable individually. */
+/* Every node's next node (-1 = none) and cost toward `request`'s target, as plan_next_waypoint
+ * would decide them from that node (fallback applied; with sample = 1 one draw per node in index
+ * order from Rng(seed)), and optionally the path from the current node along the decisions
+ * without sampling (path_capacity entries; *path_length receives the count; TP_ERR_NO_PATH when
+ * it loops or breaks before the target). Arrays hold tp_map_size() entries; nullable
+ * individually. */
 tp_status tp_planner_plan(tp_map* map, tp_state* state, const tp_plan_request* request,
                           int* next_hop, float* cost, int* path, int path_capacity,
                           int* path_length);

@@ -4,9 +4,10 @@
  *
  * Builds a topological map from a graph file, then drives a simulated robot from node SOURCE
  * to node TARGET by calling plan_next_waypoint() from wherever it is, printing each waypoint.
- * With WEIGHTS (a planner .tpw) it uses the neural planner, otherwise Dijkstra on the custom
- * cost D - lambda log E (eq. 8) with LAMBDA from the environment variable TOPOPLAN_LAMBDA
- * (default 5). */
+ * With WEIGHTS (a planner .tpw) it uses the neural planner, and where the planner's argmax chain
+ * loops (plan_next_waypoint() reports it in tp_waypoint.loop) the custom-cost planner chooses the
+ * next node (request.fallback); without WEIGHTS, Dijkstra on the custom cost D - lambda log E
+ * (eq. 8). LAMBDA from the environment variable TOPOPLAN_LAMBDA (default 5). */
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -22,7 +23,8 @@ int main(int argc, char** argv) {
   tp_plan_request request;
   tp_waypoint w;
   tp_status s;
-  int i, source, target, steps, capacity;
+  int i, source, target, steps, capacity, fallbacks = 0;
+  int* looped; /* nodes where the neural chain looped */
   float x, y;
 
   if (argc < 4) {
@@ -100,11 +102,13 @@ int main(int argc, char** argv) {
   /* 3. drive: ask for the next waypoint from the current position until the target */
   request = tp_plan_request_default();
   request.planner = planner ? TP_PLANNER_NEURAL : TP_PLANNER_CUSTOM_COST;
+  request.fallback = planner ? TP_FALLBACK_CUSTOM_COST : TP_FALLBACK_NONE;
   request.lambda = getenv("TOPOPLAN_LAMBDA") ? (float)atof(getenv("TOPOPLAN_LAMBDA")) : 5.0f;
   request.target_node = target;
   request.current_node = -1; /* plan from a position: the nearest node */
   x = graph.positions[2 * source];
   y = graph.positions[2 * source + 1];
+  looped = (int*)malloc(sizeof(int) * (size_t)(2 * graph.n));
   printf("path: %d", source);
   for (steps = 0; steps < 2 * graph.n; ++steps) {
     request.x = x;
@@ -120,11 +124,18 @@ int main(int argc, char** argv) {
       break;
     }
     printf(" -> %d", w.next_node);
+    if (w.loop) looped[fallbacks++] = w.current_node;
     x = w.x; /* a local policy would drive there; here the robot arrives exactly */
     y = w.y;
   }
-  printf("\n%s after %d waypoints\n", w.current_node == target ? "reached the target" : "did not reach the target",
-         steps);
+  printf("\n");
+  if (fallbacks > 0) {
+    printf("the neural planner's argmax chain loops from node(s)");
+    for (i = 0; i < fallbacks; ++i) printf(" %d", looped[i]);
+    printf(": the custom-cost planner chose the next node there\n");
+  }
+  printf("%s after %d waypoints\n", w.current_node == target ? "reached the target" : "did not reach the target", steps);
+  free(looped);
   tp_map_free(map);
   tp_state_free(state);
   tp_model_free(planner);

@@ -19,9 +19,10 @@ echo "== topoplan plan: Dijkstra on the custom cost D - 5 log E"
 build/bin/topoplan plan --graph "$graph" --source 0 --target 9 --planner custom-cost --lambda 5
 weights=weights/planner_probs_embedded.tpw
 if [ -f "$weights" ]; then
-  echo "== topoplan plan: neural planner ($weights)"
-  build/bin/topoplan plan --graph "$graph" --source 0 --target 9 --planner neural --weights "$weights"
-  echo "== C example (plan_next_waypoint)"
+  echo "== topoplan plan: neural planner ($weights); where its argmax chain loops, the custom cost"
+  build/bin/topoplan plan --graph "$graph" --source 0 --target 9 --planner neural --weights "$weights" \
+    --fallback custom-cost --lambda 5
+  echo "== C example (plan_next_waypoint: neural, custom-cost fallback where the neural chain loops)"
   build/bin/plan_c "$graph" 0 9 "$weights"
 else
   echo "== C example (plan_next_waypoint, custom cost)"

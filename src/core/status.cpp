@@ -37,6 +37,7 @@ extern "C" const char* tp_status_string(tp_status status) {
     case TP_ERR_BAD_QUANTIZATION: return "inconsistent quantization parameters";
     case TP_ERR_PARSE: return "input could not be parsed";
     case TP_ERR_STATE_MISMATCH: return "state does not belong to this model";
+    case TP_ERR_MODEL_INPUT: return "the model reads an input the caller did not supply";
     case TP_STATUS_COUNT_: break;
   }
   return "unknown status code";

@@ -92,36 +92,48 @@ void assign_next_hops(const float* ct, int n, int target, const float* dist, uns
 
 float edge_cost(float probability, float distance, const PlanParams& params) {
   switch (params.planner) {
-    case SymbolicPlanner::Threshold:
+    case PlannerKind::Threshold:
       return probability >= params.threshold ? distance : kInfiniteCost;
-    case SymbolicPlanner::CustomCost:
-    case SymbolicPlanner::BellmanFord:
+    case PlannerKind::CustomCost:
+    case PlannerKind::BellmanFord:
       // eq. 8: D - lambda log E; E = 0 is no edge (whatever lambda)
       if (!(probability > 0.f)) return kInfiniteCost;
       return distance - params.lambda * std::log(probability);
+    case PlannerKind::Neural:
+      break;
   }
   return kInfiniteCost;
 }
 
-const char* symbolic_planner_name(SymbolicPlanner planner) {
-  switch (planner) {
-    case SymbolicPlanner::Threshold: return "threshold";
-    case SymbolicPlanner::CustomCost: return "custom-cost";
-    case SymbolicPlanner::BellmanFord: return "bellman-ford";
-  }
-  return "unknown";
+// ---- scratch -----------------------------------------------------------------------------------
+
+namespace {
+std::size_t round64(std::size_t b) { return (b + 63) & ~std::size_t(63); }
+}  // namespace
+
+std::size_t PlanScratch::bytes(int capacity) {
+  const std::size_t n = std::size_t(capacity < 0 ? 0 : capacity);
+  return round64(n * n * sizeof(float)) + round64(n * sizeof(int)) + round64(n);
 }
 
-bool parse_symbolic_planner(const char* name, SymbolicPlanner* out) {
-  if (name == nullptr || out == nullptr) return false;
-  for (SymbolicPlanner p : {SymbolicPlanner::Threshold, SymbolicPlanner::CustomCost,
-                            SymbolicPlanner::BellmanFord}) {
-    if (std::strcmp(name, symbolic_planner_name(p)) == 0) {
-      *out = p;
-      return true;
-    }
-  }
-  return false;
+PlanScratch::PlanScratch(int capacity, void* memory) { place(capacity, memory); }
+
+void PlanScratch::resize(int capacity) {
+  owned_.assign((bytes(capacity) + 7) / 8 + 8, 0);
+  // 64-byte alignment inside the owned block
+  const uintptr_t a = (reinterpret_cast<uintptr_t>(owned_.data()) + 63) & ~uintptr_t(63);
+  place(capacity, reinterpret_cast<void*>(a));
+}
+
+void PlanScratch::place(int capacity, void* memory) {
+  capacity_ = capacity < 0 ? 0 : capacity;
+  const std::size_t n = std::size_t(capacity_);
+  uint8_t* p = static_cast<uint8_t*>(memory);
+  cost = reinterpret_cast<float*>(p);
+  p += round64(n * n * sizeof(float));
+  candidate = reinterpret_cast<int*>(p);
+  p += round64(n * sizeof(int));
+  visited = p;
 }
 
 Status plan_symbolic(const GraphView& graph, int target, const PlanParams& params,
@@ -137,27 +149,26 @@ Status plan_symbolic(const GraphView& graph, int target, const PlanParams& param
   if (target < 0 || target >= n)
     return fail(detail, TP_ERR_OUT_OF_RANGE, "target %d, the graph has %d nodes", target, n);
   switch (params.planner) {
-    case SymbolicPlanner::Threshold:
+    case PlannerKind::Threshold:
       if (!(params.threshold >= 0.f && params.threshold <= 1.f))
         return fail(detail, TP_ERR_INVALID_ARGUMENT, "threshold %g must be in [0, 1]",
                     double(params.threshold));
       break;
-    case SymbolicPlanner::CustomCost:
-    case SymbolicPlanner::BellmanFord:
+    case PlannerKind::CustomCost:
+    case PlannerKind::BellmanFord:
       if (!std::isfinite(params.lambda) || params.lambda < 0.f)
         return fail(detail, TP_ERR_INVALID_ARGUMENT, "lambda %g must be finite and >= 0",
                     double(params.lambda));
       break;
     default:
-      return fail(detail, TP_ERR_INVALID_ARGUMENT, "unknown symbolic planner %d", int(params.planner));
+      return fail(detail, TP_ERR_INVALID_ARGUMENT, "planner %d is not a symbolic planner", int(params.planner));
   }
-  if (scratch.capacity() < n || scratch.cost.size() < std::size_t(n) * n ||
-      scratch.candidate.size() < std::size_t(n))
+  if (scratch.capacity() < n)
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "plan scratch holds %d nodes, the graph has %d",
                 scratch.capacity(), n);
 
   // edge costs (transposed), checking E and D on the way (self loops are no edge)
-  float* c = scratch.cost.data();
+  float* c = scratch.cost;
   for (int i = 0; i < n; ++i) {
     const float* e = graph.probabilities + std::size_t(i) * graph.stride;
     const float* d = graph.distances + std::size_t(i) * graph.stride;
@@ -174,11 +185,11 @@ Status plan_symbolic(const GraphView& graph, int target, const PlanParams& param
   }
 
   // costs toward the target, then next hops (outputs written only now: nothing can fail)
-  if (params.planner == SymbolicPlanner::BellmanFord)
+  if (params.planner == PlannerKind::BellmanFord)
     bellman_ford(c, n, target, cost);
   else
-    dijkstra(c, n, target, cost, scratch.visited.data());
-  assign_next_hops(c, n, target, cost, scratch.visited.data(), scratch.candidate.data(), next_hop);
+    dijkstra(c, n, target, cost, scratch.visited);
+  assign_next_hops(c, n, target, cost, scratch.visited, scratch.candidate, next_hop);
   return TP_OK;
 }
 

@@ -103,27 +103,6 @@ Status PolicyController::act(const NodePose& pose, float goal_x, float goal_y, c
 
 // ---- names -------------------------------------------------------------------------------------
 
-const char* nav_planner_name(NavPlanner planner) {
-  switch (planner) {
-    case NavPlanner::Neural: return "neural";
-    case NavPlanner::Threshold: return "threshold";
-    case NavPlanner::CustomCost: return "custom-cost";
-    case NavPlanner::BellmanFord: return "bellman-ford";
-  }
-  return "unknown";
-}
-
-bool parse_nav_planner(const char* name, NavPlanner* out) {
-  if (name == nullptr || out == nullptr) return false;
-  for (NavPlanner p : {NavPlanner::Neural, NavPlanner::Threshold, NavPlanner::CustomCost, NavPlanner::BellmanFord}) {
-    if (std::strcmp(name, nav_planner_name(p)) == 0) {
-      *out = p;
-      return true;
-    }
-  }
-  return false;
-}
-
 const char* nav_outcome_name(NavOutcome outcome) {
   switch (outcome) {
     case NavOutcome::Running: return "running";
@@ -137,18 +116,12 @@ const char* nav_outcome_name(NavOutcome outcome) {
 
 // ---- navigator ---------------------------------------------------------------------------------
 
-Navigator::Navigator(const TopoMap& map, const NavigatorOptions& options, const PlannerGnn* planner,
-                     PlannerState* state)
-    : map_(&map), options_(options), planner_(planner), planner_state_(state), rng_(options.seed) {}
+Navigator::Navigator(const TopoMap& map, const NavigatorOptions& options)
+    : map_(&map), options_(options), rng_(options.seed) {}
 
 Status Navigator::check_options(ErrorDetail* detail) const {
   const NavigatorOptions& o = options_;
-  if (int(o.planner) < 0 || int(o.planner) > int(NavPlanner::BellmanFord))
-    return fail(detail, TP_ERR_INVALID_ARGUMENT, "unknown planner %d", int(o.planner));
-  if (!(o.threshold >= 0.0f && o.threshold <= 1.0f))
-    return fail(detail, TP_ERR_INVALID_ARGUMENT, "threshold must be in [0, 1]");
-  if (!(std::isfinite(o.lambda) && o.lambda >= 0.0f))
-    return fail(detail, TP_ERR_INVALID_ARGUMENT, "lambda must be finite and >= 0");
+  TP_RETURN_IF_ERROR(o.plan.validate(detail));
   if (o.replan_steps < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "replan_steps (m) must be >= 1");
   if (!(std::isfinite(o.success_radius) && o.success_radius >= 0.0f))
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "success_radius must be finite and >= 0");
@@ -156,39 +129,28 @@ Status Navigator::check_options(ErrorDetail* detail) const {
   if (o.max_target_views < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "max_target_views must be >= 1");
   if (!(std::isfinite(o.arrival_radius) && o.arrival_radius >= 0.0f))
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "arrival_radius must be finite and >= 0");
-  if (o.sample && o.planner != NavPlanner::Neural)
-    return fail(detail, TP_ERR_INVALID_ARGUMENT, "sampling needs the neural planner (symbolic plans are deterministic)");
   return TP_OK;
 }
 
 Status Navigator::create(const TopoMap& map, const NavigatorOptions& options, const PlannerGnn* planner,
                          PlannerState* planner_state, std::unique_ptr<Navigator>* out, ErrorDetail* detail) {
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null output");
-  std::unique_ptr<Navigator> nav(new Navigator(map, options, planner, planner_state));
+  std::unique_ptr<Navigator> nav(new Navigator(map, options));
   TP_RETURN_IF_ERROR(nav->check_options(detail));
-  const int cap = map.capacity();
-  nav->cap_ = cap;
-  if (options.planner == NavPlanner::Neural) {
+  const bool neural = options.plan.planner == PlannerKind::Neural;
+  if (neural) {
     if (planner == nullptr || planner_state == nullptr)
       return fail(detail, TP_ERR_NULL_ARGUMENT, "the neural planner needs a model and a planner state");
-    if (planner_state->model() != planner)
-      return fail(detail, TP_ERR_STATE_MISMATCH, "the planner state was made for another model");
     const PlannerConfig& c = planner->config();
     if (c.use_visual && map.feature_dim() != c.K)
       return fail(detail, TP_ERR_SIZE_MISMATCH, "the planner needs %d-float features, the map stores %d", c.K,
                   map.feature_dim());
-    if (cap > c.N)
-      return fail(detail, TP_ERR_CAPACITY, "the map holds up to %d nodes, the planner takes at most %d", cap, c.N);
-    const std::size_t nn = std::size_t(cap) * cap;
-    nav->packed_probs_.assign(nn, 0.0f);
-    nav->packed_dist_.assign(nn, 0.0f);
-    nav->probs_.assign(nn, 0.0f);
-  } else {
-    nav->scratch_.resize(cap);
+    if (map.capacity() > c.N)
+      return fail(detail, TP_ERR_CAPACITY, "the map holds up to %d nodes, the planner takes at most %d",
+                  map.capacity(), c.N);
   }
-  nav->next_hop_.assign(std::size_t(cap), kNoNode);
-  nav->cost_.assign(std::size_t(cap), 0.0f);
-  nav->seen_.assign(std::size_t(cap), 0);
+  TP_RETURN_IF_ERROR(Planner::create(map.capacity(), neural ? planner : nullptr, neural ? planner_state : nullptr,
+                                     &nav->planner_, detail));
   nav->target_features_.assign(std::size_t(options.max_target_views) * std::size_t(map.feature_dim()), 0.0f);
   *out = std::move(nav);
   return TP_OK;
@@ -205,6 +167,7 @@ Status Navigator::start(LocalController& controller) {
   replans_ = 0;
   current_ = kNoNode;
   waypoint_ = kNoNode;
+  decision_ = PlanDecision();
   return TP_OK;
 }
 
@@ -247,85 +210,22 @@ Status Navigator::resolve_target(ErrorDetail* detail) {
 }
 
 Status Navigator::ensure_plan(ErrorDetail* detail) {
-  const int n = map_->size();
-  if (plan_valid_ && plan_version_ == map_->version() && plan_target_ == target_ && plan_n_ == n) return TP_OK;
-  plan_valid_ = false;
-  if (options_.planner == NavPlanner::Neural) {
-    const PlannerConfig& c = planner_->config();
-    if (n > c.N) return fail(detail, TP_ERR_CAPACITY, "the map has %d nodes, the planner takes at most %d", n, c.N);
-    // pack the n x n blocks of the map's capacity-strided storage
-    for (int i = 0; i < n; ++i) {
-      std::memcpy(&packed_probs_[std::size_t(i) * n], map_->probabilities() + std::size_t(i) * cap_, sizeof(float) * n);
-      std::memcpy(&packed_dist_[std::size_t(i) * n], map_->distances() + std::size_t(i) * cap_, sizeof(float) * n);
-      // the map keeps E_ii = 1; the planners are trained with no self-edges (E_ii = 0), and the
-      // symbolic planners ignore them too
-      packed_probs_[std::size_t(i) * n + i] = 0.0f;
-    }
-    PlannerInput in;
-    in.num_nodes = n;
-    in.features = c.use_visual ? map_->features() : nullptr;
-    // a planner trained on ground-truth adjacency only (the sanity check of Table 2b) reads the
-    // map's E as that adjacency; one that takes probabilities gets E as probabilities and no
-    // adjacency (zeros, as deployed after mod-drop training)
-    if (c.input_probabilities)
-      in.probabilities = packed_probs_.data();
-    else if (c.input_adjacency)
-      in.adjacency = packed_probs_.data();
-    in.distances = packed_dist_.data();
-    in.target = target_;
-    TP_RETURN_IF_ERROR(planner_->forward(in, *planner_state_, probs_.data(), nullptr, detail));
-  } else {
-    GraphView g;
-    g.n = n;
-    g.stride = cap_;
-    g.probabilities = map_->probabilities();
-    g.distances = map_->distances();
-    PlanParams p;
-    p.planner = options_.planner == NavPlanner::Threshold    ? SymbolicPlanner::Threshold
-                : options_.planner == NavPlanner::CustomCost ? SymbolicPlanner::CustomCost
-                                                             : SymbolicPlanner::BellmanFord;
-    p.threshold = options_.threshold;
-    p.lambda = options_.lambda;
-    TP_RETURN_IF_ERROR(plan_symbolic(g, target_, p, scratch_, next_hop_.data(), cost_.data(), detail));
-  }
-  plan_valid_ = true;
-  plan_version_ = map_->version();
-  plan_target_ = target_;
-  plan_n_ = n;
-  ++plans_;
-  return TP_OK;
+  PlanKey key;
+  key.version = map_->version();
+  key.cacheable = true;  // the navigator plans on one map for its whole life
+  return planner_->plan(map_view(*map_, options_.plan.use_ground_truth), key, target_, options_.plan, detail);
 }
 
-int Navigator::next_of(int node, bool allow_sample) {
-  if (options_.planner != NavPlanner::Neural) return next_hop_[std::size_t(node)];
-  if (node == target_) return target_;
-  const int n = plan_n_;
-  const float* row = &probs_[std::size_t(node) * n];
-  if (allow_sample && options_.sample) {
-    float u = rng_.uniform();
-    for (int j = 0; j < n; ++j) {
-      u -= row[j];
-      if (u < 0.f) return j;
-    }
-    // rounding left u >= 0: the last node with mass
-    for (int j = n - 1; j >= 0; --j)
-      if (row[j] > 0.f) return j;
-    return n - 1;
-  }
-  int best = 0;
-  for (int j = 1; j < n; ++j)
-    if (row[j] > row[best]) best = j;
-  return best;
-}
-
-const float* Navigator::plan_probabilities() const {
-  return (options_.planner == NavPlanner::Neural && plan_valid_) ? probs_.data() : nullptr;
+bool Navigator::plan_current() const {
+  return planner_->has_plan() && planner_->target() == target_ && planner_->size() == map_->size();
 }
 
 Status Navigator::replan(int from, NavStep* out, ErrorDetail* detail) {
   TP_RETURN_IF_ERROR(ensure_plan(detail));
   current_ = from;
-  waypoint_ = next_of(from, true);
+  planned_version_ = map_->version();
+  decision_ = planner_->decision(from, &rng_);
+  waypoint_ = decision_.next;
   inner_steps_ = 0;
   ++replans_;
   out->replanned = true;
@@ -349,6 +249,8 @@ Status Navigator::step(const NodePose& pose, const float* observation, NavStep* 
     s.outcome = outcome;
     s.current_node = current_;
     s.next_node = waypoint_;
+    s.loop = decision_.loop;
+    s.fallback_used = decision_.fallback_used;
     done_ = true;
     if (outcome == NavOutcome::Arrived) ++steps_;  // the STOP is an action
     *out = s;
@@ -365,8 +267,8 @@ Status Navigator::step(const NodePose& pose, const float* observation, NavStep* 
   // or when the map changed under the waypoint (its slot may hold another place now)
   int nearest = kNoNode;
   TP_RETURN_IF_ERROR(localize(pose, &nearest, detail));
-  const bool stale = !plan_valid_ || plan_version_ != map_->version() || plan_target_ != target_ ||
-                     waypoint_ < 0 || waypoint_ >= map_->size();
+  const bool stale = !plan_current() || planned_version_ != map_->version() || waypoint_ < 0 ||
+                     waypoint_ >= map_->size();
   if (stale) {
     TP_RETURN_IF_ERROR(replan(nearest, &s, detail));
   } else if (inner_steps_ >= options_.replan_steps) {
@@ -408,6 +310,8 @@ Status Navigator::step(const NodePose& pose, const float* observation, NavStep* 
   ++steps_;
   s.current_node = current_;
   s.next_node = waypoint_;
+  s.loop = decision_.loop;
+  s.fallback_used = decision_.fallback_used;
   *out = s;
   return TP_OK;
 }
@@ -439,23 +343,14 @@ Status Navigator::planned_path(int source, int* path, int max_len, int* length, 
   TP_RETURN_IF_ERROR(resolve_target(detail));
   TP_RETURN_IF_ERROR(ensure_plan(detail));
   *length = 0;
-  if (options_.planner != NavPlanner::Neural)
-    return extract_path(next_hop_.data(), n, source, target_, path, max_len, length, detail);
-  // argmax chain, at most 2n hops, stopping at a repeated node
-  std::fill(seen_.begin(), seen_.begin() + n, 0);
-  int count = 0, node = source;
-  for (int hop = 0; hop <= 2 * n; ++hop) {
-    if (count >= max_len) return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the path has more than %d nodes", max_len);
-    path[count++] = node;
-    if (node == target_) {
-      *length = count;
-      return TP_OK;
-    }
-    seen_[std::size_t(node)] = 1;
-    node = next_of(node, false);
-    if (seen_[std::size_t(node)]) break;
-  }
-  return fail(detail, TP_ERR_NO_PATH, "the planner's argmax chain from %d loops before reaching %d", source, target_);
+  int len = 0;
+  ChainEnd end = ChainEnd::Loop;
+  TP_RETURN_IF_ERROR(planner_->path(source, path, max_len, &len, &end, nullptr, nullptr, detail));
+  if (end == ChainEnd::Loop)
+    return fail(detail, TP_ERR_NO_PATH, "the plan's next hops from %d loop before reaching %d", source, target_);
+  if (end == ChainEnd::NoPath) return fail(detail, TP_ERR_NO_PATH, "no path from %d to %d", source, target_);
+  *length = len;
+  return TP_OK;
 }
 
 }  // namespace tp

@@ -6,6 +6,8 @@
 #include <cstring>
 
 #include "data/safetensors.h"
+#include "topoplan/nav/plan.h"
+#include "train/planner_eval.h"
 
 namespace tp::train {
 namespace {
@@ -30,13 +32,6 @@ Rng slot_rng(uint64_t seed, int epoch, int position) {
   return Rng(seed).split((uint64_t(uint32_t(epoch)) << 32) | uint32_t(position));
 }
 
-int argmax_row(const float* row, int n) {
-  int best = 0;
-  for (int j = 1; j < n; ++j)
-    if (row[j] > row[best]) best = j;
-  return best;
-}
-
 struct EvalCtx {
   const PlannerParams* params;
   PlannerInputMode mode;
@@ -49,6 +44,8 @@ void eval_worker(void* p, int worker) {
   EvalCtx& c = *static_cast<EvalCtx*>(p);
   Tape tape;
   const PlannerConfig& cfg = c.params->config();
+  const std::size_t nn = std::size_t(cfg.N) * cfg.N;
+  std::vector<float> probs(nn), adj(nn), dist(nn);
   std::vector<int> pred;
   for (std::size_t g = std::size_t(worker); g < c.graphs->size(); g += std::size_t(c.threads)) {
     const PlanGraph& pg = (*c.graphs)[g];
@@ -56,17 +53,14 @@ void eval_worker(void* p, int worker) {
     pred.assign(std::size_t(n) * n, -1);
     for (int t = 0; t < n; ++t) {
       tape.reset();
+      // the inputs as every caller packs them: E* for a ground-truth model, else E (a mod-drop
+      // model is evaluated as deployed, with no adjacency)
       PlannerInput in;
-      in.num_nodes = n;
-      in.distances = pg.dist.data();
-      in.target = t;
-      if (c.mode == PlannerInputMode::Adjacency)
-        in.adjacency = pg.truth.adj.data();
-      else
-        in.probabilities = pg.graph.edge_probabilities.data();
+      pack_planner_input(cfg, plan_graph_view(pg), t, c.mode == PlannerInputMode::Adjacency, probs.data(), adj.data(),
+                         dist.data(), &in, nullptr);
       Var logits = planner_forward(tape, cfg, c.params->tensors(), c.params->values().data(), nullptr, in);
       const TensorRef L = tape.ref(logits);
-      for (int i = 0; i < n; ++i) pred[std::size_t(t) * n + i] = argmax_row(L.row(i), n);
+      for (int i = 0; i < n; ++i) pred[std::size_t(t) * n + i] = next_hop_argmax(L.row(i), n);
     }
     (*c.out)[g] = score_graph(pg.truth, pred.data(), cfg.N);
   }
@@ -130,6 +124,10 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
       tapes_.back()->set_matmul(gemms_.back().get(), options_.matmul_precision);
     }
     grads_.emplace_back(params_.size(), 0.f);
+    const std::size_t nn = std::size_t(options_.config.N) * options_.config.N;
+    in_probs_.emplace_back(nn, 0.f);
+    in_adj_.emplace_back(nn, 0.f);
+    in_dist_.emplace_back(nn, 0.f);
   }
   worker_loss_.assign(std::size_t(T), 0.0);
   batch_weights_.assign(std::size_t(options_.batch) * options_.config.N, 0.f);
@@ -170,12 +168,13 @@ void PlannerTrainer::run_worker(int worker) {
     const PlanGraph& pg = (*train_)[std::size_t(job.graph)];
     const int n = pg.graph.n;
     tape.reset();
+    // every input the model reads, packed as every caller packs them, then mod-drop's mask: a
+    // masked input is zeros
     PlannerInput in;
-    in.num_nodes = n;
-    in.distances = pg.dist.data();
-    in.target = job.target;
-    if (cfg.input_adjacency && !job.mask_adjacency) in.adjacency = pg.truth.adj.data();
-    if (cfg.input_probabilities && !job.mask_probabilities) in.probabilities = pg.graph.edge_probabilities.data();
+    pack_planner_input(cfg, plan_graph_view(pg), job.target, cfg.input_adjacency, in_probs_[std::size_t(worker)].data(),
+                       in_adj_[std::size_t(worker)].data(), in_dist_[std::size_t(worker)].data(), &in, nullptr);
+    if (job.mask_adjacency) in.adjacency = nullptr;
+    if (job.mask_probabilities) in.probabilities = nullptr;
     Var logits = planner_forward(tape, cfg, params_.tensors(), params_.values().data(), grad, in);
     PlannerExample ex;
     ex.input = in;

@@ -125,6 +125,7 @@ class PlannerTrainer {
   std::vector<std::unique_ptr<Tape>> tapes_;
   std::vector<std::unique_ptr<GemmContext>> gemms_;  // per worker, bf16 only
   std::vector<FloatVec> grads_;
+  std::vector<std::vector<float>> in_probs_, in_adj_, in_dist_;  // per worker: the packed inputs
   std::vector<double> worker_loss_;
   FloatVec batch_weights_;  // [batch x N]
   std::vector<Job> jobs_;

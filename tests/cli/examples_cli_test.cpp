@@ -53,11 +53,15 @@ TEST(Examples, NeuralPathMatchesTheCommandLine) {
   const auto pc = parse_path_line(c.output);
   ASSERT_FALSE(pc.empty());
   EXPECT_EQ(pc.front(), 3);
-  const auto r = run_topoplan("plan --graph " + graph + " --source 3 --target 8 --planner neural --weights " + weights + " --json");
+  // the examples drive the neural planner with the custom-cost fallback (lambda 5) where its chain loops
+  const auto r = run_topoplan("plan --graph " + graph + " --source 3 --target 8 --planner neural --weights " + weights +
+                              " --fallback custom-cost --lambda 5 --json");
   ASSERT_EQ(r.exit_code, 0) << r.errors;
   const auto j = nlohmann::json::parse(r.output);
   const auto hops = j["next_hop"].get<std::vector<int>>();
   for (std::size_t k = 0; k + 1 < pc.size(); ++k) EXPECT_EQ(hops[std::size_t(pc[k])], pc[k + 1]) << "hop " << k;
+  EXPECT_EQ(pc, parse_path_line(cpp.output));
+  EXPECT_EQ(pc, j["path"].get<std::vector<int>>());
   std::remove(weights.c_str());
 }
 

@@ -189,10 +189,13 @@ TEST(PlanCli, NeuralPlannerIsTheArgmaxOfOneForwardPass) {
   std::unique_ptr<PlannerState> state;
   ASSERT_EQ(PlannerState::create(*model, ExecOptions{}, &state, &e), TP_OK) << e.text;
   const auto d = g.distances();
+  // the planners' input rule: no self-edges (the file has E_ii = 1)
+  std::vector<float> e0 = g.edge_probabilities;
+  for (int i = 0; i < g.n; ++i) e0[std::size_t(i) * g.n + i] = 0.0f;
   PlannerInput in;
   in.num_nodes = g.n;
   in.features = g.features.data();
-  in.probabilities = g.edge_probabilities.data();
+  in.probabilities = e0.data();
   in.distances = d.data();
   in.target = target;
   std::vector<float> a(std::size_t(g.n) * g.n);

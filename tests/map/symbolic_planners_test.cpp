@@ -21,7 +21,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 struct Graph {
   int n = 0;
   std::vector<float> e, d;  // n x n
-  GraphView view() const { return GraphView{n, n, e.data(), d.data()}; }
+  GraphView view() const { return GraphView{n, n, e.data(), d.data(), nullptr, nullptr, 0}; }
 };
 
 // Random graph: Euclidean distances between random points (or small integers when `integer`,
@@ -54,7 +54,7 @@ Graph random_graph(Rng& rng, int n, bool integer) {
 double reference_cost(const Graph& g, int i, int j, const PlanParams& p) {
   if (i == j) return kInf;
   const double e = g.e[i * g.n + j], d = g.d[i * g.n + j];
-  if (p.planner == SymbolicPlanner::Threshold) return e >= double(p.threshold) ? d : kInf;
+  if (p.planner == PlannerKind::Threshold) return e >= double(p.threshold) ? d : kInf;
   if (e == 0.0) return kInf;
   return d - double(p.lambda) * std::log(e);  // eq. 8
 }
@@ -157,18 +157,18 @@ void check_against_brute_force(const Graph& g, int t, const PlanParams& p, bool 
 
 PlanParams threshold(float tau) {
   PlanParams p;
-  p.planner = SymbolicPlanner::Threshold;
+  p.planner = PlannerKind::Threshold;
   p.threshold = tau;
   return p;
 }
-PlanParams custom(float lambda, SymbolicPlanner planner = SymbolicPlanner::CustomCost) {
+PlanParams custom(float lambda, PlannerKind planner = PlannerKind::CustomCost) {
   PlanParams p;
   p.planner = planner;
   p.lambda = lambda;
   return p;
 }
 
-TEST(SymbolicPlanners, MatchFloydWarshallOnRandomGraphs) {
+TEST(PlannerKinds, MatchFloydWarshallOnRandomGraphs) {
   Rng rng(2024);
   for (int trial = 0; trial < 150; ++trial) {
     const int n = 1 + int(rng.below(24));
@@ -176,11 +176,11 @@ TEST(SymbolicPlanners, MatchFloydWarshallOnRandomGraphs) {
     const int t = int(rng.below(uint32_t(n)));
     check_against_brute_force(g, t, threshold(rng.uniform()), false);
     check_against_brute_force(g, t, custom(rng.uniform(0.f, 5.f)), false);
-    check_against_brute_force(g, t, custom(rng.uniform(0.f, 5.f), SymbolicPlanner::BellmanFord), false);
+    check_against_brute_force(g, t, custom(rng.uniform(0.f, 5.f), PlannerKind::BellmanFord), false);
   }
 }
 
-TEST(SymbolicPlanners, TiesGoToTheLowestIndex) {
+TEST(PlannerKinds, TiesGoToTheLowestIndex) {
   // small integer distances give many exact ties
   Rng rng(77);
   for (int trial = 0; trial < 150; ++trial) {
@@ -189,7 +189,7 @@ TEST(SymbolicPlanners, TiesGoToTheLowestIndex) {
     const int t = int(rng.below(uint32_t(n)));
     check_against_brute_force(g, t, threshold(0.5f), true);
     check_against_brute_force(g, t, custom(0.f), true);
-    check_against_brute_force(g, t, custom(0.f, SymbolicPlanner::BellmanFord), true);
+    check_against_brute_force(g, t, custom(0.f, PlannerKind::BellmanFord), true);
   }
   // a hand-made tie: 0 -> {1, 2} -> 3, both cost 2; 0 must pick 1
   Graph g;
@@ -201,7 +201,7 @@ TEST(SymbolicPlanners, TiesGoToTheLowestIndex) {
   EXPECT_EQ(r.cost, (std::vector<float>{2, 1, 1, 0}));
 }
 
-TEST(SymbolicPlanners, BellmanFordIsBitIdenticalToCustomCostDijkstra) {
+TEST(PlannerKinds, BellmanFordIsBitIdenticalToCustomCostDijkstra) {
   Rng rng(5);
   for (int trial = 0; trial < 100; ++trial) {
     const int n = 1 + int(rng.below(40));
@@ -209,14 +209,14 @@ TEST(SymbolicPlanners, BellmanFordIsBitIdenticalToCustomCostDijkstra) {
     const int t = int(rng.below(uint32_t(n)));
     const float lambda = rng.uniform(0.f, 3.f);
     const Plan a = plan(g, t, custom(lambda));
-    const Plan b = plan(g, t, custom(lambda, SymbolicPlanner::BellmanFord));
+    const Plan b = plan(g, t, custom(lambda, PlannerKind::BellmanFord));
     EXPECT_EQ(a.next, b.next);
     ASSERT_EQ(a.cost.size(), b.cost.size());
     for (int i = 0; i < n; ++i) EXPECT_EQ(std::memcmp(&a.cost[i], &b.cost[i], 4), 0) << i;
   }
 }
 
-TEST(SymbolicPlanners, DisconnectedGraph) {
+TEST(PlannerKinds, DisconnectedGraph) {
   // nodes 0-2 form a chain, 3-4 another; no edge between the groups
   Graph g;
   g.n = 5;
@@ -226,7 +226,7 @@ TEST(SymbolicPlanners, DisconnectedGraph) {
   edge(0, 1);
   edge(1, 2);
   edge(3, 4);
-  for (const PlanParams& p : {threshold(0.5f), custom(1.f), custom(1.f, SymbolicPlanner::BellmanFord)}) {
+  for (const PlanParams& p : {threshold(0.5f), custom(1.f), custom(1.f, PlannerKind::BellmanFord)}) {
     const Plan r = plan(g, 2, p);
     EXPECT_EQ(r.next, (std::vector<int>{1, 2, 2, kNoNode, kNoNode}));
     EXPECT_EQ(r.cost[3], kInfiniteCost);
@@ -247,12 +247,12 @@ TEST(SymbolicPlanners, DisconnectedGraph) {
   EXPECT_EQ(r.next, (std::vector<int>{kNoNode, kNoNode, 2, kNoNode, kNoNode}));
 }
 
-TEST(SymbolicPlanners, SingleNode) {
+TEST(PlannerKinds, SingleNode) {
   Graph g;
   g.n = 1;
   g.e = {1.f};
   g.d = {0.f};
-  for (const PlanParams& p : {threshold(0.f), threshold(1.f), custom(0.f), custom(2.f, SymbolicPlanner::BellmanFord)}) {
+  for (const PlanParams& p : {threshold(0.f), threshold(1.f), custom(0.f), custom(2.f, PlannerKind::BellmanFord)}) {
     const Plan r = plan(g, 0, p);
     EXPECT_EQ(r.next, std::vector<int>{0});
     EXPECT_EQ(r.cost, std::vector<float>{0.f});
@@ -264,7 +264,7 @@ TEST(SymbolicPlanners, SingleNode) {
   EXPECT_EQ(path[0], 0);
 }
 
-TEST(SymbolicPlanners, ThresholdExtremes) {
+TEST(PlannerKinds, ThresholdExtremes) {
   Rng rng(9);
   for (int trial = 0; trial < 30; ++trial) {
     const int n = 2 + int(rng.below(20));
@@ -292,7 +292,7 @@ TEST(SymbolicPlanners, ThresholdExtremes) {
   EXPECT_EQ(plan(g, 1, threshold(std::nextafter(0.3f, 1.f))).next[0], kNoNode);
 }
 
-TEST(SymbolicPlanners, LambdaZeroIsDistanceOnEdgesWithPositiveProbability) {
+TEST(PlannerKinds, LambdaZeroIsDistanceOnEdgesWithPositiveProbability) {
   // lambda = 0: every E > 0 edge costs D, E = 0 edges are absent
   Graph g;
   g.n = 3;
@@ -311,7 +311,7 @@ TEST(SymbolicPlanners, LambdaZeroIsDistanceOnEdgesWithPositiveProbability) {
   EXPECT_FLOAT_EQ(plan(h, 2, custom(2.f)).cost[0], 2.f - 4.f * std::log(0.9f));
 }
 
-TEST(SymbolicPlanners, SelfLoopsAreIgnored) {
+TEST(PlannerKinds, SelfLoopsAreIgnored) {
   Rng rng(3);
   for (int trial = 0; trial < 20; ++trial) {
     const int n = 2 + int(rng.below(12));
@@ -322,7 +322,7 @@ TEST(SymbolicPlanners, SelfLoopsAreIgnored) {
       b.e[i * n + i] = 1.f;
     }
     const int t = int(rng.below(uint32_t(n)));
-    for (const PlanParams& p : {threshold(0.4f), custom(1.f), custom(1.f, SymbolicPlanner::BellmanFord)}) {
+    for (const PlanParams& p : {threshold(0.4f), custom(1.f), custom(1.f, PlannerKind::BellmanFord)}) {
       const Plan ra = plan(a, t, p), rb = plan(b, t, p);
       EXPECT_EQ(ra.next, rb.next);
       EXPECT_EQ(ra.cost, rb.cost);
@@ -330,7 +330,7 @@ TEST(SymbolicPlanners, SelfLoopsAreIgnored) {
   }
 }
 
-TEST(SymbolicPlanners, ZeroCostEdgesNeverMakeLoops) {
+TEST(PlannerKinds, ZeroCostEdgesNeverMakeLoops) {
   // several nodes at the same position joined by certain edges: zero-cost edges both ways
   Rng rng(11);
   for (int trial = 0; trial < 50; ++trial) {
@@ -343,7 +343,7 @@ TEST(SymbolicPlanners, ZeroCostEdgesNeverMakeLoops) {
           g.e[i * n + j] = 1.f;
         }
     const int t = int(rng.below(uint32_t(n)));
-    for (const PlanParams& p : {threshold(0.5f), custom(1.f), custom(0.5f, SymbolicPlanner::BellmanFord)}) {
+    for (const PlanParams& p : {threshold(0.5f), custom(1.f), custom(0.5f, PlannerKind::BellmanFord)}) {
       const Plan r = plan(g, t, p);
       const FloydWarshall fw(g, p);
       for (int s = 0; s < n; ++s) {
@@ -362,7 +362,7 @@ TEST(SymbolicPlanners, ZeroCostEdgesNeverMakeLoops) {
   }
 }
 
-TEST(SymbolicPlanners, StrideLargerThanN) {
+TEST(PlannerKinds, StrideLargerThanN) {
   // a 3-node graph stored in a 5-wide buffer (as a TopoMap stores it), padding garbage ignored
   Rng rng(1);
   const Graph g = random_graph(rng, 3, false);
@@ -381,7 +381,7 @@ TEST(SymbolicPlanners, StrideLargerThanN) {
   EXPECT_EQ(std::vector<float>(cost, cost + 3), ref.cost);
 }
 
-TEST(SymbolicPlanners, BadInputsAreRejectedAndOutputsUntouched) {
+TEST(PlannerKinds, BadInputsAreRejectedAndOutputsUntouched) {
   Rng rng(4);
   Graph g = random_graph(rng, 4, false);
   PlanScratch scratch(4), small(3);
@@ -412,12 +412,12 @@ TEST(SymbolicPlanners, BadInputsAreRejectedAndOutputsUntouched) {
       {"threshold NaN", TP_ERR_INVALID_ARGUMENT, g.view(), 0, threshold(std::nanf("")), &scratch},
       {"lambda < 0", TP_ERR_INVALID_ARGUMENT, g.view(), 0, custom(-1.f), &scratch},
       {"lambda inf", TP_ERR_INVALID_ARGUMENT, g.view(), 0, custom(std::numeric_limits<float>::infinity()), &scratch},
-      {"lambda NaN (BF)", TP_ERR_INVALID_ARGUMENT, g.view(), 0, custom(std::nanf(""), SymbolicPlanner::BellmanFord), &scratch},
-      {"unknown planner", TP_ERR_INVALID_ARGUMENT, g.view(), 0, PlanParams{SymbolicPlanner(7), 0.5f, 1.f}, &scratch},
+      {"lambda NaN (BF)", TP_ERR_INVALID_ARGUMENT, g.view(), 0, custom(std::nanf(""), PlannerKind::BellmanFord), &scratch},
+      {"unknown planner", TP_ERR_INVALID_ARGUMENT, g.view(), 0, PlanParams{PlannerKind(7), 0.5f, 1.f}, &scratch},
       {"scratch too small", TP_ERR_BUFFER_TOO_SMALL, g.view(), 0, threshold(0.5f), &small},
       {"E NaN", TP_ERR_NOT_FINITE, nan_e.view(), 0, custom(1.f), &scratch},
       {"E > 1", TP_ERR_PROBABILITY_RANGE, big_e.view(), 0, threshold(0.5f), &scratch},
-      {"E < 0", TP_ERR_PROBABILITY_RANGE, neg_e.view(), 0, custom(1.f, SymbolicPlanner::BellmanFord), &scratch},
+      {"E < 0", TP_ERR_PROBABILITY_RANGE, neg_e.view(), 0, custom(1.f, PlannerKind::BellmanFord), &scratch},
       {"D NaN", TP_ERR_NOT_FINITE, nan_d.view(), 0, threshold(0.5f), &scratch},
       {"D inf", TP_ERR_NOT_FINITE, inf_d.view(), 0, threshold(0.5f), &scratch},
       {"D < 0", TP_ERR_INVALID_ARGUMENT, neg_d.view(), 0, custom(1.f), &scratch},
@@ -467,18 +467,31 @@ TEST(ExtractPath, BrokenChainsLoopsAndSmallBuffers) {
   for (int v : untouched) EXPECT_EQ(v, 5);
 }
 
-TEST(SymbolicPlanners, NamesRoundTrip) {
-  for (SymbolicPlanner p : {SymbolicPlanner::Threshold, SymbolicPlanner::CustomCost, SymbolicPlanner::BellmanFord}) {
-    SymbolicPlanner q = SymbolicPlanner(9);
-    ASSERT_TRUE(parse_symbolic_planner(symbolic_planner_name(p), &q));
+TEST(PlannerKinds, NamesRoundTrip) {
+  for (PlannerKind p : {PlannerKind::Neural, PlannerKind::Threshold, PlannerKind::CustomCost, PlannerKind::BellmanFord}) {
+    PlannerKind q = PlannerKind(9);
+    ASSERT_TRUE(parse_planner_kind(planner_kind_name(p), &q));
     EXPECT_EQ(q, p);
   }
-  SymbolicPlanner q;
-  EXPECT_FALSE(parse_symbolic_planner("dijkstra", &q));
-  EXPECT_FALSE(parse_symbolic_planner(nullptr, &q));
+  PlannerKind q = PlannerKind::Threshold;
+  EXPECT_FALSE(parse_planner_kind("dijkstra", &q));
+  EXPECT_FALSE(parse_planner_kind(nullptr, &q));
+  EXPECT_EQ(q, PlannerKind::Threshold);
 }
 
-TEST(SymbolicPlanners, NoAllocationWhilePlanning) {
+TEST(PlannerKinds, RefusesTheNeuralKind) {
+  Rng rng(3);
+  const Graph g = random_graph(rng, 3, false);
+  PlanScratch scratch(3);
+  int next[3] = {7, 7, 7};
+  float cost[3] = {7, 7, 7};
+  ErrorDetail e;
+  EXPECT_EQ(plan_symbolic(g.view(), 0, PlanParams{PlannerKind::Neural, 0.5f, 1.f}, scratch, next, cost, &e),
+            TP_ERR_INVALID_ARGUMENT);
+  EXPECT_EQ(next[0], 7);
+}
+
+TEST(PlannerKinds, NoAllocationWhilePlanning) {
   if (!test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is unavailable under AddressSanitizer";
   Rng rng(8);
   const Graph g = random_graph(rng, 64, false);
@@ -488,7 +501,7 @@ TEST(SymbolicPlanners, NoAllocationWhilePlanning) {
   ErrorDetail e;
   const long before = test::allocations();
   int len = 0;
-  for (const PlanParams& p : {threshold(0.5f), custom(1.f), custom(1.f, SymbolicPlanner::BellmanFord)}) {
+  for (const PlanParams& p : {threshold(0.5f), custom(1.f), custom(1.f, PlannerKind::BellmanFord)}) {
     ASSERT_EQ(plan_symbolic(g.view(), 3, p, scratch, next.data(), cost.data(), &e), TP_OK);
     ASSERT_EQ(extract_path(next.data(), 64, 10, 3, path.data(), 64, &len, &e), TP_OK);
   }

@@ -98,7 +98,7 @@ TEST(Navigator, TeleportFollowsTheChainToTheTarget) {
   TopoMap map(8, 0);
   line_map(&map, 5);
   NavigatorOptions o;
-  o.planner = NavPlanner::CustomCost;
+  o.plan.planner = PlannerKind::CustomCost;
   o.success_radius = 0.0f;  // the controller's STOP at the target ends the episode
   std::unique_ptr<Navigator> nav;
   ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
@@ -147,7 +147,7 @@ TEST(Navigator, CustomCostAvoidsAnImprobableShortcut) {
   ASSERT_EQ(map.assign(4, poses, nullptr, e, nullptr), TP_OK);
   for (float lambda : {0.0f, 2.0f}) {
     NavigatorOptions o;
-    o.lambda = lambda;
+    o.plan.lambda = lambda;
     o.success_radius = 0.0f;
     std::unique_ptr<Navigator> nav;
     ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
@@ -170,8 +170,8 @@ TEST(Navigator, ThresholdPlannerReportsNoPath) {
   TopoMap map(8, 0);
   line_map(&map, 4, 0.3f);  // every edge below the threshold
   NavigatorOptions o;
-  o.planner = NavPlanner::Threshold;
-  o.threshold = 0.5f;
+  o.plan.planner = PlannerKind::Threshold;
+  o.plan.threshold = 0.5f;
   std::unique_ptr<Navigator> nav;
   ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
   TeleportController ctl;
@@ -254,13 +254,13 @@ TEST(Navigator, BadInputGetsSpecificStatusesAndChangesNothing) {
   bad.replan_steps = 0;
   EXPECT_EQ(Navigator::create(map, bad, nullptr, nullptr, &nav, nullptr), TP_ERR_INVALID_ARGUMENT);
   bad = NavigatorOptions();
-  bad.sample = true;  // symbolic plans cannot be sampled
+  bad.plan.sample = true;  // symbolic plans cannot be sampled
   EXPECT_EQ(Navigator::create(map, bad, nullptr, nullptr, &nav, nullptr), TP_ERR_INVALID_ARGUMENT);
   bad = NavigatorOptions();
-  bad.lambda = NAN;
+  bad.plan.lambda = NAN;
   EXPECT_EQ(Navigator::create(map, bad, nullptr, nullptr, &nav, nullptr), TP_ERR_INVALID_ARGUMENT);
   bad = NavigatorOptions();
-  bad.planner = NavPlanner::Neural;
+  bad.plan.planner = PlannerKind::Neural;
   ErrorDetail d;
   EXPECT_EQ(Navigator::create(map, bad, nullptr, nullptr, &nav, &d), TP_ERR_NULL_ARGUMENT);
   EXPECT_NE(std::string(d.text).find("planner"), std::string::npos);
@@ -327,7 +327,7 @@ TEST(Navigator, NeuralPlannerRunsOneNetworkPassPerMapVersionAndTarget) {
   TopoMap map(8, 0);
   line_map(&map, 6);
   NavigatorOptions o;
-  o.planner = NavPlanner::Neural;
+  o.plan.planner = PlannerKind::Neural;
   o.replan_steps = 1;  // plan at every step: the cache must answer
   o.max_steps = 30;
   std::unique_ptr<Navigator> nav;
@@ -360,7 +360,7 @@ TEST(Navigator, NeuralStateOfAnotherModelIsRefused) {
   TopoMap map(8, 0);
   line_map(&map, 4);
   NavigatorOptions o;
-  o.planner = NavPlanner::Neural;
+  o.plan.planner = PlannerKind::Neural;
   std::unique_ptr<Navigator> nav;
   EXPECT_EQ(Navigator::create(map, o, a.model.get(), b.state.get(), &nav, nullptr), TP_ERR_STATE_MISMATCH);
   // map capacity 8 above the planner's N = 4
@@ -369,8 +369,8 @@ TEST(Navigator, NeuralStateOfAnotherModelIsRefused) {
 
 std::vector<int> sampled_waypoints(SmallPlanner& p, const TopoMap& map, uint64_t seed) {
   NavigatorOptions o;
-  o.planner = NavPlanner::Neural;
-  o.sample = true;
+  o.plan.planner = PlannerKind::Neural;
+  o.plan.sample = true;
   o.seed = seed;
   o.replan_steps = 1;
   o.max_steps = 40;
@@ -402,7 +402,7 @@ TEST(Navigator, SamplingIsDeterministicForASeed) {
   EXPECT_GT(std::unique(sorted.begin(), sorted.end()) - sorted.begin(), 2);
   // argmax (no sampling) always picks the same waypoint from node 0
   NavigatorOptions o;
-  o.planner = NavPlanner::Neural;
+  o.plan.planner = PlannerKind::Neural;
   o.replan_steps = 1;
   std::unique_ptr<Navigator> nav;
   ASSERT_EQ(Navigator::create(map, o, p.model.get(), p.state.get(), &nav, nullptr), TP_OK);
@@ -422,9 +422,9 @@ TEST(Navigator, StepsDoNotAllocate) {
   SmallPlanner p;
   TopoMap map(8, 0);
   line_map(&map, 6);
-  for (NavPlanner planner : {NavPlanner::CustomCost, NavPlanner::Threshold, NavPlanner::Neural}) {
+  for (PlannerKind planner : {PlannerKind::CustomCost, PlannerKind::Threshold, PlannerKind::Neural}) {
     NavigatorOptions o;
-    o.planner = planner;
+    o.plan.planner = planner;
     o.replan_steps = 2;
     o.success_radius = 0.0f;
     std::unique_ptr<Navigator> nav;
@@ -439,18 +439,18 @@ TEST(Navigator, StepsDoNotAllocate) {
       if (s.action == Action::Forward) pose = NodePose{s.goal_x, s.goal_y, 0};
       ASSERT_EQ(map.set_edge(0, 1, 0.9f, true, nullptr), TP_OK);  // new version: re-plan
     }
-    EXPECT_EQ(test::allocations(), before) << nav_planner_name(planner);
+    EXPECT_EQ(test::allocations(), before) << planner_kind_name(planner);
   }
 }
 
 TEST(Navigator, PlannerNamesRoundTrip) {
-  for (NavPlanner p : {NavPlanner::Neural, NavPlanner::Threshold, NavPlanner::CustomCost, NavPlanner::BellmanFord}) {
-    NavPlanner back;
-    ASSERT_TRUE(parse_nav_planner(nav_planner_name(p), &back));
+  for (PlannerKind p : {PlannerKind::Neural, PlannerKind::Threshold, PlannerKind::CustomCost, PlannerKind::BellmanFord}) {
+    PlannerKind back;
+    ASSERT_TRUE(parse_planner_kind(planner_kind_name(p), &back));
     EXPECT_EQ(back, p);
   }
-  NavPlanner x;
-  EXPECT_FALSE(parse_nav_planner("dijkstra", &x));
+  PlannerKind x;
+  EXPECT_FALSE(parse_planner_kind("dijkstra", &x));
   EXPECT_STREQ(nav_outcome_name(NavOutcome::Stuck), "stuck");
 }
 
@@ -577,12 +577,19 @@ TEST(Navigator, NeuralInputIsTheMapWithoutSelfEdges) {
     TopoMap map(8, 0);
     line_map(&map, 5, 0.7f);
     NavigatorOptions o;
-    o.planner = NavPlanner::Neural;
+    o.plan.planner = PlannerKind::Neural;
     std::unique_ptr<Navigator> nav;
-    ASSERT_EQ(Navigator::create(map, o, model.get(), state.get(), &nav, nullptr), TP_OK);
     FixedController ctl(Action::TurnLeft);
-    ASSERT_EQ(nav->begin(4, ctl, nullptr), TP_OK);
     NavStep s;
+    if (gt_input) {
+      // a planner that reads ground truth only is refused on a map not declared ground truth
+      ASSERT_EQ(Navigator::create(map, o, model.get(), state.get(), &nav, nullptr), TP_OK);
+      ASSERT_EQ(nav->begin(4, ctl, nullptr), TP_OK);
+      EXPECT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_ERR_MODEL_INPUT);
+      o.plan.use_ground_truth = true;  // the map's E is E*
+    }
+    ASSERT_EQ(Navigator::create(map, o, model.get(), state.get(), &nav, nullptr), TP_OK);
+    ASSERT_EQ(nav->begin(4, ctl, nullptr), TP_OK);
     ASSERT_EQ(nav->step(NodePose{0, 0, 0}, nullptr, &s, nullptr), TP_OK);
     // the same pass by hand
     const int n = 5;
@@ -720,7 +727,7 @@ TEST(NavigatorSim, PursuitReachesTheTargetAroundAWall) {
   TopoMap map(8, 0);
   ASSERT_EQ(map.assign(5, nodes, nullptr, e, nullptr), TP_OK);
   NavigatorOptions o;
-  o.lambda = 3.0f;  // 0-1-2-3-4 costs about 12.4, the shortcut 4 + 3 * 4.6
+  o.plan.lambda = 3.0f;  // 0-1-2-3-4 costs about 12.4, the shortcut 4 + 3 * 4.6
   std::unique_ptr<Navigator> nav;
   ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
   PursuitController ctl;
@@ -739,7 +746,7 @@ TEST(NavigatorSim, PursuitReachesTheTargetAroundAWall) {
   EXPECT_EQ(collisions, 0);
   EXPECT_LT(nav->steps(), 150);  // about 13 m of driving at 0.25 m per step plus turns
   // with lambda = 0 the pure-distance plan takes the wrong shortcut and never gets through
-  o.lambda = 0.0f;
+  o.plan.lambda = 0.0f;
   o.max_steps = 100;
   ASSERT_EQ(Navigator::create(map, o, nullptr, nullptr, &nav, nullptr), TP_OK);
   ASSERT_EQ(nav->begin(4, ctl, nullptr), TP_OK);

@@ -294,7 +294,7 @@ int truth_hops(const TopoMap& truth, int source, int target) {
   std::vector<float> cost(static_cast<std::size_t>(n));
   GraphView gv{n, truth.capacity(), truth.probabilities(), truth.distances()};
   PlanParams pp;
-  pp.planner = SymbolicPlanner::Threshold;
+  pp.planner = PlannerKind::Threshold;
   if (plan_symbolic(gv, target, pp, scratch, next.data(), cost.data(), nullptr) != TP_OK) return -1;
   std::vector<int> path(std::size_t(n) + 1);
   int len = 0;
@@ -335,7 +335,7 @@ std::vector<Episode> sample_episodes(WorldCtx& c, const BuiltMap& m, const DemoC
 // A planner to evaluate: which map it plans on and how.
 struct PlannerRun {
   std::string name;
-  NavPlanner planner = NavPlanner::CustomCost;
+  PlannerKind planner = PlannerKind::CustomCost;
   bool oracle = false;  // plans on the ground-truth map
   bool sample = false;
 };
@@ -379,13 +379,14 @@ Status run_episode(WorldCtx& c, const BuiltMap& m, const Episode& ep, const Plan
                    Recording* rec, ErrorDetail* e) {
   const TopoMap& map = run.oracle ? *m.truth : *m.noisy;
   NavigatorOptions o;
-  o.planner = run.planner;
-  o.lambda = cfg.lambda;
-  o.threshold = cfg.threshold;
+  o.plan.planner = run.planner;
+  o.plan.lambda = cfg.lambda;
+  o.plan.threshold = cfg.threshold;
+  o.plan.use_ground_truth = run.oracle;  // the oracle's map holds E*
   o.replan_steps = cfg.replan_steps;
   o.max_steps = cfg.max_steps;
   o.success_radius = 0.15f;  // on the pose: inside the evaluation's 0.2 m
-  o.sample = run.sample;
+  o.plan.sample = run.sample;
   o.seed = seed;
   o.keep_waypoint = cfg.keep_waypoint;
   std::unique_ptr<Navigator> nav;
@@ -667,23 +668,23 @@ int run_demo(const std::vector<std::string>& args) {
   const bool gt_model = model && model->config().input_adjacency && !model->config().input_probabilities;
   std::vector<PlannerRun> runs;
   if (planner_arg == "all") {
-    runs.push_back({"oracle", NavPlanner::Threshold, true, false});
-    runs.push_back({"threshold", NavPlanner::Threshold, false, false});
-    runs.push_back({"custom-cost", NavPlanner::CustomCost, false, false});
+    runs.push_back({"oracle", PlannerKind::Threshold, true, false});
+    runs.push_back({"threshold", PlannerKind::Threshold, false, false});
+    runs.push_back({"custom-cost", PlannerKind::CustomCost, false, false});
     if (model) {
-      runs.push_back({gt_model ? "neural-gt-sampling" : "neural-sampling", NavPlanner::Neural, gt_model, true});
-      runs.push_back({gt_model ? "neural-gt" : "neural", NavPlanner::Neural, gt_model, false});
+      runs.push_back({gt_model ? "neural-gt-sampling" : "neural-sampling", PlannerKind::Neural, gt_model, true});
+      runs.push_back({gt_model ? "neural-gt" : "neural", PlannerKind::Neural, gt_model, false});
     }
   } else if (planner_arg == "oracle") {
-    runs.push_back({"oracle", NavPlanner::Threshold, true, false});
+    runs.push_back({"oracle", PlannerKind::Threshold, true, false});
   } else {
     PlannerRun r;
-    if (!parse_nav_planner(planner_arg.c_str(), &r.planner))
+    if (!parse_planner_kind(planner_arg.c_str(), &r.planner))
       return usage_error("demo", "--planner must be neural, threshold, custom-cost, bellman-ford, oracle or all");
     r.name = planner_arg;
     r.sample = a.has("sample");
-    if (r.sample && r.planner != NavPlanner::Neural) return usage_error("demo", "--sample needs --planner neural");
-    r.oracle = r.planner == NavPlanner::Neural && gt_model;
+    if (r.sample && r.planner != PlannerKind::Neural) return usage_error("demo", "--sample needs --planner neural");
+    r.oracle = r.planner == PlannerKind::Neural && gt_model;
     if (r.oracle) r.name = "neural-gt";
     if (r.sample) r.name += "-sampling";
     runs.push_back(r);

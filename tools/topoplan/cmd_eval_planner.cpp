@@ -1,131 +1,47 @@
 // topoplan eval-planner: Acc, PAcc_k and H-SPL (src/train/planner_metrics.h) of the neural
-// planner (the runtime's PlannerGnn on a .tpw) and of the symbolic baselines on the uncertain
-// graph E: Dijkstra on {E >= tau} and Dijkstra with cost D - lambda log E (eq. 8). Baseline
-// hyper-parameters are chosen on the validation split (highest Acc, ties to H-SPL) and reported on
-// the evaluation split, with the full sweep; 95 % bootstrap intervals resample graphs.
-#include <algorithm>
+// planner (a .tpw) and of the symbolic baselines on the uncertain graph E: Dijkstra on {E >= tau}
+// and Dijkstra with cost D - lambda log E (eq. 8). Every prediction goes through the one planning
+// path (src/train/planner_eval.h). Baseline hyper-parameters are chosen on the validation split
+// (highest Acc, ties to H-SPL) and reported on the evaluation split with the full sweep; 95 %
+// bootstrap intervals resample graphs.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <sstream>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
 #include "data/graph.h"
-#include "topoplan/map/symbolic_planners.h"
-#include "topoplan/models/planner_gnn.h"
-#include "train/planner_metrics.h"
+#include "train/planner_eval.h"
 #include "train/plot.h"
-#include "train/synthetic_graphs.h"
 
 namespace {
 
 using namespace tp::train;
 
+constexpr const char* kCmd = "eval-planner";
+constexpr const char* kUsage =
+    "usage: topoplan eval-planner --graphs DIR [--weights F.tpw] [--split test] [--val-split val]\n"
+    "         [--thresholds 0.1,...,0.9] [--lambdas 0.05,...,64] [--fallback custom-cost --lambda L]\n"
+    "         [--resamples 1000] [--max-graphs G] [--threads 2] [--no-baselines] [--out REPORTDIR]\n"
+    "         [--plans-out F.jsonl] [--json]\n"
+    "Metrics: Acc, PAcc_2..6, H-SPL (graph level, 95 % bootstrap CIs over graphs). Symbolic\n"
+    "baselines on E pick tau / lambda on the val split by Acc; the full sweep is reported.\n"
+    "--fallback F adds a row: the neural planner with F's next hop where its argmax chain loops\n"
+    "(--threshold / --lambda give F's parameter). --out writes REPORTDIR/report.md, report.json,\n"
+    "sweep_threshold.png, sweep_custom_cost.png. --plans-out writes every method's next hops and\n"
+    "loop flags, one JSON object per (method, graph, target).\n";
+
 struct Method {
-  std::string name;
-  std::string param;  // "tau=0.5"
-  double value = 0.0;
-  tp::train::SetScores val, test;
+  std::string name, param;
+  tp::PlanOptions options;
+  SetScores val, test;
+  std::vector<GraphPlans> plans;  // test split
 };
-
-int argmax_row(const float* row, int n) {
-  int best = 0;
-  for (int j = 1; j < n; ++j)
-    if (row[j] > row[best]) best = j;
-  return best;
-}
-
-// Scores of a symbolic planner on every graph of a split.
-std::vector<GraphScores> score_symbolic(const std::vector<PlanGraph>& graphs, const tp::PlanParams& params,
-                                        int capacity, bool* ok, std::string* err) {
-  std::vector<GraphScores> out(graphs.size());
-  tp::PlanScratch scratch(capacity);
-  std::vector<int> pred, next;
-  std::vector<float> cost;
-  for (std::size_t g = 0; g < graphs.size(); ++g) {
-    const PlanGraph& pg = graphs[g];
-    const int n = pg.graph.n;
-    if (scratch.capacity() < n) scratch.resize(n);
-    pred.assign(std::size_t(n) * n, -1);
-    next.resize(std::size_t(n));
-    cost.resize(std::size_t(n));
-    tp::GraphView view;
-    view.n = n;
-    view.stride = n;
-    view.probabilities = pg.graph.edge_probabilities.data();
-    view.distances = pg.dist.data();
-    for (int t = 0; t < n; ++t) {
-      tp::ErrorDetail d;
-      if (tp::plan_symbolic(view, t, params, scratch, next.data(), cost.data(), &d) != TP_OK) {
-        *ok = false;
-        *err = d.text;
-        return out;
-      }
-      std::copy(next.begin(), next.end(), pred.begin() + std::ptrdiff_t(t) * n);
-    }
-    out[g] = score_graph(pg.truth, pred.data(), capacity);
-  }
-  return out;
-}
-
-// Scores of the neural planner (runtime forward, every target), split over `threads`.
-bool score_neural(const tp::PlannerGnn& gnn, const std::vector<PlanGraph>& graphs, int threads,
-                  std::vector<GraphScores>* out, std::string* err) {
-  out->assign(graphs.size(), GraphScores{});
-  const tp::PlannerConfig& c = gnn.config();
-  const bool gt_input = c.input_adjacency && !c.input_probabilities;
-  std::vector<std::string> errors(static_cast<std::size_t>(threads));
-  auto work = [&](int w) {
-    std::unique_ptr<tp::PlannerState> state;
-    tp::ExecOptions opt;
-    tp::ErrorDetail d;
-    if (tp::PlannerState::create(gnn, opt, &state, &d) != TP_OK) {
-      errors[std::size_t(w)] = d.text;
-      return;
-    }
-    std::vector<float> probs, logits;
-    std::vector<int> pred;
-    for (std::size_t g = std::size_t(w); g < graphs.size(); g += std::size_t(threads)) {
-      const PlanGraph& pg = graphs[g];
-      const int n = pg.graph.n;
-      probs.resize(std::size_t(n) * n);
-      logits.resize(std::size_t(n) * n);
-      pred.assign(std::size_t(n) * n, -1);
-      for (int t = 0; t < n; ++t) {
-        tp::PlannerInput in;
-        in.num_nodes = n;
-        in.distances = pg.dist.data();
-        in.target = t;
-        if (gt_input)
-          in.adjacency = pg.truth.adj.data();
-        else
-          in.probabilities = pg.graph.edge_probabilities.data();  // mod-drop models: a = 0 at deployment
-        if (gnn.forward(in, *state, probs.data(), logits.data(), &d) != TP_OK) {
-          errors[std::size_t(w)] = d.text;
-          return;
-        }
-        for (int i = 0; i < n; ++i) pred[std::size_t(t) * n + i] = argmax_row(logits.data() + std::size_t(i) * n, n);
-      }
-      (*out)[g] = score_graph(pg.truth, pred.data(), c.N);
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int w = 1; w < threads; ++w) pool.emplace_back(work, w);
-  work(0);
-  for (auto& t : pool) t.join();
-  for (auto& e : errors)
-    if (!e.empty()) {
-      *err = e;
-      return false;
-    }
-  return true;
-}
 
 nlohmann::json interval_json(const Interval& i) { return {{"mean", i.mean}, {"lo", i.lo}, {"hi", i.hi}}; }
 
@@ -167,148 +83,74 @@ std::vector<double> parse_list(const std::string& s) {
   return v;
 }
 
-int run_eval_planner(const std::vector<std::string>& argv) {
-  const char* cmd = "eval-planner";
-  tp::cli::Args args(argv, {"json", "help", "no-baselines"});
-  const std::vector<std::string> known = {"graphs", "weights", "split",  "val-split",  "thresholds", "lambdas",
-                                          "resamples", "out",  "json",   "help",       "max-graphs", "threads",
-                                          "no-baselines", "seed"};
-  if (args.has("help")) {
-    std::printf(
-        "usage: topoplan eval-planner --graphs DIR [--weights F.tpw] [--split test] [--val-split val]\n"
-        "         [--thresholds 0.1,...,0.9] [--lambdas 0.05,...,64] [--resamples 1000] [--max-graphs G]\n"
-        "         [--threads 2] [--no-baselines] [--out REPORTDIR] [--json]\n"
-        "Metrics: Acc, PAcc_2..6, H-SPL (graph level, 95 %% bootstrap CIs over graphs). Symbolic\n"
-        "baselines on E pick tau / lambda on the val split by Acc; the full sweep is reported.\n"
-        "--out writes REPORTDIR/report.md, sweep_threshold.png, sweep_custom_cost.png.\n");
-    return 0;
-  }
-  const auto unknown = args.unknown(known);
-  if (!unknown.empty()) return tp::cli::usage_error(cmd, "unknown option --" + unknown[0]);
-  const std::string dir = args.get("graphs"), weights = args.get("weights"), out = args.get("out");
-  if (dir.empty()) return tp::cli::usage_error(cmd, "--graphs DIR is required");
-  const std::string split = args.get("split", "test"), vsplit = args.get("val-split", "val");
-  const int resamples = int(args.get_int("resamples", 1000));
-  const int max_graphs = int(args.get_int("max-graphs", -1));
-  const int threads = int(args.get_int("threads", 2));
-  const uint64_t seed = uint64_t(args.get_int("seed", 1));
-  std::vector<double> taus = parse_list(args.get("thresholds", "0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9"));
-  std::vector<double> lambdas = parse_list(args.get("lambdas", "0.05,0.1,0.25,0.5,1,2,4,8,16,32,64"));
-  if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
-  if (threads < 1 || threads > 64 || resamples < 0) return tp::cli::usage_error(cmd, "--threads 1..64, --resamples >= 0");
-  for (double t : taus)
-    if (!(t >= 0 && t <= 1)) return tp::cli::usage_error(cmd, "--thresholds must be in [0, 1]");
-  for (double l : lambdas)
-    if (!(l >= 0) || !std::isfinite(l)) return tp::cli::usage_error(cmd, "--lambdas must be finite and >= 0");
-  const bool baselines = !args.has("no-baselines");
-
+// The evaluation data and how to run a method on it.
+struct Eval {
+  const tp::PlannerGnn* model = nullptr;
   std::vector<PlanGraph> test, val;
-  std::string err;
-  const std::string tpath = std::filesystem::is_directory(dir) ? dir + "/" + split + ".tpg" : dir;
-  if (!load(tpath, max_graphs, &test, &err)) return tp::cli::failure(cmd, err);
-  if (baselines && std::filesystem::exists(dir + "/" + vsplit + ".tpg")) {
-    if (!load(dir + "/" + vsplit + ".tpg", max_graphs, &val, &err)) return tp::cli::failure(cmd, err);
-  }
-  int capacity = 32;
-  std::vector<Method> methods;
-  nlohmann::json report = {{"graphs", dir}, {"split", split}, {"test_graphs", test.size()}, {"val_graphs", val.size()},
-                           {"resamples", resamples}};
-
-  // neural planner
-  if (!weights.empty()) {
-    tp::WeightFile file;
+  int threads = 2, resamples = 1000;
+  uint64_t seed = 1;
+  bool keep_plans = false;
+  // test (and, with a val split, val) scores of `m`; false with *err on failure
+  bool run(Method* m, bool on_val, std::string* err) const {
+    std::vector<GraphScores> s;
     tp::ErrorDetail d;
-    if (tp::WeightFile::open(weights.c_str(), &file, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-    std::unique_ptr<tp::PlannerGnn> gnn;
-    if (tp::PlannerGnn::load(file, &gnn, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-    if (gnn->config().use_visual) return tp::cli::failure(cmd, "these graphs have no features; the planner needs them");
-    capacity = gnn->config().N;
-    for (const auto& g : test)
-      if (g.graph.n > capacity) return tp::cli::failure(cmd, "a graph has more nodes than the planner's N");
-    std::vector<GraphScores> s;
-    tp::cli::Progress progress("eval-planner (neural)", 1, "sets");
-    if (!score_neural(*gnn, test, threads, &s, &err)) return tp::cli::failure(cmd, err);
-    progress.finish();
-    Method m;
-    m.name = std::string("neural (") + (gnn->config().input_adjacency && !gnn->config().input_probabilities ? "GT adjacency input" : "E input") + ")";
-    m.test = aggregate_scores(s, resamples, seed);
-    methods.push_back(m);
-    report["weights"] = weights;
-  }
-  // oracle: Dijkstra on E* (sanity: 1.0 / 1.0)
-  {
-    std::vector<GraphScores> s;
-    for (const auto& g : test) s.push_back(score_graph(g.truth, g.truth.next.data(), capacity));
-    Method m;
-    m.name = "Dijkstra on E* (oracle)";
-    m.test = aggregate_scores(s, resamples, seed);
-    methods.push_back(m);
-  }
-  nlohmann::json sweeps = nlohmann::json::object();
-  PlotSeries sweep_plots[2][2];  // [planner][acc, hspl]
-  if (baselines) {
-    const int64_t total = int64_t(taus.size() + lambdas.size());
-    tp::cli::Progress progress("eval-planner (baselines)", total, "settings");
-    int64_t done = 0;
-    for (int which = 0; which < 2; ++which) {
-      const std::vector<double>& grid = which == 0 ? taus : lambdas;
-      Method best;
-      double best_key = -1, best_key2 = -1;
-      nlohmann::json sweep = nlohmann::json::array();
-      sweep_plots[which][0].label = "test Acc";
-      sweep_plots[which][1].label = "test H-SPL";
-      for (double v : grid) {
-        tp::PlanParams p;
-        p.planner = which == 0 ? tp::SymbolicPlanner::Threshold : tp::SymbolicPlanner::CustomCost;
-        p.threshold = float(v);
-        p.lambda = float(v);
-        bool ok = true;
-        Method m;
-        m.name = which == 0 ? "threshold Dijkstra on E" : "custom cost D - lambda log E";
-        m.value = v;
-        char buf[32];
-        std::snprintf(buf, sizeof(buf), which == 0 ? "tau=%g" : "lambda=%g", v);
-        m.param = buf;
-        const auto ts = score_symbolic(test, p, capacity, &ok, &err);
-        if (!ok) return tp::cli::failure(cmd, err);
-        m.test = aggregate_scores(ts, resamples, seed);
-        if (!val.empty()) {
-          const auto vs = score_symbolic(val, p, capacity, &ok, &err);
-          if (!ok) return tp::cli::failure(cmd, err);
-          m.val = aggregate_scores(vs, 0);
-        }
-        const double key = val.empty() ? m.test.acc.mean : m.val.acc.mean;
-        const double key2 = val.empty() ? m.test.hspl.mean : m.val.hspl.mean;
-        if (key > best_key || (key == best_key && key2 > best_key2)) {
-          best_key = key;
-          best_key2 = key2;
-          best = m;
-        }
-        sweep.push_back({{"value", v}, {"val", scores_json(m.val)}, {"test", scores_json(m.test)}});
-        sweep_plots[which][0].x.push_back(v);
-        sweep_plots[which][0].y.push_back(m.test.acc.mean);
-        sweep_plots[which][0].lo.push_back(m.test.acc.lo);
-        sweep_plots[which][0].hi.push_back(m.test.acc.hi);
-        sweep_plots[which][1].x.push_back(v);
-        sweep_plots[which][1].y.push_back(m.test.hspl.mean);
-        sweep_plots[which][1].lo.push_back(m.test.hspl.lo);
-        sweep_plots[which][1].hi.push_back(m.test.hspl.hi);
-        progress.update(++done);
-      }
-      if (!grid.empty()) {
-        best.name += val.empty() ? " (chosen on the evaluation split: no val split)" : " (chosen on val)";
-        methods.push_back(best);
-      }
-      sweeps[which == 0 ? "threshold" : "custom_cost"] = sweep;
+    if (evaluate_planner_on(model, test, m->options, threads, &s, keep_plans ? &m->plans : nullptr, &d) != TP_OK) {
+      *err = m->name + ": " + d.text;
+      return false;
     }
-    progress.finish();
+    m->test = aggregate_scores(s, resamples, seed);
+    if (on_val && !val.empty()) {
+      if (evaluate_planner_on(model, val, m->options, threads, &s, nullptr, &d) != TP_OK) {
+        *err = m->name + " (val): " + d.text;
+        return false;
+      }
+      m->val = aggregate_scores(s, 0);
+    }
+    return true;
   }
+};
 
-  // table
+// A sweep of one symbolic planner's parameter: every setting scored, the best on val kept.
+bool sweep(const Eval& ev, tp::PlannerKind kind, const std::vector<double>& grid, Method* best, nlohmann::json* rows,
+           PlotSeries plots[2], tp::cli::Progress& progress, int64_t* done, std::string* err) {
+  const bool threshold = kind == tp::PlannerKind::Threshold;
+  double best_key = -1, best_key2 = -1;
+  plots[0].label = "test Acc";
+  plots[1].label = "test H-SPL";
+  for (double v : grid) {
+    Method m;
+    m.name = threshold ? "threshold Dijkstra on E" : "custom cost D - lambda log E";
+    m.options.planner = kind;
+    m.options.threshold = m.options.lambda = float(v);
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), threshold ? "tau=%g" : "lambda=%g", v);
+    m.param = buf;
+    if (!ev.run(&m, true, err)) return false;
+    const SetScores& key = ev.val.empty() ? m.test : m.val;
+    if (key.acc.mean > best_key || (key.acc.mean == best_key && key.hspl.mean > best_key2)) {
+      best_key = key.acc.mean;
+      best_key2 = key.hspl.mean;
+      *best = m;
+    }
+    rows->push_back({{"value", v}, {"val", scores_json(m.val)}, {"test", scores_json(m.test)}});
+    const Interval* iv[2] = {&m.test.acc, &m.test.hspl};
+    for (int k = 0; k < 2; ++k) {
+      plots[k].x.push_back(v);
+      plots[k].y.push_back(iv[k]->mean);
+      plots[k].lo.push_back(iv[k]->lo);
+      plots[k].hi.push_back(iv[k]->hi);
+    }
+    progress.update(++*done);
+  }
+  best->name += ev.val.empty() ? " (chosen on the evaluation split: no val split)" : " (chosen on val)";
+  return true;
+}
+
+std::string report_markdown(const std::vector<Method>& methods, const nlohmann::json& sweeps, std::size_t graphs,
+                            const std::string& split, int resamples) {
   std::ostringstream md;
   md << "| method | setting | Acc | PAcc_2 | PAcc_3 | PAcc_4 | PAcc_5 | PAcc_6+ | H-SPL |\n";
   md << "|---|---|---|---|---|---|---|---|---|\n";
-  nlohmann::json mj = nlohmann::json::array();
   for (const Method& m : methods) {
     md << "| " << m.name << " | " << (m.param.empty() ? "-" : m.param) << " | " << fmt_ci(m.test.acc);
     for (int k = kPaccMin; k <= kPaccMax; ++k) {
@@ -317,14 +159,14 @@ int run_eval_planner(const std::vector<std::string>& argv) {
       md << " | " << buf;
     }
     md << " | " << fmt_ci(m.test.hspl) << " |\n";
-    mj.push_back({{"method", m.name}, {"setting", m.param}, {"test", scores_json(m.test)}});
   }
-  md << "\n" << test.size() << " graphs (" << split << "), 95 % bootstrap intervals over graphs (" << resamples
+  md << "\n" << graphs << " graphs (" << split << "), 95 % bootstrap intervals over graphs (" << resamples
      << " resamples); PAcc_k columns are means.\n";
-  if (baselines) {
-    md << "\nSweeps (test split; the chosen setting maximises val Acc):\n\n| planner | setting | val Acc | test Acc | test H-SPL |\n|---|---|---|---|---|\n";
+  if (!sweeps.empty()) {
+    md << "\nSweeps (test split; the chosen setting maximises val Acc):\n\n| planner | setting | val Acc | test Acc | "
+          "test H-SPL |\n|---|---|---|---|---|\n";
     for (const char* key : {"threshold", "custom_cost"})
-      for (const auto& row : sweeps[key]) {
+      for (const auto& row : sweeps.value(key, nlohmann::json::array())) {
         char buf[160];
         std::snprintf(buf, sizeof(buf), "| %s | %g | %.3f | %.3f | %.3f |\n", key, row["value"].get<double>(),
                       row["val"]["acc"]["mean"].get<double>(), row["test"]["acc"]["mean"].get<double>(),
@@ -332,30 +174,164 @@ int run_eval_planner(const std::vector<std::string>& argv) {
         md << buf;
       }
   }
+  return md.str();
+}
+
+// One line per (method, graph, target): the next hops and loop flags the method decided.
+bool write_plans(const std::string& path, const std::vector<Method>& methods, std::string* err) {
+  std::string text;
+  for (const Method& m : methods)
+    for (std::size_t g = 0; g < m.plans.size(); ++g) {
+      const GraphPlans& p = m.plans[g];
+      for (int t = 0; t < p.n; ++t) {
+        nlohmann::json j = {{"method", m.name}, {"setting", m.param}, {"graph", g}, {"target", t}};
+        j["next_hop"] = std::vector<int>(p.pred.begin() + t * p.n, p.pred.begin() + (t + 1) * p.n);
+        j["loop"] = std::vector<int>(p.loop.begin() + t * p.n, p.loop.begin() + (t + 1) * p.n);
+        text += j.dump() + "\n";
+      }
+    }
+  tp::ErrorDetail d;
+  if (tp::write_file_atomically(path, text.data(), text.size(), &d) != TP_OK) {
+    *err = d.text;
+    return false;
+  }
+  return true;
+}
+
+int run_eval_planner(const std::vector<std::string>& argv) {
+  tp::cli::Args args(argv, {"json", "help", "no-baselines"});
+  if (args.has("help")) {
+    std::printf("%s", kUsage);
+    return 0;
+  }
+  const auto unknown = args.unknown({"graphs", "weights", "split", "val-split", "thresholds", "lambdas", "resamples",
+                                     "out", "json", "help", "max-graphs", "threads", "no-baselines", "seed", "fallback",
+                                     "threshold", "lambda", "plans-out"});
+  if (!unknown.empty()) return tp::cli::usage_error(kCmd, "unknown option --" + unknown[0]);
+  const std::string dir = args.get("graphs"), weights = args.get("weights"), out = args.get("out");
+  if (dir.empty()) return tp::cli::usage_error(kCmd, "--graphs DIR is required");
+  const std::string split = args.get("split", "test"), vsplit = args.get("val-split", "val");
+  const std::string plans_out = args.get("plans-out"), fallback = args.get("fallback", "none");
+  Eval ev;
+  ev.resamples = int(args.get_int("resamples", 1000));
+  ev.threads = int(args.get_int("threads", 2));
+  ev.seed = uint64_t(args.get_int("seed", 1));
+  ev.keep_plans = !plans_out.empty();
+  const int max_graphs = int(args.get_int("max-graphs", -1));
+  const std::vector<double> taus = parse_list(args.get("thresholds", "0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9"));
+  const std::vector<double> lambdas = parse_list(args.get("lambdas", "0.05,0.1,0.25,0.5,1,2,4,8,16,32,64"));
+  Method fb;
+  fb.options.planner = tp::PlannerKind::Neural;
+  fb.options.threshold = float(args.get_double("threshold", 0.5));
+  fb.options.lambda = float(args.get_double("lambda", 1.0));
+  if (!args.ok()) return tp::cli::usage_error(kCmd, args.error());
+  if (ev.threads < 1 || ev.threads > 64 || ev.resamples < 0)
+    return tp::cli::usage_error(kCmd, "--threads 1..64, --resamples >= 0");
+  for (double t : taus)
+    if (!(t >= 0 && t <= 1)) return tp::cli::usage_error(kCmd, "--thresholds must be in [0, 1]");
+  for (double l : lambdas)
+    if (!(l >= 0) || !std::isfinite(l)) return tp::cli::usage_error(kCmd, "--lambdas must be finite and >= 0");
+  if (!tp::parse_loop_fallback(fallback.c_str(), &fb.options.fallback))
+    return tp::cli::usage_error(kCmd, "--fallback must be none, sample, threshold, custom-cost or bellman-ford");
+  if (fb.options.fallback == tp::LoopFallback::Sample)
+    return tp::cli::usage_error(kCmd, "--fallback sample is random: the metrics take deterministic planners");
+  if (fb.options.fallback != tp::LoopFallback::None && weights.empty())
+    return tp::cli::usage_error(kCmd, "--fallback needs --weights (it falls back from the neural planner)");
+  tp::ErrorDetail d;
+  if (fb.options.validate(&d) != TP_OK) return tp::cli::usage_error(kCmd, d.text);
+  const bool baselines = !args.has("no-baselines");
+
+  std::string err;
+  const std::string tpath = std::filesystem::is_directory(dir) ? dir + "/" + split + ".tpg" : dir;
+  if (!load(tpath, max_graphs, &ev.test, &err)) return tp::cli::failure(kCmd, err);
+  if (baselines && std::filesystem::exists(dir + "/" + vsplit + ".tpg") &&
+      !load(dir + "/" + vsplit + ".tpg", max_graphs, &ev.val, &err))
+    return tp::cli::failure(kCmd, err);
+  std::vector<Method> methods;
+  nlohmann::json report = {{"graphs", dir},          {"split", split},         {"test_graphs", ev.test.size()},
+                           {"val_graphs", ev.val.size()}, {"resamples", ev.resamples}};
+
+  // the neural planner, alone and with the loop fallback
+  tp::WeightFile file;
+  std::unique_ptr<tp::PlannerGnn> gnn;
+  if (!weights.empty()) {
+    if (tp::WeightFile::open(weights.c_str(), &file, &d) != TP_OK) return tp::cli::failure(kCmd, weights + ": " + d.text);
+    if (tp::PlannerGnn::load(file, &gnn, &d) != TP_OK) return tp::cli::failure(kCmd, weights + ": " + d.text);
+    ev.model = gnn.get();
+    const bool gt = reads_ground_truth_only(gnn->config());
+    Method m;
+    m.name = std::string("neural (") + (gt ? "GT adjacency input" : "E input") + ")";
+    m.options.planner = tp::PlannerKind::Neural;
+    tp::cli::Progress progress("eval-planner (neural)", 1, "sets");
+    if (!ev.run(&m, false, &err)) return tp::cli::failure(kCmd, err);
+    methods.push_back(m);
+    if (fb.options.fallback != tp::LoopFallback::None) {
+      fb.name = m.name + " + " + tp::loop_fallback_name(fb.options.fallback) + " where it loops";
+      char buf[32];
+      if (fb.options.fallback == tp::LoopFallback::Threshold)
+        std::snprintf(buf, sizeof buf, "tau=%g", double(fb.options.threshold));
+      else
+        std::snprintf(buf, sizeof buf, "lambda=%g", double(fb.options.lambda));
+      fb.param = buf;
+      if (!ev.run(&fb, false, &err)) return tp::cli::failure(kCmd, err);
+      methods.push_back(fb);
+    }
+    progress.finish();
+    report["weights"] = weights;
+  }
+  // oracle: Dijkstra on E* (sanity: 1.0 / 1.0)
+  {
+    Method m;
+    m.name = "Dijkstra on E* (oracle)";
+    m.options.planner = tp::PlannerKind::Threshold;
+    m.options.use_ground_truth = true;
+    if (!ev.run(&m, false, &err)) return tp::cli::failure(kCmd, err);
+    methods.push_back(m);
+  }
+  nlohmann::json sweeps = nlohmann::json::object();
+  PlotSeries plots[2][2];  // [planner][acc, hspl]
+  if (baselines) {
+    tp::cli::Progress progress("eval-planner (baselines)", int64_t(taus.size() + lambdas.size()), "settings");
+    int64_t done = 0;
+    const tp::PlannerKind kinds[2] = {tp::PlannerKind::Threshold, tp::PlannerKind::CustomCost};
+    const std::vector<double>* grids[2] = {&taus, &lambdas};
+    for (int k = 0; k < 2; ++k) {
+      if (grids[k]->empty()) continue;
+      Method best;
+      nlohmann::json rows = nlohmann::json::array();
+      if (!sweep(ev, kinds[k], *grids[k], &best, &rows, plots[k], progress, &done, &err))
+        return tp::cli::failure(kCmd, err);
+      methods.push_back(best);
+      sweeps[k == 0 ? "threshold" : "custom_cost"] = rows;
+    }
+    progress.finish();
+  }
+
+  const std::string md = report_markdown(methods, sweeps, ev.test.size(), split, ev.resamples);
+  nlohmann::json mj = nlohmann::json::array();
+  for (const Method& m : methods) mj.push_back({{"method", m.name}, {"setting", m.param}, {"test", scores_json(m.test)}});
   report["methods"] = mj;
   report["sweeps"] = sweeps;
+  if (!plans_out.empty() && !write_plans(plans_out, methods, &err)) return tp::cli::failure(kCmd, err);
   if (!out.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(out, ec);
-    const std::string text = md.str();
-    tp::ErrorDetail d;
-    if (tp::write_file_atomically(out + "/report.md", text.data(), text.size(), &d) != TP_OK)
-      return tp::cli::failure(cmd, d.text);
     const std::string js = report.dump(1) + "\n";
-    tp::write_file_atomically(out + "/report.json", js.data(), js.size(), &d);
-    if (baselines) {
-      if (!taus.empty())
-        plot_lines(out + "/sweep_threshold.png", "threshold Dijkstra on E (test, 95% CI)", "tau",
-                   {sweep_plots[0][0], sweep_plots[0][1]}, &d);
-      if (!lambdas.empty())
-        plot_lines(out + "/sweep_custom_cost.png", "custom cost D - lambda log E (test, 95% CI)", "lambda",
-                   {sweep_plots[1][0], sweep_plots[1][1]}, &d);
-    }
+    if (tp::write_file_atomically(out + "/report.md", md.data(), md.size(), &d) != TP_OK ||
+        tp::write_file_atomically(out + "/report.json", js.data(), js.size(), &d) != TP_OK)
+      return tp::cli::failure(kCmd, d.text);
+    const char* titles[2] = {"threshold Dijkstra on E (test, 95% CI)", "custom cost D - lambda log E (test, 95% CI)"};
+    const char* files[2] = {"/sweep_threshold.png", "/sweep_custom_cost.png"};
+    const char* axes[2] = {"tau", "lambda"};
+    for (int k = 0; k < 2; ++k)
+      if (baselines && !plots[k][0].x.empty() &&
+          plot_lines(out + files[k], titles[k], axes[k], {plots[k][0], plots[k][1]}, &d) != TP_OK)
+        return tp::cli::failure(kCmd, d.text);
   }
   if (args.has("json"))
     std::printf("%s\n", report.dump().c_str());
   else
-    std::printf("%s", md.str().c_str());
+    std::printf("%s", md.c_str());
   return 0;
 }
 

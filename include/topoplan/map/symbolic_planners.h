@@ -14,52 +14,66 @@
 // No allocation: callers pass a PlanScratch sized for the capacity.
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
 #include "topoplan/core/error.h"
+#include "topoplan/map/planner_kind.h"
 
 namespace tp {
 
 constexpr int kNoNode = -1;
 constexpr float kInfiniteCost = std::numeric_limits<float>::infinity();
 
-enum class SymbolicPlanner : int { Threshold = 0, CustomCost = 1, BellmanFord = 2 };
-
-struct PlanScratch {
+// Scratch of one search: n x n edge costs and two n-vectors. Owned (the capacity constructor) or
+// placed in caller memory of bytes(capacity) bytes (64-byte aligned), for states that live in
+// caller memory.
+class PlanScratch {
+ public:
   explicit PlanScratch(int capacity = 0) { resize(capacity); }
-  void resize(int capacity) {
-    visited.assign(std::size_t(capacity), 0);
-    candidate.assign(std::size_t(capacity), 0);
-    cost.assign(std::size_t(capacity) * capacity, 0.f);
-  }
-  int capacity() const { return int(visited.size()); }
-  std::vector<unsigned char> visited;
-  std::vector<int> candidate;  // per node: best settled successor so far
-  std::vector<float> cost;     // edge cost matrix, n x n
+  PlanScratch(int capacity, void* memory);
+  static std::size_t bytes(int capacity);
+  // Owned storage of `capacity` nodes (drops caller memory).
+  void resize(int capacity);
+  int capacity() const { return capacity_; }
+  unsigned char* visited = nullptr;  // n
+  int* candidate = nullptr;          // n: per node, best settled successor so far
+  float* cost = nullptr;             // n x n: edge costs, transposed
+
+ private:
+  void place(int capacity, void* memory);
+  int capacity_ = 0;
+  std::vector<std::uint64_t> owned_;
 };
 
-// Graph view: n nodes, row stride `stride` (>= n) for both matrices.
+// A graph as the planners read it: n nodes, rows `stride` (>= n) floats apart in every matrix.
+// E and D are required; the rest is optional and only read by the planners that use it.
 struct GraphView {
   int n = 0;
   int stride = 0;
   const float* probabilities = nullptr;  // E
-  const float* distances = nullptr;      // D
+  const float* distances = nullptr;      // D (metres)
+  const float* ground_truth = nullptr;   // E* (0/1), optional
+  const float* features = nullptr;       // n x feature_dim (rows feature_dim apart), optional
+  int feature_dim = 0;
 };
 
 struct PlanParams {
-  SymbolicPlanner planner = SymbolicPlanner::Threshold;
+  PlannerKind planner = PlannerKind::Threshold;  // a symbolic kind
   float threshold = 0.5f;  // tau, for Threshold
   float lambda = 1.0f;     // for CustomCost and BellmanFord
 };
 
 // next_hop[i] = next node from i toward target (target's own = target, unreachable = kNoNode);
 // cost[i] = path cost (kInfiniteCost when unreachable; 0 for the target). Both arrays have n
-// entries and are written only on success.
+// entries and are written only on success. The search reads graph.probabilities (E) and
+// graph.distances (D) only.
 // Errors: TP_ERR_NULL_ARGUMENT, TP_ERR_INVALID_ARGUMENT (n < 1, stride < n, threshold outside
-// [0, 1], lambda not finite or < 0, unknown planner, negative distance), TP_ERR_OUT_OF_RANGE
-// (target), TP_ERR_BUFFER_TOO_SMALL (scratch), TP_ERR_NOT_FINITE / TP_ERR_PROBABILITY_RANGE
-// (E or D entries).
+// [0, 1], lambda not finite or < 0, a planner that is not symbolic, negative distance),
+// TP_ERR_OUT_OF_RANGE (target), TP_ERR_BUFFER_TOO_SMALL (scratch), TP_ERR_NOT_FINITE /
+// TP_ERR_PROBABILITY_RANGE (E or D entries).
 Status plan_symbolic(const GraphView& graph, int target, const PlanParams& params,
                      PlanScratch& scratch, int* next_hop, float* cost, ErrorDetail* detail);
 
@@ -73,9 +87,5 @@ Status extract_path(const int* next_hop, int n, int source, int target, int* pat
 // Cost of edge i -> j under params (kInfiniteCost when there is no edge; i == j is no edge);
 // the one definition used by the planners, exposed for tests and evaluators.
 float edge_cost(float probability, float distance, const PlanParams& params);
-
-// Name of a planner ("threshold", "custom-cost", "bellman-ford") and its inverse.
-const char* symbolic_planner_name(SymbolicPlanner planner);
-bool parse_symbolic_planner(const char* name, SymbolicPlanner* out);
 
 }  // namespace tp

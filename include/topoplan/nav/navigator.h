@@ -10,9 +10,9 @@
 // control loop as well as the simulator: it never touches the world, it only reads the estimated
 // pose (and, for learned controllers, the observation) and returns the next action.
 //
-// Planning is cached like the C API's plan_next_waypoint(): one plan (one network pass for the
-// neural planner, one Dijkstra for a symbolic one) answers every node, so it is reused until the
-// map's version or the target changes.
+// Planning goes through the one planning path (topoplan/nav/plan.h), as plan_next_waypoint()
+// does: one plan (one network pass for the neural planner, one search for a symbolic one)
+// answers every node, so it is reused until the map's version or the target changes.
 //
 // All memory is sized at create(); begin() and step() never allocate. Bad input gets a specific
 // status and detail and changes no state.
@@ -25,10 +25,10 @@
 #include "topoplan/core/error.h"
 #include "topoplan/core/function_ref.h"
 #include "topoplan/core/rng.h"
-#include "topoplan/map/symbolic_planners.h"
 #include "topoplan/map/topo_map.h"
 #include "topoplan/models/planner_gnn.h"
 #include "topoplan/models/policy.h"
+#include "topoplan/nav/plan.h"
 
 namespace tp {
 
@@ -99,19 +99,14 @@ class PolicyController final : public LocalController {
 
 // ---- navigator ---------------------------------------------------------------------------------
 
-enum class NavPlanner : int { Neural = 0, Threshold = 1, CustomCost = 2, BellmanFord = 3 };
-const char* nav_planner_name(NavPlanner planner);
-// "neural", "threshold", "custom-cost", "bellman-ford".
-bool parse_nav_planner(const char* name, NavPlanner* out);
-
 struct NavigatorOptions {
-  NavPlanner planner = NavPlanner::CustomCost;
-  float threshold = 0.5f;      // Threshold
-  float lambda = 1.0f;         // CustomCost, BellmanFord
+  // What to plan with (include/topoplan/nav/plan.h): planner kind and parameters, sampling, the
+  // fallback where the neural chain loops. plan.use_ground_truth says that the map's E is the
+  // ground-truth adjacency (0/1), so a planner that reads ground truth may plan on it.
+  PlanOptions plan;
   int replan_steps = 10;       // m: inner steps before the outer loop re-plans
   float success_radius = 0.2f; // STOP when the estimated pose is this close to the target node
   int max_steps = 500;         // low-level steps per episode
-  bool sample = false;         // neural only: sample the next node from A instead of argmax
   uint64_t seed = 0;           // sampling seed (re-applied by every begin())
   int max_target_views = 4;    // target feature vectors begin_features() can hold
   // A controller STOP within this distance of its waypoint counts as reaching it: at the target
@@ -145,12 +140,16 @@ struct NavStep {
   int current_node = kNoNode;  // node planned from (last plan)
   int next_node = kNoNode;     // waypoint the controller drives to
   int target_node = kNoNode;
+  // the last decision's verdict: the planner's own chain from current_node loops, and what
+  // chose next_node instead (PlanDecision)
+  bool loop = false;
+  LoopFallback fallback_used = LoopFallback::None;
   float goal_x = 0, goal_y = 0;  // the point-goal handed to the controller
 };
 
 class Navigator {
  public:
-  // `map` (and `planner`, `planner_state` for NavPlanner::Neural) are borrowed and must outlive
+  // `map` (and `planner`, `planner_state` for PlannerKind::Neural) are borrowed and must outlive
   // the navigator; the map may change between steps (plans follow its version). planner may be
   // null for symbolic planners. Errors: TP_ERR_INVALID_ARGUMENT (options), TP_ERR_NULL_ARGUMENT,
   // TP_ERR_STATE_MISMATCH (state of another model), TP_ERR_CAPACITY (map capacity above the
@@ -158,9 +157,6 @@ class Navigator {
   static Status create(const TopoMap& map, const NavigatorOptions& options, const PlannerGnn* planner,
                        PlannerState* planner_state, std::unique_ptr<Navigator>* out, ErrorDetail* detail);
 
-  // Neural planners: E goes in as the probability input; a planner that takes ground-truth
-  // adjacency and no probabilities (Table 2b's sanity check) gets E as its adjacency, so it is
-  // meant for a map whose E is the ground truth.
   // Starts an episode toward node `target` (TP_ERR_OUT_OF_RANGE when not a node of the map).
   Status begin(int target, LocalController& controller, ErrorDetail* detail);
   // Starts an episode toward the node most similar to `count` target feature vectors (image-goal;
@@ -171,9 +167,9 @@ class Navigator {
   // return TP_ERR_INVALID_ARGUMENT until the next begin().
   Status step(const NodePose& estimated_pose, const float* observation, NavStep* out, ErrorDetail* detail);
 
-  // The path the current plan follows from `source` (argmax chain for the neural planner, at most
-  // 2 * size() hops, stopping at a repeated node; the symbolic next-hop chain otherwise). Plans
-  // if needed. TP_ERR_NO_PATH when the chain breaks or loops before the target.
+  // The path the current plan follows from `source` (Planner::path: decisions without sampling,
+  // the fallback applied). Plans if needed. TP_ERR_NO_PATH when it breaks or loops before the
+  // target.
   Status planned_path(int source, int* path, int max_len, int* length, ErrorDetail* detail);
 
   // Which nodes count when the outer loop looks for "the node nearest to the estimated
@@ -192,46 +188,33 @@ class Navigator {
   int steps() const { return steps_; }
   bool done() const { return done_; }
   // Plans computed (network passes for the neural planner) since create(): caching shows here.
-  int64_t plans_computed() const { return plans_; }
+  int64_t plans_computed() const { return planner_->plans_computed(); }
   // Outer-loop decisions (re-plans) in the current episode.
   int replans() const { return replans_; }
   // The plan's distribution A (neural, n x n, row i = next hop of node i) or null.
-  const float* plan_probabilities() const;
+  const float* plan_probabilities() const { return planner_->has_plan() ? planner_->probabilities() : nullptr; }
 
  private:
-  Navigator(const TopoMap& map, const NavigatorOptions& options, const PlannerGnn* planner, PlannerState* state);
+  Navigator(const TopoMap& map, const NavigatorOptions& options);
   Status check_options(ErrorDetail* detail) const;
   Status resolve_target(ErrorDetail* detail);
   Status ensure_plan(ErrorDetail* detail);
-  int next_of(int node, bool allow_sample);
+  bool plan_current() const;
   Status start(LocalController& controller);
   Status replan(int from, NavStep* out, ErrorDetail* detail);
 
   const TopoMap* map_;
   NavigatorOptions options_;
-  const PlannerGnn* planner_;
-  PlannerState* planner_state_;
+  std::unique_ptr<Planner> planner_;
   LocalController* controller_ = nullptr;
   NodeFilter filter_;
   Rng rng_;
-  int cap_ = 0;
   // target
   int target_ = kNoNode;
   bool target_by_features_ = false;
   int target_count_ = 0;
   uint64_t target_version_ = 0;
   std::vector<float> target_features_;
-  // plan cache: (map version, target, node count)
-  bool plan_valid_ = false;
-  uint64_t plan_version_ = 0;
-  int plan_target_ = kNoNode;
-  int plan_n_ = 0;
-  std::vector<float> packed_probs_, packed_dist_, probs_;  // neural: n x n
-  std::vector<int> next_hop_;
-  std::vector<float> cost_;
-  std::vector<unsigned char> seen_;
-  PlanScratch scratch_;
-  int64_t plans_ = 0;
   // episode
   bool active_ = false;
   bool done_ = false;
@@ -240,6 +223,8 @@ class Navigator {
   int replans_ = 0;
   int current_ = kNoNode;
   int waypoint_ = kNoNode;
+  PlanDecision decision_;         // the last re-plan's
+  uint64_t planned_version_ = 0;  // the map's version at the last re-plan
 };
 
 }  // namespace tp

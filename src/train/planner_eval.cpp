@@ -1,0 +1,80 @@
+#include "train/planner_eval.h"
+
+#include <algorithm>
+#include <memory>
+#include <thread>
+
+namespace tp::train {
+
+GraphView plan_graph_view(const PlanGraph& g) {
+  GraphView v;
+  v.n = v.stride = g.graph.n;
+  v.probabilities = g.graph.edge_probabilities.data();
+  v.distances = g.dist.data();
+  v.ground_truth = g.truth.adj.data();
+  v.features = g.graph.has_features() ? g.graph.features.data() : nullptr;
+  v.feature_dim = g.graph.feature_dim;
+  return v;
+}
+
+bool reads_ground_truth_only(const PlannerConfig& c) { return c.input_adjacency && !c.input_probabilities; }
+
+Status evaluate_planner_on(const PlannerGnn* model, const std::vector<PlanGraph>& graphs, PlanOptions options,
+                           int threads, std::vector<GraphScores>* scores, std::vector<GraphPlans>* plans,
+                           ErrorDetail* detail) {
+  if (scores == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null scores");
+  const bool neural = options.planner == PlannerKind::Neural;
+  if (neural && model == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "the neural planner needs a model");
+  if (neural && reads_ground_truth_only(model->config())) options.use_ground_truth = true;
+  options.sample = false;
+  TP_RETURN_IF_ERROR(options.validate(detail));
+  int capacity = 1;
+  for (const PlanGraph& g : graphs) capacity = std::max(capacity, g.graph.n);
+  // the metrics' rollouts are capped at 2N hops, N = the planner's capacity
+  const int metric_capacity = neural ? model->config().N : 32;
+  threads = std::max(1, std::min(threads, int(graphs.size())));
+  scores->assign(graphs.size(), GraphScores{});
+  if (plans != nullptr) plans->assign(graphs.size(), GraphPlans{});
+  std::vector<Status> status(std::size_t(threads), TP_OK);
+  std::vector<ErrorDetail> errors(static_cast<std::size_t>(threads));
+  auto work = [&](int w) {
+    ErrorDetail& e = errors[std::size_t(w)];
+    std::unique_ptr<PlannerState> state;
+    std::unique_ptr<Planner> planner;
+    Status st = TP_OK;
+    if (neural) st = PlannerState::create(*model, ExecOptions{}, &state, &e);
+    if (st == TP_OK) st = Planner::create(capacity, neural ? model : nullptr, state.get(), &planner, &e);
+    GraphPlans gp;
+    for (std::size_t k = std::size_t(w); st == TP_OK && k < graphs.size(); k += std::size_t(threads)) {
+      const PlanGraph& g = graphs[k];
+      const int n = g.graph.n;
+      gp.n = n;
+      gp.pred.assign(std::size_t(n) * n, kNoNode);
+      gp.loop.assign(std::size_t(n) * n, 0);
+      for (int t = 0; t < n && st == TP_OK; ++t) {
+        st = planner->plan(plan_graph_view(g), PlanKey{}, t, options, &e);
+        for (int i = 0; st == TP_OK && i < n; ++i) {
+          const PlanDecision d = planner->decision(i, nullptr);
+          gp.pred[std::size_t(t) * n + i] = d.next;
+          gp.loop[std::size_t(t) * n + i] = d.loop ? 1 : 0;
+        }
+      }
+      if (st != TP_OK) break;
+      (*scores)[k] = score_graph(g.truth, gp.pred.data(), metric_capacity);
+      if (plans != nullptr) (*plans)[k] = gp;
+    }
+    status[std::size_t(w)] = st;
+  };
+  std::vector<std::thread> pool;
+  for (int w = 1; w < threads; ++w) pool.emplace_back(work, w);
+  work(0);
+  for (auto& t : pool) t.join();
+  for (int w = 0; w < threads; ++w)
+    if (status[std::size_t(w)] != TP_OK) {
+      if (detail != nullptr) *detail = errors[std::size_t(w)];
+      return status[std::size_t(w)];
+    }
+  return TP_OK;
+}
+
+}  // namespace tp::train

@@ -1,0 +1,38 @@
+// Evaluating planners on graph sets: every (node, target) pair of every graph planned through
+// the one planning path (topoplan/nav/plan.h) that the C API and the navigator use, then scored
+// with the metrics of planner_metrics.h. `eval-planner` is a thin command over this.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "topoplan/nav/plan.h"
+#include "train/planner_metrics.h"
+#include "train/synthetic_graphs.h"
+
+namespace tp::train {
+
+// What a planner decided on one graph: pred[t * n + i] = node i's next hop toward target t
+// (kNoNode = none), loop[t * n + i] = 1 when i's own chain toward t cycles.
+struct GraphPlans {
+  int n = 0;
+  std::vector<int> pred;
+  std::vector<unsigned char> loop;
+};
+
+// A graph of a set as the planners read it: E, D, and E* as the ground truth.
+GraphView plan_graph_view(const PlanGraph& g);
+
+// Plans every target of every graph with `options` (the decisions of Planner::decision without
+// sampling: the fallback applied, if any) and scores them. `model` is needed for the neural
+// planner (null otherwise); `threads` workers each own a planner state. plans (nullable) receives
+// every graph's decisions. A neural model that reads ground-truth adjacency only is planned on
+// the graphs' E* (options.use_ground_truth is set for it: the Table 2b sanity check).
+Status evaluate_planner_on(const PlannerGnn* model, const std::vector<PlanGraph>& graphs, PlanOptions options,
+                           int threads, std::vector<GraphScores>* scores, std::vector<GraphPlans>* plans,
+                           ErrorDetail* detail);
+
+// True for a planner file that reads the ground-truth adjacency and no edge probabilities.
+bool reads_ground_truth_only(const PlannerConfig& config);
+
+}  // namespace tp::train
