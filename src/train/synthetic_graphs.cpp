@@ -1,5 +1,7 @@
 #include "train/synthetic_graphs.h"
 
+#include "topoplan/map/symbolic_planners.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -162,38 +164,23 @@ GraphTruth compute_truth(const data::Graph& g) {
   t.next.assign(std::size_t(n) * n, -1);
   t.hops.assign(std::size_t(n) * n, -1);
   t.cost.assign(std::size_t(n) * n, std::numeric_limits<float>::infinity());
-  std::vector<double> cost(n);
-  std::vector<int> done(n), next(n), hops(n);
+  // the oracle is the project's one Dijkstra (map/symbolic_planners.h) on E* with cost D: the
+  // threshold planner at tau = 0.5 on a 0/1 matrix
+  PlanScratch scratch(n);
+  PlanParams oracle;
+  oracle.planner = PlannerKind::Threshold;
+  oracle.threshold = 0.5f;
+  const GraphView view{n, n, t.adj.data(), t.dist.data(), nullptr, nullptr, 0};
   for (int tg = 0; tg < n; ++tg) {
-    // Dijkstra from the target over the reversed graph (E* is symmetric here, but stay general)
-    std::fill(cost.begin(), cost.end(), std::numeric_limits<double>::infinity());
-    std::fill(done.begin(), done.end(), 0);
-    std::fill(next.begin(), next.end(), -1);
-    std::fill(hops.begin(), hops.end(), -1);
-    cost[tg] = 0.0;
-    next[tg] = tg;
-    hops[tg] = 0;
-    for (int it = 0; it < n; ++it) {
-      int u = -1;
-      for (int v = 0; v < n; ++v)
-        if (!done[v] && std::isfinite(cost[v]) && (u < 0 || cost[v] < cost[u])) u = v;
-      if (u < 0) break;
-      done[u] = 1;
-      for (int v = 0; v < n; ++v) {
-        if (done[v] || t.adj[std::size_t(v) * n + u] <= 0.f) continue;  // edge v -> u
-        const double c = cost[u] + t.dist[std::size_t(v) * n + u];
-        // ties: the lowest-index next hop wins
-        if (c < cost[v] || (c == cost[v] && u < next[v])) {
-          cost[v] = c;
-          next[v] = u;
-          hops[v] = hops[u] + 1;
-        }
-      }
-    }
+    int* next = t.next.data() + std::size_t(tg) * n;
+    float* cost = t.cost.data() + std::size_t(tg) * n;
+    if (plan_symbolic(view, tg, oracle, scratch, next, cost, nullptr) != TP_OK) continue;  // validated graphs only
+    // hop counts along the next-hop chains (which never loop)
+    int* hops = t.hops.data() + std::size_t(tg) * n;
     for (int i = 0; i < n; ++i) {
-      t.next[std::size_t(tg) * n + i] = next[i];
-      t.hops[std::size_t(tg) * n + i] = hops[i];
-      t.cost[std::size_t(tg) * n + i] = float(cost[i]);
+      int h = 0, u = i;
+      while (u != tg && u != kNoNode && h <= n) u = next[u], ++h;
+      hops[i] = u == tg ? h : -1;
     }
   }
   return t;
