@@ -27,7 +27,7 @@ topoplan_test_suite(models LIBS topoplan_runtime
 topoplan_test_suite(map LIBS topoplan_runtime
   SOURCES symbolic_planners_test.cpp topo_map_test.cpp)
 topoplan_test_suite(nav LIBS topoplan_runtime
-  SOURCES demo_test.cpp navigator_test.cpp)
+  SOURCES demo_test.cpp navigator_test.cpp plan_test.cpp)
 # the navigator's tests also drive the simulator's robot when the simulator is built
 if(TOPOPLAN_BUILD_OFFLINE)
   target_link_libraries(test_nav PRIVATE topoplan_sim)

@@ -284,4 +284,62 @@ TEST(CApi, CallerMemoryState) {
   tp_model_free(model);
 }
 
+// A planner file that reads ground-truth adjacency only cannot plan on a map's E: refused with
+// its own status, nothing run on zeros; a request that changes nothing else still works after.
+TEST(CApi, AGroundTruthPlannerIsRefused) {
+  tp::PlannerConfig c = tp::PlannerConfig::embedded();
+  c.input_probabilities = false;
+  c.input_adjacency = true;
+  c.use_visual = false;
+  const std::string path = write_random_model(c.spec(), 4, "capi_gt_planner.tpw");
+  tp_model* model = nullptr;
+  ASSERT_EQ(tp_model_load_file(path.c_str(), &model, nullptr, 0), TP_OK);
+  tp_state* s = nullptr;
+  ASSERT_EQ(tp_state_create(model, TP_BACKEND_EIGEN, 1, &s), TP_OK);
+  tp_map* m = random_map(32, 10, 0, 12);
+  tp_plan_request r = tp_plan_request_default();
+  r.target_node = 3;
+  tp_waypoint w;
+  w.next_node = -7;
+  EXPECT_EQ(plan_next_waypoint(m, s, &r, &w), TP_ERR_MODEL_INPUT);
+  EXPECT_NE(std::string(tp_map_errmsg(m)).find("ground-truth adjacency only"), std::string::npos) << tp_map_errmsg(m);
+  EXPECT_EQ(w.next_node, -7);
+  int hops[10];
+  EXPECT_EQ(tp_planner_plan(m, s, &r, hops, nullptr, nullptr, 0, nullptr), TP_ERR_MODEL_INPUT);
+  EXPECT_EQ(tp_state_network_passes(s), 0);
+  r.planner = TP_PLANNER_CUSTOM_COST;
+  EXPECT_EQ(plan_next_waypoint(m, nullptr, &r, &w), TP_OK);
+  tp_map_free(m);
+  tp_state_free(s);
+  tp_model_free(model);
+}
+
+// Caller memory holds every buffer that grows with the model: what a state keeps on the heap
+// (the handle, the network state's bookkeeping; the warm-up's temporaries are freed) is the same
+// (within an allocator size class) for the 64-wide embedded planner and the paper's 256-wide one.
+TEST(CApi, CallerMemoryHoldsEverythingThatGrowsWithTheModel) {
+  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  long kept[2] = {0, 0};
+  const std::string paths[2] = {embedded_planner_path(),
+                                write_random_model(tp::PlannerConfig::paper().spec(), 2, "capi_paper_planner.tpw")};
+  for (int k = 0; k < 2; ++k) {
+    tp_model* model = nullptr;
+    ASSERT_EQ(tp_model_load_file(paths[k].c_str(), &model, nullptr, 0), TP_OK);
+    const size_t need = tp_model_state_bytes(model);
+    void* mem = std::aligned_alloc(64, (need + 63) / 64 * 64);
+    tp_state* s = nullptr;
+    const long before = tp::test::live_bytes();
+    ASSERT_EQ(tp_state_create_in(model, TP_BACKEND_EIGEN, mem, need, &s), TP_OK);
+    kept[k] = tp::test::live_bytes() - before;
+    tp_state_free(s);
+    std::free(mem);
+    tp_model_free(model);
+  }
+  // (a buffer of the paper model's size would differ by tens of kilobytes; small bookkeeping
+  // blocks may differ by an allocator size class)
+  EXPECT_NEAR(double(kept[0]), double(kept[1]), 256.0)
+      << "heap bytes kept by tp_state_create_in: embedded " << kept[0] << ", paper " << kept[1];
+  EXPECT_LT(kept[0], 8192);
+}
+
 }  // namespace

@@ -17,6 +17,8 @@ namespace tp::test {
 bool allocation_counting_available();
 long allocations();  // malloc-family calls so far in this process
 long frees();        // free() of non-null pointers so far
+long allocated_bytes();  // bytes those calls asked for
+long live_bytes();       // heap bytes held now (usable sizes of the blocks not freed)
 
 // While alive (and TOPOPLAN_TRAP_ALLOCATION is set), an allocation traps.
 class TrapAllocations {

@@ -168,7 +168,7 @@ PlanParams custom(float lambda, PlannerKind planner = PlannerKind::CustomCost) {
   return p;
 }
 
-TEST(PlannerKinds, MatchFloydWarshallOnRandomGraphs) {
+TEST(SymbolicPlanners, MatchFloydWarshallOnRandomGraphs) {
   Rng rng(2024);
   for (int trial = 0; trial < 150; ++trial) {
     const int n = 1 + int(rng.below(24));
@@ -180,7 +180,7 @@ TEST(PlannerKinds, MatchFloydWarshallOnRandomGraphs) {
   }
 }
 
-TEST(PlannerKinds, TiesGoToTheLowestIndex) {
+TEST(SymbolicPlanners, TiesGoToTheLowestIndex) {
   // small integer distances give many exact ties
   Rng rng(77);
   for (int trial = 0; trial < 150; ++trial) {
@@ -201,7 +201,7 @@ TEST(PlannerKinds, TiesGoToTheLowestIndex) {
   EXPECT_EQ(r.cost, (std::vector<float>{2, 1, 1, 0}));
 }
 
-TEST(PlannerKinds, BellmanFordIsBitIdenticalToCustomCostDijkstra) {
+TEST(SymbolicPlanners, BellmanFordIsBitIdenticalToCustomCostDijkstra) {
   Rng rng(5);
   for (int trial = 0; trial < 100; ++trial) {
     const int n = 1 + int(rng.below(40));
@@ -216,7 +216,7 @@ TEST(PlannerKinds, BellmanFordIsBitIdenticalToCustomCostDijkstra) {
   }
 }
 
-TEST(PlannerKinds, DisconnectedGraph) {
+TEST(SymbolicPlanners, DisconnectedGraph) {
   // nodes 0-2 form a chain, 3-4 another; no edge between the groups
   Graph g;
   g.n = 5;
@@ -247,7 +247,7 @@ TEST(PlannerKinds, DisconnectedGraph) {
   EXPECT_EQ(r.next, (std::vector<int>{kNoNode, kNoNode, 2, kNoNode, kNoNode}));
 }
 
-TEST(PlannerKinds, SingleNode) {
+TEST(SymbolicPlanners, SingleNode) {
   Graph g;
   g.n = 1;
   g.e = {1.f};
@@ -264,7 +264,7 @@ TEST(PlannerKinds, SingleNode) {
   EXPECT_EQ(path[0], 0);
 }
 
-TEST(PlannerKinds, ThresholdExtremes) {
+TEST(SymbolicPlanners, ThresholdExtremes) {
   Rng rng(9);
   for (int trial = 0; trial < 30; ++trial) {
     const int n = 2 + int(rng.below(20));
@@ -292,7 +292,7 @@ TEST(PlannerKinds, ThresholdExtremes) {
   EXPECT_EQ(plan(g, 1, threshold(std::nextafter(0.3f, 1.f))).next[0], kNoNode);
 }
 
-TEST(PlannerKinds, LambdaZeroIsDistanceOnEdgesWithPositiveProbability) {
+TEST(SymbolicPlanners, LambdaZeroIsDistanceOnEdgesWithPositiveProbability) {
   // lambda = 0: every E > 0 edge costs D, E = 0 edges are absent
   Graph g;
   g.n = 3;
@@ -311,7 +311,7 @@ TEST(PlannerKinds, LambdaZeroIsDistanceOnEdgesWithPositiveProbability) {
   EXPECT_FLOAT_EQ(plan(h, 2, custom(2.f)).cost[0], 2.f - 4.f * std::log(0.9f));
 }
 
-TEST(PlannerKinds, SelfLoopsAreIgnored) {
+TEST(SymbolicPlanners, SelfLoopsAreIgnored) {
   Rng rng(3);
   for (int trial = 0; trial < 20; ++trial) {
     const int n = 2 + int(rng.below(12));
@@ -330,7 +330,7 @@ TEST(PlannerKinds, SelfLoopsAreIgnored) {
   }
 }
 
-TEST(PlannerKinds, ZeroCostEdgesNeverMakeLoops) {
+TEST(SymbolicPlanners, ZeroCostEdgesNeverMakeLoops) {
   // several nodes at the same position joined by certain edges: zero-cost edges both ways
   Rng rng(11);
   for (int trial = 0; trial < 50; ++trial) {
@@ -362,7 +362,7 @@ TEST(PlannerKinds, ZeroCostEdgesNeverMakeLoops) {
   }
 }
 
-TEST(PlannerKinds, StrideLargerThanN) {
+TEST(SymbolicPlanners, StrideLargerThanN) {
   // a 3-node graph stored in a 5-wide buffer (as a TopoMap stores it), padding garbage ignored
   Rng rng(1);
   const Graph g = random_graph(rng, 3, false);
@@ -381,7 +381,7 @@ TEST(PlannerKinds, StrideLargerThanN) {
   EXPECT_EQ(std::vector<float>(cost, cost + 3), ref.cost);
 }
 
-TEST(PlannerKinds, BadInputsAreRejectedAndOutputsUntouched) {
+TEST(SymbolicPlanners, BadInputsAreRejectedAndOutputsUntouched) {
   Rng rng(4);
   Graph g = random_graph(rng, 4, false);
   PlanScratch scratch(4), small(3);
@@ -467,7 +467,7 @@ TEST(ExtractPath, BrokenChainsLoopsAndSmallBuffers) {
   for (int v : untouched) EXPECT_EQ(v, 5);
 }
 
-TEST(PlannerKinds, NamesRoundTrip) {
+TEST(SymbolicPlanners, NamesRoundTrip) {
   for (PlannerKind p : {PlannerKind::Neural, PlannerKind::Threshold, PlannerKind::CustomCost, PlannerKind::BellmanFord}) {
     PlannerKind q = PlannerKind(9);
     ASSERT_TRUE(parse_planner_kind(planner_kind_name(p), &q));
@@ -479,7 +479,7 @@ TEST(PlannerKinds, NamesRoundTrip) {
   EXPECT_EQ(q, PlannerKind::Threshold);
 }
 
-TEST(PlannerKinds, RefusesTheNeuralKind) {
+TEST(SymbolicPlanners, RefusesTheNeuralKind) {
   Rng rng(3);
   const Graph g = random_graph(rng, 3, false);
   PlanScratch scratch(3);
@@ -491,7 +491,7 @@ TEST(PlannerKinds, RefusesTheNeuralKind) {
   EXPECT_EQ(next[0], 7);
 }
 
-TEST(PlannerKinds, NoAllocationWhilePlanning) {
+TEST(SymbolicPlanners, NoAllocationWhilePlanning) {
   if (!test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is unavailable under AddressSanitizer";
   Rng rng(8);
   const Graph g = random_graph(rng, 64, false);
