@@ -59,7 +59,7 @@ message(STATUS "topoplan: arch flags '${TOPOPLAN_ARCH_FLAGS}'; offline side (sim
 
 # ---- runtime: core, nn, models, map, nav, capi (Eigen only; oneDNN optional) -------------------
 add_library(topoplan_runtime STATIC
-  src/core/arena.cpp src/core/crc32.cpp src/core/rng.cpp src/core/status.cpp src/core/tpw.cpp
+  src/core/arena.cpp src/core/crc32.cpp src/core/file_io.cpp src/core/rng.cpp src/core/status.cpp src/core/tpw.cpp
   src/nn/gemm.cpp src/nn/gemm_avx512.cpp src/nn/gru_avx512.cpp src/nn/kernels.cpp
   src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
   src/models/model_spec.cpp src/models/planner_gnn.cpp src/models/policy.cpp
@@ -87,8 +87,9 @@ if(TOPOPLAN_BUILD_OFFLINE)
   find_package(PNG REQUIRED)
   find_library(TINYXML2_LIBRARY NAMES tinyxml2 REQUIRED)
 
-  # graph files (JSON and compact binary) shared by the CLI, the dataset tools and the trainer
-  add_library(topoplan_data STATIC src/data/graph.cpp src/data/safetensors.cpp)
+  # graph files (JSON and compact binary) shared by the CLI, the dataset tools and the trainer, and
+  # the offline side's directory creation
+  add_library(topoplan_data STATIC src/data/directories.cpp src/data/graph.cpp src/data/safetensors.cpp)
   target_include_directories(topoplan_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_link_libraries(topoplan_data PUBLIC topoplan_runtime nlohmann_json::nlohmann_json)
 
@@ -101,21 +102,21 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # baseline x86-64 build and an FMA build compute identically (an explicit fma() stays fused)
   target_compile_options(topoplan_sim PRIVATE -ffp-contract=off)
 
-  add_library(topoplan_viz STATIC src/viz/draw.cpp)
+  # pictures: simulator drawings and videos (draw), PNG line plots of training and evaluation (plot)
+  add_library(topoplan_viz STATIC src/viz/draw.cpp src/viz/plot.cpp)
   target_include_directories(topoplan_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(topoplan_viz PUBLIC topoplan_sim ${OpenCV_LIBS})
 
+  # the trainer: autodiff, optimiser, planner training, metrics, synthetic graphs; no pictures
+  # (its commands draw curves through topoplan_viz), no OpenCV. Public headers include the
+  # runtime's (models, GEMM), tp::data's graphs and <thread>; oneDNN stays behind the runtime's
+  # GEMM interface.
   add_library(topoplan_train STATIC
-    src/train/autograd.cpp src/train/optim.cpp src/train/planner_export.cpp src/train/planner_metrics.cpp
-    src/train/planner_train.cpp src/train/planner_trainer.cpp src/train/plot.cpp
+    src/train/autograd.cpp src/train/optim.cpp src/train/planner_export.cpp src/train/planner_graph_set.cpp
+    src/train/planner_metrics.cpp src/train/planner_train.cpp src/train/planner_trainer.cpp
     src/train/synthetic_graphs.cpp src/train/thread_pool.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  target_link_libraries(topoplan_train PUBLIC topoplan_data PRIVATE ${OpenCV_LIBS})
-  # OpenCV only for the PNG training curves (src/train/plot.cpp)
-  target_include_directories(topoplan_train PRIVATE ${OpenCV_INCLUDE_DIRS})
-  if(TOPOPLAN_HAVE_DNNL)
-    target_link_libraries(topoplan_train PRIVATE DNNL::dnnl)
-  endif()
+  target_link_libraries(topoplan_train PUBLIC topoplan_data topoplan_runtime Threads::Threads PRIVATE Eigen3::Eigen)
 
   # ---- the topoplan command line: one program, a file per subcommand ---------------------------
   # an offline tool: a runtime-only build (the `embedded` preset) builds libraries and examples

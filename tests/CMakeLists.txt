@@ -19,7 +19,7 @@ function(topoplan_test_suite module)
 endfunction()
 
 topoplan_test_suite(core LIBS topoplan_runtime
-  SOURCES arena_test.cpp rng_test.cpp tpw_test.cpp)
+  SOURCES arena_test.cpp file_io_test.cpp rng_test.cpp tpw_test.cpp)
 topoplan_test_suite(nn LIBS topoplan_runtime
   SOURCES gemm_test.cpp kernels_test.cpp)
 topoplan_test_suite(models LIBS topoplan_runtime
@@ -38,13 +38,13 @@ topoplan_test_suite(capi LIBS topoplan_runtime
 # the offline side: file formats, simulator, pictures, trainer and the command line end to end
 if(TOPOPLAN_BUILD_OFFLINE)
   topoplan_test_suite(dataio LIBS topoplan_data
-    SOURCES graph_test.cpp safetensors_test.cpp)
+    SOURCES directories_test.cpp graph_test.cpp safetensors_test.cpp)
   topoplan_test_suite(sim LIBS topoplan_sim
     SOURCES apartment_test.cpp detmath_test.cpp env_test.cpp floorplan_test.cpp ground_truth_test.cpp png_io_test.cpp renderer_test.cpp robot_test.cpp world_test.cpp)
   topoplan_test_suite(viz LIBS topoplan_viz
-    SOURCES draw_test.cpp)
+    SOURCES draw_test.cpp plot_test.cpp)
   topoplan_test_suite(train LIBS topoplan_train
-    SOURCES autograd_test.cpp optim_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
+    SOURCES autograd_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
   topoplan_test_suite(cli LIBS topoplan_data
     SOURCES cli_helpers.cpp examples_cli_test.cpp plan_cli_test.cpp weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)

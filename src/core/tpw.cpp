@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "topoplan/core/crc32.h"
+#include "topoplan/core/file_io.h"
 
 namespace tp {
 namespace {
@@ -521,49 +522,6 @@ std::vector<uint8_t> WeightWriter::serialize() const {
 Status WeightWriter::write(const std::string& path, ErrorDetail* detail) const {
   const std::vector<uint8_t> bytes = serialize();
   return write_file_atomically(path, bytes.data(), bytes.size(), detail);
-}
-
-Status write_file_atomically(const std::string& path, const void* bytes, std::size_t size, ErrorDetail* detail) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return fail(detail, TP_ERR_IO, "cannot create '%s': %s", tmp.c_str(), std::strerror(errno));
-  const auto* p = static_cast<const uint8_t*>(bytes);
-  std::size_t done = 0;
-  while (done < size) {
-    const ssize_t w = ::write(fd, p + done, size - done);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      const int e = errno;
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return fail(detail, TP_ERR_IO, "cannot write '%s': %s", tmp.c_str(), std::strerror(e));
-    }
-    done += std::size_t(w);
-  }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    ::unlink(tmp.c_str());
-    return fail(detail, TP_ERR_IO, "cannot flush '%s'", tmp.c_str());
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int e = errno;
-    ::unlink(tmp.c_str());
-    return fail(detail, TP_ERR_IO, "cannot rename to '%s': %s", path.c_str(), std::strerror(e));
-  }
-  return TP_OK;
-}
-
-Status read_file(const std::string& path, std::vector<uint8_t>* out, ErrorDetail* detail) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) return fail(detail, TP_ERR_IO, "cannot open '%s': %s", path.c_str(), std::strerror(errno));
-  std::vector<uint8_t> data;
-  uint8_t buf[1 << 16];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) data.insert(data.end(), buf, buf + n);
-  const bool err = std::ferror(f) != 0;
-  std::fclose(f);
-  if (err) return fail(detail, TP_ERR_IO, "cannot read '%s'", path.c_str());
-  *out = std::move(data);
-  return TP_OK;
 }
 
 }  // namespace tp

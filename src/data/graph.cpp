@@ -6,12 +6,9 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
-
-#include <unistd.h>
 
 #include "topoplan/core/crc32.h"
+#include "topoplan/core/file_io.h"
 
 namespace tp::data {
 namespace {
@@ -250,32 +247,6 @@ void file_header(uint32_t count, uint64_t file_bytes, uint32_t crc, std::vector<
   put_u64(b, file_bytes);
   put_u32(b, crc);
   put_u32(b, 0);  // flags
-}
-
-Status write_whole_file(const std::string& path, const void* data, std::size_t size,
-                        ErrorDetail* detail) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) return fail(detail, TP_ERR_IO, "cannot create %s: %s", tmp.c_str(), std::strerror(errno));
-  const bool ok = std::fwrite(data, 1, size, f) == size && std::fflush(f) == 0 &&
-                  ::fsync(::fileno(f)) == 0;
-  const bool closed = std::fclose(f) == 0;
-  if (!ok || !closed || std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int err = errno;
-    std::remove(tmp.c_str());
-    return fail(detail, TP_ERR_IO, "cannot write %s: %s", path.c_str(), std::strerror(err));
-  }
-  return TP_OK;
-}
-
-Status read_whole_file(const std::string& path, std::string* out, ErrorDetail* detail) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return fail(detail, TP_ERR_IO, "cannot open %s: %s", path.c_str(), std::strerror(errno));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) return fail(detail, TP_ERR_IO, "cannot read %s", path.c_str());
-  *out = ss.str();
-  return TP_OK;
 }
 
 }  // namespace
@@ -532,9 +503,9 @@ Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail
 }
 
 Status read_graph_json(const std::string& path, Graph* out, ErrorDetail* detail) {
-  std::string text;
-  TP_RETURN_IF_ERROR(read_whole_file(path, &text, detail));
-  return parse_graph_json(text, out, detail, path);
+  std::vector<uint8_t> bytes;
+  TP_RETURN_IF_ERROR(read_file(path, &bytes, detail));
+  return parse_graph_json(std::string(bytes.begin(), bytes.end()), out, detail, path);
 }
 
 nlohmann::json graph_to_json(const Graph& g) {
@@ -616,7 +587,7 @@ std::string graph_to_json_text(const Graph& g, int indent) {
 Status write_graph_json(const std::string& path, const Graph& graph, ErrorDetail* detail) {
   TP_RETURN_IF_ERROR(graph.validate(detail));
   const std::string text = graph_to_json_text(graph);
-  return write_whole_file(path, text.data(), text.size(), detail);
+  return write_file_atomically(path, text.data(), text.size(), detail);
 }
 
 // ---- binary ----
@@ -860,78 +831,52 @@ Status write_graphs_binary(const std::string& path, const std::vector<Graph>& gr
                            ErrorDetail* detail) {
   std::vector<uint8_t> bytes;
   TP_RETURN_IF_ERROR(encode_graphs_binary(graphs, &bytes, detail));
-  return write_whole_file(path, bytes.data(), bytes.size(), detail);
+  return write_file_atomically(path, bytes.data(), bytes.size(), detail);
 }
 
 Status read_graphs_binary(const std::string& path, std::vector<Graph>* out, ErrorDetail* detail) {
-  std::string bytes;
-  TP_RETURN_IF_ERROR(read_whole_file(path, &bytes, detail));
+  std::vector<uint8_t> bytes;
+  TP_RETURN_IF_ERROR(read_file(path, &bytes, detail));
   ErrorDetail inner;
-  if (const Status s = decode_graphs_binary(reinterpret_cast<const uint8_t*>(bytes.data()),
-                                            bytes.size(), out, &inner);
-      s != TP_OK)
+  if (const Status s = decode_graphs_binary(bytes.data(), bytes.size(), out, &inner); s != TP_OK)
     return fail(detail, s, "%s: %s", path.c_str(), inner.text);
   return TP_OK;
 }
 
 // ---- streaming writer ----
 
-GraphFileWriter::~GraphFileWriter() {
-  if (file_ != nullptr) {
-    std::fclose(file_);
-    std::remove(tmp_path_.c_str());
-  }
-}
-
 Status GraphFileWriter::open(const std::string& path, ErrorDetail* detail) {
-  if (file_ != nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "writer already open");
+  if (file_.is_open()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "writer already open");
   if (!host_is_little_endian())
     return fail(detail, TP_ERR_UNSUPPORTED, "graph binary files need a little-endian host");
-  path_ = path;
-  tmp_path_ = path + ".tmp." + std::to_string(::getpid());
-  file_ = std::fopen(tmp_path_.c_str(), "wb");
-  if (file_ == nullptr)
-    return fail(detail, TP_ERR_IO, "cannot create %s: %s", tmp_path_.c_str(), std::strerror(errno));
   std::vector<uint8_t> header;
   file_header(0, 0, 0, &header);  // rewritten by close()
-  if (std::fwrite(header.data(), 1, header.size(), file_) != header.size())
-    return fail(detail, TP_ERR_IO, "cannot write %s", tmp_path_.c_str());
+  TP_RETURN_IF_ERROR(file_.open(path, detail));
+  TP_RETURN_IF_ERROR(file_.write(header.data(), header.size(), detail));
   count_ = 0;
   crc_ = 0;
-  bytes_ = kGraphBinaryHeaderBytes;
   return TP_OK;
 }
 
 Status GraphFileWriter::append(const Graph& graph, ErrorDetail* detail) {
-  if (file_ == nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "writer not open");
+  if (!file_.is_open()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "writer not open");
   if (count_ == 0xFFFFFFFFu) return fail(detail, TP_ERR_CAPACITY, "too many graphs for one file");
   std::vector<uint8_t> record;
   ErrorDetail inner;
   if (const Status s = encode_record(graph, &record, &inner); s != TP_OK)
     return fail(detail, s, "graph %u: %s", count_, inner.text);
-  if (std::fwrite(record.data(), 1, record.size(), file_) != record.size())
-    return fail(detail, TP_ERR_IO, "cannot write %s: %s", tmp_path_.c_str(), std::strerror(errno));
+  TP_RETURN_IF_ERROR(file_.write(record.data(), record.size(), detail));
   crc_ = crc32_update(crc_, record.data(), record.size());
-  bytes_ += record.size();
   ++count_;
   return TP_OK;
 }
 
 Status GraphFileWriter::close(ErrorDetail* detail) {
-  if (file_ == nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "writer not open");
+  if (!file_.is_open()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "writer not open");
   std::vector<uint8_t> header;
-  file_header(count_, bytes_, crc_, &header);
-  bool ok = std::fseek(file_, 0, SEEK_SET) == 0 &&
-            std::fwrite(header.data(), 1, header.size(), file_) == header.size() &&
-            std::fflush(file_) == 0 && ::fsync(::fileno(file_)) == 0;
-  ok = (std::fclose(file_) == 0) && ok;
-  file_ = nullptr;
-  if (!ok || std::rename(tmp_path_.c_str(), path_.c_str()) != 0) {
-    const int err = errno;
-    std::remove(tmp_path_.c_str());
-    return fail(detail, TP_ERR_IO, "cannot write %s: %s", path_.c_str(), std::strerror(err));
-  }
-  return TP_OK;
+  file_header(count_, file_.size(), crc_, &header);
+  TP_RETURN_IF_ERROR(file_.write_at(0, header.data(), header.size(), detail));
+  return file_.commit(detail);
 }
 
 // ---- either form ----
@@ -957,18 +902,16 @@ Status read_graphs(const std::string& path, std::vector<Graph>* out, ErrorDetail
     *out = std::move(all);
     return TP_OK;
   }
-  std::string bytes;
-  TP_RETURN_IF_ERROR(read_whole_file(path, &bytes, detail));
+  std::vector<uint8_t> bytes;
+  TP_RETURN_IF_ERROR(read_file(path, &bytes, detail));
   if (bytes.size() >= 4 && std::memcmp(bytes.data(), kGraphBinaryMagic, 4) == 0) {
     ErrorDetail inner;
-    if (const Status s = decode_graphs_binary(reinterpret_cast<const uint8_t*>(bytes.data()),
-                                              bytes.size(), out, &inner);
-        s != TP_OK)
+    if (const Status s = decode_graphs_binary(bytes.data(), bytes.size(), out, &inner); s != TP_OK)
       return fail(detail, s, "%s: %s", path.c_str(), inner.text);
     return TP_OK;
   }
   Graph g;
-  TP_RETURN_IF_ERROR(parse_graph_json(bytes, &g, detail, path));
+  TP_RETURN_IF_ERROR(parse_graph_json(std::string(bytes.begin(), bytes.end()), &g, detail, path));
   out->clear();
   out->push_back(std::move(g));
   return TP_OK;

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "topoplan/core/error.h"
+#include "topoplan/core/file_io.h"
 
 namespace tp::data {
 
@@ -66,7 +67,7 @@ Status read_graph_json(const std::string& path, Graph* out, ErrorDetail* detail)
 // bit-identical.
 std::string graph_to_json_text(const Graph& graph, int indent = 1);
 nlohmann::json graph_to_json(const Graph& graph);
-// Validates, then writes atomically (temporary file + rename).
+// Validates, then writes atomically (write_file_atomically).
 Status write_graph_json(const std::string& path, const Graph& graph, ErrorDetail* detail);
 
 // ---- binary (many graphs per file) -----------------------------------------------------------
@@ -90,25 +91,20 @@ Status write_graphs_binary(const std::string& path, const std::vector<Graph>& gr
 Status read_graphs_binary(const std::string& path, std::vector<Graph>* out, ErrorDetail* detail);
 
 // Streams graphs into a binary file without keeping them in memory: open, append..., close.
-// The file appears (atomically renamed) only on a successful close().
+// The file appears only on a successful close() (tp::AtomicFile: temporary, fsync, rename);
+// destroying an unclosed writer, or a failed write, removes the temporary. An append refused
+// for an invalid graph writes nothing and leaves the writer usable.
 class GraphFileWriter {
  public:
-  GraphFileWriter() = default;
-  ~GraphFileWriter();  // abandons an unclosed file (removes the temporary)
-  GraphFileWriter(const GraphFileWriter&) = delete;
-  GraphFileWriter& operator=(const GraphFileWriter&) = delete;
-
   Status open(const std::string& path, ErrorDetail* detail);
   Status append(const Graph& graph, ErrorDetail* detail);
   Status close(ErrorDetail* detail);
   uint32_t count() const { return count_; }
 
  private:
-  std::string path_, tmp_path_;
-  std::FILE* file_ = nullptr;
+  AtomicFile file_;
   uint32_t count_ = 0;
   uint32_t crc_ = 0;
-  uint64_t bytes_ = 0;
 };
 
 // Reads a binary file one graph at a time (data sets larger than memory): open() checks the

@@ -5,6 +5,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "topoplan/core/file_io.h"
+
 namespace tp::data {
 namespace {
 

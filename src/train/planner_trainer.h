@@ -1,4 +1,5 @@
-// Supervised planner training (the paper's recipe, section 4 / DESIGN.md "Facts"):
+// Supervised planner training (the paper's section 4 and supplementary hyper-parameter table;
+// docs/architecture.md "Planner training recipe" says which choices come from the authors' code):
 // one random target per graph per pass, cross-entropy over all nodes weighted per node,
 // batch 32, Adam lr 1e-3, weight decay 1e-4, grad-norm clip 2, step LR, mod-drop with its
 // tapering schedule, model selection on validation PAcc_2.

@@ -1,21 +1,11 @@
-// Line plots written as PNG (training curves, metric sweeps). OpenCV is used here only.
+// Transitional forwarding header, for tools/topoplan/cmd_eval_planner.cpp only (being rewritten
+// on another branch): the plots moved to src/viz/plot.h (tp::viz, part of topoplan_viz) so that
+// topoplan_train links no OpenCV. Delete this file once that command includes "viz/plot.h".
 #pragma once
 
-#include <string>
-#include <vector>
-
-#include "topoplan/core/error.h"
+#include "viz/plot.h"
 
 namespace tp::train {
-
-struct PlotSeries {
-  std::string label;
-  std::vector<double> x, y;
-  std::vector<double> lo, hi;  // optional error band (same size as y)
-};
-
-// One panel, auto-scaled axes (y from 0 when every value is >= 0), legend top right.
-Status plot_lines(const std::string& path, const std::string& title, const std::string& xlabel,
-                  const std::vector<PlotSeries>& series, ErrorDetail* detail, int width = 800, int height = 500);
-
+using viz::plot_lines;
+using viz::PlotSeries;
 }  // namespace tp::train

@@ -2,8 +2,10 @@
 #include "data/graph.h"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include <cmath>
+#include <csignal>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -308,6 +310,58 @@ TEST(GraphBinary, StreamingWriterMatchesBufferEncoding) {
     ASSERT_EQ(w.append(gs[0], &e), TP_OK);
   }
   EXPECT_FALSE(std::filesystem::exists(abandoned));
+}
+
+// names in `dir` that look like a writer's temporary file
+std::vector<std::string> temporaries(const std::filesystem::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().filename().string().find(".tmp.") != std::string::npos) out.push_back(e.path().string());
+  return out;
+}
+
+// Every graph writer goes through the one atomic-write path: a write that fails leaves the old
+// file and no temporary.
+TEST(GraphFiles, FailedWritesKeepTheOldFileAndLeaveNoTemporary) {
+  const auto dir = std::filesystem::path(temp_path("failing_writes"));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir / "target_is_dir.json" / "inside");
+  std::filesystem::create_directories(dir / "target_is_dir.tpg" / "inside");
+  const auto gs = some_graphs();
+  ErrorDetail e;
+  // the target is a directory
+  EXPECT_EQ(write_graph_json((dir / "target_is_dir.json").string(), gs[0], &e), TP_ERR_IO);
+  EXPECT_EQ(write_graphs_binary((dir / "target_is_dir.tpg").string(), gs, &e), TP_ERR_IO);
+  GraphFileWriter w;
+  EXPECT_EQ(w.open((dir / "target_is_dir.tpg").string(), &e), TP_ERR_IO);
+  EXPECT_TRUE(std::filesystem::is_directory(dir / "target_is_dir.tpg" / "inside"));
+  // the directory does not exist
+  EXPECT_EQ(write_graph_json((dir / "missing" / "g.json").string(), gs[0], &e), TP_ERR_IO);
+  EXPECT_EQ(w.open((dir / "missing" / "g.tpg").string(), &e), TP_ERR_IO);
+  // the streaming writer fails half way (a file-size limit stands in for a full disk)
+  const std::string path = (dir / "set.tpg").string();
+  ASSERT_EQ(write_graphs_binary(path, {gs[0]}, &e), TP_OK);
+  std::vector<Graph> before;
+  ASSERT_EQ(read_graphs_binary(path, &before, &e), TP_OK);
+  rlimit saved;
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &saved), 0);
+  rlimit small = saved;
+  small.rlim_cur = 2048;
+  void (*old_handler)(int) = std::signal(SIGXFSZ, SIG_IGN);
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  Status appended = TP_OK;
+  ASSERT_EQ(w.open(path, &e), TP_OK) << e.text;
+  for (int k = 0; k < 200 && appended == TP_OK; ++k) appended = w.append(gs[k % gs.size()], &e);
+  const Status closed = w.close(&e);
+  ::setrlimit(RLIMIT_FSIZE, &saved);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_EQ(appended, TP_ERR_IO);
+  EXPECT_NE(closed, TP_OK);
+  std::vector<Graph> after;
+  ASSERT_EQ(read_graphs_binary(path, &after, &e), TP_OK) << e.text;
+  ASSERT_EQ(after.size(), 1u);
+  EXPECT_TRUE(after[0] == before[0]);
+  EXPECT_TRUE(temporaries(dir).empty());
 }
 
 // Rewrites the header CRC after a deliberate edit, so the value checks behind it are reached.

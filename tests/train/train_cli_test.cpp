@@ -9,12 +9,16 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "data/graph.h"
+#include "train/synthetic_graphs.h"
+
 namespace {
 
 std::string bin() { return std::string(TOPOPLAN_BIN_DIR) + "/topoplan"; }
 
-int sh(const std::string& cmd, std::string* out = nullptr) {
-  std::string full = cmd + " 2>/dev/null";
+// runs `cmd`, its stdout (and stderr too with `with_stderr`) into `out`; the exit status
+int sh(const std::string& cmd, std::string* out = nullptr, bool with_stderr = false) {
+  std::string full = cmd + (with_stderr ? " 2>&1" : " 2>/dev/null");
   FILE* p = popen(full.c_str(), "r");
   if (!p) return -1;
   char buf[4096];
@@ -58,9 +62,44 @@ TEST(TrainCli, GenTrainResumeEvaluate) {
   ASSERT_FALSE(j.is_discarded()) << out;
   ASSERT_GE(j["methods"].size(), 4u);
   // the oracle scores 1
-  for (const auto& mth : j["methods"])
-    if (mth["method"].get<std::string>().find("oracle") != std::string::npos)
+  for (const auto& mth : j["methods"]) {
+    if (mth["method"].get<std::string>().find("oracle") != std::string::npos) {
       EXPECT_DOUBLE_EQ(mth["test"]["acc"]["mean"].get<double>(), 1.0);
+    }
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// Graphs without ground truth have no labels: train-planner refuses them (train or val split)
+// with a message naming the graph, exits 1 and creates nothing, as eval-planner refuses them.
+TEST(TrainCli, GraphsWithoutGroundTruthAreRefusedAndNothingIsWritten) {
+  if (!std::filesystem::exists(bin())) GTEST_SKIP() << "topoplan binary not built";
+  const std::string dir = std::string(::testing::TempDir()) + "/tp_train_cli_no_gt";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir + "/g");
+  tp::train::SynthConfig sc;
+  sc.n_min = 5;
+  sc.n_max = 8;
+  std::vector<tp::data::Graph> with_gt, without_gt;
+  for (int k = 0; k < 6; ++k) {
+    with_gt.push_back(tp::train::generate_graph(sc, 900 + k));
+    without_gt.push_back(with_gt.back());
+    without_gt.back().ground_truth_adjacency.clear();
+  }
+  tp::ErrorDetail d;
+  const std::string train = bin() + " train-planner --graphs " + dir + "/g --out " + dir +
+                            "/run --config embedded --width 8 --steps 2 --epochs 1 --batch 4 --threads 1";
+  for (int split = 0; split < 2; ++split) {
+    SCOPED_TRACE(split == 0 ? "train split without E*" : "val split without E*");
+    ASSERT_EQ(tp::data::write_graphs_binary(dir + "/g/train.tpg", split == 0 ? without_gt : with_gt, &d), TP_OK);
+    ASSERT_EQ(tp::data::write_graphs_binary(dir + "/g/val.tpg", without_gt, &d), TP_OK);
+    std::string out;
+    EXPECT_EQ(sh(train, &out, true), 1);
+    EXPECT_NE(out.find(std::string(split == 0 ? "train.tpg" : "val.tpg") + ": graph 0 has no ground_truth_adjacency"),
+              std::string::npos)
+        << out;
+    EXPECT_FALSE(std::filesystem::exists(dir + "/run"));
+  }
   std::filesystem::remove_all(dir);
 }
 

@@ -6,6 +6,7 @@
 #include "data/safetensors.h"
 #include "topoplan/cli.h"
 #include "topoplan/core/arena.h"
+#include "topoplan/core/file_io.h"
 #include "topoplan/core/tpw.h"
 #include "topoplan/model_check.h"
 #include "topoplan/models/link_classifier.h"

@@ -2,15 +2,16 @@
 // world, E*, D and the noise model of E) in seeded train / val / test splits.
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
+#include "data/directories.h"
 #include "data/graph.h"
-#include "topoplan/core/tpw.h"
+#include "topoplan/core/file_io.h"
+#include "topoplan/core/rng.h"
 #include "train/synthetic_graphs.h"
 
 namespace {
@@ -59,9 +60,10 @@ int run_gen_graphs(const std::vector<std::string>& argv) {
   if (!(sc.max_range > 0.f) || !(sc.noise >= 0.f) || sc.long_walls < 0 || sc.stubs < 0)
     return tp::cli::usage_error(cmd, "--range must be > 0, --noise >= 0, --walls/--stubs >= 0");
 
-  std::error_code ec;
-  std::filesystem::create_directories(out + "/json", ec);
-  if (ec) return tp::cli::failure(cmd, "cannot create " + out + ": " + ec.message());
+  {
+    tp::ErrorDetail d;
+    if (tp::data::make_directories(out + "/json", &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  }
 
   const char* names[3] = {"train", "val", "test"};
   nlohmann::json summary = nlohmann::json::object();

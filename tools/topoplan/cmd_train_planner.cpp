@@ -12,27 +12,20 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
-#include "data/graph.h"
-#include "train/plot.h"
+#include "data/directories.h"
+#include "topoplan/core/file_io.h"
+#include "train/planner_graph_set.h"
 #include "train/planner_trainer.h"
+#include "viz/plot.h"
 
 namespace {
 
 using namespace tp::train;
 
-bool load_split(const std::string& path, int limit, std::vector<PlanGraph>* out, std::string* err) {
-  std::vector<tp::data::Graph> g;
-  tp::ErrorDetail d;
-  if (tp::data::read_graphs(path, &g, &d) != TP_OK) {
-    *err = d.text;
-    return false;
-  }
-  if (limit >= 0 && int(g.size()) > limit) g.resize(std::size_t(limit));
-  *out = prepare_graphs(std::move(g));
-  return true;
-}
-
+// loss.png and val.png from the metrics rows so far (drawn by topoplan_viz: the trainer has no
+// picture code); a plot that cannot be written does not stop the run
 void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& rows) {
+  using tp::viz::PlotSeries;
   PlotSeries loss{"train loss", {}, {}, {}, {}}, acc{"val Acc", {}, {}, {}, {}}, p2{"val PAcc_2", {}, {}, {}, {}},
       hspl{"val H-SPL", {}, {}, {}, {}};
   for (const auto& r : rows) {
@@ -49,8 +42,8 @@ void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& r
     }
   }
   tp::ErrorDetail d;
-  plot_lines(dir + "/loss.png", "training loss (weighted CE)", "epoch", {loss}, &d);
-  if (!acc.x.empty()) plot_lines(dir + "/val.png", "validation", "epoch", {acc, p2, hspl}, &d);
+  tp::viz::plot_lines(dir + "/loss.png", "training loss (weighted CE)", "epoch", {loss}, &d);
+  if (!acc.x.empty()) tp::viz::plot_lines(dir + "/val.png", "validation", "epoch", {acc, p2, hspl}, &d);
 }
 
 int run_train_planner(const std::vector<std::string>& argv) {
@@ -137,20 +130,22 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (o.config.aggregation != tp::Aggregation::Gru && o.config.M != o.config.H)
     return tp::cli::usage_error(cmd, "sum/mean aggregation needs M == H");
 
+  // every graph checked before anything is written: ground truth, at most N nodes, one K
   std::vector<PlanGraph> train, val;
-  std::string err;
-  if (!load_split(gdir + "/train.tpg", max_train, &train, &err)) return tp::cli::failure(cmd, err);
-  if (!load_split(gdir + "/val.tpg", max_val, &val, &err)) return tp::cli::failure(cmd, err);
+  PlannerGraphRequirements needs;
+  needs.max_nodes = o.config.N;
+  tp::ErrorDetail load_error;
+  if (load_planner_graph_set(gdir + "/train.tpg", max_train, needs, &train, &load_error) != TP_OK)
+    return tp::cli::failure(cmd, load_error.text);
   if (train.empty()) return tp::cli::failure(cmd, "no training graphs in " + gdir);
-  for (const PlanGraph& g : train)
-    if (g.graph.n > o.config.N) return tp::cli::failure(cmd, "a graph has more nodes than the planner's N");
+  needs.feature_dim = train[0].graph.feature_dim;
+  if (load_planner_graph_set(gdir + "/val.tpg", max_val, needs, &val, &load_error) != TP_OK)
+    return tp::cli::failure(cmd, load_error.text);
   // synthetic graphs carry no visual features: train the "w/o visual" variant then
   o.config.use_visual = train[0].graph.has_features();
   if (o.config.use_visual) o.config.K = train[0].graph.feature_dim;
 
-  std::error_code ec;
-  std::filesystem::create_directories(out, ec);
-  if (ec) return tp::cli::failure(cmd, "cannot create " + out + ": " + ec.message());
+  if (tp::data::make_directories(out, &load_error) != TP_OK) return tp::cli::failure(cmd, load_error.text);
   o.checkpoint_path = out + "/checkpoint.safetensors";
   const double t0 = tp::cli::now_seconds();
   if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
@@ -179,8 +174,12 @@ int run_train_planner(const std::vector<std::string>& argv) {
                  trainer.epoch());
   }
   {
-    std::ofstream f(metrics_path, std::ios::trunc);
-    for (const auto& r : rows) f << r.dump() << "\n";
+    // the log of the completed epochs, replaced atomically (a resume keeps it if it stops here)
+    std::string text;
+    for (const auto& r : rows) text += r.dump() + "\n";
+    tp::ErrorDetail d;
+    if (tp::write_file_atomically(metrics_path, text.data(), text.size(), &d) != TP_OK)
+      return tp::cli::failure(cmd, d.text);
   }
 
   nlohmann::json run = {{"command", "topoplan train-planner"},

@@ -50,6 +50,7 @@
 #include <vector>
 
 #include "topoplan/core/error.h"
+#include "topoplan/core/file_io.h"  // WeightWriter::write, read_file: the one atomic-write path
 #include "topoplan/core/mat_view.h"
 
 namespace tp {
@@ -165,7 +166,7 @@ class WeightWriter {
 
   // The complete file, CRC filled in.
   std::vector<uint8_t> serialize() const;
-  // Writes atomically (temporary file + rename).
+  // Writes atomically (write_file_atomically: temporary, fsync, rename, directory fsync).
   Status write(const std::string& path, ErrorDetail* detail = nullptr) const;
 
  private:
@@ -181,11 +182,5 @@ class WeightWriter {
   std::vector<HParam> hparams_;
   std::vector<Pending> tensors_;
 };
-
-// Writes `bytes` to `path` atomically: a temporary file in the same directory, fsync, rename.
-Status write_file_atomically(const std::string& path, const void* bytes, std::size_t size,
-                             ErrorDetail* detail);
-// Reads a whole file (used by tools; the runtime maps instead).
-Status read_file(const std::string& path, std::vector<uint8_t>* out, ErrorDetail* detail);
 
 }  // namespace tp

@@ -1,4 +1,4 @@
-#include "train/plot.h"
+#include "viz/plot.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-namespace tp::train {
+#include "topoplan/core/file_io.h"
+
+namespace tp::viz {
 
 Status plot_lines(const std::string& path, const std::string& title, const std::string& xlabel,
                   const std::vector<PlotSeries>& series, ErrorDetail* detail, int width, int height) {
@@ -68,18 +70,16 @@ Status plot_lines(const std::string& path, const std::string& title, const std::
     cv::putText(img, series[s].label, {lx + 24, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
     lx += entry_width(series[s].label);
   }
-  const std::string tmp = path + ".tmp.png";
-  bool ok = false;
+  // encode in memory, then the one atomic-write path (imwrite would write in place)
+  std::vector<uchar> png;
+  bool encoded = false;
   try {
-    ok = cv::imwrite(tmp, img);
-  } catch (...) {
-    ok = false;
+    encoded = cv::imencode(".png", img, png);
+  } catch (const std::exception&) {  // cv::Exception, bad_alloc
+    encoded = false;
   }
-  if (!ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return fail(detail, TP_ERR_IO, "cannot write %s", path.c_str());
-  }
-  return TP_OK;
+  if (!encoded) return fail(detail, TP_ERR_IO, "plot %s: PNG encoding failed", path.c_str());
+  return write_file_atomically(path, png.data(), png.size(), detail);
 }
 
-}  // namespace tp::train
+}  // namespace tp::viz

@@ -1,0 +1,199 @@
+// Atomic writes and whole-file reads (src/core/file_io.cpp): a write that fails at any point
+// leaves no temporary file and the old file as it was.
+#include "topoplan/core/file_io.h"
+
+#include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace tp {
+namespace {
+
+namespace fs = std::filesystem;
+
+// a fresh, empty directory per test
+std::string fresh_dir(const std::string& name) {
+  const fs::path dir = fs::path(::testing::TempDir()) / ("topoplan_file_io_" + std::to_string(::getpid())) / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+// names in `dir` that look like one of AtomicFile's temporaries
+std::vector<std::string> temporaries(const std::string& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().find(".tmp.") != std::string::npos) out.push_back(e.path().string());
+  return out;
+}
+
+std::string read_text(const std::string& path) {
+  std::vector<uint8_t> bytes;
+  EXPECT_EQ(read_file(path, &bytes, nullptr), TP_OK) << path;
+  return std::string(bytes.begin(), bytes.end());
+}
+
+Status write_text(const std::string& path, const std::string& text, ErrorDetail* detail = nullptr) {
+  return write_file_atomically(path, text.data(), text.size(), detail);
+}
+
+TEST(FileIo, WriteReplacesAndLeavesNoTemporary) {
+  const std::string dir = fresh_dir("replace");
+  const std::string path = dir + "/a.bin";
+  ASSERT_EQ(write_text(path, "old"), TP_OK);
+  EXPECT_EQ(read_text(path), "old");
+  ASSERT_EQ(write_text(path, "new contents"), TP_OK);
+  EXPECT_EQ(read_text(path), "new contents");
+  ASSERT_EQ(write_file_atomically(path, nullptr, 0, nullptr), TP_OK);
+  EXPECT_EQ(read_text(path), "");
+  EXPECT_TRUE(temporaries(dir).empty());
+  // a bare name (no directory part): the temporary and the directory sync use the working directory
+  const fs::path cwd = fs::current_path();
+  fs::current_path(dir);
+  EXPECT_EQ(write_text("relative.txt", "r"), TP_OK);
+  fs::current_path(cwd);
+  EXPECT_EQ(read_text(dir + "/relative.txt"), "r");
+}
+
+TEST(FileIo, TargetThatIsADirectoryIsRefused) {
+  const std::string dir = fresh_dir("target_dir");
+  const std::string target = dir + "/sub";
+  fs::create_directories(target + "/inside");
+  ErrorDetail d;
+  EXPECT_EQ(write_text(target, "x", &d), TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, "is a directory"), nullptr) << d.text;
+  EXPECT_TRUE(fs::is_directory(target + "/inside"));
+  EXPECT_TRUE(temporaries(dir).empty());
+}
+
+TEST(FileIo, MissingOrUnwritableDirectoryCreatesNothing) {
+  const std::string dir = fresh_dir("missing");
+  ErrorDetail d;
+  EXPECT_EQ(write_text(dir + "/no/such/dir/f.txt", "x", &d), TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, "no/such/dir/f.txt"), nullptr) << d.text;
+  EXPECT_TRUE(fs::is_empty(dir));
+  // a directory nobody can create files in, not even root
+  EXPECT_EQ(write_text("/proc/self/topoplan_file_io_test", "x", &d), TP_ERR_IO);
+}
+
+TEST(FileIo, UnwritableDirectoryKeepsTheOldFile) {
+  if (::geteuid() == 0) GTEST_SKIP() << "root writes into a read-only directory anyway";
+  const std::string dir = fresh_dir("read_only");
+  const std::string path = dir + "/f.txt";
+  ASSERT_EQ(write_text(path, "old"), TP_OK);
+  ASSERT_EQ(::chmod(dir.c_str(), 0555), 0);
+  ErrorDetail d;
+  EXPECT_EQ(write_text(path, "new", &d), TP_ERR_IO);
+  ::chmod(dir.c_str(), 0755);
+  EXPECT_EQ(read_text(path), "old");
+  EXPECT_TRUE(temporaries(dir).empty());
+}
+
+// A write that fails half way (the file-size limit stands in for a full disk).
+TEST(FileIo, FailedWriteKeepsTheOldFileAndRemovesTheTemporary) {
+  const std::string dir = fresh_dir("write_fails");
+  const std::string path = dir + "/f.bin";
+  ASSERT_EQ(write_text(path, "old"), TP_OK);
+  rlimit saved;
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &saved), 0);
+  rlimit small = saved;
+  small.rlim_cur = 4096;
+  void (*old_handler)(int) = std::signal(SIGXFSZ, SIG_IGN);
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  const std::vector<uint8_t> big(1 << 16, 7);
+  ErrorDetail d;
+  const Status s = write_file_atomically(path, big.data(), big.size(), &d);
+  ::setrlimit(RLIMIT_FSIZE, &saved);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_EQ(s, TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, "cannot write"), nullptr) << d.text;
+  EXPECT_EQ(read_text(path), "old");
+  EXPECT_TRUE(temporaries(dir).empty());
+}
+
+TEST(FileIo, StreamingFileCommitsAbandonsAndRewritesItsHeader) {
+  const std::string dir = fresh_dir("stream");
+  const std::string path = dir + "/s.bin";
+  ErrorDetail d;
+  {
+    AtomicFile f;
+    ASSERT_EQ(f.open(path, &d), TP_OK) << d.text;
+    EXPECT_EQ(f.open(path, &d), TP_ERR_INVALID_ARGUMENT);  // already open
+    ASSERT_EQ(f.write("....body", 8, &d), TP_OK);
+    ASSERT_EQ(f.write_at(0, "HEAD", 4, &d), TP_OK);
+    EXPECT_EQ(f.write_at(6, "xyz", 3, &d), TP_ERR_INVALID_ARGUMENT);  // past the end
+    EXPECT_EQ(f.size(), 8u);
+    EXPECT_FALSE(fs::exists(path));  // nothing visible before commit
+    ASSERT_EQ(f.commit(&d), TP_OK) << d.text;
+    EXPECT_FALSE(f.is_open());
+    EXPECT_EQ(f.commit(&d), TP_ERR_INVALID_ARGUMENT);
+  }
+  EXPECT_EQ(read_text(path), "HEADbody");
+  // abandoned explicitly or by the destructor: the old file stays, no temporary
+  {
+    AtomicFile f;
+    ASSERT_EQ(f.open(path, &d), TP_OK);
+    ASSERT_EQ(f.write("other", 5, &d), TP_OK);
+    f.abandon();
+    EXPECT_EQ(f.write("x", 1, &d), TP_ERR_INVALID_ARGUMENT);
+    AtomicFile g;
+    ASSERT_EQ(g.open(path, &d), TP_OK);
+    ASSERT_EQ(g.write("other", 5, &d), TP_OK);
+  }
+  EXPECT_EQ(read_text(path), "HEADbody");
+  EXPECT_TRUE(temporaries(dir).empty());
+  EXPECT_EQ(AtomicFile().open("", &d), TP_ERR_INVALID_ARGUMENT);
+}
+
+TEST(FileIo, FailedRenameKeepsTheTargetAndRemovesTheTemporary) {
+  const std::string dir = fresh_dir("rename_fails");
+  const std::string path = dir + "/t";
+  AtomicFile f;
+  ErrorDetail d;
+  ASSERT_EQ(f.open(path, &d), TP_OK);
+  ASSERT_EQ(f.write("data", 4, &d), TP_OK);
+  // the target becomes a non-empty directory before the commit: rename(2) must fail
+  fs::create_directories(path + "/child");
+  EXPECT_EQ(f.commit(&d), TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, "cannot rename"), nullptr) << d.text;
+  EXPECT_TRUE(fs::is_directory(path + "/child"));
+  EXPECT_TRUE(temporaries(dir).empty());
+}
+
+TEST(FileIo, ConcurrentWritersOfOneTargetUseDistinctTemporaries) {
+  const std::string dir = fresh_dir("distinct");
+  const std::string path = dir + "/same";
+  AtomicFile a, b;
+  ErrorDetail d;
+  ASSERT_EQ(a.open(path, &d), TP_OK);
+  ASSERT_EQ(b.open(path, &d), TP_OK);
+  EXPECT_NE(a.temp_path(), b.temp_path());
+  EXPECT_EQ(fs::path(a.temp_path()).parent_path(), fs::path(path).parent_path());
+  ASSERT_EQ(a.write("a", 1, &d), TP_OK);
+  ASSERT_EQ(b.write("b", 1, &d), TP_OK);
+  ASSERT_EQ(a.commit(&d), TP_OK);
+  ASSERT_EQ(b.commit(&d), TP_OK);
+  EXPECT_EQ(read_text(path), "b");
+  EXPECT_TRUE(temporaries(dir).empty());
+}
+
+TEST(FileIo, ReadFailuresLeaveTheOutputUntouched) {
+  const std::string dir = fresh_dir("read");
+  std::vector<uint8_t> out = {1, 2, 3};
+  ErrorDetail d;
+  EXPECT_EQ(read_file(dir + "/absent", &out, &d), TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, "absent"), nullptr) << d.text;
+  EXPECT_EQ(read_file(dir, &out, &d), TP_ERR_IO);
+  EXPECT_EQ(out, (std::vector<uint8_t>{1, 2, 3}));
+  EXPECT_EQ(read_file(dir + "/absent", nullptr, &d), TP_ERR_NULL_ARGUMENT);
+}
+
+}  // namespace
+}  // namespace tp

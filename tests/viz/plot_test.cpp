@@ -1,0 +1,80 @@
+// PNG line plots (src/viz/plot.cpp): the picture, and writes that fail leave nothing behind.
+#include "viz/plot.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
+
+namespace tp::viz {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string fresh_dir(const std::string& name) {
+  const fs::path dir = fs::path(::testing::TempDir()) / ("topoplan_plot_" + std::to_string(::getpid())) / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+bool only_file_is(const std::string& dir, const std::string& name) {
+  int count = 0;
+  for (const auto& e : fs::directory_iterator(dir)) count += e.path().filename() == name ? 1 : 100;
+  return count == 1;
+}
+
+std::vector<PlotSeries> two_series() {
+  PlotSeries a{"train loss", {1, 2, 3, 4}, {2.0, 1.5, 1.2, 1.1}, {}, {}};
+  PlotSeries b{"val Acc", {1, 2, 3, 4}, {0.2, 0.4, 0.5, 0.55}, {0.1, 0.3, 0.4, 0.5}, {0.3, 0.5, 0.6, 0.6}};
+  return {a, b};
+}
+
+TEST(Plot, WritesAPngOfTheRequestedSizeAndNothingElse) {
+  const std::string dir = fresh_dir("ok");
+  const std::string path = dir + "/curves.png";
+  ErrorDetail d;
+  ASSERT_EQ(plot_lines(path, "title", "epoch", two_series(), &d, 640, 400), TP_OK) << d.text;
+  const cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
+  ASSERT_FALSE(img.empty());
+  EXPECT_EQ(img.cols, 640);
+  EXPECT_EQ(img.rows, 400);
+  EXPECT_TRUE(only_file_is(dir, "curves.png"));
+  // same series, same bytes
+  const std::string again = dir + "/again.png";
+  ASSERT_EQ(plot_lines(again, "title", "epoch", two_series(), &d, 640, 400), TP_OK);
+  std::ifstream x(path, std::ios::binary), y(again, std::ios::binary);
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(x), {}), std::string(std::istreambuf_iterator<char>(y), {}));
+}
+
+TEST(Plot, NoDataIsRefusedAndWritesNothing) {
+  const std::string dir = fresh_dir("empty");
+  ErrorDetail d;
+  EXPECT_EQ(plot_lines(dir + "/e.png", "t", "x", {}, &d), TP_ERR_INVALID_ARGUMENT);
+  PlotSeries nan{"nan", {1}, {std::nan("")}, {}, {}};
+  EXPECT_EQ(plot_lines(dir + "/e.png", "t", "x", {nan}, &d), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_TRUE(fs::is_empty(dir));
+}
+
+TEST(Plot, FailedWriteKeepsTheOldPictureAndLeavesNoTemporary) {
+  const std::string dir = fresh_dir("fails");
+  // the target is a directory
+  fs::create_directories(dir + "/sub.png/inside");
+  ErrorDetail d;
+  EXPECT_EQ(plot_lines(dir + "/sub.png", "t", "x", two_series(), &d), TP_ERR_IO);
+  EXPECT_TRUE(fs::is_directory(dir + "/sub.png/inside"));
+  EXPECT_TRUE(only_file_is(dir, "sub.png"));
+  // the directory is missing
+  EXPECT_EQ(plot_lines(dir + "/missing/p.png", "t", "x", two_series(), &d), TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, "missing/p.png"), nullptr) << d.text;
+  EXPECT_TRUE(only_file_is(dir, "sub.png"));
+}
+
+}  // namespace
+}  // namespace tp::viz
