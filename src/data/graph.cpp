@@ -117,6 +117,19 @@ struct Reader {
     return TP_OK;
   }
 
+  // An array of exactly `count` elements: "<field> must be an array of <what>" or "<field> has
+  // <size> <unit>, expected <count>".
+  Status array_of(const nlohmann::json& v, const char* field, const char* what, const char* unit,
+                  int count) const {
+    if (!v.is_array())
+      return fail(detail, TP_ERR_PARSE, "%s: %s must be an array of %s, got %s", source.c_str(), field,
+                  what, v.type_name());
+    if (int64_t(v.size()) != count)
+      return fail(detail, TP_ERR_SIZE_MISMATCH, "%s: %s has %zu %s, expected %d", source.c_str(), field,
+                  v.size(), unit, count);
+    return TP_OK;
+  }
+
   // A rows x cols matrix of numbers; rows fixed by the caller, cols fixed (>= 0) or -1 = take
   // the first row's length (which must be >= 1).
   Status matrix(const nlohmann::json& v, const char* field, int rows, int* cols,
@@ -432,12 +445,7 @@ Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail
     }
     if (doc.contains("headings")) {
       const auto& h = doc["headings"];
-      if (!h.is_array())
-        return fail(detail, TP_ERR_PARSE, "%s: headings must be an array of numbers, got %s",
-                    source.c_str(), h.type_name());
-      if (int64_t(h.size()) != g.n)
-        return fail(detail, TP_ERR_SIZE_MISMATCH, "%s: headings has %zu entries, expected %d",
-                    source.c_str(), h.size(), g.n);
+      TP_RETURN_IF_ERROR(rd.array_of(h, "headings", "numbers", "entries", g.n));
       g.headings.resize(g.n);
       for (int i = 0; i < g.n; ++i)
         TP_RETURN_IF_ERROR(rd.finite_float(h[std::size_t(i)],
@@ -450,13 +458,7 @@ Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail
     }
     if (doc.contains("ground_truth_adjacency")) {
       const auto& a = doc["ground_truth_adjacency"];
-      if (!a.is_array())
-        return fail(detail, TP_ERR_PARSE, "%s: ground_truth_adjacency must be an array of rows, got %s",
-                    source.c_str(), a.type_name());
-      if (int64_t(a.size()) != g.n)
-        return fail(detail, TP_ERR_SIZE_MISMATCH,
-                    "%s: ground_truth_adjacency has %zu rows, expected %d", source.c_str(),
-                    a.size(), g.n);
+      TP_RETURN_IF_ERROR(rd.array_of(a, "ground_truth_adjacency", "rows", "rows", g.n));
       g.ground_truth_adjacency.reserve(std::size_t(g.n) * g.n);
       for (int r = 0; r < g.n; ++r) {
         const auto& row = a[std::size_t(r)];

@@ -3,36 +3,23 @@
 #include "topoplan/core/file_io.h"
 
 #include <gtest/gtest.h>
-#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include <csignal>
 #include <cstring>
 #include <filesystem>
 #include <string>
 #include <vector>
+
+#include "common/temp_files.h"
 
 namespace tp {
 namespace {
 
 namespace fs = std::filesystem;
 
-// a fresh, empty directory per test
-std::string fresh_dir(const std::string& name) {
-  const fs::path dir = fs::path(::testing::TempDir()) / ("topoplan_file_io_" + std::to_string(::getpid())) / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
-
-// names in `dir` that look like one of AtomicFile's temporaries
-std::vector<std::string> temporaries(const std::string& dir) {
-  std::vector<std::string> out;
-  for (const auto& e : fs::directory_iterator(dir))
-    if (e.path().filename().string().find(".tmp.") != std::string::npos) out.push_back(e.path().string());
-  return out;
-}
+std::string fresh_dir(const std::string& name) { return test::fresh_dir("file_io", name); }
+using test::temporaries;
 
 std::string read_text(const std::string& path) {
   std::vector<uint8_t> bytes;
@@ -101,17 +88,14 @@ TEST(FileIo, FailedWriteKeepsTheOldFileAndRemovesTheTemporary) {
   const std::string dir = fresh_dir("write_fails");
   const std::string path = dir + "/f.bin";
   ASSERT_EQ(write_text(path, "old"), TP_OK);
-  rlimit saved;
-  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &saved), 0);
-  rlimit small = saved;
-  small.rlim_cur = 4096;
-  void (*old_handler)(int) = std::signal(SIGXFSZ, SIG_IGN);
-  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
   const std::vector<uint8_t> big(1 << 16, 7);
   ErrorDetail d;
-  const Status s = write_file_atomically(path, big.data(), big.size(), &d);
-  ::setrlimit(RLIMIT_FSIZE, &saved);
-  std::signal(SIGXFSZ, old_handler);
+  Status s = TP_OK;
+  {
+    test::FileSizeLimit limit(4096);
+    ASSERT_TRUE(limit.ok());
+    s = write_file_atomically(path, big.data(), big.size(), &d);
+  }
   EXPECT_EQ(s, TP_ERR_IO);
   EXPECT_NE(std::strstr(d.text, "cannot write"), nullptr) << d.text;
   EXPECT_EQ(read_text(path), "old");

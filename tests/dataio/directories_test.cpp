@@ -2,23 +2,19 @@
 #include "data/directories.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+
+#include "common/temp_files.h"
 
 namespace tp::data {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string fresh_dir(const std::string& name) {
-  const fs::path dir = fs::path(::testing::TempDir()) / ("topoplan_dirs_" + std::to_string(::getpid())) / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
+std::string fresh_dir(const std::string& name) { return test::fresh_dir("dirs", name); }
 
 TEST(Directories, CreatesEveryMissingParentAndAcceptsAnExistingDirectory) {
   const std::string root = fresh_dir("nested");

@@ -2,15 +2,14 @@
 #include "data/graph.h"
 
 #include <gtest/gtest.h>
-#include <sys/resource.h>
 
 #include <cmath>
-#include <csignal>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 
+#include "common/temp_files.h"
 #include "topoplan/core/crc32.h"
 #include "topoplan/core/rng.h"
 
@@ -312,14 +311,6 @@ TEST(GraphBinary, StreamingWriterMatchesBufferEncoding) {
   EXPECT_FALSE(std::filesystem::exists(abandoned));
 }
 
-// names in `dir` that look like a writer's temporary file
-std::vector<std::string> temporaries(const std::filesystem::path& dir) {
-  std::vector<std::string> out;
-  for (const auto& e : std::filesystem::directory_iterator(dir))
-    if (e.path().filename().string().find(".tmp.") != std::string::npos) out.push_back(e.path().string());
-  return out;
-}
-
 // Every graph writer goes through the one atomic-write path: a write that fails leaves the old
 // file and no temporary.
 TEST(GraphFiles, FailedWritesKeepTheOldFileAndLeaveNoTemporary) {
@@ -343,25 +334,21 @@ TEST(GraphFiles, FailedWritesKeepTheOldFileAndLeaveNoTemporary) {
   ASSERT_EQ(write_graphs_binary(path, {gs[0]}, &e), TP_OK);
   std::vector<Graph> before;
   ASSERT_EQ(read_graphs_binary(path, &before, &e), TP_OK);
-  rlimit saved;
-  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &saved), 0);
-  rlimit small = saved;
-  small.rlim_cur = 2048;
-  void (*old_handler)(int) = std::signal(SIGXFSZ, SIG_IGN);
-  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
-  Status appended = TP_OK;
-  ASSERT_EQ(w.open(path, &e), TP_OK) << e.text;
-  for (int k = 0; k < 200 && appended == TP_OK; ++k) appended = w.append(gs[k % gs.size()], &e);
-  const Status closed = w.close(&e);
-  ::setrlimit(RLIMIT_FSIZE, &saved);
-  std::signal(SIGXFSZ, old_handler);
+  Status appended = TP_OK, closed = TP_OK;
+  {
+    test::FileSizeLimit limit(2048);
+    ASSERT_TRUE(limit.ok());
+    ASSERT_EQ(w.open(path, &e), TP_OK) << e.text;
+    for (int k = 0; k < 200 && appended == TP_OK; ++k) appended = w.append(gs[k % gs.size()], &e);
+    closed = w.close(&e);
+  }
   EXPECT_EQ(appended, TP_ERR_IO);
   EXPECT_NE(closed, TP_OK);
   std::vector<Graph> after;
   ASSERT_EQ(read_graphs_binary(path, &after, &e), TP_OK) << e.text;
   ASSERT_EQ(after.size(), 1u);
   EXPECT_TRUE(after[0] == before[0]);
-  EXPECT_TRUE(temporaries(dir).empty());
+  EXPECT_TRUE(test::temporaries(dir.string()).empty());
 }
 
 // Rewrites the header CRC after a deliberate edit, so the value checks behind it are reached.

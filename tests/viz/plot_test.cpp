@@ -2,7 +2,6 @@
 #include "viz/plot.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstring>
@@ -12,17 +11,14 @@
 #include <string>
 #include <vector>
 
+#include "common/temp_files.h"
+
 namespace tp::viz {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string fresh_dir(const std::string& name) {
-  const fs::path dir = fs::path(::testing::TempDir()) / ("topoplan_plot_" + std::to_string(::getpid())) / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
+std::string fresh_dir(const std::string& name) { return test::fresh_dir("plot", name); }
 
 bool only_file_is(const std::string& dir, const std::string& name) {
   int count = 0;
