@@ -9,6 +9,7 @@
 #include <fstream>
 #include <limits>
 
+#include "common/temp_files.h"
 #include "topoplan/core/crc32.h"
 #include "topoplan/core/rng.h"
 
@@ -308,6 +309,46 @@ TEST(GraphBinary, StreamingWriterMatchesBufferEncoding) {
     ASSERT_EQ(w.append(gs[0], &e), TP_OK);
   }
   EXPECT_FALSE(std::filesystem::exists(abandoned));
+}
+
+// Every graph writer goes through the one atomic-write path: a write that fails leaves the old
+// file and no temporary.
+TEST(GraphFiles, FailedWritesKeepTheOldFileAndLeaveNoTemporary) {
+  const auto dir = std::filesystem::path(temp_path("failing_writes"));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir / "target_is_dir.json" / "inside");
+  std::filesystem::create_directories(dir / "target_is_dir.tpg" / "inside");
+  const auto gs = some_graphs();
+  ErrorDetail e;
+  // the target is a directory
+  EXPECT_EQ(write_graph_json((dir / "target_is_dir.json").string(), gs[0], &e), TP_ERR_IO);
+  EXPECT_EQ(write_graphs_binary((dir / "target_is_dir.tpg").string(), gs, &e), TP_ERR_IO);
+  GraphFileWriter w;
+  EXPECT_EQ(w.open((dir / "target_is_dir.tpg").string(), &e), TP_ERR_IO);
+  EXPECT_TRUE(std::filesystem::is_directory(dir / "target_is_dir.tpg" / "inside"));
+  // the directory does not exist
+  EXPECT_EQ(write_graph_json((dir / "missing" / "g.json").string(), gs[0], &e), TP_ERR_IO);
+  EXPECT_EQ(w.open((dir / "missing" / "g.tpg").string(), &e), TP_ERR_IO);
+  // the streaming writer fails half way (a file-size limit stands in for a full disk)
+  const std::string path = (dir / "set.tpg").string();
+  ASSERT_EQ(write_graphs_binary(path, {gs[0]}, &e), TP_OK);
+  std::vector<Graph> before;
+  ASSERT_EQ(read_graphs_binary(path, &before, &e), TP_OK);
+  Status appended = TP_OK, closed = TP_OK;
+  {
+    test::FileSizeLimit limit(2048);
+    ASSERT_TRUE(limit.ok());
+    ASSERT_EQ(w.open(path, &e), TP_OK) << e.text;
+    for (int k = 0; k < 200 && appended == TP_OK; ++k) appended = w.append(gs[k % gs.size()], &e);
+    closed = w.close(&e);
+  }
+  EXPECT_EQ(appended, TP_ERR_IO);
+  EXPECT_NE(closed, TP_OK);
+  std::vector<Graph> after;
+  ASSERT_EQ(read_graphs_binary(path, &after, &e), TP_OK) << e.text;
+  ASSERT_EQ(after.size(), 1u);
+  EXPECT_TRUE(after[0] == before[0]);
+  EXPECT_TRUE(test::temporaries(dir.string()).empty());
 }
 
 // Rewrites the header CRC after a deliberate edit, so the value checks behind it are reached.

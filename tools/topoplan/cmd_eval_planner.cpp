@@ -15,13 +15,15 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
-#include "data/graph.h"
+#include "data/directories.h"
 #include "train/planner_eval.h"
-#include "train/plot.h"
+#include "train/planner_graph_set.h"
+#include "viz/plot.h"
 
 namespace {
 
 using namespace tp::train;
+using tp::viz::PlotSeries;
 
 constexpr const char* kCmd = "eval-planner";
 constexpr const char* kUsage =
@@ -59,19 +61,11 @@ std::string fmt_ci(const Interval& i) {
 }
 
 bool load(const std::string& path, int limit, std::vector<PlanGraph>* out, std::string* err) {
-  std::vector<tp::data::Graph> g;
   tp::ErrorDetail d;
-  if (tp::data::read_graphs(path, &g, &d) != TP_OK) {
+  if (load_planner_graph_set(path, limit, PlannerGraphRequirements{}, out, &d) != TP_OK) {
     *err = d.text;
     return false;
   }
-  for (const auto& x : g)
-    if (!x.has_ground_truth()) {
-      *err = path + ": graph '" + x.name + "' has no ground_truth_adjacency (needed for the metrics)";
-      return false;
-    }
-  if (limit >= 0 && int(g.size()) > limit) g.resize(std::size_t(limit));
-  *out = prepare_graphs(std::move(g));
   return true;
 }
 
@@ -314,8 +308,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   report["sweeps"] = sweeps;
   if (!plans_out.empty() && !write_plans(plans_out, methods, &err)) return tp::cli::failure(kCmd, err);
   if (!out.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(out, ec);
+    if (tp::data::make_directories(out, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
     const std::string js = report.dump(1) + "\n";
     if (tp::write_file_atomically(out + "/report.md", md.data(), md.size(), &d) != TP_OK ||
         tp::write_file_atomically(out + "/report.json", js.data(), js.size(), &d) != TP_OK)
@@ -325,7 +318,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
     const char* axes[2] = {"tau", "lambda"};
     for (int k = 0; k < 2; ++k)
       if (baselines && !plots[k][0].x.empty() &&
-          plot_lines(out + files[k], titles[k], axes[k], {plots[k][0], plots[k][1]}, &d) != TP_OK)
+          tp::viz::plot_lines(out + files[k], titles[k], axes[k], {plots[k][0], plots[k][1]}, &d) != TP_OK)
         return tp::cli::failure(kCmd, d.text);
   }
   if (args.has("json"))
