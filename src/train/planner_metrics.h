@@ -1,4 +1,5 @@
-// The planner metrics, defined once (DESIGN.md "Metrics"); every tool reports these.
+// The planner metrics, defined once (paper, section 5.1; docs/architecture.md "Where metrics are
+// defined"); every tool reports these.
 //
 // Per graph, given the ground truth (Dijkstra on E*, D) and a predicted next hop pred[t*n + i]
 // for every (node i, target t) pair (-1 = no prediction):
