@@ -113,7 +113,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # GEMM interface.
   add_library(topoplan_train STATIC
     src/train/autograd.cpp src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
-    src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_train.cpp
+    src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_report.cpp src/train/planner_train.cpp
     src/train/planner_trainer.cpp
     src/train/synthetic_graphs.cpp src/train/thread_pool.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -18,6 +18,7 @@
 #include "data/directories.h"
 #include "train/planner_eval.h"
 #include "train/planner_graph_set.h"
+#include "train/planner_report.h"
 #include "viz/plot.h"
 
 namespace {
@@ -37,28 +38,6 @@ constexpr const char* kUsage =
     "(--threshold / --lambda give F's parameter). --out writes REPORTDIR/report.md, report.json,\n"
     "sweep_threshold.png, sweep_custom_cost.png. --plans-out writes every method's next hops and\n"
     "loop flags, one JSON object per (method, graph, target).\n";
-
-struct Method {
-  std::string name, param;
-  tp::PlanOptions options;
-  SetScores val, test;
-  std::vector<GraphPlans> plans;  // test split
-};
-
-nlohmann::json interval_json(const Interval& i) { return {{"mean", i.mean}, {"lo", i.lo}, {"hi", i.hi}}; }
-
-nlohmann::json scores_json(const SetScores& s) {
-  nlohmann::json j = {{"graphs", s.graphs}, {"acc", interval_json(s.acc)}, {"hspl", interval_json(s.hspl)},
-                      {"success", interval_json(s.success)}};
-  for (int k = kPaccMin; k <= kPaccMax; ++k) j["pacc" + std::to_string(k)] = interval_json(s.pacc[k]);
-  return j;
-}
-
-std::string fmt_ci(const Interval& i) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.3f [%.3f, %.3f]", i.mean, i.lo, i.hi);
-  return buf;
-}
 
 bool load(const std::string& path, int limit, std::vector<PlanGraph>* out, std::string* err) {
   tp::ErrorDetail d;
@@ -137,58 +116,6 @@ bool sweep(const Eval& ev, tp::PlannerKind kind, const std::vector<double>& grid
     progress.update(++*done);
   }
   best->name += ev.val.empty() ? " (chosen on the evaluation split: no val split)" : " (chosen on val)";
-  return true;
-}
-
-std::string report_markdown(const std::vector<Method>& methods, const nlohmann::json& sweeps, std::size_t graphs,
-                            const std::string& split, int resamples) {
-  std::ostringstream md;
-  md << "| method | setting | Acc | PAcc_2 | PAcc_3 | PAcc_4 | PAcc_5 | PAcc_6+ | H-SPL |\n";
-  md << "|---|---|---|---|---|---|---|---|---|\n";
-  for (const Method& m : methods) {
-    md << "| " << m.name << " | " << (m.param.empty() ? "-" : m.param) << " | " << fmt_ci(m.test.acc);
-    for (int k = kPaccMin; k <= kPaccMax; ++k) {
-      char buf[16];
-      std::snprintf(buf, sizeof(buf), "%.3f", m.test.pacc[k].mean);
-      md << " | " << buf;
-    }
-    md << " | " << fmt_ci(m.test.hspl) << " |\n";
-  }
-  md << "\n" << graphs << " graphs (" << split << "), 95 % bootstrap intervals over graphs (" << resamples
-     << " resamples); PAcc_k columns are means.\n";
-  if (!sweeps.empty()) {
-    md << "\nSweeps (test split; the chosen setting maximises val Acc):\n\n| planner | setting | val Acc | test Acc | "
-          "test H-SPL |\n|---|---|---|---|---|\n";
-    for (const char* key : {"threshold", "custom_cost"})
-      for (const auto& row : sweeps.value(key, nlohmann::json::array())) {
-        char buf[160];
-        std::snprintf(buf, sizeof(buf), "| %s | %g | %.3f | %.3f | %.3f |\n", key, row["value"].get<double>(),
-                      row["val"]["acc"]["mean"].get<double>(), row["test"]["acc"]["mean"].get<double>(),
-                      row["test"]["hspl"]["mean"].get<double>());
-        md << buf;
-      }
-  }
-  return md.str();
-}
-
-// One line per (method, graph, target): the next hops and loop flags the method decided.
-bool write_plans(const std::string& path, const std::vector<Method>& methods, std::string* err) {
-  std::string text;
-  for (const Method& m : methods)
-    for (std::size_t g = 0; g < m.plans.size(); ++g) {
-      const GraphPlans& p = m.plans[g];
-      for (int t = 0; t < p.n; ++t) {
-        nlohmann::json j = {{"method", m.name}, {"setting", m.param}, {"graph", g}, {"target", t}};
-        j["next_hop"] = std::vector<int>(p.pred.begin() + t * p.n, p.pred.begin() + (t + 1) * p.n);
-        j["loop"] = std::vector<int>(p.loop.begin() + t * p.n, p.loop.begin() + (t + 1) * p.n);
-        text += j.dump() + "\n";
-      }
-    }
-  tp::ErrorDetail d;
-  if (tp::write_file_atomically(path, text.data(), text.size(), &d) != TP_OK) {
-    *err = d.text;
-    return false;
-  }
   return true;
 }
 
@@ -306,7 +233,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   for (const Method& m : methods) mj.push_back({{"method", m.name}, {"setting", m.param}, {"test", scores_json(m.test)}});
   report["methods"] = mj;
   report["sweeps"] = sweeps;
-  if (!plans_out.empty() && !write_plans(plans_out, methods, &err)) return tp::cli::failure(kCmd, err);
+  if (!plans_out.empty() && write_plans_jsonl(plans_out, methods, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
   if (!out.empty()) {
     if (tp::data::make_directories(out, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
     const std::string js = report.dump(1) + "\n";
