@@ -77,7 +77,10 @@ target_include_directories(topoplan_runtime PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/capi>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(topoplan_runtime PUBLIC Eigen3::Eigen Threads::Threads)
-target_compile_definitions(topoplan_runtime PUBLIC EIGEN_DONT_PARALLELIZE)
+# Eigen keeps a product's packing buffers on the stack up to this size instead of the heap: its
+# blocking sizes follow the CPU's caches, and with SSE-only kernels (the embedded preset's baseline
+# x86-64) a policy conv's buffers pass the default 128 KB, which made every step allocate
+target_compile_definitions(topoplan_runtime PUBLIC EIGEN_DONT_PARALLELIZE EIGEN_STACK_ALLOCATION_LIMIT=1048576)
 
 # ---- offline side: data (JSON, graph sets), sim (urdfdom, libpng), viz (OpenCV), train ---------
 if(TOPOPLAN_BUILD_OFFLINE)
