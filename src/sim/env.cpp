@@ -168,7 +168,7 @@ StepResult Env::step(Action a) {
     stats_.final_geodesic = after;
     if (std::isfinite(before) && std::isfinite(after)) r.reward += before - after;
     r.reward += cfg_.slack_reward;
-    if (a == Action::kStop) {
+    if (a == Action::Stop) {
       r.done = true;
       r.success = after <= cfg_.success_radius;
       if (r.success) r.reward += cfg_.success_reward;

@@ -223,15 +223,15 @@ MoveResult apply_action(const Grid& g, const std::vector<uint8_t>& blocked, cons
   };
   const float deg = kPi / 180.0f;
   switch (a) {
-    case Action::kStop: break;
-    case Action::kTurnLeft:
-    case Action::kTurnRight: {
-      float turn = robot.turn_deg * deg * (a == Action::kTurnLeft ? 1.0f : -1.0f);
+    case Action::Stop: break;
+    case Action::TurnLeft:
+    case Action::TurnRight: {
+      float turn = robot.turn_deg * deg * (a == Action::TurnLeft ? 1.0f : -1.0f);
       if (rng && noise.turn_sigma_deg > 0) turn += rng->normal() * noise.turn_sigma_deg * deg;
       pose->yaw = wrap(pose->yaw + turn);
       break;
     }
-    case Action::kForward: {
+    case Action::Forward: {
       float dist = robot.forward_step;
       float dyaw = 0.0f;
       if (rng && noise.forward_sigma > 0) dist = std::max(0.0f, dist * (1.0f + rng->normal() * noise.forward_sigma));

@@ -21,6 +21,7 @@
 #include "sim/world.h"
 #include "topoplan/core/error.h"
 #include "topoplan/core/rng.h"
+#include "topoplan/models/policy.h"  // tp::Action, the one action enum
 
 namespace tp::sim {
 
@@ -39,9 +40,6 @@ struct RobotSpec {
 
 Status load_robot_urdf(const std::string& path, RobotSpec* out, ErrorDetail* detail);
 Status parse_robot_urdf(const std::string& xml, RobotSpec* out, ErrorDetail* detail);
-
-enum class Action : int { kStop = 0, kForward = 1, kTurnLeft = 2, kTurnRight = 3 };
-constexpr int kNumActions = 4;
 
 struct Pose2 {
   float x = 0, y = 0, yaw = 0;

@@ -12,10 +12,11 @@
 namespace {
 
 using namespace tp::sim;
+using tp::Action;
 
 Action random_action(tp::Rng& rng) {
   const uint32_t r = rng.below(10);
-  return r < 6 ? Action::kForward : r < 8 ? Action::kTurnLeft : Action::kTurnRight;
+  return r < 6 ? Action::Forward : r < 8 ? Action::TurnLeft : Action::TurnRight;
 }
 
 void BM_RenderAndStep(benchmark::State& state) {

@@ -692,16 +692,6 @@ TEST(PolicyController, ArgmaxOfThePolicyWithTheRobotFrameGoal) {
 }
 
 #if defined(TOPOPLAN_NAV_WITH_SIM)
-sim::Action to_sim(Action a) {
-  switch (a) {
-    case Action::Forward: return sim::Action::kForward;
-    case Action::TurnLeft: return sim::Action::kTurnLeft;
-    case Action::TurnRight: return sim::Action::kTurnRight;
-    case Action::Stop: return sim::Action::kStop;
-  }
-  return sim::Action::kStop;
-}
-
 // Pursuit + navigator drive the simulator's robot around a wall: an 8 x 6 m room split by a
 // wall with a gap at its top; nodes on both sides and in the gap.
 TEST(NavigatorSim, PursuitReachesTheTargetAroundAWall) {
@@ -732,7 +722,7 @@ TEST(NavigatorSim, PursuitReachesTheTargetAroundAWall) {
   while (true) {
     ASSERT_EQ(nav->step(NodePose{pose.x, pose.y, pose.yaw}, nullptr, &s, nullptr), TP_OK);
     if (s.done) break;
-    collisions += sim::apply_action(g, blocked, robot, sim::ActuationNoise(), nullptr, to_sim(s.action), &pose).collided;
+    collisions += sim::apply_action(g, blocked, robot, sim::ActuationNoise(), nullptr, s.action, &pose).collided;
   }
   EXPECT_EQ(s.outcome, NavOutcome::Arrived);
   EXPECT_LT(std::hypot(pose.x - 6.0f, pose.y - 1.0f), 0.2f + 1e-4f);
@@ -747,7 +737,7 @@ TEST(NavigatorSim, PursuitReachesTheTargetAroundAWall) {
   while (true) {
     ASSERT_EQ(nav->step(NodePose{pose.x, pose.y, pose.yaw}, nullptr, &s, nullptr), TP_OK);
     if (s.done) break;
-    sim::apply_action(g, blocked, robot, sim::ActuationNoise(), nullptr, to_sim(s.action), &pose);
+    sim::apply_action(g, blocked, robot, sim::ActuationNoise(), nullptr, s.action, &pose);
   }
   EXPECT_EQ(s.outcome, NavOutcome::MaxSteps);
   EXPECT_LT(pose.x, 4.0f);

@@ -19,7 +19,7 @@ TEST(Env, PointGoalEpisodeRewardsAndSuccess) {
   Rng rng(1);
   for (int k = 0; k < 20; ++k) {
     const float before = env.geodesic_to_goal();
-    const Action a = Action(1 + rng.below(3));
+    const Action a = Action(rng.below(3));  // forward, left or right
     const StepResult r = env.step(a);
     EXPECT_NEAR(r.reward, before - env.geodesic_to_goal() - 0.01f, 1e-5f);
     EXPECT_FALSE(r.done);
@@ -27,14 +27,14 @@ TEST(Env, PointGoalEpisodeRewardsAndSuccess) {
   // stand on the goal and STOP
   Pose2 g = env.goal();
   ASSERT_TRUE(env.set_pose(g));
-  const StepResult r = env.step(Action::kStop);
+  const StepResult r = env.step(Action::Stop);
   EXPECT_TRUE(r.done);
   EXPECT_TRUE(r.success);
   EXPECT_NEAR(r.reward, 10.0f - 0.01f, 1e-4f);
   EXPECT_TRUE(env.stats().success);
   EXPECT_GT(env.stats().spl, 0.0f);
   EXPECT_LE(env.stats().spl, 1.0f);
-  EXPECT_TRUE(env.step(Action::kForward).done);  // finished until reset
+  EXPECT_TRUE(env.step(Action::Forward).done);  // finished until reset
   ASSERT_EQ(env.reset(&e), TP_OK);
   EXPECT_FALSE(env.done());
 }
@@ -44,12 +44,12 @@ TEST(Env, StopAwayFromGoalFailsAndStepLimitEnds) {
   c.max_steps = 5;
   Env env;
   ASSERT_EQ(env.init(c, 8, nullptr), TP_OK);
-  for (int k = 0; k < 4; ++k) EXPECT_FALSE(env.step(Action::kTurnLeft).done);
-  const StepResult r = env.step(Action::kTurnLeft);
+  for (int k = 0; k < 4; ++k) EXPECT_FALSE(env.step(Action::TurnLeft).done);
+  const StepResult r = env.step(Action::TurnLeft);
   EXPECT_TRUE(r.done);
   EXPECT_FALSE(r.success);
   ASSERT_EQ(env.reset(), TP_OK);
-  const StepResult s = env.step(Action::kStop);  // start is >= 1 m away
+  const StepResult s = env.step(Action::Stop);  // start is >= 1 m away
   EXPECT_TRUE(s.done);
   EXPECT_FALSE(s.success);
   EXPECT_EQ(env.stats().spl, 0.0f);
@@ -66,7 +66,7 @@ TEST(Env, SameSeedSameEpisodesDifferentSeedsDiffer) {
   EXPECT_NE(a.world().hash(), d.world().hash());
   Rng rng(4);
   for (int k = 0; k < 60; ++k) {
-    const Action act = Action(rng.below(4) == 0 ? 2 : 1);
+    const Action act = rng.below(4) == 0 ? Action::TurnLeft : Action::Forward;
     const StepResult ra = a.step(act), rb = b.step(act);
     ASSERT_EQ(ra.reward, rb.reward);
     ASSERT_EQ(std::memcmp(a.rgb(), b.rgb(), 64 * 64 * 3), 0);
@@ -86,7 +86,7 @@ TEST(Env, ExplorationRewardsNewCells) {
   float total = 0;
   int prev = seen0;
   for (int k = 0; k < 40; ++k) {
-    const StepResult r = env.step(k % 4 == 0 ? Action::kForward : Action::kTurnLeft);
+    const StepResult r = env.step(k % 4 == 0 ? Action::Forward : Action::TurnLeft);
     EXPECT_NEAR(r.reward, 0.1f * float(env.coverage().seen_count() - prev), 1e-4f);
     prev = env.coverage().seen_count();
     total += r.reward;
@@ -144,7 +144,7 @@ TEST(BatchEnv, MatchesSequentialEnvsWithAutoReset) {
   std::vector<StepResult> res(4);
   int dones = 0;
   for (int t = 0; t < 40; ++t) {
-    for (auto& a : acts) a = Action(1 + rng.below(3));
+    for (auto& a : acts) a = Action(rng.below(3));  // forward, left or right
     batch.step(acts.data(), res.data());
     for (int k = 0; k < 4; ++k) {
       const StepResult r = ref[size_t(k)].step(acts[size_t(k)]);

@@ -121,21 +121,21 @@ TEST(Motion, ForwardTurnStopAndCollisionStops) {
   inflate(g, r.radius, &blocked);
   ActuationNoise none;
   Pose2 p{1.0f, 1.5f, 0.0f};
-  MoveResult m = apply_action(g, blocked, r, none, nullptr, Action::kForward, &p);
+  MoveResult m = apply_action(g, blocked, r, none, nullptr, Action::Forward, &p);
   EXPECT_FALSE(m.collided);
   EXPECT_NEAR(p.x, 1.25f, 1e-5f);
   EXPECT_NEAR(m.distance, 0.25f, 1e-5f);
-  apply_action(g, blocked, r, none, nullptr, Action::kTurnLeft, &p);
+  apply_action(g, blocked, r, none, nullptr, Action::TurnLeft, &p);
   EXPECT_NEAR(p.yaw, 10.0f * 3.14159265f / 180.0f, 1e-5f);
-  apply_action(g, blocked, r, none, nullptr, Action::kTurnRight, &p);
-  apply_action(g, blocked, r, none, nullptr, Action::kTurnRight, &p);
+  apply_action(g, blocked, r, none, nullptr, Action::TurnRight, &p);
+  apply_action(g, blocked, r, none, nullptr, Action::TurnRight, &p);
   EXPECT_NEAR(p.yaw, -10.0f * 3.14159265f / 180.0f, 1e-5f);
   const Pose2 before = p;
-  apply_action(g, blocked, r, none, nullptr, Action::kStop, &p);
+  apply_action(g, blocked, r, none, nullptr, Action::Stop, &p);
   EXPECT_EQ(std::memcmp(&before, &p, sizeof p), 0);
   // drive east into the wall at x = 3.9: stops at the last free sub-step, no sliding in y
   p = {3.3f, 1.5f, 0.0f};
-  for (int k = 0; k < 6; ++k) m = apply_action(g, blocked, r, none, nullptr, Action::kForward, &p);
+  for (int k = 0; k < 6; ++k) m = apply_action(g, blocked, r, none, nullptr, Action::Forward, &p);
   EXPECT_TRUE(m.collided);
   EXPECT_FLOAT_EQ(p.y, 1.5f);
   EXPECT_LT(p.x, 3.9f - r.radius + 1e-4f);
@@ -152,7 +152,7 @@ TEST(Motion, NoiseIsSeeded) {
   auto run = [&](uint64_t seed) {
     Rng rng(seed);
     Pose2 p{2.0f, 1.5f, 0.3f};
-    for (int k = 0; k < 20; ++k) apply_action(g, blocked, r, n, &rng, Action(1 + k % 3), &p);
+    for (int k = 0; k < 20; ++k) apply_action(g, blocked, r, n, &rng, Action(k % 3), &p);  // forward, left, right
     return p;
   };
   const Pose2 a = run(1), b = run(1), c = run(2);
@@ -194,7 +194,7 @@ TEST(Motion, LongRandomWalksNeverIntersectWalls) {
       ActuationNoise noise{0.2f, 5.0f, 3.0f};
       int collisions = 0;
       for (int k = 0; k < 5000; ++k) {
-        const Action a = rng.bernoulli(0.6f) ? Action::kForward : Action(2 + rng.below(2));
+        const Action a = rng.bernoulli(0.6f) ? Action::Forward : rng.below(2) == 0 ? Action::TurnLeft : Action::TurnRight;
         collisions += apply_action(w.grid, blocked, r, noise, &rng, a, &p).collided;
         ASSERT_TRUE(disc_clear(w.grid, p.x, p.y, r.radius)) << "step " << k << " at " << p.x << "," << p.y;
       }

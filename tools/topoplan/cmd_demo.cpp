@@ -65,16 +65,6 @@ constexpr const char* kUsage =
     "  --out DIR  pictures (default build/demo): episode0_<planner>.png, episode0.gif\n"
     "  --json     one JSON object with every episode and the averages\n";
 
-sim::Action to_sim(Action a) {
-  switch (a) {
-    case Action::Forward: return sim::Action::kForward;
-    case Action::TurnLeft: return sim::Action::kTurnLeft;
-    case Action::TurnRight: return sim::Action::kTurnRight;
-    case Action::Stop: return sim::Action::kStop;
-  }
-  return sim::Action::kStop;
-}
-
 struct DemoConfig {
   uint64_t seed = 1;
   int worlds = 1;
@@ -201,7 +191,7 @@ struct BuiltMap {
   float coverage = 0;
 };
 
-sim::Action toward(const WorldCtx& c, const sim::DistanceField& f, const sim::Pose2& p) {
+Action toward(const WorldCtx& c, const sim::DistanceField& f, const sim::Pose2& p) {
   const float step = c.robot.forward_step;
   const float here = f.at(p.x, p.y);
   float best = here, best_yaw = p.yaw;
@@ -216,8 +206,8 @@ sim::Action toward(const WorldCtx& c, const sim::DistanceField& f, const sim::Po
     }
   }
   const float diff = std::remainder(best_yaw - p.yaw, 2.0f * kPi);
-  if (std::abs(diff) < 5.5f * kPi / 180.0f) return sim::Action::kForward;
-  return diff > 0 ? sim::Action::kTurnLeft : sim::Action::kTurnRight;
+  if (std::abs(diff) < 5.5f * kPi / 180.0f) return Action::Forward;
+  return diff > 0 ? Action::TurnLeft : Action::TurnRight;
 }
 
 Status build_map(WorldCtx& c, const DemoConfig& cfg, uint64_t seed, BuiltMap* out, ErrorDetail* e) {
@@ -424,7 +414,7 @@ Status run_episode(WorldCtx& c, const BuiltMap& m, const Episode& ep, const Plan
       std::fprintf(stderr, "step %d pose %.2f %.2f %.0f cur %d next %d goal %.2f %.2f act %d%s\n", nav->steps(), p.x, p.y,
                    p.yaw * 180 / kPi, s.current_node, s.next_node, s.goal_x, s.goal_y, int(s.action),
                    s.replanned ? " replanned" : "");
-    travelled += sim::apply_action(c.world.grid, c.blocked, c.robot, sim::ActuationNoise(), nullptr, to_sim(s.action), &p).distance;
+    travelled += sim::apply_action(c.world.grid, c.blocked, c.robot, sim::ActuationNoise(), nullptr, s.action, &p).distance;
     if (rec) {
       rec->trajectory.push_back(p);
       rec->waypoints.push_back(s.next_node);

@@ -47,23 +47,23 @@ double cpu_seconds() {
 
 // Oracle: try a forward move along 36 headings (with the real collision rule), head for the
 // one that ends closest to the goal along the geodesic field, STOP on arrival.
-sim::Action oracle_action(const sim::Env& env) {
+Action oracle_action(const sim::Env& env) {
   const sim::Pose2& p = env.pose();
   const float here = env.geodesic_to_goal();
-  if (here <= 0.15f) return sim::Action::kStop;
+  if (here <= 0.15f) return Action::Stop;
   float best = here, best_yaw = p.yaw;
   for (int k = 0; k < 36; ++k) {
     sim::Pose2 q = p;
     q.yaw = p.yaw + float(k) * 10.0f * kPi / 180.0f;
     const float yaw = q.yaw;
     sim::apply_action(env.world().grid, env.blocked(), env.config().robot, sim::ActuationNoise{}, nullptr,
-                      sim::Action::kForward, &q);
+                      Action::Forward, &q);
     const float d = env.geodesic().at(q.x, q.y);
     if (d < best - 1e-4f) { best = d; best_yaw = yaw; }
   }
   const float diff = std::remainder(best_yaw - p.yaw, 2.0f * kPi);
-  if (std::abs(diff) < 5.5f * kPi / 180.0f) return sim::Action::kForward;
-  return diff > 0 ? sim::Action::kTurnLeft : sim::Action::kTurnRight;
+  if (std::abs(diff) < 5.5f * kPi / 180.0f) return Action::Forward;
+  return diff > 0 ? Action::TurnLeft : Action::TurnRight;
 }
 
 bool parse_size(const std::string& s, int* w, int* h) {
@@ -99,7 +99,7 @@ int run_bench(Args& a) {
   Rng rng(7);
   auto random_action = [&]() {
     const uint32_t r = rng.below(10);
-    return r < 6 ? sim::Action::kForward : r < 8 ? sim::Action::kTurnLeft : sim::Action::kTurnRight;
+    return r < 6 ? Action::Forward : r < 8 ? Action::TurnLeft : Action::TurnRight;
   };
   int64_t frames = 0, faces = 0;
   t0 = now_seconds();
@@ -146,7 +146,7 @@ int run_bench(Args& a) {
     batch.env(k).renderer().set_simd(!a.has("no-simd"));
     batch.env(k).renderer().set_culling(!a.has("no-cull"));
   }
-  std::vector<sim::Action> acts(static_cast<size_t>(B));
+  std::vector<Action> acts(static_cast<size_t>(B));
   std::vector<sim::StepResult> res(static_cast<size_t>(B));
   int64_t bframes = 0;
   t0 = now_seconds();
@@ -288,16 +288,16 @@ int run_sim(const std::vector<std::string>& args) {
     if (ep == 0) path.push_back(start);
     size_t cursor = 0;
     for (;;) {
-      sim::Action act;
+      Action act;
       if (agent == "oracle") {
-        act = cfg.task == sim::Task::kExploration ? sim::Action(1 + rng.below(3)) : oracle_action(env);
+        act = cfg.task == sim::Task::kExploration ? Action(rng.below(3)) : oracle_action(env);
       } else if (agent == "script") {
         const char c = cursor < script.size() ? script[cursor++] : 'S';
-        act = c == 'F' ? sim::Action::kForward : c == 'L' ? sim::Action::kTurnLeft : c == 'R' ? sim::Action::kTurnRight : sim::Action::kStop;
+        act = c == 'F' ? Action::Forward : c == 'L' ? Action::TurnLeft : c == 'R' ? Action::TurnRight : Action::Stop;
         if (cfg.task == sim::Task::kExploration && cursor > script.size()) break;
       } else {
         const uint32_t r = rng.below(10);
-        act = r < 6 ? sim::Action::kForward : r < 8 ? sim::Action::kTurnLeft : sim::Action::kTurnRight;
+        act = r < 6 ? Action::Forward : r < 8 ? Action::TurnLeft : Action::TurnRight;
       }
       const sim::StepResult res = env.step(act);
       if (ep == 0) {

@@ -9,6 +9,7 @@
 
 #include <memory>
 
+#include "topoplan.h"  // tp_action: the C API's values of Action
 #include "topoplan/core/arena.h"
 #include "topoplan/core/tpw.h"
 #include "topoplan/models/model_spec.h"
@@ -16,8 +17,14 @@
 
 namespace tp {
 
+// The one action enum: the order of the policy's logits, the navigator's and the simulator's
+// actions, and the C API's tp_action, value for value.
 enum class Action : int { Forward = 0, TurnLeft = 1, TurnRight = 2, Stop = 3 };
 constexpr int kNumActions = 4;
+static_assert(int(Action::Forward) == TP_ACTION_FORWARD, "Action and tp_action differ");
+static_assert(int(Action::TurnLeft) == TP_ACTION_TURN_LEFT, "Action and tp_action differ");
+static_assert(int(Action::TurnRight) == TP_ACTION_TURN_RIGHT, "Action and tp_action differ");
+static_assert(int(Action::Stop) == TP_ACTION_STOP, "Action and tp_action differ");
 
 struct PolicyConfig {
   int channels = 4;
