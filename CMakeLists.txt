@@ -93,15 +93,17 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_link_libraries(topoplan_data PUBLIC topoplan_runtime nlohmann_json::nlohmann_json)
 
   add_library(topoplan_sim STATIC
-    src/sim/apartment.cpp src/sim/env.cpp src/sim/floorplan.cpp src/sim/ground_truth.cpp
-    src/sim/png_io.cpp src/sim/renderer.cpp src/sim/robot.cpp src/sim/world.cpp)
+    src/sim/agents.cpp src/sim/apartment.cpp src/sim/edge_noise.cpp src/sim/env.cpp src/sim/explore.cpp
+    src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/nav_episode.cpp src/sim/nav_world.cpp src/sim/png_io.cpp
+    src/sim/renderer.cpp src/sim/robot.cpp src/sim/world.cpp)
   target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src PRIVATE ${urdfdom_INCLUDE_DIRS})
-  target_link_libraries(topoplan_sim PUBLIC topoplan_runtime PRIVATE ${urdfdom_LIBRARIES} ${TINYXML2_LIBRARY} PNG::PNG)
+  # data: maps built from exploration become graph files (sim/explore.h)
+  target_link_libraries(topoplan_sim PUBLIC topoplan_runtime topoplan_data PRIVATE ${urdfdom_LIBRARIES} ${TINYXML2_LIBRARY} PNG::PNG)
   # same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
   # baseline x86-64 build and an FMA build compute identically (an explicit fma() stays fused)
   target_compile_options(topoplan_sim PRIVATE -ffp-contract=off)
 
-  add_library(topoplan_viz STATIC src/viz/draw.cpp)
+  add_library(topoplan_viz STATIC src/viz/draw.cpp src/viz/episode_draw.cpp)
   target_include_directories(topoplan_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(topoplan_viz PUBLIC topoplan_sim ${OpenCV_LIBS})
 
@@ -110,7 +112,8 @@ if(TOPOPLAN_BUILD_OFFLINE)
     src/train/planner_train.cpp src/train/planner_trainer.cpp src/train/plot.cpp
     src/train/synthetic_graphs.cpp src/train/thread_pool.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-  target_link_libraries(topoplan_train PUBLIC topoplan_data PRIVATE ${OpenCV_LIBS})
+  # the simulator for the edge-noise model the synthetic graphs share with explored maps
+  target_link_libraries(topoplan_train PUBLIC topoplan_data PRIVATE topoplan_sim ${OpenCV_LIBS})
   # OpenCV only for the PNG training curves (src/train/plot.cpp)
   target_include_directories(topoplan_train PRIVATE ${OpenCV_INCLUDE_DIRS})
   if(TOPOPLAN_HAVE_DNNL)
@@ -127,6 +130,8 @@ if(TOPOPLAN_BUILD_OFFLINE)
     tools/topoplan/cmd_train_planner.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
   target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train)
+  # `topoplan demo` finds the shipped weights in the source tree it was built from
+  target_compile_definitions(topoplan PRIVATE TOPOPLAN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 endif()
 
 # ---- examples --------------------------------------------------------------------------------

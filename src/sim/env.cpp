@@ -17,6 +17,10 @@ uint64_t mix(uint64_t a, uint64_t b) {
 }
 }  // namespace
 
+float spl(bool success, float shortest, float travelled) {
+  return success ? shortest / std::max(shortest, travelled) : 0.0f;
+}
+
 Status validate(const EnvConfig& c, ErrorDetail* detail) {
   if (c.floorplan.empty()) TP_RETURN_IF_ERROR(validate(c.apartment, detail));
   if (c.max_steps < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: max_steps %d < 1", c.max_steps);
@@ -182,9 +186,7 @@ StepResult Env::step(Action a) {
   stats_.cells_seen = goal_task ? 0 : coverage_.seen_count();
   if (r.done) {
     stats_.success = r.success;
-    // SPL with geodesic shortest path length (DESIGN.md)
-    const float l = stats_.start_geodesic;
-    stats_.spl = r.success ? l / std::max(l, stats_.path_length) : 0.0f;
+    stats_.spl = spl(r.success, stats_.start_geodesic, stats_.path_length);
     done_ = true;
   }
   observe();

@@ -54,6 +54,11 @@ struct StepResult {
   bool done = false, success = false, collided = false;
 };
 
+// SPL of one episode (success weighted by path length, the paper's metric): l / max(l, p) on
+// success, else 0, with l the geodesic shortest path length and p the length driven. The one
+// definition, for the environments and the navigation episodes (sim/nav_episode.h).
+float spl(bool success, float shortest, float travelled);
+
 struct EpisodeStats {
   int steps = 0;
   bool success = false;

@@ -250,6 +250,14 @@ void Renderer::draw_face(const World& w, const Face& f, int id) {
   (void)w;
 }
 
+void Renderer::pack_observation(float* out) const {
+  const std::size_t hw = std::size_t(cam_.width) * std::size_t(cam_.height);
+  for (std::size_t k = 0; k < hw; ++k) {
+    for (std::size_t ch = 0; ch < 3; ++ch) out[ch * hw + k] = float(rgb_[3 * k + ch]) * (1.0f / 255.0f);
+    out[3 * hw + k] = depth_[k];
+  }
+}
+
 void Renderer::render(const World& w, float x, float y, float yaw) {
   const float eye[3] = {x, y, cam_.height_m};
   render_eye(w, eye, yaw, cam_.pitch_down);

@@ -5,6 +5,8 @@
 #include <limits>
 #include <map>
 
+#include "sim/edge_noise.h"
+
 namespace tp::train {
 namespace {
 
@@ -130,15 +132,7 @@ data::Graph generate_graph(const SynthConfig& cfg, uint64_t seed, std::vector<Wa
       const float d = g.distance(i, j);
       float c = std::numeric_limits<float>::infinity();
       for (auto& e : ends) c = std::min(c, point_segment_distance(e.first, e.second, g.x(i), g.y(i), g.x(j), g.y(j)));
-      float p;
-      if (g.adjacency(i, j) > 0.f) {
-        p = 0.92f - 0.30f * d / cfg.max_range - 0.45f * std::exp(-c / 0.35f) + cfg.noise * rng.normal();
-      } else if (d < cfg.max_range) {
-        p = 0.06f + 0.55f * std::exp(-c / 0.35f) + cfg.noise * rng.normal();
-      } else {
-        p = 0.02f + std::fabs(0.25f * cfg.noise * rng.normal());
-      }
-      p = std::min(0.99f, std::max(0.01f, p));
+      const float p = sim::noisy_edge_probability(g.adjacency(i, j) > 0.f, d, c, cfg.max_range, cfg.noise, rng);
       g.edge_probabilities[std::size_t(i) * n + j] = p;
       g.edge_probabilities[std::size_t(j) * n + i] = p;
     }

@@ -11,14 +11,11 @@
 // E* (ground truth): i ~ j iff |p_i - p_j| < max_range and the segment crosses no wall.
 // D: Euclidean. Labels: Dijkstra next hop on (E*, D), ties to the lowest index.
 //
-// Uncertain E, symmetric, E_ii = 0 (the structured noise model; c = clearance of segment ij to
-// the nearest wall end point, i.e. door edges and stub ends; d = |p_i - p_j|, r = max_range):
-//   true edge              p = 0.92 - 0.30 d/r - 0.45 exp(-c/0.35) + N(0, noise)
-//   blocked, in range      p = 0.06 + 0.55 exp(-c/0.35)            + N(0, noise)
-//                          (an edge through a wall close to a door edge or a stub end looks open)
-//   out of range           p = 0.02 + |N(0, noise/4)|
-//   then clipped to [0.01, 0.99]. Symbolic search on E sees a door-grazing blocked edge and a
-//   long true edge alike; a learner that sees E with D and the graph's context can tell more.
+// Uncertain E, symmetric, E_ii = 0: the structured noise model of sim/edge_noise.h (shared with
+// the maps the simulator builds), with c = clearance of segment ij to the nearest wall end
+// point, i.e. door edges and stub ends, d = |p_i - p_j|, r = max_range, sigma = noise; one draw
+// per pair i < j in row order. Symbolic search on E sees a door-grazing blocked edge and a long
+// true edge alike; a learner that sees E with D and the graph's context can tell more.
 #pragma once
 
 #include <cstdint>

@@ -1,0 +1,191 @@
+#include "sim/nav_episode.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+
+#include "topoplan/map/symbolic_planners.h"
+
+namespace tp::sim {
+
+namespace {
+constexpr float kPi = 3.14159265358979f;
+}  // namespace
+
+int truth_hops(const TopoMap& truth, int source, int target) {
+  const int n = truth.size();
+  PlanScratch scratch(truth.capacity());
+  std::vector<int> next(static_cast<std::size_t>(n));
+  std::vector<float> cost(static_cast<std::size_t>(n));
+  GraphView gv{n, truth.capacity(), truth.probabilities(), truth.distances()};
+  PlanParams pp;
+  pp.planner = SymbolicPlanner::Threshold;
+  if (plan_symbolic(gv, target, pp, scratch, next.data(), cost.data(), nullptr) != TP_OK) return -1;
+  std::vector<int> path(std::size_t(n) + 1);
+  int len = 0;
+  if (extract_path(next.data(), n, source, target, path.data(), n + 1, &len, nullptr) != TP_OK) return -1;
+  return len - 1;
+}
+
+std::vector<NavEpisode> sample_nav_episodes(NavWorld& w, const BuiltMap& m, const EpisodeSampling& s, uint64_t seed) {
+  std::vector<NavEpisode> eps;
+  const int n = m.noisy->size();
+  if (n < 2) return eps;
+  Rng rng(seed * 104729ULL + 3ULL);
+  DistanceField f;
+  for (int tries = 0; tries < s.tries_per_episode * s.count && int(eps.size()) < s.count; ++tries) {
+    NavEpisode ep;
+    ep.start_node = int(rng.below(uint32_t(n)));
+    const NodePose& sp = m.noisy->pose(ep.start_node);
+    ep.start = Pose2{sp.x, sp.y, rng.uniform(-kPi, kPi)};
+    ep.target = int(rng.below(uint32_t(n)));
+    ep.hops = truth_hops(*m.truth, ep.start_node, ep.target);
+    if (ep.hops < s.min_hops) continue;
+    const NodePose& t = m.noisy->pose(ep.target);
+    w.solver.solve(t.x, t.y, &f);
+    ep.geodesic = f.at(ep.start.x, ep.start.y);
+    if (!std::isfinite(ep.geodesic) || ep.geodesic < s.min_geodesic) continue;
+    eps.push_back(ep);
+  }
+  return eps;
+}
+
+Status nav_runs(const std::string& planner, bool sample, const PlannerGnn* model, std::vector<NavRun>* runs,
+                ErrorDetail* detail) {
+  const bool gt_model = model && model->config().input_adjacency && !model->config().input_probabilities;
+  const std::string neural = gt_model ? "neural-gt" : "neural";
+  std::vector<NavRun> out;
+  if (planner == "all" || planner == "oracle") out.push_back({"oracle", NavPlanner::Threshold, true, false});
+  if (planner == "all") {
+    out.push_back({"threshold", NavPlanner::Threshold, false, false});
+    out.push_back({"custom-cost", NavPlanner::CustomCost, false, false});
+    if (model) {
+      out.push_back({neural + "-sampling", NavPlanner::Neural, gt_model, true});
+      out.push_back({neural, NavPlanner::Neural, gt_model, false});
+    }
+  } else if (planner != "oracle") {
+    NavRun r{planner, NavPlanner::CustomCost, false, sample};
+    if (!parse_nav_planner(planner.c_str(), &r.planner))
+      return fail(detail, TP_ERR_INVALID_ARGUMENT,
+                  "planner '%s': neural, threshold, custom-cost, bellman-ford, oracle or all", planner.c_str());
+    if (r.planner == NavPlanner::Neural && !model)
+      return fail(detail, TP_ERR_INVALID_ARGUMENT, "the neural planner needs a model");
+    r.on_truth = r.planner == NavPlanner::Neural && gt_model;
+    if (r.on_truth) r.name = neural;
+    if (sample) r.name += "-sampling";
+    out.push_back(r);
+  }
+  if (sample && planner != "neural") return fail(detail, TP_ERR_INVALID_ARGUMENT, "sampling needs the neural planner");
+  *runs = std::move(out);
+  return TP_OK;
+}
+
+Status load_learned_controller(const WeightFile& file, LearnedController* out, ErrorDetail* detail) {
+  if (file.kind() != ModelKind::Policy)
+    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "a %s model, not a policy", model_kind_name(file.kind()));
+  TP_RETURN_IF_ERROR(Policy::load(file, &out->policy, detail));
+  if (out->policy->config().channels != 4)
+    return fail(detail, TP_ERR_UNSUPPORTED, "the simulator renders RGB-D (4 channels), this policy reads %d",
+                out->policy->config().channels);
+  TP_RETURN_IF_ERROR(PolicyController::create(*out->policy, default_gemm_backend(), &out->controller, detail));
+  CameraSpec cam;
+  cam.width = cam.height = out->policy->config().image;
+  return out->renderer.configure(cam, detail);
+}
+
+NavSummary summarize(const std::vector<NavEpisodeResult>& results) {
+  NavSummary s;
+  s.episodes = results.size();
+  for (const NavEpisodeResult& x : results) {
+    s.success_rate += x.success;
+    s.spl += x.spl;
+    s.mean_steps += x.steps;
+    s.mean_plans += double(x.plans);
+  }
+  const double n = std::max<double>(1, double(results.size()));
+  s.success_rate /= n;
+  s.spl /= n;
+  s.mean_steps /= n;
+  s.mean_plans /= n;
+  return s;
+}
+
+Status run_nav_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, const NavRun& run,
+                       const NavRunOptions& o, const NavAgent& agent, uint64_t seed, NavEpisodeResult* r,
+                       NavRecording* rec, ErrorDetail* e) {
+  if (agent.controller != nullptr && agent.renderer == nullptr)
+    return fail(e, TP_ERR_NULL_ARGUMENT, "episode: a learned controller needs a renderer for its observations");
+  const TopoMap& map = run.on_truth ? *m.truth : *m.noisy;
+  NavigatorOptions no;
+  no.planner = run.planner;
+  no.lambda = o.lambda;
+  no.threshold = o.threshold;
+  no.replan_steps = o.replan_steps;
+  no.max_steps = o.max_steps;
+  no.success_radius = 0.15f;  // on the pose: inside the evaluation's 0.2 m
+  no.sample = run.sample;
+  no.seed = seed;
+  no.keep_waypoint = o.keep_waypoint;
+  std::unique_ptr<Navigator> nav;
+  TP_RETURN_IF_ERROR(Navigator::create(map, no, agent.planner, agent.planner_state, &nav, e));
+  PursuitOptions po;
+  po.stop_radius = 0.15f;
+  po.turn_deg = w.robot.turn_deg;
+  PursuitController pursuit(po);
+  // the current node is the nearest one the robot could drive to straight (not one behind a wall)
+  auto drivable = [&](const NodePose& pose, const NodePose& node) { return straight_free(w, pose.x, pose.y, node.x, node.y); };
+  if (o.node_filter) nav->set_node_filter(drivable);
+  LocalController& local = agent.controller ? *agent.controller : pursuit;
+  TP_RETURN_IF_ERROR(nav->begin(ep.target, local, e));
+  const int64_t plans0 = nav->plans_computed();
+  Pose2 p = ep.start;
+  if (rec) {
+    int near = 0;
+    TP_RETURN_IF_ERROR(nav->localize(NodePose{p.x, p.y, p.yaw}, &near, e));
+    std::vector<int> path(std::size_t(map.size()) * 2 + 2);
+    int len = 0;
+    if (nav->planned_path(near, path.data(), int(path.size()), &len, nullptr) == TP_OK) {
+      path.resize(std::size_t(len));
+      rec->planned = path;
+    }
+    rec->trajectory.push_back(p);
+  }
+  std::vector<float> obs(agent.controller ? std::size_t(4) * agent.renderer->width() * agent.renderer->height() : 0);
+  float travelled = 0;
+  NavStep s;
+  while (true) {
+    if (agent.controller) {
+      agent.renderer->render(w.world, p.x, p.y, p.yaw);
+      agent.renderer->pack_observation(obs.data());
+    }
+    TP_RETURN_IF_ERROR(nav->step(NodePose{p.x, p.y, p.yaw}, agent.controller ? obs.data() : nullptr, &s, e));
+    if (s.done) break;
+    if (o.trace)
+      std::fprintf(o.trace, "step %d pose %.2f %.2f %.0f cur %d next %d goal %.2f %.2f act %d%s\n", nav->steps(), p.x,
+                   p.y, p.yaw * 180 / kPi, s.current_node, s.next_node, s.goal_x, s.goal_y, int(s.action),
+                   s.replanned ? " replanned" : "");
+    travelled += apply_action(w.world.grid, w.blocked, w.robot, ActuationNoise(), nullptr, s.action, &p).distance;
+    if (rec) {
+      rec->trajectory.push_back(p);
+      rec->waypoints.push_back(s.next_node);
+    }
+  }
+  // evaluation on the geodesic distance to the target place
+  const NodePose& t = m.noisy->pose(ep.target);
+  DistanceField f;
+  w.solver.solve(t.x, t.y, &f);
+  r->target = ep.target;
+  r->hops = ep.hops;
+  r->geodesic = ep.geodesic;
+  r->steps = nav->steps();
+  r->replans = nav->replans();
+  r->path_length = travelled;
+  r->final_geodesic = f.at(p.x, p.y);
+  r->outcome = s.outcome;
+  r->success = s.outcome == NavOutcome::Arrived && r->final_geodesic <= o.success_radius;
+  r->spl = spl(r->success, ep.geodesic, travelled);
+  r->plans = nav->plans_computed() - plans0;
+  return TP_OK;
+}
+
+}  // namespace tp::sim

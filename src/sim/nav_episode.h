@@ -1,0 +1,130 @@
+// Navigation episodes on a map built from exploration (sim/explore.h): the paper's Table 3
+// protocol in the simulator. The Navigator (topoplan/nav/navigator.h) plans on the map and a
+// local controller drives the simulated robot; positions are exact.
+//
+//   episode   start at a random node of the map (a place, random heading); the target is a node
+//             >= min_hops hops away on E* and >= min_geodesic metres of driving away (the place
+//             an image goal shows)
+//   success   the navigator ends `arrived` (it STOPs at the target) and the final geodesic
+//             distance to the target place is <= success_radius (0.2 m), within max_steps
+//   SPL       sim::spl() (sim/env.h) with the geodesic start-target distance
+#pragma once
+
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sim/env.h"
+#include "sim/explore.h"
+#include "sim/nav_world.h"
+#include "sim/renderer.h"
+#include "topoplan/nav/navigator.h"
+
+namespace tp::sim {
+
+struct NavEpisode {
+  Pose2 start;
+  int start_node = 0;
+  int target = 0;
+  float geodesic = 0;  // start to the target place
+  int hops = 0;        // start node to target on E*
+};
+
+// Hops from source to target on the map's E (the ground-truth map: E*); -1 when unreachable.
+int truth_hops(const TopoMap& truth, int source, int target);
+
+struct EpisodeSampling {
+  int count = 10;
+  int min_hops = 2;
+  float min_geodesic = 2.0f;
+  int tries_per_episode = 400;  // draws before giving up (a small world may hold fewer)
+};
+
+// Up to sampling.count episodes (fewer when the map has too few distant node pairs; none for
+// a map of fewer than 2 nodes). Deterministic in `seed`.
+std::vector<NavEpisode> sample_nav_episodes(NavWorld& world, const BuiltMap& map, const EpisodeSampling& sampling,
+                                            uint64_t seed);
+
+// A planner to evaluate: how it plans and on which map.
+struct NavRun {
+  std::string name;
+  NavPlanner planner = NavPlanner::CustomCost;
+  bool on_truth = false;  // plans on the ground-truth map (the graph oracle)
+  bool sample = false;    // neural: sample the next node
+};
+
+// The runs `planner` names: "oracle" (Dijkstra on E*, the paper's graph oracle), "threshold",
+// "custom-cost", "bellman-ford", "neural" (`sample`: "neural-sampling"), or "all": oracle,
+// threshold, custom-cost and, with a model, neural-sampling and neural. A model that reads
+// ground-truth adjacency and no probabilities plans on E* (rows "neural-gt..."). Errors:
+// TP_ERR_INVALID_ARGUMENT for another name, `sample` with a symbolic planner, or "neural"
+// without a model.
+Status nav_runs(const std::string& planner, bool sample, const PlannerGnn* model, std::vector<NavRun>* runs,
+                ErrorDetail* detail);
+
+struct NavRunOptions {
+  float lambda = 16.0f, threshold = 0.6f;
+  int replan_steps = 10, max_steps = 500;
+  float success_radius = 0.2f;  // evaluation, geodesic
+  bool node_filter = true;      // localize to the nearest node drivable straight (else any node)
+  bool keep_waypoint = true;    // NavigatorOptions::keep_waypoint
+  FILE* trace = nullptr;        // nullable: one line per step (pose, nodes, action)
+};
+
+// What drives: the neural planner (nullable for symbolic runs, borrowed) and the local
+// controller: the pursuit controller when `controller` is null, else `controller` (borrowed)
+// fed with observations `renderer` (borrowed, then required) renders at the robot's pose.
+struct NavAgent {
+  const PlannerGnn* planner = nullptr;
+  PlannerState* planner_state = nullptr;
+  LocalController* controller = nullptr;
+  Renderer* renderer = nullptr;
+};
+
+// A learned local controller with the renderer of its observations (RGB-D at the policy's image
+// size, the robot's default camera).
+struct LearnedController {
+  std::unique_ptr<Policy> policy;
+  std::unique_ptr<PolicyController> controller;
+  Renderer renderer;
+  NavAgent agent(const PlannerGnn* planner, PlannerState* planner_state) {
+    return NavAgent{planner, planner_state, controller.get(), &renderer};
+  }
+};
+// From a policy weight file (borrowed: it must outlive the controller). Errors: the policy's
+// loading errors, TP_ERR_WRONG_MODEL_KIND, TP_ERR_UNSUPPORTED for a policy that does not read
+// 4 channels (RGB-D). `out` is only complete on success.
+Status load_learned_controller(const WeightFile& file, LearnedController* out, ErrorDetail* detail);
+
+struct NavEpisodeResult {
+  int target = 0, hops = 0, steps = 0, replans = 0;
+  float geodesic = 0, path_length = 0, final_geodesic = 0, spl = 0;
+  bool success = false;
+  NavOutcome outcome = NavOutcome::Running;
+  int64_t plans = 0;  // plans the navigator computed
+};
+
+// Means over episodes (0 for none): success rate, SPL, steps, plans computed.
+struct NavSummary {
+  std::size_t episodes = 0;
+  double success_rate = 0, spl = 0, mean_steps = 0, mean_plans = 0;
+};
+NavSummary summarize(const std::vector<NavEpisodeResult>& results);
+
+// What pictures need of an episode.
+struct NavRecording {
+  std::vector<Pose2> trajectory;  // the start and the pose after every action
+  std::vector<int> planned;       // the first plan's path
+  std::vector<int> waypoints;     // per action
+};
+
+// Runs one episode; `seed` seeds the neural planner's sampling. `recording` is nullable.
+// Errors: the Navigator's (options, map capacity against the planner, ...) and
+// TP_ERR_NULL_ARGUMENT for a controller without a renderer.
+Status run_nav_episode(NavWorld& world, const BuiltMap& map, const NavEpisode& episode, const NavRun& run,
+                       const NavRunOptions& options, const NavAgent& agent, uint64_t seed, NavEpisodeResult* result,
+                       NavRecording* recording, ErrorDetail* detail);
+
+}  // namespace tp::sim

@@ -1,0 +1,172 @@
+#include "viz/episode_draw.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include <opencv2/imgproc.hpp>
+
+#include "sim/ground_truth.h"
+
+namespace tp::viz {
+
+namespace {
+
+constexpr float kPi = 3.14159265358979f;
+constexpr const char* kNavLegend = "green start, red target, magenta plan, blue trajectory, orange point-goal";
+
+void draw_path(cv::Mat& img, const MapView& v, const TopoMap& m, const std::vector<int>& path, const cv::Scalar& colour) {
+  for (std::size_t k = 1; k < path.size(); ++k) {
+    const NodePose &a = m.pose(path[k - 1]), &b = m.pose(path[k]);
+    cv::line(img, v.to_pixel(a.x, a.y), v.to_pixel(b.x, b.y), colour, 3, cv::LINE_AA);
+  }
+}
+
+// Two lines of text in a white band above the map (the map keeps its size and scale).
+cv::Mat caption(const cv::Mat& img, const std::string& line1, const std::string& line2) {
+  cv::Mat out;
+  cv::copyMakeBorder(img, out, 40, 0, 0, 0, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
+  cv::putText(out, line1, {4, 15}, cv::FONT_HERSHEY_SIMPLEX, 0.36, {0, 0, 0}, 1, cv::LINE_AA);
+  cv::putText(out, line2, {4, 33}, cv::FONT_HERSHEY_SIMPLEX, 0.34, {60, 60, 60}, 1, cv::LINE_AA);
+  return out;
+}
+
+}  // namespace
+
+cv::Mat draw_nav_episode(const sim::NavWorld& w, const sim::BuiltMap& m, const sim::NavEpisode& ep,
+                         const sim::NavEpisodeResult& r, const sim::NavRecording& rec, const std::string& planner,
+                         std::vector<cv::Mat>* frames) {
+  MapView v;
+  v.world = &w.world;
+  // at least 520 pixels wide, so the caption fits over narrow apartments
+  const float width_m = float(w.world.grid.width) * w.world.grid.resolution;
+  v.px_per_m = std::max(40, int(std::ceil(520.0f / std::max(width_m, 1.0f))));
+  // the map with the graph: the background of the picture and of every frame
+  const TopoMap& map = *m.noisy;
+  const int n = map.size();
+  std::vector<float> xy, probs(std::size_t(n) * n);
+  for (int i = 0; i < n; ++i) {
+    xy.push_back(map.pose(i).x);
+    xy.push_back(map.pose(i).y);
+    for (int j = 0; j < n; ++j) probs[std::size_t(i) * n + j] = i == j ? 0.0f : map.probability(i, j);
+  }
+  cv::Mat base = draw_topdown(v);
+  draw_graph(base, v, xy, probs, 0.05f, {ep.target});
+  const NodePose& t = map.pose(ep.target);
+  char text[160];
+  std::snprintf(text, sizeof text, "%s: %s  SPL %.2f  %d steps  %.1f m (shortest %.1f m)", planner.c_str(),
+                r.success ? "success" : nav_outcome_name(r.outcome), double(r.spl), r.steps, double(r.path_length),
+                double(r.geodesic));
+  cv::Mat img = base.clone();
+  draw_path(img, v, map, rec.planned, {200, 0, 200});
+  draw_trajectory(img, v, rec.trajectory);
+  draw_robot(img, v, ep.start, w.robot.radius, {0, 160, 0});
+  draw_goal(img, v, t.x, t.y);
+  draw_robot(img, v, rec.trajectory.back(), w.robot.radius, {0, 0, 0});
+  img = caption(img, text, kNavLegend);
+  if (frames == nullptr) return img;
+  // the animation: the trajectory so far, the point-goal and the robot
+  const std::size_t steps = rec.trajectory.size();
+  const std::size_t every = std::max<std::size_t>(3, steps / 100 + 1);
+  for (std::size_t k = 0; k < steps; k += every) {
+    cv::Mat f = base.clone();
+    draw_path(f, v, map, rec.planned, {200, 0, 200});
+    std::vector<sim::Pose2> sofar(rec.trajectory.begin(), rec.trajectory.begin() + std::ptrdiff_t(k + 1));
+    draw_trajectory(f, v, sofar);
+    const sim::Pose2& p = rec.trajectory[k];
+    if (k < rec.waypoints.size() && rec.waypoints[k] >= 0) {
+      const NodePose& wp = map.pose(rec.waypoints[k]);
+      cv::line(f, v.to_pixel(p.x, p.y), v.to_pixel(wp.x, wp.y), {0, 160, 255}, 2, cv::LINE_AA);
+      cv::circle(f, v.to_pixel(wp.x, wp.y), 8, {0, 160, 255}, 2, cv::LINE_AA);
+    }
+    draw_goal(f, v, t.x, t.y);
+    draw_robot(f, v, p, w.robot.radius, {0, 0, 0});
+    std::snprintf(text, sizeof text, "%s: step %zu", planner.c_str(), k);
+    frames->push_back(caption(f, text, kNavLegend));
+  }
+  frames->push_back(img);
+  return img;
+}
+
+namespace {
+
+// the top-down map with the cells seen (exploration) and the trajectory
+cv::Mat sim_background(const MapView& view, const sim::Env& env, const std::vector<sim::Pose2>& path) {
+  cv::Mat map = draw_topdown(view);
+  if (env.config().task == sim::Task::kExploration) draw_seen(map, view, env.coverage().seen());
+  draw_trajectory(map, view, path);
+  return map;
+}
+
+}  // namespace
+
+cv::Mat draw_sim_episode(const MapView& view, const sim::Env& env, const std::vector<sim::Pose2>& path,
+                         const sim::Pose2& start) {
+  cv::Mat map = sim_background(view, env, path);
+  draw_robot(map, view, start, env.config().robot.radius, {0, 200, 255});
+  draw_robot(map, view, env.pose(), env.config().robot.radius);
+  // the goal over the final pose: a success shows where it stopped against the goal
+  if (env.config().task != sim::Task::kExploration) draw_goal(map, view, env.goal().x, env.goal().y);
+  return map;
+}
+
+cv::Mat draw_sim_frame(const MapView& view, const sim::Env& env, const std::vector<sim::Pose2>& path) {
+  cv::Mat map = sim_background(view, env, path);
+  if (env.config().task != sim::Task::kExploration) draw_goal(map, view, env.goal().x, env.goal().y);
+  draw_robot(map, view, env.pose(), env.config().robot.radius);
+  std::vector<const uint8_t*> rp{env.rgb()};
+  std::vector<const float*> dp{env.depth()};
+  const int scale = std::max(1, (map.rows / 2) / env.height());
+  return hconcat_padded({map, observation_strip(rp, dp, env.width(), env.height(), 5.0f, scale)});
+}
+
+cv::Mat draw_sight_graph(const MapView& view, const std::vector<sim::Pose2>& path) {
+  const sim::Grid& g = view.world->grid;
+  std::vector<float> nodes;
+  for (std::size_t k = 0; k < path.size() && nodes.size() < 64; k += 8) {
+    nodes.push_back(path[k].x);
+    nodes.push_back(path[k].y);
+  }
+  const std::size_t nn = nodes.size() / 2;
+  std::vector<float> prob(nn * nn, 0.0f);
+  for (std::size_t p = 0; p < nn; ++p)
+    for (std::size_t q = 0; q < nn; ++q) {
+      const float d = std::hypot(nodes[2 * p] - nodes[2 * q], nodes[2 * p + 1] - nodes[2 * q + 1]);
+      if (p != q && sim::line_of_sight(g, nodes[2 * p], nodes[2 * p + 1], nodes[2 * q], nodes[2 * q + 1]))
+        prob[p * nn + q] = std::max(0.15f, 1.0f - d / 5.0f);
+    }
+  cv::Mat img = draw_topdown(view);
+  draw_graph(img, view, nodes, prob, 0.05f, {int(nn) - 1});
+  return img;
+}
+
+Status draw_heading_views(const sim::World& world, const sim::RobotSpec& robot, int width, int height,
+                          const sim::Pose2& pose, int count, cv::Mat* out, ErrorDetail* detail) {
+  if (count < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "views: count %d < 1", count);
+  sim::Renderer r;
+  sim::CameraSpec cam;
+  cam.width = width;
+  cam.height = height;
+  cam.hfov_deg = robot.hfov_deg;
+  cam.height_m = robot.camera_height;
+  cam.pitch_down = robot.camera_pitch_down;
+  TP_RETURN_IF_ERROR(r.configure(cam, detail));
+  std::vector<std::vector<uint8_t>> rgbs;
+  std::vector<std::vector<float>> depths;
+  std::vector<const uint8_t*> rp;
+  std::vector<const float*> dp;
+  for (int k = 0; k < count; ++k) {
+    r.render(world, pose.x, pose.y, pose.yaw + float(k) * 2.0f * kPi / float(count));
+    rgbs.emplace_back(r.rgb(), r.rgb() + std::size_t(width) * height * 3);
+    depths.emplace_back(r.depth(), r.depth() + std::size_t(width) * height);
+  }
+  for (int k = 0; k < count; ++k) {
+    rp.push_back(rgbs[std::size_t(k)].data());
+    dp.push_back(depths[std::size_t(k)].data());
+  }
+  const int scale = std::max(1, 256 / std::max(width, height));
+  *out = observation_strip(rp, dp, width, height, 5.0f, scale);
+  return TP_OK;
+}
+
+}  // namespace tp::viz
