@@ -4,6 +4,7 @@
 //   build/bin/bench_sim --benchmark_counters_tabular=true
 #include <benchmark/benchmark.h>
 
+#include "sim/agents.h"
 #include "sim/apartment.h"
 #include "sim/env.h"
 #include "sim/ground_truth.h"
@@ -14,10 +15,6 @@ namespace {
 using namespace tp::sim;
 using tp::Action;
 
-Action random_action(tp::Rng& rng) {
-  const uint32_t r = rng.below(10);
-  return r < 6 ? Action::Forward : r < 8 ? Action::TurnLeft : Action::TurnRight;
-}
 
 void BM_RenderAndStep(benchmark::State& state) {
   EnvConfig c;

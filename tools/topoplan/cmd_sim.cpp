@@ -15,7 +15,6 @@
 // frames_per_second of 64x64 RGB-D render + step on a generated apartment.
 #include <cmath>
 #include <cstdio>
-#include <ctime>
 #include <string>
 #include <thread>
 #include <vector>
@@ -26,45 +25,14 @@
 
 #include <sys/stat.h>
 
+#include "sim/agents.h"
 #include "sim/apartment.h"
 #include "sim/env.h"
-#include "sim/ground_truth.h"
-#include "sim/robot.h"
-#include "viz/draw.h"
+#include "sim/throughput.h"
+#include "viz/episode_draw.h"
 
 namespace tp::cli {
 namespace {
-
-constexpr float kPi = 3.14159265358979f;
-
-// CPU seconds of this process (all threads): on a shared machine the wall clock also counts
-// time the scheduler gave to others, so frames per CPU-second is reported next to frames/s.
-double cpu_seconds() {
-  timespec ts;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
-}
-
-// Oracle: try a forward move along 36 headings (with the real collision rule), head for the
-// one that ends closest to the goal along the geodesic field, STOP on arrival.
-Action oracle_action(const sim::Env& env) {
-  const sim::Pose2& p = env.pose();
-  const float here = env.geodesic_to_goal();
-  if (here <= 0.15f) return Action::Stop;
-  float best = here, best_yaw = p.yaw;
-  for (int k = 0; k < 36; ++k) {
-    sim::Pose2 q = p;
-    q.yaw = p.yaw + float(k) * 10.0f * kPi / 180.0f;
-    const float yaw = q.yaw;
-    sim::apply_action(env.world().grid, env.blocked(), env.config().robot, sim::ActuationNoise{}, nullptr,
-                      Action::Forward, &q);
-    const float d = env.geodesic().at(q.x, q.y);
-    if (d < best - 1e-4f) { best = d; best_yaw = yaw; }
-  }
-  const float diff = std::remainder(best_yaw - p.yaw, 2.0f * kPi);
-  if (std::abs(diff) < 5.5f * kPi / 180.0f) return Action::Forward;
-  return diff > 0 ? Action::TurnLeft : Action::TurnRight;
-}
 
 bool parse_size(const std::string& s, int* w, int* h) {
   return std::sscanf(s.c_str(), "%dx%d", w, h) == 2 && *w > 0 && *h > 0;
@@ -81,113 +49,47 @@ int run_bench(Args& a) {
   sim::EnvConfig cfg;
   cfg.episodes_per_world = int(a.get_int("episodes-per-world", 0));  // fixed world: render + step only
   if (!a.ok()) return usage_error("sim", a.error());
+  sim::ThroughputOptions o;
+  o.env = cfg;
+  o.threads = threads;
+  o.envs = envs;
+  o.seconds = seconds;
+  o.simd = !a.has("no-simd");
+  o.culling = !a.has("no-cull");
+  sim::Throughput t;
   ErrorDetail e;
-
-  // apartment generation time
-  sim::World w;
-  const int gens = 20;
-  double t0 = now_seconds();
-  for (int k = 0; k < gens; ++k)
-    if (sim::generate_apartment(cfg.apartment, uint64_t(k), &w, &e) != TP_OK) return failure("sim", e.text);
-  const double gen_ms = (now_seconds() - t0) * 1e3 / gens;
-
-  // one env on this thread: render + step, render only, step only
-  sim::Env env;
-  if (env.init(cfg, 1, &e) != TP_OK) return failure("sim", e.text);
-  env.renderer().set_simd(!a.has("no-simd"));
-  env.renderer().set_culling(!a.has("no-cull"));
-  Rng rng(7);
-  auto random_action = [&]() {
-    const uint32_t r = rng.below(10);
-    return r < 6 ? Action::Forward : r < 8 ? Action::TurnLeft : Action::TurnRight;
-  };
-  int64_t frames = 0, faces = 0;
-  t0 = now_seconds();
-  double t1 = t0;
-  double c0 = cpu_seconds();
-  while ((t1 = now_seconds()) - t0 < seconds / 3) {
-    for (int k = 0; k < 256; ++k) {
-      if (env.step(random_action()).done) env.reset();
-      faces += env.renderer().stats().faces_drawn;
-      ++frames;
-    }
-  }
-  const double fps1 = double(frames) / (t1 - t0);
-  const double cpu_fps1 = double(frames) / (cpu_seconds() - c0);
-  const double faces_per_frame = double(faces) / double(frames);
-  int64_t renders = 0;
-  t0 = now_seconds();
-  while ((t1 = now_seconds()) - t0 < seconds / 6) {
-    for (int k = 0; k < 256; ++k) {
-      env.renderer().render(env.world(), env.pose().x, env.pose().y, env.pose().yaw + float(k) * 0.02f);
-      ++renders;
-    }
-  }
-  const double render_fps = double(renders) / (t1 - t0);
-  sim::EnvConfig nr = cfg;
-  nr.render = false;
-  sim::Env blind;
-  if (blind.init(nr, 1, &e) != TP_OK) return failure("sim", e.text);
-  int64_t steps = 0;
-  t0 = now_seconds();
-  while ((t1 = now_seconds()) - t0 < seconds / 6) {
-    for (int k = 0; k < 256; ++k) {
-      if (blind.step(random_action()).done) blind.reset();
-      ++steps;
-    }
-  }
-  const double step_fps = double(steps) / (t1 - t0);
-
-  // batched envs on T threads
-  const int B = envs > 0 ? envs : 8 * threads;
-  sim::BatchEnv batch;
-  if (batch.init(cfg, B, threads, 11, &e) != TP_OK) return failure("sim", e.text);
-  for (int k = 0; k < B; ++k) {
-    batch.env(k).renderer().set_simd(!a.has("no-simd"));
-    batch.env(k).renderer().set_culling(!a.has("no-cull"));
-  }
-  std::vector<Action> acts(static_cast<size_t>(B));
-  std::vector<sim::StepResult> res(static_cast<size_t>(B));
-  int64_t bframes = 0;
-  t0 = now_seconds();
-  c0 = cpu_seconds();
-  while ((t1 = now_seconds()) - t0 < seconds / 3) {
-    for (int k = 0; k < 16; ++k) {
-      for (auto& x : acts) x = random_action();
-      batch.step(acts.data(), res.data());
-      bframes += B;
-    }
-  }
-  const double fpsT = double(bframes) / (t1 - t0);
-  const double cpu_fpsT = double(bframes) / (cpu_seconds() - c0);  // per CPU-second = per busy core
+  if (sim::measure_throughput(o, &t, &e) != TP_OK) return failure("sim", e.text);
+  const double fpsT = t.frames_per_second;
   nlohmann::json j = {{"frames_per_second", fpsT},
                       {"frames_per_second_per_core", fpsT / threads},
                       {"threads", threads},
-                      {"envs", B},
-                      {"frames_per_cpu_second", cpu_fpsT},
-                      {"single_env_frames_per_second", fps1},
-                      {"single_env_frames_per_cpu_second", cpu_fps1},
-                      {"render_only_frames_per_second", render_fps},
-                      {"step_only_steps_per_second", step_fps},
-                      {"faces_drawn_per_frame", faces_per_frame},
-                      {"width", env.width()},
-                      {"height", env.height()},
-                      {"simd", env.renderer().simd()},
+                      {"envs", t.envs},
+                      {"frames_per_cpu_second", t.frames_per_cpu_second},
+                      {"single_env_frames_per_second", t.single_env_frames_per_second},
+                      {"single_env_frames_per_cpu_second", t.single_env_frames_per_cpu_second},
+                      {"render_only_frames_per_second", t.render_only_frames_per_second},
+                      {"step_only_steps_per_second", t.step_only_steps_per_second},
+                      {"faces_drawn_per_frame", t.faces_drawn_per_frame},
+                      {"width", t.width},
+                      {"height", t.height},
+                      {"simd", t.simd},
                       {"culling", !a.has("no-cull")},
-                      {"generate_apartment_ms", gen_ms},
+                      {"generate_apartment_ms", t.generate_apartment_ms},
                       {"hardware_threads", int(std::thread::hardware_concurrency())}};
   if (json) {
     std::printf("%s\n", j.dump(2).c_str());
   } else {
     std::printf("64x64 RGB-D render + step, generated apartment (%s, culling %s)\n",
-                env.renderer().simd() ? "AVX2" : "scalar", a.has("no-cull") ? "off" : "on");
-    std::printf("  frames_per_second           %10.0f  (%d threads, %d envs)\n", fpsT, threads, B);
+                t.simd ? "AVX2" : "scalar", a.has("no-cull") ? "off" : "on");
+    std::printf("  frames_per_second           %10.0f  (%d threads, %d envs)\n", fpsT, threads, t.envs);
     std::printf("  frames_per_second_per_core  %10.0f\n", fpsT / threads);
-    std::printf("  frames per CPU-second       %10.0f  (per busy core; the wall clock also counts other processes)\n", cpu_fpsT);
-    std::printf("  single env, this thread     %10.0f frames/s, %.0f per CPU-second\n", fps1, cpu_fps1);
-    std::printf("  render only                 %10.0f frames/s  (%.1f faces drawn per frame)\n", render_fps, faces_per_frame);
-    std::printf("  step only (no render)       %10.0f steps/s\n", step_fps);
-    std::printf("  generate apartment          %10.2f ms\n", gen_ms);
+    std::printf("  frames per CPU-second       %10.0f  (per busy core; the wall clock also counts other processes)\n", t.frames_per_cpu_second);
+    std::printf("  single env, this thread     %10.0f frames/s, %.0f per CPU-second\n", t.single_env_frames_per_second,
+                t.single_env_frames_per_cpu_second);
+    std::printf("  render only                 %10.0f frames/s  (%.1f faces drawn per frame)\n", t.render_only_frames_per_second,
+                t.faces_drawn_per_frame);
+    std::printf("  step only (no render)       %10.0f steps/s\n", t.step_only_steps_per_second);
+    std::printf("  generate apartment          %10.2f ms\n", t.generate_apartment_ms);
   }
   return 0;
 }
@@ -240,8 +142,9 @@ int run_sim(const std::vector<std::string>& args) {
   if (!a.ok()) return usage_error("sim", a.error());
   if (agent != "random" && agent != "oracle" && agent != "script") return usage_error("sim", "--agent must be random, oracle or script");
   if (agent == "script" && script.empty()) return usage_error("sim", "--agent script needs --actions, e.g. FFFLLFFRS");
+  Action letter;
   for (char c : script)
-    if (c != 'F' && c != 'L' && c != 'R' && c != 'S') return usage_error("sim", "--actions may only hold F, L, R, S");
+    if (!sim::action_from_letter(c, &letter)) return usage_error("sim", "--actions may only hold F, L, R, S");
   if (episodes < 1 || episodes > 100000) return usage_error("sim", "--episodes must be in 1..100000");
 
   sim::Env env;
@@ -250,29 +153,11 @@ int run_sim(const std::vector<std::string>& args) {
   viz::MapView view{&env.world(), 40};
 
   // views from the first start: 8 headings
-  if (!out.empty()) {
-    sim::Renderer r;
-    sim::CameraSpec cam;
-    cam.width = env.width();
-    cam.height = env.height();
-    cam.hfov_deg = cfg.robot.hfov_deg;
-    cam.height_m = cfg.robot.camera_height;
-    cam.pitch_down = cfg.robot.camera_pitch_down;
-    if (r.configure(cam, &e) != TP_OK) return failure("sim", e.text);
-    std::vector<std::vector<uint8_t>> rgbs;
-    std::vector<std::vector<float>> depths;
-    for (int k = 0; k < 8; ++k) {
-      r.render(env.world(), env.pose().x, env.pose().y, env.pose().yaw + float(k) * kPi / 4);
-      rgbs.emplace_back(r.rgb(), r.rgb() + size_t(cam.width * cam.height * 3));
-      depths.emplace_back(r.depth(), r.depth() + size_t(cam.width * cam.height));
-    }
-    std::vector<const uint8_t*> rp;
-    std::vector<const float*> dp;
-    for (int k = 0; k < 8; ++k) { rp.push_back(rgbs[size_t(k)].data()); dp.push_back(depths[size_t(k)].data()); }
-    const int scale = std::max(1, 256 / std::max(cam.width, cam.height));
-    if (viz::write_image(out + "/views.png", viz::observation_strip(rp, dp, cam.width, cam.height, 5.0f, scale), &e) != TP_OK)
-      return failure("sim", e.text);
-  }
+  cv::Mat views;
+  if (!out.empty() &&
+      (viz::draw_heading_views(env.world(), cfg.robot, env.width(), env.height(), env.pose(), 8, &views, &e) != TP_OK ||
+       viz::write_image(out + "/views.png", views, &e) != TP_OK))
+    return failure("sim", e.text);
 
   Rng rng(seed * 7 + 3);
   nlohmann::json eps = nlohmann::json::array();
@@ -288,16 +173,15 @@ int run_sim(const std::vector<std::string>& args) {
     if (ep == 0) path.push_back(start);
     size_t cursor = 0;
     for (;;) {
-      Action act;
+      Action act = Action::Stop;
       if (agent == "oracle") {
-        act = cfg.task == sim::Task::kExploration ? Action(rng.below(3)) : oracle_action(env);
+        // exploration has no oracle: uniform over forward, left, right
+        act = cfg.task == sim::Task::kExploration ? Action(rng.below(3)) : sim::oracle_action(env);
       } else if (agent == "script") {
-        const char c = cursor < script.size() ? script[cursor++] : 'S';
-        act = c == 'F' ? Action::Forward : c == 'L' ? Action::TurnLeft : c == 'R' ? Action::TurnRight : Action::Stop;
-        if (cfg.task == sim::Task::kExploration && cursor > script.size()) break;
+        // past its end a script STOPs (a no-op in exploration: it runs to max_steps)
+        if (cursor < script.size()) sim::action_from_letter(script[cursor++], &act);
       } else {
-        const uint32_t r = rng.below(10);
-        act = r < 6 ? Action::Forward : r < 8 ? Action::TurnLeft : Action::TurnRight;
+        act = sim::random_action(rng);
       }
       const sim::StepResult res = env.step(act);
       if (ep == 0) {
@@ -306,17 +190,7 @@ int run_sim(const std::vector<std::string>& args) {
           first_rgb.emplace_back(env.rgb(), env.rgb() + size_t(env.width() * env.height() * 3));
           first_depth.emplace_back(env.depth(), env.depth() + size_t(env.width() * env.height()));
         }
-        if (!video.empty() && frames.size() < 600) {
-          cv::Mat map = viz::draw_topdown(view);
-          if (cfg.task == sim::Task::kExploration) viz::draw_seen(map, view, env.coverage().seen());
-          viz::draw_trajectory(map, view, path);
-          if (cfg.task != sim::Task::kExploration) viz::draw_goal(map, view, env.goal().x, env.goal().y);
-          viz::draw_robot(map, view, env.pose(), cfg.robot.radius);
-          std::vector<const uint8_t*> rp{env.rgb()};
-          std::vector<const float*> dp{env.depth()};
-          const int scale = std::max(1, (map.rows / 2) / env.height());
-          frames.push_back(viz::hconcat_padded({map, viz::observation_strip(rp, dp, env.width(), env.height(), 5.0f, scale)}));
-        }
+        if (!video.empty() && frames.size() < 600) frames.push_back(viz::draw_sim_frame(view, env, path));
       }
       if (res.done) break;
     }
@@ -330,31 +204,9 @@ int run_sim(const std::vector<std::string>& args) {
                    {"path_length", s.path_length}, {"collisions", s.collisions}, {"cells_seen", s.cells_seen},
                    {"total_reward", s.total_reward}});
     if (ep == 0 && !out.empty()) {
-      cv::Mat map = viz::draw_topdown(view);
-      if (cfg.task == sim::Task::kExploration) viz::draw_seen(map, view, env.coverage().seen());
-      viz::draw_trajectory(map, view, path);
-      viz::draw_robot(map, view, start, cfg.robot.radius, {0, 200, 255});
-      viz::draw_robot(map, view, env.pose(), cfg.robot.radius);
-      if (cfg.task != sim::Task::kExploration) viz::draw_goal(map, view, env.goal().x, env.goal().y);
-      if (viz::write_image(out + "/map.png", map, &e) != TP_OK) return failure("sim", e.text);
-      // a topological graph of the first episode: a node every 8 steps (at most 32), edges
-      // where the 2D ray tracer sees line of sight (E*), drawn with opacity falling with length
-      std::vector<float> nodes;
-      for (size_t k = 0; k < path.size() && nodes.size() < 64; k += 8) {
-        nodes.push_back(path[k].x);
-        nodes.push_back(path[k].y);
-      }
-      const size_t nn = nodes.size() / 2;
-      std::vector<float> prob(nn * nn, 0.0f);
-      for (size_t p = 0; p < nn; ++p)
-        for (size_t q = 0; q < nn; ++q) {
-          const float d = std::hypot(nodes[2 * p] - nodes[2 * q], nodes[2 * p + 1] - nodes[2 * q + 1]);
-          if (p != q && sim::line_of_sight(env.world().grid, nodes[2 * p], nodes[2 * p + 1], nodes[2 * q], nodes[2 * q + 1]))
-            prob[p * nn + q] = std::max(0.15f, 1.0f - d / 5.0f);
-        }
-      cv::Mat gmap = viz::draw_topdown(view);
-      viz::draw_graph(gmap, view, nodes, prob, 0.05f, {int(nn) - 1});
-      if (viz::write_image(out + "/graph.png", gmap, &e) != TP_OK) return failure("sim", e.text);
+      if (viz::write_image(out + "/map.png", viz::draw_sim_episode(view, env, path, start), &e) != TP_OK ||
+          viz::write_image(out + "/graph.png", viz::draw_sight_graph(view, path), &e) != TP_OK)
+        return failure("sim", e.text);
       if (!first_rgb.empty()) {
         std::vector<const uint8_t*> rp;
         std::vector<const float*> dp;
@@ -392,8 +244,8 @@ int run_sim(const std::vector<std::string>& args) {
   if (json) {
     std::printf("%s\n", j.dump(2).c_str());
   } else {
-    std::printf("world: %.1f x %.1f m, %zu rooms, %zu faces (seed %llu%s%s)\n", double(w.grid.width) * 0.1,
-                double(w.grid.height) * 0.1, w.rooms.size(), w.faces.size(), static_cast<unsigned long long>(seed),
+    std::printf("world: %.1f x %.1f m, %zu rooms, %zu faces (seed %llu%s%s)\n", double(w.grid.width) * w.grid.resolution,
+                double(w.grid.height) * w.grid.resolution, w.rooms.size(), w.faces.size(), static_cast<unsigned long long>(seed),
                 cfg.floorplan.empty() ? "" : ", ", cfg.floorplan.c_str());
     std::printf("robot: %s, radius %.3f m, camera %.2f m, hfov %.1f deg, %dx%d\n", cfg.robot.name.c_str(),
                 double(cfg.robot.radius), double(cfg.robot.camera_height), double(cfg.robot.hfov_deg), env.width(), env.height());
