@@ -27,7 +27,7 @@ topoplan_test_suite(models LIBS topoplan_runtime
 topoplan_test_suite(map LIBS topoplan_runtime
   SOURCES symbolic_planners_test.cpp topo_map_test.cpp)
 topoplan_test_suite(nav LIBS topoplan_runtime
-  SOURCES demo_test.cpp navigator_test.cpp)
+  SOURCES navigator_test.cpp)
 # the navigator's tests also drive the simulator's robot when the simulator is built
 if(TOPOPLAN_BUILD_OFFLINE)
   target_link_libraries(test_nav PRIVATE topoplan_sim)
@@ -40,13 +40,15 @@ if(TOPOPLAN_BUILD_OFFLINE)
   topoplan_test_suite(dataio LIBS topoplan_data
     SOURCES graph_test.cpp safetensors_test.cpp)
   topoplan_test_suite(sim LIBS topoplan_sim
-    SOURCES apartment_test.cpp detmath_test.cpp env_test.cpp floorplan_test.cpp ground_truth_test.cpp png_io_test.cpp renderer_test.cpp robot_test.cpp world_test.cpp)
+    SOURCES agents_test.cpp apartment_test.cpp detmath_test.cpp edge_noise_test.cpp env_test.cpp explore_test.cpp
+            floorplan_test.cpp ground_truth_test.cpp nav_episode_test.cpp nav_world_test.cpp png_io_test.cpp
+            renderer_test.cpp robot_test.cpp world_test.cpp)
   topoplan_test_suite(viz LIBS topoplan_viz
-    SOURCES draw_test.cpp)
+    SOURCES draw_test.cpp episode_draw_test.cpp)
   topoplan_test_suite(train LIBS topoplan_train
     SOURCES autograd_test.cpp optim_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
   topoplan_test_suite(cli LIBS topoplan_data
-    SOURCES cli_helpers.cpp examples_cli_test.cpp plan_cli_test.cpp weights_cli_test.cpp)
+    SOURCES cli_helpers.cpp demo_cli_test.cpp examples_cli_test.cpp plan_cli_test.cpp weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)
 endif()
 # the set-up: the dependency check fails when the install list lacks a package the build uses

@@ -115,9 +115,9 @@ NavSummary summarize(const std::vector<NavEpisodeResult>& results);
 
 // What pictures need of an episode.
 struct NavRecording {
-  std::vector<Pose2> trajectory;  // the start and the pose after every action
+  std::vector<Pose2> trajectory;  // the start and the pose after every action driven (not the final STOP)
   std::vector<int> planned;       // the first plan's path
-  std::vector<int> waypoints;     // per action
+  std::vector<int> waypoints;     // per action driven
 };
 
 // Runs one episode; `seed` seeds the neural planner's sampling. `recording` is nullable.

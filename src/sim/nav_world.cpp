@@ -10,11 +10,17 @@ namespace tp::sim {
 
 Status make_nav_world(const WorldSource& source, uint64_t seed, const RobotSpec& robot, NavWorld* out,
                       ErrorDetail* detail) {
-  NavWorld w;
+  World world;
   if (source.floorplan.empty())
-    TP_RETURN_IF_ERROR(generate_apartment(source.apartment, seed, &w.world, detail));
+    TP_RETURN_IF_ERROR(generate_apartment(source.apartment, seed, &world, detail));
   else
-    TP_RETURN_IF_ERROR(load_floorplan(source.floorplan, source.m_per_px, seed, &w.world, detail));
+    TP_RETURN_IF_ERROR(load_floorplan(source.floorplan, source.m_per_px, seed, &world, detail));
+  return make_nav_world(std::move(world), seed, robot, out, detail);
+}
+
+Status make_nav_world(World world, uint64_t seed, const RobotSpec& robot, NavWorld* out, ErrorDetail* detail) {
+  NavWorld w;
+  w.world = std::move(world);
   w.robot = robot;
   const Grid& g = w.world.grid;
   inflate(g, robot.radius, &w.blocked);
@@ -24,9 +30,8 @@ Status make_nav_world(const WorldSource& source, uint64_t seed, const RobotSpec&
   for (std::size_t k = 0; k < w.blocked.size(); ++k)
     if (!w.blocked[k]) free_cells.push_back(int(k));
   if (free_cells.empty())
-    return fail(detail, TP_ERR_INVALID_ARGUMENT, "world %llu%s%s: no cell fits a robot of radius %g m",
-                (unsigned long long)seed, source.floorplan.empty() ? "" : " of ", source.floorplan.c_str(),
-                double(robot.radius));
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "world %llu: no cell fits a robot of radius %g m",
+                (unsigned long long)seed, double(robot.radius));
   // the largest region reachable from a few random cells (one that holds half the free cells
   // is the largest)
   Rng rng(seed ^ 0x5eedULL);

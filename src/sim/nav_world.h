@@ -46,6 +46,8 @@ struct NavWorld {
 // on success.
 Status make_nav_world(const WorldSource& source, uint64_t seed, const RobotSpec& robot, NavWorld* out,
                       ErrorDetail* detail);
+// The same for a world at hand (the seed picks the region's search).
+Status make_nav_world(World world, uint64_t seed, const RobotSpec& robot, NavWorld* out, ErrorDetail* detail);
 
 // True when the robot can drive the straight segment: its centre stays in free configuration
 // space, sampled every 2.5 cm.

@@ -11,9 +11,10 @@
 
 namespace tp::testing {
 
-CommandResult run_program(const std::string& program, const std::string& args) {
+CommandResult run_program(const std::string& program, const std::string& args, const std::string& cwd) {
   const std::string err_file = temp_path("cli_stderr_" + std::to_string(::getpid()) + ".txt");
-  const std::string cmd = std::string(TOPOPLAN_BIN_DIR) + "/" + program + " " + args + " 2>" + err_file;
+  const std::string cmd = (cwd.empty() ? "" : "cd '" + cwd + "' && ") + std::string(TOPOPLAN_BIN_DIR) + "/" + program +
+                          " " + args + " 2>" + err_file;
   CommandResult r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (p == nullptr) return r;

@@ -11,9 +11,12 @@ struct CommandResult {
   std::string errors;
 };
 
-// Runs `<bin dir>/<program> <args>` through the shell; args are passed verbatim.
-CommandResult run_program(const std::string& program, const std::string& args);
-inline CommandResult run_topoplan(const std::string& args) { return run_program("topoplan", args); }
+// Runs `<bin dir>/<program> <args>` through the shell; args are passed verbatim. With `cwd`, in
+// that directory.
+CommandResult run_program(const std::string& program, const std::string& args, const std::string& cwd = "");
+inline CommandResult run_topoplan(const std::string& args, const std::string& cwd = "") {
+  return run_program("topoplan", args, cwd);
+}
 std::string temp_path(const std::string& name);
 std::string source_path(const std::string& relative);
 

@@ -161,5 +161,11 @@ TEST(BatchEnv, MatchesSequentialEnvsWithAutoReset) {
   EXPECT_EQ(bad.init(c, 0, 1, 1, &e), TP_ERR_INVALID_ARGUMENT);
 }
 
+TEST(Env, SplIsOneDefinition) {
+  EXPECT_EQ(spl(false, 3.0f, 3.0f), 0.0f);
+  EXPECT_EQ(spl(true, 3.0f, 6.0f), 0.5f);
+  EXPECT_EQ(spl(true, 3.0f, 2.0f), 1.0f);  // driven less than the geodesic (cell rounding): capped at 1
+}
+
 }  // namespace
 }  // namespace tp::sim

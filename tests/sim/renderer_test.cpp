@@ -246,5 +246,19 @@ TEST(Renderer, RejectsBadCamera) {
   EXPECT_EQ(r.configure(c, &e), TP_ERR_INVALID_ARGUMENT);
 }
 
+TEST(Renderer, PackedObservationIsChwRgbThenDepth) {
+  World w;
+  ASSERT_EQ(generate_apartment(ApartmentParams(), 3, &w, nullptr), TP_OK);
+  Renderer r = make_renderer(32, 24);
+  r.render(w, w.grid.center_x(w.grid.width / 2), w.grid.center_y(w.grid.height / 2), 0.7f);
+  const int hw = 32 * 24;
+  std::vector<float> obs(std::size_t(4) * hw, -1.0f);
+  r.pack_observation(obs.data());
+  for (int k = 0; k < hw; ++k) {
+    for (int ch = 0; ch < 3; ++ch) ASSERT_NEAR(obs[std::size_t(ch * hw + k)], float(r.rgb()[3 * k + ch]) / 255.0f, 1e-7f);
+    ASSERT_EQ(obs[std::size_t(3 * hw + k)], r.depth()[k]);
+  }
+}
+
 }  // namespace
 }  // namespace tp::sim

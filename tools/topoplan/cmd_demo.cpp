@@ -34,12 +34,13 @@ constexpr const char* kUsage =
     "                     [--episodes E] [--planner P] [--weights F.tpw] [--sample] [--lambda L] [--threshold T]\n"
     "                     [--nodes N] [--explore-steps K] [--noise SIGMA] [--replan-steps M] [--max-steps S]\n"
     "                     [--controller pursuit|policy] [--policy F.tpw] [--paper-replan] [--nearest-any]\n"
-    "                     [--out DIR] [--no-gif] [--graphs DIR] [--json]\n"
+    "                     [--min-hops H] [--min-geodesic G] [--out DIR] [--no-gif] [--graphs DIR] [--json]\n"
     "  W worlds, world w seeded S+w: generated apartments, or the floor plans given (world w is plan\n"
     "  w mod count; W defaults to the count). Each is explored by a frontier walk of K (1200) steps\n"
     "  that drops a node every metre into a TopoMap of N nodes (eq. 7 replacement), with edges\n"
     "  scored by the structured noise model of docs/navigation.md; then E episodes: the target is a\n"
-    "  map node (the place an image goal shows) >= 2 hops from the start on the ground-truth graph;\n"
+    "  map node (the place an image goal shows) >= H (2) hops from the start on the ground-truth graph\n"
+    "  and >= G (2) m of driving away (small floor plans may need less);\n"
     "  the Navigator re-plans every M steps (default 10) and the pursuit controller (the stand-in\n"
     "  for the learned local policy) drives; success = STOP within 0.2 m (geodesic) of the target\n"
     "  place within S (500) steps; SPL on geodesic distance.\n"
@@ -100,7 +101,7 @@ int run_demo(const std::vector<std::string>& args) {
   if (a.has("help")) return std::printf("%s", kUsage), 0;
   std::vector<std::string> known = {"seed", "worlds", "floorplan", "m-per-px", "episodes", "planner", "weights",
                                     "lambda", "threshold", "nodes", "explore-steps", "noise", "replan-steps",
-                                    "controller", "policy", "max-steps", "out", "graphs"};
+                                    "controller", "policy", "max-steps", "out", "graphs", "min-hops", "min-geodesic"};
   known.insert(known.end(), flags.begin(), flags.end());
   const auto unknown = a.unknown(known);
   if (!unknown.empty()) return usage_error("demo", "unknown option --" + unknown[0] + "\n" + kUsage);
@@ -113,6 +114,8 @@ int run_demo(const std::vector<std::string>& args) {
   source.m_per_px = float(a.get_double("m-per-px", source.m_per_px));
   const int worlds = int(a.get_int("worlds", floorplans.empty() ? 1 : int64_t(floorplans.size())));
   es.count = int(a.get_int("episodes", 10));
+  es.min_hops = int(a.get_int("min-hops", es.min_hops));
+  es.min_geodesic = float(a.get_double("min-geodesic", es.min_geodesic));
   mo.capacity = int(a.get_int("nodes", mo.capacity));
   mo.steps = int(a.get_int("explore-steps", mo.steps));
   mo.noise = float(a.get_double("noise", mo.noise));
@@ -128,6 +131,7 @@ int run_demo(const std::vector<std::string>& args) {
   if (!a.ok()) return usage_error("demo", a.error());
   if (worlds < 1 || worlds > 1000) return usage_error("demo", "--worlds must be in 1..1000");
   if (es.count < 1 || es.count > 10000) return usage_error("demo", "--episodes must be in 1..10000");
+  if (es.min_hops < 1 || !(es.min_geodesic >= 0)) return usage_error("demo", "--min-hops must be >= 1, --min-geodesic >= 0");
   if (mo.capacity < 2 || mo.capacity > 256) return usage_error("demo", "--nodes must be in 2..256");
   if (mo.steps < 10) return usage_error("demo", "--explore-steps must be >= 10");
   if (!(mo.noise >= 0 && mo.noise <= 1)) return usage_error("demo", "--noise must be in [0, 1]");
@@ -189,7 +193,7 @@ int run_demo(const std::vector<std::string>& args) {
   // every floor plan loads before anything is written
   for (const std::string& f : floorplans) {
     sim::World w;
-    if (sim::load_floorplan(f, source.m_per_px, seed, &w, &e) != TP_OK) return failure("demo", e.text);
+    if (sim::load_floorplan(f, source.m_per_px, seed, &w, &e) != TP_OK) return failure("demo", f + ": " + e.text);
   }
   if (!make_dirs(out)) return failure("demo", "cannot create " + out);
   if (!graphs.empty() && !make_dirs(graphs)) return failure("demo", "cannot create " + graphs);
@@ -213,7 +217,8 @@ int run_demo(const std::vector<std::string>& args) {
     if (!floorplans.empty()) source.floorplan = floorplans[std::size_t(w) % floorplans.size()];
     sim::NavWorld world;
     sim::BuiltMap m;
-    if (sim::make_nav_world(source, wseed, sim::RobotSpec(), &world, &e) != TP_OK) return failure("demo", e.text);
+    if (sim::make_nav_world(source, wseed, sim::RobotSpec(), &world, &e) != TP_OK)
+      return failure("demo", (source.floorplan.empty() ? "" : source.floorplan + ": ") + e.text);
     sim::FrontierExplorer explorer(world);
     if (sim::build_map(world, explorer, mo, wseed, nullptr, &m, &e) != TP_OK) return failure("demo", std::string("map: ") + e.text);
     const std::vector<sim::NavEpisode> eps = sim::sample_nav_episodes(world, m, es, wseed);
@@ -233,6 +238,9 @@ int run_demo(const std::vector<std::string>& args) {
       std::printf("world %d (seed %llu%s%s): %d nodes kept of %d dropped, %d true edges, %d with E > 0.5, coverage %.0f%%, "
                   "%zu episodes\n", w, (unsigned long long)wseed, source.floorplan.empty() ? "" : ", ",
                   source.floorplan.c_str(), graph.n, m.candidates, true_edges, noisy_edges, 100.0 * double(m.coverage), eps.size());
+    if (int(eps.size()) < es.count)
+      std::fprintf(stderr, "topoplan demo: world %d: %zu of %d episodes (no more start-target pairs >= %d hops and >= %g m "
+                   "apart; see --min-hops, --min-geodesic)\n", w, eps.size(), es.count, es.min_hops, double(es.min_geodesic));
     for (std::size_t r = 0; r < runs.size(); ++r) {
       for (std::size_t k = 0; k < eps.size(); ++k) {
         sim::NavEpisodeResult res;
