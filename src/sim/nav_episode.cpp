@@ -116,16 +116,10 @@ Status run_nav_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, con
   if (agent.controller != nullptr && agent.renderer == nullptr)
     return fail(e, TP_ERR_NULL_ARGUMENT, "episode: a learned controller needs a renderer for its observations");
   const TopoMap& map = run.on_truth ? *m.truth : *m.noisy;
-  NavigatorOptions no;
+  NavigatorOptions no = o.navigator;
   no.planner = run.planner;
-  no.lambda = o.lambda;
-  no.threshold = o.threshold;
-  no.replan_steps = o.replan_steps;
-  no.max_steps = o.max_steps;
-  no.success_radius = 0.15f;  // on the pose: inside the evaluation's 0.2 m
   no.sample = run.sample;
   no.seed = seed;
-  no.keep_waypoint = o.keep_waypoint;
   std::unique_ptr<Navigator> nav;
   TP_RETURN_IF_ERROR(Navigator::create(map, no, agent.planner, agent.planner_state, &nav, e));
   PursuitOptions po;

@@ -65,11 +65,19 @@ Status nav_runs(const std::string& planner, bool sample, const PlannerGnn* model
                 ErrorDetail* detail);
 
 struct NavRunOptions {
-  float lambda = 16.0f, threshold = 0.6f;
-  int replan_steps = 10, max_steps = 500;
+  // the Navigator's options; planner, sample and seed come from the run and the episode. The
+  // demo's defaults: lambda and threshold chosen on validation worlds (docs/navigation.md),
+  // keep_waypoint on, STOP 0.15 m from the target node (inside the evaluation's 0.2 m)
+  NavigatorOptions navigator = [] {
+    NavigatorOptions o;
+    o.lambda = 16.0f;
+    o.threshold = 0.6f;
+    o.keep_waypoint = true;
+    o.success_radius = 0.15f;
+    return o;
+  }();
   float success_radius = 0.2f;  // evaluation, geodesic
   bool node_filter = true;      // localize to the nearest node drivable straight (else any node)
-  bool keep_waypoint = true;    // NavigatorOptions::keep_waypoint
   FILE* trace = nullptr;        // nullable: one line per step (pose, nodes, action)
 };
 

@@ -22,13 +22,17 @@ void mapped(uint64_t seed, Mapped* m) {
   ASSERT_EQ(build_map(m->world, ex, o, seed, nullptr, &m->map, &e), TP_OK) << e.text;
 }
 
+std::vector<NavEpisode> episodes(Mapped& m, int count, uint64_t seed) {
+  EpisodeSampling s;
+  s.count = count;
+  return sample_nav_episodes(m.world, m.map, s, seed);
+}
+
 TEST(NavEpisode, SampledEpisodesMeetTheProtocol) {
   Mapped m;
   mapped(1, &m);
-  EpisodeSampling s;
-  s.count = 8;
-  const std::vector<NavEpisode> a = sample_nav_episodes(m.world, m.map, s, 1);
-  const std::vector<NavEpisode> b = sample_nav_episodes(m.world, m.map, s, 1);
+  const EpisodeSampling s;
+  const std::vector<NavEpisode> a = episodes(m, 8, 1), b = episodes(m, 8, 1);
   ASSERT_EQ(a.size(), 8u);
   ASSERT_EQ(b.size(), a.size());
   for (std::size_t k = 0; k < a.size(); ++k) {
@@ -50,9 +54,7 @@ TEST(NavEpisode, SampledEpisodesMeetTheProtocol) {
 TEST(NavEpisode, OracleArrivesAndSplFollowsItsDefinition) {
   Mapped m;
   mapped(2, &m);
-  EpisodeSampling s;
-  s.count = 4;
-  const std::vector<NavEpisode> eps = sample_nav_episodes(m.world, m.map, s, 2);
+  const std::vector<NavEpisode> eps = episodes(m, 4, 2);
   ASSERT_FALSE(eps.empty());
   std::vector<NavRun> runs;
   ASSERT_EQ(nav_runs("oracle", false, nullptr, &runs, nullptr), TP_OK);

@@ -80,11 +80,8 @@ std::string find_shipped_weights(std::vector<std::string>* tried) {
 
 std::vector<std::string> split_list(const std::string& s) {
   std::vector<std::string> out;
-  for (std::size_t at = 0; at <= s.size();) {
-    const std::size_t comma = std::min(s.find(',', at), s.size());
-    if (comma > at) out.push_back(s.substr(at, comma - at));
-    at = comma + 1;
-  }
+  for (std::size_t at = 0, comma; at <= s.size(); at = comma + 1)
+    if ((comma = std::min(s.find(',', at), s.size())) > at) out.push_back(s.substr(at, comma - at));
   return out;
 }
 
@@ -119,12 +116,13 @@ int run_demo(const std::vector<std::string>& args) {
   mo.capacity = int(a.get_int("nodes", mo.capacity));
   mo.steps = int(a.get_int("explore-steps", mo.steps));
   mo.noise = float(a.get_double("noise", mo.noise));
-  no.lambda = float(a.get_double("lambda", no.lambda));
-  no.threshold = float(a.get_double("threshold", no.threshold));
-  no.replan_steps = int(a.get_int("replan-steps", no.replan_steps));
-  no.max_steps = int(a.get_int("max-steps", no.max_steps));
+  NavigatorOptions& nav = no.navigator;
+  nav.lambda = float(a.get_double("lambda", nav.lambda));
+  nav.threshold = float(a.get_double("threshold", nav.threshold));
+  nav.replan_steps = int(a.get_int("replan-steps", nav.replan_steps));
+  nav.max_steps = int(a.get_int("max-steps", nav.max_steps));
+  nav.keep_waypoint = !a.has("paper-replan");
   no.node_filter = !a.has("nearest-any");
-  no.keep_waypoint = !a.has("paper-replan");
   if (std::getenv("TOPOPLAN_DEMO_TRACE")) no.trace = stderr;
   const std::string out = a.get("out", "build/demo"), graphs = a.get("graphs");
   const bool json = a.has("json"), gif = !a.has("no-gif");
@@ -135,9 +133,9 @@ int run_demo(const std::vector<std::string>& args) {
   if (mo.capacity < 2 || mo.capacity > 256) return usage_error("demo", "--nodes must be in 2..256");
   if (mo.steps < 10) return usage_error("demo", "--explore-steps must be >= 10");
   if (!(mo.noise >= 0 && mo.noise <= 1)) return usage_error("demo", "--noise must be in [0, 1]");
-  if (!(no.lambda >= 0 && std::isfinite(no.lambda))) return usage_error("demo", "--lambda must be >= 0");
-  if (!(no.threshold >= 0 && no.threshold <= 1)) return usage_error("demo", "--threshold must be in [0, 1]");
-  if (no.replan_steps < 1 || no.max_steps < 1) return usage_error("demo", "--replan-steps and --max-steps must be >= 1");
+  if (!(nav.lambda >= 0 && std::isfinite(nav.lambda))) return usage_error("demo", "--lambda must be >= 0");
+  if (!(nav.threshold >= 0 && nav.threshold <= 1)) return usage_error("demo", "--threshold must be in [0, 1]");
+  if (nav.replan_steps < 1 || nav.max_steps < 1) return usage_error("demo", "--replan-steps and --max-steps must be >= 1");
   if (!(source.m_per_px > 0 && std::isfinite(source.m_per_px))) return usage_error("demo", "--m-per-px must be > 0");
   if (a.has("floorplan") && floorplans.empty()) return usage_error("demo", "--floorplan needs a file");
 
@@ -195,8 +193,8 @@ int run_demo(const std::vector<std::string>& args) {
     sim::World w;
     if (sim::load_floorplan(f, source.m_per_px, seed, &w, &e) != TP_OK) return failure("demo", f + ": " + e.text);
   }
-  if (!make_dirs(out)) return failure("demo", "cannot create " + out);
-  if (!graphs.empty() && !make_dirs(graphs)) return failure("demo", "cannot create " + graphs);
+  for (const std::string& dir : {out, graphs})
+    if (!dir.empty() && !make_dirs(dir)) return failure("demo", "cannot create " + dir);
   if (!json) {
     if (model)
       std::printf("neural planner: %s (N = %d, input %s)\n", weights.c_str(), model->config().N,
@@ -215,7 +213,7 @@ int run_demo(const std::vector<std::string>& args) {
   for (int w = 0; w < worlds; ++w) {
     const uint64_t wseed = seed + uint64_t(w);
     if (!floorplans.empty()) source.floorplan = floorplans[std::size_t(w) % floorplans.size()];
-    sim::NavWorld world;
+    sim::NavWorld world;  // the world, its map built from exploration, its episodes
     sim::BuiltMap m;
     if (sim::make_nav_world(source, wseed, sim::RobotSpec(), &world, &e) != TP_OK)
       return failure("demo", (source.floorplan.empty() ? "" : source.floorplan + ": ") + e.text);
@@ -289,8 +287,8 @@ int run_demo(const std::vector<std::string>& args) {
   }
   if (json) {
     const nlohmann::json j = {{"seed", seed}, {"controller", controller}, {"weights", model ? weights : std::string()},
-                              {"lambda", no.lambda}, {"threshold", no.threshold}, {"replan_steps", no.replan_steps},
-                              {"max_steps", no.max_steps}, {"noise", mo.noise}, {"worlds", jworlds},
+                              {"lambda", nav.lambda}, {"threshold", nav.threshold}, {"replan_steps", nav.replan_steps},
+                              {"max_steps", nav.max_steps}, {"noise", mo.noise}, {"worlds", jworlds},
                               {"planners", jruns}, {"files", written}};
     std::printf("%s\n", j.dump(2).c_str());
   } else {
