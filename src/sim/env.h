@@ -1,7 +1,7 @@
 // Episodes and environments. One Env = one world + one robot + one episode at a time; every
 // random choice comes from the env's seed, so (seed, actions) replays exactly.
 //
-// Tasks (the paper's, DESIGN.md):
+// Tasks (the paper's sections 3-4 and its hyper-parameter table):
 //  - point-goal: goal sampled with geodesic distance in [goal_min, goal_max] (5 m) from the start;
 //    reward = decrease of geodesic distance - 0.01 per step, +10 when STOP is called within
 //    success_radius (0.2 m, geodesic); the episode ends on STOP or after max_steps (500);
@@ -53,6 +53,11 @@ struct StepResult {
   float reward = 0.0f;
   bool done = false, success = false, collided = false;
 };
+
+// SPL of one episode (success weighted by path length, the paper's metric): l / max(l, p) on
+// success, else 0, with l the geodesic shortest path length and p the length driven. The one
+// definition, for the environments and the navigation episodes (sim/nav_episode.h).
+float spl(bool success, float shortest, float travelled);
 
 struct EpisodeStats {
   int steps = 0;

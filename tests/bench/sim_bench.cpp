@@ -4,6 +4,7 @@
 //   build/bin/bench_sim --benchmark_counters_tabular=true
 #include <benchmark/benchmark.h>
 
+#include "sim/agents.h"
 #include "sim/apartment.h"
 #include "sim/env.h"
 #include "sim/ground_truth.h"
@@ -12,11 +13,8 @@
 namespace {
 
 using namespace tp::sim;
+using tp::Action;
 
-Action random_action(tp::Rng& rng) {
-  const uint32_t r = rng.below(10);
-  return r < 6 ? Action::kForward : r < 8 ? Action::kTurnLeft : Action::kTurnRight;
-}
 
 void BM_RenderAndStep(benchmark::State& state) {
   EnvConfig c;
