@@ -60,6 +60,7 @@ message(STATUS "topoplan: arch flags '${TOPOPLAN_ARCH_FLAGS}'; offline side (sim
 # ---- runtime: core, nn, models, map, nav, capi (Eigen only; oneDNN optional) -------------------
 add_library(topoplan_runtime STATIC
   src/core/arena.cpp src/core/crc32.cpp src/core/rng.cpp src/core/status.cpp src/core/tpw.cpp
+  src/core/worker_pool.cpp
   src/nn/gemm.cpp src/nn/gemm_avx512.cpp src/nn/gru_avx512.cpp src/nn/kernels.cpp
   src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
   src/models/model_spec.cpp src/models/planner_gnn.cpp src/models/policy.cpp
@@ -108,7 +109,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   add_library(topoplan_train STATIC
     src/train/autograd.cpp src/train/optim.cpp src/train/planner_export.cpp src/train/planner_metrics.cpp
     src/train/planner_train.cpp src/train/planner_trainer.cpp src/train/plot.cpp
-    src/train/synthetic_graphs.cpp src/train/thread_pool.cpp)
+    src/train/synthetic_graphs.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_link_libraries(topoplan_train PUBLIC topoplan_data PRIVATE ${OpenCV_LIBS})
   # OpenCV only for the PNG training curves (src/train/plot.cpp)

@@ -19,11 +19,11 @@ function(topoplan_test_suite module)
 endfunction()
 
 topoplan_test_suite(core LIBS topoplan_runtime
-  SOURCES arena_test.cpp rng_test.cpp tpw_test.cpp)
+  SOURCES arena_test.cpp rng_test.cpp tpw_test.cpp worker_pool_test.cpp)
 topoplan_test_suite(nn LIBS topoplan_runtime
   SOURCES gemm_test.cpp kernels_test.cpp)
 topoplan_test_suite(models LIBS topoplan_runtime
-  SOURCES golden_test.cpp link_classifier_test.cpp model_init_test.cpp model_spec_test.cpp planner_gnn_test.cpp policy_test.cpp)
+  SOURCES golden_test.cpp link_classifier_test.cpp model_init_test.cpp model_spec_test.cpp model_tables_test.cpp planner_gnn_test.cpp policy_test.cpp)
 topoplan_test_suite(map LIBS topoplan_runtime
   SOURCES symbolic_planners_test.cpp topo_map_test.cpp)
 topoplan_test_suite(nav LIBS topoplan_runtime

@@ -28,6 +28,21 @@ double conv_stack_flops(const ConvStackShape& shape) {
   return f + 2.0 * shape.flat * shape.out;
 }
 
+std::vector<TensorSlot> conv_stack_slots(const std::string& prefix, const ConvStackShape& shape,
+                                         const float** conv_w, const float** conv_b, MatView* fc,
+                                         const float** fc_b) {
+  std::vector<TensorSlot> slots;
+  for (int l = 0; l < 3; ++l) {
+    const Conv2dShape& c = shape.conv[l];
+    const std::string name = prefix + "conv" + std::to_string(l + 1);
+    slots.push_back({name + ".weight", {c.out_c, c.in_c, c.kernel, c.kernel}, InitKind::Linear, &conv_w[l]});
+    slots.push_back({name + ".bias", {c.out_c}, InitKind::Bias, &conv_b[l]});
+  }
+  slots.push_back({prefix + "fc.weight", {shape.out, shape.flat}, InitKind::Linear, fc});
+  slots.push_back({prefix + "fc.bias", {shape.out}, InitKind::Bias, fc_b});
+  return slots;
+}
+
 namespace {
 
 std::size_t plane_floats(const Conv2dShape& c) { return std::size_t(c.out_c) * c.out_h() * c.out_w(); }

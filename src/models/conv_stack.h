@@ -4,9 +4,12 @@
 #pragma once
 
 #include <cstddef>
+#include <string>
+#include <vector>
 
 #include "topoplan/core/arena.h"
 #include "topoplan/core/mat_view.h"
+#include "topoplan/models/model_spec.h"
 #include "topoplan/nn/kernels.h"
 
 namespace tp::detail {
@@ -30,6 +33,12 @@ struct ConvStackWeights {
   MatView fc;
   const float* fc_b;
 };
+
+// The stack's tensors in file order, <prefix>conv1..3 then <prefix>fc (.weight, .bias each),
+// bound to conv_w[3], conv_b[3], fc and fc_b.
+std::vector<TensorSlot> conv_stack_slots(const std::string& prefix, const ConvStackShape& shape,
+                                         const float** conv_w, const float** conv_b, MatView* fc,
+                                         const float** fc_b);
 
 // Writes shape.out features; false if the arena is too small (nothing written then).
 bool conv_stack_forward(GemmContext& gemm, const ConvStackShape& shape, const ConvStackWeights& w,

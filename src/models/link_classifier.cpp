@@ -21,51 +21,32 @@ bool LinkConfig::named(const char* name, LinkConfig* out) { return named_config(
 
 int LinkConfig::conv_side() const { return detail::conv_stack_side(image); }
 
-Status LinkConfig::validate(ErrorDetail* detail) const {
-  auto bad = [&](const char* what, int v) {
-    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "link classifier %s = %d is out of range", what, v);
-  };
-  if (channels < 1 || channels > 16) return bad("channels", channels);
-  if (image < 36 || image > 512) return bad("image", image);  // 36: the smallest the convs take
-  if (K < 1 || K > 65536) return bad("K", K);
-  if (link_hidden < 1 || link_hidden > 65536) return bad("link_hidden", link_hidden);
-  return TP_OK;
+Status LinkConfig::validate(ErrorDetail* detail) const { return check_hparam_ranges(*this, detail); }
+
+namespace {
+
+// The link classifier's tensors in file order, each with the view of `w` it binds: the one list
+// behind spec() (validation, init) and LinkWeights::from_tensors.
+std::vector<TensorSlot> link_slots(const LinkConfig& c, LinkWeights* w) {
+  const int64_t K = c.K, L = c.link_hidden;
+  std::vector<TensorSlot> t = detail::conv_stack_slots(
+      "encoder.", detail::conv_stack_shape(c.channels, c.image, c.K), w->conv_w, w->conv_b, &w->fc, &w->fc_b);
+  t.push_back({"link.0.weight", {L, 2 * K + kRelativePoseDim}, InitKind::Linear, &w->link0});
+  t.push_back({"link.0.bias", {L}, InitKind::Bias, &w->link0_b});
+  t.push_back({"link.2.weight", {1, L}, InitKind::Linear, &w->link1});
+  t.push_back({"link.2.bias", {1}, InitKind::Bias, &w->link1_b});
+  return t;
 }
 
+}  // namespace
+
 ModelSpec LinkConfig::spec() const {
-  ModelSpec s;
-  s.kind = ModelKind::LinkClassifier;
-  s.hparams = {{"channels", channels}, {"image", image}, {"K", K}, {"link_hidden", link_hidden}};
-  const int64_t side = conv_side();
-  s.tensors = {{"encoder.conv1.weight", {32, channels, 8, 8}, InitKind::Linear},
-               {"encoder.conv1.bias", {32}, InitKind::Bias},
-               {"encoder.conv2.weight", {64, 32, 4, 4}, InitKind::Linear},
-               {"encoder.conv2.bias", {64}, InitKind::Bias},
-               {"encoder.conv3.weight", {64, 64, 3, 3}, InitKind::Linear},
-               {"encoder.conv3.bias", {64}, InitKind::Bias},
-               {"encoder.fc.weight", {K, 64 * side * side}, InitKind::Linear},
-               {"encoder.fc.bias", {K}, InitKind::Bias},
-               {"link.0.weight", {link_hidden, 2 * K + kRelativePoseDim}, InitKind::Linear},
-               {"link.0.bias", {link_hidden}, InitKind::Bias},
-               {"link.2.weight", {1, link_hidden}, InitKind::Linear},
-               {"link.2.bias", {1}, InitKind::Bias}};
-  return s;
+  LinkWeights unbound;
+  return {kKind, hparam_values(*this), slot_specs(link_slots(*this, &unbound))};
 }
 
 Status LinkConfig::from_file(const WeightFile& file, LinkConfig* out, ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output config");
-  if (file.kind() != ModelKind::LinkClassifier) {
-    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "the file holds a %s model, not a link classifier",
-                model_kind_name(file.kind()));
-  }
-  LinkConfig c;
-  TP_RETURN_IF_ERROR(read_hparam(file, "channels", 1, 16, &c.channels, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "image", 36, 512, &c.image, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "K", 1, 65536, &c.K, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "link_hidden", 1, 65536, &c.link_hidden, detail));
-  TP_RETURN_IF_ERROR(c.validate(detail));
-  *out = c;
-  return TP_OK;
+  return config_from_file(file, out, detail);
 }
 
 double LinkConfig::encoder_flops() const {
@@ -78,26 +59,13 @@ double LinkConfig::link_flops() const {
 
 Status LinkWeights::bind(const LinkConfig& config, const WeightFile& file, LinkWeights* out,
                          ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output weights");
-  TP_RETURN_IF_ERROR(config.validate(detail));
-  TP_RETURN_IF_ERROR(validate_tensors(config.spec(), file, detail));
-  auto t = [&](const char* name) { return file.find(name); };
+  return bind_weights(config, file, out, detail);
+}
+
+LinkWeights LinkWeights::from_tensors(const LinkConfig& config, FunctionRef<MatView(const char*)> matrix) {
   LinkWeights w;
-  const char* convs[3][2] = {{"encoder.conv1.weight", "encoder.conv1.bias"},
-                             {"encoder.conv2.weight", "encoder.conv2.bias"},
-                             {"encoder.conv3.weight", "encoder.conv3.bias"}};
-  for (int l = 0; l < 3; ++l) {
-    w.conv_w[l] = t(convs[l][0])->f32();
-    w.conv_b[l] = t(convs[l][1])->f32();
-  }
-  w.fc = t("encoder.fc.weight")->matrix();
-  w.fc_b = t("encoder.fc.bias")->f32();
-  w.link0 = t("link.0.weight")->matrix();
-  w.link0_b = t("link.0.bias")->f32();
-  w.link1 = t("link.2.weight")->matrix();
-  w.link1_b = t("link.2.bias")->f32();
-  *out = w;
-  return TP_OK;
+  bind_slots(link_slots(config, &w), matrix);
+  return w;
 }
 
 void relative_pose(const float pose_i[3], const float pose_j[3], float out[kRelativePoseDim]) {
@@ -113,13 +81,7 @@ void relative_pose(const float pose_i[3], const float pose_j[3], float out[kRela
 
 Status LinkClassifier::load(const WeightFile& file, std::unique_ptr<LinkClassifier>* out,
                             ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
-  LinkConfig config;
-  TP_RETURN_IF_ERROR(LinkConfig::from_file(file, &config, detail));
-  LinkWeights weights;
-  TP_RETURN_IF_ERROR(LinkWeights::bind(config, file, &weights, detail));
-  out->reset(new LinkClassifier(config, weights));
-  return TP_OK;
+  return load_model(file, out, detail);
 }
 
 std::size_t LinkClassifier::workspace_bytes() const {

@@ -1,4 +1,4 @@
-// ModelSpec: the tensor list of a model kind, checked against a weight file.
+// ModelSpec: the tensor list of a model kind, checked against a weight file; tensor slots.
 #include "topoplan/models/model_spec.h"
 
 #include <cinttypes>
@@ -84,6 +84,21 @@ Status read_hparam(const WeightFile& file, const char* key, int64_t lo, int64_t 
   }
   *out = int(value);
   return TP_OK;
+}
+
+std::vector<TensorSpec> slot_specs(const std::vector<TensorSlot>& slots) {
+  std::vector<TensorSpec> specs;
+  specs.reserve(slots.size());
+  for (const TensorSlot& s : slots) specs.push_back(s.spec);
+  return specs;
+}
+
+void bind_slots(const std::vector<TensorSlot>& slots, FunctionRef<MatView(const char* name)> matrix) {
+  for (const TensorSlot& s : slots) {
+    const MatView m = matrix(s.spec.name.c_str());
+    if (s.matrix != nullptr) *s.matrix = m;
+    if (s.data != nullptr) *s.data = m.data;
+  }
 }
 
 }  // namespace tp

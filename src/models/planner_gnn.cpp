@@ -3,18 +3,12 @@
 #include "topoplan/models/planner_gnn.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <condition_variable>
 #include <cstring>
-#include <mutex>
 #include <string>
-#include <thread>
 #include <vector>
 
-#if defined(__x86_64__) || defined(_M_X64)
-#include <immintrin.h>
-#endif
+#include "topoplan/core/worker_pool.h"
 
 namespace tp {
 
@@ -39,18 +33,10 @@ int PlannerConfig::input_dim() const {
 }
 
 Status PlannerConfig::validate(ErrorDetail* detail) const {
-  auto bad = [&](const char* what, int v) {
-    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "planner %s = %d is out of range", what, v);
-  };
-  if (N < 1 || N > 1024) return bad("N", N);
-  if (use_visual ? (K < 1 || K > 65536) : (K < 0 || K > 65536)) return bad("K", K);
-  if (M < 1 || M > 8192) return bad("M", M);
-  if (H < 1 || H > 8192) return bad("H", H);
-  if (R < 1 || R > 8192) return bad("R", R);
-  if (gru_layers < 1 || gru_layers > 4) return bad("gru_layers", gru_layers);
-  if (steps < 1 || steps > 64) return bad("steps", steps);
-  const int agg = int(aggregation);
-  if (agg < 0 || agg > 2) return bad("aggregation", agg);
+  TP_RETURN_IF_ERROR(check_hparam_ranges(*this, detail));
+  if (use_visual && K < 1) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "planner K = %d is out of range", K);
+  }
   if (aggregation != Aggregation::Gru && H != M) {
     return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
                 "planner aggregation by sum/mean needs H = M (H = %d, M = %d)", H, M);
@@ -58,72 +44,45 @@ Status PlannerConfig::validate(ErrorDetail* detail) const {
   return TP_OK;
 }
 
-ModelSpec PlannerConfig::spec() const {
-  ModelSpec s;
-  s.kind = ModelKind::Planner;
-  s.hparams = {{"N", N},
-               {"K", K},
-               {"M", M},
-               {"H", H},
-               {"gru_layers", gru_layers},
-               {"R", R},
-               {"steps", steps},
-               {"use_visual", use_visual ? 1 : 0},
-               {"input_probs", input_probabilities ? 1 : 0},
-               {"input_adj", input_adjacency ? 1 : 0},
-               {"carry_hidden", carry_hidden ? 1 : 0},
-               {"aggregation", int(aggregation)}};
-  const int64_t F2 = 2 * int64_t(node_dim());
-  s.tensors.push_back({"msg_w1.weight", {M, F2}, InitKind::Linear});
-  s.tensors.push_back({"msg_w1.bias", {M}, InitKind::Bias});
-  s.tensors.push_back({"msg_w2.weight", {M, F2}, InitKind::Linear});
-  s.tensors.push_back({"msg_w2.bias", {M}, InitKind::Bias});
-  if (aggregation == Aggregation::Gru) {
-    for (int l = 0; l < gru_layers; ++l) {
+namespace {
+
+// The planner's tensors in file order, each with the view of `w` it binds: the one list behind
+// spec() (validation, init, the trainer's layout and export) and PlannerWeights::from_tensors.
+std::vector<TensorSlot> planner_slots(const PlannerConfig& c, PlannerWeights* w) {
+  const int64_t F2 = 2 * int64_t(c.node_dim()), M = c.M, H = c.H, R = c.R, N = c.N;
+  std::vector<TensorSlot> t;
+  t.push_back({"msg_w1.weight", {M, F2}, InitKind::Linear, &w->msg_w1});
+  t.push_back({"msg_w1.bias", {M}, InitKind::Bias, &w->msg_b1});
+  t.push_back({"msg_w2.weight", {M, F2}, InitKind::Linear, &w->msg_w2});
+  t.push_back({"msg_w2.bias", {M}, InitKind::Bias, &w->msg_b2});
+  if (c.aggregation == Aggregation::Gru) {
+    for (int l = 0; l < std::min(c.gru_layers, kPlannerMaxGruLayers); ++l) {
       const std::string suffix = "_l" + std::to_string(l);
-      s.tensors.push_back({"gru.weight_ih" + suffix, {3 * H, l == 0 ? M : H}, InitKind::GruInput});
-      s.tensors.push_back({"gru.weight_hh" + suffix, {3 * H, H}, InitKind::GruHidden});
-      s.tensors.push_back({"gru.bias_ih" + suffix, {3 * H}, InitKind::GruBias});
-      s.tensors.push_back({"gru.bias_hh" + suffix, {3 * H}, InitKind::GruBias});
+      GruLayerWeights& g = w->gru[l];
+      t.push_back({"gru.weight_ih" + suffix, {3 * H, l == 0 ? M : H}, InitKind::GruInput, &g.weight_ih});
+      t.push_back({"gru.weight_hh" + suffix, {3 * H, H}, InitKind::GruHidden, &g.weight_hh});
+      t.push_back({"gru.bias_ih" + suffix, {3 * H}, InitKind::GruBias, &g.bias_ih});
+      t.push_back({"gru.bias_hh" + suffix, {3 * H}, InitKind::GruBias, &g.bias_hh});
     }
   }
-  s.tensors.push_back({"mlp.0.weight", {R, H}, InitKind::Linear});
-  s.tensors.push_back({"mlp.0.bias", {R}, InitKind::Bias});
-  s.tensors.push_back({"mlp.2.weight", {R, R}, InitKind::Linear});
-  s.tensors.push_back({"mlp.2.bias", {R}, InitKind::Bias});
-  s.tensors.push_back({"head.weight", {N, R}, InitKind::Linear});
-  s.tensors.push_back({"head.bias", {N}, InitKind::Bias});
-  return s;
+  t.push_back({"mlp.0.weight", {R, H}, InitKind::Linear, &w->mlp0});
+  t.push_back({"mlp.0.bias", {R}, InitKind::Bias, &w->mlp0_b});
+  t.push_back({"mlp.2.weight", {R, R}, InitKind::Linear, &w->mlp2});
+  t.push_back({"mlp.2.bias", {R}, InitKind::Bias, &w->mlp2_b});
+  t.push_back({"head.weight", {N, R}, InitKind::Linear, &w->head});
+  t.push_back({"head.bias", {N}, InitKind::Bias, &w->head_b});
+  return t;
+}
+
+}  // namespace
+
+ModelSpec PlannerConfig::spec() const {
+  PlannerWeights unbound;
+  return {kKind, hparam_values(*this), slot_specs(planner_slots(*this, &unbound))};
 }
 
 Status PlannerConfig::from_file(const WeightFile& file, PlannerConfig* out, ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output config");
-  if (file.kind() != ModelKind::Planner) {
-    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "the file holds a %s model, not a planner",
-                model_kind_name(file.kind()));
-  }
-  PlannerConfig c;
-  int use_visual = 0, probs = 0, adj = 0, carry = 0, agg = 0;
-  TP_RETURN_IF_ERROR(read_hparam(file, "N", 1, 1024, &c.N, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "K", 0, 65536, &c.K, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "M", 1, 8192, &c.M, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "H", 1, 8192, &c.H, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "gru_layers", 1, 4, &c.gru_layers, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "R", 1, 8192, &c.R, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "steps", 1, 64, &c.steps, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "use_visual", 0, 1, &use_visual, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "input_probs", 0, 1, &probs, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "input_adj", 0, 1, &adj, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "carry_hidden", 0, 1, &carry, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "aggregation", 0, 2, &agg, detail));
-  c.use_visual = use_visual != 0;
-  c.input_probabilities = probs != 0;
-  c.input_adjacency = adj != 0;
-  c.carry_hidden = carry != 0;
-  c.aggregation = static_cast<Aggregation>(agg);
-  TP_RETURN_IF_ERROR(c.validate(detail));
-  *out = c;
-  return TP_OK;
+  return config_from_file(file, out, detail);
 }
 
 double PlannerConfig::flops(int n) const {
@@ -148,162 +107,18 @@ double PlannerConfig::flops(int n) const {
 
 Status PlannerWeights::bind(const PlannerConfig& config, const WeightFile& file, PlannerWeights* out,
                             ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output weights");
-  TP_RETURN_IF_ERROR(config.validate(detail));
-  TP_RETURN_IF_ERROR(validate_tensors(config.spec(), file, detail));
-  *out = from_tensors(config, [&](const char* name) { return file.find(name)->matrix(); });
-  return TP_OK;
+  return bind_weights(config, file, out, detail);
 }
 
 PlannerWeights PlannerWeights::from_tensors(const PlannerConfig& config, FunctionRef<MatView(const char*)> matrix) {
-  auto vec = [&](const char* name) { return matrix(name).data; };
   PlannerWeights w;
-  w.msg_w1 = matrix("msg_w1.weight");
-  w.msg_b1 = vec("msg_w1.bias");
-  w.msg_w2 = matrix("msg_w2.weight");
-  w.msg_b2 = vec("msg_w2.bias");
-  if (config.aggregation == Aggregation::Gru) {
-    for (int l = 0; l < config.gru_layers && l < 4; ++l) {
-      const std::string s = "_l" + std::to_string(l);
-      w.gru[l].weight_ih = matrix(("gru.weight_ih" + s).c_str());
-      w.gru[l].weight_hh = matrix(("gru.weight_hh" + s).c_str());
-      w.gru[l].bias_ih = vec(("gru.bias_ih" + s).c_str());
-      w.gru[l].bias_hh = vec(("gru.bias_hh" + s).c_str());
-    }
-  }
-  w.mlp0 = matrix("mlp.0.weight");
-  w.mlp0_b = vec("mlp.0.bias");
-  w.mlp2 = matrix("mlp.2.weight");
-  w.mlp2_b = vec("mlp.2.bias");
-  w.head = matrix("head.weight");
-  w.head_b = vec("head.bias");
+  bind_slots(planner_slots(config, &w), matrix);
   return w;
 }
 
 Status PlannerGnn::load(const WeightFile& file, std::unique_ptr<PlannerGnn>* out, ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
-  PlannerConfig config;
-  TP_RETURN_IF_ERROR(PlannerConfig::from_file(file, &config, detail));
-  PlannerWeights weights;
-  TP_RETURN_IF_ERROR(PlannerWeights::bind(config, file, &weights, detail));
-  out->reset(new PlannerGnn(config, weights));
-  return TP_OK;
+  return load_model(file, out, detail);
 }
-
-// ---- worker threads -------------------------------------------------------------------------
-
-namespace {
-
-inline void cpu_relax() {
-#if defined(__x86_64__) || defined(_M_X64)
-  _mm_pause();
-#endif
-}
-
-// Spins briefly, then yields: the waits inside a pass are short, but the machine may be shared.
-template <typename Done>
-void spin_wait(Done done) {
-  for (int i = 0; !done(); ++i) {
-    if (i < 4096) cpu_relax();
-    else std::this_thread::yield();
-  }
-}
-
-// Sense-reversing barrier for the threads of one pass.
-class SpinBarrier {
- public:
-  void reset(int total) {
-    total_ = total;
-    count_.store(0);
-  }
-  void wait() {
-    if (total_ <= 1) return;
-    const int phase = phase_.load(std::memory_order_acquire);
-    if (count_.fetch_add(1, std::memory_order_acq_rel) + 1 == total_) {
-      count_.store(0, std::memory_order_relaxed);
-      phase_.store(phase + 1, std::memory_order_release);
-    } else {
-      spin_wait([&] { return phase_.load(std::memory_order_acquire) != phase; });
-    }
-  }
-
- private:
-  int total_ = 1;
-  std::atomic<int> count_{0};
-  std::atomic<int> phase_{0};
-};
-
-// threads - 1 workers that sleep between passes; the calling thread is worker 0.
-class WorkerPool {
- public:
-  using Job = void (*)(void* context, int worker);
-
-  ~WorkerPool() { stop(); }
-
-  bool start(int threads, Job job, void* context) {
-    job_ = job;
-    context_ = context;
-    try {
-      for (int t = 1; t < threads; ++t) threads_.emplace_back([this, t] { loop(t); });
-    } catch (...) {
-      stop();
-      return false;
-    }
-    return true;
-  }
-
-  // Runs job(context, t) for every worker t and returns when all are done.
-  void run() {
-    if (threads_.empty()) {
-      job_(context_, 0);
-      return;
-    }
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      pending_.store(int(threads_.size()), std::memory_order_relaxed);
-      ++generation_;
-    }
-    wake_.notify_all();
-    job_(context_, 0);
-    spin_wait([&] { return pending_.load(std::memory_order_acquire) == 0; });
-  }
-
- private:
-  void loop(int t) {
-    uint64_t seen = 0;
-    for (;;) {
-      {
-        std::unique_lock<std::mutex> lock(mutex_);
-        wake_.wait(lock, [&] { return stopping_ || generation_ != seen; });
-        if (stopping_) return;
-        seen = generation_;
-      }
-      job_(context_, t);
-      pending_.fetch_sub(1, std::memory_order_acq_rel);
-    }
-  }
-
-  void stop() {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      stopping_ = true;
-    }
-    wake_.notify_all();
-    for (std::thread& t : threads_) t.join();
-    threads_.clear();
-  }
-
-  Job job_ = nullptr;
-  void* context_ = nullptr;
-  std::vector<std::thread> threads_;
-  std::mutex mutex_;
-  std::condition_variable wake_;
-  uint64_t generation_ = 0;
-  bool stopping_ = false;
-  std::atomic<int> pending_{0};
-};
-
-}  // namespace
 
 // ---- state ----------------------------------------------------------------------------------
 
@@ -435,7 +250,7 @@ Status PlannerState::make(const PlannerGnn& model, const ExecOptions& options, v
   }
   std::memset(memory, 0, state->arena_.used());
   s.barrier.reset(threads);
-  if (!s.pool.start(threads, planner_job, &s)) {
+  if (!s.pool.start(threads)) {
     return fail(detail, TP_ERR_OUT_OF_MEMORY, "could not start %d planner worker threads", threads - 1);
   }
   // warm-up: one pass with all N nodes and one with fewer, so that every product shape has its
@@ -611,6 +426,29 @@ bool all_finite(const float* p, std::size_t count) {
 
 }  // namespace
 
+void planner_node_inputs(const PlannerConfig& c, const PlannerInput& input, float* out, int ld) {
+  const int n = input.num_nodes, N = c.N;
+  float dmax = 0.0f;
+  for (std::size_t k = 0; k < std::size_t(n) * n; ++k) dmax = std::max(dmax, input.distances[k]);
+  const float dscale = dmax > 0.0f ? dmax : 1.0f;  // an all-zero block is left as is
+  for (int i = 0; i < n; ++i) {
+    float* row = out + std::size_t(i) * ld;
+    std::memset(row, 0, sizeof(float) * c.input_dim());
+    // row i of a matrix with `cols` columns into the next `width` columns (a null matrix: zeros)
+    auto block = [&](const float* m, int cols, int width) {
+      if (m != nullptr) std::memcpy(row, m + std::size_t(i) * cols, sizeof(float) * cols);
+      row += width;
+    };
+    if (c.use_visual) block(input.features, c.K, c.K);
+    if (c.input_probabilities) block(input.probabilities, n, N);
+    if (c.input_adjacency) block(input.adjacency, n, N);
+    *row++ = i == input.target ? 1.0f : 0.0f;
+    for (int j = 0; j < n; ++j) row[j] = input.distances[std::size_t(i) * n + j] / dscale;
+    row += N;
+    row[i] = 1.0f;
+  }
+}
+
 Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float* out_probs,
                            float* out_logits, ErrorDetail* detail) const {
   const PlannerConfig& c = config_;
@@ -636,12 +474,10 @@ Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float
   if (c.use_visual && !all_finite(input.features, std::size_t(n) * c.K)) {
     return fail(detail, TP_ERR_NOT_FINITE, "a feature is not finite");
   }
-  float dmax = 0.0f;
   for (std::size_t k = 0; k < nn; ++k) {
     const float d = input.distances[k];
     if (!std::isfinite(d)) return fail(detail, TP_ERR_NOT_FINITE, "distance %zu is not finite", k);
     if (d < 0.0f) return fail(detail, TP_ERR_INVALID_ARGUMENT, "distance %zu is negative", k);
-    dmax = std::max(dmax, d);
   }
   auto check_unit = [&](const float* p, const char* what) -> Status {
     for (std::size_t k = 0; k < nn; ++k) {
@@ -652,38 +488,20 @@ Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float
     return TP_OK;
   };
   if (c.input_probabilities) TP_RETURN_IF_ERROR(check_unit(input.probabilities, "edge probability"));
-  const bool adjacency = c.input_adjacency && input.adjacency != nullptr;
-  if (adjacency) TP_RETURN_IF_ERROR(check_unit(input.adjacency, "adjacency entry"));
+  if (c.input_adjacency && input.adjacency != nullptr) {
+    TP_RETURN_IF_ERROR(check_unit(input.adjacency, "adjacency entry"));
+  }
 
-  // x_i = [v, e, a, t, d, s]; rows >= n and columns >= n stay zero
+  // x, its padding rows >= n zero
   PlannerScratch& s = *state.scratch_;
   const int X = c.input_dim();
-  std::memset(s.x, 0, sizeof(float) * std::size_t(N) * X);
-  const float dscale = dmax > 0.0f ? dmax : 1.0f;
-  for (int i = 0; i < n; ++i) {
-    float* row = s.x + std::size_t(i) * X;
-    if (c.use_visual) {
-      std::memcpy(row, input.features + std::size_t(i) * c.K, sizeof(float) * c.K);
-      row += c.K;
-    }
-    if (c.input_probabilities) {
-      std::memcpy(row, input.probabilities + std::size_t(i) * n, sizeof(float) * n);
-      row += N;
-    }
-    if (c.input_adjacency) {
-      if (adjacency) std::memcpy(row, input.adjacency + std::size_t(i) * n, sizeof(float) * n);
-      row += N;
-    }
-    *row++ = i == input.target ? 1.0f : 0.0f;
-    for (int j = 0; j < n; ++j) row[j] = input.distances[std::size_t(i) * n + j] / dscale;
-    row += N;
-    row[i] = 1.0f;
-  }
+  planner_node_inputs(c, input, s.x, X);
+  std::memset(s.x + std::size_t(n) * X, 0, sizeof(float) * std::size_t(N - n) * X);
   s.model = this;
   s.n = n;
   s.out_probs = out_probs;
   s.out_logits = out_logits;
-  s.pool.run();
+  s.pool.run(planner_job, &s);
   return TP_OK;
 }
 

@@ -21,57 +21,36 @@ bool PolicyConfig::named(const char* name, PolicyConfig* out) { return named_con
 
 int PolicyConfig::conv_side() const { return detail::conv_stack_side(image); }
 
-Status PolicyConfig::validate(ErrorDetail* detail) const {
-  auto bad = [&](const char* what, int v) {
-    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "policy %s = %d is out of range", what, v);
-  };
-  if (channels < 1 || channels > 16) return bad("channels", channels);
-  if (image < 36 || image > 512) return bad("image", image);
-  if (fc < 1 || fc > 65536) return bad("fc", fc);
-  if (hidden < 1 || hidden > 65536) return bad("hidden", hidden);
-  if (goal_dim < 0 || goal_dim > 64) return bad("goal_dim", goal_dim);
-  return TP_OK;
+Status PolicyConfig::validate(ErrorDetail* detail) const { return check_hparam_ranges(*this, detail); }
+
+namespace {
+
+// The policy's tensors in file order, each with the view of `w` it binds: the one list behind
+// spec() (validation, init) and PolicyWeights::from_tensors.
+std::vector<TensorSlot> policy_slots(const PolicyConfig& c, PolicyWeights* w) {
+  const int64_t F = c.fc, G = c.hidden;
+  std::vector<TensorSlot> t = detail::conv_stack_slots(
+      "", detail::conv_stack_shape(c.channels, c.image, c.fc), w->conv_w, w->conv_b, &w->fc, &w->fc_b);
+  t.push_back({"gru.weight_ih_l0", {3 * G, F + c.goal_dim}, InitKind::GruInput, &w->gru.weight_ih});
+  t.push_back({"gru.weight_hh_l0", {3 * G, G}, InitKind::GruHidden, &w->gru.weight_hh});
+  t.push_back({"gru.bias_ih_l0", {3 * G}, InitKind::GruBias, &w->gru.bias_ih});
+  t.push_back({"gru.bias_hh_l0", {3 * G}, InitKind::GruBias, &w->gru.bias_hh});
+  t.push_back({"actor.weight", {kNumActions, G}, InitKind::Linear, &w->actor});
+  t.push_back({"actor.bias", {kNumActions}, InitKind::Bias, &w->actor_b});
+  t.push_back({"critic.weight", {1, G}, InitKind::Linear, &w->critic});
+  t.push_back({"critic.bias", {1}, InitKind::Bias, &w->critic_b});
+  return t;
 }
 
+}  // namespace
+
 ModelSpec PolicyConfig::spec() const {
-  ModelSpec s;
-  s.kind = ModelKind::Policy;
-  s.hparams = {{"channels", channels}, {"image", image}, {"fc", fc}, {"hidden", hidden}, {"goal_dim", goal_dim}};
-  const int64_t side = conv_side(), G = hidden;
-  s.tensors = {{"conv1.weight", {32, channels, 8, 8}, InitKind::Linear},
-               {"conv1.bias", {32}, InitKind::Bias},
-               {"conv2.weight", {64, 32, 4, 4}, InitKind::Linear},
-               {"conv2.bias", {64}, InitKind::Bias},
-               {"conv3.weight", {64, 64, 3, 3}, InitKind::Linear},
-               {"conv3.bias", {64}, InitKind::Bias},
-               {"fc.weight", {fc, 64 * side * side}, InitKind::Linear},
-               {"fc.bias", {fc}, InitKind::Bias},
-               {"gru.weight_ih_l0", {3 * G, fc + goal_dim}, InitKind::GruInput},
-               {"gru.weight_hh_l0", {3 * G, G}, InitKind::GruHidden},
-               {"gru.bias_ih_l0", {3 * G}, InitKind::GruBias},
-               {"gru.bias_hh_l0", {3 * G}, InitKind::GruBias},
-               {"actor.weight", {kNumActions, G}, InitKind::Linear},
-               {"actor.bias", {kNumActions}, InitKind::Bias},
-               {"critic.weight", {1, G}, InitKind::Linear},
-               {"critic.bias", {1}, InitKind::Bias}};
-  return s;
+  PolicyWeights unbound;
+  return {kKind, hparam_values(*this), slot_specs(policy_slots(*this, &unbound))};
 }
 
 Status PolicyConfig::from_file(const WeightFile& file, PolicyConfig* out, ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output config");
-  if (file.kind() != ModelKind::Policy) {
-    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "the file holds a %s model, not a policy",
-                model_kind_name(file.kind()));
-  }
-  PolicyConfig c;
-  TP_RETURN_IF_ERROR(read_hparam(file, "channels", 1, 16, &c.channels, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "image", 36, 512, &c.image, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "fc", 1, 65536, &c.fc, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "hidden", 1, 65536, &c.hidden, detail));
-  TP_RETURN_IF_ERROR(read_hparam(file, "goal_dim", 0, 64, &c.goal_dim, detail));
-  TP_RETURN_IF_ERROR(c.validate(detail));
-  *out = c;
-  return TP_OK;
+  return config_from_file(file, out, detail);
 }
 
 double PolicyConfig::flops() const {
@@ -82,39 +61,17 @@ double PolicyConfig::flops() const {
 
 Status PolicyWeights::bind(const PolicyConfig& config, const WeightFile& file, PolicyWeights* out,
                            ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output weights");
-  TP_RETURN_IF_ERROR(config.validate(detail));
-  TP_RETURN_IF_ERROR(validate_tensors(config.spec(), file, detail));
-  auto t = [&](const char* name) { return file.find(name); };
+  return bind_weights(config, file, out, detail);
+}
+
+PolicyWeights PolicyWeights::from_tensors(const PolicyConfig& config, FunctionRef<MatView(const char*)> matrix) {
   PolicyWeights w;
-  const char* convs[3][2] = {{"conv1.weight", "conv1.bias"}, {"conv2.weight", "conv2.bias"},
-                             {"conv3.weight", "conv3.bias"}};
-  for (int l = 0; l < 3; ++l) {
-    w.conv_w[l] = t(convs[l][0])->f32();
-    w.conv_b[l] = t(convs[l][1])->f32();
-  }
-  w.fc = t("fc.weight")->matrix();
-  w.fc_b = t("fc.bias")->f32();
-  w.gru.weight_ih = t("gru.weight_ih_l0")->matrix();
-  w.gru.weight_hh = t("gru.weight_hh_l0")->matrix();
-  w.gru.bias_ih = t("gru.bias_ih_l0")->f32();
-  w.gru.bias_hh = t("gru.bias_hh_l0")->f32();
-  w.actor = t("actor.weight")->matrix();
-  w.actor_b = t("actor.bias")->f32();
-  w.critic = t("critic.weight")->matrix();
-  w.critic_b = t("critic.bias")->f32();
-  *out = w;
-  return TP_OK;
+  bind_slots(policy_slots(config, &w), matrix);
+  return w;
 }
 
 Status Policy::load(const WeightFile& file, std::unique_ptr<Policy>* out, ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
-  PolicyConfig config;
-  TP_RETURN_IF_ERROR(PolicyConfig::from_file(file, &config, detail));
-  PolicyWeights weights;
-  TP_RETURN_IF_ERROR(PolicyWeights::bind(config, file, &weights, detail));
-  out->reset(new Policy(config, weights));
-  return TP_OK;
+  return load_model(file, out, detail);
 }
 
 namespace {

@@ -16,20 +16,19 @@
 
 namespace tp::train {
 
-struct ParamTensor {
-  std::string name;
-  std::vector<int64_t> shape;  // 1-D (bias) or 2-D
-  std::size_t offset = 0;      // floats into the flat buffer, multiple of 16
-  InitKind init = InitKind::Linear;
-  int rows() const { return shape.size() == 2 ? int(shape[0]) : 1; }
+// A tensor of the planner's spec, placed in the trainer's flat buffer.
+struct ParamTensor : TensorSpec {
+  std::size_t offset = 0;  // floats into the flat buffer, multiple of 16
+  int rows() const { return shape.size() == 2 ? int(shape[0]) : 1; }  // planner tensors: 1-D or 2-D
   int cols() const { return shape.size() == 2 ? int(shape[1]) : int(shape[0]); }
   std::size_t numel() const { return std::size_t(rows()) * cols(); }
 };
 
-// Size of x_i for `config` (the same formula as PlannerConfig::input_dim()).
-int planner_input_dim(const PlannerConfig& config);
-// The planner's tensors in file order, with offsets into one flat buffer.
+// The tensors of PlannerConfig::spec(), in file order, laid out in one flat buffer.
 std::vector<ParamTensor> planner_tensors(const PlannerConfig& config, std::size_t* total_floats);
+// Runtime views over a buffer in that layout.
+PlannerWeights planner_views(const PlannerConfig& config, const std::vector<ParamTensor>& tensors,
+                             const float* base);
 
 class PlannerParams {
  public:

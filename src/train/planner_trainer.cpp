@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <system_error>
 
 #include "data/safetensors.h"
 
@@ -97,7 +98,7 @@ void apply_input_mode(PlannerInputMode m, PlannerConfig* c) {
 }
 
 std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
-                                          const std::vector<PlanGraph>& graphs, ThreadPool* pool) {
+                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool) {
   std::vector<GraphScores> out(graphs.size());
   EvalCtx ctx{&params, mode, &graphs, &out, pool ? pool->size() : 1};
   if (pool)
@@ -115,7 +116,10 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
       params_((apply_input_mode(options.mode, &options_.config), options_.config)),
       best_(options_.config),
       adam_(params_.size(), options.adam),
-      pool_(new ThreadPool(options.threads)) {
+      pool_(new WorkerPool()) {
+  if (!pool_->start(options.threads)) {  // as std::thread would: no trainer without its threads
+    throw std::system_error(std::make_error_code(std::errc::resource_unavailable_try_again), "trainer threads");
+  }
   params_.init(options_.seed);
   best_.values() = params_.values();
   hopw_ = hop_weights(*train_, options_.weight_clip);

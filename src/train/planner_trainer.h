@@ -16,11 +16,11 @@
 #include <string>
 #include <vector>
 
+#include "topoplan/core/worker_pool.h"
 #include "train/optim.h"
 #include "train/planner_metrics.h"
 #include "train/planner_train.h"
 #include "train/synthetic_graphs.h"
-#include "train/thread_pool.h"
 
 namespace tp::train {
 
@@ -72,7 +72,7 @@ struct EpochRecord {
 
 // Evaluates `params` on graphs (every target of every graph), predictions from the tape forward.
 std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
-                                          const std::vector<PlanGraph>& graphs, ThreadPool* pool);
+                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool);
 
 class PlannerTrainer {
  public:
@@ -99,7 +99,7 @@ class PlannerTrainer {
   double best_score() const { return best_score_; }
   int best_epoch() const { return best_epoch_; }
   const PlannerTrainOptions& options() const { return options_; }
-  ThreadPool& pool() { return *pool_; }
+  WorkerPool& pool() { return *pool_; }
   // oneDNN primitive creations so far, over the workers' contexts (0 on Eigen products).
   int64_t gemm_misses() const;
   // One optimisation step over batch positions [q0, q1) of epoch `epoch`; returns the loss.
@@ -119,7 +119,7 @@ class PlannerTrainer {
   const std::vector<PlanGraph>* val_;
   PlannerParams params_, best_;
   Adam adam_;
-  std::unique_ptr<ThreadPool> pool_;
+  std::unique_ptr<WorkerPool> pool_;
   std::vector<float> hopw_;
   // per-worker state
   std::vector<std::unique_ptr<Tape>> tapes_;

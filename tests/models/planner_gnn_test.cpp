@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
@@ -408,6 +409,45 @@ TEST(PlannerConfig, FromFileChecksKindHyperParametersAndTensors) {
   ASSERT_TRUE(test::make_weights(spec, 3, 0.5f, &range));
   EXPECT_EQ(PlannerGnn::load(range.file, &model, &detail), TP_ERR_BAD_HYPERPARAMETER);
   EXPECT_EQ(model, nullptr);
+}
+
+TEST(PlannerNodeInputs, LayoutOfXForAPaddedGraph) {
+  PlannerConfig c = tiny_config();  // N = 6, K = 5, visual and probabilities on
+  c.input_adjacency = true;
+  const int n = 3, X = c.input_dim(), ld = X + 2;
+  EXPECT_EQ(X, 5 + 6 + 6 + 1 + 6 + 6);
+  std::vector<float> features(std::size_t(n) * c.K), probs(std::size_t(n) * n), dist(std::size_t(n) * n);
+  for (std::size_t k = 0; k < features.size(); ++k) features[k] = 0.5f + float(k);
+  for (std::size_t k = 0; k < probs.size(); ++k) probs[k] = 0.1f * float(k);
+  for (std::size_t k = 0; k < dist.size(); ++k) dist[k] = 2.0f * float(k);  // max 16
+  PlannerInput in;
+  in.num_nodes = n;
+  in.features = features.data();
+  in.probabilities = probs.data();
+  in.adjacency = nullptr;  // reads as zeros
+  in.distances = dist.data();
+  in.target = 1;
+  std::vector<float> x(std::size_t(n) * ld, -7.0f);
+  planner_node_inputs(c, in, x.data(), ld);
+  for (int i = 0; i < n; ++i) {
+    const float* row = x.data() + std::size_t(i) * ld;
+    std::vector<float> want(std::size_t(X), 0.0f);
+    int o = 0;
+    for (int k = 0; k < c.K; ++k) want[std::size_t(o + k)] = features[std::size_t(i) * c.K + k];
+    o += c.K;
+    for (int j = 0; j < n; ++j) want[std::size_t(o + j)] = probs[std::size_t(i) * n + j];
+    o += c.N + c.N;  // e, then a (null: zeros)
+    want[std::size_t(o++)] = i == in.target ? 1.0f : 0.0f;
+    for (int j = 0; j < n; ++j) want[std::size_t(o + j)] = dist[std::size_t(i) * n + j] / 16.0f;
+    o += c.N;
+    want[std::size_t(o + i)] = 1.0f;
+    for (int k = 0; k < X; ++k) EXPECT_EQ(row[k], want[std::size_t(k)]) << "x[" << i << "][" << k << "]";
+    EXPECT_EQ(row[X], -7.0f) << "columns past input_dim() are not written";
+  }
+  // an all-zero distance block stays zero
+  std::fill(dist.begin(), dist.end(), 0.0f);
+  planner_node_inputs(c, in, x.data(), ld);
+  for (int j = 0; j < n; ++j) EXPECT_EQ(x[std::size_t(c.K + 2 * c.N + 1 + j)], 0.0f);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include "train/planner_train.h"
 
 #include <cmath>
+#include <cstring>
 
 #include <gtest/gtest.h>
 
@@ -94,8 +95,8 @@ TEST(PlannerTrain, GradientMatchesFiniteDifferencesSumAggregation) {
 TEST(PlannerTrain, TensorNamesAndShapesFollowTheRuntime) {
   PlannerConfig c = tiny_config();
   PlannerParams p(c);
-  const int F = planner_input_dim(c) + c.R;
-  EXPECT_EQ(planner_input_dim(c), 8 + 1 + 8 + 8);
+  const int F = c.node_dim();
+  EXPECT_EQ(c.input_dim(), 8 + 1 + 8 + 8);
   ASSERT_NE(p.find("msg_w1.weight"), nullptr);
   EXPECT_EQ(p.find("msg_w1.weight")->shape, (std::vector<int64_t>{8, 2 * F}));
   EXPECT_EQ(p.find("gru.weight_ih_l1")->shape, (std::vector<int64_t>{24, 8}));
@@ -107,6 +108,58 @@ TEST(PlannerTrain, TensorNamesAndShapesFollowTheRuntime) {
   EXPECT_EQ(w.msg_w1.data, p.values().data() + p.find("msg_w1.weight")->offset);
   EXPECT_EQ(w.gru[1].weight_hh.rows, 24);
   EXPECT_EQ(w.head_b, p.values().data() + p.find("head.bias")->offset);
+}
+
+TEST(PlannerTrain, LayoutIsTheModelSpec) {
+  PlannerConfig sum = tiny_config();
+  sum.aggregation = Aggregation::Sum;
+  PlannerConfig three = tiny_config();
+  three.gru_layers = 3;
+  three.input_adjacency = true;
+  for (const PlannerConfig& c : {tiny_config(), sum, three, PlannerConfig::embedded()}) {
+    const ModelSpec spec = c.spec();
+    std::size_t total = 0;
+    const std::vector<ParamTensor> layout = planner_tensors(c, &total);
+    ASSERT_EQ(layout.size(), spec.tensors.size());
+    std::size_t end = 0;
+    for (std::size_t k = 0; k < layout.size(); ++k) {
+      const ParamTensor& t = layout[k];
+      EXPECT_EQ(t.name, spec.tensors[k].name);
+      EXPECT_EQ(t.shape, spec.tensors[k].shape) << t.name;
+      EXPECT_EQ(t.init, spec.tensors[k].init) << t.name;
+      EXPECT_EQ(t.offset % 16, 0u) << t.name;
+      EXPECT_GE(t.offset, end) << t.name << " overlaps the tensor before it";
+      end = t.offset + t.numel();
+    }
+    EXPECT_LE(end, total);
+    EXPECT_EQ(total % 16, 0u);
+  }
+}
+
+TEST(PlannerTrain, ExportWritesTheHyperParametersTheLoaderReads) {
+  PlannerConfig c = tiny_config();
+  c.input_adjacency = true;
+  c.carry_hidden = false;
+  PlannerParams p(c);
+  p.init(2);
+  const std::vector<uint8_t> bytes = p.serialize_tpw();
+  AlignedBuffer buf = allocate_aligned(bytes.size());
+  std::memcpy(buf.get(), bytes.data(), bytes.size());
+  WeightFile f;
+  ASSERT_EQ(WeightFile::from_buffer(buf.get(), bytes.size(), &f, nullptr), TP_OK);
+  const std::vector<HParamDef> table = hparam_defs<PlannerConfig>();
+  ASSERT_EQ(f.hparams().size(), table.size());
+  for (std::size_t k = 0; k < table.size(); ++k) EXPECT_EQ(f.hparams()[k].key, table[k].key);
+  PlannerConfig back;
+  ErrorDetail d;
+  ASSERT_EQ(PlannerConfig::from_file(f, &back, &d), TP_OK) << d.text;
+  const std::vector<HParam> want = hparam_values(c), got = hparam_values(back);
+  for (std::size_t k = 0; k < want.size(); ++k) EXPECT_EQ(got[k].value, want[k].value) << want[k].key;
+  // a file of another shape is refused with the loader's own status
+  PlannerConfig other = c;
+  other.gru_layers = 1;
+  PlannerParams q(other);
+  EXPECT_EQ(q.load_tpw(f, &d), TP_ERR_UNEXPECTED_TENSOR);
 }
 
 TEST(PlannerTrain, InitIsTheAuthorsScheme) {

@@ -8,32 +8,9 @@
 #include "topoplan/core/arena.h"
 #include "topoplan/core/tpw.h"
 #include "topoplan/model_check.h"
-#include "topoplan/models/link_classifier.h"
-#include "topoplan/models/planner_gnn.h"
-#include "topoplan/models/policy.h"
 
 namespace tp::cli {
 namespace {
-
-// The hyper-parameters of a named configuration of a model kind.
-bool named_hparams(ModelKind kind, const std::string& config, std::vector<HParam>* out) {
-  ModelSpec spec;
-  if (kind == ModelKind::Planner) {
-    PlannerConfig c;
-    if (!PlannerConfig::named(config.c_str(), &c)) return false;
-    spec = c.spec();
-  } else if (kind == ModelKind::LinkClassifier) {
-    LinkConfig c;
-    if (!LinkConfig::named(config.c_str(), &c)) return false;
-    spec = c.spec();
-  } else {
-    PolicyConfig c;
-    if (!PolicyConfig::named(config.c_str(), &c)) return false;
-    spec = c.spec();
-  }
-  *out = spec.hparams;
-  return true;
-}
 
 bool ends_with(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
@@ -92,9 +69,9 @@ int run_convert(const std::vector<std::string>& argv) {
     }
     WeightWriter w(kind);
     if (args.has("config")) {
-      std::vector<HParam> hp;
-      if (!named_hparams(kind, args.get("config"), &hp)) return usage_error("convert", "--config must be paper or embedded");
-      for (const auto& h : hp) w.set_hparam(h.key, h.value);
+      ModelSpec spec;
+      if (!named_model_spec(kind, args.get("config"), &spec)) return usage_error("convert", "--config must be paper or embedded");
+      for (const auto& h : spec.hparams) w.set_hparam(h.key, h.value);
     }
     if ((s = data::safetensors_to_tpw(st, &w, &d)) != TP_OK)
       return failure("convert", in + ": " + tp_status_string(s) + ": " + d.text);

@@ -6,33 +6,11 @@
 
 #include "topoplan/cli.h"
 #include "topoplan/core/tpw.h"
-#include "topoplan/models/link_classifier.h"
+#include "topoplan/model_check.h"
 #include "topoplan/models/model_init.h"
-#include "topoplan/models/planner_gnn.h"
-#include "topoplan/models/policy.h"
 
 namespace tp::cli {
 namespace {
-
-// The spec of a named configuration of a model kind; false for an unknown name.
-bool named_spec(const std::string& model, const std::string& config, ModelSpec* spec) {
-  if (model == "planner") {
-    PlannerConfig c;
-    if (!PlannerConfig::named(config.c_str(), &c)) return false;
-    *spec = c.spec();
-  } else if (model == "link") {
-    LinkConfig c;
-    if (!LinkConfig::named(config.c_str(), &c)) return false;
-    *spec = c.spec();
-  } else if (model == "policy") {
-    PolicyConfig c;
-    if (!PolicyConfig::named(config.c_str(), &c)) return false;
-    *spec = c.spec();
-  } else {
-    return false;
-  }
-  return true;
-}
 
 int run_init(const std::vector<std::string>& argv) {
   Args args(argv, {"json", "help"});
@@ -53,8 +31,9 @@ int run_init(const std::vector<std::string>& argv) {
   if (out.empty()) return usage_error("init", "-o F.tpw is required");
   if (!args.positionals().empty()) return usage_error("init", "unexpected argument " + args.positionals()[0]);
   if (seed < 0) return usage_error("init", "--seed must be >= 0");
+  ModelKind kind;
   ModelSpec spec;
-  if (!named_spec(model, config, &spec)) {
+  if (!parse_model_kind(model.c_str(), &kind) || !named_model_spec(kind, config, &spec)) {
     return usage_error("init", "unknown model '" + model + "' or config '" + config +
                                    "' (models: planner, link, policy; configs: paper, embedded)");
   }

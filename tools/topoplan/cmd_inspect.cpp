@@ -57,7 +57,14 @@ int run_inspect(const std::vector<std::string>& argv) {
                 kTpwVersionMajor, f.version_minor(), model_kind_name(f.kind()), f.file_bytes(), f.crc32(),
                 (long long)params);
     std::printf("hyper-parameters:\n");
-    for (const auto& h : f.hparams()) std::printf("  %-20s %lld\n", h.key.c_str(), (long long)h.value);
+    const std::vector<HParamDef> defs = model_hparams(f.kind());
+    for (const auto& h : f.hparams()) {
+      const char* meaning = "";
+      for (const HParamDef& d : defs) {
+        if (h.key == d.key) meaning = d.meaning;
+      }
+      std::printf("  %-20s %-8lld %s\n", h.key.c_str(), (long long)h.value, meaning);
+    }
     std::printf("tensors:\n  %-28s %-5s %-20s %10s %10s\n", "name", "dtype", "shape", "offset", "bytes");
     for (const auto& t : f.tensors()) {
       std::string shape = "[";

@@ -20,10 +20,23 @@ namespace tp {
 constexpr int kRelativePoseDim = 4;
 
 struct LinkConfig {
-  int channels = 4;     // RGB-D
-  int image = 64;       // square input size
-  int K = 512;          // feature size
+  static constexpr ModelKind kKind = ModelKind::LinkClassifier;
+  static constexpr const char* kName = "link classifier";
+
+  // the paper's model; the meaning and range of each field are in visit_hparams below
+  int channels = 4;
+  int image = 64;
+  int K = 512;
   int link_hidden = 256;
+
+  // The hyper-parameters in file order: visit(HParamDef{key, lo, hi, meaning}, field) for each.
+  template <typename Self, typename Visit>
+  static void visit_hparams(Self& c, Visit&& visit) {
+    visit(HParamDef{"channels", 1, 16, "observation channels (RGB-D: 4)"}, c.channels);
+    visit(HParamDef{"image", 36, 512, "observation side in pixels (36: the smallest the convs take)"}, c.image);
+    visit(HParamDef{"K", 1, 65536, "node feature size"}, c.K);
+    visit(HParamDef{"link_hidden", 1, 65536, "hidden width L of f_link"}, c.link_hidden);
+  }
 
   static LinkConfig paper();     // K=512, link_hidden=256
   static LinkConfig embedded();  // K=64, link_hidden=64
@@ -46,8 +59,11 @@ struct LinkWeights {
   const float* link0_b = nullptr;
   MatView link1;  // [1 x L]
   const float* link1_b = nullptr;
+  // Binds views to the tensors of a validated file (float tensors).
   static Status bind(const LinkConfig& config, const WeightFile& file, LinkWeights* out,
                      ErrorDetail* detail);
+  // Binds every view by tensor name (the spec's names): `matrix(name)` gives the tensor.
+  static LinkWeights from_tensors(const LinkConfig& config, FunctionRef<MatView(const char* name)> matrix);
 };
 
 // Relative pose of node j seen from node i (positions in metres, headings in radians).
@@ -55,6 +71,8 @@ void relative_pose(const float pose_i[3], const float pose_j[3], float out[kRela
 
 class LinkClassifier {
  public:
+  using Config = LinkConfig;
+  using Weights = LinkWeights;
   static Status load(const WeightFile& file, std::unique_ptr<LinkClassifier>* out, ErrorDetail* detail);
   LinkClassifier(const LinkConfig& config, const LinkWeights& weights) : config_(config), weights_(weights) {}
 

@@ -49,19 +49,44 @@ namespace tp {
 
 enum class Aggregation : int { Gru = 0, Sum = 1, Mean = 2 };  // Sum/Mean: the GRU ablation
 
+constexpr int kPlannerMaxGruLayers = 4;
+
 struct PlannerConfig {
-  int N = 32;           // capacity (max nodes)
-  int K = 512;          // visual feature size
-  int M = 256;          // message size
-  int H = 256;          // GRU hidden size
-  int gru_layers = 2;   // stacked GRU depth
-  int R = 256;          // node state size
-  int steps = 6;        // k, message-passing steps
+  static constexpr ModelKind kKind = ModelKind::Planner;
+  static constexpr const char* kName = "planner";
+
+  // the paper's model; the meaning and range of each field are in visit_hparams below
+  int N = 32;
+  int K = 512;
+  int M = 256;
+  int H = 256;
+  int gru_layers = 2;
+  int R = 256;
+  int steps = 6;
   bool use_visual = true;
   bool input_probabilities = true;
-  bool input_adjacency = false;  // mod-drop / ground-truth training input
-  bool carry_hidden = true;      // false: reset the GRU state at every step
+  bool input_adjacency = false;
+  bool carry_hidden = true;
   Aggregation aggregation = Aggregation::Gru;
+
+  // The hyper-parameters in file order: visit(HParamDef{key, lo, hi, meaning}, field) for each.
+  template <typename Self, typename Visit>
+  static void visit_hparams(Self& c, Visit&& visit) {
+    visit(HParamDef{"N", 1, 1024, "capacity: the most nodes a graph may have"}, c.N);
+    visit(HParamDef{"K", 0, 65536, "visual feature size (at least 1 with use_visual)"}, c.K);
+    visit(HParamDef{"M", 1, 8192, "message size"}, c.M);
+    visit(HParamDef{"H", 1, 8192, "GRU hidden size (= M with sum or mean aggregation)"}, c.H);
+    visit(HParamDef{"gru_layers", 1, kPlannerMaxGruLayers, "stacked GRU depth"}, c.gru_layers);
+    visit(HParamDef{"R", 1, 8192, "node state size"}, c.R);
+    visit(HParamDef{"steps", 1, 64, "k, message-passing steps"}, c.steps);
+    visit(HParamDef{"use_visual", 0, 1, "x_i holds the visual features v"}, c.use_visual);
+    visit(HParamDef{"input_probs", 0, 1, "x_i holds the edge probabilities e"}, c.input_probabilities);
+    visit(HParamDef{"input_adj", 0, 1, "x_i holds the adjacency a (mod-drop / ground-truth input)"},
+          c.input_adjacency);
+    visit(HParamDef{"carry_hidden", 0, 1, "the GRU state carries across steps (0: reset each step)"},
+          c.carry_hidden);
+    visit(HParamDef{"aggregation", 0, 2, "0 GRU, 1 sum, 2 mean (the GRU ablation)"}, c.aggregation);
+  }
 
   static PlannerConfig paper();     // N=32, K=512, M=H=R=256, 2 GRU layers, k=6
   static PlannerConfig embedded();  // N=32, K=64, M=H=R=64, 2 GRU layers, k=6 (the 64-wide peer)
@@ -87,12 +112,17 @@ struct PlannerInput {
   int target = 0;
 };
 
+// x_i = [v, e, a, t, d / max d, s] of nodes i < n into rows `ld` floats apart: input_dim()
+// values per row, the columns j >= n of e, a and d zero, a null v, e or a read as zeros.
+// The one builder of x, for the runtime's forward and the trainer's tape alike.
+void planner_node_inputs(const PlannerConfig& config, const PlannerInput& input, float* out, int ld);
+
 // The planner's parameters as views (into a .tpw file or into the trainer's buffers).
 struct PlannerWeights {
   MatView msg_w1, msg_w2;          // [M x 2F]
   const float* msg_b1 = nullptr;   // [M]
   const float* msg_b2 = nullptr;   // [M]
-  GruLayerWeights gru[4];          // gru_layers used (Aggregation::Gru only)
+  GruLayerWeights gru[kPlannerMaxGruLayers];  // gru_layers used (Aggregation::Gru only)
   MatView mlp0, mlp2;              // [R x H], [R x R]
   const float* mlp0_b = nullptr;
   const float* mlp2_b = nullptr;
@@ -102,7 +132,7 @@ struct PlannerWeights {
   static Status bind(const PlannerConfig& config, const WeightFile& file, PlannerWeights* out,
                      ErrorDetail* detail);
   // Binds every view by tensor name: `matrix(name)` gives the tensor as a matrix view (1-D
-  // tensors as one row). One list of names for .tpw files and the trainer's buffers alike.
+  // tensors as one row). The names are the spec's, for .tpw files and the trainer's buffers alike.
   static PlannerWeights from_tensors(const PlannerConfig& config, FunctionRef<MatView(const char* name)> matrix);
 };
 
@@ -110,6 +140,8 @@ class PlannerState;
 
 class PlannerGnn {
  public:
+  using Config = PlannerConfig;
+  using Weights = PlannerWeights;
   // Loads from a validated file; the file must outlive the model (weights are not copied).
   static Status load(const WeightFile& file, std::unique_ptr<PlannerGnn>* out, ErrorDetail* detail);
   // For the trainer and tests: weights from any views.

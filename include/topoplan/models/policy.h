@@ -20,11 +20,25 @@ enum class Action : int { Forward = 0, TurnLeft = 1, TurnRight = 2, Stop = 3 };
 constexpr int kNumActions = 4;
 
 struct PolicyConfig {
+  static constexpr ModelKind kKind = ModelKind::Policy;
+  static constexpr const char* kName = "policy";
+
+  // the paper's model; the meaning and range of each field are in visit_hparams below
   int channels = 4;
   int image = 64;
-  int fc = 512;      // F
-  int hidden = 512;  // GRU size
-  int goal_dim = 3;  // 0 for the explorative policy
+  int fc = 512;
+  int hidden = 512;
+  int goal_dim = 3;
+
+  // The hyper-parameters in file order: visit(HParamDef{key, lo, hi, meaning}, field) for each.
+  template <typename Self, typename Visit>
+  static void visit_hparams(Self& c, Visit&& visit) {
+    visit(HParamDef{"channels", 1, 16, "observation channels (RGB-D: 4)"}, c.channels);
+    visit(HParamDef{"image", 36, 512, "observation side in pixels (36: the smallest the convs take)"}, c.image);
+    visit(HParamDef{"fc", 1, 65536, "width F of the layer after the convs"}, c.fc);
+    visit(HParamDef{"hidden", 1, 65536, "GRU state size"}, c.hidden);
+    visit(HParamDef{"goal_dim", 0, 64, "point-goal size (3: distance, cos, sin; 0: exploration)"}, c.goal_dim);
+  }
 
   static PolicyConfig paper();     // fc=512, GRU 512, 3-dim goal
   static PolicyConfig embedded();  // fc=256, GRU 256, 3-dim goal
@@ -46,8 +60,11 @@ struct PolicyWeights {
   const float* actor_b = nullptr;
   MatView critic;  // [1 x hidden]
   const float* critic_b = nullptr;
+  // Binds views to the tensors of a validated file (float tensors).
   static Status bind(const PolicyConfig& config, const WeightFile& file, PolicyWeights* out,
                      ErrorDetail* detail);
+  // Binds every view by tensor name (the spec's names): `matrix(name)` gives the tensor.
+  static PolicyWeights from_tensors(const PolicyConfig& config, FunctionRef<MatView(const char* name)> matrix);
 };
 
 struct PolicyOutput {
@@ -57,6 +74,8 @@ struct PolicyOutput {
 
 class Policy {
  public:
+  using Config = PolicyConfig;
+  using Weights = PolicyWeights;
   static Status load(const WeightFile& file, std::unique_ptr<Policy>* out, ErrorDetail* detail);
   Policy(const PolicyConfig& config, const PolicyWeights& weights) : config_(config), weights_(weights) {}
 

@@ -1,0 +1,61 @@
+// Worker threads owned by one object (a planner state, a trainer): no globals, threads made
+// once by start(), nothing allocated by run(). The planner's passes and the trainer's batches
+// both use it; the SpinBarrier lets the jobs of one run meet between the phases of a pass.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace tp {
+
+// threads - 1 workers that sleep between runs; the calling thread is worker 0.
+class WorkerPool {
+ public:
+  using Job = void (*)(void* context, int worker);
+
+  WorkerPool() = default;
+  ~WorkerPool();
+  WorkerPool(const WorkerPool&) = delete;
+  WorkerPool& operator=(const WorkerPool&) = delete;
+
+  // Starts threads - 1 workers (threads < 1 counts as 1) on a pool without workers; false on a
+  // pool with workers, or, with none left running, when the system refuses a thread.
+  bool start(int threads);
+  int size() const { return int(threads_.size()) + 1; }
+
+  // Runs job(context, t) for every worker t, worker 0 on the calling thread, and returns when
+  // all are done. Waits for the others by spinning a little (the waits inside a planner pass
+  // are microseconds), then by sleeping (a trainer's workers may finish far apart).
+  void run(Job job, void* context);
+
+ private:
+  void loop(int worker);
+  void stop();
+
+  std::vector<std::thread> threads_;
+  std::mutex mutex_;
+  std::condition_variable wake_, done_;
+  Job job_ = nullptr;
+  void* context_ = nullptr;
+  uint64_t generation_ = 0;
+  bool stopping_ = false;
+  std::atomic<int> pending_{0};
+};
+
+// Sense-reversing barrier for the `total` threads of one run; spins, then yields.
+class SpinBarrier {
+ public:
+  void reset(int total);
+  void wait();
+
+ private:
+  int total_ = 1;
+  std::atomic<int> count_{0};
+  std::atomic<int> phase_{0};
+};
+
+}  // namespace tp

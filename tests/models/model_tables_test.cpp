@@ -1,0 +1,146 @@
+// Each model kind's two tables (include/topoplan/models/model_spec.h): the hyper-parameters that
+// spec() writes (init, export, convert) are the ones from_file reads, with the ranges that
+// validate() checks; the names from_tensors binds are the spec's tensors, in file order.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "models/model_test_util.h"
+#include "topoplan/models/link_classifier.h"
+#include "topoplan/models/model_init.h"
+#include "topoplan/models/planner_gnn.h"
+#include "topoplan/models/policy.h"
+
+namespace tp {
+namespace {
+
+template <typename Config>
+std::vector<Config> variants() {
+  return {Config::paper(), Config::embedded()};
+}
+
+template <>
+std::vector<PlannerConfig> variants<PlannerConfig>() {
+  std::vector<PlannerConfig> v = {PlannerConfig::paper(), PlannerConfig::embedded()};
+  PlannerConfig c = PlannerConfig::embedded();  // every flag and the enum off their defaults
+  c.use_visual = false;
+  c.K = 0;
+  c.input_adjacency = true;
+  c.carry_hidden = false;
+  c.aggregation = Aggregation::Mean;
+  v.push_back(c);
+  c = PlannerConfig::embedded();
+  c.gru_layers = 3;
+  v.push_back(c);
+  return v;
+}
+
+std::vector<std::string> keys(const std::vector<HParam>& hparams) {
+  std::vector<std::string> k;
+  for (const HParam& h : hparams) k.push_back(h.key);
+  return k;
+}
+
+std::vector<std::string> keys(const std::vector<HParamDef>& defs) {
+  std::vector<std::string> k;
+  for (const HParamDef& d : defs) k.push_back(d.key);
+  return k;
+}
+
+// A weight file of the spec with hyper-parameter `key` left out (drop) or set to `value`.
+bool file_with(ModelSpec spec, const std::string& key, bool drop, int64_t value, test::WeightImage* out) {
+  std::vector<HParam> kept;
+  for (HParam h : spec.hparams) {
+    if (h.key == key && drop) continue;
+    if (h.key == key) h.value = value;
+    kept.push_back(h);
+  }
+  spec.hparams = kept;
+  return test::make_weights(spec, 1, 0.1f, out);
+}
+
+template <typename Model>
+class ModelTables : public ::testing::Test {};
+
+using Models = ::testing::Types<PlannerGnn, LinkClassifier, Policy>;
+TYPED_TEST_SUITE(ModelTables, Models);
+
+TYPED_TEST(ModelTables, InitWritesExactlyTheTableAndFromFileReadsItBack) {
+  using Config = typename TypeParam::Config;
+  const std::vector<std::string> table = keys(hparam_defs<Config>());
+  for (const Config& c : variants<Config>()) {
+    ASSERT_EQ(c.validate(nullptr), TP_OK);
+    const ModelSpec spec = c.spec();
+    EXPECT_EQ(keys(spec.hparams), table);
+    WeightWriter writer(spec.kind);
+    ASSERT_EQ(init_weights(spec, 7, &writer, nullptr), TP_OK);
+    const std::vector<uint8_t> bytes = writer.serialize();
+    AlignedBuffer mem = allocate_aligned(bytes.size());
+    std::memcpy(mem.get(), bytes.data(), bytes.size());
+    WeightFile file;
+    ASSERT_EQ(WeightFile::from_buffer(mem.get(), bytes.size(), &file, nullptr), TP_OK);
+    EXPECT_EQ(keys(file.hparams()), table);
+    Config back;
+    ErrorDetail detail;
+    ASSERT_EQ(Config::from_file(file, &back, &detail), TP_OK) << detail.text;
+    const std::vector<HParam> want = hparam_values(c), got = hparam_values(back);
+    ASSERT_EQ(got.size(), want.size());
+    for (std::size_t k = 0; k < want.size(); ++k) EXPECT_EQ(got[k].value, want[k].value) << want[k].key;
+  }
+}
+
+TYPED_TEST(ModelTables, EveryKeyIsReadAndEveryRangeChecked) {
+  using Config = typename TypeParam::Config;
+  const Config c = Config::embedded();
+  const ModelSpec spec = c.spec();
+  Config out;
+  ErrorDetail detail;
+  for (const HParamDef& d : hparam_defs<Config>()) {
+    SCOPED_TRACE(d.key);
+    EXPECT_NE(d.meaning[0], '\0');
+    test::WeightImage missing, low, high, edge;
+    ASSERT_TRUE(file_with(spec, d.key, true, 0, &missing));
+    EXPECT_EQ(Config::from_file(missing.file, &out, &detail), TP_ERR_BAD_HYPERPARAMETER);
+    EXPECT_NE(std::strstr(detail.text, d.key), nullptr) << detail.text;
+    ASSERT_TRUE(file_with(spec, d.key, false, int64_t(d.lo) - 1, &low));
+    EXPECT_EQ(Config::from_file(low.file, &out, &detail), TP_ERR_BAD_HYPERPARAMETER);
+    ASSERT_TRUE(file_with(spec, d.key, false, int64_t(d.hi) + 1, &high));
+    EXPECT_EQ(Config::from_file(high.file, &out, &detail), TP_ERR_BAD_HYPERPARAMETER);
+  }
+  // validate() checks the same ranges on a config (a bool field cannot leave its range)
+  for (const HParamDef& d : hparam_defs<Config>()) {
+    for (const int64_t v : {int64_t(d.lo) - 1, int64_t(d.hi) + 1}) {
+      Config bad = c;
+      bool settable = false;
+      Config::visit_hparams(bad, [&](const HParamDef& e, auto& field) {
+        if (std::strcmp(e.key, d.key) != 0 || std::is_same<std::decay_t<decltype(field)>, bool>::value) return;
+        hparam_field::set(field, int(v));
+        settable = true;
+      });
+      if (settable) {
+        EXPECT_EQ(bad.validate(nullptr), TP_ERR_BAD_HYPERPARAMETER) << d.key << " = " << v;
+      }
+    }
+  }
+}
+
+TYPED_TEST(ModelTables, BindingAsksForTheSpecsTensorsInFileOrder) {
+  using Config = typename TypeParam::Config;
+  for (const Config& c : variants<Config>()) {
+    std::vector<std::string> asked;
+    static const float dummy[1] = {0.0f};
+    TypeParam::Weights::from_tensors(c, [&](const char* name) {
+      asked.push_back(name);
+      return MatView{dummy, 1, 1};
+    });
+    std::vector<std::string> spec_names;
+    for (const TensorSpec& t : c.spec().tensors) spec_names.push_back(t.name);
+    EXPECT_EQ(asked, spec_names);
+  }
+}
+
+}  // namespace
+}  // namespace tp
