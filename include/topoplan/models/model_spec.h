@@ -21,7 +21,7 @@
 namespace tp {
 
 enum class InitKind : int {
-  Linear,      // a Linear/conv weight: orthogonal-style scaled uniform in `init` (see model_init)
+  Linear,      // a Linear/conv weight: orthogonal (a conv weight as [out, in * kh * kw])
   Bias,        // a Linear bias (the authors' constant 0.1 for trained models; init uses 0.1)
   GruInput,    // GRU weight_ih: Xavier uniform
   GruHidden,   // GRU weight_hh: orthogonal per gate
