@@ -2,7 +2,8 @@
 
 #include <algorithm>
 #include <memory>
-#include <thread>
+
+#include "topoplan/core/worker_pool.h"
 
 namespace tp::train {
 
@@ -65,10 +66,9 @@ Status evaluate_planner_on(const PlannerGnn* model, const std::vector<PlanGraph>
     }
     status[std::size_t(w)] = st;
   };
-  std::vector<std::thread> pool;
-  for (int w = 1; w < threads; ++w) pool.emplace_back(work, w);
-  work(0);
-  for (auto& t : pool) t.join();
+  WorkerPool pool;
+  if (!pool.start(threads)) return fail(detail, TP_ERR_OUT_OF_MEMORY, "could not start %d worker threads", threads - 1);
+  pool.run([](void* ctx, int w) { (*static_cast<decltype(work)*>(ctx))(w); }, &work);
   for (int w = 0; w < threads; ++w)
     if (status[std::size_t(w)] != TP_OK) {
       if (detail != nullptr) *detail = errors[std::size_t(w)];
