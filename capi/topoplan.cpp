@@ -133,19 +133,15 @@ bool finite(float v) { return std::isfinite(v); }
 
 }  // namespace
 
-extern "C" {
+namespace {
 
-int tp_version_number(void) { return TOPOPLAN_VERSION_NUMBER; }
-const char* tp_version_string(void) { return TOPOPLAN_VERSION_STRING; }
-
-tp_status tp_model_load_file(const char* path, tp_model** out, char* detail, size_t detail_size) {
-  if (out == nullptr) return TP_ERR_NULL_ARGUMENT;
-  *out = nullptr;
-  if (path == nullptr) return TP_ERR_NULL_ARGUMENT;
+// Opens a weight file with `open` (a path or a buffer) and loads its model; no exception leaves.
+template <typename Open>
+tp_status open_and_load(Open open, tp_model** out, char* detail, size_t detail_size) {
   try {
     ErrorDetail d;
     tp::WeightFile f;
-    const Status s = tp::WeightFile::open(path, &f, &d);
+    const Status s = open(&f, &d);
     if (s != TP_OK) {
       copy_detail(detail, detail_size, d);
       return s;
@@ -156,22 +152,27 @@ tp_status tp_model_load_file(const char* path, tp_model** out, char* detail, siz
   }
 }
 
+}  // namespace
+
+extern "C" {
+
+int tp_version_number(void) { return TOPOPLAN_VERSION_NUMBER; }
+const char* tp_version_string(void) { return TOPOPLAN_VERSION_STRING; }
+
+tp_status tp_model_load_file(const char* path, tp_model** out, char* detail, size_t detail_size) {
+  if (out == nullptr) return TP_ERR_NULL_ARGUMENT;
+  *out = nullptr;
+  if (path == nullptr) return TP_ERR_NULL_ARGUMENT;
+  return open_and_load([&](tp::WeightFile* f, ErrorDetail* d) { return tp::WeightFile::open(path, f, d); }, out,
+                       detail, detail_size);
+}
+
 tp_status tp_model_load_buffer(const void* data, size_t size, tp_model** out, char* detail, size_t detail_size) {
   if (out == nullptr) return TP_ERR_NULL_ARGUMENT;
   *out = nullptr;
   if (data == nullptr) return TP_ERR_NULL_ARGUMENT;
-  try {
-    ErrorDetail d;
-    tp::WeightFile f;
-    const Status s = tp::WeightFile::from_buffer(data, size, &f, &d);
-    if (s != TP_OK) {
-      copy_detail(detail, detail_size, d);
-      return s;
-    }
-    return load_model(std::move(f), out, detail, detail_size);
-  } catch (const std::bad_alloc&) {
-    return TP_ERR_OUT_OF_MEMORY;
-  }
+  return open_and_load([&](tp::WeightFile* f, ErrorDetail* d) { return tp::WeightFile::from_buffer(data, size, f, d); },
+                       out, detail, detail_size);
 }
 
 void tp_model_free(tp_model* model) { delete model; }
