@@ -101,12 +101,14 @@ NavSummary summarize(const std::vector<NavEpisodeResult>& results) {
     s.spl += x.spl;
     s.mean_steps += x.steps;
     s.mean_plans += double(x.plans);
+    s.mean_loop_replans += x.loop_replans;
   }
   const double n = std::max<double>(1, double(results.size()));
   s.success_rate /= n;
   s.spl /= n;
   s.mean_steps /= n;
   s.mean_plans /= n;
+  s.mean_loop_replans /= n;
   return s;
 }
 
@@ -120,6 +122,7 @@ Status run_nav_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, con
   no.plan.planner = run.planner;
   no.plan.sample = run.sample;
   no.plan.use_ground_truth = run.on_truth;  // the ground-truth map's E is E*
+  no.plan.fallback = run.fallback;
   no.seed = seed;
   std::unique_ptr<Navigator> nav;
   TP_RETURN_IF_ERROR(Navigator::create(map, no, agent.planner, agent.planner_state, &nav, e));
@@ -155,6 +158,7 @@ Status run_nav_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, con
     }
     TP_RETURN_IF_ERROR(nav->step(NodePose{p.x, p.y, p.yaw}, agent.controller ? obs.data() : nullptr, &s, e));
     if (s.done) break;
+    if (s.replanned && s.loop) ++r->loop_replans;
     if (o.trace)
       std::fprintf(o.trace, "step %d pose %.2f %.2f %.0f cur %d next %d goal %.2f %.2f act %d%s\n", nav->steps(), p.x,
                    p.y, p.yaw * 180 / kPi, s.current_node, s.next_node, s.goal_x, s.goal_y, int(s.action),

@@ -53,6 +53,7 @@ struct NavRun {
   PlannerKind planner = PlannerKind::CustomCost;
   bool on_truth = false;  // plans on the ground-truth map (the graph oracle)
   bool sample = false;    // neural: sample the next node
+  LoopFallback fallback = LoopFallback::None;  // neural: what chooses where its chain loops
 };
 
 // The runs `planner` names: "oracle" (Dijkstra on E*, the paper's graph oracle), "threshold",
@@ -112,12 +113,13 @@ struct NavEpisodeResult {
   bool success = false;
   NavOutcome outcome = NavOutcome::Running;
   int64_t plans = 0;  // plans the navigator computed
+  int loop_replans = 0;  // re-plans where the planner's chain from the current node looped
 };
 
-// Means over episodes (0 for none): success rate, SPL, steps, plans computed.
+// Means over episodes (0 for none): success rate, SPL, steps, plans computed, looping re-plans.
 struct NavSummary {
   std::size_t episodes = 0;
-  double success_rate = 0, spl = 0, mean_steps = 0, mean_plans = 0;
+  double success_rate = 0, spl = 0, mean_steps = 0, mean_plans = 0, mean_loop_replans = 0;
 };
 NavSummary summarize(const std::vector<NavEpisodeResult>& results);
 

@@ -126,6 +126,32 @@ TEST(Demo, BadFloorPlansAreClearErrorsAndWriteNothing) {
   EXPECT_FALSE(exists(out));
 }
 
+// --fallback adds the neural rows again with the fallback, the other rows unchanged; on these
+// seeded episodes the rows with the fallback re-plan into a loop no more often than without it.
+TEST(Demo, LoopFallbackRows) {
+  const std::string dir = temp_path("topoplan_demo_fallback");
+  const auto a = run_topoplan("demo --seed 2 --episodes 4 --planner all --json --no-gif --out " + dir);
+  const auto b = run_topoplan("demo --seed 2 --episodes 4 --planner all --json --no-gif --fallback custom-cost --out " + dir);
+  ASSERT_EQ(a.exit_code, 0) << a.errors;
+  ASSERT_EQ(b.exit_code, 0) << b.errors;
+  const nlohmann::json ja = nlohmann::json::parse(a.output), jb = nlohmann::json::parse(b.output);
+  std::vector<std::string> expect = planner_names(ja);
+  for (const std::string& n : planner_names(ja))
+    if (n.rfind("neural", 0) == 0) expect.push_back(n + "+custom-cost");
+  ASSERT_EQ(planner_names(jb), expect);
+  for (std::size_t r = 0; r < ja["planners"].size(); ++r) EXPECT_EQ(ja["planners"][r], jb["planners"][r]);
+  for (const auto& p : jb["planners"]) {
+    const std::string n = p["planner"];
+    if (n.find('+') == std::string::npos) continue;
+    const std::string base = n.substr(0, n.find('+'));
+    for (const auto& q : ja["planners"])
+      if (q["planner"] == base) {
+        EXPECT_LE(p["mean_loop_replans"].get<double>(), q["mean_loop_replans"].get<double>()) << n;
+      }
+  }
+  EXPECT_EQ(run_topoplan("demo --fallback sometimes").exit_code, 2);
+}
+
 TEST(Demo, RejectsBadUsage) {
   auto r = run_topoplan("demo --planner dijkstra");
   EXPECT_EQ(r.exit_code, 2);

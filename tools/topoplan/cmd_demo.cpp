@@ -32,7 +32,7 @@ constexpr const char* kShippedWeights = "weights/planner_probs_embedded.tpw";
 
 constexpr const char* kUsage =
     "usage: topoplan demo [--seed S] [--worlds W] [--floorplan F.png|F.txt[,F2...] [--m-per-px M]]\n"
-    "                     [--episodes E] [--planner P] [--weights F.tpw] [--sample] [--lambda L] [--threshold T]\n"
+    "                     [--episodes E] [--planner P] [--weights F.tpw] [--sample] [--fallback F] [--lambda L] [--threshold T]\n"
     "                     [--nodes N] [--explore-steps K] [--noise SIGMA] [--replan-steps M] [--max-steps S]\n"
     "                     [--controller pursuit|policy] [--policy F.tpw] [--paper-replan] [--nearest-any]\n"
     "                     [--min-hops H] [--min-geodesic G] [--out DIR] [--no-gif] [--graphs DIR] [--json]\n"
@@ -51,6 +51,9 @@ constexpr const char* kUsage =
     "             weights exist, else custom-cost. Weights: --weights, else " "weights/planner_probs_embedded.tpw\n"
     "             in the current directory, the source tree, or next to the program (<exe>/../../weights)\n"
     "  --sample   neural: sample the next node from A (seeded) instead of its argmax\n"
+    "  --fallback F  the neural rows (with --planner all: added rows) where F chooses when the\n"
+    "             argmax chain from the current node loops (sample, threshold, custom-cost,\n"
+    "             bellman-ford). Column loops: mean re-plans per episode whose chain looped\n"
     "  --controller policy --policy F.tpw: the learned local policy on rendered RGB-D\n"
     "  --paper-replan  re-plan from the nearest node's next hop always (no keep_waypoint)\n"
     "  --nearest-any   the current node is the nearest node, even behind a wall\n"
@@ -84,7 +87,8 @@ nlohmann::json episode_json(int world, int episode, const sim::NavEpisodeResult&
   return {{"world", world}, {"episode", episode}, {"target", x.target}, {"hops", x.hops},
           {"geodesic", x.geodesic}, {"success", x.success}, {"spl", x.spl}, {"steps", x.steps},
           {"path_length", x.path_length}, {"final_geodesic", x.final_geodesic},
-          {"outcome", nav_outcome_name(x.outcome)}, {"replans", x.replans}, {"plans_computed", x.plans}};
+          {"outcome", nav_outcome_name(x.outcome)}, {"replans", x.replans}, {"loop_replans", x.loop_replans},
+          {"plans_computed", x.plans}};
 }
 
 int run_demo(const std::vector<std::string>& args) {
@@ -93,7 +97,8 @@ int run_demo(const std::vector<std::string>& args) {
   if (a.has("help")) return std::printf("%s", kUsage), 0;
   std::vector<std::string> known = {"seed", "worlds", "floorplan", "m-per-px", "episodes", "planner", "weights",
                                     "lambda", "threshold", "nodes", "explore-steps", "noise", "replan-steps",
-                                    "controller", "policy", "max-steps", "out", "graphs", "min-hops", "min-geodesic"};
+                                    "controller", "policy", "max-steps", "out", "graphs", "min-hops", "min-geodesic",
+                                    "fallback"};
   known.insert(known.end(), flags.begin(), flags.end());
   const auto unknown = a.unknown(known);
   if (!unknown.empty()) return usage_error("demo", "unknown option --" + unknown[0] + "\n" + kUsage);
@@ -117,6 +122,9 @@ int run_demo(const std::vector<std::string>& args) {
   nav.replan_steps = int(a.get_int("replan-steps", nav.replan_steps));
   nav.max_steps = int(a.get_int("max-steps", nav.max_steps));
   nav.keep_waypoint = !a.has("paper-replan");
+  LoopFallback fallback = LoopFallback::None;
+  if (!parse_loop_fallback(a.get("fallback", "none").c_str(), &fallback))
+    return usage_error("demo", "--fallback must be none, sample, threshold, custom-cost or bellman-ford");
   no.node_filter = !a.has("nearest-any");
   if (std::getenv("TOPOPLAN_DEMO_TRACE")) no.trace = stderr;
   const std::string out = a.get("out", "build/demo"), graphs = a.get("graphs");
@@ -182,6 +190,15 @@ int run_demo(const std::vector<std::string>& args) {
   std::vector<sim::NavRun> runs;
   if (sim::nav_runs(planner_arg, a.has("sample"), model.get(), &runs, &e) != TP_OK)
     return usage_error("demo", std::string("--planner: ") + e.text);
+  // with a loop fallback: the neural rows again with it ("all"), or the neural row with it
+  for (std::size_t r = 0, count = runs.size(); fallback != LoopFallback::None && r < count; ++r) {
+    if (runs[r].planner != PlannerKind::Neural) continue;
+    sim::NavRun with = runs[r];
+    with.fallback = fallback;
+    with.name += std::string("+") + loop_fallback_name(fallback);
+    if (planner_arg == "all") runs.push_back(with);
+    else runs[r] = with;
+  }
 
   // every floor plan loads before anything is written
   for (const std::string& f : floorplans) {
@@ -261,7 +278,8 @@ int run_demo(const std::vector<std::string>& args) {
   progress.finish();
 
   // report
-  if (!json) std::printf("\n%-16s %9s %8s %8s %9s %9s\n", "planner", "episodes", "success", "SPL", "steps", "passes");
+  if (!json)
+    std::printf("\n%-28s %9s %8s %8s %9s %9s %7s\n", "planner", "episodes", "success", "SPL", "steps", "passes", "loops");
   for (std::size_t r = 0; r < runs.size(); ++r) {
     const sim::NavSummary s = sim::summarize(results[r]);
     nlohmann::json jeps = nlohmann::json::array();
@@ -275,10 +293,10 @@ int run_demo(const std::vector<std::string>& args) {
     }
     jruns.push_back({{"planner", runs[r].name}, {"episodes", s.episodes}, {"success_rate", s.success_rate},
                      {"spl", s.spl}, {"mean_steps", s.mean_steps}, {"mean_plans_computed", s.mean_plans},
-                     {"per_episode", jeps}});
+                     {"mean_loop_replans", s.mean_loop_replans}, {"per_episode", jeps}});
     if (!json)
-      std::printf("%-16s %9zu %8.3f %8.3f %9.1f %9.2f\n", runs[r].name.c_str(), s.episodes, s.success_rate, s.spl,
-                  s.mean_steps, s.mean_plans);
+      std::printf("%-28s %9zu %8.3f %8.3f %9.1f %9.2f %7.2f\n", runs[r].name.c_str(), s.episodes, s.success_rate, s.spl,
+                  s.mean_steps, s.mean_plans, s.mean_loop_replans);
   }
   if (json) {
     const nlohmann::json j = {{"seed", seed}, {"controller", controller}, {"weights", model ? weights : std::string()},
