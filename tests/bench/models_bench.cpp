@@ -14,6 +14,7 @@
 #include "topoplan/models/model_init.h"
 #include "topoplan/models/planner_gnn.h"
 #include "topoplan/models/policy.h"
+#include "topoplan/nav/plan.h"
 
 namespace {
 
@@ -102,6 +103,40 @@ void BM_PolicyStep(benchmark::State& state) {
                                                  benchmark::Counter::kIs1000);
   state.SetLabel(std::string(kConfigs[state.range(0)]) + " " + tp::gemm_backend_name(backend));
 }
+// The planning path around the network (topoplan/nav/plan.h): one uncached Planner::plan (input
+// checks and packing, the pass, every node's argmax and loop verdict, a custom-cost fallback
+// search) on the embedded planner and a full graph of N nodes, beside BM_Planner's pass alone.
+// arg: backend
+void BM_PlannerPath(benchmark::State& state) {
+  const tp::PlannerConfig c = tp::PlannerConfig::embedded();
+  const auto backend = static_cast<tp::GemmBackend>(state.range(0));
+  if (!tp::gemm_backend_available(backend)) {
+    state.SkipWithError("backend not built");
+    return;
+  }
+  Weights w(c.spec());
+  std::unique_ptr<tp::PlannerGnn> net;
+  std::unique_ptr<tp::PlannerState> st;
+  std::unique_ptr<tp::Planner> planner;
+  if (tp::PlannerGnn::load(w.file, &net, nullptr) != TP_OK ||
+      tp::PlannerState::create(*net, {backend, 1}, &st, nullptr) != TP_OK ||
+      tp::Planner::create(c.N, net.get(), st.get(), &planner, nullptr) != TP_OK) {
+    state.SkipWithError("could not load the planner");
+    return;
+  }
+  const int n = c.N;
+  auto features = random_vector(std::size_t(n) * c.K, 1, 0, 1), probs = random_vector(std::size_t(n) * n, 2, 0, 1),
+       dist = random_vector(std::size_t(n) * n, 3, 0, 10);
+  const tp::GraphView g{n, n, probs.data(), dist.data(), nullptr, features.data(), c.K};
+  tp::PlanOptions o;
+  o.planner = tp::PlannerKind::Neural;
+  o.fallback = tp::LoopFallback::CustomCost;
+  for (auto _ : state)
+    if (planner->plan(g, tp::PlanKey{}, n / 3, o, nullptr) != TP_OK) state.SkipWithError("plan failed");
+  state.SetLabel(std::string("embedded ") + tp::gemm_backend_name(backend));
+}
+BENCHMARK(BM_PlannerPath)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 BENCHMARK(BM_PolicyStep)->ArgsProduct({{0, 1}, {0, 1}})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 void BM_LinkEncode(benchmark::State& state) {
