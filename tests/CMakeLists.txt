@@ -42,7 +42,8 @@ if(TOPOPLAN_BUILD_OFFLINE)
   topoplan_test_suite(sim LIBS topoplan_sim
     SOURCES agents_test.cpp apartment_test.cpp detmath_test.cpp edge_noise_test.cpp env_test.cpp explore_test.cpp
             floorplan_test.cpp ground_truth_test.cpp nav_episode_test.cpp nav_world_test.cpp png_io_test.cpp
-            renderer_test.cpp robot_test.cpp world_test.cpp)
+            png_test_helpers.cpp renderer_test.cpp robot_test.cpp world_test.cpp)
+  target_link_libraries(test_sim PRIVATE PNG::PNG)  # the tests write their PNG fixtures
   topoplan_test_suite(viz LIBS topoplan_viz
     SOURCES draw_test.cpp episode_draw_test.cpp plot_test.cpp)
   topoplan_test_suite(train LIBS topoplan_train

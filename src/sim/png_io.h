@@ -1,4 +1,5 @@
-// PNG reading and writing for the simulator with libpng (src/sim does not use OpenCV).
+// PNG reading for the simulator (floor plans) with libpng: src/sim does not use OpenCV. Pictures
+// are written by src/viz, the one image writer.
 #pragma once
 
 #include <cstdint>
@@ -17,8 +18,5 @@ struct Image8 {
 // Any PNG (palette, 16-bit and low bit depths are expanded to 8 bits per channel).
 // TP_ERR_IO when the file cannot be opened, TP_ERR_PARSE when it is not a valid PNG.
 Status read_png(const std::string& path, Image8* out, ErrorDetail* detail);
-// channels 1, 3 or 4.
-Status write_png(const std::string& path, const uint8_t* pixels, int width, int height, int channels,
-                 ErrorDetail* detail);
 
 }  // namespace tp::sim

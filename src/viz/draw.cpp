@@ -1,5 +1,7 @@
 #include "viz/draw.h"
 
+#include "topoplan/core/file_io.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -162,12 +164,18 @@ cv::Mat hconcat_padded(const std::vector<cv::Mat>& parts, int gap) {
 
 Status write_image(const std::string& path, const cv::Mat& img, ErrorDetail* detail) {
   if (img.empty()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "viz: empty image for '%s'", path.c_str());
+  // encoded in memory (the format from the name), then the one atomic-write path
+  const std::size_t dot = path.find_last_of('.');
+  const std::string ext = dot == std::string::npos ? ".png" : path.substr(dot);
+  std::vector<uchar> bytes;
+  bool encoded = false;
   try {
-    if (!cv::imwrite(path, img)) return fail(detail, TP_ERR_IO, "viz: cannot write '%s'", path.c_str());
-  } catch (const cv::Exception& e) {
-    return fail(detail, TP_ERR_IO, "viz: cannot write '%s': %s", path.c_str(), e.what());
+    encoded = cv::imencode(ext, img, bytes);
+  } catch (const std::exception& e) {  // cv::Exception (an unknown format), bad_alloc
+    return fail(detail, TP_ERR_IO, "viz: cannot encode '%s': %s", path.c_str(), e.what());
   }
-  return TP_OK;
+  if (!encoded) return fail(detail, TP_ERR_IO, "viz: cannot encode '%s'", path.c_str());
+  return write_file_atomically(path, bytes.data(), bytes.size(), detail);
 }
 
 namespace {
@@ -175,27 +183,27 @@ namespace {
 // Minimal GIF89a: fixed palette (6x6x6 cube + 40 grays), LZW with 8-bit minimum code size.
 class GifWriter {
  public:
-  explicit GifWriter(FILE* f) : f_(f) {}
+  explicit GifWriter(std::vector<uint8_t>* out) : out_(out) {}
   void header(int w, int h, int delay_cs) {
     delay_ = delay_cs;
-    std::fputs("GIF89a", f_);
+    for (const char* c = "GIF89a"; *c; ++c) put(*c);
     u16(w); u16(h);
-    std::fputc(0xF7, f_);  // global table, 8 bits, 256 entries
-    std::fputc(0, f_); std::fputc(0, f_);
+    put(0xF7);  // global table, 8 bits, 256 entries
+    put(0); put(0);
     for (int k = 0; k < 256; ++k) {
       uint8_t r, g, b;
       palette(k, &r, &g, &b);
-      std::fputc(r, f_); std::fputc(g, f_); std::fputc(b, f_);
+      put(r); put(g); put(b);
     }
     const uint8_t loop[] = {0x21, 0xFF, 0x0B, 'N', 'E', 'T', 'S', 'C', 'A', 'P', 'E', '2', '.', '0', 3, 1, 0, 0, 0};
-    std::fwrite(loop, 1, sizeof loop, f_);
+    write(loop, sizeof loop);
   }
   void frame(const cv::Mat& bgr) {
     const uint8_t gce[] = {0x21, 0xF9, 4, 0, uint8_t(delay_ & 0xFF), uint8_t(delay_ >> 8), 0, 0};
-    std::fwrite(gce, 1, sizeof gce, f_);
-    std::fputc(0x2C, f_);
+    write(gce, sizeof gce);
+    put(0x2C);
     u16(0); u16(0); u16(bgr.cols); u16(bgr.rows);
-    std::fputc(0, f_);
+    put(0);
     std::vector<uint8_t> idx(size_t(bgr.cols) * size_t(bgr.rows));
     for (int j = 0; j < bgr.rows; ++j)
       for (int i = 0; i < bgr.cols; ++i) {
@@ -204,7 +212,7 @@ class GifWriter {
       }
     lzw(idx);
   }
-  void trailer() { std::fputc(0x3B, f_); }
+  void trailer() { put(0x3B); }
 
  private:
   static void palette(int k, uint8_t* r, uint8_t* g, uint8_t* b) {
@@ -217,7 +225,7 @@ class GifWriter {
     if (mx - mn < 12) return uint8_t(216 + ((r + g + b) / 3 * 39 + 127) / 255);  // near gray
     return uint8_t(cube);
   }
-  void u16(int v) { std::fputc(v & 0xFF, f_); std::fputc((v >> 8) & 0xFF, f_); }
+  void u16(int v) { put(v & 0xFF); put((v >> 8) & 0xFF); }
   void bits(int code, int size) {
     acc_ |= uint32_t(code) << nbits_;
     nbits_ += size;
@@ -229,12 +237,12 @@ class GifWriter {
   }
   void flush_block() {
     if (!nblock_) return;
-    std::fputc(nblock_, f_);
-    std::fwrite(block_, 1, size_t(nblock_), f_);
+    put(nblock_);
+    write(block_, size_t(nblock_));
     nblock_ = 0;
   }
   void lzw(const std::vector<uint8_t>& data) {
-    std::fputc(8, f_);
+    put(8);
     std::vector<int16_t> table(4096 * 256, -1);
     const int clear = 256, eoi = 257;
     int next = 258, size = 9;
@@ -262,9 +270,14 @@ class GifWriter {
     bits(eoi, size);
     if (nbits_ > 0) byte(uint8_t(acc_ & 0xFF));
     flush_block();
-    std::fputc(0, f_);
+    put(0);
   }
-  FILE* f_;
+  void put(int byte) { out_->push_back(uint8_t(byte)); }
+  void write(const void* bytes, std::size_t n) {
+    const uint8_t* b = static_cast<const uint8_t*>(bytes);
+    out_->insert(out_->end(), b, b + n);
+  }
+  std::vector<uint8_t>* out_;
   int delay_ = 10;
   uint32_t acc_ = 0;
   int nbits_ = 0;
@@ -282,15 +295,12 @@ Status write_video(const std::string& path, const std::vector<cv::Mat>& frames, 
       return fail(detail, TP_ERR_SIZE_MISMATCH, "viz: video frames must share one size and be BGR");
   const bool gif = path.size() >= 4 && path.compare(path.size() - 4, 4, ".gif") == 0;
   if (gif) {
-    FILE* f = std::fopen(path.c_str(), "wb");
-    if (!f) return fail(detail, TP_ERR_IO, "viz: cannot create '%s'", path.c_str());
-    GifWriter w(f);
+    std::vector<uint8_t> bytes;
+    GifWriter w(&bytes);
     w.header(frames[0].cols, frames[0].rows, int(std::lround(100.0 / fps)));
     for (const auto& fr : frames) w.frame(fr);
     w.trailer();
-    const bool ok = std::ferror(f) == 0;
-    std::fclose(f);
-    return ok ? TP_OK : fail(detail, TP_ERR_IO, "viz: writing '%s' failed", path.c_str());
+    return write_file_atomically(path, bytes.data(), bytes.size(), detail);
   }
   cv::VideoWriter vw;
   try {

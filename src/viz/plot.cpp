@@ -1,13 +1,13 @@
 #include "viz/plot.h"
 
+#include "viz/draw.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "topoplan/core/file_io.h"
 
 namespace tp::viz {
 
@@ -70,16 +70,7 @@ Status plot_lines(const std::string& path, const std::string& title, const std::
     cv::putText(img, series[s].label, {lx + 24, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
     lx += entry_width(series[s].label);
   }
-  // encode in memory, then the one atomic-write path (imwrite would write in place)
-  std::vector<uchar> png;
-  bool encoded = false;
-  try {
-    encoded = cv::imencode(".png", img, png);
-  } catch (const std::exception&) {  // cv::Exception, bad_alloc
-    encoded = false;
-  }
-  if (!encoded) return fail(detail, TP_ERR_IO, "plot %s: PNG encoding failed", path.c_str());
-  return write_file_atomically(path, png.data(), png.size(), detail);
+  return write_image(path, img, detail);
 }
 
 }  // namespace tp::viz

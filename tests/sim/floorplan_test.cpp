@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "sim/png_test_helpers.h"
+
 #include <cstring>
 #include <fstream>
 
@@ -68,7 +70,7 @@ TEST(Floorplan, PngPixelMeaningAndScale) {
   rect(4, 0, 8, 4, 150);     // low block in the top-left corner (north-west)
   rect(28, 16, 32, 20, 100); // tall block bottom (south) right
   const std::string path = std::string(::testing::TempDir()) + "plan.png";
-  ASSERT_EQ(write_png(path, px.data(), 40, 20, 1, nullptr), TP_OK);
+  ASSERT_EQ(testing::write_png(path, px.data(), 40, 20, 1, nullptr), TP_OK);
   World w;
   ErrorDetail e;
   ASSERT_EQ(load_floorplan_png(path, 0.05f, 1, &w, &e), TP_OK) << e.text;

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "sim/png_test_helpers.h"
+
 #include <cstdio>
 #include <fstream>
 
@@ -15,7 +17,7 @@ TEST(Png, RoundTripGrayAndRgb) {
     std::vector<uint8_t> px(size_t(7 * 5 * ch));
     for (size_t k = 0; k < px.size(); ++k) px[k] = uint8_t(k * 37 + 11);
     const std::string path = tmp("rt.png");
-    ASSERT_EQ(write_png(path, px.data(), 7, 5, ch, nullptr), TP_OK);
+    ASSERT_EQ(testing::write_png(path, px.data(), 7, 5, ch, nullptr), TP_OK);
     Image8 img;
     ASSERT_EQ(read_png(path, &img, nullptr), TP_OK);
     EXPECT_EQ(img.width, 7);
@@ -36,15 +38,12 @@ TEST(Png, BadFilesAreRejected) {
   std::vector<uint8_t> px(64 * 64 * 3, 100);
   for (size_t k = 0; k < px.size(); ++k) px[k] = uint8_t(k * 7);
   const std::string full = tmp("full.png"), cut = tmp("cut.png");
-  ASSERT_EQ(write_png(full, px.data(), 64, 64, 3, nullptr), TP_OK);
+  ASSERT_EQ(testing::write_png(full, px.data(), 64, 64, 3, nullptr), TP_OK);
   std::ifstream in(full, std::ios::binary);
   std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   { std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2); }
   EXPECT_EQ(read_png(cut, &img, &e), TP_ERR_PARSE);
   EXPECT_NE(std::string(e.text).find("png"), std::string::npos);
-  EXPECT_EQ(write_png(tmp("bad.png"), px.data(), 0, 4, 3, &e), TP_ERR_INVALID_ARGUMENT);
-  EXPECT_EQ(write_png(tmp("bad.png"), px.data(), 4, 4, 2, &e), TP_ERR_INVALID_ARGUMENT);
-  EXPECT_EQ(write_png("/nonexistent/dir/x.png", px.data(), 4, 4, 3, &e), TP_ERR_IO);
 }
 
 }  // namespace
