@@ -456,15 +456,21 @@ def link_hparams(c):
             ("link_hidden", c["link_hidden"])]
 
 
-def link_case(out_dir, name, c, seed, compact, gains=None):
-    rng = np.random.default_rng(seed)
-    model = LinkRef(c)
+def random_model_file(rng, model, out_dir, name, kind, hparams, gains, compact):
+    """Random parameters for every tensor of `model` in its file order, written as OUT/NAME.tpw
+    and loaded into the model; returns (params, the file's CRC)."""
     sd = model.state_dict()
     order = model.tensor_order()
     params = random_params(rng, [(n, tuple(sd[n].shape)) for n in order], gains or {}, compact)
-    crc = write_tpw(os.path.join(out_dir, f"{name}.tpw"), KIND_LINK, link_hparams(c),
-                    tpw_tensors(params, order))
+    crc = write_tpw(os.path.join(out_dir, f"{name}.tpw"), kind, hparams, tpw_tensors(params, order))
     load_into(model, params)
+    return params, crc
+
+
+def link_case(out_dir, name, c, seed, compact, gains=None):
+    rng = np.random.default_rng(seed)
+    model = LinkRef(c)
+    params, crc = random_model_file(rng, model, out_dir, name, KIND_LINK, link_hparams(c), gains, compact)
     obs = np.stack([random_obs(rng, c["channels"], c["image"]) for _ in range(2)])
     poses = np.array([[rng.uniform(0, 10), rng.uniform(0, 10), rng.uniform(-math.pi, math.pi)]
                       for _ in range(2)], np.float32)
@@ -531,12 +537,7 @@ def policy_hparams(c):
 def policy_case(out_dir, name, c, seed, compact, grad=True, full_grad_limit=1 << 30, gains=None):
     rng = np.random.default_rng(seed)
     model = PolicyRef(c)
-    sd = model.state_dict()
-    order = model.tensor_order()
-    params = random_params(rng, [(n, tuple(sd[n].shape)) for n in order], gains or {}, compact)
-    crc = write_tpw(os.path.join(out_dir, f"{name}.tpw"), KIND_POLICY, policy_hparams(c),
-                    tpw_tensors(params, order))
-    load_into(model, params)
+    params, crc = random_model_file(rng, model, out_dir, name, KIND_POLICY, policy_hparams(c), gains, compact)
     T = 2
     obs = np.stack([random_obs(rng, c["channels"], c["image"]) for _ in range(T)])
     goal = np.zeros((T, c["goal_dim"]), np.float32)
