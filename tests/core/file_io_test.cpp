@@ -3,6 +3,9 @@
 #include "topoplan/core/file_io.h"
 
 #include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -71,13 +74,27 @@ TEST(FileIo, MissingOrUnwritableDirectoryCreatesNothing) {
 }
 
 TEST(FileIo, UnwritableDirectoryKeepsTheOldFile) {
-  if (::geteuid() == 0) GTEST_SKIP() << "root writes into a read-only directory anyway";
   const std::string dir = fresh_dir("read_only");
   const std::string path = dir + "/f.txt";
   ASSERT_EQ(write_text(path, "old"), TP_OK);
   ASSERT_EQ(::chmod(dir.c_str(), 0555), 0);
-  ErrorDetail d;
-  EXPECT_EQ(write_text(path, "new", &d), TP_ERR_IO);
+  if (::geteuid() != 0) {
+    ErrorDetail d;
+    EXPECT_EQ(write_text(path, "new", &d), TP_ERR_IO);
+  } else {
+    // root writes into a read-only directory anyway: the write runs in a child that drops to
+    // the unprivileged user "nobody" (65534), as CI runs the suite as root
+    const pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      const bool dropped = ::setgid(65534) == 0 && ::setuid(65534) == 0;
+      ::_exit(!dropped ? 2 : write_text(path, "new") == TP_ERR_IO ? 0 : 1);
+    }
+    int status = 0;
+    ASSERT_EQ(::waitpid(child, &status, 0), child);
+    ASSERT_TRUE(WIFEXITED(status));
+    EXPECT_EQ(WEXITSTATUS(status), 0) << "2: could not drop to nobody; 1: the write did not fail with TP_ERR_IO";
+  }
   ::chmod(dir.c_str(), 0755);
   EXPECT_EQ(read_text(path), "old");
   EXPECT_TRUE(temporaries(dir).empty());
