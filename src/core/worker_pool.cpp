@@ -41,7 +41,7 @@ void WorkerPool::run(Job job, void* context) {
     job_ = job;
     context_ = context;
     pending_.store(int(threads_.size()), std::memory_order_relaxed);
-    ++generation_;
+    generation_.fetch_add(1, std::memory_order_release);
   }
   wake_.notify_all();
   job(context, 0);
@@ -57,11 +57,13 @@ void WorkerPool::loop(int worker) {
   for (;;) {
     Job job;
     void* context;
+    // the next run usually comes within microseconds: watch for it before sleeping
+    for (int i = 0; i < kSpins && generation_.load(std::memory_order_acquire) == seen; ++i) cpu_relax();
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      wake_.wait(lock, [&] { return stopping_ || generation_ != seen; });
+      wake_.wait(lock, [&] { return stopping_ || generation_.load(std::memory_order_relaxed) != seen; });
       if (stopping_) return;
-      seen = generation_;
+      seen = generation_.load(std::memory_order_relaxed);
       job = job_;
       context = context_;
     }

@@ -195,40 +195,20 @@ StepResult Env::step(Action a) {
 
 // ---- batched environments -------------------------------------------------------------------
 
-BatchEnv::~BatchEnv() {
-  quit_.store(true);
-  { std::lock_guard<std::mutex> lk(mu_); }  // a worker between its check and its wait sees quit_
-  cv_start_.notify_all();
-  for (auto& t : threads_) t.join();
-}
-
-namespace {
-
-// Spins up to ~100 microseconds for `ready`; true if it became true.
-template <typename Ready>
-bool spin_until(Ready ready) {
-  for (int i = 0; i < 20000; ++i) {
-    if (ready()) return true;
-#if defined(__x86_64__)
-    __builtin_ia32_pause();
-#endif
-  }
-  return ready();
-}
-
-}  // namespace
-
 Status BatchEnv::init(const EnvConfig& config, int num_envs, int num_threads, uint64_t seed, ErrorDetail* detail) {
   if (num_envs < 1 || num_envs > 4096) return fail(detail, TP_ERR_INVALID_ARGUMENT, "batch: num_envs %d outside 1..4096", num_envs);
   if (num_threads < 1 || num_threads > 256) return fail(detail, TP_ERR_INVALID_ARGUMENT, "batch: num_threads %d outside 1..256", num_threads);
-  if (!threads_.empty()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "batch: already initialised");
+  if (!envs_.empty()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "batch: already initialised");
   std::vector<Env> envs(static_cast<size_t>(num_envs));
   for (int k = 0; k < num_envs; ++k) TP_RETURN_IF_ERROR(envs[size_t(k)].init(config, seed + uint64_t(k), detail));
   envs_ = std::move(envs);
   finished_.assign(size_t(num_envs), {});
   for (auto& f : finished_) f.reserve(64);
   nthreads_ = std::min(num_threads, num_envs);
-  for (int t = 1; t < nthreads_; ++t) threads_.emplace_back([this, t] { work(t); });
+  if (!pool_.start(nthreads_)) {
+    envs_.clear();
+    return fail(detail, TP_ERR_OUT_OF_MEMORY, "batch: could not start %d worker threads", nthreads_ - 1);
+  }
   return TP_OK;
 }
 
@@ -245,39 +225,10 @@ void BatchEnv::run_slice(int worker) {
   }
 }
 
-void BatchEnv::work(int worker) {
-  int64_t seen = 0;
-  for (;;) {
-    auto started = [&] { return quit_.load(std::memory_order_acquire) || generation_.load(std::memory_order_acquire) != seen; };
-    if (!spin_until(started)) {
-      std::unique_lock<std::mutex> lk(mu_);
-      cv_start_.wait(lk, started);
-    }
-    if (quit_.load()) return;
-    seen = generation_.load(std::memory_order_acquire);
-    run_slice(worker);
-    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
-      { std::lock_guard<std::mutex> lk(mu_); }
-      cv_done_.notify_one();
-    }
-  }
-}
-
 void BatchEnv::step(const Action* actions, StepResult* results) {
   actions_ = actions;
   results_ = results;
-  pending_.store(nthreads_ - 1, std::memory_order_relaxed);
-  generation_.fetch_add(1, std::memory_order_acq_rel);
-  if (nthreads_ > 1) {
-    { std::lock_guard<std::mutex> lk(mu_); }
-    cv_start_.notify_all();
-  }
-  run_slice(0);
-  auto done = [&] { return pending_.load(std::memory_order_acquire) == 0; };
-  if (!spin_until(done)) {
-    std::unique_lock<std::mutex> lk(mu_);
-    cv_done_.wait(lk, done);
-  }
+  pool_.run([](void* self, int worker) { static_cast<BatchEnv*>(self)->run_slice(worker); }, this);
 }
 
 std::vector<EpisodeStats> BatchEnv::take_finished() {

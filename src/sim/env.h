@@ -12,12 +12,8 @@
 // A new world is generated every `episodes_per_world` episodes (0: keep the first world).
 #pragma once
 
-#include <atomic>
-#include <condition_variable>
 #include <cstdint>
-#include <mutex>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "sim/apartment.h"
@@ -25,6 +21,7 @@
 #include "sim/renderer.h"
 #include "sim/robot.h"
 #include "sim/world.h"
+#include "topoplan/core/worker_pool.h"
 
 namespace tp::sim {
 
@@ -129,12 +126,11 @@ class Env {
   std::vector<float> goal_depth_;
 };
 
-// B environments stepped together on a small thread pool (the caller's thread works too), with
-// auto-reset: an env whose episode ended is reset at once, its StepResult keeps done = true and
-// its observation is the new episode's first. Env k is seeded with seed + k.
+// B environments stepped together on the project's worker pool (the caller's thread works too),
+// with auto-reset: an env whose episode ended is reset at once, its StepResult keeps done = true
+// and its observation is the new episode's first. Env k is seeded with seed + k.
 class BatchEnv {
  public:
-  ~BatchEnv();
   Status init(const EnvConfig& config, int num_envs, int num_threads, uint64_t seed, ErrorDetail* detail);
   void step(const Action* actions, StepResult* results);
   int size() const { return int(envs_.size()); }
@@ -143,17 +139,9 @@ class BatchEnv {
   std::vector<EpisodeStats> take_finished();
 
  private:
-  void work(int worker);
   void run_slice(int worker);
   std::vector<Env> envs_;
-  std::vector<std::thread> threads_;
-  // hand-off: workers and the caller spin briefly on the atomics (a step of a few envs takes
-  // tens of microseconds, less than a futex wake-up on a VM), then block on the condvars
-  std::mutex mu_;
-  std::condition_variable cv_start_, cv_done_;
-  std::atomic<int64_t> generation_{0};
-  std::atomic<int> pending_{0};
-  std::atomic<bool> quit_{false};
+  WorkerPool pool_;
   int nthreads_ = 1;
   const Action* actions_ = nullptr;
   StepResult* results_ = nullptr;

@@ -28,8 +28,9 @@ class WorkerPool {
   int size() const { return int(threads_.size()) + 1; }
 
   // Runs job(context, t) for every worker t, worker 0 on the calling thread, and returns when
-  // all are done. Waits for the others by spinning a little (the waits inside a planner pass
-  // are microseconds), then by sleeping (a trainer's workers may finish far apart).
+  // all are done. Both sides wait by spinning a little, then by sleeping: runs that follow each
+  // other within microseconds (a planner pass's blocks, a batch of simulator steps) hand over
+  // without a futex wake-up, and idle workers (a trainer between batches) sleep.
   void run(Job job, void* context);
 
  private:
@@ -41,7 +42,7 @@ class WorkerPool {
   std::condition_variable wake_, done_;
   Job job_ = nullptr;
   void* context_ = nullptr;
-  uint64_t generation_ = 0;
+  std::atomic<uint64_t> generation_{0};
   bool stopping_ = false;
   std::atomic<int> pending_{0};
 };
