@@ -7,7 +7,7 @@
 namespace tp {
 namespace {
 
-constexpr int kSpins = 4096;
+constexpr int kSpins = 20000;
 
 inline void cpu_relax() {
 #if defined(__x86_64__) || defined(_M_X64)
@@ -23,7 +23,9 @@ bool WorkerPool::start(int threads) {
   if (!threads_.empty()) return false;
   try {
     threads_.reserve(std::size_t(threads > 1 ? threads - 1 : 0));
-    for (int t = 1; t < threads; ++t) threads_.emplace_back([this, t] { loop(t); });
+    // a restarted pool's workers wait for the next run, not the last one
+    const uint64_t current = generation_.load(std::memory_order_relaxed);
+    for (int t = 1; t < threads; ++t) threads_.emplace_back([this, t, current] { loop(t, current); });
   } catch (...) {  // std::system_error, std::bad_alloc: the runtime lets no exception escape
     stop();
     return false;
@@ -36,11 +38,13 @@ void WorkerPool::run(Job job, void* context) {
     job(context, 0);
     return;
   }
+  // the job is published before the generation (release): a spinning worker that sees the new
+  // generation reads it without the lock; one that sleeps is woken under the lock
+  job_ = job;
+  context_ = context;
+  pending_.store(int(threads_.size()), std::memory_order_relaxed);
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    job_ = job;
-    context_ = context;
-    pending_.store(int(threads_.size()), std::memory_order_relaxed);
     generation_.fetch_add(1, std::memory_order_release);
   }
   wake_.notify_all();
@@ -52,21 +56,20 @@ void WorkerPool::run(Job job, void* context) {
   }
 }
 
-void WorkerPool::loop(int worker) {
-  uint64_t seen = 0;
+void WorkerPool::loop(int worker, uint64_t seen) {
   for (;;) {
     Job job;
     void* context;
     // the next run usually comes within microseconds: watch for it before sleeping
     for (int i = 0; i < kSpins && generation_.load(std::memory_order_acquire) == seen; ++i) cpu_relax();
-    {
+    if (generation_.load(std::memory_order_acquire) == seen) {
       std::unique_lock<std::mutex> lock(mutex_);
       wake_.wait(lock, [&] { return stopping_ || generation_.load(std::memory_order_relaxed) != seen; });
       if (stopping_) return;
-      seen = generation_.load(std::memory_order_relaxed);
-      job = job_;
-      context = context_;
     }
+    seen = generation_.load(std::memory_order_acquire);
+    job = job_;
+    context = context_;
     job(context, worker);
     if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
       // under the lock, so that a caller between its check and its sleep cannot miss this

@@ -1,5 +1,5 @@
-// WorkerPool / SpinBarrier: every worker runs each job once, the caller as worker 0, runs of
-// far-apart workers finish, and a run allocates nothing.
+// WorkerPool / SpinBarrier: every worker runs each job once, the caller as worker 0, sleeping
+// workers wake for the next run, runs of far-apart workers finish, and a run allocates nothing.
 #include "topoplan/core/worker_pool.h"
 
 #include <gtest/gtest.h>
@@ -41,6 +41,19 @@ TEST(WorkerPool, EveryWorkerRunsEachJobOnceTheCallerIsWorkerZero) {
     for (int r = 0; r < 200; ++r) pool.run(count_job, &counts);
     for (int t = 0; t < size; ++t) EXPECT_EQ(counts.runs[std::size_t(t)].load(), 200) << t;
     EXPECT_TRUE(counts.caller_is_worker0);
+  }
+}
+
+TEST(WorkerPool, WorkersThatFellAsleepWakeForEachRun) {
+  WorkerPool pool;
+  ASSERT_TRUE(pool.start(3));
+  Counts counts(3);
+  counts.caller = std::this_thread::get_id();
+  for (int r = 0; r < 5; ++r) {
+    // long past the spin: the workers are asleep on the condition variable when the run comes
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    pool.run(count_job, &counts);
+    for (int t = 0; t < 3; ++t) ASSERT_EQ(counts.runs[std::size_t(t)].load(), r + 1) << "worker " << t << ", run " << r;
   }
 }
 

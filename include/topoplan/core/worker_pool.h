@@ -34,7 +34,7 @@ class WorkerPool {
   void run(Job job, void* context);
 
  private:
-  void loop(int worker);
+  void loop(int worker, uint64_t seen);
   void stop();
 
   std::vector<std::thread> threads_;
