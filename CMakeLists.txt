@@ -127,6 +127,14 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_link_libraries(topoplan_train PUBLIC topoplan_data topoplan_runtime Threads::Threads
                         PRIVATE topoplan_sim Eigen3::Eigen)
 
+  # reinforcement learning: the policy on the tape, PPO on the batched simulator, point-goal
+  # evaluation (its own library: the simulator is a public dependency here)
+  add_library(topoplan_rl STATIC
+    src/train/policy_eval.cpp src/train/policy_tape.cpp src/train/ppo_loss.cpp src/train/ppo_rollout.cpp
+    src/train/ppo_trainer.cpp)
+  target_include_directories(topoplan_rl PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_link_libraries(topoplan_rl PUBLIC topoplan_train topoplan_sim topoplan_data topoplan_runtime Threads::Threads)
+
   # ---- the topoplan command line: one program, a file per subcommand ---------------------------
   # an offline tool: a runtime-only build (the `embedded` preset) builds libraries and examples
   add_executable(topoplan
@@ -136,7 +144,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
     tools/topoplan/cmd_train_planner.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-  target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train)
+  target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train topoplan_rl)
   # `topoplan demo` finds the shipped weights in the source tree it was built from
   target_compile_definitions(topoplan PRIVATE TOPOPLAN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 endif()

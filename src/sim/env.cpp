@@ -133,6 +133,19 @@ Status Env::reset(ErrorDetail* detail) {
   return TP_OK;
 }
 
+Status Env::replay(int64_t episode, const Action* actions, int count, ErrorDetail* detail) {
+  if (episode < 0 || count < 0 || (count > 0 && actions == nullptr))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "env replay: episode %lld, %d actions", (long long)episode, count);
+  episode_ = episode - 1;
+  TP_RETURN_IF_ERROR(reset(detail));
+  for (int k = 0; k < count; ++k) {
+    if (step(actions[k]).done && k + 1 < count)
+      return fail(detail, TP_ERR_INVALID_ARGUMENT, "env replay: episode %lld ended at action %d of %d", (long long)episode,
+                  k + 1, count);
+  }
+  return TP_OK;
+}
+
 void Env::observe() {
   if (cfg_.render) renderer_.render(world_, pose_.x, pose_.y, pose_.yaw);
 }

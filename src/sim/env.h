@@ -72,6 +72,11 @@ class Env {
   // Starts the next episode (a new world when due).
   Status reset(ErrorDetail* detail = nullptr);
   StepResult step(Action a);
+  // Puts the env where episode `episode` stands after `actions` (count of them), by starting
+  // that episode and stepping them again: (seed, episode, actions) replays exactly, so a trainer's
+  // checkpoint restores its environments mid-episode. TP_ERR_INVALID_ARGUMENT when the actions
+  // end the episode before the last one (nothing to restore then).
+  Status replay(int64_t episode, const Action* actions, int count, ErrorDetail* detail = nullptr);
   // Moves the robot (scripted agents, tests); false and no change when the pose is not free.
   bool set_pose(const Pose2& p);
 

@@ -573,6 +573,97 @@ def policy_case(out_dir, name, c, seed, compact, grad=True, full_grad_limit=1 <<
 
 
 # ---------------------------------------------------------------------------------------------
+# PPO (src/train/ppo_*.h): GAE, advantage normalisation and the clipped loss of one minibatch
+# of whole trajectories through the recurrent policy, on a tiny rollout
+# ---------------------------------------------------------------------------------------------
+
+
+def ppo_case(out_dir, name, c, seed, T=4, E=2, gamma=0.99, lam=0.95, clip=0.1, value_coef=0.5,
+             entropy_coef=0.001):
+    """A rollout of E envs x T steps, step-major [T, E]: env 1 starts an episode at t = 0 and
+    again at t = 2 (its episode ends with step 1), env 0 runs on from a random state. The loss
+    is the minibatch of both trajectories; old log-probabilities are the model's own plus
+    noise, so that ratios leave the clip range on both sides."""
+    rng = np.random.default_rng(seed)
+    model = PolicyRef(c)
+    params, crc = random_model_file(rng, model, out_dir, name, KIND_POLICY, policy_hparams(c),
+                                    POLICY_GAINS, compact=False)
+    H = c["hidden"]
+    obs = np.stack([[random_obs(rng, c["channels"], c["image"]) for _ in range(E)]
+                    for _ in range(T)])
+    goal = np.zeros((T, E, 3), np.float32)
+    for t in range(T):
+        for e in range(E):
+            a = rng.uniform(-math.pi, math.pi)
+            goal[t, e] = [rng.uniform(0.2, 5.0), math.cos(a), math.sin(a)]
+    done = np.zeros((T, E), np.int32)
+    done[1, 1] = 1
+    starts = np.zeros((T, E), np.int32)
+    starts[0, 1] = 1
+    starts[2, 1] = 1
+    h0 = np.zeros((E, H), np.float32)
+    h0[0] = rng.uniform(-0.5, 0.5, size=H).astype(np.float32)
+    actions = rng.integers(0, 4, size=(T, E)).astype(np.int32)
+    rewards = rng.uniform(-0.3, 0.3, size=(T, E)).astype(np.float32)
+    rewards[1, 1] = 10.0
+    values = rng.uniform(-1.0, 1.0, size=(T, E)).astype(np.float32)
+    last_values = rng.uniform(-1.0, 1.0, size=E).astype(np.float32)
+    # GAE(gamma, lambda) and the returns, then the normalised advantages (unbiased std)
+    adv = np.zeros((T, E))
+    for e in range(E):
+        gae = 0.0
+        for t in reversed(range(T)):
+            nv = last_values[e] if t == T - 1 else values[t + 1, e]
+            nt = 1.0 - done[t, e]
+            delta = float(rewards[t, e]) + gamma * float(nv) * nt - float(values[t, e])
+            gae = delta + gamma * lam * nt * gae
+            adv[t, e] = gae
+    returns = adv + values.astype(np.float64)
+    a = torch.from_numpy(adv.reshape(-1))
+    adv_norm = ((a - a.mean()) / (a.std() + 1e-5)).numpy().reshape(T, E)
+    # the policy over each trajectory, the recurrent state zeroed where an episode starts
+    logits = [[None] * E for _ in range(T)]
+    vpred = [[None] * E for _ in range(T)]
+    for e in range(E):
+        h = torch.from_numpy(h0[e].astype(np.float64))
+        for t in range(T):
+            if starts[t, e] and t > 0:
+                h = torch.zeros(H)
+            lg, v, h = model.step(torch.from_numpy(obs[t, e].astype(np.float64)),
+                                  torch.from_numpy(goal[t, e].astype(np.float64)), h)
+            logits[t][e], vpred[t][e] = lg, v
+    L = torch.stack([torch.stack(r) for r in logits])  # [T, E, 4]
+    V = torch.stack([torch.stack(r) for r in vpred])   # [T, E]
+    logp_all = torch.log_softmax(L, -1)
+    act = torch.from_numpy(actions.astype(np.int64))
+    logp = logp_all.gather(-1, act[..., None])[..., 0]
+    old_logp = (logp.detach().numpy() + rng.normal(0.0, 0.15, size=(T, E))).astype(np.float32)
+    ratio = torch.exp(logp - torch.from_numpy(old_logp.astype(np.float64)))
+    A = torch.from_numpy(adv_norm.astype(np.float32).astype(np.float64))
+    surrogate = -torch.min(ratio * A, torch.clamp(ratio, 1 - clip, 1 + clip) * A).mean()
+    R = torch.from_numpy(returns.astype(np.float32).astype(np.float64))
+    value_loss = 0.5 * ((V - R) ** 2).mean()
+    entropy = -(torch.softmax(L, -1) * logp_all).sum(-1).mean()
+    loss = surrogate + value_coef * value_loss - entropy_coef * entropy
+    model.zero_grad()
+    loss.backward()
+    clipped = ((ratio - 1).abs() > clip).double().mean().item()
+    recs = [("tpw_crc32", np.array([np.int64(crc)]).astype(np.uint32).view(np.int32)),
+            ("obs", obs.reshape(T, E, -1)), ("goal", goal), ("h0", h0), ("starts", starts),
+            ("done", done), ("actions", actions), ("rewards", rewards), ("values", values),
+            ("last_values", last_values), ("old_logp", old_logp),
+            ("advantages", adv.astype(np.float32)), ("advantages_norm", adv_norm.astype(np.float32)),
+            ("returns", returns.astype(np.float32)), ("logits", f32(L)), ("value_pred", f32(V)),
+            ("loss", np.array([loss.item()])), ("surrogate", np.array([surrogate.item()])),
+            ("value_loss", np.array([value_loss.item()])), ("entropy", np.array([entropy.item()])),
+            ("hparams", np.array([gamma, lam, clip, value_coef, entropy_coef]))]
+    recs += grad_records(model, 4096)  # the conv weights as summaries: a small file
+    write_tpgv(os.path.join(out_dir, f"{name}.tpgv"), recs)
+    print(f"{name}: loss {loss.item():.6f} (surrogate {surrogate.item():.4f}, value "
+          f"{value_loss.item():.4f}, entropy {entropy.item():.4f}), clipped {clipped:.2f}")
+
+
+# ---------------------------------------------------------------------------------------------
 # the cases
 # ---------------------------------------------------------------------------------------------
 
@@ -587,6 +678,7 @@ LINK_EMBEDDED = dict(channels=4, image=64, K=64, link_hidden=64)
 POLICY_PAPER = dict(channels=4, image=64, fc=512, hidden=512, goal_dim=3)
 POLICY_EMBEDDED = dict(channels=4, image=64, fc=256, hidden=256, goal_dim=3)  # PolicyConfig::embedded()
 POLICY_EXPLORE = dict(channels=4, image=48, fc=40, hidden=24, goal_dim=0)
+POLICY_TINY = dict(channels=4, image=36, fc=12, hidden=10, goal_dim=3)  # the PPO case
 
 # gains: scaled so that logits are far from a uniform softmax
 PLANNER_GAINS = {"head.weight": 12.0, "mlp.0.weight": 2.0, "mlp.2.weight": 2.0}
@@ -647,6 +739,8 @@ def main():
     if want("policy_explore"):
         policy_case(args.out, "policy_explore", POLICY_EXPLORE, 303, compact=True,
                     gains=POLICY_GAINS)
+    if want("ppo_tiny"):
+        ppo_case(args.out, "ppo_tiny", POLICY_TINY, 401)
     return 0
 
 

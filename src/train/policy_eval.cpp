@@ -1,0 +1,152 @@
+#include "train/policy_eval.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+
+#include "sim/agents.h"
+#include "topoplan/core/arena.h"
+#include "topoplan/core/rng.h"
+#include "topoplan/core/worker_pool.h"
+
+namespace tp::train {
+
+const char* eval_agent_name(EvalAgent a) {
+  switch (a) {
+    case EvalAgent::PolicyGreedy: return "policy";
+    case EvalAgent::PolicySampled: return "policy-sampled";
+    case EvalAgent::Oracle: return "oracle";
+    case EvalAgent::Random: return "random";
+  }
+  return "unknown";
+}
+
+namespace {
+
+struct EvalJob {
+  const Policy* policy;
+  EvalAgent agent;
+  sim::EnvConfig env;
+  int episodes, threads;
+  uint64_t seed;
+  std::vector<sim::EpisodeStats>* stats;
+  std::vector<Status>* status;
+  std::vector<ErrorDetail>* details;
+};
+
+Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std::vector<float>& obs,
+                   std::vector<float>& hidden, sim::EpisodeStats* out, ErrorDetail* detail) {
+  sim::Env env;
+  TP_RETURN_IF_ERROR(env.init(j.env, j.seed + uint64_t(i), detail));
+  Rng rng = Rng(j.seed ^ 0xE7A1ull).split(uint64_t(i));
+  std::fill(hidden.begin(), hidden.end(), 0.f);
+  while (!env.done()) {
+    Action a = Action::Stop;
+    if (j.agent == EvalAgent::Oracle) {
+      a = sim::oracle_action(env);
+    } else if (j.agent == EvalAgent::Random) {
+      a = sim::random_action(rng);
+    } else {
+      env.renderer().pack_observation(obs.data());
+      float rho = 0, phi = 0;
+      env.goal_polar(&rho, &phi);
+      const float goal[3] = {rho, std::cos(phi), std::sin(phi)};
+      PolicyOutput o;
+      arena.reset();
+      TP_RETURN_IF_ERROR(j.policy->step(obs.data(), goal, hidden.data(), arena, gemm, &o, detail));
+      int best = 0;
+      if (j.agent == EvalAgent::PolicyGreedy) {
+        for (int k = 1; k < kNumActions; ++k)
+          if (o.logits[k] > o.logits[best]) best = k;
+      } else {
+        float mx = o.logits[0];
+        for (int k = 1; k < kNumActions; ++k) mx = std::max(mx, o.logits[k]);
+        double p[kNumActions], sum = 0;
+        for (int k = 0; k < kNumActions; ++k) sum += p[k] = std::exp(double(o.logits[k] - mx));
+        double u = rng.uniform_double() * sum, acc = 0;
+        best = kNumActions - 1;
+        for (int k = 0; k < kNumActions - 1; ++k) {
+          acc += p[k];
+          if (u < acc) {
+            best = k;
+            break;
+          }
+        }
+      }
+      a = Action(best);
+    }
+    env.step(a);
+  }
+  *out = env.stats();
+  return TP_OK;
+}
+
+void eval_worker(void* ctx, int worker) {
+  const EvalJob& j = *static_cast<const EvalJob*>(ctx);
+  GemmContext gemm(default_gemm_backend());
+  AlignedBuffer memory;
+  Arena arena;
+  std::vector<float> obs, hidden;
+  if (j.policy) {
+    const std::size_t bytes = j.policy->workspace_bytes();
+    memory = allocate_aligned(bytes);
+    arena = Arena(memory.get(), bytes);
+    const PolicyConfig& c = j.policy->config();
+    obs.assign(std::size_t(c.channels) * c.image * c.image, 0.f);
+    hidden.assign(std::size_t(c.hidden), 0.f);
+  }
+  for (int i = worker; i < j.episodes; i += j.threads) {
+    (*j.status)[std::size_t(i)] = run_episode(j, i, gemm, arena, obs, hidden, &(*j.stats)[std::size_t(i)],
+                                              &(*j.details)[std::size_t(i)]);
+  }
+}
+
+}  // namespace
+
+Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::EnvConfig& env, int episodes, uint64_t seed,
+                           int threads, PolicyEvaluation* out, ErrorDetail* detail) {
+  const bool uses_policy = agent == EvalAgent::PolicyGreedy || agent == EvalAgent::PolicySampled;
+  if (out == nullptr || (uses_policy && policy == nullptr))
+    return fail(detail, TP_ERR_NULL_ARGUMENT, "evaluation: null output or policy");
+  if (episodes < 1 || threads < 1 || threads > 64)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluation: episodes %d < 1 or threads %d outside 1..64", episodes, threads);
+  sim::EnvConfig cfg = env;
+  cfg.episodes_per_world = 0;
+  if (uses_policy) {
+    if (policy->config().channels != 4 || policy->config().goal_dim != 3)
+      return fail(detail, TP_ERR_UNSUPPORTED, "evaluation: a point-goal policy reads RGB-D and a 3-dim goal");
+    cfg.robot.image_width = cfg.robot.image_height = policy->config().image;
+  } else {
+    cfg.render = false;
+  }
+  TP_RETURN_IF_ERROR(sim::validate(cfg, detail));
+  std::vector<sim::EpisodeStats> stats(std::size_t(episodes));
+  std::vector<Status> status(std::size_t(episodes), TP_OK);
+  std::vector<ErrorDetail> details(std::size_t(episodes));
+  WorkerPool pool;
+  const int w = std::min(threads, episodes);
+  if (!pool.start(w)) return fail(detail, TP_ERR_OUT_OF_MEMORY, "evaluation: could not start %d threads", w);
+  EvalJob job{uses_policy ? policy : nullptr, agent, cfg, episodes, pool.size(), seed, &stats, &status, &details};
+  pool.run(eval_worker, &job);
+  for (int i = 0; i < episodes; ++i) {
+    if (status[std::size_t(i)] != TP_OK) {
+      if (detail) *detail = details[std::size_t(i)];
+      return status[std::size_t(i)];
+    }
+  }
+  PolicyEvaluation r;
+  r.episodes = episodes;
+  for (const sim::EpisodeStats& s : stats) {
+    r.success += s.success ? 1 : 0;
+    r.spl += s.spl;
+    r.mean_steps += s.steps;
+    r.mean_start_geodesic += s.start_geodesic;
+    r.mean_final_geodesic += s.final_geodesic;
+  }
+  for (double* v : {&r.success, &r.spl, &r.mean_steps, &r.mean_start_geodesic, &r.mean_final_geodesic}) *v /= episodes;
+  r.per_episode = std::move(stats);
+  *out = std::move(r);
+  return TP_OK;
+}
+
+}  // namespace tp::train

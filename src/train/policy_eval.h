@@ -1,0 +1,31 @@
+// Point-goal evaluation of a policy as the navigator drives it: the runtime's Policy::step,
+// the action of largest logit (PolicyController's rule) or one sampled from the softmax, on
+// episodes of the simulator's point-goal task. Episode i runs in its own world: an Env seeded
+// with seed + i, its first episode; the seeds a training run used (seed .. seed + envs - 1 and
+// the worlds they generate) must be avoided by the caller for a test set.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "sim/env.h"
+#include "topoplan/models/policy.h"
+
+namespace tp::train {
+
+enum class EvalAgent : int { PolicyGreedy = 0, PolicySampled = 1, Oracle = 2, Random = 3 };
+const char* eval_agent_name(EvalAgent agent);
+
+struct PolicyEvaluation {
+  int episodes = 0;
+  double success = 0, spl = 0;          // means
+  double mean_steps = 0, mean_start_geodesic = 0, mean_final_geodesic = 0;
+  std::vector<sim::EpisodeStats> per_episode;
+};
+
+// `policy` may be null for the oracle and random agents. Threads split the episodes; the
+// result does not depend on their number.
+Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::EnvConfig& env, int episodes, uint64_t seed,
+                           int threads, PolicyEvaluation* out, ErrorDetail* detail);
+
+}  // namespace tp::train

@@ -1,0 +1,420 @@
+#include "train/ppo_trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+
+#include "data/safetensors.h"
+#include "topoplan/core/arena.h"
+#include "train/checkpoint_io.h"
+
+namespace tp::train {
+
+namespace {
+
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// the seed streams of one run
+constexpr uint64_t kSampleStream = 0x5A3B1E00ull;
+constexpr uint64_t kOrderStream = 0x0DE50000ull;
+
+// Draws an action from softmax(logits) with one uniform draw (inverse CDF, in double).
+int sample_action(const float* logits, Rng& rng) {
+  float mx = logits[0];
+  for (int a = 1; a < kNumActions; ++a) mx = std::max(mx, logits[a]);
+  double p[kNumActions], sum = 0.0;
+  for (int a = 0; a < kNumActions; ++a) sum += p[a] = std::exp(double(logits[a] - mx));
+  const double u = rng.uniform_double() * sum;
+  double acc = 0.0;
+  for (int a = 0; a < kNumActions - 1; ++a) {
+    acc += p[a];
+    if (u < acc) return a;
+  }
+  return kNumActions - 1;
+}
+
+}  // namespace
+
+struct PpoTrainer::Worker {
+  GemmContext gemm{default_gemm_backend()};
+  AlignedBuffer memory;
+  Arena arena;
+  Tape tape;
+  std::unique_ptr<Policy> policy;  // the runtime's policy over the trainer's parameters
+  PpoChunkScratch scratch;
+  double forward_s = 0;
+};
+
+Status validate(const PpoOptions& o, ErrorDetail* detail) {
+  TP_RETURN_IF_ERROR(o.policy.validate(detail));
+  TP_RETURN_IF_ERROR(sim::validate(o.env, detail));
+  if (o.policy.channels != 4)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: the simulator renders RGB-D (4 channels), the policy reads %d",
+                o.policy.channels);
+  if (o.policy.goal_dim != 3 || o.env.task != sim::Task::kPointGoal)
+    return fail(detail, TP_ERR_UNSUPPORTED, "ppo: the point-goal task with a 3-dim goal is the one implemented");
+  if (o.envs < 1 || o.envs > 1024 || o.steps < 1 || o.steps > 4096 || o.epochs < 1 || o.minibatches < 1 ||
+      o.envs % o.minibatches != 0)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT,
+                "ppo: need 1 <= envs <= 1024, 1 <= steps <= 4096, epochs >= 1 and minibatches dividing envs (envs %d, "
+                "steps %d, epochs %d, minibatches %d)",
+                o.envs, o.steps, o.epochs, o.minibatches);
+  if (o.threads < 1 || o.threads > 64) return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: threads %d outside 1..64", o.threads);
+  if (!(o.adam.lr > 0) || !(o.gamma > 0 && o.gamma <= 1) || !(o.lambda >= 0 && o.lambda <= 1) || !(o.loss.clip > 0) ||
+      !(o.max_grad_norm > 0) || !(o.loss.value_coef >= 0) || !(o.loss.entropy_coef >= 0))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT,
+                "ppo: need lr > 0, 0 < gamma <= 1, 0 <= lambda <= 1, clip > 0, max grad norm > 0, coefficients >= 0");
+  if (o.total_updates < 0 || o.checkpoint_every_updates < 0)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: total_updates and checkpoint_every_updates must be >= 0");
+  return TP_OK;
+}
+
+PpoTrainer::PpoTrainer() = default;
+PpoTrainer::~PpoTrainer() = default;
+
+Status PpoTrainer::init(const PpoOptions& options, ErrorDetail* detail) {
+  if (params_) return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: already initialised");
+  TP_RETURN_IF_ERROR(validate(options, detail));
+  options_ = options;
+  options_.env.robot.image_width = options_.env.robot.image_height = options_.policy.image;
+  params_.reset(new PolicyParams(options_.policy));
+  if (options_.init_weights.empty()) {
+    params_->init(options_.seed);
+  } else {
+    WeightFile file;
+    TP_RETURN_IF_ERROR(WeightFile::open(options_.init_weights.c_str(), &file, detail));
+    TP_RETURN_IF_ERROR(params_->load_tpw(file, detail));
+  }
+  adam_.reset(new Adam(params_->size(), options_.adam));
+  TP_RETURN_IF_ERROR(envs_.init(options_.env, options_.envs, options_.threads, options_.seed, detail));
+  if (!pool_.start(options_.threads)) return fail(detail, TP_ERR_OUT_OF_MEMORY, "ppo: could not start worker threads");
+  const int E = options_.envs, G = options_.policy.hidden;
+  obs_floats_ = options_.policy.channels * options_.policy.image * options_.policy.image;
+  rollout_.resize(RolloutShape{E, options_.steps, obs_floats_, options_.policy.goal_dim, G});
+  hidden_.assign(std::size_t(E) * G, 0.f);
+  sample_rng_.clear();
+  for (int e = 0; e < E; ++e) sample_rng_.push_back(Rng(options_.seed ^ kSampleStream).split(uint64_t(e)));
+  episode_start_.assign(std::size_t(E), 1);
+  episode_actions_.assign(std::size_t(E), {});
+  actions_.assign(std::size_t(E), Action::Forward);
+  results_.assign(std::size_t(E), sim::StepResult{});
+  const PolicyWeights weights = params_->views();
+  for (int w = 0; w < pool_.size(); ++w) {
+    std::unique_ptr<Worker> k(new Worker);
+    k->policy.reset(new Policy(options_.policy, weights));
+    const std::size_t bytes = k->policy->workspace_bytes();
+    k->memory = allocate_aligned(bytes);
+    if (!k->memory) return fail(detail, TP_ERR_OUT_OF_MEMORY, "ppo: policy workspace of %zu bytes", bytes);
+    k->arena = Arena(k->memory.get(), bytes);
+    workers_.push_back(std::move(k));
+  }
+  const int chunks = E / options_.minibatches;
+  chunk_envs_.assign(std::size_t(chunks), 0);
+  chunk_grads_.assign(std::size_t(chunks), FloatVec(params_->size(), 0.f));
+  chunk_results_.assign(std::size_t(chunks), PpoChunkStats{});
+  grad_.assign(params_->size(), 0.f);
+  update_ = 0;
+  return TP_OK;
+}
+
+// ---- rollout --------------------------------------------------------------------------------
+
+void PpoTrainer::forward_envs(int t, int worker) {
+  const int E = options_.envs, W = pool_.size(), G = options_.policy.hidden;
+  Worker& k = *workers_[std::size_t(worker)];
+  const double t0 = now_s();
+  for (int e = E * worker / W; e < E * (worker + 1) / W; ++e) {
+    sim::Env& env = envs_.env(e);
+    float* h = hidden_.data() + std::size_t(e) * G;
+    const std::size_t i = rollout_.index(t, e);
+    rollout_.starts[i] = episode_start_[std::size_t(e)];
+    if (episode_start_[std::size_t(e)]) std::fill(h, h + G, 0.f);
+    if (t == 0) std::copy(h, h + G, rollout_.hidden0.data() + std::size_t(e) * G);
+    float* obs = rollout_.obs(t, e);
+    float* goal = rollout_.goal(t, e);
+    env.renderer().pack_observation(obs);
+    float rho = 0, phi = 0;
+    env.goal_polar(&rho, &phi);
+    goal[0] = rho;
+    goal[1] = std::cos(phi);
+    goal[2] = std::sin(phi);
+    PolicyOutput out;
+    k.arena.reset();
+    // validated shapes and finite inputs: a failure here is a non-finite weight
+    if (k.policy->step(obs, goal, h, k.arena, k.gemm, &out, nullptr) != TP_OK) {
+      std::fill(out.logits, out.logits + kNumActions, 0.f);
+      out.value = 0.f;
+    }
+    const int a = sample_action(out.logits, sample_rng_[std::size_t(e)]);
+    actions_[std::size_t(e)] = Action(a);
+    rollout_.actions[i] = a;
+    rollout_.logp[i] = log_prob_of(out.logits, kNumActions, a);
+    rollout_.values[i] = out.value;
+  }
+  k.forward_s += now_s() - t0;
+}
+
+void PpoTrainer::last_values(int worker) {
+  const int E = options_.envs, W = pool_.size(), G = options_.policy.hidden;
+  Worker& k = *workers_[std::size_t(worker)];
+  std::vector<float> obs(std::size_t(obs_floats_)), h(std::size_t(G));
+  for (int e = E * worker / W; e < E * (worker + 1) / W; ++e) {
+    sim::Env& env = envs_.env(e);
+    const float* he = hidden_.data() + std::size_t(e) * G;
+    if (episode_start_[std::size_t(e)]) std::fill(h.begin(), h.end(), 0.f);
+    else std::copy(he, he + G, h.begin());
+    env.renderer().pack_observation(obs.data());
+    float rho = 0, phi = 0, goal[3];
+    env.goal_polar(&rho, &phi);
+    goal[0] = rho;
+    goal[1] = std::cos(phi);
+    goal[2] = std::sin(phi);
+    PolicyOutput out;
+    k.arena.reset();
+    if (k.policy->step(obs.data(), goal, h.data(), k.arena, k.gemm, &out, nullptr) != TP_OK) out.value = 0.f;
+    rollout_.last_values[std::size_t(e)] = out.value;
+  }
+}
+
+Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
+  const int E = options_.envs, T = options_.steps;
+  for (auto& k : workers_) k->forward_s = 0;
+  double sim_s = 0, fwd_s = 0;
+  for (int t = 0; t < T; ++t) {
+    forward_t_ = t;
+    const double a = now_s();
+    pool_.run([](void* self, int w) {
+      auto* me = static_cast<PpoTrainer*>(self);
+      me->forward_envs(me->forward_t_, w);
+    }, this);
+    const double b = now_s();
+    envs_.step(actions_.data(), results_.data());
+    sim_s += now_s() - b;
+    fwd_s += b - a;
+    for (int e = 0; e < E; ++e) {
+      const std::size_t i = rollout_.index(t, e);
+      rollout_.rewards[i] = results_[std::size_t(e)].reward;
+      rollout_.done[i] = results_[std::size_t(e)].done ? 1 : 0;
+      episode_start_[std::size_t(e)] = rollout_.done[i];
+      if (rollout_.done[i]) episode_actions_[std::size_t(e)].clear();
+      else episode_actions_[std::size_t(e)].push_back(actions_[std::size_t(e)]);
+    }
+  }
+  const double a = now_s();
+  pool_.run([](void* self, int w) { static_cast<PpoTrainer*>(self)->last_values(w); }, this);
+  fwd_s += now_s() - a;
+  rec->sim_s = sim_s;
+  rec->forward_s = fwd_s;
+  double reward = 0;
+  for (float r : rollout_.rewards) reward += r;
+  rec->mean_reward = reward / double(rollout_.rewards.size());
+  const std::vector<sim::EpisodeStats> done = envs_.take_finished();
+  rec->episodes = int(done.size());
+  for (const sim::EpisodeStats& s : done) {
+    rec->success += s.success ? 1.0 : 0.0;
+    rec->spl += s.spl;
+    rec->episode_reward += s.total_reward;
+    rec->episode_steps += s.steps;
+  }
+  if (!done.empty()) {
+    const double n = double(done.size());
+    rec->success /= n;
+    rec->spl /= n;
+    rec->episode_reward /= n;
+    rec->episode_steps /= n;
+  }
+  return TP_OK;
+}
+
+// ---- optimisation ---------------------------------------------------------------------------
+
+void PpoTrainer::chunk_gradients(int worker) {
+  const int W = pool_.size();
+  const int chunks = int(chunk_envs_.size());
+  const int rows = chunks * options_.steps;
+  Worker& k = *workers_[std::size_t(worker)];
+  for (int c = worker; c < chunks; c += W) {
+    FloatVec& g = chunk_grads_[std::size_t(c)];
+    std::fill(g.begin(), g.end(), 0.f);
+    chunk_results_[std::size_t(c)] = ppo_chunk_gradient(k.tape, *params_, rollout_, chunk_envs_[std::size_t(c)], rows,
+                                                        options_.loss, &k.scratch, g.data());
+  }
+}
+
+void PpoTrainer::optimise(PpoUpdateRecord* rec) {
+  const int E = options_.envs, T = options_.steps;
+  const std::size_t n = std::size_t(E) * T;
+  compute_gae(rollout_.rewards.data(), rollout_.values.data(), rollout_.done.data(), rollout_.last_values.data(), T, E,
+              options_.gamma, options_.lambda, rollout_.advantages.data(), rollout_.returns.data());
+  if (options_.normalize_advantages) normalize_advantages(rollout_.advantages.data(), n);
+  const int chunks = E / options_.minibatches;
+  std::vector<int> order(std::size_t(E));
+  for (int epoch = 0; epoch < options_.epochs; ++epoch) {
+    // a permutation of the envs per (update, epoch), dealt out in minibatches of whole trajectories
+    for (int e = 0; e < E; ++e) order[std::size_t(e)] = e;
+    Rng rng = Rng(options_.seed ^ kOrderStream).split(uint64_t(update_)).split(uint64_t(epoch));
+    for (int e = E - 1; e > 0; --e) std::swap(order[std::size_t(e)], order[rng.below(uint32_t(e + 1))]);
+    double surrogate = 0, value = 0, entropy = 0, kl = 0, clipped = 0, norm = 0;
+    for (int mb = 0; mb < options_.minibatches; ++mb) {
+      for (int c = 0; c < chunks; ++c) chunk_envs_[std::size_t(c)] = order[std::size_t(mb * chunks + c)];
+      pool_.run([](void* self, int w) { static_cast<PpoTrainer*>(self)->chunk_gradients(w); }, this);
+      // chunk order: the same sum whatever the thread count
+      std::copy(chunk_grads_[0].begin(), chunk_grads_[0].end(), grad_.begin());
+      for (int c = 1; c < chunks; ++c) {
+        const FloatVec& g = chunk_grads_[std::size_t(c)];
+        for (std::size_t j = 0; j < grad_.size(); ++j) grad_[j] += g[j];
+      }
+      norm += clip_grad_norm(grad_.data(), grad_.size(), options_.max_grad_norm);
+      adam_->step(params_->values().data(), grad_.data(), options_.adam.lr);
+      for (const PpoChunkStats& r : chunk_results_) {
+        surrogate += r.surrogate;
+        value += r.value;
+        entropy += r.entropy;
+        kl += r.kl_sum;
+        clipped += r.clipped;
+      }
+    }
+    const double m = options_.minibatches;
+    rec->surrogate = surrogate / m;
+    rec->value_loss = value / m;
+    rec->entropy = entropy / m;
+    rec->approx_kl = kl / double(n);
+    rec->clip_fraction = clipped / double(n);
+    rec->grad_norm = norm / m;
+  }
+}
+
+Status PpoTrainer::update_once(PpoUpdateRecord* rec, ErrorDetail* detail) {
+  *rec = PpoUpdateRecord{};
+  const double t0 = now_s();
+  TP_RETURN_IF_ERROR(collect(rec, detail));
+  const double t1 = now_s();
+  optimise(rec);
+  rec->update_s = now_s() - t1;
+  ++update_;
+  rec->update = update_;
+  rec->frames = frames();
+  rec->wall_s = now_s() - t0;
+  rec->frames_per_s = double(options_.envs) * options_.steps / std::max(1e-9, rec->wall_s);
+  return TP_OK;
+}
+
+Status PpoTrainer::train(const std::function<void(const PpoUpdateRecord&)>& on_update, ErrorDetail* detail) {
+  while (!finished()) {
+    if (options_.should_stop && options_.should_stop()) break;
+    PpoUpdateRecord r;
+    TP_RETURN_IF_ERROR(update_once(&r, detail));
+    if (on_update) on_update(r);
+    if (!options_.checkpoint_path.empty() && options_.checkpoint_every_updates > 0 &&
+        update_ % options_.checkpoint_every_updates == 0)
+      TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+  }
+  if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+  return TP_OK;
+}
+
+// ---- checkpoints ----------------------------------------------------------------------------
+
+Status PpoTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail) const {
+  const int E = options_.envs;
+  data::SafeTensorsFile f;
+  put_params(&f, "", *params_);
+  Adam& adam = *adam_;
+  put_floats(&f, "optim.adam_m", adam.m().data(), adam.m().size());
+  put_floats(&f, "optim.adam_v", adam.v().data(), adam.v().size());
+  put_floats(&f, "ppo.hidden", hidden_.data(), hidden_.size());
+  f.metadata["topoplan.kind"] = "ppo-policy";
+  put_meta(&f, "train.update", uint64_t(update_));
+  put_meta(&f, "train.adam_t", uint64_t(adam.steps()));
+  put_meta(&f, "train.seed", options_.seed);
+  put_meta(&f, "train.envs", uint64_t(E));
+  put_meta(&f, "train.steps", uint64_t(options_.steps));
+  put_meta(&f, "train.epochs", uint64_t(options_.epochs));
+  put_meta(&f, "train.minibatches", uint64_t(options_.minibatches));
+  for (int e = 0; e < E; ++e) {
+    const std::string k = "env." + std::to_string(e) + ".";
+    sim::Env& env = const_cast<sim::BatchEnv&>(envs_).env(e);
+    put_meta(&f, k + "episode", uint64_t(env.episode()));
+    put_meta(&f, k + "start", episode_start_[std::size_t(e)]);
+    uint64_t s[4];
+    sample_rng_[std::size_t(e)].get_state(s);
+    for (int j = 0; j < 4; ++j) put_meta(&f, k + "rng" + std::to_string(j), s[j]);
+    const std::vector<Action>& acts = episode_actions_[std::size_t(e)];
+    std::string letters;
+    for (Action a : acts) letters.push_back(char('0' + int(a)));
+    f.metadata[k + "actions"] = letters;
+  }
+  return data::write_safetensors(path, f, detail);
+}
+
+Status PpoTrainer::resume(const std::string& path, ErrorDetail* detail) {
+  const int E = options_.envs;
+  data::SafeTensorsFile f;
+  TP_RETURN_IF_ERROR(data::read_safetensors(path, &f, detail));
+  const auto kind = f.metadata.find("topoplan.kind");
+  if (kind == f.metadata.end() || kind->second != "ppo-policy")
+    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "checkpoint %s is not a PPO policy run's", path.c_str());
+  uint64_t update = 0, adam_t = 0, seed = 0, envs = 0, steps = 0, epochs = 0, minibatches = 0;
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.update", &update, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.adam_t", &adam_t, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.seed", &seed, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.envs", &envs, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.steps", &steps, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.epochs", &epochs, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.minibatches", &minibatches, detail));
+  if (seed != options_.seed || envs != uint64_t(E) || steps != uint64_t(options_.steps) ||
+      epochs != uint64_t(options_.epochs) || minibatches != uint64_t(options_.minibatches))
+    return fail(detail, TP_ERR_STATE_MISMATCH,
+                "checkpoint %s was written by another run (seed %llu, %llu envs, %llu steps, %llu epochs, %llu "
+                "minibatches); this one has seed %llu, %d envs, %d steps, %d epochs, %d minibatches",
+                path.c_str(), (unsigned long long)seed, (unsigned long long)envs, (unsigned long long)steps,
+                (unsigned long long)epochs, (unsigned long long)minibatches, (unsigned long long)options_.seed, E,
+                options_.steps, options_.epochs, options_.minibatches);
+  if (adam_t != update * uint64_t(options_.epochs * options_.minibatches))
+    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s: %llu Adam steps do not fit %llu updates", path.c_str(),
+                (unsigned long long)adam_t, (unsigned long long)update);
+  // everything checked before anything is copied: a bad file changes no state
+  TP_RETURN_IF_ERROR(check_params(f, path, "", *params_, detail));
+  TP_RETURN_IF_ERROR(check_floats(f, path, "optim.adam_m", adam_->m().size(), detail));
+  TP_RETURN_IF_ERROR(check_floats(f, path, "optim.adam_v", adam_->v().size(), detail));
+  TP_RETURN_IF_ERROR(check_floats(f, path, "ppo.hidden", hidden_.size(), detail));
+  std::vector<uint64_t> episodes(std::size_t(E)), starts(std::size_t(E)), rng(std::size_t(E) * 4);
+  std::vector<std::vector<Action>> actions(std::size_t(E));
+  for (int e = 0; e < E; ++e) {
+    const std::string k = "env." + std::to_string(e) + ".";
+    TP_RETURN_IF_ERROR(get_meta(f, path, k + "episode", &episodes[std::size_t(e)], detail));
+    TP_RETURN_IF_ERROR(get_meta(f, path, k + "start", &starts[std::size_t(e)], detail));
+    for (int j = 0; j < 4; ++j)
+      TP_RETURN_IF_ERROR(get_meta(f, path, k + "rng" + std::to_string(j), &rng[std::size_t(e) * 4 + j], detail));
+    const auto it = f.metadata.find(k + "actions");
+    if (it == f.metadata.end())
+      return fail(detail, TP_ERR_PARSE, "checkpoint %s: metadata %sactions is missing", path.c_str(), k.c_str());
+    for (char ch : it->second) {
+      if (ch < '0' || ch >= char('0' + kNumActions))
+        return fail(detail, TP_ERR_PARSE, "checkpoint %s: metadata %sactions has '%c'", path.c_str(), k.c_str(), ch);
+      actions[std::size_t(e)].push_back(Action(ch - '0'));
+    }
+  }
+  for (int e = 0; e < E; ++e) {
+    const std::vector<Action>& a = actions[std::size_t(e)];
+    TP_RETURN_IF_ERROR(envs_.env(e).replay(int64_t(episodes[std::size_t(e)]), a.data(), int(a.size()), detail));
+  }
+  envs_.take_finished();
+  copy_params(f, "", params_.get());
+  copy_floats(f, "optim.adam_m", adam_->m().data(), adam_->m().size());
+  copy_floats(f, "optim.adam_v", adam_->v().data(), adam_->v().size());
+  copy_floats(f, "ppo.hidden", hidden_.data(), hidden_.size());
+  adam_->set_steps(int64_t(adam_t));
+  for (int e = 0; e < E; ++e) {
+    episode_start_[std::size_t(e)] = uint8_t(starts[std::size_t(e)] != 0);
+    episode_actions_[std::size_t(e)] = actions[std::size_t(e)];
+    sample_rng_[std::size_t(e)].set_state(&rng[std::size_t(e) * 4]);
+  }
+  update_ = int64_t(update);
+  return TP_OK;
+}
+
+}  // namespace tp::train
