@@ -63,7 +63,7 @@ add_library(topoplan_runtime STATIC
   src/core/worker_pool.cpp
   src/nn/gemm.cpp src/nn/gemm_avx512.cpp src/nn/gru_avx512.cpp src/nn/kernels.cpp
   src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
-  src/models/model_spec.cpp src/models/planner_gnn.cpp src/models/policy.cpp
+  src/models/model_spec.cpp src/models/observation.cpp src/models/planner_gnn.cpp src/models/policy.cpp
   src/map/planner_kind.cpp src/map/symbolic_planners.cpp src/map/topo_map.cpp
   src/nav/navigator.cpp src/nav/plan.cpp
   capi/topoplan.cpp)
@@ -93,12 +93,14 @@ if(TOPOPLAN_BUILD_OFFLINE)
 
   # graph files (JSON and compact binary) shared by the CLI, the dataset tools and the trainer, and
   # the offline side's directory creation
-  add_library(topoplan_data STATIC src/data/directories.cpp src/data/graph.cpp src/data/safetensors.cpp)
+  add_library(topoplan_data STATIC src/data/directories.cpp src/data/exploration_set.cpp src/data/graph.cpp
+              src/data/safetensors.cpp)
   target_include_directories(topoplan_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_link_libraries(topoplan_data PUBLIC topoplan_runtime nlohmann_json::nlohmann_json)
 
   add_library(topoplan_sim STATIC
-    src/sim/agents.cpp src/sim/apartment.cpp src/sim/edge_noise.cpp src/sim/env.cpp src/sim/explore.cpp
+    src/sim/agents.cpp src/sim/apartment.cpp src/sim/edge_noise.cpp src/sim/env.cpp src/sim/exploration_data.cpp
+    src/sim/exploration_dataset.cpp src/sim/explore.cpp
     src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/nav_episode.cpp src/sim/nav_world.cpp src/sim/png_io.cpp
     src/sim/renderer.cpp src/sim/robot.cpp src/sim/throughput.cpp src/sim/world.cpp)
   target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src PRIVATE ${urdfdom_INCLUDE_DIRS})
@@ -119,7 +121,8 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # runtime's (models, GEMM), tp::data's graphs and <thread>; oneDNN stays behind the runtime's
   # GEMM interface.
   add_library(topoplan_train STATIC
-    src/train/autograd.cpp src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
+    src/train/autograd.cpp src/train/exploration_stats.cpp src/train/optim.cpp src/train/planner_eval.cpp
+    src/train/planner_export.cpp
     src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_report.cpp src/train/planner_train.cpp
     src/train/planner_trainer.cpp src/train/synthetic_graphs.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
@@ -132,7 +135,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   add_executable(topoplan
     tools/topoplan/cli.cpp tools/topoplan/model_check.cpp
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
-    tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
+    tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
     tools/topoplan/cmd_train_planner.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)

@@ -64,6 +64,8 @@ Status validate(const MapBuildOptions& o, ErrorDetail* detail) {
   if (!(o.max_range > 0 && std::isfinite(o.max_range)))
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "map: max range must be > 0");
   if (!(o.noise >= 0 && o.noise <= 1)) return fail(detail, TP_ERR_INVALID_ARGUMENT, "map: noise must be in [0, 1]");
+  if (o.edges != MapEdges::Noise && o.edges != MapEdges::None)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "map: unknown edge model %d", int(o.edges));
   return TP_OK;
 }
 
@@ -84,6 +86,11 @@ Status build_map(NavWorld& w, Explorer& explorer, const MapBuildOptions& o, uint
   auto link = [&](const NodePose& pose, const float*, const TopoMap& map, int skip, float* to, float* from) -> Status {
     for (int j = 0; j < map.size(); ++j) {
       if (j == skip) continue;
+      if (o.edges == MapEdges::None) {
+        rng.normal();  // the draw the noise model makes, so the walk stays that of MapEdges::Noise
+        to[j] = from[j] = 0.0f;
+        continue;
+      }
       const NodePose& q = map.pose(j);
       const float d = std::hypot(pose.x - q.x, pose.y - q.y);
       const bool t = edge_in_ground_truth(w, o.max_range, pose, q);

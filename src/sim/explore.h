@@ -62,17 +62,23 @@ class FrontierExplorer final : public Explorer {
   int idle_ = 0;
 };
 
+// What E the map builder computes: the edge-noise model, or none (E = 0 off the diagonal, for
+// callers that fill E later, e.g. from f_link). Both draw the same random numbers, so the walk and
+// the nodes of a seed are the same either way.
+enum class MapEdges : int { Noise = 0, None = 1 };
+
 struct MapBuildOptions {
   int capacity = 32;          // N, the planner's node count
   int steps = 1200;           // actions of the walk
   float node_spacing = 1.0f;  // m of travel between dropped nodes
   float max_range = 4.0f;     // m: longer edges are out of range (not in E*)
   float noise = 0.08f;        // sigma of the edge-noise model
+  MapEdges edges = MapEdges::Noise;
 };
 Status validate(const MapBuildOptions& options, ErrorDetail* detail);
 
 struct BuiltMap {
-  std::unique_ptr<TopoMap> noisy;  // E from the noise model
+  std::unique_ptr<TopoMap> noisy;  // E from the noise model (0 off the diagonal with MapEdges::None)
   std::unique_ptr<TopoMap> truth;  // the same nodes with E = E* (0/1, E_ii = 1)
   std::vector<Pose2> walk;         // the start and the pose after every action
   int candidates = 0;              // nodes dropped along the walk (kept or replaced)

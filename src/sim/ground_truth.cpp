@@ -165,14 +165,23 @@ bool trace_cells(const Grid& g, float x0, float y0, float x1, float y1, Fn&& vis
 }  // namespace
 
 bool line_of_sight(const Grid& g, float x0, float y0, float x1, float y1) {
-  // one canonical direction so that LOS(a, b) == LOS(b, a) bit for bit
+  return sight_line(g, x0, y0, x1, y1) != SightLine::Blocked;
+}
+
+SightLine sight_line(const Grid& g, float x0, float y0, float x1, float y1) {
+  // one canonical direction so that the answer for (a, b) is the one for (b, a), bit for bit
   if (x1 < x0 || (x1 == x0 && y1 < y0)) {
     std::swap(x0, x1);
     std::swap(y0, y1);
   }
-  return trace_cells(g, x0, y0, x1, y1, [&](int i, int j) {
-    return g.in_bounds(i, j) && !blocks_sight(g.kind[size_t(g.index(i, j))]);
+  bool low = false;
+  const bool clear = trace_cells(g, x0, y0, x1, y1, [&](int i, int j) {
+    if (!g.in_bounds(i, j)) return false;
+    const uint8_t kind = g.kind[size_t(g.index(i, j))];
+    low |= kind == kLow;
+    return !blocks_sight(kind);
   });
+  return !clear ? SightLine::Blocked : low ? SightLine::OverLow : SightLine::Clear;
 }
 
 void Coverage::reset(const Grid& g) {

@@ -56,6 +56,9 @@ class GeodesicSolver {
 // True when the segment between the two points crosses no sight-blocking cell (walls, tall
 // obstacles; low obstacles do not block). Symmetric by construction.
 bool line_of_sight(const Grid& grid, float x0, float y0, float x1, float y1);
+// The same trace, telling a clear line from one over low obstacles (f_link's pair kinds).
+enum class SightLine { Clear, OverLow, Blocked };
+SightLine sight_line(const Grid& grid, float x0, float y0, float x1, float y1);
 
 // Coverage of the explorative task: which cells have been seen.
 class Coverage {

@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "sim/detmath.h"
+#include "topoplan/models/observation.h"
 
 #if defined(__AVX2__) && defined(__FMA__)
 #include <immintrin.h>
@@ -251,11 +252,7 @@ void Renderer::draw_face(const World& w, const Face& f, int id) {
 }
 
 void Renderer::pack_observation(float* out) const {
-  const std::size_t hw = std::size_t(cam_.width) * std::size_t(cam_.height);
-  for (std::size_t k = 0; k < hw; ++k) {
-    for (std::size_t ch = 0; ch < 3; ++ch) out[ch * hw + k] = float(rgb_[3 * k + ch]) * (1.0f / 255.0f);
-    out[3 * hw + k] = depth_[k];
-  }
+  pack_rgbd_observation(rgb_.data(), depth_.data(), cam_.width, cam_.height, out);
 }
 
 void Renderer::render(const World& w, float x, float y, float yaw) {

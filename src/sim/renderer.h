@@ -57,7 +57,7 @@ class Renderer {
   // Row-major H x W x 3 and H x W; valid until the next render.
   const uint8_t* rgb() const { return rgb_.data(); }
   const float* depth() const { return depth_.data(); }
-  // The frame as the networks read it (the C API's observation layout): 4 x H x W floats, CHW,
+  // The frame as the networks read it (tp::pack_rgbd_observation, the C API's layout): 4 x H x W floats, CHW,
   // R, G, B in [0, 1] then depth in metres. `out` holds 4 * width() * height() floats.
   void pack_observation(float* out) const;
   int width() const { return cam_.width; }
