@@ -82,6 +82,7 @@ Tape::Tape() {
 void Tape::reset() {
   tensors_.clear();
   nodes_.clear();
+  ints_.clear();
   arena_.reset();
 }
 
@@ -149,6 +150,16 @@ Var Tape::slice_cols(Var x, int c0, int c1) {
   t.v = p.v + c0;
   t.g = p.g ? p.g + c0 : nullptr;
   t.cols = c1 - c0;
+  tensors_.push_back(t);
+  return Var{int(tensors_.size()) - 1};
+}
+
+Var Tape::reshape(Var x, int rows, int cols) {
+  TensorRef t = ref(x);
+  assert(t.ld == t.cols && int64_t(rows) * cols == int64_t(t.rows) * t.cols);
+  t.rows = rows;
+  t.cols = cols;
+  t.ld = cols;
   tensors_.push_back(t);
   return Var{int(tensors_.size()) - 1};
 }
@@ -262,6 +273,45 @@ Var Tape::concat_cols(Var a, Var b) {
   Node& n = record(Op::Concat, y);
   n.in[0] = a.id;
   n.in[1] = b.id;
+  return y;
+}
+
+Var Tape::stack_rows(const Var* xs, int count) {
+  assert(count >= 1);
+  int rows = 0;
+  bool g = false;
+  for (int k = 0; k < count; ++k) {
+    assert(ref(xs[k]).cols == ref(xs[0]).cols);
+    rows += ref(xs[k]).rows;
+    g |= ref(xs[k]).g != nullptr;
+  }
+  Var y = make(rows, ref(xs[0]).cols, g);
+  const TensorRef Y = ref(y);
+  Node& n = record(Op::StackRows, y);
+  n.i0 = int(ints_.size());
+  n.i1 = count;
+  for (int k = 0, r = 0; k < count; ++k) {
+    const TensorRef X = ref(xs[k]);
+    V(Y).middleRows(r, X.rows) = V(X);
+    r += X.rows;
+    ints_.push_back(xs[k].id);
+  }
+  return y;
+}
+
+Var Tape::gather_rows(Var x, const int* rows, int count) {
+  const TensorRef X = ref(x);
+  Var y = make(count, X.cols, X.g != nullptr);
+  const TensorRef Y = ref(y);
+  Node& n = record(Op::GatherRows, y);
+  n.in[0] = x.id;
+  n.i0 = int(ints_.size());
+  n.i1 = count;
+  for (int r = 0; r < count; ++r) {
+    assert(rows[r] >= 0 && rows[r] < X.rows);
+    std::memcpy(Y.row(r), X.row(rows[r]), sizeof(float) * std::size_t(X.cols));
+    ints_.push_back(rows[r]);
+  }
   return y;
 }
 
@@ -497,6 +547,29 @@ Var Tape::gather_cols(Var x, const int* cols) {
   Node& n = record(Op::Gather, y);
   n.in[0] = x.id;
   n.ip = cols;
+  return y;
+}
+
+Var Tape::bce_logits(Var logits, const float* targets, const float* weights, float norm) {
+  const TensorRef L = ref(logits);
+  assert(L.cols == 1);
+  Var y = make(1, 1, L.g != nullptr);
+  float* prob = arena_.alloc(std::size_t(L.rows));  // sigmoid(l), for backward
+  double loss = 0.0;
+  for (int r = 0; r < L.rows; ++r) {
+    const float l = L.row(r)[0];
+    prob[r] = 1.f / (1.f + std::exp(-l));
+    // softplus(l) - t l = max(l, 0) - t l + log(1 + exp(-|l|))
+    const double term = double(std::max(l, 0.f)) - double(targets[r]) * l + std::log1p(std::exp(-double(std::fabs(l))));
+    loss += (weights ? double(weights[r]) : 1.0) * term;
+  }
+  ref(y).v[0] = float(loss / norm);
+  Node& n = record(Op::BceLogits, y);
+  n.in[0] = logits.id;
+  n.f0 = norm;
+  n.fp0 = targets;
+  n.fp1 = weights;
+  n.saved = prob;
   return y;
 }
 
@@ -791,6 +864,32 @@ void Tape::backward_node(const Node& n) {
     case Op::Gather: {
       const TensorRef X = in(0);
       for (int r = 0; r < X.rows; ++r) X.grow(r)[n.ip[r]] += Y.grow(r)[0];
+      break;
+    }
+    case Op::StackRows: {
+      for (int k = 0, r = 0; k < n.i1; ++k) {
+        const TensorRef X = tensors_[std::size_t(ints_[std::size_t(n.i0 + k)])];
+        if (X.g) G(X) += G(Y).middleRows(r, X.rows);
+        r += X.rows;
+      }
+      break;
+    }
+    case Op::GatherRows: {
+      const TensorRef X = in(0);
+      for (int r = 0; r < n.i1; ++r) {
+        float* g = X.grow(ints_[std::size_t(n.i0 + r)]);
+        const float* gy = Y.grow(r);
+        for (int c = 0; c < X.cols; ++c) g[c] += gy[c];
+      }
+      break;
+    }
+    case Op::BceLogits: {
+      const TensorRef L = in(0);
+      const float gy = Y.g[0] / n.f0;
+      for (int r = 0; r < L.rows; ++r) {
+        const float w = n.fp1 ? n.fp1[r] : 1.f;
+        L.grow(r)[0] += gy * w * (n.saved[r] - n.fp0[r]);
+      }
       break;
     }
     case Op::PpoClip: {

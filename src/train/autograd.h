@@ -111,6 +111,9 @@ class Tape {
   // ---- views (no copy; gradients flow into the parent)
   Var slice_rows(Var x, int r0, int r1);
   Var slice_cols(Var x, int c0, int c1);
+  // A contiguous tensor (ld == cols) seen as rows x cols, same element order (a conv's CHW planes
+  // as one flat row).
+  Var reshape(Var x, int rows, int cols);
 
   // ---- linear algebra
   Var linear(Var x, Var w, Var b = Var{});  // x[m x k] w[n x k]^T + b[1 x n]
@@ -120,6 +123,9 @@ class Tape {
   Var add_bias(Var x, Var b);               // x[m x n] + b[1 x n] broadcast over rows
   Var scale(Var x, float s);
   Var concat_cols(Var a, Var b);            // [a | b], same rows
+  Var stack_rows(const Var* xs, int count);  // the rows of xs[0], xs[1], ... (same cols), in order
+  // out row r = x row rows[r] (`rows` copied onto the tape; gradients scatter-add back).
+  Var gather_rows(Var x, const int* rows, int count);
 
   // ---- activations
   Var relu(Var x);
@@ -153,6 +159,9 @@ class Tape {
   Var ppo_clip(Var logp, const float* old_logp, const float* advantages, float clip_eps);
   // Value loss 0.5 * mean_r (v - returns)^2, v [rows x 1].
   Var value_loss(Var v, const float* returns);
+  // Binary cross-entropy on logits [rows x 1] (f_link's loss): (1/norm) sum_r weight[r] *
+  // (softplus(l_r) - target[r] * l_r), computed stably; weights nullable (1).
+  Var bce_logits(Var logits, const float* targets, const float* weights, float norm);
   Var sum_all(Var x);   // 1 x 1
   Var mean_all(Var x);  // 1 x 1
 
@@ -167,7 +176,8 @@ class Tape {
  private:
   enum class Op : uint8_t {
     Leaf, View, Linear, Matmul, Add, Mul, AddBias, Scale, Concat, Relu, Sigmoid, Tanh, GatedPair, Gru,
-    SumSteps, Conv2d, SoftmaxXent, LogSoftmax, Entropy, Gather, PpoClip, ValueLoss, SumAll
+    SumSteps, Conv2d, SoftmaxXent, LogSoftmax, Entropy, Gather, PpoClip, ValueLoss, SumAll, StackRows, GatherRows,
+    BceLogits
   };
   struct Node {
     Op op = Op::Leaf;
@@ -191,6 +201,7 @@ class Tape {
 
   std::vector<TensorRef> tensors_;
   std::vector<Node> nodes_;
+  std::vector<int> ints_;  // index lists of stack_rows / gather_rows (a node keeps offset, count)
   FloatArena arena_;
   GemmContext* gemm_ = nullptr;
   GemmPrecision precision_ = GemmPrecision::F32;

@@ -4,27 +4,10 @@
 #include <cmath>
 #include <cstring>
 
-#include "topoplan/models/model_init.h"
-
 namespace tp::train {
-namespace {
-
-std::size_t round16(std::size_t x) { return (x + 15) & ~std::size_t(15); }
-
-}  // namespace
 
 std::vector<ParamTensor> planner_tensors(const PlannerConfig& c, std::size_t* total) {
-  std::vector<ParamTensor> tensors;
-  std::size_t offset = 0;
-  for (const TensorSpec& spec : c.spec().tensors) {
-    ParamTensor t;
-    static_cast<TensorSpec&>(t) = spec;
-    t.offset = offset;
-    offset += round16(t.numel());
-    tensors.push_back(std::move(t));
-  }
-  if (total) *total = offset;
-  return tensors;
+  return param_layout(c.spec(), total);
 }
 
 PlannerWeights planner_views(const PlannerConfig& c, const std::vector<ParamTensor>& tensors, const float* base) {
@@ -36,31 +19,10 @@ PlannerWeights planner_views(const PlannerConfig& c, const std::vector<ParamTens
   });
 }
 
-PlannerParams::PlannerParams(const PlannerConfig& config) : config_(config) {
-  std::size_t total = 0;
-  tensors_ = planner_tensors(config, &total);
-  values_.assign(total, 0.f);
-}
-
-const ParamTensor* PlannerParams::find(const std::string& name) const {
-  for (auto& t : tensors_)
-    if (t.name == name) return &t;
-  return nullptr;
-}
-
-void PlannerParams::init(uint64_t seed) {
-  // the models' initialiser, in spec order from one stream: equal to `topoplan init --seed`
-  Rng rng(seed);
-  std::fill(values_.begin(), values_.end(), 0.f);
-  std::vector<float> buf;
-  for (const ParamTensor& t : tensors_) {
-    init_tensor(t, rng, &buf);
-    std::copy(buf.begin(), buf.end(), values_.begin() + std::ptrdiff_t(t.offset));
-  }
-}
+PlannerParams::PlannerParams(const PlannerConfig& config) : ModelParams(config.spec()), config_(config) {}
 
 PlannerWeights PlannerParams::views(const float* base) const {
-  return planner_views(config_, tensors_, base ? base : values_.data());
+  return planner_views(config_, tensors(), base ? base : values().data());
 }
 
 Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamTensor>& tensors,

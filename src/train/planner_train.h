@@ -13,16 +13,9 @@
 #include "topoplan/models/model_spec.h"
 #include "topoplan/models/planner_gnn.h"
 #include "train/autograd.h"
+#include "train/model_params.h"
 
 namespace tp::train {
-
-// A tensor of the planner's spec, placed in the trainer's flat buffer.
-struct ParamTensor : TensorSpec {
-  std::size_t offset = 0;  // floats into the flat buffer, multiple of 16
-  int rows() const { return shape.size() == 2 ? int(shape[0]) : 1; }  // planner tensors: 1-D or 2-D
-  int cols() const { return shape.size() == 2 ? int(shape[1]) : int(shape[0]); }
-  std::size_t numel() const { return std::size_t(rows()) * cols(); }
-};
 
 // The tensors of PlannerConfig::spec(), in file order, laid out in one flat buffer.
 std::vector<ParamTensor> planner_tensors(const PlannerConfig& config, std::size_t* total_floats);
@@ -30,30 +23,18 @@ std::vector<ParamTensor> planner_tensors(const PlannerConfig& config, std::size_
 PlannerWeights planner_views(const PlannerConfig& config, const std::vector<ParamTensor>& tensors,
                              const float* base);
 
-class PlannerParams {
+// The planner's parameters (model_params.h: init, export_tpw and serialize_tpw included).
+class PlannerParams : public ModelParams {
  public:
   explicit PlannerParams(const PlannerConfig& config);
   const PlannerConfig& config() const { return config_; }
-  const std::vector<ParamTensor>& tensors() const { return tensors_; }
-  FloatVec& values() { return values_; }
-  const FloatVec& values() const { return values_; }
-  std::size_t size() const { return values_.size(); }
-  const ParamTensor* find(const std::string& name) const;
-
-  // The authors' initialisation: orthogonal Linear weights, bias 0.1; GRU input weights Xavier
-  // uniform, hidden weights orthogonal per gate, GRU biases 0.
-  void init(uint64_t seed);
   // Runtime views over values() (or over another buffer of the same layout).
   PlannerWeights views(const float* base = nullptr) const;
-  // .tpw export / import through the core writer and reader.
-  Status export_tpw(const std::string& path, ErrorDetail* detail) const;
-  std::vector<uint8_t> serialize_tpw() const;
+  // A valid planner file holding exactly this trainer's tensors (steps and carry_hidden may differ).
   Status load_tpw(const WeightFile& file, ErrorDetail* detail);
 
  private:
   PlannerConfig config_;
-  std::vector<ParamTensor> tensors_;
-  FloatVec values_;
 };
 
 // One training / evaluation example: a graph and a target. Pointers borrowed.
