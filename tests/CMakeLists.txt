@@ -38,18 +38,20 @@ topoplan_test_suite(capi LIBS topoplan_runtime
 # the offline side: file formats, simulator, pictures, trainer and the command line end to end
 if(TOPOPLAN_BUILD_OFFLINE)
   topoplan_test_suite(dataio LIBS topoplan_data
-    SOURCES directories_test.cpp graph_test.cpp safetensors_test.cpp)
+    SOURCES directories_test.cpp exploration_set_test.cpp graph_test.cpp safetensors_test.cpp)
   topoplan_test_suite(sim LIBS topoplan_sim
-    SOURCES agents_test.cpp apartment_test.cpp detmath_test.cpp edge_noise_test.cpp env_test.cpp explore_test.cpp
+    SOURCES agents_test.cpp apartment_test.cpp detmath_test.cpp edge_noise_test.cpp env_test.cpp
+            exploration_data_test.cpp exploration_dataset_test.cpp explore_test.cpp
             floorplan_test.cpp ground_truth_test.cpp nav_episode_test.cpp nav_world_test.cpp png_io_test.cpp
             png_test_helpers.cpp renderer_test.cpp robot_test.cpp world_test.cpp)
   target_link_libraries(test_sim PRIVATE PNG::PNG)  # the tests write their PNG fixtures
   topoplan_test_suite(viz LIBS topoplan_viz
     SOURCES draw_test.cpp episode_draw_test.cpp plot_test.cpp)
   topoplan_test_suite(train LIBS topoplan_train
-    SOURCES autograd_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
+    SOURCES autograd_test.cpp link_parity_test.cpp link_trainer_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
   topoplan_test_suite(cli LIBS topoplan_data
-    SOURCES cli_helpers.cpp demo_cli_test.cpp examples_cli_test.cpp plan_cli_test.cpp planning_consistency_test.cpp
+    SOURCES cli_helpers.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp plan_cli_test.cpp
+            planning_consistency_test.cpp
             weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)
 endif()

@@ -218,6 +218,48 @@ TEST(Autograd, Conv2d) {
              [g](Tape& t, const std::vector<Var>& v) { return t.conv2d(v[0], g, v[1], v[2]); });
 }
 
+TEST(Autograd, ConvReshapeStackRows) {
+  // the link encoder's shape of things: conv planes flattened to one row each, rows stacked
+  Rng r(15);
+  Conv2dGeom g;
+  g.in_c = 2;
+  g.in_h = 4;
+  g.in_w = 4;
+  g.out_c = 2;
+  g.kernel = 2;
+  g.stride = 2;
+  check_grad({Param(2, 16, r), Param(2, 16, r), Param(2, 2 * 4, r), Param(1, 2, r), Param(3, 8, r)},
+             [g](Tape& t, const std::vector<Var>& v) {
+               Var flat[3] = {t.reshape(t.conv2d(v[0], g, v[2], v[3]), 1, 8),
+                              t.reshape(t.conv2d(v[1], g, v[2], v[3]), 1, 8), t.slice_rows(v[4], 1, 2)};
+               return t.linear(t.stack_rows(flat, 3), v[4]);
+             });
+}
+
+TEST(Autograd, GatherRowsRepeated) {
+  Rng r(16);
+  static const int rows[5] = {2, 0, 2, 1, 2};  // row 2 three times: its gradient sums
+  check_grad({Param(3, 4, r), Param(2, 4, r)}, [](Tape& t, const std::vector<Var>& v) {
+    return t.linear(t.gather_rows(v[0], rows, 5), v[1]);
+  });
+}
+
+TEST(Autograd, BinaryCrossEntropyOnLogits) {
+  Rng r(17);
+  static const float targets[6] = {1.f, 0.f, 1.f, 0.f, 1.f, 0.f};
+  static const float weights[6] = {1.f, 2.f, 0.f, 0.5f, 1.f, 1.f};
+  Param p(6, 1, r, -3.f, 3.f);
+  p.v[4] = 40.f;  // far in the tails: stable, no overflow
+  p.v[5] = -40.f;
+  check_grad({p}, [](Tape& t, const std::vector<Var>& v) { return t.bce_logits(v[0], targets, weights, 3.f); });
+  check_grad({p}, [](Tape& t, const std::vector<Var>& v) { return t.bce_logits(v[0], targets, nullptr, 6.f); });
+  // the value: softplus(l) - t l, averaged
+  Tape t;
+  const float l[2] = {0.f, 2.f}, y[2] = {1.f, 0.f};
+  Var loss = t.bce_logits(t.constant(l, 2, 1), y, nullptr, 2.f);
+  EXPECT_NEAR(t.scalar(loss), 0.5 * (std::log(2.0) + std::log1p(std::exp(2.0))), 1e-6);
+}
+
 TEST(Autograd, WeightedMaskedSoftmaxXent) {
   Rng r(10);
   static const int targets[4] = {0, 2, 1, 2};

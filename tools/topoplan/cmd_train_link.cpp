@@ -171,6 +171,11 @@ int run_train_link(const std::vector<std::string>& argv) {
     if (!args.has("json")) tp::cli::print_link_evaluation("test (best.tpw)", test);
   }
   if (args.has("json")) {
+    run["finished"] = trainer.finished();
+    run["epoch"] = trainer.epoch();
+    run["step"] = trainer.step();
+    run["best_epoch"] = trainer.best_epoch();
+    run["best_val_auc"] = trainer.best_score();
     std::printf("%s\n", run.dump().c_str());
   } else {
     std::printf("%s at step %lld, epoch %d/%d; best val AUC %.4f at epoch %d; weights %s/best.tpw\n",
