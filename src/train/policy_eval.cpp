@@ -120,9 +120,9 @@ Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::Env
     cfg.render = false;
   }
   TP_RETURN_IF_ERROR(sim::validate(cfg, detail));
-  std::vector<sim::EpisodeStats> stats(std::size_t(episodes));
-  std::vector<Status> status(std::size_t(episodes), TP_OK);
-  std::vector<ErrorDetail> details(std::size_t(episodes));
+  std::vector<sim::EpisodeStats> stats(static_cast<std::size_t>(episodes));
+  std::vector<Status> status(static_cast<std::size_t>(episodes), TP_OK);
+  std::vector<ErrorDetail> details(static_cast<std::size_t>(episodes));
   WorkerPool pool;
   const int w = std::min(threads, episodes);
   if (!pool.start(w)) return fail(detail, TP_ERR_OUT_OF_MEMORY, "evaluation: could not start %d threads", w);

@@ -160,7 +160,7 @@ void PpoTrainer::forward_envs(int t, int worker) {
 void PpoTrainer::last_values(int worker) {
   const int E = options_.envs, W = pool_.size(), G = options_.policy.hidden;
   Worker& k = *workers_[std::size_t(worker)];
-  std::vector<float> obs(std::size_t(obs_floats_)), h(std::size_t(G));
+  std::vector<float> obs(static_cast<std::size_t>(obs_floats_)), h(static_cast<std::size_t>(G));
   for (int e = E * worker / W; e < E * (worker + 1) / W; ++e) {
     sim::Env& env = envs_.env(e);
     const float* he = hidden_.data() + std::size_t(e) * G;
@@ -181,7 +181,12 @@ void PpoTrainer::last_values(int worker) {
 
 Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
   const int E = options_.envs, T = options_.steps;
-  for (auto& k : workers_) k->forward_s = 0;
+  // fresh GEMM contexts: a runtime context keeps packed copies of the weights it has seen
+  // (GemmContext::packed_gru_hidden, b_constant products), and the update changed them
+  for (auto& k : workers_) {
+    k->forward_s = 0;
+    k->gemm = GemmContext(default_gemm_backend());
+  }
   double sim_s = 0, fwd_s = 0;
   for (int t = 0; t < T; ++t) {
     forward_t_ = t;
@@ -251,7 +256,7 @@ void PpoTrainer::optimise(PpoUpdateRecord* rec) {
               options_.gamma, options_.lambda, rollout_.advantages.data(), rollout_.returns.data());
   if (options_.normalize_advantages) normalize_advantages(rollout_.advantages.data(), n);
   const int chunks = E / options_.minibatches;
-  std::vector<int> order(std::size_t(E));
+  std::vector<int> order(static_cast<std::size_t>(E));
   for (int epoch = 0; epoch < options_.epochs; ++epoch) {
     // a permutation of the envs per (update, epoch), dealt out in minibatches of whole trajectories
     for (int e = 0; e < E; ++e) order[std::size_t(e)] = e;
@@ -381,8 +386,9 @@ Status PpoTrainer::resume(const std::string& path, ErrorDetail* detail) {
   TP_RETURN_IF_ERROR(check_floats(f, path, "optim.adam_m", adam_->m().size(), detail));
   TP_RETURN_IF_ERROR(check_floats(f, path, "optim.adam_v", adam_->v().size(), detail));
   TP_RETURN_IF_ERROR(check_floats(f, path, "ppo.hidden", hidden_.size(), detail));
-  std::vector<uint64_t> episodes(std::size_t(E)), starts(std::size_t(E)), rng(std::size_t(E) * 4);
-  std::vector<std::vector<Action>> actions(std::size_t(E));
+  const std::size_t ne = static_cast<std::size_t>(E);
+  std::vector<uint64_t> episodes(ne), starts(ne), rng(ne * 4);
+  std::vector<std::vector<Action>> actions(ne);
   for (int e = 0; e < E; ++e) {
     const std::string k = "env." + std::to_string(e) + ".";
     TP_RETURN_IF_ERROR(get_meta(f, path, k + "episode", &episodes[std::size_t(e)], detail));

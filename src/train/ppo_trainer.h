@@ -88,6 +88,7 @@ class PpoTrainer {
   PolicyParams& params() { return *params_; }
   const PpoOptions& options() const { return options_; }
   const Rollout& rollout() const { return rollout_; }
+  sim::BatchEnv& envs() { return envs_; }
 
  private:
   Status collect(PpoUpdateRecord* record, ErrorDetail* detail);

@@ -98,8 +98,8 @@ void check_parity(const PolicyConfig& c, GemmBackend backend, double tolerance) 
 TEST(PolicyParity, TapeForwardMatchesTheRuntime) {
   for (GemmBackend b : {GemmBackend::Eigen, GemmBackend::Dnnl}) {
     if (!gemm_backend_available(b)) continue;
-    check_parity(tiny_policy(), b, 1e-5);
-    check_parity(PolicyConfig::embedded(), b, 1e-4);
+    check_parity(tiny_policy(), b, 2e-6);
+    check_parity(PolicyConfig::embedded(), b, 2e-6);
   }
 }
 
@@ -128,7 +128,8 @@ TEST(PolicyParity, ARestartInsideTheSequenceMatters) {
   run(r, &with);
   r.starts[r.index(3, 1)] = 0;
   run(r, &without);
-  for (int k = 0; k < 3 * kNumActions; ++k) EXPECT_EQ(with[std::size_t(k)], without[std::size_t(k)]);
+  // (the GRU's input products differ in row count: equal up to rounding before t = 3)
+  for (int k = 0; k < 3 * kNumActions; ++k) EXPECT_NEAR(with[std::size_t(k)], without[std::size_t(k)], 1e-6);
   double diff = 0;
   for (int k = 3 * kNumActions; k < 6 * kNumActions; ++k) diff += std::fabs(with[std::size_t(k)] - without[std::size_t(k)]);
   EXPECT_GT(diff, 1e-4);

@@ -1,0 +1,164 @@
+// PPO end to end on a tiny policy: a trivial task is learned, the weights depend on the seed
+// only (not on the thread count), and a run stopped at a checkpoint and resumed in a new trainer
+// ends with exactly the weights of an uninterrupted run. Bad options get clear errors.
+#include "train/ppo_trainer.h"
+
+#include <cstdio>
+#include <string>
+
+#include <gtest/gtest.h>
+
+namespace tp::train {
+namespace {
+
+// The trivial task: one empty 3 m room, the goal at most 0.2 m (the success radius) away, so
+// STOP at once succeeds and any step is likely to leave the radius; a random policy stops first
+// a quarter of the time.
+PpoOptions tiny_options(int threads) {
+  PpoOptions o;
+  o.policy.image = 36;
+  o.policy.fc = 16;
+  o.policy.hidden = 16;
+  o.env.apartment.min_size = 3.f;
+  o.env.apartment.max_size = 3.f;
+  o.env.apartment.min_rooms = 1;
+  o.env.apartment.max_rooms = 1;
+  o.env.apartment.clutter = 0.f;
+  o.env.apartment.posters_per_room = 0;
+  o.env.goal_min_geodesic = 0.05f;
+  o.env.goal_max_geodesic = 0.2f;
+  o.env.max_steps = 20;
+  o.env.episodes_per_world = 0;
+  o.envs = 4;
+  o.steps = 16;
+  o.epochs = 2;
+  o.minibatches = 2;
+  o.adam.lr = 3e-3f;
+  o.loss.entropy_coef = 0.01f;
+  o.threads = threads;
+  o.seed = 5;
+  o.total_updates = 3;
+  return o;
+}
+
+std::string temp_path(const char* name) { return std::string(::testing::TempDir()) + name; }
+
+TEST(PpoTrainer, SameSeedGivesTheSameBitsWhateverTheThreads) {
+  PpoTrainer a, b;
+  ErrorDetail d;
+  ASSERT_EQ(a.init(tiny_options(1), &d), TP_OK) << d.text;
+  ASSERT_EQ(b.init(tiny_options(2), &d), TP_OK) << d.text;
+  ASSERT_EQ(a.train(nullptr, &d), TP_OK) << d.text;
+  ASSERT_EQ(b.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(a.updates(), 3);
+  EXPECT_EQ(a.frames(), 3 * 4 * 16);
+  EXPECT_EQ(a.params().values(), b.params().values());
+  // the weights moved, and another seed moves them elsewhere
+  PolicyParams init(tiny_options(1).policy);
+  init.init(5);
+  EXPECT_NE(a.params().values(), init.values());
+  PpoOptions o = tiny_options(2);
+  o.seed = 6;
+  PpoTrainer c;
+  ASSERT_EQ(c.init(o, &d), TP_OK) << d.text;
+  ASSERT_EQ(c.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_NE(a.params().values(), c.params().values());
+}
+
+TEST(PpoTrainer, ResumeEqualsUninterruptedRun) {
+  PpoOptions o = tiny_options(2);
+  o.total_updates = 4;
+  PpoTrainer full;
+  ErrorDetail d;
+  ASSERT_EQ(full.init(o, &d), TP_OK) << d.text;
+  ASSERT_EQ(full.train(nullptr, &d), TP_OK) << d.text;
+
+  const std::string ckpt = temp_path("ppo_resume_test.safetensors");
+  PpoOptions first = o;
+  first.checkpoint_path = ckpt;
+  first.total_updates = 2;  // stops mid-episode for most envs
+  {
+    PpoTrainer t;
+    ASSERT_EQ(t.init(first, &d), TP_OK) << d.text;
+    ASSERT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
+  }
+  PpoTrainer resumed;
+  ASSERT_EQ(resumed.init(o, &d), TP_OK) << d.text;
+  ASSERT_EQ(resumed.resume(ckpt, &d), TP_OK) << d.text;
+  EXPECT_EQ(resumed.updates(), 2);
+  ASSERT_EQ(resumed.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(resumed.updates(), 4);
+  EXPECT_EQ(resumed.params().values(), full.params().values());
+
+  // a checkpoint of another run is refused with the reason, and changes nothing
+  PpoOptions other = o;
+  other.seed = 99;
+  PpoTrainer t;
+  ASSERT_EQ(t.init(other, &d), TP_OK) << d.text;
+  const FloatVec before = t.params().values();
+  EXPECT_EQ(t.resume(ckpt, &d), TP_ERR_STATE_MISMATCH);
+  EXPECT_NE(std::string(d.text).find("another run"), std::string::npos) << d.text;
+  EXPECT_EQ(t.params().values(), before);
+  EXPECT_NE(t.resume(temp_path("no_such_checkpoint.safetensors"), &d), TP_OK);
+  std::remove(ckpt.c_str());
+}
+
+TEST(PpoTrainer, LearnsToStopNearTheGoal) {
+  PpoOptions o = tiny_options(2);
+  o.total_updates = 16;
+  PpoTrainer t;
+  ErrorDetail d;
+  ASSERT_EQ(t.init(o, &d), TP_OK) << d.text;
+  // first rollout (the initial weights) against the last four
+  double early = 0, late = 0, early_steps = 0, late_steps = 0;
+  int early_n = 0, late_n = 0;
+  ASSERT_EQ(t.train([&](const PpoUpdateRecord& r) {
+              if (r.update == 1) {
+                early += r.success * r.episodes;
+                early_steps += r.episode_steps * r.episodes;
+                early_n += r.episodes;
+              }
+              if (r.update > 12) {
+                late += r.success * r.episodes;
+                late_steps += r.episode_steps * r.episodes;
+                late_n += r.episodes;
+              }
+            }, &d), TP_OK) << d.text;
+  ASSERT_GT(early_n, 0);
+  ASSERT_GT(late_n, 0);
+  early /= early_n;
+  late /= late_n;
+  early_steps /= early_n;
+  late_steps /= late_n;
+  std::printf("first rollout: success %.3f, %.1f steps per episode (%d episodes); last 4 updates: %.3f, %.1f (%d)\n",
+              early, early_steps, early_n, late, late_steps, late_n);
+  EXPECT_GT(late, 0.9);
+  EXPECT_GT(late, early);
+  // it learned to stop at once: far more episodes end per rollout (episodes still running at
+  // a rollout's end are not in the steps per episode, so the count is the fair measure)
+  EXPECT_GT(late_n / 4.0, 2.5 * early_n);
+}
+
+TEST(PpoTrainer, BadOptionsAreRefused) {
+  ErrorDetail d;
+  PpoOptions o = tiny_options(1);
+  o.minibatches = 3;  // does not divide 4 envs
+  PpoTrainer a;
+  EXPECT_EQ(a.init(o, &d), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(d.text).find("minibatches"), std::string::npos) << d.text;
+  o = tiny_options(1);
+  o.policy.channels = 3;
+  PpoTrainer b;
+  EXPECT_NE(b.init(o, &d), TP_OK);
+  o = tiny_options(1);
+  o.adam.lr = 0.f;
+  PpoTrainer c;
+  EXPECT_EQ(c.init(o, &d), TP_ERR_INVALID_ARGUMENT);
+  o = tiny_options(1);
+  o.init_weights = "/no/such/file.tpw";
+  PpoTrainer e;
+  EXPECT_NE(e.init(o, &d), TP_OK);
+}
+
+}  // namespace
+}  // namespace tp::train
