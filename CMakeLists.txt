@@ -146,7 +146,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
     tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
-    tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp)
+    tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp tools/topoplan/cmd_train_policy.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
   target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train topoplan_rl)
   # `topoplan demo` finds the shipped weights in the source tree it was built from

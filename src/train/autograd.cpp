@@ -464,6 +464,48 @@ Var Tape::conv2d(Var input, const Conv2dGeom& geom, Var w, Var b) {
   return y;
 }
 
+Var Tape::conv2d_rows(Var input, const Conv2dGeom& geom, Var w, Var b) {
+  const TensorRef I = ref(input), W = ref(w);
+  const int k = geom.kernel, oh = geom.out_h(), ow = geom.out_w(), ohw = oh * ow;
+  const int ckk = geom.in_c * k * k, N = I.rows, hw = geom.in_h * geom.in_w;
+  assert(I.cols == geom.in_c * hw);
+  assert(W.rows == geom.out_c && W.cols == ckk);
+  const bool g = I.g || W.g || (b.valid() && ref(b).g);
+  // im2col of every image side by side: [ckk x N*ohw], kept for the weight gradient
+  const std::size_t cols = std::size_t(N) * ohw;
+  float* col = arena_.alloc(std::size_t(ckk) * cols);
+  for (int r = 0; r < N; ++r)
+    for (int c = 0; c < geom.in_c; ++c)
+      for (int ky = 0; ky < k; ++ky)
+        for (int kx = 0; kx < k; ++kx) {
+          float* dst = col + (std::size_t(c) * k * k + ky * k + kx) * cols + std::size_t(r) * ohw;
+          const float* src = I.row(r) + std::size_t(c) * hw;
+          for (int oy = 0; oy < oh; ++oy)
+            for (int ox = 0; ox < ow; ++ox)
+              dst[oy * ow + ox] = src[(oy * geom.stride + ky) * geom.in_w + ox * geom.stride + kx];
+        }
+  float* tmp = arena_.alloc(std::size_t(geom.out_c) * cols);
+  if (gemm_) product(tmp, int(cols), W.v, W.ld, false, col, int(cols), false, geom.out_c, int(cols), ckk, false);
+  else raw(tmp, geom.out_c, int(cols)).noalias() = V(W) * raw(col, ckk, int(cols));
+  Var y = make(N, geom.out_c * ohw, g);
+  const TensorRef Y = ref(y);
+  const float* bias = b.valid() ? ref(b).v : nullptr;
+  for (int r = 0; r < N; ++r)
+    for (int c = 0; c < geom.out_c; ++c) {
+      const float* src = tmp + std::size_t(c) * cols + std::size_t(r) * ohw;
+      float* dst = Y.row(r) + std::size_t(c) * ohw;
+      const float bc = bias ? bias[c] : 0.f;
+      for (int p = 0; p < ohw; ++p) dst[p] = src[p] + bc;
+    }
+  Node& n = record(Op::Conv2dRows, y);
+  n.in[0] = input.id;
+  n.in[1] = w.id;
+  n.in[2] = b.id;
+  n.saved = col;
+  n.geom = geom;
+  return y;
+}
+
 Var Tape::softmax_xent(Var logits, int valid_cols, const int* targets, const float* weights,
                        float norm) {
   const TensorRef L = ref(logits);
@@ -820,6 +862,40 @@ void Tape::backward_node(const Node& n) {
                 for (int ox = 0; ox < ow; ++ox)
                   dst[(oy * gm.stride + ky) * gm.in_w + ox * gm.stride + kx] += src[oy * ow + ox];
             }
+      }
+      break;
+    }
+    case Op::Conv2dRows: {
+      const TensorRef I = in(0), W = in(1);
+      const Conv2dGeom& gm = n.geom;
+      const int k = gm.kernel, oh = gm.out_h(), ow = gm.out_w(), ohw = oh * ow, ckk = gm.in_c * k * k;
+      const int N = I.rows, hw = gm.in_h * gm.in_w;
+      const std::size_t cols = std::size_t(N) * ohw;
+      // dY rows back to the product's layout [out_c x N*ohw]
+      float* dtmp = arena_.alloc(std::size_t(gm.out_c) * cols);
+      for (int r = 0; r < N; ++r)
+        for (int c = 0; c < gm.out_c; ++c)
+          std::memcpy(dtmp + std::size_t(c) * cols + std::size_t(r) * ohw, Y.grow(r) + std::size_t(c) * ohw,
+                      sizeof(float) * ohw);
+      if (W.g) {
+        if (gemm_) product(W.g, W.ld, dtmp, int(cols), false, n.saved, int(cols), true, gm.out_c, ckk, int(cols), true);
+        else G(W).noalias() += raw(dtmp, gm.out_c, int(cols)) * raw(n.saved, ckk, int(cols)).transpose();
+      }
+      if (n.in[2] >= 0 && in(2).g) G(in(2)).row(0) += raw(dtmp, gm.out_c, int(cols)).rowwise().sum().transpose();
+      if (I.g) {
+        float* dcol = arena_.alloc(std::size_t(ckk) * cols);
+        if (gemm_) product(dcol, int(cols), W.v, W.ld, true, dtmp, int(cols), false, ckk, int(cols), gm.out_c, false);
+        else raw(dcol, ckk, int(cols)).noalias() = V(W).transpose() * raw(dtmp, gm.out_c, int(cols));
+        for (int r = 0; r < N; ++r)
+          for (int c = 0; c < gm.in_c; ++c)
+            for (int ky = 0; ky < k; ++ky)
+              for (int kx = 0; kx < k; ++kx) {
+                const float* src = dcol + (std::size_t(c) * k * k + ky * k + kx) * cols + std::size_t(r) * ohw;
+                float* dst = I.grow(r) + std::size_t(c) * hw;
+                for (int oy = 0; oy < oh; ++oy)
+                  for (int ox = 0; ox < ow; ++ox)
+                    dst[(oy * gm.stride + ky) * gm.in_w + ox * gm.stride + kx] += src[oy * ow + ox];
+              }
       }
       break;
     }

@@ -146,6 +146,10 @@ class Tape {
   // ---- convolution: input [in_c x in_h*in_w] (one image), w [out_c x in_c*k*k], b [1 x out_c]
   // -> [out_c x oh*ow]; valid padding, square stride (the runtime's conv2d).
   Var conv2d(Var input, const Conv2dGeom& geom, Var w, Var b);
+  // The same over a batch, one image per row: input [N x in_c*in_h*in_w] (CHW, any row stride)
+  // -> [N x out_c*oh*ow] (CHW rows, ready for a linear layer). One im2col matrix and one product
+  // for the whole batch (through the matmul context when set), so batches run at GEMM speed.
+  Var conv2d_rows(Var input, const Conv2dGeom& geom, Var w, Var b);
 
   // ---- losses and policy-gradient terms (scalars are 1 x 1)
   // Weighted softmax cross-entropy over the first `valid_cols` columns of each row:
@@ -176,7 +180,7 @@ class Tape {
  private:
   enum class Op : uint8_t {
     Leaf, View, Linear, Matmul, Add, Mul, AddBias, Scale, Concat, Relu, Sigmoid, Tanh, GatedPair, Gru,
-    SumSteps, Conv2d, SoftmaxXent, LogSoftmax, Entropy, Gather, PpoClip, ValueLoss, SumAll, StackRows, GatherRows,
+    SumSteps, Conv2d, Conv2dRows, SoftmaxXent, LogSoftmax, Entropy, Gather, PpoClip, ValueLoss, SumAll, StackRows, GatherRows,
     BceLogits
   };
   struct Node {

@@ -1,0 +1,273 @@
+// topoplan train-policy: the local point-goal policy trained with PPO in the simulator
+// (src/train/ppo_trainer.h), resumable, with a progress bar, a JSONL metrics log, PNG curves, a
+// .tpw export the C API loads, and at the end an evaluation of that file, loaded as the runtime
+// loads it, on test worlds no training env used (src/train/policy_eval.h). --bench times a few
+// updates and prints frames/s with the shares of simulation, policy forward and PPO update.
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "cli.h"
+#include "topoplan/core/file_io.h"
+#include "data/directories.h"
+#include "run_log.h"
+#include "train/policy_eval.h"
+#include "train/ppo_trainer.h"
+#include "viz/plot.h"
+
+namespace {
+
+using namespace tp::train;
+
+// Test worlds: env seeds from here on (training envs use seed .. seed + envs - 1).
+constexpr uint64_t kTestSeedBase = 1000000000ull;
+
+void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& rows) {
+  using tp::viz::PlotSeries;
+  PlotSeries success{"success (episodes ended in the update)", {}, {}, {}, {}}, spl{"SPL", {}, {}, {}, {}};
+  PlotSeries entropy{"policy entropy", {}, {}, {}, {}}, value{"value loss", {}, {}, {}, {}};
+  for (const auto& r : rows) {
+    const double f = r["frames"].get<double>() / 1e6;
+    if (r["episodes"].get<int>() > 0) {
+      success.x.push_back(f);
+      success.y.push_back(r["success"].get<double>());
+      spl.x.push_back(f);
+      spl.y.push_back(r["spl"].get<double>());
+    }
+    entropy.x.push_back(f);
+    entropy.y.push_back(r["entropy"].get<double>());
+    value.x.push_back(f);
+    value.y.push_back(r["value_loss"].get<double>());
+  }
+  tp::ErrorDetail d;
+  if (!success.x.empty())
+    tp::viz::plot_lines(dir + "/success.png", "point-goal training (PPO)", "frames (millions)", {success, spl}, &d);
+  tp::viz::plot_lines(dir + "/losses.png", "PPO losses", "frames (millions)", {entropy, value}, &d);
+}
+
+nlohmann::json evaluation_json(const PolicyEvaluation& e) {
+  return {{"episodes", e.episodes},       {"success", e.success},
+          {"spl", e.spl},                 {"mean_steps", e.mean_steps},
+          {"mean_start_geodesic", e.mean_start_geodesic}, {"mean_final_geodesic", e.mean_final_geodesic}};
+}
+
+int run_train_policy(const std::vector<std::string>& argv) {
+  const char* cmd = "train-policy";
+  tp::cli::Args args(argv, {"json", "help", "resume", "bench", "no-eval"});
+  const std::vector<std::string> known = {
+      "out",    "config", "updates",  "frames",  "envs",     "steps",      "epochs",      "minibatches",
+      "lr",     "clip",   "entropy",  "gamma",   "lambda",   "max-grad-norm", "goal-min", "goal-max",
+      "max-steps", "threads", "seed", "init",    "checkpoint-every", "time-limit-min", "eval-episodes",
+      "resume", "bench",  "no-eval",  "json",    "help"};
+  if (args.has("help")) {
+    std::printf(
+        "usage: topoplan train-policy --out RUNDIR [--config embedded|paper] [--updates U | --frames F]\n"
+        "         [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4] [--clip 0.1]\n"
+        "         [--entropy 0.001] [--gamma 0.99] [--lambda 0.95] [--max-grad-norm 0.5]\n"
+        "         [--goal-min 1] [--goal-max 5] [--max-steps 500] [--threads 2] [--seed 1] [--init W.tpw]\n"
+        "         [--checkpoint-every 10] [--time-limit-min M] [--eval-episodes 200] [--no-eval] [--resume] [--json]\n"
+        "       topoplan train-policy --bench [--updates 3] [--config embedded] [--threads 2] [...]\n"
+        "Point-goal PPO in generated apartments (the paper's recipe by default). Writes RUNDIR/\n"
+        "checkpoint.safetensors, metrics.jsonl (one row per update), success.png, losses.png,\n"
+        "policy.tpw (the last weights, what tp_policy_step loads), run.json and eval.json (policy.tpw\n"
+        "on --eval-episodes test worlds, env seeds from 1e9: no training env uses them).\n"
+        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
+        "--bench writes nothing: it times --updates updates after a warm-up one and prints frames/s\n"
+        "with the shares of simulation, policy forward (rollout) and PPO update.\n");
+    return 0;
+  }
+  const auto unknown = args.unknown(known);
+  if (!unknown.empty()) return tp::cli::usage_error(cmd, "unknown option --" + unknown[0]);
+  const bool bench = args.has("bench");
+  const std::string out = args.get("out");
+  if (!bench && out.empty()) return tp::cli::usage_error(cmd, "--out RUNDIR is required (or --bench)");
+  PpoOptions o;
+  const std::string cfg_name = args.get("config", "embedded");
+  if (!tp::PolicyConfig::named(cfg_name.c_str(), &o.policy)) return tp::cli::usage_error(cmd, "--config embedded|paper");
+  o.envs = int(args.get_int("envs", o.envs));
+  o.steps = int(args.get_int("steps", o.steps));
+  o.epochs = int(args.get_int("epochs", o.epochs));
+  o.minibatches = int(args.get_int("minibatches", o.minibatches));
+  o.adam.lr = float(args.get_double("lr", o.adam.lr));
+  o.loss.clip = float(args.get_double("clip", o.loss.clip));
+  o.loss.entropy_coef = float(args.get_double("entropy", o.loss.entropy_coef));
+  o.gamma = float(args.get_double("gamma", o.gamma));
+  o.lambda = float(args.get_double("lambda", o.lambda));
+  o.max_grad_norm = float(args.get_double("max-grad-norm", o.max_grad_norm));
+  o.env.goal_min_geodesic = float(args.get_double("goal-min", o.env.goal_min_geodesic));
+  o.env.goal_max_geodesic = float(args.get_double("goal-max", o.env.goal_max_geodesic));
+  o.env.max_steps = int(args.get_int("max-steps", o.env.max_steps));
+  o.threads = int(args.get_int("threads", 2));
+  o.seed = uint64_t(args.get_int("seed", 1));
+  o.init_weights = args.get("init");
+  o.checkpoint_every_updates = int(args.get_int("checkpoint-every", 10));
+  const int64_t frames_per_update = int64_t(o.envs) * o.steps;
+  if (args.has("frames") && args.has("updates")) return tp::cli::usage_error(cmd, "--updates or --frames, not both");
+  if (args.has("frames"))
+    o.total_updates = (args.get_int("frames", 0) + frames_per_update - 1) / std::max<int64_t>(1, frames_per_update);
+  else
+    o.total_updates = args.get_int("updates", bench ? 3 : 500);
+  const double limit_min = args.get_double("time-limit-min", 0.0);
+  const int eval_episodes = int(args.get_int("eval-episodes", 200));
+  if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
+  if (o.total_updates < 1 || eval_episodes < 1)
+    return tp::cli::usage_error(cmd, "--updates, --frames and --eval-episodes must be positive");
+  tp::ErrorDetail d;
+  if (validate(o, &d) != TP_OK) return tp::cli::usage_error(cmd, d.text);
+
+  if (bench) {
+    PpoTrainer t;
+    PpoOptions b = o;
+    b.total_updates = o.total_updates + 1;
+    if (t.init(b, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+    PpoUpdateRecord warm, r, sum;
+    if (t.update_once(&warm, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+    std::vector<double> fps;
+    for (int64_t u = 0; u < o.total_updates; ++u) {
+      if (t.update_once(&r, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+      fps.push_back(r.frames_per_s);
+      sum.sim_s += r.sim_s;
+      sum.forward_s += r.forward_s;
+      sum.update_s += r.update_s;
+      sum.wall_s += r.wall_s;
+    }
+    const double frames = double(frames_per_update) * double(o.total_updates);
+    std::sort(fps.begin(), fps.end());
+    nlohmann::json j = {{"command", "topoplan train-policy --bench"},
+                        {"config", cfg_name},
+                        {"threads", o.threads},
+                        {"envs", o.envs},
+                        {"steps", o.steps},
+                        {"epochs", o.epochs},
+                        {"minibatches", o.minibatches},
+                        {"updates_timed", o.total_updates},
+                        {"frames_per_s", frames / sum.wall_s},
+                        {"frames_per_s_median_update", fps[fps.size() / 2]},
+                        {"share_simulation", sum.sim_s / sum.wall_s},
+                        {"share_forward", sum.forward_s / sum.wall_s},
+                        {"share_update", sum.update_s / sum.wall_s},
+                        {"rollout_frames_per_s", frames / (sum.sim_s + sum.forward_s)},
+                        {"wall_s", sum.wall_s}};
+    if (args.has("json")) {
+      std::printf("%s\n", j.dump().c_str());
+    } else {
+      std::printf(
+          "PPO %s policy, %d envs x %d steps, %d epochs x %d minibatches, %d threads: %.0f frames/s end to end "
+          "(median update %.0f)\n  simulation %.1f %%, policy forward %.1f %%, PPO update %.1f %% of %.2f s; "
+          "rollout alone %.0f frames/s\n",
+          cfg_name.c_str(), o.envs, o.steps, o.epochs, o.minibatches, o.threads, frames / sum.wall_s,
+          fps[fps.size() / 2], 100 * sum.sim_s / sum.wall_s, 100 * sum.forward_s / sum.wall_s,
+          100 * sum.update_s / sum.wall_s, sum.wall_s, frames / (sum.sim_s + sum.forward_s));
+    }
+    return 0;
+  }
+
+  if (tp::data::make_directories(out, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  o.checkpoint_path = out + "/checkpoint.safetensors";
+  const double t0 = tp::cli::now_seconds();
+  if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
+  PpoTrainer trainer;
+  if (trainer.init(o, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  const bool resume = args.has("resume") && std::filesystem::exists(o.checkpoint_path);
+  if (resume) {
+    if (trainer.resume(o.checkpoint_path, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+    std::fprintf(stderr, "topoplan train-policy: resumed at update %lld (%lld frames)\n", (long long)trainer.updates(),
+                 (long long)trainer.frames());
+  }
+  tp::cli::RunLog log(out);
+  if (log.start(resume, int(trainer.updates()), &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  nlohmann::json run = {{"command", "topoplan train-policy"}, {"args", argv},
+                        {"config", cfg_name},                 {"fc", o.policy.fc},
+                        {"hidden", o.policy.hidden},          {"image", o.policy.image},
+                        {"envs", o.envs},                     {"steps", o.steps},
+                        {"epochs", o.epochs},                 {"minibatches", o.minibatches},
+                        {"lr", o.adam.lr},                    {"adam_eps", o.adam.eps},
+                        {"clip", o.loss.clip},                {"entropy_coef", o.loss.entropy_coef},
+                        {"value_coef", o.loss.value_coef},    {"gamma", o.gamma},
+                        {"lambda", o.lambda},                 {"max_grad_norm", o.max_grad_norm},
+                        {"goal_min", o.env.goal_min_geodesic}, {"goal_max", o.env.goal_max_geodesic},
+                        {"max_steps", o.env.max_steps},       {"seed", o.seed},
+                        {"threads", o.threads},               {"init", o.init_weights},
+                        {"total_updates", o.total_updates},   {"parameters", trainer.params().size()}};
+  auto write_run = [&](bool finished) {
+    run["updates"] = trainer.updates();
+    run["frames"] = trainer.frames();
+    tp::ErrorDetail ignored;
+    log.write_run(run, tp::cli::now_seconds() - t0, finished, &ignored);
+  };
+  tp::cli::Progress progress("train-policy", o.total_updates * frames_per_update, "frames", trainer.frames());
+  std::string suffix, io_error;
+  auto on_update = [&](const PpoUpdateRecord& r) {
+    const nlohmann::json j = {{"epoch", r.update},          {"update", r.update},
+                              {"frames", r.frames},         {"episodes", r.episodes},
+                              {"success", r.success},       {"spl", r.spl},
+                              {"episode_reward", r.episode_reward}, {"episode_steps", r.episode_steps},
+                              {"mean_reward", r.mean_reward}, {"surrogate", r.surrogate},
+                              {"value_loss", r.value_loss}, {"entropy", r.entropy},
+                              {"approx_kl", r.approx_kl},   {"clip_fraction", r.clip_fraction},
+                              {"grad_norm", r.grad_norm},   {"sim_s", r.sim_s},
+                              {"forward_s", r.forward_s},   {"update_s", r.update_s},
+                              {"wall_s", r.wall_s},         {"frames_per_s", r.frames_per_s}};
+    tp::ErrorDetail e;
+    if (log.append(j, &e) != TP_OK) io_error = e.text;
+    const bool checkpoint = o.checkpoint_every_updates > 0 && r.update % o.checkpoint_every_updates == 0;
+    if (checkpoint || trainer.finished()) {
+      if (trainer.params().export_tpw(out + "/policy.tpw", &e) != TP_OK) io_error = e.text;
+      rewrite_curves(out, log.rows());
+      write_run(false);
+    }
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "upd %lld success %.2f spl %.2f (%d ep) H %.2f %.0f fr/s", (long long)r.update,
+                  r.success, r.spl, r.episodes, r.entropy, r.frames_per_s);
+    suffix = buf;
+    progress.update(r.frames, suffix);
+  };
+  if (trainer.train(on_update, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  if (!io_error.empty()) return tp::cli::failure(cmd, io_error);
+  if (trainer.params().export_tpw(out + "/policy.tpw", &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  rewrite_curves(out, log.rows());
+  progress.finish(suffix, trainer.frames());
+  write_run(trainer.finished());
+
+  // the exported file, loaded as the runtime loads it, on test worlds
+  if (trainer.finished() && !args.has("no-eval")) {
+    tp::WeightFile file;
+    std::unique_ptr<tp::Policy> policy;
+    if (tp::WeightFile::open((out + "/policy.tpw").c_str(), &file, &d) != TP_OK ||
+        tp::Policy::load(file, &policy, &d) != TP_OK)
+      return tp::cli::failure(cmd, d.text);
+    PolicyEvaluation greedy, oracle;
+    const uint64_t test_seed = kTestSeedBase + o.seed * 100000;
+    if (evaluate_point_goal(policy.get(), EvalAgent::PolicyGreedy, o.env, eval_episodes, test_seed, o.threads, &greedy,
+                            &d) != TP_OK ||
+        evaluate_point_goal(nullptr, EvalAgent::Oracle, o.env, eval_episodes, test_seed, o.threads, &oracle, &d) != TP_OK)
+      return tp::cli::failure(cmd, d.text);
+    nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", test_seed},
+                         {"policy", evaluation_json(greedy)}, {"oracle", evaluation_json(oracle)}};
+    const std::string text = ev.dump(1) + "\n";
+    if (tp::write_file_atomically(out + "/eval.json", text.data(), text.size(), &d) != TP_OK)
+      return tp::cli::failure(cmd, d.text);
+    run["test"] = ev;
+    write_run(true);
+    if (!args.has("json"))
+      std::printf("test worlds (%d episodes): policy success %.3f SPL %.3f; oracle success %.3f SPL %.3f\n",
+                  eval_episodes, greedy.success, greedy.spl, oracle.success, oracle.spl);
+  }
+  if (args.has("json")) {
+    std::printf("%s\n", run.dump().c_str());
+  } else {
+    std::printf("%s at update %lld/%lld (%lld frames); weights %s/policy.tpw\n",
+                trainer.finished() ? "finished" : "stopped (resume with --resume)", (long long)trainer.updates(),
+                (long long)o.total_updates, (long long)trainer.frames(), out.c_str());
+  }
+  return 0;
+}
+
+tp::cli::Registration reg{"train-policy", "train the point-goal policy with PPO in the simulator (resumable)",
+                          run_train_policy};
+
+}  // namespace
