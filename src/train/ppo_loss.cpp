@@ -20,8 +20,11 @@ PpoChunkLoss ppo_chunk_loss(Tape& tape, const PolicySequence& seq, const PpoChun
   return out;
 }
 
-PpoChunkStats ppo_chunk_gradient(Tape& tape, const PolicyParams& params, const Rollout& r, int e, int minibatch_rows,
-                                 const PpoLossConfig& config, PpoChunkScratch* s, float* grad) {
+namespace {
+
+// Gathers env e's rows (actions from `actions`) and runs the policy over its chunk on `tape`.
+PolicySequence chunk_sequence(Tape& tape, const PolicyParams& params, const Rollout& r, int e,
+                              const std::vector<int>& actions, PpoChunkScratch* s, float* grad) {
   const RolloutShape& shape = r.shape();
   const int T = shape.steps, E = shape.envs;
   s->actions.resize(std::size_t(T));
@@ -30,7 +33,7 @@ PpoChunkStats ppo_chunk_gradient(Tape& tape, const PolicyParams& params, const R
   s->returns.resize(std::size_t(T));
   for (int t = 0; t < T; ++t) {
     const std::size_t i = r.index(t, e);
-    s->actions[std::size_t(t)] = r.actions[i];
+    s->actions[std::size_t(t)] = actions[i];
     s->old_logp[std::size_t(t)] = r.logp[i];
     s->advantages[std::size_t(t)] = r.advantages[i];
     s->returns[std::size_t(t)] = r.returns[i];
@@ -46,7 +49,15 @@ PpoChunkStats ppo_chunk_gradient(Tape& tape, const PolicyParams& params, const R
   in.starts = r.starts.data() + e;
   in.starts_stride = E;
   in.steps = T;
-  const PolicySequence seq = policy_sequence(tape, params.config(), p, in);
+  return policy_sequence(tape, params.config(), p, in);
+}
+
+}  // namespace
+
+PpoChunkStats ppo_chunk_gradient(Tape& tape, const PolicyParams& params, const Rollout& r, int e, int minibatch_rows,
+                                 const PpoLossConfig& config, PpoChunkScratch* s, float* grad) {
+  const int T = r.shape().steps;
+  const PolicySequence seq = chunk_sequence(tape, params, r, e, r.actions, s, grad);
   const PpoChunk chunk{s->actions.data(), s->old_logp.data(), s->advantages.data(), s->returns.data(), T};
   const PpoChunkLoss loss = ppo_chunk_loss(tape, seq, chunk, minibatch_rows, config);
   tape.backward(loss.total);
@@ -59,6 +70,27 @@ PpoChunkStats ppo_chunk_gradient(Tape& tape, const PolicyParams& params, const R
     const double d = double(s->old_logp[std::size_t(t)]) - lp.row(t)[0];
     out.kl_sum += d;
     out.clipped += std::fabs(std::exp(-d) - 1.0) > config.clip ? 1.0 : 0.0;
+  }
+  return out;
+}
+
+ImitationChunkStats imitation_chunk_gradient(Tape& tape, const PolicyParams& params, const Rollout& r, int e,
+                                             int minibatch_rows, float value_coef, PpoChunkScratch* s, float* grad) {
+  const int T = r.shape().steps;
+  const PolicySequence seq = chunk_sequence(tape, params, r, e, r.expert, s, grad);
+  const Var xent = tape.softmax_xent(seq.logits, kNumActions, s->actions.data(), nullptr, float(minibatch_rows));
+  const Var value = tape.scale(tape.value_loss(seq.value, s->returns.data()), float(T) / float(minibatch_rows));
+  tape.backward(tape.add(xent, tape.scale(value, value_coef)));
+  ImitationChunkStats out;
+  out.cross_entropy = tape.scalar(xent);
+  out.value = tape.scalar(value);
+  const TensorRef L = tape.ref(seq.logits);
+  for (int t = 0; t < T; ++t) {
+    const float* l = L.row(t);
+    int best = 0;
+    for (int a = 1; a < kNumActions; ++a)
+      if (l[a] > l[best]) best = a;
+    out.agree += best == s->actions[std::size_t(t)] ? 1.0 : 0.0;
   }
   return out;
 }

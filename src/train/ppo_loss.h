@@ -54,6 +54,17 @@ struct PpoChunkStats {
 PpoChunkStats ppo_chunk_gradient(Tape& tape, const PolicyParams& params, const Rollout& rollout, int env,
                                  int minibatch_rows, const PpoLossConfig& config, PpoChunkScratch* scratch, float* grad);
 
+// The imitation warm start's version (behaviour cloning / DAgger on the geodesic oracle): the
+// cross-entropy of the policy's logits with rollout.expert plus value_coef times the value loss
+// on the returns (so PPO starts with a trained critic), same scaling and conventions.
+struct ImitationChunkStats {
+  double cross_entropy = 0, value = 0;  // the chunk's shares of the minibatch means
+  double agree = 0;                     // rows whose largest logit is the expert's action
+};
+ImitationChunkStats imitation_chunk_gradient(Tape& tape, const PolicyParams& params, const Rollout& rollout, int env,
+                                             int minibatch_rows, float value_coef, PpoChunkScratch* scratch,
+                                             float* grad);
+
 // log softmax(logits)[action] as the tape's log_softmax computes it (max shift, double sum):
 // the collector's old log-probabilities.
 float log_prob_of(const float* logits, int count, int action);

@@ -10,6 +10,7 @@ void Rollout::resize(const RolloutShape& s) {
   obs_.assign(n * s.obs_floats, 0.f);
   goals_.assign(n * s.goal_dim, 0.f);
   actions.assign(n, 0);
+  expert.assign(n, 0);
   logp.assign(n, 0.f);
   values.assign(n, 0.f);
   rewards.assign(n, 0.f);

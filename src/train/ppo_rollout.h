@@ -35,6 +35,7 @@ class Rollout {
   const float* goal(int t, int e) const { return goals_.data() + index(t, e) * shape_.goal_dim; }
 
   std::vector<int> actions;         // [T*E]
+  std::vector<int> expert;          // [T*E]: the geodesic oracle's action (imitation updates)
   FloatVec logp, values, rewards;   // [T*E]
   std::vector<uint8_t> done, starts;  // [T*E]
   FloatVec hidden0;                 // [E x hidden]

@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "data/safetensors.h"
+#include "sim/agents.h"
 #include "topoplan/core/arena.h"
 #include "train/checkpoint_io.h"
 
@@ -39,7 +40,8 @@ int sample_action(const float* logits, Rng& rng) {
 }  // namespace
 
 struct PpoTrainer::Worker {
-  GemmContext gemm{default_gemm_backend()};
+  GemmContext gemm{default_gemm_backend()};  // the rollout's (runtime) products
+  std::unique_ptr<GemmContext> tape_gemm;      // the update's, when not Eigen in the tape
   AlignedBuffer memory;
   Arena arena;
   Tape tape;
@@ -67,6 +69,8 @@ Status validate(const PpoOptions& o, ErrorDetail* detail) {
       !(o.max_grad_norm > 0) || !(o.loss.value_coef >= 0) || !(o.loss.entropy_coef >= 0))
     return fail(detail, TP_ERR_INVALID_ARGUMENT,
                 "ppo: need lr > 0, 0 < gamma <= 1, 0 <= lambda <= 1, clip > 0, max grad norm > 0, coefficients >= 0");
+  if (o.imitation_updates < 0 || !(o.imitation_beta >= 0 && o.imitation_beta <= 1))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: imitation_updates >= 0 and 0 <= imitation_beta <= 1 needed");
   if (o.total_updates < 0 || o.checkpoint_every_updates < 0)
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: total_updates and checkpoint_every_updates must be >= 0");
   return TP_OK;
@@ -109,12 +113,20 @@ Status PpoTrainer::init(const PpoOptions& options, ErrorDetail* detail) {
     k->memory = allocate_aligned(bytes);
     if (!k->memory) return fail(detail, TP_ERR_OUT_OF_MEMORY, "ppo: policy workspace of %zu bytes", bytes);
     k->arena = Arena(k->memory.get(), bytes);
+    if (options_.matmul_backend != GemmBackend::Eigen || options_.matmul_precision != GemmPrecision::F32) {
+      const GemmBackend b = gemm_backend_available(options_.matmul_backend) ? options_.matmul_backend : default_gemm_backend();
+      k->tape_gemm.reset(new GemmContext(b));
+      k->tape_gemm->set_fused_gru(false);  // weights change between products: nothing packed
+      k->tape_gemm->set_host_gemm(false);
+      k->tape.set_matmul(k->tape_gemm.get(), options_.matmul_precision);
+    }
     workers_.push_back(std::move(k));
   }
   const int chunks = E / options_.minibatches;
   chunk_envs_.assign(std::size_t(chunks), 0);
   chunk_grads_.assign(std::size_t(chunks), FloatVec(params_->size(), 0.f));
   chunk_results_.assign(std::size_t(chunks), PpoChunkStats{});
+  imitation_results_.assign(std::size_t(chunks), ImitationChunkStats{});
   grad_.assign(params_->size(), 0.f);
   update_ = 0;
   return TP_OK;
@@ -148,7 +160,12 @@ void PpoTrainer::forward_envs(int t, int worker) {
       std::fill(out.logits, out.logits + kNumActions, 0.f);
       out.value = 0.f;
     }
-    const int a = sample_action(out.logits, sample_rng_[std::size_t(e)]);
+    int a = sample_action(out.logits, sample_rng_[std::size_t(e)]);
+    if (imitating()) {
+      const int expert = int(sim::oracle_action(env));
+      rollout_.expert[i] = expert;
+      if (sample_rng_[std::size_t(e)].uniform() < options_.imitation_beta) a = expert;
+    }
     actions_[std::size_t(e)] = Action(a);
     rollout_.actions[i] = a;
     rollout_.logp[i] = log_prob_of(out.logits, kNumActions, a);
@@ -244,8 +261,12 @@ void PpoTrainer::chunk_gradients(int worker) {
   for (int c = worker; c < chunks; c += W) {
     FloatVec& g = chunk_grads_[std::size_t(c)];
     std::fill(g.begin(), g.end(), 0.f);
-    chunk_results_[std::size_t(c)] = ppo_chunk_gradient(k.tape, *params_, rollout_, chunk_envs_[std::size_t(c)], rows,
-                                                        options_.loss, &k.scratch, g.data());
+    if (imitating())
+      imitation_results_[std::size_t(c)] = imitation_chunk_gradient(
+          k.tape, *params_, rollout_, chunk_envs_[std::size_t(c)], rows, options_.loss.value_coef, &k.scratch, g.data());
+    else
+      chunk_results_[std::size_t(c)] = ppo_chunk_gradient(k.tape, *params_, rollout_, chunk_envs_[std::size_t(c)], rows,
+                                                          options_.loss, &k.scratch, g.data());
   }
 }
 
@@ -255,6 +276,7 @@ void PpoTrainer::optimise(PpoUpdateRecord* rec) {
   compute_gae(rollout_.rewards.data(), rollout_.values.data(), rollout_.done.data(), rollout_.last_values.data(), T, E,
               options_.gamma, options_.lambda, rollout_.advantages.data(), rollout_.returns.data());
   if (options_.normalize_advantages) normalize_advantages(rollout_.advantages.data(), n);
+  rec->imitation = imitating();
   const int chunks = E / options_.minibatches;
   std::vector<int> order(static_cast<std::size_t>(E));
   for (int epoch = 0; epoch < options_.epochs; ++epoch) {
@@ -274,12 +296,20 @@ void PpoTrainer::optimise(PpoUpdateRecord* rec) {
       }
       norm += clip_grad_norm(grad_.data(), grad_.size(), options_.max_grad_norm);
       adam_->step(params_->values().data(), grad_.data(), options_.adam.lr);
-      for (const PpoChunkStats& r : chunk_results_) {
-        surrogate += r.surrogate;
-        value += r.value;
-        entropy += r.entropy;
-        kl += r.kl_sum;
-        clipped += r.clipped;
+      if (rec->imitation) {
+        for (const ImitationChunkStats& r : imitation_results_) {
+          surrogate += r.cross_entropy;  // (reported as cross_entropy below)
+          value += r.value;
+          clipped += r.agree;
+        }
+      } else {
+        for (const PpoChunkStats& r : chunk_results_) {
+          surrogate += r.surrogate;
+          value += r.value;
+          entropy += r.entropy;
+          kl += r.kl_sum;
+          clipped += r.clipped;
+        }
       }
     }
     const double m = options_.minibatches;
@@ -289,6 +319,11 @@ void PpoTrainer::optimise(PpoUpdateRecord* rec) {
     rec->approx_kl = kl / double(n);
     rec->clip_fraction = clipped / double(n);
     rec->grad_norm = norm / m;
+    if (rec->imitation) {
+      rec->cross_entropy = rec->surrogate;
+      rec->expert_agreement = rec->clip_fraction;
+      rec->surrogate = rec->clip_fraction = 0;
+    }
   }
 }
 
@@ -339,6 +374,7 @@ Status PpoTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail)
   put_meta(&f, "train.steps", uint64_t(options_.steps));
   put_meta(&f, "train.epochs", uint64_t(options_.epochs));
   put_meta(&f, "train.minibatches", uint64_t(options_.minibatches));
+  put_meta(&f, "train.imitation_updates", uint64_t(options_.imitation_updates));
   for (int e = 0; e < E; ++e) {
     const std::string k = "env." + std::to_string(e) + ".";
     sim::Env& env = const_cast<sim::BatchEnv&>(envs_).env(e);
@@ -370,6 +406,13 @@ Status PpoTrainer::resume(const std::string& path, ErrorDetail* detail) {
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.steps", &steps, detail));
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.epochs", &epochs, detail));
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.minibatches", &minibatches, detail));
+  uint64_t imitation = 0;
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.imitation_updates", &imitation, detail));
+  if (imitation != uint64_t(options_.imitation_updates) && update < std::max<uint64_t>(imitation, uint64_t(options_.imitation_updates)))
+    return fail(detail, TP_ERR_STATE_MISMATCH,
+                "checkpoint %s was written by another run (%llu imitation updates; this one has %lld) before its "
+                "imitation phase ended",
+                path.c_str(), (unsigned long long)imitation, (long long)options_.imitation_updates);
   if (seed != options_.seed || envs != uint64_t(E) || steps != uint64_t(options_.steps) ||
       epochs != uint64_t(options_.epochs) || minibatches != uint64_t(options_.minibatches))
     return fail(detail, TP_ERR_STATE_MISMATCH,

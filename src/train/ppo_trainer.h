@@ -45,8 +45,20 @@ struct PpoOptions {
   float max_grad_norm = 0.5f;
   bool normalize_advantages = true;
   int threads = 2;
+  // The update's matrix products (Tape::set_matmul): Eigen in the tape, or a oneDNN / host
+  // AVX-512 context per worker, fp32 or bf16 inputs with fp32 sums. The rollout always runs the
+  // runtime's Policy::step on its default backend.
+  GemmBackend matmul_backend = GemmBackend::Eigen;
+  GemmPrecision matmul_precision = GemmPrecision::F32;
   uint64_t seed = 1;
   int64_t total_updates = 100;
+  // Imitation warm start: the first imitation_updates updates collect rollouts in which each
+  // step executes the geodesic oracle's action with probability imitation_beta (1: behaviour
+  // cloning on the oracle's own trajectories; < 1: DAgger, the policy's own actions labelled
+  // by the oracle) and minimise the cross-entropy with the oracle's actions (+ value_coef times
+  // the value loss, so PPO starts with a critic); PPO takes over after them.
+  int64_t imitation_updates = 0;
+  float imitation_beta = 0.5f;
   std::string init_weights;         // a .tpw to start from (else random weights from the seed)
   std::string checkpoint_path;      // empty: no checkpoints
   int checkpoint_every_updates = 10;
@@ -62,6 +74,8 @@ struct PpoUpdateRecord {
   int episodes = 0;  // finished during this update's rollout
   double success = 0, spl = 0, episode_reward = 0, episode_steps = 0;  // means over them (0 if none)
   double mean_reward = 0;  // per step, over the rollout
+  bool imitation = false;          // an imitation update (cross_entropy, expert_agreement set)
+  double cross_entropy = 0, expert_agreement = 0;
   double sim_s = 0, forward_s = 0, update_s = 0, wall_s = 0;  // this update, this process
   double frames_per_s = 0;
 };
@@ -118,6 +132,8 @@ class PpoTrainer {
   std::vector<int> chunk_envs_;
   std::vector<FloatVec> chunk_grads_;
   std::vector<PpoChunkStats> chunk_results_;
+  std::vector<ImitationChunkStats> imitation_results_;
+  bool imitating() const { return update_ < options_.imitation_updates; }
   FloatVec grad_;
   int forward_t_ = 0;
   int64_t update_ = 0;

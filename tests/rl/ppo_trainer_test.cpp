@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -139,6 +140,48 @@ TEST(PpoTrainer, LearnsToStopNearTheGoal) {
   EXPECT_GT(late_n / 4.0, 2.5 * early_n);
 }
 
+TEST(PpoTrainer, ImitationUpdatesAreMarkedAndResumeExactly) {
+  // behaviour cloning (beta 1) for the first 3 of 4 updates: the records say which updates
+  // imitated, the agreement is a fraction, and a run stopped inside the imitation phase resumes
+  // to the same bits. (Whether the warm start pays off is measured by train-policy runs, not
+  // here: on this tiny setting a few updates do not lower the cross-entropy reliably.)
+  PpoOptions a = tiny_options(2);
+  a.env.goal_min_geodesic = 0.3f;
+  a.env.goal_max_geodesic = 1.0f;
+  a.imitation_updates = 3;
+  a.imitation_beta = 1.f;
+  a.total_updates = 4;
+  ErrorDetail d;
+  std::vector<int> imitated;
+  PpoTrainer full;
+  ASSERT_EQ(full.init(a, &d), TP_OK) << d.text;
+  ASSERT_EQ(full.train([&](const PpoUpdateRecord& r) {
+              imitated.push_back(r.imitation ? 1 : 0);
+              if (r.imitation) {
+                EXPECT_GT(r.cross_entropy, 0.0);
+                EXPECT_GE(r.expert_agreement, 0.0);
+                EXPECT_LE(r.expert_agreement, 1.0);
+              }
+            }, &d), TP_OK) << d.text;
+  EXPECT_EQ(imitated, (std::vector<int>{1, 1, 1, 0}));
+  // stopped inside the imitation phase (after update 2) and resumed: the same bits
+  const std::string ckpt = temp_path("ppo_imitation_resume.safetensors");
+  PpoOptions first = a;
+  first.total_updates = 2;
+  first.checkpoint_path = ckpt;
+  {
+    PpoTrainer f;
+    ASSERT_EQ(f.init(first, &d), TP_OK) << d.text;
+    ASSERT_EQ(f.train(nullptr, &d), TP_OK) << d.text;
+  }
+  PpoTrainer resumed;
+  ASSERT_EQ(resumed.init(a, &d), TP_OK) << d.text;
+  ASSERT_EQ(resumed.resume(ckpt, &d), TP_OK) << d.text;
+  ASSERT_EQ(resumed.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(resumed.params().values(), full.params().values());
+  std::remove(ckpt.c_str());
+}
+
 TEST(PpoTrainer, BadOptionsAreRefused) {
   ErrorDetail d;
   PpoOptions o = tiny_options(1);
@@ -158,6 +201,10 @@ TEST(PpoTrainer, BadOptionsAreRefused) {
   o.init_weights = "/no/such/file.tpw";
   PpoTrainer e;
   EXPECT_NE(e.init(o, &d), TP_OK);
+  o = tiny_options(1);
+  o.imitation_beta = 1.5f;
+  PpoTrainer f;
+  EXPECT_EQ(f.init(o, &d), TP_ERR_INVALID_ARGUMENT);
 }
 
 }  // namespace

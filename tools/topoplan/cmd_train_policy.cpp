@@ -3,6 +3,8 @@
 // .tpw export the C API loads, and at the end an evaluation of that file, loaded as the runtime
 // loads it, on test worlds no training env used (src/train/policy_eval.h). --bench times a few
 // updates and prints frames/s with the shares of simulation, policy forward and PPO update.
+#include <time.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -23,6 +25,12 @@ namespace {
 
 using namespace tp::train;
 
+double process_cpu_seconds() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
 // Test worlds: env seeds from here on (training envs use seed .. seed + envs - 1).
 constexpr uint64_t kTestSeedBase = 1000000000ull;
 
@@ -30,6 +38,7 @@ void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& r
   using tp::viz::PlotSeries;
   PlotSeries success{"success (episodes ended in the update)", {}, {}, {}, {}}, spl{"SPL", {}, {}, {}, {}};
   PlotSeries entropy{"policy entropy", {}, {}, {}, {}}, value{"value loss", {}, {}, {}, {}};
+  PlotSeries agree{"agreement with the oracle (imitation updates)", {}, {}, {}, {}};
   for (const auto& r : rows) {
     const double f = r["frames"].get<double>() / 1e6;
     if (r["episodes"].get<int>() > 0) {
@@ -38,6 +47,10 @@ void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& r
       spl.x.push_back(f);
       spl.y.push_back(r["spl"].get<double>());
     }
+    if (r.value("imitation", false)) {
+      agree.x.push_back(f);
+      agree.y.push_back(r["expert_agreement"].get<double>());
+    }
     entropy.x.push_back(f);
     entropy.y.push_back(r["entropy"].get<double>());
     value.x.push_back(f);
@@ -45,7 +58,7 @@ void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& r
   }
   tp::ErrorDetail d;
   if (!success.x.empty())
-    tp::viz::plot_lines(dir + "/success.png", "point-goal training (PPO)", "frames (millions)", {success, spl}, &d);
+    tp::viz::plot_lines(dir + "/success.png", "point-goal training (PPO)", "frames (millions)", agree.x.empty() ? std::vector<PlotSeries>{success, spl} : std::vector<PlotSeries>{success, spl, agree}, &d);
   tp::viz::plot_lines(dir + "/losses.png", "PPO losses", "frames (millions)", {entropy, value}, &d);
 }
 
@@ -57,11 +70,11 @@ nlohmann::json evaluation_json(const PolicyEvaluation& e) {
 
 int run_train_policy(const std::vector<std::string>& argv) {
   const char* cmd = "train-policy";
-  tp::cli::Args args(argv, {"json", "help", "resume", "bench", "no-eval"});
+  tp::cli::Args args(argv, {"json", "help", "resume", "bench", "no-eval", "bf16"});
   const std::vector<std::string> known = {
       "out",    "config", "updates",  "frames",  "envs",     "steps",      "epochs",      "minibatches",
       "lr",     "clip",   "entropy",  "gamma",   "lambda",   "max-grad-norm", "goal-min", "goal-max",
-      "max-steps", "threads", "seed", "init",    "checkpoint-every", "time-limit-min", "eval-episodes",
+      "max-steps", "threads", "matmul", "bf16", "imitation-updates", "imitation-beta", "seed", "init",    "checkpoint-every", "time-limit-min", "eval-episodes",
       "resume", "bench",  "no-eval",  "json",    "help"};
   if (args.has("help")) {
     std::printf(
@@ -69,12 +82,16 @@ int run_train_policy(const std::vector<std::string>& argv) {
         "         [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4] [--clip 0.1]\n"
         "         [--entropy 0.001] [--gamma 0.99] [--lambda 0.95] [--max-grad-norm 0.5]\n"
         "         [--goal-min 1] [--goal-max 5] [--max-steps 500] [--threads 2] [--seed 1] [--init W.tpw]\n"
+        "         [--matmul eigen|dnnl] [--bf16] [--imitation-updates N [--imitation-beta 0.5]]\n"
         "         [--checkpoint-every 10] [--time-limit-min M] [--eval-episodes 200] [--no-eval] [--resume] [--json]\n"
         "       topoplan train-policy --bench [--updates 3] [--config embedded] [--threads 2] [...]\n"
         "Point-goal PPO in generated apartments (the paper's recipe by default). Writes RUNDIR/\n"
         "checkpoint.safetensors, metrics.jsonl (one row per update), success.png, losses.png,\n"
         "policy.tpw (the last weights, what tp_policy_step loads), run.json and eval.json (policy.tpw\n"
         "on --eval-episodes test worlds, env seeds from 1e9: no training env uses them).\n"
+        "--imitation-updates: the first N updates imitate the geodesic oracle (DAgger: each step runs the\n"
+        "oracle's action with probability --imitation-beta, else the policy's; 1 = behaviour cloning),\n"
+        "cross-entropy + value loss; PPO after them.\n"
         "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
         "--bench writes nothing: it times --updates updates after a warm-up one and prints frames/s\n"
         "with the shares of simulation, policy forward (rollout) and PPO update.\n");
@@ -102,8 +119,14 @@ int run_train_policy(const std::vector<std::string>& argv) {
   o.env.goal_max_geodesic = float(args.get_double("goal-max", o.env.goal_max_geodesic));
   o.env.max_steps = int(args.get_int("max-steps", o.env.max_steps));
   o.threads = int(args.get_int("threads", 2));
+  const std::string matmul = args.get("matmul", "eigen");
+  if (matmul == "dnnl") o.matmul_backend = tp::GemmBackend::Dnnl;
+  else if (matmul != "eigen") return tp::cli::usage_error(cmd, "--matmul eigen|dnnl");
+  if (args.has("bf16")) o.matmul_precision = tp::GemmPrecision::Bf16;
   o.seed = uint64_t(args.get_int("seed", 1));
   o.init_weights = args.get("init");
+  o.imitation_updates = args.get_int("imitation-updates", 0);
+  o.imitation_beta = float(args.get_double("imitation-beta", o.imitation_beta));
   o.checkpoint_every_updates = int(args.get_int("checkpoint-every", 10));
   const int64_t frames_per_update = int64_t(o.envs) * o.steps;
   if (args.has("frames") && args.has("updates")) return tp::cli::usage_error(cmd, "--updates or --frames, not both");
@@ -127,6 +150,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
     PpoUpdateRecord warm, r, sum;
     if (t.update_once(&warm, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
     std::vector<double> fps;
+    const double cpu0 = process_cpu_seconds();
     for (int64_t u = 0; u < o.total_updates; ++u) {
       if (t.update_once(&r, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
       fps.push_back(r.frames_per_s);
@@ -135,11 +159,14 @@ int run_train_policy(const std::vector<std::string>& argv) {
       sum.update_s += r.update_s;
       sum.wall_s += r.wall_s;
     }
+    const double cpu_s = process_cpu_seconds() - cpu0;
     const double frames = double(frames_per_update) * double(o.total_updates);
     std::sort(fps.begin(), fps.end());
     nlohmann::json j = {{"command", "topoplan train-policy --bench"},
                         {"config", cfg_name},
                         {"threads", o.threads},
+                        {"matmul", matmul},
+                        {"bf16", args.has("bf16")},
                         {"envs", o.envs},
                         {"steps", o.steps},
                         {"epochs", o.epochs},
@@ -151,17 +178,21 @@ int run_train_policy(const std::vector<std::string>& argv) {
                         {"share_forward", sum.forward_s / sum.wall_s},
                         {"share_update", sum.update_s / sum.wall_s},
                         {"rollout_frames_per_s", frames / (sum.sim_s + sum.forward_s)},
-                        {"wall_s", sum.wall_s}};
+                        {"wall_s", sum.wall_s},
+                        {"cpu_s", cpu_s},
+                        {"frames_per_cpu_s", frames / cpu_s}};
     if (args.has("json")) {
       std::printf("%s\n", j.dump().c_str());
     } else {
       std::printf(
-          "PPO %s policy, %d envs x %d steps, %d epochs x %d minibatches, %d threads: %.0f frames/s end to end "
+          "PPO %s policy, %d envs x %d steps, %d epochs x %d minibatches, %d threads, update on %s%s: %.0f frames/s end to end "
           "(median update %.0f)\n  simulation %.1f %%, policy forward %.1f %%, PPO update %.1f %% of %.2f s; "
-          "rollout alone %.0f frames/s\n",
-          cfg_name.c_str(), o.envs, o.steps, o.epochs, o.minibatches, o.threads, frames / sum.wall_s,
+          "rollout alone %.0f frames/s\n  process CPU %.2f s: %.0f frames per CPU-second (%.2f cores busy on average)\n",
+          cfg_name.c_str(), o.envs, o.steps, o.epochs, o.minibatches, o.threads, matmul.c_str(),
+          args.has("bf16") ? " bf16" : "", frames / sum.wall_s,
           fps[fps.size() / 2], 100 * sum.sim_s / sum.wall_s, 100 * sum.forward_s / sum.wall_s,
-          100 * sum.update_s / sum.wall_s, sum.wall_s, frames / (sum.sim_s + sum.forward_s));
+          100 * sum.update_s / sum.wall_s, sum.wall_s, frames / (sum.sim_s + sum.forward_s), cpu_s, frames / cpu_s,
+          cpu_s / sum.wall_s);
     }
     return 0;
   }
@@ -192,6 +223,8 @@ int run_train_policy(const std::vector<std::string>& argv) {
                         {"goal_min", o.env.goal_min_geodesic}, {"goal_max", o.env.goal_max_geodesic},
                         {"max_steps", o.env.max_steps},       {"seed", o.seed},
                         {"threads", o.threads},               {"init", o.init_weights},
+                        {"matmul", matmul},                   {"bf16", args.has("bf16")},
+                        {"imitation_updates", o.imitation_updates}, {"imitation_beta", o.imitation_beta},
                         {"total_updates", o.total_updates},   {"parameters", trainer.params().size()}};
   auto write_run = [&](bool finished) {
     run["updates"] = trainer.updates();
@@ -209,7 +242,9 @@ int run_train_policy(const std::vector<std::string>& argv) {
                               {"mean_reward", r.mean_reward}, {"surrogate", r.surrogate},
                               {"value_loss", r.value_loss}, {"entropy", r.entropy},
                               {"approx_kl", r.approx_kl},   {"clip_fraction", r.clip_fraction},
-                              {"grad_norm", r.grad_norm},   {"sim_s", r.sim_s},
+                              {"grad_norm", r.grad_norm},   {"imitation", r.imitation},
+                              {"cross_entropy", r.cross_entropy}, {"expert_agreement", r.expert_agreement},
+                              {"sim_s", r.sim_s},
                               {"forward_s", r.forward_s},   {"update_s", r.update_s},
                               {"wall_s", r.wall_s},         {"frames_per_s", r.frames_per_s}};
     tp::ErrorDetail e;
@@ -221,8 +256,12 @@ int run_train_policy(const std::vector<std::string>& argv) {
       write_run(false);
     }
     char buf[160];
-    std::snprintf(buf, sizeof buf, "upd %lld success %.2f spl %.2f (%d ep) H %.2f %.0f fr/s", (long long)r.update,
-                  r.success, r.spl, r.episodes, r.entropy, r.frames_per_s);
+    if (r.imitation)
+      std::snprintf(buf, sizeof buf, "upd %lld (imitation) success %.2f spl %.2f (%d ep) agree %.2f %.0f fr/s",
+                    (long long)r.update, r.success, r.spl, r.episodes, r.expert_agreement, r.frames_per_s);
+    else
+      std::snprintf(buf, sizeof buf, "upd %lld success %.2f spl %.2f (%d ep) H %.2f %.0f fr/s", (long long)r.update,
+                    r.success, r.spl, r.episodes, r.entropy, r.frames_per_s);
     suffix = buf;
     progress.update(r.frames, suffix);
   };
