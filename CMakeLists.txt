@@ -62,6 +62,7 @@ add_library(topoplan_runtime STATIC
   src/core/arena.cpp src/core/crc32.cpp src/core/file_io.cpp src/core/rng.cpp src/core/status.cpp src/core/tpw.cpp
   src/core/worker_pool.cpp
   src/nn/gemm.cpp src/nn/gemm_avx512.cpp src/nn/gru_avx512.cpp src/nn/kernels.cpp
+  src/nn/fixed_point.cpp src/nn/fixed_point_tables.cpp src/nn/qkernels_ref.cpp src/nn/qkernels_host.cpp
   src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
   src/models/model_spec.cpp src/models/observation.cpp src/models/planner_gnn.cpp src/models/policy.cpp
   src/map/planner_kind.cpp src/map/symbolic_planners.cpp src/map/topo_map.cpp

@@ -21,7 +21,7 @@ endfunction()
 topoplan_test_suite(core LIBS topoplan_runtime
   SOURCES arena_test.cpp file_io_test.cpp rng_test.cpp tpw_test.cpp worker_pool_test.cpp)
 topoplan_test_suite(nn LIBS topoplan_runtime
-  SOURCES gemm_test.cpp kernels_test.cpp)
+  SOURCES fixed_point_test.cpp gemm_test.cpp kernels_test.cpp)
 topoplan_test_suite(models LIBS topoplan_runtime
   SOURCES golden_test.cpp link_classifier_test.cpp model_init_test.cpp model_spec_test.cpp model_tables_test.cpp planner_gnn_test.cpp policy_test.cpp)
 topoplan_test_suite(map LIBS topoplan_runtime

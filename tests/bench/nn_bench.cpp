@@ -8,6 +8,7 @@
 #include "topoplan/core/rng.h"
 #include "topoplan/nn/gemm.h"
 #include "topoplan/nn/kernels.h"
+#include "topoplan/nn/qkernels.h"
 
 namespace {
 
@@ -50,6 +51,31 @@ void BM_Gemm(benchmark::State& state) {
   ->Args({B, 1024, 192, 64, P})->Args({B, 32, 192, 64, P})->Args({B, 1, 512, 1024, P})       \
   ->Args({B, 1, 1536, 515, P})
 BENCHMARK(BM_Gemm) GEMM_SHAPES(0, 0) GEMM_SHAPES(1, 0) GEMM_SHAPES(1, 1);
+
+// The integer linear layer on the same shapes as BM_Gemm (y[m x n] = x[m x k] W[n x k]^T + b,
+// int8 in and out, per-row requantization): path 0 the reference, 1 the best host path. Compare
+// with BM_Gemm's rows of the same m, n, k in the same run.
+void BM_LinearS8(benchmark::State& state) {
+  const auto path = state.range(0) == 0 ? tp::fixed::QuantPath::Reference : tp::fixed::QuantPath::Best;
+  const int m = int(state.range(1)), n = int(state.range(2)), k = int(state.range(3));
+  tp::Rng rng(5);
+  std::vector<int8_t> x(std::size_t(m) * k), w(std::size_t(n) * k), y(std::size_t(m) * n);
+  for (auto& v : x) v = int8_t(int(rng.below(256)) - 128);
+  for (auto& v : w) v = int8_t(int(rng.below(256)) - 128);
+  std::vector<int32_t> bias(std::size_t(n), 1000);
+  std::vector<tp::fixed::Requant> requant(static_cast<std::size_t>(n));
+  for (auto& r : requant) tp::fixed::make_requant(1e-4, &r);
+  const tp::fixed::QuantLinear layer{w.data(), bias.data(), requant.data(), n, k};
+  for (auto _ : state) {
+    tp::fixed::linear_s8(path, layer, x.data(), m, k, 3, tp::fixed::QuantOutput{}, y.data(), n);
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["GOP/s"] = benchmark::Counter(2.0 * m * n * k, benchmark::Counter::kIsIterationInvariantRate,
+                                               benchmark::Counter::kIs1000);
+  state.SetLabel(tp::fixed::quant_path_name(path));
+}
+BENCHMARK(BM_LinearS8)->Args({1, 32, 768, 256})->Args({1, 32, 192, 64})->Args({0, 1, 512, 1024})
+    ->Args({1, 1, 512, 1024})->Args({0, 1, 1536, 515})->Args({1, 1, 1536, 515});
 
 // The host backend's products done by oneDNN (last argument 0) or by its own AVX-512 kernel (1),
 // which allocates nothing: C[m x n] = W[m x k] B[k x n], B untransposed (the im2col shape of the

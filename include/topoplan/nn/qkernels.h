@@ -1,0 +1,87 @@
+// Reference integer kernels: the specification of the fixed-point engine, in plain C++ with the
+// rules of topoplan/nn/fixed_point.h only. Optimized kernels are tested bit-exact against these.
+//
+// The GRU in fixed point (gates r, z, n as in the float kernels, PyTorch semantics):
+//   gi = W_i x + b_i and gh = W_h h8 + b_h, requantized straight to Q3.12 (int16), where h8 is
+//   the state rounded to int8 (scale 2^-7, zero point 0; q15_to_s8) for the recurrent product;
+//   r = sigmoid(gi_r + gh_r), z = sigmoid(gi_z + gh_z)            (Q3.12 sums saturate to int16)
+//   n = tanh(gi_n + r * gh_n)                                     (Q0.15 x Q3.12 >> 15 -> Q3.12)
+//   h' = n + z * (h - n)                                          (Q0.15, rounded half up)
+// The state h stays int16 Q0.15 between steps.
+#pragma once
+
+#include <cstdint>
+
+#include "topoplan/nn/fixed_point.h"
+#include "topoplan/nn/kernels.h"
+
+namespace tp::fixed {
+
+// A linear layer with int8 weights [out x in] (row-major, symmetric, one scale per output row),
+// an int32 bias per output (scale s_x * s_w[o]; may be null) and one requantization per output:
+//   int8 output:  requant[o] = s_x * s_w[o] / s_y
+//   Q3.12 output: requant[o] = s_x * s_w[o] * 4096
+struct QuantLinear {
+  const int8_t* weight = nullptr;
+  const int32_t* bias = nullptr;
+  const Requant* requant = nullptr;
+  int out = 0, in = 0;
+};
+
+// An int8 activation's zero point and the clamp of its quantized values (a fused ReLU clamps at
+// the zero point).
+struct QuantOutput {
+  int32_t zero_point = 0;
+  int32_t min = -128, max = 127;
+};
+
+// The exact accumulator of one output: bias[o] + sum_k (x[k] - x_zero) * w[o, k]. Exact in int32
+// for in <= 65536 inputs (each product is below 2^15 in magnitude) with a bias below 2^30.
+int32_t linear_accumulator(const QuantLinear& layer, const int8_t* x, int32_t x_zero, int o);
+
+// The epilogues, shared by every path: an accumulator to an int8 output and to Q3.12.
+inline int8_t output_s8(int32_t acc, Requant r, const QuantOutput& f) {
+  const int64_t v = int64_t(requantize(acc, r)) + f.zero_point;
+  return int8_t(v < f.min ? f.min : v > f.max ? f.max : v);
+}
+inline int16_t output_q12(int32_t acc, Requant r) { return saturate_int16(requantize(acc, r)); }
+
+// y[r, o] = clamp(requantize(acc(r, o), requant[o]) + y.zero_point, y.min, y.max) for `rows`
+// input rows x[r * ldx ...]; y[r * ldy + o].
+void linear_s8_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                   const QuantOutput& y_format, int8_t* y, int ldy);
+// The same accumulators requantized to Q3.12, saturated to int16 (GRU and gate pre-activations).
+void linear_q12_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                    int16_t* y, int ldy);
+
+// Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
+// run time; AVX-512BW on x86 hosts that have it, else the reference). Every path gives the
+// reference's bits.
+enum class QuantPath : uint8_t { Reference, Best, Avx512Bw };
+QuantPath best_quant_path();            // what Best resolves to on this CPU
+const char* quant_path_name(QuantPath path);
+void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+               const QuantOutput& y_format, int8_t* y, int ldy);
+void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                int16_t* y, int ldy);
+
+// 2-D convolution with int8 input [in_c x in_h x in_w] (zero point x_zero), weights as a
+// QuantLinear of out = out_c rows and in = in_c * k * k columns (PyTorch's [out_c, in_c, k, k]
+// flattened), valid padding, square stride; output [out_c x oh * ow].
+void conv2d_s8_ref(const Conv2dShape& shape, const QuantLinear& weights, const int8_t* input,
+                   int32_t x_zero, const QuantOutput& y_format, int8_t* output);
+
+// One GRU step's element-wise part (header comment): gi, gh [batch x 3H] Q3.12 (gates r, z, n),
+// h_prev [batch x H] Q0.15 -> h_out [batch x H] Q0.15 (may alias h_prev).
+void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
+                       int batch, int hidden);
+
+// Q0.15 -> int8 with scale 2^-7: round(h / 256) half up, saturated (the recurrent GEMM's input).
+void q15_to_s8(const int16_t* h, int8_t* out, int64_t n);
+
+// The index of the largest of x[0 .. n) (the first on ties); -1 for n < 1. Softmax is monotonic,
+// so a next hop needs no float tail; probabilities, where asked for, are computed in float from
+// the dequantized logits.
+int argmax_s8(const int8_t* x, int n);
+
+}  // namespace tp::fixed

@@ -1,0 +1,193 @@
+// Host paths of the integer linear layer. AVX-512BW: the input row minus its zero point is
+// widened to int16 once, each weight row is widened 32 at a time and multiplied pairwise into
+// int32 (vpmaddwd: exact, no saturation), four output rows share each input load. The
+// accumulators are the reference's exactly (integer sums in any order are equal) and the
+// epilogue is the reference's requantize(), so the bits are the reference's.
+#include "topoplan/nn/qkernels.h"
+
+#if defined(__GNUC__) && !defined(__clang__)
+// GCC 12's _mm512_reduce_add_epi32 reads a deliberately undefined vector (its own header)
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#endif
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define TP_HAVE_QKERNELS_AVX512 1
+#define TP_AVX512BW __attribute__((target("avx512f,avx512bw,avx512vl")))
+#endif
+
+namespace tp::fixed {
+namespace {
+
+constexpr int kBlock = 1024;  // input columns widened at a time (8 KB of stack for four rows)
+
+template <typename Out, typename Store>
+void linear_rows_portable(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                          Out* y, int ldy, Store store) {
+  for (int r = 0; r < rows; ++r)
+    for (int o = 0; o < layer.out; ++o)
+      y[int64_t(r) * ldy + o] = store(linear_accumulator(layer, x + int64_t(r) * ldx, x_zero, o), o);
+}
+
+#if TP_HAVE_QKERNELS_AVX512
+
+TP_AVX512BW inline __m512i widen32(const int8_t* p, __mmask32 mask) {
+  return _mm512_cvtepi8_epi16(_mm256_maskz_loadu_epi8(mask, p));
+}
+
+// acc[0..3] += dot(x16[0..n), w_q[0..n)) for four weight rows
+TP_AVX512BW void dot4(const int16_t* x16, int n, const int8_t* w0, const int8_t* w1, const int8_t* w2,
+                      const int8_t* w3, int32_t* acc) {
+  __m512i a0 = _mm512_setzero_si512(), a1 = a0, a2 = a0, a3 = a0;
+  for (int k = 0; k < n; k += 32) {
+    const int left = n - k;
+    const __mmask32 mask = left >= 32 ? __mmask32(0xFFFFFFFFu) : __mmask32((1u << left) - 1u);
+    const __m512i xv = _mm512_maskz_loadu_epi16(mask, x16 + k);
+    a0 = _mm512_add_epi32(a0, _mm512_madd_epi16(xv, widen32(w0 + k, mask)));
+    a1 = _mm512_add_epi32(a1, _mm512_madd_epi16(xv, widen32(w1 + k, mask)));
+    a2 = _mm512_add_epi32(a2, _mm512_madd_epi16(xv, widen32(w2 + k, mask)));
+    a3 = _mm512_add_epi32(a3, _mm512_madd_epi16(xv, widen32(w3 + k, mask)));
+  }
+  acc[0] += _mm512_reduce_add_epi32(a0);
+  acc[1] += _mm512_reduce_add_epi32(a1);
+  acc[2] += _mm512_reduce_add_epi32(a2);
+  acc[3] += _mm512_reduce_add_epi32(a3);
+}
+
+TP_AVX512BW void widen_row(const int8_t* x, int n, int32_t x_zero, int16_t* x16) {
+  const __m512i zero = _mm512_set1_epi16(int16_t(x_zero));
+  for (int k = 0; k < n; k += 32) {
+    const int left = n - k;
+    const __mmask32 mask = left >= 32 ? __mmask32(0xFFFFFFFFu) : __mmask32((1u << left) - 1u);
+    _mm512_mask_storeu_epi16(x16 + k, mask, _mm512_sub_epi16(widen32(x + k, mask), zero));
+  }
+}
+
+// acc[r][i] += dot(x16[r], w_i) for four input rows (x16 rows kBlock apart) and four weight rows:
+// each weight chunk is widened once for the four rows
+TP_AVX512BW void dot4x4(const int16_t* x16, int n, const int8_t* const w[4], int32_t acc[4][4]) {
+  __m512i a[4][4];
+  for (int r = 0; r < 4; ++r)
+    for (int i = 0; i < 4; ++i) a[r][i] = _mm512_setzero_si512();
+  for (int k = 0; k < n; k += 32) {
+    const int left = n - k;
+    const __mmask32 mask = left >= 32 ? __mmask32(0xFFFFFFFFu) : __mmask32((1u << left) - 1u);
+    const __m512i w0 = widen32(w[0] + k, mask), w1 = widen32(w[1] + k, mask);
+    const __m512i w2 = widen32(w[2] + k, mask), w3 = widen32(w[3] + k, mask);
+    for (int r = 0; r < 4; ++r) {
+      const __m512i xv = _mm512_maskz_loadu_epi16(mask, x16 + r * kBlock + k);
+      a[r][0] = _mm512_add_epi32(a[r][0], _mm512_madd_epi16(xv, w0));
+      a[r][1] = _mm512_add_epi32(a[r][1], _mm512_madd_epi16(xv, w1));
+      a[r][2] = _mm512_add_epi32(a[r][2], _mm512_madd_epi16(xv, w2));
+      a[r][3] = _mm512_add_epi32(a[r][3], _mm512_madd_epi16(xv, w3));
+    }
+  }
+  for (int r = 0; r < 4; ++r)
+    for (int i = 0; i < 4; ++i) acc[r][i] += _mm512_reduce_add_epi32(a[r][i]);
+}
+
+// Rows four at a time (a 4 x 4 tile of rows and outputs, the rows widened once per block of
+// columns), then one at a time; outputs four at a time, the rest by the reference's accumulator.
+template <typename Out, typename Store>
+TP_AVX512BW void linear_rows_avx512(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                                    Out* y, int ldy, Store store) {
+  alignas(64) int16_t x16[4 * kBlock];
+  const int64_t in = layer.in;
+  const bool one_block = layer.in <= kBlock;  // then the rows are widened once, not per outputs
+  int r = 0;
+  for (; r + 4 <= rows; r += 4) {
+    const int8_t* xr = x + int64_t(r) * ldx;
+    if (one_block)
+      for (int rr = 0; rr < 4; ++rr) widen_row(xr + int64_t(rr) * ldx, layer.in, x_zero, x16 + rr * kBlock);
+    int o = 0;
+    for (; o + 4 <= layer.out; o += 4) {
+      int32_t acc[4][4];
+      for (int rr = 0; rr < 4; ++rr)
+        for (int i = 0; i < 4; ++i) acc[rr][i] = layer.bias != nullptr ? layer.bias[o + i] : 0;
+      const int8_t* w = layer.weight + int64_t(o) * in;
+      for (int k0 = 0; k0 < layer.in; k0 += kBlock) {
+        const int n = layer.in - k0 < kBlock ? layer.in - k0 : kBlock;
+        if (!one_block)
+          for (int rr = 0; rr < 4; ++rr) widen_row(xr + int64_t(rr) * ldx + k0, n, x_zero, x16 + rr * kBlock);
+        const int8_t* const wk[4] = {w + k0, w + in + k0, w + 2 * in + k0, w + 3 * in + k0};
+        dot4x4(x16, n, wk, acc);
+      }
+      for (int rr = 0; rr < 4; ++rr)
+        for (int i = 0; i < 4; ++i) y[int64_t(r + rr) * ldy + o + i] = store(acc[rr][i], o + i);
+    }
+    for (; o < layer.out; ++o)
+      for (int rr = 0; rr < 4; ++rr)
+        y[int64_t(r + rr) * ldy + o] = store(linear_accumulator(layer, xr + int64_t(rr) * ldx, x_zero, o), o);
+  }
+  for (; r < rows; ++r) {
+    const int8_t* xr = x + int64_t(r) * ldx;
+    Out* yr = y + int64_t(r) * ldy;
+    if (one_block) widen_row(xr, layer.in, x_zero, x16);
+    int o = 0;
+    for (; o + 4 <= layer.out; o += 4) {
+      int32_t acc[4];
+      for (int i = 0; i < 4; ++i) acc[i] = layer.bias != nullptr ? layer.bias[o + i] : 0;
+      const int8_t* w = layer.weight + int64_t(o) * in;
+      for (int k0 = 0; k0 < layer.in; k0 += kBlock) {
+        const int n = layer.in - k0 < kBlock ? layer.in - k0 : kBlock;
+        if (!one_block) widen_row(xr + k0, n, x_zero, x16);
+        dot4(x16, n, w + k0, w + in + k0, w + 2 * in + k0, w + 3 * in + k0, acc);
+      }
+      for (int i = 0; i < 4; ++i) yr[o + i] = store(acc[i], o + i);
+    }
+    for (; o < layer.out; ++o) yr[o] = store(linear_accumulator(layer, xr, x_zero, o), o);
+  }
+}
+
+bool avx512bw_supported() {
+  static const bool yes = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("avx512vl");
+  return yes;
+}
+
+#endif
+
+template <typename Out, typename Store>
+void linear_rows(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                 Out* y, int ldy, Store store) {
+#if TP_HAVE_QKERNELS_AVX512
+  if (path != QuantPath::Reference && avx512bw_supported()) {
+    linear_rows_avx512(layer, x, rows, ldx, x_zero, y, ldy, store);
+    return;
+  }
+#endif
+  (void)path;
+  linear_rows_portable(layer, x, rows, ldx, x_zero, y, ldy, store);
+}
+
+}  // namespace
+
+QuantPath best_quant_path() {
+#if TP_HAVE_QKERNELS_AVX512
+  if (avx512bw_supported()) return QuantPath::Avx512Bw;
+#endif
+  return QuantPath::Reference;
+}
+
+const char* quant_path_name(QuantPath path) {
+  switch (path) {
+    case QuantPath::Reference: return "reference";
+    case QuantPath::Best: return quant_path_name(best_quant_path());
+    case QuantPath::Avx512Bw: return "avx512bw";
+  }
+  return "unknown";
+}
+
+void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+               const QuantOutput& y_format, int8_t* y, int ldy) {
+  linear_rows(path, layer, x, rows, ldx, x_zero, y, ldy,
+              [&](int32_t acc, int o) { return output_s8(acc, layer.requant[o], y_format); });
+}
+
+void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                int16_t* y, int ldy) {
+  linear_rows(path, layer, x, rows, ldx, x_zero, y, ldy,
+              [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
+}
+
+}  // namespace tp::fixed

@@ -1,0 +1,82 @@
+#include "topoplan/nn/qkernels.h"
+
+namespace tp::fixed {
+
+int32_t linear_accumulator(const QuantLinear& layer, const int8_t* x, int32_t x_zero, int o) {
+  // |x - z| <= 255 and |w| <= 128: each product < 2^15, so up to 2^16 inputs fit in int32 exactly
+  int32_t acc = layer.bias != nullptr ? layer.bias[o] : 0;
+  const int8_t* w = layer.weight + int64_t(o) * layer.in;
+  for (int k = 0; k < layer.in; ++k) acc += (int32_t(x[k]) - x_zero) * int32_t(w[k]);
+  return acc;
+}
+
+void linear_s8_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                   const QuantOutput& y_format, int8_t* y, int ldy) {
+  for (int r = 0; r < rows; ++r) {
+    for (int o = 0; o < layer.out; ++o) {
+      const int32_t acc = linear_accumulator(layer, x + int64_t(r) * ldx, x_zero, o);
+      y[int64_t(r) * ldy + o] = output_s8(acc, layer.requant[o], y_format);
+    }
+  }
+}
+
+void linear_q12_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                    int16_t* y, int ldy) {
+  for (int r = 0; r < rows; ++r) {
+    for (int o = 0; o < layer.out; ++o) {
+      const int32_t acc = linear_accumulator(layer, x + int64_t(r) * ldx, x_zero, o);
+      y[int64_t(r) * ldy + o] = output_q12(acc, layer.requant[o]);
+    }
+  }
+}
+
+void conv2d_s8_ref(const Conv2dShape& shape, const QuantLinear& weights, const int8_t* input,
+                   int32_t x_zero, const QuantOutput& y_format, int8_t* output) {
+  const int oh = shape.out_h(), ow = shape.out_w(), k = shape.kernel;
+  for (int o = 0; o < shape.out_c; ++o) {
+    const int8_t* w = weights.weight + int64_t(o) * weights.in;
+    for (int oy = 0; oy < oh; ++oy) {
+      for (int ox = 0; ox < ow; ++ox) {
+        int32_t acc = weights.bias != nullptr ? weights.bias[o] : 0;
+        for (int c = 0; c < shape.in_c; ++c) {
+          for (int ky = 0; ky < k; ++ky) {
+            const int8_t* row = input + (int64_t(c) * shape.in_h + oy * shape.stride + ky) * shape.in_w + ox * shape.stride;
+            const int8_t* wrow = w + (int64_t(c) * k + ky) * k;
+            for (int kx = 0; kx < k; ++kx) acc += (int32_t(row[kx]) - x_zero) * int32_t(wrow[kx]);
+          }
+        }
+        output[int64_t(o) * oh * ow + oy * ow + ox] = output_s8(acc, weights.requant[o], y_format);
+      }
+    }
+  }
+}
+
+void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
+                       int batch, int hidden) {
+  for (int b = 0; b < batch; ++b) {
+    const int16_t* i3 = gi + int64_t(b) * 3 * hidden;
+    const int16_t* h3 = gh + int64_t(b) * 3 * hidden;
+    for (int j = 0; j < hidden; ++j) {
+      const int32_t r = sigmoid_q15(saturate_int16(int32_t(i3[j]) + h3[j]));
+      const int32_t z = sigmoid_q15(saturate_int16(int32_t(i3[hidden + j]) + h3[hidden + j]));
+      const int32_t reset = rounding_mul_shift(r, h3[2 * hidden + j], 15);  // Q3.12
+      const int32_t n = tanh_q15(saturate_int16(int32_t(i3[2 * hidden + j]) + reset));
+      const int32_t h = h_prev[int64_t(b) * hidden + j];
+      h_out[int64_t(b) * hidden + j] = saturate_int16(n + rounding_mul_shift(z, h - n, 15));
+    }
+  }
+}
+
+void q15_to_s8(const int16_t* h, int8_t* out, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) out[i] = saturate_int8((int32_t(h[i]) + 128) >> 8);
+}
+
+int argmax_s8(const int8_t* x, int n) {
+  if (n < 1) return -1;
+  int best = 0;
+  for (int i = 1; i < n; ++i)
+    if (x[i] > x[best]) best = i;
+  return best;
+}
+
+}  // namespace tp::fixed

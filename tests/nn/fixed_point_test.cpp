@@ -1,0 +1,243 @@
+// The fixed-point rules and reference integer kernels against independent formulations: the
+// activation tables recomputed from their formulas, every Q3.12 input of sigmoid and tanh against
+// the exact functions, requantization against exact long-double arithmetic, linear and conv
+// against 64-bit brute force and an explicit im2col, the GRU gates against the float GRU on the
+// same (dequantized) values; the host paths bit-exact against the reference.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "nn/fixed_point_tables.h"
+#include "topoplan/core/rng.h"
+#include "topoplan/nn/fixed_point.h"
+#include "topoplan/nn/kernels.h"
+#include "topoplan/nn/qkernels.h"
+
+namespace tp::fixed {
+namespace {
+
+std::vector<int8_t> random_s8(std::size_t n, uint64_t seed) {
+  Rng rng(seed);
+  std::vector<int8_t> v(n);
+  for (auto& x : v) x = int8_t(int(rng.below(256)) - 128);
+  return v;
+}
+
+TEST(FixedPoint, TablesAreTheirFormulas) {
+  for (int i = 0; i < 513; ++i) {
+    const double x = -8.0 + i / 32.0;
+    const double s = std::floor(32768.0 / (1.0 + std::exp(-x)) + 0.5);
+    const double t = std::floor(32768.0 * std::tanh(x) + 0.5);
+    EXPECT_EQ(kSigmoidTable[i], int16_t(std::min(32767.0, s))) << i;
+    EXPECT_EQ(kTanhTable[i], int16_t(std::max(-32767.0, std::min(32767.0, t)))) << i;
+  }
+}
+
+TEST(FixedPoint, SigmoidAndTanhOnEveryQ12Input) {
+  double worst_sigmoid = 0, worst_tanh = 0;
+  int16_t last_s = INT16_MIN, last_t = INT16_MIN;
+  for (int q = -32768; q <= 32767; ++q) {
+    const double x = q / 4096.0;
+    const int16_t s = sigmoid_q15(int16_t(q)), t = tanh_q15(int16_t(q));
+    worst_sigmoid = std::max(worst_sigmoid, std::fabs(s - 32768.0 / (1.0 + std::exp(-x))));
+    worst_tanh = std::max(worst_tanh, std::fabs(t - 32768.0 * std::tanh(x)));
+    ASSERT_GE(s, last_s) << "sigmoid is monotonic, at " << q;
+    ASSERT_GE(t, last_t) << "tanh is monotonic, at " << q;
+    last_s = s;
+    last_t = t;
+  }
+  // the header's promise (interpolation error plus the tables' rounding), in LSB of Q0.15
+  std::printf("worst error: sigmoid %.2f LSB, tanh %.2f LSB\n", worst_sigmoid, worst_tanh);
+  EXPECT_LE(worst_sigmoid, 2.0);
+  EXPECT_LE(worst_tanh, 4.0);
+  EXPECT_EQ(sigmoid_q15(0), 16384);
+  EXPECT_EQ(tanh_q15(0), 0);
+}
+
+// floor(acc * M + 1/2) in long double: acc * m has at most 62 significant bits, within the
+// 64-bit mantissa, so this is exact
+int64_t exact_requantize(int32_t acc, Requant r) {
+  const long double v = std::ldexp((long double)acc * (long double)r.multiplier, r.shift - 31);
+  const long double q = std::floor(v + 0.5L);
+  return q > INT32_MAX ? INT32_MAX : q < INT32_MIN ? INT32_MIN : int64_t(q);
+}
+
+TEST(FixedPoint, RequantizeIsOneExactRoundingHalfUp) {
+  Rng rng(7);
+  for (int i = 0; i < 200000; ++i) {
+    Requant r;
+    r.multiplier = int32_t((1u << 30) + rng.below(1u << 30));
+    r.shift = int(rng.below(47)) - 31;
+    const int32_t acc = int32_t(uint32_t(rng.next_u64()));
+    ASSERT_EQ(requantize(acc, r), exact_requantize(acc, r)) << acc << " m " << r.multiplier << " s " << r.shift;
+  }
+  const Requant half{1 << 30, 0};  // M = 1/2
+  EXPECT_EQ(requantize(3, half), 2);    // 1.5 -> 2
+  EXPECT_EQ(requantize(-3, half), -1);  // -1.5 -> -1 (half up, not away from zero)
+  EXPECT_EQ(requantize(INT32_MIN, half), -(1 << 30));
+  const Requant big{INT32_MAX, 15};  // M just under 2^15: saturates
+  EXPECT_EQ(requantize(1 << 20, big), INT32_MAX);
+  EXPECT_EQ(requantize(-(1 << 20), big), INT32_MIN);
+}
+
+TEST(FixedPoint, MakeRequantIsCloseAndRefusesWhatItCannotHold) {
+  Rng rng(3);
+  for (int i = 0; i < 10000; ++i) {
+    const double real = std::ldexp(1.0 + rng.uniform_double(), int(rng.below(46)) - 32);
+    Requant r;
+    ASSERT_TRUE(make_requant(real, &r)) << real;
+    EXPECT_TRUE(requant_valid(r));
+    EXPECT_LE(std::fabs(requant_value(r) - real), real * std::ldexp(1.0, -31)) << real;
+  }
+  Requant r{12345 << 16, 3};
+  const Requant before = r;
+  for (double bad : {0.0, -1.0, std::ldexp(1.0, 15), std::ldexp(1.0, -33), double(NAN), double(INFINITY)}) {
+    EXPECT_FALSE(make_requant(bad, &r)) << bad;
+    EXPECT_EQ(r.multiplier, before.multiplier);
+    EXPECT_EQ(r.shift, before.shift);
+  }
+  EXPECT_TRUE(make_requant(1.0, &r));
+  EXPECT_EQ(requantize(-77, r), -77);
+  EXPECT_FALSE(requant_valid(Requant{(1 << 30) - 1, 0}));
+  EXPECT_FALSE(requant_valid(Requant{1 << 30, 16}));
+  EXPECT_FALSE(requant_valid(Requant{1 << 30, -32}));
+}
+
+struct Layer {
+  std::vector<int8_t> w;
+  std::vector<int32_t> bias;
+  std::vector<Requant> requant;
+  QuantLinear view;
+};
+
+Layer random_layer(int out, int in, uint64_t seed, double scale_lo) {
+  Layer l;
+  l.w = random_s8(std::size_t(out) * in, seed);
+  Rng rng(seed + 1);
+  for (int o = 0; o < out; ++o) {
+    l.bias.push_back(int32_t(rng.below(200001)) - 100000);
+    Requant r;
+    EXPECT_TRUE(make_requant(scale_lo * (1.0 + 3.0 * rng.uniform_double()), &r));
+    l.requant.push_back(r);
+  }
+  l.view = QuantLinear{l.w.data(), l.bias.data(), l.requant.data(), out, in};
+  return l;
+}
+
+TEST(FixedPoint, LinearIsTheExactSumRequantizedAndClamped) {
+  const int rows = 3, out = 7, in = 45;
+  Layer l = random_layer(out, in, 11, 1e-4);
+  const std::vector<int8_t> x = random_s8(std::size_t(rows) * in, 12);
+  const int32_t x_zero = -5;
+  const QuantOutput relu{-20, -20, 127};  // a fused ReLU: clamp at the zero point
+  std::vector<int8_t> y(std::size_t(rows) * out);
+  std::vector<int16_t> y12(std::size_t(rows) * out);
+  linear_s8_ref(l.view, x.data(), rows, in, x_zero, relu, y.data(), out);
+  linear_q12_ref(l.view, x.data(), rows, in, x_zero, y12.data(), out);
+  int clamped = 0;
+  for (int r = 0; r < rows; ++r) {
+    for (int o = 0; o < out; ++o) {
+      int64_t acc = l.bias[std::size_t(o)];
+      for (int k = 0; k < in; ++k) acc += int64_t(x[std::size_t(r * in + k)] + 5) * l.w[std::size_t(o * in + k)];
+      const int64_t q = exact_requantize(int32_t(acc), l.requant[std::size_t(o)]);
+      const int64_t want = std::min<int64_t>(127, std::max<int64_t>(-20, q - 20));
+      clamped += want != q - 20;
+      EXPECT_EQ(y[std::size_t(r * out + o)], want) << r << "," << o;
+      EXPECT_EQ(y12[std::size_t(r * out + o)], std::min<int64_t>(32767, std::max<int64_t>(-32768, q))) << r << "," << o;
+    }
+  }
+  EXPECT_GT(clamped, 0) << "the case exercises the clamp";
+  EXPECT_LT(clamped, rows * out) << "and values inside it";
+}
+
+TEST(FixedPoint, ConvIsLinearOverAnIm2col) {
+  Conv2dShape shape;
+  shape.in_c = 3, shape.in_h = 9, shape.in_w = 11, shape.out_c = 5, shape.kernel = 3, shape.stride = 2;
+  const int cols = shape.in_c * 9, oh = shape.out_h(), ow = shape.out_w();
+  Layer l = random_layer(shape.out_c, cols, 21, 2e-4);
+  const std::vector<int8_t> input = random_s8(std::size_t(shape.in_c) * shape.in_h * shape.in_w, 22);
+  const QuantOutput fmt{3, -128, 127};
+  std::vector<int8_t> out(std::size_t(shape.out_c) * oh * ow);
+  conv2d_s8_ref(shape, l.view, input.data(), 7, fmt, out.data());
+  // im2col by hand: one row of in_c * k * k inputs per output pixel
+  std::vector<int8_t> patches(std::size_t(oh) * ow * cols);
+  for (int oy = 0; oy < oh; ++oy)
+    for (int ox = 0; ox < ow; ++ox)
+      for (int c = 0; c < shape.in_c; ++c)
+        for (int ky = 0; ky < 3; ++ky)
+          for (int kx = 0; kx < 3; ++kx)
+            patches[std::size_t((oy * ow + ox) * cols + (c * 3 + ky) * 3 + kx)] =
+                input[std::size_t((c * shape.in_h + oy * 2 + ky) * shape.in_w + ox * 2 + kx)];
+  std::vector<int8_t> by_pixel(std::size_t(oh) * ow * shape.out_c);
+  linear_s8_ref(l.view, patches.data(), oh * ow, cols, 7, fmt, by_pixel.data(), shape.out_c);
+  for (int o = 0; o < shape.out_c; ++o)
+    for (int p = 0; p < oh * ow; ++p)
+      ASSERT_EQ(out[std::size_t(o * oh * ow + p)], by_pixel[std::size_t(p * shape.out_c + o)]) << o << "," << p;
+}
+
+TEST(FixedPoint, GruGatesFollowTheFloatGru) {
+  const int batch = 4, hidden = 37;
+  Rng rng(5);
+  std::vector<int16_t> gi(std::size_t(batch) * 3 * hidden), gh(gi.size()), h(std::size_t(batch) * hidden), out(h.size());
+  std::vector<float> fgi(gi.size()), fgh(gi.size()), fh(h.size()), fout(h.size());
+  for (std::size_t i = 0; i < gi.size(); ++i) {
+    gi[i] = quantize_q12(rng.uniform(-6.0f, 6.0f));
+    gh[i] = quantize_q12(rng.uniform(-3.0f, 3.0f));
+    fgi[i] = gi[i] / 4096.0f;
+    fgh[i] = gh[i] / 4096.0f;
+  }
+  for (std::size_t i = 0; i < h.size(); ++i) {
+    h[i] = int16_t(int(rng.below(65535)) - 32767);
+    fh[i] = h[i] / 32768.0f;
+  }
+  gru_gates_q15_ref(gi.data(), gh.data(), h.data(), out.data(), batch, hidden);
+  gru_gates(fgi.data(), fgh.data(), fh.data(), fout.data(), batch, hidden);
+  double worst = 0;
+  for (std::size_t i = 0; i < h.size(); ++i) worst = std::max(worst, std::fabs(out[i] / 32768.0 - fout[i]));
+  // table error (a few 2^-15) carried through the reset product and the blend
+  EXPECT_LT(worst, 6.0 / 32768.0) << worst * 32768.0 << " LSB";
+  // in place, as the float kernel allows
+  gru_gates_q15_ref(gi.data(), gh.data(), h.data(), h.data(), batch, hidden);
+  EXPECT_EQ(h, out);
+}
+
+TEST(FixedPoint, StateToInt8AndArgmax) {
+  const int16_t h[] = {-32768, -129, -128, -1, 0, 127, 128, 383, 384, 32767};
+  int8_t q[10];
+  q15_to_s8(h, q, 10);
+  const int8_t want[] = {-128, -1, 0, 0, 0, 0, 1, 1, 2, 127};
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(q[i], want[i]) << h[i];
+  const int8_t x[] = {-3, 9, 9, -128, 2};
+  EXPECT_EQ(argmax_s8(x, 5), 1);
+  EXPECT_EQ(argmax_s8(x, 0), -1);
+}
+
+TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
+  if (best_quant_path() == QuantPath::Reference) GTEST_SKIP() << "this CPU has no host integer path";
+  std::printf("host integer path: %s\n", quant_path_name(QuantPath::Best));
+  for (int in : {1, 31, 32, 33, 100, 1024, 1025, 2100}) {
+    for (int out : {1, 3, 4, 9}) {
+      Layer l = random_layer(out, in, uint64_t(in * 131 + out), 1e-4);
+      if (out == 3) l.view.bias = nullptr;
+      for (int rows : {1, 3, 4, 9}) {
+        const std::vector<int8_t> x = random_s8(std::size_t(rows) * (in + 5), uint64_t(in + out + rows));
+        for (int32_t zero : {0, -128, 127}) {
+          const QuantOutput fmt{-2, -2, 127};
+          std::vector<int8_t> ref(std::size_t(rows) * out), fast(ref.size());
+          std::vector<int16_t> ref12(ref.size()), fast12(ref.size());
+          linear_s8_ref(l.view, x.data(), rows, in + 5, zero, fmt, ref.data(), out);
+          linear_s8(QuantPath::Best, l.view, x.data(), rows, in + 5, zero, fmt, fast.data(), out);
+          linear_q12_ref(l.view, x.data(), rows, in + 5, zero, ref12.data(), out);
+          linear_q12(QuantPath::Best, l.view, x.data(), rows, in + 5, zero, fast12.data(), out);
+          ASSERT_EQ(ref, fast) << "in " << in << " out " << out << " rows " << rows << " zero " << zero;
+          ASSERT_EQ(ref12, fast12) << "in " << in << " out " << out << " rows " << rows << " zero " << zero;
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace tp::fixed
