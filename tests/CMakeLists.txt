@@ -1,4 +1,15 @@
-find_package(GTest REQUIRED)
+if(CMAKE_CROSSCOMPILING)
+  # the host's libgtest is built for the host: build Debian's GoogleTest sources for the target
+  set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+  set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+  add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+  if(NOT TARGET GTest::gtest_main)  # GoogleTest >= 1.11 defines these itself
+    add_library(GTest::gtest ALIAS gtest)
+    add_library(GTest::gtest_main ALIAS gtest_main)
+  endif()
+else()
+  find_package(GTest REQUIRED)
+endif()
 include(GoogleTest)
 
 # one GoogleTest executable per module: topoplan_test_suite(<module> SOURCES <files in tests/<module>>

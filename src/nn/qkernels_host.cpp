@@ -1,4 +1,4 @@
-// Host paths of the integer linear layer. AVX-512BW: the input row minus its zero point is
+// Host paths of the integer linear layer (NEON on AArch64: further down). AVX-512BW: the input row minus its zero point is
 // widened to int16 once, each weight row is widened 32 at a time and multiplied pairwise into
 // int32 (vpmaddwd: exact, no saturation), four output rows share each input load. The
 // accumulators are the reference's exactly (integer sums in any order are equal) and the
@@ -14,6 +14,9 @@
 #include <immintrin.h>
 #define TP_HAVE_QKERNELS_AVX512 1
 #define TP_AVX512BW __attribute__((target("avx512f,avx512bw,avx512vl")))
+#elif defined(__aarch64__)
+#include <arm_neon.h>
+#define TP_HAVE_QKERNELS_NEON 1
 #endif
 
 namespace tp::fixed {
@@ -147,12 +150,65 @@ bool avx512bw_supported() {
 
 #endif
 
+#if TP_HAVE_QKERNELS_NEON
+
+// Arm (NEON is part of every AArch64 CPU): the row minus its zero point widened to int16 once
+// per block, each weight row widened 8 at a time, vmlal into int32 lanes (exact).
+void widen_row_neon(const int8_t* x, int n, int32_t x_zero, int16_t* x16) {
+  const int16x8_t zero = vdupq_n_s16(int16_t(x_zero));
+  int k = 0;
+  for (; k + 8 <= n; k += 8) vst1q_s16(x16 + k, vsubq_s16(vmovl_s8(vld1_s8(x + k)), zero));
+  for (; k < n; ++k) x16[k] = int16_t(int32_t(x[k]) - x_zero);
+}
+
+int32_t dot_neon(const int16_t* x16, const int8_t* w, int n) {
+  int32x4_t lo = vdupq_n_s32(0), hi = vdupq_n_s32(0);
+  int k = 0;
+  for (; k + 8 <= n; k += 8) {
+    const int16x8_t xv = vld1q_s16(x16 + k);
+    const int16x8_t wv = vmovl_s8(vld1_s8(w + k));
+    lo = vmlal_s16(lo, vget_low_s16(xv), vget_low_s16(wv));
+    hi = vmlal_high_s16(hi, xv, wv);
+  }
+  int32_t acc = vaddvq_s32(vaddq_s32(lo, hi));
+  for (; k < n; ++k) acc += int32_t(x16[k]) * int32_t(w[k]);
+  return acc;
+}
+
+template <typename Out, typename Store>
+void linear_rows_neon(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero, Out* y,
+                      int ldy, Store store) {
+  alignas(16) int16_t x16[kBlock];
+  const bool one_block = layer.in <= kBlock;  // then each row is widened once
+  for (int r = 0; r < rows; ++r) {
+    const int8_t* xr = x + int64_t(r) * ldx;
+    if (one_block) widen_row_neon(xr, layer.in, x_zero, x16);
+    for (int o = 0; o < layer.out; ++o) {
+      int32_t acc = layer.bias != nullptr ? layer.bias[o] : 0;
+      const int8_t* w = layer.weight + int64_t(o) * layer.in;
+      for (int k0 = 0; k0 < layer.in; k0 += kBlock) {
+        const int n = layer.in - k0 < kBlock ? layer.in - k0 : kBlock;
+        if (!one_block) widen_row_neon(xr + k0, n, x_zero, x16);
+        acc += dot_neon(x16, w + k0, n);
+      }
+      y[int64_t(r) * ldy + o] = store(acc, o);
+    }
+  }
+}
+
+#endif
+
 template <typename Out, typename Store>
 void linear_rows(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                  Out* y, int ldy, Store store) {
 #if TP_HAVE_QKERNELS_AVX512
   if (path != QuantPath::Reference && avx512bw_supported()) {
     linear_rows_avx512(layer, x, rows, ldx, x_zero, y, ldy, store);
+    return;
+  }
+#elif TP_HAVE_QKERNELS_NEON
+  if (path != QuantPath::Reference) {
+    linear_rows_neon(layer, x, rows, ldx, x_zero, y, ldy, store);
     return;
   }
 #endif
@@ -165,6 +221,8 @@ void linear_rows(QuantPath path, const QuantLinear& layer, const int8_t* x, int 
 QuantPath best_quant_path() {
 #if TP_HAVE_QKERNELS_AVX512
   if (avx512bw_supported()) return QuantPath::Avx512Bw;
+#elif TP_HAVE_QKERNELS_NEON
+  return QuantPath::Neon;
 #endif
   return QuantPath::Reference;
 }
@@ -174,6 +232,7 @@ const char* quant_path_name(QuantPath path) {
     case QuantPath::Reference: return "reference";
     case QuantPath::Best: return quant_path_name(best_quant_path());
     case QuantPath::Avx512Bw: return "avx512bw";
+    case QuantPath::Neon: return "neon";
   }
   return "unknown";
 }

@@ -239,5 +239,51 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
   }
 }
 
+
+// The integer engine's promise across CPUs: the same inputs give the same bits on x86, AArch64
+// and Cortex-M. A hash of reference outputs (linear, Q3.12 linear, conv, 20 GRU steps) on seeded
+// inputs; the constant was computed on x86-64 and the aarch64 preset (under qemu) checks it.
+uint64_t fnv1a(uint64_t h, const void* data, std::size_t bytes) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < bytes; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  return h;
+}
+
+TEST(FixedPoint, SameBitsOnEveryPlatform) {
+  uint64_t h = 14695981039346656037ull;
+  Layer l = random_layer(48, 200, 99, 3e-4);
+  const std::vector<int8_t> x = random_s8(5 * 200, 98);
+  std::vector<int8_t> y(5 * 48);
+  std::vector<int16_t> y12(5 * 48);
+  linear_s8(QuantPath::Best, l.view, x.data(), 5, 200, 4, QuantOutput{-9, -9, 127}, y.data(), 48);
+  linear_q12(QuantPath::Best, l.view, x.data(), 5, 200, 4, y12.data(), 48);
+  h = fnv1a(h, y.data(), y.size());
+  h = fnv1a(h, y12.data(), y12.size() * 2);
+  Conv2dShape shape;
+  shape.in_c = 4, shape.in_h = 12, shape.in_w = 12, shape.out_c = 6, shape.kernel = 5, shape.stride = 1;
+  Layer c = random_layer(6, 4 * 25, 97, 2e-4);
+  const std::vector<int8_t> image = random_s8(4 * 144, 96);
+  std::vector<int8_t> fmap(6 * 64);
+  conv2d_s8_ref(shape, c.view, image.data(), -3, QuantOutput{5, 5, 127}, fmap.data());
+  h = fnv1a(h, fmap.data(), fmap.size());
+  // a small GRU: gi from the linear above, gh = W_h h8, 20 steps
+  const int hidden = 16;
+  Layer wi = random_layer(3 * hidden, 200, 95, 2e-3), wh = random_layer(3 * hidden, hidden, 94, 2e-2);
+  std::vector<int16_t> gi(3 * hidden), gh(3 * hidden), state(hidden, 0);
+  std::vector<int8_t> h8(hidden);
+  for (int t = 0; t < 20; ++t) {
+    linear_q12(QuantPath::Best, wi.view, x.data() + (t % 5) * 200, 1, 200, 4, gi.data(), 3 * hidden);
+    q15_to_s8(state.data(), h8.data(), hidden);
+    linear_q12(QuantPath::Best, wh.view, h8.data(), 1, hidden, 0, gh.data(), 3 * hidden);
+    gru_gates_q15_ref(gi.data(), gh.data(), state.data(), state.data(), 1, hidden);
+  }
+  int distinct = 0;
+  for (int j = 1; j < hidden; ++j) distinct += state[std::size_t(j)] != state[0];
+  EXPECT_GT(distinct, hidden / 2) << "the GRU state is not stuck";
+  h = fnv1a(h, state.data(), state.size() * 2);
+  std::printf("hash %016llx (%s)\n", (unsigned long long)h, quant_path_name(QuantPath::Best));
+  EXPECT_EQ(h, 0xb2f0d448e419ea2aull);
+}
+
 }  // namespace
 }  // namespace tp::fixed

@@ -55,9 +55,9 @@ void linear_q12_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx
                     int16_t* y, int ldy);
 
 // Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
-// run time; AVX-512BW on x86 hosts that have it, else the reference). Every path gives the
-// reference's bits.
-enum class QuantPath : uint8_t { Reference, Best, Avx512Bw };
+// run time; AVX-512BW on x86 hosts that have it, NEON on AArch64, else the reference). Every
+// path gives the reference's bits.
+enum class QuantPath : uint8_t { Reference, Best, Avx512Bw, Neon };
 QuantPath best_quant_path();            // what Best resolves to on this CPU
 const char* quant_path_name(QuantPath path);
 void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
