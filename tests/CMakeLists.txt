@@ -1,4 +1,15 @@
-find_package(GTest REQUIRED)
+if(CMAKE_CROSSCOMPILING)
+  # the host's libgtest is built for the host: build Debian's GoogleTest sources for the target
+  set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+  set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+  add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+  if(NOT TARGET GTest::gtest_main)  # GoogleTest >= 1.11 defines these itself
+    add_library(GTest::gtest ALIAS gtest)
+    add_library(GTest::gtest_main ALIAS gtest_main)
+  endif()
+else()
+  find_package(GTest REQUIRED)
+endif()
 include(GoogleTest)
 
 # one GoogleTest executable per module: topoplan_test_suite(<module> SOURCES <files in tests/<module>>
@@ -21,7 +32,7 @@ endfunction()
 topoplan_test_suite(core LIBS topoplan_runtime
   SOURCES arena_test.cpp file_io_test.cpp rng_test.cpp tpw_test.cpp worker_pool_test.cpp)
 topoplan_test_suite(nn LIBS topoplan_runtime
-  SOURCES gemm_test.cpp kernels_test.cpp)
+  SOURCES fixed_point_test.cpp gemm_test.cpp kernels_test.cpp)
 topoplan_test_suite(models LIBS topoplan_runtime
   SOURCES golden_test.cpp link_classifier_test.cpp model_init_test.cpp model_spec_test.cpp model_tables_test.cpp planner_gnn_test.cpp policy_test.cpp)
 topoplan_test_suite(map LIBS topoplan_runtime
