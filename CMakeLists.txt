@@ -122,7 +122,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # runtime's (models, GEMM), tp::data's graphs and <thread>; oneDNN stays behind the runtime's
   # GEMM interface.
   add_library(topoplan_train STATIC
-    src/train/autograd.cpp src/train/checkpoint_io.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
+    src/train/autograd.cpp src/train/checkpoint_io.cpp src/train/conv_stack_tape.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
     src/train/link_metrics.cpp src/train/link_train.cpp src/train/link_trainer.cpp src/train/model_params.cpp
     src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
     src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_report.cpp src/train/planner_train.cpp

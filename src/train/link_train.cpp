@@ -1,6 +1,6 @@
 #include "train/link_train.h"
 
-#include "models/conv_stack.h"
+#include "train/conv_stack_tape.h"
 
 namespace tp::train {
 
@@ -50,20 +50,10 @@ LinkTapeParams bind_link_params(Tape& tape, const LinkParams& params, const floa
 }
 
 Var link_encode(Tape& tape, const LinkConfig& c, const LinkTapeParams& p, const float* obs, int count) {
-  // the runtime's conv stack (models/conv_stack.h): three conv + ReLU, flatten (C, H, W), fc + ReLU
-  const detail::ConvStackShape shape = detail::conv_stack_shape(c.channels, c.image, c.K);
-  const std::size_t obs_floats = std::size_t(c.channels) * c.image * c.image;
-  std::vector<Var> flat(static_cast<std::size_t>(count));
-  for (int k = 0; k < count; ++k) {
-    Var a = tape.constant(obs + std::size_t(k) * obs_floats, c.channels, c.image * c.image);
-    for (int l = 0; l < 3; ++l) {
-      const Conv2dShape& s = shape.conv[l];
-      const Conv2dGeom g{s.in_c, s.in_h, s.in_w, s.out_c, s.kernel, s.stride};
-      a = tape.relu(tape.conv2d(a, g, p.conv_w[l], p.conv_b[l]));
-    }
-    flat[std::size_t(k)] = tape.reshape(a, 1, shape.flat);
-  }
-  return tape.relu(tape.linear(tape.stack_rows(flat.data(), count), p.fc, p.fc_b));
+  // the runtime's conv stack (models/conv_stack.h) on the tape, shared with the policy
+  const ConvStackTapeParams stack{{p.conv_w[0], p.conv_w[1], p.conv_w[2]}, {p.conv_b[0], p.conv_b[1], p.conv_b[2]}, p.fc,
+                                  p.fc_b};
+  return conv_stack_tape(tape, stack, c.channels, c.image, c.K, obs, count, c.channels * c.image * c.image);
 }
 
 Var link_logits(Tape& tape, const LinkTapeParams& p, Var features, const int* i, const int* j, const float* poses,

@@ -2,7 +2,7 @@
 
 #include <vector>
 
-#include "models/conv_stack.h"
+#include "train/conv_stack_tape.h"
 
 namespace tp::train {
 
@@ -61,16 +61,10 @@ PolicyTapeParams bind_policy_params(Tape& tape, const PolicyParams& params, cons
 PolicySequence policy_sequence(Tape& tape, const PolicyConfig& c, const PolicyTapeParams& p,
                                const PolicySequenceInput& in) {
   const int T = in.steps, G = c.hidden;
-  // z = ReLU(fc(conv stack(obs))) (models/conv_stack.h: three conv + ReLU, flatten C, H, W), the
-  // convolutions over all steps at once (one image per row)
-  const detail::ConvStackShape shape = detail::conv_stack_shape(c.channels, c.image, c.fc);
-  Var a = tape.constant(in.obs, T, c.channels * c.image * c.image, int(in.obs_stride));
-  for (int l = 0; l < 3; ++l) {
-    const Conv2dShape& s = shape.conv[l];
-    const Conv2dGeom g{s.in_c, s.in_h, s.in_w, s.out_c, s.kernel, s.stride};
-    a = tape.relu(tape.conv2d_rows(a, g, p.conv_w[l], p.conv_b[l]));
-  }
-  Var x = tape.relu(tape.linear(a, p.fc, p.fc_b));
+  // z = ReLU(fc(conv stack(obs))) over all steps at once
+  const ConvStackTapeParams stack{{p.conv_w[0], p.conv_w[1], p.conv_w[2]}, {p.conv_b[0], p.conv_b[1], p.conv_b[2]}, p.fc,
+                                  p.fc_b};
+  Var x = conv_stack_tape(tape, stack, c.channels, c.image, c.fc, in.obs, T, int(in.obs_stride));
   if (c.goal_dim > 0) x = tape.concat_cols(x, tape.constant(in.goals, T, c.goal_dim, in.goal_stride));
   // the GRU over the episode segments of the chunk: stored state first, zero after a start
   std::vector<Var> segments;
