@@ -3,6 +3,8 @@
 // ends with exactly the weights of an uninterrupted run. Bad options get clear errors.
 #include "train/ppo_trainer.h"
 
+#include "topoplan.h"
+
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -180,6 +182,39 @@ TEST(PpoTrainer, ImitationUpdatesAreMarkedAndResumeExactly) {
   ASSERT_EQ(resumed.train(nullptr, &d), TP_OK) << d.text;
   EXPECT_EQ(resumed.params().values(), full.params().values());
   std::remove(ckpt.c_str());
+}
+
+TEST(PpoTrainer, ExportedWeightsRunInTheCApi) {
+  PpoOptions o = tiny_options(1);
+  o.total_updates = 1;
+  PpoTrainer t;
+  ErrorDetail d;
+  ASSERT_EQ(t.init(o, &d), TP_OK) << d.text;
+  ASSERT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
+  const std::string path = temp_path("ppo_export.tpw");
+  ASSERT_EQ(t.params().export_tpw(path, &d), TP_OK) << d.text;
+  tp_model* model = nullptr;
+  char detail[256];
+  ASSERT_EQ(tp_model_load_file(path.c_str(), &model, detail, sizeof detail), TP_OK) << detail;
+  tp_state* state = nullptr;
+  ASSERT_EQ(tp_state_create(model, TP_BACKEND_EIGEN, 1, &state), TP_OK);
+  // the rollout's first step of env 0, from a zero state: the C API gives the same logits as the
+  // trainer's tape forward of it (its first row)
+  const Rollout& r = t.rollout();
+  ASSERT_EQ(r.starts[0], 1);
+  tp_action action;
+  float logits[4], value = 0;
+  ASSERT_EQ(tp_policy_step(state, r.obs(0, 0), r.goal(0, 0), &action, logits, &value), TP_OK);
+  Tape tape;
+  const PolicyTapeParams p = bind_policy_params(tape, t.params(), t.params().values().data(), nullptr);
+  const PolicySequenceInput in{r.obs(0, 0), std::size_t(r.shape().obs_floats), r.goal(0, 0), 3, r.hidden0.data(),
+                               r.starts.data(), 1, 1};
+  const PolicySequence seq = policy_sequence(tape, t.params().config(), p, in);
+  for (int a = 0; a < 4; ++a) EXPECT_NEAR(logits[a], tape.ref(seq.logits).v[a], 1e-5);
+  EXPECT_NEAR(value, tape.ref(seq.value).v[0], 1e-5);
+  tp_state_free(state);
+  tp_model_free(model);
+  std::remove(path.c_str());
 }
 
 TEST(PpoTrainer, BadOptionsAreRefused) {
