@@ -1,0 +1,57 @@
+// topoplan train-policy end to end on a tiny run: the files it promises, a resume that
+// continues the log, the evaluation on test worlds, and clear usage errors.
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+namespace {
+
+std::string bin() { return std::string(TOPOPLAN_BIN_DIR) + "/topoplan"; }
+
+int run(const std::string& args) { return std::system((bin() + " " + args + " > /dev/null 2>&1").c_str()); }
+
+int count_lines(const std::string& path) {
+  std::ifstream f(path);
+  int n = 0;
+  for (std::string line; std::getline(f, line);) n += !line.empty();
+  return n;
+}
+
+TEST(TrainPolicyCli, TrainsResumesAndEvaluates) {
+  const std::string dir = std::string(::testing::TempDir()) + "train_policy_cli";
+  std::filesystem::remove_all(dir);
+  const std::string common = "train-policy --out " + dir +
+                             " --envs 2 --minibatches 1 --steps 8 --epochs 1 --goal-min 0.3 --goal-max 1"
+                             " --max-steps 20 --eval-episodes 2 --checkpoint-every 1 --threads 1 --seed 3";
+  ASSERT_EQ(run(common + " --updates 1"), 0);
+  for (const char* f : {"checkpoint.safetensors", "metrics.jsonl", "policy.tpw", "run.json", "eval.json", "losses.png"})
+    EXPECT_TRUE(std::filesystem::exists(dir + "/" + f)) << f;
+  EXPECT_EQ(count_lines(dir + "/metrics.jsonl"), 1);
+  ASSERT_EQ(run(common + " --updates 2 --resume"), 0);
+  EXPECT_EQ(count_lines(dir + "/metrics.jsonl"), 2);
+  std::ifstream rj(dir + "/run.json");
+  const nlohmann::json run_json = nlohmann::json::parse(rj);
+  EXPECT_EQ(run_json["updates"].get<int>(), 2);
+  EXPECT_EQ(run_json["frames"].get<int>(), 2 * 2 * 8);
+  EXPECT_TRUE(run_json["finished"].get<bool>());
+  std::ifstream ej(dir + "/eval.json");
+  const nlohmann::json eval = nlohmann::json::parse(ej);
+  EXPECT_EQ(eval["policy"]["episodes"].get<int>(), 2);
+  EXPECT_EQ(eval["oracle"]["success"].get<double>(), 1.0);  // the oracle reaches 1 m goals
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TrainPolicyCli, BadUsage) {
+  EXPECT_NE(run("train-policy"), 0);                                     // no --out
+  EXPECT_NE(run("train-policy --out /tmp/x --envs 3 --minibatches 2"), 0);  // does not divide
+  EXPECT_NE(run("train-policy --out /tmp/x --config huge"), 0);
+  EXPECT_NE(run("train-policy --out /tmp/x --no-such-option 1"), 0);
+  EXPECT_EQ(run("train-policy --help"), 0);
+}
+
+}  // namespace
