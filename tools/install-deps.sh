@@ -14,6 +14,7 @@ packages=(
   libopencv-dev            # pictures, videos, training curves
   nlohmann-json3-dev       # graph files and .safetensors headers (offline side)
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks
+  g++-aarch64-linux-gnu qemu-user   # the aarch64 preset: the runtime cross-built, its tests under qemu
 )
 if [ "${1:-}" = "--list" ]; then
   printf '%s\n' "${packages[@]}"
