@@ -65,7 +65,7 @@ add_library(topoplan_runtime STATIC
   src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
   src/models/model_spec.cpp src/models/observation.cpp src/models/planner_gnn.cpp src/models/policy.cpp
   src/map/planner_kind.cpp src/map/symbolic_planners.cpp src/map/topo_map.cpp
-  src/nav/navigator.cpp src/nav/plan.cpp
+  src/nav/link_map.cpp src/nav/navigator.cpp src/nav/plan.cpp
   capi/topoplan.cpp)
 if(TOPOPLAN_HAVE_DNNL)
   target_sources(topoplan_runtime PRIVATE src/nn/gemm_dnnl.cpp)
@@ -100,7 +100,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
 
   add_library(topoplan_sim STATIC
     src/sim/agents.cpp src/sim/apartment.cpp src/sim/edge_noise.cpp src/sim/env.cpp src/sim/exploration_data.cpp
-    src/sim/exploration_dataset.cpp src/sim/explore.cpp
+    src/sim/exploration_dataset.cpp src/sim/explore.cpp src/sim/learned_map.cpp
     src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/nav_episode.cpp src/sim/nav_world.cpp src/sim/png_io.cpp
     src/sim/renderer.cpp src/sim/robot.cpp src/sim/throughput.cpp src/sim/world.cpp)
   target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src PRIVATE ${urdfdom_INCLUDE_DIRS})
@@ -123,7 +123,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   add_library(topoplan_train STATIC
     src/train/autograd.cpp src/train/checkpoint_io.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
     src/train/link_metrics.cpp src/train/link_train.cpp src/train/link_trainer.cpp src/train/model_params.cpp
-    src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
+    src/train/learned_graphs.cpp src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
     src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_report.cpp src/train/planner_train.cpp
     src/train/planner_trainer.cpp src/train/synthetic_graphs.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
@@ -137,7 +137,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/run_log.cpp
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
     tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
-    tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
+    tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_link_graphs.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
     tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
   target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train)

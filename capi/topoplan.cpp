@@ -19,6 +19,7 @@
 #include "topoplan/models/link_classifier.h"
 #include "topoplan/models/planner_gnn.h"
 #include "topoplan/models/policy.h"
+#include "topoplan/nav/link_map.h"
 #include "topoplan/nav/plan.h"
 
 using tp::ErrorDetail;
@@ -341,23 +342,7 @@ tp_status tp_map_insert_linked(tp_map* map, float x, float y, float heading, con
                     lc->config().K, map->map.feature_dim());
   tp::TopoMap::LinkFunction link = [&](const tp::NodePose& pose, const float* f, const tp::TopoMap& m, int skip,
                                        float* to, float* from) -> Status {
-    const float pn[3] = {pose.x, pose.y, pose.heading};
-    for (int j = 0; j < m.size(); ++j) {
-      if (j == skip) {
-        to[j] = from[j] = 0.f;
-        continue;
-      }
-      const tp::NodePose& q = m.pose(j);
-      const float pj[3] = {q.x, q.y, q.heading};
-      float rel[tp::kRelativePoseDim];
-      tp::relative_pose(pn, pj, rel);
-      TP_RETURN_IF_ERROR(lc->link_probability(f, m.feature(j), rel, link_state->arena, link_state->gemm, &to[j],
-                                              &map->detail));
-      tp::relative_pose(pj, pn, rel);
-      TP_RETURN_IF_ERROR(lc->link_probability(m.feature(j), f, rel, link_state->arena, link_state->gemm, &from[j],
-                                              &map->detail));
-    }
-    return TP_OK;
+    return tp::link_rows(*lc, pose, f, m, skip, link_state->arena, link_state->gemm, to, from, &map->detail);
   };
   int s = -1;
   const Status st = map->map.insert(tp::NodePose{x, y, heading}, feature, link, &s, &map->detail);

@@ -5,6 +5,7 @@
 
 #include "sim/detmath.h"
 #include "sim/ground_truth.h"
+#include "sim/learned_map.h"
 #include "sim/renderer.h"
 
 namespace tp::sim {
@@ -147,12 +148,7 @@ Status generate_exploration_world(NavWorld& w, Explorer& explorer, uint64_t seed
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "generate_exploration_world: out is null");
   TP_RETURN_IF_ERROR(validate(o, detail));
   Renderer renderer;
-  CameraSpec cam;
-  cam.width = cam.height = o.image;
-  cam.hfov_deg = o.robot.hfov_deg;
-  cam.height_m = o.robot.camera_height;
-  cam.pitch_down = o.robot.camera_pitch_down;
-  TP_RETURN_IF_ERROR(renderer.configure(cam, detail));
+  TP_RETURN_IF_ERROR(renderer.configure(node_camera(o.robot, o.image), detail));
   // walk and nodes (eq. 7 through TopoMap), no E
   MapBuildOptions mo = o.map;
   mo.edges = MapEdges::None;

@@ -150,6 +150,10 @@ data::Graph map_to_graph(const BuiltMap& m, const MapBuildOptions& o, const Worl
   data::Graph g = data::Graph::zeros(n);
   g.headings.assign(std::size_t(n), 0.0f);
   g.ground_truth_adjacency.assign(std::size_t(n) * n, 0.0f);
+  if (map.feature_dim() > 0) {
+    g.feature_dim = map.feature_dim();
+    g.features.assign(map.features(), map.features() + std::size_t(n) * map.feature_dim());
+  }
   for (int i = 0; i < n; ++i) {
     g.positions[std::size_t(2) * i] = map.pose(i).x;
     g.positions[std::size_t(2) * i + 1] = map.pose(i).y;
@@ -165,7 +169,9 @@ data::Graph map_to_graph(const BuiltMap& m, const MapBuildOptions& o, const Worl
   g.metadata["seed"] = m.seed;
   if (!source.floorplan.empty()) g.metadata["floorplan"] = source.floorplan;
   g.metadata["max_range"] = o.max_range;
-  g.metadata["noise"] = o.noise;
+  // a map whose nodes carry features got its E from f_link (sim/learned_map.h)
+  g.metadata["edges"] = map.feature_dim() > 0 ? "f_link" : o.edges == MapEdges::Noise ? "noise" : "none";
+  if (o.edges == MapEdges::Noise && map.feature_dim() == 0) g.metadata["noise"] = o.noise;
   g.metadata["node_spacing"] = o.node_spacing;
   g.metadata["steps"] = o.steps;
   g.metadata["coverage"] = m.coverage;

@@ -7,7 +7,8 @@
 //   nodes      a node is dropped after every `node_spacing` metres of travel into a TopoMap of
 //              `capacity` nodes (σ = 1 m); when full, eq. 7's kernel replacement keeps the spread
 //   E          the edge-noise model (sim/edge_noise.h) on E* with c = boundary_clearance(),
-//              computed against every node at insertion
+//              computed against every node at insertion; or none (MapEdges::None), for E
+//              from f_link on the final nodes afterwards (sim/learned_map.h)
 //   E*         edge_in_ground_truth() (sim/nav_world.h) on the final nodes
 //
 // One random stream per map (from the seed): the start, the edge noise and the explorer's own
@@ -94,9 +95,10 @@ Status build_map(NavWorld& world, Explorer& explorer, const MapBuildOptions& opt
                  Renderer* renderer, BuiltMap* out, ErrorDetail* detail);
 
 // The built map as a graph file (data/graph.h): positions, headings, E and E* with E_ii = 0 (as
-// the training graphs have them), metadata {source: "exploration", seed, floorplan (when
-// given), max_range, noise, node_spacing, steps, coverage}. Valid for write_graph_json() and
-// the trainer.
+// the training graphs have them), V when the map's nodes carry features (a map with learned
+// links, sim/learned_map.h), metadata {source: "exploration", seed, floorplan (when given),
+// max_range, edges ("f_link" with features, else "noise" or "none"), noise (noise edges only),
+// node_spacing, steps, coverage}. Valid for write_graph_json() and the trainer.
 data::Graph map_to_graph(const BuiltMap& map, const MapBuildOptions& options, const WorldSource& source);
 
 }  // namespace tp::sim

@@ -1,6 +1,7 @@
 // End to end through the topoplan binary: gen-data (the same bytes with 1 or 2 threads, after
 // --stop-after and a rerun, from --shard 0/2 + 1/2 merged), train-link stopped and resumed, and
-// eval-link on the exported best.tpw; bad usage and bad input.
+// eval-link on the exported best.tpw, link-graphs and the demo's maps with it; bad usage and bad
+// input.
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -87,6 +88,17 @@ TEST(LinkDataCli, TrainResumeEvaluate) {
   const json e = json::parse(r.output);
   EXPECT_GT(e["pairs"]["count"].get<int>(), 0);
   EXPECT_GT(e["retrieval"]["queries"].get<int>(), 0);
+  // graphs with learned E for the planner, and the demo's maps through the same f_link
+  r = run_topoplan("link-graphs --data " + root + "/d --weights " + root + "/run/best.tpw --out " + root + "/g --json");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  const json g = json::parse(r.output);
+  EXPECT_EQ(g["train"]["graphs"], 2);
+  EXPECT_EQ(g["test"]["graphs"], 1);
+  for (const char* f : {"train.tpg", "val.tpg", "test.tpg", "link_graphs.json"}) EXPECT_TRUE(fs::exists(root + "/g/" + f)) << f;
+  r = run_topoplan("demo --worlds 1 --episodes 1 --explore-steps 150 --nodes 8 --min-hops 1 --min-geodesic 0 "
+                   "--planner custom-cost --no-gif --out " + root + "/demo --link-weights " + root + "/run/best.tpw --json");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  EXPECT_EQ(json::parse(r.output)["edges"], "f_link");
   // a planner file is not a link classifier; a damaged data set is refused
   ASSERT_EQ(run_topoplan("init --model planner --config embedded -o " + root + "/planner.tpw").exit_code, 0);
   EXPECT_EQ(run_topoplan("eval-link --weights " + root + "/planner.tpw --data " + root + "/d").exit_code, 1);

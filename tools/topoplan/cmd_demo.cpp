@@ -18,9 +18,11 @@
 #include "data/graph.h"
 #include "sim/explore.h"
 #include "sim/floorplan.h"
+#include "sim/learned_map.h"
 #include "sim/nav_episode.h"
 #include "topoplan/cli.h"
 #include "topoplan/core/tpw.h"
+#include "topoplan/models/link_classifier.h"
 #include "topoplan/models/planner_gnn.h"
 #include "topoplan/models/policy.h"
 #include "viz/episode_draw.h"
@@ -29,6 +31,7 @@ namespace tp::cli {
 namespace {
 
 constexpr const char* kShippedWeights = "weights/planner_probs_embedded.tpw";
+constexpr const char* kShippedLinkWeights = "weights/link_embedded.tpw";
 
 constexpr const char* kUsage =
     "usage: topoplan demo [--seed S] [--worlds W] [--floorplan F.png|F.txt[,F2...] [--m-per-px M]]\n"
@@ -36,10 +39,14 @@ constexpr const char* kUsage =
     "                     [--nodes N] [--explore-steps K] [--noise SIGMA] [--replan-steps M] [--max-steps S]\n"
     "                     [--controller pursuit|policy] [--policy F.tpw] [--paper-replan] [--nearest-any]\n"
     "                     [--min-hops H] [--min-geodesic G] [--out DIR] [--no-gif] [--graphs DIR] [--json]\n"
+    "                     [--link-weights F.tpw | --noise-links]\n"
     "  W worlds, world w seeded S+w: generated apartments, or the floor plans given (world w is plan\n"
     "  w mod count; W defaults to the count). Each is explored by a frontier walk of K (1200) steps\n"
-    "  that drops a node every metre into a TopoMap of N nodes (eq. 7 replacement), with edges\n"
-    "  scored by the structured noise model of docs/navigation.md; then E episodes: the target is a\n"
+    "  that drops a node every metre into a TopoMap of N nodes (eq. 7 replacement); each node's RGB-D\n"
+    "  view is rendered at its pose, the encoder gives its features and f_link the edges E (link\n"
+    "  weights: --link-weights, else " "weights/link_embedded.tpw found as the planner's are; without them,\n"
+    "  or with --noise-links, E comes from the structured noise model of docs/navigation.md with\n"
+    "  --noise SIGMA); then E episodes: the target is a\n"
     "  map node (the place an image goal shows) >= H (2) hops from the start on the ground-truth graph\n"
     "  and >= G (2) m of driving away (small floor plans may need less);\n"
     "  the Navigator re-plans every M steps (default 10) and the pursuit controller (the stand-in\n"
@@ -63,14 +70,14 @@ constexpr const char* kUsage =
 
 // The shipped planner, wherever the demo runs from: the current directory, the source tree the
 // program was built from, next to the program (build/bin/topoplan -> build/bin/../../weights).
-std::string find_shipped_weights(std::vector<std::string>* tried) {
-  tried->push_back(kShippedWeights);
+std::string find_shipped_weights(const char* shipped, std::vector<std::string>* tried) {
+  tried->push_back(shipped);
 #ifdef TOPOPLAN_SOURCE_DIR
-  tried->push_back(std::string(TOPOPLAN_SOURCE_DIR) + "/" + kShippedWeights);
+  tried->push_back(std::string(TOPOPLAN_SOURCE_DIR) + "/" + shipped);
 #endif
   std::error_code ec;
   const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-  if (!ec) tried->push_back((exe.parent_path() / "../.." / kShippedWeights).string());
+  if (!ec) tried->push_back((exe.parent_path() / "../.." / shipped).string());
   for (const std::string& p : *tried)
     if (std::filesystem::is_regular_file(p, ec)) return p;
   return std::string();
@@ -92,13 +99,13 @@ nlohmann::json episode_json(int world, int episode, const sim::NavEpisodeResult&
 }
 
 int run_demo(const std::vector<std::string>& args) {
-  const std::vector<std::string> flags = {"json", "help", "sample", "no-gif", "nearest-any", "paper-replan"};
+  const std::vector<std::string> flags = {"json", "help", "sample", "no-gif", "nearest-any", "paper-replan", "noise-links"};
   Args a(args, flags);
   if (a.has("help")) return std::printf("%s", kUsage), 0;
   std::vector<std::string> known = {"seed", "worlds", "floorplan", "m-per-px", "episodes", "planner", "weights",
                                     "lambda", "threshold", "nodes", "explore-steps", "noise", "replan-steps",
                                     "controller", "policy", "max-steps", "out", "graphs", "min-hops", "min-geodesic",
-                                    "fallback"};
+                                    "fallback", "link-weights"};
   known.insert(known.end(), flags.begin(), flags.end());
   const auto unknown = a.unknown(known);
   if (!unknown.empty()) return usage_error("demo", "unknown option --" + unknown[0] + "\n" + kUsage);
@@ -153,9 +160,26 @@ int run_demo(const std::vector<std::string>& args) {
                                  sim::load_learned_controller(policy_file, &learned, &e) != TP_OK))
     return failure("demo", a.get("policy") + ": " + e.text);
 
+  // the link classifier (encoder + f_link): E of the maps, when weights exist
+  if (a.has("noise-links") && a.has("link-weights")) return usage_error("demo", "--noise-links and --link-weights exclude each other");
+  std::vector<std::string> link_tried;
+  const std::string link_weights =
+      a.has("noise-links") ? std::string() : a.has("link-weights") ? a.get("link-weights") : find_shipped_weights(kShippedLinkWeights, &link_tried);
+  WeightFile link_file;
+  std::unique_ptr<LinkClassifier> link;
+  if (!link_weights.empty()) {
+    if (WeightFile::open(link_weights.c_str(), &link_file, &e) != TP_OK || LinkClassifier::load(link_file, &link, &e) != TP_OK)
+      return failure("demo", link_weights + ": " + e.text);
+    mo.edges = sim::MapEdges::None;  // the same walk and nodes; E from f_link (sim/learned_map.h)
+  } else if (!a.has("noise-links")) {
+    std::string paths;
+    for (const std::string& p : link_tried) paths += (paths.empty() ? "" : ", ") + p;
+    std::fprintf(stderr, "topoplan demo: no link weights at %s: map edges from the noise model (--noise)\n", paths.c_str());
+  }
+
   // the neural planner, when weights exist
   std::vector<std::string> tried;
-  const std::string weights = a.has("weights") ? a.get("weights") : find_shipped_weights(&tried);
+  const std::string weights = a.has("weights") ? a.get("weights") : find_shipped_weights(kShippedWeights, &tried);
   const std::string planner_arg = a.get("planner", weights.empty() ? "custom-cost" : "neural");
   WeightFile file;
   std::unique_ptr<PlannerGnn> model;
@@ -211,6 +235,8 @@ int run_demo(const std::vector<std::string>& args) {
     if (model)
       std::printf("neural planner: %s (N = %d, input %s)\n", weights.c_str(), model->config().N,
                   runs.back().on_truth ? "ground-truth adjacency: plans on the ground-truth map" : "edge probabilities");
+    if (link) std::printf("map edges: f_link on rendered node views (%s, K = %d)\n", link_weights.c_str(), link->config().K);
+    else std::printf("map edges: structured noise model (sigma %.2f)\n", double(mo.noise));
     if (learned.policy) std::printf("local controller: learned policy %s (argmax of the actor)\n", a.get("policy").c_str());
     else std::printf("local controller: pursuit (geometric stand-in for the learned local policy)\n");
   }
@@ -231,6 +257,7 @@ int run_demo(const std::vector<std::string>& args) {
       return failure("demo", (source.floorplan.empty() ? "" : source.floorplan + ": ") + e.text);
     sim::FrontierExplorer explorer(world);
     if (sim::build_map(world, explorer, mo, wseed, nullptr, &m, &e) != TP_OK) return failure("demo", std::string("map: ") + e.text);
+    if (link && sim::learn_map_links(world, *link, &m, &e) != TP_OK) return failure("demo", std::string("map links: ") + e.text);
     const std::vector<sim::NavEpisode> eps = sim::sample_nav_episodes(world, m, es, wseed);
     const data::Graph graph = sim::map_to_graph(m, mo, source);
     if (!graphs.empty() && data::write_graph_json(graphs + "/map_" + std::to_string(wseed) + ".json", graph, &e) != TP_OK)
@@ -301,7 +328,8 @@ int run_demo(const std::vector<std::string>& args) {
   if (json) {
     const nlohmann::json j = {{"seed", seed}, {"controller", controller}, {"weights", model ? weights : std::string()},
                               {"lambda", nav.plan.lambda}, {"threshold", nav.plan.threshold}, {"replan_steps", nav.replan_steps},
-                              {"max_steps", nav.max_steps}, {"noise", mo.noise}, {"worlds", jworlds},
+                              {"max_steps", nav.max_steps}, {"noise", mo.noise}, {"link_weights", link_weights},
+                              {"edges", link ? "f_link" : "noise"}, {"worlds", jworlds},
                               {"planners", jruns}, {"files", written}};
     std::printf("%s\n", j.dump(2).c_str());
   } else {
