@@ -93,6 +93,7 @@ Status write_learned_graph_set(const LinkClassifier& model, const std::string& e
   std::vector<data::Graph> graphs;
   std::vector<Status> status;
   std::vector<ErrorDetail> details;
+  if (on_progress) on_progress(0, total);
   for (int64_t done = 0; done < total;) {
     const std::size_t count = std::size_t(std::min<int64_t>(int64_t(batch), total - done));
     worlds.resize(count);

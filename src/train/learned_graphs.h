@@ -37,7 +37,7 @@ struct LearnedGraphReport {
 
 // Streams split file `exploration_path` into the binary graph set `graph_path` (world order,
 // whatever the thread count; the file appears only when complete). limit >= 0: the first
-// `limit` worlds. on_progress(done, total) after every batch of worlds.
+// `limit` worlds. on_progress(done, total) before the first and after every batch of worlds.
 Status write_learned_graph_set(const LinkClassifier& model, const std::string& exploration_path,
                                const std::string& graph_path, bool features, int threads, int64_t limit,
                                const std::function<void(int64_t, int64_t)>& on_progress,
