@@ -14,6 +14,8 @@
 #include "cli.h"
 #include "data/directories.h"
 #include "topoplan/core/file_io.h"
+#include "topoplan/core/tpw.h"
+#include "topoplan/models/planner_gnn.h"
 #include "train/planner_graph_set.h"
 #include "train/planner_trainer.h"
 #include "viz/plot.h"
@@ -53,7 +55,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off", "node-weights", "weight-clip", "precision", "gemm"};
+      "steps",  "width",   "carry-off", "node-weights", "weight-clip", "precision", "gemm", "init"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
@@ -62,10 +64,11 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "         [--taper 0.5] [--threads 2] [--seed 1] [--max-train G] [--max-val V] [--steps k]\n"
         "         [--width W] [--carry-off] [--node-weights hop|uniform] [--weight-clip 1000]\n"
         "         [--precision fp32|bf16] [--gemm eigen|dnnl]\n"
-        "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--json]\n"
+        "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--init F.tpw] [--json]\n"
         "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
         "loss.png, val.png, best.tpw (model selection on val PAcc_2), last.tpw and run.json.\n"
         "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
+        "--init F.tpw starts from a planner file with this run's hyper-parameters (warm start).\n"
         "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
         "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n");
     return 0;
@@ -151,6 +154,23 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
 
   PlannerTrainer trainer(o, &train, &val);
+  // --init: start from a planner file of this architecture (warm start) instead of the seed's init
+  const std::string init = args.get("init");
+  if (!init.empty() && !(args.has("resume") && std::filesystem::exists(o.checkpoint_path))) {
+    tp::WeightFile file;
+    tp::PlannerConfig fc;
+    tp::ErrorDetail d;
+    if (tp::WeightFile::open(init.c_str(), &file, &d) != TP_OK || tp::PlannerConfig::from_file(file, &fc, &d) != TP_OK)
+      return tp::cli::failure(cmd, init + ": " + d.text);
+    std::vector<std::pair<std::string, int64_t>> want, have;
+    tp::PlannerConfig::visit_hparams(trainer.params().config(), [&](const tp::HParamDef& h, auto& f) { want.emplace_back(h.key, int64_t(f)); });
+    tp::PlannerConfig::visit_hparams(fc, [&](const tp::HParamDef& h, auto& f) { have.emplace_back(h.key, int64_t(f)); });
+    for (std::size_t k = 0; k < want.size(); ++k)
+      if (want[k] != have[k])
+        return tp::cli::usage_error(cmd, init + ": " + want[k].first + " = " + std::to_string(have[k].second) +
+                                             ", this run has " + std::to_string(want[k].second));
+    if (trainer.params().load_tensors(file, &d) != TP_OK) return tp::cli::failure(cmd, init + ": " + d.text);
+  }
   const std::string metrics_path = out + "/metrics.jsonl";
   std::vector<nlohmann::json> rows;
   double prior_wall = 0.0;
@@ -200,6 +220,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"bf16_native", bf16_native},
                         {"weight_clip", o.weight_clip},
                         {"seed", o.seed},
+                        {"init", init},
                         {"threads", o.threads},
                         {"train_graphs", train.size()},
                         {"val_graphs", val.size()},
