@@ -67,6 +67,15 @@ TEST(TrainCli, GenTrainResumeEvaluate) {
       EXPECT_DOUBLE_EQ(mth["test"]["acc"]["mean"].get<double>(), 1.0);
     }
   }
+  // warm start from that file; a file of another width is refused before anything is written
+  ASSERT_EQ(sh(bin() + " train-planner --graphs " + dir + "/g --out " + dir + "/warm --config embedded --width 8 --steps 2 "
+               "--epochs 1 --batch 4 --threads 2 --json --init " + dir + "/run/best.tpw", &out), 0);
+  j = nlohmann::json::parse(out, nullptr, false);
+  ASSERT_FALSE(j.is_discarded()) << out;
+  EXPECT_TRUE(j["finished"].get<bool>());
+  EXPECT_EQ(sh(bin() + " train-planner --graphs " + dir + "/g --out " + dir + "/warm16 --config embedded --width 16 "
+               "--steps 2 --epochs 1 --batch 4 --init " + dir + "/run/best.tpw"), 2);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/warm16/best.tpw"));
   std::filesystem::remove_all(dir);
 }
 
