@@ -2,7 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstring>
 
@@ -110,14 +109,14 @@ TEST(Apartment, ParametersChangeTheWorld) {
   for (uint8_t k : e.grid.kind) EXPECT_TRUE(k == kFree || k == kWall);
 }
 
-TEST(Apartment, GenerationIsFast) {
+// (its speed is measured by bench_sim's BM_GenerateApartment, not asserted here)
+TEST(Apartment, EverySeedOfARangeGivesAWorld) {
   ApartmentParams p;
-  World w;
-  const auto t0 = std::chrono::steady_clock::now();
-  for (uint64_t s = 0; s < 10; ++s) ASSERT_EQ(generate_apartment(p, s, &w, nullptr), TP_OK);
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / 10;
-  RecordProperty("generate_ms", std::to_string(ms));
-  EXPECT_LT(ms, 50.0);
+  for (uint64_t s = 0; s < 40; ++s) {
+    World w;
+    ASSERT_EQ(generate_apartment(p, s, &w, nullptr), TP_OK) << "seed " << s;
+    EXPECT_EQ(w.seed, s);
+  }
 }
 
 TEST(Apartment, RejectsBadParameters) {
