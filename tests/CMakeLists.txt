@@ -26,7 +26,12 @@ function(topoplan_test_suite module)
     TOPOPLAN_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     TOPOPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     TOPOPLAN_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-  gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module})
+  # each build tree's tests write their scratch files under it (GoogleTest's TempDir() reads
+  # TEST_TMPDIR), so two checkouts testing at once never share a file in /tmp
+  set(scratch ${CMAKE_BINARY_DIR}/test-tmp/${module})
+  file(MAKE_DIRECTORY ${scratch})
+  gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS ${module} ENVIRONMENT "TEST_TMPDIR=${scratch}/")
 endfunction()
 
 topoplan_test_suite(core LIBS topoplan_runtime
