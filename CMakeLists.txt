@@ -59,7 +59,7 @@ message(STATUS "topoplan: arch flags '${TOPOPLAN_ARCH_FLAGS}'; offline side (sim
 
 # ---- runtime: core, nn, models, map, nav, capi (Eigen only; oneDNN optional) -------------------
 add_library(topoplan_runtime STATIC
-  src/core/arena.cpp src/core/crc32.cpp src/core/file_io.cpp src/core/rng.cpp src/core/status.cpp src/core/tpw.cpp
+  src/core/arena.cpp src/core/crc32.cpp src/core/decimal.cpp src/core/file_io.cpp src/core/rng.cpp src/core/status.cpp src/core/tpw.cpp
   src/core/worker_pool.cpp
   src/nn/gemm.cpp src/nn/gemm_avx512.cpp src/nn/gru_avx512.cpp src/nn/kernels.cpp
   src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp

@@ -79,26 +79,19 @@ tp_status state_fail(tp_state* s, tp_status code, const char* what) {
   return code;
 }
 
-// The raw value of a C enum field: a C caller may store any int there, and loading an
-// out-of-range value as the C++ enum type would be undefined behaviour.
-template <typename Enum>
-int enum_value(const Enum& e) {
-  static_assert(sizeof(Enum) == sizeof(int), "C enums are int-sized here");
-  int v;
-  std::memcpy(&v, &e, sizeof v);
-  return v;
-}
+using tp::enum_value;
 
-bool backend_from_c(const tp_backend& backend, tp::GemmBackend* out) {
-  const int b = enum_value(backend);
+// A tp_backend's raw value (enum_value) as the GEMM backend: TP_ERR_INVALID_ARGUMENT for a value
+// that is not a tp_backend, TP_ERR_UNSUPPORTED for one this build lacks.
+tp_status backend_from_c(int b, tp::GemmBackend* out) {
   if (b == TP_BACKEND_DEFAULT) {
     *out = tp::default_gemm_backend();
-    return true;
+    return TP_OK;
   }
   if (b == TP_BACKEND_EIGEN) *out = tp::GemmBackend::Eigen;
   else if (b == TP_BACKEND_DNNL) *out = tp::GemmBackend::Dnnl;
-  else return false;
-  return tp::gemm_backend_available(*out);
+  else return TP_ERR_INVALID_ARGUMENT;
+  return tp::gemm_backend_available(*out) ? TP_OK : TP_ERR_UNSUPPORTED;
 }
 
 tp_status load_model(tp::WeightFile&& file, tp_model** out, char* detail, size_t detail_size) {
@@ -205,14 +198,15 @@ size_t tp_model_state_bytes(const tp_model* model) {
 
 // ---- states ------------------------------------------------------------------------------------
 
-static tp_status create_state(const tp_model* model, tp_backend backend, int threads, void* memory, size_t bytes,
+// `backend` is the tp_backend's raw value (enum_value)
+static tp_status create_state(const tp_model* model, int backend, int threads, void* memory, size_t bytes,
                               tp_state** out) {
   if (out == nullptr) return TP_ERR_NULL_ARGUMENT;
   *out = nullptr;
   if (model == nullptr) return TP_ERR_NULL_ARGUMENT;
   if (threads < 1 || threads > 64) return TP_ERR_INVALID_ARGUMENT;
   tp::GemmBackend be;
-  if (!backend_from_c(backend, &be)) return TP_ERR_UNSUPPORTED;
+  TP_RETURN_IF_ERROR(backend_from_c(backend, &be));
   if (memory != nullptr && reinterpret_cast<uintptr_t>(memory) % tp::Arena::kAlignment != 0) return TP_ERR_MISALIGNED;
   if (memory != nullptr && bytes < tp_model_state_bytes(model)) return TP_ERR_BUFFER_TOO_SMALL;
   try {
@@ -275,7 +269,7 @@ static tp_status create_state(const tp_model* model, tp_backend backend, int thr
 }
 
 tp_status tp_state_create(const tp_model* model, tp_backend backend, int threads, tp_state** out) {
-  return create_state(model, backend, threads, nullptr, 0, out);
+  return create_state(model, enum_value(backend), threads, nullptr, 0, out);
 }
 
 tp_status tp_state_create_in(const tp_model* model, tp_backend backend, void* memory, size_t bytes, tp_state** out) {
@@ -283,7 +277,7 @@ tp_status tp_state_create_in(const tp_model* model, tp_backend backend, void* me
     if (out) *out = nullptr;
     return TP_ERR_NULL_ARGUMENT;
   }
-  return create_state(model, backend, 1, memory, bytes, out);
+  return create_state(model, enum_value(backend), 1, memory, bytes, out);
 }
 
 void tp_state_free(tp_state* state) { delete state; }

@@ -1,13 +1,16 @@
 // Atomic file writes and whole-file reads (include/topoplan/core/file_io.h).
 #include "topoplan/core/file_io.h"
 
+#include <dirent.h>
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 
 namespace tp {
@@ -37,6 +40,53 @@ Status sync_directory(const std::string& path, ErrorDetail* detail) {
   return TP_OK;
 }
 
+const char* file_kind(mode_t mode) {
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a regular file";
+}
+
+// What a write to `path` replaces: `path` itself when it does not exist or is a regular file;
+// the end of its chain of links when it is a symbolic link to a regular file. Anything else is
+// refused (header: a rename over a device node would replace the node).
+Status replace_target(const std::string& path, std::string* target, ErrorDetail* detail) {
+  *target = path;
+  struct stat st;
+  if (::lstat(path.c_str(), &st) != 0) return TP_OK;  // missing (or unreachable: the create reports it)
+  if (S_ISLNK(st.st_mode)) {
+    char* real = ::realpath(path.c_str(), nullptr);
+    if (real == nullptr)
+      return fail(detail, TP_ERR_IO, "cannot write '%s': it is a symbolic link that does not lead to a file (%s)",
+                  path.c_str(), std::strerror(errno));
+    *target = real;
+    std::free(real);
+    if (::stat(target->c_str(), &st) != 0)
+      return fail(detail, TP_ERR_IO, "cannot write '%s': %s", path.c_str(), std::strerror(errno));
+  }
+  if (S_ISDIR(st.st_mode)) return fail(detail, TP_ERR_IO, "cannot write '%s': it is a directory", path.c_str());
+  if (!S_ISREG(st.st_mode))
+    return fail(detail, TP_ERR_IO, "cannot write '%s': it is %s (only regular files are replaced)", path.c_str(),
+                file_kind(st.st_mode));
+  return TP_OK;
+}
+
+// "<name>.tmp.<pid>.<n>" (AtomicFile's temporaries): the pid, or -1 for any other name
+long temporary_owner(const char* name) {
+  const char* tag = std::strstr(name, ".tmp.");
+  if (tag == nullptr) return -1;
+  for (const char* next; (next = std::strstr(tag + 1, ".tmp.")) != nullptr;) tag = next;
+  const char* p = tag + 5;
+  char* end = nullptr;
+  const long pid = std::strtol(p, &end, 10);
+  if (end == p || *end != '.' || pid <= 0) return -1;
+  const char* q = end + 1;
+  std::strtoull(q, &end, 10);
+  if (end == q || *end != '\0') return -1;
+  return pid;
+}
+
 }  // namespace
 
 AtomicFile::~AtomicFile() { abandon(); }
@@ -44,19 +94,18 @@ AtomicFile::~AtomicFile() { abandon(); }
 Status AtomicFile::open(const std::string& path, ErrorDetail* detail) {
   if (is_open()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "'%s': a file is already open", tmp_.c_str());
   if (path.empty()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "empty output path");
-  struct stat st;
-  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
-    return fail(detail, TP_ERR_IO, "cannot write '%s': it is a directory", path.c_str());
+  std::string target;
+  TP_RETURN_IF_ERROR(replace_target(path, &target, detail));
   // unique within this process (the counter) and among live processes (the pid); O_EXCL skips
   // a leftover of a killed process that had the same pid
   static std::atomic<uint64_t> counter{0};
-  const std::string prefix = path + ".tmp." + std::to_string(::getpid()) + ".";
+  const std::string prefix = target + ".tmp." + std::to_string(::getpid()) + ".";
   for (int attempt = 0; attempt < 100; ++attempt) {
     std::string tmp = prefix + std::to_string(counter.fetch_add(1));
     const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
     if (fd >= 0) {
       fd_ = fd;
-      path_ = path;
+      path_ = std::move(target);
       tmp_ = std::move(tmp);
       size_ = 0;
       return TP_OK;
@@ -136,6 +185,20 @@ Status write_file_atomically(const std::string& path, const void* bytes, std::si
   TP_RETURN_IF_ERROR(file.open(path, detail));
   TP_RETURN_IF_ERROR(file.write(bytes, size, detail));
   return file.commit(detail);
+}
+
+int remove_stale_temporaries(const std::string& dir) {
+  DIR* d = ::opendir(dir.c_str());
+  if (d == nullptr) return 0;
+  int removed = 0;
+  while (const dirent* e = ::readdir(d)) {
+    const long pid = temporary_owner(e->d_name);
+    if (pid <= 0 || pid == long(::getpid())) continue;
+    if (::kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;  // alive, or not ours to judge
+    if (::unlink((dir + "/" + e->d_name).c_str()) == 0) ++removed;
+  }
+  ::closedir(d);
+  return removed;
 }
 
 Status read_file(const std::string& path, std::vector<uint8_t>* out, ErrorDetail* detail) {

@@ -3,7 +3,7 @@
 #include "topoplan/core/error.h"
 
 extern "C" const char* tp_status_string(tp_status status) {
-  switch (status) {
+  switch (tp::enum_value(status)) {  // any int from C (9999 is "unknown"), never loaded as the enum
     case TP_OK: return "ok";
     case TP_ERR_NULL_ARGUMENT: return "a required pointer argument is NULL";
     case TP_ERR_INVALID_ARGUMENT: return "an argument is outside its documented range";

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 
 #include "topoplan/core/crc32.h"
 #include "topoplan/core/file_io.h"
@@ -90,6 +91,11 @@ void line_and_column(const std::string& text, std::size_t byte, std::size_t* lin
     }
   }
 }
+
+// thrown by the parser callback of parse_graph_json to stop at an array past its limit
+struct ArrayTooLong {
+  std::string what;
+};
 
 struct Reader {
   const std::string& source;
@@ -262,6 +268,28 @@ void file_header(uint32_t count, uint64_t file_bytes, uint32_t crc, std::vector<
   put_u32(b, 0);  // flags
 }
 
+// Distances (D) are computed in float from the positions: every pair must be a finite float
+// apart. With the spread of x and y below sqrt(FLT_MAX / 4) each, every dx * dx + dy * dy stays
+// finite; positions near 3e38 are refused here, naming them, not later as "D[0][1]".
+Status check_position_spread(const Graph& g, ErrorDetail* detail) {
+  const double kMaxSpread = std::sqrt(double(std::numeric_limits<float>::max()) / 4);
+  for (int axis = 0; axis < 2; ++axis) {
+    int lo = 0, hi = 0;
+    for (int i = 1; i < g.n; ++i) {
+      const float v = g.positions[std::size_t(2) * i + axis];
+      if (v < g.positions[std::size_t(2) * lo + axis]) lo = i;
+      if (v > g.positions[std::size_t(2) * hi + axis]) hi = i;
+    }
+    const double spread = double(g.positions[std::size_t(2) * hi + axis]) - double(g.positions[std::size_t(2) * lo + axis]);
+    if (spread > kMaxSpread)
+      return fail(detail, TP_ERR_NOT_FINITE,
+                  "positions[%d] and positions[%d] are %g m apart in %c: their distance overflows a 32-bit float "
+                  "(nodes may be at most %.3g m apart along an axis)",
+                  lo, hi, spread, axis == 0 ? 'x' : 'y', kMaxSpread);
+  }
+  return TP_OK;
+}
+
 }  // namespace
 
 // ---- Graph ----
@@ -312,6 +340,7 @@ Status Graph::validate(ErrorDetail* detail) const {
                 "ground_truth_adjacency has %zu values, expected %zu (n x n)",
                 ground_truth_adjacency.size(), nn);
   TP_RETURN_IF_ERROR(check_finite_vector(positions, 2, "positions", detail));
+  TP_RETURN_IF_ERROR(check_position_spread(*this, detail));
   TP_RETURN_IF_ERROR(check_finite_vector(headings, 1, "headings", detail));
   TP_RETURN_IF_ERROR(check_finite_vector(edge_probabilities, n, "edge_probabilities", detail));
   if (feature_dim > 0)
@@ -355,8 +384,39 @@ Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail
   // wrong, so the parser callback records the first duplicate
   std::vector<std::vector<std::string>> keys;
   std::string duplicate;
-  const auto track = [&](int, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
+  // Array lengths are checked while the text streams through the parser, not after the whole
+  // document is built: a 5000-node file is refused at its 4097th entry instead of after 529 MB.
+  // The arrays of a top-level key and their rows hold at most kGraphMaxNodes entries (features'
+  // rows kGraphMaxFeatureDim); "metadata" is free-form.
+  struct OpenArray {
+    int depth;
+    std::size_t count, limit;
+  };
+  std::vector<OpenArray> arrays;
+  std::string top_key;
+  const auto limit_of = [&](std::size_t level) -> std::size_t {
+    if (top_key == "metadata" || level > 1) return SIZE_MAX;
+    if (top_key == "features" && level == 1) return std::size_t(kGraphMaxFeatureDim);
+    return std::size_t(kGraphMaxNodes);
+  };
+  const auto track = [&](int depth, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
     using E = nlohmann::json::parse_event_t;
+    if (event == E::value || event == E::array_start || event == E::object_start) {
+      if (!arrays.empty() && arrays.back().depth + 1 == depth && ++arrays.back().count > arrays.back().limit) {
+        char text[160];
+        if (arrays.size() == 1)
+          std::snprintf(text, sizeof text, "%s has more than %zu entries (a graph has at most %d nodes)", top_key.c_str(),
+                        arrays.back().limit, kGraphMaxNodes);
+        else
+          std::snprintf(text, sizeof text, "%s[%zu] has more than %zu entries", top_key.c_str(), arrays[0].count - 1,
+                        arrays.back().limit);
+        throw ArrayTooLong{text};
+      }
+      if (event == E::array_start) arrays.push_back(OpenArray{depth, 0, limit_of(arrays.size())});
+    } else if (event == E::array_end && !arrays.empty()) {
+      arrays.pop_back();
+    }
+    if (event == E::key && depth == 1 && parsed.is_string()) top_key = parsed.get<std::string>();
     if (event == E::object_start) {
       keys.emplace_back();
     } else if (event == E::object_end) {
@@ -371,6 +431,8 @@ Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail
   };
   try {
     doc = nlohmann::json::parse(text, track);
+  } catch (const ArrayTooLong& e) {
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "%s: %s", source.c_str(), e.what.c_str());
   } catch (const nlohmann::json::parse_error& e) {
     std::size_t line, column;
     line_and_column(text, e.byte == 0 ? 0 : e.byte - 1, &line, &column);

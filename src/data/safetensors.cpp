@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "topoplan/core/decimal.h"
 #include "topoplan/core/file_io.h"
 
 namespace tp::data {
@@ -129,7 +130,11 @@ Status parse_safetensors(const uint8_t* data, std::size_t size, SafeTensorsFile*
 Status read_safetensors(const std::string& path, SafeTensorsFile* out, ErrorDetail* detail) {
   std::vector<uint8_t> bytes;
   TP_RETURN_IF_ERROR(read_file(path, &bytes, detail));
-  return parse_safetensors(bytes.data(), bytes.size(), out, detail);
+  // the parser's messages name the problem; this one names the file too
+  ErrorDetail inner;
+  const Status s = parse_safetensors(bytes.data(), bytes.size(), out, &inner);
+  if (s != TP_OK) return fail(detail, s, "%s: %s", path.c_str(), inner.text);
+  return TP_OK;
 }
 
 std::vector<uint8_t> serialize_safetensors(const SafeTensorsFile& file) {
@@ -197,9 +202,8 @@ Status safetensors_to_tpw(const SafeTensorsFile& file, WeightWriter* writer, Err
   for (const auto& kv : file.metadata) {
     if (kv.first.compare(0, prefix.size(), prefix) != 0) continue;
     const std::string key = kv.first.substr(prefix.size());
-    char* end = nullptr;
-    const long long v = std::strtoll(kv.second.c_str(), &end, 10);
-    if (kv.second.empty() || *end != '\0')
+    int64_t v = 0;
+    if (!parse_int64(kv.second, &v))
       return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "hyper-parameter '%s' = '%s' is not an integer", key.c_str(),
                   kv.second.c_str());
     TP_RETURN_IF_ERROR(writer->set_hparam(key, v, detail));

@@ -34,6 +34,7 @@ struct SafeTensorsFile {
 // Parses with full validation (header length, JSON, dtypes, shapes vs byte counts, offsets
 // inside the data and covering it without overlap, duplicate names).
 Status parse_safetensors(const uint8_t* data, std::size_t size, SafeTensorsFile* out, ErrorDetail* detail);
+// The file's bytes through parse_safetensors; every message names the file.
 Status read_safetensors(const std::string& path, SafeTensorsFile* out, ErrorDetail* detail);
 std::vector<uint8_t> serialize_safetensors(const SafeTensorsFile& file);
 // Atomic write (temporary file + rename).

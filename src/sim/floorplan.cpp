@@ -127,8 +127,13 @@ Status world_from_cells(const std::vector<uint8_t>& kinds, int width, int height
 Status load_floorplan_png(const std::string& path, float m_per_px, uint64_t seed, World* out, ErrorDetail* detail) {
   if (!(m_per_px >= 0.005f && m_per_px <= 1.0f))
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "floorplan: %g metres per pixel outside [0.005, 1]", double(m_per_px));
+  // no side beyond the 400 m the cell check below allows (with a margin: that check decides),
+  // and at most kPngMaxPixels, refused from the PNG header before any pixel is decoded
+  PngLimits limits;
+  const double max_side = std::floor(400.01 / double(m_per_px));
+  limits.max_width = limits.max_height = uint32_t(std::min(max_side, double(kPngMaxSide)));
   Image8 img;
-  TP_RETURN_IF_ERROR(read_png(path, &img, detail));
+  TP_RETURN_IF_ERROR(read_png(path, &img, detail, limits));
   const float res = 0.1f;
   const float wm = float(img.width) * m_per_px, hm = float(img.height) * m_per_px;
   const int cw = std::max(1, int(std::ceil(wm / res - 1e-4f))), ch = std::max(1, int(std::ceil(hm / res - 1e-4f)));

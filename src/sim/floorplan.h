@@ -5,7 +5,9 @@
 //   0..63 wall   64..127 tall obstacle (1.8 m)   128..191 low obstacle (0.6 m)   192..255 free
 // The image's top row is north (+y); `m_per_px` is the side of one pixel in metres. Pixels are
 // resampled to the 10 cm grid: a cell takes the most blocking class among the pixels it covers
-// (wall > tall > low > free). One wall cell is added around the map.
+// (wall > tall > low > free). One wall cell is added around the map. Limits: at most 400 m a
+// side and at most 67 M pixels (sim/png_io.h, kPngMaxPixels), checked from the PNG header
+// before any pixel is decoded (TP_ERR_INVALID_ARGUMENT).
 //
 // Text format (one character per cell, first map row is north):
 //   topoplan-floorplan 1        <- required first line (comments '#...' and blank lines before it)

@@ -7,7 +7,9 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <sstream>
+#include <vector>
 
 #include "sim/detmath.h"
 
@@ -101,6 +103,69 @@ Status find_camera_element(const tinyxml2::XMLElement* robot, CameraElement* cam
   return TP_OK;
 }
 
+// The link tree, checked before urdfdom builds it: urdfdom links a joint's child to its parent
+// with owning pointers and walks parents unchecked, so a link that is its own parent made the
+// camera's walk loop forever, and cycles leaked. Every joint names a parent and a child that are
+// links, two different ones; no link has two parents; exactly one link has none (the root) and
+// every link hangs below it: anything else is a cycle or a link attached to nothing.
+Status check_link_tree(const tinyxml2::XMLElement* robot, ErrorDetail* detail) {
+  std::map<std::string, std::string> parent_of;  // link -> parent link ("" = none yet)
+  std::vector<std::string> links;
+  for (const auto* l = robot->FirstChildElement("link"); l; l = l->NextSiblingElement("link")) {
+    const char* name = l->Attribute("name");
+    if (!name || !*name) return fail(detail, TP_ERR_PARSE, "urdf: a <link> has no name (line %d)", l->GetLineNum());
+    if (!parent_of.emplace(name, "").second) return fail(detail, TP_ERR_PARSE, "urdf: link '%s' is defined twice", name);
+    links.push_back(name);
+  }
+  if (links.empty()) return fail(detail, TP_ERR_PARSE, "urdf: the robot has no <link>");
+  for (const auto* j = robot->FirstChildElement("joint"); j; j = j->NextSiblingElement("joint")) {
+    const char* name = j->Attribute("name") ? j->Attribute("name") : "";
+    const auto* pe = j->FirstChildElement("parent");
+    const auto* ce = j->FirstChildElement("child");
+    const char* parent = pe ? pe->Attribute("link") : nullptr;
+    const char* child = ce ? ce->Attribute("link") : nullptr;
+    if (!parent || !child) return fail(detail, TP_ERR_PARSE, "urdf: joint '%s' needs <parent link=...> and <child link=...>", name);
+    for (const char* l : {parent, child})
+      if (!parent_of.count(l))
+        return fail(detail, TP_ERR_PARSE, "urdf: joint '%s' names link '%s', which is not a link of the robot", name, l);
+    if (std::strcmp(parent, child) == 0)
+      return fail(detail, TP_ERR_PARSE, "urdf: joint '%s' makes link '%s' its own parent", name, child);
+    std::string& p = parent_of[child];
+    if (!p.empty())
+      return fail(detail, TP_ERR_PARSE, "urdf: link '%s' has two parents ('%s' and '%s', joint '%s')", child, p.c_str(),
+                  parent, name);
+    p = parent;
+  }
+  // with one parent each, a link is below the root iff its chain of parents ends there; a chain
+  // that comes back to a link of its own walk is a cycle (each link is walked once: O(links))
+  std::string root;
+  for (const std::string& l : links)
+    if (parent_of[l].empty()) {
+      if (!root.empty())
+        return fail(detail, TP_ERR_PARSE,
+                    "urdf: links '%s' and '%s' both have no parent joint: one of them is attached to nothing",
+                    root.c_str(), l.c_str());
+      root = l;
+    }
+  if (root.empty()) return fail(detail, TP_ERR_PARSE, "urdf: every link has a parent: the joints form a cycle");
+  std::map<std::string, int> walked;  // 1: on the current walk, 2: known to reach the root
+  walked[root] = 2;
+  for (const std::string& l : links) {
+    std::vector<const std::string*> walk;
+    const std::string* at = &l;
+    while (walked[*at] == 0) {
+      walked[*at] = 1;
+      walk.push_back(at);
+      at = &parent_of[*at];
+    }
+    if (walked[*at] == 1)
+      return fail(detail, TP_ERR_PARSE, "urdf: link '%s' is in a cycle of joints (its parents lead back to it)",
+                  at->c_str());
+    for (const std::string* w : walk) walked[*w] = 2;
+  }
+  return TP_OK;
+}
+
 }  // namespace
 
 Status parse_robot_urdf(const std::string& xml, RobotSpec* out, ErrorDetail* detail) {
@@ -110,6 +175,7 @@ Status parse_robot_urdf(const std::string& xml, RobotSpec* out, ErrorDetail* det
     return fail(detail, TP_ERR_PARSE, "urdf: malformed XML at line %d: %s", doc.ErrorLineNum(), doc.ErrorStr());
   const tinyxml2::XMLElement* robot = doc.FirstChildElement("robot");
   if (!robot) return fail(detail, TP_ERR_PARSE, "urdf: no <robot> element");
+  TP_RETURN_IF_ERROR(check_link_tree(robot, detail));
   urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
   if (!model) return fail(detail, TP_ERR_PARSE, "urdf: urdfdom rejected the model (missing name, dangling joint or bad value)");
   RobotSpec spec = *out;

@@ -3,10 +3,14 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <system_error>
 
 #include "data/safetensors.h"
+#include "topoplan/core/crc32.h"
+#include "topoplan/core/decimal.h"
 #include "topoplan/nav/plan.h"
 #include "train/planner_eval.h"
 
@@ -31,6 +35,13 @@ double from_bits(uint64_t u) {
 // the random stream of one (epoch, position) slot: a pure function of the seed
 Rng slot_rng(uint64_t seed, int epoch, int position) {
   return Rng(seed).split((uint64_t(uint32_t(epoch)) << 32) | uint32_t(position));
+}
+
+// a stream's state as checkpoints record it: four decimal words
+std::string rng_state_text(const Rng& rng) {
+  uint64_t st[4];
+  rng.get_state(st);
+  return std::to_string(st[0]) + "," + std::to_string(st[1]) + "," + std::to_string(st[2]) + "," + std::to_string(st[3]);
 }
 
 struct EvalCtx {
@@ -248,11 +259,21 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
   int64_t run_steps = 0;
   double epoch_start = now_s();
   int64_t graphs_done = 0;
+  // a checkpoint of the state the last one of this process already holds is not written again:
+  // it would push the one before out of the previous slot
+  int saved_epoch = -1, saved_position = -1;
+  auto checkpoint = [&]() -> Status {
+    if (options_.checkpoint_path.empty() || (epoch_ == saved_epoch && position_ == saved_position)) return TP_OK;
+    TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+    saved_epoch = epoch_;
+    saved_position = position_;
+    return TP_OK;
+  };
   while (epoch_ < options_.epochs) {
     while (position_ < G) {
       if ((options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) ||
           (options_.should_stop && options_.should_stop())) {
-        if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+        TP_RETURN_IF_ERROR(checkpoint());
         return TP_OK;
       }
       const int q1 = std::min(G, position_ + options_.batch);
@@ -262,9 +283,9 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
       position_ = q1;
       ++run_steps;
       if (on_step) on_step(step_, total);
-      if (options_.checkpoint_every_steps > 0 && step_ % options_.checkpoint_every_steps == 0 &&
-          !options_.checkpoint_path.empty())
-        TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+      // (the end of an epoch is checkpointed just below, after its validation)
+      if (options_.checkpoint_every_steps > 0 && step_ % options_.checkpoint_every_steps == 0 && position_ < G)
+        TP_RETURN_IF_ERROR(checkpoint());
     }
     // epoch end: validation, model selection on PAcc_2
     EpochRecord rec;
@@ -294,7 +315,7 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
     rec.wall_s = now_s() - epoch_start;
     // the record is written before the checkpoint: a resume truncates records past its epoch
     if (on_epoch) on_epoch(rec);
-    if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+    TP_RETURN_IF_ERROR(checkpoint());
     epoch_start = now_s();
     graphs_done = 0;
   }
@@ -315,7 +336,56 @@ data::SafeTensor f32_tensor(const std::string& name, const std::vector<int64_t>&
   return t;
 }
 
+constexpr const char* kChecksumKey = "train.checksum";
+
+// the CRC-32 of a checkpoint as written without its checksum key, as 8 hex digits
+std::string checkpoint_checksum(const data::SafeTensorsFile& file) {
+  const std::vector<uint8_t> bytes = data::serialize_safetensors(file);
+  char text[16];
+  std::snprintf(text, sizeof text, "%08x", unsigned(crc32(bytes.data(), bytes.size())));
+  return text;
+}
+
 }  // namespace
+
+std::string previous_checkpoint_path(const std::string& path) {
+  const std::string ext = ".safetensors";
+  if (path.size() > ext.size() && path.compare(path.size() - ext.size(), ext.size(), ext) == 0)
+    return path.substr(0, path.size() - ext.size()) + ".prev" + ext;
+  return path + ".prev";
+}
+
+Status read_checkpoint(const std::string& path, data::SafeTensorsFile* out, bool* checked, ErrorDetail* detail) {
+  data::SafeTensorsFile f;
+  TP_RETURN_IF_ERROR(data::read_safetensors(path, &f, detail));
+  const auto it = f.metadata.find(kChecksumKey);
+  const bool has_checksum = it != f.metadata.end();
+  if (has_checksum) {
+    const std::string stored = it->second;
+    f.metadata.erase(it);
+    const std::string actual = checkpoint_checksum(f);
+    if (stored != actual)
+      return fail(detail, TP_ERR_BAD_CHECKSUM, "checkpoint %s is damaged: checksum %s recorded, the contents give %s",
+                  path.c_str(), stored.c_str(), actual.c_str());
+  }
+  *out = std::move(f);
+  if (checked) *checked = has_checksum;
+  return TP_OK;
+}
+
+Status write_checkpoint(const std::string& path, data::SafeTensorsFile file, ErrorDetail* detail) {
+  file.metadata.erase(kChecksumKey);
+  const std::string checksum = checkpoint_checksum(file);
+  file.metadata[kChecksumKey] = checksum;
+  // keep the last two: the newest becomes the previous one, unless it is damaged (a run that
+  // resumed from the previous one must not lose it to the damaged file)
+  data::SafeTensorsFile newest;
+  const std::string prev = previous_checkpoint_path(path);
+  if (read_checkpoint(path, &newest, nullptr, nullptr) == TP_OK && std::rename(path.c_str(), prev.c_str()) != 0)
+    return fail(detail, TP_ERR_IO, "cannot rename checkpoint %s to %s: %s", path.c_str(), prev.c_str(),
+                std::strerror(errno));
+  return data::write_safetensors(path, file, detail);
+}
 
 Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail) const {
   data::SafeTensorsFile f;
@@ -342,51 +412,106 @@ Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* det
   md["train.best_epoch"] = std::to_string(best_epoch_);
   md["train.seed"] = std::to_string(options_.seed);
   md["train.threads"] = std::to_string(pool_->size());
+  md["train.batch"] = std::to_string(options_.batch);
   md["train.mode"] = input_mode_name(options_.mode);
   md["train.precision"] = gemm_precision_name(options_.matmul_precision);
   md["train.graphs"] = std::to_string(train_->size());
   // the stream of the next slot: everything random is derived from (seed, epoch, position)
-  uint64_t st[4];
-  slot_rng(options_.seed, epoch_, position_).get_state(st);
-  md["train.rng_state"] = std::to_string(st[0]) + "," + std::to_string(st[1]) + "," + std::to_string(st[2]) +
-                          "," + std::to_string(st[3]);
-  return data::write_safetensors(path, f, detail);
+  md["train.rng_state"] = rng_state_text(slot_rng(options_.seed, epoch_, position_));
+  return write_checkpoint(path, std::move(f), detail);
 }
 
 Status PlannerTrainer::resume(const std::string& path, ErrorDetail* detail) {
   data::SafeTensorsFile f;
-  TP_RETURN_IF_ERROR(data::read_safetensors(path, &f, detail));
-  auto meta = [&](const char* key, uint64_t* out) -> Status {
-    auto it = f.metadata.find(key);
-    if (it == f.metadata.end()) return fail(detail, TP_ERR_PARSE, "checkpoint %s: metadata %s missing", path.c_str(), key);
-    *out = std::strtoull(it->second.c_str(), nullptr, 10);
+  TP_RETURN_IF_ERROR(read_checkpoint(path, &f, nullptr, detail));
+  const char* file = path.c_str();
+  auto text = [&](const char* key, std::string* out) -> Status {
+    const auto it = f.metadata.find(key);
+    if (it == f.metadata.end()) return fail(detail, TP_ERR_PARSE, "checkpoint %s: metadata %s missing", file, key);
+    *out = it->second;
     return TP_OK;
   };
+  // every number strictly: digits only, no sign, in range of its field
+  auto number = [&](const char* key, uint64_t max, uint64_t* out) -> Status {
+    std::string v;
+    TP_RETURN_IF_ERROR(text(key, &v));
+    if (!parse_uint64(v, out) || *out > max)
+      return fail(detail, TP_ERR_PARSE, "checkpoint %s: metadata %s = '%s' is not an integer in [0, %llu]", file, key,
+                  v.c_str(), (unsigned long long)max);
+    return TP_OK;
+  };
+  const uint64_t kAny = UINT64_MAX, kInt = uint64_t(INT32_MAX), kSteps = uint64_t(INT64_MAX);
   uint64_t step = 0, epoch = 0, position = 0, adam_t = 0, eloss = 0, esteps = 0, bscore = 0, bepoch = 0, seed = 0,
-           graphs = 0;
-  TP_RETURN_IF_ERROR(meta("train.step", &step));
-  TP_RETURN_IF_ERROR(meta("train.epoch", &epoch));
-  TP_RETURN_IF_ERROR(meta("train.position", &position));
-  TP_RETURN_IF_ERROR(meta("train.adam_t", &adam_t));
-  TP_RETURN_IF_ERROR(meta("train.epoch_loss_bits", &eloss));
-  TP_RETURN_IF_ERROR(meta("train.epoch_steps", &esteps));
-  TP_RETURN_IF_ERROR(meta("train.best_score_bits", &bscore));
-  TP_RETURN_IF_ERROR(meta("train.best_epoch", &bepoch));
-  TP_RETURN_IF_ERROR(meta("train.seed", &seed));
-  TP_RETURN_IF_ERROR(meta("train.graphs", &graphs));
+           graphs = 0, threads = 0;
+  std::string kind = "planner", rng_state;
+  if (f.metadata.count("topoplan.kind")) TP_RETURN_IF_ERROR(text("topoplan.kind", &kind));
+  if (kind != "planner")
+    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "checkpoint %s is of a %s, not a planner", file, kind.c_str());
+  TP_RETURN_IF_ERROR(number("train.step", kSteps, &step));
+  TP_RETURN_IF_ERROR(number("train.epoch", kInt, &epoch));
+  TP_RETURN_IF_ERROR(number("train.position", kInt, &position));
+  TP_RETURN_IF_ERROR(number("train.adam_t", kSteps, &adam_t));
+  TP_RETURN_IF_ERROR(number("train.epoch_loss_bits", kAny, &eloss));
+  TP_RETURN_IF_ERROR(number("train.epoch_steps", kSteps, &esteps));
+  TP_RETURN_IF_ERROR(number("train.best_score_bits", kAny, &bscore));
+  TP_RETURN_IF_ERROR(number("train.best_epoch", kInt, &bepoch));
+  TP_RETURN_IF_ERROR(number("train.seed", kAny, &seed));
+  TP_RETURN_IF_ERROR(number("train.graphs", kAny, &graphs));
+  TP_RETURN_IF_ERROR(number("train.threads", kInt, &threads));
+  TP_RETURN_IF_ERROR(text("train.rng_state", &rng_state));
+
+  // the options that decide the bits must be this run's
   if (seed != options_.seed || graphs != train_->size())
-    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a run with another seed or data set",
-                path.c_str());
+    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a run with another seed or data set", file);
+  if (threads != uint64_t(pool_->size()))
+    return fail(detail, TP_ERR_STATE_MISMATCH,
+                "checkpoint %s was written with %llu threads, this run has %d: gradients are summed per thread, so "
+                "resume with --threads %llu to repeat the run",
+                file, (unsigned long long)threads, pool_->size(), (unsigned long long)threads);
+  if (f.metadata.count("train.batch")) {  // recorded since 0.2.1
+    uint64_t batch = 0;
+    TP_RETURN_IF_ERROR(number("train.batch", kInt, &batch));
+    if (batch != uint64_t(options_.batch))
+      return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written with batch %llu, this run has %d", file,
+                  (unsigned long long)batch, options_.batch);
+  }
   const auto prec = f.metadata.find("train.precision");  // older checkpoints: fp32
   const std::string precision = prec == f.metadata.end() ? "fp32" : prec->second;
   if (precision != gemm_precision_name(options_.matmul_precision))
-    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a %s run, this one is %s", path.c_str(),
+    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a %s run, this one is %s", file,
                 precision.c_str(), gemm_precision_name(options_.matmul_precision));
+
+  // the progress fields agree with each other: a step is one batch, every epoch has the same steps
+  const uint64_t G = train_->size(), B = uint64_t(options_.batch);
+  const uint64_t epoch_steps = (position + B - 1) / B;
+  if (position > G || (position % B != 0 && position != G))
+    return fail(detail, TP_ERR_PARSE, "checkpoint %s: train.position %llu is not a batch boundary of %llu graphs", file,
+                (unsigned long long)position, (unsigned long long)G);
+  if (step != epoch * uint64_t(steps_per_epoch()) + epoch_steps || esteps != epoch_steps || adam_t != step)
+    return fail(detail, TP_ERR_PARSE,
+                "checkpoint %s: train.step %llu, adam_t %llu and epoch_steps %llu disagree with epoch %llu, position "
+                "%llu (%lld steps per epoch)",
+                file, (unsigned long long)step, (unsigned long long)adam_t, (unsigned long long)esteps,
+                (unsigned long long)epoch, (unsigned long long)position, (long long)steps_per_epoch());
+  if (bepoch > epoch)
+    return fail(detail, TP_ERR_PARSE, "checkpoint %s: best epoch %llu is after epoch %llu", file,
+                (unsigned long long)bepoch, (unsigned long long)epoch);
+  const double epoch_loss = from_bits(eloss), best_score = from_bits(bscore);
+  if (!std::isfinite(epoch_loss) || epoch_loss < 0 || !(best_score == -1.0 || (best_score >= 0 && best_score <= 1)))
+    return fail(detail, TP_ERR_PARSE, "checkpoint %s: epoch loss %g or best score %g out of range", file, epoch_loss,
+                best_score);
+  if (rng_state != rng_state_text(slot_rng(options_.seed, int(epoch), int(position))))
+    return fail(detail, TP_ERR_PARSE, "checkpoint %s: train.rng_state is not the stream of epoch %llu, position %llu",
+                file, (unsigned long long)epoch, (unsigned long long)position);
+  if (epoch > uint64_t(options_.epochs))
+    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s is at epoch %llu, past this run's %d epochs", file,
+                (unsigned long long)epoch, options_.epochs);
+
   auto check = [&](const std::string& name, std::size_t n) -> Status {
     const data::SafeTensor* t = f.find(name);
-    if (!t) return fail(detail, TP_ERR_MISSING_TENSOR, "checkpoint %s: tensor %s missing", path.c_str(), name.c_str());
+    if (!t) return fail(detail, TP_ERR_MISSING_TENSOR, "checkpoint %s: tensor %s missing", file, name.c_str());
     if (t->dtype != DType::F32 || std::size_t(t->numel()) != n)
-      return fail(detail, TP_ERR_BAD_SHAPE, "checkpoint %s: tensor %s has the wrong size", path.c_str(), name.c_str());
+      return fail(detail, TP_ERR_BAD_SHAPE, "checkpoint %s: tensor %s has the wrong size", file, name.c_str());
     return TP_OK;
   };
   // check everything first, then copy: a bad file changes no state
@@ -411,11 +536,31 @@ Status PlannerTrainer::resume(const std::string& path, ErrorDetail* detail) {
   step_ = int64_t(step);
   epoch_ = int(epoch);
   position_ = int(position);
-  epoch_loss_ = from_bits(eloss);
+  epoch_loss_ = epoch_loss;
   epoch_steps_ = int64_t(esteps);
-  best_score_ = from_bits(bscore);
+  best_score_ = best_score;
   best_epoch_ = int(bepoch);
   return TP_OK;
+}
+
+Status PlannerTrainer::resume_latest(const std::string& path, std::string* used, std::string* skipped,
+                                     ErrorDetail* detail) {
+  ErrorDetail newest;
+  const Status s = resume(path, &newest);
+  if (s == TP_OK) {
+    if (used) *used = path;
+    if (skipped) skipped->clear();
+    return TP_OK;
+  }
+  const std::string prev = previous_checkpoint_path(path);
+  ErrorDetail older;
+  if (s != TP_ERR_STATE_MISMATCH && resume(prev, &older) == TP_OK) {
+    if (used) *used = prev;
+    if (skipped) *skipped = newest.text;
+    return TP_OK;
+  }
+  if (detail) *detail = newest;
+  return s;
 }
 
 }  // namespace tp::train

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "data/safetensors.h"
 #include "topoplan/core/worker_pool.h"
 #include "train/optim.h"
 #include "train/planner_metrics.h"
@@ -75,6 +76,21 @@ struct EpochRecord {
 std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
                                           const std::vector<PlanGraph>& graphs, WorkerPool* pool);
 
+// The checkpoint before `path` that a run keeps: "<stem>.prev.safetensors" for
+// "<stem>.safetensors", else "<path>.prev".
+std::string previous_checkpoint_path(const std::string& path);
+
+// Reads a checkpoint file and checks its checksum (the metadata key "train.checksum", the
+// CRC-32 of the file as written without that key): TP_ERR_BAD_CHECKSUM naming the file when the
+// contents changed; the parse errors of read_safetensors naming the file. A file without the key
+// (written before checksums, topoplan <= 0.2.0) is read unchecked and *checked is false.
+Status read_checkpoint(const std::string& path, data::SafeTensorsFile* out, bool* checked, ErrorDetail* detail);
+
+// Writes `file` as a checkpoint at `path`: adds its checksum, makes the checkpoint at `path` the
+// previous one when it reads back intact (a damaged newest never replaces a good previous),
+// then replaces `path` atomically (core/file_io.h).
+Status write_checkpoint(const std::string& path, data::SafeTensorsFile file, ErrorDetail* detail);
+
 class PlannerTrainer {
  public:
   PlannerTrainer(const PlannerTrainOptions& options, const std::vector<PlanGraph>* train,
@@ -82,8 +98,19 @@ class PlannerTrainer {
   ~PlannerTrainer();
 
   // Loads a checkpoint written by save_checkpoint (weights, Adam moments, step, epoch position,
-  // best model); options must match the run that wrote it.
+  // best model). Everything is checked before anything changes: the checksum, every tensor's
+  // size, every metadata field parsed strictly and in range (step, epoch and position agree
+  // with each other and with this run's data and batch), and the options that decide the bits:
+  // seed, data set size, batch, thread count and precision must match the run that wrote it
+  // (TP_ERR_STATE_MISMATCH); a damaged file is TP_ERR_BAD_CHECKSUM or TP_ERR_PARSE, named.
   Status resume(const std::string& path, ErrorDetail* detail);
+  // Resumes from the newest usable checkpoint of a run: `path`, or else the previous one
+  // (previous_checkpoint_path) when `path` is missing or damaged (any refusal but
+  // TP_ERR_STATE_MISMATCH, which the previous would share). *used (nullable) receives the file
+  // resumed from, *skipped (nullable) why `path` was not used (empty when it was). When neither
+  // can be used: the error of `path` (TP_ERR_IO when neither exists), nothing changed.
+  Status resume_latest(const std::string& path, std::string* used, std::string* skipped, ErrorDetail* detail);
+  // The run's state through write_checkpoint: a run keeps its last two checkpoints.
   Status save_checkpoint(const std::string& path, ErrorDetail* detail) const;
 
   // Trains until all epochs are done or stop_after_steps is hit.

@@ -69,6 +69,52 @@ const char* capi_c_versions(void) {
   return NULL;
 }
 
+/* Enum arguments and fields hold any int from C: values outside their enum are refused with
+ * TP_ERR_INVALID_ARGUMENT (the C++ side reads them as raw ints; loading them as its enum types was
+ * undefined behaviour that UBSan reported from tp_state_create). */
+const char* capi_c_out_of_range_enums(const char* planner_path) {
+  tp_model* planner = NULL;
+  tp_state* state = NULL;
+  tp_map* m = NULL;
+  tp_plan_request r = tp_plan_request_default();
+  tp_waypoint w;
+  static unsigned char memory[1 << 20] __attribute__((aligned(64)));
+  const int bad_backends[] = {7, -2, -9, 2, 1 << 20};
+  size_t k;
+  EXPECT_STATUS(tp_model_load_file(planner_path, &planner, NULL, 0), TP_OK);
+  for (k = 0; k < sizeof bad_backends / sizeof bad_backends[0]; ++k) {
+    state = (tp_state*)&r; /* overwritten with NULL on failure */
+    EXPECT_STATUS(tp_state_create(planner, (tp_backend)bad_backends[k], 1, &state), TP_ERR_INVALID_ARGUMENT);
+    EXPECT_TRUE(state == NULL);
+    EXPECT_STATUS(tp_state_create_in(planner, (tp_backend)bad_backends[k], memory, sizeof memory, &state),
+                  TP_ERR_INVALID_ARGUMENT);
+    EXPECT_TRUE(state == NULL);
+  }
+  EXPECT_TRUE(strcmp(tp_status_string((tp_status)-1), "unknown status code") == 0);
+  EXPECT_TRUE(strcmp(tp_status_string((tp_status)TP_STATUS_COUNT_), "unknown status code") == 0);
+  EXPECT_TRUE(strcmp(tp_status_string((tp_status)(1 << 30)), "unknown status code") == 0);
+
+  EXPECT_STATUS(tp_state_create(planner, TP_BACKEND_EIGEN, 1, &state), TP_OK);
+  EXPECT_STATUS(tp_map_create(8, 0, 1.0f, &m), TP_OK);
+  EXPECT_STATUS(tp_map_insert(m, 0, 0, 0, NULL, NULL, NULL, NULL), TP_OK);
+  EXPECT_STATUS(tp_map_insert(m, 1, 0, 0, NULL, NULL, NULL, NULL), TP_OK);
+  r.planner = (tp_planner_kind)-7;
+  EXPECT_STATUS(plan_next_waypoint(m, state, &r, &w), TP_ERR_INVALID_ARGUMENT);
+  r.planner = (tp_planner_kind)4;
+  EXPECT_STATUS(tp_planner_plan(m, state, &r, NULL, NULL, NULL, 0, NULL), TP_ERR_INVALID_ARGUMENT);
+  r.planner = TP_PLANNER_THRESHOLD;
+  r.fallback = (tp_fallback)5;
+  EXPECT_STATUS(plan_next_waypoint(m, state, &r, &w), TP_ERR_INVALID_ARGUMENT);
+  r.fallback = (tp_fallback)-1;
+  EXPECT_STATUS(plan_next_waypoint(m, state, &r, &w), TP_ERR_INVALID_ARGUMENT);
+  r.fallback = TP_FALLBACK_NONE;
+  EXPECT_STATUS(plan_next_waypoint(m, state, &r, &w), TP_OK);
+  tp_map_free(m);
+  tp_state_free(state);
+  tp_model_free(planner);
+  return NULL;
+}
+
 const char* capi_c_map_bad_arguments(void) {
   tp_map* m = NULL;
   map_snapshot before, after;

@@ -19,6 +19,7 @@
 extern "C" {
 const char* capi_c_versions(void);
 const char* capi_c_map_bad_arguments(void);
+const char* capi_c_out_of_range_enums(const char* planner_path);
 const char* capi_c_symbolic_planning(void);
 const char* capi_c_neural_planning(const char* planner_path, const char* policy_path, int K);
 const char* capi_c_policy(const char* policy_path, int channels, int image, int goal_dim);
@@ -77,6 +78,10 @@ TEST(CApi, NeuralPlanningFromC) {
   EXPECT_C_OK(capi_c_neural_planning(embedded_planner_path().c_str(), embedded_policy_path().c_str(),
                                      tp::PlannerConfig::embedded().K));
 }
+
+// (fails under clang's UBSan before the C API read its enums as raw ints: the sanitizer build of
+// tools/run-tests.sh runs this suite)
+TEST(CApi, OutOfRangeEnumsFromC) { EXPECT_C_OK(capi_c_out_of_range_enums(embedded_planner_path().c_str())); }
 
 TEST(CApi, PolicyFromC) {
   const tp::PolicyConfig c = tp::PolicyConfig::embedded();

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>
+#include <sys/sysmacros.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstring>
@@ -177,6 +179,88 @@ TEST(FileIo, ReadFailuresLeaveTheOutputUntouched) {
   EXPECT_EQ(read_file(dir, &out, &d), TP_ERR_IO);
   EXPECT_EQ(out, (std::vector<uint8_t>{1, 2, 3}));
   EXPECT_EQ(read_file(dir + "/absent", nullptr, &d), TP_ERR_NULL_ARGUMENT);
+}
+
+// A target that exists but is not a regular file is refused before anything is created: a
+// rename would replace the node itself (as root, /dev/full became a regular file).
+TEST(FileIo, TargetThatIsNotARegularFileIsRefused) {
+  const std::string dir = fresh_dir("not_regular");
+  const std::string fifo = dir + "/pipe";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  ErrorDetail d;
+  EXPECT_EQ(write_text(fifo, "x", &d), TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, "a FIFO"), nullptr) << d.text;
+  EXPECT_TRUE(fs::is_fifo(fifo));
+  AtomicFile f;
+  EXPECT_EQ(f.open(fifo, &d), TP_ERR_IO);
+  EXPECT_FALSE(f.is_open());
+  EXPECT_TRUE(temporaries(dir).empty());
+  // a character device (as root, which CI is, a node like /dev/null's in the scratch directory:
+  // the unfixed writer would replace it, never a real device)
+  if (::geteuid() == 0) {
+    const std::string dev = dir + "/null";
+    ASSERT_EQ(::mknod(dev.c_str(), S_IFCHR | 0666, makedev(1, 3)), 0);
+    EXPECT_EQ(write_text(dev, "x", &d), TP_ERR_IO);
+    EXPECT_NE(std::strstr(d.text, "a character device"), nullptr) << d.text;
+    EXPECT_TRUE(fs::is_character_file(dev));
+    EXPECT_TRUE(temporaries(dir).empty());
+  }
+}
+
+// A symbolic link is followed: the file at the end of its chain is replaced in its own
+// directory and the links stay links; a dangling link, or one to a directory or a FIFO, is refused.
+TEST(FileIo, SymbolicLinksAreFollowedToARegularFile) {
+  const std::string dir = fresh_dir("links");
+  fs::create_directories(dir + "/real");
+  const std::string file = dir + "/real/data.bin";
+  ASSERT_EQ(write_text(file, "old"), TP_OK);
+  fs::create_symlink("real/data.bin", dir + "/link1");
+  fs::create_symlink("link1", dir + "/link2");
+  ErrorDetail d;
+  ASSERT_EQ(write_text(dir + "/link2", "new", &d), TP_OK) << d.text;
+  EXPECT_EQ(read_text(file), "new");
+  EXPECT_TRUE(fs::is_symlink(dir + "/link1"));
+  EXPECT_TRUE(fs::is_symlink(dir + "/link2"));
+  EXPECT_EQ(fs::read_symlink(dir + "/link2"), "link1");
+  EXPECT_TRUE(temporaries(dir).empty());
+  EXPECT_TRUE(temporaries(dir + "/real").empty());
+  AtomicFile f;
+  ASSERT_EQ(f.open(dir + "/link1", &d), TP_OK);
+  EXPECT_EQ(f.target_path(), fs::canonical(file).string());
+  f.abandon();
+
+  fs::create_symlink("real/missing.bin", dir + "/dangling");
+  EXPECT_EQ(write_text(dir + "/dangling", "x", &d), TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, "symbolic link"), nullptr) << d.text;
+  EXPECT_FALSE(fs::exists(dir + "/real/missing.bin"));
+  fs::create_symlink("real", dir + "/to_dir");
+  EXPECT_EQ(write_text(dir + "/to_dir", "x", &d), TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, "is a directory"), nullptr) << d.text;
+  ASSERT_EQ(::mkfifo((dir + "/real/pipe").c_str(), 0600), 0);
+  fs::create_symlink("real/pipe", dir + "/to_fifo");
+  EXPECT_EQ(write_text(dir + "/to_fifo", "x", &d), TP_ERR_IO);
+  EXPECT_TRUE(fs::is_fifo(dir + "/real/pipe"));
+  EXPECT_TRUE(fs::is_symlink(dir + "/dangling") && fs::is_symlink(dir + "/to_dir") && fs::is_symlink(dir + "/to_fifo"));
+  EXPECT_TRUE(temporaries(dir).empty());
+  EXPECT_TRUE(temporaries(dir + "/real").empty());
+}
+
+// The temporaries of a writer that was killed are removed; a live writer's and other names stay.
+TEST(FileIo, StaleTemporariesOfDeadWritersAreRemoved) {
+  const std::string dir = fresh_dir("stale");
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) ::_exit(0);
+  ASSERT_EQ(::waitpid(child, nullptr, 0), child);  // a pid that no longer runs
+  const std::string dead = dir + "/checkpoint.safetensors.tmp." + std::to_string(child) + ".3";
+  const std::string mine = dir + "/checkpoint.safetensors.tmp." + std::to_string(::getpid()) + ".0";
+  const std::string other = dir + "/notes.tmp.txt";
+  for (const std::string& p : {dead, mine, other}) ASSERT_EQ(write_text(p, "x"), TP_OK);
+  EXPECT_EQ(remove_stale_temporaries(dir), 1);
+  EXPECT_FALSE(fs::exists(dead));
+  EXPECT_TRUE(fs::exists(mine));
+  EXPECT_TRUE(fs::exists(other));
+  EXPECT_EQ(remove_stale_temporaries(dir + "/missing"), 0);
 }
 
 }  // namespace

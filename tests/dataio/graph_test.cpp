@@ -3,12 +3,14 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 
+#include "common/alloc_counter.h"
 #include "common/temp_files.h"
 #include "topoplan/core/crc32.h"
 #include "topoplan/core/rng.h"
@@ -230,6 +232,84 @@ TEST(GraphJson, MalformedInputsAreRejectedWithSpecificErrors) {
         << c.first.what << ": message '" << e.text << "' lacks '" << c.first.mention << "'";
     EXPECT_TRUE(g == before) << c.first.what << ": output changed on failure";
   }
+}
+
+// Array lengths are checked while the JSON streams through the parser: a 50 MB, 5000-node file
+// used to take 529 MB and 3 s before "5000 nodes (max 4096)" (the whole document was parsed
+// first); now the 4097th entry of the first node-indexed array stops it.
+TEST(GraphJson, OversizedArraysAreRefusedWhileParsing) {
+  const int n = 5000;
+  const auto zeros_row = [](int count) {
+    std::string r = "[";
+    for (int j = 0; j < count; ++j) r += j ? ",0" : "0";
+    return r + "]";
+  };
+  const std::string row = zeros_row(n);
+  std::string matrix = "[";
+  for (int i = 0; i < n; ++i) matrix += (i ? "," : "") + row;
+  matrix += "]";
+  std::string positions = "[";
+  for (int i = 0; i < n; ++i) positions += i ? ",[0,0]" : "[0,0]";
+  positions += "]";
+  struct Case {
+    std::string text;
+    const char* says;
+  };
+  const Case cases[] = {
+      {"{\"edge_probabilities\": " + matrix + ", \"positions\": " + positions + "}", "edge_probabilities[0] has more than 4096"},
+      {"{\"positions\": " + positions + ", \"edge_probabilities\": " + matrix + "}", "positions has more than 4096"},
+      {"{\"positions\": [[0,0]], \"edge_probabilities\": [[0]], \"features\": [" + zeros_row(65537) + "]}",
+       "features[0] has more than 65536"},
+  };
+  for (const Case& c : cases) {
+    const long bytes_before = tp::test::allocated_bytes();
+    const auto t0 = std::chrono::steady_clock::now();
+    Graph g;
+    ErrorDetail e;
+    EXPECT_EQ(parse_graph_json(c.text, &g, &e, "big.json"), TP_ERR_INVALID_ARGUMENT);
+    EXPECT_NE(std::strstr(e.text, c.says), nullptr) << e.text;
+    EXPECT_NE(std::strstr(e.text, "big.json"), nullptr) << e.text;
+    EXPECT_EQ(g.n, 0);
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 0.5);
+    if (tp::test::allocation_counting_available())
+      EXPECT_LT(tp::test::allocated_bytes() - bytes_before, 16L << 20);
+  }
+  // at the limits it still parses: 4096 positions and 65536-feature rows are not refused here
+  const std::string ok_features = "[" + zeros_row(65536) + "]";
+  Graph g;
+  ErrorDetail e;
+  EXPECT_EQ(parse_graph_json("{\"positions\": [[0,0]], \"edge_probabilities\": [[0]], \"features\": " + ok_features + "}",
+                             &g, &e),
+            TP_OK)
+      << e.text;
+  EXPECT_EQ(g.feature_dim, 65536);
+  // metadata is free-form
+  std::string long_list = "[";
+  for (int k = 0; k < 5000; ++k) long_list += k ? ",1" : "1";
+  long_list += "]";
+  EXPECT_EQ(parse_graph_json("{\"positions\": [[0,0]], \"edge_probabilities\": [[0]], \"metadata\": {\"l\": " + long_list + "}}",
+                             &g, &e),
+            TP_OK)
+      << e.text;
+}
+
+// Positions whose distance overflows a float (near 3e38) used to pass the reader and fail later
+// as "D[0][1] is not finite" with no file or field; the reader names both now.
+TEST(GraphJson, PositionsWhoseDistanceOverflowsAreRefused) {
+  Graph g;
+  ErrorDetail e;
+  const std::string e2 = ", \"edge_probabilities\": [[0, 1], [1, 0]]}";
+  EXPECT_EQ(parse_graph_json("{\"positions\": [[3e38, 0], [-3e38, 0]]" + e2, &g, &e, "far.json"), TP_ERR_NOT_FINITE);
+  EXPECT_NE(std::strstr(e.text, "far.json"), nullptr) << e.text;
+  EXPECT_NE(std::strstr(e.text, "positions[1] and positions[0]"), nullptr) << e.text;
+  EXPECT_EQ(parse_graph_json("{\"positions\": [[0, 0], [0, 1e19]]" + e2, &g, &e, "far.json"), TP_ERR_NOT_FINITE);
+  EXPECT_NE(std::strstr(e.text, "in y"), nullptr) << e.text;
+  EXPECT_EQ(g.n, 0);
+  // far from the origin but close to each other, or 1e18 m apart: distances are finite
+  ASSERT_EQ(parse_graph_json("{\"positions\": [[3e38, 0], [3e38, 1]]" + e2, &g, &e), TP_OK) << e.text;
+  EXPECT_TRUE(std::isfinite(g.distance(0, 1)));
+  ASSERT_EQ(parse_graph_json("{\"positions\": [[0, 0], [1e18, 1e18]]" + e2, &g, &e), TP_OK) << e.text;
+  EXPECT_TRUE(std::isfinite(g.distance(0, 1)));
 }
 
 TEST(GraphJson, MissingFileIsAnIoError) {

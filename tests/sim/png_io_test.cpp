@@ -4,8 +4,14 @@
 
 #include "sim/png_test_helpers.h"
 
+#include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
+
+#include "common/alloc_counter.h"
+#include "sim/floorplan.h"
+#include "topoplan/core/crc32.h"
 
 namespace tp::sim {
 namespace {
@@ -44,6 +50,61 @@ TEST(Png, BadFilesAreRejected) {
   { std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2); }
   EXPECT_EQ(read_png(cut, &img, &e), TP_ERR_PARSE);
   EXPECT_NE(std::string(e.text).find("png"), std::string::npos);
+}
+
+// A PNG that declares `width` x `height` pixels of 16-bit RGBA and holds almost no data: the
+// signature, IHDR, a few bytes of IDAT and IEND, each chunk with its CRC.
+std::vector<uint8_t> png_declaring(uint32_t width, uint32_t height) {
+  std::vector<uint8_t> out = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  auto be32 = [&](uint32_t v) {
+    for (int s = 24; s >= 0; s -= 8) out.push_back(uint8_t(v >> s));
+  };
+  auto chunk = [&](const char* type, const std::vector<uint8_t>& data) {
+    be32(uint32_t(data.size()));
+    const std::size_t start = out.size();
+    out.insert(out.end(), type, type + 4);
+    out.insert(out.end(), data.begin(), data.end());
+    be32(crc32(out.data() + start, out.size() - start));
+  };
+  std::vector<uint8_t> ihdr;
+  for (uint32_t v : {width, height})
+    for (int s = 24; s >= 0; s -= 8) ihdr.push_back(uint8_t(v >> s));
+  ihdr.insert(ihdr.end(), {16, 6, 0, 0, 0});  // 16 bits, RGBA, deflate, no filter, no interlace
+  chunk("IHDR", ihdr);
+  chunk("IDAT", {0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01});
+  chunk("IEND", {});
+  return out;
+}
+
+// Declared sizes are checked from the header, before decoding: a tiny file declaring 16384 x
+// 16384 RGBA16 used to make `sim --floorplan` take 1.1 GB and 6.8 s before failing.
+TEST(Png, DeclaredSizesAreCheckedBeforeDecoding) {
+  const std::vector<uint8_t> huge = png_declaring(16384, 16384);
+  const std::string path = tmp("declares_huge.png");
+  { std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(huge.data()), std::streamsize(huge.size())); }
+  const long bytes_before = tp::test::allocated_bytes();
+  const auto t0 = std::chrono::steady_clock::now();
+  Image8 img;
+  img.width = 3;
+  ErrorDetail e;
+  EXPECT_EQ(read_png(path, &img, &e), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_NE(std::strstr(e.text, "16384x16384"), nullptr) << e.text;
+  EXPECT_EQ(decode_png(huge.data(), huge.size(), &img, &e), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_NE(std::strstr(e.text, "more than this reader takes"), nullptr) << e.text;
+  PngLimits small;
+  small.max_width = 100;
+  EXPECT_EQ(decode_png(png_declaring(101, 1).data(), huge.size(), &img, &e, small), TP_ERR_INVALID_ARGUMENT);
+  // the floor-plan loader: 16384 px at 5 cm is 819 m, past its 400 m
+  World w;
+  EXPECT_EQ(load_floorplan_png(path, 0.05f, 1, &w, &e), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_NE(std::strstr(e.text, "more than this reader takes"), nullptr) << e.text;
+  EXPECT_EQ(img.width, 3);  // untouched
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
+  if (tp::test::allocation_counting_available())
+    EXPECT_LT(tp::test::allocated_bytes() - bytes_before, 4L << 20);  // not the 1 GB of pixels
+  // a declared size within the limits still reads (and here fails only for its missing data)
+  const std::vector<uint8_t> tiny = png_declaring(4, 4);
+  EXPECT_EQ(decode_png(tiny.data(), tiny.size(), &img, &e), TP_ERR_PARSE);
 }
 
 }  // namespace

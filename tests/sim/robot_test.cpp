@@ -74,12 +74,47 @@ std::string replace(std::string s, const std::string& a, const std::string& b) {
   return s;
 }
 
+// Link trees urdfdom cannot walk: a joint whose parent is its child hung `sim --robot` forever
+// (the camera's walk to the root looped); cycles, second parents and links attached to nothing
+// are refused by name before urdfdom builds them (it leaked their owning cycles).
+TEST(Urdf, CyclesAndLinksAttachedToNothingAreRefused) {
+  const std::string ok = kMinimal;
+  const std::string arm = "<link name=\"arm\"/><link name=\"hand\"/>";
+  const std::vector<BadCase> cases = {
+      {"own parent", replace(ok, "<parent link=\"base\"/>", "<parent link=\"front_camera\"/>"), TP_ERR_PARSE,
+       "its own parent"},
+      {"two links in a cycle",
+       replace(ok, "</robot>",
+               arm + "<joint name=\"a\" type=\"fixed\"><parent link=\"arm\"/><child link=\"hand\"/></joint>"
+                     "<joint name=\"b\" type=\"fixed\"><parent link=\"hand\"/><child link=\"arm\"/></joint></robot>"),
+       TP_ERR_PARSE, "cycle"},
+      {"everything in a cycle",
+       replace(ok, "</robot>", "<joint name=\"back\" type=\"fixed\"><parent link=\"front_camera\"/><child link=\"base\"/></joint></robot>"),
+       TP_ERR_PARSE, "cycle"},
+      {"two parents",
+       replace(ok, "</robot>", arm + "<joint name=\"k\" type=\"fixed\"><parent link=\"arm\"/><child link=\"front_camera\"/></joint></robot>"),
+       TP_ERR_PARSE, "two parents"},
+      {"orphan link", replace(ok, "</robot>", "<link name=\"loose\"/></robot>"), TP_ERR_PARSE, "attached to nothing"},
+      {"duplicate link", replace(ok, "</robot>", "<link name=\"base\"/></robot>"), TP_ERR_PARSE, "defined twice"},
+      {"joint without child", replace(ok, "<child link=\"front_camera\"/>", ""), TP_ERR_PARSE, "<child"},
+      {"no links", "<?xml version=\"1.0\"?><robot name=\"r\"/>", TP_ERR_PARSE, "no <link>"},
+  };
+  for (const auto& c : cases) {
+    RobotSpec r;
+    r.radius = 0.77f;
+    ErrorDetail e;
+    EXPECT_EQ(parse_robot_urdf(c.xml, &r, &e), c.status) << c.name;
+    EXPECT_NE(std::strstr(e.text, c.needle), nullptr) << c.name << ": " << e.text;
+    EXPECT_FLOAT_EQ(r.radius, 0.77f) << c.name;
+  }
+}
+
 TEST(Urdf, MalformedAndIncompleteFilesGetClearErrors) {
   const std::string ok = kMinimal;
   const std::vector<BadCase> cases = {
       {"broken xml", replace(ok, "</robot>", ""), TP_ERR_PARSE, "malformed XML"},
       {"no robot", "<?xml version=\"1.0\"?><robut/>", TP_ERR_PARSE, "no <robot>"},
-      {"dangling joint", replace(ok, "<child link=\"front_camera\"/>", "<child link=\"nowhere\"/>"), TP_ERR_PARSE, "urdfdom"},
+      {"dangling joint", replace(ok, "<child link=\"front_camera\"/>", "<child link=\"nowhere\"/>"), TP_ERR_PARSE, "'nowhere'"},
       {"no collision", replace(ok, "<collision><geometry><sphere radius=\"0.3\"/></geometry></collision>", ""), TP_ERR_PARSE,
        "no collision"},
       {"mesh", replace(ok, "<sphere radius=\"0.3\"/>", "<mesh filename=\"base.stl\"/>"), TP_ERR_UNSUPPORTED, "mesh"},

@@ -5,10 +5,14 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <string>
 
 #include <gtest/gtest.h>
 
+#include "common/temp_files.h"
+#include "topoplan/core/file_io.h"
 #include "train_test_helpers.h"
 
 namespace tp::train {
@@ -95,6 +99,189 @@ TEST(PlannerTrainer, ResumeRejectsBadCheckpoints) {
   EXPECT_EQ(t.params().values(), before);
   EXPECT_EQ(t.step(), 0);
   std::remove(ckpt.c_str());
+}
+
+// A checkpoint written by one trainer, for the tests that damage it: tiny_options(threads), 10
+// graphs, batch 4 (3 steps an epoch), stopped after `steps` steps with a checkpoint at each.
+struct CheckpointRun {
+  std::vector<PlanGraph> train = testing::tiny_graphs(10, 11);
+  std::string dir, path;
+  explicit CheckpointRun(const std::string& name, int threads, int steps) {
+    dir = test::fresh_dir("trainer", name);
+    path = dir + "/checkpoint.safetensors";
+    PlannerTrainOptions o = tiny_options(threads);
+    o.validate = false;
+    o.checkpoint_path = path;
+    o.checkpoint_every_steps = 1;
+    o.stop_after_steps = steps;
+    PlannerTrainer t(o, &train, nullptr);
+    EXPECT_EQ(t.train(nullptr, nullptr, nullptr), TP_OK);
+  }
+  PlannerTrainOptions options(int threads) const {
+    PlannerTrainOptions o = tiny_options(threads);
+    o.validate = false;
+    return o;
+  }
+};
+
+// Every metadata field is parsed strictly and checked against the others and this run before
+// anything changes (each file below carries a valid checksum, so the metadata checks are what
+// refuse it): "-5" and 4294967295 used to crash train_step, step 999999 was accepted.
+TEST(PlannerTrainer, ResumeChecksEveryMetadataFieldBeforeChangingAnything) {
+  CheckpointRun run("metadata", 1, 5);  // epoch 1, position 8, step 5
+  data::SafeTensorsFile good;
+  ErrorDetail d;
+  ASSERT_EQ(read_checkpoint(run.path, &good, nullptr, &d), TP_OK) << d.text;
+  ASSERT_EQ(good.metadata.at("train.step"), "5");
+  ASSERT_EQ(good.metadata.at("train.position"), "8");
+  struct Case { const char* key; const char* value; Status status; const char* says; };
+  const Case cases[] = {
+      {"train.position", "-5", TP_ERR_PARSE, "train.position"},
+      {"train.position", "3", TP_ERR_PARSE, "batch boundary"},
+      {"train.position", "12", TP_ERR_PARSE, "batch boundary"},
+      {"train.epoch", "4294967295", TP_ERR_PARSE, "train.epoch"},
+      {"train.epoch", "2", TP_ERR_PARSE, "disagree"},
+      {"train.step", "999999", TP_ERR_PARSE, "disagree"},
+      {"train.step", "5abc", TP_ERR_PARSE, "train.step"},
+      {"train.step", "", TP_ERR_PARSE, "train.step"},
+      {"train.step", "99999999999999999999", TP_ERR_PARSE, "train.step"},
+      {"train.adam_t", "4", TP_ERR_PARSE, "disagree"},
+      {"train.epoch_steps", "0", TP_ERR_PARSE, "disagree"},
+      {"train.best_epoch", "7", TP_ERR_PARSE, "best epoch"},
+      {"train.epoch_loss_bits", "9218868437227405312", TP_ERR_PARSE, "out of range"},  // +inf
+      {"train.rng_state", "1,2,3,4", TP_ERR_PARSE, "rng_state"},
+      {"train.threads", "2", TP_ERR_STATE_MISMATCH, "--threads 2"},
+      {"train.batch", "8", TP_ERR_STATE_MISMATCH, "batch 8"},
+      {"train.graphs", "11", TP_ERR_STATE_MISMATCH, "data set"},
+      {"topoplan.kind", "policy", TP_ERR_WRONG_MODEL_KIND, "policy"},
+      {"train.step", nullptr, TP_ERR_PARSE, "missing"},
+  };
+  PlannerTrainer t(run.options(1), &run.train, nullptr);
+  const auto before = t.params().values();
+  for (const Case& c : cases) {
+    data::SafeTensorsFile bad = good;
+    if (c.value) bad.metadata[c.key] = c.value;
+    else bad.metadata.erase(c.key);
+    const std::string path = run.dir + "/bad.safetensors";
+    std::remove(path.c_str());
+    ASSERT_EQ(write_checkpoint(path, bad, &d), TP_OK) << d.text;
+    d.clear();
+    EXPECT_EQ(t.resume(path, &d), c.status) << c.key << " = " << (c.value ? c.value : "(missing)");
+    EXPECT_NE(std::strstr(d.text, c.says), nullptr) << c.key << ": " << d.text;
+    EXPECT_NE(std::strstr(d.text, path.c_str()), nullptr) << d.text;
+    EXPECT_EQ(t.step(), 0);
+    EXPECT_EQ(t.epoch(), 0);
+    EXPECT_EQ(t.params().values(), before);
+  }
+  // the file itself resumes
+  ASSERT_EQ(t.resume(run.path, &d), TP_OK) << d.text;
+  EXPECT_EQ(t.step(), 5);
+}
+
+// A 2-thread checkpoint resumed with 1 thread used to be accepted (and ended with other
+// weights than the uninterrupted run): the thread count decides the bits.
+TEST(PlannerTrainer, ResumeWithAnotherThreadCountIsRefused) {
+  CheckpointRun run("threads", 2, 2);
+  PlannerTrainer one(run.options(1), &run.train, nullptr);
+  ErrorDetail d;
+  EXPECT_EQ(one.resume(run.path, &d), TP_ERR_STATE_MISMATCH);
+  EXPECT_NE(std::strstr(d.text, "2 threads"), nullptr) << d.text;
+  EXPECT_EQ(one.step(), 0);
+  PlannerTrainer two(run.options(2), &run.train, nullptr);
+  EXPECT_EQ(two.resume(run.path, &d), TP_OK) << d.text;
+}
+
+// Damaged files: a flipped byte anywhere (tensor data, metadata) fails the checksum, a truncated
+// file is refused naming the file; neither changes the trainer.
+TEST(PlannerTrainer, DamagedCheckpointsAreRefusedNamingTheFile) {
+  CheckpointRun run("damaged", 1, 2);
+  std::vector<uint8_t> bytes;
+  ASSERT_EQ(read_file(run.path, &bytes, nullptr), TP_OK);
+  PlannerTrainer t(run.options(1), &run.train, nullptr);
+  const auto before = t.params().values();
+  const std::string path = run.dir + "/damaged.safetensors";
+  ErrorDetail d;
+  // a byte in the last tensor's data, one in the header's metadata
+  const std::size_t header = 8 + std::size_t(bytes[0]) + (std::size_t(bytes[1]) << 8);
+  for (const std::size_t at : {bytes.size() - 3, header - 20}) {
+    std::vector<uint8_t> flipped = bytes;
+    flipped[at] ^= 0x10;
+    ASSERT_EQ(write_file_atomically(path, flipped.data(), flipped.size(), nullptr), TP_OK);
+    const Status s = t.resume(path, &d);
+    EXPECT_TRUE(s == TP_ERR_BAD_CHECKSUM || s == TP_ERR_PARSE) << at << ": " << d.text;
+    EXPECT_NE(std::strstr(d.text, path.c_str()), nullptr) << d.text;
+  }
+  std::vector<uint8_t> flipped = bytes;
+  flipped[bytes.size() - 3] ^= 0x10;
+  ASSERT_EQ(write_file_atomically(path, flipped.data(), flipped.size(), nullptr), TP_OK);
+  EXPECT_EQ(t.resume(path, &d), TP_ERR_BAD_CHECKSUM);
+  EXPECT_NE(std::strstr(d.text, "damaged"), nullptr) << d.text;
+  for (const std::size_t keep : {std::size_t(4), std::size_t(100), bytes.size() / 2, bytes.size() - 1}) {
+    ASSERT_EQ(write_file_atomically(path, bytes.data(), keep, nullptr), TP_OK);
+    d.clear();
+    EXPECT_NE(t.resume(path, &d), TP_OK) << keep;
+    EXPECT_NE(std::strstr(d.text, path.c_str()), nullptr) << keep << ": " << d.text;
+  }
+  EXPECT_EQ(t.step(), 0);
+  EXPECT_EQ(t.params().values(), before);
+}
+
+// A run keeps its last two checkpoints; when the newest is damaged the previous one resumes and
+// the run still ends with the uninterrupted run's weights, and the damaged newest never
+// replaces the good previous one.
+TEST(PlannerTrainer, DamagedNewestCheckpointFallsBackToThePrevious) {
+  CheckpointRun run("previous", 1, 4);
+  const std::string prev = previous_checkpoint_path(run.path);
+  EXPECT_EQ(prev, run.dir + "/checkpoint.prev.safetensors");
+  data::SafeTensorsFile f;
+  ErrorDetail d;
+  ASSERT_EQ(read_checkpoint(prev, &f, nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(f.metadata.at("train.step"), "3");
+  ASSERT_EQ(read_checkpoint(run.path, &f, nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(f.metadata.at("train.step"), "4");
+  PlannerTrainer full(run.options(1), &run.train, nullptr);
+  ASSERT_EQ(full.train(nullptr, nullptr, nullptr), TP_OK);
+
+  // damage the newest: the previous resumes, and says why
+  std::vector<uint8_t> bytes;
+  ASSERT_EQ(read_file(run.path, &bytes, nullptr), TP_OK);
+  bytes[bytes.size() - 5] ^= 1;
+  ASSERT_EQ(write_file_atomically(run.path, bytes.data(), bytes.size(), nullptr), TP_OK);
+  PlannerTrainOptions o = run.options(1);
+  o.checkpoint_path = run.path;
+  o.checkpoint_every_steps = 1;
+  o.stop_after_steps = 1;
+  {
+    PlannerTrainer t(o, &run.train, nullptr);
+    std::string used, skipped;
+    ASSERT_EQ(t.resume_latest(run.path, &used, &skipped, &d), TP_OK) << d.text;
+    EXPECT_EQ(used, prev);
+    EXPECT_NE(skipped.find("damaged"), std::string::npos) << skipped;
+    EXPECT_EQ(t.step(), 3);
+    ASSERT_EQ(t.train(nullptr, nullptr, nullptr), TP_OK);  // one step: writes step 4 over the damaged file
+  }
+  ASSERT_EQ(read_checkpoint(prev, &f, nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(f.metadata.at("train.step"), "3");  // the damaged file did not become the previous
+  o.stop_after_steps = -1;
+  PlannerTrainer t(o, &run.train, nullptr);
+  std::string used, skipped;
+  ASSERT_EQ(t.resume_latest(run.path, &used, &skipped, &d), TP_OK) << d.text;
+  EXPECT_EQ(used, run.path);
+  EXPECT_TRUE(skipped.empty()) << skipped;
+  ASSERT_EQ(t.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_EQ(t.params().values(), full.params().values());
+
+  // the newest missing (a kill between the rename and the write): the previous resumes
+  std::filesystem::remove(run.path);
+  PlannerTrainer u(o, &run.train, nullptr);
+  ASSERT_EQ(u.resume_latest(run.path, &used, &skipped, &d), TP_OK) << d.text;
+  EXPECT_EQ(used, prev);
+  // neither usable: the newest's error, nothing changed
+  std::filesystem::remove(prev);
+  PlannerTrainer v(o, &run.train, nullptr);
+  EXPECT_EQ(v.resume_latest(run.path, &used, &skipped, &d), TP_ERR_IO);
+  EXPECT_NE(std::strstr(d.text, run.path.c_str()), nullptr) << d.text;
+  EXPECT_EQ(v.step(), 0);
 }
 
 // GT adjacency on tiny graphs, 25 epochs of 8 steps: enough for the loss to fall clearly.

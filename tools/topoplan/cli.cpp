@@ -4,10 +4,14 @@
 
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <map>
+
+#include "topoplan/core/decimal.h"
 
 namespace tp::cli {
 namespace {
@@ -42,20 +46,30 @@ Args::Args(const std::vector<std::string>& args, const std::vector<std::string>&
         key = key.substr(0, eq);
       } else if (!is_flag) {
         if (i + 1 >= args.size()) {
-          error_ = "option --" + key + " needs a value";
+          note_error("option --" + key + " needs a value");
           continue;
         }
         value = args[++i];
       } else {
         value = "1";
       }
-      options_.emplace_back(key, value);
+      add_option(key, value);
     } else if (a == "-o" && i + 1 < args.size()) {
-      options_.emplace_back("output", args[++i]);
+      add_option("output", args[++i]);
     } else {
       positionals_.push_back(a);
     }
   }
+}
+
+// an option given twice is an error: which of the two was meant is a guess
+void Args::add_option(const std::string& key, const std::string& value) {
+  if (has(key)) note_error("option --" + key + (key == "output" ? " (-o)" : "") + " is given more than once");
+  options_.emplace_back(key, value);
+}
+
+void Args::note_error(const std::string& message) {
+  if (error_.empty()) error_ = message;  // the first problem is the one reported
 }
 
 bool Args::has(const std::string& key) const {
@@ -73,22 +87,38 @@ std::string Args::get(const std::string& key, const std::string& fallback) const
 int64_t Args::get_int(const std::string& key, int64_t fallback) {
   if (!has(key)) return fallback;
   const std::string v = get(key);
-  char* end = nullptr;
-  const long long x = std::strtoll(v.c_str(), &end, 10);
-  if (v.empty() || end == nullptr || *end != '\0') {
-    error_ = "option --" + key + " expects an integer, got '" + v + "'";
+  int64_t x = 0;
+  if (!parse_int64(v, &x)) {
+    const std::string magnitude = v.empty() || v[0] != '-' ? v : v.substr(1);
+    const bool digits = !magnitude.empty() && magnitude.find_first_not_of("0123456789") == std::string::npos;
+    note_error("option --" + key + (digits ? " is out of range (a 64-bit integer), got '" : " expects an integer, got '") +
+               v + "'");
     return fallback;
   }
   return x;
+}
+
+int Args::get_int32(const std::string& key, int fallback) {
+  const int64_t x = get_int(key, fallback);
+  if (x < INT32_MIN || x > INT32_MAX) {
+    note_error("option --" + key + " is out of range (a 32-bit integer), got '" + get(key) + "'");
+    return fallback;
+  }
+  return int(x);
 }
 
 double Args::get_double(const std::string& key, double fallback) {
   if (!has(key)) return fallback;
   const std::string v = get(key);
   char* end = nullptr;
+  errno = 0;
   const double x = std::strtod(v.c_str(), &end);
   if (v.empty() || end == nullptr || *end != '\0') {
-    error_ = "option --" + key + " expects a number, got '" + v + "'";
+    note_error("option --" + key + " expects a number, got '" + v + "'");
+    return fallback;
+  }
+  if (errno == ERANGE && std::isinf(x)) {
+    note_error("option --" + key + " is out of range (a double), got '" + v + "'");
     return fallback;
   }
   return x;

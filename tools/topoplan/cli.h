@@ -20,6 +20,9 @@ struct Registration {
 };
 
 // Minimal flag parser shared by all commands: --key value, --key=value, --flag, positionals.
+// An option given twice, a missing value, and a number that is malformed or out of range
+// (integers are 64-bit, parsed strictly: core/decimal.h) are usage errors: error() holds the
+// first, and every command checks ok() before it does anything.
 class Args {
  public:
   // `flags` lists the options that take no value (e.g. {"json", "help"}).
@@ -29,6 +32,7 @@ class Args {
   std::string get(const std::string& key, const std::string& fallback = "") const;
   // Numeric getters; a malformed number sets error().
   int64_t get_int(const std::string& key, int64_t fallback);
+  int get_int32(const std::string& key, int fallback);  // an int option: out of int's range is an error
   double get_double(const std::string& key, double fallback);
   const std::vector<std::string>& positionals() const { return positionals_; }
   // Options given but not in `known` (each reported once); usage errors accumulate here.
@@ -37,6 +41,9 @@ class Args {
   bool ok() const { return error_.empty(); }
 
  private:
+  void add_option(const std::string& key, const std::string& value);
+  void note_error(const std::string& message);
+
   std::vector<std::pair<std::string, std::string>> options_;
   std::vector<std::string> positionals_;
   std::string error_;

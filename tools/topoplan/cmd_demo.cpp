@@ -109,18 +109,18 @@ int run_demo(const std::vector<std::string>& args) {
   const uint64_t seed = uint64_t(a.get_int("seed", 1));
   const std::vector<std::string> floorplans = split_list(a.get("floorplan"));
   source.m_per_px = float(a.get_double("m-per-px", source.m_per_px));
-  const int worlds = int(a.get_int("worlds", floorplans.empty() ? 1 : int64_t(floorplans.size())));
-  es.count = int(a.get_int("episodes", 10));
-  es.min_hops = int(a.get_int("min-hops", es.min_hops));
+  const int worlds = a.get_int32("worlds", floorplans.empty() ? 1 : int(floorplans.size()));
+  es.count = a.get_int32("episodes", 10);
+  es.min_hops = a.get_int32("min-hops", es.min_hops);
   es.min_geodesic = float(a.get_double("min-geodesic", es.min_geodesic));
-  mo.capacity = int(a.get_int("nodes", mo.capacity));
-  mo.steps = int(a.get_int("explore-steps", mo.steps));
+  mo.capacity = a.get_int32("nodes", mo.capacity);
+  mo.steps = a.get_int32("explore-steps", mo.steps);
   mo.noise = float(a.get_double("noise", mo.noise));
   NavigatorOptions& nav = no.navigator;
   nav.plan.lambda = float(a.get_double("lambda", nav.plan.lambda));
   nav.plan.threshold = float(a.get_double("threshold", nav.plan.threshold));
-  nav.replan_steps = int(a.get_int("replan-steps", nav.replan_steps));
-  nav.max_steps = int(a.get_int("max-steps", nav.max_steps));
+  nav.replan_steps = a.get_int32("replan-steps", nav.replan_steps);
+  nav.max_steps = a.get_int32("max-steps", nav.max_steps);
   nav.keep_waypoint = !a.has("paper-replan");
   LoopFallback fallback = LoopFallback::None;
   if (!parse_loop_fallback(a.get("fallback", "none").c_str(), &fallback))

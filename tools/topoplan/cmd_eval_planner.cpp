@@ -134,11 +134,11 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   const std::string split = args.get("split", "test"), vsplit = args.get("val-split", "val");
   const std::string plans_out = args.get("plans-out"), fallback = args.get("fallback", "none");
   Eval ev;
-  ev.resamples = int(args.get_int("resamples", 1000));
-  ev.threads = int(args.get_int("threads", 2));
+  ev.resamples = args.get_int32("resamples", 1000);
+  ev.threads = args.get_int32("threads", 2);
   ev.seed = uint64_t(args.get_int("seed", 1));
   ev.keep_plans = !plans_out.empty();
-  const int max_graphs = int(args.get_int("max-graphs", -1));
+  const int max_graphs = args.get_int32("max-graphs", -1);
   const std::vector<double> taus = parse_list(args.get("thresholds", "0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9"));
   const std::vector<double> lambdas = parse_list(args.get("lambdas", "0.05,0.1,0.25,0.5,1,2,4,8,16,32,64"));
   Method fb;

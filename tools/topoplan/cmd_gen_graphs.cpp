@@ -42,16 +42,16 @@ int run_gen_graphs(const std::vector<std::string>& argv) {
   const std::string out = args.get("out");
   if (out.empty()) return tp::cli::usage_error(cmd, "--out DIR is required");
   SynthConfig sc;
-  const int counts[3] = {int(args.get_int("train", 4000)), int(args.get_int("val", 200)),
-                         int(args.get_int("test", 500))};
+  const int counts[3] = {args.get_int32("train", 4000), args.get_int32("val", 200),
+                         args.get_int32("test", 500)};
   const uint64_t seed = uint64_t(args.get_int("seed", 1));
-  sc.n_min = int(args.get_int("n-min", sc.n_min));
-  sc.n_max = int(args.get_int("n-max", sc.n_max));
+  sc.n_min = args.get_int32("n-min", sc.n_min);
+  sc.n_max = args.get_int32("n-max", sc.n_max);
   sc.max_range = float(args.get_double("range", sc.max_range));
-  sc.long_walls = int(args.get_int("walls", sc.long_walls));
-  sc.stubs = int(args.get_int("stubs", sc.stubs));
+  sc.long_walls = args.get_int32("walls", sc.long_walls);
+  sc.stubs = args.get_int32("stubs", sc.stubs);
   sc.noise = float(args.get_double("noise", sc.noise));
-  const int examples = int(args.get_int("json-examples", 3));
+  const int examples = args.get_int32("json-examples", 3);
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
   if (sc.n_min < 2 || sc.n_max > 32 || sc.n_min > sc.n_max)
     return tp::cli::usage_error(cmd, "need 2 <= --n-min <= --n-max <= 32");

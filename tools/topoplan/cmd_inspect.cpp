@@ -13,6 +13,7 @@ namespace {
 int run_inspect(const std::vector<std::string>& argv) {
   Args args(argv, {"json", "help"});
   for (const auto& u : args.unknown({"json", "help"})) return usage_error("inspect", "unknown option --" + u);
+  if (!args.ok()) return usage_error("inspect", args.error());
   if (args.has("help") || args.positionals().size() != 1) {
     std::printf("usage: topoplan inspect F.tpw [--json]\n  prints the header, hyper-parameters and tensor table,\n"
                 "  and whether the tensors match the model kind\n");

@@ -38,15 +38,15 @@ bool parse_size(const std::string& s, int* w, int* h) {
 }
 
 int run_bench(Args& a) {
-  const int threads = int(a.get_int("threads", 1));
-  const int envs = int(a.get_int("envs", 0));
+  const int threads = a.get_int32("threads", 1);
+  const int envs = a.get_int32("envs", 0);
   const double seconds = a.get_double("seconds", 3.0);
   const bool json = a.has("json");
   if (!a.ok()) return usage_error("sim", a.error());
   if (threads < 1 || threads > 64) return usage_error("sim", "--threads must be in 1..64");
   if (!(seconds > 0.1 && seconds < 600)) return usage_error("sim", "--seconds must be in (0.1, 600)");
   sim::EnvConfig cfg;
-  cfg.episodes_per_world = int(a.get_int("episodes-per-world", 0));  // fixed world: render + step only
+  cfg.episodes_per_world = a.get_int32("episodes-per-world", 0);  // fixed world: render + step only
   if (!a.ok()) return usage_error("sim", a.error());
   sim::ThroughputOptions o;
   o.env = cfg;
@@ -124,15 +124,15 @@ int run_sim(const std::vector<std::string>& args) {
   else if (task == "imagegoal") cfg.task = sim::Task::kImageGoal;
   else if (task == "explore") cfg.task = sim::Task::kExploration;
   else return usage_error("sim", "--task must be pointgoal, imagegoal or explore");
-  cfg.apartment.min_rooms = int(a.get_int("rooms-min", cfg.apartment.min_rooms));
-  cfg.apartment.max_rooms = int(a.get_int("rooms-max", cfg.apartment.max_rooms));
+  cfg.apartment.min_rooms = a.get_int32("rooms-min", cfg.apartment.min_rooms);
+  cfg.apartment.max_rooms = a.get_int32("rooms-max", cfg.apartment.max_rooms);
   cfg.apartment.min_size = float(a.get_double("size-min", cfg.apartment.min_size));
   cfg.apartment.max_size = float(a.get_double("size-max", cfg.apartment.max_size));
   cfg.apartment.clutter = float(a.get_double("clutter", cfg.apartment.clutter));
-  cfg.max_steps = int(a.get_int("max-steps", 500));
+  cfg.max_steps = a.get_int32("max-steps", 500);
   cfg.episodes_per_world = 0;  // all episodes in the one world that is drawn
   if (a.has("noise")) cfg.noise = sim::ActuationNoise{0.1f, 1.0f, 2.0f};
-  const int episodes = int(a.get_int("episodes", 3));
+  const int episodes = a.get_int32("episodes", 3);
   const std::string agent = a.get("agent", "random");
   const std::string script = a.get("actions");
   const std::string out = a.get("out");

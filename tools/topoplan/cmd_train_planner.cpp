@@ -65,7 +65,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--json]\n"
         "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
         "loss.png, val.png, best.tpw (model selection on val PAcc_2), last.tpw and run.json.\n"
-        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
+        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly (with the same\n"
+        "options and --threads) from checkpoint.safetensors, or from checkpoint.prev.safetensors (the one\n"
+        "before) when the newest is damaged; without a checkpoint it starts from the beginning.\n"
         "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
         "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n");
     return 0;
@@ -84,14 +86,14 @@ int run_train_planner(const std::vector<std::string>& argv) {
   else if (agg == "sum") o.config.aggregation = tp::Aggregation::Sum;
   else if (agg == "mean") o.config.aggregation = tp::Aggregation::Mean;
   else return tp::cli::usage_error(cmd, "--aggregation gru|sum|mean");
-  o.epochs = int(args.get_int("epochs", 500));
-  o.batch = int(args.get_int("batch", 32));
+  o.epochs = args.get_int32("epochs", 500);
+  o.batch = args.get_int32("batch", 32);
   o.adam.lr = float(args.get_double("lr", 1e-3));
   o.lr.base = o.adam.lr;
   o.adam.weight_decay = float(args.get_double("wd", 1e-4));
   o.adam.amsgrad = args.get_int("amsgrad", 0) != 0;
   o.clip = float(args.get_double("clip", 2.0));
-  o.lr.step_size = int(args.get_int("lr-step", 120));
+  o.lr.step_size = args.get_int32("lr-step", 120);
   o.lr.gamma = float(args.get_double("lr-gamma", 0.1));
   o.moddrop_taper_fraction = float(args.get_double("taper", 0.5));
   const std::string node_weights = args.get("node-weights", "hop");
@@ -113,13 +115,13 @@ int run_train_planner(const std::vector<std::string>& argv) {
                    "topoplan train-planner: no native bf16 products here (needs oneDNN and AMX or AVX512-BF16): "
                    "bf16 is emulated (same rounding, fp32 products, slower)\n");
   }
-  o.threads = int(args.get_int("threads", 2));
+  o.threads = args.get_int32("threads", 2);
   o.seed = uint64_t(args.get_int("seed", 1));
-  o.checkpoint_every_steps = int(args.get_int("checkpoint-every", 200));
-  const int max_train = int(args.get_int("max-train", -1)), max_val = int(args.get_int("max-val", -1));
+  o.checkpoint_every_steps = args.get_int32("checkpoint-every", 200);
+  const int max_train = args.get_int32("max-train", -1), max_val = args.get_int32("max-val", -1);
   const double limit_min = args.get_double("time-limit-min", 0.0);
-  const int steps = int(args.get_int("steps", o.config.steps));
-  const int width = int(args.get_int("width", 0));
+  const int steps = args.get_int32("steps", o.config.steps);
+  const int width = args.get_int32("width", 0);
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
   if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || steps < 1 || width < 0 ||
       !(o.weight_clip > 0))
@@ -146,6 +148,10 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (o.config.use_visual) o.config.K = train[0].graph.feature_dim;
 
   if (tp::data::make_directories(out, &load_error) != TP_OK) return tp::cli::failure(cmd, load_error.text);
+  // what a killed run left half written (its files are replaced whole, core/file_io.h)
+  if (const int stale = tp::remove_stale_temporaries(out))
+    std::fprintf(stderr, "topoplan train-planner: removed %d temporary file(s) a killed run left in %s\n", stale,
+                 out.c_str());
   o.checkpoint_path = out + "/checkpoint.safetensors";
   const double t0 = tp::cli::now_seconds();
   if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
@@ -154,9 +160,18 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const std::string metrics_path = out + "/metrics.jsonl";
   std::vector<nlohmann::json> rows;
   double prior_wall = 0.0;
-  if (args.has("resume") && std::filesystem::exists(o.checkpoint_path)) {
+  const bool have_checkpoint = std::filesystem::exists(o.checkpoint_path) ||
+                               std::filesystem::exists(previous_checkpoint_path(o.checkpoint_path));
+  if (args.has("resume") && !have_checkpoint)
+    std::fprintf(stderr, "topoplan train-planner: --resume: no checkpoint in %s, starting from the beginning\n",
+                 out.c_str());
+  if (args.has("resume") && have_checkpoint) {
     tp::ErrorDetail d;
-    if (trainer.resume(o.checkpoint_path, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+    std::string used, skipped;
+    if (trainer.resume_latest(o.checkpoint_path, &used, &skipped, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+    if (!skipped.empty())
+      std::fprintf(stderr, "topoplan train-planner: %s\ntopoplan train-planner: resuming from the previous checkpoint %s\n",
+                   skipped.c_str(), used.c_str());
     // keep the log lines of completed epochs only
     std::ifstream in(metrics_path);
     std::string line;
