@@ -15,6 +15,8 @@ option(TOPOPLAN_BUILD_OFFLINE "Build the simulator, visualisation and trainer (n
 option(TOPOPLAN_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(TOPOPLAN_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(TOPOPLAN_SANITIZE "Build with address + undefined sanitizers" OFF)
+option(TOPOPLAN_FUZZ "Build the libFuzzer targets (clang; everything gets -fsanitize=fuzzer-no-link)" OFF)
+option(TOPOPLAN_TSAN "Build with the thread sanitizer (not with TOPOPLAN_SANITIZE)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -50,6 +52,19 @@ if(TOPOPLAN_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+if(TOPOPLAN_TSAN)
+  if(TOPOPLAN_SANITIZE)
+    message(FATAL_ERROR "TOPOPLAN_TSAN and TOPOPLAN_SANITIZE exclude each other")
+  endif()
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+endif()
+if(TOPOPLAN_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TOPOPLAN_FUZZ needs clang (libFuzzer): -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
@@ -76,12 +91,37 @@ endif()
 target_include_directories(topoplan_runtime PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/capi>
+  $<INSTALL_INTERFACE:include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(topoplan_runtime PUBLIC Eigen3::Eigen Threads::Threads)
 # Eigen keeps a product's packing buffers on the stack up to this size instead of the heap: its
 # blocking sizes follow the CPU's caches, and with SSE-only kernels (the embedded preset's baseline
 # x86-64) a policy conv's buffers pass the default 128 KB, which made every step allocate
 target_compile_definitions(topoplan_runtime PUBLIC EIGEN_DONT_PARALLELIZE EIGEN_STACK_ALLOCATION_LIMIT=1048576)
+
+# ---- the installable runtime (README "Using the library"): libtopoplan.a (C and C++ API) and
+# libtopoplan.so (the C API: only tp_* symbols, tools/cmake/topoplan.map), one version ---------
+# 0.x minors change the ABI: the SONAME carries major.minor until 1.0, then the major alone
+if(PROJECT_VERSION_MAJOR EQUAL 0)
+  set(TOPOPLAN_SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+else()
+  set(TOPOPLAN_SOVERSION ${PROJECT_VERSION_MAJOR})
+endif()
+set_target_properties(topoplan_runtime PROPERTIES OUTPUT_NAME topoplan EXPORT_NAME topoplan_static)
+# (every object comes from the runtime's archive; CMake wants a source of the target's own)
+file(CONFIGURE OUTPUT ${CMAKE_BINARY_DIR}/topoplan_shared.c CONTENT "/* libtopoplan.so: the runtime's archive, whole */\n")
+add_library(topoplan_shared SHARED ${CMAKE_BINARY_DIR}/topoplan_shared.c)
+target_link_libraries(topoplan_shared PRIVATE $<LINK_LIBRARY:WHOLE_ARCHIVE,topoplan_runtime>)
+target_include_directories(topoplan_shared INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/capi> $<INSTALL_INTERFACE:include>)
+target_link_options(topoplan_shared PRIVATE -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/tools/cmake/topoplan.map)
+if(NOT TOPOPLAN_SANITIZE AND NOT TOPOPLAN_TSAN AND NOT TOPOPLAN_FUZZ)
+  target_link_options(topoplan_shared PRIVATE -Wl,--no-undefined)  # (sanitizer runtimes come with the program)
+endif()
+set_target_properties(topoplan_shared PROPERTIES OUTPUT_NAME topoplan EXPORT_NAME topoplan
+  VERSION ${PROJECT_VERSION} SOVERSION ${TOPOPLAN_SOVERSION}
+  LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/cmake/topoplan.map)
+include(tools/cmake/install.cmake)
 
 # ---- offline side: data (JSON, graph sets), sim (urdfdom, libpng), viz (OpenCV), train ---------
 if(TOPOPLAN_BUILD_OFFLINE)
@@ -151,6 +191,9 @@ target_link_libraries(plan_cpp PRIVATE topoplan_runtime)
 if(TOPOPLAN_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(TOPOPLAN_FUZZ AND TOPOPLAN_BUILD_OFFLINE)
+  add_subdirectory(tests/fuzz)
 endif()
 if(TOPOPLAN_BUILD_BENCH)
   find_package(benchmark QUIET)

@@ -472,7 +472,7 @@ tp_status plan_request(tp_map* map, tp_state* state, const tp_plan_request* r, i
 
 }  // namespace
 
-tp_status plan_next_waypoint(tp_map* map, tp_state* state, const tp_plan_request* request, tp_waypoint* out) {
+tp_status tp_plan_next_waypoint(tp_map* map, tp_state* state, const tp_plan_request* request, tp_waypoint* out) {
   if (map == nullptr) return TP_ERR_NULL_ARGUMENT;
   if (request == nullptr || out == nullptr)
     return tp::fail(&map->detail, TP_ERR_NULL_ARGUMENT, "request and output are required");

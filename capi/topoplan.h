@@ -16,19 +16,37 @@
  *
  * Errors
  *   Every function that can fail returns a tp_status (TP_OK = 0). tp_status_string(code) is a
- *   static message; tp_state_errmsg / tp_map_errmsg give the detail of the last failure on that
- *   handle (valid until the next failing call on the handle). Models are immutable and shared,
- *   so model loading writes its detail into a caller buffer instead. A failing call changes no
- *   state. Functions on a NULL handle return TP_ERR_NULL_ARGUMENT.
+ *   static message for any int (values that are no code give "unknown status code").
+ *   tp_state_errmsg / tp_map_errmsg give the detail of the last failure on that handle: "" (the
+ *   empty string) before any failure, unchanged by successful calls, overwritten by the next
+ *   failure. The planning calls (tp_plan_next_waypoint, tp_planner_plan) and
+ *   tp_map_insert_linked put their detail on the map, the link and policy calls on their state.
+ *   Models are immutable and shared, so model loading writes its detail into a caller buffer.
+ *   A failing call changes no state, with one exception: a function that creates an object
+ *   (tp_model_load_*, tp_state_create*, tp_map_create) sets *out to NULL when it fails, so a
+ *   caller never holds a stale handle. Functions on a NULL handle return TP_ERR_NULL_ARGUMENT;
+ *   the getters that return a value instead (tp_map_size, tp_map_capacity, tp_map_feature_dim,
+ *   tp_model_state_bytes, tp_state_network_passes) return 0 for NULL, tp_model_get_kind returns
+ *   TP_MODEL_PLANNER, and the *_errmsg functions return "map is NULL" / "state is NULL".
+ *   Enum arguments and fields are read as plain ints: a value outside its enum is refused with
+ *   TP_ERR_INVALID_ARGUMENT.
+ *
+ * Units and frames
+ *   Positions (x, y) are metres in the map's world frame, any origin; headings are radians,
+ *   counter-clockwise from the +x axis (the simulator's yaw). The planner reads positions only
+ *   (through the distances D); headings matter to the link classifier (relative poses) and to
+ *   the caller's controller. Nodes so far apart that their distance overflows a float (about
+ *   1.8e19 m) make planning fail with TP_ERR_NOT_FINITE.
  *
  * Memory
  *   Allocation happens only in *_load_*, *_create* and tp_map_create (a state runs one warm-up
- *   pass there). plan_next_waypoint(), tp_planner_plan(), tp_policy_step(), tp_link_* and the
- *   map calls never allocate with TP_BACKEND_EIGEN, nor with TP_BACKEND_DNNL on a CPU with
- *   AVX-512, where the host backend runs every product of these calls with its own kernels
- *   (fused GRU step, packed GEMM). On a host backend without AVX-512 the products go to oneDNN,
+ *   pass there). tp_plan_next_waypoint(), tp_planner_plan(), tp_policy_step(), tp_link_* and the
+ *   map calls never allocate, with one exception: TP_BACKEND_DNNL (also what TP_BACKEND_DEFAULT
+ *   picks when oneDNN is built in) on a CPU without AVX-512, where the products go to oneDNN,
  *   which allocates and frees small argument maps inside each primitive execution (nothing is
- *   retained between calls); hard real-time users on such CPUs should choose the Eigen backend.
+ *   retained between calls). With TP_BACKEND_EIGEN, or TP_BACKEND_DNNL on a CPU with AVX-512
+ *   (the host backend's own kernels: fused GRU step, packed GEMM), they never allocate; hard
+ *   real-time users on CPUs without AVX-512 should choose the Eigen backend.
  *
  * Ownership and nullability are documented per function: "borrowed" pointers are read during
  * the call only unless said otherwise.
@@ -106,6 +124,15 @@ const char* tp_status_string(tp_status status);
 /* The version of the library actually linked (compare with TOPOPLAN_VERSION_NUMBER). */
 int tp_version_number(void);
 const char* tp_version_string(void);
+/* Nonzero when the library this program runs with can serve a program compiled against this
+ * header: the same major version and, before 1.0, the same minor (0.x minors change the ABI, and
+ * the shared library's SONAME, libtopoplan.so.0.2, says so; patches never do). Call it once at
+ * start-up, before loading a model: the examples refuse to run when it is 0. */
+static inline int tp_version_compatible(void) {
+  const int linked = tp_version_number();
+  return linked / 1000000 == TOPOPLAN_VERSION_MAJOR &&
+         (TOPOPLAN_VERSION_MAJOR > 0 || linked / 1000 % 1000 == TOPOPLAN_VERSION_MINOR);
+}
 
 /* ---- handles ------------------------------------------------------------------------------ */
 typedef struct tp_model tp_model;
@@ -125,15 +152,19 @@ typedef enum tp_backend {
 } tp_backend;
 
 /* ---- models ------------------------------------------------------------------------------- */
-/* Loads a .tpw file by mapping it read-only (zero-copy). *out receives a new model on TP_OK,
- * is set to NULL otherwise; `detail` (nullable, capacity `detail_size`) receives the reason. */
+/* Loads a .tpw file (docs/tpw-format.md) by mapping it read-only (zero-copy). *out receives a new
+ * model on TP_OK and is set to NULL otherwise. `detail` (nullable, capacity `detail_size`)
+ * receives the reason of a failure (not for TP_ERR_NULL_ARGUMENT or TP_ERR_OUT_OF_MEMORY: left as
+ * it was); it is not written on success. Every way a file can be wrong has its own status
+ * (TP_ERR_FILE_TRUNCATED ... TP_ERR_BAD_QUANTIZATION). */
 tp_status tp_model_load_file(const char* path, tp_model** out, char* detail, size_t detail_size);
-/* Loads from memory without copying: `data` (64-byte aligned, e.g. in flash) is borrowed for the
- * model's whole life. */
+/* Loads from memory without copying: `data` (64-byte aligned, e.g. in flash; else
+ * TP_ERR_MISALIGNED) is borrowed for the model's whole life. */
 tp_status tp_model_load_buffer(const void* data, size_t size, tp_model** out, char* detail,
                                size_t detail_size);
 /* NULL is accepted and ignored. */
 void tp_model_free(tp_model* model);
+/* The model's kind; TP_MODEL_PLANNER for NULL. */
 tp_model_kind tp_model_get_kind(const tp_model* model);
 /* Reads an integer hyper-parameter from the weight file header (e.g. "N", "K", "steps"). */
 tp_status tp_model_hparam(const tp_model* model, const char* key, int64_t* value);
@@ -143,36 +174,59 @@ tp_status tp_model_hparam(const tp_model* model, const char* key, int64_t* value
 size_t tp_model_state_bytes(const tp_model* model);
 
 /* ---- per-thread state --------------------------------------------------------------------- */
-/* Allocates a state for `model` (which must outlive it). threads >= 1. */
+/* Allocates a state for `model` (which must outlive it). threads in [1, 64] (else
+ * TP_ERR_INVALID_ARGUMENT): a planner state with threads > 1 starts threads - 1 worker threads
+ * of its own (at most N - 1), which split each network pass by node rows and are joined by
+ * tp_state_free; link and policy states run on the calling thread whatever `threads` says.
+ * backend: TP_ERR_INVALID_ARGUMENT for a value that is not a tp_backend, TP_ERR_UNSUPPORTED for
+ * TP_BACKEND_DNNL in a build without oneDNN. *out is NULL on failure. */
 tp_status tp_state_create(const tp_model* model, tp_backend backend, int threads, tp_state** out);
-/* Uses caller memory `memory` (64-byte aligned, >= tp_model_state_bytes(model) bytes) for every
- * buffer that grows with the model. Still allocated here, once: the handle itself (a few hundred
- * bytes), and on TP_BACKEND_DNNL the backend's objects (oneDNN primitives); the warm-up pass
- * also allocates and frees temporaries. One thread (threads = 1). */
+/* Uses caller memory `memory` (64-byte aligned, else TP_ERR_MISALIGNED; >= tp_model_state_bytes(
+ * model) bytes, else TP_ERR_BUFFER_TOO_SMALL) for every buffer that grows with the model; the
+ * memory is borrowed and must outlive the state (and not be used for anything else meanwhile).
+ * Still allocated here, once: the handle itself (a few hundred bytes), and on TP_BACKEND_DNNL
+ * the backend's objects (oneDNN primitives); the warm-up pass also allocates and frees
+ * temporaries. One thread (threads = 1). */
 tp_status tp_state_create_in(const tp_model* model, tp_backend backend, void* memory, size_t bytes,
                              tp_state** out);
+/* NULL is accepted and ignored. */
 void tp_state_free(tp_state* state);
+/* The last failure's detail on this state ("" before any; "state is NULL" for NULL). */
 const char* tp_state_errmsg(const tp_state* state);
 /* Number of network passes this state has run (a planner state counts forward passes; the
  * plan cache makes repeated queries on an unchanged map and target cost none). */
 int64_t tp_state_network_passes(const tp_state* state);
 
 /* ---- topological map ---------------------------------------------------------------------- */
-/* capacity: max nodes (a planner's N); feature_dim: K (0 = no features); sigma: eq. 7 kernel
- * width in metres (> 0). */
+/* capacity: the most nodes the map holds, in [1, 4096]; feature_dim: K, in [0, 65536] (0 = no
+ * features); sigma: eq. 7 kernel width in metres (finite, > 0); else TP_ERR_INVALID_ARGUMENT.
+ * All the map's memory is allocated here. The capacity need not equal a planner's N: a map of
+ * capacity N fills up exactly when the planner is full, which is the usual choice. With a larger
+ * capacity, neural planning fails with TP_ERR_CAPACITY once the map holds more than N nodes
+ * (symbolic planners take any size); a planner with use_visual = 1 needs feature_dim = its K
+ * (else TP_ERR_SIZE_MISMATCH when planning). */
 tp_status tp_map_create(int capacity, int feature_dim, float sigma, tp_map** out);
+/* NULL is accepted and ignored. */
 void tp_map_free(tp_map* map);
+/* The last failure's detail on this map ("" before any; "map is NULL" for NULL). */
 const char* tp_map_errmsg(const tp_map* map);
+/* 0 for NULL. */
 int tp_map_size(const tp_map* map);
 int tp_map_capacity(const tp_map* map);
 int tp_map_feature_dim(const tp_map* map);
 
-/* Adds a node at (x, y, heading). `feature` (feature_dim floats) may be NULL iff feature_dim is
- * 0. `probs_to[j]` = E[new][j], `probs_from[j]` = E[j][new] for the tp_map_size() existing nodes
- * (nullable: zeros). When full, the most redundant node (eq. 7) is replaced; *slot (nullable)
- * receives the slot used, or -1 if the new node was the most redundant and was dropped.
- * Note that when a node is replaced, probs_to/probs_from are indexed by the slots before the
- * call, and the replaced slot's entry is ignored. */
+/* Adds a node at (x, y, heading) (metres, radians: see "Units and frames"). `feature`
+ * (feature_dim floats) may be NULL iff feature_dim is 0. `probs_to[j]` = E[new][j],
+ * `probs_from[j]` = E[j][new] for the tp_map_size() existing nodes (nullable: zeros); E[new][new]
+ * is set to 1. Below capacity the node takes slot tp_map_size(). When full, the most redundant
+ * node (eq. 7: the largest summed Gaussian kernel to all nodes, the new one included) is
+ * replaced in place; *slot (nullable) receives the slot used, or -1 if the new node was the
+ * most redundant and was dropped. Slot ids never move, but a replaced slot is a new place: a
+ * node id kept from before (a stored target_node) then names the new node, so a caller that
+ * stores ids checks *slot after each insert into a full map. When a node is replaced,
+ * probs_to/probs_from are indexed by the slots before the call, and the replaced slot's entry
+ * is ignored. Errors (nothing changes): TP_ERR_NOT_FINITE, TP_ERR_NULL_ARGUMENT,
+ * TP_ERR_PROBABILITY_RANGE. */
 tp_status tp_map_insert(tp_map* map, float x, float y, float heading, const float* feature,
                         const float* probs_to, const float* probs_from, int* slot);
 /* Adds a node whose E entries come from a link-classifier model run on the stored features
@@ -224,12 +278,14 @@ typedef struct tp_plan_request {
   float threshold; /* TP_PLANNER_THRESHOLD and TP_FALLBACK_THRESHOLD, in [0, 1] */
   float lambda;    /* TP_PLANNER_CUSTOM_COST, TP_PLANNER_BELLMAN_FORD and their fallbacks, >= 0 */
   int sample;      /* neural only: 0 = argmax of A (deterministic); 1 = sample A with seed */
-  uint64_t seed;
+  uint64_t seed;   /* the draw of sample = 1 (and of TP_FALLBACK_SAMPLE) */
   tp_fallback fallback; /* since 0.2.0 */
 } tp_plan_request;
 
-/* A request with defaults: neural, current node 0, target node 0, threshold 0.5, lambda 1,
- * fallback none. Start from it, so that fields added in later versions get their defaults. */
+/* A request with every field's default: planner TP_PLANNER_NEURAL, current_node 0, x = y = 0,
+ * target_node 0, target_features NULL, target_count 0, threshold 0.5, lambda 1, sample 0,
+ * seed 0, fallback TP_FALLBACK_NONE. Start from it, so that fields added in later versions get
+ * their defaults. */
 tp_plan_request tp_plan_request_default(void);
 
 typedef struct tp_waypoint {
@@ -237,8 +293,11 @@ typedef struct tp_waypoint {
   int target_node;  /* the node planned to (after target lookup) */
   int next_node;    /* next node to drive to (== target_node when already there) */
   float x, y;       /* its position */
-  float cost;       /* symbolic planners (and symbolic fallbacks): cost to target; neural:
-                       -log A[current][next] */
+  float cost;       /* what the planner that chose next_node minimises, summed to the target:
+                       TP_PLANNER_THRESHOLD: metres (D along the path); TP_PLANNER_CUSTOM_COST
+                       and TP_PLANNER_BELLMAN_FORD: D - lambda log E summed (metres, plus lambda
+                       times nats); neural: -log A[current][next], the nats of one step (0 at
+                       the target); a symbolic fallback's node carries that fallback's cost */
   int loop;         /* since 0.2.0: 1 when the neural planner's argmax chain from current_node
                        cycles without reaching target_node */
   tp_fallback fallback_used; /* since 0.2.0: what chose next_node instead of the planner
@@ -248,29 +307,43 @@ typedef struct tp_waypoint {
 /* The next waypoint toward the target. `state` is a planner state (TP_PLANNER_NEURAL) or NULL
  * (symbolic planners use the map's own planner). One network pass answers every node: the
  * result is cached in the state per (map, map version, target, request options), so a second
- * call with the same map and target does not rerun the network. Never allocates.
+ * call with the same map and target does not rerun the network; any map edit makes a new
+ * version. With sample = 1 the cache keeps the distribution A, and each call draws from it with
+ * Rng(seed): the same seed repeats the same node, another seed gives a new draw without a new
+ * pass. Allocates nothing (the exception: "Memory" above).
  * Inputs follow one rule for every caller (the command line, the navigator, the evaluator): the
  * planner sees no self-edges (E_ii is read as 0), and a planner file that reads ground-truth
  * adjacency only (a sanity-check model) is refused with TP_ERR_MODEL_INPUT: a map holds no
- * ground truth. */
-tp_status plan_next_waypoint(tp_map* map, tp_state* state, const tp_plan_request* request,
-                             tp_waypoint* out);
+ * ground truth. Errors: TP_ERR_EMPTY_MAP, TP_ERR_OUT_OF_RANGE (nodes), TP_ERR_INVALID_ARGUMENT
+ * (request fields), TP_ERR_CAPACITY (more nodes than the planner's N), TP_ERR_SIZE_MISMATCH
+ * (features), TP_ERR_WRONG_MODEL_KIND (not a planner state), TP_ERR_NO_PATH (a symbolic planner
+ * without a path, and no fallback that has one). Details on tp_map_errmsg. */
+tp_status tp_plan_next_waypoint(tp_map* map, tp_state* state, const tp_plan_request* request,
+                                tp_waypoint* out);
+/* The function's name before 0.2.1, kept as a macro: code written for it compiles unchanged, and
+ * the library exports only tp_* names. */
+#define plan_next_waypoint tp_plan_next_waypoint
 
 /* Every node's next node (-1 = none) and cost toward `request`'s target, as plan_next_waypoint
  * would decide them from that node (fallback applied; with sample = 1 one draw per node in index
- * order from Rng(seed)), and optionally the path from the current node along the decisions
- * without sampling (path_capacity entries; *path_length receives the count; TP_ERR_NO_PATH when
- * it loops or breaks before the target). Arrays hold tp_map_size() entries; nullable
- * individually. */
+ * order from Rng(seed); cost is INFINITY where next is -1), and optionally the path from the
+ * current node along the decisions without sampling (path_capacity entries, the current and the
+ * target node included; *path_length receives the count; TP_ERR_NO_PATH when it loops or breaks
+ * before the target; TP_ERR_BUFFER_TOO_SMALL when the path has more than path_capacity nodes,
+ * with *path_length 0 — tp_map_size() entries always suffice). next_hop and cost hold
+ * tp_map_size() entries; each array is nullable. */
 tp_status tp_planner_plan(tp_map* map, tp_state* state, const tp_plan_request* request,
                           int* next_hop, float* cost, int* path, int path_capacity,
                           int* path_length);
 
 /* ---- link classifier ---------------------------------------------------------------------- */
-/* Encodes one observation (channels x image x image floats, CHW, RGB in [0,1], depth in metres)
- * into feature_dim floats. */
+/* Encodes one observation into the model's K floats (the features tp_map_insert takes). The
+ * observation is channels x image x image floats (hyper-parameters "channels", "image"), CHW:
+ * for channels = 4, R, G, B in [0, 1] then depth in metres, the simulator's packing
+ * (Renderer::pack_observation). Allocates nothing (the exception: "Memory" above). */
 tp_status tp_link_encode(tp_state* link_state, const float* observation, float* feature);
-/* P(line of sight) between two places from their features and poses (x, y, heading). */
+/* P(line of sight) between two places from their features (K floats each) and poses
+ * (x, y, heading: metres and radians as for the map). */
 tp_status tp_link_probability(tp_state* link_state, const float* feature_i, const float* pose_i,
                               const float* feature_j, const float* pose_j, float* probability);
 
@@ -284,9 +357,13 @@ typedef enum tp_action {
 
 /* Clears the policy's recurrent state (start of an episode). */
 tp_status tp_policy_reset(tp_state* policy_state);
-/* One step: observation (CHW floats) and goal (goal_dim floats: [distance, cos, sin] of the
- * point-goal in the robot frame; NULL iff goal_dim = 0). Writes the greedy action and, if not
- * NULL, the 4 action logits and the value. Never allocates. */
+/* One step: observation (channels x image x image floats, CHW, as for tp_link_encode) and goal
+ * (goal_dim floats; NULL iff goal_dim = 0). With goal_dim = 3 the goal is [distance in metres,
+ * cos(bearing), sin(bearing)], the bearing of the goal seen from the robot, counter-clockwise
+ * from its heading (radians). Advances the recurrent state; writes the greedy action (the
+ * largest logit, lowest index on ties) and, if not NULL, the 4 action logits (in tp_action
+ * order) and the value. On failure the recurrent state is unchanged. Allocates nothing (the
+ * exception: "Memory" above). */
 tp_status tp_policy_step(tp_state* policy_state, const float* observation, const float* goal,
                          tp_action* action, float* logits, float* value);
 

@@ -32,6 +32,11 @@ int main(int argc, char** argv) {
     return 2;
   }
   printf("topoplan %s (C API, header %s)\n", tp_version_string(), TOPOPLAN_VERSION_STRING);
+  if (!tp_version_compatible()) {
+    fprintf(stderr, "the topoplan library %s cannot serve a program built against the %s header\n",
+            tp_version_string(), TOPOPLAN_VERSION_STRING);
+    return 1;
+  }
   if (example_graph_load(argv[1], &graph, error, sizeof error) != 0) {
     fprintf(stderr, "%s\n", error);
     return 1;

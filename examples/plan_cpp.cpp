@@ -23,6 +23,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s GRAPH.json SOURCE TARGET [PLANNER.tpw]\n", argv[0]);
     return 2;
   }
+  if (!tp_version_compatible()) {
+    std::fprintf(stderr, "the topoplan library %s cannot serve a program built against the %s header\n",
+                 tp_version_string(), TOPOPLAN_VERSION_STRING);
+    return 1;
+  }
   example_graph g;
   char error[256];
   if (example_graph_load(argv[1], &g, error, sizeof error) != 0) {

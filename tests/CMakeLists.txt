@@ -34,7 +34,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_compile_definitions(test_nav PRIVATE TOPOPLAN_NAV_WITH_SIM=1)
 endif()
 topoplan_test_suite(capi LIBS topoplan_runtime
-  SOURCES capi_c_helpers.c capi_test.cpp)
+  SOURCES capi_c_helpers.c capi_contract_test.cpp capi_test.cpp capi_threads_test.cpp)
 # the offline side: file formats, simulator, pictures, trainer and the command line end to end
 if(TOPOPLAN_BUILD_OFFLINE)
   topoplan_test_suite(dataio LIBS topoplan_data

@@ -14,6 +14,8 @@ packages=(
   libopencv-dev            # pictures, videos, training curves
   nlohmann-json3-dev       # graph files and .safetensors headers (offline side)
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks
+  clang libclang-rt-14-dev llvm-14  # the asan and tsan presets: sanitizer and libFuzzer runtimes, llvm-symbolizer
+  pkgconf                  # tools/check-install.sh builds the examples with pkg-config too
 )
 if [ "${1:-}" = "--list" ]; then
   printf '%s\n' "${packages[@]}"

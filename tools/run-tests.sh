@@ -1,11 +1,54 @@
 #!/usr/bin/env bash
-# Builds topoplan (Release, portable x86-64-v3 flags), checks that every package the build used
-# comes from the install list, and runs every test with ctest.
+# Everything CI runs (.ci/run calls this on a clean clone), in order:
+#   1. release build (portable x86-64-v3), the dependency check, every test (ctest)
+#   2. the install: headers, libtopoplan.a/.so, CMake package and pkg-config files, and the
+#      examples built against them out of tree (tools/check-install.sh)
+#   3. the `asan` preset (clang, ASan + UBSan): every test again, then a short run of each
+#      libFuzzer target on the repository's seeds (tools/fuzz.sh)
+#   4. the `tsan` preset (clang, ThreadSanitizer, runtime only): threads sharing models
+# Each stage prints its wall time. Builds are reused when the build directories exist.
 #   bash tools/run-tests.sh            from the repository root
+#   TOPOPLAN_FUZZ_SECONDS=60 ...       seconds per fuzz target (default 40)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+jobs=$(nproc)
+t_all=$(date +%s)
+stage() {  # NAME: prints the previous stage's time and starts a new one
+  local now
+  now=$(date +%s)
+  [ -n "${stage_name:-}" ] && echo "== ${stage_name}: $((now - stage_start)) s"
+  stage_name=$1
+  stage_start=$now
+  [ -n "$1" ] && echo "== $1"
+  return 0
+}
+
+stage "dependencies"
 bash tools/install-deps.sh
+
+stage "release: build, dependency check, tests"
 cmake --preset release
-cmake --build --preset release -j "$(nproc)"
+cmake --build --preset release -j "$jobs"
 bash tools/check-deps.sh build
-ctest --preset release -j "$(nproc)"
+ctest --preset release -j "$jobs"
+
+stage "install: package, examples built against it (CMake, pkg-config)"
+bash tools/check-install.sh build
+
+stage "asan (clang, ASan + UBSan): build, tests"
+cmake --preset asan
+cmake --build --preset asan -j "$jobs"
+bash tools/check-deps.sh build-asan
+ctest --preset asan -j "$jobs"
+
+stage "fuzz: a short run of each target"
+bash tools/fuzz.sh --build build-asan --seconds "${TOPOPLAN_FUZZ_SECONDS:-40}" --parallel "$jobs"
+
+stage "tsan (clang, ThreadSanitizer): threads sharing models"
+cmake --preset tsan
+cmake --build --preset tsan -j "$jobs" --target test_capi
+TSAN_OPTIONS=halt_on_error=1 TOPOPLAN_THREADS_ROUNDS=${TOPOPLAN_THREADS_ROUNDS:-1500} \
+  build-tsan/bin/test_capi --gtest_filter='CApiThreads.*'
+
+stage ""
+echo "== all stages passed in $(( $(date +%s) - t_all )) s"

@@ -124,21 +124,32 @@ Status world_from_cells(const std::vector<uint8_t>& kinds, int width, int height
   return TP_OK;
 }
 
-Status load_floorplan_png(const std::string& path, float m_per_px, uint64_t seed, World* out, ErrorDetail* detail) {
-  if (!(m_per_px >= 0.005f && m_per_px <= 1.0f))
-    return fail(detail, TP_ERR_INVALID_ARGUMENT, "floorplan: %g metres per pixel outside [0.005, 1]", double(m_per_px));
-  // no side beyond the 400 m the cell check below allows (with a margin: that check decides),
-  // and at most kPngMaxPixels, refused from the PNG header before any pixel is decoded
+namespace {
+
+// The pixel limits of a floor-plan PNG at `m_per_px`: no side beyond the 400 m the cell check of
+// world_from_image allows (with a margin: that check decides), at most kPngMaxPixels. Checked
+// from the PNG header before any pixel is decoded.
+PngLimits floorplan_png_limits(float m_per_px) {
   PngLimits limits;
   const double max_side = std::floor(400.01 / double(m_per_px));
   limits.max_width = limits.max_height = uint32_t(std::min(max_side, double(kPngMaxSide)));
-  Image8 img;
-  TP_RETURN_IF_ERROR(read_png(path, &img, detail, limits));
+  return limits;
+}
+
+Status check_m_per_px(float m_per_px, ErrorDetail* detail) {
+  if (!(m_per_px >= 0.005f && m_per_px <= 1.0f))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "floorplan: %g metres per pixel outside [0.005, 1]", double(m_per_px));
+  return TP_OK;
+}
+
+// A decoded occupancy image (the header's pixel meaning) as a world; `source` names it.
+Status world_from_image(const Image8& img, const char* source, float m_per_px, uint64_t seed, World* out,
+                        ErrorDetail* detail) {
   const float res = 0.1f;
   const float wm = float(img.width) * m_per_px, hm = float(img.height) * m_per_px;
   const int cw = std::max(1, int(std::ceil(wm / res - 1e-4f))), ch = std::max(1, int(std::ceil(hm / res - 1e-4f)));
   if (cw > 4000 || ch > 4000)
-    return fail(detail, TP_ERR_INVALID_ARGUMENT, "floorplan: %s is %gx%g m, larger than 400 m", path.c_str(), double(wm), double(hm));
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "floorplan: %s is %gx%g m, larger than 400 m", source, double(wm), double(hm));
   auto class_of = [&](int px, int py) -> uint8_t {
     const uint8_t* p = img.pixels.data() + (size_t(py) * size_t(img.width) + size_t(px)) * size_t(img.channels);
     int lum;
@@ -175,6 +186,23 @@ Status load_floorplan_png(const std::string& path, float m_per_px, uint64_t seed
       kinds[size_t(j) * size_t(cw) + size_t(i)] = any ? best : uint8_t(kWall);
     }
   return world_from_cells(kinds, cw, ch, res, 2.5f, seed, out, detail);
+}
+
+}  // namespace
+
+Status load_floorplan_png(const std::string& path, float m_per_px, uint64_t seed, World* out, ErrorDetail* detail) {
+  TP_RETURN_IF_ERROR(check_m_per_px(m_per_px, detail));
+  Image8 img;
+  TP_RETURN_IF_ERROR(read_png(path, &img, detail, floorplan_png_limits(m_per_px)));
+  return world_from_image(img, path.c_str(), m_per_px, seed, out, detail);
+}
+
+Status parse_floorplan_png(const uint8_t* data, std::size_t size, float m_per_px, uint64_t seed, World* out,
+                           ErrorDetail* detail) {
+  TP_RETURN_IF_ERROR(check_m_per_px(m_per_px, detail));
+  Image8 img;
+  TP_RETURN_IF_ERROR(decode_png(data, size, &img, detail, floorplan_png_limits(m_per_px)));
+  return world_from_image(img, "<png>", m_per_px, seed, out, detail);
 }
 
 Status parse_floorplan_text(const std::string& text, uint64_t seed, World* out, ErrorDetail* detail) {

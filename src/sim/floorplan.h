@@ -32,6 +32,9 @@ namespace tp::sim {
 // By extension: .png or .txt. `m_per_px` is used for PNGs only.
 Status load_floorplan(const std::string& path, float m_per_px, uint64_t seed, World* out, ErrorDetail* detail);
 Status load_floorplan_png(const std::string& path, float m_per_px, uint64_t seed, World* out, ErrorDetail* detail);
+// The same from a PNG's bytes in memory.
+Status parse_floorplan_png(const uint8_t* data, std::size_t size, float m_per_px, uint64_t seed, World* out,
+                           ErrorDetail* detail);
 Status parse_floorplan_text(const std::string& text, uint64_t seed, World* out, ErrorDetail* detail);
 
 // Builds a dressed world from a cell map (row 0 = south), kinds as CellKind. Used by both

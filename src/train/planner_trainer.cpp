@@ -424,7 +424,11 @@ Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* det
 Status PlannerTrainer::resume(const std::string& path, ErrorDetail* detail) {
   data::SafeTensorsFile f;
   TP_RETURN_IF_ERROR(read_checkpoint(path, &f, nullptr, detail));
-  const char* file = path.c_str();
+  return resume_from(f, path, detail);
+}
+
+Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::string& source, ErrorDetail* detail) {
+  const char* file = source.c_str();
   auto text = [&](const char* key, std::string* out) -> Status {
     const auto it = f.metadata.find(key);
     if (it == f.metadata.end()) return fail(detail, TP_ERR_PARSE, "checkpoint %s: metadata %s missing", file, key);

@@ -104,6 +104,9 @@ class PlannerTrainer {
   // seed, data set size, batch, thread count and precision must match the run that wrote it
   // (TP_ERR_STATE_MISMATCH); a damaged file is TP_ERR_BAD_CHECKSUM or TP_ERR_PARSE, named.
   Status resume(const std::string& path, ErrorDetail* detail);
+  // The checks and the load of resume() on a checkpoint already read (read_checkpoint: its
+  // checksum checked); `name` names it in messages.
+  Status resume_from(const data::SafeTensorsFile& file, const std::string& name, ErrorDetail* detail);
   // Resumes from the newest usable checkpoint of a run: `path`, or else the previous one
   // (previous_checkpoint_path) when `path` is missing or damaged (any refusal but
   // TP_ERR_STATE_MISMATCH, which the previous would share). *used (nullable) receives the file
