@@ -15,7 +15,9 @@ function(topoplan_test_suite module)
     TOPOPLAN_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     TOPOPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     TOPOPLAN_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-  gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module})
+  # a GTEST_SKIP is reported by ctest as skipped, not counted as passed
+  gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS ${module} SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endfunction()
 
 topoplan_test_suite(core LIBS topoplan_runtime

@@ -2,7 +2,8 @@
 # Everything CI runs (.ci/run calls this on a clean clone), in order:
 #   1. release build (portable x86-64-v3), the dependency check, every test (ctest)
 #   2. the install: headers, libtopoplan.a/.so, CMake package and pkg-config files, and the
-#      examples built against them out of tree (tools/check-install.sh)
+#      examples built against them out of tree (tools/check-install.sh); the commands README.md
+#      shows (tools/check-readme.sh)
 #   3. the `asan` preset (clang, ASan + UBSan): every test again, then a short run of each
 #      libFuzzer target on the repository's seeds (tools/fuzz.sh)
 #   4. the `tsan` preset (clang, ThreadSanitizer, runtime only): threads sharing models
@@ -32,8 +33,9 @@ cmake --build --preset release -j "$jobs"
 bash tools/check-deps.sh build
 ctest --preset release -j "$jobs"
 
-stage "install: package, examples built against it (CMake, pkg-config)"
+stage "install: package, examples built against it (CMake, pkg-config); the README's commands"
 bash tools/check-install.sh build
+bash tools/check-readme.sh build
 
 stage "asan (clang, ASan + UBSan): build, tests"
 cmake --preset asan

@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 
 #include "cli_helpers.h"
@@ -111,6 +112,23 @@ TEST(WeightsCli, ConvertRejectsTensorsThatDoNotMatchTheModel) {
   }
   std::remove(tpw.c_str());
   std::remove(st.c_str());
+}
+
+// docs/tpw-format.md lists the models' tables as `topoplan inspect --tables` prints them from the
+// code's one table: a change of a hyper-parameter, a range or a tensor fails here until the page
+// is regenerated (paste the command's output between the BEGIN and END lines).
+TEST(WeightsCli, TheFormatPageListsTheModelTablesOfTheCode) {
+  const auto r = run_topoplan("inspect --tables");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  EXPECT_NE(r.output.find("| `use_visual` | 0 … 1 |"), std::string::npos) << r.output;
+  std::ifstream in(source_path("docs/tpw-format.md"));
+  const std::string page((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string begin = "<!-- BEGIN topoplan inspect --tables -->\n", end = "<!-- END topoplan inspect --tables -->";
+  const std::size_t b = page.find(begin), e = page.find(end);
+  ASSERT_NE(b, std::string::npos);
+  ASSERT_NE(e, std::string::npos);
+  EXPECT_EQ(page.substr(b + begin.size(), e - b - begin.size()), r.output)
+      << "docs/tpw-format.md is out of date: run topoplan inspect --tables";
 }
 
 TEST(WeightsCli, BadUsageAndCorruptFiles) {

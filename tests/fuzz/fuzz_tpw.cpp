@@ -40,7 +40,8 @@ void run_planner(const tp_model* model, tp_state* state) {
 
 void run_link(const tp_model* model, tp_state* state) {
   const int64_t c = hparam(model, "channels", 1), s = hparam(model, "image", 1), k = hparam(model, "K", 1);
-  std::vector<float> obs(std::size_t(c * s * s), 0.5f), f(std::size_t(k)), g(std::size_t(k));
+  std::vector<float> obs(static_cast<std::size_t>(c * s * s), 0.5f), f(static_cast<std::size_t>(k)),
+      g(static_cast<std::size_t>(k));
   const float pi[3] = {0.f, 0.f, 0.f}, pj[3] = {1.f, 0.5f, 0.3f};
   float p = -1.f;
   if (tp_link_encode(state, obs.data(), f.data()) != TP_OK) return;
@@ -50,7 +51,7 @@ void run_link(const tp_model* model, tp_state* state) {
 
 void run_policy(const tp_model* model, tp_state* state) {
   const int64_t c = hparam(model, "channels", 1), s = hparam(model, "image", 1), gd = hparam(model, "goal_dim", 0);
-  std::vector<float> obs(std::size_t(c * s * s), 0.5f), goal(std::size_t(gd) + 1, 0.5f);
+  std::vector<float> obs(static_cast<std::size_t>(c * s * s), 0.5f), goal(static_cast<std::size_t>(gd) + 1, 0.5f);
   tp_action a;
   float logits[4], value;
   for (int step = 0; step < 2; ++step)

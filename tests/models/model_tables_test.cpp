@@ -3,7 +3,9 @@
 // validate() checks; the names from_tensors binds are the spec's tensors, in file order.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
+#include <memory>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -90,6 +92,33 @@ TYPED_TEST(ModelTables, InitWritesExactlyTheTableAndFromFileReadsItBack) {
     ASSERT_EQ(got.size(), want.size());
     for (std::size_t k = 0; k < want.size(); ++k) EXPECT_EQ(got[k].value, want[k].value) << want[k].key;
   }
+}
+
+// What docs/tpw-format.md says of the tables: the order of hyper-parameters and of tensors does
+// not matter, a hyper-parameter the model does not know is ignored, a tensor it does not know is
+// refused (TP_ERR_UNEXPECTED_TENSOR).
+TYPED_TEST(ModelTables, OrderDoesNotMatterUnknownKeysAreIgnoredUnknownTensorsRefused) {
+  using Config = typename TypeParam::Config;
+  const ModelSpec spec = Config::embedded().spec();
+  std::unique_ptr<TypeParam> model;
+  ErrorDetail detail;
+  ModelSpec reversed = spec;
+  std::reverse(reversed.hparams.begin(), reversed.hparams.end());
+  std::reverse(reversed.tensors.begin(), reversed.tensors.end());
+  test::WeightImage a;
+  ASSERT_TRUE(test::make_weights(reversed, 1, 0.1f, &a));
+  EXPECT_EQ(TypeParam::load(a.file, &model, &detail), TP_OK) << detail.text;
+  ModelSpec extra_key = spec;
+  extra_key.hparams.push_back({"a_later_key", 5});
+  test::WeightImage b;
+  ASSERT_TRUE(test::make_weights(extra_key, 1, 0.1f, &b));
+  EXPECT_EQ(TypeParam::load(b.file, &model, &detail), TP_OK) << detail.text;
+  ModelSpec extra_tensor = spec;
+  extra_tensor.tensors.push_back(TensorSpec{"extra.weight", {4}, InitKind::Bias});
+  test::WeightImage c;
+  ASSERT_TRUE(test::make_weights(extra_tensor, 1, 0.1f, &c));
+  EXPECT_EQ(TypeParam::load(c.file, &model, &detail), TP_ERR_UNEXPECTED_TENSOR);
+  EXPECT_NE(std::strstr(detail.text, "extra.weight"), nullptr) << detail.text;
 }
 
 TYPED_TEST(ModelTables, EveryKeyIsReadAndEveryRangeChecked) {

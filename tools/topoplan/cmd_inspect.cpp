@@ -11,12 +11,18 @@ namespace tp::cli {
 namespace {
 
 int run_inspect(const std::vector<std::string>& argv) {
-  Args args(argv, {"json", "help"});
-  for (const auto& u : args.unknown({"json", "help"})) return usage_error("inspect", "unknown option --" + u);
+  Args args(argv, {"json", "help", "tables"});
+  for (const auto& u : args.unknown({"json", "help", "tables"})) return usage_error("inspect", "unknown option --" + u);
   if (!args.ok()) return usage_error("inspect", args.error());
+  if (args.has("tables") && args.positionals().empty()) {
+    std::printf("%s", model_tables_markdown().c_str());
+    return 0;
+  }
   if (args.has("help") || args.positionals().size() != 1) {
     std::printf("usage: topoplan inspect F.tpw [--json]\n  prints the header, hyper-parameters and tensor table,\n"
-                "  and whether the tensors match the model kind\n");
+                "  and whether the tensors match the model kind\n"
+                "       topoplan inspect --tables\n  prints every model kind's hyper-parameters (ranges, paper and\n"
+                "  embedded values) and tensors (shapes) as Markdown, as docs/tpw-format.md lists them\n");
     return args.has("help") ? 0 : 2;
   }
   const std::string& path = args.positionals()[0];

@@ -1,6 +1,7 @@
 #include "topoplan/model_check.h"
 
 #include <memory>
+#include <string>
 
 #include "topoplan/models/link_classifier.h"
 #include "topoplan/models/planner_gnn.h"
@@ -50,6 +51,39 @@ std::vector<HParamDef> model_hparams(ModelKind kind) {
     case ModelKind::Policy: return hparam_defs<PolicyConfig>();
   }
   return {};
+}
+
+std::string model_tables_markdown() {
+  std::string md;
+  auto shape_text = [](const ModelSpec& spec, const std::string& name) {
+    const TensorSpec* t = spec.find(name);
+    if (t == nullptr) return std::string("—");
+    std::string s = "[";
+    for (std::size_t k = 0; k < t->shape.size(); ++k) s += (k ? ", " : "") + std::to_string(t->shape[k]);
+    return s + "]";
+  };
+  for (ModelKind kind : {ModelKind::Planner, ModelKind::LinkClassifier, ModelKind::Policy}) {
+    ModelSpec paper, embedded;
+    named_model_spec(kind, "paper", &paper);
+    named_model_spec(kind, "embedded", &embedded);
+    auto value = [](const ModelSpec& spec, const char* key) {
+      for (const HParam& h : spec.hparams)
+        if (h.key == key) return std::to_string(h.value);
+      return std::string("—");
+    };
+    md += "### " + std::string(model_kind_name(kind)) + " (model_kind " + std::to_string(int(kind)) + ")\n\n";
+    md += "| key | range | paper | embedded | meaning |\n|---|---|---|---|---|\n";
+    for (const HParamDef& d : model_hparams(kind))
+      md += "| `" + std::string(d.key) + "` | " + std::to_string(d.lo) + " … " + std::to_string(d.hi) + " | " +
+            value(paper, d.key) + " | " + value(embedded, d.key) + " | " + d.meaning + " |\n";
+    md += "\n| tensor | shape (paper) | shape (embedded) |\n|---|---|---|\n";
+    for (const TensorSpec& t : paper.tensors)
+      md += "| `" + t.name + "` | " + shape_text(paper, t.name) + " | " + shape_text(embedded, t.name) + " |\n";
+    for (const TensorSpec& t : embedded.tensors)
+      if (paper.find(t.name) == nullptr) md += "| `" + t.name + "` | — | " + shape_text(embedded, t.name) + " |\n";
+    md += "\n";
+  }
+  return md;
 }
 
 }  // namespace tp::cli

@@ -20,4 +20,9 @@ bool named_model_spec(ModelKind kind, const std::string& config, ModelSpec* out)
 // The hyper-parameter table of a model kind (keys, ranges, meanings), in file order.
 std::vector<HParamDef> model_hparams(ModelKind kind);
 
+// Every model kind's tables as Markdown: each hyper-parameter with its range, its value in the
+// paper and embedded configurations and its meaning, then each tensor with its shape in both
+// (`topoplan inspect --tables`; docs/tpw-format.md holds this text, a test keeps them equal).
+std::string model_tables_markdown();
+
 }  // namespace tp::cli
