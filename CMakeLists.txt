@@ -174,7 +174,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # ---- the topoplan command line: one program, a file per subcommand ---------------------------
   # an offline tool: a runtime-only build (the `embedded` preset) builds libraries and examples
   add_executable(topoplan
-    tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/run_log.cpp
+    tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/run_log.cpp
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
     tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp

@@ -258,42 +258,61 @@ Status LinkTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail
   put_meta(&f, "train.batch", uint64_t(options_.batch));
   put_meta(&f, "train.mirror", options_.mirror ? 1u : 0u);
   put_meta(&f, "train.pairs", uint64_t(train_->pairs.size()));
-  return data::write_safetensors(path, f, detail);
+  return write_checkpoint(path, std::move(f), detail);
 }
 
 Status LinkTrainer::resume(const std::string& path, ErrorDetail* detail) {
   data::SafeTensorsFile f;
-  TP_RETURN_IF_ERROR(data::read_safetensors(path, &f, detail));
+  TP_RETURN_IF_ERROR(read_checkpoint(path, &f, nullptr, detail));
+  return resume_from(f, path, detail);
+}
+
+Status LinkTrainer::resume_latest(const std::string& path, std::string* used, std::string* skipped,
+                                  ErrorDetail* detail) {
+  const CheckpointLoader load = [this](const data::SafeTensorsFile& f, const std::string& name, ErrorDetail* d) {
+    return resume_from(f, name, d);
+  };
+  return resume_latest_checkpoint(path, load, used, skipped, detail);
+}
+
+Status LinkTrainer::resume_from(const data::SafeTensorsFile& f, const std::string& path, ErrorDetail* detail) {
   const auto kind = f.metadata.find("topoplan.kind");
   if (kind == f.metadata.end() || kind->second != "link")
     return fail(detail, TP_ERR_WRONG_MODEL_KIND, "checkpoint %s is not a link classifier's", path.c_str());
   uint64_t step = 0, epoch = 0, position = 0, adam_t = 0, esteps = 0, bepoch = 0, seed = 0, threads = 0, batch = 0,
            mirror = 0, pairs = 0;
   double eloss = 0, bscore = 0;
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.step", &step, detail));
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.epoch", &epoch, detail));
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.position", &position, detail));
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.adam_t", &adam_t, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.step", &step, detail, uint64_t(INT64_MAX)));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.epoch", &epoch, detail, uint64_t(INT32_MAX)));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.position", &position, detail, uint64_t(INT32_MAX)));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.adam_t", &adam_t, detail, uint64_t(INT64_MAX)));
   TP_RETURN_IF_ERROR(get_meta_double(f, path, "train.epoch_loss_bits", &eloss, detail));
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.epoch_steps", &esteps, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.epoch_steps", &esteps, detail, uint64_t(INT64_MAX)));
   TP_RETURN_IF_ERROR(get_meta_double(f, path, "train.best_score_bits", &bscore, detail));
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.best_epoch", &bepoch, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.best_epoch", &bepoch, detail, uint64_t(INT32_MAX)));
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.seed", &seed, detail));
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.threads", &threads, detail));
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.batch", &batch, detail));
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.mirror", &mirror, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.threads", &threads, detail, uint64_t(INT32_MAX)));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.batch", &batch, detail, uint64_t(INT32_MAX)));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.mirror", &mirror, detail, 1));
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.pairs", &pairs, detail));
+  TP_RETURN_IF_ERROR(check_threads(path, threads, pool_->size(), detail));
   if (seed != options_.seed || pairs != train_->pairs.size() || batch != uint64_t(options_.batch) ||
-      threads != uint64_t(pool_->size()) || (mirror != 0) != options_.mirror)
+      (mirror != 0) != options_.mirror)
     return fail(detail, TP_ERR_STATE_MISMATCH,
-                "checkpoint %s was written by another run (seed %llu, %llu threads, batch %llu, mirror %llu, %llu "
-                "pairs); this one has seed %llu, %d threads, batch %d, mirror %d, %zu pairs",
-                path.c_str(), (unsigned long long)seed, (unsigned long long)threads, (unsigned long long)batch,
-                (unsigned long long)mirror, (unsigned long long)pairs, (unsigned long long)options_.seed,
-                pool_->size(), options_.batch, options_.mirror ? 1 : 0, train_->pairs.size());
-  if (epoch > uint64_t(options_.epochs) || position > pairs || adam_t != step)
-    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s: step %llu, epoch %llu, position %llu do not fit this run",
-                path.c_str(), (unsigned long long)step, (unsigned long long)epoch, (unsigned long long)position);
+                "checkpoint %s was written by another run (seed %llu, batch %llu, mirror %llu, %llu pairs); this one "
+                "has seed %llu, batch %d, mirror %d, %zu pairs",
+                path.c_str(), (unsigned long long)seed, (unsigned long long)batch, (unsigned long long)mirror,
+                (unsigned long long)pairs, (unsigned long long)options_.seed, options_.batch, options_.mirror ? 1 : 0,
+                train_->pairs.size());
+  CheckpointProgress progress;
+  progress.step = step;
+  progress.epoch = epoch;
+  progress.position = position;
+  progress.adam_t = adam_t;
+  progress.epoch_steps = esteps;
+  progress.best_epoch = bepoch;
+  TP_RETURN_IF_ERROR(
+      check_progress(path, progress, pairs, uint64_t(options_.batch), uint64_t(options_.epochs), detail));
   // everything checked before anything is copied: a bad file changes no state
   TP_RETURN_IF_ERROR(check_params(f, path, "", params_, detail));
   TP_RETURN_IF_ERROR(check_params(f, path, "best.", best_, detail));

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "data/exploration_set.h"
+#include "data/safetensors.h"
 #include "topoplan/core/worker_pool.h"
 #include "train/link_eval.h"
 #include "train/link_train.h"
@@ -75,6 +76,10 @@ class LinkTrainer {
   // the run) against this run (seed, threads, batch, mirroring, the number of pairs), then loads
   // it; nothing changes on error.
   Status resume(const std::string& path, ErrorDetail* detail);
+  // resume()'s checks and load on a checkpoint already read (read_checkpoint); `name` names it.
+  Status resume_from(const data::SafeTensorsFile& file, const std::string& name, ErrorDetail* detail);
+  // The newest usable checkpoint of the run: `path`, else the previous one (checkpoint_io.h).
+  Status resume_latest(const std::string& path, std::string* used, std::string* skipped, ErrorDetail* detail);
   Status save_checkpoint(const std::string& path, ErrorDetail* detail) const;
 
   // Trains until all epochs are done, stop_after_steps is hit or should_stop says so.

@@ -9,8 +9,7 @@
 #include <system_error>
 
 #include "data/safetensors.h"
-#include "topoplan/core/crc32.h"
-#include "topoplan/core/decimal.h"
+#include "train/checkpoint_io.h"
 #include "topoplan/nav/plan.h"
 #include "train/planner_eval.h"
 
@@ -336,56 +335,7 @@ data::SafeTensor f32_tensor(const std::string& name, const std::vector<int64_t>&
   return t;
 }
 
-constexpr const char* kChecksumKey = "train.checksum";
-
-// the CRC-32 of a checkpoint as written without its checksum key, as 8 hex digits
-std::string checkpoint_checksum(const data::SafeTensorsFile& file) {
-  const std::vector<uint8_t> bytes = data::serialize_safetensors(file);
-  char text[16];
-  std::snprintf(text, sizeof text, "%08x", unsigned(crc32(bytes.data(), bytes.size())));
-  return text;
-}
-
 }  // namespace
-
-std::string previous_checkpoint_path(const std::string& path) {
-  const std::string ext = ".safetensors";
-  if (path.size() > ext.size() && path.compare(path.size() - ext.size(), ext.size(), ext) == 0)
-    return path.substr(0, path.size() - ext.size()) + ".prev" + ext;
-  return path + ".prev";
-}
-
-Status read_checkpoint(const std::string& path, data::SafeTensorsFile* out, bool* checked, ErrorDetail* detail) {
-  data::SafeTensorsFile f;
-  TP_RETURN_IF_ERROR(data::read_safetensors(path, &f, detail));
-  const auto it = f.metadata.find(kChecksumKey);
-  const bool has_checksum = it != f.metadata.end();
-  if (has_checksum) {
-    const std::string stored = it->second;
-    f.metadata.erase(it);
-    const std::string actual = checkpoint_checksum(f);
-    if (stored != actual)
-      return fail(detail, TP_ERR_BAD_CHECKSUM, "checkpoint %s is damaged: checksum %s recorded, the contents give %s",
-                  path.c_str(), stored.c_str(), actual.c_str());
-  }
-  *out = std::move(f);
-  if (checked) *checked = has_checksum;
-  return TP_OK;
-}
-
-Status write_checkpoint(const std::string& path, data::SafeTensorsFile file, ErrorDetail* detail) {
-  file.metadata.erase(kChecksumKey);
-  const std::string checksum = checkpoint_checksum(file);
-  file.metadata[kChecksumKey] = checksum;
-  // keep the last two: the newest becomes the previous one, unless it is damaged (a run that
-  // resumed from the previous one must not lose it to the damaged file)
-  data::SafeTensorsFile newest;
-  const std::string prev = previous_checkpoint_path(path);
-  if (read_checkpoint(path, &newest, nullptr, nullptr) == TP_OK && std::rename(path.c_str(), prev.c_str()) != 0)
-    return fail(detail, TP_ERR_IO, "cannot rename checkpoint %s to %s: %s", path.c_str(), prev.c_str(),
-                std::strerror(errno));
-  return data::write_safetensors(path, file, detail);
-}
 
 Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail) const {
   data::SafeTensorsFile f;
@@ -429,21 +379,9 @@ Status PlannerTrainer::resume(const std::string& path, ErrorDetail* detail) {
 
 Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::string& source, ErrorDetail* detail) {
   const char* file = source.c_str();
-  auto text = [&](const char* key, std::string* out) -> Status {
-    const auto it = f.metadata.find(key);
-    if (it == f.metadata.end()) return fail(detail, TP_ERR_PARSE, "checkpoint %s: metadata %s missing", file, key);
-    *out = it->second;
-    return TP_OK;
-  };
-  // every number strictly: digits only, no sign, in range of its field
-  auto number = [&](const char* key, uint64_t max, uint64_t* out) -> Status {
-    std::string v;
-    TP_RETURN_IF_ERROR(text(key, &v));
-    if (!parse_uint64(v, out) || *out > max)
-      return fail(detail, TP_ERR_PARSE, "checkpoint %s: metadata %s = '%s' is not an integer in [0, %llu]", file, key,
-                  v.c_str(), (unsigned long long)max);
-    return TP_OK;
-  };
+  // every number strictly (checkpoint_io.h): digits only, no sign, in range of its field
+  auto text = [&](const char* key, std::string* out) { return get_meta_text(f, source, key, out, detail); };
+  auto number = [&](const char* key, uint64_t max, uint64_t* out) { return get_meta(f, source, key, out, detail, max); };
   const uint64_t kAny = UINT64_MAX, kInt = uint64_t(INT32_MAX), kSteps = uint64_t(INT64_MAX);
   uint64_t step = 0, epoch = 0, position = 0, adam_t = 0, eloss = 0, esteps = 0, bscore = 0, bepoch = 0, seed = 0,
            graphs = 0, threads = 0;
@@ -467,11 +405,7 @@ Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::st
   // the options that decide the bits must be this run's
   if (seed != options_.seed || graphs != train_->size())
     return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a run with another seed or data set", file);
-  if (threads != uint64_t(pool_->size()))
-    return fail(detail, TP_ERR_STATE_MISMATCH,
-                "checkpoint %s was written with %llu threads, this run has %d: gradients are summed per thread, so "
-                "resume with --threads %llu to repeat the run",
-                file, (unsigned long long)threads, pool_->size(), (unsigned long long)threads);
+  TP_RETURN_IF_ERROR(check_threads(source, threads, pool_->size(), detail));
   if (f.metadata.count("train.batch")) {  // recorded since 0.2.1
     uint64_t batch = 0;
     TP_RETURN_IF_ERROR(number("train.batch", kInt, &batch));
@@ -485,21 +419,16 @@ Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::st
     return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a %s run, this one is %s", file,
                 precision.c_str(), gemm_precision_name(options_.matmul_precision));
 
-  // the progress fields agree with each other: a step is one batch, every epoch has the same steps
-  const uint64_t G = train_->size(), B = uint64_t(options_.batch);
-  const uint64_t epoch_steps = (position + B - 1) / B;
-  if (position > G || (position % B != 0 && position != G))
-    return fail(detail, TP_ERR_PARSE, "checkpoint %s: train.position %llu is not a batch boundary of %llu graphs", file,
-                (unsigned long long)position, (unsigned long long)G);
-  if (step != epoch * uint64_t(steps_per_epoch()) + epoch_steps || esteps != epoch_steps || adam_t != step)
-    return fail(detail, TP_ERR_PARSE,
-                "checkpoint %s: train.step %llu, adam_t %llu and epoch_steps %llu disagree with epoch %llu, position "
-                "%llu (%lld steps per epoch)",
-                file, (unsigned long long)step, (unsigned long long)adam_t, (unsigned long long)esteps,
-                (unsigned long long)epoch, (unsigned long long)position, (long long)steps_per_epoch());
-  if (bepoch > epoch)
-    return fail(detail, TP_ERR_PARSE, "checkpoint %s: best epoch %llu is after epoch %llu", file,
-                (unsigned long long)bepoch, (unsigned long long)epoch);
+  // the progress fields agree with each other and with this run (checkpoint_io.h)
+  CheckpointProgress progress;
+  progress.step = step;
+  progress.epoch = epoch;
+  progress.position = position;
+  progress.adam_t = adam_t;
+  progress.epoch_steps = esteps;
+  progress.best_epoch = bepoch;
+  TP_RETURN_IF_ERROR(check_progress(source, progress, train_->size(), uint64_t(options_.batch),
+                                    uint64_t(options_.epochs), detail));
   const double epoch_loss = from_bits(eloss), best_score = from_bits(bscore);
   if (!std::isfinite(epoch_loss) || epoch_loss < 0 || !(best_score == -1.0 || (best_score >= 0 && best_score <= 1)))
     return fail(detail, TP_ERR_PARSE, "checkpoint %s: epoch loss %g or best score %g out of range", file, epoch_loss,
@@ -507,17 +436,8 @@ Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::st
   if (rng_state != rng_state_text(slot_rng(options_.seed, int(epoch), int(position))))
     return fail(detail, TP_ERR_PARSE, "checkpoint %s: train.rng_state is not the stream of epoch %llu, position %llu",
                 file, (unsigned long long)epoch, (unsigned long long)position);
-  if (epoch > uint64_t(options_.epochs))
-    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s is at epoch %llu, past this run's %d epochs", file,
-                (unsigned long long)epoch, options_.epochs);
 
-  auto check = [&](const std::string& name, std::size_t n) -> Status {
-    const data::SafeTensor* t = f.find(name);
-    if (!t) return fail(detail, TP_ERR_MISSING_TENSOR, "checkpoint %s: tensor %s missing", file, name.c_str());
-    if (t->dtype != DType::F32 || std::size_t(t->numel()) != n)
-      return fail(detail, TP_ERR_BAD_SHAPE, "checkpoint %s: tensor %s has the wrong size", file, name.c_str());
-    return TP_OK;
-  };
+  auto check = [&](const std::string& name, std::size_t n) { return check_floats(f, source, name, n, detail); };
   // check everything first, then copy: a bad file changes no state
   for (const ParamTensor& t : params_.tensors()) {
     TP_RETURN_IF_ERROR(check(t.name, t.numel()));
@@ -549,22 +469,10 @@ Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::st
 
 Status PlannerTrainer::resume_latest(const std::string& path, std::string* used, std::string* skipped,
                                      ErrorDetail* detail) {
-  ErrorDetail newest;
-  const Status s = resume(path, &newest);
-  if (s == TP_OK) {
-    if (used) *used = path;
-    if (skipped) skipped->clear();
-    return TP_OK;
-  }
-  const std::string prev = previous_checkpoint_path(path);
-  ErrorDetail older;
-  if (s != TP_ERR_STATE_MISMATCH && resume(prev, &older) == TP_OK) {
-    if (used) *used = prev;
-    if (skipped) *skipped = newest.text;
-    return TP_OK;
-  }
-  if (detail) *detail = newest;
-  return s;
+  const CheckpointLoader load = [this](const data::SafeTensorsFile& f, const std::string& name, ErrorDetail* d) {
+    return resume_from(f, name, d);
+  };
+  return resume_latest_checkpoint(path, load, used, skipped, detail);
 }
 
 }  // namespace tp::train

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "data/safetensors.h"
+#include "train/checkpoint_io.h"
 #include "topoplan/core/worker_pool.h"
 #include "train/optim.h"
 #include "train/planner_metrics.h"
@@ -76,20 +77,7 @@ struct EpochRecord {
 std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
                                           const std::vector<PlanGraph>& graphs, WorkerPool* pool);
 
-// The checkpoint before `path` that a run keeps: "<stem>.prev.safetensors" for
-// "<stem>.safetensors", else "<path>.prev".
-std::string previous_checkpoint_path(const std::string& path);
-
-// Reads a checkpoint file and checks its checksum (the metadata key "train.checksum", the
-// CRC-32 of the file as written without that key): TP_ERR_BAD_CHECKSUM naming the file when the
-// contents changed; the parse errors of read_safetensors naming the file. A file without the key
-// (written before checksums, topoplan <= 0.2.0) is read unchecked and *checked is false.
-Status read_checkpoint(const std::string& path, data::SafeTensorsFile* out, bool* checked, ErrorDetail* detail);
-
-// Writes `file` as a checkpoint at `path`: adds its checksum, makes the checkpoint at `path` the
-// previous one when it reads back intact (a damaged newest never replaces a good previous),
-// then replaces `path` atomically (core/file_io.h).
-Status write_checkpoint(const std::string& path, data::SafeTensorsFile file, ErrorDetail* detail);
+// Checkpoint files (previous_checkpoint_path, read_checkpoint, write_checkpoint): train/checkpoint_io.h.
 
 class PlannerTrainer {
  public:

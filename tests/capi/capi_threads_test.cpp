@@ -85,8 +85,9 @@ std::string run_worker(const Models& models, uint64_t seed, int rounds, Digest* 
   std::unique_ptr<tp_state, void (*)(tp_state*)> s1(ps_planner, tp_state_free), s2(ps_link, tp_state_free),
       s3(ps_policy, tp_state_free);
   tp::Rng rng(seed);
-  std::vector<float> feature(std::size_t(k)), obs_link(std::size_t(lc * ls * ls)), obs_policy(std::size_t(pc * ps * ps));
-  std::vector<float> fi(std::size_t(lk)), fj(std::size_t(lk)), goal(std::size_t(gd) + 1);
+  const auto count = [](int64_t n) { return static_cast<std::size_t>(n); };
+  std::vector<float> feature(count(k)), obs_link(count(lc * ls * ls)), obs_policy(count(pc * ps * ps));
+  std::vector<float> fi(count(lk)), fj(count(lk)), goal(count(gd) + 1);
   Digest d;
   for (int round = 0; round < rounds; ++round) {
     // the map grows (and once full, replaces its most redundant node, eq. 7)

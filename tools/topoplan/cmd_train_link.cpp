@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "checkpoint_resume.h"
 #include "cli.h"
 #include "data/directories.h"
 #include "link_report.h"
@@ -104,9 +105,14 @@ int run_train_link(const std::vector<std::string>& argv) {
   if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
 
   LinkTrainer trainer(o, &train, &val);
-  const bool resume = args.has("resume") && std::filesystem::exists(o.checkpoint_path);
+  bool resume = false;
+  std::string resume_error;
+  const tp::cli::ResumeLatest resume_latest = [&](const std::string& p, std::string* used, std::string* skipped,
+                                                  tp::ErrorDetail* e) { return trainer.resume_latest(p, used, skipped, e); };
+  if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resume,
+                                      &resume_error))
+    return tp::cli::failure(cmd, resume_error);
   if (resume) {
-    if (trainer.resume(o.checkpoint_path, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
     std::fprintf(stderr, "topoplan train-link: resumed at step %lld (epoch %d)\n", (long long)trainer.step(),
                  trainer.epoch());
   }

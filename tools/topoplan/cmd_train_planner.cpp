@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "checkpoint_resume.h"
 #include "cli.h"
 #include "data/directories.h"
 #include "topoplan/core/file_io.h"
@@ -148,10 +149,6 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (o.config.use_visual) o.config.K = train[0].graph.feature_dim;
 
   if (tp::data::make_directories(out, &load_error) != TP_OK) return tp::cli::failure(cmd, load_error.text);
-  // what a killed run left half written (its files are replaced whole, core/file_io.h)
-  if (const int stale = tp::remove_stale_temporaries(out))
-    std::fprintf(stderr, "topoplan train-planner: removed %d temporary file(s) a killed run left in %s\n", stale,
-                 out.c_str());
   o.checkpoint_path = out + "/checkpoint.safetensors";
   const double t0 = tp::cli::now_seconds();
   if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
@@ -160,18 +157,14 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const std::string metrics_path = out + "/metrics.jsonl";
   std::vector<nlohmann::json> rows;
   double prior_wall = 0.0;
-  const bool have_checkpoint = std::filesystem::exists(o.checkpoint_path) ||
-                               std::filesystem::exists(previous_checkpoint_path(o.checkpoint_path));
-  if (args.has("resume") && !have_checkpoint)
-    std::fprintf(stderr, "topoplan train-planner: --resume: no checkpoint in %s, starting from the beginning\n",
-                 out.c_str());
-  if (args.has("resume") && have_checkpoint) {
-    tp::ErrorDetail d;
-    std::string used, skipped;
-    if (trainer.resume_latest(o.checkpoint_path, &used, &skipped, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-    if (!skipped.empty())
-      std::fprintf(stderr, "topoplan train-planner: %s\ntopoplan train-planner: resuming from the previous checkpoint %s\n",
-                   skipped.c_str(), used.c_str());
+  bool resumed = false;
+  std::string resume_error;
+  const tp::cli::ResumeLatest resume_latest = [&](const std::string& p, std::string* used, std::string* skipped,
+                                                  tp::ErrorDetail* d) { return trainer.resume_latest(p, used, skipped, d); };
+  if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resumed,
+                                      &resume_error))
+    return tp::cli::failure(cmd, resume_error);
+  if (resumed) {
     // keep the log lines of completed epochs only
     std::ifstream in(metrics_path);
     std::string line;
