@@ -203,7 +203,8 @@ int64_t tp_state_network_passes(const tp_state* state);
  * All the map's memory is allocated here. The capacity need not equal a planner's N: a map of
  * capacity N fills up exactly when the planner is full, which is the usual choice. With a larger
  * capacity, neural planning fails with TP_ERR_CAPACITY once the map holds more than N nodes
- * (symbolic planners take any size); a planner with use_visual = 1 needs feature_dim = its K
+ * (detail: "the graph has 33 nodes, this planner takes at most 32 (its N)"; symbolic planners
+ * take any size); a planner with use_visual = 1 needs feature_dim = its K
  * (else TP_ERR_SIZE_MISMATCH when planning). */
 tp_status tp_map_create(int capacity, int feature_dim, float sigma, tp_map** out);
 /* NULL is accepted and ignored. */

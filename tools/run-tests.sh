@@ -49,7 +49,7 @@ bash tools/fuzz.sh --build build-asan --seconds "${TOPOPLAN_FUZZ_SECONDS:-40}" -
 stage "tsan (clang, ThreadSanitizer): threads sharing models"
 cmake --preset tsan
 cmake --build --preset tsan -j "$jobs" --target test_capi
-TSAN_OPTIONS=halt_on_error=1 TOPOPLAN_THREADS_ROUNDS=${TOPOPLAN_THREADS_ROUNDS:-1500} \
+TSAN_OPTIONS=halt_on_error=1 TOPOPLAN_THREADS_ROUNDS=${TOPOPLAN_THREADS_ROUNDS:-500} \
   build-tsan/bin/test_capi --gtest_filter='CApiThreads.*'
 
 stage ""

@@ -176,14 +176,20 @@ Status TopoMap::insert(const NodePose& pose, const float* feature, const LinkFun
   float* from = to + capacity_;
   std::fill(to, to + 2 * std::size_t(capacity_), 0.f);
   if (link) {
-    // a link wrapper may write its own detail (e.g. into the same handle); keep it if so
-    if (detail != nullptr) detail->clear();
+    // a link wrapper may write its own detail (e.g. into the same handle); keep it if so. A
+    // success leaves the detail as it was (capi/topoplan.h: "unchanged by successful calls").
+    ErrorDetail before;
+    if (detail != nullptr) {
+      before = *detail;
+      detail->clear();
+    }
     if (const Status s = link(pose, feature_dim_ > 0 ? feature : nullptr, *this, skip, to, from);
         s != TP_OK) {
       if (detail != nullptr && detail->text[0] == '\0')
         fail(detail, s, "link function failed: %s", tp_status_string(s));
       return s;
     }
+    if (detail != nullptr) *detail = before;
     ErrorDetail rows;
     if (const Status s = check_link_rows(skip, &rows); s != TP_OK)
       return fail(detail, s, "the new node's edge probabilities: %s", rows.text);

@@ -262,7 +262,7 @@ Status Planner::check_graph(const GraphView& g, int target, const PlanOptions& o
     return fail(detail, TP_ERR_NULL_ARGUMENT, "the graph's E and D are required");
   const int n = g.n;
   if (n < 1) return fail(detail, TP_ERR_EMPTY_MAP, "the graph has no nodes");
-  if (n > capacity_) return fail(detail, TP_ERR_CAPACITY, "the graph has %d nodes, this planner holds %d", n, capacity_);
+  if (n > capacity_) return fail(detail, TP_ERR_CAPACITY, "the graph has %d nodes, this planner takes at most %d (its N)", n, capacity_);
   if (g.stride < n) return fail(detail, TP_ERR_INVALID_ARGUMENT, "row stride %d < %d nodes", g.stride, n);
   if (target < 0 || target >= n)
     return fail(detail, TP_ERR_OUT_OF_RANGE, "target %d is not a node (the graph has %d)", target, n);

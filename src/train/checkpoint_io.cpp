@@ -60,14 +60,21 @@ Status read_checkpoint(const std::string& path, data::SafeTensorsFile* out, bool
 
 Status write_checkpoint(const std::string& path, data::SafeTensorsFile file, ErrorDetail* detail) {
   file.metadata.erase(kChecksumKey);
-  file.metadata[kChecksumKey] = checkpoint_checksum(file);
+  const std::vector<uint8_t> bare = data::serialize_safetensors(file);
+  char checksum[16];
+  std::snprintf(checksum, sizeof checksum, "%08x", unsigned(crc32(bare.data(), bare.size())));
+  file.metadata[kChecksumKey] = checksum;
   // keep the last two: the newest becomes the previous one, unless it is damaged (a run that
-  // resumed from the previous one must not lose it to the damaged file)
+  // resumed from the previous one must not lose it to the damaged file); the same state written
+  // again (a stop right after a periodic checkpoint) is not made a second one
   data::SafeTensorsFile newest;
   const std::string prev = previous_checkpoint_path(path);
-  if (read_checkpoint(path, &newest, nullptr, nullptr) == TP_OK && std::rename(path.c_str(), prev.c_str()) != 0)
-    return fail(detail, TP_ERR_IO, "cannot rename checkpoint %s to %s: %s", path.c_str(), prev.c_str(),
-                std::strerror(errno));
+  if (read_checkpoint(path, &newest, nullptr, nullptr) == TP_OK) {
+    if (data::serialize_safetensors(newest) == bare) return TP_OK;
+    if (std::rename(path.c_str(), prev.c_str()) != 0)
+      return fail(detail, TP_ERR_IO, "cannot rename checkpoint %s to %s: %s", path.c_str(), prev.c_str(),
+                  std::strerror(errno));
+  }
   return data::write_safetensors(path, file, detail);
 }
 

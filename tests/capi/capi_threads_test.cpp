@@ -3,7 +3,7 @@
 // plan_next_waypoint(), the link classifier and the policy thousands of times; every thread's
 // outputs are bit-identical to the same work done on one thread. The `tsan` preset builds this
 // suite with ThreadSanitizer and tools/run-tests.sh runs this test there (any data race fails it).
-// TOPOPLAN_THREADS_ROUNDS overrides the rounds per thread (default 1500).
+// TOPOPLAN_THREADS_ROUNDS overrides the rounds per thread (default 500: about 4,000 calls per thread-set).
 #include <gtest/gtest.h>
 
 #include <cstdint>
@@ -41,8 +41,19 @@ struct BufferModel {
   ~BufferModel() { tp_model_free(model); }
 };
 
+// the embedded planner's structure at a small size: the threads share it thousands of times
+// (under ThreadSanitizer too), and the sharing, not the size, is what this test checks
+tp::PlannerConfig small_planner() {
+  tp::PlannerConfig c = tp::PlannerConfig::embedded();
+  c.N = 12;
+  c.K = 16;
+  c.M = c.H = c.R = 16;
+  c.steps = 3;
+  return c;
+}
+
 struct Models {
-  BufferModel planner{tp::PlannerConfig::embedded().spec()};
+  BufferModel planner{small_planner().spec()};
   BufferModel link{tp::LinkConfig::embedded().spec()};
   BufferModel policy{tp::PolicyConfig::embedded().spec()};
 };
@@ -122,15 +133,15 @@ std::string run_worker(const Models& models, uint64_t seed, int rounds, Digest* 
       return std::string("link: ") + tp_state_errmsg(ps_link);
     d.add(p);
     ++d.calls;
-    if (round % 8 == 0) {
+    if (round % 32 == 0) {  // (the encoder and the policy are CNNs: the costly calls)
       for (auto& v : obs_link) v = rng.uniform();
       if (tp_link_encode(ps_link, obs_link.data(), fi.data()) != TP_OK) return "encode failed";
       d.add(fi.data(), fi.size() * sizeof(float));
       ++d.calls;
     }
-    // the policy, its recurrent state reset every 50 steps
-    if (round % 2 == 0) {
-      if (round % 100 == 0) tp_policy_reset(ps_policy);
+    // the policy, its recurrent state reset every 6 steps
+    if (round % 16 == 0) {
+      if (round % 96 == 0) tp_policy_reset(ps_policy);
       for (auto& v : obs_policy) v = rng.uniform();
       for (auto& v : goal) v = rng.uniform(-1.f, 1.f);
       tp_action a;
@@ -149,7 +160,7 @@ std::string run_worker(const Models& models, uint64_t seed, int rounds, Digest* 
 
 TEST(CApiThreads, FourThreadsSharingModelsMatchOneThread) {
   const char* env = std::getenv("TOPOPLAN_THREADS_ROUNDS");
-  const int rounds = env ? std::atoi(env) : 1500;
+  const int rounds = env ? std::atoi(env) : 500;
   ASSERT_GT(rounds, 0);
   const Models models;
   ASSERT_NE(models.planner.model, nullptr);

@@ -5,12 +5,15 @@
 #include "train/link_trainer.h"
 
 #include <cstring>
+#include <filesystem>
+#include <utility>
 
 #include <gtest/gtest.h>
 
 #include "common/temp_files.h"
 #include "topoplan/core/file_io.h"
 #include "topoplan/core/rng.h"
+#include "train/checkpoint_io.h"
 
 namespace tp::train {
 namespace {
@@ -159,6 +162,58 @@ TEST(LinkTrainer, ResumeIsBitExactAndBadCheckpointsChangeNothing) {
   EXPECT_EQ(one_thread.resume(o.checkpoint_path, &d), TP_ERR_STATE_MISMATCH);
   EXPECT_EQ(fresh.params().values(), before);
   EXPECT_EQ(fresh.step(), 0);
+}
+
+
+// The link trainer reads and writes through the shared checkpoint path (train/checkpoint_io.h):
+// a checkpoint whose metadata was edited with a valid checksum (position -5, step 999999) or
+// whose data has a flipped byte is refused naming the file, the trainer unchanged; the last two
+// are kept and a damaged newest resumes from the previous one.
+TEST(LinkTrainer, CheckpointsAreCheckedLikeEveryTrainers) {
+  Fixture f;
+  const std::string dir = test::fresh_dir("link_trainer", "checked");
+  ErrorDetail d;
+  LinkTrainOptions o = f.options(2);
+  o.validate = false;
+  o.checkpoint_path = dir + "/checkpoint.safetensors";
+  o.checkpoint_every_steps = 1;
+  o.stop_after_steps = 3;
+  LinkTrainer first(o, &f.train, &f.val);
+  ASSERT_EQ(first.train(nullptr, nullptr, &d), TP_OK) << d.text;
+  data::SafeTensorsFile good;
+  ASSERT_EQ(read_checkpoint(o.checkpoint_path, &good, nullptr, &d), TP_OK) << d.text;
+  ASSERT_EQ(good.metadata.at("train.step"), "3");
+  ASSERT_EQ(read_checkpoint(previous_checkpoint_path(o.checkpoint_path), &good, nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(good.metadata.at("train.step"), "2");
+  ASSERT_EQ(read_checkpoint(o.checkpoint_path, &good, nullptr, &d), TP_OK);
+  o.stop_after_steps = -1;
+  LinkTrainer t(o, &f.train, &f.val);
+  const FloatVec before = t.params().values();
+  const std::string bad_path = dir + "/bad.safetensors";
+  const std::pair<const char*, const char*> edits[] = {
+      {"train.position", "-5"}, {"train.position", " 48"}, {"train.epoch", "4294967295"}, {"train.step", "999999"}};
+  for (const auto& e : edits) {
+    data::SafeTensorsFile bad = good;
+    bad.metadata[e.first] = e.second;
+    if (std::strcmp(e.first, "train.step") == 0) bad.metadata["train.adam_t"] = e.second;
+    std::filesystem::remove(bad_path);
+    ASSERT_EQ(write_checkpoint(bad_path, bad, &d), TP_OK);
+    d.clear();
+    EXPECT_EQ(t.resume(bad_path, &d), TP_ERR_PARSE) << e.first << " = " << e.second;
+    EXPECT_NE(std::strstr(d.text, bad_path.c_str()), nullptr) << d.text;
+  }
+  std::vector<uint8_t> bytes;
+  ASSERT_EQ(read_file(o.checkpoint_path, &bytes, nullptr), TP_OK);
+  bytes[bytes.size() - 7] ^= 0x08;
+  ASSERT_EQ(write_file_atomically(o.checkpoint_path, bytes.data(), bytes.size(), nullptr), TP_OK);
+  EXPECT_EQ(t.resume(o.checkpoint_path, &d), TP_ERR_BAD_CHECKSUM);
+  EXPECT_NE(std::strstr(d.text, o.checkpoint_path.c_str()), nullptr) << d.text;
+  EXPECT_EQ(t.params().values(), before);
+  EXPECT_EQ(t.step(), 0);
+  std::string used, skipped;
+  ASSERT_EQ(t.resume_latest(o.checkpoint_path, &used, &skipped, &d), TP_OK) << d.text;
+  EXPECT_EQ(used, previous_checkpoint_path(o.checkpoint_path));
+  EXPECT_EQ(t.step(), 2);
 }
 
 }  // namespace
