@@ -1,4 +1,15 @@
-find_package(GTest REQUIRED)
+if(CMAKE_CROSSCOMPILING)
+  # the host's libgtest is built for the host: build Debian's GoogleTest sources for the target
+  set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+  set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+  add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+  if(NOT TARGET GTest::gtest_main)  # GoogleTest >= 1.11 defines these itself
+    add_library(GTest::gtest ALIAS gtest)
+    add_library(GTest::gtest_main ALIAS gtest_main)
+  endif()
+else()
+  find_package(GTest REQUIRED)
+endif()
 include(GoogleTest)
 
 # one GoogleTest executable per module: topoplan_test_suite(<module> SOURCES <files in tests/<module>>
@@ -23,7 +34,7 @@ endfunction()
 topoplan_test_suite(core LIBS topoplan_runtime
   SOURCES arena_test.cpp file_io_test.cpp rng_test.cpp tpw_test.cpp worker_pool_test.cpp)
 topoplan_test_suite(nn LIBS topoplan_runtime
-  SOURCES gemm_test.cpp kernels_test.cpp)
+  SOURCES fixed_point_test.cpp gemm_test.cpp kernels_test.cpp)
 topoplan_test_suite(models LIBS topoplan_runtime
   SOURCES golden_test.cpp link_classifier_test.cpp model_init_test.cpp model_spec_test.cpp model_tables_test.cpp planner_gnn_test.cpp policy_test.cpp)
 topoplan_test_suite(map LIBS topoplan_runtime
@@ -50,7 +61,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   topoplan_test_suite(viz LIBS topoplan_viz
     SOURCES draw_test.cpp episode_draw_test.cpp plot_test.cpp)
   topoplan_test_suite(train LIBS topoplan_train
-    SOURCES autograd_test.cpp checkpoint_io_test.cpp link_parity_test.cpp link_trainer_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
+    SOURCES autograd_test.cpp checkpoint_io_test.cpp learned_graphs_test.cpp link_parity_test.cpp link_trainer_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
   topoplan_test_suite(cli LIBS topoplan_data
     SOURCES bad_input_cli_test.cpp cli_helpers.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp
             plan_cli_test.cpp planning_consistency_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)

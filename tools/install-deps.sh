@@ -16,6 +16,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks
   clang libclang-rt-14-dev llvm-14  # the asan and tsan presets: sanitizer and libFuzzer runtimes, llvm-symbolizer
   pkgconf                  # tools/check-install.sh builds the examples with pkg-config too
+  g++-aarch64-linux-gnu qemu-user   # the aarch64 preset: the runtime cross-built, its tests under qemu
 )
 if [ "${1:-}" = "--list" ]; then
   printf '%s\n' "${packages[@]}"
