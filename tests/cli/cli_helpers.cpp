@@ -31,7 +31,10 @@ CommandResult run_program(const std::string& program, const std::string& args, c
   return r;
 }
 
-std::string temp_path(const std::string& name) { return ::testing::TempDir() + name; }
+// per process: several checkouts' suites may run at once on one machine and share /tmp
+std::string temp_path(const std::string& name) {
+  return ::testing::TempDir() + "tp" + std::to_string(::getpid()) + "_" + name;
+}
 
 std::string source_path(const std::string& relative) { return std::string(TOPOPLAN_SOURCE_DIR) + "/" + relative; }
 
