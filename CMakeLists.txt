@@ -162,7 +162,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # runtime's (models, GEMM), tp::data's graphs and <thread>; oneDNN stays behind the runtime's
   # GEMM interface.
   add_library(topoplan_train STATIC
-    src/train/autograd.cpp src/train/checkpoint_io.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
+    src/train/autograd.cpp src/train/checkpoint_io.cpp src/train/conv_stack_tape.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
     src/train/link_metrics.cpp src/train/link_train.cpp src/train/link_trainer.cpp src/train/model_params.cpp
     src/train/learned_graphs.cpp src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
     src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_report.cpp src/train/planner_train.cpp
@@ -172,6 +172,14 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_link_libraries(topoplan_train PUBLIC topoplan_data topoplan_runtime Threads::Threads
                         PRIVATE topoplan_sim Eigen3::Eigen)
 
+  # reinforcement learning: the policy on the tape, PPO on the batched simulator, point-goal
+  # evaluation (its own library: the simulator is a public dependency here)
+  add_library(topoplan_rl STATIC
+    src/train/policy_eval.cpp src/train/policy_tape.cpp src/train/ppo_loss.cpp src/train/ppo_rollout.cpp
+    src/train/ppo_trainer.cpp)
+  target_include_directories(topoplan_rl PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_link_libraries(topoplan_rl PUBLIC topoplan_train topoplan_sim topoplan_data topoplan_runtime Threads::Threads)
+
   # ---- the topoplan command line: one program, a file per subcommand ---------------------------
   # an offline tool: a runtime-only build (the `embedded` preset) builds libraries and examples
   add_executable(topoplan
@@ -179,9 +187,9 @@ if(TOPOPLAN_BUILD_OFFLINE)
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
     tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_link_graphs.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
-    tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp)
+    tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp tools/topoplan/cmd_train_policy.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-  target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train)
+  target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train topoplan_rl)
   # `topoplan demo` finds the shipped weights in the source tree it was built from
   target_compile_definitions(topoplan PRIVATE TOPOPLAN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 endif()

@@ -22,7 +22,7 @@ so="$prefix/lib/libtopoplan.so.$version"
 soname=$(readelf -d "$so" | sed -n 's/.*Library soname: \[\(.*\)\]/\1/p')
 want="libtopoplan.so.$(echo "$version" | cut -d. -f1-2)"
 [ "$soname" = "$want" ] || { echo "check-install: SONAME '$soname', expected '$want'" >&2; exit 1; }
-others=$(nm -D --defined-only "$so" | awk '{print $3}' | grep -v '^tp_' || true)
+others=$(nm -D --defined-only "$so" | awk '$2 != "A" {print $3}' | grep -v '^tp_' || true)
 [ -z "$others" ] || { echo "check-install: $so exports symbols not named tp_*:" >&2; echo "$others" | head >&2; exit 1; }
 count=$(nm -D --defined-only "$so" | grep -c ' tp_')
 for f in include/topoplan.h include/topoplan/core/tpw.h lib/libtopoplan.a lib/cmake/topoplan/topoplanConfig.cmake \
