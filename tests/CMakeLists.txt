@@ -27,11 +27,13 @@ function(topoplan_test_suite module)
     TOPOPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     TOPOPLAN_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   # each build tree's tests write their scratch files under it (GoogleTest's TempDir() reads
-  # TEST_TMPDIR), so two checkouts testing at once never share a file in /tmp
+  # TEST_TMPDIR), so two checkouts testing at once never share a file in /tmp; a GTEST_SKIP is
+  # reported by ctest as skipped, not counted as passed
   set(scratch ${CMAKE_BINARY_DIR}/test-tmp/${module})
   file(MAKE_DIRECTORY ${scratch})
   gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS ${module} ENVIRONMENT "TEST_TMPDIR=${scratch}/")
+                       PROPERTIES LABELS ${module} ENVIRONMENT "TEST_TMPDIR=${scratch}/"
+                                  SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
 endfunction()
 
 topoplan_test_suite(core LIBS topoplan_runtime
@@ -50,7 +52,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_compile_definitions(test_nav PRIVATE TOPOPLAN_NAV_WITH_SIM=1)
 endif()
 topoplan_test_suite(capi LIBS topoplan_runtime
-  SOURCES capi_c_helpers.c capi_test.cpp)
+  SOURCES capi_c_helpers.c capi_contract_test.cpp capi_test.cpp capi_threads_test.cpp)
 # the offline side: file formats, simulator, pictures, trainer and the command line end to end
 if(TOPOPLAN_BUILD_OFFLINE)
   topoplan_test_suite(dataio LIBS topoplan_data
@@ -64,14 +66,13 @@ if(TOPOPLAN_BUILD_OFFLINE)
   topoplan_test_suite(viz LIBS topoplan_viz
     SOURCES draw_test.cpp episode_draw_test.cpp plot_test.cpp)
   topoplan_test_suite(train LIBS topoplan_train
-    SOURCES autograd_test.cpp learned_graphs_test.cpp link_parity_test.cpp link_trainer_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
+    SOURCES autograd_test.cpp checkpoint_io_test.cpp learned_graphs_test.cpp link_parity_test.cpp link_trainer_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
   topoplan_test_suite(rl LIBS topoplan_rl
     SOURCES conv2d_rows_test.cpp policy_parity_test.cpp ppo_golden_test.cpp ppo_rollout_test.cpp ppo_trainer_test.cpp train_policy_cli_test.cpp)
   add_dependencies(test_rl topoplan)
   topoplan_test_suite(cli LIBS topoplan_data
-    SOURCES cli_helpers.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp plan_cli_test.cpp
-            planning_consistency_test.cpp
-            weights_cli_test.cpp)
+    SOURCES bad_input_cli_test.cpp cli_helpers.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp
+            plan_cli_test.cpp planning_consistency_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)
 endif()
 # the set-up: the dependency check fails when the install list lacks a package the build uses

@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "data/safetensors.h"
+#include "train/checkpoint_io.h"
 #include "topoplan/core/worker_pool.h"
 #include "train/optim.h"
 #include "train/planner_metrics.h"
@@ -75,6 +77,8 @@ struct EpochRecord {
 std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
                                           const std::vector<PlanGraph>& graphs, WorkerPool* pool);
 
+// Checkpoint files (previous_checkpoint_path, read_checkpoint, write_checkpoint): train/checkpoint_io.h.
+
 class PlannerTrainer {
  public:
   PlannerTrainer(const PlannerTrainOptions& options, const std::vector<PlanGraph>* train,
@@ -82,8 +86,22 @@ class PlannerTrainer {
   ~PlannerTrainer();
 
   // Loads a checkpoint written by save_checkpoint (weights, Adam moments, step, epoch position,
-  // best model); options must match the run that wrote it.
+  // best model). Everything is checked before anything changes: the checksum, every tensor's
+  // size, every metadata field parsed strictly and in range (step, epoch and position agree
+  // with each other and with this run's data and batch), and the options that decide the bits:
+  // seed, data set size, batch, thread count and precision must match the run that wrote it
+  // (TP_ERR_STATE_MISMATCH); a damaged file is TP_ERR_BAD_CHECKSUM or TP_ERR_PARSE, named.
   Status resume(const std::string& path, ErrorDetail* detail);
+  // The checks and the load of resume() on a checkpoint already read (read_checkpoint: its
+  // checksum checked); `name` names it in messages.
+  Status resume_from(const data::SafeTensorsFile& file, const std::string& name, ErrorDetail* detail);
+  // Resumes from the newest usable checkpoint of a run: `path`, or else the previous one
+  // (previous_checkpoint_path) when `path` is missing or damaged (any refusal but
+  // TP_ERR_STATE_MISMATCH, which the previous would share). *used (nullable) receives the file
+  // resumed from, *skipped (nullable) why `path` was not used (empty when it was). When neither
+  // can be used: the error of `path` (TP_ERR_IO when neither exists), nothing changed.
+  Status resume_latest(const std::string& path, std::string* used, std::string* skipped, ErrorDetail* detail);
+  // The run's state through write_checkpoint: a run keeps its last two checkpoints.
   Status save_checkpoint(const std::string& path, ErrorDetail* detail) const;
 
   // Trains until all epochs are done or stop_after_steps is hit.

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "checkpoint_resume.h"
 #include "cli.h"
 #include "data/directories.h"
 #include "topoplan/core/file_io.h"
@@ -67,7 +68,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--init F.tpw] [--json]\n"
         "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
         "loss.png, val.png, best.tpw (model selection on val PAcc_2), last.tpw and run.json.\n"
-        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
+        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly (with the same\n"
+        "options and --threads) from checkpoint.safetensors, or from checkpoint.prev.safetensors (the one\n"
+        "before) when the newest is damaged; without a checkpoint it starts from the beginning.\n"
         "--init F.tpw starts from a planner file with this run's hyper-parameters (warm start).\n"
         "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
         "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n");
@@ -87,14 +90,14 @@ int run_train_planner(const std::vector<std::string>& argv) {
   else if (agg == "sum") o.config.aggregation = tp::Aggregation::Sum;
   else if (agg == "mean") o.config.aggregation = tp::Aggregation::Mean;
   else return tp::cli::usage_error(cmd, "--aggregation gru|sum|mean");
-  o.epochs = int(args.get_int("epochs", 500));
-  o.batch = int(args.get_int("batch", 32));
+  o.epochs = args.get_int32("epochs", 500);
+  o.batch = args.get_int32("batch", 32);
   o.adam.lr = float(args.get_double("lr", 1e-3));
   o.lr.base = o.adam.lr;
   o.adam.weight_decay = float(args.get_double("wd", 1e-4));
   o.adam.amsgrad = args.get_int("amsgrad", 0) != 0;
   o.clip = float(args.get_double("clip", 2.0));
-  o.lr.step_size = int(args.get_int("lr-step", 120));
+  o.lr.step_size = args.get_int32("lr-step", 120);
   o.lr.gamma = float(args.get_double("lr-gamma", 0.1));
   o.moddrop_taper_fraction = float(args.get_double("taper", 0.5));
   const std::string node_weights = args.get("node-weights", "hop");
@@ -116,13 +119,13 @@ int run_train_planner(const std::vector<std::string>& argv) {
                    "topoplan train-planner: no native bf16 products here (needs oneDNN and AMX or AVX512-BF16): "
                    "bf16 is emulated (same rounding, fp32 products, slower)\n");
   }
-  o.threads = int(args.get_int("threads", 2));
+  o.threads = args.get_int32("threads", 2);
   o.seed = uint64_t(args.get_int("seed", 1));
-  o.checkpoint_every_steps = int(args.get_int("checkpoint-every", 200));
-  const int max_train = int(args.get_int("max-train", -1)), max_val = int(args.get_int("max-val", -1));
+  o.checkpoint_every_steps = args.get_int32("checkpoint-every", 200);
+  const int max_train = args.get_int32("max-train", -1), max_val = args.get_int32("max-val", -1);
   const double limit_min = args.get_double("time-limit-min", 0.0);
-  const int steps = int(args.get_int("steps", o.config.steps));
-  const int width = int(args.get_int("width", 0));
+  const int steps = args.get_int32("steps", o.config.steps);
+  const int width = args.get_int32("width", 0);
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
   if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || steps < 1 || width < 0 ||
       !(o.weight_clip > 0))
@@ -174,9 +177,14 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const std::string metrics_path = out + "/metrics.jsonl";
   std::vector<nlohmann::json> rows;
   double prior_wall = 0.0;
-  if (args.has("resume") && std::filesystem::exists(o.checkpoint_path)) {
-    tp::ErrorDetail d;
-    if (trainer.resume(o.checkpoint_path, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  bool resumed = false;
+  std::string resume_error;
+  const tp::cli::ResumeLatest resume_latest = [&](const std::string& p, std::string* used, std::string* skipped,
+                                                  tp::ErrorDetail* d) { return trainer.resume_latest(p, used, skipped, d); };
+  if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resumed,
+                                      &resume_error))
+    return tp::cli::failure(cmd, resume_error);
+  if (resumed) {
     // keep the log lines of completed epochs only
     std::ifstream in(metrics_path);
     std::string line;
