@@ -46,7 +46,7 @@ run "gen-graphs (tiny: 20/5/5 graphs)" "" "$b/topoplan" gen-graphs --out "$work/
 run "eval-planner (tiny set, 50 resamples)" "H-SPL" "$b/topoplan" eval-planner --graphs "$work/g" \
   --weights weights/planner_probs_embedded.tpw --resamples 50
 # the navigation demo, as written
-run "topoplan demo (3 worlds, 20 episodes)" "custom cost" \
+run "topoplan demo (3 worlds, 20 episodes)" "neural+custom-cost" \
   "$b/topoplan" demo --seed 1 --worlds 3 --episodes 20 --planner all --fallback custom-cost
 [ $fails -eq 0 ] || { echo "check-readme: $fails command(s) did not do what README.md says" >&2; exit 1; }
 echo "check-readme: every command checked ran and printed what README.md says"

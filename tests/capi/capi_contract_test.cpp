@@ -102,7 +102,9 @@ tp_map* line_map(int capacity, int k, int n) {
   for (int i = 0; i < n; ++i) {
     if (k) f[std::size_t(i) % std::size_t(k)] = 1.f;
     EXPECT_EQ(tp_map_insert(m, float(i), 0.f, 0.f, k ? f.data() : nullptr, nullptr, nullptr, nullptr), TP_OK);
-    if (i) EXPECT_EQ(tp_map_set_edge(m, i - 1, i, 0.9f, 1), TP_OK);
+    if (i) {
+      EXPECT_EQ(tp_map_set_edge(m, i - 1, i, 0.9f, 1), TP_OK);
+    }
   }
   return m;
 }

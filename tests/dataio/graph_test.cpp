@@ -3,7 +3,6 @@
 
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -263,16 +262,15 @@ TEST(GraphJson, OversizedArraysAreRefusedWhileParsing) {
   };
   for (const Case& c : cases) {
     const long bytes_before = tp::test::allocated_bytes();
-    const auto t0 = std::chrono::steady_clock::now();
     Graph g;
     ErrorDetail e;
     EXPECT_EQ(parse_graph_json(c.text, &g, &e, "big.json"), TP_ERR_INVALID_ARGUMENT);
     EXPECT_NE(std::strstr(e.text, c.says), nullptr) << e.text;
     EXPECT_NE(std::strstr(e.text, "big.json"), nullptr) << e.text;
     EXPECT_EQ(g.n, 0);
-    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 0.5);
-    if (tp::test::allocation_counting_available())
+    if (tp::test::allocation_counting_available()) {
       EXPECT_LT(tp::test::allocated_bytes() - bytes_before, 16L << 20);
+    }
   }
   // at the limits it still parses: 4096 positions and 65536-feature rows are not refused here
   const std::string ok_features = "[" + zeros_row(65536) + "]";

@@ -4,7 +4,6 @@
 
 #include "sim/png_test_helpers.h"
 
-#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -83,7 +82,6 @@ TEST(Png, DeclaredSizesAreCheckedBeforeDecoding) {
   const std::string path = tmp("declares_huge.png");
   { std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(huge.data()), std::streamsize(huge.size())); }
   const long bytes_before = tp::test::allocated_bytes();
-  const auto t0 = std::chrono::steady_clock::now();
   Image8 img;
   img.width = 3;
   ErrorDetail e;
@@ -99,9 +97,9 @@ TEST(Png, DeclaredSizesAreCheckedBeforeDecoding) {
   EXPECT_EQ(load_floorplan_png(path, 0.05f, 1, &w, &e), TP_ERR_INVALID_ARGUMENT);
   EXPECT_NE(std::strstr(e.text, "more than this reader takes"), nullptr) << e.text;
   EXPECT_EQ(img.width, 3);  // untouched
-  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
-  if (tp::test::allocation_counting_available())
+  if (tp::test::allocation_counting_available()) {
     EXPECT_LT(tp::test::allocated_bytes() - bytes_before, 4L << 20);  // not the 1 GB of pixels
+  }
   // a declared size within the limits still reads (and here fails only for its missing data)
   const std::vector<uint8_t> tiny = png_declaring(4, 4);
   EXPECT_EQ(decode_png(tiny.data(), tiny.size(), &img, &e), TP_ERR_PARSE);

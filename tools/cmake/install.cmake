@@ -35,6 +35,9 @@ if(TOPOPLAN_HAVE_DNNL)
   string(APPEND TOPOPLAN_PC_DEFINES " -DTOPOPLAN_HAVE_DNNL=1")
   string(PREPEND TOPOPLAN_PC_STATIC_LIBS "-ldnnl ")
 endif()
+# relocatable: the prefix is found from where the .pc file lies (pkg-config's ${pcfiledir}), so
+# `cmake --install build --prefix DIR` works for any DIR
+file(RELATIVE_PATH TOPOPLAN_PC_UP "/p/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/p")
 foreach(pc topoplan topoplan-static)
   configure_file(${CMAKE_CURRENT_LIST_DIR}/${pc}.pc.in ${PROJECT_BINARY_DIR}/${pc}.pc @ONLY)
   install(FILES ${PROJECT_BINARY_DIR}/${pc}.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
