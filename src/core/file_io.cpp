@@ -231,3 +231,24 @@ Status read_file(const std::string& path, std::vector<uint8_t>* out, ErrorDetail
 }
 
 }  // namespace tp
+
+namespace tp {
+
+Status open_for_streaming(const std::string& path, std::FILE** file, uint64_t* size, ErrorDetail* detail) {
+  if (file == nullptr || size == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "open_for_streaming: null output");
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) return fail(detail, TP_ERR_IO, "cannot open %s: %s", path.c_str(), std::strerror(errno));
+  struct stat st {};
+  const bool directory = ::fstat(::fileno(f), &st) == 0 && S_ISDIR(st.st_mode);
+  long end = -1;
+  if (!directory && std::fseek(f, 0, SEEK_END) == 0) end = std::ftell(f);
+  if (directory || end < 0 || std::fseek(f, 0, SEEK_SET) != 0) {
+    std::fclose(f);
+    return fail(detail, TP_ERR_IO, "%s: %s", path.c_str(), directory ? "is a directory" : "cannot seek");
+  }
+  *file = f;
+  *size = uint64_t(end);
+  return TP_OK;
+}
+
+}  // namespace tp

@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "topoplan/core/crc32.h"
+#include "topoplan/core/file_io.h"
 #include "topoplan/models/observation.h"
 
 namespace tp::data {
@@ -487,20 +488,18 @@ ExplorationFileReader::~ExplorationFileReader() {
 
 Status ExplorationFileReader::open(const std::string& path, ErrorDetail* detail) {
   if (file_ != nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "reader already open");
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) return fail(detail, TP_ERR_IO, "cannot open %s: %s", path.c_str(), std::strerror(errno));
+  std::FILE* f = nullptr;
+  uint64_t end = 0;
+  TP_RETURN_IF_ERROR(open_for_streaming(path, &f, &end, detail));
   auto bail = [&](Status s, const char* text) {
     std::fclose(f);
     return fail(detail, s, "%s: %s", path.c_str(), text);
   };
-  if (std::fseek(f, 0, SEEK_END) != 0) return bail(TP_ERR_IO, "cannot seek");
-  const long end = std::ftell(f);
-  if (end < 0 || std::fseek(f, 0, SEEK_SET) != 0) return bail(TP_ERR_IO, "cannot seek");
   uint8_t head[kExplorationHeaderBytes];
   const std::size_t got = std::fread(head, 1, sizeof head, f);
   ParsedHeader h;
   ErrorDetail inner;
-  if (const Status s = parse_header(head, got, uint64_t(end), &h, &inner); s != TP_OK) return bail(s, inner.text);
+  if (const Status s = parse_header(head, got, end, &h, &inner); s != TP_OK) return bail(s, inner.text);
   // the CRC covers every record: checked in one pass now, so next() never returns corrupt data
   std::vector<uint8_t> chunk(1 << 20);
   uint32_t crc = 0;

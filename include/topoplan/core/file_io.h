@@ -17,6 +17,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -76,5 +77,10 @@ int remove_stale_temporaries(const std::string& dir);
 // Reads a whole file (tools and the offline side; the runtime maps weight files instead).
 // TP_ERR_IO naming the path; `out` is only written on success.
 Status read_file(const std::string& path, std::vector<uint8_t>* out, ErrorDetail* detail);
+
+// Opens a file to stream from (the record readers of graph sets and exploration sets): *file at
+// offset 0 and its size in bytes. TP_ERR_IO naming the path (a directory, no seek); on failure
+// nothing stays open and the outputs are untouched.
+Status open_for_streaming(const std::string& path, std::FILE** file, uint64_t* size, ErrorDetail* detail);
 
 }  // namespace tp
