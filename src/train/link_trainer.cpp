@@ -205,21 +205,14 @@ Status LinkTrainer::train(const std::function<void(const LinkEpochRecord&)>& on_
     rec.lr = options_.lr.at(epoch_);
     const double t_train = now_s() - epoch_start;
     rec.pairs_per_s = t_train > 0 ? double(pairs_done) / t_train : 0.0;
-    if (options_.validate && val_ && !val_->worlds.empty()) {
+    const bool validated = options_.validate && val_ && !val_->worlds.empty();
+    if (validated) {
       const LinkClassifier model(params_.config(), params_.views());
       LinkEvalOptions eo;
       eo.all_pairs = false;
       TP_RETURN_IF_ERROR(evaluate_link(model, val_->header, val_->worlds, eo, pool_.get(), &rec.val, detail));
-      if (rec.val.pairs.auc > best_score_) {
-        best_score_ = rec.val.pairs.auc;
-        best_epoch_ = rec.epoch;
-        best_.values() = params_.values();
-        rec.best = true;
-      }
-    } else {
-      best_.values() = params_.values();
-      best_epoch_ = rec.epoch;
     }
+    rec.best = select_best(params_, validated, rec.val.pairs.auc, rec.epoch, &best_, &best_score_, &best_epoch_);
     ++epoch_;
     position_ = 0;
     epoch_loss_ = 0.0;

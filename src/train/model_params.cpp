@@ -85,4 +85,14 @@ Status ModelParams::load_tensors(const WeightFile& file, ErrorDetail* detail) {
   return TP_OK;
 }
 
+bool select_best(const ModelParams& params, bool validated, double score, int epoch, ModelParams* best,
+                 double* best_score, int* best_epoch) {
+  if (validated && !(score > *best_score)) return false;
+  best->values() = params.values();
+  *best_epoch = epoch;
+  if (!validated) return false;
+  *best_score = score;
+  return true;
+}
+
 }  // namespace tp::train

@@ -57,4 +57,10 @@ class ModelParams {
   FloatVec values_;
 };
 
+// Model selection at the end of an epoch, for every trainer: with a validation score, `best`
+// takes `params` when the score beats *best_score (and *best_score, *best_epoch follow); without
+// one, `best` is always the latest weights. True when `params` was kept as a new best by score.
+bool select_best(const ModelParams& params, bool validated, double score, int epoch, ModelParams* best,
+                 double* best_score, int* best_epoch);
+
 }  // namespace tp::train

@@ -294,19 +294,10 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
     rec.lr = options_.lr.at(epoch_);
     const double t_train = now_s() - epoch_start;
     rec.graphs_per_s = t_train > 0 ? double(graphs_done) / t_train : 0.0;
-    if (options_.validate && val_ && !val_->empty()) {
-      rec.val = aggregate_scores(evaluate_planner(params_, options_.mode, *val_, pool_.get()), 0);
-      const double score = rec.val.pacc[2].mean;
-      if (score > best_score_) {
-        best_score_ = score;
-        best_epoch_ = rec.epoch;
-        best_.values() = params_.values();
-        rec.best = true;
-      }
-    } else {
-      best_.values() = params_.values();
-      best_epoch_ = rec.epoch;
-    }
+    const bool validated = options_.validate && val_ && !val_->empty();
+    if (validated) rec.val = aggregate_scores(evaluate_planner(params_, options_.mode, *val_, pool_.get()), 0);
+    rec.best = select_best(params_, validated, validated ? rec.val.pacc[2].mean : 0.0, rec.epoch, &best_, &best_score_,
+                           &best_epoch_);
     ++epoch_;
     position_ = 0;
     epoch_loss_ = 0.0;
