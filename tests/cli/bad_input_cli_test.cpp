@@ -32,21 +32,9 @@ void write_text(const std::string& path, const std::string& text) {
 // topoplan under timeout(1), its stderr in the result: a hang fails the test (exit 124) instead
 // of stalling the suite
 CommandResult run_bounded(const std::string& args, double* seconds) {
-  const std::string err_file = temp_path("bounded_stderr_" + std::to_string(::getpid()) + ".txt");
-  const std::string cmd = "timeout 60 " + std::string(TOPOPLAN_BIN_DIR) + "/topoplan " + args + " 2>" + err_file;
   const auto t0 = std::chrono::steady_clock::now();
-  CommandResult r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (p == nullptr) return r;
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-  const int status = ::pclose(p);
+  CommandResult r = run_program("topoplan", args, "", 60);
   *seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream e(err_file);
-  r.errors.assign((std::istreambuf_iterator<char>(e)), std::istreambuf_iterator<char>());
-  std::remove(err_file.c_str());
   return r;
 }
 

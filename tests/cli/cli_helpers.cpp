@@ -11,10 +11,11 @@
 
 namespace tp::testing {
 
-CommandResult run_program(const std::string& program, const std::string& args, const std::string& cwd) {
+CommandResult run_program(const std::string& program, const std::string& args, const std::string& cwd, int timeout_s) {
   const std::string err_file = temp_path("cli_stderr_" + std::to_string(::getpid()) + ".txt");
-  const std::string cmd = (cwd.empty() ? "" : "cd '" + cwd + "' && ") + std::string(TOPOPLAN_BIN_DIR) + "/" + program +
-                          " " + args + " 2>" + err_file;
+  const std::string cmd = (cwd.empty() ? "" : "cd '" + cwd + "' && ") +
+                          (timeout_s > 0 ? "timeout " + std::to_string(timeout_s) + " " : std::string()) +
+                          std::string(TOPOPLAN_BIN_DIR) + "/" + program + " " + args + " 2>" + err_file;
   CommandResult r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (p == nullptr) return r;

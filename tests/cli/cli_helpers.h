@@ -13,7 +13,9 @@ struct CommandResult {
 
 // Runs `<bin dir>/<program> <args>` through the shell; args are passed verbatim. With `cwd`, in
 // that directory.
-CommandResult run_program(const std::string& program, const std::string& args, const std::string& cwd = "");
+// timeout_s > 0 runs the program under timeout(1): a hang ends with exit code 124
+CommandResult run_program(const std::string& program, const std::string& args, const std::string& cwd = "",
+                          int timeout_s = 0);
 inline CommandResult run_topoplan(const std::string& args, const std::string& cwd = "") {
   return run_program("topoplan", args, cwd);
 }
