@@ -65,13 +65,20 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_link_libraries(test_sim PRIVATE PNG::PNG)  # the tests write their PNG fixtures
   topoplan_test_suite(viz LIBS topoplan_viz
     SOURCES draw_test.cpp episode_draw_test.cpp plot_test.cpp)
-  topoplan_test_suite(train LIBS topoplan_train
+  # the runner of the command-line tests (tests/cli/cli_helpers.h), shared by every suite that
+  # runs build/bin/topoplan; TOPOPLAN_TEST_BIN_DIR in the environment points it at another build
+  add_library(topoplan_test_cli STATIC cli/cli_helpers.cpp)
+  target_link_libraries(topoplan_test_cli PUBLIC GTest::gtest)
+  target_compile_definitions(topoplan_test_cli PRIVATE
+    TOPOPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TOPOPLAN_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  topoplan_test_suite(train LIBS topoplan_train topoplan_test_cli
     SOURCES autograd_test.cpp checkpoint_io_test.cpp learned_graphs_test.cpp link_parity_test.cpp link_trainer_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
-  topoplan_test_suite(rl LIBS topoplan_rl
+  add_dependencies(test_train topoplan)
+  topoplan_test_suite(rl LIBS topoplan_rl topoplan_test_cli
     SOURCES conv2d_rows_test.cpp policy_parity_test.cpp ppo_golden_test.cpp ppo_rollout_test.cpp ppo_trainer_test.cpp train_policy_cli_test.cpp)
   add_dependencies(test_rl topoplan)
-  topoplan_test_suite(cli LIBS topoplan_data
-    SOURCES bad_input_cli_test.cpp cli_helpers.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp
+  topoplan_test_suite(cli LIBS topoplan_train topoplan_test_cli
+    SOURCES bad_input_cli_test.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp
             plan_cli_test.cpp planning_consistency_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)
 endif()

@@ -8,6 +8,7 @@
 set -euo pipefail
 packages=(
   build-essential cmake
+  ccache                   # tools/run-tests.sh compiles through it: CI's later runs reuse unchanged objects
   libeigen3-dev            # the runtime's only required dependency
   libdnnl-dev              # optional oneDNN host GEMM backend (x86); probed, see tools/cmake/dnnl.cmake
   liburdfdom-dev libtinyxml2-dev libpng-dev   # simulator: URDF robots, floor-plan PNGs

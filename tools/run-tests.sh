@@ -29,6 +29,10 @@ stage() {  # NAME: prints the previous stage's time and starts a new one
 stage "dependencies"
 bash tools/install-deps.sh
 
+# every build below compiles through ccache (in the install list): a run reuses the objects of the
+# previous runs on this machine whatever the checkout's path (paths are hashed relative to it)
+export CMAKE_C_COMPILER_LAUNCHER=ccache CMAKE_CXX_COMPILER_LAUNCHER=ccache CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
+
 stage "release: build, dependency check, tests"
 cmake --preset release
 cmake --build --preset release -j "$jobs"

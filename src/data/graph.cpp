@@ -77,7 +77,7 @@ void append_matrix(std::string& s, const float* v, int rows, int cols, const std
 
 // ---- JSON parsing helpers ----
 
-void line_and_column(const std::string& text, std::size_t byte, std::size_t* line,
+void line_and_column(std::string_view text, std::size_t byte, std::size_t* line,
                      std::size_t* column) {
   *line = 1;
   *column = 1;
@@ -376,8 +376,14 @@ bool Graph::operator==(const Graph& o) const {
 
 // ---- JSON ----
 
-Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail,
-                        const std::string& source) {
+namespace {
+// a file's bytes as the text they hold, without a copy (a graph file may be tens of MB)
+std::string_view as_text(const std::vector<uint8_t>& bytes) {
+  return {reinterpret_cast<const char*>(bytes.data()), bytes.size()};
+}
+}  // namespace
+
+Status parse_graph_json(std::string_view text, Graph* out, ErrorDetail* detail, const std::string& source) {
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "parse_graph_json: out is null");
   nlohmann::json doc;
   // nlohmann keeps the last of duplicated keys silently; a graph file with two "positions" is
@@ -430,7 +436,7 @@ Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail
     return true;
   };
   try {
-    doc = nlohmann::json::parse(text, track);
+    doc = nlohmann::json::parse(text.begin(), text.end(), track);
   } catch (const ArrayTooLong& e) {
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "%s: %s", source.c_str(), e.what.c_str());
   } catch (const nlohmann::json::parse_error& e) {
@@ -569,7 +575,7 @@ Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail
 Status read_graph_json(const std::string& path, Graph* out, ErrorDetail* detail) {
   std::vector<uint8_t> bytes;
   TP_RETURN_IF_ERROR(read_file(path, &bytes, detail));
-  return parse_graph_json(std::string(bytes.begin(), bytes.end()), out, detail, path);
+  return parse_graph_json(as_text(bytes), out, detail, path);
 }
 
 nlohmann::json graph_to_json(const Graph& g) {
@@ -973,7 +979,7 @@ Status read_graphs(const std::string& path, std::vector<Graph>* out, ErrorDetail
     return TP_OK;
   }
   Graph g;
-  TP_RETURN_IF_ERROR(parse_graph_json(std::string(bytes.begin(), bytes.end()), &g, detail, path));
+  TP_RETURN_IF_ERROR(parse_graph_json(as_text(bytes), &g, detail, path));
   out->clear();
   out->push_back(std::move(g));
   return TP_OK;

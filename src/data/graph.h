@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -60,8 +61,7 @@ struct Graph {
 // TP_ERR_PARSE (syntax, with line and column; wrong types; unknown keys), TP_ERR_SIZE_MISMATCH
 // (row lengths, non-square), TP_ERR_NOT_FINITE, TP_ERR_PROBABILITY_RANGE, TP_ERR_INVALID_ARGUMENT.
 // `out` is only written on success.
-Status parse_graph_json(const std::string& text, Graph* out, ErrorDetail* detail,
-                        const std::string& source = "<json>");
+Status parse_graph_json(std::string_view text, Graph* out, ErrorDetail* detail, const std::string& source = "<json>");
 Status read_graph_json(const std::string& path, Graph* out, ErrorDetail* detail);
 // JSON text of a valid graph (indent < 0: one line). Floats are written so they read back
 // bit-identical.

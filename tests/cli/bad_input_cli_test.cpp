@@ -3,6 +3,7 @@
 // regular files, a URDF joint that is its own parent, a PNG that declares a huge image, graph
 // positions whose distances overflow, integers past 64 bits and repeated flags.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/sysmacros.h>
 #include <sys/wait.h>
@@ -13,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "cli_helpers.h"
 #include "common/temp_files.h"
@@ -36,6 +38,28 @@ CommandResult run_bounded(const std::string& args, double* seconds) {
   CommandResult r = run_program("topoplan", args, "", 60);
   *seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
+}
+
+// topoplan <args> in a child with its output discarded; its exit code and peak resident memory
+// (KiB, from wait4)
+int run_measured(const std::vector<std::string>& args, long* max_rss_kib) {
+  std::vector<std::string> words = {program_path("topoplan")};
+  words.insert(words.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& w : words) argv.push_back(w.data());
+  argv.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    std::freopen("/dev/null", "w", stdout);
+    std::freopen("/dev/null", "w", stderr);
+    ::execv(words[0].c_str(), argv.data());
+    ::_exit(127);
+  }
+  int status = 0;
+  rusage usage{};
+  ::wait4(pid, &status, 0, &usage);
+  *max_rss_kib = usage.ru_maxrss;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
 // -o naming a FIFO, a character device or a dangling link is refused and the node stays; -o
@@ -111,6 +135,37 @@ TEST(BadInputCli, SimRefusesAFloorPlanThatDeclaresAHugeImage) {
   EXPECT_NE(r.errors.find("16384x16384"), std::string::npos) << r.errors;
   EXPECT_NE(r.errors.find("huge.png"), std::string::npos) << r.errors;
   EXPECT_LT(seconds, 5.0);
+}
+
+// A 50 MB graph of 5,000 nodes took 529 MB and 3 s before "5000 nodes (max 4096)": the whole
+// document was parsed first. Array lengths are checked while streaming now, so the peak memory
+// stays near the file's own bytes.
+TEST(BadInputCli, PlanRefusesAGraphOverTheNodeLimitWhileParsing) {
+  const std::string path = fresh_dir("big") + "/big.json";
+  {
+    const int n = 5000;
+    std::string row = "[";
+    for (int j = 0; j < n; ++j) row += j ? ",0" : "0";
+    row += "]";
+    std::ofstream out(path, std::ios::binary);
+    out << "{\"positions\": [";
+    for (int i = 0; i < n; ++i) out << (i ? ",[0,0]" : "[0,0]");
+    out << "], \"edge_probabilities\": [";
+    for (int i = 0; i < n; ++i) out << (i ? "," : "") << row;
+    out << "]}";
+  }
+  ASSERT_GE(fs::file_size(path), 50000000u);  // 50 MB
+  // against the same command on a small graph (the libraries' own pages): less than twice the
+  // file's 48 MiB more (the unfixed reader took 480 MiB more)
+  long small_kib = 0, rss_kib = 0;
+  EXPECT_EQ(run_measured({"plan", "--graph", source_path("examples/graphs/apartment.json"), "--target", "1"}, &small_kib), 0);
+  EXPECT_EQ(run_measured({"plan", "--graph", path, "--target", "1"}, &rss_kib), 1);
+  EXPECT_LT(rss_kib - small_kib, 96L << 10) << "peak resident memory " << rss_kib / 1024 << " MiB against "
+                                            << small_kib / 1024 << " MiB for a small graph";
+  const CommandResult r = run_topoplan("plan --graph " + path + " --target 1");
+  EXPECT_NE(r.errors.find("positions has more than 4096"), std::string::npos) << r.errors;
+  EXPECT_NE(r.errors.find("big.json"), std::string::npos) << r.errors;
+  fs::remove(path);
 }
 
 // Positions whose distances overflow a float used to fail as "D[0][1] is not finite".

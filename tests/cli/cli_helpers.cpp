@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 
@@ -11,11 +12,16 @@
 
 namespace tp::testing {
 
+std::string bin_dir() {
+  const char* other = std::getenv("TOPOPLAN_TEST_BIN_DIR");
+  return other != nullptr && *other != '\0' ? std::string(other) : std::string(TOPOPLAN_BIN_DIR);
+}
+
 CommandResult run_program(const std::string& program, const std::string& args, const std::string& cwd, int timeout_s) {
   const std::string err_file = temp_path("cli_stderr_" + std::to_string(::getpid()) + ".txt");
   const std::string cmd = (cwd.empty() ? "" : "cd '" + cwd + "' && ") +
                           (timeout_s > 0 ? "timeout " + std::to_string(timeout_s) + " " : std::string()) +
-                          std::string(TOPOPLAN_BIN_DIR) + "/" + program + " " + args + " 2>" + err_file;
+                          program_path(program) + " " + args + " 2>" + err_file;
   CommandResult r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (p == nullptr) return r;

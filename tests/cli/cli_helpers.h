@@ -11,6 +11,11 @@ struct CommandResult {
   std::string errors;
 };
 
+// The directory of the programs under test: build/bin of this build, or $TOPOPLAN_TEST_BIN_DIR
+// when set (to run the same tests against another build, e.g. the code before a fix).
+std::string bin_dir();
+inline std::string program_path(const std::string& program) { return bin_dir() + "/" + program; }
+
 // Runs `<bin dir>/<program> <args>` through the shell; args are passed verbatim. With `cwd`, in
 // that directory.
 // timeout_s > 0 runs the program under timeout(1): a hang ends with exit code 124

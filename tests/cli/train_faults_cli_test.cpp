@@ -2,7 +2,9 @@
 // SIGKILL at random moments (in a step, in a checkpoint write, in an epoch's validation) and
 // resumed each time ends with the uninterrupted run's weights bit for bit; a damaged newest
 // checkpoint is refused with a message and the previous one resumes; the temporaries a kill
-// leaves are removed; --resume without a checkpoint says that it starts from the beginning.
+// leaves are removed; --resume without a checkpoint says that it starts from the beginning;
+// metadata out of range (with a valid checksum) is refused naming the field, not trusted; a
+// truncated checkpoint is refused naming the file.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -19,6 +21,7 @@
 #include "common/temp_files.h"
 #include "topoplan/core/file_io.h"
 #include "topoplan/core/rng.h"
+#include "train/checkpoint_io.h"
 
 namespace tp::testing {
 namespace {
@@ -47,7 +50,7 @@ std::string graphs(const std::string& dir) {
 // Starts `topoplan train-planner ... --resume` and kills it with SIGKILL after `delay_ms`; true
 // when the kill landed (the run was still going), false when it had finished by then.
 bool run_and_kill(const std::string& g, const std::string& out, int delay_ms) {
-  const std::string bin = std::string(TOPOPLAN_BIN_DIR) + "/topoplan";
+  const std::string bin = program_path("topoplan");
   std::vector<std::string> args = {bin, "train-planner", "--graphs", g, "--out", out, "--resume"};
   std::istringstream words(kTrainArgs);
   for (std::string w; words >> w;) args.push_back(w);
@@ -134,6 +137,48 @@ TEST(TrainFaultsCli, DamagedNewestCheckpointResumesFromThePreviousWithAMessage) 
                    "--steps 2 --epochs 4 --batch 4 --threads 1");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.errors.find("--threads 2"), std::string::npos) << r.errors;
+}
+
+// The probe of issue 15: train.position = "-5" or train.epoch = "4294967295" made
+// `train-planner --resume` crash (SIGSEGV), train.step = 999999 was accepted. Each checkpoint
+// below carries a valid checksum, so the metadata checks are what must refuse it: exit 1, a
+// message naming the field and the file, the file unchanged, no weights written.
+TEST(TrainFaultsCli, CheckpointMetadataOutOfRangeIsRefusedNamingTheField) {
+  const std::string dir = fresh_dir("metadata");
+  const std::string g = graphs(dir);
+  const std::string args = " --graphs " + g + kTrainArgs;
+  CommandResult r = run_topoplan("train-planner --out " + dir + "/good" + args + " --time-limit-min 0.000001");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  data::SafeTensorsFile good;
+  ErrorDetail d;
+  ASSERT_EQ(train::read_checkpoint(dir + "/good/checkpoint.safetensors", &good, nullptr, &d), TP_OK) << d.text;
+  struct Case { const char* key; const char* value; const char* says; };
+  for (const Case& c : {Case{"train.position", "-5", "train.position"}, Case{"train.epoch", "4294967295", "train.epoch"},
+                        Case{"train.step", "999999", "disagree"}}) {
+    SCOPED_TRACE(std::string(c.key) + " = " + c.value);
+    const std::string out = dir + "/" + std::string(c.key).substr(6);
+    fs::create_directories(out);
+    data::SafeTensorsFile bad = good;
+    bad.metadata[c.key] = c.value;
+    const std::string ckpt = out + "/checkpoint.safetensors";
+    ASSERT_EQ(train::write_checkpoint(ckpt, bad, &d), TP_OK) << d.text;
+    const std::vector<uint8_t> before = bytes_of(ckpt);
+    r = run_topoplan("train-planner --out " + out + args + " --resume");
+    EXPECT_EQ(r.exit_code, 1) << r.output << r.errors;
+    EXPECT_NE(r.errors.find(c.says), std::string::npos) << r.errors;
+    EXPECT_NE(r.errors.find(ckpt), std::string::npos) << r.errors;
+    EXPECT_EQ(bytes_of(ckpt), before);
+    EXPECT_FALSE(fs::exists(out + "/last.tpw"));
+  }
+  // a truncated checkpoint (and no previous one) is refused naming the file
+  const std::string out = dir + "/truncated", ckpt = out + "/checkpoint.safetensors";
+  fs::create_directories(out);
+  const std::vector<uint8_t> whole = bytes_of(dir + "/good/checkpoint.safetensors");
+  ASSERT_EQ(write_file_atomically(ckpt, whole.data(), whole.size() / 2, nullptr), TP_OK);
+  r = run_topoplan("train-planner --out " + out + args + " --resume");
+  EXPECT_EQ(r.exit_code, 1) << r.output << r.errors;
+  EXPECT_NE(r.errors.find(ckpt), std::string::npos) << r.errors;
+  EXPECT_FALSE(fs::exists(out + "/last.tpw"));
 }
 
 }  // namespace

@@ -9,11 +9,12 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "cli/cli_helpers.h"
+
 namespace {
 
-std::string bin() { return std::string(TOPOPLAN_BIN_DIR) + "/topoplan"; }
-
-int run(const std::string& args) { return std::system((bin() + " " + args + " > /dev/null 2>&1").c_str()); }
+// the exit status of `topoplan <args>`
+int run(const std::string& args) { return tp::testing::run_topoplan(args).exit_code; }
 
 int count_lines(const std::string& path) {
   std::ifstream f(path);

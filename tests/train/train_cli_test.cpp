@@ -1,5 +1,5 @@
 // End to end through the topoplan binary: gen-graphs -> train-planner (stopped, then resumed)
-// -> eval-planner --json, plus bad usage. Skipped when the binary has not been built.
+// -> eval-planner --json, plus bad usage.
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -9,43 +9,38 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "cli/cli_helpers.h"
 #include "data/graph.h"
 #include "train/synthetic_graphs.h"
 
 namespace {
 
-std::string bin() { return std::string(TOPOPLAN_BIN_DIR) + "/topoplan"; }
+using tp::testing::CommandResult;
+using tp::testing::run_topoplan;
 
-// runs `cmd`, its stdout (and stderr too with `with_stderr`) into `out`; the exit status
-int sh(const std::string& cmd, std::string* out = nullptr, bool with_stderr = false) {
-  std::string full = cmd + (with_stderr ? " 2>&1" : " 2>/dev/null");
-  FILE* p = popen(full.c_str(), "r");
-  if (!p) return -1;
-  char buf[4096];
-  std::string s;
-  std::size_t got;
-  while ((got = fread(buf, 1, sizeof(buf), p)) > 0) s.append(buf, got);
-  const int rc = pclose(p);
-  if (out) *out = s;
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+// runs `topoplan <args>`, its stdout (and stderr after it with `with_stderr`) into `out`; the
+// exit status
+int topoplan(const std::string& args, std::string* out = nullptr, bool with_stderr = false) {
+  const CommandResult r = run_topoplan(args);
+  if (out) *out = with_stderr ? r.output + r.errors : r.output;
+  return r.exit_code;
 }
 
 TEST(TrainCli, GenTrainResumeEvaluate) {
-  if (!std::filesystem::exists(bin())) GTEST_SKIP() << "topoplan binary not built";
   const std::string dir = std::string(::testing::TempDir()) + "/tp_train_cli";
   std::filesystem::remove_all(dir);
-  ASSERT_EQ(sh(bin() + " gen-graphs --out " + dir + "/g --train 12 --val 4 --test 4 --n-min 5 --n-max 8 --seed 3"), 0);
+  ASSERT_EQ(topoplan("gen-graphs --out " + dir + "/g --train 12 --val 4 --test 4 --n-min 5 --n-max 8 --seed 3"), 0);
   EXPECT_TRUE(std::filesystem::exists(dir + "/g/train.tpg"));
   EXPECT_TRUE(std::filesystem::exists(dir + "/g/manifest.json"));
-  const std::string train = bin() + " train-planner --graphs " + dir + "/g --out " + dir +
+  const std::string train = "train-planner --graphs " + dir + "/g --out " + dir +
                             "/run --config embedded --width 8 --steps 2 --epochs 2 --batch 4 --threads 2 --json";
   // the first run stops at once (time limit 0.0001 min); the second resumes and finishes
   std::string out;
-  ASSERT_EQ(sh(train + " --time-limit-min 0.000001", &out), 0);
+  ASSERT_EQ(topoplan(train + " --time-limit-min 0.000001", &out), 0);
   auto j = nlohmann::json::parse(out, nullptr, false);
   ASSERT_FALSE(j.is_discarded()) << out;
   EXPECT_FALSE(j["finished"].get<bool>());
-  ASSERT_EQ(sh(train + " --resume", &out), 0);
+  ASSERT_EQ(topoplan(train + " --resume", &out), 0);
   j = nlohmann::json::parse(out, nullptr, false);
   ASSERT_FALSE(j.is_discarded()) << out;
   EXPECT_TRUE(j["finished"].get<bool>());
@@ -57,7 +52,7 @@ TEST(TrainCli, GenTrainResumeEvaluate) {
   std::string line;
   while (std::getline(m, line)) lines += !line.empty();
   EXPECT_EQ(lines, 2);
-  ASSERT_EQ(sh(bin() + " eval-planner --graphs " + dir + "/g --weights " + dir + "/run/best.tpw --resamples 50 --json", &out), 0);
+  ASSERT_EQ(topoplan("eval-planner --graphs " + dir + "/g --weights " + dir + "/run/best.tpw --resamples 50 --json", &out), 0);
   j = nlohmann::json::parse(out, nullptr, false);
   ASSERT_FALSE(j.is_discarded()) << out;
   ASSERT_GE(j["methods"].size(), 4u);
@@ -68,12 +63,12 @@ TEST(TrainCli, GenTrainResumeEvaluate) {
     }
   }
   // warm start from that file; a file of another width is refused before anything is written
-  ASSERT_EQ(sh(bin() + " train-planner --graphs " + dir + "/g --out " + dir + "/warm --config embedded --width 8 --steps 2 "
+  ASSERT_EQ(topoplan("train-planner --graphs " + dir + "/g --out " + dir + "/warm --config embedded --width 8 --steps 2 "
                "--epochs 1 --batch 4 --threads 2 --json --init " + dir + "/run/best.tpw", &out), 0);
   j = nlohmann::json::parse(out, nullptr, false);
   ASSERT_FALSE(j.is_discarded()) << out;
   EXPECT_TRUE(j["finished"].get<bool>());
-  EXPECT_EQ(sh(bin() + " train-planner --graphs " + dir + "/g --out " + dir + "/warm16 --config embedded --width 16 "
+  EXPECT_EQ(topoplan("train-planner --graphs " + dir + "/g --out " + dir + "/warm16 --config embedded --width 16 "
                "--steps 2 --epochs 1 --batch 4 --init " + dir + "/run/best.tpw"), 2);
   EXPECT_FALSE(std::filesystem::exists(dir + "/warm16/best.tpw"));
   std::filesystem::remove_all(dir);
@@ -82,7 +77,6 @@ TEST(TrainCli, GenTrainResumeEvaluate) {
 // Graphs without ground truth have no labels: train-planner refuses them (train or val split)
 // with a message naming the graph, exits 1 and creates nothing, as eval-planner refuses them.
 TEST(TrainCli, GraphsWithoutGroundTruthAreRefusedAndNothingIsWritten) {
-  if (!std::filesystem::exists(bin())) GTEST_SKIP() << "topoplan binary not built";
   const std::string dir = std::string(::testing::TempDir()) + "/tp_train_cli_no_gt";
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir + "/g");
@@ -96,14 +90,14 @@ TEST(TrainCli, GraphsWithoutGroundTruthAreRefusedAndNothingIsWritten) {
     without_gt.back().ground_truth_adjacency.clear();
   }
   tp::ErrorDetail d;
-  const std::string train = bin() + " train-planner --graphs " + dir + "/g --out " + dir +
+  const std::string train = "train-planner --graphs " + dir + "/g --out " + dir +
                             "/run --config embedded --width 8 --steps 2 --epochs 1 --batch 4 --threads 1";
   for (int split = 0; split < 2; ++split) {
     SCOPED_TRACE(split == 0 ? "train split without E*" : "val split without E*");
     ASSERT_EQ(tp::data::write_graphs_binary(dir + "/g/train.tpg", split == 0 ? without_gt : with_gt, &d), TP_OK);
     ASSERT_EQ(tp::data::write_graphs_binary(dir + "/g/val.tpg", without_gt, &d), TP_OK);
     std::string out;
-    EXPECT_EQ(sh(train, &out, true), 1);
+    EXPECT_EQ(topoplan(train, &out, true), 1);
     EXPECT_NE(out.find(std::string(split == 0 ? "train.tpg" : "val.tpg") + ": graph 0 has no ground_truth_adjacency"),
               std::string::npos)
         << out;
@@ -113,13 +107,12 @@ TEST(TrainCli, GraphsWithoutGroundTruthAreRefusedAndNothingIsWritten) {
 }
 
 TEST(TrainCli, BadUsage) {
-  if (!std::filesystem::exists(bin())) GTEST_SKIP() << "topoplan binary not built";
-  EXPECT_EQ(sh(bin() + " gen-graphs"), 2);
-  EXPECT_EQ(sh(bin() + " gen-graphs --out /tmp/x --n-max 40"), 2);
-  EXPECT_EQ(sh(bin() + " train-planner --graphs /nonexistent --out /tmp/x"), 1);
-  EXPECT_EQ(sh(bin() + " train-planner --graphs /tmp --out /tmp/x --input nope"), 2);
-  EXPECT_EQ(sh(bin() + " eval-planner --graphs /nonexistent"), 1);
-  EXPECT_EQ(sh(bin() + " eval-planner --graphs /tmp --thresholds 2"), 2);
+  EXPECT_EQ(topoplan("gen-graphs"), 2);
+  EXPECT_EQ(topoplan("gen-graphs --out /tmp/x --n-max 40"), 2);
+  EXPECT_EQ(topoplan("train-planner --graphs /nonexistent --out /tmp/x"), 1);
+  EXPECT_EQ(topoplan("train-planner --graphs /tmp --out /tmp/x --input nope"), 2);
+  EXPECT_EQ(topoplan("eval-planner --graphs /nonexistent"), 1);
+  EXPECT_EQ(topoplan("eval-planner --graphs /tmp --thresholds 2"), 2);
 }
 
 }  // namespace
