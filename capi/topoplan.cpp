@@ -178,6 +178,8 @@ tp_status tp_model_hparam(const tp_model* model, const char* key, int64_t* value
   return model->file.hparam(key, value) ? TP_OK : TP_ERR_BAD_HYPERPARAMETER;
 }
 
+}  // extern "C"
+
 namespace {
 
 std::size_t round64(std::size_t b) { return (b + 63) & ~std::size_t(63); }
@@ -188,6 +190,8 @@ std::size_t planner_plan_offset(const tp::PlannerGnn& p) { return round64(p.work
 std::size_t policy_hidden_bytes(const tp::Policy& p) { return round64(std::size_t(p.config().hidden) * sizeof(float)); }
 
 }  // namespace
+
+extern "C" {
 
 size_t tp_model_state_bytes(const tp_model* model) {
   if (model == nullptr) return 0;
@@ -394,7 +398,7 @@ tp_plan_request tp_plan_request_default(void) {
 namespace {
 
 // Resolves current and target nodes of a request against the map.
-tp_status resolve_nodes(tp_map* map, const tp_plan_request* r, int* current, int* target) {
+static tp_status resolve_nodes(tp_map* map, const tp_plan_request* r, int* current, int* target) {
   const tp::TopoMap& m = map->map;
   if (m.size() == 0) return tp::fail(&map->detail, TP_ERR_EMPTY_MAP, "the map has no nodes");
   if (r->current_node >= 0) {
@@ -424,7 +428,7 @@ tp_status resolve_nodes(tp_map* map, const tp_plan_request* r, int* current, int
 
 // The request as the planning path's options (enum fields read as raw ints: a C caller may have
 // stored any value, which validate() refuses).
-tp::PlanOptions plan_options(const tp_plan_request* r) {
+static tp::PlanOptions plan_options(const tp_plan_request* r) {
   tp::PlanOptions o;
   o.planner = tp::PlannerKind(enum_value(r->planner));
   o.fallback = tp::LoopFallback(enum_value(r->fallback));
@@ -435,7 +439,7 @@ tp::PlanOptions plan_options(const tp_plan_request* r) {
 }
 
 // Validates the request, resolves its nodes and plans: the planner that holds the plan in *out.
-tp_status plan_request(tp_map* map, tp_state* state, const tp_plan_request* r, int* current, int* target,
+static tp_status plan_request(tp_map* map, tp_state* state, const tp_plan_request* r, int* current, int* target,
                        tp::Planner** out) {
   const tp::PlanOptions o = plan_options(r);
   TP_RETURN_IF_ERROR(o.validate(&map->detail));

@@ -4,7 +4,8 @@
 #   CMake:      find_package(topoplan) -> plan_c on topoplan::topoplan (shared, C99),
 #               plan_cpp on topoplan::topoplan_static (static, C++17)   (examples/CMakeLists.txt)
 #   pkg-config: plan_c with `pkg-config topoplan`, plan_cpp with `pkg-config topoplan-static`
-# and checks the shared library: its SONAME, and that it exports tp_* symbols only.
+# and checks the shared library: its SONAME, and that it exports tp_* symbols only; and that the
+# static library defines no global outside tp_* and namespace tp.
 #   bash tools/check-install.sh [BUILD_DIR]      (default build; run by tools/run-tests.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,6 +26,11 @@ want="libtopoplan.so.$(echo "$version" | cut -d. -f1-2)"
 others=$(nm -D --defined-only "$so" | awk '$2 != "A" {print $3}' | grep -v '^tp_' || true)
 [ -z "$others" ] || { echo "check-install: $so exports symbols not named tp_*:" >&2; echo "$others" | head >&2; exit 1; }
 count=$(nm -D --defined-only "$so" | grep -c ' tp_')
+# the static library: every strong global it defines is tp_* (C) or in namespace tp (C++); a C
+# helper left with external linkage would clash with a user's function of the same name
+strays=$(nm -C --defined-only -g "$prefix/lib/libtopoplan.a" 2>/dev/null | awk '$2 ~ /^[TDBR]$/ {$1=$2=""; print substr($0, 3)}' |
+         grep -v -E '^(tp_|tp::|(vtable|typeinfo|typeinfo name|VTT|guard variable) for tp::)' | sort -u || true)
+[ -z "$strays" ] || { echo "check-install: libtopoplan.a defines globals outside tp_* / tp:: :" >&2; echo "$strays" | head >&2; exit 1; }
 for f in include/topoplan.h include/topoplan/core/tpw.h lib/libtopoplan.a lib/cmake/topoplan/topoplanConfig.cmake \
          lib/pkgconfig/topoplan.pc lib/pkgconfig/topoplan-static.pc; do
   [ -f "$prefix/$f" ] || { echo "check-install: $f not installed" >&2; exit 1; }

@@ -6,10 +6,11 @@
 
 #include <malloc.h>
 
-#if defined(__SANITIZE_ADDRESS__)
+// the sanitizers bring their own malloc: no interposition (the counting tests skip themselves)
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
 #define TOPOPLAN_INTERPOSE_MALLOC 0
 #elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
 #define TOPOPLAN_INTERPOSE_MALLOC 0
 #endif
 #endif
