@@ -8,7 +8,7 @@
 #   with TOPOPLAN_SANITIZERS=1 also (not yet part of CI: never timed on this machine):
 #   4. the `asan` preset (clang, ASan + UBSan): every test again, then a short run of each
 #      libFuzzer target on the repository's seeds (tools/fuzz.sh)
-#   5. the `tsan` preset (clang, ThreadSanitizer, runtime only): threads sharing models
+#   5. the `tsan` preset (clang, ThreadSanitizer, runtime only): threads sharing models, the worker pool
 # Each stage prints its wall time. Builds are reused when the build directories exist.
 #   bash tools/run-tests.sh            from the repository root
 #   TOPOPLAN_FUZZ_SECONDS=60 ...       seconds per fuzz target (default 40)
@@ -58,9 +58,10 @@ bash tools/fuzz.sh --build build-asan --seconds "${TOPOPLAN_FUZZ_SECONDS:-40}" -
 
 stage "tsan (clang, ThreadSanitizer): threads sharing models"
 cmake --preset tsan
-cmake --build --preset tsan -j "$jobs" --target test_capi
-TSAN_OPTIONS=halt_on_error=1 TOPOPLAN_THREADS_ROUNDS=${TOPOPLAN_THREADS_ROUNDS:-500} \
+cmake --build --preset tsan -j "$jobs" --target test_capi test_core
+TSAN_OPTIONS=halt_on_error=1 TOPOPLAN_THREADS_ROUNDS=${TOPOPLAN_THREADS_ROUNDS:-500} TEST_TMPDIR="$PWD/build-tsan/" \
   build-tsan/bin/test_capi --gtest_filter='CApiThreads.*'
+TSAN_OPTIONS=halt_on_error=1 TEST_TMPDIR="$PWD/build-tsan/" build-tsan/bin/test_core --gtest_filter='WorkerPool.*'
 fi
 
 stage ""

@@ -1,5 +1,6 @@
 // Threads sharing models through the C API: four threads share one tp_model of each kind (planner,
-// link classifier, policy), each with its own states and its own map, and call
+// link classifier, policy), each with its own states (two of the planner states with two threads
+// of their own) and its own map, and call
 // plan_next_waypoint(), the link classifier and the policy thousands of times; every thread's
 // outputs are bit-identical to the same work done on one thread. The `tsan` preset builds this
 // suite with ThreadSanitizer and tools/run-tests.sh runs this test there (any data race fails it).
@@ -76,9 +77,10 @@ struct Digest {
   void add(const T& v) { add(&v, sizeof v); }
 };
 
-// One worker's run: its own planner, link and policy states and its own map, driven by `seed`.
+// One worker's run: its own planner, link and policy states and its own map, driven by `seed`;
+// its planner state runs on `state_threads` threads of its own (the state's worker pool).
 // Fails (returns a message) on the first call that does not return TP_OK.
-std::string run_worker(const Models& models, uint64_t seed, int rounds, Digest* out) {
+std::string run_worker(const Models& models, uint64_t seed, int state_threads, int rounds, Digest* out) {
   const tp_model* planner = models.planner.model;
   const int n = int(hparam(planner, "N")), k = int(hparam(planner, "K"));
   const int64_t lc = hparam(models.link.model, "channels"), ls = hparam(models.link.model, "image");
@@ -87,7 +89,7 @@ std::string run_worker(const Models& models, uint64_t seed, int rounds, Digest* 
   const int64_t gd = hparam(models.policy.model, "goal_dim");
   tp_state *ps_planner = nullptr, *ps_link = nullptr, *ps_policy = nullptr;
   tp_map* map = nullptr;
-  if (tp_state_create(planner, TP_BACKEND_DEFAULT, 1, &ps_planner) != TP_OK ||
+  if (tp_state_create(planner, TP_BACKEND_DEFAULT, state_threads, &ps_planner) != TP_OK ||
       tp_state_create(models.link.model, TP_BACKEND_DEFAULT, 1, &ps_link) != TP_OK ||
       tp_state_create(models.policy.model, TP_BACKEND_DEFAULT, 1, &ps_policy) != TP_OK ||
       tp_map_create(n, k, 1.5f, &map) != TP_OK)
@@ -167,14 +169,19 @@ TEST(CApiThreads, FourThreadsSharingModelsMatchOneThread) {
   ASSERT_NE(models.link.model, nullptr);
   ASSERT_NE(models.policy.model, nullptr);
   constexpr int kThreads = 4;
+  // workers 1 and 3 give their planner state two threads of its own (a worker pool inside the state)
+  const auto state_threads = [](int t) { return 1 + t % 2; };
   // one thread, every seed in turn
   std::vector<Digest> alone(kThreads), together(kThreads);
-  for (int t = 0; t < kThreads; ++t) ASSERT_EQ(run_worker(models, 100 + uint64_t(t), rounds, &alone[std::size_t(t)]), "");
+  for (int t = 0; t < kThreads; ++t)
+    ASSERT_EQ(run_worker(models, 100 + uint64_t(t), state_threads(t), rounds, &alone[std::size_t(t)]), "");
   // the same work on four threads at once
   std::vector<std::string> errors(kThreads);
   std::vector<std::thread> pool;
   for (int t = 0; t < kThreads; ++t)
-    pool.emplace_back([&, t] { errors[std::size_t(t)] = run_worker(models, 100 + uint64_t(t), rounds, &together[std::size_t(t)]); });
+    pool.emplace_back([&, t] {
+      errors[std::size_t(t)] = run_worker(models, 100 + uint64_t(t), state_threads(t), rounds, &together[std::size_t(t)]);
+    });
   for (auto& th : pool) th.join();
   int64_t calls = 0;
   for (int t = 0; t < kThreads; ++t) {
