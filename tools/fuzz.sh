@@ -43,7 +43,9 @@ seed() {
   tmp=$(mktemp -d)
   case "$target" in
     tpw)
-      cp weights/*.tpw tests/data/golden/*.tpw "$dir"/
+      # (weights/ and the golden files share names: each keeps its folder in its name)
+      for f in weights/*.tpw; do cp "$f" "$dir/weights_$(basename "$f")"; done
+      for f in tests/data/golden/*.tpw; do cp "$f" "$dir/golden_$(basename "$f")"; done
       if [ -x "$cli" ]; then
         for m in planner link policy; do "$cli" init --model "$m" --config embedded --seed 1 -o "$dir/init_$m.tpw" >/dev/null; done
       fi ;;

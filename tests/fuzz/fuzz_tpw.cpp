@@ -1,6 +1,7 @@
 // libFuzzer target: a .tpw weight file from a caller's buffer through the C API, as a robot loads
-// a file it did not write: tp_model_load_buffer, then for a model that loads a state and one call
-// (a plan on a small map, an encode and a link probability, a policy step). The input's CRC and
+// a file it did not write: tp_model_load_buffer, then for a small model that loads a state and
+// one call (a plan on a small map, an encode and a link probability, a
+// policy step). The input's CRC and
 // file_bytes fields are fixed up first so that mutations reach the parsers behind them (the
 // checksum's own refusals are tested in tests/core/tpw_test.cpp). Seeds: weights/*.tpw and
 // tests/data/golden/*.tpw (tools/fuzz.sh).
@@ -18,6 +19,15 @@ int64_t hparam(const tp_model* m, const char* key, int64_t fallback) {
   int64_t v = fallback;
   return tp_model_hparam(m, key, &v) == TP_OK ? v : fallback;
 }
+
+// The multiply-adds of one planner pass, roughly: N^2 neighbour messages through the GRU stack at
+// every step. A pass of the embedded planner (about 1e8) takes seconds under ASan and coverage
+// instrumentation; the smaller planners of the seeds (N 12) run the same code paths.
+double planner_pass_work(const tp_model* m) {
+  const double n = double(hparam(m, "N", 1)), h = double(hparam(m, "H", 1)), msg = double(hparam(m, "M", 1));
+  return n * n * double(hparam(m, "steps", 1)) * double(hparam(m, "gru_layers", 1)) * h * (h + msg);
+}
+constexpr double kMaxPlannerWork = 2e7;
 
 void run_planner(const tp_model* model, tp_state* state) {
   const int n = int(hparam(model, "N", 1));
@@ -76,9 +86,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   tp_model* model = nullptr;
   char detail[256];
   if (tp_model_load_buffer(buf, size, &model, detail, sizeof detail) == TP_OK) {
-    // a state no larger than the fuzzer's memory allows (the loader bounds sizes by the file's)
+    // calls on small models only (files up to 1 MB, the largest input libFuzzer makes by
+    // default; planners up to kMaxPlannerWork): a paper-size or embedded planner's pass under
+    // coverage instrumentation and ASan takes seconds, which would turn fuzzing time into matrix
+    // products; the larger seeds still exercise the loader and the model checks
     tp_state* state = nullptr;
-    if (tp_model_state_bytes(model) < (256u << 20) && tp_state_create(model, TP_BACKEND_EIGEN, 1, &state) == TP_OK) {
+    const bool small = size <= (1u << 20) && tp_model_state_bytes(model) < (64u << 20) &&
+                       (tp_model_get_kind(model) != TP_MODEL_PLANNER || planner_pass_work(model) <= kMaxPlannerWork);
+    if (small && tp_state_create(model, TP_BACKEND_EIGEN, 1, &state) == TP_OK) {
       switch (tp_model_get_kind(model)) {
         case TP_MODEL_PLANNER: run_planner(model, state); break;
         case TP_MODEL_LINK: run_link(model, state); break;
