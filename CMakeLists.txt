@@ -17,6 +17,8 @@ option(TOPOPLAN_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(TOPOPLAN_SANITIZE "Build with address + undefined sanitizers" OFF)
 option(TOPOPLAN_FUZZ "Build the libFuzzer targets (clang; everything gets -fsanitize=fuzzer-no-link)" OFF)
 option(TOPOPLAN_TSAN "Build with the thread sanitizer (not with TOPOPLAN_SANITIZE)" OFF)
+set(TOPOPLAN_WITH_MPI AUTO CACHE STRING "MPI for the offline side (gen-data, gen-graphs, train-* under mpirun): AUTO (on when found), ON or OFF")
+set_property(CACHE TOPOPLAN_WITH_MPI PROPERTY STRINGS AUTO ON OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -157,6 +159,30 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_include_directories(topoplan_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(topoplan_viz PUBLIC topoplan_sim ${OpenCV_LIBS})
 
+  # the ranks of a distributed job (src/dist/communicator.h): the single process always, MPI when
+  # found (Debian's Open MPI); the offline side only, the runtime never links it
+  set(TOPOPLAN_HAVE_MPI OFF)
+  if(NOT TOPOPLAN_WITH_MPI STREQUAL "OFF")
+    find_package(MPI COMPONENTS C)
+    if(MPI_C_FOUND)
+      set(TOPOPLAN_HAVE_MPI ON)
+    elseif(TOPOPLAN_WITH_MPI STREQUAL "ON")
+      message(FATAL_ERROR "TOPOPLAN_WITH_MPI=ON but no MPI was found (apt-get install libopenmpi-dev openmpi-bin)")
+    endif()
+  endif()
+  add_library(topoplan_dist STATIC src/dist/communicator.cpp src/dist/ordered_sum.cpp)
+  target_include_directories(topoplan_dist PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_link_libraries(topoplan_dist PUBLIC topoplan_runtime)
+  if(TOPOPLAN_HAVE_MPI)
+    target_sources(topoplan_dist PRIVATE src/dist/mpi_communicator.cpp)
+    target_link_libraries(topoplan_dist PRIVATE MPI::MPI_C)
+    # the C API from C++: no MPI C++ bindings (removed from the standard; they need libmpi_cxx)
+    target_compile_definitions(topoplan_dist PRIVATE TOPOPLAN_HAVE_MPI=1 OMPI_SKIP_MPICXX=1 MPICH_SKIP_MPICXX=1)
+    message(STATUS "topoplan: MPI on (MPI ${MPI_C_VERSION}, mpiexec ${MPIEXEC_EXECUTABLE}): gen-data, gen-graphs and train-planner run under mpirun")
+  else()
+    message(STATUS "topoplan: MPI off (TOPOPLAN_WITH_MPI=${TOPOPLAN_WITH_MPI}; not found or disabled): single-process only")
+  endif()
+
   # the trainer: autodiff, optimiser, planner training, metrics, synthetic graphs; no pictures
   # (its commands draw curves through topoplan_viz), no OpenCV. Public headers include the
   # runtime's (models, GEMM), tp::data's graphs and <thread>; oneDNN stays behind the runtime's
@@ -169,7 +195,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     src/train/planner_trainer.cpp src/train/synthetic_graphs.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   # the simulator (PRIVATE) for the edge-noise model the synthetic graphs share with explored maps
-  target_link_libraries(topoplan_train PUBLIC topoplan_data topoplan_runtime Threads::Threads
+  target_link_libraries(topoplan_train PUBLIC topoplan_data topoplan_dist topoplan_runtime Threads::Threads
                         PRIVATE topoplan_sim Eigen3::Eigen)
 
   # reinforcement learning: the policy on the tape, PPO on the batched simulator, point-goal
@@ -189,7 +215,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_link_graphs.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
     tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp tools/topoplan/cmd_train_policy.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-  target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train topoplan_rl)
+  target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_dist topoplan_sim topoplan_viz topoplan_train topoplan_rl)
   # `topoplan demo` finds the shipped weights in the source tree it was built from
   target_compile_definitions(topoplan PRIVATE TOPOPLAN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 endif()

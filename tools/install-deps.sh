@@ -12,6 +12,7 @@ packages=(
   libdnnl-dev              # optional oneDNN host GEMM backend (x86); probed, see tools/cmake/dnnl.cmake
   liburdfdom-dev libtinyxml2-dev libpng-dev   # simulator: URDF robots, floor-plan PNGs
   libopencv-dev            # pictures, videos, training curves
+  libopenmpi-dev openmpi-bin  # optional MPI layer of the offline side (src/dist): gen-data, gen-graphs, train-planner under mpirun
   nlohmann-json3-dev       # graph files and .safetensors headers (offline side)
   libgtest-dev libgmock-dev libbenchmark-dev  # tests and benchmarks
   clang libclang-rt-14-dev llvm-14  # the asan and tsan presets: sanitizer and libFuzzer runtimes, llvm-symbolizer

@@ -10,6 +10,13 @@
 // graphs of a batch are dealt to workers by position (q % threads), each worker accumulates into
 // its own gradient buffer, and the buffers are summed in worker order: same seed and thread
 // count -> same weights, bit for bit.
+// Across ranks (options.comm, src/dist): every rank runs `threads` workers, numbered globally
+// w = rank * threads + t; a batch's positions are dealt by q % (ranks * threads) and the buffers
+// summed in global worker order (dist/ordered_sum.h), so P ranks x T threads give the weights of
+// 1 rank x P*T threads, bit for bit. The "thread count" that decides the bits (and that a
+// checkpoint records as train.threads) is this global worker count; a checkpoint of 2 ranks x 1
+// thread resumes on 1 rank x 2 threads and back. Every rank holds the whole state (weights, Adam,
+// validation); only rank 0 writes checkpoints, and every rank resumes from the same file.
 #pragma once
 
 #include <functional>
@@ -18,6 +25,8 @@
 #include <vector>
 
 #include "data/safetensors.h"
+#include "dist/communicator.h"
+#include "dist/ordered_sum.h"
 #include "train/checkpoint_io.h"
 #include "topoplan/core/worker_pool.h"
 #include "train/optim.h"
@@ -60,6 +69,16 @@ struct PlannerTrainOptions {
   int64_t stop_after_steps = -1;        // >= 0: stop this run after that many steps (tests)
   bool validate = true;                 // evaluate val at each epoch end
   std::function<bool()> should_stop;    // polled before each step: true = checkpoint and return
+                                        // (across ranks: rank 0's answer, broadcast)
+  dist::Communicator* comm = nullptr;   // the ranks of the job (not owned); null: the single process
+};
+
+// Where a rank's time went in this process's run (train(); the communication share is
+// comm_s / train_s).
+struct RankTiming {
+  double train_s = 0.0;  // in train_step
+  double comm_s = 0.0;   // of that, inside the communicator's collectives
+  int64_t graphs = 0;    // the batch positions this rank's workers ran
 };
 
 struct EpochRecord {
@@ -122,7 +141,12 @@ class PlannerTrainer {
   // oneDNN primitive creations so far, over the workers' contexts (0 on Eigen products).
   int64_t gemm_misses() const;
   // One optimisation step over batch positions [q0, q1) of epoch `epoch`; returns the loss.
+  // Across ranks a failed collective aborts the job (dist::Communicator::abort_job).
   double train_step(int epoch, int q0, int q1);
+  // Workers over every rank (ranks x threads): what decides the bits.
+  int global_workers() const { return comm_->size() * pool_->size(); }
+  dist::Communicator& comm() const { return *comm_; }
+  const RankTiming& timing() const { return timing_; }
 
  private:
   struct Job {
@@ -132,12 +156,17 @@ class PlannerTrainer {
   static void worker_entry(void* ctx, int worker);
   void run_worker(int worker);
   void epoch_order(int epoch, std::vector<int>* order) const;
+  bool stop_requested();
 
   PlannerTrainOptions options_;
   const std::vector<PlanGraph>* train_;
   const std::vector<PlanGraph>* val_;
   PlannerParams params_, best_;
   Adam adam_;
+  std::unique_ptr<dist::Communicator> own_comm_;  // the single process when options.comm is null
+  dist::Communicator* comm_;
+  dist::OrderedSum reduce_;
+  RankTiming timing_;
   std::unique_ptr<WorkerPool> pool_;
   std::vector<float> hopw_;
   // per-worker state

@@ -17,8 +17,10 @@ using ResumeLatest = std::function<Status(const std::string& path, std::string* 
 
 // Messages go to stderr, prefixed "topoplan <command>: ". *resumed tells whether a checkpoint
 // was loaded. False with *error when a checkpoint exists and none can be used (the trainer is
-// then unchanged).
+// then unchanged). `writer` false (the ranks of an MPI job but rank 0): resumes the same way,
+// neither removes nor says anything.
 bool start_from_checkpoint(const std::string& command, const std::string& run_dir, const std::string& checkpoint_path,
-                           bool resume, const ResumeLatest& resume_latest, bool* resumed, std::string* error);
+                           bool resume, const ResumeLatest& resume_latest, bool* resumed, std::string* error,
+                           bool writer = true);
 
 }  // namespace tp::cli

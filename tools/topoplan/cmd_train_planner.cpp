@@ -14,6 +14,7 @@
 #include "checkpoint_resume.h"
 #include "cli.h"
 #include "data/directories.h"
+#include "dist/communicator.h"
 #include "topoplan/core/file_io.h"
 #include "topoplan/core/tpw.h"
 #include "topoplan/models/planner_gnn.h"
@@ -73,7 +74,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "before) when the newest is damaged; without a checkpoint it starts from the beginning.\n"
         "--init F.tpw starts from a planner file with this run's hyper-parameters (warm start).\n"
         "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
-        "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n");
+        "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n"
+        "Under mpirun -np P (docs/scale-out.md): data parallel, --threads per rank; P ranks x T threads\n"
+        "give the weights of one process with P*T threads, bit for bit; rank 0 writes every file.\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -136,22 +139,35 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (o.config.aggregation != tp::Aggregation::Gru && o.config.M != o.config.H)
     return tp::cli::usage_error(cmd, "sum/mean aggregation needs M == H");
 
+  // the ranks of the job (one: the single process); a failure on one rank ends them all
+  std::unique_ptr<tp::dist::Communicator> world;
+  {
+    tp::ErrorDetail d;
+    if (tp::dist::open_world(&world, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  }
+  const bool rank0 = world->rank() == 0;
+  auto failure = [&](const std::string& message) {
+    if (world->size() > 1) world->abort_job(1, "topoplan train-planner: rank " + std::to_string(world->rank()) + ": " + message);
+    return tp::cli::failure(cmd, message);
+  };
+  o.comm = world.get();
+
   // every graph checked before anything is written: ground truth, at most N nodes, one K
   std::vector<PlanGraph> train, val;
   PlannerGraphRequirements needs;
   needs.max_nodes = o.config.N;
   tp::ErrorDetail load_error;
   if (load_planner_graph_set(gdir + "/train.tpg", max_train, needs, &train, &load_error) != TP_OK)
-    return tp::cli::failure(cmd, load_error.text);
-  if (train.empty()) return tp::cli::failure(cmd, "no training graphs in " + gdir);
+    return failure(load_error.text);
+  if (train.empty()) return failure("no training graphs in " + gdir);
   needs.feature_dim = train[0].graph.feature_dim;
   if (load_planner_graph_set(gdir + "/val.tpg", max_val, needs, &val, &load_error) != TP_OK)
-    return tp::cli::failure(cmd, load_error.text);
+    return failure(load_error.text);
   // synthetic graphs carry no visual features: train the "w/o visual" variant then
   o.config.use_visual = train[0].graph.has_features();
   if (o.config.use_visual) o.config.K = train[0].graph.feature_dim;
 
-  if (tp::data::make_directories(out, &load_error) != TP_OK) return tp::cli::failure(cmd, load_error.text);
+  if (tp::data::make_directories(out, &load_error) != TP_OK) return failure(load_error.text);
   o.checkpoint_path = out + "/checkpoint.safetensors";
   const double t0 = tp::cli::now_seconds();
   if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
@@ -164,7 +180,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
     tp::PlannerConfig fc;
     tp::ErrorDetail d;
     if (tp::WeightFile::open(init.c_str(), &file, &d) != TP_OK || tp::PlannerConfig::from_file(file, &fc, &d) != TP_OK)
-      return tp::cli::failure(cmd, init + ": " + d.text);
+      return failure(init + ": " + d.text);
     std::vector<std::pair<std::string, int64_t>> want, have;
     tp::PlannerConfig::visit_hparams(trainer.params().config(), [&](const tp::HParamDef& h, auto& f) { want.emplace_back(h.key, int64_t(f)); });
     tp::PlannerConfig::visit_hparams(fc, [&](const tp::HParamDef& h, auto& f) { have.emplace_back(h.key, int64_t(f)); });
@@ -172,7 +188,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
       if (want[k] != have[k])
         return tp::cli::usage_error(cmd, init + ": " + want[k].first + " = " + std::to_string(have[k].second) +
                                              ", this run has " + std::to_string(want[k].second));
-    if (trainer.params().load_tensors(file, &d) != TP_OK) return tp::cli::failure(cmd, init + ": " + d.text);
+    if (trainer.params().load_tensors(file, &d) != TP_OK) return failure(init + ": " + d.text);
   }
   const std::string metrics_path = out + "/metrics.jsonl";
   std::vector<nlohmann::json> rows;
@@ -182,9 +198,20 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const tp::cli::ResumeLatest resume_latest = [&](const std::string& p, std::string* used, std::string* skipped,
                                                   tp::ErrorDetail* d) { return trainer.resume_latest(p, used, skipped, d); };
   if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resumed,
-                                      &resume_error))
-    return tp::cli::failure(cmd, resume_error);
-  if (resumed) {
+                                      &resume_error, rank0))
+    return failure(resume_error);
+  {
+    // every rank must stand where rank 0 does (they read the same checkpoint file)
+    const double mine = double(trainer.step());
+    std::vector<double> steps(std::size_t(world->size()));
+    tp::ErrorDetail d;
+    if (world->all_gather(&mine, 1, steps.data(), &d) != TP_OK) return failure(d.text);
+    for (std::size_t r = 1; r < steps.size(); ++r)
+      if (steps[r] != steps[0])
+        return failure("rank " + std::to_string(r) + " resumed at step " + std::to_string(int64_t(steps[r])) +
+                       ", rank 0 at step " + std::to_string(int64_t(steps[0])) + ": do all ranks see one " + out + "?");
+  }
+  if (resumed && rank0) {
     // keep the log lines of completed epochs only
     std::ifstream in(metrics_path);
     std::string line;
@@ -201,13 +228,13 @@ int run_train_planner(const std::vector<std::string>& argv) {
     std::fprintf(stderr, "topoplan train-planner: resumed at step %lld (epoch %d)\n", (long long)trainer.step(),
                  trainer.epoch());
   }
-  {
+  if (rank0) {
     // the log of the completed epochs, replaced atomically (a resume keeps it if it stops here)
     std::string text;
     for (const auto& r : rows) text += r.dump() + "\n";
     tp::ErrorDetail d;
     if (tp::write_file_atomically(metrics_path, text.data(), text.size(), &d) != TP_OK)
-      return tp::cli::failure(cmd, d.text);
+      return failure(d.text);
   }
 
   nlohmann::json run = {{"command", "topoplan train-planner"},
@@ -230,10 +257,14 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"seed", o.seed},
                         {"init", init},
                         {"threads", o.threads},
+                        {"ranks", world->size()},
+                        {"global_workers", trainer.global_workers()},
+                        {"communicator", world->describe()},
                         {"train_graphs", train.size()},
                         {"val_graphs", val.size()},
                         {"parameters", trainer.params().size()}};
   auto write_run = [&](bool finished) {
+    if (!rank0) return;
     run["finished"] = finished;
     run["step"] = trainer.step();
     run["epoch"] = trainer.epoch();
@@ -246,11 +277,13 @@ int run_train_planner(const std::vector<std::string>& argv) {
   };
 
   const int64_t total = trainer.steps_per_epoch() * o.epochs;
+  const int64_t run_first_step = trainer.step();
   tp::cli::Progress progress("train-planner", total, "steps", trainer.step());
   std::string last_suffix;
   bool io_failed = false;
   std::string io_error;
   auto on_epoch = [&](const EpochRecord& r) {
+    if (!rank0) return;  // progress, metrics and curves from rank 0 only
     nlohmann::json j = {{"epoch", r.epoch},       {"step", r.step},         {"train_loss", r.train_loss},
                         {"lr", r.lr},             {"best", r.best},         {"wall_s", r.wall_s},
                         {"graphs_per_s", r.graphs_per_s}};
@@ -276,11 +309,31 @@ int run_train_planner(const std::vector<std::string>& argv) {
                   r.train_loss, r.val.acc.mean, r.val.pacc[2].mean, r.val.hspl.mean, r.graphs_per_s);
     last_suffix = buf;
   };
-  auto on_step = [&](int64_t step, int64_t) { progress.update(step, last_suffix); };
+  auto on_step = [&](int64_t step, int64_t) {
+    if (rank0) progress.update(step, last_suffix);
+  };
   tp::ErrorDetail d;
-  if (trainer.train(on_epoch, on_step, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-  if (io_failed) return tp::cli::failure(cmd, io_error);
+  if (trainer.train(on_epoch, on_step, &d) != TP_OK) return failure(d.text);
+  if (io_failed) return failure(io_error);
+  // every rank's throughput and share of time in communication, to rank 0's report
+  const RankTiming& t = trainer.timing();
+  const double mine[3] = {double(t.graphs), t.train_s, t.comm_s};
+  std::vector<double> all(3 * std::size_t(world->size()));
+  if (world->all_gather(mine, 3, all.data(), &d) != TP_OK) return failure(d.text);
+  if (!rank0) return 0;
   progress.finish(last_suffix, trainer.step());
+  nlohmann::json per_rank = nlohmann::json::array();
+  for (int r = 0; r < world->size(); ++r) {
+    const double* v = all.data() + 3 * r;
+    per_rank.push_back({{"rank", r},
+                        {"graphs", int64_t(v[0])},
+                        {"train_s", v[1]},
+                        {"comm_s", v[2]},
+                        {"graphs_per_s", v[1] > 0 ? v[0] / v[1] : 0.0},
+                        {"comm_fraction", v[1] > 0 ? v[2] / v[1] : 0.0}});
+  }
+  run["per_rank"] = per_rank;
+  run["steps_this_run"] = trainer.step() - run_first_step;
   write_run(trainer.finished());
   if (args.has("json")) {
     std::printf("%s\n", run.dump().c_str());
