@@ -2,7 +2,9 @@
 // recipe, src/train/planner_trainer.h), resumable, with a progress bar, a JSONL metrics log,
 // PNG curves and .tpw exports of the best (val PAcc_2) and the last weights.
 #include <cmath>
+#include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -57,7 +59,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off", "node-weights", "weight-clip", "precision", "gemm", "init"};
+      "steps",  "width",   "carry-off", "node-weights", "weight-clip", "precision", "gemm", "init", "kill-rank-at"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
@@ -76,7 +78,8 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
         "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n"
         "Under mpirun -np P (docs/scale-out.md): data parallel, --threads per rank; P ranks x T threads\n"
-        "give the weights of one process with P*T threads, bit for bit; rank 0 writes every file.\n");
+        "give the weights of one process with P*T threads, bit for bit; rank 0 writes every file.\n"
+        "--kill-rank-at R:S (tests) rank R kills itself (SIGKILL) after step S, as a lost machine would.\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -129,6 +132,17 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const double limit_min = args.get_double("time-limit-min", 0.0);
   const int steps = args.get_int32("steps", o.config.steps);
   const int width = args.get_int32("width", 0);
+  int kill_rank = -1;
+  int64_t kill_step = -1;
+  if (args.has("kill-rank-at")) {
+    const std::string v = args.get("kill-rank-at");
+    const auto colon = v.find(':');
+    char* end = nullptr;
+    kill_rank = colon == std::string::npos ? -1 : int(std::strtol(v.c_str(), &end, 10));
+    if (colon == std::string::npos || end != v.c_str() + colon || kill_rank < 0 ||
+        (kill_step = std::strtoll(v.c_str() + colon + 1, &end, 10)) < 1 || *end != '\0')
+      return tp::cli::usage_error(cmd, "--kill-rank-at R:S needs a rank R >= 0 and a step S >= 1");
+  }
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
   if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || steps < 1 || width < 0 ||
       !(o.weight_clip > 0))
@@ -311,6 +325,12 @@ int run_train_planner(const std::vector<std::string>& argv) {
   };
   auto on_step = [&](int64_t step, int64_t) {
     if (rank0) progress.update(step, last_suffix);
+    if (world->rank() == kill_rank && step == kill_step) {
+      std::fprintf(stderr, "topoplan train-planner: rank %d: --kill-rank-at: killing this rank after step %lld\n",
+                   kill_rank, (long long)step);
+      std::fflush(stderr);
+      std::raise(SIGKILL);
+    }
   };
   tp::ErrorDetail d;
   if (trainer.train(on_epoch, on_step, &d) != TP_OK) return failure(d.text);
