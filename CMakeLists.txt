@@ -141,24 +141,6 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_include_directories(topoplan_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_link_libraries(topoplan_data PUBLIC topoplan_runtime nlohmann_json::nlohmann_json)
 
-  add_library(topoplan_sim STATIC
-    src/sim/agents.cpp src/sim/apartment.cpp src/sim/edge_noise.cpp src/sim/env.cpp src/sim/exploration_data.cpp
-    src/sim/exploration_dataset.cpp src/sim/explore.cpp src/sim/learned_map.cpp
-    src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/nav_episode.cpp src/sim/nav_world.cpp src/sim/png_io.cpp
-    src/sim/renderer.cpp src/sim/robot.cpp src/sim/throughput.cpp src/sim/world.cpp)
-  target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src PRIVATE ${urdfdom_INCLUDE_DIRS})
-  # data: maps built from exploration become graph files (sim/explore.h)
-  target_link_libraries(topoplan_sim PUBLIC topoplan_runtime topoplan_data PRIVATE ${urdfdom_LIBRARIES} ${TINYXML2_LIBRARY} PNG::PNG)
-  # same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
-  # baseline x86-64 build and an FMA build compute identically (an explicit fma() stays fused)
-  target_compile_options(topoplan_sim PRIVATE -ffp-contract=off)
-
-  # pictures: simulator drawings, episode panels and videos (draw, episode_draw), PNG line plots of
-  # training and evaluation (plot)
-  add_library(topoplan_viz STATIC src/viz/draw.cpp src/viz/episode_draw.cpp src/viz/plot.cpp)
-  target_include_directories(topoplan_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src ${OpenCV_INCLUDE_DIRS})
-  target_link_libraries(topoplan_viz PUBLIC topoplan_sim ${OpenCV_LIBS})
-
   # the ranks of a distributed job (src/dist/communicator.h): the single process always, MPI when
   # found (Debian's Open MPI); the offline side only, the runtime never links it
   set(TOPOPLAN_HAVE_MPI OFF)
@@ -182,6 +164,24 @@ if(TOPOPLAN_BUILD_OFFLINE)
   else()
     message(STATUS "topoplan: MPI off (TOPOPLAN_WITH_MPI=${TOPOPLAN_WITH_MPI}; not found or disabled): single-process only")
   endif()
+
+  add_library(topoplan_sim STATIC
+    src/sim/agents.cpp src/sim/apartment.cpp src/sim/edge_noise.cpp src/sim/env.cpp src/sim/exploration_data.cpp
+    src/sim/exploration_dataset.cpp src/sim/exploration_dataset_ranks.cpp src/sim/explore.cpp src/sim/learned_map.cpp
+    src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/nav_episode.cpp src/sim/nav_world.cpp src/sim/png_io.cpp
+    src/sim/renderer.cpp src/sim/robot.cpp src/sim/throughput.cpp src/sim/world.cpp)
+  target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src PRIVATE ${urdfdom_INCLUDE_DIRS})
+  # data: maps built from exploration become graph files (sim/explore.h)
+  target_link_libraries(topoplan_sim PUBLIC topoplan_runtime topoplan_data topoplan_dist PRIVATE ${urdfdom_LIBRARIES} ${TINYXML2_LIBRARY} PNG::PNG)
+  # same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
+  # baseline x86-64 build and an FMA build compute identically (an explicit fma() stays fused)
+  target_compile_options(topoplan_sim PRIVATE -ffp-contract=off)
+
+  # pictures: simulator drawings, episode panels and videos (draw, episode_draw), PNG line plots of
+  # training and evaluation (plot)
+  add_library(topoplan_viz STATIC src/viz/draw.cpp src/viz/episode_draw.cpp src/viz/plot.cpp)
+  target_include_directories(topoplan_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src ${OpenCV_INCLUDE_DIRS})
+  target_link_libraries(topoplan_viz PUBLIC topoplan_sim ${OpenCV_LIBS})
 
   # the trainer: autodiff, optimiser, planner training, metrics, synthetic graphs; no pictures
   # (its commands draw curves through topoplan_viz), no OpenCV. Public headers include the

@@ -10,7 +10,9 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
+#include "dist/communicator.h"
 #include "sim/exploration_dataset.h"
+#include "sim/exploration_dataset_ranks.h"
 #include "topoplan/core/file_io.h"
 #include "topoplan/models/link_classifier.h"
 #include "train/exploration_stats.h"
@@ -96,7 +98,9 @@ int run_gen_data(const std::vector<std::string>& argv) {
         "DIR/{train,val,test}.tpx and DIR/stats.json (docs/exploration-data.md). Deterministic: the\n"
         "bytes depend on the options only. Stopped, the same command continues where it was; --shard\n"
         "i/n makes the worlds w with w %% n == i, and --merge joins the shards into the unsharded files.\n"
-        "--stop-after K stops after K new worlds, as a killed run would (tests).\n");
+        "--stop-after K stops after K new worlds, as a killed run would (tests).\n"
+        "Under mpirun -np P (docs/scale-out.md): rank r makes shard r/P in DIR/shards/<r>-of-<P>, rank 0\n"
+        "merges them into DIR (the bytes of the single-process run); --shard is then refused.\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -143,6 +147,17 @@ int run_gen_data(const std::vector<std::string>& argv) {
     return cli::usage_error(cmd, "--shard i/n with 0 <= i < n");
   if (!args.ok()) return cli::usage_error(cmd, args.error());
   if (go.threads < 1 || go.threads > 256) return cli::usage_error(cmd, "--threads must be in 1..256");
+  std::unique_ptr<dist::Communicator> world;
+  {
+    ErrorDetail d;
+    if (dist::open_world(&world, &d) != TP_OK) return cli::failure(cmd, d.text);
+  }
+  const int ranks = world->size();
+  if (ranks > 1 && args.has("shard"))
+    return cli::usage_error(cmd, "--shard i/n and mpirun -np " + std::to_string(ranks) +
+                                     " exclude each other: under mpirun rank r makes shard r/" + std::to_string(ranks));
+  if (ranks > 1) shard = sim::ShardSpec{0, 1};  // (what the merged directory holds)
+  const bool rank0 = world->rank() == 0;
   {
     ErrorDetail d;
     if (sim::validate(spec, &d) != TP_OK) return cli::usage_error(cmd, d.text);
@@ -150,14 +165,18 @@ int run_gen_data(const std::vector<std::string>& argv) {
 
   std::unique_ptr<cli::Progress> bar;  // made at the first report: the rate counts this run's worlds only
   go.on_progress = [&](int64_t done, int64_t total) {
+    if (!rank0) return;  // progress from rank 0 only (its shard's)
     if (!bar) bar.reset(new cli::Progress("gen-data", total, "worlds", done));
     bar->update(done);
   };
   sim::GenerateReport r;
+  std::vector<sim::GenerateReport> per_rank;
   ErrorDetail d;
-  const Status s = sim::generate_dataset(spec, shard, out, go, &r, &d);
-  if (bar) bar->finish("", r.reused + r.generated);
+  const Status s = ranks > 1 ? sim::generate_dataset_on_ranks(spec, out, go, *world, &r, &per_rank, &d)
+                             : sim::generate_dataset(spec, shard, out, go, &r, &d);
+  if (bar) bar->finish("", ranks > 1 ? per_rank[0].reused + per_rank[0].generated : r.reused + r.generated);
   if (s != TP_OK) return cli::failure(cmd, d.text);
+  if (!rank0) return 0;
   nlohmann::json report = {{"dir", out},
                            {"complete", r.complete},
                            {"shard", {{"index", shard.index}, {"count", shard.count}}},
@@ -166,7 +185,20 @@ int run_gen_data(const std::vector<std::string>& argv) {
                            {"reused", r.reused},
                            {"threads", go.threads},
                            {"seconds", r.seconds},
-                           {"worlds_per_s", r.seconds > 0 ? double(r.generated) / r.seconds : 0.0}};
+                           {"worlds_per_s", r.seconds > 0 ? double(r.generated) / r.seconds : 0.0},
+                           {"ranks", ranks}};
+  if (ranks > 1) {
+    nlohmann::json pr = nlohmann::json::array();
+    for (std::size_t k = 0; k < per_rank.size(); ++k)
+      pr.push_back({{"rank", k},
+                    {"dir", sim::rank_shard_dir(out, int(k), ranks)},
+                    {"worlds", per_rank[k].worlds},
+                    {"generated", per_rank[k].generated},
+                    {"reused", per_rank[k].reused},
+                    {"seconds", per_rank[k].seconds},
+                    {"worlds_per_s", per_rank[k].seconds > 0 ? double(per_rank[k].generated) / per_rank[k].seconds : 0.0}});
+    report["per_rank"] = pr;
+  }
   if (r.complete) {
     if (const int rc = report_splits(cmd, out, &stats)) return rc;
     report["bytes"] = r.bytes;
