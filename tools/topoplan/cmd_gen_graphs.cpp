@@ -1,6 +1,7 @@
 // topoplan gen-graphs: synthetic planning graphs (src/train/synthetic_graphs.h documents the
 // world, E*, D and the noise model of E) in seeded train / val / test splits.
 #include <cmath>
+#include <memory>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -8,20 +9,13 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
-#include "data/directories.h"
-#include "data/graph.h"
-#include "topoplan/core/file_io.h"
-#include "topoplan/core/rng.h"
-#include "train/synthetic_graphs.h"
+#include "dist/communicator.h"
+#include "train/synthetic_graph_set.h"
 
 namespace {
 
 using tp::train::SynthConfig;
-
-// the seed of graph `index` of split `split` (0 train, 1 val, 2 test): disjoint streams
-uint64_t graph_seed(uint64_t seed, int split, int index) {
-  return tp::Rng(seed).split((uint64_t(split + 1) << 32) | uint32_t(index)).next_u64();
-}
+using tp::train::SynthSetSpec;
 
 int run_gen_graphs(const std::vector<std::string>& argv) {
   const char* cmd = "gen-graphs";
@@ -34,7 +28,8 @@ int run_gen_graphs(const std::vector<std::string>& argv) {
         "         [--n-min 12] [--n-max 32] [--range 4] [--walls 3] [--stubs 2] [--noise 0.08]\n"
         "         [--json-examples 3] [--json]\n"
         "Writes DIR/{train,val,test}.tpg (binary graph sets), DIR/json/<split>_<i>.json examples\n"
-        "and DIR/manifest.json (the generator's parameters and seeds).\n");
+        "and DIR/manifest.json (the generator's parameters and seeds). Under mpirun -np P rank r makes\n"
+        "the graphs i %% P == r in DIR/shards/<r>-of-<P>, rank 0 interleaves them (same bytes).\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -60,74 +55,32 @@ int run_gen_graphs(const std::vector<std::string>& argv) {
   if (!(sc.max_range > 0.f) || !(sc.noise >= 0.f) || sc.long_walls < 0 || sc.stubs < 0)
     return tp::cli::usage_error(cmd, "--range must be > 0, --noise >= 0, --walls/--stubs >= 0");
 
-  {
-    tp::ErrorDetail d;
-    if (tp::data::make_directories(out + "/json", &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-  }
-
-  const char* names[3] = {"train", "val", "test"};
-  nlohmann::json summary = nlohmann::json::object();
-  int64_t total = counts[0] + counts[1] + counts[2], done = 0;
-  tp::cli::Progress progress("gen-graphs", total, "graphs");
-  for (int s = 0; s < 3; ++s) {
-    tp::data::GraphFileWriter writer;
-    tp::ErrorDetail d;
-    const std::string path = out + "/" + names[s] + ".tpg";
-    if (writer.open(path, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-    double nodes = 0, edges = 0, hops = 0, pairs = 0, connected = 0;
-    for (int i = 0; i < counts[s]; ++i) {
-      const uint64_t gs = graph_seed(seed, s, i);
-      tp::data::Graph g = tp::train::generate_graph(sc, gs);
-      g.name = std::string(names[s]) + "_" + std::to_string(i);
-      g.metadata["split"] = names[s];
-      g.metadata["index"] = i;
-      const tp::train::GraphTruth t = tp::train::compute_truth(g);
-      bool conn = true;
-      for (int v = 0; v < g.n; ++v) conn &= t.hops[std::size_t(v)] >= 0;
-      connected += conn;
-      nodes += g.n;
-      for (float a : g.ground_truth_adjacency) edges += a;
-      for (int h : t.hops)
-        if (h >= 1) {
-          hops += h;
-          pairs += 1;
-        }
-      if (writer.append(g, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-      if (i < examples && tp::data::write_graph_json(out + "/json/" + g.name + ".json", g, &d) != TP_OK)
-        return tp::cli::failure(cmd, d.text);
-      progress.update(++done);
-    }
-    if (writer.close(&d) != TP_OK) return tp::cli::failure(cmd, d.text);
-    const double c = std::max(1, counts[s]);
-    summary[names[s]] = {{"graphs", counts[s]},
-                         {"path", path},
-                         {"mean_nodes", nodes / c},
-                         {"mean_directed_edges", edges / c},
-                         {"mean_hops", pairs > 0 ? hops / pairs : 0.0},
-                         {"connected_fraction", connected / c}};
-  }
-  progress.finish();
-  nlohmann::json manifest = {
-      {"generator", "topoplan gen-graphs (src/train/synthetic_graphs.h)"},
-      {"seed", seed},
-      {"graph_seed", "Rng(seed).split(((split + 1) << 32) | index).next_u64(), split 0 train 1 val 2 test"},
-      {"config",
-       {{"n_min", sc.n_min},
-        {"n_max", sc.n_max},
-        {"side_m", sc.side},
-        {"max_range_m", sc.max_range},
-        {"long_walls", sc.long_walls},
-        {"stubs", sc.stubs},
-        {"noise", sc.noise}}},
-      {"splits", summary}};
-  {
-    const std::string text = manifest.dump(1) + "\n";
-    tp::ErrorDetail d;
-    if (tp::write_file_atomically(out + "/manifest.json", text.data(), text.size(), &d) != TP_OK)
-      return tp::cli::failure(cmd, d.text);
-  }
+  std::unique_ptr<tp::dist::Communicator> world;
+  tp::ErrorDetail d;
+  if (tp::dist::open_world(&world, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  SynthSetSpec spec;
+  spec.config = sc;
+  spec.seed = seed;
+  for (int s = 0; s < 3; ++s) spec.counts[s] = counts[s];
+  spec.json_examples = examples;
+  std::unique_ptr<tp::cli::Progress> progress;  // rank 0's share of the graphs
+  const auto on_progress = [&](int64_t done, int64_t total) {
+    if (!progress) progress.reset(new tp::cli::Progress("gen-graphs", total, "graphs"));
+    progress->update(done);
+  };
+  const double t0 = tp::cli::now_seconds();
+  nlohmann::json manifest;
+  if (tp::train::write_synthetic_set(spec, out, *world, on_progress, &manifest, &d) != TP_OK)
+    return tp::cli::failure(cmd, d.text);
+  if (progress) progress->finish();
+  if (world->rank() != 0) return 0;
+  const nlohmann::json& summary = manifest["splits"];
+  const char* const* names = tp::train::kSynthSplitNames;
   if (args.has("json")) {
-    std::printf("%s\n", manifest.dump().c_str());
+    nlohmann::json report = manifest;
+    report["ranks"] = world->size();
+    report["seconds"] = tp::cli::now_seconds() - t0;
+    std::printf("%s\n", report.dump().c_str());
   } else {
     for (int s = 0; s < 3; ++s) {
       const auto& j = summary[names[s]];
