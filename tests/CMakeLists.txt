@@ -72,8 +72,20 @@ if(TOPOPLAN_BUILD_OFFLINE)
   add_dependencies(test_rl topoplan)
   topoplan_test_suite(cli LIBS topoplan_data
     SOURCES bad_input_cli_test.cpp cli_helpers.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp
-            plan_cli_test.cpp planning_consistency_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)
+            mpi_cli_test.cpp plan_cli_test.cpp planning_consistency_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)
+  # the MPI layer (src/dist): the ordered sum on one process here, and on 2 and 3 ranks under
+  # mpiexec below; the CLI tests run mpiexec themselves (skipped, saying why, without MPI)
+  topoplan_test_suite(dist LIBS topoplan_dist SOURCES ordered_sum_test.cpp)
+  if(TOPOPLAN_HAVE_MPI)
+    target_compile_definitions(test_cli PRIVATE TOPOPLAN_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+    foreach(ranks 2 3)
+      add_test(NAME Dist.OrderedSumOn${ranks}Ranks
+               COMMAND ${MPIEXEC_EXECUTABLE} -np ${ranks} --oversubscribe $<TARGET_FILE:test_dist>)
+      set_tests_properties(Dist.OrderedSumOn${ranks}Ranks PROPERTIES LABELS dist TIMEOUT 120
+        ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
+    endforeach()
+  endif()
 endif()
 # the set-up: the dependency check fails when the install list lacks a package the build uses
 add_test(NAME Setup.DependencyCheckFailsWithoutAListedPackage

@@ -19,6 +19,9 @@ CommandResult run_program(const std::string& program, const std::string& args, c
 inline CommandResult run_topoplan(const std::string& args, const std::string& cwd = "") {
   return run_program("topoplan", args, cwd);
 }
+// Runs build/bin/topoplan under `mpiexec -np <ranks> --oversubscribe` (the MPI CLI tests; a build
+// with MPI only: TOPOPLAN_MPIEXEC, else exit code -1).
+CommandResult run_topoplan_on_ranks(int ranks, const std::string& args, int timeout_s);
 std::string temp_path(const std::string& name);
 std::string source_path(const std::string& relative);
 

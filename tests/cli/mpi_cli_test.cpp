@@ -1,0 +1,163 @@
+// The command line under `mpirun -np 2 --oversubscribe` (docs/scale-out.md), end to end: the
+// shards of gen-graphs and gen-data merged by rank 0 are the bytes of one process; train-planner
+// on 2 ranks x 1 thread gives the weights of 1 rank x 2 threads bit for bit; a rank killed mid-run
+// ends the job with a message, and --resume from rank 0's checkpoint reaches the uninterrupted
+// run's weights; --shard under mpirun is refused. Skipped, saying why, in a build without MPI.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "cli_helpers.h"
+#include "common/temp_files.h"
+#include "topoplan/core/file_io.h"
+
+namespace tp::testing {
+namespace {
+
+namespace fs = std::filesystem;
+
+#ifdef TOPOPLAN_MPIEXEC
+#define SKIP_WITHOUT_MPI()
+#else
+#define SKIP_WITHOUT_MPI() GTEST_SKIP() << "built without MPI (TOPOPLAN_WITH_MPI off or no MPI found at configure)"
+#endif
+
+constexpr int kTimeout = 120;  // a hung job fails the test instead of the suite's budget
+
+std::string fresh_dir(const std::string& name) { return test::fresh_dir("mpi_cli", name); }
+
+std::vector<uint8_t> bytes_of(const std::string& path) {
+  std::vector<uint8_t> b;
+  EXPECT_EQ(read_file(path, &b, nullptr), TP_OK) << path;
+  return b;
+}
+
+// manifest.json names its own directory in the split paths: compared with that name replaced
+std::string text_without(const std::string& path, const std::string& dir) {
+  const std::vector<uint8_t> b = bytes_of(path);
+  std::string s(b.begin(), b.end());
+  for (std::size_t at; (at = s.find(dir)) != std::string::npos;) s.replace(at, dir.size(), "DIR");
+  return s;
+}
+
+TEST(MpiCli, GenGraphsShardsMergeToTheBytesOfOneProcess) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("gen_graphs");
+  // 13 / 3 / 4 graphs: odd counts, so the ranks' shares differ
+  const std::string args = " --train 13 --val 3 --test 4 --n-min 5 --n-max 9 --seed 4 --json-examples 2";
+  const CommandResult one = run_program("topoplan", "gen-graphs --out " + dir + "/one" + args, "", kTimeout);
+  ASSERT_EQ(one.exit_code, 0) << one.errors;
+  const CommandResult two = run_topoplan_on_ranks(2, "gen-graphs --out " + dir + "/two" + args + " --json", kTimeout);
+  ASSERT_EQ(two.exit_code, 0) << two.errors;
+  for (const char* f : {"train.tpg", "val.tpg", "test.tpg", "json/train_0.json", "json/val_1.json"})
+    EXPECT_EQ(bytes_of(dir + "/one/" + f), bytes_of(dir + "/two/" + f)) << f;
+  EXPECT_EQ(text_without(dir + "/one/manifest.json", dir + "/one"), text_without(dir + "/two/manifest.json", dir + "/two"));
+  EXPECT_TRUE(fs::exists(dir + "/two/shards/1-of-2/train.tpg"));
+  EXPECT_NE(two.output.find("\"ranks\":2"), std::string::npos) << two.output;  // rank 0 alone reports
+}
+
+TEST(MpiCli, GenDataShardsMergeToTheBytesOfOneProcess) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("gen_data");
+  const std::string args = " --train 3 --val 1 --test 1 --steps 150 --nodes 8 --image 16 --seed 2 --threads 1 --json";
+  const CommandResult one = run_program("topoplan", "gen-data --out " + dir + "/one" + args, "", kTimeout);
+  ASSERT_EQ(one.exit_code, 0) << one.errors;
+  const CommandResult two = run_topoplan_on_ranks(2, "gen-data --out " + dir + "/two" + args, kTimeout);
+  ASSERT_EQ(two.exit_code, 0) << two.errors;
+  for (const char* f : {"manifest.json", "train.tpx", "val.tpx", "test.tpx", "stats.json"})
+    EXPECT_EQ(bytes_of(dir + "/one/" + f), bytes_of(dir + "/two/" + f)) << f;
+  // each rank made its own worlds (w % 2 == r): 3 and 2 of the 5
+  EXPECT_NE(two.output.find("\"per_rank\""), std::string::npos) << two.output;
+  EXPECT_NE(two.output.find("\"generated\":3"), std::string::npos) << two.output;
+  EXPECT_NE(two.output.find("\"generated\":2"), std::string::npos) << two.output;
+}
+
+TEST(MpiCli, GenDataRefusesShardUnderMpirun) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("shard_flag");
+  const CommandResult r = run_topoplan_on_ranks(2, "gen-data --out " + dir + " --train 1 --val 0 --test 0 --shard 0/2", kTimeout);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.errors.find("--shard i/n and mpirun -np 2 exclude each other"), std::string::npos) << r.errors;
+  EXPECT_FALSE(fs::exists(dir + "/manifest.json"));
+}
+
+// tiny planner runs: 24 graphs of 5..9 nodes, batch 4 (6 steps an epoch)
+std::string graphs(const std::string& dir) {
+  const CommandResult r =
+      run_program("topoplan", "gen-graphs --out " + dir + "/g --train 24 --val 4 --test 2 --n-min 5 --n-max 9 --seed 9", "", kTimeout);
+  EXPECT_EQ(r.exit_code, 0) << r.errors;
+  return dir + "/g";
+}
+const std::string kTrain = " --config embedded --width 8 --steps 2 --batch 4 --seed 3 --checkpoint-every 1 --json";
+
+TEST(MpiCli, TwoRanksOfOneThreadTrainTheWeightsOfOneRankOfTwoThreads) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("two_by_one");
+  const std::string g = graphs(dir);
+  const std::string args = "train-planner --graphs " + g + kTrain + " --epochs 1";
+  const CommandResult one = run_program("topoplan", args + " --threads 2 --out " + dir + "/one", "", kTimeout);
+  ASSERT_EQ(one.exit_code, 0) << one.errors;
+  const CommandResult ranks = run_topoplan_on_ranks(2, args + " --threads 1 --out " + dir + "/two", kTimeout);
+  ASSERT_EQ(ranks.exit_code, 0) << ranks.errors;
+  EXPECT_EQ(bytes_of(dir + "/one/last.tpw"), bytes_of(dir + "/two/last.tpw"));
+  EXPECT_EQ(bytes_of(dir + "/one/best.tpw"), bytes_of(dir + "/two/best.tpw"));
+  // the worker count decides the bits: one thread alone sums in another order
+  const CommandResult single = run_program("topoplan", args + " --threads 1 --out " + dir + "/single", "", kTimeout);
+  ASSERT_EQ(single.exit_code, 0) << single.errors;
+  EXPECT_NE(bytes_of(dir + "/one/last.tpw"), bytes_of(dir + "/single/last.tpw"));
+  // rank 0 reports every rank: its share of the graphs and its time in communication
+  EXPECT_NE(ranks.output.find("\"per_rank\":[{"), std::string::npos) << ranks.output;
+  EXPECT_NE(ranks.output.find("\"rank\":1"), std::string::npos) << ranks.output;
+  EXPECT_NE(ranks.output.find("\"comm_fraction\""), std::string::npos) << ranks.output;
+  EXPECT_NE(ranks.output.find("\"global_workers\":2"), std::string::npos) << ranks.output;
+}
+
+TEST(MpiCli, AKilledRankEndsTheJobAndTheRunResumesToTheSameWeights) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("kill_rank");
+  const std::string g = graphs(dir);
+  const std::string args = "train-planner --graphs " + g + kTrain + " --epochs 2";
+  const CommandResult whole = run_program("topoplan", args + " --threads 2 --out " + dir + "/whole", "", kTimeout);
+  ASSERT_EQ(whole.exit_code, 0) << whole.errors;
+  // rank 1 dies after step 4 of 12: the job ends, with mpirun's message and rank 0's
+  const CommandResult killed =
+      run_topoplan_on_ranks(2, args + " --threads 1 --out " + dir + "/run --kill-rank-at 1:4", kTimeout);
+  EXPECT_NE(killed.exit_code, 0);
+  EXPECT_NE(killed.errors.find("killing this rank after step 4"), std::string::npos) << killed.errors;
+  EXPECT_NE(killed.errors.find("rerun with --resume"), std::string::npos) << killed.errors;
+  EXPECT_FALSE(fs::exists(dir + "/run/last.tpw"));  // (the first epoch's end was not reached)
+  ASSERT_TRUE(fs::exists(dir + "/run/checkpoint.safetensors"));
+  // the same job again, resumed from rank 0's checkpoint: the uninterrupted run's weights
+  const CommandResult resumed = run_topoplan_on_ranks(2, args + " --threads 1 --out " + dir + "/run --resume", kTimeout);
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.errors;
+  // (rank 0 wrote step 4's checkpoint, or mpirun ended it first and step 3's is the last)
+  EXPECT_TRUE(resumed.errors.find("resumed at step 4") != std::string::npos ||
+              resumed.errors.find("resumed at step 3") != std::string::npos)
+      << resumed.errors;
+  EXPECT_EQ(bytes_of(dir + "/whole/last.tpw"), bytes_of(dir + "/run/last.tpw"));
+}
+
+TEST(MpiCli, ACheckpointOfTwoRanksResumesOnOneRankOfTwoThreads) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("ranks_to_threads");
+  const std::string g = graphs(dir);
+  const std::string args = "train-planner --graphs " + g + kTrain + " --epochs 2";
+  const CommandResult whole = run_program("topoplan", args + " --threads 2 --out " + dir + "/whole", "", kTimeout);
+  ASSERT_EQ(whole.exit_code, 0) << whole.errors;
+  // 2 ranks x 1 thread until rank 1 dies after step 8 (in the second epoch), then 1 rank x 2 threads
+  const CommandResult first =
+      run_topoplan_on_ranks(2, args + " --threads 1 --out " + dir + "/run --kill-rank-at 1:8", kTimeout);
+  ASSERT_NE(first.exit_code, 0);
+  const CommandResult rest = run_program("topoplan", args + " --threads 2 --out " + dir + "/run --resume", "", kTimeout);
+  ASSERT_EQ(rest.exit_code, 0) << rest.errors;
+  EXPECT_EQ(bytes_of(dir + "/whole/last.tpw"), bytes_of(dir + "/run/last.tpw"));
+  // another worker count is refused: it would sum in another order
+  const CommandResult other = run_program("topoplan", args + " --threads 1 --out " + dir + "/run --resume", "", kTimeout);
+  EXPECT_NE(other.exit_code, 0);
+  EXPECT_NE(other.errors.find("thread"), std::string::npos) << other.errors;
+}
+
+}  // namespace
+}  // namespace tp::testing
