@@ -61,6 +61,7 @@ LinkTrainer::LinkTrainer(const LinkTrainOptions& options, const LinkSplit* train
       params_(options.config),
       best_(options.config),
       adam_(params_.size(), options.adam),
+      parallel_(options.comm, options.threads),
       pool_(new WorkerPool()) {
   if (!pool_->start(options.threads))
     throw std::system_error(std::make_error_code(std::errc::resource_unavailable_try_again), "trainer threads");
@@ -94,7 +95,8 @@ void LinkTrainer::epoch_order(int epoch, std::vector<uint32_t>* order) const {
 void LinkTrainer::worker_entry(void* ctx, int worker) { static_cast<LinkTrainer*>(ctx)->run_worker(worker); }
 
 void LinkTrainer::run_worker(int worker) {
-  const int T = pool_->size();
+  // this worker's positions: those of its global number among every rank's workers
+  const int T = parallel_.global_workers(), global = parallel_.global_worker(worker);
   Worker& w = *workers_[std::size_t(worker)];
   std::fill(w.grad.begin(), w.grad.end(), 0.f);
   w.loss = 0.0;
@@ -116,7 +118,7 @@ void LinkTrainer::run_worker(int worker) {
     w.keys.push_back(key);
     return int(w.keys.size() - 1);
   };
-  for (std::size_t q = std::size_t(worker); q < jobs_.size(); q += std::size_t(T)) {
+  for (std::size_t q = std::size_t(global); q < jobs_.size(); q += std::size_t(T)) {
     const Job& job = jobs_[q];
     const data::ExplorationWorld& world = train_->worlds[job.world];
     const data::LinkPair& p = world.pairs[job.pair];
@@ -157,15 +159,17 @@ double LinkTrainer::train_step(int epoch, int q0, int q1) {
     job.mirror = options_.mirror && rng.below(2) == 1;
   }
   norm_ = float(q1 - q0);  // the loss is the batch mean
+  parallel_.begin_step();
   pool_->run(worker_entry, this);
-  // deterministic reduction: fixed worker order
+  // deterministic reduction: global worker order, over every rank (train/data_parallel.h)
   FloatVec& g = workers_[0]->grad;
-  double loss = workers_[0]->loss;
-  for (std::size_t k = 1; k < workers_.size(); ++k) {
-    const float* o = workers_[k]->grad.data();
-    for (std::size_t i = 0; i < g.size(); ++i) g[i] += o[i];
-    loss += workers_[k]->loss;
+  std::vector<float*> grads;
+  std::vector<double> losses;
+  for (const auto& k : workers_) {
+    grads.push_back(k->grad.data());
+    losses.push_back(k->loss);
   }
+  const double loss = parallel_.end_step(grads, g.size(), losses, q1 - q0, step_ + 1, "link training");
   clip_grad_norm(g.data(), g.size(), options_.clip);
   adam_.step(params_.values().data(), g.data(), options_.lr.at(epoch));
   ++step_;
@@ -182,8 +186,8 @@ Status LinkTrainer::train(const std::function<void(const LinkEpochRecord&)>& on_
   while (epoch_ < options_.epochs) {
     while (position_ < P) {
       if ((options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) ||
-          (options_.should_stop && options_.should_stop())) {
-        if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+          parallel_.stop_requested(options_.should_stop)) {
+        if (!options_.checkpoint_path.empty() && parallel_.writes()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
         return TP_OK;
       }
       const int q1 = std::min(P, position_ + options_.batch);
@@ -194,7 +198,7 @@ Status LinkTrainer::train(const std::function<void(const LinkEpochRecord&)>& on_
       ++run_steps;
       if (on_step) on_step(step_, total);
       if (options_.checkpoint_every_steps > 0 && step_ % options_.checkpoint_every_steps == 0 &&
-          !options_.checkpoint_path.empty())
+          !options_.checkpoint_path.empty() && parallel_.writes())
         TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
     }
     // epoch end: validation, model selection on the val pairs' ROC AUC
@@ -220,7 +224,8 @@ Status LinkTrainer::train(const std::function<void(const LinkEpochRecord&)>& on_
     rec.wall_s = now_s() - epoch_start;
     // the record is written before the checkpoint: a resume drops records past its epoch
     if (on_epoch) on_epoch(rec);
-    if (!options_.checkpoint_path.empty()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+    if (!options_.checkpoint_path.empty() && parallel_.writes())
+      TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
     epoch_start = now_s();
     pairs_done = 0;
   }
@@ -247,7 +252,8 @@ Status LinkTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail
   put_meta_double(&f, "train.best_score_bits", best_score_);
   put_meta(&f, "train.best_epoch", uint64_t(best_epoch_));
   put_meta(&f, "train.seed", options_.seed);
-  put_meta(&f, "train.threads", uint64_t(pool_->size()));
+  put_meta(&f, "train.threads", uint64_t(parallel_.global_workers()));  // ranks x threads: what decides the bits
+  put_meta(&f, "train.ranks", uint64_t(parallel_.ranks()));
   put_meta(&f, "train.batch", uint64_t(options_.batch));
   put_meta(&f, "train.mirror", options_.mirror ? 1u : 0u);
   put_meta(&f, "train.pairs", uint64_t(train_->pairs.size()));
@@ -288,7 +294,7 @@ Status LinkTrainer::resume_from(const data::SafeTensorsFile& f, const std::strin
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.batch", &batch, detail, uint64_t(INT32_MAX)));
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.mirror", &mirror, detail, 1));
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.pairs", &pairs, detail));
-  TP_RETURN_IF_ERROR(check_threads(path, threads, pool_->size(), detail));
+  TP_RETURN_IF_ERROR(check_threads(path, threads, parallel_.global_workers(), detail));
   if (seed != options_.seed || pairs != train_->pairs.size() || batch != uint64_t(options_.batch) ||
       (mirror != 0) != options_.mirror)
     return fail(detail, TP_ERR_STATE_MISMATCH,

@@ -11,7 +11,9 @@
 // pool: the pairs of a batch go to workers by position (q % threads), each worker encodes its
 // pairs' views once each and accumulates into its own gradient buffer, and the buffers are
 // summed in worker order: same seed and thread count -> same weights, bit for bit, also across
-// a checkpoint and resume() at any step.
+// a checkpoint and resume() at any step. Across the ranks of an MPI job (options.comm):
+// train/data_parallel.h, P ranks x T threads = 1 rank x P*T threads, bit for bit; rank 0 writes
+// the checkpoints, whose thread count is ranks x threads.
 #pragma once
 
 #include <functional>
@@ -22,6 +24,7 @@
 #include "data/exploration_set.h"
 #include "data/safetensors.h"
 #include "topoplan/core/worker_pool.h"
+#include "train/data_parallel.h"
 #include "train/link_eval.h"
 #include "train/link_train.h"
 #include "train/optim.h"
@@ -54,6 +57,8 @@ struct LinkTrainOptions {
   int64_t stop_after_steps = -1;   // >= 0: stop this run after that many steps (tests)
   bool validate = true;            // evaluate val at each epoch end
   std::function<bool()> should_stop;  // polled before each step: true = checkpoint and return
+                                      // (across ranks: rank 0's answer)
+  dist::Communicator* comm = nullptr; // the ranks of the job (not owned); null: the single process
 };
 
 struct LinkEpochRecord {
@@ -98,6 +103,8 @@ class LinkTrainer {
   double best_score() const { return best_score_; }
   int best_epoch() const { return best_epoch_; }
   WorkerPool& pool() { return *pool_; }
+  // The ranks and workers of the run, and where this rank's time went.
+  const DataParallel& parallel() const { return parallel_; }
 
  private:
   struct Job {
@@ -114,6 +121,7 @@ class LinkTrainer {
   const LinkSplit* val_;
   LinkParams params_, best_;
   Adam adam_;
+  DataParallel parallel_;
   std::unique_ptr<WorkerPool> pool_;
   std::vector<std::unique_ptr<Worker>> workers_;
   std::vector<Job> jobs_;

@@ -120,8 +120,7 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
       params_((apply_input_mode(options.mode, &options_.config), options_.config)),
       best_(options_.config),
       adam_(params_.size(), options.adam),
-      own_comm_(options.comm ? nullptr : dist::single_process()),
-      comm_(options.comm ? options.comm : own_comm_.get()),
+      parallel_(options.comm, options.threads),
       pool_(new WorkerPool()) {
   if (!pool_->start(options.threads)) {  // as std::thread would: no trainer without its threads
     throw std::system_error(std::make_error_code(std::errc::resource_unavailable_try_again), "trainer threads");
@@ -174,7 +173,7 @@ void PlannerTrainer::worker_entry(void* ctx, int worker) { static_cast<PlannerTr
 
 void PlannerTrainer::run_worker(int worker) {
   // this worker's positions: those of global worker rank * threads + worker among all of them
-  const int T = global_workers(), global = comm_->rank() * pool_->size() + worker;
+  const int T = parallel_.global_workers(), global = parallel_.global_worker(worker);
   Tape& tape = *tapes_[std::size_t(worker)];
   float* grad = grads_[std::size_t(worker)].data();
   std::fill(grads_[std::size_t(worker)].begin(), grads_[std::size_t(worker)].end(), 0.f);
@@ -238,33 +237,17 @@ double PlannerTrainer::train_step(int epoch, int q0, int q1) {
     }
   }
   norm_ = float(std::max(wsum, 1e-6));
-  const double t0 = now_s(), comm0 = comm_->comm_seconds();
+  parallel_.begin_step();
   pool_->run(worker_entry, this);
-  // deterministic reduction: global worker order, over every rank (dist/ordered_sum.h)
+  // deterministic reduction: global worker order, over every rank (train/data_parallel.h)
   FloatVec& g = grads_[0];
   std::vector<float*> local;
   for (FloatVec& b : grads_) local.push_back(b.data());
-  double loss = 0.0;
-  ErrorDetail d;
-  if (reduce_.run(*comm_, local, g.size(), g.data(), &d) != TP_OK || dist::ordered_sum(*comm_, worker_loss_, &loss, &d) != TP_OK)
-    comm_->abort_job(1, std::string("topoplan: planner training step ") + std::to_string(step_ + 1) + ": " + d.text);
-  for (int q = 0; q < q1 - q0; ++q)  // this rank's share of the batch
-    if (q % global_workers() / pool_->size() == comm_->rank()) ++timing_.graphs;
-  timing_.train_s += now_s() - t0;
-  timing_.comm_s += comm_->comm_seconds() - comm0;
+  const double loss = parallel_.end_step(local, g.size(), worker_loss_, q1 - q0, step_ + 1, "planner training");
   clip_grad_norm(g.data(), g.size(), options_.clip);
   adam_.step(params_.values().data(), g.data(), options_.lr.at(epoch));
   ++step_;
   return loss;
-}
-
-bool PlannerTrainer::stop_requested() {
-  if (!options_.should_stop) return false;
-  // rank 0's clock decides for every rank: ranks that disagreed would wait on each other forever
-  uint8_t stop = comm_->rank() == 0 && options_.should_stop() ? 1 : 0;
-  ErrorDetail d;
-  if (comm_->broadcast(&stop, 1, 0, &d) != TP_OK) comm_->abort_job(1, std::string("topoplan: planner training: ") + d.text);
-  return stop != 0;
 }
 
 Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_epoch,
@@ -281,14 +264,14 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
   auto checkpoint = [&]() -> Status {
     if (options_.checkpoint_path.empty() || (epoch_ == saved_epoch && position_ == saved_position)) return TP_OK;
     // rank 0 writes (atomically, checkpoint_io.h); every rank holds the same state
-    if (comm_->rank() == 0) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+    if (parallel_.writes()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
     saved_epoch = epoch_;
     saved_position = position_;
     return TP_OK;
   };
   while (epoch_ < options_.epochs) {
     while (position_ < G) {
-      if ((options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) || stop_requested()) {
+      if ((options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) || parallel_.stop_requested(options_.should_stop)) {
         TP_RETURN_IF_ERROR(checkpoint());
         return TP_OK;
       }
@@ -369,8 +352,8 @@ Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* det
   md["train.best_score_bits"] = std::to_string(bits(best_score_));
   md["train.best_epoch"] = std::to_string(best_epoch_);
   md["train.seed"] = std::to_string(options_.seed);
-  md["train.threads"] = std::to_string(global_workers());  // ranks x threads: what decides the bits
-  md["train.ranks"] = std::to_string(comm_->size());        // (how they were split: for the record)
+  md["train.threads"] = std::to_string(parallel_.global_workers());  // ranks x threads: what decides the bits
+  md["train.ranks"] = std::to_string(parallel_.ranks());              // (how they were split: for the record)
   md["train.batch"] = std::to_string(options_.batch);
   md["train.mode"] = input_mode_name(options_.mode);
   md["train.precision"] = gemm_precision_name(options_.matmul_precision);
@@ -414,7 +397,7 @@ Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::st
   // the options that decide the bits must be this run's
   if (seed != options_.seed || graphs != train_->size())
     return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a run with another seed or data set", file);
-  TP_RETURN_IF_ERROR(check_threads(source, threads, global_workers(), detail));
+  TP_RETURN_IF_ERROR(check_threads(source, threads, parallel_.global_workers(), detail));
   if (f.metadata.count("train.batch")) {  // recorded since 0.2.1
     uint64_t batch = 0;
     TP_RETURN_IF_ERROR(number("train.batch", kInt, &batch));

@@ -10,13 +10,11 @@
 // graphs of a batch are dealt to workers by position (q % threads), each worker accumulates into
 // its own gradient buffer, and the buffers are summed in worker order: same seed and thread
 // count -> same weights, bit for bit.
-// Across ranks (options.comm, src/dist): every rank runs `threads` workers, numbered globally
-// w = rank * threads + t; a batch's positions are dealt by q % (ranks * threads) and the buffers
-// summed in global worker order (dist/ordered_sum.h), so P ranks x T threads give the weights of
-// 1 rank x P*T threads, bit for bit. The "thread count" that decides the bits (and that a
-// checkpoint records as train.threads) is this global worker count; a checkpoint of 2 ranks x 1
-// thread resumes on 1 rank x 2 threads and back. Every rank holds the whole state (weights, Adam,
-// validation); only rank 0 writes checkpoints, and every rank resumes from the same file.
+// Across the ranks of an MPI job (options.comm): train/data_parallel.h, the positions dealt by
+// q % (ranks * threads) and summed in global worker order, so P ranks x T threads give the
+// weights of 1 rank x P*T threads; the thread count a checkpoint records is ranks x threads (a
+// checkpoint of 2 ranks x 1 thread resumes on 1 rank x 2 threads and back). Only rank 0 writes
+// checkpoints; every rank resumes from the same file.
 #pragma once
 
 #include <functional>
@@ -26,8 +24,8 @@
 
 #include "data/safetensors.h"
 #include "dist/communicator.h"
-#include "dist/ordered_sum.h"
 #include "train/checkpoint_io.h"
+#include "train/data_parallel.h"
 #include "topoplan/core/worker_pool.h"
 #include "train/optim.h"
 #include "train/planner_metrics.h"
@@ -73,13 +71,6 @@ struct PlannerTrainOptions {
   dist::Communicator* comm = nullptr;   // the ranks of the job (not owned); null: the single process
 };
 
-// Where a rank's time went in this process's run (train(); the communication share is
-// comm_s / train_s).
-struct RankTiming {
-  double train_s = 0.0;  // in train_step
-  double comm_s = 0.0;   // of that, inside the communicator's collectives
-  int64_t graphs = 0;    // the batch positions this rank's workers ran
-};
 
 struct EpochRecord {
   int epoch = 0;  // 1-based count of completed epochs
@@ -143,10 +134,8 @@ class PlannerTrainer {
   // One optimisation step over batch positions [q0, q1) of epoch `epoch`; returns the loss.
   // Across ranks a failed collective aborts the job (dist::Communicator::abort_job).
   double train_step(int epoch, int q0, int q1);
-  // Workers over every rank (ranks x threads): what decides the bits.
-  int global_workers() const { return comm_->size() * pool_->size(); }
-  dist::Communicator& comm() const { return *comm_; }
-  const RankTiming& timing() const { return timing_; }
+  // The ranks and workers of the run, and where this rank's time went.
+  const DataParallel& parallel() const { return parallel_; }
 
  private:
   struct Job {
@@ -156,17 +145,13 @@ class PlannerTrainer {
   static void worker_entry(void* ctx, int worker);
   void run_worker(int worker);
   void epoch_order(int epoch, std::vector<int>* order) const;
-  bool stop_requested();
 
   PlannerTrainOptions options_;
   const std::vector<PlanGraph>* train_;
   const std::vector<PlanGraph>* val_;
   PlannerParams params_, best_;
   Adam adam_;
-  std::unique_ptr<dist::Communicator> own_comm_;  // the single process when options.comm is null
-  dist::Communicator* comm_;
-  dist::OrderedSum reduce_;
-  RankTiming timing_;
+  DataParallel parallel_;
   std::unique_ptr<WorkerPool> pool_;
   std::vector<float> hopw_;
   // per-worker state

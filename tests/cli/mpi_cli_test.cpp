@@ -2,7 +2,7 @@
 // shards of gen-graphs and gen-data merged by rank 0 are the bytes of one process; train-planner
 // on 2 ranks x 1 thread gives the weights of 1 rank x 2 threads bit for bit; a rank killed mid-run
 // ends the job with a message, and --resume from rank 0's checkpoint reaches the uninterrupted
-// run's weights; --shard under mpirun is refused. Skipped, saying why, in a build without MPI.
+// run's weights; --shard under mpirun is refused; train-link on 2 ranks x 1 thread = 1 rank x 2. Skipped, saying why, in a build without MPI.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -157,6 +157,25 @@ TEST(MpiCli, ACheckpointOfTwoRanksResumesOnOneRankOfTwoThreads) {
   const CommandResult other = run_program("topoplan", args + " --threads 1 --out " + dir + "/run --resume", "", kTimeout);
   EXPECT_NE(other.exit_code, 0);
   EXPECT_NE(other.errors.find("thread"), std::string::npos) << other.errors;
+}
+
+TEST(MpiCli, TrainLinkOnTwoRanksOfOneThreadMatchesOneRankOfTwoThreads) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("train_link");
+  const CommandResult data = run_program(
+      "topoplan", "gen-data --out " + dir + "/d --train 3 --val 1 --test 1 --steps 150 --nodes 8 --seed 2 --threads 2",
+      "", kTimeout);
+  ASSERT_EQ(data.exit_code, 0) << data.errors;
+  const std::string args = "train-link --data " + dir + "/d --epochs 1 --batch 16 --seed 4 --no-test --json";
+  const CommandResult one = run_program("topoplan", args + " --threads 2 --out " + dir + "/one", "", kTimeout);
+  ASSERT_EQ(one.exit_code, 0) << one.errors;
+  const CommandResult ranks = run_topoplan_on_ranks(2, args + " --threads 1 --out " + dir + "/two", kTimeout);
+  ASSERT_EQ(ranks.exit_code, 0) << ranks.errors;
+  EXPECT_EQ(bytes_of(dir + "/one/last.tpw"), bytes_of(dir + "/two/last.tpw"));
+  EXPECT_NE(ranks.output.find("\"pairs_per_s\""), std::string::npos) << ranks.output;
+  const CommandResult single = run_program("topoplan", args + " --threads 1 --out " + dir + "/single", "", kTimeout);
+  ASSERT_EQ(single.exit_code, 0) << single.errors;
+  EXPECT_NE(bytes_of(dir + "/one/last.tpw"), bytes_of(dir + "/single/last.tpw"));
 }
 
 }  // namespace

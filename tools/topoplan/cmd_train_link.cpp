@@ -12,8 +12,10 @@
 #include "checkpoint_resume.h"
 #include "cli.h"
 #include "data/directories.h"
+#include "dist/communicator.h"
 #include "link_report.h"
 #include "run_log.h"
+#include "training_job.h"
 #include "sim/exploration_dataset.h"
 #include "train/link_trainer.h"
 #include "viz/plot.h"
@@ -62,7 +64,9 @@ int run_train_link(const std::vector<std::string>& argv) {
         "Reads DIR/{train,val,test}.tpx (topoplan gen-data). Writes RUNDIR/checkpoint.safetensors,\n"
         "metrics.jsonl, loss.png, val.png, best.tpw (model selection on val ROC AUC), last.tpw, run.json\n"
         "and RUNDIR/test/{eval.json,reliability.png,roc.png} (best.tpw on the test worlds).\n"
-        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n");
+        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
+        "Under mpirun -np P (docs/scale-out.md): data parallel, --threads per rank; P ranks x T threads\n"
+        "give the weights of one process with P*T threads, bit for bit; rank 0 writes every file.\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -92,14 +96,21 @@ int run_train_link(const std::vector<std::string>& argv) {
       o.lr.step_size < 1)
     return tp::cli::usage_error(cmd, "--epochs, --batch, --threads (<= 64), --lr, --clip and --lr-step must be positive");
 
+  // the ranks of the job (one: the single process); a failure on one rank ends them all
+  std::unique_ptr<tp::dist::Communicator> world;
+  tp::ErrorDetail d;
+  if (tp::dist::open_world(&world, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  const bool rank0 = world->rank() == 0;
+  auto failure = [&](const std::string& message) { return tp::cli::job_failure(*world, cmd, message); };
+  o.comm = world.get();
+
   // the data, every file checked before anything is written
   LinkSplit train, val;
-  tp::ErrorDetail d;
   if (load_link_split(tp::sim::split_path(dir, 0), max_train, o.config, &train, &d) != TP_OK ||
       load_link_split(tp::sim::split_path(dir, 1), max_val, o.config, &val, &d) != TP_OK)
-    return tp::cli::failure(cmd, d.text);
-  if (train.pairs.empty()) return tp::cli::failure(cmd, "no training pairs in " + dir);
-  if (tp::data::make_directories(out, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+    return failure(d.text);
+  if (train.pairs.empty()) return failure("no training pairs in " + dir);
+  if (tp::data::make_directories(out, &d) != TP_OK) return failure(d.text);
   o.checkpoint_path = out + "/checkpoint.safetensors";
   const double t0 = tp::cli::now_seconds();
   if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
@@ -110,22 +121,27 @@ int run_train_link(const std::vector<std::string>& argv) {
   const tp::cli::ResumeLatest resume_latest = [&](const std::string& p, std::string* used, std::string* skipped,
                                                   tp::ErrorDetail* e) { return trainer.resume_latest(p, used, skipped, e); };
   if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resume,
-                                      &resume_error))
-    return tp::cli::failure(cmd, resume_error);
-  if (resume) {
+                                      &resume_error, rank0))
+    return failure(resume_error);
+  std::string disagreement;
+  if (!tp::cli::ranks_agree_on_step(*world, trainer.step(), out, &disagreement)) return failure(disagreement);
+  if (resume && rank0) {
     std::fprintf(stderr, "topoplan train-link: resumed at step %lld (epoch %d)\n", (long long)trainer.step(),
                  trainer.epoch());
   }
   tp::cli::RunLog log(out);
-  if (log.start(resume, trainer.epoch(), &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  if (rank0 && log.start(resume, trainer.epoch(), &d) != TP_OK) return failure(d.text);
   nlohmann::json run = {{"command", "topoplan train-link"}, {"args", argv},          {"data", dir},
                         {"config", cfg_name},               {"K", o.config.K},       {"link_hidden", o.config.link_hidden},
                         {"image", o.config.image},          {"epochs", o.epochs},    {"batch", o.batch},
                         {"lr", o.adam.lr},                  {"clip", o.clip},        {"mirror", o.mirror},
-                        {"seed", o.seed},                   {"threads", o.threads},  {"train_worlds", train.worlds.size()},
+                        {"seed", o.seed},                   {"threads", o.threads},
+                        {"ranks", world->size()},           {"global_workers", trainer.parallel().global_workers()},
+                        {"communicator", world->describe()},  {"train_worlds", train.worlds.size()},
                         {"train_pairs", train.pairs.size()}, {"val_worlds", val.worlds.size()},
                         {"parameters", trainer.params().size()}};
   auto write_run = [&](bool finished) {
+    if (!rank0) return;
     run["step"] = trainer.step();
     run["epoch"] = trainer.epoch();
     run["best_epoch"] = trainer.best_epoch();
@@ -137,6 +153,7 @@ int run_train_link(const std::vector<std::string>& argv) {
   tp::cli::Progress progress("train-link", trainer.steps_per_epoch() * o.epochs, "steps", trainer.step());
   std::string suffix, io_error;
   auto on_epoch = [&](const LinkEpochRecord& r) {
+    if (!rank0) return;  // progress, metrics and curves from rank 0 only
     nlohmann::json j = {{"epoch", r.epoch}, {"step", r.step},   {"train_loss", r.train_loss},
                         {"lr", r.lr},       {"best", r.best},   {"wall_s", r.wall_s},
                         {"pairs_per_s", r.pairs_per_s}};
@@ -159,9 +176,17 @@ int run_train_link(const std::vector<std::string>& argv) {
                   r.val.retrieval_top1, r.pairs_per_s);
     suffix = buf;
   };
-  auto on_step = [&](int64_t step, int64_t) { progress.update(step, suffix); };
-  if (trainer.train(on_epoch, on_step, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-  if (!io_error.empty()) return tp::cli::failure(cmd, io_error);
+  auto on_step = [&](int64_t step, int64_t) {
+    if (rank0) progress.update(step, suffix);
+  };
+  if (trainer.train(on_epoch, on_step, &d) != TP_OK) return failure(d.text);
+  if (!io_error.empty()) return failure(io_error);
+  // every rank's throughput and share of time in communication, to rank 0's report
+  nlohmann::json per_rank;
+  std::string gather_error;
+  if (!tp::cli::gather_rank_report(trainer.parallel(), "pairs", &per_rank, &gather_error)) return failure(gather_error);
+  if (!rank0) return 0;  // (the test evaluation below is rank 0's)
+  run["per_rank"] = per_rank;
   progress.finish(suffix, trainer.step());
   write_run(trainer.finished());
 
@@ -171,7 +196,7 @@ int run_train_link(const std::vector<std::string>& argv) {
     const std::string path = tp::sim::split_path(dir, 2);
     if (tp::cli::evaluate_link_file(out + "/best.tpw", path, max_test, o.threads, &test, &d) != TP_OK ||
         tp::cli::write_link_report(out + "/test", test, {{"weights", out + "/best.tpw"}, {"data", path}}, &d) != TP_OK)
-      return tp::cli::failure(cmd, d.text);
+      return failure(d.text);
     run["test"] = test.to_json(false);
     write_run(true);
     if (!args.has("json")) tp::cli::print_link_evaluation("test (best.tpw)", test);

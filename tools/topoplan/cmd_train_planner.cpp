@@ -15,6 +15,7 @@
 
 #include "checkpoint_resume.h"
 #include "cli.h"
+#include "training_job.h"
 #include "data/directories.h"
 #include "dist/communicator.h"
 #include "topoplan/core/file_io.h"
@@ -160,10 +161,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
     if (tp::dist::open_world(&world, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
   }
   const bool rank0 = world->rank() == 0;
-  auto failure = [&](const std::string& message) {
-    if (world->size() > 1) world->abort_job(1, "topoplan train-planner: rank " + std::to_string(world->rank()) + ": " + message);
-    return tp::cli::failure(cmd, message);
-  };
+  auto failure = [&](const std::string& message) { return tp::cli::job_failure(*world, cmd, message); };
   o.comm = world.get();
 
   // every graph checked before anything is written: ground truth, at most N nodes, one K
@@ -214,17 +212,8 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resumed,
                                       &resume_error, rank0))
     return failure(resume_error);
-  {
-    // every rank must stand where rank 0 does (they read the same checkpoint file)
-    const double mine = double(trainer.step());
-    std::vector<double> steps(std::size_t(world->size()));
-    tp::ErrorDetail d;
-    if (world->all_gather(&mine, 1, steps.data(), &d) != TP_OK) return failure(d.text);
-    for (std::size_t r = 1; r < steps.size(); ++r)
-      if (steps[r] != steps[0])
-        return failure("rank " + std::to_string(r) + " resumed at step " + std::to_string(int64_t(steps[r])) +
-                       ", rank 0 at step " + std::to_string(int64_t(steps[0])) + ": do all ranks see one " + out + "?");
-  }
+  std::string disagreement;
+  if (!tp::cli::ranks_agree_on_step(*world, trainer.step(), out, &disagreement)) return failure(disagreement);
   if (resumed && rank0) {
     // keep the log lines of completed epochs only
     std::ifstream in(metrics_path);
@@ -272,7 +261,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"init", init},
                         {"threads", o.threads},
                         {"ranks", world->size()},
-                        {"global_workers", trainer.global_workers()},
+                        {"global_workers", trainer.parallel().global_workers()},
                         {"communicator", world->describe()},
                         {"train_graphs", train.size()},
                         {"val_graphs", val.size()},
@@ -336,22 +325,11 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (trainer.train(on_epoch, on_step, &d) != TP_OK) return failure(d.text);
   if (io_failed) return failure(io_error);
   // every rank's throughput and share of time in communication, to rank 0's report
-  const RankTiming& t = trainer.timing();
-  const double mine[3] = {double(t.graphs), t.train_s, t.comm_s};
-  std::vector<double> all(3 * std::size_t(world->size()));
-  if (world->all_gather(mine, 3, all.data(), &d) != TP_OK) return failure(d.text);
+  nlohmann::json per_rank;
+  std::string gather_error;
+  if (!tp::cli::gather_rank_report(trainer.parallel(), "graphs", &per_rank, &gather_error)) return failure(gather_error);
   if (!rank0) return 0;
   progress.finish(last_suffix, trainer.step());
-  nlohmann::json per_rank = nlohmann::json::array();
-  for (int r = 0; r < world->size(); ++r) {
-    const double* v = all.data() + 3 * r;
-    per_rank.push_back({{"rank", r},
-                        {"graphs", int64_t(v[0])},
-                        {"train_s", v[1]},
-                        {"comm_s", v[2]},
-                        {"graphs_per_s", v[1] > 0 ? v[0] / v[1] : 0.0},
-                        {"comm_fraction", v[1] > 0 ? v[2] / v[1] : 0.0}});
-  }
   run["per_rank"] = per_rank;
   run["steps_this_run"] = trainer.step() - run_first_step;
   write_run(trainer.finished());

@@ -1,0 +1,30 @@
+// The parts of a training command that see the ranks of an MPI job (train/data_parallel.h): a
+// failure that ends every rank, and what every rank did, for rank 0's report (run.json, --json):
+// per rank the items (graphs, pairs) its workers ran, its throughput, and where its step time
+// went: waiting for the slowest rank, and the ordered sum of the gradients.
+#pragma once
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "train/data_parallel.h"
+
+namespace tp::cli {
+
+// cli::failure on the single process; on several ranks the message, then the end of the job
+// (a rank that returned would leave the others waiting in their next collective).
+int job_failure(dist::Communicator& world, const char* command, const std::string& message);
+
+// A collective after a resume: true when every rank stands at rank 0's step (they read the same
+// checkpoint in run_dir); else false with *error naming the rank that does not.
+bool ranks_agree_on_step(dist::Communicator& world, int64_t step, const std::string& run_dir, std::string* error);
+
+// A collective: every rank calls it. *out (on rank 0; an array, one object per rank) gets
+// {rank, steps, items, step_s, items_per_s, wait_s, reduce_s, reduce_ms_per_step, comm_fraction};
+// `unit` names the items ("graphs": "graphs" and "graphs_per_s"). False with *error when the
+// gather failed.
+bool gather_rank_report(const train::DataParallel& parallel, const std::string& unit, nlohmann::json* out,
+                        std::string* error);
+
+}  // namespace tp::cli
