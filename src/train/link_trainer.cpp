@@ -252,8 +252,8 @@ Status LinkTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail
   put_meta_double(&f, "train.best_score_bits", best_score_);
   put_meta(&f, "train.best_epoch", uint64_t(best_epoch_));
   put_meta(&f, "train.seed", options_.seed);
-  put_meta(&f, "train.threads", uint64_t(parallel_.global_workers()));  // ranks x threads: what decides the bits
-  put_meta(&f, "train.ranks", uint64_t(parallel_.ranks()));
+  // ranks x threads: what decides the bits (how they are split does not; train/data_parallel.h)
+  put_meta(&f, "train.threads", uint64_t(parallel_.global_workers()));
   put_meta(&f, "train.batch", uint64_t(options_.batch));
   put_meta(&f, "train.mirror", options_.mirror ? 1u : 0u);
   put_meta(&f, "train.pairs", uint64_t(train_->pairs.size()));

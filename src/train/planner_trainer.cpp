@@ -352,8 +352,8 @@ Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* det
   md["train.best_score_bits"] = std::to_string(bits(best_score_));
   md["train.best_epoch"] = std::to_string(best_epoch_);
   md["train.seed"] = std::to_string(options_.seed);
-  md["train.threads"] = std::to_string(parallel_.global_workers());  // ranks x threads: what decides the bits
-  md["train.ranks"] = std::to_string(parallel_.ranks());              // (how they were split: for the record)
+  // ranks x threads: what decides the bits (how they are split does not; train/data_parallel.h)
+  md["train.threads"] = std::to_string(parallel_.global_workers());
   md["train.batch"] = std::to_string(options_.batch);
   md["train.mode"] = input_mode_name(options_.mode);
   md["train.precision"] = gemm_precision_name(options_.matmul_precision);
