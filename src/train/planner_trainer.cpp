@@ -48,7 +48,7 @@ struct EvalCtx {
   PlannerInputMode mode;
   const std::vector<PlanGraph>* graphs;
   std::vector<GraphScores>* out;
-  int threads;
+  int first, stride;  // worker w scores graphs first + w, first + w + stride, ...
 };
 
 void eval_worker(void* p, int worker) {
@@ -58,7 +58,7 @@ void eval_worker(void* p, int worker) {
   const std::size_t nn = std::size_t(cfg.N) * cfg.N;
   std::vector<float> probs(nn), adj(nn), dist(nn);
   std::vector<int> pred;
-  for (std::size_t g = std::size_t(worker); g < c.graphs->size(); g += std::size_t(c.threads)) {
+  for (std::size_t g = std::size_t(c.first + worker); g < c.graphs->size(); g += std::size_t(c.stride)) {
     const PlanGraph& pg = (*c.graphs)[g];
     const int n = pg.graph.n;
     pred.assign(std::size_t(n) * n, -1);
@@ -101,14 +101,48 @@ void apply_input_mode(PlannerInputMode m, PlannerConfig* c) {
   c->input_probabilities = m != PlannerInputMode::Adjacency;
 }
 
+namespace {
+
+// a graph's scores as doubles, for the gather across ranks
+constexpr std::size_t kScoreFields = 5 + 2 * (kPaccMax + 1);
+void pack_scores(const GraphScores& s, double* v) {
+  v[0] = s.has_pairs, v[1] = s.acc, v[2] = s.hspl, v[3] = s.success, v[4] = s.pairs;
+  for (int k = 0; k <= kPaccMax; ++k) v[5 + k] = s.pacc[k], v[6 + kPaccMax + k] = s.pacc_has[k];
+}
+GraphScores unpack_scores(const double* v) {
+  GraphScores s;
+  s.has_pairs = v[0] != 0, s.acc = v[1], s.hspl = v[2], s.success = v[3], s.pairs = int(v[4]);
+  for (int k = 0; k <= kPaccMax; ++k) s.pacc[k] = v[5 + k], s.pacc_has[k] = v[6 + kPaccMax + k] != 0;
+  return s;
+}
+
+}  // namespace
+
 std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
-                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool) {
+                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool,
+                                          const DataParallel* parallel) {
   std::vector<GraphScores> out(graphs.size());
-  EvalCtx ctx{&params, mode, &graphs, &out, pool ? pool->size() : 1};
+  const int threads = pool ? pool->size() : 1;
+  const int ranks = parallel ? parallel->ranks() : 1, rank = parallel ? parallel->rank() : 0;
+  // graph g goes to global worker g % (ranks * threads), as the positions of a batch do
+  EvalCtx ctx{&params, mode, &graphs, &out, rank * threads, ranks * threads};
   if (pool)
     pool->run(eval_worker, &ctx);
   else
     eval_worker(&ctx, 0);
+  if (ranks == 1) return out;
+  // every graph's scores from the rank that made them (each graph's are the same wherever made)
+  const std::size_t G = graphs.size();
+  std::vector<double> mine(G * kScoreFields, 0.0), all(G * kScoreFields * std::size_t(ranks));
+  for (std::size_t g = 0; g < G; ++g)
+    if (int(g) % (ranks * threads) / threads == rank) pack_scores(out[g], mine.data() + g * kScoreFields);
+  ErrorDetail d;
+  if (parallel->comm().all_gather(mine.data(), mine.size(), all.data(), &d) != TP_OK)
+    parallel->comm().abort_job(1, std::string("topoplan: planner validation: ") + d.text);
+  for (std::size_t g = 0; g < G; ++g) {
+    const std::size_t owner = g % std::size_t(ranks * threads) / std::size_t(threads);
+    out[g] = unpack_scores(all.data() + (owner * G + g) * kScoreFields);
+  }
   return out;
 }
 
@@ -295,7 +329,7 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
     const double t_train = now_s() - epoch_start;
     rec.graphs_per_s = t_train > 0 ? double(graphs_done) / t_train : 0.0;
     const bool validated = options_.validate && val_ && !val_->empty();
-    if (validated) rec.val = aggregate_scores(evaluate_planner(params_, options_.mode, *val_, pool_.get()), 0);
+    if (validated) rec.val = aggregate_scores(evaluate_planner(params_, options_.mode, *val_, pool_.get(), &parallel_), 0);
     rec.best = select_best(params_, validated, validated ? rec.val.pacc[2].mean : 0.0, rec.epoch, &best_, &best_score_,
                            &best_epoch_);
     ++epoch_;

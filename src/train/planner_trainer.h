@@ -13,8 +13,9 @@
 // Across the ranks of an MPI job (options.comm): train/data_parallel.h, the positions dealt by
 // q % (ranks * threads) and summed in global worker order, so P ranks x T threads give the
 // weights of 1 rank x P*T threads; the thread count a checkpoint records is ranks x threads (a
-// checkpoint of 2 ranks x 1 thread resumes on 1 rank x 2 threads and back). Only rank 0 writes
-// checkpoints; every rank resumes from the same file.
+// checkpoint of 2 ranks x 1 thread resumes on 1 rank x 2 threads and back). Validation is dealt
+// the same way and its scores gathered. Only rank 0 writes checkpoints; every rank resumes from
+// the same file.
 #pragma once
 
 #include <functional>
@@ -84,8 +85,11 @@ struct EpochRecord {
 };
 
 // Evaluates `params` on graphs (every target of every graph), predictions from the tape forward.
+// With `parallel` (nullable) over several ranks, each rank scores its share (graph g on global
+// worker g % (ranks x threads)) and every rank returns every graph's scores.
 std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
-                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool);
+                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool,
+                                          const DataParallel* parallel = nullptr);
 
 // Checkpoint files (previous_checkpoint_path, read_checkpoint, write_checkpoint): train/checkpoint_io.h.
 

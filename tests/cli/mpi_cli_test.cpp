@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "cli_helpers.h"
 #include "common/temp_files.h"
 #include "topoplan/core/file_io.h"
@@ -103,6 +105,14 @@ TEST(MpiCli, TwoRanksOfOneThreadTrainTheWeightsOfOneRankOfTwoThreads) {
   ASSERT_EQ(ranks.exit_code, 0) << ranks.errors;
   EXPECT_EQ(bytes_of(dir + "/one/last.tpw"), bytes_of(dir + "/two/last.tpw"));
   EXPECT_EQ(bytes_of(dir + "/one/best.tpw"), bytes_of(dir + "/two/best.tpw"));
+  // validation is dealt over the ranks too, and its gathered scores are one process's
+  const auto val_of = [&](const std::string& run) {
+    const std::vector<uint8_t> b = bytes_of(dir + "/" + run + "/metrics.jsonl");
+    const nlohmann::json row = nlohmann::json::parse(std::string(b.begin(), b.end()));
+    return std::vector<double>{row.at("val_acc").get<double>(), row.at("val_pacc2").get<double>(),
+                               row.at("val_hspl").get<double>(), row.at("train_loss").get<double>()};
+  };
+  EXPECT_EQ(val_of("one"), val_of("two"));
   // the worker count decides the bits: one thread alone sums in another order
   const CommandResult single = run_program("topoplan", args + " --threads 1 --out " + dir + "/single", "", kTimeout);
   ASSERT_EQ(single.exit_code, 0) << single.errors;
