@@ -85,6 +85,16 @@ TEST(MpiCli, GenDataRefusesShardUnderMpirun) {
   EXPECT_FALSE(fs::exists(dir + "/manifest.json"));
 }
 
+TEST(MpiCli, CommandsThatDoNotDealTheirWorkAreRefusedOnSeveralRanks) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("refused");
+  const CommandResult r = run_topoplan_on_ranks(2, "train-policy --out " + dir + "/p --updates 1", kTimeout);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.errors.find("topoplan train-policy: does not run on several ranks"), std::string::npos) << r.errors;
+  EXPECT_NE(r.errors.find("train-planner"), std::string::npos) << r.errors;
+  EXPECT_FALSE(fs::exists(dir + "/p"));
+}
+
 // tiny planner runs: 24 graphs of 5..9 nodes, batch 4 (6 steps an epoch)
 std::string graphs(const std::string& dir) {
   const CommandResult r =

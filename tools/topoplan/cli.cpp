@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <map>
 
+#include "dist/communicator.h"
 #include "topoplan/core/decimal.h"
 
 namespace tp::cli {
@@ -19,6 +20,7 @@ namespace {
 struct Entry {
   const char* summary;
   CommandFn fn;
+  Ranks ranks;
 };
 
 std::map<std::string, Entry>& registry() {
@@ -28,8 +30,8 @@ std::map<std::string, Entry>& registry() {
 
 }  // namespace
 
-Registration::Registration(const char* name, const char* summary, CommandFn fn) {
-  registry()[name] = Entry{summary, fn};
+Registration::Registration(const char* name, const char* summary, CommandFn fn, Ranks ranks) {
+  registry()[name] = Entry{summary, fn, ranks};
 }
 
 Args::Args(const std::vector<std::string>& args, const std::vector<std::string>& flags) {
@@ -204,6 +206,17 @@ int main(int argc, char** argv) {
   if (it == commands.end()) {
     std::fprintf(stderr, "topoplan: unknown command '%s'\n\n", argv[1]);
     print_help();
+    return 2;
+  }
+  // under mpirun -np N > 1 only the commands that deal their work to the ranks run: any other
+  // would run N times over, every rank writing the same files
+  int ranks = 0;
+  if (it->second.ranks == tp::cli::Ranks::One && tp::dist::launched_by_mpi(&ranks) && ranks > 1) {
+    std::string which;
+    for (const auto& kv : commands)
+      if (kv.second.ranks == tp::cli::Ranks::Many) which += (which.empty() ? "" : ", ") + kv.first;
+    std::fprintf(stderr, "topoplan %s: does not run on several ranks (started by mpirun with %d); these do: %s\n",
+                 argv[1], ranks, which.c_str());
     return 2;
   }
   std::vector<std::string> args(argv + 2, argv + argc);

@@ -15,8 +15,12 @@ namespace tp::cli {
 
 using CommandFn = int (*)(const std::vector<std::string>& args);
 
+// Whether a command runs under `mpirun -np N` (N > 1): Many deals its work to the ranks
+// (docs/scale-out.md); One is refused there with a message naming those that do.
+enum class Ranks { One, Many };
+
 struct Registration {
-  Registration(const char* name, const char* summary, CommandFn fn);
+  Registration(const char* name, const char* summary, CommandFn fn, Ranks ranks = Ranks::One);
 };
 
 // Minimal flag parser shared by all commands: --key value, --key=value, --flag, positionals.

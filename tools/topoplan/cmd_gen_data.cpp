@@ -221,6 +221,6 @@ int run_gen_data(const std::vector<std::string>& argv) {
 }
 
 cli::Registration reg{"gen-data", "exploration data sets: nodes, RGB-D views, E*, f_link pairs (resumable, sharded)",
-                      run_gen_data};
+                      run_gen_data, tp::cli::Ranks::Many};
 
 }  // namespace

@@ -93,6 +93,6 @@ int run_gen_graphs(const std::vector<std::string>& argv) {
 }
 
 tp::cli::Registration reg{"gen-graphs", "synthetic planning graphs (walls, doors, noisy E) in train/val/test splits",
-                          run_gen_graphs};
+                          run_gen_graphs, tp::cli::Ranks::Many};
 
 }  // namespace

@@ -216,6 +216,7 @@ int run_train_link(const std::vector<std::string>& argv) {
   return 0;
 }
 
-tp::cli::Registration reg{"train-link", "train the encoder and f_link on gen-data pairs (resumable)", run_train_link};
+tp::cli::Registration reg{"train-link", "train the encoder and f_link on gen-data pairs (resumable)", run_train_link,
+                          tp::cli::Ranks::Many};
 
 }  // namespace

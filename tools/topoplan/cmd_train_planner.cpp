@@ -343,6 +343,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
   return 0;
 }
 
-tp::cli::Registration reg{"train-planner", "train the planner GNN on graph sets (resumable)", run_train_planner};
+tp::cli::Registration reg{"train-planner", "train the planner GNN on graph sets (resumable)", run_train_planner,
+                          tp::cli::Ranks::Many};
 
 }  // namespace
