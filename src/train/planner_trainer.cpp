@@ -305,7 +305,8 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
   };
   while (epoch_ < options_.epochs) {
     while (position_ < G) {
-      if ((options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) || parallel_.stop_requested(options_.should_stop)) {
+      if ((options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) ||
+          parallel_.stop_requested(options_.should_stop)) {
         TP_RETURN_IF_ERROR(checkpoint());
         return TP_OK;
       }
@@ -329,7 +330,8 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
     const double t_train = now_s() - epoch_start;
     rec.graphs_per_s = t_train > 0 ? double(graphs_done) / t_train : 0.0;
     const bool validated = options_.validate && val_ && !val_->empty();
-    if (validated) rec.val = aggregate_scores(evaluate_planner(params_, options_.mode, *val_, pool_.get(), &parallel_), 0);
+    if (validated)
+      rec.val = aggregate_scores(evaluate_planner(params_, options_.mode, *val_, pool_.get(), &parallel_), 0);
     rec.best = select_best(params_, validated, validated ? rec.val.pacc[2].mean : 0.0, rec.epoch, &best_, &best_score_,
                            &best_epoch_);
     ++epoch_;
