@@ -44,6 +44,11 @@ class Communicator {
   // process exits with `code`.
   [[noreturn]] virtual void abort_job(int code, const std::string& message) = 0;
 
+  // A collective that waits longer than `seconds` for the other ranks ends this rank with a
+  // message (then the launcher ends the job): a rank that hangs instead of dying is found.
+  // 0: no limit (the default). The single process never waits.
+  virtual void set_wait_limit(double seconds) { (void)seconds; }
+
   // Seconds spent inside collectives so far (waiting for other ranks included).
   double comm_seconds() const { return comm_seconds_; }
 

@@ -2,10 +2,14 @@
 // thread calling MPI (MPI_THREAD_FUNNELED: the trainers' worker threads never do).
 #include <mpi.h>
 
+#include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <mutex>
+#include <thread>
 #include <unistd.h>
 
 #include "dist/communicator.h"
@@ -48,6 +52,14 @@ class MpiWorld final : public Communicator {
     std::signal(SIGTERM, on_terminate);
   }
   ~MpiWorld() override {
+    if (watchdog_.joinable()) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        quit_ = true;
+      }
+      wake_.notify_all();
+      watchdog_.join();
+    }
     int finalized = 0;
     MPI_Finalized(&finalized);
     if (!finalized) MPI_Finalize();
@@ -55,6 +67,10 @@ class MpiWorld final : public Communicator {
   int rank() const override { return rank_; }
   int size() const override { return size_; }
   std::string describe() const override { return "MPI (" + library_ + ")"; }
+  void set_wait_limit(double seconds) override {
+    limit_s_ = seconds;
+    if (seconds > 0 && !watchdog_.joinable()) watchdog_ = std::thread([this]() { watch(); });
+  }
 
   Status all_to_all(const float* send, const std::vector<int>& send_counts, float* recv,
                     const std::vector<int>& recv_counts, ErrorDetail* detail) override {
@@ -62,37 +78,37 @@ class MpiWorld final : public Communicator {
       return fail(detail, TP_ERR_SIZE_MISMATCH, "all_to_all: one count per rank");
     displacements(send_counts, &send_displs_);
     displacements(recv_counts, &recv_displs_);
-    const double t0 = now_s();
+    const double t0 = enter("MPI_Alltoallv");
     const int rc = MPI_Alltoallv(send, send_counts.data(), send_displs_.data(), MPI_FLOAT, recv, recv_counts.data(),
                                  recv_displs_.data(), MPI_FLOAT, MPI_COMM_WORLD);
-    comm_seconds_ += now_s() - t0;
+    leave(t0);
     return check(rc, "MPI_Alltoallv", detail);
   }
   Status all_gather(const float* send, float* recv, const std::vector<int>& counts, ErrorDetail* detail) override {
     if (int(counts.size()) != size_) return fail(detail, TP_ERR_SIZE_MISMATCH, "all_gather: one count per rank");
     displacements(counts, &recv_displs_);
-    const double t0 = now_s();
+    const double t0 = enter("MPI_Allgatherv");
     const int rc = MPI_Allgatherv(send, counts[std::size_t(rank_)], MPI_FLOAT, recv, counts.data(),
                                   recv_displs_.data(), MPI_FLOAT, MPI_COMM_WORLD);
-    comm_seconds_ += now_s() - t0;
+    leave(t0);
     return check(rc, "MPI_Allgatherv", detail);
   }
   Status all_gather(const double* send, std::size_t count, double* recv, ErrorDetail* detail) override {
-    const double t0 = now_s();
+    const double t0 = enter("MPI_Allgather");
     const int rc = MPI_Allgather(send, int(count), MPI_DOUBLE, recv, int(count), MPI_DOUBLE, MPI_COMM_WORLD);
-    comm_seconds_ += now_s() - t0;
+    leave(t0);
     return check(rc, "MPI_Allgather", detail);
   }
   Status broadcast(void* data, std::size_t bytes, int root, ErrorDetail* detail) override {
-    const double t0 = now_s();
+    const double t0 = enter("MPI_Bcast");
     const int rc = MPI_Bcast(data, int(bytes), MPI_BYTE, root, MPI_COMM_WORLD);
-    comm_seconds_ += now_s() - t0;
+    leave(t0);
     return check(rc, "MPI_Bcast", detail);
   }
   Status barrier(ErrorDetail* detail) override {
-    const double t0 = now_s();
+    const double t0 = enter("MPI_Barrier");
     const int rc = MPI_Barrier(MPI_COMM_WORLD);
-    comm_seconds_ += now_s() - t0;
+    leave(t0);
     return check(rc, "MPI_Barrier", detail);
   }
   [[noreturn]] void abort_job(int code, const std::string& message) override {
@@ -111,6 +127,35 @@ class MpiWorld final : public Communicator {
       at += counts[r];
     }
   }
+  // a collective's start and end, for the time spent and for the watchdog
+  double enter(const char* call) {
+    const double t = now_s();
+    call_.store(call);
+    since_.store(t);
+    return t;
+  }
+  void leave(double t0) {
+    since_.store(0.0);
+    comm_seconds_ += now_s() - t0;
+  }
+  // (a thread of its own: the main thread is inside MPI when it matters) a collective waiting
+  // past the limit ends this rank with a message; mpirun then ends the others
+  void watch() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (!wake_.wait_for(lock, std::chrono::milliseconds(100), [this]() { return quit_; })) {
+      const double since = since_.load();
+      if (since > 0 && now_s() - since > limit_s_) {
+        std::fprintf(stderr,
+                     "topoplan: rank %d of %d: waited %.0f s in %s for the other ranks (the limit): a rank hangs or "
+                     "is far slower; ending this rank so that the job ends; the last checkpoint (rank 0 writes "
+                     "each atomically) is intact: rerun with --resume\n",
+                     rank_, size_, now_s() - since, call_.load());
+        std::fflush(stderr);
+        _exit(1);
+      }
+    }
+  }
+
   Status check(int rc, const char* call, ErrorDetail* detail) const {
     if (rc == MPI_SUCCESS) return TP_OK;
     char text[MPI_MAX_ERROR_STRING];
@@ -122,6 +167,14 @@ class MpiWorld final : public Communicator {
 
   int rank_ = 0, size_ = 1;
   std::string library_;
+  // the watchdog
+  std::atomic<double> limit_s_{0.0};
+  std::atomic<double> since_{0.0};  // when the current collective began; 0: none
+  std::atomic<const char*> call_{""};
+  std::thread watchdog_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool quit_ = false;
   std::vector<int> send_displs_, recv_displs_;
 };
 

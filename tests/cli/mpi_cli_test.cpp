@@ -159,6 +159,23 @@ TEST(MpiCli, AKilledRankEndsTheJobAndTheRunResumesToTheSameWeights) {
   EXPECT_EQ(bytes_of(dir + "/whole/last.tpw"), bytes_of(dir + "/run/last.tpw"));
 }
 
+TEST(MpiCli, AHungRankEndsTheJobAfterTheWaitLimit) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("hang_rank");
+  const std::string g = graphs(dir);
+  const std::string args = "train-planner --graphs " + g + kTrain + " --epochs 1 --threads 1 --out " + dir + "/run";
+  // rank 1 stops (SIGSTOP) after step 3; rank 0 waits 3 s (0.05 min) at step 4, then ends the job
+  const CommandResult hung = run_topoplan_on_ranks(2, args + " --hang-rank-at 1:3 --rank-timeout-min 0.05", kTimeout);
+  EXPECT_NE(hung.exit_code, 0);
+  EXPECT_NE(hung.errors.find("stopping this rank after step 3"), std::string::npos) << hung.errors;
+  EXPECT_NE(hung.errors.find("rank 0 of 2: waited"), std::string::npos) << hung.errors;
+  EXPECT_NE(hung.errors.find("a rank hangs"), std::string::npos) << hung.errors;
+  // and the run goes on from rank 0's last checkpoint
+  const CommandResult resumed = run_topoplan_on_ranks(2, args + " --resume", kTimeout);
+  EXPECT_EQ(resumed.exit_code, 0) << resumed.errors;
+  EXPECT_NE(resumed.errors.find("resumed at step 3"), std::string::npos) << resumed.errors;
+}
+
 TEST(MpiCli, ACheckpointOfTwoRanksResumesOnOneRankOfTwoThreads) {
   SKIP_WITHOUT_MPI();
   const std::string dir = fresh_dir("ranks_to_threads");

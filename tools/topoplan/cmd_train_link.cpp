@@ -54,7 +54,7 @@ int run_train_link(const std::vector<std::string>& argv) {
   const std::vector<std::string> known = {"data",    "out",       "config",    "epochs",  "batch",    "lr",
                                           "wd",      "clip",      "lr-step",   "lr-gamma", "threads", "seed",
                                           "max-train", "max-val", "max-test",  "checkpoint-every", "time-limit-min",
-                                          "resume",  "no-mirror", "no-test",   "json",    "help"};
+                                          "resume",  "no-mirror", "no-test",   "json",    "help",  "rank-timeout-min"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-link --data DIR --out RUNDIR [--config embedded|paper] [--epochs 20]\n"
@@ -66,7 +66,8 @@ int run_train_link(const std::vector<std::string>& argv) {
         "and RUNDIR/test/{eval.json,reliability.png,roc.png} (best.tpw on the test worlds).\n"
         "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
         "Under mpirun -np P (docs/scale-out.md): data parallel, --threads per rank; P ranks x T threads\n"
-        "give the weights of one process with P*T threads, bit for bit; rank 0 writes every file.\n");
+        "give the weights of one process with P*T threads, bit for bit; rank 0 writes every file;\n"
+        "--rank-timeout-min M: a rank waiting M minutes for the others ends the job (a hung rank).\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -91,10 +92,12 @@ int run_train_link(const std::vector<std::string>& argv) {
   const int max_train = int(args.get_int("max-train", -1)), max_val = int(args.get_int("max-val", -1)),
             max_test = int(args.get_int("max-test", -1));
   const double limit_min = args.get_double("time-limit-min", 0.0);
+  const double rank_timeout_min = args.get_double("rank-timeout-min", 0.0);
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
   if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || !(o.clip > 0) ||
       o.lr.step_size < 1)
     return tp::cli::usage_error(cmd, "--epochs, --batch, --threads (<= 64), --lr, --clip and --lr-step must be positive");
+  if (!(rank_timeout_min >= 0)) return tp::cli::usage_error(cmd, "--rank-timeout-min must be >= 0");
 
   // the ranks of the job (one: the single process); a failure on one rank ends them all
   std::unique_ptr<tp::dist::Communicator> world;
@@ -103,6 +106,7 @@ int run_train_link(const std::vector<std::string>& argv) {
   const bool rank0 = world->rank() == 0;
   auto failure = [&](const std::string& message) { return tp::cli::job_failure(*world, cmd, message); };
   o.comm = world.get();
+  world->set_wait_limit(rank_timeout_min * 60.0);
 
   // the data, every file checked before anything is written
   LinkSplit train, val;

@@ -2,9 +2,7 @@
 // recipe, src/train/planner_trainer.h), resumable, with a progress bar, a JSONL metrics log,
 // PNG curves and .tpw exports of the best (val PAcc_2) and the last weights.
 #include <cmath>
-#include <csignal>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -60,7 +58,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off", "node-weights", "weight-clip", "precision", "gemm", "init", "kill-rank-at"};
+      "steps",  "width",   "carry-off", "node-weights", "weight-clip", "precision", "gemm", "init", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
@@ -80,7 +78,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n"
         "Under mpirun -np P (docs/scale-out.md): data parallel, --threads per rank; P ranks x T threads\n"
         "give the weights of one process with P*T threads, bit for bit; rank 0 writes every file.\n"
-        "--kill-rank-at R:S (tests) rank R kills itself (SIGKILL) after step S, as a lost machine would.\n");
+        "--rank-timeout-min M: a rank waiting M minutes for the others ends the job (a hung rank).\n"
+        "--kill-rank-at R:S, --hang-rank-at R:S (tests): rank R kills itself (SIGKILL) or stops (SIGSTOP)\n"
+        "after step S, as a lost or a hung machine would.\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -133,17 +133,13 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const double limit_min = args.get_double("time-limit-min", 0.0);
   const int steps = args.get_int32("steps", o.config.steps);
   const int width = args.get_int32("width", 0);
-  int kill_rank = -1;
-  int64_t kill_step = -1;
-  if (args.has("kill-rank-at")) {
-    const std::string v = args.get("kill-rank-at");
-    const auto colon = v.find(':');
-    char* end = nullptr;
-    kill_rank = colon == std::string::npos ? -1 : int(std::strtol(v.c_str(), &end, 10));
-    if (colon == std::string::npos || end != v.c_str() + colon || kill_rank < 0 ||
-        (kill_step = std::strtoll(v.c_str() + colon + 1, &end, 10)) < 1 || *end != '\0')
-      return tp::cli::usage_error(cmd, "--kill-rank-at R:S needs a rank R >= 0 and a step S >= 1");
+  tp::cli::RankFault fault;
+  for (const bool hang : {false, true}) {
+    const std::string flag = hang ? "hang-rank-at" : "kill-rank-at";
+    if (args.has(flag) && !tp::cli::parse_rank_fault(args.get(flag), hang, &fault))
+      return tp::cli::usage_error(cmd, "--" + flag + " R:S needs a rank R >= 0 and a step S >= 1");
   }
+  const double rank_timeout_min = args.get_double("rank-timeout-min", 0.0);
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
   if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || steps < 1 || width < 0 ||
       !(o.weight_clip > 0))
@@ -151,6 +147,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
   o.config.steps = steps;
   if (width > 0) o.config.M = o.config.H = o.config.R = width;
   if (args.has("carry-off")) o.config.carry_hidden = false;
+  if (!(rank_timeout_min >= 0)) return tp::cli::usage_error(cmd, "--rank-timeout-min must be >= 0");
   if (o.config.aggregation != tp::Aggregation::Gru && o.config.M != o.config.H)
     return tp::cli::usage_error(cmd, "sum/mean aggregation needs M == H");
 
@@ -163,6 +160,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const bool rank0 = world->rank() == 0;
   auto failure = [&](const std::string& message) { return tp::cli::job_failure(*world, cmd, message); };
   o.comm = world.get();
+  world->set_wait_limit(rank_timeout_min * 60.0);
 
   // every graph checked before anything is written: ground truth, at most N nodes, one K
   std::vector<PlanGraph> train, val;
@@ -314,12 +312,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
   };
   auto on_step = [&](int64_t step, int64_t) {
     if (rank0) progress.update(step, last_suffix);
-    if (world->rank() == kill_rank && step == kill_step) {
-      std::fprintf(stderr, "topoplan train-planner: rank %d: --kill-rank-at: killing this rank after step %lld\n",
-                   kill_rank, (long long)step);
-      std::fflush(stderr);
-      std::raise(SIGKILL);
-    }
+    tp::cli::inject_rank_fault(fault, *world, step, cmd);
   };
   tp::ErrorDetail d;
   if (trainer.train(on_epoch, on_step, &d) != TP_OK) return failure(d.text);

@@ -2,6 +2,9 @@
 
 #include "cli.h"
 
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
 #include <vector>
 
 namespace tp::cli {
@@ -10,6 +13,26 @@ int job_failure(dist::Communicator& world, const char* command, const std::strin
   if (world.size() > 1)
     world.abort_job(1, std::string("topoplan ") + command + ": rank " + std::to_string(world.rank()) + ": " + message);
   return failure(command, message);
+}
+
+bool parse_rank_fault(const std::string& text, bool hang, RankFault* out) {
+  const auto colon = text.find(':');
+  if (colon == std::string::npos) return false;
+  char* end = nullptr;
+  const long rank = std::strtol(text.c_str(), &end, 10);
+  if (end != text.c_str() + colon || rank < 0 || rank > 1000000) return false;
+  const long long step = std::strtoll(text.c_str() + colon + 1, &end, 10);
+  if (*end != '\0' || step < 1) return false;
+  *out = RankFault{int(rank), int64_t(step), hang};
+  return true;
+}
+
+void inject_rank_fault(const RankFault& fault, const dist::Communicator& world, int64_t step, const char* command) {
+  if (world.rank() != fault.rank || step != fault.step) return;
+  std::fprintf(stderr, "topoplan %s: rank %d: --%s-rank-at: %s this rank after step %lld\n", command, fault.rank,
+               fault.hang ? "hang" : "kill", fault.hang ? "stopping" : "killing", (long long)step);
+  std::fflush(stderr);
+  std::raise(fault.hang ? SIGSTOP : SIGKILL);
 }
 
 bool ranks_agree_on_step(dist::Communicator& world, int64_t step, const std::string& run_dir, std::string* error) {

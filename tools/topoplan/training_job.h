@@ -4,6 +4,7 @@
 // went: waiting for the slowest rank, and the ordered sum of the gradients.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -15,6 +16,16 @@ namespace tp::cli {
 // cli::failure on the single process; on several ranks the message, then the end of the job
 // (a rank that returned would leave the others waiting in their next collective).
 int job_failure(dist::Communicator& world, const char* command, const std::string& message);
+
+// --kill-rank-at R:S and --hang-rank-at R:S (tests): rank R kills itself (SIGKILL) or stops
+// (SIGSTOP) after step S, as a lost or a hung machine would.
+struct RankFault {
+  int rank = -1;
+  int64_t step = -1;
+  bool hang = false;
+};
+bool parse_rank_fault(const std::string& text, bool hang, RankFault* out);  // false: not R:S
+void inject_rank_fault(const RankFault& fault, const dist::Communicator& world, int64_t step, const char* command);
 
 // A collective after a resume: true when every rank stands at rank 0's step (they read the same
 // checkpoint in run_dir); else false with *error naming the rank that does not.
