@@ -17,6 +17,8 @@ option(TOPOPLAN_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(TOPOPLAN_SANITIZE "Build with address + undefined sanitizers" OFF)
 option(TOPOPLAN_FUZZ "Build the libFuzzer targets (clang; everything gets -fsanitize=fuzzer-no-link)" OFF)
 option(TOPOPLAN_TSAN "Build with the thread sanitizer (not with TOPOPLAN_SANITIZE)" OFF)
+set(TOPOPLAN_WITH_MPI AUTO CACHE STRING "MPI for the offline side (gen-data, gen-graphs, train-* under mpirun): AUTO (on when found), ON or OFF")
+set_property(CACHE TOPOPLAN_WITH_MPI PROPERTY STRINGS AUTO ON OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -139,14 +141,43 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_include_directories(topoplan_data PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_link_libraries(topoplan_data PUBLIC topoplan_runtime nlohmann_json::nlohmann_json)
 
+  # the ranks of a distributed job (src/dist/communicator.h): the single process always, MPI when
+  # found (Debian's Open MPI); the offline side only, the runtime never links it
+  set(TOPOPLAN_HAVE_MPI OFF)
+  set(mpi_why "disabled")
+  if(TOPOPLAN_WITH_MPI STREQUAL "AUTO" AND (TOPOPLAN_SANITIZE OR TOPOPLAN_TSAN OR TOPOPLAN_FUZZ))
+    # (not tried: Open MPI's own allocations at exit would fail LeakSanitizer's check; ON forces it)
+    set(mpi_why "AUTO is off in sanitizer builds")
+  elseif(NOT TOPOPLAN_WITH_MPI STREQUAL "OFF")
+    find_package(MPI COMPONENTS C)
+    set(mpi_why "not found: apt-get install libopenmpi-dev openmpi-bin")
+    if(MPI_C_FOUND)
+      set(TOPOPLAN_HAVE_MPI ON)
+    elseif(TOPOPLAN_WITH_MPI STREQUAL "ON")
+      message(FATAL_ERROR "TOPOPLAN_WITH_MPI=ON but no MPI was found (apt-get install libopenmpi-dev openmpi-bin)")
+    endif()
+  endif()
+  add_library(topoplan_dist STATIC src/dist/communicator.cpp src/dist/ordered_sum.cpp)
+  target_include_directories(topoplan_dist PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_link_libraries(topoplan_dist PUBLIC topoplan_runtime)
+  if(TOPOPLAN_HAVE_MPI)
+    target_sources(topoplan_dist PRIVATE src/dist/mpi_communicator.cpp)
+    target_link_libraries(topoplan_dist PRIVATE MPI::MPI_C)
+    # the C API from C++: no MPI C++ bindings (removed from the standard; they need libmpi_cxx)
+    target_compile_definitions(topoplan_dist PRIVATE TOPOPLAN_HAVE_MPI=1 OMPI_SKIP_MPICXX=1 MPICH_SKIP_MPICXX=1)
+    message(STATUS "topoplan: MPI on (MPI ${MPI_C_VERSION}, mpiexec ${MPIEXEC_EXECUTABLE}): gen-graphs, gen-data, train-planner and train-link run under mpirun")
+  else()
+    message(STATUS "topoplan: MPI off (TOPOPLAN_WITH_MPI=${TOPOPLAN_WITH_MPI}: ${mpi_why}): single-process only")
+  endif()
+
   add_library(topoplan_sim STATIC
     src/sim/agents.cpp src/sim/apartment.cpp src/sim/edge_noise.cpp src/sim/env.cpp src/sim/exploration_data.cpp
-    src/sim/exploration_dataset.cpp src/sim/explore.cpp src/sim/learned_map.cpp
+    src/sim/exploration_dataset.cpp src/sim/exploration_dataset_ranks.cpp src/sim/explore.cpp src/sim/learned_map.cpp
     src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/nav_episode.cpp src/sim/nav_world.cpp src/sim/png_io.cpp
     src/sim/renderer.cpp src/sim/robot.cpp src/sim/throughput.cpp src/sim/world.cpp)
   target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src PRIVATE ${urdfdom_INCLUDE_DIRS})
   # data: maps built from exploration become graph files (sim/explore.h)
-  target_link_libraries(topoplan_sim PUBLIC topoplan_runtime topoplan_data PRIVATE ${urdfdom_LIBRARIES} ${TINYXML2_LIBRARY} PNG::PNG)
+  target_link_libraries(topoplan_sim PUBLIC topoplan_runtime topoplan_data topoplan_dist PRIVATE ${urdfdom_LIBRARIES} ${TINYXML2_LIBRARY} PNG::PNG)
   # same bits on every machine (worlds, labels, images): no fused multiply-add contraction, so a
   # baseline x86-64 build and an FMA build compute identically (an explicit fma() stays fused)
   target_compile_options(topoplan_sim PRIVATE -ffp-contract=off)
@@ -162,14 +193,14 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # runtime's (models, GEMM), tp::data's graphs and <thread>; oneDNN stays behind the runtime's
   # GEMM interface.
   add_library(topoplan_train STATIC
-    src/train/autograd.cpp src/train/checkpoint_io.cpp src/train/conv_stack_tape.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
+    src/train/autograd.cpp src/train/checkpoint_io.cpp src/train/conv_stack_tape.cpp src/train/data_parallel.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
     src/train/link_metrics.cpp src/train/link_train.cpp src/train/link_trainer.cpp src/train/model_params.cpp
     src/train/learned_graphs.cpp src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
     src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_report.cpp src/train/planner_train.cpp
-    src/train/planner_trainer.cpp src/train/synthetic_graphs.cpp)
+    src/train/planner_trainer.cpp src/train/synthetic_graph_set.cpp src/train/synthetic_graphs.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   # the simulator (PRIVATE) for the edge-noise model the synthetic graphs share with explored maps
-  target_link_libraries(topoplan_train PUBLIC topoplan_data topoplan_runtime Threads::Threads
+  target_link_libraries(topoplan_train PUBLIC topoplan_data topoplan_dist topoplan_runtime Threads::Threads
                         PRIVATE topoplan_sim Eigen3::Eigen)
 
   # reinforcement learning: the policy on the tape, PPO on the batched simulator, point-goal
@@ -183,13 +214,13 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # ---- the topoplan command line: one program, a file per subcommand ---------------------------
   # an offline tool: a runtime-only build (the `embedded` preset) builds libraries and examples
   add_executable(topoplan
-    tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/run_log.cpp
+    tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/training_job.cpp tools/topoplan/run_log.cpp
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
     tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_link_graphs.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
     tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp tools/topoplan/cmd_train_policy.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-  target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train topoplan_rl)
+  target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_dist topoplan_sim topoplan_viz topoplan_train topoplan_rl)
   # `topoplan demo` finds the shipped weights in the source tree it was built from
   target_compile_definitions(topoplan PRIVATE TOPOPLAN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 endif()

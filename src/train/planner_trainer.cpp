@@ -48,7 +48,7 @@ struct EvalCtx {
   PlannerInputMode mode;
   const std::vector<PlanGraph>* graphs;
   std::vector<GraphScores>* out;
-  int threads;
+  int first, stride;  // worker w scores graphs first + w, first + w + stride, ...
 };
 
 void eval_worker(void* p, int worker) {
@@ -58,7 +58,7 @@ void eval_worker(void* p, int worker) {
   const std::size_t nn = std::size_t(cfg.N) * cfg.N;
   std::vector<float> probs(nn), adj(nn), dist(nn);
   std::vector<int> pred;
-  for (std::size_t g = std::size_t(worker); g < c.graphs->size(); g += std::size_t(c.threads)) {
+  for (std::size_t g = std::size_t(c.first + worker); g < c.graphs->size(); g += std::size_t(c.stride)) {
     const PlanGraph& pg = (*c.graphs)[g];
     const int n = pg.graph.n;
     pred.assign(std::size_t(n) * n, -1);
@@ -101,14 +101,48 @@ void apply_input_mode(PlannerInputMode m, PlannerConfig* c) {
   c->input_probabilities = m != PlannerInputMode::Adjacency;
 }
 
+namespace {
+
+// a graph's scores as doubles, for the gather across ranks
+constexpr std::size_t kScoreFields = 5 + 2 * (kPaccMax + 1);
+void pack_scores(const GraphScores& s, double* v) {
+  v[0] = s.has_pairs, v[1] = s.acc, v[2] = s.hspl, v[3] = s.success, v[4] = s.pairs;
+  for (int k = 0; k <= kPaccMax; ++k) v[5 + k] = s.pacc[k], v[6 + kPaccMax + k] = s.pacc_has[k];
+}
+GraphScores unpack_scores(const double* v) {
+  GraphScores s;
+  s.has_pairs = v[0] != 0, s.acc = v[1], s.hspl = v[2], s.success = v[3], s.pairs = int(v[4]);
+  for (int k = 0; k <= kPaccMax; ++k) s.pacc[k] = v[5 + k], s.pacc_has[k] = v[6 + kPaccMax + k] != 0;
+  return s;
+}
+
+}  // namespace
+
 std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
-                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool) {
+                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool,
+                                          const DataParallel* parallel) {
   std::vector<GraphScores> out(graphs.size());
-  EvalCtx ctx{&params, mode, &graphs, &out, pool ? pool->size() : 1};
+  const int threads = pool ? pool->size() : 1;
+  const int ranks = parallel ? parallel->ranks() : 1, rank = parallel ? parallel->rank() : 0;
+  // graph g goes to global worker g % (ranks * threads), as the positions of a batch do
+  EvalCtx ctx{&params, mode, &graphs, &out, rank * threads, ranks * threads};
   if (pool)
     pool->run(eval_worker, &ctx);
   else
     eval_worker(&ctx, 0);
+  if (ranks == 1) return out;
+  // every graph's scores from the rank that made them (each graph's are the same wherever made)
+  const std::size_t G = graphs.size();
+  std::vector<double> mine(G * kScoreFields, 0.0), all(G * kScoreFields * std::size_t(ranks));
+  for (std::size_t g = 0; g < G; ++g)
+    if (int(g) % (ranks * threads) / threads == rank) pack_scores(out[g], mine.data() + g * kScoreFields);
+  ErrorDetail d;
+  if (parallel->comm().all_gather(mine.data(), mine.size(), all.data(), &d) != TP_OK)
+    parallel->comm().abort_job(1, std::string("topoplan: planner validation: ") + d.text);
+  for (std::size_t g = 0; g < G; ++g) {
+    const std::size_t owner = g % std::size_t(ranks * threads) / std::size_t(threads);
+    out[g] = unpack_scores(all.data() + (owner * G + g) * kScoreFields);
+  }
   return out;
 }
 
@@ -120,6 +154,7 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
       params_((apply_input_mode(options.mode, &options_.config), options_.config)),
       best_(options_.config),
       adam_(params_.size(), options.adam),
+      parallel_(options.comm, options.threads),
       pool_(new WorkerPool()) {
   if (!pool_->start(options.threads)) {  // as std::thread would: no trainer without its threads
     throw std::system_error(std::make_error_code(std::errc::resource_unavailable_try_again), "trainer threads");
@@ -171,13 +206,14 @@ void PlannerTrainer::epoch_order(int epoch, std::vector<int>* order) const {
 void PlannerTrainer::worker_entry(void* ctx, int worker) { static_cast<PlannerTrainer*>(ctx)->run_worker(worker); }
 
 void PlannerTrainer::run_worker(int worker) {
-  const int T = pool_->size();
+  // this worker's positions: those of global worker rank * threads + worker among all of them
+  const int T = parallel_.global_workers(), global = parallel_.global_worker(worker);
   Tape& tape = *tapes_[std::size_t(worker)];
   float* grad = grads_[std::size_t(worker)].data();
   std::fill(grads_[std::size_t(worker)].begin(), grads_[std::size_t(worker)].end(), 0.f);
   double loss = 0.0;
   const PlannerConfig& cfg = params_.config();
-  for (std::size_t q = std::size_t(worker); q < jobs_.size(); q += std::size_t(T)) {
+  for (std::size_t q = std::size_t(global); q < jobs_.size(); q += std::size_t(T)) {
     const Job& job = jobs_[q];
     const PlanGraph& pg = (*train_)[std::size_t(job.graph)];
     const int n = pg.graph.n;
@@ -235,15 +271,13 @@ double PlannerTrainer::train_step(int epoch, int q0, int q1) {
     }
   }
   norm_ = float(std::max(wsum, 1e-6));
+  parallel_.begin_step();
   pool_->run(worker_entry, this);
-  // deterministic reduction: fixed worker order
+  // deterministic reduction: global worker order, over every rank (train/data_parallel.h)
   FloatVec& g = grads_[0];
-  for (std::size_t w = 1; w < grads_.size(); ++w) {
-    const float* o = grads_[w].data();
-    for (std::size_t i = 0; i < g.size(); ++i) g[i] += o[i];
-  }
-  double loss = 0.0;
-  for (double l : worker_loss_) loss += l;
+  std::vector<float*> local;
+  for (FloatVec& b : grads_) local.push_back(b.data());
+  const double loss = parallel_.end_step(local, g.size(), worker_loss_, q1 - q0, step_ + 1, "planner training");
   clip_grad_norm(g.data(), g.size(), options_.clip);
   adam_.step(params_.values().data(), g.data(), options_.lr.at(epoch));
   ++step_;
@@ -263,7 +297,8 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
   int saved_epoch = -1, saved_position = -1;
   auto checkpoint = [&]() -> Status {
     if (options_.checkpoint_path.empty() || (epoch_ == saved_epoch && position_ == saved_position)) return TP_OK;
-    TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
+    // rank 0 writes (atomically, checkpoint_io.h); every rank holds the same state
+    if (parallel_.writes()) TP_RETURN_IF_ERROR(save_checkpoint(options_.checkpoint_path, detail));
     saved_epoch = epoch_;
     saved_position = position_;
     return TP_OK;
@@ -271,7 +306,7 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
   while (epoch_ < options_.epochs) {
     while (position_ < G) {
       if ((options_.stop_after_steps >= 0 && run_steps >= options_.stop_after_steps) ||
-          (options_.should_stop && options_.should_stop())) {
+          parallel_.stop_requested(options_.should_stop)) {
         TP_RETURN_IF_ERROR(checkpoint());
         return TP_OK;
       }
@@ -295,7 +330,8 @@ Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_e
     const double t_train = now_s() - epoch_start;
     rec.graphs_per_s = t_train > 0 ? double(graphs_done) / t_train : 0.0;
     const bool validated = options_.validate && val_ && !val_->empty();
-    if (validated) rec.val = aggregate_scores(evaluate_planner(params_, options_.mode, *val_, pool_.get()), 0);
+    if (validated)
+      rec.val = aggregate_scores(evaluate_planner(params_, options_.mode, *val_, pool_.get(), &parallel_), 0);
     rec.best = select_best(params_, validated, validated ? rec.val.pacc[2].mean : 0.0, rec.epoch, &best_, &best_score_,
                            &best_epoch_);
     ++epoch_;
@@ -352,7 +388,8 @@ Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* det
   md["train.best_score_bits"] = std::to_string(bits(best_score_));
   md["train.best_epoch"] = std::to_string(best_epoch_);
   md["train.seed"] = std::to_string(options_.seed);
-  md["train.threads"] = std::to_string(pool_->size());
+  // ranks x threads: what decides the bits (how they are split does not; train/data_parallel.h)
+  md["train.threads"] = std::to_string(parallel_.global_workers());
   md["train.batch"] = std::to_string(options_.batch);
   md["train.mode"] = input_mode_name(options_.mode);
   md["train.precision"] = gemm_precision_name(options_.matmul_precision);
@@ -396,7 +433,7 @@ Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::st
   // the options that decide the bits must be this run's
   if (seed != options_.seed || graphs != train_->size())
     return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written by a run with another seed or data set", file);
-  TP_RETURN_IF_ERROR(check_threads(source, threads, pool_->size(), detail));
+  TP_RETURN_IF_ERROR(check_threads(source, threads, parallel_.global_workers(), detail));
   if (f.metadata.count("train.batch")) {  // recorded since 0.2.1
     uint64_t batch = 0;
     TP_RETURN_IF_ERROR(number("train.batch", kInt, &batch));

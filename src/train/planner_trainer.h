@@ -10,6 +10,12 @@
 // graphs of a batch are dealt to workers by position (q % threads), each worker accumulates into
 // its own gradient buffer, and the buffers are summed in worker order: same seed and thread
 // count -> same weights, bit for bit.
+// Across the ranks of an MPI job (options.comm): train/data_parallel.h, the positions dealt by
+// q % (ranks * threads) and summed in global worker order, so P ranks x T threads give the
+// weights of 1 rank x P*T threads; the thread count a checkpoint records is ranks x threads (a
+// checkpoint of 2 ranks x 1 thread resumes on 1 rank x 2 threads and back). Validation is dealt
+// the same way and its scores gathered. Only rank 0 writes checkpoints; every rank resumes from
+// the same file.
 #pragma once
 
 #include <functional>
@@ -18,7 +24,9 @@
 #include <vector>
 
 #include "data/safetensors.h"
+#include "dist/communicator.h"
 #include "train/checkpoint_io.h"
+#include "train/data_parallel.h"
 #include "topoplan/core/worker_pool.h"
 #include "train/optim.h"
 #include "train/planner_metrics.h"
@@ -60,7 +68,10 @@ struct PlannerTrainOptions {
   int64_t stop_after_steps = -1;        // >= 0: stop this run after that many steps (tests)
   bool validate = true;                 // evaluate val at each epoch end
   std::function<bool()> should_stop;    // polled before each step: true = checkpoint and return
+                                        // (across ranks: rank 0's answer, broadcast)
+  dist::Communicator* comm = nullptr;   // the ranks of the job (not owned); null: the single process
 };
+
 
 struct EpochRecord {
   int epoch = 0;  // 1-based count of completed epochs
@@ -74,8 +85,11 @@ struct EpochRecord {
 };
 
 // Evaluates `params` on graphs (every target of every graph), predictions from the tape forward.
+// With `parallel` (nullable) over several ranks, each rank scores its share (graph g on global
+// worker g % (ranks x threads)) and every rank returns every graph's scores.
 std::vector<GraphScores> evaluate_planner(const PlannerParams& params, PlannerInputMode mode,
-                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool);
+                                          const std::vector<PlanGraph>& graphs, WorkerPool* pool,
+                                          const DataParallel* parallel = nullptr);
 
 // Checkpoint files (previous_checkpoint_path, read_checkpoint, write_checkpoint): train/checkpoint_io.h.
 
@@ -122,7 +136,10 @@ class PlannerTrainer {
   // oneDNN primitive creations so far, over the workers' contexts (0 on Eigen products).
   int64_t gemm_misses() const;
   // One optimisation step over batch positions [q0, q1) of epoch `epoch`; returns the loss.
+  // Across ranks a failed collective aborts the job (dist::Communicator::abort_job).
   double train_step(int epoch, int q0, int q1);
+  // The ranks and workers of the run, and where this rank's time went.
+  const DataParallel& parallel() const { return parallel_; }
 
  private:
   struct Job {
@@ -138,6 +155,7 @@ class PlannerTrainer {
   const std::vector<PlanGraph>* val_;
   PlannerParams params_, best_;
   Adam adam_;
+  DataParallel parallel_;
   std::unique_ptr<WorkerPool> pool_;
   std::vector<float> hopw_;
   // per-worker state
