@@ -79,7 +79,7 @@ add_library(topoplan_runtime STATIC
   src/nn/gemm.cpp src/nn/gemm_avx512.cpp src/nn/gru_avx512.cpp src/nn/kernels.cpp
   src/nn/fixed_point.cpp src/nn/fixed_point_tables.cpp src/nn/qkernels_ref.cpp src/nn/qkernels_host.cpp
   src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
-  src/models/model_spec.cpp src/models/observation.cpp src/models/planner_gnn.cpp src/models/policy.cpp
+  src/models/model_spec.cpp src/models/observation.cpp src/models/planner_gnn.cpp src/models/planner_int8.cpp src/models/policy.cpp
   src/map/planner_kind.cpp src/map/symbolic_planners.cpp src/map/topo_map.cpp
   src/nav/link_map.cpp src/nav/navigator.cpp src/nav/plan.cpp
   capi/topoplan.cpp)
@@ -165,7 +165,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     src/train/autograd.cpp src/train/checkpoint_io.cpp src/train/conv_stack_tape.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
     src/train/link_metrics.cpp src/train/link_train.cpp src/train/link_trainer.cpp src/train/model_params.cpp
     src/train/learned_graphs.cpp src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
-    src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_report.cpp src/train/planner_train.cpp
+    src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_quantize.cpp src/train/planner_report.cpp src/train/planner_train.cpp
     src/train/planner_trainer.cpp src/train/synthetic_graphs.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   # the simulator (PRIVATE) for the edge-noise model the synthetic graphs share with explored maps
@@ -186,7 +186,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/run_log.cpp
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
     tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
-    tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_link_graphs.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_sim.cpp
+    tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_link_graphs.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_quantize.cpp tools/topoplan/cmd_sim.cpp
     tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp tools/topoplan/cmd_train_policy.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)
   target_link_libraries(topoplan PRIVATE topoplan_runtime topoplan_data topoplan_sim topoplan_viz topoplan_train topoplan_rl)

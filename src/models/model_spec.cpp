@@ -56,9 +56,25 @@ Status validate_tensors(const ModelSpec& spec, const WeightFile& file, ErrorDeta
       return fail(detail, TP_ERR_BAD_SHAPE, "tensor %s has shape %s, the hyper-parameters give %s",
                   want.name.c_str(), a, b);
     }
-    if (have->dtype != DType::F32) {
-      return fail(detail, TP_ERR_BAD_DTYPE, "tensor %s is %s; the float runtime needs f32",
-                  want.name.c_str(), dtype_name(have->dtype));
+    if (have->dtype != want.dtype) {
+      return fail(detail, TP_ERR_BAD_DTYPE, "tensor %s is %s; the model needs %s", want.name.c_str(),
+                  dtype_name(have->dtype), dtype_name(want.dtype));
+    }
+    // symmetric per-output-channel weights: one scale per row, every zero point 0
+    if (want.per_channel) {
+      if (have->quant.channels != have->shape[0] || have->quant.axis != 0) {
+        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s needs per-channel parameters along axis 0",
+                    want.name.c_str());
+      }
+      for (int c = 0; c < have->quant.channels; ++c) {
+        if (have->quant.zero_point[c] != 0) {
+          return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s: zero point %d of channel %d is not 0 (weights are symmetric)",
+                      want.name.c_str(), int(have->quant.zero_point[c]), c);
+        }
+      }
+    } else if (have->quant.channels != 0) {
+      return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s has quantization parameters; the model reads it as plain %s",
+                  want.name.c_str(), dtype_name(want.dtype));
     }
   }
   // nothing else

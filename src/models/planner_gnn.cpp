@@ -8,7 +8,9 @@
 #include <string>
 #include <vector>
 
+#include "models/planner_int8.h"
 #include "topoplan/core/worker_pool.h"
+#include "topoplan/models/planner_quant.h"
 
 namespace tp {
 
@@ -117,7 +119,22 @@ PlannerWeights PlannerWeights::from_tensors(const PlannerConfig& config, Functio
 }
 
 Status PlannerGnn::load(const WeightFile& file, std::unique_ptr<PlannerGnn>* out, ErrorDetail* detail) {
-  return load_model(file, out, detail);
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
+  const int64_t scheme = planner_quant_scheme(file);
+  if (scheme == 0) return load_model(file, out, detail);
+  if (scheme != kPlannerQuantScheme) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (int8)",
+                (long long)scheme, kPlannerQuantScheme);
+  }
+  // the int8 model: the float file's hyper-parameters, the integer tables derived and checked
+  PlannerConfig config;
+  TP_RETURN_IF_ERROR(PlannerConfig::from_file(file, &config, detail));
+  std::shared_ptr<const PlannerInt8> tables;
+  TP_RETURN_IF_ERROR(PlannerInt8::from_file(config, file, &tables, detail));
+  std::unique_ptr<PlannerGnn> model(new PlannerGnn(config, PlannerWeights{}));
+  model->int8_ = std::move(tables);
+  *out = std::move(model);
+  return TP_OK;
 }
 
 // ---- state ----------------------------------------------------------------------------------
@@ -141,6 +158,8 @@ struct PlannerScratch {
   float* r = nullptr;                  // [N x R]
   float* h[4] = {};                    // per GRU layer [N x H]
   std::vector<PlannerWorker> workers;
+  PlannerInt8Scratch q;          // an int8 model's scratch (x above is its float input)
+  PlannerTap* tap = nullptr;     // calibration (one worker, float models)
   SpinBarrier barrier;
   WorkerPool pool;
   // the current pass
@@ -163,10 +182,11 @@ int projection_chunk(int N) {
 }
 
 // Carves the state's memory from `arena` (a counting arena gives the size).
-bool carve(const PlannerConfig& c, int threads, Arena& arena, PlannerScratch* s) {
+bool carve(const PlannerConfig& c, bool int8, int threads, Arena& arena, PlannerScratch* s) {
   const int N = c.N, X = c.input_dim(), M = c.M, H = c.H, R = c.R;
   auto take = [&](std::size_t n) { return arena.floats(n); };
   s->x = take(std::size_t(N) * X);
+  if (int8) return carve_int8(c, arena, &s->q);
   for (auto& p : s->xp) p = take(std::size_t(N) * M);
   for (auto& p : s->src) p = take(std::size_t(N) * M);
   for (auto& par : s->dst)
@@ -199,18 +219,21 @@ void split_rows(int N, int threads, std::vector<PlannerWorker>* workers) {
   }
 }
 
-int clamp_threads(const PlannerConfig& c, int threads) { return std::max(1, std::min(threads, c.N)); }
+// an int8 model runs on one thread
+int clamp_threads(const PlannerConfig& c, bool int8, int threads) {
+  return int8 ? 1 : std::max(1, std::min(threads, c.N));
+}
 
 void planner_job(void* context, int worker) { static_cast<PlannerScratch*>(context)->run_block(worker); }
 
 }  // namespace
 
 std::size_t PlannerGnn::workspace_bytes(int threads) const {
-  const int t = clamp_threads(config_, threads);
+  const int t = clamp_threads(config_, quantized(), threads);
   PlannerScratch s;
   split_rows(config_.N, t, &s.workers);
   Arena counting;
-  carve(config_, t, counting, &s);
+  carve(config_, quantized(), t, counting, &s);
   return counting.high_water();
 }
 
@@ -218,6 +241,14 @@ PlannerState::PlannerState() = default;
 PlannerState::~PlannerState() = default;
 
 int PlannerState::threads() const { return scratch_ ? scratch_->threads : 1; }
+
+Status PlannerState::set_tap(PlannerTap* tap, ErrorDetail* detail) {
+  if (threads() != 1 || model_ == nullptr || model_->quantized()) {
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "a calibration tap needs a one-thread state of a float planner");
+  }
+  scratch_->tap = tap;
+  return TP_OK;
+}
 
 int64_t PlannerState::gemm_misses() const {
   int64_t total = 0;
@@ -231,7 +262,7 @@ Status PlannerState::make(const PlannerGnn& model, const ExecOptions& options, v
                           std::size_t bytes, AlignedBuffer owned, std::unique_ptr<PlannerState>* out,
                           ErrorDetail* detail) {
   const PlannerConfig& c = model.config();
-  const int threads = clamp_threads(c, options.threads);
+  const int threads = clamp_threads(c, model.quantized(), options.threads);
   std::unique_ptr<PlannerState> state(new PlannerState());
   state->model_ = &model;
   state->options_ = options;
@@ -244,7 +275,7 @@ Status PlannerState::make(const PlannerGnn& model, const ExecOptions& options, v
   split_rows(c.N, threads, &s.workers);
   for (PlannerWorker& w : s.workers) w.gemm = GemmContext(options.backend);
   state->options_.backend = s.workers[0].gemm.backend();
-  if (!carve(c, threads, state->arena_, &s)) {
+  if (!carve(c, model.quantized(), threads, state->arena_, &s)) {
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "planner state needs %zu bytes, got %zu",
                 model.workspace_bytes(threads), bytes);
   }
@@ -364,11 +395,16 @@ void PlannerScratch::run_block(int t) {
     }
     barrier.wait();  // every block's dst of this step is written
     if (!active) continue;
+    const int valid = std::min(B, n - i0);
+    if (tap != nullptr) tap->pair_sums(src[0] + std::size_t(i0) * M, valid, dst[par][0], n, M);
 
     // m_ij for the block's i and every valid j, j-major
     gated_pair_messages({src[0] + std::size_t(i0) * M, B, M}, {dst[par][0], n, M},
                         {src[1] + std::size_t(i0) * M, B, M}, {dst[par][1], n, M},
                         {wk.msgs, n * B, M});
+    if (tap != nullptr) {
+      for (int j = 0; j < n; ++j) tap->values(PlannerAct::Message, wk.msgs + std::size_t(j) * B * M, valid, M, M);
+    }
     const float* last = nullptr;
     if (c.aggregation == Aggregation::Gru) {
       // eq. (2)-(3): the stacked GRU of node i over j = 0..n-1. The input is projected a few
@@ -399,11 +435,16 @@ void PlannerScratch::run_block(int t) {
     relu_inplace(wk.mlp, int64_t(B) * R);
     dense(gemm, wk.mlp, B, w.mlp2, w.mlp2_b, r + std::size_t(i0) * R);
     relu_inplace(r + std::size_t(i0) * R, int64_t(B) * R);
+    if (tap != nullptr) {
+      tap->values(PlannerAct::Mlp0, wk.mlp, valid, R, R);
+      tap->values(PlannerAct::Node, r + std::size_t(i0) * R, valid, R, R);
+    }
   }
   if (!active) return;
   // eq. (5): A_i = softmax over the valid nodes of W r_i + b
   dense(gemm, r + std::size_t(i0) * R, B, w.head, w.head_b, wk.logits);
   const int valid_rows = std::min(B, n - i0);
+  if (tap != nullptr) tap->values(PlannerAct::Logits, wk.logits, valid_rows, n, N);
   if (out_logits != nullptr) {
     for (int i = 0; i < valid_rows; ++i) {
       std::memcpy(out_logits + std::size_t(i0 + i) * n, wk.logits + std::size_t(i) * N, sizeof(float) * n);
@@ -497,6 +538,11 @@ Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float
   const int X = c.input_dim();
   planner_node_inputs(c, input, s.x, X);
   std::memset(s.x + std::size_t(n) * X, 0, sizeof(float) * std::size_t(N - n) * X);
+  if (int8_ != nullptr) {
+    planner_int8_forward(*int8_, c, s.q, s.x, n, out_probs, out_logits);
+    return TP_OK;
+  }
+  if (s.tap != nullptr) s.tap->values(PlannerAct::Input, s.x, n, X, X);
   s.model = this;
   s.n = n;
   s.out_probs = out_probs;

@@ -67,6 +67,27 @@ void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_pr
   }
 }
 
+void gated_pair_messages_s8_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
+                                int rows_i, int rows_j, int m, Requant message, const QuantOutput& y_format,
+                                int8_t* out) {
+  for (int j = 0; j < rows_j; ++j) {
+    for (int i = 0; i < rows_i; ++i) {
+      const int32_t* s1 = src1 + int64_t(i) * m;
+      const int32_t* s2 = src2 + int64_t(i) * m;
+      const int32_t* d1 = dst1 + int64_t(j) * m;
+      const int32_t* d2 = dst2 + int64_t(j) * m;
+      int8_t* o = out + (int64_t(j) * rows_i + i) * m;
+      for (int k = 0; k < m; ++k) {
+        const int64_t v = int64_t(s1[k]) + d1[k];
+        const int32_t value = int32_t(v > 32767 ? 32767 : v < -32767 ? -32767 : v);
+        const int64_t g = int64_t(s2[k]) + d2[k];
+        const int32_t gate = sigmoid_q15(int16_t(g > 32767 ? 32767 : g < -32768 ? -32768 : g));
+        o[k] = output_s8(value * gate, message, y_format);  // |value * gate| < 2^30
+      }
+    }
+  }
+}
+
 void q15_to_s8(const int16_t* h, int8_t* out, int64_t n) {
   for (int64_t i = 0; i < n; ++i) out[i] = saturate_int8((int32_t(h[i]) + 128) >> 8);
 }

@@ -18,6 +18,22 @@ GraphView plan_graph_view(const PlanGraph& g) {
   return v;
 }
 
+double next_hop_agreement(const std::vector<GraphPlans>& a, const std::vector<GraphPlans>& b, int64_t* pairs) {
+  int64_t total = 0, same = 0;
+  for (std::size_t k = 0; k < std::min(a.size(), b.size()); ++k) {
+    const int n = std::min(a[k].n, b[k].n);
+    for (int t = 0; t < n; ++t) {
+      for (int i = 0; i < n; ++i) {
+        if (i == t) continue;
+        ++total;
+        same += a[k].pred[std::size_t(t) * n + i] == b[k].pred[std::size_t(t) * n + i] ? 1 : 0;
+      }
+    }
+  }
+  if (pairs != nullptr) *pairs = total;
+  return total > 0 ? double(same) / double(total) : 1.0;
+}
+
 bool reads_ground_truth_only(const PlannerConfig& c) { return c.input_adjacency && !c.input_probabilities; }
 
 Status evaluate_planner_on(const PlannerGnn* model, const std::vector<PlanGraph>& graphs, PlanOptions options,

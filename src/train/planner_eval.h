@@ -32,6 +32,11 @@ Status evaluate_planner_on(const PlannerGnn* model, const std::vector<PlanGraph>
                            int threads, std::vector<GraphScores>* scores, std::vector<GraphPlans>* plans,
                            ErrorDetail* detail);
 
+// The fraction of (node i, target t) pairs with i != t of every graph on which two runs of
+// evaluate_planner_on over the same graphs chose the same next hop (e.g. an int8 planner against
+// its float model); *pairs (nullable) receives the number of pairs compared. 1 for no pairs.
+double next_hop_agreement(const std::vector<GraphPlans>& a, const std::vector<GraphPlans>& b, int64_t* pairs);
+
 // True for a planner file that reads the ground-truth adjacency and no edge probabilities.
 bool reads_ground_truth_only(const PlannerConfig& config);
 

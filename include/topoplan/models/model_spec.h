@@ -32,6 +32,10 @@ struct TensorSpec {
   std::string name;
   std::vector<int64_t> shape;
   InitKind init = InitKind::Linear;
+  // what the file must store: f32 (every float model), or for an integer model's weights i8
+  // with symmetric per-output-channel parameters (axis 0, one scale per row, zero points 0)
+  DType dtype = DType::F32;
+  bool per_channel = false;
 };
 
 struct ModelSpec {
@@ -44,9 +48,11 @@ struct ModelSpec {
 };
 
 // Checks that `file` holds a model of spec.kind with exactly the tensors of `spec` (names,
-// shapes, and f32 data: the float runtime binds nothing else, quantized tensors included):
+// shapes, and each tensor's dtype: f32 for the float models, which bind nothing else):
 // TP_ERR_WRONG_MODEL_KIND, TP_ERR_MISSING_TENSOR, TP_ERR_BAD_SHAPE, TP_ERR_BAD_DTYPE,
-// TP_ERR_UNEXPECTED_TENSOR.
+// TP_ERR_UNEXPECTED_TENSOR, and TP_ERR_BAD_QUANTIZATION for a per_channel tensor without
+// per-channel parameters along axis 0 or with a zero point that is not 0, and for quantization
+// parameters on a tensor that should have none.
 Status validate_tensors(const ModelSpec& spec, const WeightFile& file, ErrorDetail* detail);
 
 // The named configurations every model has: "paper" and "embedded" (Config::paper(),

@@ -137,26 +137,36 @@ struct PlannerWeights {
 };
 
 class PlannerState;
+class PlannerTap;
+struct PlannerInt8;  // src/models/planner_int8.h: the integer tables of a quantized file
 
 class PlannerGnn {
  public:
   using Config = PlannerConfig;
   using Weights = PlannerWeights;
-  // Loads from a validated file; the file must outlive the model (weights are not copied).
+  // Loads from a validated file; the file must outlive the model (float weights are not copied).
+  // A quantized file (hyper-parameter "quant" = 1, topoplan/models/planner_quant.h) gives an
+  // int8 model: its integer tables are derived and checked here (TP_ERR_BAD_QUANTIZATION), and
+  // forward() runs the integer pass; callers use both kinds of model alike. On failure `out` is
+  // untouched.
   static Status load(const WeightFile& file, std::unique_ptr<PlannerGnn>* out, ErrorDetail* detail);
   // For the trainer and tests: weights from any views.
   PlannerGnn(const PlannerConfig& config, const PlannerWeights& weights)
       : config_(config), weights_(weights) {}
 
   const PlannerConfig& config() const { return config_; }
+  // The float weights (null views for an int8 model).
   const PlannerWeights& weights() const { return weights_; }
+  // True for a model loaded from a quantized file (the integer forward).
+  bool quantized() const { return int8_ != nullptr; }
 
   // Bytes of scratch one forward pass needs (at n = N), for a state with `threads` workers.
   std::size_t workspace_bytes() const { return workspace_bytes(1); }
   std::size_t workspace_bytes(int threads) const;
 
   // Runs the k message-passing steps and writes A: out_probs is n x n, row i = distribution of
-  // node i's next hop over nodes 0..n-1. out_logits (n x n, optional) gets the pre-softmax values.
+  // node i's next hop over nodes 0..n-1. out_logits (n x n, optional) gets the pre-softmax values
+  // (an int8 model: its int16 logits dequantized, and the softmax in float over them).
   // Never allocates: scratch comes from `state`.
   Status forward(const PlannerInput& input, PlannerState& state, float* out_probs,
                  float* out_logits, ErrorDetail* detail) const;
@@ -164,6 +174,7 @@ class PlannerGnn {
  private:
   PlannerConfig config_;
   PlannerWeights weights_;
+  std::shared_ptr<const PlannerInt8> int8_;  // set for a quantized file
 };
 
 struct PlannerScratch;  // planner_gnn.cpp: layout, GEMM contexts, worker threads
@@ -172,7 +183,8 @@ struct PlannerScratch;  // planner_gnn.cpp: layout, GEMM contexts, worker thread
 // With options.threads > 1 the state owns threads - 1 worker threads (started at create, joined
 // at destruction) and one GemmContext per worker; create() runs one warm-up pass at n = N and
 // one at n < N so that the oneDNN primitives of every shape exist before the first real call.
-// A state is used by one thread at a time.
+// A state is used by one thread at a time. A state of an int8 model runs on the calling thread
+// whatever options.threads says (threads() is 1).
 class PlannerState {
  public:
   ~PlannerState();
@@ -190,6 +202,10 @@ class PlannerState {
   int threads() const;
   // oneDNN primitives created so far by the state's GEMM contexts (all made at create time).
   int64_t gemm_misses() const;
+  // Calibration: `tap` (borrowed; null to remove) sees the activations of every later pass of a
+  // float model (planner_quant.h). TP_ERR_INVALID_ARGUMENT for a state with threads > 1 or of an
+  // int8 model.
+  Status set_tap(PlannerTap* tap, ErrorDetail* detail);
 
  private:
   friend class PlannerGnn;

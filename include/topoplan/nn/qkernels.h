@@ -76,6 +76,16 @@ void conv2d_s8_ref(const Conv2dShape& shape, const QuantLinear& weights, const i
 void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
                        int batch, int hidden);
 
+// The gated pair messages of eq. (1) in fixed point, for rows_i nodes i and rows_j nodes j:
+//   value = clamp(src1[i] + dst1[j], -32767, 32767)      (int16 range at the value's scale)
+//   gate  = sigmoid_q15(sat16(src2[i] + dst2[j]))        (Q3.12 in, Q0.15 out)
+//   out[j * rows_i + i] = output_s8(value * gate, message, y_format)
+// src1/dst1 are int32 at the value's scale, src2/dst2 int32 in Q3.12 units, each [rows x m];
+// `message` is s_value / (2^15 s_out).
+void gated_pair_messages_s8_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
+                                int rows_i, int rows_j, int m, Requant message, const QuantOutput& y_format,
+                                int8_t* out);
+
 // Q0.15 -> int8 with scale 2^-7: round(h / 256) half up, saturated (the recurrent GEMM's input).
 void q15_to_s8(const int16_t* h, int8_t* out, int64_t n);
 

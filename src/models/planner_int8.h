@@ -1,0 +1,79 @@
+// The int8 planner's tables (weights repacked as contiguous int8 blocks, int32 biases, one
+// requantization per output channel, derived and checked at load) and its forward pass
+// (topoplan/models/planner_quant.h gives the formats). Used by PlannerGnn when the file is
+// quantized; the state's memory comes from its arena, so a pass allocates nothing.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "topoplan/core/arena.h"
+#include "topoplan/models/planner_gnn.h"
+#include "topoplan/models/planner_quant.h"
+#include "topoplan/nn/qkernels.h"
+
+namespace tp {
+
+// One linear layer's integer form: weights [out x in] contiguous, bias and requantization per
+// output (the requantization maps the accumulator to the layer's output format).
+struct QuantLayer {
+  std::vector<int8_t> weight;
+  std::vector<int32_t> bias;  // empty: no bias
+  std::vector<fixed::Requant> requant;
+  int out = 0, in = 0;
+  fixed::QuantLinear view() const {
+    return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in};
+  }
+};
+
+struct ActFormat {
+  float scale = 1.0f;
+  int32_t zero_point = 0;
+};
+
+struct PlannerInt8 {
+  // the pair split of eq. (1): [q][part], q = W1 n_i, W2 n_i, W1 n_j, W2 n_j; part 0 reads x
+  // (the biases sit in the n_i parts), part 1 reads r
+  QuantLayer pair[4][2];
+  QuantLayer gru_ih[kPlannerMaxGruLayers], gru_hh[kPlannerMaxGruLayers];
+  QuantLayer mlp0, mlp2, head;
+  ActFormat act[kPlannerActCount];
+  fixed::Requant message;  // gate value (int16) x gate (Q0.15) -> message (int8)
+  fixed::QuantPath path = fixed::QuantPath::Best;
+
+  // Everything derived from a validated quantized file (planner_int8_spec): TP_ERR_BAD_QUANTIZATION
+  // for activation scales or zero points out of range, a requantization multiplier outside
+  // make_requant's range, or a bias that does not fit the accumulator; TP_ERR_UNSUPPORTED for an
+  // aggregation other than GRU. `out` is only written on success.
+  static Status from_file(const PlannerConfig& config, const WeightFile& file, std::shared_ptr<const PlannerInt8>* out,
+                          ErrorDetail* detail);
+};
+
+// The state memory of the integer forward (one worker: the nodes are not split).
+struct PlannerInt8Scratch {
+  int8_t* x8 = nullptr;          // [N x X]
+  int32_t* xpart[4] = {};        // x-part of each pair projection [N x M]
+  int32_t* proj[4] = {};         // src1, src2, dst1, dst2 of this step [N x M]
+  int8_t* r8 = nullptr;          // [N x R]
+  int8_t* msgs = nullptr;        // [N * N x M], row j * N + i = m_ij
+  int16_t* gi = nullptr;         // [N * N x 3H]
+  int16_t* gh = nullptr;         // [N x 3H]
+  int16_t* h[kPlannerMaxGruLayers] = {};  // [N x H] Q0.15
+  int8_t* h8 = nullptr;          // [N x H]
+  int8_t* y8 = nullptr;          // [N * N x H], a layer's outputs for the next layer
+  int8_t* mlp8 = nullptr;        // [N x R]
+  int16_t* logits16 = nullptr;   // [N x N]
+  float* logits = nullptr;       // [N x N]
+};
+
+// Carves the scratch from `arena` (a counting arena gives the size); false when it is too small.
+bool carve_int8(const PlannerConfig& config, Arena& arena, PlannerInt8Scratch* s);
+
+// One pass over the n valid nodes of x ([N x X] floats, rows >= n zero): probabilities (and
+// optionally logits) n x n, as PlannerGnn::forward documents.
+void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& config, PlannerInt8Scratch& s, const float* x,
+                          int n, float* out_probs, float* out_logits);
+
+}  // namespace tp

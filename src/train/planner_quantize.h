@@ -1,0 +1,46 @@
+// Post-training quantization of the planner (topoplan/models/planner_quant.h): activation
+// ranges calibrated by running the float model on real graphs, then per-output-channel
+// symmetric int8 weights and the activation formats written as a quantized .tpw. `topoplan
+// quantize` is a thin command over this.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "topoplan/core/tpw.h"
+#include "topoplan/models/planner_gnn.h"
+#include "topoplan/models/planner_quant.h"
+#include "train/synthetic_graphs.h"
+
+namespace tp::train {
+
+struct ActRange {
+  double lo = 0.0, hi = 0.0;  // over every value seen (0 before any)
+};
+
+struct PlannerCalibration {
+  ActRange range[kPlannerActCount];
+  int64_t passes = 0;  // forward passes run
+};
+
+// Runs the float `model` once per (graph, target) of `graphs`, on the inputs the one planning
+// path feeds it (pack_planner_input; E* for a model that reads ground truth only, as
+// evaluate_planner_on plans it), and records the range of each activation over the valid nodes.
+// TP_ERR_INVALID_ARGUMENT for an int8 model; the first failing pass's status otherwise.
+Status calibrate_planner(const PlannerGnn& model, const std::vector<PlanGraph>& graphs, PlannerCalibration* out,
+                         ErrorDetail* detail);
+
+// The format of each activation from its calibrated range: int8 affine over [min(lo, 0),
+// max(hi, 0)] (ReLU outputs so get zero point -128); int16 symmetric over max |.| with 25 %
+// headroom. A range of width 0 gets scale 1/255 (int8) or 1/32767 (int16).
+void planner_act_formats(const PlannerCalibration& calib, float* scale, int32_t* zero_point);
+
+// The quantized file of the float planner file `file` (config `config`): every weight matrix as
+// i8 with scale[o] = max_k |W[o, k]| / 127, at least 2^-16 of the tensor's largest row scale (a dead
+// row stays representable; 1/127 for a tensor of zeros), biases copied, the
+// activation formats of `calib`, hyper-parameters with quant = 1 (planner_int8_spec). The result
+// loads as an int8 PlannerGnn or the call fails (the same checks).
+Status quantize_planner(const WeightFile& file, const PlannerConfig& config, const PlannerCalibration& calib,
+                        WeightWriter* out, ErrorDetail* detail);
+
+}  // namespace tp::train
