@@ -2,7 +2,7 @@
 // derived from it at load, and the integer forward pass.
 #include "models/planner_int8.h"
 
-#include <cinttypes>
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -25,48 +25,70 @@ const char* planner_act_name(PlannerAct act) {
   return "?";
 }
 
-bool planner_act_is_int16(PlannerAct act) { return act == PlannerAct::PairGate || act == PlannerAct::Logits; }
-
 int64_t planner_quant_scheme(const WeightFile& file) {
   int64_t v = 0;
   return file.hparam(kPlannerQuantKey, &v) ? v : 0;
 }
 
-ModelSpec planner_int8_spec(const PlannerConfig& config) {
-  ModelSpec spec = config.spec();
-  for (TensorSpec& t : spec.tensors) {
-    // the weight matrices become i8 per-channel; biases stay f32
-    if (t.init == InitKind::Linear || t.init == InitKind::GruInput || t.init == InitKind::GruHidden) {
-      t.dtype = DType::I8;
-      t.per_channel = true;
+std::vector<PlannerPairSegment> planner_pair_segments(const PlannerConfig& c) {
+  // x_i = [v, e, a, t, d, s] (planner_gnn.h), then r_i; the same for n_j from column F
+  const struct {
+    const char* name;
+    int width;
+  } parts[6] = {{"v", c.use_visual ? c.K : 0}, {"e", c.input_probabilities ? c.N : 0},
+                {"a", c.input_adjacency ? c.N : 0}, {"t", 1}, {"d", c.N}, {"s", c.N}};
+  std::vector<PlannerPairSegment> out;
+  for (int side = 0; side < 2; ++side) {
+    const char* tail = side == 0 ? "_i" : "_j";
+    int x_col = 0;
+    for (const auto& p : parts) {
+      if (p.width == 0) continue;
+      out.push_back({std::string(p.name) + tail, side * c.node_dim() + x_col, p.width, x_col, false, side == 1});
+      x_col += p.width;
     }
+    out.push_back({std::string("r") + tail, side * c.node_dim() + c.input_dim(), c.R, 0, true, side == 1});
+  }
+  return out;
+}
+
+ModelSpec planner_int8_spec(const PlannerConfig& config) {
+  const ModelSpec fspec = config.spec();
+  ModelSpec spec{fspec.kind, fspec.hparams, {}};
+  for (const TensorSpec& t : fspec.tensors) {
+    const bool matrix = t.init == InitKind::Linear || t.init == InitKind::GruInput || t.init == InitKind::GruHidden;
+    if (t.name == "msg_w1.weight" || t.name == "msg_w2.weight") {
+      // the pair weights by input segment, in segment order
+      for (const PlannerPairSegment& s : planner_pair_segments(config)) {
+        spec.tensors.push_back({t.name + "." + s.name, {t.shape[0], s.width}, t.init, DType::I8, true});
+      }
+      continue;
+    }
+    spec.tensors.push_back({t.name, t.shape, t.init, matrix ? DType::I8 : DType::F32, matrix});
   }
   spec.tensors.push_back({kPlannerActScaleTensor, {kPlannerActCount}, InitKind::Bias, DType::F32, false});
-  spec.tensors.push_back({kPlannerActZeroTensor, {kPlannerActCount}, InitKind::Bias, DType::I32, false});
   spec.hparams.push_back({kPlannerQuantKey, kPlannerQuantScheme});
   return spec;
 }
 
 namespace {
 
-constexpr double kState8Scale = 1.0 / 128.0;  // the GRU state rounded to int8 (q15_to_s8)
-constexpr double kQ12 = 4096.0;               // accumulators to Q3.12 units
-constexpr double kMaxBias = 1073741824.0;     // 2^30: linear_accumulator's exactness bound
+constexpr double kStateScale = 1.0 / 32768.0;  // the GRU state, Q0.15
+constexpr double kQ12 = 4096.0;                // accumulators to Q3.12 units
+constexpr double kMaxBias16 = 536870912.0;     // 2^29: the exactness bound of int16 inputs
 
-// Columns [col0, col0 + cols) of the i8 per-channel matrix `w` as one layer: the accumulator of
-// output o has scale in_scale * s_w[o] and is requantized by in_scale * s_w[o] * out_factor;
-// the f32 bias (nullable) is rounded to that scale.
-Status make_layer(const TensorInfo& w, int col0, int cols, const TensorInfo* bias, double in_scale, double out_factor,
-                  QuantLayer* out, ErrorDetail* detail) {
-  const int rows = int(w.shape[0]), width = int(w.shape[1]);
+// The i8 per-channel matrix `w` as one layer: the accumulator of output o has scale
+// in_scale * s_w[o] and is requantized by in_scale * s_w[o] * out_factor; the f32 bias (nullable)
+// is rounded to that scale.
+Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor, QuantLayer* out,
+                  ErrorDetail* detail) {
+  const int rows = int(w.shape[0]), cols = int(w.shape[1]);
   const int8_t* q = static_cast<const int8_t*>(w.data);
   out->out = rows;
   out->in = cols;
-  out->weight.resize(std::size_t(rows) * cols);
+  out->weight.assign(q, q + std::size_t(rows) * cols);
   out->requant.resize(std::size_t(rows));
   out->bias.assign(bias != nullptr ? std::size_t(rows) : 0, 0);
   for (int o = 0; o < rows; ++o) {
-    std::memcpy(out->weight.data() + std::size_t(o) * cols, q + std::size_t(o) * width + col0, std::size_t(cols));
     const double acc_scale = in_scale * double(w.quant.scale[o]);
     fixed::Requant r;
     if (!fixed::make_requant(acc_scale * out_factor, &r) || !fixed::requant_valid(r)) {
@@ -77,8 +99,8 @@ Status make_layer(const TensorInfo& w, int col0, int cols, const TensorInfo* bia
     out->requant[std::size_t(o)] = r;
     if (bias != nullptr) {
       const double b = double(bias->f32()[o]) / acc_scale;
-      if (!std::isfinite(b) || std::fabs(b) > kMaxBias) {
-        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: the bias does not fit the int32 accumulator",
+      if (!std::isfinite(b) || std::fabs(b) > kMaxBias16) {
+        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: the bias does not fit the accumulator (|b| / scale > 2^29)",
                     bias->name.c_str(), o);
       }
       out->bias[std::size_t(o)] = int32_t(std::lround(b));
@@ -95,61 +117,62 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
   if (c.aggregation != Aggregation::Gru) {
     return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner implements GRU aggregation only");
   }
+  if (c.M > 256 || c.H > 256 || c.R > 256) {  // products of int16 inputs are exact in int32 up to 256 of them
+    return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner takes M, H, R <= 256 (M = %d, H = %d, R = %d)", c.M, c.H,
+                c.R);
+  }
   TP_RETURN_IF_ERROR(validate_tensors(planner_int8_spec(c), file, detail));
   std::shared_ptr<PlannerInt8> q = std::make_shared<PlannerInt8>();
 
-  // the activations: positive finite scales, zero points inside their integer type (0 for int16)
+  // the activations: positive finite scales
   const float* scale = file.find(kPlannerActScaleTensor)->f32();
-  const int32_t* zero = static_cast<const int32_t*>(file.find(kPlannerActZeroTensor)->data);
   for (int a = 0; a < kPlannerActCount; ++a) {
-    const PlannerAct act = PlannerAct(a);
     if (!(std::isfinite(scale[a]) && scale[a] > 0.0f)) {
       return fail(detail, TP_ERR_BAD_QUANTIZATION, "activation %s: scale %g is not a positive finite number",
-                  planner_act_name(act), double(scale[a]));
+                  planner_act_name(PlannerAct(a)), double(scale[a]));
     }
-    const bool wide = planner_act_is_int16(act);
-    if (wide ? zero[a] != 0 : (zero[a] < -128 || zero[a] > 127)) {
-      return fail(detail, TP_ERR_BAD_QUANTIZATION, "activation %s: zero point %d is outside %s", planner_act_name(act),
-                  int(zero[a]), wide ? "{0} (int16 activations are symmetric)" : "[-128, 127]");
-    }
-    q->act[a] = {scale[a], zero[a]};
+    q->act[a] = scale[a];
   }
-  const double s_x = q->act[int(PlannerAct::Input)].scale, s_gate = q->act[int(PlannerAct::PairGate)].scale;
-  const double s_msg = q->act[int(PlannerAct::Message)].scale, s_mlp = q->act[int(PlannerAct::Mlp0)].scale;
-  const double s_node = q->act[int(PlannerAct::Node)].scale, s_logit = q->act[int(PlannerAct::Logits)].scale;
+  const double s_x = q->act[int(PlannerAct::Input)], s_gate = q->act[int(PlannerAct::PairGate)];
+  const double s_msg = q->act[int(PlannerAct::Message)], s_mlp = q->act[int(PlannerAct::Mlp0)];
+  const double s_node = q->act[int(PlannerAct::Node)], s_logit = q->act[int(PlannerAct::Logits)];
 
-  // eq. (1), pair split: W1 to the gate value's scale, W2 to Q3.12; x-parts carry the biases
-  const int X = c.input_dim(), F = c.node_dim(), R = c.R;
-  const TensorInfo* w[2] = {file.find("msg_w1.weight"), file.find("msg_w2.weight")};
-  const TensorInfo* b[2] = {file.find("msg_w1.bias"), file.find("msg_w2.bias")};
+  // eq. (1), pair split: W1 to the gate value's scale, W2 to Q3.12, one layer per segment; the
+  // first segment of n_i carries the bias
+  const char* names[2] = {"msg_w1", "msg_w2"};
   const double factor[2] = {1.0 / s_gate, kQ12};
-  for (int side = 0; side < 2; ++side) {      // 0: n_i (src), 1: n_j (dst)
-    for (int which = 0; which < 2; ++which) {  // W1, W2
-      const int qd = side * 2 + which, col = side * F;
-      TP_RETURN_IF_ERROR(make_layer(*w[which], col, X, side == 0 ? b[which] : nullptr, s_x, factor[which],
-                                    &q->pair[qd][0], detail));
-      TP_RETURN_IF_ERROR(make_layer(*w[which], col + X, R, nullptr, s_node, factor[which], &q->pair[qd][1], detail));
+  for (int which = 0; which < 2; ++which) {
+    for (const PlannerPairSegment& seg : planner_pair_segments(c)) {
+      const int qd = (seg.dst ? 2 : 0) + which;
+      const bool first = q->pair[qd].empty();
+      const std::string wname = std::string(names[which]) + ".weight." + seg.name;
+      const TensorInfo* bias = !seg.dst && first ? file.find((std::string(names[which]) + ".bias").c_str()) : nullptr;
+      PairSegmentLayer layer;
+      layer.x_col = seg.x_col;
+      layer.node_state = seg.node_state;
+      TP_RETURN_IF_ERROR(make_layer(*file.find(wname.c_str()), bias, seg.node_state ? s_node : s_x, factor[which],
+                                    &layer.layer, detail));
+      q->pair[qd].push_back(std::move(layer));
     }
   }
   if (!fixed::make_requant(s_gate / (32768.0 * s_msg), &q->message) || !fixed::requant_valid(q->message)) {
     return fail(detail, TP_ERR_BAD_QUANTIZATION, "the message requantization %g is outside [2^-32, 2^15)",
                 s_gate / (32768.0 * s_msg));
   }
-  // eq. (2)-(3): gates in Q3.12; layer 0 reads the messages, the others the int8 state
+  // eq. (2)-(3): gates in Q3.12; layer 0 reads the messages, the others the state below
   for (int l = 0; l < c.gru_layers; ++l) {
     const std::string sfx = "_l" + std::to_string(l);
-    TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_ih" + sfx).c_str()), 0, l == 0 ? c.M : c.H,
-                                  file.find(("gru.bias_ih" + sfx).c_str()), l == 0 ? s_msg : kState8Scale, kQ12,
-                                  &q->gru_ih[l], detail));
-    TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_hh" + sfx).c_str()), 0, c.H,
-                                  file.find(("gru.bias_hh" + sfx).c_str()), kState8Scale, kQ12, &q->gru_hh[l], detail));
+    TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_ih" + sfx).c_str()), file.find(("gru.bias_ih" + sfx).c_str()),
+                                  l == 0 ? s_msg : kStateScale, kQ12, &q->gru_ih[l], detail));
+    TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_hh" + sfx).c_str()), file.find(("gru.bias_hh" + sfx).c_str()),
+                                  kStateScale, kQ12, &q->gru_hh[l], detail));
   }
-  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.0.weight"), 0, c.H, file.find("mlp.0.bias"), kState8Scale, 1.0 / s_mlp,
-                                &q->mlp0, detail));
-  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.2.weight"), 0, c.R, file.find("mlp.2.bias"), s_mlp, 1.0 / s_node,
-                                &q->mlp2, detail));
-  TP_RETURN_IF_ERROR(make_layer(*file.find("head.weight"), 0, c.R, file.find("head.bias"), s_node, 1.0 / s_logit,
-                                &q->head, detail));
+  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.0.weight"), file.find("mlp.0.bias"), kStateScale, 1.0 / s_mlp, &q->mlp0,
+                                detail));
+  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.2.weight"), file.find("mlp.2.bias"), s_mlp, 1.0 / s_node, &q->mlp2,
+                                detail));
+  TP_RETURN_IF_ERROR(make_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit, &q->head,
+                                detail));
   *out = std::move(q);
   return TP_OK;
 }
@@ -159,20 +182,18 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
 bool carve_int8(const PlannerConfig& c, Arena& arena, PlannerInt8Scratch* s) {
   const std::size_t N = std::size_t(c.N), X = std::size_t(c.input_dim()), M = std::size_t(c.M);
   const std::size_t H = std::size_t(c.H), R = std::size_t(c.R);
-  auto s8 = [&](std::size_t n) { return static_cast<int8_t*>(arena.allocate(n)); };
   auto s16 = [&](std::size_t n) { return static_cast<int16_t*>(arena.allocate(n * 2)); };
   auto s32 = [&](std::size_t n) { return static_cast<int32_t*>(arena.allocate(n * 4)); };
-  s->x8 = s8(N * X);
+  s->x16 = s16(N * X);
   for (auto& p : s->xpart) p = s32(N * M);
   for (auto& p : s->proj) p = s32(N * M);
-  s->r8 = s8(N * R);
-  s->msgs = s8(N * N * M);
+  s->r16 = s16(N * R);
+  s->msgs = s16(N * N * M);
   s->gi = s16(N * N * 3 * H);
   s->gh = s16(N * 3 * H);
   for (int l = 0; l < c.gru_layers; ++l) s->h[l] = s16(N * H);
-  s->h8 = s8(N * H);
-  s->y8 = s8(N * N * H);
-  s->mlp8 = s8(N * R);
+  s->y = s16(N * N * H);
+  s->mlp16 = s16(N * R);
   s->logits16 = s16(N * N);
   s->logits = arena.floats(N * N);
   return !arena.exhausted();
@@ -182,79 +203,91 @@ bool carve_int8(const PlannerConfig& c, Arena& arena, PlannerInt8Scratch* s) {
 
 namespace {
 
-// y[r, o] (+)= requantize(accumulator), kept as int32 (saturating): the pair parts, which are
-// summed before they are clamped
-void linear_s32(const QuantLayer& layer, const int8_t* x, int rows, int ldx, int32_t x_zero, int32_t* y, int ldy,
-                bool accumulate) {
-  const fixed::QuantLinear v = layer.view();
+// y[r, o] (+)= requantize(accumulator) of an int16 input, kept as int32 (saturating): the pair
+// parts, which are summed before they are clamped. The columns go in blocks of 256, each block's
+// accumulator exact in int32 (linear_accumulator's bound) and requantized on its own.
+void linear_s32(const QuantLayer& layer, const int16_t* x, int rows, int ldx, int32_t* y, int ldy, bool accumulate) {
+  constexpr int kCols = 256;
   for (int r = 0; r < rows; ++r) {
+    const int16_t* xr = x + int64_t(r) * ldx;
     for (int o = 0; o < layer.out; ++o) {
-      const int32_t t = fixed::requantize(fixed::linear_accumulator(v, x + int64_t(r) * ldx, x_zero, o), v.requant[o]);
-      int32_t& out = y[int64_t(r) * ldy + o];
-      out = accumulate ? fixed::saturate_int32(int64_t(out) + t) : t;
+      const int8_t* w = layer.weight.data() + int64_t(o) * layer.in;
+      int64_t sum = accumulate ? y[int64_t(r) * ldy + o] : 0;
+      for (int k0 = 0; k0 < layer.in; k0 += kCols) {
+        int32_t acc = k0 == 0 && !layer.bias.empty() ? layer.bias[std::size_t(o)] : 0;
+        for (int k = k0; k < std::min(layer.in, k0 + kCols); ++k) acc += int32_t(xr[k]) * int32_t(w[k]);
+        sum += fixed::requantize(acc, layer.requant[std::size_t(o)]);
+      }
+      y[int64_t(r) * ldy + o] = fixed::saturate_int32(sum);
     }
   }
 }
 
-fixed::QuantOutput relu_format(const ActFormat& a) { return {a.zero_point, a.zero_point, 127}; }
+void relu_s16(int16_t* x, std::size_t n) {
+  for (std::size_t k = 0; k < n; ++k) x[k] = x[k] > 0 ? x[k] : int16_t(0);
+}
+
+int16_t to_s16(float v, float scale) {
+  const double q = std::floor(double(v) / double(scale) + 0.5);
+  return int16_t(q > 32767.0 ? 32767 : q < -32767.0 ? -32767 : q);
+}
 
 }  // namespace
 
 void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerInt8Scratch& s, const float* x, int n,
                           float* out_probs, float* out_logits) {
   const int N = c.N, X = c.input_dim(), M = c.M, H = c.H, R = c.R, L = c.gru_layers;
-  const ActFormat& ax = q.act[int(PlannerAct::Input)];
-  const ActFormat& am = q.act[int(PlannerAct::Message)];
-  const ActFormat& amlp = q.act[int(PlannerAct::Mlp0)];
-  const ActFormat& ar = q.act[int(PlannerAct::Node)];
-  const fixed::QuantOutput message_format{am.zero_point, -128, 127};
   const std::size_t nn = std::size_t(n) * n;
 
-  // x to int8, and its part of the pair split once per pass (x does not change across steps);
+  // x to int16, and its part of the pair split once per pass (x does not change across steps);
   // only the n valid nodes are computed: padding nodes never reach a valid one
-  for (std::size_t k = 0; k < std::size_t(n) * X; ++k) s.x8[k] = fixed::quantize_int8(x[k], ax.scale, ax.zero_point);
-  for (int qd = 0; qd < 4; ++qd) linear_s32(q.pair[qd][0], s.x8, n, X, ax.zero_point, s.xpart[qd], M, false);
+  const float s_x = q.act[int(PlannerAct::Input)];
+  for (std::size_t k = 0; k < std::size_t(n) * X; ++k) s.x16[k] = to_s16(x[k], s_x);
+  for (int qd = 0; qd < 4; ++qd) {
+    bool first = true;
+    for (const PairSegmentLayer& seg : q.pair[qd]) {
+      if (seg.node_state) continue;
+      linear_s32(seg.layer, s.x16 + seg.x_col, n, X, s.xpart[qd], M, !first);
+      first = false;
+    }
+  }
 
   for (int step = 0; step < c.steps; ++step) {
     // eq. (1), pair split: Wa n_i + b and Wb n_j with n = [x, r]; r^(0) = 0
     for (int qd = 0; qd < 4; ++qd) {
       std::memcpy(s.proj[qd], s.xpart[qd], sizeof(int32_t) * std::size_t(n) * M);
-      if (step > 0) linear_s32(q.pair[qd][1], s.r8, n, R, ar.zero_point, s.proj[qd], M, true);
+      if (step == 0) continue;
+      for (const PairSegmentLayer& seg : q.pair[qd]) {
+        if (seg.node_state) linear_s32(seg.layer, s.r16, n, R, s.proj[qd], M, true);
+      }
     }
     // m_ij = value * sigma(gate) for every valid pair, j-major
-    fixed::gated_pair_messages_s8_ref(s.proj[0], s.proj[2], s.proj[1], s.proj[3], n, n, M, q.message, message_format,
-                                      s.msgs);
+    fixed::gated_pair_messages_s16_ref(s.proj[0], s.proj[2], s.proj[1], s.proj[3], n, n, M, q.message, s.msgs);
 
     // eq. (2)-(3): the stacked GRU of every node i over j = 0..n-1; the input projection of all
     // pairs at once, then the recurrence one neighbour at a time
-    const int8_t* in = s.msgs;
-    int32_t in_zero = am.zero_point;
-    int in_width = M;
     for (int l = 0; l < L; ++l) {
-      fixed::linear_q12(q.path, q.gru_ih[l].view(), in, int(nn), in_width, in_zero, s.gi, 3 * H);
+      fixed::linear_q12_s16(q.path, q.gru_ih[l].view(), l == 0 ? s.msgs : s.y, int(nn), l == 0 ? M : H, s.gi, 3 * H);
       int16_t* h = s.h[l];
       if (!c.carry_hidden || step == 0) std::memset(h, 0, sizeof(int16_t) * std::size_t(n) * H);
       const bool top = l == L - 1;
       for (int j = 0; j < n; ++j) {
-        fixed::q15_to_s8(h, s.h8, int64_t(n) * H);
-        fixed::linear_q12(q.path, q.gru_hh[l].view(), s.h8, n, H, 0, s.gh, 3 * H);
+        fixed::linear_q12_s16(q.path, q.gru_hh[l].view(), h, n, H, s.gh, 3 * H);
         fixed::gru_gates_q15_ref(s.gi + std::size_t(j) * n * 3 * H, s.gh, h, h, n, H);
-        if (!top) fixed::q15_to_s8(h, s.y8 + std::size_t(j) * n * H, int64_t(n) * H);
+        if (!top) std::memcpy(s.y + std::size_t(j) * n * H, h, sizeof(int16_t) * std::size_t(n) * H);
       }
-      in = s.y8;
-      in_zero = 0;
-      in_width = H;
     }
 
     // r_i = ReLU(W_b ReLU(W_a h + b_a) + b_b) on the last layer's state
-    fixed::q15_to_s8(s.h[L - 1], s.h8, int64_t(n) * H);
-    fixed::linear_s8(q.path, q.mlp0.view(), s.h8, n, H, 0, relu_format(amlp), s.mlp8, R);
-    fixed::linear_s8(q.path, q.mlp2.view(), s.mlp8, n, R, amlp.zero_point, relu_format(ar), s.r8, R);
+    fixed::linear_q12_s16(q.path, q.mlp0.view(), s.h[L - 1], n, H, s.mlp16, R);
+    relu_s16(s.mlp16, std::size_t(n) * R);
+    fixed::linear_q12_s16(q.path, q.mlp2.view(), s.mlp16, n, R, s.r16, R);
+    relu_s16(s.r16, std::size_t(n) * R);
   }
 
   // eq. (5): the logits in int16, then the float tail: A_i = softmax over the valid nodes
-  fixed::linear_q12(q.path, q.head.view(), s.r8, n, R, ar.zero_point, s.logits16, N);
-  const float s_logit = q.act[int(PlannerAct::Logits)].scale;
+  fixed::linear_q12_s16(q.path, q.head.view(), s.r16, n, R, s.logits16, N);
+  const float s_logit = q.act[int(PlannerAct::Logits)];
   for (int i = 0; i < n; ++i) {
     float* row = s.logits + std::size_t(i) * N;
     for (int j = 0; j < n; ++j) row[j] = s_logit * float(s.logits16[std::size_t(i) * N + j]);

@@ -28,42 +28,45 @@ struct QuantLayer {
   }
 };
 
-struct ActFormat {
-  float scale = 1.0f;
-  int32_t zero_point = 0;
+// One input segment of a pair projection (planner_pair_segments): reads x (columns x_col ..)
+// or r.
+struct PairSegmentLayer {
+  QuantLayer layer;
+  int x_col = 0;
+  bool node_state = false;
 };
 
 struct PlannerInt8 {
-  // the pair split of eq. (1): [q][part], q = W1 n_i, W2 n_i, W1 n_j, W2 n_j; part 0 reads x
-  // (the biases sit in the n_i parts), part 1 reads r
-  QuantLayer pair[4][2];
+  // the pair split of eq. (1), q = W1 n_i, W2 n_i, W1 n_j, W2 n_j, each by input segment (the
+  // first segment of n_i carries the bias)
+  std::vector<PairSegmentLayer> pair[4];
   QuantLayer gru_ih[kPlannerMaxGruLayers], gru_hh[kPlannerMaxGruLayers];
   QuantLayer mlp0, mlp2, head;
-  ActFormat act[kPlannerActCount];
-  fixed::Requant message;  // gate value (int16) x gate (Q0.15) -> message (int8)
+  float act[kPlannerActCount] = {};  // the activations' scales (int16, symmetric)
+  fixed::Requant message;  // gate value (int16) x gate (Q0.15) -> message (int16)
   fixed::QuantPath path = fixed::QuantPath::Best;
 
-  // Everything derived from a validated quantized file (planner_int8_spec): TP_ERR_BAD_QUANTIZATION
-  // for activation scales or zero points out of range, a requantization multiplier outside
-  // make_requant's range, or a bias that does not fit the accumulator; TP_ERR_UNSUPPORTED for an
-  // aggregation other than GRU. `out` is only written on success.
+  // Everything derived from a quantized file: its tensors checked (validate_tensors against
+  // planner_int8_spec), then TP_ERR_BAD_QUANTIZATION for an activation scale that is not positive
+  // and finite, a requantization multiplier outside make_requant's range or a bias that does not
+  // fit the accumulator; TP_ERR_UNSUPPORTED for an aggregation other than GRU or M, H, R > 256.
+  // `out` is only written on success.
   static Status from_file(const PlannerConfig& config, const WeightFile& file, std::shared_ptr<const PlannerInt8>* out,
                           ErrorDetail* detail);
 };
 
 // The state memory of the integer forward (one worker: the nodes are not split).
 struct PlannerInt8Scratch {
-  int8_t* x8 = nullptr;          // [N x X]
+  int16_t* x16 = nullptr;        // [N x X]
   int32_t* xpart[4] = {};        // x-part of each pair projection [N x M]
   int32_t* proj[4] = {};         // src1, src2, dst1, dst2 of this step [N x M]
-  int8_t* r8 = nullptr;          // [N x R]
-  int8_t* msgs = nullptr;        // [N * N x M], row j * N + i = m_ij
+  int16_t* r16 = nullptr;        // [N x R]
+  int16_t* msgs = nullptr;       // [N * N x M], row j * n + i = m_ij
   int16_t* gi = nullptr;         // [N * N x 3H]
   int16_t* gh = nullptr;         // [N x 3H]
   int16_t* h[kPlannerMaxGruLayers] = {};  // [N x H] Q0.15
-  int8_t* h8 = nullptr;          // [N x H]
-  int8_t* y8 = nullptr;          // [N * N x H], a layer's outputs for the next layer
-  int8_t* mlp8 = nullptr;        // [N x R]
+  int16_t* y = nullptr;          // [N * N x H], a layer's outputs (Q0.15) for the next layer
+  int16_t* mlp16 = nullptr;      // [N x R]
   int16_t* logits16 = nullptr;   // [N x N]
   float* logits = nullptr;       // [N x N]
 };

@@ -24,8 +24,8 @@ namespace {
 
 constexpr int kBlock = 1024;  // input columns widened at a time (8 KB of stack for four rows)
 
-template <typename Out, typename Store>
-void linear_rows_portable(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+template <typename In, typename Out, typename Store>
+void linear_rows_portable(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                           Out* y, int ldy, Store store) {
   for (int r = 0; r < rows; ++r)
     for (int o = 0; o < layer.out; ++o)
@@ -66,6 +66,15 @@ TP_AVX512BW void widen_row(const int8_t* x, int n, int32_t x_zero, int16_t* x16)
   }
 }
 
+// an int16 row (zero point 0: the callers' int16 inputs are symmetric) needs no widening
+TP_AVX512BW void widen_row(const int16_t* x, int n, int32_t, int16_t* x16) {
+  for (int k = 0; k < n; k += 32) {
+    const int left = n - k;
+    const __mmask32 mask = left >= 32 ? __mmask32(0xFFFFFFFFu) : __mmask32((1u << left) - 1u);
+    _mm512_mask_storeu_epi16(x16 + k, mask, _mm512_maskz_loadu_epi16(mask, x + k));
+  }
+}
+
 // acc[r][i] += dot(x16[r], w_i) for four input rows (x16 rows kBlock apart) and four weight rows:
 // each weight chunk is widened once for the four rows
 TP_AVX512BW void dot4x4(const int16_t* x16, int n, const int8_t* const w[4], int32_t acc[4][4]) {
@@ -91,15 +100,15 @@ TP_AVX512BW void dot4x4(const int16_t* x16, int n, const int8_t* const w[4], int
 
 // Rows four at a time (a 4 x 4 tile of rows and outputs, the rows widened once per block of
 // columns), then one at a time; outputs four at a time, the rest by the reference's accumulator.
-template <typename Out, typename Store>
-TP_AVX512BW void linear_rows_avx512(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+template <typename In, typename Out, typename Store>
+TP_AVX512BW void linear_rows_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                     Out* y, int ldy, Store store) {
   alignas(64) int16_t x16[4 * kBlock];
   const int64_t in = layer.in;
   const bool one_block = layer.in <= kBlock;  // then the rows are widened once, not per outputs
   int r = 0;
   for (; r + 4 <= rows; r += 4) {
-    const int8_t* xr = x + int64_t(r) * ldx;
+    const In* xr = x + int64_t(r) * ldx;
     if (one_block)
       for (int rr = 0; rr < 4; ++rr) widen_row(xr + int64_t(rr) * ldx, layer.in, x_zero, x16 + rr * kBlock);
     int o = 0;
@@ -123,7 +132,7 @@ TP_AVX512BW void linear_rows_avx512(const QuantLinear& layer, const int8_t* x, i
         y[int64_t(r + rr) * ldy + o] = store(linear_accumulator(layer, xr + int64_t(rr) * ldx, x_zero, o), o);
   }
   for (; r < rows; ++r) {
-    const int8_t* xr = x + int64_t(r) * ldx;
+    const In* xr = x + int64_t(r) * ldx;
     Out* yr = y + int64_t(r) * ldy;
     if (one_block) widen_row(xr, layer.in, x_zero, x16);
     int o = 0;
@@ -161,6 +170,10 @@ void widen_row_neon(const int8_t* x, int n, int32_t x_zero, int16_t* x16) {
   for (; k < n; ++k) x16[k] = int16_t(int32_t(x[k]) - x_zero);
 }
 
+void widen_row_neon(const int16_t* x, int n, int32_t, int16_t* x16) {
+  for (int k = 0; k < n; ++k) x16[k] = x[k];
+}
+
 int32_t dot_neon(const int16_t* x16, const int8_t* w, int n) {
   int32x4_t lo = vdupq_n_s32(0), hi = vdupq_n_s32(0);
   int k = 0;
@@ -175,13 +188,13 @@ int32_t dot_neon(const int16_t* x16, const int8_t* w, int n) {
   return acc;
 }
 
-template <typename Out, typename Store>
-void linear_rows_neon(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero, Out* y,
+template <typename In, typename Out, typename Store>
+void linear_rows_neon(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero, Out* y,
                       int ldy, Store store) {
   alignas(16) int16_t x16[kBlock];
   const bool one_block = layer.in <= kBlock;  // then each row is widened once
   for (int r = 0; r < rows; ++r) {
-    const int8_t* xr = x + int64_t(r) * ldx;
+    const In* xr = x + int64_t(r) * ldx;
     if (one_block) widen_row_neon(xr, layer.in, x_zero, x16);
     for (int o = 0; o < layer.out; ++o) {
       int32_t acc = layer.bias != nullptr ? layer.bias[o] : 0;
@@ -198,8 +211,8 @@ void linear_rows_neon(const QuantLinear& layer, const int8_t* x, int rows, int l
 
 #endif
 
-template <typename Out, typename Store>
-void linear_rows(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+template <typename In, typename Out, typename Store>
+void linear_rows(QuantPath path, const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                  Out* y, int ldy, Store store) {
 #if TP_HAVE_QKERNELS_AVX512
   if (path != QuantPath::Reference && avx512bw_supported()) {
@@ -246,6 +259,12 @@ void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int ro
 void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                 int16_t* y, int ldy) {
   linear_rows(path, layer, x, rows, ldx, x_zero, y, ldy,
+              [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
+}
+
+void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y,
+                    int ldy) {
+  linear_rows(path, layer, x, rows, ldx, 0, y, ldy,
               [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
 }
 

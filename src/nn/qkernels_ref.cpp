@@ -10,6 +10,22 @@ int32_t linear_accumulator(const QuantLinear& layer, const int8_t* x, int32_t x_
   return acc;
 }
 
+int32_t linear_accumulator(const QuantLinear& layer, const int16_t* x, int32_t x_zero, int o) {
+  // |x| <= 2^15 and |w| <= 2^7: each product <= 2^22; exact for in <= 256 with |bias| <= 2^29
+  int32_t acc = layer.bias != nullptr ? layer.bias[o] : 0;
+  const int8_t* w = layer.weight + int64_t(o) * layer.in;
+  for (int k = 0; k < layer.in; ++k) acc += (int32_t(x[k]) - x_zero) * int32_t(w[k]);
+  return acc;
+}
+
+void linear_q12_s16_ref(const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy) {
+  for (int r = 0; r < rows; ++r) {
+    for (int o = 0; o < layer.out; ++o) {
+      y[int64_t(r) * ldy + o] = output_q12(linear_accumulator(layer, x + int64_t(r) * ldx, 0, o), layer.requant[o]);
+    }
+  }
+}
+
 void linear_s8_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                    const QuantOutput& y_format, int8_t* y, int ldy) {
   for (int r = 0; r < rows; ++r) {
@@ -67,22 +83,22 @@ void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_pr
   }
 }
 
-void gated_pair_messages_s8_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
-                                int rows_i, int rows_j, int m, Requant message, const QuantOutput& y_format,
-                                int8_t* out) {
+void gated_pair_messages_s16_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
+                                 int rows_i, int rows_j, int m, Requant message, int16_t* out) {
   for (int j = 0; j < rows_j; ++j) {
     for (int i = 0; i < rows_i; ++i) {
       const int32_t* s1 = src1 + int64_t(i) * m;
       const int32_t* s2 = src2 + int64_t(i) * m;
       const int32_t* d1 = dst1 + int64_t(j) * m;
       const int32_t* d2 = dst2 + int64_t(j) * m;
-      int8_t* o = out + (int64_t(j) * rows_i + i) * m;
+      int16_t* o = out + (int64_t(j) * rows_i + i) * m;
       for (int k = 0; k < m; ++k) {
         const int64_t v = int64_t(s1[k]) + d1[k];
         const int32_t value = int32_t(v > 32767 ? 32767 : v < -32767 ? -32767 : v);
         const int64_t g = int64_t(s2[k]) + d2[k];
         const int32_t gate = sigmoid_q15(int16_t(g > 32767 ? 32767 : g < -32768 ? -32768 : g));
-        o[k] = output_s8(value * gate, message, y_format);  // |value * gate| < 2^30
+        const int32_t v16 = requantize(value * gate, message);  // |value * gate| < 2^30
+        o[k] = int16_t(v16 > 32767 ? 32767 : v16 < -32767 ? -32767 : v16);
       }
     }
   }

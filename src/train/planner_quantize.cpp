@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <string>
 
 #include "topoplan/nav/plan.h"
 #include "topoplan/nn/fixed_point.h"
@@ -38,6 +39,22 @@ class RangeTap : public PlannerTap {
   PlannerCalibration* c_;
 };
 
+// Symmetric int8 rows: columns [col, col + width) of the row-major float matrix `w` (`cols`
+// columns), scale[o] = max |w| / 127 of the row, at least `floor_scale`.
+void quantize_rows(const float* w, int64_t rows, int64_t cols, int64_t col, int64_t width, float floor_scale,
+                   std::vector<int8_t>* q, std::vector<float>* scale) {
+  q->resize(std::size_t(rows * width));
+  scale->resize(std::size_t(rows));
+  for (int64_t o = 0; o < rows; ++o) {
+    const float* row = w + o * cols + col;
+    float m = 0.0f;
+    for (int64_t k = 0; k < width; ++k) m = std::max(m, std::fabs(row[k]));
+    const float s = std::max(m / 127.0f, floor_scale);
+    (*scale)[std::size_t(o)] = s;
+    for (int64_t k = 0; k < width; ++k) (*q)[std::size_t(o * width + k)] = fixed::quantize_int8(row[k], s, 0);
+  }
+}
+
 }  // namespace
 
 Status calibrate_planner(const PlannerGnn& model, const std::vector<PlanGraph>& graphs, PlannerCalibration* out,
@@ -53,13 +70,12 @@ Status calibrate_planner(const PlannerGnn& model, const std::vector<PlanGraph>& 
   const bool gt = reads_ground_truth_only(c);
   std::vector<float> probs, adj, dist, result;
   for (const PlanGraph& g : graphs) {
-    const int n = g.graph.n;
-    const std::size_t nn = std::size_t(n) * n;
+    const std::size_t nn = std::size_t(g.graph.n) * g.graph.n;
     probs.assign(nn, 0.0f);
     adj.assign(nn, 0.0f);
     dist.assign(nn, 0.0f);
     result.assign(nn, 0.0f);
-    for (int t = 0; t < n; ++t) {
+    for (int t = 0; t < g.graph.n; ++t) {
       PlannerInput in;
       TP_RETURN_IF_ERROR(pack_planner_input(c, plan_graph_view(g), t, gt, probs.data(), adj.data(), dist.data(), &in,
                                             detail));
@@ -71,19 +87,10 @@ Status calibrate_planner(const PlannerGnn& model, const std::vector<PlanGraph>& 
   return TP_OK;
 }
 
-void planner_act_formats(const PlannerCalibration& calib, float* scale, int32_t* zero_point) {
+void planner_act_scales(const PlannerCalibration& calib, float* scale) {
   for (int a = 0; a < kPlannerActCount; ++a) {
-    const ActRange& r = calib.range[a];
-    const double lo = std::min(r.lo, 0.0), hi = std::max(r.hi, 0.0);
-    if (planner_act_is_int16(PlannerAct(a))) {
-      const double m = std::max(-lo, hi) * 1.25;
-      scale[a] = m > 0.0 ? float(m / 32767.0) : 1.0f / 32767.0f;
-      zero_point[a] = 0;
-    } else {
-      const double s = hi > lo ? (hi - lo) / 255.0 : 1.0 / 255.0;
-      scale[a] = float(s);
-      zero_point[a] = int32_t(std::max(-128.0, std::min(127.0, std::round(-128.0 - lo / double(scale[a])))));
-    }
+    const double m = std::max(-calib.range[a].lo, calib.range[a].hi) * 1.25;
+    scale[a] = m > 0.0 ? float(m / 32767.0) : 1.0f / 32767.0f;
   }
 }
 
@@ -95,43 +102,39 @@ Status quantize_planner(const WeightFile& file, const PlannerConfig& config, con
   WeightWriter w(ModelKind::Planner);
   for (const HParam& h : spec.hparams) TP_RETURN_IF_ERROR(w.set_hparam(h.key, h.value, detail));
   float act_scale[kPlannerActCount];
-  int32_t act_zero[kPlannerActCount];
-  planner_act_formats(calib, act_scale, act_zero);
+  planner_act_scales(calib, act_scale);
+  const std::vector<PlannerPairSegment> segments = planner_pair_segments(config);
   std::vector<int8_t> q;
   std::vector<float> scale;
-  std::vector<int32_t> zero;
   for (const TensorSpec& t : spec.tensors) {
     if (t.name == kPlannerActScaleTensor) {
       TP_RETURN_IF_ERROR(w.add_f32(t.name, t.shape, act_scale, detail));
       continue;
     }
-    if (t.name == kPlannerActZeroTensor) {
-      TP_RETURN_IF_ERROR(w.add_tensor(t.name, DType::I32, t.shape, act_zero, detail));
-      continue;
-    }
-    const TensorInfo& f = *file.find(t.name.c_str());
     if (!t.per_channel) {
-      TP_RETURN_IF_ERROR(w.add_f32(t.name, t.shape, f.f32(), detail));
+      TP_RETURN_IF_ERROR(w.add_f32(t.name, t.shape, file.find(t.name.c_str())->f32(), detail));
       continue;
     }
-    // symmetric per output row: scale = max |w| / 127, q = round(w / scale)
-    const int64_t rows = t.shape[0], cols = f.numel() / rows;
-    q.resize(std::size_t(rows * cols));
-    scale.resize(std::size_t(rows));
-    zero.assign(std::size_t(rows), 0);
-    // a row far smaller than the tensor's largest (a dead unit) gets a floor scale of 2^-16 of
-    // the largest, so that its requantization stays representable; its weights round to ~0
-    float tensor_max = 0.0f;
-    for (int64_t k = 0; k < rows * cols; ++k) tensor_max = std::max(tensor_max, std::fabs(f.f32()[k]));
-    const float floor_scale = tensor_max > 0.0f ? tensor_max / 127.0f / 65536.0f : 1.0f / 127.0f;
-    for (int64_t o = 0; o < rows; ++o) {
-      const float* row = f.f32() + o * cols;
-      float m = 0.0f;
-      for (int64_t k = 0; k < cols; ++k) m = std::max(m, std::fabs(row[k]));
-      const float s = std::max(m / 127.0f, floor_scale);
-      scale[std::size_t(o)] = s;
-      for (int64_t k = 0; k < cols; ++k) q[std::size_t(o * cols + k)] = fixed::quantize_int8(row[k], s, 0);
+    // the float matrix and the columns this tensor holds (a pair weight: one input segment)
+    std::string source = t.name;
+    int64_t col = 0;
+    for (const PlannerPairSegment& s : segments) {
+      for (const char* base : {"msg_w1.weight", "msg_w2.weight"}) {
+        if (t.name == std::string(base) + "." + s.name) {
+          source = base;
+          col = s.col;
+        }
+      }
     }
+    const TensorInfo& f = *file.find(source.c_str());
+    const int64_t rows = f.shape[0], cols = f.numel() / rows;
+    // a row far smaller than the matrix's largest (a dead unit) gets a floor scale of 2^-16 of
+    // the largest, so that its requantization stays representable; its weights round to ~0
+    float largest = 0.0f;
+    for (int64_t k = 0; k < f.numel(); ++k) largest = std::max(largest, std::fabs(f.f32()[k]));
+    const float floor_scale = largest > 0.0f ? largest / 127.0f / 65536.0f : 1.0f / 127.0f;
+    quantize_rows(f.f32(), rows, cols, col, t.shape[1], floor_scale, &q, &scale);
+    const std::vector<int32_t> zero(std::size_t(rows), 0);
     TP_RETURN_IF_ERROR(w.add_quantized(t.name, DType::I8, t.shape, q.data(), 0, scale.data(), zero.data(), detail));
   }
   *out = std::move(w);

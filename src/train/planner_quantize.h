@@ -30,16 +30,16 @@ struct PlannerCalibration {
 Status calibrate_planner(const PlannerGnn& model, const std::vector<PlanGraph>& graphs, PlannerCalibration* out,
                          ErrorDetail* detail);
 
-// The format of each activation from its calibrated range: int8 affine over [min(lo, 0),
-// max(hi, 0)] (ReLU outputs so get zero point -128); int16 symmetric over max |.| with 25 %
-// headroom. A range of width 0 gets scale 1/255 (int8) or 1/32767 (int16).
-void planner_act_formats(const PlannerCalibration& calib, float* scale, int32_t* zero_point);
+// The scale of each activation (int16, symmetric) from its calibrated range: max |.| with 25 %
+// headroom over 32767 steps (1/32767 for a range that is all zero).
+void planner_act_scales(const PlannerCalibration& calib, float* scale);
 
-// The quantized file of the float planner file `file` (config `config`): every weight matrix as
-// i8 with scale[o] = max_k |W[o, k]| / 127, at least 2^-16 of the tensor's largest row scale (a dead
-// row stays representable; 1/127 for a tensor of zeros), biases copied, the
-// activation formats of `calib`, hyper-parameters with quant = 1 (planner_int8_spec). The result
-// loads as an int8 PlannerGnn or the call fails (the same checks).
+// The quantized file of the float planner file `file` (config `config`), planner_int8_spec's
+// tensors: every weight matrix (the pair weights one input segment at a time) as i8 with
+// scale[o] = max_k |W[o, k]| / 127, at least 2^-16 of the matrix's largest |W| / 127 (a dead row
+// stays representable; 1/127 for a matrix of zeros), biases copied, the activation scales of
+// `calib`, hyper-parameters with quant = 1. The result loads as an int8 PlannerGnn or the call
+// fails (the same checks).
 Status quantize_planner(const WeightFile& file, const PlannerConfig& config, const PlannerCalibration& calib,
                         WeightWriter* out, ErrorDetail* detail);
 

@@ -25,7 +25,7 @@ constexpr const char* kUsage =
     "usage: topoplan quantize --weights F.tpw --calib GRAPHS --out Q.tpw [--calib-split val] [--max-calib G]\n"
     "         [--eval GRAPHS] [--split test] [--max-graphs G] [--threads 2] [--resamples 1000] [--json]\n"
     "Writes the int8 planner of a float planner file: per-output-channel symmetric int8 weights and\n"
-    "activation formats calibrated by running the float model on every target of the calibration\n"
+    "int16 activation scales calibrated by running the float model on every target of the calibration\n"
     "graphs (GRAPHS: a graph file, or a directory whose <split>.tpg is read). --eval adds a report of\n"
     "the int8 file against the float one on the evaluation graphs: next-hop agreement over every\n"
     "(node, target) pair, and Acc / H-SPL of both (95 % bootstrap intervals over graphs).\n";
@@ -98,8 +98,7 @@ int run_quantize(const std::vector<std::string>& argv) {
     return tp::cli::failure(kCmd, out + ": " + d.text);
 
   float scale[tp::kPlannerActCount];
-  int32_t zero[tp::kPlannerActCount];
-  planner_act_formats(cal, scale, zero);
+  planner_act_scales(cal, scale);
   nlohmann::json report = {{"weights", weights},     {"out", out},
                            {"calib", cpath},         {"calib_graphs", calib.size()},
                            {"calib_passes", cal.passes}, {"file_bytes", qfile.file_bytes()},
@@ -107,8 +106,7 @@ int run_quantize(const std::vector<std::string>& argv) {
   nlohmann::json acts = nlohmann::json::array();
   for (int a = 0; a < tp::kPlannerActCount; ++a)
     acts.push_back({{"name", tp::planner_act_name(tp::PlannerAct(a))},
-                    {"type", tp::planner_act_is_int16(tp::PlannerAct(a)) ? "int16" : "int8"},
-                    {"lo", cal.range[a].lo}, {"hi", cal.range[a].hi}, {"scale", scale[a]}, {"zero_point", zero[a]}});
+                    {"lo", cal.range[a].lo}, {"hi", cal.range[a].hi}, {"scale", scale[a]}});
   report["activations"] = acts;
 
   // the accuracy report
@@ -138,11 +136,10 @@ int run_quantize(const std::vector<std::string>& argv) {
   }
   std::printf("%s: int8 planner of %s (%zu bytes, float %zu), calibrated on %zu graphs (%lld passes)\n", out.c_str(),
               weights.c_str(), qfile.file_bytes(), file.file_bytes(), calib.size(), (long long)cal.passes);
-  std::printf("activations:\n  %-10s %-6s %12s %12s %12s %5s\n", "name", "type", "lo", "hi", "scale", "zero");
+  std::printf("activations (int16, symmetric):\n  %-10s %12s %12s %12s\n", "name", "lo", "hi", "scale");
   for (const auto& a : acts)
-    std::printf("  %-10s %-6s %12.5g %12.5g %12.5g %5d\n", a["name"].get<std::string>().c_str(),
-                a["type"].get<std::string>().c_str(), a["lo"].get<double>(), a["hi"].get<double>(),
-                a["scale"].get<double>(), a["zero_point"].get<int>());
+    std::printf("  %-10s %12.5g %12.5g %12.5g\n", a["name"].get<std::string>().c_str(), a["lo"].get<double>(),
+                a["hi"].get<double>(), a["scale"].get<double>());
   if (report.contains("eval")) {
     const auto& e = report["eval"];
     std::printf("evaluation on %s (%zu graphs, %lld (node, target) pairs):\n", e["graphs"].get<std::string>().c_str(),

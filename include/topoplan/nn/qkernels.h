@@ -54,6 +54,13 @@ void linear_s8_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx,
 void linear_q12_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                     int16_t* y, int ldy);
 
+// The same layer over int16 inputs (symmetric, zero point 0; int8 weights and int16
+// activations, TFLite's "16x8" scheme): the accumulator is exact in int32 for in <= 256 with
+// |bias| <= 2^29 (each product is at most 2^22 in magnitude). The output is int16 saturated, in
+// Q3.12 or any int16 format: the requantization sets its scale.
+int32_t linear_accumulator(const QuantLinear& layer, const int16_t* x, int32_t x_zero, int o);
+void linear_q12_s16_ref(const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
+
 // Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
 // run time; AVX-512BW on x86 hosts that have it, NEON on AArch64, else the reference). Every
 // path gives the reference's bits.
@@ -64,6 +71,8 @@ void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int ro
                const QuantOutput& y_format, int8_t* y, int ldy);
 void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                 int16_t* y, int ldy);
+void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y,
+                    int ldy);
 
 // 2-D convolution with int8 input [in_c x in_h x in_w] (zero point x_zero), weights as a
 // QuantLinear of out = out_c rows and in = in_c * k * k columns (PyTorch's [out_c, in_c, k, k]
@@ -79,12 +88,13 @@ void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_pr
 // The gated pair messages of eq. (1) in fixed point, for rows_i nodes i and rows_j nodes j:
 //   value = clamp(src1[i] + dst1[j], -32767, 32767)      (int16 range at the value's scale)
 //   gate  = sigmoid_q15(sat16(src2[i] + dst2[j]))        (Q3.12 in, Q0.15 out)
-//   out[j * rows_i + i] = output_s8(value * gate, message, y_format)
+//   out[j * rows_i + i] = clamp(requantize(value * gate, message), -32767, 32767)
 // src1/dst1 are int32 at the value's scale, src2/dst2 int32 in Q3.12 units, each [rows x m];
-// `message` is s_value / (2^15 s_out).
-void gated_pair_messages_s8_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
-                                int rows_i, int rows_j, int m, Requant message, const QuantOutput& y_format,
-                                int8_t* out);
+// the messages are int16, symmetric; `message` is s_value / (2^15 s_out). (int8 messages lost
+// too much: next-hop agreement 0.83 against float on the shipped planner, int16 ones are read
+// by linear_q12_s16.)
+void gated_pair_messages_s16_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
+                                 int rows_i, int rows_j, int m, Requant message, int16_t* out);
 
 // Q0.15 -> int8 with scale 2^-7: round(h / 256) half up, saturated (the recurrent GEMM's input).
 void q15_to_s8(const int16_t* h, int8_t* out, int64_t n);
