@@ -128,11 +128,12 @@ Status quantize_planner(const WeightFile& file, const PlannerConfig& config, con
     }
     const TensorInfo& f = *file.find(source.c_str());
     const int64_t rows = f.shape[0], cols = f.numel() / rows;
-    // a row far smaller than the matrix's largest (a dead unit) gets a floor scale of 2^-16 of
-    // the largest, so that its requantization stays representable; its weights round to ~0
+    // a row far smaller than the matrix's largest (a dead unit) gets a floor scale of 2^-8 of
+    // the largest: with a tinier scale its requantization and its bias (in accumulator units,
+    // bias / (s_in s_w)) stop being representable; its weights round to a few steps or 0
     float largest = 0.0f;
     for (int64_t k = 0; k < f.numel(); ++k) largest = std::max(largest, std::fabs(f.f32()[k]));
-    const float floor_scale = largest > 0.0f ? largest / 127.0f / 65536.0f : 1.0f / 127.0f;
+    const float floor_scale = largest > 0.0f ? largest / 127.0f / 256.0f : 1.0f / 127.0f;
     quantize_rows(f.f32(), rows, cols, col, t.shape[1], floor_scale, &q, &scale);
     const std::vector<int32_t> zero(std::size_t(rows), 0);
     TP_RETURN_IF_ERROR(w.add_quantized(t.name, DType::I8, t.shape, q.data(), 0, scale.data(), zero.data(), detail));

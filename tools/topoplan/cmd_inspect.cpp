@@ -1,4 +1,5 @@
 // topoplan inspect F.tpw [--json]: header, hyper-parameters and tensor table of a weight file.
+#include <algorithm>
 #include <cstdio>
 
 #include <nlohmann/json.hpp>
@@ -6,9 +7,34 @@
 #include "topoplan/cli.h"
 #include "topoplan/core/tpw.h"
 #include "topoplan/model_check.h"
+#include "topoplan/models/planner_quant.h"
 
 namespace tp::cli {
 namespace {
+
+// The smallest and largest scale and zero point of a quantized tensor.
+struct QuantSummary {
+  float scale_min = 0, scale_max = 0;
+  int32_t zero_min = 0, zero_max = 0;
+};
+QuantSummary summarize(const QuantParams& q) {
+  QuantSummary s{q.scale[0], q.scale[0], q.zero_point[0], q.zero_point[0]};
+  for (int c = 1; c < q.channels; ++c) {
+    s.scale_min = std::min(s.scale_min, q.scale[c]);
+    s.scale_max = std::max(s.scale_max, q.scale[c]);
+    s.zero_min = std::min(s.zero_min, q.zero_point[c]);
+    s.zero_max = std::max(s.zero_max, q.zero_point[c]);
+  }
+  return s;
+}
+
+// A quantized planner's activation scales (planner_quant.h); null when the file has none.
+const TensorInfo* activation_scales(const WeightFile& f) {
+  const TensorInfo* t = f.find(kPlannerActScaleTensor);
+  return f.kind() == ModelKind::Planner && t != nullptr && t->dtype == DType::F32 && t->numel() == kPlannerActCount
+             ? t
+             : nullptr;
+}
 
 int run_inspect(const std::vector<std::string>& argv) {
   Args args(argv, {"json", "help", "tables"});
@@ -54,8 +80,18 @@ int run_inspect(const std::vector<std::string>& argv) {
       tj["shape"] = std::vector<int64_t>(t.shape, t.shape + t.ndim);
       tj["offset"] = static_cast<const uint8_t*>(t.data) - f.bytes();
       tj["bytes"] = t.bytes;
-      if (t.quant.channels > 0) tj["quant_axis"] = t.quant.axis;
+      if (t.quant.channels > 0) {
+        const QuantSummary q = summarize(t.quant);
+        tj["quant_axis"] = t.quant.axis;
+        tj["quant"] = {{"axis", t.quant.axis}, {"channels", t.quant.channels}, {"scale_min", q.scale_min},
+                       {"scale_max", q.scale_max}, {"zero_point_min", q.zero_min}, {"zero_point_max", q.zero_max}};
+      }
       j["tensors"].push_back(tj);
+    }
+    if (const TensorInfo* a = activation_scales(f)) {
+      nlohmann::json acts = nlohmann::json::object();
+      for (int k = 0; k < kPlannerActCount; ++k) acts[planner_act_name(PlannerAct(k))] = a->f32()[k];
+      j["activation_scales"] = acts;
     }
     j["model_check"] = model_status == TP_OK ? "ok" : std::string(tp_status_string(model_status)) + ": " + md.text;
     std::printf("%s\n", j.dump(2).c_str());
@@ -66,7 +102,9 @@ int run_inspect(const std::vector<std::string>& argv) {
     std::printf("hyper-parameters:\n");
     const std::vector<HParamDef> defs = model_hparams(f.kind());
     for (const auto& h : f.hparams()) {
-      const char* meaning = "";
+      const char* meaning = f.kind() == ModelKind::Planner && h.key == kPlannerQuantKey
+                                ? "quantization scheme: 0 float, 1 int8 weights / int16 activations"
+                                : "";
       for (const HParamDef& d : defs) {
         if (h.key == d.key) meaning = d.meaning;
       }
@@ -77,9 +115,19 @@ int run_inspect(const std::vector<std::string>& argv) {
       std::string shape = "[";
       for (int k = 0; k < t.ndim; ++k) shape += (k ? ", " : "") + std::to_string(t.shape[k]);
       shape += "]";
+      char quant[128] = "";
+      if (t.quant.channels > 0) {
+        const QuantSummary q = summarize(t.quant);
+        std::snprintf(quant, sizeof quant, "  per-channel axis %d: scale [%.4g, %.4g], zero point [%d, %d]", t.quant.axis,
+                      double(q.scale_min), double(q.scale_max), int(q.zero_min), int(q.zero_max));
+      }
       std::printf("  %-28s %-5s %-20s %10lld %10zu%s\n", t.name.c_str(), dtype_name(t.dtype), shape.c_str(),
-                  (long long)(static_cast<const uint8_t*>(t.data) - f.bytes()), t.bytes,
-                  t.quant.channels > 0 ? "  (per-channel quantized)" : "");
+                  (long long)(static_cast<const uint8_t*>(t.data) - f.bytes()), t.bytes, quant);
+    }
+    if (const TensorInfo* a = activation_scales(f)) {
+      std::printf("activation scales (int16, symmetric):\n");
+      for (int k = 0; k < kPlannerActCount; ++k)
+        std::printf("  %-10s %.6g\n", planner_act_name(PlannerAct(k)), double(a->f32()[k]));
     }
     std::printf("model check: %s%s%s\n", model_status == TP_OK ? "ok" : tp_status_string(model_status),
                 model_status == TP_OK ? "" : ": ", model_status == TP_OK ? "" : md.text);

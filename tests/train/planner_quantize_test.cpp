@@ -1,0 +1,458 @@
+// The int8 planner end to end: calibration and quantization (src/train/planner_quantize.cpp),
+// the quantized file's checks at load and the integer forward (src/models/planner_int8.cpp),
+// and the C API on an int8 file. The model is the shipped planner_probs_embedded.tpw.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/alloc_counter.h"
+#include "topoplan.h"
+#include "topoplan/core/arena.h"
+#include "topoplan/models/planner_quant.h"
+#include "topoplan/nav/plan.h"
+#include "train/planner_eval.h"
+#include "train/planner_quantize.h"
+#include "train/synthetic_graphs.h"
+
+namespace tp::train {
+namespace {
+
+const std::string kFloatPath = std::string(TOPOPLAN_SOURCE_DIR) + "/weights/planner_probs_embedded.tpw";
+
+// A .tpw image in aligned memory and the file parsed from it.
+struct Image {
+  AlignedBuffer bytes;
+  std::size_t size = 0;
+  WeightFile file;
+};
+
+bool to_image(const WeightWriter& w, Image* out) {
+  const std::vector<uint8_t> b = w.serialize();
+  out->bytes = allocate_aligned(b.size());
+  out->size = b.size();
+  std::memcpy(out->bytes.get(), b.data(), b.size());
+  return WeightFile::from_buffer(out->bytes.get(), out->size, &out->file, nullptr) == TP_OK;
+}
+
+// synthetic graphs of 8 to 16 nodes (the shipped planner takes up to 32): small passes
+std::vector<PlanGraph> graphs(int count, uint64_t seed) {
+  SynthConfig sc;
+  sc.n_min = 8;
+  sc.n_max = 16;
+  std::vector<data::Graph> g;
+  for (int k = 0; k < count; ++k) g.push_back(generate_graph(sc, seed * 1000 + uint64_t(k)));
+  return prepare_graphs(std::move(g));
+}
+
+// The float model, its calibration on 4 graphs and the quantized image, made once.
+struct Fixture {
+  WeightFile file;
+  std::unique_ptr<PlannerGnn> model;
+  PlannerCalibration calib;
+  Image quantized;
+  bool ok = false;
+};
+
+const Fixture& fixture() {
+  static Fixture* f = [] {
+    auto* x = new Fixture;
+    ErrorDetail d;
+    WeightWriter w(ModelKind::Planner);
+    x->ok = WeightFile::open(kFloatPath.c_str(), &x->file, &d) == TP_OK &&
+            PlannerGnn::load(x->file, &x->model, &d) == TP_OK &&
+            calibrate_planner(*x->model, graphs(4, 7), &x->calib, &d) == TP_OK &&
+            quantize_planner(x->file, x->model->config(), x->calib, &w, &d) == TP_OK && to_image(w, &x->quantized);
+    return x;
+  }();
+  return *f;
+}
+
+#define REQUIRE_FIXTURE()                                                         \
+  if (!fixture().ok) GTEST_SKIP() << "no shipped planner at " << kFloatPath;
+
+// ---- one tensor of a file, editable, and a file rebuilt from such tensors --------------------
+
+struct Tensor {
+  std::string name;
+  DType dtype;
+  std::vector<int64_t> shape;
+  std::vector<uint8_t> data;
+  std::vector<float> scale;  // empty: not quantized
+  std::vector<int32_t> zero;
+};
+
+using Edit = std::function<void(std::vector<HParam>&, std::vector<Tensor>&)>;
+
+bool rebuild(const WeightFile& f, const Edit& edit, Image* out) {
+  std::vector<HParam> hp = f.hparams();
+  std::vector<Tensor> ts;
+  for (const TensorInfo& t : f.tensors()) {
+    Tensor x{t.name, t.dtype, std::vector<int64_t>(t.shape, t.shape + t.ndim), {}, {}, {}};
+    const uint8_t* p = static_cast<const uint8_t*>(t.data);
+    x.data.assign(p, p + t.bytes);
+    if (t.quant.channels > 0) {
+      x.scale.assign(t.quant.scale, t.quant.scale + t.quant.channels);
+      x.zero.assign(t.quant.zero_point, t.quant.zero_point + t.quant.channels);
+    }
+    ts.push_back(std::move(x));
+  }
+  edit(hp, ts);
+  WeightWriter w(f.kind());
+  for (const HParam& h : hp)
+    if (w.set_hparam(h.key, h.value) != TP_OK) return false;
+  for (const Tensor& t : ts) {
+    const Status s = t.scale.empty() ? w.add_tensor(t.name, t.dtype, t.shape, t.data.data())
+                                     : w.add_quantized(t.name, t.dtype, t.shape, t.data.data(), 0, t.scale.data(),
+                                                       t.zero.data());
+    if (s != TP_OK) return false;
+  }
+  return to_image(w, out);
+}
+
+Tensor* find(std::vector<Tensor>& ts, const std::string& name) {
+  for (Tensor& t : ts)
+    if (t.name == name) return &t;
+  return nullptr;
+}
+
+float* f32(Tensor* t) { return reinterpret_cast<float*>(t->data.data()); }
+
+// The float planner with the quantized file's weights dequantized (scale * q) and the pair
+// segments put back together: what the integer forward computes, up to its activation rounding.
+bool dequantized_float(const WeightFile& q, const PlannerConfig& c, Image* out) {
+  WeightWriter w(ModelKind::Planner);
+  const ModelSpec spec = c.spec();
+  for (const HParam& h : spec.hparams)
+    if (w.set_hparam(h.key, h.value) != TP_OK) return false;
+  auto dequant = [](const TensorInfo& t, int64_t row, int64_t k) {
+    return t.quant.scale[row] * float(static_cast<const int8_t*>(t.data)[row * t.shape[1] + k]);
+  };
+  for (const TensorSpec& t : spec.tensors) {
+    std::vector<float> v(std::size_t(t.shape[0] * (t.shape.size() > 1 ? t.shape[1] : 1)));
+    if (t.name == "msg_w1.weight" || t.name == "msg_w2.weight") {
+      for (const PlannerPairSegment& s : planner_pair_segments(c)) {
+        const TensorInfo& seg = *q.find((t.name + "." + s.name).c_str());
+        for (int64_t o = 0; o < t.shape[0]; ++o)
+          for (int64_t k = 0; k < s.width; ++k) v[std::size_t(o * t.shape[1] + s.col + k)] = dequant(seg, o, k);
+      }
+    } else {
+      const TensorInfo& src = *q.find(t.name.c_str());
+      if (src.dtype == DType::F32) {
+        std::memcpy(v.data(), src.data, src.bytes);
+      } else {
+        for (int64_t o = 0; o < t.shape[0]; ++o)
+          for (int64_t k = 0; k < t.shape[1]; ++k) v[std::size_t(o * t.shape[1] + k)] = dequant(src, o, k);
+      }
+    }
+    if (w.add_f32(t.name, t.shape, v.data()) != TP_OK) return false;
+  }
+  return to_image(w, out);
+}
+
+// Logits of every target of `g` (target-major, n x n each).
+std::vector<float> all_logits(const PlannerGnn& model, const PlanGraph& g) {
+  std::unique_ptr<PlannerState> state;
+  EXPECT_EQ(PlannerState::create(model, ExecOptions{}, &state, nullptr), TP_OK);
+  const int n = g.graph.n;
+  const std::size_t nn = std::size_t(n) * n;
+  std::vector<float> probs(nn), adj(nn), dist(nn), p(nn), out;
+  for (int t = 0; t < n; ++t) {
+    PlannerInput in;
+    EXPECT_EQ(pack_planner_input(model.config(), plan_graph_view(g), t, false, probs.data(), adj.data(), dist.data(),
+                                 &in, nullptr),
+              TP_OK);
+    std::vector<float> logits(nn);
+    EXPECT_EQ(model.forward(in, *state, p.data(), logits.data(), nullptr), TP_OK);
+    out.insert(out.end(), logits.begin(), logits.end());
+  }
+  return out;
+}
+
+// ---- calibration and quantization ------------------------------------------------------------
+
+TEST(PlannerQuantize, CalibrationSeesEveryActivation) {
+  REQUIRE_FIXTURE();
+  const PlannerCalibration& c = fixture().calib;
+  int64_t targets = 0;
+  for (const PlanGraph& g : graphs(4, 7)) targets += g.graph.n;
+  EXPECT_EQ(c.passes, targets);
+  // x is in [0, 1] (probabilities, flags, normalised distances); ReLU outputs are >= 0
+  EXPECT_EQ(c.range[int(PlannerAct::Input)].lo, 0.0);
+  EXPECT_EQ(c.range[int(PlannerAct::Input)].hi, 1.0);
+  EXPECT_EQ(c.range[int(PlannerAct::Node)].lo, 0.0);
+  for (int a = 0; a < kPlannerActCount; ++a) EXPECT_GT(c.range[a].hi, 0.0) << planner_act_name(PlannerAct(a));
+  EXPECT_LT(c.range[int(PlannerAct::PairGate)].lo, 0.0);
+}
+
+TEST(PlannerQuantize, WritesTheInt8SpecAndLoadsAsInt8) {
+  REQUIRE_FIXTURE();
+  const WeightFile& q = fixture().quantized.file;
+  EXPECT_EQ(planner_quant_scheme(q), kPlannerQuantScheme);
+  EXPECT_EQ(validate_tensors(planner_int8_spec(fixture().model->config()), q, nullptr), TP_OK);
+  // symmetric int8: the largest |q| of each row is 127 unless the row hit the floor scale
+  const TensorInfo* w = q.find("gru.weight_hh_l0");
+  ASSERT_NE(w, nullptr);
+  const int8_t* d = static_cast<const int8_t*>(w->data);
+  int rows_at_127 = 0;
+  for (int64_t o = 0; o < w->shape[0]; ++o) {
+    int m = 0;
+    for (int64_t k = 0; k < w->shape[1]; ++k) m = std::max(m, std::abs(int(d[o * w->shape[1] + k])));
+    rows_at_127 += m == 127;
+  }
+  EXPECT_EQ(rows_at_127, w->shape[0]);
+  std::unique_ptr<PlannerGnn> m;
+  ErrorDetail e;
+  ASSERT_EQ(PlannerGnn::load(q, &m, &e), TP_OK) << e.text;
+  EXPECT_TRUE(m->quantized());
+  EXPECT_FALSE(fixture().model->quantized());
+  // a quantized file is 4x smaller in its weights
+  EXPECT_LT(q.file_bytes(), fixture().file.file_bytes() / 3);
+}
+
+// ---- the integer forward ---------------------------------------------------------------------
+
+// Against the float forward of the same (dequantized) weights, the integer pass differs only by
+// its int16 activation rounding (steps of 2^-15 of 1.25 x the calibrated range), the Q3.12 gate
+// inputs and the sigmoid/tanh tables (1.3 and 3.8 LSB of Q0.15), compounded over 6 steps of
+// recurrence through the pair split and the GRU. Measured: the largest logit difference is 0.039
+// here (logits up to 10 in magnitude, graphs of 8-16 nodes), 0.105 on graphs of up to 32 nodes
+// (more neighbours per GRU sequence); the bound is 0.15.
+TEST(PlannerInt8, TracksTheFloatForwardOfItsOwnWeights) {
+  REQUIRE_FIXTURE();
+  const PlannerConfig& c = fixture().model->config();
+  Image deq;
+  ASSERT_TRUE(dequantized_float(fixture().quantized.file, c, &deq));
+  std::unique_ptr<PlannerGnn> fmodel, qmodel;
+  ASSERT_EQ(PlannerGnn::load(deq.file, &fmodel, nullptr), TP_OK);
+  ASSERT_EQ(PlannerGnn::load(fixture().quantized.file, &qmodel, nullptr), TP_OK);
+  double worst = 0.0, largest = 0.0;
+  int argmax_same = 0, rows = 0;
+  for (const PlanGraph& g : graphs(3, 11)) {
+    const std::vector<float> a = all_logits(*fmodel, g), b = all_logits(*qmodel, g);
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      worst = std::max(worst, double(std::fabs(a[k] - b[k])));
+      largest = std::max(largest, double(std::fabs(a[k])));
+    }
+    const int n = g.graph.n;
+    for (std::size_t r = 0; r < a.size() / std::size_t(n); ++r, ++rows) {
+      argmax_same += next_hop_argmax(&a[r * n], n) == next_hop_argmax(&b[r * n], n);
+    }
+  }
+  EXPECT_LT(worst, 0.15) << "largest |logit| " << largest;
+  EXPECT_GT(largest, 1.0);  // the logits are not trivially small
+  EXPECT_GE(double(argmax_same) / rows, 0.99);
+}
+
+// Against the float model itself (int8 weights included): next hops on held-out graphs, through
+// the evaluator. 0.983 was measured on the shipped GT planner with 10 test graphs; this is the
+// probabilities planner on 6 synthetic graphs, bound 0.95.
+TEST(PlannerInt8, NextHopsAgreeWithTheFloatModel) {
+  REQUIRE_FIXTURE();
+  std::unique_ptr<PlannerGnn> q;
+  ASSERT_EQ(PlannerGnn::load(fixture().quantized.file, &q, nullptr), TP_OK);
+  const std::vector<PlanGraph> test = graphs(6, 13);
+  PlanOptions o;
+  o.planner = PlannerKind::Neural;
+  std::vector<GraphScores> sf, sq;
+  std::vector<GraphPlans> pf, pq;
+  ASSERT_EQ(evaluate_planner_on(fixture().model.get(), test, o, 1, &sf, &pf, nullptr), TP_OK);
+  ASSERT_EQ(evaluate_planner_on(q.get(), test, o, 1, &sq, &pq, nullptr), TP_OK);
+  int64_t pairs = 0;
+  EXPECT_GE(next_hop_agreement(pf, pq, &pairs), 0.95);
+  EXPECT_GT(pairs, 100);
+  // the agreement of a model with itself is 1, with a shifted copy less
+  EXPECT_EQ(next_hop_agreement(pf, pf, nullptr), 1.0);
+  std::vector<GraphPlans> shifted = pf;
+  for (GraphPlans& g : shifted)
+    for (int& p : g.pred) p = p < 0 ? p : (p + 1) % g.n;
+  EXPECT_LT(next_hop_agreement(pf, shifted, nullptr), 0.5);
+}
+
+TEST(PlannerInt8, DeterministicAcrossPassesAndStates) {
+  REQUIRE_FIXTURE();
+  std::unique_ptr<PlannerGnn> q;
+  ASSERT_EQ(PlannerGnn::load(fixture().quantized.file, &q, nullptr), TP_OK);
+  const PlanGraph g = graphs(1, 17)[0];
+  const std::vector<float> a = all_logits(*q, g), b = all_logits(*q, g);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(float)), 0);
+  // and a state asked for 4 threads runs the integer pass on one
+  std::unique_ptr<PlannerState> st;
+  ExecOptions four;
+  four.threads = 4;
+  ASSERT_EQ(PlannerState::create(*q, four, &st, nullptr), TP_OK);
+  EXPECT_EQ(st->threads(), 1);
+  EXPECT_EQ(q->workspace_bytes(4), q->workspace_bytes(1));
+}
+
+TEST(PlannerInt8, ForwardAllocatesNothing) {
+  REQUIRE_FIXTURE();
+  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  std::unique_ptr<PlannerGnn> q;
+  ASSERT_EQ(PlannerGnn::load(fixture().quantized.file, &q, nullptr), TP_OK);
+  std::unique_ptr<PlannerState> st;
+  ASSERT_EQ(PlannerState::create(*q, ExecOptions{}, &st, nullptr), TP_OK);
+  const PlanGraph g = graphs(1, 19)[0];
+  const int n = g.graph.n;
+  std::vector<float> probs(std::size_t(n) * n), adj(probs.size()), dist(probs.size()), out(probs.size());
+  PlannerInput in;
+  ASSERT_EQ(pack_planner_input(q->config(), plan_graph_view(g), 0, false, probs.data(), adj.data(), dist.data(), &in,
+                               nullptr),
+            TP_OK);
+  const long before = tp::test::allocations();
+  ASSERT_EQ(q->forward(in, *st, out.data(), nullptr, nullptr), TP_OK);
+  EXPECT_EQ(tp::test::allocations(), before);
+}
+
+TEST(PlannerInt8, CalibrationTapRefusesInt8AndThreadedStates) {
+  REQUIRE_FIXTURE();
+  std::unique_ptr<PlannerGnn> q;
+  ASSERT_EQ(PlannerGnn::load(fixture().quantized.file, &q, nullptr), TP_OK);
+  std::unique_ptr<PlannerState> st;
+  ASSERT_EQ(PlannerState::create(*q, ExecOptions{}, &st, nullptr), TP_OK);
+  PlannerCalibration c;
+  EXPECT_EQ(st->set_tap(nullptr, nullptr), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_EQ(calibrate_planner(*q, graphs(1, 3), &c, nullptr), TP_ERR_INVALID_ARGUMENT);
+  ExecOptions two;
+  two.threads = 2;
+  std::unique_ptr<PlannerState> threaded;
+  ASSERT_EQ(PlannerState::create(*fixture().model, two, &threaded, nullptr), TP_OK);
+  EXPECT_EQ(threaded->set_tap(nullptr, nullptr), TP_ERR_INVALID_ARGUMENT);
+}
+
+// ---- corrupt quantized files: one per way the quantization can be wrong ----------------------
+
+struct Corruption {
+  const char* what;
+  Status expect;
+  Edit edit;
+};
+
+TEST(PlannerInt8, CorruptQuantizationIsRefusedWithItsOwnStatus) {
+  REQUIRE_FIXTURE();
+  auto act = [](int a, float v) {
+    return [a, v](std::vector<HParam>&, std::vector<Tensor>& ts) { f32(find(ts, kPlannerActScaleTensor))[a] = v; };
+  };
+  const std::vector<Corruption> cases = {
+      {"activation scale 0", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Message), 0.0f)},
+      {"activation scale negative", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Input), -1e-4f)},
+      {"activation scale NaN", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Node), std::nanf(""))},
+      {"activation scale infinite", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Logits), INFINITY)},
+      // a logit scale of 1e-12 makes the head's multiplier s_r s_w / s_logit >= 2^15
+      {"requantization too large", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Logits), 1e-12f)},
+      // a message scale of 1e30 makes the GRU input multiplier s_m s_w 4096 huge and the
+      // message multiplier s_gate / (2^15 s_m) below 2^-32
+      {"requantization too small", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Message), 1e30f)},
+      {"weight zero point not 0", TP_ERR_BAD_QUANTIZATION,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) { find(ts, "gru.weight_ih_l1")->zero[5] = 3; }},
+      {"weight channel scale tiny", TP_ERR_BAD_QUANTIZATION,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) { find(ts, "mlp.2.weight")->scale[0] = 1e-30f; }},
+      {"bias beyond the accumulator", TP_ERR_BAD_QUANTIZATION,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) { f32(find(ts, "head.bias"))[2] = 1e20f; }},
+      {"bias not finite", TP_ERR_BAD_QUANTIZATION,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) { f32(find(ts, "gru.bias_hh_l0"))[0] = std::nanf(""); }},
+      {"weight without per-channel parameters", TP_ERR_BAD_QUANTIZATION,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) {
+         Tensor* t = find(ts, "msg_w2.weight.d_j");
+         t->scale.clear();
+         t->zero.clear();
+       }},
+      {"weight stored as i16", TP_ERR_BAD_DTYPE,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) {
+         Tensor* t = find(ts, "mlp.0.weight");
+         t->dtype = DType::I16;
+         t->data.resize(t->data.size() * 2);
+       }},
+      {"activation scales missing", TP_ERR_MISSING_TENSOR,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) {
+         ts.erase(ts.begin() + (find(ts, kPlannerActScaleTensor) - ts.data()));
+       }},
+      {"activation scales short", TP_ERR_BAD_SHAPE,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) {
+         Tensor* t = find(ts, kPlannerActScaleTensor);
+         t->shape[0] = kPlannerActCount - 1;
+         t->data.resize(t->data.size() - 4);
+       }},
+      {"unknown scheme", TP_ERR_BAD_HYPERPARAMETER,
+       [](std::vector<HParam>& hp, std::vector<Tensor>&) {
+         for (HParam& h : hp)
+           if (h.key == kPlannerQuantKey) h.value = 2;
+       }},
+      {"scheme 0 with int8 tensors", TP_ERR_MISSING_TENSOR,  // read as a float file
+       [](std::vector<HParam>& hp, std::vector<Tensor>&) {
+         for (HParam& h : hp)
+           if (h.key == kPlannerQuantKey) h.value = 0;
+       }},
+  };
+  for (const Corruption& c : cases) {
+    Image bad;
+    ASSERT_TRUE(rebuild(fixture().quantized.file, c.edit, &bad)) << c.what;
+    // a failing load leaves the output as it was
+    std::unique_ptr<PlannerGnn> out;
+    ASSERT_EQ(PlannerGnn::load(fixture().file, &out, nullptr), TP_OK);
+    const PlannerGnn* before = out.get();
+    ErrorDetail d;
+    EXPECT_EQ(PlannerGnn::load(bad.file, &out, &d), c.expect) << c.what << ": " << d.text;
+    EXPECT_EQ(out.get(), before) << c.what;
+    EXPECT_GT(std::strlen(d.text), 0u) << c.what;
+    // the C API gives the same status and no model
+    tp_model* m = reinterpret_cast<tp_model*>(&d);
+    EXPECT_EQ(tp_model_load_buffer(bad.bytes.get(), bad.size, &m, nullptr, 0), c.expect) << c.what;
+    EXPECT_EQ(m, nullptr) << c.what;
+  }
+  // and the file the cases were made from loads
+  Image same;
+  ASSERT_TRUE(rebuild(fixture().quantized.file, [](std::vector<HParam>&, std::vector<Tensor>&) {}, &same));
+  std::unique_ptr<PlannerGnn> ok;
+  EXPECT_EQ(PlannerGnn::load(same.file, &ok, nullptr), TP_OK);
+}
+
+// ---- the C API -------------------------------------------------------------------------------
+
+TEST(PlannerInt8, CApiPlansWithoutAllocating) {
+  REQUIRE_FIXTURE();
+  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  const Image& q = fixture().quantized;
+  tp_model* model = nullptr;
+  ASSERT_EQ(tp_model_load_buffer(q.bytes.get(), q.size, &model, nullptr, 0), TP_OK);
+  EXPECT_EQ(tp_model_get_kind(model), TP_MODEL_PLANNER);
+  int64_t scheme = 0;
+  ASSERT_EQ(tp_model_hparam(model, kPlannerQuantKey, &scheme), TP_OK);
+  EXPECT_EQ(scheme, 1);
+  tp_state* state = nullptr;
+  ASSERT_EQ(tp_state_create(model, TP_BACKEND_DEFAULT, 1, &state), TP_OK);
+  tp_map* map = nullptr;
+  ASSERT_EQ(tp_map_create(32, 0, 1.0f, &map), TP_OK);
+  Rng rng(5);
+  std::vector<float> probs(32);
+  for (int i = 0; i < 20; ++i) {
+    for (int j = 0; j < i; ++j) probs[std::size_t(j)] = rng.uniform();
+    ASSERT_EQ(tp_map_insert(map, float(i % 6) * 1.5f, float(i / 6) * 1.5f, 0, nullptr, probs.data(), probs.data(),
+                            nullptr),
+              TP_OK);
+  }
+  tp_plan_request r = tp_plan_request_default();
+  r.current_node = 3;
+  tp_waypoint w;
+  ASSERT_EQ(tp_plan_next_waypoint(map, state, &r, &w), TP_OK);
+  const long before = tp::test::allocations();
+  for (int target = 0; target < 20; ++target) {
+    r.target_node = target;
+    ASSERT_EQ(tp_plan_next_waypoint(map, state, &r, &w), TP_OK);  // a network pass each
+    EXPECT_GE(w.next_node, 0);
+  }
+  EXPECT_EQ(tp::test::allocations(), before) << "allocations inside tp_plan_next_waypoint() on the int8 path";
+  EXPECT_GE(tp_state_network_passes(state), 20);
+  tp_map_free(map);
+  tp_state_free(state);
+  tp_model_free(model);
+}
+
+}  // namespace
+}  // namespace tp::train
