@@ -152,6 +152,73 @@ TEST(FixedPoint, LinearIsTheExactSumRequantizedAndClamped) {
   EXPECT_LT(clamped, rows * out) << "and values inside it";
 }
 
+std::vector<int16_t> random_s16(std::size_t n, uint64_t seed) {
+  Rng rng(seed);
+  std::vector<int16_t> v(n);
+  for (auto& x : v) x = int16_t(int(rng.below(65535)) - 32767);
+  return v;
+}
+
+// int16 inputs (16x8): the 64-bit sum requantized; at 256 inputs of the extreme magnitude
+// (|x| = 32767, |w| = 128) with the largest bias allowed (2^29) the int32 sum still holds
+TEST(FixedPoint, Int16InputLinearIsTheExactSum) {
+  const int rows = 3, out = 5, in = 256;
+  Layer l = random_layer(out, in, 21, 1e-7);
+  std::vector<int16_t> x = random_s16(std::size_t(rows) * in, 22);
+  for (int k = 0; k < in; ++k) x[std::size_t(k)] = 32767;  // row 0 at the extreme
+  for (int k = 0; k < in; ++k) l.w[std::size_t(k)] = -128;  // output 0 at the extreme
+  l.bias[0] = -(int32_t(1) << 29);
+  std::vector<int16_t> y(std::size_t(rows) * out);
+  linear_q12_s16_ref(l.view, x.data(), rows, in, y.data(), out);
+  for (int r = 0; r < rows; ++r) {
+    for (int o = 0; o < out; ++o) {
+      int64_t acc = l.bias[std::size_t(o)];
+      for (int k = 0; k < in; ++k) acc += int64_t(x[std::size_t(r * in + k)]) * l.w[std::size_t(o * in + k)];
+      ASSERT_GE(acc, INT32_MIN);
+      const int64_t q = exact_requantize(int32_t(acc), l.requant[std::size_t(o)]);
+      EXPECT_EQ(y[std::size_t(r * out + o)], std::min<int64_t>(32767, std::max<int64_t>(-32768, q))) << r << "," << o;
+    }
+  }
+}
+
+// m = value * sigmoid(gate) against the float formula: the value is exact, the gate's Q3.12
+// input exact (integers in Q3.12 units), the table's error at most 1.26 LSB of Q0.15 (measured
+// above) and one rounding of the product (half a step of the output): |err| <= 0.5 s_out +
+// |value| s_value * 1.26 / 2^15 (+ the multiplier's relative error of 2^-30, negligible)
+TEST(FixedPoint, GatedPairMessagesFollowTheFloatFormula) {
+  const int rows_i = 5, rows_j = 4, m = 24;
+  Rng rng(31);
+  auto fill = [&](int n, int lo, int hi) {
+    std::vector<int32_t> v(static_cast<std::size_t>(n));
+    for (auto& x : v) x = lo + int32_t(rng.below(uint64_t(hi - lo + 1)));
+    return v;
+  };
+  // values around the int16 limit (so that the clamp is exercised), gates across [-10, 10]
+  const std::vector<int32_t> s1 = fill(rows_i * m, -20000, 20000), d1 = fill(rows_j * m, -20000, 20000);
+  const std::vector<int32_t> s2 = fill(rows_i * m, -41000, 41000), d2 = fill(rows_j * m, -41000, 41000);
+  const double s_value = 1e-3, s_out = 2e-3;
+  Requant r;
+  ASSERT_TRUE(make_requant(s_value / (32768.0 * s_out), &r));
+  std::vector<int16_t> out(std::size_t(rows_i) * rows_j * m);
+  gated_pair_messages_s16_ref(s1.data(), d1.data(), s2.data(), d2.data(), rows_i, rows_j, m, r, out.data());
+  int clamped = 0;
+  for (int j = 0; j < rows_j; ++j) {
+    for (int i = 0; i < rows_i; ++i) {
+      for (int k = 0; k < m; ++k) {
+        const int64_t v = int64_t(s1[std::size_t(i * m + k)]) + d1[std::size_t(j * m + k)];
+        const int64_t vc = std::min<int64_t>(32767, std::max<int64_t>(-32767, v));
+        clamped += vc != v;
+        const int64_t g = std::min<int64_t>(32767, std::max<int64_t>(-32768, int64_t(s2[std::size_t(i * m + k)]) + d2[std::size_t(j * m + k)]));
+        const double want = double(vc) * s_value / (1.0 + std::exp(-double(g) / 4096.0));
+        const double got = double(out[std::size_t((j * rows_i + i) * m + k)]) * s_out;
+        EXPECT_LE(std::fabs(got - want), 0.5 * s_out + std::fabs(double(vc)) * s_value * 1.26 / 32768.0 + 1e-9)
+            << i << "," << j << "," << k;
+      }
+    }
+  }
+  EXPECT_GT(clamped, 0) << "the case exercises the value clamp";
+}
+
 TEST(FixedPoint, ConvIsLinearOverAnIm2col) {
   Conv2dShape shape;
   shape.in_c = 3, shape.in_h = 9, shape.in_w = 11, shape.out_c = 5, shape.kernel = 3, shape.stride = 2;
@@ -233,6 +300,15 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
           linear_q12(QuantPath::Best, l.view, x.data(), rows, in + 5, zero, fast12.data(), out);
           ASSERT_EQ(ref, fast) << "in " << in << " out " << out << " rows " << rows << " zero " << zero;
           ASSERT_EQ(ref12, fast12) << "in " << in << " out " << out << " rows " << rows << " zero " << zero;
+        }
+        // the int16-input layer (in <= 256 is its exact range; longer rows still match the
+        // reference's int32 arithmetic bit for bit while their sums do not overflow)
+        if (in <= 256) {
+          const std::vector<int16_t> x16 = random_s16(std::size_t(rows) * (in + 5), uint64_t(in + out + rows + 7));
+          std::vector<int16_t> ref16(std::size_t(rows) * out), fast16(ref16.size());
+          linear_q12_s16_ref(l.view, x16.data(), rows, in + 5, ref16.data(), out);
+          linear_q12_s16(QuantPath::Best, l.view, x16.data(), rows, in + 5, fast16.data(), out);
+          ASSERT_EQ(ref16, fast16) << "int16 input: in " << in << " out " << out << " rows " << rows;
         }
       }
     }
