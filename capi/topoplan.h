@@ -96,7 +96,10 @@ typedef enum tp_status {
   TP_ERR_UNEXPECTED_TENSOR = 32, /* the file has a tensor the model kind does not use */
   TP_ERR_BAD_SHAPE = 33,         /* a tensor's shape disagrees with the hyper-parameters */
   TP_ERR_BAD_HYPERPARAMETER = 34,/* a hyper-parameter missing or outside its range */
-  TP_ERR_BAD_QUANTIZATION = 35,  /* per-channel quantization parameters inconsistent */
+  TP_ERR_BAD_QUANTIZATION = 35,  /* quantization parameters inconsistent or not representable:
+                                    a scale not positive and finite, a weight zero point not 0,
+                                    a requantization multiplier or a bias an int8 model cannot
+                                    hold (docs/tpw-format.md, "Quantized planner") */
   TP_ERR_PARSE = 36,             /* a text input (JSON, URDF, floor plan) could not be parsed */
   TP_ERR_STATE_MISMATCH = 37,    /* a state object used with a model it was not made for */
   TP_ERR_MODEL_INPUT = 38,       /* the model reads an input the caller cannot supply (e.g. a
@@ -152,7 +155,9 @@ typedef enum tp_backend {
 } tp_backend;
 
 /* ---- models ------------------------------------------------------------------------------- */
-/* Loads a .tpw file (docs/tpw-format.md) by mapping it read-only (zero-copy). *out receives a new
+/* Loads a .tpw file (docs/tpw-format.md) by mapping it read-only (zero-copy). A quantized
+ * planner file (`topoplan quantize`) gives an int8 planner: the same calls plan with it, on one
+ * thread per state whatever tp_state_create's `threads`. *out receives a new
  * model on TP_OK and is set to NULL otherwise. `detail` (nullable, capacity `detail_size`)
  * receives the reason of a failure (not for TP_ERR_NULL_ARGUMENT or TP_ERR_OUT_OF_MEMORY: left as
  * it was); it is not written on success. Every way a file can be wrong has its own status

@@ -8,7 +8,8 @@
 //     pair weights msg_w1 / msg_w2 [M x 2F]: they are stored by input segment,
 //     "msg_w1.weight.<segment>" [M x width] (planner_pair_segments), each with its own per-row
 //     scales, because the segments' magnitudes differ (one-hot ids against node states: one
-//     scale per row over all of 2F cost 3 points of next-hop agreement on the shipped planner);
+//     scale per row over all of 2F gave a next-hop agreement of 0.969 instead of 0.983 on the
+//     shipped GT planner, 10 test graphs);
 //   - every bias as f32, as in the float file (the loader rounds it to the int32 scale of its
 //     layer's accumulator);
 //   - "quant.act_scale" f32 [kPlannerActCount]: the scale of each activation, PlannerAct order.
