@@ -72,7 +72,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   add_dependencies(test_rl topoplan)
   topoplan_test_suite(cli LIBS topoplan_data
     SOURCES bad_input_cli_test.cpp cli_helpers.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp
-            plan_cli_test.cpp planning_consistency_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)
+            plan_cli_test.cpp planning_consistency_test.cpp quantize_cli_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)
 endif()
 # the set-up: the dependency check fails when the install list lacks a package the build uses

@@ -1,0 +1,72 @@
+// topoplan quantize end to end: a small graph set, the shipped float planner, the int8 file it
+// writes (loaded by inspect and plan), the accuracy report, and strict usage.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "cli/cli_helpers.h"
+
+namespace tp::testing {
+namespace {
+
+const std::string kPlanner = "weights/planner_probs_embedded.tpw";
+
+TEST(QuantizeCli, WritesAnInt8PlannerAndReportsItsAccuracy) {
+  if (!std::filesystem::exists(source_path(kPlanner))) GTEST_SKIP() << "no shipped planner";
+  const std::string dir = temp_path("quantize_graphs"), out = temp_path("planner.int8.tpw");
+  ASSERT_EQ(run_topoplan("gen-graphs --out " + dir + " --train 0 --val 3 --test 3 --n-min 8 --n-max 12 --seed 5").exit_code, 0);
+  const CommandResult r = run_topoplan("quantize --weights " + source_path(kPlanner) + " --calib " + dir +
+                                       " --out " + out + " --eval " + dir + " --threads 1 --resamples 10 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  const nlohmann::json j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["calib_graphs"], 3);
+  EXPECT_LT(j["file_bytes"].get<double>(), j["float_file_bytes"].get<double>() / 3);
+  ASSERT_EQ(j["activations"].size(), 6u);
+  for (const auto& a : j["activations"]) EXPECT_GT(a["scale"].get<double>(), 0.0) << a["name"];
+  const auto& e = j["eval"];
+  EXPECT_EQ(e["eval_graphs"], 3);
+  EXPECT_GT(e["pairs"].get<int>(), 100);
+  EXPECT_GE(e["next_hop_agreement"].get<double>(), 0.9);
+  EXPECT_LE(e["next_hop_agreement"].get<double>(), 1.0);
+  EXPECT_NEAR(e["acc_delta"].get<double>(), e["int8"]["acc"]["mean"].get<double>() - e["float"]["acc"]["mean"].get<double>(), 1e-12);
+
+  // inspect shows the quantization and checks the model; plan runs on it
+  const CommandResult ins = run_topoplan("inspect " + out + " --json");
+  ASSERT_EQ(ins.exit_code, 0) << ins.errors;
+  const nlohmann::json ij = nlohmann::json::parse(ins.output);
+  EXPECT_EQ(ij["model_check"], "ok");
+  EXPECT_EQ(ij["hparams"]["quant"], 1);
+  EXPECT_TRUE(ij.contains("activation_scales"));
+  bool per_channel = false;
+  for (const auto& t : ij["tensors"])
+    if (t["name"] == "gru.weight_hh_l0") per_channel = t["dtype"] == "i8" && t["quant"]["zero_point_max"] == 0;
+  EXPECT_TRUE(per_channel);
+  const CommandResult text = run_topoplan("inspect " + out);
+  EXPECT_NE(text.output.find("activation scales"), std::string::npos);
+  EXPECT_NE(text.output.find("per-channel axis 0"), std::string::npos);
+  const CommandResult plan = run_topoplan("plan --graph " + source_path("examples/graphs/apartment.json") +
+                                          " --target 3 --planner neural --weights " + out + " --json");
+  EXPECT_EQ(plan.exit_code, 0) << plan.errors;
+
+  // a quantized file is not quantized again
+  const CommandResult again = run_topoplan("quantize --weights " + out + " --calib " + dir + " --out " + temp_path("x.tpw"));
+  EXPECT_EQ(again.exit_code, 1);
+  EXPECT_NE(again.errors.find("already quantized"), std::string::npos);
+}
+
+TEST(QuantizeCli, StrictUsage) {
+  EXPECT_EQ(run_topoplan("quantize --weights a.tpw --calib g").exit_code, 2);  // no --out
+  EXPECT_EQ(run_topoplan("quantize --weights a.tpw --calib g --out b.tpw --bogus 1").exit_code, 2);
+  EXPECT_EQ(run_topoplan("quantize --weights a.tpw --calib g --out b.tpw --threads 0").exit_code, 2);
+  EXPECT_EQ(run_topoplan("quantize --weights a.tpw --calib g --out b.tpw --max-calib x").exit_code, 2);
+  const CommandResult missing = run_topoplan("quantize --weights /nonexistent.tpw --calib g --out b.tpw");
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.errors.find("/nonexistent.tpw"), std::string::npos);
+  EXPECT_EQ(run_topoplan("quantize --help").exit_code, 0);
+}
+
+}  // namespace
+}  // namespace tp::testing
