@@ -1,0 +1,302 @@
+// The int8 planner (topoplan/models/planner_quant.h): the quantized file's spec, the tables
+// derived from it at load, and the integer forward pass.
+#include "models/planner_int8.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <string>
+
+#include "topoplan/nn/kernels.h"
+
+namespace tp {
+
+// ---- the file --------------------------------------------------------------------------------
+
+const char* planner_act_name(PlannerAct act) {
+  switch (act) {
+    case PlannerAct::Input: return "input";
+    case PlannerAct::PairGate: return "pair_gate";
+    case PlannerAct::Message: return "message";
+    case PlannerAct::Mlp0: return "mlp0";
+    case PlannerAct::Node: return "node";
+    case PlannerAct::Logits: return "logits";
+  }
+  return "?";
+}
+
+int64_t planner_quant_scheme(const WeightFile& file) {
+  int64_t v = 0;
+  return file.hparam(kPlannerQuantKey, &v) ? v : 0;
+}
+
+std::vector<PlannerPairSegment> planner_pair_segments(const PlannerConfig& c) {
+  // x_i = [v, e, a, t, d, s] (planner_gnn.h), then r_i; the same for n_j from column F
+  const struct {
+    const char* name;
+    int width;
+  } parts[6] = {{"v", c.use_visual ? c.K : 0}, {"e", c.input_probabilities ? c.N : 0},
+                {"a", c.input_adjacency ? c.N : 0}, {"t", 1}, {"d", c.N}, {"s", c.N}};
+  std::vector<PlannerPairSegment> out;
+  for (int side = 0; side < 2; ++side) {
+    const char* tail = side == 0 ? "_i" : "_j";
+    int x_col = 0;
+    for (const auto& p : parts) {
+      if (p.width == 0) continue;
+      out.push_back({std::string(p.name) + tail, side * c.node_dim() + x_col, p.width, x_col, false, side == 1});
+      x_col += p.width;
+    }
+    out.push_back({std::string("r") + tail, side * c.node_dim() + c.input_dim(), c.R, 0, true, side == 1});
+  }
+  return out;
+}
+
+ModelSpec planner_int8_spec(const PlannerConfig& config) {
+  const ModelSpec fspec = config.spec();
+  ModelSpec spec{fspec.kind, fspec.hparams, {}};
+  for (const TensorSpec& t : fspec.tensors) {
+    const bool matrix = t.init == InitKind::Linear || t.init == InitKind::GruInput || t.init == InitKind::GruHidden;
+    if (t.name == "msg_w1.weight" || t.name == "msg_w2.weight") {
+      // the pair weights by input segment, in segment order
+      for (const PlannerPairSegment& s : planner_pair_segments(config)) {
+        spec.tensors.push_back({t.name + "." + s.name, {t.shape[0], s.width}, t.init, DType::I8, true});
+      }
+      continue;
+    }
+    spec.tensors.push_back({t.name, t.shape, t.init, matrix ? DType::I8 : DType::F32, matrix});
+  }
+  spec.tensors.push_back({kPlannerActScaleTensor, {kPlannerActCount}, InitKind::Bias, DType::F32, false});
+  spec.hparams.push_back({kPlannerQuantKey, kPlannerQuantScheme});
+  return spec;
+}
+
+namespace {
+
+constexpr double kStateScale = 1.0 / 32768.0;  // the GRU state, Q0.15
+constexpr double kQ12 = 4096.0;                // accumulators to Q3.12 units
+constexpr double kMaxBias16 = 536870912.0;     // 2^29: the exactness bound of int16 inputs
+
+// The i8 per-channel matrix `w` as one layer: the accumulator of output o has scale
+// in_scale * s_w[o] and is requantized by in_scale * s_w[o] * out_factor; the f32 bias (nullable)
+// is rounded to that scale.
+Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor, QuantLayer* out,
+                  ErrorDetail* detail) {
+  const int rows = int(w.shape[0]), cols = int(w.shape[1]);
+  const int8_t* q = static_cast<const int8_t*>(w.data);
+  out->out = rows;
+  out->in = cols;
+  out->weight.assign(q, q + std::size_t(rows) * cols);
+  out->requant.resize(std::size_t(rows));
+  out->bias.assign(bias != nullptr ? std::size_t(rows) : 0, 0);
+  for (int o = 0; o < rows; ++o) {
+    const double acc_scale = in_scale * double(w.quant.scale[o]);
+    fixed::Requant r;
+    if (!fixed::make_requant(acc_scale * out_factor, &r) || !fixed::requant_valid(r)) {
+      return fail(detail, TP_ERR_BAD_QUANTIZATION,
+                  "tensor %s, channel %d: requantization multiplier %g is outside [2^-32, 2^15)", w.name.c_str(), o,
+                  acc_scale * out_factor);
+    }
+    out->requant[std::size_t(o)] = r;
+    if (bias != nullptr) {
+      const double b = double(bias->f32()[o]) / acc_scale;
+      if (!std::isfinite(b) || std::fabs(b) > kMaxBias16) {
+        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: the bias does not fit the accumulator (|b| / scale > 2^29)",
+                    bias->name.c_str(), o);
+      }
+      out->bias[std::size_t(o)] = int32_t(std::lround(b));
+    }
+  }
+  return TP_OK;
+}
+
+}  // namespace
+
+Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, std::shared_ptr<const PlannerInt8>* out,
+                              ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output tables");
+  if (c.aggregation != Aggregation::Gru) {
+    return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner implements GRU aggregation only");
+  }
+  if (c.M > 256 || c.H > 256 || c.R > 256) {  // products of int16 inputs are exact in int32 up to 256 of them
+    return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner takes M, H, R <= 256 (M = %d, H = %d, R = %d)", c.M, c.H,
+                c.R);
+  }
+  TP_RETURN_IF_ERROR(validate_tensors(planner_int8_spec(c), file, detail));
+  std::shared_ptr<PlannerInt8> q = std::make_shared<PlannerInt8>();
+
+  // the activations: positive finite scales
+  const float* scale = file.find(kPlannerActScaleTensor)->f32();
+  for (int a = 0; a < kPlannerActCount; ++a) {
+    if (!(std::isfinite(scale[a]) && scale[a] > 0.0f)) {
+      return fail(detail, TP_ERR_BAD_QUANTIZATION, "activation %s: scale %g is not a positive finite number",
+                  planner_act_name(PlannerAct(a)), double(scale[a]));
+    }
+    q->act[a] = scale[a];
+  }
+  const double s_x = q->act[int(PlannerAct::Input)], s_gate = q->act[int(PlannerAct::PairGate)];
+  const double s_msg = q->act[int(PlannerAct::Message)], s_mlp = q->act[int(PlannerAct::Mlp0)];
+  const double s_node = q->act[int(PlannerAct::Node)], s_logit = q->act[int(PlannerAct::Logits)];
+
+  // eq. (1), pair split: W1 to the gate value's scale, W2 to Q3.12, one layer per segment; the
+  // first segment of n_i carries the bias
+  const char* names[2] = {"msg_w1", "msg_w2"};
+  const double factor[2] = {1.0 / s_gate, kQ12};
+  for (int which = 0; which < 2; ++which) {
+    for (const PlannerPairSegment& seg : planner_pair_segments(c)) {
+      const int qd = (seg.dst ? 2 : 0) + which;
+      const bool first = q->pair[qd].empty();
+      const std::string wname = std::string(names[which]) + ".weight." + seg.name;
+      const TensorInfo* bias = !seg.dst && first ? file.find((std::string(names[which]) + ".bias").c_str()) : nullptr;
+      PairSegmentLayer layer;
+      layer.x_col = seg.x_col;
+      layer.node_state = seg.node_state;
+      TP_RETURN_IF_ERROR(make_layer(*file.find(wname.c_str()), bias, seg.node_state ? s_node : s_x, factor[which],
+                                    &layer.layer, detail));
+      q->pair[qd].push_back(std::move(layer));
+    }
+  }
+  if (!fixed::make_requant(s_gate / (32768.0 * s_msg), &q->message) || !fixed::requant_valid(q->message)) {
+    return fail(detail, TP_ERR_BAD_QUANTIZATION, "the message requantization %g is outside [2^-32, 2^15)",
+                s_gate / (32768.0 * s_msg));
+  }
+  // eq. (2)-(3): gates in Q3.12; layer 0 reads the messages, the others the state below
+  for (int l = 0; l < c.gru_layers; ++l) {
+    const std::string sfx = "_l" + std::to_string(l);
+    TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_ih" + sfx).c_str()), file.find(("gru.bias_ih" + sfx).c_str()),
+                                  l == 0 ? s_msg : kStateScale, kQ12, &q->gru_ih[l], detail));
+    TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_hh" + sfx).c_str()), file.find(("gru.bias_hh" + sfx).c_str()),
+                                  kStateScale, kQ12, &q->gru_hh[l], detail));
+  }
+  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.0.weight"), file.find("mlp.0.bias"), kStateScale, 1.0 / s_mlp, &q->mlp0,
+                                detail));
+  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.2.weight"), file.find("mlp.2.bias"), s_mlp, 1.0 / s_node, &q->mlp2,
+                                detail));
+  TP_RETURN_IF_ERROR(make_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit, &q->head,
+                                detail));
+  *out = std::move(q);
+  return TP_OK;
+}
+
+// ---- state -----------------------------------------------------------------------------------
+
+bool carve_int8(const PlannerConfig& c, Arena& arena, PlannerInt8Scratch* s) {
+  const std::size_t N = std::size_t(c.N), X = std::size_t(c.input_dim()), M = std::size_t(c.M);
+  const std::size_t H = std::size_t(c.H), R = std::size_t(c.R);
+  auto s16 = [&](std::size_t n) { return static_cast<int16_t*>(arena.allocate(n * 2)); };
+  auto s32 = [&](std::size_t n) { return static_cast<int32_t*>(arena.allocate(n * 4)); };
+  s->x16 = s16(N * X);
+  for (auto& p : s->xpart) p = s32(N * M);
+  for (auto& p : s->proj) p = s32(N * M);
+  s->r16 = s16(N * R);
+  s->msgs = s16(N * N * M);
+  s->gi = s16(N * N * 3 * H);
+  s->gh = s16(N * 3 * H);
+  for (int l = 0; l < c.gru_layers; ++l) s->h[l] = s16(N * H);
+  s->y = s16(N * N * H);
+  s->mlp16 = s16(N * R);
+  s->logits16 = s16(N * N);
+  s->logits = arena.floats(N * N);
+  return !arena.exhausted();
+}
+
+// ---- forward ---------------------------------------------------------------------------------
+
+namespace {
+
+// y[r, o] (+)= requantize(accumulator) of an int16 input, kept as int32 (saturating): the pair
+// parts, which are summed before they are clamped. The columns go in blocks of 256, each block's
+// accumulator exact in int32 (linear_accumulator's bound) and requantized on its own.
+void linear_s32(const QuantLayer& layer, const int16_t* x, int rows, int ldx, int32_t* y, int ldy, bool accumulate) {
+  constexpr int kCols = 256;
+  for (int r = 0; r < rows; ++r) {
+    const int16_t* xr = x + int64_t(r) * ldx;
+    for (int o = 0; o < layer.out; ++o) {
+      const int8_t* w = layer.weight.data() + int64_t(o) * layer.in;
+      int64_t sum = accumulate ? y[int64_t(r) * ldy + o] : 0;
+      for (int k0 = 0; k0 < layer.in; k0 += kCols) {
+        int32_t acc = k0 == 0 && !layer.bias.empty() ? layer.bias[std::size_t(o)] : 0;
+        for (int k = k0; k < std::min(layer.in, k0 + kCols); ++k) acc += int32_t(xr[k]) * int32_t(w[k]);
+        sum += fixed::requantize(acc, layer.requant[std::size_t(o)]);
+      }
+      y[int64_t(r) * ldy + o] = fixed::saturate_int32(sum);
+    }
+  }
+}
+
+void relu_s16(int16_t* x, std::size_t n) {
+  for (std::size_t k = 0; k < n; ++k) x[k] = x[k] > 0 ? x[k] : int16_t(0);
+}
+
+int16_t to_s16(float v, float scale) {
+  const double q = std::floor(double(v) / double(scale) + 0.5);
+  return int16_t(q > 32767.0 ? 32767 : q < -32767.0 ? -32767 : q);
+}
+
+}  // namespace
+
+void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerInt8Scratch& s, const float* x, int n,
+                          float* out_probs, float* out_logits) {
+  const int N = c.N, X = c.input_dim(), M = c.M, H = c.H, R = c.R, L = c.gru_layers;
+  const std::size_t nn = std::size_t(n) * n;
+
+  // x to int16, and its part of the pair split once per pass (x does not change across steps);
+  // only the n valid nodes are computed: padding nodes never reach a valid one
+  const float s_x = q.act[int(PlannerAct::Input)];
+  for (std::size_t k = 0; k < std::size_t(n) * X; ++k) s.x16[k] = to_s16(x[k], s_x);
+  for (int qd = 0; qd < 4; ++qd) {
+    bool first = true;
+    for (const PairSegmentLayer& seg : q.pair[qd]) {
+      if (seg.node_state) continue;
+      linear_s32(seg.layer, s.x16 + seg.x_col, n, X, s.xpart[qd], M, !first);
+      first = false;
+    }
+  }
+
+  for (int step = 0; step < c.steps; ++step) {
+    // eq. (1), pair split: Wa n_i + b and Wb n_j with n = [x, r]; r^(0) = 0
+    for (int qd = 0; qd < 4; ++qd) {
+      std::memcpy(s.proj[qd], s.xpart[qd], sizeof(int32_t) * std::size_t(n) * M);
+      if (step == 0) continue;
+      for (const PairSegmentLayer& seg : q.pair[qd]) {
+        if (seg.node_state) linear_s32(seg.layer, s.r16, n, R, s.proj[qd], M, true);
+      }
+    }
+    // m_ij = value * sigma(gate) for every valid pair, j-major
+    fixed::gated_pair_messages_s16_ref(s.proj[0], s.proj[2], s.proj[1], s.proj[3], n, n, M, q.message, s.msgs);
+
+    // eq. (2)-(3): the stacked GRU of every node i over j = 0..n-1; the input projection of all
+    // pairs at once, then the recurrence one neighbour at a time
+    for (int l = 0; l < L; ++l) {
+      fixed::linear_q12_s16(q.path, q.gru_ih[l].view(), l == 0 ? s.msgs : s.y, int(nn), l == 0 ? M : H, s.gi, 3 * H);
+      int16_t* h = s.h[l];
+      if (!c.carry_hidden || step == 0) std::memset(h, 0, sizeof(int16_t) * std::size_t(n) * H);
+      const bool top = l == L - 1;
+      for (int j = 0; j < n; ++j) {
+        fixed::linear_q12_s16(q.path, q.gru_hh[l].view(), h, n, H, s.gh, 3 * H);
+        fixed::gru_gates_q15_ref(s.gi + std::size_t(j) * n * 3 * H, s.gh, h, h, n, H);
+        if (!top) std::memcpy(s.y + std::size_t(j) * n * H, h, sizeof(int16_t) * std::size_t(n) * H);
+      }
+    }
+
+    // r_i = ReLU(W_b ReLU(W_a h + b_a) + b_b) on the last layer's state
+    fixed::linear_q12_s16(q.path, q.mlp0.view(), s.h[L - 1], n, H, s.mlp16, R);
+    relu_s16(s.mlp16, std::size_t(n) * R);
+    fixed::linear_q12_s16(q.path, q.mlp2.view(), s.mlp16, n, R, s.r16, R);
+    relu_s16(s.r16, std::size_t(n) * R);
+  }
+
+  // eq. (5): the logits in int16, then the float tail: A_i = softmax over the valid nodes
+  fixed::linear_q12_s16(q.path, q.head.view(), s.r16, n, R, s.logits16, N);
+  const float s_logit = q.act[int(PlannerAct::Logits)];
+  for (int i = 0; i < n; ++i) {
+    float* row = s.logits + std::size_t(i) * N;
+    for (int j = 0; j < n; ++j) row[j] = s_logit * float(s.logits16[std::size_t(i) * N + j]);
+    if (out_logits != nullptr) std::memcpy(out_logits + std::size_t(i) * n, row, sizeof(float) * n);
+  }
+  softmax_rows({s.logits, n, N}, n);
+  for (int i = 0; i < n; ++i) {
+    std::memcpy(out_probs + std::size_t(i) * n, s.logits + std::size_t(i) * N, sizeof(float) * n);
+  }
+}
+
+}  // namespace tp
