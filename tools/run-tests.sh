@@ -5,13 +5,13 @@
 #      examples built against them out of tree (tools/check-install.sh); the commands README.md
 #      shows (tools/check-readme.sh)
 #   3. the runtime cross-built for aarch64, its tests under qemu-user (tools/check-aarch64.sh)
-#   with TOPOPLAN_SANITIZERS=1 also (not yet part of CI: never timed on this machine):
 #   4. the `asan` preset (clang, ASan + UBSan): every test again, then a short run of each
 #      libFuzzer target on the repository's seeds (tools/fuzz.sh)
 #   5. the `tsan` preset (clang, ThreadSanitizer, runtime only): threads sharing models, the worker pool
 # Each stage prints its wall time. Builds are reused when the build directories exist.
 #   bash tools/run-tests.sh            from the repository root
 #   TOPOPLAN_FUZZ_SECONDS=60 ...       seconds per fuzz target (default 40)
+#   TOPOPLAN_SANITIZERS=0 ...          stages 1-3 only (a quick local run; CI runs them all)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc)
@@ -46,7 +46,7 @@ bash tools/check-readme.sh build
 stage "aarch64: cross build, runtime tests under qemu-user"
 bash tools/check-aarch64.sh
 
-if [ "${TOPOPLAN_SANITIZERS:-0}" = 1 ]; then
+if [ "${TOPOPLAN_SANITIZERS:-1}" = 1 ]; then
 stage "asan (clang, ASan + UBSan): build, tests"
 cmake --preset asan
 cmake --build --preset asan -j "$jobs"

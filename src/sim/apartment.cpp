@@ -165,7 +165,11 @@ void add_decor(World* w, Rng& rng, int posters_per_room) {
         random_color(rng, 60, 230, a);
         random_color(rng, 30, 200, b);
         const Pattern pats[] = {Pattern::kChecker, Pattern::kStripesU, Pattern::kDots, Pattern::kWave};
-        const uint16_t mat = w->add_material(material(pats[rng.below(4)], a, b, rng.next_u64()));
+        // two draws, sequenced: as function arguments their order is the compiler's (GCC drew the
+        // seed first, clang the pattern, and the worlds differed); this keeps GCC's order
+        const uint64_t texture_seed = rng.next_u64();
+        const Pattern pattern = pats[rng.below(4)];
+        const uint16_t mat = w->add_material(material(pattern, a, b, texture_seed));
         const float ua[3] = {1, 0, 0}, va[3] = {0, 1, 0}, org[3] = {x0, y0, z};
         w->add_polygon(v, 4, World::texture_of(mat, 0), ua, va, org, 24.0f, 24.0f, int16_t(r), false);
       }
