@@ -101,12 +101,11 @@ int run_train_link(const std::vector<std::string>& argv) {
 
   // the ranks of the job (one: the single process); a failure on one rank ends them all
   std::unique_ptr<tp::dist::Communicator> world;
-  tp::ErrorDetail d;
-  if (tp::dist::open_world(&world, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  if (const int rc = tp::cli::open_job_world(cmd, rank_timeout_min, &world); rc != 0) return rc;
   const bool rank0 = world->rank() == 0;
   auto failure = [&](const std::string& message) { return tp::cli::job_failure(*world, cmd, message); };
   o.comm = world.get();
-  world->set_wait_limit(rank_timeout_min * 60.0);
+  tp::ErrorDetail d;
 
   // the data, every file checked before anything is written
   LinkSplit train, val;

@@ -153,14 +153,10 @@ int run_train_planner(const std::vector<std::string>& argv) {
 
   // the ranks of the job (one: the single process); a failure on one rank ends them all
   std::unique_ptr<tp::dist::Communicator> world;
-  {
-    tp::ErrorDetail d;
-    if (tp::dist::open_world(&world, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-  }
+  if (const int rc = tp::cli::open_job_world(cmd, rank_timeout_min, &world); rc != 0) return rc;
   const bool rank0 = world->rank() == 0;
   auto failure = [&](const std::string& message) { return tp::cli::job_failure(*world, cmd, message); };
   o.comm = world.get();
-  world->set_wait_limit(rank_timeout_min * 60.0);
 
   // every graph checked before anything is written: ground truth, at most N nodes, one K
   std::vector<PlanGraph> train, val;

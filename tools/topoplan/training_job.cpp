@@ -9,6 +9,13 @@
 
 namespace tp::cli {
 
+int open_job_world(const char* command, double rank_timeout_min, std::unique_ptr<dist::Communicator>* world) {
+  ErrorDetail d;
+  if (dist::open_world(world, &d) != TP_OK) return failure(command, d.text);
+  (*world)->set_wait_limit(rank_timeout_min * 60.0);
+  return 0;
+}
+
 int job_failure(dist::Communicator& world, const char* command, const std::string& message) {
   if (world.size() > 1)
     world.abort_job(1, std::string("topoplan ") + command + ": rank " + std::to_string(world.rank()) + ": " + message);

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -12,6 +13,10 @@
 #include "train/data_parallel.h"
 
 namespace tp::cli {
+
+// The ranks of a training job (one: the single process), each collective waiting at most
+// rank_timeout_min minutes (0: no limit): 0, or the exit status of cli::failure naming what failed.
+int open_job_world(const char* command, double rank_timeout_min, std::unique_ptr<dist::Communicator>* world);
 
 // cli::failure on the single process; on several ranks the message, then the end of the job
 // (a rank that returned would leave the others waiting in their next collective).
