@@ -166,6 +166,14 @@ void Env::goal_polar(float* rho, float* phi) const {
   *phi = a;
 }
 
+void Env::pack_goal(float goal[3]) const {
+  float rho = 0, phi = 0;
+  goal_polar(&rho, &phi);
+  goal[0] = rho;
+  goal[1] = std::cos(phi);
+  goal[2] = std::sin(phi);
+}
+
 StepResult Env::step(Action a) {
   StepResult r;
   if (done_) {

@@ -88,6 +88,8 @@ class Env {
   // Goal relative to the robot: distance (m) and bearing (rad, counter-clockwise), Habitat's
   // point-goal sensor.
   void goal_polar(float* rho, float* phi) const;
+  // The point-goal policy's goal input from goal_polar: {rho, cos phi, sin phi}.
+  void pack_goal(float goal[3]) const;
   // Image-goal views (image_goal_views of them).
   const uint8_t* goal_rgb(int view) const { return goal_rgb_.data() + size_t(view) * frame_rgb_bytes(); }
   const float* goal_depth(int view) const { return goal_depth_.data() + size_t(view) * frame_pixels(); }

@@ -48,9 +48,8 @@ Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std
       a = sim::random_action(rng);
     } else {
       env.renderer().pack_observation(obs.data());
-      float rho = 0, phi = 0;
-      env.goal_polar(&rho, &phi);
-      const float goal[3] = {rho, std::cos(phi), std::sin(phi)};
+      float goal[3];
+      env.pack_goal(goal);
       PolicyOutput o;
       arena.reset();
       TP_RETURN_IF_ERROR(j.policy->step(obs.data(), goal, hidden.data(), arena, gemm, &o, detail));

@@ -148,11 +148,7 @@ void PpoTrainer::forward_envs(int t, int worker) {
     float* obs = rollout_.obs(t, e);
     float* goal = rollout_.goal(t, e);
     env.renderer().pack_observation(obs);
-    float rho = 0, phi = 0;
-    env.goal_polar(&rho, &phi);
-    goal[0] = rho;
-    goal[1] = std::cos(phi);
-    goal[2] = std::sin(phi);
+    env.pack_goal(goal);
     PolicyOutput out;
     k.arena.reset();
     // validated shapes and finite inputs: a failure here is a non-finite weight
@@ -184,11 +180,8 @@ void PpoTrainer::last_values(int worker) {
     if (episode_start_[std::size_t(e)]) std::fill(h.begin(), h.end(), 0.f);
     else std::copy(he, he + G, h.begin());
     env.renderer().pack_observation(obs.data());
-    float rho = 0, phi = 0, goal[3];
-    env.goal_polar(&rho, &phi);
-    goal[0] = rho;
-    goal[1] = std::cos(phi);
-    goal[2] = std::sin(phi);
+    float goal[3];
+    env.pack_goal(goal);
     PolicyOutput out;
     k.arena.reset();
     if (k.policy->step(obs.data(), goal, h.data(), k.arena, k.gemm, &out, nullptr) != TP_OK) out.value = 0.f;
