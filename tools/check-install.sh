@@ -50,8 +50,10 @@ compare() {  # NAME PROGRAM EXPECTED
 # 1. CMake
 cmake -S examples -B "$work/cmake" -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build "$work/cmake" -j "$(nproc)" >/dev/null
-ldd "$work/cmake/plan_c" | grep -q "$prefix/lib/libtopoplan.so" ||
-  { echo "check-install: the CMake plan_c does not run on the installed shared library" >&2; exit 1; }
+# (the output is read whole first: `ldd | grep -q` under pipefail fails when grep stops reading early)
+libs=$(ldd "$work/cmake/plan_c")
+[[ "$libs" == *"$prefix/lib/libtopoplan.so"* ]] ||
+  { echo "check-install: the CMake plan_c does not run on the installed shared library:" >&2; echo "$libs" >&2; exit 1; }
 compare "plan_c (CMake, shared)" "$work/cmake/plan_c" "$expect_c"
 compare "plan_cpp (CMake, static)" "$work/cmake/plan_cpp" "$expect_cpp"
 
