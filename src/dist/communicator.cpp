@@ -33,6 +33,10 @@ class SingleProcess final : public Communicator {
     if (send != recv) std::memmove(recv, send, count * sizeof(double));
     return TP_OK;
   }
+  Status all_gather(const std::string& mine, std::vector<std::string>* all, ErrorDetail*) override {
+    all->assign(1, mine);
+    return TP_OK;
+  }
   Status broadcast(void*, std::size_t, int root, ErrorDetail* detail) override {
     return root == 0 ? TP_OK : fail(detail, TP_ERR_INVALID_ARGUMENT, "broadcast from rank %d of 1", root);
   }

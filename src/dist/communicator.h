@@ -37,6 +37,8 @@ class Communicator {
   virtual Status all_gather(const float* send, float* recv, const std::vector<int>& counts, ErrorDetail* detail) = 0;
   // The same for `count` doubles from every rank (recv: size() * count).
   virtual Status all_gather(const double* send, std::size_t count, double* recv, ErrorDetail* detail) = 0;
+  // Every rank contributes `mine` (any length, bytes); (*all)[r] receives rank r's.
+  virtual Status all_gather(const std::string& mine, std::vector<std::string>* all, ErrorDetail* detail) = 0;
   // `bytes` bytes of `data` from rank `root` to every rank.
   virtual Status broadcast(void* data, std::size_t bytes, int root, ErrorDetail* detail) = 0;
   virtual Status barrier(ErrorDetail* detail) = 0;

@@ -99,6 +99,31 @@ class MpiWorld final : public Communicator {
     leave(t0);
     return check(rc, "MPI_Allgather", detail);
   }
+  Status all_gather(const std::string& mine, std::vector<std::string>* all, ErrorDetail* detail) override {
+    if (mine.size() > std::size_t(INT32_MAX))
+      return fail(detail, TP_ERR_SIZE_OVERFLOW, "all_gather: %zu bytes pass MPI's int counts", mine.size());
+    std::vector<int> sizes(static_cast<std::size_t>(size_));
+    const int my_size = int(mine.size());
+    double t0 = enter("MPI_Allgather");
+    int rc = MPI_Allgather(&my_size, 1, MPI_INT, sizes.data(), 1, MPI_INT, MPI_COMM_WORLD);
+    leave(t0);
+    TP_RETURN_IF_ERROR(check(rc, "MPI_Allgather", detail));
+    std::size_t total = 0;
+    for (const int b : sizes) total += std::size_t(b);
+    if (total > std::size_t(INT32_MAX))
+      return fail(detail, TP_ERR_SIZE_OVERFLOW, "all_gather: %zu bytes in all pass MPI's int counts", total);
+    displacements(sizes, &recv_displs_);
+    std::string joined(total, '\0');
+    t0 = enter("MPI_Allgatherv");
+    rc = MPI_Allgatherv(mine.data(), my_size, MPI_BYTE, joined.data(), sizes.data(), recv_displs_.data(), MPI_BYTE,
+                        MPI_COMM_WORLD);
+    leave(t0);
+    TP_RETURN_IF_ERROR(check(rc, "MPI_Allgatherv", detail));
+    all->resize(std::size_t(size_));
+    for (int r = 0; r < size_; ++r)
+      (*all)[std::size_t(r)] = joined.substr(std::size_t(recv_displs_[std::size_t(r)]), std::size_t(sizes[std::size_t(r)]));
+    return TP_OK;
+  }
   Status broadcast(void* data, std::size_t bytes, int root, ErrorDetail* detail) override {
     const double t0 = enter("MPI_Bcast");
     const int rc = MPI_Bcast(data, int(bytes), MPI_BYTE, root, MPI_COMM_WORLD);

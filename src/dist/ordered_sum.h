@@ -27,10 +27,17 @@ class OrderedSum {
   // Sums `local` (this rank's T buffers of n floats each, in local worker order) over every rank
   // into out[0..n) (may be local[0]); the same bits on every rank.
   Status run(Communicator& comm, const std::vector<float*>& local, std::size_t n, float* out, ErrorDetail* detail);
+  // The same sum in an explicit global order whose buffers' owners interleave (PPO's chunks,
+  // dealt by environment): buffer k of the order lives on rank owners[k] (the same vector on
+  // every rank), `local` holds this rank's buffers in increasing k (possibly none); the result is
+  // the left fold over k. run() above is this with owners[w] = w / T.
+  Status run(Communicator& comm, const std::vector<float*>& local, const std::vector<int>& owners, std::size_t n,
+             float* out, ErrorDetail* detail);
 
  private:
   std::vector<float> send_, recv_, slice_;  // reused from call to call
-  std::vector<int> send_counts_, recv_counts_, slice_counts_;
+  std::vector<int> send_counts_, recv_counts_, slice_counts_, owners_;
+  std::vector<std::size_t> first_;  // per rank: its first piece in the received pieces
 };
 
 // The sum in global worker order of one double per worker (the losses): every rank contributes

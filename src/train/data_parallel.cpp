@@ -39,6 +39,23 @@ double DataParallel::end_step(const std::vector<float*>& grads, std::size_t n, c
   return loss;
 }
 
+void DataParallel::sum_in_order(const std::vector<float*>& local, const std::vector<int>& owners, std::size_t n,
+                                float* out, int64_t step, const char* what) {
+  ErrorDetail d;
+  const double t0 = now_s();
+  if (ranks() > 1 && comm_->barrier(&d) != TP_OK) abort(what, step, d);
+  const double t1 = now_s();
+  if (sum_.run(*comm_, local, owners, n, out, &d) != TP_OK) abort(what, step, d);
+  timing_.wait_s += t1 - t0;
+  timing_.reduce_s += now_s() - t1;
+}
+
+void DataParallel::finish_step(int64_t items) {
+  ++timing_.steps;
+  timing_.items += items;
+  timing_.step_s += now_s() - step_start_;
+}
+
 bool DataParallel::stop_requested(const std::function<bool()>& should_stop) {
   if (!should_stop) return false;
   uint8_t stop = rank() == 0 && should_stop() ? 1 : 0;

@@ -55,11 +55,20 @@ class DataParallel {
   // should_stop() (nullable) as rank 0 answers it, on every rank.
   bool stop_requested(const std::function<bool()>& should_stop);
 
+  // For a trainer whose buffers are not one per worker (PPO: one per trajectory chunk, dealt by
+  // environment): the ordered sum in an explicit global order (OrderedSum::run with owners),
+  // after a barrier, timed as the step's wait and reduction; a step may hold several. Then
+  // finish_step counts the step and the items (frames) this rank ran in it.
+  void sum_in_order(const std::vector<float*>& local, const std::vector<int>& owners, std::size_t n, float* out,
+                    int64_t step, const char* what);
+  void finish_step(int64_t items);
+
+  // Ends the job with "topoplan: WHAT step STEP: DETAIL" (a failed collective; step < 0: none).
+  [[noreturn]] void abort(const char* what, int64_t step, const ErrorDetail& d);
+
   const RankTiming& timing() const { return timing_; }
 
  private:
-  [[noreturn]] void abort(const char* what, int64_t step, const ErrorDetail& d);
-
   std::unique_ptr<dist::Communicator> own_;  // the single process when none was given
   dist::Communicator* comm_;
   int threads_;

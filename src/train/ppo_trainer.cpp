@@ -37,6 +37,34 @@ int sample_action(const float* logits, Rng& rng) {
   return kNumActions - 1;
 }
 
+// Little-endian packing of the per-environment state and episode records the ranks exchange.
+void put_u64(std::string* s, uint64_t v) {
+  for (int i = 0; i < 8; ++i) s->push_back(char((v >> (8 * i)) & 0xff));
+}
+uint64_t take_u64(const std::string& s, std::size_t* at) {
+  uint64_t v = 0;
+  for (int i = 0; i < 8; ++i) v |= uint64_t(uint8_t(s[*at + std::size_t(i)])) << (8 * i);
+  *at += 8;
+  return v;
+}
+void put_f32(std::string* s, float f) {
+  uint32_t u;
+  std::memcpy(&u, &f, 4);
+  for (int i = 0; i < 4; ++i) s->push_back(char((u >> (8 * i)) & 0xff));
+}
+float take_f32(const std::string& s, std::size_t* at) {
+  uint32_t u = 0;
+  for (int i = 0; i < 4; ++i) u |= uint32_t(uint8_t(s[*at + std::size_t(i)])) << (8 * i);
+  *at += 4;
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+constexpr std::size_t kEpisodeBytes = 8 + 4 + 4 + 8;  // success, spl, total reward, steps
+
+// The rank that steps environment e of E on P ranks: rank r has [r*E/P, (r+1)*E/P).
+int first_env_of(int rank, int envs, int ranks) { return int(int64_t(envs) * rank / ranks); }
+
 }  // namespace
 
 struct PpoTrainer::Worker {
@@ -83,6 +111,17 @@ Status PpoTrainer::init(const PpoOptions& options, ErrorDetail* detail) {
   if (params_) return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: already initialised");
   TP_RETURN_IF_ERROR(validate(options, detail));
   options_ = options;
+  parallel_.reset(new DataParallel(options_.comm, options_.threads));
+  const int P = parallel_->ranks(), R = parallel_->rank();
+  if (options_.envs < P)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: %d environments on %d ranks: every rank needs one at least",
+                options_.envs, P);
+  env_begin_ = first_env_of(R, options_.envs, P);
+  local_envs_ = first_env_of(R + 1, options_.envs, P) - env_begin_;
+  env_owner_.assign(std::size_t(options_.envs), 0);
+  for (int r = 0; r < P; ++r)
+    for (int e = first_env_of(r, options_.envs, P); e < first_env_of(r + 1, options_.envs, P); ++e)
+      env_owner_[std::size_t(e)] = r;
   options_.env.robot.image_width = options_.env.robot.image_height = options_.policy.image;
   params_.reset(new PolicyParams(options_.policy));
   if (options_.init_weights.empty()) {
@@ -93,14 +132,16 @@ Status PpoTrainer::init(const PpoOptions& options, ErrorDetail* detail) {
     TP_RETURN_IF_ERROR(params_->load_tpw(file, detail));
   }
   adam_.reset(new Adam(params_->size(), options_.adam));
-  TP_RETURN_IF_ERROR(envs_.init(options_.env, options_.envs, options_.threads, options_.seed, detail));
+  // env k (global) is seeded seed + k, as one process seeds it
+  TP_RETURN_IF_ERROR(envs_.init(options_.env, local_envs_, options_.threads, options_.seed + uint64_t(env_begin_), detail));
   if (!pool_.start(options_.threads)) return fail(detail, TP_ERR_OUT_OF_MEMORY, "ppo: could not start worker threads");
-  const int E = options_.envs, G = options_.policy.hidden;
+  const int E = local_envs_, G = options_.policy.hidden;
   obs_floats_ = options_.policy.channels * options_.policy.image * options_.policy.image;
   rollout_.resize(RolloutShape{E, options_.steps, obs_floats_, options_.policy.goal_dim, G});
   hidden_.assign(std::size_t(E) * G, 0.f);
   sample_rng_.clear();
-  for (int e = 0; e < E; ++e) sample_rng_.push_back(Rng(options_.seed ^ kSampleStream).split(uint64_t(e)));
+  for (int e = 0; e < E; ++e)
+    sample_rng_.push_back(Rng(options_.seed ^ kSampleStream).split(uint64_t(env_begin_ + e)));
   episode_start_.assign(std::size_t(E), 1);
   episode_actions_.assign(std::size_t(E), {});
   actions_.assign(std::size_t(E), Action::Forward);
@@ -122,8 +163,9 @@ Status PpoTrainer::init(const PpoOptions& options, ErrorDetail* detail) {
     }
     workers_.push_back(std::move(k));
   }
-  const int chunks = E / options_.minibatches;
+  const int chunks = options_.envs / options_.minibatches;
   chunk_envs_.assign(std::size_t(chunks), 0);
+  chunk_owner_.assign(std::size_t(chunks), 0);
   chunk_grads_.assign(std::size_t(chunks), FloatVec(params_->size(), 0.f));
   chunk_results_.assign(std::size_t(chunks), PpoChunkStats{});
   imitation_results_.assign(std::size_t(chunks), ImitationChunkStats{});
@@ -135,7 +177,7 @@ Status PpoTrainer::init(const PpoOptions& options, ErrorDetail* detail) {
 // ---- rollout --------------------------------------------------------------------------------
 
 void PpoTrainer::forward_envs(int t, int worker) {
-  const int E = options_.envs, W = pool_.size(), G = options_.policy.hidden;
+  const int E = local_envs_, W = pool_.size(), G = options_.policy.hidden;
   Worker& k = *workers_[std::size_t(worker)];
   const double t0 = now_s();
   for (int e = E * worker / W; e < E * (worker + 1) / W; ++e) {
@@ -171,7 +213,7 @@ void PpoTrainer::forward_envs(int t, int worker) {
 }
 
 void PpoTrainer::last_values(int worker) {
-  const int E = options_.envs, W = pool_.size(), G = options_.policy.hidden;
+  const int E = local_envs_, W = pool_.size(), G = options_.policy.hidden;
   Worker& k = *workers_[std::size_t(worker)];
   std::vector<float> obs(static_cast<std::size_t>(obs_floats_)), h(static_cast<std::size_t>(G));
   for (int e = E * worker / W; e < E * (worker + 1) / W; ++e) {
@@ -189,8 +231,26 @@ void PpoTrainer::last_values(int worker) {
   }
 }
 
+void PpoTrainer::gather_steps(const FloatVec& local, FloatVec* global, const char* what) {
+  const int E = options_.envs, T = options_.steps, P = parallel_->ranks();
+  std::vector<int> counts(static_cast<std::size_t>(P));
+  for (int r = 0; r < P; ++r) counts[std::size_t(r)] = T * (first_env_of(r + 1, E, P) - first_env_of(r, E, P));
+  FloatVec joined(std::size_t(E) * T);
+  ErrorDetail d;
+  if (parallel_->comm().all_gather(local.data(), joined.data(), counts, &d) != TP_OK)
+    parallel_->abort(what, update_ + 1, d);
+  global->resize(joined.size());
+  std::size_t at = 0;
+  for (int r = 0; r < P; ++r) {
+    const int e0 = first_env_of(r, E, P), n = first_env_of(r + 1, E, P) - e0;
+    for (int t = 0; t < T; ++t, at += std::size_t(n))
+      std::copy(joined.begin() + std::ptrdiff_t(at), joined.begin() + std::ptrdiff_t(at + std::size_t(n)),
+                global->begin() + std::ptrdiff_t(std::size_t(t) * E + e0));
+  }
+}
+
 Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
-  const int E = options_.envs, T = options_.steps;
+  const int E = local_envs_, T = options_.steps;
   // fresh GEMM contexts: a runtime context keeps packed copies of the weights it has seen
   // (GemmContext::packed_gru_hidden, b_constant products), and the update changed them
   for (auto& k : workers_) {
@@ -223,19 +283,34 @@ Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
   fwd_s += now_s() - a;
   rec->sim_s = sim_s;
   rec->forward_s = fwd_s;
+  // the rollout's figures over every rank's environments, summed in one process's order
+  FloatVec rewards;
+  gather_steps(rollout_.rewards, &rewards, "policy training: the rewards of update");
   double reward = 0;
-  for (float r : rollout_.rewards) reward += r;
-  rec->mean_reward = reward / double(rollout_.rewards.size());
-  const std::vector<sim::EpisodeStats> done = envs_.take_finished();
-  rec->episodes = int(done.size());
-  for (const sim::EpisodeStats& s : done) {
-    rec->success += s.success ? 1.0 : 0.0;
-    rec->spl += s.spl;
-    rec->episode_reward += s.total_reward;
-    rec->episode_steps += s.steps;
+  for (float r : rewards) reward += r;
+  rec->mean_reward = reward / double(rewards.size());
+  std::string mine;
+  for (const sim::EpisodeStats& s : envs_.take_finished()) {
+    put_u64(&mine, s.success ? 1 : 0);
+    put_f32(&mine, s.spl);
+    put_f32(&mine, s.total_reward);
+    put_u64(&mine, uint64_t(s.steps));
   }
-  if (!done.empty()) {
-    const double n = double(done.size());
+  std::vector<std::string> all;
+  ErrorDetail d;
+  if (parallel_->comm().all_gather(mine, &all, &d) != TP_OK)
+    parallel_->abort("policy training: the episodes of update", update_ + 1, d);
+  int episodes = 0;
+  for (const std::string& ranks_episodes : all)
+    for (std::size_t at = 0; at + kEpisodeBytes <= ranks_episodes.size(); ++episodes) {
+      rec->success += take_u64(ranks_episodes, &at) ? 1.0 : 0.0;
+      rec->spl += take_f32(ranks_episodes, &at);
+      rec->episode_reward += take_f32(ranks_episodes, &at);
+      rec->episode_steps += double(take_u64(ranks_episodes, &at));
+    }
+  rec->episodes = episodes;
+  if (episodes > 0) {
+    const double n = double(episodes);
     rec->success /= n;
     rec->spl /= n;
     rec->episode_reward /= n;
@@ -248,29 +323,43 @@ Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
 
 void PpoTrainer::chunk_gradients(int worker) {
   const int W = pool_.size();
-  const int chunks = int(chunk_envs_.size());
-  const int rows = chunks * options_.steps;
+  const int rows = int(chunk_envs_.size()) * options_.steps;
   Worker& k = *workers_[std::size_t(worker)];
-  for (int c = worker; c < chunks; c += W) {
-    FloatVec& g = chunk_grads_[std::size_t(c)];
+  // this rank's chunks of the minibatch (their environments live here)
+  for (std::size_t i = std::size_t(worker); i < local_chunks_.size(); i += std::size_t(W)) {
+    const std::size_t c = std::size_t(local_chunks_[i]);
+    const int env = chunk_envs_[c] - env_begin_;
+    FloatVec& g = chunk_grads_[c];
     std::fill(g.begin(), g.end(), 0.f);
     if (imitating())
-      imitation_results_[std::size_t(c)] = imitation_chunk_gradient(
-          k.tape, *params_, rollout_, chunk_envs_[std::size_t(c)], rows, options_.loss.value_coef, &k.scratch, g.data());
+      imitation_results_[c] = imitation_chunk_gradient(k.tape, *params_, rollout_, env, rows, options_.loss.value_coef,
+                                                       &k.scratch, g.data());
     else
-      chunk_results_[std::size_t(c)] = ppo_chunk_gradient(k.tape, *params_, rollout_, chunk_envs_[std::size_t(c)], rows,
-                                                          options_.loss, &k.scratch, g.data());
+      chunk_results_[c] = ppo_chunk_gradient(k.tape, *params_, rollout_, env, rows, options_.loss, &k.scratch, g.data());
   }
 }
 
 void PpoTrainer::optimise(PpoUpdateRecord* rec) {
-  const int E = options_.envs, T = options_.steps;
+  const int E = options_.envs, T = options_.steps, nl = local_envs_;
   const std::size_t n = std::size_t(E) * T;
-  compute_gae(rollout_.rewards.data(), rollout_.values.data(), rollout_.done.data(), rollout_.last_values.data(), T, E,
+  // GAE per environment (this rank's); the normalisation's moments over every environment, from
+  // the advantages of all ranks laid out as one process holds them
+  compute_gae(rollout_.rewards.data(), rollout_.values.data(), rollout_.done.data(), rollout_.last_values.data(), T, nl,
               options_.gamma, options_.lambda, rollout_.advantages.data(), rollout_.returns.data());
-  if (options_.normalize_advantages) normalize_advantages(rollout_.advantages.data(), n);
+  if (options_.normalize_advantages) {
+    FloatVec all;
+    gather_steps(rollout_.advantages, &all, "policy training: the advantages of update");
+    normalize_advantages(all.data(), n);
+    for (int t = 0; t < T; ++t)
+      std::copy(all.begin() + std::ptrdiff_t(std::size_t(t) * E + env_begin_),
+                all.begin() + std::ptrdiff_t(std::size_t(t) * E + env_begin_ + nl),
+                rollout_.advantages.begin() + std::ptrdiff_t(std::size_t(t) * nl));
+  }
   rec->imitation = imitating();
   const int chunks = E / options_.minibatches;
+  constexpr int kStats = 5;  // per chunk: the figures of PpoChunkStats / ImitationChunkStats
+  std::vector<double> stats(std::size_t(chunks) * kStats), all_stats(stats.size() * std::size_t(parallel_->ranks()));
+  std::vector<float*> local;
   std::vector<int> order(static_cast<std::size_t>(E));
   for (int epoch = 0; epoch < options_.epochs; ++epoch) {
     // a permutation of the envs per (update, epoch), dealt out in minibatches of whole trajectories
@@ -279,30 +368,45 @@ void PpoTrainer::optimise(PpoUpdateRecord* rec) {
     for (int e = E - 1; e > 0; --e) std::swap(order[std::size_t(e)], order[rng.below(uint32_t(e + 1))]);
     double surrogate = 0, value = 0, entropy = 0, kl = 0, clipped = 0, norm = 0;
     for (int mb = 0; mb < options_.minibatches; ++mb) {
-      for (int c = 0; c < chunks; ++c) chunk_envs_[std::size_t(c)] = order[std::size_t(mb * chunks + c)];
-      pool_.run([](void* self, int w) { static_cast<PpoTrainer*>(self)->chunk_gradients(w); }, this);
-      // chunk order: the same sum whatever the thread count
-      std::copy(chunk_grads_[0].begin(), chunk_grads_[0].end(), grad_.begin());
-      for (int c = 1; c < chunks; ++c) {
-        const FloatVec& g = chunk_grads_[std::size_t(c)];
-        for (std::size_t j = 0; j < grad_.size(); ++j) grad_[j] += g[j];
+      local_chunks_.clear();
+      for (int c = 0; c < chunks; ++c) {
+        const int env = order[std::size_t(mb * chunks + c)];
+        chunk_envs_[std::size_t(c)] = env;
+        chunk_owner_[std::size_t(c)] = env_owner_[std::size_t(env)];
+        if (chunk_owner_[std::size_t(c)] == parallel_->rank()) local_chunks_.push_back(c);
       }
+      pool_.run([](void* self, int w) { static_cast<PpoTrainer*>(self)->chunk_gradients(w); }, this);
+      // chunk order over every rank: the same sum whatever the ranks and threads
+      local.clear();
+      for (const int c : local_chunks_) local.push_back(chunk_grads_[std::size_t(c)].data());
+      parallel_->sum_in_order(local, chunk_owner_, grad_.size(), grad_.data(), update_ + 1,
+                              "policy training: the gradient sum of update");
       norm += clip_grad_norm(grad_.data(), grad_.size(), options_.max_grad_norm);
       adam_->step(params_->values().data(), grad_.data(), options_.adam.lr);
-      if (rec->imitation) {
-        for (const ImitationChunkStats& r : imitation_results_) {
-          surrogate += r.cross_entropy;  // (reported as cross_entropy below)
-          value += r.value;
-          clipped += r.agree;
+      // the chunks' figures from their ranks, summed in chunk order
+      std::fill(stats.begin(), stats.end(), 0.0);
+      for (const int c : local_chunks_) {
+        double* v = stats.data() + std::size_t(c) * kStats;
+        if (rec->imitation) {
+          const ImitationChunkStats& r = imitation_results_[std::size_t(c)];
+          v[0] = r.cross_entropy;  // (reported as cross_entropy below)
+          v[1] = r.value;
+          v[4] = r.agree;
+        } else {
+          const PpoChunkStats& r = chunk_results_[std::size_t(c)];
+          v[0] = r.surrogate, v[1] = r.value, v[2] = r.entropy, v[3] = r.kl_sum, v[4] = r.clipped;
         }
-      } else {
-        for (const PpoChunkStats& r : chunk_results_) {
-          surrogate += r.surrogate;
-          value += r.value;
-          entropy += r.entropy;
-          kl += r.kl_sum;
-          clipped += r.clipped;
-        }
+      }
+      ErrorDetail d;
+      if (parallel_->comm().all_gather(stats.data(), stats.size(), all_stats.data(), &d) != TP_OK)
+        parallel_->abort("policy training: the losses of update", update_ + 1, d);
+      for (int c = 0; c < chunks; ++c) {
+        const double* v = all_stats.data() + stats.size() * std::size_t(chunk_owner_[std::size_t(c)]) + std::size_t(c) * kStats;
+        surrogate += v[0];
+        value += v[1];
+        entropy += v[2];
+        kl += v[3];
+        clipped += v[4];
       }
     }
     const double m = options_.minibatches;
@@ -322,6 +426,7 @@ void PpoTrainer::optimise(PpoUpdateRecord* rec) {
 
 Status PpoTrainer::update_once(PpoUpdateRecord* rec, ErrorDetail* detail) {
   *rec = PpoUpdateRecord{};
+  parallel_->begin_step();
   const double t0 = now_s();
   TP_RETURN_IF_ERROR(collect(rec, detail));
   const double t1 = now_s();
@@ -332,12 +437,13 @@ Status PpoTrainer::update_once(PpoUpdateRecord* rec, ErrorDetail* detail) {
   rec->frames = frames();
   rec->wall_s = now_s() - t0;
   rec->frames_per_s = double(options_.envs) * options_.steps / std::max(1e-9, rec->wall_s);
+  parallel_->finish_step(int64_t(local_envs_) * options_.steps);
   return TP_OK;
 }
 
 Status PpoTrainer::train(const std::function<void(const PpoUpdateRecord&)>& on_update, ErrorDetail* detail) {
   while (!finished()) {
-    if (options_.should_stop && options_.should_stop()) break;
+    if (parallel_->stop_requested(options_.should_stop)) break;
     PpoUpdateRecord r;
     TP_RETURN_IF_ERROR(update_once(&r, detail));
     if (on_update) on_update(r);
@@ -352,13 +458,46 @@ Status PpoTrainer::train(const std::function<void(const PpoUpdateRecord&)>& on_u
 // ---- checkpoints ----------------------------------------------------------------------------
 
 Status PpoTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail) const {
-  const int E = options_.envs;
+  const int E = options_.envs, G = options_.policy.hidden;
+  // every rank's environments (episode, start flag, sampling stream, actions, recurrent state)
+  // to rank 0, which writes them as one process would
+  std::string mine;
+  for (int j = 0; j < local_envs_; ++j) {
+    put_u64(&mine, uint64_t(const_cast<sim::BatchEnv&>(envs_).env(j).episode()));
+    put_u64(&mine, episode_start_[std::size_t(j)]);
+    uint64_t st[4];
+    sample_rng_[std::size_t(j)].get_state(st);
+    for (const uint64_t v : st) put_u64(&mine, v);
+    const std::vector<Action>& acts = episode_actions_[std::size_t(j)];
+    put_u64(&mine, acts.size());
+    for (const Action a : acts) mine.push_back(char('0' + int(a)));
+    for (int i = 0; i < G; ++i) put_f32(&mine, hidden_[std::size_t(j) * G + std::size_t(i)]);
+  }
+  std::vector<std::string> all;
+  TP_RETURN_IF_ERROR(parallel_->comm().all_gather(mine, &all, detail));
+  if (!parallel_->writes()) return TP_OK;
+  const std::size_t ne = static_cast<std::size_t>(E);
+  std::vector<uint64_t> episode(ne), start(ne), rng(ne * 4);
+  std::vector<std::string> letters(ne);
+  FloatVec hidden(std::size_t(E) * G);
+  for (int r = 0, e = 0; r < parallel_->ranks(); ++r) {
+    const std::string& b = all[std::size_t(r)];
+    for (std::size_t at = 0; e < first_env_of(r + 1, E, parallel_->ranks()); ++e) {
+      episode[std::size_t(e)] = take_u64(b, &at);
+      start[std::size_t(e)] = take_u64(b, &at);
+      for (int j = 0; j < 4; ++j) rng[std::size_t(e) * 4 + std::size_t(j)] = take_u64(b, &at);
+      const std::size_t count = std::size_t(take_u64(b, &at));
+      letters[std::size_t(e)] = b.substr(at, count);
+      at += count;
+      for (int i = 0; i < G; ++i) hidden[std::size_t(e) * G + std::size_t(i)] = take_f32(b, &at);
+    }
+  }
   data::SafeTensorsFile f;
   put_params(&f, "", *params_);
   Adam& adam = *adam_;
   put_floats(&f, "optim.adam_m", adam.m().data(), adam.m().size());
   put_floats(&f, "optim.adam_v", adam.v().data(), adam.v().size());
-  put_floats(&f, "ppo.hidden", hidden_.data(), hidden_.size());
+  put_floats(&f, "ppo.hidden", hidden.data(), hidden.size());
   f.metadata["topoplan.kind"] = "ppo-policy";
   put_meta(&f, "train.update", uint64_t(update_));
   put_meta(&f, "train.adam_t", uint64_t(adam.steps()));
@@ -370,30 +509,36 @@ Status PpoTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail)
   put_meta(&f, "train.imitation_updates", uint64_t(options_.imitation_updates));
   for (int e = 0; e < E; ++e) {
     const std::string k = "env." + std::to_string(e) + ".";
-    sim::Env& env = const_cast<sim::BatchEnv&>(envs_).env(e);
-    put_meta(&f, k + "episode", uint64_t(env.episode()));
-    put_meta(&f, k + "start", episode_start_[std::size_t(e)]);
-    uint64_t s[4];
-    sample_rng_[std::size_t(e)].get_state(s);
-    for (int j = 0; j < 4; ++j) put_meta(&f, k + "rng" + std::to_string(j), s[j]);
-    const std::vector<Action>& acts = episode_actions_[std::size_t(e)];
-    std::string letters;
-    for (Action a : acts) letters.push_back(char('0' + int(a)));
-    f.metadata[k + "actions"] = letters;
+    put_meta(&f, k + "episode", episode[std::size_t(e)]);
+    put_meta(&f, k + "start", start[std::size_t(e)]);
+    for (int j = 0; j < 4; ++j) put_meta(&f, k + "rng" + std::to_string(j), rng[std::size_t(e) * 4 + std::size_t(j)]);
+    f.metadata[k + "actions"] = letters[std::size_t(e)];
   }
-  return data::write_safetensors(path, f, detail);
+  return write_checkpoint(path, std::move(f), detail);
 }
 
 Status PpoTrainer::resume(const std::string& path, ErrorDetail* detail) {
-  const int E = options_.envs;
   data::SafeTensorsFile f;
-  TP_RETURN_IF_ERROR(data::read_safetensors(path, &f, detail));
+  TP_RETURN_IF_ERROR(read_checkpoint(path, &f, nullptr, detail));
+  return resume_from(f, path, detail);
+}
+
+Status PpoTrainer::resume_latest(const std::string& path, std::string* used, std::string* skipped,
+                                 ErrorDetail* detail) {
+  const CheckpointLoader load = [this](const data::SafeTensorsFile& f, const std::string& name, ErrorDetail* d) {
+    return resume_from(f, name, d);
+  };
+  return resume_latest_checkpoint(path, load, used, skipped, detail);
+}
+
+Status PpoTrainer::resume_from(const data::SafeTensorsFile& f, const std::string& path, ErrorDetail* detail) {
+  const int E = options_.envs;
   const auto kind = f.metadata.find("topoplan.kind");
   if (kind == f.metadata.end() || kind->second != "ppo-policy")
     return fail(detail, TP_ERR_WRONG_MODEL_KIND, "checkpoint %s is not a PPO policy run's", path.c_str());
   uint64_t update = 0, adam_t = 0, seed = 0, envs = 0, steps = 0, epochs = 0, minibatches = 0;
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.update", &update, detail));
-  TP_RETURN_IF_ERROR(get_meta(f, path, "train.adam_t", &adam_t, detail));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.update", &update, detail, uint64_t(INT32_MAX)));
+  TP_RETURN_IF_ERROR(get_meta(f, path, "train.adam_t", &adam_t, detail, uint64_t(INT64_MAX)));
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.seed", &seed, detail));
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.envs", &envs, detail));
   TP_RETURN_IF_ERROR(get_meta(f, path, "train.steps", &steps, detail));
@@ -421,14 +566,15 @@ Status PpoTrainer::resume(const std::string& path, ErrorDetail* detail) {
   TP_RETURN_IF_ERROR(check_params(f, path, "", *params_, detail));
   TP_RETURN_IF_ERROR(check_floats(f, path, "optim.adam_m", adam_->m().size(), detail));
   TP_RETURN_IF_ERROR(check_floats(f, path, "optim.adam_v", adam_->v().size(), detail));
-  TP_RETURN_IF_ERROR(check_floats(f, path, "ppo.hidden", hidden_.size(), detail));
+  const std::size_t G = std::size_t(options_.policy.hidden);
+  TP_RETURN_IF_ERROR(check_floats(f, path, "ppo.hidden", std::size_t(E) * G, detail));
   const std::size_t ne = static_cast<std::size_t>(E);
   std::vector<uint64_t> episodes(ne), starts(ne), rng(ne * 4);
   std::vector<std::vector<Action>> actions(ne);
   for (int e = 0; e < E; ++e) {
     const std::string k = "env." + std::to_string(e) + ".";
-    TP_RETURN_IF_ERROR(get_meta(f, path, k + "episode", &episodes[std::size_t(e)], detail));
-    TP_RETURN_IF_ERROR(get_meta(f, path, k + "start", &starts[std::size_t(e)], detail));
+    TP_RETURN_IF_ERROR(get_meta(f, path, k + "episode", &episodes[std::size_t(e)], detail, uint64_t(INT64_MAX)));
+    TP_RETURN_IF_ERROR(get_meta(f, path, k + "start", &starts[std::size_t(e)], detail, 1));
     for (int j = 0; j < 4; ++j)
       TP_RETURN_IF_ERROR(get_meta(f, path, k + "rng" + std::to_string(j), &rng[std::size_t(e) * 4 + j], detail));
     const auto it = f.metadata.find(k + "actions");
@@ -440,20 +586,40 @@ Status PpoTrainer::resume(const std::string& path, ErrorDetail* detail) {
       actions[std::size_t(e)].push_back(Action(ch - '0'));
     }
   }
-  for (int e = 0; e < E; ++e) {
-    const std::vector<Action>& a = actions[std::size_t(e)];
-    TP_RETURN_IF_ERROR(envs_.env(e).replay(int64_t(episodes[std::size_t(e)]), a.data(), int(a.size()), detail));
+  if (update > uint64_t(options_.total_updates))
+    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s stands at update %llu, past this run's %lld", path.c_str(),
+                (unsigned long long)update, (long long)options_.total_updates);
+  // this rank's environments, replayed to where the checkpoint left them on copies (a replay the
+  // file's actions cannot make changes nothing)
+  std::vector<sim::Env> restored;
+  for (int j = 0; j < local_envs_; ++j) {
+    const std::size_t e = std::size_t(env_begin_ + j);
+    restored.push_back(envs_.env(j));
+    const std::vector<Action>& a = actions[e];
+    const Status st = restored.back().replay(int64_t(episodes[e]), a.data(), int(a.size()), detail);
+    if (st != TP_OK) {
+      if (detail) {
+        const std::string why = detail->text;
+        return fail(detail, st, "checkpoint %s: env %zu: %s", path.c_str(), e, why.c_str());
+      }
+      return st;
+    }
   }
+  for (int j = 0; j < local_envs_; ++j) envs_.env(j) = std::move(restored[std::size_t(j)]);
   envs_.take_finished();
   copy_params(f, "", params_.get());
   copy_floats(f, "optim.adam_m", adam_->m().data(), adam_->m().size());
   copy_floats(f, "optim.adam_v", adam_->v().data(), adam_->v().size());
-  copy_floats(f, "ppo.hidden", hidden_.data(), hidden_.size());
+  FloatVec hidden(std::size_t(E) * G);
+  copy_floats(f, "ppo.hidden", hidden.data(), hidden.size());
+  std::copy(hidden.begin() + std::ptrdiff_t(std::size_t(env_begin_) * G),
+            hidden.begin() + std::ptrdiff_t(std::size_t(env_begin_ + local_envs_) * G), hidden_.begin());
   adam_->set_steps(int64_t(adam_t));
-  for (int e = 0; e < E; ++e) {
-    episode_start_[std::size_t(e)] = uint8_t(starts[std::size_t(e)] != 0);
-    episode_actions_[std::size_t(e)] = actions[std::size_t(e)];
-    sample_rng_[std::size_t(e)].set_state(&rng[std::size_t(e) * 4]);
+  for (int j = 0; j < local_envs_; ++j) {
+    const std::size_t e = std::size_t(env_begin_ + j);
+    episode_start_[std::size_t(j)] = uint8_t(starts[e] != 0);
+    episode_actions_[std::size_t(j)] = actions[e];
+    sample_rng_[std::size_t(j)].set_state(&rng[e * 4]);
   }
   update_ = int64_t(update);
   return TP_OK;

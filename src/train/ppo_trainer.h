@@ -9,6 +9,15 @@
 // over minibatches of whole trajectories (each env's `steps` steps is one TBPTT chunk; the GRU
 // restarts from zero where an episode starts inside a chunk).
 //
+// Ranks (DD-PPO: options.comm, an MPI job; docs/scale-out.md): rank r steps the environments
+// [r*E/P, (r+1)*E/P) and holds their rollout only; every rank holds the whole parameter and Adam
+// state and applies the same update, synchronously. The advantage normalisation's moments are
+// taken over every environment (the advantages are gathered, E*T floats), each chunk's gradient
+// is computed on the rank of its environment, and the chunk buffers are summed in chunk order
+// across ranks (dist::OrderedSum with an explicit order): the weights are those of one process,
+// bit for bit, whatever the ranks and threads. Rank 0 gathers the environments' state and writes
+// the checkpoint; every rank resumes from it and replays its own environments.
+//
 // Determinism: every random draw is a function of the seed (environments: BatchEnv seeds env k
 // with seed + k; action sampling: one stream per env; minibatch order: one stream per update
 // and epoch). Each chunk's gradient goes to its own buffer and the buffers are summed in chunk
@@ -23,9 +32,11 @@
 #include <string>
 #include <vector>
 
+#include "data/safetensors.h"
 #include "sim/env.h"
 #include "topoplan/core/rng.h"
 #include "topoplan/core/worker_pool.h"
+#include "train/data_parallel.h"
 #include "train/optim.h"
 #include "train/ppo_loss.h"
 #include "train/ppo_rollout.h"
@@ -44,7 +55,8 @@ struct PpoOptions {
   PpoLossConfig loss;
   float max_grad_norm = 0.5f;
   bool normalize_advantages = true;
-  int threads = 2;
+  int threads = 2;                 // per rank
+  dist::Communicator* comm = nullptr;  // the job's ranks (not owned); null: the single process
   // The update's matrix products (Tape::set_matmul): Eigen in the tape, or a oneDNN / host
   // AVX-512 context per worker, fp32 or bf16 inputs with fp32 sums. The rollout always runs the
   // runtime's Policy::step on its default backend.
@@ -76,7 +88,7 @@ struct PpoUpdateRecord {
   double mean_reward = 0;  // per step, over the rollout
   bool imitation = false;          // an imitation update (cross_entropy, expert_agreement set)
   double cross_entropy = 0, expert_agreement = 0;
-  double sim_s = 0, forward_s = 0, update_s = 0, wall_s = 0;  // this update, this process
+  double sim_s = 0, forward_s = 0, update_s = 0, wall_s = 0;  // this update, this rank
   double frames_per_s = 0;
 };
 
@@ -87,8 +99,13 @@ class PpoTrainer {
   Status init(const PpoOptions& options, ErrorDetail* detail);
 
   Status save_checkpoint(const std::string& path, ErrorDetail* detail) const;
-  // Loads a checkpoint of a run with the same options (seed, envs, steps, policy shape).
+  // (Collective: every rank calls it; rank 0 writes.)
+  // Loads a checkpoint of a run with the same options (seed, envs, steps, policy shape), written
+  // by any number of ranks and threads; each rank restores its own environments.
   Status resume(const std::string& path, ErrorDetail* detail);
+  // The newest usable checkpoint at `path` or its previous one (checkpoint_io.h:
+  // resume_latest_checkpoint): *used the file resumed from, *skipped why `path` was not.
+  Status resume_latest(const std::string& path, std::string* used, std::string* skipped, ErrorDetail* detail);
 
   // Runs updates until total_updates (checkpointing as configured); on_update after each.
   Status train(const std::function<void(const PpoUpdateRecord&)>& on_update, ErrorDetail* detail);
@@ -101,25 +118,34 @@ class PpoTrainer {
   const PolicyParams& params() const { return *params_; }
   PolicyParams& params() { return *params_; }
   const PpoOptions& options() const { return options_; }
+  // this rank's environments: global indices [env_begin(), env_begin() + envs().size())
   const Rollout& rollout() const { return rollout_; }
   sim::BatchEnv& envs() { return envs_; }
+  int env_begin() const { return env_begin_; }
+  const DataParallel& parallel() const { return *parallel_; }
 
  private:
+  Status resume_from(const data::SafeTensorsFile& file, const std::string& path, ErrorDetail* detail);
   Status collect(PpoUpdateRecord* record, ErrorDetail* detail);
   void optimise(PpoUpdateRecord* record);
   void forward_envs(int t, int worker);   // the policy step of step t for the worker's envs
   void last_values(int worker);
   void chunk_gradients(int worker);
+  // every rank's [T x local envs] step-major rows into the [T x E] rows of one process
+  void gather_steps(const FloatVec& local, FloatVec* global, const char* what);
 
   PpoOptions options_;
   std::unique_ptr<PolicyParams> params_;
   std::unique_ptr<Adam> adam_;
   sim::BatchEnv envs_;
   WorkerPool pool_;
-  Rollout rollout_;
+  std::unique_ptr<DataParallel> parallel_;
+  int env_begin_ = 0, local_envs_ = 0;  // this rank's environments
+  std::vector<int> env_owner_;          // [E]: the rank of each environment
+  Rollout rollout_;                     // this rank's environments (local index e - env_begin_)
   int obs_floats_ = 0;
-  // per env
-  FloatVec hidden_;                          // [E x hidden]
+  // per local env
+  FloatVec hidden_;                          // [local envs x hidden]
   std::vector<Rng> sample_rng_;
   std::vector<uint8_t> episode_start_;       // the next step is the first of an episode
   std::vector<std::vector<Action>> episode_actions_;
@@ -129,7 +155,9 @@ class PpoTrainer {
   struct Worker;
   std::vector<std::unique_ptr<Worker>> workers_;
   // the minibatch being optimised
-  std::vector<int> chunk_envs_;
+  std::vector<int> chunk_envs_;    // [chunks]: global env index
+  std::vector<int> chunk_owner_;   // [chunks]: its rank
+  std::vector<int> local_chunks_;  // this rank's chunk positions, increasing
   std::vector<FloatVec> chunk_grads_;
   std::vector<PpoChunkStats> chunk_results_;
   std::vector<ImitationChunkStats> imitation_results_;

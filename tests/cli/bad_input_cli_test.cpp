@@ -129,12 +129,15 @@ TEST(BadInputCli, SimRefusesAFloorPlanThatDeclaresAHugeImage) {
       0x01, 0x48, 0x06, 0x89, 0xd2, 0x00, 0x00, 0x00, 0x00, 0x49, 0x45, 0x4e, 0x44, 0xae, 0x42, 0x60,
       0x82};
   std::ofstream(dir + "/huge.png", std::ios::binary).write(reinterpret_cast<const char*>(png), sizeof png);
-  double seconds = 0;
-  const CommandResult r = run_bounded("sim --episodes 1 --floorplan " + dir + "/huge.png", &seconds);
+  const CommandResult r = run_program("topoplan", "sim --episodes 1 --floorplan " + dir + "/huge.png", "", 60);
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.errors.find("16384x16384"), std::string::npos) << r.errors;
   EXPECT_NE(r.errors.find("huge.png"), std::string::npos) << r.errors;
-  EXPECT_LT(seconds, 5.0);
+  // refused before decoding: the decoder's 1.1 GB never allocated (memory, not wall time, which
+  // a loaded machine stretches; the command's own start takes ~75 MiB)
+  long rss_kib = 0;
+  EXPECT_EQ(run_measured({"sim", "--episodes", "1", "--floorplan", dir + "/huge.png"}, &rss_kib), 1);
+  EXPECT_LT(rss_kib, 256 * 1024);
 }
 
 // A 50 MB graph of 5,000 nodes took 529 MB and 3 s before "5000 nodes (max 4096)": the whole

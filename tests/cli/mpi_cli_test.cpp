@@ -2,7 +2,9 @@
 // shards of gen-graphs and gen-data merged by rank 0 are the bytes of one process; train-planner
 // on 2 ranks x 1 thread gives the weights of 1 rank x 2 threads bit for bit; a rank killed mid-run
 // ends the job with a message, and --resume from rank 0's checkpoint reaches the uninterrupted
-// run's weights; --shard under mpirun is refused; train-link on 2 ranks x 1 thread = 1 rank x 2. Skipped, saying why, in a build without MPI.
+// run's weights; --shard under mpirun is refused; train-link on 2 ranks x 1 thread = 1 rank x 2;
+// train-policy (DD-PPO) on 2 and 3 ranks = one process, and resumed after a killed rank on 2
+// ranks or on one. Skipped, saying why, in a build without MPI.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -88,11 +90,13 @@ TEST(MpiCli, GenDataRefusesShardUnderMpirun) {
 TEST(MpiCli, CommandsThatDoNotDealTheirWorkAreRefusedOnSeveralRanks) {
   SKIP_WITHOUT_MPI();
   const std::string dir = fresh_dir("refused");
-  const CommandResult r = run_topoplan_on_ranks(2, "train-policy --out " + dir + "/p --updates 1", kTimeout);
+  const CommandResult r =
+      run_topoplan_on_ranks(2, "init --model planner --config embedded -o " + dir + "/p.tpw", kTimeout);
   EXPECT_NE(r.exit_code, 0);
-  EXPECT_NE(r.errors.find("topoplan train-policy: does not run on several ranks"), std::string::npos) << r.errors;
+  EXPECT_NE(r.errors.find("topoplan init: does not run on several ranks"), std::string::npos) << r.errors;
   EXPECT_NE(r.errors.find("train-planner"), std::string::npos) << r.errors;
-  EXPECT_FALSE(fs::exists(dir + "/p"));
+  EXPECT_NE(r.errors.find("train-policy"), std::string::npos) << r.errors;
+  EXPECT_FALSE(fs::exists(dir + "/p.tpw"));
 }
 
 // tiny planner runs: 24 graphs of 5..9 nodes, batch 4 (6 steps an epoch)
@@ -213,6 +217,79 @@ TEST(MpiCli, TrainLinkOnTwoRanksOfOneThreadMatchesOneRankOfTwoThreads) {
   const CommandResult single = run_program("topoplan", args + " --threads 1 --out " + dir + "/single", "", kTimeout);
   ASSERT_EQ(single.exit_code, 0) << single.errors;
   EXPECT_NE(bytes_of(dir + "/one/last.tpw"), bytes_of(dir + "/single/last.tpw"));
+}
+
+// DD-PPO: tiny runs of 4 environments x 8 steps, 2 epochs of 2 minibatches (2 chunks each)
+const std::string kPolicy =
+    "train-policy --envs 4 --steps 8 --epochs 2 --minibatches 2 --checkpoint-every 1 --no-eval --json";
+
+nlohmann::json metrics_without_timings(const std::string& path) {
+  const std::vector<uint8_t> b = bytes_of(path);
+  std::string text(b.begin(), b.end());
+  nlohmann::json rows = nlohmann::json::array();
+  for (std::size_t at = 0, end; (end = text.find('\n', at)) != std::string::npos; at = end + 1) {
+    nlohmann::json row = nlohmann::json::parse(text.substr(at, end - at));
+    for (const char* k : {"sim_s", "forward_s", "update_s", "wall_s", "frames_per_s"}) row.erase(k);
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+TEST(MpiCli, TrainPolicyOnTwoAndThreeRanksIsOneProcessBitForBit) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("ppo_ranks");
+  const std::string args = kPolicy + " --updates 3 --seed 3";
+  const CommandResult one = run_program("topoplan", args + " --threads 2 --out " + dir + "/one", "", kTimeout);
+  ASSERT_EQ(one.exit_code, 0) << one.errors;
+  // 2 ranks of 2 environments each; 3 ranks of 1, 1 and 2 (an uneven split)
+  const CommandResult two = run_topoplan_on_ranks(2, args + " --threads 1 --out " + dir + "/two", kTimeout);
+  ASSERT_EQ(two.exit_code, 0) << two.errors;
+  const CommandResult three = run_topoplan_on_ranks(3, args + " --threads 1 --out " + dir + "/three", kTimeout);
+  ASSERT_EQ(three.exit_code, 0) << three.errors;
+  for (const char* run : {"two", "three"}) {
+    SCOPED_TRACE(run);
+    EXPECT_EQ(bytes_of(dir + "/one/policy.tpw"), bytes_of(dir + "/" + run + "/policy.tpw"));
+    // the checkpoint holds every environment's state, gathered by rank 0: the same bytes
+    EXPECT_EQ(bytes_of(dir + "/one/checkpoint.safetensors"), bytes_of(dir + "/" + run + "/checkpoint.safetensors"));
+    // the losses, episodes and rewards of every update, gathered over the ranks
+    EXPECT_EQ(metrics_without_timings(dir + "/one/metrics.jsonl"), metrics_without_timings(dir + "/" + run + "/metrics.jsonl"));
+  }
+  // the work was split: rank 0 reports each rank's frames (2 envs x 8 steps x 3 updates on 2 ranks)
+  const nlohmann::json report = nlohmann::json::parse(two.output);
+  ASSERT_EQ(report.at("per_rank").size(), 2u) << two.output;
+  EXPECT_EQ(report["per_rank"][0].at("frames").get<int>(), 48);
+  EXPECT_EQ(report["per_rank"][1].at("frames").get<int>(), 48);
+  EXPECT_EQ(nlohmann::json::parse(three.output)["per_rank"][2].at("frames").get<int>(), 48);
+  EXPECT_EQ(report.at("ranks").get<int>(), 2);
+  // (the comparison can fail: another seed gives other weights)
+  const CommandResult other = run_program("topoplan", kPolicy + " --updates 3 --seed 4 --threads 2 --out " + dir + "/other", "", kTimeout);
+  ASSERT_EQ(other.exit_code, 0) << other.errors;
+  EXPECT_NE(bytes_of(dir + "/one/policy.tpw"), bytes_of(dir + "/other/policy.tpw"));
+}
+
+TEST(MpiCli, TrainPolicyWithAKilledRankResumesOnTwoRanksOrOne) {
+  SKIP_WITHOUT_MPI();
+  const std::string dir = fresh_dir("ppo_kill");
+  const std::string args = kPolicy + " --updates 5 --seed 3";
+  const CommandResult whole = run_program("topoplan", args + " --threads 1 --out " + dir + "/whole", "", kTimeout);
+  ASSERT_EQ(whole.exit_code, 0) << whole.errors;
+  // rank 1 dies after update 2: rank 0 waits for its environments' state in the checkpoint of
+  // update 2 and is ended by mpirun, so update 1's checkpoint is the last
+  const CommandResult killed =
+      run_topoplan_on_ranks(2, args + " --threads 1 --out " + dir + "/run --kill-rank-at 1:2", kTimeout);
+  EXPECT_NE(killed.exit_code, 0);
+  EXPECT_NE(killed.errors.find("rerun with --resume"), std::string::npos) << killed.errors;
+  std::error_code ec;
+  fs::copy(dir + "/run", dir + "/run1", fs::copy_options::recursive, ec);
+  ASSERT_FALSE(ec) << ec.message();
+  const CommandResult resumed = run_topoplan_on_ranks(2, args + " --threads 1 --out " + dir + "/run --resume", kTimeout);
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.errors;
+  EXPECT_NE(resumed.errors.find("resumed at update 1"), std::string::npos) << resumed.errors;
+  EXPECT_EQ(bytes_of(dir + "/whole/policy.tpw"), bytes_of(dir + "/run/policy.tpw"));
+  // the same checkpoint finished by one process of 2 threads
+  const CommandResult alone = run_program("topoplan", args + " --threads 2 --out " + dir + "/run1 --resume", "", kTimeout);
+  ASSERT_EQ(alone.exit_code, 0) << alone.errors;
+  EXPECT_EQ(bytes_of(dir + "/whole/policy.tpw"), bytes_of(dir + "/run1/policy.tpw"));
 }
 
 }  // namespace

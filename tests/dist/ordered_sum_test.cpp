@@ -7,6 +7,7 @@
 
 #include <cstring>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "dist/communicator.h"
@@ -59,6 +60,57 @@ TEST(OrderedSum, IsTheLeftFoldInGlobalWorkerOrder) {
       SCOPED_TRACE(testing::Message() << threads << " threads, " << n << " floats");
       expect_fold(threads, n);
     }
+}
+
+// An explicit global order whose owners interleave (PPO's chunks, dealt by environment): piece k
+// lives on rank owners[k], a rank may own none; the result is the left fold over k.
+TEST(OrderedSum, AnExplicitOrderWithInterleavedOwnersIsItsLeftFold) {
+  Communicator& comm = *g_world;
+  const int P = comm.size();
+  for (uint64_t trial = 0; trial < 12; ++trial) {
+    Rng rng = Rng(11).split(trial);
+    const int K = 1 + int(rng.below(9));
+    std::vector<int> owners(static_cast<std::size_t>(K));
+    // trial 0: every piece on the last rank (the others send nothing); then random owners
+    for (int& o : owners) o = trial == 0 ? P - 1 : int(rng.below(uint32_t(P)));
+    for (std::size_t n : {std::size_t(1), std::size_t(5), std::size_t(333)}) {
+      SCOPED_TRACE(testing::Message() << "trial " << trial << ", " << K << " pieces, " << n << " floats");
+      std::vector<std::vector<float>> mine;
+      std::vector<float*> local;
+      for (int k = 0; k < K; ++k)
+        if (owners[std::size_t(k)] == comm.rank()) mine.push_back(worker_buffer(k, n));
+      for (auto& b : mine) local.push_back(b.data());
+      OrderedSum sum;
+      std::vector<float> out(n, -1.f);
+      ErrorDetail d;
+      ASSERT_EQ(sum.run(comm, local, owners, n, out.data(), &d), TP_OK) << d.text;
+      const std::vector<float> want = left_fold(K, n);
+      EXPECT_EQ(0, std::memcmp(out.data(), want.data(), n * sizeof(float))) << "rank " << comm.rank();
+    }
+  }
+  // an order that gives this rank another number of buffers than it holds is refused
+  OrderedSum sum;
+  std::vector<float> b = worker_buffer(0, 4), out(4);
+  ErrorDetail d;
+  EXPECT_EQ(sum.run(comm, {b.data(), b.data()}, std::vector<int>(1, comm.rank()), 4, out.data(), &d),
+            TP_ERR_SIZE_MISMATCH);
+  EXPECT_EQ(sum.run(comm, {}, std::vector<int>(1, P), 4, out.data(), &d), TP_ERR_INVALID_ARGUMENT);
+}
+
+TEST(Communicator, GathersBytesOfEveryLengthInRankOrder) {
+  Communicator& comm = *g_world;
+  // rank r sends r * 3 bytes (rank 0 none), with zero bytes inside
+  std::string mine;
+  for (int i = 0; i < comm.rank() * 3; ++i) mine.push_back(char(i % 2 ? comm.rank() : 0));
+  std::vector<std::string> all;
+  ErrorDetail d;
+  ASSERT_EQ(comm.all_gather(mine, &all, &d), TP_OK) << d.text;
+  ASSERT_EQ(int(all.size()), comm.size());
+  for (int r = 0; r < comm.size(); ++r) {
+    ASSERT_EQ(all[std::size_t(r)].size(), std::size_t(r) * 3) << r;
+    for (std::size_t i = 0; i < all[std::size_t(r)].size(); ++i)
+      EXPECT_EQ(all[std::size_t(r)][i], char(i % 2 ? r : 0));
+  }
 }
 
 TEST(OrderedSum, TheOrderShowsInTheBits) {

@@ -3,6 +3,8 @@
 // .tpw export the C API loads, and at the end an evaluation of that file, loaded as the runtime
 // loads it, on test worlds no training env used (src/train/policy_eval.h). --bench times a few
 // updates and prints frames/s with the shares of simulation, policy forward and PPO update.
+// Under mpirun -np P: DD-PPO (docs/scale-out.md), each rank stepping its share of the
+// environments, the weights those of one process bit for bit; rank 0 writes every file.
 #include <time.h>
 
 #include <algorithm>
@@ -13,10 +15,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "checkpoint_resume.h"
 #include "cli.h"
+#include "dist/communicator.h"
 #include "topoplan/core/file_io.h"
 #include "data/directories.h"
 #include "run_log.h"
+#include "training_job.h"
 #include "train/policy_eval.h"
 #include "train/ppo_trainer.h"
 #include "viz/plot.h"
@@ -75,7 +80,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
       "out",    "config", "updates",  "frames",  "envs",     "steps",      "epochs",      "minibatches",
       "lr",     "clip",   "entropy",  "gamma",   "lambda",   "max-grad-norm", "goal-min", "goal-max",
       "max-steps", "threads", "matmul", "bf16", "imitation-updates", "imitation-beta", "seed", "init",    "checkpoint-every", "time-limit-min", "eval-episodes",
-      "resume", "bench",  "no-eval",  "json",    "help"};
+      "resume", "bench",  "no-eval",  "json",    "help", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-policy --out RUNDIR [--config embedded|paper] [--updates U | --frames F]\n"
@@ -94,7 +99,12 @@ int run_train_policy(const std::vector<std::string>& argv) {
         "cross-entropy + value loss; PPO after them.\n"
         "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
         "--bench writes nothing: it times --updates updates after a warm-up one and prints frames/s\n"
-        "with the shares of simulation, policy forward (rollout) and PPO update.\n");
+        "with the shares of simulation, policy forward (rollout) and PPO update.\n"
+        "Under mpirun -np P (docs/scale-out.md): DD-PPO, rank r stepping environments [r*E/P, (r+1)*E/P)\n"
+        "with --threads each, one synchronous update; the weights are one process's, bit for bit, for\n"
+        "any ranks and threads; rank 0 writes every file; --rank-timeout-min M: a rank waiting M minutes\n"
+        "for the others ends the job; --kill-rank-at R:U, --hang-rank-at R:U (tests): rank R kills itself\n"
+        "or stops after update U.\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -136,12 +146,23 @@ int run_train_policy(const std::vector<std::string>& argv) {
     o.total_updates = args.get_int("updates", bench ? 3 : 500);
   const double limit_min = args.get_double("time-limit-min", 0.0);
   const int eval_episodes = int(args.get_int("eval-episodes", 200));
+  tp::cli::RankFault fault;
+  for (const bool hang : {false, true}) {
+    const std::string flag = hang ? "hang-rank-at" : "kill-rank-at";
+    if (args.has(flag) && !tp::cli::parse_rank_fault(args.get(flag), hang, &fault))
+      return tp::cli::usage_error(cmd, "--" + flag + " R:U needs a rank R >= 0 and an update U >= 1");
+  }
+  const double rank_timeout_min = args.get_double("rank-timeout-min", 0.0);
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
+  if (!(rank_timeout_min >= 0)) return tp::cli::usage_error(cmd, "--rank-timeout-min must be >= 0");
   if (o.total_updates < 1 || eval_episodes < 1)
     return tp::cli::usage_error(cmd, "--updates, --frames and --eval-episodes must be positive");
   tp::ErrorDetail d;
   if (validate(o, &d) != TP_OK) return tp::cli::usage_error(cmd, d.text);
 
+  int launched_ranks = 0;
+  if (bench && tp::dist::launched_by_mpi(&launched_ranks) && launched_ranks > 1)
+    return tp::cli::usage_error(cmd, "--bench times one process: run it without mpirun (a training run's --json has per_rank)");
   if (bench) {
     PpoTrainer t;
     PpoOptions b = o;
@@ -197,20 +218,33 @@ int run_train_policy(const std::vector<std::string>& argv) {
     return 0;
   }
 
-  if (tp::data::make_directories(out, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  // the ranks of the job (one: the single process); a failure on one rank ends them all
+  std::unique_ptr<tp::dist::Communicator> world;
+  if (const int rc = tp::cli::open_job_world(cmd, rank_timeout_min, &world); rc != 0) return rc;
+  const bool rank0 = world->rank() == 0;
+  auto failure = [&](const std::string& message) { return tp::cli::job_failure(*world, cmd, message); };
+  o.comm = world.get();
+
+  if (tp::data::make_directories(out, &d) != TP_OK) return failure(d.text);
   o.checkpoint_path = out + "/checkpoint.safetensors";
   const double t0 = tp::cli::now_seconds();
   if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
   PpoTrainer trainer;
-  if (trainer.init(o, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-  const bool resume = args.has("resume") && std::filesystem::exists(o.checkpoint_path);
-  if (resume) {
-    if (trainer.resume(o.checkpoint_path, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  if (trainer.init(o, &d) != TP_OK) return failure(d.text);
+  bool resume = false;
+  std::string resume_error;
+  const tp::cli::ResumeLatest resume_latest = [&](const std::string& p, std::string* used, std::string* skipped,
+                                                  tp::ErrorDetail* e) { return trainer.resume_latest(p, used, skipped, e); };
+  if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resume,
+                                      &resume_error, rank0))
+    return failure(resume_error);
+  std::string disagreement;
+  if (!tp::cli::ranks_agree_on_step(*world, trainer.updates(), out, &disagreement)) return failure(disagreement);
+  if (resume && rank0)
     std::fprintf(stderr, "topoplan train-policy: resumed at update %lld (%lld frames)\n", (long long)trainer.updates(),
                  (long long)trainer.frames());
-  }
   tp::cli::RunLog log(out);
-  if (log.start(resume, int(trainer.updates()), &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+  if (rank0 && log.start(resume, int(trainer.updates()), &d) != TP_OK) return failure(d.text);
   nlohmann::json run = {{"command", "topoplan train-policy"}, {"args", argv},
                         {"config", cfg_name},                 {"fc", o.policy.fc},
                         {"hidden", o.policy.hidden},          {"image", o.policy.image},
@@ -225,7 +259,8 @@ int run_train_policy(const std::vector<std::string>& argv) {
                         {"threads", o.threads},               {"init", o.init_weights},
                         {"matmul", matmul},                   {"bf16", args.has("bf16")},
                         {"imitation_updates", o.imitation_updates}, {"imitation_beta", o.imitation_beta},
-                        {"total_updates", o.total_updates},   {"parameters", trainer.params().size()}};
+                        {"total_updates", o.total_updates},   {"parameters", trainer.params().size()},
+                        {"ranks", world->size()},             {"communicator", world->describe()}};
   auto write_run = [&](bool finished) {
     run["updates"] = trainer.updates();
     run["frames"] = trainer.frames();
@@ -235,6 +270,8 @@ int run_train_policy(const std::vector<std::string>& argv) {
   tp::cli::Progress progress("train-policy", o.total_updates * frames_per_update, "frames", trainer.frames());
   std::string suffix, io_error;
   auto on_update = [&](const PpoUpdateRecord& r) {
+    tp::cli::inject_rank_fault(fault, *world, r.update, cmd);
+    if (!rank0) return;  // progress, metrics, curves and exports from rank 0 only
     const nlohmann::json j = {{"epoch", r.update},          {"update", r.update},
                               {"frames", r.frames},         {"episodes", r.episodes},
                               {"success", r.success},       {"spl", r.spl},
@@ -265,8 +302,14 @@ int run_train_policy(const std::vector<std::string>& argv) {
     suffix = buf;
     progress.update(r.frames, suffix);
   };
-  if (trainer.train(on_update, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-  if (!io_error.empty()) return tp::cli::failure(cmd, io_error);
+  if (trainer.train(on_update, &d) != TP_OK) return failure(d.text);
+  if (!io_error.empty()) return failure(io_error);
+  // every rank's throughput and share of time in communication, to rank 0's report
+  nlohmann::json per_rank;
+  std::string gather_error;
+  if (!tp::cli::gather_rank_report(trainer.parallel(), "frames", &per_rank, &gather_error)) return failure(gather_error);
+  if (!rank0) return 0;  // (the export and the test evaluation below are rank 0's)
+  run["per_rank"] = per_rank;
   if (trainer.params().export_tpw(out + "/policy.tpw", &d) != TP_OK) return tp::cli::failure(cmd, d.text);
   rewrite_curves(out, log.rows());
   progress.finish(suffix, trainer.frames());
@@ -307,6 +350,6 @@ int run_train_policy(const std::vector<std::string>& argv) {
 }
 
 tp::cli::Registration reg{"train-policy", "train the point-goal policy with PPO in the simulator (resumable)",
-                          run_train_policy};
+                          run_train_policy, tp::cli::Ranks::Many};
 
 }  // namespace
