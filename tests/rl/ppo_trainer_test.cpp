@@ -3,6 +3,8 @@
 // ends with exactly the weights of an uninterrupted run. Bad options get clear errors.
 #include "train/ppo_trainer.h"
 
+#include "train/checkpoint_io.h"
+
 #include "topoplan.h"
 
 #include <cstdio>
@@ -104,6 +106,59 @@ TEST(PpoTrainer, ResumeEqualsUninterruptedRun) {
   EXPECT_EQ(t.params().values(), before);
   EXPECT_NE(t.resume(temp_path("no_such_checkpoint.safetensors"), &d), TP_OK);
   std::remove(ckpt.c_str());
+}
+
+// Checkpoints go through the trainers' one path (checkpoint_io.h): a changed byte is refused by
+// its checksum, changing nothing, and resume_latest falls back to the previous checkpoint with
+// the reason, then ends with the uninterrupted run's weights.
+TEST(PpoTrainer, ADamagedCheckpointIsRefusedAndTheRunResumesFromThePreviousOne) {
+  PpoOptions o = tiny_options(2);
+  o.total_updates = 4;
+  PpoTrainer full;
+  ErrorDetail d;
+  ASSERT_EQ(full.init(o, &d), TP_OK) << d.text;
+  ASSERT_EQ(full.train(nullptr, &d), TP_OK) << d.text;
+
+  const std::string ckpt = temp_path("ppo_damaged_test.safetensors");
+  PpoOptions first = o;
+  first.checkpoint_path = ckpt;
+  first.checkpoint_every_updates = 1;
+  first.total_updates = 3;  // checkpoints of updates 1, 2, 3 (the same state at the end is not a 4th)
+  {
+    PpoTrainer t;
+    ASSERT_EQ(t.init(first, &d), TP_OK) << d.text;
+    ASSERT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
+  }
+  // one byte of the newest checkpoint's tensor data changed
+  std::vector<char> bytes;
+  {
+    FILE* f = std::fopen(ckpt.c_str(), "rb");
+    ASSERT_NE(f, nullptr);
+    for (int c; (c = std::fgetc(f)) != EOF;) bytes.push_back(char(c));
+    std::fclose(f);
+  }
+  bytes[bytes.size() - 7] = char(bytes[bytes.size() - 7] ^ 0x10);
+  {
+    FILE* f = std::fopen(ckpt.c_str(), "wb");
+    ASSERT_NE(f, nullptr);
+    std::fwrite(bytes.data(), 1, bytes.size(), f);
+    std::fclose(f);
+  }
+  PpoTrainer t;
+  ASSERT_EQ(t.init(o, &d), TP_OK) << d.text;
+  const FloatVec before = t.params().values();
+  EXPECT_EQ(t.resume(ckpt, &d), TP_ERR_BAD_CHECKSUM);
+  EXPECT_EQ(t.params().values(), before);
+  EXPECT_EQ(t.updates(), 0);
+  std::string used, skipped;
+  ASSERT_EQ(t.resume_latest(ckpt, &used, &skipped, &d), TP_OK) << d.text;
+  EXPECT_EQ(used, previous_checkpoint_path(ckpt));
+  EXPECT_NE(skipped.find("checksum"), std::string::npos) << skipped;
+  EXPECT_EQ(t.updates(), 2);
+  ASSERT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(t.params().values(), full.params().values());
+  std::remove(ckpt.c_str());
+  std::remove(previous_checkpoint_path(ckpt).c_str());
 }
 
 TEST(PpoTrainer, LearnsToStopNearTheGoal) {
