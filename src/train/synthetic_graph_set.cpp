@@ -1,5 +1,6 @@
 #include "train/synthetic_graph_set.h"
 
+#include <chrono>
 #include <memory>
 #include <vector>
 
@@ -94,7 +95,11 @@ uint64_t synthetic_graph_seed(uint64_t seed, int split, int index) {
 
 Status write_synthetic_set(const SynthSetSpec& spec, const std::string& dir, dist::Communicator& comm,
                            const std::function<void(int64_t, int64_t)>& on_progress, nlohmann::json* manifest,
-                           ErrorDetail* detail) {
+                           ErrorDetail* detail, nlohmann::json* per_rank) {
+  const auto now_s = []() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  };
+  const double t0 = now_s();
   const int P = comm.size(), me = comm.rank();
   // 1. this rank's share of every split (the whole split on one rank: straight into DIR)
   const std::string own_dir = P > 1 ? shard_dir(dir, me, P) : dir;
@@ -110,7 +115,9 @@ Status write_synthetic_set(const SynthSetSpec& spec, const std::string& dir, dis
     };
     made = write_split_share(spec, s, me, P, dir, own_dir + "/" + kSynthSplitNames[s] + ".tpg", sums[s], tick, &own);
   }
+  const double t_made = now_s();
   TP_RETURN_IF_ERROR(all_succeeded(comm, made, own, "making its share of the graphs", detail));
+  const double t_waited = now_s();
   // 2. every rank's sums, added in rank order
   std::vector<double> all(std::size_t(P) * kSynthSplits * kSums);
   TP_RETURN_IF_ERROR(comm.all_gather(&sums[0][0], kSynthSplits * kSums, all.data(), detail));
@@ -147,6 +154,7 @@ Status write_synthetic_set(const SynthSetSpec& spec, const std::string& dir, dis
   // 4. rank 0: the shards interleaved into the splits, then the manifest
   Status wrote = TP_OK;
   own.clear();
+  const double t_merge = now_s();
   if (me == 0) {
     for (int s = 0; s < kSynthSplits && wrote == TP_OK && P > 1; ++s) {
       std::vector<std::string> shards;
@@ -158,7 +166,26 @@ Status write_synthetic_set(const SynthSetSpec& spec, const std::string& dir, dis
       wrote = write_file_atomically(dir + "/manifest.json", text.data(), text.size(), &own);
     }
   }
-  return all_succeeded(comm, wrote, own, "writing the merged splits", detail);
+  const double merge_s = now_s() - t_merge;
+  TP_RETURN_IF_ERROR(all_succeeded(comm, wrote, own, "writing the merged splits", detail));
+  if (per_rank) {
+    // what each rank did: its graphs, making them, waiting for the others, merging (rank 0)
+    constexpr int kFields = 4;
+    const double fields[kFields] = {double(mine), t_made - t0, t_waited - t_made, merge_s};
+    std::vector<double> every(std::size_t(P) * kFields);
+    TP_RETURN_IF_ERROR(comm.all_gather(fields, kFields, every.data(), detail));
+    *per_rank = nlohmann::json::array();
+    for (int r = 0; r < P; ++r) {
+      const double* v = every.data() + std::size_t(r) * kFields;
+      per_rank->push_back({{"rank", r},
+                           {"graphs", int64_t(v[0])},
+                           {"seconds", v[1]},
+                           {"graphs_per_s", v[1] > 0 ? v[0] / v[1] : 0.0},
+                           {"wait_s", v[2]},
+                           {"merge_s", v[3]}});
+    }
+  }
+  return TP_OK;
 }
 
 }  // namespace tp::train

@@ -36,9 +36,11 @@ uint64_t synthetic_graph_seed(uint64_t seed, int split, int index);
 
 // Writes the set in `dir` (made if missing); every rank calls it. *manifest (every rank) receives
 // what manifest.json holds. on_progress (rank 0 only, nullable): this rank's graphs done and its
-// total. A rank that fails makes every rank return an error.
+// total. *per_rank (nullable; every rank gets the same) receives one object per rank: the graphs
+// it made, its seconds making them, graphs/s, its wait for the other ranks after its share, and
+// (rank 0) the seconds merging the shards. A rank that fails makes every rank return an error.
 Status write_synthetic_set(const SynthSetSpec& spec, const std::string& dir, dist::Communicator& comm,
                            const std::function<void(int64_t done, int64_t total)>& on_progress,
-                           nlohmann::json* manifest, ErrorDetail* detail);
+                           nlohmann::json* manifest, ErrorDetail* detail, nlohmann::json* per_rank = nullptr);
 
 }  // namespace tp::train

@@ -60,6 +60,12 @@ TEST(MpiCli, GenGraphsShardsMergeToTheBytesOfOneProcess) {
   EXPECT_EQ(text_without(dir + "/one/manifest.json", dir + "/one"), text_without(dir + "/two/manifest.json", dir + "/two"));
   EXPECT_TRUE(fs::exists(dir + "/two/shards/1-of-2/train.tpg"));
   EXPECT_NE(two.output.find("\"ranks\":2"), std::string::npos) << two.output;  // rank 0 alone reports
+  // and says what each rank made: graphs i % 2 == r of each split, 7 + 2 + 2 and 6 + 1 + 2
+  const nlohmann::json report = nlohmann::json::parse(two.output);
+  ASSERT_EQ(report.at("per_rank").size(), 2u) << two.output;
+  EXPECT_EQ(report["per_rank"][0].at("graphs").get<int>(), 11);
+  EXPECT_EQ(report["per_rank"][1].at("graphs").get<int>(), 9);
+  EXPECT_GE(report["per_rank"][1].at("wait_s").get<double>(), 0.0);
 }
 
 TEST(MpiCli, GenDataShardsMergeToTheBytesOfOneProcess) {

@@ -69,8 +69,8 @@ int run_gen_graphs(const std::vector<std::string>& argv) {
     progress->update(done);
   };
   const double t0 = tp::cli::now_seconds();
-  nlohmann::json manifest;
-  if (tp::train::write_synthetic_set(spec, out, *world, on_progress, &manifest, &d) != TP_OK)
+  nlohmann::json manifest, per_rank;
+  if (tp::train::write_synthetic_set(spec, out, *world, on_progress, &manifest, &d, &per_rank) != TP_OK)
     return tp::cli::failure(cmd, d.text);
   if (progress) progress->finish();
   if (world->rank() != 0) return 0;
@@ -80,6 +80,7 @@ int run_gen_graphs(const std::vector<std::string>& argv) {
     nlohmann::json report = manifest;
     report["ranks"] = world->size();
     report["seconds"] = tp::cli::now_seconds() - t0;
+    report["per_rank"] = per_rank;
     std::printf("%s\n", report.dump().c_str());
   } else {
     for (int s = 0; s < 3; ++s) {
