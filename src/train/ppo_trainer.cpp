@@ -135,17 +135,17 @@ Status PpoTrainer::init(const PpoOptions& options, ErrorDetail* detail) {
   // env k (global) is seeded seed + k, as one process seeds it
   TP_RETURN_IF_ERROR(envs_.init(options_.env, local_envs_, options_.threads, options_.seed + uint64_t(env_begin_), detail));
   if (!pool_.start(options_.threads)) return fail(detail, TP_ERR_OUT_OF_MEMORY, "ppo: could not start worker threads");
-  const int E = local_envs_, G = options_.policy.hidden;
+  const int L = local_envs_, G = options_.policy.hidden;
   obs_floats_ = options_.policy.channels * options_.policy.image * options_.policy.image;
-  rollout_.resize(RolloutShape{E, options_.steps, obs_floats_, options_.policy.goal_dim, G});
-  hidden_.assign(std::size_t(E) * G, 0.f);
+  rollout_.resize(RolloutShape{L, options_.steps, obs_floats_, options_.policy.goal_dim, G});
+  hidden_.assign(std::size_t(L) * G, 0.f);
   sample_rng_.clear();
-  for (int e = 0; e < E; ++e)
+  for (int e = 0; e < L; ++e)
     sample_rng_.push_back(Rng(options_.seed ^ kSampleStream).split(uint64_t(env_begin_ + e)));
-  episode_start_.assign(std::size_t(E), 1);
-  episode_actions_.assign(std::size_t(E), {});
-  actions_.assign(std::size_t(E), Action::Forward);
-  results_.assign(std::size_t(E), sim::StepResult{});
+  episode_start_.assign(std::size_t(L), 1);
+  episode_actions_.assign(std::size_t(L), {});
+  actions_.assign(std::size_t(L), Action::Forward);
+  results_.assign(std::size_t(L), sim::StepResult{});
   const PolicyWeights weights = params_->views();
   for (int w = 0; w < pool_.size(); ++w) {
     std::unique_ptr<Worker> k(new Worker);
@@ -177,10 +177,10 @@ Status PpoTrainer::init(const PpoOptions& options, ErrorDetail* detail) {
 // ---- rollout --------------------------------------------------------------------------------
 
 void PpoTrainer::forward_envs(int t, int worker) {
-  const int E = local_envs_, W = pool_.size(), G = options_.policy.hidden;
+  const int L = local_envs_, W = pool_.size(), G = options_.policy.hidden;
   Worker& k = *workers_[std::size_t(worker)];
   const double t0 = now_s();
-  for (int e = E * worker / W; e < E * (worker + 1) / W; ++e) {
+  for (int e = L * worker / W; e < L * (worker + 1) / W; ++e) {
     sim::Env& env = envs_.env(e);
     float* h = hidden_.data() + std::size_t(e) * G;
     const std::size_t i = rollout_.index(t, e);
@@ -213,10 +213,10 @@ void PpoTrainer::forward_envs(int t, int worker) {
 }
 
 void PpoTrainer::last_values(int worker) {
-  const int E = local_envs_, W = pool_.size(), G = options_.policy.hidden;
+  const int L = local_envs_, W = pool_.size(), G = options_.policy.hidden;
   Worker& k = *workers_[std::size_t(worker)];
   std::vector<float> obs(static_cast<std::size_t>(obs_floats_)), h(static_cast<std::size_t>(G));
-  for (int e = E * worker / W; e < E * (worker + 1) / W; ++e) {
+  for (int e = L * worker / W; e < L * (worker + 1) / W; ++e) {
     sim::Env& env = envs_.env(e);
     const float* he = hidden_.data() + std::size_t(e) * G;
     if (episode_start_[std::size_t(e)]) std::fill(h.begin(), h.end(), 0.f);
@@ -250,7 +250,7 @@ void PpoTrainer::gather_steps(const FloatVec& local, FloatVec* global, const cha
 }
 
 Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
-  const int E = local_envs_, T = options_.steps;
+  const int L = local_envs_, T = options_.steps;
   // fresh GEMM contexts: a runtime context keeps packed copies of the weights it has seen
   // (GemmContext::packed_gru_hidden, b_constant products), and the update changed them
   for (auto& k : workers_) {
@@ -269,7 +269,7 @@ Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
     envs_.step(actions_.data(), results_.data());
     sim_s += now_s() - b;
     fwd_s += b - a;
-    for (int e = 0; e < E; ++e) {
+    for (int e = 0; e < L; ++e) {
       const std::size_t i = rollout_.index(t, e);
       rollout_.rewards[i] = results_[std::size_t(e)].reward;
       rollout_.done[i] = results_[std::size_t(e)].done ? 1 : 0;
