@@ -59,7 +59,7 @@ ModelSpec planner_int8_spec(const PlannerConfig& config) {
     if (t.name == "msg_w1.weight" || t.name == "msg_w2.weight") {
       // the pair weights by input segment, in segment order
       for (const PlannerPairSegment& s : planner_pair_segments(config)) {
-        spec.tensors.push_back({t.name + "." + s.name, {t.shape[0], s.width}, t.init, DType::I8, true});
+        spec.tensors.push_back({t.name + "." + s.name, {t.shape[0], s.width}, t.init, DType::I16, true});
       }
       continue;
     }
@@ -74,15 +74,33 @@ namespace {
 
 constexpr double kStateScale = 1.0 / 32768.0;  // the GRU state, Q0.15
 constexpr double kQ12 = 4096.0;                // accumulators to Q3.12 units
-constexpr double kMaxBias16 = 536870912.0;     // 2^29: the exactness bound of int16 inputs
+constexpr double kMaxBias16 = 536870912.0;     // 2^29: the exactness bound of int16 inputs (int8 weights)
+constexpr double kMaxBiasWide = 70368744177664.0;  // 2^46: the same for int16 weights (QuantLinearWide)
 
-// The i8 per-channel matrix `w` as one layer: the accumulator of output o has scale
-// in_scale * s_w[o] and is requantized by in_scale * s_w[o] * out_factor; the f32 bias (nullable)
-// is rounded to that scale.
-Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor, QuantLayer* out,
+template <typename Layer>
+struct LayerTraits;
+template <>
+struct LayerTraits<QuantLayer> {
+  using Weight = int8_t;
+  static constexpr double kMaxBias = kMaxBias16;
+  static constexpr const char* kBound = "2^29";
+};
+template <>
+struct LayerTraits<QuantLayerWide> {
+  using Weight = int16_t;
+  static constexpr double kMaxBias = kMaxBiasWide;
+  static constexpr const char* kBound = "2^46";
+};
+
+// The per-channel matrix `w` (i8 for a QuantLayer, i16 for a QuantLayerWide; the spec checked
+// the dtype) as one layer: the accumulator of output o has scale in_scale * s_w[o] and is
+// requantized by in_scale * s_w[o] * out_factor; the f32 bias (nullable) is rounded to that scale.
+template <typename Layer>
+Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor, Layer* out,
                   ErrorDetail* detail) {
+  using Traits = LayerTraits<Layer>;
   const int rows = int(w.shape[0]), cols = int(w.shape[1]);
-  const int8_t* q = static_cast<const int8_t*>(w.data);
+  const auto* q = static_cast<const typename Traits::Weight*>(w.data);
   out->out = rows;
   out->in = cols;
   out->weight.assign(q, q + std::size_t(rows) * cols);
@@ -99,11 +117,11 @@ Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, 
     out->requant[std::size_t(o)] = r;
     if (bias != nullptr) {
       const double b = double(bias->f32()[o]) / acc_scale;
-      if (!std::isfinite(b) || std::fabs(b) > kMaxBias16) {
-        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: the bias does not fit the accumulator (|b| / scale > 2^29)",
-                    bias->name.c_str(), o);
+      if (!std::isfinite(b) || std::fabs(b) > Traits::kMaxBias) {
+        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: the bias does not fit the accumulator (|b| / scale > %s)",
+                    bias->name.c_str(), o, Traits::kBound);
       }
-      out->bias[std::size_t(o)] = int32_t(std::lround(b));
+      out->bias[std::size_t(o)] = typename decltype(out->bias)::value_type(std::llround(b));
     }
   }
   return TP_OK;
@@ -203,26 +221,6 @@ bool carve_int8(const PlannerConfig& c, Arena& arena, PlannerInt8Scratch* s) {
 
 namespace {
 
-// y[r, o] (+)= requantize(accumulator) of an int16 input, kept as int32 (saturating): the pair
-// parts, which are summed before they are clamped. The columns go in blocks of 256, each block's
-// accumulator exact in int32 (linear_accumulator's bound) and requantized on its own.
-void linear_s32(const QuantLayer& layer, const int16_t* x, int rows, int ldx, int32_t* y, int ldy, bool accumulate) {
-  constexpr int kCols = 256;
-  for (int r = 0; r < rows; ++r) {
-    const int16_t* xr = x + int64_t(r) * ldx;
-    for (int o = 0; o < layer.out; ++o) {
-      const int8_t* w = layer.weight.data() + int64_t(o) * layer.in;
-      int64_t sum = accumulate ? y[int64_t(r) * ldy + o] : 0;
-      for (int k0 = 0; k0 < layer.in; k0 += kCols) {
-        int32_t acc = k0 == 0 && !layer.bias.empty() ? layer.bias[std::size_t(o)] : 0;
-        for (int k = k0; k < std::min(layer.in, k0 + kCols); ++k) acc += int32_t(xr[k]) * int32_t(w[k]);
-        sum += fixed::requantize(acc, layer.requant[std::size_t(o)]);
-      }
-      y[int64_t(r) * ldy + o] = fixed::saturate_int32(sum);
-    }
-  }
-}
-
 void relu_s16(int16_t* x, std::size_t n) {
   for (std::size_t k = 0; k < n; ++k) x[k] = x[k] > 0 ? x[k] : int16_t(0);
 }
@@ -247,7 +245,7 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
     bool first = true;
     for (const PairSegmentLayer& seg : q.pair[qd]) {
       if (seg.node_state) continue;
-      linear_s32(seg.layer, s.x16 + seg.x_col, n, X, s.xpart[qd], M, !first);
+      fixed::linear_s32_wide_ref(seg.layer.view(), s.x16 + seg.x_col, n, X, s.xpart[qd], M, !first);
       first = false;
     }
   }
@@ -258,7 +256,7 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
       std::memcpy(s.proj[qd], s.xpart[qd], sizeof(int32_t) * std::size_t(n) * M);
       if (step == 0) continue;
       for (const PairSegmentLayer& seg : q.pair[qd]) {
-        if (seg.node_state) linear_s32(seg.layer, s.r16, n, R, s.proj[qd], M, true);
+        if (seg.node_state) fixed::linear_s32_wide_ref(seg.layer.view(), s.r16, n, R, s.proj[qd], M, true);
       }
     }
     // m_ij = value * sigma(gate) for every valid pair, j-major

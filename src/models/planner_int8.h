@@ -28,10 +28,21 @@ struct QuantLayer {
   }
 };
 
+// The same with int16 weights and int64 biases (the pair projections: fixed::QuantLinearWide).
+struct QuantLayerWide {
+  std::vector<int16_t> weight;
+  std::vector<int64_t> bias;  // empty: no bias
+  std::vector<fixed::Requant> requant;
+  int out = 0, in = 0;
+  fixed::QuantLinearWide view() const {
+    return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in};
+  }
+};
+
 // One input segment of a pair projection (planner_pair_segments): reads x (columns x_col ..)
-// or r.
+// or r; int16 weights.
 struct PairSegmentLayer {
-  QuantLayer layer;
+  QuantLayerWide layer;
   int x_col = 0;
   bool node_state = false;
 };

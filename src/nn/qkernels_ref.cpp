@@ -18,6 +18,25 @@ int32_t linear_accumulator(const QuantLinear& layer, const int16_t* x, int32_t x
   return acc;
 }
 
+int64_t linear_accumulator(const QuantLinearWide& layer, const int16_t* x, int o) {
+  // |x|, |w| <= 2^15: each product <= 2^30; exact for in <= 65536 with |bias| <= 2^46
+  int64_t acc = layer.bias != nullptr ? layer.bias[o] : 0;
+  const int16_t* w = layer.weight + int64_t(o) * layer.in;
+  for (int k = 0; k < layer.in; ++k) acc += int64_t(int32_t(x[k]) * int32_t(w[k]));
+  return acc;
+}
+
+void linear_s32_wide_ref(const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y, int ldy,
+                         bool accumulate) {
+  for (int r = 0; r < rows; ++r) {
+    for (int o = 0; o < layer.out; ++o) {
+      int32_t& out = y[int64_t(r) * ldy + o];
+      const int64_t before = accumulate ? out : 0;
+      out = saturate_int32(before + requantize_wide(linear_accumulator(layer, x + int64_t(r) * ldx, o), layer.requant[o]));
+    }
+  }
+}
+
 void linear_q12_s16_ref(const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy) {
   for (int r = 0; r < rows; ++r) {
     for (int o = 0; o < layer.out; ++o) {

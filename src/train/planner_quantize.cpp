@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <string>
 
@@ -39,19 +40,25 @@ class RangeTap : public PlannerTap {
   PlannerCalibration* c_;
 };
 
-// Symmetric int8 rows: columns [col, col + width) of the row-major float matrix `w` (`cols`
-// columns), scale[o] = max |w| / 127 of the row, at least `floor_scale`.
+// Symmetric rows of `levels` steps each side (127: int8, 32767: int16): columns
+// [col, col + width) of the row-major float matrix `w` (`cols` columns), scale[o] = max |w| /
+// levels of the row, at least `floor_scale`; q = floor(w / scale + 1/2), clamped to +-levels.
+template <typename T>
 void quantize_rows(const float* w, int64_t rows, int64_t cols, int64_t col, int64_t width, float floor_scale,
-                   std::vector<int8_t>* q, std::vector<float>* scale) {
+                   std::vector<T>* q, std::vector<float>* scale) {
+  constexpr float levels = float(std::numeric_limits<T>::max());
   q->resize(std::size_t(rows * width));
   scale->resize(std::size_t(rows));
   for (int64_t o = 0; o < rows; ++o) {
     const float* row = w + o * cols + col;
     float m = 0.0f;
     for (int64_t k = 0; k < width; ++k) m = std::max(m, std::fabs(row[k]));
-    const float s = std::max(m / 127.0f, floor_scale);
+    const float s = std::max(m / levels, floor_scale);
     (*scale)[std::size_t(o)] = s;
-    for (int64_t k = 0; k < width; ++k) (*q)[std::size_t(o * width + k)] = fixed::quantize_int8(row[k], s, 0);
+    for (int64_t k = 0; k < width; ++k) {
+      const double v = std::floor(double(row[k]) / double(s) + 0.5);
+      (*q)[std::size_t(o * width + k)] = T(v > levels ? levels : v < -levels ? -levels : v);
+    }
   }
 }
 
@@ -105,6 +112,7 @@ Status quantize_planner(const WeightFile& file, const PlannerConfig& config, con
   planner_act_scales(calib, act_scale);
   const std::vector<PlannerPairSegment> segments = planner_pair_segments(config);
   std::vector<int8_t> q;
+  std::vector<int16_t> q16;
   std::vector<float> scale;
   for (const TensorSpec& t : spec.tensors) {
     if (t.name == kPlannerActScaleTensor) {
@@ -133,10 +141,19 @@ Status quantize_planner(const WeightFile& file, const PlannerConfig& config, con
     // bias / (s_in s_w)) stop being representable; its weights round to a few steps or 0
     float largest = 0.0f;
     for (int64_t k = 0; k < f.numel(); ++k) largest = std::max(largest, std::fabs(f.f32()[k]));
-    const float floor_scale = largest > 0.0f ? largest / 127.0f / 256.0f : 1.0f / 127.0f;
-    quantize_rows(f.f32(), rows, cols, col, t.shape[1], floor_scale, &q, &scale);
+    const bool wide = t.dtype == DType::I16;  // the pair weights
+    const float levels = wide ? 32767.0f : 127.0f;
+    const float floor_scale = largest > 0.0f ? largest / levels / 256.0f : 1.0f / levels;
+    const void* data = nullptr;
+    if (wide) {
+      quantize_rows(f.f32(), rows, cols, col, t.shape[1], floor_scale, &q16, &scale);
+      data = q16.data();
+    } else {
+      quantize_rows(f.f32(), rows, cols, col, t.shape[1], floor_scale, &q, &scale);
+      data = q.data();
+    }
     const std::vector<int32_t> zero(std::size_t(rows), 0);
-    TP_RETURN_IF_ERROR(w.add_quantized(t.name, DType::I8, t.shape, q.data(), 0, scale.data(), zero.data(), detail));
+    TP_RETURN_IF_ERROR(w.add_quantized(t.name, t.dtype, t.shape, data, 0, scale.data(), zero.data(), detail));
   }
   *out = std::move(w);
   return TP_OK;

@@ -35,11 +35,12 @@ Status calibrate_planner(const PlannerGnn& model, const std::vector<PlanGraph>& 
 void planner_act_scales(const PlannerCalibration& calib, float* scale);
 
 // The quantized file of the float planner file `file` (config `config`), planner_int8_spec's
-// tensors: every weight matrix (the pair weights one input segment at a time) as i8 with
-// scale[o] = max_k |W[o, k]| / 127, at least 2^-8 of the matrix's largest |W| / 127 (a dead row's
-// requantization and bias stay representable; 1/127 for a matrix of zeros), biases copied, the activation scales of
-// `calib`, hyper-parameters with quant = 1. The result loads as an int8 PlannerGnn or the call
-// fails (the same checks).
+// tensors: every weight matrix as i8 with scale[o] = max_k |W[o, k]| / 127, the pair weights
+// (one input segment at a time) as i16 with max / 32767, each scale at least 2^-8 of the
+// matrix's largest |W| / levels (a dead row's requantization and bias stay representable;
+// 1/levels for a matrix of zeros), biases copied, the activation scales of `calib`,
+// hyper-parameters with quant = kPlannerQuantScheme. The result loads as an int8 PlannerGnn or
+// the call fails (the same checks).
 Status quantize_planner(const WeightFile& file, const PlannerConfig& config, const PlannerCalibration& calib,
                         WeightWriter* out, ErrorDetail* detail);
 

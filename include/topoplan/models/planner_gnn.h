@@ -145,7 +145,7 @@ class PlannerGnn {
   using Config = PlannerConfig;
   using Weights = PlannerWeights;
   // Loads from a validated file; the file must outlive the model (float weights are not copied).
-  // A quantized file (hyper-parameter "quant" = 1, topoplan/models/planner_quant.h) gives an
+  // A quantized file (hyper-parameter "quant" = 2, topoplan/models/planner_quant.h) gives an
   // int8 model: its integer tables are derived and checked here (TP_ERR_BAD_QUANTIZATION), and
   // forward() runs the integer pass; callers use both kinds of model alike. On failure `out` is
   // untouched.

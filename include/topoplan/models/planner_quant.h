@@ -2,14 +2,19 @@
 // planner that `topoplan quantize` reads activation ranges from.
 //
 // A quantized planner file (docs/tpw-format.md, "Quantized planner") is a planner file with
-//   - the hyper-parameter "quant" = 1 (the scheme below; absent or 0: a float file);
+//   - the hyper-parameter "quant" = 2 (the scheme below; absent or 0: a float file; 1 was the
+//     same scheme with i8 pair weights, no longer read);
 //   - every weight matrix of the float planner as i8 with symmetric per-output-channel
 //     parameters (axis 0, scale[o] > 0, zero point 0), under the same name and shape, except the
-//     pair weights msg_w1 / msg_w2 [M x 2F]: they are stored by input segment,
-//     "msg_w1.weight.<segment>" [M x width] (planner_pair_segments), each with its own per-row
-//     scales, because the segments' magnitudes differ (one-hot ids against node states: one
-//     scale per row over all of 2F gave a next-hop agreement of 0.969 instead of 0.983 on the
-//     shipped GT planner, 10 test graphs);
+//     pair weights msg_w1 / msg_w2 [M x 2F]: they are i16 (same per-channel parameters), stored
+//     by input segment, "msg_w1.weight.<segment>" [M x width] (planner_pair_segments), each with
+//     its own per-row scales, because the segments' magnitudes differ (one-hot ids against node
+//     states: one scale per row over all of 2F gave a next-hop agreement of 0.969 instead of
+//     0.983 on the shipped GT planner, 10 test graphs). They are i16 because their rounding was
+//     the largest loss: int8 pair weights alone (everything else float) gave an agreement of
+//     0.984 with the float GT planner, int8 GRU input weights alone 0.994, every activation
+//     format together 0.998 (12 test graphs; docs/tpw-format.md gives the measurement). They
+//     run once per node and step (not per pair): the int64 accumulation costs little;
 //   - every bias as f32, as in the float file (the loader rounds it to the int32 scale of its
 //     layer's accumulator);
 //   - "quant.act_scale" f32 [kPlannerActCount]: the scale of each activation, PlannerAct order.
@@ -22,8 +27,9 @@
 //
 // The integer forward (src/models/planner_int8.cpp), int8 weights and int16 activations:
 //   x              int16, act Input
-//   pair parts     int32: W1 side at act PairGate's scale, W2 side in Q3.12 units; one
-//                  requantization per segment, summed
+//   pair parts     int32: W1 side at act PairGate's scale, W2 side in Q3.12 units; int16
+//                  weights x int16 inputs summed exactly in int64 (fixed::QuantLinearWide), one
+//                  requantization (requantize_wide) per segment, summed
 //   gate value     int16, act PairGate: clamp(src1_i + dst1_j)
 //   gate           Q0.15: sigmoid_q15(sat16(src2_i + dst2_j))
 //   message m_ij   int16, act Message: value x gate, requantized
@@ -46,7 +52,7 @@ namespace tp {
 
 struct PlannerConfig;
 
-constexpr int kPlannerQuantScheme = 1;
+constexpr int kPlannerQuantScheme = 2;
 constexpr const char* kPlannerQuantKey = "quant";
 constexpr const char* kPlannerActScaleTensor = "quant.act_scale";
 
@@ -69,7 +75,7 @@ std::vector<PlannerPairSegment> planner_pair_segments(const PlannerConfig& confi
 int64_t planner_quant_scheme(const WeightFile& file);
 
 // The tensors of a quantized planner file of `config` (above) and its hyper-parameters (the
-// float ones and quant = 1).
+// float ones and quant = kPlannerQuantScheme).
 ModelSpec planner_int8_spec(const PlannerConfig& config);
 
 // What the float forward shows a calibration tap (PlannerState::set_tap), for valid nodes only:

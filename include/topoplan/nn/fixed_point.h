@@ -8,7 +8,8 @@
 //   - int16 Q3.12: real = q / 4096, range [-8, 8): the pre-activations of sigmoid and tanh.
 //   - int16 Q0.15: real = q / 32768, range [-1, 1): sigmoid and tanh outputs, the GRU state.
 //   - int32 accumulators: the exact sum of int8 x int8 (or int16 x int8) products plus an int32
-//     bias quantized with scale s_x * s_w.
+//     bias quantized with scale s_x * s_w; int64 ones for int16 x int16 products (int16
+//     weights, the planner's pair projections) with an int64 bias.
 //
 // Requantization (the one rule): an int32 accumulator a is scaled by a real multiplier
 // M = m * 2^(shift - 31) (m in [2^30, 2^31), shift in [-31, 15]) as
@@ -50,6 +51,19 @@ inline int32_t requantize(int32_t acc, Requant r) {
   // |product| + 2^61 < 2^63: no overflow; >> on a negative int64 is an arithmetic shift (C++20
   // defines it, and every compiler the project supports does it in C++17)
   return saturate_int32((product + (int64_t(1) << (right - 1))) >> right);
+}
+
+// The same rule for a 64-bit accumulator (the int16-weight pair projections, qkernels.h
+// QuantLinearWide): a * m is formed exactly in 128 bits, then one rounding half up, saturated to
+// int32. For |a| < 2^31 it equals requantize(a, r).
+#if !defined(__SIZEOF_INT128__)
+#error "requantize_wide needs a 128-bit integer type (GCC or Clang on a 64-bit target)"
+#endif
+inline int32_t requantize_wide(int64_t acc, Requant r) {
+  const int right = 31 - r.shift;  // 16 .. 62
+  const __int128 product = static_cast<__int128>(acc) * r.multiplier;  // |product| < 2^94
+  const __int128 v = (product + (static_cast<__int128>(1) << (right - 1))) >> right;
+  return v > INT32_MAX ? INT32_MAX : v < INT32_MIN ? INT32_MIN : int32_t(v);
 }
 
 inline int8_t saturate_int8(int32_t v) { return int8_t(v > 127 ? 127 : v < -128 ? -128 : v); }

@@ -61,6 +61,23 @@ void linear_q12_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx
 int32_t linear_accumulator(const QuantLinear& layer, const int16_t* x, int32_t x_zero, int o);
 void linear_q12_s16_ref(const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
 
+// A linear layer with int16 weights [out x in] (symmetric, one scale per output row) over int16
+// inputs (symmetric), its accumulator int64: bias[o] + sum_k x[k] * w[o, k], exact for
+// in <= 65536 with |bias| <= 2^46 (each product is at most 2^30 in magnitude, the sum below
+// 2^47). The planner's pair projections use it (their int8 weights cost a next-hop agreement of
+// 0.984 against float on the shipped GT planner, planner_quant.h); they run once per node and
+// step, not per pair, so this layer has the reference path only.
+//   y[r * ldy + o] = saturate_int32((accumulate ? y[r * ldy + o] : 0) + requantize_wide(acc, requant[o]))
+struct QuantLinearWide {
+  const int16_t* weight = nullptr;
+  const int64_t* bias = nullptr;  // may be null
+  const Requant* requant = nullptr;
+  int out = 0, in = 0;
+};
+int64_t linear_accumulator(const QuantLinearWide& layer, const int16_t* x, int o);
+void linear_s32_wide_ref(const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y, int ldy,
+                         bool accumulate);
+
 // Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
 // run time; AVX-512BW on x86 hosts that have it, NEON on AArch64, else the reference). Every
 // path gives the reference's bits.
