@@ -56,6 +56,8 @@ ModelSpec planner_int8_spec(const PlannerConfig& config) {
   ModelSpec spec{fspec.kind, fspec.hparams, {}};
   for (const TensorSpec& t : fspec.tensors) {
     const bool matrix = t.init == InitKind::Linear || t.init == InitKind::GruInput || t.init == InitKind::GruHidden;
+    // int16 weights but for the GRU's recurrent ones (planner_quant.h)
+    const DType wtype = t.init == InitKind::GruHidden ? DType::I8 : DType::I16;
     if (t.name == "msg_w1.weight" || t.name == "msg_w2.weight") {
       // the pair weights by input segment, in segment order
       for (const PlannerPairSegment& s : planner_pair_segments(config)) {
@@ -63,7 +65,7 @@ ModelSpec planner_int8_spec(const PlannerConfig& config) {
       }
       continue;
     }
-    spec.tensors.push_back({t.name, t.shape, t.init, matrix ? DType::I8 : DType::F32, matrix});
+    spec.tensors.push_back({t.name, t.shape, t.init, matrix ? wtype : DType::F32, matrix});
   }
   spec.tensors.push_back({kPlannerActScaleTensor, {kPlannerActCount}, InitKind::Bias, DType::F32, false});
   spec.hparams.push_back({kPlannerQuantKey, kPlannerQuantScheme});
@@ -127,6 +129,32 @@ Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, 
   return TP_OK;
 }
 
+// An i16 per-channel matrix as a split layer (fixed::QuantLinearSplit): the wide layer's
+// requantizations and bias, the weights split as w = 256 hi + lo (lo = w mod 256 in [-128, 127]);
+// a weight beyond +-kSplitWeightMax does not split: TP_ERR_BAD_QUANTIZATION.
+Status make_split_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor,
+                        QuantLayerSplit* out, ErrorDetail* detail) {
+  QuantLayerWide wide;
+  TP_RETURN_IF_ERROR(make_layer(w, bias, in_scale, out_factor, &wide, detail));
+  out->out = wide.out;
+  out->in = wide.in;
+  out->hi.resize(wide.weight.size());
+  out->lo.resize(wide.weight.size());
+  for (std::size_t k = 0; k < wide.weight.size(); ++k) {
+    const int32_t v = wide.weight[k];
+    if (v > fixed::kSplitWeightMax || v < -fixed::kSplitWeightMax) {
+      return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: weight %d is outside +-%d", w.name.c_str(),
+                  int(k / std::size_t(wide.in)), int(v), int(fixed::kSplitWeightMax));
+    }
+    const int32_t lo = ((v + 128) & 255) - 128;
+    out->lo[k] = int8_t(lo);
+    out->hi[k] = int8_t((v - lo) / 256);
+  }
+  out->bias = std::move(wide.bias);
+  out->requant = std::move(wide.requant);
+  return TP_OK;
+}
+
 }  // namespace
 
 Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, std::shared_ptr<const PlannerInt8>* out,
@@ -180,17 +208,18 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
   // eq. (2)-(3): gates in Q3.12; layer 0 reads the messages, the others the state below
   for (int l = 0; l < c.gru_layers; ++l) {
     const std::string sfx = "_l" + std::to_string(l);
-    TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_ih" + sfx).c_str()), file.find(("gru.bias_ih" + sfx).c_str()),
-                                  l == 0 ? s_msg : kStateScale, kQ12, &q->gru_ih[l], detail));
+    TP_RETURN_IF_ERROR(make_split_layer(*file.find(("gru.weight_ih" + sfx).c_str()),
+                                        file.find(("gru.bias_ih" + sfx).c_str()), l == 0 ? s_msg : kStateScale, kQ12,
+                                        &q->gru_ih[l], detail));
     TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_hh" + sfx).c_str()), file.find(("gru.bias_hh" + sfx).c_str()),
                                   kStateScale, kQ12, &q->gru_hh[l], detail));
   }
-  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.0.weight"), file.find("mlp.0.bias"), kStateScale, 1.0 / s_mlp, &q->mlp0,
-                                detail));
-  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.2.weight"), file.find("mlp.2.bias"), s_mlp, 1.0 / s_node, &q->mlp2,
-                                detail));
-  TP_RETURN_IF_ERROR(make_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit, &q->head,
-                                detail));
+  TP_RETURN_IF_ERROR(make_split_layer(*file.find("mlp.0.weight"), file.find("mlp.0.bias"), kStateScale, 1.0 / s_mlp,
+                                      &q->mlp0, detail));
+  TP_RETURN_IF_ERROR(make_split_layer(*file.find("mlp.2.weight"), file.find("mlp.2.bias"), s_mlp, 1.0 / s_node,
+                                      &q->mlp2, detail));
+  TP_RETURN_IF_ERROR(make_split_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit,
+                                      &q->head, detail));
   *out = std::move(q);
   return TP_OK;
 }
@@ -214,6 +243,7 @@ bool carve_int8(const PlannerConfig& c, Arena& arena, PlannerInt8Scratch* s) {
   s->mlp16 = s16(N * R);
   s->logits16 = s16(N * N);
   s->logits = arena.floats(N * N);
+  s->split = s32(2 * std::size_t(fixed::kSplitRows) * std::max({3 * H, R, N}));
   return !arena.exhausted();
 }
 
@@ -265,7 +295,8 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
     // eq. (2)-(3): the stacked GRU of every node i over j = 0..n-1; the input projection of all
     // pairs at once, then the recurrence one neighbour at a time
     for (int l = 0; l < L; ++l) {
-      fixed::linear_q12_s16(q.path, q.gru_ih[l].view(), l == 0 ? s.msgs : s.y, int(nn), l == 0 ? M : H, s.gi, 3 * H);
+      fixed::linear_q12_s16_split(q.path, q.gru_ih[l].view(), l == 0 ? s.msgs : s.y, int(nn), l == 0 ? M : H, s.gi,
+                                  3 * H, s.split);
       int16_t* h = s.h[l];
       if (!c.carry_hidden || step == 0) std::memset(h, 0, sizeof(int16_t) * std::size_t(n) * H);
       const bool top = l == L - 1;
@@ -277,14 +308,14 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
     }
 
     // r_i = ReLU(W_b ReLU(W_a h + b_a) + b_b) on the last layer's state
-    fixed::linear_q12_s16(q.path, q.mlp0.view(), s.h[L - 1], n, H, s.mlp16, R);
+    fixed::linear_q12_s16_split(q.path, q.mlp0.view(), s.h[L - 1], n, H, s.mlp16, R, s.split);
     relu_s16(s.mlp16, std::size_t(n) * R);
-    fixed::linear_q12_s16(q.path, q.mlp2.view(), s.mlp16, n, R, s.r16, R);
+    fixed::linear_q12_s16_split(q.path, q.mlp2.view(), s.mlp16, n, R, s.r16, R, s.split);
     relu_s16(s.r16, std::size_t(n) * R);
   }
 
   // eq. (5): the logits in int16, then the float tail: A_i = softmax over the valid nodes
-  fixed::linear_q12_s16(q.path, q.head.view(), s.r16, n, R, s.logits16, N);
+  fixed::linear_q12_s16_split(q.path, q.head.view(), s.r16, n, R, s.logits16, N, s.split);
   const float s_logit = q.act[int(PlannerAct::Logits)];
   for (int i = 0; i < n; ++i) {
     float* row = s.logits + std::size_t(i) * N;

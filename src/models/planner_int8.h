@@ -39,6 +39,18 @@ struct QuantLayerWide {
   }
 };
 
+// An int16-weight layer with int16 outputs (fixed::QuantLinearSplit): w = 256 hi + lo, the
+// int64 bias and one requantization per output at the accumulator's scale s_in * s_w[o].
+struct QuantLayerSplit {
+  std::vector<int8_t> hi, lo;
+  std::vector<int64_t> bias;  // empty: no bias
+  std::vector<fixed::Requant> requant;
+  int out = 0, in = 0;
+  fixed::QuantLinearSplit view() const {
+    return {hi.data(), lo.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in};
+  }
+};
+
 // One input segment of a pair projection (planner_pair_segments): reads x (columns x_col ..)
 // or r; int16 weights.
 struct PairSegmentLayer {
@@ -51,8 +63,9 @@ struct PlannerInt8 {
   // the pair split of eq. (1), q = W1 n_i, W2 n_i, W1 n_j, W2 n_j, each by input segment (the
   // first segment of n_i carries the bias)
   std::vector<PairSegmentLayer> pair[4];
-  QuantLayer gru_ih[kPlannerMaxGruLayers], gru_hh[kPlannerMaxGruLayers];
-  QuantLayer mlp0, mlp2, head;
+  QuantLayerSplit gru_ih[kPlannerMaxGruLayers];  // int16 weights
+  QuantLayer gru_hh[kPlannerMaxGruLayers];        // int8 weights
+  QuantLayerSplit mlp0, mlp2, head;               // int16 weights
   float act[kPlannerActCount] = {};  // the activations' scales (int16, symmetric)
   fixed::Requant message;  // gate value (int16) x gate (Q0.15) -> message (int16)
   fixed::QuantPath path = fixed::QuantPath::Best;
@@ -80,6 +93,7 @@ struct PlannerInt8Scratch {
   int16_t* mlp16 = nullptr;      // [N x R]
   int16_t* logits16 = nullptr;   // [N x N]
   float* logits = nullptr;       // [N x N]
+  int32_t* split = nullptr;      // [2 * kSplitRows x max(3H, R, N)], linear_q12_s16_split's
 };
 
 // Carves the scratch from `arena` (a counting arena gives the size); false when it is too small.

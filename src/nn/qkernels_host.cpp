@@ -268,4 +268,31 @@ void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, 
               [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
 }
 
+void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx,
+                          int16_t* y, int ldy, int32_t* scratch) {
+  if (path == QuantPath::Reference) {
+    linear_q12_s16_split_ref(layer, x, rows, ldx, y, ldy);
+    return;
+  }
+  // the two halves' exact int32 sums (no bias, no requantization), then the wide epilogue
+  const QuantLinear hi{layer.hi, nullptr, nullptr, layer.out, layer.in};
+  const QuantLinear lo{layer.lo, nullptr, nullptr, layer.out, layer.in};
+  int32_t* acc_hi = scratch;
+  int32_t* acc_lo = scratch + int64_t(kSplitRows) * layer.out;
+  const auto raw = [](int32_t acc, int) { return acc; };
+  for (int r0 = 0; r0 < rows; r0 += kSplitRows) {
+    const int n = rows - r0 < kSplitRows ? rows - r0 : kSplitRows;
+    const int16_t* xr = x + int64_t(r0) * ldx;
+    linear_rows(path, hi, xr, n, ldx, 0, acc_hi, layer.out, raw);
+    linear_rows(path, lo, xr, n, ldx, 0, acc_lo, layer.out, raw);
+    for (int r = 0; r < n; ++r) {
+      for (int o = 0; o < layer.out; ++o) {
+        const int64_t k = int64_t(r) * layer.out + o;
+        const int64_t acc = (layer.bias != nullptr ? layer.bias[o] : 0) + 256 * int64_t(acc_hi[k]) + acc_lo[k];
+        y[int64_t(r0 + r) * ldy + o] = saturate_int16(requantize_wide(acc, layer.requant[o]));
+      }
+    }
+  }
+}
+
 }  // namespace tp::fixed

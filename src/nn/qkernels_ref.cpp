@@ -37,6 +37,19 @@ void linear_s32_wide_ref(const QuantLinearWide& layer, const int16_t* x, int row
   }
 }
 
+void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy) {
+  for (int r = 0; r < rows; ++r) {
+    const int16_t* xr = x + int64_t(r) * ldx;
+    for (int o = 0; o < layer.out; ++o) {
+      int64_t acc = layer.bias != nullptr ? layer.bias[o] : 0;
+      const int8_t* hi = layer.hi + int64_t(o) * layer.in;
+      const int8_t* lo = layer.lo + int64_t(o) * layer.in;
+      for (int k = 0; k < layer.in; ++k) acc += int64_t(xr[k]) * (256 * int32_t(hi[k]) + int32_t(lo[k]));
+      y[int64_t(r) * ldy + o] = saturate_int16(requantize_wide(acc, layer.requant[o]));
+    }
+  }
+}
+
 void linear_q12_s16_ref(const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy) {
   for (int r = 0; r < rows; ++r) {
     for (int o = 0; o < layer.out; ++o) {

@@ -2,12 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <memory>
 #include <string>
 
 #include "topoplan/nav/plan.h"
 #include "topoplan/nn/fixed_point.h"
+#include "topoplan/nn/qkernels.h"
 #include "train/planner_eval.h"
 
 namespace tp::train {
@@ -44,9 +44,8 @@ class RangeTap : public PlannerTap {
 // [col, col + width) of the row-major float matrix `w` (`cols` columns), scale[o] = max |w| /
 // levels of the row, at least `floor_scale`; q = floor(w / scale + 1/2), clamped to +-levels.
 template <typename T>
-void quantize_rows(const float* w, int64_t rows, int64_t cols, int64_t col, int64_t width, float floor_scale,
-                   std::vector<T>* q, std::vector<float>* scale) {
-  constexpr float levels = float(std::numeric_limits<T>::max());
+void quantize_rows(const float* w, int64_t rows, int64_t cols, int64_t col, int64_t width, float levels,
+                   float floor_scale, std::vector<T>* q, std::vector<float>* scale) {
   q->resize(std::size_t(rows * width));
   scale->resize(std::size_t(rows));
   for (int64_t o = 0; o < rows; ++o) {
@@ -141,15 +140,17 @@ Status quantize_planner(const WeightFile& file, const PlannerConfig& config, con
     // bias / (s_in s_w)) stop being representable; its weights round to a few steps or 0
     float largest = 0.0f;
     for (int64_t k = 0; k < f.numel(); ++k) largest = std::max(largest, std::fabs(f.f32()[k]));
-    const bool wide = t.dtype == DType::I16;  // the pair weights
-    const float levels = wide ? 32767.0f : 127.0f;
+    // int16: the pair weights up to 32767, the other int16 layers up to kSplitWeightMax (they
+    // run as two int8 halves, qkernels.h); int8 up to 127
+    const bool wide = t.dtype == DType::I16, pair = source != t.name;
+    const float levels = !wide ? 127.0f : pair ? 32767.0f : float(fixed::kSplitWeightMax);
     const float floor_scale = largest > 0.0f ? largest / levels / 256.0f : 1.0f / levels;
     const void* data = nullptr;
     if (wide) {
-      quantize_rows(f.f32(), rows, cols, col, t.shape[1], floor_scale, &q16, &scale);
+      quantize_rows(f.f32(), rows, cols, col, t.shape[1], levels, floor_scale, &q16, &scale);
       data = q16.data();
     } else {
-      quantize_rows(f.f32(), rows, cols, col, t.shape[1], floor_scale, &q, &scale);
+      quantize_rows(f.f32(), rows, cols, col, t.shape[1], levels, floor_scale, &q, &scale);
       data = q.data();
     }
     const std::vector<int32_t> zero(std::size_t(rows), 0);

@@ -38,12 +38,17 @@ TEST(QuantizeCli, WritesAnInt8PlannerAndReportsItsAccuracy) {
   ASSERT_EQ(ins.exit_code, 0) << ins.errors;
   const nlohmann::json ij = nlohmann::json::parse(ins.output);
   EXPECT_EQ(ij["model_check"], "ok");
-  EXPECT_EQ(ij["hparams"]["quant"], 1);
+  EXPECT_EQ(ij["hparams"]["quant"], 2);
   EXPECT_TRUE(ij.contains("activation_scales"));
-  bool per_channel = false;
-  for (const auto& t : ij["tensors"])
+  bool per_channel = false, pair_wide = false;
+  for (const auto& t : ij["tensors"]) {
     if (t["name"] == "gru.weight_hh_l0") per_channel = t["dtype"] == "i8" && t["quant"]["zero_point_max"] == 0;
+    // the pair weights: i16 per input segment, per-channel scales shown
+    if (t["name"] == "msg_w1.weight.d_i")
+      pair_wide = t["dtype"] == "i16" && t["quant"]["zero_point_max"] == 0 && t["quant"]["scale_min"].get<double>() > 0.0;
+  }
   EXPECT_TRUE(per_channel);
+  EXPECT_TRUE(pair_wide);
   const CommandResult text = run_topoplan("inspect " + out);
   EXPECT_NE(text.output.find("activation scales"), std::string::npos);
   EXPECT_NE(text.output.find("per-channel axis 0"), std::string::npos);

@@ -82,6 +82,52 @@ TEST(FixedPoint, RequantizeIsOneExactRoundingHalfUp) {
   EXPECT_EQ(requantize(-(1 << 20), big), INT32_MIN);
 }
 
+// The wide rule without 128-bit integers: a * m = A 2^32 + B with A = (a >> 32) m (|a| < 2^47:
+// |A| < 2^46) and B = (a mod 2^32) m (unsigned, < 2^63), then the rounding's floor division by
+// 2^right split at bit 32; saturated to int32.
+int64_t exact_requantize_wide(int64_t acc, Requant r) {
+  const int right = 31 - r.shift;
+  const int64_t A = (acc >> 32) * int64_t(r.multiplier);  // arithmetic shift: floor(acc / 2^32)
+  const uint64_t B = (uint64_t(acc) & 0xffffffffull) * uint64_t(r.multiplier) + (uint64_t(1) << (right - 1));
+  int64_t q;
+  if (right >= 32) {
+    q = (A + int64_t(B >> 32)) >> (right - 32);
+  } else {
+    q = A * (int64_t(1) << (32 - right)) + int64_t(B >> right);
+  }
+  return q > INT32_MAX ? INT32_MAX : q < INT32_MIN ? INT32_MIN : q;
+}
+
+TEST(FixedPoint, RequantizeWideIsTheSameRuleOn64BitAccumulators) {
+  Rng rng(17);
+  for (int i = 0; i < 200000; ++i) {
+    Requant r;
+    r.multiplier = int32_t((1u << 30) + rng.below(1u << 30));
+    r.shift = int(rng.below(47)) - 31;
+    // int32 accumulators: the narrow rule's bits
+    const int32_t small = int32_t(uint32_t(rng.next_u64()));
+    ASSERT_EQ(requantize_wide(small, r), requantize(small, r)) << small;
+    // up to 2^47 in magnitude (the pair projections' bound), at every magnitude
+    const int bits = 1 + int(rng.below(47));
+    const int64_t mag = int64_t(rng.next_u64() >> (64 - bits));
+    const int64_t acc = rng.below(2) != 0 ? -mag : mag;
+    ASSERT_EQ(requantize_wide(acc, r), exact_requantize_wide(acc, r)) << acc << " m " << r.multiplier << " s " << r.shift;
+  }
+  const Requant half{1 << 30, 0};  // M = 1/2
+  EXPECT_EQ(requantize_wide(3, half), 2);    // 1.5 -> 2
+  EXPECT_EQ(requantize_wide(-3, half), -1);  // -1.5 -> -1 (half up)
+  const Requant tiny{1 << 30, -31};          // M = 2^-32
+  const int64_t big = int64_t(1) << 46;
+  EXPECT_EQ(requantize_wide(big * 3, tiny), 49152);  // 3 * 2^46 * 2^-32 = 3 * 2^14, exact
+  EXPECT_EQ(requantize_wide(-(big * 3), tiny), -49152);
+  EXPECT_EQ(requantize_wide((int64_t(1) << 31) + 1, Requant{1 << 30, -30}), 1);   // 2^31 + 1 at M = 2^-31: 1.0000x
+  EXPECT_EQ(requantize_wide(-(int64_t(1) << 30), Requant{1 << 30, -30}), 0);       // -0.5 -> 0
+  EXPECT_EQ(requantize_wide(-(int64_t(1) << 30) - 1, Requant{1 << 30, -30}), -1);  // just below -0.5
+  // beyond int32 after scaling: saturates (a narrow accumulator could not even hold the input)
+  EXPECT_EQ(requantize_wide(big, Requant{1 << 30, 1}), INT32_MAX);
+  EXPECT_EQ(requantize_wide(-big, Requant{1 << 30, 1}), INT32_MIN);
+}
+
 TEST(FixedPoint, MakeRequantIsCloseAndRefusesWhatItCannotHold) {
   Rng rng(3);
   for (int i = 0; i < 10000; ++i) {
@@ -179,6 +225,136 @@ TEST(FixedPoint, Int16InputLinearIsTheExactSum) {
       EXPECT_EQ(y[std::size_t(r * out + o)], std::min<int64_t>(32767, std::max<int64_t>(-32768, q))) << r << "," << o;
     }
   }
+}
+
+// int16 weights over int16 inputs (the pair projections): the exact int64 sum, requantized by the
+// wide rule, added to what y holds (accumulate) and saturated. The extreme row (|x| = |w| = 32767
+// over 300 inputs, bias 2^46) is beyond int32 by far; the multipliers put most results inside
+// int32 and a few outside (saturated).
+TEST(FixedPoint, WideLinearIsTheExactSumRequantized) {
+  const int rows = 4, out = 6, in = 300;
+  Rng rng(41);
+  std::vector<int16_t> w = random_s16(std::size_t(out) * in, 42), x = random_s16(std::size_t(rows) * in, 43);
+  for (int k = 0; k < in; ++k) x[std::size_t(k)] = 32767, w[std::size_t(k)] = -32767;  // row 0 x output 0
+  std::vector<int64_t> bias(static_cast<std::size_t>(out));
+  std::vector<Requant> requant(static_cast<std::size_t>(out));
+  for (int o = 0; o < out; ++o) {
+    bias[std::size_t(o)] = int64_t(rng.next_u64() >> 20) - (int64_t(1) << 43);
+    ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -20 - int(rng.below(4))), &requant[std::size_t(o)]));
+  }
+  bias[0] = -(int64_t(1) << 46);
+  bias[5] = int64_t(1) << 45;  // output 5: 2^45 at M = 2^-10 is 2^35, beyond int32 on every row
+  ASSERT_TRUE(make_requant(std::ldexp(1.0, -10), &requant[5]));
+  const QuantLinearWide layer{w.data(), bias.data(), requant.data(), out, in};
+  std::vector<int32_t> y(static_cast<std::size_t>(rows * out)), before(static_cast<std::size_t>(rows * out));
+  for (auto& v : before) v = int32_t(rng.below(2000001)) - 1000000;
+  before[1] = INT32_MAX - 5;  // the sum saturates, not wraps
+  int saturated = 0, inside = 0;
+  for (bool accumulate : {false, true}) {
+    y = before;
+    linear_s32_wide_ref(layer, x.data(), rows, in, y.data(), out, accumulate);
+    for (int r = 0; r < rows; ++r) {
+      for (int o = 0; o < out; ++o) {
+        int64_t acc = bias[std::size_t(o)];
+        for (int k = 0; k < in; ++k) acc += int64_t(x[std::size_t(r * in + k)]) * w[std::size_t(o * in + k)];
+        if (r == 0 && o == 0) {
+          ASSERT_LT(acc, int64_t(INT32_MIN) * 100);  // far beyond int32
+        }
+        const int64_t q = exact_requantize_wide(acc, requant[std::size_t(o)]);
+        const int64_t sum = q + (accumulate ? before[std::size_t(r * out + o)] : 0);
+        const int64_t want = std::min<int64_t>(INT32_MAX, std::max<int64_t>(INT32_MIN, sum));
+        EXPECT_EQ(y[std::size_t(r * out + o)], want) << r << "," << o << " accumulate " << accumulate;
+        (want != sum ? saturated : inside) += 1;
+      }
+    }
+  }
+  EXPECT_GT(saturated, 0) << "the case exercises the saturation";
+  EXPECT_GT(inside, rows * out) << "and sums inside int32";
+  // a row of zeros gives the bias alone
+  const std::vector<int16_t> zeros(std::size_t(in), 0);
+  std::vector<int32_t> y0(static_cast<std::size_t>(out));
+  linear_s32_wide_ref(layer, zeros.data(), 1, in, y0.data(), out, false);
+  for (int o = 0; o < out; ++o) EXPECT_EQ(y0[std::size_t(o)], exact_requantize_wide(bias[std::size_t(o)], requant[std::size_t(o)]));
+}
+
+// int16 weights as two int8 halves (the GRU input projection, MLP and head of the planner): every
+// path against the brute-force int64 sum of the recombined weights w = 256 hi + lo, requantized
+// by the wide rule and saturated to int16. 150 rows (more than kSplitRows: the chunks), 7 outputs
+// (not a multiple of the host paths' 4), 256 inputs (the exactness bound of the halves' int32
+// sums) with an extreme row and output (|x| = 32767, hi = lo = -128). The loader also splits an
+// i16 weight and recombines it exactly (every |w| <= kSplitWeightMax).
+// One split layer against the brute force on every path; the count of saturated outputs.
+int check_split(const std::vector<int8_t>& hi, const std::vector<int8_t>& lo, const std::vector<int16_t>& x,
+                const std::vector<int64_t>& bias, const std::vector<Requant>& requant, int rows, int out, int in) {
+  const QuantLinearSplit layer{hi.data(), lo.data(), bias.data(), requant.data(), out, in};
+  std::vector<int16_t> want(static_cast<std::size_t>(rows * out));
+  int saturated = 0;
+  for (int r = 0; r < rows; ++r) {
+    for (int o = 0; o < out; ++o) {
+      int64_t acc = bias[std::size_t(o)];
+      for (int k = 0; k < in; ++k) {
+        const int32_t w = 256 * int32_t(hi[std::size_t(o * in + k)]) + lo[std::size_t(o * in + k)];
+        acc += int64_t(x[std::size_t(r * in + k)]) * w;
+      }
+      const int64_t q = exact_requantize_wide(acc, requant[std::size_t(o)]);
+      want[std::size_t(r * out + o)] = int16_t(std::min<int64_t>(32767, std::max<int64_t>(-32768, q)));
+      saturated += q > 32767 || q < -32768;
+    }
+  }
+  std::vector<int32_t> scratch(static_cast<std::size_t>(2 * kSplitRows * out));
+  for (QuantPath path : {QuantPath::Reference, QuantPath::Best}) {
+    std::vector<int16_t> y(static_cast<std::size_t>(rows * (out + 2)), int16_t(-7));  // ldy > out
+    linear_q12_s16_split(path, layer, x.data(), rows, in, y.data(), out + 2, scratch.data());
+    for (int r = 0; r < rows; ++r) {
+      for (int o = 0; o < out; ++o) {
+        EXPECT_EQ(y[std::size_t(r * (out + 2) + o)], want[std::size_t(r * out + o)])
+            << quant_path_name(path) << " " << r << "," << o;
+      }
+      EXPECT_EQ(y[std::size_t(r * (out + 2) + out)], -7) << "writes only its outputs";
+    }
+  }
+  std::vector<int16_t> yref(static_cast<std::size_t>(rows * out));
+  linear_q12_s16_split_ref(layer, x.data(), rows, in, yref.data(), out);
+  EXPECT_EQ(yref, want);
+  return saturated;
+}
+
+// int16 weights as two int8 halves (the GRU input projection, MLP and head of the planner): every
+// path against the brute-force int64 sum of the recombined weights w = 256 hi + lo, requantized
+// by the wide rule and saturated to int16. 150 rows (more than kSplitRows: the chunks), 7 outputs
+// (not a multiple of the host paths' 4), 256 inputs (the exactness bound of the halves' int32
+// sums). Case 1: full-range inputs with an extreme row and output (|x| = 32767, hi = lo = -128),
+// multipliers near 2^-21 (the saturation exercised); case 2: inputs in [-1, 1] and multipliers
+// in [1/2, 1), so that an accumulator off by one changes the output. The loader's split of every
+// i16 weight |w| <= kSplitWeightMax recombines exactly.
+TEST(FixedPoint, SplitLinearIsTheWideSumOnEveryPath) {
+  const int rows = 150, out = 7, in = 256;
+  for (int32_t v = -kSplitWeightMax; v <= kSplitWeightMax; ++v) {
+    const int32_t l = ((v + 128) & 255) - 128, h = (v - l) / 256;
+    ASSERT_TRUE(l >= -128 && l <= 127 && h >= -128 && h <= 127 && 256 * h + l == v) << v;
+  }
+  Rng rng(51);
+  std::vector<int8_t> hi = random_s8(static_cast<std::size_t>(out * in), 53), lo = random_s8(hi.size(), 54);
+  for (int k = 0; k < in; ++k) hi[std::size_t(k)] = lo[std::size_t(k)] = -128;
+  std::vector<int16_t> x = random_s16(std::size_t(rows) * in, 52);
+  for (int k = 0; k < in; ++k) x[std::size_t(k)] = 32767;
+  std::vector<int64_t> bias(static_cast<std::size_t>(out));
+  std::vector<Requant> requant(static_cast<std::size_t>(out));
+  for (int o = 0; o < out; ++o) {
+    bias[std::size_t(o)] = int64_t(rng.next_u64() >> 30) - (int64_t(1) << 33);
+    ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -21 - int(rng.below(2))), &requant[std::size_t(o)]));
+  }
+  const int saturated = check_split(hi, lo, x, bias, requant, rows, out, in);
+  EXPECT_GT(saturated, 0) << "the case exercises the saturation";
+  EXPECT_LT(saturated, rows * out / 2) << "and values inside it";
+  // case 2: small sums at multipliers near 1; hi mostly 0 (then w = lo), a few +-1
+  for (auto& v : hi) v = int8_t(rng.below(16) == 0 ? int(rng.below(3)) - 1 : 0);
+  for (auto& v : x) v = int16_t(int(rng.below(3)) - 1);
+  for (int o = 0; o < out; ++o) {
+    bias[std::size_t(o)] = int64_t(rng.below(2001)) - 1000;
+    ASSERT_TRUE(make_requant(0.5 + 0.5 * rng.uniform_double(), &requant[std::size_t(o)]));
+  }
+  EXPECT_LT(check_split(hi, lo, x, bias, requant, rows, out, in), rows * out / 10);
 }
 
 // m = value * sigmoid(gate) against the float formula: the value is exact, the gate's Q3.12

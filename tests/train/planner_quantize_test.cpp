@@ -130,7 +130,9 @@ bool dequantized_float(const WeightFile& q, const PlannerConfig& c, Image* out) 
   for (const HParam& h : spec.hparams)
     if (w.set_hparam(h.key, h.value) != TP_OK) return false;
   auto dequant = [](const TensorInfo& t, int64_t row, int64_t k) {
-    return t.quant.scale[row] * float(static_cast<const int8_t*>(t.data)[row * t.shape[1] + k]);
+    const int64_t i = row * t.shape[1] + k;
+    const int32_t v = t.dtype == DType::I16 ? static_cast<const int16_t*>(t.data)[i] : static_cast<const int8_t*>(t.data)[i];
+    return t.quant.scale[row] * float(v);
   };
   for (const TensorSpec& t : spec.tensors) {
     std::vector<float> v(std::size_t(t.shape[0] * (t.shape.size() > 1 ? t.shape[1] : 1)));
@@ -205,13 +207,27 @@ TEST(PlannerQuantize, WritesTheInt8SpecAndLoadsAsInt8) {
     rows_at_127 += m == 127;
   }
   EXPECT_EQ(rows_at_127, w->shape[0]);
+  // the pair weights are i16 by segment, each row's largest |q| 32767 unless it hit the floor
+  // (the one-hot id segment s_i of msg_w1 is a dense block: every row has weights)
+  const TensorInfo* p = q.find("msg_w1.weight.s_i");
+  ASSERT_NE(p, nullptr);
+  ASSERT_EQ(p->dtype, DType::I16);
+  const int16_t* pd = static_cast<const int16_t*>(p->data);
+  int rows_at_max = 0;
+  for (int64_t o = 0; o < p->shape[0]; ++o) {
+    int m = 0;
+    for (int64_t k = 0; k < p->shape[1]; ++k) m = std::max(m, std::abs(int(pd[o * p->shape[1] + k])));
+    rows_at_max += m == 32767;
+  }
+  EXPECT_EQ(rows_at_max, p->shape[0]);
   std::unique_ptr<PlannerGnn> m;
   ErrorDetail e;
   ASSERT_EQ(PlannerGnn::load(q, &m, &e), TP_OK) << e.text;
   EXPECT_TRUE(m->quantized());
   EXPECT_FALSE(fixture().model->quantized());
-  // a quantized file is 4x smaller in its weights
-  EXPECT_LT(q.file_bytes(), fixture().file.file_bytes() / 3);
+  // a quantized file is smaller: 1 byte a weight, 2 for the pair weights (about half of the
+  // embedded planner's parameters), 4 in the float file; measured 188 KB against 442 KB
+  EXPECT_LT(q.file_bytes(), fixture().file.file_bytes() / 2);
 }
 
 // ---- the integer forward ---------------------------------------------------------------------
@@ -363,9 +379,9 @@ TEST(PlannerInt8, CorruptQuantizationIsRefusedWithItsOwnStatus) {
          t->scale.clear();
          t->zero.clear();
        }},
-      {"weight stored as i16", TP_ERR_BAD_DTYPE,
+      {"recurrent weight stored as i16", TP_ERR_BAD_DTYPE,
        [](std::vector<HParam>&, std::vector<Tensor>& ts) {
-         Tensor* t = find(ts, "mlp.0.weight");
+         Tensor* t = find(ts, "gru.weight_hh_l0");
          t->dtype = DType::I16;
          t->data.resize(t->data.size() * 2);
        }},
@@ -382,8 +398,33 @@ TEST(PlannerInt8, CorruptQuantizationIsRefusedWithItsOwnStatus) {
       {"unknown scheme", TP_ERR_BAD_HYPERPARAMETER,
        [](std::vector<HParam>& hp, std::vector<Tensor>&) {
          for (HParam& h : hp)
-           if (h.key == kPlannerQuantKey) h.value = 2;
+           if (h.key == kPlannerQuantKey) h.value = 3;
        }},
+      {"scheme 1 (int8 pair weights, no longer read)", TP_ERR_BAD_HYPERPARAMETER,
+       [](std::vector<HParam>& hp, std::vector<Tensor>&) {
+         for (HParam& h : hp)
+           if (h.key == kPlannerQuantKey) h.value = 1;
+       }},
+      {"pair weight stored as i8", TP_ERR_BAD_DTYPE,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) {
+         Tensor* t = find(ts, "msg_w1.weight.r_i");
+         t->dtype = DType::I8;
+         t->data.resize(t->data.size() / 2);
+       }},
+      {"split weight beyond +-32639", TP_ERR_BAD_QUANTIZATION,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) {
+         reinterpret_cast<int16_t*>(find(ts, "head.weight")->data.data())[7] = 32700;
+       }},
+      {"GRU input weight stored as i8", TP_ERR_BAD_DTYPE,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) {
+         Tensor* t = find(ts, "gru.weight_ih_l0");
+         t->dtype = DType::I8;
+         t->data.resize(t->data.size() / 2);
+       }},
+      {"pair bias beyond the wide accumulator", TP_ERR_BAD_QUANTIZATION,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) { f32(find(ts, "msg_w1.bias"))[1] = 1e30f; }},
+      {"pair weight channel scale tiny", TP_ERR_BAD_QUANTIZATION,
+       [](std::vector<HParam>&, std::vector<Tensor>& ts) { find(ts, "msg_w2.weight.t_j")->scale[0] = 1e-35f; }},
       {"scheme 0 with int8 tensors", TP_ERR_MISSING_TENSOR,  // read as a float file
        [](std::vector<HParam>& hp, std::vector<Tensor>&) {
          for (HParam& h : hp)
@@ -424,7 +465,7 @@ TEST(PlannerInt8, CApiPlansWithoutAllocating) {
   EXPECT_EQ(tp_model_get_kind(model), TP_MODEL_PLANNER);
   int64_t scheme = 0;
   ASSERT_EQ(tp_model_hparam(model, kPlannerQuantKey, &scheme), TP_OK);
-  EXPECT_EQ(scheme, 1);
+  EXPECT_EQ(scheme, kPlannerQuantScheme);
   tp_state* state = nullptr;
   ASSERT_EQ(tp_state_create(model, TP_BACKEND_DEFAULT, 1, &state), TP_OK);
   tp_map* map = nullptr;

@@ -78,6 +78,26 @@ int64_t linear_accumulator(const QuantLinearWide& layer, const int16_t* x, int o
 void linear_s32_wide_ref(const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y, int ldy,
                          bool accumulate);
 
+// A linear layer with int16 weights w = 256 hi + lo (hi, lo int8 [out x in]; |w| <= 32639 =
+// kSplitWeightMax, so that every such w splits) over int16 inputs, with an int16 output: the
+// accumulator is QuantLinearWide's, bias[o] + sum_k x[k] * w[o, k] exact in int64, and
+//   y[r * ldy + o] = saturate_int16(requantize_wide(acc, requant[o]))
+// for in <= 256. The optimized paths get the exact accumulator from two int8-weight passes of
+// linear_rows (the same dot products as linear_q12_s16, exact in int32 for in <= 256 inputs),
+// 256 * hi-sum + lo-sum + bias, so every path gives the reference's bits. The planner's GRU input
+// projection, MLP and head use it (planner_quant.h: their int8 weights cost agreement with the
+// float planner); `scratch` holds 2 * kSplitRows * out int32 (rows go kSplitRows at a time).
+constexpr int32_t kSplitWeightMax = 127 * 257;  // 32639: 256 * 127 + 127
+constexpr int kSplitRows = 64;
+struct QuantLinearSplit {
+  const int8_t* hi = nullptr;
+  const int8_t* lo = nullptr;
+  const int64_t* bias = nullptr;  // may be null; |bias| <= 2^46
+  const Requant* requant = nullptr;
+  int out = 0, in = 0;
+};
+void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
+
 // Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
 // run time; AVX-512BW on x86 hosts that have it, NEON on AArch64, else the reference). Every
 // path gives the reference's bits.
@@ -90,6 +110,8 @@ void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int r
                 int16_t* y, int ldy);
 void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y,
                     int ldy);
+void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx,
+                          int16_t* y, int ldy, int32_t* scratch);
 
 // 2-D convolution with int8 input [in_c x in_h x in_w] (zero point x_zero), weights as a
 // QuantLinear of out = out_c rows and in = in_c * k * k columns (PyTorch's [out_c, in_c, k, k]
