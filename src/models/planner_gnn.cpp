@@ -124,9 +124,9 @@ Status PlannerGnn::load(const WeightFile& file, std::unique_ptr<PlannerGnn>* out
   if (scheme == 0) return load_model(file, out, detail);
   if (scheme != kPlannerQuantScheme) {
     return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
-                "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (int8, int16 pair weights)%s",
+                "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (the integer planner)%s",
                 (long long)scheme, kPlannerQuantScheme,
-                scheme == 1 ? "; scheme 1 (int8 pair weights) is no longer read: run topoplan quantize again" : "");
+                scheme == 1 ? "; scheme 1 (every weight int8) is no longer read: run topoplan quantize again" : "");
   }
   // the int8 model: the float file's hyper-parameters, the integer tables derived and checked
   PlannerConfig config;

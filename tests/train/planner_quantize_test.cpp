@@ -225,9 +225,9 @@ TEST(PlannerQuantize, WritesTheInt8SpecAndLoadsAsInt8) {
   ASSERT_EQ(PlannerGnn::load(q, &m, &e), TP_OK) << e.text;
   EXPECT_TRUE(m->quantized());
   EXPECT_FALSE(fixture().model->quantized());
-  // a quantized file is smaller: 1 byte a weight, 2 for the pair weights (about half of the
-  // embedded planner's parameters), 4 in the float file; measured 188 KB against 442 KB
-  EXPECT_LT(q.file_bytes(), fixture().file.file_bytes() / 2);
+  // a quantized file is smaller: 2 bytes a weight (1 for the GRU's recurrent weights) against 4
+  // in the float file; measured 223 KB against 442 KB
+  EXPECT_LT(q.file_bytes(), fixture().file.file_bytes() * 6 / 10);
 }
 
 // ---- the integer forward ---------------------------------------------------------------------
@@ -360,8 +360,8 @@ TEST(PlannerInt8, CorruptQuantizationIsRefusedWithItsOwnStatus) {
       {"activation scale negative", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Input), -1e-4f)},
       {"activation scale NaN", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Node), std::nanf(""))},
       {"activation scale infinite", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Logits), INFINITY)},
-      // a logit scale of 1e-12 makes the head's multiplier s_r s_w / s_logit >= 2^15
-      {"requantization too large", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Logits), 1e-12f)},
+      // a logit scale of 1e-15 makes the head's multiplier s_r s_w / s_logit >= 2^15
+      {"requantization too large", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Logits), 1e-15f)},
       // a message scale of 1e30 makes the GRU input multiplier s_m s_w 4096 huge and the
       // message multiplier s_gate / (2^15 s_m) below 2^-32
       {"requantization too small", TP_ERR_BAD_QUANTIZATION, act(int(PlannerAct::Message), 1e30f)},

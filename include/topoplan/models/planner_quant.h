@@ -3,18 +3,25 @@
 //
 // A quantized planner file (docs/tpw-format.md, "Quantized planner") is a planner file with
 //   - the hyper-parameter "quant" = 2 (the scheme below; absent or 0: a float file; 1 was the
-//     same scheme with i8 pair weights, no longer read);
-//   - every weight matrix of the float planner as i8 with symmetric per-output-channel
-//     parameters (axis 0, scale[o] > 0, zero point 0), under the same name and shape, except the
-//     pair weights msg_w1 / msg_w2 [M x 2F]: they are i16 (same per-channel parameters), stored
-//     by input segment, "msg_w1.weight.<segment>" [M x width] (planner_pair_segments), each with
-//     its own per-row scales, because the segments' magnitudes differ (one-hot ids against node
-//     states: one scale per row over all of 2F gave a next-hop agreement of 0.969 instead of
-//     0.983 on the shipped GT planner, 10 test graphs). They are i16 because their rounding was
-//     the largest loss: int8 pair weights alone (everything else float) gave an agreement of
-//     0.984 with the float GT planner, int8 GRU input weights alone 0.994, every activation
-//     format together 0.998 (12 test graphs; docs/tpw-format.md gives the measurement). They
-//     run once per node and step (not per pair): the int64 accumulation costs little;
+//     same layout with every weight i8, no longer read: TP_ERR_BAD_HYPERPARAMETER);
+//   - the GRU's recurrent weights gru.weight_hh_l* as i8 with symmetric per-output-channel
+//     parameters (axis 0, scale[o] > 0, zero point 0), under the float name and shape;
+//   - every other weight matrix as i16 with the same kind of parameters: gru.weight_ih_l*,
+//     mlp.0/2.weight and head.weight with |q| <= fixed::kSplitWeightMax = 32639 (they run as two
+//     int8 halves on the int8 kernels, qkernels.h QuantLinearSplit), and the pair weights
+//     msg_w1 / msg_w2 [M x 2F] with |q| <= 32767, stored by input segment,
+//     "msg_w1.weight.<segment>" [M x width] (planner_pair_segments), each with its own per-row
+//     scales, because the segments' magnitudes differ (one-hot ids against node states: one
+//     scale per row over all of 2F gave a next-hop agreement of 0.969 instead of 0.983 on the
+//     shipped GT planner, 10 test graphs, when they were i8);
+//     why i16 (measured by quantizing one part at a time, the rest float, 12 test graphs of
+//     gs2026_q; docs/tpw-format.md): with int8 weights the pair weights alone cost the GT planner
+//     1.6 % of next-hop agreement, the GRU input weights 0.6 %, the head 0.6 %, the MLP 0.5 %,
+//     the GRU recurrent weights 0.2 %, every activation format together 0.2 %; the probabilities
+//     planner (flatter logits: 11 % of its (node, target) pairs have a top-2 logit margin under
+//     0.1) lost 2.3 % to the head, 1.2 % to the MLP, 1.1 % to the GRU input, 0.5 % to the
+//     recurrent weights, 0.2 % to the activations. The recurrent product (n steps of n nodes, the
+//     inner loop) stays int8;
 //   - every bias as f32, as in the float file (the loader rounds it to the int32 scale of its
 //     layer's accumulator);
 //   - "quant.act_scale" f32 [kPlannerActCount]: the scale of each activation, PlannerAct order.
@@ -25,7 +32,8 @@
 // TP_ERR_BAD_QUANTIZATION (the tensors' own checks: validate_tensors). Only GRU aggregation
 // with M, H, R <= 256 has an integer forward.
 //
-// The integer forward (src/models/planner_int8.cpp), int8 weights and int16 activations:
+// The integer forward (src/models/planner_int8.cpp), int16 weights (int8 recurrent ones) and int16
+// activations:
 //   x              int16, act Input
 //   pair parts     int32: W1 side at act PairGate's scale, W2 side in Q3.12 units; int16
 //                  weights x int16 inputs summed exactly in int64 (fixed::QuantLinearWide), one
@@ -34,10 +42,11 @@
 //   gate           Q0.15: sigmoid_q15(sat16(src2_i + dst2_j))
 //   message m_ij   int16, act Message: value x gate, requantized
 //   GRU            gates Q3.12, state Q0.15 (qkernels.h); the recurrent and next-layer input is
-//                  the Q0.15 state itself
-//   MLP hidden     int16, act Mlp0, ReLU
-//   r              int16, act Node, ReLU
-//   logits         int16, act Logits; softmax is a float tail over the dequantized logits
+//                  the Q0.15 state itself; the input projection W_ih m (int16 weights, split) and
+//                  the recurrent one W_hh h (int8 weights) each requantized straight to Q3.12
+//   MLP hidden     int16, act Mlp0, ReLU (int16 weights, split)
+//   r              int16, act Node, ReLU (int16 weights, split)
+//   logits         int16, act Logits (int16 weights, split); softmax is a float tail over the dequantized logits
 //                  (argmax needs none: it is monotonic)
 #pragma once
 
