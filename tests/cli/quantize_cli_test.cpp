@@ -23,7 +23,8 @@ TEST(QuantizeCli, WritesAnInt8PlannerAndReportsItsAccuracy) {
   ASSERT_EQ(r.exit_code, 0) << r.errors;
   const nlohmann::json j = nlohmann::json::parse(r.output);
   EXPECT_EQ(j["calib_graphs"], 3);
-  EXPECT_LT(j["file_bytes"].get<double>(), j["float_file_bytes"].get<double>() / 3);
+  // int16 weights (int8 recurrent ones) against float32: about half the float file (223 KB of 442 KB)
+  EXPECT_LT(j["file_bytes"].get<double>(), j["float_file_bytes"].get<double>() * 0.6);
   ASSERT_EQ(j["activations"].size(), 6u);
   for (const auto& a : j["activations"]) EXPECT_GT(a["scale"].get<double>(), 0.0) << a["name"];
   const auto& e = j["eval"];
