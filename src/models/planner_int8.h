@@ -1,5 +1,6 @@
-// The int8 planner's tables (weights repacked as contiguous int8 blocks, int32 biases, one
-// requantization per output channel, derived and checked at load) and its forward pass
+// The integer planner's tables (weights repacked as contiguous blocks: int8, int16, or int16
+// split into two int8 halves; integer biases, one requantization per output channel, derived and
+// checked at load) and its forward pass
 // (topoplan/models/planner_quant.h gives the formats). Used by PlannerGnn when the file is
 // quantized; the state's memory comes from its arena, so a pass allocates nothing.
 #pragma once

@@ -24,11 +24,12 @@ constexpr const char* kCmd = "quantize";
 constexpr const char* kUsage =
     "usage: topoplan quantize --weights F.tpw --calib GRAPHS --out Q.tpw [--calib-split val] [--max-calib G]\n"
     "         [--eval GRAPHS] [--split test] [--max-graphs G] [--threads 2] [--resamples 1000] [--json]\n"
-    "Writes the int8 planner of a float planner file: per-output-channel symmetric int8 weights and\n"
-    "int16 activation scales calibrated by running the float model on every target of the calibration\n"
-    "graphs (GRAPHS: a graph file, or a directory whose <split>.tpg is read). --eval adds a report of\n"
-    "the int8 file against the float one on the evaluation graphs: next-hop agreement over every\n"
-    "(node, target) pair, and Acc / H-SPL of both (95 % bootstrap intervals over graphs).\n";
+    "Writes the integer planner of a float planner file: per-output-channel symmetric int16 weights\n"
+    "(int8 for the GRU's recurrent ones) and int16 activation scales calibrated by running the float\n"
+    "model on every target of the calibration graphs (GRAPHS: a graph file, or a directory whose\n"
+    "<split>.tpg is read). --eval adds a report of the integer file against the float one on the\n"
+    "evaluation graphs: next-hop agreement over every (node, target) pair, and Acc / H-SPL of both\n"
+    "(95 % bootstrap intervals over graphs).\n";
 
 std::string split_path(const std::string& graphs, const std::string& split) {
   return std::filesystem::is_directory(graphs) ? graphs + "/" + split + ".tpg" : graphs;
