@@ -265,9 +265,10 @@ TEST(PlannerInt8, TracksTheFloatForwardOfItsOwnWeights) {
   EXPECT_GE(double(argmax_same) / rows, 0.99);
 }
 
-// Against the float model itself (int8 weights included): next hops on held-out graphs, through
-// the evaluator. 0.983 was measured on the shipped GT planner with 10 test graphs; this is the
-// probabilities planner on 6 synthetic graphs, bound 0.95.
+// Against the float model itself (the file's weights included): next hops on held-out graphs,
+// through the evaluator. docs/tpw-format.md gives the measurement on 500 test graphs (0.9954 for
+// this planner, 0.9974 for the GT one; 0.973 and 0.984 on 100 when every weight was int8); this
+// is the probabilities planner on 6 synthetic graphs: 0.9938 of 804 pairs measured, bound 0.985.
 TEST(PlannerInt8, NextHopsAgreeWithTheFloatModel) {
   REQUIRE_FIXTURE();
   std::unique_ptr<PlannerGnn> q;
@@ -280,7 +281,9 @@ TEST(PlannerInt8, NextHopsAgreeWithTheFloatModel) {
   ASSERT_EQ(evaluate_planner_on(fixture().model.get(), test, o, 1, &sf, &pf, nullptr), TP_OK);
   ASSERT_EQ(evaluate_planner_on(q.get(), test, o, 1, &sq, &pq, nullptr), TP_OK);
   int64_t pairs = 0;
-  EXPECT_GE(next_hop_agreement(pf, pq, &pairs), 0.95);
+  const double agreement = next_hop_agreement(pf, pq, &pairs);
+  std::printf("next-hop agreement %.4f over %lld pairs\n", agreement, (long long)pairs);
+  EXPECT_GE(agreement, 0.985);
   EXPECT_GT(pairs, 100);
   // the agreement of a model with itself is 1, with a shifted copy less
   EXPECT_EQ(next_hop_agreement(pf, pf, nullptr), 1.0);
