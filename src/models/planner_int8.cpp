@@ -56,14 +56,16 @@ ModelSpec planner_int8_spec(const PlannerConfig& config) {
   ModelSpec spec{fspec.kind, fspec.hparams, {}};
   for (const TensorSpec& t : fspec.tensors) {
     const bool matrix = t.init == InitKind::Linear || t.init == InitKind::GruInput || t.init == InitKind::GruHidden;
+    // int16 weights but for the GRU's recurrent ones (planner_quant.h)
+    const DType wtype = t.init == InitKind::GruHidden ? DType::I8 : DType::I16;
     if (t.name == "msg_w1.weight" || t.name == "msg_w2.weight") {
       // the pair weights by input segment, in segment order
       for (const PlannerPairSegment& s : planner_pair_segments(config)) {
-        spec.tensors.push_back({t.name + "." + s.name, {t.shape[0], s.width}, t.init, DType::I8, true});
+        spec.tensors.push_back({t.name + "." + s.name, {t.shape[0], s.width}, t.init, DType::I16, true});
       }
       continue;
     }
-    spec.tensors.push_back({t.name, t.shape, t.init, matrix ? DType::I8 : DType::F32, matrix});
+    spec.tensors.push_back({t.name, t.shape, t.init, matrix ? wtype : DType::F32, matrix});
   }
   spec.tensors.push_back({kPlannerActScaleTensor, {kPlannerActCount}, InitKind::Bias, DType::F32, false});
   spec.hparams.push_back({kPlannerQuantKey, kPlannerQuantScheme});
@@ -74,15 +76,33 @@ namespace {
 
 constexpr double kStateScale = 1.0 / 32768.0;  // the GRU state, Q0.15
 constexpr double kQ12 = 4096.0;                // accumulators to Q3.12 units
-constexpr double kMaxBias16 = 536870912.0;     // 2^29: the exactness bound of int16 inputs
+constexpr double kMaxBias16 = 536870912.0;     // 2^29: the exactness bound of int16 inputs (int8 weights)
+constexpr double kMaxBiasWide = 70368744177664.0;  // 2^46: the same for int16 weights (QuantLinearWide)
 
-// The i8 per-channel matrix `w` as one layer: the accumulator of output o has scale
-// in_scale * s_w[o] and is requantized by in_scale * s_w[o] * out_factor; the f32 bias (nullable)
-// is rounded to that scale.
-Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor, QuantLayer* out,
+template <typename Layer>
+struct LayerTraits;
+template <>
+struct LayerTraits<QuantLayer> {
+  using Weight = int8_t;
+  static constexpr double kMaxBias = kMaxBias16;
+  static constexpr const char* kBound = "2^29";
+};
+template <>
+struct LayerTraits<QuantLayerWide> {
+  using Weight = int16_t;
+  static constexpr double kMaxBias = kMaxBiasWide;
+  static constexpr const char* kBound = "2^46";
+};
+
+// The per-channel matrix `w` (i8 for a QuantLayer, i16 for a QuantLayerWide; the spec checked
+// the dtype) as one layer: the accumulator of output o has scale in_scale * s_w[o] and is
+// requantized by in_scale * s_w[o] * out_factor; the f32 bias (nullable) is rounded to that scale.
+template <typename Layer>
+Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor, Layer* out,
                   ErrorDetail* detail) {
+  using Traits = LayerTraits<Layer>;
   const int rows = int(w.shape[0]), cols = int(w.shape[1]);
-  const int8_t* q = static_cast<const int8_t*>(w.data);
+  const auto* q = static_cast<const typename Traits::Weight*>(w.data);
   out->out = rows;
   out->in = cols;
   out->weight.assign(q, q + std::size_t(rows) * cols);
@@ -99,13 +119,39 @@ Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, 
     out->requant[std::size_t(o)] = r;
     if (bias != nullptr) {
       const double b = double(bias->f32()[o]) / acc_scale;
-      if (!std::isfinite(b) || std::fabs(b) > kMaxBias16) {
-        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: the bias does not fit the accumulator (|b| / scale > 2^29)",
-                    bias->name.c_str(), o);
+      if (!std::isfinite(b) || std::fabs(b) > Traits::kMaxBias) {
+        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: the bias does not fit the accumulator (|b| / scale > %s)",
+                    bias->name.c_str(), o, Traits::kBound);
       }
-      out->bias[std::size_t(o)] = int32_t(std::lround(b));
+      out->bias[std::size_t(o)] = typename decltype(out->bias)::value_type(std::llround(b));
     }
   }
+  return TP_OK;
+}
+
+// An i16 per-channel matrix as a split layer (fixed::QuantLinearSplit): the wide layer's
+// requantizations and bias, the weights split as w = 256 hi + lo (lo = w mod 256 in [-128, 127]);
+// a weight beyond +-kSplitWeightMax does not split: TP_ERR_BAD_QUANTIZATION.
+Status make_split_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor,
+                        QuantLayerSplit* out, ErrorDetail* detail) {
+  QuantLayerWide wide;
+  TP_RETURN_IF_ERROR(make_layer(w, bias, in_scale, out_factor, &wide, detail));
+  out->out = wide.out;
+  out->in = wide.in;
+  out->hi.resize(wide.weight.size());
+  out->lo.resize(wide.weight.size());
+  for (std::size_t k = 0; k < wide.weight.size(); ++k) {
+    const int32_t v = wide.weight[k];
+    if (v > fixed::kSplitWeightMax || v < -fixed::kSplitWeightMax) {
+      return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: weight %d is outside +-%d", w.name.c_str(),
+                  int(k / std::size_t(wide.in)), int(v), int(fixed::kSplitWeightMax));
+    }
+    const int32_t lo = ((v + 128) & 255) - 128;
+    out->lo[k] = int8_t(lo);
+    out->hi[k] = int8_t((v - lo) / 256);
+  }
+  out->bias = std::move(wide.bias);
+  out->requant = std::move(wide.requant);
   return TP_OK;
 }
 
@@ -162,17 +208,18 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
   // eq. (2)-(3): gates in Q3.12; layer 0 reads the messages, the others the state below
   for (int l = 0; l < c.gru_layers; ++l) {
     const std::string sfx = "_l" + std::to_string(l);
-    TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_ih" + sfx).c_str()), file.find(("gru.bias_ih" + sfx).c_str()),
-                                  l == 0 ? s_msg : kStateScale, kQ12, &q->gru_ih[l], detail));
+    TP_RETURN_IF_ERROR(make_split_layer(*file.find(("gru.weight_ih" + sfx).c_str()),
+                                        file.find(("gru.bias_ih" + sfx).c_str()), l == 0 ? s_msg : kStateScale, kQ12,
+                                        &q->gru_ih[l], detail));
     TP_RETURN_IF_ERROR(make_layer(*file.find(("gru.weight_hh" + sfx).c_str()), file.find(("gru.bias_hh" + sfx).c_str()),
                                   kStateScale, kQ12, &q->gru_hh[l], detail));
   }
-  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.0.weight"), file.find("mlp.0.bias"), kStateScale, 1.0 / s_mlp, &q->mlp0,
-                                detail));
-  TP_RETURN_IF_ERROR(make_layer(*file.find("mlp.2.weight"), file.find("mlp.2.bias"), s_mlp, 1.0 / s_node, &q->mlp2,
-                                detail));
-  TP_RETURN_IF_ERROR(make_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit, &q->head,
-                                detail));
+  TP_RETURN_IF_ERROR(make_split_layer(*file.find("mlp.0.weight"), file.find("mlp.0.bias"), kStateScale, 1.0 / s_mlp,
+                                      &q->mlp0, detail));
+  TP_RETURN_IF_ERROR(make_split_layer(*file.find("mlp.2.weight"), file.find("mlp.2.bias"), s_mlp, 1.0 / s_node,
+                                      &q->mlp2, detail));
+  TP_RETURN_IF_ERROR(make_split_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit,
+                                      &q->head, detail));
   *out = std::move(q);
   return TP_OK;
 }
@@ -196,32 +243,13 @@ bool carve_int8(const PlannerConfig& c, Arena& arena, PlannerInt8Scratch* s) {
   s->mlp16 = s16(N * R);
   s->logits16 = s16(N * N);
   s->logits = arena.floats(N * N);
+  s->split = s32(2 * std::size_t(fixed::kSplitRows) * std::max({3 * H, R, N}));
   return !arena.exhausted();
 }
 
 // ---- forward ---------------------------------------------------------------------------------
 
 namespace {
-
-// y[r, o] (+)= requantize(accumulator) of an int16 input, kept as int32 (saturating): the pair
-// parts, which are summed before they are clamped. The columns go in blocks of 256, each block's
-// accumulator exact in int32 (linear_accumulator's bound) and requantized on its own.
-void linear_s32(const QuantLayer& layer, const int16_t* x, int rows, int ldx, int32_t* y, int ldy, bool accumulate) {
-  constexpr int kCols = 256;
-  for (int r = 0; r < rows; ++r) {
-    const int16_t* xr = x + int64_t(r) * ldx;
-    for (int o = 0; o < layer.out; ++o) {
-      const int8_t* w = layer.weight.data() + int64_t(o) * layer.in;
-      int64_t sum = accumulate ? y[int64_t(r) * ldy + o] : 0;
-      for (int k0 = 0; k0 < layer.in; k0 += kCols) {
-        int32_t acc = k0 == 0 && !layer.bias.empty() ? layer.bias[std::size_t(o)] : 0;
-        for (int k = k0; k < std::min(layer.in, k0 + kCols); ++k) acc += int32_t(xr[k]) * int32_t(w[k]);
-        sum += fixed::requantize(acc, layer.requant[std::size_t(o)]);
-      }
-      y[int64_t(r) * ldy + o] = fixed::saturate_int32(sum);
-    }
-  }
-}
 
 void relu_s16(int16_t* x, std::size_t n) {
   for (std::size_t k = 0; k < n; ++k) x[k] = x[k] > 0 ? x[k] : int16_t(0);
@@ -247,7 +275,7 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
     bool first = true;
     for (const PairSegmentLayer& seg : q.pair[qd]) {
       if (seg.node_state) continue;
-      linear_s32(seg.layer, s.x16 + seg.x_col, n, X, s.xpart[qd], M, !first);
+      fixed::linear_s32_wide_ref(seg.layer.view(), s.x16 + seg.x_col, n, X, s.xpart[qd], M, !first);
       first = false;
     }
   }
@@ -258,7 +286,7 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
       std::memcpy(s.proj[qd], s.xpart[qd], sizeof(int32_t) * std::size_t(n) * M);
       if (step == 0) continue;
       for (const PairSegmentLayer& seg : q.pair[qd]) {
-        if (seg.node_state) linear_s32(seg.layer, s.r16, n, R, s.proj[qd], M, true);
+        if (seg.node_state) fixed::linear_s32_wide_ref(seg.layer.view(), s.r16, n, R, s.proj[qd], M, true);
       }
     }
     // m_ij = value * sigma(gate) for every valid pair, j-major
@@ -267,7 +295,8 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
     // eq. (2)-(3): the stacked GRU of every node i over j = 0..n-1; the input projection of all
     // pairs at once, then the recurrence one neighbour at a time
     for (int l = 0; l < L; ++l) {
-      fixed::linear_q12_s16(q.path, q.gru_ih[l].view(), l == 0 ? s.msgs : s.y, int(nn), l == 0 ? M : H, s.gi, 3 * H);
+      fixed::linear_q12_s16_split(q.path, q.gru_ih[l].view(), l == 0 ? s.msgs : s.y, int(nn), l == 0 ? M : H, s.gi,
+                                  3 * H, s.split);
       int16_t* h = s.h[l];
       if (!c.carry_hidden || step == 0) std::memset(h, 0, sizeof(int16_t) * std::size_t(n) * H);
       const bool top = l == L - 1;
@@ -279,14 +308,14 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
     }
 
     // r_i = ReLU(W_b ReLU(W_a h + b_a) + b_b) on the last layer's state
-    fixed::linear_q12_s16(q.path, q.mlp0.view(), s.h[L - 1], n, H, s.mlp16, R);
+    fixed::linear_q12_s16_split(q.path, q.mlp0.view(), s.h[L - 1], n, H, s.mlp16, R, s.split);
     relu_s16(s.mlp16, std::size_t(n) * R);
-    fixed::linear_q12_s16(q.path, q.mlp2.view(), s.mlp16, n, R, s.r16, R);
+    fixed::linear_q12_s16_split(q.path, q.mlp2.view(), s.mlp16, n, R, s.r16, R, s.split);
     relu_s16(s.r16, std::size_t(n) * R);
   }
 
   // eq. (5): the logits in int16, then the float tail: A_i = softmax over the valid nodes
-  fixed::linear_q12_s16(q.path, q.head.view(), s.r16, n, R, s.logits16, N);
+  fixed::linear_q12_s16_split(q.path, q.head.view(), s.r16, n, R, s.logits16, N, s.split);
   const float s_logit = q.act[int(PlannerAct::Logits)];
   for (int i = 0; i < n; ++i) {
     float* row = s.logits + std::size_t(i) * N;

@@ -1,5 +1,6 @@
-// The int8 planner's tables (weights repacked as contiguous int8 blocks, int32 biases, one
-// requantization per output channel, derived and checked at load) and its forward pass
+// The integer planner's tables (weights repacked as contiguous blocks: int8, int16, or int16
+// split into two int8 halves; integer biases, one requantization per output channel, derived and
+// checked at load) and its forward pass
 // (topoplan/models/planner_quant.h gives the formats). Used by PlannerGnn when the file is
 // quantized; the state's memory comes from its arena, so a pass allocates nothing.
 #pragma once
@@ -28,10 +29,33 @@ struct QuantLayer {
   }
 };
 
+// The same with int16 weights and int64 biases (the pair projections: fixed::QuantLinearWide).
+struct QuantLayerWide {
+  std::vector<int16_t> weight;
+  std::vector<int64_t> bias;  // empty: no bias
+  std::vector<fixed::Requant> requant;
+  int out = 0, in = 0;
+  fixed::QuantLinearWide view() const {
+    return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in};
+  }
+};
+
+// An int16-weight layer with int16 outputs (fixed::QuantLinearSplit): w = 256 hi + lo, the
+// int64 bias and one requantization per output at the accumulator's scale s_in * s_w[o].
+struct QuantLayerSplit {
+  std::vector<int8_t> hi, lo;
+  std::vector<int64_t> bias;  // empty: no bias
+  std::vector<fixed::Requant> requant;
+  int out = 0, in = 0;
+  fixed::QuantLinearSplit view() const {
+    return {hi.data(), lo.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in};
+  }
+};
+
 // One input segment of a pair projection (planner_pair_segments): reads x (columns x_col ..)
-// or r.
+// or r; int16 weights.
 struct PairSegmentLayer {
-  QuantLayer layer;
+  QuantLayerWide layer;
   int x_col = 0;
   bool node_state = false;
 };
@@ -40,8 +64,9 @@ struct PlannerInt8 {
   // the pair split of eq. (1), q = W1 n_i, W2 n_i, W1 n_j, W2 n_j, each by input segment (the
   // first segment of n_i carries the bias)
   std::vector<PairSegmentLayer> pair[4];
-  QuantLayer gru_ih[kPlannerMaxGruLayers], gru_hh[kPlannerMaxGruLayers];
-  QuantLayer mlp0, mlp2, head;
+  QuantLayerSplit gru_ih[kPlannerMaxGruLayers];  // int16 weights
+  QuantLayer gru_hh[kPlannerMaxGruLayers];        // int8 weights
+  QuantLayerSplit mlp0, mlp2, head;               // int16 weights
   float act[kPlannerActCount] = {};  // the activations' scales (int16, symmetric)
   fixed::Requant message;  // gate value (int16) x gate (Q0.15) -> message (int16)
   fixed::QuantPath path = fixed::QuantPath::Best;
@@ -69,6 +94,7 @@ struct PlannerInt8Scratch {
   int16_t* mlp16 = nullptr;      // [N x R]
   int16_t* logits16 = nullptr;   // [N x N]
   float* logits = nullptr;       // [N x N]
+  int32_t* split = nullptr;      // [2 * kSplitRows x max(3H, R, N)], linear_q12_s16_split's
 };
 
 // Carves the scratch from `arena` (a counting arena gives the size); false when it is too small.
