@@ -10,7 +10,7 @@
 # status is 1. The seeds: weights/*.tpw, tests/data/golden/*.tpw, examples/graphs/*.json,
 # examples/floorplans/*, examples/robots/*.urdf, and files the release CLI (--cli) makes from
 # them when it is built (graph sets by gen-graphs, .safetensors by convert, a checkpoint of the
-# safetensors target's tiny trainer, weights of every model kind by init). The corpus grows in
+# safetensors target's tiny trainer, weights of every model kind by init, a quantized planner). The corpus grows in
 # WORK/<target>/corpus (default WORK: build-asan/fuzz-work), so a later run continues from it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -48,6 +48,10 @@ seed() {
       for f in tests/data/golden/*.tpw; do cp "$f" "$dir/golden_$(basename "$f")"; done
       if [ -x "$cli" ]; then
         for m in planner link policy; do "$cli" init --model "$m" --config embedded --seed 1 -o "$dir/init_$m.tpw" >/dev/null; done
+        # a quantized planner (int8/int16 tensors, quantization scales), calibrated on 3 graphs
+        "$cli" gen-graphs --out "$tmp/g" --train 0 --val 3 --test 0 >/dev/null &&
+          "$cli" quantize --weights weights/planner_gt_embedded.tpw --calib "$tmp/g/val.tpg" \
+            --out "$dir/quantized_planner_gt_embedded.tpw" >/dev/null
       fi ;;
     graph_json)
       cp examples/graphs/*.json "$dir"/
