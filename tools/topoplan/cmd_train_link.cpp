@@ -9,7 +9,6 @@
 
 #include <nlohmann/json.hpp>
 
-#include "checkpoint_resume.h"
 #include "cli.h"
 #include "data/directories.h"
 #include "dist/communicator.h"
@@ -120,14 +119,10 @@ int run_train_link(const std::vector<std::string>& argv) {
 
   LinkTrainer trainer(o, &train, &val);
   bool resume = false;
-  std::string resume_error;
-  const tp::cli::ResumeLatest resume_latest = [&](const std::string& p, std::string* used, std::string* skipped,
-                                                  tp::ErrorDetail* e) { return trainer.resume_latest(p, used, skipped, e); };
-  if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resume,
-                                      &resume_error, rank0))
-    return failure(resume_error);
-  std::string disagreement;
-  if (!tp::cli::ranks_agree_on_step(*world, trainer.step(), out, &disagreement)) return failure(disagreement);
+  std::string start_error;
+  if (!tp::cli::start_training_job(cmd, *world, out, o.checkpoint_path, args.has("resume"), trainer,
+                                   [](const LinkTrainer& t) { return t.step(); }, &resume, &start_error))
+    return failure(start_error);
   if (resume && rank0) {
     std::fprintf(stderr, "topoplan train-link: resumed at step %lld (epoch %d)\n", (long long)trainer.step(),
                  trainer.epoch());

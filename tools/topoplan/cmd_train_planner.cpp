@@ -11,7 +11,6 @@
 
 #include <nlohmann/json.hpp>
 
-#include "checkpoint_resume.h"
 #include "cli.h"
 #include "training_job.h"
 #include "data/directories.h"
@@ -200,14 +199,10 @@ int run_train_planner(const std::vector<std::string>& argv) {
   std::vector<nlohmann::json> rows;
   double prior_wall = 0.0;
   bool resumed = false;
-  std::string resume_error;
-  const tp::cli::ResumeLatest resume_latest = [&](const std::string& p, std::string* used, std::string* skipped,
-                                                  tp::ErrorDetail* d) { return trainer.resume_latest(p, used, skipped, d); };
-  if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resumed,
-                                      &resume_error, rank0))
-    return failure(resume_error);
-  std::string disagreement;
-  if (!tp::cli::ranks_agree_on_step(*world, trainer.step(), out, &disagreement)) return failure(disagreement);
+  std::string start_error;
+  if (!tp::cli::start_training_job(cmd, *world, out, o.checkpoint_path, args.has("resume"), trainer,
+                                   [](const PlannerTrainer& t) { return t.step(); }, &resumed, &start_error))
+    return failure(start_error);
   if (resumed && rank0) {
     // keep the log lines of completed epochs only
     std::ifstream in(metrics_path);

@@ -15,7 +15,6 @@
 
 #include <nlohmann/json.hpp>
 
-#include "checkpoint_resume.h"
 #include "cli.h"
 #include "dist/communicator.h"
 #include "topoplan/core/file_io.h"
@@ -232,14 +231,10 @@ int run_train_policy(const std::vector<std::string>& argv) {
   PpoTrainer trainer;
   if (trainer.init(o, &d) != TP_OK) return failure(d.text);
   bool resume = false;
-  std::string resume_error;
-  const tp::cli::ResumeLatest resume_latest = [&](const std::string& p, std::string* used, std::string* skipped,
-                                                  tp::ErrorDetail* e) { return trainer.resume_latest(p, used, skipped, e); };
-  if (!tp::cli::start_from_checkpoint(cmd, out, o.checkpoint_path, args.has("resume"), resume_latest, &resume,
-                                      &resume_error, rank0))
-    return failure(resume_error);
-  std::string disagreement;
-  if (!tp::cli::ranks_agree_on_step(*world, trainer.updates(), out, &disagreement)) return failure(disagreement);
+  std::string start_error;
+  if (!tp::cli::start_training_job(cmd, *world, out, o.checkpoint_path, args.has("resume"), trainer,
+                                   [](const PpoTrainer& t) { return t.updates(); }, &resume, &start_error))
+    return failure(start_error);
   if (resume && rank0)
     std::fprintf(stderr, "topoplan train-policy: resumed at update %lld (%lld frames)\n", (long long)trainer.updates(),
                  (long long)trainer.frames());

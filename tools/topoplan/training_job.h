@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "checkpoint_resume.h"
 #include "train/data_parallel.h"
 
 namespace tp::cli {
@@ -35,6 +36,24 @@ void inject_rank_fault(const RankFault& fault, const dist::Communicator& world, 
 // A collective after a resume: true when every rank stands at rank 0's step (they read the same
 // checkpoint in run_dir); else false with *error naming the rank that does not.
 bool ranks_agree_on_step(dist::Communicator& world, int64_t step, const std::string& run_dir, std::string* error);
+
+// The start of a training job on its ranks, the same for every trainer: start_from_checkpoint
+// (checkpoint_resume.h) through trainer.resume_latest, rank 0 alone speaking, then every rank
+// checked to stand at rank 0's step_of(trainer). A collective. False with *error (the caller
+// ends the job with it).
+template <typename Trainer, typename StepOf>
+bool start_training_job(const char* command, dist::Communicator& world, const std::string& run_dir,
+                        const std::string& checkpoint_path, bool resume, Trainer& trainer, StepOf step_of,
+                        bool* resumed, std::string* error) {
+  const ResumeLatest resume_latest = [&trainer](const std::string& path, std::string* used, std::string* skipped,
+                                                ErrorDetail* detail) {
+    return trainer.resume_latest(path, used, skipped, detail);
+  };
+  if (!start_from_checkpoint(command, run_dir, checkpoint_path, resume, resume_latest, resumed, error,
+                             world.rank() == 0))
+    return false;
+  return ranks_agree_on_step(world, int64_t(step_of(trainer)), run_dir, error);
+}
 
 // A collective: every rank calls it. *out (on rank 0; an array, one object per rank) gets
 // {rank, steps, items, step_s, items_per_s, wait_s, reduce_s, reduce_ms_per_step, comm_fraction};
