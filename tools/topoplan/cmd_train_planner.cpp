@@ -133,11 +133,8 @@ int run_train_planner(const std::vector<std::string>& argv) {
   const int steps = args.get_int32("steps", o.config.steps);
   const int width = args.get_int32("width", 0);
   tp::cli::RankFault fault;
-  for (const bool hang : {false, true}) {
-    const std::string flag = hang ? "hang-rank-at" : "kill-rank-at";
-    if (args.has(flag) && !tp::cli::parse_rank_fault(args.get(flag), hang, &fault))
-      return tp::cli::usage_error(cmd, "--" + flag + " R:S needs a rank R >= 0 and a step S >= 1");
-  }
+  std::string fault_error;
+  if (!tp::cli::rank_fault_from_flags(args, "a step", &fault, &fault_error)) return tp::cli::usage_error(cmd, fault_error);
   const double rank_timeout_min = args.get_double("rank-timeout-min", 0.0);
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
   if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || steps < 1 || width < 0 ||

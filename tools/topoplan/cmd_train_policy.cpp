@@ -102,8 +102,8 @@ int run_train_policy(const std::vector<std::string>& argv) {
         "Under mpirun -np P (docs/scale-out.md): DD-PPO, rank r stepping environments [r*E/P, (r+1)*E/P)\n"
         "with --threads each, one synchronous update; the weights are one process's, bit for bit, for\n"
         "any ranks and threads; rank 0 writes every file; --rank-timeout-min M: a rank waiting M minutes\n"
-        "for the others ends the job; --kill-rank-at R:U, --hang-rank-at R:U (tests): rank R kills itself\n"
-        "or stops after update U.\n");
+        "for the others ends the job; --kill-rank-at R:S, --hang-rank-at R:S (tests): rank R kills itself\n"
+        "or stops after update S.\n");
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -146,11 +146,8 @@ int run_train_policy(const std::vector<std::string>& argv) {
   const double limit_min = args.get_double("time-limit-min", 0.0);
   const int eval_episodes = int(args.get_int("eval-episodes", 200));
   tp::cli::RankFault fault;
-  for (const bool hang : {false, true}) {
-    const std::string flag = hang ? "hang-rank-at" : "kill-rank-at";
-    if (args.has(flag) && !tp::cli::parse_rank_fault(args.get(flag), hang, &fault))
-      return tp::cli::usage_error(cmd, "--" + flag + " R:U needs a rank R >= 0 and an update U >= 1");
-  }
+  std::string fault_error;
+  if (!tp::cli::rank_fault_from_flags(args, "an update", &fault, &fault_error)) return tp::cli::usage_error(cmd, fault_error);
   const double rank_timeout_min = args.get_double("rank-timeout-min", 0.0);
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
   if (!(rank_timeout_min >= 0)) return tp::cli::usage_error(cmd, "--rank-timeout-min must be >= 0");

@@ -22,6 +22,8 @@ int job_failure(dist::Communicator& world, const char* command, const std::strin
   return failure(command, message);
 }
 
+namespace {
+
 bool parse_rank_fault(const std::string& text, bool hang, RankFault* out) {
   const auto colon = text.find(':');
   if (colon == std::string::npos) return false;
@@ -31,6 +33,19 @@ bool parse_rank_fault(const std::string& text, bool hang, RankFault* out) {
   const long long step = std::strtoll(text.c_str() + colon + 1, &end, 10);
   if (*end != '\0' || step < 1) return false;
   *out = RankFault{int(rank), int64_t(step), hang};
+  return true;
+}
+
+}  // namespace
+
+bool rank_fault_from_flags(const Args& args, const char* step_name, RankFault* out, std::string* error) {
+  for (const bool hang : {false, true}) {
+    const std::string flag = hang ? "hang-rank-at" : "kill-rank-at";
+    if (args.has(flag) && !parse_rank_fault(args.get(flag), hang, out)) {
+      *error = "--" + flag + " R:S needs a rank R >= 0 and " + step_name + " S >= 1";
+      return false;
+    }
+  }
   return true;
 }
 

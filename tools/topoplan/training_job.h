@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "checkpoint_resume.h"
+#include "cli.h"
 #include "train/data_parallel.h"
 
 namespace tp::cli {
@@ -30,7 +31,9 @@ struct RankFault {
   int64_t step = -1;
   bool hang = false;
 };
-bool parse_rank_fault(const std::string& text, bool hang, RankFault* out);  // false: not R:S
+// From the flags: false with *error (a usage error) when one is not R:S; `step_name` names S
+// ("a step", "an update").
+bool rank_fault_from_flags(const Args& args, const char* step_name, RankFault* out, std::string* error);
 void inject_rank_fault(const RankFault& fault, const dist::Communicator& world, int64_t step, const char* command);
 
 // A collective after a resume: true when every rank stands at rank 0's step (they read the same
