@@ -184,7 +184,9 @@ size_t tp_model_state_bytes(const tp_model* model);
  * of its own (at most N - 1), which split each network pass by node rows and are joined by
  * tp_state_free; link and policy states run on the calling thread whatever `threads` says.
  * backend: TP_ERR_INVALID_ARGUMENT for a value that is not a tp_backend, TP_ERR_UNSUPPORTED for
- * TP_BACKEND_DNNL in a build without oneDNN. *out is NULL on failure. */
+ * TP_BACKEND_DNNL in a build without oneDNN. A link state runs one warm-up encode and f_link at
+ * creation: TP_ERR_NOT_FINITE when the model's weights make f_link's output NaN (a file of
+ * non-finite weights). *out is NULL on failure. */
 tp_status tp_state_create(const tp_model* model, tp_backend backend, int threads, tp_state** out);
 /* Uses caller memory `memory` (64-byte aligned, else TP_ERR_MISALIGNED; >= tp_model_state_bytes(
  * model) bytes, else TP_ERR_BUFFER_TOO_SMALL) for every buffer that grows with the model; the
@@ -349,7 +351,8 @@ tp_status tp_planner_plan(tp_map* map, tp_state* state, const tp_plan_request* r
  * (Renderer::pack_observation). Allocates nothing (the exception: "Memory" above). */
 tp_status tp_link_encode(tp_state* link_state, const float* observation, float* feature);
 /* P(line of sight) between two places from their features (K floats each) and poses
- * (x, y, heading: metres and radians as for the map). */
+ * (x, y, heading: metres and radians as for the map). TP_ERR_NOT_FINITE for a non-finite
+ * feature or pose, or an output that is NaN (non-finite weights); *probability is then unchanged. */
 tp_status tp_link_probability(tp_state* link_state, const float* feature_i, const float* pose_i,
                               const float* feature_j, const float* pose_j, float* probability);
 

@@ -155,9 +155,13 @@ Status LinkClassifier::link_probability(const float* feature_i, const float* fea
   linear(gemm, {z, 1, in}, weights_.link0, weights_.link0_b, {hidden, 1, L});
   relu_inplace(hidden, L);
   linear(gemm, {hidden, 1, L}, weights_.link1, weights_.link1_b, {out, 1, 1});
+  arena.release_to(mark);
+  // finite inputs give a NaN logit only through non-finite weights (a file the loader cannot
+  // tell from a good one without reading every weight): an error, not a probability of NaN
+  if (std::isnan(out[0]))
+    return fail(detail, TP_ERR_NOT_FINITE, "f_link's output is not a number: the model's weights are not finite");
   if (logit != nullptr) *logit = out[0];
   *probability = 1.0f / (1.0f + std::exp(-out[0]));
-  arena.release_to(mark);
   return TP_OK;
 }
 

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
+#include <string>
 
 #include "models/conv_reference.h"
 #include "models/model_test_util.h"
@@ -103,6 +105,30 @@ TEST(LinkClassifier, RejectsBadInput) {
   EXPECT_EQ(model->link_probability(f.data(), g.data(), pose, arena, GemmBackend::Eigen, &p, &detail), TP_ERR_NOT_FINITE);
   EXPECT_EQ(model->link_probability(f.data(), nullptr, pose, arena, GemmBackend::Eigen, &p, &detail), TP_ERR_NULL_ARGUMENT);
   EXPECT_EQ(p, -2.0f);
+}
+
+// Found by fuzz_tpw: a file whose weights hold a NaN loads, and f_link gave TP_OK with a
+// probability of NaN. Now TP_ERR_NOT_FINITE, the output untouched.
+TEST(LinkClassifier, NonFiniteWeightsGiveAnErrorNotANanProbability) {
+  const LinkConfig c = small_link();
+  test::WeightImage w;
+  ASSERT_TRUE(test::make_weights(c.spec(), 1, 0.1f, &w));
+  const TensorInfo* bias = w.file.find("link.2.bias");
+  ASSERT_NE(bias, nullptr);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(const_cast<void*>(bias->data), &nan, sizeof nan);  // (zero-copy: the model reads these bytes)
+  std::unique_ptr<LinkClassifier> model;
+  ASSERT_EQ(LinkClassifier::load(w.file, &model, nullptr), TP_OK);
+  AlignedBuffer mem = allocate_aligned(model->workspace_bytes());
+  Arena arena(mem.get(), model->workspace_bytes());
+  const std::vector<float> f(c.K, 0.5f), g(c.K, 0.25f);
+  const float pose[4] = {0, 0, 1, 0};
+  float p = -2.0f;
+  ErrorDetail detail;
+  EXPECT_EQ(model->link_probability(f.data(), g.data(), pose, arena, GemmBackend::Eigen, &p, &detail), TP_ERR_NOT_FINITE);
+  EXPECT_NE(std::string(detail.text).find("not finite"), std::string::npos) << detail.text;
+  EXPECT_EQ(p, -2.0f);
+  EXPECT_EQ(arena.used(), 0u);
 }
 
 TEST(LinkConfig, NamedSpecAndFile) {
