@@ -3,6 +3,7 @@
 // ends with exactly the weights of an uninterrupted run. Bad options get clear errors.
 #include "train/ppo_trainer.h"
 
+#include "topoplan/core/file_io.h"
 #include "train/checkpoint_io.h"
 
 #include "topoplan.h"
@@ -130,20 +131,10 @@ TEST(PpoTrainer, ADamagedCheckpointIsRefusedAndTheRunResumesFromThePreviousOne) 
     ASSERT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
   }
   // one byte of the newest checkpoint's tensor data changed
-  std::vector<char> bytes;
-  {
-    FILE* f = std::fopen(ckpt.c_str(), "rb");
-    ASSERT_NE(f, nullptr);
-    for (int c; (c = std::fgetc(f)) != EOF;) bytes.push_back(char(c));
-    std::fclose(f);
-  }
-  bytes[bytes.size() - 7] = char(bytes[bytes.size() - 7] ^ 0x10);
-  {
-    FILE* f = std::fopen(ckpt.c_str(), "wb");
-    ASSERT_NE(f, nullptr);
-    std::fwrite(bytes.data(), 1, bytes.size(), f);
-    std::fclose(f);
-  }
+  std::vector<uint8_t> bytes;
+  ASSERT_EQ(read_file(ckpt, &bytes, &d), TP_OK) << d.text;
+  bytes[bytes.size() - 7] ^= 0x10;
+  ASSERT_EQ(write_file_atomically(ckpt, bytes.data(), bytes.size(), &d), TP_OK) << d.text;
   PpoTrainer t;
   ASSERT_EQ(t.init(o, &d), TP_OK) << d.text;
   const FloatVec before = t.params().values();
