@@ -161,7 +161,8 @@ typedef enum tp_backend {
  * model on TP_OK and is set to NULL otherwise. `detail` (nullable, capacity `detail_size`)
  * receives the reason of a failure (not for TP_ERR_NULL_ARGUMENT or TP_ERR_OUT_OF_MEMORY: left as
  * it was); it is not written on success. Every way a file can be wrong has its own status
- * (TP_ERR_FILE_TRUNCATED ... TP_ERR_BAD_QUANTIZATION). */
+ * (TP_ERR_FILE_TRUNCATED ... TP_ERR_BAD_QUANTIZATION), and a float weight that is NaN or
+ * infinite is TP_ERR_NOT_FINITE (the detail names the tensor and the element). */
 tp_status tp_model_load_file(const char* path, tp_model** out, char* detail, size_t detail_size);
 /* Loads from memory without copying: `data` (64-byte aligned, e.g. in flash; else
  * TP_ERR_MISALIGNED) is borrowed for the model's whole life. */
@@ -184,9 +185,10 @@ size_t tp_model_state_bytes(const tp_model* model);
  * of its own (at most N - 1), which split each network pass by node rows and are joined by
  * tp_state_free; link and policy states run on the calling thread whatever `threads` says.
  * backend: TP_ERR_INVALID_ARGUMENT for a value that is not a tp_backend, TP_ERR_UNSUPPORTED for
- * TP_BACKEND_DNNL in a build without oneDNN. A link state runs one warm-up encode and f_link at
- * creation: TP_ERR_NOT_FINITE when the model's weights make f_link's output NaN (a file of
- * non-finite weights). *out is NULL on failure. */
+ * TP_BACKEND_DNNL in a build without oneDNN. Every state runs one warm-up pass at creation
+ * (planner: a graph of N and one of N - 1 nodes; link: an encode and f_link; policy: a step, its
+ * hidden state then cleared): TP_ERR_NOT_FINITE when its output is not finite (finite weights so
+ * large that a product overflows). *out is NULL on failure. */
 tp_status tp_state_create(const tp_model* model, tp_backend backend, int threads, tp_state** out);
 /* Uses caller memory `memory` (64-byte aligned, else TP_ERR_MISALIGNED; >= tp_model_state_bytes(
  * model) bytes, else TP_ERR_BUFFER_TOO_SMALL) for every buffer that grows with the model; the
@@ -325,7 +327,8 @@ typedef struct tp_waypoint {
  * ground truth. Errors: TP_ERR_EMPTY_MAP, TP_ERR_OUT_OF_RANGE (nodes), TP_ERR_INVALID_ARGUMENT
  * (request fields), TP_ERR_CAPACITY (more nodes than the planner's N), TP_ERR_SIZE_MISMATCH
  * (features), TP_ERR_WRONG_MODEL_KIND (not a planner state), TP_ERR_NO_PATH (a symbolic planner
- * without a path, and no fallback that has one). Details on tp_map_errmsg. */
+ * without a path, and no fallback that has one), TP_ERR_NOT_FINITE (a non-finite input, or the
+ * network's output overflowed: the cached plan is then dropped). Details on tp_map_errmsg. */
 tp_status tp_plan_next_waypoint(tp_map* map, tp_state* state, const tp_plan_request* request,
                                 tp_waypoint* out);
 /* The function's name before 0.2.1, kept as a macro: code written for it compiles unchanged, and
@@ -352,7 +355,8 @@ tp_status tp_planner_plan(tp_map* map, tp_state* state, const tp_plan_request* r
 tp_status tp_link_encode(tp_state* link_state, const float* observation, float* feature);
 /* P(line of sight) between two places from their features (K floats each) and poses
  * (x, y, heading: metres and radians as for the map). TP_ERR_NOT_FINITE for a non-finite
- * feature or pose, or an output that is NaN (non-finite weights); *probability is then unchanged. */
+ * feature or pose, or an output that is not finite (weights that overflow); *probability is then
+ * unchanged. */
 tp_status tp_link_probability(tp_state* link_state, const float* feature_i, const float* pose_i,
                               const float* feature_j, const float* pose_j, float* probability);
 
@@ -371,7 +375,9 @@ tp_status tp_policy_reset(tp_state* policy_state);
  * cos(bearing), sin(bearing)], the bearing of the goal seen from the robot, counter-clockwise
  * from its heading (radians). Advances the recurrent state; writes the greedy action (the
  * largest logit, lowest index on ties) and, if not NULL, the 4 action logits (in tp_action
- * order) and the value. On failure the recurrent state is unchanged. Allocates nothing (the
+ * order) and the value. TP_ERR_NOT_FINITE for a non-finite observation or goal, or an output
+ * that is not finite (weights that overflow). On failure the recurrent state is unchanged.
+ * Allocates nothing (the
  * exception: "Memory" above). */
 tp_status tp_policy_step(tp_state* policy_state, const float* observation, const float* goal,
                          tp_action* action, float* logits, float* value);

@@ -156,10 +156,10 @@ Status LinkClassifier::link_probability(const float* feature_i, const float* fea
   relu_inplace(hidden, L);
   linear(gemm, {hidden, 1, L}, weights_.link1, weights_.link1_b, {out, 1, 1});
   arena.release_to(mark);
-  // finite inputs give a NaN logit only through non-finite weights (a file the loader cannot
-  // tell from a good one without reading every weight): an error, not a probability of NaN
-  if (std::isnan(out[0]))
-    return fail(detail, TP_ERR_NOT_FINITE, "f_link's output is not a number: the model's weights are not finite");
+  // finite inputs and weights (the loader refuses NaN and infinite ones) give a NaN or infinite
+  // logit only when huge weights overflow in a product: an error, not a probability of NaN
+  if (!std::isfinite(out[0]))
+    return fail(detail, TP_ERR_NOT_FINITE, "f_link's output is not a number: its weights overflow on this input");
   if (logit != nullptr) *logit = out[0];
   *probability = 1.0f / (1.0f + std::exp(-out[0]));
   return TP_OK;

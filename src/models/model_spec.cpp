@@ -3,6 +3,7 @@
 
 #include <cinttypes>
 #include <cstdio>
+#include <cstring>
 
 namespace tp {
 
@@ -34,6 +35,27 @@ void shape_text(const int64_t* shape, int ndim, char* out, std::size_t size) {
   if (pos < size) std::snprintf(out + pos, size - pos, "]");
 }
 
+// The index of the first NaN or infinity among n floats, or n when every one is finite (an
+// exponent field of all ones is NaN or infinity; the loop has no branch, so it vectorises).
+int64_t first_non_finite(const float* p, int64_t n) {
+  constexpr int64_t kBlock = 1024;
+  for (int64_t start = 0; start < n; start += kBlock) {
+    const int64_t end = start + kBlock < n ? start + kBlock : n;
+    uint32_t any = 0;
+    for (int64_t i = start; i < end; ++i) {
+      uint32_t bits;
+      std::memcpy(&bits, p + i, sizeof bits);
+      any |= uint32_t((bits & 0x7f800000u) == 0x7f800000u);
+    }
+    if (any != 0) {
+      for (int64_t i = start; i < end; ++i) {
+        if (!(p[i] - p[i] == 0.0f)) return i;
+      }
+    }
+  }
+  return n;
+}
+
 }  // namespace
 
 Status validate_tensors(const ModelSpec& spec, const WeightFile& file, ErrorDetail* detail) {
@@ -59,6 +81,16 @@ Status validate_tensors(const ModelSpec& spec, const WeightFile& file, ErrorDeta
     if (have->dtype != want.dtype) {
       return fail(detail, TP_ERR_BAD_DTYPE, "tensor %s is %s; the model needs %s", want.name.c_str(),
                   dtype_name(have->dtype), dtype_name(want.dtype));
+    }
+    // a float weight that is NaN or infinite makes every output it touches NaN: refused here,
+    // once, rather than found as a NaN next hop, action or probability at run time
+    if (have->dtype == DType::F32) {
+      const int64_t n = have->numel();
+      const int64_t at = first_non_finite(have->f32(), n);
+      if (at < n) {
+        return fail(detail, spec.non_finite, "tensor %s: element %" PRId64 " of %" PRId64 " is not finite (%g)",
+                    want.name.c_str(), at, n, double(have->f32()[at]));
+      }
     }
     // symmetric per-output-channel weights: one scale per row, every zero point 0
     if (want.per_channel) {

@@ -550,6 +550,11 @@ Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float
   s.out_probs = out_probs;
   s.out_logits = out_logits;
   s.pool.run(planner_job, &s);
+  // finite inputs and weights (the loader refuses NaN and infinite ones) can still overflow
+  // in a product when the weights are huge: a NaN distribution is an error, never a next hop
+  if (!all_finite(out_probs, nn)) {
+    return fail(detail, TP_ERR_NOT_FINITE, "the planner's output is not a number: its weights overflow on this input");
+  }
   return TP_OK;
 }
 

@@ -54,6 +54,7 @@ std::vector<PlannerPairSegment> planner_pair_segments(const PlannerConfig& c) {
 ModelSpec planner_int8_spec(const PlannerConfig& config) {
   const ModelSpec fspec = config.spec();
   ModelSpec spec{fspec.kind, fspec.hparams, {}};
+  spec.non_finite = TP_ERR_BAD_QUANTIZATION;  // its f32 tensors: biases and activation scales
   for (const TensorSpec& t : fspec.tensors) {
     const bool matrix = t.init == InitKind::Linear || t.init == InitKind::GruInput || t.init == InitKind::GruHidden;
     // int16 weights but for the GRU's recurrent ones (planner_quant.h)

@@ -134,6 +134,12 @@ Status Policy::step(const float* obs, const float* goal, float* hidden, Arena& a
   gru_cell(gemm, weights_.gru, {in, 1, F + c.goal_dim}, {h, 1, G}, arena);
   linear(gemm, {h, 1, G}, weights_.actor, weights_.actor_b, {out->logits, 1, kNumActions});
   linear(gemm, {h, 1, G}, weights_.critic, weights_.critic_b, {&out->value, 1, 1});
+  // finite inputs and weights (the loader refuses NaN and infinite ones) can still overflow in
+  // a product when the weights are huge: then the caller's hidden state is left as it was
+  if (!finite(out->logits, std::size_t(kNumActions)) || !finite(&out->value, 1) || !finite(h, std::size_t(G))) {
+    arena.release_to(mark);
+    return fail(detail, TP_ERR_NOT_FINITE, "the policy's output is not a number: its weights overflow on this input");
+  }
   std::memcpy(hidden, h, sizeof(float) * G);
   arena.release_to(mark);
   return TP_OK;

@@ -295,7 +295,8 @@ Status Planner::plan(const GraphView& g, const PlanKey& key, int target, const P
   if (o.planner == PlannerKind::Neural)
     TP_RETURN_IF_ERROR(pack_planner_input(model_->config(), g, target, o.use_ground_truth, in_probs_, in_adj_,
                                           in_dist_, &in, detail));
-  // nothing below can fail on checked inputs; should it, the plan is dropped rather than mixed
+  // below, only a network pass whose huge weights overflow fails (TP_ERR_NOT_FINITE); the plan
+  // is then dropped rather than mixed, and the next call plans afresh
   valid_ = false;
   // the symbolic searches read E* in place of E when planning on the ground truth
   GraphView searched = g;

@@ -162,6 +162,21 @@ void BM_LinkEncode(benchmark::State& state) {
 }
 BENCHMARK(BM_LinkEncode)->ArgsProduct({{0, 1}, {0, 1}})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
+// Loading a policy from a parsed file: the tensor checks, the read of every weight for NaN and
+// infinity (validate_tensors), the binding; bytes/s over the file's weights.
+void BM_PolicyLoad(benchmark::State& state) {
+  tp::PolicyConfig c;
+  tp::PolicyConfig::named(kConfigs[state.range(0)], &c);
+  Weights w(c.spec());
+  std::unique_ptr<tp::Policy> net;
+  for (auto _ : state) {
+    if (tp::Policy::load(w.file, &net, nullptr) != TP_OK) state.SkipWithError("load failed");
+  }
+  state.SetBytesProcessed(int64_t(state.iterations()) * c.spec().parameter_count() * int64_t(sizeof(float)));
+  state.SetLabel(kConfigs[state.range(0)]);
+}
+BENCHMARK(BM_PolicyLoad)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond)->UseRealTime();
+
 }  // namespace
 
 BENCHMARK_MAIN();

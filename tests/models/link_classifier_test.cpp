@@ -107,26 +107,29 @@ TEST(LinkClassifier, RejectsBadInput) {
   EXPECT_EQ(p, -2.0f);
 }
 
-// Found by fuzz_tpw: a file whose weights hold a NaN loads, and f_link gave TP_OK with a
-// probability of NaN. Now TP_ERR_NOT_FINITE, the output untouched.
-TEST(LinkClassifier, NonFiniteWeightsGiveAnErrorNotANanProbability) {
+// Found by fuzz_tpw: a file whose weights hold a NaN loaded, and f_link gave TP_OK with a
+// probability of NaN. Now the load refuses such a file (TP_ERR_NOT_FINITE, the tensor named), and
+// finite weights so huge that f_link's products overflow give TP_ERR_NOT_FINITE, the output untouched.
+TEST(LinkClassifier, NonFiniteWeightsAreRefusedAndAnOverflowIsAnErrorNotANanProbability) {
   const LinkConfig c = small_link();
   test::WeightImage w;
   ASSERT_TRUE(test::make_weights(c.spec(), 1, 0.1f, &w));
-  const TensorInfo* bias = w.file.find("link.2.bias");
-  ASSERT_NE(bias, nullptr);
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  std::memcpy(const_cast<void*>(bias->data), &nan, sizeof nan);  // (zero-copy: the model reads these bytes)
+  test::poke_f32(&w, "link.2.bias", 0, std::numeric_limits<float>::quiet_NaN());
   std::unique_ptr<LinkClassifier> model;
-  ASSERT_EQ(LinkClassifier::load(w.file, &model, nullptr), TP_OK);
+  ErrorDetail detail;
+  EXPECT_EQ(LinkClassifier::load(w.file, &model, &detail), TP_ERR_NOT_FINITE);
+  EXPECT_NE(std::string(detail.text).find("link.2.bias"), std::string::npos) << detail.text;
+  EXPECT_EQ(model, nullptr);
+
+  test::make_huge(&w);
+  ASSERT_EQ(LinkClassifier::load(w.file, &model, &detail), TP_OK) << detail.text;
   AlignedBuffer mem = allocate_aligned(model->workspace_bytes());
   Arena arena(mem.get(), model->workspace_bytes());
   const std::vector<float> f(c.K, 0.5f), g(c.K, 0.25f);
   const float pose[4] = {0, 0, 1, 0};
   float p = -2.0f;
-  ErrorDetail detail;
   EXPECT_EQ(model->link_probability(f.data(), g.data(), pose, arena, GemmBackend::Eigen, &p, &detail), TP_ERR_NOT_FINITE);
-  EXPECT_NE(std::string(detail.text).find("not finite"), std::string::npos) << detail.text;
+  EXPECT_NE(std::string(detail.text).find("not a number"), std::string::npos) << detail.text;
   EXPECT_EQ(p, -2.0f);
   EXPECT_EQ(arena.used(), 0u);
 }

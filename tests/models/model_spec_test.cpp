@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <cstring>
 
 #include "models/model_test_util.h"
@@ -70,6 +72,21 @@ TEST(ValidateTensors, OneStatusPerWayToBeWrong) {
   ASSERT_TRUE(make_file(ModelKind::LinkClassifier, more, &extra));
   EXPECT_EQ(validate_tensors(s, extra.file, &detail), TP_ERR_UNEXPECTED_TENSOR);
   EXPECT_NE(std::strstr(detail.text, "surplus"), nullptr);
+}
+
+TEST(ValidateTensors, ANanOrAnInfinityInAFloatTensorIsNotFiniteAndNamed) {
+  const ModelSpec s = tiny_spec();
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), -std::numeric_limits<float>::infinity()}) {
+    test::WeightImage f;
+    ASSERT_TRUE(make_file(ModelKind::LinkClassifier, s.tensors, &f));
+    const int64_t last = f.file.find("w")->numel() - 1;
+    test::poke_f32(&f, "w", last, bad);
+    ErrorDetail detail;
+    EXPECT_EQ(validate_tensors(s, f.file, &detail), TP_ERR_NOT_FINITE);
+    EXPECT_NE(std::strstr(detail.text, "tensor w: element 5 of 6"), nullptr) << detail.text;
+    test::poke_f32(&f, "w", last, std::numeric_limits<float>::max());  // the largest finite float passes
+    EXPECT_EQ(validate_tensors(s, f.file, &detail), TP_OK) << detail.text;
+  }
 }
 
 TEST(ReadHparam, ChecksPresenceAndRange) {

@@ -44,4 +44,20 @@ inline bool make_weights(const ModelSpec& spec, uint64_t seed, float scale, Weig
   return WeightFile::from_buffer(out->bytes.get(), out->size, &out->file, nullptr) == TP_OK;
 }
 
+// Writes one float of a loaded image's tensor in place (the file is zero-copy, so a model loaded
+// afterwards reads the new value; the CRC is not recomputed: it was checked at parse time).
+inline void poke_f32(WeightImage* w, const char* tensor, int64_t index, float value) {
+  const TensorInfo* t = w->file.find(tensor);
+  std::memcpy(static_cast<float*>(const_cast<void*>(t->data)) + index, &value, sizeof value);
+}
+
+// Every float weight set to +-1e30 in turn: finite weights whose products overflow to infinities
+// of both signs, so a network pass meets inf - inf and gives NaN.
+inline void make_huge(WeightImage* w) {
+  for (const TensorInfo& t : w->file.tensors()) {
+    if (t.dtype != DType::F32) continue;
+    for (int64_t i = 0; i < t.numel(); ++i) poke_f32(w, t.name.c_str(), i, i % 2 == 0 ? 1e30f : -1e30f);
+  }
+}
+
 }  // namespace tp::test

@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <limits>
 #include <new>
+#include <string>
 
 #include "models/model_test_util.h"
 
@@ -343,6 +344,26 @@ TEST_F(PlannerFixture, RepeatedPassesGiveTheSameBitsAndDoNotAllocate) {
       EXPECT_EQ(std::memcmp(first.data(), again.data(), sizeof(float) * 25), 0);
     }
   }
+}
+
+TEST(PlannerGnn, NonFiniteWeightsAreRefusedAndAnOverflowIsAnErrorNotANanNextHop) {
+  const PlannerConfig c = tiny_config();
+  test::WeightImage w;
+  ASSERT_TRUE(test::make_weights(c.spec(), 7, 0.5f, &w));
+  const std::string name = c.spec().tensors.back().name;
+  test::poke_f32(&w, name.c_str(), 0, std::numeric_limits<float>::quiet_NaN());
+  std::unique_ptr<PlannerGnn> model;
+  ErrorDetail detail;
+  EXPECT_EQ(PlannerGnn::load(w.file, &model, &detail), TP_ERR_NOT_FINITE);
+  EXPECT_NE(std::string(detail.text).find(name + ": element 0"), std::string::npos) << detail.text;
+
+  test::make_huge(&w);
+  ASSERT_EQ(PlannerGnn::load(w.file, &model, &detail), TP_OK) << detail.text;
+  // the state's warm-up pass is the first forward pass to meet the overflow
+  std::unique_ptr<PlannerState> state;
+  EXPECT_EQ(PlannerState::create(*model, {GemmBackend::Eigen, 1}, &state, &detail), TP_ERR_NOT_FINITE);
+  EXPECT_NE(std::string(detail.text).find("not a number"), std::string::npos) << detail.text;
+  EXPECT_EQ(state, nullptr);
 }
 
 TEST(PlannerConfig, NamedConfigsSpecAndFlops) {

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <limits>
+#include <string>
 
 #include "models/conv_reference.h"
 #include "models/model_test_util.h"
@@ -111,6 +112,29 @@ TEST(Policy, BadInputLeavesHiddenAlone) {
   for (float v : hidden) EXPECT_EQ(v, 0.25f);
   EXPECT_EQ(model->step(obs.data(), goal, hidden.data(), arena, GemmBackend::Eigen, &out, &detail), TP_OK);
   EXPECT_NE(hidden[0], 0.25f);
+}
+
+TEST(Policy, NonFiniteWeightsAreRefusedAndAnOverflowLeavesHiddenAlone) {
+  const PolicyConfig c = small_policy(3);
+  test::WeightImage w;
+  ASSERT_TRUE(test::make_weights(c.spec(), 5, 0.1f, &w));
+  test::poke_f32(&w, "actor.weight", 3, std::numeric_limits<float>::infinity());
+  std::unique_ptr<Policy> model;
+  ErrorDetail detail;
+  EXPECT_EQ(Policy::load(w.file, &model, &detail), TP_ERR_NOT_FINITE);
+  EXPECT_NE(std::string(detail.text).find("actor.weight: element 3"), std::string::npos) << detail.text;
+
+  test::make_huge(&w);
+  ASSERT_EQ(Policy::load(w.file, &model, &detail), TP_OK) << detail.text;
+  AlignedBuffer mem = allocate_aligned(model->workspace_bytes());
+  Arena arena(mem.get(), model->workspace_bytes());
+  std::vector<float> obs(std::size_t(c.channels) * c.image * c.image, 0.5f), hidden(c.hidden, 0.25f);
+  const float goal[3] = {1, 0, 1};
+  PolicyOutput out;
+  EXPECT_EQ(model->step(obs.data(), goal, hidden.data(), arena, GemmBackend::Eigen, &out, &detail), TP_ERR_NOT_FINITE);
+  EXPECT_NE(std::string(detail.text).find("not a number"), std::string::npos) << detail.text;
+  for (float v : hidden) EXPECT_EQ(v, 0.25f);
+  EXPECT_EQ(arena.used(), 0u);
 }
 
 TEST(PolicyConfig, NamedSpecAndFlops) {

@@ -42,6 +42,10 @@ struct ModelSpec {
   ModelKind kind = ModelKind::Planner;
   std::vector<HParam> hparams;
   std::vector<TensorSpec> tensors;
+  // validate_tensors' status for a NaN or infinity in an f32 tensor: a float model's weight is
+  // TP_ERR_NOT_FINITE; in an integer model the f32 tensors are quantization parameters (biases
+  // and activation scales), TP_ERR_BAD_QUANTIZATION
+  Status non_finite = TP_ERR_NOT_FINITE;
 
   int64_t parameter_count() const;
   const TensorSpec* find(const std::string& name) const;
@@ -52,7 +56,8 @@ struct ModelSpec {
 // TP_ERR_WRONG_MODEL_KIND, TP_ERR_MISSING_TENSOR, TP_ERR_BAD_SHAPE, TP_ERR_BAD_DTYPE,
 // TP_ERR_UNEXPECTED_TENSOR, and TP_ERR_BAD_QUANTIZATION for a per_channel tensor without
 // per-channel parameters along axis 0 or with a zero point that is not 0, and for quantization
-// parameters on a tensor that should have none.
+// parameters on a tensor that should have none; spec.non_finite for a float tensor with a NaN or
+// an infinity (named with the element's index).
 Status validate_tensors(const ModelSpec& spec, const WeightFile& file, ErrorDetail* detail);
 
 // The named configurations every model has: "paper" and "embedded" (Config::paper(),
