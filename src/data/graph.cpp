@@ -546,7 +546,9 @@ Status parse_graph_json(std::string_view text, Graph* out, ErrorDetail* detail, 
             return fail(detail, TP_ERR_INVALID_ARGUMENT,
                         "%s: ground_truth_adjacency[%d][%d] = %s must be 0 or 1", source.c_str(),
                         r, c, v.dump().c_str());
-          g.ground_truth_adjacency.push_back(float(x));
+          // one value per truth (-0 == 0: written as -0.0 it would not survive the binary
+          // format's 0/1 bits)
+          g.ground_truth_adjacency.push_back(x == 1 ? 1.f : 0.f);
         }
       }
     }

@@ -174,6 +174,28 @@ TEST(GraphJson, MinimalHandWrittenGraph) {
   EXPECT_FLOAT_EQ(g.distance(0, 2), std::sqrt(2.f));
 }
 
+// Found by fuzz_graph_json after 1.09 M inputs: an adjacency entry written -0.0 parsed as the
+// float -0, which the binary format (0/1 bits) gives back as +0, so a graph read from JSON
+// changed when written as a graph set. Every adjacency entry now parses to +0 or 1.
+TEST(GraphJson, ANegativeZeroAdjacencyIsZeroAndSurvivesTheBinaryFormat) {
+  const char* text = R"({
+    "positions": [[0, 0], [1, 0]],
+    "edge_probabilities": [[0, 0.5], [0.5, 0]],
+    "ground_truth_adjacency": [[-0.00, 1], [1, -0]]
+  })";
+  Graph g;
+  ErrorDetail e;
+  ASSERT_EQ(parse_graph_json(text, &g, &e), TP_OK) << e.text;
+  EXPECT_FALSE(std::signbit(g.adjacency(0, 0)));
+  EXPECT_FALSE(std::signbit(g.adjacency(1, 1)));
+  std::vector<uint8_t> bin;
+  ASSERT_EQ(encode_graphs_binary({g}, &bin, &e), TP_OK) << e.text;
+  std::vector<Graph> back;
+  ASSERT_EQ(decode_graphs_binary(bin.data(), bin.size(), &back, &e), TP_OK) << e.text;
+  ASSERT_EQ(back.size(), 1u);
+  EXPECT_TRUE(back[0] == g);
+}
+
 struct BadJson {
   const char* what;
   const char* text;

@@ -5,6 +5,7 @@
 // file_bytes fields are fixed up first so that mutations reach the parsers behind them (the
 // checksum's own refusals are tested in tests/core/tpw_test.cpp). Seeds: weights/*.tpw and
 // tests/data/golden/*.tpw (tools/fuzz.sh).
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -67,6 +68,11 @@ void run_policy(const tp_model* model, tp_state* state) {
   for (int step = 0; step < 2; ++step)
     if (tp_policy_step(state, obs.data(), gd ? goal.data() : nullptr, &a, logits, &value) != TP_OK) return;
   if (int(a) < 0 || int(a) > 3) std::abort();
+  // a step that succeeds reports finite numbers (non-finite weights are refused at load, an
+  // overflow is TP_ERR_NOT_FINITE)
+  for (float l : logits)
+    if (!std::isfinite(l)) std::abort();
+  if (!std::isfinite(value)) std::abort();
 }
 
 }  // namespace
