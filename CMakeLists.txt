@@ -184,7 +184,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
 
   # pictures: simulator drawings, episode panels and videos (draw, episode_draw), PNG line plots of
   # training and evaluation (plot)
-  add_library(topoplan_viz STATIC src/viz/draw.cpp src/viz/episode_draw.cpp src/viz/plot.cpp)
+  add_library(topoplan_viz STATIC src/viz/draw.cpp src/viz/episode_draw.cpp src/viz/plan_draw.cpp src/viz/plot.cpp)
   target_include_directories(topoplan_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(topoplan_viz PUBLIC topoplan_sim ${OpenCV_LIBS})
 
@@ -214,7 +214,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # ---- the topoplan command line: one program, a file per subcommand ---------------------------
   # an offline tool: a runtime-only build (the `embedded` preset) builds libraries and examples
   add_executable(topoplan
-    tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/training_job.cpp tools/topoplan/run_log.cpp
+    tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/planner_pictures.cpp tools/topoplan/training_job.cpp tools/topoplan/run_log.cpp
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
     tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_link_graphs.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_quantize.cpp tools/topoplan/cmd_sim.cpp

@@ -64,7 +64,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
             png_test_helpers.cpp renderer_test.cpp robot_test.cpp world_test.cpp)
   target_link_libraries(test_sim PRIVATE PNG::PNG)  # the tests write their PNG fixtures
   topoplan_test_suite(viz LIBS topoplan_viz
-    SOURCES draw_test.cpp episode_draw_test.cpp plot_test.cpp)
+    SOURCES draw_test.cpp episode_draw_test.cpp plan_draw_test.cpp plot_test.cpp)
   # the runner of the command-line tests (tests/cli/cli_helpers.h), shared by every suite that
   # runs build/bin/topoplan; TOPOPLAN_TEST_BIN_DIR in the environment points it at another build
   add_library(topoplan_test_cli STATIC cli/cli_helpers.cpp)

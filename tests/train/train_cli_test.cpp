@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -62,6 +63,19 @@ TEST(TrainCli, GenTrainResumeEvaluate) {
       EXPECT_DOUBLE_EQ(mth["test"]["acc"]["mean"].get<double>(), 1.0);
     }
   }
+  // the report with its pictures: two maps, each shown in report.md with every planner's walk
+  ASSERT_EQ(topoplan("eval-planner --graphs " + dir + "/g --weights " + dir + "/run/best.tpw --resamples 20 --pictures 2 "
+                     "--thresholds 0.5 --lambdas 1 --out " + dir + "/report", &out), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/report/map_0.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/report/map_1.png"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/report/map_2.png"));
+  std::ifstream md(dir + "/report/report.md");
+  const std::string report((std::istreambuf_iterator<char>(md)), {});
+  EXPECT_NE(report.find("## Maps"), std::string::npos);
+  EXPECT_NE(report.find("](map_1.png)"), std::string::npos);
+  EXPECT_NE(report.find("- true path: reached in"), std::string::npos);
+  EXPECT_NE(report.find("- neural (GT adjacency input): "), std::string::npos) << report;  // (this run's model)
+  EXPECT_EQ(topoplan("eval-planner --graphs " + dir + "/g --pictures -1 --out " + dir + "/report"), 2);
   // warm start from that file; a file of another width is refused before anything is written
   ASSERT_EQ(topoplan("train-planner --graphs " + dir + "/g --out " + dir + "/warm --config embedded --width 8 --steps 2 "
                "--epochs 1 --batch 4 --threads 2 --json --init " + dir + "/run/best.tpw", &out), 0);

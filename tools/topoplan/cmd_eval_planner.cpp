@@ -16,6 +16,7 @@
 
 #include "cli.h"
 #include "data/directories.h"
+#include "planner_pictures.h"
 #include "train/planner_eval.h"
 #include "train/planner_graph_set.h"
 #include "train/planner_report.h"
@@ -31,12 +32,13 @@ constexpr const char* kUsage =
     "usage: topoplan eval-planner --graphs DIR [--weights F.tpw] [--split test] [--val-split val]\n"
     "         [--thresholds 0.1,...,0.9] [--lambdas 0.05,...,64] [--fallback custom-cost --lambda L]\n"
     "         [--resamples 1000] [--max-graphs G] [--threads 2] [--no-baselines] [--out REPORTDIR]\n"
-    "         [--plans-out F.jsonl] [--json]\n"
+    "         [--plans-out F.jsonl] [--pictures 4] [--json]\n"
     "Metrics: Acc, PAcc_2..6, H-SPL (graph level, 95 % bootstrap CIs over graphs). Symbolic\n"
     "baselines on E pick tau / lambda on the val split by Acc; the full sweep is reported.\n"
     "--fallback F adds a row: the neural planner with F's next hop where its argmax chain loops\n"
     "(--threshold / --lambda give F's parameter). --out writes REPORTDIR/report.md, report.json,\n"
-    "sweep_threshold.png, sweep_custom_cost.png. --plans-out writes every method's next hops and\n"
+    "sweep_threshold.png, sweep_custom_cost.png and map_K.png: --pictures of the first graphs (0: none),\n"
+    "each with its longest true path and every planner's walk, shown in report.md. --plans-out writes every method's next hops and\n"
     "loop flags, one JSON object per (method, graph, target).\n";
 
 bool load(const std::string& path, int limit, std::vector<PlanGraph>* out, std::string* err) {
@@ -127,7 +129,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   }
   const auto unknown = args.unknown({"graphs", "weights", "split", "val-split", "thresholds", "lambdas", "resamples",
                                      "out", "json", "help", "max-graphs", "threads", "no-baselines", "seed", "fallback",
-                                     "threshold", "lambda", "plans-out"});
+                                     "threshold", "lambda", "plans-out", "pictures"});
   if (!unknown.empty()) return tp::cli::usage_error(kCmd, "unknown option --" + unknown[0]);
   const std::string dir = args.get("graphs"), weights = args.get("weights"), out = args.get("out");
   if (dir.empty()) return tp::cli::usage_error(kCmd, "--graphs DIR is required");
@@ -137,7 +139,8 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   ev.resamples = args.get_int32("resamples", 1000);
   ev.threads = args.get_int32("threads", 2);
   ev.seed = uint64_t(args.get_int("seed", 1));
-  ev.keep_plans = !plans_out.empty();
+  const int pictures = out.empty() ? 0 : args.get_int32("pictures", 4);
+  ev.keep_plans = !plans_out.empty() || pictures > 0;
   const int max_graphs = args.get_int32("max-graphs", -1);
   const std::vector<double> taus = parse_list(args.get("thresholds", "0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9"));
   const std::vector<double> lambdas = parse_list(args.get("lambdas", "0.05,0.1,0.25,0.5,1,2,4,8,16,32,64"));
@@ -146,8 +149,8 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   fb.options.threshold = float(args.get_double("threshold", 0.5));
   fb.options.lambda = float(args.get_double("lambda", 1.0));
   if (!args.ok()) return tp::cli::usage_error(kCmd, args.error());
-  if (ev.threads < 1 || ev.threads > 64 || ev.resamples < 0)
-    return tp::cli::usage_error(kCmd, "--threads 1..64, --resamples >= 0");
+  if (ev.threads < 1 || ev.threads > 64 || ev.resamples < 0 || pictures < 0)
+    return tp::cli::usage_error(kCmd, "--threads 1..64, --resamples >= 0, --pictures >= 0");
   for (double t : taus)
     if (!(t >= 0 && t <= 1)) return tp::cli::usage_error(kCmd, "--thresholds must be in [0, 1]");
   for (double l : lambdas)
@@ -228,7 +231,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
     progress.finish();
   }
 
-  const std::string md = report_markdown(methods, sweeps, ev.test.size(), split, ev.resamples);
+  std::string md = report_markdown(methods, sweeps, ev.test.size(), split, ev.resamples);
   nlohmann::json mj = nlohmann::json::array();
   for (const Method& m : methods) mj.push_back({{"method", m.name}, {"setting", m.param}, {"test", scores_json(m.test)}});
   report["methods"] = mj;
@@ -236,6 +239,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   if (!plans_out.empty() && write_plans_jsonl(plans_out, methods, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
   if (!out.empty()) {
     if (tp::data::make_directories(out, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
+    if (tp::cli::write_plan_pictures(out, ev.test, methods, pictures, &md, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
     const std::string js = report.dump(1) + "\n";
     if (tp::write_file_atomically(out + "/report.md", md.data(), md.size(), &d) != TP_OK ||
         tp::write_file_atomically(out + "/report.json", js.data(), js.size(), &d) != TP_OK)
