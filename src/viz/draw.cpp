@@ -26,9 +26,9 @@ cv::Mat draw_topdown(const MapView& view) {
       const size_t k = size_t(g.index(i, j));
       cv::Vec3b c;
       switch (g.kind[k]) {
-        case sim::kWall: c = {20, 20, 20}; break;
-        case sim::kLow: c = {190, 150, 120}; break;
-        case sim::kTall: c = {40, 40, 150}; break;
+        case sim::kWall: c = {uint8_t(kWallColour[0]), uint8_t(kWallColour[1]), uint8_t(kWallColour[2])}; break;
+        case sim::kLow: c = {uint8_t(kLowObstacleColour[0]), uint8_t(kLowObstacleColour[1]), uint8_t(kLowObstacleColour[2])}; break;
+        case sim::kTall: c = {uint8_t(kTallObstacleColour[0]), uint8_t(kTallObstacleColour[1]), uint8_t(kTallObstacleColour[2])}; break;
         default: {
           // a light tint per room so rooms read apart
           const int r = g.room[k] < 0 ? 0 : g.room[k];
@@ -95,15 +95,79 @@ void draw_graph(cv::Mat& img, const MapView& view, const std::vector<float>& xy,
       if (box.area() <= 0) continue;
       cv::Mat roi = img(box);
       cv::Mat line = roi.clone();
-      cv::line(line, pa - cv::Point2f(box.tl()), pb - cv::Point2f(box.tl()), {160, 60, 20}, 2, cv::LINE_AA);
+      cv::line(line, pa - cv::Point2f(box.tl()), pb - cv::Point2f(box.tl()), kGraphEdgeColour, 2, cv::LINE_AA);
       cv::addWeighted(line, double(std::min(1.0f, p)), roi, 1.0 - double(std::min(1.0f, p)), 0.0, roi);
     }
   for (size_t a = 0; a < n; ++a) {
     const bool target = std::find(targets.begin(), targets.end(), int(a)) != targets.end();
     const cv::Point2f c = view.to_pixel(xy[2 * a], xy[2 * a + 1]);
-    cv::circle(img, c, 5, target ? cv::Scalar(0, 0, 230) : cv::Scalar(160, 60, 20), -1, cv::LINE_AA);
+    cv::circle(img, c, 5, target ? cv::Scalar(0, 0, 230) : kGraphEdgeColour, -1, cv::LINE_AA);
     cv::circle(img, c, 5, {255, 255, 255}, 1, cv::LINE_AA);
   }
+}
+
+cv::Mat legend_band(int width, float px_per_m, const std::vector<LegendItem>& items) {
+  constexpr int kRow = 18;
+  const double kFont = 0.4;
+  // lay the items out first: the band's height follows the rows they need
+  std::vector<cv::Point> at;
+  int x = 8, y = px_per_m > 0 ? 2 * kRow + 6 : kRow;
+  for (const LegendItem& item : items) {
+    int base = 0;
+    const int w = 40 + cv::getTextSize(item.text, cv::FONT_HERSHEY_SIMPLEX, kFont, 1, &base).width + 16;
+    if (x > 8 && x + w > width) x = 8, y += kRow;
+    at.push_back({x, y});
+    x += w;
+  }
+  cv::Mat band(y + 8, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  if (px_per_m > 0) {
+    float bar_m = 1;
+    for (float m : {1.0f, 2.0f, 5.0f, 10.0f})
+      if (std::fabs(m * px_per_m - 100) < std::fabs(bar_m * px_per_m - 100)) bar_m = m;
+    const int len = int(std::lround(bar_m * px_per_m)), by = kRow - 4;
+    cv::line(band, {8, by}, {8 + len, by}, {0, 0, 0}, 2);
+    cv::line(band, {8, by - 5}, {8, by + 5}, {0, 0, 0}, 1);
+    cv::line(band, {8 + len, by - 5}, {8 + len, by + 5}, {0, 0, 0}, 1);
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g m", double(bar_m));
+    cv::putText(band, buf, {14 + len, by + 5}, cv::FONT_HERSHEY_SIMPLEX, kFont, {0, 0, 0}, 1, cv::LINE_AA);
+  }
+  for (std::size_t k = 0; k < items.size(); ++k) {
+    const LegendItem& it = items[k];
+    const cv::Point p = at[k];
+    const cv::Point a{p.x, p.y - 4}, b{p.x + 30, p.y - 4}, c{p.x + 15, p.y - 4};
+    switch (it.symbol) {
+      case LegendItem::Symbol::Line: cv::line(band, a, b, it.colour, 2, cv::LINE_AA); break;
+      case LegendItem::Symbol::Arrow: cv::arrowedLine(band, a, b, it.colour, 2, cv::LINE_AA, 0, 0.3); break;
+      case LegendItem::Symbol::FaintLine: {
+        // the same colour at half and at full opacity, as probability 0.5 and 1 draw it
+        cv::Mat roi = band(cv::Rect(p.x, p.y - 8, 31, 9));
+        cv::Mat drawn = roi.clone();
+        cv::line(drawn, {0, 4}, {14, 4}, it.colour, 2, cv::LINE_AA);
+        cv::addWeighted(drawn, 0.5, roi, 0.5, 0.0, roi);
+        cv::line(band, {p.x + 16, p.y - 4}, b, it.colour, 2, cv::LINE_AA);
+        break;
+      }
+      case LegendItem::Symbol::Dot: cv::circle(band, c, 6, it.colour, -1, cv::LINE_AA); break;
+      case LegendItem::Symbol::Ring: cv::circle(band, c, 6, it.colour, 2, cv::LINE_AA); break;
+      case LegendItem::Symbol::Swatch: cv::rectangle(band, {p.x + 5, p.y - 11}, {p.x + 25, p.y + 3}, it.colour, -1); break;
+      case LegendItem::Symbol::Cross: draw_untrue_mark(band, cv::Point2f(c)); break;
+    }
+    cv::putText(band, it.text, {p.x + 38, p.y}, cv::FONT_HERSHEY_SIMPLEX, kFont, {0, 0, 0}, 1, cv::LINE_AA);
+  }
+  return band;
+}
+
+cv::Mat with_legend(const cv::Mat& picture, const cv::Mat& band) {
+  cv::Mat out;
+  cv::vconcat(picture, band, out);
+  return out;
+}
+
+void draw_untrue_mark(cv::Mat& img, cv::Point2f m) {
+  const cv::Scalar red(kUntrueMarkColour[0], kUntrueMarkColour[1], kUntrueMarkColour[2]);
+  cv::line(img, m + cv::Point2f(-5, -5), m + cv::Point2f(5, 5), red, 2, cv::LINE_AA);
+  cv::line(img, m + cv::Point2f(-5, 5), m + cv::Point2f(5, -5), red, 2, cv::LINE_AA);
 }
 
 cv::Mat rgb_to_bgr(const uint8_t* rgb, int w, int h) {

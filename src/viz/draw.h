@@ -21,8 +21,11 @@ struct MapView {
 };
 
 // Grid as an image: free cells light and tinted per room, walls black, low obstacles blue-gray,
-// tall ones dark red.
+// tall ones dark red (the colours below, BGR, for legends).
 cv::Mat draw_topdown(const MapView& view);
+inline const cv::Scalar kWallColour{20, 20, 20}, kLowObstacleColour{190, 150, 120}, kTallObstacleColour{40, 40, 150};
+// draw_graph's edge colour (BGR; opacity = probability)
+inline const cv::Scalar kGraphEdgeColour{160, 60, 20};
 void draw_trajectory(cv::Mat& img, const MapView& view, const std::vector<sim::Pose2>& path,
                      const cv::Scalar& colour = {255, 120, 0});
 void draw_robot(cv::Mat& img, const MapView& view, const sim::Pose2& pose, float radius,
@@ -49,6 +52,22 @@ cv::Mat depth_to_bgr(const float* depth, int width, int height, float max_depth)
 // encoder, 6x6x6 colour cube + gray ramp). All frames must share one size.
 Status write_video(const std::string& path, const std::vector<cv::Mat>& frames, double fps, ErrorDetail* detail);
 Status write_image(const std::string& path, const cv::Mat& img, ErrorDetail* detail);
+
+// A key below a picture: a scale bar of 1, 2, 5 or 10 m (the one closest to 100 pixels at
+// px_per_m; none for px_per_m <= 0), then the items flowing left to right in rows of `width`
+// pixels, each a symbol and its text. Shared by every picture with a legend.
+struct LegendItem {
+  enum class Symbol { Line, Arrow, FaintLine, Dot, Ring, Swatch, Cross };
+  Symbol symbol = Symbol::Line;
+  cv::Scalar colour;
+  std::string text;
+};
+cv::Mat legend_band(int width, float px_per_m, const std::vector<LegendItem>& items);
+// Stacks `picture` over `band` (the band's width is the picture's).
+cv::Mat with_legend(const cv::Mat& picture, const cv::Mat& band);
+// A red cross (a plan's hop on no true edge) centred at `at`.
+void draw_untrue_mark(cv::Mat& img, cv::Point2f at);
+constexpr int kUntrueMarkColour[3] = {0, 0, 255};  // BGR
 
 // Side by side (padded to the tallest).
 cv::Mat hconcat_padded(const std::vector<cv::Mat>& parts, int gap = 4);

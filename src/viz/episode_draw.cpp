@@ -13,12 +13,20 @@ namespace tp::viz {
 namespace {
 
 constexpr float kPi = 3.14159265358979f;
-constexpr const char* kNavLegend = "green start, red target, magenta plan, blue trajectory, orange point-goal";
+const cv::Scalar kPlanColour{200, 0, 200}, kTrajectoryColour{0, 140, 255}, kPointGoalColour{150, 150, 0};
+const cv::Scalar kStartColour{0, 160, 0}, kTargetColour{0, 0, 230}, kEndColour{0, 0, 0};
 
-void draw_path(cv::Mat& img, const MapView& v, const TopoMap& m, const std::vector<int>& path, const cv::Scalar& colour) {
+// the plan's hops; a hop on no true edge (E* of the map's nodes) crossed in red
+void draw_plan(cv::Mat& img, const MapView& v, const sim::BuiltMap& m, const std::vector<int>& path) {
+  const TopoMap& map = *m.noisy;
   for (std::size_t k = 1; k < path.size(); ++k) {
-    const NodePose &a = m.pose(path[k - 1]), &b = m.pose(path[k]);
-    cv::line(img, v.to_pixel(a.x, a.y), v.to_pixel(b.x, b.y), colour, 3, cv::LINE_AA);
+    const NodePose &a = map.pose(path[k - 1]), &b = map.pose(path[k]);
+    cv::line(img, v.to_pixel(a.x, a.y), v.to_pixel(b.x, b.y), kPlanColour, 3, cv::LINE_AA);
+  }
+  for (std::size_t k = 1; k < path.size(); ++k) {
+    if (m.truth != nullptr && m.truth->probability(path[k - 1], path[k]) >= 0.5f) continue;
+    const NodePose &a = map.pose(path[k - 1]), &b = map.pose(path[k]);
+    draw_untrue_mark(img, (v.to_pixel(a.x, a.y) + v.to_pixel(b.x, b.y)) * 0.5f);
   }
 }
 
@@ -29,6 +37,34 @@ cv::Mat caption(const cv::Mat& img, const std::string& line1, const std::string&
   cv::putText(out, line1, {4, 15}, cv::FONT_HERSHEY_SIMPLEX, 0.36, {0, 0, 0}, 1, cv::LINE_AA);
   cv::putText(out, line2, {4, 33}, cv::FONT_HERSHEY_SIMPLEX, 0.34, {60, 60, 60}, 1, cv::LINE_AA);
   return out;
+}
+
+// what became of the episode, in words: success, or why it failed
+std::string outcome_text(const sim::NavEpisodeResult& r, const sim::NavRecording& rec) {
+  if (r.success) return "success";
+  switch (r.outcome) {
+    case NavOutcome::MaxSteps: {
+      // barely moved over the last 50 actions: pressed against something
+      const std::size_t n = rec.trajectory.size();
+      if (n > 50) {
+        const sim::Pose2 &a = rec.trajectory[n - 51], &b = rec.trajectory[n - 1];
+        if (std::hypot(a.x - b.x, a.y - b.y) < 0.3f) return "FAILED: stuck (moved < 0.3 m in its last 50 steps), step limit";
+      }
+      return "FAILED: step limit reached";
+    }
+    case NavOutcome::NoPath: return "FAILED: no path to the target on the map";
+    case NavOutcome::Stuck: return "FAILED: the plan loops in place";
+    case NavOutcome::Arrived: return "FAILED: stopped outside the success radius";
+    default: return std::string("FAILED: ") + nav_outcome_name(r.outcome);
+  }
+}
+
+// RGB over depth seen from `pose` with the robot's camera, upscaled to about `rows` pixels
+cv::Mat first_person_view(sim::Renderer& renderer, const sim::NavWorld& w, const sim::Pose2& pose, int rows) {
+  renderer.render(w.world, pose.x, pose.y, pose.yaw);
+  const int width = renderer.width(), height = renderer.height();
+  const int scale = std::max(1, rows / (2 * height));
+  return observation_strip({renderer.rgb()}, {renderer.depth()}, width, height, 5.0f, scale);
 }
 
 }  // namespace
@@ -53,38 +89,62 @@ cv::Mat draw_nav_episode(const sim::NavWorld& w, const sim::BuiltMap& m, const s
   cv::Mat base = draw_topdown(v);
   draw_graph(base, v, xy, probs, 0.05f, {ep.target});
   const NodePose& t = map.pose(ep.target);
-  char text[160];
-  std::snprintf(text, sizeof text, "%s: %s  SPL %.2f  %d steps  %.1f m (shortest %.1f m)", planner.c_str(),
-                r.success ? "success" : nav_outcome_name(r.outcome), double(r.spl), r.steps, double(r.path_length),
-                double(r.geodesic));
+  const std::string line1 = planner + ": " + outcome_text(r, rec);
+  char line2[200];
+  std::snprintf(line2, sizeof line2, "SPL %.2f, %d steps; drove %.1f m, shortest path %.1f m; ended %.1f m from the target",
+                double(r.spl), r.steps, double(r.path_length), double(r.geodesic), double(r.final_geodesic));
+  using S = LegendItem::Symbol;
+  const cv::Mat key = legend_band(base.cols, float(v.px_per_m),
+                                  {{S::FaintLine, kGraphEdgeColour, "map edge (opacity = probability)"},
+                                   {S::Line, kPlanColour, "first plan"},
+                                   {S::Cross, {}, "plan hop on no true edge"},
+                                   {S::Line, kTrajectoryColour, "trajectory"},
+                                   {S::Dot, kStartColour, "start"},
+                                   {S::Ring, kTargetColour, "target"},
+                                   {S::Dot, kEndColour, "robot at the end"},
+                                   {S::Swatch, kLowObstacleColour, "low obstacle (seen over)"},
+                                   {S::Swatch, kTallObstacleColour, "tall obstacle"},
+                                   {S::Swatch, kWallColour, "wall"}});
   cv::Mat img = base.clone();
-  draw_path(img, v, map, rec.planned, {200, 0, 200});
-  draw_trajectory(img, v, rec.trajectory);
-  draw_robot(img, v, ep.start, w.robot.radius, {0, 160, 0});
-  draw_goal(img, v, t.x, t.y);
-  draw_robot(img, v, rec.trajectory.back(), w.robot.radius, {0, 0, 0});
-  img = caption(img, text, kNavLegend);
+  draw_plan(img, v, m, rec.planned);
+  draw_trajectory(img, v, rec.trajectory, kTrajectoryColour);
+  draw_robot(img, v, ep.start, w.robot.radius, kStartColour);
+  draw_goal(img, v, t.x, t.y, kTargetColour);
+  draw_robot(img, v, rec.trajectory.back(), w.robot.radius, kEndColour);
+  img = with_legend(caption(img, line1, line2), key);
   if (frames == nullptr) return img;
-  // the animation: the trajectory so far, the point-goal and the robot
+  // the animation: the trajectory so far, the point-goal and the robot, beside what it sees
+  sim::Renderer renderer;
+  sim::CameraSpec cam;
+  cam.width = w.robot.image_width;
+  cam.height = w.robot.image_height;
+  cam.hfov_deg = w.robot.hfov_deg;
+  cam.height_m = w.robot.camera_height;
+  cam.pitch_down = w.robot.camera_pitch_down;
+  const bool views = renderer.configure(cam, nullptr) == TP_OK;
+  auto with_view = [&](const cv::Mat& f, const sim::Pose2& p) {
+    return views ? hconcat_padded({f, first_person_view(renderer, w, p, f.rows / 2)}) : f;
+  };
   const std::size_t steps = rec.trajectory.size();
   const std::size_t every = std::max<std::size_t>(3, steps / 100 + 1);
   for (std::size_t k = 0; k < steps; k += every) {
     cv::Mat f = base.clone();
-    draw_path(f, v, map, rec.planned, {200, 0, 200});
+    draw_plan(f, v, m, rec.planned);
     std::vector<sim::Pose2> sofar(rec.trajectory.begin(), rec.trajectory.begin() + std::ptrdiff_t(k + 1));
-    draw_trajectory(f, v, sofar);
+    draw_trajectory(f, v, sofar, kTrajectoryColour);
     const sim::Pose2& p = rec.trajectory[k];
     if (k < rec.waypoints.size() && rec.waypoints[k] >= 0) {
       const NodePose& wp = map.pose(rec.waypoints[k]);
-      cv::line(f, v.to_pixel(p.x, p.y), v.to_pixel(wp.x, wp.y), {0, 160, 255}, 2, cv::LINE_AA);
-      cv::circle(f, v.to_pixel(wp.x, wp.y), 8, {0, 160, 255}, 2, cv::LINE_AA);
+      cv::line(f, v.to_pixel(p.x, p.y), v.to_pixel(wp.x, wp.y), kPointGoalColour, 2, cv::LINE_AA);
+      cv::circle(f, v.to_pixel(wp.x, wp.y), 8, kPointGoalColour, 2, cv::LINE_AA);
     }
-    draw_goal(f, v, t.x, t.y);
-    draw_robot(f, v, p, w.robot.radius, {0, 0, 0});
-    std::snprintf(text, sizeof text, "%s: step %zu", planner.c_str(), k);
-    frames->push_back(caption(f, text, kNavLegend));
+    draw_goal(f, v, t.x, t.y, kTargetColour);
+    draw_robot(f, v, p, w.robot.radius, kEndColour);
+    char text[96];
+    std::snprintf(text, sizeof text, "%s: step %zu (teal: the point-goal it drives to)", planner.c_str(), k);
+    frames->push_back(with_view(with_legend(caption(f, text, ""), key), p));
   }
-  frames->push_back(img);
+  frames->push_back(with_view(img, rec.trajectory.back()));
   return img;
 }
 

@@ -14,10 +14,13 @@
 namespace tp::viz {
 
 // A navigation episode: the top-down map, the map's graph (edge opacity = E, target red), the
-// first plan (magenta), the trajectory (blue), start (green) and final pose (black), under a
-// caption naming the planner, the outcome, SPL, steps and lengths. At least 520 pixels wide.
-// With `frames` (nullable) also the animation: every max(3, steps / 100 + 1)-th step with the
-// trajectory so far and the current point-goal (orange), ending on the picture itself.
+// first plan (magenta; a hop on no true edge of the map's nodes crossed in red), the trajectory
+// (orange), start (green) and final pose (black), under a caption naming the planner and the
+// outcome in words (success, or why it failed: step limit, stuck, no path, loop, stopped short),
+// SPL, steps and lengths, over a key (legend_band: scale bar, every colour). At least 520 pixels
+// wide. With `frames` (nullable) also the animation: every max(3, steps / 100 + 1)-th step with
+// the trajectory so far and the current point-goal (teal), each beside the robot's first-person
+// RGB-D view, ending on the picture itself beside the last view.
 cv::Mat draw_nav_episode(const sim::NavWorld& world, const sim::BuiltMap& map, const sim::NavEpisode& episode,
                          const sim::NavEpisodeResult& result, const sim::NavRecording& recording,
                          const std::string& planner, std::vector<cv::Mat>* frames = nullptr);

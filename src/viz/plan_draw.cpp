@@ -1,6 +1,8 @@
 // Planning on one graph as a picture (viz/plan_draw.h).
 #include "viz/plan_draw.h"
 
+#include "viz/draw.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -41,8 +43,8 @@ std::string walk_outcome(const std::vector<int>& walk, int target) {
 
 namespace {
 
-const cv::Scalar kTrueEdge{40, 40, 40}, kProbEdge{160, 60, 20}, kNode{70, 70, 70};
-const cv::Scalar kSource{0, 160, 0}, kTarget{0, 0, 220}, kNotTrue{0, 0, 255}, kText{0, 0, 0};
+const cv::Scalar kTrueEdge{40, 40, 40}, kProbEdge = kGraphEdgeColour, kNode{70, 70, 70};
+const cv::Scalar kSource{0, 160, 0}, kTarget{0, 0, 220}, kText{0, 0, 0};
 
 void text(cv::Mat& img, const std::string& s, cv::Point at, double size = 0.42, cv::Scalar colour = kText) {
   cv::putText(img, s, at, cv::FONT_HERSHEY_SIMPLEX, size, colour, 1, cv::LINE_AA);
@@ -68,11 +70,9 @@ bool is_true_edge(const PlanPicture& p, int a, int b) {
 
 }  // namespace
 
-cv::Mat draw_plan_picture(const PlanPicture& p, int width) {
+cv::Mat draw_plan_map(const PlanPicture& p, int width, float* px_per_m) {
   width = std::max(width, 480);
   const int n = p.n, margin = 36, title_h = 30;
-  const int legend_lines = 3 + int(p.paths.size());
-  const int legend_h = 18 * legend_lines + 34;  // + the scale bar row
   // the graph's extent, at least 1 m each way
   float x0 = 0, x1 = 1, y0 = 0, y1 = 1;
   for (int i = 0; i < n; ++i) {
@@ -84,7 +84,7 @@ cv::Mat draw_plan_picture(const PlanPicture& p, int width) {
   float scale = float(width - 2 * margin) / ex;  // pixels per metre
   scale = std::min(scale, float(1.2 * width - 2 * margin) / ey);
   const int map_h = int(std::ceil(ey * scale)) + 2 * margin;
-  cv::Mat img(title_h + map_h + legend_h, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  cv::Mat img(title_h + map_h, width, CV_8UC3, cv::Scalar(255, 255, 255));
   const float ox = (float(width) - ex * scale) / 2;
   auto px = [&](int i) {
     return cv::Point2f(ox + (p.positions[2 * i] - x0) * scale,
@@ -119,11 +119,7 @@ cv::Mat draw_plan_picture(const PlanPicture& p, int width) {
       if (!is_true_edge(p, a, b)) crosses.push_back({(pa + pb) * 0.5f + off, k});
     }
   }
-  for (const auto& c : crosses) {
-    const cv::Point2f m = c.first;
-    cv::line(img, m + cv::Point2f(-5, -5), m + cv::Point2f(5, 5), kNotTrue, 2, cv::LINE_AA);
-    cv::line(img, m + cv::Point2f(-5, 5), m + cv::Point2f(5, -5), kNotTrue, 2, cv::LINE_AA);
-  }
+  for (const auto& c : crosses) draw_untrue_mark(img, c.first);
 
   // nodes, the source and the target on top, with their indices
   for (int i = 0; i < n; ++i) {
@@ -134,41 +130,20 @@ cv::Mat draw_plan_picture(const PlanPicture& p, int width) {
     text(img, std::to_string(i), px(i) + cv::Point2f(6, -5), 0.32, {90, 90, 90});
   }
 
-  // scale bar: 1, 2 or 5 m, whichever is closest to 100 pixels
-  int y = title_h + map_h + 6;
-  float bar_m = 1;
-  for (float m : {1.0f, 2.0f, 5.0f, 10.0f})
-    if (std::fabs(m * scale - 100) < std::fabs(bar_m * scale - 100)) bar_m = m;
-  const int bar_px = int(std::lround(bar_m * scale));
-  cv::line(img, {10, y + 6}, {10 + bar_px, y + 6}, kText, 2);
-  cv::line(img, {10, y + 1}, {10, y + 11}, kText, 1);
-  cv::line(img, {10 + bar_px, y + 1}, {10 + bar_px, y + 11}, kText, 1);
-  char buf[48];
-  std::snprintf(buf, sizeof buf, "%g m", double(bar_m));
-  text(img, buf, {16 + bar_px, y + 11});
-  y += 30;
-
-  // legend
-  cv::line(img, {10, y - 4}, {40, y - 4}, kTrueEdge, 1, cv::LINE_AA);
-  text(img, "true edge (E*)", {48, y});
-  blend_line(img, {190, float(y - 4)}, {220, float(y - 4)}, kProbEdge, 2, 0.45);
-  text(img, "edge probability E (opacity: 45 % at E = 1)", {228, y});
-  y += 18;
-  cv::circle(img, {25, y - 4}, 6, kSource, -1, cv::LINE_AA);
-  text(img, "source", {48, y});
-  cv::circle(img, {205, y - 4}, 6, kTarget, -1, cv::LINE_AA);
-  text(img, "target", {228, y});
-  y += 18;
-  cv::line(img, {20, y - 9}, {30, y + 1}, kNotTrue, 2, cv::LINE_AA);
-  cv::line(img, {20, y + 1}, {30, y - 9}, kNotTrue, 2, cv::LINE_AA);
-  text(img, "hop on no true edge (not drivable)", {48, y});
-  y += 18;
-  for (const PlanPath& path : p.paths) {
-    cv::arrowedLine(img, {10, y - 4}, {40, y - 4}, path.colour, 2, cv::LINE_AA, 0, 0.3);
-    text(img, path.label + ": " + path.outcome, {48, y});
-    y += 18;
-  }
+  if (px_per_m != nullptr) *px_per_m = scale;
   return img;
+}
+
+cv::Mat draw_plan_picture(const PlanPicture& p, int width) {
+  float scale = 0;
+  const cv::Mat img = draw_plan_map(p, width, &scale);
+  std::vector<LegendItem> key = {{LegendItem::Symbol::Line, kTrueEdge, "true edge (E*)"},
+                                 {LegendItem::Symbol::FaintLine, kProbEdge, "edge probability E (opacity)"},
+                                 {LegendItem::Symbol::Dot, kSource, "source"},
+                                 {LegendItem::Symbol::Dot, kTarget, "target"},
+                                 {LegendItem::Symbol::Cross, {}, "hop on no true edge (not drivable)"}};
+  for (const PlanPath& path : p.paths) key.push_back({LegendItem::Symbol::Arrow, path.colour, path.label + ": " + path.outcome});
+  return with_legend(img, legend_band(img.cols, scale, key));
 }
 
 }  // namespace tp::viz

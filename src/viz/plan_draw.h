@@ -34,8 +34,12 @@ std::vector<int> follow_next_hops(const int* next, int n, int source, int target
 // "reached in H hops", "dead end after H hops" or "loops after H hops" for such a walk.
 std::string walk_outcome(const std::vector<int>& walk, int target);
 
-// The picture, about `width` pixels wide (height from the graph's extent), at least 480.
-// Hops of a path that are not edges of E* are marked with a red cross at their middle.
+// The map part, `width` pixels wide (at least 480; height from the graph's extent): the title, E,
+// E*, the paths and the nodes. Hops of a path that are not edges of E* are marked with a red cross
+// at their middle. *px_per_m (nullable) receives the scale.
+cv::Mat draw_plan_map(const PlanPicture& picture, int width, float* px_per_m = nullptr);
+// The map over its key (legend_band: scale bar, edge and node symbols, each path's label and
+// outcome).
 cv::Mat draw_plan_picture(const PlanPicture& picture, int width = 640);
 
 }  // namespace tp::viz

@@ -31,8 +31,10 @@ TEST(EpisodeDraw, NavigationEpisodePictureAndFrames) {
   ASSERT_FALSE(frames.empty());
   const std::size_t steps = rec.trajectory.size(), every = std::max<std::size_t>(3, steps / 100 + 1);
   EXPECT_EQ(frames.size(), (steps + every - 1) / every + 1);  // every 3rd step or sparser, then the picture
-  for (const cv::Mat& f : frames) EXPECT_EQ(f.size(), img.size());
-  EXPECT_EQ(cv::norm(frames.back(), img, cv::NORM_INF), 0.0);
+  // every frame as large: the map (as the picture) beside the first-person view
+  for (const cv::Mat& f : frames) EXPECT_EQ(f.size(), frames.back().size());
+  EXPECT_GT(frames.back().cols, img.cols + 64);
+  EXPECT_EQ(cv::norm(frames.back()(cv::Rect(0, 0, img.cols, img.rows)), img, cv::NORM_INF), 0.0);
   // without frames, the same picture
   EXPECT_EQ(cv::norm(draw_nav_episode(w, m, eps[0], r, rec, "oracle"), img, cv::NORM_INF), 0.0);
 }

@@ -38,33 +38,32 @@ TEST(PlanPicture, MarksAHopOnNoTrueEdgeAndDrawsEachPathInItsColour) {
   p.title = "test";
   const cv::Scalar green{0, 200, 0}, magenta{200, 0, 200};
   p.paths = {{"true", {0, 1, 2}, "reached in 2 hops", green}, {"planner", {0, 2}, "reached in 1 hop", magenta}};
-  const cv::Mat img = draw_plan_picture(p, 640);
-  ASSERT_FALSE(img.empty());
-  EXPECT_EQ(img.cols, 640);
-  // count pixels of each path colour and of the cross's red in the map part (above the legend)
-  auto count = [&](cv::Scalar c, int rows) {
+  // the map part: each path's colour and the cross of the hop 0 -> 2
+  auto count = [](const cv::Mat& img, cv::Scalar c) {
     int k = 0;
-    for (int y = 0; y < rows; ++y)
+    for (int y = 0; y < img.rows; ++y)
       for (int x = 0; x < img.cols; ++x) {
         const cv::Vec3b v = img.at<cv::Vec3b>(y, x);
         k += v[0] == c[0] && v[1] == c[1] && v[2] == c[2];
       }
     return k;
   };
-  const int map_rows = img.rows - (18 * 5 + 34);
-  EXPECT_GT(count(green, map_rows), 100);
-  EXPECT_GT(count(magenta, map_rows), 100);
-  EXPECT_GT(count({0, 0, 255}, map_rows), 10);  // the cross on the hop 0 -> 2
+  float scale = 0;
+  const cv::Mat map = draw_plan_map(p, 640, &scale);
+  EXPECT_EQ(map.cols, 640);
+  EXPECT_NEAR(scale, (640 - 2 * 36) / 4.0f, 1e-3);  // 4 m wide
+  EXPECT_GT(count(map, green), 100);
+  EXPECT_GT(count(map, magenta), 100);
+  const cv::Scalar red{0, 0, 255};
+  EXPECT_GT(count(map, red), 10);
   // without the untrue hop there is no cross
   p.paths.pop_back();
-  const cv::Mat plain = draw_plan_picture(p, 640);
-  int red = 0;
-  for (int y = 0; y < plain.rows - (18 * 4 + 34); ++y)
-    for (int x = 0; x < plain.cols; ++x) {
-      const cv::Vec3b v = plain.at<cv::Vec3b>(y, x);
-      red += v[0] == 0 && v[1] == 0 && v[2] == 255;
-    }
-  EXPECT_EQ(red, 0);
+  EXPECT_EQ(count(draw_plan_map(p, 640), red), 0);
+  // the picture: the map over a key as wide
+  const cv::Mat picture = draw_plan_picture(p, 640);
+  EXPECT_EQ(picture.cols, 640);
+  EXPECT_GT(picture.rows, map.rows + 40);
+  EXPECT_GT(count(picture, red), 10);  // the key's cross
 }
 
 }  // namespace
