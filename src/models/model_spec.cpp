@@ -2,6 +2,7 @@
 #include "topoplan/models/model_spec.h"
 
 #include <cinttypes>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 
@@ -35,22 +36,24 @@ void shape_text(const int64_t* shape, int ndim, char* out, std::size_t size) {
   if (pos < size) std::snprintf(out + pos, size - pos, "]");
 }
 
-// The index of the first NaN or infinity among n floats, or n when every one is finite (an
-// exponent field of all ones is NaN or infinity; the loop has no branch, so it vectorises).
+// NaN or infinity: an exponent field of all ones (a bit test, whatever the floating-point flags)
+inline bool non_finite_bits(const float* p) {
+  uint32_t bits;
+  std::memcpy(&bits, p, sizeof bits);
+  return (bits & 0x7f800000u) == 0x7f800000u;
+}
+
+// The index of the first NaN or infinity among n floats, or n when every one is finite (each
+// block is tested without a branch, so the loop vectorises; a hit is then found in its block).
 int64_t first_non_finite(const float* p, int64_t n) {
   constexpr int64_t kBlock = 1024;
   for (int64_t start = 0; start < n; start += kBlock) {
     const int64_t end = start + kBlock < n ? start + kBlock : n;
     uint32_t any = 0;
-    for (int64_t i = start; i < end; ++i) {
-      uint32_t bits;
-      std::memcpy(&bits, p + i, sizeof bits);
-      any |= uint32_t((bits & 0x7f800000u) == 0x7f800000u);
-    }
+    for (int64_t i = start; i < end; ++i) any |= uint32_t(non_finite_bits(p + i));
     if (any != 0) {
-      for (int64_t i = start; i < end; ++i) {
-        if (!(p[i] - p[i] == 0.0f)) return i;
-      }
+      for (int64_t i = start; i < end; ++i)
+        if (non_finite_bits(p + i)) return i;
     }
   }
   return n;

@@ -91,7 +91,7 @@ cv::Mat draw_nav_episode(const sim::NavWorld& w, const sim::BuiltMap& m, const s
   const NodePose& t = map.pose(ep.target);
   const std::string line1 = planner + ": " + outcome_text(r, rec);
   char line2[200];
-  std::snprintf(line2, sizeof line2, "SPL %.2f, %d steps; drove %.1f m, shortest path %.1f m; ended %.1f m from the target",
+  std::snprintf(line2, sizeof line2, "SPL %.2f, %d steps; drove %.1f m, shortest path %.1f m; ended %.1f m (geodesic) from the target",
                 double(r.spl), r.steps, double(r.path_length), double(r.geodesic), double(r.final_geodesic));
   using S = LegendItem::Symbol;
   const cv::Mat key = legend_band(base.cols, float(v.px_per_m),
