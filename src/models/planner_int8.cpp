@@ -221,6 +221,25 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
                                       &q->mlp2, detail));
   TP_RETURN_IF_ERROR(make_split_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit,
                                       &q->head, detail));
+  // the AVX-512 path's layout of every int8-weight product (the pair projections run on the
+  // reference path); other CPUs read the int8 weights as they are
+  if (fixed::best_quant_path() == fixed::QuantPath::Avx512Bw) {
+    auto pack = [](const std::vector<int8_t>& w, int o, int i, std::vector<int16_t>* p) {
+      p->resize(fixed::packed_weight_pairs_size(o, i));
+      fixed::pack_weight_pairs(w.data(), o, i, p->data());
+    };
+    auto pack_split = [&](QuantLayerSplit& l) {
+      pack(l.hi, l.out, l.in, &l.packed_hi);
+      pack(l.lo, l.out, l.in, &l.packed_lo);
+    };
+    for (int l = 0; l < c.gru_layers; ++l) {
+      pack(q->gru_hh[l].weight, q->gru_hh[l].out, q->gru_hh[l].in, &q->gru_hh[l].packed);
+      pack_split(q->gru_ih[l]);
+    }
+    pack_split(q->mlp0);
+    pack_split(q->mlp2);
+    pack_split(q->head);
+  }
   *out = std::move(q);
   return TP_OK;
 }

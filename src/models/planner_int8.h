@@ -23,9 +23,11 @@ struct QuantLayer {
   std::vector<int8_t> weight;
   std::vector<int32_t> bias;  // empty: no bias
   std::vector<fixed::Requant> requant;
+  std::vector<int16_t> packed;  // pack_weight_pairs of `weight` where the AVX-512 path runs, else empty
   int out = 0, in = 0;
   fixed::QuantLinear view() const {
-    return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in};
+    return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in,
+            packed.empty() ? nullptr : packed.data()};
   }
 };
 
@@ -46,9 +48,11 @@ struct QuantLayerSplit {
   std::vector<int8_t> hi, lo;
   std::vector<int64_t> bias;  // empty: no bias
   std::vector<fixed::Requant> requant;
+  std::vector<int16_t> packed_hi, packed_lo;  // as QuantLayer::packed
   int out = 0, in = 0;
   fixed::QuantLinearSplit view() const {
-    return {hi.data(), lo.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in};
+    return {hi.data(), lo.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in,
+            packed_hi.empty() ? nullptr : packed_hi.data(), packed_lo.empty() ? nullptr : packed_lo.data()};
   }
 };
 

@@ -5,6 +5,8 @@
 // epilogue is the reference's requantize(), so the bits are the reference's.
 #include "topoplan/nn/qkernels.h"
 
+#include <cstring>
+
 #if defined(__GNUC__) && !defined(__clang__)
 // GCC 12's _mm512_reduce_add_epi32 reads a deliberately undefined vector (its own header)
 #pragma GCC diagnostic ignored "-Wuninitialized"
@@ -96,6 +98,46 @@ TP_AVX512BW void dot4x4(const int16_t* x16, int n, const int8_t* const w[4], int
   }
   for (int r = 0; r < 4; ++r)
     for (int i = 0; i < 4; ++i) acc[r][i] += _mm512_reduce_add_epi32(a[r][i]);
+}
+
+// With packed weights (pack_weight_pairs) and in <= kBlock: four rows at a time, each vector of
+// 16 outputs times a broadcast pair of inputs (vpmaddwd), so no horizontal sum is needed; the
+// int32 accumulators are the same exact sums.
+template <typename In, typename Out, typename Store>
+TP_AVX512BW void linear_rows_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
+                                           Out* y, int ldy, Store store) {
+  alignas(64) int16_t x16[4 * kBlock];
+  const int pairs = (layer.in + 1) / 2, blocks = (layer.out + 15) / 16;
+  for (int r0 = 0; r0 < rows; r0 += 4) {
+    const int nr = rows - r0 < 4 ? rows - r0 : 4;
+    for (int rr = 0; rr < nr; ++rr) {
+      int16_t* xr = x16 + rr * kBlock;
+      widen_row(x + int64_t(r0 + rr) * ldx, layer.in, x_zero, xr);
+      xr[layer.in] = 0;  // the pad of an odd row
+    }
+    for (int b = 0; b < blocks; ++b) {
+      const int o0 = b * 16, live = layer.out - o0 < 16 ? layer.out - o0 : 16;
+      const __mmask16 mask = __mmask16((1u << live) - 1u);
+      const __m512i bias = layer.bias != nullptr ? _mm512_maskz_loadu_epi32(mask, layer.bias + o0) : _mm512_setzero_si512();
+      __m512i acc[4] = {bias, bias, bias, bias};
+      const int16_t* w = layer.packed + int64_t(b) * pairs * 32;
+      for (int p = 0; p < pairs; ++p) {
+        const __m512i wv = _mm512_loadu_si512(w + int64_t(p) * 32);
+        for (int rr = 0; rr < 4; ++rr) {
+          if (rr >= nr) break;
+          int32_t pair;
+          std::memcpy(&pair, x16 + rr * kBlock + 2 * p, sizeof pair);
+          acc[rr] = _mm512_add_epi32(acc[rr], _mm512_madd_epi16(_mm512_set1_epi32(pair), wv));
+        }
+      }
+      alignas(64) int32_t sums[16];
+      for (int rr = 0; rr < nr; ++rr) {
+        _mm512_store_si512(sums, acc[rr]);
+        Out* yr = y + int64_t(r0 + rr) * ldy + o0;
+        for (int i = 0; i < live; ++i) yr[i] = store(sums[i], o0 + i);
+      }
+    }
+  }
 }
 
 // Rows four at a time (a 4 x 4 tile of rows and outputs, the rows widened once per block of
@@ -216,7 +258,10 @@ void linear_rows(QuantPath path, const QuantLinear& layer, const In* x, int rows
                  Out* y, int ldy, Store store) {
 #if TP_HAVE_QKERNELS_AVX512
   if (path != QuantPath::Reference && avx512bw_supported()) {
-    linear_rows_avx512(layer, x, rows, ldx, x_zero, y, ldy, store);
+    if (layer.packed != nullptr && layer.in < kBlock)
+      linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, y, ldy, store);
+    else
+      linear_rows_avx512(layer, x, rows, ldx, x_zero, y, ldy, store);
     return;
   }
 #elif TP_HAVE_QKERNELS_NEON
@@ -230,6 +275,22 @@ void linear_rows(QuantPath path, const QuantLinear& layer, const In* x, int rows
 }
 
 }  // namespace
+
+std::size_t packed_weight_pairs_size(int out, int in) {
+  return std::size_t((out + 15) / 16) * std::size_t((in + 1) / 2) * 32;
+}
+
+void pack_weight_pairs(const int8_t* weight, int out, int in, int16_t* packed) {
+  const int pairs = (in + 1) / 2, blocks = (out + 15) / 16;
+  for (int b = 0; b < blocks; ++b)
+    for (int p = 0; p < pairs; ++p)
+      for (int i = 0; i < 16; ++i)
+        for (int h = 0; h < 2; ++h) {
+          const int o = b * 16 + i, k = 2 * p + h;
+          packed[((std::size_t(b) * pairs + p) * 16 + i) * 2 + h] =
+              o < out && k < in ? int16_t(weight[std::size_t(o) * in + k]) : int16_t(0);
+        }
+}
 
 QuantPath best_quant_path() {
 #if TP_HAVE_QKERNELS_AVX512
@@ -275,8 +336,8 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     return;
   }
   // the two halves' exact int32 sums (no bias, no requantization), then the wide epilogue
-  const QuantLinear hi{layer.hi, nullptr, nullptr, layer.out, layer.in};
-  const QuantLinear lo{layer.lo, nullptr, nullptr, layer.out, layer.in};
+  const QuantLinear hi{layer.hi, nullptr, nullptr, layer.out, layer.in, layer.packed_hi};
+  const QuantLinear lo{layer.lo, nullptr, nullptr, layer.out, layer.in, layer.packed_lo};
   int32_t* acc_hi = scratch;
   int32_t* acc_lo = scratch + int64_t(kSplitRows) * layer.out;
   const auto raw = [](int32_t acc, int) { return acc; };

@@ -460,10 +460,18 @@ TEST(FixedPoint, StateToInt8AndArgmax) {
 TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
   if (best_quant_path() == QuantPath::Reference) GTEST_SKIP() << "this CPU has no host integer path";
   std::printf("host integer path: %s\n", quant_path_name(QuantPath::Best));
-  for (int in : {1, 31, 32, 33, 100, 1024, 1025, 2100}) {
-    for (int out : {1, 3, 4, 9}) {
+  for (int in : {1, 31, 32, 33, 100, 1023, 1024, 1025, 2100}) {
+    for (int out : {1, 3, 4, 9, 16, 17, 48}) {
+     // each layer as it is and with its weights packed (pack_weight_pairs: the AVX-512 path
+     // without horizontal sums, in < 1024 inputs; a longer row falls back)
+     std::vector<int16_t> packed(packed_weight_pairs_size(out, in));
+     for (bool with_packed : {false, true}) {
       Layer l = random_layer(out, in, uint64_t(in * 131 + out), 1e-4);
       if (out == 3) l.view.bias = nullptr;
+      if (with_packed) {
+        pack_weight_pairs(l.w.data(), out, in, packed.data());
+        l.view.packed = packed.data();
+      }
       for (int rows : {1, 3, 4, 9}) {
         const std::vector<int8_t> x = random_s8(std::size_t(rows) * (in + 5), uint64_t(in + out + rows));
         for (int32_t zero : {0, -128, 127}) {
@@ -484,11 +492,34 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
           std::vector<int16_t> ref16(std::size_t(rows) * out), fast16(ref16.size());
           linear_q12_s16_ref(l.view, x16.data(), rows, in + 5, ref16.data(), out);
           linear_q12_s16(QuantPath::Best, l.view, x16.data(), rows, in + 5, fast16.data(), out);
-          ASSERT_EQ(ref16, fast16) << "int16 input: in " << in << " out " << out << " rows " << rows;
+          ASSERT_EQ(ref16, fast16) << "int16 input: in " << in << " out " << out << " rows " << rows
+                                   << " packed " << with_packed;
         }
       }
+     }
     }
   }
+}
+
+TEST(FixedPoint, PackedWeightPairsLayout) {
+  const int8_t w[3 * 3] = {1, 2, 3, 4, 5, 6, 7, 8, 9};  // 3 outputs x 3 inputs
+  ASSERT_EQ(packed_weight_pairs_size(3, 3), 2u * 32u);  // one block of 16 outputs, two input pairs
+  std::vector<int16_t> p(packed_weight_pairs_size(3, 3), -1);
+  pack_weight_pairs(w, 3, 3, p.data());
+  // pair 0: (w[o,0], w[o,1]) for o = 0..2, then zeros for outputs 3..15
+  EXPECT_EQ(p[0], 1);
+  EXPECT_EQ(p[1], 2);
+  EXPECT_EQ(p[2], 4);
+  EXPECT_EQ(p[3], 5);
+  EXPECT_EQ(p[4], 7);
+  EXPECT_EQ(p[5], 8);
+  for (int k = 6; k < 32; ++k) EXPECT_EQ(p[std::size_t(k)], 0);
+  // pair 1: (w[o,2], 0): the odd input's pad is 0
+  EXPECT_EQ(p[32], 3);
+  EXPECT_EQ(p[33], 0);
+  EXPECT_EQ(p[34], 6);
+  EXPECT_EQ(p[36], 9);
+  EXPECT_EQ(p[37], 0);
 }
 
 
