@@ -8,8 +8,10 @@
 #include <cstring>
 
 #if defined(__GNUC__) && !defined(__clang__)
-// GCC 12's _mm512_reduce_add_epi32 reads a deliberately undefined vector (its own header)
+// GCC 12's _mm512_reduce_add_epi32, _mm512_extracti64x4_epi64 and _mm512_cvtepi32_epi64 read a
+// deliberately undefined vector (its own header)
 #pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -100,12 +102,13 @@ TP_AVX512BW void dot4x4(const int16_t* x16, int n, const int8_t* const w[4], int
     for (int i = 0; i < 4; ++i) acc[r][i] += _mm512_reduce_add_epi32(a[r][i]);
 }
 
-// With packed weights (pack_weight_pairs) and in <= kBlock: four rows at a time, each vector of
+// With packed weights (pack_weight_pairs) and in < kBlock: four rows at a time, each vector of
 // 16 outputs times a broadcast pair of inputs (vpmaddwd), so no horizontal sum is needed; the
-// int32 accumulators are the same exact sums.
-template <typename In, typename Out, typename Store>
+// int32 accumulators are the same exact sums. `epilogue(acc, o0, live, row)` writes the `live`
+// outputs o0 .. o0 + live - 1 of row `row` from the 16 accumulators.
+template <typename In, typename Epilogue>
 TP_AVX512BW void linear_rows_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
-                                           Out* y, int ldy, Store store) {
+                                           Epilogue epilogue) {
   alignas(64) int16_t x16[4 * kBlock];
   const int pairs = (layer.in + 1) / 2, blocks = (layer.out + 15) / 16;
   for (int r0 = 0; r0 < rows; r0 += 4) {
@@ -130,14 +133,72 @@ TP_AVX512BW void linear_rows_packed_avx512(const QuantLinear& layer, const In* x
           acc[rr] = _mm512_add_epi32(acc[rr], _mm512_madd_epi16(_mm512_set1_epi32(pair), wv));
         }
       }
-      alignas(64) int32_t sums[16];
-      for (int rr = 0; rr < nr; ++rr) {
-        _mm512_store_si512(sums, acc[rr]);
-        Out* yr = y + int64_t(r0 + rr) * ldy + o0;
-        for (int i = 0; i < live; ++i) yr[i] = store(sums[i], o0 + i);
-      }
+      for (int rr = 0; rr < nr; ++rr) epilogue(acc[rr], o0, live, r0 + rr);
     }
   }
+}
+
+// the scalar epilogue: each accumulator through the caller's store (a functor, not a lambda: GCC
+// gives lambdas no target attribute, and the intrinsics need one)
+template <typename Out, typename Store>
+struct StoreEach {
+  Out* y;
+  int ldy;
+  Store& store;
+  TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
+    alignas(64) int32_t sums[16];
+    _mm512_store_si512(sums, acc);
+    Out* yr = y + int64_t(row) * ldy + o0;
+    for (int i = 0; i < live; ++i) yr[i] = store(sums[i], o0 + i);
+  }
+};
+
+template <typename In, typename Out, typename Store>
+TP_AVX512BW void linear_rows_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
+                                           Out* y, int ldy, Store store) {
+  linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, StoreEach<Out, Store>{y, ldy, store});
+}
+
+// requantize on eight accumulators: the one rounding half up of the exact 64-bit product a * m,
+// saturated to int32
+TP_AVX512BW __m256i requantize_x8(__m256i a32, __m256i m32, __m256i r32) {
+  const __m512i one = _mm512_set1_epi64(1);
+  const __m512i a = _mm512_cvtepi32_epi64(a32), m = _mm512_cvtepi32_epi64(m32), r = _mm512_cvtepi32_epi64(r32);
+  const __m512i rounded = _mm512_add_epi64(_mm512_mul_epi32(a, m), _mm512_sllv_epi64(one, _mm512_sub_epi64(r, one)));
+  return _mm512_cvtsepi64_epi32(_mm512_srav_epi64(rounded, r));
+}
+
+// output_q12 on 16 accumulators at once (right = 31 - shift per lane), saturated to int16
+TP_AVX512BW __m256i requantize_q12_x16(__m512i acc, __m512i mult, __m512i right) {
+  const __m256i lo = requantize_x8(_mm512_castsi512_si256(acc), _mm512_castsi512_si256(mult), _mm512_castsi512_si256(right));
+  const __m256i hi = requantize_x8(_mm512_extracti64x4_epi64(acc, 1), _mm512_extracti64x4_epi64(mult, 1),
+                                   _mm512_extracti64x4_epi64(right, 1));
+  return _mm512_cvtsepi32_epi16(_mm512_inserti64x4(_mm512_castsi256_si512(lo), hi, 1));
+}
+
+// the Q3.12 epilogue in vectors: the reference's bits (the same integer rule)
+struct StoreQ12 {
+  const QuantLinear& layer;
+  int16_t* y;
+  int ldy;
+  TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
+    alignas(64) int32_t m[16], r[16];
+    for (int i = 0; i < 16; ++i) {
+      const Requant q = i < live ? layer.requant[o0 + i] : Requant{};
+      m[i] = q.multiplier;
+      r[i] = 31 - q.shift;
+    }
+    const __m256i v = requantize_q12_x16(acc, _mm512_load_si512(m), _mm512_load_si512(r));
+    _mm256_mask_storeu_epi16(y + int64_t(row) * ldy + o0, __mmask16((1u << live) - 1u), v);
+  }
+};
+
+// A Q3.12 (int16) output layer with packed weights: the products above, the requantization in
+// vectors
+template <typename In>
+TP_AVX512BW void linear_q12_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
+                                          int16_t* y, int ldy) {
+  linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, StoreQ12{layer, y, ldy});
 }
 
 // Rows four at a time (a 4 x 4 tile of rows and outputs, the rows widened once per block of
@@ -319,12 +380,24 @@ void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int ro
 
 void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                 int16_t* y, int ldy) {
+#if TP_HAVE_QKERNELS_AVX512
+  if (path != QuantPath::Reference && avx512bw_supported() && layer.packed != nullptr && layer.in < kBlock) {
+    linear_q12_packed_avx512(layer, x, rows, ldx, x_zero, y, ldy);
+    return;
+  }
+#endif
   linear_rows(path, layer, x, rows, ldx, x_zero, y, ldy,
               [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
 }
 
 void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y,
                     int ldy) {
+#if TP_HAVE_QKERNELS_AVX512
+  if (path != QuantPath::Reference && avx512bw_supported() && layer.packed != nullptr && layer.in < kBlock) {
+    linear_q12_packed_avx512(layer, x, rows, ldx, 0, y, ldy);
+    return;
+  }
+#endif
   linear_rows(path, layer, x, rows, ldx, 0, y, ldy,
               [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
 }
