@@ -79,6 +79,18 @@ void draw_seen(cv::Mat& img, const MapView& view, const std::vector<uint8_t>& se
   cv::addWeighted(overlay, 0.45, img, 0.55, 0.0, img);
 }
 
+void blend_line(cv::Mat& img, cv::Point2f a, cv::Point2f b, const cv::Scalar& colour, int thickness, double opacity) {
+  const int pad = thickness + 1;
+  const cv::Rect box = cv::Rect(cv::Point(int(std::min(a.x, b.x)) - pad, int(std::min(a.y, b.y)) - pad),
+                                cv::Point(int(std::max(a.x, b.x)) + pad + 1, int(std::max(a.y, b.y)) + pad + 1)) &
+                       cv::Rect(0, 0, img.cols, img.rows);
+  if (box.area() <= 0) return;
+  cv::Mat roi = img(box);
+  cv::Mat drawn = roi.clone();
+  cv::line(drawn, a - cv::Point2f(box.tl()), b - cv::Point2f(box.tl()), colour, thickness, cv::LINE_AA);
+  cv::addWeighted(drawn, opacity, roi, 1.0 - opacity, 0.0, roi);
+}
+
 void draw_graph(cv::Mat& img, const MapView& view, const std::vector<float>& xy, const std::vector<float>& prob,
                 float min_prob, const std::vector<int>& targets) {
   const size_t n = xy.size() / 2;
@@ -88,15 +100,8 @@ void draw_graph(cv::Mat& img, const MapView& view, const std::vector<float>& xy,
     for (size_t b = a + 1; b < n; ++b) {
       const float p = std::max(prob[a * n + b], prob[b * n + a]);
       if (!(p >= min_prob)) continue;
-      const cv::Point2f pa = view.to_pixel(xy[2 * a], xy[2 * a + 1]), pb = view.to_pixel(xy[2 * b], xy[2 * b + 1]);
-      cv::Rect box = cv::Rect(cv::Point(int(std::min(pa.x, pb.x)) - 3, int(std::min(pa.y, pb.y)) - 3),
-                              cv::Point(int(std::max(pa.x, pb.x)) + 4, int(std::max(pa.y, pb.y)) + 4)) &
-                     cv::Rect(0, 0, img.cols, img.rows);
-      if (box.area() <= 0) continue;
-      cv::Mat roi = img(box);
-      cv::Mat line = roi.clone();
-      cv::line(line, pa - cv::Point2f(box.tl()), pb - cv::Point2f(box.tl()), kGraphEdgeColour, 2, cv::LINE_AA);
-      cv::addWeighted(line, double(std::min(1.0f, p)), roi, 1.0 - double(std::min(1.0f, p)), 0.0, roi);
+      blend_line(img, view.to_pixel(xy[2 * a], xy[2 * a + 1]), view.to_pixel(xy[2 * b], xy[2 * b + 1]),
+                 kGraphEdgeColour, 2, double(std::min(1.0f, p)));
     }
   for (size_t a = 0; a < n; ++a) {
     const bool target = std::find(targets.begin(), targets.end(), int(a)) != targets.end();
@@ -139,15 +144,11 @@ cv::Mat legend_band(int width, float px_per_m, const std::vector<LegendItem>& it
     switch (it.symbol) {
       case LegendItem::Symbol::Line: cv::line(band, a, b, it.colour, 2, cv::LINE_AA); break;
       case LegendItem::Symbol::Arrow: cv::arrowedLine(band, a, b, it.colour, 2, cv::LINE_AA, 0, 0.3); break;
-      case LegendItem::Symbol::FaintLine: {
+      case LegendItem::Symbol::FaintLine:
         // the same colour at half and at full opacity, as probability 0.5 and 1 draw it
-        cv::Mat roi = band(cv::Rect(p.x, p.y - 8, 31, 9));
-        cv::Mat drawn = roi.clone();
-        cv::line(drawn, {0, 4}, {14, 4}, it.colour, 2, cv::LINE_AA);
-        cv::addWeighted(drawn, 0.5, roi, 0.5, 0.0, roi);
+        blend_line(band, cv::Point2f(a), cv::Point2f(float(p.x + 14), float(p.y - 4)), it.colour, 2, 0.5);
         cv::line(band, {p.x + 16, p.y - 4}, b, it.colour, 2, cv::LINE_AA);
         break;
-      }
       case LegendItem::Symbol::Dot: cv::circle(band, c, 6, it.colour, -1, cv::LINE_AA); break;
       case LegendItem::Symbol::Ring: cv::circle(band, c, 6, it.colour, 2, cv::LINE_AA); break;
       case LegendItem::Symbol::Swatch: cv::rectangle(band, {p.x + 5, p.y - 11}, {p.x + 25, p.y + 3}, it.colour, -1); break;

@@ -34,6 +34,10 @@ void draw_goal(cv::Mat& img, const MapView& view, float x, float y, const cv::Sc
 // Cells marked seen (coverage) tinted green.
 void draw_seen(cv::Mat& img, const MapView& view, const std::vector<uint8_t>& seen);
 
+// A line blended into `img` at `opacity` in [0, 1] (so that an edge's opacity can be its
+// probability); only the pixels around the line are touched.
+void blend_line(cv::Mat& img, cv::Point2f a, cv::Point2f b, const cv::Scalar& colour, int thickness, double opacity);
+
 // A topological graph: nodes (x, y) and an n x n row-major matrix of edge probabilities;
 // an edge is drawn with opacity = its probability (edges below `min_prob` are skipped).
 // `targets` (optional) marks nodes drawn as targets.

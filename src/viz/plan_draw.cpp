@@ -28,6 +28,16 @@ std::vector<int> follow_next_hops(const int* next, int n, int source, int target
   return walk;
 }
 
+bool is_true_hop(const float* ground_truth, int n, int a, int b) {
+  return ground_truth[std::size_t(a) * n + b] > 0.5f || ground_truth[std::size_t(b) * n + a] > 0.5f;
+}
+
+int untrue_hops(const std::vector<int>& walk, const float* ground_truth, int n) {
+  int count = 0;
+  for (std::size_t h = 0; h + 1 < walk.size(); ++h) count += !is_true_hop(ground_truth, n, walk[h], walk[h + 1]);
+  return count;
+}
+
 std::string walk_outcome(const std::vector<int>& walk, int target) {
   const int hops = int(walk.size()) - 1;
   char buf[64];
@@ -50,22 +60,8 @@ void text(cv::Mat& img, const std::string& s, cv::Point at, double size = 0.42, 
   cv::putText(img, s, at, cv::FONT_HERSHEY_SIMPLEX, size, colour, 1, cv::LINE_AA);
 }
 
-// a line blended at `opacity` (so that an edge's opacity is its probability)
-void blend_line(cv::Mat& img, cv::Point2f a, cv::Point2f b, const cv::Scalar& colour, int thickness, double opacity) {
-  const int pad = thickness + 2;
-  const cv::Rect box = cv::Rect(cv::Point(int(std::min(a.x, b.x)) - pad, int(std::min(a.y, b.y)) - pad),
-                                cv::Point(int(std::max(a.x, b.x)) + pad + 1, int(std::max(a.y, b.y)) + pad + 1)) &
-                       cv::Rect(0, 0, img.cols, img.rows);
-  if (box.area() <= 0) return;
-  cv::Mat roi = img(box);
-  cv::Mat drawn = roi.clone();
-  cv::line(drawn, a - cv::Point2f(box.tl()), b - cv::Point2f(box.tl()), colour, thickness, cv::LINE_AA);
-  cv::addWeighted(drawn, opacity, roi, 1.0 - opacity, 0.0, roi);
-}
-
 bool is_true_edge(const PlanPicture& p, int a, int b) {
-  return p.ground_truth != nullptr &&
-         (p.ground_truth[std::size_t(a) * p.n + b] > 0.5f || p.ground_truth[std::size_t(b) * p.n + a] > 0.5f);
+  return p.ground_truth != nullptr && is_true_hop(p.ground_truth, p.n, a, b);
 }
 
 }  // namespace

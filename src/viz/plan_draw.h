@@ -31,6 +31,10 @@ struct PlanPicture {
 // The walk of next hops `next[i]` (negative: none) from `source` until `target`, a dead end or a
 // node met twice (the loop closed: the repeated node is the last entry); at most n hops.
 std::vector<int> follow_next_hops(const int* next, int n, int source, int target);
+// Whether a -> b is an edge of E* (n x n, 0 / 1) in either direction, and how many hops of a walk
+// are not (hops a robot cannot drive).
+bool is_true_hop(const float* ground_truth, int n, int a, int b);
+int untrue_hops(const std::vector<int>& walk, const float* ground_truth, int n);
 // "reached in H hops", "dead end after H hops" or "loops after H hops" for such a walk.
 std::string walk_outcome(const std::vector<int>& walk, int target);
 

@@ -16,9 +16,7 @@ const cv::Scalar kMethodColours[] = {{200, 0, 200}, {0, 140, 255}, {160, 160, 0}
 
 // the walk's outcome, with the number of its hops on no true edge (a hop a robot cannot drive)
 std::string outcome(const std::vector<int>& walk, int target, const std::vector<float>& adj, int n) {
-  int untrue = 0;
-  for (std::size_t h = 0; h + 1 < walk.size(); ++h)
-    untrue += adj[std::size_t(walk[h]) * n + walk[h + 1]] < 0.5f && adj[std::size_t(walk[h + 1]) * n + walk[h]] < 0.5f;
+  const int untrue = viz::untrue_hops(walk, adj.data(), n);
   std::string s = viz::walk_outcome(walk, target);
   if (untrue > 0) s += ", " + std::to_string(untrue) + " on no true edge";
   return s;
