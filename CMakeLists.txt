@@ -75,16 +75,8 @@ message(STATUS "topoplan ${PROJECT_VERSION}: GEMM backends: Eigen on, oneDNN ${T
 message(STATUS "topoplan: arch flags '${TOPOPLAN_ARCH_FLAGS}'; offline side (simulator, trainer, CLI) ${TOPOPLAN_BUILD_OFFLINE}")
 
 # ---- runtime: core, nn, models, map, nav, capi (Eigen only; oneDNN optional) -------------------
-add_library(topoplan_runtime STATIC
-  src/core/arena.cpp src/core/crc32.cpp src/core/decimal.cpp src/core/file_io.cpp src/core/rng.cpp src/core/status.cpp src/core/tpw.cpp
-  src/core/worker_pool.cpp
-  src/nn/gemm.cpp src/nn/gemm_avx512.cpp src/nn/gru_avx512.cpp src/nn/kernels.cpp
-  src/nn/fixed_point.cpp src/nn/fixed_point_tables.cpp src/nn/qkernels_ref.cpp src/nn/qkernels_host.cpp
-  src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
-  src/models/model_spec.cpp src/models/observation.cpp src/models/planner_gnn.cpp src/models/planner_int8.cpp src/models/policy.cpp
-  src/map/planner_kind.cpp src/map/symbolic_planners.cpp src/map/topo_map.cpp
-  src/nav/link_map.cpp src/nav/navigator.cpp src/nav/plan.cpp
-  capi/topoplan.cpp)
+include(tools/cmake/runtime_sources.cmake)
+add_library(topoplan_runtime STATIC ${TOPOPLAN_RUNTIME_SOURCES} ${TOPOPLAN_RUNTIME_FILE_SOURCES})
 if(TOPOPLAN_HAVE_DNNL)
   target_sources(topoplan_runtime PRIVATE src/nn/gemm_dnnl.cpp)
   target_link_libraries(topoplan_runtime PRIVATE DNNL::dnnl)

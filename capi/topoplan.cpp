@@ -1,6 +1,7 @@
 // The C API over the C++ runtime. No exception crosses this boundary (the runtime does not
 // throw; allocation failures at init time are caught here), and every entry point validates
-// its arguments before touching any state.
+// its arguments before touching any state. Built without exceptions (bare metal, platform.h),
+// the init calls have no handler and a failed allocation aborts there.
 #include "topoplan.h"
 
 #include <atomic>
@@ -13,6 +14,7 @@
 
 #include "topoplan/core/arena.h"
 #include "topoplan/core/error.h"
+#include "topoplan/core/platform.h"
 #include "topoplan/core/rng.h"
 #include "topoplan/core/tpw.h"
 #include "topoplan/map/topo_map.h"
@@ -67,9 +69,27 @@ static_assert(int(tp::LoopFallback::None) == TP_FALLBACK_NONE && int(tp::LoopFal
                   int(tp::LoopFallback::BellmanFord) == TP_FALLBACK_BELLMAN_FORD,
               "tp_fallback and tp::LoopFallback differ");
 
+// an init call's body: std::bad_alloc becomes TP_ERR_OUT_OF_MEMORY where there are exceptions
+#if TP_HAS_EXCEPTIONS
+#define TP_CATCH_OUT_OF_MEMORY_BEGIN try {
+#define TP_CATCH_OUT_OF_MEMORY_END \
+  }                                \
+  catch (const std::bad_alloc&) {  \
+    return TP_ERR_OUT_OF_MEMORY;   \
+  }
+#else
+#define TP_CATCH_OUT_OF_MEMORY_BEGIN {
+#define TP_CATCH_OUT_OF_MEMORY_END }
+#endif
+
 namespace {
 
+// (threads share it; a build without threads has no 64-bit atomics on 32-bit Cortex-M)
+#if TP_HAS_THREADS
 std::atomic<uint64_t> next_map_identity{1};
+#else
+uint64_t next_map_identity = 1;
+#endif
 
 void copy_detail(char* out, size_t size, const ErrorDetail& d) {
   if (out != nullptr && size > 0) std::snprintf(out, size, "%s", d.text);
@@ -132,7 +152,7 @@ namespace {
 // Opens a weight file with `open` (a path or a buffer) and loads its model; no exception leaves.
 template <typename Open>
 tp_status open_and_load(Open open, tp_model** out, char* detail, size_t detail_size) {
-  try {
+  TP_CATCH_OUT_OF_MEMORY_BEGIN
     ErrorDetail d;
     tp::WeightFile f;
     const Status s = open(&f, &d);
@@ -141,9 +161,7 @@ tp_status open_and_load(Open open, tp_model** out, char* detail, size_t detail_s
       return s;
     }
     return load_model(std::move(f), out, detail, detail_size);
-  } catch (const std::bad_alloc&) {
-    return TP_ERR_OUT_OF_MEMORY;
-  }
+  TP_CATCH_OUT_OF_MEMORY_END
 }
 
 }  // namespace
@@ -214,7 +232,7 @@ static tp_status create_state(const tp_model* model, int backend, int threads, v
   TP_RETURN_IF_ERROR(backend_from_c(backend, &be));
   if (memory != nullptr && reinterpret_cast<uintptr_t>(memory) % tp::Arena::kAlignment != 0) return TP_ERR_MISALIGNED;
   if (memory != nullptr && bytes < tp_model_state_bytes(model)) return TP_ERR_BUFFER_TOO_SMALL;
-  try {
+  TP_CATCH_OUT_OF_MEMORY_BEGIN
     std::unique_ptr<tp_state> s(new tp_state);
     s->model = model;
     ErrorDetail d;
@@ -268,9 +286,7 @@ static tp_status create_state(const tp_model* model, int backend, int threads, v
     }
     *out = s.release();
     return TP_OK;
-  } catch (const std::bad_alloc&) {
-    return TP_ERR_OUT_OF_MEMORY;
-  }
+  TP_CATCH_OUT_OF_MEMORY_END
 }
 
 tp_status tp_state_create(const tp_model* model, tp_backend backend, int threads, tp_state** out) {
@@ -301,16 +317,14 @@ tp_status tp_map_create(int capacity, int feature_dim, float sigma, tp_map** out
   *out = nullptr;
   if (capacity < 1 || capacity > 4096 || feature_dim < 0 || feature_dim > 65536) return TP_ERR_INVALID_ARGUMENT;
   if (!(sigma > 0.0f) || !finite(sigma)) return TP_ERR_INVALID_ARGUMENT;
-  try {
-    std::unique_ptr<tp_map> m(new tp_map(capacity, feature_dim, sigma, next_map_identity.fetch_add(1)));
+  TP_CATCH_OUT_OF_MEMORY_BEGIN
+    std::unique_ptr<tp_map> m(new tp_map(capacity, feature_dim, sigma, next_map_identity++));
     ErrorDetail d;
     const Status st = tp::Planner::create(capacity, nullptr, nullptr, &m->planner, &d);
     if (st != TP_OK) return st;
     *out = m.release();
     return TP_OK;
-  } catch (const std::bad_alloc&) {
-    return TP_ERR_OUT_OF_MEMORY;
-  }
+  TP_CATCH_OUT_OF_MEMORY_END
 }
 
 void tp_map_free(tp_map* map) { delete map; }

@@ -48,6 +48,12 @@
  *   (the host backend's own kernels: fused GRU step, packed GEMM), they never allocate; hard
  *   real-time users on CPUs without AVX-512 should choose the Eigen backend.
  *
+ * Bare metal (Cortex-M, docs/firmware.md)
+ *   A build with TOPOPLAN_BARE_METAL has no file system and no threads:
+ *   tp_model_load_file returns TP_ERR_UNSUPPORTED (load from a buffer in flash), and a float
+ *   planner state with threads > 1 is TP_ERR_UNSUPPORTED. Built without exceptions, a failed
+ *   allocation at init aborts instead of returning TP_ERR_OUT_OF_MEMORY.
+ *
  * Ownership and nullability are documented per function: "borrowed" pointers are read during
  * the call only unless said otherwise.
  */

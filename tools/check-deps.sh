@@ -5,7 +5,7 @@
 #   bash tools/check-deps.sh [BUILD_DIR] [--without PKG]...
 # What counts as used: every path under /usr that CMake cached (package configs, libraries,
 # include dirs), every include dir and library on a compile or link line, and, once the build has
-# run, every header the compiler read (the .o.d dependency files). --without PKG drops PKG from
+# run, every header the compiler read (the .o.d / .obj.d dependency files). --without PKG drops PKG from
 # the list first (the suite's own test that the check can fail).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,6 +30,8 @@ for p in "${listed[@]}"; do
 done
 
 # what the list pulls in through Depends / PreDepends (every installed package apt reaches)
+used=""
+owners=""
 closure=$(mktemp)
 trap 'rm -f "$closure" "$used" "$owners"' EXIT
 {
@@ -42,10 +44,11 @@ trap 'rm -f "$closure" "$used" "$owners"' EXIT
 used=$(mktemp)
 {
   sed -n 's|^[A-Za-z0-9_]*\(:[A-Z]*\)\?=\(/usr/[^;]*\)$|\2|p' "$build/CMakeCache.txt"
-  find "$build" -name flags.make -path '*CMakeFiles*' -exec grep -ho -- '-I/usr/[^ ]*\|-isystem /usr/[^ ]*' {} + |
+  # (each source may match nothing, e.g. a cross build's link lines: that is not a failure)
+  { find "$build" -name flags.make -path '*CMakeFiles*' -exec grep -ho -- '-I/usr/[^ ]*\|-isystem /usr/[^ ]*' {} + || true; } |
     sed 's/^-isystem //; s/^-I//'
-  find "$build" -name link.txt -path '*CMakeFiles*' -exec grep -ho '/usr/[^ ]*' {} +
-  find "$build" -name '*.o.d' -path '*CMakeFiles*' -exec cat {} + | tr ' \\' '\n\n' | grep '^/usr/'
+  find "$build" -name link.txt -path '*CMakeFiles*' -exec grep -ho '/usr/[^ ]*' {} + || true
+  find "$build" \( -name '*.o.d' -o -name '*.obj.d' \) -path '*CMakeFiles*' -exec cat {} + | tr ' \\' '\n\n' | { grep '^/usr/' || true; }
 } | grep -v '^/usr/bin/\|^/usr/lib/gcc/' | sort -u >"$used"
 
 # file -> owning packages, from dpkg's own lists (with usrmerge a file may be listed without /usr)

@@ -19,6 +19,7 @@ packages=(
   clang libclang-rt-14-dev llvm-14  # the asan and tsan presets: sanitizer and libFuzzer runtimes, llvm-symbolizer
   pkgconf                  # tools/check-install.sh builds the examples with pkg-config too
   g++-aarch64-linux-gnu qemu-user   # the aarch64 preset: the runtime cross-built, its tests under qemu
+  gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm  # the Cortex-M firmware test (tools/check-cortexm.sh)
 )
 if [ "${1:-}" = "--list" ]; then
   printf '%s\n' "${packages[@]}"

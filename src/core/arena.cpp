@@ -1,6 +1,9 @@
 #include "topoplan/core/arena.h"
 
 #include <cstdlib>
+#if defined(TOPOPLAN_BARE_METAL)
+#include <malloc.h>
+#endif
 
 namespace tp {
 
@@ -22,7 +25,12 @@ void AlignedFree::operator()(void* p) const { std::free(p); }
 
 AlignedBuffer allocate_aligned(std::size_t bytes) {
   const std::size_t rounded = (bytes + Arena::kAlignment - 1) & ~(Arena::kAlignment - 1);
-  void* p = std::aligned_alloc(Arena::kAlignment, rounded == 0 ? Arena::kAlignment : rounded);
+  const std::size_t size = rounded == 0 ? Arena::kAlignment : rounded;
+#if defined(TOPOPLAN_BARE_METAL)
+  void* p = memalign(Arena::kAlignment, size);  // newlib's aligned_alloc needs a posix_memalign it lacks
+#else
+  void* p = std::aligned_alloc(Arena::kAlignment, size);
+#endif
   return AlignedBuffer(static_cast<uint8_t*>(p));
 }
 

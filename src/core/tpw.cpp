@@ -1,18 +1,26 @@
-// .tpw reader and writer; the byte layout is documented in include/topoplan/core/tpw.h.
+// .tpw reader and writer; the byte layout is documented in include/topoplan/core/tpw.h. Without a
+// file system (platform.h) files load from buffers only: open() and write() are TP_ERR_UNSUPPORTED.
 #include "topoplan/core/tpw.h"
 
+#include "topoplan/core/platform.h"
+
+#if TP_HAS_FILES
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
+#endif
 
 #include <algorithm>
 #include <cerrno>
+#include <cinttypes>
 #include <cstdio>
 #include <cstring>
 
 #include "topoplan/core/crc32.h"
+#if TP_HAS_FILES
 #include "topoplan/core/file_io.h"
+#endif
 
 namespace tp {
 namespace {
@@ -76,9 +84,9 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
                 rd16(base + 6), kTpwVersionMajor);
   *minor = rd16(base + 6);
   if (rd32(base + 8) != kTpwHeaderBytes)
-    return fail(detail, TP_ERR_BAD_HEADER, "header_bytes is %u, expected 64", rd32(base + 8));
+    return fail(detail, TP_ERR_BAD_HEADER, "header_bytes is %" PRIu32 ", expected 64", rd32(base + 8));
   const uint32_t kind_raw = rd32(base + 12);
-  if (kind_raw < 1 || kind_raw > 3) return fail(detail, TP_ERR_BAD_HEADER, "unknown model kind %u", kind_raw);
+  if (kind_raw < 1 || kind_raw > 3) return fail(detail, TP_ERR_BAD_HEADER, "unknown model kind %" PRIu32, kind_raw);
   const uint32_t hparam_count = rd32(base + 16);
   const uint32_t tensor_count = rd32(base + 20);
   const uint64_t file_bytes = rd64(base + 24);
@@ -87,9 +95,9 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
   if (rd32(base + 44) != 0 || !all_zero(base + 48, 16))
     return fail(detail, TP_ERR_BAD_HEADER, "flags or reserved header bytes are not zero");
   if (hparam_count > kTpwMaxHparams)
-    return fail(detail, TP_ERR_SIZE_OVERFLOW, "%u hyper-parameters, at most %zu allowed", hparam_count, kTpwMaxHparams);
+    return fail(detail, TP_ERR_SIZE_OVERFLOW, "%" PRIu32 " hyper-parameters, at most %zu allowed", hparam_count, kTpwMaxHparams);
   if (tensor_count > kTpwMaxTensors)
-    return fail(detail, TP_ERR_SIZE_OVERFLOW, "%u tensors, at most %zu allowed", tensor_count, kTpwMaxTensors);
+    return fail(detail, TP_ERR_SIZE_OVERFLOW, "%" PRIu32 " tensors, at most %zu allowed", tensor_count, kTpwMaxTensors);
   if (file_bytes != size) {
     if (file_bytes > size)
       return fail(detail, TP_ERR_FILE_TRUNCATED, "header says %llu bytes, file has %zu",
@@ -114,7 +122,7 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
   c = crc32_update(c, zeros, 4);
   c = crc32_update(c, base + kCrcOffset + 4, size - kCrcOffset - 4);
   if (c != stored_crc)
-    return fail(detail, TP_ERR_BAD_CHECKSUM, "CRC32 is %08x, header says %08x", c, stored_crc);
+    return fail(detail, TP_ERR_BAD_CHECKSUM, "CRC32 is %08" PRIx32 ", header says %08" PRIx32, c, stored_crc);
   *crc = stored_crc;
 
   // hyper-parameters
@@ -122,7 +130,7 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
   for (uint32_t i = 0; i < hparam_count; ++i) {
     const uint8_t* rec = base + kTpwHeaderBytes + std::size_t(i) * kTpwHparamBytes;
     if (!read_fixed_string(rec, 24, &hp[i].key))
-      return fail(detail, TP_ERR_BAD_HEADER, "hyper-parameter %u has an empty, unterminated or non-ASCII key", i);
+      return fail(detail, TP_ERR_BAD_HEADER, "hyper-parameter %" PRIu32 " has an empty, unterminated or non-ASCII key", i);
     hp[i].value = int64_t(rd64(rec + 24));
     for (uint32_t j = 0; j < i; ++j)
       if (hp[j].key == hp[i].key)
@@ -138,16 +146,16 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
     const uint8_t* rec = table + std::size_t(i) * kTpwTensorBytes;
     TensorInfo& t = ts[i];
     if (!read_fixed_string(rec, 64, &t.name))
-      return fail(detail, TP_ERR_BAD_NAME, "tensor %u has an empty, unterminated or non-ASCII name", i);
+      return fail(detail, TP_ERR_BAD_NAME, "tensor %" PRIu32 " has an empty, unterminated or non-ASCII name", i);
     for (uint32_t j = 0; j < i; ++j)
       if (ts[j].name == t.name) return fail(detail, TP_ERR_BAD_NAME, "tensor '%s' appears twice", t.name.c_str());
     const uint32_t dtype = rd32(rec + 64);
     if (dtype_size(DType(dtype)) == 0)
-      return fail(detail, TP_ERR_BAD_DTYPE, "tensor '%s' has unknown dtype %u", t.name.c_str(), dtype);
+      return fail(detail, TP_ERR_BAD_DTYPE, "tensor '%s' has unknown dtype %" PRIu32, t.name.c_str(), dtype);
     t.dtype = DType(dtype);
     const uint32_t ndim = rd32(rec + 68);
     if (ndim < 1 || ndim > uint32_t(kTpwMaxDims))
-      return fail(detail, TP_ERR_BAD_SHAPE, "tensor '%s' has %u dimensions (1..4 allowed)", t.name.c_str(), ndim);
+      return fail(detail, TP_ERR_BAD_SHAPE, "tensor '%s' has %" PRIu32 " dimensions (1..4 allowed)", t.name.c_str(), ndim);
     t.ndim = int(ndim);
     uint64_t numel = 1;
     for (int d = 0; d < kTpwMaxDims; ++d) {
@@ -158,7 +166,7 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
           return fail(detail, TP_ERR_SIZE_OVERFLOW, "tensor '%s': element count overflows", t.name.c_str());
         t.shape[d] = dim;
       } else if (dim != 0) {
-        return fail(detail, TP_ERR_BAD_SHAPE, "tensor '%s': unused dimension %d is %u, expected 0", t.name.c_str(), d, dim);
+        return fail(detail, TP_ERR_BAD_SHAPE, "tensor '%s': unused dimension %d is %" PRIu32 ", expected 0", t.name.c_str(), d, dim);
       }
     }
     uint64_t expected_bytes = 0;
@@ -195,7 +203,7 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
       if (t.dtype == DType::F32)
         return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor '%s': f32 tensors cannot be quantized", t.name.c_str());
       if (qaxis >= ndim)
-        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor '%s': quantization axis %u >= ndim %u", t.name.c_str(), qaxis, ndim);
+        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor '%s': quantization axis %" PRIu32 " >= ndim %" PRIu32, t.name.c_str(), qaxis, ndim);
       const uint64_t channels = uint64_t(t.shape[qaxis]);
       const uint64_t qbytes = channels * 8;
       uint64_t qend = 0;
@@ -211,7 +219,7 @@ Status parse(const uint8_t* base, std::size_t size, ModelKind* kind, uint16_t* m
       t.quant.zero_point = reinterpret_cast<const int32_t*>(base + qoff + channels * 4);
       ranges.push_back(Range{qoff, qend, int(i)});
     } else {
-      return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor '%s': unknown quantization kind %u", t.name.c_str(), qkind);
+      return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor '%s': unknown quantization kind %" PRIu32, t.name.c_str(), qkind);
     }
   }
 
@@ -322,7 +330,9 @@ WeightFile& WeightFile::operator=(WeightFile&& other) noexcept {
 }
 
 void WeightFile::release() {
+#if TP_HAS_FILES
   if (mapping_ != nullptr) munmap(mapping_, mapping_size_);
+#endif
   mapping_ = nullptr;
   mapping_size_ = 0;
   base_ = nullptr;
@@ -347,6 +357,9 @@ Status WeightFile::from_buffer(const void* data, std::size_t size, WeightFile* o
 
 Status WeightFile::open(const char* path, WeightFile* out, ErrorDetail* detail) {
   if (out == nullptr || path == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "path or output is null");
+#if !TP_HAS_FILES
+  return fail(detail, TP_ERR_UNSUPPORTED, "cannot open '%s': this build has no file system (load from a buffer)", path);
+#else
   const int fd = ::open(path, O_RDONLY | O_CLOEXEC);
   if (fd < 0) return fail(detail, TP_ERR_IO, "cannot open '%s': %s", path, std::strerror(errno));
   struct stat st;
@@ -375,6 +388,7 @@ Status WeightFile::open(const char* path, WeightFile* out, ErrorDetail* detail) 
   f.mapping_size_ = size;
   *out = std::move(f);
   return TP_OK;
+#endif
 }
 
 bool WeightFile::hparam(const char* key, int64_t* value) const {
@@ -520,8 +534,12 @@ std::vector<uint8_t> WeightWriter::serialize() const {
 }
 
 Status WeightWriter::write(const std::string& path, ErrorDetail* detail) const {
+#if TP_HAS_FILES
   const std::vector<uint8_t> bytes = serialize();
   return write_file_atomically(path, bytes.data(), bytes.size(), detail);
+#else
+  return fail(detail, TP_ERR_UNSUPPORTED, "cannot write '%s': this build has no file system", path.c_str());
+#endif
 }
 
 }  // namespace tp

@@ -1,5 +1,7 @@
 #include "topoplan/core/worker_pool.h"
 
+#if TP_HAS_THREADS
+
 #if defined(__x86_64__) || defined(_M_X64)
 #include <immintrin.h>
 #endif
@@ -111,3 +113,5 @@ void SpinBarrier::wait() {
 }
 
 }  // namespace tp
+
+#endif  // TP_HAS_THREADS

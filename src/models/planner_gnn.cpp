@@ -284,6 +284,7 @@ Status PlannerState::make(const PlannerGnn& model, const ExecOptions& options, v
   std::memset(memory, 0, state->arena_.used());
   s.barrier.reset(threads);
   if (!s.pool.start(threads)) {
+    if (!TP_HAS_THREADS) return fail(detail, TP_ERR_UNSUPPORTED, "this build has no threads: %d asked for", threads);
     return fail(detail, TP_ERR_OUT_OF_MEMORY, "could not start %d planner worker threads", threads - 1);
   }
   // warm-up: one pass with all N nodes and one with fewer, so that every product shape has its

@@ -322,7 +322,7 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
       const bool top = l == L - 1;
       for (int j = 0; j < n; ++j) {
         fixed::linear_q12_s16(q.path, q.gru_hh[l].view(), h, n, H, s.gh, 3 * H);
-        fixed::gru_gates_q15_ref(s.gi + std::size_t(j) * n * 3 * H, s.gh, h, h, n, H);
+        fixed::gru_gates_q15(q.path, s.gi + std::size_t(j) * n * 3 * H, s.gh, h, h, n, H);
         if (!top) std::memcpy(s.y + std::size_t(j) * n * H, h, sizeof(int16_t) * std::size_t(n) * H);
       }
     }

@@ -7,6 +7,8 @@
 
 #include <cstring>
 
+#include "nn/fixed_point_tables.h"
+
 #if defined(__GNUC__) && !defined(__clang__)
 // GCC 12's _mm512_reduce_add_epi32, _mm512_extracti64x4_epi64 and _mm512_cvtepi32_epi64 read a
 // deliberately undefined vector (its own header)
@@ -201,6 +203,80 @@ TP_AVX512BW void linear_q12_packed_avx512(const QuantLinear& layer, const In* x,
   linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, StoreQ12{layer, y, ldy});
 }
 
+// requantize_wide on eight int64 accumulators (right = 31 - shift and m per lane): the same
+// 32-bit split of a * m, so the same bits; saturated to int16 (vpmovsqw: int64 -> int16)
+TP_AVX512BW __m128i requantize_wide_s16_x8(__m512i acc, __m512i m, __m512i right) {
+  const __m512i one = _mm512_set1_epi64(1), mask32 = _mm512_set1_epi64(0xffffffffLL);
+  const __m512i high = _mm512_srai_epi64(acc, 32), low = _mm512_and_si512(acc, mask32);
+  const __m512i t = _mm512_add_epi64(_mm512_mul_epu32(low, m), _mm512_sllv_epi64(one, _mm512_sub_epi64(right, one)));
+  const __m512i z = _mm512_add_epi64(_mm512_mul_epi32(high, m), _mm512_srli_epi64(t, 32));
+  const __m512i t_low = _mm512_and_si512(t, mask32);
+  const __m512i k32 = _mm512_set1_epi64(32);
+  // right >= 32: z >> (right - 32); else clamp(z, +-2^32) * 2^(32 - right) + (t_low >> right)
+  const __mmask8 wide = _mm512_cmpge_epi64_mask(right, k32);
+  const __m512i v_wide = _mm512_srav_epi64(z, _mm512_max_epi64(_mm512_sub_epi64(right, k32), _mm512_setzero_si512()));
+  const __m512i limit = _mm512_set1_epi64(int64_t(1) << 32);
+  const __m512i zc = _mm512_max_epi64(_mm512_min_epi64(z, limit), _mm512_sub_epi64(_mm512_setzero_si512(), limit));
+  const __m512i v_narrow = _mm512_add_epi64(_mm512_sllv_epi64(zc, _mm512_max_epi64(_mm512_sub_epi64(k32, right), _mm512_setzero_si512())),
+                                            _mm512_srlv_epi64(t_low, right));
+  return _mm512_cvtsepi64_epi16(_mm512_mask_blend_epi64(wide, v_narrow, v_wide));
+}
+
+// A split layer (w = 256 hi + lo) with both halves packed and in <= 256: per block of 16
+// outputs, four rows at a time, one broadcast input pair feeds the hi and the lo sums (exact in
+// int32: the same dot products as the two-pass form), then bias + 256 hi + lo in int64 lanes and
+// the wide epilogue in vectors. The inputs are read in place (the pad of an odd row is not read).
+TP_AVX512BW void linear_split_packed_avx512(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx,
+                                            int16_t* y, int ldy) {
+  const int in = layer.in, full = in / 2, pairs = (in + 1) / 2, blocks = (layer.out + 15) / 16;
+  for (int b = 0; b < blocks; ++b) {
+    const int o0 = b * 16, live = layer.out - o0 < 16 ? layer.out - o0 : 16;
+    const __mmask16 mask = __mmask16((1u << live) - 1u);
+    alignas(64) int64_t m[16], right[16], bias[16];
+    for (int i = 0; i < 16; ++i) {
+      const Requant q = i < live ? layer.requant[o0 + i] : Requant{};
+      m[i] = q.multiplier;
+      right[i] = 31 - q.shift;
+      bias[i] = i < live && layer.bias != nullptr ? layer.bias[o0 + i] : 0;
+    }
+    const __m512i m_lo = _mm512_load_si512(m), m_hi = _mm512_load_si512(m + 8);
+    const __m512i r_lo = _mm512_load_si512(right), r_hi = _mm512_load_si512(right + 8);
+    const __m512i b_lo = _mm512_load_si512(bias), b_hi = _mm512_load_si512(bias + 8);
+    const int16_t* wh = layer.packed_hi + int64_t(b) * pairs * 32;
+    const int16_t* wl = layer.packed_lo + int64_t(b) * pairs * 32;
+    for (int r0 = 0; r0 < rows; r0 += 4) {
+      const int nr = rows - r0 < 4 ? rows - r0 : 4;
+      __m512i ah[4], al[4];
+      for (int rr = 0; rr < 4; ++rr) ah[rr] = al[rr] = _mm512_setzero_si512();
+      for (int p = 0; p < pairs; ++p) {
+        const __m512i vh = _mm512_loadu_si512(wh + int64_t(p) * 32), vl = _mm512_loadu_si512(wl + int64_t(p) * 32);
+        for (int rr = 0; rr < 4; ++rr) {
+          if (rr >= nr) break;
+          const int16_t* xr = x + int64_t(r0 + rr) * ldx;
+          int32_t pair;
+          if (p < full) std::memcpy(&pair, xr + 2 * p, sizeof pair);
+          else pair = int32_t(uint16_t(xr[2 * p]));  // the odd row's last input, its partner 0
+          const __m512i xv = _mm512_set1_epi32(pair);
+          ah[rr] = _mm512_add_epi32(ah[rr], _mm512_madd_epi16(xv, vh));
+          al[rr] = _mm512_add_epi32(al[rr], _mm512_madd_epi16(xv, vl));
+        }
+      }
+      for (int rr = 0; rr < nr; ++rr) {
+        // acc = bias + 256 hi + lo, eight int64 lanes at a time
+        const __m512i lo8 = _mm512_add_epi64(
+            _mm512_add_epi64(b_lo, _mm512_slli_epi64(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(ah[rr])), 8)),
+            _mm512_cvtepi32_epi64(_mm512_castsi512_si256(al[rr])));
+        const __m512i hi8 = _mm512_add_epi64(
+            _mm512_add_epi64(b_hi, _mm512_slli_epi64(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(ah[rr], 1)), 8)),
+            _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(al[rr], 1)));
+        const __m256i v = _mm256_inserti128_si256(_mm256_castsi128_si256(requantize_wide_s16_x8(lo8, m_lo, r_lo)),
+                                                  requantize_wide_s16_x8(hi8, m_hi, r_hi), 1);
+        _mm256_mask_storeu_epi16(y + int64_t(r0 + rr) * ldy + o0, mask, v);
+      }
+    }
+  }
+}
+
 // Rows four at a time (a 4 x 4 tile of rows and outputs, the rows widened once per block of
 // columns), then one at a time; outputs four at a time, the rest by the reference's accumulator.
 template <typename In, typename Out, typename Store>
@@ -251,6 +327,46 @@ TP_AVX512BW void linear_rows_avx512(const QuantLinear& layer, const In* x, int r
       for (int i = 0; i < 4; ++i) yr[o + i] = store(acc[i], o + i);
     }
     for (; o < layer.out; ++o) yr[o] = store(linear_accumulator(layer, xr, x_zero, o), o);
+  }
+}
+
+// sigmoid_q15 / tanh_q15 on 16 lanes: one 32-bit gather at table + i reads entries i and i + 1
+// (the 513th entry keeps i = 511 in bounds), then the reference's interpolation
+TP_AVX512BW __m512i interpolate_x16(const int16_t* table, __m256i x16) {
+  const __m512i u = _mm512_add_epi32(_mm512_cvtepi16_epi32(x16), _mm512_set1_epi32(32768));
+  const __m512i pair = _mm512_i32gather_epi32(_mm512_srli_epi32(u, 7), table, 2);
+  const __m512i a = _mm512_srai_epi32(_mm512_slli_epi32(pair, 16), 16), b = _mm512_srai_epi32(pair, 16);
+  const __m512i frac = _mm512_and_si512(u, _mm512_set1_epi32(127));
+  const __m512i step = _mm512_srai_epi32(
+      _mm512_add_epi32(_mm512_mullo_epi32(_mm512_sub_epi32(b, a), frac), _mm512_set1_epi32(64)), 7);
+  return _mm512_add_epi32(a, step);
+}
+
+// (a * b + 2^14) >> 15 on int32 lanes (rounding_mul_shift(a, b, 15); the products fit in int32)
+TP_AVX512BW __m512i mul_q15(__m512i a, __m512i b) {
+  return _mm512_srai_epi32(_mm512_add_epi32(_mm512_mullo_epi32(a, b), _mm512_set1_epi32(1 << 14)), 15);
+}
+
+TP_AVX512BW void gru_gates_q15_avx512(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
+                                      int batch, int hidden) {
+  for (int b = 0; b < batch; ++b) {
+    const int16_t* i3 = gi + int64_t(b) * 3 * hidden;
+    const int16_t* h3 = gh + int64_t(b) * 3 * hidden;
+    const int16_t* hp = h_prev + int64_t(b) * hidden;
+    int16_t* ho = h_out + int64_t(b) * hidden;
+    for (int j = 0; j < hidden; j += 16) {
+      const int left = hidden - j;
+      const __mmask16 mask = left >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << left) - 1u);
+      auto load = [&](const int16_t* p) { return _mm256_maskz_loadu_epi16(mask, p + j); };
+      const __m512i r = interpolate_x16(kSigmoidTable, _mm256_adds_epi16(load(i3), load(h3)));
+      const __m512i z = interpolate_x16(kSigmoidTable, _mm256_adds_epi16(load(i3 + hidden), load(h3 + hidden)));
+      const __m512i reset = mul_q15(r, _mm512_cvtepi16_epi32(load(h3 + 2 * hidden)));  // Q3.12
+      const __m256i pre = _mm512_cvtsepi32_epi16(_mm512_add_epi32(_mm512_cvtepi16_epi32(load(i3 + 2 * hidden)), reset));
+      const __m512i n = interpolate_x16(kTanhTable, pre);
+      const __m512i h = _mm512_cvtepi16_epi32(load(hp));
+      const __m512i out = _mm512_add_epi32(n, mul_q15(z, _mm512_sub_epi32(h, n)));
+      _mm256_mask_storeu_epi16(ho + j, mask, _mm512_cvtsepi32_epi16(out));
+    }
   }
 }
 
@@ -408,6 +524,12 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     linear_q12_s16_split_ref(layer, x, rows, ldx, y, ldy);
     return;
   }
+#if TP_HAVE_QKERNELS_AVX512
+  if (avx512bw_supported() && layer.packed_hi != nullptr && layer.packed_lo != nullptr && layer.in <= 256) {
+    linear_split_packed_avx512(layer, x, rows, ldx, y, ldy);
+    return;
+  }
+#endif
   // the two halves' exact int32 sums (no bias, no requantization), then the wide epilogue
   const QuantLinear hi{layer.hi, nullptr, nullptr, layer.out, layer.in, layer.packed_hi};
   const QuantLinear lo{layer.lo, nullptr, nullptr, layer.out, layer.in, layer.packed_lo};
@@ -427,6 +549,17 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
       }
     }
   }
+}
+
+void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
+                   int batch, int hidden) {
+#if TP_HAVE_QKERNELS_AVX512
+  if (path != QuantPath::Reference && avx512bw_supported()) {
+    gru_gates_q15_avx512(gi, gh, h_prev, h_out, batch, hidden);
+    return;
+  }
+#endif
+  gru_gates_q15_ref(gi, gh, h_prev, h_out, batch, hidden);
 }
 
 }  // namespace tp::fixed

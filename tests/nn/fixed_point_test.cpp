@@ -82,20 +82,13 @@ TEST(FixedPoint, RequantizeIsOneExactRoundingHalfUp) {
   EXPECT_EQ(requantize(-(1 << 20), big), INT32_MIN);
 }
 
-// The wide rule without 128-bit integers: a * m = A 2^32 + B with A = (a >> 32) m (|a| < 2^47:
-// |A| < 2^46) and B = (a mod 2^32) m (unsigned, < 2^63), then the rounding's floor division by
-// 2^right split at bit 32; saturated to int32.
+// The wide rule by a 128-bit product (GCC and Clang on 64-bit hosts): the independent reference
+// of requantize_wide, which forms the product from 32-bit halves so that Cortex-M gets the bits.
 int64_t exact_requantize_wide(int64_t acc, Requant r) {
   const int right = 31 - r.shift;
-  const int64_t A = (acc >> 32) * int64_t(r.multiplier);  // arithmetic shift: floor(acc / 2^32)
-  const uint64_t B = (uint64_t(acc) & 0xffffffffull) * uint64_t(r.multiplier) + (uint64_t(1) << (right - 1));
-  int64_t q;
-  if (right >= 32) {
-    q = (A + int64_t(B >> 32)) >> (right - 32);
-  } else {
-    q = A * (int64_t(1) << (32 - right)) + int64_t(B >> right);
-  }
-  return q > INT32_MAX ? INT32_MAX : q < INT32_MIN ? INT32_MIN : q;
+  const __int128 product = static_cast<__int128>(acc) * r.multiplier;
+  const __int128 q = (product + (static_cast<__int128>(1) << (right - 1))) >> right;
+  return q > INT32_MAX ? INT32_MAX : q < INT32_MIN ? INT32_MIN : int64_t(q);
 }
 
 TEST(FixedPoint, RequantizeWideIsTheSameRuleOn64BitAccumulators) {
@@ -112,6 +105,19 @@ TEST(FixedPoint, RequantizeWideIsTheSameRuleOn64BitAccumulators) {
     const int64_t mag = int64_t(rng.next_u64() >> (64 - bits));
     const int64_t acc = rng.below(2) != 0 ? -mag : mag;
     ASSERT_EQ(requantize_wide(acc, r), exact_requantize_wide(acc, r)) << acc << " m " << r.multiplier << " s " << r.shift;
+    // and anywhere in int64 (the 32-bit split has no range assumption)
+    const int64_t any = int64_t(rng.next_u64()) >> rng.below(64);
+    ASSERT_EQ(requantize_wide(any, r), exact_requantize_wide(any, r)) << any << " m " << r.multiplier << " s " << r.shift;
+  }
+  // the ends of int64 and of the multiplier and shift ranges
+  for (const int64_t acc : {INT64_MIN, INT64_MIN + 1, INT64_MAX, int64_t(0), int64_t(1), int64_t(-1),
+                            int64_t(1) << 47, -(int64_t(1) << 47), (int64_t(1) << 32) - 1, -(int64_t(1) << 32)}) {
+    for (const int32_t m : {int32_t(1) << 30, INT32_MAX}) {
+      for (int shift = -31; shift <= 15; ++shift) {
+        ASSERT_EQ(requantize_wide(acc, Requant{m, shift}), exact_requantize_wide(acc, Requant{m, shift}))
+            << acc << " m " << m << " s " << shift;
+      }
+    }
   }
   const Requant half{1 << 30, 0};  // M = 1/2
   EXPECT_EQ(requantize_wide(3, half), 2);    // 1.5 -> 2
@@ -302,13 +308,22 @@ int check_split(const std::vector<int8_t>& hi, const std::vector<int8_t>& lo, co
     }
   }
   std::vector<int32_t> scratch(static_cast<std::size_t>(2 * kSplitRows * out));
-  for (QuantPath path : {QuantPath::Reference, QuantPath::Best}) {
+  // the halves packed as the loader packs them for the AVX-512 path (one fused pass, the wide
+  // epilogue in vectors); elsewhere Best ignores them
+  std::vector<int16_t> packed_hi(packed_weight_pairs_size(out, in)), packed_lo(packed_hi.size());
+  pack_weight_pairs(hi.data(), out, in, packed_hi.data());
+  pack_weight_pairs(lo.data(), out, in, packed_lo.data());
+  QuantLinearSplit packed = layer;
+  packed.packed_hi = packed_hi.data();
+  packed.packed_lo = packed_lo.data();
+  for (int form = 0; form < 3; ++form) {
+    const QuantPath path = form == 0 ? QuantPath::Reference : QuantPath::Best;
     std::vector<int16_t> y(static_cast<std::size_t>(rows * (out + 2)), int16_t(-7));  // ldy > out
-    linear_q12_s16_split(path, layer, x.data(), rows, in, y.data(), out + 2, scratch.data());
+    linear_q12_s16_split(path, form == 2 ? packed : layer, x.data(), rows, in, y.data(), out + 2, scratch.data());
     for (int r = 0; r < rows; ++r) {
       for (int o = 0; o < out; ++o) {
         EXPECT_EQ(y[std::size_t(r * (out + 2) + o)], want[std::size_t(r * out + o)])
-            << quant_path_name(path) << " " << r << "," << o;
+            << quant_path_name(path) << (form == 2 ? " packed " : " ") << r << "," << o;
       }
       EXPECT_EQ(y[std::size_t(r * (out + 2) + out)], -7) << "writes only its outputs";
     }
@@ -355,6 +370,18 @@ TEST(FixedPoint, SplitLinearIsTheWideSumOnEveryPath) {
     ASSERT_TRUE(make_requant(0.5 + 0.5 * rng.uniform_double(), &requant[std::size_t(o)]));
   }
   EXPECT_LT(check_split(hi, lo, x, bias, requant, rows, out, in), rows * out / 10);
+  // case 3: an odd row (the packed path's last input pair has no partner), 19 outputs (two
+  // blocks of 16, the second partial) and 6 rows (not a multiple of four)
+  const int in3 = 37, out3 = 19, rows3 = 6;
+  const std::vector<int8_t> hi3 = random_s8(std::size_t(out3 * in3), 61), lo3 = random_s8(hi3.size(), 62);
+  const std::vector<int16_t> x3 = random_s16(std::size_t(rows3) * in3, 63);
+  std::vector<int64_t> bias3(std::size_t(out3));
+  std::vector<Requant> requant3(std::size_t(out3));
+  for (int o = 0; o < out3; ++o) {
+    bias3[std::size_t(o)] = int64_t(rng.next_u64() >> 34) - (int64_t(1) << 29);
+    ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -16 - int(rng.below(12))), &requant3[std::size_t(o)]));
+  }
+  check_split(hi3, lo3, x3, bias3, requant3, rows3, out3, in3);
 }
 
 // m = value * sigmoid(gate) against the float formula: the value is exact, the gate's Q3.12
@@ -444,6 +471,29 @@ TEST(FixedPoint, GruGatesFollowTheFloatGru) {
   // in place, as the float kernel allows
   gru_gates_q15_ref(gi.data(), gh.data(), h.data(), h.data(), batch, hidden);
   EXPECT_EQ(h, out);
+}
+
+// The gates on every path against the reference, over the whole int16 range of every input (the
+// saturating sums, both table ends, the blend's extremes), with a partial last vector (37) and
+// full ones (64), in place and not.
+TEST(FixedPoint, GruGatesAreBitExactOnEveryPath) {
+  Rng rng(7);
+  for (int hidden : {1, 16, 37, 64}) {
+    const int batch = 5;
+    std::vector<int16_t> gi(std::size_t(batch) * 3 * hidden), gh(gi.size()), h(std::size_t(batch) * hidden);
+    for (auto& v : gi) v = int16_t(int(rng.below(65536)) - 32768);
+    for (auto& v : gh) v = int16_t(int(rng.below(65536)) - 32768);
+    for (auto& v : h) v = int16_t(int(rng.below(65536)) - 32768);
+    gi[0] = gh[0] = 32767;  // the sums saturate both ways
+    gi[1] = gh[1] = -32768;
+    h[0] = -32768;
+    std::vector<int16_t> want(h.size()), got(h.size(), int16_t(-5)), in_place = h;
+    gru_gates_q15_ref(gi.data(), gh.data(), h.data(), want.data(), batch, hidden);
+    gru_gates_q15(QuantPath::Best, gi.data(), gh.data(), h.data(), got.data(), batch, hidden);
+    EXPECT_EQ(got, want) << quant_path_name(QuantPath::Best) << " hidden " << hidden;
+    gru_gates_q15(QuantPath::Best, gi.data(), gh.data(), in_place.data(), in_place.data(), batch, hidden);
+    EXPECT_EQ(in_place, want) << "in place, hidden " << hidden;
+  }
 }
 
 TEST(FixedPoint, StateToInt8AndArgmax) {

@@ -1,16 +1,24 @@
 // Worker threads owned by one object (a planner state, a trainer): no globals, threads made
 // once by start(), nothing allocated by run(). The planner's passes and the trainer's batches
 // both use it; the SpinBarrier lets the jobs of one run meet between the phases of a pass.
+// Without threads (TP_HAS_THREADS 0, bare metal) a pool is the calling thread alone.
 #pragma once
 
+#include <cstdint>
+
+#include "topoplan/core/platform.h"
+
+#if TP_HAS_THREADS
 #include <atomic>
 #include <condition_variable>
-#include <cstdint>
 #include <mutex>
 #include <thread>
 #include <vector>
+#endif
 
 namespace tp {
+
+#if TP_HAS_THREADS
 
 // threads - 1 workers that sleep between runs; the calling thread is worker 0.
 class WorkerPool {
@@ -58,5 +66,24 @@ class SpinBarrier {
   std::atomic<int> count_{0};
   std::atomic<int> phase_{0};
 };
+
+#else  // no threads: the same interface, every job on the caller
+
+class WorkerPool {
+ public:
+  using Job = void (*)(void* context, int worker);
+  // true for one thread (threads < 1 counts as 1), false for more
+  bool start(int threads) { return threads <= 1; }
+  int size() const { return 1; }
+  void run(Job job, void* context) { job(context, 0); }
+};
+
+class SpinBarrier {
+ public:
+  void reset(int) {}
+  void wait() {}
+};
+
+#endif
 
 }  // namespace tp

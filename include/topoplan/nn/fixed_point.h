@@ -54,16 +54,29 @@ inline int32_t requantize(int32_t acc, Requant r) {
 }
 
 // The same rule for a 64-bit accumulator (the int16-weight pair projections, qkernels.h
-// QuantLinearWide): a * m is formed exactly in 128 bits, then one rounding half up, saturated to
-// int32. For |a| < 2^31 it equals requantize(a, r).
-#if !defined(__SIZEOF_INT128__)
-#error "requantize_wide needs a 128-bit integer type (GCC or Clang on a 64-bit target)"
-#endif
+// QuantLinearWide): a * m is formed exactly (up to 2^94 in magnitude) as z * 2^32 + t with t in
+// [0, 2^32) from 32 x 32-bit products, so 32-bit targets without a 128-bit type (Cortex-M) give
+// the same bits; then one rounding half up, saturated to int32. For |a| < 2^31 it equals
+// requantize(a, r); tests/nn/fixed_point_test.cpp checks it against a 128-bit product.
 inline int32_t requantize_wide(int64_t acc, Requant r) {
   const int right = 31 - r.shift;  // 16 .. 62
-  const __int128 product = static_cast<__int128>(acc) * r.multiplier;  // |product| < 2^94
-  const __int128 v = (product + (static_cast<__int128>(1) << (right - 1))) >> right;
-  return v > INT32_MAX ? INT32_MAX : v < INT32_MIN ? INT32_MIN : int32_t(v);
+  const int64_t high = acc >> 32;  // in [-2^31, 2^31): |high * m| < 2^62
+  const uint64_t low = uint64_t(acc) & 0xffffffffu;
+  const uint64_t m = uint64_t(r.multiplier);  // < 2^31
+  // a * m + 2^(right - 1) = (high * m) * 2^32 + t, t = low * m + 2^(right - 1) < 2^63 + 2^61
+  const uint64_t t = low * m + (uint64_t(1) << (right - 1));
+  const int64_t z = high * int64_t(m) + int64_t(t >> 32);
+  const uint32_t t_low = uint32_t(t);
+  int64_t v;
+  if (right >= 32) {
+    v = z >> (right - 32);  // t_low / 2^right < 1 adds nothing to the floor
+  } else {
+    // floor((z * 2^32 + t_low) / 2^right) = z * 2^(32 - right) + (t_low >> right); beyond
+    // |z| = 2^32 the result saturates either way, so z is clamped first (no overflow)
+    const int64_t zc = z > (int64_t(1) << 32) ? (int64_t(1) << 32) : z < -(int64_t(1) << 32) ? -(int64_t(1) << 32) : z;
+    v = zc * (int64_t(1) << (32 - right)) + int64_t(t_low >> right);
+  }
+  return saturate_int32(v);
 }
 
 inline int8_t saturate_int8(int32_t v) { return int8_t(v > 127 ? 127 : v < -128 ? -128 : v); }

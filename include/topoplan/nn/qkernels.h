@@ -135,6 +135,10 @@ void conv2d_s8_ref(const Conv2dShape& shape, const QuantLinear& weights, const i
 // h_prev [batch x H] Q0.15 -> h_out [batch x H] Q0.15 (may alias h_prev).
 void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
                        int batch, int hidden);
+// The same on the path's kernels (AVX-512: 16 lanes, the tables read by gathers; elsewhere the
+// reference); the reference's bits.
+void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
+                   int batch, int hidden);
 
 // The gated pair messages of eq. (1) in fixed point, for rows_i nodes i and rows_j nodes j:
 //   value = clamp(src1[i] + dst1[j], -32767, 32767)      (int16 range at the value's scale)

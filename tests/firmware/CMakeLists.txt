@@ -1,0 +1,61 @@
+# The firmware test (tools/check-cortexm.sh runs it): the runtime built from the one source list
+# (tools/cmake/runtime_sources.cmake) and planner_firmware.c with an int8 planner as a constant
+# array, for the host (the reference) and, with tools/cmake/arm-none-eabi.cmake, for Cortex-M4
+# bare metal under QEMU (TOPOPLAN_BARE_METAL: no threads, files, exceptions or RTTI).
+#   cmake -S tests/firmware -B build-cortexm --toolchain $PWD/tools/cmake/arm-none-eabi.cmake \
+#         -DTOPOPLAN_FIRMWARE_WEIGHTS=planner_int8.tpw
+cmake_minimum_required(VERSION 3.25)
+project(topoplan_firmware LANGUAGES C CXX)
+set(TOPOPLAN_FIRMWARE_WEIGHTS "" CACHE FILEPATH "the .tpw the program plans with (a quantized planner)")
+if(NOT EXISTS "${TOPOPLAN_FIRMWARE_WEIGHTS}")
+  message(FATAL_ERROR "TOPOPLAN_FIRMWARE_WEIGHTS='${TOPOPLAN_FIRMWARE_WEIGHTS}' is not a file (topoplan quantize writes one)")
+endif()
+get_filename_component(root ${CMAKE_CURRENT_SOURCE_DIR}/../.. ABSOLUTE)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_C_STANDARD 99)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG")
+set(CMAKE_C_FLAGS_RELEASE "-O2 -DNDEBUG")
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(bare_metal ${CMAKE_CROSSCOMPILING})
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+include(${root}/tools/cmake/runtime_sources.cmake)
+set(sources ${TOPOPLAN_RUNTIME_SOURCES})
+if(NOT bare_metal)
+  list(APPEND sources ${TOPOPLAN_RUNTIME_FILE_SOURCES})
+endif()
+list(TRANSFORM sources PREPEND ${root}/)
+add_library(topoplan_firmware_runtime STATIC ${sources})
+target_include_directories(topoplan_firmware_runtime PUBLIC ${root}/include ${root}/capi PRIVATE ${root}/src)
+target_compile_definitions(topoplan_firmware_runtime PUBLIC EIGEN_DONT_PARALLELIZE)
+target_link_libraries(topoplan_firmware_runtime PUBLIC Eigen3::Eigen)
+target_compile_options(topoplan_firmware_runtime PRIVATE -Wall -Wextra)
+if(bare_metal)
+  target_compile_definitions(topoplan_firmware_runtime PUBLIC TOPOPLAN_BARE_METAL EIGEN_NO_IO)
+else()
+  find_package(Threads REQUIRED)
+  target_link_libraries(topoplan_firmware_runtime PUBLIC Threads::Threads)
+endif()
+
+# the weights as a 64-byte aligned constant array (the C API loads from it without a copy)
+set(weights_c ${CMAKE_BINARY_DIR}/firmware_weights.c)
+add_custom_command(OUTPUT ${weights_c}
+  COMMAND ${CMAKE_COMMAND} -DIN=${TOPOPLAN_FIRMWARE_WEIGHTS} -DOUT=${weights_c} -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  DEPENDS ${TOPOPLAN_FIRMWARE_WEIGHTS} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  COMMENT "embedding ${TOPOPLAN_FIRMWARE_WEIGHTS}")
+add_executable(planner_firmware planner_firmware.c alloc_count.c ${weights_c})
+target_link_libraries(planner_firmware PRIVATE topoplan_firmware_runtime)
+if(bare_metal)
+  set_target_properties(planner_firmware PROPERTIES SUFFIX .elf LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/mps2_an386.ld)
+  target_sources(planner_firmware PRIVATE startup_mps2.c)
+  target_compile_definitions(planner_firmware PRIVATE TOPOPLAN_COUNT_ALLOCATIONS)
+  target_link_options(planner_firmware PRIVATE -T${CMAKE_CURRENT_SOURCE_DIR}/mps2_an386.ld
+    -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=memalign -Wl,-Map=${CMAKE_BINARY_DIR}/planner_firmware.map)
+  # the C++ runtime's libraries (the C program does not pull them in itself)
+  target_link_libraries(planner_firmware PRIVATE stdc++ m)
+endif()

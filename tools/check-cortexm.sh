@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# The Cortex-M firmware test: the runtime built for Cortex-M4F bare metal (gcc-arm-none-eabi +
+# newlib; no threads, files, exceptions or RTTI: include/topoplan/core/platform.h) with an int8
+# planner in flash, run on QEMU's MPS2 AN386 board with semihosting, and the same program
+# (tests/firmware/planner_firmware.c) built for this host; their outputs must be the same line for
+# line (every next hop of a fixed 16-node map toward each target, a waypoint walk), and the board
+# must count no heap allocation while planning. Prints the firmware's code size, the weights' flash
+# and the RAM the planner takes (docs/firmware.md).
+#   bash tools/check-cortexm.sh [BUILD_DIR]   BUILD_DIR: the release build whose `topoplan`
+#                                             quantizes the planner (default build)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=${1:-build}
+cli=$build/bin/topoplan
+[ -x "$cli" ] || { echo "check-cortexm: $cli not built (cmake --preset release && cmake --build --preset release)" >&2; exit 2; }
+work=build-cortexm-work
+mkdir -p "$work"
+# the int8 planner: the shipped embedded probability planner, calibrated on 8 generated graphs
+# (written only when it changed, so an unchanged planner relinks nothing)
+"$cli" gen-graphs --out "$work/calib" --train 0 --val 8 --test 0 --seed 1 >/dev/null
+"$cli" quantize --weights weights/planner_probs_embedded.tpw --calib "$work/calib/val.tpg" \
+  --out "$work/new.tpw" >/dev/null
+cmp -s "$work/new.tpw" "$work/planner_int8.tpw" || mv "$work/new.tpw" "$work/planner_int8.tpw"
+rm -f "$work/new.tpw"
+weights=$PWD/$work/planner_int8.tpw
+
+cmake -S tests/firmware -B build-cortexm --toolchain "$PWD/tools/cmake/arm-none-eabi.cmake" \
+  -DTOPOPLAN_FIRMWARE_WEIGHTS="$weights" >/dev/null
+cmake -S tests/firmware -B build-firmware-host -DTOPOPLAN_FIRMWARE_WEIGHTS="$weights" >/dev/null
+cmake --build build-cortexm -j "$(nproc)"
+cmake --build build-firmware-host -j "$(nproc)"
+bash tools/check-deps.sh build-cortexm
+bash tools/check-deps.sh build-firmware-host
+
+build-firmware-host/bin/planner_firmware >"$work/host.txt"
+t0=$(date +%s)
+rc=0
+timeout 900 qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none \
+  -semihosting-config enable=on,target=native -kernel build-cortexm/bin/planner_firmware.elf >"$work/board.txt" || rc=$?
+t1=$(date +%s)
+cat "$work/board.txt"
+if [ $rc -ne 0 ]; then echo "check-cortexm: the firmware exited with status $rc (output above)" >&2; exit 1; fi
+if ! diff <(grep -v '^#' "$work/host.txt") <(grep -v '^#' "$work/board.txt"); then
+  echo "check-cortexm: the board's output differs from the host's (< host, > board)" >&2
+  exit 1
+fi
+# sizes: the firmware's text holds the weights (.rodata): code = text - weights
+read -r text data bss _ < <(arm-none-eabi-size build-cortexm/bin/planner_firmware.elf | tail -1)
+wbytes=$(stat -c %s "$weights")
+echo "cortex-m: same output as the host ($(grep -c '^target' "$work/board.txt") targets, $((t1 - t0)) s under qemu);" \
+  "code $((text - wbytes)) bytes, weights $wbytes bytes of flash, static RAM $((data + bss)) bytes"
