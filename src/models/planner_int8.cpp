@@ -310,7 +310,7 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
       }
     }
     // m_ij = value * sigma(gate) for every valid pair, j-major
-    fixed::gated_pair_messages_s16_ref(s.proj[0], s.proj[2], s.proj[1], s.proj[3], n, n, M, q.message, s.msgs);
+    fixed::gated_pair_messages_s16(q.path, s.proj[0], s.proj[2], s.proj[1], s.proj[3], n, n, M, q.message, s.msgs);
 
     // eq. (2)-(3): the stacked GRU of every node i over j = 0..n-1; the input projection of all
     // pairs at once, then the recurrence one neighbour at a time

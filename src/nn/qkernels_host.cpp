@@ -104,6 +104,64 @@ TP_AVX512BW void dot4x4(const int16_t* x16, int n, const int8_t* const w[4], int
     for (int i = 0; i < 4; ++i) acc[r][i] += _mm512_reduce_add_epi32(a[r][i]);
 }
 
+// The packed product's inner loop for NR rows (a compile-time count, so the accumulators stay in
+// registers and the loop has no row test) and W weight sets sharing each broadcast input pair
+// (the split layer's two halves): acc[h][r] += sum_p pair_p(x_r) * w_h[p], 16 int32 outputs per
+// vector (vpmaddwd: exact). `full` pairs are read whole; with `odd`, the last input of each row
+// is read alone (its partner 0: the packed weights' pad is 0 too), never past the row.
+template <int NR, int W>
+TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, const int16_t* const* w,
+                                  __m512i (&acc)[W][NR]) {
+  for (int p = 0; p < full; ++p) {
+    __m512i wv[W];
+    for (int h = 0; h < W; ++h) wv[h] = _mm512_loadu_si512(w[h] + int64_t(p) * 32);
+    for (int r = 0; r < NR; ++r) {
+      int32_t pair;
+      std::memcpy(&pair, xr[r] + 2 * p, sizeof pair);
+      const __m512i xv = _mm512_set1_epi32(pair);
+      for (int h = 0; h < W; ++h) acc[h][r] = _mm512_add_epi32(acc[h][r], _mm512_madd_epi16(xv, wv[h]));
+    }
+  }
+  if (odd) {
+    __m512i wv[W];
+    for (int h = 0; h < W; ++h) wv[h] = _mm512_loadu_si512(w[h] + int64_t(full) * 32);
+    for (int r = 0; r < NR; ++r) {
+      const __m512i xv = _mm512_set1_epi32(int32_t(uint16_t(xr[r][2 * full])));
+      for (int h = 0; h < W; ++h) acc[h][r] = _mm512_add_epi32(acc[h][r], _mm512_madd_epi16(xv, wv[h]));
+    }
+  }
+}
+
+// NR = 1..4 rows of dot_pairs, chosen at run time for a tail of rows
+template <int W>
+TP_AVX512BW inline void dot_pairs_rows(int nr, const int16_t* const* xr, int full, bool odd, const int16_t* const* w,
+                                       __m512i (&acc)[W][4]) {
+  switch (nr) {
+    case 4: dot_pairs<4, W>(xr, full, odd, w, acc); break;
+    case 3: {
+      __m512i a[W][3];
+      for (int h = 0; h < W; ++h) for (int r = 0; r < 3; ++r) a[h][r] = acc[h][r];
+      dot_pairs<3, W>(xr, full, odd, w, a);
+      for (int h = 0; h < W; ++h) for (int r = 0; r < 3; ++r) acc[h][r] = a[h][r];
+      break;
+    }
+    case 2: {
+      __m512i a[W][2];
+      for (int h = 0; h < W; ++h) for (int r = 0; r < 2; ++r) a[h][r] = acc[h][r];
+      dot_pairs<2, W>(xr, full, odd, w, a);
+      for (int h = 0; h < W; ++h) for (int r = 0; r < 2; ++r) acc[h][r] = a[h][r];
+      break;
+    }
+    default: {
+      __m512i a[W][1];
+      for (int h = 0; h < W; ++h) a[h][0] = acc[h][0];
+      dot_pairs<1, W>(xr, full, odd, w, a);
+      for (int h = 0; h < W; ++h) acc[h][0] = a[h][0];
+      break;
+    }
+  }
+}
+
 // With packed weights (pack_weight_pairs) and in < kBlock: four rows at a time, each vector of
 // 16 outputs times a broadcast pair of inputs (vpmaddwd), so no horizontal sum is needed; the
 // int32 accumulators are the same exact sums. `epilogue(acc, o0, live, row)` writes the `live`
@@ -113,29 +171,22 @@ TP_AVX512BW void linear_rows_packed_avx512(const QuantLinear& layer, const In* x
                                            Epilogue epilogue) {
   alignas(64) int16_t x16[4 * kBlock];
   const int pairs = (layer.in + 1) / 2, blocks = (layer.out + 15) / 16;
+  const int16_t* const xr[4] = {x16, x16 + kBlock, x16 + 2 * kBlock, x16 + 3 * kBlock};
   for (int r0 = 0; r0 < rows; r0 += 4) {
     const int nr = rows - r0 < 4 ? rows - r0 : 4;
     for (int rr = 0; rr < nr; ++rr) {
-      int16_t* xr = x16 + rr * kBlock;
-      widen_row(x + int64_t(r0 + rr) * ldx, layer.in, x_zero, xr);
-      xr[layer.in] = 0;  // the pad of an odd row
+      int16_t* row = x16 + rr * kBlock;
+      widen_row(x + int64_t(r0 + rr) * ldx, layer.in, x_zero, row);
+      row[layer.in] = 0;  // the pad of an odd row
     }
     for (int b = 0; b < blocks; ++b) {
       const int o0 = b * 16, live = layer.out - o0 < 16 ? layer.out - o0 : 16;
       const __mmask16 mask = __mmask16((1u << live) - 1u);
       const __m512i bias = layer.bias != nullptr ? _mm512_maskz_loadu_epi32(mask, layer.bias + o0) : _mm512_setzero_si512();
-      __m512i acc[4] = {bias, bias, bias, bias};
-      const int16_t* w = layer.packed + int64_t(b) * pairs * 32;
-      for (int p = 0; p < pairs; ++p) {
-        const __m512i wv = _mm512_loadu_si512(w + int64_t(p) * 32);
-        for (int rr = 0; rr < 4; ++rr) {
-          if (rr >= nr) break;
-          int32_t pair;
-          std::memcpy(&pair, x16 + rr * kBlock + 2 * p, sizeof pair);
-          acc[rr] = _mm512_add_epi32(acc[rr], _mm512_madd_epi16(_mm512_set1_epi32(pair), wv));
-        }
-      }
-      for (int rr = 0; rr < nr; ++rr) epilogue(acc[rr], o0, live, r0 + rr);
+      __m512i acc[1][4] = {{bias, bias, bias, bias}};
+      const int16_t* const w[1] = {layer.packed + int64_t(b) * pairs * 32};
+      dot_pairs_rows<1>(nr, xr, pairs, false, w, acc);  // (the widened rows carry their pad)
+      for (int rr = 0; rr < nr; ++rr) epilogue(acc[0][rr], o0, live, r0 + rr);
     }
   }
 }
@@ -178,29 +229,40 @@ TP_AVX512BW __m256i requantize_q12_x16(__m512i acc, __m512i mult, __m512i right)
   return _mm512_cvtsepi32_epi16(_mm512_inserti64x4(_mm512_castsi256_si512(lo), hi, 1));
 }
 
-// the Q3.12 epilogue in vectors: the reference's bits (the same integer rule)
+// the Q3.12 epilogue in vectors: the reference's bits (the same integer rule); the multipliers
+// and shifts of every output laid out once per call (`m`, `right`: out rounded up to 16 lanes)
 struct StoreQ12 {
-  const QuantLinear& layer;
+  const int32_t* m;
+  const int32_t* right;
   int16_t* y;
   int ldy;
   TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
-    alignas(64) int32_t m[16], r[16];
-    for (int i = 0; i < 16; ++i) {
-      const Requant q = i < live ? layer.requant[o0 + i] : Requant{};
-      m[i] = q.multiplier;
-      r[i] = 31 - q.shift;
-    }
-    const __m256i v = requantize_q12_x16(acc, _mm512_load_si512(m), _mm512_load_si512(r));
+    const __m256i v = requantize_q12_x16(acc, _mm512_load_si512(m + o0), _mm512_load_si512(right + o0));
     _mm256_mask_storeu_epi16(y + int64_t(row) * ldy + o0, __mmask16((1u << live) - 1u), v);
   }
 };
+
+// the most outputs the vector Q3.12 epilogue lays out on the stack (more: the scalar one)
+constexpr int kMaxQ12Outputs = 1024;
 
 // A Q3.12 (int16) output layer with packed weights: the products above, the requantization in
 // vectors
 template <typename In>
 TP_AVX512BW void linear_q12_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                           int16_t* y, int ldy) {
-  linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, StoreQ12{layer, y, ldy});
+  if (layer.out > kMaxQ12Outputs) {
+    linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, y, ldy,
+                              [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
+    return;
+  }
+  alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
+  const int padded = (layer.out + 15) / 16 * 16;
+  for (int o = 0; o < padded; ++o) {
+    const Requant q = o < layer.out ? layer.requant[o] : Requant{};
+    m[o] = q.multiplier;
+    right[o] = 31 - q.shift;
+  }
+  linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, StoreQ12{m, right, y, ldy});
 }
 
 // requantize_wide on eight int64 accumulators (right = 31 - shift and m per lane): the same
@@ -244,23 +306,18 @@ TP_AVX512BW void linear_split_packed_avx512(const QuantLinearSplit& layer, const
     const __m512i b_lo = _mm512_load_si512(bias), b_hi = _mm512_load_si512(bias + 8);
     const int16_t* wh = layer.packed_hi + int64_t(b) * pairs * 32;
     const int16_t* wl = layer.packed_lo + int64_t(b) * pairs * 32;
+    const int16_t* const w[2] = {wh, wl};
     for (int r0 = 0; r0 < rows; r0 += 4) {
       const int nr = rows - r0 < 4 ? rows - r0 : 4;
-      __m512i ah[4], al[4];
-      for (int rr = 0; rr < 4; ++rr) ah[rr] = al[rr] = _mm512_setzero_si512();
-      for (int p = 0; p < pairs; ++p) {
-        const __m512i vh = _mm512_loadu_si512(wh + int64_t(p) * 32), vl = _mm512_loadu_si512(wl + int64_t(p) * 32);
-        for (int rr = 0; rr < 4; ++rr) {
-          if (rr >= nr) break;
-          const int16_t* xr = x + int64_t(r0 + rr) * ldx;
-          int32_t pair;
-          if (p < full) std::memcpy(&pair, xr + 2 * p, sizeof pair);
-          else pair = int32_t(uint16_t(xr[2 * p]));  // the odd row's last input, its partner 0
-          const __m512i xv = _mm512_set1_epi32(pair);
-          ah[rr] = _mm512_add_epi32(ah[rr], _mm512_madd_epi16(xv, vh));
-          al[rr] = _mm512_add_epi32(al[rr], _mm512_madd_epi16(xv, vl));
-        }
+      __m512i acc[2][4];
+      const int16_t* xr[4];
+      for (int rr = 0; rr < 4; ++rr) {
+        acc[0][rr] = acc[1][rr] = _mm512_setzero_si512();
+        xr[rr] = x + int64_t(r0 + (rr < nr ? rr : 0)) * ldx;
       }
+      dot_pairs_rows<2>(nr, xr, full, in % 2 != 0, w, acc);
+      const __m512i* ah = acc[0];
+      const __m512i* al = acc[1];
       for (int rr = 0; rr < nr; ++rr) {
         // acc = bias + 256 hi + lo, eight int64 lanes at a time
         const __m512i lo8 = _mm512_add_epi64(
@@ -357,15 +414,61 @@ TP_AVX512BW void gru_gates_q15_avx512(const int16_t* gi, const int16_t* gh, cons
     for (int j = 0; j < hidden; j += 16) {
       const int left = hidden - j;
       const __mmask16 mask = left >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << left) - 1u);
-      auto load = [&](const int16_t* p) { return _mm256_maskz_loadu_epi16(mask, p + j); };
-      const __m512i r = interpolate_x16(kSigmoidTable, _mm256_adds_epi16(load(i3), load(h3)));
-      const __m512i z = interpolate_x16(kSigmoidTable, _mm256_adds_epi16(load(i3 + hidden), load(h3 + hidden)));
-      const __m512i reset = mul_q15(r, _mm512_cvtepi16_epi32(load(h3 + 2 * hidden)));  // Q3.12
-      const __m256i pre = _mm512_cvtsepi32_epi16(_mm512_add_epi32(_mm512_cvtepi16_epi32(load(i3 + 2 * hidden)), reset));
-      const __m512i n = interpolate_x16(kTanhTable, pre);
-      const __m512i h = _mm512_cvtepi16_epi32(load(hp));
+      const int16_t *ir = i3 + j, *iz = ir + hidden, *in = iz + hidden;  // gates r, z, n
+      const int16_t *hr = h3 + j, *hz = hr + hidden, *hn = hz + hidden;
+      const __m512i r = interpolate_x16(
+          kSigmoidTable, _mm256_adds_epi16(_mm256_maskz_loadu_epi16(mask, ir), _mm256_maskz_loadu_epi16(mask, hr)));
+      const __m512i z = interpolate_x16(
+          kSigmoidTable, _mm256_adds_epi16(_mm256_maskz_loadu_epi16(mask, iz), _mm256_maskz_loadu_epi16(mask, hz)));
+      const __m512i reset = mul_q15(r, _mm512_cvtepi16_epi32(_mm256_maskz_loadu_epi16(mask, hn)));  // Q3.12
+      const __m512i n = interpolate_x16(
+          kTanhTable, _mm512_cvtsepi32_epi16(_mm512_add_epi32(_mm512_cvtepi16_epi32(_mm256_maskz_loadu_epi16(mask, in)), reset)));
+      const __m512i h = _mm512_cvtepi16_epi32(_mm256_maskz_loadu_epi16(mask, hp + j));
       const __m512i out = _mm512_add_epi32(n, mul_q15(z, _mm512_sub_epi32(h, n)));
       _mm256_mask_storeu_epi16(ho + j, mask, _mm512_cvtsepi32_epi16(out));
+    }
+  }
+}
+
+// clamp(a + b, lo, hi) of 16 int32 lanes, the sum exact (in int64 lanes), as int32
+TP_AVX512BW __m512i add_clamp_x16(__m512i a, __m512i b, int64_t lo, int64_t hi) {
+  const __m512i l = _mm512_set1_epi64(lo), h = _mm512_set1_epi64(hi);
+  const __m256i v0 = _mm512_cvtepi64_epi32(_mm512_min_epi64(
+      _mm512_max_epi64(_mm512_add_epi64(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(a)),
+                                        _mm512_cvtepi32_epi64(_mm512_castsi512_si256(b))), l), h));
+  const __m256i v1 = _mm512_cvtepi64_epi32(_mm512_min_epi64(
+      _mm512_max_epi64(_mm512_add_epi64(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(a, 1)),
+                                        _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(b, 1))), l), h));
+  return _mm512_inserti64x4(_mm512_castsi256_si512(v0), v1, 1);
+}
+
+// gated_pair_messages_s16_ref in 16 lanes: the same sums, table, product and requantization
+TP_AVX512BW void gated_pair_messages_s16_avx512(const int32_t* src1, const int32_t* dst1, const int32_t* src2,
+                                                const int32_t* dst2, int rows_i, int rows_j, int m, Requant message,
+                                                int16_t* out) {
+  const __m256i mult = _mm256_set1_epi32(message.multiplier), right = _mm256_set1_epi32(31 - message.shift);
+  const __m512i lo = _mm512_set1_epi32(-32767), hi = _mm512_set1_epi32(32767);
+  for (int j = 0; j < rows_j; ++j) {
+    for (int i = 0; i < rows_i; ++i) {
+      const int32_t* s1 = src1 + int64_t(i) * m;
+      const int32_t* s2 = src2 + int64_t(i) * m;
+      const int32_t* d1 = dst1 + int64_t(j) * m;
+      const int32_t* d2 = dst2 + int64_t(j) * m;
+      int16_t* o = out + (int64_t(j) * rows_i + i) * m;
+      for (int k = 0; k < m; k += 16) {
+        const int left = m - k;
+        const __mmask16 mask = left >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << left) - 1u);
+        const __m512i value = add_clamp_x16(_mm512_maskz_loadu_epi32(mask, s1 + k), _mm512_maskz_loadu_epi32(mask, d1 + k),
+                                            -32767, 32767);
+        const __m512i g = add_clamp_x16(_mm512_maskz_loadu_epi32(mask, s2 + k), _mm512_maskz_loadu_epi32(mask, d2 + k),
+                                        -32768, 32767);
+        const __m512i gate = interpolate_x16(kSigmoidTable, _mm512_cvtepi32_epi16(g));
+        const __m512i product = _mm512_mullo_epi32(value, gate);  // |value * gate| < 2^30
+        const __m256i v0 = requantize_x8(_mm512_castsi512_si256(product), mult, right);
+        const __m256i v1 = requantize_x8(_mm512_extracti64x4_epi64(product, 1), mult, right);
+        const __m512i v = _mm512_min_epi32(_mm512_max_epi32(_mm512_inserti64x4(_mm512_castsi256_si512(v0), v1, 1), lo), hi);
+        _mm256_mask_storeu_epi16(o + k, mask, _mm512_cvtepi32_epi16(v));
+      }
     }
   }
 }
@@ -560,6 +663,17 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
   }
 #endif
   gru_gates_q15_ref(gi, gh, h_prev, h_out, batch, hidden);
+}
+
+void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t* dst1, const int32_t* src2,
+                             const int32_t* dst2, int rows_i, int rows_j, int m, Requant message, int16_t* out) {
+#if TP_HAVE_QKERNELS_AVX512
+  if (path != QuantPath::Reference && avx512bw_supported()) {
+    gated_pair_messages_s16_avx512(src1, dst1, src2, dst2, rows_i, rows_j, m, message, out);
+    return;
+  }
+#endif
+  gated_pair_messages_s16_ref(src1, dst1, src2, dst2, rows_i, rows_j, m, message, out);
 }
 
 }  // namespace tp::fixed

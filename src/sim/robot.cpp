@@ -178,6 +178,31 @@ Status parse_robot_urdf(const std::string& xml, RobotSpec* out, ErrorDetail* det
   TP_RETURN_IF_ERROR(check_link_tree(robot, detail));
   urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
   if (!model) return fail(detail, TP_ERR_PARSE, "urdf: urdfdom rejected the model (missing name, dangling joint or bad value)");
+  // urdfdom reads the XML with its own parser, which does not always agree with tinyxml2 on a
+  // malformed file (a fuzzed one got past check_link_tree that way), and links a child to its
+  // parent with owning pointers: a tree it built as a cycle would never be freed and would make
+  // the parent walks below loop. So every model is unlinked when this function returns, and its
+  // own tree is checked: each link's parents reach the root within as many steps as there are
+  // links.
+  struct Unlink {
+    urdf::ModelInterface& m;
+    ~Unlink() {
+      for (auto& kv : m.links_) {
+        if (!kv.second) continue;
+        kv.second->child_links.clear();
+        kv.second->child_joints.clear();
+        kv.second->parent_joint.reset();
+      }
+    }
+  } unlink{*model};
+  for (const auto& kv : model->links_) {
+    std::size_t steps = 0;
+    for (urdf::LinkConstSharedPtr l = kv.second; l && l->parent_joint; l = l->getParent()) {
+      if (++steps > model->links_.size())
+        return fail(detail, TP_ERR_PARSE, "urdf: link '%s' is in a cycle of joints (as urdfdom reads the file)",
+                    kv.first.c_str());
+    }
+  }
   RobotSpec spec = *out;
   spec.name = model->getName();
 

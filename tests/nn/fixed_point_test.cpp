@@ -375,8 +375,8 @@ TEST(FixedPoint, SplitLinearIsTheWideSumOnEveryPath) {
   const int in3 = 37, out3 = 19, rows3 = 6;
   const std::vector<int8_t> hi3 = random_s8(std::size_t(out3 * in3), 61), lo3 = random_s8(hi3.size(), 62);
   const std::vector<int16_t> x3 = random_s16(std::size_t(rows3) * in3, 63);
-  std::vector<int64_t> bias3(std::size_t(out3));
-  std::vector<Requant> requant3(std::size_t(out3));
+  std::vector<int64_t> bias3(static_cast<std::size_t>(out3));
+  std::vector<Requant> requant3(static_cast<std::size_t>(out3));
   for (int o = 0; o < out3; ++o) {
     bias3[std::size_t(o)] = int64_t(rng.next_u64() >> 34) - (int64_t(1) << 29);
     ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -16 - int(rng.below(12))), &requant3[std::size_t(o)]));
@@ -493,6 +493,36 @@ TEST(FixedPoint, GruGatesAreBitExactOnEveryPath) {
     EXPECT_EQ(got, want) << quant_path_name(QuantPath::Best) << " hidden " << hidden;
     gru_gates_q15(QuantPath::Best, gi.data(), gh.data(), in_place.data(), in_place.data(), batch, hidden);
     EXPECT_EQ(in_place, want) << "in place, hidden " << hidden;
+  }
+}
+
+// The gated messages on every path against the reference: int32 projections anywhere in their
+// range (sums that only int64 holds, both clamps, the gate's table ends), m = 37 (a partial last
+// vector) and 64, a multiplier near 1 and one that saturates.
+TEST(FixedPoint, GatedPairMessagesAreBitExactOnEveryPath) {
+  Rng rng(9);
+  for (int m : {1, 37, 64}) {
+    const int rows_i = 3, rows_j = 4;
+    std::vector<int32_t> s1(std::size_t(rows_i) * m), s2(s1.size()), d1(std::size_t(rows_j) * m), d2(d1.size());
+    for (auto* v : {&s1, &s2, &d1, &d2}) {
+      for (auto& e : *v) {
+        const int bits = 1 + int(rng.below(31));
+        e = int32_t(uint32_t(rng.next_u64())) >> (32 - bits);
+      }
+    }
+    s1[0] = INT32_MAX;
+    d1[0] = INT32_MAX;  // the sum needs 33 bits
+    s2[0] = INT32_MIN;
+    d2[0] = INT32_MIN;
+    for (double real : {0.75, 3.0}) {
+      Requant message;
+      ASSERT_TRUE(make_requant(real, &message));
+      std::vector<int16_t> want(std::size_t(rows_i) * rows_j * m), got(want.size(), int16_t(-5));
+      gated_pair_messages_s16_ref(s1.data(), d1.data(), s2.data(), d2.data(), rows_i, rows_j, m, message, want.data());
+      gated_pair_messages_s16(QuantPath::Best, s1.data(), d1.data(), s2.data(), d2.data(), rows_i, rows_j, m, message,
+                              got.data());
+      EXPECT_EQ(got, want) << quant_path_name(QuantPath::Best) << " m " << m << " multiplier " << real;
+    }
   }
 }
 

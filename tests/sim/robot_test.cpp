@@ -76,7 +76,8 @@ std::string replace(std::string s, const std::string& a, const std::string& b) {
 
 // Link trees urdfdom cannot walk: a joint whose parent is its child hung `sim --robot` forever
 // (the camera's walk to the root looped); cycles, second parents and links attached to nothing
-// are refused by name before urdfdom builds them (it leaked their owning cycles).
+// are refused by name before urdfdom builds them (it leaked their owning cycles), and a cycle in
+// what urdfdom built is refused after.
 TEST(Urdf, CyclesAndLinksAttachedToNothingAreRefused) {
   const std::string ok = kMinimal;
   const std::string arm = "<link name=\"arm\"/><link name=\"hand\"/>";
@@ -98,6 +99,12 @@ TEST(Urdf, CyclesAndLinksAttachedToNothingAreRefused) {
       {"duplicate link", replace(ok, "</robot>", "<link name=\"base\"/></robot>"), TP_ERR_PARSE, "defined twice"},
       {"joint without child", replace(ok, "<child link=\"front_camera\"/>", ""), TP_ERR_PARSE, "<child"},
       {"no links", "<?xml version=\"1.0\"?><robot name=\"r\"/>", TP_ERR_PARSE, "no <link>"},
+      // found by fuzz_urdf (a leak): tinyxml2 reads "<  child" as the joint's child, urdfdom's
+      // own parser skips it and takes the next one, so urdfdom built a link that is its own
+      // parent; its model is now checked (and unlinked) too
+      {"a tag the two XML parsers read differently",
+       replace(ok, "<child link=\"front_camera\"/>", "<  child link=\"front_camera\"/><child link=\"base\"/>"),
+       TP_ERR_PARSE, "as urdfdom reads the file"},
   };
   for (const auto& c : cases) {
     RobotSpec r;

@@ -150,6 +150,9 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
 // by linear_q12_s16.)
 void gated_pair_messages_s16_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
                                  int rows_i, int rows_j, int m, Requant message, int16_t* out);
+// The same on the path's kernels (AVX-512: 16 lanes; elsewhere the reference); the reference's bits.
+void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t* dst1, const int32_t* src2,
+                             const int32_t* dst2, int rows_i, int rows_j, int m, Requant message, int16_t* out);
 
 // Q0.15 -> int8 with scale 2^-7: round(h / 256) half up, saturated (the recurrent GEMM's input).
 void q15_to_s8(const int16_t* h, int8_t* out, int64_t n);
