@@ -99,6 +99,8 @@ Status validate(const PpoOptions& o, ErrorDetail* detail) {
                 "ppo: need lr > 0, 0 < gamma <= 1, 0 <= lambda <= 1, clip > 0, max grad norm > 0, coefficients >= 0");
   if (o.imitation_updates < 0 || !(o.imitation_beta >= 0 && o.imitation_beta <= 1))
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: imitation_updates >= 0 and 0 <= imitation_beta <= 1 needed");
+  if (!(o.ppo_lr >= 0 && o.ppo_lr < 1e30f))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: ppo_lr must be >= 0 (0: lr for both phases) and finite");
   if (o.total_updates < 0 || o.checkpoint_every_updates < 0)
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: total_updates and checkpoint_every_updates must be >= 0");
   return TP_OK;
@@ -382,7 +384,8 @@ void PpoTrainer::optimise(PpoUpdateRecord* rec) {
       parallel_->sum_in_order(local, chunk_owner_, grad_.size(), grad_.data(), update_ + 1,
                               "policy training: the gradient sum of update");
       norm += clip_grad_norm(grad_.data(), grad_.size(), options_.max_grad_norm);
-      adam_->step(params_->values().data(), grad_.data(), options_.adam.lr);
+      adam_->step(params_->values().data(), grad_.data(),
+                  rec->imitation || options_.ppo_lr <= 0 ? options_.adam.lr : options_.ppo_lr);
       // the chunks' figures from their ranks, summed in chunk order
       std::fill(stats.begin(), stats.end(), 0.0);
       for (const int c : local_chunks_) {

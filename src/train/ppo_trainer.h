@@ -71,6 +71,10 @@ struct PpoOptions {
   // the value loss, so PPO starts with a critic); PPO takes over after them.
   int64_t imitation_updates = 0;
   float imitation_beta = 0.5f;
+  // Adam's learning rate once PPO takes over from imitation (0: adam.lr for both phases): the
+  // imitation phase wants a large step, the PPO phase after it the paper's 2.5e-4 (a PPO phase
+  // at 1e-3 after DAgger collapsed, docs/ppo.md).
+  float ppo_lr = 0.0f;
   std::string init_weights;         // a .tpw to start from (else random weights from the seed)
   std::string checkpoint_path;      // empty: no checkpoints
   int checkpoint_every_updates = 10;

@@ -230,6 +230,35 @@ TEST(PpoTrainer, ImitationUpdatesAreMarkedAndResumeExactly) {
   std::remove(ckpt.c_str());
 }
 
+// --ppo-lr: the imitation updates keep lr, the PPO ones after them take ppo_lr. With ppo_lr = lr
+// the run is the one without it, bit for bit; with another, the weights after the imitation
+// phase are the same and the final ones differ.
+TEST(PpoTrainer, PpoLearningRateAppliesAfterTheImitationPhaseOnly) {
+  PpoOptions base = tiny_options(1);
+  base.imitation_updates = 2;
+  base.imitation_beta = 1.f;
+  base.total_updates = 3;
+  ErrorDetail d;
+  auto run = [&](float ppo_lr, int64_t updates) {
+    PpoOptions o = base;
+    o.ppo_lr = ppo_lr;
+    o.total_updates = updates;
+    PpoTrainer t;
+    EXPECT_EQ(t.init(o, &d), TP_OK) << d.text;
+    EXPECT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
+    return t.params().values();
+  };
+  const auto plain = run(0.f, 3);
+  EXPECT_EQ(run(base.adam.lr, 3), plain);
+  EXPECT_EQ(run(base.adam.lr * 0.1f, 2), run(0.f, 2)) << "the imitation phase ignores ppo_lr";
+  EXPECT_NE(run(base.adam.lr * 0.1f, 3), plain) << "the PPO update uses it";
+  PpoOptions bad = base;
+  bad.ppo_lr = -1.f;
+  PpoTrainer t;
+  EXPECT_EQ(t.init(bad, &d), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(d.text).find("ppo_lr"), std::string::npos) << d.text;
+}
+
 TEST(PpoTrainer, ExportedWeightsRunInTheCApi) {
   PpoOptions o = tiny_options(1);
   o.total_updates = 1;

@@ -78,7 +78,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
   const std::vector<std::string> known = {
       "out",    "config", "updates",  "frames",  "envs",     "steps",      "epochs",      "minibatches",
       "lr",     "clip",   "entropy",  "gamma",   "lambda",   "max-grad-norm", "goal-min", "goal-max",
-      "max-steps", "threads", "matmul", "bf16", "imitation-updates", "imitation-beta", "seed", "init",    "checkpoint-every", "time-limit-min", "eval-episodes",
+      "max-steps", "threads", "matmul", "bf16", "imitation-updates", "imitation-beta", "ppo-lr", "seed", "init",    "checkpoint-every", "time-limit-min", "eval-episodes",
       "resume", "bench",  "no-eval",  "json",    "help", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   if (args.has("help")) {
     std::printf(
@@ -86,7 +86,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
         "         [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4] [--clip 0.1]\n"
         "         [--entropy 0.001] [--gamma 0.99] [--lambda 0.95] [--max-grad-norm 0.5]\n"
         "         [--goal-min 1] [--goal-max 5] [--max-steps 500] [--threads 2] [--seed 1] [--init W.tpw]\n"
-        "         [--matmul eigen|dnnl] [--bf16] [--imitation-updates N [--imitation-beta 0.5]]\n"
+        "         [--matmul eigen|dnnl] [--bf16] [--imitation-updates N [--imitation-beta 0.5] [--ppo-lr LR]]\n"
         "         [--checkpoint-every 10] [--time-limit-min M] [--eval-episodes 200] [--no-eval] [--resume] [--json]\n"
         "       topoplan train-policy --bench [--updates 3] [--config embedded] [--threads 2] [...]\n"
         "Point-goal PPO in generated apartments (the paper's recipe by default). Writes RUNDIR/\n"
@@ -95,7 +95,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
         "on --eval-episodes test worlds, env seeds from 1e9: no training env uses them).\n"
         "--imitation-updates: the first N updates imitate the geodesic oracle (DAgger: each step runs the\n"
         "oracle's action with probability --imitation-beta, else the policy's; 1 = behaviour cloning),\n"
-        "cross-entropy + value loss; PPO after them.\n"
+        "cross-entropy + value loss; PPO after them, at --ppo-lr when given (else --lr).\n"
         "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly.\n"
         "--bench writes nothing: it times --updates updates after a warm-up one and prints frames/s\n"
         "with the shares of simulation, policy forward (rollout) and PPO update.\n"
@@ -136,6 +136,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
   o.init_weights = args.get("init");
   o.imitation_updates = args.get_int("imitation-updates", 0);
   o.imitation_beta = float(args.get_double("imitation-beta", o.imitation_beta));
+  o.ppo_lr = float(args.get_double("ppo-lr", o.ppo_lr));
   o.checkpoint_every_updates = int(args.get_int("checkpoint-every", 10));
   const int64_t frames_per_update = int64_t(o.envs) * o.steps;
   if (args.has("frames") && args.has("updates")) return tp::cli::usage_error(cmd, "--updates or --frames, not both");
@@ -251,6 +252,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
                         {"threads", o.threads},               {"init", o.init_weights},
                         {"matmul", matmul},                   {"bf16", args.has("bf16")},
                         {"imitation_updates", o.imitation_updates}, {"imitation_beta", o.imitation_beta},
+                        {"ppo_lr", o.ppo_lr > 0 ? o.ppo_lr : o.adam.lr},
                         {"total_updates", o.total_updates},   {"parameters", trainer.params().size()},
                         {"ranks", world->size()},             {"communicator", world->describe()}};
   auto write_run = [&](bool finished) {
