@@ -255,11 +255,10 @@ bool carve_int8(const PlannerConfig& c, Arena& arena, PlannerInt8Scratch* s) {
   for (auto& p : s->xpart) p = s32(N * M);
   for (auto& p : s->proj) p = s32(N * M);
   s->r16 = s16(N * R);
-  s->msgs = s16(N * N * M);
-  s->gi = s16(N * N * 3 * H);
+  s->msgs = s16(N * M);
+  s->gi = s16(N * 3 * H);
   s->gh = s16(N * 3 * H);
   for (int l = 0; l < c.gru_layers; ++l) s->h[l] = s16(N * H);
-  s->y = s16(N * N * H);
   s->mlp16 = s16(N * R);
   s->logits16 = s16(N * N);
   s->logits = arena.floats(N * N);
@@ -285,7 +284,6 @@ int16_t to_s16(float v, float scale) {
 void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerInt8Scratch& s, const float* x, int n,
                           float* out_probs, float* out_logits) {
   const int N = c.N, X = c.input_dim(), M = c.M, H = c.H, R = c.R, L = c.gru_layers;
-  const std::size_t nn = std::size_t(n) * n;
 
   // x to int16, and its part of the pair split once per pass (x does not change across steps);
   // only the n valid nodes are computed: padding nodes never reach a valid one
@@ -309,21 +307,24 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
         if (seg.node_state) fixed::linear_s32_wide_ref(seg.layer.view(), s.r16, n, R, s.proj[qd], M, true);
       }
     }
-    // m_ij = value * sigma(gate) for every valid pair, j-major
-    fixed::gated_pair_messages_s16(q.path, s.proj[0], s.proj[2], s.proj[1], s.proj[3], n, n, M, q.message, s.msgs);
-
-    // eq. (2)-(3): the stacked GRU of every node i over j = 0..n-1; the input projection of all
-    // pairs at once, then the recurrence one neighbour at a time
+    // eq. (2)-(3): the stacked GRU of every node i over j = 0..n-1, one neighbour at a time: the
+    // messages m_ij = value * sigma(gate) of all i for this j, each layer's input projection
+    // and its recurrence, the layer's new state the next layer's input. (Layer l at j needs layer
+    // l at j - 1 and layer l - 1 at j only, so this order gives every value of the layer-by-layer
+    // one; the state holds one neighbour's messages and projections, not all n^2.)
     for (int l = 0; l < L; ++l) {
-      fixed::linear_q12_s16_split(q.path, q.gru_ih[l].view(), l == 0 ? s.msgs : s.y, int(nn), l == 0 ? M : H, s.gi,
-                                  3 * H, s.split);
-      int16_t* h = s.h[l];
-      if (!c.carry_hidden || step == 0) std::memset(h, 0, sizeof(int16_t) * std::size_t(n) * H);
-      const bool top = l == L - 1;
-      for (int j = 0; j < n; ++j) {
+      if (!c.carry_hidden || step == 0) std::memset(s.h[l], 0, sizeof(int16_t) * std::size_t(n) * H);
+    }
+    for (int j = 0; j < n; ++j) {
+      fixed::gated_pair_messages_s16(q.path, s.proj[0], s.proj[2] + std::size_t(j) * M, s.proj[1],
+                                     s.proj[3] + std::size_t(j) * M, n, 1, M, q.message, s.msgs);
+      const int16_t* in = s.msgs;
+      for (int l = 0; l < L; ++l) {
+        int16_t* h = s.h[l];
+        fixed::linear_q12_s16_split(q.path, q.gru_ih[l].view(), in, n, l == 0 ? M : H, s.gi, 3 * H, s.split);
         fixed::linear_q12_s16(q.path, q.gru_hh[l].view(), h, n, H, s.gh, 3 * H);
-        fixed::gru_gates_q15(q.path, s.gi + std::size_t(j) * n * 3 * H, s.gh, h, h, n, H);
-        if (!top) std::memcpy(s.y + std::size_t(j) * n * H, h, sizeof(int16_t) * std::size_t(n) * H);
+        fixed::gru_gates_q15(q.path, s.gi, s.gh, h, h, n, H);
+        in = h;
       }
     }
 

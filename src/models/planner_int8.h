@@ -90,11 +90,10 @@ struct PlannerInt8Scratch {
   int32_t* xpart[4] = {};        // x-part of each pair projection [N x M]
   int32_t* proj[4] = {};         // src1, src2, dst1, dst2 of this step [N x M]
   int16_t* r16 = nullptr;        // [N x R]
-  int16_t* msgs = nullptr;       // [N * N x M], row j * n + i = m_ij
-  int16_t* gi = nullptr;         // [N * N x 3H]
+  int16_t* msgs = nullptr;       // [N x M]: m_ij of one neighbour j, row i
+  int16_t* gi = nullptr;         // [N x 3H]: a layer's input projection of those
   int16_t* gh = nullptr;         // [N x 3H]
   int16_t* h[kPlannerMaxGruLayers] = {};  // [N x H] Q0.15
-  int16_t* y = nullptr;          // [N * N x H], a layer's outputs (Q0.15) for the next layer
   int16_t* mlp16 = nullptr;      // [N x R]
   int16_t* logits16 = nullptr;   // [N x N]
   float* logits = nullptr;       // [N x N]
