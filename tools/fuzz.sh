@@ -2,13 +2,14 @@
 # Runs the libFuzzer targets of tests/fuzz (built by the `asan` preset: clang, ASan + UBSan) on
 # seed corpora made from the repository's own files, and prints one line per target: executions,
 # edge coverage (libFuzzer's cov), features (ft), corpus size, and whether it found anything.
-#   bash tools/fuzz.sh [--build build-asan] [--seconds 45] [--parallel 1] [--nice 10] [--work DIR]
-#                      [--cli build/bin/topoplan] [TARGET...]
+#   bash tools/fuzz.sh [--build build-asan] [--seconds 45] [--parallel 1] [--nice 10] [--timeout 20]
+#                      [--work DIR] [--cli build/bin/topoplan] [TARGET...]
 # TARGETs: tpw graph_json graph_binary safetensors floorplan_text floorplan_png urdf (default all,
 # --parallel of them at a time, each at niceness --nice: a long run beside other work wants a low
 # one, since a starved fuzzer hits the per-input timeout on inputs that are not slow). A crash, a
-# leak, a timeout (-timeout=20 s per input) or a memory blow-up (-rss_limit_mb=2048) fails the run: the input is kept in WORK/<target>/artifacts/ and the exit
-# status is 1. The seeds: weights/*.tpw, tests/data/golden/*.tpw, examples/graphs/*.json,
+# leak, a timeout (--timeout, 20 s per input; more for a long run on a loaded machine) or a memory
+# blow-up (-rss_limit_mb=2048) fails the run: the input is kept in WORK/<target>/artifacts/ and the
+# exit status is 1. The seeds: weights/*.tpw, tests/data/golden/*.tpw, examples/graphs/*.json,
 # examples/floorplans/*, examples/robots/*.urdf, and files the release CLI (--cli) makes from
 # them when it is built (graph sets by gen-graphs, .safetensors by convert, a checkpoint of the
 # safetensors target's tiny trainer, weights of every model kind by init, a quantized planner). The corpus grows in
@@ -21,6 +22,7 @@ work=""
 cli=build/bin/topoplan
 parallel=1
 niceness=10
+timeout=20
 targets=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -30,7 +32,8 @@ while [ $# -gt 0 ]; do
     --cli) cli="$2"; shift 2 ;;
     --parallel) parallel="$2"; shift 2 ;;
     --nice) niceness="$2"; shift 2 ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    --timeout) timeout="$2"; shift 2 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     *) targets+=("$1"); shift ;;
   esac
 done
@@ -89,7 +92,7 @@ run_target() {
   log="$d/last.log"
   # new inputs go to the first directory (the corpus); the seeds are read
   (cd "$d" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-     nice -n "$niceness" "$root/$bin" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2048 -print_final_stats=1 \
+     nice -n "$niceness" "$root/$bin" -max_total_time="$seconds" -timeout="$timeout" -rss_limit_mb=2048 -print_final_stats=1 \
      -artifact_prefix=artifacts/ "${dict[@]}" corpus seeds) >"$log" 2>&1 || rc=$?
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   last=$(grep -E '^#[0-9]+' "$log" | tail -1 || true)

@@ -122,6 +122,12 @@ Status check_link_tree(const tinyxml2::XMLElement* robot, ErrorDetail* detail) {
     const char* name = j->Attribute("name") ? j->Attribute("name") : "";
     const auto* pe = j->FirstChildElement("parent");
     const auto* ce = j->FirstChildElement("child");
+    for (const char* tag : {"parent", "child"}) {
+      const auto* first = j->FirstChildElement(tag);
+      if (first && first->NextSiblingElement(tag))
+        return fail(detail, TP_ERR_PARSE, "urdf: joint '%s' has two <%s> elements (line %d)", name, tag,
+                    first->NextSiblingElement(tag)->GetLineNum());
+    }
     const char* parent = pe ? pe->Attribute("link") : nullptr;
     const char* child = ce ? ce->Attribute("link") : nullptr;
     if (!parent || !child) return fail(detail, TP_ERR_PARSE, "urdf: joint '%s' needs <parent link=...> and <child link=...>", name);
@@ -176,14 +182,19 @@ Status parse_robot_urdf(const std::string& xml, RobotSpec* out, ErrorDetail* det
   const tinyxml2::XMLElement* robot = doc.FirstChildElement("robot");
   if (!robot) return fail(detail, TP_ERR_PARSE, "urdf: no <robot> element");
   TP_RETURN_IF_ERROR(check_link_tree(robot, detail));
-  urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
+  // urdfdom gets the document as tinyxml2 read it, printed back: its own XML parser does not
+  // always agree with tinyxml2 on a malformed file (a fuzzed "<  child" was the joint's child for
+  // one and skipped by the other, which got a checked tree past check_link_tree and leaked inside
+  // urdfdom), so both read the same well-formed text
+  tinyxml2::XMLPrinter printed;
+  doc.Print(&printed);
+  urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(printed.CStr());
   if (!model) return fail(detail, TP_ERR_PARSE, "urdf: urdfdom rejected the model (missing name, dangling joint or bad value)");
-  // urdfdom reads the XML with its own parser, which does not always agree with tinyxml2 on a
-  // malformed file (a fuzzed one got past check_link_tree that way), and links a child to its
-  // parent with owning pointers: a tree it built as a cycle would never be freed and would make
-  // the parent walks below loop. So every model is unlinked when this function returns, and its
-  // own tree is checked: each link's parents reach the root within as many steps as there are
-  // links.
+  // urdfdom links a child to its parent with owning pointers: a tree it built as a cycle would
+  // never be freed and would make the parent walks below loop. check_link_tree and the printed
+  // text above should make that impossible; in depth, every model is unlinked when this
+  // function returns, and its own tree is checked: each link's parents reach the root within as
+  // many steps as there are links.
   struct Unlink {
     urdf::ModelInterface& m;
     ~Unlink() {

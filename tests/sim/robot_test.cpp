@@ -99,12 +99,15 @@ TEST(Urdf, CyclesAndLinksAttachedToNothingAreRefused) {
       {"duplicate link", replace(ok, "</robot>", "<link name=\"base\"/></robot>"), TP_ERR_PARSE, "defined twice"},
       {"joint without child", replace(ok, "<child link=\"front_camera\"/>", ""), TP_ERR_PARSE, "<child"},
       {"no links", "<?xml version=\"1.0\"?><robot name=\"r\"/>", TP_ERR_PARSE, "no <link>"},
-      // found by fuzz_urdf (a leak): tinyxml2 reads "<  child" as the joint's child, urdfdom's
-      // own parser skips it and takes the next one, so urdfdom built a link that is its own
-      // parent; its model is now checked (and unlinked) too
+      // found by fuzz_urdf (leaks): tinyxml2 reads "<  child" as the joint's child, urdfdom's
+      // own parser skipped it and took the next one, so urdfdom built a link that is its own
+      // parent; a second <child> is refused, and urdfdom reads what tinyxml2 read
       {"a tag the two XML parsers read differently",
        replace(ok, "<child link=\"front_camera\"/>", "<  child link=\"front_camera\"/><child link=\"base\"/>"),
-       TP_ERR_PARSE, "as urdfdom reads the file"},
+       TP_ERR_PARSE, "two <child>"},
+      {"two parents in one joint",
+       replace(ok, "<parent link=\"base\"/>", "<parent link=\"base\"/><parent link=\"front_camera\"/>"),
+       TP_ERR_PARSE, "two <parent>"},
   };
   for (const auto& c : cases) {
     RobotSpec r;
