@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <cstring>
+#include <fstream>
+#include <iterator>
 
 #include "sim/apartment.h"
 #include "sim/ground_truth.h"
@@ -116,6 +118,22 @@ TEST(Urdf, CyclesAndLinksAttachedToNothingAreRefused) {
     EXPECT_EQ(parse_robot_urdf(c.xml, &r, &e), c.status) << c.name;
     EXPECT_NE(std::strstr(e.text, c.needle), nullptr) << c.name << ": " << e.text;
     EXPECT_FLOAT_EQ(r.radius, 0.77f) << c.name;
+  }
+}
+
+// The two inputs with which fuzz_urdf found leaks inside urdfdom (tests/data/fuzz): both are
+// refused now, and under the asan preset LeakSanitizer fails this test if anything leaks.
+TEST(Urdf, FuzzFindingsAreRefusedWithoutLeaks) {
+  for (const char* name : {"urdf_leak_cycle.urdf", "urdf_leak_urdfdom_error.urdf"}) {
+    std::ifstream in(std::string(TOPOPLAN_TEST_DATA_DIR) + "/fuzz/" + name, std::ios::binary);
+    ASSERT_TRUE(in) << name;
+    const std::string xml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    RobotSpec r;
+    r.radius = 0.77f;
+    ErrorDetail e;
+    EXPECT_EQ(parse_robot_urdf(xml, &r, &e), TP_ERR_PARSE) << name;
+    EXPECT_GT(std::strlen(e.text), 0u) << name;
+    EXPECT_FLOAT_EQ(r.radius, 0.77f) << name;
   }
 }
 
