@@ -132,33 +132,27 @@ TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, 
   }
 }
 
-// NR = 1..4 rows of dot_pairs, chosen at run time for a tail of rows
+// dot_pairs on the first NR < 4 rows of four accumulators (a tail of rows)
+template <int NR, int W>
+TP_AVX512BW inline void dot_pairs_first(const int16_t* const* xr, int full, bool odd, const int16_t* const* w,
+                                        __m512i (&acc)[W][4]) {
+  __m512i a[W][NR];
+  for (int h = 0; h < W; ++h)
+    for (int r = 0; r < NR; ++r) a[h][r] = acc[h][r];
+  dot_pairs<NR, W>(xr, full, odd, w, a);
+  for (int h = 0; h < W; ++h)
+    for (int r = 0; r < NR; ++r) acc[h][r] = a[h][r];
+}
+
+// NR = 1..4 rows of dot_pairs, chosen at run time
 template <int W>
 TP_AVX512BW inline void dot_pairs_rows(int nr, const int16_t* const* xr, int full, bool odd, const int16_t* const* w,
                                        __m512i (&acc)[W][4]) {
   switch (nr) {
     case 4: dot_pairs<4, W>(xr, full, odd, w, acc); break;
-    case 3: {
-      __m512i a[W][3];
-      for (int h = 0; h < W; ++h) for (int r = 0; r < 3; ++r) a[h][r] = acc[h][r];
-      dot_pairs<3, W>(xr, full, odd, w, a);
-      for (int h = 0; h < W; ++h) for (int r = 0; r < 3; ++r) acc[h][r] = a[h][r];
-      break;
-    }
-    case 2: {
-      __m512i a[W][2];
-      for (int h = 0; h < W; ++h) for (int r = 0; r < 2; ++r) a[h][r] = acc[h][r];
-      dot_pairs<2, W>(xr, full, odd, w, a);
-      for (int h = 0; h < W; ++h) for (int r = 0; r < 2; ++r) acc[h][r] = a[h][r];
-      break;
-    }
-    default: {
-      __m512i a[W][1];
-      for (int h = 0; h < W; ++h) a[h][0] = acc[h][0];
-      dot_pairs<1, W>(xr, full, odd, w, a);
-      for (int h = 0; h < W; ++h) acc[h][0] = a[h][0];
-      break;
-    }
+    case 3: dot_pairs_first<3, W>(xr, full, odd, w, acc); break;
+    case 2: dot_pairs_first<2, W>(xr, full, odd, w, acc); break;
+    default: dot_pairs_first<1, W>(xr, full, odd, w, acc); break;
   }
 }
 
