@@ -196,9 +196,10 @@ if(TOPOPLAN_BUILD_OFFLINE)
                         PRIVATE topoplan_sim Eigen3::Eigen)
 
   # reinforcement learning: the policy on the tape, PPO on the batched simulator, point-goal
-  # evaluation (its own library: the simulator is a public dependency here)
+  # evaluation, the int8 link classifier's and policy's quantizer (calibrated in the simulator)
+  # (its own library: the simulator is a public dependency here)
   add_library(topoplan_rl STATIC
-    src/train/policy_eval.cpp src/train/policy_tape.cpp src/train/ppo_loss.cpp src/train/ppo_rollout.cpp
+    src/train/conv_quantize.cpp src/train/policy_eval.cpp src/train/policy_tape.cpp src/train/ppo_loss.cpp src/train/ppo_rollout.cpp
     src/train/ppo_trainer.cpp)
   target_include_directories(topoplan_rl PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_link_libraries(topoplan_rl PUBLIC topoplan_train topoplan_sim topoplan_data topoplan_runtime Threads::Threads)

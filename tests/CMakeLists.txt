@@ -75,7 +75,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     SOURCES autograd_test.cpp checkpoint_io_test.cpp learned_graphs_test.cpp link_parity_test.cpp link_trainer_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_quantize_test.cpp planner_train_test.cpp planner_trainer_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
   add_dependencies(test_train topoplan)
   topoplan_test_suite(rl LIBS topoplan_rl topoplan_test_cli
-    SOURCES conv2d_rows_test.cpp policy_parity_test.cpp ppo_golden_test.cpp ppo_rollout_test.cpp ppo_trainer_test.cpp train_policy_cli_test.cpp)
+    SOURCES conv2d_rows_test.cpp conv_quantize_test.cpp policy_parity_test.cpp ppo_golden_test.cpp ppo_rollout_test.cpp ppo_trainer_test.cpp train_policy_cli_test.cpp)
   add_dependencies(test_rl topoplan)
   topoplan_test_suite(cli LIBS topoplan_train topoplan_test_cli
     SOURCES bad_input_cli_test.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp

@@ -63,7 +63,7 @@ std::size_t conv_stack_scratch_bytes(const ConvStackShape& shape) {
 }
 
 bool conv_stack_forward(GemmContext& gemm, const ConvStackShape& shape, const ConvStackWeights& w,
-                        const float* obs, Arena& arena, float* out) {
+                        const float* obs, Arena& arena, float* out, ConvTap* tap) {
   if (arena.counting() || arena.capacity() < arena.used() ||
       arena.capacity() - arena.used() < conv_stack_scratch_bytes(shape)) {
     return false;
@@ -77,6 +77,7 @@ bool conv_stack_forward(GemmContext& gemm, const ConvStackShape& shape, const Co
   for (int l = 0; l < 3; ++l) {
     conv2d(gemm, shape.conv[l], in, w.conv_w[l], w.conv_b[l], planes[l], arena);
     relu_inplace(planes[l], int64_t(plane_floats(shape.conv[l])));
+    if (tap != nullptr) tap->values(ConvAct(l), planes[l], int64_t(plane_floats(shape.conv[l])));
     in = planes[l];
   }
   // the flattened CHW planes are the fc input, as PyTorch's reshape(1, -1)
@@ -94,6 +95,7 @@ bool conv_stack_forward(GemmContext& gemm, const ConvStackShape& shape, const Co
   g.b_constant = true;
   gemm.run(g);
   relu_inplace(out, shape.out);
+  if (tap != nullptr) tap->values(ConvAct::Feature, out, shape.out);
   arena.release_to(mark);
   return true;
 }

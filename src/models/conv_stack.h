@@ -9,6 +9,7 @@
 
 #include "topoplan/core/arena.h"
 #include "topoplan/core/mat_view.h"
+#include "topoplan/models/conv_quant.h"
 #include "topoplan/models/model_spec.h"
 #include "topoplan/nn/kernels.h"
 
@@ -40,8 +41,9 @@ std::vector<TensorSlot> conv_stack_slots(const std::string& prefix, const ConvSt
                                          const float** conv_w, const float** conv_b, MatView* fc,
                                          const float** fc_b);
 
-// Writes shape.out features; false if the arena is too small (nothing written then).
+// Writes shape.out features; false if the arena is too small (nothing written then). A tap
+// (nullable) is shown each plane and the features after their ReLU.
 bool conv_stack_forward(GemmContext& gemm, const ConvStackShape& shape, const ConvStackWeights& w,
-                        const float* obs, Arena& arena, float* out);
+                        const float* obs, Arena& arena, float* out, ConvTap* tap = nullptr);
 
 }  // namespace tp::detail

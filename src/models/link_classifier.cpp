@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "models/conv_int8.h"
 #include "models/conv_stack.h"
 
 namespace tp {
@@ -81,10 +82,26 @@ void relative_pose(const float pose_i[3], const float pose_j[3], float out[kRela
 
 Status LinkClassifier::load(const WeightFile& file, std::unique_ptr<LinkClassifier>* out,
                             ErrorDetail* detail) {
-  return load_model(file, out, detail);
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
+  const int64_t scheme = conv_quant_scheme(file);
+  if (scheme == 0) return load_model(file, out, detail);
+  if (scheme != kConvQuantScheme) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
+                "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (the int8 link classifier)",
+                (long long)scheme, kConvQuantScheme);
+  }
+  LinkConfig config;
+  TP_RETURN_IF_ERROR(LinkConfig::from_file(file, &config, detail));
+  std::shared_ptr<const LinkInt8> tables;
+  TP_RETURN_IF_ERROR(LinkInt8::from_file(config, file, &tables, detail));
+  std::unique_ptr<LinkClassifier> model(new LinkClassifier(config, LinkWeights{}));
+  model->int8_ = std::move(tables);
+  *out = std::move(model);
+  return TP_OK;
 }
 
 std::size_t LinkClassifier::workspace_bytes() const {
+  if (quantized()) return std::max(link_int8_encode_bytes(config_), link_int8_head_bytes(config_));
   const auto shape = detail::conv_stack_shape(config_.channels, config_.image, config_.K);
   const std::size_t head = (std::size_t(2 * config_.K + kRelativePoseDim) + config_.link_hidden + 1) *
                                sizeof(float) + 3 * Arena::kAlignment;
@@ -107,7 +124,7 @@ bool has_room(const Arena& arena, std::size_t bytes) {
 }  // namespace
 
 Status LinkClassifier::encode(const float* obs, Arena& arena, GemmContext& gemm, float* features,
-                              ErrorDetail* detail) const {
+                              ErrorDetail* detail, ConvTap* tap) const {
   if (obs == nullptr || features == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null observation or output");
   const std::size_t count = std::size_t(config_.channels) * config_.image * config_.image;
   if (!finite(obs, count)) return fail(detail, TP_ERR_NOT_FINITE, "the observation has a non-finite value");
@@ -115,9 +132,15 @@ Status LinkClassifier::encode(const float* obs, Arena& arena, GemmContext& gemm,
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes the encoder needs",
                 workspace_bytes());
   }
+  if (quantized()) {
+    if (tap != nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "a calibration tap needs the float model");
+    if (!link_int8_encode(*int8_, obs, arena, features))
+      return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena is too small for the encoder");
+    return TP_OK;
+  }
   const auto shape = detail::conv_stack_shape(config_.channels, config_.image, config_.K);
   const detail::ConvStackWeights w{weights_.conv_w, weights_.conv_b, weights_.fc, weights_.fc_b};
-  if (!detail::conv_stack_forward(gemm, shape, w, obs, arena, features)) {
+  if (!detail::conv_stack_forward(gemm, shape, w, obs, arena, features, tap)) {
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena is too small for the encoder");
   }
   return TP_OK;
@@ -132,7 +155,7 @@ Status LinkClassifier::encode(const float* obs, Arena& arena, GemmBackend backen
 Status LinkClassifier::link_probability(const float* feature_i, const float* feature_j,
                                         const float pose_ij[kRelativePoseDim], Arena& arena,
                                         GemmContext& gemm, float* probability, ErrorDetail* detail,
-                                        float* logit) const {
+                                        float* logit, ConvTap* tap) const {
   if (feature_i == nullptr || feature_j == nullptr || pose_ij == nullptr || probability == nullptr) {
     return fail(detail, TP_ERR_NULL_ARGUMENT, "null feature, pose or output");
   }
@@ -144,24 +167,33 @@ Status LinkClassifier::link_probability(const float* feature_i, const float* fea
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes f_link needs",
                 workspace_bytes());
   }
-  const std::size_t mark = arena.used();
-  float* z = arena.floats(in);
-  float* hidden = arena.floats(L);
-  float* out = arena.floats(1);
-  // f_link([v_i, v_j, pose_ij]) = sigmoid(W2 ReLU(W1 z + b1) + b2)
-  std::memcpy(z, feature_i, sizeof(float) * K);
-  std::memcpy(z + K, feature_j, sizeof(float) * K);
-  std::memcpy(z + 2 * K, pose_ij, sizeof(float) * kRelativePoseDim);
-  linear(gemm, {z, 1, in}, weights_.link0, weights_.link0_b, {hidden, 1, L});
-  relu_inplace(hidden, L);
-  linear(gemm, {hidden, 1, L}, weights_.link1, weights_.link1_b, {out, 1, 1});
-  arena.release_to(mark);
+  float value = 0.0f;
+  if (quantized()) {
+    if (tap != nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "a calibration tap needs the float model");
+    if (!link_int8_logit(*int8_, feature_i, feature_j, pose_ij, arena, &value))
+      return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena is too small for f_link");
+  } else {
+    const std::size_t mark = arena.used();
+    float* z = arena.floats(in);
+    float* hidden = arena.floats(L);
+    float* out = arena.floats(1);
+    // f_link([v_i, v_j, pose_ij]) = sigmoid(W2 ReLU(W1 z + b1) + b2)
+    std::memcpy(z, feature_i, sizeof(float) * K);
+    std::memcpy(z + K, feature_j, sizeof(float) * K);
+    std::memcpy(z + 2 * K, pose_ij, sizeof(float) * kRelativePoseDim);
+    linear(gemm, {z, 1, in}, weights_.link0, weights_.link0_b, {hidden, 1, L});
+    relu_inplace(hidden, L);
+    if (tap != nullptr) tap->values(ConvAct::LinkHidden, hidden, L);
+    linear(gemm, {hidden, 1, L}, weights_.link1, weights_.link1_b, {out, 1, 1});
+    value = out[0];
+    arena.release_to(mark);
+  }
   // finite inputs and weights (the loader refuses NaN and infinite ones) give a NaN or infinite
   // logit only when huge weights overflow in a product: an error, not a probability of NaN
-  if (!std::isfinite(out[0]))
+  if (!std::isfinite(value))
     return fail(detail, TP_ERR_NOT_FINITE, "f_link's output is not a number: its weights overflow on this input");
-  if (logit != nullptr) *logit = out[0];
-  *probability = 1.0f / (1.0f + std::exp(-out[0]));
+  if (logit != nullptr) *logit = value;
+  *probability = 1.0f / (1.0f + std::exp(-value));
   return TP_OK;
 }
 

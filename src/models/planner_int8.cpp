@@ -77,84 +77,6 @@ namespace {
 
 constexpr double kStateScale = 1.0 / 32768.0;  // the GRU state, Q0.15
 constexpr double kQ12 = 4096.0;                // accumulators to Q3.12 units
-constexpr double kMaxBias16 = 536870912.0;     // 2^29: the exactness bound of int16 inputs (int8 weights)
-constexpr double kMaxBiasWide = 70368744177664.0;  // 2^46: the same for int16 weights (QuantLinearWide)
-
-template <typename Layer>
-struct LayerTraits;
-template <>
-struct LayerTraits<QuantLayer> {
-  using Weight = int8_t;
-  static constexpr double kMaxBias = kMaxBias16;
-  static constexpr const char* kBound = "2^29";
-};
-template <>
-struct LayerTraits<QuantLayerWide> {
-  using Weight = int16_t;
-  static constexpr double kMaxBias = kMaxBiasWide;
-  static constexpr const char* kBound = "2^46";
-};
-
-// The per-channel matrix `w` (i8 for a QuantLayer, i16 for a QuantLayerWide; the spec checked
-// the dtype) as one layer: the accumulator of output o has scale in_scale * s_w[o] and is
-// requantized by in_scale * s_w[o] * out_factor; the f32 bias (nullable) is rounded to that scale.
-template <typename Layer>
-Status make_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor, Layer* out,
-                  ErrorDetail* detail) {
-  using Traits = LayerTraits<Layer>;
-  const int rows = int(w.shape[0]), cols = int(w.shape[1]);
-  const auto* q = static_cast<const typename Traits::Weight*>(w.data);
-  out->out = rows;
-  out->in = cols;
-  out->weight.assign(q, q + std::size_t(rows) * cols);
-  out->requant.resize(std::size_t(rows));
-  out->bias.assign(bias != nullptr ? std::size_t(rows) : 0, 0);
-  for (int o = 0; o < rows; ++o) {
-    const double acc_scale = in_scale * double(w.quant.scale[o]);
-    fixed::Requant r;
-    if (!fixed::make_requant(acc_scale * out_factor, &r) || !fixed::requant_valid(r)) {
-      return fail(detail, TP_ERR_BAD_QUANTIZATION,
-                  "tensor %s, channel %d: requantization multiplier %g is outside [2^-32, 2^15)", w.name.c_str(), o,
-                  acc_scale * out_factor);
-    }
-    out->requant[std::size_t(o)] = r;
-    if (bias != nullptr) {
-      const double b = double(bias->f32()[o]) / acc_scale;
-      if (!std::isfinite(b) || std::fabs(b) > Traits::kMaxBias) {
-        return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: the bias does not fit the accumulator (|b| / scale > %s)",
-                    bias->name.c_str(), o, Traits::kBound);
-      }
-      out->bias[std::size_t(o)] = typename decltype(out->bias)::value_type(std::llround(b));
-    }
-  }
-  return TP_OK;
-}
-
-// An i16 per-channel matrix as a split layer (fixed::QuantLinearSplit): the wide layer's
-// requantizations and bias, the weights split as w = 256 hi + lo (lo = w mod 256 in [-128, 127]);
-// a weight beyond +-kSplitWeightMax does not split: TP_ERR_BAD_QUANTIZATION.
-Status make_split_layer(const TensorInfo& w, const TensorInfo* bias, double in_scale, double out_factor,
-                        QuantLayerSplit* out, ErrorDetail* detail) {
-  QuantLayerWide wide;
-  TP_RETURN_IF_ERROR(make_layer(w, bias, in_scale, out_factor, &wide, detail));
-  out->out = wide.out;
-  out->in = wide.in;
-  out->hi.resize(wide.weight.size());
-  out->lo.resize(wide.weight.size());
-  for (std::size_t k = 0; k < wide.weight.size(); ++k) {
-    const int32_t v = wide.weight[k];
-    if (v > fixed::kSplitWeightMax || v < -fixed::kSplitWeightMax) {
-      return fail(detail, TP_ERR_BAD_QUANTIZATION, "tensor %s, channel %d: weight %d is outside +-%d", w.name.c_str(),
-                  int(k / std::size_t(wide.in)), int(v), int(fixed::kSplitWeightMax));
-    }
-    const int32_t lo = ((v + 128) & 255) - 128;
-    out->lo[k] = int8_t(lo);
-    out->hi[k] = int8_t((v - lo) / 256);
-  }
-  out->bias = std::move(wide.bias);
-  out->requant = std::move(wide.requant);
-  return TP_OK;
-}
 
 }  // namespace
 
@@ -222,24 +144,14 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
   TP_RETURN_IF_ERROR(make_split_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit,
                                       &q->head, detail));
   // the AVX-512 path's layout of every int8-weight product (the pair projections run on the
-  // reference path); other CPUs read the int8 weights as they are
-  if (fixed::best_quant_path() == fixed::QuantPath::Avx512Bw) {
-    auto pack = [](const std::vector<int8_t>& w, int o, int i, std::vector<int16_t>* p) {
-      p->resize(fixed::packed_weight_pairs_size(o, i));
-      fixed::pack_weight_pairs(w.data(), o, i, p->data());
-    };
-    auto pack_split = [&](QuantLayerSplit& l) {
-      pack(l.hi, l.out, l.in, &l.packed_hi);
-      pack(l.lo, l.out, l.in, &l.packed_lo);
-    };
-    for (int l = 0; l < c.gru_layers; ++l) {
-      pack(q->gru_hh[l].weight, q->gru_hh[l].out, q->gru_hh[l].in, &q->gru_hh[l].packed);
-      pack_split(q->gru_ih[l]);
-    }
-    pack_split(q->mlp0);
-    pack_split(q->mlp2);
-    pack_split(q->head);
+  // reference path)
+  for (int l = 0; l < c.gru_layers; ++l) {
+    pack_for_host(&q->gru_hh[l]);
+    pack_for_host(&q->gru_ih[l]);
   }
+  pack_for_host(&q->mlp0);
+  pack_for_host(&q->mlp2);
+  pack_for_host(&q->head);
   *out = std::move(q);
   return TP_OK;
 }

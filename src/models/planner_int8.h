@@ -10,51 +10,13 @@
 #include <memory>
 #include <vector>
 
+#include "models/quant_layer.h"
 #include "topoplan/core/arena.h"
 #include "topoplan/models/planner_gnn.h"
 #include "topoplan/models/planner_quant.h"
 #include "topoplan/nn/qkernels.h"
 
 namespace tp {
-
-// One linear layer's integer form: weights [out x in] contiguous, bias and requantization per
-// output (the requantization maps the accumulator to the layer's output format).
-struct QuantLayer {
-  std::vector<int8_t> weight;
-  std::vector<int32_t> bias;  // empty: no bias
-  std::vector<fixed::Requant> requant;
-  std::vector<int16_t> packed;  // pack_weight_pairs of `weight` where the AVX-512 path runs, else empty
-  int out = 0, in = 0;
-  fixed::QuantLinear view() const {
-    return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in,
-            packed.empty() ? nullptr : packed.data()};
-  }
-};
-
-// The same with int16 weights and int64 biases (the pair projections: fixed::QuantLinearWide).
-struct QuantLayerWide {
-  std::vector<int16_t> weight;
-  std::vector<int64_t> bias;  // empty: no bias
-  std::vector<fixed::Requant> requant;
-  int out = 0, in = 0;
-  fixed::QuantLinearWide view() const {
-    return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in};
-  }
-};
-
-// An int16-weight layer with int16 outputs (fixed::QuantLinearSplit): w = 256 hi + lo, the
-// int64 bias and one requantization per output at the accumulator's scale s_in * s_w[o].
-struct QuantLayerSplit {
-  std::vector<int8_t> hi, lo;
-  std::vector<int64_t> bias;  // empty: no bias
-  std::vector<fixed::Requant> requant;
-  std::vector<int16_t> packed_hi, packed_lo;  // as QuantLayer::packed
-  int out = 0, in = 0;
-  fixed::QuantLinearSplit view() const {
-    return {hi.data(), lo.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in,
-            packed_hi.empty() ? nullptr : packed_hi.data(), packed_lo.empty() ? nullptr : packed_lo.data()};
-  }
-};
 
 // One input segment of a pair projection (planner_pair_segments): reads x (columns x_col ..)
 // or r; int16 weights.

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "models/conv_int8.h"
 #include "models/conv_stack.h"
 
 namespace tp {
@@ -71,7 +72,22 @@ PolicyWeights PolicyWeights::from_tensors(const PolicyConfig& config, FunctionRe
 }
 
 Status Policy::load(const WeightFile& file, std::unique_ptr<Policy>* out, ErrorDetail* detail) {
-  return load_model(file, out, detail);
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
+  const int64_t scheme = conv_quant_scheme(file);
+  if (scheme == 0) return load_model(file, out, detail);
+  if (scheme != kConvQuantScheme) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
+                "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (the int8 policy)",
+                (long long)scheme, kConvQuantScheme);
+  }
+  PolicyConfig config;
+  TP_RETURN_IF_ERROR(PolicyConfig::from_file(file, &config, detail));
+  std::shared_ptr<const PolicyInt8> tables;
+  TP_RETURN_IF_ERROR(PolicyInt8::from_file(config, file, &tables, detail));
+  std::unique_ptr<Policy> model(new Policy(config, PolicyWeights{}));
+  model->int8_ = std::move(tables);
+  *out = std::move(model);
+  return TP_OK;
 }
 
 namespace {
@@ -90,6 +106,7 @@ bool finite(const float* p, std::size_t n) {
 }  // namespace
 
 std::size_t Policy::workspace_bytes() const {
+  if (quantized()) return policy_int8_step_bytes(config_);
   const auto shape = detail::conv_stack_shape(config_.channels, config_.image, config_.fc);
   const int G = config_.hidden;
   // [z, goal] stays alive while the conv stack runs, then the GRU cell's scratch
@@ -100,7 +117,7 @@ std::size_t Policy::workspace_bytes() const {
 }
 
 Status Policy::step(const float* obs, const float* goal, float* hidden, Arena& arena, GemmContext& gemm,
-                    PolicyOutput* out, ErrorDetail* detail) const {
+                    PolicyOutput* out, ErrorDetail* detail, ConvTap* tap) const {
   const PolicyConfig& c = config_;
   if (obs == nullptr || hidden == nullptr || out == nullptr) {
     return fail(detail, TP_ERR_NULL_ARGUMENT, "null observation, hidden state or output");
@@ -118,6 +135,12 @@ Status Policy::step(const float* obs, const float* goal, float* hidden, Arena& a
   if (arena.counting() || arena.capacity() < arena.used() || arena.capacity() - arena.used() < need) {
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes a policy step needs", need);
   }
+  if (quantized()) {
+    if (tap != nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "a calibration tap needs the float model");
+    if (!policy_int8_step(*int8_, c, obs, goal, hidden, arena, out))
+      return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena is too small for the policy");
+    return TP_OK;
+  }
   const std::size_t mark = arena.used();
   const int F = c.fc, G = c.hidden;
   float* in = arena.floats(std::size_t(F + c.goal_dim));
@@ -125,7 +148,7 @@ Status Policy::step(const float* obs, const float* goal, float* hidden, Arena& a
   // z = ReLU(fc(conv stack(obs))), then the GRU over [z, goal]
   const auto shape = detail::conv_stack_shape(c.channels, c.image, F);
   const detail::ConvStackWeights w{weights_.conv_w, weights_.conv_b, weights_.fc, weights_.fc_b};
-  if (!detail::conv_stack_forward(gemm, shape, w, obs, arena, in)) {
+  if (!detail::conv_stack_forward(gemm, shape, w, obs, arena, in, tap)) {
     arena.release_to(mark);
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena is too small for the policy");
   }

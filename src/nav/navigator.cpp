@@ -93,11 +93,8 @@ Status PolicyController::act(const NodePose& pose, float goal_x, float goal_y, c
   PolicyOutput o;
   arena_.reset();
   TP_RETURN_IF_ERROR(policy_->step(observation, goal, hidden_.data(), arena_, gemm_, &o, detail));
-  int best = 0;
-  for (int a = 1; a < kNumActions; ++a)
-    if (o.logits[a] > o.logits[best]) best = a;
   last_ = o;
-  *action = Action(best);
+  *action = greedy_action(o);
   return TP_OK;
 }
 

@@ -39,6 +39,17 @@ double requant_value(Requant r) { return std::ldexp(double(r.multiplier), r.shif
 int16_t sigmoid_q15(int16_t x_q12) { return interpolate(kSigmoidTable, x_q12); }
 int16_t tanh_q15(int16_t x_q12) { return interpolate(kTanhTable, x_q12); }
 
+int32_t sigmoid_complement_q31(int32_t x_q12) {
+  // index = (x + 8) * 32 in 0..1023, fraction = the low 7 bits of x + 8 in Q3.12 units; beyond
+  // the ends the end values
+  const int64_t u = int64_t(x_q12) + 32768;
+  if (u <= 0) return kSigmoidComplementTable[0];
+  if (u >= int64_t(1024) << 7) return kSigmoidComplementTable[1024];
+  const int32_t i = int32_t(u >> 7), frac = int32_t(u & 127);
+  const int64_t a = kSigmoidComplementTable[i], b = kSigmoidComplementTable[i + 1];
+  return int32_t(a + (((b - a) * frac + 64) >> 7));
+}
+
 int8_t quantize_int8(float real, float scale, int32_t zero_point) {
   const double q = std::floor(double(real) / double(scale) + 0.5) + zero_point;
   if (!(q > -128.0)) return -128;  // and NaN (calibrated inputs are finite)

@@ -591,6 +591,45 @@ void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int ro
               [&](int32_t acc, int o) { return output_s8(acc, layer.requant[o], y_format); });
 }
 
+void linear_q12_s32(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                    int32_t* y, int ldy) {
+  linear_rows(path, layer, x, rows, ldx, x_zero, y, ldy,
+              [&](int32_t acc, int o) { return requantize(acc, layer.requant[o]); });
+}
+
+std::size_t conv2d_s8_scratch_bytes(const Conv2dShape& shape) {
+  const std::size_t pixels = std::size_t(shape.out_h()) * std::size_t(shape.out_w());
+  return pixels * (std::size_t(shape.in_c) * shape.kernel * shape.kernel + std::size_t(shape.out_c));
+}
+
+void conv2d_s8(QuantPath path, const Conv2dShape& shape, const QuantLinear& weights, const int8_t* input,
+               int32_t x_zero, const QuantOutput& y_format, int8_t* output, int8_t* scratch) {
+  if (path == QuantPath::Best) path = best_quant_path();
+  if (path == QuantPath::Reference) {
+    conv2d_s8_ref(shape, weights, input, x_zero, y_format, output);
+    return;
+  }
+  const int oh = shape.out_h(), ow = shape.out_w(), k = shape.kernel, cols = shape.in_c * k * k;
+  const int pixels = oh * ow;
+  int8_t* patches = scratch;                                // [pixels x cols], PyTorch's (c, ky, kx) order
+  int8_t* result = scratch + std::size_t(pixels) * cols;    // [pixels x out_c]
+  for (int oy = 0; oy < oh; ++oy) {
+    for (int ox = 0; ox < ow; ++ox) {
+      int8_t* row = patches + std::size_t(oy * ow + ox) * cols;
+      for (int c = 0; c < shape.in_c; ++c) {
+        for (int ky = 0; ky < k; ++ky) {
+          const int8_t* src = input + (std::size_t(c) * shape.in_h + oy * shape.stride + ky) * shape.in_w + ox * shape.stride;
+          std::memcpy(row + (c * k + ky) * k, src, std::size_t(k));
+        }
+      }
+    }
+  }
+  linear_s8(path, weights, patches, pixels, cols, x_zero, y_format, result, shape.out_c);
+  for (int p = 0; p < pixels; ++p) {
+    for (int o = 0; o < shape.out_c; ++o) output[std::size_t(o) * pixels + p] = result[std::size_t(p) * shape.out_c + o];
+  }
+}
+
 void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                 int16_t* y, int ldy) {
 #if TP_HAVE_QKERNELS_AVX512

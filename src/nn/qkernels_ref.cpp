@@ -99,18 +99,46 @@ void conv2d_s8_ref(const Conv2dShape& shape, const QuantLinear& weights, const i
   }
 }
 
+namespace {
+
+// One unit's gates and new state (qkernels.h): the pre-activations as int32 Q3.12 units; every
+// sum saturates to int16 right before its table.
+int16_t gru_unit(int32_t gi_r, int32_t gi_z, int32_t gi_n, int32_t gh_r, int32_t gh_z, int32_t gh_n, int32_t h) {
+  const int32_t r = sigmoid_q15(saturate_int16(saturate_int32(int64_t(gi_r) + gh_r)));
+  const int32_t z = sigmoid_q15(saturate_int16(saturate_int32(int64_t(gi_z) + gh_z)));
+  const int32_t reset = rounding_mul_shift(r, gh_n, 15);  // Q3.12
+  const int32_t n = tanh_q15(saturate_int16(saturate_int32(int64_t(gi_n) + reset)));
+  return saturate_int16(n + rounding_mul_shift(z, h - n, 15));
+}
+
+}  // namespace
+
 void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
                        int batch, int hidden) {
   for (int b = 0; b < batch; ++b) {
     const int16_t* i3 = gi + int64_t(b) * 3 * hidden;
     const int16_t* h3 = gh + int64_t(b) * 3 * hidden;
     for (int j = 0; j < hidden; ++j) {
-      const int32_t r = sigmoid_q15(saturate_int16(int32_t(i3[j]) + h3[j]));
-      const int32_t z = sigmoid_q15(saturate_int16(int32_t(i3[hidden + j]) + h3[hidden + j]));
+      h_out[int64_t(b) * hidden + j] = gru_unit(i3[j], i3[hidden + j], i3[2 * hidden + j], h3[j], h3[hidden + j],
+                                                h3[2 * hidden + j], h_prev[int64_t(b) * hidden + j]);
+    }
+  }
+}
+
+void gru_gates_q15_wide_ref(const int32_t* gi, const int32_t* gh, const int16_t* h_prev, int16_t* h_out, int batch,
+                            int hidden) {
+  for (int b = 0; b < batch; ++b) {
+    const int32_t* i3 = gi + int64_t(b) * 3 * hidden;
+    const int32_t* h3 = gh + int64_t(b) * 3 * hidden;
+    for (int j = 0; j < hidden; ++j) {
+      const int32_t r = sigmoid_q15(saturate_int16(saturate_int32(int64_t(i3[j]) + h3[j])));
+      const int64_t keep = sigmoid_complement_q31(saturate_int32(int64_t(i3[hidden + j]) + h3[hidden + j]));  // 1 - z
       const int32_t reset = rounding_mul_shift(r, h3[2 * hidden + j], 15);  // Q3.12
-      const int32_t n = tanh_q15(saturate_int16(int32_t(i3[2 * hidden + j]) + reset));
+      const int32_t n = tanh_q15(saturate_int16(saturate_int32(int64_t(i3[2 * hidden + j]) + reset)));
       const int32_t h = h_prev[int64_t(b) * hidden + j];
-      h_out[int64_t(b) * hidden + j] = saturate_int16(n + rounding_mul_shift(z, h - n, 15));
+      // h' = z h + (1 - z) n = h + (1 - z) (n - h), rounded half up
+      const int64_t step = (keep * int64_t(n - h) + (int64_t(1) << 30)) >> 31;
+      h_out[int64_t(b) * hidden + j] = saturate_int16(int32_t(h + step));
     }
   }
 }

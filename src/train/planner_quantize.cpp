@@ -33,33 +33,9 @@ class RangeTap : public PlannerTap {
   }
 
  private:
-  static void see(ActRange& r, float v) {
-    r.lo = std::min(r.lo, double(v));
-    r.hi = std::max(r.hi, double(v));
-  }
+  static void see(ActRange& r, float v) { r.see(double(v)); }
   PlannerCalibration* c_;
 };
-
-// Symmetric rows of `levels` steps each side (127: int8, 32767: int16): columns
-// [col, col + width) of the row-major float matrix `w` (`cols` columns), scale[o] = max |w| /
-// levels of the row, at least `floor_scale`; q = floor(w / scale + 1/2), clamped to +-levels.
-template <typename T>
-void quantize_rows(const float* w, int64_t rows, int64_t cols, int64_t col, int64_t width, float levels,
-                   float floor_scale, std::vector<T>* q, std::vector<float>* scale) {
-  q->resize(std::size_t(rows * width));
-  scale->resize(std::size_t(rows));
-  for (int64_t o = 0; o < rows; ++o) {
-    const float* row = w + o * cols + col;
-    float m = 0.0f;
-    for (int64_t k = 0; k < width; ++k) m = std::max(m, std::fabs(row[k]));
-    const float s = std::max(m / levels, floor_scale);
-    (*scale)[std::size_t(o)] = s;
-    for (int64_t k = 0; k < width; ++k) {
-      const double v = std::floor(double(row[k]) / double(s) + 0.5);
-      (*q)[std::size_t(o * width + k)] = T(v > levels ? levels : v < -levels ? -levels : v);
-    }
-  }
-}
 
 }  // namespace
 

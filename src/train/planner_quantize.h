@@ -10,13 +10,10 @@
 #include "topoplan/core/tpw.h"
 #include "topoplan/models/planner_gnn.h"
 #include "topoplan/models/planner_quant.h"
+#include "train/quantize_common.h"
 #include "train/synthetic_graphs.h"
 
 namespace tp::train {
-
-struct ActRange {
-  double lo = 0.0, hi = 0.0;  // over every value seen (0 before any)
-};
 
 struct PlannerCalibration {
   ActRange range[kPlannerActCount];

@@ -32,6 +32,7 @@ struct EvalJob {
   std::vector<sim::EpisodeStats>* stats;
   std::vector<Status>* status;
   std::vector<ErrorDetail>* details;
+  PolicyStepHook* hook;
 };
 
 Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std::vector<float>& obs,
@@ -40,6 +41,7 @@ Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std
   TP_RETURN_IF_ERROR(env.init(j.env, j.seed + uint64_t(i), detail));
   Rng rng = Rng(j.seed ^ 0xE7A1ull).split(uint64_t(i));
   std::fill(hidden.begin(), hidden.end(), 0.f);
+  if (j.hook != nullptr) j.hook->episode_start(i);
   while (!env.done()) {
     Action a = Action::Stop;
     if (j.agent == EvalAgent::Oracle) {
@@ -51,12 +53,13 @@ Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std
       float goal[3];
       env.pack_goal(goal);
       PolicyOutput o;
+      ConvTap* tap = nullptr;
+      if (j.hook != nullptr) TP_RETURN_IF_ERROR(j.hook->before_step(obs.data(), goal, &tap, detail));
       arena.reset();
-      TP_RETURN_IF_ERROR(j.policy->step(obs.data(), goal, hidden.data(), arena, gemm, &o, detail));
+      TP_RETURN_IF_ERROR(j.policy->step(obs.data(), goal, hidden.data(), arena, gemm, &o, detail, tap));
       int best = 0;
       if (j.agent == EvalAgent::PolicyGreedy) {
-        for (int k = 1; k < kNumActions; ++k)
-          if (o.logits[k] > o.logits[best]) best = k;
+        best = int(greedy_action(o));
       } else {
         float mx = o.logits[0];
         for (int k = 1; k < kNumActions; ++k) mx = std::max(mx, o.logits[k]);
@@ -73,6 +76,7 @@ Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std
         }
       }
       a = Action(best);
+      if (j.hook != nullptr) j.hook->after_step(o, a);
     }
     env.step(a);
   }
@@ -103,8 +107,10 @@ void eval_worker(void* ctx, int worker) {
 }  // namespace
 
 Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::EnvConfig& env, int episodes, uint64_t seed,
-                           int threads, PolicyEvaluation* out, ErrorDetail* detail) {
+                           int threads, PolicyEvaluation* out, ErrorDetail* detail, PolicyStepHook* hook) {
   const bool uses_policy = agent == EvalAgent::PolicyGreedy || agent == EvalAgent::PolicySampled;
+  if (hook != nullptr && (!uses_policy || threads != 1))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluation: a step hook needs a policy agent and one thread");
   if (out == nullptr || (uses_policy && policy == nullptr))
     return fail(detail, TP_ERR_NULL_ARGUMENT, "evaluation: null output or policy");
   if (episodes < 1 || threads < 1 || threads > 64)
@@ -125,7 +131,7 @@ Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::Env
   WorkerPool pool;
   const int w = std::min(threads, episodes);
   if (!pool.start(w)) return fail(detail, TP_ERR_OUT_OF_MEMORY, "evaluation: could not start %d threads", w);
-  EvalJob job{uses_policy ? policy : nullptr, agent, cfg, episodes, pool.size(), seed, &stats, &status, &details};
+  EvalJob job{uses_policy ? policy : nullptr, agent, cfg, episodes, pool.size(), seed, &stats, &status, &details, hook};
   pool.run(eval_worker, &job);
   for (int i = 0; i < episodes; ++i) {
     if (status[std::size_t(i)] != TP_OK) {

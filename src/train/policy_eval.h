@@ -23,9 +23,21 @@ struct PolicyEvaluation {
   std::vector<sim::EpisodeStats> per_episode;
 };
 
+// What a policy agent's episodes show an observer (the quantizer's calibration and its
+// agreement check): each step's inputs before the policy runs (with a calibration tap handed to
+// it), its output and action after. Episodes run one after the other when a hook is given.
+class PolicyStepHook {
+ public:
+  virtual ~PolicyStepHook() = default;
+  virtual void episode_start(int /*episode*/) {}
+  // returns the tap the policy's step is shown (nullable); a failing status ends the evaluation
+  virtual Status before_step(const float* obs, const float* goal, ConvTap** tap, ErrorDetail* detail) = 0;
+  virtual void after_step(const PolicyOutput& output, Action action) = 0;
+};
+
 // `policy` may be null for the oracle and random agents. Threads split the episodes; the
-// result does not depend on their number.
+// result does not depend on their number. `hook` (nullable) needs a policy agent and one thread.
 Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::EnvConfig& env, int episodes, uint64_t seed,
-                           int threads, PolicyEvaluation* out, ErrorDetail* detail);
+                           int threads, PolicyEvaluation* out, ErrorDetail* detail, PolicyStepHook* hook = nullptr);
 
 }  // namespace tp::train

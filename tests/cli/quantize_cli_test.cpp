@@ -1,7 +1,9 @@
 // topoplan quantize end to end: a small graph set, the shipped float planner, the int8 file it
-// writes (loaded by inspect and plan), the accuracy report, and strict usage.
+// writes (loaded by inspect and plan), the accuracy report; the shipped link classifier on a tiny
+// gen-data set; an initialised policy in the simulator; and strict usage.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <string>
 
@@ -63,11 +65,69 @@ TEST(QuantizeCli, WritesAnInt8PlannerAndReportsItsAccuracy) {
   EXPECT_NE(again.errors.find("already quantized"), std::string::npos);
 }
 
+TEST(QuantizeCli, WritesAnInt8LinkClassifierAndReportsItsScores) {
+  const std::string link = "weights/link_embedded.tpw";
+  if (!std::filesystem::exists(source_path(link))) GTEST_SKIP() << "no shipped link classifier";
+  const std::string dir = temp_path("quantize_link_data"), out = temp_path("link.int8.tpw");
+  ASSERT_EQ(run_topoplan("gen-data --out " + dir + " --train 0 --val 1 --test 1 --steps 150 --nodes 8 --seed 4").exit_code, 0);
+  const CommandResult r = run_topoplan("quantize --weights " + source_path(link) + " --calib " + dir + " --out " + out +
+                                       " --eval " + dir + " --threads 1 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  const nlohmann::json j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["model"], "link classifier");
+  EXPECT_EQ(j["calib_worlds"], 1);
+  EXPECT_GT(j["calib_observations"].get<int>(), 8);
+  EXPECT_LT(j["file_bytes"].get<double>(), j["float_file_bytes"].get<double>() * 0.3);
+  ASSERT_EQ(j["activations"].size(), 5u);
+  ASSERT_EQ(j["input_steps"].size(), 4u);
+  EXPECT_GT(j["input_steps"][0].get<double>(), 0.0);
+  EXPECT_LE(j["input_steps"][0].get<double>(), 1.0 / 255.0 + 1e-9) << "RGB is in [0, 1]";
+  EXPECT_GT(j["input_steps"][3].get<double>(), 1.0 / 255.0) << "depth reaches beyond 1 m";
+  const auto& e = j["eval"];
+  EXPECT_GT(e["float"]["pairs"]["count"].get<int>(), 10);
+  EXPECT_LT(std::abs(e["auc_delta"].get<double>()), 0.05);
+  // the runtime's commands take it
+  const CommandResult ins = run_topoplan("inspect " + out + " --json");
+  ASSERT_EQ(ins.exit_code, 0) << ins.errors;
+  EXPECT_EQ(nlohmann::json::parse(ins.output)["model_check"], "ok");
+  const CommandResult ev = run_topoplan("eval-link --weights " + out + " --data " + dir + " --json");
+  EXPECT_EQ(ev.exit_code, 0) << ev.errors;
+  const CommandResult again = run_topoplan("quantize --weights " + out + " --calib " + dir + " --out " + temp_path("y.tpw"));
+  EXPECT_EQ(again.exit_code, 1);
+  EXPECT_NE(again.errors.find("already quantized"), std::string::npos);
+  // a link classifier needs a data set to calibrate on
+  EXPECT_EQ(run_topoplan("quantize --weights " + source_path(link) + " --out " + temp_path("z.tpw")).exit_code, 2);
+}
+
+TEST(QuantizeCli, WritesAnInt8PolicyAndReportsItsAgreement) {
+  const std::string fp = temp_path("policy.float.tpw"), out = temp_path("policy.int8.tpw");
+  ASSERT_EQ(run_topoplan("init --model policy --config embedded --seed 2 -o " + fp).exit_code, 0);
+  const CommandResult r = run_topoplan("quantize --weights " + fp + " --out " + out +
+                                       " --calib-episodes 2 --eval-episodes 2 --threads 1 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  const nlohmann::json j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["model"], "policy");
+  EXPECT_GT(j["calib_observations"].get<int>(), 2);
+  ASSERT_EQ(j["activations"].size(), 4u);
+  ASSERT_EQ(j["aux_steps"].size(), 3u);
+  const auto& e = j["eval"];
+  EXPECT_GT(e["steps"].get<int>(), 2);
+  EXPECT_GE(e["action_agreement"].get<double>(), 0.5);
+  EXPECT_LE(e["action_agreement"].get<double>(), 1.0);
+  EXPECT_EQ(e["float"]["episodes"], 2);
+  EXPECT_EQ(e["int8"]["episodes"], 2);
+  const CommandResult ins = run_topoplan("inspect " + out + " --json");
+  ASSERT_EQ(ins.exit_code, 0) << ins.errors;
+  EXPECT_EQ(nlohmann::json::parse(ins.output)["hparams"]["quant"], 1);
+}
+
 TEST(QuantizeCli, StrictUsage) {
   EXPECT_EQ(run_topoplan("quantize --weights a.tpw --calib g").exit_code, 2);  // no --out
   EXPECT_EQ(run_topoplan("quantize --weights a.tpw --calib g --out b.tpw --bogus 1").exit_code, 2);
   EXPECT_EQ(run_topoplan("quantize --weights a.tpw --calib g --out b.tpw --threads 0").exit_code, 2);
   EXPECT_EQ(run_topoplan("quantize --weights a.tpw --calib g --out b.tpw --max-calib x").exit_code, 2);
+  EXPECT_EQ(run_topoplan("quantize --weights a.tpw --out b.tpw --calib-episodes 0").exit_code, 2);
+  EXPECT_EQ(run_topoplan("quantize --weights a.tpw --out b.tpw --eval-seed -1").exit_code, 2);
   const CommandResult missing = run_topoplan("quantize --weights /nonexistent.tpw --calib g --out b.tpw");
   EXPECT_EQ(missing.exit_code, 1);
   EXPECT_NE(missing.errors.find("/nonexistent.tpw"), std::string::npos);

@@ -35,6 +35,85 @@ TEST(FixedPoint, TablesAreTheirFormulas) {
   }
 }
 
+TEST(FixedPoint, SigmoidComplementTableIsItsFormulaAndTracksTheFunction) {
+  for (int i = 0; i < 1025; ++i) {
+    const double c = std::floor(2147483648.0 / (1.0 + std::exp(-8.0 + i / 32.0)) + 0.5);
+    EXPECT_EQ(kSigmoidComplementTable[i], int32_t(std::min(2147483647.0, c))) << i;
+  }
+  // every Q3.12 step over [-8, 24], and beyond both ends; monotonic
+  double worst_abs = 0, worst_rel = 0;
+  int32_t last = INT32_MAX;
+  for (int32_t x = -9 * 4096; x <= 25 * 4096; ++x) {
+    const int32_t got = sigmoid_complement_q31(x);
+    ASSERT_LE(got, last) << x;
+    last = got;
+    const double want = 1.0 / (1.0 + std::exp(double(x) / 4096.0));
+    if (x < -8 * 4096 || x > 24 * 4096) continue;
+    const double e = std::fabs(double(got) / 2147483648.0 - want);
+    worst_abs = std::max(worst_abs, e);
+    if (want > 1e-6) worst_rel = std::max(worst_rel, e / want);  // a leak of 1e-6 per step and above
+  }
+  std::printf("sigmoid complement: worst absolute error %.3g (2^%.1f), relative %.3g\n", worst_abs,
+              std::log2(worst_abs), worst_rel);
+  EXPECT_LT(worst_abs, 1.0 / 65536.0);  // the interpolation of a step of 1/32: f''/8 * 2^-10
+  EXPECT_LT(worst_rel, 0.01);
+  EXPECT_EQ(sigmoid_complement_q31(INT32_MIN), kSigmoidComplementTable[0]);
+  EXPECT_EQ(sigmoid_complement_q31(INT32_MAX), kSigmoidComplementTable[1024]);
+}
+
+TEST(FixedPoint, WideGruGatesFollowTheFloatGruBeyondTheQ12Range) {
+  // pre-activations up to +-20, as a recurrent policy's reach: the float GRU within a few LSB,
+  // and a unit with z near 1 keeps its state over 500 steps as the float one does
+  const int hidden = 64;
+  Rng rng(11);
+  std::vector<int32_t> gi(3 * hidden), gh(3 * hidden);
+  std::vector<int16_t> h(hidden), out(hidden);
+  std::vector<float> fgi(gi.size()), fgh(gi.size()), fh(hidden), fout(hidden);
+  // the reset gate's sum within +-8 (beyond, r is capped at sigmoid(+-8) as in the int16 rule:
+  // up to |gh_n| * 3.4e-4 in n's pre-activation); the update gate and n reach +-32
+  for (std::size_t i = 0; i < gi.size(); ++i) {
+    const bool reset_gate = i < std::size_t(hidden);
+    gi[i] = int32_t(std::floor(rng.uniform(reset_gate ? -4.0f : -20.0f, reset_gate ? 4.0f : 20.0f) * 4096.0f));
+    gh[i] = int32_t(std::floor(rng.uniform(reset_gate ? -4.0f : -12.0f, reset_gate ? 4.0f : 12.0f) * 4096.0f));
+    fgi[i] = float(gi[i]) / 4096.0f;
+    fgh[i] = float(gh[i]) / 4096.0f;
+  }
+  for (int j = 0; j < hidden; ++j) {
+    h[std::size_t(j)] = int16_t(int(rng.below(65535)) - 32767);
+    fh[std::size_t(j)] = h[std::size_t(j)] / 32768.0f;
+  }
+  gru_gates_q15_wide_ref(gi.data(), gh.data(), h.data(), out.data(), 1, hidden);
+  gru_gates(fgi.data(), fgh.data(), fh.data(), fout.data(), 1, hidden);
+  double worst = 0;
+  for (int j = 0; j < hidden; ++j) worst = std::max(worst, std::fabs(out[std::size_t(j)] / 32768.0 - fout[std::size_t(j)]));
+  // r's table error (1.26 LSB of Q0.15) times |gh_n| up to 12, plus tanh's 3.8 LSB: a per-step
+  // error, not a leak
+  EXPECT_LT(worst, 24.0 / 32768.0) << worst * 32768.0 << " LSB";
+  // memory: z pre-activation 11 (1 - z = 1.7e-5), n = -1: 500 steps take h from 0.9 to
+  // 0.884 in float; the int16 rule, z capped at sigmoid(8), would reach 0.60
+  int32_t g3[3] = {0, 11 * 4096, -20 * 4096}, zero3[3] = {0, 0, 0};
+  int16_t hq = int16_t(0.9 * 32768);
+  double hf = 0.9;
+  const double z = 1.0 / (1.0 + std::exp(-11.0)), n = std::tanh(-20.0);
+  for (int s = 0; s < 500; ++s) {
+    gru_gates_q15_wide_ref(g3, zero3, &hq, &hq, 1, 1);
+    hf = z * hf + (1.0 - z) * n;
+  }
+  EXPECT_NEAR(hq / 32768.0, hf, 2e-3) << "float " << hf;
+  // on pre-activations inside the Q3.12 range it stays within a few LSB of the int16 rule
+  std::vector<int16_t> gi16(gi.size()), gh16(gi.size()), out16(hidden);
+  std::vector<int32_t> gi32(gi.size()), gh32(gi.size());
+  for (std::size_t i = 0; i < gi.size(); ++i) {
+    gi16[i] = int16_t(gi[i] / 4);
+    gh16[i] = int16_t(gh[i] / 4);
+    gi32[i] = gi16[i];
+    gh32[i] = gh16[i];
+  }
+  gru_gates_q15_ref(gi16.data(), gh16.data(), h.data(), out16.data(), 1, hidden);
+  gru_gates_q15_wide_ref(gi32.data(), gh32.data(), h.data(), out.data(), 1, hidden);
+  for (int j = 0; j < hidden; ++j) EXPECT_NEAR(out[std::size_t(j)], out16[std::size_t(j)], 4) << j;
+}
+
 TEST(FixedPoint, SigmoidAndTanhOnEveryQ12Input) {
   double worst_sigmoid = 0, worst_tanh = 0;
   int16_t last_s = INT16_MIN, last_t = INT16_MIN;
@@ -445,6 +524,42 @@ TEST(FixedPoint, ConvIsLinearOverAnIm2col) {
   for (int o = 0; o < shape.out_c; ++o)
     for (int p = 0; p < oh * ow; ++p)
       ASSERT_EQ(out[std::size_t(o * oh * ow + p)], by_pixel[std::size_t(p * shape.out_c + o)]) << o << "," << p;
+}
+
+TEST(FixedPoint, ConvHostPathIsBitExactWithTheReference) {
+  // the im2col + linear_s8 path of conv2d_s8 (the link encoder's and the policy's stack) against
+  // the direct reference, with and without packed weights, on the stack's shapes and odd ones
+  struct Case {
+    Conv2dShape shape;
+    int32_t zero;
+  };
+  const Case cases[] = {{{4, 64, 64, 32, 8, 4}, 0}, {{32, 15, 15, 64, 4, 2}, -128}, {{64, 6, 6, 64, 3, 1}, 0},
+                        {{3, 9, 11, 5, 3, 2}, 7},  {{1, 5, 5, 17, 5, 1}, -3}};
+  for (const Case& c : cases) {
+    const Conv2dShape& shape = c.shape;
+    const int cols = shape.in_c * shape.kernel * shape.kernel;
+    for (bool with_packed : {false, true}) {
+      Layer l = random_layer(shape.out_c, cols, uint64_t(cols * 7 + shape.out_c), 2e-4);
+      std::vector<int16_t> packed(packed_weight_pairs_size(shape.out_c, cols));
+      if (with_packed) {
+        pack_weight_pairs(l.w.data(), shape.out_c, cols, packed.data());
+        l.view.packed = packed.data();
+      }
+      const std::vector<int8_t> input = random_s8(std::size_t(shape.in_c) * shape.in_h * shape.in_w, uint64_t(cols));
+      const QuantOutput fmt{-128, -128, 127};
+      std::vector<int8_t> ref(std::size_t(shape.out_c) * shape.out_h() * shape.out_w()), fast(ref.size(), 0);
+      std::vector<int8_t> scratch(conv2d_s8_scratch_bytes(shape));
+      conv2d_s8_ref(shape, l.view, input.data(), c.zero, fmt, ref.data());
+      conv2d_s8(QuantPath::Best, shape, l.view, input.data(), c.zero, fmt, fast.data(), scratch.data());
+      ASSERT_EQ(ref, fast) << "in_c " << shape.in_c << " out_c " << shape.out_c << " packed " << with_packed;
+      std::fill(fast.begin(), fast.end(), int8_t(0));
+      conv2d_s8(QuantPath::Reference, shape, l.view, input.data(), c.zero, fmt, fast.data(), nullptr);
+      ASSERT_EQ(ref, fast);
+      int distinct = 0;
+      for (std::size_t k = 1; k < ref.size(); ++k) distinct += ref[k] != ref[0];
+      EXPECT_GT(distinct, 0) << "the case's outputs are not all one value";
+    }
+  }
 }
 
 TEST(FixedPoint, GruGatesFollowTheFloatGru) {

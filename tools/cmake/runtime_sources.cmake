@@ -9,6 +9,7 @@ set(TOPOPLAN_RUNTIME_SOURCES
   src/nn/fixed_point.cpp src/nn/fixed_point_tables.cpp src/nn/qkernels_ref.cpp src/nn/qkernels_host.cpp
   src/models/conv_stack.cpp src/models/link_classifier.cpp src/models/model_init.cpp
   src/models/model_spec.cpp src/models/observation.cpp src/models/planner_gnn.cpp src/models/planner_int8.cpp src/models/policy.cpp
+  src/models/quant_layer.cpp src/models/conv_int8.cpp
   src/map/planner_kind.cpp src/map/symbolic_planners.cpp src/map/topo_map.cpp
   src/nav/link_map.cpp src/nav/navigator.cpp src/nav/plan.cpp
   capi/topoplan.cpp)

@@ -12,6 +12,7 @@
 
 #include "topoplan/core/arena.h"
 #include "topoplan/core/tpw.h"
+#include "topoplan/models/conv_quant.h"
 #include "topoplan/models/model_spec.h"
 #include "topoplan/nn/kernels.h"
 
@@ -69,6 +70,8 @@ struct LinkWeights {
 // Relative pose of node j seen from node i (positions in metres, headings in radians).
 void relative_pose(const float pose_i[3], const float pose_j[3], float out[kRelativePoseDim]);
 
+struct LinkInt8;
+
 class LinkClassifier {
  public:
   using Config = LinkConfig;
@@ -76,8 +79,11 @@ class LinkClassifier {
   static Status load(const WeightFile& file, std::unique_ptr<LinkClassifier>* out, ErrorDetail* detail);
   LinkClassifier(const LinkConfig& config, const LinkWeights& weights) : config_(config), weights_(weights) {}
 
+  // A file with quant = kConvQuantScheme loads as the int8 model (conv_quant.h): the same calls
+  // run the integer forward (the GEMM backend is not used), weights() is empty.
   const LinkConfig& config() const { return config_; }
   const LinkWeights& weights() const { return weights_; }
+  bool quantized() const { return int8_ != nullptr; }
   std::size_t workspace_bytes() const;
 
   // obs: channels x image x image floats (CHW; RGB in [0, 1], depth in metres).
@@ -86,19 +92,23 @@ class LinkClassifier {
   // Scratch comes from `arena` (workspace_bytes()) and is released before return.
   Status encode(const float* obs, Arena& arena, GemmBackend backend, float* features,
                 ErrorDetail* detail) const;
+  // A calibration tap (nullable; a float model only) is shown the conv stack's activations.
   Status encode(const float* obs, Arena& arena, GemmContext& gemm, float* features,
-                ErrorDetail* detail) const;
-  // Probability that two places see each other; `logit` (nullable) gets the pre-sigmoid value.
+                ErrorDetail* detail, ConvTap* tap = nullptr) const;
+  // Probability that two places see each other; `logit` (nullable) gets the pre-sigmoid value;
+  // a tap (nullable; a float model only) is shown the hidden layer.
   Status link_probability(const float* feature_i, const float* feature_j,
                           const float pose_ij[kRelativePoseDim], Arena& arena, GemmBackend backend,
                           float* probability, ErrorDetail* detail) const;
   Status link_probability(const float* feature_i, const float* feature_j,
                           const float pose_ij[kRelativePoseDim], Arena& arena, GemmContext& gemm,
-                          float* probability, ErrorDetail* detail, float* logit = nullptr) const;
+                          float* probability, ErrorDetail* detail, float* logit = nullptr,
+                          ConvTap* tap = nullptr) const;
 
  private:
   LinkConfig config_;
   LinkWeights weights_;
+  std::shared_ptr<const LinkInt8> int8_;
 };
 
 }  // namespace tp

@@ -12,6 +12,7 @@
 #include "topoplan.h"  // tp_action: the C API's values of Action
 #include "topoplan/core/arena.h"
 #include "topoplan/core/tpw.h"
+#include "topoplan/models/conv_quant.h"
 #include "topoplan/models/model_spec.h"
 #include "topoplan/nn/kernels.h"
 
@@ -79,6 +80,17 @@ struct PolicyOutput {
   float value;
 };
 
+// The action of largest logit (the first on ties): how the navigator, the evaluation and the
+// quantizer's agreement check turn an output into an action.
+inline Action greedy_action(const PolicyOutput& o) {
+  int best = 0;
+  for (int a = 1; a < kNumActions; ++a)
+    if (o.logits[a] > o.logits[best]) best = a;
+  return Action(best);
+}
+
+struct PolicyInt8;
+
 class Policy {
  public:
   using Config = PolicyConfig;
@@ -86,22 +98,27 @@ class Policy {
   static Status load(const WeightFile& file, std::unique_ptr<Policy>* out, ErrorDetail* detail);
   Policy(const PolicyConfig& config, const PolicyWeights& weights) : config_(config), weights_(weights) {}
 
+  // A file with quant = kConvQuantScheme loads as the int8 model (conv_quant.h): step() runs the
+  // integer forward (the GEMM backend is not used), weights() is empty.
   const PolicyConfig& config() const { return config_; }
   const PolicyWeights& weights() const { return weights_; }
+  bool quantized() const { return int8_ != nullptr; }
   std::size_t workspace_bytes() const;
 
   // One step: reads obs (CHW) and goal (goal_dim floats, may be null iff goal_dim == 0),
   // updates hidden (hidden floats) in place, writes the output. Never allocates (with the oneDNN
   // backend, pass a GemmContext kept per thread: the GemmBackend overload makes a throwaway
-  // context, hence new primitives, per call). Bad input leaves hidden unchanged.
+  // context, hence new primitives, per call). Bad input leaves hidden unchanged. A calibration
+  // tap (nullable; a float model only) is shown the conv stack's activations.
   Status step(const float* obs, const float* goal, float* hidden, Arena& arena,
               GemmBackend backend, PolicyOutput* out, ErrorDetail* detail) const;
   Status step(const float* obs, const float* goal, float* hidden, Arena& arena,
-              GemmContext& gemm, PolicyOutput* out, ErrorDetail* detail) const;
+              GemmContext& gemm, PolicyOutput* out, ErrorDetail* detail, ConvTap* tap = nullptr) const;
 
  private:
   PolicyConfig config_;
   PolicyWeights weights_;
+  std::shared_ptr<const PolicyInt8> int8_;
 };
 
 }  // namespace tp

@@ -96,6 +96,13 @@ inline int32_t rounding_mul_shift(int32_t a, int32_t b, int shift) {
 // for sigmoid and 3.80 for tanh. Both are monotonic.
 int16_t sigmoid_q15(int16_t x_q12);
 int16_t tanh_q15(int16_t x_q12);
+// 1 - sigmoid(x) in Q0.31 for x in Q3.12 units held in int32 (any value): a 1025-entry table
+// over [-8, 24] with the same interpolation, the end values beyond. Near 1 a Q0.15 sigmoid
+// cannot tell 0.99966 (x = 8) from 0.999994 (x = 12); the complement keeps that difference,
+// which is a GRU unit's memory over hundreds of steps. Error, measured over [-8, 24] by
+// tests/nn/fixed_point_test.cpp: 1.2e-5 absolute (2^-16.4, the interpolation), 0.05 % relative
+// where the complement is above 1e-6.
+int32_t sigmoid_complement_q31(int32_t x_q12);
 
 // Rounds a real to the nearest int8 / int16 step of `scale` around `zero_point`, saturating
 // (calibration and tests; not used by the kernels).

@@ -122,6 +122,10 @@ void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int r
                 int16_t* y, int ldy);
 void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y,
                     int ldy);
+// linear_q12's accumulators requantized to Q3.12 units without the int16 saturation (int32,
+// saturated there): the input of gru_gates_q15_wide_ref.
+void linear_q12_s32(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                    int32_t* y, int ldy);
 void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx,
                           int16_t* y, int ldy, int32_t* scratch);
 
@@ -130,11 +134,26 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
 // flattened), valid padding, square stride; output [out_c x oh * ow].
 void conv2d_s8_ref(const Conv2dShape& shape, const QuantLinear& weights, const int8_t* input,
                    int32_t x_zero, const QuantOutput& y_format, int8_t* output);
+// The same convolution on the path's kernels: the input patches gathered into rows (im2col,
+// [oh * ow x in_c * k * k]), multiplied by linear_s8, the [pixel x channel] result transposed
+// to [out_c x oh * ow]. `scratch` holds conv2d_s8_scratch_bytes(shape) bytes (the reference path
+// reads none of it). The reference's bits.
+std::size_t conv2d_s8_scratch_bytes(const Conv2dShape& shape);
+void conv2d_s8(QuantPath path, const Conv2dShape& shape, const QuantLinear& weights, const int8_t* input,
+               int32_t x_zero, const QuantOutput& y_format, int8_t* output, int8_t* scratch);
 
 // One GRU step's element-wise part (header comment): gi, gh [batch x 3H] Q3.12 (gates r, z, n),
 // h_prev [batch x H] Q0.15 -> h_out [batch x H] Q0.15 (may alias h_prev).
 void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
                        int batch, int hidden);
+// The policy's GRU step: pre-activations kept in int32 (Q3.12 units, linear_q12_s32), each sum
+// saturated to int16 only where it enters a Q3.12 table (a gh beyond +-8 that gi cancels is not
+// lost), and the blend h' = h + (1 - z)(n - h) with 1 - z in Q0.31 (sigmoid_complement_q31).
+// Both matter for a recurrent policy that runs hundreds of steps: in a DAgger point-goal policy
+// 0.5 % of the recurrent pre-activations lie beyond +-8 and 3.6 % of the update gates' beyond 8,
+// where z capped at sigmoid(8) leaks a unit's memory 50 times faster than the float GRU does.
+void gru_gates_q15_wide_ref(const int32_t* gi, const int32_t* gh, const int16_t* h_prev, int16_t* h_out,
+                            int batch, int hidden);
 // The same on the path's kernels (AVX-512: 16 lanes, the tables read by gathers; elsewhere the
 // reference); the reference's bits.
 void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
