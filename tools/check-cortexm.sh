@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # The Cortex-M firmware test: the runtime built for Cortex-M4F bare metal (gcc-arm-none-eabi +
 # newlib; no threads, files, exceptions or RTTI: include/topoplan/core/platform.h) with an int8
-# planner in flash, run on QEMU's MPS2 AN386 board with semihosting, and the same program
-# (tests/firmware/planner_firmware.c) built for this host; their outputs must be the same line for
-# line (every next hop of a fixed 16-node map toward each target, a waypoint walk), and the board
-# must count no heap allocation while planning. Prints the firmware's code size, the weights' flash
-# and the RAM the planner takes (docs/firmware.md).
+# planner, link classifier and policy in flash, run on QEMU's MPS2 AN386 board with semihosting,
+# and the same program (tests/firmware/planner_firmware.c) built for this host; their outputs must
+# be the same line for line (every next hop of a fixed 16-node map toward each target, a waypoint
+# walk, two views' features and their link, six policy steps), and the board must count no heap
+# allocation in any of those calls. Prints the firmware's code size, each model's flash and state
+# and the heap after init (docs/firmware.md).
 #   bash tools/check-cortexm.sh [BUILD_DIR]   BUILD_DIR: the release build whose `topoplan`
 #                                             quantizes the planner (default build)
 set -euo pipefail
@@ -21,12 +22,24 @@ mkdir -p "$work"
 "$cli" quantize --weights weights/planner_probs_embedded.tpw --calib "$work/calib/val.tpg" \
   --out "$work/new.tpw" >/dev/null
 cmp -s "$work/new.tpw" "$work/planner_int8.tpw" || mv "$work/new.tpw" "$work/planner_int8.tpw"
+# the int8 link classifier: the shipped one, calibrated on one small generated world's views
+"$cli" gen-data --out "$work/linkdata" --train 0 --val 1 --test 0 --steps 150 --nodes 8 --seed 1 >/dev/null
+"$cli" quantize --weights weights/link_embedded.tpw --calib "$work/linkdata" --out "$work/new.tpw" >/dev/null
+cmp -s "$work/new.tpw" "$work/link_int8.tpw" || mv "$work/new.tpw" "$work/link_int8.tpw"
+# the int8 policy: no policy is shipped yet, so an initialised embedded one, calibrated on two of
+# its own episodes (the test is that the board computes the host's bits)
+"$cli" init --model policy --config embedded --seed 1 -o "$work/policy_float.tpw" >/dev/null
+"$cli" quantize --weights "$work/policy_float.tpw" --calib-episodes 2 --out "$work/new.tpw" >/dev/null
+cmp -s "$work/new.tpw" "$work/policy_int8.tpw" || mv "$work/new.tpw" "$work/policy_int8.tpw"
 rm -f "$work/new.tpw"
 weights=$PWD/$work/planner_int8.tpw
+link=$PWD/$work/link_int8.tpw
+policy=$PWD/$work/policy_int8.tpw
 
-cmake -S tests/firmware -B build-cortexm --toolchain "$PWD/tools/cmake/arm-none-eabi.cmake" \
-  -DTOPOPLAN_FIRMWARE_WEIGHTS="$weights" >/dev/null
-cmake -S tests/firmware -B build-firmware-host -DTOPOPLAN_FIRMWARE_WEIGHTS="$weights" >/dev/null
+models=(-DTOPOPLAN_FIRMWARE_WEIGHTS="$weights" -DTOPOPLAN_FIRMWARE_LINK_WEIGHTS="$link"
+  -DTOPOPLAN_FIRMWARE_POLICY_WEIGHTS="$policy")
+cmake -S tests/firmware -B build-cortexm --toolchain "$PWD/tools/cmake/arm-none-eabi.cmake" "${models[@]}" >/dev/null
+cmake -S tests/firmware -B build-firmware-host "${models[@]}" >/dev/null
 cmake --build build-cortexm -j "$(nproc)"
 cmake --build build-firmware-host -j "$(nproc)"
 bash tools/check-deps.sh build-cortexm
@@ -46,6 +59,6 @@ if ! diff <(grep -v '^#' "$work/host.txt") <(grep -v '^#' "$work/board.txt"); th
 fi
 # sizes: the firmware's text holds the weights (.rodata): code = text - weights
 read -r text data bss _ < <(arm-none-eabi-size build-cortexm/bin/planner_firmware.elf | tail -1)
-wbytes=$(stat -c %s "$weights")
-echo "cortex-m: same output as the host ($(grep -c '^target' "$work/board.txt") targets, $((t1 - t0)) s under qemu);" \
-  "code $((text - wbytes)) bytes, weights $wbytes bytes of flash, static RAM $((data + bss)) bytes"
+wbytes=$(($(stat -c %s "$weights") + $(stat -c %s "$link") + $(stat -c %s "$policy")))
+echo "cortex-m: same output as the host ($(grep -c '^target' "$work/board.txt") targets, 2 views, $(grep -c '^policy step' "$work/board.txt") policy steps, $((t1 - t0)) s under qemu);" \
+  "code $((text - wbytes)) bytes, weights $wbytes bytes of flash (planner, link, policy), static RAM $((data + bss)) bytes"

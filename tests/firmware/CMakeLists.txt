@@ -1,15 +1,24 @@
 # The firmware test (tools/check-cortexm.sh runs it): the runtime built from the one source list
-# (tools/cmake/runtime_sources.cmake) and planner_firmware.c with an int8 planner as a constant
-# array, for the host (the reference) and, with tools/cmake/arm-none-eabi.cmake, for Cortex-M4
+# (tools/cmake/runtime_sources.cmake) and planner_firmware.c with an int8 planner, link classifier
+# and policy as constant arrays, for the host (the reference) and, with tools/cmake/arm-none-eabi.cmake, for Cortex-M4
 # bare metal under QEMU (TOPOPLAN_BARE_METAL: no threads, files, exceptions or RTTI).
 #   cmake -S tests/firmware -B build-cortexm --toolchain $PWD/tools/cmake/arm-none-eabi.cmake \
-#         -DTOPOPLAN_FIRMWARE_WEIGHTS=planner_int8.tpw
+#         -DTOPOPLAN_FIRMWARE_WEIGHTS=planner_int8.tpw -DTOPOPLAN_FIRMWARE_LINK_WEIGHTS=link_int8.tpw \
+#         -DTOPOPLAN_FIRMWARE_POLICY_WEIGHTS=policy_int8.tpw
 cmake_minimum_required(VERSION 3.25)
 project(topoplan_firmware LANGUAGES C CXX)
 set(TOPOPLAN_FIRMWARE_WEIGHTS "" CACHE FILEPATH "the .tpw the program plans with (a quantized planner)")
-if(NOT EXISTS "${TOPOPLAN_FIRMWARE_WEIGHTS}")
-  message(FATAL_ERROR "TOPOPLAN_FIRMWARE_WEIGHTS='${TOPOPLAN_FIRMWARE_WEIGHTS}' is not a file (topoplan quantize writes one)")
-endif()
+set(TOPOPLAN_FIRMWARE_LINK_WEIGHTS "" CACHE FILEPATH "the link classifier it encodes with (quantized)")
+set(TOPOPLAN_FIRMWARE_POLICY_WEIGHTS "" CACHE FILEPATH "the policy it steps (quantized)")
+set(firmware_planner ${TOPOPLAN_FIRMWARE_WEIGHTS})
+set(firmware_link ${TOPOPLAN_FIRMWARE_LINK_WEIGHTS})
+set(firmware_policy ${TOPOPLAN_FIRMWARE_POLICY_WEIGHTS})
+foreach(model planner link policy)
+  if(NOT EXISTS "${firmware_${model}}")
+    message(FATAL_ERROR "the ${model} weights '${firmware_${model}}' are not a file (topoplan quantize writes them; "
+                        "TOPOPLAN_FIRMWARE_WEIGHTS, _LINK_WEIGHTS, _POLICY_WEIGHTS)")
+  endif()
+endforeach()
 get_filename_component(root ${CMAKE_CURRENT_SOURCE_DIR}/../.. ABSOLUTE)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -42,12 +51,17 @@ else()
   target_link_libraries(topoplan_firmware_runtime PUBLIC Threads::Threads)
 endif()
 
-# the weights as a 64-byte aligned constant array (the C API loads from it without a copy)
-set(weights_c ${CMAKE_BINARY_DIR}/firmware_weights.c)
-add_custom_command(OUTPUT ${weights_c}
-  COMMAND ${CMAKE_COMMAND} -DIN=${TOPOPLAN_FIRMWARE_WEIGHTS} -DOUT=${weights_c} -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
-  DEPENDS ${TOPOPLAN_FIRMWARE_WEIGHTS} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
-  COMMENT "embedding ${TOPOPLAN_FIRMWARE_WEIGHTS}")
+# the weights as 64-byte aligned constant arrays (the C API loads from them without a copy)
+set(weights_c)
+foreach(model planner link policy)
+  set(out ${CMAKE_BINARY_DIR}/firmware_${model}_weights.c)
+  add_custom_command(OUTPUT ${out}
+    COMMAND ${CMAKE_COMMAND} -DIN=${firmware_${model}} -DOUT=${out} -DNAME=topoplan_firmware_${model}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+    DEPENDS ${firmware_${model}} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+    COMMENT "embedding ${firmware_${model}}")
+  list(APPEND weights_c ${out})
+endforeach()
 add_executable(planner_firmware planner_firmware.c alloc_count.c ${weights_c})
 target_link_libraries(planner_firmware PRIVATE topoplan_firmware_runtime)
 if(bare_metal)
