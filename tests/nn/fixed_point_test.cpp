@@ -763,5 +763,46 @@ TEST(FixedPoint, SameBitsOnEveryPlatform) {
   EXPECT_EQ(h, 0xb2f0d448e419ea2aull);
 }
 
+// The int8 conv stack's and the policy's kernels on the path this CPU takes (AVX-512 here, NEON
+// under qemu-aarch64): the bits recorded on x86.
+TEST(FixedPoint, ConvAndPolicyGruSameBitsOnEveryPlatform) {
+  auto run = [](QuantPath path) {
+    uint64_t h = 14695981039346656037ull;
+    const Conv2dShape shape{4, 20, 20, 8, 8, 4};
+    Layer c = random_layer(8, 4 * 64, 93, 2e-4);
+    std::vector<int16_t> packed(packed_weight_pairs_size(8, 4 * 64));
+    pack_weight_pairs(c.w.data(), 8, 4 * 64, packed.data());
+    c.view.packed = best_quant_path() == QuantPath::Avx512Bw ? packed.data() : nullptr;
+    const std::vector<int8_t> image = random_s8(4 * 400, 92);
+    std::vector<int8_t> fmap(8 * 16), scratch(conv2d_s8_scratch_bytes(shape));
+    conv2d_s8(path, shape, c.view, image.data(), 0, QuantOutput{-128, -128, 127}, fmap.data(), scratch.data());
+    h = fnv1a(h, fmap.data(), fmap.size());
+    // the policy's GRU: int32 pre-activations (some beyond int16), 1 - z in Q0.31, 30 steps
+    const int hidden = 16;
+    Layer wi = random_layer(3 * hidden, 128, 91, 0.3), wh = random_layer(3 * hidden, hidden, 90, 0.5);
+    const std::vector<int8_t> x = random_s8(5 * 128, 89);
+    std::vector<int32_t> gi(3 * hidden), gh(3 * hidden);
+    std::vector<int16_t> state(hidden, 0);
+    std::vector<int8_t> h8(hidden);
+    int wide = 0;
+    for (int t = 0; t < 30; ++t) {
+      linear_q12_s32(path, wi.view, x.data() + (t % 5) * 128, 1, 128, 0, gi.data(), 3 * hidden);
+      q15_to_s8(state.data(), h8.data(), hidden);
+      linear_q12_s32(path, wh.view, h8.data(), 1, hidden, 0, gh.data(), 3 * hidden);
+      for (int k = 0; k < 3 * hidden; ++k) wide += gi[std::size_t(k)] > 32767 || gi[std::size_t(k)] < -32768;
+      gru_gates_q15_wide_ref(gi.data(), gh.data(), state.data(), state.data(), 1, hidden);
+    }
+    EXPECT_GT(wide, 0) << "some pre-activations are beyond the int16 range";
+    int distinct = 0;
+    for (int j = 1; j < hidden; ++j) distinct += state[std::size_t(j)] != state[0];
+    EXPECT_GT(distinct, hidden / 2) << "the GRU state is not stuck";
+    return fnv1a(h, state.data(), state.size() * 2);
+  };
+  const uint64_t best = run(QuantPath::Best), reference = run(QuantPath::Reference);
+  std::printf("hash %016llx (%s)\n", (unsigned long long)best, quant_path_name(QuantPath::Best));
+  EXPECT_EQ(best, reference);
+  EXPECT_EQ(best, 0x11a835654721eeb2ull);
+}
+
 }  // namespace
 }  // namespace tp::fixed
