@@ -55,6 +55,26 @@ struct PolicyInt8 {
                           ErrorDetail* detail);
 };
 
+// Model::load for the link classifier and the policy: a float file as every model loads
+// (load_model), a file with quant = kConvQuantScheme as the int8 model through `Tables`, any
+// other scheme TP_ERR_BAD_HYPERPARAMETER. `out` is only written on success.
+template <typename Model, typename Tables>
+Status load_conv_model(const WeightFile& file, const char* what, std::unique_ptr<Model>* out, ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
+  const int64_t scheme = conv_quant_scheme(file);
+  if (scheme == 0) return load_model(file, out, detail);
+  if (scheme != kConvQuantScheme) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (the int8 %s)",
+                (long long)scheme, kConvQuantScheme, what);
+  }
+  typename Model::Config config;
+  TP_RETURN_IF_ERROR(Model::Config::from_file(file, &config, detail));
+  std::shared_ptr<const Tables> tables;
+  TP_RETURN_IF_ERROR(Tables::from_file(config, file, &tables, detail));
+  out->reset(new Model(config, std::move(tables)));
+  return TP_OK;
+}
+
 // Arena bytes of one integer pass.
 std::size_t link_int8_encode_bytes(const LinkConfig& config);
 std::size_t link_int8_head_bytes(const LinkConfig& config);

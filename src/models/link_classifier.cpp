@@ -82,23 +82,11 @@ void relative_pose(const float pose_i[3], const float pose_j[3], float out[kRela
 
 Status LinkClassifier::load(const WeightFile& file, std::unique_ptr<LinkClassifier>* out,
                             ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
-  const int64_t scheme = conv_quant_scheme(file);
-  if (scheme == 0) return load_model(file, out, detail);
-  if (scheme != kConvQuantScheme) {
-    return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
-                "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (the int8 link classifier)",
-                (long long)scheme, kConvQuantScheme);
-  }
-  LinkConfig config;
-  TP_RETURN_IF_ERROR(LinkConfig::from_file(file, &config, detail));
-  std::shared_ptr<const LinkInt8> tables;
-  TP_RETURN_IF_ERROR(LinkInt8::from_file(config, file, &tables, detail));
-  std::unique_ptr<LinkClassifier> model(new LinkClassifier(config, LinkWeights{}));
-  model->int8_ = std::move(tables);
-  *out = std::move(model);
-  return TP_OK;
+  return load_conv_model<LinkClassifier, LinkInt8>(file, "link classifier", out, detail);
 }
+
+LinkClassifier::LinkClassifier(const LinkConfig& config, std::shared_ptr<const LinkInt8> tables)
+    : config_(config), int8_(std::move(tables)) {}
 
 std::size_t LinkClassifier::workspace_bytes() const {
   if (quantized()) return std::max(link_int8_encode_bytes(config_), link_int8_head_bytes(config_));

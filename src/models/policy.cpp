@@ -72,23 +72,11 @@ PolicyWeights PolicyWeights::from_tensors(const PolicyConfig& config, FunctionRe
 }
 
 Status Policy::load(const WeightFile& file, std::unique_ptr<Policy>* out, ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output model");
-  const int64_t scheme = conv_quant_scheme(file);
-  if (scheme == 0) return load_model(file, out, detail);
-  if (scheme != kConvQuantScheme) {
-    return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
-                "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (the int8 policy)",
-                (long long)scheme, kConvQuantScheme);
-  }
-  PolicyConfig config;
-  TP_RETURN_IF_ERROR(PolicyConfig::from_file(file, &config, detail));
-  std::shared_ptr<const PolicyInt8> tables;
-  TP_RETURN_IF_ERROR(PolicyInt8::from_file(config, file, &tables, detail));
-  std::unique_ptr<Policy> model(new Policy(config, PolicyWeights{}));
-  model->int8_ = std::move(tables);
-  *out = std::move(model);
-  return TP_OK;
+  return load_conv_model<Policy, PolicyInt8>(file, "policy", out, detail);
 }
+
+Policy::Policy(const PolicyConfig& config, std::shared_ptr<const PolicyInt8> tables)
+    : config_(config), int8_(std::move(tables)) {}
 
 namespace {
 

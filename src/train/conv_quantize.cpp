@@ -184,6 +184,15 @@ Status write_int8(const WeightFile& file, const ModelSpec& spec, ModelKind kind,
   return TP_OK;
 }
 
+// The calibrated steps a quantized file stores under `name`, or null for a tensor of the model.
+const float* step_tensor(const std::string& name, const std::vector<float>& input, const std::vector<float>& act,
+                         const std::vector<float>& aux) {
+  if (name == kConvInputScaleTensor) return input.data();
+  if (name == kConvActScaleTensor) return act.data();
+  if (name == kConvAuxScaleTensor) return aux.data();
+  return nullptr;
+}
+
 constexpr double kState8 = 1.0 / 128.0;  // the GRU state rounded to int8 (qkernels.h q15_to_s8)
 
 // The input step of column k of the conv stack's layer `layer` (1..3 convs, 4 fc).
@@ -216,12 +225,7 @@ Status quantize_link(const WeightFile& file, const LinkConfig& c, const ConvCali
       return k < 2 * c.K ? act[int(ConvAct::Feature)] : aux[std::size_t(k - 2 * c.K)];
     return act[int(ConvAct::LinkHidden)];  // link.2
   };
-  auto steps = [&](const std::string& name) -> const float* {
-    if (name == kConvInputScaleTensor) return input.data();
-    if (name == kConvActScaleTensor) return act.data();
-    if (name == kConvAuxScaleTensor) return aux.data();
-    return nullptr;
-  };
+  auto steps = [&](const std::string& name) { return step_tensor(name, input, act, aux); };
   WeightWriter w(ModelKind::LinkClassifier);
   TP_RETURN_IF_ERROR(write_int8(file, link_int8_spec(c), ModelKind::LinkClassifier, column, steps, &w, detail));
   *out = std::move(w);
@@ -241,12 +245,7 @@ Status quantize_policy(const WeightFile& file, const PolicyConfig& c, const Conv
     if (name == "gru.weight_ih_l0") return k < c.fc ? act[int(ConvAct::Feature)] : aux[std::size_t(k - c.fc)];
     return kState8;  // gru.weight_hh_l0, actor, critic
   };
-  auto steps = [&](const std::string& name) -> const float* {
-    if (name == kConvInputScaleTensor) return input.data();
-    if (name == kConvActScaleTensor) return act.data();
-    if (name == kConvAuxScaleTensor) return aux.data();
-    return nullptr;
-  };
+  auto steps = [&](const std::string& name) { return step_tensor(name, input, act, aux); };
   WeightWriter w(ModelKind::Policy);
   TP_RETURN_IF_ERROR(write_int8(file, policy_int8_spec(c), ModelKind::Policy, column, steps, &w, detail));
   *out = std::move(w);

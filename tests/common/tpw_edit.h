@@ -1,12 +1,16 @@
-// Tests of integer models: a .tpw image in memory, and a file rebuilt with one tensor or
-// hyper-parameter edited (the corrupt-file cases of every quantized model).
+// Tests of integer models: a .tpw image in memory, a file rebuilt with one tensor or
+// hyper-parameter edited, and the check every quantized model's corrupt-file cases share.
 #pragma once
 
 #include <cstring>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include <gtest/gtest.h>
+
+#include "topoplan.h"
 #include "topoplan/core/arena.h"
 #include "topoplan/core/tpw.h"
 
@@ -71,5 +75,34 @@ inline Tensor* find(std::vector<Tensor>& ts, const std::string& name) {
 }
 
 inline float* f32(Tensor* t) { return reinterpret_cast<float*>(t->data.data()); }
+
+struct Corruption {
+  const char* what;
+  Status expect;
+  Edit edit;
+};
+
+// Each case loads with its own status, leaves the output untouched, and the C API agrees.
+template <typename Model>
+void expect_refused(const WeightFile& good, const std::vector<Corruption>& cases) {
+  for (const Corruption& c : cases) {
+    Image bad;
+    ASSERT_TRUE(rebuild(good, c.edit, &bad)) << c.what;
+    std::unique_ptr<Model> out;
+    ASSERT_EQ(Model::load(good, &out, nullptr), TP_OK);
+    const Model* before = out.get();
+    ErrorDetail d;
+    EXPECT_EQ(Model::load(bad.file, &out, &d), c.expect) << c.what << ": " << d.text;
+    EXPECT_EQ(out.get(), before) << c.what;
+    EXPECT_GT(std::strlen(d.text), 0u) << c.what;
+    tp_model* m = reinterpret_cast<tp_model*>(&d);
+    EXPECT_EQ(tp_model_load_buffer(bad.bytes.get(), bad.size, &m, nullptr, 0), c.expect) << c.what;
+    EXPECT_EQ(m, nullptr) << c.what;
+  }
+  Image same;
+  ASSERT_TRUE(rebuild(good, [](std::vector<HParam>&, std::vector<Tensor>&) {}, &same));
+  std::unique_ptr<Model> ok;
+  EXPECT_EQ(Model::load(same.file, &ok, nullptr), TP_OK);
+}
 
 }  // namespace tp::test

@@ -24,6 +24,8 @@
 namespace tp::train {
 namespace {
 
+using test::Corruption;
+using test::expect_refused;
 using test::Image;
 using test::Tensor;
 using test::f32;
@@ -204,35 +206,6 @@ TEST(LinkInt8, EncodeAndLinkAllocateNothing) {
   EXPECT_EQ(m.encode(obs.data(), arena, gemm, v.data(), nullptr, &tap), TP_ERR_INVALID_ARGUMENT);
   ConvCalibration unused;
   EXPECT_EQ(calibrate_link(m, f.header, f.calib, &unused, nullptr), TP_ERR_INVALID_ARGUMENT);
-}
-
-struct Corruption {
-  const char* what;
-  Status expect;
-  test::Edit edit;
-};
-
-// Each case loads with its own status, leaves the output untouched, and the C API agrees.
-template <typename Model>
-void expect_refused(const WeightFile& good, const std::vector<Corruption>& cases) {
-  for (const Corruption& c : cases) {
-    Image bad;
-    ASSERT_TRUE(rebuild(good, c.edit, &bad)) << c.what;
-    std::unique_ptr<Model> out;
-    ASSERT_EQ(Model::load(good, &out, nullptr), TP_OK);
-    const Model* before = out.get();
-    ErrorDetail d;
-    EXPECT_EQ(Model::load(bad.file, &out, &d), c.expect) << c.what << ": " << d.text;
-    EXPECT_EQ(out.get(), before) << c.what;
-    EXPECT_GT(std::strlen(d.text), 0u) << c.what;
-    tp_model* m = reinterpret_cast<tp_model*>(&d);
-    EXPECT_EQ(tp_model_load_buffer(bad.bytes.get(), bad.size, &m, nullptr, 0), c.expect) << c.what;
-    EXPECT_EQ(m, nullptr) << c.what;
-  }
-  Image same;
-  ASSERT_TRUE(rebuild(good, [](std::vector<HParam>&, std::vector<Tensor>&) {}, &same));
-  std::unique_ptr<Model> ok;
-  EXPECT_EQ(Model::load(same.file, &ok, nullptr), TP_OK);
 }
 
 // The cases every conv model shares; `prefix` names the stack's tensors.

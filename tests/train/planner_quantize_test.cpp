@@ -23,7 +23,9 @@
 namespace tp::train {
 namespace {
 
+using test::Corruption;
 using test::Edit;
+using test::expect_refused;
 using test::Image;
 using test::Tensor;
 using test::f32;
@@ -294,12 +296,6 @@ TEST(PlannerInt8, CalibrationTapRefusesInt8AndThreadedStates) {
 
 // ---- corrupt quantized files: one per way the quantization can be wrong ----------------------
 
-struct Corruption {
-  const char* what;
-  Status expect;
-  Edit edit;
-};
-
 TEST(PlannerInt8, CorruptQuantizationIsRefusedWithItsOwnStatus) {
   REQUIRE_FIXTURE();
   auto act = [](int a, float v) {
@@ -381,27 +377,7 @@ TEST(PlannerInt8, CorruptQuantizationIsRefusedWithItsOwnStatus) {
            if (h.key == kPlannerQuantKey) h.value = 0;
        }},
   };
-  for (const Corruption& c : cases) {
-    Image bad;
-    ASSERT_TRUE(rebuild(fixture().quantized.file, c.edit, &bad)) << c.what;
-    // a failing load leaves the output as it was
-    std::unique_ptr<PlannerGnn> out;
-    ASSERT_EQ(PlannerGnn::load(fixture().file, &out, nullptr), TP_OK);
-    const PlannerGnn* before = out.get();
-    ErrorDetail d;
-    EXPECT_EQ(PlannerGnn::load(bad.file, &out, &d), c.expect) << c.what << ": " << d.text;
-    EXPECT_EQ(out.get(), before) << c.what;
-    EXPECT_GT(std::strlen(d.text), 0u) << c.what;
-    // the C API gives the same status and no model
-    tp_model* m = reinterpret_cast<tp_model*>(&d);
-    EXPECT_EQ(tp_model_load_buffer(bad.bytes.get(), bad.size, &m, nullptr, 0), c.expect) << c.what;
-    EXPECT_EQ(m, nullptr) << c.what;
-  }
-  // and the file the cases were made from loads
-  Image same;
-  ASSERT_TRUE(rebuild(fixture().quantized.file, [](std::vector<HParam>&, std::vector<Tensor>&) {}, &same));
-  std::unique_ptr<PlannerGnn> ok;
-  EXPECT_EQ(PlannerGnn::load(same.file, &ok, nullptr), TP_OK);
+  expect_refused<PlannerGnn>(fixture().quantized.file, cases);
 }
 
 // ---- the C API -------------------------------------------------------------------------------

@@ -78,6 +78,8 @@ class LinkClassifier {
   using Weights = LinkWeights;
   static Status load(const WeightFile& file, std::unique_ptr<LinkClassifier>* out, ErrorDetail* detail);
   LinkClassifier(const LinkConfig& config, const LinkWeights& weights) : config_(config), weights_(weights) {}
+  // The int8 model (conv_quant.h) on its tables: what load() makes of a quantized file.
+  LinkClassifier(const LinkConfig& config, std::shared_ptr<const LinkInt8> tables);
 
   // A file with quant = kConvQuantScheme loads as the int8 model (conv_quant.h): the same calls
   // run the integer forward (the GEMM backend is not used), weights() is empty.

@@ -97,6 +97,8 @@ class Policy {
   using Weights = PolicyWeights;
   static Status load(const WeightFile& file, std::unique_ptr<Policy>* out, ErrorDetail* detail);
   Policy(const PolicyConfig& config, const PolicyWeights& weights) : config_(config), weights_(weights) {}
+  // The int8 model (conv_quant.h) on its tables: what load() makes of a quantized file.
+  Policy(const PolicyConfig& config, std::shared_ptr<const PolicyInt8> tables);
 
   // A file with quant = kConvQuantScheme loads as the int8 model (conv_quant.h): step() runs the
   // integer forward (the GEMM backend is not used), weights() is empty.
