@@ -105,7 +105,8 @@ typedef enum tp_status {
   TP_ERR_BAD_QUANTIZATION = 35,  /* quantization parameters inconsistent or not representable:
                                     a scale not positive and finite, a weight zero point not 0,
                                     a requantization multiplier or a bias an int8 model cannot
-                                    hold (docs/tpw-format.md, "Quantized planner") */
+                                    hold (docs/tpw-format.md, "Quantized planner", "Quantized
+                                    link classifier and policy") */
   TP_ERR_PARSE = 36,             /* a text input (JSON, URDF, floor plan) could not be parsed */
   TP_ERR_STATE_MISMATCH = 37,    /* a state object used with a model it was not made for */
   TP_ERR_MODEL_INPUT = 38,       /* the model reads an input the caller cannot supply (e.g. a
@@ -163,8 +164,9 @@ typedef enum tp_backend {
 /* ---- models ------------------------------------------------------------------------------- */
 /* Loads a .tpw file (docs/tpw-format.md) by mapping it read-only (zero-copy). A quantized
  * planner file (`topoplan quantize`) gives an int8 planner: the same calls plan with it, on one
- * thread per state whatever tp_state_create's `threads`. *out receives a new
- * model on TP_OK and is set to NULL otherwise. `detail` (nullable, capacity `detail_size`)
+ * thread per state whatever tp_state_create's `threads`; a quantized link classifier or policy
+ * file gives the int8 model, which tp_link_* and tp_policy_step run the same way. *out
+ * receives a new model on TP_OK and is set to NULL otherwise. `detail` (nullable, capacity `detail_size`)
  * receives the reason of a failure (not for TP_ERR_NULL_ARGUMENT or TP_ERR_OUT_OF_MEMORY: left as
  * it was); it is not written on success. Every way a file can be wrong has its own status
  * (TP_ERR_FILE_TRUNCATED ... TP_ERR_BAD_QUANTIZATION), and a float weight that is NaN or

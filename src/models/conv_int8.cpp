@@ -117,7 +117,8 @@ Status LinkInt8::from_file(const LinkConfig& c, const WeightFile& file, std::sha
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output tables");
   TP_RETURN_IF_ERROR(validate_tensors(link_int8_spec(c), file, detail));
   auto q = std::make_shared<LinkInt8>();
-  TP_RETURN_IF_ERROR(make_stack(file, "encoder.", detail::conv_stack_shape(c.channels, c.image, c.K), &q->stack, detail));
+  TP_RETURN_IF_ERROR(
+      make_stack(file, "encoder.", detail::conv_stack_shape(c.channels, c.image, c.K), &q->stack, detail));
   float act[kLinkActCount];
   TP_RETURN_IF_ERROR(read_steps(file, kConvActScaleTensor, kLinkActCount, act, detail));
   q->hidden_scale = act[int(ConvAct::LinkHidden)];
@@ -137,7 +138,8 @@ Status PolicyInt8::from_file(const PolicyConfig& c, const WeightFile& file, std:
   auto q = std::make_shared<PolicyInt8>();
   TP_RETURN_IF_ERROR(make_stack(file, "", detail::conv_stack_shape(c.channels, c.image, c.fc), &q->stack, detail));
   q->goal_scale.resize(std::size_t(c.goal_dim));
-  if (c.goal_dim > 0) TP_RETURN_IF_ERROR(read_steps(file, kConvAuxScaleTensor, c.goal_dim, q->goal_scale.data(), detail));
+  if (c.goal_dim > 0)
+    TP_RETURN_IF_ERROR(read_steps(file, kConvAuxScaleTensor, c.goal_dim, q->goal_scale.data(), detail));
   // the GRU's products straight to Q3.12 (its input [z, goal], its state rounded to int8); the
   // heads keep their accumulators
   auto gru = [&](const char* name, const std::vector<int32_t>& zero, QuantLayer* layer) {
@@ -162,7 +164,9 @@ Status PolicyInt8::from_file(const PolicyConfig& c, const WeightFile& file, std:
 
 namespace {
 
-std::size_t aligned(std::size_t bytes) { return (bytes + Arena::kAlignment - 1) / Arena::kAlignment * Arena::kAlignment; }
+std::size_t aligned(std::size_t bytes) {
+  return (bytes + Arena::kAlignment - 1) / Arena::kAlignment * Arena::kAlignment;
+}
 
 std::size_t plane(const Conv2dShape& c) { return std::size_t(c.out_c) * c.out_h() * c.out_w(); }
 
@@ -250,7 +254,8 @@ bool link_int8_logit(const LinkInt8& q, const float* feature_i, const float* fea
                      const float pose_ij[kRelativePoseDim], Arena& arena, float* logit) {
   const int K = q.stack.shape.out, L = q.link0.out;
   const std::size_t mark = arena.used();
-  const std::size_t need = aligned(std::size_t(2 * K + kRelativePoseDim)) + aligned(std::size_t(L)) + 2 * Arena::kAlignment;
+  const std::size_t need =
+      aligned(std::size_t(2 * K + kRelativePoseDim)) + aligned(std::size_t(L)) + 2 * Arena::kAlignment;
   if (!has_room(arena, need)) return false;
   int8_t* z = static_cast<int8_t*>(arena.allocate(std::size_t(2 * K + kRelativePoseDim)));
   int8_t* hidden = static_cast<int8_t*>(arena.allocate(std::size_t(L)));
@@ -279,7 +284,8 @@ bool policy_int8_step(const PolicyInt8& q, const PolicyConfig& c, const float* o
   int32_t* gi = static_cast<int32_t*>(arena.allocate(4 * 3 * std::size_t(G)));
   int32_t* gh = static_cast<int32_t*>(arena.allocate(4 * 3 * std::size_t(G)));
   stack_forward(q.stack, q.path, obs, arena, in);
-  for (int k = 0; k < c.goal_dim; ++k) in[F + k] = s8(double(goal[k]) / double(q.goal_scale[std::size_t(k)]), -127, 127);
+  for (int k = 0; k < c.goal_dim; ++k)
+    in[F + k] = s8(double(goal[k]) / double(q.goal_scale[std::size_t(k)]), -127, 127);
   for (int k = 0; k < G; ++k) {
     const double v = std::floor(double(hidden[k]) * 32768.0 + 0.5);
     h[k] = int16_t(v > 32767.0 ? 32767 : v < -32768.0 ? -32768 : v);

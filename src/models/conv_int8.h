@@ -64,8 +64,9 @@ Status load_conv_model(const WeightFile& file, const char* what, std::unique_ptr
   const int64_t scheme = conv_quant_scheme(file);
   if (scheme == 0) return load_model(file, out, detail);
   if (scheme != kConvQuantScheme) {
-    return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (the int8 %s)",
-                (long long)scheme, kConvQuantScheme, what);
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
+                "hyper-parameter quant = %lld: this runtime knows 0 (float) and %d (the int8 %s)", (long long)scheme,
+                kConvQuantScheme, what);
   }
   typename Model::Config config;
   TP_RETURN_IF_ERROR(Model::Config::from_file(file, &config, detail));

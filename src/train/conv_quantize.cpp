@@ -29,7 +29,8 @@ class RangeTap : public ConvTap {
 // The observation's and the aux input's ranges, per channel / component.
 void see_observation(const float* obs, int channels, std::size_t per_channel, ConvCalibration* c) {
   for (int ch = 0; ch < channels; ++ch) {
-    for (std::size_t k = 0; k < per_channel; ++k) c->input[std::size_t(ch)].see(double(obs[std::size_t(ch) * per_channel + k]));
+    const float* plane = obs + std::size_t(ch) * per_channel;
+    for (std::size_t k = 0; k < per_channel; ++k) c->input[std::size_t(ch)].see(double(plane[k]));
   }
 }
 

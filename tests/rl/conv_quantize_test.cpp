@@ -176,9 +176,8 @@ TEST(LinkInt8, TracksTheFloatModelOnAnUnseenWorld) {
   EXPECT_EQ(c.probability, b.probability);
 }
 
-TEST(LinkInt8, EncodeAndLinkAllocateNothing) {
+TEST(LinkInt8, EncodeAndLinkAllocateNothingAndRefuseBadCalls) {
   REQUIRE_LINK();
-  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
   const LinkFixture& f = link_fixture();
   const LinkClassifier& m = *f.int8;
   AlignedBuffer memory = allocate_aligned(m.workspace_bytes());
@@ -188,14 +187,20 @@ TEST(LinkInt8, EncodeAndLinkAllocateNothing) {
   data::unpack_observation(f.test[0], f.header, 0, obs.data());
   const float pose[kRelativePoseDim] = {1.0f, 0.5f, 1.0f, 0.0f};
   float p = 0.0f;
-  const long before = tp::test::allocations();
+  // (allocations are counted where the allocator can be interposed: not under AddressSanitizer)
+  const bool counting = tp::test::allocation_counting_available();
+  const long before = counting ? tp::test::allocations() : 0;
   for (int r = 0; r < 3; ++r) {
     arena.reset();
     ASSERT_EQ(m.encode(obs.data(), arena, gemm, v.data(), nullptr), TP_OK);
     ASSERT_EQ(m.encode(obs.data(), arena, gemm, v.data() + m.config().K, nullptr), TP_OK);
     ASSERT_EQ(m.link_probability(v.data(), v.data() + m.config().K, pose, arena, gemm, &p, nullptr), TP_OK);
   }
-  EXPECT_EQ(tp::test::allocations(), before);
+  if (counting) {
+    EXPECT_EQ(tp::test::allocations(), before);
+  }
+  EXPECT_GT(p, 0.0f);
+  EXPECT_LT(p, 1.0f);
   // a too small arena is refused, and a tap needs the float model
   Arena small(memory.get(), 256);
   EXPECT_EQ(m.encode(obs.data(), small, gemm, v.data(), nullptr), TP_ERR_BUFFER_TOO_SMALL);

@@ -183,7 +183,8 @@ nlohmann::json acts_json(const ConvCalibration& cal, int count) {
   const std::vector<float> steps = act_steps(cal, count);
   nlohmann::json acts = nlohmann::json::array();
   for (int a = 0; a < count; ++a)
-    acts.push_back({{"name", tp::conv_act_name(tp::ConvAct(a))}, {"hi", cal.act[a].hi}, {"step", steps[std::size_t(a)]}});
+    acts.push_back(
+        {{"name", tp::conv_act_name(tp::ConvAct(a))}, {"hi", cal.act[a].hi}, {"step", steps[std::size_t(a)]}});
   return acts;
 }
 
@@ -223,7 +224,8 @@ int quantize_link_file(const Options& common, const tp::WeightFile& file) {
   if (data.empty()) return tp::cli::usage_error(kCmd, "a link classifier needs --calib DATA (a gen-data directory)");
   tp::ErrorDetail d;
   std::unique_ptr<tp::LinkClassifier> model;
-  if (tp::LinkClassifier::load(file, &model, &d) != TP_OK) return tp::cli::failure(kCmd, common.weights + ": " + d.text);
+  if (tp::LinkClassifier::load(file, &model, &d) != TP_OK)
+    return tp::cli::failure(kCmd, common.weights + ": " + d.text);
   if (model->quantized()) return tp::cli::failure(kCmd, common.weights + ": already quantized");
 
   const std::string cpath = tp::sim::split_path(data, calib_split);
@@ -304,7 +306,8 @@ int quantize_policy_file(const Options& common, const tp::WeightFile& file) {
   nlohmann::json report = {{"model", "policy"}, {"weights", common.weights}, {"out", common.out},
                            {"calib_episodes", calib_episodes}, {"calib_seed", calib_seed},
                            {"calib_observations", cal.observations}, {"file_bytes", qfile.file_bytes()},
-                           {"float_file_bytes", file.file_bytes()}, {"activations", acts_json(cal, tp::kPolicyActCount)},
+                           {"float_file_bytes", file.file_bytes()},
+                           {"activations", acts_json(cal, tp::kPolicyActCount)},
                            {"input_steps", steps_json(input_steps(cal))}, {"aux_steps", steps_json(aux_steps(cal))}};
   if (eval_episodes > 0) {
     PolicyAgreement agree;
@@ -333,7 +336,8 @@ int quantize_policy_file(const Options& common, const tp::WeightFile& file) {
   if (report.contains("eval")) {
     const auto& e = report["eval"];
     std::printf("evaluation on %d test worlds (env seeds from %lld):\n", eval_episodes, (long long)eval_seed);
-    std::printf("  greedy action agreement on the float policy's %lld observations: %.4f (logit error mean %.4g, max %.4g)\n",
+    std::printf("  greedy action agreement on the float policy's %lld observations: %.4f"
+                " (logit error mean %.4g, max %.4g)\n",
                 (long long)e["steps"].get<int64_t>(), e["action_agreement"].get<double>(),
                 e["mean_logit_error"].get<double>(), e["max_logit_error"].get<double>());
     std::printf("  | model | success | SPL |\n  |---|---|---|\n");
@@ -371,14 +375,16 @@ int run_quantize(const std::vector<std::string>& argv) {
   o.json = args.has("json");
   if (!args.ok()) return tp::cli::usage_error(kCmd, args.error());
   if (o.weights.empty() || o.out.empty()) return tp::cli::usage_error(kCmd, "--weights and --out are required");
-  if (o.threads < 1 || o.threads > 64 || o.resamples < 0) return tp::cli::usage_error(kCmd, "--threads 1..64, --resamples >= 0");
+  if (o.threads < 1 || o.threads > 64 || o.resamples < 0)
+    return tp::cli::usage_error(kCmd, "--threads 1..64, --resamples >= 0");
   if (o.max_calib == 0 || o.max_graphs == 0 || o.max_worlds == 0)
     return tp::cli::usage_error(kCmd, "--max-calib, --max-graphs and --max-worlds must be > 0");
   if (o.calib_episodes < 1 || o.eval_episodes < 0 || o.calib_seed < 0 || o.eval_seed < 0)
     return tp::cli::usage_error(kCmd, "--calib-episodes >= 1, --eval-episodes >= 0, seeds >= 0");
   tp::ErrorDetail d;
   tp::WeightFile file;
-  if (tp::WeightFile::open(o.weights.c_str(), &file, &d) != TP_OK) return tp::cli::failure(kCmd, o.weights + ": " + d.text);
+  if (tp::WeightFile::open(o.weights.c_str(), &file, &d) != TP_OK)
+    return tp::cli::failure(kCmd, o.weights + ": " + d.text);
   switch (file.kind()) {
     case tp::ModelKind::Planner: return quantize_planner_file(o, file);
     case tp::ModelKind::LinkClassifier: return quantize_link_file(o, file);
@@ -387,7 +393,8 @@ int run_quantize(const std::vector<std::string>& argv) {
   return tp::cli::failure(kCmd, o.weights + ": not a planner, link classifier or policy file");
 }
 
-tp::cli::Registration reg{"quantize", "the integer model of a float planner, link classifier or policy file, with an accuracy report",
+tp::cli::Registration reg{"quantize",
+                          "the integer model of a float planner, link classifier or policy file, with an accuracy report",
                           run_quantize};
 
 }  // namespace
