@@ -170,9 +170,17 @@ std::size_t aligned(std::size_t bytes) {
 
 std::size_t plane(const Conv2dShape& c) { return std::size_t(c.out_c) * c.out_h() * c.out_w(); }
 
-std::size_t stack_bytes(const detail::ConvStackShape& s) {
+// The patch rows of the largest conv: what a host path gathers (conv2d_s8); the reference path,
+// all a CPU without one has (Cortex-M), reads the input in place and needs none.
+std::size_t conv_scratch_bytes(const detail::ConvStackShape& s) {
+  if (fixed::best_quant_path() == fixed::QuantPath::Reference) return 0;
   std::size_t scratch = 0;
   for (const Conv2dShape& c : s.conv) scratch = std::max(scratch, fixed::conv2d_s8_scratch_bytes(c));
+  return scratch;
+}
+
+std::size_t stack_bytes(const detail::ConvStackShape& s) {
+  const std::size_t scratch = conv_scratch_bytes(s);
   const Conv2dShape& c0 = s.conv[0];
   return aligned(std::size_t(c0.in_c) * c0.in_h * c0.in_w) + aligned(plane(s.conv[0])) + aligned(plane(s.conv[1])) +
          aligned(plane(s.conv[2])) + aligned(scratch) + 6 * Arena::kAlignment;
@@ -196,9 +204,8 @@ void stack_forward(const ConvStackInt8& q, fixed::QuantPath path, const float* o
   int8_t* x = static_cast<int8_t*>(arena.allocate(per_channel * c0.in_c));
   int8_t* planes[3];
   for (int l = 0; l < 3; ++l) planes[l] = static_cast<int8_t*>(arena.allocate(plane(s.conv[l])));
-  std::size_t scratch_bytes = 0;
-  for (const Conv2dShape& c : s.conv) scratch_bytes = std::max(scratch_bytes, fixed::conv2d_s8_scratch_bytes(c));
-  int8_t* scratch = static_cast<int8_t*>(arena.allocate(scratch_bytes));
+  const std::size_t scratch_bytes = conv_scratch_bytes(s);
+  int8_t* scratch = scratch_bytes > 0 ? static_cast<int8_t*>(arena.allocate(scratch_bytes)) : nullptr;
   for (int ch = 0; ch < c0.in_c; ++ch) {
     const double inv = 1.0 / double(q.input_scale[std::size_t(ch)]);
     const float* src = obs + std::size_t(ch) * per_channel;
