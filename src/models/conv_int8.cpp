@@ -74,13 +74,19 @@ Status read_steps(const WeightFile& file, const char* name, int n, float* out, E
 
 // A layer whose per-channel scales are its accumulators' steps (conv_quant.h): requantized by
 // scale[o] * out_factor, the input zero points `zero` (in entries) folded into the bias.
-Status make_conv_layer(const WeightFile& file, const std::string& name, double out_factor,
+Status make_conv_layer(const WeightFile& file, const std::string& weight, const std::string& bias, double out_factor,
                        const std::vector<int32_t>& zero, QuantLayer* out, ErrorDetail* detail) {
-  const TensorInfo& w = *file.find((name + ".weight").c_str());
-  TP_RETURN_IF_ERROR(make_layer(w, file.find((name + ".bias").c_str()), 1.0, out_factor, out, detail));
+  const TensorInfo& w = *file.find(weight.c_str());
+  TP_RETURN_IF_ERROR(make_layer(w, file.find(bias.c_str()), 1.0, out_factor, out, detail));
   TP_RETURN_IF_ERROR(fold_input_zero_points(w.name.c_str(), zero.data(), out, detail));
   pack_for_host(out);
   return TP_OK;
+}
+
+// The same for the layer <name>.weight / <name>.bias.
+Status make_conv_layer(const WeightFile& file, const std::string& name, double out_factor,
+                       const std::vector<int32_t>& zero, QuantLayer* out, ErrorDetail* detail) {
+  return make_conv_layer(file, name + ".weight", name + ".bias", out_factor, zero, out, detail);
 }
 
 std::vector<int32_t> zeros(int relu_columns, int symmetric_columns) {
@@ -142,16 +148,10 @@ Status PolicyInt8::from_file(const PolicyConfig& c, const WeightFile& file, std:
     TP_RETURN_IF_ERROR(read_steps(file, kConvAuxScaleTensor, c.goal_dim, q->goal_scale.data(), detail));
   // the GRU's products straight to Q3.12 (its input [z, goal], its state rounded to int8); the
   // heads keep their accumulators
-  auto gru = [&](const char* name, const std::vector<int32_t>& zero, QuantLayer* layer) {
-    const TensorInfo& w = *file.find((std::string("gru.weight_") + name + "_l0").c_str());
-    TP_RETURN_IF_ERROR(make_layer(w, file.find((std::string("gru.bias_") + name + "_l0").c_str()), 1.0, kQ12, layer,
-                                  detail));
-    TP_RETURN_IF_ERROR(fold_input_zero_points(w.name.c_str(), zero.data(), layer, detail));
-    pack_for_host(layer);
-    return Status(TP_OK);
-  };
-  TP_RETURN_IF_ERROR(gru("ih", zeros(c.fc, c.goal_dim), &q->gru_ih));
-  TP_RETURN_IF_ERROR(gru("hh", zeros(0, c.hidden), &q->gru_hh));
+  TP_RETURN_IF_ERROR(make_conv_layer(file, "gru.weight_ih_l0", "gru.bias_ih_l0", kQ12, zeros(c.fc, c.goal_dim),
+                                     &q->gru_ih, detail));
+  TP_RETURN_IF_ERROR(
+      make_conv_layer(file, "gru.weight_hh_l0", "gru.bias_hh_l0", kQ12, zeros(0, c.hidden), &q->gru_hh, detail));
   TP_RETURN_IF_ERROR(make_conv_layer(file, "actor", 1.0, zeros(0, c.hidden), &q->actor, detail));
   TP_RETURN_IF_ERROR(make_conv_layer(file, "critic", 1.0, zeros(0, c.hidden), &q->critic, detail));
   acc_steps(file, "actor.weight", q->actor_scale, kNumActions);
