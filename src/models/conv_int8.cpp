@@ -186,10 +186,6 @@ std::size_t stack_bytes(const detail::ConvStackShape& s) {
          aligned(plane(s.conv[2])) + aligned(scratch) + 6 * Arena::kAlignment;
 }
 
-bool has_room(const Arena& arena, std::size_t bytes) {
-  return !arena.counting() && arena.capacity() >= arena.used() && arena.capacity() - arena.used() >= bytes;
-}
-
 int8_t s8(double v, int32_t lo, int32_t hi) {
   const double q = std::floor(v + 0.5);
   return int8_t(q < lo ? lo : q > hi ? hi : q);
@@ -230,14 +226,23 @@ void accumulators(const QuantLayer& layer, const int8_t* x, const float* step, f
 
 }  // namespace
 
-std::size_t link_int8_encode_bytes(const LinkConfig& c) {
-  return stack_bytes(detail::conv_stack_shape(c.channels, c.image, c.K)) + aligned(std::size_t(c.K)) +
-         Arena::kAlignment;
+namespace {
+
+// The arena bytes of an encode (the stack and its int8 feature) and of an f_link head pass.
+std::size_t encode_bytes(const detail::ConvStackShape& s) {
+  return stack_bytes(s) + aligned(std::size_t(s.out)) + Arena::kAlignment;
+}
+std::size_t head_bytes(int K, int L) {
+  return aligned(std::size_t(2 * K + kRelativePoseDim)) + aligned(std::size_t(L)) + 2 * Arena::kAlignment;
 }
 
-std::size_t link_int8_head_bytes(const LinkConfig& c) {
-  return aligned(std::size_t(2 * c.K + kRelativePoseDim)) + aligned(std::size_t(c.link_hidden)) + 2 * Arena::kAlignment;
+}  // namespace
+
+std::size_t link_int8_encode_bytes(const LinkConfig& c) {
+  return encode_bytes(detail::conv_stack_shape(c.channels, c.image, c.K));
 }
+
+std::size_t link_int8_head_bytes(const LinkConfig& c) { return head_bytes(c.K, c.link_hidden); }
 
 std::size_t policy_int8_step_bytes(const PolicyConfig& c) {
   const std::size_t G = std::size_t(c.hidden);
@@ -248,7 +253,7 @@ std::size_t policy_int8_step_bytes(const PolicyConfig& c) {
 bool link_int8_encode(const LinkInt8& q, const float* obs, Arena& arena, float* features) {
   const int K = q.stack.shape.out;
   const std::size_t mark = arena.used();
-  if (!has_room(arena, stack_bytes(q.stack.shape) + aligned(std::size_t(K)) + Arena::kAlignment)) return false;
+  if (!arena.has_room(encode_bytes(q.stack.shape))) return false;
   int8_t* v = static_cast<int8_t*>(arena.allocate(std::size_t(K)));
   stack_forward(q.stack, q.path, obs, arena, v);
   const float step = q.stack.act[int(ConvAct::Feature)];
@@ -261,9 +266,7 @@ bool link_int8_logit(const LinkInt8& q, const float* feature_i, const float* fea
                      const float pose_ij[kRelativePoseDim], Arena& arena, float* logit) {
   const int K = q.stack.shape.out, L = q.link0.out;
   const std::size_t mark = arena.used();
-  const std::size_t need =
-      aligned(std::size_t(2 * K + kRelativePoseDim)) + aligned(std::size_t(L)) + 2 * Arena::kAlignment;
-  if (!has_room(arena, need)) return false;
+  if (!arena.has_room(head_bytes(K, L))) return false;
   int8_t* z = static_cast<int8_t*>(arena.allocate(std::size_t(2 * K + kRelativePoseDim)));
   int8_t* hidden = static_cast<int8_t*>(arena.allocate(std::size_t(L)));
   // the features back to their int8 steps (exact for features link_int8_encode gave), the pose
@@ -284,7 +287,7 @@ bool policy_int8_step(const PolicyInt8& q, const PolicyConfig& c, const float* o
                       Arena& arena, PolicyOutput* out) {
   const int F = c.fc, G = c.hidden;
   const std::size_t mark = arena.used();
-  if (!has_room(arena, policy_int8_step_bytes(c))) return false;
+  if (!arena.has_room(policy_int8_step_bytes(c))) return false;
   int8_t* in = static_cast<int8_t*>(arena.allocate(std::size_t(F + c.goal_dim)));
   int16_t* h = static_cast<int16_t*>(arena.allocate(2 * std::size_t(G)));
   int8_t* h8 = static_cast<int8_t*>(arena.allocate(std::size_t(G)));

@@ -64,8 +64,7 @@ std::size_t conv_stack_scratch_bytes(const ConvStackShape& shape) {
 
 bool conv_stack_forward(GemmContext& gemm, const ConvStackShape& shape, const ConvStackWeights& w,
                         const float* obs, Arena& arena, float* out, ConvTap* tap) {
-  if (arena.counting() || arena.capacity() < arena.used() ||
-      arena.capacity() - arena.used() < conv_stack_scratch_bytes(shape)) {
+  if (!arena.has_room(conv_stack_scratch_bytes(shape))) {
     return false;
   }
   const std::size_t mark = arena.used();

@@ -105,10 +105,6 @@ bool finite(const float* p, std::size_t n) {
   return true;
 }
 
-bool has_room(const Arena& arena, std::size_t bytes) {
-  return !arena.counting() && arena.capacity() >= arena.used() && arena.capacity() - arena.used() >= bytes;
-}
-
 }  // namespace
 
 Status LinkClassifier::encode(const float* obs, Arena& arena, GemmContext& gemm, float* features,
@@ -116,7 +112,7 @@ Status LinkClassifier::encode(const float* obs, Arena& arena, GemmContext& gemm,
   if (obs == nullptr || features == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null observation or output");
   const std::size_t count = std::size_t(config_.channels) * config_.image * config_.image;
   if (!finite(obs, count)) return fail(detail, TP_ERR_NOT_FINITE, "the observation has a non-finite value");
-  if (!has_room(arena, workspace_bytes())) {
+  if (!arena.has_room(workspace_bytes())) {
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes the encoder needs",
                 workspace_bytes());
   }
@@ -151,7 +147,7 @@ Status LinkClassifier::link_probability(const float* feature_i, const float* fea
   if (!finite(feature_i, K) || !finite(feature_j, K) || !finite(pose_ij, kRelativePoseDim)) {
     return fail(detail, TP_ERR_NOT_FINITE, "a feature or the pose is not finite");
   }
-  if (!has_room(arena, workspace_bytes())) {
+  if (!arena.has_room(workspace_bytes())) {
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes f_link needs",
                 workspace_bytes());
   }

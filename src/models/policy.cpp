@@ -120,7 +120,7 @@ Status Policy::step(const float* obs, const float* goal, float* hidden, Arena& a
   }
   if (!finite(hidden, std::size_t(c.hidden))) return fail(detail, TP_ERR_NOT_FINITE, "the hidden state is not finite");
   const std::size_t need = workspace_bytes();
-  if (arena.counting() || arena.capacity() < arena.used() || arena.capacity() - arena.used() < need) {
+  if (!arena.has_room(need)) {
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes a policy step needs", need);
   }
   if (quantized()) {

@@ -30,6 +30,11 @@ class Arena {
   std::size_t capacity() const { return capacity_; }
   bool exhausted() const { return exhausted_; }
   bool counting() const { return base_ == nullptr; }
+  // True when `bytes` more fit (a counting arena has no room): the check every network call
+  // makes before it carves its scratch.
+  bool has_room(std::size_t bytes) const {
+    return !counting() && capacity_ >= used_ && capacity_ - used_ >= bytes;
+  }
   // Frees everything allocated after `mark` (a value returned by used()).
   void release_to(std::size_t mark) { used_ = mark; }
   void reset() { used_ = 0; exhausted_ = false; }
