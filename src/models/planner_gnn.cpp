@@ -30,8 +30,17 @@ PlannerConfig PlannerConfig::embedded() {
 
 bool PlannerConfig::named(const char* name, PlannerConfig* out) { return named_config(name, out); }
 
+void PlannerConfig::input_block(InputBlock b, int* offset, int* width) const {
+  const int widths[] = {use_visual ? K : 0, input_probabilities ? N : 0, input_adjacency ? N : 0, 1, N, N};
+  *offset = 0;
+  for (int k = 0; k < int(b); ++k) *offset += widths[k];
+  *width = b == InputBlock::Count ? 0 : widths[int(b)];
+}
+
 int PlannerConfig::input_dim() const {
-  return (use_visual ? K : 0) + (input_probabilities ? N : 0) + (input_adjacency ? N : 0) + 1 + N + N;
+  int offset = 0, width = 0;
+  input_block(InputBlock::Count, &offset, &width);
+  return offset;
 }
 
 Status PlannerConfig::validate(ErrorDetail* detail) const {

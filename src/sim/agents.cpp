@@ -8,18 +8,22 @@ namespace {
 constexpr float kPi = 3.14159265358979f;
 }  // namespace
 
-Action descend_field(const DistanceField& field, const Pose2& p, ForwardProbe probe) {
-  float best = field.at(p.x, p.y), best_yaw = p.yaw;
+Action descend_field(const DistanceField& field, const Pose2& p, ForwardProbe probe, float forward_share) {
+  const float here = field.at(p.x, p.y);
+  float best = here, best_yaw = p.yaw, ahead = here;
   for (int k = 0; k < 36; ++k) {
     const float yaw = p.yaw + float(k) * 10.0f * kPi / 180.0f;
     float x, y;
     if (!probe(p, yaw, &x, &y)) continue;
     const float d = field.at(x, y);
+    if (k == 0) ahead = d;
     if (d < best - 1e-4f) {
       best = d;
       best_yaw = yaw;
     }
   }
+  if (forward_share < 1.0f && here - ahead > 1e-4f && here - ahead >= forward_share * (here - best))
+    return Action::Forward;
   const float diff = std::remainder(best_yaw - p.yaw, 2.0f * kPi);
   if (std::abs(diff) < 5.5f * kPi / 180.0f) return Action::Forward;
   return diff > 0 ? Action::TurnLeft : Action::TurnRight;
@@ -35,7 +39,7 @@ Action oracle_action(const Env& env) {
     *y = q.y;
     return true;
   };
-  return descend_field(env.geodesic(), env.pose(), step);
+  return descend_field(env.geodesic(), env.pose(), step, kOracleForwardShare);
 }
 
 Action random_action(Rng& rng) {

@@ -16,12 +16,21 @@ namespace tp::sim {
 using ForwardProbe = FunctionRef<bool(const Pose2& from, float yaw, float* x, float* y)>;
 
 // Of 36 headings (10 degree steps from the current one), the one whose forward step ends lowest
-// on `field` (by more than 0.1 mm; ties: the first); FORWARD when it is within 5.5 degrees of
-// the heading, else the turn toward it (also when no heading improves: the current one is kept).
-Action descend_field(const DistanceField& field, const Pose2& pose, ForwardProbe probe);
+// on `field` (by more than 0.1 mm; ties: the first); FORWARD when it is the current heading, else
+// the turn toward it (also when no heading improves: the current one is kept). With
+// `forward_share` < 1, FORWARD also when the current heading's step descends by at least that
+// share of the best step's descent: a cone around the best heading, so that headings whose
+// descents differ by less than the field's metric error (16-connected steps, ~3 %) do not flip
+// the action.
+Action descend_field(const DistanceField& field, const Pose2& pose, ForwardProbe probe,
+                     float forward_share = 1.0f);
 
 // The point-goal oracle: STOP within 0.15 m (geodesic) of the goal, else descend the episode's
-// geodesic field with the real collision rule (a blocked step ends where apply_action stops it).
+// geodesic field with the real collision rule (a blocked step ends where apply_action stops it),
+// forward within the cone of kOracleForwardShare. Its labels are what imitation learns
+// (docs/ppo.md, "The oracle's cone"): an exact descent turned toward whichever of two headings
+// 10 degrees apart won by a few millimetres of field error.
+inline constexpr float kOracleForwardShare = 0.95f;
 Action oracle_action(const Env& env);
 
 // Forward 60 %, turn left 20 %, turn right 20 % (one draw).

@@ -9,6 +9,11 @@
 //   H-SPL   over the same pairs: follow pred from S until T or 2N hops (N = planner capacity);
 //           success iff T is reached and every traversed edge is in E*; per pair
 //           S * l / max(p, l), l = GT shortest path length (sum of D), p = length travelled.
+//   Acc_near (a diagnostic, not the paper's) over the same pairs: fraction whose pred is an E*
+//           neighbour v of S on a path within kNearShare of the shortest, D(S,v) + l(v) <=
+//           (1 + kNearShare) l(S). `rivals`: the fraction of pairs where two or more neighbours
+//           qualify, a property of the graphs alone: there Acc asks for one of several
+//           near-equal next hops (dense line-of-sight graphs have many).
 // A graph's value is the mean over its pairs; a set's value is the mean over graphs that have
 // at least one such pair (graph level). Bootstrap confidence intervals resample graphs.
 #pragma once
@@ -21,12 +26,14 @@
 namespace tp::train {
 
 constexpr int kPaccMin = 2, kPaccMax = 6;
+constexpr double kNearShare = 0.05;
 
 struct GraphScores {
   bool has_pairs = false;
   double acc = 0.0;
   double hspl = 0.0;
   double success = 0.0;            // fraction of pairs whose rollout reached T on E*
+  double acc_near = 0.0, rivals = 0.0;
   double pacc[kPaccMax + 1] = {};  // k = 2..6 used
   bool pacc_has[kPaccMax + 1] = {};
   int pairs = 0;
@@ -39,7 +46,7 @@ struct Interval {
 };
 struct SetScores {
   int graphs = 0;
-  Interval acc, hspl, success;
+  Interval acc, hspl, success, acc_near, rivals;
   Interval pacc[kPaccMax + 1];
 };
 // Mean over graphs and percentile bootstrap CIs (95 %, `resamples` draws, seeded).

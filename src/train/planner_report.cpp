@@ -21,7 +21,8 @@ std::string fmt_ci(const Interval& i) {
 
 nlohmann::json scores_json(const SetScores& s) {
   nlohmann::json j = {{"graphs", s.graphs}, {"acc", interval_json(s.acc)}, {"hspl", interval_json(s.hspl)},
-                      {"success", interval_json(s.success)}};
+                      {"success", interval_json(s.success)}, {"acc_near", interval_json(s.acc_near)},
+                      {"rivals", interval_json(s.rivals)}};
   for (int k = kPaccMin; k <= kPaccMax; ++k) j["pacc" + std::to_string(k)] = interval_json(s.pacc[k]);
   return j;
 }
@@ -29,8 +30,8 @@ nlohmann::json scores_json(const SetScores& s) {
 std::string report_markdown(const std::vector<Method>& methods, const nlohmann::json& sweeps, std::size_t graphs,
                             const std::string& split, int resamples) {
   std::ostringstream md;
-  md << "| method | setting | Acc | PAcc_2 | PAcc_3 | PAcc_4 | PAcc_5 | PAcc_6+ | H-SPL |\n";
-  md << "|---|---|---|---|---|---|---|---|---|\n";
+  md << "| method | setting | Acc | PAcc_2 | PAcc_3 | PAcc_4 | PAcc_5 | PAcc_6+ | H-SPL | Acc_near |\n";
+  md << "|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Method& m : methods) {
     md << "| " << m.name << " | " << (m.param.empty() ? "-" : m.param) << " | " << fmt_ci(m.test.acc);
     for (int k = kPaccMin; k <= kPaccMax; ++k) {
@@ -38,10 +39,21 @@ std::string report_markdown(const std::vector<Method>& methods, const nlohmann::
       std::snprintf(buf, sizeof(buf), "%.3f", m.test.pacc[k].mean);
       md << " | " << buf;
     }
-    md << " | " << fmt_ci(m.test.hspl) << " |\n";
+    char near[16];
+    std::snprintf(near, sizeof(near), "%.3f", m.test.acc_near.mean);
+    md << " | " << fmt_ci(m.test.hspl) << " | " << near << " |\n";
   }
   md << "\n" << graphs << " graphs (" << split << "), 95 % bootstrap intervals over graphs (" << resamples
      << " resamples); PAcc_k columns are means.\n";
+  if (!methods.empty()) {
+    char buf[320];
+    std::snprintf(buf, sizeof(buf),
+                  "Acc_near (not a paper metric): the next hop lies on a ground-truth path within %.0f %% of the "
+                  "shortest. On %.1f %% of these pairs two or more next hops do, so Acc asks for one of near-equal "
+                  "choices there.\n",
+                  100.0 * kNearShare, 100.0 * methods.front().test.rivals.mean);
+    md << buf;
+  }
   if (!sweeps.empty()) {
     md << "\nSweeps (test split; the chosen setting maximises val Acc):\n\n| planner | setting | val Acc | test Acc | "
           "test H-SPL |\n|---|---|---|---|---|\n";

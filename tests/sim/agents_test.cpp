@@ -50,6 +50,16 @@ TEST(Agents, DescendFieldTurnsTowardTheLowSide) {
   // nothing allowed: keep the heading (forward)
   auto closed = [](const Pose2&, float, float*, float*) { return false; };
   EXPECT_EQ(descend_field(f, Pose2{5.5f, 2.5f, half_pi}, closed), Action::Forward);
+  // the cone: 10 degrees off the best heading still descends by 98 % of its step, 40 degrees by
+  // 77 %; the exact rule turns in both
+  const float ten = 10.0f * half_pi / 90.0f;
+  EXPECT_EQ(descend_field(f, Pose2{5.5f, 2.5f, ten}, open), Action::TurnRight);
+  EXPECT_EQ(descend_field(f, Pose2{5.5f, 2.5f, ten}, open, 0.95f), Action::Forward);
+  EXPECT_EQ(descend_field(f, Pose2{5.5f, 2.5f, -ten}, open, 0.95f), Action::Forward);
+  EXPECT_EQ(descend_field(f, Pose2{5.5f, 2.5f, 4 * ten}, open, 0.95f), Action::TurnRight);
+  EXPECT_EQ(descend_field(f, Pose2{5.5f, 2.5f, -4 * ten}, open, 0.95f), Action::TurnLeft);
+  // no descent ahead (facing away): never forward, whatever the share
+  EXPECT_NE(descend_field(f, Pose2{5.5f, 2.5f, 2 * half_pi}, open, 0.0f), Action::Forward);
 }
 
 TEST(Agents, OracleReachesThePointGoal) {

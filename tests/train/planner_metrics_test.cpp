@@ -44,6 +44,33 @@ TEST(PlannerMetrics, NonEdgeStepFailsHsplButWrongFirstStepCanStillSucceed) {
   EXPECT_EQ(s2.success, 4.0 / 6.0);
 }
 
+TEST(PlannerMetrics, NearShortestHopsAndRivals) {
+  // two routes from 0 to 3: via 1 (2.010) and via 2 (2.088, 3.9 % longer); edges 0-1 1-3 0-2 2-3
+  data::Graph g = data::Graph::zeros(4);
+  const float xy[8] = {0, 0, 1, 0.1f, 1, -0.3f, 2, 0};
+  std::copy(xy, xy + 8, g.positions.begin());
+  g.ground_truth_adjacency.assign(16, 0.f);
+  for (auto [i, j] : {std::pair{0, 1}, {1, 3}, {0, 2}, {2, 3}}) g.ground_truth_adjacency[i * 4 + j] = g.ground_truth_adjacency[j * 4 + i] = 1.f;
+  const GraphTruth t = compute_truth(g);
+  ASSERT_EQ(t.next[3 * 4 + 0], 1);
+  const GraphScores exact = score_graph(t, t.next.data(), 32);
+  EXPECT_EQ(exact.pairs, 4);  // (0,3) (3,0) (1,2) (2,1)
+  EXPECT_DOUBLE_EQ(exact.acc_near, 1.0);
+  EXPECT_DOUBLE_EQ(exact.rivals, 1.0);  // every pair has two routes within 5 %
+  std::vector<int> pred = t.next;
+  pred[3 * 4 + 0] = 2;  // the longer route: an Acc miss, still near-shortest
+  const GraphScores other = score_graph(t, pred.data(), 32);
+  EXPECT_DOUBLE_EQ(other.acc, 0.75);
+  EXPECT_DOUBLE_EQ(other.acc_near, 1.0);
+  pred[3 * 4 + 0] = 3;  // not an edge
+  EXPECT_DOUBLE_EQ(score_graph(t, pred.data(), 32).acc_near, 0.75);
+  pred[3 * 4 + 0] = -1;  // no prediction
+  EXPECT_DOUBLE_EQ(score_graph(t, pred.data(), 32).acc_near, 0.75);
+  // 0 - 1 - 3 only: no rival anywhere
+  g.ground_truth_adjacency[0 * 4 + 2] = g.ground_truth_adjacency[2 * 4 + 0] = 0.f;
+  EXPECT_DOUBLE_EQ(score_graph(compute_truth(g), compute_truth(g).next.data(), 32).rivals, 0.0);
+}
+
 TEST(PlannerMetrics, BootstrapIntervalBracketsTheMean) {
   std::vector<GraphScores> g(50);
   for (int k = 0; k < 50; ++k) {

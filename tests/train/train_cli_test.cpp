@@ -82,6 +82,10 @@ TEST(TrainCli, GenTrainResumeEvaluate) {
   j = nlohmann::json::parse(out, nullptr, false);
   ASSERT_FALSE(j.is_discarded()) << out;
   EXPECT_TRUE(j["finished"].get<bool>());
+  // also into another input mode: the ground-truth model starts a mod-drop run
+  ASSERT_EQ(topoplan("train-planner --graphs " + dir + "/g --out " + dir + "/warm_moddrop --config embedded --width 8 "
+               "--steps 2 --input moddrop --epochs 1 --batch 4 --threads 2 --json --init " + dir + "/run/best.tpw", &out), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/warm_moddrop/best.tpw"));
   EXPECT_EQ(topoplan("train-planner --graphs " + dir + "/g --out " + dir + "/warm16 --config embedded --width 16 "
                "--steps 2 --epochs 1 --batch 4 --init " + dir + "/run/best.tpw"), 2);
   EXPECT_FALSE(std::filesystem::exists(dir + "/warm16/best.tpw"));

@@ -20,6 +20,7 @@
 #include "topoplan/models/planner_gnn.h"
 #include "train/planner_graph_set.h"
 #include "train/planner_trainer.h"
+#include "train/planner_warm_start.h"
 #include "viz/plot.h"
 
 namespace {
@@ -72,7 +73,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly (with the same\n"
         "options and --threads) from checkpoint.safetensors, or from checkpoint.prev.safetensors (the one\n"
         "before) when the newest is damaged; without a checkpoint it starts from the beginning.\n"
-        "--init F.tpw starts from a planner file with this run's hyper-parameters (warm start).\n"
+        "--init F.tpw starts from a planner file (warm start): the same architecture, and the inputs x_i\n"
+        "holds may differ (--input, visual features): a ground-truth model can start a mod-drop or\n"
+        "probability run, the columns of inputs it lacks starting at zero.\n"
         "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
         "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n"
         "Under mpirun -np P (docs/scale-out.md): data parallel, --threads per rank; P ranks x T threads\n"
@@ -175,22 +178,15 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (limit_min > 0) o.should_stop = [&]() { return tp::cli::now_seconds() - t0 > limit_min * 60.0; };
 
   PlannerTrainer trainer(o, &train, &val);
-  // --init: start from a planner file of this architecture (warm start) instead of the seed's init
+  // --init: start from a planner file (warm start, also across input modes) instead of the seed's init
   const std::string init = args.get("init");
   if (!init.empty() && !(args.has("resume") && std::filesystem::exists(o.checkpoint_path))) {
     tp::WeightFile file;
-    tp::PlannerConfig fc;
     tp::ErrorDetail d;
-    if (tp::WeightFile::open(init.c_str(), &file, &d) != TP_OK || tp::PlannerConfig::from_file(file, &fc, &d) != TP_OK)
-      return failure(init + ": " + d.text);
-    std::vector<std::pair<std::string, int64_t>> want, have;
-    tp::PlannerConfig::visit_hparams(trainer.params().config(), [&](const tp::HParamDef& h, auto& f) { want.emplace_back(h.key, int64_t(f)); });
-    tp::PlannerConfig::visit_hparams(fc, [&](const tp::HParamDef& h, auto& f) { have.emplace_back(h.key, int64_t(f)); });
-    for (std::size_t k = 0; k < want.size(); ++k)
-      if (want[k] != have[k])
-        return tp::cli::usage_error(cmd, init + ": " + want[k].first + " = " + std::to_string(have[k].second) +
-                                             ", this run has " + std::to_string(want[k].second));
-    if (trainer.params().load_tensors(file, &d) != TP_OK) return failure(init + ": " + d.text);
+    if (tp::WeightFile::open(init.c_str(), &file, &d) != TP_OK) return failure(init + ": " + d.text);
+    const tp::Status st = tp::train::warm_start_planner(file, &trainer.params(), &d);
+    if (st == TP_ERR_BAD_HYPERPARAMETER) return tp::cli::usage_error(cmd, init + ": " + d.text);
+    if (st != TP_OK) return failure(init + ": " + d.text);
   }
   const std::string metrics_path = out + "/metrics.jsonl";
   std::vector<nlohmann::json> rows;

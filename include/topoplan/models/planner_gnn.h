@@ -93,6 +93,12 @@ struct PlannerConfig {
   // "paper" or "embedded"; false otherwise.
   static bool named(const char* name, PlannerConfig* out);
 
+  // The blocks of x_i in order (planner_node_inputs packs them so): visual features v, edge
+  // probabilities e, adjacency a, the target flag t, distances d, the one-hot id s. A block the
+  // config leaves out has width 0.
+  enum class InputBlock : int { Visual = 0, Probabilities, Adjacency, Target, Distances, Identity, Count };
+  // first column of block b in x_i, and its width
+  void input_block(InputBlock b, int* offset, int* width) const;
   int input_dim() const;  // size of x_i
   int node_dim() const { return input_dim() + R; }  // size of n_i (F)
   Status validate(ErrorDetail* detail) const;

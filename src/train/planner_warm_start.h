@@ -1,0 +1,23 @@
+// Warm starts of the planner trainer (train-planner --init): a planner file as the first weights
+// of a run, also across input modes, so that a probability or mod-drop model can start from a
+// ground-truth model (issue lever: "warm-starting the probability model from the ground-truth
+// model") and a model with visual features from one without.
+#pragma once
+
+#include "topoplan/core/error.h"
+#include "topoplan/core/tpw.h"
+#include "topoplan/models/planner_gnn.h"
+#include "train/planner_train.h"
+
+namespace tp::train {
+
+// Copies the planner of `file` into `params` (whose config is `to` below). Every hyper-parameter
+// must be equal except the inputs x_i holds (use_visual with K, input_probs, input_adj): else
+// TP_ERR_BAD_HYPERPARAMETER, naming the first that differs. Tensors are copied whole, except the
+// two pair layers (msg_w1, msg_w2, whose columns follow [x_i, r_i, x_j, r_j]): there each block
+// of x (PlannerConfig::input_block) present in both configs and r are copied, and the columns of
+// blocks only `to` has start at zero, so the new input is ignored at first and the model starts
+// as the file's. Nothing changes on error.
+Status warm_start_planner(const WeightFile& file, PlannerParams* params, ErrorDetail* detail);
+
+}  // namespace tp::train

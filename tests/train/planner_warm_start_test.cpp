@@ -1,0 +1,112 @@
+// train-planner --init across input modes: a ground-truth model starts a mod-drop run as itself
+// (the new probability columns at zero), and a file of another architecture is refused without
+// touching the run's weights.
+#include "train/planner_warm_start.h"
+
+#include <cstring>
+
+#include <gtest/gtest.h>
+
+#include "topoplan/core/rng.h"
+#include "train/autograd.h"
+#include "train_test_helpers.h"
+
+namespace tp::train {
+namespace {
+
+using testing::tiny_config;
+
+struct FileOf {
+  AlignedBuffer buf;
+  WeightFile file;
+};
+void file_of(const PlannerParams& p, FileOf* out) {
+  const std::vector<uint8_t> bytes = p.serialize_tpw();
+  out->buf = allocate_aligned(bytes.size());
+  std::memcpy(out->buf.get(), bytes.data(), bytes.size());
+  ASSERT_EQ(WeightFile::from_buffer(out->buf.get(), bytes.size(), &out->file, nullptr), TP_OK);
+}
+
+std::vector<float> logits_of(const PlannerParams& p, const PlanGraph& g, int target, const float* probabilities) {
+  Tape tape;
+  PlannerInput in;
+  in.num_nodes = g.graph.n;
+  in.probabilities = probabilities;
+  in.adjacency = g.truth.adj.data();
+  in.distances = g.dist.data();
+  in.target = target;
+  const Var l = planner_forward(tape, p.config(), p.tensors(), p.values().data(), nullptr, in);
+  const TensorRef& r = tape.ref(l);
+  std::vector<float> out;
+  for (int row = 0; row < r.rows; ++row) out.insert(out.end(), r.row(row), r.row(row) + r.cols);
+  return out;
+}
+
+TEST(PlannerWarmStart, GroundTruthModelStartsAModDropRunAsItself) {
+  PlannerConfig gt = tiny_config();
+  gt.input_probabilities = false;
+  gt.input_adjacency = true;
+  PlannerParams from(gt);
+  from.init(4);
+  Rng r(6);
+  for (float& v : from.values()) v += 0.05f * r.uniform(-1.f, 1.f);
+  FileOf f;
+  file_of(from, &f);
+
+  PlannerConfig moddrop = gt;
+  moddrop.input_probabilities = true;
+  PlannerParams to(moddrop);
+  to.init(1);
+  ErrorDetail d;
+  ASSERT_EQ(warm_start_planner(f.file, &to, &d), TP_OK) << d.text;
+  // the probability columns are zero: any E gives the ground-truth model's logits
+  const auto graphs = testing::tiny_graphs(2, 21, 6, 8);
+  for (const PlanGraph& g : graphs) {
+    std::vector<float> noise(g.graph.edge_probabilities.size());
+    for (float& v : noise) v = r.uniform(0.f, 1.f);
+    for (int target : {0, g.graph.n - 1}) {
+      const std::vector<float> want = logits_of(from, g, target, nullptr);
+      const std::vector<float> got = logits_of(to, g, target, noise.data());
+      ASSERT_EQ(want.size(), got.size());
+      for (std::size_t k = 0; k < want.size(); ++k) EXPECT_NEAR(got[k], want[k], 1e-5f) << k;
+    }
+  }
+  // a copy that is not the identity: some column of msg_w1 is zero, the rest is the file's
+  int zero_cols = 0;
+  const ParamTensor& w = *to.find("msg_w1.weight");
+  for (int c = 0; c < w.cols(); ++c) {
+    bool zero = true;
+    for (int row = 0; row < w.rows(); ++row) zero = zero && to.values()[w.offset + std::size_t(row) * w.cols() + c] == 0.f;
+    zero_cols += zero;
+  }
+  EXPECT_EQ(zero_cols, 2 * moddrop.N);  // the e block of x_i and of x_j
+
+  // the same input mode: a plain copy
+  PlannerParams same(gt);
+  ASSERT_EQ(warm_start_planner(f.file, &same, &d), TP_OK) << d.text;
+  for (const ParamTensor& t : same.tensors())
+    for (std::size_t k = 0; k < t.numel(); ++k) ASSERT_EQ(same.values()[t.offset + k], from.values()[t.offset + k]) << t.name;
+}
+
+TEST(PlannerWarmStart, AnotherArchitectureIsRefusedAndNothingChanges) {
+  PlannerConfig c = tiny_config();
+  PlannerParams from(c);
+  from.init(4);
+  FileOf f;
+  file_of(from, &f);
+  for (int variant = 0; variant < 2; ++variant) {
+    PlannerConfig other = c;
+    if (variant == 0) other.M = c.M * 2;
+    else other.steps = c.steps + 1;
+    PlannerParams to(other);
+    to.init(1);
+    const FloatVec before = to.values();
+    ErrorDetail d;
+    EXPECT_EQ(warm_start_planner(f.file, &to, &d), TP_ERR_BAD_HYPERPARAMETER);
+    EXPECT_NE(std::string(d.text).find(variant == 0 ? "M = " : "steps = "), std::string::npos) << d.text;
+    EXPECT_EQ(to.values(), before);
+  }
+}
+
+}  // namespace
+}  // namespace tp::train
