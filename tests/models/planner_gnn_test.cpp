@@ -437,6 +437,22 @@ TEST(PlannerNodeInputs, LayoutOfXForAPaddedGraph) {
   c.input_adjacency = true;
   const int n = 3, X = c.input_dim(), ld = X + 2;
   EXPECT_EQ(X, 5 + 6 + 6 + 1 + 6 + 6);
+  // input_block names the columns this test checks below (the warm start copies by it)
+  using B = PlannerConfig::InputBlock;
+  const int want_blocks[][2] = {{0, 5}, {5, 6}, {11, 6}, {17, 1}, {18, 6}, {24, 6}, {30, 0}};
+  for (int b = 0; b <= int(B::Count); ++b) {
+    int offset = -1, width = -1;
+    c.input_block(B(b), &offset, &width);
+    EXPECT_EQ(offset, want_blocks[b][0]) << b;
+    EXPECT_EQ(width, want_blocks[b][1]) << b;
+  }
+  PlannerConfig no_probs = c;
+  no_probs.input_probabilities = false;
+  int offset = -1, width = -1;
+  no_probs.input_block(B::Probabilities, &offset, &width);
+  EXPECT_EQ(width, 0);
+  no_probs.input_block(B::Adjacency, &offset, &width);
+  EXPECT_EQ(offset, 5);
   std::vector<float> features(std::size_t(n) * c.K), probs(std::size_t(n) * n), dist(std::size_t(n) * n);
   for (std::size_t k = 0; k < features.size(); ++k) features[k] = 0.5f + float(k);
   for (std::size_t k = 0; k < probs.size(); ++k) probs[k] = 0.1f * float(k);
