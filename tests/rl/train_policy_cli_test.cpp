@@ -44,6 +44,8 @@ TEST(TrainPolicyCli, TrainsResumesAndEvaluates) {
   const nlohmann::json eval = nlohmann::json::parse(ej);
   EXPECT_EQ(eval["policy"]["episodes"].get<int>(), 2);
   EXPECT_EQ(eval["oracle"]["success"].get<double>(), 1.0);  // the oracle reaches 1 m goals
+  EXPECT_EQ(eval["policy_sampled"]["episodes"].get<int>(), 2);
+  EXPECT_EQ(eval["random"]["episodes"].get<int>(), 2);
   std::filesystem::remove_all(dir);
 }
 

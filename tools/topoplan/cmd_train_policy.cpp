@@ -316,22 +316,30 @@ int run_train_policy(const std::vector<std::string>& argv) {
     if (tp::WeightFile::open((out + "/policy.tpw").c_str(), &file, &d) != TP_OK ||
         tp::Policy::load(file, &policy, &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
-    PolicyEvaluation greedy, oracle;
+    // the same episodes for every agent: the greedy policy (what the navigator runs), the policy
+    // sampling from its softmax (what the rollouts run), the geodesic oracle and a random walk
+    PolicyEvaluation greedy, sampled, oracle, random;
     const uint64_t test_seed = kTestSeedBase + o.seed * 100000;
     if (evaluate_point_goal(policy.get(), EvalAgent::PolicyGreedy, o.env, eval_episodes, test_seed, o.threads, &greedy,
                             &d) != TP_OK ||
-        evaluate_point_goal(nullptr, EvalAgent::Oracle, o.env, eval_episodes, test_seed, o.threads, &oracle, &d) != TP_OK)
+        evaluate_point_goal(policy.get(), EvalAgent::PolicySampled, o.env, eval_episodes, test_seed, o.threads,
+                            &sampled, &d) != TP_OK ||
+        evaluate_point_goal(nullptr, EvalAgent::Oracle, o.env, eval_episodes, test_seed, o.threads, &oracle, &d) != TP_OK ||
+        evaluate_point_goal(nullptr, EvalAgent::Random, o.env, eval_episodes, test_seed, o.threads, &random, &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
     nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", test_seed},
-                         {"policy", evaluation_json(greedy)}, {"oracle", evaluation_json(oracle)}};
+                         {"policy", evaluation_json(greedy)}, {"policy_sampled", evaluation_json(sampled)},
+                         {"oracle", evaluation_json(oracle)}, {"random", evaluation_json(random)}};
     const std::string text = ev.dump(1) + "\n";
     if (tp::write_file_atomically(out + "/eval.json", text.data(), text.size(), &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
     run["test"] = ev;
     write_run(true);
     if (!args.has("json"))
-      std::printf("test worlds (%d episodes): policy success %.3f SPL %.3f; oracle success %.3f SPL %.3f\n",
-                  eval_episodes, greedy.success, greedy.spl, oracle.success, oracle.spl);
+      std::printf("test worlds (%d episodes): policy success %.3f SPL %.3f; sampling %.3f / %.3f; oracle %.3f / %.3f; "
+                  "random %.3f / %.3f\n",
+                  eval_episodes, greedy.success, greedy.spl, sampled.success, sampled.spl, oracle.success, oracle.spl,
+                  random.success, random.spl);
   }
   if (args.has("json")) {
     std::printf("%s\n", run.dump().c_str());
