@@ -27,9 +27,9 @@ Action descend_field(const DistanceField& field, const Pose2& pose, ForwardProbe
 
 // The point-goal oracle: STOP within 0.15 m (geodesic) of the goal, else descend the episode's
 // geodesic field with the real collision rule (a blocked step ends where apply_action stops it),
-// forward within the cone of kOracleForwardShare. Its labels are what imitation learns
-// (docs/ppo.md, "The oracle's cone"): an exact descent turned toward whichever of two headings
-// 10 degrees apart won by a few millimetres of field error.
+// forward within the cone of kOracleForwardShare. Its actions are the labels imitation learns;
+// with the exact descent (share 1) they flipped toward whichever of two headings 10 degrees apart
+// won by a few millimetres of field error (docs/ppo.md, "The oracle's cone").
 inline constexpr float kOracleForwardShare = 0.95f;
 Action oracle_action(const Env& env);
 
