@@ -1,5 +1,6 @@
 // topoplan train-policy end to end on a tiny run: the files it promises, a resume that
 // continues the log, the evaluation on test worlds, and clear usage errors.
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -46,6 +47,12 @@ TEST(TrainPolicyCli, TrainsResumesAndEvaluates) {
   EXPECT_EQ(eval["oracle"]["success"].get<double>(), 1.0);  // the oracle reaches 1 m goals
   EXPECT_EQ(eval["policy_sampled"]["episodes"].get<int>(), 2);
   EXPECT_EQ(eval["random"]["episodes"].get<int>(), 2);
+  for (const char* agent : {"policy", "policy_sampled", "oracle", "random"}) {
+    const nlohmann::json& a = eval[agent];
+    const int failed = int(std::lround(a["episodes"].get<int>() * (1.0 - a["success"].get<double>())));
+    EXPECT_EQ(a["failures"]["step_limit"].get<int>() + a["failures"]["stopped_outside"].get<int>(), failed) << agent;
+  }
+  EXPECT_EQ(eval["random"]["failures"]["step_limit"].get<int>(), 2);  // a random walk never stops
   std::filesystem::remove_all(dir);
 }
 

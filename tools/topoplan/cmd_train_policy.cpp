@@ -66,10 +66,26 @@ void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& r
   tp::viz::plot_lines(dir + "/losses.png", "PPO losses", "frames (millions)", {entropy, value}, &d);
 }
 
-nlohmann::json evaluation_json(const PolicyEvaluation& e) {
+// The means, and how the failures ended: at the step limit, or by a STOP outside the radius.
+nlohmann::json evaluation_json(const PolicyEvaluation& e, int max_steps) {
+  int step_limit = 0, stopped_outside = 0;
+  double fail_start = 0, fail_final = 0, collisions = 0;
+  for (const tp::sim::EpisodeStats& x : e.per_episode) {
+    collisions += x.collisions;
+    if (x.success) continue;
+    (x.steps >= max_steps ? step_limit : stopped_outside) += 1;
+    fail_start += x.start_geodesic;
+    fail_final += x.final_geodesic;
+  }
+  const int failures = step_limit + stopped_outside;
+  const double n = std::max<std::size_t>(e.per_episode.size(), 1);
   return {{"episodes", e.episodes},       {"success", e.success},
           {"spl", e.spl},                 {"mean_steps", e.mean_steps},
-          {"mean_start_geodesic", e.mean_start_geodesic}, {"mean_final_geodesic", e.mean_final_geodesic}};
+          {"mean_start_geodesic", e.mean_start_geodesic}, {"mean_final_geodesic", e.mean_final_geodesic},
+          {"mean_collisions", collisions / n},
+          {"failures", {{"step_limit", step_limit}, {"stopped_outside", stopped_outside},
+                        {"mean_start_geodesic", failures ? fail_start / failures : 0.0},
+                        {"mean_final_geodesic", failures ? fail_final / failures : 0.0}}}};
 }
 
 int run_train_policy(const std::vector<std::string>& argv) {
@@ -328,8 +344,10 @@ int run_train_policy(const std::vector<std::string>& argv) {
         evaluate_point_goal(nullptr, EvalAgent::Random, o.env, eval_episodes, test_seed, o.threads, &random, &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
     nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", test_seed},
-                         {"policy", evaluation_json(greedy)}, {"policy_sampled", evaluation_json(sampled)},
-                         {"oracle", evaluation_json(oracle)}, {"random", evaluation_json(random)}};
+                         {"policy", evaluation_json(greedy, o.env.max_steps)},
+                         {"policy_sampled", evaluation_json(sampled, o.env.max_steps)},
+                         {"oracle", evaluation_json(oracle, o.env.max_steps)},
+                         {"random", evaluation_json(random, o.env.max_steps)}};
     const std::string text = ev.dump(1) + "\n";
     if (tp::write_file_atomically(out + "/eval.json", text.data(), text.size(), &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
