@@ -104,15 +104,17 @@ void apply_input_mode(PlannerInputMode m, PlannerConfig* c) {
 namespace {
 
 // a graph's scores as doubles, for the gather across ranks
-constexpr std::size_t kScoreFields = 5 + 2 * (kPaccMax + 1);
+constexpr std::size_t kScoreFields = 7 + 2 * (kPaccMax + 1);
 void pack_scores(const GraphScores& s, double* v) {
   v[0] = s.has_pairs, v[1] = s.acc, v[2] = s.hspl, v[3] = s.success, v[4] = s.pairs;
-  for (int k = 0; k <= kPaccMax; ++k) v[5 + k] = s.pacc[k], v[6 + kPaccMax + k] = s.pacc_has[k];
+  v[5] = s.acc_near, v[6] = s.rivals;
+  for (int k = 0; k <= kPaccMax; ++k) v[7 + k] = s.pacc[k], v[8 + kPaccMax + k] = s.pacc_has[k];
 }
 GraphScores unpack_scores(const double* v) {
   GraphScores s;
   s.has_pairs = v[0] != 0, s.acc = v[1], s.hspl = v[2], s.success = v[3], s.pairs = int(v[4]);
-  for (int k = 0; k <= kPaccMax; ++k) s.pacc[k] = v[5 + k], s.pacc_has[k] = v[6 + kPaccMax + k] != 0;
+  s.acc_near = v[5], s.rivals = v[6];
+  for (int k = 0; k <= kPaccMax; ++k) s.pacc[k] = v[7 + k], s.pacc_has[k] = v[8 + kPaccMax + k] != 0;
   return s;
 }
 
