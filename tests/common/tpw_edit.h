@@ -16,20 +16,20 @@
 
 namespace tp::test {
 
-// A .tpw image in aligned memory and the file parsed from it.
+// A .tpw image in aligned memory and the file parsed from it (from serialized bytes or a writer).
 struct Image {
   AlignedBuffer bytes;
   std::size_t size = 0;
   WeightFile file;
 };
 
-inline bool to_image(const WeightWriter& w, Image* out) {
-  const std::vector<uint8_t> b = w.serialize();
+inline bool to_image(const std::vector<uint8_t>& b, Image* out) {
   out->bytes = allocate_aligned(b.size());
   out->size = b.size();
   std::memcpy(out->bytes.get(), b.data(), b.size());
   return WeightFile::from_buffer(out->bytes.get(), out->size, &out->file, nullptr) == TP_OK;
 }
+inline bool to_image(const WeightWriter& w, Image* out) { return to_image(w.serialize(), out); }
 
 struct Tensor {
   std::string name;

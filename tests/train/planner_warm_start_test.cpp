@@ -3,10 +3,9 @@
 // touching the run's weights.
 #include "train/planner_warm_start.h"
 
-#include <cstring>
-
 #include <gtest/gtest.h>
 
+#include "common/tpw_edit.h"
 #include "topoplan/core/rng.h"
 #include "train/autograd.h"
 #include "train_test_helpers.h"
@@ -15,17 +14,6 @@ namespace tp::train {
 namespace {
 
 using testing::tiny_config;
-
-struct FileOf {
-  AlignedBuffer buf;
-  WeightFile file;
-};
-void file_of(const PlannerParams& p, FileOf* out) {
-  const std::vector<uint8_t> bytes = p.serialize_tpw();
-  out->buf = allocate_aligned(bytes.size());
-  std::memcpy(out->buf.get(), bytes.data(), bytes.size());
-  ASSERT_EQ(WeightFile::from_buffer(out->buf.get(), bytes.size(), &out->file, nullptr), TP_OK);
-}
 
 std::vector<float> logits_of(const PlannerParams& p, const PlanGraph& g, int target, const float* probabilities) {
   Tape tape;
@@ -50,8 +38,8 @@ TEST(PlannerWarmStart, GroundTruthModelStartsAModDropRunAsItself) {
   from.init(4);
   Rng r(6);
   for (float& v : from.values()) v += 0.05f * r.uniform(-1.f, 1.f);
-  FileOf f;
-  file_of(from, &f);
+  test::Image f;
+  ASSERT_TRUE(test::to_image(from.serialize_tpw(), &f));
 
   PlannerConfig moddrop = gt;
   moddrop.input_probabilities = true;
@@ -92,8 +80,8 @@ TEST(PlannerWarmStart, AnotherArchitectureIsRefusedAndNothingChanges) {
   PlannerConfig c = tiny_config();
   PlannerParams from(c);
   from.init(4);
-  FileOf f;
-  file_of(from, &f);
+  test::Image f;
+  ASSERT_TRUE(test::to_image(from.serialize_tpw(), &f));
   for (int variant = 0; variant < 2; ++variant) {
     PlannerConfig other = c;
     if (variant == 0) other.M = c.M * 2;
