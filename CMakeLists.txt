@@ -165,7 +165,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   add_library(topoplan_sim STATIC
     src/sim/agents.cpp src/sim/apartment.cpp src/sim/edge_noise.cpp src/sim/env.cpp src/sim/exploration_data.cpp
     src/sim/exploration_dataset.cpp src/sim/exploration_dataset_ranks.cpp src/sim/explore.cpp src/sim/learned_map.cpp
-    src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/nav_episode.cpp src/sim/nav_world.cpp src/sim/png_io.cpp
+    src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/nav_episode.cpp src/sim/nav_setup.cpp src/sim/nav_world.cpp src/sim/png_io.cpp
     src/sim/renderer.cpp src/sim/robot.cpp src/sim/throughput.cpp src/sim/world.cpp)
   target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src PRIVATE ${urdfdom_INCLUDE_DIRS})
   # data: maps built from exploration become graph files (sim/explore.h)
@@ -185,7 +185,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # runtime's (models, GEMM), tp::data's graphs and <thread>; oneDNN stays behind the runtime's
   # GEMM interface.
   add_library(topoplan_train STATIC
-    src/train/autograd.cpp src/train/checkpoint_io.cpp src/train/conv_stack_tape.cpp src/train/data_parallel.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
+    src/train/autograd.cpp src/train/bootstrap.cpp src/train/checkpoint_io.cpp src/train/conv_stack_tape.cpp src/train/data_parallel.cpp src/train/exploration_stats.cpp src/train/link_eval.cpp
     src/train/link_metrics.cpp src/train/link_train.cpp src/train/link_trainer.cpp src/train/model_params.cpp
     src/train/learned_graphs.cpp src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
     src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_quantize.cpp src/train/planner_report.cpp src/train/planner_train.cpp
@@ -207,9 +207,9 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # ---- the topoplan command line: one program, a file per subcommand ---------------------------
   # an offline tool: a runtime-only build (the `embedded` preset) builds libraries and examples
   add_executable(topoplan
-    tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/planner_pictures.cpp tools/topoplan/training_job.cpp tools/topoplan/run_log.cpp
+    tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/nav_cli.cpp tools/topoplan/planner_pictures.cpp tools/topoplan/training_job.cpp tools/topoplan/run_log.cpp
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
-    tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
+    tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_nav.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_link_graphs.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_quantize.cpp tools/topoplan/cmd_sim.cpp
     tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp tools/topoplan/cmd_train_policy.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)

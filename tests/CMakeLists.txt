@@ -78,7 +78,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     SOURCES conv2d_rows_test.cpp conv_quantize_test.cpp policy_parity_test.cpp ppo_golden_test.cpp ppo_rollout_test.cpp ppo_trainer_test.cpp train_policy_cli_test.cpp)
   add_dependencies(test_rl topoplan)
   topoplan_test_suite(cli LIBS topoplan_train topoplan_test_cli
-    SOURCES bad_input_cli_test.cpp demo_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp
+    SOURCES bad_input_cli_test.cpp demo_cli_test.cpp eval_nav_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp
             mpi_cli_test.cpp plan_cli_test.cpp planning_consistency_test.cpp quantize_cli_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)
   # the MPI layer (src/dist): the ordered sum on one process here, and on 2 and 3 ranks under

@@ -11,6 +11,8 @@ constexpr float kPi = 3.14159265358979f;
 // A controller that STOPs at once on every fresh waypoint this many times in one step means the
 // plan keeps the robot in place (a self-loop or a two-node cycle around the robot).
 constexpr int kMaxReplansPerStep = 4;
+// the stream of the navigator's seed that seeds its local controller (LocalController::seed)
+constexpr uint64_t kControllerStream = 0xC0A7ull;
 
 float wrap_angle(float a) {
   a = std::fmod(a + kPi, 2.0f * kPi);
@@ -94,7 +96,7 @@ Status PolicyController::act(const NodePose& pose, float goal_x, float goal_y, c
   arena_.reset();
   TP_RETURN_IF_ERROR(policy_->step(observation, goal, hidden_.data(), arena_, gemm_, &o, detail));
   last_ = o;
-  *action = greedy_action(o);
+  *action = sample_ ? sampled_action(o, rng_.uniform_double()) : greedy_action(o);
   return TP_OK;
 }
 
@@ -156,6 +158,7 @@ Status Navigator::create(const TopoMap& map, const NavigatorOptions& options, co
 Status Navigator::start(LocalController& controller) {
   controller_ = &controller;
   controller.reset();
+  controller.seed(Rng(options_.seed).split(kControllerStream).next_u64());
   rng_.reseed(options_.seed);
   active_ = true;
   done_ = false;

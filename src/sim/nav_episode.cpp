@@ -4,6 +4,7 @@
 #include <cmath>
 #include <memory>
 
+#include "sim/agents.h"
 #include "topoplan/map/symbolic_planners.h"
 
 namespace tp::sim {
@@ -55,7 +56,21 @@ Status nav_runs(const std::string& planner, bool sample, const PlannerGnn* model
   const bool gt_model = model && model->config().input_adjacency && !model->config().input_probabilities;
   const std::string neural = gt_model ? "neural-gt" : "neural";
   std::vector<NavRun> out;
-  if (planner == "all" || planner == "oracle") out.push_back({"oracle", PlannerKind::Threshold, true, false});
+  if (planner == "table3") {
+    if (sample) return fail(detail, TP_ERR_INVALID_ARGUMENT, "sampling needs the neural planner");
+    std::vector<NavRun> all;
+    TP_RETURN_IF_ERROR(nav_runs("all", false, model, &all, detail));
+    TP_RETURN_IF_ERROR(nav_runs("random", false, model, &out, detail));
+    out.insert(out.end(), all.begin() + 1, all.end());  // "all" starts with the oracle
+    out.push_back(all.front());
+    *runs = std::move(out);
+    return TP_OK;
+  }
+  if (planner == "random") {
+    NavRun random{"random", PlannerKind::Threshold, false, false};
+    random.random = true;
+    out.push_back(random);
+  } else if (planner == "all" || planner == "oracle") out.push_back({"oracle", PlannerKind::Threshold, true, false});
   if (planner == "all") {
     out.push_back({"threshold", PlannerKind::Threshold, false, false});
     out.push_back({"custom-cost", PlannerKind::CustomCost, false, false});
@@ -63,11 +78,12 @@ Status nav_runs(const std::string& planner, bool sample, const PlannerGnn* model
       out.push_back({neural + "-sampling", PlannerKind::Neural, gt_model, true});
       out.push_back({neural, PlannerKind::Neural, gt_model, false});
     }
-  } else if (planner != "oracle") {
+  } else if (planner != "oracle" && planner != "random") {
     NavRun r{planner, PlannerKind::CustomCost, false, sample};
     if (!parse_planner_kind(planner.c_str(), &r.planner))
       return fail(detail, TP_ERR_INVALID_ARGUMENT,
-                  "planner '%s': neural, threshold, custom-cost, bellman-ford, oracle or all", planner.c_str());
+                  "planner '%s': neural, threshold, custom-cost, bellman-ford, oracle, random, all or table3",
+                  planner.c_str());
     if (r.planner == PlannerKind::Neural && !model)
       return fail(detail, TP_ERR_INVALID_ARGUMENT, "the neural planner needs a model");
     r.on_truth = r.planner == PlannerKind::Neural && gt_model;
@@ -112,9 +128,51 @@ NavSummary summarize(const std::vector<NavEpisodeResult>& results) {
   return s;
 }
 
+namespace {
+
+// The random agent (NavRun::random): random actions until the robot is within the success
+// radius of the target place (then an oracle STOP) or the step limit.
+void run_random_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, const NavRunOptions& o, uint64_t seed,
+                        NavEpisodeResult* r, NavRecording* rec) {
+  const NodePose& t = m.noisy->pose(ep.target);
+  DistanceField f;
+  w.solver.solve(t.x, t.y, &f);
+  Rng rng(seed);
+  Pose2 p = ep.start;
+  if (rec) rec->trajectory.push_back(p);
+  float travelled = 0;
+  int steps = 0;
+  bool reached = f.at(p.x, p.y) <= o.success_radius;
+  while (!reached && steps < o.navigator.max_steps) {
+    travelled += apply_action(w.world.grid, w.blocked, w.robot, ActuationNoise(), nullptr, random_action(rng), &p).distance;
+    ++steps;
+    reached = f.at(p.x, p.y) <= o.success_radius;
+    if (rec) {
+      rec->trajectory.push_back(p);
+      rec->waypoints.push_back(ep.target);
+    }
+  }
+  *r = NavEpisodeResult{};
+  r->target = ep.target;
+  r->hops = ep.hops;
+  r->geodesic = ep.geodesic;
+  r->steps = steps + (reached ? 1 : 0);  // the STOP counts as an action, as the navigator's
+  r->path_length = travelled;
+  r->final_geodesic = f.at(p.x, p.y);
+  r->outcome = reached ? NavOutcome::Arrived : NavOutcome::MaxSteps;
+  r->success = reached;
+  r->spl = spl(r->success, ep.geodesic, travelled);
+}
+
+}  // namespace
+
 Status run_nav_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, const NavRun& run,
                        const NavRunOptions& o, const NavAgent& agent, uint64_t seed, NavEpisodeResult* r,
                        NavRecording* rec, ErrorDetail* e) {
+  if (run.random) {
+    run_random_episode(w, m, ep, o, seed, r, rec);
+    return TP_OK;
+  }
   if (agent.controller != nullptr && agent.renderer == nullptr)
     return fail(e, TP_ERR_NULL_ARGUMENT, "episode: a learned controller needs a renderer for its observations");
   const TopoMap& map = run.on_truth ? *m.truth : *m.noisy;

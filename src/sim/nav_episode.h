@@ -54,14 +54,20 @@ struct NavRun {
   bool on_truth = false;  // plans on the ground-truth map (the graph oracle)
   bool sample = false;    // neural: sample the next node
   LoopFallback fallback = LoopFallback::None;  // neural: what chooses where its chain loops
+  // the paper's random agent: no map, no planner, no controller; random actions
+  // (sim::random_action) and an oracle STOP the first time the robot is within the
+  // evaluation's success radius (geodesic) of the target place: the most lenient random baseline
+  bool random = false;
 };
 
 // The runs `planner` names: "oracle" (Dijkstra on E*, the paper's graph oracle), "threshold",
-// "custom-cost", "bellman-ford", "neural" (`sample`: "neural-sampling"), or "all": oracle,
-// threshold, custom-cost and, with a model, neural-sampling and neural. A model that reads
-// ground-truth adjacency and no probabilities plans on E* (rows "neural-gt..."). Errors:
-// TP_ERR_INVALID_ARGUMENT for another name, `sample` with a symbolic planner, or "neural"
-// without a model.
+// "custom-cost", "bellman-ford", "neural" (`sample`: "neural-sampling"), "random" (the random
+// agent), "all": oracle, threshold, custom-cost and, with a model, neural-sampling and neural,
+// or "table3": the rows of the paper's Table 3 in its order (random, threshold, custom-cost,
+// neural-sampling and neural with a model, oracle; the image-goal RL row is not a map planner).
+// A model that reads ground-truth adjacency and no probabilities plans on E* (rows
+// "neural-gt..."). Errors: TP_ERR_INVALID_ARGUMENT for another name, `sample` with a symbolic
+// planner, or "neural" without a model.
 Status nav_runs(const std::string& planner, bool sample, const PlannerGnn* model, std::vector<NavRun>* runs,
                 ErrorDetail* detail);
 
@@ -130,7 +136,11 @@ struct NavRecording {
   std::vector<int> waypoints;     // per action driven
 };
 
-// Runs one episode; `seed` seeds the neural planner's sampling. `recording` is nullable.
+// The seed of episode `k` of the world of seed `world_seed` (the neural planner's sampling, the
+// random agent's draws): every command that runs episodes uses it, so a row replays the same.
+inline uint64_t nav_episode_seed(uint64_t world_seed, std::size_t k) { return world_seed * 1000003ULL + k; }
+
+// Runs one episode; `seed` seeds the neural planner's sampling (the random agent's actions). `recording` is nullable.
 // Errors: the Navigator's (options, map capacity against the planner, ...) and
 // TP_ERR_NULL_ARGUMENT for a controller without a renderer.
 Status run_nav_episode(NavWorld& world, const BuiltMap& map, const NavEpisode& episode, const NavRun& run,

@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include "topoplan/core/rng.h"
-
 namespace tp::train {
 
 GraphScores score_graph(const GraphTruth& t, const int* pred, int capacity) {
@@ -71,33 +69,6 @@ GraphScores score_graph(const GraphTruth& t, const int* pred, int capacity) {
   return s;
 }
 
-namespace {
-
-Interval bootstrap(const std::vector<double>& x, int resamples, uint64_t seed) {
-  Interval r;
-  if (x.empty()) return r;
-  double m = 0.0;
-  for (double v : x) m += v;
-  r.mean = m / double(x.size());
-  if (resamples <= 0 || x.size() < 2) {
-    r.lo = r.hi = r.mean;
-    return r;
-  }
-  Rng rng(seed);
-  std::vector<double> means(static_cast<std::size_t>(resamples));
-  for (int b = 0; b < resamples; ++b) {
-    double s = 0.0;
-    for (std::size_t k = 0; k < x.size(); ++k) s += x[rng.below(uint32_t(x.size()))];
-    means[std::size_t(b)] = s / double(x.size());
-  }
-  std::sort(means.begin(), means.end());
-  r.lo = means[std::size_t(0.025 * (resamples - 1))];
-  r.hi = means[std::size_t(std::ceil(0.975 * (resamples - 1)))];
-  return r;
-}
-
-}  // namespace
-
 SetScores aggregate_scores(const std::vector<GraphScores>& per_graph, int resamples, uint64_t seed) {
   SetScores out;
   std::vector<double> acc, hspl, succ, near, rivals, pk[kPaccMax + 1];
@@ -112,12 +83,12 @@ SetScores aggregate_scores(const std::vector<GraphScores>& per_graph, int resamp
       if (g.pacc_has[k]) pk[k].push_back(g.pacc[k]);
   }
   out.graphs = int(acc.size());
-  out.acc = bootstrap(acc, resamples, seed);
-  out.hspl = bootstrap(hspl, resamples, seed + 1);
-  out.success = bootstrap(succ, resamples, seed + 2);
-  out.acc_near = bootstrap(near, resamples, seed + 3);
-  out.rivals = bootstrap(rivals, resamples, seed + 4);
-  for (int k = kPaccMin; k <= kPaccMax; ++k) out.pacc[k] = bootstrap(pk[k], resamples, seed + 10 + k);
+  out.acc = bootstrap_mean(acc, resamples, seed);
+  out.hspl = bootstrap_mean(hspl, resamples, seed + 1);
+  out.success = bootstrap_mean(succ, resamples, seed + 2);
+  out.acc_near = bootstrap_mean(near, resamples, seed + 3);
+  out.rivals = bootstrap_mean(rivals, resamples, seed + 4);
+  for (int k = kPaccMin; k <= kPaccMax; ++k) out.pacc[k] = bootstrap_mean(pk[k], resamples, seed + 10 + k);
   return out;
 }
 

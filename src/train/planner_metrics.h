@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "train/bootstrap.h"
 #include "train/synthetic_graphs.h"
 
 namespace tp::train {
@@ -41,15 +42,12 @@ struct GraphScores {
 
 GraphScores score_graph(const GraphTruth& truth, const int* pred, int capacity);
 
-struct Interval {
-  double mean = 0.0, lo = 0.0, hi = 0.0;
-};
 struct SetScores {
   int graphs = 0;
   Interval acc, hspl, success, acc_near, rivals;
   Interval pacc[kPaccMax + 1];
 };
-// Mean over graphs and percentile bootstrap CIs (95 %, `resamples` draws, seeded).
+// Mean over graphs and percentile bootstrap CIs (train/bootstrap.h; each metric its own seed).
 SetScores aggregate_scores(const std::vector<GraphScores>& per_graph, int resamples = 1000, uint64_t seed = 1);
 
 }  // namespace tp::train

@@ -57,25 +57,7 @@ Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std
       if (j.hook != nullptr) TP_RETURN_IF_ERROR(j.hook->before_step(obs.data(), goal, &tap, detail));
       arena.reset();
       TP_RETURN_IF_ERROR(j.policy->step(obs.data(), goal, hidden.data(), arena, gemm, &o, detail, tap));
-      int best = 0;
-      if (j.agent == EvalAgent::PolicyGreedy) {
-        best = int(greedy_action(o));
-      } else {
-        float mx = o.logits[0];
-        for (int k = 1; k < kNumActions; ++k) mx = std::max(mx, o.logits[k]);
-        double p[kNumActions], sum = 0;
-        for (int k = 0; k < kNumActions; ++k) sum += p[k] = std::exp(double(o.logits[k] - mx));
-        double u = rng.uniform_double() * sum, acc = 0;
-        best = kNumActions - 1;
-        for (int k = 0; k < kNumActions - 1; ++k) {
-          acc += p[k];
-          if (u < acc) {
-            best = k;
-            break;
-          }
-        }
-      }
-      a = Action(best);
+      a = j.agent == EvalAgent::PolicyGreedy ? greedy_action(o) : sampled_action(o, rng.uniform_double());
       if (j.hook != nullptr) j.hook->after_step(o, a);
     }
     env.step(a);

@@ -22,21 +22,6 @@ double now_s() {
 constexpr uint64_t kSampleStream = 0x5A3B1E00ull;
 constexpr uint64_t kOrderStream = 0x0DE50000ull;
 
-// Draws an action from softmax(logits) with one uniform draw (inverse CDF, in double).
-int sample_action(const float* logits, Rng& rng) {
-  float mx = logits[0];
-  for (int a = 1; a < kNumActions; ++a) mx = std::max(mx, logits[a]);
-  double p[kNumActions], sum = 0.0;
-  for (int a = 0; a < kNumActions; ++a) sum += p[a] = std::exp(double(logits[a] - mx));
-  const double u = rng.uniform_double() * sum;
-  double acc = 0.0;
-  for (int a = 0; a < kNumActions - 1; ++a) {
-    acc += p[a];
-    if (u < acc) return a;
-  }
-  return kNumActions - 1;
-}
-
 // Little-endian packing of the per-environment state and episode records the ranks exchange.
 void put_u64(std::string* s, uint64_t v) {
   for (int i = 0; i < 8; ++i) s->push_back(char((v >> (8 * i)) & 0xff));
@@ -200,7 +185,7 @@ void PpoTrainer::forward_envs(int t, int worker) {
       std::fill(out.logits, out.logits + kNumActions, 0.f);
       out.value = 0.f;
     }
-    int a = sample_action(out.logits, sample_rng_[std::size_t(e)]);
+    int a = int(sampled_action(out, sample_rng_[std::size_t(e)].uniform_double()));
     if (imitating()) {
       const int expert = int(sim::oracle_action(env));
       rollout_.expert[i] = expert;

@@ -227,6 +227,36 @@ cv::Mat hconcat_padded(const std::vector<cv::Mat>& parts, int gap) {
   return out;
 }
 
+cv::Mat tile_grid(const std::vector<std::vector<cv::Mat>>& rows, int tile_width, int gap) {
+  std::vector<cv::Mat> lines;
+  int width = 0, height = 0;
+  for (const auto& row : rows) {
+    std::vector<cv::Mat> tiles;
+    for (const cv::Mat& t : row) {
+      if (t.empty()) {
+        tiles.emplace_back(1, tile_width, CV_8UC3, cv::Scalar(255, 255, 255));
+        continue;
+      }
+      cv::Mat scaled;
+      const int h = std::max(1, int(std::lround(double(t.rows) * tile_width / t.cols)));
+      cv::resize(t, scaled, cv::Size(tile_width, h), 0, 0, cv::INTER_AREA);
+      tiles.push_back(scaled);
+    }
+    if (tiles.empty()) continue;
+    lines.push_back(hconcat_padded(tiles, gap));
+    width = std::max(width, lines.back().cols);
+    height += lines.back().rows + (lines.size() > 1 ? gap : 0);
+  }
+  if (lines.empty()) return {};
+  cv::Mat out(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  int y = 0;
+  for (const cv::Mat& l : lines) {
+    l.copyTo(out(cv::Rect(0, y, l.cols, l.rows)));
+    y += l.rows + gap;
+  }
+  return out;
+}
+
 Status write_image(const std::string& path, const cv::Mat& img, ErrorDetail* detail) {
   if (img.empty()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "viz: empty image for '%s'", path.c_str());
   // encoded in memory (the format from the name), then the one atomic-write path

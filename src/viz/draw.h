@@ -75,5 +75,8 @@ constexpr int kUntrueMarkColour[3] = {0, 0, 255};  // BGR
 
 // Side by side (padded to the tallest).
 cv::Mat hconcat_padded(const std::vector<cv::Mat>& parts, int gap = 4);
+// A grid of pictures: each scaled to `tile_width` pixels wide (aspect kept), each row side by side
+// (hconcat_padded), rows stacked and padded to the widest, on white; empty cells stay white.
+cv::Mat tile_grid(const std::vector<std::vector<cv::Mat>>& rows, int tile_width, int gap = 6);
 
 }  // namespace tp::viz

@@ -698,6 +698,66 @@ TEST(PolicyController, ArgmaxOfThePolicyWithTheRobotFrameGoal) {
   EXPECT_EQ(PolicyController::create(*p2, GemmBackend::Eigen, &ctl2, nullptr), TP_ERR_INVALID_ARGUMENT);
 }
 
+// The inverse CDF of softmax(logits): equal logits split [0, 1) in quarters; a dominant logit
+// takes (almost) all of it; huge logits do not overflow (max-shifted).
+TEST(PolicySampling, InverseCdfOfTheSoftmax) {
+  PolicyOutput o{{0, 0, 0, 0}, 0};
+  EXPECT_EQ(sampled_action(o, 0.0), Action(0));
+  EXPECT_EQ(sampled_action(o, 0.24), Action(0));
+  EXPECT_EQ(sampled_action(o, 0.26), Action(1));
+  EXPECT_EQ(sampled_action(o, 0.74), Action(2));
+  EXPECT_EQ(sampled_action(o, 0.76), Action(3));
+  EXPECT_EQ(sampled_action(o, 0.999999), Action(3));
+  PolicyOutput big{{1000.f, 990.f, 0, 0}, 0};
+  EXPECT_EQ(sampled_action(big, 0.9999), Action(0));  // p(1) = e^-10 = 4.5e-5
+  EXPECT_EQ(sampled_action(big, 0.99999), Action(1));
+}
+
+// With sampling on, the controller draws its actions from the policy's softmax with a stream it
+// is seeded with; the same seed replays, reset() keeps the sampling.
+TEST(PolicyController, SamplesTheSoftmaxWithItsSeed) {
+  PolicyConfig c = PolicyConfig::embedded();
+  test::WeightImage img;
+  ASSERT_TRUE(test::make_weights(c.spec(), 5, 0.3f, &img));
+  std::unique_ptr<Policy> policy;
+  ASSERT_EQ(Policy::load(img.file, &policy, nullptr), TP_OK);
+  std::unique_ptr<PolicyController> ctl;
+  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &ctl, nullptr), TP_OK);
+  EXPECT_FALSE(ctl->sampling());
+  ctl->set_sampling(true);
+  std::vector<float> obs(std::size_t(c.channels) * c.image * c.image);
+  Rng orng(8);
+  for (float& v : obs) v = orng.uniform();
+  AlignedBuffer mem = allocate_aligned(policy->workspace_bytes());
+  Arena arena(mem.get(), policy->workspace_bytes());
+  std::vector<float> h(std::size_t(c.hidden), 0.0f);
+  const NodePose pose{0.0f, 0.0f, 0.0f};
+  float goal[3];
+  point_goal_vector(pose, 1.0f, 0.0f, goal);
+  ctl->seed(42);
+  Rng draws(42);
+  std::vector<Action> first;
+  int differs_from_argmax = 0;
+  for (int k = 0; k < 40; ++k) {
+    PolicyOutput ref;
+    ASSERT_EQ(policy->step(obs.data(), goal, h.data(), arena, GemmBackend::Eigen, &ref, nullptr), TP_OK);
+    Action a;
+    ASSERT_EQ(ctl->act(pose, 1.0f, 0.0f, obs.data(), &a, nullptr), TP_OK);
+    EXPECT_EQ(a, sampled_action(ref, draws.uniform_double())) << k;
+    differs_from_argmax += a != greedy_action(ref);
+    first.push_back(a);
+  }
+  EXPECT_GT(differs_from_argmax, 0);  // not the argmax in disguise
+  ctl->reset();
+  ctl->seed(42);
+  EXPECT_TRUE(ctl->sampling());
+  for (int k = 0; k < 40; ++k) {
+    Action a;
+    ASSERT_EQ(ctl->act(pose, 1.0f, 0.0f, obs.data(), &a, nullptr), TP_OK);
+    ASSERT_EQ(a, first[std::size_t(k)]) << k;
+  }
+}
+
 #if defined(TOPOPLAN_NAV_WITH_SIM)
 // Pursuit + navigator drive the simulator's robot around a wall: an 8 x 6 m room split by a
 // wall with a gap at its top; nodes on both sides and in the gap.

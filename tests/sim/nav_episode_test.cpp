@@ -86,6 +86,45 @@ TEST(NavEpisode, OracleArrivesAndSplFollowsItsDefinition) {
   EXPECT_EQ(summarize({}).episodes, 0u);
 }
 
+// The random agent: random actions until it is within the success radius (an oracle STOP) or
+// the step limit; its draws come from the episode's seed.
+TEST(NavEpisode, RandomAgentStopsOnlyWithinTheRadius) {
+  Mapped m;
+  mapped(2, &m);
+  const std::vector<NavEpisode> eps = episodes(m, 6, 2);
+  ASSERT_FALSE(eps.empty());
+  std::vector<NavRun> runs;
+  ASSERT_EQ(nav_runs("random", false, nullptr, &runs, nullptr), TP_OK);
+  NavRunOptions o;
+  o.navigator.max_steps = 3000;
+  for (std::size_t k = 0; k < eps.size(); ++k) {
+    NavEpisodeResult r, again, other;
+    NavRecording rec;
+    ASSERT_EQ(run_nav_episode(m.world, m.map, eps[k], runs[0], o, NavAgent(), 10 + k, &r, &rec, nullptr), TP_OK);
+    ASSERT_EQ(run_nav_episode(m.world, m.map, eps[k], runs[0], o, NavAgent(), 10 + k, &again, nullptr, nullptr), TP_OK);
+    ASSERT_EQ(run_nav_episode(m.world, m.map, eps[k], runs[0], o, NavAgent(), 99 + k, &other, nullptr, nullptr), TP_OK);
+    EXPECT_EQ(r.steps, again.steps);
+    EXPECT_EQ(r.path_length, again.path_length);
+    EXPECT_NE(r.path_length, other.path_length);  // another seed, another walk
+    EXPECT_EQ(r.success, r.final_geodesic <= o.success_radius);
+    EXPECT_EQ(r.success, r.outcome == NavOutcome::Arrived);
+    if (r.success) {
+      EXPECT_EQ(r.spl, spl(true, eps[k].geodesic, r.path_length));
+      EXPECT_EQ(rec.trajectory.size(), std::size_t(r.steps));  // + the STOP, which does not move
+    } else {
+      EXPECT_EQ(r.steps, o.navigator.max_steps);
+      EXPECT_EQ(r.spl, 0.0f);
+      EXPECT_EQ(rec.trajectory.size(), std::size_t(r.steps) + 1);
+    }
+    // every pose before the last is outside the radius: it stops the first time it is inside
+    DistanceField f;
+    const NodePose& t = m.map.noisy->pose(eps[k].target);
+    m.world.solver.solve(t.x, t.y, &f);
+    for (std::size_t i = 0; i + 1 < rec.trajectory.size(); ++i)
+      ASSERT_GT(f.at(rec.trajectory[i].x, rec.trajectory[i].y), o.success_radius);
+  }
+}
+
 TEST(NavEpisode, RunsByNameAndBadRequests) {
   std::vector<NavRun> runs;
   ASSERT_EQ(nav_runs("all", false, nullptr, &runs, nullptr), TP_OK);
@@ -95,7 +134,22 @@ TEST(NavEpisode, RunsByNameAndBadRequests) {
   EXPECT_EQ(runs[2].name, "custom-cost");
   ASSERT_EQ(nav_runs("bellman-ford", false, nullptr, &runs, nullptr), TP_OK);
   EXPECT_EQ(runs[0].planner, PlannerKind::BellmanFord);
+  // the paper's Table 3 order: random first, the graph oracle last
+  ASSERT_EQ(nav_runs("table3", false, nullptr, &runs, nullptr), TP_OK);
+  ASSERT_EQ(runs.size(), 4u);
+  EXPECT_EQ(runs[0].name, "random");
+  EXPECT_TRUE(runs[0].random);
+  EXPECT_EQ(runs[1].name, "threshold");
+  EXPECT_EQ(runs[2].name, "custom-cost");
+  EXPECT_EQ(runs[3].name, "oracle");
+  EXPECT_TRUE(runs[3].on_truth);
+  ASSERT_EQ(nav_runs("random", false, nullptr, &runs, nullptr), TP_OK);
+  ASSERT_EQ(runs.size(), 1u);
+  EXPECT_TRUE(runs[0].random);
   ErrorDetail e;
+  EXPECT_EQ(nav_runs("table3", true, nullptr, &runs, &e), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_EQ(runs.size(), 1u);  // unchanged
+  EXPECT_TRUE(runs[0].random);
   EXPECT_EQ(nav_runs("dijkstra", false, nullptr, &runs, &e), TP_ERR_INVALID_ARGUMENT);
   EXPECT_EQ(runs.size(), 1u);  // unchanged
   EXPECT_EQ(nav_runs("threshold", true, nullptr, &runs, &e), TP_ERR_INVALID_ARGUMENT);

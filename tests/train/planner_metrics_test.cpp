@@ -1,3 +1,5 @@
+#include "topoplan/core/rng.h"
+#include "train/bootstrap.h"
 #include "train/planner_metrics.h"
 
 #include <gtest/gtest.h>
@@ -88,6 +90,38 @@ TEST(PlannerMetrics, BootstrapIntervalBracketsTheMean) {
   // graphs without pairs are skipped
   g.push_back(GraphScores{});
   EXPECT_EQ(aggregate_scores(g, 0).graphs, 50);
+}
+
+// The bootstrap by brute force: two values {0, 1} resample to a mean of 0, 1/2 or 1 with
+// probabilities 1/4, 1/2, 1/4, so the 2.5 % and 97.5 % percentiles are 0 and 1; four values
+// {0, 0, 0, 1} give a mean of 0 with probability (3/4)^4 = 0.32, so lo = 0; 3/4 or more with
+// probability 13/256 = 0.051 and 1 with 1/256 = 0.004, so hi = 3/4.
+TEST(Bootstrap, PercentilesOfTheResampledMeans) {
+  const Interval two = bootstrap_mean({0.0, 1.0}, 4000, 7);
+  EXPECT_DOUBLE_EQ(two.mean, 0.5);
+  EXPECT_DOUBLE_EQ(two.lo, 0.0);
+  EXPECT_DOUBLE_EQ(two.hi, 1.0);
+  const Interval four = bootstrap_mean({0.0, 0.0, 0.0, 1.0}, 4000, 7);
+  EXPECT_DOUBLE_EQ(four.mean, 0.25);
+  EXPECT_DOUBLE_EQ(four.lo, 0.0);
+  EXPECT_DOUBLE_EQ(four.hi, 0.75);
+  // a constant, one value, no resamples, nothing
+  const Interval c = bootstrap_mean(std::vector<double>(30, 0.4), 200, 1);
+  EXPECT_DOUBLE_EQ(c.lo, 0.4);
+  EXPECT_DOUBLE_EQ(c.hi, 0.4);
+  EXPECT_DOUBLE_EQ(bootstrap_mean({0.9}, 200, 1).lo, 0.9);
+  const Interval none = bootstrap_mean({0.0, 1.0, 1.0}, 0, 1);
+  EXPECT_DOUBLE_EQ(none.lo, none.mean);
+  EXPECT_DOUBLE_EQ(bootstrap_mean({}, 200, 1).mean, 0.0);
+  // seeded: the same seed, the same interval; 100 coin flips: about +-0.1
+  std::vector<double> flips;
+  Rng rng(3);
+  for (int k = 0; k < 100; ++k) flips.push_back(rng.uniform() < 0.5f ? 1.0 : 0.0);
+  const Interval a = bootstrap_mean(flips, 1000, 11), b = bootstrap_mean(flips, 1000, 11);
+  EXPECT_EQ(a.lo, b.lo);
+  EXPECT_EQ(a.hi, b.hi);
+  EXPECT_GT(a.hi - a.lo, 0.15);
+  EXPECT_LT(a.hi - a.lo, 0.25);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 //   logits = actor(h') over {forward, left, right, stop};  value = critic(h')
 #pragma once
 
+#include <cmath>
 #include <memory>
 
 #include "topoplan.h"  // tp_action: the C API's values of Action
@@ -87,6 +88,22 @@ inline Action greedy_action(const PolicyOutput& o) {
   for (int a = 1; a < kNumActions; ++a)
     if (o.logits[a] > o.logits[best]) best = a;
   return Action(best);
+}
+
+// An action drawn from softmax(logits) by the inverse CDF at `uniform` in [0, 1) (in double,
+// max-shifted): how PPO's rollouts, the sampled evaluation and a sampling controller draw one.
+inline Action sampled_action(const PolicyOutput& o, double uniform) {
+  float mx = o.logits[0];
+  for (int a = 1; a < kNumActions; ++a) mx = o.logits[a] > mx ? o.logits[a] : mx;
+  double p[kNumActions], sum = 0.0;
+  for (int a = 0; a < kNumActions; ++a) sum += p[a] = std::exp(double(o.logits[a] - mx));
+  const double u = uniform * sum;
+  double acc = 0.0;
+  for (int a = 0; a < kNumActions - 1; ++a) {
+    acc += p[a];
+    if (u < acc) return Action(a);
+  }
+  return Action(kNumActions - 1);
 }
 
 struct PolicyInt8;

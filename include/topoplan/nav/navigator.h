@@ -42,6 +42,9 @@ class LocalController {
   virtual void reset() = 0;
   // A new point-goal was handed over (the navigator re-planned). Default: nothing.
   virtual void new_goal() {}
+  // Seeds a stochastic controller's draws; the Navigator calls it at every begin() with a
+  // stream of its own seed, so an episode replays. Default: nothing (deterministic controllers).
+  virtual void seed(uint64_t seed) { (void)seed; }
   // One action toward (goal_x, goal_y) from `pose`; `observation` is the controller's input
   // image (nullable for controllers that need none). Must not allocate.
   virtual Status act(const NodePose& pose, float goal_x, float goal_y, const float* observation,
@@ -75,13 +78,17 @@ class PursuitController final : public LocalController {
 
 // The learned local policy (tp::Policy with goal_dim = 3): observation (channels x image x image,
 // CHW) plus the point-goal vector, recurrent state kept across steps and cleared by reset();
-// action = argmax of the actor logits (ties: lowest action index).
+// action = argmax of the actor logits (ties: lowest action index), or with set_sampling(true) a
+// draw from their softmax (sampled_action, seeded by seed()): the policy as PPO trained it.
 class PolicyController final : public LocalController {
  public:
   // `policy` is borrowed and must outlive the controller.
   static Status create(const Policy& policy, GemmBackend backend, std::unique_ptr<PolicyController>* out,
                        ErrorDetail* detail);
   void reset() override;
+  void seed(uint64_t seed) override { rng_.reseed(seed); }
+  void set_sampling(bool sample) { sample_ = sample; }
+  bool sampling() const { return sample_; }
   Status act(const NodePose& pose, float goal_x, float goal_y, const float* observation, Action* action,
              ErrorDetail* detail) override;
   const float* hidden() const { return hidden_.data(); }
@@ -95,6 +102,8 @@ class PolicyController final : public LocalController {
   Arena arena_;
   std::vector<float> hidden_;
   PolicyOutput last_{};
+  bool sample_ = false;
+  Rng rng_;
 };
 
 // ---- navigator ---------------------------------------------------------------------------------

@@ -1,0 +1,122 @@
+// End to end: `topoplan eval-nav` (tools/topoplan/cmd_eval_nav.cpp): the Table 3 rows in the
+// paper's order on the same episodes, intervals and paired differences that agree with the
+// per-episode results, one table per re-planning period, pictures, the same bits for the same
+// seed, and bad usage.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "cli_helpers.h"
+
+namespace tp::testing {
+namespace {
+
+const nlohmann::json* row(const nlohmann::json& table, const std::string& name) {
+  for (const auto& r : table["rows"])
+    if (r["planner"] == name) return &r;
+  return nullptr;
+}
+
+TEST(EvalNav, Table3RowsIntervalsAndTheReplanSweep) {
+  const std::string dir = temp_path("topoplan_eval_nav_test");
+  std::filesystem::remove_all(dir);
+  const std::string cmd = "eval-nav --seed 3 --worlds 1 --episodes 4 --explore-steps 600 --replan-steps 5,10 "
+                          "--resamples 200 --panels 2 --json --out " + dir;
+  const auto r = run_topoplan(cmd);
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  const nlohmann::json j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["controller"], "policy");  // the shipped local policy drives by default
+  EXPECT_NE(j["policy"].get<std::string>().find("policy_embedded.tpw"), std::string::npos);
+  ASSERT_EQ(j["tables"].size(), 2u);
+  EXPECT_EQ(j["tables"][0]["replan_steps"], 5);
+  EXPECT_EQ(j["tables"][1]["replan_steps"], 10);
+  const std::vector<std::string> order = {"random", "threshold", "custom-cost", "neural-sampling", "neural", "oracle"};
+  for (const auto& t : j["tables"]) {
+    ASSERT_EQ(t["rows"].size(), order.size());
+    for (std::size_t k = 0; k < order.size(); ++k) {
+      const auto& rw = t["rows"][k];
+      EXPECT_EQ(rw["planner"], order[k]);
+      ASSERT_EQ(rw["per_episode"].size(), 4u);
+      double succ = 0, spl = 0;
+      for (std::size_t e = 0; e < 4; ++e) {
+        const auto& ep = rw["per_episode"][e];
+        // every row drives the same episodes
+        EXPECT_EQ(ep["target"], t["rows"][0]["per_episode"][e]["target"]);
+        EXPECT_EQ(ep["geodesic"], t["rows"][0]["per_episode"][e]["geodesic"]);
+        succ += ep["success"].get<bool>();
+        spl += ep["spl"].get<double>();
+      }
+      for (const char* m : {"success", "spl"}) {
+        const auto& iv = rw[m];
+        EXPECT_NEAR(iv["mean"].get<double>(), (m[0] == 's' && m[1] == 'u' ? succ : spl) / 4, 1e-6) << m;
+        EXPECT_LE(iv["lo"].get<double>(), iv["mean"].get<double>());
+        EXPECT_GE(iv["hi"].get<double>(), iv["mean"].get<double>());
+      }
+      EXPECT_TRUE(rw["paper"].is_object());  // every row has the paper's value beside it
+    }
+    // the paired differences are the differences of the means
+    ASSERT_EQ(t["comparisons"].size(), 4u);  // 2 neural rows x 2 symbolic rows
+    for (const auto& c : t["comparisons"]) {
+      const nlohmann::json *a = row(t, c["planner"]), *b = row(t, c["versus"]);
+      ASSERT_TRUE(a && b);
+      EXPECT_NEAR(c["success_diff"]["mean"].get<double>(),
+                  (*a)["success"]["mean"].get<double>() - (*b)["success"]["mean"].get<double>(), 1e-9);
+      EXPECT_EQ(c["success_intervals_separated"].get<bool>(),
+                (*a)["success"]["lo"].get<double>() > (*b)["success"]["hi"].get<double>());
+    }
+  }
+  // the random agent does not re-plan: the same walks for every m
+  EXPECT_EQ((*row(j["tables"][0], "random"))["per_episode"], (*row(j["tables"][1], "random"))["per_episode"]);
+  ASSERT_EQ(j["missing_rows"].size(), 1u);
+  EXPECT_EQ(j["missing_rows"][0]["row"], "image-goal-rl");
+  EXPECT_TRUE(std::filesystem::exists(dir + "/panels.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/episode.gif"));
+  // the same seed, the same bits (the sampling rows included)
+  const auto again = run_topoplan(cmd + " --no-gif");
+  ASSERT_EQ(again.exit_code, 0) << again.errors;
+  EXPECT_EQ(nlohmann::json::parse(again.output)["tables"], j["tables"]);
+}
+
+// With the pursuit controller the graph oracle reaches every target (as in the demo); the
+// sampled policy is another controller: the same episodes, its own results, replayed.
+TEST(EvalNav, ControllersAndPlannerSubsets) {
+  const std::string dir = temp_path("topoplan_eval_nav_ctl");
+  auto r = run_topoplan("eval-nav --seed 2 --worlds 1 --episodes 4 --planner oracle --controller pursuit --json "
+                        "--no-gif --panels 0 --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  nlohmann::json j = nlohmann::json::parse(r.output);
+  ASSERT_EQ(j["tables"][0]["rows"].size(), 1u);
+  EXPECT_EQ(j["tables"][0]["rows"][0]["success"]["mean"].get<double>(), 1.0);
+  EXPECT_TRUE(j["missing_rows"].empty());
+  EXPECT_FALSE(std::filesystem::exists(dir + "/panels.png"));
+  const std::string sampled = "eval-nav --seed 2 --worlds 1 --episodes 4 --planner oracle --controller policy-sampled "
+                              "--json --no-gif --panels 0 --out " + dir;
+  r = run_topoplan(sampled);
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["controller"], "policy-sampled");
+  const auto again = run_topoplan(sampled);
+  EXPECT_EQ(nlohmann::json::parse(again.output)["tables"], j["tables"]);
+}
+
+TEST(EvalNav, RejectsBadUsage) {
+  for (const char* bad : {"--replan-steps 0", "--replan-steps 5,x", "--replan-steps ,", "--panels -1",
+                                 "--resamples -2", "--controller teleport", "--controller pursuit --policy x.tpw",
+                                 "--planner dijkstra", "--worlds 0", "--bogus 1"}) {
+    const auto r = run_topoplan(std::string("eval-nav ") + bad + " --out " + temp_path("topoplan_eval_nav_never"));
+    EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.errors;
+    EXPECT_EQ(r.output, "") << bad;
+  }
+  const auto r = run_topoplan("eval-nav --policy /nonexistent/policy.tpw");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.errors.find("/nonexistent/policy.tpw"), std::string::npos) << r.errors;
+  // demo's --replan-steps takes one value
+  EXPECT_EQ(run_topoplan("demo --replan-steps 5,10").exit_code, 2);
+}
+
+}  // namespace
+}  // namespace tp::testing
