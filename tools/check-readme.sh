@@ -48,5 +48,8 @@ run "eval-planner (tiny set, 50 resamples)" "H-SPL" "$b/topoplan" eval-planner -
 # the navigation demo, as written
 run "topoplan demo (3 worlds, 20 episodes)" "neural+custom-cost" \
   "$b/topoplan" demo --seed 1 --worlds 3 --episodes 20 --planner all --fallback custom-cost
+# Table 3 (the README's command with 20 worlds; here 2, two values of m)
+run "topoplan eval-nav (2 worlds, m = 5 and 10)" "order by success" \
+  "$b/topoplan" eval-nav --seed 1 --worlds 2 --episodes 5 --replan-steps 5,10 --controller policy-sampled --out "$work/en"
 [ $fails -eq 0 ] || { echo "check-readme: $fails command(s) did not do what README.md says" >&2; exit 1; }
 echo "check-readme: every command checked ran and printed what README.md says"

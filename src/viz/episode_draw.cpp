@@ -30,12 +30,46 @@ void draw_plan(cv::Mat& img, const MapView& v, const sim::BuiltMap& m, const std
   }
 }
 
-// Two lines of text in a white band above the map (the map keeps its size and scale).
+// `text` broken at spaces into lines at most `width` pixels wide in `font` at `scale` (a word
+// wider than that gets a line of its own).
+std::vector<std::string> wrap_text(const std::string& text, int width, double scale) {
+  std::vector<std::string> lines;
+  std::string line;
+  std::size_t at = 0;
+  while (at < text.size()) {
+    std::size_t end = text.find(' ', at);
+    if (end == std::string::npos) end = text.size();
+    const std::string word = text.substr(at, end - at);
+    const std::string longer = line.empty() ? word : line + " " + word;
+    int base = 0;
+    if (!line.empty() && cv::getTextSize(longer, cv::FONT_HERSHEY_SIMPLEX, scale, 1, &base).width > width) {
+      lines.push_back(line);
+      line = word;
+    } else {
+      line = longer;
+    }
+    at = end + 1;
+  }
+  if (!line.empty()) lines.push_back(line);
+  return lines;
+}
+
+// Two texts in a white band above the map (the map keeps its size and scale), each wrapped to
+// the picture's width.
 cv::Mat caption(const cv::Mat& img, const std::string& line1, const std::string& line2) {
+  const std::vector<std::string> a = wrap_text(line1, img.cols - 8, 0.36), b = wrap_text(line2, img.cols - 8, 0.34);
+  const int rows = int(a.size() + b.size());
   cv::Mat out;
-  cv::copyMakeBorder(img, out, 40, 0, 0, 0, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
-  cv::putText(out, line1, {4, 15}, cv::FONT_HERSHEY_SIMPLEX, 0.36, {0, 0, 0}, 1, cv::LINE_AA);
-  cv::putText(out, line2, {4, 33}, cv::FONT_HERSHEY_SIMPLEX, 0.34, {60, 60, 60}, 1, cv::LINE_AA);
+  cv::copyMakeBorder(img, out, std::max(40, 18 * rows + 4), 0, 0, 0, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
+  int y = 15;
+  for (const std::string& l : a) {
+    cv::putText(out, l, {4, y}, cv::FONT_HERSHEY_SIMPLEX, 0.36, {0, 0, 0}, 1, cv::LINE_AA);
+    y += 18;
+  }
+  for (const std::string& l : b) {
+    cv::putText(out, l, {4, y}, cv::FONT_HERSHEY_SIMPLEX, 0.34, {60, 60, 60}, 1, cv::LINE_AA);
+    y += 18;
+  }
   return out;
 }
 
@@ -145,6 +179,13 @@ cv::Mat draw_nav_episode(const sim::NavWorld& w, const sim::BuiltMap& m, const s
     frames->push_back(with_view(with_legend(caption(f, text, ""), key), p));
   }
   frames->push_back(with_view(img, rec.trajectory.back()));
+  // one size for every frame (a video's): captions that wrap to more lines make taller frames,
+  // padded here with white below and to the right
+  int rows = 0, cols = 0;
+  for (const cv::Mat& f : *frames) rows = std::max(rows, f.rows), cols = std::max(cols, f.cols);
+  for (cv::Mat& f : *frames)
+    if (f.rows != rows || f.cols != cols)
+      cv::copyMakeBorder(f, f, 0, rows - f.rows, 0, cols - f.cols, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
   return img;
 }
 
