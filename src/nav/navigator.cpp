@@ -62,7 +62,10 @@ Status PursuitController::act(const NodePose& pose, float goal_x, float goal_y, 
 }
 
 PolicyController::PolicyController(const Policy& policy, GemmBackend backend)
-    : policy_(&policy), gemm_(backend), hidden_(std::size_t(policy.config().hidden), 0.0f) {}
+    : policy_(&policy),
+      gemm_(backend),
+      hidden_(std::size_t(policy.config().hidden), 0.0f),
+      fresh_hidden_(std::size_t(policy.config().hidden), 0.0f) {}
 
 Status PolicyController::create(const Policy& policy, GemmBackend backend, std::unique_ptr<PolicyController>* out,
                                 ErrorDetail* detail) {
@@ -82,6 +85,7 @@ Status PolicyController::create(const Policy& policy, GemmBackend backend, std::
 void PolicyController::reset() {
   std::fill(hidden_.begin(), hidden_.end(), 0.0f);
   last_ = PolicyOutput{};
+  has_goal_ = false;
 }
 
 Status PolicyController::act(const NodePose& pose, float goal_x, float goal_y, const float* observation,
@@ -90,12 +94,20 @@ Status PolicyController::act(const NodePose& pose, float goal_x, float goal_y, c
   if (observation == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "the policy controller needs an observation");
   if (!pose_finite(pose) || !std::isfinite(goal_x) || !std::isfinite(goal_y))
     return fail(detail, TP_ERR_NOT_FINITE, "policy controller: pose or goal is not finite");
+  // a moved goal starts from a zero state, kept aside until the step succeeds (a failed call
+  // changes nothing)
+  const bool fresh = fresh_per_goal_ && has_goal_ && (goal_x != goal_x_ || goal_y != goal_y_);
+  if (fresh) std::fill(fresh_hidden_.begin(), fresh_hidden_.end(), 0.0f);
   float goal[3];
   point_goal_vector(pose, goal_x, goal_y, goal);
   PolicyOutput o;
   arena_.reset();
-  TP_RETURN_IF_ERROR(policy_->step(observation, goal, hidden_.data(), arena_, gemm_, &o, detail));
+  TP_RETURN_IF_ERROR(policy_->step(observation, goal, fresh ? fresh_hidden_.data() : hidden_.data(), arena_, gemm_, &o, detail));
+  if (fresh) hidden_.swap(fresh_hidden_);  // no allocation: the two buffers trade places
   last_ = o;
+  has_goal_ = true;
+  goal_x_ = goal_x;
+  goal_y_ = goal_y;
   *action = sample_ ? sampled_action(o, rng_.uniform_double()) : greedy_action(o);
   return TP_OK;
 }

@@ -245,4 +245,55 @@ Status run_nav_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, con
   return TP_OK;
 }
 
+std::vector<NavHop> recorded_hops(const NavRecording& rec) {
+  std::vector<NavHop> hops;
+  for (std::size_t k = 0; k < rec.waypoints.size() && k < rec.trajectory.size(); ++k)
+    if (rec.waypoints[k] >= 0 && (k == 0 || rec.waypoints[k] != rec.waypoints[k - 1]))
+      hops.push_back(NavHop{rec.trajectory[k], rec.waypoints[k]});
+  return hops;
+}
+
+Status run_hop_episode(NavWorld& w, const BuiltMap& m, const NavHop& hop, const NavRunOptions& o, const NavAgent& agent,
+                       uint64_t seed, HopResult* r, ErrorDetail* e) {
+  if (agent.controller != nullptr && agent.renderer == nullptr)
+    return fail(e, TP_ERR_NULL_ARGUMENT, "hop: a learned controller needs a renderer for its observations");
+  if (hop.waypoint < 0 || hop.waypoint >= m.noisy->size())
+    return fail(e, TP_ERR_OUT_OF_RANGE, "hop: waypoint %d is not a node of the map (%d nodes)", hop.waypoint,
+                m.noisy->size());
+  PursuitOptions po;
+  po.stop_radius = 0.15f;
+  po.turn_deg = w.robot.turn_deg;
+  PursuitController pursuit(po);
+  LocalController& local = agent.controller ? *agent.controller : pursuit;
+  local.reset();
+  local.seed(seed);
+  const NodePose& g = m.noisy->pose(hop.waypoint);
+  DistanceField f;
+  w.solver.solve(g.x, g.y, &f);
+  std::vector<float> obs(agent.controller ? std::size_t(4) * agent.renderer->width() * agent.renderer->height() : 0);
+  Pose2 p = hop.start;
+  HopResult out;
+  out.geodesic = f.at(p.x, p.y);
+  bool stopped = false;
+  while (out.steps < o.navigator.max_steps) {
+    if (agent.controller) {
+      agent.renderer->render(w.world, p.x, p.y, p.yaw);
+      agent.renderer->pack_observation(obs.data());
+    }
+    Action a = Action::Stop;
+    TP_RETURN_IF_ERROR(local.act(NodePose{p.x, p.y, p.yaw}, g.x, g.y, agent.controller ? obs.data() : nullptr, &a, e));
+    ++out.steps;
+    if (a == Action::Stop) {
+      stopped = true;
+      break;
+    }
+    out.path_length += apply_action(w.world.grid, w.blocked, w.robot, ActuationNoise(), nullptr, a, &p).distance;
+  }
+  out.final_geodesic = f.at(p.x, p.y);
+  out.success = stopped && out.final_geodesic <= o.success_radius;
+  out.spl = spl(out.success, out.geodesic, out.path_length);
+  *r = out;
+  return TP_OK;
+}
+
 }  // namespace tp::sim

@@ -147,4 +147,27 @@ Status run_nav_episode(NavWorld& world, const BuiltMap& map, const NavEpisode& e
                        const NavRunOptions& options, const NavAgent& agent, uint64_t seed, NavEpisodeResult* result,
                        NavRecording* recording, ErrorDetail* detail);
 
+// A hop the navigator handed to its local controller: the robot's pose when the waypoint became
+// current, and the waypoint (a node of the map).
+struct NavHop {
+  Pose2 start;
+  int waypoint = 0;
+};
+// The hops of a recorded episode: one at every change of waypoint, the first action's included.
+std::vector<NavHop> recorded_hops(const NavRecording& recording);
+
+struct HopResult {
+  bool success = false;
+  int steps = 0;  // actions, the STOP included
+  float geodesic = 0, final_geodesic = 0, path_length = 0, spl = 0;
+};
+// The local controller alone on one hop, as a point-goal episode: from hop.start toward the
+// waypoint's position until it STOPs or options.navigator.max_steps actions; success = STOP
+// within options.success_radius (geodesic) of the waypoint. The pursuit controller when
+// agent.controller is null. `seed` seeds a stochastic controller. Errors: the controller's,
+// TP_ERR_NULL_ARGUMENT for a controller without a renderer, TP_ERR_OUT_OF_RANGE for a waypoint
+// the map does not hold.
+Status run_hop_episode(NavWorld& world, const BuiltMap& map, const NavHop& hop, const NavRunOptions& options,
+                       const NavAgent& agent, uint64_t seed, HopResult* result, ErrorDetail* detail);
+
 }  // namespace tp::sim

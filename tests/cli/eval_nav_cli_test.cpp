@@ -69,6 +69,13 @@ TEST(EvalNav, Table3RowsIntervalsAndTheReplanSweep) {
                 (*a)["success"]["lo"].get<double>() > (*b)["success"]["hi"].get<double>());
     }
   }
+  // the local policy alone on the hops the oracle row handed it
+  ASSERT_TRUE(j["hops"].is_object());
+  EXPECT_EQ(j["hops"]["source"], "oracle");
+  EXPECT_GE(j["hops"]["hops"].get<int>(), 4);  // >= one per episode (>= 2 hops each, fewer on arrival)
+  EXPECT_LE(j["hops"]["success"]["lo"].get<double>(), j["hops"]["success"]["mean"].get<double>());
+  EXPECT_GE(j["hops"]["success"]["hi"].get<double>(), j["hops"]["success"]["mean"].get<double>());
+  EXPECT_LE(j["hops"]["success"]["hi"].get<double>(), 1.0);
   // the random agent does not re-plan: the same walks for every m
   EXPECT_EQ((*row(j["tables"][0], "random"))["per_episode"], (*row(j["tables"][1], "random"))["per_episode"]);
   ASSERT_EQ(j["missing_rows"].size(), 1u);
@@ -105,7 +112,7 @@ TEST(EvalNav, ControllersAndPlannerSubsets) {
 
 TEST(EvalNav, RejectsBadUsage) {
   for (const char* bad : {"--replan-steps 0", "--replan-steps 5,x", "--replan-steps ,", "--panels -1",
-                                 "--resamples -2", "--controller teleport", "--controller pursuit --policy x.tpw",
+                                 "--resamples -2", "--controller teleport", "--controller pursuit --policy x.tpw", "--controller pursuit --carry-policy-state",
                                  "--planner dijkstra", "--worlds 0", "--bogus 1"}) {
     const auto r = run_topoplan(std::string("eval-nav ") + bad + " --out " + temp_path("topoplan_eval_nav_never"));
     EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.errors;

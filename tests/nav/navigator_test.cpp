@@ -758,6 +758,61 @@ TEST(PolicyController, SamplesTheSoftmaxWithItsSeed) {
   }
 }
 
+// The recurrent state belongs to one point-goal: when the goal moves, the step runs from a zero
+// state (the same output as a fresh controller's first step toward the new goal); the same goal
+// carries the state on; with fresh_per_goal off the state carries across goals; a failed call
+// with a moved goal changes nothing.
+TEST(PolicyController, StateStartsAfreshWhenTheGoalMoves) {
+  PolicyConfig c = PolicyConfig::embedded();
+  test::WeightImage img;
+  ASSERT_TRUE(test::make_weights(c.spec(), 6, 0.2f, &img));
+  std::unique_ptr<Policy> policy;
+  ASSERT_EQ(Policy::load(img.file, &policy, nullptr), TP_OK);
+  std::unique_ptr<PolicyController> a, fresh, carry;
+  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &a, nullptr), TP_OK);
+  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &fresh, nullptr), TP_OK);
+  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &carry, nullptr), TP_OK);
+  EXPECT_TRUE(a->fresh_per_goal());  // the default
+  carry->set_fresh_per_goal(false);
+  std::vector<float> obs(std::size_t(c.channels) * c.image * c.image);
+  Rng orng(9);
+  for (float& v : obs) v = orng.uniform();
+  const NodePose pose{0.2f, 0.1f, 0.4f};
+  Action act;
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_EQ(a->act(pose, 2.0f, 0.0f, obs.data(), &act, nullptr), TP_OK);
+    ASSERT_EQ(carry->act(pose, 2.0f, 0.0f, obs.data(), &act, nullptr), TP_OK);
+  }
+  const std::vector<float> before(a->hidden(), a->hidden() + c.hidden);
+  bool nonzero = false;
+  for (float v : before) nonzero = nonzero || v != 0.0f;
+  ASSERT_TRUE(nonzero);
+  // a failed call toward a moved goal leaves the state as it was
+  std::vector<float> bad = obs;
+  bad[3] = NAN;
+  EXPECT_EQ(a->act(pose, -1.0f, 1.5f, bad.data(), &act, nullptr), TP_ERR_NOT_FINITE);
+  for (int i = 0; i < c.hidden; ++i) ASSERT_EQ(a->hidden()[i], before[std::size_t(i)]);
+  // the goal moves: a's step equals a fresh controller's first step toward it
+  ASSERT_EQ(a->act(pose, -1.0f, 1.5f, obs.data(), &act, nullptr), TP_OK);
+  ASSERT_EQ(fresh->act(pose, -1.0f, 1.5f, obs.data(), &act, nullptr), TP_OK);
+  ASSERT_EQ(carry->act(pose, -1.0f, 1.5f, obs.data(), &act, nullptr), TP_OK);
+  int differs = 0;
+  for (int i = 0; i < c.hidden; ++i) {
+    ASSERT_EQ(a->hidden()[i], fresh->hidden()[i]) << i;
+    differs += carry->hidden()[i] != fresh->hidden()[i];
+  }
+  EXPECT_GT(differs, 0);  // carried across the goal change, the state is another
+  for (int k = 0; k < kNumActions; ++k) EXPECT_EQ(a->last_output().logits[k], fresh->last_output().logits[k]);
+  // the same goal again: the state runs on (not reset)
+  ASSERT_EQ(a->act(pose, -1.0f, 1.5f, obs.data(), &act, nullptr), TP_OK);
+  std::unique_ptr<PolicyController> once;
+  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &once, nullptr), TP_OK);
+  ASSERT_EQ(once->act(pose, -1.0f, 1.5f, obs.data(), &act, nullptr), TP_OK);
+  differs = 0;
+  for (int i = 0; i < c.hidden; ++i) differs += a->hidden()[i] != once->hidden()[i];
+  EXPECT_GT(differs, 0);
+}
+
 #if defined(TOPOPLAN_NAV_WITH_SIM)
 // Pursuit + navigator drive the simulator's robot around a wall: an 8 x 6 m room split by a
 // wall with a gap at its top; nodes on both sides and in the gap.

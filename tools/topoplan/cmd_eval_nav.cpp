@@ -40,7 +40,10 @@ constexpr const char* kUsage =
     "  --out DIR   pictures (default build/eval-nav): panels.png, episode.gif (the first episode of\n"
     "              the neural row, else the last row, with the robot's RGB-D views)\n"
     "  --json      one JSON object: worlds, one table per m (rows, per-episode results,\n"
-    "              comparisons, the paper's values), the missing rows and the files written\n"
+    "              comparisons, the paper's values), hops, the missing rows and the files written\n"
+    "  Hops: the local controller alone on every hop the oracle row's navigation handed it (first\n"
+    "  m): a point-goal episode from where the robot was to the waypoint, success = STOP within\n"
+    "  0.2 m (geodesic) of it within --max-steps actions.\n"
     "  Test worlds: generated apartments seeded S.. S+W-1 (default 1..10; the symbolic planners'\n"
     "  lambda and threshold were tuned on seeds 101-104, docs/navigation.md), or floor plans.\n"
     "shared options:\n";
@@ -142,6 +145,10 @@ int run_eval_nav(const std::vector<std::string>& args) {
   std::vector<std::pair<int, int>> ids;  // (world, episode), the same for every row
   std::vector<std::vector<cv::Mat>> panel(std::size_t(panels), std::vector<cv::Mat>(R, cv::Mat()));
   std::vector<cv::Mat> frames;
+  std::vector<sim::HopResult> hops;  // the local controller alone on the oracle's hops (first m)
+  std::size_t oracle_row = R;
+  for (std::size_t r = 0; r < R; ++r)
+    if (runs[r].on_truth && runs[r].planner != PlannerKind::Neural) oracle_row = r;
   nlohmann::json jworlds = nlohmann::json::array();
   const sim::NavAgent agent = c.agent();
   Progress progress("eval-nav", int64_t(c.worlds) * c.setup.episodes.count * int64_t(R * M), "episode");
@@ -164,13 +171,23 @@ int run_eval_nav(const std::vector<std::string>& args) {
           sim::NavEpisodeResult res;
           const bool picture = mi == 0 && index < std::size_t(panels);
           const bool video = gif && mi == 0 && index == 0 && r == video_row;
+          const bool hop_source = mi == 0 && r == oracle_row;
           if (runs[r].random && mi > 0) {
             res = results[0][r].back();  // the random agent does not re-plan: the same episode
           } else {
             sim::NavRecording rec;
-            if (sim::run_nav_episode(prepared.world, prepared.map, eps[k], runs[r], options, agent,
-                                     sim::nav_episode_seed(wseed, k), &res, picture || video ? &rec : nullptr, &e) != TP_OK)
+            const uint64_t eseed = sim::nav_episode_seed(wseed, k);
+            if (sim::run_nav_episode(prepared.world, prepared.map, eps[k], runs[r], options, agent, eseed, &res,
+                                     picture || video || hop_source ? &rec : nullptr, &e) != TP_OK)
               return failure("eval-nav", runs[r].name + ": " + e.text);
+            const std::vector<sim::NavHop> episode_hops = hop_source ? sim::recorded_hops(rec) : std::vector<sim::NavHop>();
+            for (std::size_t h = 0; h < episode_hops.size(); ++h) {
+              sim::HopResult hr;
+              if (sim::run_hop_episode(prepared.world, prepared.map, episode_hops[h], options, agent, eseed * 31 + h, &hr,
+                                       &e) != TP_OK)
+                return failure("eval-nav", std::string("hop: ") + e.text);
+              hops.push_back(hr);
+            }
             if (picture || video) {
               const std::string title = runs[r].name + " (world " + std::to_string(w) + ", episode " + std::to_string(k) + ")";
               cv::Mat img = viz::draw_nav_episode(prepared.world, prepared.map, eps[k], res, rec, title, video ? &frames : nullptr);
@@ -266,6 +283,25 @@ int run_eval_nav(const std::vector<std::string>& args) {
                       {"order", ours_order}, {"paper_order", paper_order}});
   }
 
+  // the local controller on the hops the graph oracle's navigation issued
+  nlohmann::json jhops;
+  if (!hops.empty()) {
+    std::vector<double> hs, hl, steps;
+    for (const sim::HopResult& h : hops) {
+      hs.push_back(h.success);
+      hl.push_back(h.spl);
+      steps.push_back(h.steps);
+    }
+    const train::Interval hsi = train::bootstrap_mean(hs, resamples, 7001), hli = train::bootstrap_mean(hl, resamples, 7002);
+    const double mean_steps = train::bootstrap_mean(steps, 0, 0).mean;
+    jhops = {{"source", runs[oracle_row].name}, {"replan_steps", c.replan_steps[0]}, {"hops", hops.size()},
+             {"success", interval_json(hsi)}, {"spl", interval_json(hli)}, {"mean_steps", mean_steps}};
+    if (!json)
+      std::printf("\nlocal controller alone on the %zu hops the %s row issued (m = %d; point goals, STOP within 0.2 m):\n"
+                  "  success %s, SPL %s, %.1f steps per hop\n", hops.size(), runs[oracle_row].name.c_str(),
+                  c.replan_steps[0], fmt(hsi).c_str(), fmt(hli).c_str(), mean_steps);
+  }
+
   if (json) {
     const NavigatorOptions& nav = c.run.navigator;
     const nlohmann::json j = {{"seed", c.seed}, {"controller", c.controller}, {"policy", c.policy_weights},
@@ -273,7 +309,7 @@ int run_eval_nav(const std::vector<std::string>& args) {
                               {"link_weights", c.link_weights}, {"edges", c.link ? "f_link" : "noise"},
                               {"lambda", nav.plan.lambda}, {"threshold", nav.plan.threshold}, {"max_steps", nav.max_steps},
                               {"noise", c.setup.map.noise}, {"resamples", resamples}, {"worlds", jworlds},
-                              {"tables", tables}, {"missing_rows", missing}, {"files", files}};
+                              {"tables", tables}, {"hops", jhops}, {"missing_rows", missing}, {"files", files}};
     std::printf("%s\n", j.dump(2).c_str());
   } else {
     for (const auto& f : files) std::printf("wrote %s\n", f.get<std::string>().c_str());

@@ -33,7 +33,9 @@ const char* const kNavCliUsage =
     "  local controller: --controller pursuit (geometric) | policy (the learned local policy on\n"
     "             rendered RGB-D, the argmax of its actor) | policy-sampled (the same policy, actions\n"
     "             drawn from its softmax, seeded per episode); weights: --policy F.tpw (implies\n"
-    "             --controller policy), else weights/policy_embedded.tpw found as the planner's are\n";
+    "             --controller policy), else weights/policy_embedded.tpw found as the planner's are;\n"
+    "             its recurrent state starts afresh at every new waypoint (the point-goal episodes\n"
+    "             it was trained on), or with --carry-policy-state runs on across waypoints\n";
 
 std::string find_shipped_weights(const char* shipped, std::vector<std::string>* tried) {
   tried->push_back(shipped);
@@ -68,7 +70,7 @@ std::vector<std::string> nav_cli_options() {
           "explore-steps", "noise", "replan-steps", "controller", "policy", "max-steps", "min-hops", "min-geodesic",
           "link-weights"};
 }
-std::vector<std::string> nav_cli_flags() { return {"nearest-any", "paper-replan", "noise-links"}; }
+std::vector<std::string> nav_cli_flags() { return {"nearest-any", "paper-replan", "noise-links", "carry-policy-state"}; }
 
 sim::NavWorldSetup NavCli::world_setup(int w) const {
   sim::NavWorldSetup s = setup;
@@ -136,8 +138,9 @@ int parse_nav_cli(Args& a, const char* cmd, const NavCliDefaults& d, bool load_p
         sim::load_learned_controller(c.policy_file, &c.learned, &e) != TP_OK)
       return failure(cmd, c.policy_weights + ": " + e.text);
     c.learned.controller->set_sampling(c.controller == "policy-sampled");
-  } else if (a.has("policy")) {
-    return usage_error(cmd, "--policy is the weights of --controller policy, not of pursuit");
+    c.learned.controller->set_fresh_per_goal(!a.has("carry-policy-state"));
+  } else if (a.has("policy") || a.has("carry-policy-state")) {
+    return usage_error(cmd, "--policy and --carry-policy-state are for --controller policy, not pursuit");
   }
 
   // the link classifier (encoder + f_link): E of the maps, when weights exist

@@ -79,7 +79,8 @@ class PursuitController final : public LocalController {
 // The learned local policy (tp::Policy with goal_dim = 3): observation (channels x image x image,
 // CHW) plus the point-goal vector, recurrent state kept across steps and cleared by reset();
 // action = argmax of the actor logits (ties: lowest action index), or with set_sampling(true) a
-// draw from their softmax (sampled_action, seeded by seed()): the policy as PPO trained it.
+// draw from their softmax (sampled_action, seeded by seed()): the policy as PPO trained it. The
+// recurrent state belongs to one point-goal (set_fresh_per_goal below).
 class PolicyController final : public LocalController {
  public:
   // `policy` is borrowed and must outlive the controller.
@@ -89,6 +90,13 @@ class PolicyController final : public LocalController {
   void seed(uint64_t seed) override { rng_.reseed(seed); }
   void set_sampling(bool sample) { sample_ = sample; }
   bool sampling() const { return sample_; }
+  // With fresh_per_goal (the default), the recurrent state starts from zero whenever the
+  // point-goal moves (a new waypoint), as in the point-goal episodes the policy was trained on;
+  // off, it runs on across waypoints (only reset() clears it). Carried across waypoints, the
+  // shipped policy reached 0.70 of the targets behind the graph oracle's waypoints where fresh
+  // it reached 0.98 (docs/navigation.md, "Table 3").
+  void set_fresh_per_goal(bool fresh) { fresh_per_goal_ = fresh; }
+  bool fresh_per_goal() const { return fresh_per_goal_; }
   Status act(const NodePose& pose, float goal_x, float goal_y, const float* observation, Action* action,
              ErrorDetail* detail) override;
   const float* hidden() const { return hidden_.data(); }
@@ -101,8 +109,12 @@ class PolicyController final : public LocalController {
   AlignedBuffer memory_;
   Arena arena_;
   std::vector<float> hidden_;
+  std::vector<float> fresh_hidden_;  // the zero state of a moved goal (fresh_per_goal)
   PolicyOutput last_{};
   bool sample_ = false;
+  bool fresh_per_goal_ = true;
+  bool has_goal_ = false;
+  float goal_x_ = 0, goal_y_ = 0;  // the last act()'s point-goal
   Rng rng_;
 };
 
