@@ -25,7 +25,8 @@ std::vector<std::string> planner_names(const nlohmann::json& j) {
 
 TEST(Demo, ReportsSuccessAndSplForEveryPlannerOnTheSameEpisodes) {
   const std::string dir = temp_path("topoplan_demo_test");
-  const auto r = run_topoplan("demo --seed 2 --episodes 4 --planner all --json --out " + dir);
+  // the pursuit controller: the graph oracle's waypoints then always lead to the target
+  const auto r = run_topoplan("demo --seed 2 --episodes 4 --planner all --controller pursuit --json --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.errors;
   const nlohmann::json j = nlohmann::json::parse(r.output);
   ASSERT_GE(j["planners"].size(), 3u);  // oracle, threshold, custom-cost (+ neural when weights exist)
@@ -57,7 +58,7 @@ TEST(Demo, ReportsSuccessAndSplForEveryPlannerOnTheSameEpisodes) {
   EXPECT_TRUE(exists(dir + "/episode0_oracle.png"));
   EXPECT_TRUE(exists(dir + "/episode0.gif"));
   // same seed, same numbers
-  const auto again = run_topoplan("demo --seed 2 --episodes 4 --planner all --json --no-gif --out " + dir);
+  const auto again = run_topoplan("demo --seed 2 --episodes 4 --planner all --controller pursuit --json --no-gif --out " + dir);
   ASSERT_EQ(again.exit_code, 0) << again.errors;
   EXPECT_EQ(nlohmann::json::parse(again.output)["planners"], j["planners"]);
 }
@@ -68,8 +69,13 @@ TEST(Demo, FindsTheShippedWeightsFromAnotherDirectory) {
   std::filesystem::create_directories(cwd);
   const auto r = run_topoplan("demo --episodes 1 --explore-steps 600 --planner all --no-gif --json --out pictures", cwd);
   ASSERT_EQ(r.exit_code, 0) << r.errors;
-  const auto names = planner_names(nlohmann::json::parse(r.output));
+  const nlohmann::json j = nlohmann::json::parse(r.output);
+  const auto names = planner_names(j);
   EXPECT_NE(std::find(names.begin(), names.end(), "neural"), names.end()) << r.errors;
+  // the shipped local policy drives by default, found from here too
+  EXPECT_EQ(j["controller"], "policy");
+  EXPECT_NE(j["policy"].get<std::string>().find("policy_embedded.tpw"), std::string::npos);
+  EXPECT_EQ(r.errors.find("no policy weights"), std::string::npos) << r.errors;
   EXPECT_NE(std::find(names.begin(), names.end(), "neural-sampling"), names.end());
   EXPECT_EQ(r.errors.find("no planner weights"), std::string::npos) << r.errors;
   EXPECT_TRUE(exists(cwd + "/pictures/episode0_neural.png"));  // --out relative to where it runs
@@ -79,7 +85,7 @@ TEST(Demo, RunsOnTextAndPngFloorPlans) {
   const std::string dir = temp_path("topoplan_demo_plans");
   // the text plan is small: shorter episodes than the apartments' defaults
   auto r = run_topoplan("demo --floorplan " + source_path("examples/floorplans/two_rooms.txt") +
-                        " --min-geodesic 1 --episodes 2 --planner oracle --json --no-gif --out " + dir);
+                        " --min-geodesic 1 --episodes 2 --planner oracle --controller pursuit --json --no-gif --out " + dir);
   ASSERT_EQ(r.exit_code, 0) << r.errors;
   nlohmann::json j = nlohmann::json::parse(r.output);
   ASSERT_EQ(j["worlds"].size(), 1u);

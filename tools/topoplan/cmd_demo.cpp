@@ -29,7 +29,8 @@ constexpr const char* kUsage =
     "                     [--min-hops H] [--min-geodesic G] [--out DIR] [--no-gif] [--graphs DIR] [--json]\n"
     "                     [--link-weights F.tpw | --noise-links]\n"
     "  Per world: a map from exploration, E episodes (default 10) to map nodes, driven by the\n"
-    "  Navigator and the local controller (default pursuit); success and SPL per planner.\n"
+    "  Navigator and the local controller (default: the shipped learned policy, argmax; pursuit\n"
+    "  when no policy weights are found); success and SPL per planner.\n"
     "  --planner  neural | threshold | custom-cost | bellman-ford | oracle (Dijkstra on the\n"
     "             ground-truth graph: the paper's graph oracle) | random | all (oracle, threshold,\n"
     "             custom-cost, neural deterministic and sampling when weights exist; same episodes)\n"
@@ -62,7 +63,9 @@ int run_demo(const std::vector<std::string>& args) {
   const std::string planner_arg = a.get("planner", "");
   NavCli c;
   const bool wants_neural = planner_arg.empty() || planner_arg == "neural" || planner_arg == "all" || planner_arg == "table3";
-  if (const int rc = parse_nav_cli(a, "demo", NavCliDefaults{}, wants_neural, &c); rc >= 0) return rc;
+  NavCliDefaults defaults;
+  defaults.controller = "policy";  // the shipped local policy when it is found, else pursuit
+  if (const int rc = parse_nav_cli(a, "demo", defaults, wants_neural, &c); rc >= 0) return rc;
   const std::string planner = planner_arg.empty() ? (c.planner ? "neural" : "custom-cost") : planner_arg;
   if (planner == "neural" && !c.planner)
     return failure("demo", "--planner neural needs --weights F.tpw (no planner weights at " + c.planner_missing +

@@ -129,11 +129,19 @@ int parse_nav_cli(Args& a, const char* cmd, const NavCliDefaults& d, bool load_p
   c.controller = a.get("controller", a.has("policy") ? "policy" : d.controller);
   if (c.controller != "pursuit" && c.controller != "policy" && c.controller != "policy-sampled")
     return usage_error(cmd, "--controller must be pursuit, policy or policy-sampled");
+  std::vector<std::string> policy_tried;
+  if (c.controller != "pursuit")
+    c.policy_weights = a.has("policy") ? a.get("policy") : find_shipped_weights(kShippedPolicyWeights, &policy_tried);
+  if (c.controller != "pursuit" && c.policy_weights.empty() && !a.has("controller")) {
+    // the default controller without its weights: the geometric one, said once
+    std::fprintf(stderr, "topoplan %s: no policy weights at %s: the pursuit controller drives (pass --policy F.tpw)\n",
+                 cmd, joined(policy_tried).c_str());
+    c.controller = "pursuit";
+  }
   if (c.controller != "pursuit") {
-    std::vector<std::string> tried;
-    c.policy_weights = a.has("policy") ? a.get("policy") : find_shipped_weights(kShippedPolicyWeights, &tried);
     if (c.policy_weights.empty())
-      return usage_error(cmd, "--controller policy needs --policy F.tpw (no policy weights at " + joined(tried) + ")");
+      return usage_error(cmd, "--controller " + c.controller + " needs --policy F.tpw (no policy weights at " +
+                                  joined(policy_tried) + ")");
     if (WeightFile::open(c.policy_weights.c_str(), &c.policy_file, &e) != TP_OK ||
         sim::load_learned_controller(c.policy_file, &c.learned, &e) != TP_OK)
       return failure(cmd, c.policy_weights + ": " + e.text);
