@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "sim/floorplan.h"
+#include "topoplan/models/observation.h"
 
 namespace tp::sim {
 
@@ -55,6 +56,15 @@ Status Env::load_world(uint64_t world_seed, ErrorDetail* detail) {
   free_cells_ = std::move(free_cells);
   solver_.init(world_.grid, blocked_);
   return TP_OK;
+}
+
+int observation_channels(const EnvConfig& c) { return c.task == Task::kImageGoal ? 8 : 4; }
+int task_goal_dim(const EnvConfig& c) { return c.task == Task::kPointGoal ? 3 : 0; }
+
+void Env::pack_policy_observation(float* out) const {
+  renderer_.pack_observation(out);
+  if (cfg_.task == Task::kImageGoal)
+    pack_rgbd_observation(goal_rgb(0), goal_depth(0), width(), height(), out + std::size_t(4) * frame_pixels());
 }
 
 Status Env::init(const EnvConfig& config, uint64_t seed, ErrorDetail* detail) {

@@ -46,6 +46,12 @@ struct EnvConfig {
 
 Status validate(const EnvConfig& c, ErrorDetail* detail);
 
+// The channels of Env::pack_policy_observation: 8 for the image-goal task (the view and the goal
+// view, RGB-D each), else 4. The policy's input size for the task: goal_dim 3 for the point-goal
+// task (Env::pack_goal), 0 for the others.
+int observation_channels(const EnvConfig& c);
+int task_goal_dim(const EnvConfig& c);
+
 struct StepResult {
   float reward = 0.0f;
   bool done = false, success = false, collided = false;
@@ -90,6 +96,11 @@ class Env {
   void goal_polar(float* rho, float* phi) const;
   // The point-goal policy's goal input from goal_polar: {rho, cos phi, sin phi}.
   void pack_goal(float goal[3]) const;
+  // What a policy reads at this step, CHW floats (tp::pack_rgbd_observation's layout): the
+  // rendered RGB-D (4 channels) and, for the image-goal task, the first goal view's RGB-D after
+  // it (4 more): observation_channels(config()) x height() x width(). The one packing of the
+  // trainer's rollouts, the evaluations and the navigation's image-goal row.
+  void pack_policy_observation(float* out) const;
   // Image-goal views (image_goal_views of them).
   const uint8_t* goal_rgb(int view) const { return goal_rgb_.data() + size_t(view) * frame_rgb_bytes(); }
   const float* goal_depth(int view) const { return goal_depth_.data() + size_t(view) * frame_pixels(); }

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "sim/agents.h"
+#include "sim/learned_map.h"
 #include "topoplan/map/symbolic_planners.h"
 
 namespace tp::sim {
@@ -96,6 +97,28 @@ Status nav_runs(const std::string& planner, bool sample, const PlannerGnn* model
   return TP_OK;
 }
 
+Status load_image_goal_agent(const WeightFile& file, ImageGoalAgent* out, ErrorDetail* detail) {
+  if (file.kind() != ModelKind::Policy)
+    return fail(detail, TP_ERR_WRONG_MODEL_KIND, "a %s model, not a policy", model_kind_name(file.kind()));
+  std::unique_ptr<Policy> policy;
+  TP_RETURN_IF_ERROR(Policy::load(file, &policy, detail));
+  const PolicyConfig& c = policy->config();
+  if (c.channels != 8 || c.goal_dim != 0)
+    return fail(detail, TP_ERR_UNSUPPORTED,
+                "an image-goal policy reads 8 channels (view and goal view) and no goal vector; this one reads %d "
+                "channels and a %d-float goal (train it with train-policy --task image-goal)",
+                c.channels, c.goal_dim);
+  TP_RETURN_IF_ERROR(out->renderer.configure(node_camera(RobotSpec(), c.image), detail));
+  const std::size_t bytes = policy->workspace_bytes();
+  out->memory = allocate_aligned(bytes);
+  if (!out->memory) return fail(detail, TP_ERR_OUT_OF_MEMORY, "image-goal policy workspace of %zu bytes", bytes);
+  out->arena = Arena(out->memory.get(), bytes);
+  out->hidden.assign(std::size_t(c.hidden), 0.0f);
+  out->obs.assign(std::size_t(c.channels) * c.image * c.image, 0.0f);
+  out->policy = std::move(policy);
+  return TP_OK;
+}
+
 Status load_learned_controller(const WeightFile& file, LearnedController* out, ErrorDetail* detail) {
   if (file.kind() != ModelKind::Policy)
     return fail(detail, TP_ERR_WRONG_MODEL_KIND, "a %s model, not a policy", model_kind_name(file.kind()));
@@ -164,6 +187,55 @@ void run_random_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, co
   r->spl = spl(r->success, ep.geodesic, travelled);
 }
 
+// The image-goal RL baseline (NavRun::image_goal): the policy on its view and the target's view
+// until it STOPs or the step limit; success = STOP within the success radius of the target place.
+Status run_image_goal_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, const NavRunOptions& o,
+                              ImageGoalAgent& agent, NavEpisodeResult* r, NavRecording* rec, ErrorDetail* e) {
+  const NodePose& t = m.noisy->pose(ep.target);
+  DistanceField f;
+  w.solver.solve(t.x, t.y, &f);
+  Renderer& rd = agent.renderer;
+  const std::size_t view = std::size_t(4) * rd.width() * rd.height();
+  rd.render(w.world, t.x, t.y, t.heading);  // the target place's view, after the robot's own
+  rd.pack_observation(agent.obs.data() + view);
+  std::fill(agent.hidden.begin(), agent.hidden.end(), 0.0f);
+  GemmContext gemm(default_gemm_backend());
+  Pose2 p = ep.start;
+  if (rec) rec->trajectory.push_back(p);
+  float travelled = 0;
+  int steps = 0;
+  bool stopped = false;
+  while (steps < o.navigator.max_steps) {
+    rd.render(w.world, p.x, p.y, p.yaw);
+    rd.pack_observation(agent.obs.data());
+    PolicyOutput out;
+    agent.arena.reset();
+    TP_RETURN_IF_ERROR(agent.policy->step(agent.obs.data(), nullptr, agent.hidden.data(), agent.arena, gemm, &out, e));
+    const Action a = greedy_action(out);
+    ++steps;
+    if (a == Action::Stop) {
+      stopped = true;
+      break;
+    }
+    travelled += apply_action(w.world.grid, w.blocked, w.robot, ActuationNoise(), nullptr, a, &p).distance;
+    if (rec) {
+      rec->trajectory.push_back(p);
+      rec->waypoints.push_back(ep.target);
+    }
+  }
+  *r = NavEpisodeResult{};
+  r->target = ep.target;
+  r->hops = ep.hops;
+  r->geodesic = ep.geodesic;
+  r->steps = steps;
+  r->path_length = travelled;
+  r->final_geodesic = f.at(p.x, p.y);
+  r->success = stopped && r->final_geodesic <= o.success_radius;
+  r->outcome = stopped ? NavOutcome::Arrived : NavOutcome::MaxSteps;
+  r->spl = spl(r->success, ep.geodesic, travelled);
+  return TP_OK;
+}
+
 }  // namespace
 
 Status run_nav_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, const NavRun& run,
@@ -172,6 +244,11 @@ Status run_nav_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, con
   if (run.random) {
     run_random_episode(w, m, ep, o, seed, r, rec);
     return TP_OK;
+  }
+  if (run.image_goal) {
+    if (agent.image_goal == nullptr || !agent.image_goal->policy)
+      return fail(e, TP_ERR_NULL_ARGUMENT, "episode: the image-goal row needs an image-goal policy");
+    return run_image_goal_episode(w, m, ep, o, *agent.image_goal, r, rec, e);
   }
   if (agent.controller != nullptr && agent.renderer == nullptr)
     return fail(e, TP_ERR_NULL_ARGUMENT, "episode: a learned controller needs a renderer for its observations");

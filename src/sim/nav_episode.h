@@ -58,6 +58,9 @@ struct NavRun {
   // (sim::random_action) and an oracle STOP the first time the robot is within the
   // evaluation's success radius (geodesic) of the target place: the most lenient random baseline
   bool random = false;
+  // the image-goal RL baseline: no map, no planner; an end-to-end policy (NavAgent::image_goal)
+  // reads its view and the target place's view until it STOPs (success: within the radius)
+  bool image_goal = false;
 };
 
 // The runs `planner` names: "oracle" (Dijkstra on E*, the paper's graph oracle), "threshold",
@@ -91,12 +94,30 @@ struct NavRunOptions {
 // What drives: the neural planner (nullable for symbolic runs, borrowed) and the local
 // controller: the pursuit controller when `controller` is null, else `controller` (borrowed)
 // fed with observations `renderer` (borrowed, then required) renders at the robot's pose.
+struct ImageGoalAgent;
 struct NavAgent {
   const PlannerGnn* planner = nullptr;
   PlannerState* planner_state = nullptr;
   LocalController* controller = nullptr;
   Renderer* renderer = nullptr;
+  ImageGoalAgent* image_goal = nullptr;  // the image-goal row's policy (borrowed, nullable)
 };
+
+// The image-goal RL baseline of the paper's Table 3: a policy trained on the simulator's
+// image-goal task (`topoplan train-policy --task image-goal`: 8 channels, the view then the
+// goal's view, and no goal vector), its renderer (the robot's camera at the policy's image size,
+// the camera the task's goal views come from) and its workspace. The target place's view is
+// rendered at the target node's pose. Action = argmax of the actor logits.
+struct ImageGoalAgent {
+  std::unique_ptr<Policy> policy;
+  Renderer renderer;
+  AlignedBuffer memory;
+  Arena arena;
+  std::vector<float> hidden, obs;
+};
+// Errors: the policy's loading errors, TP_ERR_WRONG_MODEL_KIND, TP_ERR_UNSUPPORTED for a policy
+// that is not an image-goal one (channels 8, goal_dim 0). `out` is only complete on success.
+Status load_image_goal_agent(const WeightFile& file, ImageGoalAgent* out, ErrorDetail* detail);
 
 // A learned local controller with the renderer of its observations (RGB-D at the policy's image
 // size, the robot's default camera).

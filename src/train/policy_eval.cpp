@@ -49,9 +49,10 @@ Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std
     } else if (j.agent == EvalAgent::Random) {
       a = sim::random_action(rng);
     } else {
-      env.renderer().pack_observation(obs.data());
-      float goal[3];
-      env.pack_goal(goal);
+      env.pack_policy_observation(obs.data());
+      float goal_vector[3];
+      float* goal = j.policy->config().goal_dim > 0 ? goal_vector : nullptr;
+      if (goal != nullptr) env.pack_goal(goal);
       PolicyOutput o;
       ConvTap* tap = nullptr;
       if (j.hook != nullptr) TP_RETURN_IF_ERROR(j.hook->before_step(obs.data(), goal, &tap, detail));
@@ -100,8 +101,13 @@ Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::Env
   sim::EnvConfig cfg = env;
   cfg.episodes_per_world = 0;
   if (uses_policy) {
-    if (policy->config().channels != 4 || policy->config().goal_dim != 3)
-      return fail(detail, TP_ERR_UNSUPPORTED, "evaluation: a point-goal policy reads RGB-D and a 3-dim goal");
+    if (cfg.task == sim::Task::kExploration)
+      return fail(detail, TP_ERR_UNSUPPORTED, "evaluation: goal tasks only (point-goal, image-goal)");
+    if (policy->config().channels != sim::observation_channels(cfg) || policy->config().goal_dim != sim::task_goal_dim(cfg))
+      return fail(detail, TP_ERR_UNSUPPORTED,
+                  "evaluation: the %s task feeds %d channels and a %d-float goal, the policy reads %d and %d",
+                  cfg.task == sim::Task::kImageGoal ? "image-goal" : "point-goal", sim::observation_channels(cfg),
+                  sim::task_goal_dim(cfg), policy->config().channels, policy->config().goal_dim);
     cfg.robot.image_width = cfg.robot.image_height = policy->config().image;
   } else {
     cfg.render = false;

@@ -1,6 +1,7 @@
-// Point-goal evaluation of a policy as the navigator drives it: the runtime's Policy::step,
+// Goal-task evaluation of a policy as the navigator drives it: the runtime's Policy::step,
 // the action of largest logit (PolicyController's rule) or one sampled from the softmax, on
-// episodes of the simulator's point-goal task. Episode i runs in its own world: an Env seeded
+// episodes of the simulator's point-goal task, or of its image-goal task (env.task; the policy
+// then reads the view and the goal view, Env::pack_policy_observation, and no goal vector). Episode i runs in its own world: an Env seeded
 // with seed + i, its first episode; the seeds a training run used (seed .. seed + envs - 1 and
 // the worlds they generate) must be avoided by the caller for a test set.
 #pragma once

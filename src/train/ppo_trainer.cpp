@@ -66,11 +66,13 @@ struct PpoTrainer::Worker {
 Status validate(const PpoOptions& o, ErrorDetail* detail) {
   TP_RETURN_IF_ERROR(o.policy.validate(detail));
   TP_RETURN_IF_ERROR(sim::validate(o.env, detail));
-  if (o.policy.channels != 4)
-    return fail(detail, TP_ERR_INVALID_ARGUMENT, "ppo: the simulator renders RGB-D (4 channels), the policy reads %d",
-                o.policy.channels);
-  if (o.policy.goal_dim != 3 || o.env.task != sim::Task::kPointGoal)
-    return fail(detail, TP_ERR_UNSUPPORTED, "ppo: the point-goal task with a 3-dim goal is the one implemented");
+  if (o.env.task == sim::Task::kExploration)
+    return fail(detail, TP_ERR_UNSUPPORTED, "ppo: the point-goal and image-goal tasks are the ones implemented");
+  if (o.policy.channels != sim::observation_channels(o.env) || o.policy.goal_dim != sim::task_goal_dim(o.env))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT,
+                "ppo: the %s task feeds %d channels and a %d-float goal, the policy reads %d and %d",
+                o.env.task == sim::Task::kImageGoal ? "image-goal" : "point-goal", sim::observation_channels(o.env),
+                sim::task_goal_dim(o.env), o.policy.channels, o.policy.goal_dim);
   if (o.envs < 1 || o.envs > 1024 || o.steps < 1 || o.steps > 4096 || o.epochs < 1 || o.minibatches < 1 ||
       o.envs % o.minibatches != 0)
     return fail(detail, TP_ERR_INVALID_ARGUMENT,
@@ -175,9 +177,9 @@ void PpoTrainer::forward_envs(int t, int worker) {
     if (episode_start_[std::size_t(e)]) std::fill(h, h + G, 0.f);
     if (t == 0) std::copy(h, h + G, rollout_.hidden0.data() + std::size_t(e) * G);
     float* obs = rollout_.obs(t, e);
-    float* goal = rollout_.goal(t, e);
-    env.renderer().pack_observation(obs);
-    env.pack_goal(goal);
+    float* goal = options_.policy.goal_dim > 0 ? rollout_.goal(t, e) : nullptr;
+    env.pack_policy_observation(obs);
+    if (goal != nullptr) env.pack_goal(goal);
     PolicyOutput out;
     k.arena.reset();
     // validated shapes and finite inputs: a failure here is a non-finite weight
@@ -208,12 +210,14 @@ void PpoTrainer::last_values(int worker) {
     const float* he = hidden_.data() + std::size_t(e) * G;
     if (episode_start_[std::size_t(e)]) std::fill(h.begin(), h.end(), 0.f);
     else std::copy(he, he + G, h.begin());
-    env.renderer().pack_observation(obs.data());
+    env.pack_policy_observation(obs.data());
     float goal[3];
-    env.pack_goal(goal);
+    if (options_.policy.goal_dim > 0) env.pack_goal(goal);
     PolicyOutput out;
     k.arena.reset();
-    if (k.policy->step(obs.data(), goal, h.data(), k.arena, k.gemm, &out, nullptr) != TP_OK) out.value = 0.f;
+    if (k.policy->step(obs.data(), options_.policy.goal_dim > 0 ? goal : nullptr, h.data(), k.arena, k.gemm, &out,
+                       nullptr) != TP_OK)
+      out.value = 0.f;
     rollout_.last_values[std::size_t(e)] = out.value;
   }
 }

@@ -34,7 +34,9 @@ TEST(EvalNav, Table3RowsIntervalsAndTheReplanSweep) {
   ASSERT_EQ(j["tables"].size(), 2u);
   EXPECT_EQ(j["tables"][0]["replan_steps"], 5);
   EXPECT_EQ(j["tables"][1]["replan_steps"], 10);
-  const std::vector<std::string> order = {"random", "threshold", "custom-cost", "neural-sampling", "neural", "oracle"};
+  std::vector<std::string> order = {"random", "threshold", "custom-cost", "neural-sampling", "neural", "oracle"};
+  const bool image_goal_shipped = std::filesystem::exists(source_path("weights/policy_imagegoal_embedded.tpw"));
+  if (image_goal_shipped) order.insert(order.begin() + 1, "image-goal-rl");
   for (const auto& t : j["tables"]) {
     ASSERT_EQ(t["rows"].size(), order.size());
     for (std::size_t k = 0; k < order.size(); ++k) {
@@ -78,8 +80,11 @@ TEST(EvalNav, Table3RowsIntervalsAndTheReplanSweep) {
   EXPECT_LE(j["hops"]["success"]["hi"].get<double>(), 1.0);
   // the random agent does not re-plan: the same walks for every m
   EXPECT_EQ((*row(j["tables"][0], "random"))["per_episode"], (*row(j["tables"][1], "random"))["per_episode"]);
-  ASSERT_EQ(j["missing_rows"].size(), 1u);
-  EXPECT_EQ(j["missing_rows"][0]["row"], "image-goal-rl");
+  // no image-goal policy is shipped yet: its row is reported missing, not left out
+  if (!image_goal_shipped) {
+    ASSERT_EQ(j["missing_rows"].size(), 1u);
+    EXPECT_EQ(j["missing_rows"][0]["row"], "image-goal-rl");
+  }
   EXPECT_TRUE(std::filesystem::exists(dir + "/panels.png"));
   EXPECT_TRUE(std::filesystem::exists(dir + "/episode.gif"));
   // the same seed, the same bits (the sampling rows included)
@@ -108,6 +113,36 @@ TEST(EvalNav, ControllersAndPlannerSubsets) {
   EXPECT_EQ(j["controller"], "policy-sampled");
   const auto again = run_topoplan(sampled);
   EXPECT_EQ(nlohmann::json::parse(again.output)["tables"], j["tables"]);
+}
+
+// The image-goal RL row: a policy trained on the image-goal task (here a one-update run) drives
+// end to end after the random row; a point-goal policy in its place is a clear error.
+TEST(EvalNav, ImageGoalRow) {
+  const std::string run = temp_path("topoplan_eval_nav_image_goal_run");
+  std::filesystem::remove_all(run);
+  const auto t = run_topoplan("train-policy --task image-goal --out " + run +
+                              " --updates 1 --envs 2 --minibatches 1 --steps 8 --no-eval");
+  ASSERT_EQ(t.exit_code, 0) << t.errors;
+  const std::string cmd = "eval-nav --seed 2 --worlds 1 --episodes 2 --explore-steps 600 --replan-steps 5,10 "
+                          "--max-steps 60 --panels 0 --no-gif --json --out " + temp_path("topoplan_eval_nav_ig") +
+                          " --image-goal-policy " + run + "/policy.tpw";
+  const auto r = run_topoplan(cmd);
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  const nlohmann::json j = nlohmann::json::parse(r.output);
+  EXPECT_TRUE(j["missing_rows"].empty());
+  for (const auto& table : j["tables"]) {
+    ASSERT_GE(table["rows"].size(), 2u);
+    EXPECT_EQ(table["rows"][1]["planner"], "image-goal-rl");
+    for (const auto& ep : table["rows"][1]["per_episode"]) {
+      EXPECT_LE(ep["steps"].get<int>(), 60);
+      EXPECT_EQ(ep["success"].get<bool>(), ep["outcome"] == "arrived" && ep["final_geodesic"].get<double>() <= 0.2);
+    }
+  }
+  // no re-planning: the same episodes for every m
+  EXPECT_EQ(j["tables"][0]["rows"][1]["per_episode"], j["tables"][1]["rows"][1]["per_episode"]);
+  const auto bad = run_topoplan("eval-nav --worlds 1 --episodes 1 --image-goal-policy " + source_path("weights/policy_embedded.tpw"));
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.errors.find("image-goal policy reads 8 channels"), std::string::npos) << bad.errors;
 }
 
 TEST(EvalNav, RejectsBadUsage) {

@@ -315,6 +315,50 @@ TEST(PpoTrainer, BadOptionsAreRefused) {
   o.imitation_beta = 1.5f;
   PpoTrainer f;
   EXPECT_EQ(f.init(o, &d), TP_ERR_INVALID_ARGUMENT);
+  // the image-goal task feeds 8 channels and no goal vector: a point-goal policy is refused
+  o = tiny_options(1);
+  o.env.task = sim::Task::kImageGoal;
+  PpoTrainer g;
+  EXPECT_EQ(g.init(o, &d), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(d.text).find("image-goal task feeds 8 channels"), std::string::npos) << d.text;
+  o.env.task = sim::Task::kExploration;
+  PpoTrainer h;
+  EXPECT_EQ(h.init(o, &d), TP_ERR_UNSUPPORTED);
+}
+
+// The image-goal task (the paper's end-to-end baseline): the policy reads its view and the goal
+// view (Env::pack_policy_observation) and no goal vector; imitation and PPO run on it, and a
+// stopped run resumes to the uninterrupted run's bits, as for the point-goal task.
+TEST(PpoTrainer, ImageGoalTaskTrainsAndResumesExactly) {
+  PpoOptions o = tiny_options(1);
+  o.env.task = sim::Task::kImageGoal;
+  o.policy.channels = sim::observation_channels(o.env);
+  o.policy.goal_dim = sim::task_goal_dim(o.env);
+  EXPECT_EQ(o.policy.channels, 8);
+  EXPECT_EQ(o.policy.goal_dim, 0);
+  o.imitation_updates = 2;
+  o.total_updates = 4;
+  PpoTrainer full;
+  ErrorDetail d;
+  ASSERT_EQ(full.init(o, &d), TP_OK) << d.text;
+  const FloatVec initial = full.params().values();
+  ASSERT_EQ(full.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_NE(full.params().values(), initial);
+  const std::string ckpt = temp_path("ppo_image_goal_resume.safetensors");
+  PpoOptions first = o;
+  first.checkpoint_path = ckpt;
+  first.total_updates = 3;  // stops in the PPO phase, one update after imitation
+  {
+    PpoTrainer t;
+    ASSERT_EQ(t.init(first, &d), TP_OK) << d.text;
+    ASSERT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
+  }
+  PpoTrainer resumed;
+  ASSERT_EQ(resumed.init(o, &d), TP_OK) << d.text;
+  ASSERT_EQ(resumed.resume(ckpt, &d), TP_OK) << d.text;
+  ASSERT_EQ(resumed.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(resumed.params().values(), full.params().values());
+  std::remove(ckpt.c_str());
 }
 
 }  // namespace

@@ -27,14 +27,17 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: topoplan eval-nav [--planner table3|all|P] [--replan-steps M1[,M2...]] [--resamples B]\n"
-    "                         [--panels K] [--out DIR] [--no-gif] [--json] [shared options]\n"
+    "                         [--image-goal-policy F.tpw] [--panels K] [--out DIR] [--no-gif] [--json]\n"
+    "                         [shared options]\n"
     "  The paper's Table 3 on --worlds W (10) test worlds x --episodes E (10): every row on the same\n"
     "  maps and episodes, driven by the local controller (default: the learned policy). Rows\n"
     "  (--planner table3, the default): random (random actions, an oracle STOP within 0.2 m),\n"
     "  threshold, custom-cost, neural-sampling and neural (with planner weights), oracle (Dijkstra\n"
-    "  on the ground-truth graph). The image-goal RL row has no trained model yet and is reported\n"
-    "  missing. Success and SPL with 95 % percentile bootstrap intervals over episodes (B = 1000\n"
-    "  resamples, seeded); each neural row minus each symbolic row on the same episodes (paired).\n"
+    "  on the ground-truth graph), and image-goal RL (an end-to-end policy given the target place's\n"
+    "  view, no map: --image-goal-policy F.tpw, else weights/policy_imagegoal_embedded.tpw; without\n"
+    "  one the row is reported missing). Success and SPL with 95 % percentile bootstrap intervals\n"
+    "  over episodes (B = 1000 resamples, seeded); each neural row minus each symbolic row on the\n"
+    "  same episodes (paired).\n"
     "  --replan-steps  the re-planning periods m to sweep (default 10): one table per m\n"
     "  --panels K  panels.png: the first K episodes (rows) by every planner (columns), first m\n"
     "  --out DIR   pictures (default build/eval-nav): panels.png, episode.gif (the first episode of\n"
@@ -101,7 +104,7 @@ int run_eval_nav(const std::vector<std::string>& args) {
   Args a(args, flags);
   if (a.has("help")) return std::printf("%s%s", kUsage, kNavCliUsage), 0;
   std::vector<std::string> known = nav_cli_options();
-  for (const char* k : {"planner", "out", "resamples", "panels"}) known.push_back(k);
+  for (const char* k : {"planner", "out", "resamples", "panels", "image-goal-policy"}) known.push_back(k);
   known.insert(known.end(), flags.begin(), flags.end());
   const auto unknown = a.unknown(known);
   if (!unknown.empty()) return usage_error("eval-nav", "unknown option --" + unknown[0] + "\n" + kUsage);
@@ -124,9 +127,24 @@ int run_eval_nav(const std::vector<std::string>& args) {
   ErrorDetail e;
   if (sim::nav_runs(planner, false, c.planner.get(), &runs, &e) != TP_OK)
     return usage_error("eval-nav", std::string("--planner: ") + e.text);
+  // the image-goal RL row: --image-goal-policy, else the shipped one when it exists
+  std::vector<std::string> ig_tried;
+  const std::string ig_weights = a.has("image-goal-policy") ? a.get("image-goal-policy")
+                                                            : find_shipped_weights(kShippedImageGoalWeights, &ig_tried);
+  WeightFile ig_file;
+  sim::ImageGoalAgent image_goal;
+  if (!ig_weights.empty() && (WeightFile::open(ig_weights.c_str(), &ig_file, &e) != TP_OK ||
+                              sim::load_image_goal_agent(ig_file, &image_goal, &e) != TP_OK))
+    return failure("eval-nav", ig_weights + ": " + e.text);
   nlohmann::json missing = nlohmann::json::array();
-  if (planner == "table3") {
-    missing.push_back({{"row", "image-goal-rl"}, {"why", "no end-to-end image-goal policy is trained yet"}});
+  if (planner == "table3" && image_goal.policy) {
+    sim::NavRun ig{"image-goal-rl", PlannerKind::Threshold, false, false};
+    ig.image_goal = true;
+    runs.insert(runs.begin() + 1, ig);  // after random, as in the paper
+  } else if (planner == "table3") {
+    std::string paths;
+    for (const std::string& p : ig_tried) paths += (paths.empty() ? "" : ", ") + p;
+    missing.push_back({{"row", "image-goal-rl"}, {"why", "no image-goal policy at " + paths + " (--image-goal-policy)"}});
     if (!c.planner)
       missing.push_back({{"row", "neural, neural-sampling"}, {"why", "no planner weights at " + c.planner_missing}});
   }
@@ -150,7 +168,8 @@ int run_eval_nav(const std::vector<std::string>& args) {
   for (std::size_t r = 0; r < R; ++r)
     if (runs[r].on_truth && runs[r].planner != PlannerKind::Neural) oracle_row = r;
   nlohmann::json jworlds = nlohmann::json::array();
-  const sim::NavAgent agent = c.agent();
+  sim::NavAgent agent = c.agent();
+  agent.image_goal = image_goal.policy ? &image_goal : nullptr;
   Progress progress("eval-nav", int64_t(c.worlds) * c.setup.episodes.count * int64_t(R * M), "episode");
   int64_t done = 0;
   for (int w = 0; w < c.worlds; ++w) {
@@ -172,8 +191,8 @@ int run_eval_nav(const std::vector<std::string>& args) {
           const bool picture = mi == 0 && index < std::size_t(panels);
           const bool video = gif && mi == 0 && index == 0 && r == video_row;
           const bool hop_source = mi == 0 && r == oracle_row;
-          if (runs[r].random && mi > 0) {
-            res = results[0][r].back();  // the random agent does not re-plan: the same episode
+          if ((runs[r].random || runs[r].image_goal) && mi > 0) {
+            res = results[0][r].back();  // rows without a planner do not re-plan: the same episode
           } else {
             sim::NavRecording rec;
             const uint64_t eseed = sim::nav_episode_seed(wseed, k);
@@ -260,7 +279,7 @@ int run_eval_nav(const std::vector<std::string>& args) {
     for (std::size_t r = 0; r < R; ++r) {
       if (runs[r].planner != PlannerKind::Neural) continue;
       for (std::size_t q = 0; q < R; ++q) {
-        if (runs[q].planner == PlannerKind::Neural || runs[q].on_truth || runs[q].random) continue;
+        if (runs[q].planner == PlannerKind::Neural || runs[q].on_truth || runs[q].random || runs[q].image_goal) continue;
         std::vector<double> ds, dl;
         for (std::size_t k = 0; k < ids.size(); ++k) {
           ds.push_back(double(results[mi][r][k].success) - double(results[mi][q][k].success));

@@ -92,20 +92,23 @@ int run_train_policy(const std::vector<std::string>& argv) {
   const char* cmd = "train-policy";
   tp::cli::Args args(argv, {"json", "help", "resume", "bench", "no-eval", "bf16"});
   const std::vector<std::string> known = {
-      "out",    "config", "updates",  "frames",  "envs",     "steps",      "epochs",      "minibatches",
+      "out",    "config", "task", "updates",  "frames",  "envs",     "steps",      "epochs",      "minibatches",
       "lr",     "clip",   "entropy",  "gamma",   "lambda",   "max-grad-norm", "goal-min", "goal-max",
       "max-steps", "threads", "matmul", "bf16", "imitation-updates", "imitation-beta", "ppo-lr", "seed", "init",    "checkpoint-every", "time-limit-min", "eval-episodes",
       "resume", "bench",  "no-eval",  "json",    "help", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   if (args.has("help")) {
     std::printf(
-        "usage: topoplan train-policy --out RUNDIR [--config embedded|paper] [--updates U | --frames F]\n"
+        "usage: topoplan train-policy --out RUNDIR [--config embedded|paper] [--task point-goal|image-goal]\n"
+        "         [--updates U | --frames F]\n"
         "         [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4] [--clip 0.1]\n"
         "         [--entropy 0.001] [--gamma 0.99] [--lambda 0.95] [--max-grad-norm 0.5]\n"
         "         [--goal-min 1] [--goal-max 5] [--max-steps 500] [--threads 2] [--seed 1] [--init W.tpw]\n"
         "         [--matmul eigen|dnnl] [--bf16] [--imitation-updates N [--imitation-beta 0.5] [--ppo-lr LR]]\n"
         "         [--checkpoint-every 10] [--time-limit-min M] [--eval-episodes 200] [--no-eval] [--resume] [--json]\n"
         "       topoplan train-policy --bench [--updates 3] [--config embedded] [--threads 2] [...]\n"
-        "Point-goal PPO in generated apartments (the paper's recipe by default). Writes RUNDIR/\n"
+        "Point-goal PPO in generated apartments (the paper's recipe by default). --task image-goal: the\n"
+        "end-to-end image-goal baseline of the paper's Table 3: the policy reads its view and the goal's\n"
+        "view (8 channels, no goal vector), the same rewards, oracle and evaluation. Writes RUNDIR/\n"
         "checkpoint.safetensors, metrics.jsonl (one row per update), success.png, losses.png,\n"
         "policy.tpw (the last weights, what tp_policy_step loads), run.json and eval.json (policy.tpw\n"
         "on --eval-episodes test worlds, env seeds from 1e9: no training env uses them).\n"
@@ -130,6 +133,11 @@ int run_train_policy(const std::vector<std::string>& argv) {
   PpoOptions o;
   const std::string cfg_name = args.get("config", "embedded");
   if (!tp::PolicyConfig::named(cfg_name.c_str(), &o.policy)) return tp::cli::usage_error(cmd, "--config embedded|paper");
+  const std::string task = args.get("task", "point-goal");
+  if (task != "point-goal" && task != "image-goal") return tp::cli::usage_error(cmd, "--task point-goal|image-goal");
+  o.env.task = task == "image-goal" ? tp::sim::Task::kImageGoal : tp::sim::Task::kPointGoal;
+  o.policy.channels = tp::sim::observation_channels(o.env);
+  o.policy.goal_dim = tp::sim::task_goal_dim(o.env);
   o.envs = int(args.get_int("envs", o.envs));
   o.steps = int(args.get_int("steps", o.steps));
   o.epochs = int(args.get_int("epochs", o.epochs));
@@ -255,7 +263,8 @@ int run_train_policy(const std::vector<std::string>& argv) {
   tp::cli::RunLog log(out);
   if (rank0 && log.start(resume, int(trainer.updates()), &d) != TP_OK) return failure(d.text);
   nlohmann::json run = {{"command", "topoplan train-policy"}, {"args", argv},
-                        {"config", cfg_name},                 {"fc", o.policy.fc},
+                        {"config", cfg_name},                 {"task", task},
+                        {"channels", o.policy.channels},      {"fc", o.policy.fc},
                         {"hidden", o.policy.hidden},          {"image", o.policy.image},
                         {"envs", o.envs},                     {"steps", o.steps},
                         {"epochs", o.epochs},                 {"minibatches", o.minibatches},
