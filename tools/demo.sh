@@ -9,7 +9,8 @@ bash tools/install-deps.sh
 cmake --preset release >/dev/null
 cmake --build --preset release -j "$(nproc)" --target topoplan plan_c plan_cpp
 echo "== topoplan demo: map 3 simulated apartments by exploration, then navigate 20 episodes in each"
-echo "   with every planner, the neural ones also with the custom cost where their chain loops"
+echo "   with every planner, the neural ones also with the custom cost where their chain loops;"
+echo "   the shipped learned local policy drives between waypoints on rendered RGB-D"
 echo "   (pictures in build/demo/)"
 build/bin/topoplan demo --seed 1 --worlds 3 --episodes 20 --planner all --fallback custom-cost --out build/demo
 graph=examples/graphs/apartment.json
