@@ -145,9 +145,9 @@ int run_eval_nav(const std::vector<std::string>& args) {
     std::string paths;
     for (const std::string& p : ig_tried) paths += (paths.empty() ? "" : ", ") + p;
     missing.push_back({{"row", "image-goal-rl"}, {"why", "no image-goal policy at " + paths + " (--image-goal-policy)"}});
-    if (!c.planner)
-      missing.push_back({{"row", "neural, neural-sampling"}, {"why", "no planner weights at " + c.planner_missing}});
   }
+  if (planner == "table3" && !c.planner)
+    missing.push_back({{"row", "neural, neural-sampling"}, {"why", "no planner weights at " + c.planner_missing}});
   if (data::make_directories(out, &e) != TP_OK) return failure("eval-nav", e.text);
   bool on_truth = false;
   for (const sim::NavRun& r : runs) on_truth = on_truth || (r.planner == PlannerKind::Neural && r.on_truth);
