@@ -119,7 +119,7 @@ int parse_nav_cli(Args& a, const char* cmd, const NavCliDefaults& d, bool load_p
   if (!(mo.noise >= 0 && mo.noise <= 1)) return usage_error(cmd, "--noise must be in [0, 1]");
   if (!(nav.plan.lambda >= 0 && std::isfinite(nav.plan.lambda))) return usage_error(cmd, "--lambda must be >= 0");
   if (!(nav.plan.threshold >= 0 && nav.plan.threshold <= 1)) return usage_error(cmd, "--threshold must be in [0, 1]");
-  if (nav.max_steps < 1) return usage_error(cmd, "--replan-steps and --max-steps must be >= 1");
+  if (nav.max_steps < 1) return usage_error(cmd, "--max-steps must be >= 1");
   if (!(c.setup.source.m_per_px > 0 && std::isfinite(c.setup.source.m_per_px)))
     return usage_error(cmd, "--m-per-px must be > 0");
   if (a.has("floorplan") && c.floorplans.empty()) return usage_error(cmd, "--floorplan needs a file");

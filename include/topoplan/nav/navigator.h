@@ -92,9 +92,9 @@ class PolicyController final : public LocalController {
   bool sampling() const { return sample_; }
   // With fresh_per_goal (the default), the recurrent state starts from zero whenever the
   // point-goal moves (a new waypoint), as in the point-goal episodes the policy was trained on;
-  // off, it runs on across waypoints (only reset() clears it). Carried across waypoints, the
-  // shipped policy reached 0.70 of the targets behind the graph oracle's waypoints where fresh
-  // it reached 0.98 (docs/navigation.md, "Table 3").
+  // off, it runs on across waypoints (only reset() clears it). Behind the graph oracle's
+  // waypoints a DAgger-trained policy reached 0.70 of the targets carried and 0.98 fresh, and the
+  // shipped one reaches 0.82 carried and 0.93 fresh (docs/navigation.md, "Table 3").
   void set_fresh_per_goal(bool fresh) { fresh_per_goal_ = fresh; }
   bool fresh_per_goal() const { return fresh_per_goal_; }
   Status act(const NodePose& pose, float goal_x, float goal_y, const float* observation, Action* action,
