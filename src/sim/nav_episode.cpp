@@ -153,6 +153,23 @@ NavSummary summarize(const std::vector<NavEpisodeResult>& results) {
 
 namespace {
 
+// The result of a row without a map (random, image-goal): `steps` actions (the STOP included),
+// success = a STOP within `radius` (geodesic) of the target place.
+NavEpisodeResult mapless_result(const NavEpisode& ep, int steps, float travelled, float final_geodesic, bool stopped,
+                                float radius) {
+  NavEpisodeResult r;
+  r.target = ep.target;
+  r.hops = ep.hops;
+  r.geodesic = ep.geodesic;
+  r.steps = steps;
+  r.path_length = travelled;
+  r.final_geodesic = final_geodesic;
+  r.outcome = stopped ? NavOutcome::Arrived : NavOutcome::MaxSteps;
+  r.success = stopped && final_geodesic <= radius;
+  r.spl = spl(r.success, ep.geodesic, travelled);
+  return r;
+}
+
 // The random agent (NavRun::random): random actions until the robot is within the success
 // radius of the target place (then an oracle STOP) or the step limit.
 void run_random_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, const NavRunOptions& o, uint64_t seed,
@@ -175,16 +192,8 @@ void run_random_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, co
       rec->waypoints.push_back(ep.target);
     }
   }
-  *r = NavEpisodeResult{};
-  r->target = ep.target;
-  r->hops = ep.hops;
-  r->geodesic = ep.geodesic;
-  r->steps = steps + (reached ? 1 : 0);  // the STOP counts as an action, as the navigator's
-  r->path_length = travelled;
-  r->final_geodesic = f.at(p.x, p.y);
-  r->outcome = reached ? NavOutcome::Arrived : NavOutcome::MaxSteps;
-  r->success = reached;
-  r->spl = spl(r->success, ep.geodesic, travelled);
+  // the STOP counts as an action, as the navigator's
+  *r = mapless_result(ep, steps + (reached ? 1 : 0), travelled, f.at(p.x, p.y), reached, o.success_radius);
 }
 
 // The image-goal RL baseline (NavRun::image_goal): the policy on its view and the target's view
@@ -223,16 +232,7 @@ Status run_image_goal_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& 
       rec->waypoints.push_back(ep.target);
     }
   }
-  *r = NavEpisodeResult{};
-  r->target = ep.target;
-  r->hops = ep.hops;
-  r->geodesic = ep.geodesic;
-  r->steps = steps;
-  r->path_length = travelled;
-  r->final_geodesic = f.at(p.x, p.y);
-  r->success = stopped && r->final_geodesic <= o.success_radius;
-  r->outcome = stopped ? NavOutcome::Arrived : NavOutcome::MaxSteps;
-  r->spl = spl(r->success, ep.geodesic, travelled);
+  *r = mapless_result(ep, steps, travelled, f.at(p.x, p.y), stopped, o.success_radius);
   return TP_OK;
 }
 
