@@ -153,6 +153,15 @@ NavSummary summarize(const std::vector<NavEpisodeResult>& results) {
 
 namespace {
 
+// The pursuit controller of the episodes when no learned one drives: STOP 0.15 m from its goal
+// (inside the evaluation's 0.2 m), the robot's turn step.
+PursuitController episode_pursuit(const NavWorld& w) {
+  PursuitOptions po;
+  po.stop_radius = 0.15f;
+  po.turn_deg = w.robot.turn_deg;
+  return PursuitController(po);
+}
+
 // The result of a row without a map (random, image-goal): `steps` actions (the STOP included),
 // success = a STOP within `radius` (geodesic) of the target place.
 NavEpisodeResult mapless_result(const NavEpisode& ep, int steps, float travelled, float final_geodesic, bool stopped,
@@ -261,10 +270,7 @@ Status run_nav_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& ep, con
   no.seed = seed;
   std::unique_ptr<Navigator> nav;
   TP_RETURN_IF_ERROR(Navigator::create(map, no, agent.planner, agent.planner_state, &nav, e));
-  PursuitOptions po;
-  po.stop_radius = 0.15f;
-  po.turn_deg = w.robot.turn_deg;
-  PursuitController pursuit(po);
+  PursuitController pursuit = episode_pursuit(w);
   // the current node is the nearest one the robot could drive to straight (not one behind a wall)
   auto drivable = [&](const NodePose& pose, const NodePose& node) { return straight_free(w, pose.x, pose.y, node.x, node.y); };
   if (o.node_filter) nav->set_node_filter(drivable);
@@ -337,10 +343,7 @@ Status run_hop_episode(NavWorld& w, const BuiltMap& m, const NavHop& hop, const 
   if (hop.waypoint < 0 || hop.waypoint >= m.noisy->size())
     return fail(e, TP_ERR_OUT_OF_RANGE, "hop: waypoint %d is not a node of the map (%d nodes)", hop.waypoint,
                 m.noisy->size());
-  PursuitOptions po;
-  po.stop_radius = 0.15f;
-  po.turn_deg = w.robot.turn_deg;
-  PursuitController pursuit(po);
+  PursuitController pursuit = episode_pursuit(w);
   LocalController& local = agent.controller ? *agent.controller : pursuit;
   local.reset();
   local.seed(seed);

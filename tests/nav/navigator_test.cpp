@@ -94,6 +94,29 @@ struct SmallPlanner {
   }
 };
 
+// A random embedded-size local policy as a test::WeightImage + model, its controllers and a
+// random observation.
+struct SmallPolicy {
+  PolicyConfig config = PolicyConfig::embedded();
+  test::WeightImage image;
+  std::unique_ptr<Policy> policy;
+  SmallPolicy(uint64_t seed, float scale) {
+    EXPECT_TRUE(test::make_weights(config.spec(), seed, scale, &image));
+    EXPECT_EQ(Policy::load(image.file, &policy, nullptr), TP_OK);
+  }
+  std::unique_ptr<PolicyController> controller() const {
+    std::unique_ptr<PolicyController> c;
+    EXPECT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &c, nullptr), TP_OK);
+    return c;
+  }
+  std::vector<float> observation(uint64_t seed) const {
+    std::vector<float> obs(std::size_t(config.channels) * config.image * config.image);
+    Rng rng(seed);
+    for (float& v : obs) v = rng.uniform();
+    return obs;
+  }
+};
+
 TEST(Navigator, TeleportFollowsTheChainToTheTarget) {
   TopoMap map(8, 0);
   line_map(&map, 5);
@@ -651,16 +674,12 @@ TEST(PursuitController, TurnsTowardTheGoalThenDrivesAndStops) {
 }
 
 TEST(PolicyController, ArgmaxOfThePolicyWithTheRobotFrameGoal) {
-  PolicyConfig c = PolicyConfig::embedded();
-  test::WeightImage img;
-  ASSERT_TRUE(test::make_weights(c.spec(), 3, 0.05f, &img));
-  std::unique_ptr<Policy> policy;
-  ASSERT_EQ(Policy::load(img.file, &policy, nullptr), TP_OK);
-  std::unique_ptr<PolicyController> ctl;
-  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &ctl, nullptr), TP_OK);
-  std::vector<float> obs(std::size_t(c.channels) * c.image * c.image);
-  Rng rng(4);
-  for (float& v : obs) v = rng.uniform();
+  const SmallPolicy sp(3, 0.05f);
+  const PolicyConfig& c = sp.config;
+  const Policy* policy = sp.policy.get();
+  std::unique_ptr<PolicyController> ctl = sp.controller();
+  ASSERT_TRUE(ctl);
+  std::vector<float> obs = sp.observation(4);
   // the same two steps by hand
   AlignedBuffer mem = allocate_aligned(policy->workspace_bytes());
   Arena arena(mem.get(), policy->workspace_bytes());
@@ -716,18 +735,14 @@ TEST(PolicySampling, InverseCdfOfTheSoftmax) {
 // With sampling on, the controller draws its actions from the policy's softmax with a stream it
 // is seeded with; the same seed replays, reset() keeps the sampling.
 TEST(PolicyController, SamplesTheSoftmaxWithItsSeed) {
-  PolicyConfig c = PolicyConfig::embedded();
-  test::WeightImage img;
-  ASSERT_TRUE(test::make_weights(c.spec(), 5, 0.3f, &img));
-  std::unique_ptr<Policy> policy;
-  ASSERT_EQ(Policy::load(img.file, &policy, nullptr), TP_OK);
-  std::unique_ptr<PolicyController> ctl;
-  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &ctl, nullptr), TP_OK);
+  const SmallPolicy sp(5, 0.3f);
+  const PolicyConfig& c = sp.config;
+  const Policy* policy = sp.policy.get();
+  std::unique_ptr<PolicyController> ctl = sp.controller();
+  ASSERT_TRUE(ctl);
   EXPECT_FALSE(ctl->sampling());
   ctl->set_sampling(true);
-  std::vector<float> obs(std::size_t(c.channels) * c.image * c.image);
-  Rng orng(8);
-  for (float& v : obs) v = orng.uniform();
+  const std::vector<float> obs = sp.observation(8);
   AlignedBuffer mem = allocate_aligned(policy->workspace_bytes());
   Arena arena(mem.get(), policy->workspace_bytes());
   std::vector<float> h(std::size_t(c.hidden), 0.0f);
@@ -763,20 +778,13 @@ TEST(PolicyController, SamplesTheSoftmaxWithItsSeed) {
 // carries the state on; with fresh_per_goal off the state carries across goals; a failed call
 // with a moved goal changes nothing.
 TEST(PolicyController, StateStartsAfreshWhenTheGoalMoves) {
-  PolicyConfig c = PolicyConfig::embedded();
-  test::WeightImage img;
-  ASSERT_TRUE(test::make_weights(c.spec(), 6, 0.2f, &img));
-  std::unique_ptr<Policy> policy;
-  ASSERT_EQ(Policy::load(img.file, &policy, nullptr), TP_OK);
-  std::unique_ptr<PolicyController> a, fresh, carry;
-  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &a, nullptr), TP_OK);
-  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &fresh, nullptr), TP_OK);
-  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &carry, nullptr), TP_OK);
+  const SmallPolicy sp(6, 0.2f);
+  const PolicyConfig& c = sp.config;
+  std::unique_ptr<PolicyController> a = sp.controller(), fresh = sp.controller(), carry = sp.controller();
+  ASSERT_TRUE(a && fresh && carry);
   EXPECT_TRUE(a->fresh_per_goal());  // the default
   carry->set_fresh_per_goal(false);
-  std::vector<float> obs(std::size_t(c.channels) * c.image * c.image);
-  Rng orng(9);
-  for (float& v : obs) v = orng.uniform();
+  const std::vector<float> obs = sp.observation(9);
   const NodePose pose{0.2f, 0.1f, 0.4f};
   Action act;
   for (int k = 0; k < 3; ++k) {
@@ -805,8 +813,8 @@ TEST(PolicyController, StateStartsAfreshWhenTheGoalMoves) {
   for (int k = 0; k < kNumActions; ++k) EXPECT_EQ(a->last_output().logits[k], fresh->last_output().logits[k]);
   // the same goal again: the state runs on (not reset)
   ASSERT_EQ(a->act(pose, -1.0f, 1.5f, obs.data(), &act, nullptr), TP_OK);
-  std::unique_ptr<PolicyController> once;
-  ASSERT_EQ(PolicyController::create(*policy, GemmBackend::Eigen, &once, nullptr), TP_OK);
+  std::unique_ptr<PolicyController> once = sp.controller();
+  ASSERT_TRUE(once);
   ASSERT_EQ(once->act(pose, -1.0f, 1.5f, obs.data(), &act, nullptr), TP_OK);
   differs = 0;
   for (int i = 0; i < c.hidden; ++i) differs += a->hidden()[i] != once->hidden()[i];

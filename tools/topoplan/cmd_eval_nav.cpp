@@ -127,10 +127,13 @@ int run_eval_nav(const std::vector<std::string>& args) {
   ErrorDetail e;
   if (sim::nav_runs(planner, false, c.planner.get(), &runs, &e) != TP_OK)
     return usage_error("eval-nav", std::string("--planner: ") + e.text);
-  // the image-goal RL row: --image-goal-policy, else the shipped one when it exists
+  if (a.has("image-goal-policy") && planner != "table3")
+    return usage_error("eval-nav", "--image-goal-policy is the image-goal row of --planner table3");
+  // the image-goal RL row (table3 only): --image-goal-policy, else the shipped one when it exists
   std::vector<std::string> ig_tried;
-  const std::string ig_weights = a.has("image-goal-policy") ? a.get("image-goal-policy")
-                                                            : find_shipped_weights(kShippedImageGoalWeights, &ig_tried);
+  const std::string ig_weights = planner != "table3"          ? std::string()
+                                 : a.has("image-goal-policy") ? a.get("image-goal-policy")
+                                                              : find_shipped_weights(kShippedImageGoalWeights, &ig_tried);
   WeightFile ig_file;
   sim::ImageGoalAgent image_goal;
   if (!ig_weights.empty() && (WeightFile::open(ig_weights.c_str(), &ig_file, &e) != TP_OK ||
@@ -305,14 +308,14 @@ int run_eval_nav(const std::vector<std::string>& args) {
   // the local controller on the hops the graph oracle's navigation issued
   nlohmann::json jhops;
   if (!hops.empty()) {
-    std::vector<double> hs, hl, steps;
+    std::vector<double> hs, hl;
+    double mean_steps = 0;
     for (const sim::HopResult& h : hops) {
       hs.push_back(h.success);
       hl.push_back(h.spl);
-      steps.push_back(h.steps);
+      mean_steps += double(h.steps) / double(hops.size());
     }
     const train::Interval hsi = train::bootstrap_mean(hs, resamples, 7001), hli = train::bootstrap_mean(hl, resamples, 7002);
-    const double mean_steps = train::bootstrap_mean(steps, 0, 0).mean;
     jhops = {{"source", runs[oracle_row].name}, {"replan_steps", c.replan_steps[0]}, {"hops", hops.size()},
              {"success", interval_json(hsi)}, {"spl", interval_json(hli)}, {"mean_steps", mean_steps}};
     if (!json)
