@@ -59,7 +59,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     SOURCES directories_test.cpp exploration_set_test.cpp graph_test.cpp safetensors_test.cpp)
   topoplan_test_suite(sim LIBS topoplan_sim
     SOURCES agents_test.cpp apartment_test.cpp detmath_test.cpp edge_noise_test.cpp env_test.cpp
-            exploration_data_test.cpp exploration_dataset_test.cpp explore_test.cpp
+            exploration_data_test.cpp exploration_dataset_test.cpp exploration_eval_test.cpp explore_test.cpp
             floorplan_test.cpp ground_truth_test.cpp nav_episode_test.cpp nav_world_test.cpp png_io_test.cpp
             png_test_helpers.cpp renderer_test.cpp robot_test.cpp world_test.cpp)
   target_link_libraries(test_sim PRIVATE PNG::PNG)  # the tests write their PNG fixtures

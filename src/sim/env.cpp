@@ -18,6 +18,24 @@ uint64_t mix(uint64_t a, uint64_t b) {
 }
 }  // namespace
 
+const char* task_name(Task task) {
+  switch (task) {
+    case Task::kPointGoal: return "point-goal";
+    case Task::kImageGoal: return "image-goal";
+    case Task::kExploration: return "exploration";
+  }
+  return "?";
+}
+
+bool parse_task(const std::string& name, Task* task) {
+  for (Task t : {Task::kPointGoal, Task::kImageGoal, Task::kExploration})
+    if (name == task_name(t)) {
+      *task = t;
+      return true;
+    }
+  return false;
+}
+
 float spl(bool success, float shortest, float travelled) {
   return success ? shortest / std::max(shortest, travelled) : 0.0f;
 }

@@ -26,6 +26,9 @@
 namespace tp::sim {
 
 enum class Task : int { kPointGoal = 0, kImageGoal = 1, kExploration = 2 };
+// point-goal, image-goal, exploration (the command lines' --task names)
+const char* task_name(Task task);
+bool parse_task(const std::string& name, Task* task);
 
 struct EnvConfig {
   Task task = Task::kPointGoal;
@@ -67,7 +70,7 @@ struct EpisodeStats {
   bool success = false;
   float spl = 0.0f;
   float start_geodesic = 0.0f, final_geodesic = 0.0f, path_length = 0.0f;
-  int cells_seen = 0, collisions = 0;
+  int cells_seen = 0, collisions = 0;  // cells_seen: the exploration task's, the first view's included
   float total_reward = 0.0f;
 };
 

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 #include "sim/detmath.h"
 #include "sim/ground_truth.h"
 #include "sim/learned_map.h"
+#include "sim/policy_explorer.h"
 #include "sim/renderer.h"
 
 namespace tp::sim {
@@ -204,13 +206,24 @@ Status generate_exploration_world(NavWorld& w, Explorer& explorer, uint64_t seed
 }
 
 Status generate_exploration_world(const WorldSource& source, uint64_t seed, uint32_t index,
-                                  const ExplorationDataOptions& o, data::ExplorationWorld* out, ErrorDetail* detail) {
+                                  const ExplorationDataOptions& o, data::ExplorationWorld* out, ErrorDetail* detail,
+                                  const Policy* explorer_policy) {
   TP_RETURN_IF_ERROR(validate(o, detail));
+  if (explorer_policy != nullptr && explorer_policy->config().image != o.image)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "the explorative policy reads %d x %d views, the data set renders %d x %d",
+                explorer_policy->config().image, explorer_policy->config().image, o.image, o.image);
   NavWorld w;
   TP_RETURN_IF_ERROR(make_nav_world(source, seed, o.robot, &w, detail));
-  FrontierExplorer explorer(w);
+  std::unique_ptr<Explorer> explorer;
+  if (explorer_policy != nullptr) {
+    std::unique_ptr<PolicyExplorer> p;
+    TP_RETURN_IF_ERROR(PolicyExplorer::create(*explorer_policy, false, &p, detail));
+    explorer = std::move(p);
+  } else {
+    explorer = std::make_unique<FrontierExplorer>(w);
+  }
   data::ExplorationWorld r;
-  TP_RETURN_IF_ERROR(generate_exploration_world(w, explorer, seed, index, o, &r, detail));
+  TP_RETURN_IF_ERROR(generate_exploration_world(w, *explorer, seed, index, o, &r, detail));
   r.source = source.floorplan;
   *out = std::move(r);
   return TP_OK;

@@ -27,6 +27,7 @@
 #include "sim/explore.h"
 #include "sim/nav_world.h"
 #include "topoplan/core/error.h"
+#include "topoplan/models/policy.h"
 
 namespace tp::sim {
 
@@ -47,12 +48,14 @@ data::ExplorationHeader exploration_header(const ExplorationDataOptions& options
 data::PairKind classify_pair(const NavWorld& world, const ExplorationDataOptions& options, const NodePose& a,
                              const NodePose& b);
 
-// Generates world `index` of a data set from `source` and `seed`: exploration with `explorer`
-// (nullptr: the frontier explorer), E*, views, pairs. Errors: the options, the world's loader
-// (a bad floor plan), the exploration. `out` is only written on success.
+// Generates world `index` of a data set from `source` and `seed`: exploration by the frontier
+// explorer, or by the learned explorative policy `explorer_policy` (borrowed, nullable; argmax
+// actions, sim/policy_explorer.h; its image must be options.image), E*, views, pairs. Errors: the
+// options, the world's loader (a bad floor plan), the policy, the exploration. `out` is only
+// written on success.
 Status generate_exploration_world(const WorldSource& source, uint64_t seed, uint32_t index,
                                   const ExplorationDataOptions& options, data::ExplorationWorld* out,
-                                  ErrorDetail* detail);
+                                  ErrorDetail* detail, const Policy* explorer_policy = nullptr);
 // The same on a world at hand with a given explorer (tests, learned explorers).
 Status generate_exploration_world(NavWorld& world, Explorer& explorer, uint64_t seed, uint32_t index,
                                   const ExplorationDataOptions& options, data::ExplorationWorld* out,

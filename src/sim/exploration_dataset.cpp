@@ -9,6 +9,7 @@
 
 #include "data/directories.h"
 #include "sim/floorplan.h"
+#include "sim/policy_explorer.h"
 #include "topoplan/core/file_io.h"
 #include "topoplan/core/worker_pool.h"
 
@@ -104,7 +105,8 @@ void generate_worker(void* context, int) {
     const PlannedWorld& pw = (*job.todo)[std::size_t(k)];
     data::ExplorationWorld world;
     ErrorDetail d;
-    Status s = generate_exploration_world(world_source(*job.spec, pw), pw.seed, pw.index, job.spec->data, &world, &d);
+    Status s = generate_exploration_world(world_source(*job.spec, pw), pw.seed, pw.index, job.spec->data, &world, &d,
+                                          job.options->explorer_policy);
     if (s == TP_OK) {
       s = data::write_exploration_file(world_path(*job.dir, pw.index), exploration_header(job.spec->data), {world}, &d);
     }
@@ -174,6 +176,9 @@ Status validate(const DatasetSpec& spec, ErrorDetail* detail) {
     if (!(spec.m_per_px > 0)) return fail(detail, TP_ERR_INVALID_ARGUMENT, "gen-data: --m-per-px must be > 0");
     total = int64_t(spec.floorplans.size()) * spec.rollouts;
   }
+  if (spec.explorer != "frontier" && spec.explorer != "learned")
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "gen-data: unknown explorer \"%s\" (frontier or learned)",
+                spec.explorer.c_str());
   if (total < 1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "gen-data: no worlds to make");
   if (total > 10000000) return fail(detail, TP_ERR_INVALID_ARGUMENT, "gen-data: %lld worlds (max 1e7)", (long long)total);
   return TP_OK;
@@ -210,7 +215,7 @@ nlohmann::json dataset_manifest(const DatasetSpec& spec, const ShardSpec& shard)
       }
     splits[kSplitNames[s]] = {{"worlds", count}, {"first", first}, {"last", last}};
   }
-  return {
+  nlohmann::json m = {
       {"format", "topoplan-exploration-data"},
       {"version", 1},
       {"generator", "topoplan gen-data (src/sim/exploration_data.h, docs/exploration-data.md)"},
@@ -220,7 +225,7 @@ nlohmann::json dataset_manifest(const DatasetSpec& spec, const ShardSpec& shard)
       {"floorplans", spec.floorplans},
       {"rollouts", spec.rollouts},
       {"m_per_px", spec.m_per_px},
-      {"explorer", "frontier"},
+      {"explorer", spec.explorer},
       {"map", {{"capacity", d.map.capacity}, {"steps", d.map.steps}, {"node_spacing_m", d.map.node_spacing}}},
       {"los_range_m", d.los_range},
       {"image", d.image},
@@ -248,6 +253,9 @@ nlohmann::json dataset_manifest(const DatasetSpec& spec, const ShardSpec& shard)
         {"clearance_radius", a.clearance_radius}}},
       {"shard", {{"index", shard.index}, {"count", shard.count}}},
   };
+  // (only for the learned explorer: a frontier data set's manifest stays what it was)
+  if (spec.explorer == "learned") m["explorer_weights_crc32"] = spec.explorer_weights_crc32;
+  return m;
 }
 
 Status generate_dataset(const DatasetSpec& spec, const ShardSpec& shard, const std::string& dir,
@@ -256,6 +264,15 @@ Status generate_dataset(const DatasetSpec& spec, const ShardSpec& shard, const s
   TP_RETURN_IF_ERROR(validate(spec, detail));
   if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count)
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "gen-data: shard %d/%d", shard.index, shard.count);
+  if ((spec.explorer == "learned") != (options.explorer_policy != nullptr))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "gen-data: the %s explorer %s", spec.explorer.c_str(),
+                options.explorer_policy ? "takes no policy" : "needs its policy");
+  if (options.explorer_policy != nullptr) {
+    TP_RETURN_IF_ERROR(check_exploration_policy(options.explorer_policy->config(), detail));
+    if (options.explorer_policy->config().image != spec.data.image)
+      return fail(detail, TP_ERR_INVALID_ARGUMENT, "gen-data: the explorative policy reads %d x %d views, --image is %d",
+                  options.explorer_policy->config().image, options.explorer_policy->config().image, spec.data.image);
+  }
   // every floor plan loads before anything is written
   for (const std::string& f : spec.floorplans) {
     World probe;

@@ -43,6 +43,8 @@ struct DatasetSpec {
   float m_per_px = 0.05f;               // PNG floor plans
   int rollouts = 1;                     // explorations per floor plan
   int floorplan_split = 2;              // where floor-plan worlds go (test)
+  std::string explorer = "frontier";    // or "learned": GenerateOptions::explorer_policy walks
+  uint32_t explorer_weights_crc32 = 0;  // learned: CRC-32 of its weight file (in the manifest)
 };
 Status validate(const DatasetSpec& spec, ErrorDetail* detail);
 
@@ -64,6 +66,7 @@ std::string split_path(const std::string& dir, int split);
 
 struct GenerateOptions {
   int threads = 2;
+  const Policy* explorer_policy = nullptr;  // borrowed; required by spec.explorer == "learned"
   int64_t stop_after_worlds = -1;  // >= 0: stop after that many new worlds, as a killed run would
   // Called after every finished world (from any worker, never two at once): worlds done so far
   // (those a previous run left included) and the shard's total.

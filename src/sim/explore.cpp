@@ -53,6 +53,16 @@ Status FrontierExplorer::act(const Pose2& p, const float*, Action* action, Error
   return TP_OK;
 }
 
+// ---- random explorer ---------------------------------------------------------------------------
+
+void RandomExplorer::begin(const Pose2&, Rng* rng) { rng_ = rng; }
+
+Status RandomExplorer::act(const Pose2&, const float*, Action* action, ErrorDetail* detail) {
+  if (rng_ == nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "random explorer: act() before begin()");
+  *action = random_action(*rng_);
+  return TP_OK;
+}
+
 // ---- map building ------------------------------------------------------------------------------
 
 Status validate(const MapBuildOptions& o, ErrorDetail* detail) {

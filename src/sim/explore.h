@@ -63,6 +63,17 @@ class FrontierExplorer final : public Explorer {
   int idle_ = 0;
 };
 
+// The random walk of sim/agents.h (random_action(): 60 % forward, never STOP) on the map's
+// random stream: the floor of an exploration's coverage.
+class RandomExplorer final : public Explorer {
+ public:
+  void begin(const Pose2& start, Rng* rng) override;
+  Status act(const Pose2& pose, const float* observation, Action* action, ErrorDetail* detail) override;
+
+ private:
+  Rng* rng_ = nullptr;
+};
+
 // What E the map builder computes: the edge-noise model, or none (E = 0 off the diagonal, for
 // callers that fill E later, e.g. from f_link). Both draw the same random numbers, so the walk and
 // the nodes of a seed are the same either way.

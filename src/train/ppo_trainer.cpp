@@ -45,7 +45,7 @@ float take_f32(const std::string& s, std::size_t* at) {
   std::memcpy(&f, &u, 4);
   return f;
 }
-constexpr std::size_t kEpisodeBytes = 8 + 4 + 4 + 8;  // success, spl, total reward, steps
+constexpr std::size_t kEpisodeBytes = 8 + 4 + 4 + 8 + 8;  // success, spl, total reward, steps, cells seen
 
 // The rank that steps environment e of E on P ranks: rank r has [r*E/P, (r+1)*E/P).
 int first_env_of(int rank, int envs, int ranks) { return int(int64_t(envs) * rank / ranks); }
@@ -66,12 +66,13 @@ struct PpoTrainer::Worker {
 Status validate(const PpoOptions& o, ErrorDetail* detail) {
   TP_RETURN_IF_ERROR(o.policy.validate(detail));
   TP_RETURN_IF_ERROR(sim::validate(o.env, detail));
-  if (o.env.task == sim::Task::kExploration)
-    return fail(detail, TP_ERR_UNSUPPORTED, "ppo: the point-goal and image-goal tasks are the ones implemented");
+  if (o.env.task == sim::Task::kExploration && o.imitation_updates > 0)
+    return fail(detail, TP_ERR_UNSUPPORTED, "ppo: the exploration task has no expert to imitate (imitation updates %lld)",
+                (long long)o.imitation_updates);
   if (o.policy.channels != sim::observation_channels(o.env) || o.policy.goal_dim != sim::task_goal_dim(o.env))
     return fail(detail, TP_ERR_INVALID_ARGUMENT,
                 "ppo: the %s task feeds %d channels and a %d-float goal, the policy reads %d and %d",
-                o.env.task == sim::Task::kImageGoal ? "image-goal" : "point-goal", sim::observation_channels(o.env),
+                sim::task_name(o.env.task), sim::observation_channels(o.env),
                 sim::task_goal_dim(o.env), o.policy.channels, o.policy.goal_dim);
   if (o.envs < 1 || o.envs > 1024 || o.steps < 1 || o.steps > 4096 || o.epochs < 1 || o.minibatches < 1 ||
       o.envs % o.minibatches != 0)
@@ -286,6 +287,7 @@ Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
     put_f32(&mine, s.spl);
     put_f32(&mine, s.total_reward);
     put_u64(&mine, uint64_t(s.steps));
+    put_u64(&mine, uint64_t(s.cells_seen));
   }
   std::vector<std::string> all;
   ErrorDetail d;
@@ -298,6 +300,7 @@ Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
       rec->spl += take_f32(ranks_episodes, &at);
       rec->episode_reward += take_f32(ranks_episodes, &at);
       rec->episode_steps += double(take_u64(ranks_episodes, &at));
+      rec->cells_seen += double(take_u64(ranks_episodes, &at));
     }
   rec->episodes = episodes;
   if (episodes > 0) {
@@ -306,6 +309,7 @@ Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
     rec->spl /= n;
     rec->episode_reward /= n;
     rec->episode_steps /= n;
+    rec->cells_seen /= n;
   }
   return TP_OK;
 }

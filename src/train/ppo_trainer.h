@@ -89,6 +89,7 @@ struct PpoUpdateRecord {
   double approx_kl = 0, clip_fraction = 0, grad_norm = 0;
   int episodes = 0;  // finished during this update's rollout
   double success = 0, spl = 0, episode_reward = 0, episode_steps = 0;  // means over them (0 if none)
+  double cells_seen = 0;  // the exploration task's cells first seen per episode (mean; 0 otherwise)
   double mean_reward = 0;  // per step, over the rollout
   bool imitation = false;          // an imitation update (cross_entropy, expert_agreement set)
   double cross_entropy = 0, expert_agreement = 0;

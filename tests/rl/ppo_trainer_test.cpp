@@ -321,9 +321,66 @@ TEST(PpoTrainer, BadOptionsAreRefused) {
   PpoTrainer g;
   EXPECT_EQ(g.init(o, &d), TP_ERR_INVALID_ARGUMENT);
   EXPECT_NE(std::string(d.text).find("image-goal task feeds 8 channels"), std::string::npos) << d.text;
+  // the exploration task reads 4 channels and no goal: a point-goal policy is refused, and
+  // imitation (no expert to imitate) too
   o.env.task = sim::Task::kExploration;
   PpoTrainer h;
-  EXPECT_EQ(h.init(o, &d), TP_ERR_UNSUPPORTED);
+  EXPECT_EQ(h.init(o, &d), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(d.text).find("exploration task feeds 4 channels and a 0-float goal"), std::string::npos) << d.text;
+  o.policy.goal_dim = 0;
+  o.imitation_updates = 1;
+  PpoTrainer k;
+  EXPECT_EQ(k.init(o, &d), TP_ERR_UNSUPPORTED);
+  EXPECT_NE(std::string(d.text).find("no expert"), std::string::npos) << d.text;
+}
+
+// The exploration task (train-explore): +coverage_reward per cell first seen, episodes of
+// max_steps actions; the update records count the cells, and a stopped run resumes exactly.
+TEST(PpoTrainer, ExplorationTaskTrainsCountsCellsAndResumesExactly) {
+  PpoOptions o = tiny_options(1);
+  o.env.task = sim::Task::kExploration;
+  o.policy.channels = sim::observation_channels(o.env);
+  o.policy.goal_dim = sim::task_goal_dim(o.env);
+  EXPECT_EQ(o.policy.channels, 4);
+  EXPECT_EQ(o.policy.goal_dim, 0);
+  o.total_updates = 4;
+  PpoTrainer full;
+  ErrorDetail d;
+  ASSERT_EQ(full.init(o, &d), TP_OK) << d.text;
+  const FloatVec initial = full.params().values();
+  double cells = 0, episodes = 0, reward = 0;
+  ASSERT_EQ(full.train(
+                [&](const PpoUpdateRecord& r) {
+                  EXPECT_EQ(r.success, 0.0);  // no goal, no success
+                  cells += r.cells_seen * r.episodes;
+                  reward += r.episode_reward * r.episodes;
+                  episodes += r.episodes;
+                },
+                &d),
+            TP_OK)
+      << d.text;
+  EXPECT_NE(full.params().values(), initial);
+  // 4 envs x 16 steps x 4 updates, episodes of 20 steps: 12 episodes ended
+  EXPECT_EQ(episodes, 12);
+  EXPECT_GT(cells, 0);
+  // the reward is the cells' only, those of the first view (seen at the reset) excepted
+  EXPECT_GT(reward, 0);
+  EXPECT_LT(reward, double(o.env.coverage_reward) * cells);
+  const std::string ckpt = temp_path("ppo_exploration_resume.safetensors");
+  PpoOptions first = o;
+  first.checkpoint_path = ckpt;
+  first.total_updates = 2;
+  {
+    PpoTrainer t;
+    ASSERT_EQ(t.init(first, &d), TP_OK) << d.text;
+    ASSERT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
+  }
+  PpoTrainer resumed;
+  ASSERT_EQ(resumed.init(o, &d), TP_OK) << d.text;
+  ASSERT_EQ(resumed.resume(ckpt, &d), TP_OK) << d.text;
+  ASSERT_EQ(resumed.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(resumed.params().values(), full.params().values());
+  std::remove(ckpt.c_str());
 }
 
 // The image-goal task (the paper's end-to-end baseline): the policy reads its view and the goal

@@ -56,7 +56,43 @@ TEST(TrainPolicyCli, TrainsResumesAndEvaluates) {
   std::filesystem::remove_all(dir);
 }
 
+// train-explore: the same run layout, the coverage curve, and eval.json with every explorer on
+// the same test worlds (the frontier explorer covers more than a random walk there).
+TEST(TrainPolicyCli, TrainExploreWritesCoverageAgainstTheFrontierExplorer) {
+  const std::string dir = std::string(::testing::TempDir()) + "train_explore_cli";
+  std::filesystem::remove_all(dir);
+  ASSERT_EQ(run("train-explore --out " + dir +
+                " --envs 2 --minibatches 1 --steps 8 --epochs 1 --max-steps 8 --updates 2 --eval-worlds 3"
+                " --checkpoint-every 1 --threads 2 --seed 3"),
+            0);
+  for (const char* f : {"checkpoint.safetensors", "metrics.jsonl", "policy.tpw", "run.json", "eval.json", "losses.png",
+                        "coverage.png"})
+    EXPECT_TRUE(std::filesystem::exists(dir + "/" + f)) << f;
+  std::ifstream rj(dir + "/run.json");
+  const nlohmann::json run_json = nlohmann::json::parse(rj);
+  EXPECT_EQ(run_json["task"].get<std::string>(), "exploration");
+  EXPECT_EQ(run_json["max_steps"].get<int>(), 8);
+  std::ifstream mj(dir + "/metrics.jsonl");
+  std::string first;
+  std::getline(mj, first);
+  EXPECT_GT(nlohmann::json::parse(first)["cells_seen"].get<double>(), 0);  // 2 episodes of 8 steps ended
+  std::ifstream ej(dir + "/eval.json");
+  const nlohmann::json eval = nlohmann::json::parse(ej);
+  EXPECT_EQ(eval["steps"].get<int>(), 8);
+  for (const char* e : {"policy", "policy-sampled", "frontier", "random"}) {
+    EXPECT_EQ(eval[e]["worlds"].get<int>(), 3) << e;
+    EXPECT_GT(eval[e]["coverage"].get<double>(), 0) << e;
+    EXPECT_LE(eval[e]["coverage"].get<double>(), 1) << e;
+  }
+  std::filesystem::remove_all(dir);
+}
+
 TEST(TrainPolicyCli, BadUsage) {
+  EXPECT_NE(run("train-policy --out /tmp/x --task exploration"), 0);  // that is train-explore
+  EXPECT_NE(run("train-explore --out /tmp/x --task point-goal"), 0);  // no --task there
+  EXPECT_NE(run("train-explore --out /tmp/x --imitation-updates 3"), 0);  // no expert to imitate
+  EXPECT_NE(run("train-explore --out /tmp/x --eval-worlds 0"), 0);
+  EXPECT_EQ(run("train-explore --help"), 0);
   EXPECT_NE(run("train-policy"), 0);                                     // no --out
   EXPECT_NE(run("train-policy --out /tmp/x --envs 3 --minibatches 2"), 0);  // does not divide
   EXPECT_NE(run("train-policy --out /tmp/x --config huge"), 0);

@@ -7,6 +7,8 @@
 #include <gtest/gtest.h>
 
 #include "common/temp_files.h"
+#include "models/model_test_util.h"
+#include "topoplan/core/crc32.h"
 #include "topoplan/core/file_io.h"
 
 namespace tp::sim {
@@ -112,6 +114,55 @@ TEST(ExplorationDataset, ThreadsResumeAndShardsGiveTheSameBytes) {
   EXPECT_FALSE(fs::exists(merged + "/manifest.json"));
   ASSERT_EQ(merge_datasets({s1, s0}, merged, &d), TP_OK) << d.text;
   expect_same_dataset(ref, merged);
+}
+
+// --explorer learned: the policy walks, the manifest names it (and its file's CRC), and what does
+// not fit is refused before anything is written.
+TEST(ExplorationDataset, LearnedExplorerIsNamedInTheManifest) {
+  DatasetSpec spec = tiny_spec();
+  spec.data.image = 36;  // the smallest view a policy reads
+  PolicyConfig c = PolicyConfig::embedded();
+  c.goal_dim = 0;
+  c.image = spec.data.image;
+  test::WeightImage image;
+  ASSERT_TRUE(test::make_weights(c.spec(), 4, 0.05f, &image));
+  std::unique_ptr<Policy> policy;
+  ErrorDetail d;
+  ASSERT_EQ(Policy::load(image.file, &policy, &d), TP_OK) << d.text;
+  GenerateOptions o;
+  o.threads = 2;
+  GenerateReport r;
+  const std::string dir = test::fresh_dir("exploration_dataset", "learned");
+  spec.explorer = "learned";
+  EXPECT_EQ(generate_dataset(spec, ShardSpec(), dir, o, &r, &d), TP_ERR_INVALID_ARGUMENT);  // no policy given
+  EXPECT_FALSE(fs::exists(dir + "/manifest.json"));
+  spec.explorer = "frontier";
+  o.explorer_policy = policy.get();
+  EXPECT_EQ(generate_dataset(spec, ShardSpec(), dir, o, &r, &d), TP_ERR_INVALID_ARGUMENT);  // a policy, unused
+  spec.explorer = "teleport";
+  EXPECT_EQ(validate(spec, &d), TP_ERR_INVALID_ARGUMENT);
+  spec.explorer = "learned";
+  spec.explorer_weights_crc32 = crc32(image.bytes.get(), image.size);
+  spec.data.image = 40;  // the policy reads 36 x 36
+  EXPECT_EQ(generate_dataset(spec, ShardSpec(), dir, o, &r, &d), TP_ERR_INVALID_ARGUMENT);
+  spec.data.image = 36;
+  ASSERT_EQ(generate_dataset(spec, ShardSpec(), dir, o, &r, &d), TP_OK) << d.text;
+  EXPECT_TRUE(r.complete);
+  const nlohmann::json m = nlohmann::json::parse(bytes_of(dir + "/manifest.json"));
+  EXPECT_EQ(m["explorer"], "learned");
+  EXPECT_EQ(m["explorer_weights_crc32"].get<uint32_t>(), spec.explorer_weights_crc32);
+  // the frontier data set of the same options walks otherwise, and says so
+  const std::string ref = test::fresh_dir("exploration_dataset", "learned_ref");
+  DatasetSpec frontier = tiny_spec();
+  frontier.data.image = 36;
+  ASSERT_EQ(make(frontier, ref, 1, &r), TP_OK);
+  EXPECT_NE(bytes_of(split_path(ref, 0)), bytes_of(split_path(dir, 0)));
+  const nlohmann::json f = nlohmann::json::parse(bytes_of(ref + "/manifest.json"));
+  EXPECT_EQ(f["explorer"], "frontier");
+  EXPECT_FALSE(f.contains("explorer_weights_crc32"));
+  // the same directory with other weights is another data set
+  spec.explorer_weights_crc32 ^= 1;
+  EXPECT_EQ(generate_dataset(spec, ShardSpec(), dir, o, &r, &d), TP_ERR_STATE_MISMATCH);
 }
 
 TEST(ExplorationDataset, RefusesWhatItShouldAndRepairsItsOwnFiles) {

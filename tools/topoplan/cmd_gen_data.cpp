@@ -12,9 +12,12 @@
 #include "cli.h"
 #include "dist/communicator.h"
 #include "sim/exploration_dataset.h"
+#include "nav_cli.h"
 #include "sim/exploration_dataset_ranks.h"
+#include "topoplan/core/crc32.h"
 #include "topoplan/core/file_io.h"
 #include "topoplan/models/link_classifier.h"
+#include "topoplan/models/policy.h"
 #include "train/exploration_stats.h"
 
 namespace {
@@ -83,14 +86,14 @@ int run_gen_data(const std::vector<std::string>& argv) {
   cli::Args args(argv, {"json", "help", "merge"});
   const std::vector<std::string> known = {"out",   "train",  "val",     "test",         "seed",    "floorplan",
                                           "split", "rollouts", "m-per-px", "steps",      "nodes",   "node-spacing",
-                                          "range", "image",  "threads", "shard",        "merge",   "stop-after",
+                                          "range", "image",  "threads", "shard",        "merge",   "stop-after", "explorer", "explorer-weights",
                                           "json",  "help"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan gen-data --out DIR [--train 800] [--val 100] [--test 100] [--seed 1]\n"
         "         [--floorplan FILE[,FILE...] [--split test] [--rollouts 1] [--m-per-px 0.05]]\n"
         "         [--steps 1200] [--nodes 32] [--node-spacing 1] [--range 4] [--image 64]\n"
-        "         [--threads 2] [--shard i/n] [--json]\n"
+        "         [--explorer frontier|learned [--explorer-weights F.tpw]] [--threads 2] [--shard i/n] [--json]\n"
         "       topoplan gen-data --merge --out DIR SHARD_DIR...\n"
         "Per world (a generated apartment, or a floor plan explored --rollouts times): a frontier\n"
         "exploration, N = --nodes nodes (eq. 7), each node's pose and RGB-D view, a target view per\n"
@@ -98,6 +101,9 @@ int run_gen_data(const std::vector<std::string>& argv) {
         "DIR/{train,val,test}.tpx and DIR/stats.json (docs/exploration-data.md). Deterministic: the\n"
         "bytes depend on the options only. Stopped, the same command continues where it was; --shard\n"
         "i/n makes the worlds w with w %% n == i, and --merge joins the shards into the unsharded files.\n"
+        "--explorer learned walks with the explorative policy of train-explore (argmax actions) instead of the\n"
+        "frontier explorer: --explorer-weights, default the shipped weights/explore_embedded.tpw; the\n"
+        "manifest records the file's CRC-32, so a continued run with other weights is refused.\n"
         "--stop-after K stops after K new worlds, as a killed run would (tests).\n"
         "Under mpirun -np P (docs/scale-out.md): rank r makes shard r/P in DIR/shards/<r>-of-<P>, rank 0\n"
         "merges them into DIR (the bytes of the single-process run); --shard is then refused.\n");
@@ -142,6 +148,25 @@ int run_gen_data(const std::vector<std::string>& argv) {
   sim::GenerateOptions go;
   go.threads = int(args.get_int("threads", 2));
   go.stop_after_worlds = args.get_int("stop-after", -1);
+  spec.explorer = args.get("explorer", "frontier");
+  if (spec.explorer != "frontier" && spec.explorer != "learned") return cli::usage_error(cmd, "--explorer frontier|learned");
+  if (args.has("explorer-weights") && spec.explorer != "learned")
+    return cli::usage_error(cmd, "--explorer-weights goes with --explorer learned");
+  WeightFile explorer_file;
+  std::unique_ptr<Policy> explorer_policy;
+  if (spec.explorer == "learned") {
+    std::vector<std::string> tried;
+    const std::string path = args.has("explorer-weights") ? args.get("explorer-weights")
+                                                          : cli::find_shipped_weights("explore_embedded.tpw", &tried);
+    if (path.empty()) return cli::usage_error(cmd, "--explorer learned: no weights/explore_embedded.tpw found; give --explorer-weights");
+    std::vector<uint8_t> bytes;
+    ErrorDetail d;
+    if (read_file(path, &bytes, &d) != TP_OK || WeightFile::open(path.c_str(), &explorer_file, &d) != TP_OK ||
+        Policy::load(explorer_file, &explorer_policy, &d) != TP_OK)
+      return cli::failure(cmd, path + ": " + d.text);
+    spec.explorer_weights_crc32 = crc32(bytes.data(), bytes.size());
+    go.explorer_policy = explorer_policy.get();
+  }
   sim::ShardSpec shard;
   if (args.has("shard") && !parse_shard(args.get("shard"), &shard))
     return cli::usage_error(cmd, "--shard i/n with 0 <= i < n");

@@ -3,6 +3,9 @@
 // .tpw export the C API loads, and at the end an evaluation of that file, loaded as the runtime
 // loads it, on test worlds no training env used (src/train/policy_eval.h). --bench times a few
 // updates and prints frames/s with the shares of simulation, policy forward and PPO update.
+// topoplan train-explore: the same trainer on the exploration task (the explorative policy that
+// gen-data --explorer learned walks with), evaluated by coverage against the frontier explorer
+// and a random walk on test worlds (src/sim/exploration_eval.h).
 // Under mpirun -np P: DD-PPO (docs/scale-out.md), each rank stepping its share of the
 // environments, the weights those of one process bit for bit; rank 0 writes every file.
 #include <time.h>
@@ -20,6 +23,7 @@
 #include "topoplan/core/file_io.h"
 #include "data/directories.h"
 #include "run_log.h"
+#include "sim/exploration_eval.h"
 #include "training_job.h"
 #include "train/policy_eval.h"
 #include "train/ppo_trainer.h"
@@ -38,14 +42,18 @@ double process_cpu_seconds() {
 // Test worlds: env seeds from here on (training envs use seed .. seed + envs - 1).
 constexpr uint64_t kTestSeedBase = 1000000000ull;
 
-void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& rows) {
+void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& rows, bool explore) {
   using tp::viz::PlotSeries;
   PlotSeries success{"success (episodes ended in the update)", {}, {}, {}, {}}, spl{"SPL", {}, {}, {}, {}};
+  PlotSeries cells{"10 cm cells first seen per episode (thousands)", {}, {}, {}, {}};
   PlotSeries entropy{"policy entropy", {}, {}, {}, {}}, value{"value loss", {}, {}, {}, {}};
   PlotSeries agree{"agreement with the oracle (imitation updates)", {}, {}, {}, {}};
   for (const auto& r : rows) {
     const double f = r["frames"].get<double>() / 1e6;
-    if (r["episodes"].get<int>() > 0) {
+    if (r["episodes"].get<int>() > 0 && explore) {
+      cells.x.push_back(f);
+      cells.y.push_back(r.value("cells_seen", 0.0) / 1000.0);
+    } else if (r["episodes"].get<int>() > 0) {
       success.x.push_back(f);
       success.y.push_back(r["success"].get<double>());
       spl.x.push_back(f);
@@ -61,6 +69,7 @@ void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& r
     value.y.push_back(r["value_loss"].get<double>());
   }
   tp::ErrorDetail d;
+  if (!cells.x.empty()) tp::viz::plot_lines(dir + "/coverage.png", "exploration training (PPO)", "frames (millions)", {cells}, &d);
   if (!success.x.empty())
     tp::viz::plot_lines(dir + "/success.png", "point-goal training (PPO)", "frames (millions)", agree.x.empty() ? std::vector<PlotSeries>{success, spl} : std::vector<PlotSeries>{success, spl, agree}, &d);
   tp::viz::plot_lines(dir + "/losses.png", "PPO losses", "frames (millions)", {entropy, value}, &d);
@@ -88,14 +97,87 @@ nlohmann::json evaluation_json(const PolicyEvaluation& e, int max_steps) {
                         {"mean_final_geodesic", failures ? fail_final / failures : 0.0}}}};
 }
 
-int run_train_policy(const std::vector<std::string>& argv) {
-  const char* cmd = "train-policy";
+// An exploration evaluation as JSON: the means and every world's coverage.
+nlohmann::json exploration_json(const tp::sim::ExplorationEvaluation& e) {
+  std::vector<double> coverage;
+  for (const tp::sim::ExploredWorld& w : e.per_world) coverage.push_back(w.coverage);
+  return {{"worlds", e.per_world.size()}, {"coverage", e.coverage},          {"nodes", e.nodes},
+          {"truth_edges", e.truth_edges}, {"connected", e.connected},        {"per_world_coverage", coverage}};
+}
+
+// train-explore's test: the exported policy (argmax and sampled), the frontier explorer and a
+// random walk on the same test worlds and starts, walks as long as the training episodes.
+template <typename WriteRun>
+int report_exploration(const char* cmd, const std::string& out, const tp::Policy& policy, const PpoOptions& o,
+                       int worlds, bool json, nlohmann::json* run, WriteRun write_run) {
+  tp::sim::ExplorationEvalOptions eo;
+  eo.source.apartment = o.env.apartment;
+  eo.robot = o.env.robot;
+  eo.map.steps = o.env.max_steps;
+  eo.worlds = worlds;
+  eo.seed = kTestSeedBase + o.seed * 100000;
+  eo.threads = o.threads;
+  using tp::sim::ExplorerKind;
+  nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", eo.seed}, {"steps", eo.map.steps}};
+  tp::ErrorDetail d;
+  std::string line;
+  for (ExplorerKind k : {ExplorerKind::Policy, ExplorerKind::PolicySampled, ExplorerKind::Frontier, ExplorerKind::Random}) {
+    tp::sim::ExplorationEvaluation e;
+    if (tp::sim::evaluate_explorer(k, &policy, eo, &e, &d) != TP_OK) return tp::cli::failure(cmd, d.text);
+    ev[tp::sim::explorer_kind_name(k)] = exploration_json(e);
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%s%s coverage %.3f (%.1f nodes, %.0f %% connected)", line.empty() ? "" : "; ",
+                  tp::sim::explorer_kind_name(k), e.coverage, e.nodes, 100.0 * e.connected);
+    line += buf;
+  }
+  const std::string text = ev.dump(1) + "\n";
+  if (tp::write_file_atomically(out + "/eval.json", text.data(), text.size(), &d) != TP_OK)
+    return tp::cli::failure(cmd, d.text);
+  (*run)["test"] = ev;
+  write_run(true);
+  if (json) std::printf("%s\n", run->dump().c_str());
+  else std::printf("test worlds (%d, %d steps): %s\n", worlds, eo.map.steps, line.c_str());
+  return 0;
+}
+
+// train-policy (point-goal or image-goal) and train-explore (the exploration task): one trainer,
+// one run layout; what differs is the task, its defaults and its evaluation.
+int run_policy_training(const std::vector<std::string>& argv, bool explore) {
+  const char* cmd = explore ? "train-explore" : "train-policy";
   tp::cli::Args args(argv, {"json", "help", "resume", "bench", "no-eval", "bf16"});
-  const std::vector<std::string> known = {
-      "out",    "config", "task", "updates",  "frames",  "envs",     "steps",      "epochs",      "minibatches",
-      "lr",     "clip",   "entropy",  "gamma",   "lambda",   "max-grad-norm", "goal-min", "goal-max",
-      "max-steps", "threads", "matmul", "bf16", "imitation-updates", "imitation-beta", "ppo-lr", "seed", "init",    "checkpoint-every", "time-limit-min", "eval-episodes",
+  std::vector<std::string> known = {
+      "out",    "config", "updates",  "frames",  "envs",     "steps",      "epochs",      "minibatches",
+      "lr",     "clip",   "entropy",  "gamma",   "lambda",   "max-grad-norm",
+      "max-steps", "threads", "matmul", "bf16", "seed", "init",    "checkpoint-every", "time-limit-min",
       "resume", "bench",  "no-eval",  "json",    "help", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
+  for (const char* k : explore ? std::vector<const char*>{"eval-worlds"}
+                               : std::vector<const char*>{"task", "goal-min", "goal-max", "imitation-updates",
+                                                          "imitation-beta", "ppo-lr", "eval-episodes"})
+    known.push_back(k);
+  const int default_explore_steps = tp::sim::MapBuildOptions().steps;
+  if (args.has("help") && explore) {
+    std::printf(
+        "usage: topoplan train-explore --out RUNDIR [--config embedded|paper] [--updates U | --frames F]\n"
+        "         [--max-steps %d] [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4]\n"
+        "         [--clip 0.1] [--entropy 0.001] [--gamma 0.99] [--lambda 0.95] [--max-grad-norm 0.5]\n"
+        "         [--threads 2] [--seed 1] [--init W.tpw] [--matmul eigen|dnnl] [--bf16]\n"
+        "         [--checkpoint-every 10] [--time-limit-min M] [--eval-worlds 50] [--no-eval] [--resume] [--json]\n"
+        "       topoplan train-explore --bench [--updates 3] [...]\n"
+        "The explorative policy (the paper's section 3): PPO on the simulator's exploration task in generated\n"
+        "apartments, +0.1 for each 10 cm cell first seen (free, within 3 m, in the 90 degree view, reached\n"
+        "by a 2D ray), episodes of --max-steps actions (default: the walk gen-data makes, %d). The policy\n"
+        "reads its RGB-D view only (4 channels, no goal vector). f_link is not an auxiliary loss here: it\n"
+        "trains on its own (train-link) on gen-data's pairs (docs/ppo.md).\n"
+        "Writes what train-policy writes (checkpoint, metrics.jsonl, coverage.png, losses.png, policy.tpw,\n"
+        "run.json) and eval.json: coverage of the region after --max-steps actions, nodes, E* edges and\n"
+        "connected maps, for the policy (argmax and sampled), the frontier explorer and a random walk, on\n"
+        "the same --eval-worlds test worlds and starts (seeds from 1e9: no training env uses them).\n"
+        "gen-data --explorer learned --explorer-weights RUNDIR/policy.tpw builds its maps with it.\n"
+        "--time-limit-min stops cleanly at a checkpoint; --resume continues it exactly; under mpirun as\n"
+        "train-policy (docs/scale-out.md).\n",
+        default_explore_steps, default_explore_steps);
+    return 0;
+  }
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-policy --out RUNDIR [--config embedded|paper] [--task point-goal|image-goal]\n"
@@ -133,9 +215,10 @@ int run_train_policy(const std::vector<std::string>& argv) {
   PpoOptions o;
   const std::string cfg_name = args.get("config", "embedded");
   if (!tp::PolicyConfig::named(cfg_name.c_str(), &o.policy)) return tp::cli::usage_error(cmd, "--config embedded|paper");
-  const std::string task = args.get("task", "point-goal");
-  if (task != "point-goal" && task != "image-goal") return tp::cli::usage_error(cmd, "--task point-goal|image-goal");
-  o.env.task = task == "image-goal" ? tp::sim::Task::kImageGoal : tp::sim::Task::kPointGoal;
+  const std::string task = explore ? "exploration" : args.get("task", "point-goal");
+  if (!tp::sim::parse_task(task, &o.env.task) || (!explore && o.env.task == tp::sim::Task::kExploration))
+    return tp::cli::usage_error(cmd, "--task point-goal|image-goal (the exploration task: topoplan train-explore)");
+  if (explore) o.env.max_steps = default_explore_steps;
   o.policy.channels = tp::sim::observation_channels(o.env);
   o.policy.goal_dim = tp::sim::task_goal_dim(o.env);
   o.envs = int(args.get_int("envs", o.envs));
@@ -169,7 +252,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
   else
     o.total_updates = args.get_int("updates", bench ? 3 : 500);
   const double limit_min = args.get_double("time-limit-min", 0.0);
-  const int eval_episodes = int(args.get_int("eval-episodes", 200));
+  const int eval_episodes = int(explore ? args.get_int("eval-worlds", 50) : args.get_int("eval-episodes", 200));
   tp::cli::RankFault fault;
   std::string fault_error;
   if (!tp::cli::rank_fault_from_flags(args, "an update", &fault, &fault_error)) return tp::cli::usage_error(cmd, fault_error);
@@ -177,7 +260,8 @@ int run_train_policy(const std::vector<std::string>& argv) {
   if (!args.ok()) return tp::cli::usage_error(cmd, args.error());
   if (!(rank_timeout_min >= 0)) return tp::cli::usage_error(cmd, "--rank-timeout-min must be >= 0");
   if (o.total_updates < 1 || eval_episodes < 1)
-    return tp::cli::usage_error(cmd, "--updates, --frames and --eval-episodes must be positive");
+    return tp::cli::usage_error(cmd, explore ? "--updates, --frames and --eval-worlds must be positive"
+                                             : "--updates, --frames and --eval-episodes must be positive");
   tp::ErrorDetail d;
   if (validate(o, &d) != TP_OK) return tp::cli::usage_error(cmd, d.text);
 
@@ -286,7 +370,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
     tp::ErrorDetail ignored;
     log.write_run(run, tp::cli::now_seconds() - t0, finished, &ignored);
   };
-  tp::cli::Progress progress("train-policy", o.total_updates * frames_per_update, "frames", trainer.frames());
+  tp::cli::Progress progress(cmd, o.total_updates * frames_per_update, "frames", trainer.frames());
   std::string suffix, io_error;
   auto on_update = [&](const PpoUpdateRecord& r) {
     tp::cli::inject_rank_fault(fault, *world, r.update, cmd);
@@ -295,6 +379,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
                               {"frames", r.frames},         {"episodes", r.episodes},
                               {"success", r.success},       {"spl", r.spl},
                               {"episode_reward", r.episode_reward}, {"episode_steps", r.episode_steps},
+                              {"cells_seen", r.cells_seen},
                               {"mean_reward", r.mean_reward}, {"surrogate", r.surrogate},
                               {"value_loss", r.value_loss}, {"entropy", r.entropy},
                               {"approx_kl", r.approx_kl},   {"clip_fraction", r.clip_fraction},
@@ -308,11 +393,14 @@ int run_train_policy(const std::vector<std::string>& argv) {
     const bool checkpoint = o.checkpoint_every_updates > 0 && r.update % o.checkpoint_every_updates == 0;
     if (checkpoint || trainer.finished()) {
       if (trainer.params().export_tpw(out + "/policy.tpw", &e) != TP_OK) io_error = e.text;
-      rewrite_curves(out, log.rows());
+      rewrite_curves(out, log.rows(), explore);
       write_run(false);
     }
     char buf[160];
-    if (r.imitation)
+    if (explore)
+      std::snprintf(buf, sizeof buf, "upd %lld cells %.0f (%d ep) H %.2f %.0f fr/s", (long long)r.update, r.cells_seen,
+                    r.episodes, r.entropy, r.frames_per_s);
+    else if (r.imitation)
       std::snprintf(buf, sizeof buf, "upd %lld (imitation) success %.2f spl %.2f (%d ep) agree %.2f %.0f fr/s",
                     (long long)r.update, r.success, r.spl, r.episodes, r.expert_agreement, r.frames_per_s);
     else
@@ -330,7 +418,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
   if (!rank0) return 0;  // (the export and the test evaluation below are rank 0's)
   run["per_rank"] = per_rank;
   if (trainer.params().export_tpw(out + "/policy.tpw", &d) != TP_OK) return tp::cli::failure(cmd, d.text);
-  rewrite_curves(out, log.rows());
+  rewrite_curves(out, log.rows(), explore);
   progress.finish(suffix, trainer.frames());
   write_run(trainer.finished());
 
@@ -341,6 +429,7 @@ int run_train_policy(const std::vector<std::string>& argv) {
     if (tp::WeightFile::open((out + "/policy.tpw").c_str(), &file, &d) != TP_OK ||
         tp::Policy::load(file, &policy, &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
+    if (explore) return report_exploration(cmd, out, *policy, o, eval_episodes, args.has("json"), &run, write_run);
     // the same episodes for every agent: the greedy policy (what the navigator runs), the policy
     // sampling from its softmax (what the rollouts run), the geodesic oracle and a random walk
     PolicyEvaluation greedy, sampled, oracle, random;
@@ -378,7 +467,14 @@ int run_train_policy(const std::vector<std::string>& argv) {
   return 0;
 }
 
+int run_train_policy(const std::vector<std::string>& argv) { return run_policy_training(argv, false); }
+int run_train_explore(const std::vector<std::string>& argv) { return run_policy_training(argv, true); }
+
 tp::cli::Registration reg{"train-policy", "train the point-goal policy with PPO in the simulator (resumable)",
                           run_train_policy, tp::cli::Ranks::Many};
+tp::cli::Registration reg_explore{"train-explore",
+                                  "train the explorative policy with PPO in the simulator, coverage against the frontier "
+                                  "explorer (resumable)",
+                                  run_train_explore, tp::cli::Ranks::Many};
 
 }  // namespace
