@@ -49,6 +49,8 @@ Status validate(const EnvConfig& c, ErrorDetail* detail) {
   if (c.image_goal_views < 1 || c.image_goal_views > 16)
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: image_goal_views %d outside 1..16", c.image_goal_views);
   if (!(c.coverage_range > 0.0f)) return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: coverage_range must be > 0");
+  if (!(c.coverage_reward > 0.0f && std::isfinite(c.coverage_reward)))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: coverage_reward must be finite and > 0");
   if (c.episodes_per_world < 0) return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: episodes_per_world < 0");
   if (!(c.robot.radius > 0.0f && c.robot.forward_step > 0.0f && c.robot.turn_deg > 0.0f))
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: robot radius, forward step and turn must be > 0");

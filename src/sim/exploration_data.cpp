@@ -217,7 +217,7 @@ Status generate_exploration_world(const WorldSource& source, uint64_t seed, uint
   std::unique_ptr<Explorer> explorer;
   if (explorer_policy != nullptr) {
     std::unique_ptr<PolicyExplorer> p;
-    TP_RETURN_IF_ERROR(PolicyExplorer::create(*explorer_policy, false, &p, detail));
+    TP_RETURN_IF_ERROR(PolicyExplorer::create(*explorer_policy, /*sample=*/true, &p, detail));
     explorer = std::move(p);
   } else {
     explorer = std::make_unique<FrontierExplorer>(w);

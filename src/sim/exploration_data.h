@@ -49,8 +49,9 @@ data::PairKind classify_pair(const NavWorld& world, const ExplorationDataOptions
                              const NodePose& b);
 
 // Generates world `index` of a data set from `source` and `seed`: exploration by the frontier
-// explorer, or by the learned explorative policy `explorer_policy` (borrowed, nullable; argmax
-// actions, sim/policy_explorer.h; its image must be options.image), E*, views, pairs. Errors: the
+// explorer, or by the learned explorative policy `explorer_policy` (borrowed, nullable; actions
+// sampled from its softmax with the map's random stream, sim/policy_explorer.h, since its argmax
+// walk loops: docs/ppo.md; its image must be options.image), E*, views, pairs. Errors: the
 // options, the world's loader (a bad floor plan), the policy, the exploration. `out` is only
 // written on success.
 Status generate_exploration_world(const WorldSource& source, uint64_t seed, uint32_t index,

@@ -21,11 +21,19 @@ const char* explorer_kind_name(ExplorerKind kind) {
 
 namespace {
 
-// Undirected E* edges of the built map and whether they connect its nodes.
-void truth_graph_figures(const TopoMap& truth, ExploredWorld* w) {
-  const int n = truth.size();
+// The map's undirected E* edges as gen-data draws them and whether they connect its nodes.
+void truth_graph_figures(const NavWorld& world, const ExplorationDataOptions& data, const TopoMap& map,
+                         ExploredWorld* w) {
+  const int n = map.size();
   w->nodes = n;
   w->truth_edges = 0;
+  std::vector<uint8_t> edge(std::size_t(n) * n, 0);
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (data::pair_kind_positive(classify_pair(world, data, map.pose(i), map.pose(j)))) {
+        edge[std::size_t(i) * n + j] = edge[std::size_t(j) * n + i] = 1;
+        ++w->truth_edges;
+      }
   std::vector<uint8_t> reached(std::size_t(n), 0);
   std::vector<int> queue;
   if (n > 0) {
@@ -34,12 +42,10 @@ void truth_graph_figures(const TopoMap& truth, ExploredWorld* w) {
   }
   for (std::size_t q = 0; q < queue.size(); ++q)
     for (int j = 0; j < n; ++j)
-      if (j != queue[q] && truth.probability(queue[q], j) > 0.5f && !reached[std::size_t(j)]) {
+      if (edge[std::size_t(queue[q]) * n + j] && !reached[std::size_t(j)]) {
         reached[std::size_t(j)] = 1;
         queue.push_back(j);
       }
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j < n; ++j) w->truth_edges += truth.probability(i, j) > 0.5f ? 1 : 0;
   w->connected = int(queue.size()) == n;
 }
 
@@ -57,7 +63,7 @@ Status explore_one(const Job& job, int i, Renderer* renderer, ExploredWorld* out
   const ExplorationEvalOptions& o = *job.options;
   const uint64_t seed = o.seed + uint64_t(i);
   NavWorld w;
-  TP_RETURN_IF_ERROR(make_nav_world(o.source, seed, o.robot, &w, detail));
+  TP_RETURN_IF_ERROR(make_nav_world(o.source, seed, o.data.robot, &w, detail));
   std::unique_ptr<Explorer> explorer;
   if (job.kind == ExplorerKind::Frontier) {
     explorer = std::make_unique<FrontierExplorer>(w);
@@ -69,11 +75,11 @@ Status explore_one(const Job& job, int i, Renderer* renderer, ExploredWorld* out
     explorer = std::move(p);
   }
   BuiltMap map;
-  MapBuildOptions mo = o.map;
-  mo.edges = MapEdges::None;  // E is not measured here; E* is
+  MapBuildOptions mo = o.data.map;
+  mo.edges = MapEdges::None;  // gen-data's walk: E is not measured here, E* is
   TP_RETURN_IF_ERROR(build_map(w, *explorer, mo, seed, renderer, &map, detail));
   out->coverage = map.coverage;
-  truth_graph_figures(*map.truth, out);
+  truth_graph_figures(w, o.data, *map.noisy, out);
   return TP_OK;
 }
 
@@ -82,7 +88,7 @@ void worker(void* context, int t) {
   Renderer renderer;
   const bool policy = job.kind == ExplorerKind::Policy || job.kind == ExplorerKind::PolicySampled;
   if (policy) {
-    const Status s = renderer.configure(node_camera(job.options->robot, job.policy->config().image),
+    const Status s = renderer.configure(node_camera(job.options->data.robot, job.options->data.image),
                                         &job.errors[std::size_t(t)]);
     if (s != TP_OK) {
       job.status[std::size_t(t)] = s;
@@ -107,12 +113,15 @@ Status evaluate_explorer(ExplorerKind kind, const Policy* policy, const Explorat
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "evaluate_explorer: null output");
   if (o.worlds < 1 || o.threads < 1)
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluate_explorer: %d worlds, %d threads", o.worlds, o.threads);
-  TP_RETURN_IF_ERROR(validate(o.map, detail));
+  TP_RETURN_IF_ERROR(validate(o.data, detail));
   const bool needs_policy = kind == ExplorerKind::Policy || kind == ExplorerKind::PolicySampled;
   if (needs_policy) {
     if (policy == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "evaluate_explorer: the %s explorer needs a policy",
                                        explorer_kind_name(kind));
     TP_RETURN_IF_ERROR(check_exploration_policy(policy->config(), detail));
+    if (policy->config().image != o.data.image)
+      return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluate_explorer: the policy reads %d x %d views, the walk renders %d x %d",
+                  policy->config().image, policy->config().image, o.data.image, o.data.image);
   } else if (kind != ExplorerKind::Frontier && kind != ExplorerKind::Random) {
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluate_explorer: unknown explorer %d", int(kind));
   }

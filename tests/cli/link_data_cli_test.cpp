@@ -66,6 +66,34 @@ TEST(LinkDataCli, GenDataThreadsResumeShards) {
   EXPECT_FALSE(fs::exists(root + "/x"));
 }
 
+// --explorer learned finds the shipped explorative policy, walks with it (the same bytes for 1
+// and 2 threads) and names it in the manifest; its options are refused where they do not apply.
+TEST(LinkDataCli, GenDataWithTheShippedLearnedExplorer) {
+  const std::string root = temp_path("cli_gen_data_learned");
+  fs::remove_all(root);
+  auto r = run_topoplan("gen-data --out " + root + "/a --threads 1 --explorer learned" + std::string(kTiny));
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  ASSERT_EQ(run_topoplan("gen-data --out " + root + "/b --threads 2 --explorer learned" + std::string(kTiny)).exit_code, 0);
+  expect_same(root + "/a", root + "/b");
+  const json m = json::parse(slurp(root + "/a/manifest.json"));
+  EXPECT_EQ(m["explorer"], "learned");
+  EXPECT_TRUE(m.contains("explorer_weights_crc32"));
+  ASSERT_EQ(run_topoplan("gen-data --out " + root + "/f --threads 1" + std::string(kTiny)).exit_code, 0);
+  EXPECT_NE(slurp(root + "/a/train.tpx"), slurp(root + "/f/train.tpx"));  // another walk
+  // the same directory with the frontier explorer is another data set
+  EXPECT_NE(run_topoplan("gen-data --out " + root + "/a --threads 1" + std::string(kTiny)).exit_code, 0);
+  EXPECT_NE(run_topoplan("gen-data --out " + root + "/x --explorer teleport" + std::string(kTiny)).exit_code, 0);
+  EXPECT_NE(run_topoplan("gen-data --out " + root + "/x --explorer-weights weights/explore_embedded.tpw" +
+                         std::string(kTiny)).exit_code, 0);  // without --explorer learned
+  // a point-goal policy is not an explorer
+  r = run_topoplan("gen-data --out " + root + "/x --explorer learned --explorer-weights " + source_path("weights/policy_embedded.tpw") +
+                   std::string(kTiny));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.errors.find("train-explore"), std::string::npos) << r.errors;
+  EXPECT_FALSE(fs::exists(root + "/x/manifest.json"));
+  fs::remove_all(root);
+}
+
 TEST(LinkDataCli, TrainResumeEvaluate) {
   const std::string root = temp_path("cli_train_link");
   fs::remove_all(root);

@@ -28,8 +28,8 @@ struct ExplorationPolicy {
 
 ExplorationEvalOptions small_eval(int threads) {
   ExplorationEvalOptions o;
-  o.map.steps = 150;
-  o.map.capacity = 12;
+  o.data.map.steps = 150;
+  o.data.map.capacity = 12;
   o.worlds = 3;
   o.seed = 40;
   o.threads = threads;
@@ -108,8 +108,13 @@ TEST(ExplorationEval, EveryExplorerOnTheSameWorldsWhateverTheThreads) {
   data::ExplorationWorld world;
   ASSERT_EQ(generate_exploration_world(WorldSource(), 40, 0, data, &world, &d), TP_OK) << d.text;
   EXPECT_EQ(world.coverage, frontier.per_world[0].coverage);
+  EXPECT_EQ(int(world.n), frontier.per_world[0].nodes);
+  int edges = 0;
+  for (int i = 0; i < int(world.n); ++i)
+    for (int j = i + 1; j < int(world.n); ++j) edges += world.edge(i, j) ? 1 : 0;
+  EXPECT_EQ(edges, frontier.per_world[0].truth_edges);  // gen-data's E*
   ASSERT_EQ(generate_exploration_world(WorldSource(), 40, 0, data, &world, &d, p.policy.get()), TP_OK) << d.text;
-  EXPECT_EQ(world.coverage, policy1.per_world[0].coverage);
+  EXPECT_EQ(world.coverage, sampled.per_world[0].coverage);  // gen-data's learned explorer samples
 }
 
 TEST(ExplorationEval, RefusesMissingOrWrongPolicies) {
@@ -124,9 +129,13 @@ TEST(ExplorationEval, RefusesMissingOrWrongPolicies) {
   o.worlds = 0;
   EXPECT_EQ(evaluate_explorer(ExplorerKind::Frontier, nullptr, o, &e, &d), TP_ERR_INVALID_ARGUMENT);
   o = small_eval(1);
-  o.map.steps = 0;
+  o.data.map.steps = 0;
   EXPECT_EQ(evaluate_explorer(ExplorerKind::Frontier, nullptr, o, &e, &d), TP_ERR_INVALID_ARGUMENT);
   EXPECT_EQ(evaluate_explorer(ExplorerKind(9), nullptr, small_eval(1), &e, &d), TP_ERR_INVALID_ARGUMENT);
+  const ExplorationPolicy p(1);
+  o = small_eval(1);
+  o.data.image = 48;  // the policy reads 64 x 64
+  EXPECT_EQ(evaluate_explorer(ExplorerKind::Policy, p.policy.get(), o, &e, &d), TP_ERR_INVALID_ARGUMENT);
   EXPECT_EQ(e.coverage, 7);  // untouched
   EXPECT_EQ(evaluate_explorer(ExplorerKind::Frontier, nullptr, small_eval(1), nullptr, &d), TP_ERR_NULL_ARGUMENT);
   // a data set's world refuses a policy of another image size

@@ -101,7 +101,8 @@ int run_gen_data(const std::vector<std::string>& argv) {
         "DIR/{train,val,test}.tpx and DIR/stats.json (docs/exploration-data.md). Deterministic: the\n"
         "bytes depend on the options only. Stopped, the same command continues where it was; --shard\n"
         "i/n makes the worlds w with w %% n == i, and --merge joins the shards into the unsharded files.\n"
-        "--explorer learned walks with the explorative policy of train-explore (argmax actions) instead of the\n"
+        "--explorer learned walks with the explorative policy of train-explore (actions sampled from its\n"
+        "softmax with the world's random stream, so a seed still gives one data set) instead of the\n"
         "frontier explorer: --explorer-weights, default the shipped weights/explore_embedded.tpw; the\n"
         "manifest records the file's CRC-32, so a continued run with other weights is refused.\n"
         "--stop-after K stops after K new worlds, as a killed run would (tests).\n"
@@ -157,7 +158,7 @@ int run_gen_data(const std::vector<std::string>& argv) {
   if (spec.explorer == "learned") {
     std::vector<std::string> tried;
     const std::string path = args.has("explorer-weights") ? args.get("explorer-weights")
-                                                          : cli::find_shipped_weights("explore_embedded.tpw", &tried);
+                                                          : cli::find_shipped_weights(cli::kShippedExplorerWeights, &tried);
     if (path.empty()) return cli::usage_error(cmd, "--explorer learned: no weights/explore_embedded.tpw found; give --explorer-weights");
     std::vector<uint8_t> bytes;
     ErrorDetail d;

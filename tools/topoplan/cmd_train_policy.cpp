@@ -112,13 +112,14 @@ int report_exploration(const char* cmd, const std::string& out, const tp::Policy
                        int worlds, bool json, nlohmann::json* run, WriteRun write_run) {
   tp::sim::ExplorationEvalOptions eo;
   eo.source.apartment = o.env.apartment;
-  eo.robot = o.env.robot;
-  eo.map.steps = o.env.max_steps;
+  eo.data.robot = o.env.robot;
+  eo.data.image = o.policy.image;
+  eo.data.map.steps = o.env.max_steps;
   eo.worlds = worlds;
   eo.seed = kTestSeedBase + o.seed * 100000;
   eo.threads = o.threads;
   using tp::sim::ExplorerKind;
-  nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", eo.seed}, {"steps", eo.map.steps}};
+  nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", eo.seed}, {"steps", eo.data.map.steps}};
   tp::ErrorDetail d;
   std::string line;
   for (ExplorerKind k : {ExplorerKind::Policy, ExplorerKind::PolicySampled, ExplorerKind::Frontier, ExplorerKind::Random}) {
@@ -136,7 +137,7 @@ int report_exploration(const char* cmd, const std::string& out, const tp::Policy
   (*run)["test"] = ev;
   write_run(true);
   if (json) std::printf("%s\n", run->dump().c_str());
-  else std::printf("test worlds (%d, %d steps): %s\n", worlds, eo.map.steps, line.c_str());
+  else std::printf("test worlds (%d, %d steps): %s\n", worlds, eo.data.map.steps, line.c_str());
   return 0;
 }
 
@@ -150,7 +151,7 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
       "lr",     "clip",   "entropy",  "gamma",   "lambda",   "max-grad-norm",
       "max-steps", "threads", "matmul", "bf16", "seed", "init",    "checkpoint-every", "time-limit-min",
       "resume", "bench",  "no-eval",  "json",    "help", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
-  for (const char* k : explore ? std::vector<const char*>{"eval-worlds"}
+  for (const char* k : explore ? std::vector<const char*>{"eval-worlds", "coverage-reward"}
                                : std::vector<const char*>{"task", "goal-min", "goal-max", "imitation-updates",
                                                           "imitation-beta", "ppo-lr", "eval-episodes"})
     known.push_back(k);
@@ -158,14 +159,16 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
   if (args.has("help") && explore) {
     std::printf(
         "usage: topoplan train-explore --out RUNDIR [--config embedded|paper] [--updates U | --frames F]\n"
-        "         [--max-steps %d] [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4]\n"
+        "         [--max-steps %d] [--coverage-reward 0.1] [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4]\n"
         "         [--clip 0.1] [--entropy 0.001] [--gamma 0.99] [--lambda 0.95] [--max-grad-norm 0.5]\n"
         "         [--threads 2] [--seed 1] [--init W.tpw] [--matmul eigen|dnnl] [--bf16]\n"
         "         [--checkpoint-every 10] [--time-limit-min M] [--eval-worlds 50] [--no-eval] [--resume] [--json]\n"
         "       topoplan train-explore --bench [--updates 3] [...]\n"
         "The explorative policy (the paper's section 3): PPO on the simulator's exploration task in generated\n"
         "apartments, +0.1 for each 10 cm cell first seen (free, within 3 m, in the 90 degree view, reached\n"
-        "by a 2D ray), episodes of --max-steps actions (default: the walk gen-data makes, %d). The policy\n"
+        "by a 2D ray; --coverage-reward per cell), episodes of --max-steps actions (default: the walk\n"
+        "gen-data makes, %d). With advantage normalisation a smaller --coverage-reward only lowers the\n"
+        "value loss's weight in the shared trunk's gradient (docs/ppo.md). The policy\n"
         "reads its RGB-D view only (4 channels, no goal vector). f_link is not an auxiliary loss here: it\n"
         "trains on its own (train-link) on gen-data's pairs (docs/ppo.md).\n"
         "Writes what train-policy writes (checkpoint, metrics.jsonl, coverage.png, losses.png, policy.tpw,\n"
@@ -218,7 +221,10 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
   const std::string task = explore ? "exploration" : args.get("task", "point-goal");
   if (!tp::sim::parse_task(task, &o.env.task) || (!explore && o.env.task == tp::sim::Task::kExploration))
     return tp::cli::usage_error(cmd, "--task point-goal|image-goal (the exploration task: topoplan train-explore)");
-  if (explore) o.env.max_steps = default_explore_steps;
+  if (explore) {
+    o.env.max_steps = default_explore_steps;
+    o.env.coverage_reward = float(args.get_double("coverage-reward", o.env.coverage_reward));
+  }
   o.policy.channels = tp::sim::observation_channels(o.env);
   o.policy.goal_dim = tp::sim::task_goal_dim(o.env);
   o.envs = int(args.get_int("envs", o.envs));
@@ -358,6 +364,7 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
                         {"lambda", o.lambda},                 {"max_grad_norm", o.max_grad_norm},
                         {"goal_min", o.env.goal_min_geodesic}, {"goal_max", o.env.goal_max_geodesic},
                         {"max_steps", o.env.max_steps},       {"seed", o.seed},
+                        {"coverage_reward", o.env.coverage_reward},
                         {"threads", o.threads},               {"init", o.init_weights},
                         {"matmul", matmul},                   {"bf16", args.has("bf16")},
                         {"imitation_updates", o.imitation_updates}, {"imitation_beta", o.imitation_beta},

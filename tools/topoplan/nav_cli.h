@@ -24,6 +24,7 @@ inline constexpr const char* kShippedPlannerWeights = "weights/planner_probs_emb
 inline constexpr const char* kShippedLinkWeights = "weights/link_embedded.tpw";
 inline constexpr const char* kShippedPolicyWeights = "weights/policy_embedded.tpw";
 inline constexpr const char* kShippedImageGoalWeights = "weights/policy_imagegoal_embedded.tpw";
+inline constexpr const char* kShippedExplorerWeights = "weights/explore_embedded.tpw";  // gen-data --explorer learned
 
 // A shipped file wherever the program runs from: the current directory, the source tree the
 // program was built from, next to the program (build/bin/topoplan -> build/bin/../../weights).
