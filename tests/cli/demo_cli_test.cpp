@@ -64,7 +64,8 @@ TEST(Demo, ReportsSuccessAndSplForEveryPlannerOnTheSameEpisodes) {
 }
 
 TEST(Demo, FindsTheShippedWeightsFromAnotherDirectory) {
-  if (!exists(source_path("weights/planner_probs_embedded.tpw"))) GTEST_SKIP() << "no shipped weights";
+  ASSERT_TRUE(exists(source_path("weights/planner_sim_embedded.tpw")));
+  ASSERT_TRUE(exists(source_path("weights/planner_probs_embedded.tpw")));
   const std::string cwd = temp_path("topoplan_demo_elsewhere");
   std::filesystem::create_directories(cwd);
   const auto r = run_topoplan("demo --episodes 1 --explore-steps 600 --planner all --no-gif --json --out pictures", cwd);
@@ -79,6 +80,13 @@ TEST(Demo, FindsTheShippedWeightsFromAnotherDirectory) {
   EXPECT_NE(std::find(names.begin(), names.end(), "neural-sampling"), names.end());
   EXPECT_EQ(r.errors.find("no planner weights"), std::string::npos) << r.errors;
   EXPECT_TRUE(exists(cwd + "/pictures/episode0_neural.png"));  // --out relative to where it runs
+  // maps with f_link's E get the planner trained on such maps; noise-model maps the one trained
+  // on the synthetic noise model
+  EXPECT_NE(j["weights"].get<std::string>().find("planner_sim_embedded.tpw"), std::string::npos) << j["weights"];
+  const auto noise = run_topoplan("demo --episodes 1 --explore-steps 600 --planner neural --noise-links --no-gif --json --out pictures", cwd);
+  ASSERT_EQ(noise.exit_code, 0) << noise.errors;
+  EXPECT_NE(nlohmann::json::parse(noise.output)["weights"].get<std::string>().find("planner_probs_embedded.tpw"),
+            std::string::npos);
 }
 
 TEST(Demo, RunsOnTextAndPngFloorPlans) {

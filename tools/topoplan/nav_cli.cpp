@@ -28,7 +28,9 @@ const char* const kNavCliUsage =
     "  navigator: re-plan every --replan-steps M (10) actions; --lambda L (16) and --threshold T (0.6)\n"
     "             of the symbolic planners; --paper-replan: always from the nearest node's next hop\n"
     "             (no keep_waypoint); --nearest-any: the current node is the nearest one, even behind\n"
-    "             a wall; neural weights: --weights F.tpw, else weights/planner_probs_embedded.tpw in\n"
+    "             a wall; neural weights: --weights F.tpw, else the shipped planner for the maps' E:\n"
+    "             weights/planner_sim_embedded.tpw (trained on simulator maps with f_link's E) or, for\n"
+    "             noise-model maps, weights/planner_probs_embedded.tpw (synthetic graphs), found in\n"
     "             the current directory, the source tree, or next to the program (<exe>/../../weights)\n"
     "  local controller: --controller pursuit (geometric) | policy (the learned local policy on\n"
     "             rendered RGB-D, the argmax of its actor) | policy-sampled (the same policy, actions\n"
@@ -169,7 +171,9 @@ int parse_nav_cli(Args& a, const char* cmd, const NavCliDefaults& d, bool load_p
 
   // the neural planner, when asked for and weights exist
   std::vector<std::string> tried;
-  c.planner_weights = a.has("weights") ? a.get("weights") : find_shipped_weights(kShippedPlannerWeights, &tried);
+  // the shipped planner trained on the kind of E these maps hold
+  const char* shipped_planner = c.setup.link != nullptr ? kShippedSimPlannerWeights : kShippedPlannerWeights;
+  c.planner_weights = a.has("weights") ? a.get("weights") : find_shipped_weights(shipped_planner, &tried);
   if (c.planner_weights.empty()) c.planner_missing = joined(tried);
   if (load_planner && !c.planner_weights.empty()) {
     const std::string& w = c.planner_weights;

@@ -20,7 +20,10 @@
 
 namespace tp::cli {
 
+// the planner trained on synthetic noise-model graphs (graph files, maps with --noise-links)
 inline constexpr const char* kShippedPlannerWeights = "weights/planner_probs_embedded.tpw";
+// the planner trained on simulator maps with f_link's E (what the navigation maps hold by default)
+inline constexpr const char* kShippedSimPlannerWeights = "weights/planner_sim_embedded.tpw";
 inline constexpr const char* kShippedLinkWeights = "weights/link_embedded.tpw";
 inline constexpr const char* kShippedPolicyWeights = "weights/policy_embedded.tpw";
 inline constexpr const char* kShippedImageGoalWeights = "weights/policy_imagegoal_embedded.tpw";
