@@ -49,6 +49,29 @@ PpoOptions tiny_options(int threads) {
 
 std::string temp_path(const char* name) { return std::string(::testing::TempDir()) + name; }
 
+// Runs `options` stopped after `stop_after` updates with a checkpoint, resumes it to the end, and
+// returns the resumed run's weights (to compare with the uninterrupted run's).
+FloatVec stopped_and_resumed(const PpoOptions& options, int64_t stop_after, const char* name) {
+  const std::string ckpt = temp_path(name);
+  PpoOptions first = options;
+  first.total_updates = stop_after;
+  first.checkpoint_path = ckpt;
+  ErrorDetail d;
+  {
+    PpoTrainer f;
+    EXPECT_EQ(f.init(first, &d), TP_OK) << d.text;
+    EXPECT_EQ(f.train(nullptr, &d), TP_OK) << d.text;
+  }
+  PpoTrainer resumed;
+  EXPECT_EQ(resumed.init(options, &d), TP_OK) << d.text;
+  EXPECT_EQ(resumed.resume(ckpt, &d), TP_OK) << d.text;
+  EXPECT_EQ(resumed.train(nullptr, &d), TP_OK) << d.text;
+  std::remove(ckpt.c_str());
+  return resumed.params().values();
+}
+
+
+
 TEST(PpoTrainer, SameSeedGivesTheSameBitsWhateverTheThreads) {
   PpoTrainer a, b;
   ErrorDetail d;
@@ -213,21 +236,7 @@ TEST(PpoTrainer, ImitationUpdatesAreMarkedAndResumeExactly) {
             }, &d), TP_OK) << d.text;
   EXPECT_EQ(imitated, (std::vector<int>{1, 1, 1, 0}));
   // stopped inside the imitation phase (after update 2) and resumed: the same bits
-  const std::string ckpt = temp_path("ppo_imitation_resume.safetensors");
-  PpoOptions first = a;
-  first.total_updates = 2;
-  first.checkpoint_path = ckpt;
-  {
-    PpoTrainer f;
-    ASSERT_EQ(f.init(first, &d), TP_OK) << d.text;
-    ASSERT_EQ(f.train(nullptr, &d), TP_OK) << d.text;
-  }
-  PpoTrainer resumed;
-  ASSERT_EQ(resumed.init(a, &d), TP_OK) << d.text;
-  ASSERT_EQ(resumed.resume(ckpt, &d), TP_OK) << d.text;
-  ASSERT_EQ(resumed.train(nullptr, &d), TP_OK) << d.text;
-  EXPECT_EQ(resumed.params().values(), full.params().values());
-  std::remove(ckpt.c_str());
+  EXPECT_EQ(stopped_and_resumed(a, 2, "ppo_imitation_resume.safetensors"), full.params().values());
 }
 
 // --ppo-lr: the imitation updates keep lr, the PPO ones after them take ppo_lr. With ppo_lr = lr
@@ -366,21 +375,7 @@ TEST(PpoTrainer, ExplorationTaskTrainsCountsCellsAndResumesExactly) {
   // the reward is the cells' only, those of the first view (seen at the reset) excepted
   EXPECT_GT(reward, 0);
   EXPECT_LT(reward, double(o.env.coverage_reward) * cells);
-  const std::string ckpt = temp_path("ppo_exploration_resume.safetensors");
-  PpoOptions first = o;
-  first.checkpoint_path = ckpt;
-  first.total_updates = 2;
-  {
-    PpoTrainer t;
-    ASSERT_EQ(t.init(first, &d), TP_OK) << d.text;
-    ASSERT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
-  }
-  PpoTrainer resumed;
-  ASSERT_EQ(resumed.init(o, &d), TP_OK) << d.text;
-  ASSERT_EQ(resumed.resume(ckpt, &d), TP_OK) << d.text;
-  ASSERT_EQ(resumed.train(nullptr, &d), TP_OK) << d.text;
-  EXPECT_EQ(resumed.params().values(), full.params().values());
-  std::remove(ckpt.c_str());
+  EXPECT_EQ(stopped_and_resumed(o, 2, "ppo_exploration_resume.safetensors"), full.params().values());
 }
 
 // The image-goal task (the paper's end-to-end baseline): the policy reads its view and the goal
@@ -401,21 +396,8 @@ TEST(PpoTrainer, ImageGoalTaskTrainsAndResumesExactly) {
   const FloatVec initial = full.params().values();
   ASSERT_EQ(full.train(nullptr, &d), TP_OK) << d.text;
   EXPECT_NE(full.params().values(), initial);
-  const std::string ckpt = temp_path("ppo_image_goal_resume.safetensors");
-  PpoOptions first = o;
-  first.checkpoint_path = ckpt;
-  first.total_updates = 3;  // stops in the PPO phase, one update after imitation
-  {
-    PpoTrainer t;
-    ASSERT_EQ(t.init(first, &d), TP_OK) << d.text;
-    ASSERT_EQ(t.train(nullptr, &d), TP_OK) << d.text;
-  }
-  PpoTrainer resumed;
-  ASSERT_EQ(resumed.init(o, &d), TP_OK) << d.text;
-  ASSERT_EQ(resumed.resume(ckpt, &d), TP_OK) << d.text;
-  ASSERT_EQ(resumed.train(nullptr, &d), TP_OK) << d.text;
-  EXPECT_EQ(resumed.params().values(), full.params().values());
-  std::remove(ckpt.c_str());
+  // stopped in the PPO phase, one update after imitation
+  EXPECT_EQ(stopped_and_resumed(o, 3, "ppo_image_goal_resume.safetensors"), full.params().values());
 }
 
 }  // namespace
