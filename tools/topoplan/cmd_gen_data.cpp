@@ -11,8 +11,8 @@
 
 #include "cli.h"
 #include "dist/communicator.h"
-#include "sim/exploration_dataset.h"
 #include "nav_cli.h"
+#include "sim/exploration_dataset.h"
 #include "sim/exploration_dataset_ranks.h"
 #include "topoplan/core/crc32.h"
 #include "topoplan/core/file_io.h"
