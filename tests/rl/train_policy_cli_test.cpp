@@ -72,6 +72,7 @@ TEST(TrainPolicyCli, TrainExploreWritesCoverageAgainstTheFrontierExplorer) {
   const nlohmann::json run_json = nlohmann::json::parse(rj);
   EXPECT_EQ(run_json["task"].get<std::string>(), "exploration");
   EXPECT_EQ(run_json["max_steps"].get<int>(), 8);
+  EXPECT_FLOAT_EQ(run_json["coverage_reward"].get<float>(), 0.01f);  // the recipe's, a tenth of the paper's
   std::ifstream mj(dir + "/metrics.jsonl");
   std::string first;
   std::getline(mj, first);
@@ -92,6 +93,8 @@ TEST(TrainPolicyCli, BadUsage) {
   EXPECT_NE(run("train-explore --out /tmp/x --task point-goal"), 0);  // no --task there
   EXPECT_NE(run("train-explore --out /tmp/x --imitation-updates 3"), 0);  // no expert to imitate
   EXPECT_NE(run("train-explore --out /tmp/x --eval-worlds 0"), 0);
+  EXPECT_NE(run("train-explore --out /tmp/x --coverage-reward 0"), 0);
+  EXPECT_NE(run("train-policy --out /tmp/x --coverage-reward 0.1"), 0);  // a train-explore option
   EXPECT_EQ(run("train-explore --help"), 0);
   EXPECT_NE(run("train-policy"), 0);                                     // no --out
   EXPECT_NE(run("train-policy --out /tmp/x --envs 3 --minibatches 2"), 0);  // does not divide

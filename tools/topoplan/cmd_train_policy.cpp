@@ -41,6 +41,8 @@ double process_cpu_seconds() {
 
 // Test worlds: env seeds from here on (training envs use seed .. seed + envs - 1).
 constexpr uint64_t kTestSeedBase = 1000000000ull;
+// train-explore's default reward per cell first seen
+constexpr double kExploreCoverageReward = 0.01;
 
 void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& rows, bool explore) {
   using tp::viz::PlotSeries;
@@ -159,16 +161,16 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
   if (args.has("help") && explore) {
     std::printf(
         "usage: topoplan train-explore --out RUNDIR [--config embedded|paper] [--updates U | --frames F]\n"
-        "         [--max-steps %d] [--coverage-reward 0.1] [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4]\n"
+        "         [--max-steps %d] [--coverage-reward 0.01] [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4]\n"
         "         [--clip 0.1] [--entropy 0.001] [--gamma 0.99] [--lambda 0.95] [--max-grad-norm 0.5]\n"
         "         [--threads 2] [--seed 1] [--init W.tpw] [--matmul eigen|dnnl] [--bf16]\n"
         "         [--checkpoint-every 10] [--time-limit-min M] [--eval-worlds 50] [--no-eval] [--resume] [--json]\n"
         "       topoplan train-explore --bench [--updates 3] [...]\n"
         "The explorative policy (the paper's section 3): PPO on the simulator's exploration task in generated\n"
-        "apartments, +0.1 for each 10 cm cell first seen (free, within 3 m, in the 90 degree view, reached\n"
-        "by a 2D ray; --coverage-reward per cell), episodes of --max-steps actions (default: the walk\n"
-        "gen-data makes, %d). With advantage normalisation a smaller --coverage-reward only lowers the\n"
-        "value loss's weight in the shared trunk's gradient (docs/ppo.md). The policy\n"
+        "apartments, --coverage-reward for each 10 cm cell first seen (free, within 3 m, in the 90 degree\n"
+        "view, reached by a 2D ray), episodes of --max-steps actions (default: the walk gen-data makes,\n"
+        "%d). The paper's reward is 0.1 per cell; the default 0.01 trains better here, and with advantage\n"
+        "normalisation it only lowers the value loss's weight in the shared trunk's gradient (docs/ppo.md). The policy\n"
         "reads its RGB-D view only (4 channels, no goal vector). f_link is not an auxiliary loss here: it\n"
         "trains on its own (train-link) on gen-data's pairs (docs/ppo.md).\n"
         "Writes what train-policy writes (checkpoint, metrics.jsonl, coverage.png, losses.png, policy.tpw,\n"
@@ -223,7 +225,9 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
     return tp::cli::usage_error(cmd, "--task point-goal|image-goal (the exploration task: topoplan train-explore)");
   if (explore) {
     o.env.max_steps = default_explore_steps;
-    o.env.coverage_reward = float(args.get_double("coverage-reward", o.env.coverage_reward));
+    // the recipe's reward per cell: a tenth of the paper's 0.1 (the task's own), whose returns
+    // let the value loss swamp the shared trunk's clipped gradient (docs/ppo.md)
+    o.env.coverage_reward = float(args.get_double("coverage-reward", kExploreCoverageReward));
   }
   o.policy.channels = tp::sim::observation_channels(o.env);
   o.policy.goal_dim = tp::sim::task_goal_dim(o.env);
