@@ -209,19 +209,12 @@ Status generate_exploration_world(const WorldSource& source, uint64_t seed, uint
                                   const ExplorationDataOptions& o, data::ExplorationWorld* out, ErrorDetail* detail,
                                   const Policy* explorer_policy) {
   TP_RETURN_IF_ERROR(validate(o, detail));
-  if (explorer_policy != nullptr && explorer_policy->config().image != o.image)
-    return fail(detail, TP_ERR_INVALID_ARGUMENT, "the explorative policy reads %d x %d views, the data set renders %d x %d",
-                explorer_policy->config().image, explorer_policy->config().image, o.image, o.image);
+  if (explorer_policy != nullptr) TP_RETURN_IF_ERROR(check_exploration_policy(explorer_policy->config(), o.image, detail));
   NavWorld w;
   TP_RETURN_IF_ERROR(make_nav_world(source, seed, o.robot, &w, detail));
-  std::unique_ptr<Explorer> explorer;
-  if (explorer_policy != nullptr) {
-    std::unique_ptr<PolicyExplorer> p;
-    TP_RETURN_IF_ERROR(PolicyExplorer::create(*explorer_policy, /*sample=*/true, &p, detail));
-    explorer = std::move(p);
-  } else {
-    explorer = std::make_unique<FrontierExplorer>(w);
-  }
+  std::unique_ptr<Explorer> explorer;  // a learned explorer samples: its argmax walk loops
+  TP_RETURN_IF_ERROR(make_explorer(explorer_policy ? ExplorerKind::PolicySampled : ExplorerKind::Frontier, w,
+                                   explorer_policy, &explorer, detail));
   data::ExplorationWorld r;
   TP_RETURN_IF_ERROR(generate_exploration_world(w, *explorer, seed, index, o, &r, detail));
   r.source = source.floorplan;

@@ -267,12 +267,8 @@ Status generate_dataset(const DatasetSpec& spec, const ShardSpec& shard, const s
   if ((spec.explorer == "learned") != (options.explorer_policy != nullptr))
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "gen-data: the %s explorer %s", spec.explorer.c_str(),
                 options.explorer_policy ? "takes no policy" : "needs its policy");
-  if (options.explorer_policy != nullptr) {
-    TP_RETURN_IF_ERROR(check_exploration_policy(options.explorer_policy->config(), detail));
-    if (options.explorer_policy->config().image != spec.data.image)
-      return fail(detail, TP_ERR_INVALID_ARGUMENT, "gen-data: the explorative policy reads %d x %d views, --image is %d",
-                  options.explorer_policy->config().image, options.explorer_policy->config().image, spec.data.image);
-  }
+  if (options.explorer_policy != nullptr)
+    TP_RETURN_IF_ERROR(check_exploration_policy(options.explorer_policy->config(), spec.data.image, detail));
   // every floor plan loads before anything is written
   for (const std::string& f : spec.floorplans) {
     World probe;

@@ -44,7 +44,7 @@ struct DatasetSpec {
   int rollouts = 1;                     // explorations per floor plan
   int floorplan_split = 2;              // where floor-plan worlds go (test)
   std::string explorer = "frontier";    // or "learned": GenerateOptions::explorer_policy walks
-  uint32_t explorer_weights_crc32 = 0;  // learned: CRC-32 of its weight file (in the manifest)
+  uint32_t explorer_weights_crc32 = 0;  // learned: its weight file's CRC-32 (the .tpw header's; in the manifest)
 };
 Status validate(const DatasetSpec& spec, ErrorDetail* detail);
 

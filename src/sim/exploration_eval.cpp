@@ -4,20 +4,9 @@
 #include <memory>
 
 #include "sim/learned_map.h"
-#include "sim/policy_explorer.h"
 #include "topoplan/core/worker_pool.h"
 
 namespace tp::sim {
-
-const char* explorer_kind_name(ExplorerKind kind) {
-  switch (kind) {
-    case ExplorerKind::Frontier: return "frontier";
-    case ExplorerKind::Policy: return "policy";
-    case ExplorerKind::PolicySampled: return "policy-sampled";
-    case ExplorerKind::Random: return "random";
-  }
-  return "?";
-}
 
 namespace {
 
@@ -65,15 +54,7 @@ Status explore_one(const Job& job, int i, Renderer* renderer, ExploredWorld* out
   NavWorld w;
   TP_RETURN_IF_ERROR(make_nav_world(o.source, seed, o.data.robot, &w, detail));
   std::unique_ptr<Explorer> explorer;
-  if (job.kind == ExplorerKind::Frontier) {
-    explorer = std::make_unique<FrontierExplorer>(w);
-  } else if (job.kind == ExplorerKind::Random) {
-    explorer = std::make_unique<RandomExplorer>();
-  } else {
-    std::unique_ptr<PolicyExplorer> p;
-    TP_RETURN_IF_ERROR(PolicyExplorer::create(*job.policy, job.kind == ExplorerKind::PolicySampled, &p, detail));
-    explorer = std::move(p);
-  }
+  TP_RETURN_IF_ERROR(make_explorer(job.kind, w, job.policy, &explorer, detail));
   BuiltMap map;
   MapBuildOptions mo = o.data.map;
   mo.edges = MapEdges::None;  // gen-data's walk: E is not measured here, E* is
@@ -86,7 +67,7 @@ Status explore_one(const Job& job, int i, Renderer* renderer, ExploredWorld* out
 void worker(void* context, int t) {
   Job& job = *static_cast<Job*>(context);
   Renderer renderer;
-  const bool policy = job.kind == ExplorerKind::Policy || job.kind == ExplorerKind::PolicySampled;
+  const bool policy = explorer_needs_policy(job.kind);
   if (policy) {
     const Status s = renderer.configure(node_camera(job.options->data.robot, job.options->data.image),
                                         &job.errors[std::size_t(t)]);
@@ -114,14 +95,10 @@ Status evaluate_explorer(ExplorerKind kind, const Policy* policy, const Explorat
   if (o.worlds < 1 || o.threads < 1)
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluate_explorer: %d worlds, %d threads", o.worlds, o.threads);
   TP_RETURN_IF_ERROR(validate(o.data, detail));
-  const bool needs_policy = kind == ExplorerKind::Policy || kind == ExplorerKind::PolicySampled;
-  if (needs_policy) {
+  if (explorer_needs_policy(kind)) {
     if (policy == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "evaluate_explorer: the %s explorer needs a policy",
                                        explorer_kind_name(kind));
-    TP_RETURN_IF_ERROR(check_exploration_policy(policy->config(), detail));
-    if (policy->config().image != o.data.image)
-      return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluate_explorer: the policy reads %d x %d views, the walk renders %d x %d",
-                  policy->config().image, policy->config().image, o.data.image, o.data.image);
+    TP_RETURN_IF_ERROR(check_exploration_policy(policy->config(), o.data.image, detail));
   } else if (kind != ExplorerKind::Frontier && kind != ExplorerKind::Random) {
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluate_explorer: unknown explorer %d", int(kind));
   }

@@ -16,13 +16,12 @@
 
 #include "sim/exploration_data.h"
 #include "sim/explore.h"
+#include "sim/policy_explorer.h"
 #include "sim/nav_world.h"
 #include "topoplan/models/policy.h"
 
 namespace tp::sim {
 
-enum class ExplorerKind : int { Frontier = 0, Policy = 1, PolicySampled = 2, Random = 3 };
-const char* explorer_kind_name(ExplorerKind kind);  // frontier, policy, policy-sampled, random
 
 struct ExplorationEvalOptions {
   WorldSource source;          // generated apartments (default) or a floor plan

@@ -4,13 +4,45 @@
 
 namespace tp::sim {
 
-Status check_exploration_policy(const PolicyConfig& c, ErrorDetail* detail) {
+Status check_exploration_policy(const PolicyConfig& c, int image, ErrorDetail* detail) {
   if (c.channels != 4 || c.goal_dim != 0)
     return fail(detail, TP_ERR_UNSUPPORTED,
                 "an explorative policy reads the RGB-D view (4 channels) and no goal vector; this one reads %d channels "
                 "and a %d-float goal (train one with topoplan train-explore)",
                 c.channels, c.goal_dim);
+  if (c.image != image)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "the explorative policy reads %d x %d views, the walk renders %d x %d",
+                c.image, c.image, image, image);
   return TP_OK;
+}
+
+const char* explorer_kind_name(ExplorerKind kind) {
+  switch (kind) {
+    case ExplorerKind::Frontier: return "frontier";
+    case ExplorerKind::Policy: return "policy";
+    case ExplorerKind::PolicySampled: return "policy-sampled";
+    case ExplorerKind::Random: return "random";
+  }
+  return "?";
+}
+
+Status make_explorer(ExplorerKind kind, NavWorld& world, const Policy* policy, std::unique_ptr<Explorer>* out,
+                     ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "make_explorer: null output");
+  switch (kind) {
+    case ExplorerKind::Frontier: *out = std::make_unique<FrontierExplorer>(world); return TP_OK;
+    case ExplorerKind::Random: *out = std::make_unique<RandomExplorer>(); return TP_OK;
+    case ExplorerKind::Policy:
+    case ExplorerKind::PolicySampled: {
+      if (policy == nullptr)
+        return fail(detail, TP_ERR_NULL_ARGUMENT, "the %s explorer needs a policy", explorer_kind_name(kind));
+      std::unique_ptr<PolicyExplorer> p;
+      TP_RETURN_IF_ERROR(PolicyExplorer::create(*policy, kind == ExplorerKind::PolicySampled, &p, detail));
+      *out = std::move(p);
+      return TP_OK;
+    }
+  }
+  return fail(detail, TP_ERR_INVALID_ARGUMENT, "unknown explorer %d", int(kind));
 }
 
 PolicyExplorer::PolicyExplorer(const Policy& policy, bool sample)
@@ -19,7 +51,8 @@ PolicyExplorer::PolicyExplorer(const Policy& policy, bool sample)
 Status PolicyExplorer::create(const Policy& policy, bool sample, std::unique_ptr<PolicyExplorer>* out,
                               ErrorDetail* detail) {
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "policy explorer: null output");
-  TP_RETURN_IF_ERROR(check_exploration_policy(policy.config(), detail));
+  // (the view size is the caller's renderer's: image())
+  TP_RETURN_IF_ERROR(check_exploration_policy(policy.config(), policy.config().image, detail));
   std::unique_ptr<PolicyExplorer> e(new PolicyExplorer(policy, sample));
   const std::size_t bytes = policy.workspace_bytes();
   e->memory_ = allocate_aligned(bytes);

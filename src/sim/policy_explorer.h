@@ -18,9 +18,10 @@
 
 namespace tp::sim {
 
-// A policy fits the exploration task when it reads 4 channels and no goal vector.
-// TP_ERR_UNSUPPORTED otherwise, with what to train instead.
-Status check_exploration_policy(const PolicyConfig& config, ErrorDetail* detail);
+// A policy fits the exploration task when it reads 4 channels and no goal vector
+// (TP_ERR_UNSUPPORTED otherwise, with what to train instead), and explores a walk rendered at
+// `image` x `image` when that is its input size (TP_ERR_INVALID_ARGUMENT otherwise).
+Status check_exploration_policy(const PolicyConfig& config, int image, ErrorDetail* detail);
 
 class PolicyExplorer final : public Explorer {
  public:
@@ -44,5 +45,19 @@ class PolicyExplorer final : public Explorer {
   Arena arena_;
   std::vector<float> hidden_;
 };
+
+// The explorers a walk can take: the frontier explorer (ground truth), the policy (argmax or
+// sampled) and the random walk.
+enum class ExplorerKind : int { Frontier = 0, Policy = 1, PolicySampled = 2, Random = 3 };
+const char* explorer_kind_name(ExplorerKind kind);  // frontier, policy, policy-sampled, random
+inline bool explorer_needs_policy(ExplorerKind kind) {
+  return kind == ExplorerKind::Policy || kind == ExplorerKind::PolicySampled;
+}
+
+// The one way to make an explorer of `kind` for `world` (borrowed by the frontier explorer);
+// `policy` (borrowed) for the policy kinds. Errors: TP_ERR_INVALID_ARGUMENT for an unknown
+// kind, TP_ERR_NULL_ARGUMENT for a policy kind without a policy, PolicyExplorer::create's.
+Status make_explorer(ExplorerKind kind, NavWorld& world, const Policy* policy, std::unique_ptr<Explorer>* out,
+                     ErrorDetail* detail);
 
 }  // namespace tp::sim

@@ -14,7 +14,6 @@
 #include "nav_cli.h"
 #include "sim/exploration_dataset.h"
 #include "sim/exploration_dataset_ranks.h"
-#include "topoplan/core/crc32.h"
 #include "topoplan/core/file_io.h"
 #include "topoplan/models/link_classifier.h"
 #include "topoplan/models/policy.h"
@@ -160,12 +159,10 @@ int run_gen_data(const std::vector<std::string>& argv) {
     const std::string path = args.has("explorer-weights") ? args.get("explorer-weights")
                                                           : cli::find_shipped_weights(cli::kShippedExplorerWeights, &tried);
     if (path.empty()) return cli::usage_error(cmd, "--explorer learned: no weights/explore_embedded.tpw found; give --explorer-weights");
-    std::vector<uint8_t> bytes;
     ErrorDetail d;
-    if (read_file(path, &bytes, &d) != TP_OK || WeightFile::open(path.c_str(), &explorer_file, &d) != TP_OK ||
-        Policy::load(explorer_file, &explorer_policy, &d) != TP_OK)
+    if (WeightFile::open(path.c_str(), &explorer_file, &d) != TP_OK || Policy::load(explorer_file, &explorer_policy, &d) != TP_OK)
       return cli::failure(cmd, path + ": " + d.text);
-    spec.explorer_weights_crc32 = crc32(bytes.data(), bytes.size());
+    spec.explorer_weights_crc32 = explorer_file.crc32();  // the header's, verified on open
     go.explorer_policy = explorer_policy.get();
   }
   sim::ShardSpec shard;
