@@ -104,7 +104,7 @@ Status fold_input_zero_points(const char* name, const int32_t* zero, QuantLayer*
 
 namespace {
 
-void pack(const std::vector<int8_t>& w, int out, int in, std::vector<int16_t>* packed) {
+void pack(const std::vector<int8_t>& w, int out, int in, std::vector<int8_t>* packed) {
   packed->resize(fixed::packed_weight_pairs_size(out, in));
   fixed::pack_weight_pairs(w.data(), out, in, packed->data());
 }

@@ -19,7 +19,7 @@ struct QuantLayer {
   std::vector<int8_t> weight;
   std::vector<int32_t> bias;  // empty: no bias
   std::vector<fixed::Requant> requant;
-  std::vector<int16_t> packed;  // pack_weight_pairs of `weight` where the AVX-512 path runs, else empty
+  std::vector<int8_t> packed;  // pack_weight_pairs of `weight` where the AVX-512 path runs, else empty
   int out = 0, in = 0;
   fixed::QuantLinear view() const {
     return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in,
@@ -44,7 +44,7 @@ struct QuantLayerSplit {
   std::vector<int8_t> hi, lo;
   std::vector<int64_t> bias;  // empty: no bias
   std::vector<fixed::Requant> requant;
-  std::vector<int16_t> packed_hi, packed_lo;  // as QuantLayer::packed
+  std::vector<int8_t> packed_hi, packed_lo;  // as QuantLayer::packed
   int out = 0, in = 0;
   fixed::QuantLinearSplit view() const {
     return {hi.data(), lo.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in,

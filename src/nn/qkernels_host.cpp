@@ -28,7 +28,7 @@
 namespace tp::fixed {
 namespace {
 
-constexpr int kBlock = 1024;  // input columns widened at a time (8 KB of stack for four rows)
+constexpr int kBlock = 2048;  // input columns widened at a time (16 KB of stack for four rows)
 
 template <typename In, typename Out, typename Store>
 void linear_rows_portable(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
@@ -109,12 +109,16 @@ TP_AVX512BW void dot4x4(const int16_t* x16, int n, const int8_t* const w[4], int
 // (the split layer's two halves): acc[h][r] += sum_p pair_p(x_r) * w_h[p], 16 int32 outputs per
 // vector (vpmaddwd: exact). `full` pairs are read whole; with `odd`, the last input of each row
 // is read alone (its partner 0: the packed weights' pad is 0 too), never past the row.
+TP_AVX512BW inline __m512i load_pair_block(const int8_t* w) {
+  return _mm512_cvtepi8_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(w)));
+}
+
 template <int NR, int W>
-TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, const int16_t* const* w,
+TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, const int8_t* const* w,
                                   __m512i (&acc)[W][NR]) {
   for (int p = 0; p < full; ++p) {
     __m512i wv[W];
-    for (int h = 0; h < W; ++h) wv[h] = _mm512_loadu_si512(w[h] + int64_t(p) * 32);
+    for (int h = 0; h < W; ++h) wv[h] = load_pair_block(w[h] + int64_t(p) * 32);
     for (int r = 0; r < NR; ++r) {
       int32_t pair;
       std::memcpy(&pair, xr[r] + 2 * p, sizeof pair);
@@ -124,7 +128,7 @@ TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, 
   }
   if (odd) {
     __m512i wv[W];
-    for (int h = 0; h < W; ++h) wv[h] = _mm512_loadu_si512(w[h] + int64_t(full) * 32);
+    for (int h = 0; h < W; ++h) wv[h] = load_pair_block(w[h] + int64_t(full) * 32);
     for (int r = 0; r < NR; ++r) {
       const __m512i xv = _mm512_set1_epi32(int32_t(uint16_t(xr[r][2 * full])));
       for (int h = 0; h < W; ++h) acc[h][r] = _mm512_add_epi32(acc[h][r], _mm512_madd_epi16(xv, wv[h]));
@@ -134,7 +138,7 @@ TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, 
 
 // dot_pairs on the first NR < 4 rows of four accumulators (a tail of rows)
 template <int NR, int W>
-TP_AVX512BW inline void dot_pairs_first(const int16_t* const* xr, int full, bool odd, const int16_t* const* w,
+TP_AVX512BW inline void dot_pairs_first(const int16_t* const* xr, int full, bool odd, const int8_t* const* w,
                                         __m512i (&acc)[W][4]) {
   __m512i a[W][NR];
   for (int h = 0; h < W; ++h)
@@ -146,7 +150,7 @@ TP_AVX512BW inline void dot_pairs_first(const int16_t* const* xr, int full, bool
 
 // NR = 1..4 rows of dot_pairs, chosen at run time
 template <int W>
-TP_AVX512BW inline void dot_pairs_rows(int nr, const int16_t* const* xr, int full, bool odd, const int16_t* const* w,
+TP_AVX512BW inline void dot_pairs_rows(int nr, const int16_t* const* xr, int full, bool odd, const int8_t* const* w,
                                        __m512i (&acc)[W][4]) {
   switch (nr) {
     case 4: dot_pairs<4, W>(xr, full, odd, w, acc); break;
@@ -178,7 +182,7 @@ TP_AVX512BW void linear_rows_packed_avx512(const QuantLinear& layer, const In* x
       const __mmask16 mask = __mmask16((1u << live) - 1u);
       const __m512i bias = layer.bias != nullptr ? _mm512_maskz_loadu_epi32(mask, layer.bias + o0) : _mm512_setzero_si512();
       __m512i acc[1][4] = {{bias, bias, bias, bias}};
-      const int16_t* const w[1] = {layer.packed + int64_t(b) * pairs * 32};
+      const int8_t* const w[1] = {layer.packed + int64_t(b) * pairs * 32};
       dot_pairs_rows<1>(nr, xr, pairs, false, w, acc);  // (the widened rows carry their pad)
       for (int rr = 0; rr < nr; ++rr) epilogue(acc[0][rr], o0, live, r0 + rr);
     }
@@ -236,8 +240,55 @@ struct StoreQ12 {
   }
 };
 
-// the most outputs the vector Q3.12 epilogue lays out on the stack (more: the scalar one)
+// the most outputs the vector epilogues lay out on the stack (more: the scalar one)
 constexpr int kMaxQ12Outputs = 1024;
+
+// the int8 epilogue in vectors (output_s8's rule: requantize, + zero point, clamp; the clamp is
+// taken before the zero point is added, clamp(v + z, lo, hi) = clamp(v, lo - z, hi - z) + z, so
+// no lane overflows), output o of row `row` stored at y[row * row_stride + o * col_stride]
+// (col_stride 1: a row-major layer; 1 and `pixels`: a convolution's channel planes)
+struct StoreS8 {
+  const int32_t* m;
+  const int32_t* right;
+  int32_t zero, lo, hi;  // lo, hi: the clamp minus the zero point
+  int8_t* y;
+  int64_t row_stride, col_stride;
+  TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
+    const __m512i mult = _mm512_load_si512(m + o0), r = _mm512_load_si512(right + o0);
+    const __m256i v0 = requantize_x8(_mm512_castsi512_si256(acc), _mm512_castsi512_si256(mult), _mm512_castsi512_si256(r));
+    const __m256i v1 = requantize_x8(_mm512_extracti64x4_epi64(acc, 1), _mm512_extracti64x4_epi64(mult, 1),
+                                     _mm512_extracti64x4_epi64(r, 1));
+    __m512i v = _mm512_inserti64x4(_mm512_castsi256_si512(v0), v1, 1);
+    v = _mm512_add_epi32(_mm512_min_epi32(_mm512_max_epi32(v, _mm512_set1_epi32(lo)), _mm512_set1_epi32(hi)),
+                         _mm512_set1_epi32(zero));
+    const __m128i bytes = _mm512_cvtepi32_epi8(v);
+    int8_t* dst = y + int64_t(row) * row_stride + int64_t(o0) * col_stride;
+    if (col_stride == 1) {
+      _mm_mask_storeu_epi8(dst, __mmask16((1u << live) - 1u), bytes);
+      return;
+    }
+    alignas(16) int8_t b[16];
+    _mm_store_si128(reinterpret_cast<__m128i*>(b), bytes);
+    for (int i = 0; i < live; ++i) dst[int64_t(i) * col_stride] = b[i];
+  }
+};
+
+// An int8 output layer with packed weights (out <= kMaxQ12Outputs, in < kBlock): the packed
+// products, StoreS8's epilogue
+template <typename In>
+TP_AVX512BW void linear_s8_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
+                                         const QuantOutput& f, int8_t* y, int64_t row_stride, int64_t col_stride) {
+  alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
+  const int padded = (layer.out + 15) / 16 * 16;
+  for (int o = 0; o < padded; ++o) {
+    const Requant q = o < layer.out ? layer.requant[o] : Requant{};
+    m[o] = q.multiplier;
+    right[o] = 31 - q.shift;
+  }
+  linear_rows_packed_avx512(layer, x, rows, ldx, x_zero,
+                            StoreS8{m, right, f.zero_point, f.min - f.zero_point, f.max - f.zero_point, y, row_stride,
+                                    col_stride});
+}
 
 // A Q3.12 (int16) output layer with packed weights: the products above, the requantization in
 // vectors
@@ -298,9 +349,9 @@ TP_AVX512BW void linear_split_packed_avx512(const QuantLinearSplit& layer, const
     const __m512i m_lo = _mm512_load_si512(m), m_hi = _mm512_load_si512(m + 8);
     const __m512i r_lo = _mm512_load_si512(right), r_hi = _mm512_load_si512(right + 8);
     const __m512i b_lo = _mm512_load_si512(bias), b_hi = _mm512_load_si512(bias + 8);
-    const int16_t* wh = layer.packed_hi + int64_t(b) * pairs * 32;
-    const int16_t* wl = layer.packed_lo + int64_t(b) * pairs * 32;
-    const int16_t* const w[2] = {wh, wl};
+    const int8_t* wh = layer.packed_hi + int64_t(b) * pairs * 32;
+    const int8_t* wl = layer.packed_lo + int64_t(b) * pairs * 32;
+    const int8_t* const w[2] = {wh, wl};
     for (int r0 = 0; r0 < rows; r0 += 4) {
       const int nr = rows - r0 < 4 ? rows - r0 : 4;
       __m512i acc[2][4];
@@ -554,7 +605,7 @@ std::size_t packed_weight_pairs_size(int out, int in) {
   return std::size_t((out + 15) / 16) * std::size_t((in + 1) / 2) * 32;
 }
 
-void pack_weight_pairs(const int8_t* weight, int out, int in, int16_t* packed) {
+void pack_weight_pairs(const int8_t* weight, int out, int in, int8_t* packed) {
   const int pairs = (in + 1) / 2, blocks = (out + 15) / 16;
   for (int b = 0; b < blocks; ++b)
     for (int p = 0; p < pairs; ++p)
@@ -562,7 +613,7 @@ void pack_weight_pairs(const int8_t* weight, int out, int in, int16_t* packed) {
         for (int h = 0; h < 2; ++h) {
           const int o = b * 16 + i, k = 2 * p + h;
           packed[((std::size_t(b) * pairs + p) * 16 + i) * 2 + h] =
-              o < out && k < in ? int16_t(weight[std::size_t(o) * in + k]) : int16_t(0);
+              o < out && k < in ? weight[std::size_t(o) * in + k] : int8_t(0);
         }
 }
 
@@ -585,8 +636,48 @@ const char* quant_path_name(QuantPath path) {
   return "unknown";
 }
 
+namespace {
+
+// whether linear_s8 runs linear_s8_packed_avx512 for the layer
+bool s8_packed_path(QuantPath path, const QuantLinear& layer) {
+#if TP_HAVE_QKERNELS_AVX512
+  return path != QuantPath::Reference && avx512bw_supported() && layer.packed != nullptr && layer.in < kBlock &&
+         layer.out <= kMaxQ12Outputs;
+#else
+  (void)path;
+  (void)layer;
+  return false;
+#endif
+}
+
+// a patch row of the k x k kernel (k a compile-time constant where it is one of the networks',
+// so that the copies are moves, not calls)
+template <int K>
+void gather_patches(const Conv2dShape& shape, int k_runtime, const int8_t* input, int8_t* patches) {
+  const int k = K > 0 ? K : k_runtime, oh = shape.out_h(), ow = shape.out_w(), cols = shape.in_c * k * k;
+  for (int oy = 0; oy < oh; ++oy) {
+    for (int ox = 0; ox < ow; ++ox) {
+      int8_t* row = patches + std::size_t(oy * ow + ox) * cols;
+      for (int c = 0; c < shape.in_c; ++c) {
+        for (int ky = 0; ky < k; ++ky) {
+          const int8_t* src = input + (std::size_t(c) * shape.in_h + oy * shape.stride + ky) * shape.in_w + ox * shape.stride;
+          std::memcpy(row + (c * k + ky) * k, src, std::size_t(K > 0 ? K : k));
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
 void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                const QuantOutput& y_format, int8_t* y, int ldy) {
+#if TP_HAVE_QKERNELS_AVX512
+  if (s8_packed_path(path, layer)) {
+    linear_s8_packed_avx512(layer, x, rows, ldx, x_zero, y_format, y, ldy, 1);
+    return;
+  }
+#endif
   linear_rows(path, layer, x, rows, ldx, x_zero, y, ldy,
               [&](int32_t acc, int o) { return output_s8(acc, layer.requant[o], y_format); });
 }
@@ -609,21 +700,22 @@ void conv2d_s8(QuantPath path, const Conv2dShape& shape, const QuantLinear& weig
     conv2d_s8_ref(shape, weights, input, x_zero, y_format, output);
     return;
   }
-  const int oh = shape.out_h(), ow = shape.out_w(), k = shape.kernel, cols = shape.in_c * k * k;
-  const int pixels = oh * ow;
+  const int k = shape.kernel, cols = shape.in_c * k * k;
+  const int pixels = shape.out_h() * shape.out_w();
   int8_t* patches = scratch;                                // [pixels x cols], PyTorch's (c, ky, kx) order
   int8_t* result = scratch + std::size_t(pixels) * cols;    // [pixels x out_c]
-  for (int oy = 0; oy < oh; ++oy) {
-    for (int ox = 0; ox < ow; ++ox) {
-      int8_t* row = patches + std::size_t(oy * ow + ox) * cols;
-      for (int c = 0; c < shape.in_c; ++c) {
-        for (int ky = 0; ky < k; ++ky) {
-          const int8_t* src = input + (std::size_t(c) * shape.in_h + oy * shape.stride + ky) * shape.in_w + ox * shape.stride;
-          std::memcpy(row + (c * k + ky) * k, src, std::size_t(k));
-        }
-      }
-    }
+  switch (k) {
+    case 8: gather_patches<8>(shape, k, input, patches); break;
+    case 4: gather_patches<4>(shape, k, input, patches); break;
+    case 3: gather_patches<3>(shape, k, input, patches); break;
+    default: gather_patches<0>(shape, k, input, patches); break;
   }
+#if TP_HAVE_QKERNELS_AVX512
+  if (s8_packed_path(path, weights)) {  // the epilogue writes the channel planes: no transpose
+    linear_s8_packed_avx512(weights, patches, pixels, cols, x_zero, y_format, output, 1, pixels);
+    return;
+  }
+#endif
   linear_s8(path, weights, patches, pixels, cols, x_zero, y_format, result, shape.out_c);
   for (int p = 0; p < pixels; ++p) {
     for (int o = 0; o < shape.out_c; ++o) output[std::size_t(o) * pixels + p] = result[std::size_t(p) * shape.out_c + o];

@@ -389,7 +389,7 @@ int check_split(const std::vector<int8_t>& hi, const std::vector<int8_t>& lo, co
   std::vector<int32_t> scratch(static_cast<std::size_t>(2 * kSplitRows * out));
   // the halves packed as the loader packs them for the AVX-512 path (one fused pass, the wide
   // epilogue in vectors); elsewhere Best ignores them
-  std::vector<int16_t> packed_hi(packed_weight_pairs_size(out, in)), packed_lo(packed_hi.size());
+  std::vector<int8_t> packed_hi(packed_weight_pairs_size(out, in)), packed_lo(packed_hi.size());
   pack_weight_pairs(hi.data(), out, in, packed_hi.data());
   pack_weight_pairs(lo.data(), out, in, packed_lo.data());
   QuantLinearSplit packed = layer;
@@ -540,7 +540,7 @@ TEST(FixedPoint, ConvHostPathIsBitExactWithTheReference) {
     const int cols = shape.in_c * shape.kernel * shape.kernel;
     for (bool with_packed : {false, true}) {
       Layer l = random_layer(shape.out_c, cols, uint64_t(cols * 7 + shape.out_c), 2e-4);
-      std::vector<int16_t> packed(packed_weight_pairs_size(shape.out_c, cols));
+      std::vector<int8_t> packed(packed_weight_pairs_size(shape.out_c, cols));
       if (with_packed) {
         pack_weight_pairs(l.w.data(), shape.out_c, cols, packed.data());
         l.view.packed = packed.data();
@@ -655,11 +655,11 @@ TEST(FixedPoint, StateToInt8AndArgmax) {
 TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
   if (best_quant_path() == QuantPath::Reference) GTEST_SKIP() << "this CPU has no host integer path";
   std::printf("host integer path: %s\n", quant_path_name(QuantPath::Best));
-  for (int in : {1, 31, 32, 33, 100, 1023, 1024, 1025, 2100}) {
+  for (int in : {1, 31, 32, 33, 100, 1023, 1024, 1025, 2047, 2048, 2100}) {
     for (int out : {1, 3, 4, 9, 16, 17, 48}) {
      // each layer as it is and with its weights packed (pack_weight_pairs: the AVX-512 path
-     // without horizontal sums, in < 1024 inputs; a longer row falls back)
-     std::vector<int16_t> packed(packed_weight_pairs_size(out, in));
+     // without horizontal sums, in < 2048 inputs; a longer row falls back)
+     std::vector<int8_t> packed(packed_weight_pairs_size(out, in));
      for (bool with_packed : {false, true}) {
       Layer l = random_layer(out, in, uint64_t(in * 131 + out), 1e-4);
       if (out == 3) l.view.bias = nullptr;
@@ -670,7 +670,8 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
       for (int rows : {1, 3, 4, 9}) {
         const std::vector<int8_t> x = random_s8(std::size_t(rows) * (in + 5), uint64_t(in + out + rows));
         for (int32_t zero : {0, -128, 127}) {
-          const QuantOutput fmt{-2, -2, 127};
+          // a ReLU clamp at the zero point, and a zero point inside a narrower clamp
+          const QuantOutput fmt = zero == 127 ? QuantOutput{5, -100, 90} : QuantOutput{-2, -2, 127};
           std::vector<int8_t> ref(std::size_t(rows) * out), fast(ref.size());
           std::vector<int16_t> ref12(ref.size()), fast12(ref.size());
           linear_s8_ref(l.view, x.data(), rows, in + 5, zero, fmt, ref.data(), out);
@@ -699,7 +700,7 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
 TEST(FixedPoint, PackedWeightPairsLayout) {
   const int8_t w[3 * 3] = {1, 2, 3, 4, 5, 6, 7, 8, 9};  // 3 outputs x 3 inputs
   ASSERT_EQ(packed_weight_pairs_size(3, 3), 2u * 32u);  // one block of 16 outputs, two input pairs
-  std::vector<int16_t> p(packed_weight_pairs_size(3, 3), -1);
+  std::vector<int8_t> p(packed_weight_pairs_size(3, 3), -1);
   pack_weight_pairs(w, 3, 3, p.data());
   // pair 0: (w[o,0], w[o,1]) for o = 0..2, then zeros for outputs 3..15
   EXPECT_EQ(p[0], 1);
@@ -770,7 +771,7 @@ TEST(FixedPoint, ConvAndPolicyGruSameBitsOnEveryPlatform) {
     uint64_t h = 14695981039346656037ull;
     const Conv2dShape shape{4, 20, 20, 8, 8, 4};
     Layer c = random_layer(8, 4 * 64, 93, 2e-4);
-    std::vector<int16_t> packed(packed_weight_pairs_size(8, 4 * 64));
+    std::vector<int8_t> packed(packed_weight_pairs_size(8, 4 * 64));
     pack_weight_pairs(c.w.data(), 8, 4 * 64, packed.data());
     c.view.packed = best_quant_path() == QuantPath::Avx512Bw ? packed.data() : nullptr;
     const std::vector<int8_t> image = random_s8(4 * 400, 92);

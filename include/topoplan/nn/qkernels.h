@@ -27,16 +27,18 @@ struct QuantLinear {
   const int32_t* bias = nullptr;
   const Requant* requant = nullptr;
   int out = 0, in = 0;
-  // optional: the same weights widened to int16 in pack_weight_pairs' layout, which the AVX-512
-  // path multiplies without horizontal sums (null: the path reads `weight`); the bits are the same
-  const int16_t* packed = nullptr;
+  // optional: the same weights in pack_weight_pairs' layout, which the AVX-512 path widens to
+  // int16 as it reads them and multiplies without horizontal sums (null: the path reads
+  // `weight`); the bits are the same
+  const int8_t* packed = nullptr;
 };
 
 // The AVX-512 layout of a layer's weights: for each block of 16 outputs and each pair of inputs
-// (k = 2p, 2p + 1), 16 x 2 int16 values w[o, 2p], w[o, 2p + 1] for o in the block; outputs past
-// `out` and the input past an odd `in` are 0. packed_weight_pairs_size() values.
+// (k = 2p, 2p + 1), 16 x 2 int8 values w[o, 2p], w[o, 2p + 1] for o in the block (32 bytes, one
+// sign extension to the 32 int16 lanes of one vpmaddwd); outputs past `out` and the input past an
+// odd `in` are 0. packed_weight_pairs_size() values: as many bytes as the weights, rounded up.
 std::size_t packed_weight_pairs_size(int out, int in);
-void pack_weight_pairs(const int8_t* weight, int out, int in, int16_t* packed);
+void pack_weight_pairs(const int8_t* weight, int out, int in, int8_t* packed);
 
 // An int8 activation's zero point and the clamp of its quantized values (a fused ReLU clamps at
 // the zero point).
@@ -105,8 +107,8 @@ struct QuantLinearSplit {
   const int64_t* bias = nullptr;  // may be null; |bias| <= 2^46
   const Requant* requant = nullptr;
   int out = 0, in = 0;
-  const int16_t* packed_hi = nullptr;  // optional, as QuantLinear::packed
-  const int16_t* packed_lo = nullptr;
+  const int8_t* packed_hi = nullptr;  // optional, as QuantLinear::packed
+  const int8_t* packed_lo = nullptr;
 };
 void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
 
