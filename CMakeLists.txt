@@ -77,6 +77,7 @@ message(STATUS "topoplan: arch flags '${TOPOPLAN_ARCH_FLAGS}'; offline side (sim
 # ---- runtime: core, nn, models, map, nav, capi (Eigen only; oneDNN optional) -------------------
 include(tools/cmake/runtime_sources.cmake)
 add_library(topoplan_runtime STATIC ${TOPOPLAN_RUNTIME_SOURCES} ${TOPOPLAN_RUNTIME_FILE_SOURCES})
+set_source_files_properties(${TOPOPLAN_RUNTIME_NO_CONTRACT_SOURCES} PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 if(TOPOPLAN_HAVE_DNNL)
   target_sources(topoplan_runtime PRIVATE src/nn/gemm_dnnl.cpp)
   target_link_libraries(topoplan_runtime PRIVATE DNNL::dnnl)

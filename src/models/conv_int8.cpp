@@ -206,7 +206,7 @@ void stack_forward(const ConvStackInt8& q, fixed::QuantPath path, const float* o
     const double inv = 1.0 / double(q.input_scale[std::size_t(ch)]);
     const float* src = obs + std::size_t(ch) * per_channel;
     int8_t* dst = x + std::size_t(ch) * per_channel;
-    for (std::size_t k = 0; k < per_channel; ++k) dst[k] = s8(double(src[k]) * inv + kConvActZeroPoint, -128, 127);
+    fixed::quantize_s8(path, src, int64_t(per_channel), inv, kConvActZeroPoint, -128, 127, dst);
   }
   const int8_t* in = x;
   for (int l = 0; l < 3; ++l) {
@@ -272,10 +272,8 @@ bool link_int8_logit(const LinkInt8& q, const float* feature_i, const float* fea
   // the features back to their int8 steps (exact for features link_int8_encode gave), the pose
   // symmetric
   const double inv = 1.0 / double(q.stack.act[int(ConvAct::Feature)]);
-  for (int k = 0; k < K; ++k) {
-    z[k] = s8(double(feature_i[k]) * inv + kConvActZeroPoint, -128, 127);
-    z[K + k] = s8(double(feature_j[k]) * inv + kConvActZeroPoint, -128, 127);
-  }
+  fixed::quantize_s8(q.path, feature_i, K, inv, kConvActZeroPoint, -128, 127, z);
+  fixed::quantize_s8(q.path, feature_j, K, inv, kConvActZeroPoint, -128, 127, z + K);
   for (int k = 0; k < kRelativePoseDim; ++k) z[2 * K + k] = s8(double(pose_ij[k]) / double(q.pose_scale[k]), -127, 127);
   fixed::linear_s8(q.path, q.link0.view(), z, 1, 2 * K + kRelativePoseDim, 0, kRelu, hidden, L);
   accumulators(q.link1, hidden, &q.logit_scale, logit);

@@ -518,6 +518,23 @@ TP_AVX512BW void gated_pair_messages_s16_avx512(const int32_t* src1, const int32
   }
 }
 
+// quantize_s8_ref in 8 double lanes: the same product and sums, each rounded (no FMA), floor,
+// the clamp (max first: vmaxpd returns its second operand, lo, for a NaN), exact conversions
+TP_AVX512BW void quantize_s8_avx512(const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi,
+                                    int8_t* out) {
+  const __m512d inv = _mm512_set1_pd(inv_scale), z = _mm512_set1_pd(zero), half = _mm512_set1_pd(0.5);
+  const __m512d l = _mm512_set1_pd(double(lo)), h = _mm512_set1_pd(double(hi));
+  for (int64_t i = 0; i < n; i += 8) {
+    const int64_t left = n - i;
+    const __mmask8 mask = left >= 8 ? __mmask8(0xFF) : __mmask8((1u << left) - 1u);
+    const __m512d v = _mm512_cvtps_pd(_mm256_maskz_loadu_ps(mask, x + i));
+    const __m512d q = _mm512_roundscale_pd(_mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(v, inv), z), half),
+                                             _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+    const __m256i q32 = _mm512_cvtpd_epi32(_mm512_min_pd(_mm512_max_pd(q, l), h));
+    _mm_mask_storeu_epi8(out + i, mask, _mm256_cvtepi32_epi8(q32));
+  }
+}
+
 bool avx512bw_supported() {
   static const bool yes = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
                           __builtin_cpu_supports("avx512vl");
@@ -788,6 +805,18 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
   }
 #endif
   gru_gates_q15_ref(gi, gh, h_prev, h_out, batch, hidden);
+}
+
+void quantize_s8(QuantPath path, const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi,
+                 int8_t* out) {
+#if TP_HAVE_QKERNELS_AVX512
+  if (path != QuantPath::Reference && avx512bw_supported()) {
+    quantize_s8_avx512(x, n, inv_scale, zero, lo, hi, out);
+    return;
+  }
+#endif
+  (void)path;
+  quantize_s8_ref(x, n, inv_scale, zero, lo, hi, out);
 }
 
 void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t* dst1, const int32_t* src2,

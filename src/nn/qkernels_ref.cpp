@@ -1,5 +1,7 @@
 #include "topoplan/nn/qkernels.h"
 
+#include <cmath>
+
 namespace tp::fixed {
 
 int32_t linear_accumulator(const QuantLinear& layer, const int8_t* x, int32_t x_zero, int o) {
@@ -166,6 +168,13 @@ void gated_pair_messages_s16_ref(const int32_t* src1, const int32_t* dst1, const
 
 void q15_to_s8(const int16_t* h, int8_t* out, int64_t n) {
   for (int64_t i = 0; i < n; ++i) out[i] = saturate_int8((int32_t(h[i]) + 128) >> 8);
+}
+
+void quantize_s8_ref(const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi, int8_t* out) {
+  for (int64_t i = 0; i < n; ++i) {
+    const double q = std::floor((double(x[i]) * inv_scale + zero) + 0.5);
+    out[i] = int8_t(q >= double(lo) ? (q > double(hi) ? hi : int32_t(q)) : lo);
+  }
 }
 
 int argmax_s8(const int8_t* x, int n) {

@@ -805,5 +805,31 @@ TEST(FixedPoint, ConvAndPolicyGruSameBitsOnEveryPlatform) {
   EXPECT_EQ(best, 0x11a835654721eeb2ull);
 }
 
+TEST(FixedPoint, QuantizeToInt8IsOneRuleOnEveryPath) {
+  // the rule, by hand: floor(x / s + z + 0.5) clamped, a NaN to lo
+  const float x[] = {0.0f, 0.25f, 0.375f, -0.375f, 100.0f, -100.0f, std::nanf(""), 0.126f, 1.0f};
+  const int8_t want[] = {-128, -126, -125, -128, 127, -128, -128, -127, -120};
+  int8_t got[9];
+  quantize_s8_ref(x, 9, 8.0, -128.0, -128, 127, got);
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(got[i], want[i]) << "x " << x[i];
+  // the host path against the reference on every tail length and on values around each step's
+  // rounding point (x s^-1 + z = k + 0.5, give or take an ulp of x)
+  Rng rng(77);
+  std::vector<float> v(203);
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const double k = std::floor(rng.uniform() * 300.0 - 150.0) + 0.5;
+    float f = float((k - 3.0) / 41.3);
+    if (i % 3 == 1) f = std::nextafter(f, 1e9f);
+    if (i % 3 == 2) f = std::nextafter(f, -1e9f);
+    v[i] = i % 17 == 0 ? std::nanf("") : f;
+  }
+  for (int n : {0, 1, 7, 8, 9, 64, 203}) {
+    std::vector<int8_t> ref(std::size_t(n) + 1, 55), fast(ref);
+    quantize_s8_ref(v.data(), n, 41.3, 3.0, -127, 127, ref.data());
+    quantize_s8(QuantPath::Best, v.data(), n, 41.3, 3.0, -127, 127, fast.data());
+    ASSERT_EQ(ref, fast) << "n " << n;  // the byte past n stays untouched in both
+  }
+}
+
 }  // namespace
 }  // namespace tp::fixed

@@ -14,3 +14,9 @@ set(TOPOPLAN_RUNTIME_SOURCES
   src/nav/link_map.cpp src/nav/navigator.cpp src/nav/plan.cpp
   capi/topoplan.cpp)
 set(TOPOPLAN_RUNTIME_FILE_SOURCES src/core/file_io.cpp)
+# Sources whose float arithmetic must round every operation on its own on every target (no fused
+# multiply-add contraction, which GCC does by default on x86-64-v3 and AArch64; newlib's fma() on
+# Cortex-M is not fused either): the integer engine's float-to-int8 rule (fixed::quantize_s8_ref),
+# whose host path (AVX-512: separate vmulpd, vaddpd) must give its bits. Each build of the runtime
+# sets -ffp-contract=off on them.
+set(TOPOPLAN_RUNTIME_NO_CONTRACT_SOURCES src/nn/qkernels_ref.cpp)

@@ -178,6 +178,14 @@ void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t*
 // Q0.15 -> int8 with scale 2^-7: round(h / 256) half up, saturated (the recurrent GEMM's input).
 void q15_to_s8(const int16_t* h, int8_t* out, int64_t n);
 
+// Float values to int8 (an observation's pixels, a feature): out[i] = clamp(floor((x[i] *
+// inv_scale + zero) + 0.5), lo, hi) in double, each operation rounded on its own (the file is
+// built without FMA contraction, tools/cmake/runtime_sources.cmake, so that every target gives the
+// same bits), a NaN to lo; the AVX-512 path does the same in 8 double lanes.
+void quantize_s8_ref(const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi, int8_t* out);
+void quantize_s8(QuantPath path, const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi,
+                 int8_t* out);
+
 // The index of the largest of x[0 .. n) (the first on ties); -1 for n < 1. Softmax is monotonic,
 // so a next hop needs no float tail; probabilities, where asked for, are computed in float from
 // the dequantized logits.
