@@ -829,6 +829,25 @@ TEST(FixedPoint, QuantizeToInt8IsOneRuleOnEveryPath) {
     quantize_s8(QuantPath::Best, v.data(), n, 41.3, 3.0, -127, 127, fast.data());
     ASSERT_EQ(ref, fast) << "n " << n;  // the byte past n stays untouched in both
   }
+  // products that a fused multiply-add would round differently: x * inv within half an ulp
+  // below t + 0.5 rounds up to it on its own (then floor gives t + 1 - 128), while fma(x, inv,
+  // -128) keeps the difference (t - 128); a path built with FMA contraction fails here
+  int fused_differs = 0;
+  for (int t = 128; t < 250; ++t) {
+    for (int xi = 3; xi < 40; ++xi) {
+      const float xv = float(xi) * 0.37f;
+      double inv = (double(t) + 0.5) / double(xv);
+      inv = std::nextafter(inv, 0.0);
+      for (int j = 0; j < 4; ++j, inv = std::nextafter(inv, 1e9)) {
+        int8_t r = 0, f = 0;
+        quantize_s8_ref(&xv, 1, inv, -128.0, -128, 127, &r);
+        quantize_s8(QuantPath::Best, &xv, 1, inv, -128.0, -128, 127, &f);
+        ASSERT_EQ(r, f) << "x " << xv << " inv " << inv;
+        fused_differs += std::floor(std::fma(double(xv), inv, -128.0) + 0.5) != double(r);
+      }
+    }
+  }
+  EXPECT_GT(fused_differs, 0) << "no case tells a fused multiply-add from the rule";
 }
 
 }  // namespace

@@ -16,7 +16,7 @@ set(TOPOPLAN_RUNTIME_SOURCES
 set(TOPOPLAN_RUNTIME_FILE_SOURCES src/core/file_io.cpp)
 # Sources whose float arithmetic must round every operation on its own on every target (no fused
 # multiply-add contraction, which GCC does by default on x86-64-v3 and AArch64; newlib's fma() on
-# Cortex-M is not fused either): the integer engine's float-to-int8 rule (fixed::quantize_s8_ref),
-# whose host path (AVX-512: separate vmulpd, vaddpd) must give its bits. Each build of the runtime
-# sets -ffp-contract=off on them.
-set(TOPOPLAN_RUNTIME_NO_CONTRACT_SOURCES src/nn/qkernels_ref.cpp)
+# Cortex-M is not fused either): the integer engine's float-to-int8 rule (fixed::quantize_s8_ref)
+# and its host path (AVX-512: GCC would fuse the intrinsics' vmulpd and vaddpd too). Their other
+# code is integer. Each build of the runtime sets -ffp-contract=off on them.
+set(TOPOPLAN_RUNTIME_NO_CONTRACT_SOURCES src/nn/qkernels_ref.cpp src/nn/qkernels_host.cpp)
