@@ -6,6 +6,7 @@
 
 #include "models/conv_int8.h"
 #include "models/conv_stack.h"
+#include "topoplan/models/model_spec.h"
 
 namespace tp {
 
@@ -96,22 +97,11 @@ std::size_t LinkClassifier::workspace_bytes() const {
   return std::max(detail::conv_stack_scratch_bytes(shape), head);
 }
 
-namespace {
-
-bool finite(const float* p, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!std::isfinite(p[i])) return false;
-  }
-  return true;
-}
-
-}  // namespace
-
 Status LinkClassifier::encode(const float* obs, Arena& arena, GemmContext& gemm, float* features,
                               ErrorDetail* detail, ConvTap* tap) const {
   if (obs == nullptr || features == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null observation or output");
   const std::size_t count = std::size_t(config_.channels) * config_.image * config_.image;
-  if (!finite(obs, count)) return fail(detail, TP_ERR_NOT_FINITE, "the observation has a non-finite value");
+  if (!all_finite(obs, count)) return fail(detail, TP_ERR_NOT_FINITE, "the observation has a non-finite value");
   if (!arena.has_room(workspace_bytes())) {
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes the encoder needs",
                 workspace_bytes());
@@ -144,7 +134,7 @@ Status LinkClassifier::link_probability(const float* feature_i, const float* fea
     return fail(detail, TP_ERR_NULL_ARGUMENT, "null feature, pose or output");
   }
   const int K = config_.K, L = config_.link_hidden, in = 2 * K + kRelativePoseDim;
-  if (!finite(feature_i, K) || !finite(feature_j, K) || !finite(pose_ij, kRelativePoseDim)) {
+  if (!all_finite(feature_i, K) || !all_finite(feature_j, K) || !all_finite(pose_ij, kRelativePoseDim)) {
     return fail(detail, TP_ERR_NOT_FINITE, "a feature or the pose is not finite");
   }
   if (!arena.has_room(workspace_bytes())) {

@@ -43,8 +43,8 @@ inline bool non_finite_bits(const float* p) {
   return (bits & 0x7f800000u) == 0x7f800000u;
 }
 
-// The index of the first NaN or infinity among n floats, or n when every one is finite (each
-// block is tested without a branch, so the loop vectorises; a hit is then found in its block).
+}  // namespace
+
 int64_t first_non_finite(const float* p, int64_t n) {
   constexpr int64_t kBlock = 1024;
   for (int64_t start = 0; start < n; start += kBlock) {
@@ -58,8 +58,6 @@ int64_t first_non_finite(const float* p, int64_t n) {
   }
   return n;
 }
-
-}  // namespace
 
 Status validate_tensors(const ModelSpec& spec, const WeightFile& file, ErrorDetail* detail) {
   if (file.kind() != spec.kind) {

@@ -10,6 +10,7 @@
 
 #include "models/planner_int8.h"
 #include "topoplan/core/worker_pool.h"
+#include "topoplan/models/model_spec.h"
 #include "topoplan/models/planner_quant.h"
 
 namespace tp {
@@ -467,17 +468,6 @@ void PlannerScratch::run_block(int t) {
     std::memcpy(out_probs + std::size_t(i0 + i) * n, wk.logits + std::size_t(i) * N, sizeof(float) * n);
   }
 }
-
-namespace {
-
-bool all_finite(const float* p, std::size_t count) {
-  for (std::size_t i = 0; i < count; ++i) {
-    if (!std::isfinite(p[i])) return false;
-  }
-  return true;
-}
-
-}  // namespace
 
 void planner_node_inputs(const PlannerConfig& c, const PlannerInput& input, float* out, int ld) {
   const int n = input.num_nodes, N = c.N;

@@ -6,6 +6,7 @@
 
 #include "models/conv_int8.h"
 #include "models/conv_stack.h"
+#include "topoplan/models/model_spec.h"
 
 namespace tp {
 
@@ -84,13 +85,6 @@ std::size_t round_bytes(std::size_t floats) {
   return (floats * sizeof(float) + Arena::kAlignment - 1) / Arena::kAlignment * Arena::kAlignment;
 }
 
-bool finite(const float* p, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!std::isfinite(p[i])) return false;
-  }
-  return true;
-}
-
 }  // namespace
 
 std::size_t Policy::workspace_bytes() const {
@@ -114,11 +108,11 @@ Status Policy::step(const float* obs, const float* goal, float* hidden, Arena& a
     return fail(detail, TP_ERR_NULL_ARGUMENT, "the policy takes a %d-dim goal, got null", c.goal_dim);
   }
   const std::size_t count = std::size_t(c.channels) * c.image * c.image;
-  if (!finite(obs, count)) return fail(detail, TP_ERR_NOT_FINITE, "the observation has a non-finite value");
-  if (c.goal_dim > 0 && !finite(goal, std::size_t(c.goal_dim))) {
+  if (!all_finite(obs, count)) return fail(detail, TP_ERR_NOT_FINITE, "the observation has a non-finite value");
+  if (c.goal_dim > 0 && !all_finite(goal, std::size_t(c.goal_dim))) {
     return fail(detail, TP_ERR_NOT_FINITE, "the goal is not finite");
   }
-  if (!finite(hidden, std::size_t(c.hidden))) return fail(detail, TP_ERR_NOT_FINITE, "the hidden state is not finite");
+  if (!all_finite(hidden, std::size_t(c.hidden))) return fail(detail, TP_ERR_NOT_FINITE, "the hidden state is not finite");
   const std::size_t need = workspace_bytes();
   if (!arena.has_room(need)) {
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "the arena has less than the %zu bytes a policy step needs", need);
@@ -147,7 +141,7 @@ Status Policy::step(const float* obs, const float* goal, float* hidden, Arena& a
   linear(gemm, {h, 1, G}, weights_.critic, weights_.critic_b, {&out->value, 1, 1});
   // finite inputs and weights (the loader refuses NaN and infinite ones) can still overflow in
   // a product when the weights are huge: then the caller's hidden state is left as it was
-  if (!finite(out->logits, std::size_t(kNumActions)) || !finite(&out->value, 1) || !finite(h, std::size_t(G))) {
+  if (!all_finite(out->logits, std::size_t(kNumActions)) || !all_finite(&out->value, 1) || !all_finite(h, std::size_t(G))) {
     arena.release_to(mark);
     return fail(detail, TP_ERR_NOT_FINITE, "the policy's output is not a number: its weights overflow on this input");
   }

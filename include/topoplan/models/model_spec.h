@@ -60,6 +60,12 @@ struct ModelSpec {
 // an infinity (named with the element's index).
 Status validate_tensors(const ModelSpec& spec, const WeightFile& file, ErrorDetail* detail);
 
+// The index of the first NaN or infinity among n floats, or n when every one is finite (a bit
+// test of the exponent, whatever the floating-point flags; each block of 1024 without a branch,
+// so that the loop vectorises): the one finiteness check of weights, inputs and outputs.
+int64_t first_non_finite(const float* p, int64_t n);
+inline bool all_finite(const float* p, std::size_t n) { return first_non_finite(p, int64_t(n)) == int64_t(n); }
+
 // The named configurations every model has: "paper" and "embedded" (Config::paper(),
 // Config::embedded()); false for any other name.
 template <typename Config>
