@@ -243,6 +243,17 @@ struct StoreQ12 {
 // the most outputs the vector epilogues lay out on the stack (more: the scalar one)
 constexpr int kMaxQ12Outputs = 1024;
 
+// The vector epilogues' per-output multipliers and right shifts (31 - shift), out rounded up to
+// 16 lanes (the pad lanes get Requant{}, never stored); layer.out <= kMaxQ12Outputs
+void lay_out_requant(const QuantLinear& layer, int32_t* m, int32_t* right) {
+  const int padded = (layer.out + 15) / 16 * 16;
+  for (int o = 0; o < padded; ++o) {
+    const Requant q = o < layer.out ? layer.requant[o] : Requant{};
+    m[o] = q.multiplier;
+    right[o] = 31 - q.shift;
+  }
+}
+
 // the int8 epilogue in vectors (output_s8's rule: requantize, + zero point, clamp; the clamp is
 // taken before the zero point is added, clamp(v + z, lo, hi) = clamp(v, lo - z, hi - z) + z, so
 // no lane overflows), output o of row `row` stored at y[row * row_stride + o * col_stride]
@@ -279,12 +290,7 @@ template <typename In>
 TP_AVX512BW void linear_s8_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                          const QuantOutput& f, int8_t* y, int64_t row_stride, int64_t col_stride) {
   alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
-  const int padded = (layer.out + 15) / 16 * 16;
-  for (int o = 0; o < padded; ++o) {
-    const Requant q = o < layer.out ? layer.requant[o] : Requant{};
-    m[o] = q.multiplier;
-    right[o] = 31 - q.shift;
-  }
+  lay_out_requant(layer, m, right);
   linear_rows_packed_avx512(layer, x, rows, ldx, x_zero,
                             StoreS8{m, right, f.zero_point, f.min - f.zero_point, f.max - f.zero_point, y, row_stride,
                                     col_stride});
@@ -301,12 +307,7 @@ TP_AVX512BW void linear_q12_packed_avx512(const QuantLinear& layer, const In* x,
     return;
   }
   alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
-  const int padded = (layer.out + 15) / 16 * 16;
-  for (int o = 0; o < padded; ++o) {
-    const Requant q = o < layer.out ? layer.requant[o] : Requant{};
-    m[o] = q.multiplier;
-    right[o] = 31 - q.shift;
-  }
+  lay_out_requant(layer, m, right);
   linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, StoreQ12{m, right, y, ldy});
 }
 
