@@ -44,6 +44,19 @@ int PlannerConfig::input_dim() const {
   return offset;
 }
 
+int PlannerConfig::pair_column(PairInput p) const {
+  if (!pair_inputs) return -1;
+  const bool on[] = {input_probabilities, input_adjacency, true};
+  if (!on[int(p)]) return -1;
+  int col = 0;
+  for (int k = 0; k < int(p); ++k) col += on[k] ? 1 : 0;
+  return col;
+}
+
+int PlannerConfig::pair_dim() const {
+  return pair_inputs ? (input_probabilities ? 1 : 0) + (input_adjacency ? 1 : 0) + 1 : 0;
+}
+
 Status PlannerConfig::validate(ErrorDetail* detail) const {
   TP_RETURN_IF_ERROR(check_hparam_ranges(*this, detail));
   if (use_visual && K < 1) {
@@ -67,6 +80,10 @@ std::vector<TensorSlot> planner_slots(const PlannerConfig& c, PlannerWeights* w)
   t.push_back({"msg_w1.bias", {M}, InitKind::Bias, &w->msg_b1});
   t.push_back({"msg_w2.weight", {M, F2}, InitKind::Linear, &w->msg_w2});
   t.push_back({"msg_w2.bias", {M}, InitKind::Bias, &w->msg_b2});
+  if (c.pair_inputs) {
+    t.push_back({"msg_w1.pair", {M, c.pair_dim()}, InitKind::Linear, &w->msg_u1});
+    t.push_back({"msg_w2.pair", {M, c.pair_dim()}, InitKind::Linear, &w->msg_u2});
+  }
   if (c.aggregation == Aggregation::Gru) {
     for (int l = 0; l < std::min(c.gru_layers, kPlannerMaxGruLayers); ++l) {
       const std::string suffix = "_l" + std::to_string(l);
@@ -102,7 +119,7 @@ double PlannerConfig::flops(int n) const {
   // [n x F] x [F x 4M] product per step (this implementation projects the x-part once per pass,
   // so it does slightly less), the GRU input projection over all n^2 pairs and the recurrence
   const double nn = double(n) * n, F = node_dim();
-  const double pair = 2.0 * n * F * 4.0 * M;
+  const double pair = 2.0 * n * F * 4.0 * M + 2.0 * nn * pair_dim() * 2.0 * M;
   double agg = 0.0;
   if (aggregation == Aggregation::Gru) {
     for (int l = 0; l < gru_layers; ++l) {
@@ -156,6 +173,7 @@ struct PlannerWorker {
   GemmContext gemm;
   Arena arena;            // GRU scratch
   float* msgs = nullptr;  // [N * rows x M], row j * rows + (i - i0) = m_ij
+  float* pair[2] = {};    // pair_inputs: U1 p_ij, U2 p_ij in the rows of msgs, once per pass
   float* y = nullptr;     // [N * rows x H], a layer's outputs (the next layer's inputs)
   float* mlp = nullptr;   // [rows x R]
   float* logits = nullptr;  // [rows x N]
@@ -164,6 +182,7 @@ struct PlannerWorker {
 struct PlannerScratch {
   int threads = 1;
   float* x = nullptr;                  // [N x X]
+  float* p = nullptr;                  // pair_inputs: p_ij in row j * N + i [N * N x P]
   float* xp[4] = {};                   // x-part of src1, src2, dst1, dst2 [N x M] (biases in src)
   float* src[2] = {};                  // W1a n_i + b1, W2a n_i + b2 [N x M]
   float* dst[2][2] = {};               // [parity][W1b n_j, W2b n_j], double-buffered over steps
@@ -199,6 +218,7 @@ bool carve(const PlannerConfig& c, bool int8, int threads, Arena& arena, Planner
   auto take = [&](std::size_t n) { return arena.floats(n); };
   s->x = take(std::size_t(N) * X);
   if (int8) return carve_int8(c, arena, &s->q);
+  if (c.pair_inputs) s->p = take(std::size_t(N) * N * c.pair_dim());
   for (auto& p : s->xp) p = take(std::size_t(N) * M);
   for (auto& p : s->src) p = take(std::size_t(N) * M);
   for (auto& par : s->dst)
@@ -209,6 +229,9 @@ bool carve(const PlannerConfig& c, bool int8, int threads, Arena& arena, Planner
     PlannerWorker& w = s->workers[t];
     const int B = w.rows;
     w.msgs = take(std::size_t(N) * B * M);
+    if (c.pair_inputs) {
+      for (auto& p : w.pair) p = take(std::size_t(N) * B * M);
+    }
     w.y = take(std::size_t(N) * B * std::max(H, M));
     w.mlp = take(std::size_t(B) * R);
     w.logits = take(std::size_t(B) * N);
@@ -386,11 +409,22 @@ void PlannerScratch::run_block(int t) {
   const int pcol[4] = {0, 0, F, F};
   const float* pbias[4] = {w.msg_b1, w.msg_b2, nullptr, nullptr};
 
-  // the x-part of the pair split, once per pass (x does not change across steps)
+  // the x-part of the pair split, once per pass (x does not change across steps), and with
+  // pair_inputs U p_ij for the block's pairs (rows j * B + i - i0, as the messages)
   if (active) {
     for (int q = 0; q < 4; ++q) {
       slice_product(gemm, x + std::size_t(i0) * X, B, X, pw[q], pcol[q], X, pbias[q],
                     xp[q] + std::size_t(i0) * M, M, false);
+    }
+    if (c.pair_inputs) {
+      const int P = c.pair_dim();
+      const MatView u[2] = {w.msg_u1, w.msg_u2};
+      for (int q = 0; q < 2; ++q) {
+        for (int j = 0; j < n; ++j) {
+          RowMap(wk.pair[q] + std::size_t(j) * B * M, B, M).noalias() =
+              ConstRowMap(p + (std::size_t(j) * N + i0) * P, B, P) * u[q].eigen().transpose();
+        }
+      }
     }
   }
   for (int step = 0; step < c.steps; ++step) {
@@ -414,7 +448,7 @@ void PlannerScratch::run_block(int t) {
     // m_ij for the block's i and every valid j, j-major
     gated_pair_messages({src[0] + std::size_t(i0) * M, B, M}, {dst[par][0], n, M},
                         {src[1] + std::size_t(i0) * M, B, M}, {dst[par][1], n, M},
-                        {wk.msgs, n * B, M});
+                        {wk.msgs, n * B, M}, wk.pair[0], wk.pair[1]);
     if (tap != nullptr) {
       for (int j = 0; j < n; ++j) tap->values(PlannerAct::Message, wk.msgs + std::size_t(j) * B * M, valid, M, M);
     }
@@ -469,11 +503,39 @@ void PlannerScratch::run_block(int t) {
   }
 }
 
-void planner_node_inputs(const PlannerConfig& c, const PlannerInput& input, float* out, int ld) {
-  const int n = input.num_nodes, N = c.N;
+namespace {
+
+// d's normaliser: the largest distance of the valid block (an all-zero block is left as is)
+float distance_scale(const PlannerInput& input) {
+  const int n = input.num_nodes;
   float dmax = 0.0f;
   for (std::size_t k = 0; k < std::size_t(n) * n; ++k) dmax = std::max(dmax, input.distances[k]);
-  const float dscale = dmax > 0.0f ? dmax : 1.0f;  // an all-zero block is left as is
+  return dmax > 0.0f ? dmax : 1.0f;
+}
+
+}  // namespace
+
+void planner_pair_inputs(const PlannerConfig& c, const PlannerInput& input, float* out, int stride) {
+  const int n = input.num_nodes, P = c.pair_dim();
+  if (P == 0) return;
+  const float dscale = distance_scale(input);
+  const int ce = c.pair_column(PlannerConfig::PairInput::Probability);
+  const int ca = c.pair_column(PlannerConfig::PairInput::Adjacency);
+  const int cd = c.pair_column(PlannerConfig::PairInput::Distance);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      float* row = out + (std::size_t(j) * stride + i) * P;
+      const std::size_t ij = std::size_t(i) * n + j;
+      if (ce >= 0) row[ce] = input.probabilities != nullptr ? input.probabilities[ij] : 0.0f;
+      if (ca >= 0) row[ca] = input.adjacency != nullptr ? input.adjacency[ij] : 0.0f;
+      row[cd] = input.distances[ij] / dscale;
+    }
+  }
+}
+
+void planner_node_inputs(const PlannerConfig& c, const PlannerInput& input, float* out, int ld) {
+  const int n = input.num_nodes, N = c.N;
+  const float dscale = distance_scale(input);
   for (int i = 0; i < n; ++i) {
     float* row = out + std::size_t(i) * ld;
     std::memset(row, 0, sizeof(float) * c.input_dim());
@@ -540,6 +602,10 @@ Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float
   const int X = c.input_dim();
   planner_node_inputs(c, input, s.x, X);
   std::memset(s.x + std::size_t(n) * X, 0, sizeof(float) * std::size_t(N - n) * X);
+  if (c.pair_inputs && int8_ == nullptr) {
+    std::memset(s.p, 0, sizeof(float) * std::size_t(N) * N * c.pair_dim());
+    planner_pair_inputs(c, input, s.p, N);
+  }
   if (int8_ != nullptr) {
     planner_int8_forward(*int8_, c, s.q, s.x, n, out_probs, out_logits);
     return TP_OK;

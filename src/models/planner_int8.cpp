@@ -86,6 +86,9 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
   if (c.aggregation != Aggregation::Gru) {
     return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner implements GRU aggregation only");
   }
+  if (c.pair_inputs) {
+    return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner has no pair inputs (pair_inputs = 1): run the float file");
+  }
   if (c.M > 256 || c.H > 256 || c.R > 256) {  // products of int16 inputs are exact in int32 up to 256 of them
     return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner takes M, H, R <= 256 (M = %d, H = %d, R = %d)", c.M, c.H,
                 c.R);

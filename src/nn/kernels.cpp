@@ -60,15 +60,21 @@ void softmax_rows(MutMatView x, int valid_cols) {
   }
 }
 
-void gated_pair_messages(MatView src1, MatView dst1, MatView src2, MatView dst2, MutMatView out) {
+void gated_pair_messages(MatView src1, MatView dst1, MatView src2, MatView dst2, MutMatView out,
+                         const float* pair1, const float* pair2) {
   const int rows_i = src1.rows, rows_j = dst1.rows, m = src1.cols;
   for (int j = 0; j < rows_j; ++j) {
     ConstArr d1(dst1.row(j), m), d2(dst2.row(j), m);
     for (int i = 0; i < rows_i; ++i) {
       ConstArr s1(src1.row(i), m), s2(src2.row(i), m);
-      Arr o(out.row(j * rows_i + i), m);
+      const std::size_t row = std::size_t(j) * rows_i + i;
+      Arr o(out.row(int(row)), m);
       // eq. (1): W1[n_i, n_j] * sigma(W2[n_i, n_j]) with W[n_i, n_j] = Wa n_i + Wb n_j
-      o = (s1 + d1) * (s2 + d2).logistic();
+      if (pair1 == nullptr) {
+        o = (s1 + d1) * (s2 + d2).logistic();
+      } else {
+        o = (s1 + d1 + ConstArr(pair1 + row * m, m)) * (s2 + d2 + ConstArr(pair2 + row * m, m)).logistic();
+      }
     }
   }
 }

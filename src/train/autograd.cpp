@@ -339,18 +339,33 @@ Var Tape::tanh(Var x) {
   return y;
 }
 
-Var Tape::gated_pair(Var s1, Var d1, Var s2, Var d2) {
+Var Tape::gated_pair(Var s1, Var d1, Var s2, Var d2, Var p1, Var p2) {
   const TensorRef S1 = ref(s1), D1 = ref(d1), S2 = ref(s2), D2 = ref(d2);
   const int n = S1.rows, m = S1.cols;
-  const bool g = S1.g || D1.g || S2.g || D2.g;
+  const bool pairs = p1.id >= 0;
+  assert(pairs == (p2.id >= 0));
+  const TensorRef P1 = pairs ? ref(p1) : TensorRef{}, P2 = pairs ? ref(p2) : TensorRef{};
+  assert(!pairs || (P1.rows == n * n && P1.cols == m && P2.rows == n * n && P2.cols == m));
+  const bool g = S1.g || D1.g || S2.g || D2.g || P1.g || P2.g;
   Var y = make(n * n, m, g);
   const TensorRef Y = ref(y);
-  // saved gate sigmoid(s2[i] + d2[j]) for backward
+  // saved gate sigmoid(s2[i] + d2[j] (+ p2)) for backward
   float* gate = g ? arena_.alloc(std::size_t(n) * n * m) : nullptr;
   // one block of all sources i per neighbour j, vectorised logistic
   for (int j = 0; j < n; ++j) {
     SMap out(Y.row(j * n), n, m, Eigen::OuterStride<>(Y.ld));
-    if (gate) {
+    if (pairs) {
+      const SMap q1(P1.row(j * n), n, m, Eigen::OuterStride<>(P1.ld));
+      const SMap q2(P2.row(j * n), n, m, Eigen::OuterStride<>(P2.ld));
+      if (gate) {
+        SMap gs = raw(gate + std::size_t(j) * n * m, n, m);
+        gs = ((V(S2).rowwise() + V(D2).row(j)) + q2).array().logistic().matrix();
+        out = (((V(S1).rowwise() + V(D1).row(j)) + q1).array() * gs.array()).matrix();
+      } else {
+        out = (((V(S1).rowwise() + V(D1).row(j)) + q1).array() *
+               ((V(S2).rowwise() + V(D2).row(j)) + q2).array().logistic()).matrix();
+      }
+    } else if (gate) {
       SMap gs = raw(gate + std::size_t(j) * n * m, n, m);
       gs = (V(S2).rowwise() + V(D2).row(j)).array().logistic().matrix();
       out = ((V(S1).rowwise() + V(D1).row(j)).array() * gs.array()).matrix();
@@ -363,6 +378,8 @@ Var Tape::gated_pair(Var s1, Var d1, Var s2, Var d2) {
   nd.in[1] = d1.id;
   nd.in[2] = s2.id;
   nd.in[3] = d2.id;
+  nd.in[4] = pairs ? p1.id : -1;
+  nd.in[5] = pairs ? p2.id : -1;
   nd.saved = gate;
   return y;
 }
@@ -752,21 +769,27 @@ void Tape::backward_node(const Node& n) {
     }
     case Op::GatedPair: {
       const TensorRef S1 = in(0), D1 = in(1), S2 = in(2), D2 = in(3);
+      const bool pairs = n.in[4] >= 0;
+      const TensorRef P1 = pairs ? in(4) : TensorRef{}, P2 = pairs ? in(5) : TensorRef{};
       const int nn = S1.rows, m = S1.cols;
       for (int j = 0; j < nn; ++j)
         for (int i = 0; i < nn; ++i) {
-          const float* gy = Y.grow(j * nn + i);
+          const int row = j * nn + i;
+          const float* gy = Y.grow(row);
           const float* gs = n.saved + (std::size_t(j) * nn + i) * m;
           const float* a1 = S1.row(i);
           const float* b1 = D1.row(j);
+          const float* q1 = pairs ? P1.row(row) : nullptr;
           for (int c = 0; c < m; ++c) {
-            const float lin = a1[c] + b1[c];
+            const float lin = a1[c] + b1[c] + (q1 ? q1[c] : 0.f);
             const float d_lin = gy[c] * gs[c];
             const float d_pre = gy[c] * lin * gs[c] * (1.f - gs[c]);
             if (S1.g) S1.grow(i)[c] += d_lin;
             if (D1.g) D1.grow(j)[c] += d_lin;
             if (S2.g) S2.grow(i)[c] += d_pre;
             if (D2.g) D2.grow(j)[c] += d_pre;
+            if (P1.g) P1.grow(row)[c] += d_lin;
+            if (P2.g) P2.grow(row)[c] += d_pre;
           }
         }
       break;

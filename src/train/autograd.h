@@ -134,8 +134,10 @@ class Tape {
 
   // ---- the planner's blocks
   // Gated pair message of eq. (1) with the pair split: out row (j*n + i) =
-  //   (s1[i] + d1[j]) * sigmoid(s2[i] + d2[j]), all inputs [n x M].
-  Var gated_pair(Var s1, Var d1, Var s2, Var d2);
+  //   (s1[i] + d1[j] + p1[j*n + i]) * sigmoid(s2[i] + d2[j] + p2[j*n + i]),
+  // s, d [n x M]; the per-pair terms p1, p2 [n*n x M] (the planner's pair_inputs) are optional
+  // (both or neither).
+  Var gated_pair(Var s1, Var d1, Var s2, Var d2, Var p1 = Var{}, Var p2 = Var{});
   // One GRU layer (PyTorch semantics, gates r, z, n) over `steps` inputs of `batch` sequences:
   // x [steps*batch x in] step-major, h0 [batch x H]; returns y [steps*batch x H] (all hidden
   // states; the last `batch` rows are the final state).

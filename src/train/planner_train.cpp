@@ -44,6 +44,7 @@ Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamT
   };
   const PlannerWeights w = planner_views(c, tensors, params);
   Var w1 = var(w.msg_w1.data), b1 = var(w.msg_b1), w2 = var(w.msg_w2.data), b2 = var(w.msg_b2);
+  Var u1 = c.pair_inputs ? var(w.msg_u1.data) : Var{}, u2 = c.pair_inputs ? var(w.msg_u2.data) : Var{};
   Var gw[kPlannerMaxGruLayers][4];
   if (c.aggregation == Aggregation::Gru) {
     for (int l = 0; l < c.gru_layers; ++l) {
@@ -64,6 +65,15 @@ Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamT
   // pair split of eq. (1): W [n_i, n_j] = Wa n_i + Wb n_j
   Var w1a = tape.slice_cols(w1, 0, F), w1b = tape.slice_cols(w1, F, 2 * F);
   Var w2a = tape.slice_cols(w2, 0, F), w2b = tape.slice_cols(w2, F, 2 * F);
+  // pair_inputs: U p_ij per pair (row j*n + i, as the messages), constant across the steps
+  Var pair1, pair2;
+  if (c.pair_inputs) {
+    Var P = tape.zeros(n * n, c.pair_dim());
+    const TensorRef pr = tape.ref(P);
+    planner_pair_inputs(c, in, pr.row(0), n);
+    pair1 = tape.linear(P, u1);
+    pair2 = tape.linear(P, u2);
+  }
   Var r = tape.zeros(n, c.R);
   Var h[kPlannerMaxGruLayers];
   for (int l = 0; l < c.gru_layers; ++l) h[l] = tape.zeros(n, c.H);
@@ -71,7 +81,7 @@ Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamT
     Var nodes = tape.concat_cols(X, r);
     Var s1 = tape.linear(nodes, w1a, b1), d1 = tape.linear(nodes, w1b);
     Var s2 = tape.linear(nodes, w2a, b2), d2 = tape.linear(nodes, w2b);
-    Var msg = tape.gated_pair(s1, d1, s2, d2);  // row j*n + i = m_ij
+    Var msg = tape.gated_pair(s1, d1, s2, d2, pair1, pair2);  // row j*n + i = m_ij
     Var hn;
     if (c.aggregation == Aggregation::Gru) {
       // eqs. (2)-(3): node i's GRU reads m_i0 .. m_i(n-1) in index order, stacked layers

@@ -10,7 +10,7 @@ namespace {
 
 bool is_input_hparam(const char* key) {
   const std::string k = key;
-  return k == "K" || k == "use_visual" || k == "input_probs" || k == "input_adj";
+  return k == "K" || k == "use_visual" || k == "input_probs" || k == "input_adj" || k == "pair_inputs";
 }
 
 }  // namespace
@@ -36,9 +36,24 @@ Status warm_start_planner(const WeightFile& file, PlannerParams* params, ErrorDe
   FloatVec values = params->values();
   const int Xf = from.input_dim(), Xt = to.input_dim(), R = to.R;
   for (const ParamTensor& t : params->tensors()) {
+    float* dst = values.data() + t.offset;
+    if (t.name == "msg_w1.pair" || t.name == "msg_w2.pair") {
+      // the pair entries both models read; the others (or all, from a model without pair
+      // inputs) start at zero, so the run starts as the model it warm-starts from
+      std::fill(dst, dst + t.numel(), 0.0f);
+      const TensorInfo* info = from.pair_inputs ? file.find(t.name.c_str()) : nullptr;
+      if (info == nullptr) continue;
+      const float* src = info->f32();
+      const int pf = from.pair_dim(), pt = to.pair_dim();
+      for (int e = 0; e < int(PlannerConfig::PairInput::Count); ++e) {
+        const int cf = from.pair_column(PlannerConfig::PairInput(e)), ct = to.pair_column(PlannerConfig::PairInput(e));
+        if (cf < 0 || ct < 0) continue;
+        for (int r = 0; r < t.rows(); ++r) dst[std::size_t(r) * pt + ct] = src[std::size_t(r) * pf + cf];
+      }
+      continue;
+    }
     const TensorInfo* info = file.find(t.name.c_str());
     const float* src = info->f32();
-    float* dst = values.data() + t.offset;
     if (t.name != "msg_w1.weight" && t.name != "msg_w2.weight") {
       std::copy(src, src + t.numel(), dst);  // validate_tensors: the same shape in both specs
       continue;

@@ -131,6 +131,19 @@ struct Ref {
           z.insert(z.end(), nv[j].begin(), nv[j].end());  // [n_i, n_j]
           auto a = lin("msg_w1.weight", "msg_w1.bias", z, c.M);
           auto b = lin("msg_w2.weight", "msg_w2.bias", z, c.M);
+          if (c.pair_inputs) {  // + U p_ij, p_ij = [e_ij, a_ij, d_ij / max d]
+            std::vector<double> pij;
+            if (c.input_probabilities) pij.push_back(g.probs[i * n + j]);
+            if (c.input_adjacency) pij.push_back(with_adj ? g.adj[i * n + j] : 0.0);
+            pij.push_back(g.dist[i * n + j] / dmax);
+            const float* u1 = t("msg_w1.pair");
+            const float* u2 = t("msg_w2.pair");
+            for (int u = 0; u < c.M; ++u)
+              for (std::size_t q = 0; q < pij.size(); ++q) {
+                a[u] += double(u1[u * pij.size() + q]) * pij[q];
+                b[u] += double(u2[u * pij.size() + q]) * pij[q];
+              }
+          }
           std::vector<double> m(c.M);
           for (int u = 0; u < c.M; ++u) m[u] = a[u] * sig(b[u]);  // eq. (1)
           if (c.aggregation == Aggregation::Gru) {
@@ -201,6 +214,14 @@ std::vector<Variant> variants() {
   mean.aggregation = Aggregation::Mean;
   mean.input_probabilities = false;
   v.push_back({"mean_no_probs", mean, c.N, true});
+  PlannerConfig pairs = adj;  // the variant beyond the paper: e_ij, a_ij, d_ij in the messages
+  pairs.pair_inputs = true;
+  v.push_back({"pair_inputs", pairs, 5, true});
+  v.push_back({"pair_inputs_adjacency_null", pairs, c.N, false});
+  PlannerConfig pairs_gt = pairs;
+  pairs_gt.input_probabilities = false;
+  pairs_gt.aggregation = Aggregation::Sum;
+  v.push_back({"pair_inputs_gt_sum", pairs_gt, 4, true});
   return v;
 }
 
@@ -429,6 +450,50 @@ TEST(PlannerConfig, FromFileChecksKindHyperParametersAndTensors) {
   test::WeightImage range;
   ASSERT_TRUE(test::make_weights(spec, 3, 0.5f, &range));
   EXPECT_EQ(PlannerGnn::load(range.file, &model, &detail), TP_ERR_BAD_HYPERPARAMETER);
+  EXPECT_EQ(model, nullptr);
+}
+
+// pair_inputs came after files were shipped: a file without the entry is the paper's model, a
+// file of the paper's model is written without it, and a bad value or a missing pair tensor is
+// refused
+TEST(PlannerConfig, PairInputsIsAnOptionalHyperParameter) {
+  const PlannerConfig paper = tiny_config();
+  for (const HParam& h : paper.spec().hparams) EXPECT_NE(h.key, "pair_inputs");
+  test::WeightImage w;
+  ASSERT_TRUE(test::make_weights(paper.spec(), 3, 0.5f, &w));
+  PlannerConfig c;
+  c.pair_inputs = true;
+  ASSERT_EQ(PlannerConfig::from_file(w.file, &c, nullptr), TP_OK);
+  EXPECT_FALSE(c.pair_inputs);
+
+  PlannerConfig pairs = paper;
+  pairs.pair_inputs = true;
+  EXPECT_EQ(pairs.pair_dim(), 2);  // e_ij, d_ij
+  EXPECT_EQ(pairs.pair_column(PlannerConfig::PairInput::Adjacency), -1);
+  EXPECT_EQ(pairs.pair_column(PlannerConfig::PairInput::Distance), 1);
+  test::WeightImage wp;
+  ASSERT_TRUE(test::make_weights(pairs.spec(), 3, 0.5f, &wp));
+  std::unique_ptr<PlannerGnn> model;
+  ErrorDetail detail;
+  ASSERT_EQ(PlannerGnn::load(wp.file, &model, &detail), TP_OK) << detail.text;
+  EXPECT_TRUE(model->config().pair_inputs);
+  model.reset();
+  test::WeightImage missing;
+  ASSERT_TRUE(test::make_weights(pairs.spec(), 3, 0.5f, &missing, {"msg_w2.pair"}));
+  EXPECT_EQ(PlannerGnn::load(missing.file, &model, &detail), TP_ERR_MISSING_TENSOR);
+  EXPECT_NE(std::string(detail.text).find("msg_w2.pair"), std::string::npos);
+  ModelSpec spec = pairs.spec();
+  for (HParam& p : spec.hparams)
+    if (p.key == "pair_inputs") p.value = 2;
+  test::WeightImage range;
+  ASSERT_TRUE(test::make_weights(spec, 3, 0.5f, &range));
+  EXPECT_EQ(PlannerGnn::load(range.file, &model, &detail), TP_ERR_BAD_HYPERPARAMETER);
+  // the paper's model given the pair tensors: they are not part of it
+  test::WeightImage extra;
+  ModelSpec no_flag = pairs.spec();
+  no_flag.hparams = paper.spec().hparams;
+  ASSERT_TRUE(test::make_weights(no_flag, 3, 0.5f, &extra));
+  EXPECT_EQ(PlannerGnn::load(extra.file, &model, &detail), TP_ERR_UNEXPECTED_TENSOR);
   EXPECT_EQ(model, nullptr);
 }
 

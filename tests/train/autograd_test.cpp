@@ -128,6 +128,13 @@ TEST(Autograd, GatedPair) {
              [](Tape& t, const std::vector<Var>& v) { return t.gated_pair(v[0], v[1], v[2], v[3]); });
 }
 
+// with the per-pair terms of the planner's pair_inputs: gradients into them and into s, d
+TEST(Autograd, GatedPairWithPairTerms) {
+  Rng r(16);
+  check_grad({Param(3, 4, r), Param(3, 4, r), Param(3, 4, r), Param(3, 4, r), Param(9, 4, r), Param(9, 4, r)},
+             [](Tape& t, const std::vector<Var>& v) { return t.gated_pair(v[0], v[1], v[2], v[3], v[4], v[5]); });
+}
+
 TEST(Autograd, GruStackedOverSteps) {
   // two stacked layers, 3 steps, batch 2, hidden 3; gradients into every input and weight
   Rng r(7);

@@ -23,7 +23,7 @@ double scaled_err(const float* a, const float* b, int n) {
   return e;
 }
 
-void check_runtime_parity(PlannerConfig c, int n, uint64_t seed) {
+void check_runtime_parity(PlannerConfig c, int n, uint64_t seed, int threads = 1) {
   PlannerParams p(c);
   p.init(seed);
   Rng r(seed + 1);
@@ -45,6 +45,7 @@ void check_runtime_parity(PlannerConfig c, int n, uint64_t seed) {
   std::unique_ptr<PlannerState> state;
   ExecOptions opt;
   opt.backend = GemmBackend::Eigen;
+  opt.threads = threads;
   ErrorDetail d;
   ASSERT_EQ(PlannerState::create(gnn, opt, &state, &d), TP_OK) << d.text;
   std::vector<float> probs(std::size_t(n) * n), rt(std::size_t(n) * n);
@@ -84,8 +85,76 @@ TEST(PlannerParity, ForwardEqualsRuntimeVisualNoCarryMean) {
   check_runtime_parity(c, 6, 6);
 }
 
-TEST(PlannerParity, InitEqualsTopoplanInit) {
+// the variant beyond the paper: p_ij = [e_ij, a_ij, d_ij] in the messages, on one thread and on
+// three (whose node blocks start inside the pair matrix), with a partial graph
+TEST(PlannerParity, ForwardEqualsRuntimePairInputs) {
   PlannerConfig c = testing::tiny_config();
+  c.pair_inputs = true;
+  c.input_adjacency = true;
+  ASSERT_EQ(c.pair_dim(), 3);
+  check_runtime_parity(c, 7, 8);
+  check_runtime_parity(c, 7, 9, 3);
+  c.input_probabilities = false;  // the ground-truth model: [a_ij, d_ij]
+  ASSERT_EQ(c.pair_dim(), 2);
+  check_runtime_parity(c, c.N, 10, 3);
+  c.use_visual = true;
+  c.K = 5;
+  c.aggregation = Aggregation::Sum;
+  c.H = c.M;
+  check_runtime_parity(c, 6, 11);
+}
+
+// the pair terms are the only difference from the paper's model: with U1 = U2 = 0 a pair model
+// gives the logits of the paper's model with the same other weights, and with its U it does not
+TEST(PlannerParity, PairInputsAreTheOnlyDifference) {
+  PlannerConfig c = testing::tiny_config();
+  c.pair_inputs = true;
+  c.input_probabilities = false;
+  c.input_adjacency = true;
+  PlannerConfig rows_only = c;
+  rows_only.pair_inputs = false;
+  PlannerParams p(c), q(rows_only);
+  p.init(3);
+  for (const ParamTensor& t : q.tensors()) {
+    const ParamTensor* from = p.find(t.name);
+    ASSERT_NE(from, nullptr) << t.name;
+    std::copy(p.values().begin() + from->offset, p.values().begin() + from->offset + t.numel(), q.values().begin() + t.offset);
+  }
+  EXPECT_EQ(q.size() + 2 * std::size_t(c.M) * c.pair_dim(), p.size());
+  const auto graphs = testing::tiny_graphs(1, 5, 8, 8);
+  const PlanGraph& g = graphs[0];
+  auto logits = [&](const PlannerParams& m) {
+    PlannerInput in;
+    in.num_nodes = g.graph.n;
+    in.adjacency = g.truth.adj.data();
+    in.distances = g.dist.data();
+    in.target = 1;
+    Tape tape;
+    const TensorRef L = tape.ref(planner_forward(tape, m.config(), m.tensors(), m.values().data(), nullptr, in));
+    std::vector<float> out;
+    for (int row = 0; row < L.rows; ++row) out.insert(out.end(), L.row(row), L.row(row) + L.cols);
+    return out;
+  };
+  const std::vector<float> paper = logits(q), with_u = logits(p);
+  for (const char* name : {"msg_w1.pair", "msg_w2.pair"}) {
+    const ParamTensor* t = p.find(name);
+    ASSERT_NE(t, nullptr);
+    std::fill(p.values().begin() + t->offset, p.values().begin() + t->offset + t->numel(), 0.f);
+  }
+  const std::vector<float> zero_u = logits(p);
+  double diff = 0;
+  for (std::size_t k = 0; k < paper.size(); ++k) {
+    EXPECT_EQ(zero_u[k], paper[k]) << k;
+    diff = std::max(diff, std::fabs(double(with_u[k]) - paper[k]));
+  }
+  EXPECT_GT(diff, 1e-3);
+}
+
+TEST(PlannerParity, InitEqualsTopoplanInit) {
+  for (bool pairs : {false, true}) {
+  SCOPED_TRACE(pairs ? "pair inputs" : "the paper's model");
+  PlannerConfig c = testing::tiny_config();
+  c.pair_inputs = pairs;
   PlannerParams p(c);
   p.init(17);
   WeightWriter w(ModelKind::Planner);
@@ -108,6 +177,13 @@ TEST(PlannerParity, InitEqualsTopoplanInit) {
   PlannerParams r2(c);
   ASSERT_EQ(r2.load_tpw(f2, nullptr), TP_OK);
   EXPECT_EQ(r2.values(), p.values());
+  // the file's own hyper-parameters give the same config (pair_inputs written only when on)
+  PlannerConfig back;
+  ASSERT_EQ(PlannerConfig::from_file(f2, &back, nullptr), TP_OK);
+  EXPECT_EQ(back.pair_inputs, pairs);
+  int64_t v = 0;
+  EXPECT_EQ(f2.hparam("pair_inputs", &v), pairs);
+  }
 }
 
 class GoldenGradient : public ::testing::TestWithParam<std::string> {};

@@ -18,6 +18,7 @@
 #include "topoplan/nav/plan.h"
 #include "train/planner_eval.h"
 #include "train/planner_quantize.h"
+#include "train/planner_train.h"
 #include "train/synthetic_graphs.h"
 
 namespace tp::train {
@@ -292,6 +293,31 @@ TEST(PlannerInt8, CalibrationTapRefusesInt8AndThreadedStates) {
   std::unique_ptr<PlannerState> threaded;
   ASSERT_EQ(PlannerState::create(*fixture().model, two, &threaded, nullptr), TP_OK);
   EXPECT_EQ(threaded->set_tap(nullptr, nullptr), TP_ERR_INVALID_ARGUMENT);
+}
+
+// The pair-input variant (PlannerConfig::pair_inputs) has no integer pass: calibration and
+// quantization refuse its float file, and a quantized file that claims it is refused at load.
+TEST(PlannerInt8, PairInputsAreUnsupported) {
+  REQUIRE_FIXTURE();
+  PlannerConfig c = fixture().model->config();
+  c.pair_inputs = true;
+  PlannerParams p(c);
+  p.init(2);
+  PlannerGnn pairs(c, p.views());
+  PlannerCalibration calib;
+  ErrorDetail d;
+  EXPECT_EQ(calibrate_planner(pairs, graphs(1, 3), &calib, &d), TP_ERR_UNSUPPORTED);
+  Image f;
+  ASSERT_TRUE(to_image(p.serialize_tpw(), &f));
+  WeightWriter w(ModelKind::Planner);
+  EXPECT_EQ(quantize_planner(f.file, c, fixture().calib, &w, &d), TP_ERR_UNSUPPORTED);
+  Image claims;
+  ASSERT_TRUE(rebuild(fixture().quantized.file,
+                      [](std::vector<HParam>& h, std::vector<Tensor>&) { h.push_back({"pair_inputs", 1}); }, &claims));
+  std::unique_ptr<PlannerGnn> q;
+  EXPECT_EQ(PlannerGnn::load(claims.file, &q, &d), TP_ERR_UNSUPPORTED);
+  EXPECT_NE(std::string(d.text).find("pair"), std::string::npos);
+  EXPECT_EQ(q, nullptr);
 }
 
 // ---- corrupt quantized files: one per way the quantization can be wrong ----------------------

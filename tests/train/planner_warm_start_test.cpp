@@ -76,6 +76,52 @@ TEST(PlannerWarmStart, GroundTruthModelStartsAModDropRunAsItself) {
     for (std::size_t k = 0; k < t.numel(); ++k) ASSERT_EQ(same.values()[t.offset + k], from.values()[t.offset + k]) << t.name;
 }
 
+// the pair-input variant started from the paper's model: its U at zero, so it plans as the file
+// does; and from a pair-input GT model into a pair-input mod-drop one, the a and d entries of U
+// are kept and the new e entry starts at zero
+TEST(PlannerWarmStart, PairInputsStartFromThePapersModel) {
+  PlannerConfig gt = tiny_config();
+  gt.input_probabilities = false;
+  gt.input_adjacency = true;
+  PlannerParams from(gt);
+  from.init(4);
+  test::Image f;
+  ASSERT_TRUE(test::to_image(from.serialize_tpw(), &f));
+  PlannerConfig pairs = gt;
+  pairs.pair_inputs = true;
+  PlannerParams to(pairs);
+  to.init(1);
+  ErrorDetail d;
+  ASSERT_EQ(warm_start_planner(f.file, &to, &d), TP_OK) << d.text;
+  const auto graphs = testing::tiny_graphs(1, 22, 6, 8);
+  for (int target : {0, graphs[0].graph.n - 1}) {
+    const std::vector<float> want = logits_of(from, graphs[0], target, nullptr);
+    const std::vector<float> got = logits_of(to, graphs[0], target, nullptr);
+    for (std::size_t k = 0; k < want.size(); ++k) EXPECT_NEAR(got[k], want[k], 1e-6f) << k;
+  }
+
+  Rng r(3);
+  for (float& v : to.values()) v += 0.05f * r.uniform(-1.f, 1.f);
+  test::Image fp;
+  ASSERT_TRUE(test::to_image(to.serialize_tpw(), &fp));
+  PlannerConfig moddrop = pairs;
+  moddrop.input_probabilities = true;  // p_ij = [e, a, d] from [a, d]
+  PlannerParams md(moddrop);
+  md.init(2);
+  ASSERT_EQ(warm_start_planner(fp.file, &md, &d), TP_OK) << d.text;
+  const ParamTensor& u_from = *to.find("msg_w1.pair");
+  const ParamTensor& u_to = *md.find("msg_w1.pair");
+  ASSERT_EQ(u_from.cols(), 2);
+  ASSERT_EQ(u_to.cols(), 3);
+  for (int row = 0; row < u_to.rows(); ++row) {
+    const float* a = to.values().data() + u_from.offset + std::size_t(row) * 2;
+    const float* b = md.values().data() + u_to.offset + std::size_t(row) * 3;
+    EXPECT_EQ(b[0], 0.f);
+    EXPECT_EQ(b[1], a[0]);
+    EXPECT_EQ(b[2], a[1]);
+  }
+}
+
 TEST(PlannerWarmStart, AnotherArchitectureIsRefusedAndNothingChanges) {
   PlannerConfig c = tiny_config();
   PlannerParams from(c);

@@ -90,6 +90,10 @@ struct HParamDef {
   const char* key;
   int lo, hi;  // the range a file may hold (validate() may add rules across fields)
   const char* meaning;
+  // An optional entry (a variant added after files were shipped): a file without it reads as
+  // the Config's default, and a file is written with it only when the value differs from that
+  // default, so files of the default model stay byte for byte what they were.
+  bool optional = false;
 };
 
 namespace hparam_field {
@@ -112,12 +116,19 @@ std::vector<HParamDef> hparam_defs() {
   return defs;
 }
 
-// The header entries of `config`, in file order.
+// The header entries of `config`, in file order (an optional one only when it is not the
+// default).
 template <typename Config>
 std::vector<HParam> hparam_values(const Config& config) {
   std::vector<HParam> values;
+  std::vector<int> defaults;
+  const Config default_config{};
+  Config::visit_hparams(default_config, [&](const HParamDef&, const auto& field) { defaults.push_back(hparam_field::get(field)); });
+  std::size_t k = 0;
   Config::visit_hparams(config, [&](const HParamDef& d, const auto& field) {
-    values.push_back({d.key, hparam_field::get(field)});
+    const int v = hparam_field::get(field);
+    if (!d.optional || v != defaults[k]) values.push_back({d.key, v});
+    ++k;
   });
   return values;
 }
@@ -149,6 +160,8 @@ Status config_from_file(const WeightFile& file, Config* out, ErrorDetail* detail
   Status status = TP_OK;
   Config::visit_hparams(c, [&](const HParamDef& d, auto& field) {
     int v = 0;
+    int64_t present = 0;
+    if (d.optional && !file.hparam(d.key, &present)) return;  // absent: the default
     if (status == TP_OK) status = read_hparam(file, d.key, d.lo, d.hi, &v, detail);
     if (status == TP_OK) hparam_field::set(field, v);
   });

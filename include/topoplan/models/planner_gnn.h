@@ -26,6 +26,11 @@
 //   - Aggregation::Sum / Mean (the ablation of the GRU): h_i = sum (or mean) over j < n of m_ij,
 //     then the same MLP; it needs H = M and has no GRU tensors (gru_layers is ignored).
 //   - the input adjacency a, when input_adjacency is on and PlannerInput::adjacency is null, is 0.
+//   - pair_inputs (a variant beyond the paper, off in its model): eq. (1) also reads the pair's
+//     own entries p_ij = [e_ij, a_ij, d_ij / max d] (those the config's inputs hold, in that
+//     order): m_ij = (W1 [n_i, n_j] + U1 p_ij) ⊙ σ(W2 [n_i, n_j] + U2 p_ij), U1, U2 [M x P]
+//     (tensors msg_w1.pair, msg_w2.pair). With rows and one-hot ids alone, a message can only
+//     find its own edge through the product of two linear maps; here it reads it directly.
 // Performance: the x-part of the pair split (x is constant across steps) is projected once per
 // pass and only the r-part per step. Each GRU layer runs over the neighbours j for all nodes i
 // at once: on the Eigen backend as an input projection product (a few neighbours at a time)
@@ -68,6 +73,7 @@ struct PlannerConfig {
   bool input_adjacency = false;
   bool carry_hidden = true;
   Aggregation aggregation = Aggregation::Gru;
+  bool pair_inputs = false;
 
   // The hyper-parameters in file order: visit(HParamDef{key, lo, hi, meaning}, field) for each.
   template <typename Self, typename Visit>
@@ -86,6 +92,8 @@ struct PlannerConfig {
     visit(HParamDef{"carry_hidden", 0, 1, "the GRU state carries across steps (0: reset each step)"},
           c.carry_hidden);
     visit(HParamDef{"aggregation", 0, 2, "0 GRU, 1 sum, 2 mean (the GRU ablation)"}, c.aggregation);
+    visit(HParamDef{"pair_inputs", 0, 1, "m_ij also reads e_ij, a_ij, d_ij (a variant beyond the paper)", true},
+          c.pair_inputs);
   }
 
   static PlannerConfig paper();     // N=32, K=512, M=H=R=256, 2 GRU layers, k=6
@@ -100,6 +108,12 @@ struct PlannerConfig {
   // first column of block b in x_i, and its width
   void input_block(InputBlock b, int* offset, int* width) const;
   int input_dim() const;  // size of x_i
+  // The entries of p_ij with pair_inputs, in order: e_ij (input_probabilities), a_ij
+  // (input_adjacency), d_ij / max d. pair_dim() is their count, 0 without pair_inputs.
+  enum class PairInput : int { Probability = 0, Adjacency, Distance, Count };
+  // column of entry `p` in p_ij, -1 when the config leaves it out
+  int pair_column(PairInput p) const;
+  int pair_dim() const;
   int node_dim() const { return input_dim() + R; }  // size of n_i (F)
   Status validate(ErrorDetail* detail) const;
   ModelSpec spec() const;
@@ -123,11 +137,18 @@ struct PlannerInput {
 // The one builder of x, for the runtime's forward and the trainer's tape alike.
 void planner_node_inputs(const PlannerConfig& config, const PlannerInput& input, float* out, int ld);
 
+// p_ij of every valid pair (pair_inputs): row j * stride + i (i, j < n) gets pair_dim() values,
+// the entries of PlannerConfig::PairInput, a null e or a read as zeros, d normalised as in x.
+// The one builder of p, for the runtime's forward and the trainer's tape alike; rows of pairs
+// with i or j >= n are not written.
+void planner_pair_inputs(const PlannerConfig& config, const PlannerInput& input, float* out, int stride);
+
 // The planner's parameters as views (into a .tpw file or into the trainer's buffers).
 struct PlannerWeights {
   MatView msg_w1, msg_w2;          // [M x 2F]
   const float* msg_b1 = nullptr;   // [M]
   const float* msg_b2 = nullptr;   // [M]
+  MatView msg_u1, msg_u2;          // [M x P], pair_inputs only
   GruLayerWeights gru[kPlannerMaxGruLayers];  // gru_layers used (Aggregation::Gru only)
   MatView mlp0, mlp2;              // [R x H], [R x R]
   const float* mlp0_b = nullptr;

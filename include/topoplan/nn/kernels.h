@@ -21,7 +21,10 @@ void softmax_rows(MutMatView x, int valid_cols);
 //   m[i, j] = (src1[i] + dst1[j]) * sigmoid(src2[i] + dst2[j])
 // src1/src2 carry the biases. Output row (j * rows_i + i) holds m[i, j] (j-major, so that the
 // GRU over neighbours j reads one contiguous block of all sources per step).
-void gated_pair_messages(MatView src1, MatView dst1, MatView src2, MatView dst2, MutMatView out);
+// pair1 / pair2 (optional, the planner's pair_inputs): per-pair terms added inside the product
+// and inside the gate, laid out as `out` (row j * src1.rows + i, src1.cols floats each).
+void gated_pair_messages(MatView src1, MatView dst1, MatView src2, MatView dst2, MutMatView out,
+                         const float* pair1 = nullptr, const float* pair2 = nullptr);
 
 // One GRU layer (PyTorch semantics, gates r, z, n; reset applied to W_hn h + b_hn):
 //   r = sigmoid(W_ir x + b_ir + W_hr h + b_hr)
