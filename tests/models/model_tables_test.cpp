@@ -37,6 +37,9 @@ std::vector<PlannerConfig> variants<PlannerConfig>() {
   c = PlannerConfig::embedded();
   c.gru_layers = 3;
   v.push_back(c);
+  c = PlannerConfig::embedded();
+  c.pair_inputs = true;  // the optional key, written because it is on
+  v.push_back(c);
   return v;
 }
 
@@ -52,14 +55,32 @@ std::vector<std::string> keys(const std::vector<HParamDef>& defs) {
   return k;
 }
 
-// A weight file of the spec with hyper-parameter `key` left out (drop) or set to `value`.
+// The keys a file of `c` holds: the table's, but for an optional key at its default.
+template <typename Config>
+std::vector<std::string> written_keys(const Config& c) {
+  std::vector<std::string> k;
+  const Config defaults{};
+  std::vector<int> d;
+  Config::visit_hparams(defaults, [&](const HParamDef&, const auto& field) { d.push_back(hparam_field::get(field)); });
+  std::size_t i = 0;
+  Config::visit_hparams(c, [&](const HParamDef& def, const auto& field) {
+    if (!def.optional || hparam_field::get(field) != d[i]) k.push_back(def.key);
+    ++i;
+  });
+  return k;
+}
+
+// A weight file of the spec with hyper-parameter `key` left out (drop) or set to `value` (added
+// when the spec leaves it out: an optional key at its default).
 bool file_with(ModelSpec spec, const std::string& key, bool drop, int64_t value, test::WeightImage* out) {
   std::vector<HParam> kept;
+  bool found = false;
   for (HParam h : spec.hparams) {
     if (h.key == key && drop) continue;
-    if (h.key == key) h.value = value;
+    if (h.key == key) h.value = value, found = true;
     kept.push_back(h);
   }
+  if (!drop && !found) kept.push_back({key, value});
   spec.hparams = kept;
   return test::make_weights(spec, 1, 0.1f, out);
 }
@@ -72,10 +93,10 @@ TYPED_TEST_SUITE(ModelTables, Models);
 
 TYPED_TEST(ModelTables, InitWritesExactlyTheTableAndFromFileReadsItBack) {
   using Config = typename TypeParam::Config;
-  const std::vector<std::string> table = keys(hparam_defs<Config>());
   for (const Config& c : variants<Config>()) {
     ASSERT_EQ(c.validate(nullptr), TP_OK);
     const ModelSpec spec = c.spec();
+    const std::vector<std::string> table = written_keys(c);
     EXPECT_EQ(keys(spec.hparams), table);
     WeightWriter writer(spec.kind);
     ASSERT_EQ(init_weights(spec, 7, &writer, nullptr), TP_OK);
@@ -132,8 +153,12 @@ TYPED_TEST(ModelTables, EveryKeyIsReadAndEveryRangeChecked) {
     EXPECT_NE(d.meaning[0], '\0');
     test::WeightImage missing, low, high, edge;
     ASSERT_TRUE(file_with(spec, d.key, true, 0, &missing));
-    EXPECT_EQ(Config::from_file(missing.file, &out, &detail), TP_ERR_BAD_HYPERPARAMETER);
-    EXPECT_NE(std::strstr(detail.text, d.key), nullptr) << detail.text;
+    if (d.optional) {  // absent: the default (docs/tpw-format.md)
+      EXPECT_EQ(Config::from_file(missing.file, &out, &detail), TP_OK) << detail.text;
+    } else {
+      EXPECT_EQ(Config::from_file(missing.file, &out, &detail), TP_ERR_BAD_HYPERPARAMETER);
+      EXPECT_NE(std::strstr(detail.text, d.key), nullptr) << detail.text;
+    }
     ASSERT_TRUE(file_with(spec, d.key, false, int64_t(d.lo) - 1, &low));
     EXPECT_EQ(Config::from_file(low.file, &out, &detail), TP_ERR_BAD_HYPERPARAMETER);
     ASSERT_TRUE(file_with(spec, d.key, false, int64_t(d.hi) + 1, &high));

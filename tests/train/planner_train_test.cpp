@@ -147,7 +147,9 @@ TEST(PlannerTrain, ExportWritesTheHyperParametersTheLoaderReads) {
   std::memcpy(buf.get(), bytes.data(), bytes.size());
   WeightFile f;
   ASSERT_EQ(WeightFile::from_buffer(buf.get(), bytes.size(), &f, nullptr), TP_OK);
-  const std::vector<HParamDef> table = hparam_defs<PlannerConfig>();
+  std::vector<HParamDef> table;  // the table but for the optional keys, off here
+  for (const HParamDef& h : hparam_defs<PlannerConfig>())
+    if (!h.optional) table.push_back(h);
   ASSERT_EQ(f.hparams().size(), table.size());
   for (std::size_t k = 0; k < table.size(); ++k) EXPECT_EQ(f.hparams()[k].key, table[k].key);
   PlannerConfig back;

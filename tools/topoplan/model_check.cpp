@@ -66,16 +66,16 @@ std::string model_tables_markdown() {
     ModelSpec paper, embedded;
     named_model_spec(kind, "paper", &paper);
     named_model_spec(kind, "embedded", &embedded);
-    auto value = [](const ModelSpec& spec, const char* key) {
+    auto value = [](const ModelSpec& spec, const HParamDef& d) {
       for (const HParam& h : spec.hparams)
-        if (h.key == key) return std::to_string(h.value);
-      return std::string("—");
+        if (h.key == d.key) return std::to_string(h.value);
+      return std::string(d.optional ? "absent" : "—");  // an optional key at its default is not written
     };
     md += "### " + std::string(model_kind_name(kind)) + " (model_kind " + std::to_string(int(kind)) + ")\n\n";
     md += "| key | range | paper | embedded | meaning |\n|---|---|---|---|---|\n";
     for (const HParamDef& d : model_hparams(kind))
       md += "| `" + std::string(d.key) + "` | " + std::to_string(d.lo) + " … " + std::to_string(d.hi) + " | " +
-            value(paper, d.key) + " | " + value(embedded, d.key) + " | " + d.meaning + " |\n";
+            value(paper, d) + " | " + value(embedded, d) + " | " + d.meaning + " |\n";
     md += "\n| tensor | shape (paper) | shape (embedded) |\n|---|---|---|\n";
     for (const TensorSpec& t : paper.tensors)
       md += "| `" + t.name + "` | " + shape_text(paper, t.name) + " | " + shape_text(embedded, t.name) + " |\n";

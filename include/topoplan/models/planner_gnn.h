@@ -92,7 +92,7 @@ struct PlannerConfig {
     visit(HParamDef{"carry_hidden", 0, 1, "the GRU state carries across steps (0: reset each step)"},
           c.carry_hidden);
     visit(HParamDef{"aggregation", 0, 2, "0 GRU, 1 sum, 2 mean (the GRU ablation)"}, c.aggregation);
-    visit(HParamDef{"pair_inputs", 0, 1, "m_ij also reads e_ij, a_ij, d_ij (a variant beyond the paper)", true},
+    visit(HParamDef{"pair_inputs", 0, 1, "m_ij also reads e_ij, a_ij, d_ij (a variant beyond the paper; optional, absent = 0)", true},
           c.pair_inputs);
   }
 
