@@ -419,10 +419,19 @@ void PlannerScratch::run_block(int t) {
     if (c.pair_inputs) {
       const int P = c.pair_dim();
       const MatView u[2] = {w.msg_u1, w.msg_u2};
+      // t = U p, P <= 3 terms per output: a plain loop (a general product would add an Eigen
+      // GEMM kernel to every build, firmware included, for a float-only variant)
       for (int q = 0; q < 2; ++q) {
         for (int j = 0; j < n; ++j) {
-          RowMap(wk.pair[q] + std::size_t(j) * B * M, B, M).noalias() =
-              ConstRowMap(p + (std::size_t(j) * N + i0) * P, B, P) * u[q].eigen().transpose();
+          for (int b = 0; b < B; ++b) {
+            const float* pij = p + (std::size_t(j) * N + i0 + b) * P;
+            float* t = wk.pair[q] + (std::size_t(j) * B + b) * M;
+            for (int o = 0; o < M; ++o) {
+              float acc = 0.0f;
+              for (int e = 0; e < P; ++e) acc += u[q].data[std::size_t(o) * P + e] * pij[e];
+              t[o] = acc;
+            }
+          }
         }
       }
     }
