@@ -30,10 +30,16 @@ std::vector<float> logits_of(const PlannerParams& p, const PlanGraph& g, int tar
   return out;
 }
 
-TEST(PlannerWarmStart, GroundTruthModelStartsAModDropRunAsItself) {
+// the tiny ground-truth-input config (adjacency, no probabilities)
+PlannerConfig tiny_gt_config() {
   PlannerConfig gt = tiny_config();
   gt.input_probabilities = false;
   gt.input_adjacency = true;
+  return gt;
+}
+
+TEST(PlannerWarmStart, GroundTruthModelStartsAModDropRunAsItself) {
+  const PlannerConfig gt = tiny_gt_config();
   PlannerParams from(gt);
   from.init(4);
   Rng r(6);
@@ -80,9 +86,7 @@ TEST(PlannerWarmStart, GroundTruthModelStartsAModDropRunAsItself) {
 // does; and from a pair-input GT model into a pair-input mod-drop one, the a and d entries of U
 // are kept and the new e entry starts at zero
 TEST(PlannerWarmStart, PairInputsStartFromThePapersModel) {
-  PlannerConfig gt = tiny_config();
-  gt.input_probabilities = false;
-  gt.input_adjacency = true;
+  const PlannerConfig gt = tiny_gt_config();
   PlannerParams from(gt);
   from.init(4);
   test::Image f;
