@@ -193,7 +193,18 @@ tp_model_kind tp_model_get_kind(const tp_model* model) { return model ? model->k
 
 tp_status tp_model_hparam(const tp_model* model, const char* key, int64_t* value) {
   if (model == nullptr || key == nullptr || value == nullptr) return TP_ERR_NULL_ARGUMENT;
-  return model->file.hparam(key, value) ? TP_OK : TP_ERR_BAD_HYPERPARAMETER;
+  if (model->file.hparam(key, value)) return TP_OK;
+  // an optional key the file leaves out has its default (docs/tpw-format.md)
+  int64_t v = 0;
+  bool known = false;
+  switch (model->kind) {
+    case TP_MODEL_PLANNER: known = tp::optional_hparam_default<tp::PlannerConfig>(key, &v); break;
+    case TP_MODEL_LINK: known = tp::optional_hparam_default<tp::LinkConfig>(key, &v); break;
+    case TP_MODEL_POLICY: known = tp::optional_hparam_default<tp::PolicyConfig>(key, &v); break;
+  }
+  if (!known) return TP_ERR_BAD_HYPERPARAMETER;
+  *value = v;
+  return TP_OK;
 }
 
 }  // extern "C"

@@ -88,6 +88,28 @@ TEST(CApi, PolicyFromC) {
   EXPECT_C_OK(capi_c_policy(embedded_policy_path().c_str(), c.channels, c.image, c.goal_dim));
 }
 
+// a key in the header reads from it; the planner's optional "pair_inputs", which files of the
+// paper's model leave out, reads as its default 0; a key the model does not have is an error
+TEST(CApi, HyperParametersIncludingOptionalOnes) {
+  tp_model* planner = nullptr;
+  ASSERT_EQ(tp_model_load_file(embedded_planner_path().c_str(), &planner, nullptr, 0), TP_OK);
+  int64_t v = -1;
+  EXPECT_EQ(tp_model_hparam(planner, "N", &v), TP_OK);
+  EXPECT_EQ(v, 32);
+  v = -1;
+  EXPECT_EQ(tp_model_hparam(planner, "pair_inputs", &v), TP_OK);
+  EXPECT_EQ(v, 0);
+  v = -1;
+  EXPECT_EQ(tp_model_hparam(planner, "no_such_key", &v), TP_ERR_BAD_HYPERPARAMETER);
+  EXPECT_EQ(v, -1);
+  EXPECT_EQ(tp_model_hparam(planner, nullptr, &v), TP_ERR_NULL_ARGUMENT);
+  tp_model* policy = nullptr;
+  ASSERT_EQ(tp_model_load_file(embedded_policy_path().c_str(), &policy, nullptr, 0), TP_OK);
+  EXPECT_EQ(tp_model_hparam(policy, "pair_inputs", &v), TP_ERR_BAD_HYPERPARAMETER);
+  tp_model_free(policy);
+  tp_model_free(planner);
+}
+
 TEST(CApi, StatusStringsAreDistinct) {
   for (int a = 0; a < TP_STATUS_COUNT_; ++a) {
     const char* sa = tp_status_string(tp_status(a));

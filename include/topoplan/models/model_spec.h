@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <string>
 #include <type_traits>
@@ -131,6 +132,21 @@ std::vector<HParam> hparam_values(const Config& config) {
     ++k;
   });
   return values;
+}
+
+// The value a file without `key` has for it: true and the Config's default when `key` is one of
+// its optional hyper-parameters (a file leaves those out at the default), else false.
+template <typename Config>
+bool optional_hparam_default(const char* key, int64_t* value) {
+  bool found = false;
+  const Config defaults{};
+  Config::visit_hparams(defaults, [&](const HParamDef& d, const auto& field) {
+    if (!found && d.optional && std::strcmp(d.key, key) == 0) {
+      *value = hparam_field::get(field);
+      found = true;
+    }
+  });
+  return found;
 }
 
 // Every hyper-parameter of `config` inside its table range, else TP_ERR_BAD_HYPERPARAMETER
