@@ -308,7 +308,10 @@ Status PlannerState::make(const PlannerGnn& model, const ExecOptions& options, v
   PlannerScratch& s = *state->scratch_;
   s.threads = threads;
   split_rows(c.N, threads, &s.workers);
-  for (PlannerWorker& w : s.workers) w.gemm = GemmContext(options.backend);
+  for (PlannerWorker& w : s.workers) {
+    w.gemm = GemmContext(options.backend);
+    w.gemm.set_gru_precision(options.gru_precision);
+  }
   state->options_.backend = s.workers[0].gemm.backend();
   if (!carve(c, model.quantized(), threads, state->arena_, &s)) {
     return fail(detail, TP_ERR_BUFFER_TOO_SMALL, "planner state needs %zu bytes, got %zu",

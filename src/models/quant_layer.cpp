@@ -112,11 +112,11 @@ void pack(const std::vector<int8_t>& w, int out, int in, std::vector<int8_t>* pa
 }  // namespace
 
 void pack_for_host(QuantLayer* layer) {
-  if (fixed::best_quant_path() == fixed::QuantPath::Avx512Bw) pack(layer->weight, layer->out, layer->in, &layer->packed);
+  if (fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) pack(layer->weight, layer->out, layer->in, &layer->packed);
 }
 
 void pack_for_host(QuantLayerSplit* layer) {
-  if (fixed::best_quant_path() != fixed::QuantPath::Avx512Bw) return;
+  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
   pack(layer->hi, layer->out, layer->in, &layer->packed_hi);
   pack(layer->lo, layer->out, layer->in, &layer->packed_lo);
 }

@@ -116,6 +116,7 @@ GemmContext::~GemmContext() { detail::dnnl_cache_destroy(dnnl_); }
 GemmContext::GemmContext(GemmContext&& other) noexcept
     : backend_(other.backend_), fused_gru_(other.fused_gru_), fused_gru_input_(other.fused_gru_input_),
       host_gemm_(other.host_gemm_),
+      gru_precision_(other.gru_precision_),
       packed_(std::move(other.packed_)),
       rounded_a_(std::move(other.rounded_a_)),
       rounded_b_(std::move(other.rounded_b_)),
@@ -131,6 +132,7 @@ GemmContext& GemmContext::operator=(GemmContext&& other) noexcept {
     fused_gru_ = other.fused_gru_;
     fused_gru_input_ = other.fused_gru_input_;
     host_gemm_ = other.host_gemm_;
+    gru_precision_ = other.gru_precision_;
     packed_ = std::move(other.packed_);
     rounded_a_ = std::move(other.rounded_a_);
     rounded_b_ = std::move(other.rounded_b_);
@@ -193,6 +195,32 @@ const float* GemmContext::packed_gru_input(const float* weight_ih, int hidden, i
   if (!fused_gru() || !fused_gru_input_ || !detail::gru_avx512_shape_ok(hidden) || weight_ih == nullptr || input < 1)
     return nullptr;
   return packed(weight_ih, hidden, input);
+}
+
+bool GemmContext::gru_bf16_active() const {
+  return gru_precision_ == GemmPrecision::Bf16 && fused_gru() && fused_gru_input_ && detail::gru_bf16_supported();
+}
+
+const uint16_t* GemmContext::packed_gru_bf16(const float* weight_ih, const float* weight_hh, int hidden, int input) {
+  if (!gru_bf16_active() || !detail::gru_bf16_shape_ok(hidden, input) || weight_ih == nullptr || weight_hh == nullptr)
+    return nullptr;
+  for (const PackedWeight& p : packed_) {
+    if (p.source == weight_ih && p.ldb == -1 && p.hidden == hidden && p.input == input)
+      return reinterpret_cast<const uint16_t*>(p.data.get());
+  }
+  PackedWeight p;
+  p.source = weight_ih;
+  p.hidden = hidden;
+  p.input = input;
+  p.ldb = -1;
+  const std::size_t ih = detail::gru_packed_bf16_values(hidden, input), hh = detail::gru_packed_bf16_values(hidden, hidden);
+  p.data = allocate_aligned((ih + hh) * sizeof(uint16_t));
+  if (!p.data) return nullptr;
+  uint16_t* dst = reinterpret_cast<uint16_t*>(p.data.get());
+  detail::gru_pack_bf16(weight_ih, hidden, input, dst);
+  detail::gru_pack_bf16(weight_hh, hidden, hidden, dst + ih);
+  packed_.push_back(std::move(p));
+  return reinterpret_cast<const uint16_t*>(packed_.back().data.get());
 }
 
 int GemmContext::cached_shapes() const { return detail::dnnl_cache_size(dnnl_); }

@@ -10,10 +10,13 @@
 
 #include <cstring>
 
+#include "topoplan/nn/gemm.h"
+
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #define TP_HAVE_AVX512_KERNEL 1
 #define TP_AVX512 __attribute__((target("avx512f,avx512dq,fma")))
+#define TP_AVX512BF16 __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl,avx512bf16,fma")))
 #endif
 
 namespace tp::detail {
@@ -35,6 +38,25 @@ void gru_pack_input(const float* w_ih, int H, int in, float* packed) {
       float* dst = packed + (std::size_t(q) * in + k) * 48;
       for (int g = 0; g < 3; ++g) {
         for (int u = 0; u < 16; ++u) dst[g * 16 + u] = w_ih[(std::size_t(g) * H + q * 16 + u) * in + k];
+      }
+    }
+  }
+}
+
+void gru_pack_bf16(const float* w, int H, int in, uint16_t* packed) {
+  const int pairs = in / 2;
+  for (int q = 0; q < H / 16; ++q) {
+    for (int p = 0; p < pairs; ++p) {
+      uint16_t* dst = packed + (std::size_t(q) * pairs + p) * 96;
+      for (int g = 0; g < 3; ++g) {
+        for (int u = 0; u < 16; ++u) {
+          for (int e = 0; e < 2; ++e) {
+            const float v = round_to_bf16(w[(std::size_t(g) * H + q * 16 + u) * in + 2 * p + e]);
+            uint32_t bits;
+            std::memcpy(&bits, &v, sizeof bits);
+            dst[(g * 16 + u) * 2 + e] = uint16_t(bits >> 16);
+          }
+        }
       }
     }
   }
@@ -206,6 +228,108 @@ TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih,
 
 using LayerFn = void (*)(const float*, const float*, const float*, const float*, const float*, int, const float*,
                          float*, float*, int, int, int, int, int);
+
+// `count` (even, <= kDepth) floats of each of ROWS rows rounded to bf16 pairs (nearest even),
+// one uint32 per pair: pairs[r * kDepth / 2 + p] holds elements 2p (low half) and 2p + 1
+template <int ROWS>
+TP_AVX512BF16 inline void rows_to_bf16(const float* src, std::size_t ld, int count, uint32_t* pairs) {
+  for (int r = 0; r < ROWS; ++r) {
+    const float* row = src + std::size_t(r) * ld;
+    uint32_t* out = pairs + r * (kDepth / 2);
+    for (int k = 0; k < count; k += 32) {
+      const int left = count - k;
+      const __mmask16 lo = left >= 16 ? __mmask16(0xffff) : __mmask16((1u << left) - 1u);
+      const __mmask16 hi = left >= 32 ? __mmask16(0xffff) : left > 16 ? __mmask16((1u << (left - 16)) - 1u) : 0;
+      const __m512bh v = _mm512_cvtne2ps_pbh(_mm512_maskz_loadu_ps(hi, row + k + 16), _mm512_maskz_loadu_ps(lo, row + k));
+      _mm512_mask_storeu_epi32(out + k / 2, __mmask16((1u << ((left >= 32 ? 32 : left) / 2)) - 1u), (__m512i)v);
+    }
+  }
+}
+
+// layer_block with bf16 products: the same accumulators and gates; the inputs of [k0, k1) (even
+// bounds, the input/hidden boundary `in` even too, so no pair straddles it) rounded to bf16
+// pairs first, then one vdpbf16ps per gate, row and input pair
+template <int ROWS>
+TP_AVX512BF16 void layer_block_bf16(const uint16_t* pih, const uint16_t* phh, const float* bih, const float* bhh,
+                                    const float* x, int ldx, const float* h_prev, float* h_out, float* partial,
+                                    int H, int in, int u0, int k0, int k1) {
+  __m512 acc[ROWS][3];
+  if (k0 == 0) {
+    const __m512 r0 = _mm512_add_ps(_mm512_loadu_ps(bih + u0), _mm512_loadu_ps(bhh + u0));
+    const __m512 z0 = _mm512_add_ps(_mm512_loadu_ps(bih + H + u0), _mm512_loadu_ps(bhh + H + u0));
+    const __m512 n0 = _mm512_loadu_ps(bih + 2 * H + u0);
+    for (int r = 0; r < ROWS; ++r) {
+      acc[r][0] = r0;
+      acc[r][1] = z0;
+      acc[r][2] = n0;
+    }
+  } else {
+    const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
+    for (int r = 0; r < ROWS; ++r) {
+      acc[r][0] = _mm512_loadu_ps(partial + r * 64);
+      acc[r][1] = _mm512_loadu_ps(partial + r * 64 + 16);
+      acc[r][2] = k0 < in ? _mm512_loadu_ps(partial + r * 64 + 32)
+                          : k0 == in ? hn0 : _mm512_loadu_ps(partial + r * 64 + 48);
+    }
+  }
+  alignas(64) uint32_t a[ROWS * (kDepth / 2)];
+  const int kx = k1 < in ? k1 : in;
+  if (k0 < kx) {
+    rows_to_bf16<ROWS>(x + k0, std::size_t(ldx), kx - k0, a);
+    const uint16_t* w = pih + std::size_t(k0 / 2) * 96;
+    for (int p = 0; p < (kx - k0) / 2; ++p, w += 96) {
+      const __m512bh w0 = (__m512bh)_mm512_loadu_si512(w), w1 = (__m512bh)_mm512_loadu_si512(w + 32);
+      const __m512bh w2 = (__m512bh)_mm512_loadu_si512(w + 64);
+      for (int r = 0; r < ROWS; ++r) {
+        const __m512bh v = (__m512bh)_mm512_set1_epi32(int(a[r * (kDepth / 2) + p]));
+        acc[r][0] = _mm512_dpbf16_ps(acc[r][0], v, w0);
+        acc[r][1] = _mm512_dpbf16_ps(acc[r][1], v, w1);
+        acc[r][2] = _mm512_dpbf16_ps(acc[r][2], v, w2);
+      }
+    }
+  }
+  if (k0 < in && in < k1) {
+    const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
+    for (int r = 0; r < ROWS; ++r) {
+      _mm512_storeu_ps(partial + r * 64 + 32, acc[r][2]);
+      acc[r][2] = hn0;
+    }
+  }
+  const int kh0 = k0 > in ? k0 : in;
+  if (kh0 < k1) {
+    rows_to_bf16<ROWS>(h_prev + (kh0 - in), std::size_t(H), k1 - kh0, a);
+    const uint16_t* w = phh + std::size_t((kh0 - in) / 2) * 96;
+    for (int p = 0; p < (k1 - kh0) / 2; ++p, w += 96) {
+      const __m512bh w0 = (__m512bh)_mm512_loadu_si512(w), w1 = (__m512bh)_mm512_loadu_si512(w + 32);
+      const __m512bh w2 = (__m512bh)_mm512_loadu_si512(w + 64);
+      for (int r = 0; r < ROWS; ++r) {
+        const __m512bh v = (__m512bh)_mm512_set1_epi32(int(a[r * (kDepth / 2) + p]));
+        acc[r][0] = _mm512_dpbf16_ps(acc[r][0], v, w0);
+        acc[r][1] = _mm512_dpbf16_ps(acc[r][1], v, w1);
+        acc[r][2] = _mm512_dpbf16_ps(acc[r][2], v, w2);
+      }
+    }
+  }
+  if (k1 < in + H) {
+    const int third = k1 <= in ? 32 : 48;
+    for (int r = 0; r < ROWS; ++r) {
+      _mm512_storeu_ps(partial + r * 64, acc[r][0]);
+      _mm512_storeu_ps(partial + r * 64 + 16, acc[r][1]);
+      _mm512_storeu_ps(partial + r * 64 + third, acc[r][2]);
+    }
+    return;
+  }
+  for (int r = 0; r < ROWS; ++r) {
+    const __m512 rg = sigmoid16(acc[r][0]);
+    const __m512 zg = sigmoid16(acc[r][1]);
+    const __m512 ng = tanh16(_mm512_fmadd_ps(rg, acc[r][2], _mm512_loadu_ps(partial + r * 64 + 32)));
+    const __m512 hp = _mm512_loadu_ps(h_prev + std::size_t(r) * H + u0);
+    _mm512_storeu_ps(h_out + std::size_t(r) * H + u0, _mm512_fmadd_ps(zg, _mm512_sub_ps(hp, ng), ng));
+  }
+}
+
+using LayerBf16Fn = void (*)(const uint16_t*, const uint16_t*, const float*, const float*, const float*, int,
+                             const float*, float*, float*, int, int, int, int, int);
 constexpr int kMaxLayerRows = 8;  // 24 accumulators + 3 weight vectors + a broadcast
 
 }  // namespace
@@ -224,6 +348,38 @@ TP_AVX512 void gru_layer_step_avx512(const float* packed_ih, const float* bias_i
     const float* phh = packed_hh + std::size_t(q) * H * 48;
     for (int k0 = 0; k0 < in + H; k0 += kDepth) {
       const int k1 = k0 + kDepth < in + H ? k0 + kDepth : in + H;
+      int row = 0;
+      for (int b = 0; b < blocks; ++b) {
+        const int rows = base + (b < extra ? 1 : 0);
+        kBlocks[rows](pih, phh, bias_ih, bias_hh, x + std::size_t(row) * ldx, ldx, h_prev + std::size_t(row) * H,
+                      h_out + std::size_t(row) * H, partial + std::size_t(row) * 64, H, in, q * 16, k0, k1);
+        row += rows;
+      }
+    }
+  }
+}
+
+bool gru_bf16_supported() {
+  static const bool yes = gru_avx512_supported() && __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bf16");
+  return yes;
+}
+
+TP_AVX512BF16 void gru_layer_step_bf16_avx512(const uint16_t* packed_ih, const float* bias_ih,
+                                              const uint16_t* packed_hh, const float* bias_hh, const float* x,
+                                              int ldx, const float* h_prev, float* h_out, float* partial, int batch,
+                                              int H, int in) {
+  static constexpr LayerBf16Fn kBlocks[kMaxLayerRows + 1] = {
+      nullptr,             layer_block_bf16<1>, layer_block_bf16<2>, layer_block_bf16<3>, layer_block_bf16<4>,
+      layer_block_bf16<5>, layer_block_bf16<6>, layer_block_bf16<7>, layer_block_bf16<8>};
+  const int blocks = (batch + kMaxLayerRows - 1) / kMaxLayerRows;
+  if (blocks == 0) return;
+  const int base = batch / blocks, extra = batch % blocks;
+  for (int q = 0; q < H / 16; ++q) {
+    const uint16_t* pih = packed_ih + std::size_t(q) * in * 48;  // (in / 2) pairs x 96 values
+    const uint16_t* phh = packed_hh + std::size_t(q) * H * 48;
+    for (int k0 = 0; k0 < in + H; k0 += kDepth) {
+      const int k1 = k0 + kDepth < in + H ? k0 + kDepth : in + H;  // even bounds: in and kDepth are even
       int row = 0;
       for (int b = 0; b < blocks; ++b) {
         const int rows = base + (b < extra ? 1 : 0);
@@ -261,6 +417,9 @@ TP_AVX512 void gru_step_avx512(const float* packed, const float* bias_hh, const 
 #else
 
 bool gru_avx512_supported() { return false; }
+bool gru_bf16_supported() { return false; }
+void gru_layer_step_bf16_avx512(const uint16_t*, const float*, const uint16_t*, const float*, const float*, int,
+                                const float*, float*, float*, int, int, int) {}
 void gru_step_avx512(const float*, const float*, const float*, const float*, float*, float*, int, int) {}
 void gru_layer_step_avx512(const float*, const float*, const float*, const float*, const float*, int, const float*,
                            float*, float*, int, int, int) {}

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 
 namespace tp::detail {
 
@@ -32,5 +33,20 @@ void gru_pack_input(const float* w_ih, int hidden, int input, float* packed);
 void gru_layer_step_avx512(const float* packed_ih, const float* bias_ih, const float* packed_hh,
                            const float* bias_hh, const float* x, int ldx, const float* h_prev, float* h_out,
                            float* partial, int batch, int hidden, int input);
+
+// The same layer step with bf16 products (bf16 inference): the weights packed once as bf16 pairs,
+// x and h_prev rounded to bf16 (nearest even) as they are read, each pair of products summed in
+// fp32 by vdpbf16ps (AVX512-BF16), the gates in fp32 as above. Packed layout of a [3H x in]
+// PyTorch weight (in even): for each 16-unit block q and each input pair (2p, 2p + 1), the 96
+// values [gate][unit][pair element], w[g H + 16 q + u, 2p + e] at (g * 16 + u) * 2 + e.
+bool gru_bf16_supported();  // AVX512-BF16 (with F/BW/VL/DQ)
+inline bool gru_bf16_shape_ok(int hidden, int input) {
+  return gru_avx512_shape_ok(hidden) && input > 0 && input % 2 == 0;
+}
+inline std::size_t gru_packed_bf16_values(int hidden, int input) { return std::size_t(3) * hidden * input; }
+void gru_pack_bf16(const float* w, int hidden, int input, uint16_t* packed);
+void gru_layer_step_bf16_avx512(const uint16_t* packed_ih, const float* bias_ih, const uint16_t* packed_hh,
+                                const float* bias_hh, const float* x, int ldx, const float* h_prev, float* h_out,
+                                float* partial, int batch, int hidden, int input);
 
 }  // namespace tp::detail

@@ -152,18 +152,25 @@ void gru_layer_sequence(GemmContext& context, const GruLayerWeights& w, MatView 
   rec.ldc = 3 * H;
   rec.bias = w.bias_hh;
 
-  // the fused AVX-512 step of the host backend (product with W_hh and gates in one pass)
-  const float* packed = context.packed_gru_hidden(w.weight_hh.data, H);
+  // the fused AVX-512 step of the host backend (product with W_hh and gates in one pass), with
+  // bf16 products where the context asks for them and the CPU has them
+  const uint16_t* packed16 = context.packed_gru_bf16(w.weight_ih.data, w.weight_hh.data, H, in);
+  const float* packed = packed16 == nullptr ? context.packed_gru_hidden(w.weight_hh.data, H) : nullptr;
   const float* packed_in = packed != nullptr ? context.packed_gru_input(w.weight_ih.data, H, in) : nullptr;
   const float* h_prev = h.data;
-  if (packed_in != nullptr) {
+  if (packed_in != nullptr || packed16 != nullptr) {
     // the whole step fused, input product included: no projection pass. An output that
     // overwrites the input goes through gh first (the kernel reads x_s for every unit block).
     const bool alias = y.data != nullptr && y.data == x.data;
     for (int s = 0; s < steps; ++s) {
       float* h_out = alias ? gh : y.data != nullptr ? y.row(s * batch) : (h_prev == h.data ? gh : h.data);
-      detail::gru_layer_step_avx512(packed_in, w.bias_ih, packed, w.bias_hh, x.row(s * batch), x.cols, h_prev, h_out,
-                                    partial, batch, H, in);
+      if (packed16 != nullptr) {
+        detail::gru_layer_step_bf16_avx512(packed16, w.bias_ih, packed16 + detail::gru_packed_bf16_values(H, in),
+                                           w.bias_hh, x.row(s * batch), x.cols, h_prev, h_out, partial, batch, H, in);
+      } else {
+        detail::gru_layer_step_avx512(packed_in, w.bias_ih, packed, w.bias_hh, x.row(s * batch), x.cols, h_prev,
+                                      h_out, partial, batch, H, in);
+      }
       if (alias) {
         std::memcpy(y.row(s * batch), h_out, sizeof(float) * std::size_t(batch) * H);
         h_prev = y.row(s * batch);

@@ -2,9 +2,11 @@
 // widened to int16 once, each weight row is widened 32 at a time and multiplied pairwise into
 // int32 (vpmaddwd: exact, no saturation), four output rows share each input load. The
 // accumulators are the reference's exactly (integer sums in any order are equal) and the
-// epilogue is the reference's requantize(), so the bits are the reference's.
+// epilogue is the reference's requantize(), so the bits are the reference's. AVX-512 VNNI: the
+// same kernels with each vpmaddwd + vpaddd fused into one vpdpwssd (dot_acc).
 #include "topoplan/nn/qkernels.h"
 
+#include <cstdlib>
 #include <cstring>
 
 #include "nn/fixed_point_tables.h"
@@ -44,7 +46,23 @@ TP_AVX512BW inline __m512i widen32(const int8_t* p, __mmask32 mask) {
   return _mm512_cvtepi8_epi16(_mm256_maskz_loadu_epi8(mask, p));
 }
 
+// acc + the pairwise products of x and w (16 int32 lanes, two int16 products each): vpmaddwd then
+// vpaddd on AVX-512BW; one vpdpwssd with VNNI (Vnni: called only where the CPU has it). Both wrap
+// modulo 2^32 alike, so both give the reference's exact sums. The VNNI instruction is written as
+// inline assembly so that this file keeps one target (AVX-512BW) and the compiler never emits VNNI
+// code on its own in the other instantiation.
+template <bool Vnni>
+TP_AVX512BW inline __m512i dot_acc(__m512i acc, __m512i x, __m512i w) {
+  if constexpr (Vnni) {
+    asm("vpdpwssd %2, %1, %0" : "+v"(acc) : "v"(x), "v"(w));
+    return acc;
+  } else {
+    return _mm512_add_epi32(acc, _mm512_madd_epi16(x, w));
+  }
+}
+
 // acc[0..3] += dot(x16[0..n), w_q[0..n)) for four weight rows
+template <bool Vnni>
 TP_AVX512BW void dot4(const int16_t* x16, int n, const int8_t* w0, const int8_t* w1, const int8_t* w2,
                       const int8_t* w3, int32_t* acc) {
   __m512i a0 = _mm512_setzero_si512(), a1 = a0, a2 = a0, a3 = a0;
@@ -52,10 +70,10 @@ TP_AVX512BW void dot4(const int16_t* x16, int n, const int8_t* w0, const int8_t*
     const int left = n - k;
     const __mmask32 mask = left >= 32 ? __mmask32(0xFFFFFFFFu) : __mmask32((1u << left) - 1u);
     const __m512i xv = _mm512_maskz_loadu_epi16(mask, x16 + k);
-    a0 = _mm512_add_epi32(a0, _mm512_madd_epi16(xv, widen32(w0 + k, mask)));
-    a1 = _mm512_add_epi32(a1, _mm512_madd_epi16(xv, widen32(w1 + k, mask)));
-    a2 = _mm512_add_epi32(a2, _mm512_madd_epi16(xv, widen32(w2 + k, mask)));
-    a3 = _mm512_add_epi32(a3, _mm512_madd_epi16(xv, widen32(w3 + k, mask)));
+    a0 = dot_acc<Vnni>(a0, xv, widen32(w0 + k, mask));
+    a1 = dot_acc<Vnni>(a1, xv, widen32(w1 + k, mask));
+    a2 = dot_acc<Vnni>(a2, xv, widen32(w2 + k, mask));
+    a3 = dot_acc<Vnni>(a3, xv, widen32(w3 + k, mask));
   }
   acc[0] += _mm512_reduce_add_epi32(a0);
   acc[1] += _mm512_reduce_add_epi32(a1);
@@ -83,6 +101,7 @@ TP_AVX512BW void widen_row(const int16_t* x, int n, int32_t, int16_t* x16) {
 
 // acc[r][i] += dot(x16[r], w_i) for four input rows (x16 rows kBlock apart) and four weight rows:
 // each weight chunk is widened once for the four rows
+template <bool Vnni>
 TP_AVX512BW void dot4x4(const int16_t* x16, int n, const int8_t* const w[4], int32_t acc[4][4]) {
   __m512i a[4][4];
   for (int r = 0; r < 4; ++r)
@@ -94,10 +113,10 @@ TP_AVX512BW void dot4x4(const int16_t* x16, int n, const int8_t* const w[4], int
     const __m512i w2 = widen32(w[2] + k, mask), w3 = widen32(w[3] + k, mask);
     for (int r = 0; r < 4; ++r) {
       const __m512i xv = _mm512_maskz_loadu_epi16(mask, x16 + r * kBlock + k);
-      a[r][0] = _mm512_add_epi32(a[r][0], _mm512_madd_epi16(xv, w0));
-      a[r][1] = _mm512_add_epi32(a[r][1], _mm512_madd_epi16(xv, w1));
-      a[r][2] = _mm512_add_epi32(a[r][2], _mm512_madd_epi16(xv, w2));
-      a[r][3] = _mm512_add_epi32(a[r][3], _mm512_madd_epi16(xv, w3));
+      a[r][0] = dot_acc<Vnni>(a[r][0], xv, w0);
+      a[r][1] = dot_acc<Vnni>(a[r][1], xv, w1);
+      a[r][2] = dot_acc<Vnni>(a[r][2], xv, w2);
+      a[r][3] = dot_acc<Vnni>(a[r][3], xv, w3);
     }
   }
   for (int r = 0; r < 4; ++r)
@@ -113,7 +132,7 @@ TP_AVX512BW inline __m512i load_pair_block(const int8_t* w) {
   return _mm512_cvtepi8_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(w)));
 }
 
-template <int NR, int W>
+template <int NR, int W, bool Vnni>
 TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, const int8_t* const* w,
                                   __m512i (&acc)[W][NR]) {
   for (int p = 0; p < full; ++p) {
@@ -123,7 +142,7 @@ TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, 
       int32_t pair;
       std::memcpy(&pair, xr[r] + 2 * p, sizeof pair);
       const __m512i xv = _mm512_set1_epi32(pair);
-      for (int h = 0; h < W; ++h) acc[h][r] = _mm512_add_epi32(acc[h][r], _mm512_madd_epi16(xv, wv[h]));
+      for (int h = 0; h < W; ++h) acc[h][r] = dot_acc<Vnni>(acc[h][r], xv, wv[h]);
     }
   }
   if (odd) {
@@ -131,32 +150,32 @@ TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, 
     for (int h = 0; h < W; ++h) wv[h] = load_pair_block(w[h] + int64_t(full) * 32);
     for (int r = 0; r < NR; ++r) {
       const __m512i xv = _mm512_set1_epi32(int32_t(uint16_t(xr[r][2 * full])));
-      for (int h = 0; h < W; ++h) acc[h][r] = _mm512_add_epi32(acc[h][r], _mm512_madd_epi16(xv, wv[h]));
+      for (int h = 0; h < W; ++h) acc[h][r] = dot_acc<Vnni>(acc[h][r], xv, wv[h]);
     }
   }
 }
 
 // dot_pairs on the first NR < 4 rows of four accumulators (a tail of rows)
-template <int NR, int W>
+template <int NR, int W, bool Vnni>
 TP_AVX512BW inline void dot_pairs_first(const int16_t* const* xr, int full, bool odd, const int8_t* const* w,
                                         __m512i (&acc)[W][4]) {
   __m512i a[W][NR];
   for (int h = 0; h < W; ++h)
     for (int r = 0; r < NR; ++r) a[h][r] = acc[h][r];
-  dot_pairs<NR, W>(xr, full, odd, w, a);
+  dot_pairs<NR, W, Vnni>(xr, full, odd, w, a);
   for (int h = 0; h < W; ++h)
     for (int r = 0; r < NR; ++r) acc[h][r] = a[h][r];
 }
 
 // NR = 1..4 rows of dot_pairs, chosen at run time
-template <int W>
+template <int W, bool Vnni>
 TP_AVX512BW inline void dot_pairs_rows(int nr, const int16_t* const* xr, int full, bool odd, const int8_t* const* w,
                                        __m512i (&acc)[W][4]) {
   switch (nr) {
-    case 4: dot_pairs<4, W>(xr, full, odd, w, acc); break;
-    case 3: dot_pairs_first<3, W>(xr, full, odd, w, acc); break;
-    case 2: dot_pairs_first<2, W>(xr, full, odd, w, acc); break;
-    default: dot_pairs_first<1, W>(xr, full, odd, w, acc); break;
+    case 4: dot_pairs<4, W, Vnni>(xr, full, odd, w, acc); break;
+    case 3: dot_pairs_first<3, W, Vnni>(xr, full, odd, w, acc); break;
+    case 2: dot_pairs_first<2, W, Vnni>(xr, full, odd, w, acc); break;
+    default: dot_pairs_first<1, W, Vnni>(xr, full, odd, w, acc); break;
   }
 }
 
@@ -164,7 +183,7 @@ TP_AVX512BW inline void dot_pairs_rows(int nr, const int16_t* const* xr, int ful
 // 16 outputs times a broadcast pair of inputs (vpmaddwd), so no horizontal sum is needed; the
 // int32 accumulators are the same exact sums. `epilogue(acc, o0, live, row)` writes the `live`
 // outputs o0 .. o0 + live - 1 of row `row` from the 16 accumulators.
-template <typename In, typename Epilogue>
+template <bool Vnni, typename In, typename Epilogue>
 TP_AVX512BW void linear_rows_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                            Epilogue epilogue) {
   alignas(64) int16_t x16[4 * kBlock];
@@ -183,7 +202,7 @@ TP_AVX512BW void linear_rows_packed_avx512(const QuantLinear& layer, const In* x
       const __m512i bias = layer.bias != nullptr ? _mm512_maskz_loadu_epi32(mask, layer.bias + o0) : _mm512_setzero_si512();
       __m512i acc[1][4] = {{bias, bias, bias, bias}};
       const int8_t* const w[1] = {layer.packed + int64_t(b) * pairs * 32};
-      dot_pairs_rows<1>(nr, xr, pairs, false, w, acc);  // (the widened rows carry their pad)
+      dot_pairs_rows<1, Vnni>(nr, xr, pairs, false, w, acc);  // (the widened rows carry their pad)
       for (int rr = 0; rr < nr; ++rr) epilogue(acc[0][rr], o0, live, r0 + rr);
     }
   }
@@ -204,10 +223,10 @@ struct StoreEach {
   }
 };
 
-template <typename In, typename Out, typename Store>
+template <bool Vnni, typename In, typename Out, typename Store>
 TP_AVX512BW void linear_rows_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                            Out* y, int ldy, Store store) {
-  linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, StoreEach<Out, Store>{y, ldy, store});
+  linear_rows_packed_avx512<Vnni>(layer, x, rows, ldx, x_zero, StoreEach<Out, Store>{y, ldy, store});
 }
 
 // requantize on eight accumulators: the one rounding half up of the exact 64-bit product a * m,
@@ -286,29 +305,29 @@ struct StoreS8 {
 
 // An int8 output layer with packed weights (out <= kMaxQ12Outputs, in < kBlock): the packed
 // products, StoreS8's epilogue
-template <typename In>
+template <bool Vnni, typename In>
 TP_AVX512BW void linear_s8_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                          const QuantOutput& f, int8_t* y, int64_t row_stride, int64_t col_stride) {
   alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
   lay_out_requant(layer, m, right);
-  linear_rows_packed_avx512(layer, x, rows, ldx, x_zero,
-                            StoreS8{m, right, f.zero_point, f.min - f.zero_point, f.max - f.zero_point, y, row_stride,
+  linear_rows_packed_avx512<Vnni>(layer, x, rows, ldx, x_zero,
+                                  StoreS8{m, right, f.zero_point, f.min - f.zero_point, f.max - f.zero_point, y, row_stride,
                                     col_stride});
 }
 
 // A Q3.12 (int16) output layer with packed weights: the products above, the requantization in
 // vectors
-template <typename In>
+template <bool Vnni, typename In>
 TP_AVX512BW void linear_q12_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                           int16_t* y, int ldy) {
   if (layer.out > kMaxQ12Outputs) {
-    linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, y, ldy,
-                              [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
+    linear_rows_packed_avx512<Vnni>(layer, x, rows, ldx, x_zero, y, ldy,
+                                    [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
     return;
   }
   alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
   lay_out_requant(layer, m, right);
-  linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, StoreQ12{m, right, y, ldy});
+  linear_rows_packed_avx512<Vnni>(layer, x, rows, ldx, x_zero, StoreQ12{m, right, y, ldy});
 }
 
 // requantize_wide on eight int64 accumulators (right = 31 - shift and m per lane): the same
@@ -334,6 +353,7 @@ TP_AVX512BW __m128i requantize_wide_s16_x8(__m512i acc, __m512i m, __m512i right
 // outputs, four rows at a time, one broadcast input pair feeds the hi and the lo sums (exact in
 // int32: the same dot products as the two-pass form), then bias + 256 hi + lo in int64 lanes and
 // the wide epilogue in vectors. The inputs are read in place (the pad of an odd row is not read).
+template <bool Vnni>
 TP_AVX512BW void linear_split_packed_avx512(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx,
                                             int16_t* y, int ldy) {
   const int in = layer.in, full = in / 2, pairs = (in + 1) / 2, blocks = (layer.out + 15) / 16;
@@ -361,7 +381,7 @@ TP_AVX512BW void linear_split_packed_avx512(const QuantLinearSplit& layer, const
         acc[0][rr] = acc[1][rr] = _mm512_setzero_si512();
         xr[rr] = x + int64_t(r0 + (rr < nr ? rr : 0)) * ldx;
       }
-      dot_pairs_rows<2>(nr, xr, full, in % 2 != 0, w, acc);
+      dot_pairs_rows<2, Vnni>(nr, xr, full, in % 2 != 0, w, acc);
       const __m512i* ah = acc[0];
       const __m512i* al = acc[1];
       for (int rr = 0; rr < nr; ++rr) {
@@ -382,7 +402,7 @@ TP_AVX512BW void linear_split_packed_avx512(const QuantLinearSplit& layer, const
 
 // Rows four at a time (a 4 x 4 tile of rows and outputs, the rows widened once per block of
 // columns), then one at a time; outputs four at a time, the rest by the reference's accumulator.
-template <typename In, typename Out, typename Store>
+template <bool Vnni, typename In, typename Out, typename Store>
 TP_AVX512BW void linear_rows_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                     Out* y, int ldy, Store store) {
   alignas(64) int16_t x16[4 * kBlock];
@@ -404,7 +424,7 @@ TP_AVX512BW void linear_rows_avx512(const QuantLinear& layer, const In* x, int r
         if (!one_block)
           for (int rr = 0; rr < 4; ++rr) widen_row(xr + int64_t(rr) * ldx + k0, n, x_zero, x16 + rr * kBlock);
         const int8_t* const wk[4] = {w + k0, w + in + k0, w + 2 * in + k0, w + 3 * in + k0};
-        dot4x4(x16, n, wk, acc);
+        dot4x4<Vnni>(x16, n, wk, acc);
       }
       for (int rr = 0; rr < 4; ++rr)
         for (int i = 0; i < 4; ++i) y[int64_t(r + rr) * ldy + o + i] = store(acc[rr][i], o + i);
@@ -425,7 +445,7 @@ TP_AVX512BW void linear_rows_avx512(const QuantLinear& layer, const In* x, int r
       for (int k0 = 0; k0 < layer.in; k0 += kBlock) {
         const int n = layer.in - k0 < kBlock ? layer.in - k0 : kBlock;
         if (!one_block) widen_row(xr + k0, n, x_zero, x16);
-        dot4(x16, n, w + k0, w + in + k0, w + 2 * in + k0, w + 3 * in + k0, acc);
+        dot4<Vnni>(x16, n, w + k0, w + in + k0, w + 2 * in + k0, w + 3 * in + k0, acc);
       }
       for (int i = 0; i < 4; ++i) yr[o + i] = store(acc[i], o + i);
     }
@@ -542,6 +562,19 @@ bool avx512bw_supported() {
   return yes;
 }
 
+bool avx512vnni_supported() {
+  static const bool yes = avx512bw_supported() && __builtin_cpu_supports("avx512vnni");
+  return yes;
+}
+
+// Whether `path` runs the AVX-512 kernels, and whether with VNNI (Best: what best_quant_path()
+// chose; an explicit path the CPU lacks falls back to the next one it has)
+bool use_avx512(QuantPath path) { return path != QuantPath::Reference && avx512bw_supported(); }
+bool use_vnni(QuantPath path) {
+  if (path == QuantPath::Best) path = best_quant_path();
+  return path == QuantPath::Avx512Vnni && avx512vnni_supported();
+}
+
 #endif
 
 #if TP_HAVE_QKERNELS_NEON
@@ -600,11 +633,15 @@ template <typename In, typename Out, typename Store>
 void linear_rows(QuantPath path, const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                  Out* y, int ldy, Store store) {
 #if TP_HAVE_QKERNELS_AVX512
-  if (path != QuantPath::Reference && avx512bw_supported()) {
-    if (layer.packed != nullptr && layer.in < kBlock)
-      linear_rows_packed_avx512(layer, x, rows, ldx, x_zero, y, ldy, store);
-    else
-      linear_rows_avx512(layer, x, rows, ldx, x_zero, y, ldy, store);
+  if (use_avx512(path)) {
+    const bool vnni = use_vnni(path);
+    if (layer.packed != nullptr && layer.in < kBlock) {
+      if (vnni) linear_rows_packed_avx512<true>(layer, x, rows, ldx, x_zero, y, ldy, store);
+      else linear_rows_packed_avx512<false>(layer, x, rows, ldx, x_zero, y, ldy, store);
+    } else {
+      if (vnni) linear_rows_avx512<true>(layer, x, rows, ldx, x_zero, y, ldy, store);
+      else linear_rows_avx512<false>(layer, x, rows, ldx, x_zero, y, ldy, store);
+    }
     return;
   }
 #elif TP_HAVE_QKERNELS_NEON
@@ -635,13 +672,42 @@ void pack_weight_pairs(const int8_t* weight, int out, int in, int8_t* packed) {
         }
 }
 
-QuantPath best_quant_path() {
+bool quant_path_available(QuantPath path) {
+  switch (path) {
+    case QuantPath::Reference:
+    case QuantPath::Best: return true;
 #if TP_HAVE_QKERNELS_AVX512
+    case QuantPath::Avx512Bw: return avx512bw_supported();
+    case QuantPath::Avx512Vnni: return avx512vnni_supported();
+#elif TP_HAVE_QKERNELS_NEON
+    case QuantPath::Neon: return true;
+#endif
+    default: return false;
+  }
+}
+
+namespace {
+
+QuantPath detected_quant_path() {
+#if TP_HAVE_QKERNELS_AVX512
+  if (avx512vnni_supported()) return QuantPath::Avx512Vnni;
   if (avx512bw_supported()) return QuantPath::Avx512Bw;
 #elif TP_HAVE_QKERNELS_NEON
   return QuantPath::Neon;
 #endif
   return QuantPath::Reference;
+}
+
+}  // namespace
+
+QuantPath best_quant_path() {
+  static const QuantPath best = [] {
+    const char* forced = std::getenv(kQuantPathVariable);
+    QuantPath p = QuantPath::Best;
+    if (forced != nullptr && quant_path_from_name(forced, &p) && p != QuantPath::Best && quant_path_available(p)) return p;
+    return detected_quant_path();
+  }();
+  return best;
 }
 
 const char* quant_path_name(QuantPath path) {
@@ -650,8 +716,25 @@ const char* quant_path_name(QuantPath path) {
     case QuantPath::Best: return quant_path_name(best_quant_path());
     case QuantPath::Avx512Bw: return "avx512bw";
     case QuantPath::Neon: return "neon";
+    case QuantPath::Avx512Vnni: return "avx512vnni";
   }
   return "unknown";
+}
+
+bool quant_path_from_name(const char* name, QuantPath* path) {
+  for (QuantPath p : {QuantPath::Reference, QuantPath::Best, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon}) {
+    const char* n = p == QuantPath::Best ? "best" : quant_path_name(p);
+    if (std::strcmp(name, n) == 0) {
+      *path = p;
+      return true;
+    }
+  }
+  return false;
+}
+
+bool quant_path_packs_weight_pairs(QuantPath path) {
+  if (path == QuantPath::Best) path = best_quant_path();
+  return (path == QuantPath::Avx512Bw || path == QuantPath::Avx512Vnni) && quant_path_available(path);
 }
 
 namespace {
@@ -659,8 +742,7 @@ namespace {
 // whether linear_s8 runs linear_s8_packed_avx512 for the layer
 bool s8_packed_path(QuantPath path, const QuantLinear& layer) {
 #if TP_HAVE_QKERNELS_AVX512
-  return path != QuantPath::Reference && avx512bw_supported() && layer.packed != nullptr && layer.in < kBlock &&
-         layer.out <= kMaxQ12Outputs;
+  return use_avx512(path) && layer.packed != nullptr && layer.in < kBlock && layer.out <= kMaxQ12Outputs;
 #else
   (void)path;
   (void)layer;
@@ -692,7 +774,8 @@ void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int ro
                const QuantOutput& y_format, int8_t* y, int ldy) {
 #if TP_HAVE_QKERNELS_AVX512
   if (s8_packed_path(path, layer)) {
-    linear_s8_packed_avx512(layer, x, rows, ldx, x_zero, y_format, y, ldy, 1);
+    if (use_vnni(path)) linear_s8_packed_avx512<true>(layer, x, rows, ldx, x_zero, y_format, y, ldy, 1);
+    else linear_s8_packed_avx512<false>(layer, x, rows, ldx, x_zero, y_format, y, ldy, 1);
     return;
   }
 #endif
@@ -730,7 +813,8 @@ void conv2d_s8(QuantPath path, const Conv2dShape& shape, const QuantLinear& weig
   }
 #if TP_HAVE_QKERNELS_AVX512
   if (s8_packed_path(path, weights)) {  // the epilogue writes the channel planes: no transpose
-    linear_s8_packed_avx512(weights, patches, pixels, cols, x_zero, y_format, output, 1, pixels);
+    if (use_vnni(path)) linear_s8_packed_avx512<true>(weights, patches, pixels, cols, x_zero, y_format, output, 1, pixels);
+    else linear_s8_packed_avx512<false>(weights, patches, pixels, cols, x_zero, y_format, output, 1, pixels);
     return;
   }
 #endif
@@ -743,8 +827,9 @@ void conv2d_s8(QuantPath path, const Conv2dShape& shape, const QuantLinear& weig
 void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                 int16_t* y, int ldy) {
 #if TP_HAVE_QKERNELS_AVX512
-  if (path != QuantPath::Reference && avx512bw_supported() && layer.packed != nullptr && layer.in < kBlock) {
-    linear_q12_packed_avx512(layer, x, rows, ldx, x_zero, y, ldy);
+  if (use_avx512(path) && layer.packed != nullptr && layer.in < kBlock) {
+    if (use_vnni(path)) linear_q12_packed_avx512<true>(layer, x, rows, ldx, x_zero, y, ldy);
+    else linear_q12_packed_avx512<false>(layer, x, rows, ldx, x_zero, y, ldy);
     return;
   }
 #endif
@@ -755,8 +840,9 @@ void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int r
 void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y,
                     int ldy) {
 #if TP_HAVE_QKERNELS_AVX512
-  if (path != QuantPath::Reference && avx512bw_supported() && layer.packed != nullptr && layer.in < kBlock) {
-    linear_q12_packed_avx512(layer, x, rows, ldx, 0, y, ldy);
+  if (use_avx512(path) && layer.packed != nullptr && layer.in < kBlock) {
+    if (use_vnni(path)) linear_q12_packed_avx512<true>(layer, x, rows, ldx, 0, y, ldy);
+    else linear_q12_packed_avx512<false>(layer, x, rows, ldx, 0, y, ldy);
     return;
   }
 #endif
@@ -771,8 +857,9 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     return;
   }
 #if TP_HAVE_QKERNELS_AVX512
-  if (avx512bw_supported() && layer.packed_hi != nullptr && layer.packed_lo != nullptr && layer.in <= 256) {
-    linear_split_packed_avx512(layer, x, rows, ldx, y, ldy);
+  if (use_avx512(path) && layer.packed_hi != nullptr && layer.packed_lo != nullptr && layer.in <= 256) {
+    if (use_vnni(path)) linear_split_packed_avx512<true>(layer, x, rows, ldx, y, ldy);
+    else linear_split_packed_avx512<false>(layer, x, rows, ldx, y, ldy);
     return;
   }
 #endif
@@ -800,7 +887,7 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
 void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
                    int batch, int hidden) {
 #if TP_HAVE_QKERNELS_AVX512
-  if (path != QuantPath::Reference && avx512bw_supported()) {
+  if (use_avx512(path)) {
     gru_gates_q15_avx512(gi, gh, h_prev, h_out, batch, hidden);
     return;
   }
@@ -811,7 +898,7 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
 void quantize_s8(QuantPath path, const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi,
                  int8_t* out) {
 #if TP_HAVE_QKERNELS_AVX512
-  if (path != QuantPath::Reference && avx512bw_supported()) {
+  if (use_avx512(path)) {
     quantize_s8_avx512(x, n, inv_scale, zero, lo, hi, out);
     return;
   }
@@ -823,7 +910,7 @@ void quantize_s8(QuantPath path, const float* x, int64_t n, double inv_scale, do
 void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t* dst1, const int32_t* src2,
                              const int32_t* dst2, int rows_i, int rows_j, int m, Requant message, int16_t* out) {
 #if TP_HAVE_QKERNELS_AVX512
-  if (path != QuantPath::Reference && avx512bw_supported()) {
+  if (use_avx512(path)) {
     gated_pair_messages_s16_avx512(src1, dst1, src2, dst2, rows_i, rows_j, m, message, out);
     return;
   }

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "nn/fixed_point_tables.h"
@@ -17,6 +18,15 @@
 
 namespace tp::fixed {
 namespace {
+
+// Best and every explicit path this CPU runs besides the reference (a VNNI machine tests its
+// AVX-512BW kernels too)
+std::vector<QuantPath> fast_paths() {
+  std::vector<QuantPath> paths{QuantPath::Best};
+  for (QuantPath p : {QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon})
+    if (quant_path_available(p)) paths.push_back(p);
+  return paths;
+}
 
 std::vector<int8_t> random_s8(std::size_t n, uint64_t seed) {
   Rng rng(seed);
@@ -395,14 +405,15 @@ int check_split(const std::vector<int8_t>& hi, const std::vector<int8_t>& lo, co
   QuantLinearSplit packed = layer;
   packed.packed_hi = packed_hi.data();
   packed.packed_lo = packed_lo.data();
-  for (int form = 0; form < 3; ++form) {
-    const QuantPath path = form == 0 ? QuantPath::Reference : QuantPath::Best;
+  std::vector<std::pair<QuantPath, bool>> forms{{QuantPath::Reference, false}};  // (path, packed)
+  for (QuantPath p : fast_paths()) forms.insert(forms.end(), {{p, false}, {p, true}});
+  for (const auto& [path, with_packed] : forms) {
     std::vector<int16_t> y(static_cast<std::size_t>(rows * (out + 2)), int16_t(-7));  // ldy > out
-    linear_q12_s16_split(path, form == 2 ? packed : layer, x.data(), rows, in, y.data(), out + 2, scratch.data());
+    linear_q12_s16_split(path, with_packed ? packed : layer, x.data(), rows, in, y.data(), out + 2, scratch.data());
     for (int r = 0; r < rows; ++r) {
       for (int o = 0; o < out; ++o) {
         EXPECT_EQ(y[std::size_t(r * (out + 2) + o)], want[std::size_t(r * out + o)])
-            << quant_path_name(path) << (form == 2 ? " packed " : " ") << r << "," << o;
+            << quant_path_name(path) << (with_packed ? " packed " : " ") << r << "," << o;
       }
       EXPECT_EQ(y[std::size_t(r * (out + 2) + out)], -7) << "writes only its outputs";
     }
@@ -550,8 +561,12 @@ TEST(FixedPoint, ConvHostPathIsBitExactWithTheReference) {
       std::vector<int8_t> ref(std::size_t(shape.out_c) * shape.out_h() * shape.out_w()), fast(ref.size(), 0);
       std::vector<int8_t> scratch(conv2d_s8_scratch_bytes(shape));
       conv2d_s8_ref(shape, l.view, input.data(), c.zero, fmt, ref.data());
-      conv2d_s8(QuantPath::Best, shape, l.view, input.data(), c.zero, fmt, fast.data(), scratch.data());
-      ASSERT_EQ(ref, fast) << "in_c " << shape.in_c << " out_c " << shape.out_c << " packed " << with_packed;
+      for (QuantPath path : fast_paths()) {
+        std::fill(fast.begin(), fast.end(), int8_t(0));
+        conv2d_s8(path, shape, l.view, input.data(), c.zero, fmt, fast.data(), scratch.data());
+        ASSERT_EQ(ref, fast) << quant_path_name(path) << " in_c " << shape.in_c << " out_c " << shape.out_c
+                             << " packed " << with_packed;
+      }
       std::fill(fast.begin(), fast.end(), int8_t(0));
       conv2d_s8(QuantPath::Reference, shape, l.view, input.data(), c.zero, fmt, fast.data(), nullptr);
       ASSERT_EQ(ref, fast);
@@ -675,11 +690,15 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
           std::vector<int8_t> ref(std::size_t(rows) * out), fast(ref.size());
           std::vector<int16_t> ref12(ref.size()), fast12(ref.size());
           linear_s8_ref(l.view, x.data(), rows, in + 5, zero, fmt, ref.data(), out);
-          linear_s8(QuantPath::Best, l.view, x.data(), rows, in + 5, zero, fmt, fast.data(), out);
           linear_q12_ref(l.view, x.data(), rows, in + 5, zero, ref12.data(), out);
-          linear_q12(QuantPath::Best, l.view, x.data(), rows, in + 5, zero, fast12.data(), out);
-          ASSERT_EQ(ref, fast) << "in " << in << " out " << out << " rows " << rows << " zero " << zero;
-          ASSERT_EQ(ref12, fast12) << "in " << in << " out " << out << " rows " << rows << " zero " << zero;
+          for (QuantPath path : fast_paths()) {
+            linear_s8(path, l.view, x.data(), rows, in + 5, zero, fmt, fast.data(), out);
+            linear_q12(path, l.view, x.data(), rows, in + 5, zero, fast12.data(), out);
+            ASSERT_EQ(ref, fast) << quant_path_name(path) << " in " << in << " out " << out << " rows " << rows
+                                 << " zero " << zero;
+            ASSERT_EQ(ref12, fast12) << quant_path_name(path) << " in " << in << " out " << out << " rows " << rows
+                                     << " zero " << zero;
+          }
         }
         // the int16-input layer (in <= 256 is its exact range; longer rows still match the
         // reference's int32 arithmetic bit for bit while their sums do not overflow)
@@ -687,9 +706,11 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
           const std::vector<int16_t> x16 = random_s16(std::size_t(rows) * (in + 5), uint64_t(in + out + rows + 7));
           std::vector<int16_t> ref16(std::size_t(rows) * out), fast16(ref16.size());
           linear_q12_s16_ref(l.view, x16.data(), rows, in + 5, ref16.data(), out);
-          linear_q12_s16(QuantPath::Best, l.view, x16.data(), rows, in + 5, fast16.data(), out);
-          ASSERT_EQ(ref16, fast16) << "int16 input: in " << in << " out " << out << " rows " << rows
-                                   << " packed " << with_packed;
+          for (QuantPath path : fast_paths()) {
+            linear_q12_s16(path, l.view, x16.data(), rows, in + 5, fast16.data(), out);
+            ASSERT_EQ(ref16, fast16) << quant_path_name(path) << " int16 input: in " << in << " out " << out
+                                     << " rows " << rows << " packed " << with_packed;
+          }
         }
       }
      }
@@ -773,7 +794,7 @@ TEST(FixedPoint, ConvAndPolicyGruSameBitsOnEveryPlatform) {
     Layer c = random_layer(8, 4 * 64, 93, 2e-4);
     std::vector<int8_t> packed(packed_weight_pairs_size(8, 4 * 64));
     pack_weight_pairs(c.w.data(), 8, 4 * 64, packed.data());
-    c.view.packed = best_quant_path() == QuantPath::Avx512Bw ? packed.data() : nullptr;
+    c.view.packed = quant_path_packs_weight_pairs(QuantPath::Best) ? packed.data() : nullptr;
     const std::vector<int8_t> image = random_s8(4 * 400, 92);
     std::vector<int8_t> fmap(8 * 16), scratch(conv2d_s8_scratch_bytes(shape));
     conv2d_s8(path, shape, c.view, image.data(), 0, QuantOutput{-128, -128, 127}, fmap.data(), scratch.data());
@@ -802,6 +823,7 @@ TEST(FixedPoint, ConvAndPolicyGruSameBitsOnEveryPlatform) {
   const uint64_t best = run(QuantPath::Best), reference = run(QuantPath::Reference);
   std::printf("hash %016llx (%s)\n", (unsigned long long)best, quant_path_name(QuantPath::Best));
   EXPECT_EQ(best, reference);
+  for (QuantPath path : fast_paths()) EXPECT_EQ(run(path), reference) << quant_path_name(path);
   EXPECT_EQ(best, 0x11a835654721eeb2ull);
 }
 

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -157,6 +158,79 @@ TEST_P(KernelTest, FusedRecurrenceMatchesPyTorchSemantics) {
   if (GetParam() == GemmBackend::Eigen) {
     EXPECT_FALSE(context.fused_gru());
   }
+}
+
+// reference_gru_step with bf16 products: weights, x and the state rounded to bf16 where they
+// enter a product, the blend h' = n + z (h - n) on the state as it is
+void reference_gru_step_bf16(const std::vector<float>& wih, const std::vector<float>& whh,
+                             const std::vector<float>& bih, const std::vector<float>& bhh, int in, int H,
+                             const float* x, std::vector<double>* h) {
+  auto r16 = [](double v) { return double(round_to_bf16(float(v))); };
+  std::vector<double> gi(3 * H), gh(3 * H);
+  for (int o = 0; o < 3 * H; ++o) {
+    double a = bih[o], b = bhh[o];
+    for (int p = 0; p < in; ++p) a += r16(wih[o * in + p]) * r16(x[p]);
+    for (int p = 0; p < H; ++p) b += r16(whh[o * H + p]) * r16((*h)[p]);
+    gi[o] = a;
+    gh[o] = b;
+  }
+  for (int u = 0; u < H; ++u) {
+    const double r = sigmoid(gi[u] + gh[u]);
+    const double z = sigmoid(gi[H + u] + gh[H + u]);
+    const double n = std::tanh(gi[2 * H + u] + r * gh[2 * H + u]);
+    (*h)[u] = n + z * ((*h)[u] - n);
+  }
+}
+
+// bf16 inference of the fused step against reference_gru_step_bf16: every product of bf16
+// values is exact in fp32, so only the fp32 summation is left (the fp32 test's tolerance). And
+// it must differ from the fp32 GRU by more than that, or the bf16 kernel did not run.
+TEST(KernelBf16, FusedStepMatchesTheGruOfRoundedInputs) {
+  GemmContext probe(GemmBackend::Dnnl);
+  probe.set_gru_precision(GemmPrecision::Bf16);
+  if (!probe.gru_bf16_active()) GTEST_SKIP() << "no AVX512-BF16 on this CPU (or no dnnl backend)";
+  for (int batch : {1, 3, 8, 19}) {
+    // 1: in == H and y overwrites x; 2, 3: 128-input passes that start inside the input and at its end
+    for (int mode : {0, 1, 2, 3}) {
+      const int H = mode == 2 ? 144 : 32, in = mode == 1 ? H : mode == 2 ? 150 : mode == 3 ? 128 : 20, steps = 4;
+      auto wih = test::random_floats(3 * H * in, 40), whh = test::random_floats(3 * H * H, 41, -0.3f, 0.3f);
+      auto bih = test::random_floats(3 * H, 42), bhh = test::random_floats(3 * H, 43);
+      auto x = test::random_floats(std::size_t(steps) * batch * in, 44, -3.0f, 3.0f);
+      auto h0 = test::random_floats(std::size_t(batch) * H, 45);
+      GruLayerWeights w{{wih.data(), 3 * H, in}, {whh.data(), 3 * H, H}, bih.data(), bhh.data()};
+      std::vector<float> h = h0, xin = x, ybuf(std::size_t(steps) * batch * H);
+      float* y = mode == 1 ? xin.data() : ybuf.data();
+      std::vector<uint8_t> mem(gru_sequence_scratch_floats(H, steps, batch) * 4 + 128);
+      Arena arena(mem.data(), mem.size());
+      GemmContext context(GemmBackend::Dnnl);
+      context.set_gru_precision(GemmPrecision::Bf16);
+      ASSERT_NE(context.packed_gru_bf16(wih.data(), whh.data(), H, in), nullptr);
+      gru_layer_sequence(context, w, {xin.data(), steps * batch, in}, steps, batch, {h.data(), batch, H},
+                         {y, steps * batch, H}, arena);
+      double off_fp32 = 0;
+      for (int b = 0; b < batch; ++b) {
+        std::vector<double> ref(h0.begin() + b * H, h0.begin() + (b + 1) * H), plain = ref;
+        for (int s = 0; s < steps; ++s) {
+          const float* xs = &x[(std::size_t(s) * batch + b) * in];
+          reference_gru_step_bf16(wih, whh, bih, bhh, in, H, xs, &ref);
+          reference_gru_step(wih, whh, bih, bhh, in, H, xs, &plain);
+          for (int u = 0; u < H; ++u) {
+            const float got = y[(std::size_t(s) * batch + b) * H + u];
+            ASSERT_NEAR(got, ref[u], 2e-5) << "batch " << batch << " mode " << mode << " step " << s;
+            off_fp32 = std::max(off_fp32, std::fabs(got - plain[u]));
+          }
+        }
+        for (int u = 0; u < H; ++u) ASSERT_NEAR(h[b * H + u], ref[u], 2e-5);
+      }
+      EXPECT_GT(off_fp32, 1e-3) << "batch " << batch << " mode " << mode << ": bf16 looks like fp32";
+    }
+  }
+  // where the bf16 step does not apply: an odd input size, a hidden size not a multiple of 16
+  std::vector<float> wih(3 * 32 * 21), whh(3 * 32 * 32), whh17(3 * 17 * 17);
+  EXPECT_EQ(probe.packed_gru_bf16(wih.data(), whh.data(), 32, 21), nullptr);
+  EXPECT_EQ(probe.packed_gru_bf16(wih.data(), whh17.data(), 17, 20), nullptr);
+  GemmContext fp32(GemmBackend::Dnnl);
+  EXPECT_EQ(fp32.packed_gru_bf16(wih.data(), whh.data(), 32, 20), nullptr) << "fp32 is the default";
 }
 
 TEST_P(KernelTest, CellIsOneStepAndShortArenaLeavesStateAlone) {

@@ -1,7 +1,9 @@
 // topoplan bench --model planner|link|policy --config paper|embedded --threads T
-//                [--backend eigen|dnnl] [--runs R] [--weights F.tpw] [--json]
+//                [--backend eigen|dnnl] [--precision fp32|bf16] [--runs R] [--weights F.tpw] [--json]
 // Times one forward pass (planner: all N nodes; link: encode one observation + one f_link;
-// policy: one step), batch 1, float, and prints the median and the achieved GFLOP/s.
+// policy: one step), batch 1, and prints the median and the achieved GFLOP/s. A quantized file
+// runs the integer path (which one: `int_path`; TOPOPLAN_INT_PATH forces a slower one); bf16 runs
+// the fused GRU step of the planner and the policy with bf16 products (AVX512-BF16).
 #include <time.h>
 
 #include <algorithm>
@@ -19,6 +21,7 @@
 #include "topoplan/models/model_init.h"
 #include "topoplan/models/planner_gnn.h"
 #include "topoplan/models/policy.h"
+#include "topoplan/nn/qkernels.h"
 
 namespace tp::cli {
 namespace {
@@ -80,12 +83,17 @@ int run_bench(const std::vector<std::string>& argv) {
   if (args.has("help")) {
     std::printf(
         "usage: topoplan bench --model planner|link|policy --config paper|embedded [--threads T]\n"
-        "                      [--backend eigen|dnnl] [--runs R] [--weights F.tpw] [--json]\n"
+        "                      [--backend eigen|dnnl] [--precision fp32|bf16] [--runs R] [--weights F.tpw]\n"
+        "                      [--json]\n"
         "  times one forward pass at batch 1 (planner: a full graph of N nodes; link: one encode\n"
-        "  and one f_link; policy: one step) and prints median_ms and gflops\n");
+        "  and one f_link; policy: one step) and prints median_ms and gflops. A quantized file\n"
+        "  runs the integer path the CPU has (int_path; the environment variable TOPOPLAN_INT_PATH=\n"
+        "  reference|avx512bw|avx512vnni|neon forces another); --precision bf16 runs the planner's\n"
+        "  and the policy's fused GRU step with bf16 products (AVX512-BF16 CPUs, dnnl backend)\n");
     return 0;
   }
-  for (const auto& u : args.unknown({"model", "config", "threads", "backend", "runs", "weights", "json", "help"}))
+  for (const auto& u :
+       args.unknown({"model", "config", "threads", "backend", "precision", "runs", "weights", "json", "help"}))
     return usage_error("bench", "unknown option --" + u);
   const std::string model = args.get("model"), config = args.get("config", "paper");
   const std::string backend_name = args.get("backend", gemm_backend_name(default_gemm_backend()));
@@ -100,6 +108,19 @@ int run_bench(const std::vector<std::string>& argv) {
   else return usage_error("bench", "--backend must be eigen or dnnl");
   if (!gemm_backend_available(backend)) return failure("bench", "this build has no " + backend_name + " backend");
   if (model != "planner" && threads != 1) return usage_error("bench", "the " + model + " model runs on one thread");
+  const std::string precision_name = args.get("precision", "fp32");
+  GemmPrecision precision;
+  if (precision_name == "fp32") precision = GemmPrecision::F32;
+  else if (precision_name == "bf16") precision = GemmPrecision::Bf16;
+  else return usage_error("bench", "--precision must be fp32 or bf16");
+  if (precision == GemmPrecision::Bf16) {
+    if (model == "link") return usage_error("bench", "--precision bf16 applies to the GRU of the planner and the policy");
+    GemmContext probe(backend);
+    probe.set_gru_precision(precision);
+    if (!probe.gru_bf16_active())
+      return failure("bench", "--precision bf16 needs the dnnl backend on a CPU with AVX512-BF16");
+  }
+  bool quantized = false;
 
   ErrorDetail detail;
   Weights w;
@@ -115,9 +136,10 @@ int run_bench(const std::vector<std::string>& argv) {
     std::unique_ptr<PlannerGnn> net;
     if (s == TP_OK) s = PlannerGnn::load(w.file, &net, &detail);
     std::unique_ptr<PlannerState> state;
-    if (s == TP_OK) s = PlannerState::create(*net, {backend, int(threads)}, &state, &detail);
+    if (s == TP_OK) s = PlannerState::create(*net, {backend, int(threads), precision}, &state, &detail);
     if (s != TP_OK) return failure("bench", std::string(tp_status_string(s)) + ": " + detail.text);
     c = net->config();
+    quantized = net->quantized();
     const int n = c.N;
     std::vector<float> features(std::size_t(n) * std::max(c.K, 1)), probs(std::size_t(n) * n), dist(probs.size());
     std::vector<float> out(probs.size());
@@ -141,6 +163,7 @@ int run_bench(const std::vector<std::string>& argv) {
     if (s == TP_OK) s = LinkClassifier::load(w.file, &net, &detail);
     if (s != TP_OK) return failure("bench", std::string(tp_status_string(s)) + ": " + detail.text);
     c = net->config();
+    quantized = net->quantized();
     AlignedBuffer mem = allocate_aligned(net->workspace_bytes());
     Arena arena(mem.get(), net->workspace_bytes());
     GemmContext gemm(backend);
@@ -162,9 +185,11 @@ int run_bench(const std::vector<std::string>& argv) {
     if (s == TP_OK) s = Policy::load(w.file, &net, &detail);
     if (s != TP_OK) return failure("bench", std::string(tp_status_string(s)) + ": " + detail.text);
     c = net->config();
+    quantized = net->quantized();
     AlignedBuffer mem = allocate_aligned(net->workspace_bytes());
     Arena arena(mem.get(), net->workspace_bytes());
     GemmContext gemm(backend);
+    gemm.set_gru_precision(precision);
     std::vector<float> obs(std::size_t(c.channels) * c.image * c.image), hidden(c.hidden, 0.0f), goal(c.goal_dim, 0.5f);
     fill(obs, 0.0f, 1.0f);
     PolicyOutput out;
@@ -187,6 +212,8 @@ int run_bench(const std::vector<std::string>& argv) {
     j["config"] = config;
     j["threads"] = threads;
     j["backend"] = backend_name;
+    j["precision"] = quantized ? "int8" : precision_name;
+    if (quantized) j["int_path"] = fixed::quant_path_name(fixed::QuantPath::Best);
     j["runs"] = runs;
     j["flops"] = t.flops;
     j["median_ms"] = median;
@@ -195,10 +222,13 @@ int run_bench(const std::vector<std::string>& argv) {
     j["gflops"] = gflops;
     std::printf("%s\n", j.dump().c_str());
   } else {
-    std::printf("%s %s: median %.3f ms (min %.3f, cpu %.3f), %.1f GFLOP/s, %.4g GFLOP per pass, backend %s, "
+    const std::string precision_text =
+        quantized ? std::string("int8 (") + fixed::quant_path_name(fixed::QuantPath::Best) + ")" : precision_name;
+    std::printf("%s %s: median %.3f ms (min %.3f, cpu %.3f), %.1f GFLOP/s, %.4g GFLOP per pass, backend %s, %s, "
                 "%lld thread%s, %lld runs\n",
                 model.c_str(), config.c_str(), median, sorted.front(), cpu_median, gflops, t.flops / 1e9,
-                backend_name.c_str(), (long long)threads, threads == 1 ? "" : "s", (long long)runs);
+                backend_name.c_str(), precision_text.c_str(), (long long)threads, threads == 1 ? "" : "s",
+                (long long)runs);
   }
   return 0;
 }

@@ -21,13 +21,6 @@ bool gemm_backend_available(GemmBackend backend);
 // The fastest available backend (oneDNN when compiled in, else Eigen).
 GemmBackend default_gemm_backend();
 
-// How a per-thread state runs its kernels. threads > 1 lets a state split a forward pass over
-// worker threads it owns (created at init, never inside a forward pass).
-struct ExecOptions {
-  GemmBackend backend = default_gemm_backend();
-  int threads = 1;
-};
-
 // What a product's inputs are rounded to before they are multiplied.
 //   F32 : plain float products.
 //   Bf16: A and B rounded to bfloat16 (nearest even), products summed in fp32, C stays fp32 — the
@@ -39,6 +32,15 @@ enum class GemmPrecision : int { F32 = 0, Bf16 = 1 };
 const char* gemm_precision_name(GemmPrecision precision);
 // x rounded to the nearest bfloat16 (ties to even), returned as a float; NaN stays NaN.
 float round_to_bf16(float x);
+
+// How a per-thread state runs its kernels. threads > 1 lets a state split a forward pass over
+// worker threads it owns (created at init, never inside a forward pass). gru_precision: Bf16 is
+// bf16 inference of the fused GRU step (GemmContext::set_gru_precision) where the CPU has it.
+struct ExecOptions {
+  GemmBackend backend = default_gemm_backend();
+  int threads = 1;
+  GemmPrecision gru_precision = GemmPrecision::F32;
+};
 
 // Row-major C[m x n] = beta * C + op(A) * op(B) (+ bias[n] broadcast over rows, if not null).
 //   trans_a = false: A is [m x k];  trans_a = true: A is [k x m], op(A) = A^T
@@ -101,6 +103,17 @@ class GemmContext {
   // The same for W_ih [3H x input]: with it the input product joins the fused step too (no
   // separate input projection). Null unless fused_gru() and fused_gru_input are on.
   const float* packed_gru_input(const float* weight_ih, int hidden, int input);
+  // bf16 inference of the GRU: with Bf16, the fused layer step (input product included) runs its
+  // products in bf16 (src/nn/gru_avx512.h: weights packed once as bf16, the inputs rounded to
+  // bf16 as they are read, pairs summed in fp32; the gates stay fp32) where fused_gru() holds,
+  // the CPU has AVX512-BF16 (gru_bf16_active()) and the shape allows (hidden % 16 == 0, an even
+  // input size); elsewhere the GRU stays fp32. Other products keep GemmArgs::precision.
+  void set_gru_precision(GemmPrecision precision) { gru_precision_ = precision; }
+  GemmPrecision gru_precision() const { return gru_precision_; }
+  bool gru_bf16_active() const;
+  // The bf16 panels of a layer, W_ih's then W_hh's, made on first use and kept like the fp32
+  // ones; null where the bf16 step does not apply.
+  const uint16_t* packed_gru_bf16(const float* weight_ih, const float* weight_hh, int hidden, int input);
   void set_fused_gru(bool enabled) { fused_gru_ = enabled; }
   void set_fused_gru_input(bool enabled) { fused_gru_input_ = enabled; }
   bool fused_gru() const;
@@ -119,7 +132,7 @@ class GemmContext {
   struct PackedWeight {
     const float* source = nullptr;
     int hidden = 0, input = 0;  // GRU: input 0 is a W_hh; GEMM: hidden = n, input = k
-    int ldb = 0;                // > 0: a transposed GEMM weight with this row stride
+    int ldb = 0;                // > 0: a transposed GEMM weight with this row stride; -1: bf16 GRU panels
     AlignedBuffer data;
   };
   const float* packed(const float* source, int hidden, int input);
@@ -128,6 +141,7 @@ class GemmContext {
   bool fused_gru_ = true;
   bool fused_gru_input_ = true;
   bool host_gemm_ = true;
+  GemmPrecision gru_precision_ = GemmPrecision::F32;
   std::vector<PackedWeight> packed_;
   std::vector<float> rounded_a_, rounded_b_;  // bf16 emulation scratch (grown, then reused)
   int bf16_native_ = -1;                      // -1: not probed yet

@@ -113,11 +113,20 @@ struct QuantLinearSplit {
 void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
 
 // Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
-// run time; AVX-512BW on x86 hosts that have it, NEON on AArch64, else the reference). Every
-// path gives the reference's bits.
-enum class QuantPath : uint8_t { Reference, Best, Avx512Bw, Neon };
-QuantPath best_quant_path();            // what Best resolves to on this CPU
-const char* quant_path_name(QuantPath path);
+// run time; AVX-512 VNNI, else AVX-512BW on x86 hosts that have them, NEON on AArch64, else the
+// reference). Every path gives the reference's bits. An explicit path the CPU lacks runs the
+// best one below it.
+enum class QuantPath : uint8_t { Reference, Best, Avx512Bw, Neon, Avx512Vnni };
+// What Best resolves to: the detected path, or the one the environment variable
+// TOPOPLAN_INT_PATH names (reference, avx512bw, avx512vnni, neon) where this CPU has it, so that
+// a benchmark can force a slower path; read once per process.
+constexpr const char* kQuantPathVariable = "TOPOPLAN_INT_PATH";
+QuantPath best_quant_path();
+bool quant_path_available(QuantPath path);  // whether this CPU and build run `path` itself
+const char* quant_path_name(QuantPath path);  // Best: the name of what it resolves to
+bool quant_path_from_name(const char* name, QuantPath* path);  // the names above and "best"
+// whether the path's kernels read QuantLinear::packed (pack_weight_pairs), so loaders pack
+bool quant_path_packs_weight_pairs(QuantPath path);
 void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                const QuantOutput& y_format, int8_t* y, int ldy);
 void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
