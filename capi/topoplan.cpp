@@ -102,17 +102,26 @@ tp_status state_fail(tp_state* s, tp_status code, const char* what) {
 
 using tp::enum_value;
 
-// A tp_backend's raw value (enum_value) as the GEMM backend: TP_ERR_INVALID_ARGUMENT for a value
-// that is not a tp_backend, TP_ERR_UNSUPPORTED for one this build lacks.
-tp_status backend_from_c(int b, tp::GemmBackend* out) {
+// A tp_backend's raw value (enum_value) as the GEMM backend and the GRU's precision:
+// TP_ERR_INVALID_ARGUMENT for a value that is not a tp_backend, TP_ERR_UNSUPPORTED for one this
+// build or CPU lacks.
+tp_status backend_from_c(int b, tp::GemmBackend* out, tp::GemmPrecision* gru) {
+  *gru = tp::GemmPrecision::F32;
   if (b == TP_BACKEND_DEFAULT) {
     *out = tp::default_gemm_backend();
     return TP_OK;
   }
   if (b == TP_BACKEND_EIGEN) *out = tp::GemmBackend::Eigen;
-  else if (b == TP_BACKEND_DNNL) *out = tp::GemmBackend::Dnnl;
+  else if (b == TP_BACKEND_DNNL || b == TP_BACKEND_DNNL_BF16) *out = tp::GemmBackend::Dnnl;
   else return TP_ERR_INVALID_ARGUMENT;
-  return tp::gemm_backend_available(*out) ? TP_OK : TP_ERR_UNSUPPORTED;
+  if (!tp::gemm_backend_available(*out)) return TP_ERR_UNSUPPORTED;
+  if (b == TP_BACKEND_DNNL_BF16) {
+    *gru = tp::GemmPrecision::Bf16;
+    tp::GemmContext probe(*out);
+    probe.set_gru_precision(*gru);
+    if (!probe.gru_bf16_active()) return TP_ERR_UNSUPPORTED;
+  }
+  return TP_OK;
 }
 
 tp_status load_model(tp::WeightFile&& file, tp_model** out, char* detail, size_t detail_size) {
@@ -240,7 +249,8 @@ static tp_status create_state(const tp_model* model, int backend, int threads, v
   if (model == nullptr) return TP_ERR_NULL_ARGUMENT;
   if (threads < 1 || threads > 64) return TP_ERR_INVALID_ARGUMENT;
   tp::GemmBackend be;
-  TP_RETURN_IF_ERROR(backend_from_c(backend, &be));
+  tp::GemmPrecision gru;
+  TP_RETURN_IF_ERROR(backend_from_c(backend, &be, &gru));
   if (memory != nullptr && reinterpret_cast<uintptr_t>(memory) % tp::Arena::kAlignment != 0) return TP_ERR_MISALIGNED;
   if (memory != nullptr && bytes < tp_model_state_bytes(model)) return TP_ERR_BUFFER_TOO_SMALL;
   TP_CATCH_OUT_OF_MEMORY_BEGIN
@@ -252,6 +262,7 @@ static tp_status create_state(const tp_model* model, int backend, int threads, v
       tp::ExecOptions opt;
       opt.backend = be;
       opt.threads = threads;
+      opt.gru_precision = gru;
       uint8_t* m = static_cast<uint8_t*>(memory);
       const std::size_t plan_at = planner_plan_offset(net);
       Status st = memory ? tp::PlannerState::create_in(net, opt, m, plan_at, &s->planner_state, &d)
@@ -273,6 +284,7 @@ static tp_status create_state(const tp_model* model, int backend, int threads, v
       const std::size_t hidden_bytes = model->policy ? policy_hidden_bytes(*model->policy) : 0;
       s->arena = tp::Arena(m + hidden_bytes, bytes - hidden_bytes);
       s->gemm = tp::GemmContext(be);
+      s->gemm.set_gru_precision(gru);
       // one pass on zeros creates every backend primitive now rather than on the first step
       if (model->policy) {
         const tp::PolicyConfig& c = model->policy->config();

@@ -158,7 +158,13 @@ typedef enum tp_model_kind {
 typedef enum tp_backend {
   TP_BACKEND_DEFAULT = -1, /* the fastest available */
   TP_BACKEND_EIGEN = 0,    /* portable, always present */
-  TP_BACKEND_DNNL = 1      /* oneDNN, when compiled in (else TP_ERR_UNSUPPORTED) */
+  TP_BACKEND_DNNL = 1,     /* oneDNN, when compiled in (else TP_ERR_UNSUPPORTED) */
+  TP_BACKEND_DNNL_BF16 = 2 /* TP_BACKEND_DNNL with bf16 inference of the GRU of a float planner or
+                              policy: its fused step multiplies bf16-rounded weights and inputs,
+                              sums in fp32 (next-hop agreement with fp32 0.995 on the shipped
+                              planner, docs/tpw-format.md). CPUs with AVX512-BF16 only (else
+                              TP_ERR_UNSUPPORTED); the link classifier and int8 models run as
+                              with TP_BACKEND_DNNL. */
 } tp_backend;
 
 /* ---- models ------------------------------------------------------------------------------- */
@@ -195,7 +201,8 @@ size_t tp_model_state_bytes(const tp_model* model);
  * of its own (at most N - 1), which split each network pass by node rows and are joined by
  * tp_state_free; link and policy states run on the calling thread whatever `threads` says.
  * backend: TP_ERR_INVALID_ARGUMENT for a value that is not a tp_backend, TP_ERR_UNSUPPORTED for
- * TP_BACKEND_DNNL in a build without oneDNN. Every state runs one warm-up pass at creation
+ * TP_BACKEND_DNNL in a build without oneDNN and for TP_BACKEND_DNNL_BF16 without AVX512-BF16
+ * (or without oneDNN). Every state runs one warm-up pass at creation
  * (planner: a graph of N and one of N - 1 nodes; link: an encode and f_link; policy: a step, its
  * hidden state then cleared): TP_ERR_NOT_FINITE when its output is not finite (finite weights so
  * large that a product overflows). *out is NULL on failure. */

@@ -38,7 +38,7 @@ bool reads_ground_truth_only(const PlannerConfig& c) { return c.input_adjacency 
 
 Status evaluate_planner_on(const PlannerGnn* model, const std::vector<PlanGraph>& graphs, PlanOptions options,
                            int threads, std::vector<GraphScores>* scores, std::vector<GraphPlans>* plans,
-                           ErrorDetail* detail) {
+                           ErrorDetail* detail, GemmPrecision gru_precision) {
   if (scores == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "null scores");
   const bool neural = options.planner == PlannerKind::Neural;
   if (neural && model == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "the neural planner needs a model");
@@ -59,7 +59,9 @@ Status evaluate_planner_on(const PlannerGnn* model, const std::vector<PlanGraph>
     std::unique_ptr<PlannerState> state;
     std::unique_ptr<Planner> planner;
     Status st = TP_OK;
-    if (neural) st = PlannerState::create(*model, ExecOptions{}, &state, &e);
+    ExecOptions exec;
+    exec.gru_precision = gru_precision;
+    if (neural) st = PlannerState::create(*model, exec, &state, &e);
     if (st == TP_OK) st = Planner::create(capacity, neural ? model : nullptr, state.get(), &planner, &e);
     GraphPlans gp;
     for (std::size_t k = std::size_t(w); st == TP_OK && k < graphs.size(); k += std::size_t(threads)) {

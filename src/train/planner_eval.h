@@ -28,9 +28,10 @@ GraphView plan_graph_view(const PlanGraph& g);
 // planner (null otherwise); `threads` workers each own a planner state. plans (nullable) receives
 // every graph's decisions. A neural model that reads ground-truth adjacency only is planned on
 // the graphs' E* (options.use_ground_truth is set for it: the Table 2b sanity check).
+// gru_precision: Bf16 runs a float model's GRU in bf16 (ExecOptions::gru_precision).
 Status evaluate_planner_on(const PlannerGnn* model, const std::vector<PlanGraph>& graphs, PlanOptions options,
                            int threads, std::vector<GraphScores>* scores, std::vector<GraphPlans>* plans,
-                           ErrorDetail* detail);
+                           ErrorDetail* detail, GemmPrecision gru_precision = GemmPrecision::F32);
 
 // The fraction of (node i, target t) pairs with i != t of every graph on which two runs of
 // evaluate_planner_on over the same graphs chose the same next hop (e.g. an int8 planner against

@@ -79,7 +79,7 @@ const char* capi_c_out_of_range_enums(const char* planner_path) {
   tp_plan_request r = tp_plan_request_default();
   tp_waypoint w;
   static unsigned char memory[1 << 20] __attribute__((aligned(64)));
-  const int bad_backends[] = {7, -2, -9, 2, 1 << 20};
+  const int bad_backends[] = {7, -2, -9, 3, 1 << 20};
   size_t k;
   EXPECT_STATUS(tp_model_load_file(planner_path, &planner, NULL, 0), TP_OK);
   for (k = 0; k < sizeof bad_backends / sizeof bad_backends[0]; ++k) {

@@ -2,6 +2,7 @@
 // no allocation inside plan_next_waypoint() and tp_policy_step(), and same inputs -> same bits.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
@@ -262,6 +263,72 @@ TEST(CApi, NoAllocationInPolicyStepDnnl) {
   if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
   if (!tp::gemm_backend_available(tp::GemmBackend::Dnnl)) GTEST_SKIP() << "oneDNN not compiled in";
   no_allocation_policy(TP_BACKEND_DNNL);
+}
+
+// whether TP_BACKEND_DNNL_BF16 runs here (oneDNN built in, AVX512-BF16)
+bool bf16_backend_here() {
+  if (!tp::gemm_backend_available(tp::GemmBackend::Dnnl)) return false;
+  tp::GemmContext probe(tp::GemmBackend::Dnnl);
+  probe.set_gru_precision(tp::GemmPrecision::Bf16);
+  return probe.gru_bf16_active();
+}
+
+TEST(CApi, NoAllocationInPlanNextWaypointDnnlBf16) {
+  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  if (!bf16_backend_here()) GTEST_SKIP() << "no AVX512-BF16 here (CApi.Bf16BackendPlansLikeFp32 checks the refusal)";
+  no_allocation_planning(TP_BACKEND_DNNL_BF16);
+}
+
+TEST(CApi, NoAllocationInPolicyStepDnnlBf16) {
+  if (!tp::test::allocation_counting_available()) GTEST_SKIP() << "allocation counting is disabled under AddressSanitizer";
+  if (!bf16_backend_here()) GTEST_SKIP() << "no AVX512-BF16 here (CApi.Bf16BackendPlansLikeFp32 checks the refusal)";
+  no_allocation_policy(TP_BACKEND_DNNL_BF16);
+}
+
+// bf16 inference through the same calls: where the CPU has it, a bf16 state plans like the fp32
+// one (the same next hop on nearly every node, costs close but not the same bits); elsewhere the
+// backend is refused with its own status and no state is made.
+TEST(CApi, Bf16BackendPlansLikeFp32) {
+  tp_model* model = nullptr;
+  ASSERT_EQ(tp_model_load_file(embedded_planner_path().c_str(), &model, nullptr, 0), TP_OK);
+  tp_state* bf = reinterpret_cast<tp_state*>(model);
+  const tp_status st = tp_state_create(model, TP_BACKEND_DNNL_BF16, 1, &bf);
+  if (!bf16_backend_here()) {
+    EXPECT_EQ(st, TP_ERR_UNSUPPORTED);
+    EXPECT_EQ(bf, nullptr);
+    tp_model_free(model);
+    return;
+  }
+  ASSERT_EQ(st, TP_OK);
+  tp_state* fp = nullptr;
+  ASSERT_EQ(tp_state_create(model, TP_BACKEND_DNNL, 1, &fp), TP_OK);
+  const int K = tp::PlannerConfig::embedded().K, n = 25;
+  tp_map* m = random_map(32, n, K, 9);
+  int same = 0, total = 0, bits_differ = 0;
+  double worst = 0;
+  for (int target = 0; target < n; ++target) {
+    tp_plan_request r = tp_plan_request_default();
+    r.target_node = target;
+    std::vector<int> hops_fp(n), hops_bf(n);
+    std::vector<float> cost_fp(n), cost_bf(n);
+    ASSERT_EQ(tp_planner_plan(m, fp, &r, hops_fp.data(), cost_fp.data(), nullptr, 0, nullptr), TP_OK);
+    ASSERT_EQ(tp_planner_plan(m, bf, &r, hops_bf.data(), cost_bf.data(), nullptr, 0, nullptr), TP_OK);
+    for (int i = 0; i < n; ++i) {
+      if (i == target) continue;
+      ++total;
+      same += hops_fp[std::size_t(i)] == hops_bf[std::size_t(i)];
+      bits_differ += std::memcmp(&cost_fp[std::size_t(i)], &cost_bf[std::size_t(i)], sizeof(float)) != 0;
+      worst = std::max(worst, double(std::fabs(cost_fp[std::size_t(i)] - cost_bf[std::size_t(i)])) /
+                                  std::max(1.0, double(std::fabs(cost_fp[std::size_t(i)]))));
+    }
+  }
+  EXPECT_GE(same, total * 95 / 100) << "next hops that bf16 changed: " << total - same << " of " << total;
+  EXPECT_GT(bits_differ, 0) << "the bf16 state computed the fp32 bits";
+  EXPECT_LT(worst, 0.05);
+  tp_map_free(m);
+  tp_state_free(fp);
+  tp_state_free(bf);
+  tp_model_free(model);
 }
 
 TEST(CApi, SameInputsSameBits) {

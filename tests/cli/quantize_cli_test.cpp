@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 
@@ -63,6 +64,44 @@ TEST(QuantizeCli, WritesAnInt8PlannerAndReportsItsAccuracy) {
   const CommandResult again = run_topoplan("quantize --weights " + out + " --calib " + dir + " --out " + temp_path("x.tpw"));
   EXPECT_EQ(again.exit_code, 1);
   EXPECT_NE(again.errors.find("already quantized"), std::string::npos);
+}
+
+// bench says which path ran: an int8 file the integer path (TOPOPLAN_INT_PATH forces the reference;
+// a name it does not know leaves the detected path), a float file fp32 or bf16 (the latter on
+// AVX512-BF16 CPUs only, refused with a reason elsewhere)
+TEST(QuantizeCli, BenchReportsThePathItRan) {
+  if (!std::filesystem::exists(source_path(kPlanner))) GTEST_SKIP() << "no shipped planner";
+  const std::string dir = temp_path("bench_path_graphs"), out = temp_path("bench_path.int8.tpw");
+  ASSERT_EQ(run_topoplan("gen-graphs --out " + dir + " --train 0 --val 2 --test 0 --n-min 8 --n-max 12 --seed 6").exit_code, 0);
+  ASSERT_EQ(run_topoplan("quantize --weights " + source_path(kPlanner) + " --calib " + dir + " --out " + out).exit_code, 0);
+  const std::string bench = "bench --model planner --config embedded --runs 2 --json --weights ";
+  auto path_of = [&](const char* forced) {
+    if (forced != nullptr) setenv("TOPOPLAN_INT_PATH", forced, 1);
+    const CommandResult r = run_topoplan(bench + out);
+    unsetenv("TOPOPLAN_INT_PATH");
+    EXPECT_EQ(r.exit_code, 0) << r.errors;
+    const nlohmann::json j = nlohmann::json::parse(r.output);
+    EXPECT_EQ(j["precision"], "int8");
+    return j["int_path"].get<std::string>();
+  };
+  const std::string detected = path_of(nullptr);
+  EXPECT_TRUE(detected == "avx512vnni" || detected == "avx512bw" || detected == "neon" || detected == "reference")
+      << detected;
+  EXPECT_EQ(path_of("reference"), "reference");
+  EXPECT_EQ(path_of("no-such-path"), detected);
+
+  const CommandResult fp = run_topoplan(bench + source_path(kPlanner));
+  ASSERT_EQ(fp.exit_code, 0) << fp.errors;
+  EXPECT_EQ(nlohmann::json::parse(fp.output)["precision"], "fp32");
+  EXPECT_FALSE(nlohmann::json::parse(fp.output).contains("int_path"));
+  const CommandResult bf = run_topoplan(bench + source_path(kPlanner) + " --precision bf16");
+  if (bf.exit_code == 0) {
+    EXPECT_EQ(nlohmann::json::parse(bf.output)["precision"], "bf16");
+  } else {
+    EXPECT_EQ(bf.exit_code, 1);
+    EXPECT_NE(bf.errors.find("AVX512-BF16"), std::string::npos) << bf.errors;
+  }
+  EXPECT_EQ(run_topoplan(bench + source_path(kPlanner) + " --precision fp16").exit_code, 2);
 }
 
 TEST(QuantizeCli, WritesAnInt8LinkClassifierAndReportsItsScores) {

@@ -49,12 +49,6 @@ std::vector<std::string> keys(const std::vector<HParam>& hparams) {
   return k;
 }
 
-std::vector<std::string> keys(const std::vector<HParamDef>& defs) {
-  std::vector<std::string> k;
-  for (const HParamDef& d : defs) k.push_back(d.key);
-  return k;
-}
-
 // The keys a file of `c` holds: the table's, but for an optional key at its default.
 template <typename Config>
 std::vector<std::string> written_keys(const Config& c) {

@@ -718,6 +718,30 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
   }
 }
 
+// The path names (TOPOPLAN_INT_PATH's values) read back as their paths; what Best resolves to is
+// a path this CPU runs and packs for when its kernels read packed weights
+TEST(FixedPoint, PathNamesAndAvailability) {
+  for (QuantPath p : {QuantPath::Reference, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon}) {
+    QuantPath back = QuantPath::Best;
+    ASSERT_TRUE(quant_path_from_name(quant_path_name(p), &back)) << quant_path_name(p);
+    EXPECT_EQ(back, p);
+  }
+  QuantPath p = QuantPath::Reference;
+  EXPECT_TRUE(quant_path_from_name("best", &p));
+  EXPECT_EQ(p, QuantPath::Best);
+  EXPECT_FALSE(quant_path_from_name("avx2", &p));
+  EXPECT_EQ(p, QuantPath::Best) << "an unknown name leaves the path as it was";
+  EXPECT_TRUE(quant_path_available(QuantPath::Reference));
+  EXPECT_TRUE(quant_path_available(best_quant_path()));
+  EXPECT_NE(best_quant_path(), QuantPath::Best);
+  EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Reference));
+  EXPECT_EQ(quant_path_packs_weight_pairs(QuantPath::Avx512Vnni), quant_path_available(QuantPath::Avx512Vnni));
+  // VNNI is a superset of AVX-512BW here: a CPU with it has the other
+  if (quant_path_available(QuantPath::Avx512Vnni)) {
+    EXPECT_TRUE(quant_path_available(QuantPath::Avx512Bw));
+  }
+}
+
 TEST(FixedPoint, PackedWeightPairsLayout) {
   const int8_t w[3 * 3] = {1, 2, 3, 4, 5, 6, 7, 8, 9};  // 3 outputs x 3 inputs
   ASSERT_EQ(packed_weight_pairs_size(3, 3), 2u * 32u);  // one block of 16 outputs, two input pairs

@@ -32,14 +32,15 @@ constexpr const char* kUsage =
     "usage: topoplan eval-planner --graphs DIR [--weights F.tpw] [--split test] [--val-split val]\n"
     "         [--thresholds 0.1,...,0.9] [--lambdas 0.05,...,64] [--fallback custom-cost --lambda L]\n"
     "         [--resamples 1000] [--max-graphs G] [--threads 2] [--no-baselines] [--out REPORTDIR]\n"
-    "         [--plans-out F.jsonl] [--pictures 4] [--json]\n"
+    "         [--plans-out F.jsonl] [--pictures 4] [--bf16] [--json]\n"
     "Metrics: Acc, PAcc_2..6, H-SPL (graph level, 95 % bootstrap CIs over graphs). Symbolic\n"
     "baselines on E pick tau / lambda on the val split by Acc; the full sweep is reported.\n"
     "--fallback F adds a row: the neural planner with F's next hop where its argmax chain loops\n"
     "(--threshold / --lambda give F's parameter). --out writes REPORTDIR/report.md, report.json,\n"
     "sweep_threshold.png, sweep_custom_cost.png and map_K.png: --pictures of the first graphs (0: none),\n"
     "each with its longest true path and every planner's walk, shown in report.md. --plans-out writes every method's next hops and\n"
-    "loop flags, one JSON object per (method, graph, target).\n";
+    "loop flags, one JSON object per (method, graph, target). --bf16 adds a row: the float model with\n"
+    "its GRU in bf16 (AVX512-BF16 CPUs), and its next-hop agreement with the fp32 row.\n";
 
 bool load(const std::string& path, int limit, std::vector<PlanGraph>* out, std::string* err) {
   tp::ErrorDetail d;
@@ -66,10 +67,13 @@ struct Eval {
   uint64_t seed = 1;
   bool keep_plans = false;
   // test (and, with a val split, val) scores of `m`; false with *err on failure
-  bool run(Method* m, bool on_val, std::string* err) const {
+  // keep: the test plans in m->plans whatever keep_plans says
+  bool run(Method* m, bool on_val, std::string* err, tp::GemmPrecision gru = tp::GemmPrecision::F32,
+           bool keep = false) const {
     std::vector<GraphScores> s;
     tp::ErrorDetail d;
-    if (evaluate_planner_on(model, test, m->options, threads, &s, keep_plans ? &m->plans : nullptr, &d) != TP_OK) {
+    if (evaluate_planner_on(model, test, m->options, threads, &s, keep_plans || keep ? &m->plans : nullptr, &d, gru) !=
+        TP_OK) {
       *err = m->name + ": " + d.text;
       return false;
     }
@@ -122,14 +126,14 @@ bool sweep(const Eval& ev, tp::PlannerKind kind, const std::vector<double>& grid
 }
 
 int run_eval_planner(const std::vector<std::string>& argv) {
-  tp::cli::Args args(argv, {"json", "help", "no-baselines"});
+  tp::cli::Args args(argv, {"json", "help", "no-baselines", "bf16"});
   if (args.has("help")) {
     std::printf("%s", kUsage);
     return 0;
   }
   const auto unknown = args.unknown({"graphs", "weights", "split", "val-split", "thresholds", "lambdas", "resamples",
                                      "out", "json", "help", "max-graphs", "threads", "no-baselines", "seed", "fallback",
-                                     "threshold", "lambda", "plans-out", "pictures"});
+                                     "threshold", "lambda", "plans-out", "pictures", "bf16"});
   if (!unknown.empty()) return tp::cli::usage_error(kCmd, "unknown option --" + unknown[0]);
   const std::string dir = args.get("graphs"), weights = args.get("weights"), out = args.get("out");
   if (dir.empty()) return tp::cli::usage_error(kCmd, "--graphs DIR is required");
@@ -186,9 +190,28 @@ int run_eval_planner(const std::vector<std::string>& argv) {
     Method m;
     m.name = std::string("neural (") + (gt ? "GT adjacency input" : "E input") + ")";
     m.options.planner = tp::PlannerKind::Neural;
+    const bool bf16 = args.has("bf16");
+    if (bf16) {
+      if (gnn->quantized()) return tp::cli::usage_error(kCmd, "--bf16 takes a float planner file");
+      tp::GemmContext probe;
+      probe.set_gru_precision(tp::GemmPrecision::Bf16);
+      if (!probe.gru_bf16_active()) return tp::cli::failure(kCmd, "--bf16 needs a CPU with AVX512-BF16 (and oneDNN)");
+    }
     tp::cli::Progress progress("eval-planner (neural)", 1, "sets");
-    if (!ev.run(&m, false, &err)) return tp::cli::failure(kCmd, err);
+    if (!ev.run(&m, false, &err, tp::GemmPrecision::F32, bf16)) return tp::cli::failure(kCmd, err);
     methods.push_back(m);
+    if (bf16) {
+      Method b = m;
+      b.name = m.name + ", GRU in bf16";
+      if (!ev.run(&b, false, &err, tp::GemmPrecision::Bf16, true)) return tp::cli::failure(kCmd, err);
+      int64_t pairs = 0;
+      const double agreement = next_hop_agreement(m.plans, b.plans, &pairs);
+      report["bf16_next_hop_agreement"] = agreement;
+      report["bf16_pairs"] = pairs;
+      std::fprintf(stderr, "eval-planner: bf16 GRU chose the fp32 next hop on %.4f of %lld (node, target) pairs\n",
+                   agreement, (long long)pairs);
+      methods.push_back(b);
+    }
     if (fb.options.fallback != tp::LoopFallback::None) {
       fb.name = m.name + " + " + tp::loop_fallback_name(fb.options.fallback) + " where it loops";
       char buf[32];
