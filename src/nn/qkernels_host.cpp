@@ -132,19 +132,41 @@ TP_AVX512BW inline __m512i load_pair_block(const int8_t* w) {
   return _mm512_cvtepi8_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(w)));
 }
 
+// one input pair p of dot_pairs: acc[h][r] += pair_p(x_r) * w_h[p]
+template <int NR, int W, bool Vnni>
+TP_AVX512BW inline void dot_pair(const int16_t* const* xr, int p, const int8_t* const* w, __m512i (&acc)[W][NR]) {
+  __m512i wv[W];
+  for (int h = 0; h < W; ++h) wv[h] = load_pair_block(w[h] + int64_t(p) * 32);
+  for (int r = 0; r < NR; ++r) {
+    int32_t pair;
+    std::memcpy(&pair, xr[r] + 2 * p, sizeof pair);
+    const __m512i xv = _mm512_set1_epi32(pair);
+    for (int h = 0; h < W; ++h) acc[h][r] = dot_acc<Vnni>(acc[h][r], xv, wv[h]);
+  }
+}
+
+// vpdpwssd's sum is on the loop-carried path (vpmaddwd + vpaddd leave only the add there), so
+// with fewer than 8 accumulators the VNNI loop keeps U independent copies, pairs p, p + 1, ...
+// going round them, added up at the end (int32 sums wrap alike in any order: the same bits)
 template <int NR, int W, bool Vnni>
 TP_AVX512BW inline void dot_pairs(const int16_t* const* xr, int full, bool odd, const int8_t* const* w,
                                   __m512i (&acc)[W][NR]) {
-  for (int p = 0; p < full; ++p) {
-    __m512i wv[W];
-    for (int h = 0; h < W; ++h) wv[h] = load_pair_block(w[h] + int64_t(p) * 32);
-    for (int r = 0; r < NR; ++r) {
-      int32_t pair;
-      std::memcpy(&pair, xr[r] + 2 * p, sizeof pair);
-      const __m512i xv = _mm512_set1_epi32(pair);
-      for (int h = 0; h < W; ++h) acc[h][r] = dot_acc<Vnni>(acc[h][r], xv, wv[h]);
+  constexpr int U = !Vnni || NR * W >= 8 ? 1 : NR * W >= 4 ? 2 : 4;
+  int p = 0;
+  if constexpr (U > 1) {
+    __m512i part[U - 1][W][NR];
+    for (int u = 0; u < U - 1; ++u)
+      for (int h = 0; h < W; ++h)
+        for (int r = 0; r < NR; ++r) part[u][h][r] = _mm512_setzero_si512();
+    for (; p + U <= full; p += U) {
+      dot_pair<NR, W, Vnni>(xr, p, w, acc);
+      for (int u = 0; u < U - 1; ++u) dot_pair<NR, W, Vnni>(xr, p + 1 + u, w, part[u]);
     }
+    for (int u = 0; u < U - 1; ++u)
+      for (int h = 0; h < W; ++h)
+        for (int r = 0; r < NR; ++r) acc[h][r] = _mm512_add_epi32(acc[h][r], part[u][h][r]);
   }
+  for (; p < full; ++p) dot_pair<NR, W, Vnni>(xr, p, w, acc);
   if (odd) {
     __m512i wv[W];
     for (int h = 0; h < W; ++h) wv[h] = load_pair_block(w[h] + int64_t(full) * 32);
