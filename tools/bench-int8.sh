@@ -5,7 +5,11 @@
 # is shipped): the link classifier calibrated on 4 explored worlds, the planner on 50 of those
 # worlds' graphs, the policies on their own episodes.
 # Usage: tools/bench-int8.sh [ROUNDS] [BINARY...]   (default: 3 rounds of build/bin/topoplan)
-# Prints one line per round, network and binary: int8 and float medians in ms.
+# Prints one line per round, network and binary: int8 and float medians in ms; where the CPU has
+# them, also int8 on AVX-512BW forced (TOPOPLAN_INT_PATH) next to the VNNI path, and the float
+# file with the GRU in bf16 (--precision bf16; the planners and policies).
+# BENCH_INT8_PAPER_PLANNER=1 adds the paper-size planner (int8 from a random init quantized on
+# explored worlds' graphs with visual features; about a minute more to make).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 rounds=${1:-3}; shift || true
@@ -24,18 +28,39 @@ if [ ! -f "$work/planner_q.tpw" ]; then
   "$T" link-graphs --data "$work/data" --weights weights/link_embedded.tpw --out "$work/graphs" --no-features >/dev/null 2>&1
   "$T" quantize --weights weights/planner_sim_embedded.tpw --calib "$work/graphs/val.tpg" --out "$work/planner_q.tpw" >/dev/null 2>&1
 fi
+if [ "${BENCH_INT8_PAPER_PLANNER:-0}" = 1 ] && [ ! -f "$work/planner_paper_q.tpw" ]; then
+  "$T" init --model planner --config paper --seed 1 -o "$work/planner_paper.tpw" >/dev/null
+  "$T" init --model link --config paper --seed 1 -o "$work/link_paper.tpw" >/dev/null
+  "$T" link-graphs --data "$work/data" --weights "$work/link_paper.tpw" --out "$work/graphs_paper" >/dev/null 2>&1
+  "$T" quantize --weights "$work/planner_paper.tpw" --calib "$work/graphs_paper/val.tpg" --out "$work/planner_paper_q.tpw" >/dev/null 2>&1
+fi
 median() { "$@" --json 2>/dev/null | python3 -c "import json,sys; print('%.4f' % json.load(sys.stdin)['median_ms'])"; }
 nets=("policy paper $work/policy_paper_q.tpw $work/policy_paper.tpw 1000"
       "policy embedded $work/policy_q.tpw weights/policy_embedded.tpw 1000"
       "link embedded $work/link_q.tpw weights/link_embedded.tpw 1000"
       "planner embedded $work/planner_q.tpw weights/planner_sim_embedded.tpw 100")
+[ "${BENCH_INT8_PAPER_PLANNER:-0}" = 1 ] && nets+=("planner paper $work/planner_paper_q.tpw $work/planner_paper.tpw 20")
+# what this CPU runs: the integer path of Best, and whether bf16 applies
+path=$("$T" bench --model link --config embedded --weights "$work/link_q.tpw" --runs 1 --json 2>/dev/null |
+       python3 -c "import json,sys; print(json.load(sys.stdin)['int_path'])")
+bf16=0
+"$T" bench --model policy --config embedded --weights weights/policy_embedded.tpw --runs 1 --precision bf16 \
+  >/dev/null 2>&1 && bf16=1
 for round in $(seq "$rounds"); do
   for net in "${nets[@]}"; do
     read -r model config q f runs <<<"$net"
     for b in "${bins[@]}"; do
-      i8=$(median "$b" bench --model "$model" --config "$config" --weights "$q" --runs "$runs" --threads 1)
-      fp=$(median "$b" bench --model "$model" --config "$config" --weights "$f" --runs "$runs" --threads 1)
-      echo "round $round  $model $config  $b  int8 $i8 ms  float $fp ms"
+      args=(bench --model "$model" --config "$config" --runs "$runs" --threads 1)
+      i8=$(median "$b" "${args[@]}" --weights "$q")
+      line="round $round  $model $config  $b  int8 ($path) $i8 ms"
+      if [ "$path" = avx512vnni ]; then
+        line+="  int8 (avx512bw) $(TOPOPLAN_INT_PATH=avx512bw median "$b" "${args[@]}" --weights "$q") ms"
+      fi
+      line+="  float $(median "$b" "${args[@]}" --weights "$f") ms"
+      if [ "$bf16" = 1 ] && [ "$model" != link ]; then
+        line+="  bf16 GRU $(median "$b" "${args[@]}" --weights "$f" --precision bf16) ms"
+      fi
+      echo "$line"
     done
   done
 done
