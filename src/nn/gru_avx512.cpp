@@ -153,12 +153,11 @@ using BlockFn = void (*)(const float*, const float*, const float*, const float*,
 // [0, in) come from x, [in, in + H) from h_prev; passes of kDepth inputs keep a panel slice in L1.
 // Three accumulators per row: the third holds W_in x during the input part and W_hn h during
 // the hidden part (W_in x waits in `partial` meanwhile), so 8 rows fit in the registers.
+// partial per row: r, z, W_in x, W_hn h (16 floats each). A pass is layer_start, the products of
+// its inputs (fp32: fma_rows; bf16: dpbf16_rows), layer_park where it crosses `in`, layer_end.
 template <int ROWS>
-TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih, const float* bhh,
-                           const float* x, int ldx, const float* h_prev, float* h_out, float* partial,
-                           int H, int in, int u0, int k0, int k1) {
-  // partial per row: r, z, W_in x, W_hn h (16 floats each)
-  __m512 acc[ROWS][3];
+TP_AVX512 inline void layer_start(__m512 (&acc)[ROWS][3], const float* bih, const float* bhh, const float* partial,
+                                  int H, int in, int u0, int k0) {
   if (k0 == 0) {
     const __m512 r0 = _mm512_add_ps(_mm512_loadu_ps(bih + u0), _mm512_loadu_ps(bhh + u0));
     const __m512 z0 = _mm512_add_ps(_mm512_loadu_ps(bih + H + u0), _mm512_loadu_ps(bhh + H + u0));
@@ -168,46 +167,31 @@ TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih,
       acc[r][1] = z0;
       acc[r][2] = n0;
     }
-  } else {
-    // the third: W_in x so far, W_hn h so far, or W_hn h starting (k0 == in) from its bias
-    const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
-    for (int r = 0; r < ROWS; ++r) {
-      acc[r][0] = _mm512_loadu_ps(partial + r * 64);
-      acc[r][1] = _mm512_loadu_ps(partial + r * 64 + 16);
-      acc[r][2] = k0 < in ? _mm512_loadu_ps(partial + r * 64 + 32)
-                          : k0 == in ? hn0 : _mm512_loadu_ps(partial + r * 64 + 48);
-    }
+    return;
   }
-  const int kx = k1 < in ? k1 : in;
-  const float* w = pih + std::size_t(k0) * 48;
-  for (int k = k0; k < kx; ++k, w += 48) {
-    const __m512 w0 = _mm512_loadu_ps(w), w1 = _mm512_loadu_ps(w + 16), w2 = _mm512_loadu_ps(w + 32);
-    for (int r = 0; r < ROWS; ++r) {
-      const __m512 a = _mm512_set1_ps(x[std::size_t(r) * ldx + k]);
-      acc[r][0] = _mm512_fmadd_ps(a, w0, acc[r][0]);
-      acc[r][1] = _mm512_fmadd_ps(a, w1, acc[r][1]);
-      acc[r][2] = _mm512_fmadd_ps(a, w2, acc[r][2]);
-    }
+  // the third: W_in x so far, W_hn h so far, or W_hn h starting (k0 == in) from its bias
+  const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
+  for (int r = 0; r < ROWS; ++r) {
+    acc[r][0] = _mm512_loadu_ps(partial + r * 64);
+    acc[r][1] = _mm512_loadu_ps(partial + r * 64 + 16);
+    acc[r][2] = k0 < in ? _mm512_loadu_ps(partial + r * 64 + 32) : k0 == in ? hn0 : _mm512_loadu_ps(partial + r * 64 + 48);
   }
-  if (k0 < in && in < k1) {
-    // the input part is complete: park W_in x, start W_hn h from its bias
-    const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
-    for (int r = 0; r < ROWS; ++r) {
-      _mm512_storeu_ps(partial + r * 64 + 32, acc[r][2]);
-      acc[r][2] = hn0;
-    }
+}
+
+// the input part is complete: park W_in x, start W_hn h from its bias
+template <int ROWS>
+TP_AVX512 inline void layer_park(__m512 (&acc)[ROWS][3], const float* bhh, float* partial, int H, int u0) {
+  const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
+  for (int r = 0; r < ROWS; ++r) {
+    _mm512_storeu_ps(partial + r * 64 + 32, acc[r][2]);
+    acc[r][2] = hn0;
   }
-  const int kh0 = k0 > in ? k0 : in;
-  w = phh + std::size_t(kh0 - in) * 48;
-  for (int k = kh0; k < k1; ++k, w += 48) {
-    const __m512 w0 = _mm512_loadu_ps(w), w1 = _mm512_loadu_ps(w + 16), w2 = _mm512_loadu_ps(w + 32);
-    for (int r = 0; r < ROWS; ++r) {
-      const __m512 a = _mm512_set1_ps(h_prev[std::size_t(r) * H + (k - in)]);
-      acc[r][0] = _mm512_fmadd_ps(a, w0, acc[r][0]);
-      acc[r][1] = _mm512_fmadd_ps(a, w1, acc[r][1]);
-      acc[r][2] = _mm512_fmadd_ps(a, w2, acc[r][2]);
-    }
-  }
+}
+
+// the pass's sums to `partial`, or at the end of the inputs the gates to h_out
+template <int ROWS>
+TP_AVX512 inline void layer_end(__m512 (&acc)[ROWS][3], const float* h_prev, float* h_out, float* partial, int H,
+                                int in, int u0, int k1) {
   if (k1 < in + H) {
     const int third = k1 <= in ? 32 : 48;
     for (int r = 0; r < ROWS; ++r) {
@@ -224,6 +208,34 @@ TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih,
     const __m512 hp = _mm512_loadu_ps(h_prev + std::size_t(r) * H + u0);
     _mm512_storeu_ps(h_out + std::size_t(r) * H + u0, _mm512_fmadd_ps(zg, _mm512_sub_ps(hp, ng), ng));
   }
+}
+
+// acc[r][g] += sum_k src[r * ld + k] * w[k * 48 + 16 g ...] over `count` inputs (the fp32 panel)
+template <int ROWS>
+TP_AVX512 inline void fma_rows(const float* w, const float* src, std::size_t ld, int count, __m512 (&acc)[ROWS][3]) {
+  for (int k = 0; k < count; ++k, w += 48) {
+    const __m512 w0 = _mm512_loadu_ps(w), w1 = _mm512_loadu_ps(w + 16), w2 = _mm512_loadu_ps(w + 32);
+    for (int r = 0; r < ROWS; ++r) {
+      const __m512 a = _mm512_set1_ps(src[std::size_t(r) * ld + k]);
+      acc[r][0] = _mm512_fmadd_ps(a, w0, acc[r][0]);
+      acc[r][1] = _mm512_fmadd_ps(a, w1, acc[r][1]);
+      acc[r][2] = _mm512_fmadd_ps(a, w2, acc[r][2]);
+    }
+  }
+}
+
+template <int ROWS>
+TP_AVX512 void layer_block(const float* pih, const float* phh, const float* bih, const float* bhh,
+                           const float* x, int ldx, const float* h_prev, float* h_out, float* partial,
+                           int H, int in, int u0, int k0, int k1) {
+  __m512 acc[ROWS][3];
+  layer_start<ROWS>(acc, bih, bhh, partial, H, in, u0, k0);
+  const int kx = k1 < in ? k1 : in;
+  if (k0 < kx) fma_rows<ROWS>(pih + std::size_t(k0) * 48, x + k0, std::size_t(ldx), kx - k0, acc);
+  if (k0 < in && in < k1) layer_park<ROWS>(acc, bhh, partial, H, u0);
+  const int kh0 = k0 > in ? k0 : in;
+  if (kh0 < k1) fma_rows<ROWS>(phh + std::size_t(kh0 - in) * 48, h_prev + (kh0 - in), std::size_t(H), k1 - kh0, acc);
+  layer_end<ROWS>(acc, h_prev, h_out, partial, H, in, u0, k1);
 }
 
 using LayerFn = void (*)(const float*, const float*, const float*, const float*, const float*, int, const float*,
@@ -246,86 +258,40 @@ TP_AVX512BF16 inline void rows_to_bf16(const float* src, std::size_t ld, int cou
   }
 }
 
-// layer_block with bf16 products: the same accumulators and gates; the inputs of [k0, k1) (even
-// bounds, the input/hidden boundary `in` even too, so no pair straddles it) rounded to bf16
-// pairs first, then one vdpbf16ps per gate, row and input pair
+// fma_rows with bf16 products: `count` (even) inputs of each row rounded to bf16 pairs, then one
+// vdpbf16ps per gate, row and input pair against the bf16 panel (96 values per pair)
+template <int ROWS>
+TP_AVX512BF16 inline void dpbf16_rows(const uint16_t* w, const float* src, std::size_t ld, int count,
+                                      __m512 (&acc)[ROWS][3]) {
+  alignas(64) uint32_t a[ROWS * (kDepth / 2)];
+  rows_to_bf16<ROWS>(src, ld, count, a);
+  for (int p = 0; p < count / 2; ++p, w += 96) {
+    const __m512bh w0 = (__m512bh)_mm512_loadu_si512(w), w1 = (__m512bh)_mm512_loadu_si512(w + 32);
+    const __m512bh w2 = (__m512bh)_mm512_loadu_si512(w + 64);
+    for (int r = 0; r < ROWS; ++r) {
+      const __m512bh v = (__m512bh)_mm512_set1_epi32(int(a[r * (kDepth / 2) + p]));
+      acc[r][0] = _mm512_dpbf16_ps(acc[r][0], v, w0);
+      acc[r][1] = _mm512_dpbf16_ps(acc[r][1], v, w1);
+      acc[r][2] = _mm512_dpbf16_ps(acc[r][2], v, w2);
+    }
+  }
+}
+
+// layer_block with bf16 products: the same accumulators and gates; [k0, k1) has even bounds and
+// the input/hidden boundary `in` is even too, so no pair straddles it
 template <int ROWS>
 TP_AVX512BF16 void layer_block_bf16(const uint16_t* pih, const uint16_t* phh, const float* bih, const float* bhh,
                                     const float* x, int ldx, const float* h_prev, float* h_out, float* partial,
                                     int H, int in, int u0, int k0, int k1) {
   __m512 acc[ROWS][3];
-  if (k0 == 0) {
-    const __m512 r0 = _mm512_add_ps(_mm512_loadu_ps(bih + u0), _mm512_loadu_ps(bhh + u0));
-    const __m512 z0 = _mm512_add_ps(_mm512_loadu_ps(bih + H + u0), _mm512_loadu_ps(bhh + H + u0));
-    const __m512 n0 = _mm512_loadu_ps(bih + 2 * H + u0);
-    for (int r = 0; r < ROWS; ++r) {
-      acc[r][0] = r0;
-      acc[r][1] = z0;
-      acc[r][2] = n0;
-    }
-  } else {
-    const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
-    for (int r = 0; r < ROWS; ++r) {
-      acc[r][0] = _mm512_loadu_ps(partial + r * 64);
-      acc[r][1] = _mm512_loadu_ps(partial + r * 64 + 16);
-      acc[r][2] = k0 < in ? _mm512_loadu_ps(partial + r * 64 + 32)
-                          : k0 == in ? hn0 : _mm512_loadu_ps(partial + r * 64 + 48);
-    }
-  }
-  alignas(64) uint32_t a[ROWS * (kDepth / 2)];
+  layer_start<ROWS>(acc, bih, bhh, partial, H, in, u0, k0);
   const int kx = k1 < in ? k1 : in;
-  if (k0 < kx) {
-    rows_to_bf16<ROWS>(x + k0, std::size_t(ldx), kx - k0, a);
-    const uint16_t* w = pih + std::size_t(k0 / 2) * 96;
-    for (int p = 0; p < (kx - k0) / 2; ++p, w += 96) {
-      const __m512bh w0 = (__m512bh)_mm512_loadu_si512(w), w1 = (__m512bh)_mm512_loadu_si512(w + 32);
-      const __m512bh w2 = (__m512bh)_mm512_loadu_si512(w + 64);
-      for (int r = 0; r < ROWS; ++r) {
-        const __m512bh v = (__m512bh)_mm512_set1_epi32(int(a[r * (kDepth / 2) + p]));
-        acc[r][0] = _mm512_dpbf16_ps(acc[r][0], v, w0);
-        acc[r][1] = _mm512_dpbf16_ps(acc[r][1], v, w1);
-        acc[r][2] = _mm512_dpbf16_ps(acc[r][2], v, w2);
-      }
-    }
-  }
-  if (k0 < in && in < k1) {
-    const __m512 hn0 = _mm512_loadu_ps(bhh + 2 * H + u0);
-    for (int r = 0; r < ROWS; ++r) {
-      _mm512_storeu_ps(partial + r * 64 + 32, acc[r][2]);
-      acc[r][2] = hn0;
-    }
-  }
+  if (k0 < kx) dpbf16_rows<ROWS>(pih + std::size_t(k0 / 2) * 96, x + k0, std::size_t(ldx), kx - k0, acc);
+  if (k0 < in && in < k1) layer_park<ROWS>(acc, bhh, partial, H, u0);
   const int kh0 = k0 > in ? k0 : in;
-  if (kh0 < k1) {
-    rows_to_bf16<ROWS>(h_prev + (kh0 - in), std::size_t(H), k1 - kh0, a);
-    const uint16_t* w = phh + std::size_t((kh0 - in) / 2) * 96;
-    for (int p = 0; p < (k1 - kh0) / 2; ++p, w += 96) {
-      const __m512bh w0 = (__m512bh)_mm512_loadu_si512(w), w1 = (__m512bh)_mm512_loadu_si512(w + 32);
-      const __m512bh w2 = (__m512bh)_mm512_loadu_si512(w + 64);
-      for (int r = 0; r < ROWS; ++r) {
-        const __m512bh v = (__m512bh)_mm512_set1_epi32(int(a[r * (kDepth / 2) + p]));
-        acc[r][0] = _mm512_dpbf16_ps(acc[r][0], v, w0);
-        acc[r][1] = _mm512_dpbf16_ps(acc[r][1], v, w1);
-        acc[r][2] = _mm512_dpbf16_ps(acc[r][2], v, w2);
-      }
-    }
-  }
-  if (k1 < in + H) {
-    const int third = k1 <= in ? 32 : 48;
-    for (int r = 0; r < ROWS; ++r) {
-      _mm512_storeu_ps(partial + r * 64, acc[r][0]);
-      _mm512_storeu_ps(partial + r * 64 + 16, acc[r][1]);
-      _mm512_storeu_ps(partial + r * 64 + third, acc[r][2]);
-    }
-    return;
-  }
-  for (int r = 0; r < ROWS; ++r) {
-    const __m512 rg = sigmoid16(acc[r][0]);
-    const __m512 zg = sigmoid16(acc[r][1]);
-    const __m512 ng = tanh16(_mm512_fmadd_ps(rg, acc[r][2], _mm512_loadu_ps(partial + r * 64 + 32)));
-    const __m512 hp = _mm512_loadu_ps(h_prev + std::size_t(r) * H + u0);
-    _mm512_storeu_ps(h_out + std::size_t(r) * H + u0, _mm512_fmadd_ps(zg, _mm512_sub_ps(hp, ng), ng));
-  }
+  if (kh0 < k1)
+    dpbf16_rows<ROWS>(phh + std::size_t((kh0 - in) / 2) * 96, h_prev + (kh0 - in), std::size_t(H), k1 - kh0, acc);
+  layer_end<ROWS>(acc, h_prev, h_out, partial, H, in, u0, k1);
 }
 
 using LayerBf16Fn = void (*)(const uint16_t*, const uint16_t*, const float*, const float*, const float*, int,

@@ -60,14 +60,18 @@ TEST(GatedPairMessages, IsEquationOneWithThePairSplit) {
       }
 }
 
-// PyTorch GRU semantics, double precision, one step for one row
+// PyTorch GRU semantics, double precision, one step for one row. bf16: the products' factors
+// (weights, x and the state) rounded to bf16 first, as bf16 inference does; the blend reads the
+// state as it is.
 void reference_gru_step(const std::vector<float>& wih, const std::vector<float>& whh, const std::vector<float>& bih,
-                        const std::vector<float>& bhh, int in, int H, const float* x, std::vector<double>* h) {
+                        const std::vector<float>& bhh, int in, int H, const float* x, std::vector<double>* h,
+                        bool bf16 = false) {
+  auto f = [bf16](double v) { return bf16 ? double(round_to_bf16(float(v))) : v; };
   std::vector<double> gi(3 * H), gh(3 * H);
   for (int o = 0; o < 3 * H; ++o) {
     double a = bih[o], b = bhh[o];
-    for (int p = 0; p < in; ++p) a += double(wih[o * in + p]) * x[p];
-    for (int p = 0; p < H; ++p) b += double(whh[o * H + p]) * (*h)[p];
+    for (int p = 0; p < in; ++p) a += f(wih[o * in + p]) * f(x[p]);
+    for (int p = 0; p < H; ++p) b += f(whh[o * H + p]) * f((*h)[p]);
     gi[o] = a;
     gh[o] = b;
   }
@@ -113,6 +117,30 @@ TEST_P(KernelTest, SequenceMatchesPyTorchSemantics) {
   }
 }
 
+// A layer's random weights, inputs and buffers for the fused-step tests: x in [-3, 3] (saturating
+// gates), W_hh in [-0.3, 0.3]; y overwrites x (in == H) with `alias`
+struct FusedCase {
+  std::vector<float> wih, whh, bih, bhh, x, h0, h, xin, ybuf;
+  std::vector<uint8_t> mem;
+  float* y;
+  int H, in;
+  FusedCase(int hidden, int input, int steps, int batch, bool alias)
+      : wih(test::random_floats(3 * hidden * input, 40)),
+        whh(test::random_floats(3 * hidden * hidden, 41, -0.3f, 0.3f)),
+        bih(test::random_floats(3 * hidden, 42)),
+        bhh(test::random_floats(3 * hidden, 43)),
+        x(test::random_floats(std::size_t(steps) * batch * input, 44, -3.0f, 3.0f)),
+        h0(test::random_floats(std::size_t(batch) * hidden, 45)),
+        h(h0),
+        xin(x),
+        ybuf(std::size_t(steps) * batch * hidden),
+        mem(gru_sequence_scratch_floats(hidden, steps, batch) * 4 + 128),
+        y(alias ? xin.data() : ybuf.data()),
+        H(hidden),
+        in(input) {}
+  GruLayerWeights weights() const { return {{wih.data(), 3 * H, in}, {whh.data(), 3 * H, H}, bih.data(), bhh.data()}; }
+};
+
 // hidden sizes that are multiples of 16 take the fused AVX-512 step on the host backend (where
 // the CPU has it); batches of 1..19 rows cover the 8-row blocks and every tail
 TEST_P(KernelTest, FusedRecurrenceMatchesPyTorchSemantics) {
@@ -122,15 +150,13 @@ TEST_P(KernelTest, FusedRecurrenceMatchesPyTorchSemantics) {
       // 128-input passes of the fused step start inside the input and right at its end
       for (int mode : {0, 1, 2, 3, 4}) {
         const int H = mode == 3 ? 144 : 32, in = mode == 2 ? H : mode == 3 ? 150 : mode == 4 ? 128 : 20, steps = 4;
-        auto wih = test::random_floats(3 * H * in, 40), whh = test::random_floats(3 * H * H, 41, -0.3f, 0.3f);
-        auto bih = test::random_floats(3 * H, 42), bhh = test::random_floats(3 * H, 43);
-        auto x = test::random_floats(std::size_t(steps) * batch * in, 44, -3.0f, 3.0f);
-        auto h0 = test::random_floats(std::size_t(batch) * H, 45);
-        GruLayerWeights w{{wih.data(), 3 * H, in}, {whh.data(), 3 * H, H}, bih.data(), bhh.data()};
-        std::vector<float> h = h0, xin = x, ybuf(std::size_t(steps) * batch * H);
-        float* y = mode == 2 ? xin.data() : ybuf.data();
-        std::vector<uint8_t> mem(gru_sequence_scratch_floats(H, steps, batch) * 4 + 128);
-        Arena arena(mem.data(), mem.size());
+        FusedCase f(H, in, steps, batch, mode == 2);
+        const auto &wih = f.wih, &whh = f.whh, &bih = f.bih, &bhh = f.bhh, &x = f.x, &h0 = f.h0;
+        const GruLayerWeights w = f.weights();
+        std::vector<float>& h = f.h;
+        std::vector<float>& xin = f.xin;
+        float* y = f.y;
+        Arena arena(f.mem.data(), f.mem.size());
         GemmContext context(GetParam());
         context.set_fused_gru(fused > 0);
         context.set_fused_gru_input(fused == 2);
@@ -160,29 +186,7 @@ TEST_P(KernelTest, FusedRecurrenceMatchesPyTorchSemantics) {
   }
 }
 
-// reference_gru_step with bf16 products: weights, x and the state rounded to bf16 where they
-// enter a product, the blend h' = n + z (h - n) on the state as it is
-void reference_gru_step_bf16(const std::vector<float>& wih, const std::vector<float>& whh,
-                             const std::vector<float>& bih, const std::vector<float>& bhh, int in, int H,
-                             const float* x, std::vector<double>* h) {
-  auto r16 = [](double v) { return double(round_to_bf16(float(v))); };
-  std::vector<double> gi(3 * H), gh(3 * H);
-  for (int o = 0; o < 3 * H; ++o) {
-    double a = bih[o], b = bhh[o];
-    for (int p = 0; p < in; ++p) a += r16(wih[o * in + p]) * r16(x[p]);
-    for (int p = 0; p < H; ++p) b += r16(whh[o * H + p]) * r16((*h)[p]);
-    gi[o] = a;
-    gh[o] = b;
-  }
-  for (int u = 0; u < H; ++u) {
-    const double r = sigmoid(gi[u] + gh[u]);
-    const double z = sigmoid(gi[H + u] + gh[H + u]);
-    const double n = std::tanh(gi[2 * H + u] + r * gh[2 * H + u]);
-    (*h)[u] = n + z * ((*h)[u] - n);
-  }
-}
-
-// bf16 inference of the fused step against reference_gru_step_bf16: every product of bf16
+// bf16 inference of the fused step against reference_gru_step(..., bf16 = true): every product of bf16
 // values is exact in fp32, so only the fp32 summation is left (the fp32 test's tolerance). And
 // it must differ from the fp32 GRU by more than that, or the bf16 kernel did not run.
 TEST(KernelBf16, FusedStepMatchesTheGruOfRoundedInputs) {
@@ -193,34 +197,27 @@ TEST(KernelBf16, FusedStepMatchesTheGruOfRoundedInputs) {
     // 1: in == H and y overwrites x; 2, 3: 128-input passes that start inside the input and at its end
     for (int mode : {0, 1, 2, 3}) {
       const int H = mode == 2 ? 144 : 32, in = mode == 1 ? H : mode == 2 ? 150 : mode == 3 ? 128 : 20, steps = 4;
-      auto wih = test::random_floats(3 * H * in, 40), whh = test::random_floats(3 * H * H, 41, -0.3f, 0.3f);
-      auto bih = test::random_floats(3 * H, 42), bhh = test::random_floats(3 * H, 43);
-      auto x = test::random_floats(std::size_t(steps) * batch * in, 44, -3.0f, 3.0f);
-      auto h0 = test::random_floats(std::size_t(batch) * H, 45);
-      GruLayerWeights w{{wih.data(), 3 * H, in}, {whh.data(), 3 * H, H}, bih.data(), bhh.data()};
-      std::vector<float> h = h0, xin = x, ybuf(std::size_t(steps) * batch * H);
-      float* y = mode == 1 ? xin.data() : ybuf.data();
-      std::vector<uint8_t> mem(gru_sequence_scratch_floats(H, steps, batch) * 4 + 128);
-      Arena arena(mem.data(), mem.size());
+      FusedCase f(H, in, steps, batch, mode == 1);
+      Arena arena(f.mem.data(), f.mem.size());
       GemmContext context(GemmBackend::Dnnl);
       context.set_gru_precision(GemmPrecision::Bf16);
-      ASSERT_NE(context.packed_gru_bf16(wih.data(), whh.data(), H, in), nullptr);
-      gru_layer_sequence(context, w, {xin.data(), steps * batch, in}, steps, batch, {h.data(), batch, H},
-                         {y, steps * batch, H}, arena);
+      ASSERT_NE(context.packed_gru_bf16(f.wih.data(), f.whh.data(), H, in), nullptr);
+      gru_layer_sequence(context, f.weights(), {f.xin.data(), steps * batch, in}, steps, batch,
+                         {f.h.data(), batch, H}, {f.y, steps * batch, H}, arena);
       double off_fp32 = 0;
       for (int b = 0; b < batch; ++b) {
-        std::vector<double> ref(h0.begin() + b * H, h0.begin() + (b + 1) * H), plain = ref;
+        std::vector<double> ref(f.h0.begin() + b * H, f.h0.begin() + (b + 1) * H), plain = ref;
         for (int s = 0; s < steps; ++s) {
-          const float* xs = &x[(std::size_t(s) * batch + b) * in];
-          reference_gru_step_bf16(wih, whh, bih, bhh, in, H, xs, &ref);
-          reference_gru_step(wih, whh, bih, bhh, in, H, xs, &plain);
+          const float* xs = &f.x[(std::size_t(s) * batch + b) * in];
+          reference_gru_step(f.wih, f.whh, f.bih, f.bhh, in, H, xs, &ref, true);
+          reference_gru_step(f.wih, f.whh, f.bih, f.bhh, in, H, xs, &plain);
           for (int u = 0; u < H; ++u) {
-            const float got = y[(std::size_t(s) * batch + b) * H + u];
+            const float got = f.y[(std::size_t(s) * batch + b) * H + u];
             ASSERT_NEAR(got, ref[u], 2e-5) << "batch " << batch << " mode " << mode << " step " << s;
             off_fp32 = std::max(off_fp32, std::fabs(got - plain[u]));
           }
         }
-        for (int u = 0; u < H; ++u) ASSERT_NEAR(h[b * H + u], ref[u], 2e-5);
+        for (int u = 0; u < H; ++u) ASSERT_NEAR(f.h[b * H + u], ref[u], 2e-5);
       }
       EXPECT_GT(off_fp32, 1e-3) << "batch " << batch << " mode " << mode << ": bf16 looks like fp32";
     }
