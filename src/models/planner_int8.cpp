@@ -208,7 +208,7 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
     bool first = true;
     for (const PairSegmentLayer& seg : q.pair[qd]) {
       if (seg.node_state) continue;
-      fixed::linear_s32_wide_ref(seg.layer.view(), s.x16 + seg.x_col, n, X, s.xpart[qd], M, !first);
+      fixed::linear_s32_wide(q.path, seg.layer.view(), s.x16 + seg.x_col, n, X, s.xpart[qd], M, !first);
       first = false;
     }
   }
@@ -219,7 +219,7 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
       std::memcpy(s.proj[qd], s.xpart[qd], sizeof(int32_t) * std::size_t(n) * M);
       if (step == 0) continue;
       for (const PairSegmentLayer& seg : q.pair[qd]) {
-        if (seg.node_state) fixed::linear_s32_wide_ref(seg.layer.view(), s.r16, n, R, s.proj[qd], M, true);
+        if (seg.node_state) fixed::linear_s32_wide(q.path, seg.layer.view(), s.r16, n, R, s.proj[qd], M, true);
       }
     }
     // eq. (2)-(3): the stacked GRU of every node i over j = 0..n-1, one neighbour at a time: the

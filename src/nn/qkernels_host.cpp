@@ -6,6 +6,7 @@
 // same kernels with each vpmaddwd + vpaddd fused into one vpdpwssd (dot_acc).
 #include "topoplan/nn/qkernels.h"
 
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 
@@ -475,6 +476,27 @@ TP_AVX512BW void linear_rows_avx512(const QuantLinear& layer, const In* x, int r
   }
 }
 
+// linear_accumulator(QuantLinearWide) in vectors: 32 inputs per vpmaddwd, each int32 lane the
+// exact sum of two int16 products except where both are (-32768)^2: 2^31 wraps to INT32_MIN, a
+// value no other pair of products reaches (their sums are above -2^31), so such a lane gets 2^32
+// back as it is widened; the lanes are summed in int64 (exact, as the reference's sum)
+TP_AVX512BW int64_t wide_accumulator_avx512(const QuantLinearWide& layer, const int16_t* x, int o) {
+  const int16_t* w = layer.weight + int64_t(o) * layer.in;
+  const __m512i wrapped = _mm512_set1_epi32(INT32_MIN), two32 = _mm512_set1_epi64(int64_t(1) << 32);
+  __m512i lo = _mm512_setzero_si512(), hi = lo;
+  for (int k = 0; k < layer.in; k += 32) {
+    const int left = layer.in - k;
+    const __mmask32 mask = left >= 32 ? __mmask32(0xFFFFFFFFu) : __mmask32((1u << left) - 1u);
+    const __m512i p = _mm512_madd_epi16(_mm512_maskz_loadu_epi16(mask, x + k), _mm512_maskz_loadu_epi16(mask, w + k));
+    const __mmask16 fix = _mm512_cmpeq_epi32_mask(p, wrapped);
+    const __m512i p_lo = _mm512_cvtepi32_epi64(_mm512_castsi512_si256(p));
+    const __m512i p_hi = _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(p, 1));
+    lo = _mm512_add_epi64(lo, _mm512_mask_add_epi64(p_lo, __mmask8(fix), p_lo, two32));
+    hi = _mm512_add_epi64(hi, _mm512_mask_add_epi64(p_hi, __mmask8(fix >> 8), p_hi, two32));
+  }
+  return (layer.bias != nullptr ? layer.bias[o] : 0) + _mm512_reduce_add_epi64(_mm512_add_epi64(lo, hi));
+}
+
 // sigmoid_q15 / tanh_q15 on 16 lanes: one 32-bit gather at table + i reads entries i and i + 1
 // (the 513th entry keeps i = 511 in bounds), then the reference's interpolation
 TP_AVX512BW __m512i interpolate_x16(const int16_t* table, __m256i x16) {
@@ -904,6 +926,24 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
       }
     }
   }
+}
+
+void linear_s32_wide(QuantPath path, const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y,
+                     int ldy, bool accumulate) {
+#if TP_HAVE_QKERNELS_AVX512
+  if (use_avx512(path)) {
+    for (int r = 0; r < rows; ++r) {
+      for (int o = 0; o < layer.out; ++o) {
+        int32_t& out = y[int64_t(r) * ldy + o];
+        const int64_t before = accumulate ? out : 0;
+        out = saturate_int32(before + requantize_wide(wide_accumulator_avx512(layer, x + int64_t(r) * ldx, o),
+                                                      layer.requant[o]));
+      }
+    }
+    return;
+  }
+#endif
+  linear_s32_wide_ref(layer, x, rows, ldx, y, ldy, accumulate);
 }
 
 void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,

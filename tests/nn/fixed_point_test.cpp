@@ -322,15 +322,17 @@ TEST(FixedPoint, Int16InputLinearIsTheExactSum) {
   }
 }
 
-// int16 weights over int16 inputs (the pair projections): the exact int64 sum, requantized by the
-// wide rule, added to what y holds (accumulate) and saturated. The extreme row (|x| = |w| = 32767
-// over 300 inputs, bias 2^46) is beyond int32 by far; the multipliers put most results inside
-// int32 and a few outside (saturated).
+// int16 weights over int16 inputs (the pair projections), on every path: the exact int64 sum,
+// requantized by the wide rule, added to what y holds (accumulate) and saturated. The extreme row
+// (|x| = |w| = 32767 over 300 inputs, bias 2^46) is beyond int32 by far; row 1 x output 1 is
+// -32768 x -32768 throughout (each pair of products 2^31: the one sum a vpmaddwd lane cannot
+// hold); the multipliers put most results inside int32 and a few outside (saturated).
 TEST(FixedPoint, WideLinearIsTheExactSumRequantized) {
   const int rows = 4, out = 6, in = 300;
   Rng rng(41);
   std::vector<int16_t> w = random_s16(std::size_t(out) * in, 42), x = random_s16(std::size_t(rows) * in, 43);
   for (int k = 0; k < in; ++k) x[std::size_t(k)] = 32767, w[std::size_t(k)] = -32767;  // row 0 x output 0
+  for (int k = 0; k < in; ++k) x[std::size_t(in + k)] = -32768, w[std::size_t(in + k)] = -32768;  // row 1 x output 1
   std::vector<int64_t> bias(static_cast<std::size_t>(out));
   std::vector<Requant> requant(static_cast<std::size_t>(out));
   for (int o = 0; o < out; ++o) {
@@ -345,9 +347,14 @@ TEST(FixedPoint, WideLinearIsTheExactSumRequantized) {
   for (auto& v : before) v = int32_t(rng.below(2000001)) - 1000000;
   before[1] = INT32_MAX - 5;  // the sum saturates, not wraps
   int saturated = 0, inside = 0;
-  for (bool accumulate : {false, true}) {
+  std::vector<QuantPath> paths{QuantPath::Reference};
+  for (QuantPath p : fast_paths()) paths.push_back(p);
+  for (int form = 0; form < 2 * int(paths.size()); ++form) {
+    const QuantPath path = paths[std::size_t(form / 2)];
+    const bool accumulate = form % 2 == 1;
     y = before;
-    linear_s32_wide_ref(layer, x.data(), rows, in, y.data(), out, accumulate);
+    if (path == QuantPath::Reference) linear_s32_wide_ref(layer, x.data(), rows, in, y.data(), out, accumulate);
+    else linear_s32_wide(path, layer, x.data(), rows, in, y.data(), out, accumulate);
     for (int r = 0; r < rows; ++r) {
       for (int o = 0; o < out; ++o) {
         int64_t acc = bias[std::size_t(o)];
@@ -358,7 +365,8 @@ TEST(FixedPoint, WideLinearIsTheExactSumRequantized) {
         const int64_t q = exact_requantize_wide(acc, requant[std::size_t(o)]);
         const int64_t sum = q + (accumulate ? before[std::size_t(r * out + o)] : 0);
         const int64_t want = std::min<int64_t>(INT32_MAX, std::max<int64_t>(INT32_MIN, sum));
-        EXPECT_EQ(y[std::size_t(r * out + o)], want) << r << "," << o << " accumulate " << accumulate;
+        EXPECT_EQ(y[std::size_t(r * out + o)], want)
+            << quant_path_name(path) << " " << r << "," << o << " accumulate " << accumulate;
         (want != sum ? saturated : inside) += 1;
       }
     }

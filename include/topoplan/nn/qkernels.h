@@ -78,7 +78,7 @@ void linear_q12_s16_ref(const QuantLinear& layer, const int16_t* x, int rows, in
 // in <= 65536 with |bias| <= 2^46 (each product is at most 2^30 in magnitude, the sum below
 // 2^47). The planner's pair projections use it (their int8 weights cost a next-hop agreement of
 // 0.984 against float on the shipped GT planner, planner_quant.h); they run once per node and
-// step, not per pair, so this layer has the reference path only.
+// step, not per pair. The host path is AVX-512 (linear_s32_wide; elsewhere the reference).
 //   y[r * ldy + o] = saturate_int32((accumulate ? y[r * ldy + o] : 0) + requantize_wide(acc, requant[o]))
 struct QuantLinearWide {
   const int16_t* weight = nullptr;
@@ -152,6 +152,11 @@ void conv2d_s8_ref(const Conv2dShape& shape, const QuantLinear& weights, const i
 std::size_t conv2d_s8_scratch_bytes(const Conv2dShape& shape);
 void conv2d_s8(QuantPath path, const Conv2dShape& shape, const QuantLinear& weights, const int8_t* input,
                int32_t x_zero, const QuantOutput& y_format, int8_t* output, int8_t* scratch);
+
+// linear_s32_wide_ref on the path's kernels (AVX-512: 32 products per vpmaddwd, summed in
+// int64; the reference's bits for every input, -32768 included).
+void linear_s32_wide(QuantPath path, const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y,
+                     int ldy, bool accumulate);
 
 // One GRU step's element-wise part (header comment): gi, gh [batch x 3H] Q3.12 (gates r, z, n),
 // h_prev [batch x H] Q0.15 -> h_out [batch x H] Q0.15 (may alias h_prev).
