@@ -102,6 +102,8 @@ TEST(QuantizeCli, BenchReportsThePathItRan) {
     EXPECT_NE(bf.errors.find("AVX512-BF16"), std::string::npos) << bf.errors;
   }
   EXPECT_EQ(run_topoplan(bench + source_path(kPlanner) + " --precision fp16").exit_code, 2);
+  EXPECT_EQ(run_topoplan(bench + out + " --precision bf16").exit_code, bf.exit_code == 0 ? 2 : 1)
+      << "bf16 on an int8 file: refused (usage), or first for the CPU";
 }
 
 TEST(QuantizeCli, WritesAnInt8LinkClassifierAndReportsItsScores) {

@@ -78,6 +78,8 @@ Status make_weights(const ModelSpec& spec, const std::string& path, Weights* w, 
   return WeightFile::from_buffer(w->aligned.get(), w->image.size(), &w->file, detail);
 }
 
+constexpr const char* kBf16NeedsFloat = "--precision bf16 takes a float file (this one is quantized: int8)";
+
 int run_bench(const std::vector<std::string>& argv) {
   Args args(argv, {"json", "help"});
   if (args.has("help")) {
@@ -140,6 +142,7 @@ int run_bench(const std::vector<std::string>& argv) {
     if (s != TP_OK) return failure("bench", std::string(tp_status_string(s)) + ": " + detail.text);
     c = net->config();
     quantized = net->quantized();
+    if (quantized && precision == GemmPrecision::Bf16) return usage_error("bench", kBf16NeedsFloat);
     const int n = c.N;
     std::vector<float> features(std::size_t(n) * std::max(c.K, 1)), probs(std::size_t(n) * n), dist(probs.size());
     std::vector<float> out(probs.size());
@@ -186,6 +189,7 @@ int run_bench(const std::vector<std::string>& argv) {
     if (s != TP_OK) return failure("bench", std::string(tp_status_string(s)) + ": " + detail.text);
     c = net->config();
     quantized = net->quantized();
+    if (quantized && precision == GemmPrecision::Bf16) return usage_error("bench", kBf16NeedsFloat);
     AlignedBuffer mem = allocate_aligned(net->workspace_bytes());
     Arena arena(mem.get(), net->workspace_bytes());
     GemmContext gemm(backend);
