@@ -208,9 +208,9 @@ if(TOPOPLAN_BUILD_OFFLINE)
   # ---- the topoplan command line: one program, a file per subcommand ---------------------------
   # an offline tool: a runtime-only build (the `embedded` preset) builds libraries and examples
   add_executable(topoplan
-    tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/nav_cli.cpp tools/topoplan/planner_pictures.cpp tools/topoplan/training_job.cpp tools/topoplan/run_log.cpp
+    tools/topoplan/checkpoint_resume.cpp tools/topoplan/cli.cpp tools/topoplan/link_report.cpp tools/topoplan/model_check.cpp tools/topoplan/nav_cli.cpp tools/topoplan/planner_pictures.cpp tools/topoplan/policy_report.cpp tools/topoplan/training_job.cpp tools/topoplan/run_log.cpp
     tools/topoplan/cmd_bench.cpp tools/topoplan/cmd_convert.cpp tools/topoplan/cmd_demo.cpp
-    tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_nav.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
+    tools/topoplan/cmd_eval_link.cpp tools/topoplan/cmd_eval_nav.cpp tools/topoplan/cmd_eval_policy.cpp tools/topoplan/cmd_eval_planner.cpp tools/topoplan/cmd_gen_data.cpp tools/topoplan/cmd_gen_graphs.cpp tools/topoplan/cmd_init.cpp
     tools/topoplan/cmd_inspect.cpp tools/topoplan/cmd_link_graphs.cpp tools/topoplan/cmd_plan.cpp tools/topoplan/cmd_quantize.cpp tools/topoplan/cmd_sim.cpp
     tools/topoplan/cmd_train_link.cpp tools/topoplan/cmd_train_planner.cpp tools/topoplan/cmd_train_policy.cpp)
   target_include_directories(topoplan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tools)

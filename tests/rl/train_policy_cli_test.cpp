@@ -5,7 +5,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -53,6 +56,71 @@ TEST(TrainPolicyCli, TrainsResumesAndEvaluates) {
     EXPECT_EQ(a["failures"]["step_limit"].get<int>() + a["failures"]["stopped_outside"].get<int>(), failed) << agent;
   }
   EXPECT_EQ(eval["random"]["failures"]["step_limit"].get<int>(), 2);  // a random walk never stops
+  std::filesystem::remove_all(dir);
+}
+
+// eval-policy on the run's own policy file, on the run's test worlds (train-policy --seed S tests
+// from env seed 1e9 + S * 1e5), gives the numbers train-policy wrote: one evaluation, two
+// commands. Against itself every paired difference is zero; an explorer, a missing option and a
+// corrupt file are refused with their own messages.
+TEST(TrainPolicyCli, EvalPolicyRepeatsTheRunsTestAndPairsTwoFiles) {
+  const std::string dir = std::string(::testing::TempDir()) + "eval_policy_cli";
+  std::filesystem::remove_all(dir);
+  const std::string task = " --goal-min 0.3 --goal-max 1 --max-steps 20";
+  ASSERT_EQ(run("train-policy --out " + dir + " --envs 2 --minibatches 1 --steps 8 --epochs 1 --updates 1" + task +
+                " --eval-episodes 4 --threads 1 --seed 3"),
+            0);
+  std::ifstream ej(dir + "/eval.json");
+  const nlohmann::json eval = nlohmann::json::parse(ej);
+  const std::string policy = dir + "/policy.tpw";
+  const tp::testing::CommandResult r = tp::testing::run_topoplan(
+      "eval-policy --weights " + policy + " --against " + policy + task +
+      " --episodes 4 --env-seed 1000300000 --threads 2 --resamples 50 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  const nlohmann::json j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["task"].get<std::string>(), "point-goal");
+  for (const auto& [mine, theirs] : std::vector<std::pair<std::string, std::string>>{
+           {"policy", "policy"}, {"policy-sampled", "policy_sampled"}, {"oracle", "oracle"}, {"random", "random"}}) {
+    const nlohmann::json& a = j["agents"][mine];
+    const nlohmann::json& b = eval[theirs];
+    EXPECT_EQ(a["episodes"].get<int>(), 4) << mine;
+    EXPECT_EQ(a["success"].get<double>(), b["success"].get<double>()) << mine;
+    EXPECT_EQ(a["spl"].get<double>(), b["spl"].get<double>()) << mine;
+    EXPECT_EQ(a["mean_steps"].get<double>(), b["mean_steps"].get<double>()) << mine;
+    EXPECT_LE(a["success_ci"]["lo"].get<double>(), a["success"].get<double>()) << mine;
+    EXPECT_GE(a["success_ci"]["hi"].get<double>(), a["success"].get<double>()) << mine;
+  }
+  EXPECT_EQ(j["agents"]["against"]["spl"].get<double>(), j["agents"]["policy"]["spl"].get<double>());
+  for (const char* k : {"policy", "policy-sampled"})
+    for (const char* m : {"success", "spl"})
+      for (const char* e : {"mean", "lo", "hi"}) EXPECT_EQ(j["differences"][k][m][e].get<double>(), 0.0) << k << m << e;
+  // other worlds give other episodes (the seed is honoured)
+  const tp::testing::CommandResult other = tp::testing::run_topoplan(
+      "eval-policy --weights " + policy + task + " --episodes 4 --env-seed 2000000000 --resamples 0 --json 2>/dev/null");
+  ASSERT_EQ(other.exit_code, 0);
+  EXPECT_NE(nlohmann::json::parse(other.output)["agents"]["oracle"]["mean_steps"].get<double>(),
+            j["agents"]["oracle"]["mean_steps"].get<double>());
+
+  EXPECT_EQ(run("eval-policy --episodes 4 2>/dev/null"), 2);                                   // no --weights
+  EXPECT_EQ(run("eval-policy --weights " + policy + " --episodes 0 2>/dev/null"), 2);          // no episodes
+  EXPECT_EQ(run("eval-policy --weights " + policy + " --goal-min 3 --goal-max 1 2>/dev/null"), 2);  // an empty range
+  const std::string explorer = dir + "/explorer.tpw", corrupt = dir + "/corrupt.tpw";
+  ASSERT_EQ(run("train-explore --out " + dir + "/explore --envs 2 --minibatches 1 --steps 8 --epochs 1 --max-steps 8"
+                " --updates 1 --no-eval --threads 1 --seed 3 >/dev/null 2>&1"),
+            0);
+  const tp::testing::CommandResult refused =
+      tp::testing::run_topoplan("eval-policy --weights " + dir + "/explore/policy.tpw --episodes 1");
+  EXPECT_EQ(refused.exit_code, 1);
+  EXPECT_NE(refused.errors.find("explorer"), std::string::npos) << refused.errors;
+  {
+    std::ifstream in(policy, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    bytes.resize(bytes.size() / 2);
+    std::ofstream(corrupt, std::ios::binary) << bytes;
+  }
+  const tp::testing::CommandResult bad = tp::testing::run_topoplan("eval-policy --weights " + corrupt + " --episodes 1");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.errors.find(corrupt), std::string::npos) << bad.errors;
   std::filesystem::remove_all(dir);
 }
 

@@ -18,6 +18,7 @@
 
 #include "cli.h"
 #include "link_report.h"
+#include "policy_report.h"
 #include "sim/exploration_dataset.h"
 #include "train/conv_quantize.h"
 #include "train/policy_eval.h"
@@ -78,7 +79,7 @@ struct Options {
   std::string weights, out, calib, calib_split, eval, split;
   int threads = 2, max_calib = -1, max_graphs = -1, max_worlds = -1, resamples = 1000;
   int calib_episodes = 20, eval_episodes = 0;
-  int64_t calib_seed = 3000000000ll, eval_seed = 1000100000ll;
+  int64_t calib_seed = 3000000000ll, eval_seed = int64_t(tp::cli::policy_test_seed(1));
   bool json = false;
 };
 

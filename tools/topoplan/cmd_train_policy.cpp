@@ -22,6 +22,7 @@
 #include "dist/communicator.h"
 #include "topoplan/core/file_io.h"
 #include "data/directories.h"
+#include "policy_report.h"
 #include "run_log.h"
 #include "sim/exploration_eval.h"
 #include "training_job.h"
@@ -39,8 +40,6 @@ double process_cpu_seconds() {
   return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
 }
 
-// Test worlds: env seeds from here on (training envs use seed .. seed + envs - 1).
-constexpr uint64_t kTestSeedBase = 1000000000ull;
 // train-explore's default reward per cell first seen
 constexpr double kExploreCoverageReward = 0.01;
 
@@ -77,28 +76,6 @@ void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& r
   tp::viz::plot_lines(dir + "/losses.png", "PPO losses", "frames (millions)", {entropy, value}, &d);
 }
 
-// The means, and how the failures ended: at the step limit, or by a STOP outside the radius.
-nlohmann::json evaluation_json(const PolicyEvaluation& e, int max_steps) {
-  int step_limit = 0, stopped_outside = 0;
-  double fail_start = 0, fail_final = 0, collisions = 0;
-  for (const tp::sim::EpisodeStats& x : e.per_episode) {
-    collisions += x.collisions;
-    if (x.success) continue;
-    (x.steps >= max_steps ? step_limit : stopped_outside) += 1;
-    fail_start += x.start_geodesic;
-    fail_final += x.final_geodesic;
-  }
-  const int failures = step_limit + stopped_outside;
-  const double n = std::max<std::size_t>(e.per_episode.size(), 1);
-  return {{"episodes", e.episodes},       {"success", e.success},
-          {"spl", e.spl},                 {"mean_steps", e.mean_steps},
-          {"mean_start_geodesic", e.mean_start_geodesic}, {"mean_final_geodesic", e.mean_final_geodesic},
-          {"mean_collisions", collisions / n},
-          {"failures", {{"step_limit", step_limit}, {"stopped_outside", stopped_outside},
-                        {"mean_start_geodesic", failures ? fail_start / failures : 0.0},
-                        {"mean_final_geodesic", failures ? fail_final / failures : 0.0}}}};
-}
-
 // An exploration evaluation as JSON: the means and every world's coverage.
 nlohmann::json exploration_json(const tp::sim::ExplorationEvaluation& e) {
   std::vector<double> coverage;
@@ -118,7 +95,7 @@ int report_exploration(const char* cmd, const std::string& out, const tp::Policy
   eo.data.image = o.policy.image;
   eo.data.map.steps = o.env.max_steps;
   eo.worlds = worlds;
-  eo.seed = kTestSeedBase + o.seed * 100000;
+  eo.seed = tp::cli::policy_test_seed(o.seed);
   eo.threads = o.threads;
   using tp::sim::ExplorerKind;
   nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", eo.seed}, {"steps", eo.data.map.steps}};
@@ -444,7 +421,7 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
     // the same episodes for every agent: the greedy policy (what the navigator runs), the policy
     // sampling from its softmax (what the rollouts run), the geodesic oracle and a random walk
     PolicyEvaluation greedy, sampled, oracle, random;
-    const uint64_t test_seed = kTestSeedBase + o.seed * 100000;
+    const uint64_t test_seed = tp::cli::policy_test_seed(o.seed);
     if (evaluate_point_goal(policy.get(), EvalAgent::PolicyGreedy, o.env, eval_episodes, test_seed, o.threads, &greedy,
                             &d) != TP_OK ||
         evaluate_point_goal(policy.get(), EvalAgent::PolicySampled, o.env, eval_episodes, test_seed, o.threads,
@@ -453,10 +430,10 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
         evaluate_point_goal(nullptr, EvalAgent::Random, o.env, eval_episodes, test_seed, o.threads, &random, &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
     nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", test_seed},
-                         {"policy", evaluation_json(greedy, o.env.max_steps)},
-                         {"policy_sampled", evaluation_json(sampled, o.env.max_steps)},
-                         {"oracle", evaluation_json(oracle, o.env.max_steps)},
-                         {"random", evaluation_json(random, o.env.max_steps)}};
+                         {"policy", tp::cli::policy_evaluation_json(greedy, o.env.max_steps)},
+                         {"policy_sampled", tp::cli::policy_evaluation_json(sampled, o.env.max_steps)},
+                         {"oracle", tp::cli::policy_evaluation_json(oracle, o.env.max_steps)},
+                         {"random", tp::cli::policy_evaluation_json(random, o.env.max_steps)}};
     const std::string text = ev.dump(1) + "\n";
     if (tp::write_file_atomically(out + "/eval.json", text.data(), text.size(), &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
