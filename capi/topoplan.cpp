@@ -56,6 +56,7 @@ struct tp_state {
   tp::AlignedBuffer owned;
   tp::Arena arena;
   float* hidden = nullptr;  // the policy's recurrent state, in the state's memory
+  float stop_gate = tp::kStopGateMetres;  // tp_policy_set_stop_gate
 };
 
 // The C enums and their C++ counterparts are one list of values.
@@ -585,6 +586,15 @@ tp_status tp_policy_reset(tp_state* s) {
   return TP_OK;
 }
 
+tp_status tp_policy_set_stop_gate(tp_state* s, float metres) {
+  if (s == nullptr) return TP_ERR_NULL_ARGUMENT;
+  if (!s->model->policy) return state_fail(s, TP_ERR_WRONG_MODEL_KIND, "not a policy state");
+  if (!finite(metres)) return state_fail(s, TP_ERR_NOT_FINITE, "the STOP gate is not finite");
+  if (metres < 0.0f) return state_fail(s, TP_ERR_INVALID_ARGUMENT, "the STOP gate must be >= 0 metres");
+  s->stop_gate = metres;
+  return TP_OK;
+}
+
 tp_status tp_policy_step(tp_state* s, const float* observation, const float* goal, tp_action* action, float* logits,
                          float* value) {
   if (s == nullptr) return TP_ERR_NULL_ARGUMENT;
@@ -602,10 +612,7 @@ tp_status tp_policy_step(tp_state* s, const float* observation, const float* goa
                            &o, &s->detail);
   if (st != TP_OK) return st;
   s->network_passes++;
-  int best = 0;
-  for (int a = 1; a < tp::kNumActions; ++a)
-    if (o.logits[a] > o.logits[best]) best = a;
-  *action = tp_action(best);
+  *action = tp_action(tp::controller_action(o, p.config().goal_dim == 3 ? goal : nullptr, s->stop_gate, false, 0.0));
   if (logits != nullptr) std::memcpy(logits, o.logits, sizeof o.logits);
   if (value != nullptr) *value = o.value;
   return TP_OK;

@@ -108,8 +108,14 @@ Status PolicyController::act(const NodePose& pose, float goal_x, float goal_y, c
   has_goal_ = true;
   goal_x_ = goal_x;
   goal_y_ = goal_y;
-  *action = sample_ ? sampled_action(o, rng_.uniform_double()) : greedy_action(o);
+  *action = controller_action(o, goal, stop_gate_, sample_, sample_ ? rng_.uniform_double() : 0.0);
   return TP_OK;
+}
+
+bool PolicyController::set_stop_gate(float metres) {
+  if (!(metres >= 0.0f) || !std::isfinite(metres)) return false;
+  stop_gate_ = metres;
+  return true;
 }
 
 // ---- names -------------------------------------------------------------------------------------

@@ -138,7 +138,7 @@ Status calibrate_policy(const Policy& model, const sim::EnvConfig& env, int epis
   CalibrationHook hook(model.config(), &calib);
   PolicyEvaluation unused;
   TP_RETURN_IF_ERROR(
-      evaluate_point_goal(&model, EvalAgent::PolicyGreedy, env, episodes, seed, 1, &unused, detail, &hook));
+      evaluate_point_goal(&model, EvalAgent::PolicyGreedy, env, episodes, seed, 1, 0.0f, &unused, detail, &hook));
   *out = std::move(calib);
   return TP_OK;
 }
@@ -299,7 +299,7 @@ Status compare_policies(const Policy& reference, const Policy& other, const sim:
   AgreementHook hook(other, &r);
   PolicyEvaluation unused;
   TP_RETURN_IF_ERROR(
-      evaluate_point_goal(&reference, EvalAgent::PolicyGreedy, env, episodes, seed, 1, &unused, detail, &hook));
+      evaluate_point_goal(&reference, EvalAgent::PolicyGreedy, env, episodes, seed, 1, 0.0f, &unused, detail, &hook));
   if (r.steps > 0) {
     r.action_agreement /= double(r.steps);
     r.mean_logit_error /= double(r.steps);

@@ -28,6 +28,7 @@ struct EvalJob {
   EvalAgent agent;
   sim::EnvConfig env;
   int episodes, threads;
+  float stop_gate;
   uint64_t seed;
   std::vector<sim::EpisodeStats>* stats;
   std::vector<Status>* status;
@@ -58,7 +59,8 @@ Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std
       if (j.hook != nullptr) TP_RETURN_IF_ERROR(j.hook->before_step(obs.data(), goal, &tap, detail));
       arena.reset();
       TP_RETURN_IF_ERROR(j.policy->step(obs.data(), goal, hidden.data(), arena, gemm, &o, detail, tap));
-      a = j.agent == EvalAgent::PolicyGreedy ? greedy_action(o) : sampled_action(o, rng.uniform_double());
+      const bool sample = j.agent == EvalAgent::PolicySampled;
+      a = controller_action(o, goal, j.stop_gate, sample, sample ? rng.uniform_double() : 0.0);
       if (j.hook != nullptr) j.hook->after_step(o, a);
     }
     env.step(a);
@@ -90,7 +92,8 @@ void eval_worker(void* ctx, int worker) {
 }  // namespace
 
 Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::EnvConfig& env, int episodes, uint64_t seed,
-                           int threads, PolicyEvaluation* out, ErrorDetail* detail, PolicyStepHook* hook) {
+                           int threads, float stop_gate_m, PolicyEvaluation* out, ErrorDetail* detail,
+                           PolicyStepHook* hook) {
   const bool uses_policy = agent == EvalAgent::PolicyGreedy || agent == EvalAgent::PolicySampled;
   if (hook != nullptr && (!uses_policy || threads != 1))
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluation: a step hook needs a policy agent and one thread");
@@ -98,6 +101,8 @@ Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::Env
     return fail(detail, TP_ERR_NULL_ARGUMENT, "evaluation: null output or policy");
   if (episodes < 1 || threads < 1 || threads > 64)
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluation: episodes %d < 1 or threads %d outside 1..64", episodes, threads);
+  if (!(stop_gate_m >= 0.0f) || !std::isfinite(stop_gate_m))
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "evaluation: the STOP gate must be finite and >= 0 metres");
   sim::EnvConfig cfg = env;
   cfg.episodes_per_world = 0;
   if (uses_policy) {
@@ -119,7 +124,7 @@ Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::Env
   WorkerPool pool;
   const int w = std::min(threads, episodes);
   if (!pool.start(w)) return fail(detail, TP_ERR_OUT_OF_MEMORY, "evaluation: could not start %d threads", w);
-  EvalJob job{uses_policy ? policy : nullptr, agent, cfg, episodes, pool.size(), seed, &stats, &status, &details, hook};
+  EvalJob job{uses_policy ? policy : nullptr, agent, cfg, episodes, pool.size(), stop_gate_m, seed, &stats, &status, &details, hook};
   pool.run(eval_worker, &job);
   for (int i = 0; i < episodes; ++i) {
     if (status[std::size_t(i)] != TP_OK) {

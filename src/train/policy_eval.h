@@ -37,8 +37,12 @@ class PolicyStepHook {
 };
 
 // `policy` may be null for the oracle and random agents. Threads split the episodes; the
-// result does not depend on their number. `hook` (nullable) needs a policy agent and one thread.
+// result does not depend on their number. `stop_gate_m`: the point-goal controller's STOP gate
+// (controller_action, topoplan/models/policy.h; kStopGateMetres is the navigator's), 0 for the
+// network's own STOP; the image-goal task has no goal vector and no gate. `hook` (nullable)
+// needs a policy agent and one thread.
 Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::EnvConfig& env, int episodes, uint64_t seed,
-                           int threads, PolicyEvaluation* out, ErrorDetail* detail, PolicyStepHook* hook = nullptr);
+                           int threads, float stop_gate_m, PolicyEvaluation* out, ErrorDetail* detail,
+                           PolicyStepHook* hook = nullptr);
 
 }  // namespace tp::train

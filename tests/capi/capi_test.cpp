@@ -38,7 +38,8 @@ struct CountAllocations {
 };
 
 // Random weights for a model spec (independent of the project's initialiser).
-std::string write_random_model(const tp::ModelSpec& spec, uint64_t seed, const std::string& name) {
+// `stop_bias` is added to a policy's STOP logit bias (actor.bias[3]).
+std::string write_random_model(const tp::ModelSpec& spec, uint64_t seed, const std::string& name, float stop_bias = 0.0f) {
   tp::WeightWriter w(spec.kind);
   for (const auto& h : spec.hparams) EXPECT_EQ(w.set_hparam(h.key, h.value), TP_OK);
   tp::Rng rng(seed);
@@ -49,6 +50,7 @@ std::string write_random_model(const tp::ModelSpec& spec, uint64_t seed, const s
     const float scale = 1.5f / std::sqrt(float(fan_in));
     std::vector<float> v(static_cast<std::size_t>(n));
     for (auto& x : v) x = rng.uniform(-scale, scale);
+    if (t.name == "actor.bias") v[std::size_t(tp::Action::Stop)] += stop_bias;
     EXPECT_EQ(w.add_f32(t.name, t.shape, v.data()), TP_OK);
   }
   const std::string path = ::testing::TempDir() + name;
@@ -251,6 +253,58 @@ void no_allocation_policy(tp_backend backend) {
     }
   }
   tp_state_free(s);
+  tp_model_free(model);
+}
+
+// tp_policy_step's STOP gate: off (0), the action is the argmax of the logits it returns; at the
+// default 0.18 m it is controller_action's rule on the same logits, with masked STOPs seen; refused
+// values leave the gate as it was; a planner state has no gate.
+TEST(CApi, PolicyStopGateVetoesFarStopsOnly) {
+  tp_model* model = nullptr;
+  // random weights with a STOP bias, so that the network STOPs often
+  const std::string path = write_random_model(tp::PolicyConfig::embedded().spec(), 2, "capi_stop_policy.tpw", 3.0f);
+  ASSERT_EQ(tp_model_load_file(path.c_str(), &model, nullptr, 0), TP_OK);
+  const tp::PolicyConfig c = tp::PolicyConfig::embedded();
+  tp_state *off = nullptr, *gated = nullptr;
+  ASSERT_EQ(tp_state_create(model, TP_BACKEND_EIGEN, 1, &off), TP_OK);
+  ASSERT_EQ(tp_state_create(model, TP_BACKEND_EIGEN, 1, &gated), TP_OK);
+  ASSERT_EQ(tp_policy_set_stop_gate(off, 0.0f), TP_OK);
+  EXPECT_EQ(tp_policy_set_stop_gate(gated, -0.1f), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_EQ(tp_policy_set_stop_gate(gated, std::nanf("")), TP_ERR_NOT_FINITE);
+  EXPECT_EQ(tp_policy_set_stop_gate(nullptr, 0.1f), TP_ERR_NULL_ARGUMENT);
+  tp::Rng rng(7);
+  std::vector<float> obs(std::size_t(c.channels) * c.image * c.image);
+  int vetoed = 0, kept = 0;
+  for (int i = 0; i < 200; ++i) {
+    for (float& v : obs) v = float(rng.uniform_double());
+    const float angle = float(0.2 * rng.uniform_double() - 0.1);  // about straight ahead
+    const float goal[3] = {i % 2 ? 0.1f : float(0.19 + 0.1 * rng.uniform_double()), std::cos(angle), std::sin(angle)};
+    tp_action a_off, a_gated;
+    float l_off[4], l_gated[4], value;
+    ASSERT_EQ(tp_policy_reset(off), TP_OK);
+    ASSERT_EQ(tp_policy_reset(gated), TP_OK);
+    ASSERT_EQ(tp_policy_step(off, obs.data(), goal, &a_off, l_off, &value), TP_OK);
+    ASSERT_EQ(tp_policy_step(gated, obs.data(), goal, &a_gated, l_gated, &value), TP_OK);
+    tp::PolicyOutput o{};
+    for (int k = 0; k < 4; ++k) {
+      ASSERT_EQ(l_off[k], l_gated[k]);  // the gate changes the action, never the network
+      o.logits[k] = l_off[k];
+    }
+    EXPECT_EQ(int(a_off), int(tp::greedy_action(o)));
+    EXPECT_EQ(int(a_gated), int(tp::controller_action(o, goal, tp::kStopGateMetres, false, 0.0)));
+    if (a_off == TP_ACTION_STOP) (a_gated == TP_ACTION_STOP ? kept : vetoed) += 1;
+  }
+  EXPECT_GT(vetoed, 0);  // STOPs at 0.19-0.29 m are masked
+  EXPECT_GT(kept, 0);    // and at 0.1 m they stand
+  tp_model* planner = nullptr;
+  tp_state* ps = nullptr;
+  ASSERT_EQ(tp_model_load_file(embedded_planner_path().c_str(), &planner, nullptr, 0), TP_OK);
+  ASSERT_EQ(tp_state_create(planner, TP_BACKEND_EIGEN, 1, &ps), TP_OK);
+  EXPECT_EQ(tp_policy_set_stop_gate(ps, 0.1f), TP_ERR_WRONG_MODEL_KIND);
+  tp_state_free(ps);
+  tp_model_free(planner);
+  tp_state_free(off);
+  tp_state_free(gated);
   tp_model_free(model);
 }
 

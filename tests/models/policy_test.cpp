@@ -156,3 +156,35 @@ TEST(PolicyConfig, NamedSpecAndFlops) {
 
 }  // namespace
 }  // namespace tp
+
+// The STOP gate (controller_action): STOP is masked only while the goal vector reads more than
+// the gate; then the action is the best other one, or a draw from the softmax of the other three;
+// inside the gate it is greedy_action / sampled_action unchanged.
+TEST(PolicyAction, StopGateMasksOnlyFarStops) {
+  tp::PolicyOutput o{};
+  const float logits[4] = {0.5f, 1.5f, -1.0f, 3.0f};  // STOP first, then turn left
+  for (int a = 0; a < 4; ++a) o.logits[a] = logits[a];
+  const float far[3] = {0.25f, 1.0f, 0.0f}, near[3] = {0.15f, 1.0f, 0.0f}, edge[3] = {0.18f, 1.0f, 0.0f};
+  EXPECT_EQ(tp::controller_action(o, far, tp::kStopGateMetres, false, 0.0), tp::Action::TurnLeft);
+  EXPECT_EQ(tp::controller_action(o, near, tp::kStopGateMetres, false, 0.0), tp::Action::Stop);
+  EXPECT_EQ(tp::controller_action(o, edge, tp::kStopGateMetres, false, 0.0), tp::Action::Stop);  // not above it
+  EXPECT_EQ(tp::controller_action(o, far, 0.0f, false, 0.0), tp::Action::Stop);                  // gate off
+  EXPECT_EQ(tp::controller_action(o, nullptr, tp::kStopGateMetres, false, 0.0), tp::Action::Stop);  // no goal
+  tp::PolicyOutput fwd = o;
+  fwd.logits[0] = 5.0f;
+  EXPECT_EQ(tp::controller_action(fwd, far, tp::kStopGateMetres, false, 0.0), tp::Action::Forward);
+  // sampling over a fine grid of uniforms: inside the gate, sampled_action's draws; beyond it,
+  // the softmax of the other three and never STOP
+  const int n = 100000;
+  int counts[4] = {};
+  double z = 0;
+  for (int a = 0; a < 3; ++a) z += std::exp(double(logits[a]));
+  for (int i = 0; i < n; ++i) {
+    const double u = (i + 0.5) / n;
+    EXPECT_EQ(tp::controller_action(o, near, tp::kStopGateMetres, true, u), tp::sampled_action(o, u));
+    counts[int(tp::controller_action(o, far, tp::kStopGateMetres, true, u))]++;
+  }
+  EXPECT_EQ(counts[3], 0);
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(double(counts[a]) / n, std::exp(double(logits[a])) / z, 1e-3) << a;
+  EXPECT_EQ(tp::controller_action(o, far, tp::kStopGateMetres, true, std::nextafter(1.0, 0.0)), tp::Action::TurnRight);
+}

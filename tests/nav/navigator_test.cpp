@@ -733,7 +733,8 @@ TEST(PolicySampling, InverseCdfOfTheSoftmax) {
 }
 
 // With sampling on, the controller draws its actions from the policy's softmax with a stream it
-// is seeded with; the same seed replays, reset() keeps the sampling.
+// is seeded with; the same seed replays, reset() keeps the sampling. Beyond the STOP gate the
+// draw is from the other three actions; with the gate off it is the network's own.
 TEST(PolicyController, SamplesTheSoftmaxWithItsSeed) {
   const SmallPolicy sp(5, 0.3f);
   const PolicyConfig& c = sp.config;
@@ -741,6 +742,10 @@ TEST(PolicyController, SamplesTheSoftmaxWithItsSeed) {
   std::unique_ptr<PolicyController> ctl = sp.controller();
   ASSERT_TRUE(ctl);
   EXPECT_FALSE(ctl->sampling());
+  EXPECT_EQ(ctl->stop_gate(), kStopGateMetres);
+  EXPECT_FALSE(ctl->set_stop_gate(-0.1f));
+  EXPECT_FALSE(ctl->set_stop_gate(std::nanf("")));
+  EXPECT_EQ(ctl->stop_gate(), kStopGateMetres);  // refused values change nothing
   ctl->set_sampling(true);
   const std::vector<float> obs = sp.observation(8);
   AlignedBuffer mem = allocate_aligned(policy->workspace_bytes());
@@ -752,17 +757,16 @@ TEST(PolicyController, SamplesTheSoftmaxWithItsSeed) {
   ctl->seed(42);
   Rng draws(42);
   std::vector<Action> first;
-  int differs_from_argmax = 0;
   for (int k = 0; k < 40; ++k) {
     PolicyOutput ref;
     ASSERT_EQ(policy->step(obs.data(), goal, h.data(), arena, GemmBackend::Eigen, &ref, nullptr), TP_OK);
     Action a;
     ASSERT_EQ(ctl->act(pose, 1.0f, 0.0f, obs.data(), &a, nullptr), TP_OK);
-    EXPECT_EQ(a, sampled_action(ref, draws.uniform_double())) << k;
-    differs_from_argmax += a != greedy_action(ref);
+    // the goal is 1 m away: beyond the STOP gate, so the draw is from the other three actions
+    EXPECT_EQ(a, controller_action(ref, goal, kStopGateMetres, true, draws.uniform_double())) << k;
+    EXPECT_NE(a, Action::Stop);
     first.push_back(a);
   }
-  EXPECT_GT(differs_from_argmax, 0);  // not the argmax in disguise
   ctl->reset();
   ctl->seed(42);
   EXPECT_TRUE(ctl->sampling());
@@ -771,6 +775,22 @@ TEST(PolicyController, SamplesTheSoftmaxWithItsSeed) {
     ASSERT_EQ(ctl->act(pose, 1.0f, 0.0f, obs.data(), &a, nullptr), TP_OK);
     ASSERT_EQ(a, first[std::size_t(k)]) << k;
   }
+  // with the gate off, the network's own draws: sampled_action's, STOP included
+  ASSERT_TRUE(ctl->set_stop_gate(0.0f));
+  ctl->reset();
+  ctl->seed(42);
+  std::fill(h.begin(), h.end(), 0.0f);
+  Rng again(42);
+  int differs_from_argmax = 0;
+  for (int k = 0; k < 40; ++k) {
+    PolicyOutput ref;
+    ASSERT_EQ(policy->step(obs.data(), goal, h.data(), arena, GemmBackend::Eigen, &ref, nullptr), TP_OK);
+    Action a;
+    ASSERT_EQ(ctl->act(pose, 1.0f, 0.0f, obs.data(), &a, nullptr), TP_OK);
+    EXPECT_EQ(a, sampled_action(ref, again.uniform_double())) << k;
+    differs_from_argmax += a != greedy_action(ref);
+  }
+  EXPECT_GT(differs_from_argmax, 0);  // not the argmax in disguise
 }
 
 // The recurrent state belongs to one point-goal: when the goal moves, the step runs from a zero

@@ -60,8 +60,8 @@ TEST(TrainPolicyCli, TrainsResumesAndEvaluates) {
 }
 
 // eval-policy on the run's own policy file, on the run's test worlds (train-policy --seed S tests
-// from env seed 1e9 + S * 1e5), gives the numbers train-policy wrote: one evaluation, two
-// commands. Against itself every paired difference is zero; an explorer, a missing option and a
+// from env seed 1e9 + S * 1e5) and without the STOP gate, gives the numbers train-policy wrote:
+// one evaluation, two commands. Against itself every paired difference is zero; an explorer, a missing option and a
 // corrupt file are refused with their own messages.
 TEST(TrainPolicyCli, EvalPolicyRepeatsTheRunsTestAndPairsTwoFiles) {
   const std::string dir = std::string(::testing::TempDir()) + "eval_policy_cli";
@@ -75,10 +75,11 @@ TEST(TrainPolicyCli, EvalPolicyRepeatsTheRunsTestAndPairsTwoFiles) {
   const std::string policy = dir + "/policy.tpw";
   const tp::testing::CommandResult r = tp::testing::run_topoplan(
       "eval-policy --weights " + policy + " --against " + policy + task +
-      " --episodes 4 --env-seed 1000300000 --threads 2 --resamples 50 --json");
+      " --episodes 4 --env-seed 1000300000 --stop-gate 0 --threads 2 --resamples 50 --json");
   ASSERT_EQ(r.exit_code, 0) << r.errors;
   const nlohmann::json j = nlohmann::json::parse(r.output);
   EXPECT_EQ(j["task"].get<std::string>(), "point-goal");
+  EXPECT_EQ(j["stop_gate"].get<double>(), 0.0);
   for (const auto& [mine, theirs] : std::vector<std::pair<std::string, std::string>>{
            {"policy", "policy"}, {"policy-sampled", "policy_sampled"}, {"oracle", "oracle"}, {"random", "random"}}) {
     const nlohmann::json& a = j["agents"][mine];
@@ -98,12 +99,14 @@ TEST(TrainPolicyCli, EvalPolicyRepeatsTheRunsTestAndPairsTwoFiles) {
   const tp::testing::CommandResult other = tp::testing::run_topoplan(
       "eval-policy --weights " + policy + task + " --episodes 4 --env-seed 2000000000 --resamples 0 --json 2>/dev/null");
   ASSERT_EQ(other.exit_code, 0);
+  EXPECT_FLOAT_EQ(float(nlohmann::json::parse(other.output)["stop_gate"].get<double>()), 0.18f);  // the navigator's
   EXPECT_NE(nlohmann::json::parse(other.output)["agents"]["oracle"]["mean_steps"].get<double>(),
             j["agents"]["oracle"]["mean_steps"].get<double>());
 
   EXPECT_EQ(run("eval-policy --episodes 4 2>/dev/null"), 2);                                   // no --weights
   EXPECT_EQ(run("eval-policy --weights " + policy + " --episodes 0 2>/dev/null"), 2);          // no episodes
   EXPECT_EQ(run("eval-policy --weights " + policy + " --goal-min 3 --goal-max 1 2>/dev/null"), 2);  // an empty range
+  EXPECT_EQ(run("eval-policy --weights " + policy + " --stop-gate -1 2>/dev/null"), 2);
   const std::string explorer = dir + "/explorer.tpw", corrupt = dir + "/corrupt.tpw";
   ASSERT_EQ(run("train-explore --out " + dir + "/explore --envs 2 --minibatches 1 --steps 8 --epochs 1 --max-steps 8"
                 " --updates 1 --no-eval --threads 1 --seed 3 >/dev/null 2>&1"),

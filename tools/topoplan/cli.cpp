@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -145,6 +146,13 @@ int usage_error(const char* command, const std::string& message) {
 int failure(const char* command, const std::string& message) {
   std::fprintf(stderr, "topoplan %s: %s\n", command, message.c_str());
   return 1;
+}
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t m = v.size();
+  return m % 2 ? v[m / 2] : 0.5 * (v[m / 2 - 1] + v[m / 2]);
 }
 
 double now_seconds() {

@@ -57,6 +57,9 @@ class Args {
 int usage_error(const char* command, const std::string& message);
 int failure(const char* command, const std::string& message);
 
+// The median of `values` (the mean of the middle two for an even count; 0 for none).
+double median_of(std::vector<double> values);
+
 // A terminal progress bar with rate and ETA on stderr (silent when stderr is not a TTY unless
 // forced); for long commands (training, data generation).
 class Progress {

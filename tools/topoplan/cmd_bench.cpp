@@ -38,12 +38,6 @@ double cpu_seconds() {
   return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
 }
 
-double median_of(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t m = v.size();
-  return m % 2 ? v[m / 2] : 0.5 * (v[m / 2 - 1] + v[m / 2]);
-}
-
 // Runs `fn` `runs` times after three warm-up calls; false if a call fails.
 template <typename Fn>
 bool time_runs(int runs, Fn fn, Timing* t) {

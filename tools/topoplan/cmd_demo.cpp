@@ -170,6 +170,7 @@ int run_demo(const std::vector<std::string>& args) {
   }
   if (json) {
     const nlohmann::json j = {{"seed", c.seed}, {"controller", c.controller}, {"policy", c.policy_weights},
+                              {"stop_gate", c.learned.controller ? double(c.learned.controller->stop_gate()) : 0.0},
                               {"weights", c.planner ? c.planner_weights : std::string()},
                               {"lambda", nav.plan.lambda}, {"threshold", nav.plan.threshold}, {"replan_steps", nav.replan_steps},
                               {"max_steps", nav.max_steps}, {"noise", mo.noise}, {"link_weights", c.link_weights},

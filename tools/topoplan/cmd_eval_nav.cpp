@@ -316,17 +316,52 @@ int run_eval_nav(const std::vector<std::string>& args) {
       mean_steps += double(h.steps) / double(hops.size());
     }
     const train::Interval hsi = train::bootstrap_mean(hs, resamples, 7001), hli = train::bootstrap_mean(hl, resamples, 7002);
+    // where the failures are: how they ended, and success by the hop's geodesic length
+    int step_limit = 0, stopped_outside = 0;
+    std::vector<double> missed_by;  // a failed hop's final geodesic distance to its waypoint
+    const double edges[] = {0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 1e9};
+    constexpr int kBins = int(sizeof edges / sizeof edges[0]) - 1;
+    int bin_hops[kBins] = {}, bin_success[kBins] = {};
+    for (const sim::HopResult& h : hops) {
+      if (!h.success) {
+        (h.steps >= c.run.navigator.max_steps ? step_limit : stopped_outside) += 1;
+        missed_by.push_back(h.final_geodesic);
+      }
+      int b = 0;
+      while (b + 1 < kBins && h.geodesic >= edges[b + 1]) ++b;
+      bin_hops[b] += 1;
+      bin_success[b] += h.success ? 1 : 0;
+    }
+    nlohmann::json by_length = nlohmann::json::array();
+    std::string length_line;
+    for (int b = 0; b < kBins; ++b) {
+      if (bin_hops[b] == 0) continue;
+      const double rate = double(bin_success[b]) / double(bin_hops[b]);
+      by_length.push_back({{"geodesic_min", edges[b]}, {"geodesic_max", b + 1 < kBins ? edges[b + 1] : -1.0},
+                           {"hops", bin_hops[b]}, {"success", rate}});
+      char buf[96];
+      if (b + 1 < kBins) std::snprintf(buf, sizeof buf, "%s%.1f-%.1f m %.3f (%d)", length_line.empty() ? "" : ", ", edges[b], edges[b + 1], rate, bin_hops[b]);
+      else std::snprintf(buf, sizeof buf, "%s>= %.1f m %.3f (%d)", length_line.empty() ? "" : ", ", edges[b], rate, bin_hops[b]);
+      length_line += buf;
+    }
     jhops = {{"source", runs[oracle_row].name}, {"replan_steps", c.replan_steps[0]}, {"hops", hops.size()},
-             {"success", interval_json(hsi)}, {"spl", interval_json(hli)}, {"mean_steps", mean_steps}};
+             {"success", interval_json(hsi)}, {"spl", interval_json(hli)}, {"mean_steps", mean_steps},
+             {"failures", {{"step_limit", step_limit}, {"stopped_outside", stopped_outside},
+                           {"median_final_geodesic", median_of(missed_by)}}},
+             {"by_geodesic", by_length}};
     if (!json)
       std::printf("\nlocal controller alone on the %zu hops the %s row issued (m = %d; point goals, STOP within 0.2 m):\n"
-                  "  success %s, SPL %s, %.1f steps per hop\n", hops.size(), runs[oracle_row].name.c_str(),
-                  c.replan_steps[0], fmt(hsi).c_str(), fmt(hli).c_str(), mean_steps);
+                  "  success %s, SPL %s, %.1f steps per hop; failures: %d at the step limit, %d STOPs outside"
+                  " (median %.2f m from the waypoint)\n"
+                  "  success by geodesic length: %s\n", hops.size(), runs[oracle_row].name.c_str(),
+                  c.replan_steps[0], fmt(hsi).c_str(), fmt(hli).c_str(), mean_steps, step_limit, stopped_outside,
+                  median_of(missed_by), length_line.c_str());
   }
 
   if (json) {
     const NavigatorOptions& nav = c.run.navigator;
     const nlohmann::json j = {{"seed", c.seed}, {"controller", c.controller}, {"policy", c.policy_weights},
+                              {"stop_gate", c.learned.controller ? double(c.learned.controller->stop_gate()) : 0.0},
                               {"weights", c.planner ? c.planner_weights : std::string()},
                               {"link_weights", c.link_weights}, {"edges", c.link ? "f_link" : "noise"},
                               {"lambda", nav.plan.lambda}, {"threshold", nav.plan.threshold}, {"max_steps", nav.max_steps},

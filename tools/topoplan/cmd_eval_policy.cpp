@@ -4,6 +4,8 @@
 // its softmax, the geodesic oracle and a random walk, on the same episodes, with 95 % bootstrap
 // intervals. --against B.tpw also runs B on the same episodes and reports the paired
 // differences, the comparison for choosing between two training runs on worlds neither saw.
+// The policy rows run the navigator's STOP gate unless --stop-gate 0.
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -73,13 +75,13 @@ void paired_differences(const PolicyEvaluation& a, const PolicyEvaluation& b, in
 int run_eval_policy(const std::vector<std::string>& argv) {
   tp::cli::Args args(argv, {"json", "help"});
   const std::vector<std::string> known = {"weights",  "against",  "episodes", "env-seed",  "goal-min", "goal-max",
-                                          "max-steps", "threads", "resamples", "json",     "help"};
+                                          "max-steps", "stop-gate", "threads", "resamples", "json", "help"};
   const uint64_t default_seed = tp::cli::policy_test_seed(1);
   if (args.has("help")) {
     std::printf(
         "usage: topoplan eval-policy --weights POLICY.tpw [--against OTHER.tpw] [--episodes 200]\n"
-        "         [--env-seed %llu] [--goal-min 1] [--goal-max 5] [--max-steps 500] [--threads 2]\n"
-        "         [--resamples 1000] [--json]\n"
+        "         [--env-seed %llu] [--goal-min 1] [--goal-max 5] [--max-steps 500] [--stop-gate %.2f]\n"
+        "         [--threads 2] [--resamples 1000] [--json]\n"
         "Drives a point-goal or image-goal policy (the task its inputs name) on --episodes episodes,\n"
         "episode i in the world of env seed --env-seed + i (the default: the test worlds of\n"
         "train-policy --seed 1; train-policy --seed S tests from 1e9 + S * 1e5; its training envs use\n"
@@ -87,8 +89,10 @@ int run_eval_policy(const std::vector<std::string>& argv) {
         "episodes: the greedy policy (argmax, what the navigator runs), the policy sampling from its\n"
         "softmax, the geodesic oracle and a random walk; success and SPL with 95 %% percentile\n"
         "bootstrap intervals. --against OTHER.tpw runs OTHER on the same episodes and reports the paired\n"
-        "differences POLICY - OTHER.\n",
-        (unsigned long long)default_seed);
+        "differences POLICY - OTHER. --stop-gate M: the navigator's STOP gate (a STOP while the goal\n"
+        "vector reads more than M metres is vetoed and the best other action runs; the default is\n"
+        "PolicyController's and tp_policy_step's), 0 for the network's own STOP (train-policy's test).\n",
+        (unsigned long long)default_seed, double(tp::kStopGateMetres));
     return 0;
   }
   const auto unknown = args.unknown(known);
@@ -101,10 +105,11 @@ int run_eval_policy(const std::vector<std::string>& argv) {
   env.goal_min_geodesic = float(args.get_double("goal-min", env.goal_min_geodesic));
   env.goal_max_geodesic = float(args.get_double("goal-max", env.goal_max_geodesic));
   env.max_steps = args.get_int32("max-steps", env.max_steps);
+  const double stop_gate = args.get_double("stop-gate", double(tp::kStopGateMetres));
   if (!args.ok()) return tp::cli::usage_error(kCmd, args.error());
   if (weights.empty()) return tp::cli::usage_error(kCmd, "--weights POLICY.tpw is required");
-  if (episodes < 1 || threads < 1 || threads > 64 || resamples < 0 || seed < 0)
-    return tp::cli::usage_error(kCmd, "--episodes >= 1, --threads 1..64, --resamples >= 0, --env-seed >= 0");
+  if (episodes < 1 || threads < 1 || threads > 64 || resamples < 0 || seed < 0 || !(stop_gate >= 0 && std::isfinite(stop_gate)))
+    return tp::cli::usage_error(kCmd, "--episodes >= 1, --threads 1..64, --resamples >= 0, --env-seed >= 0, --stop-gate >= 0");
 
   std::string error;
   LoadedPolicy main, other;
@@ -139,7 +144,7 @@ int run_eval_policy(const std::vector<std::string>& argv) {
   tp::cli::Progress progress(kCmd, int64_t(rows.size()), "agents");
   for (std::size_t r = 0; r < rows.size(); ++r) {
     if (tp::train::evaluate_point_goal(rows[r].policy, rows[r].agent, env, episodes, uint64_t(seed), threads,
-                                       &rows[r].eval, &d) != TP_OK)
+                                       float(stop_gate), &rows[r].eval, &d) != TP_OK)
       return tp::cli::failure(kCmd, d.text);
     progress.update(int64_t(r + 1), rows[r].name);
   }
@@ -148,7 +153,7 @@ int run_eval_policy(const std::vector<std::string>& argv) {
   nlohmann::json j = {{"command", "topoplan eval-policy"}, {"weights", weights},
                       {"task", tp::sim::task_name(env.task)}, {"episodes", episodes},
                       {"env_seed", seed}, {"goal_min", env.goal_min_geodesic},
-                      {"goal_max", env.goal_max_geodesic}, {"max_steps", env.max_steps},
+                      {"goal_max", env.goal_max_geodesic}, {"max_steps", env.max_steps}, {"stop_gate", stop_gate},
                       {"resamples", resamples}};
   if (other.policy) j["against"] = against;
   for (std::size_t r = 0; r < rows.size(); ++r) {
@@ -171,9 +176,12 @@ int run_eval_policy(const std::vector<std::string>& argv) {
     std::printf("%s\n", j.dump().c_str());
     return 0;
   }
-  std::printf("%s: %d %s episodes (env seeds %lld..%lld), goals %.1f-%.1f m geodesic, %d-step limit\n",
+  char gate[32] = "off";
+  if (stop_gate > 0 && env.task == tp::sim::Task::kPointGoal) std::snprintf(gate, sizeof gate, "%.3g m", stop_gate);
+  std::printf("%s: %d %s episodes (env seeds %lld..%lld), goals %.1f-%.1f m geodesic, %d-step limit, STOP gate %s\n",
               weights.c_str(), episodes, tp::sim::task_name(env.task), (long long)seed, (long long)(seed + episodes - 1),
-              env.goal_min_geodesic, env.goal_max_geodesic, env.max_steps);
+              env.goal_min_geodesic, env.goal_max_geodesic, env.max_steps,
+              gate);
   if (other.policy) std::printf("against: %s on the same episodes\n", against.c_str());
   std::printf("| agent | success [95 %% CI] | SPL [95 %% CI] | steps | collisions | failures: step limit / STOP outside |\n"
               "|---|---|---|---|---|---|\n");

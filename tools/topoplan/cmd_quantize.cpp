@@ -315,9 +315,9 @@ int quantize_policy_file(const Options& common, const tp::WeightFile& file) {
     PolicyEvaluation ef, eq;
     if (compare_policies(*model, *qmodel, env, eval_episodes, uint64_t(eval_seed), &agree, &d) != TP_OK ||
         evaluate_point_goal(model.get(), EvalAgent::PolicyGreedy, env, eval_episodes, uint64_t(eval_seed),
-                            common.threads, &ef, &d) != TP_OK ||
+                            common.threads, 0.0f, &ef, &d) != TP_OK ||
         evaluate_point_goal(qmodel.get(), EvalAgent::PolicyGreedy, env, eval_episodes, uint64_t(eval_seed),
-                            common.threads, &eq, &d) != TP_OK)
+                            common.threads, 0.0f, &eq, &d) != TP_OK)
       return tp::cli::failure(kCmd, d.text);
     report["eval"] = {{"eval_seed", eval_seed},
                       {"steps", agree.steps},

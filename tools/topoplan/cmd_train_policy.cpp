@@ -418,16 +418,17 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
         tp::Policy::load(file, &policy, &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
     if (explore) return report_exploration(cmd, out, *policy, o, eval_episodes, args.has("json"), &run, write_run);
-    // the same episodes for every agent: the greedy policy (what the navigator runs), the policy
-    // sampling from its softmax (what the rollouts run), the geodesic oracle and a random walk
+    // the same episodes for every agent: the greedy policy, the policy sampling from its softmax
+    // (what the rollouts run), the geodesic oracle and a random walk; the network's own STOP, with
+    // no gate (eval-policy applies the navigator's STOP gate)
     PolicyEvaluation greedy, sampled, oracle, random;
     const uint64_t test_seed = tp::cli::policy_test_seed(o.seed);
-    if (evaluate_point_goal(policy.get(), EvalAgent::PolicyGreedy, o.env, eval_episodes, test_seed, o.threads, &greedy,
+    if (evaluate_point_goal(policy.get(), EvalAgent::PolicyGreedy, o.env, eval_episodes, test_seed, o.threads, 0.0f, &greedy,
                             &d) != TP_OK ||
-        evaluate_point_goal(policy.get(), EvalAgent::PolicySampled, o.env, eval_episodes, test_seed, o.threads,
+        evaluate_point_goal(policy.get(), EvalAgent::PolicySampled, o.env, eval_episodes, test_seed, o.threads, 0.0f,
                             &sampled, &d) != TP_OK ||
-        evaluate_point_goal(nullptr, EvalAgent::Oracle, o.env, eval_episodes, test_seed, o.threads, &oracle, &d) != TP_OK ||
-        evaluate_point_goal(nullptr, EvalAgent::Random, o.env, eval_episodes, test_seed, o.threads, &random, &d) != TP_OK)
+        evaluate_point_goal(nullptr, EvalAgent::Oracle, o.env, eval_episodes, test_seed, o.threads, 0.0f, &oracle, &d) != TP_OK ||
+        evaluate_point_goal(nullptr, EvalAgent::Random, o.env, eval_episodes, test_seed, o.threads, 0.0f, &random, &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
     nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", test_seed},
                          {"policy", tp::cli::policy_evaluation_json(greedy, o.env.max_steps)},

@@ -37,7 +37,9 @@ const char* const kNavCliUsage =
     "             drawn from its softmax, seeded per episode); weights: --policy F.tpw (implies\n"
     "             --controller policy), else weights/policy_embedded.tpw found as the planner's are;\n"
     "             its recurrent state starts afresh at every new waypoint (the point-goal episodes\n"
-    "             it was trained on), or with --carry-policy-state runs on across waypoints\n";
+    "             it was trained on), or with --carry-policy-state runs on across waypoints; --stop-gate\n"
+    "             M (0.18): a STOP while the goal vector reads more than M metres to the waypoint is\n"
+    "             vetoed and the policy's best other action runs (0: the network's own STOP)\n";
 
 std::string find_shipped_weights(const char* shipped, std::vector<std::string>* tried) {
   tried->push_back(shipped);
@@ -70,7 +72,7 @@ std::string joined(const std::vector<std::string>& paths) {
 std::vector<std::string> nav_cli_options() {
   return {"seed", "worlds", "floorplan", "m-per-px", "episodes", "weights", "lambda", "threshold", "nodes",
           "explore-steps", "noise", "replan-steps", "controller", "policy", "max-steps", "min-hops", "min-geodesic",
-          "link-weights"};
+          "link-weights", "stop-gate"};
 }
 std::vector<std::string> nav_cli_flags() { return {"nearest-any", "paper-replan", "noise-links", "carry-policy-state"}; }
 
@@ -149,8 +151,10 @@ int parse_nav_cli(Args& a, const char* cmd, const NavCliDefaults& d, bool load_p
       return failure(cmd, c.policy_weights + ": " + e.text);
     c.learned.controller->set_sampling(c.controller == "policy-sampled");
     c.learned.controller->set_fresh_per_goal(!a.has("carry-policy-state"));
-  } else if (a.has("policy") || a.has("carry-policy-state")) {
-    return usage_error(cmd, "--policy and --carry-policy-state are for --controller policy, not pursuit");
+    if (!c.learned.controller->set_stop_gate(float(a.get_double("stop-gate", double(kStopGateMetres)))))
+      return usage_error(cmd, "--stop-gate M needs M >= 0 metres");
+  } else if (a.has("policy") || a.has("carry-policy-state") || a.has("stop-gate")) {
+    return usage_error(cmd, "--policy, --carry-policy-state and --stop-gate are for --controller policy, not pursuit");
   }
 
   // the link classifier (encoder + f_link): E of the maps, when weights exist

@@ -106,6 +106,31 @@ inline Action sampled_action(const PolicyOutput& o, double uniform) {
   return Action(kNumActions - 1);
 }
 
+// The STOP gate of a point-goal controller: a rule of the runtime, not of the network. While the
+// goal vector puts the goal farther than `stop_gate_m` metres (goal[0]), STOP is masked out: the
+// action is the largest of the other three logits, or (sampling) a draw from the softmax of the
+// other three. Inside the gate the network's choice stands. The trained networks stop a few
+// centimetres early: on 1,000 validation episodes (env seeds from 2e9), 93 of the fine-tuned
+// policy's 1,942 STOPs fell outside the 0.2 m success radius, at a median goal distance of
+// 0.203 m, and none of the STOPs inside it read above 0.2 m (docs/ppo.md, "The STOP gate").
+// kStopGateMetres was chosen on those worlds. It is the default of PolicyController and
+// tp_policy_step; 0 (or no goal vector) turns the gate off.
+constexpr float kStopGateMetres = 0.18f;
+inline bool stop_vetoed(const float* goal, float stop_gate_m) {
+  return goal != nullptr && stop_gate_m > 0.0f && goal[0] > stop_gate_m;
+}
+// The action a point-goal controller runs: greedy_action, or sampled_action at `uniform`
+// (`sample`), with the STOP gate applied. The one rule of the navigator's PolicyController, the
+// policy evaluation and tp_policy_step.
+inline Action controller_action(const PolicyOutput& o, const float* goal, float stop_gate_m, bool sample,
+                                double uniform) {
+  if (!stop_vetoed(goal, stop_gate_m)) return sample ? sampled_action(o, uniform) : greedy_action(o);
+  PolicyOutput rest = o;
+  rest.logits[int(Action::Stop)] = -INFINITY;
+  const Action b = sample ? sampled_action(rest, uniform) : greedy_action(rest);
+  return b == Action::Stop ? greedy_action(rest) : b;  // (a uniform at the rounding edge of the CDF)
+}
+
 struct PolicyInt8;
 
 class Policy {

@@ -79,8 +79,9 @@ class PursuitController final : public LocalController {
 // The learned local policy (tp::Policy with goal_dim = 3): observation (channels x image x image,
 // CHW) plus the point-goal vector, recurrent state kept across steps and cleared by reset();
 // action = argmax of the actor logits (ties: lowest action index), or with set_sampling(true) a
-// draw from their softmax (sampled_action, seeded by seed()): the policy as PPO trained it. The
-// recurrent state belongs to one point-goal (set_fresh_per_goal below).
+// draw from their softmax (sampled_action, seeded by seed()): the policy as PPO trained it, with
+// the STOP gate on both (set_stop_gate). The recurrent state belongs to one point-goal
+// (set_fresh_per_goal below).
 class PolicyController final : public LocalController {
  public:
   // `policy` is borrowed and must outlive the controller.
@@ -96,6 +97,11 @@ class PolicyController final : public LocalController {
   // waypoints a DAgger-trained policy reached 0.70 of the targets carried and 0.98 fresh, and the
   // shipped one reaches 0.82 carried and 0.93 fresh (docs/navigation.md, "Table 3").
   void set_fresh_per_goal(bool fresh) { fresh_per_goal_ = fresh; }
+  // The STOP gate (controller_action, include/topoplan/models/policy.h): a STOP farther than
+  // `metres` from the goal by the goal vector is vetoed; kStopGateMetres by default, 0 = off
+  // (the network's own STOP). Negative or non-finite: false, nothing changed.
+  bool set_stop_gate(float metres);
+  float stop_gate() const { return stop_gate_; }
   bool fresh_per_goal() const { return fresh_per_goal_; }
   Status act(const NodePose& pose, float goal_x, float goal_y, const float* observation, Action* action,
              ErrorDetail* detail) override;
@@ -113,6 +119,7 @@ class PolicyController final : public LocalController {
   PolicyOutput last_{};
   bool sample_ = false;
   bool fresh_per_goal_ = true;
+  float stop_gate_ = kStopGateMetres;
   bool has_goal_ = false;
   float goal_x_ = 0, goal_y_ = 0;  // the last act()'s point-goal
   Rng rng_;
