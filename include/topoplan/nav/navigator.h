@@ -95,7 +95,7 @@ class PolicyController final : public LocalController {
   // point-goal moves (a new waypoint), as in the point-goal episodes the policy was trained on;
   // off, it runs on across waypoints (only reset() clears it). Behind the graph oracle's
   // waypoints a DAgger-trained policy reached 0.70 of the targets carried and 0.98 fresh, and the
-  // shipped one reaches 0.82 carried and 0.93 fresh (docs/navigation.md, "Table 3").
+  // update-800 PPO one 0.82 carried and 0.93 fresh (docs/navigation.md, "Table 3").
   void set_fresh_per_goal(bool fresh) { fresh_per_goal_ = fresh; }
   // The STOP gate (controller_action, include/topoplan/models/policy.h): a STOP farther than
   // `metres` from the goal by the goal vector is vetoed; kStopGateMetres by default, 0 = off
