@@ -61,17 +61,21 @@ TEST(TrainPolicyCli, TrainsResumesAndEvaluates) {
 
 // eval-policy on the run's own policy file, on the run's test worlds (train-policy --seed S tests
 // from env seed 1e9 + S * 1e5) and without the STOP gate, gives the numbers train-policy wrote:
-// one evaluation, two commands. Against itself every paired difference is zero; an explorer, a missing option and a
-// corrupt file are refused with their own messages.
+// one evaluation, two commands, whatever success radius the training used. Against itself
+// every paired difference is zero; an explorer, a missing option and a corrupt file are refused
+// with their own messages.
 TEST(TrainPolicyCli, EvalPolicyRepeatsTheRunsTestAndPairsTwoFiles) {
   const std::string dir = std::string(::testing::TempDir()) + "eval_policy_cli";
   std::filesystem::remove_all(dir);
   const std::string task = " --goal-min 0.3 --goal-max 1 --max-steps 20";
   ASSERT_EQ(run("train-policy --out " + dir + " --envs 2 --minibatches 1 --steps 8 --epochs 1 --updates 1" + task +
-                " --eval-episodes 4 --threads 1 --seed 3"),
+                " --eval-episodes 4 --threads 1 --seed 3 --success-radius 0.15"),
             0);
-  std::ifstream ej(dir + "/eval.json");
+  std::ifstream ej(dir + "/eval.json"), rj(dir + "/run.json");
   const nlohmann::json eval = nlohmann::json::parse(ej);
+  // a training radius of its own; the test scores the task's 0.2 m, as eval-policy does
+  EXPECT_FLOAT_EQ(nlohmann::json::parse(rj)["success_radius"].get<float>(), 0.15f);
+  EXPECT_FLOAT_EQ(eval["success_radius"].get<float>(), 0.2f);
   const std::string policy = dir + "/policy.tpw";
   const tp::testing::CommandResult r = tp::testing::run_topoplan(
       "eval-policy --weights " + policy + " --against " + policy + task +

@@ -132,7 +132,7 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
       "resume", "bench",  "no-eval",  "json",    "help", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   for (const char* k : explore ? std::vector<const char*>{"eval-worlds", "coverage-reward"}
                                : std::vector<const char*>{"task", "goal-min", "goal-max", "imitation-updates",
-                                                          "imitation-beta", "ppo-lr", "eval-episodes"})
+                                                          "imitation-beta", "ppo-lr", "eval-episodes", "success-radius"})
     known.push_back(k);
   const int default_explore_steps = tp::sim::MapBuildOptions().steps;
   if (args.has("help") && explore) {
@@ -166,7 +166,8 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
         "         [--updates U | --frames F]\n"
         "         [--envs 16] [--steps 128] [--epochs 4] [--minibatches 2] [--lr 2.5e-4] [--clip 0.1]\n"
         "         [--entropy 0.001] [--gamma 0.99] [--lambda 0.95] [--max-grad-norm 0.5]\n"
-        "         [--goal-min 1] [--goal-max 5] [--max-steps 500] [--threads 2] [--seed 1] [--init W.tpw]\n"
+        "         [--goal-min 1] [--goal-max 5] [--max-steps 500] [--success-radius 0.2] [--threads 2]\n"
+        "         [--seed 1] [--init W.tpw]\n"
         "         [--matmul eigen|dnnl] [--bf16] [--imitation-updates N [--imitation-beta 0.5] [--ppo-lr LR]]\n"
         "         [--checkpoint-every 10] [--time-limit-min M] [--eval-episodes 200] [--no-eval] [--resume] [--json]\n"
         "       topoplan train-policy --bench [--updates 3] [--config embedded] [--threads 2] [...]\n"
@@ -176,6 +177,8 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
         "checkpoint.safetensors, metrics.jsonl (one row per update), success.png, losses.png,\n"
         "policy.tpw (the last weights, what tp_policy_step loads), run.json and eval.json (policy.tpw\n"
         "on --eval-episodes test worlds, env seeds from 1e9: no training env uses them).\n"
+        "--success-radius R: a STOP within R m earns the +10 in training (a smaller R teaches a margin);\n"
+        "the test always scores the task's 0.2 m.\n"
         "--imitation-updates: the first N updates imitate the geodesic oracle (DAgger: each step runs the\n"
         "oracle's action with probability --imitation-beta, else the policy's; 1 = behaviour cloning),\n"
         "cross-entropy + value loss; PPO after them, at --ppo-lr when given (else --lr).\n"
@@ -220,6 +223,7 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
   o.max_grad_norm = float(args.get_double("max-grad-norm", o.max_grad_norm));
   o.env.goal_min_geodesic = float(args.get_double("goal-min", o.env.goal_min_geodesic));
   o.env.goal_max_geodesic = float(args.get_double("goal-max", o.env.goal_max_geodesic));
+  if (!explore) o.env.success_radius = float(args.get_double("success-radius", o.env.success_radius));
   o.env.max_steps = int(args.get_int("max-steps", o.env.max_steps));
   o.threads = int(args.get_int("threads", 2));
   const std::string matmul = args.get("matmul", "eigen");
@@ -344,7 +348,7 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
                         {"value_coef", o.loss.value_coef},    {"gamma", o.gamma},
                         {"lambda", o.lambda},                 {"max_grad_norm", o.max_grad_norm},
                         {"goal_min", o.env.goal_min_geodesic}, {"goal_max", o.env.goal_max_geodesic},
-                        {"max_steps", o.env.max_steps},       {"seed", o.seed},
+                        {"max_steps", o.env.max_steps},       {"success_radius", o.env.success_radius}, {"seed", o.seed},
                         {"coverage_reward", o.env.coverage_reward},
                         {"threads", o.threads},               {"init", o.init_weights},
                         {"matmul", matmul},                   {"bf16", args.has("bf16")},
@@ -423,14 +427,17 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
     // no gate (eval-policy applies the navigator's STOP gate)
     PolicyEvaluation greedy, sampled, oracle, random;
     const uint64_t test_seed = tp::cli::policy_test_seed(o.seed);
-    if (evaluate_point_goal(policy.get(), EvalAgent::PolicyGreedy, o.env, eval_episodes, test_seed, o.threads, 0.0f, &greedy,
+    tp::sim::EnvConfig test_env = o.env;  // the task's own success radius, whatever training used
+    test_env.success_radius = tp::sim::EnvConfig().success_radius;
+    if (evaluate_point_goal(policy.get(), EvalAgent::PolicyGreedy, test_env, eval_episodes, test_seed, o.threads, 0.0f, &greedy,
                             &d) != TP_OK ||
-        evaluate_point_goal(policy.get(), EvalAgent::PolicySampled, o.env, eval_episodes, test_seed, o.threads, 0.0f,
+        evaluate_point_goal(policy.get(), EvalAgent::PolicySampled, test_env, eval_episodes, test_seed, o.threads, 0.0f,
                             &sampled, &d) != TP_OK ||
-        evaluate_point_goal(nullptr, EvalAgent::Oracle, o.env, eval_episodes, test_seed, o.threads, 0.0f, &oracle, &d) != TP_OK ||
-        evaluate_point_goal(nullptr, EvalAgent::Random, o.env, eval_episodes, test_seed, o.threads, 0.0f, &random, &d) != TP_OK)
+        evaluate_point_goal(nullptr, EvalAgent::Oracle, test_env, eval_episodes, test_seed, o.threads, 0.0f, &oracle, &d) != TP_OK ||
+        evaluate_point_goal(nullptr, EvalAgent::Random, test_env, eval_episodes, test_seed, o.threads, 0.0f, &random, &d) != TP_OK)
       return tp::cli::failure(cmd, d.text);
     nlohmann::json ev = {{"weights", out + "/policy.tpw"}, {"test_seed", test_seed},
+                         {"success_radius", test_env.success_radius},
                          {"policy", tp::cli::policy_evaluation_json(greedy, o.env.max_steps)},
                          {"policy_sampled", tp::cli::policy_evaluation_json(sampled, o.env.max_steps)},
                          {"oracle", tp::cli::policy_evaluation_json(oracle, o.env.max_steps)},
