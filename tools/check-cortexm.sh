@@ -26,10 +26,9 @@ cmp -s "$work/new.tpw" "$work/planner_int8.tpw" || mv "$work/new.tpw" "$work/pla
 "$cli" gen-data --out "$work/linkdata" --train 0 --val 1 --test 0 --steps 150 --nodes 8 --seed 1 >/dev/null
 "$cli" quantize --weights weights/link_embedded.tpw --calib "$work/linkdata" --out "$work/new.tpw" >/dev/null
 cmp -s "$work/new.tpw" "$work/link_int8.tpw" || mv "$work/new.tpw" "$work/link_int8.tpw"
-# the int8 policy: no policy is shipped yet, so an initialised embedded one, calibrated on two of
-# its own episodes (the test is that the board computes the host's bits)
-"$cli" init --model policy --config embedded --seed 1 -o "$work/policy_float.tpw" >/dev/null
-"$cli" quantize --weights "$work/policy_float.tpw" --calib-episodes 2 --out "$work/new.tpw" >/dev/null
+# the int8 policy: the shipped one, calibrated on two of its own episodes (the test is that the
+# board computes the host's bits)
+"$cli" quantize --weights weights/policy_embedded.tpw --calib-episodes 2 --out "$work/new.tpw" >/dev/null
 cmp -s "$work/new.tpw" "$work/policy_int8.tpw" || mv "$work/new.tpw" "$work/policy_int8.tpw"
 rm -f "$work/new.tpw"
 weights=$PWD/$work/planner_int8.tpw
