@@ -387,22 +387,23 @@ typedef enum tp_action {
 
 /* Clears the policy's recurrent state (start of an episode). */
 tp_status tp_policy_reset(tp_state* policy_state);
+/* The STOP gate of tp_policy_step, in metres of goal distance (goal[0]): 0.18 for a new state,
+ * the navigator's default (docs/ppo.md, "The STOP gate": the trained policies STOP a few
+ * centimetres outside the 0.2 m success radius); 0 turns it off (the network's own STOP). It
+ * applies to point-goal policies (goal_dim = 3) only. TP_ERR_INVALID_ARGUMENT for a negative
+ * value, TP_ERR_NOT_FINITE for NaN or infinity, TP_ERR_WRONG_MODEL_KIND for a state of another
+ * model; the gate is then unchanged. */
+tp_status tp_policy_set_stop_gate(tp_state* policy_state, float metres);
 /* One step: observation (channels x image x image floats, CHW, as for tp_link_encode) and goal
  * (goal_dim floats; NULL iff goal_dim = 0). With goal_dim = 3 the goal is [distance in metres,
  * cos(bearing), sin(bearing)], the bearing of the goal seen from the robot, counter-clockwise
  * from its heading (radians). Advances the recurrent state; writes the greedy action (the
  * largest logit, lowest index on ties; for a point-goal policy, a STOP while goal[0] is above
  * the state's STOP gate becomes the largest of the other three: tp_policy_set_stop_gate) and,
- * if not NULL, the 4 action logits (in tp_action order, as the network gave them) and the value. TP_ERR_NOT_FINITE for a non-finite observation or goal, or an output
- * that is not finite (weights that overflow). On failure the recurrent state is unchanged.
- * Allocates nothing (the
- * exception: "Memory" above). */
-/* The STOP gate of tp_policy_step, in metres of goal distance (goal[0]): 0.18 for a new state,
- * the navigator's default (docs/ppo.md, "The STOP gate": the trained policies STOP a few
- * centimetres outside the 0.2 m success radius); 0 turns it off (the network's own STOP). It
- * applies to point-goal policies (goal_dim = 3) only. TP_ERR_INVALID_ARGUMENT for a negative
- * value, TP_ERR_NOT_FINITE for NaN or infinity; the gate is then unchanged. */
-tp_status tp_policy_set_stop_gate(tp_state* policy_state, float metres);
+ * if not NULL, the 4 action logits (in tp_action order, as the network gave them) and the
+ * value. TP_ERR_NOT_FINITE for a non-finite observation or goal, or an output that is not
+ * finite (weights that overflow). On failure the recurrent state is unchanged. Allocates
+ * nothing (the exception: "Memory" above). */
 tp_status tp_policy_step(tp_state* policy_state, const float* observation, const float* goal,
                          tp_action* action, float* logits, float* value);
 

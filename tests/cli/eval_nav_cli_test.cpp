@@ -148,7 +148,8 @@ TEST(EvalNav, ImageGoalRow) {
 TEST(EvalNav, RejectsBadUsage) {
   for (const char* bad : {"--replan-steps 0", "--replan-steps 5,x", "--replan-steps ,", "--panels -1",
                                  "--resamples -2", "--controller teleport", "--controller pursuit --policy x.tpw", "--controller pursuit --carry-policy-state",
-                                 "--planner dijkstra", "--worlds 0", "--bogus 1", "--planner oracle --image-goal-policy x.tpw"}) {
+                                 "--planner dijkstra", "--worlds 0", "--bogus 1", "--planner oracle --image-goal-policy x.tpw",
+                                 "--controller pursuit --stop-gate 0.1", "--stop-gate -0.1", "--stop-gate abc"}) {
     const auto r = run_topoplan(std::string("eval-nav ") + bad + " --out " + temp_path("topoplan_eval_nav_never"));
     EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.errors;
     EXPECT_EQ(r.output, "") << bad;

@@ -339,9 +339,10 @@ int run_eval_nav(const std::vector<std::string>& args) {
       const double rate = double(bin_success[b]) / double(bin_hops[b]);
       by_length.push_back({{"geodesic_min", edges[b]}, {"geodesic_max", b + 1 < kBins ? edges[b + 1] : -1.0},
                            {"hops", bin_hops[b]}, {"success", rate}});
-      char buf[96];
-      if (b + 1 < kBins) std::snprintf(buf, sizeof buf, "%s%.1f-%.1f m %.3f (%d)", length_line.empty() ? "" : ", ", edges[b], edges[b + 1], rate, bin_hops[b]);
-      else std::snprintf(buf, sizeof buf, "%s>= %.1f m %.3f (%d)", length_line.empty() ? "" : ", ", edges[b], rate, bin_hops[b]);
+      char range[32], buf[96];
+      if (b + 1 < kBins) std::snprintf(range, sizeof range, "%.1f-%.1f m", edges[b], edges[b + 1]);
+      else std::snprintf(range, sizeof range, ">= %.1f m", edges[b]);
+      std::snprintf(buf, sizeof buf, "%s%s %.3f (%d)", length_line.empty() ? "" : ", ", range, rate, bin_hops[b]);
       length_line += buf;
     }
     jhops = {{"source", runs[oracle_row].name}, {"replan_steps", c.replan_steps[0]}, {"hops", hops.size()},

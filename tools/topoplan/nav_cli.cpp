@@ -38,8 +38,9 @@ const char* const kNavCliUsage =
     "             --controller policy), else weights/policy_embedded.tpw found as the planner's are;\n"
     "             its recurrent state starts afresh at every new waypoint (the point-goal episodes\n"
     "             it was trained on), or with --carry-policy-state runs on across waypoints; --stop-gate\n"
-    "             M (0.18): a STOP while the goal vector reads more than M metres to the waypoint is\n"
-    "             vetoed and the policy's best other action runs (0: the network's own STOP)\n";
+    "             M (0.18): while the goal vector reads more than M metres to the waypoint, STOP is\n"
+    "             masked and the policy's best other action runs, or a draw from the other three\n"
+    "             (0: the network's own STOP)\n";
 
 std::string find_shipped_weights(const char* shipped, std::vector<std::string>* tried) {
   tried->push_back(shipped);
@@ -151,8 +152,9 @@ int parse_nav_cli(Args& a, const char* cmd, const NavCliDefaults& d, bool load_p
       return failure(cmd, c.policy_weights + ": " + e.text);
     c.learned.controller->set_sampling(c.controller == "policy-sampled");
     c.learned.controller->set_fresh_per_goal(!a.has("carry-policy-state"));
-    if (!c.learned.controller->set_stop_gate(float(a.get_double("stop-gate", double(kStopGateMetres)))))
-      return usage_error(cmd, "--stop-gate M needs M >= 0 metres");
+    const double stop_gate = a.get_double("stop-gate", double(kStopGateMetres));
+    if (!a.ok()) return usage_error(cmd, a.error());
+    if (!c.learned.controller->set_stop_gate(float(stop_gate))) return usage_error(cmd, "--stop-gate M needs M >= 0 metres");
   } else if (a.has("policy") || a.has("carry-policy-state") || a.has("stop-gate")) {
     return usage_error(cmd, "--policy, --carry-policy-state and --stop-gate are for --controller policy, not pursuit");
   }

@@ -97,9 +97,9 @@ class PolicyController final : public LocalController {
   // waypoints a DAgger-trained policy reached 0.70 of the targets carried and 0.98 fresh, and the
   // update-800 PPO one 0.82 carried and 0.93 fresh (docs/navigation.md, "Table 3").
   void set_fresh_per_goal(bool fresh) { fresh_per_goal_ = fresh; }
-  // The STOP gate (controller_action, include/topoplan/models/policy.h): a STOP farther than
-  // `metres` from the goal by the goal vector is vetoed; kStopGateMetres by default, 0 = off
-  // (the network's own STOP). Negative or non-finite: false, nothing changed.
+  // The STOP gate (controller_action, include/topoplan/models/policy.h): STOP is masked while
+  // the goal vector reads more than `metres`; kStopGateMetres by default, 0 = off (the
+  // network's own STOP). Negative or non-finite: false, nothing changed.
   bool set_stop_gate(float metres);
   float stop_gate() const { return stop_gate_; }
   bool fresh_per_goal() const { return fresh_per_goal_; }
