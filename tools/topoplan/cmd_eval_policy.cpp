@@ -89,9 +89,10 @@ int run_eval_policy(const std::vector<std::string>& argv) {
         "episodes: the greedy policy (argmax, what the navigator runs), the policy sampling from its\n"
         "softmax, the geodesic oracle and a random walk; success and SPL with 95 %% percentile\n"
         "bootstrap intervals. --against OTHER.tpw runs OTHER on the same episodes and reports the paired\n"
-        "differences POLICY - OTHER. --stop-gate M: the navigator's STOP gate (a STOP while the goal\n"
-        "vector reads more than M metres is vetoed and the best other action runs; the default is\n"
-        "PolicyController's and tp_policy_step's), 0 for the network's own STOP (train-policy's test).\n",
+        "differences POLICY - OTHER. --stop-gate M: the navigator's STOP gate (while the goal vector\n"
+        "reads more than M metres, STOP is masked: the best other action runs, or a draw from the\n"
+        "other three; the default is PolicyController's and tp_policy_step's; point-goal only), 0 for\n"
+        "the network's own STOP (what train-policy's test measures).\n",
         (unsigned long long)default_seed, double(tp::kStopGateMetres));
     return 0;
   }
