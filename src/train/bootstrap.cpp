@@ -2,10 +2,19 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "topoplan/core/rng.h"
 
 namespace tp::train {
+
+nlohmann::json interval_json(const Interval& i) { return {{"mean", i.mean}, {"lo", i.lo}, {"hi", i.hi}}; }
+
+std::string format_interval(const Interval& i, bool signed_values) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, signed_values ? "%+.3f [%+.3f, %+.3f]" : "%.3f [%.3f, %.3f]", i.mean, i.lo, i.hi);
+  return buf;
+}
 
 Interval bootstrap_mean(const std::vector<double>& x, int resamples, uint64_t seed) {
   Interval r;

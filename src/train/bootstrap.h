@@ -4,7 +4,10 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 namespace tp::train {
 
@@ -16,5 +19,10 @@ struct Interval {
 // draws with replacement (tp::Rng seeded by `seed`: the same inputs give the same bits). Empty x:
 // all zero; one value or resamples <= 0: lo = hi = mean.
 Interval bootstrap_mean(const std::vector<double>& x, int resamples, uint64_t seed);
+
+// How every report writes an interval: {"mean", "lo", "hi"} in JSON, "0.123 [0.100, 0.150]" as
+// text (`signed_values`: "+0.012 [-0.003, +0.027]", for differences).
+nlohmann::json interval_json(const Interval& i);
+std::string format_interval(const Interval& i, bool signed_values = false);
 
 }  // namespace tp::train

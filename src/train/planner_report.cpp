@@ -7,18 +7,6 @@
 
 namespace tp::train {
 
-namespace {
-
-nlohmann::json interval_json(const Interval& i) { return {{"mean", i.mean}, {"lo", i.lo}, {"hi", i.hi}}; }
-
-std::string fmt_ci(const Interval& i) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.3f [%.3f, %.3f]", i.mean, i.lo, i.hi);
-  return buf;
-}
-
-}  // namespace
-
 nlohmann::json scores_json(const SetScores& s) {
   nlohmann::json j = {{"graphs", s.graphs}, {"acc", interval_json(s.acc)}, {"hspl", interval_json(s.hspl)},
                       {"success", interval_json(s.success)}, {"acc_near", interval_json(s.acc_near)},
@@ -33,7 +21,7 @@ std::string report_markdown(const std::vector<Method>& methods, const nlohmann::
   md << "| method | setting | Acc | PAcc_2 | PAcc_3 | PAcc_4 | PAcc_5 | PAcc_6+ | H-SPL | Acc_near |\n";
   md << "|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Method& m : methods) {
-    md << "| " << m.name << " | " << (m.param.empty() ? "-" : m.param) << " | " << fmt_ci(m.test.acc);
+    md << "| " << m.name << " | " << (m.param.empty() ? "-" : m.param) << " | " << format_interval(m.test.acc);
     for (int k = kPaccMin; k <= kPaccMax; ++k) {
       char buf[16];
       std::snprintf(buf, sizeof(buf), "%.3f", m.test.pacc[k].mean);
@@ -41,7 +29,7 @@ std::string report_markdown(const std::vector<Method>& methods, const nlohmann::
     }
     char near[16];
     std::snprintf(near, sizeof(near), "%.3f", m.test.acc_near.mean);
-    md << " | " << fmt_ci(m.test.hspl) << " | " << near << " |\n";
+    md << " | " << format_interval(m.test.hspl) << " | " << near << " |\n";
   }
   md << "\n" << graphs << " graphs (" << split << "), 95 % bootstrap intervals over graphs (" << resamples
      << " resamples); PAcc_k columns are means.\n";

@@ -66,17 +66,9 @@ const PaperRow* paper_row(const std::string& name) {
   return nullptr;
 }
 
-nlohmann::json interval_json(const train::Interval& i) { return {{"mean", i.mean}, {"lo", i.lo}, {"hi", i.hi}}; }
-std::string fmt(const train::Interval& i) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.3f [%.3f, %.3f]", i.mean, i.lo, i.hi);
-  return b;
-}
-std::string fmt_diff(const train::Interval& i) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%+.3f [%+.3f, %+.3f]", i.mean, i.lo, i.hi);
-  return b;
-}
+using train::interval_json;
+std::string fmt(const train::Interval& i) { return train::format_interval(i); }
+std::string fmt_diff(const train::Interval& i) { return train::format_interval(i, true); }
 
 struct RowStats {
   train::Interval success, spl;

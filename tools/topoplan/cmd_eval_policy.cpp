@@ -52,13 +52,8 @@ bool task_of(const tp::PolicyConfig& c, tp::sim::Task* task) {
   return false;
 }
 
-nlohmann::json interval_json(const tp::train::Interval& i) { return {{"mean", i.mean}, {"lo", i.lo}, {"hi", i.hi}}; }
-
-std::string fmt(const tp::train::Interval& i, bool sign = false) {
-  char buf[96];
-  std::snprintf(buf, sizeof buf, sign ? "%+.3f [%+.3f, %+.3f]" : "%.3f [%.3f, %.3f]", i.mean, i.lo, i.hi);
-  return buf;
-}
+using tp::train::interval_json;
+std::string fmt(const tp::train::Interval& i, bool sign = false) { return tp::train::format_interval(i, sign); }
 
 // Per-episode success and SPL differences a − b (the same episodes, in order).
 void paired_differences(const PolicyEvaluation& a, const PolicyEvaluation& b, int resamples, uint64_t seed,
