@@ -94,6 +94,27 @@ TEST(PpoTrainer, SameSeedGivesTheSameBitsWhateverTheThreads) {
   EXPECT_NE(a.params().values(), c.params().values());
 }
 
+// The update's products on oneDNN (--matmul dnnl, what tools/train-local-policy.sh trains the
+// shipped policy with): the same bits for one and two threads, a stopped and resumed run ends
+// with the uninterrupted run's bits, and the weights differ from the Eigen tape's (another
+// rounding, so the backend really ran).
+TEST(PpoTrainer, OneDnnUpdateIsDeterministicAndResumesExactly) {
+  if (!gemm_backend_available(GemmBackend::Dnnl)) GTEST_SKIP() << "this build has no oneDNN";
+  PpoOptions o1 = tiny_options(1), o2 = tiny_options(2);
+  o1.matmul_backend = o2.matmul_backend = GemmBackend::Dnnl;
+  PpoTrainer a, b, eigen;
+  ErrorDetail d;
+  ASSERT_EQ(a.init(o1, &d), TP_OK) << d.text;
+  ASSERT_EQ(b.init(o2, &d), TP_OK) << d.text;
+  ASSERT_EQ(eigen.init(tiny_options(2), &d), TP_OK) << d.text;
+  ASSERT_EQ(a.train(nullptr, &d), TP_OK) << d.text;
+  ASSERT_EQ(b.train(nullptr, &d), TP_OK) << d.text;
+  ASSERT_EQ(eigen.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_EQ(a.params().values(), b.params().values());
+  EXPECT_NE(a.params().values(), eigen.params().values());
+  EXPECT_EQ(stopped_and_resumed(o2, 1, "ppo_dnnl_resume.safetensors"), b.params().values());
+}
+
 TEST(PpoTrainer, ResumeEqualsUninterruptedRun) {
   PpoOptions o = tiny_options(2);
   o.total_updates = 4;
