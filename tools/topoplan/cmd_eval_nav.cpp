@@ -67,8 +67,6 @@ const PaperRow* paper_row(const std::string& name) {
 }
 
 using train::interval_json;
-std::string fmt(const train::Interval& i) { return train::format_interval(i); }
-std::string fmt_diff(const train::Interval& i) { return train::format_interval(i, true); }
 
 struct RowStats {
   train::Interval success, spl;
@@ -262,7 +260,7 @@ int run_eval_nav(const std::vector<std::string>& args) {
       if (!json) {
         char ref[48] = "";
         if (p) std::snprintf(ref, sizeof ref, "%.3f / %.3f", p->success, p->spl);
-        std::printf("%-22s %-24s %-24s %7.1f   %s\n", runs[r].name.c_str(), fmt(s.success).c_str(), fmt(s.spl).c_str(),
+        std::printf("%-22s %-24s %-24s %7.1f   %s\n", runs[r].name.c_str(), train::format_interval(s.success).c_str(), train::format_interval(s.spl).c_str(),
                     s.mean_steps, ref);
       }
     }
@@ -287,7 +285,7 @@ int run_eval_nav(const std::vector<std::string>& args) {
                                {"spl_diff", interval_json(dli)}, {"success_intervals_separated", separated}});
         if (!json)
           std::printf("  %s - %s (paired): success %s, SPL %s; success intervals %s\n", runs[r].name.c_str(),
-                      runs[q].name.c_str(), fmt_diff(dsi).c_str(), fmt_diff(dli).c_str(),
+                      runs[q].name.c_str(), train::format_interval(dsi, true).c_str(), train::format_interval(dli, true).c_str(),
                       separated ? "separated (neural above)" : "overlap");
       }
     }
@@ -347,7 +345,7 @@ int run_eval_nav(const std::vector<std::string>& args) {
                   "  success %s, SPL %s, %.1f steps per hop; failures: %d at the step limit, %d STOPs outside"
                   " (median %.2f m from the waypoint)\n"
                   "  success by geodesic length: %s\n", hops.size(), runs[oracle_row].name.c_str(),
-                  c.replan_steps[0], fmt(hsi).c_str(), fmt(hli).c_str(), mean_steps, step_limit, stopped_outside,
+                  c.replan_steps[0], train::format_interval(hsi).c_str(), train::format_interval(hli).c_str(), mean_steps, step_limit, stopped_outside,
                   median_of(missed_by), length_line.c_str());
   }
 

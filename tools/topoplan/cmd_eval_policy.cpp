@@ -53,7 +53,6 @@ bool task_of(const tp::PolicyConfig& c, tp::sim::Task* task) {
 }
 
 using tp::train::interval_json;
-std::string fmt(const tp::train::Interval& i, bool sign = false) { return tp::train::format_interval(i, sign); }
 
 // Per-episode success and SPL differences a − b (the same episodes, in order).
 void paired_differences(const PolicyEvaluation& a, const PolicyEvaluation& b, int resamples, uint64_t seed,
@@ -183,15 +182,15 @@ int run_eval_policy(const std::vector<std::string>& argv) {
               "|---|---|---|---|---|---|\n");
   for (const Row& r : rows) {
     const nlohmann::json& a = j["agents"][r.name];
-    std::printf("| %s | %s | %s | %.1f | %.1f | %d / %d |\n", r.name.c_str(), fmt(r.ci.success).c_str(),
-                fmt(r.ci.spl).c_str(), a["mean_steps"].get<double>(),
+    std::printf("| %s | %s | %s | %.1f | %.1f | %d / %d |\n", r.name.c_str(), tp::train::format_interval(r.ci.success).c_str(),
+                tp::train::format_interval(r.ci.spl).c_str(), a["mean_steps"].get<double>(),
                 a["mean_collisions"].get<double>(), a["failures"]["step_limit"].get<int>(),
                 a["failures"]["stopped_outside"].get<int>());
   }
   if (other.policy) {
     for (std::size_t k = 0; k < 2; ++k)
       std::printf("%s minus %s, paired: success %s, SPL %s\n", rows[k].name.c_str(), rows[k + 2].name.c_str(),
-                  fmt(differences[k].success, true).c_str(), fmt(differences[k].spl, true).c_str());
+                  tp::train::format_interval(differences[k].success, true).c_str(), tp::train::format_interval(differences[k].spl, true).c_str());
   }
   return 0;
 }
