@@ -187,7 +187,8 @@ void tp_model_free(tp_model* model);
 /* The model's kind; TP_MODEL_PLANNER for NULL. */
 tp_model_kind tp_model_get_kind(const tp_model* model);
 /* Reads an integer hyper-parameter from the weight file header (e.g. "N", "K", "steps"). An
- * optional key that the file leaves out (the planner's "pair_inputs") reads as its default, 0;
+ * optional key that the file leaves out (the planner's "pair_inputs", "symbolic_inputs") reads
+ * as its default, 0;
  * a key the model does not have is TP_ERR_BAD_HYPERPARAMETER. */
 tp_status tp_model_hparam(const tp_model* model, const char* key, int64_t* value);
 /* Bytes of caller memory a state of this model needs (for tp_state_create_in): every buffer

@@ -79,7 +79,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   add_dependencies(test_rl topoplan)
   topoplan_test_suite(cli LIBS topoplan_train topoplan_test_cli
     SOURCES bad_input_cli_test.cpp demo_cli_test.cpp eval_nav_cli_test.cpp examples_cli_test.cpp link_data_cli_test.cpp
-            mpi_cli_test.cpp plan_cli_test.cpp planning_consistency_test.cpp quantize_cli_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)
+            mpi_cli_test.cpp plan_cli_test.cpp planner_variant_cli_test.cpp planning_consistency_test.cpp quantize_cli_test.cpp train_faults_cli_test.cpp weights_cli_test.cpp)
   add_dependencies(test_cli topoplan plan_c plan_cpp)
   # the MPI layer (src/dist): the ordered sum on one process here, and on 2 and 3 ranks under
   # mpiexec below; the CLI tests run mpiexec themselves (skipped, saying why, without MPI)

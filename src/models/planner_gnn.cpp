@@ -32,7 +32,8 @@ PlannerConfig PlannerConfig::embedded() {
 bool PlannerConfig::named(const char* name, PlannerConfig* out) { return named_config(name, out); }
 
 void PlannerConfig::input_block(InputBlock b, int* offset, int* width) const {
-  const int widths[] = {use_visual ? K : 0, input_probabilities ? N : 0, input_adjacency ? N : 0, 1, N, N};
+  const int widths[] = {use_visual ? K : 0, input_probabilities ? N : 0, input_adjacency ? N : 0, 1, N, N,
+                        symbolic_inputs ? kPlannerSymbolicMethods * (N + 1) : 0};
   *offset = 0;
   for (int k = 0; k < int(b); ++k) *offset += widths[k];
   *width = b == InputBlock::Count ? 0 : widths[int(b)];
@@ -61,6 +62,10 @@ Status PlannerConfig::validate(ErrorDetail* detail) const {
   TP_RETURN_IF_ERROR(check_hparam_ranges(*this, detail));
   if (use_visual && K < 1) {
     return fail(detail, TP_ERR_BAD_HYPERPARAMETER, "planner K = %d is out of range", K);
+  }
+  if (symbolic_inputs && !input_probabilities) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
+                "planner symbolic_inputs = 1 needs input_probs = 1 (the symbolic planners search on e)");
   }
   if (aggregation != Aggregation::Gru && H != M) {
     return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
@@ -100,6 +105,7 @@ std::vector<TensorSlot> planner_slots(const PlannerConfig& c, PlannerWeights* w)
   t.push_back({"mlp.2.bias", {R}, InitKind::Bias, &w->mlp2_b});
   t.push_back({"head.weight", {N, R}, InitKind::Linear, &w->head});
   t.push_back({"head.bias", {N}, InitKind::Bias, &w->head_b});
+  if (c.symbolic_inputs) t.push_back({"head.symbolic", {kPlannerSymbolicMethods}, InitKind::Bias, &w->head_symbolic});
   return t;
 }
 
@@ -183,6 +189,7 @@ struct PlannerScratch {
   int threads = 1;
   float* x = nullptr;                  // [N x X]
   float* p = nullptr;                  // pair_inputs: p_ij in row j * N + i [N * N x P]
+  void* symbolic = nullptr;            // symbolic_inputs: planner_node_inputs' search scratch
   float* xp[4] = {};                   // x-part of src1, src2, dst1, dst2 [N x M] (biases in src)
   float* src[2] = {};                  // W1a n_i + b1, W2a n_i + b2 [N x M]
   float* dst[2][2] = {};               // [parity][W1b n_j, W2b n_j], double-buffered over steps
@@ -217,6 +224,7 @@ bool carve(const PlannerConfig& c, bool int8, int threads, Arena& arena, Planner
   const int N = c.N, X = c.input_dim(), M = c.M, H = c.H, R = c.R;
   auto take = [&](std::size_t n) { return arena.floats(n); };
   s->x = take(std::size_t(N) * X);
+  if (c.symbolic_inputs) s->symbolic = arena.allocate(planner_symbolic_scratch_bytes(c));
   if (int8) return carve_int8(c, arena, &s->q);
   if (c.pair_inputs) s->p = take(std::size_t(N) * N * c.pair_dim());
   for (auto& p : s->xp) p = take(std::size_t(N) * M);
@@ -395,6 +403,22 @@ void dense(GemmContext& gemm, const float* a, int rows, MatView w, const float* 
   slice_product(gemm, a, rows, w.cols, w, 0, w.cols, bias, c, w.rows, false);
 }
 
+// logits[i][j] += g * sum_k beta_k hop_k(i)_j (symbolic_inputs), the sum over k first, in k order,
+// as the trainer's tape sums it
+void add_symbolic_votes(const PlannerConfig& c, const PlannerWeights& w, const float* x, int ldx, int rows,
+                        float* logits, int ldl) {
+  int col = 0, width = 0;
+  c.input_block(PlannerConfig::InputBlock::Symbolic, &col, &width);
+  for (int i = 0; i < rows; ++i) {
+    const float* hops = x + std::size_t(i) * ldx + col + kPlannerSymbolicMethods;
+    for (int j = 0; j < c.N; ++j) {
+      float v = 0.0f;
+      for (int k = 0; k < kPlannerSymbolicMethods; ++k) v += w.head_symbolic[k] * hops[k * c.N + j];
+      logits[std::size_t(i) * ldl + j] += kPlannerSymbolicVoteGain * v;
+    }
+  }
+}
+
 }  // namespace
 
 void PlannerScratch::run_block(int t) {
@@ -503,6 +527,7 @@ void PlannerScratch::run_block(int t) {
   // eq. (5): A_i = softmax over the valid nodes of W r_i + b
   dense(gemm, r + std::size_t(i0) * R, B, w.head, w.head_b, wk.logits);
   const int valid_rows = std::min(B, n - i0);
+  if (c.symbolic_inputs) add_symbolic_votes(c, w, x + std::size_t(i0) * X, X, valid_rows, wk.logits, N);
   if (tap != nullptr) tap->values(PlannerAct::Logits, wk.logits, valid_rows, n, N);
   if (out_logits != nullptr) {
     for (int i = 0; i < valid_rows; ++i) {
@@ -545,7 +570,61 @@ void planner_pair_inputs(const PlannerConfig& c, const PlannerInput& input, floa
   }
 }
 
-void planner_node_inputs(const PlannerConfig& c, const PlannerInput& input, float* out, int ld) {
+PlanParams planner_symbolic_method(int k) {
+  static constexpr float kThresholds[] = {0.3f, 0.5f, 0.7f, 0.9f};
+  static constexpr float kLambdas[] = {1.0f, 4.0f, 16.0f, 64.0f};
+  PlanParams p;
+  if (k < 4) {
+    p.planner = PlannerKind::Threshold;
+    p.threshold = kThresholds[k];
+  } else {
+    p.planner = PlannerKind::CustomCost;
+    p.lambda = kLambdas[k - 4];
+  }
+  return p;
+}
+
+namespace {
+
+// the symbolic scratch: one search's PlanScratch, then its next hops and costs (N each)
+std::size_t round8(std::size_t b) { return (b + 7) & ~std::size_t(7); }
+
+// Writes the symbolic block (planner_gnn.h) of rows i < n, zeroed by the caller, at column `col`
+// of rows `ld` apart.
+void symbolic_block(const PlannerConfig& c, const PlannerInput& input, float dscale, void* memory,
+                    float* out, int ld, int col) {
+  const int n = input.num_nodes, N = c.N;
+  unsigned char* base = static_cast<unsigned char*>(memory);
+  PlanScratch plan(N, base);
+  int* next = reinterpret_cast<int*>(base + round8(PlanScratch::bytes(N)));
+  float* cost = reinterpret_cast<float*>(base + round8(PlanScratch::bytes(N)) + round8(sizeof(int) * N));
+  if (input.probabilities == nullptr) return;  // no edges: nothing is reachable
+  GraphView g;
+  g.n = n;
+  g.stride = n;
+  g.probabilities = input.probabilities;
+  g.distances = input.distances;
+  for (int k = 0; k < kPlannerSymbolicMethods; ++k) {
+    // forward() has checked what plan_symbolic checks; a failure leaves the method's columns 0
+    if (plan_symbolic(g, input.target, planner_symbolic_method(k), plan, next, cost, nullptr) != TP_OK) continue;
+    for (int i = 0; i < n; ++i) {
+      float* row = out + std::size_t(i) * ld + col;
+      if (next[i] == kNoNode || !std::isfinite(cost[i])) continue;
+      row[k] = 1.0f / (1.0f + cost[i] / dscale);
+      if (i != input.target) row[kPlannerSymbolicMethods + k * N + next[i]] = 1.0f;
+    }
+  }
+}
+
+}  // namespace
+
+std::size_t planner_symbolic_scratch_bytes(const PlannerConfig& c) {
+  if (!c.symbolic_inputs) return 0;
+  return round8(PlanScratch::bytes(c.N)) + round8(sizeof(int) * c.N) + round8(sizeof(float) * c.N);
+}
+
+void planner_node_inputs(const PlannerConfig& c, const PlannerInput& input, float* out, int ld,
+                         void* symbolic_scratch) {
   const int n = input.num_nodes, N = c.N;
   const float dscale = distance_scale(input);
   for (int i = 0; i < n; ++i) {
@@ -563,6 +642,11 @@ void planner_node_inputs(const PlannerConfig& c, const PlannerInput& input, floa
     for (int j = 0; j < n; ++j) row[j] = input.distances[std::size_t(i) * n + j] / dscale;
     row += N;
     row[i] = 1.0f;
+  }
+  if (c.symbolic_inputs) {
+    int col = 0, width = 0;
+    c.input_block(PlannerConfig::InputBlock::Symbolic, &col, &width);
+    symbolic_block(c, input, dscale, symbolic_scratch, out, ld, col);
   }
 }
 
@@ -612,7 +696,7 @@ Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float
   // x, its padding rows >= n zero
   PlannerScratch& s = *state.scratch_;
   const int X = c.input_dim();
-  planner_node_inputs(c, input, s.x, X);
+  planner_node_inputs(c, input, s.x, X, s.symbolic);
   std::memset(s.x + std::size_t(n) * X, 0, sizeof(float) * std::size_t(N - n) * X);
   if (c.pair_inputs && int8_ == nullptr) {
     std::memset(s.p, 0, sizeof(float) * std::size_t(N) * N * c.pair_dim());

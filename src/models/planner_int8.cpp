@@ -80,19 +80,28 @@ constexpr double kQ12 = 4096.0;                // accumulators to Q3.12 units
 
 }  // namespace
 
-Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, std::shared_ptr<const PlannerInt8>* out,
-                              ErrorDetail* detail) {
-  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output tables");
+Status planner_int8_supported(const PlannerConfig& c, ErrorDetail* detail) {
   if (c.aggregation != Aggregation::Gru) {
     return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner implements GRU aggregation only");
   }
   if (c.pair_inputs) {
     return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner has no pair inputs (pair_inputs = 1): run the float file");
   }
+  if (c.symbolic_inputs) {
+    return fail(detail, TP_ERR_UNSUPPORTED,
+                "the int8 planner has no symbolic inputs (symbolic_inputs = 1): run the float file");
+  }
   if (c.M > 256 || c.H > 256 || c.R > 256) {  // products of int16 inputs are exact in int32 up to 256 of them
     return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner takes M, H, R <= 256 (M = %d, H = %d, R = %d)", c.M, c.H,
                 c.R);
   }
+  return TP_OK;
+}
+
+Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, std::shared_ptr<const PlannerInt8>* out,
+                              ErrorDetail* detail) {
+  if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output tables");
+  TP_RETURN_IF_ERROR(planner_int8_supported(c, detail));
   TP_RETURN_IF_ERROR(validate_tensors(planner_int8_spec(c), file, detail));
   std::shared_ptr<PlannerInt8> q = std::make_shared<PlannerInt8>();
 

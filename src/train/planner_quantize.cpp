@@ -43,9 +43,7 @@ Status calibrate_planner(const PlannerGnn& model, const std::vector<PlanGraph>& 
                          ErrorDetail* detail) {
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output calibration");
   if (model.quantized()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "calibration needs the float model");
-  if (model.config().pair_inputs) {
-    return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner has no pair inputs (pair_inputs = 1)");
-  }
+  TP_RETURN_IF_ERROR(planner_int8_supported(model.config(), detail));
   const PlannerConfig& c = model.config();
   PlannerCalibration calib;
   RangeTap tap(&calib);
@@ -82,9 +80,7 @@ void planner_act_scales(const PlannerCalibration& calib, float* scale) {
 Status quantize_planner(const WeightFile& file, const PlannerConfig& config, const PlannerCalibration& calib,
                         WeightWriter* out, ErrorDetail* detail) {
   if (out == nullptr) return fail(detail, TP_ERR_NULL_ARGUMENT, "no output writer");
-  if (config.pair_inputs) {
-    return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner has no pair inputs (pair_inputs = 1)");
-  }
+  TP_RETURN_IF_ERROR(planner_int8_supported(config, detail));
   TP_RETURN_IF_ERROR(validate_tensors(config.spec(), file, detail));
   const ModelSpec spec = planner_int8_spec(config);
   WeightWriter w(ModelKind::Planner);

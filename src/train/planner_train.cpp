@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 
 namespace tp::train {
@@ -58,10 +59,11 @@ Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamT
   Var m0 = var(w.mlp0.data), m0b = var(w.mlp0_b), m2 = var(w.mlp2.data), m2b = var(w.mlp2_b);
   Var hw = var(w.head.data), hb = var(w.head_b);
 
-  // x_i = [v, e, a, t, d / max d, s]: a constant block, built as the runtime builds it
+  // x_i = [v, e, a, t, d / max d, s, s^sym]: a constant block, built as the runtime builds it
   Var X = tape.zeros(n, xdim);
   const TensorRef xr = tape.ref(X);
-  planner_node_inputs(c, in, xr.row(0), xr.ld);
+  std::vector<std::uint64_t> symbolic((planner_symbolic_scratch_bytes(c) + 7) / 8);
+  planner_node_inputs(c, in, xr.row(0), xr.ld, symbolic.empty() ? nullptr : symbolic.data());
   // pair split of eq. (1): W [n_i, n_j] = Wa n_i + Wb n_j
   Var w1a = tape.slice_cols(w1, 0, F), w1b = tape.slice_cols(w1, F, 2 * F);
   Var w2a = tape.slice_cols(w2, 0, F), w2b = tape.slice_cols(w2, F, 2 * F);
@@ -99,7 +101,21 @@ Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamT
     // eq. (4): r' = MLP(h)
     r = tape.relu(tape.linear(tape.relu(tape.linear(hn, m0, m0b)), m2, m2b));
   }
-  return tape.linear(r, hw, hb);  // eq. (5) before the softmax over valid nodes
+  Var logits = tape.linear(r, hw, hb);  // eq. (5) before the softmax over valid nodes
+  if (c.symbolic_inputs) {
+    // + g sum_k beta_k hop_k(i)_j: Z row i * N + j holds hop_k(i)_j over k, read from x's block
+    int col = 0, width = 0;
+    c.input_block(PlannerConfig::InputBlock::Symbolic, &col, &width);
+    const int N = c.N, S = kPlannerSymbolicMethods;
+    Var Z = tape.zeros(n * N, S);
+    const TensorRef zr = tape.ref(Z);
+    for (int i = 0; i < n; ++i)
+      for (int k = 0; k < S; ++k)
+        for (int j = 0; j < N; ++j) zr.row(i * N + j)[k] = xr.row(i)[col + S + k * N + j];
+    Var votes = tape.reshape(tape.linear(Z, var(w.head_symbolic)), n, N);
+    logits = tape.add(logits, tape.scale(votes, kPlannerSymbolicVoteGain));
+  }
+  return logits;
 }
 
 Var planner_loss(Tape& tape, Var logits, const PlannerExample& ex, float norm) {

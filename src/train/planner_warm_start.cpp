@@ -10,7 +10,8 @@ namespace {
 
 bool is_input_hparam(const char* key) {
   const std::string k = key;
-  return k == "K" || k == "use_visual" || k == "input_probs" || k == "input_adj" || k == "pair_inputs";
+  return k == "K" || k == "use_visual" || k == "input_probs" || k == "input_adj" || k == "pair_inputs" ||
+         k == "symbolic_inputs";
 }
 
 }  // namespace
@@ -53,6 +54,10 @@ Status warm_start_planner(const WeightFile& file, PlannerParams* params, ErrorDe
       continue;
     }
     const TensorInfo* info = file.find(t.name.c_str());
+    if (info == nullptr) {  // a tensor only `to` has (head.symbolic): zero, ignored at first
+      std::fill(dst, dst + t.numel(), 0.0f);
+      continue;
+    }
     const float* src = info->f32();
     if (t.name != "msg_w1.weight" && t.name != "msg_w2.weight") {
       std::copy(src, src + t.numel(), dst);  // validate_tensors: the same shape in both specs

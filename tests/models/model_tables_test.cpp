@@ -40,6 +40,9 @@ std::vector<PlannerConfig> variants<PlannerConfig>() {
   c = PlannerConfig::embedded();
   c.pair_inputs = true;  // the optional key, written because it is on
   v.push_back(c);
+  c = PlannerConfig::embedded();
+  c.symbolic_inputs = true;  // the other optional key
+  v.push_back(c);
   return v;
 }
 

@@ -6,10 +6,13 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <new>
 #include <string>
+#include <vector>
 
 #include "models/model_test_util.h"
 
@@ -530,7 +533,7 @@ TEST(PlannerNodeInputs, LayoutOfXForAPaddedGraph) {
   in.distances = dist.data();
   in.target = 1;
   std::vector<float> x(std::size_t(n) * ld, -7.0f);
-  planner_node_inputs(c, in, x.data(), ld);
+  planner_node_inputs(c, in, x.data(), ld, nullptr);
   for (int i = 0; i < n; ++i) {
     const float* row = x.data() + std::size_t(i) * ld;
     std::vector<float> want(std::size_t(X), 0.0f);
@@ -548,8 +551,149 @@ TEST(PlannerNodeInputs, LayoutOfXForAPaddedGraph) {
   }
   // an all-zero distance block stays zero
   std::fill(dist.begin(), dist.end(), 0.0f);
-  planner_node_inputs(c, in, x.data(), ld);
+  planner_node_inputs(c, in, x.data(), ld, nullptr);
   for (int j = 0; j < n; ++j) EXPECT_EQ(x[std::size_t(c.K + 2 * c.N + 1 + j)], 0.0f);
+}
+
+// ---- symbolic_inputs: the block of the symbolic planners' costs and next hops ----------------
+
+// Path costs to `target` by Floyd-Warshall over edge_cost(): a reference independent of the
+// Dijkstra of map/symbolic_planners.cpp.
+std::vector<double> brute_force_costs(const Graph& g, int target, const PlanParams& params) {
+  const int n = g.n;
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<double> d(std::size_t(n) * n, inf);
+  for (int i = 0; i < n; ++i) {
+    d[std::size_t(i) * n + i] = 0.0;
+    for (int j = 0; j < n; ++j) {
+      if (i == j) continue;
+      const float c = edge_cost(g.probs[std::size_t(i) * n + j], g.dist[std::size_t(i) * n + j], params);
+      if (std::isfinite(c)) d[std::size_t(i) * n + j] = c;
+    }
+  }
+  for (int k = 0; k < n; ++k)
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j)
+        d[std::size_t(i) * n + j] = std::min(d[std::size_t(i) * n + j], d[std::size_t(i) * n + k] + d[std::size_t(k) * n + j]);
+  std::vector<double> out(n);
+  for (int i = 0; i < n; ++i) out[i] = d[std::size_t(i) * n + target];
+  return out;
+}
+
+PlannerConfig symbolic_config() {
+  PlannerConfig c = tiny_config();
+  c.N = 12;
+  c.use_visual = false;
+  c.symbolic_inputs = true;
+  return c;
+}
+
+TEST(PlannerNodeInputs, SymbolicBlockHoldsEachPlannersCostAndNextHop) {
+  const PlannerConfig c = symbolic_config();
+  const int n = 9, N = c.N, S = kPlannerSymbolicMethods;
+  Graph g = random_graph(c, n, 17);
+  // node 4 has no edge in or out: unreachable for every method; low probabilities elsewhere
+  // make the thresholds differ
+  for (int j = 0; j < n; ++j) {
+    if (j == 4) continue;
+    g.probs[std::size_t(4) * n + j] = g.probs[std::size_t(j) * n + 4] = 0.0f;
+  }
+  g.target = 2;
+  int col = 0, width = 0;
+  c.input_block(PlannerConfig::InputBlock::Symbolic, &col, &width);
+  ASSERT_EQ(width, S * (N + 1));
+  ASSERT_EQ(col + width, c.input_dim());
+  const int ld = c.input_dim() + 2;
+  std::vector<float> x(std::size_t(n) * ld, -7.0f);
+  std::vector<std::uint64_t> scratch((planner_symbolic_scratch_bytes(c) + 7) / 8);
+  planner_node_inputs(c, g.input(c), x.data(), ld, scratch.data());
+  float dmax = 0.0f;
+  for (float d : g.dist) dmax = std::max(dmax, d);
+  int reachable = 0, differ = 0;
+  std::vector<int> first_hops(n, -2);
+  for (int k = 0; k < S; ++k) {
+    const PlanParams params = planner_symbolic_method(k);
+    const std::vector<double> cost = brute_force_costs(g, g.target, params);
+    for (int i = 0; i < n; ++i) {
+      const float* row = x.data() + std::size_t(i) * ld + col;
+      const float* hop = row + S + k * N;
+      int ones = 0, next = -1;
+      for (int j = 0; j < N; ++j) {
+        ASSERT_TRUE(hop[j] == 0.0f || hop[j] == 1.0f) << "method " << k << " node " << i;
+        if (hop[j] == 1.0f) ++ones, next = j;
+      }
+      if (!std::isfinite(cost[i])) {
+        EXPECT_EQ(row[k], 0.0f) << "method " << k << " node " << i << " is unreachable";
+        EXPECT_EQ(ones, 0);
+        continue;
+      }
+      EXPECT_NEAR(row[k], 1.0 / (1.0 + cost[i] / dmax), 1e-5) << "method " << k << " node " << i;
+      if (i == g.target) {
+        EXPECT_EQ(row[k], 1.0f);
+        EXPECT_EQ(ones, 0);
+        continue;
+      }
+      ++reachable;
+      ASSERT_EQ(ones, 1) << "method " << k << " node " << i;
+      ASSERT_LT(next, n);
+      // the hop lies on a shortest path: its edge plus its own cost is node i's cost
+      const double via = double(edge_cost(g.probs[std::size_t(i) * n + next], g.dist[std::size_t(i) * n + next], params));
+      EXPECT_NEAR(via + cost[next], cost[i], 1e-4 * (1.0 + cost[i])) << "method " << k << " node " << i;
+      if (first_hops[i] == -2) first_hops[i] = next;
+      else if (first_hops[i] != next) ++differ;
+    }
+  }
+  EXPECT_GT(reachable, S * (n - 3));
+  EXPECT_GT(differ, 0) << "the methods should not all agree on this graph";
+  for (int i = 0; i < n; ++i) EXPECT_EQ(x[std::size_t(i) * ld + c.input_dim()], -7.0f) << "past input_dim()";
+  // no probabilities: no edges, the block is zero
+  PlannerInput none = g.input(c);
+  none.probabilities = nullptr;
+  planner_node_inputs(c, none, x.data(), ld, scratch.data());
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < width; ++k) EXPECT_EQ(x[std::size_t(i) * ld + col + k], 0.0f);
+}
+
+TEST(PlannerConfig, SymbolicInputsIsOptionalAndNeedsProbabilities) {
+  const PlannerConfig paper = tiny_config();
+  for (const HParam& h : paper.spec().hparams) EXPECT_NE(h.key, "symbolic_inputs");
+  EXPECT_EQ(planner_symbolic_scratch_bytes(paper), 0u);
+  PlannerConfig c = symbolic_config();
+  EXPECT_EQ(c.input_dim(), paper.input_dim() - paper.K - 3 * paper.N + 3 * c.N + kPlannerSymbolicMethods * (c.N + 1));
+  EXPECT_EQ(c.validate(nullptr), TP_OK);
+  c.input_probabilities = false;
+  c.input_adjacency = true;
+  ErrorDetail detail;
+  EXPECT_EQ(c.validate(&detail), TP_ERR_BAD_HYPERPARAMETER);
+  EXPECT_NE(std::string(detail.text).find("symbolic_inputs"), std::string::npos);
+  // the methods: four thresholds, then four custom costs
+  EXPECT_EQ(planner_symbolic_method(0).planner, PlannerKind::Threshold);
+  EXPECT_EQ(planner_symbolic_method(2).threshold, 0.7f);
+  EXPECT_EQ(planner_symbolic_method(kPlannerSymbolicMethods - 1).planner, PlannerKind::CustomCost);
+  EXPECT_EQ(planner_symbolic_method(6).lambda, 16.0f);
+}
+
+// a symbolic model runs from a file, gives the same bits again and allocates nothing
+TEST(PlannerGnn, SymbolicInputsRunFromAFileWithoutAllocating) {
+  const PlannerConfig c = symbolic_config();
+  test::WeightImage w;
+  ASSERT_TRUE(test::make_weights(c.spec(), 5, 0.3f, &w));
+  std::unique_ptr<PlannerGnn> model;
+  ErrorDetail detail;
+  ASSERT_EQ(PlannerGnn::load(w.file, &model, &detail), TP_OK) << detail.text;
+  ASSERT_TRUE(model->config().symbolic_inputs);
+  const Graph g = random_graph(c, 10, 4), small = random_graph(c, 5, 6);
+  for (int threads : {1, 2}) {
+    std::unique_ptr<PlannerState> state;
+    ASSERT_EQ(PlannerState::create(*model, {GemmBackend::Eigen, threads}, &state, &detail), TP_OK) << detail.text;
+    std::vector<float> first(100), again(100);
+    const long before = tp::test::allocations();
+    ASSERT_EQ(model->forward(g.input(c), *state, first.data(), nullptr, &detail), TP_OK) << detail.text;
+    ASSERT_EQ(model->forward(small.input(c), *state, again.data(), nullptr, &detail), TP_OK) << detail.text;
+    ASSERT_EQ(model->forward(g.input(c), *state, again.data(), nullptr, &detail), TP_OK) << detail.text;
+    EXPECT_EQ(tp::test::allocations(), before) << "threads " << threads;
+    EXPECT_EQ(std::memcmp(first.data(), again.data(), sizeof(float) * 100), 0);
+  }
 }
 
 }  // namespace

@@ -104,6 +104,19 @@ TEST(PlannerParity, ForwardEqualsRuntimePairInputs) {
   check_runtime_parity(c, 6, 11);
 }
 
+// the variant beyond the paper: the symbolic planners' block in x, full and partial graphs, on
+// one thread and on three, with visual features
+TEST(PlannerParity, ForwardEqualsRuntimeSymbolicInputs) {
+  PlannerConfig c = testing::tiny_config();
+  c.symbolic_inputs = true;
+  check_runtime_parity(c, 7, 12);
+  check_runtime_parity(c, c.N, 13, 3);
+  c.use_visual = true;
+  c.K = 5;
+  c.input_adjacency = true;  // mod-drop
+  check_runtime_parity(c, 6, 14, 2);
+}
+
 // the pair terms are the only difference from the paper's model: with U1 = U2 = 0 a pair model
 // gives the logits of the paper's model with the same other weights, and with its U it does not
 TEST(PlannerParity, PairInputsAreTheOnlyDifference) {

@@ -297,27 +297,35 @@ TEST(PlannerInt8, CalibrationTapRefusesInt8AndThreadedStates) {
 
 // The pair-input variant (PlannerConfig::pair_inputs) has no integer pass: calibration and
 // quantization refuse its float file, and a quantized file that claims it is refused at load.
-TEST(PlannerInt8, PairInputsAreUnsupported) {
+// the variants beyond the paper have no integer forward: each refused by the calibration, the
+// quantizer and the loader (a quantized file that claims one)
+TEST(PlannerInt8, PairAndSymbolicInputsAreUnsupported) {
   REQUIRE_FIXTURE();
-  PlannerConfig c = fixture().model->config();
-  c.pair_inputs = true;
-  PlannerParams p(c);
-  p.init(2);
-  PlannerGnn pairs(c, p.views());
-  PlannerCalibration calib;
-  ErrorDetail d;
-  EXPECT_EQ(calibrate_planner(pairs, graphs(1, 3), &calib, &d), TP_ERR_UNSUPPORTED);
-  Image f;
-  ASSERT_TRUE(to_image(p.serialize_tpw(), &f));
-  WeightWriter w(ModelKind::Planner);
-  EXPECT_EQ(quantize_planner(f.file, c, fixture().calib, &w, &d), TP_ERR_UNSUPPORTED);
-  Image claims;
-  ASSERT_TRUE(rebuild(fixture().quantized.file,
-                      [](std::vector<HParam>& h, std::vector<Tensor>&) { h.push_back({"pair_inputs", 1}); }, &claims));
-  std::unique_ptr<PlannerGnn> q;
-  EXPECT_EQ(PlannerGnn::load(claims.file, &q, &d), TP_ERR_UNSUPPORTED);
-  EXPECT_NE(std::string(d.text).find("pair"), std::string::npos);
-  EXPECT_EQ(q, nullptr);
+  for (const char* key : {"pair_inputs", "symbolic_inputs"}) {
+    SCOPED_TRACE(key);
+    const bool pair = std::string(key) == "pair_inputs";
+    PlannerConfig c = fixture().model->config();
+    ASSERT_TRUE(c.input_probabilities);
+    (pair ? c.pair_inputs : c.symbolic_inputs) = true;
+    PlannerParams p(c);
+    p.init(2);
+    PlannerGnn variant(c, p.views());
+    PlannerCalibration calib;
+    ErrorDetail d;
+    EXPECT_EQ(calibrate_planner(variant, graphs(1, 3), &calib, &d), TP_ERR_UNSUPPORTED);
+    Image f;
+    ASSERT_TRUE(to_image(p.serialize_tpw(), &f));
+    WeightWriter w(ModelKind::Planner);
+    EXPECT_EQ(quantize_planner(f.file, c, fixture().calib, &w, &d), TP_ERR_UNSUPPORTED);
+    EXPECT_NE(std::string(d.text).find(pair ? "pair" : "symbolic"), std::string::npos) << d.text;
+    Image claims;
+    ASSERT_TRUE(rebuild(fixture().quantized.file,
+                        [key](std::vector<HParam>& h, std::vector<Tensor>&) { h.push_back({key, 1}); }, &claims));
+    std::unique_ptr<PlannerGnn> q;
+    EXPECT_EQ(PlannerGnn::load(claims.file, &q, &d), TP_ERR_UNSUPPORTED);
+    EXPECT_NE(std::string(d.text).find(pair ? "pair" : "symbolic"), std::string::npos) << d.text;
+    EXPECT_EQ(q, nullptr);
+  }
 }
 
 // ---- corrupt quantized files: one per way the quantization can be wrong ----------------------

@@ -3,6 +3,9 @@
 // touching the run's weights.
 #include "train/planner_warm_start.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 #include "common/tpw_edit.h"
@@ -124,6 +127,41 @@ TEST(PlannerWarmStart, PairInputsStartFromThePapersModel) {
     EXPECT_EQ(b[1], a[0]);
     EXPECT_EQ(b[2], a[1]);
   }
+}
+
+// a symbolic run from a model without the block starts as that model: the block's columns are 0
+TEST(PlannerWarmStart, SymbolicInputsStartAsTheModelWithout) {
+  const PlannerConfig plain = tiny_config();
+  PlannerParams from(plain);
+  from.init(6);
+  Rng r(8);
+  for (float& v : from.values()) v += 0.05f * r.uniform(-1.f, 1.f);
+  test::Image f;
+  ASSERT_TRUE(test::to_image(from.serialize_tpw(), &f));
+  PlannerConfig sym = plain;
+  sym.symbolic_inputs = true;
+  PlannerParams to(sym);
+  to.init(1);
+  ErrorDetail d;
+  ASSERT_EQ(warm_start_planner(f.file, &to, &d), TP_OK) << d.text;
+  const auto graphs = testing::tiny_graphs(1, 23, 7, 8);
+  const float* e = graphs[0].graph.edge_probabilities.data();
+  for (int target : {0, 3, graphs[0].graph.n - 1}) {
+    const std::vector<float> want = logits_of(from, graphs[0], target, e);
+    const std::vector<float> got = logits_of(to, graphs[0], target, e);
+    ASSERT_EQ(got.size(), want.size());
+    for (std::size_t k = 0; k < want.size(); ++k) EXPECT_NEAR(got[k], want[k], 1e-6f) << k;
+  }
+  // and the block is really read once its columns move
+  for (float& v : to.values()) v += 0.05f * r.uniform(-1.f, 1.f);
+  PlannerParams moved(plain);
+  test::Image fm;
+  ASSERT_TRUE(test::to_image(to.serialize_tpw(), &fm));
+  ASSERT_EQ(warm_start_planner(fm.file, &moved, &d), TP_OK) << d.text;  // drops the block
+  const std::vector<float> with = logits_of(to, graphs[0], 3, e), without = logits_of(moved, graphs[0], 3, e);
+  double diff = 0;
+  for (std::size_t k = 0; k < with.size(); ++k) diff = std::max(diff, double(std::fabs(with[k] - without[k])));
+  EXPECT_GT(diff, 1e-4);
 }
 
 TEST(PlannerWarmStart, AnotherArchitectureIsRefusedAndNothingChanges) {

@@ -53,19 +53,20 @@ void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& r
 
 int run_train_planner(const std::vector<std::string>& argv) {
   const char* cmd = "train-planner";
-  tp::cli::Args args(argv, {"json", "help", "resume", "carry-off", "pair-inputs"});
+  tp::cli::Args args(argv, {"json", "help", "resume", "carry-off", "pair-inputs", "symbolic-inputs"});
   const std::vector<std::string> known = {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off", "pair-inputs", "node-weights", "weight-clip", "precision", "gemm", "init", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
+      "steps",  "width",   "carry-off", "pair-inputs", "symbolic-inputs", "node-weights", "weight-clip", "precision", "gemm", "init", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
         "         [--input gt|probs|moddrop] [--aggregation gru|sum|mean] [--epochs 500] [--batch 32]\n"
         "         [--lr 1e-3] [--wd 1e-4] [--clip 2] [--lr-step 120] [--lr-gamma 0.1] [--amsgrad 0|1]\n"
         "         [--taper 0.5] [--threads 2] [--seed 1] [--max-train G] [--max-val V] [--steps k]\n"
-        "         [--width W] [--carry-off] [--pair-inputs] [--node-weights hop|uniform] [--weight-clip 1000]\n"
+        "         [--width W] [--carry-off] [--pair-inputs] [--symbolic-inputs]\n"
+        "         [--node-weights hop|uniform] [--weight-clip 1000]\n"
         "         [--precision fp32|bf16] [--gemm eigen|dnnl]\n"
         "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--init F.tpw] [--json]\n"
         "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
@@ -78,6 +79,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "probability run, the columns of inputs it lacks starting at zero.\n"
         "--pair-inputs: the variant beyond the paper whose messages also read the pair's own e_ij, a_ij\n"
         "and d_ij (PlannerConfig::pair_inputs; float only, the int8 planner refuses it).\n"
+        "--symbolic-inputs: the variant beyond the paper whose x_i also holds the costs and next hops of\n"
+        "eight symbolic planners on e (threshold 0.3..0.9, custom cost 1..64; PlannerConfig::\n"
+        "symbolic_inputs); it needs --input probs or moddrop.\n"
         "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
         "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n"
         "Under mpirun -np P (docs/scale-out.md): data parallel, --threads per rank; P ranks x T threads\n"
@@ -149,6 +153,11 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (width > 0) o.config.M = o.config.H = o.config.R = width;
   if (args.has("carry-off")) o.config.carry_hidden = false;
   if (args.has("pair-inputs")) o.config.pair_inputs = true;
+  if (args.has("symbolic-inputs")) {
+    if (o.mode == tp::train::PlannerInputMode::Adjacency)
+      return tp::cli::usage_error(cmd, "--symbolic-inputs needs --input probs or moddrop (the symbolic planners search on e)");
+    o.config.symbolic_inputs = true;
+  }
   if (!(rank_timeout_min >= 0)) return tp::cli::usage_error(cmd, "--rank-timeout-min must be >= 0");
   if (o.config.aggregation != tp::Aggregation::Gru && o.config.M != o.config.H)
     return tp::cli::usage_error(cmd, "sum/mean aggregation needs M == H");
@@ -238,6 +247,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"input", input_mode_name(o.mode)},
                         {"aggregation", agg},
                         {"pair_inputs", o.config.pair_inputs},
+                        {"symbolic_inputs", o.config.symbolic_inputs},
                         {"node_weights", node_weights},
                         {"precision", precision},
                         {"gemm", precision == "bf16" ? std::string("dnnl") : gemm},

@@ -31,6 +31,15 @@
 //     order): m_ij = (W1 [n_i, n_j] + U1 p_ij) ⊙ σ(W2 [n_i, n_j] + U2 p_ij), U1, U2 [M x P]
 //     (tensors msg_w1.pair, msg_w2.pair). With rows and one-hot ids alone, a message can only
 //     find its own edge through the product of two linear maps; here it reads it directly.
+//   - symbolic_inputs (a variant beyond the paper, off in its model): x_i ends with a block s^sym_i
+//     that the symbolic planners of map/symbolic_planners.h compute on e and d, one search per
+//     method of kPlannerSymbolicMethods toward the target: first one value per method, 1 / (1 +
+//     c_i / max d) for node i's path cost c_i (0 when the target is unreachable, 1 at the target),
+//     then per method the one-hot of node i's next hop in N columns (all zero at the target and
+//     when unreachable). The head also adds the methods' votes: A_i = softmax(W r_i + b +
+//     g sum_k beta_k hop_k(i)), beta [kPlannerSymbolicMethods] (tensor head.symbolic, zero when a
+//     warm start adds it), g = kPlannerSymbolicVoteGain, so that the planner can give any
+//     method's next hop outright and learns when to depart from it. It needs input_probs.
 // Performance: the x-part of the pair split (x is constant across steps) is projected once per
 // pass and only the r-part per step. Each GRU layer runs over the neighbours j for all nodes i
 // at once: on the Eigen backend as an input projection product (a few neighbours at a time)
@@ -47,6 +56,7 @@
 #include "topoplan/core/arena.h"
 #include "topoplan/core/function_ref.h"
 #include "topoplan/core/tpw.h"
+#include "topoplan/map/symbolic_planners.h"
 #include "topoplan/models/model_spec.h"
 #include "topoplan/nn/kernels.h"
 
@@ -74,6 +84,7 @@ struct PlannerConfig {
   bool carry_hidden = true;
   Aggregation aggregation = Aggregation::Gru;
   bool pair_inputs = false;
+  bool symbolic_inputs = false;
 
   // The hyper-parameters in file order: visit(HParamDef{key, lo, hi, meaning}, field) for each.
   template <typename Self, typename Visit>
@@ -94,6 +105,8 @@ struct PlannerConfig {
     visit(HParamDef{"aggregation", 0, 2, "0 GRU, 1 sum, 2 mean (the GRU ablation)"}, c.aggregation);
     visit(HParamDef{"pair_inputs", 0, 1, "m_ij also reads e_ij, a_ij, d_ij (a variant beyond the paper; optional, absent = 0)", true},
           c.pair_inputs);
+    visit(HParamDef{"symbolic_inputs", 0, 1, "x_i also holds the symbolic planners' costs and next hops (a variant beyond the paper; optional, absent = 0)", true},
+          c.symbolic_inputs);
   }
 
   static PlannerConfig paper();     // N=32, K=512, M=H=R=256, 2 GRU layers, k=6
@@ -102,9 +115,9 @@ struct PlannerConfig {
   static bool named(const char* name, PlannerConfig* out);
 
   // The blocks of x_i in order (planner_node_inputs packs them so): visual features v, edge
-  // probabilities e, adjacency a, the target flag t, distances d, the one-hot id s. A block the
-  // config leaves out has width 0.
-  enum class InputBlock : int { Visual = 0, Probabilities, Adjacency, Target, Distances, Identity, Count };
+  // probabilities e, adjacency a, the target flag t, distances d, the one-hot id s, the symbolic
+  // planners' costs and next hops (symbolic_inputs). A block the config leaves out has width 0.
+  enum class InputBlock : int { Visual = 0, Probabilities, Adjacency, Target, Distances, Identity, Symbolic, Count };
   // first column of block b in x_i, and its width
   void input_block(InputBlock b, int* offset, int* width) const;
   int input_dim() const;  // size of x_i
@@ -132,10 +145,26 @@ struct PlannerInput {
   int target = 0;
 };
 
-// x_i = [v, e, a, t, d / max d, s] of nodes i < n into rows `ld` floats apart: input_dim()
-// values per row, the columns j >= n of e, a and d zero, a null v, e or a read as zeros.
+// The symbolic planners behind the block of symbolic_inputs, in column order: threshold
+// Dijkstra at tau = 0.3, 0.5, 0.7, 0.9 and custom cost (eq. 8) at lambda = 1, 4, 16, 64.
+constexpr int kPlannerSymbolicMethods = 8;
+// The fixed gain g of the votes beta (above): a logit of several units is g beta with beta < 1,
+// which Adam's steps of about the learning rate reach within an epoch.
+constexpr float kPlannerSymbolicVoteGain = 10.0f;
+PlanParams planner_symbolic_method(int k);  // k in [0, kPlannerSymbolicMethods)
+
+// Bytes of the scratch planner_node_inputs needs for the symbolic block (0 without
+// symbolic_inputs); memory of that size, 8-byte aligned, is passed as `symbolic_scratch`.
+std::size_t planner_symbolic_scratch_bytes(const PlannerConfig& config);
+
+// x_i = [v, e, a, t, d / max d, s, s^sym] of nodes i < n into rows `ld` floats apart:
+// input_dim() values per row, the columns j >= n of e, a and d zero, a null v, e or a read as
+// zeros (a null e gives an all-zero symbolic block: no edges). `symbolic_scratch`
+// (planner_symbolic_scratch_bytes) may be null only without symbolic_inputs. The input must be
+// valid as forward() checks it (E in [0, 1], D finite and >= 0, the target in range).
 // The one builder of x, for the runtime's forward and the trainer's tape alike.
-void planner_node_inputs(const PlannerConfig& config, const PlannerInput& input, float* out, int ld);
+void planner_node_inputs(const PlannerConfig& config, const PlannerInput& input, float* out, int ld,
+                         void* symbolic_scratch);
 
 // p_ij of every valid pair (pair_inputs): row j * stride + i (i, j < n) gets pair_dim() values,
 // the entries of PlannerConfig::PairInput, a null e or a read as zeros, d normalised as in x.
@@ -155,6 +184,7 @@ struct PlannerWeights {
   const float* mlp2_b = nullptr;
   MatView head;                    // [N x R]
   const float* head_b = nullptr;
+  const float* head_symbolic = nullptr;  // [kPlannerSymbolicMethods], symbolic_inputs only
   // Binds views to the tensors of a validated file (float tensors).
   static Status bind(const PlannerConfig& config, const WeightFile& file, PlannerWeights* out,
                      ErrorDetail* detail);

@@ -54,6 +54,7 @@
 #include <string>
 #include <vector>
 
+#include "topoplan/core/error.h"
 #include "topoplan/core/tpw.h"
 #include "topoplan/models/model_spec.h"
 
@@ -86,6 +87,11 @@ int64_t planner_quant_scheme(const WeightFile& file);
 // The tensors of a quantized planner file of `config` (above) and its hyper-parameters (the
 // float ones and quant = kPlannerQuantScheme).
 ModelSpec planner_int8_spec(const PlannerConfig& config);
+
+// TP_OK when `config` has an integer forward: GRU aggregation, M, H, R <= 256, neither variant
+// beyond the paper (pair_inputs, symbolic_inputs). Else TP_ERR_UNSUPPORTED, saying why. The one
+// check of the loader, the calibration and the quantizer.
+Status planner_int8_supported(const PlannerConfig& config, ErrorDetail* detail);
 
 // What the float forward shows a calibration tap (PlannerState::set_tap), for valid nodes only:
 // values(act, ...) for Input (x), Message, Mlp0, Node and Logits (valid columns), a rows x cols
