@@ -507,7 +507,9 @@ TEST(PlannerNodeInputs, LayoutOfXForAPaddedGraph) {
   EXPECT_EQ(X, 5 + 6 + 6 + 1 + 6 + 6);
   // input_block names the columns this test checks below (the warm start copies by it)
   using B = PlannerConfig::InputBlock;
-  const int want_blocks[][2] = {{0, 5}, {5, 6}, {11, 6}, {17, 1}, {18, 6}, {24, 6}, {30, 0}};
+  // the symbolic block (width 0 here: symbolic_inputs off), then Count
+  const int want_blocks[][2] = {{0, 5}, {5, 6}, {11, 6}, {17, 1}, {18, 6}, {24, 6}, {30, 0}, {30, 0}};
+  static_assert(sizeof(want_blocks) / sizeof(want_blocks[0]) == int(B::Count) + 1, "one row per block");
   for (int b = 0; b <= int(B::Count); ++b) {
     int offset = -1, width = -1;
     c.input_block(B(b), &offset, &width);
