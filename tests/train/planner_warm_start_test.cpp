@@ -41,21 +41,35 @@ PlannerConfig tiny_gt_config() {
   return gt;
 }
 
+// A model of `c` (init(seed), every value moved by up to 0.05) and its file.
+PlannerParams moved_model(const PlannerConfig& c, uint64_t seed, test::Image* file) {
+  PlannerParams p(c);
+  p.init(seed);
+  Rng r(seed + 2);
+  for (float& v : p.values()) v += 0.05f * r.uniform(-1.f, 1.f);
+  EXPECT_TRUE(test::to_image(p.serialize_tpw(), file));
+  return p;
+}
+
+// A run of config `to` (init(1) first) warm-started from `file`.
+PlannerParams warm_started(const PlannerConfig& to, const test::Image& file) {
+  PlannerParams p(to);
+  p.init(1);
+  ErrorDetail d;
+  EXPECT_EQ(warm_start_planner(file.file, &p, &d), TP_OK) << d.text;
+  return p;
+}
+
 TEST(PlannerWarmStart, GroundTruthModelStartsAModDropRunAsItself) {
   const PlannerConfig gt = tiny_gt_config();
-  PlannerParams from(gt);
-  from.init(4);
-  Rng r(6);
-  for (float& v : from.values()) v += 0.05f * r.uniform(-1.f, 1.f);
   test::Image f;
-  ASSERT_TRUE(test::to_image(from.serialize_tpw(), &f));
-
+  const PlannerParams from = moved_model(gt, 4, &f);
   PlannerConfig moddrop = gt;
   moddrop.input_probabilities = true;
-  PlannerParams to(moddrop);
-  to.init(1);
+  PlannerParams to = warm_started(moddrop, f);
+  if (::testing::Test::HasFailure()) return;
+  Rng r(7);
   ErrorDetail d;
-  ASSERT_EQ(warm_start_planner(f.file, &to, &d), TP_OK) << d.text;
   // the probability columns are zero: any E gives the ground-truth model's logits
   const auto graphs = testing::tiny_graphs(2, 21, 6, 8);
   for (const PlanGraph& g : graphs) {
@@ -132,18 +146,13 @@ TEST(PlannerWarmStart, PairInputsStartFromThePapersModel) {
 // a symbolic run from a model without the block starts as that model: the block's columns are 0
 TEST(PlannerWarmStart, SymbolicInputsStartAsTheModelWithout) {
   const PlannerConfig plain = tiny_config();
-  PlannerParams from(plain);
-  from.init(6);
-  Rng r(8);
-  for (float& v : from.values()) v += 0.05f * r.uniform(-1.f, 1.f);
   test::Image f;
-  ASSERT_TRUE(test::to_image(from.serialize_tpw(), &f));
+  const PlannerParams from = moved_model(plain, 6, &f);
   PlannerConfig sym = plain;
   sym.symbolic_inputs = true;
-  PlannerParams to(sym);
-  to.init(1);
-  ErrorDetail d;
-  ASSERT_EQ(warm_start_planner(f.file, &to, &d), TP_OK) << d.text;
+  PlannerParams to = warm_started(sym, f);
+  if (::testing::Test::HasFailure()) return;
+  Rng r(8);
   const auto graphs = testing::tiny_graphs(1, 23, 7, 8);
   const float* e = graphs[0].graph.edge_probabilities.data();
   for (int target : {0, 3, graphs[0].graph.n - 1}) {
@@ -154,10 +163,9 @@ TEST(PlannerWarmStart, SymbolicInputsStartAsTheModelWithout) {
   }
   // and the block is really read once its columns move
   for (float& v : to.values()) v += 0.05f * r.uniform(-1.f, 1.f);
-  PlannerParams moved(plain);
   test::Image fm;
   ASSERT_TRUE(test::to_image(to.serialize_tpw(), &fm));
-  ASSERT_EQ(warm_start_planner(fm.file, &moved, &d), TP_OK) << d.text;  // drops the block
+  const PlannerParams moved = warm_started(plain, fm);  // drops the block
   const std::vector<float> with = logits_of(to, graphs[0], 3, e), without = logits_of(moved, graphs[0], 3, e);
   double diff = 0;
   for (std::size_t k = 0; k < with.size(); ++k) diff = std::max(diff, double(std::fabs(with[k] - without[k])));
