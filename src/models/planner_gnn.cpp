@@ -586,8 +586,17 @@ PlanParams planner_symbolic_method(int k) {
 
 namespace {
 
-// the symbolic scratch: one search's PlanScratch, then its next hops and costs (N each)
-std::size_t round8(std::size_t b) { return (b + 7) & ~std::size_t(7); }
+// The symbolic scratch of capacity N: one search's PlanScratch, then its next hops and costs
+// (N each), at these byte offsets; `end` is its size. The one layout of the placement and the size.
+struct SymbolicScratchLayout {
+  std::size_t next, cost, end;
+  explicit SymbolicScratchLayout(int N) {
+    auto round8 = [](std::size_t b) { return (b + 7) & ~std::size_t(7); };
+    next = round8(PlanScratch::bytes(N));
+    cost = next + round8(sizeof(int) * std::size_t(N));
+    end = cost + round8(sizeof(float) * std::size_t(N));
+  }
+};
 
 // Writes the symbolic block (planner_gnn.h) of rows i < n, zeroed by the caller, at column `col`
 // of rows `ld` apart.
@@ -595,9 +604,10 @@ void symbolic_block(const PlannerConfig& c, const PlannerInput& input, float dsc
                     float* out, int ld, int col) {
   const int n = input.num_nodes, N = c.N;
   unsigned char* base = static_cast<unsigned char*>(memory);
+  const SymbolicScratchLayout layout(N);
   PlanScratch plan(N, base);
-  int* next = reinterpret_cast<int*>(base + round8(PlanScratch::bytes(N)));
-  float* cost = reinterpret_cast<float*>(base + round8(PlanScratch::bytes(N)) + round8(sizeof(int) * N));
+  int* next = reinterpret_cast<int*>(base + layout.next);
+  float* cost = reinterpret_cast<float*>(base + layout.cost);
   if (input.probabilities == nullptr) return;  // no edges: nothing is reachable
   GraphView g;
   g.n = n;
@@ -620,7 +630,7 @@ void symbolic_block(const PlannerConfig& c, const PlannerInput& input, float dsc
 
 std::size_t planner_symbolic_scratch_bytes(const PlannerConfig& c) {
   if (!c.symbolic_inputs) return 0;
-  return round8(PlanScratch::bytes(c.N)) + round8(sizeof(int) * c.N) + round8(sizeof(float) * c.N);
+  return SymbolicScratchLayout(c.N).end;
 }
 
 void planner_node_inputs(const PlannerConfig& c, const PlannerInput& input, float* out, int ld,
