@@ -525,8 +525,19 @@ Var Tape::conv2d_rows(Var input, const Conv2dGeom& geom, Var w, Var b) {
 
 Var Tape::softmax_xent(Var logits, int valid_cols, const int* targets, const float* weights,
                        float norm) {
+  return softmax_xent_rows(logits, valid_cols, targets, nullptr, weights, norm);
+}
+
+Var Tape::softmax_xent_soft(Var logits, int valid_cols, const float* target_dist, const float* weights,
+                            float norm) {
+  return softmax_xent_rows(logits, valid_cols, nullptr, target_dist, weights, norm);
+}
+
+Var Tape::softmax_xent_rows(Var logits, int valid_cols, const int* targets, const float* target_dist,
+                            const float* weights, float norm) {
   const TensorRef L = ref(logits);
   assert(valid_cols >= 1 && valid_cols <= L.cols);
+  assert((targets != nullptr) != (target_dist != nullptr));
   Var y = make(1, 1, L.g != nullptr);
   float* prob = arena_.alloc(std::size_t(L.rows) * valid_cols);
   double loss = 0.0;
@@ -543,7 +554,17 @@ Var Tape::softmax_xent(Var logits, int valid_cols, const int* targets, const flo
     const float inv = float(1.0 / sum);
     for (int c = 0; c < valid_cols; ++c) p[c] *= inv;
     const float wr = weights ? weights[r] : 1.f;
-    if (wr != 0.f) loss += double(wr) * (std::log(sum) + mx - l[targets[r]]);
+    if (wr == 0.f) continue;
+    const double lse = std::log(sum) + mx;
+    if (targets) {
+      loss += double(wr) * (lse - l[targets[r]]);
+    } else {
+      const float* q = target_dist + std::size_t(r) * valid_cols;
+      double row = 0.0;
+      for (int c = 0; c < valid_cols; ++c)
+        if (q[c] != 0.f) row += double(q[c]) * (lse - l[c]);
+      loss += double(wr) * row;
+    }
   }
   ref(y).v[0] = float(loss / norm);
   Node& n = record(Op::SoftmaxXent, y);
@@ -552,6 +573,7 @@ Var Tape::softmax_xent(Var logits, int valid_cols, const int* targets, const flo
   n.f0 = norm;
   n.ip = targets;
   n.fp0 = weights;
+  n.fp1 = target_dist;
   n.saved = prob;
   return y;
 }
@@ -931,8 +953,16 @@ void Tape::backward_node(const Node& n) {
         if (wr == 0.f) continue;
         const float* p = n.saved + std::size_t(r) * vc;
         float* g = L.grow(r);
-        for (int c = 0; c < vc; ++c) g[c] += gy * wr * p[c];
-        g[n.ip[r]] -= gy * wr;
+        if (n.ip) {
+          for (int c = 0; c < vc; ++c) g[c] += gy * wr * p[c];
+          g[n.ip[r]] -= gy * wr;
+        } else {
+          // d/dl_c of sum_k q_k (lse - l_k) = (sum_k q_k) p_c - q_c
+          const float* q = n.fp1 + std::size_t(r) * vc;
+          double mass = 0.0;
+          for (int c = 0; c < vc; ++c) mass += q[c];
+          for (int c = 0; c < vc; ++c) g[c] += gy * wr * (float(mass) * p[c] - q[c]);
+        }
       }
       break;
     }

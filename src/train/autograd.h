@@ -157,6 +157,10 @@ class Tape {
   // Weighted softmax cross-entropy over the first `valid_cols` columns of each row:
   //   loss = (1/norm) sum_r weight[r] * -log softmax(logits[r])[target[r]]; weight 0 = masked row.
   Var softmax_xent(Var logits, int valid_cols, const int* targets, const float* weights, float norm);
+  // The same with a target distribution per row (soft labels): target_dist holds rows x
+  // valid_cols (a row usually sums to 1; an all-zero row adds nothing):
+  //   loss = (1/norm) sum_r weight[r] * -sum_c q[r][c] log softmax(logits[r])[c].
+  Var softmax_xent_soft(Var logits, int valid_cols, const float* target_dist, const float* weights, float norm);
   Var log_softmax(Var logits);      // row-wise over all columns
   Var entropy(Var logits);          // [rows x 1]: -sum p log p of softmax(logits[r])
   Var gather_cols(Var x, const int* cols);  // [rows x 1]: x[r, cols[r]]
@@ -198,6 +202,9 @@ class Tape {
     Conv2dGeom geom;
   };
   Var make(int rows, int cols, bool grad);
+  // softmax_xent with one-hot targets (targets) or target distributions (target_dist)
+  Var softmax_xent_rows(Var logits, int valid_cols, const int* targets, const float* target_dist, const float* weights,
+                        float norm);
   // C[m x n] (+)= op(A) op(B) through gemm_ at precision_ (A is [k x m] when ta, B is [n x k] when tb).
   void product(float* c, int ldc, const float* a, int lda, bool ta, const float* b, int ldb, bool tb, int m, int n,
                int k, bool accumulate);

@@ -119,7 +119,33 @@ Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamT
 }
 
 Var planner_loss(Tape& tape, Var logits, const PlannerExample& ex, float norm) {
+  if (ex.target_dist) return tape.softmax_xent_soft(logits, ex.input.num_nodes, ex.target_dist, ex.weights, norm);
   return tape.softmax_xent(logits, ex.input.num_nodes, ex.labels, ex.weights, norm);
+}
+
+void detour_targets(const GraphTruth& t, int target, float temperature, float* out) {
+  const int n = t.n;
+  std::fill(out, out + std::size_t(n) * n, 0.f);
+  const float* cost = t.cost.data() + std::size_t(target) * n;
+  const int* next = t.next.data() + std::size_t(target) * n;
+  const int* hops = t.hops.data() + std::size_t(target) * n;
+  for (int i = 0; i < n; ++i) {
+    if (hops[i] < 1 || next[i] < 0 || next[i] >= n) continue;
+    float* q = out + std::size_t(i) * n;
+    const double ci = cost[i], scale = 1.0 / (double(temperature) * std::max(ci, 1e-6));
+    // the detours, shifted so that the smallest (the true next hop's, 0 up to rounding) is 0
+    auto detour = [&](int v) { return double(t.dist[std::size_t(i) * n + v]) + double(cost[v]) - ci; };
+    auto progress = [&](int v) {
+      return v == next[i] || (v != i && t.adj[std::size_t(i) * n + v] > 0.f && hops[v] >= 0 && cost[v] < ci);
+    };
+    double lowest = detour(next[i]);
+    for (int v = 0; v < n; ++v)
+      if (progress(v)) lowest = std::min(lowest, detour(v));
+    double sum = 0.0;
+    for (int v = 0; v < n; ++v)
+      if (progress(v)) sum += (q[v] = float(std::exp(-(detour(v) - lowest) * scale)));
+    for (int v = 0; v < n; ++v) q[v] = float(q[v] / sum);
+  }
 }
 
 }  // namespace tp::train

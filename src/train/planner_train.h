@@ -14,6 +14,7 @@
 #include "topoplan/models/planner_gnn.h"
 #include "train/autograd.h"
 #include "train/model_params.h"
+#include "train/synthetic_graphs.h"
 
 namespace tp::train {
 
@@ -42,14 +43,26 @@ struct PlannerExample {
   PlannerInput input;             // num_nodes, features, probabilities, adjacency, distances, target
   const int* labels = nullptr;    // n: ground-truth next hop of each node toward the target
   const float* weights = nullptr; // n: per-node loss weights (0 = not trained)
+  // n x n target distributions (detour_targets), or null: the one-hot labels (the paper's loss)
+  const float* target_dist = nullptr;
 };
+
+// Soft targets over the hops that make progress on E* (a training target beyond the paper,
+// train-planner --detour-temperature T): for node i, each v with (i, v) in E* and c_v < c_i, and
+// the true next hop, gets q_i(v) proportional to exp(-delta_v / (T c_i)), where c is the shortest
+// cost to `target` on E* and delta_v = d_iv + c_v - c_i >= 0 the detour of going through v. The
+// true next hop has delta 0, so T -> 0 gives the one-hot label; a larger T teaches the planner
+// that any real edge toward the target beats a guess that may not exist. Rows of the target and
+// of nodes without a path are zeros. out: n x n (truth.n), row i over v. T must be positive.
+void detour_targets(const GraphTruth& truth, int target, float temperature, float* out);
 
 // Builds the forward pass on `tape`; params/grad are flat buffers in PlannerParams layout
 // (grad may be null). Returns the logits [n x N] (columns >= n are not valid).
 Var planner_forward(Tape& tape, const PlannerConfig& config, const std::vector<ParamTensor>& tensors,
                     const float* params, float* grad, const PlannerInput& input);
 
-// Weighted cross-entropy over all nodes (the loss of section 4), divided by `norm`.
+// Weighted cross-entropy over all nodes (the loss of section 4; soft when the example has
+// target_dist), divided by `norm`.
 Var planner_loss(Tape& tape, Var logits, const PlannerExample& example, float norm);
 
 }  // namespace tp::train

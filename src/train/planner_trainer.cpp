@@ -179,6 +179,7 @@ PlannerTrainer::PlannerTrainer(const PlannerTrainOptions& options, const std::ve
     in_probs_.emplace_back(nn, 0.f);
     in_adj_.emplace_back(nn, 0.f);
     in_dist_.emplace_back(nn, 0.f);
+    if (options_.detour_temperature > 0.f) targets_.emplace_back(nn, 0.f);
   }
   worker_loss_.assign(std::size_t(T), 0.0);
   batch_weights_.assign(std::size_t(options_.batch) * options_.config.N, 0.f);
@@ -232,6 +233,11 @@ void PlannerTrainer::run_worker(int worker) {
     ex.input = in;
     ex.labels = pg.truth.next.data() + std::size_t(job.target) * n;
     ex.weights = batch_weights_.data() + q * std::size_t(cfg.N);
+    if (options_.detour_temperature > 0.f) {
+      float* dist = targets_[std::size_t(worker)].data();
+      detour_targets(pg.truth, job.target, options_.detour_temperature, dist);
+      ex.target_dist = dist;
+    }
     Var l = planner_loss(tape, logits, ex, norm_);
     tape.backward(l);
     loss += tape.scalar(l);
@@ -396,6 +402,8 @@ Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* det
   md["train.mode"] = input_mode_name(options_.mode);
   md["train.precision"] = gemm_precision_name(options_.matmul_precision);
   md["train.graphs"] = std::to_string(train_->size());
+  if (options_.detour_temperature > 0.f)  // absent: the one-hot targets
+    md["train.detour_temperature_bits"] = std::to_string(bits(double(options_.detour_temperature)));
   // the stream of the next slot: everything random is derived from (seed, epoch, position)
   md["train.rng_state"] = rng_state_text(slot_rng(options_.seed, epoch_, position_));
   return write_checkpoint(path, std::move(f), detail);
@@ -443,6 +451,12 @@ Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::st
       return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written with batch %llu, this run has %d", file,
                   (unsigned long long)batch, options_.batch);
   }
+  uint64_t temperature_bits = bits(0.0);
+  if (f.metadata.count("train.detour_temperature_bits"))
+    TP_RETURN_IF_ERROR(number("train.detour_temperature_bits", kAny, &temperature_bits));
+  if (from_bits(temperature_bits) != double(options_.detour_temperature))
+    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written with detour temperature %g, this run has %g",
+                file, from_bits(temperature_bits), double(options_.detour_temperature));
   const auto prec = f.metadata.find("train.precision");  // older checkpoints: fp32
   const std::string precision = prec == f.metadata.end() ? "fp32" : prec->second;
   if (precision != gemm_precision_name(options_.matmul_precision))

@@ -1,6 +1,7 @@
 // Supervised planner training (the paper's section 4 and supplementary hyper-parameter table;
 // docs/architecture.md "Planner training recipe" says which choices come from the authors' code):
-// one random target per graph per pass, cross-entropy over all nodes weighted per node,
+// one random target per graph per pass, cross-entropy over all nodes weighted per node (on the
+// one-hot next hop, or on detour_targets with --detour-temperature),
 // batch 32, Adam lr 1e-3, weight decay 1e-4, grad-norm clip 2, step LR, mod-drop with its
 // tapering schedule, model selection on validation PAcc_2.
 //
@@ -62,6 +63,9 @@ struct PlannerTrainOptions {
   GemmBackend matmul_backend = GemmBackend::Eigen;
   GemmPrecision matmul_precision = GemmPrecision::F32;
   float weight_clip = 1000.f;
+  // > 0: soft targets over the true hops that make progress (detour_targets, a target beyond the
+  // paper); 0: the one-hot next hop (the paper's loss)
+  float detour_temperature = 0.f;
   float moddrop_taper_fraction = 0.5f;  // GT-adjacency masking 50 % -> 100 % over this fraction
   int checkpoint_every_steps = 0;       // 0: only at epoch ends
   std::string checkpoint_path;          // empty: no checkpoints
@@ -163,6 +167,7 @@ class PlannerTrainer {
   std::vector<std::unique_ptr<GemmContext>> gemms_;  // per worker, bf16 only
   std::vector<FloatVec> grads_;
   std::vector<std::vector<float>> in_probs_, in_adj_, in_dist_;  // per worker: the packed inputs
+  std::vector<std::vector<float>> targets_;  // per worker: detour_targets (with detour_temperature)
   std::vector<double> worker_loss_;
   FloatVec batch_weights_;  // [batch x N]
   std::vector<Job> jobs_;

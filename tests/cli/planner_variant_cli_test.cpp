@@ -1,6 +1,8 @@
 // train-planner --symbolic-inputs end to end: a tiny run writes a planner file that holds the
 // variant (inspect shows the key and the votes' tensor), eval-planner and plan run it, quantize
 // refuses it (no integer forward), and the flag without edge probabilities is a usage error.
+// train-planner --detour-temperature: recorded in run.json, refused when negative, and a
+// checkpoint of one temperature does not resume a run of another.
 #include <gtest/gtest.h>
 
 #include <string>
@@ -46,6 +48,32 @@ TEST(PlannerVariantCli, SymbolicInputsTrainEvaluatePlanAndRefuseQuantization) {
   const CommandResult gt = run_topoplan("train-planner --graphs " + dir + "/g --out " + dir + "/gt --input gt --symbolic-inputs");
   EXPECT_EQ(gt.exit_code, 2);
   EXPECT_NE(gt.errors.find("--symbolic-inputs needs --input probs or moddrop"), std::string::npos) << gt.errors;
+}
+
+TEST(PlannerVariantCli, DetourTemperatureIsRecordedCheckedAndKeptAcrossResume) {
+  const std::string dir = temp_path("detour_targets");
+  ASSERT_EQ(run_topoplan("gen-graphs --out " + dir + "/g --train 16 --val 3 --test 3 --n-min 6 --n-max 10 --seed 9").exit_code, 0);
+  const std::string train = "train-planner --graphs " + dir + "/g --config embedded --width 8 --steps 2 --batch 4"
+                            " --threads 1 --input probs --json --out " + dir + "/run";
+  const CommandResult r = run_topoplan(train + " --epochs 1 --detour-temperature 0.25");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  EXPECT_NE(r.output.find("\"detour_temperature\":0.25"), std::string::npos) << r.output;
+  const CommandResult ev = run_topoplan("eval-planner --graphs " + dir + "/g --weights " + dir +
+                                        "/run/best.tpw --threads 1 --resamples 10 --json");
+  EXPECT_EQ(ev.exit_code, 0) << ev.errors;
+  // a second epoch from the checkpoint: another temperature is refused, the same one continues
+  const CommandResult other = run_topoplan(train + " --epochs 2 --resume --detour-temperature 0.5");
+  EXPECT_NE(other.exit_code, 0);
+  EXPECT_NE(other.errors.find("detour temperature"), std::string::npos) << other.errors;
+  const CommandResult none = run_topoplan(train + " --epochs 2 --resume");
+  EXPECT_NE(none.exit_code, 0);
+  const CommandResult same = run_topoplan(train + " --epochs 2 --resume --detour-temperature 0.25");
+  EXPECT_EQ(same.exit_code, 0) << same.errors;
+  for (const char* bad : {"-1", "nan"}) {
+    const CommandResult u = run_topoplan(train + " --epochs 1 --detour-temperature " + std::string(bad));
+    EXPECT_EQ(u.exit_code, 2) << bad;
+    EXPECT_NE(u.errors.find("--detour-temperature must be 0"), std::string::npos) << u.errors;
+  }
 }
 
 }  // namespace

@@ -284,6 +284,34 @@ TEST(Autograd, WeightedMaskedSoftmaxXent) {
   for (int rr = 0; rr < 4; ++rr) EXPECT_EQ(g[rr * 5 + 3], 0.f);
 }
 
+TEST(Autograd, SoftTargetSoftmaxXent) {
+  Rng r(13);
+  // rows x valid_cols (3): a spread row, a one-hot row, a masked row, a row of mass 0.5
+  static const float dist[4 * 3] = {0.2f, 0.5f, 0.3f, 0.f, 0.f, 1.f, 0.4f, 0.6f, 0.f, 0.f, 0.5f, 0.f};
+  static const float weights[4] = {1.f, 2.f, 0.f, 0.7f};
+  Param p(4, 5, r, -2.f, 2.f);
+  check_grad({p}, [](Tape& t, const std::vector<Var>& v) {
+    return t.softmax_xent_soft(v[0], 3, dist, weights, 1.5f);
+  });
+  // one-hot rows give the hard loss and (to rounding) its gradient
+  static const int targets[4] = {1, 2, 0, 1};
+  static const float onehot[4 * 3] = {0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f};
+  std::vector<float> g_hard(p.v.size(), 0.f), g_soft(p.v.size(), 0.f);
+  Tape th, ts;
+  Var lh = th.softmax_xent(th.param(p.v.data(), g_hard.data(), 4, 5), 3, targets, weights, 1.5f);
+  Var ls = ts.softmax_xent_soft(ts.param(p.v.data(), g_soft.data(), 4, 5), 3, onehot, weights, 1.5f);
+  EXPECT_EQ(th.scalar(lh), ts.scalar(ls));
+  th.backward(lh);
+  ts.backward(ls);
+  for (std::size_t k = 0; k < g_hard.size(); ++k) EXPECT_NEAR(g_hard[k], g_soft[k], 1e-6) << k;
+  // the value: -sum_c q_c log softmax_c, here for one row of two columns
+  Tape t;
+  const float l[2] = {0.f, 1.f}, q[2] = {0.25f, 0.75f};
+  const double lse = std::log(1.0 + std::exp(1.0));
+  EXPECT_NEAR(t.scalar(t.softmax_xent_soft(t.constant(l, 1, 2), 2, q, nullptr, 1.f)), 0.25 * lse + 0.75 * (lse - 1.0),
+              1e-6);
+}
+
 TEST(Autograd, LogSoftmaxEntropyGather) {
   Rng r(11);
   static const int cols[3] = {1, 0, 3};

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <utility>
 
 #include <gtest/gtest.h>
 
@@ -90,6 +91,49 @@ TEST(PlannerTrain, GradientMatchesFiniteDifferencesSumAggregation) {
   PlannerConfig c = tiny_config();
   c.aggregation = Aggregation::Mean;
   check_planner_gradient(c);
+}
+
+// Two routes from 0 to 3 (via 1: 2.010, via 2: 2.088) and a spur 1 - 4 that leads away.
+TEST(PlannerTrain, DetourTargetsWeighEveryTrueHopTowardTheTargetByItsDetour) {
+  data::Graph g = data::Graph::zeros(5);
+  const float xy[10] = {0, 0, 1, 0.1f, 1, -0.3f, 2, 0, 1, 1.5f};
+  std::copy(xy, xy + 10, g.positions.begin());
+  g.ground_truth_adjacency.assign(25, 0.f);
+  for (auto [i, j] : {std::pair{0, 1}, {1, 3}, {0, 2}, {2, 3}, {1, 4}})
+    g.ground_truth_adjacency[i * 5 + j] = g.ground_truth_adjacency[j * 5 + i] = 1.f;
+  const GraphTruth t = compute_truth(g);
+  auto d = [&](int i, int j) { return std::hypot(double(xy[2 * i] - xy[2 * j]), double(xy[2 * i + 1] - xy[2 * j + 1])); };
+  const double c0 = d(0, 1) + d(1, 3), c2 = d(2, 3);
+  ASSERT_EQ(t.next[3 * 5 + 0], 1);
+  ASSERT_NEAR(t.cost[3 * 5 + 0], c0, 1e-5);
+  std::vector<float> q(25, -1.f);
+  const float T = 0.1f;
+  detour_targets(t, 3, T, q.data());
+  // node 0: both first hops; the longer route weighted by exp(-detour / (T c_0))
+  const double ratio = std::exp(-(d(0, 2) + c2 - c0) / (T * c0));
+  EXPECT_NEAR(q[0 * 5 + 1], 1.0 / (1.0 + ratio), 1e-5);
+  EXPECT_NEAR(q[0 * 5 + 2], ratio / (1.0 + ratio), 1e-5);
+  EXPECT_EQ(q[0 * 5 + 3], 0.f);  // not an edge
+  // node 1: only the target (0 and 4 are farther from it); node 4: only 1
+  EXPECT_FLOAT_EQ(q[1 * 5 + 3], 1.f);
+  EXPECT_EQ(q[1 * 5 + 0] + q[1 * 5 + 4], 0.f);
+  EXPECT_FLOAT_EQ(q[4 * 5 + 1], 1.f);
+  // the target's row is zeros; every other row sums to 1
+  for (int v = 0; v < 5; ++v) EXPECT_EQ(q[3 * 5 + v], 0.f);
+  for (int i : {0, 1, 2, 4}) {
+    double sum = 0;
+    for (int v = 0; v < 5; ++v) sum += q[std::size_t(i) * 5 + v];
+    EXPECT_NEAR(sum, 1.0, 1e-6) << i;
+  }
+  // a small temperature gives the one-hot next hop, a large one spreads evenly
+  detour_targets(t, 3, 1e-4f, q.data());
+  EXPECT_FLOAT_EQ(q[0 * 5 + 1], 1.f);
+  detour_targets(t, 3, 1e4f, q.data());
+  EXPECT_NEAR(q[0 * 5 + 1], 0.5, 1e-4);
+  // a node without a path gets zeros: cut 4 off
+  g.ground_truth_adjacency[1 * 5 + 4] = g.ground_truth_adjacency[4 * 5 + 1] = 0.f;
+  detour_targets(compute_truth(g), 3, T, q.data());
+  for (int v = 0; v < 5; ++v) EXPECT_EQ(q[4 * 5 + v], 0.f);
 }
 
 TEST(PlannerTrain, TensorNamesAndShapesFollowTheRuntime) {

@@ -361,6 +361,45 @@ TEST(PlannerTrainer, Bf16TrainingLearnsLikeFp32AndRepeats) {
   std::remove(ckpt.c_str());
 }
 
+// Soft detour targets (--detour-temperature): other weights than the one-hot loss, the same bits
+// again, an exact resume, and a checkpoint that a run with another temperature refuses.
+TEST(PlannerTrainer, DetourTargetsTrainRepeatAndResumeOnlyAtTheirTemperature) {
+  const auto train = testing::tiny_graphs(10, 3);
+  PlannerTrainOptions o = tiny_options(2);
+  o.validate = false;
+  o.detour_temperature = 0.25f;
+  PlannerTrainer hard(tiny_options(2), &train, nullptr), soft(o, &train, nullptr), again(o, &train, nullptr);
+  ASSERT_EQ(hard.train(nullptr, nullptr, nullptr), TP_OK);
+  ASSERT_EQ(soft.train(nullptr, nullptr, nullptr), TP_OK);
+  ASSERT_EQ(again.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_NE(soft.params().values(), hard.params().values());
+  EXPECT_EQ(soft.params().values(), again.params().values());
+
+  const std::string ckpt = temp_path("detour_ckpt.safetensors");
+  PlannerTrainOptions part = o;
+  part.checkpoint_path = ckpt;
+  part.stop_after_steps = 4;
+  {
+    PlannerTrainer first(part, &train, nullptr);
+    ASSERT_EQ(first.train(nullptr, nullptr, nullptr), TP_OK);
+  }
+  ErrorDetail d;
+  for (float other : {0.f, 0.5f}) {
+    PlannerTrainOptions q = o;
+    q.detour_temperature = other;
+    PlannerTrainer t(q, &train, nullptr);
+    const auto before = t.params().values();
+    EXPECT_EQ(t.resume(ckpt, &d), TP_ERR_STATE_MISMATCH) << other;
+    EXPECT_NE(std::string(d.text).find("detour temperature"), std::string::npos) << d.text;
+    EXPECT_EQ(t.params().values(), before);
+  }
+  PlannerTrainer second(o, &train, nullptr);
+  ASSERT_EQ(second.resume(ckpt, &d), TP_OK) << d.text;
+  ASSERT_EQ(second.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_EQ(second.params().values(), soft.params().values());
+  std::remove(ckpt.c_str());
+}
+
 TEST(PlannerTrainer, PaperConfigSmokeRun) {
   // the paper-size planner (M = H = R = 256, 2 layers, k = 6) takes optimisation steps too
   const auto train = testing::tiny_graphs(2, 8, 6, 6);

@@ -58,7 +58,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off", "pair-inputs", "symbolic-inputs", "node-weights", "weight-clip", "precision", "gemm", "init", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
+      "steps",  "width",   "carry-off", "pair-inputs", "symbolic-inputs", "node-weights", "weight-clip", "detour-temperature", "precision", "gemm", "init", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
@@ -66,7 +66,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "         [--lr 1e-3] [--wd 1e-4] [--clip 2] [--lr-step 120] [--lr-gamma 0.1] [--amsgrad 0|1]\n"
         "         [--taper 0.5] [--threads 2] [--seed 1] [--max-train G] [--max-val V] [--steps k]\n"
         "         [--width W] [--carry-off] [--pair-inputs] [--symbolic-inputs]\n"
-        "         [--node-weights hop|uniform] [--weight-clip 1000]\n"
+        "         [--node-weights hop|uniform] [--weight-clip 1000] [--detour-temperature T]\n"
         "         [--precision fp32|bf16] [--gemm eigen|dnnl]\n"
         "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--init F.tpw] [--json]\n"
         "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
@@ -82,6 +82,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "--symbolic-inputs: the variant beyond the paper whose x_i also holds the costs and next hops of\n"
         "eight symbolic planners on e (threshold 0.3..0.9, custom cost 1..64; PlannerConfig::\n"
         "symbolic_inputs); it needs --input probs or moddrop.\n"
+        "--detour-temperature T: a training target beyond the paper: instead of the one-hot true next\n"
+        "hop, soft targets over every true edge toward the target, q(v) ~ exp(-detour_v / (T c_i)),\n"
+        "detour_v = d_iv + c_v - c_i on E*, c_i the cost to go; 0 (the default): the one-hot hop.\n"
         "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
         "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n"
         "Under mpirun -np P (docs/scale-out.md): data parallel, --threads per rank; P ranks x T threads\n"
@@ -119,6 +122,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (node_weights != "hop" && node_weights != "uniform") return tp::cli::usage_error(cmd, "--node-weights hop|uniform");
   o.hop_balanced_weights = node_weights == "hop";
   o.weight_clip = float(args.get_double("weight-clip", 1000.0));
+  o.detour_temperature = float(args.get_double("detour-temperature", 0.0));
   const std::string precision = args.get("precision", "fp32");
   if (precision != "fp32" && precision != "bf16") return tp::cli::usage_error(cmd, "--precision fp32|bf16");
   o.matmul_precision = precision == "bf16" ? tp::GemmPrecision::Bf16 : tp::GemmPrecision::F32;
@@ -149,6 +153,8 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (o.epochs < 1 || o.batch < 1 || o.threads < 1 || o.threads > 64 || !(o.adam.lr > 0) || steps < 1 || width < 0 ||
       !(o.weight_clip > 0))
     return tp::cli::usage_error(cmd, "--epochs, --batch, --threads (<= 64), --lr, --steps and --weight-clip must be positive");
+  if (!(o.detour_temperature >= 0.f) || !std::isfinite(o.detour_temperature))
+    return tp::cli::usage_error(cmd, "--detour-temperature must be 0 (the one-hot next hop) or positive");
   o.config.steps = steps;
   if (width > 0) o.config.M = o.config.H = o.config.R = width;
   if (args.has("carry-off")) o.config.carry_hidden = false;
@@ -253,6 +259,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"gemm", precision == "bf16" ? std::string("dnnl") : gemm},
                         {"bf16_native", bf16_native},
                         {"weight_clip", o.weight_clip},
+                        {"detour_temperature", o.detour_temperature},
                         {"seed", o.seed},
                         {"init", init},
                         {"threads", o.threads},
