@@ -13,8 +13,9 @@ namespace tp::viz {
 
 Status plot_lines(const std::string& path, const std::string& title, const std::string& xlabel,
                   const std::vector<PlotSeries>& series, ErrorDetail* detail, int width, int height) {
-  static const cv::Scalar colors[] = {{200, 80, 30}, {40, 40, 220}, {40, 160, 40}, {160, 40, 160},
-                                      {0, 140, 220}, {120, 120, 120}};
+  static const cv::Scalar colors[] = {{200, 80, 30},  {40, 40, 220},  {40, 160, 40}, {160, 40, 160}, {0, 140, 220},
+                                      {120, 120, 120}, {140, 140, 0}, {0, 0, 130},   {200, 0, 200},  {70, 70, 0}};
+  const int kColors = int(sizeof colors / sizeof colors[0]);
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   for (const PlotSeries& s : series)
     for (std::size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
@@ -29,7 +30,37 @@ Status plot_lines(const std::string& path, const std::string& title, const std::
   if (x1 == x0) x1 = x0 + 1;
   if (y1 == y0) y1 = y0 + 1;
   y1 += 0.05 * (y1 - y0);
-  const int L = 70, R = 20, T = 40, B = 50;
+  // The legend: on the title's row, ending at the right edge, when it fits there; else in rows
+  // of its own under the title (the plot area moves down), so it never covers a curve or the title.
+  auto entry_width = [](const std::string& label) {
+    return 24 + cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, nullptr).width + 14;
+  };
+  const int L = 70, R = 20, B = 50;
+  const int title_w = cv::getTextSize(title, cv::FONT_HERSHEY_SIMPLEX, 0.6, 1, nullptr).width;
+  int legend_w = 0;
+  for (const PlotSeries& ps : series) legend_w += entry_width(ps.label);
+  const bool legend_beside_title = L + title_w + 20 + legend_w <= width - R;
+  std::vector<cv::Point> legend_at(series.size());
+  int T = 40;
+  if (legend_beside_title) {
+    int lx = width - R - legend_w;
+    for (std::size_t s = 0; s < series.size(); ++s) {
+      legend_at[s] = {lx, 21};
+      lx += entry_width(series[s].label);
+    }
+  } else {
+    int lx = L, ly = 45;
+    for (std::size_t s = 0; s < series.size(); ++s) {
+      const int w = entry_width(series[s].label);
+      if (lx > L && lx + w > width - R) {
+        lx = L;
+        ly += 18;
+      }
+      legend_at[s] = {lx, ly};
+      lx += w;
+    }
+    T = ly + 16;
+  }
   cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   auto px = [&](double x) { return int(L + (x - x0) / (x1 - x0) * (width - L - R)); };
   auto py = [&](double y) { return int(height - B - (y - y0) / (y1 - y0) * (height - T - B)); };
@@ -42,33 +73,31 @@ Status plot_lines(const std::string& path, const std::string& title, const std::
     std::snprintf(buf, sizeof(buf), "%.3g", yv);
     cv::putText(img, buf, {5, py(yv) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
     std::snprintf(buf, sizeof(buf), "%.3g", xv);
-    cv::putText(img, buf, {px(xv) - 12, height - B + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
+    const int tw = cv::getTextSize(buf, cv::FONT_HERSHEY_SIMPLEX, 0.4, 1, nullptr).width;
+    cv::putText(img, buf, {std::min(px(xv) - 12, width - 2 - tw), height - B + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                {0, 0, 0}, 1, cv::LINE_AA);
   }
   cv::rectangle(img, {L, T}, {width - R, height - B}, {0, 0, 0}, 1);
   cv::putText(img, title, {L, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
   cv::putText(img, xlabel, {width / 2 - 30, height - 12}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 1, cv::LINE_AA);
   for (std::size_t s = 0; s < series.size(); ++s) {
     const PlotSeries& ps = series[s];
-    const cv::Scalar c = colors[s % 6];
+    const cv::Scalar c = colors[int(s) % kColors];
     const bool band = ps.lo.size() == ps.y.size() && ps.hi.size() == ps.y.size();
     for (std::size_t i = 0; i < ps.x.size() && i < ps.y.size(); ++i) {
       if (band) cv::line(img, {px(ps.x[i]), py(ps.lo[i])}, {px(ps.x[i]), py(ps.hi[i])}, c * 0.5 + cv::Scalar(120, 120, 120), 1);
       if (i > 0) cv::line(img, {px(ps.x[i - 1]), py(ps.y[i - 1])}, {px(ps.x[i]), py(ps.y[i])}, c, 2, cv::LINE_AA);
-      if (ps.x.size() < 40) cv::circle(img, {px(ps.x[i]), py(ps.y[i])}, 3, c, -1, cv::LINE_AA);
+      if (ps.x.size() < 40) cv::circle(img, {px(ps.x[i]), py(ps.y[i])}, ps.x.size() == 1 ? 5 : 3, c, -1, cv::LINE_AA);
     }
   }
-  // Legend in the top margin, one row ending at the right edge, so it never covers a curve.
-  auto entry_width = [](const std::string& label) {
-    return 24 + cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, nullptr).width + 14;
-  };
-  int legend_w = 0;
-  for (const PlotSeries& ps : series) legend_w += entry_width(ps.label);
-  int lx = std::max(L + 160, width - R - legend_w);
   for (std::size_t s = 0; s < series.size(); ++s) {
-    const cv::Scalar c = colors[s % 6];
-    cv::line(img, {lx, 21}, {lx + 20, 21}, c, 2);
-    cv::putText(img, series[s].label, {lx + 24, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
-    lx += entry_width(series[s].label);
+    const cv::Scalar c = colors[int(s) % kColors];
+    const cv::Point at = legend_at[s];
+    if (series[s].x.size() == 1)  // a point, as drawn
+      cv::circle(img, {at.x + 10, at.y}, 4, c, -1, cv::LINE_AA);
+    else
+      cv::line(img, {at.x, at.y}, {at.x + 20, at.y}, c, 2);
+    cv::putText(img, series[s].label, {at.x + 24, at.y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
   }
   return write_image(path, img, detail);
 }

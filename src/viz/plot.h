@@ -16,7 +16,8 @@ struct PlotSeries {
   std::vector<double> lo, hi;  // optional error band (same size as y)
 };
 
-// One panel, auto-scaled axes (y from 0 when every value is >= 0), legend top right, written
+// One panel, auto-scaled axes (y from 0 when every value is >= 0), legend top right (beside the
+// title, or in rows under it when it does not fit there; a one-point series is a dot), written
 // atomically (write_file_atomically). TP_ERR_INVALID_ARGUMENT when no series has a finite
 // point (nothing is written); TP_ERR_IO when encoding or writing fails (`path` untouched).
 Status plot_lines(const std::string& path, const std::string& title, const std::string& xlabel,

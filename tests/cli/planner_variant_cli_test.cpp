@@ -2,9 +2,13 @@
 // variant (inspect shows the key and the votes' tensor), eval-planner and plan run it, quantize
 // refuses it (no integer forward), and the flag without edge probabilities is a usage error.
 // train-planner --detour-temperature: recorded in run.json, refused when negative, and a
-// checkpoint of one temperature does not resume a run of another.
+// checkpoint of one temperature does not resume a run of another; eval-planner scores several
+// files in one run (a row each, frontier.png).
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -58,9 +62,23 @@ TEST(PlannerVariantCli, DetourTemperatureIsRecordedCheckedAndKeptAcrossResume) {
   const CommandResult r = run_topoplan(train + " --epochs 1 --detour-temperature 0.25");
   ASSERT_EQ(r.exit_code, 0) << r.errors;
   EXPECT_NE(r.output.find("\"detour_temperature\":0.25"), std::string::npos) << r.output;
-  const CommandResult ev = run_topoplan("eval-planner --graphs " + dir + "/g --weights " + dir +
-                                        "/run/best.tpw --threads 1 --resamples 10 --json");
-  EXPECT_EQ(ev.exit_code, 0) << ev.errors;
+  // both files of the run in one evaluation: a row each, named by the file, and the frontier picture
+  const CommandResult ev = run_topoplan("eval-planner --graphs " + dir + "/g --weights " + dir + "/run/best.tpw," + dir +
+                                        "/run/last.tpw --threads 1 --resamples 10 --pictures 1 --json --out " + dir + "/report");
+  ASSERT_EQ(ev.exit_code, 0) << ev.errors;
+  const nlohmann::json ej = nlohmann::json::parse(ev.output);
+  ASSERT_GE(ej["methods"].size(), 4u);
+  EXPECT_EQ(ej["methods"][0]["method"], "neural (E input) best");
+  EXPECT_EQ(ej["methods"][1]["method"], "neural (E input) last");
+  EXPECT_TRUE(std::filesystem::is_regular_file(dir + "/report/frontier.png"));
+  std::ifstream md(dir + "/report/report.md");
+  const std::string report((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
+  EXPECT_NE(report.find("](frontier.png)"), std::string::npos);
+  EXPECT_NE(report.find("neural (E input) last"), std::string::npos);
+  const CommandResult missing = run_topoplan("eval-planner --graphs " + dir + "/g --weights " + dir + "/run/best.tpw," +
+                                             dir + "/run/nothere.tpw --threads 1 --resamples 10");
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.errors.find("nothere.tpw"), std::string::npos) << missing.errors;
   // a second epoch from the checkpoint: another temperature is refused, the same one continues
   const CommandResult other = run_topoplan(train + " --epochs 2 --resume --detour-temperature 0.5");
   EXPECT_NE(other.exit_code, 0);

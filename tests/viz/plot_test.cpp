@@ -49,6 +49,39 @@ TEST(Plot, WritesAPngOfTheRequestedSizeAndNothingElse) {
   EXPECT_EQ(std::string(std::istreambuf_iterator<char>(x), {}), std::string(std::istreambuf_iterator<char>(y), {}));
 }
 
+// A legend too wide for the title's row goes in rows under it: the title's row right of the
+// title stays white, and the first entry's colour shows under the title.
+TEST(Plot, AWideLegendWrapsUnderTheTitleInsteadOfCoveringIt) {
+  const std::string dir = fresh_dir("legend");
+  std::vector<PlotSeries> many;
+  for (int k = 0; k < 8; ++k)
+    many.push_back({"a rather long series label " + std::to_string(k), {0, 1}, {0.1 * k, 0.1 * k + 0.05}, {}, {}});
+  many.push_back({"one point", {0.5}, {0.3}, {0.25}, {0.35}});
+  ErrorDetail d;
+  ASSERT_EQ(plot_lines(dir + "/wide.png", "t", "x", many, &d, 640, 400), TP_OK) << d.text;
+  const cv::Mat img = cv::imread(dir + "/wide.png", cv::IMREAD_COLOR);
+  ASSERT_FALSE(img.empty());
+  auto coloured = [&](int row, int from, int to) {
+    int n = 0;
+    for (int x = from; x < to; ++x) {
+      const cv::Vec3b p = img.at<cv::Vec3b>(row, x);
+      n += !(p[0] == p[1] && p[1] == p[2]);  // not white, grey or black
+    }
+    return n;
+  };
+  EXPECT_EQ(coloured(21, 120, 640), 0);  // nothing beside the title
+  EXPECT_GT(coloured(45, 70, 94), 10);   // the first entry's line sample under it
+  // a legend that fits stays on the title's row
+  ASSERT_EQ(plot_lines(dir + "/narrow.png", "t", "x", two_series(), &d, 640, 400), TP_OK) << d.text;
+  const cv::Mat narrow = cv::imread(dir + "/narrow.png", cv::IMREAD_COLOR);
+  int beside = 0;
+  for (int x = 120; x < 640; ++x) {
+    const cv::Vec3b p = narrow.at<cv::Vec3b>(21, x);
+    beside += !(p[0] == p[1] && p[1] == p[2]);
+  }
+  EXPECT_GT(beside, 10);
+}
+
 TEST(Plot, NoDataIsRefusedAndWritesNothing) {
   const std::string dir = fresh_dir("empty");
   ErrorDetail d;

@@ -29,15 +29,17 @@ using tp::viz::PlotSeries;
 
 constexpr const char* kCmd = "eval-planner";
 constexpr const char* kUsage =
-    "usage: topoplan eval-planner --graphs DIR [--weights F.tpw] [--split test] [--val-split val]\n"
+    "usage: topoplan eval-planner --graphs DIR [--weights F.tpw[,G.tpw...]] [--split test] [--val-split val]\n"
     "         [--thresholds 0.1,...,0.9] [--lambdas 0.05,...,64] [--fallback custom-cost --lambda L]\n"
     "         [--resamples 1000] [--max-graphs G] [--threads 2] [--no-baselines] [--out REPORTDIR]\n"
     "         [--plans-out F.jsonl] [--pictures 4] [--bf16] [--json]\n"
     "Metrics: Acc, PAcc_2..6, H-SPL (graph level, 95 % bootstrap CIs over graphs). Symbolic\n"
     "baselines on E pick tau / lambda on the val split by Acc; the full sweep is reported.\n"
     "--fallback F adds a row: the neural planner with F's next hop where its argmax chain loops\n"
-    "(--threshold / --lambda give F's parameter). --out writes REPORTDIR/report.md, report.json,\n"
-    "sweep_threshold.png, sweep_custom_cost.png and map_K.png: --pictures of the first graphs (0: none),\n"
+    "(--threshold / --lambda give F's parameter). Several --weights files give one neural row each,\n"
+    "named by the file, on the same graphs. --out writes REPORTDIR/report.md, report.json,\n"
+    "sweep_threshold.png, sweep_custom_cost.png, frontier.png (each sweep's test H-SPL against its\n"
+    "test Acc, each neural file a point) and map_K.png: --pictures of the first graphs (0: none),\n"
     "each with its longest true path and every planner's walk, shown in report.md. --plans-out writes every method's next hops and\n"
     "loop flags, one JSON object per (method, graph, target). --bf16 adds a row: the float model with\n"
     "its GRU in bf16 (AVX512-BF16 CPUs), and its next-hop agreement with the fp32 row.\n";
@@ -49,6 +51,25 @@ bool load(const std::string& path, int limit, std::vector<PlanGraph>* out, std::
     return false;
   }
   return true;
+}
+
+// --weights A.tpw,B.tpw: the files in order (empty: none)
+std::vector<std::string> split_files(const std::string& s) {
+  std::vector<std::string> v;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) v.push_back(item);
+  return v;
+}
+
+// A row's name for files[f]: its stem, or parent/stem when another file has the same stem
+std::string short_name(const std::vector<std::string>& files, std::size_t f) {
+  const std::filesystem::path p(files[f]);
+  for (std::size_t g = 0; g < files.size(); ++g)
+    if (g != f && std::filesystem::path(files[g]).stem() == p.stem())
+      return (p.parent_path().filename() / p.stem()).generic_string();
+  return p.stem().string();
 }
 
 std::vector<double> parse_list(const std::string& s) {
@@ -179,16 +200,22 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   nlohmann::json report = {{"graphs", dir},          {"split", split},         {"test_graphs", ev.test.size()},
                            {"val_graphs", ev.val.size()}, {"resamples", ev.resamples}};
 
-  // the neural planner, alone and with the loop fallback
-  tp::WeightFile file;
-  std::unique_ptr<tp::PlannerGnn> gnn;
-  if (!weights.empty()) {
-    if (tp::WeightFile::open(weights.c_str(), &file, &d) != TP_OK) return tp::cli::failure(kCmd, weights + ": " + d.text);
-    if (tp::PlannerGnn::load(file, &gnn, &d) != TP_OK) return tp::cli::failure(kCmd, weights + ": " + d.text);
-    ev.model = gnn.get();
+  // each neural planner, alone and with the loop fallback (rows named by their file when several)
+  const std::vector<std::string> files = split_files(weights);
+  std::vector<tp::WeightFile> wfiles(files.size());
+  std::vector<std::unique_ptr<tp::PlannerGnn>> gnns(files.size());
+  std::vector<PlotSeries> points;  // each neural row's (Acc, H-SPL) for frontier.png
+  for (std::size_t f = 0; f < files.size(); ++f) {
+    const std::string& file = files[f];
+    if (tp::WeightFile::open(file.c_str(), &wfiles[f], &d) != TP_OK) return tp::cli::failure(kCmd, file + ": " + d.text);
+    if (tp::PlannerGnn::load(wfiles[f], &gnns[f], &d) != TP_OK) return tp::cli::failure(kCmd, file + ": " + d.text);
+    const tp::PlannerGnn* gnn = gnns[f].get();
+    ev.model = gnn;
     const bool gt = reads_ground_truth_only(gnn->config());
     Method m;
     m.name = std::string("neural (") + (gt ? "GT adjacency input" : "E input") + ")";
+    const std::string stem = short_name(files, f);
+    if (files.size() > 1) m.name += " " + stem;
     m.options.planner = tp::PlannerKind::Neural;
     const bool bf16 = args.has("bf16");
     if (bf16) {
@@ -197,17 +224,25 @@ int run_eval_planner(const std::vector<std::string>& argv) {
       probe.set_gru_precision(tp::GemmPrecision::Bf16);
       if (!probe.gru_bf16_active()) return tp::cli::failure(kCmd, "--bf16 needs a CPU with AVX512-BF16 (and oneDNN)");
     }
-    tp::cli::Progress progress("eval-planner (neural)", 1, "sets");
+    tp::cli::Progress progress("eval-planner (neural " + stem + ")", 1, "sets");
     if (!ev.run(&m, false, &err, tp::GemmPrecision::F32, bf16)) return tp::cli::failure(kCmd, err);
     methods.push_back(m);
+    PlotSeries pt;
+    pt.label = files.size() > 1 ? stem : "neural";
+    pt.x = {m.test.acc.mean};
+    pt.y = {m.test.hspl.mean};
+    pt.lo = {m.test.hspl.lo};
+    pt.hi = {m.test.hspl.hi};
+    points.push_back(pt);
     if (bf16) {
       Method b = m;
       b.name = m.name + ", GRU in bf16";
       if (!ev.run(&b, false, &err, tp::GemmPrecision::Bf16, true)) return tp::cli::failure(kCmd, err);
       int64_t pairs = 0;
       const double agreement = next_hop_agreement(m.plans, b.plans, &pairs);
-      report["bf16_next_hop_agreement"] = agreement;
-      report["bf16_pairs"] = pairs;
+      const std::string key = files.size() > 1 ? "bf16_next_hop_agreement " + stem : "bf16_next_hop_agreement";
+      report[key] = agreement;
+      report[files.size() > 1 ? "bf16_pairs " + stem : "bf16_pairs"] = pairs;
       std::fprintf(stderr, "eval-planner: bf16 GRU chose the fp32 next hop on %.4f of %lld (node, target) pairs\n",
                    agreement, (long long)pairs);
       methods.push_back(b);
@@ -224,8 +259,8 @@ int run_eval_planner(const std::vector<std::string>& argv) {
       methods.push_back(fb);
     }
     progress.finish();
-    report["weights"] = weights;
   }
+  if (!weights.empty()) report["weights"] = weights;
   // oracle: Dijkstra on E* (sanity: 1.0 / 1.0)
   {
     Method m;
@@ -262,18 +297,40 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   if (!plans_out.empty() && write_plans_jsonl(plans_out, methods, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
   if (!out.empty()) {
     if (tp::data::make_directories(out, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
+    if (baselines && (!plots[0][0].x.empty() || !plots[1][0].x.empty()))
+      md += std::string("\n## The symbolic sweeps and the neural rows\n\n![Acc and H-SPL frontier](frontier.png)\n\n") +
+            (plots[0][0].x.empty() ? "" : "![threshold sweep](sweep_threshold.png) ") +
+            (plots[1][0].x.empty() ? "" : "![custom-cost sweep](sweep_custom_cost.png)") + "\n\n";
     if (tp::cli::write_plan_pictures(out, ev.test, methods, pictures, &md, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
     const std::string js = report.dump(1) + "\n";
     if (tp::write_file_atomically(out + "/report.md", md.data(), md.size(), &d) != TP_OK ||
         tp::write_file_atomically(out + "/report.json", js.data(), js.size(), &d) != TP_OK)
       return tp::cli::failure(kCmd, d.text);
     const char* titles[2] = {"threshold Dijkstra on E (test, 95% CI)", "custom cost D - lambda log E (test, 95% CI)"};
-    const char* files[2] = {"/sweep_threshold.png", "/sweep_custom_cost.png"};
+    const char* pngs[2] = {"/sweep_threshold.png", "/sweep_custom_cost.png"};
     const char* axes[2] = {"tau", "lambda"};
     for (int k = 0; k < 2; ++k)
       if (baselines && !plots[k][0].x.empty() &&
-          tp::viz::plot_lines(out + files[k], titles[k], axes[k], {plots[k][0], plots[k][1]}, &d) != TP_OK)
+          tp::viz::plot_lines(out + pngs[k], titles[k], axes[k], {plots[k][0], plots[k][1]}, &d) != TP_OK)
         return tp::cli::failure(kCmd, d.text);
+    // the frontier: each sweep as a curve through its settings, each neural file as a point
+    std::vector<PlotSeries> frontier;
+    const char* names[2] = {"threshold (tau sweep)", "custom cost (lambda sweep)"};
+    for (int k = 0; k < 2; ++k) {
+      if (!baselines || plots[k][0].x.empty()) continue;
+      PlotSeries c;
+      c.label = names[k];
+      c.x = plots[k][0].y;
+      c.y = plots[k][1].y;
+      c.lo = plots[k][1].lo;
+      c.hi = plots[k][1].hi;
+      frontier.push_back(c);
+    }
+    frontier.insert(frontier.end(), points.begin(), points.end());
+    if (frontier.size() > points.size() &&
+        tp::viz::plot_lines(out + "/frontier.png", "test H-SPL (y, 95% CI) against test Acc (x)", "test Acc", frontier,
+                            &d) != TP_OK)
+      return tp::cli::failure(kCmd, d.text);
   }
   if (args.has("json"))
     std::printf("%s\n", report.dump().c_str());
