@@ -148,6 +148,13 @@ int failure(const char* command, const std::string& message) {
   return 1;
 }
 
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  for (std::size_t at = 0, comma; at <= s.size(); at = comma + 1)
+    if ((comma = std::min(s.find(',', at), s.size())) > at) out.push_back(s.substr(at, comma - at));
+  return out;
+}
+
 double median_of(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());

@@ -57,6 +57,9 @@ class Args {
 int usage_error(const char* command, const std::string& message);
 int failure(const char* command, const std::string& message);
 
+// A comma-separated option value: "a,b,,c" -> {a, b, c} (empty items dropped)
+std::vector<std::string> split_list(const std::string& s);
+
 // The median of `values` (the mean of the middle two for an even count; 0 for none).
 double median_of(std::vector<double> values);
 

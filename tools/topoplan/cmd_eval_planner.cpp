@@ -53,16 +53,6 @@ bool load(const std::string& path, int limit, std::vector<PlanGraph>* out, std::
   return true;
 }
 
-// --weights A.tpw,B.tpw: the files in order (empty: none)
-std::vector<std::string> split_files(const std::string& s) {
-  std::vector<std::string> v;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ','))
-    if (!item.empty()) v.push_back(item);
-  return v;
-}
-
 // A row's name for files[f]: its stem, or parent/stem when another file has the same stem
 std::string short_name(const std::vector<std::string>& files, std::size_t f) {
   const std::filesystem::path p(files[f]);
@@ -201,7 +191,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
                            {"val_graphs", ev.val.size()}, {"resamples", ev.resamples}};
 
   // each neural planner, alone and with the loop fallback (rows named by their file when several)
-  const std::vector<std::string> files = split_files(weights);
+  const std::vector<std::string> files = tp::cli::split_list(weights);
   std::vector<tp::WeightFile> wfiles(files.size());
   std::vector<std::unique_ptr<tp::PlannerGnn>> gnns(files.size());
   std::vector<PlotSeries> points;  // each neural row's (Acc, H-SPL) for frontier.png

@@ -3,7 +3,6 @@
 // merged; the file format is docs/exploration-data.md), with the statistics of every split.
 #include <cstdio>
 #include <memory>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -22,15 +21,6 @@
 namespace {
 
 using namespace tp;
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  std::string item;
-  while (std::getline(in, item, ','))
-    if (!item.empty()) out.push_back(item);
-  return out;
-}
 
 bool parse_shard(const std::string& s, sim::ShardSpec* out) {
   const auto slash = s.find('/');
@@ -127,7 +117,7 @@ int run_gen_data(const std::vector<std::string>& argv) {
 
   sim::DatasetSpec spec;
   spec.seed = uint64_t(args.get_int("seed", 1));
-  spec.floorplans = split_list(args.get("floorplan"));
+  spec.floorplans = cli::split_list(args.get("floorplan"));
   if (spec.floorplans.empty()) {
     spec.counts[0] = int(args.get_int("train", 800));
     spec.counts[1] = int(args.get_int("val", 100));

@@ -55,13 +55,6 @@ std::string find_shipped_weights(const char* shipped, std::vector<std::string>* 
   return std::string();
 }
 
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  for (std::size_t at = 0, comma; at <= s.size(); at = comma + 1)
-    if ((comma = std::min(s.find(',', at), s.size())) > at) out.push_back(s.substr(at, comma - at));
-  return out;
-}
-
 namespace {
 std::string joined(const std::vector<std::string>& paths) {
   std::string out;

@@ -34,9 +34,6 @@ inline constexpr const char* kShippedExplorerWeights = "weights/explore_embedded
 // Empty when none exists; `tried` gets every path looked at.
 std::string find_shipped_weights(const char* shipped, std::vector<std::string>* tried);
 
-// "a,b,,c" -> {a, b, c}
-std::vector<std::string> split_list(const std::string& s);
-
 // What differs between the commands.
 struct NavCliDefaults {
   int worlds = 1;  // without floor plans (with them: one world per plan)
