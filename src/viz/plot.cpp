@@ -59,7 +59,7 @@ Status plot_lines(const std::string& path, const std::string& title, const std::
       legend_at[s] = {lx, ly};
       lx += w;
     }
-    T = ly + 16;
+    T = std::min(ly + 16, height / 2);  // past half the height (dozens of series) the legend overlaps the plot
   }
   cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   auto px = [&](double x) { return int(L + (x - x0) / (x1 - x0) * (width - L - R)); };
