@@ -192,15 +192,14 @@ int run_eval_planner(const std::vector<std::string>& argv) {
 
   // each neural planner, alone and with the loop fallback (rows named by their file when several)
   const std::vector<std::string> files = tp::cli::split_list(weights);
-  std::vector<tp::WeightFile> wfiles(files.size());
-  std::vector<std::unique_ptr<tp::PlannerGnn>> gnns(files.size());
   std::vector<PlotSeries> points;  // each neural row's (Acc, H-SPL) for frontier.png
   for (std::size_t f = 0; f < files.size(); ++f) {
     const std::string& file = files[f];
-    if (tp::WeightFile::open(file.c_str(), &wfiles[f], &d) != TP_OK) return tp::cli::failure(kCmd, file + ": " + d.text);
-    if (tp::PlannerGnn::load(wfiles[f], &gnns[f], &d) != TP_OK) return tp::cli::failure(kCmd, file + ": " + d.text);
-    const tp::PlannerGnn* gnn = gnns[f].get();
-    ev.model = gnn;
+    tp::WeightFile wfile;
+    std::unique_ptr<tp::PlannerGnn> gnn;  // used by this file's rows only (the baselines need no model)
+    if (tp::WeightFile::open(file.c_str(), &wfile, &d) != TP_OK) return tp::cli::failure(kCmd, file + ": " + d.text);
+    if (tp::PlannerGnn::load(wfile, &gnn, &d) != TP_OK) return tp::cli::failure(kCmd, file + ": " + d.text);
+    ev.model = gnn.get();
     const bool gt = reads_ground_truth_only(gnn->config());
     Method m;
     m.name = std::string("neural (") + (gt ? "GT adjacency input" : "E input") + ")";
@@ -249,6 +248,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
       methods.push_back(fb);
     }
     progress.finish();
+    ev.model = nullptr;
   }
   if (!weights.empty()) report["weights"] = weights;
   // oracle: Dijkstra on E* (sanity: 1.0 / 1.0)
