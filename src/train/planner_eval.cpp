@@ -7,15 +7,19 @@
 
 namespace tp::train {
 
-GraphView plan_graph_view(const PlanGraph& g) {
+GraphView plan_graph_view(const PlanGraph& g, bool certain_map) {
   GraphView v;
   v.n = v.stride = g.graph.n;
-  v.probabilities = g.graph.edge_probabilities.data();
+  v.probabilities = certain_map ? g.truth.adj.data() : g.graph.edge_probabilities.data();
   v.distances = g.dist.data();
   v.ground_truth = g.truth.adj.data();
   v.features = g.graph.has_features() ? g.graph.features.data() : nullptr;
   v.feature_dim = g.graph.feature_dim;
   return v;
+}
+
+void make_maps_certain(std::vector<PlanGraph>* graphs) {
+  for (PlanGraph& g : *graphs) g.graph.edge_probabilities = g.truth.adj;
 }
 
 double next_hop_agreement(const std::vector<GraphPlans>& a, const std::vector<GraphPlans>& b, int64_t* pairs) {

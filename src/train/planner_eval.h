@@ -20,8 +20,14 @@ struct GraphPlans {
   std::vector<unsigned char> loop;
 };
 
-// A graph of a set as the planners read it: E, D, and E* as the ground truth.
-GraphView plan_graph_view(const PlanGraph& g);
+// A graph of a set as the planners read it: E, D, and E* as the ground truth. With
+// `certain_map`, E* also serves as E: the map of a robot that knows every edge for sure (0 or
+// 1), which a model that reads E plans on as it plans on any E (eval-planner --certain-map, the
+// trainer's certain-map share).
+GraphView plan_graph_view(const PlanGraph& g, bool certain_map = false);
+// Sets every graph's E to its E*: the certain map of plan_graph_view(g, true), for a command whose
+// every consumer (planners, pictures, reports) should read that map from the graphs themselves.
+void make_maps_certain(std::vector<PlanGraph>* graphs);
 
 // Plans every target of every graph with `options` (the decisions of Planner::decision without
 // sampling: the fallback applied, if any) and scores them. `model` is needed for the neural

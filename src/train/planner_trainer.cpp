@@ -224,7 +224,7 @@ void PlannerTrainer::run_worker(int worker) {
     // every input the model reads, packed as every caller packs them, then mod-drop's mask: a
     // masked input is zeros
     PlannerInput in;
-    pack_planner_input(cfg, plan_graph_view(pg), job.target, cfg.input_adjacency, in_probs_[std::size_t(worker)].data(),
+    pack_planner_input(cfg, plan_graph_view(pg, job.certain_map), job.target, cfg.input_adjacency, in_probs_[std::size_t(worker)].data(),
                        in_adj_[std::size_t(worker)].data(), in_dist_[std::size_t(worker)].data(), &in, nullptr);
     if (job.mask_adjacency) in.adjacency = nullptr;
     if (job.mask_probabilities) in.probabilities = nullptr;
@@ -270,6 +270,9 @@ double PlannerTrainer::train_step(int epoch, int q0, int q1) {
       else
         job.mask_probabilities = true;
     }
+    job.certain_map = false;
+    if (options_.certain_map_share > 0.f)  // no draw without it: the streams of earlier runs stay
+      job.certain_map = !job.mask_probabilities && rng.uniform() < options_.certain_map_share;
     float* w = batch_weights_.data() + std::size_t(q - q0) * cfg.N;
     std::fill(w, w + cfg.N, 0.f);
     for (int i = 0; i < n; ++i) {
@@ -404,6 +407,8 @@ Status PlannerTrainer::save_checkpoint(const std::string& path, ErrorDetail* det
   md["train.graphs"] = std::to_string(train_->size());
   if (options_.detour_temperature > 0.f)  // absent: the one-hot targets
     md["train.detour_temperature_bits"] = std::to_string(bits(double(options_.detour_temperature)));
+  if (options_.certain_map_share > 0.f)  // absent: E always
+    md["train.certain_map_share_bits"] = std::to_string(bits(double(options_.certain_map_share)));
   // the stream of the next slot: everything random is derived from (seed, epoch, position)
   md["train.rng_state"] = rng_state_text(slot_rng(options_.seed, epoch_, position_));
   return write_checkpoint(path, std::move(f), detail);
@@ -457,6 +462,12 @@ Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::st
   if (from_bits(temperature_bits) != double(options_.detour_temperature))
     return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written with detour temperature %g, this run has %g",
                 file, from_bits(temperature_bits), double(options_.detour_temperature));
+  uint64_t share_bits = bits(0.0);
+  if (f.metadata.count("train.certain_map_share_bits"))
+    TP_RETURN_IF_ERROR(number("train.certain_map_share_bits", kAny, &share_bits));
+  if (from_bits(share_bits) != double(options_.certain_map_share))
+    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written with certain-map share %g, this run has %g",
+                file, from_bits(share_bits), double(options_.certain_map_share));
   const auto prec = f.metadata.find("train.precision");  // older checkpoints: fp32
   const std::string precision = prec == f.metadata.end() ? "fp32" : prec->second;
   if (precision != gemm_precision_name(options_.matmul_precision))

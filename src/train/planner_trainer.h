@@ -67,6 +67,10 @@ struct PlannerTrainOptions {
   // paper); 0: the one-hot next hop (the paper's loss)
   float detour_temperature = 0.f;
   float moddrop_taper_fraction = 0.5f;  // GT-adjacency masking 50 % -> 100 % over this fraction
+  // In [0, 1], for a model that reads E: the share of training examples, drawn per example, that
+  // see the certain map (E = E*, plan_graph_view's certain_map) in place of E, so that one model
+  // learns both the uncertain map and the Table 2b case; 0 (the default): E always
+  float certain_map_share = 0.f;
   int checkpoint_every_steps = 0;       // 0: only at epoch ends
   std::string checkpoint_path;          // empty: no checkpoints
   int64_t stop_after_steps = -1;        // >= 0: stop this run after that many steps (tests)
@@ -149,6 +153,7 @@ class PlannerTrainer {
   struct Job {
     int graph = 0, target = 0;
     bool mask_adjacency = false, mask_probabilities = false;
+    bool certain_map = false;  // E* as E (certain_map_share)
   };
   static void worker_entry(void* ctx, int worker);
   void run_worker(int worker);

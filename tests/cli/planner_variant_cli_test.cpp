@@ -3,7 +3,9 @@
 // refuses it (no integer forward), and the flag without edge probabilities is a usage error.
 // train-planner --detour-temperature: recorded in run.json, refused when negative, and a
 // checkpoint of one temperature does not resume a run of another; eval-planner scores several
-// files in one run (a row each, frontier.png).
+// files in one run (a row each, frontier.png). train-planner --certain-map-share and
+// eval-planner --certain-map: recorded, range-checked, and on the certain map threshold Dijkstra
+// is Dijkstra on E* (Acc 1), which it is not on E.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -92,6 +94,47 @@ TEST(PlannerVariantCli, DetourTemperatureIsRecordedCheckedAndKeptAcrossResume) {
     EXPECT_EQ(u.exit_code, 2) << bad;
     EXPECT_NE(u.errors.find("--detour-temperature must be 0"), std::string::npos) << u.errors;
   }
+}
+
+TEST(PlannerVariantCli, CertainMapShareTrainsAndCertainMapEvaluationPlansOnTheGroundTruth) {
+  const std::string dir = temp_path("certain_map");
+  ASSERT_EQ(run_topoplan("gen-graphs --out " + dir + "/g --train 16 --val 3 --test 3 --n-min 6 --n-max 10 --seed 10").exit_code, 0);
+  const std::string train = "train-planner --graphs " + dir + "/g --config embedded --width 8 --steps 2 --batch 4"
+                            " --threads 1 --epochs 1 --json";
+  const CommandResult r = run_topoplan(train + " --input probs --certain-map-share 0.5 --out " + dir + "/run");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  EXPECT_NE(r.output.find("\"certain_map_share\":0.5"), std::string::npos) << r.output;
+  for (const char* bad : {"1.5", "-0.1", "nan"}) {
+    const CommandResult u = run_topoplan(train + " --input probs --out " + dir + "/bad --certain-map-share " + bad);
+    EXPECT_EQ(u.exit_code, 2) << bad;
+    EXPECT_NE(u.errors.find("--certain-map-share must be in [0, 1]"), std::string::npos) << u.errors;
+  }
+  const CommandResult gt = run_topoplan(train + " --input gt --out " + dir + "/gt --certain-map-share 0.5");
+  EXPECT_EQ(gt.exit_code, 2);
+  EXPECT_NE(gt.errors.find("needs --input probs or moddrop"), std::string::npos) << gt.errors;
+
+  // the chosen threshold row's test Acc: below 1 on E, exactly 1 on the certain map
+  auto threshold_acc = [&](const nlohmann::json& j) {
+    for (const auto& m : j["methods"])
+      if (m["method"].get<std::string>().rfind("threshold Dijkstra", 0) == 0) return m["test"]["acc"]["mean"].get<double>();
+    return -1.0;
+  };
+  const std::string eval = "eval-planner --graphs " + dir + "/g --weights " + dir + "/run/best.tpw --threads 1 --resamples 10 --json";
+  const CommandResult on_e = run_topoplan(eval);
+  ASSERT_EQ(on_e.exit_code, 0) << on_e.errors;
+  const nlohmann::json ej = nlohmann::json::parse(on_e.output);
+  EXPECT_EQ(ej["certain_map"], false);
+  EXPECT_GE(threshold_acc(ej), 0.0);
+  EXPECT_LT(threshold_acc(ej), 1.0);
+  const CommandResult on_gt = run_topoplan(eval + " --certain-map --out " + dir + "/report");
+  ASSERT_EQ(on_gt.exit_code, 0) << on_gt.errors;
+  const nlohmann::json cj = nlohmann::json::parse(on_gt.output);
+  EXPECT_EQ(cj["certain_map"], true);
+  EXPECT_EQ(threshold_acc(cj), 1.0);
+  EXPECT_EQ(cj["methods"][0]["method"], "neural (E input)");
+  std::ifstream md(dir + "/report/report.md");
+  const std::string report((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
+  EXPECT_NE(report.find("certain map"), std::string::npos);
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 
 #include "common/temp_files.h"
 #include "topoplan/core/file_io.h"
+#include "train/planner_eval.h"
 #include "train_test_helpers.h"
 
 namespace tp::train {
@@ -397,6 +398,53 @@ TEST(PlannerTrainer, DetourTargetsTrainRepeatAndResumeOnlyAtTheirTemperature) {
   ASSERT_EQ(second.resume(ckpt, &d), TP_OK) << d.text;
   ASSERT_EQ(second.train(nullptr, nullptr, nullptr), TP_OK);
   EXPECT_EQ(second.params().values(), soft.params().values());
+  std::remove(ckpt.c_str());
+}
+
+// --certain-map-share: a share of 1 trains exactly as a run on the same graphs with E replaced by
+// E* (so the share routes E* into the e input and nothing else changes), a share between trains
+// otherwise than either, and a checkpoint resumes only at its own share.
+TEST(PlannerTrainer, CertainMapShareFeedsTheGroundTruthAsEAndResumesOnlyAtItsShare) {
+  const auto train = testing::tiny_graphs(10, 3);
+  auto certain = train;
+  make_maps_certain(&certain);
+  ASSERT_NE(certain[0].graph.edge_probabilities, train[0].graph.edge_probabilities);  // E is not E* here
+  PlannerTrainOptions base = tiny_options(2);
+  base.mode = PlannerInputMode::Probabilities;
+  base.validate = false;
+  PlannerTrainOptions all = base, half = base;
+  all.certain_map_share = 1.f;
+  half.certain_map_share = 0.5f;
+  PlannerTrainer on_e(base, &train, nullptr), on_certain(base, &certain, nullptr), shared_all(all, &train, nullptr),
+      shared_half(half, &train, nullptr);
+  for (PlannerTrainer* t : {&on_e, &on_certain, &shared_all, &shared_half}) ASSERT_EQ(t->train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_EQ(shared_all.params().values(), on_certain.params().values());
+  EXPECT_NE(shared_all.params().values(), on_e.params().values());
+  EXPECT_NE(shared_half.params().values(), on_e.params().values());
+  EXPECT_NE(shared_half.params().values(), on_certain.params().values());
+
+  const std::string ckpt = temp_path("certain_ckpt.safetensors");
+  PlannerTrainOptions part = half;
+  part.checkpoint_path = ckpt;
+  part.stop_after_steps = 4;
+  {
+    PlannerTrainer first(part, &train, nullptr);
+    ASSERT_EQ(first.train(nullptr, nullptr, nullptr), TP_OK);
+  }
+  ErrorDetail d;
+  for (float other : {0.f, 1.f}) {
+    PlannerTrainOptions q = half;
+    q.certain_map_share = other;
+    PlannerTrainer t(q, &train, nullptr);
+    const auto before = t.params().values();
+    EXPECT_EQ(t.resume(ckpt, &d), TP_ERR_STATE_MISMATCH) << other;
+    EXPECT_NE(std::string(d.text).find("certain-map share"), std::string::npos) << d.text;
+    EXPECT_EQ(t.params().values(), before);
+  }
+  PlannerTrainer second(half, &train, nullptr);
+  ASSERT_EQ(second.resume(ckpt, &d), TP_OK) << d.text;
+  ASSERT_EQ(second.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_EQ(second.params().values(), shared_half.params().values());
   std::remove(ckpt.c_str());
 }
 

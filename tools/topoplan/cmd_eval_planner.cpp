@@ -32,7 +32,7 @@ constexpr const char* kUsage =
     "usage: topoplan eval-planner --graphs DIR [--weights F.tpw[,G.tpw...]] [--split test] [--val-split val]\n"
     "         [--thresholds 0.1,...,0.9] [--lambdas 0.05,...,64] [--fallback custom-cost --lambda L]\n"
     "         [--resamples 1000] [--max-graphs G] [--threads 2] [--no-baselines] [--out REPORTDIR]\n"
-    "         [--plans-out F.jsonl] [--pictures 4] [--bf16] [--json]\n"
+    "         [--plans-out F.jsonl] [--pictures 4] [--bf16] [--certain-map] [--json]\n"
     "Metrics: Acc, PAcc_2..6, H-SPL (graph level, 95 % bootstrap CIs over graphs). Symbolic\n"
     "baselines on E pick tau / lambda on the val split by Acc; the full sweep is reported.\n"
     "--fallback F adds a row: the neural planner with F's next hop where its argmax chain loops\n"
@@ -42,7 +42,10 @@ constexpr const char* kUsage =
     "test Acc, each neural file a point) and map_K.png: --pictures of the first graphs (0: none),\n"
     "each with its longest true path and every planner's walk, shown in report.md. --plans-out writes every method's next hops and\n"
     "loop flags, one JSON object per (method, graph, target). --bf16 adds a row: the float model with\n"
-    "its GRU in bf16 (AVX512-BF16 CPUs), and its next-hop agreement with the fp32 row.\n";
+    "its GRU in bf16 (AVX512-BF16 CPUs), and its next-hop agreement with the fp32 row.\n"
+    "--certain-map: every method plans on the certain map, E = E* (each edge known to exist or not,\n"
+    "val and test): the Table 2b question asked of a model that reads E; threshold Dijkstra is then\n"
+    "Dijkstra on E*.\n";
 
 bool load(const std::string& path, int limit, std::vector<PlanGraph>* out, std::string* err) {
   tp::ErrorDetail d;
@@ -137,14 +140,14 @@ bool sweep(const Eval& ev, tp::PlannerKind kind, const std::vector<double>& grid
 }
 
 int run_eval_planner(const std::vector<std::string>& argv) {
-  tp::cli::Args args(argv, {"json", "help", "no-baselines", "bf16"});
+  tp::cli::Args args(argv, {"json", "help", "no-baselines", "bf16", "certain-map"});
   if (args.has("help")) {
     std::printf("%s", kUsage);
     return 0;
   }
   const auto unknown = args.unknown({"graphs", "weights", "split", "val-split", "thresholds", "lambdas", "resamples",
                                      "out", "json", "help", "max-graphs", "threads", "no-baselines", "seed", "fallback",
-                                     "threshold", "lambda", "plans-out", "pictures", "bf16"});
+                                     "threshold", "lambda", "plans-out", "pictures", "bf16", "certain-map"});
   if (!unknown.empty()) return tp::cli::usage_error(kCmd, "unknown option --" + unknown[0]);
   const std::string dir = args.get("graphs"), weights = args.get("weights"), out = args.get("out");
   if (dir.empty()) return tp::cli::usage_error(kCmd, "--graphs DIR is required");
@@ -186,9 +189,14 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   if (baselines && std::filesystem::exists(dir + "/" + vsplit + ".tpg") &&
       !load(dir + "/" + vsplit + ".tpg", max_graphs, &ev.val, &err))
     return tp::cli::failure(kCmd, err);
+  const bool certain = args.has("certain-map");
+  if (certain) {
+    make_maps_certain(&ev.test);
+    make_maps_certain(&ev.val);
+  }
   std::vector<Method> methods;
   nlohmann::json report = {{"graphs", dir},          {"split", split},         {"test_graphs", ev.test.size()},
-                           {"val_graphs", ev.val.size()}, {"resamples", ev.resamples}};
+                           {"val_graphs", ev.val.size()}, {"resamples", ev.resamples}, {"certain_map", certain}};
 
   // each neural planner, alone and with the loop fallback (rows named by their file when several)
   const std::vector<std::string> files = tp::cli::split_list(weights);
@@ -280,6 +288,8 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   }
 
   std::string md = report_markdown(methods, sweeps, ev.test.size(), split, ev.resamples);
+  if (certain)
+    md = "Every method planned on the certain map (`--certain-map`): E = E*, each edge known to exist or not.\n\n" + md;
   nlohmann::json mj = nlohmann::json::array();
   for (const Method& m : methods) mj.push_back({{"method", m.name}, {"setting", m.param}, {"test", scores_json(m.test)}});
   report["methods"] = mj;

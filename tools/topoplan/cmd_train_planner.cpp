@@ -58,7 +58,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off", "pair-inputs", "symbolic-inputs", "node-weights", "weight-clip", "detour-temperature", "precision", "gemm", "init", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
+      "steps",  "width",   "carry-off", "pair-inputs", "symbolic-inputs", "node-weights", "weight-clip", "detour-temperature", "certain-map-share", "precision", "gemm", "init", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
@@ -67,6 +67,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "         [--taper 0.5] [--threads 2] [--seed 1] [--max-train G] [--max-val V] [--steps k]\n"
         "         [--width W] [--carry-off] [--pair-inputs] [--symbolic-inputs]\n"
         "         [--node-weights hop|uniform] [--weight-clip 1000] [--detour-temperature T]\n"
+        "         [--certain-map-share P]\n"
         "         [--precision fp32|bf16] [--gemm eigen|dnnl]\n"
         "         [--checkpoint-every S] [--time-limit-min M] [--resume] [--init F.tpw] [--json]\n"
         "Reads DIR/train.tpg and DIR/val.tpg. Writes RUNDIR/checkpoint.safetensors, metrics.jsonl,\n"
@@ -85,6 +86,9 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "--detour-temperature T: a training target beyond the paper: instead of the one-hot true next\n"
         "hop, soft targets over every true edge toward the target, q(v) ~ exp(-detour_v / (T c_i)),\n"
         "detour_v = d_iv + c_v - c_i on E*, c_i the cost to go; 0 (the default): the one-hot hop.\n"
+        "--certain-map-share P (in [0, 1], a model that reads e): that share of the examples, drawn per\n"
+        "example, sees the certain map e = E* in place of E, so one model also learns the ground-truth\n"
+        "case of Table 2b (eval-planner --certain-map scores it); 0 (the default): E always.\n"
         "Matrix products of the training step: --gemm eigen (fp32, the default), --gemm dnnl (fp32 on\n"
         "oneDNN), --precision bf16 (bf16 inputs, fp32 sums and master weights; AMX where present).\n"
         "Under mpirun -np P (docs/scale-out.md): data parallel, --threads per rank; P ranks x T threads\n"
@@ -123,6 +127,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
   o.hop_balanced_weights = node_weights == "hop";
   o.weight_clip = float(args.get_double("weight-clip", 1000.0));
   o.detour_temperature = float(args.get_double("detour-temperature", 0.0));
+  o.certain_map_share = float(args.get_double("certain-map-share", 0.0));
   const std::string precision = args.get("precision", "fp32");
   if (precision != "fp32" && precision != "bf16") return tp::cli::usage_error(cmd, "--precision fp32|bf16");
   o.matmul_precision = precision == "bf16" ? tp::GemmPrecision::Bf16 : tp::GemmPrecision::F32;
@@ -155,6 +160,10 @@ int run_train_planner(const std::vector<std::string>& argv) {
     return tp::cli::usage_error(cmd, "--epochs, --batch, --threads (<= 64), --lr, --steps and --weight-clip must be positive");
   if (!(o.detour_temperature >= 0.f) || !std::isfinite(o.detour_temperature))
     return tp::cli::usage_error(cmd, "--detour-temperature must be 0 (the one-hot next hop) or positive");
+  if (!(o.certain_map_share >= 0.f && o.certain_map_share <= 1.f))
+    return tp::cli::usage_error(cmd, "--certain-map-share must be in [0, 1]");
+  if (o.certain_map_share > 0.f && o.mode == tp::train::PlannerInputMode::Adjacency)
+    return tp::cli::usage_error(cmd, "--certain-map-share needs --input probs or moddrop (it replaces e by E*)");
   o.config.steps = steps;
   if (width > 0) o.config.M = o.config.H = o.config.R = width;
   if (args.has("carry-off")) o.config.carry_hidden = false;
@@ -260,6 +269,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"bf16_native", bf16_native},
                         {"weight_clip", o.weight_clip},
                         {"detour_temperature", o.detour_temperature},
+                        {"certain_map_share", o.certain_map_share},
                         {"seed", o.seed},
                         {"init", init},
                         {"threads", o.threads},
