@@ -135,6 +135,11 @@ TEST(PlannerVariantCli, CertainMapShareTrainsAndCertainMapEvaluationPlansOnTheGr
   std::ifstream md(dir + "/report/report.md");
   const std::string report((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
   EXPECT_NE(report.find("certain map"), std::string::npos);
+  // a sweep value that is not a number is a usage error, not a silent 0
+  const CommandResult bad = run_topoplan(eval + " --thresholds 0.5,abc");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.errors.find("--thresholds: 'abc' is not a number"), std::string::npos) << bad.errors;
+  EXPECT_EQ(run_topoplan(eval + " --lambdas 4,1x").exit_code, 2);
 }
 
 }  // namespace

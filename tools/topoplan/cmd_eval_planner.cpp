@@ -6,9 +6,9 @@
 // bootstrap intervals resample graphs.
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -65,12 +65,19 @@ std::string short_name(const std::vector<std::string>& files, std::size_t f) {
   return p.stem().string();
 }
 
-std::vector<double> parse_list(const std::string& s) {
-  std::vector<double> v;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) v.push_back(std::atof(item.c_str()));
-  return v;
+// A comma-separated list of numbers (tp::cli::split_list); false for an item that is not one.
+bool parse_numbers(const std::string& s, std::vector<double>* out, std::string* bad) {
+  out->clear();
+  for (const std::string& item : tp::cli::split_list(s)) {
+    char* end = nullptr;
+    const double v = std::strtod(item.c_str(), &end);
+    if (end == item.c_str() || *end != '\0') {
+      *bad = item;
+      return false;
+    }
+    out->push_back(v);
+  }
+  return true;
 }
 
 // The evaluation data and how to run a method on it.
@@ -160,8 +167,12 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   const int pictures = out.empty() ? 0 : args.get_int32("pictures", 4);
   ev.keep_plans = !plans_out.empty() || pictures > 0;
   const int max_graphs = args.get_int32("max-graphs", -1);
-  const std::vector<double> taus = parse_list(args.get("thresholds", "0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9"));
-  const std::vector<double> lambdas = parse_list(args.get("lambdas", "0.05,0.1,0.25,0.5,1,2,4,8,16,32,64"));
+  std::vector<double> taus, lambdas;
+  std::string bad;
+  if (!parse_numbers(args.get("thresholds", "0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9"), &taus, &bad))
+    return tp::cli::usage_error(kCmd, "--thresholds: '" + bad + "' is not a number");
+  if (!parse_numbers(args.get("lambdas", "0.05,0.1,0.25,0.5,1,2,4,8,16,32,64"), &lambdas, &bad))
+    return tp::cli::usage_error(kCmd, "--lambdas: '" + bad + "' is not a number");
   Method fb;
   fb.options.planner = tp::PlannerKind::Neural;
   fb.options.threshold = float(args.get_double("threshold", 0.5));
