@@ -456,18 +456,17 @@ Status PlannerTrainer::resume_from(const data::SafeTensorsFile& f, const std::st
       return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written with batch %llu, this run has %d", file,
                   (unsigned long long)batch, options_.batch);
   }
-  uint64_t temperature_bits = bits(0.0);
-  if (f.metadata.count("train.detour_temperature_bits"))
-    TP_RETURN_IF_ERROR(number("train.detour_temperature_bits", kAny, &temperature_bits));
-  if (from_bits(temperature_bits) != double(options_.detour_temperature))
-    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written with detour temperature %g, this run has %g",
-                file, from_bits(temperature_bits), double(options_.detour_temperature));
-  uint64_t share_bits = bits(0.0);
-  if (f.metadata.count("train.certain_map_share_bits"))
-    TP_RETURN_IF_ERROR(number("train.certain_map_share_bits", kAny, &share_bits));
-  if (from_bits(share_bits) != double(options_.certain_map_share))
-    return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written with certain-map share %g, this run has %g",
-                file, from_bits(share_bits), double(options_.certain_map_share));
+  // options beyond the paper, recorded only when on (absent: 0)
+  auto same_option = [&](const char* key, float value, const char* what) -> Status {
+    uint64_t recorded = bits(0.0);
+    if (f.metadata.count(key)) TP_RETURN_IF_ERROR(number(key, kAny, &recorded));
+    if (from_bits(recorded) != double(value))
+      return fail(detail, TP_ERR_STATE_MISMATCH, "checkpoint %s was written with %s %g, this run has %g", file, what,
+                  from_bits(recorded), double(value));
+    return TP_OK;
+  };
+  TP_RETURN_IF_ERROR(same_option("train.detour_temperature_bits", options_.detour_temperature, "detour temperature"));
+  TP_RETURN_IF_ERROR(same_option("train.certain_map_share_bits", options_.certain_map_share, "certain-map share"));
   const auto prec = f.metadata.find("train.precision");  // older checkpoints: fp32
   const std::string precision = prec == f.metadata.end() ? "fp32" : prec->second;
   if (precision != gemm_precision_name(options_.matmul_precision))

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <initializer_list>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -33,6 +34,37 @@ PlannerTrainOptions tiny_options(int threads) {
 }
 
 std::string temp_path(const char* name) { return std::string(::testing::TempDir()) + name; }
+
+// A run of `o` stopped after 4 steps at a checkpoint: runs whose `field` is each of `others`
+// refuse it (TP_ERR_STATE_MISMATCH, naming `what`) with nothing changed, and a run of `o` resumes
+// it to the weights `uninterrupted` of a run that was never stopped.
+void expect_resume_only_at_the_same(const PlannerTrainOptions& o, const std::vector<PlanGraph>& train,
+                                    float PlannerTrainOptions::*field, std::initializer_list<float> others,
+                                    const char* what, const FloatVec& uninterrupted, const char* name) {
+  const std::string ckpt = temp_path(name);
+  PlannerTrainOptions part = o;
+  part.checkpoint_path = ckpt;
+  part.stop_after_steps = 4;
+  {
+    PlannerTrainer first(part, &train, nullptr);
+    ASSERT_EQ(first.train(nullptr, nullptr, nullptr), TP_OK);
+  }
+  ErrorDetail d;
+  for (float other : others) {
+    PlannerTrainOptions q = o;
+    q.*field = other;
+    PlannerTrainer t(q, &train, nullptr);
+    const auto before = t.params().values();
+    EXPECT_EQ(t.resume(ckpt, &d), TP_ERR_STATE_MISMATCH) << other;
+    EXPECT_NE(std::string(d.text).find(what), std::string::npos) << d.text;
+    EXPECT_EQ(t.params().values(), before);
+  }
+  PlannerTrainer second(o, &train, nullptr);
+  ASSERT_EQ(second.resume(ckpt, &d), TP_OK) << d.text;
+  ASSERT_EQ(second.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_EQ(second.params().values(), uninterrupted);
+  std::remove(ckpt.c_str());
+}
 
 TEST(PlannerTrainer, SameSeedAndThreadsGiveTheSameBits) {
   const auto train = testing::tiny_graphs(10, 1);
@@ -375,30 +407,8 @@ TEST(PlannerTrainer, DetourTargetsTrainRepeatAndResumeOnlyAtTheirTemperature) {
   ASSERT_EQ(again.train(nullptr, nullptr, nullptr), TP_OK);
   EXPECT_NE(soft.params().values(), hard.params().values());
   EXPECT_EQ(soft.params().values(), again.params().values());
-
-  const std::string ckpt = temp_path("detour_ckpt.safetensors");
-  PlannerTrainOptions part = o;
-  part.checkpoint_path = ckpt;
-  part.stop_after_steps = 4;
-  {
-    PlannerTrainer first(part, &train, nullptr);
-    ASSERT_EQ(first.train(nullptr, nullptr, nullptr), TP_OK);
-  }
-  ErrorDetail d;
-  for (float other : {0.f, 0.5f}) {
-    PlannerTrainOptions q = o;
-    q.detour_temperature = other;
-    PlannerTrainer t(q, &train, nullptr);
-    const auto before = t.params().values();
-    EXPECT_EQ(t.resume(ckpt, &d), TP_ERR_STATE_MISMATCH) << other;
-    EXPECT_NE(std::string(d.text).find("detour temperature"), std::string::npos) << d.text;
-    EXPECT_EQ(t.params().values(), before);
-  }
-  PlannerTrainer second(o, &train, nullptr);
-  ASSERT_EQ(second.resume(ckpt, &d), TP_OK) << d.text;
-  ASSERT_EQ(second.train(nullptr, nullptr, nullptr), TP_OK);
-  EXPECT_EQ(second.params().values(), soft.params().values());
-  std::remove(ckpt.c_str());
+  expect_resume_only_at_the_same(o, train, &PlannerTrainOptions::detour_temperature, {0.f, 0.5f}, "detour temperature",
+                                 soft.params().values(), "detour_ckpt.safetensors");
 }
 
 // --certain-map-share: a share of 1 trains exactly as a run on the same graphs with E replaced by
@@ -422,30 +432,8 @@ TEST(PlannerTrainer, CertainMapShareFeedsTheGroundTruthAsEAndResumesOnlyAtItsSha
   EXPECT_NE(shared_all.params().values(), on_e.params().values());
   EXPECT_NE(shared_half.params().values(), on_e.params().values());
   EXPECT_NE(shared_half.params().values(), on_certain.params().values());
-
-  const std::string ckpt = temp_path("certain_ckpt.safetensors");
-  PlannerTrainOptions part = half;
-  part.checkpoint_path = ckpt;
-  part.stop_after_steps = 4;
-  {
-    PlannerTrainer first(part, &train, nullptr);
-    ASSERT_EQ(first.train(nullptr, nullptr, nullptr), TP_OK);
-  }
-  ErrorDetail d;
-  for (float other : {0.f, 1.f}) {
-    PlannerTrainOptions q = half;
-    q.certain_map_share = other;
-    PlannerTrainer t(q, &train, nullptr);
-    const auto before = t.params().values();
-    EXPECT_EQ(t.resume(ckpt, &d), TP_ERR_STATE_MISMATCH) << other;
-    EXPECT_NE(std::string(d.text).find("certain-map share"), std::string::npos) << d.text;
-    EXPECT_EQ(t.params().values(), before);
-  }
-  PlannerTrainer second(half, &train, nullptr);
-  ASSERT_EQ(second.resume(ckpt, &d), TP_OK) << d.text;
-  ASSERT_EQ(second.train(nullptr, nullptr, nullptr), TP_OK);
-  EXPECT_EQ(second.params().values(), shared_half.params().values());
-  std::remove(ckpt.c_str());
+  expect_resume_only_at_the_same(half, train, &PlannerTrainOptions::certain_map_share, {0.f, 1.f}, "certain-map share",
+                                 shared_half.params().values(), "certain_ckpt.safetensors");
 }
 
 TEST(PlannerTrainer, PaperConfigSmokeRun) {
