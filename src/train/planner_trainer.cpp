@@ -224,8 +224,9 @@ void PlannerTrainer::run_worker(int worker) {
     // every input the model reads, packed as every caller packs them, then mod-drop's mask: a
     // masked input is zeros
     PlannerInput in;
-    pack_planner_input(cfg, plan_graph_view(pg, job.certain_map), job.target, cfg.input_adjacency, in_probs_[std::size_t(worker)].data(),
-                       in_adj_[std::size_t(worker)].data(), in_dist_[std::size_t(worker)].data(), &in, nullptr);
+    pack_planner_input(cfg, plan_graph_view(pg, job.certain_map), job.target, cfg.input_adjacency,
+                       in_probs_[std::size_t(worker)].data(), in_adj_[std::size_t(worker)].data(),
+                       in_dist_[std::size_t(worker)].data(), &in, nullptr);
     if (job.mask_adjacency) in.adjacency = nullptr;
     if (job.mask_probabilities) in.probabilities = nullptr;
     Var logits = planner_forward(tape, cfg, params_.tensors(), params_.values().data(), grad, in);

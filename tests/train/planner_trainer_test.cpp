@@ -427,7 +427,8 @@ TEST(PlannerTrainer, CertainMapShareFeedsTheGroundTruthAsEAndResumesOnlyAtItsSha
   half.certain_map_share = 0.5f;
   PlannerTrainer on_e(base, &train, nullptr), on_certain(base, &certain, nullptr), shared_all(all, &train, nullptr),
       shared_half(half, &train, nullptr);
-  for (PlannerTrainer* t : {&on_e, &on_certain, &shared_all, &shared_half}) ASSERT_EQ(t->train(nullptr, nullptr, nullptr), TP_OK);
+  for (PlannerTrainer* t : {&on_e, &on_certain, &shared_all, &shared_half})
+    ASSERT_EQ(t->train(nullptr, nullptr, nullptr), TP_OK);
   EXPECT_EQ(shared_all.params().values(), on_certain.params().values());
   EXPECT_NE(shared_all.params().values(), on_e.params().values());
   EXPECT_NE(shared_half.params().values(), on_e.params().values());

@@ -300,7 +300,8 @@ int run_eval_planner(const std::vector<std::string>& argv) {
 
   std::string md = report_markdown(methods, sweeps, ev.test.size(), split, ev.resamples);
   if (certain)
-    md = "Every method planned on the certain map (`--certain-map`): E = E*, each edge known to exist or not.\n\n" + md;
+    md = "Every method planned on the certain map (`--certain-map`): E = E*, each edge known to exist or not.\n\n" +
+         md;
   nlohmann::json mj = nlohmann::json::array();
   for (const Method& m : methods) mj.push_back({{"method", m.name}, {"setting", m.param}, {"test", scores_json(m.test)}});
   report["methods"] = mj;
