@@ -11,6 +11,31 @@
 
 namespace tp::viz {
 
+std::vector<double> axis_ticks(double lo, double hi, bool integers) {
+  std::vector<double> ticks;
+  if (!(lo < hi) || !std::isfinite(lo) || !std::isfinite(hi)) return ticks;
+  const double raw = (hi - lo) / 5.0;
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  double step = 10.0 * mag;
+  for (double m : {1.0, 2.0, 5.0, 10.0}) {
+    if (std::floor(hi / (m * mag)) - std::ceil(lo / (m * mag)) + 1 <= 6) {
+      step = m * mag;
+      break;
+    }
+  }
+  if (integers) step = std::max(step, 1.0);
+  // multiples k * step, k whole, computed from k (no accumulated rounding)
+  for (double k = std::ceil(lo / step - 1e-9); k * step <= hi + 1e-9 * step; k += 1) ticks.push_back(k * step);
+  return ticks;
+}
+
+std::string tick_label(double value, double step) {
+  const int decimals = step > 0 && step < 1 ? int(std::ceil(-std::log10(step) - 1e-9)) : 0;
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, std::fabs(value) < 0.5 * step * 1e-6 ? 0.0 : value);
+  return buf;
+}
+
 Status plot_lines(const std::string& path, const std::string& title, const std::string& xlabel,
                   const std::vector<PlotSeries>& series, ErrorDetail* detail, int width, int height) {
   static const cv::Scalar colors[] = {{200, 80, 30},  {40, 40, 220},  {40, 160, 40}, {160, 40, 160}, {0, 140, 220},
@@ -26,6 +51,9 @@ Status plot_lines(const std::string& path, const std::string& title, const std::
       y1 = std::max(y1, s.hi.size() == s.y.size() ? s.hi[i] : s.y[i]);
     }
   if (x0 > x1) return fail(detail, TP_ERR_INVALID_ARGUMENT, "plot %s: no data", path.c_str());
+  bool integer_x = true;  // epochs, updates: whole-number ticks
+  for (const PlotSeries& s : series)
+    for (double x : s.x) integer_x = integer_x && x == std::floor(x);
   if (y0 >= 0) y0 = 0;
   if (x1 == x0) x1 = x0 + 1;
   if (y1 == y0) y1 = y0 + 1;
@@ -64,18 +92,19 @@ Status plot_lines(const std::string& path, const std::string& title, const std::
   cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   auto px = [&](double x) { return int(L + (x - x0) / (x1 - x0) * (width - L - R)); };
   auto py = [&](double y) { return int(height - B - (y - y0) / (y1 - y0) * (height - T - B)); };
-  // grid and ticks
-  for (int k = 0; k <= 5; ++k) {
-    const double yv = y0 + (y1 - y0) * k / 5.0, xv = x0 + (x1 - x0) * k / 5.0;
+  // grid and ticks at round values
+  const std::vector<double> yt = axis_ticks(y0, y1, false), xt = axis_ticks(x0, x1, integer_x);
+  for (double yv : yt) {
     cv::line(img, {L, py(yv)}, {width - R, py(yv)}, {225, 225, 225}, 1);
+    const std::string label = tick_label(yv, yt.size() > 1 ? yt[1] - yt[0] : 1.0);
+    cv::putText(img, label, {5, py(yv) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
+  }
+  for (double xv : xt) {
     cv::line(img, {px(xv), T}, {px(xv), height - B}, {225, 225, 225}, 1);
-    char buf[32];
-    std::snprintf(buf, sizeof(buf), "%.3g", yv);
-    cv::putText(img, buf, {5, py(yv) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
-    std::snprintf(buf, sizeof(buf), "%.3g", xv);
-    const int tw = cv::getTextSize(buf, cv::FONT_HERSHEY_SIMPLEX, 0.4, 1, nullptr).width;
-    cv::putText(img, buf, {std::min(px(xv) - 12, width - 2 - tw), height - B + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                {0, 0, 0}, 1, cv::LINE_AA);
+    const std::string label = tick_label(xv, xt.size() > 1 ? xt[1] - xt[0] : 1.0);
+    const int tw = cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, 0.4, 1, nullptr).width;
+    cv::putText(img, label, {std::max(2, std::min(px(xv) - tw / 2, width - 2 - tw)), height - B + 18},
+                cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
   }
   cv::rectangle(img, {L, T}, {width - R, height - B}, {0, 0, 0}, 1);
   cv::putText(img, title, {L, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);

@@ -82,6 +82,52 @@ TEST(Plot, AWideLegendWrapsUnderTheTitleInsteadOfCoveringIt) {
   EXPECT_GT(beside, 10);
 }
 
+// Ticks are round: multiples of one step of 1, 2 or 5 times a power of ten, inside the range,
+// at most 6 of them and at least 2 here; whole numbers on an integer axis (epochs 1..3 give 1, 2,
+// 3, not 1.4 and 1.8); labels with the decimals the step needs.
+TEST(Plot, AxisTicksAreRoundValuesInsideTheRange) {
+  struct Case {
+    double lo, hi;
+    bool integers;
+    std::vector<double> expect;
+  };
+  const Case cases[] = {
+      {0.0, 0.344, false, {0.0, 0.1, 0.2, 0.3}},
+      {1.0, 3.0, true, {1.0, 2.0, 3.0}},
+      {1.0, 3.0, false, {1.0, 1.5, 2.0, 2.5, 3.0}},
+      {0.0, 1878.0, true, {0.0, 500.0, 1000.0, 1500.0}},
+      {-0.37, 0.52, false, {-0.2, 0.0, 0.2, 0.4}},
+      {0.9521, 0.9637, false, {0.954, 0.956, 0.958, 0.96, 0.962}},
+  };
+  for (const Case& c : cases) {
+    const std::vector<double> t = axis_ticks(c.lo, c.hi, c.integers);
+    ASSERT_EQ(t.size(), c.expect.size()) << c.lo << " " << c.hi;
+    for (std::size_t k = 0; k < t.size(); ++k) EXPECT_NEAR(t[k], c.expect[k], 1e-12) << c.lo << " " << c.hi << " " << k;
+  }
+  // a sweep of ranges: the rules hold everywhere
+  for (double lo = -3.7; lo < 5; lo += 0.61)
+    for (double span : {1e-3, 0.07, 0.5, 1.0, 3.3, 47.0, 12345.0}) {
+      const std::vector<double> t = axis_ticks(lo, lo + span, false);
+      ASSERT_GE(t.size(), 2u) << lo << " " << span;
+      ASSERT_LE(t.size(), 6u) << lo << " " << span;
+      const double step = t[1] - t[0];
+      const double mant = step / std::pow(10.0, std::floor(std::log10(step) + 1e-9));
+      EXPECT_TRUE(std::fabs(mant - 1) < 1e-6 || std::fabs(mant - 2) < 1e-6 || std::fabs(mant - 5) < 1e-6) << step;
+      for (double v : t) {
+        EXPECT_GE(v, lo - 1e-9 * span);
+        EXPECT_LE(v, lo + span + 1e-9 * span);
+        EXPECT_NEAR(v / step, std::round(v / step), 1e-6);
+      }
+    }
+  EXPECT_TRUE(axis_ticks(1.0, 1.0, false).empty());
+  EXPECT_TRUE(axis_ticks(0.0, NAN, false).empty());
+  EXPECT_EQ(tick_label(0.30000000000000004, 0.1), "0.3");
+  EXPECT_EQ(tick_label(0.25, 0.05), "0.25");
+  EXPECT_EQ(tick_label(1500.0, 500.0), "1500");
+  EXPECT_EQ(tick_label(-1e-17, 0.1), "0.0");
+  EXPECT_EQ(tick_label(0.956, 0.002), "0.956");
+}
+
 TEST(Plot, NoDataIsRefusedAndWritesNothing) {
   const std::string dir = fresh_dir("empty");
   ErrorDetail d;
