@@ -11,8 +11,9 @@
 
 namespace tp::viz {
 
-std::vector<double> axis_ticks(double lo, double hi, bool integers) {
+std::vector<double> axis_ticks(double lo, double hi, bool integers, double* step_out) {
   std::vector<double> ticks;
+  if (step_out != nullptr) *step_out = 0.0;
   if (!(lo < hi) || !std::isfinite(lo) || !std::isfinite(hi)) return ticks;
   const double raw = (hi - lo) / 5.0;
   const double mag = std::pow(10.0, std::floor(std::log10(raw)));
@@ -24,6 +25,7 @@ std::vector<double> axis_ticks(double lo, double hi, bool integers) {
     }
   }
   if (integers) step = std::max(step, 1.0);
+  if (step_out != nullptr) *step_out = step;
   // multiples k * step, k whole, computed from k (no accumulated rounding)
   for (double k = std::ceil(lo / step - 1e-9); k * step <= hi + 1e-9 * step; k += 1) ticks.push_back(k * step);
   return ticks;
@@ -93,15 +95,16 @@ Status plot_lines(const std::string& path, const std::string& title, const std::
   auto px = [&](double x) { return int(L + (x - x0) / (x1 - x0) * (width - L - R)); };
   auto py = [&](double y) { return int(height - B - (y - y0) / (y1 - y0) * (height - T - B)); };
   // grid and ticks at round values
-  const std::vector<double> yt = axis_ticks(y0, y1, false), xt = axis_ticks(x0, x1, integer_x);
+  double ystep = 0.0, xstep = 0.0;
+  const std::vector<double> yt = axis_ticks(y0, y1, false, &ystep), xt = axis_ticks(x0, x1, integer_x, &xstep);
   for (double yv : yt) {
     cv::line(img, {L, py(yv)}, {width - R, py(yv)}, {225, 225, 225}, 1);
-    const std::string label = tick_label(yv, yt.size() > 1 ? yt[1] - yt[0] : 1.0);
+    const std::string label = tick_label(yv, ystep);
     cv::putText(img, label, {5, py(yv) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
   }
   for (double xv : xt) {
     cv::line(img, {px(xv), T}, {px(xv), height - B}, {225, 225, 225}, 1);
-    const std::string label = tick_label(xv, xt.size() > 1 ? xt[1] - xt[0] : 1.0);
+    const std::string label = tick_label(xv, xstep);
     const int tw = cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, 0.4, 1, nullptr).width;
     cv::putText(img, label, {std::max(2, std::min(px(xv) - tw / 2, width - 2 - tw)), height - B + 18},
                 cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);

@@ -19,7 +19,8 @@ struct PlotSeries {
 // The tick values of an axis over [lo, hi] (lo < hi, both finite): every multiple of one step
 // of 1, 2 or 5 times a power of ten that lies in the range, the step the smallest of those that
 // gives at most 6 ticks; `integers` (an axis of epochs, updates, counts) keeps the step >= 1.
-std::vector<double> axis_ticks(double lo, double hi, bool integers);
+// *step (nullable) receives that step (0 when the range is empty or not finite).
+std::vector<double> axis_ticks(double lo, double hi, bool integers, double* step = nullptr);
 // A tick's label: the value with as many decimals as `step` needs (0.25 with step 0.05: "0.25").
 std::string tick_label(double value, double step);
 

@@ -211,6 +211,12 @@ int run_eval_planner(const std::vector<std::string>& argv) {
 
   // each neural planner, alone and with the loop fallback (rows named by their file when several)
   const std::vector<std::string> files = tp::cli::split_list(weights);
+  const bool bf16 = args.has("bf16");
+  if (bf16 && !files.empty()) {  // the CPU question, once for every file
+    tp::GemmContext probe;
+    probe.set_gru_precision(tp::GemmPrecision::Bf16);
+    if (!probe.gru_bf16_active()) return tp::cli::failure(kCmd, "--bf16 needs a CPU with AVX512-BF16 (and oneDNN)");
+  }
   std::vector<PlotSeries> points;  // each neural row's (Acc, H-SPL) for frontier.png
   for (std::size_t f = 0; f < files.size(); ++f) {
     const std::string& file = files[f];
@@ -225,13 +231,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
     const std::string stem = short_name(files, f);
     if (files.size() > 1) m.name += " " + stem;
     m.options.planner = tp::PlannerKind::Neural;
-    const bool bf16 = args.has("bf16");
-    if (bf16) {
-      if (gnn->quantized()) return tp::cli::usage_error(kCmd, "--bf16 takes a float planner file");
-      tp::GemmContext probe;
-      probe.set_gru_precision(tp::GemmPrecision::Bf16);
-      if (!probe.gru_bf16_active()) return tp::cli::failure(kCmd, "--bf16 needs a CPU with AVX512-BF16 (and oneDNN)");
-    }
+    if (bf16 && gnn->quantized()) return tp::cli::usage_error(kCmd, "--bf16 takes a float planner file");
     tp::cli::Progress progress("eval-planner (neural " + stem + ")", 1, "sets");
     if (!ev.run(&m, false, &err, tp::GemmPrecision::F32, bf16)) return tp::cli::failure(kCmd, err);
     methods.push_back(m);
