@@ -166,7 +166,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   add_library(topoplan_sim STATIC
     src/sim/agents.cpp src/sim/apartment.cpp src/sim/edge_noise.cpp src/sim/env.cpp src/sim/exploration_data.cpp
     src/sim/exploration_dataset.cpp src/sim/exploration_dataset_ranks.cpp src/sim/exploration_eval.cpp src/sim/explore.cpp src/sim/learned_map.cpp
-    src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/nav_episode.cpp src/sim/nav_setup.cpp src/sim/nav_world.cpp src/sim/png_io.cpp src/sim/policy_explorer.cpp
+    src/sim/floorplan.cpp src/sim/ground_truth.cpp src/sim/image_goal_encoder.cpp src/sim/nav_episode.cpp src/sim/nav_setup.cpp src/sim/nav_world.cpp src/sim/png_io.cpp src/sim/policy_explorer.cpp
     src/sim/renderer.cpp src/sim/robot.cpp src/sim/throughput.cpp src/sim/world.cpp)
   target_include_directories(topoplan_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src PRIVATE ${urdfdom_INCLUDE_DIRS})
   # data: maps built from exploration become graph files (sim/explore.h)

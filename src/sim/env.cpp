@@ -54,6 +54,10 @@ Status validate(const EnvConfig& c, ErrorDetail* detail) {
   if (c.episodes_per_world < 0) return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: episodes_per_world < 0");
   if (!(c.robot.radius > 0.0f && c.robot.forward_step > 0.0f && c.robot.turn_deg > 0.0f))
     return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: robot radius, forward step and turn must be > 0");
+  if (c.goal_encoder != nullptr && c.task != Task::kImageGoal)
+    return fail(detail, TP_ERR_INVALID_ARGUMENT, "env: a goal encoder is for the image-goal task, not %s", task_name(c.task));
+  if (c.goal_encoder != nullptr && c.goal_encoder->model == nullptr)
+    return fail(detail, TP_ERR_NULL_ARGUMENT, "env: the goal encoder holds no model");
   return TP_OK;
 }
 
@@ -78,12 +82,16 @@ Status Env::load_world(uint64_t world_seed, ErrorDetail* detail) {
   return TP_OK;
 }
 
-int observation_channels(const EnvConfig& c) { return c.task == Task::kImageGoal ? 8 : 4; }
-int task_goal_dim(const EnvConfig& c) { return c.task == Task::kPointGoal ? 3 : 0; }
+int observation_channels(const EnvConfig& c) { return c.task == Task::kImageGoal && !c.goal_encoder ? 8 : 4; }
+int task_goal_dim(const EnvConfig& c) {
+  if (c.task == Task::kPointGoal) return 3;
+  if (c.task == Task::kImageGoal && c.goal_encoder) return image_goal_feature_dim(c.goal_encoder->model->config());
+  return 0;
+}
 
 void Env::pack_policy_observation(float* out) const {
   renderer_.pack_observation(out);
-  if (cfg_.task == Task::kImageGoal)
+  if (cfg_.task == Task::kImageGoal && !goal_encoder_.ready())
     pack_rgbd_observation(goal_rgb(0), goal_depth(0), width(), height(), out + std::size_t(4) * frame_pixels());
 }
 
@@ -102,6 +110,14 @@ Status Env::init(const EnvConfig& config, uint64_t seed, ErrorDetail* detail) {
   world_index_ = -1;
   goal_rgb_.assign(size_t(cfg_.image_goal_views) * frame_rgb_bytes(), 0);
   goal_depth_.assign(size_t(cfg_.image_goal_views) * frame_pixels(), 0.0f);
+  goal_encoder_ = ImageGoalEncoder();
+  encoder_obs_.clear();
+  if (cfg_.goal_encoder != nullptr) {
+    if (cam.width != cam.height)
+      return fail(detail, TP_ERR_UNSUPPORTED, "env: a goal encoder reads square views, not %d x %d", cam.width, cam.height);
+    TP_RETURN_IF_ERROR(goal_encoder_.init(cfg_.goal_encoder, cam.width, detail));
+    encoder_obs_.assign(size_t(4) * frame_pixels(), 0.0f);
+  }
   return reset(detail);
 }
 
@@ -156,6 +172,10 @@ Status Env::reset(ErrorDetail* detail) {
         std::copy(renderer_.rgb(), renderer_.rgb() + frame_rgb_bytes(), goal_rgb_.begin() + long(size_t(v) * frame_rgb_bytes()));
         std::copy(renderer_.depth(), renderer_.depth() + frame_pixels(), goal_depth_.begin() + long(size_t(v) * frame_pixels()));
       }
+      if (goal_encoder_.ready()) {
+        pack_rgbd_observation(goal_rgb(0), goal_depth(0), width(), height(), encoder_obs_.data());
+        goal_encoder_.set_goal(encoder_obs_.data());  // a failure leaves zero features
+      }
     }
   }
   done_ = false;
@@ -177,7 +197,12 @@ Status Env::replay(int64_t episode, const Action* actions, int count, ErrorDetai
 }
 
 void Env::observe() {
-  if (cfg_.render) renderer_.render(world_, pose_.x, pose_.y, pose_.yaw);
+  if (!cfg_.render) return;
+  renderer_.render(world_, pose_.x, pose_.y, pose_.yaw);
+  if (goal_encoder_.ready()) {
+    renderer_.pack_observation(encoder_obs_.data());
+    goal_encoder_.set_view(encoder_obs_.data());  // a failure leaves zero features
+  }
 }
 
 bool Env::set_pose(const Pose2& p) {
@@ -196,7 +221,11 @@ void Env::goal_polar(float* rho, float* phi) const {
   *phi = a;
 }
 
-void Env::pack_goal(float goal[3]) const {
+void Env::pack_goal(float* goal) const {
+  if (goal_encoder_.ready()) {
+    goal_encoder_.pack(goal);
+    return;
+  }
   float rho = 0, phi = 0;
   goal_polar(&rho, &phi);
   goal[0] = rho;

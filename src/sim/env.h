@@ -6,18 +6,21 @@
 //    reward = decrease of geodesic distance - 0.01 per step, +10 when STOP is called within
 //    success_radius (0.2 m, geodesic); the episode ends on STOP or after max_steps (500);
 //  - image-goal: as point-goal, the goal given as RGB-D views rendered at the goal position
-//    (image_goal_views views at evenly spaced headings from a random one);
+//    (image_goal_views views at evenly spaced headings from a random one); with a goal encoder
+//    (EnvConfig::goal_encoder) the policy reads the first one through it (sim/image_goal_encoder.h);
 //  - exploration: +0.1 for each cell first seen (free, within 3 m, in the field of view,
 //    reached by a 2D ray); STOP is a no-op; the episode ends after max_steps.
 // A new world is generated every `episodes_per_world` episodes (0: keep the first world).
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "sim/apartment.h"
 #include "sim/ground_truth.h"
+#include "sim/image_goal_encoder.h"
 #include "sim/renderer.h"
 #include "sim/robot.h"
 #include "sim/world.h"
@@ -43,15 +46,19 @@ struct EnvConfig {
   float slack_reward = -0.01f, success_reward = 10.0f;
   float coverage_reward = 0.1f, coverage_range = 3.0f;
   int image_goal_views = 1;
+  // image-goal only (nullable): the policy reads its view (4 channels) and the goal vector of
+  // sim/image_goal_encoder.h through this encoder, not the goal view's pixels (8 channels)
+  std::shared_ptr<const GoalEncoderFile> goal_encoder;
   int episodes_per_world = 4;   // generating an apartment costs ~5 ms: amortise over episodes
   bool render = true;           // false: ground truth only (no observations)
 };
 
 Status validate(const EnvConfig& c, ErrorDetail* detail);
 
-// The channels of Env::pack_policy_observation: 8 for the image-goal task (the view and the goal
-// view, RGB-D each), else 4. The policy's input size for the task: goal_dim 3 for the point-goal
-// task (Env::pack_goal), 0 for the others.
+// The channels of Env::pack_policy_observation: 8 for the image-goal task without a goal encoder
+// (the view and the goal view, RGB-D each), else 4. The policy's goal input size for the task
+// (Env::pack_goal): 3 for the point-goal task, 2K + 1 for the image-goal task with a goal
+// encoder of K features, 0 otherwise.
 int observation_channels(const EnvConfig& c);
 int task_goal_dim(const EnvConfig& c);
 
@@ -97,11 +104,13 @@ class Env {
   // Goal relative to the robot: distance (m) and bearing (rad, counter-clockwise), Habitat's
   // point-goal sensor.
   void goal_polar(float* rho, float* phi) const;
-  // The point-goal policy's goal input from goal_polar: {rho, cos phi, sin phi}.
-  void pack_goal(float goal[3]) const;
+  // The policy's goal input, task_goal_dim(config()) floats: for the point-goal task
+  // {rho, cos phi, sin phi} from goal_polar; for the image-goal task with a goal encoder the
+  // features of the goal view and of the current view (ImageGoalEncoder::pack).
+  void pack_goal(float* goal) const;
   // What a policy reads at this step, CHW floats (tp::pack_rgbd_observation's layout): the
-  // rendered RGB-D (4 channels) and, for the image-goal task, the first goal view's RGB-D after
-  // it (4 more): observation_channels(config()) x height() x width(). The one packing of the
+  // rendered RGB-D (4 channels) and, for the image-goal task without a goal encoder, the first
+  // goal view's RGB-D after it (4 more): observation_channels(config()) x height() x width(). The one packing of the
   // trainer's rollouts, the evaluations and the navigation's image-goal row.
   void pack_policy_observation(float* out) const;
   // Image-goal views (image_goal_views of them).
@@ -145,6 +154,8 @@ class Env {
   bool done_ = true;
   std::vector<uint8_t> goal_rgb_;
   std::vector<float> goal_depth_;
+  ImageGoalEncoder goal_encoder_;  // ready() with EnvConfig::goal_encoder
+  std::vector<float> encoder_obs_;
 };
 
 // B environments stepped together on the project's worker pool (the caller's thread works too),

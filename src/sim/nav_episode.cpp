@@ -97,18 +97,27 @@ Status nav_runs(const std::string& planner, bool sample, const PlannerGnn* model
   return TP_OK;
 }
 
-Status load_image_goal_agent(const WeightFile& file, ImageGoalAgent* out, ErrorDetail* detail) {
+Status load_image_goal_agent(const WeightFile& file, std::shared_ptr<const GoalEncoderFile> encoder, ImageGoalAgent* out,
+                             ErrorDetail* detail) {
   if (file.kind() != ModelKind::Policy)
     return fail(detail, TP_ERR_WRONG_MODEL_KIND, "a %s model, not a policy", model_kind_name(file.kind()));
   std::unique_ptr<Policy> policy;
   TP_RETURN_IF_ERROR(Policy::load(file, &policy, detail));
   const PolicyConfig& c = policy->config();
-  if (c.channels != 8 || c.goal_dim != 0)
+  const bool pixels = c.channels == 8 && c.goal_dim == 0;
+  const bool features = encoder != nullptr && c.channels == 4 && c.goal_dim == image_goal_feature_dim(encoder->model->config());
+  if (!pixels && !features)
     return fail(detail, TP_ERR_UNSUPPORTED,
-                "an image-goal policy reads 8 channels (view and goal view) and no goal vector; this one reads %d "
-                "channels and a %d-float goal (train it with train-policy --task image-goal)",
-                c.channels, c.goal_dim);
+                "an image-goal policy reads 8 channels (view and goal view) and no goal vector, or 4 channels and "
+                "the %d-float goal of its goal encoder%s; this one reads %d channels and a %d-float goal (train it "
+                "with train-policy --task image-goal)",
+                encoder ? image_goal_feature_dim(encoder->model->config()) : 0,
+                encoder ? (" " + encoder->path).c_str() : " (none given)", c.channels, c.goal_dim);
+  ImageGoalEncoder goal_encoder;
+  if (features) TP_RETURN_IF_ERROR(goal_encoder.init(encoder, c.image, detail));
   TP_RETURN_IF_ERROR(out->renderer.configure(node_camera(RobotSpec(), c.image), detail));
+  out->encoder = std::move(goal_encoder);
+  out->goal.assign(std::size_t(c.goal_dim), 0.0f);
   const std::size_t bytes = policy->workspace_bytes();
   out->memory = allocate_aligned(bytes);
   if (!out->memory) return fail(detail, TP_ERR_OUT_OF_MEMORY, "image-goal policy workspace of %zu bytes", bytes);
@@ -214,8 +223,14 @@ Status run_image_goal_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& 
   w.solver.solve(t.x, t.y, &f);
   Renderer& rd = agent.renderer;
   const std::size_t view = std::size_t(4) * rd.width() * rd.height();
-  rd.render(w.world, t.x, t.y, t.heading);  // the target place's view, after the robot's own
-  rd.pack_observation(agent.obs.data() + view);
+  const bool features = agent.encoder.ready();
+  rd.render(w.world, t.x, t.y, t.heading);  // the target place's view: after the robot's own, or through the encoder
+  if (features) {
+    rd.pack_observation(agent.obs.data());
+    TP_RETURN_IF_ERROR(agent.encoder.set_goal(agent.obs.data(), e));
+  } else {
+    rd.pack_observation(agent.obs.data() + view);
+  }
   std::fill(agent.hidden.begin(), agent.hidden.end(), 0.0f);
   GemmContext gemm(default_gemm_backend());
   Pose2 p = ep.start;
@@ -226,9 +241,14 @@ Status run_image_goal_episode(NavWorld& w, const BuiltMap& m, const NavEpisode& 
   while (steps < o.navigator.max_steps) {
     rd.render(w.world, p.x, p.y, p.yaw);
     rd.pack_observation(agent.obs.data());
+    if (features) {
+      TP_RETURN_IF_ERROR(agent.encoder.set_view(agent.obs.data(), e));
+      agent.encoder.pack(agent.goal.data());
+    }
     PolicyOutput out;
     agent.arena.reset();
-    TP_RETURN_IF_ERROR(agent.policy->step(agent.obs.data(), nullptr, agent.hidden.data(), agent.arena, gemm, &out, e));
+    TP_RETURN_IF_ERROR(agent.policy->step(agent.obs.data(), features ? agent.goal.data() : nullptr, agent.hidden.data(),
+                                          agent.arena, gemm, &out, e));
     const Action a = greedy_action(out);
     ++steps;
     if (a == Action::Stop) {

@@ -18,6 +18,7 @@
 
 #include "sim/env.h"
 #include "sim/explore.h"
+#include "sim/image_goal_encoder.h"
 #include "sim/nav_world.h"
 #include "sim/renderer.h"
 #include "topoplan/nav/navigator.h"
@@ -105,7 +106,8 @@ struct NavAgent {
 
 // The image-goal RL baseline of the paper's Table 3: a policy trained on the simulator's
 // image-goal task (`topoplan train-policy --task image-goal`: 8 channels, the view then the
-// goal's view, and no goal vector), its renderer (the robot's camera at the policy's image size,
+// goal's view, and no goal vector; or with --goal-encoder, 4 channels and the encoder's goal
+// vector, sim/image_goal_encoder.h), its renderer (the robot's camera at the policy's image size,
 // the camera the task's goal views come from) and its workspace. The target place's view is
 // rendered at the target node's pose. Action = argmax of the actor logits.
 struct ImageGoalAgent {
@@ -113,11 +115,15 @@ struct ImageGoalAgent {
   Renderer renderer;
   AlignedBuffer memory;
   Arena arena;
-  std::vector<float> hidden, obs;
+  ImageGoalEncoder encoder;  // ready() for a policy that reads the goal through it
+  std::vector<float> hidden, obs, goal;
 };
-// Errors: the policy's loading errors, TP_ERR_WRONG_MODEL_KIND, TP_ERR_UNSUPPORTED for a policy
-// that is not an image-goal one (channels 8, goal_dim 0). `out` is only complete on success.
-Status load_image_goal_agent(const WeightFile& file, ImageGoalAgent* out, ErrorDetail* detail);
+// `encoder` (nullable): the link classifier a policy of 4 channels and a 2K + 1 goal reads its
+// goal through. Errors: the policy's loading errors, TP_ERR_WRONG_MODEL_KIND, TP_ERR_UNSUPPORTED
+// for a policy that is not an image-goal one (channels 8 and goal_dim 0, or channels 4 and
+// goal_dim 2K + 1 with an encoder of K features). `out` is only complete on success.
+Status load_image_goal_agent(const WeightFile& file, std::shared_ptr<const GoalEncoderFile> encoder, ImageGoalAgent* out,
+                             ErrorDetail* detail);
 
 // A learned local controller with the renderer of its observations (RGB-D at the policy's image
 // size, the robot's default camera).

@@ -37,7 +37,8 @@ struct EvalJob {
 };
 
 Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std::vector<float>& obs,
-                   std::vector<float>& hidden, sim::EpisodeStats* out, ErrorDetail* detail) {
+                   std::vector<float>& goal_vector, std::vector<float>& hidden, sim::EpisodeStats* out,
+                   ErrorDetail* detail) {
   sim::Env env;
   TP_RETURN_IF_ERROR(env.init(j.env, j.seed + uint64_t(i), detail));
   Rng rng = Rng(j.seed ^ 0xE7A1ull).split(uint64_t(i));
@@ -51,8 +52,7 @@ Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std
       a = sim::random_action(rng);
     } else {
       env.pack_policy_observation(obs.data());
-      float goal_vector[3];
-      float* goal = j.policy->config().goal_dim > 0 ? goal_vector : nullptr;
+      float* goal = j.policy->config().goal_dim > 0 ? goal_vector.data() : nullptr;
       if (goal != nullptr) env.pack_goal(goal);
       PolicyOutput o;
       ConvTap* tap = nullptr;
@@ -60,7 +60,9 @@ Status run_episode(const EvalJob& j, int i, GemmContext& gemm, Arena& arena, std
       arena.reset();
       TP_RETURN_IF_ERROR(j.policy->step(obs.data(), goal, hidden.data(), arena, gemm, &o, detail, tap));
       const bool sample = j.agent == EvalAgent::PolicySampled;
-      a = controller_action(o, goal, j.stop_gate, sample, sample ? rng.uniform_double() : 0.0);
+      // the STOP gate reads a point goal's distance; an image goal's features have none
+      const float* point_goal = j.env.task == sim::Task::kPointGoal ? goal : nullptr;
+      a = controller_action(o, point_goal, j.stop_gate, sample, sample ? rng.uniform_double() : 0.0);
       if (j.hook != nullptr) j.hook->after_step(o, a);
     }
     env.step(a);
@@ -74,17 +76,18 @@ void eval_worker(void* ctx, int worker) {
   GemmContext gemm(default_gemm_backend());
   AlignedBuffer memory;
   Arena arena;
-  std::vector<float> obs, hidden;
+  std::vector<float> obs, goal, hidden;
   if (j.policy) {
     const std::size_t bytes = j.policy->workspace_bytes();
     memory = allocate_aligned(bytes);
     arena = Arena(memory.get(), bytes);
     const PolicyConfig& c = j.policy->config();
     obs.assign(std::size_t(c.channels) * c.image * c.image, 0.f);
+    goal.assign(std::size_t(c.goal_dim), 0.f);
     hidden.assign(std::size_t(c.hidden), 0.f);
   }
   for (int i = worker; i < j.episodes; i += j.threads) {
-    (*j.status)[std::size_t(i)] = run_episode(j, i, gemm, arena, obs, hidden, &(*j.stats)[std::size_t(i)],
+    (*j.status)[std::size_t(i)] = run_episode(j, i, gemm, arena, obs, goal, hidden, &(*j.stats)[std::size_t(i)],
                                               &(*j.details)[std::size_t(i)]);
   }
 }

@@ -1,7 +1,9 @@
 // Goal-task evaluation of a policy as the navigator drives it: the runtime's Policy::step,
 // the action of largest logit (PolicyController's rule) or one sampled from the softmax, on
 // episodes of the simulator's point-goal task, or of its image-goal task (env.task; the policy
-// then reads the view and the goal view, Env::pack_policy_observation, and no goal vector). Episode i runs in its own world: an Env seeded
+// then reads the view and the goal view, Env::pack_policy_observation, and no goal vector, or with
+// env.goal_encoder its view and the encoder's goal vector, Env::pack_goal). Episode i runs in its
+// own world: an Env seeded
 // with seed + i, its first episode; the seeds a training run used (seed .. seed + envs - 1 and
 // the worlds they generate) must be avoided by the caller for a test set.
 #pragma once
@@ -39,7 +41,7 @@ class PolicyStepHook {
 // `policy` may be null for the oracle and random agents. Threads split the episodes; the
 // result does not depend on their number. `stop_gate_m`: the point-goal controller's STOP gate
 // (controller_action, topoplan/models/policy.h; kStopGateMetres is the navigator's), 0 for the
-// network's own STOP; the image-goal task has no goal vector and no gate. `hook` (nullable)
+// network's own STOP; the image-goal task has no gate. `hook` (nullable)
 // needs a policy agent and one thread.
 Status evaluate_point_goal(const Policy* policy, EvalAgent agent, const sim::EnvConfig& env, int episodes, uint64_t seed,
                            int threads, float stop_gate_m, PolicyEvaluation* out, ErrorDetail* detail,

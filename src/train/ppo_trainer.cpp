@@ -63,6 +63,8 @@ struct PpoTrainer::Worker {
   double forward_s = 0;
 };
 
+constexpr const char* kGoalEncoderKey = "train.goal_encoder_crc32";
+
 Status validate(const PpoOptions& o, ErrorDetail* detail) {
   TP_RETURN_IF_ERROR(o.policy.validate(detail));
   TP_RETURN_IF_ERROR(sim::validate(o.env, detail));
@@ -206,17 +208,17 @@ void PpoTrainer::last_values(int worker) {
   const int L = local_envs_, W = pool_.size(), G = options_.policy.hidden;
   Worker& k = *workers_[std::size_t(worker)];
   std::vector<float> obs(static_cast<std::size_t>(obs_floats_)), h(static_cast<std::size_t>(G));
+  std::vector<float> goal(static_cast<std::size_t>(options_.policy.goal_dim));
   for (int e = L * worker / W; e < L * (worker + 1) / W; ++e) {
     sim::Env& env = envs_.env(e);
     const float* he = hidden_.data() + std::size_t(e) * G;
     if (episode_start_[std::size_t(e)]) std::fill(h.begin(), h.end(), 0.f);
     else std::copy(he, he + G, h.begin());
     env.pack_policy_observation(obs.data());
-    float goal[3];
-    if (options_.policy.goal_dim > 0) env.pack_goal(goal);
+    if (options_.policy.goal_dim > 0) env.pack_goal(goal.data());
     PolicyOutput out;
     k.arena.reset();
-    if (k.policy->step(obs.data(), options_.policy.goal_dim > 0 ? goal : nullptr, h.data(), k.arena, k.gemm, &out,
+    if (k.policy->step(obs.data(), options_.policy.goal_dim > 0 ? goal.data() : nullptr, h.data(), k.arena, k.gemm, &out,
                        nullptr) != TP_OK)
       out.value = 0.f;
     rollout_.last_values[std::size_t(e)] = out.value;
@@ -503,6 +505,7 @@ Status PpoTrainer::save_checkpoint(const std::string& path, ErrorDetail* detail)
   put_meta(&f, "train.epochs", uint64_t(options_.epochs));
   put_meta(&f, "train.minibatches", uint64_t(options_.minibatches));
   put_meta(&f, "train.imitation_updates", uint64_t(options_.imitation_updates));
+  if (options_.env.goal_encoder) put_meta(&f, kGoalEncoderKey, uint64_t(options_.env.goal_encoder->crc32()));
   for (int e = 0; e < E; ++e) {
     const std::string k = "env." + std::to_string(e) + ".";
     put_meta(&f, k + "episode", episode[std::size_t(e)]);
@@ -547,6 +550,15 @@ Status PpoTrainer::resume_from(const data::SafeTensorsFile& f, const std::string
                 "checkpoint %s was written by another run (%llu imitation updates; this one has %lld) before its "
                 "imitation phase ended",
                 path.c_str(), (unsigned long long)imitation, (long long)options_.imitation_updates);
+  // the encoder an image-goal run reads its goals through (absent: none)
+  uint64_t encoder = 0;
+  if (f.metadata.count(kGoalEncoderKey)) TP_RETURN_IF_ERROR(get_meta(f, path, kGoalEncoderKey, &encoder, detail, UINT32_MAX));
+  const uint64_t own_encoder = options_.env.goal_encoder ? options_.env.goal_encoder->crc32() : 0;
+  if (encoder != own_encoder)
+    return fail(detail, TP_ERR_STATE_MISMATCH,
+                "checkpoint %s was written by a run with %s goal encoder (CRC-32 %08llx); this one has %s (%08llx)",
+                path.c_str(), encoder ? "a" : "no", (unsigned long long)encoder,
+                own_encoder ? options_.env.goal_encoder->path.c_str() : "none", (unsigned long long)own_encoder);
   if (seed != options_.seed || envs != uint64_t(E) || steps != uint64_t(options_.steps) ||
       epochs != uint64_t(options_.epochs) || minibatches != uint64_t(options_.minibatches))
     return fail(detail, TP_ERR_STATE_MISMATCH,

@@ -5,6 +5,7 @@
 
 #include "topoplan/core/file_io.h"
 #include "train/checkpoint_io.h"
+#include "topoplan/models/model_init.h"
 
 #include "topoplan.h"
 
@@ -419,6 +420,75 @@ TEST(PpoTrainer, ImageGoalTaskTrainsAndResumesExactly) {
   EXPECT_NE(full.params().values(), initial);
   // stopped in the PPO phase, one update after imitation
   EXPECT_EQ(stopped_and_resumed(o, 3, "ppo_image_goal_resume.safetensors"), full.params().values());
+}
+
+// A random link classifier file over RGB-D views of side `image`, as a goal encoder.
+std::string write_goal_encoder(const char* name, int image, int K, uint64_t seed) {
+  LinkConfig c;
+  c.image = image;
+  c.K = K;
+  c.link_hidden = 4;
+  WeightWriter w(ModelKind::LinkClassifier);
+  EXPECT_EQ(init_weights(c.spec(), seed, &w, nullptr), TP_OK);
+  const std::string path = temp_path(name);
+  EXPECT_EQ(w.write(path), TP_OK);
+  return path;
+}
+
+// The image-goal task through a goal encoder (train-policy --goal-encoder): the policy reads its
+// view (4 channels) and the 2K + 1 goal features; imitation and PPO run on it, a stopped run
+// resumes to the uninterrupted run's bits, and a checkpoint is refused by a run with another
+// encoder or none, with nothing changed.
+TEST(PpoTrainer, ImageGoalThroughAnEncoderTrainsAndResumesOnlyWithItsEncoder) {
+  PpoOptions o = tiny_options(1);
+  o.env.task = sim::Task::kImageGoal;
+  ErrorDetail d;
+  ASSERT_EQ(sim::load_goal_encoder(write_goal_encoder("ppo_goal_encoder.tpw", 36, 6, 1), &o.env.goal_encoder, &d), TP_OK)
+      << d.text;
+  o.policy.channels = sim::observation_channels(o.env);
+  o.policy.goal_dim = sim::task_goal_dim(o.env);
+  EXPECT_EQ(o.policy.channels, 4);
+  EXPECT_EQ(o.policy.goal_dim, 13);
+  o.imitation_updates = 2;
+  o.total_updates = 4;
+  PpoTrainer full;
+  ASSERT_EQ(full.init(o, &d), TP_OK) << d.text;
+  const FloatVec initial = full.params().values();
+  ASSERT_EQ(full.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_NE(full.params().values(), initial);
+  EXPECT_EQ(stopped_and_resumed(o, 3, "ppo_goal_encoder_resume.safetensors"), full.params().values());
+
+  // the goal features are the policy's input: another encoder gives other inputs, so other weights
+  PpoOptions other = o;
+  ASSERT_EQ(sim::load_goal_encoder(write_goal_encoder("ppo_goal_encoder_2.tpw", 36, 6, 2), &other.env.goal_encoder, &d),
+            TP_OK);
+  PpoTrainer b;
+  ASSERT_EQ(b.init(other, &d), TP_OK) << d.text;
+  ASSERT_EQ(b.train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_NE(b.params().values(), full.params().values());
+
+  const std::string ckpt = temp_path("ppo_goal_encoder_ckpt.safetensors");
+  ASSERT_EQ(full.save_checkpoint(ckpt, &d), TP_OK) << d.text;
+  PpoOptions more = other;
+  more.total_updates = 6;
+  PpoTrainer refused;
+  ASSERT_EQ(refused.init(more, &d), TP_OK) << d.text;
+  const FloatVec before = refused.params().values();
+  EXPECT_EQ(refused.resume(ckpt, &d), TP_ERR_STATE_MISMATCH);
+  EXPECT_NE(std::string(d.text).find("goal encoder"), std::string::npos) << d.text;
+  EXPECT_EQ(refused.params().values(), before);
+  EXPECT_EQ(refused.updates(), 0);
+  // and a run with no encoder (the image-goal task on pixels) cannot take it either
+  PpoOptions none = tiny_options(1);
+  none.env.task = sim::Task::kImageGoal;
+  none.policy.channels = sim::observation_channels(none.env);
+  none.policy.goal_dim = sim::task_goal_dim(none.env);
+  none.imitation_updates = 2;
+  none.total_updates = 6;
+  PpoTrainer pixels;
+  ASSERT_EQ(pixels.init(none, &d), TP_OK) << d.text;
+  EXPECT_NE(pixels.resume(ckpt, &d), TP_OK);
+  std::remove(ckpt.c_str());
 }
 
 }  // namespace

@@ -4,6 +4,12 @@
 
 #include <cmath>
 #include <cstring>
+#include <string>
+#include <vector>
+
+#include "topoplan/models/model_init.h"
+#include "topoplan/models/observation.h"
+#include "topoplan/models/policy.h"
 
 namespace tp::sim {
 namespace {
@@ -109,6 +115,94 @@ TEST(Env, ImageGoalViewsShowTheGoal) {
     EXPECT_EQ(std::memcmp(r.depth(), env.goal_depth(v), 64 * 64 * 4), 0) << v;
   }
   EXPECT_NE(std::memcmp(env.goal_rgb(0), env.goal_rgb(2), 64 * 64 * 3), 0);
+}
+
+// A random link classifier file of K features over `channels`-channel 64 x 64 views.
+std::string write_link_file(const char* name, int channels, int K) {
+  LinkConfig c;
+  c.channels = channels;
+  c.K = K;
+  c.link_hidden = 8;
+  WeightWriter w(ModelKind::LinkClassifier);
+  EXPECT_EQ(init_weights(c.spec(), 3, &w, nullptr), TP_OK);
+  const std::string path = std::string(::testing::TempDir()) + name;
+  EXPECT_EQ(w.write(path), TP_OK);
+  return path;
+}
+
+std::vector<float> encode_view(const LinkClassifier& model, const float* obs) {
+  AlignedBuffer memory = allocate_aligned(model.workspace_bytes());
+  Arena arena(memory.get(), model.workspace_bytes());
+  std::vector<float> z(std::size_t(model.config().K));
+  EXPECT_EQ(model.encode(obs, arena, GemmBackend::Eigen, z.data(), nullptr), TP_OK);
+  return z;
+}
+
+// The image-goal task through a goal encoder: the policy reads its own view (4 channels) and
+// [z_goal, z_view, cos], z_goal the encoder's features of the goal view and z_view those of the
+// current view (each checked against the encoder run on the packed view directly), kept up to
+// date by every step and carried by a copy of the env.
+TEST(Env, ImageGoalThroughAnEncoderReadsTheFeaturesOfBothViews) {
+  const int K = 8;
+  std::shared_ptr<const GoalEncoderFile> encoder;
+  ErrorDetail e;
+  ASSERT_EQ(load_goal_encoder(write_link_file("env_goal_encoder.tpw", 4, K), &encoder, &e), TP_OK) << e.text;
+  EnvConfig c;
+  c.task = Task::kImageGoal;
+  c.goal_encoder = encoder;
+  EXPECT_EQ(observation_channels(c), 4);
+  EXPECT_EQ(task_goal_dim(c), 2 * K + 1);
+  Env env;
+  ASSERT_EQ(env.init(c, 5, &e), TP_OK) << e.text;
+  const std::size_t pixels = 64 * 64;
+  std::vector<float> obs(4 * pixels), goal_obs(4 * pixels), goal(std::size_t(2 * K + 1));
+  pack_rgbd_observation(env.goal_rgb(0), env.goal_depth(0), 64, 64, goal_obs.data());
+  const std::vector<float> z_goal = encode_view(*encoder->model, goal_obs.data());
+  auto expect_features = [&](const char* where) {
+    env.pack_policy_observation(obs.data());
+    env.pack_goal(goal.data());
+    const std::vector<float> z_view = encode_view(*encoder->model, obs.data());
+    double dot = 0, gg = 0, vv = 0;
+    for (int k = 0; k < K; ++k) {
+      // the env's encoder runs on the default backend, the reference on Eigen: rounding apart
+      EXPECT_NEAR(goal[std::size_t(k)], z_goal[std::size_t(k)], 1e-4f * (1 + std::fabs(z_goal[std::size_t(k)])))
+          << where << " z_goal " << k;
+      EXPECT_NEAR(goal[std::size_t(K + k)], z_view[std::size_t(k)], 1e-4f * (1 + std::fabs(z_view[std::size_t(k)])))
+          << where << " z_view " << k;
+      dot += double(z_goal[std::size_t(k)]) * z_view[std::size_t(k)];
+      gg += double(z_goal[std::size_t(k)]) * z_goal[std::size_t(k)];
+      vv += double(z_view[std::size_t(k)]) * z_view[std::size_t(k)];
+    }
+    EXPECT_NEAR(goal[std::size_t(2 * K)], dot / std::sqrt(gg * vv), 1e-4) << where;
+    return z_view;
+  };
+  const std::vector<float> at_start = expect_features("start");
+  EXPECT_LT(goal[std::size_t(2 * K)], 0.9999f);  // the start is not the goal place
+  env.step(Action::TurnLeft);
+  EXPECT_NE(expect_features("after a turn"), at_start);
+  const Env copy = env;
+  std::vector<float> copied(goal.size());
+  copy.pack_goal(copied.data());
+  env.pack_goal(goal.data());
+  EXPECT_EQ(copied, goal);
+  // at the goal place, facing as its view does: the two views and their features are the same
+  ASSERT_TRUE(env.set_pose(env.goal()));
+  expect_features("at the goal");
+  EXPECT_NEAR(goal[std::size_t(2 * K)], 1.0f, 1e-5f);
+  for (int k = 0; k < K; ++k) EXPECT_EQ(goal[std::size_t(k)], goal[std::size_t(K + k)]);
+
+  // a goal encoder belongs to the image-goal task, over RGB-D views of the policy's size
+  EnvConfig point = c;
+  point.task = Task::kPointGoal;
+  EXPECT_EQ(validate(point, &e), TP_ERR_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(e.text).find("image-goal"), std::string::npos) << e.text;
+  EnvConfig small = c;
+  small.robot.image_width = small.robot.image_height = 48;
+  EXPECT_EQ(Env().init(small, 5, &e), TP_ERR_UNSUPPORTED);
+  std::shared_ptr<const GoalEncoderFile> rgb_only;
+  EXPECT_EQ(load_goal_encoder(write_link_file("env_goal_encoder_rgb.tpw", 3, K), &rgb_only, &e), TP_ERR_UNSUPPORTED);
+  EXPECT_EQ(rgb_only, nullptr);
+  EXPECT_EQ(load_goal_encoder("/nonexistent/link.tpw", &rgb_only, &e), TP_ERR_IO);
 }
 
 TEST(Env, FloorplanWorldAndBadConfig) {

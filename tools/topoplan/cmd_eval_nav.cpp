@@ -27,7 +27,8 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: topoplan eval-nav [--planner table3|all|P] [--replan-steps M1[,M2...]] [--resamples B]\n"
-    "                         [--image-goal-policy F.tpw] [--panels K] [--out DIR] [--no-gif] [--json]\n"
+    "                         [--image-goal-policy F.tpw [--goal-encoder LINK.tpw]] [--panels K] [--out DIR]\n"
+    "                         [--no-gif] [--json]\n"
     "                         [shared options]\n"
     "  The paper's Table 3 on --worlds W (10) test worlds x --episodes E (10): every row on the same\n"
     "  maps and episodes, driven by the local controller (default: the learned policy). Rows\n"
@@ -35,7 +36,8 @@ constexpr const char* kUsage =
     "  threshold, custom-cost, neural-sampling and neural (with planner weights), oracle (Dijkstra\n"
     "  on the ground-truth graph), and image-goal RL (an end-to-end policy given the target place's\n"
     "  view, no map: --image-goal-policy F.tpw, else weights/policy_imagegoal_embedded.tpw; without\n"
-    "  one the row is reported missing). Success and SPL with 95 % percentile bootstrap intervals\n"
+    "  one the row is reported missing; a policy trained with train-policy --goal-encoder reads the\n"
+    "  goal through --goal-encoder, by default the maps' f_link file). Success and SPL with 95 % percentile bootstrap intervals\n"
     "  over episodes (B = 1000 resamples, seeded); each neural row minus each symbolic row on the\n"
     "  same episodes (paired).\n"
     "  --replan-steps  the re-planning periods m to sweep (default 10): one table per m\n"
@@ -94,7 +96,7 @@ int run_eval_nav(const std::vector<std::string>& args) {
   Args a(args, flags);
   if (a.has("help")) return std::printf("%s%s", kUsage, kNavCliUsage), 0;
   std::vector<std::string> known = nav_cli_options();
-  for (const char* k : {"planner", "out", "resamples", "panels", "image-goal-policy"}) known.push_back(k);
+  for (const char* k : {"planner", "out", "resamples", "panels", "image-goal-policy", "goal-encoder"}) known.push_back(k);
   known.insert(known.end(), flags.begin(), flags.end());
   const auto unknown = a.unknown(known);
   if (!unknown.empty()) return usage_error("eval-nav", "unknown option --" + unknown[0] + "\n" + kUsage);
@@ -124,10 +126,17 @@ int run_eval_nav(const std::vector<std::string>& args) {
   const std::string ig_weights = planner != "table3"          ? std::string()
                                  : a.has("image-goal-policy") ? a.get("image-goal-policy")
                                                               : find_shipped_weights(kShippedImageGoalWeights, &ig_tried);
+  if (a.has("goal-encoder") && ig_weights.empty())
+    return usage_error("eval-nav", "--goal-encoder is the image-goal row's (--planner table3 with an image-goal policy)");
+  // the encoder an image-goal policy of 4 channels reads its goal through: --goal-encoder, else the maps' f_link
+  const std::string encoder_weights = a.has("goal-encoder") ? a.get("goal-encoder") : c.link_weights;
+  std::shared_ptr<const sim::GoalEncoderFile> encoder;
+  if (!ig_weights.empty() && !encoder_weights.empty() && sim::load_goal_encoder(encoder_weights, &encoder, &e) != TP_OK)
+    return failure("eval-nav", std::string("goal encoder ") + e.text);
   WeightFile ig_file;
   sim::ImageGoalAgent image_goal;
   if (!ig_weights.empty() && (WeightFile::open(ig_weights.c_str(), &ig_file, &e) != TP_OK ||
-                              sim::load_image_goal_agent(ig_file, &image_goal, &e) != TP_OK))
+                              sim::load_image_goal_agent(ig_file, encoder, &image_goal, &e) != TP_OK))
     return failure("eval-nav", ig_weights + ": " + e.text);
   nlohmann::json missing = nlohmann::json::array();
   if (planner == "table3" && image_goal.policy) {

@@ -39,11 +39,14 @@ bool load_policy(const std::string& path, LoadedPolicy* out, std::string* error)
   return true;
 }
 
-// The goal task whose observation and goal the policy reads; false for an explorer.
-bool task_of(const tp::PolicyConfig& c, tp::sim::Task* task) {
+// The goal task whose observation and goal the policy reads, an image goal through `encoder`
+// (nullable) too; false for an explorer.
+bool task_of(const tp::PolicyConfig& c, const std::shared_ptr<const tp::sim::GoalEncoderFile>& encoder,
+             tp::sim::Task* task) {
   for (tp::sim::Task t : {tp::sim::Task::kPointGoal, tp::sim::Task::kImageGoal}) {
     tp::sim::EnvConfig e;
     e.task = t;
+    if (t == tp::sim::Task::kImageGoal) e.goal_encoder = encoder;
     if (tp::sim::observation_channels(e) == c.channels && tp::sim::task_goal_dim(e) == c.goal_dim) {
       *task = t;
       return true;
@@ -69,13 +72,13 @@ void paired_differences(const PolicyEvaluation& a, const PolicyEvaluation& b, in
 int run_eval_policy(const std::vector<std::string>& argv) {
   tp::cli::Args args(argv, {"json", "help"});
   const std::vector<std::string> known = {"weights",  "against",  "episodes", "env-seed",  "goal-min", "goal-max",
-                                          "max-steps", "stop-gate", "threads", "resamples", "json", "help"};
+                                          "max-steps", "stop-gate", "threads", "resamples", "goal-encoder", "json", "help"};
   const uint64_t default_seed = tp::cli::policy_test_seed(1);
   if (args.has("help")) {
     std::printf(
         "usage: topoplan eval-policy --weights POLICY.tpw [--against OTHER.tpw] [--episodes 200]\n"
         "         [--env-seed %llu] [--goal-min 1] [--goal-max 5] [--max-steps 500] [--stop-gate %.2f]\n"
-        "         [--threads 2] [--resamples 1000] [--json]\n"
+        "         [--threads 2] [--resamples 1000] [--goal-encoder LINK.tpw] [--json]\n"
         "Drives a point-goal or image-goal policy (the task its inputs name) on --episodes episodes,\n"
         "episode i in the world of env seed --env-seed + i (the default: the test worlds of\n"
         "train-policy --seed 1; train-policy --seed S tests from 1e9 + S * 1e5; its training envs use\n"
@@ -86,7 +89,8 @@ int run_eval_policy(const std::vector<std::string>& argv) {
         "differences POLICY - OTHER. --stop-gate M: the navigator's STOP gate (while the goal vector\n"
         "reads more than M metres, STOP is masked: the best other action runs, or a draw from the\n"
         "other three; the default is PolicyController's and tp_policy_step's; point-goal only), 0 for\n"
-        "the network's own STOP (what train-policy's test measures).\n",
+        "the network's own STOP (what train-policy's test measures). --goal-encoder LINK.tpw: the encoder\n"
+        "an image-goal policy trained with train-policy --goal-encoder reads its goals through.\n",
         (unsigned long long)default_seed, double(tp::kStopGateMetres));
     return 0;
   }
@@ -107,18 +111,27 @@ int run_eval_policy(const std::vector<std::string>& argv) {
     return tp::cli::usage_error(kCmd, "--episodes >= 1, --threads 1..64, --resamples >= 0, --env-seed >= 0, --stop-gate >= 0");
 
   std::string error;
+  tp::ErrorDetail d;
+  std::shared_ptr<const tp::sim::GoalEncoderFile> encoder;
+  if (args.has("goal-encoder") && tp::sim::load_goal_encoder(args.get("goal-encoder"), &encoder, &d) != TP_OK)
+    return tp::cli::failure(kCmd, std::string("--goal-encoder ") + d.text);
   LoadedPolicy main, other;
   if (!load_policy(weights, &main, &error)) return tp::cli::failure(kCmd, error);
   if (!against.empty() && !load_policy(against, &other, &error)) return tp::cli::failure(kCmd, error);
-  if (!task_of(main.policy->config(), &env.task))
-    return tp::cli::failure(kCmd, weights + ": reads " + std::to_string(main.policy->config().channels) +
-                                      " channels and no goal task's inputs (an explorer? topoplan train-explore evaluates those)");
+  if (!task_of(main.policy->config(), encoder, &env.task))
+    return tp::cli::failure(kCmd, weights + ": reads " + std::to_string(main.policy->config().channels) + " channels and a " +
+                                      std::to_string(main.policy->config().goal_dim) +
+                                      "-float goal, no goal task's inputs (an explorer? topoplan train-explore evaluates "
+                                      "those; an image-goal policy trained with --goal-encoder needs the same --goal-encoder)");
   if (other.policy) {
     tp::sim::Task t;
-    if (!task_of(other.policy->config(), &t) || t != env.task)
+    if (!task_of(other.policy->config(), encoder, &t) || t != env.task)
       return tp::cli::failure(kCmd, against + ": not a " + std::string(tp::sim::task_name(env.task)) + " policy like " + weights);
   }
-  tp::ErrorDetail d;
+  if (encoder && env.task != tp::sim::Task::kImageGoal)
+    return tp::cli::usage_error(kCmd, "--goal-encoder is for an image-goal policy; " + weights + " is a " +
+                                          tp::sim::task_name(env.task) + " one");
+  if (env.task == tp::sim::Task::kImageGoal) env.goal_encoder = encoder;
   if (tp::sim::validate(env, &d) != TP_OK) return tp::cli::usage_error(kCmd, d.text);
 
   struct Row {
@@ -149,7 +162,7 @@ int run_eval_policy(const std::vector<std::string>& argv) {
                       {"task", tp::sim::task_name(env.task)}, {"episodes", episodes},
                       {"env_seed", seed}, {"goal_min", env.goal_min_geodesic},
                       {"goal_max", env.goal_max_geodesic}, {"max_steps", env.max_steps}, {"stop_gate", stop_gate},
-                      {"resamples", resamples}};
+                      {"resamples", resamples}, {"goal_encoder", env.goal_encoder ? env.goal_encoder->path : ""}};
   if (other.policy) j["against"] = against;
   for (std::size_t r = 0; r < rows.size(); ++r) {
     rows[r].ci = tp::cli::policy_intervals(rows[r].eval, resamples, 11 + 2 * r);

@@ -132,7 +132,8 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
       "resume", "bench",  "no-eval",  "json",    "help", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   for (const char* k : explore ? std::vector<const char*>{"eval-worlds", "coverage-reward"}
                                : std::vector<const char*>{"task", "goal-min", "goal-max", "imitation-updates",
-                                                          "imitation-beta", "ppo-lr", "eval-episodes", "success-radius"})
+                                                          "imitation-beta", "ppo-lr", "eval-episodes", "success-radius",
+                                                          "goal-encoder"})
     known.push_back(k);
   const int default_explore_steps = tp::sim::MapBuildOptions().steps;
   if (args.has("help") && explore) {
@@ -169,11 +170,15 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
         "         [--goal-min 1] [--goal-max 5] [--max-steps 500] [--success-radius 0.2] [--threads 2]\n"
         "         [--seed 1] [--init W.tpw]\n"
         "         [--matmul eigen|dnnl] [--bf16] [--imitation-updates N [--imitation-beta 0.5] [--ppo-lr LR]]\n"
-        "         [--checkpoint-every 10] [--time-limit-min M] [--eval-episodes 200] [--no-eval] [--resume] [--json]\n"
+        "         [--goal-encoder LINK.tpw] [--checkpoint-every 10] [--time-limit-min M] [--eval-episodes 200]\n"
+        "         [--no-eval] [--resume] [--json]\n"
         "       topoplan train-policy --bench [--updates 3] [--config embedded] [--threads 2] [...]\n"
         "Point-goal PPO in generated apartments (the paper's recipe by default). --task image-goal: the\n"
         "end-to-end image-goal baseline of the paper's Table 3: the policy reads its view and the goal's\n"
-        "view (8 channels, no goal vector), the same rewards, oracle and evaluation. Writes RUNDIR/\n"
+        "view (8 channels, no goal vector), the same rewards, oracle and evaluation. --goal-encoder\n"
+        "LINK.tpw (image-goal only, beyond the paper): the policy reads its view (4 channels) and, as its\n"
+        "goal vector, that link classifier's frozen encoder features of the goal view and of its view and\n"
+        "their cosine (2K + 1 floats; eval-policy and eval-nav take the same file). Writes RUNDIR/\n"
         "checkpoint.safetensors, metrics.jsonl (one row per update), success.png, losses.png,\n"
         "policy.tpw (the last weights, what tp_policy_step loads), run.json and eval.json (policy.tpw\n"
         "on --eval-episodes test worlds, env seeds from 1e9: no training env uses them).\n"
@@ -208,6 +213,13 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
     // the recipe's reward per cell: a tenth of the paper's 0.1 (the task's own), whose returns
     // let the value loss swamp the shared trunk's clipped gradient (docs/ppo.md)
     o.env.coverage_reward = float(args.get_double("coverage-reward", kExploreCoverageReward));
+  }
+  tp::ErrorDetail d;
+  const std::string goal_encoder = explore ? std::string() : args.get("goal-encoder");
+  if (!goal_encoder.empty()) {
+    if (o.env.task != tp::sim::Task::kImageGoal) return tp::cli::usage_error(cmd, "--goal-encoder is for --task image-goal");
+    if (tp::sim::load_goal_encoder(goal_encoder, &o.env.goal_encoder, &d) != TP_OK)
+      return tp::cli::failure(cmd, std::string("--goal-encoder ") + d.text);
   }
   o.policy.channels = tp::sim::observation_channels(o.env);
   o.policy.goal_dim = tp::sim::task_goal_dim(o.env);
@@ -253,7 +265,6 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
   if (o.total_updates < 1 || eval_episodes < 1)
     return tp::cli::usage_error(cmd, explore ? "--updates, --frames and --eval-worlds must be positive"
                                              : "--updates, --frames and --eval-episodes must be positive");
-  tp::ErrorDetail d;
   if (validate(o, &d) != TP_OK) return tp::cli::usage_error(cmd, d.text);
 
   int launched_ranks = 0;
@@ -354,8 +365,14 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
                         {"matmul", matmul},                   {"bf16", args.has("bf16")},
                         {"imitation_updates", o.imitation_updates}, {"imitation_beta", o.imitation_beta},
                         {"ppo_lr", o.ppo_lr > 0 ? o.ppo_lr : o.adam.lr},
+                        {"goal_encoder", goal_encoder},       {"goal_dim", o.policy.goal_dim},
                         {"total_updates", o.total_updates},   {"parameters", trainer.params().size()},
                         {"ranks", world->size()},             {"communicator", world->describe()}};
+  if (o.env.goal_encoder) {
+    char crc[16];
+    std::snprintf(crc, sizeof crc, "%08x", unsigned(o.env.goal_encoder->crc32()));
+    run["goal_encoder_crc32"] = crc;
+  }
   auto write_run = [&](bool finished) {
     run["updates"] = trainer.updates();
     run["frames"] = trainer.frames();
