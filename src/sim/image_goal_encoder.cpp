@@ -9,8 +9,10 @@ namespace tp::sim {
 Status load_goal_encoder(const std::string& path, std::shared_ptr<const GoalEncoderFile>* out, ErrorDetail* detail) {
   auto f = std::make_shared<GoalEncoderFile>();
   f->path = path;
-  TP_RETURN_IF_ERROR(WeightFile::open(path.c_str(), &f->file, detail));
-  TP_RETURN_IF_ERROR(LinkClassifier::load(f->file, &f->model, detail));
+  ErrorDetail why;
+  Status s = WeightFile::open(path.c_str(), &f->file, &why);
+  if (s == TP_OK) s = LinkClassifier::load(f->file, &f->model, &why);
+  if (s != TP_OK) return fail(detail, s, "goal encoder %s: %s", path.c_str(), why.text);
   if (f->model->config().channels != 4)
     return fail(detail, TP_ERR_UNSUPPORTED, "goal encoder %s reads %d channels, the simulator's views are RGB-D (4)",
                 path.c_str(), f->model->config().channels);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <set>
 #include <string>
 
@@ -145,11 +146,59 @@ TEST(EvalNav, ImageGoalRow) {
   EXPECT_NE(bad.errors.find("image-goal policy reads 8 channels"), std::string::npos) << bad.errors;
 }
 
+// The image-goal row of a policy that reads its goal through f_link's encoder (train-policy
+// --goal-encoder): eval-nav gives it the maps' f_link file unless --goal-encoder names one, and
+// eval-policy needs the same file; run.json records which.
+TEST(EvalNav, ImageGoalRowThroughTheGoalEncoder) {
+  const std::string run = temp_path("topoplan_eval_nav_goal_encoder_run"), link = source_path("weights/link_embedded.tpw");
+  std::filesystem::remove_all(run);
+  const auto t = run_topoplan("train-policy --task image-goal --goal-encoder " + link + " --out " + run +
+                              " --updates 1 --envs 2 --minibatches 1 --steps 8 --no-eval");
+  ASSERT_EQ(t.exit_code, 0) << t.errors;
+  const nlohmann::json meta = nlohmann::json::parse(std::ifstream(run + "/run.json"));
+  EXPECT_EQ(meta["goal_encoder"], link);
+  EXPECT_EQ(meta["channels"], 4);
+  EXPECT_EQ(meta["goal_dim"], 2 * 64 + 1);
+  EXPECT_EQ(meta["goal_encoder_crc32"].get<std::string>().size(), 8u);
+  const std::string cmd = "eval-nav --seed 2 --worlds 1 --episodes 2 --explore-steps 600 --replan-steps 5 "
+                          "--max-steps 40 --panels 0 --no-gif --json --out " + temp_path("topoplan_eval_nav_ig_enc") +
+                          " --image-goal-policy " + run + "/policy.tpw";
+  const auto r = run_topoplan(cmd);
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  const nlohmann::json j = nlohmann::json::parse(r.output);
+  EXPECT_TRUE(j["missing_rows"].empty());
+  EXPECT_EQ(j["tables"][0]["rows"][1]["planner"], "image-goal-rl");
+  for (const auto& ep : j["tables"][0]["rows"][1]["per_episode"]) EXPECT_LE(ep["steps"].get<int>(), 40);
+  // the same file named: the same episodes
+  const auto named = run_topoplan(cmd + " --goal-encoder " + link);
+  ASSERT_EQ(named.exit_code, 0) << named.errors;
+  EXPECT_EQ(nlohmann::json::parse(named.output)["tables"][0]["rows"][1], j["tables"][0]["rows"][1]);
+  // not a link classifier: a clear error naming the file
+  const auto bad = run_topoplan(cmd + " --goal-encoder " + source_path("weights/policy_embedded.tpw"));
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.errors.find("policy_embedded.tpw"), std::string::npos) << bad.errors;
+  // eval-policy: without the encoder the file names no task; with it, image-goal episodes
+  const std::string eval = "eval-policy --weights " + run + "/policy.tpw --episodes 2 --max-steps 20 --resamples 10 --json";
+  const auto blind = run_topoplan(eval);
+  EXPECT_EQ(blind.exit_code, 1);
+  EXPECT_NE(blind.errors.find("--goal-encoder"), std::string::npos) << blind.errors;
+  const auto seen = run_topoplan(eval + " --goal-encoder " + link);
+  ASSERT_EQ(seen.exit_code, 0) << seen.errors;
+  const nlohmann::json e = nlohmann::json::parse(seen.output);
+  EXPECT_EQ(e["task"], "image-goal");
+  EXPECT_EQ(e["goal_encoder"], link);
+  EXPECT_EQ(e["agents"]["policy"]["episodes"], 2);
+  // --goal-encoder belongs to the image-goal task
+  EXPECT_EQ(run_topoplan("train-policy --goal-encoder " + link + " --out " + run + "_pg --updates 1").exit_code, 2);
+  EXPECT_EQ(run_topoplan("eval-policy --weights " + source_path("weights/policy_embedded.tpw") + " --episodes 1 --goal-encoder " + link).exit_code, 2);
+}
+
 TEST(EvalNav, RejectsBadUsage) {
   for (const char* bad : {"--replan-steps 0", "--replan-steps 5,x", "--replan-steps ,", "--panels -1",
                                  "--resamples -2", "--controller teleport", "--controller pursuit --policy x.tpw", "--controller pursuit --carry-policy-state",
                                  "--planner dijkstra", "--worlds 0", "--bogus 1", "--planner oracle --image-goal-policy x.tpw",
-                                 "--controller pursuit --stop-gate 0.1", "--stop-gate -0.1", "--stop-gate abc"}) {
+                                 "--controller pursuit --stop-gate 0.1", "--stop-gate -0.1", "--stop-gate abc",
+                                 "--planner oracle --goal-encoder x.tpw"}) {
     const auto r = run_topoplan(std::string("eval-nav ") + bad + " --out " + temp_path("topoplan_eval_nav_never"));
     EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.errors;
     EXPECT_EQ(r.output, "") << bad;

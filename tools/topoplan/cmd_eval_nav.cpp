@@ -132,7 +132,7 @@ int run_eval_nav(const std::vector<std::string>& args) {
   const std::string encoder_weights = a.has("goal-encoder") ? a.get("goal-encoder") : c.link_weights;
   std::shared_ptr<const sim::GoalEncoderFile> encoder;
   if (!ig_weights.empty() && !encoder_weights.empty() && sim::load_goal_encoder(encoder_weights, &encoder, &e) != TP_OK)
-    return failure("eval-nav", std::string("goal encoder ") + e.text);
+    return failure("eval-nav", e.text);
   WeightFile ig_file;
   sim::ImageGoalAgent image_goal;
   if (!ig_weights.empty() && (WeightFile::open(ig_weights.c_str(), &ig_file, &e) != TP_OK ||

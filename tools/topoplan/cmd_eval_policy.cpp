@@ -114,7 +114,7 @@ int run_eval_policy(const std::vector<std::string>& argv) {
   tp::ErrorDetail d;
   std::shared_ptr<const tp::sim::GoalEncoderFile> encoder;
   if (args.has("goal-encoder") && tp::sim::load_goal_encoder(args.get("goal-encoder"), &encoder, &d) != TP_OK)
-    return tp::cli::failure(kCmd, std::string("--goal-encoder ") + d.text);
+    return tp::cli::failure(kCmd, std::string("--goal-encoder: ") + d.text);
   LoadedPolicy main, other;
   if (!load_policy(weights, &main, &error)) return tp::cli::failure(kCmd, error);
   if (!against.empty() && !load_policy(against, &other, &error)) return tp::cli::failure(kCmd, error);

@@ -219,7 +219,7 @@ int run_policy_training(const std::vector<std::string>& argv, bool explore) {
   if (!goal_encoder.empty()) {
     if (o.env.task != tp::sim::Task::kImageGoal) return tp::cli::usage_error(cmd, "--goal-encoder is for --task image-goal");
     if (tp::sim::load_goal_encoder(goal_encoder, &o.env.goal_encoder, &d) != TP_OK)
-      return tp::cli::failure(cmd, std::string("--goal-encoder ") + d.text);
+      return tp::cli::failure(cmd, std::string("--goal-encoder: ") + d.text);
   }
   o.policy.channels = tp::sim::observation_channels(o.env);
   o.policy.goal_dim = tp::sim::task_goal_dim(o.env);
