@@ -30,7 +30,17 @@ Action descend_field(const DistanceField& field, const Pose2& p, ForwardProbe pr
 }
 
 Action oracle_action(const Env& env) {
-  if (env.geodesic_to_goal() <= 0.15f) return Action::Stop;
+  if (env.geodesic_to_goal() <= 0.15f) {
+    if (env.config().task != Task::kImageGoal) return Action::Stop;
+    // an image goal: face the goal view's heading first, so that the STOP is where the view
+    // matches the goal's (within half a turn step)
+    float d = env.goal().yaw - env.pose().yaw;
+    while (d > kPi) d -= 2.0f * kPi;
+    while (d <= -kPi) d += 2.0f * kPi;
+    const float half_turn = 0.5f * env.config().robot.turn_deg * kPi / 180.0f;
+    if (std::fabs(d) <= half_turn) return Action::Stop;
+    return d > 0 ? Action::TurnLeft : Action::TurnRight;
+  }
   auto step = [&](const Pose2& from, float yaw, float* x, float* y) {
     Pose2 q = from;
     q.yaw = yaw;

@@ -25,7 +25,9 @@ using ForwardProbe = FunctionRef<bool(const Pose2& from, float yaw, float* x, fl
 Action descend_field(const DistanceField& field, const Pose2& pose, ForwardProbe probe,
                      float forward_share = 1.0f);
 
-// The point-goal oracle: STOP within 0.15 m (geodesic) of the goal, else descend the episode's
+// The goal tasks' oracle: STOP within 0.15 m (geodesic) of the goal (for an image goal, once
+// facing the goal view's heading within half a turn step: turns toward it first, so that its
+// STOP comes where the view matches the goal view's), else descend the episode's
 // geodesic field with the real collision rule (a blocked step ends where apply_action stops it),
 // forward within the cone of kOracleForwardShare. Its actions are the labels imitation learns;
 // with the exact descent (share 1) they flipped toward whichever of two headings 10 degrees apart

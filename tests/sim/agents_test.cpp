@@ -73,6 +73,42 @@ TEST(Agents, OracleReachesThePointGoal) {
   EXPECT_GT(env.stats().spl, 0.5f);
 }
 
+// The image-goal oracle reaches the goal place and, before its STOP, turns to the goal view's
+// heading (within half a turn step), where its view is the goal view; the point-goal oracle
+// STOPs on arrival whatever its heading.
+TEST(Agents, ImageGoalOracleFacesTheGoalViewBeforeItStops) {
+  for (uint64_t seed : {11u, 12u, 13u, 14u}) {
+    EnvConfig c;
+    c.task = Task::kImageGoal;
+    Env env;
+    ASSERT_EQ(env.init(c, seed, nullptr), TP_OK);
+    StepResult r;
+    Action last = Action::Forward;
+    do r = env.step(last = oracle_action(env));
+    while (!r.done);
+    EXPECT_TRUE(r.success) << seed;
+    EXPECT_EQ(last, Action::Stop);
+    float d = env.goal().yaw - env.pose().yaw;
+    d = std::atan2(std::sin(d), std::cos(d));
+    EXPECT_LE(std::fabs(d), 0.5f * c.robot.turn_deg * 3.14159265f / 180.0f + 1e-4f) << seed;
+  }
+  // at the goal place facing the other way: the image-goal oracle turns, the point-goal one stops
+  EnvConfig c;
+  c.task = Task::kImageGoal;
+  Env env;
+  ASSERT_EQ(env.init(c, 11, nullptr), TP_OK);
+  Pose2 away = env.goal();
+  away.yaw += 3.0f;
+  ASSERT_TRUE(env.set_pose(away));
+  EXPECT_NE(oracle_action(env), Action::Stop);
+  c.task = Task::kPointGoal;
+  ASSERT_EQ(env.init(c, 11, nullptr), TP_OK);
+  away = env.goal();
+  away.yaw += 3.0f;
+  ASSERT_TRUE(env.set_pose(away));
+  EXPECT_EQ(oracle_action(env), Action::Stop);
+}
+
 TEST(Throughput, MeasuresAndRejectsBadOptions) {
   ThroughputOptions o;
   o.seconds = 0.2;
