@@ -57,7 +57,7 @@ Status validate(const EnvConfig& c, ErrorDetail* detail);
 
 // The channels of Env::pack_policy_observation: 8 for the image-goal task without a goal encoder
 // (the view and the goal view, RGB-D each), else 4. The policy's goal input size for the task
-// (Env::pack_goal): 3 for the point-goal task, 2K + 1 for the image-goal task with a goal
+// (Env::pack_goal): 3 for the point-goal task, 3K + 1 for the image-goal task with a goal
 // encoder of K features, 0 otherwise.
 int observation_channels(const EnvConfig& c);
 int task_goal_dim(const EnvConfig& c);

@@ -20,7 +20,7 @@ Status load_goal_encoder(const std::string& path, std::shared_ptr<const GoalEnco
   return TP_OK;
 }
 
-int image_goal_feature_dim(const LinkConfig& encoder) { return 2 * encoder.K + 1; }
+int image_goal_feature_dim(const LinkConfig& encoder) { return 3 * encoder.K + 1; }
 
 Status ImageGoalEncoder::init(std::shared_ptr<const GoalEncoderFile> encoder, int image, ErrorDetail* detail) {
   if (encoder == nullptr || encoder->model == nullptr)
@@ -78,7 +78,8 @@ void ImageGoalEncoder::pack(float* goal) const {
   }
   std::copy(goal_.begin(), goal_.end(), goal);
   std::copy(view_.begin(), view_.end(), goal + K);
-  goal[2 * K] = gg > 0 && vv > 0 ? float(dot / std::sqrt(gg * vv)) : 0.f;
+  for (std::size_t k = 0; k < K; ++k) goal[2 * K + k] = std::fabs(goal_[k] - view_[k]);
+  goal[3 * K] = gg > 0 && vv > 0 ? float(dot / std::sqrt(gg * vv)) : 0.f;
 }
 
 }  // namespace tp::sim

@@ -3,7 +3,10 @@
 // (`train-link`, frozen: the policy's training never changes it) encodes the goal view once per
 // episode and the robot's view at every step; the policy reads its own view (4 channels, RGB-D)
 // and the goal vector
-//   [z_goal (K), z_view (K), cos(z_goal, z_view)]   (2K + 1 floats)
+//   [z_goal (K), z_view (K), |z_goal - z_view| (K, element-wise), cos(z_goal, z_view)]   (3K + 1 floats)
+// (the siamese comparison features: a GRU's input layer is linear, so it gets the element-wise
+// distance computed; the features are ReLU outputs, so their cosine is high almost everywhere
+// and only the distance tells a match)
 // in place of the goal view's 4 extra channels. The one packing of the trainer's environments
 // (Env::pack_goal), the policy evaluation and eval-nav's image-goal row.
 #pragma once
@@ -32,7 +35,7 @@ struct GoalEncoderFile {
 // read RGB-D (4 channels).
 Status load_goal_encoder(const std::string& path, std::shared_ptr<const GoalEncoderFile>* out, ErrorDetail* detail);
 
-// 2K + 1: the goal vector's size for an encoder of K features.
+// 3K + 1: the goal vector's size for an encoder of K features.
 int image_goal_feature_dim(const LinkConfig& encoder);
 
 class ImageGoalEncoder {

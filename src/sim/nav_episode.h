@@ -118,10 +118,10 @@ struct ImageGoalAgent {
   ImageGoalEncoder encoder;  // ready() for a policy that reads the goal through it
   std::vector<float> hidden, obs, goal;
 };
-// `encoder` (nullable): the link classifier a policy of 4 channels and a 2K + 1 goal reads its
+// `encoder` (nullable): the link classifier a policy of 4 channels and a 3K + 1 goal reads its
 // goal through. Errors: the policy's loading errors, TP_ERR_WRONG_MODEL_KIND, TP_ERR_UNSUPPORTED
 // for a policy that is not an image-goal one (channels 8 and goal_dim 0, or channels 4 and
-// goal_dim 2K + 1 with an encoder of K features). `out` is only complete on success.
+// goal_dim 3K + 1 with an encoder of K features). `out` is only complete on success.
 Status load_image_goal_agent(const WeightFile& file, std::shared_ptr<const GoalEncoderFile> encoder, ImageGoalAgent* out,
                              ErrorDetail* detail);
 

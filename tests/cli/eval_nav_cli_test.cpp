@@ -158,7 +158,7 @@ TEST(EvalNav, ImageGoalRowThroughTheGoalEncoder) {
   const nlohmann::json meta = nlohmann::json::parse(std::ifstream(run + "/run.json"));
   EXPECT_EQ(meta["goal_encoder"], link);
   EXPECT_EQ(meta["channels"], 4);
-  EXPECT_EQ(meta["goal_dim"], 2 * 64 + 1);
+  EXPECT_EQ(meta["goal_dim"], 3 * 64 + 1);
   EXPECT_EQ(meta["goal_encoder_crc32"].get<std::string>().size(), 8u);
   const std::string cmd = "eval-nav --seed 2 --worlds 1 --episodes 2 --explore-steps 600 --replan-steps 5 "
                           "--max-steps 40 --panels 0 --no-gif --json --out " + temp_path("topoplan_eval_nav_ig_enc") +

@@ -436,7 +436,7 @@ std::string write_goal_encoder(const char* name, int image, int K, uint64_t seed
 }
 
 // The image-goal task through a goal encoder (train-policy --goal-encoder): the policy reads its
-// view (4 channels) and the 2K + 1 goal features; imitation and PPO run on it, a stopped run
+// view (4 channels) and the 3K + 1 goal features; imitation and PPO run on it, a stopped run
 // resumes to the uninterrupted run's bits, and a checkpoint is refused by a run with another
 // encoder or none, with nothing changed.
 TEST(PpoTrainer, ImageGoalThroughAnEncoderTrainsAndResumesOnlyWithItsEncoder) {
@@ -448,7 +448,7 @@ TEST(PpoTrainer, ImageGoalThroughAnEncoderTrainsAndResumesOnlyWithItsEncoder) {
   o.policy.channels = sim::observation_channels(o.env);
   o.policy.goal_dim = sim::task_goal_dim(o.env);
   EXPECT_EQ(o.policy.channels, 4);
-  EXPECT_EQ(o.policy.goal_dim, 13);
+  EXPECT_EQ(o.policy.goal_dim, 19);
   o.imitation_updates = 2;
   o.total_updates = 4;
   PpoTrainer full;

@@ -139,7 +139,7 @@ std::vector<float> encode_view(const LinkClassifier& model, const float* obs) {
 }
 
 // The image-goal task through a goal encoder: the policy reads its own view (4 channels) and
-// [z_goal, z_view, cos], z_goal the encoder's features of the goal view and z_view those of the
+// [z_goal, z_view, |z_goal - z_view|, cos], z_goal the encoder's features of the goal view and z_view those of the
 // current view (each checked against the encoder run on the packed view directly), kept up to
 // date by every step and carried by a copy of the env.
 TEST(Env, ImageGoalThroughAnEncoderReadsTheFeaturesOfBothViews) {
@@ -151,11 +151,11 @@ TEST(Env, ImageGoalThroughAnEncoderReadsTheFeaturesOfBothViews) {
   c.task = Task::kImageGoal;
   c.goal_encoder = encoder;
   EXPECT_EQ(observation_channels(c), 4);
-  EXPECT_EQ(task_goal_dim(c), 2 * K + 1);
+  EXPECT_EQ(task_goal_dim(c), 3 * K + 1);
   Env env;
   ASSERT_EQ(env.init(c, 5, &e), TP_OK) << e.text;
   const std::size_t pixels = 64 * 64;
-  std::vector<float> obs(4 * pixels), goal_obs(4 * pixels), goal(std::size_t(2 * K + 1));
+  std::vector<float> obs(4 * pixels), goal_obs(4 * pixels), goal(std::size_t(3 * K + 1));
   pack_rgbd_observation(env.goal_rgb(0), env.goal_depth(0), 64, 64, goal_obs.data());
   const std::vector<float> z_goal = encode_view(*encoder->model, goal_obs.data());
   auto expect_features = [&](const char* where) {
@@ -169,15 +169,16 @@ TEST(Env, ImageGoalThroughAnEncoderReadsTheFeaturesOfBothViews) {
           << where << " z_goal " << k;
       EXPECT_NEAR(goal[std::size_t(K + k)], z_view[std::size_t(k)], 1e-4f * (1 + std::fabs(z_view[std::size_t(k)])))
           << where << " z_view " << k;
+      EXPECT_EQ(goal[std::size_t(2 * K + k)], std::fabs(goal[std::size_t(k)] - goal[std::size_t(K + k)])) << where;
       dot += double(z_goal[std::size_t(k)]) * z_view[std::size_t(k)];
       gg += double(z_goal[std::size_t(k)]) * z_goal[std::size_t(k)];
       vv += double(z_view[std::size_t(k)]) * z_view[std::size_t(k)];
     }
-    EXPECT_NEAR(goal[std::size_t(2 * K)], dot / std::sqrt(gg * vv), 1e-4) << where;
+    EXPECT_NEAR(goal[std::size_t(3 * K)], dot / std::sqrt(gg * vv), 1e-4) << where;
     return z_view;
   };
   const std::vector<float> at_start = expect_features("start");
-  EXPECT_LT(goal[std::size_t(2 * K)], 0.9999f);  // the start is not the goal place
+  EXPECT_LT(goal[std::size_t(3 * K)], 0.9999f);  // the start is not the goal place
   env.step(Action::TurnLeft);
   EXPECT_NE(expect_features("after a turn"), at_start);
   const Env copy = env;
@@ -188,8 +189,11 @@ TEST(Env, ImageGoalThroughAnEncoderReadsTheFeaturesOfBothViews) {
   // at the goal place, facing as its view does: the two views and their features are the same
   ASSERT_TRUE(env.set_pose(env.goal()));
   expect_features("at the goal");
-  EXPECT_NEAR(goal[std::size_t(2 * K)], 1.0f, 1e-5f);
-  for (int k = 0; k < K; ++k) EXPECT_EQ(goal[std::size_t(k)], goal[std::size_t(K + k)]);
+  EXPECT_NEAR(goal[std::size_t(3 * K)], 1.0f, 1e-5f);
+  for (int k = 0; k < K; ++k) {
+    EXPECT_EQ(goal[std::size_t(k)], goal[std::size_t(K + k)]);
+    EXPECT_EQ(goal[std::size_t(2 * K + k)], 0.0f);
+  }
 
   // a goal encoder belongs to the image-goal task, over RGB-D views of the policy's size
   EnvConfig point = c;

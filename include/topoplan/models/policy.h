@@ -4,7 +4,7 @@
 //   -> flatten -> Linear(F) -> ReLU -> z
 //   h' = GRU([z, goal], h)    goal: point-goal in the robot frame [distance, cos(angle),
 //                             sin(angle)] (goal_dim = 3), none (goal_dim = 0, exploration), or
-//                             an image goal's encoder features (2K + 1: the simulator's
+//                             an image goal's encoder features (3K + 1: the simulator's
 //                             sim/image_goal_encoder.h; the runtime only sees a vector)
 //   logits = actor(h') over {forward, left, right, stop};  value = critic(h')
 #pragma once
@@ -48,7 +48,7 @@ struct PolicyConfig {
     visit(HParamDef{"image", 36, 512, "observation side in pixels (36: the smallest the convs take)"}, c.image);
     visit(HParamDef{"fc", 1, 65536, "width F of the layer after the convs"}, c.fc);
     visit(HParamDef{"hidden", 1, 65536, "GRU state size"}, c.hidden);
-    visit(HParamDef{"goal_dim", 0, 4096, "goal input size (3: point goal; 0: exploration; 2K + 1: image goal features)"}, c.goal_dim);
+    visit(HParamDef{"goal_dim", 0, 4096, "goal input size (3: point goal; 0: exploration; 3K + 1: image goal features)"}, c.goal_dim);
   }
 
   static PolicyConfig paper();     // fc=512, GRU 512, 3-dim goal
