@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -160,6 +161,14 @@ TEST(QuantizeCli, WritesAnInt8PolicyAndReportsItsAgreement) {
   const CommandResult ins = run_topoplan("inspect " + out + " --json");
   ASSERT_EQ(ins.exit_code, 0) << ins.errors;
   EXPECT_EQ(nlohmann::json::parse(ins.output)["hparams"]["quant"], 1);
+  // calibration drives point-goal episodes: an explorer (no goal vector) is refused up front, by
+  // what it reads, and writes nothing
+  const std::string explorer = source_path("weights/explore_embedded.tpw"), never = temp_path("explorer.int8.tpw");
+  std::remove(never.c_str());
+  const CommandResult ex = run_topoplan("quantize --weights " + explorer + " --out " + never + " --calib-episodes 2");
+  EXPECT_EQ(ex.exit_code, 1);
+  EXPECT_NE(ex.errors.find("0-float goal"), std::string::npos) << ex.errors;
+  EXPECT_FALSE(std::filesystem::exists(never));
 }
 
 TEST(QuantizeCli, StrictUsage) {

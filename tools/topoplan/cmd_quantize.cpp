@@ -294,6 +294,12 @@ int quantize_policy_file(const Options& common, const tp::WeightFile& file) {
   if (tp::Policy::load(file, &model, &d) != TP_OK) return tp::cli::failure(kCmd, common.weights + ": " + d.text);
   if (model->quantized()) return tp::cli::failure(kCmd, common.weights + ": already quantized");
   const tp::sim::EnvConfig env;  // train-policy's point-goal task: goals 1-5 m geodesic, 500 steps
+  const tp::PolicyConfig& c = model->config();
+  if (c.channels != tp::sim::observation_channels(env) || c.goal_dim != tp::sim::task_goal_dim(env))
+    return tp::cli::failure(kCmd, common.weights + ": reads " + std::to_string(c.channels) + " channels and a " +
+                                      std::to_string(c.goal_dim) +
+                                      "-float goal; quantize calibrates policies on point-goal episodes (4 channels, "
+                                      "a 3-float goal), so an explorer or an image-goal policy is not supported");
 
   ConvCalibration cal;
   tp::WeightWriter writer(tp::ModelKind::Policy);
