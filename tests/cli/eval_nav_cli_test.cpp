@@ -118,16 +118,26 @@ TEST(EvalNav, ControllersAndPlannerSubsets) {
 
 // The image-goal RL row: a policy trained on the image-goal task (here a one-update run) drives
 // end to end after the random row; a point-goal policy in its place is a clear error.
-TEST(EvalNav, ImageGoalRow) {
-  const std::string run = temp_path("topoplan_eval_nav_image_goal_run");
+// A one-update image-goal policy run (`train-policy --task image-goal EXTRA`): its directory.
+std::string tiny_image_goal_run(const std::string& name, const std::string& extra) {
+  const std::string run = temp_path(name);
   std::filesystem::remove_all(run);
-  const auto t = run_topoplan("train-policy --task image-goal --out " + run +
+  const auto t = run_topoplan("train-policy --task image-goal " + extra + " --out " + run +
                               " --updates 1 --envs 2 --minibatches 1 --steps 8 --no-eval");
-  ASSERT_EQ(t.exit_code, 0) << t.errors;
-  const std::string cmd = "eval-nav --seed 2 --worlds 1 --episodes 2 --explore-steps 600 --replan-steps 5,10 "
-                          "--max-steps 60 --panels 0 --no-gif --json --out " + temp_path("topoplan_eval_nav_ig") +
-                          " --image-goal-policy " + run + "/policy.tpw";
-  const auto r = run_topoplan(cmd);
+  EXPECT_EQ(t.exit_code, 0) << t.errors;
+  return run;
+}
+
+// eval-nav's Table 3 on 2 episodes of one world, with `run`'s policy as the image-goal row.
+std::string image_goal_table(const std::string& run, const std::string& replan_steps, int max_steps) {
+  return "eval-nav --seed 2 --worlds 1 --episodes 2 --explore-steps 600 --replan-steps " + replan_steps +
+         " --max-steps " + std::to_string(max_steps) + " --panels 0 --no-gif --json --out " + run + "_eval" +
+         " --image-goal-policy " + run + "/policy.tpw";
+}
+
+TEST(EvalNav, ImageGoalRow) {
+  const std::string run = tiny_image_goal_run("topoplan_eval_nav_image_goal_run", "");
+  const auto r = run_topoplan(image_goal_table(run, "5,10", 60));
   ASSERT_EQ(r.exit_code, 0) << r.errors;
   const nlohmann::json j = nlohmann::json::parse(r.output);
   EXPECT_TRUE(j["missing_rows"].empty());
@@ -150,19 +160,14 @@ TEST(EvalNav, ImageGoalRow) {
 // --goal-encoder): eval-nav gives it the maps' f_link file unless --goal-encoder names one, and
 // eval-policy needs the same file; run.json records which.
 TEST(EvalNav, ImageGoalRowThroughTheGoalEncoder) {
-  const std::string run = temp_path("topoplan_eval_nav_goal_encoder_run"), link = source_path("weights/link_embedded.tpw");
-  std::filesystem::remove_all(run);
-  const auto t = run_topoplan("train-policy --task image-goal --goal-encoder " + link + " --out " + run +
-                              " --updates 1 --envs 2 --minibatches 1 --steps 8 --no-eval");
-  ASSERT_EQ(t.exit_code, 0) << t.errors;
+  const std::string link = source_path("weights/link_embedded.tpw");
+  const std::string run = tiny_image_goal_run("topoplan_eval_nav_goal_encoder_run", "--goal-encoder " + link);
   const nlohmann::json meta = nlohmann::json::parse(std::ifstream(run + "/run.json"));
   EXPECT_EQ(meta["goal_encoder"], link);
   EXPECT_EQ(meta["channels"], 4);
   EXPECT_EQ(meta["goal_dim"], 3 * 64 + 1);
   EXPECT_EQ(meta["goal_encoder_crc32"].get<std::string>().size(), 8u);
-  const std::string cmd = "eval-nav --seed 2 --worlds 1 --episodes 2 --explore-steps 600 --replan-steps 5 "
-                          "--max-steps 40 --panels 0 --no-gif --json --out " + temp_path("topoplan_eval_nav_ig_enc") +
-                          " --image-goal-policy " + run + "/policy.tpw";
+  const std::string cmd = image_goal_table(run, "5", 40);
   const auto r = run_topoplan(cmd);
   ASSERT_EQ(r.exit_code, 0) << r.errors;
   const nlohmann::json j = nlohmann::json::parse(r.output);

@@ -400,30 +400,43 @@ TEST(PpoTrainer, ExplorationTaskTrainsCountsCellsAndResumesExactly) {
   EXPECT_EQ(stopped_and_resumed(o, 2, "ppo_exploration_resume.safetensors"), full.params().values());
 }
 
+// The tiny run on the image-goal task, its goal view as pixels (encoder null) or through
+// `encoder`: two imitation updates, then two PPO updates.
+PpoOptions tiny_image_goal_options(std::shared_ptr<const sim::GoalEncoderFile> encoder) {
+  PpoOptions o = tiny_options(1);
+  o.env.task = sim::Task::kImageGoal;
+  o.env.goal_encoder = std::move(encoder);
+  o.policy.channels = sim::observation_channels(o.env);
+  o.policy.goal_dim = sim::task_goal_dim(o.env);
+  o.imitation_updates = 2;
+  o.total_updates = 4;
+  return o;
+}
+
+// Trains `o` to its end in `t`, and checks that the weights moved.
+void train_to_end(const PpoOptions& o, PpoTrainer* t) {
+  ErrorDetail d;
+  ASSERT_EQ(t->init(o, &d), TP_OK) << d.text;
+  const FloatVec initial = t->params().values();
+  ASSERT_EQ(t->train(nullptr, &d), TP_OK) << d.text;
+  EXPECT_NE(t->params().values(), initial);
+}
+
 // The image-goal task (the paper's end-to-end baseline): the policy reads its view and the goal
 // view (Env::pack_policy_observation) and no goal vector; imitation and PPO run on it, and a
 // stopped run resumes to the uninterrupted run's bits, as for the point-goal task.
 TEST(PpoTrainer, ImageGoalTaskTrainsAndResumesExactly) {
-  PpoOptions o = tiny_options(1);
-  o.env.task = sim::Task::kImageGoal;
-  o.policy.channels = sim::observation_channels(o.env);
-  o.policy.goal_dim = sim::task_goal_dim(o.env);
+  const PpoOptions o = tiny_image_goal_options(nullptr);
   EXPECT_EQ(o.policy.channels, 8);
   EXPECT_EQ(o.policy.goal_dim, 0);
-  o.imitation_updates = 2;
-  o.total_updates = 4;
   PpoTrainer full;
-  ErrorDetail d;
-  ASSERT_EQ(full.init(o, &d), TP_OK) << d.text;
-  const FloatVec initial = full.params().values();
-  ASSERT_EQ(full.train(nullptr, &d), TP_OK) << d.text;
-  EXPECT_NE(full.params().values(), initial);
+  train_to_end(o, &full);
   // stopped in the PPO phase, one update after imitation
   EXPECT_EQ(stopped_and_resumed(o, 3, "ppo_image_goal_resume.safetensors"), full.params().values());
 }
 
 // A random link classifier file over RGB-D views of side `image`, as a goal encoder.
-std::string write_goal_encoder(const char* name, int image, int K, uint64_t seed) {
+std::shared_ptr<const sim::GoalEncoderFile> random_goal_encoder(const char* name, int image, int K, uint64_t seed) {
   LinkConfig c;
   c.image = image;
   c.K = K;
@@ -432,7 +445,10 @@ std::string write_goal_encoder(const char* name, int image, int K, uint64_t seed
   EXPECT_EQ(init_weights(c.spec(), seed, &w, nullptr), TP_OK);
   const std::string path = temp_path(name);
   EXPECT_EQ(w.write(path), TP_OK);
-  return path;
+  std::shared_ptr<const sim::GoalEncoderFile> encoder;
+  ErrorDetail d;
+  EXPECT_EQ(sim::load_goal_encoder(path, &encoder, &d), TP_OK) << d.text;
+  return encoder;
 }
 
 // The image-goal task through a goal encoder (train-policy --goal-encoder): the policy reads its
@@ -440,33 +456,21 @@ std::string write_goal_encoder(const char* name, int image, int K, uint64_t seed
 // resumes to the uninterrupted run's bits, and a checkpoint is refused by a run with another
 // encoder or none, with nothing changed.
 TEST(PpoTrainer, ImageGoalThroughAnEncoderTrainsAndResumesOnlyWithItsEncoder) {
-  PpoOptions o = tiny_options(1);
-  o.env.task = sim::Task::kImageGoal;
-  ErrorDetail d;
-  ASSERT_EQ(sim::load_goal_encoder(write_goal_encoder("ppo_goal_encoder.tpw", 36, 6, 1), &o.env.goal_encoder, &d), TP_OK)
-      << d.text;
-  o.policy.channels = sim::observation_channels(o.env);
-  o.policy.goal_dim = sim::task_goal_dim(o.env);
+  const PpoOptions o = tiny_image_goal_options(random_goal_encoder("ppo_goal_encoder.tpw", 36, 6, 1));
+  ASSERT_NE(o.env.goal_encoder, nullptr);
   EXPECT_EQ(o.policy.channels, 4);
   EXPECT_EQ(o.policy.goal_dim, 19);
-  o.imitation_updates = 2;
-  o.total_updates = 4;
   PpoTrainer full;
-  ASSERT_EQ(full.init(o, &d), TP_OK) << d.text;
-  const FloatVec initial = full.params().values();
-  ASSERT_EQ(full.train(nullptr, &d), TP_OK) << d.text;
-  EXPECT_NE(full.params().values(), initial);
+  train_to_end(o, &full);
   EXPECT_EQ(stopped_and_resumed(o, 3, "ppo_goal_encoder_resume.safetensors"), full.params().values());
 
   // the goal features are the policy's input: another encoder gives other inputs, so other weights
-  PpoOptions other = o;
-  ASSERT_EQ(sim::load_goal_encoder(write_goal_encoder("ppo_goal_encoder_2.tpw", 36, 6, 2), &other.env.goal_encoder, &d),
-            TP_OK);
+  const PpoOptions other = tiny_image_goal_options(random_goal_encoder("ppo_goal_encoder_2.tpw", 36, 6, 2));
   PpoTrainer b;
-  ASSERT_EQ(b.init(other, &d), TP_OK) << d.text;
-  ASSERT_EQ(b.train(nullptr, &d), TP_OK) << d.text;
+  train_to_end(other, &b);
   EXPECT_NE(b.params().values(), full.params().values());
 
+  ErrorDetail d;
   const std::string ckpt = temp_path("ppo_goal_encoder_ckpt.safetensors");
   ASSERT_EQ(full.save_checkpoint(ckpt, &d), TP_OK) << d.text;
   PpoOptions more = other;
@@ -479,11 +483,7 @@ TEST(PpoTrainer, ImageGoalThroughAnEncoderTrainsAndResumesOnlyWithItsEncoder) {
   EXPECT_EQ(refused.params().values(), before);
   EXPECT_EQ(refused.updates(), 0);
   // and a run with no encoder (the image-goal task on pixels) cannot take it either
-  PpoOptions none = tiny_options(1);
-  none.env.task = sim::Task::kImageGoal;
-  none.policy.channels = sim::observation_channels(none.env);
-  none.policy.goal_dim = sim::task_goal_dim(none.env);
-  none.imitation_updates = 2;
+  PpoOptions none = tiny_image_goal_options(nullptr);
   none.total_updates = 6;
   PpoTrainer pixels;
   ASSERT_EQ(pixels.init(none, &d), TP_OK) << d.text;
