@@ -481,26 +481,40 @@ Var Tape::conv2d(Var input, const Conv2dGeom& geom, Var w, Var b) {
   return y;
 }
 
-Var Tape::conv2d_rows(Var input, const Conv2dGeom& geom, Var w, Var b) {
-  const TensorRef I = ref(input), W = ref(w);
-  const int k = geom.kernel, oh = geom.out_h(), ow = geom.out_w(), ohw = oh * ow;
-  const int ckk = geom.in_c * k * k, N = I.rows, hw = geom.in_h * geom.in_w;
-  assert(I.cols == geom.in_c * hw);
-  assert(W.rows == geom.out_c && W.cols == ckk);
-  const bool g = I.g || W.g || (b.valid() && ref(b).g);
-  // im2col of every image side by side: [ckk x N*ohw], kept for the weight gradient
+std::size_t im2col_floats(const Conv2dGeom& geom, int N) {
+  return std::size_t(geom.in_c) * geom.kernel * geom.kernel * std::size_t(N) * geom.out_h() * geom.out_w();
+}
+
+void im2col_rows(const float* input, std::size_t row_stride, int N, const Conv2dGeom& geom, float* col) {
+  const int k = geom.kernel, oh = geom.out_h(), ow = geom.out_w(), ohw = oh * ow, hw = geom.in_h * geom.in_w;
   const std::size_t cols = std::size_t(N) * ohw;
-  float* col = arena_.alloc(std::size_t(ckk) * cols);
   for (int r = 0; r < N; ++r)
     for (int c = 0; c < geom.in_c; ++c)
       for (int ky = 0; ky < k; ++ky)
         for (int kx = 0; kx < k; ++kx) {
           float* dst = col + (std::size_t(c) * k * k + ky * k + kx) * cols + std::size_t(r) * ohw;
-          const float* src = I.row(r) + std::size_t(c) * hw;
+          const float* src = input + std::size_t(r) * row_stride + std::size_t(c) * hw;
           for (int oy = 0; oy < oh; ++oy)
             for (int ox = 0; ox < ow; ++ox)
               dst[oy * ow + ox] = src[(oy * geom.stride + ky) * geom.in_w + ox * geom.stride + kx];
         }
+}
+
+Var Tape::conv2d_rows(Var input, const Conv2dGeom& geom, Var w, Var b, const float* im2col) {
+  const TensorRef I = ref(input), W = ref(w);
+  const int k = geom.kernel, oh = geom.out_h(), ow = geom.out_w(), ohw = oh * ow;
+  const int ckk = geom.in_c * k * k, N = I.rows, hw = geom.in_h * geom.in_w;
+  assert(I.cols == geom.in_c * hw);
+  assert(W.rows == geom.out_c && W.cols == ckk);
+  (void)hw;
+  const bool g = I.g || W.g || (b.valid() && ref(b).g);
+  // im2col of every image side by side: [ckk x N*ohw], kept for the weight gradient
+  const std::size_t cols = std::size_t(N) * ohw;
+  float* col = const_cast<float*>(im2col);  // read only, as the tape's own
+  if (col == nullptr) {
+    col = arena_.alloc(std::size_t(ckk) * cols);
+    im2col_rows(I.v, std::size_t(I.ld), N, geom, col);
+  }
   float* tmp = arena_.alloc(std::size_t(geom.out_c) * cols);
   if (gemm_) product(tmp, int(cols), W.v, W.ld, false, col, int(cols), false, geom.out_c, int(cols), ckk, false);
   else raw(tmp, geom.out_c, int(cols)).noalias() = V(W) * raw(col, ckk, int(cols));

@@ -83,6 +83,11 @@ struct Conv2dGeom {
   int out_w() const { return (in_w - kernel) / stride + 1; }
 };
 
+// The im2col matrix of conv2d_rows: N images (image r at input + r * row_stride, CHW) side by
+// side, [in_c*k*k x N*oh*ow], im2col_floats(geom, N) floats. The one builder of that matrix.
+std::size_t im2col_floats(const Conv2dGeom& geom, int N);
+void im2col_rows(const float* input, std::size_t row_stride, int N, const Conv2dGeom& geom, float* col);
+
 class Tape {
  public:
   Tape();
@@ -151,7 +156,10 @@ class Tape {
   // The same over a batch, one image per row: input [N x in_c*in_h*in_w] (CHW, any row stride)
   // -> [N x out_c*oh*ow] (CHW rows, ready for a linear layer). One im2col matrix and one product
   // for the whole batch (through the matmul context when set), so batches run at GEMM speed.
-  Var conv2d_rows(Var input, const Conv2dGeom& geom, Var w, Var b);
+  // `im2col` (nullable): that matrix already built (im2col_rows of this input), which the tape
+  // then reads instead of building its own; it must outlive backward(). The PPO epochs reuse the
+  // first layer's, whose input (the observations) does not change between them.
+  Var conv2d_rows(Var input, const Conv2dGeom& geom, Var w, Var b, const float* im2col = nullptr);
 
   // ---- losses and policy-gradient terms (scalars are 1 x 1)
   // Weighted softmax cross-entropy over the first `valid_cols` columns of each row:

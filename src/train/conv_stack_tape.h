@@ -14,7 +14,14 @@ struct ConvStackTapeParams {
 
 // `count` observations of channels x image x image floats (CHW), observation r at
 // obs + r * stride (stride >= channels * image * image): [count x out] features.
+// `first_im2col` (nullable): the first conv's im2col of these observations (conv_stack_im2col),
+// read in place of the tape building it; it must outlive the tape's backward().
 Var conv_stack_tape(Tape& tape, const ConvStackTapeParams& p, int channels, int image, int out, const float* obs,
-                    int count, int stride);
+                    int count, int stride, const float* first_im2col = nullptr);
+
+// The first conv's im2col of `count` observations (as conv_stack_tape reads them):
+// conv_stack_im2col_floats floats at `col`.
+std::size_t conv_stack_im2col_floats(int channels, int image, int count);
+void conv_stack_im2col(int channels, int image, const float* obs, int count, std::size_t stride, float* col);
 
 }  // namespace tp::train

@@ -64,7 +64,7 @@ PolicySequence policy_sequence(Tape& tape, const PolicyConfig& c, const PolicyTa
   // z = ReLU(fc(conv stack(obs))) over all steps at once
   const ConvStackTapeParams stack{{p.conv_w[0], p.conv_w[1], p.conv_w[2]}, {p.conv_b[0], p.conv_b[1], p.conv_b[2]}, p.fc,
                                   p.fc_b};
-  Var x = conv_stack_tape(tape, stack, c.channels, c.image, c.fc, in.obs, T, int(in.obs_stride));
+  Var x = conv_stack_tape(tape, stack, c.channels, c.image, c.fc, in.obs, T, int(in.obs_stride), in.obs_im2col);
   if (c.goal_dim > 0) x = tape.concat_cols(x, tape.constant(in.goals, T, c.goal_dim, in.goal_stride));
   // the GRU over the episode segments of the chunk: stored state first, zero after a start
   std::vector<Var> segments;

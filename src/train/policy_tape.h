@@ -43,6 +43,7 @@ struct PolicySequenceInput {
   const uint8_t* starts = nullptr;  // starts[t * starts_stride] = 1: zero state before step t (t > 0)
   int starts_stride = 1;
   int steps = 0;
+  const float* obs_im2col = nullptr;  // nullable: the first conv's im2col of obs (conv_stack_im2col)
 };
 
 struct PolicySequence {

@@ -24,7 +24,8 @@ namespace {
 
 // Gathers env e's rows (actions from `actions`) and runs the policy over its chunk on `tape`.
 PolicySequence chunk_sequence(Tape& tape, const PolicyParams& params, const Rollout& r, int e,
-                              const std::vector<int>& actions, PpoChunkScratch* s, float* grad) {
+                              const std::vector<int>& actions, PpoChunkScratch* s, float* grad,
+                              const float* obs_im2col) {
   const RolloutShape& shape = r.shape();
   const int T = shape.steps, E = shape.envs;
   s->actions.resize(std::size_t(T));
@@ -43,6 +44,7 @@ PolicySequence chunk_sequence(Tape& tape, const PolicyParams& params, const Roll
   PolicySequenceInput in;
   in.obs = r.obs(0, e);
   in.obs_stride = std::size_t(E) * shape.obs_floats;
+  in.obs_im2col = obs_im2col;
   in.goals = r.goal(0, e);
   in.goal_stride = E * shape.goal_dim;
   in.h0 = r.hidden0.data() + std::size_t(e) * shape.hidden;
@@ -55,9 +57,9 @@ PolicySequence chunk_sequence(Tape& tape, const PolicyParams& params, const Roll
 }  // namespace
 
 PpoChunkStats ppo_chunk_gradient(Tape& tape, const PolicyParams& params, const Rollout& r, int e, int minibatch_rows,
-                                 const PpoLossConfig& config, PpoChunkScratch* s, float* grad) {
+                                 const PpoLossConfig& config, PpoChunkScratch* s, float* grad, const float* obs_im2col) {
   const int T = r.shape().steps;
-  const PolicySequence seq = chunk_sequence(tape, params, r, e, r.actions, s, grad);
+  const PolicySequence seq = chunk_sequence(tape, params, r, e, r.actions, s, grad, obs_im2col);
   const PpoChunk chunk{s->actions.data(), s->old_logp.data(), s->advantages.data(), s->returns.data(), T};
   const PpoChunkLoss loss = ppo_chunk_loss(tape, seq, chunk, minibatch_rows, config);
   tape.backward(loss.total);
@@ -75,9 +77,10 @@ PpoChunkStats ppo_chunk_gradient(Tape& tape, const PolicyParams& params, const R
 }
 
 ImitationChunkStats imitation_chunk_gradient(Tape& tape, const PolicyParams& params, const Rollout& r, int e,
-                                             int minibatch_rows, float value_coef, PpoChunkScratch* s, float* grad) {
+                                             int minibatch_rows, float value_coef, PpoChunkScratch* s, float* grad,
+                                             const float* obs_im2col) {
   const int T = r.shape().steps;
-  const PolicySequence seq = chunk_sequence(tape, params, r, e, r.expert, s, grad);
+  const PolicySequence seq = chunk_sequence(tape, params, r, e, r.expert, s, grad, obs_im2col);
   const Var xent = tape.softmax_xent(seq.logits, kNumActions, s->actions.data(), nullptr, float(minibatch_rows));
   const Var value = tape.scale(tape.value_loss(seq.value, s->returns.data()), float(T) / float(minibatch_rows));
   tape.backward(tape.add(xent, tape.scale(value, value_coef)));

@@ -42,6 +42,9 @@ PpoChunkLoss ppo_chunk_loss(Tape& tape, const PolicySequence& seq, const PpoChun
 // advantages and returns already computed), runs the policy over them on `tape` (reset here)
 // from rollout.hidden0, builds the chunk's loss and back-propagates it, adding the gradient to
 // `grad` (params.size() floats). `scratch` holds the gathered rows (reused between calls).
+// `obs_im2col` (nullable): the first conv's im2col of env's observations (conv_stack_im2col over
+// its rollout rows), which the tape then reads instead of building it: the same bits, and the
+// epochs of one update build it once.
 struct PpoChunkScratch {
   std::vector<int> actions;
   FloatVec old_logp, advantages, returns;
@@ -52,7 +55,8 @@ struct PpoChunkStats {
   double clipped = 0;      // rows with |ratio - 1| > clip
 };
 PpoChunkStats ppo_chunk_gradient(Tape& tape, const PolicyParams& params, const Rollout& rollout, int env,
-                                 int minibatch_rows, const PpoLossConfig& config, PpoChunkScratch* scratch, float* grad);
+                                 int minibatch_rows, const PpoLossConfig& config, PpoChunkScratch* scratch, float* grad,
+                                 const float* obs_im2col = nullptr);
 
 // The imitation warm start's version (behaviour cloning / DAgger on the geodesic oracle): the
 // cross-entropy of the policy's logits with rollout.expert plus value_coef times the value loss
@@ -63,7 +67,7 @@ struct ImitationChunkStats {
 };
 ImitationChunkStats imitation_chunk_gradient(Tape& tape, const PolicyParams& params, const Rollout& rollout, int env,
                                              int minibatch_rows, float value_coef, PpoChunkScratch* scratch,
-                                             float* grad);
+                                             float* grad, const float* obs_im2col = nullptr);
 
 // log softmax(logits)[action] as the tape's log_softmax computes it (max shift, double sum):
 // the collector's old log-probabilities.

@@ -9,6 +9,7 @@
 #include "sim/agents.h"
 #include "topoplan/core/arena.h"
 #include "train/checkpoint_io.h"
+#include "train/conv_stack_tape.h"
 
 namespace tp::train {
 
@@ -318,6 +319,19 @@ Status PpoTrainer::collect(PpoUpdateRecord* rec, ErrorDetail*) {
 
 // ---- optimisation ---------------------------------------------------------------------------
 
+const float* PpoTrainer::first_im2col(int env) {
+  // built by the one worker that runs this env's chunk, at its first epoch of the update
+  FloatVec& col = im2col_[std::size_t(env)];
+  if (!im2col_built_[std::size_t(env)]) {
+    const PolicyConfig& c = options_.policy;
+    col.resize(conv_stack_im2col_floats(c.channels, c.image, options_.steps));
+    conv_stack_im2col(c.channels, c.image, rollout_.obs(0, env), options_.steps,
+                      std::size_t(rollout_.shape().envs) * std::size_t(rollout_.shape().obs_floats), col.data());
+    im2col_built_[std::size_t(env)] = 1;
+  }
+  return col.data();
+}
+
 void PpoTrainer::chunk_gradients(int worker) {
   const int W = pool_.size();
   const int rows = int(chunk_envs_.size()) * options_.steps;
@@ -328,11 +342,13 @@ void PpoTrainer::chunk_gradients(int worker) {
     const int env = chunk_envs_[c] - env_begin_;
     FloatVec& g = chunk_grads_[c];
     std::fill(g.begin(), g.end(), 0.f);
+    const float* im2col = first_im2col(env);
     if (imitating())
       imitation_results_[c] = imitation_chunk_gradient(k.tape, *params_, rollout_, env, rows, options_.loss.value_coef,
-                                                       &k.scratch, g.data());
+                                                       &k.scratch, g.data(), im2col);
     else
-      chunk_results_[c] = ppo_chunk_gradient(k.tape, *params_, rollout_, env, rows, options_.loss, &k.scratch, g.data());
+      chunk_results_[c] =
+          ppo_chunk_gradient(k.tape, *params_, rollout_, env, rows, options_.loss, &k.scratch, g.data(), im2col);
   }
 }
 
@@ -353,6 +369,9 @@ void PpoTrainer::optimise(PpoUpdateRecord* rec) {
                 rollout_.advantages.begin() + std::ptrdiff_t(std::size_t(t) * nl));
   }
   rec->imitation = imitating();
+  // the first conv's im2col of each env's observations: built once, read by every epoch
+  im2col_.resize(std::size_t(nl));
+  im2col_built_.assign(std::size_t(nl), 0);
   const int chunks = E / options_.minibatches;
   constexpr int kStats = 5;  // per chunk: the figures of PpoChunkStats / ImitationChunkStats
   std::vector<double> stats(std::size_t(chunks) * kStats), all_stats(stats.size() * std::size_t(parallel_->ranks()));

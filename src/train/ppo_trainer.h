@@ -136,6 +136,7 @@ class PpoTrainer {
   void forward_envs(int t, int worker);   // the policy step of step t for the worker's envs
   void last_values(int worker);
   void chunk_gradients(int worker);
+  const float* first_im2col(int env);  // env's first-conv im2col for this update (built on first use)
   // every rank's [T x local envs] step-major rows into the [T x E] rows of one process
   void gather_steps(const FloatVec& local, FloatVec* global, const char* what);
 
@@ -164,6 +165,8 @@ class PpoTrainer {
   std::vector<int> chunk_owner_;   // [chunks]: its rank
   std::vector<int> local_chunks_;  // this rank's chunk positions, increasing
   std::vector<FloatVec> chunk_grads_;
+  std::vector<FloatVec> im2col_;        // per local env: conv_stack_im2col of its rollout observations
+  std::vector<uint8_t> im2col_built_;   // per local env: im2col_ holds this update's
   std::vector<PpoChunkStats> chunk_results_;
   std::vector<ImitationChunkStats> imitation_results_;
   bool imitating() const { return update_ < options_.imitation_updates; }

@@ -10,6 +10,7 @@
 
 #include "topoplan/core/arena.h"
 #include "topoplan/core/rng.h"
+#include "train/conv_stack_tape.h"
 #include "train/ppo_loss.h"
 
 namespace tp::train {
@@ -193,6 +194,40 @@ TEST(PpoGradient, MatchesFiniteDifferences) {
   EXPECT_EQ(checked, 3 * int(params.tensors().size()));
   // a ReLU kink can fall inside a difference step: at most one such entry
   EXPECT_LE(bad, 1);
+}
+
+// The first conv's im2col built once (conv_stack_im2col, what the trainer reuses over the epochs
+// of an update) gives the PPO and imitation gradients the same bits as the tape's own, and the
+// matrix is the one the tape builds: a wrong row stride or offset changes them.
+TEST(PpoGradient, APrebuiltFirstIm2colGivesTheSameBits) {
+  const PolicyConfig c = tiny_policy();
+  PolicyParams params(c);
+  params.init(21);
+  const int E = 2, T = 5;
+  Rollout r = random_rollout(c, E, T, 13);
+  for (std::size_t i = 0; i < r.expert.size(); ++i) r.expert[i] = int(i % kNumActions);
+  const std::size_t stride = std::size_t(E) * r.shape().obs_floats;
+  std::vector<float> col(conv_stack_im2col_floats(c.channels, c.image, T));
+  Tape tape;
+  PpoChunkScratch scratch;
+  const PpoLossConfig lc;
+  for (int e = 0; e < E; ++e) {
+    conv_stack_im2col(c.channels, c.image, r.obs(0, e), T, stride, col.data());
+    FloatVec own(params.size(), 0.f), prebuilt(params.size(), 0.f);
+    ppo_chunk_gradient(tape, params, r, e, E * T, lc, &scratch, own.data());
+    ppo_chunk_gradient(tape, params, r, e, E * T, lc, &scratch, prebuilt.data(), col.data());
+    EXPECT_EQ(prebuilt, own) << e;
+    std::fill(own.begin(), own.end(), 0.f);
+    std::fill(prebuilt.begin(), prebuilt.end(), 0.f);
+    imitation_chunk_gradient(tape, params, r, e, E * T, 0.5f, &scratch, own.data());
+    imitation_chunk_gradient(tape, params, r, e, E * T, 0.5f, &scratch, prebuilt.data(), col.data());
+    EXPECT_EQ(prebuilt, own) << e;
+    // the other env's matrix is not this env's: the gradient moves
+    conv_stack_im2col(c.channels, c.image, r.obs(0, 1 - e), T, stride, col.data());
+    std::fill(prebuilt.begin(), prebuilt.end(), 0.f);
+    imitation_chunk_gradient(tape, params, r, e, E * T, 0.5f, &scratch, prebuilt.data(), col.data());
+    EXPECT_NE(prebuilt, own) << e;
+  }
 }
 
 }  // namespace
