@@ -136,12 +136,21 @@ TEST(PolicyParity, ARestartInsideTheSequenceMatters) {
   EXPECT_GT(diff, 1e-4);
 }
 
-TEST(PpoGradient, MatchesFiniteDifferences) {
-  const PolicyConfig c = tiny_policy();
-  PolicyParams params(c);
-  params.init(21);
-  const int E = 2, T = 5;
+// The gradient tests' case: the tiny policy (seed 21) and a random rollout of 2 envs x 5 steps.
+struct GradientCase {
+  static constexpr int E = 2, T = 5;
+  PolicyConfig c = tiny_policy();
+  PolicyParams params{c};
   Rollout r = random_rollout(c, E, T, 13);
+  GradientCase() { params.init(21); }
+};
+
+TEST(PpoGradient, MatchesFiniteDifferences) {
+  GradientCase g;
+  const PolicyConfig& c = g.c;
+  PolicyParams& params = g.params;
+  constexpr int E = GradientCase::E, T = GradientCase::T;
+  Rollout& r = g.r;
   // old log-probabilities near the current ones: every ratio inside the clip range
   {
     Rng rng(4);
@@ -200,11 +209,11 @@ TEST(PpoGradient, MatchesFiniteDifferences) {
 // of an update) gives the PPO and imitation gradients the same bits as the tape's own, and the
 // matrix is the one the tape builds: a wrong row stride or offset changes them.
 TEST(PpoGradient, APrebuiltFirstIm2colGivesTheSameBits) {
-  const PolicyConfig c = tiny_policy();
-  PolicyParams params(c);
-  params.init(21);
-  const int E = 2, T = 5;
-  Rollout r = random_rollout(c, E, T, 13);
+  GradientCase g;
+  const PolicyConfig& c = g.c;
+  const PolicyParams& params = g.params;
+  constexpr int E = GradientCase::E, T = GradientCase::T;
+  Rollout& r = g.r;
   for (std::size_t i = 0; i < r.expert.size(); ++i) r.expert[i] = int(i % kNumActions);
   const std::size_t stride = std::size_t(E) * r.shape().obs_floats;
   std::vector<float> col(conv_stack_im2col_floats(c.channels, c.image, T));
