@@ -55,8 +55,6 @@ ImageGoalEncoder& ImageGoalEncoder::operator=(const ImageGoalEncoder& other) {
   return *this;
 }
 
-int ImageGoalEncoder::goal_dim() const { return encoder_ ? image_goal_feature_dim(encoder_->model->config()) : 0; }
-
 Status ImageGoalEncoder::encode(const float* obs, std::vector<float>* z, ErrorDetail* detail) {
   if (!ready()) return fail(detail, TP_ERR_INVALID_ARGUMENT, "image-goal encoder: not initialised");
   arena_.reset();

@@ -49,12 +49,11 @@ class ImageGoalEncoder {
   // `image`: the side of the views it will encode (the encoder's own, TP_ERR_UNSUPPORTED otherwise).
   Status init(std::shared_ptr<const GoalEncoderFile> encoder, int image, ErrorDetail* detail);
   bool ready() const { return encoder_ != nullptr; }
-  int goal_dim() const;
   // CHW RGB-D observations (tp::pack_rgbd_observation's layout). A failed encoding (a non-finite
   // output) leaves zeros and returns its error.
   Status set_goal(const float* goal_obs, ErrorDetail* detail = nullptr);
   Status set_view(const float* view_obs, ErrorDetail* detail = nullptr);
-  // Writes goal_dim() floats.
+  // Writes image_goal_feature_dim(encoder config) floats.
   void pack(float* goal) const;
 
  private:

@@ -503,16 +503,15 @@ void im2col_rows(const float* input, std::size_t row_stride, int N, const Conv2d
 Var Tape::conv2d_rows(Var input, const Conv2dGeom& geom, Var w, Var b, const float* im2col) {
   const TensorRef I = ref(input), W = ref(w);
   const int k = geom.kernel, oh = geom.out_h(), ow = geom.out_w(), ohw = oh * ow;
-  const int ckk = geom.in_c * k * k, N = I.rows, hw = geom.in_h * geom.in_w;
-  assert(I.cols == geom.in_c * hw);
+  const int ckk = geom.in_c * k * k, N = I.rows;
+  assert(I.cols == geom.in_c * geom.in_h * geom.in_w);
   assert(W.rows == geom.out_c && W.cols == ckk);
-  (void)hw;
   const bool g = I.g || W.g || (b.valid() && ref(b).g);
   // im2col of every image side by side: [ckk x N*ohw], kept for the weight gradient
   const std::size_t cols = std::size_t(N) * ohw;
   float* col = const_cast<float*>(im2col);  // read only, as the tape's own
   if (col == nullptr) {
-    col = arena_.alloc(std::size_t(ckk) * cols);
+    col = arena_.alloc(im2col_floats(geom, N));
     im2col_rows(I.v, std::size_t(I.ld), N, geom, col);
   }
   float* tmp = arena_.alloc(std::size_t(geom.out_c) * cols);

@@ -50,6 +50,17 @@ PpoOptions tiny_options(int threads) {
 
 std::string temp_path(const char* name) { return std::string(::testing::TempDir()) + name; }
 
+// A trainer on `options` (initialised into `t`) refuses checkpoint `ckpt` as another run's, with
+// `why` in the reason, and its weights stay as they were.
+void expect_resume_refused(const PpoOptions& options, const std::string& ckpt, const char* why, PpoTrainer* t) {
+  ErrorDetail d;
+  ASSERT_EQ(t->init(options, &d), TP_OK) << d.text;
+  const FloatVec before = t->params().values();
+  EXPECT_EQ(t->resume(ckpt, &d), TP_ERR_STATE_MISMATCH);
+  EXPECT_NE(std::string(d.text).find(why), std::string::npos) << d.text;
+  EXPECT_EQ(t->params().values(), before);
+}
+
 // Runs `options` stopped after `stop_after` updates with a checkpoint, resumes it to the end, and
 // returns the resumed run's weights (to compare with the uninterrupted run's).
 FloatVec stopped_and_resumed(const PpoOptions& options, int64_t stop_after, const char* name) {
@@ -145,11 +156,7 @@ TEST(PpoTrainer, ResumeEqualsUninterruptedRun) {
   PpoOptions other = o;
   other.seed = 99;
   PpoTrainer t;
-  ASSERT_EQ(t.init(other, &d), TP_OK) << d.text;
-  const FloatVec before = t.params().values();
-  EXPECT_EQ(t.resume(ckpt, &d), TP_ERR_STATE_MISMATCH);
-  EXPECT_NE(std::string(d.text).find("another run"), std::string::npos) << d.text;
-  EXPECT_EQ(t.params().values(), before);
+  expect_resume_refused(other, ckpt, "another run", &t);
   EXPECT_NE(t.resume(temp_path("no_such_checkpoint.safetensors"), &d), TP_OK);
   std::remove(ckpt.c_str());
 }
@@ -476,11 +483,7 @@ TEST(PpoTrainer, ImageGoalThroughAnEncoderTrainsAndResumesOnlyWithItsEncoder) {
   PpoOptions more = other;
   more.total_updates = 6;
   PpoTrainer refused;
-  ASSERT_EQ(refused.init(more, &d), TP_OK) << d.text;
-  const FloatVec before = refused.params().values();
-  EXPECT_EQ(refused.resume(ckpt, &d), TP_ERR_STATE_MISMATCH);
-  EXPECT_NE(std::string(d.text).find("goal encoder"), std::string::npos) << d.text;
-  EXPECT_EQ(refused.params().values(), before);
+  expect_resume_refused(more, ckpt, "goal encoder", &refused);
   EXPECT_EQ(refused.updates(), 0);
   // and a run with no encoder (the image-goal task on pixels) cannot take it either
   PpoOptions none = tiny_image_goal_options(nullptr);
