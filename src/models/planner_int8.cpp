@@ -25,6 +25,11 @@ const char* planner_act_name(PlannerAct act) {
   return "?";
 }
 
+int32_t planner_int16_levels(int in, bool pair_segment) {
+  const int32_t narrow = fixed::narrow_weight_max(in), full = pair_segment ? 32767 : fixed::kSplitWeightMax;
+  return narrow >= kPlannerNarrowLevels ? std::min(narrow, full) : full;
+}
+
 int64_t planner_quant_scheme(const WeightFile& file) {
   int64_t v = 0;
   return file.hparam(kPlannerQuantKey, &v) ? v : 0;
@@ -133,6 +138,7 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
       layer.node_state = seg.node_state;
       TP_RETURN_IF_ERROR(make_layer(*file.find(wname.c_str()), bias, seg.node_state ? s_node : s_x, factor[which],
                                     &layer.layer, detail));
+      pack_for_host(&layer.layer);  // where it is narrow
       q->pair[qd].push_back(std::move(layer));
     }
   }
@@ -155,10 +161,11 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
                                       &q->mlp2, detail));
   TP_RETURN_IF_ERROR(make_split_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit,
                                       &q->head, detail));
-  // the AVX-512 path's layout of every int8-weight product (the pair projections run on the
-  // reference path)
+  // the AVX-512 path's layouts of the other products: the recurrent weights widened to int16 once (their 2 x 12 KB at the embedded size stay
+  // in cache, and each is read by n rows per neighbour and step), the split layers whole where
+  // they are narrow
   for (int l = 0; l < c.gru_layers; ++l) {
-    pack_for_host(&q->gru_hh[l]);
+    pack_widened_for_host(&q->gru_hh[l]);
     pack_for_host(&q->gru_ih[l]);
   }
   pack_for_host(&q->mlp0);

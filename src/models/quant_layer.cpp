@@ -117,8 +117,31 @@ void pack_for_host(QuantLayer* layer) {
 
 void pack_for_host(QuantLayerSplit* layer) {
   if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
+  if (fixed::split_layer_is_narrow(layer->view())) {
+    std::vector<int16_t> w(layer->hi.size());
+    for (std::size_t k = 0; k < w.size(); ++k) w[k] = int16_t(256 * int32_t(layer->hi[k]) + int32_t(layer->lo[k]));
+    layer->packed_narrow.resize(fixed::packed_weight_pairs_s16_size(layer->out, layer->in));
+    fixed::pack_weight_pairs_s16(w.data(), layer->out, layer->in, layer->packed_narrow.data());
+    if (fixed::split_sums_fit_int32(layer->view())) {
+      layer->narrow_bias32.assign(std::size_t(layer->out), 0);
+      for (std::size_t o = 0; o < layer->bias.size(); ++o) layer->narrow_bias32[o] = int32_t(layer->bias[o]);
+    }
+    return;
+  }
   pack(layer->hi, layer->out, layer->in, &layer->packed_hi);
   pack(layer->lo, layer->out, layer->in, &layer->packed_lo);
+}
+
+void pack_for_host(QuantLayerWide* layer) {
+  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best) || !fixed::wide_layer_is_narrow(layer->view())) return;
+  layer->packed_narrow.resize(fixed::packed_weight_pairs_s16_size(layer->out, layer->in));
+  fixed::pack_weight_pairs_s16(layer->weight.data(), layer->out, layer->in, layer->packed_narrow.data());
+}
+
+void pack_widened_for_host(QuantLayer* layer) {
+  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
+  layer->packed16.resize(fixed::packed_weight_pairs_s16_size(layer->out, layer->in));
+  fixed::pack_weight_pairs_s16(layer->weight.data(), layer->out, layer->in, layer->packed16.data());
 }
 
 }  // namespace tp

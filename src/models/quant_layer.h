@@ -20,10 +20,11 @@ struct QuantLayer {
   std::vector<int32_t> bias;  // empty: no bias
   std::vector<fixed::Requant> requant;
   std::vector<int8_t> packed;  // pack_weight_pairs of `weight` where the AVX-512 path runs, else empty
+  std::vector<int16_t> packed16;  // pack_weight_pairs_s16 of `weight` (pack_widened_for_host), else empty
   int out = 0, in = 0;
   fixed::QuantLinear view() const {
     return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in,
-            packed.empty() ? nullptr : packed.data()};
+            packed.empty() ? nullptr : packed.data(), packed16.empty() ? nullptr : packed16.data()};
   }
 };
 
@@ -32,9 +33,11 @@ struct QuantLayerWide {
   std::vector<int16_t> weight;
   std::vector<int64_t> bias;  // empty: no bias
   std::vector<fixed::Requant> requant;
+  std::vector<int16_t> packed_narrow;  // a narrow layer's weights (pack_for_host), else empty
   int out = 0, in = 0;
   fixed::QuantLinearWide view() const {
-    return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in};
+    return {weight.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in,
+            packed_narrow.empty() ? nullptr : packed_narrow.data()};
   }
 };
 
@@ -45,10 +48,14 @@ struct QuantLayerSplit {
   std::vector<int64_t> bias;  // empty: no bias
   std::vector<fixed::Requant> requant;
   std::vector<int8_t> packed_hi, packed_lo;  // as QuantLayer::packed
+  std::vector<int16_t> packed_narrow;         // a narrow layer's whole weights (pack_for_host), else empty
+  std::vector<int32_t> narrow_bias32;         // its bias in int32 where fixed::split_sums_fit_int32 holds
   int out = 0, in = 0;
   fixed::QuantLinearSplit view() const {
     return {hi.data(), lo.data(), bias.empty() ? nullptr : bias.data(), requant.data(), out, in,
-            packed_hi.empty() ? nullptr : packed_hi.data(), packed_lo.empty() ? nullptr : packed_lo.data()};
+            packed_hi.empty() ? nullptr : packed_hi.data(), packed_lo.empty() ? nullptr : packed_lo.data(),
+            packed_narrow.empty() ? nullptr : packed_narrow.data(),
+            narrow_bias32.empty() ? nullptr : narrow_bias32.data()};
   }
 };
 
@@ -73,8 +80,15 @@ Status make_split_layer(const TensorInfo& w, const TensorInfo* bias, double in_s
 Status fold_input_zero_points(const char* name, const int32_t* zero, QuantLayer* layer, ErrorDetail* detail);
 
 // The AVX-512 path's weight layout (fixed::pack_weight_pairs) for the layer, where that path
-// runs; elsewhere nothing (the kernels read the int8 weights as they are).
+// runs; elsewhere nothing (the kernels read the int8 weights as they are). A split layer that is
+// narrow (fixed::split_layer_is_narrow) gets its whole int16 weights packed instead, which that
+// path runs in one pass, and its bias in int32 where fixed::split_sums_fit_int32 holds.
 void pack_for_host(QuantLayer* layer);
 void pack_for_host(QuantLayerSplit* layer);
+void pack_for_host(QuantLayerWide* layer);  // a narrow one (fixed::wide_layer_is_narrow) only
+// The same layout widened to int16 (QuantLinear::packed16: no sign extension per product, twice
+// the bytes), where the AVX-512 path runs: for an int16-input layer whose weights stay in cache
+// across many rows (the planner's recurrent product).
+void pack_widened_for_host(QuantLayer* layer);
 
 }  // namespace tp

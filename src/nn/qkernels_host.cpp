@@ -354,8 +354,9 @@ TP_AVX512BW void linear_q12_packed_avx512(const QuantLinear& layer, const In* x,
 }
 
 // requantize_wide on eight int64 accumulators (right = 31 - shift and m per lane): the same
-// 32-bit split of a * m, so the same bits; saturated to int16 (vpmovsqw: int64 -> int16)
-TP_AVX512BW __m128i requantize_wide_s16_x8(__m512i acc, __m512i m, __m512i right) {
+// 32-bit split of a * m, so the same bits, before its saturation (int64 lanes; beyond int32 they
+// saturate alike whether or not z was clamped)
+TP_AVX512BW __m512i requantize_wide_x8(__m512i acc, __m512i m, __m512i right) {
   const __m512i one = _mm512_set1_epi64(1), mask32 = _mm512_set1_epi64(0xffffffffLL);
   const __m512i high = _mm512_srai_epi64(acc, 32), low = _mm512_and_si512(acc, mask32);
   const __m512i t = _mm512_add_epi64(_mm512_mul_epu32(low, m), _mm512_sllv_epi64(one, _mm512_sub_epi64(right, one)));
@@ -369,7 +370,13 @@ TP_AVX512BW __m128i requantize_wide_s16_x8(__m512i acc, __m512i m, __m512i right
   const __m512i zc = _mm512_max_epi64(_mm512_min_epi64(z, limit), _mm512_sub_epi64(_mm512_setzero_si512(), limit));
   const __m512i v_narrow = _mm512_add_epi64(_mm512_sllv_epi64(zc, _mm512_max_epi64(_mm512_sub_epi64(k32, right), _mm512_setzero_si512())),
                                             _mm512_srlv_epi64(t_low, right));
-  return _mm512_cvtsepi64_epi16(_mm512_mask_blend_epi64(wide, v_narrow, v_wide));
+  return _mm512_mask_blend_epi64(wide, v_narrow, v_wide);
+}
+
+// the same saturated to int16 (vpmovsqw: int64 -> int16; saturating to int32 first would not
+// change it)
+TP_AVX512BW __m128i requantize_wide_s16_x8(__m512i acc, __m512i m, __m512i right) {
+  return _mm512_cvtsepi64_epi16(requantize_wide_x8(acc, m, right));
 }
 
 // A split layer (w = 256 hi + lo) with both halves packed and in <= 256: per block of 16
@@ -421,6 +428,173 @@ TP_AVX512BW void linear_split_packed_avx512(const QuantLinearSplit& layer, const
       }
     }
   }
+}
+
+// The products of int16 pair-packed weights (pack_weight_pairs_s16): tiles of NR <= 4 rows x
+// NB <= 6 blocks of 16 outputs. Per input pair, NB weight loads (no sign extension) and NR
+// broadcasts feed NR * NB vpdpwssd (or vpmaddwd + vpaddd), so the 4 x 6 tile issues 24 products
+// per 10 loads; its 24 accumulators keep vpdpwssd's latency off the critical path. The sums are
+// the exact int32 sums of the other kernels, so the bits are the same.
+template <int NR, int NB, bool Vnni, typename Epilogue>
+TP_AVX512BW inline void pairs16_tile(const int16_t* x, int ldx, int r0, const int16_t* w, int64_t block_stride,
+                                     int full, bool odd, int o0, int out, const Epilogue& epilogue) {
+  const int16_t* xr[NR];
+  for (int r = 0; r < NR; ++r) xr[r] = x + int64_t(r0 + r) * ldx;
+  __m512i acc[NB][NR];
+  for (int b = 0; b < NB; ++b)
+    for (int r = 0; r < NR; ++r) acc[b][r] = _mm512_setzero_si512();
+  for (int p = 0; p < full; ++p) {
+    __m512i wv[NB];
+    for (int b = 0; b < NB; ++b) wv[b] = _mm512_loadu_si512(w + b * block_stride + int64_t(p) * 32);
+    for (int r = 0; r < NR; ++r) {
+      int32_t pair;
+      std::memcpy(&pair, xr[r] + 2 * p, sizeof pair);
+      const __m512i xv = _mm512_set1_epi32(pair);
+      for (int b = 0; b < NB; ++b) acc[b][r] = dot_acc<Vnni>(acc[b][r], xv, wv[b]);
+    }
+  }
+  if (odd) {  // the last input alone, its partner 0 (the packed pad is 0 too), never read past the row
+    __m512i wv[NB];
+    for (int b = 0; b < NB; ++b) wv[b] = _mm512_loadu_si512(w + b * block_stride + int64_t(full) * 32);
+    for (int r = 0; r < NR; ++r) {
+      const __m512i xv = _mm512_set1_epi32(int32_t(uint16_t(xr[r][2 * full])));
+      for (int b = 0; b < NB; ++b) acc[b][r] = dot_acc<Vnni>(acc[b][r], xv, wv[b]);
+    }
+  }
+  for (int b = 0; b < NB; ++b) {
+    const int o = o0 + 16 * b, live = out - o < 16 ? out - o : 16;
+    for (int r = 0; r < NR; ++r) epilogue(acc[b][r], o, live, r0 + r);
+  }
+}
+
+template <int NB, bool Vnni, typename Epilogue>
+TP_AVX512BW void pairs16_rows(const int16_t* x, int ldx, int rows, const int16_t* w, int64_t block_stride, int full,
+                              bool odd, int o0, int out, const Epilogue& epilogue) {
+  int r0 = 0;
+  for (; r0 + 4 <= rows; r0 += 4)
+    pairs16_tile<4, NB, Vnni>(x, ldx, r0, w, block_stride, full, odd, o0, out, epilogue);
+  switch (rows - r0) {
+    case 3: pairs16_tile<3, NB, Vnni>(x, ldx, r0, w, block_stride, full, odd, o0, out, epilogue); break;
+    case 2: pairs16_tile<2, NB, Vnni>(x, ldx, r0, w, block_stride, full, odd, o0, out, epilogue); break;
+    case 1: pairs16_tile<1, NB, Vnni>(x, ldx, r0, w, block_stride, full, odd, o0, out, epilogue); break;
+    default: break;
+  }
+}
+
+// y = epilogue(x W^T) over `rows` int16 rows with W in pack_weight_pairs_s16's layout: groups of
+// six blocks (96 outputs), each over every row, so a group's weights (12 KB at 64 inputs) stay
+// in L1 while the rows stream past
+template <bool Vnni, typename Epilogue>
+TP_AVX512BW void linear_pairs16_avx512(const int16_t* packed, int out, int in, const int16_t* x, int rows, int ldx,
+                                       const Epilogue& epilogue) {
+  const int full = in / 2, pairs = (in + 1) / 2, blocks = (out + 15) / 16;
+  const bool odd = in % 2 != 0;
+  const int64_t stride = int64_t(pairs) * 32;
+  for (int b0 = 0; b0 < blocks; b0 += 6) {
+    const int16_t* w = packed + b0 * stride;
+    const int o0 = b0 * 16;
+    switch (blocks - b0 < 6 ? blocks - b0 : 6) {
+      case 6: pairs16_rows<6, Vnni>(x, ldx, rows, w, stride, full, odd, o0, out, epilogue); break;
+      case 5: pairs16_rows<5, Vnni>(x, ldx, rows, w, stride, full, odd, o0, out, epilogue); break;
+      case 4: pairs16_rows<4, Vnni>(x, ldx, rows, w, stride, full, odd, o0, out, epilogue); break;
+      case 3: pairs16_rows<3, Vnni>(x, ldx, rows, w, stride, full, odd, o0, out, epilogue); break;
+      case 2: pairs16_rows<2, Vnni>(x, ldx, rows, w, stride, full, odd, o0, out, epilogue); break;
+      default: pairs16_rows<1, Vnni>(x, ldx, rows, w, stride, full, odd, o0, out, epilogue); break;
+    }
+  }
+}
+
+// an epilogue after the int32 bias (nullable) is added to the sums: the reference's accumulator,
+// bias + sum, in another order (int32 sums are exact, or wrap alike in any order)
+template <typename Epilogue>
+struct BiasThen {
+  const int32_t* bias;
+  Epilogue epilogue;
+  TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
+    if (bias != nullptr) acc = _mm512_add_epi32(acc, _mm512_maskz_loadu_epi32(__mmask16((1u << live) - 1u), bias + o0));
+    epilogue(acc, o0, live, row);
+  }
+};
+
+// the split layer's epilogue on a narrow layer's exact int32 sums: bias + acc in int64 lanes,
+// then requantize_wide_s16_x8 (the bias, multipliers and shifts laid out per output, padded to
+// 16 lanes)
+struct StoreWideS16 {
+  const int64_t* bias;
+  const int64_t* m;
+  const int64_t* right;
+  int16_t* y;
+  int ldy;
+  TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
+    const __m512i lo8 = _mm512_add_epi64(_mm512_load_si512(bias + o0), _mm512_cvtepi32_epi64(_mm512_castsi512_si256(acc)));
+    const __m512i hi8 =
+        _mm512_add_epi64(_mm512_load_si512(bias + o0 + 8), _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(acc, 1)));
+    const __m256i v =
+        _mm256_inserti128_si256(_mm256_castsi128_si256(requantize_wide_s16_x8(lo8, _mm512_load_si512(m + o0),
+                                                                              _mm512_load_si512(right + o0))),
+                                requantize_wide_s16_x8(hi8, _mm512_load_si512(m + o0 + 8), _mm512_load_si512(right + o0 + 8)),
+                                1);
+    _mm256_mask_storeu_epi16(y + int64_t(row) * ldy + o0, __mmask16((1u << live) - 1u), v);
+  }
+};
+
+// linear_s32_wide's epilogue on a narrow layer's exact int32 sums: saturate_int32(before +
+// requantize_wide(bias + acc)), `before` the output's value with `accumulate`, else 0
+struct StoreWideS32 {
+  const int64_t* bias;
+  const int64_t* m;
+  const int64_t* right;
+  int32_t* y;
+  int ldy;
+  bool accumulate;
+  TP_AVX512BW __m256i half(__m256i acc, __m256i before, int o) const {
+    const __m512i a = _mm512_add_epi64(_mm512_load_si512(bias + o), _mm512_cvtepi32_epi64(acc));
+    const __m256i q = _mm512_cvtsepi64_epi32(requantize_wide_x8(a, _mm512_load_si512(m + o), _mm512_load_si512(right + o)));
+    return _mm512_cvtsepi64_epi32(_mm512_add_epi64(_mm512_cvtepi32_epi64(before), _mm512_cvtepi32_epi64(q)));
+  }
+  TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
+    int32_t* out = y + int64_t(row) * ldy + o0;
+    const __mmask16 mask = __mmask16((1u << live) - 1u);
+    const __m512i before = accumulate ? _mm512_maskz_loadu_epi32(mask, out) : _mm512_setzero_si512();
+    const __m256i lo = half(_mm512_castsi512_si256(acc), _mm512_castsi512_si256(before), o0);
+    const __m256i hi = half(_mm512_extracti64x4_epi64(acc, 1), _mm512_extracti64x4_epi64(before, 1), o0 + 8);
+    _mm512_mask_storeu_epi32(out, mask, _mm512_inserti64x4(_mm512_castsi256_si512(lo), hi, 1));
+  }
+};
+
+// the wide epilogues' bias, multipliers and right shifts per output, padded to 16 lanes
+// (out <= kMaxQ12Outputs)
+void lay_out_wide(const int64_t* layer_bias, const Requant* requant, int out, int64_t* bias, int64_t* m,
+                  int64_t* right) {
+  const int padded = (out + 15) / 16 * 16;
+  for (int o = 0; o < padded; ++o) {
+    const Requant q = o < out ? requant[o] : Requant{};
+    m[o] = q.multiplier;
+    right[o] = 31 - q.shift;
+    bias[o] = o < out && layer_bias != nullptr ? layer_bias[o] : 0;
+  }
+}
+
+// A narrow split layer (packed_narrow, out <= kMaxQ12Outputs): one pass of int16 x int16
+// products, exact in int32 by narrow_weight_max, then StoreWideS16
+template <bool Vnni>
+TP_AVX512BW void linear_narrow_avx512(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y,
+                                      int ldy) {
+  alignas(64) int64_t bias[kMaxQ12Outputs], m[kMaxQ12Outputs], right[kMaxQ12Outputs];
+  lay_out_wide(layer.bias, layer.requant, layer.out, bias, m, right);
+  linear_pairs16_avx512<Vnni>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx,
+                              StoreWideS16{bias, m, right, y, ldy});
+}
+
+// A narrow wide layer (QuantLinearWide::packed_narrow, out <= kMaxQ12Outputs): the same pass,
+// then StoreWideS32
+template <bool Vnni>
+TP_AVX512BW void linear_s32_narrow_avx512(const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y,
+                                          int ldy, bool accumulate) {
+  alignas(64) int64_t bias[kMaxQ12Outputs], m[kMaxQ12Outputs], right[kMaxQ12Outputs];
+  lay_out_wide(layer.bias, layer.requant, layer.out, bias, m, right);
+  linear_pairs16_avx512<Vnni>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx,
+                              StoreWideS32{bias, m, right, y, ldy, accumulate});
 }
 
 // Rows four at a time (a 4 x 4 tile of rows and outputs, the rows widened once per block of
@@ -497,16 +671,55 @@ TP_AVX512BW int64_t wide_accumulator_avx512(const QuantLinearWide& layer, const 
   return (layer.bias != nullptr ? layer.bias[o] : 0) + _mm512_reduce_add_epi64(_mm512_add_epi64(lo, hi));
 }
 
-// sigmoid_q15 / tanh_q15 on 16 lanes: one 32-bit gather at table + i reads entries i and i + 1
-// (the 513th entry keeps i = 511 in bounds), then the reference's interpolation
-TP_AVX512BW __m512i interpolate_x16(const int16_t* table, __m256i x16) {
-  const __m512i u = _mm512_add_epi32(_mm512_cvtepi16_epi32(x16), _mm512_set1_epi32(32768));
-  const __m512i pair = _mm512_i32gather_epi32(_mm512_srli_epi32(u, 7), table, 2);
-  const __m512i a = _mm512_srai_epi32(_mm512_slli_epi32(pair, 16), 16), b = _mm512_srai_epi32(pair, 16);
-  const __m512i frac = _mm512_and_si512(u, _mm512_set1_epi32(127));
-  const __m512i step = _mm512_srai_epi32(
-      _mm512_add_epi32(_mm512_mullo_epi32(_mm512_sub_epi32(b, a), frac), _mm512_set1_epi32(64)), 7);
-  return _mm512_add_epi32(a, step);
+// sigmoid_q15 / tanh_q15 (fixed_point.cpp's interpolate) on 32 int16 lanes without gathers: the
+// 512 intervals of a table as its left values and its steps t[i + 1] - t[i], 16 vectors each,
+// read by eight two-register permutes (64 entries each) and blends on bits 6..8 of the index;
+// the interpolation (d * frac + 64) >> 7 is vpmulhrsw of d and frac << 8, the same floor (a
+// lookup of gathers took 5 times as long here)
+struct LutTable {
+  alignas(64) int16_t value[512];
+  alignas(64) int16_t step[512];
+};
+struct LutTables {
+  LutTable sigmoid, tanh;
+};
+
+void fill_lut(const int16_t* table, LutTable* out) {
+  for (int i = 0; i < 512; ++i) {
+    out->value[i] = table[i];
+    out->step[i] = int16_t(table[i + 1] - table[i]);
+  }
+}
+
+const LutTables& lut_tables() {
+  static const LutTables tables = [] {
+    LutTables t;
+    fill_lut(kSigmoidTable, &t.sigmoid);
+    fill_lut(kTanhTable, &t.tanh);
+    return t;
+  }();
+  return tables;
+}
+
+// t[i] for i in 0..511 (int16 lanes)
+TP_AVX512BW __attribute__((always_inline)) inline __m512i lookup512(const int16_t* table, __m512i i) {
+  const __m512i* t = reinterpret_cast<const __m512i*>(table);
+  __m512i g[8];
+  for (int k = 0; k < 8; ++k) g[k] = _mm512_permutex2var_epi16(_mm512_load_si512(t + 2 * k), i, _mm512_load_si512(t + 2 * k + 1));
+  const __mmask32 b6 = _mm512_test_epi16_mask(i, _mm512_set1_epi16(64));
+  const __mmask32 b7 = _mm512_test_epi16_mask(i, _mm512_set1_epi16(128));
+  const __mmask32 b8 = _mm512_test_epi16_mask(i, _mm512_set1_epi16(256));
+  for (int k = 0; k < 4; ++k) g[k] = _mm512_mask_blend_epi16(b6, g[2 * k], g[2 * k + 1]);
+  for (int k = 0; k < 2; ++k) g[k] = _mm512_mask_blend_epi16(b7, g[2 * k], g[2 * k + 1]);
+  return _mm512_mask_blend_epi16(b8, g[0], g[1]);
+}
+
+// the interpolated table at 32 Q3.12 inputs (int16 lanes), Q0.15 out
+TP_AVX512BW __attribute__((always_inline)) inline __m512i interpolate_x32(const LutTable& table, __m512i x) {
+  const __m512i u = _mm512_xor_si512(x, _mm512_set1_epi16(int16_t(0x8000)));  // x + 32768 as uint16
+  const __m512i i = _mm512_srli_epi16(u, 7);
+  const __m512i frac8 = _mm512_slli_epi16(_mm512_and_si512(u, _mm512_set1_epi16(127)), 8);
+  return _mm512_add_epi16(lookup512(table.value, i), _mm512_mulhrs_epi16(lookup512(table.step, i), frac8));
 }
 
 // (a * b + 2^14) >> 15 on int32 lanes (rounding_mul_shift(a, b, 15); the products fit in int32)
@@ -514,28 +727,40 @@ TP_AVX512BW __m512i mul_q15(__m512i a, __m512i b) {
   return _mm512_srai_epi32(_mm512_add_epi32(_mm512_mullo_epi32(a, b), _mm512_set1_epi32(1 << 14)), 15);
 }
 
+// n + rounding_mul_shift(z, h - n, 15), saturated to int16, on 16 lanes (h - n needs 17 bits)
+TP_AVX512BW inline __m256i blend_state_x16(__m256i z, __m256i h, __m256i n) {
+  const __m512i n32 = _mm512_cvtepi16_epi32(n);
+  return _mm512_cvtsepi32_epi16(
+      _mm512_add_epi32(n32, mul_q15(_mm512_cvtepi16_epi32(z), _mm512_sub_epi32(_mm512_cvtepi16_epi32(h), n32))));
+}
+
+// gru_unit (qkernels_ref.cpp) on 32 lanes: the gate sums saturate in int16 as the reference's do
+// (vpaddsw), r * gh_n is vpmulhrsw (r >= 0, so never -32768 * -32768), the state's blend in two
+// halves of int32 lanes
 TP_AVX512BW void gru_gates_q15_avx512(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
                                       int batch, int hidden) {
+  const LutTables& lut = lut_tables();
   for (int b = 0; b < batch; ++b) {
     const int16_t* i3 = gi + int64_t(b) * 3 * hidden;
     const int16_t* h3 = gh + int64_t(b) * 3 * hidden;
     const int16_t* hp = h_prev + int64_t(b) * hidden;
     int16_t* ho = h_out + int64_t(b) * hidden;
-    for (int j = 0; j < hidden; j += 16) {
+    for (int j = 0; j < hidden; j += 32) {
       const int left = hidden - j;
-      const __mmask16 mask = left >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << left) - 1u);
+      const __mmask32 mask = left >= 32 ? __mmask32(0xFFFFFFFFu) : __mmask32((1u << left) - 1u);
       const int16_t *ir = i3 + j, *iz = ir + hidden, *in = iz + hidden;  // gates r, z, n
       const int16_t *hr = h3 + j, *hz = hr + hidden, *hn = hz + hidden;
-      const __m512i r = interpolate_x16(
-          kSigmoidTable, _mm256_adds_epi16(_mm256_maskz_loadu_epi16(mask, ir), _mm256_maskz_loadu_epi16(mask, hr)));
-      const __m512i z = interpolate_x16(
-          kSigmoidTable, _mm256_adds_epi16(_mm256_maskz_loadu_epi16(mask, iz), _mm256_maskz_loadu_epi16(mask, hz)));
-      const __m512i reset = mul_q15(r, _mm512_cvtepi16_epi32(_mm256_maskz_loadu_epi16(mask, hn)));  // Q3.12
-      const __m512i n = interpolate_x16(
-          kTanhTable, _mm512_cvtsepi32_epi16(_mm512_add_epi32(_mm512_cvtepi16_epi32(_mm256_maskz_loadu_epi16(mask, in)), reset)));
-      const __m512i h = _mm512_cvtepi16_epi32(_mm256_maskz_loadu_epi16(mask, hp + j));
-      const __m512i out = _mm512_add_epi32(n, mul_q15(z, _mm512_sub_epi32(h, n)));
-      _mm256_mask_storeu_epi16(ho + j, mask, _mm512_cvtsepi32_epi16(out));
+      const __m512i r = interpolate_x32(
+          lut.sigmoid, _mm512_adds_epi16(_mm512_maskz_loadu_epi16(mask, ir), _mm512_maskz_loadu_epi16(mask, hr)));
+      const __m512i z = interpolate_x32(
+          lut.sigmoid, _mm512_adds_epi16(_mm512_maskz_loadu_epi16(mask, iz), _mm512_maskz_loadu_epi16(mask, hz)));
+      const __m512i reset = _mm512_mulhrs_epi16(r, _mm512_maskz_loadu_epi16(mask, hn));  // Q3.12
+      const __m512i n = interpolate_x32(lut.tanh, _mm512_adds_epi16(_mm512_maskz_loadu_epi16(mask, in), reset));
+      const __m512i h = _mm512_maskz_loadu_epi16(mask, hp + j);
+      const __m256i lo = blend_state_x16(_mm512_castsi512_si256(z), _mm512_castsi512_si256(h), _mm512_castsi512_si256(n));
+      const __m256i hi = blend_state_x16(_mm512_extracti64x4_epi64(z, 1), _mm512_extracti64x4_epi64(h, 1),
+                                         _mm512_extracti64x4_epi64(n, 1));
+      _mm512_mask_storeu_epi16(ho + j, mask, _mm512_inserti64x4(_mm512_castsi256_si512(lo), hi, 1));
     }
   }
 }
@@ -552,12 +777,24 @@ TP_AVX512BW __m512i add_clamp_x16(__m512i a, __m512i b, int64_t lo, int64_t hi) 
   return _mm512_inserti64x4(_mm512_castsi256_si512(v0), v1, 1);
 }
 
-// gated_pair_messages_s16_ref in 16 lanes: the same sums, table, product and requantization
+// one message of 16 lanes: value * gate (|value * gate| < 2^30), requantized and clamped
+TP_AVX512BW inline __m256i message_x16(__m512i value, __m512i gate, __m256i mult, __m256i right) {
+  const __m512i product = _mm512_mullo_epi32(value, gate);
+  const __m256i v0 = requantize_x8(_mm512_castsi512_si256(product), mult, right);
+  const __m256i v1 = requantize_x8(_mm512_extracti64x4_epi64(product, 1), mult, right);
+  const __m512i v = _mm512_min_epi32(_mm512_max_epi32(_mm512_inserti64x4(_mm512_castsi256_si512(v0), v1, 1),
+                                                      _mm512_set1_epi32(-32767)),
+                                     _mm512_set1_epi32(32767));
+  return _mm512_cvtepi32_epi16(v);
+}
+
+// gated_pair_messages_s16_ref 32 lanes at a time: the sums in two halves of 16 int32 lanes, the
+// gates' table read once for all 32 (interpolate_x32), the same product and requantization
 TP_AVX512BW void gated_pair_messages_s16_avx512(const int32_t* src1, const int32_t* dst1, const int32_t* src2,
                                                 const int32_t* dst2, int rows_i, int rows_j, int m, Requant message,
                                                 int16_t* out) {
+  const LutTable& sigmoid = lut_tables().sigmoid;
   const __m256i mult = _mm256_set1_epi32(message.multiplier), right = _mm256_set1_epi32(31 - message.shift);
-  const __m512i lo = _mm512_set1_epi32(-32767), hi = _mm512_set1_epi32(32767);
   for (int j = 0; j < rows_j; ++j) {
     for (int i = 0; i < rows_i; ++i) {
       const int32_t* s1 = src1 + int64_t(i) * m;
@@ -565,19 +802,25 @@ TP_AVX512BW void gated_pair_messages_s16_avx512(const int32_t* src1, const int32
       const int32_t* d1 = dst1 + int64_t(j) * m;
       const int32_t* d2 = dst2 + int64_t(j) * m;
       int16_t* o = out + (int64_t(j) * rows_i + i) * m;
-      for (int k = 0; k < m; k += 16) {
-        const int left = m - k;
-        const __mmask16 mask = left >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << left) - 1u);
-        const __m512i value = add_clamp_x16(_mm512_maskz_loadu_epi32(mask, s1 + k), _mm512_maskz_loadu_epi32(mask, d1 + k),
-                                            -32767, 32767);
-        const __m512i g = add_clamp_x16(_mm512_maskz_loadu_epi32(mask, s2 + k), _mm512_maskz_loadu_epi32(mask, d2 + k),
-                                        -32768, 32767);
-        const __m512i gate = interpolate_x16(kSigmoidTable, _mm512_cvtepi32_epi16(g));
-        const __m512i product = _mm512_mullo_epi32(value, gate);  // |value * gate| < 2^30
-        const __m256i v0 = requantize_x8(_mm512_castsi512_si256(product), mult, right);
-        const __m256i v1 = requantize_x8(_mm512_extracti64x4_epi64(product, 1), mult, right);
-        const __m512i v = _mm512_min_epi32(_mm512_max_epi32(_mm512_inserti64x4(_mm512_castsi256_si512(v0), v1, 1), lo), hi);
-        _mm256_mask_storeu_epi16(o + k, mask, _mm512_cvtepi32_epi16(v));
+      for (int k = 0; k < m; k += 32) {
+        __m512i value[2], g[2];
+        __mmask16 mask[2];
+        for (int h = 0; h < 2; ++h) {
+          const int left = m - k - 16 * h;
+          mask[h] = left >= 16 ? __mmask16(0xFFFF) : left <= 0 ? __mmask16(0) : __mmask16((1u << left) - 1u);
+          const int at = k + 16 * h;
+          value[h] = add_clamp_x16(_mm512_maskz_loadu_epi32(mask[h], s1 + at), _mm512_maskz_loadu_epi32(mask[h], d1 + at),
+                                   -32767, 32767);
+          g[h] = add_clamp_x16(_mm512_maskz_loadu_epi32(mask[h], s2 + at), _mm512_maskz_loadu_epi32(mask[h], d2 + at),
+                               -32768, 32767);
+        }
+        const __m512i gate = interpolate_x32(
+            sigmoid, _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi32_epi16(g[0])), _mm512_cvtepi32_epi16(g[1]), 1));
+        _mm256_mask_storeu_epi16(o + k, mask[0],
+                                 message_x16(value[0], _mm512_cvtepi16_epi32(_mm512_castsi512_si256(gate)), mult, right));
+        if (mask[1] != 0)
+          _mm256_mask_storeu_epi16(o + k + 16, mask[1],
+                                   message_x16(value[1], _mm512_cvtepi16_epi32(_mm512_extracti64x4_epi64(gate, 1)), mult, right));
       }
     }
   }
@@ -704,7 +947,11 @@ std::size_t packed_weight_pairs_size(int out, int in) {
   return std::size_t((out + 15) / 16) * std::size_t((in + 1) / 2) * 32;
 }
 
-void pack_weight_pairs(const int8_t* weight, int out, int in, int8_t* packed) {
+namespace {
+
+// pack_weight_pairs' layout, int8 or int16 entries
+template <typename W, typename P>
+void pack_pairs(const W* weight, int out, int in, P* packed) {
   const int pairs = (in + 1) / 2, blocks = (out + 15) / 16;
   for (int b = 0; b < blocks; ++b)
     for (int p = 0; p < pairs; ++p)
@@ -712,8 +959,21 @@ void pack_weight_pairs(const int8_t* weight, int out, int in, int8_t* packed) {
         for (int h = 0; h < 2; ++h) {
           const int o = b * 16 + i, k = 2 * p + h;
           packed[((std::size_t(b) * pairs + p) * 16 + i) * 2 + h] =
-              o < out && k < in ? weight[std::size_t(o) * in + k] : int8_t(0);
+              o < out && k < in ? P(weight[std::size_t(o) * in + k]) : P(0);
         }
+}
+
+}  // namespace
+
+void pack_weight_pairs(const int8_t* weight, int out, int in, int8_t* packed) { pack_pairs(weight, out, in, packed); }
+
+std::size_t packed_weight_pairs_s16_size(int out, int in) { return packed_weight_pairs_size(out, in); }
+
+void pack_weight_pairs_s16(const int8_t* weight, int out, int in, int16_t* packed) {
+  pack_pairs(weight, out, in, packed);
+}
+void pack_weight_pairs_s16(const int16_t* weight, int out, int in, int16_t* packed) {
+  pack_pairs(weight, out, in, packed);
 }
 
 bool quant_path_available(QuantPath path) {
@@ -884,6 +1144,14 @@ void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int r
 void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y,
                     int ldy) {
 #if TP_HAVE_QKERNELS_AVX512
+  if (use_avx512(path) && layer.packed16 != nullptr && layer.in < kBlock && layer.out <= kMaxQ12Outputs) {
+    alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
+    lay_out_requant(layer, m, right);
+    const BiasThen<StoreQ12> store{layer.bias, StoreQ12{m, right, y, ldy}};
+    if (use_vnni(path)) linear_pairs16_avx512<true>(layer.packed16, layer.out, layer.in, x, rows, ldx, store);
+    else linear_pairs16_avx512<false>(layer.packed16, layer.out, layer.in, x, rows, ldx, store);
+    return;
+  }
   if (use_avx512(path) && layer.packed != nullptr && layer.in < kBlock) {
     if (use_vnni(path)) linear_q12_packed_avx512<true>(layer, x, rows, ldx, 0, y, ldy);
     else linear_q12_packed_avx512<false>(layer, x, rows, ldx, 0, y, ldy);
@@ -901,6 +1169,19 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     return;
   }
 #if TP_HAVE_QKERNELS_AVX512
+  if (use_avx512(path) && layer.packed_narrow != nullptr && layer.out <= kMaxQ12Outputs) {
+    if (layer.narrow_bias32 != nullptr) {  // bias + sum exact in int32: the 32-bit epilogue
+      alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
+      lay_out_requant(QuantLinear{nullptr, nullptr, layer.requant, layer.out, layer.in}, m, right);
+      const BiasThen<StoreQ12> store{layer.narrow_bias32, StoreQ12{m, right, y, ldy}};
+      if (use_vnni(path)) linear_pairs16_avx512<true>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx, store);
+      else linear_pairs16_avx512<false>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx, store);
+      return;
+    }
+    if (use_vnni(path)) linear_narrow_avx512<true>(layer, x, rows, ldx, y, ldy);
+    else linear_narrow_avx512<false>(layer, x, rows, ldx, y, ldy);
+    return;
+  }
   if (use_avx512(path) && layer.packed_hi != nullptr && layer.packed_lo != nullptr && layer.in <= 256) {
     if (use_vnni(path)) linear_split_packed_avx512<true>(layer, x, rows, ldx, y, ldy);
     else linear_split_packed_avx512<false>(layer, x, rows, ldx, y, ldy);
@@ -931,6 +1212,11 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
 void linear_s32_wide(QuantPath path, const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y,
                      int ldy, bool accumulate) {
 #if TP_HAVE_QKERNELS_AVX512
+  if (use_avx512(path) && layer.packed_narrow != nullptr && layer.out <= kMaxQ12Outputs) {
+    if (use_vnni(path)) linear_s32_narrow_avx512<true>(layer, x, rows, ldx, y, ldy, accumulate);
+    else linear_s32_narrow_avx512<false>(layer, x, rows, ldx, y, ldy, accumulate);
+    return;
+  }
   if (use_avx512(path)) {
     for (int r = 0; r < rows; ++r) {
       for (int o = 0; o < layer.out; ++o) {

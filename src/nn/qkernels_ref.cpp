@@ -52,6 +52,37 @@ void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, i
   }
 }
 
+bool wide_layer_is_narrow(const QuantLinearWide& layer) {
+  const int32_t limit = narrow_weight_max(layer.in);
+  const int64_t n = int64_t(layer.out) * layer.in;
+  for (int64_t k = 0; k < n; ++k)
+    if (layer.weight[k] > limit || layer.weight[k] < -limit) return false;
+  return true;
+}
+
+bool split_layer_is_narrow(const QuantLinearSplit& layer) {
+  const int32_t limit = narrow_weight_max(layer.in);
+  const int64_t n = int64_t(layer.out) * layer.in;
+  for (int64_t k = 0; k < n; ++k) {
+    const int32_t w = 256 * int32_t(layer.hi[k]) + int32_t(layer.lo[k]);
+    if (w > limit || w < -limit) return false;
+  }
+  return true;
+}
+
+bool split_sums_fit_int32(const QuantLinearSplit& layer) {
+  for (int o = 0; o < layer.out; ++o) {
+    int64_t bound = layer.bias != nullptr ? (layer.bias[o] < 0 ? -layer.bias[o] : layer.bias[o]) : 0;
+    for (int k = 0; k < layer.in; ++k) {
+      const int64_t idx = int64_t(o) * layer.in + k;
+      const int32_t w = 256 * int32_t(layer.hi[idx]) + int32_t(layer.lo[idx]);
+      bound += 32768 * int64_t(w < 0 ? -w : w);
+    }
+    if (bound > 2147483647) return false;
+  }
+  return true;
+}
+
 void linear_q12_s16_ref(const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy) {
   for (int r = 0; r < rows; ++r) {
     for (int o = 0; o < layer.out; ++o) {

@@ -118,10 +118,10 @@ Status quantize_planner(const WeightFile& file, const PlannerConfig& config, con
     // bias / (s_in s_w)) stop being representable; its weights round to a few steps or 0
     float largest = 0.0f;
     for (int64_t k = 0; k < f.numel(); ++k) largest = std::max(largest, std::fabs(f.f32()[k]));
-    // int16: the pair weights up to 32767, the other int16 layers up to kSplitWeightMax (they
-    // run as two int8 halves, qkernels.h); int8 up to 127
+    // int16 (the pair segments and the split layers, qkernels.h): planner_int16_levels of the
+    // tensor's inputs; int8 up to 127
     const bool wide = t.dtype == DType::I16, pair = source != t.name;
-    const float levels = !wide ? 127.0f : pair ? 32767.0f : float(fixed::kSplitWeightMax);
+    const float levels = !wide ? 127.0f : float(planner_int16_levels(int(t.shape[1]), pair));
     const float floor_scale = largest > 0.0f ? largest / levels / 256.0f : 1.0f / levels;
     const void* data = nullptr;
     if (wide) {

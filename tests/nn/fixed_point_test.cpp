@@ -5,6 +5,7 @@
 // same (dequantized) values; the host paths bit-exact against the reference.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <utility>
@@ -413,15 +414,34 @@ int check_split(const std::vector<int8_t>& hi, const std::vector<int8_t>& lo, co
   QuantLinearSplit packed = layer;
   packed.packed_hi = packed_hi.data();
   packed.packed_lo = packed_lo.data();
-  std::vector<std::pair<QuantPath, bool>> forms{{QuantPath::Reference, false}};  // (path, packed)
-  for (QuantPath p : fast_paths()) forms.insert(forms.end(), {{p, false}, {p, true}});
-  for (const auto& [path, with_packed] : forms) {
+  // a narrow layer also whole, as the loader packs it (one int16 pass on the AVX-512 path)
+  const bool narrow = split_layer_is_narrow(layer);
+  std::vector<int16_t> whole(hi.size()), packed_whole(packed_weight_pairs_s16_size(out, in));
+  for (std::size_t k = 0; k < hi.size(); ++k) whole[k] = int16_t(256 * int32_t(hi[k]) + lo[k]);
+  pack_weight_pairs_s16(whole.data(), out, in, packed_whole.data());
+  QuantLinearSplit packed_narrow = layer;
+  packed_narrow.packed_narrow = packed_whole.data();
+  // and with the 32-bit epilogue where bias + sum is certified to fit int32
+  const bool fits32 = narrow && split_sums_fit_int32(layer);
+  std::vector<int32_t> bias32(bias.begin(), bias.end());
+  QuantLinearSplit narrow32 = packed_narrow;
+  narrow32.narrow_bias32 = bias32.data();
+  enum Form { Plain, Halves, Whole, Whole32 };
+  const char* form_name[4] = {" ", " packed halves ", " packed whole ", " packed whole, int32 epilogue "};
+  std::vector<std::pair<QuantPath, Form>> forms{{QuantPath::Reference, Plain}};
+  for (QuantPath p : fast_paths()) {
+    forms.insert(forms.end(), {{p, Plain}, {p, Halves}});
+    if (narrow) forms.push_back({p, Whole});
+    if (fits32) forms.push_back({p, Whole32});
+  }
+  for (const auto& [path, form] : forms) {
     std::vector<int16_t> y(static_cast<std::size_t>(rows * (out + 2)), int16_t(-7));  // ldy > out
-    linear_q12_s16_split(path, with_packed ? packed : layer, x.data(), rows, in, y.data(), out + 2, scratch.data());
+    const QuantLinearSplit& l = form == Plain ? layer : form == Halves ? packed : form == Whole ? packed_narrow : narrow32;
+    linear_q12_s16_split(path, l, x.data(), rows, in, y.data(), out + 2, scratch.data());
     for (int r = 0; r < rows; ++r) {
       for (int o = 0; o < out; ++o) {
         EXPECT_EQ(y[std::size_t(r * (out + 2) + o)], want[std::size_t(r * out + o)])
-            << quant_path_name(path) << (with_packed ? " packed " : " ") << r << "," << o;
+            << quant_path_name(path) << form_name[form] << r << "," << o;
       }
       EXPECT_EQ(y[std::size_t(r * (out + 2) + out)], -7) << "writes only its outputs";
     }
@@ -480,6 +500,135 @@ TEST(FixedPoint, SplitLinearIsTheWideSumOnEveryPath) {
     ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -16 - int(rng.below(12))), &requant3[std::size_t(o)]));
   }
   check_split(hi3, lo3, x3, bias3, requant3, rows3, out3, in3);
+}
+
+// The pair projections' layer when narrow (every |w| <= narrow_weight_max(in), as `topoplan
+// quantize` writes the embedded planner's pair segments): packed whole, the AVX-512 path runs it
+// in one int16 pass, many rows at a time, and must give the brute force's bits, with and without
+// accumulating into the output. Row 0 is -32768 throughout against output 0 at +limit and output
+// 1 at -limit (the bound's extreme); output 2's bias of 2^45 saturates every row; one output's
+// `before` sits next to INT32_MAX. 64 inputs with 19 outputs (a partial second block) and 9 rows
+// (a tail of one row), then 1 input (the one-column segment of the planner, odd).
+TEST(FixedPoint, NarrowWideLinearIsTheExactSumInOnePass) {
+  Rng rng(81);
+  for (const int in : {64, 1, 37}) {
+    const int rows = 9, out = 19, limit = narrow_weight_max(in);
+    std::vector<int16_t> w(static_cast<std::size_t>(out * in)), x = random_s16(std::size_t(rows) * in, 82 + uint64_t(in));
+    for (auto& v : w) v = int16_t(int32_t(rng.below(uint32_t(2 * limit + 1))) - limit);
+    for (int k = 0; k < in; ++k) {
+      w[std::size_t(k)] = int16_t(limit);
+      w[std::size_t(in + k)] = int16_t(-limit);
+      x[std::size_t(k)] = -32768;
+    }
+    std::vector<int64_t> bias(static_cast<std::size_t>(out));
+    std::vector<Requant> requant(static_cast<std::size_t>(out));
+    for (int o = 0; o < out; ++o) {
+      bias[std::size_t(o)] = int64_t(rng.next_u64() >> 30) - (int64_t(1) << 33);
+      ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -10 - int(rng.below(8))), &requant[std::size_t(o)]));
+    }
+    bias[2] = int64_t(1) << 45;
+    const QuantLinearWide plain{w.data(), bias.data(), requant.data(), out, in};
+    ASSERT_TRUE(wide_layer_is_narrow(plain));
+    std::vector<int16_t> packed(packed_weight_pairs_s16_size(out, in));
+    pack_weight_pairs_s16(w.data(), out, in, packed.data());
+    QuantLinearWide layer = plain;
+    layer.packed_narrow = packed.data();
+    std::vector<int32_t> before(static_cast<std::size_t>(rows * out));
+    for (auto& v : before) v = int32_t(rng.below(2000001)) - 1000000;
+    before[3] = INT32_MAX - 5;
+    for (QuantPath path : fast_paths()) {
+      for (bool accumulate : {false, true}) {
+        std::vector<int32_t> y = before;
+        linear_s32_wide(path, layer, x.data(), rows, in, y.data(), out, accumulate);
+        for (int r = 0; r < rows; ++r) {
+          for (int o = 0; o < out; ++o) {
+            int64_t acc = bias[std::size_t(o)];
+            for (int k = 0; k < in; ++k) acc += int64_t(x[std::size_t(r * in + k)]) * w[std::size_t(o * in + k)];
+            const int64_t q = std::min<int64_t>(INT32_MAX, std::max<int64_t>(INT32_MIN, exact_requantize_wide(acc, requant[std::size_t(o)])));
+            const int64_t sum = q + (accumulate ? before[std::size_t(r * out + o)] : 0);
+            ASSERT_EQ(y[std::size_t(r * out + o)], std::min<int64_t>(INT32_MAX, std::max<int64_t>(INT32_MIN, sum)))
+                << quant_path_name(path) << " in " << in << " row " << r << " output " << o << " accumulate " << accumulate;
+          }
+        }
+      }
+    }
+    // one weight a step beyond the bound is not narrow (the loader leaves it unpacked)
+    if (limit < 32767) {
+      std::vector<int16_t> w2 = w;
+      w2[std::size_t(in)] = int16_t(limit + 1);
+      EXPECT_FALSE(wide_layer_is_narrow(QuantLinearWide{w2.data(), bias.data(), requant.data(), out, in}));
+    }
+  }
+}
+
+// A narrow split layer (every |w| <= narrow_weight_max(in): what `topoplan quantize` writes for
+// the embedded planner's layers) runs on the AVX-512 path in one int16 pass, and must give the
+// brute force's bits there too, with the 64-bit epilogue and, where bias + sum is certified to fit
+// int32 (split_sums_fit_int32), the 32-bit one. The bound is tight: an extreme row of -32768 against weights of
+// +-narrow_weight_max(in) reaches within 2^21 of 2^31 without wrapping. Shapes: 64 inputs (the
+// planner's) with 192 outputs (two groups of six blocks) and 32 rows (the planner's n), 37 inputs
+// (odd) with 19 outputs and 6 rows; a layer one step over the bound is not narrow.
+TEST(FixedPoint, NarrowSplitLayerIsTheWideSumInOnePass) {
+  EXPECT_EQ(narrow_weight_max(64), 1023);
+  EXPECT_EQ(narrow_weight_max(256), 255);
+  EXPECT_EQ(narrow_weight_max(1), 32767);
+  EXPECT_EQ(narrow_weight_max(0), 0);
+  for (int in : {1, 37, 64, 200, 256, 65536}) {
+    EXPECT_LE(int64_t(in) * 32768 * narrow_weight_max(in), int64_t(2147483647)) << in;
+    if (narrow_weight_max(in) < 32767) {
+      EXPECT_GT(int64_t(in) * 32768 * (narrow_weight_max(in) + 1), int64_t(2147483647)) << in;
+    }
+  }
+  Rng rng(71);
+  struct Shape {
+    int rows, out, in;
+  };
+  for (const Shape& sh : {Shape{32, 192, 64}, Shape{6, 19, 37}, Shape{9, 64, 64}}) {
+    const int limit = narrow_weight_max(sh.in);
+    std::vector<int8_t> hi(static_cast<std::size_t>(sh.out * sh.in)), lo(hi.size());
+    auto set = [&](std::size_t k, int32_t w) {
+      const int32_t l = ((w + 128) & 255) - 128;
+      lo[k] = int8_t(l);
+      hi[k] = int8_t((w - l) / 256);
+    };
+    for (std::size_t k = 0; k < hi.size(); ++k) set(k, int32_t(rng.below(uint32_t(2 * limit + 1))) - limit);
+    // output 0: every weight +limit, output 1: every weight -limit
+    for (int k = 0; k < sh.in; ++k) {
+      set(std::size_t(k), limit);
+      set(std::size_t(sh.in + k), -limit);
+    }
+    std::vector<int16_t> x = random_s16(std::size_t(sh.rows) * sh.in, 72 + uint64_t(sh.in));
+    for (int k = 0; k < sh.in; ++k) x[std::size_t(k)] = -32768;  // row 0: the extreme
+    std::vector<int64_t> bias(static_cast<std::size_t>(sh.out));
+    std::vector<Requant> requant(static_cast<std::size_t>(sh.out));
+    for (int o = 0; o < sh.out; ++o) {
+      bias[std::size_t(o)] = int64_t(rng.next_u64() >> 34) - (int64_t(1) << 29);
+      ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -16 - int(rng.below(12))), &requant[std::size_t(o)]));
+    }
+    bias[0] = int64_t(1) << 25;  // with output 0's extreme weights (the bound itself), beyond int32
+    const QuantLinearSplit layer{hi.data(), lo.data(), bias.data(), requant.data(), sh.out, sh.in};
+    ASSERT_TRUE(split_layer_is_narrow(layer));
+    EXPECT_FALSE(split_sums_fit_int32(layer));
+    check_split(hi, lo, x, bias, requant, sh.rows, sh.out, sh.in);
+    // the weights a quarter as large and the bias below 2^24: bias + sum fits int32 (the 32-bit
+    // epilogue of check_split runs too)
+    std::vector<int8_t> hi4(hi.size()), lo4(lo.size());
+    for (std::size_t k = 0; k < hi.size(); ++k) {
+      const int32_t w = (256 * int32_t(hi[k]) + lo[k]) / 4, l = ((w + 128) & 255) - 128;
+      lo4[k] = int8_t(l);
+      hi4[k] = int8_t((w - l) / 256);
+    }
+    std::vector<int64_t> small_bias(bias.size());
+    for (std::size_t o = 0; o < bias.size(); ++o) small_bias[o] = bias[o] % (int64_t(1) << 24);
+    ASSERT_TRUE(split_sums_fit_int32(QuantLinearSplit{hi4.data(), lo4.data(), small_bias.data(), requant.data(), sh.out, sh.in}));
+    check_split(hi4, lo4, x, small_bias, requant, sh.rows, sh.out, sh.in);
+    // one weight a step beyond the bound: not narrow (the loader packs its halves instead)
+    std::vector<int8_t> hi2 = hi, lo2 = lo;
+    const int32_t over = limit + 1, l = ((over + 128) & 255) - 128;
+    lo2[std::size_t(sh.in)] = int8_t(l);
+    hi2[std::size_t(sh.in)] = int8_t((over - l) / 256);
+    EXPECT_FALSE(split_layer_is_narrow(QuantLinearSplit{hi2.data(), lo2.data(), bias.data(), requant.data(), sh.out, sh.in}));
+  }
 }
 
 // m = value * sigmoid(gate) against the float formula: the value is exact, the gate's Q3.12
@@ -632,6 +781,22 @@ TEST(FixedPoint, GruGatesAreBitExactOnEveryPath) {
     gru_gates_q15(QuantPath::Best, gi.data(), gh.data(), in_place.data(), in_place.data(), batch, hidden);
     EXPECT_EQ(in_place, want) << "in place, hidden " << hidden;
   }
+  // every Q3.12 input into each table (the host path reads them by permutes, not the
+  // reference's loads): 65,536 units, gate r at x, z at -1 - x, n's sum at x + 12345 (mod 2^16)
+  const int hidden = 65536;
+  std::vector<int16_t> gi(3 * std::size_t(hidden)), gh(gi.size(), int16_t(0)), h(static_cast<std::size_t>(hidden));
+  for (int x = 0; x < hidden; ++x) {
+    gi[std::size_t(x)] = int16_t(x - 32768);
+    gi[std::size_t(hidden + x)] = int16_t(-1 - (x - 32768));
+    gi[std::size_t(2 * hidden + x)] = int16_t(uint16_t(x + 12345));
+    h[std::size_t(x)] = int16_t(int(rng.below(65536)) - 32768);
+  }
+  std::vector<int16_t> want(h.size()), got(h.size());
+  gru_gates_q15_ref(gi.data(), gh.data(), h.data(), want.data(), 1, hidden);
+  for (QuantPath path : fast_paths()) {
+    gru_gates_q15(path, gi.data(), gh.data(), h.data(), got.data(), 1, hidden);
+    EXPECT_EQ(got, want) << quant_path_name(path) << ": every table input";
+  }
 }
 
 // The gated messages on every path against the reference: int32 projections anywhere in their
@@ -718,6 +883,17 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
             linear_q12_s16(path, l.view, x16.data(), rows, in + 5, fast16.data(), out);
             ASSERT_EQ(ref16, fast16) << quant_path_name(path) << " int16 input: in " << in << " out " << out
                                      << " rows " << rows << " packed " << with_packed;
+          }
+          // the weights widened once (QuantLinear::packed16, the planner's recurrent product)
+          std::vector<int16_t> widened(packed_weight_pairs_s16_size(out, in));
+          pack_weight_pairs_s16(l.w.data(), out, in, widened.data());
+          QuantLinear wide_view = l.view;
+          wide_view.packed16 = widened.data();
+          for (QuantPath path : fast_paths()) {
+            std::fill(fast16.begin(), fast16.end(), int16_t(0));
+            linear_q12_s16(path, wide_view, x16.data(), rows, in + 5, fast16.data(), out);
+            ASSERT_EQ(ref16, fast16) << quant_path_name(path) << " int16 input, widened weights: in " << in << " out "
+                                     << out << " rows " << rows;
           }
         }
       }

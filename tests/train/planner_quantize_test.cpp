@@ -16,6 +16,7 @@
 #include "topoplan/core/arena.h"
 #include "topoplan/models/planner_quant.h"
 #include "topoplan/nav/plan.h"
+#include "topoplan/nn/qkernels.h"
 #include "train/planner_eval.h"
 #include "train/planner_quantize.h"
 #include "train/planner_train.h"
@@ -157,19 +158,27 @@ TEST(PlannerQuantize, WritesTheInt8SpecAndLoadsAsInt8) {
     rows_at_127 += m == 127;
   }
   EXPECT_EQ(rows_at_127, w->shape[0]);
-  // the pair weights are i16 by segment, each row's largest |q| 32767 unless it hit the floor
-  // (the one-hot id segment s_i of msg_w1 is a dense block: every row has weights)
-  const TensorInfo* p = q.find("msg_w1.weight.s_i");
-  ASSERT_NE(p, nullptr);
-  ASSERT_EQ(p->dtype, DType::I16);
-  const int16_t* pd = static_cast<const int16_t*>(p->data);
-  int rows_at_max = 0;
-  for (int64_t o = 0; o < p->shape[0]; ++o) {
-    int m = 0;
-    for (int64_t k = 0; k < p->shape[1]; ++k) m = std::max(m, std::abs(int(pd[o * p->shape[1] + k])));
-    rows_at_max += m == 32767;
+  // the pair weights are i16 by segment and the split layers i16, each row's largest |q| the
+  // levels of its width (narrow: 2047 for the 32 columns of the one-hot id segment s_i, a dense
+  // block where every row has weights; 1023 for the 64 inputs of the GRU's input weights)
+  for (const char* name : {"msg_w1.weight.s_i", "gru.weight_ih_l0"}) {
+    const TensorInfo* p = q.find(name);
+    ASSERT_NE(p, nullptr) << name;
+    ASSERT_EQ(p->dtype, DType::I16) << name;
+    const bool pair = std::string(name).rfind("msg_", 0) == 0;
+    const int levels = planner_int16_levels(int(p->shape[1]), pair);
+    EXPECT_EQ(levels, pair ? 2047 : 1023) << name;
+    EXPECT_EQ(levels, fixed::narrow_weight_max(int(p->shape[1]))) << name;
+    const int16_t* pd = static_cast<const int16_t*>(p->data);
+    int rows_at_max = 0;
+    for (int64_t o = 0; o < p->shape[0]; ++o) {
+      int m = 0;
+      for (int64_t k = 0; k < p->shape[1]; ++k) m = std::max(m, std::abs(int(pd[o * p->shape[1] + k])));
+      EXPECT_LE(m, levels) << name << " row " << o;
+      rows_at_max += m == levels;
+    }
+    EXPECT_EQ(rows_at_max, p->shape[0]) << name;
   }
-  EXPECT_EQ(rows_at_max, p->shape[0]);
   std::unique_ptr<PlannerGnn> m;
   ErrorDetail e;
   ASSERT_EQ(PlannerGnn::load(q, &m, &e), TP_OK) << e.text;

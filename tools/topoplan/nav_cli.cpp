@@ -109,7 +109,7 @@ int parse_nav_cli(Args& a, const char* cmd, const NavCliDefaults& d, bool load_p
   if (c.replan_steps.empty()) return usage_error(cmd, "--replan-steps needs a value");
   if (!d.replan_list && c.replan_steps.size() > 1) return usage_error(cmd, "--replan-steps takes one value here");
   nav.replan_steps = c.replan_steps[0];
-  if (c.worlds < 1 || c.worlds > 1000) return usage_error(cmd, "--worlds must be in 1..1000");
+  if (c.worlds < 1 || c.worlds > 10000) return usage_error(cmd, "--worlds must be in 1..10000");
   if (es.count < 1 || es.count > 10000) return usage_error(cmd, "--episodes must be in 1..10000");
   if (es.min_hops < 1 || !(es.min_geodesic >= 0)) return usage_error(cmd, "--min-hops must be >= 1, --min-geodesic >= 0");
   if (mo.capacity < 2 || mo.capacity > 256) return usage_error(cmd, "--nodes must be in 2..256");

@@ -8,7 +8,10 @@
 //     parameters (axis 0, scale[o] > 0, zero point 0), under the float name and shape;
 //   - every other weight matrix as i16 with the same kind of parameters: gru.weight_ih_l*,
 //     mlp.0/2.weight and head.weight with |q| <= fixed::kSplitWeightMax = 32639 (they run as two
-//     int8 halves on the int8 kernels, qkernels.h QuantLinearSplit), and the pair weights
+//     int8 halves on the int8 kernels, qkernels.h QuantLinearSplit; a layer whose weights are all
+//     within fixed::narrow_weight_max(in) runs in one int16 pass on the AVX-512 path, the same
+//     bits, and `topoplan quantize` writes them so where that leaves kPlannerNarrowLevels levels:
+//     planner_int16_levels), and the pair weights
 //     msg_w1 / msg_w2 [M x 2F] with |q| <= 32767, stored by input segment,
 //     "msg_w1.weight.<segment>" [M x width] (planner_pair_segments), each with its own per-row
 //     scales, because the segments' magnitudes differ (one-hot ids against node states: one
@@ -63,6 +66,16 @@ namespace tp {
 struct PlannerConfig;
 
 constexpr int kPlannerQuantScheme = 2;
+
+// The levels `topoplan quantize` gives an int16 weight matrix of `in` inputs (a split layer or
+// one segment of the pair weights): fixed::narrow_weight_max(in) where that is at least
+// kPlannerNarrowLevels (in <= 64: 1023 levels, 11-bit weights, one int16 pass on the host path),
+// else the most its kernel takes (fixed::kSplitWeightMax for a split layer, 32767 for a pair
+// segment). Measured on the 100 test graphs of the 10,000-apartment set (planner_sim_embedded.tpw,
+// docs/tpw-format.md), next-hop agreement with float with the split layers at 32639 / 1023 / 511
+// / 255 levels: 0.9908 / 0.9906 / 0.9893 / 0.9844; with the pair segments narrow too, 0.9906.
+constexpr int32_t kPlannerNarrowLevels = 1023;
+int32_t planner_int16_levels(int in, bool pair_segment);
 constexpr const char* kPlannerQuantKey = "quant";
 constexpr const char* kPlannerActScaleTensor = "quant.act_scale";
 

@@ -31,6 +31,11 @@ struct QuantLinear {
   // int16 as it reads them and multiplies without horizontal sums (null: the path reads
   // `weight`); the bits are the same
   const int8_t* packed = nullptr;
+  // optional, int16-input layers only (linear_q12_s16): the same weights already widened, in
+  // pack_weight_pairs_s16's layout. Twice the bytes of `packed`, so worth it where the weights
+  // stay in cache and many rows share them (the planner's recurrent product: 32 rows per call);
+  // where it is set the AVX-512 path reads it first. The bits are the same.
+  const int16_t* packed16 = nullptr;
 };
 
 // The AVX-512 layout of a layer's weights: for each block of 16 outputs and each pair of inputs
@@ -39,6 +44,12 @@ struct QuantLinear {
 // odd `in` are 0. packed_weight_pairs_size() values: as many bytes as the weights, rounded up.
 std::size_t packed_weight_pairs_size(int out, int in);
 void pack_weight_pairs(const int8_t* weight, int out, int in, int8_t* packed);
+// The same layout with int16 entries (64 bytes per block and pair, one load per vpmaddwd /
+// vpdpwssd with no sign extension), from int8 weights (widened) or int16 ones;
+// packed_weight_pairs_s16_size() int16 values.
+std::size_t packed_weight_pairs_s16_size(int out, int in);
+void pack_weight_pairs_s16(const int8_t* weight, int out, int in, int16_t* packed);
+void pack_weight_pairs_s16(const int16_t* weight, int out, int in, int16_t* packed);
 
 // An int8 activation's zero point and the clamp of its quantized values (a fused ReLU clamps at
 // the zero point).
@@ -73,6 +84,17 @@ void linear_q12_ref(const QuantLinear& layer, const int8_t* x, int rows, int ldx
 int32_t linear_accumulator(const QuantLinear& layer, const int16_t* x, int32_t x_zero, int o);
 void linear_q12_s16_ref(const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
 
+// The narrow case of the int16-weight layers below: where every |w| <= narrow_weight_max(in),
+// the dot product itself is exact in int32 for any int16 inputs (in * 32768 * max|w| < 2^31;
+// -32768 included), so one int16 x int16 pass (vpdpwssd) gives the exact accumulator, the bias
+// added in int64 after it. In = 64 (the embedded planner's layers) allows |w| <= 1023, 11-bit
+// weights; `topoplan quantize` writes such layers narrow (planner_quant.h).
+constexpr int32_t narrow_weight_max(int in) {
+  if (in < 1) return 0;
+  const int64_t m = int64_t(2147483647) / (int64_t(32768) * in);
+  return m > 32767 ? 32767 : int32_t(m);
+}
+
 // A linear layer with int16 weights [out x in] (symmetric, one scale per output row) over int16
 // inputs (symmetric), its accumulator int64: bias[o] + sum_k x[k] * w[o, k], exact for
 // in <= 65536 with |bias| <= 2^46 (each product is at most 2^30 in magnitude, the sum below
@@ -85,7 +107,11 @@ struct QuantLinearWide {
   const int64_t* bias = nullptr;  // may be null
   const Requant* requant = nullptr;
   int out = 0, in = 0;
+  // optional: for a narrow layer (wide_layer_is_narrow) the weights in pack_weight_pairs_s16's
+  // layout, which the AVX-512 path runs in one int16 pass, many rows at a time; the same bits
+  const int16_t* packed_narrow = nullptr;
 };
+bool wide_layer_is_narrow(const QuantLinearWide& layer);
 int64_t linear_accumulator(const QuantLinearWide& layer, const int16_t* x, int o);
 void linear_s32_wide_ref(const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y, int ldy,
                          bool accumulate);
@@ -109,7 +135,21 @@ struct QuantLinearSplit {
   int out = 0, in = 0;
   const int8_t* packed_hi = nullptr;  // optional, as QuantLinear::packed
   const int8_t* packed_lo = nullptr;
+  // optional: w = 256 hi + lo whole, in pack_weight_pairs_s16's layout; only for a narrow layer
+  // (every |w| <= narrow_weight_max(in): the loader checks), which the AVX-512 path then runs in
+  // one pass instead of two. The bits are the same.
+  const int16_t* packed_narrow = nullptr;
+  // optional, with packed_narrow: the bias as int32 (zeros for a layer without one), set only
+  // where split_sums_fit_int32 holds, so that bias + sum is exact in int32 for any input and the
+  // AVX-512 path requantizes it by the 32-bit rule (the same value: requantize and
+  // requantize_wide are one rule) instead of in int64 lanes
+  const int32_t* narrow_bias32 = nullptr;
 };
+// whether every weight of the split layer is within narrow_weight_max(in)
+bool split_layer_is_narrow(const QuantLinearSplit& layer);
+// whether |bias[o]| + 32768 * sum_k |w[o, k]| < 2^31 for every output o: then bias + the dot
+// product of any int16 input row is exact in int32
+bool split_sums_fit_int32(const QuantLinearSplit& layer);
 void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
 
 // Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
