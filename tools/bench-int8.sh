@@ -18,6 +18,12 @@ T=${bins[-1]}
 [ -x "$T" ] || { echo "bench-int8: $T not built (cmake --build build)" >&2; exit 2; }
 work=${BENCH_INT8_WORK:-build/bench-int8}
 mkdir -p "$work"
+# the quantized files are remade when the quantizer's sources changed since they were written
+stamp=$(cat src/train/planner_quantize.cpp src/train/conv_quantize.cpp src/train/quantize_common.h src/models/planner_int8.cpp 2>/dev/null | sha256sum | cut -c1-16)
+if [ "$(cat "$work/quantizer.stamp" 2>/dev/null)" != "$stamp" ]; then
+  rm -f "$work"/*_q.tpw
+  echo "$stamp" > "$work/quantizer.stamp"
+fi
 if [ ! -f "$work/planner_q.tpw" ]; then
   echo "bench-int8: quantizing into $work (about a minute)" >&2
   "$T" init --model policy --config paper --seed 1 -o "$work/policy_paper.tpw" >/dev/null
