@@ -3,7 +3,10 @@
 // int32 (vpmaddwd: exact, no saturation), four output rows share each input load. The
 // accumulators are the reference's exactly (integer sums in any order are equal) and the
 // epilogue is the reference's requantize(), so the bits are the reference's. AVX-512 VNNI: the
-// same kernels with each vpmaddwd + vpaddd fused into one vpdpwssd (dot_acc).
+// same kernels with each vpmaddwd + vpaddd fused into one vpdpwssd (dot_acc). The planner's
+// int16-input layers run on weights packed as int16 pairs at load (linear_pairs16_avx512: 4 x 6
+// tiles, one pass for narrow int16 weights), and sigmoid / tanh read their tables by permutes
+// (interpolate_x32), not gathers.
 #include "topoplan/nn/qkernels.h"
 
 #include <cstdint>
@@ -516,40 +519,51 @@ struct BiasThen {
   }
 };
 
-// the split layer's epilogue on a narrow layer's exact int32 sums: bias + acc in int64 lanes,
-// then requantize_wide_s16_x8 (the bias, multipliers and shifts laid out per output, padded to
-// 16 lanes)
+// The wide epilogues' tables: per output its int64 bias, multiplier and right shift (31 - shift),
+// padded to 16 lanes (out <= kMaxQ12Outputs), and requantize_wide of bias + an exact int32 sum on
+// eight of them at a time, before the saturation (int64 lanes)
+struct WideRequantLanes {
+  alignas(64) int64_t bias[kMaxQ12Outputs];
+  alignas(64) int64_t m[kMaxQ12Outputs];
+  alignas(64) int64_t right[kMaxQ12Outputs];
+  WideRequantLanes(const int64_t* layer_bias, const Requant* requant, int out) {
+    const int padded = (out + 15) / 16 * 16;
+    for (int o = 0; o < padded; ++o) {
+      const Requant q = o < out ? requant[o] : Requant{};
+      m[o] = q.multiplier;
+      right[o] = 31 - q.shift;
+      bias[o] = o < out && layer_bias != nullptr ? layer_bias[o] : 0;
+    }
+  }
+  TP_AVX512BW __m512i requantize_x8(__m256i acc, int o) const {
+    return requantize_wide_x8(_mm512_add_epi64(_mm512_load_si512(bias + o), _mm512_cvtepi32_epi64(acc)),
+                              _mm512_load_si512(m + o), _mm512_load_si512(right + o));
+  }
+};
+
+// the split layer's epilogue on a narrow layer's exact int32 sums: saturate_int16(requantize_wide(
+// bias + acc))
 struct StoreWideS16 {
-  const int64_t* bias;
-  const int64_t* m;
-  const int64_t* right;
+  const WideRequantLanes& lanes;
   int16_t* y;
   int ldy;
   TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
-    const __m512i lo8 = _mm512_add_epi64(_mm512_load_si512(bias + o0), _mm512_cvtepi32_epi64(_mm512_castsi512_si256(acc)));
-    const __m512i hi8 =
-        _mm512_add_epi64(_mm512_load_si512(bias + o0 + 8), _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(acc, 1)));
-    const __m256i v =
-        _mm256_inserti128_si256(_mm256_castsi128_si256(requantize_wide_s16_x8(lo8, _mm512_load_si512(m + o0),
-                                                                              _mm512_load_si512(right + o0))),
-                                requantize_wide_s16_x8(hi8, _mm512_load_si512(m + o0 + 8), _mm512_load_si512(right + o0 + 8)),
-                                1);
-    _mm256_mask_storeu_epi16(y + int64_t(row) * ldy + o0, __mmask16((1u << live) - 1u), v);
+    const __m128i lo = _mm512_cvtsepi64_epi16(lanes.requantize_x8(_mm512_castsi512_si256(acc), o0));
+    const __m128i hi = _mm512_cvtsepi64_epi16(lanes.requantize_x8(_mm512_extracti64x4_epi64(acc, 1), o0 + 8));
+    _mm256_mask_storeu_epi16(y + int64_t(row) * ldy + o0, __mmask16((1u << live) - 1u),
+                             _mm256_inserti128_si256(_mm256_castsi128_si256(lo), hi, 1));
   }
 };
 
 // linear_s32_wide's epilogue on a narrow layer's exact int32 sums: saturate_int32(before +
 // requantize_wide(bias + acc)), `before` the output's value with `accumulate`, else 0
 struct StoreWideS32 {
-  const int64_t* bias;
-  const int64_t* m;
-  const int64_t* right;
+  const WideRequantLanes& lanes;
   int32_t* y;
   int ldy;
   bool accumulate;
   TP_AVX512BW __m256i half(__m256i acc, __m256i before, int o) const {
-    const __m512i a = _mm512_add_epi64(_mm512_load_si512(bias + o), _mm512_cvtepi32_epi64(acc));
-    const __m256i q = _mm512_cvtsepi64_epi32(requantize_wide_x8(a, _mm512_load_si512(m + o), _mm512_load_si512(right + o)));
+    const __m256i q = _mm512_cvtsepi64_epi32(lanes.requantize_x8(acc, o));
     return _mm512_cvtsepi64_epi32(_mm512_add_epi64(_mm512_cvtepi32_epi64(before), _mm512_cvtepi32_epi64(q)));
   }
   TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
@@ -562,28 +576,13 @@ struct StoreWideS32 {
   }
 };
 
-// the wide epilogues' bias, multipliers and right shifts per output, padded to 16 lanes
-// (out <= kMaxQ12Outputs)
-void lay_out_wide(const int64_t* layer_bias, const Requant* requant, int out, int64_t* bias, int64_t* m,
-                  int64_t* right) {
-  const int padded = (out + 15) / 16 * 16;
-  for (int o = 0; o < padded; ++o) {
-    const Requant q = o < out ? requant[o] : Requant{};
-    m[o] = q.multiplier;
-    right[o] = 31 - q.shift;
-    bias[o] = o < out && layer_bias != nullptr ? layer_bias[o] : 0;
-  }
-}
-
 // A narrow split layer (packed_narrow, out <= kMaxQ12Outputs): one pass of int16 x int16
 // products, exact in int32 by narrow_weight_max, then StoreWideS16
 template <bool Vnni>
 TP_AVX512BW void linear_narrow_avx512(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y,
                                       int ldy) {
-  alignas(64) int64_t bias[kMaxQ12Outputs], m[kMaxQ12Outputs], right[kMaxQ12Outputs];
-  lay_out_wide(layer.bias, layer.requant, layer.out, bias, m, right);
-  linear_pairs16_avx512<Vnni>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx,
-                              StoreWideS16{bias, m, right, y, ldy});
+  const WideRequantLanes lanes(layer.bias, layer.requant, layer.out);
+  linear_pairs16_avx512<Vnni>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx, StoreWideS16{lanes, y, ldy});
 }
 
 // A narrow wide layer (QuantLinearWide::packed_narrow, out <= kMaxQ12Outputs): the same pass,
@@ -591,10 +590,9 @@ TP_AVX512BW void linear_narrow_avx512(const QuantLinearSplit& layer, const int16
 template <bool Vnni>
 TP_AVX512BW void linear_s32_narrow_avx512(const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y,
                                           int ldy, bool accumulate) {
-  alignas(64) int64_t bias[kMaxQ12Outputs], m[kMaxQ12Outputs], right[kMaxQ12Outputs];
-  lay_out_wide(layer.bias, layer.requant, layer.out, bias, m, right);
+  const WideRequantLanes lanes(layer.bias, layer.requant, layer.out);
   linear_pairs16_avx512<Vnni>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx,
-                              StoreWideS32{bias, m, right, y, ldy, accumulate});
+                              StoreWideS32{lanes, y, ldy, accumulate});
 }
 
 // Rows four at a time (a 4 x 4 tile of rows and outputs, the rows widened once per block of
@@ -705,7 +703,8 @@ const LutTables& lut_tables() {
 TP_AVX512BW __attribute__((always_inline)) inline __m512i lookup512(const int16_t* table, __m512i i) {
   const __m512i* t = reinterpret_cast<const __m512i*>(table);
   __m512i g[8];
-  for (int k = 0; k < 8; ++k) g[k] = _mm512_permutex2var_epi16(_mm512_load_si512(t + 2 * k), i, _mm512_load_si512(t + 2 * k + 1));
+  for (int k = 0; k < 8; ++k)
+    g[k] = _mm512_permutex2var_epi16(_mm512_load_si512(t + 2 * k), i, _mm512_load_si512(t + 2 * k + 1));
   const __mmask32 b6 = _mm512_test_epi16_mask(i, _mm512_set1_epi16(64));
   const __mmask32 b7 = _mm512_test_epi16_mask(i, _mm512_set1_epi16(128));
   const __mmask32 b8 = _mm512_test_epi16_mask(i, _mm512_set1_epi16(256));
@@ -757,7 +756,8 @@ TP_AVX512BW void gru_gates_q15_avx512(const int16_t* gi, const int16_t* gh, cons
       const __m512i reset = _mm512_mulhrs_epi16(r, _mm512_maskz_loadu_epi16(mask, hn));  // Q3.12
       const __m512i n = interpolate_x32(lut.tanh, _mm512_adds_epi16(_mm512_maskz_loadu_epi16(mask, in), reset));
       const __m512i h = _mm512_maskz_loadu_epi16(mask, hp + j);
-      const __m256i lo = blend_state_x16(_mm512_castsi512_si256(z), _mm512_castsi512_si256(h), _mm512_castsi512_si256(n));
+      const __m256i lo =
+          blend_state_x16(_mm512_castsi512_si256(z), _mm512_castsi512_si256(h), _mm512_castsi512_si256(n));
       const __m256i hi = blend_state_x16(_mm512_extracti64x4_epi64(z, 1), _mm512_extracti64x4_epi64(h, 1),
                                          _mm512_extracti64x4_epi64(n, 1));
       _mm512_mask_storeu_epi16(ho + j, mask, _mm512_inserti64x4(_mm512_castsi256_si512(lo), hi, 1));
@@ -809,18 +809,20 @@ TP_AVX512BW void gated_pair_messages_s16_avx512(const int32_t* src1, const int32
           const int left = m - k - 16 * h;
           mask[h] = left >= 16 ? __mmask16(0xFFFF) : left <= 0 ? __mmask16(0) : __mmask16((1u << left) - 1u);
           const int at = k + 16 * h;
-          value[h] = add_clamp_x16(_mm512_maskz_loadu_epi32(mask[h], s1 + at), _mm512_maskz_loadu_epi32(mask[h], d1 + at),
-                                   -32767, 32767);
+          value[h] = add_clamp_x16(_mm512_maskz_loadu_epi32(mask[h], s1 + at),
+                                   _mm512_maskz_loadu_epi32(mask[h], d1 + at), -32767, 32767);
           g[h] = add_clamp_x16(_mm512_maskz_loadu_epi32(mask[h], s2 + at), _mm512_maskz_loadu_epi32(mask[h], d2 + at),
                                -32768, 32767);
         }
-        const __m512i gate = interpolate_x32(
-            sigmoid, _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi32_epi16(g[0])), _mm512_cvtepi32_epi16(g[1]), 1));
-        _mm256_mask_storeu_epi16(o + k, mask[0],
-                                 message_x16(value[0], _mm512_cvtepi16_epi32(_mm512_castsi512_si256(gate)), mult, right));
-        if (mask[1] != 0)
-          _mm256_mask_storeu_epi16(o + k + 16, mask[1],
-                                   message_x16(value[1], _mm512_cvtepi16_epi32(_mm512_extracti64x4_epi64(gate, 1)), mult, right));
+        const __m512i g16 =
+            _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi32_epi16(g[0])), _mm512_cvtepi32_epi16(g[1]), 1);
+        const __m512i gate = interpolate_x32(sigmoid, g16);
+        const __m512i gate_lo = _mm512_cvtepi16_epi32(_mm512_castsi512_si256(gate));
+        _mm256_mask_storeu_epi16(o + k, mask[0], message_x16(value[0], gate_lo, mult, right));
+        if (mask[1] != 0) {
+          const __m512i gate_hi = _mm512_cvtepi16_epi32(_mm512_extracti64x4_epi64(gate, 1));
+          _mm256_mask_storeu_epi16(o + k + 16, mask[1], message_x16(value[1], gate_hi, mult, right));
+        }
       }
     }
   }
