@@ -3,6 +3,7 @@
 #include <benchmark/benchmark.h>
 #include <immintrin.h>
 
+#include <string>
 #include <vector>
 
 #include "topoplan/core/rng.h"
@@ -150,6 +151,79 @@ void BM_PairMessages(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_PairMessages)->Arg(64)->Arg(256);
+
+// The embedded int8 planner's int16-input products, one call per neighbour and layer: 32 rows
+// (nodes) x 192 outputs (3H) x 64 inputs, on the best host path, in each form the loader can
+// give them (docs/tpw-format.md "Narrow layers, pre-widened weight tiles and lookups without
+// gathers"): 0 a split layer's two packed int8 halves, 1 the same weights narrow and whole (one
+// int16 pass, 64-bit epilogue), 2 the same with the 32-bit epilogue (bias + sum certified to fit
+// int32), 3 int8 weights packed (the recurrent product before), 4 the same widened to int16 pairs
+// at load. Each form computes the same bits.
+void BM_PlannerInt16Layer(benchmark::State& state) {
+  namespace fx = tp::fixed;
+  const int form = int(state.range(0)), rows = 32, out = 192, in = 64;
+  tp::Rng rng(21);
+  const int limit = fx::narrow_weight_max(in);
+  std::vector<int8_t> hi(std::size_t(out) * in), lo(hi.size()), w8(hi.size());
+  std::vector<int16_t> whole(hi.size());
+  for (std::size_t k = 0; k < hi.size(); ++k) {
+    const int32_t w = int32_t(rng.below(uint32_t(2 * limit + 1))) - limit, l = ((w + 128) & 255) - 128;
+    lo[k] = int8_t(l);
+    hi[k] = int8_t((w - l) / 256);
+    whole[k] = int16_t(w);
+    w8[k] = int8_t(int(rng.below(256)) - 128);
+  }
+  std::vector<int16_t> x(std::size_t(rows) * in), y(std::size_t(rows) * out);
+  for (auto& v : x) v = int16_t(int(rng.below(16384)) - 8192);
+  std::vector<int64_t> bias(std::size_t(out), 1000);
+  std::vector<int32_t> bias32(std::size_t(out), 1000);
+  std::vector<fx::Requant> requant(static_cast<std::size_t>(out));
+  for (auto& r : requant) fx::make_requant(1e-6, &r);
+  std::vector<int8_t> packed_hi(fx::packed_weight_pairs_size(out, in)), packed_lo(packed_hi.size()),
+      packed8(packed_hi.size());
+  fx::pack_weight_pairs(hi.data(), out, in, packed_hi.data());
+  fx::pack_weight_pairs(lo.data(), out, in, packed_lo.data());
+  fx::pack_weight_pairs(w8.data(), out, in, packed8.data());
+  std::vector<int16_t> packed_whole(fx::packed_weight_pairs_s16_size(out, in)), packed16(packed_whole.size());
+  fx::pack_weight_pairs_s16(whole.data(), out, in, packed_whole.data());
+  fx::pack_weight_pairs_s16(w8.data(), out, in, packed16.data());
+  fx::QuantLinearSplit split{hi.data(), lo.data(), bias.data(), requant.data(), out, in};
+  if (form == 0) split.packed_hi = packed_hi.data(), split.packed_lo = packed_lo.data();
+  if (form >= 1) split.packed_narrow = packed_whole.data();
+  if (form == 2) split.narrow_bias32 = bias32.data();
+  fx::QuantLinear recurrent{w8.data(), bias32.data(), requant.data(), out, in, packed8.data()};
+  if (form == 4) recurrent.packed16 = packed16.data();
+  std::vector<int32_t> scratch(std::size_t(2 * fx::kSplitRows) * out);
+  for (auto _ : state) {
+    if (form <= 2) fx::linear_q12_s16_split(fx::QuantPath::Best, split, x.data(), rows, in, y.data(), out, scratch.data());
+    else fx::linear_q12_s16(fx::QuantPath::Best, recurrent, x.data(), rows, in, y.data(), out);
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["GOP/s"] = benchmark::Counter(2.0 * rows * out * in, benchmark::Counter::kIsIterationInvariantRate,
+                                               benchmark::Counter::kIs1000);
+  const char* names[5] = {"split halves", "narrow, 64-bit epilogue", "narrow, 32-bit epilogue", "int8 packed",
+                          "int8 widened"};
+  state.SetLabel(std::string(fx::quant_path_name(fx::QuantPath::Best)) + ", " + names[form]);
+}
+BENCHMARK(BM_PlannerInt16Layer)->DenseRange(0, 4);
+
+// The GRU gates of the embedded int8 planner (32 nodes x 64 units per call): 0 the reference,
+// 1 the best host path (its tables read by permutes)
+void BM_GruGatesQ15(benchmark::State& state) {
+  const auto path = state.range(0) == 0 ? tp::fixed::QuantPath::Reference : tp::fixed::QuantPath::Best;
+  const int batch = 32, hidden = 64;
+  tp::Rng rng(22);
+  std::vector<int16_t> gi(std::size_t(batch) * 3 * hidden), gh(gi.size()), h(std::size_t(batch) * hidden);
+  for (auto& v : gi) v = int16_t(int(rng.below(32768)) - 16384);
+  for (auto& v : gh) v = int16_t(int(rng.below(32768)) - 16384);
+  for (auto& v : h) v = int16_t(int(rng.below(65536)) - 32768);
+  for (auto _ : state) {
+    tp::fixed::gru_gates_q15(path, gi.data(), gh.data(), h.data(), h.data(), batch, hidden);
+    benchmark::DoNotOptimize(h.data());
+  }
+  state.SetLabel(tp::fixed::quant_path_name(path));
+}
+BENCHMARK(BM_GruGatesQ15)->Arg(0)->Arg(1);
 
 }  // namespace
 
