@@ -376,33 +376,46 @@ TP_AVX512BW __m512i requantize_wide_x8(__m512i acc, __m512i m, __m512i right) {
   return _mm512_mask_blend_epi64(wide, v_narrow, v_wide);
 }
 
-// the same saturated to int16 (vpmovsqw: int64 -> int16; saturating to int32 first would not
-// change it)
-TP_AVX512BW __m128i requantize_wide_s16_x8(__m512i acc, __m512i m, __m512i right) {
-  return _mm512_cvtsepi64_epi16(requantize_wide_x8(acc, m, right));
-}
+// The wide epilogues' tables: per output its int64 bias, multiplier and right shift (31 - shift),
+// padded to 16 lanes (out <= kMaxQ12Outputs), and requantize_wide of bias + an exact sum on eight
+// outputs at a time, before the saturation (int64 lanes)
+struct WideRequantLanes {
+  alignas(64) int64_t bias[kMaxQ12Outputs];
+  alignas(64) int64_t m[kMaxQ12Outputs];
+  alignas(64) int64_t right[kMaxQ12Outputs];
+  WideRequantLanes(const int64_t* layer_bias, const Requant* requant, int out) {
+    const int padded = (out + 15) / 16 * 16;
+    for (int o = 0; o < padded; ++o) {
+      const Requant q = o < out ? requant[o] : Requant{};
+      m[o] = q.multiplier;
+      right[o] = 31 - q.shift;
+      bias[o] = o < out && layer_bias != nullptr ? layer_bias[o] : 0;
+    }
+  }
+  // outputs o .. o + 7 of an int64 sum without its bias
+  TP_AVX512BW __m512i requantize_sum_x8(__m512i sum, int o) const {
+    return requantize_wide_x8(_mm512_add_epi64(_mm512_load_si512(bias + o), sum), _mm512_load_si512(m + o),
+                              _mm512_load_si512(right + o));
+  }
+  // the same of an int32 one
+  TP_AVX512BW __m512i requantize_x8(__m256i acc, int o) const {
+    return requantize_sum_x8(_mm512_cvtepi32_epi64(acc), o);
+  }
+};
 
-// A split layer (w = 256 hi + lo) with both halves packed and in <= 256: per block of 16
-// outputs, four rows at a time, one broadcast input pair feeds the hi and the lo sums (exact in
-// int32: the same dot products as the two-pass form), then bias + 256 hi + lo in int64 lanes and
-// the wide epilogue in vectors. The inputs are read in place (the pad of an odd row is not read).
+// A split layer (w = 256 hi + lo) with both halves packed, in <= 256 and out <= kMaxQ12Outputs:
+// per block of 16 outputs, four rows at a time, one broadcast input pair feeds the hi and the lo
+// sums (exact in int32: the same dot products as the two-pass form), then 256 hi + lo in int64
+// lanes and the wide epilogue in vectors (WideRequantLanes). The inputs are read in place (the
+// pad of an odd row is not read).
 template <bool Vnni>
 TP_AVX512BW void linear_split_packed_avx512(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx,
                                             int16_t* y, int ldy) {
   const int in = layer.in, full = in / 2, pairs = (in + 1) / 2, blocks = (layer.out + 15) / 16;
+  const WideRequantLanes lanes(layer.bias, layer.requant, layer.out);
   for (int b = 0; b < blocks; ++b) {
     const int o0 = b * 16, live = layer.out - o0 < 16 ? layer.out - o0 : 16;
     const __mmask16 mask = __mmask16((1u << live) - 1u);
-    alignas(64) int64_t m[16], right[16], bias[16];
-    for (int i = 0; i < 16; ++i) {
-      const Requant q = i < live ? layer.requant[o0 + i] : Requant{};
-      m[i] = q.multiplier;
-      right[i] = 31 - q.shift;
-      bias[i] = i < live && layer.bias != nullptr ? layer.bias[o0 + i] : 0;
-    }
-    const __m512i m_lo = _mm512_load_si512(m), m_hi = _mm512_load_si512(m + 8);
-    const __m512i r_lo = _mm512_load_si512(right), r_hi = _mm512_load_si512(right + 8);
-    const __m512i b_lo = _mm512_load_si512(bias), b_hi = _mm512_load_si512(bias + 8);
     const int8_t* wh = layer.packed_hi + int64_t(b) * pairs * 32;
     const int8_t* wl = layer.packed_lo + int64_t(b) * pairs * 32;
     const int8_t* const w[2] = {wh, wl};
@@ -415,19 +428,18 @@ TP_AVX512BW void linear_split_packed_avx512(const QuantLinearSplit& layer, const
         xr[rr] = x + int64_t(r0 + (rr < nr ? rr : 0)) * ldx;
       }
       dot_pairs_rows<2, Vnni>(nr, xr, full, in % 2 != 0, w, acc);
-      const __m512i* ah = acc[0];
-      const __m512i* al = acc[1];
       for (int rr = 0; rr < nr; ++rr) {
-        // acc = bias + 256 hi + lo, eight int64 lanes at a time
-        const __m512i lo8 = _mm512_add_epi64(
-            _mm512_add_epi64(b_lo, _mm512_slli_epi64(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(ah[rr])), 8)),
-            _mm512_cvtepi32_epi64(_mm512_castsi512_si256(al[rr])));
-        const __m512i hi8 = _mm512_add_epi64(
-            _mm512_add_epi64(b_hi, _mm512_slli_epi64(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(ah[rr], 1)), 8)),
-            _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(al[rr], 1)));
-        const __m256i v = _mm256_inserti128_si256(_mm256_castsi128_si256(requantize_wide_s16_x8(lo8, m_lo, r_lo)),
-                                                  requantize_wide_s16_x8(hi8, m_hi, r_hi), 1);
-        _mm256_mask_storeu_epi16(y + int64_t(r0 + rr) * ldy + o0, mask, v);
+        // 256 hi + lo, eight int64 lanes at a time
+        const __m256i h[2] = {_mm512_castsi512_si256(acc[0][rr]), _mm512_extracti64x4_epi64(acc[0][rr], 1)};
+        const __m256i l[2] = {_mm512_castsi512_si256(acc[1][rr]), _mm512_extracti64x4_epi64(acc[1][rr], 1)};
+        __m128i v[2];
+        for (int half = 0; half < 2; ++half) {
+          const __m512i sum =
+              _mm512_add_epi64(_mm512_slli_epi64(_mm512_cvtepi32_epi64(h[half]), 8), _mm512_cvtepi32_epi64(l[half]));
+          v[half] = _mm512_cvtsepi64_epi16(lanes.requantize_sum_x8(sum, o0 + 8 * half));
+        }
+        _mm256_mask_storeu_epi16(y + int64_t(r0 + rr) * ldy + o0, mask,
+                                 _mm256_inserti128_si256(_mm256_castsi128_si256(v[0]), v[1], 1));
       }
     }
   }
@@ -516,28 +528,6 @@ struct BiasThen {
   TP_AVX512BW void operator()(__m512i acc, int o0, int live, int row) const {
     if (bias != nullptr) acc = _mm512_add_epi32(acc, _mm512_maskz_loadu_epi32(__mmask16((1u << live) - 1u), bias + o0));
     epilogue(acc, o0, live, row);
-  }
-};
-
-// The wide epilogues' tables: per output its int64 bias, multiplier and right shift (31 - shift),
-// padded to 16 lanes (out <= kMaxQ12Outputs), and requantize_wide of bias + an exact int32 sum on
-// eight of them at a time, before the saturation (int64 lanes)
-struct WideRequantLanes {
-  alignas(64) int64_t bias[kMaxQ12Outputs];
-  alignas(64) int64_t m[kMaxQ12Outputs];
-  alignas(64) int64_t right[kMaxQ12Outputs];
-  WideRequantLanes(const int64_t* layer_bias, const Requant* requant, int out) {
-    const int padded = (out + 15) / 16 * 16;
-    for (int o = 0; o < padded; ++o) {
-      const Requant q = o < out ? requant[o] : Requant{};
-      m[o] = q.multiplier;
-      right[o] = 31 - q.shift;
-      bias[o] = o < out && layer_bias != nullptr ? layer_bias[o] : 0;
-    }
-  }
-  TP_AVX512BW __m512i requantize_x8(__m256i acc, int o) const {
-    return requantize_wide_x8(_mm512_add_epi64(_mm512_load_si512(bias + o), _mm512_cvtepi32_epi64(acc)),
-                              _mm512_load_si512(m + o), _mm512_load_si512(right + o));
   }
 };
 
@@ -1184,7 +1174,8 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     else linear_narrow_avx512<false>(layer, x, rows, ldx, y, ldy);
     return;
   }
-  if (use_avx512(path) && layer.packed_hi != nullptr && layer.packed_lo != nullptr && layer.in <= 256) {
+  if (use_avx512(path) && layer.packed_hi != nullptr && layer.packed_lo != nullptr && layer.in <= 256 &&
+      layer.out <= kMaxQ12Outputs) {
     if (use_vnni(path)) linear_split_packed_avx512<true>(layer, x, rows, ldx, y, ldy);
     else linear_split_packed_avx512<false>(layer, x, rows, ldx, y, ldy);
     return;
