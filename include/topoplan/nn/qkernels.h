@@ -210,7 +210,7 @@ void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_pr
 // where z capped at sigmoid(8) leaks a unit's memory 50 times faster than the float GRU does.
 void gru_gates_q15_wide_ref(const int32_t* gi, const int32_t* gh, const int16_t* h_prev, int16_t* h_out,
                             int batch, int hidden);
-// The same on the path's kernels (AVX-512: 16 lanes, the tables read by gathers; elsewhere the
+// The same on the path's kernels (AVX-512: 32 lanes, the tables read by permutes; elsewhere the
 // reference); the reference's bits.
 void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
                    int batch, int hidden);
@@ -225,7 +225,8 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
 // by linear_q12_s16.)
 void gated_pair_messages_s16_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
                                  int rows_i, int rows_j, int m, Requant message, int16_t* out);
-// The same on the path's kernels (AVX-512: 16 lanes; elsewhere the reference); the reference's bits.
+// The same on the path's kernels (AVX-512: the sums in 16 lanes, the gate's table read for 32 at a
+// time by permutes; elsewhere the reference); the reference's bits.
 void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t* dst1, const int32_t* src2,
                              const int32_t* dst2, int rows_i, int rows_j, int m, Requant message, int16_t* out);
 
