@@ -8,6 +8,7 @@
 # Prints one line per round, network and binary: int8 and float medians in ms; where the CPU has
 # them, also int8 on AVX-512BW forced (TOPOPLAN_INT_PATH) next to the VNNI path, and the float
 # file with the GRU in bf16 (--precision bf16; the planners and policies).
+# BENCH_INT8_AVX2=1 adds int8 on the AVX2 path forced (an AVX-512 CPU; a binary that has it).
 # BENCH_INT8_PAPER_PLANNER=1 adds the paper-size planner (int8 from a random init quantized on
 # explored worlds' graphs with visual features; about a minute more to make).
 set -euo pipefail
@@ -61,6 +62,9 @@ for round in $(seq "$rounds"); do
       line="round $round  $model $config  $b  int8 ($path) $i8 ms"
       if [ "$path" = avx512vnni ]; then
         line+="  int8 (avx512bw) $(TOPOPLAN_INT_PATH=avx512bw median "$b" "${args[@]}" --weights "$q") ms"
+      fi
+      if [ "${BENCH_INT8_AVX2:-0}" = 1 ] && [ "$path" != avx2 ] && [ "$path" != neon ] && [ "$path" != reference ]; then
+        line+="  int8 (avx2) $(TOPOPLAN_INT_PATH=avx2 median "$b" "${args[@]}" --weights "$q") ms"
       fi
       line+="  float $(median "$b" "${args[@]}" --weights "$f") ms"
       if [ "$bf16" = 1 ] && [ "$model" != link ]; then

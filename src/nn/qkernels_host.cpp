@@ -26,6 +26,7 @@
 #include <immintrin.h>
 #define TP_HAVE_QKERNELS_AVX512 1
 #define TP_AVX512BW __attribute__((target("avx512f,avx512bw,avx512vl")))
+#define TP_AVX2 __attribute__((target("avx2")))
 #elif defined(__aarch64__)
 #include <arm_neon.h>
 #define TP_HAVE_QKERNELS_NEON 1
@@ -846,12 +847,106 @@ bool avx512vnni_supported() {
   return yes;
 }
 
-// Whether `path` runs the AVX-512 kernels, and whether with VNNI (Best: what best_quant_path()
-// chose; an explicit path the CPU lacks falls back to the next one it has)
-bool use_avx512(QuantPath path) { return path != QuantPath::Reference && avx512bw_supported(); }
-bool use_vnni(QuantPath path) {
+bool avx2_supported() {
+  static const bool yes = __builtin_cpu_supports("avx2");
+  return yes;
+}
+
+// The path that runs for `path`: Best is what best_quant_path() chose; an explicit path the CPU
+// lacks falls back to the next one below it that it has (VNNI, AVX-512BW, AVX2, the reference;
+// NEON, absent here, to the detected path)
+QuantPath resolved_path(QuantPath path) {
   if (path == QuantPath::Best) path = best_quant_path();
-  return path == QuantPath::Avx512Vnni && avx512vnni_supported();
+  if (path == QuantPath::Neon) return best_quant_path();
+  if (path == QuantPath::Avx512Vnni && !avx512vnni_supported()) path = QuantPath::Avx512Bw;
+  if (path == QuantPath::Avx512Bw && !avx512bw_supported()) path = QuantPath::Avx2;
+  if (path == QuantPath::Avx2 && !avx2_supported()) path = QuantPath::Reference;
+  return path;
+}
+
+// Whether `path` runs the AVX-512 kernels, whether with VNNI, and whether the AVX2 ones
+bool use_avx512(QuantPath path) {
+  const QuantPath p = resolved_path(path);
+  return p == QuantPath::Avx512Bw || p == QuantPath::Avx512Vnni;
+}
+bool use_vnni(QuantPath path) { return resolved_path(path) == QuantPath::Avx512Vnni; }
+bool use_avx2(QuantPath path) { return resolved_path(path) == QuantPath::Avx2; }
+
+// AVX2: the 4 x 4 tiles of linear_rows_avx512 as 2 rows x 4 outputs (AVX2 has 16 vector
+// registers), 16 inputs per vpmaddwd; the inputs past the last whole 16 are summed in scalar code
+// (no masked loads), the same exact int32 sums.
+TP_AVX2 inline int32_t hsum8(__m256i v) {
+  const __m128i s = _mm_add_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+  const __m128i t = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0x4E));
+  return _mm_cvtsi128_si32(_mm_add_epi32(t, _mm_shuffle_epi32(t, 0xB1)));
+}
+
+TP_AVX2 inline __m256i widen16(const int8_t* p) {
+  return _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+}
+
+TP_AVX2 void widen_row_avx2(const int8_t* x, int n, int32_t x_zero, int16_t* x16) {
+  const __m256i zero = _mm256_set1_epi16(int16_t(x_zero));
+  int k = 0;
+  for (; k + 16 <= n; k += 16)
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(x16 + k), _mm256_sub_epi16(widen16(x + k), zero));
+  for (; k < n; ++k) x16[k] = int16_t(int32_t(x[k]) - x_zero);
+}
+void widen_row_avx2(const int16_t* x, int n, int32_t, int16_t* x16) { std::memcpy(x16, x, sizeof(int16_t) * std::size_t(n)); }
+
+// acc[r][i] += dot(x16 row r, w_i) for NR = 1 or 2 rows (kBlock apart) and four weight rows
+template <int NR>
+TP_AVX2 void dot_rows4_avx2(const int16_t* x16, int n, const int8_t* const w[4], int32_t acc[2][4]) {
+  __m256i a[NR][4];
+  for (int r = 0; r < NR; ++r)
+    for (int i = 0; i < 4; ++i) a[r][i] = _mm256_setzero_si256();
+  int k = 0;
+  for (; k + 16 <= n; k += 16) {
+    __m256i wv[4];
+    for (int i = 0; i < 4; ++i) wv[i] = widen16(w[i] + k);
+    for (int r = 0; r < NR; ++r) {
+      const __m256i xv = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(x16 + r * kBlock + k));
+      for (int i = 0; i < 4; ++i) a[r][i] = _mm256_add_epi32(a[r][i], _mm256_madd_epi16(xv, wv[i]));
+    }
+  }
+  for (int r = 0; r < NR; ++r)
+    for (int i = 0; i < 4; ++i) {
+      int32_t tail = 0;
+      for (int kk = k; kk < n; ++kk) tail += int32_t(x16[r * kBlock + kk]) * int32_t(w[i][kk]);
+      acc[r][i] += hsum8(a[r][i]) + tail;
+    }
+}
+
+// linear_rows on AVX2: rows two at a time (widened once per block of columns), outputs four at a
+// time, the rest of the outputs by the reference's accumulator
+template <typename In, typename Out, typename Store>
+TP_AVX2 void linear_rows_avx2(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero, Out* y,
+                              int ldy, Store store) {
+  alignas(32) int16_t x16[2 * kBlock];
+  const int64_t in = layer.in;
+  for (int r = 0; r < rows; r += 2) {
+    const int nr = rows - r < 2 ? rows - r : 2;
+    const In* xr = x + int64_t(r) * ldx;
+    int o = 0;
+    for (; o + 4 <= layer.out; o += 4) {
+      int32_t acc[2][4];
+      for (int rr = 0; rr < 2; ++rr)
+        for (int i = 0; i < 4; ++i) acc[rr][i] = layer.bias != nullptr ? layer.bias[o + i] : 0;
+      const int8_t* w = layer.weight + int64_t(o) * in;
+      for (int k0 = 0; k0 < layer.in; k0 += kBlock) {
+        const int n = layer.in - k0 < kBlock ? layer.in - k0 : kBlock;
+        for (int rr = 0; rr < nr; ++rr) widen_row_avx2(xr + int64_t(rr) * ldx + k0, n, x_zero, x16 + rr * kBlock);
+        const int8_t* const wk[4] = {w + k0, w + in + k0, w + 2 * in + k0, w + 3 * in + k0};
+        if (nr == 2) dot_rows4_avx2<2>(x16, n, wk, acc);
+        else dot_rows4_avx2<1>(x16, n, wk, acc);
+      }
+      for (int rr = 0; rr < nr; ++rr)
+        for (int i = 0; i < 4; ++i) y[int64_t(r + rr) * ldy + o + i] = store(acc[rr][i], o + i);
+    }
+    for (; o < layer.out; ++o)
+      for (int rr = 0; rr < nr; ++rr)
+        y[int64_t(r + rr) * ldy + o] = store(linear_accumulator(layer, xr + int64_t(rr) * ldx, x_zero, o), o);
+  }
 }
 
 #endif
@@ -923,6 +1018,10 @@ void linear_rows(QuantPath path, const QuantLinear& layer, const In* x, int rows
     }
     return;
   }
+  if (use_avx2(path)) {
+    linear_rows_avx2(layer, x, rows, ldx, x_zero, y, ldy, store);
+    return;
+  }
 #elif TP_HAVE_QKERNELS_NEON
   if (path != QuantPath::Reference) {
     linear_rows_neon(layer, x, rows, ldx, x_zero, y, ldy, store);
@@ -975,6 +1074,7 @@ bool quant_path_available(QuantPath path) {
 #if TP_HAVE_QKERNELS_AVX512
     case QuantPath::Avx512Bw: return avx512bw_supported();
     case QuantPath::Avx512Vnni: return avx512vnni_supported();
+    case QuantPath::Avx2: return avx2_supported();
 #elif TP_HAVE_QKERNELS_NEON
     case QuantPath::Neon: return true;
 #endif
@@ -988,6 +1088,7 @@ QuantPath detected_quant_path() {
 #if TP_HAVE_QKERNELS_AVX512
   if (avx512vnni_supported()) return QuantPath::Avx512Vnni;
   if (avx512bw_supported()) return QuantPath::Avx512Bw;
+  if (avx2_supported()) return QuantPath::Avx2;
 #elif TP_HAVE_QKERNELS_NEON
   return QuantPath::Neon;
 #endif
@@ -1013,12 +1114,14 @@ const char* quant_path_name(QuantPath path) {
     case QuantPath::Avx512Bw: return "avx512bw";
     case QuantPath::Neon: return "neon";
     case QuantPath::Avx512Vnni: return "avx512vnni";
+    case QuantPath::Avx2: return "avx2";
   }
   return "unknown";
 }
 
 bool quant_path_from_name(const char* name, QuantPath* path) {
-  for (QuantPath p : {QuantPath::Reference, QuantPath::Best, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon}) {
+  for (QuantPath p : {QuantPath::Reference, QuantPath::Best, QuantPath::Avx2, QuantPath::Avx512Bw, QuantPath::Avx512Vnni,
+                      QuantPath::Neon}) {
     const char* n = p == QuantPath::Best ? "best" : quant_path_name(p);
     if (std::strcmp(name, n) == 0) {
       *path = p;

@@ -24,7 +24,7 @@ namespace {
 // AVX-512BW kernels too)
 std::vector<QuantPath> fast_paths() {
   std::vector<QuantPath> paths{QuantPath::Best};
-  for (QuantPath p : {QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon})
+  for (QuantPath p : {QuantPath::Avx2, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon})
     if (quant_path_available(p)) paths.push_back(p);
   return paths;
 }
@@ -905,7 +905,7 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
 // The path names (TOPOPLAN_INT_PATH's values) read back as their paths; what Best resolves to is
 // a path this CPU runs and packs for when its kernels read packed weights
 TEST(FixedPoint, PathNamesAndAvailability) {
-  for (QuantPath p : {QuantPath::Reference, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon}) {
+  for (QuantPath p : {QuantPath::Reference, QuantPath::Avx2, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon}) {
     QuantPath back = QuantPath::Best;
     ASSERT_TRUE(quant_path_from_name(quant_path_name(p), &back)) << quant_path_name(p);
     EXPECT_EQ(back, p);
@@ -913,17 +913,21 @@ TEST(FixedPoint, PathNamesAndAvailability) {
   QuantPath p = QuantPath::Reference;
   EXPECT_TRUE(quant_path_from_name("best", &p));
   EXPECT_EQ(p, QuantPath::Best);
-  EXPECT_FALSE(quant_path_from_name("avx2", &p));
+  EXPECT_FALSE(quant_path_from_name("sse2", &p));
   EXPECT_EQ(p, QuantPath::Best) << "an unknown name leaves the path as it was";
   EXPECT_TRUE(quant_path_available(QuantPath::Reference));
   EXPECT_TRUE(quant_path_available(best_quant_path()));
   EXPECT_NE(best_quant_path(), QuantPath::Best);
   EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Reference));
   EXPECT_EQ(quant_path_packs_weight_pairs(QuantPath::Avx512Vnni), quant_path_available(QuantPath::Avx512Vnni));
-  // VNNI is a superset of AVX-512BW here: a CPU with it has the other
+  // VNNI is a superset of AVX-512BW here, and AVX-512BW of AVX2: a CPU with one has the next
   if (quant_path_available(QuantPath::Avx512Vnni)) {
     EXPECT_TRUE(quant_path_available(QuantPath::Avx512Bw));
   }
+  if (quant_path_available(QuantPath::Avx512Bw)) {
+    EXPECT_TRUE(quant_path_available(QuantPath::Avx2));
+  }
+  EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Avx2)) << "AVX2 reads the weights as they are";
 }
 
 TEST(FixedPoint, PackedWeightPairsLayout) {

@@ -84,8 +84,9 @@ int run_bench(const std::vector<std::string>& argv) {
         "  times one forward pass at batch 1 (planner: a full graph of N nodes; link: one encode\n"
         "  and one f_link; policy: one step) and prints median_ms and gflops. A quantized file\n"
         "  runs the integer path the CPU has (int_path; the environment variable TOPOPLAN_INT_PATH=\n"
-        "  reference|avx512bw|avx512vnni|neon forces another); --precision bf16 runs the planner's\n"
-        "  and the policy's fused GRU step with bf16 products (AVX512-BF16 CPUs, dnnl backend)\n");
+        "  reference|avx2|avx512bw|avx512vnni|neon forces another); --precision bf16 runs the\n"
+        "  planner's and the policy's fused GRU step with bf16 products (AVX512-BF16 CPUs, dnnl\n"
+        "  backend)\n");
     return 0;
   }
   for (const auto& u :

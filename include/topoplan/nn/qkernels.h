@@ -153,13 +153,15 @@ bool split_sums_fit_int32(const QuantLinearSplit& layer);
 void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
 
 // Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
-// run time; AVX-512 VNNI, else AVX-512BW on x86 hosts that have them, NEON on AArch64, else the
-// reference). Every path gives the reference's bits. An explicit path the CPU lacks runs the
-// best one below it.
-enum class QuantPath : uint8_t { Reference, Best, Avx512Bw, Neon, Avx512Vnni };
+// run time; AVX-512 VNNI, else AVX-512BW, else AVX2 on x86 hosts that have them, NEON on AArch64,
+// else the reference). Every path gives the reference's bits. An explicit path the CPU lacks runs
+// the best one below it (x86: VNNI, AVX-512BW, AVX2, the reference). AVX2 runs the int8-weight
+// products (linear_s8, linear_q12, linear_q12_s16, linear_q12_s32, conv2d_s8 and the split
+// layers' halves) in 256-bit vectors and everything else on the reference kernels.
+enum class QuantPath : uint8_t { Reference, Best, Avx512Bw, Neon, Avx512Vnni, Avx2 };
 // What Best resolves to: the detected path, or the one the environment variable
-// TOPOPLAN_INT_PATH names (reference, avx512bw, avx512vnni, neon) where this CPU has it, so that
-// a benchmark can force a slower path; read once per process.
+// TOPOPLAN_INT_PATH names (reference, avx2, avx512bw, avx512vnni, neon) where this CPU has it, so
+// that a benchmark can force a slower path; read once per process.
 constexpr const char* kQuantPathVariable = "TOPOPLAN_INT_PATH";
 QuantPath best_quant_path();
 bool quant_path_available(QuantPath path);  // whether this CPU and build run `path` itself
