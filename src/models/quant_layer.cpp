@@ -117,12 +117,13 @@ void pack_for_host(QuantLayer* layer) {
 
 void pack_for_host(QuantLayerSplit* layer) {
   if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
-  if (fixed::split_layer_is_narrow(layer->view())) {
+  const fixed::QuantLinearSplit view = layer->view();
+  if (fixed::split_layer_is_narrow(view)) {
     std::vector<int16_t> w(layer->hi.size());
-    for (std::size_t k = 0; k < w.size(); ++k) w[k] = int16_t(256 * int32_t(layer->hi[k]) + int32_t(layer->lo[k]));
+    for (std::size_t k = 0; k < w.size(); ++k) w[k] = int16_t(fixed::split_weight(view, int64_t(k)));
     layer->packed_narrow.resize(fixed::packed_weight_pairs_s16_size(layer->out, layer->in));
     fixed::pack_weight_pairs_s16(w.data(), layer->out, layer->in, layer->packed_narrow.data());
-    if (fixed::split_sums_fit_int32(layer->view())) {
+    if (fixed::split_sums_fit_int32(view)) {
       layer->narrow_bias32.assign(std::size_t(layer->out), 0);
       for (std::size_t o = 0; o < layer->bias.size(); ++o) layer->narrow_bias32[o] = int32_t(layer->bias[o]);
     }

@@ -44,9 +44,8 @@ void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, i
     const int16_t* xr = x + int64_t(r) * ldx;
     for (int o = 0; o < layer.out; ++o) {
       int64_t acc = layer.bias != nullptr ? layer.bias[o] : 0;
-      const int8_t* hi = layer.hi + int64_t(o) * layer.in;
-      const int8_t* lo = layer.lo + int64_t(o) * layer.in;
-      for (int k = 0; k < layer.in; ++k) acc += int64_t(xr[k]) * (256 * int32_t(hi[k]) + int32_t(lo[k]));
+      const int64_t row = int64_t(o) * layer.in;
+      for (int k = 0; k < layer.in; ++k) acc += int64_t(xr[k]) * split_weight(layer, row + k);
       y[int64_t(r) * ldy + o] = saturate_int16(requantize_wide(acc, layer.requant[o]));
     }
   }
@@ -64,7 +63,7 @@ bool split_layer_is_narrow(const QuantLinearSplit& layer) {
   const int32_t limit = narrow_weight_max(layer.in);
   const int64_t n = int64_t(layer.out) * layer.in;
   for (int64_t k = 0; k < n; ++k) {
-    const int32_t w = 256 * int32_t(layer.hi[k]) + int32_t(layer.lo[k]);
+    const int32_t w = split_weight(layer, k);
     if (w > limit || w < -limit) return false;
   }
   return true;
@@ -74,8 +73,7 @@ bool split_sums_fit_int32(const QuantLinearSplit& layer) {
   for (int o = 0; o < layer.out; ++o) {
     int64_t bound = layer.bias != nullptr ? (layer.bias[o] < 0 ? -layer.bias[o] : layer.bias[o]) : 0;
     for (int k = 0; k < layer.in; ++k) {
-      const int64_t idx = int64_t(o) * layer.in + k;
-      const int32_t w = 256 * int32_t(layer.hi[idx]) + int32_t(layer.lo[idx]);
+      const int32_t w = split_weight(layer, int64_t(o) * layer.in + k);
       bound += 32768 * int64_t(w < 0 ? -w : w);
     }
     if (bound > 2147483647) return false;

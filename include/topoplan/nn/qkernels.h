@@ -145,6 +145,10 @@ struct QuantLinearSplit {
   // requantize_wide are one rule) instead of in int64 lanes
   const int32_t* narrow_bias32 = nullptr;
 };
+// weight k (row-major: o * in + column) of a split layer, recombined: 256 hi + lo
+inline int32_t split_weight(const QuantLinearSplit& layer, int64_t k) {
+  return 256 * int32_t(layer.hi[k]) + int32_t(layer.lo[k]);
+}
 // whether every weight of the split layer is within narrow_weight_max(in)
 bool split_layer_is_narrow(const QuantLinearSplit& layer);
 // whether |bias[o]| + 32768 * sum_k |w[o, k]| < 2^31 for every output o: then bias + the dot
