@@ -14,6 +14,7 @@
 #include <cstring>
 
 #include "nn/fixed_point_tables.h"
+#include "nn/qkernels_avx2.h"
 
 #if defined(__GNUC__) && !defined(__clang__)
 // GCC 12's _mm512_reduce_add_epi32, _mm512_extracti64x4_epi64 and _mm512_cvtepi32_epi64 read a
@@ -1136,6 +1137,12 @@ bool quant_path_packs_weight_pairs(QuantPath path) {
   return (path == QuantPath::Avx512Bw || path == QuantPath::Avx512Vnni) && quant_path_available(path);
 }
 
+bool quant_path_packs_s16_pairs(QuantPath path) {
+  if (path == QuantPath::Best) path = best_quant_path();
+  return (path == QuantPath::Avx512Bw || path == QuantPath::Avx512Vnni || path == QuantPath::Avx2) &&
+         quant_path_available(path);
+}
+
 namespace {
 
 // whether linear_s8 runs linear_s8_packed_avx512 for the layer
@@ -1247,6 +1254,10 @@ void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, 
     else linear_pairs16_avx512<false>(layer.packed16, layer.out, layer.in, x, rows, ldx, store);
     return;
   }
+  if (use_avx2(path) && layer.packed16 != nullptr && layer.out <= avx2::kMaxOutputs) {
+    avx2::linear_q12_pairs16(layer.packed16, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y, ldy);
+    return;
+  }
   if (use_avx512(path) && layer.packed != nullptr && layer.in < kBlock) {
     if (use_vnni(path)) linear_q12_packed_avx512<true>(layer, x, rows, ldx, 0, y, ldy);
     else linear_q12_packed_avx512<false>(layer, x, rows, ldx, 0, y, ldy);
@@ -1275,6 +1286,16 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     }
     if (use_vnni(path)) linear_narrow_avx512<true>(layer, x, rows, ldx, y, ldy);
     else linear_narrow_avx512<false>(layer, x, rows, ldx, y, ldy);
+    return;
+  }
+  if (use_avx2(path) && layer.packed_narrow != nullptr && layer.out <= avx2::kMaxOutputs) {
+    if (layer.narrow_bias32 != nullptr) {
+      avx2::linear_q12_pairs16(layer.packed_narrow, layer.narrow_bias32, layer.requant, layer.out, layer.in, x, rows, ldx,
+                               y, ldy);
+    } else {
+      avx2::linear_wide_s16_pairs16(layer.packed_narrow, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y,
+                                    ldy);
+    }
     return;
   }
   if (use_avx512(path) && layer.packed_hi != nullptr && layer.packed_lo != nullptr && layer.in <= 256 &&
@@ -1324,6 +1345,22 @@ void linear_s32_wide(QuantPath path, const QuantLinearWide& layer, const int16_t
     }
     return;
   }
+  if (use_avx2(path) && layer.packed_narrow != nullptr && layer.out <= avx2::kMaxOutputs) {
+    avx2::linear_wide_s32_pairs16(layer.packed_narrow, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y,
+                                  ldy, accumulate);
+    return;
+  }
+  if (use_avx2(path)) {
+    for (int r = 0; r < rows; ++r) {
+      for (int o = 0; o < layer.out; ++o) {
+        int32_t& out = y[int64_t(r) * ldy + o];
+        const int64_t before = accumulate ? out : 0;
+        out = saturate_int32(before + requantize_wide(avx2::wide_accumulator(layer, x + int64_t(r) * ldx, o),
+                                                      layer.requant[o]));
+      }
+    }
+    return;
+  }
 #endif
   linear_s32_wide_ref(layer, x, rows, ldx, y, ldy, accumulate);
 }
@@ -1333,6 +1370,10 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
 #if TP_HAVE_QKERNELS_AVX512
   if (use_avx512(path)) {
     gru_gates_q15_avx512(gi, gh, h_prev, h_out, batch, hidden);
+    return;
+  }
+  if (use_avx2(path)) {
+    avx2::gru_gates_q15(gi, gh, h_prev, h_out, batch, hidden);
     return;
   }
 #endif
@@ -1346,6 +1387,10 @@ void quantize_s8(QuantPath path, const float* x, int64_t n, double inv_scale, do
     quantize_s8_avx512(x, n, inv_scale, zero, lo, hi, out);
     return;
   }
+  if (use_avx2(path)) {
+    avx2::quantize_s8(x, n, inv_scale, zero, lo, hi, out);
+    return;
+  }
 #endif
   (void)path;
   quantize_s8_ref(x, n, inv_scale, zero, lo, hi, out);
@@ -1356,6 +1401,10 @@ void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t*
 #if TP_HAVE_QKERNELS_AVX512
   if (use_avx512(path)) {
     gated_pair_messages_s16_avx512(src1, dst1, src2, dst2, rows_i, rows_j, m, message, out);
+    return;
+  }
+  if (use_avx2(path)) {
+    avx2::gated_pair_messages_s16(src1, dst1, src2, dst2, rows_i, rows_j, m, message, out);
     return;
   }
 #endif

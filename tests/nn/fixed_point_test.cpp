@@ -508,12 +508,17 @@ TEST(FixedPoint, SplitLinearIsTheWideSumOnEveryPath) {
 // accumulating into the output. Row 0 is -32768 throughout against output 0 at +limit and output
 // 1 at -limit (the bound's extreme); output 2's bias of 2^45 saturates every row; one output's
 // `before` sits next to INT32_MAX. 64 inputs with 19 outputs (a partial second block) and 9 rows
-// (a tail of one row), then 1 input (the one-column segment of the planner, odd).
+// (a tail of one row), then 1 input (the one-column segment of the planner, odd). Then the same
+// with multipliers from 1/2 to 2^14 (right shifts of 31 down to 17: requantize_wide's other
+// branch), small inputs and biases below the extreme row, so that most outputs stay inside int32.
 TEST(FixedPoint, NarrowWideLinearIsTheExactSumInOnePass) {
   Rng rng(81);
+  for (const bool large_multipliers : {false, true})
   for (const int in : {64, 1, 37}) {
     const int rows = 9, out = 19, limit = narrow_weight_max(in);
     std::vector<int16_t> w(static_cast<std::size_t>(out * in)), x = random_s16(std::size_t(rows) * in, 82 + uint64_t(in));
+    if (large_multipliers)
+      for (auto& v : x) v = int16_t(int(rng.below(7)) - 3);
     for (auto& v : w) v = int16_t(int32_t(rng.below(uint32_t(2 * limit + 1))) - limit);
     for (int k = 0; k < in; ++k) {
       w[std::size_t(k)] = int16_t(limit);
@@ -523,8 +528,15 @@ TEST(FixedPoint, NarrowWideLinearIsTheExactSumInOnePass) {
     std::vector<int64_t> bias(static_cast<std::size_t>(out));
     std::vector<Requant> requant(static_cast<std::size_t>(out));
     for (int o = 0; o < out; ++o) {
-      bias[std::size_t(o)] = int64_t(rng.next_u64() >> 30) - (int64_t(1) << 33);
-      ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -10 - int(rng.below(8))), &requant[std::size_t(o)]));
+      if (large_multipliers) {
+        bias[std::size_t(o)] = int64_t(rng.below(20001)) - 10000;
+        ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -1 + int(rng.below(15))), &requant[std::size_t(o)]));
+        ASSERT_GE(31 - requant[std::size_t(o)].shift, 17);
+        ASSERT_LE(31 - requant[std::size_t(o)].shift, 31);
+      } else {
+        bias[std::size_t(o)] = int64_t(rng.next_u64() >> 30) - (int64_t(1) << 33);
+        ASSERT_TRUE(make_requant(std::ldexp(1.0 + rng.uniform_double(), -10 - int(rng.below(8))), &requant[std::size_t(o)]));
+      }
     }
     bias[2] = int64_t(1) << 45;
     const QuantLinearWide plain{w.data(), bias.data(), requant.data(), out, in};
@@ -536,6 +548,7 @@ TEST(FixedPoint, NarrowWideLinearIsTheExactSumInOnePass) {
     std::vector<int32_t> before(static_cast<std::size_t>(rows * out));
     for (auto& v : before) v = int32_t(rng.below(2000001)) - 1000000;
     before[3] = INT32_MAX - 5;
+    int inside = 0;
     for (QuantPath path : fast_paths()) {
       for (bool accumulate : {false, true}) {
         std::vector<int32_t> y = before;
@@ -548,10 +561,12 @@ TEST(FixedPoint, NarrowWideLinearIsTheExactSumInOnePass) {
             const int64_t sum = q + (accumulate ? before[std::size_t(r * out + o)] : 0);
             ASSERT_EQ(y[std::size_t(r * out + o)], std::min<int64_t>(INT32_MAX, std::max<int64_t>(INT32_MIN, sum)))
                 << quant_path_name(path) << " in " << in << " row " << r << " output " << o << " accumulate " << accumulate;
+            inside += q > INT32_MIN && q < INT32_MAX && q != 0;
           }
         }
       }
     }
+    EXPECT_GT(inside, 0) << "in " << in << ": outputs inside int32, not only saturated ones";
     // one weight a step beyond the bound is not narrow (the loader leaves it unpacked)
     if (limit < 32767) {
       std::vector<int16_t> w2 = w;
@@ -774,12 +789,15 @@ TEST(FixedPoint, GruGatesAreBitExactOnEveryPath) {
     gi[0] = gh[0] = 32767;  // the sums saturate both ways
     gi[1] = gh[1] = -32768;
     h[0] = -32768;
-    std::vector<int16_t> want(h.size()), got(h.size(), int16_t(-5)), in_place = h;
+    std::vector<int16_t> want(h.size());
     gru_gates_q15_ref(gi.data(), gh.data(), h.data(), want.data(), batch, hidden);
-    gru_gates_q15(QuantPath::Best, gi.data(), gh.data(), h.data(), got.data(), batch, hidden);
-    EXPECT_EQ(got, want) << quant_path_name(QuantPath::Best) << " hidden " << hidden;
-    gru_gates_q15(QuantPath::Best, gi.data(), gh.data(), in_place.data(), in_place.data(), batch, hidden);
-    EXPECT_EQ(in_place, want) << "in place, hidden " << hidden;
+    for (QuantPath path : fast_paths()) {
+      std::vector<int16_t> got(h.size(), int16_t(-5)), in_place = h;
+      gru_gates_q15(path, gi.data(), gh.data(), h.data(), got.data(), batch, hidden);
+      EXPECT_EQ(got, want) << quant_path_name(path) << " hidden " << hidden;
+      gru_gates_q15(path, gi.data(), gh.data(), in_place.data(), in_place.data(), batch, hidden);
+      EXPECT_EQ(in_place, want) << quant_path_name(path) << " in place, hidden " << hidden;
+    }
   }
   // every Q3.12 input into each table (the host path reads them by permutes, not the
   // reference's loads): 65,536 units, gate r at x, z at -1 - x, n's sum at x + 12345 (mod 2^16)
@@ -820,11 +838,14 @@ TEST(FixedPoint, GatedPairMessagesAreBitExactOnEveryPath) {
     for (double real : {0.75, 3.0}) {
       Requant message;
       ASSERT_TRUE(make_requant(real, &message));
-      std::vector<int16_t> want(std::size_t(rows_i) * rows_j * m), got(want.size(), int16_t(-5));
+      std::vector<int16_t> want(std::size_t(rows_i) * rows_j * m);
       gated_pair_messages_s16_ref(s1.data(), d1.data(), s2.data(), d2.data(), rows_i, rows_j, m, message, want.data());
-      gated_pair_messages_s16(QuantPath::Best, s1.data(), d1.data(), s2.data(), d2.data(), rows_i, rows_j, m, message,
-                              got.data());
-      EXPECT_EQ(got, want) << quant_path_name(QuantPath::Best) << " m " << m << " multiplier " << real;
+      for (QuantPath path : fast_paths()) {
+        std::vector<int16_t> got(want.size(), int16_t(-5));
+        gated_pair_messages_s16(path, s1.data(), d1.data(), s2.data(), d2.data(), rows_i, rows_j, m, message,
+                                got.data());
+        EXPECT_EQ(got, want) << quant_path_name(path) << " m " << m << " multiplier " << real;
+      }
     }
   }
 }
@@ -927,7 +948,11 @@ TEST(FixedPoint, PathNamesAndAvailability) {
   if (quant_path_available(QuantPath::Avx512Bw)) {
     EXPECT_TRUE(quant_path_available(QuantPath::Avx2));
   }
-  EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Avx2)) << "AVX2 reads the weights as they are";
+  EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Avx2)) << "AVX2 reads the int8 weights as they are";
+  EXPECT_EQ(quant_path_packs_s16_pairs(QuantPath::Avx2), quant_path_available(QuantPath::Avx2))
+      << "and the int16 pair layout of the planner's layers";
+  EXPECT_FALSE(quant_path_packs_s16_pairs(QuantPath::Reference));
+  EXPECT_EQ(quant_path_packs_s16_pairs(QuantPath::Avx512Bw), quant_path_available(QuantPath::Avx512Bw));
 }
 
 TEST(FixedPoint, PackedWeightPairsLayout) {
@@ -1058,10 +1083,13 @@ TEST(FixedPoint, QuantizeToInt8IsOneRuleOnEveryPath) {
     v[i] = i % 17 == 0 ? std::nanf("") : f;
   }
   for (int n : {0, 1, 7, 8, 9, 64, 203}) {
-    std::vector<int8_t> ref(std::size_t(n) + 1, 55), fast(ref);
+    std::vector<int8_t> ref(std::size_t(n) + 1, 55);
     quantize_s8_ref(v.data(), n, 41.3, 3.0, -127, 127, ref.data());
-    quantize_s8(QuantPath::Best, v.data(), n, 41.3, 3.0, -127, 127, fast.data());
-    ASSERT_EQ(ref, fast) << "n " << n;  // the byte past n stays untouched in both
+    for (QuantPath path : fast_paths()) {
+      std::vector<int8_t> fast(std::size_t(n) + 1, 55);
+      quantize_s8(path, v.data(), n, 41.3, 3.0, -127, 127, fast.data());
+      ASSERT_EQ(ref, fast) << quant_path_name(path) << " n " << n;  // the byte past n stays untouched in both
+    }
   }
   // products that a fused multiply-add would round differently: x * inv within half an ulp
   // below t + 0.5 rounds up to it on its own (then floor gives t + 1 - 128), while fma(x, inv,
@@ -1073,10 +1101,14 @@ TEST(FixedPoint, QuantizeToInt8IsOneRuleOnEveryPath) {
       double inv = (double(t) + 0.5) / double(xv);
       inv = std::nextafter(inv, 0.0);
       for (int j = 0; j < 4; ++j, inv = std::nextafter(inv, 1e9)) {
-        int8_t r = 0, f = 0;
+        int8_t r = 0;
         quantize_s8_ref(&xv, 1, inv, -128.0, -128, 127, &r);
-        quantize_s8(QuantPath::Best, &xv, 1, inv, -128.0, -128, 127, &f);
-        ASSERT_EQ(r, f) << "x " << xv << " inv " << inv;
+        const float xs[8] = {xv, xv, xv, xv, xv, xv, xv, xv};  // a whole vector of each path
+        for (QuantPath path : fast_paths()) {
+          int8_t f[8];
+          quantize_s8(path, xs, 8, inv, -128.0, -128, 127, f);
+          for (int8_t fi : f) ASSERT_EQ(r, fi) << quant_path_name(path) << " x " << xv << " inv " << inv;
+        }
         fused_differs += std::floor(std::fma(double(xv), inv, -128.0) + 0.5) != double(r);
       }
     }

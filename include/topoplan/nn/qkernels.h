@@ -108,7 +108,8 @@ struct QuantLinearWide {
   const Requant* requant = nullptr;
   int out = 0, in = 0;
   // optional: for a narrow layer (wide_layer_is_narrow) the weights in pack_weight_pairs_s16's
-  // layout, which the AVX-512 path runs in one int16 pass, many rows at a time; the same bits
+  // layout, which the AVX-512 and AVX2 paths run in one int16 pass, many rows at a time; the same
+  // bits
   const int16_t* packed_narrow = nullptr;
 };
 bool wide_layer_is_narrow(const QuantLinearWide& layer);
@@ -159,9 +160,10 @@ void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, i
 // Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
 // run time; AVX-512 VNNI, else AVX-512BW, else AVX2 on x86 hosts that have them, NEON on AArch64,
 // else the reference). Every path gives the reference's bits. An explicit path the CPU lacks runs
-// the best one below it (x86: VNNI, AVX-512BW, AVX2, the reference). AVX2 runs the int8-weight
-// products (linear_s8, linear_q12, linear_q12_s16, linear_q12_s32, conv2d_s8 and the split
-// layers' halves) in 256-bit vectors and everything else on the reference kernels.
+// the best one below it (x86: VNNI, AVX-512BW, AVX2, the reference). AVX2 runs in 256-bit vectors
+// the int8-weight products (linear_s8, linear_q12, linear_q12_s16, linear_q12_s32, conv2d_s8 and
+// the split layers' halves), the int16 pair-packed products (packed16, packed_narrow), the wide
+// layers, the GRU gates and the gated messages; quantize_s8 runs the reference there.
 enum class QuantPath : uint8_t { Reference, Best, Avx512Bw, Neon, Avx512Vnni, Avx2 };
 // What Best resolves to: the detected path, or the one the environment variable
 // TOPOPLAN_INT_PATH names (reference, avx2, avx512bw, avx512vnni, neon) where this CPU has it, so
@@ -173,6 +175,9 @@ const char* quant_path_name(QuantPath path);  // Best: the name of what it resol
 bool quant_path_from_name(const char* name, QuantPath* path);  // the names above and "best"
 // whether the path's kernels read QuantLinear::packed (pack_weight_pairs), so loaders pack
 bool quant_path_packs_weight_pairs(QuantPath path);
+// whether they read the int16 pair layout (pack_weight_pairs_s16: QuantLinear::packed16,
+// QuantLinearSplit::packed_narrow, QuantLinearWide::packed_narrow): AVX-512 and AVX2
+bool quant_path_packs_s16_pairs(QuantPath path);
 void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                const QuantOutput& y_format, int8_t* y, int ldy);
 void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
