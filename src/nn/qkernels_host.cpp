@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <type_traits>
 
 #include "nn/fixed_point_tables.h"
 #include "nn/qkernels_avx2.h"
@@ -31,6 +32,12 @@
 #elif defined(__aarch64__)
 #include <arm_neon.h>
 #define TP_HAVE_QKERNELS_NEON 1
+// the dot-product instructions (sdot, Armv8.2-A's optional FEAT_DotProd), detected at run time
+#define TP_NEON_DOT __attribute__((target("arch=armv8.2-a+dotprod")))
+#if defined(__linux__)
+#include <asm/hwcap.h>
+#include <sys/auxv.h>
+#endif
 #endif
 
 namespace tp::fixed {
@@ -858,7 +865,7 @@ bool avx2_supported() {
 // NEON, absent here, to the detected path)
 QuantPath resolved_path(QuantPath path) {
   if (path == QuantPath::Best) path = best_quant_path();
-  if (path == QuantPath::Neon) return best_quant_path();
+  if (path == QuantPath::Neon || path == QuantPath::NeonDot) return best_quant_path();
   if (path == QuantPath::Avx512Vnni && !avx512vnni_supported()) path = QuantPath::Avx512Bw;
   if (path == QuantPath::Avx512Bw && !avx512bw_supported()) path = QuantPath::Avx2;
   if (path == QuantPath::Avx2 && !avx2_supported()) path = QuantPath::Reference;
@@ -1002,6 +1009,65 @@ void linear_rows_neon(const QuantLinear& layer, const In* x, int rows, int ldx, 
   }
 }
 
+
+bool neon_dot_supported() {
+#if defined(__linux__) && defined(HWCAP_ASIMDDP)
+  static const bool yes = (getauxval(AT_HWCAP) & HWCAP_ASIMDDP) != 0;
+  return yes;
+#else
+  return false;
+#endif
+}
+
+// acc[i] = sum_k x[k] * w_i[k] and wsum[i] = sum_k w_i[k] for four int8 weight rows: sdot takes
+// 16 products into four int32 lanes (exact), the weights' sums by sdot against ones; the inputs
+// past the last whole 16 in scalar code
+TP_NEON_DOT void dot4_sdot(const int8_t* x, int n, const int8_t* const w[4], int32_t acc[4], int32_t wsum[4]) {
+  int32x4_t a[4], s[4];
+  for (int i = 0; i < 4; ++i) a[i] = s[i] = vdupq_n_s32(0);
+  const int8x16_t ones = vdupq_n_s8(1);
+  int k = 0;
+  for (; k + 16 <= n; k += 16) {
+    const int8x16_t xv = vld1q_s8(x + k);
+    for (int i = 0; i < 4; ++i) {
+      const int8x16_t wv = vld1q_s8(w[i] + k);
+      a[i] = vdotq_s32(a[i], xv, wv);
+      s[i] = vdotq_s32(s[i], ones, wv);
+    }
+  }
+  for (int i = 0; i < 4; ++i) {
+    int32_t tail = 0, tail_sum = 0;
+    for (int kk = k; kk < n; ++kk) {
+      tail += int32_t(x[kk]) * int32_t(w[i][kk]);
+      tail_sum += w[i][kk];
+    }
+    acc[i] = vaddvq_s32(a[i]) + tail;
+    wsum[i] = vaddvq_s32(s[i]) + tail_sum;
+  }
+}
+
+// linear_rows for int8 inputs on sdot: sum_k (x[k] - z) w[k] = sum_k x[k] w[k] - z sum_k w[k],
+// the same integer (int64 here), so the reference's accumulator. Outputs four at a time (a
+// partial group repeats its last weight row and stores only its own outputs), rows within each.
+template <typename Out, typename Store>
+TP_NEON_DOT void linear_rows_neon_dot(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
+                                      Out* y, int ldy, Store store) {
+  const int64_t in = layer.in;
+  for (int o0 = 0; o0 < layer.out; o0 += 4) {
+    const int live = layer.out - o0 < 4 ? layer.out - o0 : 4;
+    const int8_t* w[4];
+    for (int i = 0; i < 4; ++i) w[i] = layer.weight + int64_t(o0 + (i < live ? i : live - 1)) * in;
+    for (int r = 0; r < rows; ++r) {
+      int32_t dot[4], wsum[4];
+      dot4_sdot(x + int64_t(r) * ldx, layer.in, w, dot, wsum);
+      for (int i = 0; i < live; ++i) {
+        const int64_t acc = int64_t(layer.bias != nullptr ? layer.bias[o0 + i] : 0) + dot[i] - int64_t(x_zero) * wsum[i];
+        y[int64_t(r) * ldy + o0 + i] = store(int32_t(acc), o0 + i);
+      }
+    }
+  }
+}
+
 #endif
 
 template <typename In, typename Out, typename Store>
@@ -1025,6 +1091,13 @@ void linear_rows(QuantPath path, const QuantLinear& layer, const In* x, int rows
   }
 #elif TP_HAVE_QKERNELS_NEON
   if (path != QuantPath::Reference) {
+    const QuantPath p = path == QuantPath::Best ? best_quant_path() : path;
+    if constexpr (std::is_same_v<In, int8_t>) {
+      if (p == QuantPath::NeonDot && neon_dot_supported()) {
+        linear_rows_neon_dot(layer, x, rows, ldx, x_zero, y, ldy, store);
+        return;
+      }
+    }
     linear_rows_neon(layer, x, rows, ldx, x_zero, y, ldy, store);
     return;
   }
@@ -1078,6 +1151,7 @@ bool quant_path_available(QuantPath path) {
     case QuantPath::Avx2: return avx2_supported();
 #elif TP_HAVE_QKERNELS_NEON
     case QuantPath::Neon: return true;
+    case QuantPath::NeonDot: return neon_dot_supported();
 #endif
     default: return false;
   }
@@ -1091,7 +1165,7 @@ QuantPath detected_quant_path() {
   if (avx512bw_supported()) return QuantPath::Avx512Bw;
   if (avx2_supported()) return QuantPath::Avx2;
 #elif TP_HAVE_QKERNELS_NEON
-  return QuantPath::Neon;
+  return neon_dot_supported() ? QuantPath::NeonDot : QuantPath::Neon;
 #endif
   return QuantPath::Reference;
 }
@@ -1116,13 +1190,14 @@ const char* quant_path_name(QuantPath path) {
     case QuantPath::Neon: return "neon";
     case QuantPath::Avx512Vnni: return "avx512vnni";
     case QuantPath::Avx2: return "avx2";
+    case QuantPath::NeonDot: return "neondot";
   }
   return "unknown";
 }
 
 bool quant_path_from_name(const char* name, QuantPath* path) {
   for (QuantPath p : {QuantPath::Reference, QuantPath::Best, QuantPath::Avx2, QuantPath::Avx512Bw, QuantPath::Avx512Vnni,
-                      QuantPath::Neon}) {
+                      QuantPath::Neon, QuantPath::NeonDot}) {
     const char* n = p == QuantPath::Best ? "best" : quant_path_name(p);
     if (std::strcmp(name, n) == 0) {
       *path = p;
@@ -1145,16 +1220,12 @@ bool quant_path_packs_s16_pairs(QuantPath path) {
 
 namespace {
 
+#if TP_HAVE_QKERNELS_AVX512
 // whether linear_s8 runs linear_s8_packed_avx512 for the layer
 bool s8_packed_path(QuantPath path, const QuantLinear& layer) {
-#if TP_HAVE_QKERNELS_AVX512
   return use_avx512(path) && layer.packed != nullptr && layer.in < kBlock && layer.out <= kMaxQ12Outputs;
-#else
-  (void)path;
-  (void)layer;
-  return false;
-#endif
 }
+#endif
 
 // a patch row of the k x k kernel (k a compile-time constant where it is one of the networks',
 // so that the copies are moves, not calls)
@@ -1362,6 +1433,7 @@ void linear_s32_wide(QuantPath path, const QuantLinearWide& layer, const int16_t
     return;
   }
 #endif
+  (void)path;
   linear_s32_wide_ref(layer, x, rows, ldx, y, ldy, accumulate);
 }
 
@@ -1377,6 +1449,7 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
     return;
   }
 #endif
+  (void)path;
   gru_gates_q15_ref(gi, gh, h_prev, h_out, batch, hidden);
 }
 
@@ -1408,6 +1481,7 @@ void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t*
     return;
   }
 #endif
+  (void)path;
   gated_pair_messages_s16_ref(src1, dst1, src2, dst2, rows_i, rows_j, m, message, out);
 }
 

@@ -86,7 +86,8 @@ TEST(QuantizeCli, BenchReportsThePathItRan) {
     return j["int_path"].get<std::string>();
   };
   const std::string detected = path_of(nullptr);
-  EXPECT_TRUE(detected == "avx512vnni" || detected == "avx512bw" || detected == "neon" || detected == "reference")
+  EXPECT_TRUE(detected == "avx512vnni" || detected == "avx512bw" || detected == "avx2" || detected == "neondot" ||
+              detected == "neon" || detected == "reference")
       << detected;
   EXPECT_EQ(path_of("reference"), "reference");
   EXPECT_EQ(path_of("no-such-path"), detected);

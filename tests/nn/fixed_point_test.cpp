@@ -24,7 +24,7 @@ namespace {
 // AVX-512BW kernels too)
 std::vector<QuantPath> fast_paths() {
   std::vector<QuantPath> paths{QuantPath::Best};
-  for (QuantPath p : {QuantPath::Avx2, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon})
+  for (QuantPath p : {QuantPath::Avx2, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon, QuantPath::NeonDot})
     if (quant_path_available(p)) paths.push_back(p);
   return paths;
 }
@@ -926,7 +926,8 @@ TEST(FixedPoint, HostPathsAreBitExactWithTheReference) {
 // The path names (TOPOPLAN_INT_PATH's values) read back as their paths; what Best resolves to is
 // a path this CPU runs and packs for when its kernels read packed weights
 TEST(FixedPoint, PathNamesAndAvailability) {
-  for (QuantPath p : {QuantPath::Reference, QuantPath::Avx2, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon}) {
+  for (QuantPath p : {QuantPath::Reference, QuantPath::Avx2, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon,
+                      QuantPath::NeonDot}) {
     QuantPath back = QuantPath::Best;
     ASSERT_TRUE(quant_path_from_name(quant_path_name(p), &back)) << quant_path_name(p);
     EXPECT_EQ(back, p);
@@ -947,6 +948,9 @@ TEST(FixedPoint, PathNamesAndAvailability) {
   }
   if (quant_path_available(QuantPath::Avx512Bw)) {
     EXPECT_TRUE(quant_path_available(QuantPath::Avx2));
+  }
+  if (quant_path_available(QuantPath::NeonDot)) {  // and the dot-product instructions extend NEON
+    EXPECT_TRUE(quant_path_available(QuantPath::Neon));
   }
   EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Avx2)) << "AVX2 reads the int8 weights as they are";
   EXPECT_EQ(quant_path_packs_s16_pairs(QuantPath::Avx2), quant_path_available(QuantPath::Avx2))

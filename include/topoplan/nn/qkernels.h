@@ -158,15 +158,18 @@ bool split_sums_fit_int32(const QuantLinearSplit& layer);
 void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
 
 // Which implementation runs a linear layer: the reference, or the best the CPU has (chosen at
-// run time; AVX-512 VNNI, else AVX-512BW, else AVX2 on x86 hosts that have them, NEON on AArch64,
-// else the reference). Every path gives the reference's bits. An explicit path the CPU lacks runs
+// run time; AVX-512 VNNI, else AVX-512BW, else AVX2 on x86 hosts that have them, NEON with the
+// dot-product instructions, else NEON, on AArch64, else the reference). Every path gives the reference's bits. An explicit path the CPU lacks runs
 // the best one below it (x86: VNNI, AVX-512BW, AVX2, the reference). AVX2 runs in 256-bit vectors
 // the int8-weight products (linear_s8, linear_q12, linear_q12_s16, linear_q12_s32, conv2d_s8 and
 // the split layers' halves), the int16 pair-packed products (packed16, packed_narrow), the wide
 // layers, the GRU gates and the gated messages; quantize_s8 runs the reference there.
-enum class QuantPath : uint8_t { Reference, Best, Avx512Bw, Neon, Avx512Vnni, Avx2 };
+// On AArch64, NeonDot runs the int8-input products (linear_s8, linear_q12, linear_q12_s32,
+// conv2d_s8) on the dot-product instructions (sdot, 16 int8 products per instruction), where the
+// CPU has them, and everything else as Neon does.
+enum class QuantPath : uint8_t { Reference, Best, Avx512Bw, Neon, Avx512Vnni, Avx2, NeonDot };
 // What Best resolves to: the detected path, or the one the environment variable
-// TOPOPLAN_INT_PATH names (reference, avx2, avx512bw, avx512vnni, neon) where this CPU has it, so
+// TOPOPLAN_INT_PATH names (reference, avx2, avx512bw, avx512vnni, neon, neondot) where this CPU has it, so
 // that a benchmark can force a slower path; read once per process.
 constexpr const char* kQuantPathVariable = "TOPOPLAN_INT_PATH";
 QuantPath best_quant_path();
