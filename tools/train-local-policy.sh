@@ -12,7 +12,8 @@
 #
 # Environment: TOPOPLAN (default build/bin/topoplan), MATMUL (default dnnl: the faster update on
 # x86, docs/ppo.md; eigen where oneDNN is absent), SEED (default 1), EVAL (default 100 test
-# episodes per phase).
+# episodes per phase), PPO_EPOCHS (default 4: the PPO phases' epochs per update; the DAgger
+# phase keeps its 2).
 set -euo pipefail
 
 if [[ $# -lt 1 || $1 == -h || $1 == --help ]]; then
@@ -25,6 +26,7 @@ bin=${TOPOPLAN:-build/bin/topoplan}
 matmul=${MATMUL:-dnnl}
 seed=${SEED:-1}
 eval_episodes=${EVAL:-100}
+ppo_epochs=${PPO_EPOCHS:-4}
 [[ -x $bin ]] || { echo "train-local-policy: $bin is not an executable (build it, or set TOPOPLAN)" >&2; exit 1; }
 mkdir -p "$out"
 
@@ -32,9 +34,9 @@ common=(--config embedded --seed "$seed" --threads "$threads" --matmul "$matmul"
 # name, then the phase's own options
 phases=(
   "phase1|--updates 560 --imitation-updates 560 --imitation-beta 0.5 --epochs 2 --lr 1e-3 --checkpoint-every 5"
-  "phase2|--updates 1600 --lr 2.5e-4 --checkpoint-every 10"
-  "phase3|--updates 400 --lr 1e-4 --checkpoint-every 10"
-  "phase4|--updates 400 --lr 5e-5 --checkpoint-every 10"
+  "phase2|--updates 1600 --lr 2.5e-4 --epochs $ppo_epochs --checkpoint-every 10"
+  "phase3|--updates 400 --lr 1e-4 --epochs $ppo_epochs --checkpoint-every 10"
+  "phase4|--updates 400 --lr 5e-5 --epochs $ppo_epochs --checkpoint-every 10"
 )
 
 start=$(date +%s)
