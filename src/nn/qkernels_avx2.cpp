@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "nn/fixed_point_tables.h"
+#include "nn/requant_lanes.h"
 
 #define TP_AVX2 __attribute__((target("avx2")))
 
@@ -130,37 +131,9 @@ TP_AVX2 inline __m256i requantize_wide_x4(__m256i acc, __m256i m, __m256i right)
   return _mm256_blendv_epi8(v_narrow, v_wide, _mm256_cmpgt_epi64(right, _mm256_set1_epi64x(31)));
 }
 
-// Per output, padded to whole vectors (the pad lanes get Requant{} and bias 0, never stored):
-// the 32-bit epilogue's bias, multiplier and right shift
-struct Q12Lanes {
-  alignas(32) int32_t bias[kMaxOutputs + 16];
-  alignas(32) int32_t m[kMaxOutputs + 16];
-  alignas(32) int32_t right[kMaxOutputs + 16];
-  Q12Lanes(const int32_t* layer_bias, const Requant* requant, int out) {
-    const int padded = (out + 15) / 16 * 16;
-    for (int o = 0; o < padded; ++o) {
-      const Requant q = o < out ? requant[o] : Requant{};
-      m[o] = q.multiplier;
-      right[o] = 31 - q.shift;
-      bias[o] = o < out && layer_bias != nullptr ? layer_bias[o] : 0;
-    }
-  }
-};
-
-// and the 64-bit one's
-struct WideLanes {
-  alignas(32) int64_t bias[kMaxOutputs + 16];
-  alignas(32) int64_t m[kMaxOutputs + 16];
-  alignas(32) int64_t right[kMaxOutputs + 16];
-  WideLanes(const int64_t* layer_bias, const Requant* requant, int out) {
-    const int padded = (out + 15) / 16 * 16;
-    for (int o = 0; o < padded; ++o) {
-      const Requant q = o < out ? requant[o] : Requant{};
-      m[o] = q.multiplier;
-      right[o] = 31 - q.shift;
-      bias[o] = o < out && layer_bias != nullptr ? layer_bias[o] : 0;
-    }
-  }
+// requantize_wide's per-output tables (requant_lanes.h) and the epilogue step on them
+struct WideLanes : RequantLanes<int64_t> {
+  using RequantLanes<int64_t>::RequantLanes;
   // requantize_wide(bias + acc) of outputs o .. o + 3 (int64 lanes, before the saturation)
   TP_AVX2 __m256i requantize_x4(__m256i acc, int o) const {
     const __m256i a = _mm256_add_epi64(_mm256_load_si256(reinterpret_cast<const __m256i*>(bias + o)), acc);
@@ -173,7 +146,7 @@ struct WideLanes {
 
 // output_q12(bias + acc)
 struct StoreQ12 {
-  const Q12Lanes& lanes;
+  const RequantLanes<int32_t>& lanes;
   int16_t* y;
   int ldy;
   TP_AVX2 void operator()(__m256i acc, int o, int live, int row) const {
@@ -351,7 +324,7 @@ TP_AVX2 inline __m128i gru_units_x8(const GatherTables& t, __m128i ir, __m128i i
 
 void linear_q12_pairs16(const int16_t* packed, const int32_t* bias, const Requant* requant, int out, int in,
                         const int16_t* x, int rows, int ldx, int16_t* y, int ldy) {
-  const Q12Lanes lanes(bias, requant, out);
+  const RequantLanes<int32_t> lanes(bias, requant, out);
   linear_pairs16(packed, out, in, x, rows, ldx, StoreQ12{lanes, y, ldy});
 }
 

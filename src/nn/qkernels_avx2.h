@@ -16,12 +16,9 @@
 
 namespace tp::fixed::avx2 {
 
-// The most outputs the vector epilogues lay out on the stack (the callers check it).
-constexpr int kMaxOutputs = 1024;
-
 // y[r * ldy + o] = output_q12(bias[o] + x_r . w_o, requant[o]) for W [out x in] packed by
 // pack_weight_pairs_s16, int32 sums (exact: |w| <= 128, or a narrow layer's weights); bias may be
-// null. out <= kMaxOutputs.
+// null. out <= kMaxLaneOutputs (requant_lanes.h) here and below.
 void linear_q12_pairs16(const int16_t* packed, const int32_t* bias, const Requant* requant, int out, int in,
                         const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
 // y = saturate_int16(requantize_wide(bias[o] + x_r . w_o, requant[o])), bias int64 (nullable): a

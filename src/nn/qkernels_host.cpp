@@ -16,6 +16,7 @@
 
 #include "nn/fixed_point_tables.h"
 #include "nn/qkernels_avx2.h"
+#include "nn/requant_lanes.h"
 
 #if defined(__GNUC__) && !defined(__clang__)
 // GCC 12's _mm512_reduce_add_epi32, _mm512_extracti64x4_epi64 and _mm512_cvtepi32_epi64 read a
@@ -294,20 +295,6 @@ struct StoreQ12 {
   }
 };
 
-// the most outputs the vector epilogues lay out on the stack (more: the scalar one)
-constexpr int kMaxQ12Outputs = 1024;
-
-// The vector epilogues' per-output multipliers and right shifts (31 - shift), out rounded up to
-// 16 lanes (the pad lanes get Requant{}, never stored); layer.out <= kMaxQ12Outputs
-void lay_out_requant(const QuantLinear& layer, int32_t* m, int32_t* right) {
-  const int padded = (layer.out + 15) / 16 * 16;
-  for (int o = 0; o < padded; ++o) {
-    const Requant q = o < layer.out ? layer.requant[o] : Requant{};
-    m[o] = q.multiplier;
-    right[o] = 31 - q.shift;
-  }
-}
-
 // the int8 epilogue in vectors (output_s8's rule: requantize, + zero point, clamp; the clamp is
 // taken before the zero point is added, clamp(v + z, lo, hi) = clamp(v, lo - z, hi - z) + z, so
 // no lane overflows), output o of row `row` stored at y[row * row_stride + o * col_stride]
@@ -338,15 +325,14 @@ struct StoreS8 {
   }
 };
 
-// An int8 output layer with packed weights (out <= kMaxQ12Outputs, in < kBlock): the packed
+// An int8 output layer with packed weights (out <= kMaxLaneOutputs, in < kBlock): the packed
 // products, StoreS8's epilogue
 template <bool Vnni, typename In>
 TP_AVX512BW void linear_s8_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                          const QuantOutput& f, int8_t* y, int64_t row_stride, int64_t col_stride) {
-  alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
-  lay_out_requant(layer, m, right);
+  const RequantLanes<int32_t> lanes(nullptr, layer.requant, layer.out);
   linear_rows_packed_avx512<Vnni>(layer, x, rows, ldx, x_zero,
-                                  StoreS8{m, right, f.zero_point, f.min - f.zero_point, f.max - f.zero_point, y, row_stride,
+                                  StoreS8{lanes.m, lanes.right, f.zero_point, f.min - f.zero_point, f.max - f.zero_point, y, row_stride,
                                     col_stride});
 }
 
@@ -355,14 +341,13 @@ TP_AVX512BW void linear_s8_packed_avx512(const QuantLinear& layer, const In* x, 
 template <bool Vnni, typename In>
 TP_AVX512BW void linear_q12_packed_avx512(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                                           int16_t* y, int ldy) {
-  if (layer.out > kMaxQ12Outputs) {
+  if (layer.out > kMaxLaneOutputs) {
     linear_rows_packed_avx512<Vnni>(layer, x, rows, ldx, x_zero, y, ldy,
                                     [&](int32_t acc, int o) { return output_q12(acc, layer.requant[o]); });
     return;
   }
-  alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
-  lay_out_requant(layer, m, right);
-  linear_rows_packed_avx512<Vnni>(layer, x, rows, ldx, x_zero, StoreQ12{m, right, y, ldy});
+  const RequantLanes<int32_t> lanes(nullptr, layer.requant, layer.out);
+  linear_rows_packed_avx512<Vnni>(layer, x, rows, ldx, x_zero, StoreQ12{lanes.m, lanes.right, y, ldy});
 }
 
 // requantize_wide on eight int64 accumulators (right = 31 - shift and m per lane): the same
@@ -386,21 +371,10 @@ TP_AVX512BW __m512i requantize_wide_x8(__m512i acc, __m512i m, __m512i right) {
 }
 
 // The wide epilogues' tables: per output its int64 bias, multiplier and right shift (31 - shift),
-// padded to 16 lanes (out <= kMaxQ12Outputs), and requantize_wide of bias + an exact sum on eight
+// padded to 16 lanes (out <= kMaxLaneOutputs), and requantize_wide of bias + an exact sum on eight
 // outputs at a time, before the saturation (int64 lanes)
-struct WideRequantLanes {
-  alignas(64) int64_t bias[kMaxQ12Outputs];
-  alignas(64) int64_t m[kMaxQ12Outputs];
-  alignas(64) int64_t right[kMaxQ12Outputs];
-  WideRequantLanes(const int64_t* layer_bias, const Requant* requant, int out) {
-    const int padded = (out + 15) / 16 * 16;
-    for (int o = 0; o < padded; ++o) {
-      const Requant q = o < out ? requant[o] : Requant{};
-      m[o] = q.multiplier;
-      right[o] = 31 - q.shift;
-      bias[o] = o < out && layer_bias != nullptr ? layer_bias[o] : 0;
-    }
-  }
+struct WideRequantLanes : RequantLanes<int64_t> {
+  using RequantLanes<int64_t>::RequantLanes;
   // outputs o .. o + 7 of an int64 sum without its bias
   TP_AVX512BW __m512i requantize_sum_x8(__m512i sum, int o) const {
     return requantize_wide_x8(_mm512_add_epi64(_mm512_load_si512(bias + o), sum), _mm512_load_si512(m + o),
@@ -412,7 +386,7 @@ struct WideRequantLanes {
   }
 };
 
-// A split layer (w = 256 hi + lo) with both halves packed, in <= 256 and out <= kMaxQ12Outputs:
+// A split layer (w = 256 hi + lo) with both halves packed, in <= 256 and out <= kMaxLaneOutputs:
 // per block of 16 outputs, four rows at a time, one broadcast input pair feeds the hi and the lo
 // sums (exact in int32: the same dot products as the two-pass form), then 256 hi + lo in int64
 // lanes and the wide epilogue in vectors (WideRequantLanes). The inputs are read in place (the
@@ -575,7 +549,7 @@ struct StoreWideS32 {
   }
 };
 
-// A narrow split layer (packed_narrow, out <= kMaxQ12Outputs): one pass of int16 x int16
+// A narrow split layer (packed_narrow, out <= kMaxLaneOutputs): one pass of int16 x int16
 // products, exact in int32 by narrow_weight_max, then StoreWideS16
 template <bool Vnni>
 TP_AVX512BW void linear_narrow_avx512(const QuantLinearSplit& layer, const int16_t* x, int rows, int ldx, int16_t* y,
@@ -584,7 +558,7 @@ TP_AVX512BW void linear_narrow_avx512(const QuantLinearSplit& layer, const int16
   linear_pairs16_avx512<Vnni>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx, StoreWideS16{lanes, y, ldy});
 }
 
-// A narrow wide layer (QuantLinearWide::packed_narrow, out <= kMaxQ12Outputs): the same pass,
+// A narrow wide layer (QuantLinearWide::packed_narrow, out <= kMaxLaneOutputs): the same pass,
 // then StoreWideS32
 template <bool Vnni>
 TP_AVX512BW void linear_s32_narrow_avx512(const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y,
@@ -1223,7 +1197,7 @@ namespace {
 #if TP_HAVE_QKERNELS_AVX512
 // whether linear_s8 runs linear_s8_packed_avx512 for the layer
 bool s8_packed_path(QuantPath path, const QuantLinear& layer) {
-  return use_avx512(path) && layer.packed != nullptr && layer.in < kBlock && layer.out <= kMaxQ12Outputs;
+  return use_avx512(path) && layer.packed != nullptr && layer.in < kBlock && layer.out <= kMaxLaneOutputs;
 }
 #endif
 
@@ -1317,15 +1291,14 @@ void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int r
 void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y,
                     int ldy) {
 #if TP_HAVE_QKERNELS_AVX512
-  if (use_avx512(path) && layer.packed16 != nullptr && layer.in < kBlock && layer.out <= kMaxQ12Outputs) {
-    alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
-    lay_out_requant(layer, m, right);
-    const BiasThen<StoreQ12> store{layer.bias, StoreQ12{m, right, y, ldy}};
+  if (use_avx512(path) && layer.packed16 != nullptr && layer.in < kBlock && layer.out <= kMaxLaneOutputs) {
+    const RequantLanes<int32_t> lanes(nullptr, layer.requant, layer.out);
+    const BiasThen<StoreQ12> store{layer.bias, StoreQ12{lanes.m, lanes.right, y, ldy}};
     if (use_vnni(path)) linear_pairs16_avx512<true>(layer.packed16, layer.out, layer.in, x, rows, ldx, store);
     else linear_pairs16_avx512<false>(layer.packed16, layer.out, layer.in, x, rows, ldx, store);
     return;
   }
-  if (use_avx2(path) && layer.packed16 != nullptr && layer.out <= avx2::kMaxOutputs) {
+  if (use_avx2(path) && layer.packed16 != nullptr && layer.out <= kMaxLaneOutputs) {
     avx2::linear_q12_pairs16(layer.packed16, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y, ldy);
     return;
   }
@@ -1346,11 +1319,10 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     return;
   }
 #if TP_HAVE_QKERNELS_AVX512
-  if (use_avx512(path) && layer.packed_narrow != nullptr && layer.out <= kMaxQ12Outputs) {
+  if (use_avx512(path) && layer.packed_narrow != nullptr && layer.out <= kMaxLaneOutputs) {
     if (layer.narrow_bias32 != nullptr) {  // bias + sum exact in int32: the 32-bit epilogue
-      alignas(64) int32_t m[kMaxQ12Outputs], right[kMaxQ12Outputs];
-      lay_out_requant(QuantLinear{nullptr, nullptr, layer.requant, layer.out, layer.in}, m, right);
-      const BiasThen<StoreQ12> store{layer.narrow_bias32, StoreQ12{m, right, y, ldy}};
+      const RequantLanes<int32_t> lanes(nullptr, layer.requant, layer.out);
+      const BiasThen<StoreQ12> store{layer.narrow_bias32, StoreQ12{lanes.m, lanes.right, y, ldy}};
       if (use_vnni(path)) linear_pairs16_avx512<true>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx, store);
       else linear_pairs16_avx512<false>(layer.packed_narrow, layer.out, layer.in, x, rows, ldx, store);
       return;
@@ -1359,7 +1331,7 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     else linear_narrow_avx512<false>(layer, x, rows, ldx, y, ldy);
     return;
   }
-  if (use_avx2(path) && layer.packed_narrow != nullptr && layer.out <= avx2::kMaxOutputs) {
+  if (use_avx2(path) && layer.packed_narrow != nullptr && layer.out <= kMaxLaneOutputs) {
     if (layer.narrow_bias32 != nullptr) {
       avx2::linear_q12_pairs16(layer.packed_narrow, layer.narrow_bias32, layer.requant, layer.out, layer.in, x, rows, ldx,
                                y, ldy);
@@ -1370,7 +1342,7 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     return;
   }
   if (use_avx512(path) && layer.packed_hi != nullptr && layer.packed_lo != nullptr && layer.in <= 256 &&
-      layer.out <= kMaxQ12Outputs) {
+      layer.out <= kMaxLaneOutputs) {
     if (use_vnni(path)) linear_split_packed_avx512<true>(layer, x, rows, ldx, y, ldy);
     else linear_split_packed_avx512<false>(layer, x, rows, ldx, y, ldy);
     return;
@@ -1397,39 +1369,41 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
   }
 }
 
+namespace {
+
+// linear_s32_wide_ref's rows with a host path's accumulator (one output's exact int64 sum)
+[[maybe_unused]] void wide_rows(const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y, int ldy,
+                                bool accumulate, int64_t (*accumulator)(const QuantLinearWide&, const int16_t*, int)) {
+  for (int r = 0; r < rows; ++r) {
+    for (int o = 0; o < layer.out; ++o) {
+      int32_t& out = y[int64_t(r) * ldy + o];
+      const int64_t before = accumulate ? out : 0;
+      out = saturate_int32(before + requantize_wide(accumulator(layer, x + int64_t(r) * ldx, o), layer.requant[o]));
+    }
+  }
+}
+
+}  // namespace
+
 void linear_s32_wide(QuantPath path, const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y,
                      int ldy, bool accumulate) {
 #if TP_HAVE_QKERNELS_AVX512
-  if (use_avx512(path) && layer.packed_narrow != nullptr && layer.out <= kMaxQ12Outputs) {
+  if (use_avx512(path) && layer.packed_narrow != nullptr && layer.out <= kMaxLaneOutputs) {
     if (use_vnni(path)) linear_s32_narrow_avx512<true>(layer, x, rows, ldx, y, ldy, accumulate);
     else linear_s32_narrow_avx512<false>(layer, x, rows, ldx, y, ldy, accumulate);
     return;
   }
   if (use_avx512(path)) {
-    for (int r = 0; r < rows; ++r) {
-      for (int o = 0; o < layer.out; ++o) {
-        int32_t& out = y[int64_t(r) * ldy + o];
-        const int64_t before = accumulate ? out : 0;
-        out = saturate_int32(before + requantize_wide(wide_accumulator_avx512(layer, x + int64_t(r) * ldx, o),
-                                                      layer.requant[o]));
-      }
-    }
+    wide_rows(layer, x, rows, ldx, y, ldy, accumulate, wide_accumulator_avx512);
     return;
   }
-  if (use_avx2(path) && layer.packed_narrow != nullptr && layer.out <= avx2::kMaxOutputs) {
+  if (use_avx2(path) && layer.packed_narrow != nullptr && layer.out <= kMaxLaneOutputs) {
     avx2::linear_wide_s32_pairs16(layer.packed_narrow, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y,
                                   ldy, accumulate);
     return;
   }
   if (use_avx2(path)) {
-    for (int r = 0; r < rows; ++r) {
-      for (int o = 0; o < layer.out; ++o) {
-        int32_t& out = y[int64_t(r) * ldy + o];
-        const int64_t before = accumulate ? out : 0;
-        out = saturate_int32(before + requantize_wide(avx2::wide_accumulator(layer, x + int64_t(r) * ldx, o),
-                                                      layer.requant[o]));
-      }
-    }
+    wide_rows(layer, x, rows, ldx, y, ldy, accumulate, avx2::wide_accumulator);
     return;
   }
 #endif
