@@ -6,7 +6,9 @@
 // same kernels with each vpmaddwd + vpaddd fused into one vpdpwssd (dot_acc). The planner's
 // int16-input layers run on weights packed as int16 pairs at load (linear_pairs16_avx512: 4 x 6
 // tiles, one pass for narrow int16 weights), and sigmoid / tanh read their tables by permutes
-// (interpolate_x32), not gathers.
+// (interpolate_x32), not gathers. AVX2: the int8-weight products here (linear_rows_avx2), the
+// planner's int16 layers, gates and messages in qkernels_avx2.cpp. AArch64: NEON (vmlal) and,
+// where the CPU has the dot-product instructions, sdot for int8 inputs.
 #include "topoplan/nn/qkernels.h"
 
 #include <cstdint>
@@ -332,8 +334,8 @@ TP_AVX512BW void linear_s8_packed_avx512(const QuantLinear& layer, const In* x, 
                                          const QuantOutput& f, int8_t* y, int64_t row_stride, int64_t col_stride) {
   const RequantLanes<int32_t> lanes(nullptr, layer.requant, layer.out);
   linear_rows_packed_avx512<Vnni>(layer, x, rows, ldx, x_zero,
-                                  StoreS8{lanes.m, lanes.right, f.zero_point, f.min - f.zero_point, f.max - f.zero_point, y, row_stride,
-                                    col_stride});
+                                  StoreS8{lanes.m, lanes.right, f.zero_point, f.min - f.zero_point, f.max - f.zero_point,
+                                          y, row_stride, col_stride});
 }
 
 // A Q3.12 (int16) output layer with packed weights: the products above, the requantization in
