@@ -116,8 +116,9 @@ void pack_for_host(QuantLayer* layer) {
 }
 
 void pack_for_host(QuantLayerSplit* layer) {
+  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
   const fixed::QuantLinearSplit view = layer->view();
-  if (fixed::quant_path_packs_s16_pairs(fixed::QuantPath::Best) && fixed::split_layer_is_narrow(view)) {
+  if (fixed::split_layer_is_narrow(view)) {
     std::vector<int16_t> w(layer->hi.size());
     for (std::size_t k = 0; k < w.size(); ++k) w[k] = int16_t(fixed::split_weight(view, int64_t(k)));
     layer->packed_narrow.resize(fixed::packed_weight_pairs_s16_size(layer->out, layer->in));
@@ -128,19 +129,18 @@ void pack_for_host(QuantLayerSplit* layer) {
     }
     return;
   }
-  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
   pack(layer->hi, layer->out, layer->in, &layer->packed_hi);
   pack(layer->lo, layer->out, layer->in, &layer->packed_lo);
 }
 
 void pack_for_host(QuantLayerWide* layer) {
-  if (!fixed::quant_path_packs_s16_pairs(fixed::QuantPath::Best) || !fixed::wide_layer_is_narrow(layer->view())) return;
+  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best) || !fixed::wide_layer_is_narrow(layer->view())) return;
   layer->packed_narrow.resize(fixed::packed_weight_pairs_s16_size(layer->out, layer->in));
   fixed::pack_weight_pairs_s16(layer->weight.data(), layer->out, layer->in, layer->packed_narrow.data());
 }
 
 void pack_widened_for_host(QuantLayer* layer) {
-  if (!fixed::quant_path_packs_s16_pairs(fixed::QuantPath::Best)) return;
+  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
   layer->packed16.resize(fixed::packed_weight_pairs_s16_size(layer->out, layer->in));
   fixed::pack_weight_pairs_s16(layer->weight.data(), layer->out, layer->in, layer->packed16.data());
 }

@@ -79,11 +79,11 @@ Status make_split_layer(const TensorInfo& w, const TensorInfo* bias, double in_s
 // entries). TP_ERR_BAD_QUANTIZATION (`name` in the message) when a bias leaves +-2^29.
 Status fold_input_zero_points(const char* name, const int32_t* zero, QuantLayer* layer, ErrorDetail* detail);
 
-// The AVX-512 path's weight layout (fixed::pack_weight_pairs) for the layer, where that path
-// runs; elsewhere nothing (the kernels read the int8 weights as they are). A split layer that is
-// narrow (fixed::split_layer_is_narrow) gets its whole int16 weights packed instead
-// (pack_weight_pairs_s16), which the AVX-512 and AVX2 paths run in one pass, and its bias in
-// int32 where fixed::split_sums_fit_int32 holds; so does a narrow wide layer.
+// The AVX-512 and AVX2 paths' weight layout (fixed::pack_weight_pairs) for the layer, where one
+// of them runs; elsewhere nothing (the kernels read the int8 weights as they are). A split layer
+// that is narrow (fixed::split_layer_is_narrow) gets its whole int16 weights packed instead
+// (pack_weight_pairs_s16), which those paths run in one pass, and its bias in int32 where
+// fixed::split_sums_fit_int32 holds; so does a narrow wide layer.
 void pack_for_host(QuantLayer* layer);
 void pack_for_host(QuantLayerSplit* layer);
 void pack_for_host(QuantLayerWide* layer);  // a narrow one (fixed::wide_layer_is_narrow) only

@@ -158,6 +158,48 @@ struct StoreQ12 {
   }
 };
 
+// output_s8(bias + acc): requantize, + zero point, clamp; the clamp taken before the zero point
+// is added, clamp(v + z, lo, hi) = clamp(v, lo - z, hi - z) + z. Output o of row `row` goes to
+// y[row * row_stride + o * col_stride] (col_stride 1: a row-major layer; `pixels`: a
+// convolution's channel planes).
+struct StoreS8 {
+  const RequantLanes<int32_t>& lanes;
+  int32_t zero, lo, hi;  // lo, hi: the clamp minus the zero point
+  int8_t* y;
+  int64_t row_stride, col_stride;
+  TP_AVX2 void operator()(__m256i acc, int o, int live, int row) const {
+    const __m256i a = _mm256_add_epi32(acc, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.bias + o)));
+    const __m256i v = _mm256_add_epi32(
+        requantize_clamp_x8(a, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.m + o)),
+                            _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.right + o)), _mm256_set1_epi64x(lo),
+                            _mm256_set1_epi64x(hi)),
+        _mm256_set1_epi32(zero));
+    const __m128i v16 = pack_s16(v);  // within int8: no saturation
+    alignas(16) int8_t bytes[16];
+    _mm_store_si128(reinterpret_cast<__m128i*>(bytes), _mm_packs_epi16(v16, v16));
+    int8_t* dst = y + int64_t(row) * row_stride + int64_t(o) * col_stride;
+    if (col_stride == 1) {
+      std::memcpy(dst, bytes, std::size_t(live));
+      return;
+    }
+    for (int i = 0; i < live; ++i) dst[int64_t(i) * col_stride] = bytes[i];
+  }
+};
+
+// requantize(bias + acc), saturated to int32 (linear_q12_s32)
+struct StoreS32 {
+  const RequantLanes<int32_t>& lanes;
+  int32_t* y;
+  int ldy;
+  TP_AVX2 void operator()(__m256i acc, int o, int live, int row) const {
+    const __m256i a = _mm256_add_epi32(acc, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.bias + o)));
+    const __m256i v = requantize_clamp_x8(a, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.m + o)),
+                                          _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.right + o)),
+                                          _mm256_set1_epi64x(INT32_MIN), _mm256_set1_epi64x(INT32_MAX));
+    store_s32(y + int64_t(row) * ldy + o, v, live);
+  }
+};
+
 // saturate_int16(requantize_wide(bias + acc))
 struct StoreWideS16 {
   const WideLanes& lanes;
@@ -195,18 +237,25 @@ struct StoreWideS32 {
 // ---- products of int16 pair-packed weights -----------------------------------------------
 
 // The sums of one tile: NR <= 4 rows x one block of 16 outputs (two vectors of 8), into
-// sums[r][0..15]. Per input pair, two weight loads and NR broadcasts feed 2 NR vpmaddwd (exact: no
+// sums[r][0..15], for int16 or int8 weight pairs. Per input pair, two weight loads and NR broadcasts feed 2 NR vpmaddwd (exact: no
 // pair of products here reaches 2^31, the callers' weights are int8 or narrow), each added into
 // its int32 accumulator. Kept apart from the epilogue (noinline), so that the eight accumulators
 // stay in registers through the loop.
-template <int NR>
-TP_AVX2 __attribute__((noinline)) void pairs16_sums(const int16_t* x, int64_t ldx, const int16_t* w, int full, bool odd,
-                                                    int32_t (*sums)[16]) {
+// 8 outputs' weight pairs of a packed block as 16 int16 lanes: int16 pairs as they are, int8 ones
+// (pack_weight_pairs: 16 bytes per 8 outputs) sign-extended
+TP_AVX2 inline __m256i load_pairs(const int16_t* w) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w)); }
+TP_AVX2 inline __m256i load_pairs(const int8_t* w) {
+  return _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(w)));
+}
+
+template <int NR, typename W>
+TP_AVX2 __attribute__((noinline)) void pairs_sums(const int16_t* x, int64_t ldx, const W* w, int full, bool odd,
+                                                  int32_t (*sums)[16]) {
   __m256i acc[NR][2];
   for (int r = 0; r < NR; ++r) acc[r][0] = acc[r][1] = _mm256_setzero_si256();
   for (int p = 0; p < full; ++p) {
-    const __m256i w0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w + int64_t(p) * 32));
-    const __m256i w1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w + int64_t(p) * 32 + 16));
+    const __m256i w0 = load_pairs(w + int64_t(p) * 32);
+    const __m256i w1 = load_pairs(w + int64_t(p) * 32 + 16);
     for (int r = 0; r < NR; ++r) {
       int32_t pair;
       std::memcpy(&pair, x + r * ldx + 2 * p, sizeof pair);
@@ -216,8 +265,8 @@ TP_AVX2 __attribute__((noinline)) void pairs16_sums(const int16_t* x, int64_t ld
     }
   }
   if (odd) {  // the last input alone, its partner 0 (the packed pad is 0 too), never read past the row
-    const __m256i w0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w + int64_t(full) * 32));
-    const __m256i w1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w + int64_t(full) * 32 + 16));
+    const __m256i w0 = load_pairs(w + int64_t(full) * 32);
+    const __m256i w1 = load_pairs(w + int64_t(full) * 32 + 16);
     for (int r = 0; r < NR; ++r) {
       const __m256i xv = _mm256_set1_epi32(int32_t(uint16_t(x[r * ldx + 2 * full])));
       acc[r][0] = _mm256_add_epi32(acc[r][0], _mm256_madd_epi16(xv, w0));
@@ -230,17 +279,30 @@ TP_AVX2 __attribute__((noinline)) void pairs16_sums(const int16_t* x, int64_t ld
   }
 }
 
-// one tile's sums, then the epilogue of its outputs o0 .. o0 + 15 (those below `out`)
-template <int NR, typename Epilogue>
-TP_AVX2 inline void pairs16_tile(const int16_t* x, int ldx, int r0, const int16_t* w, int full, bool odd, int o0,
-                                 int out, const Epilogue& epilogue) {
+// one tile's sums, then the epilogue of its outputs o0 .. o0 + 15 (those below `out`); row r0 + r
+// of the tile is x[(r0 + r) * ldx ...] and is stored as row `row0 + r`
+template <int NR, typename W, typename Epilogue>
+TP_AVX2 inline void pairs_tile(const int16_t* x, int64_t ldx, int r0, int row0, const W* w, int full, bool odd, int o0,
+                               int out, const Epilogue& epilogue) {
   alignas(32) int32_t sums[NR][16];
-  pairs16_sums<NR>(x + int64_t(r0) * ldx, ldx, w, full, odd, sums);
+  pairs_sums<NR>(x + int64_t(r0) * ldx, ldx, w, full, odd, sums);
   for (int h = 0; h < 2; ++h) {
     const int o = o0 + 8 * h, live = out - o < 8 ? out - o : 8;
     if (live <= 0) break;
     for (int r = 0; r < NR; ++r)
-      epilogue(_mm256_load_si256(reinterpret_cast<const __m256i*>(sums[r] + 8 * h)), o, live, r0 + r);
+      epilogue(_mm256_load_si256(reinterpret_cast<const __m256i*>(sums[r] + 8 * h)), o, live, row0 + r);
+  }
+}
+
+// NR = 1..4 rows of tiles, chosen at run time
+template <typename W, typename Epilogue>
+TP_AVX2 inline void pairs_tiles(int nr, const int16_t* x, int64_t ldx, int r0, int row0, const W* w, int full, bool odd,
+                                int o0, int out, const Epilogue& epilogue) {
+  switch (nr) {
+    case 4: pairs_tile<4>(x, ldx, r0, row0, w, full, odd, o0, out, epilogue); break;
+    case 3: pairs_tile<3>(x, ldx, r0, row0, w, full, odd, o0, out, epilogue); break;
+    case 2: pairs_tile<2>(x, ldx, r0, row0, w, full, odd, o0, out, epilogue); break;
+    default: pairs_tile<1>(x, ldx, r0, row0, w, full, odd, o0, out, epilogue); break;
   }
 }
 
@@ -254,14 +316,29 @@ TP_AVX2 void linear_pairs16(const int16_t* packed, int out, int in, const int16_
   for (int b = 0; b < blocks; ++b) {
     const int16_t* w = packed + int64_t(b) * pairs * 32;
     const int o0 = b * 16;
-    int r0 = 0;
-    for (; r0 + 4 <= rows; r0 += 4) pairs16_tile<4>(x, ldx, r0, w, full, odd, o0, out, epilogue);
-    switch (rows - r0) {
-      case 3: pairs16_tile<3>(x, ldx, r0, w, full, odd, o0, out, epilogue); break;
-      case 2: pairs16_tile<2>(x, ldx, r0, w, full, odd, o0, out, epilogue); break;
-      case 1: pairs16_tile<1>(x, ldx, r0, w, full, odd, o0, out, epilogue); break;
-      default: break;
+    for (int r0 = 0; r0 < rows; r0 += 4)
+      pairs_tiles(rows - r0 < 4 ? rows - r0 : 4, x, ldx, r0, r0, w, full, odd, o0, out, epilogue);
+  }
+}
+
+// epilogue(x W^T) with int8 weights in pack_weight_pairs' layout (in < kWidenedColumns): four rows
+// at a time widened to int16 (minus the zero point; an odd row's pad set to 0), then every block
+// of 16 outputs over them
+template <typename In, typename Epilogue>
+TP_AVX2 void linear_pairs8(const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
+                           const Epilogue& epilogue) {
+  alignas(32) int16_t x16[4 * kWidenedColumns];
+  const int pairs = (layer.in + 1) / 2, blocks = (layer.out + 15) / 16;
+  for (int r0 = 0; r0 < rows; r0 += 4) {
+    const int nr = rows - r0 < 4 ? rows - r0 : 4;
+    for (int rr = 0; rr < nr; ++rr) {
+      int16_t* row = x16 + rr * kWidenedColumns;
+      widen_row(x + int64_t(r0 + rr) * ldx, layer.in, x_zero, row);
+      row[layer.in] = 0;
     }
+    for (int b = 0; b < blocks; ++b)
+      pairs_tiles(nr, x16, kWidenedColumns, 0, r0, layer.packed + int64_t(b) * pairs * 32, pairs, false, b * 16,
+                  layer.out, epilogue);
   }
 }
 
@@ -321,6 +398,41 @@ TP_AVX2 inline __m128i gru_units_x8(const GatherTables& t, __m128i ir, __m128i i
 }
 
 }  // namespace
+
+TP_AVX2 void widen_row(const int8_t* x, int n, int32_t x_zero, int16_t* x16) {
+  const __m256i zero = _mm256_set1_epi16(int16_t(x_zero));
+  int k = 0;
+  for (; k + 16 <= n; k += 16) {
+    const __m256i v = _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(x + k)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(x16 + k), _mm256_sub_epi16(v, zero));
+  }
+  for (; k < n; ++k) x16[k] = int16_t(int32_t(x[k]) - x_zero);
+}
+void widen_row(const int16_t* x, int n, int32_t, int16_t* x16) { std::memcpy(x16, x, sizeof(int16_t) * std::size_t(n)); }
+
+void linear_s8_packed(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero, const QuantOutput& f,
+                      int8_t* y, int64_t row_stride, int64_t col_stride) {
+  const RequantLanes<int32_t> lanes(layer.bias, layer.requant, layer.out);
+  linear_pairs8(layer, x, rows, ldx, x_zero,
+                StoreS8{lanes, f.zero_point, f.min - f.zero_point, f.max - f.zero_point, y, row_stride, col_stride});
+}
+
+void linear_q12_packed(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero, int16_t* y,
+                       int ldy) {
+  const RequantLanes<int32_t> lanes(layer.bias, layer.requant, layer.out);
+  linear_pairs8(layer, x, rows, ldx, x_zero, StoreQ12{lanes, y, ldy});
+}
+
+void linear_q12_packed(const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy) {
+  const RequantLanes<int32_t> lanes(layer.bias, layer.requant, layer.out);
+  linear_pairs8(layer, x, rows, ldx, 0, StoreQ12{lanes, y, ldy});
+}
+
+void linear_q12_s32_packed(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero, int32_t* y,
+                           int ldy) {
+  const RequantLanes<int32_t> lanes(layer.bias, layer.requant, layer.out);
+  linear_pairs8(layer, x, rows, ldx, x_zero, StoreS32{lanes, y, ldy});
+}
 
 void linear_q12_pairs16(const int16_t* packed, const int32_t* bias, const Requant* requant, int out, int in,
                         const int16_t* x, int rows, int ldx, int16_t* y, int ldy) {

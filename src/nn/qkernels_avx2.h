@@ -16,6 +16,26 @@
 
 namespace tp::fixed::avx2 {
 
+// The most inputs + 1 of the int8 pair-packed products (four rows and their pads are widened to
+// int16 on the stack).
+constexpr int kWidenedColumns = 2048;
+
+// x minus its zero point as int16 (an int16 row as it is)
+void widen_row(const int8_t* x, int n, int32_t x_zero, int16_t* x16);
+void widen_row(const int16_t* x, int n, int32_t x_zero, int16_t* x16);
+
+// linear_s8, linear_q12 (int8 or int16 inputs) and linear_q12_s32 on int8 weights in
+// pack_weight_pairs' layout (QuantLinear::packed), in < kWidenedColumns and out <=
+// kMaxLaneOutputs: tiles of 4 rows x 16 outputs without horizontal sums. linear_s8_packed writes
+// output o of row r at y[r * row_stride + o * col_stride] (a convolution's channel planes: 1 and
+// its pixels).
+void linear_s8_packed(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero, const QuantOutput& f,
+                      int8_t* y, int64_t row_stride, int64_t col_stride);
+void linear_q12_packed(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero, int16_t* y, int ldy);
+void linear_q12_packed(const QuantLinear& layer, const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
+void linear_q12_s32_packed(const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero, int32_t* y,
+                           int ldy);
+
 // y[r * ldy + o] = output_q12(bias[o] + x_r . w_o, requant[o]) for W [out x in] packed by
 // pack_weight_pairs_s16, int32 sums (exact: |w| <= 128, or a narrow layer's weights); bias may be
 // null. out <= kMaxLaneOutputs (requant_lanes.h) here and below.

@@ -869,15 +869,6 @@ TP_AVX2 inline __m256i widen16(const int8_t* p) {
   return _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
 }
 
-TP_AVX2 void widen_row_avx2(const int8_t* x, int n, int32_t x_zero, int16_t* x16) {
-  const __m256i zero = _mm256_set1_epi16(int16_t(x_zero));
-  int k = 0;
-  for (; k + 16 <= n; k += 16)
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(x16 + k), _mm256_sub_epi16(widen16(x + k), zero));
-  for (; k < n; ++k) x16[k] = int16_t(int32_t(x[k]) - x_zero);
-}
-void widen_row_avx2(const int16_t* x, int n, int32_t, int16_t* x16) { std::memcpy(x16, x, sizeof(int16_t) * std::size_t(n)); }
-
 // acc[r][i] += dot(x16 row r, w_i) for NR = 1 or 2 rows (kBlock apart) and four weight rows
 template <int NR>
 TP_AVX2 void dot_rows4_avx2(const int16_t* x16, int n, const int8_t* const w[4], int32_t acc[2][4]) {
@@ -919,7 +910,7 @@ TP_AVX2 void linear_rows_avx2(const QuantLinear& layer, const In* x, int rows, i
       const int8_t* w = layer.weight + int64_t(o) * in;
       for (int k0 = 0; k0 < layer.in; k0 += kBlock) {
         const int n = layer.in - k0 < kBlock ? layer.in - k0 : kBlock;
-        for (int rr = 0; rr < nr; ++rr) widen_row_avx2(xr + int64_t(rr) * ldx + k0, n, x_zero, x16 + rr * kBlock);
+        for (int rr = 0; rr < nr; ++rr) avx2::widen_row(xr + int64_t(rr) * ldx + k0, n, x_zero, x16 + rr * kBlock);
         const int8_t* const wk[4] = {w + k0, w + in + k0, w + 2 * in + k0, w + 3 * in + k0};
         if (nr == 2) dot_rows4_avx2<2>(x16, n, wk, acc);
         else dot_rows4_avx2<1>(x16, n, wk, acc);
@@ -1185,11 +1176,6 @@ bool quant_path_from_name(const char* name, QuantPath* path) {
 
 bool quant_path_packs_weight_pairs(QuantPath path) {
   if (path == QuantPath::Best) path = best_quant_path();
-  return (path == QuantPath::Avx512Bw || path == QuantPath::Avx512Vnni) && quant_path_available(path);
-}
-
-bool quant_path_packs_s16_pairs(QuantPath path) {
-  if (path == QuantPath::Best) path = best_quant_path();
   return (path == QuantPath::Avx512Bw || path == QuantPath::Avx512Vnni || path == QuantPath::Avx2) &&
          quant_path_available(path);
 }
@@ -1200,6 +1186,10 @@ namespace {
 // whether linear_s8 runs linear_s8_packed_avx512 for the layer
 bool s8_packed_path(QuantPath path, const QuantLinear& layer) {
   return use_avx512(path) && layer.packed != nullptr && layer.in < kBlock && layer.out <= kMaxLaneOutputs;
+}
+// whether the AVX2 path runs the layer on its packed int8 pairs (avx2::linear_*_packed)
+bool avx2_packed_path(QuantPath path, const QuantLinear& layer) {
+  return use_avx2(path) && layer.packed != nullptr && layer.in < avx2::kWidenedColumns && layer.out <= kMaxLaneOutputs;
 }
 #endif
 
@@ -1231,6 +1221,10 @@ void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int ro
     else linear_s8_packed_avx512<false>(layer, x, rows, ldx, x_zero, y_format, y, ldy, 1);
     return;
   }
+  if (avx2_packed_path(path, layer)) {
+    avx2::linear_s8_packed(layer, x, rows, ldx, x_zero, y_format, y, ldy, 1);
+    return;
+  }
 #endif
   linear_rows(path, layer, x, rows, ldx, x_zero, y, ldy,
               [&](int32_t acc, int o) { return output_s8(acc, layer.requant[o], y_format); });
@@ -1238,6 +1232,12 @@ void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int ro
 
 void linear_q12_s32(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                     int32_t* y, int ldy) {
+#if TP_HAVE_QKERNELS_AVX512
+  if (avx2_packed_path(path, layer)) {
+    avx2::linear_q12_s32_packed(layer, x, rows, ldx, x_zero, y, ldy);
+    return;
+  }
+#endif
   linear_rows(path, layer, x, rows, ldx, x_zero, y, ldy,
               [&](int32_t acc, int o) { return requantize(acc, layer.requant[o]); });
 }
@@ -1270,6 +1270,10 @@ void conv2d_s8(QuantPath path, const Conv2dShape& shape, const QuantLinear& weig
     else linear_s8_packed_avx512<false>(weights, patches, pixels, cols, x_zero, y_format, output, 1, pixels);
     return;
   }
+  if (avx2_packed_path(path, weights)) {
+    avx2::linear_s8_packed(weights, patches, pixels, cols, x_zero, y_format, output, 1, pixels);
+    return;
+  }
 #endif
   linear_s8(path, weights, patches, pixels, cols, x_zero, y_format, result, shape.out_c);
   for (int p = 0; p < pixels; ++p) {
@@ -1283,6 +1287,10 @@ void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int r
   if (use_avx512(path) && layer.packed != nullptr && layer.in < kBlock) {
     if (use_vnni(path)) linear_q12_packed_avx512<true>(layer, x, rows, ldx, x_zero, y, ldy);
     else linear_q12_packed_avx512<false>(layer, x, rows, ldx, x_zero, y, ldy);
+    return;
+  }
+  if (avx2_packed_path(path, layer)) {
+    avx2::linear_q12_packed(layer, x, rows, ldx, x_zero, y, ldy);
     return;
   }
 #endif
@@ -1302,6 +1310,10 @@ void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, 
   }
   if (use_avx2(path) && layer.packed16 != nullptr && layer.out <= kMaxLaneOutputs) {
     avx2::linear_q12_pairs16(layer.packed16, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y, ldy);
+    return;
+  }
+  if (avx2_packed_path(path, layer)) {
+    avx2::linear_q12_packed(layer, x, rows, ldx, y, ldy);
     return;
   }
   if (use_avx512(path) && layer.packed != nullptr && layer.in < kBlock) {

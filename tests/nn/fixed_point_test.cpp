@@ -952,11 +952,10 @@ TEST(FixedPoint, PathNamesAndAvailability) {
   if (quant_path_available(QuantPath::NeonDot)) {  // and the dot-product instructions extend NEON
     EXPECT_TRUE(quant_path_available(QuantPath::Neon));
   }
-  EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Avx2)) << "AVX2 reads the int8 weights as they are";
-  EXPECT_EQ(quant_path_packs_s16_pairs(QuantPath::Avx2), quant_path_available(QuantPath::Avx2))
-      << "and the int16 pair layout of the planner's layers";
-  EXPECT_FALSE(quant_path_packs_s16_pairs(QuantPath::Reference));
-  EXPECT_EQ(quant_path_packs_s16_pairs(QuantPath::Avx512Bw), quant_path_available(QuantPath::Avx512Bw));
+  EXPECT_EQ(quant_path_packs_weight_pairs(QuantPath::Avx2), quant_path_available(QuantPath::Avx2))
+      << "AVX2 reads the packed layouts too";
+  EXPECT_EQ(quant_path_packs_weight_pairs(QuantPath::Avx512Bw), quant_path_available(QuantPath::Avx512Bw));
+  EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Neon)) << "NEON reads the weights as they are";
 }
 
 TEST(FixedPoint, PackedWeightPairsLayout) {

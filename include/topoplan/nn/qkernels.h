@@ -176,11 +176,11 @@ QuantPath best_quant_path();
 bool quant_path_available(QuantPath path);  // whether this CPU and build run `path` itself
 const char* quant_path_name(QuantPath path);  // Best: the name of what it resolves to
 bool quant_path_from_name(const char* name, QuantPath* path);  // the names above and "best"
-// whether the path's kernels read QuantLinear::packed (pack_weight_pairs), so loaders pack
+// whether the path's kernels read the packed layouts, so loaders pack: pack_weight_pairs
+// (QuantLinear::packed, QuantLinearSplit::packed_hi / packed_lo) and pack_weight_pairs_s16
+// (QuantLinear::packed16, QuantLinearSplit::packed_narrow, QuantLinearWide::packed_narrow);
+// the AVX-512 and AVX2 paths
 bool quant_path_packs_weight_pairs(QuantPath path);
-// whether they read the int16 pair layout (pack_weight_pairs_s16: QuantLinear::packed16,
-// QuantLinearSplit::packed_narrow, QuantLinearWide::packed_narrow): AVX-512 and AVX2
-bool quant_path_packs_s16_pairs(QuantPath path);
 void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                const QuantOutput& y_format, int8_t* y, int ldy);
 void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
