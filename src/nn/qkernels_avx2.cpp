@@ -1,5 +1,6 @@
-// The AVX2 kernels of the planner's int16-input layers, GRU gates and gated messages, and the
-// float inputs' quantization (qkernels_avx2.h). AVX2 has 16 vector registers of 8 int32 lanes, no 64-bit arithmetic shift,
+// The AVX2 kernels of the planner's int16-input layers, GRU gates and gated messages, the int8
+// pair-packed products of all three networks, and the float inputs' quantization
+// (qkernels_avx2.h). AVX2 has 16 vector registers of 8 int32 lanes, no 64-bit arithmetic shift,
 // min or max, and no masked loads; the helpers below build those from what it has, and tails are
 // copied through small zero-padded buffers, never read past a row. Every sum is the reference's
 // exact integer sum and every rounding its rule, so the bits are the reference's.
@@ -234,13 +235,8 @@ struct StoreWideS32 {
   }
 };
 
-// ---- products of int16 pair-packed weights -----------------------------------------------
+// ---- products of pair-packed weights (int16 or int8) --------------------------------------
 
-// The sums of one tile: NR <= 4 rows x one block of 16 outputs (two vectors of 8), into
-// sums[r][0..15], for int16 or int8 weight pairs. Per input pair, two weight loads and NR broadcasts feed 2 NR vpmaddwd (exact: no
-// pair of products here reaches 2^31, the callers' weights are int8 or narrow), each added into
-// its int32 accumulator. Kept apart from the epilogue (noinline), so that the eight accumulators
-// stay in registers through the loop.
 // 8 outputs' weight pairs of a packed block as 16 int16 lanes: int16 pairs as they are, int8 ones
 // (pack_weight_pairs: 16 bytes per 8 outputs) sign-extended
 TP_AVX2 inline __m256i load_pairs(const int16_t* w) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(w)); }
@@ -248,6 +244,11 @@ TP_AVX2 inline __m256i load_pairs(const int8_t* w) {
   return _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(w)));
 }
 
+// The sums of one tile: NR <= 4 rows x one block of 16 outputs (two vectors of 8), into
+// sums[r][0..15]. Per input pair, two weight loads and NR broadcasts feed 2 NR vpmaddwd (exact:
+// no pair of products here reaches 2^31, the callers' weights are int8 or narrow), each added
+// into its int32 accumulator. Kept apart from the epilogue (noinline), so that the eight
+// accumulators stay in registers through the loop.
 template <int NR, typename W>
 TP_AVX2 __attribute__((noinline)) void pairs_sums(const int16_t* x, int64_t ldx, const W* w, int full, bool odd,
                                                   int32_t (*sums)[16]) {

@@ -1,12 +1,12 @@
-// Internal: the AVX2 kernels of the planner's int16-input layers and element-wise steps (and the
-// float inputs' quantization to int8), chosen at
-// run time by qkernels_host.cpp for QuantPath::Avx2 (x86 hosts without AVX-512BW). Every function
-// gives the reference's bits (qkernels_ref.cpp, fixed_point.h); tests/nn/fixed_point_test.cpp runs
-// each on the AVX2 path of an x86 machine.
+// Internal: the AVX2 kernels of the pair-packed products (the planner's int16-input layers, the
+// int8 layers of all three networks), the planner's element-wise steps and the float inputs'
+// quantization to int8, chosen at run time by qkernels_host.cpp for QuantPath::Avx2 (x86 hosts
+// without AVX-512BW). Every function gives the reference's bits (qkernels_ref.cpp,
+// fixed_point.h); tests/nn/fixed_point_test.cpp runs each on the AVX2 path of an x86 machine.
 //
-// The products read weights in pack_weight_pairs_s16's layout (the AVX-512 path's, qkernels.h):
-// each 64-byte block of 16 outputs and one input pair is two 256-bit vectors of 8 outputs, so one
-// packing serves both paths.
+// The products read the AVX-512 path's layouts (qkernels.h): a block of 16 outputs and one input
+// pair (64 bytes in pack_weight_pairs_s16's, 32 in pack_weight_pairs') is two vectors of 8
+// outputs, so one packing serves both paths.
 #pragma once
 
 #include <cstdint>
