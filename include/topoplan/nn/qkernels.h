@@ -27,14 +27,14 @@ struct QuantLinear {
   const int32_t* bias = nullptr;
   const Requant* requant = nullptr;
   int out = 0, in = 0;
-  // optional: the same weights in pack_weight_pairs' layout, which the AVX-512 path widens to
-  // int16 as it reads them and multiplies without horizontal sums (null: the path reads
+  // optional: the same weights in pack_weight_pairs' layout, which the AVX-512 and AVX2 paths
+  // widen to int16 as they read them and multiply without horizontal sums (null: they read
   // `weight`); the bits are the same
   const int8_t* packed = nullptr;
   // optional, int16-input layers only (linear_q12_s16): the same weights already widened, in
   // pack_weight_pairs_s16's layout. Twice the bytes of `packed`, so worth it where the weights
   // stay in cache and many rows share them (the planner's recurrent product: 32 rows per call);
-  // where it is set the AVX-512 path reads it first. The bits are the same.
+  // where it is set the AVX-512 and AVX2 paths read it first. The bits are the same.
   const int16_t* packed16 = nullptr;
 };
 
@@ -137,12 +137,12 @@ struct QuantLinearSplit {
   const int8_t* packed_hi = nullptr;  // optional, as QuantLinear::packed
   const int8_t* packed_lo = nullptr;
   // optional: w = 256 hi + lo whole, in pack_weight_pairs_s16's layout; only for a narrow layer
-  // (every |w| <= narrow_weight_max(in): the loader checks), which the AVX-512 path then runs in
-  // one pass instead of two. The bits are the same.
+  // (every |w| <= narrow_weight_max(in): the loader checks), which the AVX-512 and AVX2 paths
+  // then run in one pass instead of two. The bits are the same.
   const int16_t* packed_narrow = nullptr;
   // optional, with packed_narrow: the bias as int32 (zeros for a layer without one), set only
   // where split_sums_fit_int32 holds, so that bias + sum is exact in int32 for any input and the
-  // AVX-512 path requantizes it by the 32-bit rule (the same value: requantize and
+  // host paths requantize it by the 32-bit rule (the same value: requantize and
   // requantize_wide are one rule) instead of in int64 lanes
   const int32_t* narrow_bias32 = nullptr;
 };
@@ -207,8 +207,9 @@ std::size_t conv2d_s8_scratch_bytes(const Conv2dShape& shape);
 void conv2d_s8(QuantPath path, const Conv2dShape& shape, const QuantLinear& weights, const int8_t* input,
                int32_t x_zero, const QuantOutput& y_format, int8_t* output, int8_t* scratch);
 
-// linear_s32_wide_ref on the path's kernels (AVX-512: 32 products per vpmaddwd, summed in
-// int64; the reference's bits for every input, -32768 included).
+// linear_s32_wide_ref on the path's kernels (AVX-512: 32 products per vpmaddwd, AVX2: 16, summed
+// in int64; a narrow layer in one int16 pass; the reference's bits for every input, -32768
+// included).
 void linear_s32_wide(QuantPath path, const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y,
                      int ldy, bool accumulate);
 
@@ -224,8 +225,8 @@ void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_pr
 // where z capped at sigmoid(8) leaks a unit's memory 50 times faster than the float GRU does.
 void gru_gates_q15_wide_ref(const int32_t* gi, const int32_t* gh, const int16_t* h_prev, int16_t* h_out,
                             int batch, int hidden);
-// The same on the path's kernels (AVX-512: 32 lanes, the tables read by permutes; elsewhere the
-// reference); the reference's bits.
+// The same on the path's kernels (AVX-512: 32 lanes, the tables read by permutes; AVX2: 8 lanes,
+// by gathers; elsewhere the reference); the reference's bits.
 void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
                    int batch, int hidden);
 
@@ -240,7 +241,7 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
 void gated_pair_messages_s16_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
                                  int rows_i, int rows_j, int m, Requant message, int16_t* out);
 // The same on the path's kernels (AVX-512: the sums in 16 lanes, the gate's table read for 32 at a
-// time by permutes; elsewhere the reference); the reference's bits.
+// time by permutes; AVX2: 8 lanes, by gathers; elsewhere the reference); the reference's bits.
 void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t* dst1, const int32_t* src2,
                              const int32_t* dst2, int rows_i, int rows_j, int m, Requant message, int16_t* out);
 
@@ -250,7 +251,7 @@ void q15_to_s8(const int16_t* h, int8_t* out, int64_t n);
 // Float values to int8 (an observation's pixels, a feature): out[i] = clamp(floor((x[i] *
 // inv_scale + zero) + 0.5), lo, hi) in double, each operation rounded on its own (the file is
 // built without FMA contraction, tools/cmake/runtime_sources.cmake, so that every target gives the
-// same bits), a NaN to lo; the AVX-512 path does the same in 8 double lanes.
+// same bits), a NaN to lo; the AVX-512 path does the same in 8 double lanes, AVX2 in 4.
 void quantize_s8_ref(const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi, int8_t* out);
 void quantize_s8(QuantPath path, const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi,
                  int8_t* out);
