@@ -976,7 +976,6 @@ void linear_rows_neon(const QuantLinear& layer, const In* x, int rows, int ldx, 
   }
 }
 
-
 bool neon_dot_supported() {
 #if defined(__linux__) && defined(HWCAP_ASIMDDP)
   static const bool yes = (getauxval(AT_HWCAP) & HWCAP_ASIMDDP) != 0;
