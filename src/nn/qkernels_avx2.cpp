@@ -132,6 +132,15 @@ TP_AVX2 inline __m256i requantize_wide_x4(__m256i acc, __m256i m, __m256i right)
   return _mm256_blendv_epi8(v_narrow, v_wide, _mm256_cmpgt_epi64(right, _mm256_set1_epi64x(31)));
 }
 
+// clamp(requantize(bias + acc), lo, hi) of outputs o .. o + 7 from the 32-bit tables
+TP_AVX2 inline __m256i requantize_lanes_x8(const RequantLanes<int32_t>& lanes, __m256i acc, int o, int64_t lo,
+                                           int64_t hi) {
+  const __m256i a = _mm256_add_epi32(acc, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.bias + o)));
+  return requantize_clamp_x8(a, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.m + o)),
+                             _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.right + o)),
+                             _mm256_set1_epi64x(lo), _mm256_set1_epi64x(hi));
+}
+
 // requantize_wide's per-output tables (requant_lanes.h) and the epilogue step on them
 struct WideLanes : RequantLanes<int64_t> {
   using RequantLanes<int64_t>::RequantLanes;
@@ -151,10 +160,7 @@ struct StoreQ12 {
   int16_t* y;
   int ldy;
   TP_AVX2 void operator()(__m256i acc, int o, int live, int row) const {
-    const __m256i a = _mm256_add_epi32(acc, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.bias + o)));
-    const __m256i v = requantize_clamp_x8(a, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.m + o)),
-                                          _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.right + o)),
-                                          _mm256_set1_epi64x(-32768), _mm256_set1_epi64x(32767));
+    const __m256i v = requantize_lanes_x8(lanes, acc, o, -32768, 32767);
     store_s16(y + int64_t(row) * ldy + o, pack_s16(v), live);
   }
 };
@@ -169,12 +175,7 @@ struct StoreS8 {
   int8_t* y;
   int64_t row_stride, col_stride;
   TP_AVX2 void operator()(__m256i acc, int o, int live, int row) const {
-    const __m256i a = _mm256_add_epi32(acc, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.bias + o)));
-    const __m256i v = _mm256_add_epi32(
-        requantize_clamp_x8(a, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.m + o)),
-                            _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.right + o)), _mm256_set1_epi64x(lo),
-                            _mm256_set1_epi64x(hi)),
-        _mm256_set1_epi32(zero));
+    const __m256i v = _mm256_add_epi32(requantize_lanes_x8(lanes, acc, o, lo, hi), _mm256_set1_epi32(zero));
     const __m128i v16 = pack_s16(v);  // within int8: no saturation
     alignas(16) int8_t bytes[16];
     _mm_store_si128(reinterpret_cast<__m128i*>(bytes), _mm_packs_epi16(v16, v16));
@@ -193,10 +194,7 @@ struct StoreS32 {
   int32_t* y;
   int ldy;
   TP_AVX2 void operator()(__m256i acc, int o, int live, int row) const {
-    const __m256i a = _mm256_add_epi32(acc, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.bias + o)));
-    const __m256i v = requantize_clamp_x8(a, _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.m + o)),
-                                          _mm256_load_si256(reinterpret_cast<const __m256i*>(lanes.right + o)),
-                                          _mm256_set1_epi64x(INT32_MIN), _mm256_set1_epi64x(INT32_MAX));
+    const __m256i v = requantize_lanes_x8(lanes, acc, o, INT32_MIN, INT32_MAX);
     store_s32(y + int64_t(row) * ldy + o, v, live);
   }
 };
