@@ -6,7 +6,9 @@
 # be the same line for line (every next hop of a fixed 16-node map toward each target, a waypoint
 # walk, two views' features and their link, six policy steps), and the board must count no heap
 # allocation in any of those calls. Prints the firmware's code size, each model's flash and state
-# and the heap after init (docs/firmware.md).
+# and the heap after init (docs/firmware.md). The same program is also cross-built for aarch64
+# Linux and run under qemu-aarch64 on each of its integer paths (neondot, neon, reference): the
+# three int8 networks end to end on the NEON kernels, which must print the host's lines too.
 #   bash tools/check-cortexm.sh [BUILD_DIR]   BUILD_DIR: the release build whose `topoplan`
 #                                             quantizes the planner (default build)
 set -euo pipefail
@@ -39,8 +41,11 @@ models=(-DTOPOPLAN_FIRMWARE_WEIGHTS="$weights" -DTOPOPLAN_FIRMWARE_LINK_WEIGHTS=
   -DTOPOPLAN_FIRMWARE_POLICY_WEIGHTS="$policy")
 cmake -S tests/firmware -B build-cortexm --toolchain "$PWD/tools/cmake/arm-none-eabi.cmake" "${models[@]}" >/dev/null
 cmake -S tests/firmware -B build-firmware-host "${models[@]}" >/dev/null
+cmake -S tests/firmware -B build-firmware-aarch64 --toolchain "$PWD/tools/cmake/aarch64-linux-gnu.cmake" \
+  "${models[@]}" >/dev/null
 cmake --build build-cortexm -j "$(nproc)"
 cmake --build build-firmware-host -j "$(nproc)"
+cmake --build build-firmware-aarch64 -j "$(nproc)"
 bash tools/check-deps.sh build-cortexm
 bash tools/check-deps.sh build-firmware-host
 
@@ -56,6 +61,17 @@ if ! diff <(grep -v '^#' "$work/host.txt") <(grep -v '^#' "$work/board.txt"); th
   echo "check-cortexm: the board's output differs from the host's (< host, > board)" >&2
   exit 1
 fi
+# the same program on aarch64 Linux, on each integer path (neondot where qemu emulates the
+# dot-product instructions; TOPOPLAN_INT_PATH falls back to neon where a CPU lacks them)
+for path in neondot neon reference; do
+  TOPOPLAN_INT_PATH=$path qemu-aarch64 -L /usr/aarch64-linux-gnu build-firmware-aarch64/bin/planner_firmware \
+    >"$work/aarch64-$path.txt"
+  if ! diff <(grep -v '^#' "$work/host.txt") <(grep -v '^#' "$work/aarch64-$path.txt"); then
+    echo "check-cortexm: the aarch64 program's output on $path differs from the host's (< host, > aarch64)" >&2
+    exit 1
+  fi
+done
+echo "aarch64: the same program under qemu-aarch64 prints the host's lines on neondot, neon and reference"
 # sizes: the firmware's text holds the weights (.rodata): code = text - weights
 read -r text data bss _ < <(arm-none-eabi-size build-cortexm/bin/planner_firmware.elf | tail -1)
 wbytes=$(($(stat -c %s "$weights") + $(stat -c %s "$link") + $(stat -c %s "$policy")))

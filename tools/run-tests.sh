@@ -5,7 +5,8 @@
 #      examples built against them out of tree (tools/check-install.sh); the commands README.md
 #      shows (tools/check-readme.sh)
 #   3. the runtime cross-built for aarch64, its tests under qemu-user (tools/check-aarch64.sh), and
-#      for Cortex-M4 bare metal, the firmware test under qemu-system-arm (tools/check-cortexm.sh)
+#      for Cortex-M4 bare metal, the firmware test under qemu-system-arm, its program also on
+#      aarch64 under qemu-user (tools/check-cortexm.sh)
 #   4. the `asan` preset (clang, ASan + UBSan): every test again, then a short run of each
 #      libFuzzer target on the repository's seeds (tools/fuzz.sh)
 #   5. the `tsan` preset (clang, ThreadSanitizer, runtime only): threads sharing models, the worker pool
@@ -47,7 +48,7 @@ bash tools/check-readme.sh build
 stage "aarch64: cross build, runtime tests under qemu-user"
 bash tools/check-aarch64.sh
 
-stage "cortex-m: the firmware test (bare-metal runtime, int8 planner in flash) under qemu-system-arm"
+stage "cortex-m: the firmware test (bare-metal runtime, int8 planner in flash) under qemu-system-arm, its program on aarch64"
 bash tools/check-cortexm.sh build
 
 if [ "${TOPOPLAN_SANITIZERS:-1}" = 1 ]; then

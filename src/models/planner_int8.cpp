@@ -161,7 +161,7 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
                                       &q->mlp2, detail));
   TP_RETURN_IF_ERROR(make_split_layer(*file.find("head.weight"), file.find("head.bias"), s_node, 1.0 / s_logit,
                                       &q->head, detail));
-  // the AVX-512 path's layouts of the other products: the recurrent weights widened to int16
+  // the host paths' layouts of the other products: the recurrent weights widened to int16
   // once (24 KB per layer at the embedded size, in cache, read by n rows per neighbour and
   // step), the split layers whole where they are narrow
   for (int l = 0; l < c.gru_layers; ++l) {

@@ -116,7 +116,7 @@ void pack_for_host(QuantLayer* layer) {
 }
 
 void pack_for_host(QuantLayerSplit* layer) {
-  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
+  if (!fixed::quant_path_packs_weight_pairs_s16(fixed::QuantPath::Best)) return;  // (and then no int8 pairs either)
   const fixed::QuantLinearSplit view = layer->view();
   if (fixed::split_layer_is_narrow(view)) {
     std::vector<int16_t> w(layer->hi.size());
@@ -129,18 +129,19 @@ void pack_for_host(QuantLayerSplit* layer) {
     }
     return;
   }
+  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
   pack(layer->hi, layer->out, layer->in, &layer->packed_hi);
   pack(layer->lo, layer->out, layer->in, &layer->packed_lo);
 }
 
 void pack_for_host(QuantLayerWide* layer) {
-  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best) || !fixed::wide_layer_is_narrow(layer->view())) return;
+  if (!fixed::quant_path_packs_weight_pairs_s16(fixed::QuantPath::Best) || !fixed::wide_layer_is_narrow(layer->view())) return;
   layer->packed_narrow.resize(fixed::packed_weight_pairs_s16_size(layer->out, layer->in));
   fixed::pack_weight_pairs_s16(layer->weight.data(), layer->out, layer->in, layer->packed_narrow.data());
 }
 
 void pack_widened_for_host(QuantLayer* layer) {
-  if (!fixed::quant_path_packs_weight_pairs(fixed::QuantPath::Best)) return;
+  if (!fixed::quant_path_packs_weight_pairs_s16(fixed::QuantPath::Best)) return;
   layer->packed16.resize(fixed::packed_weight_pairs_s16_size(layer->out, layer->in));
   fixed::pack_weight_pairs_s16(layer->weight.data(), layer->out, layer->in, layer->packed16.data());
 }

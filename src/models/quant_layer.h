@@ -82,14 +82,16 @@ Status fold_input_zero_points(const char* name, const int32_t* zero, QuantLayer*
 // The AVX-512 and AVX2 paths' weight layout (fixed::pack_weight_pairs) for the layer, where one
 // of them runs; elsewhere nothing (the kernels read the int8 weights as they are). A split layer
 // that is narrow (fixed::split_layer_is_narrow) gets its whole int16 weights packed instead
-// (pack_weight_pairs_s16), which those paths run in one pass, and its bias in int32 where
-// fixed::split_sums_fit_int32 holds; so does a narrow wide layer.
+// (pack_weight_pairs_s16), which those paths and NEON run in one pass, and its bias in int32
+// where fixed::split_sums_fit_int32 holds; so does a narrow wide layer. (The int16 layouts are
+// packed where fixed::quant_path_packs_weight_pairs_s16 holds, the int8 ones where
+// fixed::quant_path_packs_weight_pairs does.)
 void pack_for_host(QuantLayer* layer);
 void pack_for_host(QuantLayerSplit* layer);
 void pack_for_host(QuantLayerWide* layer);  // a narrow one (fixed::wide_layer_is_narrow) only
 // The same layout widened to int16 (QuantLinear::packed16: no sign extension per product, twice
-// the bytes), where the AVX-512 or AVX2 path runs: for an int16-input layer whose weights stay in
-// cache across many rows (the planner's recurrent product).
+// the bytes), where the AVX-512, AVX2 or NEON path runs: for an int16-input layer whose weights
+// stay in cache across many rows (the planner's recurrent product).
 void pack_widened_for_host(QuantLayer* layer);
 
 }  // namespace tp

@@ -236,4 +236,23 @@ const int32_t kSigmoidComplementTable[1025] = {
     0,
 };
 
+namespace {
+
+void fill_paired(const int16_t* table, int32_t* out) {
+  for (int i = 0; i < 512; ++i)
+    out[i] = int32_t(uint32_t(uint16_t(table[i])) | (uint32_t(uint16_t(int16_t(table[i + 1] - table[i]))) << 16));
+}
+
+}  // namespace
+
+const PairedTables& paired_tables() {
+  static const PairedTables tables = [] {
+    PairedTables t;
+    fill_paired(kSigmoidTable, t.sigmoid);
+    fill_paired(kTanhTable, t.tanh);
+    return t;
+  }();
+  return tables;
+}
+
 }  // namespace tp::fixed

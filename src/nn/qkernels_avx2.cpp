@@ -341,29 +341,7 @@ TP_AVX2 void linear_pairs8(const QuantLinear& layer, const In* x, int rows, int 
   }
 }
 
-// ---- tables by gathers -------------------------------------------------------------------
-
-// sigmoid_q15's and tanh_q15's tables for one gather per lookup: entry i holds t[i] in its low
-// 16 bits and the step t[i + 1] - t[i] (within int16) in its high 16
-struct GatherTables {
-  alignas(32) int32_t sigmoid[512];
-  alignas(32) int32_t tanh[512];
-};
-
-void fill_gather_table(const int16_t* table, int32_t* out) {
-  for (int i = 0; i < 512; ++i)
-    out[i] = int32_t(uint32_t(uint16_t(table[i])) | (uint32_t(uint16_t(int16_t(table[i + 1] - table[i]))) << 16));
-}
-
-const GatherTables& gather_tables() {
-  static const GatherTables tables = [] {
-    GatherTables t;
-    fill_gather_table(kSigmoidTable, t.sigmoid);
-    fill_gather_table(kTanhTable, t.tanh);
-    return t;
-  }();
-  return tables;
-}
+// ---- tables by gathers (fixed_point_tables.h's paired entries) --------------------------
 
 // fixed_point.cpp's interpolate at 8 Q3.12 inputs (int32 lanes in the int16 range), Q0.15 out:
 // a + ((b - a) * frac + 64) >> 7 in int32 lanes, as the reference computes it
@@ -386,7 +364,7 @@ TP_AVX2 inline __m256i widen(__m128i v) { return _mm256_cvtepi16_epi32(v); }
 // gru_unit (qkernels_ref.cpp) on 8 units: the gate sums saturate in int16 (vpaddsw, as
 // saturate_int16 of the exact int16 + int16), r * gh_n and z * (h - n) fit int32 (r, z in
 // [0, 32767], |h - n| < 2^16)
-TP_AVX2 inline __m128i gru_units_x8(const GatherTables& t, __m128i ir, __m128i iz, __m128i in, __m128i hr, __m128i hz,
+TP_AVX2 inline __m128i gru_units_x8(const PairedTables& t, __m128i ir, __m128i iz, __m128i in, __m128i hr, __m128i hz,
                                     __m128i hn, __m128i hp) {
   const __m256i r = interpolate_x8(t.sigmoid, widen(_mm_adds_epi16(ir, hr)));
   const __m256i z = interpolate_x8(t.sigmoid, widen(_mm_adds_epi16(iz, hz)));
@@ -479,7 +457,7 @@ TP_AVX2 int64_t wide_accumulator(const QuantLinearWide& layer, const int16_t* x,
 
 TP_AVX2 void gru_gates_q15(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out, int batch,
                            int hidden) {
-  const GatherTables& t = gather_tables();
+  const PairedTables& t = paired_tables();
   for (int b = 0; b < batch; ++b) {
     const int16_t* i3 = gi + int64_t(b) * 3 * hidden;
     const int16_t* h3 = gh + int64_t(b) * 3 * hidden;
@@ -500,7 +478,7 @@ TP_AVX2 void gru_gates_q15(const int16_t* gi, const int16_t* gh, const int16_t* 
 TP_AVX2 void gated_pair_messages_s16(const int32_t* src1, const int32_t* dst1, const int32_t* src2,
                                      const int32_t* dst2, int rows_i, int rows_j, int m, Requant message,
                                      int16_t* out) {
-  const int32_t* sigmoid = gather_tables().sigmoid;
+  const int32_t* sigmoid = paired_tables().sigmoid;
   const __m256i mult = _mm256_set1_epi32(message.multiplier), right = _mm256_set1_epi32(31 - message.shift);
   const __m256i lo = _mm256_set1_epi64x(-32767), hi = _mm256_set1_epi64x(32767);
   for (int j = 0; j < rows_j; ++j) {

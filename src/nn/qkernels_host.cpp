@@ -7,8 +7,9 @@
 // int16-input layers run on weights packed as int16 pairs at load (linear_pairs16_avx512: 4 x 6
 // tiles, one pass for narrow int16 weights), and sigmoid / tanh read their tables by permutes
 // (interpolate_x32), not gathers. AVX2: the int8-weight products here (linear_rows_avx2), the
-// planner's int16 layers, gates and messages in qkernels_avx2.cpp. AArch64: NEON (vmlal) and,
-// where the CPU has the dot-product instructions, sdot for int8 inputs.
+// planner's int16 layers, gates and messages in qkernels_avx2.cpp. AArch64: the int8-weight
+// products here on NEON (vmlal) and, where the CPU has the dot-product instructions, sdot for
+// int8 inputs; the planner's int16 layers, gates and messages in qkernels_neon.cpp.
 #include "topoplan/nn/qkernels.h"
 
 #include <cstdint>
@@ -18,6 +19,7 @@
 
 #include "nn/fixed_point_tables.h"
 #include "nn/qkernels_avx2.h"
+#include "nn/qkernels_neon.h"
 #include "nn/requant_lanes.h"
 
 #if defined(__GNUC__) && !defined(__clang__)
@@ -1036,6 +1038,20 @@ TP_NEON_DOT void linear_rows_neon_dot(const QuantLinear& layer, const int8_t* x,
 
 #endif
 
+// The kernels of the planner's int16 layers, gates, messages and quantize_s8 for CPUs without
+// AVX-512, one signature per kernel: `vec` is this build's (AVX2 on x86, qkernels_avx2.h; NEON on
+// AArch64, qkernels_neon.h), use_vec whether `path` runs them. On AArch64 every path but the
+// reference does (an x86 path's name, as elsewhere here, runs NEON).
+#if TP_HAVE_QKERNELS_AVX512
+#define TP_HAVE_QKERNELS_VEC 1
+namespace vec = ::tp::fixed::avx2;
+bool use_vec(QuantPath path) { return use_avx2(path); }
+#elif TP_HAVE_QKERNELS_NEON
+#define TP_HAVE_QKERNELS_VEC 1
+namespace vec = ::tp::fixed::neon;
+bool use_vec(QuantPath path) { return path != QuantPath::Reference; }
+#endif
+
 template <typename In, typename Out, typename Store>
 void linear_rows(QuantPath path, const QuantLinear& layer, const In* x, int rows, int ldx, int32_t x_zero,
                  Out* y, int ldy, Store store) {
@@ -1179,6 +1195,12 @@ bool quant_path_packs_weight_pairs(QuantPath path) {
          quant_path_available(path);
 }
 
+bool quant_path_packs_weight_pairs_s16(QuantPath path) {
+  if (path == QuantPath::Best) path = best_quant_path();
+  return quant_path_packs_weight_pairs(path) ||
+         ((path == QuantPath::Neon || path == QuantPath::NeonDot) && quant_path_available(path));
+}
+
 namespace {
 
 #if TP_HAVE_QKERNELS_AVX512
@@ -1307,10 +1329,14 @@ void linear_q12_s16(QuantPath path, const QuantLinear& layer, const int16_t* x, 
     else linear_pairs16_avx512<false>(layer.packed16, layer.out, layer.in, x, rows, ldx, store);
     return;
   }
-  if (use_avx2(path) && layer.packed16 != nullptr && layer.out <= kMaxLaneOutputs) {
-    avx2::linear_q12_pairs16(layer.packed16, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y, ldy);
+#endif
+#if TP_HAVE_QKERNELS_VEC
+  if (use_vec(path) && layer.packed16 != nullptr && layer.out <= kMaxLaneOutputs) {
+    vec::linear_q12_pairs16(layer.packed16, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y, ldy);
     return;
   }
+#endif
+#if TP_HAVE_QKERNELS_AVX512
   if (avx2_packed_path(path, layer)) {
     avx2::linear_q12_packed(layer, x, rows, ldx, y, ldy);
     return;
@@ -1344,20 +1370,22 @@ void linear_q12_s16_split(QuantPath path, const QuantLinearSplit& layer, const i
     else linear_narrow_avx512<false>(layer, x, rows, ldx, y, ldy);
     return;
   }
-  if (use_avx2(path) && layer.packed_narrow != nullptr && layer.out <= kMaxLaneOutputs) {
-    if (layer.narrow_bias32 != nullptr) {
-      avx2::linear_q12_pairs16(layer.packed_narrow, layer.narrow_bias32, layer.requant, layer.out, layer.in, x, rows, ldx,
-                               y, ldy);
-    } else {
-      avx2::linear_wide_s16_pairs16(layer.packed_narrow, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y,
-                                    ldy);
-    }
-    return;
-  }
   if (use_avx512(path) && layer.packed_hi != nullptr && layer.packed_lo != nullptr && layer.in <= 256 &&
       layer.out <= kMaxLaneOutputs) {
     if (use_vnni(path)) linear_split_packed_avx512<true>(layer, x, rows, ldx, y, ldy);
     else linear_split_packed_avx512<false>(layer, x, rows, ldx, y, ldy);
+    return;
+  }
+#endif
+#if TP_HAVE_QKERNELS_VEC
+  if (use_vec(path) && layer.packed_narrow != nullptr && layer.out <= kMaxLaneOutputs) {
+    if (layer.narrow_bias32 != nullptr) {
+      vec::linear_q12_pairs16(layer.packed_narrow, layer.narrow_bias32, layer.requant, layer.out, layer.in, x, rows, ldx,
+                              y, ldy);
+    } else {
+      vec::linear_wide_s16_pairs16(layer.packed_narrow, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y,
+                                   ldy);
+    }
     return;
   }
 #endif
@@ -1410,13 +1438,15 @@ void linear_s32_wide(QuantPath path, const QuantLinearWide& layer, const int16_t
     wide_rows(layer, x, rows, ldx, y, ldy, accumulate, wide_accumulator_avx512);
     return;
   }
-  if (use_avx2(path) && layer.packed_narrow != nullptr && layer.out <= kMaxLaneOutputs) {
-    avx2::linear_wide_s32_pairs16(layer.packed_narrow, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y,
-                                  ldy, accumulate);
+#endif
+#if TP_HAVE_QKERNELS_VEC
+  if (use_vec(path) && layer.packed_narrow != nullptr && layer.out <= kMaxLaneOutputs) {
+    vec::linear_wide_s32_pairs16(layer.packed_narrow, layer.bias, layer.requant, layer.out, layer.in, x, rows, ldx, y,
+                                 ldy, accumulate);
     return;
   }
-  if (use_avx2(path)) {
-    wide_rows(layer, x, rows, ldx, y, ldy, accumulate, avx2::wide_accumulator);
+  if (use_vec(path)) {
+    wide_rows(layer, x, rows, ldx, y, ldy, accumulate, vec::wide_accumulator);
     return;
   }
 #endif
@@ -1431,8 +1461,10 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
     gru_gates_q15_avx512(gi, gh, h_prev, h_out, batch, hidden);
     return;
   }
-  if (use_avx2(path)) {
-    avx2::gru_gates_q15(gi, gh, h_prev, h_out, batch, hidden);
+#endif
+#if TP_HAVE_QKERNELS_VEC
+  if (use_vec(path)) {
+    vec::gru_gates_q15(gi, gh, h_prev, h_out, batch, hidden);
     return;
   }
 #endif
@@ -1447,8 +1479,10 @@ void quantize_s8(QuantPath path, const float* x, int64_t n, double inv_scale, do
     quantize_s8_avx512(x, n, inv_scale, zero, lo, hi, out);
     return;
   }
-  if (use_avx2(path)) {
-    avx2::quantize_s8(x, n, inv_scale, zero, lo, hi, out);
+#endif
+#if TP_HAVE_QKERNELS_VEC
+  if (use_vec(path)) {
+    vec::quantize_s8(x, n, inv_scale, zero, lo, hi, out);
     return;
   }
 #endif
@@ -1463,8 +1497,10 @@ void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t*
     gated_pair_messages_s16_avx512(src1, dst1, src2, dst2, rows_i, rows_j, m, message, out);
     return;
   }
-  if (use_avx2(path)) {
-    avx2::gated_pair_messages_s16(src1, dst1, src2, dst2, rows_i, rows_j, m, message, out);
+#endif
+#if TP_HAVE_QKERNELS_VEC
+  if (use_vec(path)) {
+    vec::gated_pair_messages_s16(src1, dst1, src2, dst2, rows_i, rows_j, m, message, out);
     return;
   }
 #endif

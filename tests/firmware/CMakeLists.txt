@@ -1,7 +1,8 @@
 # The firmware test (tools/check-cortexm.sh runs it): the runtime built from the one source list
 # (tools/cmake/runtime_sources.cmake) and planner_firmware.c with an int8 planner, link classifier
 # and policy as constant arrays, for the host (the reference) and, with tools/cmake/arm-none-eabi.cmake, for Cortex-M4
-# bare metal under QEMU (TOPOPLAN_BARE_METAL: no threads, files, exceptions or RTTI).
+# bare metal under QEMU (TOPOPLAN_BARE_METAL: no threads, files, exceptions or RTTI); with
+# tools/cmake/aarch64-linux-gnu.cmake, for aarch64 Linux under qemu-user (the NEON paths).
 #   cmake -S tests/firmware -B build-cortexm --toolchain $PWD/tools/cmake/arm-none-eabi.cmake \
 #         -DTOPOPLAN_FIRMWARE_WEIGHTS=planner_int8.tpw -DTOPOPLAN_FIRMWARE_LINK_WEIGHTS=link_int8.tpw \
 #         -DTOPOPLAN_FIRMWARE_POLICY_WEIGHTS=policy_int8.tpw
@@ -30,7 +31,13 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG")
 set(CMAKE_C_FLAGS_RELEASE "-O2 -DNDEBUG")
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
-set(bare_metal ${CMAKE_CROSSCOMPILING})
+# bare metal: the Cortex-M toolchain (no operating system); a cross build for aarch64 Linux
+# (tools/cmake/aarch64-linux-gnu.cmake) is a hosted build like the native one
+if(CMAKE_SYSTEM_NAME STREQUAL "Generic")
+  set(bare_metal TRUE)
+else()
+  set(bare_metal FALSE)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 include(${root}/tools/cmake/runtime_sources.cmake)

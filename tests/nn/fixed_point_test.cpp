@@ -831,11 +831,18 @@ TEST(FixedPoint, GatedPairMessagesAreBitExactOnEveryPath) {
         e = int32_t(uint32_t(rng.next_u64())) >> (32 - bits);
       }
     }
-    s1[0] = INT32_MAX;
-    d1[0] = INT32_MAX;  // the sum needs 33 bits
-    s2[0] = INT32_MIN;
-    d2[0] = INT32_MIN;
-    for (double real : {0.75, 3.0}) {
+    // sums that need 33 bits, both signs, in lanes of both halves of a vector (pair (0, 0) and
+    // pair (1, 1))
+    for (int k : {0, 5, m - 1}) {
+      if (k >= m) continue;
+      s1[std::size_t(k)] = d1[std::size_t(k)] = INT32_MAX;
+      s2[std::size_t(k)] = d2[std::size_t(k)] = INT32_MIN;
+      s1[std::size_t(m + k)] = d1[std::size_t(m + k)] = INT32_MIN;
+      s2[std::size_t(m + k)] = d2[std::size_t(m + k)] = INT32_MAX;
+    }
+    // the planner's kind of multiplier (s_value / (2^15 s_out), about 2^-15: most outputs inside
+    // the int16 range) and large ones (most saturated)
+    for (double real : {0.75, 3.0, 1.3 / 32768}) {
       Requant message;
       ASSERT_TRUE(make_requant(real, &message));
       std::vector<int16_t> want(std::size_t(rows_i) * rows_j * m);
@@ -955,7 +962,13 @@ TEST(FixedPoint, PathNamesAndAvailability) {
   EXPECT_EQ(quant_path_packs_weight_pairs(QuantPath::Avx2), quant_path_available(QuantPath::Avx2))
       << "AVX2 reads the packed layouts too";
   EXPECT_EQ(quant_path_packs_weight_pairs(QuantPath::Avx512Bw), quant_path_available(QuantPath::Avx512Bw));
-  EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Neon)) << "NEON reads the weights as they are";
+  EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::Neon)) << "NEON reads the int8 weights as they are";
+  EXPECT_FALSE(quant_path_packs_weight_pairs(QuantPath::NeonDot));
+  // the int16 pairs: wherever the int8 ones are packed, and on NEON (its int16-input products)
+  EXPECT_FALSE(quant_path_packs_weight_pairs_s16(QuantPath::Reference));
+  for (QuantPath p : {QuantPath::Avx2, QuantPath::Avx512Bw, QuantPath::Avx512Vnni, QuantPath::Neon, QuantPath::NeonDot})
+    EXPECT_EQ(quant_path_packs_weight_pairs_s16(p), quant_path_available(p)) << quant_path_name(p);
+  EXPECT_EQ(quant_path_packs_weight_pairs_s16(QuantPath::Best), best_quant_path() != QuantPath::Reference);
 }
 
 TEST(FixedPoint, PackedWeightPairsLayout) {

@@ -34,7 +34,7 @@ struct QuantLinear {
   // optional, int16-input layers only (linear_q12_s16): the same weights already widened, in
   // pack_weight_pairs_s16's layout. Twice the bytes of `packed`, so worth it where the weights
   // stay in cache and many rows share them (the planner's recurrent product: 32 rows per call);
-  // where it is set the AVX-512 and AVX2 paths read it first. The bits are the same.
+  // where it is set the AVX-512, AVX2 and NEON paths read it first. The bits are the same.
   const int16_t* packed16 = nullptr;
 };
 
@@ -108,8 +108,8 @@ struct QuantLinearWide {
   const Requant* requant = nullptr;
   int out = 0, in = 0;
   // optional: for a narrow layer (wide_layer_is_narrow) the weights in pack_weight_pairs_s16's
-  // layout, which the AVX-512 and AVX2 paths run in one int16 pass, many rows at a time; the same
-  // bits
+  // layout, which the AVX-512, AVX2 and NEON paths run in one int16 pass, many rows at a time;
+  // the same bits
   const int16_t* packed_narrow = nullptr;
 };
 bool wide_layer_is_narrow(const QuantLinearWide& layer);
@@ -137,8 +137,8 @@ struct QuantLinearSplit {
   const int8_t* packed_hi = nullptr;  // optional, as QuantLinear::packed
   const int8_t* packed_lo = nullptr;
   // optional: w = 256 hi + lo whole, in pack_weight_pairs_s16's layout; only for a narrow layer
-  // (every |w| <= narrow_weight_max(in): the loader checks), which the AVX-512 and AVX2 paths
-  // then run in one pass instead of two. The bits are the same.
+  // (every |w| <= narrow_weight_max(in): the loader checks), which the AVX-512, AVX2 and NEON
+  // paths then run in one pass instead of two. The bits are the same.
   const int16_t* packed_narrow = nullptr;
   // optional, with packed_narrow: the bias as int32 (zeros for a layer without one), set only
   // where split_sums_fit_int32 holds, so that bias + sum is exact in int32 for any input and the
@@ -163,10 +163,12 @@ void linear_q12_s16_split_ref(const QuantLinearSplit& layer, const int16_t* x, i
 // the best one below it (x86: VNNI, AVX-512BW, AVX2, the reference). AVX2 runs in 256-bit vectors
 // the int8-weight products (linear_s8, linear_q12, linear_q12_s16, linear_q12_s32, conv2d_s8 and
 // the split layers' halves), the int16 pair-packed products (packed16, packed_narrow), the wide
-// layers, the GRU gates and the gated messages; quantize_s8 runs the reference there.
-// On AArch64, NeonDot runs the int8-input products (linear_s8, linear_q12, linear_q12_s32,
-// conv2d_s8) on the dot-product instructions (sdot, 16 int8 products per instruction), where the
-// CPU has them, and everything else as Neon does.
+// layers, the GRU gates, the gated messages and quantize_s8. On AArch64, Neon runs the
+// int8-weight products on vmlal, and the int16 pair-packed products, the wide layers, the GRU
+// gates, the gated messages and quantize_s8 in 128-bit vectors; NeonDot runs the int8-input
+// products (linear_s8, linear_q12, linear_q12_s32, conv2d_s8) on the dot-product instructions
+// (sdot, 16 int8 products per instruction), where the CPU has them, and everything else as Neon
+// does.
 enum class QuantPath : uint8_t { Reference, Best, Avx512Bw, Neon, Avx512Vnni, Avx2, NeonDot };
 // What Best resolves to: the detected path, or the one the environment variable
 // TOPOPLAN_INT_PATH names (reference, avx2, avx512bw, avx512vnni, neon, neondot) where this CPU has it, so
@@ -176,11 +178,12 @@ QuantPath best_quant_path();
 bool quant_path_available(QuantPath path);  // whether this CPU and build run `path` itself
 const char* quant_path_name(QuantPath path);  // Best: the name of what it resolves to
 bool quant_path_from_name(const char* name, QuantPath* path);  // the names above and "best"
-// whether the path's kernels read the packed layouts, so loaders pack: pack_weight_pairs
-// (QuantLinear::packed, QuantLinearSplit::packed_hi / packed_lo) and pack_weight_pairs_s16
-// (QuantLinear::packed16, QuantLinearSplit::packed_narrow, QuantLinearWide::packed_narrow);
-// the AVX-512 and AVX2 paths
+// whether the path's kernels read the packed layouts, so loaders pack them: pack_weight_pairs'
+// int8 pairs (QuantLinear::packed, QuantLinearSplit::packed_hi / packed_lo) on the AVX-512 and
+// AVX2 paths; pack_weight_pairs_s16's int16 pairs (QuantLinear::packed16,
+// QuantLinearSplit::packed_narrow, QuantLinearWide::packed_narrow) on those and on NEON
 bool quant_path_packs_weight_pairs(QuantPath path);
+bool quant_path_packs_weight_pairs_s16(QuantPath path);
 void linear_s8(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
                const QuantOutput& y_format, int8_t* y, int ldy);
 void linear_q12(QuantPath path, const QuantLinear& layer, const int8_t* x, int rows, int ldx, int32_t x_zero,
@@ -207,8 +210,8 @@ std::size_t conv2d_s8_scratch_bytes(const Conv2dShape& shape);
 void conv2d_s8(QuantPath path, const Conv2dShape& shape, const QuantLinear& weights, const int8_t* input,
                int32_t x_zero, const QuantOutput& y_format, int8_t* output, int8_t* scratch);
 
-// linear_s32_wide_ref on the path's kernels (AVX-512: 32 products per vpmaddwd, AVX2: 16, summed
-// in int64; a narrow layer in one int16 pass; the reference's bits for every input, -32768
+// linear_s32_wide_ref on the path's kernels (AVX-512: 32 products per vpmaddwd, AVX2: 16, NEON:
+// 8 per vmull pair, summed in int64; a narrow layer in one int16 pass; the reference's bits for every input, -32768
 // included).
 void linear_s32_wide(QuantPath path, const QuantLinearWide& layer, const int16_t* x, int rows, int ldx, int32_t* y,
                      int ldy, bool accumulate);
@@ -226,7 +229,8 @@ void gru_gates_q15_ref(const int16_t* gi, const int16_t* gh, const int16_t* h_pr
 void gru_gates_q15_wide_ref(const int32_t* gi, const int32_t* gh, const int16_t* h_prev, int16_t* h_out,
                             int batch, int hidden);
 // The same on the path's kernels (AVX-512: 32 lanes, the tables read by permutes; AVX2: 8 lanes,
-// by gathers; elsewhere the reference); the reference's bits.
+// by gathers; NEON: 8 lanes, the tables read lane by lane; elsewhere the reference); the
+// reference's bits.
 void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out,
                    int batch, int hidden);
 
@@ -241,7 +245,8 @@ void gru_gates_q15(QuantPath path, const int16_t* gi, const int16_t* gh, const i
 void gated_pair_messages_s16_ref(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
                                  int rows_i, int rows_j, int m, Requant message, int16_t* out);
 // The same on the path's kernels (AVX-512: the sums in 16 lanes, the gate's table read for 32 at a
-// time by permutes; AVX2: 8 lanes, by gathers; elsewhere the reference); the reference's bits.
+// time by permutes; AVX2: 8 lanes, by gathers; NEON: 8 lanes, lane by lane; elsewhere the
+// reference); the reference's bits.
 void gated_pair_messages_s16(QuantPath path, const int32_t* src1, const int32_t* dst1, const int32_t* src2,
                              const int32_t* dst2, int rows_i, int rows_j, int m, Requant message, int16_t* out);
 
@@ -251,7 +256,7 @@ void q15_to_s8(const int16_t* h, int8_t* out, int64_t n);
 // Float values to int8 (an observation's pixels, a feature): out[i] = clamp(floor((x[i] *
 // inv_scale + zero) + 0.5), lo, hi) in double, each operation rounded on its own (the file is
 // built without FMA contraction, tools/cmake/runtime_sources.cmake, so that every target gives the
-// same bits), a NaN to lo; the AVX-512 path does the same in 8 double lanes, AVX2 in 4.
+// same bits), a NaN to lo; the AVX-512 path does the same in 8 double lanes, AVX2 in 4, NEON in 2.
 void quantize_s8_ref(const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi, int8_t* out);
 void quantize_s8(QuantPath path, const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi,
                  int8_t* out);
