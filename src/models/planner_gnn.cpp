@@ -403,23 +403,21 @@ void dense(GemmContext& gemm, const float* a, int rows, MatView w, const float* 
   slice_product(gemm, a, rows, w.cols, w, 0, w.cols, bias, c, w.rows, false);
 }
 
-// logits[i][j] += g * sum_k beta_k hop_k(i)_j (symbolic_inputs), the sum over k first, in k order,
-// as the trainer's tape sums it
-void add_symbolic_votes(const PlannerConfig& c, const PlannerWeights& w, const float* x, int ldx, int rows,
-                        float* logits, int ldl) {
+}  // namespace
+
+void planner_symbolic_votes(const PlannerConfig& c, const float* beta, const float* x, int ldx, int rows, int cols,
+                            float* logits, int ldl) {
   int col = 0, width = 0;
   c.input_block(PlannerConfig::InputBlock::Symbolic, &col, &width);
   for (int i = 0; i < rows; ++i) {
     const float* hops = x + std::size_t(i) * ldx + col + kPlannerSymbolicMethods;
-    for (int j = 0; j < c.N; ++j) {
+    for (int j = 0; j < cols; ++j) {
       float v = 0.0f;
-      for (int k = 0; k < kPlannerSymbolicMethods; ++k) v += w.head_symbolic[k] * hops[k * c.N + j];
+      for (int k = 0; k < kPlannerSymbolicMethods; ++k) v += beta[k] * hops[k * c.N + j];
       logits[std::size_t(i) * ldl + j] += kPlannerSymbolicVoteGain * v;
     }
   }
 }
-
-}  // namespace
 
 void PlannerScratch::run_block(int t) {
   const PlannerConfig& c = model->config();
@@ -527,8 +525,10 @@ void PlannerScratch::run_block(int t) {
   // eq. (5): A_i = softmax over the valid nodes of W r_i + b
   dense(gemm, r + std::size_t(i0) * R, B, w.head, w.head_b, wk.logits);
   const int valid_rows = std::min(B, n - i0);
-  if (c.symbolic_inputs) add_symbolic_votes(c, w, x + std::size_t(i0) * X, X, valid_rows, wk.logits, N);
+  // the calibration sees the head's own logits, which the integer pass computes in int16; the
+  // votes are added after it, in float, by both passes
   if (tap != nullptr) tap->values(PlannerAct::Logits, wk.logits, valid_rows, n, N);
+  if (c.symbolic_inputs) planner_symbolic_votes(c, w.head_symbolic, x + std::size_t(i0) * X, X, valid_rows, N, wk.logits, N);
   if (out_logits != nullptr) {
     for (int i = 0; i < valid_rows; ++i) {
       std::memcpy(out_logits + std::size_t(i0 + i) * n, wk.logits + std::size_t(i) * N, sizeof(float) * n);

@@ -36,12 +36,13 @@ int64_t planner_quant_scheme(const WeightFile& file) {
 }
 
 std::vector<PlannerPairSegment> planner_pair_segments(const PlannerConfig& c) {
-  // x_i = [v, e, a, t, d, s] (planner_gnn.h), then r_i; the same for n_j from column F
+  // x_i = [v, e, a, t, d, s, sym] (planner_gnn.h), then r_i; the same for n_j from column F
   const struct {
     const char* name;
     int width;
-  } parts[6] = {{"v", c.use_visual ? c.K : 0}, {"e", c.input_probabilities ? c.N : 0},
-                {"a", c.input_adjacency ? c.N : 0}, {"t", 1}, {"d", c.N}, {"s", c.N}};
+  } parts[7] = {{"v", c.use_visual ? c.K : 0}, {"e", c.input_probabilities ? c.N : 0},
+                {"a", c.input_adjacency ? c.N : 0}, {"t", 1}, {"d", c.N}, {"s", c.N},
+                {"sym", c.symbolic_inputs ? kPlannerSymbolicMethods * (c.N + 1) : 0}};
   std::vector<PlannerPairSegment> out;
   for (int side = 0; side < 2; ++side) {
     const char* tail = side == 0 ? "_i" : "_j";
@@ -91,10 +92,6 @@ Status planner_int8_supported(const PlannerConfig& c, ErrorDetail* detail) {
   }
   if (c.pair_inputs) {
     return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner has no pair inputs (pair_inputs = 1): run the float file");
-  }
-  if (c.symbolic_inputs) {
-    return fail(detail, TP_ERR_UNSUPPORTED,
-                "the int8 planner has no symbolic inputs (symbolic_inputs = 1): run the float file");
   }
   if (c.M > 256 || c.H > 256 || c.R > 256) {  // products of int16 inputs are exact in int32 up to 256 of them
     return fail(detail, TP_ERR_UNSUPPORTED, "the int8 planner takes M, H, R <= 256 (M = %d, H = %d, R = %d)", c.M, c.H,
@@ -171,6 +168,10 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
   pack_for_host(&q->mlp0);
   pack_for_host(&q->mlp2);
   pack_for_host(&q->head);
+  if (c.symbolic_inputs) {
+    const float* beta = file.find("head.symbolic")->f32();
+    q->head_symbolic.assign(beta, beta + kPlannerSymbolicMethods);
+  }
   *out = std::move(q);
   return TP_OK;
 }
@@ -272,7 +273,10 @@ void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerI
   for (int i = 0; i < n; ++i) {
     float* row = s.logits + std::size_t(i) * N;
     for (int j = 0; j < n; ++j) row[j] = s_logit * float(s.logits16[std::size_t(i) * N + j]);
-    if (out_logits != nullptr) std::memcpy(out_logits + std::size_t(i) * n, row, sizeof(float) * n);
+  }
+  if (c.symbolic_inputs) planner_symbolic_votes(c, q.head_symbolic.data(), x, X, n, n, s.logits, N);
+  if (out_logits != nullptr) {
+    for (int i = 0; i < n; ++i) std::memcpy(out_logits + std::size_t(i) * n, s.logits + std::size_t(i) * N, sizeof(float) * n);
   }
   softmax_rows({s.logits, n, N}, n);
   for (int i = 0; i < n; ++i) {

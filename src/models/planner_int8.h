@@ -35,6 +35,7 @@ struct PlannerInt8 {
   QuantLayerSplit mlp0, mlp2, head;               // int16 weights
   float act[kPlannerActCount] = {};  // the activations' scales (int16, symmetric)
   fixed::Requant message;  // gate value (int16) x gate (Q0.15) -> message (int16)
+  std::vector<float> head_symbolic;  // symbolic_inputs: the votes' weights beta (float, head.symbolic)
   fixed::QuantPath path = fixed::QuantPath::Best;
 
   // Everything derived from a quantized file: its tensors checked (validate_tensors against
@@ -67,6 +68,11 @@ bool carve_int8(const PlannerConfig& config, Arena& arena, PlannerInt8Scratch* s
 
 // One pass over the n valid nodes of x ([N x X] floats, rows >= n zero): probabilities (and
 // optionally logits) n x n, as PlannerGnn::forward documents.
+// logits[i][j] += g * sum_k beta_k hop_k(i)_j for i < rows, j < cols (symbolic_inputs: the methods'
+// votes, planner_gnn.h), the sum over k first, in k order, as the trainer's tape sums it; the
+// float and the integer passes both add them this way, after the head.
+void planner_symbolic_votes(const PlannerConfig& config, const float* beta, const float* x, int ldx, int rows,
+                            int cols, float* logits, int ldl);
 void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& config, PlannerInt8Scratch& s, const float* x,
                           int n, float* out_probs, float* out_logits);
 

@@ -1,6 +1,7 @@
 // train-planner --symbolic-inputs end to end: a tiny run writes a planner file that holds the
 // variant (inspect shows the key and the votes' tensor), eval-planner and plan run it, quantize
-// refuses it (no integer forward), and the flag without edge probabilities is a usage error.
+// writes its int8 file (which plan runs too), and the flag without edge probabilities is a usage
+// error.
 // train-planner --detour-temperature: recorded in run.json, refused when negative, and a
 // checkpoint of one temperature does not resume a run of another; eval-planner scores several
 // files in one run (a row each, frontier.png). train-planner --certain-map-share and
@@ -20,7 +21,7 @@
 namespace tp::testing {
 namespace {
 
-TEST(PlannerVariantCli, SymbolicInputsTrainEvaluatePlanAndRefuseQuantization) {
+TEST(PlannerVariantCli, SymbolicInputsTrainEvaluatePlanAndQuantize) {
   const std::string dir = temp_path("symbolic_variant");
   ASSERT_EQ(run_topoplan("gen-graphs --out " + dir + "/g --train 16 --val 3 --test 3 --n-min 6 --n-max 10 --seed 8").exit_code, 0);
   const std::string train = "train-planner --graphs " + dir + "/g --config embedded --width 8 --steps 2 --epochs 1 --batch 4"
@@ -47,9 +48,27 @@ TEST(PlannerVariantCli, SymbolicInputsTrainEvaluatePlanAndRefuseQuantization) {
                                           " --target 3 --planner neural --weights " + model + " --json");
   EXPECT_EQ(plan.exit_code, 0) << plan.errors;
 
-  const CommandResult q = run_topoplan("quantize --weights " + model + " --calib " + dir + "/g --out " + dir + "/q.tpw");
-  EXPECT_EQ(q.exit_code, 1);
-  EXPECT_NE(q.errors.find("symbolic"), std::string::npos) << q.errors;
+  // --certain-map: calibrated on the maps and their certain versions, evaluated on both
+  const CommandResult q = run_topoplan("quantize --weights " + model + " --calib " + dir + "/g --out " + dir + "/q.tpw" +
+                                       " --eval " + dir + "/g/test.tpg --certain-map --json");
+  ASSERT_EQ(q.exit_code, 0) << q.errors;
+  const nlohmann::json qj = nlohmann::json::parse(q.output);
+  EXPECT_TRUE(qj["certain_map"].get<bool>());
+  EXPECT_EQ(qj["calib_graphs"], 3);
+  EXPECT_GT(qj["eval"]["pairs"].get<int64_t>(), 0);
+  ASSERT_TRUE(qj.contains("eval_certain_map"));
+  EXPECT_EQ(qj["eval_certain_map"]["pairs"], qj["eval"]["pairs"]);
+  // on the certain maps threshold-like inputs are exact: the scores differ from those on E
+  EXPECT_NE(qj["eval_certain_map"]["float"]["acc"]["mean"], qj["eval"]["float"]["acc"]["mean"]);
+  const CommandResult qi = run_topoplan("inspect " + dir + "/q.tpw --json");
+  ASSERT_EQ(qi.exit_code, 0) << qi.errors;
+  const nlohmann::json qij = nlohmann::json::parse(qi.output);
+  bool sym_segment = false;
+  for (const auto& t : qij["tensors"]) sym_segment = sym_segment || t["name"] == "msg_w1.weight.sym_i";
+  EXPECT_TRUE(sym_segment);
+  const CommandResult qplan = run_topoplan("plan --graph " + source_path("examples/graphs/apartment.json") +
+                                           " --target 3 --planner neural --weights " + dir + "/q.tpw --json");
+  EXPECT_EQ(qplan.exit_code, 0) << qplan.errors;
 
   const CommandResult gt = run_topoplan("train-planner --graphs " + dir + "/g --out " + dir + "/gt --input gt --symbolic-inputs");
   EXPECT_EQ(gt.exit_code, 2);

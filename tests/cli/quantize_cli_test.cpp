@@ -179,6 +179,14 @@ TEST(QuantizeCli, StrictUsage) {
   EXPECT_EQ(run_topoplan("quantize --weights a.tpw --calib g --out b.tpw --max-calib x").exit_code, 2);
   EXPECT_EQ(run_topoplan("quantize --weights a.tpw --out b.tpw --calib-episodes 0").exit_code, 2);
   EXPECT_EQ(run_topoplan("quantize --weights a.tpw --out b.tpw --eval-seed -1").exit_code, 2);
+  // --certain-map is a planner's option: a link classifier or policy file with it is a usage error
+  const std::string out = temp_path("quantize_usage") + "/q.tpw";
+  for (const char* file : {"weights/link_embedded.tpw", "weights/policy_embedded.tpw"}) {
+    const CommandResult c = run_topoplan("quantize --weights " + source_path(file) + " --calib g --certain-map --out " + out);
+    EXPECT_EQ(c.exit_code, 2) << file;
+    EXPECT_NE(c.errors.find("--certain-map is for a planner"), std::string::npos) << c.errors;
+    EXPECT_FALSE(std::filesystem::exists(out));
+  }
   const CommandResult missing = run_topoplan("quantize --weights /nonexistent.tpw --calib g --out b.tpw");
   EXPECT_EQ(missing.exit_code, 1);
   EXPECT_NE(missing.errors.find("/nonexistent.tpw"), std::string::npos);

@@ -308,32 +308,93 @@ TEST(PlannerInt8, CalibrationTapRefusesInt8AndThreadedStates) {
 // quantization refuse its float file, and a quantized file that claims it is refused at load.
 // the variants beyond the paper have no integer forward: each refused by the calibration, the
 // quantizer and the loader (a quantized file that claims one)
-TEST(PlannerInt8, PairAndSymbolicInputsAreUnsupported) {
+TEST(PlannerInt8, PairInputsAreUnsupported) {
   REQUIRE_FIXTURE();
-  for (const char* key : {"pair_inputs", "symbolic_inputs"}) {
-    SCOPED_TRACE(key);
-    const bool pair = std::string(key) == "pair_inputs";
-    PlannerConfig c = fixture().model->config();
-    ASSERT_TRUE(c.input_probabilities);
-    (pair ? c.pair_inputs : c.symbolic_inputs) = true;
-    PlannerParams p(c);
-    p.init(2);
-    PlannerGnn variant(c, p.views());
-    PlannerCalibration calib;
-    ErrorDetail d;
-    EXPECT_EQ(calibrate_planner(variant, graphs(1, 3), &calib, &d), TP_ERR_UNSUPPORTED);
-    Image f;
-    ASSERT_TRUE(to_image(p.serialize_tpw(), &f));
-    WeightWriter w(ModelKind::Planner);
-    EXPECT_EQ(quantize_planner(f.file, c, fixture().calib, &w, &d), TP_ERR_UNSUPPORTED);
-    EXPECT_NE(std::string(d.text).find(pair ? "pair" : "symbolic"), std::string::npos) << d.text;
-    Image claims;
-    ASSERT_TRUE(rebuild(fixture().quantized.file,
-                        [key](std::vector<HParam>& h, std::vector<Tensor>&) { h.push_back({key, 1}); }, &claims));
-    std::unique_ptr<PlannerGnn> q;
-    EXPECT_EQ(PlannerGnn::load(claims.file, &q, &d), TP_ERR_UNSUPPORTED);
-    EXPECT_NE(std::string(d.text).find(pair ? "pair" : "symbolic"), std::string::npos) << d.text;
-    EXPECT_EQ(q, nullptr);
+  PlannerConfig c = fixture().model->config();
+  ASSERT_TRUE(c.input_probabilities);
+  c.pair_inputs = true;
+  PlannerParams p(c);
+  p.init(2);
+  PlannerGnn variant(c, p.views());
+  PlannerCalibration calib;
+  ErrorDetail d;
+  EXPECT_EQ(calibrate_planner(variant, graphs(1, 3), &calib, &d), TP_ERR_UNSUPPORTED);
+  Image f;
+  ASSERT_TRUE(to_image(p.serialize_tpw(), &f));
+  WeightWriter w(ModelKind::Planner);
+  EXPECT_EQ(quantize_planner(f.file, c, fixture().calib, &w, &d), TP_ERR_UNSUPPORTED);
+  EXPECT_NE(std::string(d.text).find("pair"), std::string::npos) << d.text;
+  Image claims;
+  ASSERT_TRUE(rebuild(fixture().quantized.file,
+                      [](std::vector<HParam>& h, std::vector<Tensor>&) { h.push_back({"pair_inputs", 1}); }, &claims));
+  std::unique_ptr<PlannerGnn> q;
+  EXPECT_EQ(PlannerGnn::load(claims.file, &q, &d), TP_ERR_UNSUPPORTED);
+  EXPECT_NE(std::string(d.text).find("pair"), std::string::npos) << d.text;
+  EXPECT_EQ(q, nullptr);
+}
+
+// The symbolic-input variant (planner_gnn.h) quantizes: its block gets pair segments of its own
+// (sym_i, sym_j) and the head's votes stay float, added after the int16 logits. The shipped file
+// leans on those votes (on a certain map it gives Dijkstra's next hops through them), so a pass
+// that dropped them, or read the block from the wrong columns, would not agree with the float
+// model. Measured: 0.9950 of 804 pairs here; docs/tpw-format.md has the 100 simulator test
+// graphs (0.9963).
+TEST(PlannerInt8, SymbolicInputsQuantizeAndAgreeWithTheFloatModel) {
+  const std::string path = std::string(TOPOPLAN_SOURCE_DIR) + "/weights/planner_sym_embedded.tpw";
+  WeightFile file;
+  std::unique_ptr<PlannerGnn> model;
+  ASSERT_EQ(WeightFile::open(path.c_str(), &file, nullptr), TP_OK);
+  ASSERT_EQ(PlannerGnn::load(file, &model, nullptr), TP_OK);
+  const PlannerConfig& c = model->config();
+  ASSERT_TRUE(c.symbolic_inputs);
+  PlannerCalibration calib;
+  ErrorDetail d;
+  ASSERT_EQ(calibrate_planner(*model, graphs(4, 7), &calib, &d), TP_OK) << d.text;
+  WeightWriter w(ModelKind::Planner);
+  ASSERT_EQ(quantize_planner(file, c, calib, &w, &d), TP_OK) << d.text;
+  Image image;
+  ASSERT_TRUE(to_image(w, &image));
+  for (const char* name : {"msg_w1.weight.sym_i", "msg_w2.weight.sym_j", "head.symbolic"})
+    EXPECT_NE(image.file.find(name), nullptr) << name;
+  EXPECT_EQ(image.file.find("msg_w1.weight.sym_i")->shape[1], kPlannerSymbolicMethods * (c.N + 1));
+  std::unique_ptr<PlannerGnn> q;
+  ASSERT_EQ(PlannerGnn::load(image.file, &q, &d), TP_OK) << d.text;
+  ASSERT_TRUE(q->quantized());
+  const std::vector<PlanGraph> test = graphs(6, 13);
+  PlanOptions o;
+  o.planner = PlannerKind::Neural;
+  std::vector<GraphScores> sf, sq;
+  std::vector<GraphPlans> pf, pq;
+  ASSERT_EQ(evaluate_planner_on(model.get(), test, o, 1, &sf, &pf, nullptr), TP_OK);
+  ASSERT_EQ(evaluate_planner_on(q.get(), test, o, 1, &sq, &pq, nullptr), TP_OK);
+  int64_t pairs = 0;
+  const double agreement = next_hop_agreement(pf, pq, &pairs);
+  std::printf("symbolic inputs: next-hop agreement %.4f over %lld pairs\n", agreement, (long long)pairs);
+  EXPECT_GE(agreement, 0.985);
+  EXPECT_GT(pairs, 100);
+  // and the logits of the dequantized weights, up to the activations' rounding
+  Image deq;
+  ASSERT_TRUE(dequantized_float(image.file, c, &deq));
+  std::unique_ptr<PlannerGnn> fdeq;
+  ASSERT_EQ(PlannerGnn::load(deq.file, &fdeq, nullptr), TP_OK);
+  double worst = 0.0;
+  const PlanGraph& g = test[0];
+  const std::vector<float> a = all_logits(*fdeq, g), b = all_logits(*q, g);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t k = 0; k < a.size(); ++k) worst = std::max(worst, double(std::fabs(a[k] - b[k])));
+  EXPECT_LT(worst, 0.15);
+  // the symbolic searches and the votes run in the state's memory: a pass allocates nothing
+  if (tp::test::allocation_counting_available()) {
+    std::unique_ptr<PlannerState> st;
+    ASSERT_EQ(PlannerState::create(*q, ExecOptions{}, &st, nullptr), TP_OK);
+    const int n = g.graph.n;
+    std::vector<float> probs(std::size_t(n) * n), adj(probs.size()), dist(probs.size()), out(probs.size());
+    PlannerInput in;
+    ASSERT_EQ(pack_planner_input(c, plan_graph_view(g), 0, false, probs.data(), adj.data(), dist.data(), &in, nullptr),
+              TP_OK);
+    const long before = tp::test::allocations();
+    ASSERT_EQ(q->forward(in, *st, out.data(), nullptr, nullptr), TP_OK);
+    EXPECT_EQ(tp::test::allocations(), before);
   }
 }
 

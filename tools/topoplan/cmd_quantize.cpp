@@ -34,7 +34,7 @@ using namespace tp::train;
 constexpr const char* kCmd = "quantize";
 constexpr const char* kUsage =
     "usage: topoplan quantize --weights F.tpw --out Q.tpw [--json] [--threads 2], and by the file's model:\n"
-    "  planner:  --calib GRAPHS [--calib-split val] [--max-calib G]\n"
+    "  planner:  --calib GRAPHS [--calib-split val] [--max-calib G] [--certain-map]\n"
     "            [--eval GRAPHS] [--split test] [--max-graphs G] [--resamples 1000]\n"
     "  link:     --calib DATA [--calib-split val] [--max-calib W] [--eval DATA] [--split test] [--max-worlds W]\n"
     "  policy:   [--calib-episodes 20] [--calib-seed 3000000000] [--eval-episodes 0] [--eval-seed 1000100000]\n"
@@ -43,6 +43,9 @@ constexpr const char* kUsage =
     "activation scales calibrated by running the float model on every target of the calibration graphs\n"
     "(GRAPHS: a graph file, or a directory whose <split>.tpg is read); --eval reports next-hop agreement\n"
     "over every (node, target) pair and Acc / H-SPL of both (95 % bootstrap intervals over graphs).\n"
+    "--certain-map (a planner that also plans certain maps, train-planner --certain-map-share): the\n"
+    "calibration also runs every graph's certain map, e = E* (its activations reach further there), and\n"
+    "--eval also reports on the test graphs' certain maps.\n"
     "Link classifier and policy: per-output-channel int8 weights and int8 activations calibrated on real\n"
     "observations: the views and pairs of a gen-data split (DATA/<split>.tpx) for the link classifier, the\n"
     "float policy's own point-goal episodes for the policy (env seeds from --calib-seed). --eval reports\n"
@@ -80,7 +83,7 @@ struct Options {
   int threads = 2, max_calib = -1, max_graphs = -1, max_worlds = -1, resamples = 1000;
   int calib_episodes = 20, eval_episodes = 0;
   int64_t calib_seed = 3000000000ll, eval_seed = int64_t(tp::cli::policy_test_seed(1));
-  bool json = false;
+  bool json = false, certain_map = false;
 };
 
 int quantize_planner_file(const Options& common, const tp::WeightFile& file) {
@@ -104,6 +107,12 @@ int quantize_planner_file(const Options& common, const tp::WeightFile& file) {
   std::vector<PlanGraph> calib;
   const std::string cpath = split_path(calib_graphs, calib_split);
   if (load_planner_graph_set(cpath, max_calib, needs, &calib, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
+  const std::size_t calib_maps = calib.size();
+  if (common.certain_map) {
+    std::vector<PlanGraph> certain = calib;
+    make_maps_certain(&certain);
+    calib.insert(calib.end(), certain.begin(), certain.end());
+  }
   PlannerCalibration cal;
   tp::WeightWriter writer(tp::ModelKind::Planner);
   if (calibrate_planner(*model, calib, &cal, &d) != TP_OK || quantize_planner(file, c, cal, &writer, &d) != TP_OK ||
@@ -117,7 +126,8 @@ int quantize_planner_file(const Options& common, const tp::WeightFile& file) {
   float scale[tp::kPlannerActCount];
   planner_act_scales(cal, scale);
   nlohmann::json report = {{"weights", weights},     {"out", out},
-                           {"calib", cpath},         {"calib_graphs", calib.size()},
+                           {"calib", cpath},         {"calib_graphs", calib_maps},
+                           {"certain_map", common.certain_map},
                            {"calib_passes", cal.passes}, {"file_bytes", qfile.file_bytes()},
                            {"float_file_bytes", file.file_bytes()}};
   nlohmann::json acts = nlohmann::json::array();
@@ -131,36 +141,51 @@ int quantize_planner_file(const Options& common, const tp::WeightFile& file) {
     std::vector<PlanGraph> test;
     const std::string epath = split_path(eval_graphs, split);
     if (load_planner_graph_set(epath, max_graphs, needs, &test, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
-    Scored f, q;
+    // both models on the same graphs: next-hop agreement, their scores and the differences
+    const auto compare = [&](const std::vector<PlanGraph>& graphs, nlohmann::json* out, std::string* err) {
+      Scored f, q;
+      if (!score(*model, graphs, threads, resamples, &f, err) || !score(*qmodel, graphs, threads, resamples, &q, err))
+        return false;
+      int64_t pairs = 0;
+      const double agreement = next_hop_agreement(f.plans, q.plans, &pairs);
+      *out = {{"graphs", epath},
+              {"eval_graphs", graphs.size()},
+              {"pairs", pairs},
+              {"next_hop_agreement", agreement},
+              {"float", scores_json(f.scores)},
+              {"int8", scores_json(q.scores)},
+              {"acc_delta", q.scores.acc.mean - f.scores.acc.mean},
+              {"hspl_delta", q.scores.hspl.mean - f.scores.hspl.mean}};
+      return true;
+    };
     std::string err;
-    if (!score(*model, test, threads, resamples, &f, &err) || !score(*qmodel, test, threads, resamples, &q, &err))
-      return tp::cli::failure(kCmd, err);
-    int64_t pairs = 0;
-    const double agreement = next_hop_agreement(f.plans, q.plans, &pairs);
-    report["eval"] = {{"graphs", epath},
-                      {"eval_graphs", test.size()},
-                      {"pairs", pairs},
-                      {"next_hop_agreement", agreement},
-                      {"float", scores_json(f.scores)},
-                      {"int8", scores_json(q.scores)},
-                      {"acc_delta", q.scores.acc.mean - f.scores.acc.mean},
-                      {"hspl_delta", q.scores.hspl.mean - f.scores.hspl.mean}};
+    nlohmann::json e;
+    if (!compare(test, &e, &err)) return tp::cli::failure(kCmd, err);
+    report["eval"] = e;
+    if (common.certain_map) {
+      make_maps_certain(&test);
+      if (!compare(test, &e, &err)) return tp::cli::failure(kCmd, err);
+      report["eval_certain_map"] = e;
+    }
   }
 
   if (common.json) {
     std::printf("%s\n", report.dump().c_str());
     return 0;
   }
-  std::printf("%s: int8 planner of %s (%zu bytes, float %zu), calibrated on %zu graphs (%lld passes)\n", out.c_str(),
-              weights.c_str(), qfile.file_bytes(), file.file_bytes(), calib.size(), (long long)cal.passes);
+  std::printf("%s: int8 planner of %s (%zu bytes, float %zu), calibrated on %zu graphs%s (%lld passes)\n", out.c_str(),
+              weights.c_str(), qfile.file_bytes(), file.file_bytes(), calib_maps,
+              common.certain_map ? " and their certain maps" : "", (long long)cal.passes);
   std::printf("activations (int16, symmetric):\n  %-10s %12s %12s %12s\n", "name", "lo", "hi", "scale");
   for (const auto& a : acts)
     std::printf("  %-10s %12.5g %12.5g %12.5g\n", a["name"].get<std::string>().c_str(), a["lo"].get<double>(),
                 a["hi"].get<double>(), a["scale"].get<double>());
-  if (report.contains("eval")) {
-    const auto& e = report["eval"];
-    std::printf("evaluation on %s (%zu graphs, %lld (node, target) pairs):\n", e["graphs"].get<std::string>().c_str(),
-                e["eval_graphs"].get<std::size_t>(), (long long)e["pairs"].get<int64_t>());
+  for (const char* key : {"eval", "eval_certain_map"}) {
+    if (!report.contains(key)) continue;
+    const auto& e = report[key];
+    std::printf("evaluation on %s%s (%zu graphs, %lld (node, target) pairs):\n", e["graphs"].get<std::string>().c_str(),
+                std::string(key) == "eval" ? "" : ", certain maps", e["eval_graphs"].get<std::size_t>(),
+                (long long)e["pairs"].get<int64_t>());
     std::printf("  next-hop agreement int8 vs float: %.4f\n", e["next_hop_agreement"].get<double>());
     std::printf("  | model | Acc | H-SPL |\n  |---|---|---|\n");
     for (const char* k : {"float", "int8"})
@@ -354,12 +379,12 @@ int quantize_policy_file(const Options& common, const tp::WeightFile& file) {
   return 0;
 }
 int run_quantize(const std::vector<std::string>& argv) {
-  tp::cli::Args args(argv, {"json", "help"});
+  tp::cli::Args args(argv, {"json", "certain-map", "help"});
   if (args.has("help")) {
     std::printf("%s", kUsage);
     return 0;
   }
-  const auto unknown = args.unknown({"weights", "calib", "calib-split", "max-calib", "out", "eval", "split",
+  const auto unknown = args.unknown({"weights", "calib", "calib-split", "max-calib", "certain-map", "out", "eval", "split",
                                      "max-graphs", "max-worlds", "calib-episodes", "calib-seed", "eval-episodes",
                                      "eval-seed", "threads", "resamples", "json", "help"});
   if (!unknown.empty()) return tp::cli::usage_error(kCmd, "unknown option --" + unknown[0]);
@@ -380,6 +405,7 @@ int run_quantize(const std::vector<std::string>& argv) {
   o.calib_seed = args.get_int("calib-seed", o.calib_seed);
   o.eval_seed = args.get_int("eval-seed", o.eval_seed);
   o.json = args.has("json");
+  o.certain_map = args.has("certain-map");
   if (!args.ok()) return tp::cli::usage_error(kCmd, args.error());
   if (o.weights.empty() || o.out.empty()) return tp::cli::usage_error(kCmd, "--weights and --out are required");
   if (o.threads < 1 || o.threads > 64 || o.resamples < 0)
@@ -392,6 +418,8 @@ int run_quantize(const std::vector<std::string>& argv) {
   tp::WeightFile file;
   if (tp::WeightFile::open(o.weights.c_str(), &file, &d) != TP_OK)
     return tp::cli::failure(kCmd, o.weights + ": " + d.text);
+  if (o.certain_map && file.kind() != tp::ModelKind::Planner)
+    return tp::cli::usage_error(kCmd, "--certain-map is for a planner file");
   switch (file.kind()) {
     case tp::ModelKind::Planner: return quantize_planner_file(o, file);
     case tp::ModelKind::LinkClassifier: return quantize_link_file(o, file);

@@ -50,6 +50,7 @@
 //   MLP hidden     int16, act Mlp0, ReLU (int16 weights, split)
 //   r              int16, act Node, ReLU (int16 weights, split)
 //   logits         int16, act Logits (int16 weights, split); softmax is a float tail over the dequantized logits
+//                  (with symbolic_inputs, plus the methods' votes in float)
 //                  (argmax needs none: it is monotonic)
 #pragma once
 
@@ -101,13 +102,16 @@ int64_t planner_quant_scheme(const WeightFile& file);
 // float ones and quant = kPlannerQuantScheme).
 ModelSpec planner_int8_spec(const PlannerConfig& config);
 
-// TP_OK when `config` has an integer forward: GRU aggregation, M, H, R <= 256, neither variant
-// beyond the paper (pair_inputs, symbolic_inputs). Else TP_ERR_UNSUPPORTED, saying why. The one
-// check of the loader, the calibration and the quantizer.
+// TP_OK when `config` has an integer forward: GRU aggregation, M, H, R <= 256, no pair_inputs
+// (a variant beyond the paper). Else TP_ERR_UNSUPPORTED, saying why. The one check of the
+// loader, the calibration and the quantizer. symbolic_inputs (the other variant) quantizes: its
+// block is part of x (int16 at the input's scale, its own pair segments sym_i and sym_j), and the
+// head's votes are added in float after the int16 logits, as the float pass adds them.
 Status planner_int8_supported(const PlannerConfig& config, ErrorDetail* detail);
 
 // What the float forward shows a calibration tap (PlannerState::set_tap), for valid nodes only:
-// values(act, ...) for Input (x), Message, Mlp0, Node and Logits (valid columns), a rows x cols
+// values(act, ...) for Input (x), Message, Mlp0, Node and Logits (valid columns; the head's own,
+// before symbolic_inputs' votes), a rows x cols
 // block `ld` floats apart; pair_sums for PairGate: every src[i] + dst[j] of the W1 side.
 class PlannerTap {
  public:
