@@ -17,28 +17,21 @@
 
 namespace tp::fixed::neon {
 
-// y[r * ldy + o] = output_q12(bias[o] + x_r . w_o, requant[o]) for W [out x in] packed by
-// pack_weight_pairs_s16, int32 sums (exact: |w| <= 128, or a narrow layer's weights); bias may be
-// null. out <= kMaxLaneOutputs (requant_lanes.h) here and below.
+// The signatures and contracts of qkernels_avx2.h's kernels of the same names (qkernels_host.cpp
+// calls this build's set through one alias), so they are stated there once: the int16
+// pair-packed products with the Q3.12, the wide int16 and the wide int32 epilogue (out <=
+// kMaxLaneOutputs), the exact sum of any QuantLinearWide row, the GRU gates, the gated messages
+// (8 lanes; the tables read lane by lane, NEON has no gather) and quantize_s8 (2 double lanes).
 void linear_q12_pairs16(const int16_t* packed, const int32_t* bias, const Requant* requant, int out, int in,
                         const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
-// y = saturate_int16(requantize_wide(bias[o] + x_r . w_o, requant[o])), bias int64 (nullable): a
-// narrow split layer (split_layer_is_narrow) whose bias + sum may leave int32.
 void linear_wide_s16_pairs16(const int16_t* packed, const int64_t* bias, const Requant* requant, int out, int in,
                              const int16_t* x, int rows, int ldx, int16_t* y, int ldy);
-// y = saturate_int32((accumulate ? y : 0) + requantize_wide(bias[o] + x_r . w_o, requant[o])): a
-// narrow QuantLinearWide (wide_layer_is_narrow).
 void linear_wide_s32_pairs16(const int16_t* packed, const int64_t* bias, const Requant* requant, int out, int in,
                              const int16_t* x, int rows, int ldx, int32_t* y, int ldy, bool accumulate);
-// linear_accumulator(layer, x, o) of any QuantLinearWide (every int16 weight, -32768 included).
 int64_t wide_accumulator(const QuantLinearWide& layer, const int16_t* x, int o);
-
-// gru_gates_q15_ref and gated_pair_messages_s16_ref, 8 lanes at a time, the tables read one lane
-// at a time (NEON has no gather).
 void gru_gates_q15(const int16_t* gi, const int16_t* gh, const int16_t* h_prev, int16_t* h_out, int batch, int hidden);
 void gated_pair_messages_s16(const int32_t* src1, const int32_t* dst1, const int32_t* src2, const int32_t* dst2,
                              int rows_i, int rows_j, int m, Requant message, int16_t* out);
-// quantize_s8_ref in 2 double lanes (the file is built without FMA contraction, as the reference is).
 void quantize_s8(const float* x, int64_t n, double inv_scale, double zero, int32_t lo, int32_t hi, int8_t* out);
 
 }  // namespace tp::fixed::neon

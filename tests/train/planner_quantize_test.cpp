@@ -126,6 +126,17 @@ std::vector<float> all_logits(const PlannerGnn& model, const PlanGraph& g) {
   return out;
 }
 
+// The neural planner's decisions on every (node, target) pair of the graphs, as the evaluator makes
+// them (next_hop_agreement compares two such sets).
+std::vector<GraphPlans> neural_plans(const PlannerGnn& model, const std::vector<PlanGraph>& graphs) {
+  PlanOptions o;
+  o.planner = PlannerKind::Neural;
+  std::vector<GraphScores> scores;
+  std::vector<GraphPlans> plans;
+  EXPECT_EQ(evaluate_planner_on(&model, graphs, o, 1, &scores, &plans, nullptr), TP_OK);
+  return plans;
+}
+
 // ---- calibration and quantization ------------------------------------------------------------
 
 TEST(PlannerQuantize, CalibrationSeesEveryActivation) {
@@ -233,12 +244,7 @@ TEST(PlannerInt8, NextHopsAgreeWithTheFloatModel) {
   std::unique_ptr<PlannerGnn> q;
   ASSERT_EQ(PlannerGnn::load(fixture().quantized.file, &q, nullptr), TP_OK);
   const std::vector<PlanGraph> test = graphs(6, 13);
-  PlanOptions o;
-  o.planner = PlannerKind::Neural;
-  std::vector<GraphScores> sf, sq;
-  std::vector<GraphPlans> pf, pq;
-  ASSERT_EQ(evaluate_planner_on(fixture().model.get(), test, o, 1, &sf, &pf, nullptr), TP_OK);
-  ASSERT_EQ(evaluate_planner_on(q.get(), test, o, 1, &sq, &pq, nullptr), TP_OK);
+  const std::vector<GraphPlans> pf = neural_plans(*fixture().model, test), pq = neural_plans(*q, test);
   int64_t pairs = 0;
   const double agreement = next_hop_agreement(pf, pq, &pairs);
   std::printf("next-hop agreement %.4f over %lld pairs\n", agreement, (long long)pairs);
@@ -361,12 +367,7 @@ TEST(PlannerInt8, SymbolicInputsQuantizeAndAgreeWithTheFloatModel) {
   ASSERT_EQ(PlannerGnn::load(image.file, &q, &d), TP_OK) << d.text;
   ASSERT_TRUE(q->quantized());
   const std::vector<PlanGraph> test = graphs(6, 13);
-  PlanOptions o;
-  o.planner = PlannerKind::Neural;
-  std::vector<GraphScores> sf, sq;
-  std::vector<GraphPlans> pf, pq;
-  ASSERT_EQ(evaluate_planner_on(model.get(), test, o, 1, &sf, &pf, nullptr), TP_OK);
-  ASSERT_EQ(evaluate_planner_on(q.get(), test, o, 1, &sq, &pq, nullptr), TP_OK);
+  const std::vector<GraphPlans> pf = neural_plans(*model, test), pq = neural_plans(*q, test);
   int64_t pairs = 0;
   const double agreement = next_hop_agreement(pf, pq, &pairs);
   std::printf("symbolic inputs: next-hop agreement %.4f over %lld pairs\n", agreement, (long long)pairs);
