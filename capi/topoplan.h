@@ -169,8 +169,9 @@ typedef enum tp_backend {
 
 /* ---- models ------------------------------------------------------------------------------- */
 /* Loads a .tpw file (docs/tpw-format.md) by mapping it read-only (zero-copy). A quantized
- * planner file (`topoplan quantize`) gives an int8 planner: the same calls plan with it, on one
- * thread per state whatever tp_state_create's `threads`; a quantized link classifier or policy
+ * planner file (`topoplan quantize`) gives an int8 planner: the same calls plan with it, its
+ * passes split among a state's threads as a float planner's are (the same bits for any thread
+ * count); a quantized link classifier or policy
  * file gives the int8 model, which tp_link_* and tp_policy_step run the same way. *out
  * receives a new model on TP_OK and is set to NULL otherwise. `detail` (nullable, capacity `detail_size`)
  * receives the reason of a failure (not for TP_ERR_NULL_ARGUMENT or TP_ERR_OUT_OF_MEMORY: left as

@@ -196,12 +196,13 @@ struct PlannerScratch {
   float* r = nullptr;                  // [N x R]
   float* h[4] = {};                    // per GRU layer [N x H]
   std::vector<PlannerWorker> workers;
-  PlannerInt8Scratch q;          // an int8 model's scratch (x above is its float input)
+  PlannerInt8Scratch q;          // an int8 model's scratch (x above is its float input; its blocks the workers')
   PlannerTap* tap = nullptr;     // calibration (one worker, float models)
   SpinBarrier barrier;
   WorkerPool pool;
   // the current pass
   const PlannerGnn* model = nullptr;
+  const PlannerInt8* int8 = nullptr;  // the model's integer tables, for a quantized file
   int n = 0;
   float* out_probs = nullptr;
   float* out_logits = nullptr;
@@ -225,7 +226,14 @@ bool carve(const PlannerConfig& c, bool int8, int threads, Arena& arena, Planner
   auto take = [&](std::size_t n) { return arena.floats(n); };
   s->x = take(std::size_t(N) * X);
   if (c.symbolic_inputs) s->symbolic = arena.allocate(planner_symbolic_scratch_bytes(c));
-  if (int8) return carve_int8(c, arena, &s->q);
+  if (int8) {
+    s->q.blocks.resize(s->workers.size());
+    for (std::size_t b = 0; b < s->workers.size(); ++b) {
+      s->q.blocks[b].i0 = s->workers[b].i0;
+      s->q.blocks[b].rows = s->workers[b].rows;
+    }
+    return carve_int8(c, arena, &s->q);
+  }
   if (c.pair_inputs) s->p = take(std::size_t(N) * N * c.pair_dim());
   for (auto& p : s->xp) p = take(std::size_t(N) * M);
   for (auto& p : s->src) p = take(std::size_t(N) * M);
@@ -263,16 +271,14 @@ void split_rows(int N, int threads, std::vector<PlannerWorker>* workers) {
 }
 
 // an int8 model runs on one thread
-int clamp_threads(const PlannerConfig& c, bool int8, int threads) {
-  return int8 ? 1 : std::max(1, std::min(threads, c.N));
-}
+int clamp_threads(const PlannerConfig& c, int threads) { return std::max(1, std::min(threads, c.N)); }
 
 void planner_job(void* context, int worker) { static_cast<PlannerScratch*>(context)->run_block(worker); }
 
 }  // namespace
 
 std::size_t PlannerGnn::workspace_bytes(int threads) const {
-  const int t = clamp_threads(config_, quantized(), threads);
+  const int t = clamp_threads(config_, threads);
   PlannerScratch s;
   split_rows(config_.N, t, &s.workers);
   Arena counting;
@@ -305,7 +311,7 @@ Status PlannerState::make(const PlannerGnn& model, const ExecOptions& options, v
                           std::size_t bytes, AlignedBuffer owned, std::unique_ptr<PlannerState>* out,
                           ErrorDetail* detail) {
   const PlannerConfig& c = model.config();
-  const int threads = clamp_threads(c, model.quantized(), options.threads);
+  const int threads = clamp_threads(c, options.threads);
   std::unique_ptr<PlannerState> state(new PlannerState());
   state->model_ = &model;
   state->options_ = options;
@@ -421,6 +427,10 @@ void planner_symbolic_votes(const PlannerConfig& c, const float* beta, const flo
 
 void PlannerScratch::run_block(int t) {
   const PlannerConfig& c = model->config();
+  if (int8 != nullptr) {
+    planner_int8_block(*int8, c, q, t, barrier, x, n, out_probs, out_logits);
+    return;
+  }
   const PlannerWeights& w = model->weights();
   PlannerWorker& wk = workers[std::size_t(t)];
   const int N = c.N, X = c.input_dim(), F = c.node_dim(), M = c.M, H = c.H, R = c.R;
@@ -712,16 +722,14 @@ Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float
     std::memset(s.p, 0, sizeof(float) * std::size_t(N) * N * c.pair_dim());
     planner_pair_inputs(c, input, s.p, N);
   }
-  if (int8_ != nullptr) {
-    planner_int8_forward(*int8_, c, s.q, s.x, n, out_probs, out_logits);
-    return TP_OK;
-  }
   if (s.tap != nullptr) s.tap->values(PlannerAct::Input, s.x, n, X, X);
   s.model = this;
+  s.int8 = int8_.get();
   s.n = n;
   s.out_probs = out_probs;
   s.out_logits = out_logits;
   s.pool.run(planner_job, &s);
+  if (int8_ != nullptr) return TP_OK;  // integers and tables: always finite
   // finite inputs and weights (the loader refuses NaN and infinite ones) can still overflow
   // in a product when the weights are huge: a NaN distribution is an error, never a next hop
   if (!all_finite(out_probs, nn)) {

@@ -185,16 +185,20 @@ bool carve_int8(const PlannerConfig& c, Arena& arena, PlannerInt8Scratch* s) {
   auto s32 = [&](std::size_t n) { return static_cast<int32_t*>(arena.allocate(n * 4)); };
   s->x16 = s16(N * X);
   for (auto& p : s->xpart) p = s32(N * M);
-  for (auto& p : s->proj) p = s32(N * M);
+  for (auto& parity : s->proj)
+    for (auto& p : parity) p = s32(N * M);
   s->r16 = s16(N * R);
-  s->msgs = s16(N * M);
-  s->gi = s16(N * 3 * H);
-  s->gh = s16(N * 3 * H);
   for (int l = 0; l < c.gru_layers; ++l) s->h[l] = s16(N * H);
-  s->mlp16 = s16(N * R);
-  s->logits16 = s16(N * N);
   s->logits = arena.floats(N * N);
-  s->split = s32(2 * std::size_t(fixed::kSplitRows) * std::max({3 * H, R, N}));
+  for (PlannerInt8Block& b : s->blocks) {
+    const std::size_t rows = std::size_t(b.rows);
+    b.msgs = s16(rows * M);
+    b.gi = s16(rows * 3 * H);
+    b.gh = s16(rows * 3 * H);
+    b.mlp16 = s16(rows * R);
+    b.logits16 = s16(rows * N);
+    b.split = s32(2 * std::size_t(fixed::kSplitRows) * std::max({3 * H, R, N}));
+  }
   return !arena.exhausted();
 }
 
@@ -213,74 +217,86 @@ int16_t to_s16(float v, float scale) {
 
 }  // namespace
 
-void planner_int8_forward(const PlannerInt8& q, const PlannerConfig& c, PlannerInt8Scratch& s, const float* x, int n,
-                          float* out_probs, float* out_logits) {
+void planner_int8_block(const PlannerInt8& q, const PlannerConfig& c, PlannerInt8Scratch& s, int block,
+                        SpinBarrier& barrier, const float* x, int n, float* out_probs, float* out_logits) {
   const int N = c.N, X = c.input_dim(), M = c.M, H = c.H, R = c.R, L = c.gru_layers;
+  PlannerInt8Block& bk = s.blocks[std::size_t(block)];
+  const int i0 = bk.i0;
+  // the block's valid rows (none when it holds padding nodes only: it still waits each step)
+  const int B = std::max(0, std::min(bk.rows, n - i0));
+  const std::size_t x0 = std::size_t(i0) * X, m0 = std::size_t(i0) * M, h0 = std::size_t(i0) * H;
+  const std::size_t r0 = std::size_t(i0) * R;
 
   // x to int16, and its part of the pair split once per pass (x does not change across steps);
-  // only the n valid nodes are computed: padding nodes never reach a valid one
+  // only valid nodes are computed: padding nodes never reach a valid one
   const float s_x = q.act[int(PlannerAct::Input)];
-  for (std::size_t k = 0; k < std::size_t(n) * X; ++k) s.x16[k] = to_s16(x[k], s_x);
-  for (int qd = 0; qd < 4; ++qd) {
+  for (std::size_t k = 0; k < std::size_t(B) * X; ++k) s.x16[x0 + k] = to_s16(x[x0 + k], s_x);
+  for (int qd = 0; qd < 4 && B > 0; ++qd) {
     bool first = true;
     for (const PairSegmentLayer& seg : q.pair[qd]) {
       if (seg.node_state) continue;
-      fixed::linear_s32_wide(q.path, seg.layer.view(), s.x16 + seg.x_col, n, X, s.xpart[qd], M, !first);
+      fixed::linear_s32_wide(q.path, seg.layer.view(), s.x16 + x0 + seg.x_col, B, X, s.xpart[qd] + m0, M, !first);
       first = false;
     }
   }
 
   for (int step = 0; step < c.steps; ++step) {
-    // eq. (1), pair split: Wa n_i + b and Wb n_j with n = [x, r]; r^(0) = 0
-    for (int qd = 0; qd < 4; ++qd) {
-      std::memcpy(s.proj[qd], s.xpart[qd], sizeof(int32_t) * std::size_t(n) * M);
+    int32_t* const* proj = s.proj[step % 2];
+    // eq. (1), pair split: Wa n_i + b and Wb n_j with n = [x, r] for the block's rows; r^(0) = 0
+    for (int qd = 0; qd < 4 && B > 0; ++qd) {
+      std::memcpy(proj[qd] + m0, s.xpart[qd] + m0, sizeof(int32_t) * std::size_t(B) * M);
       if (step == 0) continue;
       for (const PairSegmentLayer& seg : q.pair[qd]) {
-        if (seg.node_state) fixed::linear_s32_wide(q.path, seg.layer.view(), s.r16, n, R, s.proj[qd], M, true);
+        if (seg.node_state) fixed::linear_s32_wide(q.path, seg.layer.view(), s.r16 + r0, B, R, proj[qd] + m0, M, true);
       }
     }
-    // eq. (2)-(3): the stacked GRU of every node i over j = 0..n-1, one neighbour at a time: the
-    // messages m_ij = value * sigma(gate) of all i for this j, each layer's input projection
-    // and its recurrence, the layer's new state the next layer's input. (Layer l at j needs layer
-    // l at j - 1 and layer l - 1 at j only, so this order gives every value of the layer-by-layer
-    // one; the state holds one neighbour's messages and projections, not all n^2.)
+    barrier.wait();  // every row's projections of this step are written
+    if (B == 0) continue;
+    // eq. (2)-(3): the stacked GRU of every node i of the block over j = 0..n-1, one neighbour at
+    // a time: the messages m_ij = value * sigma(gate) of the block's i for this j, each layer's
+    // input projection and its recurrence, the layer's new state the next layer's input. (Layer l
+    // at j needs layer l at j - 1 and layer l - 1 at j only, so this order gives every value of
+    // the layer-by-layer one; the state holds one neighbour's messages and projections, not all
+    // n^2.)
     for (int l = 0; l < L; ++l) {
-      if (!c.carry_hidden || step == 0) std::memset(s.h[l], 0, sizeof(int16_t) * std::size_t(n) * H);
+      if (!c.carry_hidden || step == 0) std::memset(s.h[l] + h0, 0, sizeof(int16_t) * std::size_t(B) * H);
     }
     for (int j = 0; j < n; ++j) {
-      fixed::gated_pair_messages_s16(q.path, s.proj[0], s.proj[2] + std::size_t(j) * M, s.proj[1],
-                                     s.proj[3] + std::size_t(j) * M, n, 1, M, q.message, s.msgs);
-      const int16_t* in = s.msgs;
+      fixed::gated_pair_messages_s16(q.path, proj[0] + m0, proj[2] + std::size_t(j) * M, proj[1] + m0,
+                                     proj[3] + std::size_t(j) * M, B, 1, M, q.message, bk.msgs);
+      const int16_t* in = bk.msgs;
       for (int l = 0; l < L; ++l) {
-        int16_t* h = s.h[l];
-        fixed::linear_q12_s16_split(q.path, q.gru_ih[l].view(), in, n, l == 0 ? M : H, s.gi, 3 * H, s.split);
-        fixed::linear_q12_s16(q.path, q.gru_hh[l].view(), h, n, H, s.gh, 3 * H);
-        fixed::gru_gates_q15(q.path, s.gi, s.gh, h, h, n, H);
+        int16_t* h = s.h[l] + h0;
+        fixed::linear_q12_s16_split(q.path, q.gru_ih[l].view(), in, B, l == 0 ? M : H, bk.gi, 3 * H, bk.split);
+        fixed::linear_q12_s16(q.path, q.gru_hh[l].view(), h, B, H, bk.gh, 3 * H);
+        fixed::gru_gates_q15(q.path, bk.gi, bk.gh, h, h, B, H);
         in = h;
       }
     }
 
     // r_i = ReLU(W_b ReLU(W_a h + b_a) + b_b) on the last layer's state
-    fixed::linear_q12_s16_split(q.path, q.mlp0.view(), s.h[L - 1], n, H, s.mlp16, R, s.split);
-    relu_s16(s.mlp16, std::size_t(n) * R);
-    fixed::linear_q12_s16_split(q.path, q.mlp2.view(), s.mlp16, n, R, s.r16, R, s.split);
-    relu_s16(s.r16, std::size_t(n) * R);
+    fixed::linear_q12_s16_split(q.path, q.mlp0.view(), s.h[L - 1] + h0, B, H, bk.mlp16, R, bk.split);
+    relu_s16(bk.mlp16, std::size_t(B) * R);
+    fixed::linear_q12_s16_split(q.path, q.mlp2.view(), bk.mlp16, B, R, s.r16 + r0, R, bk.split);
+    relu_s16(s.r16 + r0, std::size_t(B) * R);
   }
+  if (B == 0) return;
 
   // eq. (5): the logits in int16, then the float tail: A_i = softmax over the valid nodes
-  fixed::linear_q12_s16_split(q.path, q.head.view(), s.r16, n, R, s.logits16, N, s.split);
+  fixed::linear_q12_s16_split(q.path, q.head.view(), s.r16 + r0, B, R, bk.logits16, N, bk.split);
   const float s_logit = q.act[int(PlannerAct::Logits)];
-  for (int i = 0; i < n; ++i) {
-    float* row = s.logits + std::size_t(i) * N;
-    for (int j = 0; j < n; ++j) row[j] = s_logit * float(s.logits16[std::size_t(i) * N + j]);
+  float* logits = s.logits + std::size_t(i0) * N;
+  for (int i = 0; i < B; ++i) {
+    for (int j = 0; j < n; ++j) logits[std::size_t(i) * N + j] = s_logit * float(bk.logits16[std::size_t(i) * N + j]);
   }
-  if (c.symbolic_inputs) planner_symbolic_votes(c, q.head_symbolic.data(), x, X, n, n, s.logits, N);
-  if (out_logits != nullptr) {
-    for (int i = 0; i < n; ++i) std::memcpy(out_logits + std::size_t(i) * n, s.logits + std::size_t(i) * N, sizeof(float) * n);
+  if (c.symbolic_inputs) planner_symbolic_votes(c, q.head_symbolic.data(), x + x0, X, B, n, logits, N);
+  for (int i = 0; i < B; ++i) {
+    const std::size_t row = std::size_t(i0 + i) * n;
+    if (out_logits != nullptr) std::memcpy(out_logits + row, logits + std::size_t(i) * N, sizeof(float) * n);
   }
-  softmax_rows({s.logits, n, N}, n);
-  for (int i = 0; i < n; ++i) {
-    std::memcpy(out_probs + std::size_t(i) * n, s.logits + std::size_t(i) * N, sizeof(float) * n);
+  softmax_rows({logits, B, N}, n);
+  for (int i = 0; i < B; ++i) {
+    std::memcpy(out_probs + std::size_t(i0 + i) * n, logits + std::size_t(i) * N, sizeof(float) * n);
   }
 }
 

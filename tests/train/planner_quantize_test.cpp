@@ -107,10 +107,13 @@ bool dequantized_float(const WeightFile& q, const PlannerConfig& c, Image* out) 
   return to_image(w, out);
 }
 
-// Logits of every target of `g` (target-major, n x n each).
-std::vector<float> all_logits(const PlannerGnn& model, const PlanGraph& g) {
+// Logits of every target of `g` (target-major, n x n each), on a state of `threads` workers.
+std::vector<float> all_logits(const PlannerGnn& model, const PlanGraph& g, int threads = 1) {
   std::unique_ptr<PlannerState> state;
-  EXPECT_EQ(PlannerState::create(model, ExecOptions{}, &state, nullptr), TP_OK);
+  ExecOptions options;
+  options.threads = threads;
+  EXPECT_EQ(PlannerState::create(model, options, &state, nullptr), TP_OK);
+  EXPECT_EQ(state->threads(), threads);
   const int n = g.graph.n;
   const std::size_t nn = std::size_t(n) * n;
   std::vector<float> probs(nn), adj(nn), dist(nn), p(nn), out;
@@ -266,13 +269,15 @@ TEST(PlannerInt8, DeterministicAcrossPassesAndStates) {
   const std::vector<float> a = all_logits(*q, g), b = all_logits(*q, g);
   ASSERT_EQ(a.size(), b.size());
   EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(float)), 0);
-  // and a state asked for 4 threads runs the integer pass on one
-  std::unique_ptr<PlannerState> st;
-  ExecOptions four;
-  four.threads = 4;
-  ASSERT_EQ(PlannerState::create(*q, four, &st, nullptr), TP_OK);
-  EXPECT_EQ(st->threads(), 1);
-  EXPECT_EQ(q->workspace_bytes(4), q->workspace_bytes(1));
+  // and with the nodes split among workers: the same bits for any count (at 32 threads each
+  // worker holds one node, and those past the graph's n hold padding only)
+  ASSERT_LT(g.graph.n, q->config().N);
+  for (int threads : {2, 3, 4, 32}) {
+    const std::vector<float> t = all_logits(*q, g, threads);
+    ASSERT_EQ(t.size(), a.size());
+    EXPECT_EQ(std::memcmp(t.data(), a.data(), a.size() * sizeof(float)), 0) << threads << " threads";
+  }
+  EXPECT_GT(q->workspace_bytes(4), q->workspace_bytes(1)) << "each worker has its block's buffers";
 }
 
 TEST(PlannerInt8, ForwardAllocatesNothing) {
@@ -384,6 +389,10 @@ TEST(PlannerInt8, SymbolicInputsQuantizeAndAgreeWithTheFloatModel) {
   ASSERT_EQ(a.size(), b.size());
   for (std::size_t k = 0; k < a.size(); ++k) worst = std::max(worst, double(std::fabs(a[k] - b[k])));
   EXPECT_LT(worst, 0.15);
+  // each worker adds its own rows' votes: the same bits on 3 workers
+  const std::vector<float> three = all_logits(*q, g, 3);
+  ASSERT_EQ(three.size(), b.size());
+  EXPECT_EQ(std::memcmp(three.data(), b.data(), b.size() * sizeof(float)), 0);
   // the symbolic searches and the votes run in the state's memory: a pass allocates nothing
   if (tp::test::allocation_counting_available()) {
     std::unique_ptr<PlannerState> st;
@@ -509,19 +518,28 @@ TEST(PlannerInt8, CApiPlansWithoutAllocating) {
                             nullptr),
               TP_OK);
   }
+  // and a state of two threads, which splits each pass by node rows
+  tp_state* state2 = nullptr;
+  ASSERT_EQ(tp_state_create(model, TP_BACKEND_DEFAULT, 2, &state2), TP_OK);
   tp_plan_request r = tp_plan_request_default();
   r.current_node = 3;
-  tp_waypoint w;
+  tp_waypoint w, w2;
   ASSERT_EQ(tp_plan_next_waypoint(map, state, &r, &w), TP_OK);
+  ASSERT_EQ(tp_plan_next_waypoint(map, state2, &r, &w2), TP_OK);
   const long before = tp::test::allocations();
   for (int target = 0; target < 20; ++target) {
     r.target_node = target;
     ASSERT_EQ(tp_plan_next_waypoint(map, state, &r, &w), TP_OK);  // a network pass each
+    ASSERT_EQ(tp_plan_next_waypoint(map, state2, &r, &w2), TP_OK);
     EXPECT_GE(w.next_node, 0);
+    EXPECT_EQ(w2.next_node, w.next_node) << "target " << target;
+    EXPECT_EQ(w2.cost, w.cost) << "target " << target;
   }
   EXPECT_EQ(tp::test::allocations(), before) << "allocations inside tp_plan_next_waypoint() on the int8 path";
   EXPECT_GE(tp_state_network_passes(state), 20);
+  EXPECT_GE(tp_state_network_passes(state2), 20);
   tp_map_free(map);
+  tp_state_free(state2);
   tp_state_free(state);
   tp_model_free(model);
 }

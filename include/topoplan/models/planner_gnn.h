@@ -240,8 +240,8 @@ struct PlannerScratch;  // planner_gnn.cpp: layout, GEMM contexts, worker thread
 // With options.threads > 1 the state owns threads - 1 worker threads (started at create, joined
 // at destruction) and one GemmContext per worker; create() runs one warm-up pass at n = N and
 // one at n < N so that the oneDNN primitives of every shape exist before the first real call.
-// A state is used by one thread at a time. A state of an int8 model runs on the calling thread
-// whatever options.threads says (threads() is 1).
+// A state is used by one thread at a time. A state of an int8 model splits the nodes among its
+// threads the same way (src/models/planner_int8.h), with the same bits for any thread count.
 class PlannerState {
  public:
   ~PlannerState();
