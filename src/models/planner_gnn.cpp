@@ -270,7 +270,7 @@ void split_rows(int N, int threads, std::vector<PlannerWorker>* workers) {
   }
 }
 
-// an int8 model runs on one thread
+// at most one worker per node (float and int8 passes alike)
 int clamp_threads(const PlannerConfig& c, int threads) { return std::max(1, std::min(threads, c.N)); }
 
 void planner_job(void* context, int worker) { static_cast<PlannerScratch*>(context)->run_block(worker); }
