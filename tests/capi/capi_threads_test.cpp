@@ -1,6 +1,6 @@
 // Threads sharing models through the C API: four threads share one tp_model of each kind (planner,
-// link classifier, policy), each with its own states (two of the planner states with two threads
-// of their own) and its own map, and call
+// float and int8, link classifier, policy), each with its own states (two of each planner's
+// states with two threads of their own) and its own map, and call
 // plan_next_waypoint(), the link classifier and the policy thousands of times; every thread's
 // outputs are bit-identical to the same work done on one thread. The `tsan` preset builds this
 // suite with ThreadSanitizer and tools/run-tests.sh runs this test there (any data race fails it).
@@ -20,19 +20,57 @@
 #include "topoplan/models/link_classifier.h"
 #include "topoplan/models/model_init.h"
 #include "topoplan/models/planner_gnn.h"
+#include "topoplan/models/planner_quant.h"
 #include "topoplan/models/policy.h"
 
 namespace {
 
-// A model of `spec` with the project's initialiser, loaded from a 64-byte aligned buffer that
-// lives as long as the model.
+// A model of `spec` with the project's initialiser.
+std::vector<uint8_t> initialised(const tp::ModelSpec& spec) {
+  tp::WeightWriter w(spec.kind);
+  EXPECT_EQ(tp::init_weights(spec, 7, &w, nullptr), TP_OK);
+  return w.serialize();
+}
+
+// An int8 planner of `c` (planner_int8_spec's tensors) with seeded integer weights, one scale
+// per row, and biases and activation scales inside what the loader accepts. Its outputs mean
+// nothing; the threads' sharing of the integer pass (its state's worker blocks included) is what
+// this test checks, and the runtime has no quantizer to make a trained one.
+std::vector<uint8_t> seeded_int8_planner(const tp::PlannerConfig& c, uint64_t seed) {
+  tp::Rng rng(seed);
+  const tp::ModelSpec spec = tp::planner_int8_spec(c);
+  tp::WeightWriter w(spec.kind);
+  for (const tp::HParam& h : spec.hparams) EXPECT_EQ(w.set_hparam(h.key, h.value), TP_OK);
+  for (const tp::TensorSpec& t : spec.tensors) {
+    int64_t n = 1;
+    for (int64_t d : t.shape) n *= d;
+    const std::size_t count = static_cast<std::size_t>(n);
+    if (t.name == tp::kPlannerActScaleTensor) {  // x in [0, 1], the rest within +-4
+      std::vector<float> scale(count, 4.0f / 32767.0f);
+      scale[0] = 1.0f / 32767.0f;
+      EXPECT_EQ(w.add_f32(t.name, t.shape, scale.data()), TP_OK);
+    } else if (!t.per_channel) {  // biases (and with symbolic inputs the votes)
+      std::vector<float> v(count);
+      for (float& x : v) x = rng.uniform(-0.1f, 0.1f);
+      EXPECT_EQ(w.add_f32(t.name, t.shape, v.data()), TP_OK);
+    } else {  // weights: |q| <= 100, so int16 ones are narrow too; real values within 0.1
+      const std::vector<float> scale(static_cast<std::size_t>(t.shape[0]), 1e-3f);
+      const std::vector<int32_t> zero(scale.size(), 0);
+      std::vector<int16_t> q16(count);
+      std::vector<int8_t> q8(count);
+      for (std::size_t k = 0; k < count; ++k) q8[k] = int8_t(q16[k] = int16_t(int(rng.below(201)) - 100));
+      const void* data = t.dtype == tp::DType::I8 ? static_cast<const void*>(q8.data()) : q16.data();
+      EXPECT_EQ(w.add_quantized(t.name, t.dtype, t.shape, data, 0, scale.data(), zero.data()), TP_OK);
+    }
+  }
+  return w.serialize();
+}
+
+// A model loaded from a 64-byte aligned copy of `bytes` that lives as long as the model.
 struct BufferModel {
   std::vector<uint8_t> storage;
   tp_model* model = nullptr;
-  explicit BufferModel(const tp::ModelSpec& spec) {
-    tp::WeightWriter w(spec.kind);
-    EXPECT_EQ(tp::init_weights(spec, 7, &w, nullptr), TP_OK);
-    const std::vector<uint8_t> bytes = w.serialize();
+  explicit BufferModel(const std::vector<uint8_t>& bytes) {
     storage.resize(bytes.size() + 64);
     uint8_t* at = storage.data() + (64 - reinterpret_cast<uintptr_t>(storage.data()) % 64) % 64;
     std::memcpy(at, bytes.data(), bytes.size());
@@ -54,9 +92,10 @@ tp::PlannerConfig small_planner() {
 }
 
 struct Models {
-  BufferModel planner{small_planner().spec()};
-  BufferModel link{tp::LinkConfig::embedded().spec()};
-  BufferModel policy{tp::PolicyConfig::embedded().spec()};
+  BufferModel planner{initialised(small_planner().spec())};
+  BufferModel int8_planner{seeded_int8_planner(small_planner(), 11)};
+  BufferModel link{initialised(tp::LinkConfig::embedded().spec())};
+  BufferModel policy{initialised(tp::PolicyConfig::embedded().spec())};
 };
 
 int64_t hparam(const tp_model* m, const char* key) {
@@ -77,8 +116,9 @@ struct Digest {
   void add(const T& v) { add(&v, sizeof v); }
 };
 
-// One worker's run: its own planner, link and policy states and its own map, driven by `seed`;
-// its planner state runs on `state_threads` threads of its own (the state's worker pool).
+// One worker's run: its own planner (float and int8), link and policy states and its own map,
+// driven by `seed`; its planner states run on `state_threads` threads of their own (each state's
+// worker pool).
 // Fails (returns a message) on the first call that does not return TP_OK.
 std::string run_worker(const Models& models, uint64_t seed, int state_threads, int rounds, Digest* out) {
   const tp_model* planner = models.planner.model;
@@ -87,16 +127,17 @@ std::string run_worker(const Models& models, uint64_t seed, int state_threads, i
   const int64_t lk = hparam(models.link.model, "K");
   const int64_t pc = hparam(models.policy.model, "channels"), ps = hparam(models.policy.model, "image");
   const int64_t gd = hparam(models.policy.model, "goal_dim");
-  tp_state *ps_planner = nullptr, *ps_link = nullptr, *ps_policy = nullptr;
+  tp_state *ps_planner = nullptr, *ps_int8 = nullptr, *ps_link = nullptr, *ps_policy = nullptr;
   tp_map* map = nullptr;
   if (tp_state_create(planner, TP_BACKEND_DEFAULT, state_threads, &ps_planner) != TP_OK ||
+      tp_state_create(models.int8_planner.model, TP_BACKEND_DEFAULT, state_threads, &ps_int8) != TP_OK ||
       tp_state_create(models.link.model, TP_BACKEND_DEFAULT, 1, &ps_link) != TP_OK ||
       tp_state_create(models.policy.model, TP_BACKEND_DEFAULT, 1, &ps_policy) != TP_OK ||
       tp_map_create(n, k, 1.5f, &map) != TP_OK)
     return "create failed";
   std::unique_ptr<tp_map, void (*)(tp_map*)> map_owner(map, tp_map_free);
   std::unique_ptr<tp_state, void (*)(tp_state*)> s1(ps_planner, tp_state_free), s2(ps_link, tp_state_free),
-      s3(ps_policy, tp_state_free);
+      s3(ps_policy, tp_state_free), s4(ps_int8, tp_state_free);
   tp::Rng rng(seed);
   const auto count = [](int64_t n) { return static_cast<std::size_t>(n); };
   std::vector<float> feature(count(k)), obs_link(count(lc * ls * ls)), obs_policy(count(pc * ps * ps));
@@ -121,6 +162,12 @@ std::string run_worker(const Models& models, uint64_t seed, int state_threads, i
     r.fallback = TP_FALLBACK_CUSTOM_COST;
     tp_waypoint w;
     if (plan_next_waypoint(map, ps_planner, &r, &w) != TP_OK) return std::string("plan: ") + tp_map_errmsg(map);
+    d.add(w.next_node);
+    d.add(w.cost);
+    d.add(w.loop);
+    ++d.calls;
+    // the same request to the int8 planner
+    if (plan_next_waypoint(map, ps_int8, &r, &w) != TP_OK) return std::string("int8 plan: ") + tp_map_errmsg(map);
     d.add(w.next_node);
     d.add(w.cost);
     d.add(w.loop);
@@ -166,6 +213,8 @@ TEST(CApiThreads, FourThreadsSharingModelsMatchOneThread) {
   ASSERT_GT(rounds, 0);
   const Models models;
   ASSERT_NE(models.planner.model, nullptr);
+  ASSERT_NE(models.int8_planner.model, nullptr);
+  ASSERT_EQ(hparam(models.int8_planner.model, tp::kPlannerQuantKey), tp::kPlannerQuantScheme);
   ASSERT_NE(models.link.model, nullptr);
   ASSERT_NE(models.policy.model, nullptr);
   constexpr int kThreads = 4;
@@ -192,7 +241,7 @@ TEST(CApiThreads, FourThreadsSharingModelsMatchOneThread) {
   }
   // the seeds give different work: equal digests are not an accident of empty runs
   EXPECT_NE(alone[0].h, alone[1].h);
-  EXPECT_GE(calls, int64_t(kThreads) * rounds * 2);
+  EXPECT_GE(calls, int64_t(kThreads) * rounds * 3);
 }
 
 }  // namespace
