@@ -290,9 +290,9 @@ void planner_int8_block(const PlannerInt8& q, const PlannerConfig& c, PlannerInt
     for (int j = 0; j < n; ++j) logits[std::size_t(i) * N + j] = s_logit * float(bk.logits16[std::size_t(i) * N + j]);
   }
   if (c.symbolic_inputs) planner_symbolic_votes(c, q.head_symbolic.data(), x + x0, X, B, n, logits, N);
-  for (int i = 0; i < B; ++i) {
-    const std::size_t row = std::size_t(i0 + i) * n;
-    if (out_logits != nullptr) std::memcpy(out_logits + row, logits + std::size_t(i) * N, sizeof(float) * n);
+  if (out_logits != nullptr) {
+    for (int i = 0; i < B; ++i)
+      std::memcpy(out_logits + std::size_t(i0 + i) * n, logits + std::size_t(i) * N, sizeof(float) * n);
   }
   softmax_rows({logits, B, N}, n);
   for (int i = 0; i < B; ++i) {
