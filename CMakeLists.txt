@@ -190,7 +190,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
     src/train/link_metrics.cpp src/train/link_train.cpp src/train/link_trainer.cpp src/train/model_params.cpp
     src/train/learned_graphs.cpp src/train/optim.cpp src/train/planner_eval.cpp src/train/planner_export.cpp
     src/train/planner_graph_set.cpp src/train/planner_metrics.cpp src/train/planner_quantize.cpp src/train/planner_report.cpp src/train/planner_train.cpp
-    src/train/planner_trainer.cpp src/train/planner_warm_start.cpp src/train/synthetic_graph_set.cpp src/train/synthetic_graphs.cpp)
+    src/train/edge_calibration_fit.cpp src/train/planner_trainer.cpp src/train/planner_warm_start.cpp src/train/synthetic_graph_set.cpp src/train/synthetic_graphs.cpp)
   target_include_directories(topoplan_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
   # the simulator (PRIVATE) for the edge-noise model the synthetic graphs share with explored maps
   target_link_libraries(topoplan_train PUBLIC topoplan_data topoplan_dist topoplan_runtime Threads::Threads

@@ -43,7 +43,7 @@ topoplan_test_suite(nn LIBS topoplan_runtime
 topoplan_test_suite(models LIBS topoplan_runtime
   SOURCES golden_test.cpp link_classifier_test.cpp model_init_test.cpp model_spec_test.cpp model_tables_test.cpp planner_gnn_test.cpp policy_test.cpp)
 topoplan_test_suite(map LIBS topoplan_runtime
-  SOURCES symbolic_planners_test.cpp topo_map_test.cpp)
+  SOURCES edge_calibration_test.cpp symbolic_planners_test.cpp topo_map_test.cpp)
 topoplan_test_suite(nav LIBS topoplan_runtime
   SOURCES navigator_test.cpp plan_test.cpp)
 # the navigator's tests also drive the simulator's robot when the simulator is built
@@ -72,7 +72,7 @@ if(TOPOPLAN_BUILD_OFFLINE)
   target_compile_definitions(topoplan_test_cli PRIVATE
     TOPOPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TOPOPLAN_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   topoplan_test_suite(train LIBS topoplan_train topoplan_test_cli
-    SOURCES autograd_test.cpp checkpoint_io_test.cpp learned_graphs_test.cpp link_parity_test.cpp link_trainer_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_quantize_test.cpp planner_train_test.cpp planner_trainer_test.cpp planner_warm_start_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
+    SOURCES autograd_test.cpp checkpoint_io_test.cpp edge_calibration_fit_test.cpp learned_graphs_test.cpp link_parity_test.cpp link_trainer_test.cpp optim_test.cpp planner_graph_set_test.cpp planner_metrics_test.cpp planner_parity_test.cpp planner_quantize_test.cpp planner_train_test.cpp planner_trainer_test.cpp planner_warm_start_test.cpp synthetic_graphs_test.cpp train_cli_test.cpp)
   add_dependencies(test_train topoplan)
   topoplan_test_suite(rl LIBS topoplan_rl topoplan_test_cli
     SOURCES conv2d_rows_test.cpp conv_quantize_test.cpp policy_parity_test.cpp ppo_golden_test.cpp ppo_rollout_test.cpp ppo_trainer_test.cpp train_policy_cli_test.cpp)

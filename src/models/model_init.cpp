@@ -4,6 +4,8 @@
 
 #include <Eigen/QR>
 
+#include "topoplan/map/edge_calibration.h"
+
 namespace tp {
 
 void orthogonal_matrix(int rows, int cols, Rng& rng, float* out) {
@@ -49,6 +51,9 @@ void init_tensor(const TensorSpec& spec, Rng& rng, std::vector<float>* out) {
       break;
     }
     case InitKind::GruBias:
+      break;
+    case InitKind::EdgeCalibration:
+      if (count > kEdgeCalibrationLogitSum) (*out)[kEdgeCalibrationLogitSum] = 0.5f;
       break;
   }
 }

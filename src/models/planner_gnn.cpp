@@ -67,6 +67,10 @@ Status PlannerConfig::validate(ErrorDetail* detail) const {
     return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
                 "planner symbolic_inputs = 1 needs input_probs = 1 (the symbolic planners search on e)");
   }
+  if (edge_calibration && !input_probabilities) {
+    return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
+                "planner edge_calibration = 1 needs input_probs = 1 (it calibrates e)");
+  }
   if (aggregation != Aggregation::Gru && H != M) {
     return fail(detail, TP_ERR_BAD_HYPERPARAMETER,
                 "planner aggregation by sum/mean needs H = M (H = %d, M = %d)", H, M);
@@ -106,6 +110,9 @@ std::vector<TensorSlot> planner_slots(const PlannerConfig& c, PlannerWeights* w)
   t.push_back({"head.weight", {N, R}, InitKind::Linear, &w->head});
   t.push_back({"head.bias", {N}, InitKind::Bias, &w->head_b});
   if (c.symbolic_inputs) t.push_back({"head.symbolic", {kPlannerSymbolicMethods}, InitKind::Bias, &w->head_symbolic});
+  if (c.edge_calibration) {
+    t.push_back({"edge_calibration.weight", {kEdgeCalibrationFeatures}, InitKind::EdgeCalibration, &w->edge_calibration});
+  }
   return t;
 }
 
@@ -190,6 +197,7 @@ struct PlannerScratch {
   float* x = nullptr;                  // [N x X]
   float* p = nullptr;                  // pair_inputs: p_ij in row j * N + i [N * N x P]
   void* symbolic = nullptr;            // symbolic_inputs: planner_node_inputs' search scratch
+  float* calibrated = nullptr;         // edge_calibration: E' [N x N] (planner_model_input)
   float* xp[4] = {};                   // x-part of src1, src2, dst1, dst2 [N x M] (biases in src)
   float* src[2] = {};                  // W1a n_i + b1, W2a n_i + b2 [N x M]
   float* dst[2][2] = {};               // [parity][W1b n_j, W2b n_j], double-buffered over steps
@@ -226,6 +234,7 @@ bool carve(const PlannerConfig& c, bool int8, int threads, Arena& arena, Planner
   auto take = [&](std::size_t n) { return arena.floats(n); };
   s->x = take(std::size_t(N) * X);
   if (c.symbolic_inputs) s->symbolic = arena.allocate(planner_symbolic_scratch_bytes(c));
+  if (c.edge_calibration) s->calibrated = take(std::size_t(N) * N);
   if (int8) {
     s->q.blocks.resize(s->workers.size());
     for (std::size_t b = 0; b < s->workers.size(); ++b) {
@@ -643,6 +652,15 @@ std::size_t planner_symbolic_scratch_bytes(const PlannerConfig& c) {
   return SymbolicScratchLayout(c.N).end;
 }
 
+PlannerInput planner_model_input(const PlannerConfig& c, const float* weights, const PlannerInput& input,
+                                 float* calibrated) {
+  if (!c.edge_calibration || input.probabilities == nullptr) return input;
+  calibrate_edges(input.num_nodes, input.probabilities, input.distances, weights, calibrated);
+  PlannerInput out = input;
+  out.probabilities = calibrated;
+  return out;
+}
+
 void planner_node_inputs(const PlannerConfig& c, const PlannerInput& input, float* out, int ld,
                          void* symbolic_scratch) {
   const int n = input.num_nodes, N = c.N;
@@ -716,11 +734,13 @@ Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float
   // x, its padding rows >= n zero
   PlannerScratch& s = *state.scratch_;
   const int X = c.input_dim();
-  planner_node_inputs(c, input, s.x, X, s.symbolic);
+  const float* calibration = int8_ != nullptr ? int8_->edge_calibration.data() : weights_.edge_calibration;
+  const PlannerInput in = planner_model_input(c, calibration, input, s.calibrated);
+  planner_node_inputs(c, in, s.x, X, s.symbolic);
   std::memset(s.x + std::size_t(n) * X, 0, sizeof(float) * std::size_t(N - n) * X);
   if (c.pair_inputs && int8_ == nullptr) {
     std::memset(s.p, 0, sizeof(float) * std::size_t(N) * N * c.pair_dim());
-    planner_pair_inputs(c, input, s.p, N);
+    planner_pair_inputs(c, in, s.p, N);
   }
   if (s.tap != nullptr) s.tap->values(PlannerAct::Input, s.x, n, X, X);
   s.model = this;

@@ -172,6 +172,10 @@ Status PlannerInt8::from_file(const PlannerConfig& c, const WeightFile& file, st
     const float* beta = file.find("head.symbolic")->f32();
     q->head_symbolic.assign(beta, beta + kPlannerSymbolicMethods);
   }
+  if (c.edge_calibration) {
+    const float* w = file.find("edge_calibration.weight")->f32();
+    q->edge_calibration.assign(w, w + kEdgeCalibrationFeatures);
+  }
   *out = std::move(q);
   return TP_OK;
 }

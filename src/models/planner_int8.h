@@ -37,6 +37,7 @@ struct PlannerInt8 {
   float act[kPlannerActCount] = {};  // the activations' scales (int16, symmetric)
   fixed::Requant message;  // gate value (int16) x gate (Q0.15) -> message (int16)
   std::vector<float> head_symbolic;  // symbolic_inputs: the votes' weights beta (float, head.symbolic)
+  std::vector<float> edge_calibration;  // edge_calibration: its weights (float, edge_calibration.weight)
   fixed::QuantPath path = fixed::QuantPath::Best;
 
   // Everything derived from a quantized file: its tensors checked (validate_tensors against

@@ -27,8 +27,8 @@ PlannerWeights PlannerParams::views(const float* base) const {
 }
 
 Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamTensor>& tensors,
-                    const float* params, float* grad, const PlannerInput& in) {
-  const int n = in.num_nodes;
+                    const float* params, float* grad, const PlannerInput& given) {
+  const int n = given.num_nodes;
   const int xdim = c.input_dim(), F = c.node_dim();
   // one tape parameter per tensor; each found through the runtime's view of it (by address)
   std::vector<Var> vars;
@@ -44,6 +44,10 @@ Var planner_forward(Tape& tape, const PlannerConfig& c, const std::vector<ParamT
     return Var{};
   };
   const PlannerWeights w = planner_views(c, tensors, params);
+  // edge_calibration: E' as the runtime computes it, a constant of the tape (its weights are
+  // fitted before training and frozen: train/edge_calibration_fit.h)
+  std::vector<float> calibrated(c.edge_calibration ? std::size_t(given.num_nodes) * given.num_nodes : 0);
+  const PlannerInput in = planner_model_input(c, w.edge_calibration, given, calibrated.data());
   Var w1 = var(w.msg_w1.data), b1 = var(w.msg_b1), w2 = var(w.msg_w2.data), b2 = var(w.msg_b2);
   Var u1 = c.pair_inputs ? var(w.msg_u1.data) : Var{}, u2 = c.pair_inputs ? var(w.msg_u2.data) : Var{};
   Var gw[kPlannerMaxGruLayers][4];

@@ -291,9 +291,26 @@ double PlannerTrainer::train_step(int epoch, int q0, int q1) {
   for (FloatVec& b : grads_) local.push_back(b.data());
   const double loss = parallel_.end_step(local, g.size(), worker_loss_, q1 - q0, step_ + 1, "planner training");
   clip_grad_norm(g.data(), g.size(), options_.clip);
+  // the edge calibration is fitted once and frozen: no gradient reaches it, and this keeps the
+  // weight decay of Adam's step off it too
+  const ParamTensor* frozen = cfg.edge_calibration ? params_.find("edge_calibration.weight") : nullptr;
+  float keep[kEdgeCalibrationFeatures];
+  if (frozen != nullptr) std::copy_n(params_.values().data() + frozen->offset, kEdgeCalibrationFeatures, keep);
   adam_.step(params_.values().data(), g.data(), options_.lr.at(epoch));
+  if (frozen != nullptr) std::copy_n(keep, kEdgeCalibrationFeatures, params_.values().data() + frozen->offset);
   ++step_;
   return loss;
+}
+
+Status PlannerTrainer::fit_edge_calibration(EdgeCalibrationFit* report, ErrorDetail* detail,
+                                            const std::function<void(int, double)>& on_iteration) {
+  const ParamTensor* t = params_.config().edge_calibration ? params_.find("edge_calibration.weight") : nullptr;
+  if (t == nullptr) return fail(detail, TP_ERR_INVALID_ARGUMENT, "the planner has no edge calibration to fit");
+  float w[kEdgeCalibrationFeatures];
+  TP_RETURN_IF_ERROR(train::fit_edge_calibration(*train_, w, report, detail, on_iteration));
+  std::copy_n(w, kEdgeCalibrationFeatures, params_.values().data() + t->offset);
+  std::copy_n(w, kEdgeCalibrationFeatures, best_.values().data() + t->offset);
+  return TP_OK;
 }
 
 Status PlannerTrainer::train(const std::function<void(const EpochRecord&)>& on_epoch,

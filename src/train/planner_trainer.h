@@ -31,6 +31,7 @@
 #include "topoplan/core/worker_pool.h"
 #include "train/optim.h"
 #include "train/planner_metrics.h"
+#include "train/edge_calibration_fit.h"
 #include "train/planner_train.h"
 #include "train/synthetic_graphs.h"
 
@@ -125,6 +126,13 @@ class PlannerTrainer {
   Status resume_latest(const std::string& path, std::string* used, std::string* skipped, ErrorDetail* detail);
   // The run's state through write_checkpoint: a run keeps its last two checkpoints.
   Status save_checkpoint(const std::string& path, ErrorDetail* detail) const;
+
+  // edge_calibration: fits the calibration on the training graphs (fit_edge_calibration) and
+  // sets it in the weights (and the best model's); every later step keeps it as it is. A run
+  // calls it before its first step unless its --init file brought one. Nothing changes on error;
+  // TP_ERR_INVALID_ARGUMENT for a model without edge_calibration.
+  Status fit_edge_calibration(EdgeCalibrationFit* report, ErrorDetail* detail,
+                              const std::function<void(int, double)>& on_iteration = {});
 
   // Trains until all epochs are done or stop_after_steps is hit.
   Status train(const std::function<void(const EpochRecord&)>& on_epoch,

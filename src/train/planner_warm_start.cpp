@@ -1,5 +1,7 @@
 #include "train/planner_warm_start.h"
 
+#include "topoplan/models/model_init.h"
+
 #include <algorithm>
 #include <string>
 #include <vector>
@@ -11,7 +13,7 @@ namespace {
 bool is_input_hparam(const char* key) {
   const std::string k = key;
   return k == "K" || k == "use_visual" || k == "input_probs" || k == "input_adj" || k == "pair_inputs" ||
-         k == "symbolic_inputs";
+         k == "symbolic_inputs" || k == "edge_calibration";
 }
 
 }  // namespace
@@ -35,6 +37,7 @@ Status warm_start_planner(const WeightFile& file, PlannerParams* params, ErrorDe
   TP_RETURN_IF_ERROR(validate_tensors(from.spec(), file, detail));
 
   FloatVec values = params->values();
+  const ModelSpec to_spec = to.spec();
   const int Xf = from.input_dim(), Xt = to.input_dim(), R = to.R;
   for (const ParamTensor& t : params->tensors()) {
     float* dst = values.data() + t.offset;
@@ -56,6 +59,14 @@ Status warm_start_planner(const WeightFile& file, PlannerParams* params, ErrorDe
     const TensorInfo* info = file.find(t.name.c_str());
     if (info == nullptr) {  // a tensor only `to` has (head.symbolic): zero, ignored at first
       std::fill(dst, dst + t.numel(), 0.0f);
+      // the edge calibration at its default, the two directions' mean (the trainer fits it next)
+      for (const TensorSpec& spec : to_spec.tensors) {
+        if (spec.name != t.name || spec.init != InitKind::EdgeCalibration) continue;
+        Rng unused(0);
+        std::vector<float> init;
+        init_tensor(spec, unused, &init);
+        std::copy(init.begin(), init.end(), dst);
+      }
       continue;
     }
     const float* src = info->f32();

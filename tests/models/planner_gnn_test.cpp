@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "models/model_test_util.h"
+#include "topoplan/models/model_init.h"
 
 namespace tp {
 namespace {
@@ -696,6 +697,82 @@ TEST(PlannerGnn, SymbolicInputsRunFromAFileWithoutAllocating) {
     EXPECT_EQ(tp::test::allocations(), before) << "threads " << threads;
     EXPECT_EQ(std::memcmp(first.data(), again.data(), sizeof(float) * 100), 0);
   }
+}
+
+}  // namespace
+}  // namespace tp
+
+namespace tp {
+namespace {
+
+// edge_calibration: the model reads E' everywhere it reads e (the rows, the symbolic block, the
+// pair inputs): it gives the bits of the same model without the flag given E' as its E
+TEST(PlannerGnn, EdgeCalibrationFeedsTheCalibratedEToEveryReader) {
+  for (int variant = 0; variant < 2; ++variant) {
+    PlannerConfig c = symbolic_config();
+    if (variant == 1) {
+      c.symbolic_inputs = false;
+      c.pair_inputs = true;
+    }
+    c.edge_calibration = true;
+    ASSERT_EQ(c.validate(nullptr), TP_OK);
+    test::WeightImage w;
+    ASSERT_TRUE(test::make_weights(c.spec(), 9, 0.3f, &w));
+    std::unique_ptr<PlannerGnn> model;
+    ErrorDetail detail;
+    ASSERT_EQ(PlannerGnn::load(w.file, &model, &detail), TP_OK) << detail.text;
+    ASSERT_NE(model->weights().edge_calibration, nullptr);
+    PlannerConfig plain_config = c;
+    plain_config.edge_calibration = false;
+    PlannerWeights plain_weights = model->weights();
+    plain_weights.edge_calibration = nullptr;
+    const PlannerGnn plain(plain_config, plain_weights);
+    for (int n : {c.N, 7}) {
+      Graph g = random_graph(c, n, 40 + n);
+      Graph calibrated = g;
+      calibrate_edges(n, g.probs.data(), g.dist.data(), model->weights().edge_calibration, calibrated.probs.data());
+      ASSERT_NE(calibrated.probs, g.probs);
+      std::unique_ptr<PlannerState> s1, s2;
+      ASSERT_EQ(PlannerState::create(*model, {GemmBackend::Eigen, 1}, &s1, &detail), TP_OK) << detail.text;
+      ASSERT_EQ(PlannerState::create(plain, {GemmBackend::Eigen, 1}, &s2, &detail), TP_OK) << detail.text;
+      std::vector<float> a(std::size_t(n) * n), b(a.size()), unchanged = g.probs;
+      const long before = tp::test::allocations();
+      ASSERT_EQ(model->forward(g.input(c), *s1, a.data(), nullptr, &detail), TP_OK) << detail.text;
+      EXPECT_EQ(tp::test::allocations(), before);
+      ASSERT_EQ(plain.forward(calibrated.input(plain_config), *s2, b.data(), nullptr, &detail), TP_OK) << detail.text;
+      EXPECT_EQ(std::memcmp(a.data(), b.data(), sizeof(float) * a.size()), 0) << "variant " << variant << " n " << n;
+      EXPECT_EQ(g.probs, unchanged) << "the caller's E is read, never written";
+      // and the calibration matters: the plain model on the raw E plans otherwise
+      ASSERT_EQ(plain.forward(g.input(plain_config), *s2, b.data(), nullptr, &detail), TP_OK) << detail.text;
+      EXPECT_NE(std::memcmp(a.data(), b.data(), sizeof(float) * a.size()), 0);
+    }
+  }
+}
+
+TEST(PlannerConfig, EdgeCalibrationIsOptionalAndNeedsProbabilities) {
+  const PlannerConfig paper = tiny_config();
+  for (const HParam& h : paper.spec().hparams) EXPECT_NE(h.key, "edge_calibration");
+  for (const TensorSpec& t : paper.spec().tensors) EXPECT_NE(t.name, "edge_calibration.weight");
+  PlannerConfig c = tiny_config();
+  c.edge_calibration = true;
+  const ModelSpec spec = c.spec();
+  ASSERT_EQ(spec.tensors.back().name, "edge_calibration.weight");
+  EXPECT_EQ(spec.tensors.back().shape, std::vector<int64_t>{kEdgeCalibrationFeatures});
+  EXPECT_EQ(c.input_dim(), paper.input_dim());
+  c.input_probabilities = false;
+  c.input_adjacency = true;
+  ErrorDetail detail;
+  EXPECT_EQ(c.validate(&detail), TP_ERR_BAD_HYPERPARAMETER);
+  EXPECT_NE(std::string(detail.text).find("edge_calibration"), std::string::npos);
+  // init: the two directions' mean
+  c.input_probabilities = true;
+  c.input_adjacency = false;
+  Rng rng(1);
+  std::vector<float> init;
+  init_tensor(c.spec().tensors.back(), rng, &init);
+  std::vector<float> expected(kEdgeCalibrationFeatures, 0.f);
+  expected[kEdgeCalibrationLogitSum] = 0.5f;
+  EXPECT_EQ(init, expected);
 }
 
 }  // namespace

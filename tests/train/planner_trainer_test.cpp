@@ -437,6 +437,54 @@ TEST(PlannerTrainer, CertainMapShareFeedsTheGroundTruthAsEAndResumesOnlyAtItsSha
                                  shared_half.params().values(), "certain_ckpt.safetensors");
 }
 
+// edge_calibration: the fit sets the tensor in the weights and the best model; training steps,
+// with weight decay, leave it as it is while the other weights move; a resumed run keeps it; a
+// model without the variant has nothing to fit
+TEST(PlannerTrainer, EdgeCalibrationIsFittedOnceAndFrozen) {
+  const auto train = testing::tiny_graphs(12, 4);
+  PlannerTrainOptions o = tiny_options(2);
+  o.mode = PlannerInputMode::Probabilities;
+  o.config.symbolic_inputs = true;
+  o.config.edge_calibration = true;
+  o.validate = false;
+  o.adam.weight_decay = 0.1f;
+  PlannerTrainer t(o, &train, nullptr);
+  const ParamTensor* cal = t.params().find("edge_calibration.weight");
+  ASSERT_NE(cal, nullptr);
+  std::vector<float> fitted(kEdgeCalibrationFeatures);
+  EdgeCalibrationFit report;
+  ErrorDetail d;
+  ASSERT_EQ(fit_edge_calibration(train, fitted.data(), &report, &d), TP_OK) << d.text;
+  ASSERT_EQ(t.fit_edge_calibration(&report, &d), TP_OK) << d.text;
+  auto slice = [&](const PlannerParams& p) {
+    const float* v = p.values().data() + cal->offset;
+    return std::vector<float>(v, v + kEdgeCalibrationFeatures);
+  };
+  EXPECT_EQ(slice(t.params()), fitted);
+  EXPECT_EQ(slice(t.best()), fitted);
+  const FloatVec start = t.params().values();
+  const std::string ckpt = temp_path("calibration_ckpt.safetensors");
+  PlannerTrainOptions part = o;
+  part.checkpoint_path = ckpt;
+  part.stop_after_steps = 3;
+  PlannerTrainer stopped(part, &train, nullptr);
+  stopped.params().values() = start;
+  ASSERT_EQ(stopped.train(nullptr, nullptr, nullptr), TP_OK);
+  ASSERT_EQ(t.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_NE(t.params().values(), start);
+  EXPECT_EQ(slice(t.params()), fitted);
+  EXPECT_EQ(slice(t.best()), fitted);
+  PlannerTrainer resumed(o, &train, nullptr);
+  ASSERT_EQ(resumed.resume(ckpt, &d), TP_OK) << d.text;
+  EXPECT_EQ(slice(resumed.params()), fitted);
+  ASSERT_EQ(resumed.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_EQ(resumed.params().values(), t.params().values());
+  std::remove(ckpt.c_str());
+
+  PlannerTrainer plain(tiny_options(1), &train, nullptr);
+  EXPECT_EQ(plain.fit_edge_calibration(&report, &d), TP_ERR_INVALID_ARGUMENT);
+}
+
 TEST(PlannerTrainer, PaperConfigSmokeRun) {
   // the paper-size planner (M = H = R = 256, 2 layers, k = 6) takes optimisation steps too
   const auto train = testing::tiny_graphs(2, 8, 6, 6);

@@ -172,6 +172,36 @@ TEST(PlannerWarmStart, SymbolicInputsStartAsTheModelWithout) {
   EXPECT_GT(diff, 1e-4);
 }
 
+// an edge-calibration run from a model without it: every other tensor copied, the calibration
+// at its default (the two directions' mean), which the trainer then fits; and back again
+TEST(PlannerWarmStart, EdgeCalibrationStartsAtItsDefault) {
+  PlannerConfig plain = tiny_config();
+  plain.symbolic_inputs = true;
+  test::Image f;
+  const PlannerParams from = moved_model(plain, 7, &f);
+  PlannerConfig cal = plain;
+  cal.edge_calibration = true;
+  PlannerParams to = warm_started(cal, f);
+  if (::testing::Test::HasFailure()) return;
+  for (const ParamTensor& t : to.tensors()) {
+    const float* v = to.values().data() + t.offset;
+    if (t.name == "edge_calibration.weight") {
+      for (int k = 0; k < kEdgeCalibrationFeatures; ++k) EXPECT_EQ(v[k], k == kEdgeCalibrationLogitSum ? 0.5f : 0.f) << k;
+      continue;
+    }
+    const ParamTensor* src = from.find(t.name);
+    ASSERT_NE(src, nullptr) << t.name;
+    EXPECT_TRUE(std::equal(v, v + t.numel(), from.values().data() + src->offset)) << t.name;
+  }
+  test::Image back;
+  ASSERT_TRUE(test::to_image(to.serialize_tpw(), &back));
+  const PlannerParams round_trip = warm_started(plain, back);
+  for (const ParamTensor& t : round_trip.tensors()) {
+    const float* v = round_trip.values().data() + t.offset;
+    EXPECT_TRUE(std::equal(v, v + t.numel(), from.values().data() + from.find(t.name)->offset)) << t.name;
+  }
+}
+
 TEST(PlannerWarmStart, AnotherArchitectureIsRefusedAndNothingChanges) {
   PlannerConfig c = tiny_config();
   PlannerParams from(c);

@@ -53,19 +53,19 @@ void rewrite_curves(const std::string& dir, const std::vector<nlohmann::json>& r
 
 int run_train_planner(const std::vector<std::string>& argv) {
   const char* cmd = "train-planner";
-  tp::cli::Args args(argv, {"json", "help", "resume", "carry-off", "pair-inputs", "symbolic-inputs"});
+  tp::cli::Args args(argv, {"json", "help", "resume", "carry-off", "pair-inputs", "symbolic-inputs", "edge-calibration"});
   const std::vector<std::string> known = {
       "graphs", "out",     "config",   "input",      "aggregation", "epochs",        "batch",     "lr",
       "wd",     "clip",    "lr-step",  "lr-gamma",   "threads",     "seed",          "max-train", "max-val",
       "resume", "json",    "help",     "checkpoint-every",          "time-limit-min", "amsgrad",  "taper",
-      "steps",  "width",   "carry-off", "pair-inputs", "symbolic-inputs", "node-weights", "weight-clip", "detour-temperature", "certain-map-share", "precision", "gemm", "init", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
+      "steps",  "width",   "carry-off", "pair-inputs", "symbolic-inputs", "edge-calibration", "node-weights", "weight-clip", "detour-temperature", "certain-map-share", "precision", "gemm", "init", "kill-rank-at", "hang-rank-at", "rank-timeout-min"};
   if (args.has("help")) {
     std::printf(
         "usage: topoplan train-planner --graphs DIR --out RUNDIR [--config embedded|paper]\n"
         "         [--input gt|probs|moddrop] [--aggregation gru|sum|mean] [--epochs 500] [--batch 32]\n"
         "         [--lr 1e-3] [--wd 1e-4] [--clip 2] [--lr-step 120] [--lr-gamma 0.1] [--amsgrad 0|1]\n"
         "         [--taper 0.5] [--threads 2] [--seed 1] [--max-train G] [--max-val V] [--steps k]\n"
-        "         [--width W] [--carry-off] [--pair-inputs] [--symbolic-inputs]\n"
+        "         [--width W] [--carry-off] [--pair-inputs] [--symbolic-inputs] [--edge-calibration]\n"
         "         [--node-weights hop|uniform] [--weight-clip 1000] [--detour-temperature T]\n"
         "         [--certain-map-share P]\n"
         "         [--precision fp32|bf16] [--gemm eigen|dnnl]\n"
@@ -83,6 +83,11 @@ int run_train_planner(const std::vector<std::string>& argv) {
         "--symbolic-inputs: the variant beyond the paper whose x_i also holds the costs and next hops of\n"
         "eight symbolic planners on e (threshold 0.3..0.9, custom cost 1..64; PlannerConfig::\n"
         "symbolic_inputs); it needs --input probs or moddrop.\n"
+        "--edge-calibration: the variant beyond the paper whose e (and symbolic planners) read E\n"
+        "calibrated in its graph's context (PlannerConfig::edge_calibration): a logistic model of 23\n"
+        "features of each pair (both directions of E, distance steps, the nodes on the segment between\n"
+        "them), fitted on the training graphs' E* before the first step (unless --init brings one) and\n"
+        "then frozen; it needs --input probs or moddrop.\n"
         "--detour-temperature T: a training target beyond the paper: instead of the one-hot true next\n"
         "hop, soft targets over every true edge toward the target, q(v) ~ exp(-detour_v / (T c_i)),\n"
         "detour_v = d_iv + c_v - c_i on E*, c_i the cost to go; 0 (the default): the one-hot hop.\n"
@@ -173,6 +178,11 @@ int run_train_planner(const std::vector<std::string>& argv) {
       return tp::cli::usage_error(cmd, "--symbolic-inputs needs --input probs or moddrop (the symbolic planners search on e)");
     o.config.symbolic_inputs = true;
   }
+  if (args.has("edge-calibration")) {
+    if (o.mode == tp::train::PlannerInputMode::Adjacency)
+      return tp::cli::usage_error(cmd, "--edge-calibration needs --input probs or moddrop (it calibrates e)");
+    o.config.edge_calibration = true;
+  }
   if (!(rank_timeout_min >= 0)) return tp::cli::usage_error(cmd, "--rank-timeout-min must be >= 0");
   if (o.config.aggregation != tp::Aggregation::Gru && o.config.M != o.config.H)
     return tp::cli::usage_error(cmd, "sum/mean aggregation needs M == H");
@@ -207,6 +217,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
   PlannerTrainer trainer(o, &train, &val);
   // --init: start from a planner file (warm start, also across input modes) instead of the seed's init
   const std::string init = args.get("init");
+  bool init_has_calibration = false;
   if (!init.empty() && !(args.has("resume") && std::filesystem::exists(o.checkpoint_path))) {
     tp::WeightFile file;
     tp::ErrorDetail d;
@@ -214,6 +225,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
     const tp::Status st = tp::train::warm_start_planner(file, &trainer.params(), &d);
     if (st == TP_ERR_BAD_HYPERPARAMETER) return tp::cli::usage_error(cmd, init + ": " + d.text);
     if (st != TP_OK) return failure(init + ": " + d.text);
+    init_has_calibration = file.find("edge_calibration.weight") != nullptr;
   }
   const std::string metrics_path = out + "/metrics.jsonl";
   std::vector<nlohmann::json> rows;
@@ -223,6 +235,29 @@ int run_train_planner(const std::vector<std::string>& argv) {
   if (!tp::cli::start_training_job(cmd, *world, out, o.checkpoint_path, args.has("resume"), trainer,
                                    [](const PlannerTrainer& t) { return t.step(); }, &resumed, &start_error))
     return failure(start_error);
+  // the edge calibration, fitted once before the first step (a resumed run has it in its weights)
+  nlohmann::json calibration_report;
+  if (o.config.edge_calibration && !resumed && !init_has_calibration) {
+    const double fit_t0 = tp::cli::now_seconds();
+    tp::train::EdgeCalibrationFit fit;
+    tp::ErrorDetail d;
+    if (rank0) std::fprintf(stderr, "topoplan train-planner: fitting the edge calibration on %zu graphs\n", train.size());
+    auto on_iteration = [&](int it, double objective) {
+      if (rank0) std::fprintf(stderr, "  Newton iteration %d: objective %.6f\n", it, objective);
+    };
+    if (trainer.fit_edge_calibration(&fit, &d, on_iteration) != TP_OK) return failure(d.text);
+    calibration_report = {{"pairs", fit.pairs},
+                          {"positive_share", fit.positive_share},
+                          {"loss_default", fit.loss_default},
+                          {"loss", fit.loss},
+                          {"iterations", fit.iterations},
+                          {"converged", fit.converged},
+                          {"seconds", tp::cli::now_seconds() - fit_t0}};
+    if (rank0)
+      std::fprintf(stderr, "topoplan train-planner: edge calibration: log loss %.4f -> %.4f over %lld pairs (%d iterations, %.1f s)\n",
+                   fit.loss_default, fit.loss, static_cast<long long>(fit.pairs), fit.iterations,
+                   calibration_report["seconds"].get<double>());
+  }
   if (resumed && rank0) {
     // keep the log lines of completed epochs only
     std::ifstream in(metrics_path);
@@ -235,7 +270,11 @@ int run_train_planner(const std::vector<std::string>& argv) {
     std::ifstream rj(out + "/run.json");
     if (rj) {
       const auto j = nlohmann::json::parse(rj, nullptr, false);
-      if (!j.is_discarded()) prior_wall = j.value("wall_s_total", 0.0);
+      if (!j.is_discarded()) {
+        prior_wall = j.value("wall_s_total", 0.0);
+        // the edge calibration fitted at the run's start
+        if (j.contains("edge_calibration_fit")) calibration_report = j["edge_calibration_fit"];
+      }
     }
     std::fprintf(stderr, "topoplan train-planner: resumed at step %lld (epoch %d)\n", (long long)trainer.step(),
                  trainer.epoch());
@@ -263,6 +302,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"aggregation", agg},
                         {"pair_inputs", o.config.pair_inputs},
                         {"symbolic_inputs", o.config.symbolic_inputs},
+                        {"edge_calibration", o.config.edge_calibration},
                         {"node_weights", node_weights},
                         {"precision", precision},
                         {"gemm", precision == "bf16" ? std::string("dnnl") : gemm},
@@ -279,6 +319,7 @@ int run_train_planner(const std::vector<std::string>& argv) {
                         {"train_graphs", train.size()},
                         {"val_graphs", val.size()},
                         {"parameters", trainer.params().size()}};
+  if (!calibration_report.is_null()) run["edge_calibration_fit"] = calibration_report;
   auto write_run = [&](bool finished) {
     if (!rank0) return;
     run["finished"] = finished;

@@ -27,6 +27,7 @@ enum class InitKind : int {
   GruInput,    // GRU weight_ih: Xavier uniform
   GruHidden,   // GRU weight_hh: orthogonal per gate
   GruBias,     // GRU biases: zero
+  EdgeCalibration,  // the planner's edge calibration (map/edge_calibration.h): 1/2 on a + b, 0 elsewhere
 };
 
 struct TensorSpec {

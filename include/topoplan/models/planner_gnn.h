@@ -40,6 +40,11 @@
 //     g sum_k beta_k hop_k(i)), beta [kPlannerSymbolicMethods] (tensor head.symbolic, zero when a
 //     warm start adds it), g = kPlannerSymbolicVoteGain, so that the planner can give any
 //     method's next hop outright and learns when to depart from it. It needs input_probs.
+//   - edge_calibration (a variant beyond the paper, off in its model): before anything reads e,
+//     E becomes E' = calibrate_edges(E, D, w) (topoplan/map/edge_calibration.h), w [23] the tensor
+//     edge_calibration.weight, fitted on the training graphs' E* and then frozen
+//     (train/edge_calibration_fit.h): the rows e, p_ij and the symbolic block all read E'. It
+//     needs input_probs.
 // Performance: the x-part of the pair split (x is constant across steps) is projected once per
 // pass and only the r-part per step. Each GRU layer runs over the neighbours j for all nodes i
 // at once: on the Eigen backend as an input projection product (a few neighbours at a time)
@@ -56,6 +61,7 @@
 #include "topoplan/core/arena.h"
 #include "topoplan/core/function_ref.h"
 #include "topoplan/core/tpw.h"
+#include "topoplan/map/edge_calibration.h"
 #include "topoplan/map/symbolic_planners.h"
 #include "topoplan/models/model_spec.h"
 #include "topoplan/nn/kernels.h"
@@ -85,6 +91,7 @@ struct PlannerConfig {
   Aggregation aggregation = Aggregation::Gru;
   bool pair_inputs = false;
   bool symbolic_inputs = false;
+  bool edge_calibration = false;
 
   // The hyper-parameters in file order: visit(HParamDef{key, lo, hi, meaning}, field) for each.
   template <typename Self, typename Visit>
@@ -107,6 +114,8 @@ struct PlannerConfig {
           c.pair_inputs);
     visit(HParamDef{"symbolic_inputs", 0, 1, "x_i also holds the symbolic planners' costs and next hops (a variant beyond the paper; optional, absent = 0)", true},
           c.symbolic_inputs);
+    visit(HParamDef{"edge_calibration", 0, 1, "e, and the symbolic planners, read E calibrated in its graph's context (a variant beyond the paper; optional, absent = 0)", true},
+          c.edge_calibration);
   }
 
   static PlannerConfig paper();     // N=32, K=512, M=H=R=256, 2 GRU layers, k=6
@@ -166,6 +175,14 @@ std::size_t planner_symbolic_scratch_bytes(const PlannerConfig& config);
 void planner_node_inputs(const PlannerConfig& config, const PlannerInput& input, float* out, int ld,
                          void* symbolic_scratch);
 
+// The input as the model reads it: with edge_calibration, E' of `input` (calibrate_edges with
+// `weights`, [kEdgeCalibrationFeatures]) goes into `calibrated` (n x n) and the returned input
+// reads it there; otherwise (or with a null E: a dropped modality stays dropped) `input` itself.
+// The one place where the planner's E becomes E', for the runtime's forward and the trainer's
+// tape alike; the input must be valid as forward() checks it.
+PlannerInput planner_model_input(const PlannerConfig& config, const float* weights, const PlannerInput& input,
+                                 float* calibrated);
+
 // p_ij of every valid pair (pair_inputs): row j * stride + i (i, j < n) gets pair_dim() values,
 // the entries of PlannerConfig::PairInput, a null e or a read as zeros, d normalised as in x.
 // The one builder of p, for the runtime's forward and the trainer's tape alike; rows of pairs
@@ -185,6 +202,7 @@ struct PlannerWeights {
   MatView head;                    // [N x R]
   const float* head_b = nullptr;
   const float* head_symbolic = nullptr;  // [kPlannerSymbolicMethods], symbolic_inputs only
+  const float* edge_calibration = nullptr;  // [kEdgeCalibrationFeatures], edge_calibration only
   // Binds views to the tensors of a validated file (float tensors).
   static Status bind(const PlannerConfig& config, const WeightFile& file, PlannerWeights* out,
                      ErrorDetail* detail);
