@@ -179,6 +179,11 @@ Status PlannerGnn::load(const WeightFile& file, std::unique_ptr<PlannerGnn>* out
   return TP_OK;
 }
 
+const float* PlannerGnn::edge_calibration() const {
+  if (!config_.edge_calibration) return nullptr;
+  return int8_ != nullptr ? int8_->edge_calibration.data() : weights_.edge_calibration;
+}
+
 // ---- state ----------------------------------------------------------------------------------
 
 struct PlannerWorker {
@@ -734,8 +739,7 @@ Status PlannerGnn::forward(const PlannerInput& input, PlannerState& state, float
   // x, its padding rows >= n zero
   PlannerScratch& s = *state.scratch_;
   const int X = c.input_dim();
-  const float* calibration = int8_ != nullptr ? int8_->edge_calibration.data() : weights_.edge_calibration;
-  const PlannerInput in = planner_model_input(c, calibration, input, s.calibrated);
+  const PlannerInput in = planner_model_input(c, edge_calibration(), input, s.calibrated);
   planner_node_inputs(c, in, s.x, X, s.symbolic);
   std::memset(s.x + std::size_t(n) * X, 0, sizeof(float) * std::size_t(N - n) * X);
   if (c.pair_inputs && int8_ == nullptr) {

@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "topoplan/core/worker_pool.h"
+#include "topoplan/map/edge_calibration.h"
 
 namespace tp::train {
 
@@ -20,6 +21,14 @@ GraphView plan_graph_view(const PlanGraph& g, bool certain_map) {
 
 void make_maps_certain(std::vector<PlanGraph>* graphs) {
   for (PlanGraph& g : *graphs) g.graph.edge_probabilities = g.truth.adj;
+}
+
+void calibrate_map_edges(std::vector<PlanGraph>* graphs, const float* weights) {
+  for (PlanGraph& g : *graphs) {
+    std::vector<float> calibrated(g.graph.edge_probabilities.size());
+    calibrate_edges(g.graph.n, g.graph.edge_probabilities.data(), g.dist.data(), weights, calibrated.data());
+    g.graph.edge_probabilities = std::move(calibrated);
+  }
 }
 
 double next_hop_agreement(const std::vector<GraphPlans>& a, const std::vector<GraphPlans>& b, int64_t* pairs) {

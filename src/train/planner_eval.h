@@ -28,6 +28,10 @@ GraphView plan_graph_view(const PlanGraph& g, bool certain_map = false);
 // Sets every graph's E to its E*: the certain map of plan_graph_view(g, true), for a command whose
 // every consumer (planners, pictures, reports) should read that map from the graphs themselves.
 void make_maps_certain(std::vector<PlanGraph>* graphs);
+// Sets every graph's E to E' = calibrate_edges(E, D, weights) (topoplan/map/edge_calibration.h):
+// the map an edge-calibration planner reads, for the symbolic planners to search
+// (eval-planner --calibrated-baselines).
+void calibrate_map_edges(std::vector<PlanGraph>* graphs, const float* weights);
 
 // Plans every target of every graph with `options` (the decisions of Planner::decision without
 // sampling: the fallback applied, if any) and scores them. `model` is needed for the neural

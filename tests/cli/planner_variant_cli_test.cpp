@@ -9,6 +9,7 @@
 // is Dijkstra on E* (Acc 1), which it is not on E.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -73,6 +74,78 @@ TEST(PlannerVariantCli, SymbolicInputsTrainEvaluatePlanAndQuantize) {
   const CommandResult gt = run_topoplan("train-planner --graphs " + dir + "/g --out " + dir + "/gt --input gt --symbolic-inputs");
   EXPECT_EQ(gt.exit_code, 2);
   EXPECT_NE(gt.errors.find("--symbolic-inputs needs --input probs or moddrop"), std::string::npos) << gt.errors;
+}
+
+// --edge-calibration: fitted before the first step and reported in run.json, stored in the file
+// (inspect), read by eval-planner, plan and the int8 file of quantize; a warm start from a file
+// that has one keeps it (no second fit); without edge probabilities it is a usage error
+TEST(PlannerVariantCli, EdgeCalibrationFitsTrainsEvaluatesPlansAndQuantizes) {
+  const std::string dir = temp_path("edge_calibration");
+  ASSERT_EQ(run_topoplan("gen-graphs --out " + dir + "/g --train 16 --val 3 --test 3 --n-min 6 --n-max 10 --seed 10").exit_code, 0);
+  const std::string train = "train-planner --graphs " + dir + "/g --config embedded --width 8 --steps 2 --epochs 1 --batch 4"
+                            " --threads 1 --input probs --symbolic-inputs --edge-calibration --json";
+  const CommandResult r = run_topoplan(train + " --out " + dir + "/run");
+  ASSERT_EQ(r.exit_code, 0) << r.errors;
+  EXPECT_NE(r.errors.find("fitting the edge calibration on 16 graphs"), std::string::npos) << r.errors;
+  std::ifstream rj(dir + "/run/run.json");
+  const nlohmann::json run = nlohmann::json::parse(rj);
+  EXPECT_TRUE(run["edge_calibration"].get<bool>());
+  ASSERT_TRUE(run.contains("edge_calibration_fit")) << run.dump();
+  EXPECT_GT(run["edge_calibration_fit"]["pairs"].get<int64_t>(), 16 * 15);
+  EXPECT_LT(run["edge_calibration_fit"]["loss"].get<double>(), run["edge_calibration_fit"]["loss_default"].get<double>());
+  const std::string model = dir + "/run/best.tpw";
+
+  const CommandResult ins = run_topoplan("inspect " + model + " --json");
+  ASSERT_EQ(ins.exit_code, 0) << ins.errors;
+  const nlohmann::json ij = nlohmann::json::parse(ins.output);
+  EXPECT_EQ(ij["model_check"], "ok");
+  EXPECT_EQ(ij["hparams"]["edge_calibration"], 1);
+  bool tensor = false;
+  for (const auto& t : ij["tensors"]) tensor = tensor || t["name"] == "edge_calibration.weight";
+  EXPECT_TRUE(tensor);
+
+  // --calibrated-baselines: the sweeps again, on the file's E'
+  const CommandResult ev = run_topoplan("eval-planner --graphs " + dir + "/g --weights " + model +
+                                        " --threads 1 --resamples 10 --calibrated-baselines --json --out " + dir + "/report");
+  ASSERT_EQ(ev.exit_code, 0) << ev.errors;
+  const nlohmann::json ej = nlohmann::json::parse(ev.output);
+  std::vector<std::string> rows;
+  for (const auto& m : ej["methods"]) rows.push_back(m["method"]);
+  for (const char* row : {"threshold Dijkstra on E (chosen on val)", "threshold Dijkstra on E' (edge calibration) (chosen on val)",
+                          "custom cost D - lambda log E' (edge calibration) (chosen on val)"})
+    EXPECT_NE(std::find(rows.begin(), rows.end(), row), rows.end()) << row << " not in " << ev.output;
+  EXPECT_TRUE(ej["sweeps"].contains("threshold_calibrated"));
+  EXPECT_NE(ej["sweeps"]["threshold_calibrated"], ej["sweeps"]["threshold"]);
+  EXPECT_TRUE(std::filesystem::is_regular_file(dir + "/report/frontier.png"));
+  const CommandResult none = run_topoplan("eval-planner --graphs " + dir + "/g --calibrated-baselines");
+  EXPECT_EQ(none.exit_code, 2) << none.errors;
+  const CommandResult q = run_topoplan("quantize --weights " + model + " --calib " + dir + "/g --out " + dir + "/q.tpw" +
+                                       " --eval " + dir + "/g/test.tpg --json");
+  ASSERT_EQ(q.exit_code, 0) << q.errors;
+  const nlohmann::json qj = nlohmann::json::parse(q.output);
+  EXPECT_GT(qj["eval"]["next_hop_agreement"].get<double>(), 0.9) << q.output;
+  for (const std::string& file : {model, dir + "/q.tpw"}) {
+    const CommandResult plan = run_topoplan("plan --graph " + source_path("examples/graphs/apartment.json") +
+                                            " --target 3 --planner neural --weights " + file + " --json");
+    EXPECT_EQ(plan.exit_code, 0) << file << ": " << plan.errors;
+  }
+
+  // from a file with a calibration: kept, not fitted again
+  const CommandResult again = run_topoplan(train + " --init " + model + " --out " + dir + "/run2");
+  ASSERT_EQ(again.exit_code, 0) << again.errors;
+  EXPECT_EQ(again.errors.find("fitting the edge calibration"), std::string::npos) << again.errors;
+
+  // a file without a calibration has no E' to offer
+  const CommandResult plain = run_topoplan("eval-planner --graphs " + dir + "/g --weights " + dir + "/run2/best.tpw," +
+                                           source_path("weights/planner_gt_embedded.tpw") + " --max-graphs 1 --resamples 0 --threads 1 --calibrated-baselines --json");
+  EXPECT_EQ(plain.exit_code, 0) << plain.errors;
+  const CommandResult uncalibrated = run_topoplan("eval-planner --graphs " + dir + "/g --weights " +
+                                                  source_path("weights/planner_gt_embedded.tpw") + " --calibrated-baselines");
+  EXPECT_EQ(uncalibrated.exit_code, 2);
+  EXPECT_NE(uncalibrated.errors.find("no --weights file has an edge calibration"), std::string::npos) << uncalibrated.errors;
+  const CommandResult gt = run_topoplan("train-planner --graphs " + dir + "/g --out " + dir + "/gt --input gt --edge-calibration");
+  EXPECT_EQ(gt.exit_code, 2);
+  EXPECT_NE(gt.errors.find("--edge-calibration needs --input probs or moddrop"), std::string::npos) << gt.errors;
 }
 
 TEST(PlannerVariantCli, DetourTemperatureIsRecordedCheckedAndKeptAcrossResume) {

@@ -32,7 +32,7 @@ constexpr const char* kUsage =
     "usage: topoplan eval-planner --graphs DIR [--weights F.tpw[,G.tpw...]] [--split test] [--val-split val]\n"
     "         [--thresholds 0.1,...,0.9] [--lambdas 0.05,...,64] [--fallback custom-cost --lambda L]\n"
     "         [--resamples 1000] [--max-graphs G] [--threads 2] [--no-baselines] [--out REPORTDIR]\n"
-    "         [--plans-out F.jsonl] [--pictures 4] [--bf16] [--certain-map] [--json]\n"
+    "         [--plans-out F.jsonl] [--pictures 4] [--bf16] [--certain-map] [--calibrated-baselines] [--json]\n"
     "Metrics: Acc, PAcc_2..6, H-SPL (graph level, 95 % bootstrap CIs over graphs). Symbolic\n"
     "baselines on E pick tau / lambda on the val split by Acc; the full sweep is reported.\n"
     "--fallback F adds a row: the neural planner with F's next hop where its argmax chain loops\n"
@@ -45,7 +45,10 @@ constexpr const char* kUsage =
     "its GRU in bf16 (AVX512-BF16 CPUs), and its next-hop agreement with the fp32 row.\n"
     "--certain-map: every method plans on the certain map, E = E* (each edge known to exist or not,\n"
     "val and test): the Table 2b question asked of a model that reads E; threshold Dijkstra is then\n"
-    "Dijkstra on E*.\n";
+    "Dijkstra on E*.\n"
+    "--calibrated-baselines: both sweeps again on E', the map the first --weights file with an edge\n"
+    "calibration (train-planner --edge-calibration) reads: what that calibration alone gives the\n"
+    "symbolic planners, beside the neural rows.\n";
 
 bool load(const std::string& path, int limit, std::vector<PlanGraph>* out, std::string* err) {
   tp::ErrorDetail d;
@@ -111,15 +114,16 @@ struct Eval {
 };
 
 // A sweep of one symbolic planner's parameter: every setting scored, the best on val kept.
-bool sweep(const Eval& ev, tp::PlannerKind kind, const std::vector<double>& grid, Method* best, nlohmann::json* rows,
-           PlotSeries plots[2], tp::cli::Progress& progress, int64_t* done, std::string* err) {
+// `map` names the E the planners search in the rows' names ("E", or E' for --calibrated-baselines).
+bool sweep(const Eval& ev, tp::PlannerKind kind, const std::vector<double>& grid, const std::string& map, Method* best,
+           nlohmann::json* rows, PlotSeries plots[2], tp::cli::Progress& progress, int64_t* done, std::string* err) {
   const bool threshold = kind == tp::PlannerKind::Threshold;
   double best_key = -1, best_key2 = -1;
   plots[0].label = "test Acc";
   plots[1].label = "test H-SPL";
   for (double v : grid) {
     Method m;
-    m.name = threshold ? "threshold Dijkstra on E" : "custom cost D - lambda log E";
+    m.name = (threshold ? "threshold Dijkstra on " : "custom cost D - lambda log ") + map;
     m.options.planner = kind;
     m.options.threshold = m.options.lambda = float(v);
     char buf[32];
@@ -147,14 +151,15 @@ bool sweep(const Eval& ev, tp::PlannerKind kind, const std::vector<double>& grid
 }
 
 int run_eval_planner(const std::vector<std::string>& argv) {
-  tp::cli::Args args(argv, {"json", "help", "no-baselines", "bf16", "certain-map"});
+  tp::cli::Args args(argv, {"json", "help", "no-baselines", "bf16", "certain-map", "calibrated-baselines"});
   if (args.has("help")) {
     std::printf("%s", kUsage);
     return 0;
   }
   const auto unknown = args.unknown({"graphs", "weights", "split", "val-split", "thresholds", "lambdas", "resamples",
                                      "out", "json", "help", "max-graphs", "threads", "no-baselines", "seed", "fallback",
-                                     "threshold", "lambda", "plans-out", "pictures", "bf16", "certain-map"});
+                                     "threshold", "lambda", "plans-out", "pictures", "bf16", "certain-map",
+                                     "calibrated-baselines"});
   if (!unknown.empty()) return tp::cli::usage_error(kCmd, "unknown option --" + unknown[0]);
   const std::string dir = args.get("graphs"), weights = args.get("weights"), out = args.get("out");
   if (dir.empty()) return tp::cli::usage_error(kCmd, "--graphs DIR is required");
@@ -218,6 +223,11 @@ int run_eval_planner(const std::vector<std::string>& argv) {
     if (!probe.gru_bf16_active()) return tp::cli::failure(kCmd, "--bf16 needs a CPU with AVX512-BF16 (and oneDNN)");
   }
   std::vector<PlotSeries> points;  // each neural row's (Acc, H-SPL) for frontier.png
+  const bool calibrated_baselines = args.has("calibrated-baselines");
+  if (calibrated_baselines && (files.empty() || !baselines))
+    return tp::cli::usage_error(kCmd, "--calibrated-baselines needs --weights (a planner with an edge calibration) and the baselines");
+  std::vector<float> calibration;  // the first file's edge calibration, for --calibrated-baselines
+  std::string calibration_file;
   for (std::size_t f = 0; f < files.size(); ++f) {
     const std::string& file = files[f];
     tp::WeightFile wfile;
@@ -225,6 +235,10 @@ int run_eval_planner(const std::vector<std::string>& argv) {
     if (tp::WeightFile::open(file.c_str(), &wfile, &d) != TP_OK) return tp::cli::failure(kCmd, file + ": " + d.text);
     if (tp::PlannerGnn::load(wfile, &gnn, &d) != TP_OK) return tp::cli::failure(kCmd, file + ": " + d.text);
     ev.model = gnn.get();
+    if (calibration.empty() && gnn->edge_calibration() != nullptr) {
+      calibration.assign(gnn->edge_calibration(), gnn->edge_calibration() + tp::kEdgeCalibrationFeatures);
+      calibration_file = file;
+    }
     const bool gt = reads_ground_truth_only(gnn->config());
     Method m;
     m.name = std::string("neural (") + (gt ? "GT adjacency input" : "E input") + ")";
@@ -279,10 +293,27 @@ int run_eval_planner(const std::vector<std::string>& argv) {
     if (!ev.run(&m, false, &err)) return tp::cli::failure(kCmd, err);
     methods.push_back(m);
   }
+  if (calibrated_baselines && calibration.empty())
+    return tp::cli::usage_error(kCmd, "--calibrated-baselines: no --weights file has an edge calibration");
   nlohmann::json sweeps = nlohmann::json::object();
-  PlotSeries plots[2][2];  // [planner][acc, hspl]
-  if (baselines) {
-    tp::cli::Progress progress("eval-planner (baselines)", int64_t(taus.size() + lambdas.size()), "settings");
+  // [map][planner][acc, hspl]: map 0 is E, map 1 the calibrated E' (--calibrated-baselines)
+  PlotSeries plots[2][2][2];
+  Eval calibrated;
+  if (calibrated_baselines) {
+    calibrated.threads = ev.threads;
+    calibrated.resamples = ev.resamples;
+    calibrated.seed = ev.seed;
+    calibrated.keep_plans = ev.keep_plans;
+    calibrated.test = ev.test;
+    calibrated.val = ev.val;
+    calibrate_map_edges(&calibrated.test, calibration.data());
+    calibrate_map_edges(&calibrated.val, calibration.data());
+    report["calibrated_baselines"] = calibration_file;
+  }
+  for (int map = 0; map < (calibrated_baselines ? 2 : 1) && baselines; ++map) {
+    const Eval& on = map == 0 ? ev : calibrated;
+    tp::cli::Progress progress(map == 0 ? "eval-planner (baselines)" : "eval-planner (baselines on E')",
+                               int64_t(taus.size() + lambdas.size()), "settings");
     int64_t done = 0;
     const tp::PlannerKind kinds[2] = {tp::PlannerKind::Threshold, tp::PlannerKind::CustomCost};
     const std::vector<double>* grids[2] = {&taus, &lambdas};
@@ -290,10 +321,11 @@ int run_eval_planner(const std::vector<std::string>& argv) {
       if (grids[k]->empty()) continue;
       Method best;
       nlohmann::json rows = nlohmann::json::array();
-      if (!sweep(ev, kinds[k], *grids[k], &best, &rows, plots[k], progress, &done, &err))
+      if (!sweep(on, kinds[k], *grids[k], map == 0 ? "E" : "E' (edge calibration)", &best, &rows, plots[map][k],
+                 progress, &done, &err))
         return tp::cli::failure(kCmd, err);
       methods.push_back(best);
-      sweeps[k == 0 ? "threshold" : "custom_cost"] = rows;
+      sweeps[std::string(k == 0 ? "threshold" : "custom_cost") + (map == 1 ? "_calibrated" : "")] = rows;
     }
     progress.finish();
   }
@@ -309,10 +341,10 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   if (!plans_out.empty() && write_plans_jsonl(plans_out, methods, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
   if (!out.empty()) {
     if (tp::data::make_directories(out, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
-    if (baselines && (!plots[0][0].x.empty() || !plots[1][0].x.empty()))
+    if (baselines && (!plots[0][0][0].x.empty() || !plots[0][1][0].x.empty()))
       md += std::string("\n## The symbolic sweeps and the neural rows\n\n![Acc and H-SPL frontier](frontier.png)\n\n") +
-            (plots[0][0].x.empty() ? "" : "![threshold sweep](sweep_threshold.png) ") +
-            (plots[1][0].x.empty() ? "" : "![custom-cost sweep](sweep_custom_cost.png)") + "\n\n";
+            (plots[0][0][0].x.empty() ? "" : "![threshold sweep](sweep_threshold.png) ") +
+            (plots[0][1][0].x.empty() ? "" : "![custom-cost sweep](sweep_custom_cost.png)") + "\n\n";
     if (tp::cli::write_plan_pictures(out, ev.test, methods, pictures, &md, &d) != TP_OK) return tp::cli::failure(kCmd, d.text);
     const std::string js = report.dump(1) + "\n";
     if (tp::write_file_atomically(out + "/report.md", md.data(), md.size(), &d) != TP_OK ||
@@ -322,22 +354,24 @@ int run_eval_planner(const std::vector<std::string>& argv) {
     const char* pngs[2] = {"/sweep_threshold.png", "/sweep_custom_cost.png"};
     const char* axes[2] = {"tau", "lambda"};
     for (int k = 0; k < 2; ++k)
-      if (baselines && !plots[k][0].x.empty() &&
-          tp::viz::plot_lines(out + pngs[k], titles[k], axes[k], {plots[k][0], plots[k][1]}, &d) != TP_OK)
+      if (baselines && !plots[0][k][0].x.empty() &&
+          tp::viz::plot_lines(out + pngs[k], titles[k], axes[k], {plots[0][k][0], plots[0][k][1]}, &d) != TP_OK)
         return tp::cli::failure(kCmd, d.text);
     // the frontier: each sweep as a curve through its settings, each neural file as a point
     std::vector<PlotSeries> frontier;
-    const char* names[2] = {"threshold (tau sweep)", "custom cost (lambda sweep)"};
-    for (int k = 0; k < 2; ++k) {
-      if (!baselines || plots[k][0].x.empty()) continue;
-      PlotSeries c;
-      c.label = names[k];
-      c.x = plots[k][0].y;
-      c.y = plots[k][1].y;
-      c.lo = plots[k][1].lo;
-      c.hi = plots[k][1].hi;
-      frontier.push_back(c);
-    }
+    const char* names[2][2] = {{"threshold (tau sweep)", "custom cost (lambda sweep)"},
+                               {"threshold on E' (tau sweep)", "custom cost on E' (lambda sweep)"}};
+    for (int map = 0; map < 2; ++map)
+      for (int k = 0; k < 2; ++k) {
+        if (!baselines || plots[map][k][0].x.empty()) continue;
+        PlotSeries c;
+        c.label = names[map][k];
+        c.x = plots[map][k][0].y;
+        c.y = plots[map][k][1].y;
+        c.lo = plots[map][k][1].lo;
+        c.hi = plots[map][k][1].hi;
+        frontier.push_back(c);
+      }
     frontier.insert(frontier.end(), points.begin(), points.end());
     if (frontier.size() > points.size() &&
         tp::viz::plot_lines(out + "/frontier.png", "test H-SPL (y, 95% CI) against test Acc (x)", "test Acc", frontier,

@@ -234,6 +234,9 @@ class PlannerGnn {
   const PlannerWeights& weights() const { return weights_; }
   // True for a model loaded from a quantized file (the integer forward).
   bool quantized() const { return int8_ != nullptr; }
+  // edge_calibration: its weights [kEdgeCalibrationFeatures] (float and int8 models alike); null
+  // without it.
+  const float* edge_calibration() const;
 
   // Bytes of scratch one forward pass needs (at n = N), for a state with `threads` workers.
   std::size_t workspace_bytes() const { return workspace_bytes(1); }
