@@ -234,7 +234,9 @@ void PlannerTrainer::run_worker(int worker) {
     ex.input = in;
     ex.labels = pg.truth.next.data() + std::size_t(job.target) * n;
     ex.weights = batch_weights_.data() + q * std::size_t(cfg.N);
-    if (options_.detour_temperature > 0.f) {
+    // detour targets on E only: on the certain map the true next hop is known, so a certain-map
+    // example keeps the one-hot target
+    if (options_.detour_temperature > 0.f && !job.certain_map) {
       float* dist = targets_[std::size_t(worker)].data();
       detour_targets(pg.truth, job.target, options_.detour_temperature, dist);
       ex.target_dist = dist;

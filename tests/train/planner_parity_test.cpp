@@ -117,6 +117,18 @@ TEST(PlannerParity, ForwardEqualsRuntimeSymbolicInputs) {
   check_runtime_parity(c, 6, 14, 2);
 }
 
+// the edge calibration: the tape reads E' as the runtime does, in the rows, the symbolic block and
+// the pair entries
+TEST(PlannerParity, ForwardEqualsRuntimeEdgeCalibration) {
+  PlannerConfig c = testing::tiny_config();
+  c.edge_calibration = true;
+  c.symbolic_inputs = true;
+  check_runtime_parity(c, 7, 15);
+  c.symbolic_inputs = false;
+  c.pair_inputs = true;
+  check_runtime_parity(c, c.N, 16, 2);
+}
+
 // the pair terms are the only difference from the paper's model: with U1 = U2 = 0 a pair model
 // gives the logits of the paper's model with the same other weights, and with its U it does not
 TEST(PlannerParity, PairInputsAreTheOnlyDifference) {

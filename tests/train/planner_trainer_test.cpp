@@ -435,6 +435,15 @@ TEST(PlannerTrainer, CertainMapShareFeedsTheGroundTruthAsEAndResumesOnlyAtItsSha
   EXPECT_NE(shared_half.params().values(), on_certain.params().values());
   expect_resume_only_at_the_same(half, train, &PlannerTrainOptions::certain_map_share, {0.f, 1.f}, "certain-map share",
                                  shared_half.params().values(), "certain_ckpt.safetensors");
+  // a certain-map example keeps the one-hot target whatever the detour temperature: with a share
+  // of 1 the temperature changes nothing, with a share of 0.5 it does
+  PlannerTrainOptions all_detour = all, half_detour = half;
+  all_detour.detour_temperature = half_detour.detour_temperature = 0.25f;
+  PlannerTrainer detour_all(all_detour, &train, nullptr), detour_half(half_detour, &train, nullptr);
+  ASSERT_EQ(detour_all.train(nullptr, nullptr, nullptr), TP_OK);
+  ASSERT_EQ(detour_half.train(nullptr, nullptr, nullptr), TP_OK);
+  EXPECT_EQ(detour_all.params().values(), shared_all.params().values());
+  EXPECT_NE(detour_half.params().values(), shared_half.params().values());
 }
 
 // edge_calibration: the fit sets the tensor in the weights and the best model; training steps,
