@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <vector>
 
 #include "common/alloc_counter.h"
@@ -162,6 +164,32 @@ TEST(EdgeCalibration, HugeWeightsGiveProbabilitiesNotOverflow) {
       EXPECT_TRUE(p >= 0.f && p <= 1.f) << p;
     }
   }
+}
+
+// E' feeds the int8 planner, whose promise is the same bits on every CPU: a hash of E' on seeded
+// maps, recorded on x86-64; the aarch64 build (under qemu) checks the same constant.
+TEST(EdgeCalibration, SameBitsOnEveryPlatform) {
+  uint64_t h = 14695981039346656037ull;
+  Rng rng(2024);
+  std::vector<float> w(kEdgeCalibrationFeatures);
+  for (float& v : w) v = float(rng.uniform(-2.0, 2.0));
+  for (int trial = 0; trial < 8; ++trial) {
+    const int n = 8 + 3 * trial;
+    std::vector<float> x(static_cast<std::size_t>(n)), y(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) {
+      x[std::size_t(i)] = float(rng.uniform(0.0, 7.0));
+      y[std::size_t(i)] = float(rng.uniform(0.0, 7.0));
+    }
+    Graph g = line_graph(x, rng);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) g.d[std::size_t(i) * n + j] = std::hypot(x[i] - x[j], y[i] - y[j]);
+    std::vector<float> out(g.e.size());
+    calibrate_edges(n, g.e.data(), g.d.data(), w.data(), out.data());
+    const auto* p = reinterpret_cast<const unsigned char*>(out.data());
+    for (std::size_t b = 0; b < out.size() * sizeof(float); ++b) h = (h ^ p[b]) * 1099511628211ull;
+  }
+  std::printf("hash %016llx\n", (unsigned long long)h);
+  EXPECT_EQ(h, 0x97a32c280d1ce685ull);
 }
 
 }  // namespace
