@@ -17,7 +17,14 @@ namespace {
 
 constexpr int F = kEdgeCalibrationFeatures;
 
-// Synthetic apartments' graphs (positions, E, D) whose E* is redrawn, symmetric, from
+// sigmoid(w . phi) in double
+double logistic(const std::vector<float>& w, const float* phi) {
+  double z = 0.0;
+  for (int k = 0; k < F; ++k) z += double(w[std::size_t(k)]) * phi[k];
+  return 1.0 / (1.0 + std::exp(-z));
+}
+
+// Synthetic graphs (train/synthetic_graphs.h: positions, E, D) whose E* is redrawn, symmetric, from
 // sigmoid(w . phi_ij(E, D)).
 std::vector<PlanGraph> graphs_from_model(const std::vector<float>& w, int count, uint64_t seed) {
   std::vector<PlanGraph> graphs = testing::tiny_graphs(count, seed, 10, 16);
@@ -28,15 +35,27 @@ std::vector<PlanGraph> graphs_from_model(const std::vector<float>& w, int count,
     for (int i = 0; i < n; ++i) {
       for (int j = i + 1; j < n; ++j) {
         edge_calibration_features(n, g.graph.edge_probabilities.data(), g.dist.data(), i, j, phi);
-        double z = 0.0;
-        for (int k = 0; k < F; ++k) z += double(w[std::size_t(k)]) * phi[k];
-        const float y = rng.uniform() < 1.0 / (1.0 + std::exp(-z)) ? 1.f : 0.f;
+        const float y = rng.uniform() < logistic(w, phi) ? 1.f : 0.f;
         g.graph.ground_truth_adjacency[std::size_t(i) * n + j] = y;
         g.graph.ground_truth_adjacency[std::size_t(j) * n + i] = y;
       }
     }
   }
   return graphs;
+}
+
+// visit(phi, y) for every unordered pair i < j of every graph: its features and its E*
+template <typename Visit>
+void for_each_pair(const std::vector<PlanGraph>& graphs, Visit&& visit) {
+  float phi[F];
+  for (const PlanGraph& g : graphs) {
+    const int n = g.graph.n;
+    for (int i = 0; i < n; ++i)
+      for (int j = i + 1; j < n; ++j) {
+        edge_calibration_features(n, g.graph.edge_probabilities.data(), g.dist.data(), i, j, phi);
+        visit(phi, double(g.graph.adjacency(i, j)));
+      }
+  }
 }
 
 std::vector<float> known_model() {
@@ -66,23 +85,12 @@ TEST(EdgeCalibrationFit, RecoversTheModelThatDrewTheEdgesAndRepeats) {
   // the probabilities come back (single weights of features that are rare or collinear in these
   // graphs, like the corridor's, are not identified well enough to compare one by one)
   double loss_truth = 0.0, gap = 0.0, count = 0.0;
-  for (const PlanGraph& g : graphs) {
-    const int n = g.graph.n;
-    float phi[F];
-    for (int i = 0; i < n; ++i)
-      for (int j = i + 1; j < n; ++j) {
-        edge_calibration_features(n, g.graph.edge_probabilities.data(), g.dist.data(), i, j, phi);
-        double zt = 0.0, zf = 0.0;
-        for (int k = 0; k < F; ++k) {
-          zt += double(truth[std::size_t(k)]) * phi[k];
-          zf += double(w[std::size_t(k)]) * phi[k];
-        }
-        const double pt = 1.0 / (1.0 + std::exp(-zt)), pf = 1.0 / (1.0 + std::exp(-zf));
-        loss_truth -= g.graph.adjacency(i, j) > 0.5f ? std::log(pt) : std::log(1.0 - pt);
-        gap += std::fabs(pt - pf);
-        count += 1.0;
-      }
-  }
+  for_each_pair(graphs, [&](const float* phi, double y) {
+    const double pt = logistic(truth, phi), pf = logistic(w, phi);
+    loss_truth -= y > 0.5 ? std::log(pt) : std::log(1.0 - pt);
+    gap += std::fabs(pt - pf);
+    count += 1.0;
+  });
   EXPECT_LE(fit.loss, loss_truth / count + 1e-6);
   EXPECT_LT(gap / count, 0.02);
   for (int k : {0, 1}) EXPECT_NEAR(w[std::size_t(k)], truth[std::size_t(k)], 0.25) << "feature " << k;
@@ -94,19 +102,11 @@ TEST(EdgeCalibrationFit, RecoversTheModelThatDrewTheEdgesAndRepeats) {
   // independently in double (float weights: to within their rounding)
   std::vector<double> grad(F, 0.0);
   double pairs = 0.0;
-  for (const PlanGraph& g : graphs) {
-    const int n = g.graph.n;
-    float phi[F];
-    for (int i = 0; i < n; ++i)
-      for (int j = i + 1; j < n; ++j) {
-        edge_calibration_features(n, g.graph.edge_probabilities.data(), g.dist.data(), i, j, phi);
-        double z = 0.0;
-        for (int k = 0; k < F; ++k) z += double(w[std::size_t(k)]) * phi[k];
-        const double r = 1.0 / (1.0 + std::exp(-z)) - g.graph.adjacency(i, j);
-        for (int k = 0; k < F; ++k) grad[std::size_t(k)] += r * phi[k];
-        pairs += 1.0;
-      }
-  }
+  for_each_pair(graphs, [&](const float* phi, double y) {
+    const double r = logistic(w, phi) - y;
+    for (int k = 0; k < F; ++k) grad[std::size_t(k)] += r * phi[k];
+    pairs += 1.0;
+  });
   for (int k = 0; k < F; ++k) {
     const double gk = grad[std::size_t(k)] / pairs + (k > 0 ? kEdgeCalibrationRidge * w[std::size_t(k)] : 0.0);
     EXPECT_NEAR(gk, 0.0, 2e-5) << "feature " << k;

@@ -300,12 +300,7 @@ int run_eval_planner(const std::vector<std::string>& argv) {
   PlotSeries plots[2][2][2];
   Eval calibrated;
   if (calibrated_baselines) {
-    calibrated.threads = ev.threads;
-    calibrated.resamples = ev.resamples;
-    calibrated.seed = ev.seed;
-    calibrated.keep_plans = ev.keep_plans;
-    calibrated.test = ev.test;
-    calibrated.val = ev.val;
+    calibrated = ev;  // the same options and graphs, then E' for E
     calibrate_map_edges(&calibrated.test, calibration.data());
     calibrate_map_edges(&calibrated.val, calibration.data());
     report["calibrated_baselines"] = calibration_file;
