@@ -22,6 +22,13 @@
 namespace tp::testing {
 namespace {
 
+// true when `topoplan inspect --json` output lists a tensor of this name
+bool holds_tensor(const nlohmann::json& inspect, const std::string& name) {
+  for (const auto& t : inspect["tensors"])
+    if (t["name"] == name) return true;
+  return false;
+}
+
 TEST(PlannerVariantCli, SymbolicInputsTrainEvaluatePlanAndQuantize) {
   const std::string dir = temp_path("symbolic_variant");
   ASSERT_EQ(run_topoplan("gen-graphs --out " + dir + "/g --train 16 --val 3 --test 3 --n-min 6 --n-max 10 --seed 8").exit_code, 0);
@@ -37,9 +44,7 @@ TEST(PlannerVariantCli, SymbolicInputsTrainEvaluatePlanAndQuantize) {
   const nlohmann::json ij = nlohmann::json::parse(ins.output);
   EXPECT_EQ(ij["model_check"], "ok");
   EXPECT_EQ(ij["hparams"]["symbolic_inputs"], 1);
-  bool votes = false;
-  for (const auto& t : ij["tensors"]) votes = votes || t["name"] == "head.symbolic";
-  EXPECT_TRUE(votes);
+  EXPECT_TRUE(holds_tensor(ij, "head.symbolic"));
 
   const CommandResult ev = run_topoplan("eval-planner --graphs " + dir + "/g --weights " + model +
                                         " --threads 1 --resamples 10 --json");
@@ -64,9 +69,7 @@ TEST(PlannerVariantCli, SymbolicInputsTrainEvaluatePlanAndQuantize) {
   const CommandResult qi = run_topoplan("inspect " + dir + "/q.tpw --json");
   ASSERT_EQ(qi.exit_code, 0) << qi.errors;
   const nlohmann::json qij = nlohmann::json::parse(qi.output);
-  bool sym_segment = false;
-  for (const auto& t : qij["tensors"]) sym_segment = sym_segment || t["name"] == "msg_w1.weight.sym_i";
-  EXPECT_TRUE(sym_segment);
+  EXPECT_TRUE(holds_tensor(qij, "msg_w1.weight.sym_i"));
   const CommandResult qplan = run_topoplan("plan --graph " + source_path("examples/graphs/apartment.json") +
                                            " --target 3 --planner neural --weights " + dir + "/q.tpw --json");
   EXPECT_EQ(qplan.exit_code, 0) << qplan.errors;
@@ -100,9 +103,7 @@ TEST(PlannerVariantCli, EdgeCalibrationFitsTrainsEvaluatesPlansAndQuantizes) {
   const nlohmann::json ij = nlohmann::json::parse(ins.output);
   EXPECT_EQ(ij["model_check"], "ok");
   EXPECT_EQ(ij["hparams"]["edge_calibration"], 1);
-  bool tensor = false;
-  for (const auto& t : ij["tensors"]) tensor = tensor || t["name"] == "edge_calibration.weight";
-  EXPECT_TRUE(tensor);
+  EXPECT_TRUE(holds_tensor(ij, "edge_calibration.weight"));
 
   // --calibrated-baselines: the sweeps again, on the file's E'
   const CommandResult ev = run_topoplan("eval-planner --graphs " + dir + "/g --weights " + model +
